@@ -198,12 +198,14 @@ class Camera:
         xy[:, 1] = iy + s[:, 1]
         o, d = self.camera_rays(xy)
         R = self._rotation
-        return o @ R.T + self._position, d @ R.T
+        # einsum, not `@`: a large (N,3)@(3,3) goes to multi-threaded BLAS, whose
+        # idle threads spin and steal the core the ray threads need
+        return np.einsum("ij,kj->ik", o, R) + self._position, np.einsum("ij,kj->ik", d, R)
 
     def world_to_image(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Image position (N, 2) in pixels (x right, y down, as `camera_rays`) of world points,
         and a mask of those in front of the camera (perspective: z_cam < 0)."""
-        p = (np.asarray(points, dtype=np.float64) - self._position) @ self._rotation
+        p = np.einsum("ij,jk->ik", np.asarray(points, dtype=np.float64) - self._position, self._rotation)
         x0, x1, y0, y1 = self.viewplane()
         if self.type == "ORTHO":
             u, v = p[:, 0], p[:, 1]

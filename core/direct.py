@@ -168,7 +168,7 @@ class DirectLighting:
         """Light of a mirror image source: the ray toward the image must first hit the
         mirror's own triangles, and the mirror point must see the real light."""
         out = np.zeros(len(points))
-        front = (points - img.plane_point) @ img.plane_normal > self.tracer.epsilon
+        front = np.einsum("ij,j->i", points - img.plane_point, img.plane_normal) > self.tracer.epsilon
         to_v = img.position[None, :] - points
         r = np.linalg.norm(to_v, axis=1)
         l = to_v / np.maximum(r, 1e-300)[:, None]
@@ -188,7 +188,7 @@ class DirectLighting:
         idx, prim, T1 = idx[ok], blocker[ok], T1[ok]
         m = o[ok] + t_m[ok, None] * l[idx]
         # the mirror point, recomputed on the mirror plane in float64
-        m -= ((m - img.plane_point) @ img.plane_normal)[:, None] * img.plane_normal[None, :]
+        m -= np.einsum("ij,j->i", m - img.plane_point, img.plane_normal)[:, None] * img.plane_normal[None, :]
         to_l = img.source.position[None, :] - m
         r2 = np.linalg.norm(to_l, axis=1)
         l2 = to_l / r2[:, None]
@@ -239,7 +239,7 @@ class DirectLighting:
                                          np.r_[nq, np.repeat(sn, len(_CORNER_BARY), axis=0)])
         vals = allv[:M * Q].reshape(M, Q)
         cvis = allv[M * Q:].reshape(M, -1) > 0
-        quad = vals @ QUAD_W
+        quad = np.einsum("mq,q->m", vals, QUAD_W)
         visible = vals > 0
         nvis = visible.sum(1) + cvis.sum(1)
         partial = (nvis > 0) & (nvis < Q + len(_CORNER_BARY))
@@ -260,7 +260,7 @@ class DirectLighting:
                 result = result.copy()
                 result[full] = light.intensity_cd * omega / area[full]
                 if self.has_glass:   # keep glass attenuation: scale by the quadrature's ratio
-                    unatt = un[full] @ QUAD_W
+                    unatt = np.einsum("mq,q->m", un[full], QUAD_W)
                     ratio = np.where(unatt > 0, quad[full] / np.maximum(unatt, 1e-300), 0.0)
                     result[full] *= ratio
         result = np.where(facing, result, 0.0)

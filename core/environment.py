@@ -87,7 +87,7 @@ class EnvironmentMap:
     # -- lookups ---------------------------------------------------------------------------
     def texel(self, directions) -> tuple[np.ndarray, np.ndarray]:
         """(row, column) of the texel each world direction (N, 3) falls in."""
-        d = np.asarray(directions, dtype=np.float64) @ self.matrix     # world → map
+        d = np.einsum("ij,jk->ik", np.asarray(directions, dtype=np.float64), self.matrix)  # world → map
         n = np.sqrt(np.einsum("ij,ij->i", d, d))
         z = np.clip(d[:, 2] / np.where(n > 0, n, 1.0), -1.0, 1.0)
         row = np.minimum((np.arccos(z) * (self.height / math.pi)).astype(np.int64), self.height - 1)
@@ -130,7 +130,7 @@ class EnvironmentMap:
         phi = math.pi - 2.0 * math.pi * (j + s1) / W
         sin_t = np.sqrt(np.maximum(0.0, 1.0 - z * z))
         d = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), z], axis=1)
-        return d @ self.matrix.T, self._pdf_texel[i, j]
+        return np.einsum("ij,kj->ik", d, self.matrix), self._pdf_texel[i, j]
 
     def emit(self, u, center, radius: float):
         """Photons of the environment entering a sphere (center, radius m) around the scene.

@@ -383,4 +383,4 @@ class IlluminationMap:
         c[:, 0, 0] = 1.0
         c[:, 0, 1] = b1
         c[:, 0, 2] = b2
-        return np.matmul(c, self._leaf_geometry[leaves])[:, 0]
+        return np.einsum("mk,mkj->mj", c[:, 0], self._leaf_geometry[leaves])

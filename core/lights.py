@@ -136,7 +136,7 @@ class SpotLight(_AtPosition):
         return x * x * (3.0 - 2.0 * x)
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
-        return self.intensity_cd * self.profile(directions @ self.direction)
+        return self.intensity_cd * self.profile(np.einsum("ij,j->i", directions, self.direction))
 
     @property
     def flux_lm(self) -> float:
@@ -195,9 +195,10 @@ class TabulatedLight(_AtPosition):
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
         x, y, z = self._frame
-        c = np.clip(directions @ z, -1.0, 1.0)
+        c = np.clip(np.einsum("ij,j->i", directions, z), -1.0, 1.0)
         theta = np.degrees(np.arccos(c))
-        phi = np.degrees(np.arctan2(directions @ y, directions @ x)) % 360.0
+        phi = np.degrees(np.arctan2(np.einsum("ij,j->i", directions, y),
+                                    np.einsum("ij,j->i", directions, x))) % 360.0
         return self._lookup(theta, phi)
 
     def _lookup(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -265,7 +266,7 @@ class CosineLight(_AtPosition):
 
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
-        return self.intensity_cd * np.maximum(directions @ self.normal, 0.0)
+        return self.intensity_cd * np.maximum(np.einsum("ij,j->i", directions, self.normal), 0.0)
 
     @property
     def flux_lm(self) -> float:

@@ -139,8 +139,9 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
                 F = fresnel_unpolarised(cos, np.where(inside, ior, 1.0), np.where(inside, 1.0, ior))
                 thin = np.repeat(scene.mat_thin[mat[li]], Q)
                 F = np.where(thin, 2.0 * F / (1.0 + F), F).reshape(-1, Q)   # a pane: both faces
-                EQ = np.maximum(Eq @ QUAD_W, 1e-300)
-                F = np.where(Eq @ QUAD_W > 0, (Eq * F) @ QUAD_W / EQ, F @ QUAD_W)
+                Eavg = np.einsum("mq,q->m", Eq, QUAD_W)
+                F = np.where(Eavg > 0, np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
+                             np.einsum("mq,q->m", F, QUAD_W))
                 K = s_k[li] + t[li] * np.where(clear[li], F, 1.0)
                 fs = flux_in[has_spec] * K
                 sel = fs > 0

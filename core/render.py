@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import math
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -294,6 +295,14 @@ class Renderer:
         return math.pi * L.reshape(M, K).mean(1)
 
     # -- the adaptive image loop -----------------------------------------------------------
+    def _map(self, fn, items):
+        """fn over items, in order; on `tracer.threads` threads when there is more than one."""
+        workers = min(self.tracer.threads, len(items))
+        if workers <= 1:
+            return [fn(x) for x in items]
+        with ThreadPoolExecutor(workers) as pool:
+            return list(pool.map(fn, items))
+
     def progressive(self, camera, settings: RenderSettings | None = None, cancel=None):
         """Yield a RenderResult after every round (first image, then refinements) until the
         pixels reach the target or `max_spp`. `cancel()` returning True stops early."""
@@ -317,31 +326,40 @@ class Renderer:
         while len(active):
             if cancel is not None and cancel():
                 break
-            for g in range(G):
-                start = int(n_per_group[active[0]])         # all active pixels have equal counts
+            start = int(n_per_group[active[0]])             # all active pixels have equal counts
+            K = st.gather_rays_per_sample if st.variant == "gather" else 1
+            per_batch = max(1, st.batch // (n_new * K))
+            bases = ([samplers[g].points(start, start + n_new) for g in range(G)]   # (n, D) each
+                     if st.sampler == "sobol" else None)
+            jobs = [(g, a) for g in range(G) for a in range(0, len(active), per_batch)]
+
+            def job(ga, active=active, n_new=n_new, rounds=rounds, bases=bases, per_batch=per_batch):
+                g, a = ga
+                pix = active[a:a + per_batch]
+                m = len(pix)
                 if st.sampler == "sobol":
-                    base = samplers[g].points(start, start + n_new)            # (n, D)
+                    shift = pixel_shifts(pix, D, seeds[g])
+                    U = ((bases[g][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
                 else:
-                    rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0xA11D0]))
-                rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0x2B]))
-                K = st.gather_rays_per_sample if st.variant == "gather" else 1
-                per_batch = max(1, st.batch // (n_new * K))
-                for a in range(0, len(active), per_batch):
-                    pix = active[a:a + per_batch]
-                    m = len(pix)
-                    if st.sampler == "sobol":
-                        shift = pixel_shifts(pix, D, seeds[g])
-                        U = ((base[None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
-                    else:
-                        U = rng_u.random((m * n_new, D))
-                    idx = np.repeat(pix, n_new)
+                    rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0xA11D0, a]))
+                    U = rng_u.random((m * n_new, D))
+                rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0x2B, a]))
+                idx = np.repeat(pix, n_new)
+                with self.tracer.single_threaded():
                     Ls, Es = self.evaluate(camera, U[:, :2], idx, U[:, 2:] if D > 2 else None,
                                            st.variant, st.max_specular_depth, st.min_branch_weight,
                                            rng_rr)
-                    S[g, pix] += Ls.reshape(m, n_new).sum(1)
-                    ok = np.isfinite(Es)
-                    E_sum += np.bincount(idx[ok], Es[ok], minlength=P)
-                    E_cnt += np.bincount(idx[ok], minlength=P)
+                Es = Es.reshape(m, n_new)
+                ok = np.isfinite(Es)
+                return g, pix, Ls.reshape(m, n_new).sum(1), np.where(ok, Es, 0.0).sum(1), ok.sum(1)
+
+            # Batches are independent (each draws its own numbers from (group, round,
+            # batch)), so they run two at once: Embree and most NumPy loops release the GIL.
+            # Sums are added in job order: the image does not depend on scheduling.
+            for g, pix, Lsum, Esum, Ecnt in self._map(job, jobs):
+                S[g, pix] += Lsum
+                E_sum[pix] += Esum
+                E_cnt[pix] += Ecnt
             n_per_group[active] += n_new
             rounds += 1
             res = self._result(camera, st, S, n_per_group, E_sum, E_cnt, floor, rounds,

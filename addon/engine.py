@@ -15,13 +15,13 @@ Viewport (Rendered shading)
     The worker thread touches NumPy and the core only, never bpy: bake (cancelled by a newer
     scene), then the backward pass in stages: a `map` frame at ≤ 40 000 pixels, a full-
     resolution `map` frame, a 1-sample `gather` frame, then the adaptive loop
-    (`Renderer.progressive`, 8 groups) until every pixel is under the target error or hits
+    (`Renderer.progressive`, 4 groups) until every pixel is under the target error or hits
     the sample cap. A change or `free` interrupts it within one ray batch (2^16 rays).
 
 F12 (`render()`, also in --background)
     Exports the render depsgraph, bakes when the in-memory bake cache holds no bake of this
     exact scene and these bake settings, renders the scene camera with the engine settings
-    (adaptive, 8 groups) and writes after every round: Combined (what the display mode
+    (adaptive, 4 groups) and writes after every round: Combined (what the display mode
     shows, scene-linear), Luminance.Y (cd/m²), Illuminance.E (lx on the first diffuse
     surface; 0 where the pixel sees none), Error.Y (standard error of the luminance, cd/m²,
     from the groups: the backward pass only, the map's own noise is not in it) and
@@ -69,9 +69,9 @@ ENGINE_ID = "LUXMAP"
 MID_GREY = 0.18
 PREVIEW_PIXELS = 40_000          # the first viewport frame has at most this many pixels
 VIEWPORT_BATCH = 1 << 16         # rays per batch in the viewport: the interrupt latency
-VIEWPORT_GROUPS = 8
+VIEWPORT_GROUPS = 4
 VIEWPORT_INITIAL_SPP = 8
-FINAL_GROUPS = 8
+FINAL_GROUPS = 4
 FINAL_INITIAL_SPP = 32
 # (name, channel ids): extra passes of the F12 render result
 PASSES = (("Luminance", "Y"), ("Illuminance", "E"), ("Error", "Y"), ("Samples", "N"))

@@ -16,10 +16,17 @@ Russian roulette (pseudo-random, unbiased). Rays leaving the scene see the envir
 QMC dimension layout per camera sample: 0, 1 position inside the pixel; then for each of
 its K gather rays (`gather_rays_per_sample`, which share the camera ray and its direct
 light): 2 coordinates for the direction and 1 for the glass choices along the gather ray's
-own specular chain (reused by renormalisation), so D = 2 + 3K. Every pixel uses the same scrambled Sobol points under a pixel-own
-Cranley–Patterson rotation. Adaptive loop: G independent randomisations (scramble + shifts)
-per pixel; each round doubles the samples of the pixels whose standard error over the G
-group means exceeds target × luminance, until `max_spp`. The pixel filter is a box.
+own specular chain (reused by renormalisation), so D = 2 + 3K. Every pixel uses the same
+scrambled Sobol points under a pixel-own Cranley–Patterson rotation. The pixel filter is a box.
+
+Adaptive loop: G independent randomisations (scramble + shifts) per pixel give its standard
+error; it is pooled over the pixel's similar 3×3 neighbours (`pooled_standard_error`), so
+that stopping sees up to 9(G−1) degrees of freedom while G stays small (each group keeps more
+points, which is where QMC gains). After each round a pixel over target × luminance asks for
+the samples a 1/√n error would need (`next_sample_counts`, at most 4× per round) on a ladder
+of ≈ √2 steps, until `max_spp`. From the second round on, gather rays follow guides learned
+from the earlier rounds (guiding.py; unbiased, 1/p weights): where the indirect light comes
+from a small bright patch they need ~2× fewer samples.
 
 The scene's environment (sky) lights the map through its photons and is seen by every
 camera, specular and gather ray that leaves the scene. Known limits: glossy BRDFs are
@@ -38,6 +45,7 @@ import numpy as np
 
 from .direct import DirectLighting
 from .gather import Gatherer
+from .guiding import GatherGuide
 from .optics import ggx_brdf, ggx_sample, interface, reflect
 from .sampling import cosine_hemisphere, make_sampler, to_world
 from .tracing import Tracer
@@ -53,8 +61,9 @@ class RenderSettings:
     variant: str = "gather"
     sampler: str = "sobol"
     seed: int = 0
-    groups: int = 8                     # independent randomisations G per pixel (≥ 2 for errors;
-                                        # 8 keeps the error bars honest under early stopping)
+    groups: int = 4                     # independent randomisations G per pixel (≥ 2 for errors;
+                                        # with pool_errors the stopping rule sees up to 9(G−1)
+                                        # degrees of freedom; fewer groups keep more of QMC's gain)
     initial_spp: int = 32               # first round (rounded to G · 2^k)
     max_spp: int = 1024
     target_error: float | None = 0.02   # relative standard error per pixel; None: one round
@@ -65,6 +74,11 @@ class RenderSettings:
                                         # 2 % within a few %, K = 8 25 % more)
     max_specular_depth: int = 8
     min_branch_weight: float = 0.01
+    pool_errors: bool = True            # error per pixel pooled over similar 3×3 neighbours
+    guide_bins: int = 16                # gather guiding (guiding.py): B×B cells per guide, 0 off
+    guide_tile_px: int = 32             # image tile one guide serves (larger for images over
+                                        # 1024 such tiles, to bound the guides' memory)
+    guide_uniform_fraction: float = 0.25
     batch: int = 1 << 18                # rays of one kind traced together
 
     @property
@@ -85,6 +99,10 @@ class RenderSettings:
         self.gather_rays_per_sample = int(self.gather_rays_per_sample)
         if self.gather_rays_per_sample < 1:
             raise ValueError("gather_rays_per_sample must be >= 1")
+        if int(self.guide_bins) < 0 or int(self.guide_tile_px) < 1 or not 0 < self.guide_uniform_fraction <= 1:
+            raise ValueError("guide_bins >= 0 (0: no guiding), guide_tile_px >= 1 and "
+                             "0 < guide_uniform_fraction <= 1")
+        self.guide_bins, self.guide_tile_px = int(self.guide_bins), int(self.guide_tile_px)
         per = max(1, int(self.initial_spp) // self.groups)
         self.initial_spp = self.groups * (1 << (per.bit_length() - 1))
         self.max_spp = max(int(self.max_spp), self.initial_spp)
@@ -95,8 +113,8 @@ class RenderResult:
     """Images (H, W), row 0 at the top (as `camera.py`).
 
     luminance_cdm2  pixel luminance, cd/m² (box filter)
-    stderr_cdm2     its standard error from the G groups (backward pass only: the map's own
-                    noise is not included); NaN with G = 1
+    stderr_cdm2     its standard error from the G groups, pooled over similar neighbours
+                    (backward pass only: the map's own noise is not included); NaN with G = 1
     spp             samples per pixel
     illuminance_lx  illuminance on the first surface seen, where it has a diffuse part
                     (mean over the pixel's samples), NaN elsewhere
@@ -109,6 +127,7 @@ class RenderResult:
     illuminance_lx: np.ndarray
     converged: np.ndarray
     stats: dict = field(default_factory=dict)
+    relative_to_target: np.ndarray | None = None   # stderr / (target × luminance); ≤ 1 converged
 
     @property
     def relative_error(self) -> np.ndarray:
@@ -128,6 +147,66 @@ def pixel_shifts(pixels, dimension: int, seed: int) -> np.ndarray:
         x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
         x = x ^ (x >> np.uint64(31))
     return (x >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+
+
+def ladder_ceil(x) -> np.ndarray:
+    """Smallest count of the ladder 1, 2, 3, 4, 6, 8, 12, 16, 24, … (2^k and 1.5·2^k) ≥ x:
+    steps of ≈ √2, so a pixel overshoots the samples it needs by ≈ 1.2× on average
+    instead of the ≈ 1.44× of doubling."""
+    x = np.maximum(np.asarray(x, dtype=np.float64), 1.0)
+    p = np.exp2(np.ceil(np.log2(x) - 1e-12))
+    three_quarters = 0.75 * p
+    return np.where((three_quarters >= x) & (p >= 4), three_quarters, p).astype(np.int64)
+
+
+def next_sample_counts(have, ratio, converged, cap: int, margin: float = 1.1) -> np.ndarray:
+    """Samples per group each pixel should have after the next round.
+
+    ratio = stderr / tolerance. An error falling as 1/√n (Monte Carlo) reaches the target
+    at n·ratio²; QMC errors fall faster, so this over-asks: one step is at most 4×, and the
+    next round's estimate corrects it. Converged pixels and pixels at `cap` stop.
+    """
+    have = np.asarray(have, dtype=np.int64)
+    want = have.copy()
+    go = np.flatnonzero(~np.asarray(converged) & (have < cap))
+    if len(go):
+        h = have[go].astype(np.float64)
+        r = np.nan_to_num(np.asarray(ratio, dtype=np.float64)[go], nan=2.0, posinf=2.0)
+        need = np.clip(margin * h * r * r, h + 1, 4 * h)
+        want[go] = np.minimum(ladder_ceil(need), cap)
+    return want
+
+
+def pooled_standard_error(luminance, stderr, n, scale, similar: float = 1.5) -> np.ndarray:
+    """Standard errors (H, W) pooled over each pixel's 3×3 neighbourhood.
+
+    With G groups a pixel's own error has G−1 degrees of freedom: too few to stop on (the
+    pixels whose error is underestimated by chance stop too early, the others run on). A
+    pixel's error per sample, relative to its `scale` (|luminance|, floored), is close to
+    its neighbours' where they show the same surface, so the relative variances per
+    sample, (stderr/scale)²·n, are averaged over the neighbours whose luminance is within
+    a factor `similar` (itself included: up to 9(G−1) degrees of freedom) and turned back
+    into a standard error at the pixel's own n. Edges between surfaces (luminance jumps)
+    and isolated bright pixels keep their own estimate.
+    """
+    H, W = luminance.shape
+    v = (stderr / scale) ** 2 * n
+    lum = np.abs(luminance)
+    pad = lambda a, c: np.pad(a, 1, mode="constant", constant_values=c)
+    Lp, Vp, Sp = pad(lum, np.nan), pad(v, 0.0), pad(scale, np.nan)
+    acc = np.zeros((H, W))
+    cnt = np.zeros((H, W))
+    with np.errstate(invalid="ignore"):
+        for dy in (0, 1, 2):
+            for dx in (0, 1, 2):
+                Lq = Lp[dy:dy + H, dx:dx + W]
+                Sq = Sp[dy:dy + H, dx:dx + W]
+                hi, lo = np.maximum(Sq, scale), np.minimum(Sq, scale)
+                ok = (hi <= similar * lo) & np.isfinite(Lq) & np.isfinite(Vp[dy:dy + H, dx:dx + W])
+                acc += np.where(ok, Vp[dy:dy + H, dx:dx + W], 0.0)
+                cnt += ok
+    pooled = np.where(cnt > 0, acc / np.maximum(cnt, 1), v)
+    return scale * np.sqrt(pooled / np.maximum(n, 1))
 
 
 class Renderer:
@@ -163,13 +242,17 @@ class Renderer:
         return np.full(len(d), self.background_cdm2)
 
     def evaluate(self, camera, pixel_samples, pixel_indices, coords=None, variant: str = "map",
-                 max_specular_depth: int = 8, min_branch_weight: float = 0.01, rng=None):
+                 max_specular_depth: int = 8, min_branch_weight: float = 0.01, rng=None,
+                 guide=None, learned=None):
         """Luminance (cd/m²) along camera rays through the given pixel samples, (N,), and
         the illuminance (lx) at the first surface where it is diffuse (NaN elsewhere).
 
         coords (N, 3K) in [0,1), gather only: per gather ray, its direction (2) and glass
         choice (1); the K gather rays of a sample are averaged.
         rng: numpy Generator for branch roulette (default: seeded 0).
+        guide: a `guiding.GatherGuide` (gather only): once built, gather directions follow
+        it; `learned` (a list) then receives the rays' (cells, weighted luminance sums) to
+        learn from.
         """
         if variant not in VARIANTS:
             raise ValueError(f"variant must be one of {VARIANTS}, got {variant!r}")
@@ -222,8 +305,9 @@ class Renderer:
                     if variant == "map":
                         E = E + self.secondary_lx[leaf, side]
                     else:
-                        E = E + self.caustic_lx[leaf, side] + self._gather(pos[j], n_side[j],
-                                                                           coords[sid[j]])
+                        keys = None if guide is None else guide.keys(pixel_indices[sid[j]], n_side[j])
+                        E = E + self.caustic_lx[leaf, side] + self._gather(
+                            pos[j], n_side[j], coords[sid[j]], keys, guide, learned)
                 L += np.bincount(sid[j], w[j] * pd[j] / math.pi * E, minlength=N)
                 if depth == 0:
                     E_first[sid[j]] = E
@@ -282,16 +366,27 @@ class Renderer:
             acc[ok] = weight[ok] * self.gatherer.outgoing_luminance(orig, dirs[ok], self.secondary_lx, e)
         return Lo + acc.reshape(M, K).mean(1)
 
-    def _gather(self, points, normals, coords):
+    def _gather(self, points, normals, coords, keys=None, guide=None, learned=None):
         """π · mean L of K cosine-distributed gather rays per point (coords (M, 3K)): an
-        estimate of the indirect (non-caustic) illuminance, lx."""
+        estimate of the indirect (non-caustic) illuminance, lx. With a built `guide`, the
+        rays' coordinates are warped by it and L weighted by 1/p (guiding.py)."""
         M, K = len(points), coords.shape[1] // 3
         c = coords.reshape(M * K, 3)
+        u1, u2 = c[:, 0], c[:, 1]
+        if guide is not None:
+            keys = np.repeat(keys, K)
+            if guide.ready:
+                u1, u2, weight = guide.warp(keys, u1, u2)
         nn = np.repeat(normals, K, axis=0)
-        dirs = to_world(cosine_hemisphere(c[:, 0], c[:, 1]), nn)
+        dirs = to_world(cosine_hemisphere(u1, u2), nn)
         orig = self.tracer.offset_origins(np.repeat(points, K, axis=0), dirs, normals=nn)
         e = np.clip(c[:, 2], 0.0, np.nextafter(1.0, 0.0))
         L = self.gatherer.outgoing_luminance(orig, dirs, self.secondary_lx, e)
+        if guide is not None:
+            if guide.ready:
+                L = L * weight
+            if learned is not None:
+                learned.append(guide.cell_sums(keys, u1, u2, L))
         return math.pi * L.reshape(M, K).mean(1)
 
     # -- the adaptive image loop -----------------------------------------------------------
@@ -311,89 +406,106 @@ class Renderer:
         P = W * H
         G = st.groups
         D = st.dimension
+        K = st.gather_rays_per_sample if st.variant == "gather" else 1
         seeds = [int(s) for s in np.random.SeedSequence([st.seed & 0xFFFFFFFF, 0x4E4D]).generate_state(G)]
         samplers = [make_sampler("sobol", D, s) for s in seeds] if st.sampler == "sobol" else None
         S = np.zeros((G, P))                 # per-group sums of luminance samples
-        n_per_group = np.zeros(P, np.int64)  # samples per group and pixel so far
+        have = np.zeros(P, np.int64)         # samples per group and pixel so far
+        want = np.full(P, st.initial_spp // G, np.int64)   # ... after this round
+        cap = st.max_spp // G
         E_sum = np.zeros(P)
         E_cnt = np.zeros(P)
-        active = np.arange(P)
-        n_new = st.initial_spp // G
+        tile = max(st.guide_tile_px, math.ceil(math.sqrt(P / 1024)))
+        guide = (GatherGuide(W, H, tile, st.guide_bins, st.guide_uniform_fraction)
+                 if st.variant == "gather" and st.guide_bins > 0 and st.target_error is not None
+                 else None)
         floor = st.min_luminance_cdm2
         rays0 = self.tracer.rays_traced
         t0 = time.perf_counter()
         rounds = 0
-        while len(active):
-            if cancel is not None and cancel():
+        while True:
+            todo = np.flatnonzero(want > have)
+            if len(todo) == 0 or (cancel is not None and cancel()):
                 break
-            start = int(n_per_group[active[0]])             # all active pixels have equal counts
-            K = st.gather_rays_per_sample if st.variant == "gather" else 1
-            per_batch = max(1, st.batch // (n_new * K))
-            bases = ([samplers[g].points(start, start + n_new) for g in range(G)]   # (n, D) each
-                     if st.sampler == "sobol" else None)
-            jobs = [(g, a) for g in range(G) for a in range(0, len(active), per_batch)]
+            # pixels with the same (have, add) share one Sobol block per group
+            pair_key = (have[todo] << 32) + (want[todo] - have[todo])
+            pairs, inv = np.unique(pair_key, return_inverse=True)
+            jobs, bases = [], {}
+            for k, key in enumerate(pairs.tolist()):
+                start, add = key >> 32, key & 0xFFFFFFFF
+                pix_k = todo[inv == k]
+                per_batch = max(1, st.batch // (add * K))
+                for g in range(G):
+                    if samplers is not None:
+                        bases[g, start, add] = samplers[g].points(start, start + add)   # (add, D)
+                    for a in range(0, len(pix_k), per_batch):
+                        jobs.append((g, start, add, pix_k[a:a + per_batch]))
 
-            def job(ga, active=active, n_new=n_new, rounds=rounds, bases=bases, per_batch=per_batch):
-                g, a = ga
-                pix = active[a:a + per_batch]
+            def job(j, bases=bases):
+                g, start, add, pix = j
                 m = len(pix)
-                if st.sampler == "sobol":
+                if samplers is not None:
                     shift = pixel_shifts(pix, D, seeds[g])
-                    U = ((bases[g][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
+                    U = ((bases[g, start, add][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
                 else:
-                    rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0xA11D0, a]))
-                    U = rng_u.random((m * n_new, D))
-                rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], rounds, 0x2B, a]))
-                idx = np.repeat(pix, n_new)
+                    rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), 0xA11D0]))
+                    U = rng_u.random((m * add, D))
+                rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), 0x2B]))
+                idx = np.repeat(pix, add)
+                learned = []
                 with self.tracer.single_threaded():
                     Ls, Es = self.evaluate(camera, U[:, :2], idx, U[:, 2:] if D > 2 else None,
                                            st.variant, st.max_specular_depth, st.min_branch_weight,
-                                           rng_rr)
-                Es = Es.reshape(m, n_new)
+                                           rng_rr, guide, learned)
+                Es = Es.reshape(m, add)
                 ok = np.isfinite(Es)
-                return g, pix, Ls.reshape(m, n_new).sum(1), np.where(ok, Es, 0.0).sum(1), ok.sum(1)
+                return (g, pix, Ls.reshape(m, add).sum(1), np.where(ok, Es, 0.0).sum(1), ok.sum(1),
+                        learned)
 
-            # Batches are independent (each draws its own numbers from (group, round,
-            # batch)), so they run two at once: Embree and most NumPy loops release the GIL.
-            # Sums are added in job order: the image does not depend on scheduling.
-            for g, pix, Lsum, Esum, Ecnt in self._map(job, jobs):
+            # Batches are independent (each draws its numbers from its group, start index and
+            # first pixel), so they run two at once: Embree and most NumPy loops release the
+            # GIL. Sums are added in job order: the image does not depend on scheduling.
+            for g, pix, Lsum, Esum, Ecnt, learned in self._map(job, jobs):
                 S[g, pix] += Lsum
                 E_sum[pix] += Esum
                 E_cnt[pix] += Ecnt
-            n_per_group[active] += n_new
+                for cells, sums in learned:
+                    guide.learn(cells, sums)
+            if guide is not None:
+                guide.build()      # the next round samples from what all rounds so far saw
+            have[todo] = want[todo]
             rounds += 1
-            res = self._result(camera, st, S, n_per_group, E_sum, E_cnt, floor, rounds,
+            res = self._result(camera, st, S, have, E_sum, E_cnt, floor, rounds,
                                time.perf_counter() - t0, self.tracer.rays_traced - rays0)
             if floor is None:
                 floor = res.stats["luminance_floor_cdm2"]
             yield res
             if st.target_error is None or G < 2:
                 break
-            # A pixel stops for good once converged, so the active ones share one count:
-            # double it (Sobol points stay in balanced blocks of 2^k).
-            active = np.flatnonzero(~res.converged.ravel() & (n_per_group * G < st.max_spp))
-            if len(active):
-                have = int(n_per_group[active[0]])
-                n_new = min(have, st.max_spp // G - have)
-                if n_new <= 0:
-                    break
+            want = next_sample_counts(have, res.relative_to_target.ravel(), res.converged.ravel(), cap)
 
     def _result(self, camera, st, S, n, E_sum, E_cnt, floor, rounds, seconds, rays):
         W, H = camera.width, camera.height
         G = st.groups
         means = S / np.maximum(n, 1)[None, :]
         lum = means.mean(0)
-        if G >= 2:
-            se = means.std(0, ddof=1) / math.sqrt(G)
-        else:
-            se = np.full_like(lum, np.nan)
         if floor is None:
             mean_lum = float(np.mean(np.abs(lum)))
             floor = 1e-3 * mean_lum if mean_lum > 0 else 1e-12
+        scale = np.maximum(np.abs(lum), floor)
+        if G >= 2:
+            se = means.std(0, ddof=1) / math.sqrt(G)
+            if st.pool_errors:
+                se = pooled_standard_error(lum.reshape(H, W), se.reshape(H, W), n.reshape(H, W),
+                                           scale.reshape(H, W)).ravel()
+        else:
+            se = np.full_like(lum, np.nan)
         if st.target_error is None or G < 2:
             conv = np.ones(len(lum), bool)
+            ratio = np.zeros(len(lum))
         else:
-            conv = se <= st.target_error * np.maximum(np.abs(lum), floor)
+            ratio = se / (st.target_error * scale)
+            conv = ratio <= 1.0
         with np.errstate(invalid="ignore", divide="ignore"):
             E = np.where(E_cnt > 0, E_sum / np.maximum(E_cnt, 1), np.nan)
         spp = n * G
@@ -404,7 +516,7 @@ class Renderer:
                  "groups": G, "luminance_floor_cdm2": floor}
         shape = (H, W)
         return RenderResult(lum.reshape(shape), se.reshape(shape), spp.reshape(shape),
-                            E.reshape(shape), conv.reshape(shape), stats)
+                            E.reshape(shape), conv.reshape(shape), stats, ratio.reshape(shape))
 
     def render(self, camera, settings: RenderSettings | None = None, progress=None, cancel=None):
         """Run the adaptive loop to the end; `progress(result)` sees every round's image."""

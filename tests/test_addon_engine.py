@@ -126,7 +126,8 @@ def test_f12_luminance_is_rho_E_over_pi_of_the_core_result(cube_render):
     res = simulation.simulate(sc, simulation.Settings(photons=PHOTONS, gather_rays=256))
     expect = RHO / math.pi * res.sensor_illuminance_lx
     expect_se = RHO / math.pi * res.sensor_stderr_lx
-    # Pixel error bars (8 groups, backward pass only) and the two maps' noise (each about
+    # Pixel error bars (4 groups pooled over similar neighbours, backward pass only) and the
+    # two maps' noise (each about
     # the core's randomisation error): z in units of the combined standard error.
     z = (L[k] - expect) / np.sqrt(se[k] ** 2 + 2 * expect_se ** 2)
     rms, worst = float(np.sqrt(np.mean(z ** 2))), float(np.max(np.abs(z)))
@@ -136,9 +137,10 @@ def test_f12_luminance_is_rho_E_over_pi_of_the_core_result(cube_render):
           f"(bake {r.stats['bake_s']:.2f} s, backward {r.stats['backward_s']:.2f} s, "
           f"{r.stats['stats']['mean_spp']:.0f} spp)")
     assert len(k) > 0.8 * r.W * r.H
-    # each error bar comes from 8 groups, so z follows Student's t with 7 dof: its RMS is
-    # √(7/5) ≈ 1.18, and the largest |z| of the pixels stays below the t quantile that all
-    # of them pass with 99 % probability (≈ 11 for ~1000 pixels; a normal-law 6 fails ~1 run in 3)
+    # each error bar pools 4 groups over up to 9 similar pixels (3 to 27 degrees of freedom),
+    # so z follows about a Student's t: its RMS stays near 1, and the largest |z| of the
+    # pixels below the 7-dof t quantile that all of them pass with 99 % probability (≈ 11
+    # for ~1000 pixels; a normal-law 6 fails ~1 run in 3)
     from scipy import stats as _st
     assert rms < 2.0 and worst < _st.t.isf(0.01 / len(k) / 2, 7)
     assert abs(ratio - 1.0) < 0.01
@@ -207,8 +209,8 @@ def test_f12_renders_only_the_border(tmp_path):
     inside[:10, 10:30] = True                           # rows from the top
     assert np.all(L[~inside] == 0) and np.all(L[inside] > 0)
     se = np.hypot(part["ViewLayer.Error.Y"], full["ViewLayer.Error.Y"])[inside]
-    # the same pixels, independently sampled: within their error bars (8 groups, t with 7
-    # degrees of freedom and early stopping: heavy tails, so RMS and a loose maximum)
+    # the same pixels, independently sampled: within their error bars (4 groups pooled over
+    # similar neighbours, early stopping: heavy-ish tails, so RMS and a loose maximum)
     z = np.abs(L[inside] - Lf[inside]) / (se + 1e-3 * Lf[inside])
     assert np.sqrt(np.mean(z ** 2)) < 2.0 and z.max() < 10.0
 

@@ -9,7 +9,8 @@ from core import Material, PointLight, Scene
 from core.camera import Camera, look_at, pixel_grid
 from core.environment import EnvironmentMap
 from core.gather import probe_surface
-from core.render import Renderer, RenderSettings
+from core.render import (Renderer, RenderSettings, ladder_ceil, next_sample_counts,
+                         pooled_standard_error)
 from core.simulation import Settings, Simulation
 from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_scene
 
@@ -206,30 +207,72 @@ def test_gather_beats_map_where_secondary_light_is_sharp(capsys):
 
 
 def test_adaptive_loop_reaches_target_with_honest_error_bars(cube, capsys):
+    # A tight target makes the loop run several rounds, so early stopping is tested: pixels
+    # whose error happens to be underestimated stop first. Reference: 4096 spp.
     sim, res = cube
     r = Renderer.from_simulation(sim, res)
     cam = Camera(32, 18, lens_mm=14, matrix_world=look_at([5, 0.5, 3], [6, 10, 5]))
-    ref = r.render(cam, RenderSettings(variant="gather", target_error=None, initial_spp=1024, seed=99))
+    ref = r.render(cam, RenderSettings(variant="gather", target_error=None, initial_spp=4096, seed=99))
+    target = 0.005
     lines, spp = [], {}
     for sampler in ("sobol", "random"):
-        st = RenderSettings(variant="gather", sampler=sampler, target_error=0.02, max_spp=2048, seed=3)
+        st = RenderSettings(variant="gather", sampler=sampler, target_error=target, max_spp=4096, seed=3)
         out = r.render(cam, st)
         rel = out.relative_error
+        assert out.stats["rounds"] >= 3
         # stops at the target (or the cap)
-        assert np.all((rel <= 0.02 + 1e-12) | (out.spp == st.max_spp))
-        assert np.all(out.converged == (rel <= 0.02 + 1e-12))
+        assert np.all((rel <= target + 1e-12) | (out.spp == st.max_spp))
+        assert np.all(out.converged == (rel <= target + 1e-12))
         err = out.luminance_cdm2 - ref.luminance_cdm2
         z = np.abs(err) / np.hypot(out.stderr_cdm2, ref.stderr_cdm2)
         true_rms = float(np.sqrt(np.mean((err / ref.luminance_cdm2) ** 2)))
-        # honest: |error| < 3 σ̂ for ≈ 98 % of pixels with 8 groups (t, 7 dof); allow 93 %.
-        assert np.mean(z < 3) > 0.93, np.mean(z < 3)
-        assert true_rms < 1.5 * 0.02
+        # honest: the pooled error bars (4 groups × up to 9 pixels: ~27 degrees of freedom)
+        # put |error| < 3 σ̂ for ≈ 99 % of pixels; allow 95 %.
+        assert np.mean(z < 3) > 0.95, np.mean(z < 3)
+        assert true_rms < 1.3 * target
         spp[sampler] = out.stats["mean_spp"]
-        lines.append(f"{sampler}: mean spp {out.stats['mean_spp']:.1f}, rays {out.stats['rays']:,}, "
-                     f"true RMS error {true_rms:.2%}, |err| < 3σ̂ for {np.mean(z < 3):.1%}")
+        lines.append(f"{sampler}: mean spp {out.stats['mean_spp']:.1f}, {out.stats['rounds']} rounds, "
+                     f"rays {out.stats['rays']:,}, true RMS error {true_rms:.2%}, "
+                     f"|err| < 3σ̂ for {np.mean(z < 3):.1%}")
     with capsys.disabled():
-        print("\ncube 32x18 gather to 2 %: " + "; ".join(lines))
+        print(f"\ncube 32x18 gather to {target:.1%}: " + "; ".join(lines))
     assert spp["sobol"] <= spp["random"]
+
+
+def test_sample_ladder_and_next_counts():
+    assert ladder_ceil([1, 2, 3, 4, 5, 6, 7, 9, 13, 17, 25, 33]).tolist() == \
+        [1, 2, 3, 4, 6, 6, 8, 12, 16, 24, 32, 48]
+    have = np.array([4, 4, 4, 8, 8, 64])
+    ratio = np.array([0.5, 1.2, 5.0, 1.01, np.nan, 3.0])
+    conv = ratio <= 1
+    want = next_sample_counts(have, ratio, conv, cap=96)
+    # converged: unchanged; 1.1·n·ratio² snapped up the ladder, at most 4× a round, capped
+    assert want.tolist() == [4, 8, 16, 12, 32, 96]
+
+
+def test_pooled_errors_average_a_surface_and_keep_edges():
+    rng = np.random.default_rng(5)
+    H, W, G, n = 12, 12, 4, 16
+    lum = np.full((H, W), 10.0)
+    lum[:, 6:] = 100.0                           # two surfaces, an edge between columns 5 and 6
+    sigma = 0.05 * lum                           # true standard error of each pixel
+    # own estimates from G groups: sigma · sqrt(χ²_{G−1}/(G−1))
+    own = sigma * np.sqrt(rng.chisquare(G - 1, (H, W)) / (G - 1))
+    pooled = pooled_standard_error(lum, own, np.full((H, W), n), lum)
+    inner = np.s_[1:-1, 1:5]
+    spread_own = np.std(own[inner] / sigma[inner])
+    spread_pooled = np.std(pooled[inner] / sigma[inner])
+    assert spread_pooled < 0.5 * spread_own          # ≈ 1/3 for 9 pixels
+    assert abs(np.mean(pooled[inner] ** 2 / sigma[inner] ** 2) - 1) < 0.15
+    # across the edge nothing is mixed: the bright side's errors come from the bright side
+    assert np.all(pooled[:, 5] < 0.2 * pooled[:, 6])
+    # a lone pixel with nothing similar around it keeps its own estimate
+    lum2 = lum.copy()
+    lum2[4, 2] = 1000.0
+    own2 = own.copy()
+    own2[4, 2] = 7.0
+    p2 = pooled_standard_error(lum2, own2, np.full((H, W), n), lum2)
+    assert p2[4, 2] == 7.0
 
 
 def test_progressive_rounds_and_cancel(cube):

@@ -137,13 +137,24 @@ class DirectLighting:
         out = np.zeros(len(points))
         if len(points) == 0:
             return out
-        l_all, r = light.toward(points)
-        cos = np.einsum("ij,ij->i", l_all, normals)
-        idx = np.flatnonzero((cos > 0) & (r > 1e-12))
-        if len(idx) == 0:
-            return out
-        ri = r[idx]
-        l = l_all[idx]
+        if light.kind == "sun":
+            l_all, r = light.toward(points)
+            cos = np.einsum("ij,ij->i", l_all, normals)
+            idx = np.flatnonzero((cos > 0) & (r > 1e-12))
+            if len(idx) == 0:
+                return out
+            ri, l, cos = r[idx], l_all[idx], cos[idx]
+        else:
+            # lights at a position: keep only the points facing it before normalising
+            to_light = light.position[None, :] - points
+            facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
+            r2 = np.einsum("ij,ij->i", to_light, to_light)
+            idx = np.flatnonzero((facing > 0) & (r2 > 1e-24))
+            if len(idx) == 0:
+                return out
+            ri = np.sqrt(r2[idx])
+            l = to_light[idx] / ri[:, None]
+            cos = facing[idx] / ri
         if light.kind == "sun":
             I = light.illuminance_lx            # E = E⊥ cos θ: the "1/r²" is already in E⊥
             scale = np.ones(len(idx))
@@ -155,13 +166,13 @@ class DirectLighting:
                 I = light.intensity(-l)
                 nz = np.flatnonzero(I > 0)
                 if len(nz) < len(idx):
-                    idx, ri, l, I, scale = idx[nz], ri[nz], l[nz], I[nz], scale[nz]
+                    idx, ri, l, I, scale, cos = idx[nz], ri[nz], l[nz], I[nz], scale[nz], cos[nz]
                     if len(idx) == 0:
                         return out
         eps = self.tracer.epsilon
         o = points[idx] + eps * normals[idx]          # lit side: lift along the facing normal
         vis = self.transmittance(o, l, ri - 2 * eps)
-        out[idx] = I * cos[idx] * scale * vis
+        out[idx] = I * cos * scale * vis
         return out
 
     def _image_illuminance_at(self, img, points, normals) -> np.ndarray:

@@ -83,12 +83,14 @@ class Gatherer:
             if len(idx) == 0:
                 break
             if keep.all():
-                prim, u, v, front = h.prim, h.u, h.v, h.front
+                prim, u, v, front, t, nrm, oo = h.prim, h.u, h.v, h.front, h.t, h.normal, o
             else:
-                prim, u, v, front = h.prim[keep], h.u[keep], h.v[keep], h.front[keep]
-            G = sc.tri_geometry[prim]                  # p0, e1, e2, tangent, bitangent, normal
-            pos = G[:, 0] + u[:, None] * G[:, 1] + v[:, None] * G[:, 2]
-            n_side = G[:, 5] * np.where(front, 1.0, -1.0)[:, None]
+                prim, u, v, front, t, nrm, oo = (h.prim[keep], h.u[keep], h.v[keep], h.front[keep],
+                                                 h.t[keep], h.normal[keep], o[keep])
+            # hit points along the rays: Embree's float32 distance puts them within ~1e-7·t
+            # of the plane, far inside the offset (tracer.epsilon) every ray leaves with
+            pos = oo + t[:, None] * d
+            n_side = np.where(front[:, None], nrm, -nrm)
             pd = sc.tri_scatter[prim]        # glossy read as diffuse-equivalent
             ks = sc.tri_specular_total[prim]
             dif = pd > 0

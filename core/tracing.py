@@ -36,12 +36,14 @@ class Hits:
     t     (N,) distance along the (unit) direction, m; inf for a miss
     u, v  (N,) barycentric coordinates of the hit (point = (1−u−v) p0 + u p1 + v p2)
     front (N,) bool: the ray arrived on the triangle's front side (against its normal)
+    normal (N, 3) the hit triangle's geometric unit normal (that of triangle 0 for a miss)
     """
 
-    __slots__ = ("prim", "t", "u", "v", "front")
+    __slots__ = ("prim", "t", "u", "v", "front", "normal")
 
-    def __init__(self, prim, t, u, v, front):
+    def __init__(self, prim, t, u, v, front, normal):
         self.prim, self.t, self.u, self.v, self.front = prim, t, u, v, front
+        self.normal = normal
 
     @property
     def hit(self) -> np.ndarray:
@@ -130,15 +132,16 @@ class Tracer:
         n = len(origins)
         if n == 0:
             e = np.zeros(0)
-            return Hits(np.zeros(0, np.int64), e, e, e, np.zeros(0, bool))
+            return Hits(np.zeros(0, np.int64), e, e, e, np.zeros(0, bool), np.zeros((0, 3)))
         r = self._run(origins, directions, output=1)
         prim = r["primID"].astype(np.int64)
         miss = prim < 0
         t = r["tfar"].astype(np.float64)
         t[miss] = np.inf
         p = np.where(miss, 0, prim)
-        front = np.einsum("ij,ij->i", directions, self.normal[p]) < 0
-        return Hits(prim, t, r["u"].astype(np.float64), r["v"].astype(np.float64), front)
+        nrm = self.normal[p]
+        front = np.einsum("ij,ij->i", directions, nrm) < 0
+        return Hits(prim, t, r["u"].astype(np.float64), r["v"].astype(np.float64), front, nrm)
 
     def occluded(self, origins, directions, distances) -> np.ndarray:
         """True where something lies within `distances` (m) along the rays."""

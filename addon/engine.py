@@ -16,7 +16,7 @@ Viewport (Rendered shading)
     scene), then the backward pass in stages: a `map` frame at ≤ 40 000 pixels, a full-
     resolution `map` frame, a 1-sample `gather` frame, then the adaptive loop
     (`Renderer.progressive`, 4 groups) until every pixel is under the target error or hits
-    the sample cap. A change or `free` interrupts it within one ray batch (2^16 rays).
+    the sample cap. A change or `free` interrupts it within one ray batch (2^15 rays).
 
 F12 (`render()`, also in --background)
     Exports the render depsgraph, bakes when the in-memory bake cache holds no bake of this
@@ -68,11 +68,11 @@ from .export import ExportError
 ENGINE_ID = "LUXMAP"
 MID_GREY = 0.18
 PREVIEW_PIXELS = 40_000          # the first viewport frame has at most this many pixels
-VIEWPORT_BATCH = 1 << 16         # rays per batch in the viewport: the interrupt latency
+VIEWPORT_BATCH = 1 << 15         # rays per batch in the viewport: the interrupt latency
 VIEWPORT_GROUPS = 4
 VIEWPORT_INITIAL_SPP = 8
 FINAL_GROUPS = 4
-FINAL_INITIAL_SPP = 32
+FINAL_INITIAL_SPP = 16
 # (name, channel ids): extra passes of the F12 render result
 PASSES = (("Luminance", "Y"), ("Illuminance", "E"), ("Error", "Y"), ("Samples", "N"))
 
@@ -224,15 +224,15 @@ class Interrupted(Exception):
 
 
 class InterruptibleRenderer(Renderer):
-    """core.render.Renderer that checks `interrupt()` before every ray batch."""
+    """core.render.Renderer that checks `interrupt()` before every ray batch, on the thread
+    that runs the render (Blender's test_break is never called from the ray threads)."""
 
     interrupt = None
 
-    def evaluate(self, *args, **kwargs):
+    def before_batch(self):
         f = self.interrupt
         if f is not None and f():
             raise Interrupted()
-        return super().evaluate(*args, **kwargs)
 
 
 def make_renderer(baked: Baked, interrupt=None) -> InterruptibleRenderer:

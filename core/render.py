@@ -38,7 +38,7 @@ from __future__ import annotations
 
 import math
 import time
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -64,18 +64,19 @@ class RenderSettings:
     groups: int = 4                     # independent randomisations G per pixel (≥ 2 for errors;
                                         # with pool_errors the stopping rule sees up to 9(G−1)
                                         # degrees of freedom; fewer groups keep more of QMC's gain)
-    initial_spp: int = 32               # first round (rounded to G · 2^k)
+    initial_spp: int = 16               # first round (rounded to G · 2^k)
     max_spp: int = 1024
     target_error: float | None = 0.02   # relative standard error per pixel; None: one round
     min_luminance_cdm2: float | None = None   # floor for the relative target (default: 1e-3 ×
                                               # the first round's mean luminance)
-    gather_rays_per_sample: int = 2     # K gather rays per camera sample (gather variant;
-                                        # on the office K = 1, 2, 4 need the same rays to
-                                        # 2 % within a few %, K = 8 25 % more)
+    gather_rays_per_sample: int = 4     # K gather rays per camera sample (gather variant); a
+                                        # power of 2 keeps the padded K·n-point sets balanced
     max_specular_depth: int = 8
     min_branch_weight: float = 0.01
+    padded_gather: bool = True          # the K·n gather rays of a pixel group: one 3-d Sobol set
+                                        # (office to 2 %: 1.3× fewer samples than 2 + 3K dims)
     pool_errors: bool = True            # error per pixel pooled over similar 3×3 neighbours
-    guide_bins: int = 16                # gather guiding (guiding.py): B×B cells per guide, 0 off
+    guide_bins: int = 0                 # gather guiding (guiding.py): B×B cells per guide, 0 off
     guide_tile_px: int = 32             # image tile one guide serves (larger for images over
                                         # 1024 such tiles, to bound the guides' memory)
     guide_uniform_fraction: float = 0.25
@@ -390,13 +391,33 @@ class Renderer:
         return math.pi * L.reshape(M, K).mean(1)
 
     # -- the adaptive image loop -----------------------------------------------------------
+    def before_batch(self):
+        """Called on the calling thread before every batch of camera samples starts; a
+        subclass raises here to interrupt (the worker threads never call back)."""
+
     def _map(self, fn, items):
-        """fn over items, in order; on `tracer.threads` threads when there is more than one."""
+        """fn over items, results in order; on `tracer.threads` threads when there is more
+        than one, with at most that many batches in flight."""
         workers = min(self.tracer.threads, len(items))
         if workers <= 1:
-            return [fn(x) for x in items]
+            out = []
+            for x in items:
+                self.before_batch()
+                out.append(fn(x))
+            return out
+        out = [None] * len(items)
         with ThreadPoolExecutor(workers) as pool:
-            return list(pool.map(fn, items))
+            running = {}
+            for i, x in enumerate(items):
+                if len(running) >= workers:
+                    done, _ = wait(running, return_when=FIRST_COMPLETED)
+                    for f in done:
+                        out[running.pop(f)] = f.result()
+                self.before_batch()
+                running[pool.submit(fn, x)] = i
+            for f, i in running.items():
+                out[i] = f.result()
+        return out
 
     def progressive(self, camera, settings: RenderSettings | None = None, cancel=None):
         """Yield a RenderResult after every round (first image, then refinements) until the
@@ -409,6 +430,15 @@ class Renderer:
         K = st.gather_rays_per_sample if st.variant == "gather" else 1
         seeds = [int(s) for s in np.random.SeedSequence([st.seed & 0xFFFFFFFF, 0x4E4D]).generate_state(G)]
         samplers = [make_sampler("sobol", D, s) for s in seeds] if st.sampler == "sobol" else None
+        padded = samplers is not None and st.variant == "gather" and st.padded_gather
+        if padded:
+            # All K·n gather rays of a pixel group from one 3-d Sobol set (sample i takes its
+            # points iK … iK+K−1), the pixel positions from another. Both from dimensions 0, 1
+            # would pair them by their shared digit structure (same generator matrices):
+            # at 4096 spp by the hot wall that cost 2.7× in error; the positions therefore
+            # come from dimensions 3, 4 of a 5-d set, whose matrices differ.
+            samplers = [(make_sampler("sobol", 5, s), make_sampler("sobol", 3, s ^ 0x5BD1E995))
+                        for s in seeds]
         S = np.zeros((G, P))                 # per-group sums of luminance samples
         have = np.zeros(P, np.int64)         # samples per group and pixel so far
         want = np.full(P, st.initial_spp // G, np.int64)   # ... after this round
@@ -436,7 +466,10 @@ class Renderer:
                 pix_k = todo[inv == k]
                 per_batch = max(1, st.batch // (add * K))
                 for g in range(G):
-                    if samplers is not None:
+                    if padded:
+                        bases[g, start, add] = (samplers[g][0].points(start, start + add)[:, 3:5],
+                                                samplers[g][1].points(start * K, (start + add) * K))
+                    elif samplers is not None:
                         bases[g, start, add] = samplers[g].points(start, start + add)   # (add, D)
                     for a in range(0, len(pix_k), per_batch):
                         jobs.append((g, start, add, pix_k[a:a + per_batch]))
@@ -444,7 +477,13 @@ class Renderer:
             def job(j, bases=bases):
                 g, start, add, pix = j
                 m = len(pix)
-                if samplers is not None:
+                if padded:
+                    shift = pixel_shifts(pix, 5, seeds[g])          # one shift for all K rays
+                    cam_pts, gather_pts = bases[g, start, add]
+                    Uc = (cam_pts[None, :, :] + shift[:, None, :2]) % 1.0              # (m, add, 2)
+                    Ug = (gather_pts.reshape(1, add, K, 3) + shift[:, None, None, 2:]) % 1.0
+                    U = np.concatenate([Uc, Ug.reshape(m, add, 3 * K)], axis=2).reshape(-1, D)
+                elif samplers is not None:
                     shift = pixel_shifts(pix, D, seeds[g])
                     U = ((bases[g, start, add][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
                 else:

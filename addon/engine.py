@@ -986,8 +986,9 @@ def render_final(engine, depsgraph):
     try:
         for res in renderer.progressive(camera, rs):
             last = res
-            _fill_result(result, res, ds)
-            engine.update_result(result)
+            if not bpy.app.background:          # nobody watches a headless render's rounds
+                _fill_result(result, res, ds)
+                engine.update_result(result)
             st = res.stats
             engine.update_progress(0.5 + 0.5 * float(st["converged_fraction"]))
             engine.update_stats("Luxmap", f"{rs.variant}: round {st['rounds']}, {st['mean_spp']:.0f} "
@@ -995,6 +996,8 @@ def render_final(engine, depsgraph):
                                           f"at ±{100 * rs.target_error:g} %")
     except Interrupted:
         cancelled = True
+    if last is not None and bpy.app.background:
+        _fill_result(result, last, ds)
     engine.end_result(result)
     LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
                         "baked": CACHE.bakes > bakes_before, "fingerprint": rex.fingerprint,

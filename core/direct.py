@@ -41,7 +41,12 @@ class DirectLighting:
     def __init__(self, scene, tracer, mirror_images: bool = True):
         self.scene = scene
         self.tracer = tracer
-        self.has_glass = bool(np.any(scene.mat_clear_glass[scene.material_index]))
+        glass = scene.mat_clear_glass[scene.material_index]
+        self.has_glass = bool(np.any(glass))
+        if self.has_glass:       # box around all glass, padded by the ray offset
+            gv = scene.triangle_vertices[glass].reshape(-1, 3)
+            pad = 4 * tracer.epsilon
+            self._glass_box = (gv.min(0) - pad, gv.max(0) + pad)
         images, covered = image_sources(scene) if mirror_images else ([], [np.zeros(scene.n_triangles, bool)
                                                                              for _ in scene.lights])
         #: real lights first, then the image sources of planar mirrors (mirrors.py)
@@ -56,12 +61,28 @@ class DirectLighting:
         occluded = self.tracer.occluded(origins, directions, distances)
         T = (~occluded).astype(np.float64)
         if self.has_glass and occluded.any():
-            # only the occluded rays (any-hit queries are ~4x faster than closest hits) are
-            # followed through glass, layer by layer
+            # only the occluded rays (any-hit queries are ~4x faster than closest hits) whose
+            # segment meets the box around the glass are followed through it, layer by layer
             idx = np.flatnonzero(occluded)
+            idx = idx[self._segments_meet_glass_box(origins[idx], directions[idx],
+                                                    np.asarray(distances)[idx])]
+            if len(idx) == 0:
+                return T
             Tg, blocker, _ = self.through_glass(origins[idx], directions[idx], np.asarray(distances)[idx])
             T[idx] = np.where(blocker < 0, Tg, 0.0)
         return T
+
+    def _segments_meet_glass_box(self, origins, directions, distances) -> np.ndarray:
+        """Slab test: which segments (origin + t·direction, 0 ≤ t ≤ distance) meet the box
+        around the scene's glass (a segment that misses it is blocked by something opaque)."""
+        lo, hi = self._glass_box
+        with np.errstate(divide="ignore", invalid="ignore"):
+            inv = 1.0 / directions
+            t0 = (lo - origins) * inv
+            t1 = (hi - origins) * inv
+        near = np.nan_to_num(np.minimum(t0, t1), nan=-np.inf).max(1)
+        far = np.nan_to_num(np.maximum(t0, t1), nan=np.inf).min(1)
+        return (near <= far) & (far >= 0) & (near <= distances)
 
     def through_glass(self, origins, directions, distances):
         """Follow rays through clear glass up to `distances` (m).

@@ -170,7 +170,10 @@ class DirectLighting:
             to_light = light.position[None, :] - points
             facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
             r2 = np.einsum("ij,ij->i", to_light, to_light)
-            idx = np.flatnonzero((facing > 0) & (r2 > 1e-24))
+            ok = (facing > 0) & (r2 > 1e-24)
+            if light.kind == "spot":         # and, for a spot, the points inside its cone
+                ok &= -np.einsum("ij,j->i", to_light, light.direction) > light.cos_half_angle * np.sqrt(r2)
+            idx = np.flatnonzero(ok)
             if len(idx) == 0:
                 return out
             ri = np.sqrt(r2[idx])

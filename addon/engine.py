@@ -21,11 +21,12 @@ Viewport (Rendered shading)
 F12 (`render()`, also in --background)
     Exports the render depsgraph, bakes when the in-memory bake cache holds no bake of this
     exact scene and these bake settings, renders the scene camera with the engine settings
-    (adaptive, 4 groups) and writes after every round: Combined (what the display mode
-    shows, scene-linear), Luminance.Y (cd/m²), Illuminance.E (lx on the first diffuse
-    surface; 0 where the pixel sees none), Error.Y (standard error of the luminance, cd/m²,
-    from the groups: the backward pass only, the map's own noise is not in it) and
-    Samples.N (samples per pixel). With `image_settings.media_type = 'MULTI_LAYER_IMAGE'`
+    (adaptive, 4 groups) and writes after every round (headless: once, at the end):
+    Combined (what the display mode shows, scene-linear), Luminance.Y (cd/m²),
+    Illuminance.E (lx on the first diffuse surface; 0 where the pixel sees none), Error.Y
+    (standard error of the luminance, cd/m², from the groups pooled over similar
+    neighbours: the backward pass only, the map's own noise is not in it) and Samples.N
+    (samples per pixel). With `image_settings.media_type = 'MULTI_LAYER_IMAGE'`
     Blender saves all of them to one multilayer EXR.
 
 Bakes: the engine bakes by itself, with the scene's Luxmap bake settings, and keeps the

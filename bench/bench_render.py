@@ -6,11 +6,13 @@ Run: .venv/bin/python bench/bench_render.py [--quick]
 Writes bench/out/render_bench.json. The office file has no camera: one is added (a view
 from the door corner towards the window and the desk).
 
-Measured here (2 cores shared with other jobs, load ~2.5; bake 2^20 photons 9.2 s, cached):
-map 1 spp 0.25 s; map 4 spp 0.96 s; map adaptive 2 % 10.3 s (41 spp); gather 1 spp 0.80 s;
-gather first adaptive round (8 spp) 6.7 s; F12 gather 2 % 131 s (151 spp, all converged);
-viewport first image after a camera move 38 ms (214x120 map), full-resolution map 0.31 s;
-backward pass 1.6-2.05 Mrays/s = 34 % of bare embreex (6.0 Mrays/s).
+Measured here (idle 2-core machine; bake 2^20 photons 8.3 s, cached): map 1 spp 0.23 s;
+map 4 spp 0.49 s; map adaptive 2 % 2.9 s (18 spp); gather 1 spp 0.61 s (K = 4); gather
+first adaptive round (8 spp) 4.6 s; F12 gather 2 % 29.1 s (51 spp, all converged; the core
+loop alone 28.8 s); viewport first image after a camera move 39 ms (214x120 map),
+full-resolution map 0.23 s; backward pass 3.1-4.0 Mrays/s = 37 % of bare embreex
+(10.9 Mrays/s, 2 threads). Dense scene (office + a 102k-triangle sphere, 200k map
+elements): bake 9.7 s, map 1 spp 0.22 s, gather 1 spp 0.59 s, gather to 2 % 37.2 s (67 spp).
 """
 
 from __future__ import annotations
@@ -88,7 +90,7 @@ def main():
     one = dict(groups=1, initial_spp=1, target_error=None)
     frame("map, 1 spp", RenderSettings(variant="map", **one))
     frame("map, 4 spp", RenderSettings(variant="map", groups=1, initial_spp=4, target_error=None))
-    frame("map, adaptive 2 % (8 groups)", RenderSettings(variant="map", max_spp=256), repeat=1)
+    frame("map, adaptive 2 % (4 groups)", RenderSettings(variant="map", max_spp=256), repeat=1)
     frame("gather, 1 spp", RenderSettings(variant="gather", **one))
     frame("gather, first adaptive round (8 spp)",
           RenderSettings(variant="gather", groups=8, initial_spp=8, target_error=None), repeat=1)
@@ -149,14 +151,49 @@ def main():
     best = max(row["rays_per_s"] for row in rows)
     print(f"backward pass at its best {best / 1e6:.2f} Mrays/s = {100 * best / bare2:.0f} % of "
           f"bare embreex (2 threads); targets: map frame <= 0.5 s, 2 % gather <= 30 s")
+    dense = dense_scene(quick)
     os.makedirs(os.path.join(HERE, "out"), exist_ok=True)
     with open(os.path.join(HERE, "out", "render_bench.json"), "w") as f:
-        json.dump({"width": W, "height": H, "triangles": int(rex.scene.n_triangles),
+        json.dump({"dense_scene": dense, "width": W, "height": H, "triangles": int(rex.scene.n_triangles),
                    "export_s": t_export, "bake_s": t_bake, "rows": rows,
                    "viewport_first_image_s": first, "viewport_full_map_s": full_map,
                    "viewport_preview_size": preview[1:], "f12_s": t_f12,
                    "f12_stats": f12["stats"], "bare_embreex_rays_per_s": [bare1, bare2],
                    "quick": quick}, f, indent=1)
+
+
+def dense_scene(quick):
+    """The office with a ~100k-triangle sphere on the desk (a dense scanned or sculpted
+    object): export, bake and frame times through the same code path."""
+    bpy.ops.wm.open_mainfile(filepath=OFFICE)
+    sc = bpy.context.scene
+    sc.luxmap.photons = 1 << 18 if quick else 1 << 20
+    cam = sc.camera or ms.camera(sc, (0.4, 0.4, 1.6), (4.0, 3.6, 0.9), name="Bench Camera")
+    bpy.ops.mesh.primitive_uv_sphere_add(segments=320, ring_count=160, radius=0.25,
+                                         location=(3.0, 2.4, 1.02))
+    bpy.context.active_object.data.materials.append(ms.principled("Plaster", (0.7, 0.7, 0.7)))
+    dg = bpy.context.evaluated_depsgraph_get()
+    settings = engine.bake_settings(sc)
+    t_export, rex = timed(lambda: engine.export_for_render(dg, settings))
+    t_bake, baked = timed(lambda: engine.CACHE.get_or_bake(rex, settings))
+    r = engine.make_renderer(baked)
+    camera = engine.camera_from_object(cam.evaluated_get(dg), sc.render, W, H, rex.unit_scale)
+    out = {"triangles": int(rex.scene.n_triangles), "export_s": t_export, "bake_s": t_bake,
+           "map_elements": int(baked.result.illumination_map.n_elements)}
+    one = dict(groups=1, initial_spp=1, target_error=None)
+    out["map_1spp_s"], _ = timed(lambda: r.render(camera, RenderSettings(variant="map", **one)), 3)
+    out["gather_1spp_s"], _ = timed(lambda: r.render(camera, RenderSettings(variant="gather", **one)), 3)
+    if not quick:
+        out["gather_2pct_s"], res = timed(lambda: r.render(camera, RenderSettings(variant="gather")))
+        out["gather_2pct_spp"] = res.stats["mean_spp"]
+        out["gather_2pct_converged"] = res.stats["converged_fraction"]
+    print(f"\ndense scene: office + a sphere, {out['triangles']:,} triangles, "
+          f"{out['map_elements']:,} map elements: export {out['export_s']:.2f} s, "
+          f"bake {out['bake_s']:.1f} s; map 1 spp {out['map_1spp_s']:.3f} s, "
+          f"gather 1 spp {out['gather_1spp_s']:.3f} s" +
+          (f", gather to 2 % {out['gather_2pct_s']:.1f} s ({out['gather_2pct_spp']:.0f} spp)"
+           if "gather_2pct_s" in out else ""))
+    return out
 
 
 if __name__ == "__main__":

@@ -61,21 +61,33 @@ def timed(fn, repeat=1):
     return best, out
 
 
+class Office:
+    """The office sample opened, a camera added, exported and baked through the engine."""
+
+    def __init__(self, photons=None, add=None):
+        bpy.ops.wm.open_mainfile(filepath=OFFICE)
+        self.sc = sc = bpy.context.scene
+        sc.render.engine = "LUXMAP"
+        sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = W, H, 100
+        if photons:
+            sc.luxmap.photons = photons
+        self.cam = sc.camera or ms.camera(sc, (0.4, 0.4, 1.6), (4.0, 3.6, 0.9), name="Bench Camera")
+        if add is not None:
+            add()
+        dg = bpy.context.evaluated_depsgraph_get()
+        self.settings = engine.bake_settings(sc)
+        self.t_export, self.rex = timed(lambda: engine.export_for_render(dg, self.settings))
+        self.t_bake, self.baked = timed(lambda: engine.CACHE.get_or_bake(self.rex, self.settings))
+        self.renderer = engine.make_renderer(self.baked)
+        self.camera = engine.camera_from_object(self.cam.evaluated_get(dg), sc.render, W, H,
+                                                self.rex.unit_scale)
+
+
 def main():
     quick = "--quick" in sys.argv
-    bpy.ops.wm.open_mainfile(filepath=OFFICE)
-    sc = bpy.context.scene
-    sc.render.engine = "LUXMAP"
-    sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = W, H, 100
-    if quick:
-        sc.luxmap.photons = 1 << 18
-    cam = sc.camera or ms.camera(sc, (0.4, 0.4, 1.6), (4.0, 3.6, 0.9), name="Bench Camera")
-    dg = bpy.context.evaluated_depsgraph_get()
-    settings = engine.bake_settings(sc)
-    t_export, rex = timed(lambda: engine.export_for_render(dg, settings))
-    t_bake, baked = timed(lambda: engine.CACHE.get_or_bake(rex, settings))
-    r = engine.make_renderer(baked)
-    camera = engine.camera_from_object(cam.evaluated_get(dg), sc.render, W, H, rex.unit_scale)
+    office = Office(1 << 18 if quick else None)
+    sc, cam, settings, rex, baked = office.sc, office.cam, office.settings, office.rex, office.baked
+    t_export, t_bake, r, camera = office.t_export, office.t_bake, office.renderer, office.camera
     rows = []
 
     def frame(name, st, repeat=3):
@@ -165,21 +177,16 @@ def main():
 def dense_scene(quick):
     """The office with a ~100k-triangle sphere on the desk (a dense scanned or sculpted
     object): export, bake and frame times through the same code path."""
-    bpy.ops.wm.open_mainfile(filepath=OFFICE)
-    sc = bpy.context.scene
-    sc.luxmap.photons = 1 << 18 if quick else 1 << 20
-    cam = sc.camera or ms.camera(sc, (0.4, 0.4, 1.6), (4.0, 3.6, 0.9), name="Bench Camera")
-    bpy.ops.mesh.primitive_uv_sphere_add(segments=320, ring_count=160, radius=0.25,
-                                         location=(3.0, 2.4, 1.02))
-    bpy.context.active_object.data.materials.append(ms.principled("Plaster", (0.7, 0.7, 0.7)))
-    dg = bpy.context.evaluated_depsgraph_get()
-    settings = engine.bake_settings(sc)
-    t_export, rex = timed(lambda: engine.export_for_render(dg, settings))
-    t_bake, baked = timed(lambda: engine.CACHE.get_or_bake(rex, settings))
-    r = engine.make_renderer(baked)
-    camera = engine.camera_from_object(cam.evaluated_get(dg), sc.render, W, H, rex.unit_scale)
-    out = {"triangles": int(rex.scene.n_triangles), "export_s": t_export, "bake_s": t_bake,
-           "map_elements": int(baked.result.illumination_map.n_elements)}
+    def sphere():
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=320, ring_count=160, radius=0.25,
+                                             location=(3.0, 2.4, 1.02))
+        bpy.context.active_object.data.materials.append(ms.principled("Plaster", (0.7, 0.7, 0.7)))
+
+    office = Office(1 << 18 if quick else 1 << 20, add=sphere)
+    r, camera = office.renderer, office.camera
+    out = {"triangles": int(office.rex.scene.n_triangles), "export_s": office.t_export,
+           "bake_s": office.t_bake,
+           "map_elements": int(office.baked.result.illumination_map.n_elements)}
     one = dict(groups=1, initial_spp=1, target_error=None)
     out["map_1spp_s"], _ = timed(lambda: r.render(camera, RenderSettings(variant="map", **one)), 3)
     out["gather_1spp_s"], _ = timed(lambda: r.render(camera, RenderSettings(variant="gather", **one)), 3)

@@ -81,15 +81,6 @@ PASSES = (("Luminance", "Y"), ("Illuminance", "E"), ("Error", "Y"), ("Samples", 
 # -----------------------------------------------------------------------------------------
 # Export (main thread in the viewport, the render thread for F12)
 # -----------------------------------------------------------------------------------------
-class _NoStamp:
-    """export.py's face-id stamp, empty: the engine needs no way back to the original
-    faces, and stamping (writing attributes + re-evaluating) inside view_update would
-    trigger the next depsgraph update and, in F12, write to bpy.data from the render thread."""
-    names: list = []
-    starts = np.zeros(0, dtype=np.int64)
-    counts = np.zeros(0, dtype=np.int64)
-
-
 @dataclass
 class RenderExport:
     scene: Scene
@@ -131,9 +122,9 @@ def export_for_render(depsgraph, settings) -> RenderExport:
     scene = depsgraph.scene
     unit = unit_scale(scene)
     messages: list[str] = []
-    data = exportmod._collect(depsgraph, _NoStamp(), unit, messages,
-                              exportmod._RenderVisibility(scene))
-    tri_chunks, light_objs, light_rows, mat_infos = data[1], data[7], data[8], data[9]
+    data = exportmod.collect(depsgraph, unit, messages)
+    tri_chunks, light_objs, light_rows, mat_infos = (data.tri_chunks, data.light_objs,
+                                                     data.light_rows, data.mat_infos)
     V, F, mat_index = exportmod.check_and_join(scene, tri_chunks, light_objs, light_rows)
     try:
         mats = [Material(i.name, i.diffuse, i.specular, i.transmission, i.ior, i.rgb, i.thin,
@@ -151,7 +142,7 @@ def export_for_render(depsgraph, settings) -> RenderExport:
     for row in light_rows:
         if row.get("skipped"):
             messages.append(f"Light {row['name']!r}: {row['reason']}")
-    return RenderExport(cs, scene_fingerprint(cs, settings), exportmod._dedupe(messages), unit,
+    return RenderExport(cs, scene_fingerprint(cs, settings), exportmod.dedupe(messages), unit,
                         time.perf_counter() - t0)
 
 

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -315,7 +316,7 @@ def export_scene(context, depsgraph=None) -> Export:
     with FaceIdStamp() as stamp:
         dg = context.evaluated_depsgraph_get() if depsgraph is None else depsgraph
         dg.update()
-        data = _collect(dg, stamp, unit, messages, render_hidden)
+        data = collect(dg, unit, messages, render_hidden, stamp)
     t1 = time.perf_counter()
 
     (targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area, surfaces,
@@ -390,11 +391,12 @@ def export_scene(context, depsgraph=None) -> Export:
     t2 = time.perf_counter()
     return Export(cs, targets, tri_target, tri_face, tri_area, ctri_sensor, ctri_target,
                   ctri_face, ctri_area, SA, surfaces, light_rows,
-                  {i.name: i for i in mat_infos}, _dedupe(messages), unit,
+                  {i.name: i for i in mat_infos}, dedupe(messages), unit,
                   {"evaluate_and_read_s": t1 - t0, "build_scene_s": t2 - t1, "export_s": t2 - t0})
 
 
-def _dedupe(msgs):
+def dedupe(msgs):
+    """Messages in order, each once."""
     seen, out = set(), []
     for m in msgs:
         if m not in seen:
@@ -403,7 +405,40 @@ def _dedupe(msgs):
     return out
 
 
-def _collect(dg, stamp: FaceIdStamp, unit: float, messages: list, render_hidden):
+class Collected(NamedTuple):
+    """What `collect` gathers from an evaluated depsgraph (lengths in metres)."""
+    targets: list
+    tri_chunks: list        # per instance: (triangles (n,3,3), material ids, …, target, face)
+    calc_chunks: list
+    sensor_pos: list
+    sensor_nrm: list
+    sensor_area: list
+    surfaces: list
+    light_objs: list        # core lights
+    light_rows: list        # per Blender light: name, kind, flux or why it was skipped
+    mat_infos: list         # materials.MaterialInfo per material id
+    skipped_hidden: int     # instances disabled for rendering
+
+
+class _NoStamp:
+    """An empty face-id stamp: no way back to the original faces. What the render engine
+    needs: stamping (writing attributes + re-evaluating) inside view_update would trigger
+    the next depsgraph update and, in F12, write to bpy.data from the render thread."""
+    names: list = []
+    starts = np.zeros(0, dtype=np.int64)
+    counts = np.zeros(0, dtype=np.int64)
+
+
+def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> Collected:
+    """Triangles, sensors, lights and materials of every instance of the evaluated
+    depsgraph `dg` that renders, by export's rules (modifiers, instances, unit scale,
+    glass on open meshes as thin panes). With a `FaceIdStamp` each triangle also knows
+    its original face (the bake's write-back); without, it does not (the render engine).
+    Messages for the user are appended to `messages`."""
+    if render_hidden is None:
+        render_hidden = _RenderVisibility(dg.scene)
+    if stamp is None:
+        stamp = _NoStamp()
     targets: list[Target] = []
     target_index: dict = {}
     tri_chunks, calc_chunks = [], []
@@ -624,5 +659,5 @@ def _collect(dg, stamp: FaceIdStamp, unit: float, messages: list, render_hidden)
         keep = tsens >= 0
         calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep]))
 
-    return (targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area, surfaces,
-            light_objs, light_rows, mat_infos, skipped_hidden)
+    return Collected(targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area,
+                     surfaces, light_objs, light_rows, mat_infos, skipped_hidden)

@@ -13,11 +13,15 @@ specular tree, followed deterministically (both glass branches, weighted by Fres
 Russian roulette (pseudo-random, unbiased). Rays leaving the scene see the environment
 (an `EnvironmentMap`) or a constant background luminance.
 
-QMC dimension layout per camera sample: 0, 1 position inside the pixel; then for each of
-its K gather rays (`gather_rays_per_sample`, which share the camera ray and its direct
-light): 2 coordinates for the direction and 1 for the glass choices along the gather ray's
-own specular chain (reused by renormalisation), so D = 2 + 3K. Every pixel uses the same
-scrambled Sobol points under a pixel-own Cranley–Patterson rotation. The pixel filter is a box.
+QMC layout per camera sample: 2 coordinates for the position inside the pixel; then for
+each of its K gather rays (`gather_rays_per_sample`, default 4, which share the camera ray
+and its direct light): 2 for the direction and 1 for the glass choices along the gather
+ray's own specular chain (reused by renormalisation), D = 2 + 3K in all. By default
+(`padded_gather`) the K·n gather rays of a pixel group are the consecutive points of one
+3-d Sobol set (sample i takes points iK … iK+K−1) and the positions come from another set,
+so the pixel's gather rays are stratified as one set; otherwise all D come from one
+D-dimensional sequence. Every pixel uses the same scrambled points under a pixel-own
+Cranley–Patterson rotation (one shift for all K rays). The pixel filter is a box.
 
 Adaptive loop: G independent randomisations (scramble + shifts) per pixel give its standard
 error; it is pooled over the pixel's similar 3×3 neighbours (`pooled_standard_error`), so

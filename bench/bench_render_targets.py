@@ -8,7 +8,7 @@ Run: .venv/bin/python bench/bench_render_targets.py [--width 320] [--plot-only]
 
 Measured here (idle, 320x180, bake 2^20 photons): Sobol 2.9 / 4.7 / 9.1 / 20.9 s to 8 / 4 /
 2 / 1 % (16 / 26 / 54 / 146 spp); pseudo-random 3.6 / 7.6 / 21.7 / 74.5 s (18 / 41 / 146 /
-566 spp). Halving the target costs Sobol ~2.2x the time, random ~3x (Monte Carlo: 4x).
+566 spp). Halving the target costs Sobol 2.1-2.7x the samples, random 3.6-3.9x (MC: 4x).
 """
 
 from __future__ import annotations

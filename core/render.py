@@ -28,9 +28,10 @@ error; it is pooled over the pixel's similar 3×3 neighbours (`pooled_standard_e
 that stopping sees up to 9(G−1) degrees of freedom while G stays small (each group keeps more
 points, which is where QMC gains). After each round a pixel over target × luminance asks for
 the samples a 1/√n error would need (`next_sample_counts`, at most 4× per round) on a ladder
-of ≈ √2 steps, until `max_spp`. From the second round on, gather rays follow guides learned
-from the earlier rounds (guiding.py; unbiased, 1/p weights): where the indirect light comes
-from a small bright patch they need ~2× fewer samples.
+of ≈ √2 steps, until `max_spp`. With `guide_bins` > 0 (off by default), gather rays from
+the second round on follow guides learned from the earlier rounds (guiding.py; unbiased,
+1/p weights): in a room lit by a small bright patch they need 0.63–0.77× the samples, on
+the office the same number at ~18 % more time per sample (QMC pays for the guides' edges).
 
 The scene's environment (sky) lights the map through its photons and is seen by every
 camera, specular and gather ray that leaves the scene. Known limits: glossy BRDFs are

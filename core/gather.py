@@ -139,8 +139,8 @@ class Gatherer:
             U = (base[None, :, :] + shift[:, None, :]) % 1.0            # (m, G, 3)
             m = b - a
             nn = np.repeat(normals[a:b], n_rays, axis=0)
-            local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel())
-            dirs = to_world(local, nn)
+            local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, n_rays, 3)
+            dirs = to_world(local, normals[a:b]).reshape(m * n_rays, 3)   # one frame per point
             orig = np.repeat(points[a:b], n_rays, axis=0)
             orig = self.tracer.offset_origins(orig, dirs, normals=nn)
             Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel())

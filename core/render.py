@@ -52,7 +52,7 @@ from .direct import DirectLighting
 from .gather import Gatherer
 from .guiding import GatherGuide
 from .optics import ggx_brdf, ggx_sample, interface, reflect
-from .sampling import make_sampler, orthonormal_basis, to_world
+from .sampling import cosine_hemisphere, make_sampler, to_world
 from .tracing import Tracer
 
 VARIANTS = ("preview", "map", "gather")
@@ -383,15 +383,10 @@ class Renderer:
             keys = np.repeat(keys, K)
             if guide.ready:
                 u1, u2, weight = guide.warp(keys, u1, u2)
-        # cosine-distributed directions (sampling.cosine_hemisphere), the frame built once
-        # per point for its K rays; they leave the surface on the normal's side
-        t, b = orthonormal_basis(normals)
-        r = np.sqrt(u1).reshape(M, K, 1)
-        phi = (2.0 * np.pi) * u2.reshape(M, K, 1)
-        z = np.sqrt(np.maximum(0.0, 1.0 - u1)).reshape(M, K, 1)
-        dirs = (r * np.cos(phi) * t[:, None, :] + r * np.sin(phi) * b[:, None, :]
-                + z * normals[:, None, :]).reshape(M * K, 3)
-        orig = (points + self.tracer.epsilon * normals)[:, None, :].repeat(K, axis=1).reshape(M * K, 3)
+        # K cosine-distributed rays per point, its frame and its offset origin built once
+        # (the rays leave on the normal's side)
+        dirs = to_world(cosine_hemisphere(u1, u2).reshape(M, K, 3), normals).reshape(M * K, 3)
+        orig = np.repeat(self.tracer.offset_origins(points, normals, normals=normals), K, axis=0)
         e = np.clip(c[:, 2], 0.0, np.nextafter(1.0, 0.0))
         L = self.gatherer.outgoing_luminance(orig, dirs, self.secondary_lx, e)
         if guide is not None:

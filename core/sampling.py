@@ -125,8 +125,12 @@ def orthonormal_basis(n: np.ndarray):
 
 
 def to_world(local: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Local directions (N, 3) about unit normals n (N, 3) in world space; or (N, K, 3):
+    K directions per normal, its frame built once."""
     t, b = orthonormal_basis(n)
-    return local[:, :1] * t + local[:, 1:2] * b + local[:, 2:3] * n
+    if local.ndim == 3:
+        t, b, n = t[:, None, :], b[:, None, :], n[:, None, :]
+    return local[..., :1] * t + local[..., 1:2] * b + local[..., 2:3] * n
 
 
 def triangle_points(u1: np.ndarray, u2: np.ndarray):

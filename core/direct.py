@@ -171,8 +171,9 @@ class DirectLighting:
             facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
             r2 = np.einsum("ij,ij->i", to_light, to_light)
             ok = (facing > 0) & (r2 > 1e-24)
-            if light.kind == "spot":         # and, for a spot, the points inside its cone
-                ok &= -np.einsum("ij,j->i", to_light, light.direction) > light.cos_half_angle * np.sqrt(r2)
+            reach = light.may_reach(to_light, r2)     # e.g. a spot's cone
+            if reach is not None:
+                ok &= reach
             idx = np.flatnonzero(ok)
             if len(idx) == 0:
                 return out

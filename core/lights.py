@@ -56,6 +56,12 @@ class _AtPosition:
         """(unit directions from points toward the light (N,3), distances (N,) m)."""
         return _toward_position(self.position, points)
 
+    def may_reach(self, to_light, r2):
+        """Where the light can shine on points, from the (unnormalised) vectors points →
+        light (N,3) and their squared lengths r2 (m²): False where its intensity is surely
+        0, so callers skip those points before normalising; None: anywhere (the default)."""
+        return None
+
 
 def _intensity_cd(value, what: str) -> float:
     v = float(value)
@@ -137,6 +143,10 @@ class SpotLight(_AtPosition):
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
         return self.intensity_cd * self.profile(np.einsum("ij,j->i", directions, self.direction))
+
+    def may_reach(self, to_light, r2):
+        """Inside the cone only (the profile is 0 at and beyond cos θ = cos(cone/2))."""
+        return -np.einsum("ij,j->i", to_light, self.direction) > self.cos_half_angle * np.sqrt(r2)
 
     @property
     def flux_lm(self) -> float:

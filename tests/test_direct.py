@@ -190,3 +190,16 @@ def test_thin_pane_transmits_the_two_interface_series_straight_through():
     F = fresnel_unpolarised(cos, 1.0, 1.5)
     np.testing.assert_allclose(E, 1000 * cos / r ** 2 * 0.9 * (1 - F) / (1 + F), rtol=1e-9)
     assert abs((1 - 0.04) / (1 + 0.04) - 0.923077) < 1e-6     # 92.3 % at normal incidence
+
+
+def test_a_spot_skips_only_points_it_cannot_light():
+    # may_reach lets the direct term drop points before normalising: it must never drop
+    # one the spot's intensity reaches, and drop those outside the cone
+    spot = SpotLight([0.0, 0.0, 3.0], [0.2, 0.0, -1.0], 1000.0, cone_angle_deg=70.0, blend=0.3)
+    pts = np.random.default_rng(4).uniform(-6, 6, (20000, 3))
+    to_light = spot.position[None, :] - pts
+    r2 = np.einsum("ij,ij->i", to_light, to_light)
+    reach = spot.may_reach(to_light, r2)
+    I = spot.intensity(-to_light / np.sqrt(r2)[:, None])
+    assert np.all(I[~reach] == 0)
+    assert 0.05 < reach.mean() < 0.5 and np.all(I[reach] >= 0)

@@ -79,8 +79,13 @@ class Office:
         self.t_export, self.rex = timed(lambda: engine.export_for_render(dg, self.settings))
         self.t_bake, self.baked = timed(lambda: engine.CACHE.get_or_bake(self.rex, self.settings))
         self.renderer = engine.make_renderer(self.baked)
-        self.camera = engine.camera_from_object(self.cam.evaluated_get(dg), sc.render, W, H,
-                                                self.rex.unit_scale)
+        self.camera = self.camera_at(W, H)
+
+    def camera_at(self, width, height):
+        """The bench camera as core.camera.Camera at width × height pixels."""
+        dg = bpy.context.evaluated_depsgraph_get()
+        return engine.camera_from_object(self.cam.evaluated_get(dg), self.sc.render, width, height,
+                                         self.rex.unit_scale)
 
 
 def main():

@@ -36,8 +36,7 @@ def main():
     width = int(sys.argv[sys.argv.index("--width") + 1]) if "--width" in sys.argv else 320
     height = width * 9 // 16
     office = br.Office()
-    cam = br.engine.camera_from_object(office.cam.evaluated_get(br.bpy.context.evaluated_depsgraph_get()),
-                                       office.sc.render, width, height, office.rex.unit_scale)
+    cam = office.camera_at(width, height)
     rows = []
     for sampler in ("sobol", "random"):
         for target in TARGETS:

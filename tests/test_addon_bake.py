@@ -1,6 +1,5 @@
 """Real bakes through the add-on (operator, CLI command, python -m entry) against the core."""
 
-import importlib
 import json
 import os
 import subprocess
@@ -12,17 +11,14 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-bake = importlib.import_module(lux.__name__ + ".addon.bake")
-cli = importlib.import_module(lux.__name__ + ".addon.cli")
-writeback = importlib.import_module(lux.__name__ + ".addon.writeback")
-simulation = importlib.import_module(lux.__name__ + ".core.simulation")
-core_scene = importlib.import_module(lux.__name__ + ".core.scene")
-core_lights = importlib.import_module(lux.__name__ + ".core.lights")
+bake = luxmap_module("addon.bake")
+cli = luxmap_module("addon.cli")
+writeback = luxmap_module("addon.writeback")
+simulation = luxmap_module("core.simulation")
+core_scene = luxmap_module("core.scene")
+core_lights = luxmap_module("core.lights")
 
 FAST = {"photons": 1 << 14, "gather_rays": 128}
 REFERENCE = os.path.join(ROOT, "tests", "reference", "cube_150.json")

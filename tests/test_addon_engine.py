@@ -6,10 +6,8 @@ Like the other add-on tests this runs in the pytest process's one bpy session (t
 registered from this checkout by make_samples.ensure_luxmap) and resets the file per test.
 """
 
-import importlib
 import math
 import os
-import sys
 import time
 from types import SimpleNamespace
 
@@ -19,17 +17,14 @@ import pytest
 bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-engine = importlib.import_module(lux.__name__ + ".addon.engine")
-core_scene = importlib.import_module(lux.__name__ + ".core.scene")
-core_lights = importlib.import_module(lux.__name__ + ".core.lights")
-simulation = importlib.import_module(lux.__name__ + ".core.simulation")
-falsecolor = importlib.import_module(lux.__name__ + ".core.falsecolor")
-render_mod = importlib.import_module(lux.__name__ + ".core.render")
+engine = luxmap_module("addon.engine")
+core_scene = luxmap_module("core.scene")
+core_lights = luxmap_module("core.lights")
+simulation = luxmap_module("core.simulation")
+falsecolor = luxmap_module("core.falsecolor")
+render_mod = luxmap_module("core.render")
 
 CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
 RHO = 2.0 / 3.0

@@ -1,23 +1,17 @@
 """Export of the evaluated Blender scene (addon/export.py) with the bpy module."""
 
-import importlib
 import math
-import os
-import sys
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-export = importlib.import_module(lux.__name__ + ".addon.export")
-materials = importlib.import_module(lux.__name__ + ".addon.materials")
-convert = importlib.import_module(lux.__name__ + ".addon.convert")
+export = luxmap_module("addon.export")
+materials = luxmap_module("addon.materials")
+convert = luxmap_module("addon.convert")
 
 
 def cube_object(name, size=1.0, location=(0, 0, 0), collection=None, mats=()):

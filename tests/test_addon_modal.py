@@ -2,9 +2,6 @@
 progress on timer events, Esc cancels and changes nothing. Background mode has no event
 loop, so the operator's methods are driven here with stand-in window-manager events."""
 
-import importlib
-import os
-import sys
 import time
 from types import SimpleNamespace
 
@@ -13,13 +10,10 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-operators = importlib.import_module(lux.__name__ + ".addon.operators")
-writeback = importlib.import_module(lux.__name__ + ".addon.writeback")
+operators = luxmap_module("addon.operators")
+writeback = luxmap_module("addon.writeback")
 OP = operators.LUXMAP_OT_bake
 
 

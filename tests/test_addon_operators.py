@@ -1,21 +1,15 @@
 """The helper operators: calculation grid, CSV export, recolour, clear."""
 
 import csv
-import importlib
-import os
-import sys
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-writeback = importlib.import_module(lux.__name__ + ".addon.writeback")
+writeback = luxmap_module("addon.writeback")
 
 
 def test_grid_bake_csv_recolour_clear(tmp_path):

@@ -1,10 +1,7 @@
 """Photometric File lights (IES / EULUMDAT) through the add-on: export, aiming, panel, bake."""
 
-import importlib
 import json
 import math
-import os
-import sys
 from types import SimpleNamespace
 
 import numpy as np
@@ -12,18 +9,15 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 from tests.test_photometry import ies_text, ldt_text  # noqa: E402
 
-lux = ms.ensure_luxmap()
-export = importlib.import_module(lux.__name__ + ".addon.export")
-lightconv = importlib.import_module(lux.__name__ + ".addon.lights")
-ui = importlib.import_module(lux.__name__ + ".addon.ui")
-bake = importlib.import_module(lux.__name__ + ".addon.bake")
-writeback = importlib.import_module(lux.__name__ + ".addon.writeback")
-photometry = importlib.import_module(lux.__name__ + ".core.photometry")
+export = luxmap_module("addon.export")
+lightconv = luxmap_module("addon.lights")
+ui = luxmap_module("addon.ui")
+bake = luxmap_module("addon.bake")
+writeback = luxmap_module("addon.writeback")
+photometry = luxmap_module("core.photometry")
 
 GAMMA = np.arange(0.0, 90.01, 10.0)
 HORIZ = list(np.arange(0.0, 360.01, 30.0))

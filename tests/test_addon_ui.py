@@ -3,23 +3,17 @@
 Background mode has no UI, so each panel's draw() runs against a recording layout that
 checks every property it shows exists and every operator it offers is registered."""
 
-import importlib
-import os
-import sys
 from types import SimpleNamespace
 
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-ui = importlib.import_module(lux.__name__ + ".addon.ui")
-operators = importlib.import_module(lux.__name__ + ".addon.operators")
-bake = importlib.import_module(lux.__name__ + ".addon.bake")
+ui = luxmap_module("addon.ui")
+operators = luxmap_module("addon.operators")
+bake = luxmap_module("addon.bake")
 
 
 class Layout:

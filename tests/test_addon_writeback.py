@@ -1,24 +1,18 @@
 """Write-back of results onto the original meshes (addon/writeback.py), with fake results
 whose values are known functions of position, so the aggregation can be checked exactly."""
 
-import importlib
-import os
-import sys
 
 import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
-import make_samples as ms  # noqa: E402
+from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-lux = ms.ensure_luxmap()
-export = importlib.import_module(lux.__name__ + ".addon.export")
-writeback = importlib.import_module(lux.__name__ + ".addon.writeback")
-bake = importlib.import_module(lux.__name__ + ".addon.bake")
-falsecolor = importlib.import_module(lux.__name__ + ".core.falsecolor")
+export = luxmap_module("addon.export")
+writeback = luxmap_module("addon.writeback")
+bake = luxmap_module("addon.bake")
+falsecolor = luxmap_module("core.falsecolor")
 
 SETTINGS = {"photons": 1, "sampler": "sobol", "seed": 0, "side": "FRONT"}
 

@@ -8,6 +8,7 @@ import sys
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
+import bpy  # noqa: E402
 import make_samples as ms  # noqa: E402
 
 lux = ms.ensure_luxmap()
@@ -16,3 +17,35 @@ lux = ms.ensure_luxmap()
 def luxmap_module(name: str):
     """A module of the registered Luxmap package, e.g. "addon.export" or "core.render"."""
     return importlib.import_module(f"{lux.__name__}.{name}")
+
+
+class Layout:
+    """A stand-in for a panel's UILayout (background mode has none): records what draw()
+    shows and checks that every property it shows exists and every operator is registered."""
+
+    def __init__(self, log):
+        self.log = log
+        self.active = self.alert = self.enabled = True
+
+    def _child(self, *args, **kwargs):
+        return Layout(self.log)
+
+    row = column = box = split = grid_flow = column_flow = _child
+
+    def prop(self, data, name, **kwargs):
+        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
+        self.log.append(f"[{name}]")
+
+    def label(self, text="", **kwargs):
+        self.log.append(text)
+
+    def operator(self, idname, **kwargs):
+        mod, name = idname.split(".")
+        assert hasattr(bpy.types, f"{mod.upper()}_OT_{name}"), f"operator {idname} not registered"
+        self.log.append(f"<{idname}>")
+
+    def progress(self, factor=0.0, type="BAR", text=""):
+        self.log.append(f"progress {factor:.2f} {text}")
+
+    def separator(self, **kwargs):
+        pass

@@ -9,7 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
+from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 from tests.test_photometry import ies_text, ldt_text  # noqa: E402
 
 export = luxmap_module("addon.export")
@@ -122,29 +122,6 @@ def test_missing_or_bad_files_stop_the_export_with_the_reason(tmp_path):
     ob.data.luxmap.photometric_file = ""
     with pytest.raises(export.ExportError, match="no file chosen"):
         export.export_scene(bpy.context)
-
-
-class Layout:
-    """Records what a panel draws; checks that every property it shows exists."""
-
-    def __init__(self, log):
-        self.log = log
-        self.active = self.alert = self.enabled = True
-
-    def _child(self, *args, **kwargs):
-        return Layout(self.log)
-
-    row = column = box = split = _child
-
-    def prop(self, data, name, **kwargs):
-        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
-        self.log.append(f"[{name}]")
-
-    def label(self, text="", **kwargs):
-        self.log.append(text)
-
-    def separator(self, **kwargs):
-        pass
 
 
 def light_panel(ob):

@@ -9,40 +9,11 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
+from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 
 ui = luxmap_module("addon.ui")
 operators = luxmap_module("addon.operators")
 bake = luxmap_module("addon.bake")
-
-
-class Layout:
-    def __init__(self, log):
-        self.log = log
-        self.active = self.alert = self.enabled = True
-
-    def _child(self, *args, **kwargs):
-        return Layout(self.log)
-
-    row = column = box = split = grid_flow = column_flow = _child
-
-    def prop(self, data, name, **kwargs):
-        assert name in data.bl_rna.properties, f"{type(data).__name__} has no property {name!r}"
-        self.log.append(f"[{name}]")
-
-    def label(self, text="", **kwargs):
-        self.log.append(text)
-
-    def operator(self, idname, **kwargs):
-        mod, name = idname.split(".")
-        assert hasattr(bpy.types, f"{mod.upper()}_OT_{name}"), f"operator {idname} not registered"
-        self.log.append(f"<{idname}>")
-
-    def progress(self, factor=0.0, type="BAR", text=""):
-        self.log.append(f"progress {factor:.2f} {text}")
-
-    def separator(self, **kwargs):
-        pass
 
 
 def draw_all(ob=None):

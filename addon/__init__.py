@@ -7,10 +7,10 @@
     writeback.py  results → FACE attributes, false colour, statistics, report
     properties.py / operators.py / ui.py   what Blender shows
     engine.py     the LUXMAP render engine: live viewport and F12 images in cd/m²
-    cli.py        `blender -b f.blend -c luxmap bake …` and `python -m addon.cli f.blend bake …`
+    cli.py        `blender -b f.blend -c luxmap bake …` and `python -m luxmap.addon.cli f.blend bake …`
 
-Nothing is imported at module level, so `python -m addon.cli` can load this package first
-and then re-import it as `luxmap.addon`.
+Nothing is imported at module level: the package imports without Blender (the core tests,
+the CLI parser), and `register()` pulls in the bpy parts.
 """
 
 _cli_handle = None

@@ -6,16 +6,15 @@ Inside Blender (the extension registers the command `luxmap`):
 
 With the bpy module, from the repository root (same arguments after the .blend file):
 
-    python -m addon.cli scene.blend bake --photons 2e6 --out report.json [--save]
+    python -m luxmap.addon.cli scene.blend bake --photons 2e6 --out report.json [--save]
 
 Both write the report (sensor values, Eavg/Emin/Emax/U0, timings, settings, version) as
 JSON, optionally CSV tables, print a short summary, and save the .blend with its results
 when asked. Exit status: 0 done, 1 the scene cannot be baked (the message says why),
 2 bad command line or file.
 
-This module imports only the standard library at module level: run as `python -m addon.cli`
-it first loads the repository as the package `luxmap` (so `addon` sits beside `core` as
-in the installed extension) and continues there.
+This module imports only the standard library at module level (bpy is imported when a
+command runs); `python -m luxmap.addon.cli` runs it from the installed package `luxmap`.
 """
 
 from __future__ import annotations
@@ -152,7 +151,7 @@ def _bake(args) -> int:
     import bpy
     from . import bake as bakemod
     from .export import ExportError
-    from .writeback import WritebackError, _json_default
+    from .writeback import WritebackError, json_default
 
     ctx = _context()
     if args.save and not bpy.data.filepath:
@@ -174,7 +173,7 @@ def _bake(args) -> int:
     except Exception as exc:                  # a core failure: the file was not changed
         print(f"{PROG}: error: bake failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    text = json.dumps(report, indent=1, default=_json_default)
+    text = json.dumps(report, indent=1, default=json_default)
     if args.out == "-":
         sys.stdout.write(text + "\n")
     elif args.out:
@@ -196,10 +195,10 @@ def _bake(args) -> int:
 
 # -- the bpy-module entry -------------------------------------------------------------
 def run_file(argv) -> int:
-    """`python -m addon.cli scene.blend COMMAND ...`: load the file, register, execute."""
+    """`python -m luxmap.addon.cli scene.blend COMMAND ...`: load the file, register, execute."""
     argv = list(argv)
     if not argv or argv[0] in ("-h", "--help"):
-        print(build_parser("python -m addon.cli FILE.blend").format_help(),
+        print(build_parser("python -m luxmap.addon.cli FILE.blend").format_help(),
               file=sys.stdout if argv else sys.stderr)
         return 0 if argv else 2
     path = argv.pop(0)
@@ -223,26 +222,8 @@ def run_file(argv) -> int:
     return execute(argv)
 
 
-def load_source_package(root=None, name: str = "luxmap"):
-    """Import the repository at `root` as the package `name` (as Blender would)."""
-    import importlib
-    import importlib.util
-    root = os.path.abspath(root or os.path.join(os.path.dirname(__file__), os.pardir))
-    if name in sys.modules:
-        return sys.modules[name]
-    spec = importlib.util.spec_from_file_location(name, os.path.join(root, "__init__.py"),
-                                                  submodule_search_locations=[root])
-    mod = importlib.util.module_from_spec(spec)
-    sys.modules[name] = mod
-    spec.loader.exec_module(mod)
-    return mod
-
-
 def _main():
-    load_source_package()
-    import importlib
-    cli = importlib.import_module("luxmap.addon.cli")
-    sys.exit(cli.run_file(sys.argv[1:]))
+    sys.exit(run_file(sys.argv[1:]))
 
 
 if __name__ == "__main__":

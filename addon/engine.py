@@ -57,10 +57,10 @@ import numpy as np
 
 import bpy
 
-from ..core import falsecolor
-from ..core.camera import Camera
-from ..core.render import Renderer, RenderSettings
-from ..core.scene import Material, Scene, SceneError
+from ..core.output import falsecolor
+from ..core.backward.camera import Camera
+from ..core.backward.render import Renderer, RenderSettings
+from ..core.scene.model import Material, Scene, SceneError
 from ..core.simulation import Cancelled, Simulation
 from . import bake as bakemod
 from . import export as exportmod

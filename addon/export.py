@@ -26,7 +26,7 @@ import numpy as np
 import bpy
 
 from .. import core
-from ..core.scene import Material, Scene, SceneError
+from ..core.scene.model import Material, Scene, SceneError
 from . import convert
 from . import lights as lightconv
 from . import materials as matconv
@@ -188,7 +188,7 @@ def scene_sky(scene, messages):
 def world_environment(scene):
     """The World background as a core EnvironmentMap (cd/m² = 683 × W/m²/sr × strength):
     an Environment Texture's image, or the uniform background colour. (env, notes)."""
-    from ..core.environment import EnvironmentMap
+    from ..core.scene.environment import EnvironmentMap
     world = scene.world
     if world is None:
         return None, ["Sky from World is on but the scene has no World: no sky"]
@@ -502,7 +502,7 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
             ph = lightconv.photometry(light)
             pos = M[:3, 3] * unit
             if ph.kind == "SUN":
-                lo = core.lights.SunLight(-M[:3, 2], ph.illuminance_lx, name=name)
+                lo = core.SunLight(-M[:3, 2], ph.illuminance_lx, name=name)
                 light_objs.append(lo)
                 light_rows.append({"name": name, "type": "SUN", "illuminance_lx": ph.illuminance_lx,
                                    "source": ph.source, "direction": lo.direction.tolist()})
@@ -523,10 +523,10 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
                     lo = lightconv.file_light(light, M, pos, name)
                 elif ph.kind == "SPOT":
                     axis = -M[:3, 2]
-                    lo = core.lights.SpotLight(pos, axis, ph.intensity_cd, ph.cone_angle_deg,
+                    lo = core.SpotLight(pos, axis, ph.intensity_cd, ph.cone_angle_deg,
                                                ph.blend, name=name)
                 else:
-                    lo = core.lights.PointLight(pos, ph.intensity_cd, name=name)
+                    lo = core.PointLight(pos, ph.intensity_cd, name=name)
             except ValueError as exc:
                 raise ExportError(f"Light {name!r}: {exc}") from exc
             light_objs.append(lo)

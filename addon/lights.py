@@ -3,7 +3,7 @@
 Point and spot lights become core PointLight / SpotLight. Each light may override Blender's
 power with an intensity in cd or a flux in lm (Light › Luxmap). Area lights (square,
 rectangle, disk, ellipse) become uniform Lambertian emitters of flux 683 lm/W × power
-(core.lights.area_light: a grid of cosine sources); sun lights become core SunLight with
+(core.area_light: a grid of cosine sources); sun lights become core SunLight with
 683 lx per W/m² of Blender's strength, along the light's −Z.
 
 Photometric File mode: the light's distribution is the maker's IES / EULUMDAT file
@@ -112,7 +112,7 @@ def area_lights(light, matrix_world, position, name: str):
     sx = float(light.size) * float(np.linalg.norm(ax))
     sy = float(light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size) * float(np.linalg.norm(ay))
     shape = "ellipse" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
-    return core.lights.area_light(position, -M[:3, 2], ax, sx, sy, ph.flux_lm, shape=shape, name=name)
+    return core.area_light(position, -M[:3, 2], ax, sx, sy, ph.flux_lm, shape=shape, name=name)
 
 
 def photometric_path(light) -> str:
@@ -127,7 +127,7 @@ def photometric_path(light) -> str:
 
 def load_file(path: str):
     """core Photometry of a file, re-read only when the file changes."""
-    from ..core import photometry as corephot
+    from ..core.scene import photometry as corephot
     try:
         st = os.stat(path)
         key = (path, st.st_mtime_ns, st.st_size)

@@ -230,7 +230,7 @@ def result_meshes():
 def recolor(scene) -> dict | None:
     """(Re)paint `luxmap_false_color` on every mesh holding results, from its attributes."""
     s = scene.luxmap
-    from ..core import falsecolor
+    from ..core.output import falsecolor
     meshes = result_meshes()
     if not meshes:
         return None
@@ -326,10 +326,10 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
 def store_report_text(report: dict):
     txt = bpy.data.texts.get(REPORT_TEXT) or bpy.data.texts.new(REPORT_TEXT)
     txt.clear()
-    txt.write(json.dumps(report, indent=1, default=_json_default))
+    txt.write(json.dumps(report, indent=1, default=json_default))
 
 
-def _json_default(o):
+def json_default(o):
     if isinstance(o, np.ndarray):
         return o.tolist()
     if isinstance(o, (np.floating, np.integer)):

@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
-from core.camera import Camera, look_at, pixel_grid  # noqa: E402
+from luxmap.core.backward.camera import Camera, look_at, pixel_grid  # noqa: E402
 
 
 def main():

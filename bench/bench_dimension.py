@@ -17,9 +17,9 @@ import numpy as np
 
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
-from core import Material, PointLight, Scene  # noqa: E402
-from core.photons import PhotonSettings  # noqa: E402
-from core.simulation import Settings, simulate  # noqa: E402
+from luxmap.core import Material, PointLight, Scene  # noqa: E402
+from luxmap.core.forward.photons import PhotonSettings  # noqa: E402
+from luxmap.core.simulation import Settings, simulate  # noqa: E402
 from tests.scenes import box_mesh  # noqa: E402
 
 

@@ -38,7 +38,7 @@ from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the scrip
 
 lux = ms.ensure_luxmap()
 engine = importlib.import_module(lux.__name__ + ".addon.engine")
-render_mod = importlib.import_module(lux.__name__ + ".core.render")
+render_mod = importlib.import_module(lux.__name__ + ".core.backward.render")
 RenderSettings = render_mod.RenderSettings
 
 W, H = 640, 360

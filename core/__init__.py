@@ -3,10 +3,36 @@
 A plain NumPy + embreex library (no bpy): scene data in, arrays out. Every module imports
 its siblings relatively so the package runs both in a venv and inside the Blender extension.
 Units: metres, candela (cd), lumen (lm), lux (lx), cd/m².
+
+Subpackages, lowest layer first (a module imports only its own subpackage or lower ones;
+tests/test_layout.py enforces it):
+
+    sampling/   QMC sequences, warps, frames, quadrature rules, estimates (mean ± error)
+    output/     EXR / PNG writers, false colour and legends
+    scene/      the scene description: geometry, materials and optics, light sources,
+                photometric files, sky / environment, mirror image sources, scene files
+    tracing/    Embree ray queries (the only embreex user) and analytic direct light
+    forward/    the forward pass: the adaptive illumination map and QMC photon tracing
+    backward/   the backward pass: sensor gathers, cameras, images
+    simulation  one bake: randomisations, stopping rule, split runs; __main__ the CLI
 """
 
 __version__ = "0.1.0"
 
-from .scene import Material, Scene, SceneError, SceneWarning  # noqa: F401
-from .lights import CosineLight, PointLight, SpotLight, SunLight, TabulatedLight, area_light  # noqa: F401
+from .scene.model import Material, Scene, SceneError, SceneWarning
+from .scene.lights import (CosineLight, Light, PointLight, SpotLight, SunLight, TabulatedLight,
+                           area_light)
+from .scene.io import load_scene, save_scene, scene_from_dict
+from .scene.environment import EnvironmentMap
+from .simulation import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate
+from .backward.camera import Camera, look_at
+from .backward.render import Renderer, RenderResult, RenderSettings
 
+__all__ = [
+    "__version__",
+    "Scene", "Material", "SceneError", "SceneWarning",
+    "Light", "PointLight", "SpotLight", "TabulatedLight", "CosineLight", "SunLight", "area_light",
+    "EnvironmentMap", "load_scene", "save_scene", "scene_from_dict",
+    "Settings", "Simulation", "Result", "simulate", "Cancelled", "save_part", "load_parts",
+    "Camera", "look_at", "Renderer", "RenderSettings", "RenderResult",
+]

@@ -1,4 +1,4 @@
-"""Command line: `python -m core run SCENE.json --photons N ...` (see README).
+"""Command line: `python -m luxmap.core run SCENE.json --photons N ...` (see README).
 
 Prints progress on long runs and a summary; writes per-sensor illuminance with standard
 errors, timings, rays, effective dimension, version and settings to --out, and the map to
@@ -15,8 +15,8 @@ import time
 import numpy as np
 
 from . import __version__
-from .scene import SceneError
-from .scene_file import load_scene
+from .scene.model import SceneError
+from .scene.io import load_scene
 from .simulation import Settings, Simulation, load_parts, save_part, simulate
 
 
@@ -28,7 +28,7 @@ def _count(text: str) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m core", description="Luxmap core: QMC photon "
+    p = argparse.ArgumentParser(prog="python -m luxmap.core", description="Luxmap core: QMC photon "
                                 "tracing into a per-triangle illumination map, with sensors.")
     p.add_argument("--version", action="version", version=f"luxmap {__version__}")
     sub = p.add_subparsers(dest="command", required=True)

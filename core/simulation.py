@@ -16,14 +16,14 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from . import __version__
-from .direct import DirectLighting, light_placement_warnings
-from .estimates import mean_and_stderr, relative_error
-from .gather import Gatherer, probe_surface
-from .illumination_map import IlluminationMap, RefinementSettings
-from .photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
-from .sampling import SAMPLERS, randomisation_seeds
-from .scene import SceneWarning
-from .tracing import Tracer
+from .tracing.direct import DirectLighting, light_placement_warnings
+from .sampling.estimates import mean_and_stderr, relative_error
+from .backward.gather import Gatherer, probe_surface
+from .forward.illumination_map import IlluminationMap, RefinementSettings
+from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
+from .sampling.sequences import SAMPLERS, randomisation_seeds
+from .scene.model import SceneWarning
+from .tracing.tracer import Tracer
 
 
 class Cancelled(Exception):

@@ -33,12 +33,7 @@ def ensure_luxmap():
     for name in ("luxmap", "bl_ext.user_default.luxmap"):
         if hasattr(bpy.types.Scene, "luxmap") and name in sys.modules:
             return sys.modules[name]
-    sys.path.insert(0, ROOT)
-    try:
-        from addon.cli import load_source_package
-    finally:
-        sys.path.remove(ROOT)
-    pkg = load_source_package(ROOT)
+    import luxmap as pkg                 # the installed package (pip install -e . of this checkout)
     if not hasattr(bpy.types.Scene, "luxmap"):
         pkg.register()
     return pkg

@@ -7,7 +7,7 @@ import os
 
 import numpy as np
 
-from core import Material, PointLight, Scene
+from luxmap.core import Material, PointLight, Scene
 
 CUBE_SIZE_M = 10.0
 CUBE_RHO = 2.0 / 3.0

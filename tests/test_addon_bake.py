@@ -17,8 +17,8 @@ bake = luxmap_module("addon.bake")
 cli = luxmap_module("addon.cli")
 writeback = luxmap_module("addon.writeback")
 simulation = luxmap_module("core.simulation")
-core_scene = luxmap_module("core.scene")
-core_lights = luxmap_module("core.lights")
+core_scene = luxmap_module("core.scene.model")
+core_lights = luxmap_module("core.scene.lights")
 
 FAST = {"photons": 1 << 14, "gather_rays": 128}
 REFERENCE = os.path.join(ROOT, "tests", "reference", "cube_150.json")
@@ -177,7 +177,7 @@ def test_python_entry_bakes_a_file_and_saves_results(tmp_path):
     fast_cube()
     bpy.ops.wm.save_as_mainfile(filepath=str(src))
     baked, report = tmp_path / "baked.blend", tmp_path / "report.json"
-    cmd = [sys.executable, "-m", "addon.cli", str(src), "bake", "--photons", "8192",
+    cmd = [sys.executable, "-m", "luxmap.addon.cli", str(src), "bake", "--photons", "8192",
            "--gather-rays", "32", "--save-as", str(baked), "--out", str(report)]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
@@ -197,7 +197,7 @@ def test_python_entry_bakes_a_file_and_saves_results(tmp_path):
     me.attributes[writeback.ATTR_E].data.foreach_get("value", second)
     assert not np.array_equal(first, second)
     # bad input: a clear message and a non-zero status
-    p = subprocess.run([sys.executable, "-m", "addon.cli", str(tmp_path / "missing.blend"), "bake"],
+    p = subprocess.run([sys.executable, "-m", "luxmap.addon.cli", str(tmp_path / "missing.blend"), "bake"],
                        cwd=ROOT, capture_output=True, text=True, timeout=120)
     assert p.returncode == 2 and "no such file" in p.stderr
 

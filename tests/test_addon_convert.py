@@ -1,25 +1,13 @@
 """Unit conventions of the add-on (addon/convert.py): no bpy needed."""
 
-import importlib.util
 import math
 import os
 import sys
 
 import pytest
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-
-
-def _convert():
-    # addon/convert.py is pure Python: load it on its own, without the package or bpy.
-    spec = importlib.util.spec_from_file_location("luxmap_convert_only",
-                                                  os.path.join(ROOT, "addon", "convert.py"))
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-conv = _convert()
+# addon/convert.py is pure Python: it imports without bpy.
+from luxmap.addon import convert as conv  # noqa: E402
 
 
 def test_luminance_is_rec709():
@@ -43,11 +31,7 @@ def test_watts_to_photometric_683_lm_per_watt():
 
 
 def test_spot_flux_per_candela_matches_core_profile():
-    sys.path.insert(0, ROOT)
-    try:
-        from core.lights import SpotLight
-    finally:
-        sys.path.remove(ROOT)
+    from luxmap.core.scene.lights import SpotLight
     for cone, blend in ((45.0, 0.15), (120.0, 0.3), (10.0, 0.0), (180.0, 1.0)):
         core_flux = SpotLight([0, 0, 0], [0, 0, -1], 1.0, cone, blend).flux_lm
         assert conv.spot_lumens_per_candela(cone, blend) == pytest.approx(core_flux, rel=1e-12)

@@ -20,11 +20,11 @@ from mathutils import Matrix, Vector  # noqa: E402
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
 engine = luxmap_module("addon.engine")
-core_scene = luxmap_module("core.scene")
-core_lights = luxmap_module("core.lights")
+core_scene = luxmap_module("core.scene.model")
+core_lights = luxmap_module("core.scene.lights")
 simulation = luxmap_module("core.simulation")
-falsecolor = luxmap_module("core.falsecolor")
-render_mod = luxmap_module("core.render")
+falsecolor = luxmap_module("core.output.falsecolor")
+render_mod = luxmap_module("core.backward.render")
 
 CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
 RHO = 2.0 / 3.0

@@ -322,7 +322,7 @@ def test_bad_scenes_give_clear_messages():
 
 def test_world_background_becomes_the_sky_when_asked():
     """World colour × strength at 683 lm/W lights an open plane with πL; off by default."""
-    from core.simulation import Settings, simulate
+    from luxmap.core.simulation import Settings, simulate
     scene = ms.reset()
     v, f = ms.grid((-5, -5, 0), (10, 0, 0), (0, 10, 0), 2, 2)
     ms.mesh_object("Ground", v, f, [ms.principled("grey", (0.5,) * 3)])

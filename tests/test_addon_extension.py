@@ -140,13 +140,9 @@ def test_installed_extension_bakes_the_cube_like_the_core(extension_zip, tmp_pat
     assert r["settings"]["photons"] == 16384
 
     # The same cube run by this checkout's core agrees within the standard errors.
-    sys.path.insert(0, ROOT)
-    try:
-        from core.lights import PointLight
-        from core.scene import Material, Scene
-        from core.simulation import Settings, simulate
-    finally:
-        sys.path.remove(ROOT)
+    from luxmap.core.scene.lights import PointLight
+    from luxmap.core.scene.model import Material, Scene
+    from luxmap.core.simulation import Settings, simulate
     ref = json.load(open(REFERENCE))["sensors"]
     V = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0],
                   [0, 0, 10], [10, 0, 10], [10, 10, 10], [0, 10, 10]], float)

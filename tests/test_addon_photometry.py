@@ -17,7 +17,7 @@ lightconv = luxmap_module("addon.lights")
 ui = luxmap_module("addon.ui")
 bake = luxmap_module("addon.bake")
 writeback = luxmap_module("addon.writeback")
-photometry = luxmap_module("core.photometry")
+photometry = luxmap_module("core.scene.photometry")
 
 GAMMA = np.arange(0.0, 90.01, 10.0)
 HORIZ = list(np.arange(0.0, 360.01, 30.0))

@@ -12,7 +12,7 @@ from tests.addon_session import luxmap_module, ms  # noqa: E402
 export = luxmap_module("addon.export")
 writeback = luxmap_module("addon.writeback")
 bake = luxmap_module("addon.bake")
-falsecolor = luxmap_module("core.falsecolor")
+falsecolor = luxmap_module("core.output.falsecolor")
 
 SETTINGS = {"photons": 1, "sampler": "sobol", "seed": 0, "side": "FRONT"}
 

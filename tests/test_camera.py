@@ -8,7 +8,7 @@ import textwrap
 import numpy as np
 import pytest
 
-from core.camera import Camera, look_at, pixel_grid
+from luxmap.core.backward.camera import Camera, look_at, pixel_grid
 
 
 def unit(v):

@@ -4,8 +4,8 @@ import math
 
 import numpy as np
 
-from core.estimates import l2_relative_error
-from core.simulation import Settings, simulate
+from luxmap.core.sampling.estimates import l2_relative_error
+from luxmap.core.simulation import Settings, simulate
 from tests.scenes import cube_reference, cube_scene
 
 

@@ -5,10 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from core import Material, PointLight, Scene, SpotLight, TabulatedLight
-from core.direct import DirectLighting
-from core.optics import fresnel_unpolarised
-from core.tracing import Tracer
+from luxmap.core import Material, PointLight, Scene, SpotLight, TabulatedLight
+from luxmap.core.tracing.direct import DirectLighting
+from luxmap.core.scene.optics import fresnel_unpolarised
+from luxmap.core.tracing.tracer import Tracer
 
 
 def plane_scene(lights, extra_V=None, extra_F=None, materials=None, mat_index=None):
@@ -123,7 +123,7 @@ def test_fresnel_limits():
 
 
 def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
-    from core import SunLight
+    from luxmap.core import SunLight
     from tests.scenes import box_mesh
     d = np.array([0.5, 0.0, -1.0]) / math.sqrt(1.25)
     sun = SunLight(d, 80000.0)
@@ -137,7 +137,7 @@ def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
     cos = -d[2]
     np.testing.assert_allclose(E, [80000 * cos, 80000 * cos, 0, 0, 80000 * cos], rtol=1e-12)
     # the map: the floor's direct flux = E⊥ cos θ × (floor area − box footprint − shadow)
-    from core.illumination_map import IlluminationMap
+    from luxmap.core.forward.illumination_map import IlluminationMap
     imap = IlluminationMap(sc).build(dl)
     floor = imap.leaf_tri < 2
     flux = (imap.direct_lx[floor, 0] * imap.leaf_area[floor]).sum()
@@ -156,7 +156,7 @@ def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
 def test_area_light_converges_to_the_rectangle_configuration_factor():
     """E below a corner of a uniform Lambertian rectangle = M·F (closed form); the cell grid
     converges as N⁻² toward it."""
-    from core import area_light
+    from luxmap.core import area_light
     a, b, c = 2.0, 1.0, 1.5
     A, B = a / c, b / c
     F = (A / math.sqrt(1 + A * A) * math.atan(B / math.sqrt(1 + A * A))

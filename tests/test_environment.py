@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import qmc
 
-from core.environment import EnvironmentMap, rotation_z
+from luxmap.core.scene.environment import EnvironmentMap, rotation_z
 
 
 def row_cos_edges(H):
@@ -221,7 +221,7 @@ def test_black_map_is_harmless():
 
 
 def test_rotation_and_exr_roundtrip(tmp_path):
-    from core.images import write_exr
+    from luxmap.core.output.images import write_exr
     L = random_map(16, 32)
     rgb = np.stack([L * 2, L, L * 0.5], -1)
     p = tmp_path / "env.exr"
@@ -294,8 +294,8 @@ def test_convention_matches_blender_world(tmp_path):
     line = [ln for ln in run.stdout.splitlines() if ln.startswith("MATRIX")]
     assert line and out.exists(), run.stdout[-2000:] + run.stderr[-2000:]
     M = np.array(eval(line[0][len("MATRIX"):]))
-    from core.camera import Camera
-    from core.images import read_exr
+    from luxmap.core.backward.camera import Camera
+    from luxmap.core.output.images import read_exr
     ch, _ = read_exr(out)
     cam = Camera(12, 8, lens_mm=12, matrix_world=M)
     H, W = 16, 32

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from core import falsecolor as fc
+from luxmap.core.output import falsecolor as fc
 
 
 def test_endpoints_match_tables():

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
-from core import Material, PointLight, Scene
-from core.simulation import Settings, Simulation, simulate
+from luxmap.core import Material, PointLight, Scene
+from luxmap.core.simulation import Settings, Simulation, simulate
 from tests.scenes import box_mesh, icosphere
 
 
@@ -267,7 +267,7 @@ def test_closed_scene_absorbs_exactly_the_light_flux(case):
 def test_sun_through_a_roof_opening_open_scene_balance():
     """Sunlight through a 1 m² hole in a roof: the direct flux inside is E⊥·cos·A_hole, and in
     an open scene every lumen of direct light is absorbed or escapes, photons included."""
-    from core import SunLight
+    from luxmap.core import SunLight
     # 4 × 4 × 3 m room; roof of 1 m quads with the one at [1, 2] × [1, 2] left out
     V, F = box_mesh((4.0, 4.0, 3.0))
     n_top = [i for i in range(12) if np.allclose(V[F[i]][:, 2], 3.0)]
@@ -317,7 +317,7 @@ def test_sun_through_a_roof_opening_open_scene_balance():
 def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
     """A uniform environment L lights every point of an unobstructed plane with πL on each
     side: through the photons into the map (per element) and through the gather (sensors)."""
-    from core.environment import EnvironmentMap
+    from luxmap.core.scene.environment import EnvironmentMap
     L = 1000.0
     V = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
     sc = Scene(V, [[0, 1, 2], [0, 2, 3]], 0, [Material("w", 0.5)], [],
@@ -338,7 +338,7 @@ def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
 
 
 def test_sky_does_not_enter_a_closed_box():
-    from core.environment import EnvironmentMap
+    from luxmap.core.scene.environment import EnvironmentMap
     V, F = box_mesh((2.0, 2.0, 2.0))
     sc = Scene(V, F, 0, [Material("w", 0.5)], [], [[1, 1, 0.0]], [[0, 0, 1.0]],
                environment=EnvironmentMap(np.full((4, 8), 500.0)))

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 
-from core.camera import Camera, look_at
-from core.guiding import GatherGuide, facing_class
-from core.render import Renderer, RenderSettings
+from luxmap.core.backward.camera import Camera, look_at
+from luxmap.core.backward.guiding import GatherGuide, facing_class
+from luxmap.core.backward.render import Renderer, RenderSettings
 from tests.test_render import bake, room_with_hot_wall
 
 

@@ -3,8 +3,8 @@ import io
 import numpy as np
 import pytest
 
-from core import falsecolor as fc
-from core import images
+from luxmap.core.output import falsecolor as fc
+from luxmap.core.output import images
 
 PIL = pytest.importorskip("PIL.Image")
 

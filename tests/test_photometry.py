@@ -7,12 +7,12 @@ import numpy as np
 import pytest
 from scipy.integrate import quad
 
-from core import Material, Scene
-from core.direct import DirectLighting
-from core.photometry import PhotometryError, integrate_flux, read_ies, read_ldt, read_photometry
-from core.scene_file import load_scene
-from core.scene import SceneError
-from core.tracing import Tracer
+from luxmap.core import Material, Scene
+from luxmap.core.tracing.direct import DirectLighting
+from luxmap.core.scene.photometry import PhotometryError, integrate_flux, read_ies, read_ldt, read_photometry
+from luxmap.core.scene.io import load_scene
+from luxmap.core.scene.model import SceneError
+from luxmap.core.tracing.tracer import Tracer
 
 
 # -- synthetic files ----------------------------------------------------------------------

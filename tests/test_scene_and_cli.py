@@ -9,9 +9,9 @@ import warnings
 import numpy as np
 import pytest
 
-from core import Material, PointLight, Scene, SceneError, SceneWarning
-from core.scene_file import load_scene, save_scene, scene_from_dict
-from core.simulation import Settings, simulate
+from luxmap.core import Material, PointLight, Scene, SceneError, SceneWarning
+from luxmap.core.scene.io import load_scene, save_scene, scene_from_dict
+from luxmap.core.simulation import Settings, simulate
 from tests.scenes import box_mesh, write_cube_json
 
 TRI_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
@@ -44,7 +44,7 @@ def test_bad_material_is_a_clear_error(kwargs, message):
 
 
 def test_huge_scene_is_refused_before_it_exhausts_memory(monkeypatch):
-    import core.scene as S
+    import luxmap.core.scene.model as S
     monkeypatch.setattr(S, "available_memory_bytes", lambda: 10 * 2 ** 20)     # 10 MiB left
     V, F = box_mesh((1.0, 1.0, 1.0))
     Fbig = np.tile(F, (1000, 1))                                               # 12 000 triangles

@@ -8,4 +8,4 @@ command -v "$PY" >/dev/null 2>&1 || PY=python3
 [ -x .venv/bin/python ] || "$PY" -m venv .venv
 .venv/bin/python -m pip install --quiet --upgrade pip
 .venv/bin/python -m pip install --quiet -e ".[dev]"
-.venv/bin/python -c 'import core, embreex, scipy, bpy; print("luxmap", core.__version__, "ready: bpy", bpy.app.version_string)'
+.venv/bin/python -c 'import luxmap.core as core, embreex, scipy, bpy; print("luxmap", core.__version__, "ready: bpy", bpy.app.version_string)'

@@ -171,7 +171,7 @@ class EnvironmentMap:
     def from_exr(cls, path, channel: str | None = None, scale: float = 1.0, matrix=None):
         """Load an equirectangular EXR: channel `Y` if present (or the one named), else
         luminance from R, G, B (Rec. 709), values × scale taken as cd/m²."""
-        from .images import read_exr                      # OpenEXR only when loading files
+        from ..output.images import read_exr                      # OpenEXR only when loading files
         ch, _ = read_exr(path)
         if channel is not None:
             if channel not in ch:

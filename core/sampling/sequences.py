@@ -13,6 +13,8 @@ import warnings
 
 import numpy as np
 
+from .frames import orthonormal_basis
+
 _BLOCK = 4096
 
 
@@ -112,16 +114,6 @@ def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
     phi = 2.0 * np.pi * u2
     z = np.sqrt(np.maximum(0.0, 1.0 - u1))
     return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
-
-
-def orthonormal_basis(n: np.ndarray):
-    """Tangent frames (t, b) for unit normals (N,3) (Duff et al. 2017, branchless)."""
-    sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
-    a = -1.0 / (sign + n[:, 2])
-    b = n[:, 0] * n[:, 1] * a
-    t = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
-    bb = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    return t, bb
 
 
 def to_world(local: np.ndarray, n: np.ndarray) -> np.ndarray:

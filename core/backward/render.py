@@ -48,12 +48,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .direct import DirectLighting
+from ..tracing.direct import DirectLighting
 from .gather import Gatherer
 from .guiding import GatherGuide
-from .optics import ggx_brdf, ggx_sample, interface, reflect
-from .sampling import cosine_hemisphere, make_sampler, to_world
-from .tracing import Tracer
+from ..scene.optics import ggx_brdf, ggx_sample, interface, reflect
+from ..sampling.sequences import cosine_hemisphere, make_sampler, to_world
+from ..tracing.tracer import Tracer
 
 VARIANTS = ("preview", "map", "gather")
 SAMPLERS = ("sobol", "random")

@@ -16,18 +16,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from .mirrors import image_sources
-from .optics import slab_transmittance
+from ..scene.mirrors import image_sources
+from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W
+from ..scene.optics import slab_transmittance
 
-# Dunavant degree-5 rule: barycentrics (b0, b1, b2) and weights (sum 1).
-_A1, _B1 = 0.059715871789770, 0.470142064105115
-_A2, _B2 = 0.797426985353087, 0.101286507323456
-QUAD_BARY = np.array([
-    [1 / 3, 1 / 3, 1 / 3],
-    [_A1, _B1, _B1], [_B1, _A1, _B1], [_B1, _B1, _A1],
-    [_A2, _B2, _B2], [_B2, _A2, _B2], [_B2, _B2, _A2],
-])
-QUAD_W = np.array([0.225] + [0.132394152788506] * 3 + [0.125939180544827] * 3)
 # edge-test points: corners pulled 1 % inward and edge midpoints pulled 1 % inward
 _CORNER_BARY = np.array([[0.98, 0.01, 0.01], [0.01, 0.98, 0.01], [0.01, 0.01, 0.98],
                          [0.495, 0.495, 0.01], [0.01, 0.495, 0.495], [0.495, 0.01, 0.495]])
@@ -250,10 +242,9 @@ class DirectLighting:
             return E, np.zeros(0, bool), np.zeros(0)
         if sub_levels > 0:
             # the same rule on 4^sub_levels midpoint sub-triangles, averaged (equal areas)
-            from .illumination_map import _CHILD_WEIGHTS
             sub = corners
             for _ in range(sub_levels):
-                sub = np.einsum("cij,mjk->mcik", _CHILD_WEIGHTS, sub).reshape(-1, 3, 3)
+                sub = np.einsum("cij,mjk->mcik", CHILD_WEIGHTS, sub).reshape(-1, 3, 3)
             per = 4 ** sub_levels
             Es, ps, sp = self.element_flux(sub, np.repeat(normal, per, axis=0),
                                            np.repeat(area / per, per), light_index)

@@ -14,11 +14,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .lights import _AtPosition
+from .lights import PositionalLight
 
 
 @dataclass
-class VirtualLight(_AtPosition):
+class VirtualLight(PositionalLight):
     """Image of `source` (index `source_index` in scene.lights) in a planar mirror group."""
 
     position: np.ndarray          # image position (m)

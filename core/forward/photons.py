@@ -27,9 +27,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .direct import QUAD_BARY, QUAD_W
-from .optics import fresnel_unpolarised, interface, reflect
-from .sampling import make_sampler, pseudo_random, triangle_points
+from ..sampling.quadrature import QUAD_BARY, QUAD_W
+from ..scene.optics import fresnel_unpolarised, interface, reflect
+from ..sampling.sequences import make_sampler, pseudo_random, triangle_points
 
 DIFFUSE_EMISSION, SPECULAR_EMISSION, ENVIRONMENT_EMISSION = 0, 1, 2
 

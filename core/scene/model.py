@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .sampling import orthonormal_basis
+from ..sampling.frames import orthonormal_basis
 
 FRONT, BACK = 0, 1
 

@@ -17,8 +17,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .optics import interface, reflect
-from .sampling import cosine_hemisphere, make_sampler, pseudo_random, to_world
+from ..scene.optics import interface, reflect
+from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, to_world
 
 MAX_SPECULAR_DEPTH = 24
 

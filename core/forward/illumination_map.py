@@ -17,14 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-# Children of a split triangle (v0, v1, v2) with edge midpoints m01, m12, m02:
-# 0: (v0, m01, m02)   1: (m01, v1, m12)   2: (m02, m12, v2)   3: (m01, m12, m02)
-_CHILD_WEIGHTS = np.array([
-    [[1, 0, 0], [.5, .5, 0], [.5, 0, .5]],
-    [[.5, .5, 0], [0, 1, 0], [0, .5, .5]],
-    [[.5, 0, .5], [0, .5, .5], [0, 0, 1]],
-    [[.5, .5, 0], [0, .5, .5], [.5, 0, .5]],
-])
+from ..sampling.quadrature import CHILD_WEIGHTS
 
 
 # barycentrics in child k from the parent's (b0, b1, b2), using b0 + b1 + b2 = 1
@@ -75,7 +68,7 @@ class IlluminationMap:
     def _split(self, nodes: np.ndarray) -> np.ndarray:
         """Split leaf nodes 4 ways; returns the new child node ids (4 per node, in order)."""
         corners = self.corners_of(nodes)
-        kids = np.einsum("cij,mjk->mcik", _CHILD_WEIGHTS, corners).reshape(-1, 3, 3)
+        kids = np.einsum("cij,mjk->mcik", CHILD_WEIGHTS, corners).reshape(-1, 3, 3)
         start = self.n_nodes
         new = np.arange(start, start + 4 * len(nodes))
         self._children = np.concatenate([self._children, np.full(len(new), -1, np.int64)])

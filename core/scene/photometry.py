@@ -47,7 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from .lights import TabulatedLight, _frame, _unit
+from ..sampling.frames import light_frame, unit_vector
+from .lights import TabulatedLight
 
 FEET_M = 0.3048
 _ANGLE_TOL = 1e-6
@@ -72,8 +73,8 @@ class TiltTable:
 
     def lamp_tilt_deg(self, axis, reference) -> float:
         """Tilt of the lamp (deg from its measured position) for a light aimed so."""
-        z = _unit(axis, "light axis")
-        x, y, z = _frame(z, np.asarray(reference, dtype=np.float64).reshape(3))
+        z = unit_vector(axis, "light axis")
+        x, y, z = light_frame(z, np.asarray(reference, dtype=np.float64).reshape(3))
         if self.geometry == 1:
             return math.degrees(math.acos(max(-1.0, min(1.0, -z[2]))))
         lamp = -y if self.geometry == 2 else x      # C90 = reference × axis = −(axis × ref)

@@ -25,7 +25,7 @@ import os
 import numpy as np
 
 from .lights import light_from_dict
-from .scene import Scene, SceneError, material_from_dict
+from .model import Scene, SceneError, material_from_dict
 
 FORMAT_VERSION = 1
 

@@ -13,13 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-
-def _unit(v, what: str) -> np.ndarray:
-    v = np.asarray(v, dtype=np.float64).reshape(3)
-    n = float(np.linalg.norm(v))
-    if not np.isfinite(n) or n == 0.0:
-        raise ValueError(f"{what} must be a finite non-zero vector, got {v.tolist()}")
-    return v / n
+from ..sampling.frames import light_frame, unit_vector
 
 
 def _position(p, what: str) -> np.ndarray:
@@ -29,19 +23,6 @@ def _position(p, what: str) -> np.ndarray:
     return p
 
 
-def _frame(axis: np.ndarray, reference: np.ndarray | None = None):
-    """Orthonormal (x, y, z=axis); x is `reference` made orthogonal to the axis when given."""
-    z = axis
-    if reference is None:
-        reference = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
-    x = reference - np.dot(reference, z) * z
-    if np.linalg.norm(x) < 1e-9:
-        raise ValueError("light reference direction must not be parallel to its axis")
-    x /= np.linalg.norm(x)
-    y = np.cross(z, x)
-    return x, y, z
-
-
 def _toward_position(position, points):
     """Unit vectors from points (N,3) toward a light at `position`, and distances (m)."""
     d = position[None, :] - points
@@ -49,8 +30,26 @@ def _toward_position(position, points):
     return d / np.maximum(r, 1e-300)[:, None], r
 
 
-class _AtPosition:
+class Light:
+    """A light source whose direct term is computed analytically (METHOD §2).
+
+    Every light answers ``toward(points)`` (unit directions from points toward it and
+    distances, m; inf for parallel light), ``may_reach`` (a cheap mask of points it can
+    shine on, or None), ``flux_lm`` and ``to_dict``. Positional lights add
+    ``intensity(directions)`` (cd toward unit directions leaving the light).
+    """
+
+    kind = "light"
+    #: True for lights at a point (an inverse-square law from ``position``)
+    at_position = False
+    #: True for parallel light from infinity (the sun): illuminance instead of intensity
+    parallel = False
+
+
+class PositionalLight(Light):
     """Lights at a point (m): directions toward them from any points."""
+
+    at_position = True
 
     def toward(self, points):
         """(unit directions from points toward the light (N,3), distances (N,) m)."""
@@ -71,7 +70,7 @@ def _intensity_cd(value, what: str) -> float:
 
 
 @dataclass
-class PointLight(_AtPosition):
+class PointLight(PositionalLight):
     """Isotropic point source: intensity `intensity_cd` (cd) in every direction."""
 
     position: np.ndarray
@@ -99,7 +98,7 @@ class PointLight(_AtPosition):
 
 
 @dataclass
-class SpotLight(_AtPosition):
+class SpotLight(PositionalLight):
     """Spot: `intensity_cd` on the axis, constant inside the cone, smooth edge of width `blend`.
 
     `cone_angle_deg` is the full cone angle (Blender's spot_size). With c = cos θ,
@@ -119,7 +118,7 @@ class SpotLight(_AtPosition):
 
     def __post_init__(self):
         self.position = _position(self.position, f"light {self.name!r} position")
-        self.direction = _unit(self.direction, f"spot {self.name!r} direction")
+        self.direction = unit_vector(self.direction, f"spot {self.name!r} direction")
         self.intensity_cd = _intensity_cd(self.intensity_cd, f"spot {self.name!r}")
         self.cone_angle_deg = float(self.cone_angle_deg)
         self.blend = float(self.blend)
@@ -162,7 +161,7 @@ class SpotLight(_AtPosition):
 
 
 @dataclass
-class TabulatedLight(_AtPosition):
+class TabulatedLight(PositionalLight):
     """Intensity distribution I(θ, φ) in cd on a (θ, φ) grid, as an IES/EULUMDAT file gives it.
 
     θ (deg, 0..180) is measured from `axis` (default straight down, the photometric nadir);
@@ -199,9 +198,9 @@ class TabulatedLight(_AtPosition):
             raise ValueError(f"tabulated light {self.name!r}: angle grids must increase strictly")
         if self.theta_deg[0] < 0 or self.theta_deg[-1] > 180:
             raise ValueError(f"tabulated light {self.name!r}: theta must lie in [0, 180] deg")
-        self.axis = _unit(self.axis, f"light {self.name!r} axis")
+        self.axis = unit_vector(self.axis, f"light {self.name!r} axis")
         self.reference = np.asarray(self.reference, dtype=np.float64).reshape(3)
-        self._frame = _frame(self.axis, self.reference)
+        self._frame = light_frame(self.axis, self.reference)
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
         x, y, z = self._frame
@@ -256,7 +255,7 @@ class TabulatedLight(_AtPosition):
 
 
 @dataclass
-class CosineLight(_AtPosition):
+class CosineLight(PositionalLight):
     """A small Lambertian emitter: I(ω) = intensity_cd · max(0, n·ω) (cd), flux π·I0.
 
     Area lights are grids of these (`area_light`): exact in the far field of each cell.
@@ -271,7 +270,7 @@ class CosineLight(_AtPosition):
 
     def __post_init__(self):
         self.position = _position(self.position, f"light {self.name!r} position")
-        self.normal = _unit(self.normal, f"light {self.name!r} normal")
+        self.normal = unit_vector(self.normal, f"light {self.name!r} normal")
         self.intensity_cd = _intensity_cd(self.intensity_cd, f"light {self.name!r}")
 
 
@@ -296,10 +295,10 @@ def area_light(center, normal, tangent, size_x_m: float, size_y_m: float, flux_l
     exact once its distance to the lit point exceeds ~5 cell sizes.
     """
     c = _position(center, "area light centre")
-    n = _unit(normal, "area light normal")
+    n = unit_vector(normal, "area light normal")
     t = np.asarray(tangent, dtype=np.float64)
     t = t - np.dot(t, n) * n
-    t = _unit(t, "area light tangent (not parallel to the normal)")
+    t = unit_vector(t, "area light tangent (not parallel to the normal)")
     b = np.cross(n, t)
     if not (size_x_m > 0 and size_y_m > 0):
         raise ValueError("area light sizes must be > 0")
@@ -318,7 +317,7 @@ def area_light(center, normal, tangent, size_x_m: float, size_y_m: float, flux_l
 
 
 @dataclass
-class SunLight:
+class SunLight(Light):
     """Parallel light (the sun): `illuminance_lx` on a plane facing it, travelling along
     `direction` (unit, e.g. (0, 0, −1) straight down). Analytic like the point sources."""
 
@@ -327,9 +326,10 @@ class SunLight:
     name: str = ""
 
     kind = "sun"
+    parallel = True
 
     def __post_init__(self):
-        self.direction = _unit(self.direction, f"sun {self.name!r} direction")
+        self.direction = unit_vector(self.direction, f"sun {self.name!r} direction")
         self.illuminance_lx = float(self.illuminance_lx)
         if not math.isfinite(self.illuminance_lx) or self.illuminance_lx < 0:
             raise ValueError(f"sun {self.name!r}: illuminance_lx must be finite and >= 0")

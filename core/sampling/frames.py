@@ -1,0 +1,39 @@
+"""Frames and unit vectors: the one home for orthonormal bases (lights' axes, surface
+tangents) and for checking direction vectors."""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+def unit_vector(v, what: str) -> np.ndarray:
+    v = np.asarray(v, dtype=np.float64).reshape(3)
+    n = float(np.linalg.norm(v))
+    if not np.isfinite(n) or n == 0.0:
+        raise ValueError(f"{what} must be a finite non-zero vector, got {v.tolist()}")
+    return v / n
+
+
+def orthonormal_basis(n: np.ndarray):
+    """Tangent frames (t, b) for unit normals (N,3) (Duff et al. 2017, branchless)."""
+    sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
+    a = -1.0 / (sign + n[:, 2])
+    b = n[:, 0] * n[:, 1] * a
+    t = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
+    bb = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
+    return t, bb
+
+
+def light_frame(axis: np.ndarray, reference: np.ndarray | None = None):
+    """Orthonormal (x, y, z=axis); x is `reference` made orthogonal to the axis when given."""
+    z = axis
+    if reference is None:
+        reference = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x = reference - np.dot(reference, z) * z
+    if np.linalg.norm(x) < 1e-9:
+        raise ValueError("light reference direction must not be parallel to its axis")
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    return x, y, z
+
+

@@ -1,0 +1,26 @@
+"""Rules on triangles: the degree-5 quadrature and the 4-way midpoint split.
+
+One home for both, as barycentric weights: a triangle's corners (M, 3, 3) times these give
+quadrature points or children (``np.einsum("qk,mkj->mqj", QUAD_BARY, corners)``).
+"""
+
+import numpy as np
+
+# Dunavant degree-5 rule: barycentrics (b0, b1, b2) and weights (sum 1).
+_A1, _B1 = 0.059715871789770, 0.470142064105115
+_A2, _B2 = 0.797426985353087, 0.101286507323456
+QUAD_BARY = np.array([
+    [1 / 3, 1 / 3, 1 / 3],
+    [_A1, _B1, _B1], [_B1, _A1, _B1], [_B1, _B1, _A1],
+    [_A2, _B2, _B2], [_B2, _A2, _B2], [_B2, _B2, _A2],
+])
+QUAD_W = np.array([0.225] + [0.132394152788506] * 3 + [0.125939180544827] * 3)
+
+# Children of a split triangle (v0, v1, v2) with edge midpoints m01, m12, m02:
+# 0: (v0, m01, m02)   1: (m01, v1, m12)   2: (m02, m12, v2)   3: (m01, m12, m02)
+CHILD_WEIGHTS = np.array([
+    [[1, 0, 0], [.5, .5, 0], [.5, 0, .5]],
+    [[.5, .5, 0], [0, 1, 0], [0, .5, .5]],
+    [[.5, 0, .5], [0, .5, .5], [0, 0, 1]],
+    [[.5, .5, 0], [0, .5, .5], [.5, 0, .5]],
+])

@@ -24,8 +24,9 @@ import os
 
 import numpy as np
 
-from .lights import light_from_dict
+from .lights import CosineLight, PointLight, SpotLight, SunLight, TabulatedLight
 from .model import Scene, SceneError, material_from_dict
+from .photometry import read_photometry
 
 FORMAT_VERSION = 1
 
@@ -38,6 +39,37 @@ def _array(value, arrays, what):
             raise SceneError(f"{what}: array {value!r} is not in the arrays file")
         return np.asarray(arrays[value])
     return np.asarray(value)
+
+
+def light_from_dict(d: dict, base_dir: str | None = None):
+    """Build a light from its scene-file dictionary (see README, scene file).
+
+    "ies" / "ldt" lights read a photometric file (photometry.py); a relative "file" is
+    resolved against `base_dir`, the scene file's folder.
+    """
+    kind = d.get("type", "point")
+    name = d.get("name", "")
+    if kind in ("ies", "ldt"):
+        path = os.path.join(base_dir or ".", os.path.expanduser(d["file"]))
+        ph = read_photometry(path, kind)
+        return ph.to_light(d["position"], axis=d.get("axis", [0.0, 0.0, -1.0]),
+                           reference=d.get("reference", [1.0, 0.0, 0.0]),
+                           multiplier=d.get("multiplier", 1.0), name=name or None)
+    if kind == "point":
+        return PointLight(d["position"], d["intensity_cd"], name=name)
+    if kind == "spot":
+        return SpotLight(d["position"], d["direction"], d["intensity_cd"],
+                         d.get("cone_angle_deg", 45.0), d.get("blend", 0.15), name=name)
+    if kind == "tabulated":
+        return TabulatedLight(d["position"], d["theta_deg"], d["phi_deg"], d["intensity_cd"],
+                              axis=d.get("axis", [0.0, 0.0, -1.0]),
+                              reference=d.get("reference", [1.0, 0.0, 0.0]), name=name)
+    if kind == "cosine":
+        return CosineLight(d["position"], d["normal"], d["intensity_cd"], name=name)
+    if kind == "sun":
+        return SunLight(d["direction"], d["illuminance_lx"], name=name)
+    raise ValueError(f"unknown light type {kind!r} (expected point, spot, tabulated, cosine, sun, "
+                     "ies or ldt)")
 
 
 def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:

@@ -3,17 +3,31 @@
 These are the sources whose direct term METHOD §2 takes out of the integration: the direct
 illuminance they give is E = I(ω) cos θ / r², evaluated with a shadow ray in `direct.py`.
 Directions passed in are unit vectors pointing *away* from the light, shape (N, 3).
+
+The interface every light implements is `Light` (an abstract base): callers ask a light
+what it is through its flags (`at_position`, `parallel`, `isotropic`, `is_image`), never
+by its `kind`, which is only a name for reports and scene files. Scene-file dictionaries
+become lights in `io.py` (`light_from_dict`).
 """
 
 from __future__ import annotations
 
+import abc
 import math
-import os
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ..sampling.frames import light_frame, unit_vector
+
+
+class Toward(NamedTuple):
+    """Where a light is seen from points: unit directions toward it (N, 3) and distances
+    (N,) in m (inf for parallel light)."""
+
+    direction: np.ndarray
+    distance_m: np.ndarray
 
 
 def _position(p, what: str) -> np.ndarray:
@@ -23,43 +37,80 @@ def _position(p, what: str) -> np.ndarray:
     return p
 
 
-def _toward_position(position, points):
+def _toward_position(position, points) -> Toward:
     """Unit vectors from points (N,3) toward a light at `position`, and distances (m)."""
     d = position[None, :] - points
     r = np.sqrt(np.einsum("ij,ij->i", d, d))
-    return d / np.maximum(r, 1e-300)[:, None], r
+    return Toward(d / np.maximum(r, 1e-300)[:, None], r)
 
 
-class Light:
+class Light(abc.ABC):
     """A light source whose direct term is computed analytically (METHOD §2).
 
-    Every light answers ``toward(points)`` (unit directions from points toward it and
-    distances, m; inf for parallel light), ``may_reach`` (a cheap mask of points it can
-    shine on, or None), ``flux_lm`` and ``to_dict``. Positional lights add
-    ``intensity(directions)`` (cd toward unit directions leaving the light).
+    What direct light, photons, gathers and mirrors ask of every light:
+
+    ``toward(points)``        `Toward`: unit directions from points (N,3) toward the light
+                              and distances (N,) m (inf for parallel light)
+    ``may_reach(to_light, r2)`` a cheap (N,) bool mask of points it can shine on, or None
+    ``flux_lm``               luminous flux it emits into the scene (lm; 0 when not
+                              independent or unbounded)
+    ``to_dict()``             its scene-file dictionary (`io.light_from_dict` reads it back)
+
+    Lights `at_position` (an inverse-square law from ``position``, m) add
+    ``intensity(directions)``: I in cd toward unit directions (N,3) leaving the light.
+    `parallel` lights (from infinity) give ``illuminance_lx`` on a plane facing them.
+
+    Flags, class attributes (what a light *is*; callers branch on these, not on `kind`):
+
+    at_position  a point source with ``position`` and ``intensity()``
+    parallel     parallel light from infinity: ``illuminance_lx`` instead of an intensity
+    isotropic    I is the same constant ``intensity_cd`` in every direction (allows the
+                 exact solid-angle integration over unshadowed elements)
+    is_image     a mirror image of a real light (mirrors.py): seen only through its mirror,
+                 not an independent source (its flux is counted through the real light)
     """
 
+    #: a name for reports and scene files only (never branch on it: use the flags)
     kind = "light"
-    #: True for lights at a point (an inverse-square law from ``position``)
     at_position = False
-    #: True for parallel light from infinity (the sun): illuminance instead of intensity
     parallel = False
+    isotropic = False
+    is_image = False
+    name: str = ""
 
-
-class PositionalLight(Light):
-    """Lights at a point (m): directions toward them from any points."""
-
-    at_position = True
-
-    def toward(self, points):
-        """(unit directions from points toward the light (N,3), distances (N,) m)."""
-        return _toward_position(self.position, points)
+    @abc.abstractmethod
+    def toward(self, points) -> Toward:
+        """Unit directions from points (N,3) toward the light and distances (N,) m."""
 
     def may_reach(self, to_light, r2):
         """Where the light can shine on points, from the (unnormalised) vectors points →
         light (N,3) and their squared lengths r2 (m²): False where its intensity is surely
         0, so callers skip those points before normalising; None: anywhere (the default)."""
         return None
+
+    @property
+    @abc.abstractmethod
+    def flux_lm(self) -> float:
+        """Luminous flux Φ (lm) the light emits."""
+
+    @abc.abstractmethod
+    def to_dict(self) -> dict:
+        """The light as a scene-file dictionary."""
+
+
+class PositionalLight(Light):
+    """Lights at a point ``position`` (m): directions toward them from any points, and an
+    intensity distribution I(ω) (cd)."""
+
+    at_position = True
+
+    def toward(self, points) -> Toward:
+        """Unit directions from points toward the light (N,3) and distances (N,) m."""
+        return _toward_position(self.position, points)
+
+    @abc.abstractmethod
+    def intensity(self, directions: np.ndarray) -> np.ndarray:
+        """I(ω) in cd for unit directions (N,3) leaving the light, shape (N,)."""
 
 
 def _intensity_cd(value, what: str) -> float:
@@ -82,6 +133,7 @@ class PointLight(PositionalLight):
         self.intensity_cd = _intensity_cd(self.intensity_cd, f"light {self.name!r}")
 
     kind = "point"
+    isotropic = True
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:
         """I(ω) in cd for unit directions leaving the light, shape (N,)."""
@@ -273,7 +325,6 @@ class CosineLight(PositionalLight):
         self.normal = unit_vector(self.normal, f"light {self.name!r} normal")
         self.intensity_cd = _intensity_cd(self.intensity_cd, f"light {self.name!r}")
 
-
     def intensity(self, directions: np.ndarray) -> np.ndarray:
         return self.intensity_cd * np.maximum(np.einsum("ij,j->i", directions, self.normal), 0.0)
 
@@ -334,9 +385,9 @@ class SunLight(Light):
         if not math.isfinite(self.illuminance_lx) or self.illuminance_lx < 0:
             raise ValueError(f"sun {self.name!r}: illuminance_lx must be finite and >= 0")
 
-    def toward(self, points):
+    def toward(self, points) -> Toward:
         n = len(points)
-        return np.tile(-self.direction, (n, 1)), np.full(n, np.inf)
+        return Toward(np.tile(-self.direction, (n, 1)), np.full(n, np.inf))
 
     @property
     def flux_lm(self) -> float:   # unbounded: the sun's flux into a scene depends on its size
@@ -345,35 +396,3 @@ class SunLight(Light):
     def to_dict(self) -> dict:
         return {"type": "sun", "name": self.name, "direction": self.direction.tolist(),
                 "illuminance_lx": self.illuminance_lx}
-
-
-def light_from_dict(d: dict, base_dir: str | None = None):
-    """Build a light from its scene-file dictionary (see README, scene file).
-
-    "ies" / "ldt" lights read a photometric file (photometry.py); a relative "file" is
-    resolved against `base_dir`, the scene file's folder.
-    """
-    kind = d.get("type", "point")
-    name = d.get("name", "")
-    if kind in ("ies", "ldt"):
-        from .photometry import read_photometry
-        path = os.path.join(base_dir or ".", os.path.expanduser(d["file"]))
-        ph = read_photometry(path, kind)
-        return ph.to_light(d["position"], axis=d.get("axis", [0.0, 0.0, -1.0]),
-                           reference=d.get("reference", [1.0, 0.0, 0.0]),
-                           multiplier=d.get("multiplier", 1.0), name=name or None)
-    if kind == "point":
-        return PointLight(d["position"], d["intensity_cd"], name=name)
-    if kind == "spot":
-        return SpotLight(d["position"], d["direction"], d["intensity_cd"],
-                         d.get("cone_angle_deg", 45.0), d.get("blend", 0.15), name=name)
-    if kind == "tabulated":
-        return TabulatedLight(d["position"], d["theta_deg"], d["phi_deg"], d["intensity_cd"],
-                              axis=d.get("axis", [0.0, 0.0, -1.0]),
-                              reference=d.get("reference", [1.0, 0.0, 0.0]), name=name)
-    if kind == "cosine":
-        return CosineLight(d["position"], d["normal"], d["intensity_cd"], name=name)
-    if kind == "sun":
-        return SunLight(d["direction"], d["illuminance_lx"], name=name)
-    raise ValueError(f"unknown light type {kind!r} (expected point, spot, tabulated, cosine, sun, "
-                     "ies or ldt)")

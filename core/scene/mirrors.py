@@ -19,7 +19,12 @@ from .lights import PositionalLight
 
 @dataclass
 class VirtualLight(PositionalLight):
-    """Image of `source` (index `source_index` in scene.lights) in a planar mirror group."""
+    """Image of `source` (index `source_index` in scene.lights) in a planar mirror group.
+
+    A positional light like any other (`Light`), flagged `is_image`: its intensity toward
+    ω is ρs · I_source(ω mirrored in the plane), and it shines only on the real light's
+    side of the plane, through the mirror's own triangles `group` (direct.py traces that).
+    """
 
     position: np.ndarray          # image position (m)
     source: object
@@ -31,10 +36,28 @@ class VirtualLight(PositionalLight):
     name: str = ""
 
     kind = "virtual"
+    is_image = True
+
+    def intensity(self, directions: np.ndarray) -> np.ndarray:
+        """ρs · I_source in cd toward unit directions (N,3) leaving the image: the source's
+        intensity along the same directions mirrored in the plane."""
+        n = self.plane_normal
+        mirrored = directions - 2.0 * np.einsum("ij,j->i", directions, n)[:, None] * n[None, :]
+        return self.reflectance * self.source.intensity(mirrored)
+
+    def may_reach(self, to_light, r2):
+        """Only points on the real light's side of the mirror plane (the image is behind it)."""
+        points = self.position[None, :] - to_light
+        return np.einsum("ij,j->i", points - self.plane_point, self.plane_normal) > 0
 
     @property
     def flux_lm(self) -> float:   # not an independent source: counted through the real light
         return 0.0
+
+    def to_dict(self) -> dict:
+        return {"type": "virtual", "name": self.name, "position": self.position.tolist(),
+                "source_index": int(self.source_index), "reflectance": self.reflectance,
+                "plane_point": self.plane_point.tolist(), "plane_normal": self.plane_normal.tolist()}
 
 
 def planar_mirror_groups(scene, plane_tolerance: float = 1e-6):
@@ -78,7 +101,7 @@ def image_sources(scene, max_images: int = 256):
         mask = np.zeros(T, bool)
         mask[tri] = True
         for k, light in enumerate(scene.lights):
-            if light.kind in ("virtual", "sun") or len(images) >= max_images:
+            if not light.at_position or light.is_image or len(images) >= max_images:
                 continue            # a mirrored sun still reaches the scene, as photons
             s = float(np.dot(light.position - p, n))
             if abs(s) <= 1e-9 * scene.extent:

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import orthonormal_basis
+from .lights import Light
 
 FRONT, BACK = 0, 1
 
@@ -120,7 +121,7 @@ class Scene:
     triangles        (T, 3) int vertex indices
     material_index   (T,) int into `materials` (or one int for all)
     materials        list of Material
-    lights           list of PointLight / SpotLight / TabulatedLight
+    lights           list of Light (lights.py)
     sensor_positions (S, 3) m; sensor_normals (S, 3), normalised here
     triangle_tags    optional dict of per-input-triangle arrays carried along untouched
 
@@ -249,7 +250,10 @@ class Scene:
         if not self.lights and (environment is None or environment.is_black):
             self._warn("the scene has no lights: every result will be zero")
         for light in self.lights:
-            if light.kind == "sun":
+            if not isinstance(light, Light):
+                raise SceneError(f"lights must be Light objects (core.scene.lights), got "
+                                 f"{type(light).__name__}")
+            if not light.at_position:
                 continue
             if not np.all(np.isfinite(light.position)):
                 raise SceneError(f"light {light.name!r} has a non-finite position")

@@ -145,12 +145,12 @@ class DirectLighting:
 
     def light_illuminance_at(self, light, points, normals) -> np.ndarray:
         """Direct illuminance (lx) of one light at points facing `normals`, (N,)."""
-        if light.kind == "virtual":
+        if light.is_image:
             return self._image_illuminance_at(light, points, normals)
         out = np.zeros(len(points))
         if len(points) == 0:
             return out
-        if light.kind == "sun":
+        if light.parallel:
             l_all, r = light.toward(points)
             cos = np.einsum("ij,ij->i", l_all, normals)
             idx = np.flatnonzero((cos > 0) & (r > 1e-12))
@@ -172,12 +172,12 @@ class DirectLighting:
             ri = np.sqrt(r2[idx])
             l = to_light[idx] / ri[:, None]
             cos = facing[idx] / ri
-        if light.kind == "sun":
+        if light.parallel:
             I = light.illuminance_lx            # E = E⊥ cos θ: the "1/r²" is already in E⊥
             scale = np.ones(len(idx))
         else:
             scale = 1.0 / ri ** 2
-            if light.kind == "point":
+            if light.isotropic:
                 I = light.intensity_cd
             else:
                 I = light.intensity(-l)
@@ -274,12 +274,12 @@ class DirectLighting:
         vmin = vals.min(1)
         spread = np.where(vmax > 0, (vmax - vmin) / np.maximum(vmax, 1e-300), 0.0)
         result = quad
-        if self.has_glass and light.kind != "virtual":
+        if self.has_glass and not light.is_image:
             # the edge of a glass "shadow" (attenuation 1 -> t(1-F)^2) is an edge too
             un = self._unattenuated_points(pts, nq, light).reshape(M, Q)
             att = np.where(un > 0, vals / np.maximum(un, 1e-300), 1.0)
             partial |= (nvis > 0) & (att.max(1) - att.min(1) > 1e-3)
-        if light.kind == "point":
+        if light.isotropic:
             # Exact for an unshadowed isotropic source: E_avg = I Ω / A (Van Oosterom–Strackee).
             full = (nvis == Q + len(_CORNER_BARY)) & facing
             if full.any():
@@ -298,7 +298,7 @@ class DirectLighting:
         """I cos/r² (E⊥ cos for the sun) at points without any shadow test (N,)."""
         l, r = light.toward(p)
         cos = np.maximum(np.einsum("ij,ij->i", l, n), 0.0)
-        if light.kind == "sun":
+        if light.parallel:
             return light.illuminance_lx * cos
         return light.intensity(-l) * cos / r ** 2
 
@@ -317,7 +317,7 @@ def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
     # luminaire bodies are under ~1.5 m, rooms larger: all rays stopped that close = shut in
     near = min(1.5, 0.25 * scene.extent)
     for light in scene.lights:
-        if light.kind == "sun":
+        if not light.at_position:
             continue
         h = tracer.intersect(np.repeat(light.position[None, :], n_dirs, 0), dirs)
         name = light.name or light.kind

@@ -14,7 +14,9 @@ tests/test_layout.py enforces it):
     tracing/    Embree ray queries (the only embreex user) and analytic direct light
     forward/    the forward pass: the adaptive illumination map and QMC photon tracing
     backward/   the backward pass: sensor gathers, cameras, images
-    simulation  one bake: randomisations, stopping rule, split runs; __main__ the CLI
+    simulation  one bake: randomisations, stopping rule, split runs
+    design/     EN 12464-1 calculation areas and activities, UGR, the design report;
+                __main__ the CLI
 """
 
 __version__ = "0.1.0"

@@ -2,7 +2,8 @@
 
 core/ is layered; a module imports only from its own subpackage or from a lower layer:
 
-    sampling, output  <  scene  <  tracing  <  forward  <  backward  <  simulation  <  __main__
+    sampling, output  <  scene  <  tracing  <  forward  <  backward  <  simulation  <  design
+      <  __main__
 
 (``__init__`` files re-export their own package's names and may import anything below them).
 No core module imports bpy, and no module imports another module's private (``_name``) names.
@@ -17,8 +18,9 @@ import luxmap
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORE = os.path.join(ROOT, "core")
+# design/ (EN 12464-1 areas, glare, the report) sits above simulation: it runs bakes
 LAYER = {"sampling": 0, "output": 0, "scene": 1, "tracing": 2, "forward": 3, "backward": 4,
-         "simulation": 5, "__main__": 6, "__init__": 7}
+         "simulation": 5, "design": 6, "__main__": 7, "__init__": 8}
 
 
 def _core_modules():

@@ -1,0 +1,421 @@
+"""A lighting design checked against EN 12464-1: rooms, areas, observers, one bake.
+
+`design_from_dict` reads a design file (JSON, docs/design.md):
+
+    {"project": "Office refurbishment", "maintenance_factor": 0.8,     # or {"llmf": ..}
+     "luminaires": {"LIGHT NAME": {"length_m": 0.6, "width_m": 0.6}},   # luminous areas
+     "rooms": [{"name": "Office 1", "floor": [[0, 0], [6, 0], [6, 4], [0, 4]], "floor_z": 0,
+                "activity": "office.writing", "workplane_m": 0.8, "wall_band_m": 0.5,
+                "tasks": [{"name": "Desk", "outline": [[1, 1], [2.6, 1], [2.6, 1.8], [1, 1.8]]}],
+                "observers": [{"name": "Desk", "position": [1.8, 0.5, 1.2],
+                               "view": [0, 1, 0]}]}]}
+
+`evaluate(scene, design, settings)` adds the sensors every check needs to a copy of the
+scene, runs one bake and returns a `DesignResult`:
+
+* horizontal grids on each area (task, immediate surrounding, background — or the room's
+  working plane without task areas), Ē_m = MF · Ē, U0 against the activity;
+* cylindrical illuminance Ē_z at 1.2 m (seated) and 1.6 m (standing) over the room's
+  grid: (1/π)∫ L sin θ dω, its direct part exact (E_⊥ sin γ / π per light,
+  `direct_cylindrical_lx`), its indirect part the mean of the indirect vertical
+  illuminances at `azimuths` equally spaced azimuths (the mean of max(0, cos) over azimuth
+  is 1/π; the error of N azimuths for one beam is `cylindrical_aliasing`, 5.2 % at N = 8,
+  and far less for the smooth indirect light); and the modelling ratio Ē_z / Ē_h (the
+  horizontal illuminance at the same points);
+* mean wall and ceiling illuminance (per-triangle map values, area weighted, the side
+  facing the room) against the activity's minimums;
+* UGR at each observer (ugr.py), the background from the indirect vertical illuminance
+  at the eye.
+
+Bad input (an area with no faces, points all inside geometry, an observer inside a wall,
+an unknown activity, a luminaire without a luminous area) becomes one sentence in that
+item's `error`; the rest is still evaluated.
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..scene.model import Scene
+from ..simulation import Settings, simulate
+from ..tracing.direct import DirectLighting
+from ..tracing.tracer import Tracer
+from .activities import (BACKGROUND_FRACTION, BACKGROUND_U0, SURFACE_U0, SURROUNDING_U0, Activity,
+                         UnknownActivity, activity, surrounding_requirement_lx)
+from .areas import (AreaError, CalculationArea, Region, area_statistics, band_areas, drop_inside,
+                    inside_geometry, maintenance_factor, room_area, task_area)
+from .ugr import GlareError, LuminousArea, observer_ugr
+
+CYLINDRICAL_HEIGHTS_M = (1.2, 1.6)
+
+
+def cylindrical_aliasing(n_azimuths: int) -> float:
+    """Worst relative error of the mean of N equally spaced vertical illuminances against
+    the cylinder integral, for one horizontal parallel beam: max over the beam's azimuth ψ
+    of |π · (1/N) Σ_k max(0, cos(ψ − 2πk/N)) − 1| (1 − π/4 = 21 % at N = 4,
+    1 − π(1 + √2)/8 = 5.2 % at N = 8, 2.3 % at N = 12). It bounds the indirect part only:
+    the direct part of Ē_z is exact (`direct_cylindrical_lx`)."""
+    N = int(n_azimuths)
+    if N < 2:
+        raise ValueError("use at least 2 azimuths")
+    psi = np.linspace(0.0, 2 * math.pi / N, 4097)[:, None]
+    M = np.maximum(np.cos(psi - 2 * math.pi * np.arange(N)[None, :] / N), 0.0).mean(axis=1)
+    return float(np.max(np.abs(math.pi * M - 1.0)))
+
+
+def direct_cylindrical_lx(direct, points, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """Exact direct cylindrical illuminance (lx) at points (P, 3): for each analytic light
+    (and mirror image) E_z = E_⊥ sin γ / π, γ the angle of its direction from `up` — the
+    flux on a small cylinder's curved side over its area (2ρh sin γ · E_⊥ / 2πρh). E_⊥ sin γ
+    is the direct illuminance on the vertical plane facing the light's horizontal direction,
+    shadows and glass included (DirectLighting)."""
+    P = np.asarray(points, float).reshape(-1, 3)
+    upv = np.asarray(up, float)
+    out = np.zeros(len(P))
+    for light in direct.lights:
+        l, _ = light.toward(P)
+        h = l - (l @ upv)[:, None] * upv
+        s = np.linalg.norm(h, axis=1)
+        ok = s > 1e-9
+        if not ok.any():
+            continue
+        n = h[ok] / s[ok, None]
+        out[ok] += direct.light_illuminance_at(light, P[ok], n) / math.pi
+    return out
+
+
+def azimuth_normals(n: int, up=(0.0, 0.0, 1.0)) -> np.ndarray:
+    """(n, 3) horizontal unit normals at equally spaced azimuths about `up`."""
+    a = 2 * math.pi * np.arange(n) / n
+    upv = np.asarray(up, float)
+    helper = np.array([1.0, 0, 0]) if abs(upv[0]) < 0.9 else np.array([0, 1.0, 0])
+    x = np.cross(helper, upv)
+    x /= np.linalg.norm(x)
+    y = np.cross(upv, x)
+    return np.cos(a)[:, None] * x + np.sin(a)[:, None] * y
+
+
+# -- the design description --------------------------------------------------------------
+
+@dataclass
+class Observer:
+    name: str
+    position: np.ndarray
+    view: np.ndarray
+
+
+@dataclass
+class Room:
+    name: str
+    floor: Region | None
+    activity: str = "office.writing"
+    workplane_m: float = 0.8
+    wall_band_m: float = 0.5
+    tasks: list = field(default_factory=list)          # Regions
+    observers: list = field(default_factory=list)
+    walls: np.ndarray | None = None                    # input triangle indices, else found
+    ceiling: np.ndarray | None = None
+    floor_error: str | None = None
+
+
+@dataclass
+class Design:
+    project: str = "Lighting design"
+    maintenance_factor: float = 1.0
+    maintenance: dict = field(default_factory=dict)
+    rooms: list = field(default_factory=list)
+    luminaires: dict = field(default_factory=dict)     # light name → LuminousArea
+    azimuths: int = 8
+    errors: list = field(default_factory=list)
+
+
+def _region(d, z, name):
+    if "outline" in d or "floor" in d:
+        return Region.from_polygon(d.get("outline", d.get("floor")), z, name)
+    if "triangles" in d:
+        return Region.from_triangles(d["triangles"], name)
+    raise AreaError(f"area {name!r} has no faces: give an \"outline\" of (x, y) corners or "
+                    "\"triangles\"")
+
+
+def design_from_dict(d: dict) -> Design:
+    """Build a Design from a design file's dictionary (module docstring)."""
+    if not isinstance(d, dict):
+        raise AreaError("a design file holds one JSON object")
+    mfd = d.get("maintenance_factor", 1.0)
+    mf = maintenance_factor(mfd) if isinstance(mfd, dict) else maintenance_factor(mfd)
+    des = Design(str(d.get("project", "Lighting design")), mf, mfd if isinstance(mfd, dict) else {"mf": mf},
+                 azimuths=int(d.get("azimuths", 8)))
+    for name, la in (d.get("luminaires") or {}).items():
+        des.luminaires[name] = LuminousArea(float(la.get("length_m", 0.0)), float(la.get("width_m", 0.0)),
+                                            float(la.get("height_m", 0.0)))
+    for k, rd in enumerate(d.get("rooms") or []):
+        name = str(rd.get("name", f"room {k + 1}"))
+        z = float(rd.get("floor_z", 0.0))
+        room = Room(name, None, str(rd.get("activity", "office.writing")), float(rd.get("workplane_m", 0.8)),
+                    float(rd.get("wall_band_m", 0.5)))
+        try:
+            room.floor = _region(rd, z, name)
+        except AreaError as exc:
+            room.floor_error = str(exc)
+        for j, td in enumerate(rd.get("tasks") or []):
+            tname = str(td.get("name", f"{name} task {j + 1}"))
+            try:
+                room.tasks.append(_region(td, z, tname))
+            except AreaError as exc:
+                des.errors.append(str(exc))
+        for j, od in enumerate(rd.get("observers") or []):
+            room.observers.append(Observer(str(od.get("name", f"{name} observer {j + 1}")),
+                                           np.asarray(od["position"], float), np.asarray(od["view"], float)))
+        for key in ("walls", "ceiling"):
+            if key in rd:
+                setattr(room, key, np.asarray(rd[key], np.int64))
+        des.rooms.append(room)
+    return des
+
+
+# -- results -----------------------------------------------------------------------------
+
+@dataclass
+class AreaResult:
+    room: str
+    area: CalculationArea
+    E_lx: np.ndarray
+    stderr_lx: np.ndarray
+    stats: object
+    required_lx: float | None
+    required_u0: float | None
+    passed: bool | None
+    notes: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        a = self.area
+        return {"room": self.room, "name": a.name, "kind": a.kind, "points": int(a.n_points),
+                "grid": list(a.grid_shape), "cell_m": list(a.cell), "height_m": a.height_m,
+                **self.stats.to_dict(), "required_lx": self.required_lx, "required_u0": self.required_u0,
+                "passed": self.passed, "notes": self.notes + a.notes}
+
+
+@dataclass
+class DesignResult:
+    design: Design
+    scene: Scene
+    result: object                          # the simulation Result
+    areas: list = field(default_factory=list)
+    cylindrical: list = field(default_factory=list)
+    surfaces: list = field(default_factory=list)
+    glare: list = field(default_factory=list)
+    activities: dict = field(default_factory=dict)
+    errors: list = field(default_factory=list)
+
+    def to_dict(self) -> dict:
+        return {"project": self.design.project, "maintenance_factor": self.design.maintenance_factor,
+                "maintenance": self.design.maintenance,
+                "areas": [a.to_dict() for a in self.areas], "cylindrical": self.cylindrical,
+                "surfaces": self.surfaces, "glare": self.glare,
+                "activities": {k: v.to_dict() for k, v in self.activities.items()},
+                "errors": list(self.errors)}
+
+    @property
+    def passed(self) -> bool:
+        checks = [a.passed for a in self.areas] + [s["passed"] for s in self.surfaces]
+        checks += [g["passed"] for g in self.glare]
+        return all(c is not False for c in checks) and not self.errors
+
+
+# -- evaluation --------------------------------------------------------------------------
+
+def _with_sensors(scene: Scene, P, N) -> Scene:
+    sc = copy.copy(scene)
+    sc.sensor_positions = np.asarray(P, float).reshape(-1, 3)
+    n = np.asarray(N, float).reshape(-1, 3)
+    sc.sensor_normals = n / np.linalg.norm(n, axis=1, keepdims=True) if len(n) else n
+    return sc
+
+
+def room_surfaces(scene: Scene, room: Room, up=(0.0, 0.0, 1.0)):
+    """(walls, ceiling): (indices (K,), side (K,)) of the input triangles bounding the room:
+    faces whose centre lies over the floor outline (within 5 cm), walls near-vertical
+    (|n·up| < 0.2), the ceiling facing down above 2 m; the side is the one facing inwards."""
+    fl = room.floor
+    upv = np.asarray(up, float)
+    C = scene.triangle_vertices.mean(axis=1)
+    n = scene.normal
+    h = (C - fl.origin) @ upv
+    xy = fl.to_plane(C)
+    near = fl.contains(xy) | (fl.distance(xy) < 0.05)
+    nz = n @ upv
+
+    def side_in(idx):
+        probe = fl.to_plane(C[idx] + 0.1 * n[idx])
+        return np.where(fl.contains(probe), 0, 1)
+    if room.walls is not None:
+        w = scene.kept.searchsorted(room.walls)
+        wi = w[(w < len(scene.kept)) & (scene.kept[np.minimum(w, len(scene.kept) - 1)] == room.walls)]
+    else:
+        wi = np.flatnonzero(near & (np.abs(nz) < 0.2) & (h > 0.01))
+    if room.ceiling is not None:
+        c = scene.kept.searchsorted(room.ceiling)
+        ci = c[(c < len(scene.kept)) & (scene.kept[np.minimum(c, len(scene.kept) - 1)] == room.ceiling)]
+    else:
+        ci = np.flatnonzero(near & (np.abs(nz) > 0.8) & (h > 2.0))
+    wall_side = side_in(wi) if len(wi) else np.zeros(0, int)
+    ceil_side = np.where(nz[ci] < 0, 0, 1) if len(ci) else np.zeros(0, int)
+    return (wi, wall_side), (ci, ceil_side)
+
+
+def evaluate(scene: Scene, design: Design, settings: Settings | None = None, progress=None,
+             cancel=None) -> DesignResult:
+    """One bake with every sensor the design needs, and the checks (module docstring)."""
+    settings = settings or Settings()
+    tracer = Tracer(scene)
+    direct = DirectLighting(scene, tracer, mirror_images=settings.mirror_images)
+    out = DesignResult(design, scene, None, errors=list(design.errors))
+    mf = design.maintenance_factor
+    P, N, jobs = [], [], []          # sensors, and what to do with their readings
+
+    def add(points, normals):
+        s = sum(len(p) for p in P)
+        P.append(np.asarray(points, float).reshape(-1, 3))
+        N.append(np.broadcast_to(np.asarray(normals, float), P[-1].shape).copy())
+        return slice(s, s + len(P[-1]))
+
+    for room in design.rooms:
+        try:
+            act = activity(room.activity)
+            out.activities[room.name] = act
+        except UnknownActivity as exc:
+            out.errors.append(f"room {room.name!r}: {exc}; its areas are reported without requirements")
+            act = None
+        if room.floor is None:
+            out.errors.append(room.floor_error or f"room {room.name!r} has no floor")
+            continue
+        areas = []
+        try:
+            if room.tasks:
+                for t in room.tasks:
+                    ta = task_area(t, room.workplane_m)
+                    sur, bg = band_areas(t, room.floor, room.workplane_m, wall_band_m=room.wall_band_m)
+                    areas += [ta, sur, bg]
+            else:
+                areas.append(room_area(room.floor, room.workplane_m, room.wall_band_m))
+        except AreaError as exc:
+            out.errors.append(str(exc))
+        for a in areas:
+            try:
+                a = drop_inside(a, tracer)
+            except AreaError as exc:
+                out.errors.append(str(exc))
+                continue
+            jobs.append(("area", room, act, a, add(a.points, a.normal)))
+        # cylindrical illuminance and modelling over the room's grid at 1.2 m and 1.6 m
+        for hgt in CYLINDRICAL_HEIGHTS_M:
+            try:
+                ca = drop_inside(room_area(room.floor, hgt, room.wall_band_m,
+                                           name=f"{room.name} — {hgt:.1f} m"), tracer)
+            except AreaError as exc:
+                out.errors.append(f"cylindrical illuminance at {hgt} m: {exc}")
+                continue
+            nrm = azimuth_normals(design.azimuths, ca.normal)
+            pts = np.repeat(ca.points, design.azimuths, axis=0)
+            vert = add(pts, np.tile(nrm, (ca.n_points, 1)))
+            hor = add(ca.points, ca.normal)
+            jobs.append(("cyl", room, act, ca, (vert, hor, direct_cylindrical_lx(direct, ca.points, ca.normal))))
+        for ob in room.observers:
+            v = ob.view / max(np.linalg.norm(ob.view), 1e-300)
+            blocked = tracer.intersect(ob.position[None], v[None]).t[0] < 0.05
+            over = room.floor.contains(room.floor.to_plane(ob.position[None]))[0]
+            if not over:
+                out.errors.append(f"observer {ob.name!r} at {ob.position.tolist()} is not over the floor "
+                                  f"of room {room.name!r}: place the eye inside the room")
+                continue
+            if inside_geometry(tracer, ob.position[None])[0] or blocked:
+                out.errors.append(f"observer {ob.name!r} at {ob.position.tolist()} stands inside or "
+                                  "against geometry (a wall?): move the eye into the room")
+                continue
+            jobs.append(("ugr", room, act, ob, add(ob.position[None], v[None])))
+
+    sc = _with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
+                       np.concatenate(N) if N else np.zeros((0, 3)))
+    res = simulate(sc, settings, progress=progress, cancel=cancel)
+    out.result = res
+    E, SE, Er = res.sensor_illuminance_lx, res.sensor_stderr_lx, res.sensor_randomisations_lx
+    for kind, room, act, obj, sl in jobs:
+        if kind == "area":
+            st = area_statistics(E[sl], Er[:, sl], mf=mf)
+            req_lx = req_u0 = None
+            if act is not None:
+                req_lx, req_u0 = _requirement(obj.kind, act)
+            passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
+            out.areas.append(AreaResult(room.name, obj, E[sl], SE[sl], st, req_lx, req_u0, passed))
+        elif kind == "cyl":
+            vert, hor, ez_direct = sl
+            D = res.sensor_direct_lx[vert]
+            Ez = (E[vert] - D).reshape(obj.n_points, design.azimuths).mean(axis=1) + ez_direct
+            Eh = E[hor]
+            Ez_r = (Er[:, vert] - D).reshape(len(Er), obj.n_points, design.azimuths).mean(axis=2) + ez_direct
+            st = area_statistics(Ez, Ez_r, mf=mf)
+            ratio = Ez / np.maximum(Eh, 1e-300)
+            req = act.ez_lx if act is not None else None
+            out.cylindrical.append({
+                "room": room.name, "height_m": obj.height_m, "points": int(obj.n_points),
+                "mean_cylindrical_lx": st.mean_lx, "maintained_cylindrical_lx": st.maintained_lx,
+                "maintained_cylindrical_stderr_lx": st.maintained_stderr_lx, "u0": st.u0,
+                "modelling_mean": float(np.mean(ratio)), "modelling_min": float(np.min(ratio)),
+                "modelling_max": float(np.max(ratio)), "azimuths": design.azimuths,
+                "aliasing_bound": cylindrical_aliasing(design.azimuths),
+                "required_lx": req, "passed": None if req is None else bool(st.maintained_lx >= req)})
+        else:
+            e_ind = float(E[sl][0] - res.sensor_direct_lx[sl][0])
+            entry = {"room": room.name, "observer": obj.name, "position": obj.position.tolist(),
+                     "view": obj.view.tolist(), "indirect_vertical_lx": e_ind,
+                     "indirect_vertical_stderr_lx": float(SE[sl][0]),
+                     "ugr_limit": act.ugr_l if act is not None else None}
+            try:
+                lum = [(lt, design.luminaires.get(lt.name)) for lt in scene.lights if lt.at_position]
+                u, src = observer_ugr(obj.position, obj.view, lum, e_ind, occluded=tracer.occluded)
+                entry.update(ugr=u if math.isfinite(u) else None, sources=len(src),
+                             note=None if src else "no luminaire in view: no discomfort glare")
+                entry["passed"] = None if act is None else bool(not math.isfinite(u) or u <= act.ugr_l)
+            except GlareError as exc:
+                entry.update(ugr=None, passed=None, error=f"observer {obj.name!r}: {exc}")
+                out.errors.append(entry["error"])
+            out.glare.append(entry)
+    # walls and ceiling
+    for room in design.rooms:
+        if room.floor is None:
+            continue
+        act = out.activities.get(room.name)
+        for label, (idx, side) in zip(("walls", "ceiling"), room_surfaces(scene, room)):
+            if len(idx) == 0:
+                out.errors.append(f"room {room.name!r}: no {label} found over its floor outline "
+                                  f"(give their triangle indices as \"{label}\")")
+                continue
+            Et = res.triangle_illuminance_lx[scene.kept[idx], side]
+            w = scene.area[idx]
+            st = area_statistics(Et, None, weights=w, mf=mf)
+            # triangles' errors treated as independent (they share photons: a lower bound)
+            se_t = res.triangle_stderr_lx[scene.kept[idx], side]
+            st.maintained_stderr_lx = float(mf * np.sqrt(np.sum((w * se_t) ** 2)) / np.sum(w))
+            req = None if act is None else (act.wall_lx if label == "walls" else act.ceiling_lx)
+            out.surfaces.append({"room": room.name, "surface": label, "triangles": int(len(idx)),
+                                 "area_m2": float(w.sum()), **st.to_dict(), "required_lx": req,
+                                 "required_u0": SURFACE_U0,
+                                 "passed": None if req is None else bool(st.maintained_lx >= req
+                                                                         and st.u0 >= SURFACE_U0),
+                                 "note": "U0 from per-triangle means (coarser than a grid)"})
+    return out
+
+
+def _requirement(kind: str, act: Activity):
+    """(Ē_m lx, U0) an area of `kind` needs under activity `act`."""
+    if kind in ("task", "room"):
+        return float(act.em_lx), float(act.u0)
+    sur = surrounding_requirement_lx(act.em_lx)
+    if kind == "surrounding":
+        return sur, SURROUNDING_U0
+    return BACKGROUND_FRACTION * sur, BACKGROUND_U0

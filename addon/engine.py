@@ -43,8 +43,6 @@ so they show exactly with the Standard view transform (AgX/Filmic reshape them).
 
 from __future__ import annotations
 
-import hashlib
-import json
 import math
 import threading
 import time
@@ -61,7 +59,7 @@ from ..core.output import falsecolor
 from ..core.backward.camera import Camera
 from ..core.backward.render import Renderer, RenderSettings
 from ..core.scene.model import Material, Scene, SceneError
-from ..core.simulation import Cancelled, Simulation
+from ..core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint
 from . import bake as bakemod
 from . import export as exportmod
 from .export import ExportError
@@ -98,21 +96,9 @@ def unit_scale(scene) -> float:
 
 
 def scene_fingerprint(cs: Scene, settings) -> str:
-    """Hash of everything the bake depends on: triangles, materials, lights, settings."""
-    h = hashlib.blake2b(digest_size=16)
-    for a in (cs.vertices, cs.triangles, cs.material_index):
-        a = np.ascontiguousarray(a)
-        h.update(str(a.shape).encode())
-        h.update(a.tobytes())
-    h.update(json.dumps([m.to_dict() for m in cs.materials], sort_keys=True, default=str).encode())
-    h.update(json.dumps([lt.to_dict() for lt in cs.lights], sort_keys=True, default=str).encode())
-    if cs.environment is not None:             # the sky is a light too
-        h.update(np.ascontiguousarray(cs.environment.radiance_cdm2).tobytes())
-        h.update(np.ascontiguousarray(cs.environment.matrix).tobytes())
-    d = settings.to_dict()
-    d.pop("gather_rays", None)                 # sensors only: the engine's bake has none
-    h.update(json.dumps(d, sort_keys=True, default=str).encode())
-    return h.hexdigest()
+    """Hash of everything the bake depends on, every setting included (the core's
+    `scene_fingerprint`: geometry, materials, lights, sky, sensors, settings, version)."""
+    return core_fingerprint(cs, settings, free_settings=())
 
 
 def export_for_render(depsgraph, settings) -> RenderExport:

@@ -313,21 +313,70 @@ class Simulation:
 
 # -- split runs -----------------------------------------------------------------------------
 
-def scene_fingerprint(scene, settings: Settings) -> str:
-    """Hash of everything a photon's path depends on: geometry, materials, lights, and the
-    settings that fix the sequences. Parts of a split run must share it to be merged."""
+#: settings the parts of a split run may differ in: how many photons each traced and the
+#: stopping rule (the merge decides those)
+SPLIT_RUN_FREE_SETTINGS = ("photons", "target_error", "max_photons", "gather_rays", "target_quantity")
+
+#: what a result depends on, by the name a refused merge gives it
+FINGERPRINT_PARTS = {"geometry": "geometry", "materials": "materials", "lights": "lights",
+                     "environment": "sky (environment)", "sensors": "sensors",
+                     "settings": "settings", "version": "Luxmap version"}
+
+
+def _digest(*chunks) -> str:
     import hashlib
+    h = hashlib.blake2b(digest_size=16)
+    for c in chunks:
+        if isinstance(c, np.ndarray):
+            c = np.ascontiguousarray(c)
+            h.update(f"{c.dtype.str}{c.shape}".encode())
+            h.update(c.tobytes())
+        else:
+            h.update(str(c).encode())
+    return h.hexdigest()
+
+
+def fingerprint_parts(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) -> dict:
+    """A hash per part of what a result depends on (keys of `FINGERPRINT_PARTS`): the
+    geometry, materials, lights, environment (sky, with its image), sensors, the settings
+    except `free_settings`, and the Luxmap version. Settings that cannot change the result
+    are left out (gather_rays when there are no sensors)."""
     import json
-    h = hashlib.sha256()
-    for a in (scene.vertices, scene.triangles, scene.material_index):
-        h.update(np.ascontiguousarray(a).tobytes())
-    h.update(json.dumps([m.to_dict() for m in scene.materials], sort_keys=True).encode())
-    h.update(json.dumps([light.to_dict() for light in scene.lights], sort_keys=True, default=str).encode())
+
+    def text(x):
+        return json.dumps(x, sort_keys=True, default=str)
+
+    env = scene.environment
+    if env is None:
+        env_part = _digest("none")
+    else:
+        arrays = getattr(env, "fingerprint_arrays", None)
+        if arrays is not None:
+            data = list(arrays())
+        else:                  # another kind of sky: all its public data
+            data = [x for k, v in sorted(vars(env).items()) if not k.startswith("_")
+                    for x in (k, v if isinstance(v, np.ndarray) else repr(v))]
+        env_part = _digest(type(env).__name__, *data)
     st = settings.to_dict()
-    for k in ("photons", "target_error", "max_photons", "gather_rays", "target_quantity"):
-        st.pop(k, None)                 # these may differ between parts
-    h.update(json.dumps(st, sort_keys=True, default=str).encode())
-    return h.hexdigest()[:16]
+    for k in free_settings:
+        st.pop(k, None)
+    if not scene.n_sensors:
+        st.pop("gather_rays", None)
+    return {"geometry": _digest(scene.vertices, scene.triangles, scene.material_index),
+            "materials": _digest(text([m.to_dict() for m in scene.materials])),
+            "lights": _digest(text([light.to_dict() for light in scene.lights])),
+            "environment": env_part,
+            "sensors": _digest(scene.sensor_positions, scene.sensor_normals),
+            "settings": _digest(text(st)),
+            "version": _digest(__version__)}
+
+
+def scene_fingerprint(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) -> str:
+    """One hash of everything a result depends on (`fingerprint_parts`). Parts of a split
+    run must share it to be merged (the settings in `free_settings` may differ between
+    them); with ``free_settings=()`` it identifies one bake (the add-on's bake cache)."""
+    parts = fingerprint_parts(scene, settings, free_settings)
+    return _digest(*(f"{k}={parts[k]};" for k in FINGERPRINT_PARTS))
 
 
 def save_part(path: str, sim: "Simulation", tallies, start: int, stop: int):
@@ -338,6 +387,8 @@ def save_part(path: str, sim: "Simulation", tallies, start: int, stop: int):
               "flux": np.array([[t.escaped, t.lost] for t in tallies]),
               "range": np.array([start, stop], np.int64),
               "fingerprint": np.array(scene_fingerprint(sim.scene, sim.settings))}
+    for k, v in fingerprint_parts(sim.scene, sim.settings).items():
+        arrays["fingerprint_" + k] = np.array(v)
     np.savez_compressed(path, **arrays)
 
 
@@ -345,14 +396,21 @@ def load_parts(sim: "Simulation", paths):
     """Sum the parts of a split run into one tally per randomisation; the parts must come
     from the same scene and settings and cover disjoint photon ranges."""
     fp = scene_fingerprint(sim.scene, sim.settings)
+    own = fingerprint_parts(sim.scene, sim.settings)
     R = sim.settings.scrambles
     tallies = [sim.new_tally() for _ in range(R)]
     ranges = []
     for path in paths:
         with np.load(path) as d:
             if str(d["fingerprint"]) != fp:
-                raise ValueError(f"{path}: made from another scene or other settings (seed, "
-                                 "sampler, scrambles...) than this merge")
+                differ = [FINGERPRINT_PARTS[k] for k in FINGERPRINT_PARTS
+                          if f"fingerprint_{k}" not in d or str(d[f"fingerprint_{k}"]) != own[k]]
+                what = " and ".join(differ) or "scene"
+                plural = len(differ) != 1 or differ[0] in ("materials", "lights", "sensors", "settings")
+                raise ValueError(f"{path}: made from another scene or other settings than this "
+                                 f"merge (its {what} {'differ' if plural else 'differs'}): every part "
+                                 "of a split run must come from the same scene, sky, sensors and "
+                                 "settings")
             if d["deposit"].shape != (R, sim.imap.n_elements, 2):
                 raise ValueError(f"{path}: has {d['deposit'].shape[0]} randomisations / "
                                  f"{d['deposit'].shape[1]} elements, expected {R} / {sim.imap.n_elements}")

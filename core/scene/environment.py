@@ -85,6 +85,12 @@ class EnvironmentMap:
                            else np.full((H, W), 1.0 / (4.0 * math.pi)))
 
     # -- lookups ---------------------------------------------------------------------------
+    def fingerprint_arrays(self) -> list:
+        """The arrays that fix this environment's light (its luminance image, cd/m², and
+        its rotation): results depend on nothing else of it. A subclass with more state
+        adds its own."""
+        return [self.radiance_cdm2, self.matrix]
+
     def texel(self, directions) -> tuple[np.ndarray, np.ndarray]:
         """(row, column) of the texel each world direction (N, 3) falls in."""
         d = np.einsum("ij,jk->ik", np.asarray(directions, dtype=np.float64), self.matrix)  # world → map

@@ -284,9 +284,12 @@ class PhotonTracer:
             # sky direction from QMC (2 coordinates), entry point on the disk pseudo-random
             ei = np.flatnonzero(env)
             u = np.c_[X[ei, 1], X[ei, 2], R[ei, 0], R[ei, 1]]
-            o, dvec, _ = sc.environment.emit(u, sc.bounding_centre, environment_disk_radius(sc))
+            env, R = sc.environment, environment_disk_radius(sc)
+            o, dvec, flux = env.emit(u, sc.bounding_centre, R)
             pos[ei] = o
             direction[ei] = dvec
+            if not env.exact_importance:          # analytic skies: L/pdf varies a little
+                weight[ei] = flux * (len(ei) / (env.integral * np.pi * R * R))
             qmc_used += 2 * len(ei)
 
         g = np.flatnonzero(weight > 0)            # global (batch) index of live photons

@@ -25,12 +25,19 @@ import math
 
 import numpy as np
 
+from ..sampling.frames import orthonormal_basis
+
 # Rec. 709 / sRGB primaries (Blender's default scene-linear space): relative luminance.
 REC709_Y = np.array([0.2126, 0.7152, 0.0722])
 
 
 class EnvironmentMap:
     """Environment light from an equirectangular luminance image.
+
+    The environment interface (sky.py's analytic skies share it): ``radiance(ω)``,
+    ``pdf(ω)``, ``sample(u)``, ``emit(u, centre, radius)``, ``integral`` = ``total_flux_lm``
+    = ∫ L dω, ``is_black`` and ``exact_importance`` (True when pdf ∝ L exactly, so every
+    emitted photon carries the same flux; otherwise use emit's per-photon flux).
 
     radiance_cdm2  (H, W) luminance in cd/m², or (H, W, 3) linear Rec.709 RGB (→ Y)
     scale          factor applied to the values (Blender's Background strength, unit
@@ -39,6 +46,9 @@ class EnvironmentMap:
                    POINT) with rotation matrix M in front of the Environment Texture looks
                    the texture up at M·ω, so pass M.T.
     """
+
+    #: sample() draws ω with pdf(ω) = L(ω) / ∫ L dω exactly: photons all carry equal flux
+    exact_importance = True
 
     def __init__(self, radiance_cdm2, scale: float = 1.0, matrix=None):
         L = np.asarray(radiance_cdm2, dtype=np.float64)
@@ -150,19 +160,8 @@ class EnvironmentMap:
         u = np.asarray(u, dtype=np.float64)
         if u.ndim != 2 or u.shape[1] < 4:
             raise ValueError(f"u must be (N, 4), got shape {u.shape}")
-        center = np.asarray(center, dtype=np.float64).reshape(3)
-        radius = float(radius)
         w, pdf = self.sample(u[:, :2])
-        # Orthonormal frame around each ω (Duff et al. 2017, branchless).
-        sign = np.where(w[:, 2] >= 0.0, 1.0, -1.0)
-        a = -1.0 / (sign + w[:, 2])
-        b = w[:, 0] * w[:, 1] * a
-        t1 = np.stack([1.0 + sign * w[:, 0] ** 2 * a, sign * b, -sign * w[:, 0]], axis=1)
-        t2 = np.stack([b, sign + w[:, 1] ** 2 * a, -w[:, 1]], axis=1)
-        r = radius * np.sqrt(u[:, 2])
-        ang = 2.0 * math.pi * u[:, 3]
-        origins = (center + radius * w + (r * np.cos(ang))[:, None] * t1
-                   + (r * np.sin(ang))[:, None] * t2)
+        origins = entry_points(w, u[:, 2:4], center, radius)
         n = max(len(u), 1)
         flux_lm = self.radiance(w) * (math.pi * radius ** 2) / (pdf * n)
         return origins, -w, flux_lm
@@ -193,6 +192,20 @@ class EnvironmentMap:
             raise ValueError(f"{path}: cannot tell the luminance channel among {sorted(ch)}; "
                              "name one with channel=")
         return cls(data, scale=scale, matrix=matrix)
+
+
+def entry_points(directions, u, center, radius: float) -> np.ndarray:
+    """Where photons from far-away directions ω (N, 3) (towards the sky) enter the sphere
+    (center, radius m): on the disk of radius R perpendicular to ω and tangent to the sphere
+    at center + R·ω, uniform in area (r = R√u₀, angle 2π u₁) from u (N, 2); (N, 3) points."""
+    center = np.asarray(center, dtype=np.float64).reshape(3)
+    radius = float(radius)
+    w = np.asarray(directions, dtype=np.float64)
+    t1, t2 = orthonormal_basis(w)
+    r = radius * np.sqrt(u[:, 0])
+    ang = 2.0 * math.pi * u[:, 1]
+    return (center + radius * w + (r * np.cos(ang))[:, None] * t1
+            + (r * np.sin(ang))[:, None] * t2)
 
 
 def rotation_z(angle_rad: float) -> np.ndarray:

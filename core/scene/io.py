@@ -21,11 +21,12 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 
 import numpy as np
 
 from .lights import CosineLight, PointLight, SpotLight, SunLight, TabulatedLight
-from .model import Scene, SceneError, material_from_dict
+from .model import Scene, SceneError, SceneWarning, material_from_dict
 from .photometry import read_photometry
 
 FORMAT_VERSION = 1
@@ -132,9 +133,29 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
             raise SceneError(f"light {i}: {exc}") from None
     sp, sn = _sensors(data.get("sensors"), arrays)
     env = _environment(data.get("environment"), base_dir)
-    return Scene(np.concatenate(verts), np.concatenate(tris), np.concatenate(mat_idx), materials,
-                 lights, sp, sn, triangle_tags={"mesh": np.concatenate(mesh_idx)},
-                 name=data.get("name", "scene"), environment=env)
+    sky_warnings = []
+    if data.get("sky") is not None:
+        if env is not None:
+            raise SceneError('give "sky" or "environment", not both (a scene has one sky)')
+        env, sky_warnings = _sky(data["sky"])
+        if env.sun_light() is not None:
+            lights.append(env.sun_light())
+    scene = Scene(np.concatenate(verts), np.concatenate(tris), np.concatenate(mat_idx), materials,
+                  lights, sp, sn, triangle_tags={"mesh": np.concatenate(mesh_idx)},
+                  name=data.get("name", "scene"), environment=env)
+    for w in sky_warnings:
+        scene.warnings.append(f"sky: {w}")
+        warnings.warn(f"sky: {w}", SceneWarning, stacklevel=2)
+    return scene
+
+
+def _sky(d):
+    """The "sky" object: a CIE or Perez sky with its sun (sky.py; docs/scene-format.md)."""
+    from .sky import SkyError, sky_from_dict
+    try:
+        return sky_from_dict(d)
+    except SkyError as exc:
+        raise SceneError(str(exc)) from None
 
 
 def _environment(d, base_dir):

@@ -314,6 +314,14 @@ class Sky:
         """∫ L dω (lm/m²): flux through a 1 m² disk facing each direction, summed."""
         return self.integral
 
+    def fingerprint_arrays(self) -> list:
+        """What fixes this sky's light (for split-run fingerprints): the model's name, its
+        tabulated luminance (which the model's parameters shape), the sun, the normalisation
+        and the ground."""
+        return [np.frombuffer(self.name.encode(), np.uint8), self._proposal.radiance_cdm2,
+                np.r_[self.sun_direction, self.zenith_luminance_cdm2, self.direct_normal_lx,
+                      self.ground_luminance_cdm2, float(self.has_disc)]]
+
     # -- the sun -------------------------------------------------------------------------------
     def sun_light(self):
         """The sun as a core SunLight when sun_as is "parallel" and it shines, else None."""

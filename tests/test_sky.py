@@ -13,7 +13,7 @@ from luxmap.core import Material, Scene, Settings, simulate
 from luxmap.core.scene.io import scene_from_dict
 from luxmap.core.scene.model import SceneError
 from luxmap.core.scene.sky import (CIE_GENERAL_SKIES, SkyError, cie_gradation, cie_indicatrix,
-                                   cie_sky, kittler_direct_normal_lx, sky_from_dict)
+                                   cie_sky, kittler_direct_normal_lx, perez_sky, sky_from_dict)
 from luxmap.core.scene.solar import direction_from_angles
 
 SUN = direction_from_angles(35.0, 160.0)
@@ -247,3 +247,31 @@ def test_cli_rejects_a_bad_sky_with_exit_2(tmp_path):
                        capture_output=True, text=True)
     assert r.returncode == 2 and "normalisation" in r.stderr and not out.exists()
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("dni,dhi", [(0.0, 150.0), (200.0, 220.0), (750.0, 95.0)])
+def test_perez_normalisation_and_illuminance_input(dni, dhi):
+    sun = direction_from_angles(50.0, 120.0)
+    sky = perez_sky(sun, dni, dhi, ground="none")
+    assert abs(sky.zenith_luminance_cdm2 * sun_centred_integral(sky) / sky.diffuse_horizontal_lx - 1) < 1e-8
+    # the same sky from its illuminances: the efficacies inverted back to the irradiances
+    back = perez_sky(sun, direct_normal_lx=sky.direct_normal_lx,
+                     diffuse_horizontal_lx=sky.diffuse_horizontal_lx, ground="none")
+    assert abs(back.perez["diffuse_horizontal_wm2"] / dhi - 1) < 1e-6
+    assert abs(back.perez["direct_normal_wm2"] - dni) < 1e-6 * max(dni, 1)
+    np.testing.assert_allclose(back.perez["coefficients"], sky.perez["coefficients"], rtol=1e-6)
+
+
+def test_perez_scene_keys_and_bad_input():
+    sc = scene_from_dict(with_sky({"model": "perez", "sun": {"altitude_deg": 40, "azimuth_deg": 150},
+                                   "direct_normal_wm2": 600, "diffuse_horizontal_wm2": 120}))
+    assert sc.environment.model == "perez" and len(sc.lights) == 1
+    assert 90 < sc.lights[0].illuminance_lx / 600 < 110                  # lm/W, Perez 1990
+    with pytest.raises(SceneError, match="the sun is below the horizon"):
+        scene_from_dict(with_sky({"model": "perez", "sun": {"altitude_deg": -2, "azimuth_deg": 0},
+                                  "direct_normal_wm2": 0, "diffuse_horizontal_wm2": 10}))
+    with pytest.raises(SceneError, match='needs "direct_normal_wm2" and "diffuse_horizontal_wm2"'):
+        scene_from_dict(with_sky({"model": "perez", "sun": {"altitude_deg": 30, "azimuth_deg": 0}}))
+    with pytest.raises(SceneError, match='"diffuse_horizontal_wm2" must be > 0'):
+        scene_from_dict(with_sky({"model": "perez", "sun": {"altitude_deg": 30, "azimuth_deg": 0},
+                                  "direct_normal_wm2": 500, "diffuse_horizontal_wm2": 0}))

@@ -503,7 +503,183 @@ def sky_from_dict(d) -> tuple[Sky, list]:
                       direct_normal_lx=_number(d, "direct_normal_lx", "sky"),
                       luminous_turbidity=d.get("luminous_turbidity"), eccentricity=ecc,
                       sun_as=d.get("sun_as"), **common)
+    elif model == "perez":
+        known = {"model", "sun", "direct_normal_wm2", "diffuse_horizontal_wm2", "direct_normal_lx",
+                 "diffuse_horizontal_lx", "precipitable_water_cm", "ground_reflectance", "ground",
+                 "sun_as", "north_offset_deg"}
+        unknown = set(d) - known
+        if unknown:
+            raise SkyError(f"sky: unknown keys {sorted(unknown)} for a Perez sky")
+        if "sun" not in d:
+            raise SkyError('a Perez sky needs "sun" ({"latitude_deg", "longitude_deg", "datetime", '
+                           '"utc_offset_h"} or {"altitude_deg", "azimuth_deg"})')
+        sun, ecc, _, warn = sun_from_dict(d["sun"], north)
+        sky = perez_sky(sun, d.get("direct_normal_wm2"), d.get("diffuse_horizontal_wm2"),
+                        d.get("direct_normal_lx"), d.get("diffuse_horizontal_lx"), eccentricity=ecc,
+                        precipitable_water_cm=d.get("precipitable_water_cm", 2.0),
+                        sun_as=d.get("sun_as", "parallel"), **common)
     else:
         raise SkyError(f'sky "model" must be "cie" or "perez", got {model!r}')
     sky.spec = dict(d)
     return sky, warn
+
+
+# -- Perez all-weather sky --------------------------------------------------------------------
+#: Perez, Seals & Michalsky (1993), Table 1: per ε bin, rows a…e, columns x1…x4 in
+#: x1 + x2 Z + Δ (x3 + x4 Z) (bin 1's c and d have their own forms, see perez_coefficients)
+PEREZ_LUMINANCE = np.array([
+    1.3525, -0.2576, -0.2690, -1.4366, -0.7670, 0.0007, 1.2734, -0.1233, 2.8000, 0.6004, 1.2375, 1.000,
+    1.8734, 0.6297, 0.9738, 0.2809, 0.0356, -0.1246, -0.5718, 0.9938,
+    -1.2219, -0.7730, 1.4148, 1.1016, -0.2054, 0.0367, -3.9128, 0.9156, 6.9750, 0.1774, 6.4477, -0.1239,
+    -1.5798, -0.5081, -1.7812, 0.1080, 0.2624, 0.0672, -0.2190, -0.4285,
+    -1.1000, -0.2515, 0.8952, 0.0156, 0.2782, -0.1812, -4.5000, 1.1766, 24.7219, -13.0812, -37.7000, 34.8438,
+    -5.0000, 1.5218, 3.9229, -2.6204, -0.0156, 0.1597, 0.4199, -0.5562,
+    -0.5484, -0.6654, -0.2672, 0.7117, 0.7234, -0.6219, -5.6812, 2.6297, 33.3389, -18.3000, -62.2500, 52.0781,
+    -3.5000, 0.0016, 1.1477, 0.1062, 0.4659, -0.3296, -0.0876, -0.0329,
+    -0.6000, -0.3566, -2.5000, 2.3250, 0.2937, 0.0496, -5.6812, 1.8415, 21.0000, -4.7656, -21.5906, 7.2492,
+    -3.5000, -0.1554, 1.4062, 0.3988, 0.0032, 0.0766, -0.0656, -0.1294,
+    -1.0156, -0.3670, 1.0078, 1.4051, 0.2875, -0.5328, -3.8500, 3.3750, 14.0000, -0.9999, -7.1406, 7.5469,
+    -3.4000, -0.1078, -1.0750, 1.5702, -0.0672, 0.4016, 0.3017, -0.4844,
+    -1.0000, 0.0211, 0.5025, -0.5119, -0.3000, 0.1922, 0.7023, -1.6317, 19.0000, -5.0000, 1.2438, -1.9094,
+    -4.0000, 0.0250, 0.3844, 0.2656, 1.0468, -0.3788, -2.4517, 1.4656,
+    -1.0500, 0.0289, 0.4260, 0.3590, -0.3250, 0.1156, 0.7781, 0.0025, 31.0625, -14.5000, -46.1148, 55.3750,
+    -7.2312, 0.4050, 13.3500, 0.6234, 1.5000, -0.6426, 1.8564, 0.5636]).reshape(8, 5, 4)
+#: upper ε bounds of bins 1…7 (bin 8 is open): 1.065, 1.23, 1.5, 1.95, 2.8, 4.5, 6.2
+PEREZ_EPSILON_BINS = np.array([1.065, 1.230, 1.500, 1.950, 2.800, 4.500, 6.200])
+#: Perez et al. (1990) luminous efficacy, lm/W, per bin (a, b, c, d):
+#: diffuse  a + b W + c cos Z + d ln Δ;  direct  max(0, a + b W + c exp(5.73 Z − 5) + d Δ)
+PEREZ_DIFFUSE_EFFICACY = np.array([
+    (97.24, -0.46, 12.00, -8.91), (107.22, 1.15, 0.59, -3.95), (104.97, 2.96, -5.53, -8.77),
+    (102.39, 5.59, -13.95, -13.90), (100.71, 5.94, -22.75, -23.74), (106.42, 3.83, -36.15, -28.83),
+    (141.88, 1.90, -53.24, -14.03), (152.23, 0.35, -45.27, -7.98)])
+PEREZ_DIRECT_EFFICACY = np.array([
+    (57.20, -4.55, -2.98, 117.12), (98.99, -3.46, -1.21, 12.38), (109.83, -4.90, -1.71, -8.81),
+    (110.34, -5.84, -1.99, -4.56), (106.36, -3.97, -1.75, -6.16), (107.19, -1.25, -1.51, -26.73),
+    (105.75, 0.77, -1.26, -34.44), (101.18, 1.58, -1.10, -8.29)])
+PEREZ_KAPPA = 1.041
+#: the range of Δ the model was fitted on; inputs outside are clamped (as gendaylit does)
+PEREZ_DELTA_RANGE = (0.01, 0.6)
+
+
+def perez_clearness_brightness(direct_normal_wm2, diffuse_horizontal_wm2, sun_zenith_deg,
+                               eccentricity=1.0):
+    """(ε, Δ) of Perez et al. from irradiances: ε = ((D + I)/D + κZ³)/(1 + κZ³), Δ = D m / I₀."""
+    z = math.radians(sun_zenith_deg)
+    k = PEREZ_KAPPA * z ** 3
+    eps = ((diffuse_horizontal_wm2 + direct_normal_wm2) / diffuse_horizontal_wm2 + k) / (1.0 + k)
+    delta = diffuse_horizontal_wm2 * float(air_mass_kasten(sun_zenith_deg)) / (SOLAR_CONSTANT_WM2 * eccentricity)
+    return eps, delta
+
+
+def perez_bin(eps: float) -> int:
+    """ε bin 0…7 (Perez's 1…8)."""
+    return int(np.searchsorted(PEREZ_EPSILON_BINS, eps, side="right"))
+
+
+def perez_efficacies(eps, delta, sun_zenith_deg, precipitable_water_cm=2.0):
+    """(diffuse, direct) luminous efficacy, lm/W (Perez et al. 1990)."""
+    i = perez_bin(eps)
+    z = math.radians(sun_zenith_deg)
+    a, b, c, d = PEREZ_DIFFUSE_EFFICACY[i]
+    k_d = a + b * precipitable_water_cm + c * math.cos(z) + d * math.log(delta)
+    a, b, c, d = PEREZ_DIRECT_EFFICACY[i]
+    k_b = max(0.0, a + b * precipitable_water_cm + c * math.exp(5.73 * z - 5.0) + d * delta)
+    return k_d, k_b
+
+
+def perez_coefficients(eps, delta, sun_zenith_deg):
+    """(a, b, c, d, e) of the Perez luminance model for ε, Δ and the sun's zenith angle."""
+    i = perez_bin(eps)
+    if 1.065 < eps < 2.8:                 # gendaylit's guard: the fit misbehaves at low Δ there
+        delta = max(delta, 0.2)
+    z = math.radians(sun_zenith_deg)
+    x = PEREZ_LUMINANCE[i]
+    c = x[:, 0] + x[:, 1] * z + delta * (x[:, 2] + x[:, 3] * z)
+    if i == 0:
+        c[2] = math.exp((delta * (x[2, 0] + x[2, 1] * z)) ** x[2, 2]) - x[2, 3]
+        c[3] = -math.exp(delta * (x[3, 0] + x[3, 1] * z)) + x[3, 2] + delta * x[3, 3]
+    return tuple(float(v) for v in c)
+
+
+def perez_relative(coefficients, sun_zenith_rad: float):
+    """l(cos Z, χ) / l(zenith) of the Perez model (clipped at 0 where the fit dips below)."""
+    a, b, c, d, e = coefficients
+
+    def raw(cos_z, chi):
+        return cie_gradation(cos_z, a, b) * (1.0 + c * np.exp(d * np.asarray(chi)) + e * np.cos(chi) ** 2)
+    norm = float(raw(1.0, sun_zenith_rad))
+
+    def relative(cos_z, chi):
+        return np.maximum(raw(cos_z, chi), 0.0) / norm
+    return relative
+
+
+def perez_sky(sun_direction, direct_normal_wm2=None, diffuse_horizontal_wm2=None,
+              direct_normal_lx=None, diffuse_horizontal_lx=None, eccentricity: float = 1.0,
+              precipitable_water_cm: float = 2.0, ground_reflectance: float = 0.2,
+              ground: str = "cie", sun_as: str = "parallel", **kw) -> Sky:
+    """The Perez all-weather sky from irradiances (W/m²) or illuminances (lx), direct normal
+    and diffuse horizontal; normalised to the diffuse horizontal illuminance, the sun with
+    the direct normal illuminance (the Perez 1990 efficacies convert W/m² to lx)."""
+    s = np.asarray(sun_direction, dtype=np.float64).reshape(3)
+    s = s / np.linalg.norm(s)
+    alt = math.degrees(math.asin(max(-1.0, min(1.0, s[2]))))
+    if alt <= 0.0:
+        raise SkyError(f"Perez sky: the sun is below the horizon (altitude {alt:.2f}°); the model "
+                       "needs daylight — choose another date/time")
+    zdeg = 90.0 - alt
+    w_given = direct_normal_wm2 is not None or diffuse_horizontal_wm2 is not None
+    lx_given = direct_normal_lx is not None or diffuse_horizontal_lx is not None
+    if w_given == lx_given:
+        raise SkyError('a Perez sky needs "direct_normal_wm2" and "diffuse_horizontal_wm2" (W/m²), '
+                       'or "direct_normal_lx" and "diffuse_horizontal_lx" (lx)')
+    vals = (direct_normal_wm2, diffuse_horizontal_wm2) if w_given else (direct_normal_lx, diffuse_horizontal_lx)
+    names = ("direct_normal_wm2", "diffuse_horizontal_wm2") if w_given else ("direct_normal_lx", "diffuse_horizontal_lx")
+    for n, v in zip(names, vals):
+        if v is None or isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
+            raise SkyError(f'Perez sky: "{n}" must be a number >= 0, got {v!r}')
+    if vals[1] <= 0:
+        raise SkyError(f'Perez sky: "{names[1]}" must be > 0 (the model describes the diffuse sky)')
+    pw = precipitable_water_cm
+    if not isinstance(pw, (int, float)) or not 0.0 < pw < 10.0:
+        raise SkyError(f'"precipitable_water_cm" must be a number in (0, 10), got {pw!r}')
+    lo, hi = PEREZ_DELTA_RANGE
+
+    def params(dni, dhi):
+        eps, delta = perez_clearness_brightness(dni, dhi, zdeg, eccentricity)
+        return eps, min(max(delta, lo), hi)
+    if w_given:
+        dni, dhi = float(vals[0]), float(vals[1])
+        if dni > SOLAR_CONSTANT_WM2 * eccentricity:
+            raise SkyError(f"Perez sky: direct_normal_wm2 = {dni:g} exceeds the solar constant")
+        eps, delta = params(dni, dhi)
+        k_d, k_b = perez_efficacies(eps, delta, zdeg, pw)
+        e_dh, e_vn = dhi * k_d, dni * k_b
+    else:
+        e_vn, e_dh = float(vals[0]), float(vals[1])
+        if e_vn > LUMINOUS_SOLAR_CONSTANT_LX * 1.1:
+            raise SkyError(f"Perez sky: direct_normal_lx = {e_vn:g} exceeds the luminous solar constant")
+        # invert the efficacies by fixed-point iteration (as gendaylit does), from 1367/127.5 klx
+        dhi = e_dh * SOLAR_CONSTANT_WM2 / 127500.0
+        dni = e_vn * SOLAR_CONSTANT_WM2 / 127500.0
+        for _ in range(100):
+            eps, delta = params(dni, dhi)
+            k_d, k_b = perez_efficacies(eps, delta, zdeg, pw)
+            new = (e_dh / k_d, e_vn / k_b if k_b > 0.1 else 0.0)
+            done = abs(new[0] - dhi) < 1e-9 * dhi + 1e-12 and abs(new[1] - dni) < 1e-9 * max(dni, 1.0)
+            dhi, dni = new
+            if done:
+                break
+        eps, delta = params(dni, dhi)
+    coef = perez_coefficients(eps, delta, zdeg)
+    if coef[1] > 0:
+        raise SkyError(f"Perez sky: ε = {eps:.3f}, Δ = {delta:.3f} give a sky growing without bound "
+                       "towards the horizon (b > 0): check the irradiances (diffuse vs direct)")
+    sky = Sky(perez_relative(coef, math.radians(zdeg)), s, diffuse_horizontal_lx=e_dh,
+              direct_normal_lx=e_vn, ground_reflectance=ground_reflectance, ground=ground,
+              sun_as=sun_as, name=f"Perez sky (ε {eps:.3f}, Δ {delta:.3f})", **kw)
+    sky.model = "perez"
+    sky.perez = {"epsilon": eps, "delta": delta, "coefficients": coef,
+                 "direct_normal_wm2": dni, "diffuse_horizontal_wm2": dhi,
+                 "precipitable_water_cm": pw}
+    return sky

@@ -45,6 +45,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--out", help="write the result report (JSON) here")
     r.add_argument("--map", help="write the illumination map (per triangle and element, .npz) here")
     r.add_argument("--quiet", action="store_true")
+    r.add_argument("--daylight-factor", action="store_true",
+                   help="report daylight factors (%%) under the scene's CIE overcast sky")
+    r.add_argument("--sky-component", action="store_true",
+                   help="with --daylight-factor: also the sky component (%%), the sky light reaching "
+                        "each sensor directly (a second bake with every reflectance 0)")
     r.add_argument("--photon-range", metavar="START:STOP",
                    help="trace only photons START..STOP-1 of every randomisation and write them "
                         "with --part (a split run; merge the parts with `merge`)")
@@ -72,6 +77,11 @@ def _progress_printer(quiet: bool):
 
 def run(args) -> int:
     scene = load_scene(args.scene)
+    if args.daylight_factor or args.sky_component:
+        from .scene.sky import daylight_reference_lx
+        if args.sky_component and not args.daylight_factor:
+            raise ValueError("--sky-component goes with --daylight-factor (it is a share of E_h)")
+        daylight_reference_lx(scene.environment)     # bad input before anything is baked
     settings = Settings(photons=args.photons, sampler=args.sampler, seed=args.seed,
                         scrambles=args.scrambles, target_error=args.target_error,
                         max_photons=args.max_photons, gather_rays=args.gather_rays)
@@ -110,6 +120,18 @@ def merge(args) -> int:
 def report(args, scene, settings, res) -> int:
     rep = res.to_report()
     rep["scene_file"] = args.scene
+    if getattr(args, "daylight_factor", False):
+        from .scene.sky import daylight_report, sky_component_scene
+        sc_lx = sc_se = None
+        if args.sky_component:
+            sc = simulate(sky_component_scene(scene), settings)
+            sc_lx, sc_se = sc.sensor_illuminance_lx, sc.sensor_stderr_lx
+        rep["daylight"] = daylight_report(scene.environment, res.sensor_illuminance_lx,
+                                          res.sensor_stderr_lx, sc_lx, sc_se)
+        d = rep["daylight"]
+        if scene.n_sensors:
+            print(f"daylight factor (E_h {d['unobstructed_horizontal_lx']:.1f} lx): mean "
+                  f"{d['mean_percent']:.3f} %, min {d['min_percent']:.3f} %, U0 {d['uniformity']:.3f}")
     st = res.stats
     print(f"luxmap {__version__}: {scene.n_triangles} triangles -> {st['elements']} map elements, "
           f"{st['photons']:,} photons ({settings.sampler}, {st['randomisations']} randomisations), "
@@ -132,7 +154,12 @@ def report(args, scene, settings, res) -> int:
             json.dump(rep, f, indent=1)
     if args.map:
         imap = res.illumination_map
-        np.savez_compressed(args.map, triangle_illuminance_lx=res.triangle_illuminance_lx,
+        extra = {}
+        if getattr(args, "daylight_factor", False):     # per face, (T, 2) front/back, %
+            from .scene.sky import daylight_factor_percent
+            extra["triangle_daylight_factor_percent"] = daylight_factor_percent(
+                res.triangle_illuminance_lx, scene.environment)
+        np.savez_compressed(args.map, **extra, triangle_illuminance_lx=res.triangle_illuminance_lx,
                             triangle_direct_lx=res.triangle_direct_lx,
                             triangle_secondary_lx=res.triangle_secondary_lx,
                             triangle_stderr_lx=res.triangle_stderr_lx,

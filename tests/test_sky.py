@@ -275,3 +275,78 @@ def test_perez_scene_keys_and_bad_input():
     with pytest.raises(SceneError, match='"diffuse_horizontal_wm2" must be > 0'):
         scene_from_dict(with_sky({"model": "perez", "sun": {"altitude_deg": 30, "azimuth_deg": 0},
                                   "direct_normal_wm2": 500, "diffuse_horizontal_wm2": 0}))
+
+
+def roof_light_room(diffuse=0.0, hole=1.0, height=3.0):
+    """A 4 × 4 × `height` m room (normals inward) with a `hole` × `hole` m opening in the
+    middle of its roof; sensors on the floor at the centre and 1 m off it, facing up."""
+    W = 2.0
+    quads = [  # floor, 4 walls (inward), roof as 4 strips around the hole
+        [(-W, -W, 0), (W, -W, 0), (W, W, 0), (-W, W, 0)],
+        [(-W, -W, 0), (-W, -W, height), (W, -W, height), (W, -W, 0)],
+        [(W, -W, 0), (W, -W, height), (W, W, height), (W, W, 0)],
+        [(W, W, 0), (W, W, height), (-W, W, height), (-W, W, 0)],
+        [(-W, W, 0), (-W, W, height), (-W, -W, height), (-W, -W, 0)]]
+    h = hole / 2
+    z = height
+    for (x0, y0, x1, y1) in [(-W, -W, W, -h), (-W, h, W, W), (-W, -h, -h, h), (h, -h, W, h)]:
+        quads.append([(x0, y0, z), (x0, y1, z), (x1, y1, z), (x1, y0, z)])     # facing down
+    V, F = [], []
+    for q in quads:
+        k = len(V)
+        V += q
+        F += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
+    return {"luxmap_scene": 1, "materials": {"m": {"diffuse": diffuse}},
+            "meshes": [{"material": "m", "vertices": V, "triangles": F}],
+            "sensors": [{"position": [0, 0, 0], "normal": [0, 0, 1]},
+                        {"position": [1, 0.5, 0], "normal": [0, 0, 1]}],
+            "sky": {"type": "overcast", "diffuse_horizontal_lx": 10000, "ground": "none"}}
+
+
+def opening_reference_percent(x, y, hole=1.0, height=3.0):
+    """DF (%) at floor point (x, y) under the Moon–Spencer sky through the roof opening:
+    ∫∫ L(Z) cos Z dω over the opening, L = L_z (1 + 2 cos Z)/3, L_z = E_h / (7π/9)."""
+    lz = 1.0 / (7 * math.pi / 9)
+    h = hole / 2
+
+    def f(v, u):
+        r = math.sqrt((u - x) ** 2 + (v - y) ** 2 + height ** 2)
+        c = height / r
+        return lz * (1 + 2 * c) / 3 * c * height / r ** 3
+    val, _ = integrate.dblquad(f, -h, h, -h, h, epsabs=1e-13, epsrel=1e-11)
+    return 100.0 * val
+
+
+def test_daylight_factor_and_sky_component_from_the_cli(tmp_path):
+    p = tmp_path / "room.json"
+    p.write_text(json.dumps(roof_light_room(diffuse=0.6, hole=2.0)))
+    out = tmp_path / "r.json"
+    r = subprocess.run([sys.executable, "-m", "luxmap.core", "run", str(p), "--photons", "5e4",
+                        "--scrambles", "8", "--gather-rays", "2048", "--daylight-factor",
+                        "--sky-component", "--out", str(out), "--quiet"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    d = json.loads(out.read_text())["daylight"]
+    assert d["unobstructed_horizontal_lx"] == 10000.0
+    for i, (x, y) in enumerate([(0, 0), (1, 0.5)]):
+        ref = opening_reference_percent(x, y, hole=2.0)
+        sc, se = d["sky_component_percent"][i], d["sky_component_stderr_percent"][i]
+        assert abs(sc - ref) < 4 * se and se < 0.05 * ref, (i, sc, ref, se)
+        # walls of ρ 0.6 add an internally reflected component
+        assert d["daylight_factor_percent"][i] > sc + 4 * d["daylight_factor_stderr_percent"][i]
+    df = d["daylight_factor_percent"]
+    assert abs(d["mean_percent"] - np.mean(df)) < 1e-12 and d["min_percent"] == min(df)
+    assert abs(d["uniformity"] - min(df) / np.mean(df)) < 1e-12
+
+
+def test_daylight_factor_needs_the_overcast_sky(tmp_path):
+    scene = roof_light_room()
+    scene["sky"] = {"type": "clear", "sun": {"altitude_deg": 40, "azimuth_deg": 180},
+                    "zenith_luminance_cdm2": 5000}
+    p = tmp_path / "room.json"
+    p.write_text(json.dumps(scene))
+    out = tmp_path / "r.json"
+    r = subprocess.run([sys.executable, "-m", "luxmap.core", "run", str(p), "--daylight-factor",
+                        "--out", str(out)], capture_output=True, text=True)
+    assert r.returncode == 2 and not out.exists()
+    assert "a daylight factor needs the CIE overcast sky" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1

@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import math
 
+from ..core.scene.lights import point_flux_lm_per_cd, spot_flux_lm_per_cd
+
 LUMENS_PER_WATT = 683.0
 ROUGHNESS_MIRROR_MAX = 0.2
 REC709 = (0.2126, 0.7152, 0.0722)
@@ -47,14 +49,13 @@ def watts_to_candela(watts: float, exposure: float = 0.0, color=(1.0, 1.0, 1.0))
 
 
 def spot_lumens_per_candela(cone_angle_deg: float, blend: float) -> float:
-    """Flux (lm) of a spot of 1 cd on its axis with Luxmap's cone profile (core.lights)."""
-    c0 = math.cos(math.radians(cone_angle_deg) / 2.0)
-    width = float(blend) * (1.0 - c0)
-    return 2.0 * math.pi * ((1.0 - c0) - 0.5 * width)
+    """Flux (lm) of a spot of 1 cd on its axis with Luxmap's cone profile: the core's one
+    formula (core.scene.lights.spot_flux_lm_per_cd)."""
+    return spot_flux_lm_per_cd(cone_angle_deg, blend)
 
 
 def point_lumens_per_candela() -> float:
-    return 4.0 * math.pi
+    return point_flux_lm_per_cd()
 
 
 def principled_parts(base_rgb, metallic: float = 0.0, roughness: float = 0.5,

@@ -12,6 +12,7 @@ import math
 import time
 import warnings
 from dataclasses import asdict, dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -24,6 +25,22 @@ from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_s
 from .sampling.sequences import SAMPLERS, randomisation_seeds
 from .scene.model import SceneWarning
 from .tracing.tracer import Tracer
+
+
+class MapLight(NamedTuple):
+    """Illuminance (L, 2) lx of the map's elements from one tally: all secondary light and
+    its caustic (specular-only path) part."""
+
+    secondary_lx: np.ndarray
+    caustic_lx: np.ndarray
+
+
+class Parts(NamedTuple):
+    """The parts of a split run summed: one tally per randomisation and the photon index
+    ranges (start, stop) they covered, sorted."""
+
+    tallies: list
+    ranges: list
 
 
 class Cancelled(Exception):
@@ -149,13 +166,13 @@ class Simulation:
         return self._tracers[r].trace(start, stop, tally, cancel=self.check)
 
     # ----------------------------------------------------------------------------------
-    def secondary_lx(self, tally: PhotonTally):
+    def secondary_lx(self, tally: PhotonTally) -> MapLight:
         """Secondary and caustic illuminance (L, 2) lx from a tally."""
         if tally.photons == 0:
             z = np.zeros((self.imap.n_elements, 2))
-            return z, z
+            return MapLight(z, z)
         scale = self.sources.total_flux_lm / tally.photons / self.imap.leaf_area[:, None]
-        return tally.deposit * scale, tally.caustic * scale
+        return MapLight(tally.deposit * scale, tally.caustic * scale)
 
     def run(self) -> Result:
         st = self.settings
@@ -424,7 +441,7 @@ def load_parts(sim: "Simulation", paths):
     for (a0, b0), (a1, b1) in zip(ranges, ranges[1:]):
         if a1 < b0:
             raise ValueError(f"photon ranges {a0}:{b0} and {a1}:{b1} overlap")
-    return tallies, ranges
+    return Parts(tallies, ranges)
 
 
 def simulate(scene, settings: Settings | None = None, progress=None, cancel=None) -> Result:

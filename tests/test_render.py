@@ -316,7 +316,7 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
     force (no importance sampling, independent of the renderer's GGX sampler)."""
     from luxmap.core.scene.environment import EnvironmentMap
     from luxmap.core.scene.optics import ggx_brdf
-    from luxmap.core.sampling.sequences import to_world
+    from luxmap.core.sampling.frames import to_world
     from tests.scenes import icosphere
     H, W = 16, 32
     th = (np.arange(H) + 0.5) / H * math.pi

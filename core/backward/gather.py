@@ -17,8 +17,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.optics import interface, reflect
-from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, to_world
+from ..sampling.frames import to_world
+from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
+from ..scene.optics import specular_lobes
 
 MAX_SPECULAR_DEPTH = 24
 
@@ -106,16 +107,13 @@ class Gatherer:
                 break
             j = np.flatnonzero(spec)
             mat = sc.material_index[prim[j]]
-            ps, pt, ior = sc.mat_specular[mat], sc.mat_transmission[mat], sc.mat_ior[mat]
-            F, d_t = interface(d[j], n_side[j], front[j], ior, sc.mat_thin[mat])
-            a = (ps + pt * F) / ks[j]
-            refl = e[j] < a
-            e_new = np.where(refl, e[j] / np.maximum(a, 1e-300), (e[j] - a) / np.maximum(1 - a, 1e-300))
-            nd = np.where(refl[:, None], reflect(d[j], n_side[j]), d_t)
+            lobes = specular_lobes(d[j], n_side[j], front[j], sc.mat_specular[mat],
+                                   sc.mat_transmission[mat], sc.mat_ior[mat], sc.mat_thin[mat])
+            refl, e = split_coordinate(e[j], lobes.reflect_weight / ks[j])
+            nd = np.where(refl[:, None], lobes.reflected, lobes.transmitted)
             w[idx[j]] *= ks[j]
             o = tr.offset_origins(pos[j], nd, prim[j])
             d = nd
-            e = np.clip(e_new, 0.0, np.nextafter(1.0, 0.0))
             idx = idx[j]
         return L
 

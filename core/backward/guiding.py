@@ -10,10 +10,11 @@ earlier rounds' gather rays brought back in each cell, mixed with the uniform de
 fraction). New coordinates are warped through its inverse CDF (a marginal over rows, then
 the row's conditional: no rejection, so QMC points stay stratified) and a ray's luminance
 is weighted by 1/p(u). That is unbiased whatever the guide looks like; a good guide lowers
-the variance: under Monte Carlo ~3× on the office ceiling for a 16×16 guide learned at the
-point itself. Its cell edges are discontinuities QMC pays for, though: with the render's
+the variance (under Monte Carlo, on the office ceiling, for a 16×16 guide learned at the
+point itself). Its cell edges are discontinuities QMC pays for, though: with the render's
 padded Sobol sets the office needs as many samples with a guide as without (so it is off by
-default), a room lit by a small bright patch 0.63–0.77× (tests/test_guiding.py).
+default), a room lit by a small bright patch fewer (tests/test_guiding.py; the figures are
+in bench/README.md).
 
 One guide per key: an image tile (`tile_px` square) × the axis the surface faces (±x, ±y,
 ±z, or oblique), so points that share a guide see the scene from nearly the same place in

@@ -30,8 +30,8 @@ points, which is where QMC gains). After each round a pixel over target × lumin
 the samples a 1/√n error would need (`next_sample_counts`, at most 4× per round) on a ladder
 of ≈ √2 steps, until `max_spp`. With `guide_bins` > 0 (off by default), gather rays from
 the second round on follow guides learned from the earlier rounds (guiding.py; unbiased,
-1/p weights): in a room lit by a small bright patch they need 0.63–0.77× the samples, on
-the office the same number at ~18 % more time per sample (QMC pays for the guides' edges).
+1/p weights): they save samples in a room lit by a small bright patch, not on the office
+(QMC pays for the guides' edges); the figures are in bench/README.md.
 
 The scene's environment (sky) lights the map through its photons and is seen by every
 camera, specular and gather ray that leaves the scene. Known limits: glossy BRDFs are
@@ -45,14 +45,17 @@ import math
 import time
 from concurrent.futures import FIRST_COMPLETED, ThreadPoolExecutor, wait
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
 from ..tracing.direct import DirectLighting
 from .gather import Gatherer
 from .guiding import GatherGuide
-from ..scene.optics import ggx_brdf, ggx_sample, interface, reflect
-from ..sampling.sequences import cosine_hemisphere, make_sampler, to_world
+from ..sampling.frames import to_world
+from ..sampling.hashing import GOLDEN_GAMMA, hash_uniform
+from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
+from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
 
 VARIANTS = ("preview", "map", "gather")
@@ -79,7 +82,7 @@ class RenderSettings:
     max_specular_depth: int = 8
     min_branch_weight: float = 0.01
     padded_gather: bool = True          # the K·n gather rays of a pixel group: one 3-d Sobol set
-                                        # (office to 2 %: 1.3× fewer samples than 2 + 3K dims)
+                                        # (fewer samples than 2 + 3K dims: bench/README.md)
     pool_errors: bool = True            # error per pixel pooled over similar 3×3 neighbours
     guide_bins: int = 0                 # gather guiding (guiding.py): B×B cells per guide, 0 off
     guide_tile_px: int = 32             # image tile one guide serves (larger for images over
@@ -141,18 +144,22 @@ class RenderResult:
             return self.stderr_cdm2 / np.abs(self.luminance_cdm2)
 
 
+class Evaluation(NamedTuple):
+    """Camera samples evaluated: luminance (N,) cd/m² and the illuminance (N,) lx on the
+    first surface where it is diffuse (NaN elsewhere)."""
+
+    luminance_cdm2: np.ndarray
+    illuminance_lx: np.ndarray
+
+
 def pixel_shifts(pixels, dimension: int, seed: int) -> np.ndarray:
     """Cranley–Patterson shifts (len(pixels), dimension) in [0, 1), a fixed function of
     (pixel, coordinate, seed): a splitmix64 hash, so no per-image table is stored."""
     with np.errstate(over="ignore"):
         x = (np.asarray(pixels, dtype=np.uint64)[:, None] * np.uint64(dimension)
              + np.arange(dimension, dtype=np.uint64)[None, :]
-             + np.uint64(seed & 0xFFFFFFFFFFFFFFFF) * np.uint64(0x9E3779B97F4A7C15))
-        x = x + np.uint64(0x9E3779B97F4A7C15)
-        x = (x ^ (x >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        x = (x ^ (x >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        x = x ^ (x >> np.uint64(31))
-    return (x >> np.uint64(11)).astype(np.float64) * (1.0 / (1 << 53))
+             + np.uint64(seed & 0xFFFFFFFFFFFFFFFF) * GOLDEN_GAMMA)
+        return hash_uniform(x + GOLDEN_GAMMA)
 
 
 def ladder_ceil(x) -> np.ndarray:
@@ -323,13 +330,12 @@ class Renderer:
             k = np.flatnonzero(ps + pt > 0)
             if len(k) == 0:
                 break
-            F, d_trans = interface(d[k], n_side[k], front[k], ior[k], sc.mat_thin[mat[k]])
-            F = np.where(pt[k] > 0, F, 0.0)
-            w_r = w[k] * (ps[k] + pt[k] * F)
-            w_t = w[k] * pt[k] * (1.0 - F)
-            d_r = reflect(d[k], n_side[k])
+            lobes = specular_lobes(d[k], n_side[k], front[k], ps[k], pt[k], ior[k], sc.mat_thin[mat[k]])
+            w_r = w[k] * lobes.reflect_weight
+            w_t = w[k] * lobes.transmit_weight
+            d_r = lobes.reflected
             tk = np.flatnonzero(w_t > 0)
-            d_t = d_trans[tk]
+            d_t = lobes.transmitted[tk]
             rk = np.flatnonzero(w_r > 0)
             child_src = np.concatenate([k[rk], k[tk]])
             child_w = np.concatenate([w_r[rk], w_t[tk]])
@@ -346,7 +352,7 @@ class Renderer:
             w = child_w
             o = tr.offset_origins(pos[child_src], child_d, prim[child_src])
             d = child_d
-        return L, E_first
+        return Evaluation(L, E_first)
 
     def _glossy(self, points, normals, to_viewer, alpha, coords):
         """Luminance (cd/m²) of a unit-weight GGX lobe toward the viewer: the analytic
@@ -368,7 +374,7 @@ class Renderer:
         acc = np.zeros(M * K)
         if len(ok):
             orig = self.tracer.offset_origins(np.repeat(points, K, axis=0)[ok], dirs[ok], normals=nn[ok])
-            e = np.clip(c[ok, 2], 0.0, np.nextafter(1.0, 0.0))
+            e = np.clip(c[ok, 2], 0.0, ONE_MINUS)
             acc[ok] = weight[ok] * self.gatherer.outgoing_luminance(orig, dirs[ok], self.secondary_lx, e)
         return Lo + acc.reshape(M, K).mean(1)
 
@@ -387,7 +393,7 @@ class Renderer:
         # (the rays leave on the normal's side)
         dirs = to_world(cosine_hemisphere(u1, u2).reshape(M, K, 3), normals).reshape(M * K, 3)
         orig = np.repeat(self.tracer.offset_origins(points, normals, normals=normals), K, axis=0)
-        e = np.clip(c[:, 2], 0.0, np.nextafter(1.0, 0.0))
+        e = np.clip(c[:, 2], 0.0, ONE_MINUS)
         L = self.gatherer.outgoing_luminance(orig, dirs, self.secondary_lx, e)
         if guide is not None:
             if guide.ready:
@@ -440,8 +446,8 @@ class Renderer:
         if padded:
             # All K·n gather rays of a pixel group from one 3-d Sobol set (sample i takes its
             # points iK … iK+K−1), the pixel positions from another. Both from dimensions 0, 1
-            # would pair them by their shared digit structure (same generator matrices):
-            # at 4096 spp by the hot wall that cost 2.7× in error; the positions therefore
+            # would pair them by their shared digit structure (same generator matrices),
+            # which costs error at high spp (bench/README.md); the positions therefore
             # come from dimensions 3, 4 of a 5-d set, whose matrices differ.
             samplers = [(make_sampler("sobol", 5, s), make_sampler("sobol", 3, s ^ 0x5BD1E995))
                         for s in seeds]

@@ -17,7 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sampling.quadrature import CHILD_WEIGHTS
+from ..sampling.quadrature import CHILD_WEIGHTS, triangle_areas
 
 
 # barycentrics in child k from the parent's (b0, b1, b2), using b0 + b1 + b2 = 1
@@ -42,7 +42,7 @@ class RefinementSettings:
 
 def _chunked_element_flux(direct, corners, normal, area, k, chunk: int = 1 << 15):
     """direct.element_flux over bounded chunks: its temporaries (13 shadow rays per
-    element) would otherwise peak at ~1.3 KiB per element on a many-million-triangle scene."""
+    element) would otherwise dominate the memory of a many-million-triangle scene."""
     if len(corners) <= chunk:
         return direct.element_flux(corners, normal, area, k)
     parts = [direct.element_flux(corners[a:a + chunk], normal[a:a + chunk], area[a:a + chunk], k)
@@ -158,8 +158,7 @@ class IlluminationMap:
             e = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1],
                           corners[:, 0] - corners[:, 2]], 1)
             longest = np.linalg.norm(e, axis=2).max(1)
-            area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
-                                                 corners[:, 2] - corners[:, 0]), axis=1)
+            area = triangle_areas(corners)
             E = np.zeros((n_lights, len(cand), 2))
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
@@ -195,7 +194,7 @@ class IlluminationMap:
                 capped = True
             # a shadow edge runs on into the neighbours: elements next to a crossed one are
             # split too, or an outline that only clips them is never seen (lit patches in
-            # large dark areas lost ~0.5 % of their flux that way)
+            # large dark areas lost flux that way)
             reopen = np.zeros(0, np.int64)
             crossed = np.flatnonzero(partial_any & can_split)
             if len(crossed):
@@ -237,8 +236,7 @@ class IlluminationMap:
         corners = self.corners_of(self.leaf_node)
         self.leaf_corners = corners
         self.leaf_tri = self.tri_of(self.leaf_node)
-        self.leaf_area = 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0],
-                                                       corners[:, 2] - corners[:, 0]), axis=1)
+        self.leaf_area = triangle_areas(corners)
         self.leaf_normal = self.scene.normal[self.leaf_tri]
         self._leaf_geometry = np.stack([corners[:, 0], corners[:, 1] - corners[:, 0],
                                         corners[:, 2] - corners[:, 0]], axis=1)      # (L, 3, 3)
@@ -310,7 +308,7 @@ class IlluminationMap:
         photons fill, and reading a few-hit element adds its noise to every gather ray that
         lands there. The level depends on areas only, never on the hits of the element
         itself: choosing by its own (random) hit count lifts exactly the elements that came
-        out dark, a +1.6 % bias on the cube's area mean."""
+        out dark, which biases the area mean upward (measured on the cube)."""
         if min_hits <= 0 or self.n_nodes == len(self.leaf_node):
             return leaf_values
         nn = self.n_nodes

@@ -27,15 +27,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..sampling.frames import in_frames
+from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform
 from ..sampling.quadrature import QUAD_BARY, QUAD_W
-from ..scene.optics import fresnel_unpolarised, interface, reflect
-from ..sampling.sequences import make_sampler, pseudo_random, triangle_points
+from ..sampling.sequences import (ONE_MINUS, cosine_hemisphere, make_sampler, pseudo_random,
+                                  split_coordinate, triangle_points)
+from ..scene.optics import fresnel_unpolarised, pane_reflectance, specular_lobes
 
 DIFFUSE_EMISSION, SPECULAR_EMISSION, ENVIRONMENT_EMISSION = 0, 1, 2
 
 _STREAM_EMISSION_POINT = 1
 _STREAM_EVENTS = 2
-_ONE_MINUS = np.nextafter(1.0, 0.0)
 
 
 @dataclass
@@ -138,7 +140,7 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
                 ior = np.repeat(scene.mat_ior[mat[li]], Q)
                 F = fresnel_unpolarised(cos, np.where(inside, ior, 1.0), np.where(inside, 1.0, ior))
                 thin = np.repeat(scene.mat_thin[mat[li]], Q)
-                F = np.where(thin, 2.0 * F / (1.0 + F), F).reshape(-1, Q)   # a pane: both faces
+                F = np.where(thin, pane_reflectance(F), F).reshape(-1, Q)   # a pane: both faces
                 Eavg = np.einsum("mq,q->m", Eq, QUAD_W)
                 F = np.where(Eavg > 0, np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
                              np.einsum("mq,q->m", F, QUAD_W))
@@ -340,7 +342,7 @@ class PhotonTracer:
                 # The slot's own coordinate is fresh only until its first use; once a
                 # renormalised coordinate has been reused `max_reuse` times, a pseudo-random
                 # number takes over — never the slot's raw coordinate again, which the
-                # specular choices before already used (that correlation biased glass by ~0.2 %).
+                # specular choices before already used (that correlation biased glass).
                 fresh = ev < 0
                 over = ~fresh & (reuse > st.max_reuse)
                 e = ev.copy()
@@ -366,7 +368,7 @@ class PhotonTracer:
             new_w = weight
             jd = np.flatnonzero(is_d)
             if len(jd):
-                u1 = np.minimum(e[jd] / pd[jd], _ONE_MINUS)
+                u1 = np.minimum(e[jd] / pd[jd], ONE_MINUS)
                 s2 = slot[jd]
                 if has_spec:
                     u2 = np.empty(len(jd))
@@ -462,7 +464,7 @@ class PhotonTracer:
             pd = sc.tri_scatter[hp]
             s = np.flatnonzero(e < pd)              # survivors of the roulette
             g, hp, hu, hv, hf = g[s], hp[s], hu[s], hv[s], hf[s]
-            u1 = np.minimum(e[s] / pd[s], _ONE_MINUS)
+            u1 = np.minimum(e[s] / pd[s], ONE_MINUS)
             if q:
                 u2 = X[g, 4 + 2 * (depth - 1)]
                 used += len(g)
@@ -470,34 +472,20 @@ class PhotonTracer:
                 u2 = self._prng(start + g, depth, 1)
             G = geom[hp]                              # p0, e1, e2, tangent, bitangent, normal
             sgn = np.where(hf, eps, -eps)
-            r = np.sqrt(u1)
-            phi = (2.0 * np.pi) * u2
-            local = np.empty((len(g), 3))
-            local[:, 0] = r * np.cos(phi)
-            local[:, 1] = r * np.sin(phi)
-            local[:, 2] = np.sqrt(1.0 - u1) * np.sign(sgn)
-            direction = np.einsum("ni,nij->nj", local, G[:, 3:6])
+            direction = in_frames(cosine_hemisphere(u1, u2, np.sign(sgn)), G[:, 3:6])
             pos = G[:, 0] + hu[:, None] * G[:, 1] + hv[:, None] * G[:, 2] + sgn[:, None] * G[:, 5]
         return dep, events, used
 
     def _cosine(self, prim, sgn, u1, u2):
         """Cosine-distributed world directions about ±normal of scene triangles `prim`."""
-        sc = self.scene
-        r = np.sqrt(u1)
-        phi = 2.0 * np.pi * u2
-        local = np.empty((len(u1), 3))
-        local[:, 0] = r * np.cos(phi)
-        local[:, 1] = r * np.sin(phi)
-        local[:, 2] = np.sqrt(1.0 - u1) * sgn
-        return np.einsum("ni,nij->nj", local, sc.frames[prim])
+        return in_frames(cosine_hemisphere(u1, u2, sgn), self.scene.frames[prim])
 
     def _prng(self, photon_index: np.ndarray, depth: int, which: int) -> np.ndarray:
         """Pseudo-random numbers keyed by (seed, photon, depth, which): reproducible in splits."""
         with np.errstate(over="ignore"):
-            key = (photon_index.astype(np.uint64) * np.uint64(0x9E3779B97F4A7C15)
-                   + np.uint64(depth * 4 + which + 1) * np.uint64(0xBF58476D1CE4E5B9)
-                   + np.uint64(self.seed) * np.uint64(0x94D049BB133111EB))
-        return _splitmix_uniform(key)
+            key = (photon_index.astype(np.uint64) * GOLDEN_GAMMA
+                   + np.uint64(depth * 4 + which + 1) * MIX1 + np.uint64(self.seed) * MIX2)
+        return hash_uniform(key)
 
     def _specular_event(self, prim, d_in, front, e, reuse, photon_index, depth=0, emission=False):
         """Mirror / glass event for incoming unit d_in on scene triangles `prim`.
@@ -513,31 +501,16 @@ class PhotonTracer:
         clear = sc.mat_clear_glass[mat]
         n = sc.normal[prim]
         n_f = np.where(front[:, None], n, -n)     # facing the incoming ray
-        F, d_t = interface(d_in, n_f, front, ior, sc.mat_thin[mat])
-        p_mirror = ps
-        p_refl = pt * F
-        p_trans = pt * (1.0 - F)
+        lobes = specular_lobes(d_in, n_f, front, ps, pt, ior, sc.mat_thin[mat])
+        p_trans = lobes.transmit_weight
         if emission:
             p_trans = np.where(clear, 0.0, p_trans)
-        K = p_mirror + p_refl + p_trans
+        K = lobes.reflect_weight + p_trans
         over = reuse > self.settings.max_reuse
         if over.any():
             e = e.copy()
             e[over] = self._prng(photon_index[over], depth, 3)
-        Kp = np.maximum(K, 1e-300)
-        a = (p_mirror + p_refl) / Kp
-        refl = e < a
-        e_new = np.where(refl, e / np.maximum(a, 1e-300), (e - a) / np.maximum(1.0 - a, 1e-300))
-        e_new = np.clip(e_new, 0.0, np.nextafter(1.0, 0.0))
-        out = np.where(refl[:, None], reflect(d_in, n_f), d_t)
+        refl, e_new = split_coordinate(e, lobes.reflect_weight / np.maximum(K, 1e-300))
+        out = np.where(refl[:, None], lobes.reflected, lobes.transmitted)
         w = K if not emission else np.ones_like(K)
         return out, w, e_new, K > 0
-
-
-def _splitmix_uniform(x: np.ndarray) -> np.ndarray:
-    z = x.astype(np.uint64)
-    with np.errstate(over="ignore"):
-        z = (z ^ (z >> np.uint64(30))) * np.uint64(0xBF58476D1CE4E5B9)
-        z = (z ^ (z >> np.uint64(27))) * np.uint64(0x94D049BB133111EB)
-        z = z ^ (z >> np.uint64(31))
-    return (z >> np.uint64(11)).astype(np.float64) * (1.0 / 9007199254740992.0)

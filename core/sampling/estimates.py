@@ -6,17 +6,26 @@ error of that mean, s/√R, its error bar (METHOD §4). Needs R ≥ 2 (NaN other
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 
-def mean_and_stderr(samples: np.ndarray):
+class Estimate(NamedTuple):
+    """A mean over randomisations and its standard error (same shape)."""
+
+    mean: np.ndarray
+    stderr: np.ndarray
+
+
+def mean_and_stderr(samples: np.ndarray) -> Estimate:
     """Mean and standard error over axis 0 of (R, ...) independent estimates."""
     samples = np.asarray(samples, dtype=np.float64)
     R = samples.shape[0]
     mean = samples.mean(axis=0)
     if R < 2:
-        return mean, np.full_like(mean, np.nan)
-    return mean, samples.std(axis=0, ddof=1) / np.sqrt(R)
+        return Estimate(mean, np.full_like(mean, np.nan))
+    return Estimate(mean, samples.std(axis=0, ddof=1) / np.sqrt(R))
 
 
 def relative_error(samples: np.ndarray) -> float:

@@ -3,7 +3,24 @@ tangents) and for checking direction vectors."""
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
+
+
+class TangentFrame(NamedTuple):
+    """Unit tangents and bitangents (N, 3) completing normals to right-handed frames."""
+
+    tangent: np.ndarray
+    bitangent: np.ndarray
+
+
+class LightFrame(NamedTuple):
+    """A light's orthonormal axes (3,) each: x (its reference), y, z (its axis)."""
+
+    x: np.ndarray
+    y: np.ndarray
+    z: np.ndarray
 
 
 def unit_vector(v, what: str) -> np.ndarray:
@@ -14,17 +31,32 @@ def unit_vector(v, what: str) -> np.ndarray:
     return v / n
 
 
-def orthonormal_basis(n: np.ndarray):
+def orthonormal_basis(n: np.ndarray) -> TangentFrame:
     """Tangent frames (t, b) for unit normals (N,3) (Duff et al. 2017, branchless)."""
     sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)
     a = -1.0 / (sign + n[:, 2])
     b = n[:, 0] * n[:, 1] * a
     t = np.stack([1.0 + sign * n[:, 0] ** 2 * a, sign * b, -sign * n[:, 0]], axis=1)
     bb = np.stack([b, sign + n[:, 1] ** 2 * a, -n[:, 1]], axis=1)
-    return t, bb
+    return TangentFrame(t, bb)
 
 
-def light_frame(axis: np.ndarray, reference: np.ndarray | None = None):
+def to_world(local: np.ndarray, n: np.ndarray) -> np.ndarray:
+    """Local directions (N, 3) about unit normals n (N, 3) in world space; or (N, K, 3):
+    K directions per normal, its frame built once."""
+    t, b = orthonormal_basis(n)
+    if local.ndim == 3:
+        t, b, n = t[:, None, :], b[:, None, :], n[:, None, :]
+    return local[..., :1] * t + local[..., 1:2] * b + local[..., 2:3] * n
+
+
+def in_frames(local: np.ndarray, frames: np.ndarray) -> np.ndarray:
+    """Local directions (N, 3) in given frames (N, 3, 3) (rows: tangent, bitangent,
+    normal, e.g. `Scene.frames[prim]`) in world space."""
+    return np.einsum("ni,nij->nj", local, frames)
+
+
+def light_frame(axis: np.ndarray, reference: np.ndarray | None = None) -> LightFrame:
     """Orthonormal (x, y, z=axis); x is `reference` made orthogonal to the axis when given."""
     z = axis
     if reference is None:
@@ -34,6 +66,6 @@ def light_frame(axis: np.ndarray, reference: np.ndarray | None = None):
         raise ValueError("light reference direction must not be parallel to its axis")
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
-    return x, y, z
+    return LightFrame(x, y, z)
 
 

@@ -1,6 +1,6 @@
-"""Rules on triangles: the degree-5 quadrature and the 4-way midpoint split.
+"""Rules on triangles: the degree-5 quadrature, the 4-way midpoint split and areas.
 
-One home for both, as barycentric weights: a triangle's corners (M, 3, 3) times these give
+One home for these, the first two as barycentric weights: a triangle's corners (M, 3, 3) times these give
 quadrature points or children (``np.einsum("qk,mkj->mqj", QUAD_BARY, corners)``).
 """
 
@@ -24,3 +24,8 @@ CHILD_WEIGHTS = np.array([
     [[.5, 0, .5], [0, .5, .5], [0, 0, 1]],
     [[.5, .5, 0], [0, .5, .5], [.5, 0, .5]],
 ])
+
+
+def triangle_areas(corners: np.ndarray) -> np.ndarray:
+    """Areas (M,) of triangles with corners (M, 3, 3), in the corners' unit squared."""
+    return 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)

@@ -10,12 +10,16 @@ seeded); the pseudo-random sampler draws fixed-size blocks from Philox keyed by
 from __future__ import annotations
 
 import warnings
+from typing import NamedTuple
 
 import numpy as np
 
-from .frames import orthonormal_basis
+from .frames import to_world  # noqa: F401  (re-exported: warps and frames used together)
 
 _BLOCK = 4096
+
+#: the largest float below 1: renormalised coordinates are clipped to [0, ONE_MINUS]
+ONE_MINUS = np.nextafter(1.0, 0.0)
 
 
 def pseudo_random(seed: int, stream: int, start: int, stop: int, dim: int) -> np.ndarray:
@@ -108,24 +112,45 @@ def randomisation_seeds(seed: int, count: int) -> list[int]:
 
 # -- warping: uniform squares to directions and points (inverse CDF, no rejection) -------
 
-def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray) -> np.ndarray:
-    """Local directions (N,3), pdf cosθ/π about +z: r = √u1, φ = 2π u2 (inverse CDF)."""
+def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray, z_sign=None) -> np.ndarray:
+    """Local directions (N,3), pdf cosθ/π about +z: r = √u1, φ = 2π u2 (inverse CDF);
+    with `z_sign` (N,) of ±1, about ±z (the side of a surface a ray leaves on)."""
     r = np.sqrt(u1)
     phi = 2.0 * np.pi * u2
-    z = np.sqrt(np.maximum(0.0, 1.0 - u1))
-    return np.stack([r * np.cos(phi), r * np.sin(phi), z], axis=1)
+    local = np.empty((len(u1), 3))
+    local[:, 0] = r * np.cos(phi)
+    local[:, 1] = r * np.sin(phi)
+    local[:, 2] = np.sqrt(np.maximum(0.0, 1.0 - u1))
+    if z_sign is not None:
+        local[:, 2] *= z_sign
+    return local
 
 
-def to_world(local: np.ndarray, n: np.ndarray) -> np.ndarray:
-    """Local directions (N, 3) about unit normals n (N, 3) in world space; or (N, K, 3):
-    K directions per normal, its frame built once."""
-    t, b = orthonormal_basis(n)
-    if local.ndim == 3:
-        t, b, n = t[:, None, :], b[:, None, :], n[:, None, :]
-    return local[..., :1] * t + local[..., 1:2] * b + local[..., 2:3] * n
+class Split(NamedTuple):
+    """A two-way choice by one coordinate: which rows took the first event, and the
+    coordinate renormalised for reuse."""
+
+    first: np.ndarray
+    coordinate: np.ndarray
 
 
-def triangle_points(u1: np.ndarray, u2: np.ndarray):
+def split_coordinate(e: np.ndarray, a: np.ndarray) -> Split:
+    """Reuse of one uniform coordinate for a two-way choice (modified superposition): the
+    first event where e < a, and e renormalised to [0, 1) inside the chosen interval.
+    Returns (first (N,) bool, renormalised e (N,))."""
+    first = e < a
+    e_new = np.where(first, e / np.maximum(a, 1e-300), (e - a) / np.maximum(1.0 - a, 1e-300))
+    return Split(first, np.clip(e_new, 0.0, ONE_MINUS))
+
+
+class Barycentrics(NamedTuple):
+    """Barycentric weights (N,) of a triangle's second and third corners."""
+
+    b1: np.ndarray
+    b2: np.ndarray
+
+
+def triangle_points(u1: np.ndarray, u2: np.ndarray) -> Barycentrics:
     """Uniform barycentrics (b1, b2) in a triangle from two uniforms (square-root warp)."""
     su = np.sqrt(u1)
-    return su * (1.0 - u2), su * u2
+    return Barycentrics(su * (1.0 - u2), su * u2)

@@ -22,6 +22,7 @@ to uniform sphere sampling (radiance 0 everywhere).
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -29,6 +30,29 @@ from ..sampling.frames import orthonormal_basis
 
 # Rec. 709 / sRGB primaries (Blender's default scene-linear space): relative luminance.
 REC709_Y = np.array([0.2126, 0.7152, 0.0722])
+
+
+class Texel(NamedTuple):
+    """Row and column (N,) of texels."""
+
+    row: np.ndarray
+    col: np.ndarray
+
+
+class SkySample(NamedTuple):
+    """Directions (N, 3) toward the sky and their density (N,) 1/sr."""
+
+    direction: np.ndarray
+    pdf: np.ndarray
+
+
+class SkyPhotons(NamedTuple):
+    """Environment photons: origins (N, 3) m, directions (N, 3) into the scene and the flux
+    per photon (N,) lm."""
+
+    origins: np.ndarray
+    directions: np.ndarray
+    flux_lm: np.ndarray
 
 
 class EnvironmentMap:
@@ -101,7 +125,7 @@ class EnvironmentMap:
         adds its own."""
         return [self.radiance_cdm2, self.matrix]
 
-    def texel(self, directions) -> tuple[np.ndarray, np.ndarray]:
+    def texel(self, directions) -> Texel:
         """(row, column) of the texel each world direction (N, 3) falls in."""
         d = np.einsum("ij,jk->ik", np.asarray(directions, dtype=np.float64), self.matrix)  # world → map
         n = np.sqrt(np.einsum("ij,ij->i", d, d))
@@ -109,7 +133,7 @@ class EnvironmentMap:
         row = np.minimum((np.arccos(z) * (self.height / math.pi)).astype(np.int64), self.height - 1)
         u = 0.5 - np.arctan2(d[:, 1], d[:, 0]) / (2.0 * math.pi)
         col = np.floor(u * self.width).astype(np.int64) % self.width
-        return row, col
+        return Texel(row, col)
 
     def radiance(self, directions) -> np.ndarray:
         """Radiance L(ω) (cd/m²) arriving from world directions ω (N, 3) (pointing to the sky)."""
@@ -122,7 +146,7 @@ class EnvironmentMap:
         return self._pdf_texel[r, c]
 
     # -- sampling --------------------------------------------------------------------------
-    def sample(self, u) -> tuple[np.ndarray, np.ndarray]:
+    def sample(self, u) -> SkySample:
         """Directions (N, 3) (world, towards the sky) and their pdf (1/sr) from u ∈ [0,1)² (N, 2).
 
         u[:, 0] chooses the row (θ), u[:, 1] the column (φ); both are reused inside the texel.
@@ -146,9 +170,9 @@ class EnvironmentMap:
         phi = math.pi - 2.0 * math.pi * (j + s1) / W
         sin_t = np.sqrt(np.maximum(0.0, 1.0 - z * z))
         d = np.stack([sin_t * np.cos(phi), sin_t * np.sin(phi), z], axis=1)
-        return np.einsum("ij,kj->ik", d, self.matrix), self._pdf_texel[i, j]
+        return SkySample(np.einsum("ij,kj->ik", d, self.matrix), self._pdf_texel[i, j])
 
-    def emit(self, u, center, radius: float):
+    def emit(self, u, center, radius: float) -> SkyPhotons:
         """Photons of the environment entering a sphere (center, radius m) around the scene.
 
         u (N, 4): u[:, :2] pick the sky direction ω as `sample`; u[:, 2:] a point on the disk
@@ -164,7 +188,7 @@ class EnvironmentMap:
         origins = entry_points(w, u[:, 2:4], center, radius)
         n = max(len(u), 1)
         flux_lm = self.radiance(w) * (math.pi * radius ** 2) / (pdf * n)
-        return origins, -w, flux_lm
+        return SkyPhotons(origins, -w, flux_lm)
 
     @property
     def total_flux_lm(self) -> float:

@@ -142,11 +142,25 @@ class PointLight(PositionalLight):
     @property
     def flux_lm(self) -> float:
         """Total luminous flux Φ = ∫ I dω (lm)."""
-        return 4.0 * math.pi * self.intensity_cd
+        return point_flux_lm_per_cd() * self.intensity_cd
 
     def to_dict(self) -> dict:
         return {"type": "point", "name": self.name, "position": self.position.tolist(),
                 "intensity_cd": self.intensity_cd}
+
+
+def spot_flux_lm_per_cd(cone_angle_deg: float, blend: float) -> float:
+    """Flux (lm) of a `SpotLight` of 1 cd on its axis: Φ/I0 = 2π ∫ profile(c) dc over
+    c in [c0, 1], c0 = cos(cone/2); the smoothstep edge of width blend·(1 − c0)
+    integrates to half its width."""
+    c0 = math.cos(math.radians(cone_angle_deg) / 2.0)
+    width = float(blend) * (1.0 - c0)
+    return 2.0 * math.pi * ((1.0 - c0) - 0.5 * width)
+
+
+def point_flux_lm_per_cd() -> float:
+    """Flux (lm) of an isotropic point source of 1 cd: 4π."""
+    return 4.0 * math.pi
 
 
 @dataclass
@@ -201,10 +215,7 @@ class SpotLight(PositionalLight):
 
     @property
     def flux_lm(self) -> float:
-        # Φ = 2π I0 ∫ profile(c) dc over c in [c0, 1]; the smoothstep integrates to 1/2.
-        c0 = self.cos_half_angle
-        width = self.blend * (1.0 - c0)
-        return 2.0 * math.pi * self.intensity_cd * ((1.0 - c0) - 0.5 * width)
+        return self.intensity_cd * spot_flux_lm_per_cd(self.cone_angle_deg, self.blend)
 
     def to_dict(self) -> dict:
         return {"type": "spot", "name": self.name, "position": self.position.tolist(),

@@ -11,6 +11,7 @@ reflected twice or more by mirrors still travels as photons.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -60,9 +61,27 @@ class VirtualLight(PositionalLight):
                 "plane_point": self.plane_point.tolist(), "plane_normal": self.plane_normal.tolist()}
 
 
-def planar_mirror_groups(scene, plane_tolerance: float = 1e-6):
+class MirrorGroup(NamedTuple):
+    """Coplanar mirror triangles of one material: indices, a point on the plane (m), the
+    plane's unit normal and the specular reflectance."""
+
+    triangles: np.ndarray
+    point: np.ndarray
+    normal: np.ndarray
+    reflectance: float
+
+
+class ImageSources(NamedTuple):
+    """First-order image sources and, per real light, the (T,) bool mask of the mirror
+    triangles whose reflection of it an image carries."""
+
+    lights: list
+    covered: list
+
+
+def planar_mirror_groups(scene, plane_tolerance: float = 1e-6) -> list:
     """Coplanar triangles with a mirror part, grouped by (material, plane). Returns a list of
-    (triangle indices, point on plane, unit normal, reflectance), largest area first."""
+    `MirrorGroup`, largest area first."""
     spec = np.flatnonzero(scene.mat_specular[scene.material_index] > 0)
     if len(spec) == 0:
         return []
@@ -82,10 +101,10 @@ def planar_mirror_groups(scene, plane_tolerance: float = 1e-6):
         mat = scene.materials[scene.material_index[k]]
         groups.append((tri, scene.p0[k], n[inverse == gi][0], mat.specular, scene.area[tri].sum()))
     groups.sort(key=lambda g: -g[4])
-    return [g[:4] for g in groups]
+    return [MirrorGroup(*g[:4]) for g in groups]
 
 
-def image_sources(scene, max_images: int = 256):
+def image_sources(scene, max_images: int = 256) -> ImageSources:
     """First-order image sources of every real light in every planar mirror group.
 
     Returns (virtual lights, covered) where covered[k] is a bool (T,) mask of the mirror
@@ -110,4 +129,4 @@ def image_sources(scene, max_images: int = 256):
             images.append(VirtualLight(light.position - 2 * s * n, light, k, p, nn, float(rho), mask,
                                        name=f"{light.name or k} in mirror"))
             covered[k] |= mask
-    return images, covered
+    return ImageSources(images, covered)

@@ -18,8 +18,8 @@ from .lights import Light
 
 FRONT, BACK = 0, 1
 
-#: peak working memory per scene triangle across a bake (scene arrays ~0.52 KiB, Embree +
-#: map + tallies ~0.9 KiB), measured on a 2M-triangle plane: 1.45 KiB
+#: peak working memory per scene triangle across a bake (scene arrays, Embree, map and
+#: tallies), rounded up from the measurement in bench/README.md
 BYTES_PER_TRIANGLE = 1536
 
 

@@ -8,6 +8,8 @@ with the incoherent multiple reflections between them, the ray passing straight 
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 
@@ -46,6 +48,17 @@ def refract(d: np.ndarray, n: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return np.where(tir[:, None], reflect(d, n), t)
 
 
+def pane_reflectance(F):
+    """Reflectance of a thin pane (two interfaces, incoherent multiple reflections) whose
+    single-interface air-side Fresnel reflectance is F: 2F / (1 + F)."""
+    return 2.0 * F / (1.0 + F)
+
+
+def pane_transmittance(F):
+    """Straight-through transmittance of that pane: (1 − F) / (1 + F)."""
+    return (1.0 - F) / (1.0 + F)
+
+
 def slab_transmittance(cos_air: np.ndarray, ior, weight=1.0, thin=False) -> np.ndarray:
     """Straight-through transmittance of one surface crossing as shadow rays use it.
 
@@ -54,10 +67,17 @@ def slab_transmittance(cos_air: np.ndarray, ior, weight=1.0, thin=False) -> np.n
     angle: T = weight · (1 − F(θ_air)); a thin pane crossed once: weight · (1−F)/(1+F).
     """
     F = fresnel_unpolarised(cos_air, np.float64(1.0), np.asarray(ior, dtype=np.float64))
-    return weight * np.where(thin, (1.0 - F) / (1.0 + F), 1.0 - F)
+    return weight * np.where(thin, pane_transmittance(F), 1.0 - F)
 
 
-def interface(d, n_f, front, ior, thin):
+class Interface(NamedTuple):
+    """What glass surfaces do to rays: reflectance (N,) and transmitted directions (N, 3)."""
+
+    reflectance: np.ndarray
+    transmitted: np.ndarray
+
+
+def interface(d, n_f, front, ior, thin) -> Interface:
     """Reflectance and transmitted direction of glass surfaces hit by unit rays d.
 
     n_f faces against d; front: the ray arrives from the normal's (air) side. Closed
@@ -69,9 +89,27 @@ def interface(d, n_f, front, ior, thin):
     eta_t = np.where(front, ior, 1.0)
     F_thick = fresnel_unpolarised(cos, eta_i, eta_t)
     F_air = fresnel_unpolarised(cos, np.float64(1.0), np.asarray(ior, dtype=np.float64))
-    F = np.where(thin, 2.0 * F_air / (1.0 + F_air), F_thick)
+    F = np.where(thin, pane_reflectance(F_air), F_thick)
     t = np.where(np.asarray(thin)[..., None], d, refract(d, n_f, eta_i / eta_t))
-    return F, t
+    return Interface(F, t)
+
+
+class SpecularLobes(NamedTuple):
+    """The two specular events of surfaces hit by rays, by weight and direction."""
+
+    reflect_weight: np.ndarray     # (N,) mirror part + glass Fresnel reflection, ps + pt·F
+    transmit_weight: np.ndarray    # (N,) glass transmission, pt·(1 − F)
+    reflected: np.ndarray          # (N, 3) mirror directions
+    transmitted: np.ndarray        # (N, 3) refracted (thin panes: unbent) directions
+
+
+def specular_lobes(d, n_f, front, specular, transmission, ior, thin) -> SpecularLobes:
+    """Mirror and glass parts of surfaces hit by unit rays d (N,3): n_f (N,3) faces against
+    d, front (N,) the ray arrives on the normal's (air) side; `specular`, `transmission`,
+    `ior`, `thin` (N,) the surfaces' material parts. The one place photons, gathers and
+    camera rays split a specular hit (each then chooses or follows the lobes)."""
+    F, d_t = interface(d, n_f, front, ior, thin)
+    return SpecularLobes(specular + transmission * F, transmission * (1.0 - F), reflect(d, n_f), d_t)
 
 
 # -- GGX (Trowbridge–Reitz) glossy reflection, Smith masking, F = 1 -------------------------
@@ -100,7 +138,14 @@ def ggx_brdf(n, v, l, alpha):
     return np.where(ok, f, 0.0)
 
 
-def ggx_sample(n, v, alpha, u1, u2, to_world):
+class GlossySample(NamedTuple):
+    """Directions (N, 3) drawn from a GGX lobe and their weights f·cos/pdf (N,)."""
+
+    direction: np.ndarray
+    weight: np.ndarray
+
+
+def ggx_sample(n, v, alpha, u1, u2, to_world) -> GlossySample:
     """Reflected directions by inverse CDF of D(h)·cos θh (2 uniforms), and their weights
     f·cos/pdf = G(v, ω)·|v·h| / (cos θv · cos θh) (0 below the surface)."""
     a2 = alpha * alpha
@@ -115,4 +160,4 @@ def ggx_sample(n, v, alpha, u1, u2, to_world):
     cw = np.einsum("ij,ij->i", n, w)
     ok = (cw > 0) & (cv > 0) & (vh > 0)
     weight = smith_g1(cv, alpha) * smith_g1(cw, alpha) * np.abs(vh) / np.maximum(cv * cos_h, 1e-300)
-    return w, np.where(ok, weight, 0.0)
+    return GlossySample(w, np.where(ok, weight, 0.0))

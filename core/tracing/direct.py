@@ -14,6 +14,8 @@ Two entry points:
 
 from __future__ import annotations
 
+from typing import NamedTuple
+
 import numpy as np
 
 from ..scene.mirrors import image_sources
@@ -25,6 +27,24 @@ _CORNER_BARY = np.array([[0.98, 0.01, 0.01], [0.01, 0.98, 0.01], [0.01, 0.01, 0.
                          [0.495, 0.495, 0.01], [0.01, 0.495, 0.495], [0.495, 0.01, 0.495]])
 
 MAX_GLASS_LAYERS = 16
+
+
+class GlassPath(NamedTuple):
+    """Rays followed through clear glass: Fresnel transmittance of the glass crossed (N,),
+    the first opaque scene triangle within the distance (−1: none) and its distance (m)."""
+
+    transmittance: np.ndarray
+    blocker: np.ndarray
+    blocker_distance_m: np.ndarray
+
+
+class ElementFlux(NamedTuple):
+    """One light's average direct illuminance over triangles, per side (M, 2) lx; where a
+    shadow edge crosses an element (M,) bool; relative spread of the point values (M,)."""
+
+    E_lx: np.ndarray
+    refine: np.ndarray
+    spread: np.ndarray
 
 
 class DirectLighting:
@@ -53,7 +73,7 @@ class DirectLighting:
         occluded = self.tracer.occluded(origins, directions, distances)
         T = (~occluded).astype(np.float64)
         if self.has_glass and occluded.any():
-            # only the occluded rays (any-hit queries are ~4x faster than closest hits) whose
+            # only the occluded rays (any-hit queries are far cheaper than closest hits) whose
             # segment meets the box around the glass are followed through it, layer by layer
             idx = np.flatnonzero(occluded)
             idx = idx[self._segments_meet_glass_box(origins[idx], directions[idx],
@@ -76,7 +96,7 @@ class DirectLighting:
         far = np.nan_to_num(np.maximum(t0, t1), nan=np.inf).min(1)
         return (near <= far) & (far >= 0) & (near <= distances)
 
-    def through_glass(self, origins, directions, distances):
+    def through_glass(self, origins, directions, distances) -> GlassPath:
         """Follow rays through clear glass up to `distances` (m).
 
         Returns (T, blocker, t_blocker): the Fresnel transmittance of the glass crossed,
@@ -121,7 +141,7 @@ class DirectLighting:
             active = gi
         else:
             T[active] = 0.0     # more glass layers than we follow: treat as blocked
-        return T, blocker, t_block
+        return GlassPath(T, blocker, t_block)
 
     # -- point evaluation -------------------------------------------------------------
     def illuminance_at(self, points, normals, per_light: bool = False):
@@ -239,7 +259,7 @@ class DirectLighting:
         M = len(corners)
         E = np.zeros((M, 2))
         if M == 0:
-            return E, np.zeros(0, bool), np.zeros(0)
+            return ElementFlux(E, np.zeros(0, bool), np.zeros(0))
         if sub_levels > 0:
             # the same rule on 4^sub_levels midpoint sub-triangles, averaged (equal areas)
             sub = corners
@@ -248,8 +268,8 @@ class DirectLighting:
             per = 4 ** sub_levels
             Es, ps, sp = self.element_flux(sub, np.repeat(normal, per, axis=0),
                                            np.repeat(area / per, per), light_index)
-            return (Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1),
-                    sp.reshape(M, per).max(1))
+            return ElementFlux(Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1),
+                               sp.reshape(M, per).max(1))
         # side facing the light: plane equation at the first corner
         l0, r0 = light.toward(corners[:, 0])
         s = np.einsum("ij,ij->i", l0, normal) * np.where(np.isfinite(r0), r0, 1.0)
@@ -292,7 +312,7 @@ class DirectLighting:
                     result[full] *= ratio
         result = np.where(facing, result, 0.0)
         E[np.arange(M), side] = result
-        return E, partial & facing, spread
+        return ElementFlux(E, partial & facing, spread)
 
     def _unattenuated_points(self, p, n, light):
         """I cos/r² (E⊥ cos for the sun) at points without any shadow test (N,)."""

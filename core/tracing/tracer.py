@@ -1,7 +1,7 @@
 """Ray queries over the scene's triangles: the only module that imports embreex.
 
 All queries are batched over NumPy arrays and split across threads (embreex releases the
-GIL inside its ray loop, so two threads give ~1.6× on two cores). Origins are offset along
+GIL inside its ray loop; the speed-up is in bench/README.md). Origins are offset along
 the geometric normal of the surface they leave, on the side the ray travels to, by a
 distance scaled to the scene size and the float32 precision Embree works in: no self-hits,
 no leaks through shared edges (Embree's triangle test is watertight).

@@ -2,13 +2,22 @@
 
 Prints progress on long runs and a summary; writes per-sensor illuminance with standard
 errors, timings, rays, effective dimension, version and settings to --out, and the map to
---map (.npz). Exit status 2 on bad input, with the reason on stderr.
+--map (.npz). Exit status 2 on bad input (a malformed scene file or command line, an output
+path that cannot be written, more photons or gather rays than the machine can hold), with
+ONE line on stderr naming the field and what it must be; nothing is baked then. Output
+paths are checked (and their folders created) before the bake, so a finished bake is
+never lost to an unwritable --out. The report is always valid JSON: values that are not
+finite numbers (the standard errors of a one-randomisation run) are written as null, with
+a note saying why.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import math
+import os
+import re
 import sys
 import time
 
@@ -17,31 +26,69 @@ import numpy as np
 from . import __version__
 from .scene.model import SceneError
 from .scene.io import load_scene
-from .simulation import Settings, Simulation, load_parts, save_part, simulate
+from .simulation import Settings, Simulation, load_parts, memory_check, save_part, simulate
 
 
-def _count(text: str) -> int:
-    v = float(text)
-    if not np.isfinite(v) or v < 0:
-        raise argparse.ArgumentTypeError(f"expected a non-negative count, got {text!r}")
+class UsageError(ValueError):
+    """A malformed command line (argparse's complaint, as one line)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message):
+        raise UsageError(f"{message} (see --help)")
+
+
+def _whole(text: str, minimum: int, what: str) -> int:
+    """A whole number >= minimum; accepts 2e6 but not 2.5, nan or inf."""
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected {what} like 1000 or 2e6, got {text!r}") from None
+    if not math.isfinite(v) or v != int(v) or v < minimum:
+        raise argparse.ArgumentTypeError(f"expected {what} >= {minimum} (a whole number), got {text!r}")
     return int(v)
 
 
+def _count(text: str) -> int:
+    return _whole(text, 0, "a count")
+
+
+def _positive(text: str) -> int:
+    return _whole(text, 1, "a count")
+
+
+def _seed(text: str) -> int:
+    return _whole(text, 0, "a seed")
+
+
+def _fraction(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a relative error like 0.01, got {text!r}") from None
+    if not 0 < v < 1:
+        raise argparse.ArgumentTypeError(f"expected a relative error in (0, 1) like 0.01 "
+                                         f"(1 %), got {text!r}")
+    return v
+
+
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="python -m luxmap.core", description="Luxmap core: QMC photon "
-                                "tracing into a per-triangle illumination map, with sensors.")
+    p = _Parser(prog="python -m luxmap.core", description="Luxmap core: QMC photon "
+                "tracing into a per-triangle illumination map, with sensors.")
     p.add_argument("--version", action="version", version=f"luxmap {__version__}")
-    sub = p.add_subparsers(dest="command", required=True)
+    sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="bake a scene file and report sensor readings")
     r.add_argument("scene", help="scene file (.json)")
-    r.add_argument("--photons", type=_count, default=1 << 20, help="photons in all (accepts 2e6)")
+    r.add_argument("--photons", type=_count, default=1 << 20,
+                   help="photons in all (accepts 2e6); 0: the map holds direct light only")
     r.add_argument("--sampler", choices=["sobol", "random"], default="sobol")
-    r.add_argument("--seed", type=int, default=0)
-    r.add_argument("--scrambles", type=int, default=8, help="independent randomisations (error bars)")
-    r.add_argument("--target-error", type=float, default=None,
+    r.add_argument("--seed", type=_seed, default=0)
+    r.add_argument("--scrambles", type=_positive, default=8,
+                   help="independent randomisations (error bars need >= 2)")
+    r.add_argument("--target-error", type=_fraction, default=None,
                    help="relative standard error to reach (doubles photons in rounds)")
     r.add_argument("--max-photons", type=_count, default=1 << 25)
-    r.add_argument("--gather-rays", type=_count, default=1024, help="per sensor and randomisation")
+    r.add_argument("--gather-rays", type=_positive, default=1024, help="per sensor and randomisation")
     r.add_argument("--out", help="write the result report (JSON) here")
     r.add_argument("--map", help="write the illumination map (per triangle and element, .npz) here")
     r.add_argument("--quiet", action="store_true")
@@ -75,16 +122,63 @@ def _progress_printer(quiet: bool):
     return progress
 
 
+def check_output(path: str | None, option: str):
+    """Make sure `path` can be written before anything is baked: create its folder (as the
+    add-on CLI does); refuse a directory, a folder that cannot be made, or no permission."""
+    if not path or path == "-":
+        return
+    full = os.path.abspath(path)
+    if os.path.isdir(full):
+        raise UsageError(f"{option} {path!r} is a folder; give a file name")
+    folder = os.path.dirname(full)
+    up = folder
+    while not os.path.exists(up):
+        up = os.path.dirname(up)
+    if not os.path.isdir(up):
+        raise UsageError(f"{option} {path!r}: {up!r} is a file, not a folder")
+    try:
+        os.makedirs(folder, exist_ok=True)
+    except OSError as exc:
+        raise UsageError(f"{option} {path!r}: cannot create the folder {folder!r} "
+                         f"({exc.strerror or exc})") from None
+    if not os.access(folder, os.W_OK) or (os.path.exists(full) and not os.access(full, os.W_OK)):
+        raise UsageError(f"{option} {path!r} cannot be written (no permission)")
+
+
+def _settings(args, **kw) -> Settings:
+    """Settings from the command line, with the option names in any complaint."""
+    try:
+        return Settings(**kw)
+    except ValueError as exc:
+        raise UsageError(_option_names(str(exc))) from None
+
+
+def _option_names(message: str) -> str:
+    """A Settings complaint with the command line's names (gather_rays → --gather-rays)."""
+    return re.sub(r"\b(photons|scrambles|gather_rays|target_error|max_photons|sampler)\b",
+                  lambda m: "--" + m.group(1).replace("_", "-"), message, count=1)
+
+
 def run(args) -> int:
+    if args.photon_range and not args.part:
+        raise UsageError("--photon-range needs --part FILE (where the part's tallies go)")
+    for path, option in ((args.out, "--out"), (args.map, "--map"), (args.part, "--part")):
+        check_output(path, option)
+    if args.target_error is not None and args.photons == 0:
+        raise UsageError("--target-error doubles the photons from --photons, which must then be >= 1")
+    settings = _settings(args, photons=args.photons, sampler=args.sampler, seed=args.seed,
+                         scrambles=args.scrambles, target_error=args.target_error,
+                         max_photons=args.max_photons, gather_rays=args.gather_rays)
+    try:
+        memory_check(settings)
+    except ValueError as exc:
+        raise UsageError(_option_names(str(exc))) from None
     scene = load_scene(args.scene)
     if args.daylight_factor or args.sky_component:
         from .scene.sky import daylight_reference_lx
         if args.sky_component and not args.daylight_factor:
             raise ValueError("--sky-component goes with --daylight-factor (it is a share of E_h)")
         daylight_reference_lx(scene.environment)     # bad input before anything is baked
-    settings = Settings(photons=args.photons, sampler=args.sampler, seed=args.seed,
-                        scrambles=args.scrambles, target_error=args.target_error,
-                        max_photons=args.max_photons, gather_rays=args.gather_rays)
     if args.photon_range:
         return run_part(args, scene, settings)
     res = simulate(scene, settings, progress=_progress_printer(args.quiet))
@@ -93,11 +187,11 @@ def run(args) -> int:
 
 def run_part(args, scene, settings) -> int:
     try:
-        start, stop = (int(float(x)) for x in args.photon_range.split(":"))
-    except ValueError:
-        raise ValueError(f"--photon-range takes START:STOP, got {args.photon_range!r}") from None
-    if not 0 <= start < stop or not args.part:
-        raise ValueError("--photon-range needs 0 <= START < STOP and --part FILE")
+        start, stop = (_whole(x, 0, "a photon index") for x in args.photon_range.split(":"))
+    except (ValueError, argparse.ArgumentTypeError):
+        raise UsageError(f"--photon-range takes START:STOP (whole numbers), got {args.photon_range!r}") from None
+    if not start < stop:
+        raise UsageError(f"--photon-range START:STOP needs START < STOP, got {args.photon_range!r}")
     sim = Simulation(scene, settings, progress=_progress_printer(args.quiet))
     tallies = [sim.trace(r, start, stop) for r in range(settings.scrambles)]
     save_part(args.part, sim, tallies, start, stop)
@@ -106,9 +200,14 @@ def run_part(args, scene, settings) -> int:
 
 
 def merge(args) -> int:
+    for path, option in ((args.out, "--out"), (args.map, "--map")):
+        check_output(path, option)
+    for path in args.parts:
+        if not os.path.isfile(path):
+            raise UsageError(f"part file {path!r} does not exist")
+    settings = _settings(args, sampler=args.sampler, seed=args.seed, scrambles=args.scrambles,
+                         gather_rays=args.gather_rays)
     scene = load_scene(args.scene)
-    settings = Settings(sampler=args.sampler, seed=args.seed, scrambles=args.scrambles,
-                        gather_rays=args.gather_rays)
     sim = Simulation(scene, settings, progress=_progress_printer(args.quiet))
     tallies, ranges = load_parts(sim, args.parts)
     settings.photons = sum(t.photons for t in tallies)
@@ -145,13 +244,15 @@ def report(args, scene, settings, res) -> int:
     if n:
         E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
         show = range(n) if n <= 12 else list(range(6)) + list(range(n - 3, n))
-        print(f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; "
-              f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}")
+        has_errors = bool(np.isfinite(se).any())
+        worst = (f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}" if has_errors
+                 else "no error bars (one randomisation: standard errors need --scrambles >= 2)")
+        print(f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; {worst}")
         for i in show:
-            print(f"  sensor {i:4d}  E = {E[i]:10.2f} ± {se[i]:.2f} lx")
+            err = f" ± {se[i]:.2f}" if math.isfinite(se[i]) else ""
+            print(f"  sensor {i:4d}  E = {E[i]:10.2f}{err} lx")
     if args.out:
-        with open(args.out, "w", encoding="utf-8") as f:
-            json.dump(rep, f, indent=1)
+        write_json(args.out, rep)
     if args.map:
         imap = res.illumination_map
         extra = {}
@@ -171,15 +272,50 @@ def report(args, scene, settings, res) -> int:
     return 0
 
 
+def _finite_or_none(obj, count):
+    """A copy of a JSON-able structure with NaN/inf replaced by None (counted in count[0])."""
+    if isinstance(obj, float) and not math.isfinite(obj):
+        count[0] += 1
+        return None
+    if isinstance(obj, dict):
+        return {k: _finite_or_none(v, count) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_finite_or_none(v, count) for v in obj]
+    if isinstance(obj, np.ndarray):
+        return _finite_or_none(obj.tolist(), count)
+    if isinstance(obj, np.generic):
+        return _finite_or_none(obj.item(), count)
+    return obj
+
+
+def write_json(path: str, report: dict) -> int:
+    """Write `report` as strict JSON (NaN and infinities as null, with a note in its
+    "warnings"), through a temporary file so the result file is never half-written.
+    Returns how many values were written as null."""
+    count = [0]
+    clean = _finite_or_none(report, count)
+    if count[0]:
+        clean.setdefault("warnings", []).append(
+            f"{count[0]} values that are not finite numbers (no estimate: e.g. a standard error "
+            "of one randomisation) are written as null")
+    tmp = f"{path}.tmp{os.getpid()}"
+    with open(tmp, "w", encoding="utf-8") as f:
+        json.dump(clean, f, indent=1, allow_nan=False)
+    os.replace(tmp, path)
+    return count[0]
+
+
 def main(argv=None) -> int:
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         if args.command == "run":
             return run(args)
         if args.command == "merge":
             return merge(args)
-    except (SceneError, ValueError, FileNotFoundError) as exc:
-        print(f"luxmap: error: {exc}", file=sys.stderr)
+    except SystemExit as exc:                   # --help, --version
+        return int(exc.code or 0)
+    except (SceneError, ValueError, OSError, MemoryError) as exc:
+        print(f"luxmap: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     return 1
 

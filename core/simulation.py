@@ -23,8 +23,34 @@ from .backward.gather import Gatherer, probe_surface
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
 from .sampling.sequences import SAMPLERS, randomisation_seeds
+from .scene import model
 from .scene.model import SceneWarning
 from .tracing.tracer import Tracer
+
+#: most photons one run may ask for (2^40 ≈ 1.1e12: about two weeks at a million photons/s)
+MAX_PHOTONS = 1 << 40
+#: points of one scrambled Sobol sequence (scipy's 30-bit engine): photons per randomisation
+SOBOL_MAX_POINTS = 1 << 30
+#: NumPy memory per gather ray in flight (tracemalloc peak 530 B on a box, 2^16..2^20 rays);
+#: the gather runs 2^18 rays at a time, or one sensor's rays when there are more
+GATHER_BYTES_PER_RAY = 600
+GATHER_RAYS_AT_ONCE = 1 << 18
+
+
+def memory_check(settings: "Settings"):
+    """Refuse (ValueError, with the memory needed and available) settings whose largest
+    allocation would not fit: one sensor's gather rays are traced together."""
+    rays = settings.gather_rays * (4 if settings.target_error is not None else 1)
+    need = max(rays, GATHER_RAYS_AT_ONCE) * GATHER_BYTES_PER_RAY
+    have = model.available_memory_bytes()
+    if have and need > 0.8 * have:
+        raise ValueError(f"gather_rays {rays:,} per sensor need about {_gib(need)} GiB at once, "
+                         f"{_gib(have)} GiB are available: use fewer gather rays")
+
+
+def _gib(n_bytes: float) -> str:
+    g = n_bytes / 2 ** 30
+    return f"{g:.2f}" if g < 10 else f"{g:,.0f}"
 
 
 class MapLight(NamedTuple):
@@ -74,6 +100,19 @@ class Settings:
             raise ValueError("photons must be >= 0")
         if self.scrambles < 1:
             raise ValueError("scrambles must be >= 1")
+        most = max(self.photons, self.max_photons if self.target_error is not None else 0)
+        if most > MAX_PHOTONS:
+            raise ValueError(f"photons {most:.3g} is more than one run can trace (at most 2^40 = "
+                             f"{MAX_PHOTONS:.3g}: about {MAX_PHOTONS / 1e6 / 86400:.0f} days at a "
+                             "million photons per second)")
+        per = most // self.scrambles
+        if self.sampler == "sobol" and per > SOBOL_MAX_POINTS:
+            raise ValueError(f"photons {most:.3g} over {self.scrambles} randomisations is {per:.3g} "
+                             f"per randomisation, more than the {SOBOL_MAX_POINTS:,} points of a "
+                             f"Sobol sequence: use at most {SOBOL_MAX_POINTS * self.scrambles:.3g} "
+                             "photons, or more scrambles")
+        if self.gather_rays < 0:
+            raise ValueError("gather_rays must be >= 0")
         if self.target_error is not None and not (0 < self.target_error < 1):
             raise ValueError("target_error is a relative error in (0, 1), e.g. 0.01")
         if self.target_quantity not in ("sensors", "map"):
@@ -142,6 +181,7 @@ class Simulation:
         self.settings = settings or Settings()
         self.progress = progress or (lambda fraction, message: None)
         self.check = _checker(cancel)
+        memory_check(self.settings)
         self.timings = {}
         t0 = time.perf_counter()
         self.tracer = Tracer(scene)
@@ -285,7 +325,11 @@ class Simulation:
         notes = (list(sc.warnings) + list(self.placement_warnings) + list(imap.warnings)
                  + list(getattr(self, "warnings_extra", [])))
         if st.scrambles < 2:
-            notes.append("one randomisation only: no standard errors (use scrambles >= 2)")
+            notes.append("one randomisation only: no standard errors (they are written as null; "
+                         "error bars need scrambles >= 2)")
+        if photons == 0:
+            notes.append("0 photons: the map holds direct light only (no inter-reflection); "
+                         "sensors add one gathered bounce of it")
         escaped = sum(t.escaped for t in tallies) / max(photons, 1)
         lost = sum(t.lost for t in tallies) / max(photons, 1)
         if lost > 1e-6:
@@ -418,7 +462,14 @@ def load_parts(sim: "Simulation", paths):
     tallies = [sim.new_tally() for _ in range(R)]
     ranges = []
     for path in paths:
-        with np.load(path) as d:
+        try:
+            d = np.load(path, allow_pickle=False)
+            if "fingerprint" not in d.files:
+                raise ValueError("no fingerprint")
+        except (OSError, ValueError, EOFError) as exc:
+            raise ValueError(f"{path}: not a part file written by `run --photon-range --part` "
+                             f"({' '.join(str(exc).split())})") from None
+        with d:
             if str(d["fingerprint"]) != fp:
                 differ = [FINGERPRINT_PARTS[k] for k in FINGERPRINT_PARTS
                           if f"fingerprint_{k}" not in d or str(d[f"fingerprint_{k}"]) != own[k]]

@@ -209,7 +209,7 @@ class PhotonTracer:
             tally.photons += max(0, stop - start)
             return tally
         b = self.settings.batch
-        ranges = [(a, min(stop, a + b)) for a in range(start, stop, b)]
+        starts = range(start, stop, b)            # lazy: a huge photon count makes no list
 
         def run(rng):
             if cancel is not None:
@@ -219,17 +219,21 @@ class PhotonTracer:
                 self._trace_batch(rng[0], rng[1], part)
             return part
 
-        workers = min(self.tracer.threads, len(ranges))
-        if workers > 1:
-            # Batches are independent (each photon's path depends only on its index), so
-            # two run at once: Embree and most NumPy loops release the GIL. Partial tallies
-            # are summed in batch order, so the result does not depend on scheduling.
-            with ThreadPoolExecutor(workers) as pool:
-                parts = list(pool.map(run, ranges))
-        else:
-            parts = [run(r) for r in ranges]
-        for part in parts:
-            tally = tally.merge(part)
+        workers = min(self.tracer.threads, len(starts))
+        # Batches are independent (each photon's path depends only on its index), so
+        # `workers` run at once: Embree and most NumPy loops release the GIL. Partial
+        # tallies are summed in batch order, so the result does not depend on scheduling;
+        # only `workers` of them are held at a time (memory does not grow with photons).
+        pool = ThreadPoolExecutor(workers) if workers > 1 else None
+        try:
+            for w in range(0, len(starts), max(workers, 1)):
+                ranges = [(a, min(stop, a + b)) for a in starts[w:w + max(workers, 1)]]
+                parts = list(pool.map(run, ranges)) if pool is not None else [run(r) for r in ranges]
+                for part in parts:
+                    tally = tally.merge(part)
+        finally:
+            if pool is not None:
+                pool.shutdown()
         return tally
 
     # ------------------------------------------------------------------------------

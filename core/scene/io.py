@@ -91,6 +91,11 @@ def _array(value, arrays, what):
     return a
 
 
+def _numeric(a: np.ndarray) -> bool:
+    """Integer or floating values (not text, objects or booleans)."""
+    return (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)) and a.dtype != np.bool_
+
+
 def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vertex indices") -> np.ndarray:
     """(N, width) numbers from a list of rows, a flat list, or a named array: float64
     (finite), or int64 when `integer` (whole numbers only: never truncated)."""
@@ -98,14 +103,14 @@ def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vert
     if a.size == 0:
         return np.zeros((0, width), np.int64 if integer else np.float64)
     kind = "whole numbers" if integer else "numbers"
-    if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
+    if not _numeric(a):
         _fail(what, f"{kind} (rows of {width})",
-              described="text" if a.dtype.kind == "U" else f"values of type {a.dtype}")
+              described="text" if np.issubdtype(a.dtype, np.str_) else f"values of type {a.dtype}")
     if not (a.ndim == 2 and a.shape[1] == width) and not (a.ndim == 1 and a.size % width == 0):
         _fail(what, f"rows of {width} numbers", described=f"an array of shape {a.shape}")
     a = a.reshape(-1, width)
     if integer:
-        if a.dtype.kind == "f":
+        if np.issubdtype(a.dtype, np.floating):
             bad = ~np.isfinite(a) | (a != np.round(a))
             if bad.any():
                 r = int(np.flatnonzero(bad.any(axis=1))[0])
@@ -175,7 +180,7 @@ def _light(i, d, base_dir):
             _fail(field, "a file name", d[key])
         elif form == "l":
             a = _array(d[key], None, field)
-            if a.dtype.kind not in "iuf" or a.dtype == np.bool_:
+            if not _numeric(a):
                 _fail(field, "a list of numbers", d[key])
     if "file" in d:
         path = os.path.join(base_dir, os.path.expanduser(d["file"]))

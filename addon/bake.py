@@ -108,7 +108,8 @@ def write_surfaces_csv(path: str, surfaces: list):
                     "sensors", "area_m2"])
         for r in surfaces:
             w.writerow([r["name"], f"{r['e_avg']:.6g}", f"{r['e_min']:.6g}", f"{r['e_max']:.6g}",
-                        f"{r['u0']:.4f}", f"{r['ud']:.4f}", f"{r['stderr_avg']:.4g}",
+                        f"{r['u0']:.4f}", f"{r['ud']:.4f}",
+                        "" if r["stderr_avg"] is None else f"{r['stderr_avg']:.4g}",
                         r["sensors"], f"{r['area_m2']:.6g}"])
 
 

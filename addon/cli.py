@@ -64,7 +64,7 @@ def _positive_int(text: str) -> int:
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
-        raise UsageError(f"{self.prog}: {message}\n{self.format_usage().strip()}")
+        raise UsageError(f"{self.prog}: error: {message} (see --help)")
 
 
 def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
@@ -100,9 +100,13 @@ def _print_summary(report, out):
     print(f"  settings: {report['settings']}", file=out)
     print("  timings: " + ", ".join(f"{k} {v:.3f}s" for k, v in t.items()), file=out)
     for s in report["surfaces"]:
-        print(f"  {s['name']}: Eavg {s['e_avg']:.1f} lx (± {s['stderr_avg']:.2g}), Emin "
-              f"{s['e_min']:.1f}, Emax {s['e_max']:.1f}, U0 {s['u0']:.3f}, {s['sensors']} points",
-              file=out)
+        err = (f"± {s['stderr_avg']:.2g}" if s.get("stderr_avg") is not None
+               else "no error bar: one randomisation")
+        blind = s.get("points_seeing_no_room", 0)
+        left_out = f", {blind} seeing no room left out" if blind else ""
+        print(f"  {s['name']}: Eavg {s['e_avg']:.1f} lx ({err}), Emin "
+              f"{s['e_min']:.1f}, Emax {s['e_max']:.1f}, U0 {s['u0']:.3f}, {s['sensors']} points"
+              f"{left_out}", file=out)
     for w in report["warnings"]:
         print(f"  note: {w}", file=out)
 
@@ -136,7 +140,8 @@ def _context():
 def _info() -> int:
     from .export import ExportError, export_scene
     try:
-        ex = export_scene(_context())
+        with stdout_to_stderr():                 # stdout carries the JSON only
+            ex = export_scene(_context())
     except ExportError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
@@ -153,17 +158,34 @@ def _bake(args) -> int:
     from .export import ExportError
     from .writeback import WritebackError, json_default
 
+    from ..core.output.files import OutputPathError, check_output_path, dumps
+
     ctx = _context()
     if args.save and not bpy.data.filepath:
         raise UsageError("--save needs a file that was loaded from disk (use --save-as)")
+    # every output is checked (and its folder made) before the bake: a finished bake is
+    # never lost to a path that cannot be written
+    try:
+        for path, option in ((args.out, "--out"), (args.csv, "--csv"),
+                             (args.points_csv, "--points-csv"), (args.save_as, "--save-as")):
+            check_output_path(path, option)
+        if args.save:
+            check_output_path(bpy.data.filepath, "--save")
+    except OutputPathError as exc:
+        raise UsageError(str(exc)) from None
     overrides = {"photons": args.photons, "sampler": args.sampler, "seed": args.seed,
                  "scrambles": args.scrambles, "target_error": args.target_error,
                  "gather_rays": args.gather_rays,
                  "side": args.side.upper() if args.side else None}
     d = bakemod.settings_from_scene(ctx.scene, **overrides)
     from ..core.simulation import Cancelled
+    import warnings
+    from ..core.scene.model import SceneWarning
     try:
-        report = bakemod.bake(ctx, d)
+        with warnings.catch_warnings():
+            # the core's scene warnings are in the report and printed once as notes
+            warnings.simplefilter("ignore", SceneWarning)
+            report = bakemod.bake(ctx, d)
     except (ExportError, WritebackError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
@@ -173,13 +195,14 @@ def _bake(args) -> int:
     except Exception as exc:                  # a core failure: the file was not changed
         print(f"{PROG}: error: bake failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    text = json.dumps(report, indent=1, default=json_default)
+    text, _ = dumps(report, indent=1, default=json_default)     # strict JSON: NaN -> null
     if args.out == "-":
         sys.stdout.write(text + "\n")
     elif args.out:
-        os.makedirs(os.path.dirname(os.path.abspath(args.out)), exist_ok=True)
-        with open(args.out, "w") as f:
+        tmp = f"{args.out}.tmp{os.getpid()}"
+        with open(tmp, "w") as f:
             f.write(text + "\n")
+        os.replace(tmp, args.out)
     if args.csv:
         bakemod.write_surfaces_csv(args.csv, report["surfaces"])
     if args.points_csv:
@@ -215,11 +238,33 @@ def run_file(argv) -> int:
     except ValueError:
         pass                                   # already registered in this process
     try:
-        bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
+        with stdout_to_stderr():                 # Blender's "Read blend: ..." line
+            bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
     except RuntimeError as exc:
-        print(f"{PROG}: error: cannot open {path}: {exc}", file=sys.stderr)
+        print(f"{PROG}: error: cannot open {path}: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     return execute(argv)
+
+
+class stdout_to_stderr:
+    """Send what Blender's C code prints to stdout (file descriptor 1) to stderr while the
+    block runs, so that `info` and `--out -` leave pure JSON on stdout."""
+
+    def __enter__(self):
+        sys.stdout.flush()
+        try:
+            self.saved = os.dup(1)
+            os.dup2(2, 1)
+        except OSError:                          # no real descriptors (an embedding host)
+            self.saved = None
+        return self
+
+    def __exit__(self, *exc):
+        if self.saved is not None:
+            sys.stdout.flush()
+            os.dup2(self.saved, 1)
+            os.close(self.saved)
+        return False
 
 
 def _main():

@@ -246,6 +246,9 @@ class _Geo:
 
 def _read_mesh(me) -> _Geo:
     nv = len(me.vertices)
+    if nv == 0:             # an empty mesh (or modifiers that leave nothing): no "position"
+        z = np.zeros(0, dtype=np.int32)
+        return _Geo(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32), z, z, None, 0, list(me.materials))
     pos = np.empty(nv * 3, dtype=np.float32)
     me.attributes["position"].data.foreach_get("vector", pos)
     me.calc_loop_triangles()
@@ -449,6 +452,7 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
     mat_infos: list = []
     cache: dict = {}
     skipped_hidden = 0
+    faceless: dict = {}             # evaluated to no faces (name -> calc surface?): left out
 
     def material_id(mat):
         key = None if mat is None else mat.original.name
@@ -557,6 +561,8 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
             geo = _read_mesh(me)
             ob.to_mesh_clear()
         if len(geo.tris) == 0:
+            lx = getattr(orig, "luxmap", None)
+            faceless[name] = bool(lx is not None and lx.calc_surface)
             continue
 
         A = M[:3, :3]
@@ -659,5 +665,14 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
         keep = tsens >= 0
         calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep]))
 
+    for n in sorted(n for n, calc in faceless.items() if calc):
+        messages.append(f"Calculation surface {n!r} has no faces after its modifiers: it has no "
+                        "points to measure (give it faces, or unmark it)")
+    other = sorted(n for n, calc in faceless.items() if not calc)
+    if other:
+        messages.append(f"{len(other)} mesh object(s) have no faces after their modifiers (an "
+                        "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
+                        + ", ".join(other[:8]) + (" …" if len(other) > 8 else ""))
     return Collected(targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area,
                      surfaces, light_objs, light_rows, mat_infos, skipped_hidden)
+

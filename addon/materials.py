@@ -59,10 +59,54 @@ def _colour(node, name, mat, notes):
     if sock is None:
         return (1.0, 1.0, 1.0)
     if sock.is_linked:
-        notes.append(f"{node.name}: '{name}' comes from a texture or node; using the material's "
-                     "Viewport Display colour (set Measured Values for a measured reflectance)")
-        return tuple(mat.diffuse_color)[:3] if mat is not None else (DEFAULT_DIFFUSE,) * 3
+        rgb = tuple(mat.diffuse_color)[:3] if mat is not None else (DEFAULT_DIFFUSE,) * 3
+        missing = _missing_image(_follow(sock))
+        if missing is not None:
+            notes.append(f"{node.name}: the image texture {missing[0]!r} for '{name}' is missing "
+                         f"({missing[1]}); used the Viewport Display colour instead, reflectance "
+                         f"{convert.luminance_y(rgb):.2f}")
+        else:
+            notes.append(f"{node.name}: '{name}' comes from a texture or node; using the material's "
+                         "Viewport Display colour (set Measured Values for a measured reflectance)")
+        return rgb
     return tuple(sock.default_value)[:3]
+
+
+def _missing_image(node):
+    """(image name, path) when `node` is an Image Texture whose file does not exist and is
+    not packed into the .blend; else None."""
+    if node is None or node.bl_idname != "ShaderNodeTexImage" or node.image is None:
+        return None
+    img = node.image
+    if img.packed_file is not None or img.source not in ("FILE", "SEQUENCE", "TILED"):
+        return None
+    import os
+    import bpy
+    path = bpy.path.abspath(img.filepath, library=img.library)
+    if img.source == "TILED" or "<UDIM>" in path:
+        return None                      # tiles are files per tile: not checked here
+    if os.path.exists(path):
+        return None
+    return img.name, img.filepath or "no file path"
+
+
+def _emits(node, colour_input: str, strength_input: str | None) -> bool:
+    """True when an emission has a non-zero strength and a colour that is not black (or is
+    linked to a texture). Files from Blender 2.8–3.x carry Emission Strength 1 with a black
+    colour on every material: that emits nothing and is not worth a note."""
+    strength = 1.0
+    if strength_input is not None:
+        sock = node.inputs.get(strength_input)
+        if sock is None:
+            return False
+        if not sock.is_linked:
+            strength = float(sock.default_value)
+    if strength == 0.0:
+        return False
+    col = node.inputs.get(colour_input)
+    if col is None:
+        return False
+    return col.is_linked or max(tuple(col.default_value)[:3]) > 0.0
 
 
 def _follow(sock):
@@ -98,8 +142,8 @@ def _shader(node, mat, notes, depth=0):
             v = _value(node, extra, [], 0.0)
             if v:
                 notes.append(f"'{extra}' {v:.2f} not modelled")
-        emission = _value(node, "Emission Strength", [], 0.0)
-        if emission:
+        colour_input = "Emission Color" if node.inputs.get("Emission Color") is not None else "Emission"
+        if _emits(node, colour_input, "Emission Strength"):
             notes.append("emission is not a light source in Luxmap (use a light object)")
         return parts, "Principled BSDF", rgb
     if kind == "ShaderNodeBsdfDiffuse":
@@ -160,8 +204,9 @@ def _shader(node, mat, notes, depth=0):
             return parts, "Add Shader", None
         return convert.mix_parts(sides[0], sides[1], fac), "Mix Shader", None
     if kind == "ShaderNodeEmission":
-        notes.append("Emission shader: black in Luxmap (emissive surfaces are not light "
-                     "sources yet; use a light object)")
+        if _emits(node, "Color", "Strength"):
+            notes.append("Emission shader: black in Luxmap (emissive surfaces are not light "
+                         "sources yet; use a light object)")
         return {"diffuse": 0.0, "specular": 0.0, "transmission": 0.0, "ior": 1.5}, "Emission", None
     if kind == "ShaderNodeBsdfTranslucent":
         rgb = _colour(node, "Color", mat, notes)

@@ -14,7 +14,6 @@ leaves the file as it was; a new bake removes the previous results first.
 
 from __future__ import annotations
 
-import json
 import math
 import time
 
@@ -93,20 +92,37 @@ def aggregate(export, result, side: str = "FRONT") -> list:
 
 
 def surface_stats(export, result) -> list:
-    """Eavg (area-weighted), Emin, Emax, U0 = Emin/Eavg, Ud = Emin/Emax per calculation surface."""
+    """Eavg (area-weighted), Emin, Emax, U0 = Emin/Eavg, Ud = Emin/Emax per calculation
+    surface, over the points that see the room: points inside furniture or walls, buried in
+    a surface or outside the model (core Result.sensor_sees_room) read ~0 lx and are left
+    out, counted in "points_seeing_no_room". The error bar of Eavg is the spread of the
+    surface mean over the R randomisations (s/√R; the points share photons and gather
+    sets, so their errors are correlated); None with one randomisation."""
+    from ..core.design.areas import area_statistics
     rows = []
     if not export.surfaces:
         return rows
     E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
-    SE = np.asarray(result.sensor_stderr_lx, dtype=np.float64)
+    Er = getattr(result, "sensor_randomisations_lx", None)
+    sees = getattr(result, "sensor_sees_room", None)
+    sees = np.ones(len(E), bool) if sees is None else np.asarray(sees, bool)
     for s in export.surfaces:
-        e, se, a = E[s.start:s.stop], SE[s.start:s.stop], export.sensor_area[s.start:s.stop]
-        avg = float(np.sum(a * e) / np.sum(a)) if np.sum(a) > 0 else float(np.mean(e))
-        emin, emax = float(np.min(e)), float(np.max(e))
-        rows.append({"name": s.name, "e_avg": avg, "e_min": emin, "e_max": emax,
-                     "u0": emin / avg if avg > 0 else 0.0, "ud": emin / emax if emax > 0 else 0.0,
-                     "stderr_avg": float(np.sqrt(np.sum((a * se) ** 2)) / np.sum(a)) if np.sum(a) > 0 else 0.0,
-                     "sensors": int(s.stop - s.start), "area_m2": float(np.sum(a))})
+        sl = slice(s.start, s.stop)
+        ok = sees[sl]
+        e, a = E[sl][ok], export.sensor_area[sl][ok]
+        row = {"name": s.name, "sensors": int(s.stop - s.start), "area_m2": float(np.sum(a)),
+               "points_seeing_no_room": int((~ok).sum())}
+        if not ok.any():
+            row.update(e_avg=0.0, e_min=0.0, e_max=0.0, u0=0.0, ud=0.0, stderr_avg=None)
+            rows.append(row)
+            continue
+        w = a if np.sum(a) > 0 else np.ones_like(e)
+        er = None if Er is None or len(Er) < 2 else np.asarray(Er, dtype=np.float64)[:, sl][:, ok]
+        st = area_statistics(e, er, w)
+        row.update(e_avg=st.mean_lx, e_min=st.min_lx, e_max=st.max_lx, u0=st.u0,
+                   ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
+                   stderr_avg=st.maintained_stderr_lx if er is not None else None)
+        rows.append(row)
     return rows
 
 
@@ -114,6 +130,7 @@ def sensor_rows(export, result) -> list:
     E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
     SE = np.asarray(result.sensor_stderr_lx, dtype=np.float64)
     P, N = export.scene.sensor_positions, export.scene.sensor_normals
+    sees = getattr(result, "sensor_sees_room", None)
     rows = []
     for s in export.surfaces:
         for i in range(s.start, s.stop):
@@ -121,6 +138,8 @@ def sensor_rows(export, result) -> list:
                          "position_m": [round(float(x), 6) for x in P[i]],
                          "normal": [round(float(x), 6) for x in N[i]],
                          "illuminance_lx": float(E[i]), "stderr_lx": float(SE[i])})
+            if sees is not None:
+                rows[-1]["sees_room"] = bool(sees[i])
     return rows
 
 
@@ -313,7 +332,7 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
         e = r.surfaces.add()
         e.name = row["name"]
         for k in ("e_avg", "e_min", "e_max", "u0", "ud", "stderr_avg"):
-            setattr(e, k, row[k])
+            setattr(e, k, float("nan") if row[k] is None else row[k])   # no error bar: NaN
         e.sensors, e.area = row["sensors"], row["area_m2"]
     r.messages.clear()
     for m in export.messages + list(getattr(result, "stats", {}).get("warnings", []) or []):
@@ -326,7 +345,8 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
 def store_report_text(report: dict):
     txt = bpy.data.texts.get(REPORT_TEXT) or bpy.data.texts.new(REPORT_TEXT)
     txt.clear()
-    txt.write(json.dumps(report, indent=1, default=json_default))
+    from ..core.output.files import dumps
+    txt.write(dumps(report, indent=1, default=json_default)[0])
 
 
 def json_default(o):

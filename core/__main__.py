@@ -14,17 +14,18 @@ a note saying why.
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import os
 import re
 import sys
 import time
+import warnings
 
 import numpy as np
 
 from . import __version__
-from .scene.model import SceneError
+from .output.files import check_output_path as check_output, write_json
+from .scene.model import SceneError, SceneWarning
 from .scene.io import load_scene
 from .simulation import Settings, Simulation, load_parts, memory_check, save_part, simulate
 
@@ -120,29 +121,6 @@ def _progress_printer(quiet: bool):
         last[0] = now
         print(f"[{100 * fraction:5.1f}%] {message}", file=sys.stderr, flush=True)
     return progress
-
-
-def check_output(path: str | None, option: str):
-    """Make sure `path` can be written before anything is baked: create its folder (as the
-    add-on CLI does); refuse a directory, a folder that cannot be made, or no permission."""
-    if not path or path == "-":
-        return
-    full = os.path.abspath(path)
-    if os.path.isdir(full):
-        raise UsageError(f"{option} {path!r} is a folder; give a file name")
-    folder = os.path.dirname(full)
-    up = folder
-    while not os.path.exists(up):
-        up = os.path.dirname(up)
-    if not os.path.isdir(up):
-        raise UsageError(f"{option} {path!r}: {up!r} is a file, not a folder")
-    try:
-        os.makedirs(folder, exist_ok=True)
-    except OSError as exc:
-        raise UsageError(f"{option} {path!r}: cannot create the folder {folder!r} "
-                         f"({exc.strerror or exc})") from None
-    if not os.access(folder, os.W_OK) or (os.path.exists(full) and not os.access(full, os.W_OK)):
-        raise UsageError(f"{option} {path!r} cannot be written (no permission)")
 
 
 def _settings(args, **kw) -> Settings:
@@ -272,46 +250,17 @@ def report(args, scene, settings, res) -> int:
     return 0
 
 
-def _finite_or_none(obj, count):
-    """A copy of a JSON-able structure with NaN/inf replaced by None (counted in count[0])."""
-    if isinstance(obj, float) and not math.isfinite(obj):
-        count[0] += 1
-        return None
-    if isinstance(obj, dict):
-        return {k: _finite_or_none(v, count) for k, v in obj.items()}
-    if isinstance(obj, (list, tuple)):
-        return [_finite_or_none(v, count) for v in obj]
-    if isinstance(obj, np.ndarray):
-        return _finite_or_none(obj.tolist(), count)
-    if isinstance(obj, np.generic):
-        return _finite_or_none(obj.item(), count)
-    return obj
-
-
-def write_json(path: str, report: dict) -> int:
-    """Write `report` as strict JSON (NaN and infinities as null, with a note in its
-    "warnings"), through a temporary file so the result file is never half-written.
-    Returns how many values were written as null."""
-    count = [0]
-    clean = _finite_or_none(report, count)
-    if count[0]:
-        clean.setdefault("warnings", []).append(
-            f"{count[0]} values that are not finite numbers (no estimate: e.g. a standard error "
-            "of one randomisation) are written as null")
-    tmp = f"{path}.tmp{os.getpid()}"
-    with open(tmp, "w", encoding="utf-8") as f:
-        json.dump(clean, f, indent=1, allow_nan=False)
-    os.replace(tmp, path)
-    return count[0]
-
-
 def main(argv=None) -> int:
     try:
         args = build_parser().parse_args(argv)
-        if args.command == "run":
-            return run(args)
-        if args.command == "merge":
-            return merge(args)
+        with warnings.catch_warnings():
+            # scene warnings are printed once, as "warning: ..." lines with the summary
+            # and kept in the report; not a second time as raw Python warnings
+            warnings.simplefilter("ignore", SceneWarning)
+            if args.command == "run":
+                return run(args)
+            if args.command == "merge":
+                return merge(args)
     except SystemExit as exc:                   # --help, --version
         return int(exc.code or 0)
     except (SceneError, ValueError, OSError, MemoryError) as exc:

@@ -19,7 +19,7 @@ import numpy as np
 from . import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
-from .backward.gather import Gatherer, probe_surface
+from .backward.gather import Gatherer, probe_surface, sees_no_room
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
 from .sampling.sequences import SAMPLERS, randomisation_seeds
@@ -146,6 +146,10 @@ class Result:
     sensor_map_lx: np.ndarray
     sensor_randomisations_lx: np.ndarray
     stats: dict
+    #: (S,) bool: False for sensors that see no room (inside geometry, buried in a surface,
+    #: outside the model without a sky; backward.gather.sees_no_room): they read ~0 lx and
+    #: statistics over a calculation surface leave them out
+    sensor_sees_room: np.ndarray | None = None
 
     def vertex_illuminance_lx(self) -> np.ndarray:
         """Smooth per-vertex total illuminance (V, 2) for display."""
@@ -162,6 +166,8 @@ class Result:
                 "direct_lx": float(self.sensor_direct_lx[i]),
                 "map_lx": None if not math.isfinite(self.sensor_map_lx[i]) else float(self.sensor_map_lx[i]),
             })
+            if self.sensor_sees_room is not None:
+                sensors[-1]["sees_room"] = bool(self.sensor_sees_room[i])
         return {"luxmap_version": __version__, "scene": sc.summary(), "settings": self.settings.to_dict(),
                 "sensors": sensors, "stats": self.stats, "warnings": list(self.stats.get("warnings", []))}
 
@@ -312,6 +318,8 @@ class Simulation:
             s_m = s_se = map_m = np.zeros(0)
         self.timings["gather_s"] = time.perf_counter() - t0
         gather_rays_traced = self.tracer.rays_traced - rays_before
+        lamps = np.array([light.position for light in sc.lights if light.at_position]).reshape(-1, 3)
+        blind = sees_no_room(self.tracer, sc.sensor_positions, sc.sensor_normals, lamps)
 
         # per scene triangle (kept), then back to input order
         direct_t = imap.per_triangle(imap.direct_lx)
@@ -327,6 +335,10 @@ class Simulation:
         if st.scrambles < 2:
             notes.append("one randomisation only: no standard errors (they are written as null; "
                          "error bars need scrambles >= 2)")
+        if blind.any():
+            notes.append(f"{int(blind.sum())} of {sc.n_sensors} sensors see no room (inside furniture "
+                         "or walls, buried in a surface, or outside the model without a sky): they "
+                         "read about 0 lx and are marked \"sees_room\": false")
         if photons == 0:
             notes.append("0 photons: the map holds direct light only (no inter-reflection); "
                          "sensors add one gathered bounce of it")
@@ -353,6 +365,7 @@ class Simulation:
             "rays": {"direct_map": int(self.rays["direct_map"]), "photons": photon_rays,
                      "gather": int(gather_rays_traced), "total": int(self.tracer.rays_traced)},
             "gather_rays_per_sensor": int(gather_rays) * len(tallies),
+            "sensors_seeing_no_room": int(blind.sum()),
             "timings": timings,
             "photon_rays_per_s": photon_rays / max(timings.get("photons_s", 0.0), 1e-9),
             "warnings": notes,
@@ -369,7 +382,8 @@ class Simulation:
             triangle_luminance_cdm2=sc.expand(tri_lum),
             triangle_luminance_stderr_cdm2=sc.expand(rho * sec_t_se / np.pi),
             sensor_illuminance_lx=s_m, sensor_stderr_lx=s_se, sensor_direct_lx=self._sensor_direct() if sc.n_sensors else np.zeros(0),
-            sensor_map_lx=map_m, sensor_randomisations_lx=sensor_r, stats=stats)
+            sensor_map_lx=map_m, sensor_randomisations_lx=sensor_r, stats=stats,
+            sensor_sees_room=~blind)
 
 
 # -- split runs -----------------------------------------------------------------------------

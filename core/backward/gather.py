@@ -53,6 +53,70 @@ def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfacePro
     return SurfaceProbe(leaf, side)
 
 
+def _sphere_directions(n: int) -> np.ndarray:
+    """n unit directions spread evenly over the sphere (a Fibonacci lattice), (n, 3)."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + 5 ** 0.5) * k
+    r = np.sqrt(1 - z * z)
+    return np.c_[r * np.cos(phi), r * np.sin(phi), z]
+
+
+#: a point sees no room when less than this fraction of its view reaches the room...
+SEES_ROOM_FRACTION = 0.1
+#: ...or when at least this fraction meets back faces or surfaces at ~0 distance (not 1:
+#: furniture against a wall has coplanar faces, and the ray may meet the wall's front)
+HIDDEN_FRACTION = 0.6
+
+
+def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3) -> dict:
+    """What each point sees, as fractions (N,) of rays over the hemisphere about its normal
+    (N, 3) (the whole sphere without normals): "front" / "back" — meeting a surface from its
+    front / back side farther than `near_m`; "near" — meeting one closer (buried in it);
+    "escaped" — leaving the scene; "room" — front, or escaped when the scene has a sky.
+    Inside furniture or a wall a point sees back faces; outside the model without a sky it
+    sees nothing or the outside of single-sided walls."""
+    P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    n = len(P)
+    if n == 0:
+        return {k: np.zeros(0) for k in ("front", "back", "near", "escaped", "room")}
+    D = np.repeat(_sphere_directions(n_rays)[None], n, axis=0)          # (N, K, 3)
+    o = np.repeat(P, n_rays, axis=0)
+    if normals is not None:
+        N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        c = np.einsum("nkj,nj->nk", D, N)
+        D = np.where((c < 0)[..., None], D - 2 * c[..., None] * N[:, None, :], D)   # fold to the hemisphere
+        D = D.reshape(-1, 3)
+        o = tracer.offset_origins(o, D, normals=np.repeat(N, n_rays, axis=0))
+    else:
+        D = D.reshape(-1, 3)
+    h = tracer.intersect(o, D)
+    env = tracer.scene.environment
+    sky = env is not None and not env.is_black
+    far = h.hit & (h.t > near_m)
+    out = {"front": far & h.front, "back": far & ~h.front, "near": h.hit & ~far, "escaped": ~h.hit}
+    out = {k: v.reshape(n, n_rays).mean(axis=1) for k, v in out.items()}
+    out["room"] = out["front"] + (out["escaped"] if sky else 0.0)
+    return out
+
+
+def sees_no_room(tracer, points, normals, light_positions=None) -> np.ndarray:
+    """(N,) bool: points that see (almost) no room — inside furniture or walls, buried in a
+    surface, outside the model without a sky: less than SEES_ROOM_FRACTION of their view
+    reaches the room, or HIDDEN_FRACTION meets back faces or ~0 distances (`room_view`).
+    When every light (positions (L, 3)) sees only back faces itself — a room modelled with
+    its normals outward — front and back cannot be told apart, and only points that see no
+    surface at all (buried, or outside without a sky) are counted."""
+    if len(points) == 0:
+        return np.zeros(0, bool)
+    v = room_view(tracer, points, normals)
+    if light_positions is not None and len(light_positions):
+        lamps = room_view(tracer, light_positions)
+        if np.all(lamps["back"] >= HIDDEN_FRACTION):
+            return v["room"] + v["back"] < SEES_ROOM_FRACTION
+    return (v["room"] < SEES_ROOM_FRACTION) | (v["back"] + v["near"] >= HIDDEN_FRACTION)
+
+
 class Gatherer:
     """Evaluates the gather integral at points, given one map realisation."""
 

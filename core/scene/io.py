@@ -183,13 +183,22 @@ def _light(i, d, base_dir):
             if not _numeric(a):
                 _fail(field, "a list of numbers", d[key])
     if "file" in d:
-        path = os.path.join(base_dir, os.path.expanduser(d["file"]))
-        if not os.path.isfile(path):
-            raise SceneError(f"{what}: photometric file {d['file']!r} does not exist ({path})")
+        _named_file(d["file"], base_dir, f"{what}: photometric file", "an .ies or .ldt file")
     try:
         return light_from_dict(d, base_dir)
     except (KeyError, ValueError, TypeError, OSError, IndexError) as exc:
         raise SceneError(f"{what}: {_one_line(exc)}") from None
+
+
+def _named_file(name, base_dir: str, what: str, kind: str) -> str:
+    """The path of a file the scene names (relative to the scene file's folder); a
+    SceneError unless it is a string naming an existing file."""
+    if not isinstance(name, str):
+        _fail(what, f"the name of {kind}", name)
+    path = os.path.join(base_dir, os.path.expanduser(name))
+    if not os.path.isfile(path):
+        raise SceneError(f"{what} {name!r} named by the scene file does not exist ({path})")
+    return path
 
 
 def _one_line(exc) -> str:
@@ -246,11 +255,7 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
                          f"(this Luxmap reads version {FORMAT_VERSION})")
     arrays = None
     if data.get("arrays"):
-        if not isinstance(data["arrays"], str):
-            _fail('"arrays"', "the name of a .npz file", data["arrays"])
-        path = os.path.join(base_dir, data["arrays"])
-        if not os.path.isfile(path):
-            raise SceneError(f"arrays file {data['arrays']!r} named by the scene file does not exist ({path})")
+        path = _named_file(data["arrays"], base_dir, "arrays file", "a .npz file")
         try:
             with np.load(path, allow_pickle=False) as z:
                 arrays = dict(z)
@@ -353,11 +358,7 @@ def _environment(d, base_dir):
         L = _number(d["uniform_cdm2"], "environment uniform_cdm2", 0.0)
         return EnvironmentMap(np.full((1, 2), L), scale, rot)
     if "file" in d:
-        if not isinstance(d["file"], str):
-            _fail("environment file", "the name of an EXR file", d["file"])
-        path = os.path.join(base_dir, d["file"])
-        if not os.path.isfile(path):
-            raise SceneError(f"environment file {d['file']!r} does not exist ({path})")
+        path = _named_file(d["file"], base_dir, "environment file", "an EXR image")
         try:
             return EnvironmentMap.from_exr(path, scale=scale, matrix=rot)
         except SceneError:

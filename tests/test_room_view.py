@@ -1,0 +1,91 @@
+"""Sensors that see no room (inside furniture, buried, outside the model) are found, and
+the error bar of a surface's mean illuminance is estimated from the randomisations of the
+mean itself (sensors share photons, so their errors are correlated)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from luxmap.core import Material, PointLight, Scene
+from luxmap.core.backward.gather import room_view, sees_no_room
+from luxmap.core.design.areas import area_statistics
+from luxmap.core.simulation import Settings, simulate
+from luxmap.core.tracing.tracer import Tracer
+from tests.scenes import box_mesh
+
+W = [Material("white", 0.5)]
+
+
+def room_with_cabinet(room_inward=True):
+    """A 4 × 4 × 3 m room and a closed 1 m cabinet (outward normals) standing in it."""
+    Vr, Fr = box_mesh((4.0, 4.0, 3.0), inward=room_inward)
+    Vc, Fc = box_mesh((1.0, 1.0, 1.0), origin=(0.5, 0.5, 0.0), inward=False)
+    V = np.concatenate([Vr, Vc])
+    F = np.concatenate([Fr, Fc + len(Vr)])
+    return V, F
+
+
+SENSORS = np.array([[1.0, 1.0, 0.01],      # inside the cabinet, on the floor
+                    [1.0, 1.0, 0.6],       # inside the cabinet, mid-height
+                    [3.0, 3.0, 0.01],      # on the floor of the room
+                    [2.0, 1.0, 0.8],       # in the room beside the cabinet
+                    [1.0, 1.0, 1.01],      # on the cabinet's top
+                    [2.0, 2.0, -0.3],      # under the floor: outside the model
+                    [6.0, 2.0, 0.8]])      # beside the room: outside the model
+UP = np.tile([0.0, 0.0, 1.0], (len(SENSORS), 1))
+BLIND = [True, True, False, False, False, True, True]
+
+
+def test_sensors_inside_a_closed_box_or_outside_the_room_see_no_room():
+    V, F = room_with_cabinet()
+    sc = Scene(V, F, 0, W, [PointLight([2.0, 2.0, 2.5], 100.0)], SENSORS, UP)
+    tr = Tracer(sc)
+    assert list(sees_no_room(tr, SENSORS, UP)) == BLIND
+    view = room_view(tr, SENSORS, UP)
+    assert np.all(view["room"][~np.array(BLIND)] > 0.9)      # the others see (almost) only the room
+    assert np.all(view["back"][:2] == 1) and np.all(view["room"][5:] == 0)   # no sky: nothing seen
+    res = simulate(sc, Settings(photons=4000, scrambles=2, gather_rays=32))
+    assert list(~res.sensor_sees_room) == BLIND
+    assert res.stats["sensors_seeing_no_room"] == 4
+    assert any("4 of 7 sensors see no room" in w for w in res.stats["warnings"])
+    assert np.all(res.sensor_illuminance_lx[np.array(BLIND)] < 1e-9)    # why they must be left out
+    rep = res.to_report()
+    assert [s["sees_room"] for s in rep["sensors"]] == [not b for b in BLIND]
+
+
+def test_a_room_modelled_with_outward_normals_is_still_a_room():
+    """The lamp sees only back faces too: front and back are not told apart then, and only
+    points seeing no surface at all (outside the model, no sky) are left out."""
+    V, F = box_mesh((4.0, 4.0, 3.0), inward=False)
+    sc = Scene(V, F, 0, W, [PointLight([2.0, 2.0, 2.5], 100.0)], SENSORS[[2, 3, 6]], UP[:3])
+    tr = Tracer(sc)
+    lamp = np.array([[2.0, 2.0, 2.5]])
+    assert room_view(tr, lamp)["back"][0] == 1
+    assert list(sees_no_room(tr, SENSORS[[2, 3]], UP[:2], lamp)) == [False, False]
+    # outside, looking up with no sky: sees nothing, however the normals face
+    assert list(sees_no_room(tr, SENSORS[[6]] + [0, 0, 3], UP[:1], lamp)) == [True]
+
+
+def test_a_surface_mean_error_bar_from_its_randomisations_is_honest():
+    """z-scores of a floor's mean illuminance (25 sensors sharing photons and gather sets)
+    against a reference made of other randomisations of the same estimator (same bias):
+    RMS ≈ 1 when the error comes from the means of the randomisations."""
+    V, F = box_mesh((2.0, 2.0, 2.0))
+    g = (np.arange(5) + 0.5) * 0.4
+    P = np.array([[x, y, 0.0] for x in g for y in g])
+    sc = Scene(V, F, 0, [Material("white", 0.7)], [PointLight([0.6, 0.8, 1.7], 100.0)], P,
+               np.tile([0.0, 0.0, 1.0], (len(P), 1)))
+    R, K = 8, 12
+    res = simulate(sc, Settings(photons=300 * R * 2 * K, scrambles=2 * R * K, gather_rays=16, seed=5))
+    Er = res.sensor_randomisations_lx                    # (2RK, S)
+    ref = area_statistics(Er[R * K:].mean(0), Er[R * K:]).mean_lx    # R·K randomisations not used below
+    z = []
+    for k in range(K):
+        grp = Er[k * R:(k + 1) * R]
+        st = area_statistics(grp.mean(0), grp)
+        z.append((st.mean_lx - ref) / st.maintained_stderr_lx)
+    rms = float(np.sqrt(np.mean(np.square(z))))
+    # K = 12 groups of R = 8: E[z²] = 7/5 (a t(7) variable) and the reference adds 1/K:
+    # RMS ≈ 1.2; its 99 % range over seeds is about 0.55..1.9
+    assert 0.55 < rms < 1.9, z

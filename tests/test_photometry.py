@@ -466,5 +466,5 @@ def test_scene_file_lights_from_ies_and_ldt_files(tmp_path):
     np.testing.assert_allclose(b.position, [1, 0, 2])
     scene["lights"][0]["file"] = "lum/missing.ies"
     path.write_text(json.dumps(scene))
-    with pytest.raises(SceneError, match=r"light 0: .*missing.ies.* not found"):
+    with pytest.raises(SceneError, match=r"light 0\b.*missing.ies.* not found"):
         load_scene(str(path))

@@ -197,7 +197,7 @@ def _named_file(name, base_dir: str, what: str, kind: str) -> str:
         _fail(what, f"the name of {kind}", name)
     path = os.path.join(base_dir, os.path.expanduser(name))
     if not os.path.isfile(path):
-        raise SceneError(f"{what} {name!r} named by the scene file does not exist ({path})")
+        raise SceneError(f"{what} {name!r} not found ({path})")
     return path
 
 

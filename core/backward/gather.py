@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import to_world
+from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
 
@@ -53,15 +54,6 @@ def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfacePro
     return SurfaceProbe(leaf, side)
 
 
-def _sphere_directions(n: int) -> np.ndarray:
-    """n unit directions spread evenly over the sphere (a Fibonacci lattice), (n, 3)."""
-    k = np.arange(n) + 0.5
-    z = 1 - 2 * k / n
-    phi = np.pi * (1 + 5 ** 0.5) * k
-    r = np.sqrt(1 - z * z)
-    return np.c_[r * np.cos(phi), r * np.sin(phi), z]
-
-
 #: a point sees no room when less than this fraction of its view reaches the room...
 SEES_ROOM_FRACTION = 0.1
 #: ...or when at least this fraction meets back faces or surfaces at ~0 distance (not 1:
@@ -80,7 +72,7 @@ def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e
     n = len(P)
     if n == 0:
         return {k: np.zeros(0) for k in ("front", "back", "near", "escaped", "room")}
-    D = np.repeat(_sphere_directions(n_rays)[None], n, axis=0)          # (N, K, 3)
+    D = np.repeat(fibonacci_sphere(n_rays)[None], n, axis=0)          # (N, K, 3)
     o = np.repeat(P, n_rays, axis=0)
     if normals is not None:
         N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)

@@ -1,4 +1,5 @@
-"""Rules on triangles: the degree-5 quadrature, the 4-way midpoint split and areas.
+"""Rules on triangles: the degree-5 quadrature, the 4-way midpoint split and areas; and
+evenly spread directions on the sphere (a Fibonacci lattice) for probe rays.
 
 One home for these, the first two as barycentric weights: a triangle's corners (M, 3, 3) times these give
 quadrature points or children (``np.einsum("qk,mkj->mqj", QUAD_BARY, corners)``).
@@ -29,3 +30,13 @@ CHILD_WEIGHTS = np.array([
 def triangle_areas(corners: np.ndarray) -> np.ndarray:
     """Areas (M,) of triangles with corners (M, 3, 3), in the corners' unit squared."""
     return 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+
+
+def fibonacci_sphere(n: int) -> np.ndarray:
+    """n unit directions (n, 3) spread evenly over the sphere: a Fibonacci lattice (equal
+    area bands in z, golden-angle steps in φ); deterministic, for probe rays."""
+    k = np.arange(n) + 0.5
+    z = 1 - 2 * k / n
+    phi = np.pi * (1 + 5 ** 0.5) * k
+    r = np.sqrt(1 - z * z)
+    return np.c_[r * np.cos(phi), r * np.sin(phi), z]

@@ -19,7 +19,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..scene.mirrors import image_sources
-from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W
+from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
 
 # edge-test points: corners pulled 1 % inward and edge midpoints pulled 1 % inward
@@ -329,11 +329,7 @@ def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
     out = []
     if not scene.lights:
         return out
-    k = np.arange(n_dirs) + 0.5
-    z = 1 - 2 * k / n_dirs
-    phi = np.pi * (1 + 5 ** 0.5) * k
-    rr = np.sqrt(1 - z * z)
-    dirs = np.c_[rr * np.cos(phi), rr * np.sin(phi), z]
+    dirs = fibonacci_sphere(n_dirs)
     # luminaire bodies are under ~1.5 m, rooms larger: all rays stopped that close = shut in
     near = min(1.5, 0.25 * scene.extent)
     for light in scene.lights:

@@ -6,7 +6,9 @@
     bake.py       export → simulate → write back, shared by operator, CLI and tests
     writeback.py  results → FACE attributes, false colour, statistics, report
     properties.py / operators.py / ui.py   what Blender shows
-    engine.py     the LUXMAP render engine: live viewport and F12 images in cd/m²
+    engine/       the LUXMAP render engine: live viewport and F12 images in cd/m² (one
+                  module per seam: bake cache, cameras, viewport session, drawing, F12)
+    errors.py     ExportError, the one error for the user (bpy-free)
     cli.py        `blender -b f.blend -c luxmap bake …` and `python -m luxmap.addon.cli f.blend bake …`
 
 Nothing is imported at module level: the package imports without Blender (the core tests,

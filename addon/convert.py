@@ -122,3 +122,11 @@ def mix_parts(a: dict, b: dict, fac: float) -> dict:
     ta, tb = (1.0 - f) * a["transmission"], f * b["transmission"]
     out["ior"] = (ta * a["ior"] + tb * b["ior"]) / (ta + tb) if ta + tb > 0 else 1.5
     return _clamp_sum(out)
+
+
+def unit_scale(scene) -> float:
+    """Metres per Blender unit: `scene.unit_settings.scale_length`, 1 with the unit system
+    None or a scale that is not positive. Every length the add-on exports is multiplied by it."""
+    us = scene.unit_settings
+    u = float(us.scale_length) if us.system != "NONE" else 1.0
+    return u if u > 0 else 1.0

@@ -28,15 +28,12 @@ import bpy
 from .. import core
 from ..core.scene.model import Material, Scene, SceneError
 from . import convert
+from .errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
 from . import lights as lightconv
 from . import materials as matconv
 
 FACE_ID_ATTR = "luxmap_face_id"
 GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES"}
-
-
-class ExportError(Exception):
-    """The scene cannot be baked; the message tells the user what to change."""
 
 
 @dataclass
@@ -306,57 +303,37 @@ def _name(inst, ob) -> str:
     return ob.original.name
 
 
-def export_scene(context, depsgraph=None) -> Export:
-    """Build the core scene from the evaluated depsgraph of `context` (main thread)."""
+class CoreScene(NamedTuple):
+    """What `build_core_scene` makes of an evaluated depsgraph."""
+    scene: Scene
+    collected: "Collected"
+    messages: list          # notes for the user, in order, not yet deduplicated
+    unit_scale: float       # metres per Blender unit
+    collect_s: float        # reading the depsgraph
+    build_s: float          # building the core scene
+
+
+def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True) -> CoreScene:
+    """The core scene of the evaluated depsgraph `dg`: the one code path of the bake
+    (`export_scene`, with a FaceIdStamp and sensors) and the render engine (no stamp, no
+    sensors). Collects every instance by export's rules, refuses a scene with nothing to
+    light or no light, converts the materials, adds the sky, and notes for the user what
+    was left out or changed. Raises ExportError."""
     t0 = time.perf_counter()
-    scene = context.scene
-    unit = float(scene.unit_settings.scale_length) if scene.unit_settings.system != "NONE" else 1.0
-    if not unit > 0:
-        unit = 1.0
     messages: list[str] = []
-
-    render_hidden = _RenderVisibility(scene)
-    with FaceIdStamp() as stamp:
-        dg = context.evaluated_depsgraph_get() if depsgraph is None else depsgraph
-        dg.update()
-        data = collect(dg, unit, messages, render_hidden, stamp)
+    data = collect(dg, messages, render_hidden, stamp)
     t1 = time.perf_counter()
-
-    (targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area, surfaces,
-     light_objs, light_rows, mat_infos, skipped_hidden) = data
-    if skipped_hidden:
-        messages.append(f"{skipped_hidden} object instance(s) disabled for rendering (camera icon) "
-                        "are left out")
-
-    # Objects that render but are hidden in the viewport are left out: say so, since a
-    # ceiling hidden to look into a room would otherwise silently let the light out.
-    hidden = [o.name for o in context.view_layer.objects
-              if (o.type in GEOMETRY_TYPES or o.type == "LIGHT") and not render_hidden(o)
-              and not o.visible_get() and not o.luxmap.is_result]
-    if hidden:
-        messages.append(f"{len(hidden)} object(s) hidden in the viewport are left out: "
-                        + ", ".join(sorted(hidden)[:8]) + (" …" if len(hidden) > 8 else ""))
-
-    V, F, mat_index = check_and_join(scene, tri_chunks, light_objs, light_rows)
-    tri_target = np.concatenate([c[3] for c in tri_chunks])
-    tri_face = np.concatenate([c[4] for c in tri_chunks])
-
-    if calc_chunks:
-        ctri_sensor = np.concatenate([c[0] for c in calc_chunks])
-        ctri_target = np.concatenate([c[1] for c in calc_chunks])
-        ctri_face = np.concatenate([c[2] for c in calc_chunks])
-        ctri_area = np.concatenate([c[3] for c in calc_chunks])
-        S = np.concatenate(sensor_pos)
-        N = np.concatenate(sensor_nrm)
-        SA = np.concatenate(sensor_area)
+    if data.skipped_hidden:
+        messages.append(f"{data.skipped_hidden} object instance(s) disabled for rendering "
+                        "(camera icon) are left out")
+    scene = dg.scene
+    V, F, mat_index = check_and_join(scene, data.tri_chunks, data.light_objs, data.light_rows)
+    if sensors and data.calc_chunks:
+        S, N = np.concatenate(data.sensor_pos), np.concatenate(data.sensor_nrm)
     else:
-        ctri_sensor = ctri_target = ctri_face = np.zeros(0, dtype=np.int64)
-        ctri_area = np.zeros(0)
-        S = N = np.zeros((0, 3))
-        SA = np.zeros(0)
-
+        S = N = None
     core_materials = []
-    for info in mat_infos:
+    for info in data.mat_infos:
         try:
             core_materials.append(Material(info.name, info.diffuse, info.specular,
                                            info.transmission, info.ior, info.rgb, info.thin,
@@ -368,20 +345,59 @@ def export_scene(context, depsgraph=None) -> Export:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sky = scene_sky(scene, messages)
-            cs = Scene(V, F, mat_index, core_materials, light_objs, S, N,
+            cs = Scene(V, F, mat_index, core_materials, data.light_objs, S, N,
                        name=bpy.path.basename(bpy.data.filepath) or "untitled", environment=sky)
     except (SceneError, ValueError) as exc:
         raise ExportError(f"The scene cannot be simulated: {exc}") from exc
     messages.extend(cs.warnings)
-    tri_area = cs.expand(cs.area)                  # m², 0 for the dropped degenerate ones
-    for info in mat_infos:
+    for info in data.mat_infos:
         for note in info.notes:
             messages.append(f"Material {info.name!r}: {note}")
-    for row in light_rows:
+    for row in data.light_rows:
         if row.get("skipped"):
             messages.append(f"Light {row['name']!r}: {row['reason']}")
         elif row.get("intensity_cd", row.get("illuminance_lx")) == 0:
             messages.append(f"Light {row['name']!r} has zero intensity")
+    return CoreScene(cs, data, messages, data.unit_scale, t1 - t0, time.perf_counter() - t1)
+
+
+def export_scene(context, depsgraph=None) -> Export:
+    """Build the core scene from the evaluated depsgraph of `context` (main thread), with
+    the maps from its triangles and sensors back to the original faces."""
+    t0 = time.perf_counter()
+    scene = context.scene
+    render_hidden = _RenderVisibility(scene)
+    with FaceIdStamp() as stamp:
+        dg = context.evaluated_depsgraph_get() if depsgraph is None else depsgraph
+        dg.update()
+        t_eval = time.perf_counter()
+        built = build_core_scene(dg, stamp, render_hidden)
+    cs, data, messages = built.scene, built.collected, built.messages
+
+    # Objects that render but are hidden in the viewport are left out: say so, since a
+    # ceiling hidden to look into a room would otherwise silently let the light out.
+    hidden = [o.name for o in context.view_layer.objects
+              if (o.type in GEOMETRY_TYPES or o.type == "LIGHT") and not render_hidden(o)
+              and not o.visible_get() and not o.luxmap.is_result]
+    if hidden:
+        messages.append(f"{len(hidden)} object(s) hidden in the viewport are left out: "
+                        + ", ".join(sorted(hidden)[:8]) + (" …" if len(hidden) > 8 else ""))
+
+    tri_target = np.concatenate([c[3] for c in data.tri_chunks])
+    tri_face = np.concatenate([c[4] for c in data.tri_chunks])
+    calc_chunks = data.calc_chunks
+    if calc_chunks:
+        ctri_sensor = np.concatenate([c[0] for c in calc_chunks])
+        ctri_target = np.concatenate([c[1] for c in calc_chunks])
+        ctri_face = np.concatenate([c[2] for c in calc_chunks])
+        ctri_area = np.concatenate([c[3] for c in calc_chunks])
+        SA = np.concatenate(data.sensor_area)
+    else:
+        ctri_sensor = ctri_target = ctri_face = np.zeros(0, dtype=np.int64)
+        ctri_area = np.zeros(0)
+        SA = np.zeros(0)
+    tri_area = cs.expand(cs.area)                  # m², 0 for the dropped degenerate ones
+    targets = data.targets
     shared = [t for t in targets if not t.generated and t.placements > 1]
     for t in shared:
         messages.append(f"Mesh {t.mesh_name!r} is used by {t.placements} instances; its results "
@@ -392,10 +408,12 @@ def export_scene(context, depsgraph=None) -> Export:
                         "mesh (a modifier or geometry nodes made new ones); results go to "
                         "a generated result object")
     t2 = time.perf_counter()
+    read_s = (t_eval - t0) + built.collect_s
     return Export(cs, targets, tri_target, tri_face, tri_area, ctri_sensor, ctri_target,
-                  ctri_face, ctri_area, SA, surfaces, light_rows,
-                  {i.name: i for i in mat_infos}, dedupe(messages), unit,
-                  {"evaluate_and_read_s": t1 - t0, "build_scene_s": t2 - t1, "export_s": t2 - t0})
+                  ctri_face, ctri_area, SA, data.surfaces, data.light_rows,
+                  {i.name: i for i in data.mat_infos}, dedupe(messages), built.unit_scale,
+                  {"evaluate_and_read_s": read_s, "build_scene_s": t2 - t0 - read_s,
+                   "export_s": t2 - t0})
 
 
 def dedupe(msgs):
@@ -421,6 +439,7 @@ class Collected(NamedTuple):
     light_rows: list        # per Blender light: name, kind, flux or why it was skipped
     mat_infos: list         # materials.MaterialInfo per material id
     skipped_hidden: int     # instances disabled for rendering
+    unit_scale: float       # metres per Blender unit
 
 
 class _NoStamp:
@@ -432,12 +451,13 @@ class _NoStamp:
     counts = np.zeros(0, dtype=np.int64)
 
 
-def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> Collected:
+def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
     """Triangles, sensors, lights and materials of every instance of the evaluated
     depsgraph `dg` that renders, by export's rules (modifiers, instances, unit scale,
     glass on open meshes as thin panes). With a `FaceIdStamp` each triangle also knows
     its original face (the bake's write-back); without, it does not (the render engine).
     Messages for the user are appended to `messages`."""
+    unit = convert.unit_scale(dg.scene)
     if render_hidden is None:
         render_hidden = _RenderVisibility(dg.scene)
     if stamp is None:
@@ -674,5 +694,4 @@ def collect(dg, unit: float, messages: list, render_hidden=None, stamp=None) -> 
                         "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
                         + ", ".join(other[:8]) + (" …" if len(other) > 8 else ""))
     return Collected(targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area,
-                     surfaces, light_objs, light_rows, mat_infos, skipped_hidden)
-
+                     surfaces, light_objs, light_rows, mat_infos, skipped_hidden, unit)

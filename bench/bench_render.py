@@ -37,7 +37,10 @@ from mathutils import Vector  # noqa: E402
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
 
 lux = ms.ensure_luxmap()
-engine = importlib.import_module(lux.__name__ + ".addon.engine")
+bake_cache, cameras, engine_settings, final, session, sync = (
+    importlib.import_module(f"{lux.__name__}.addon.engine.{m}")
+    for m in ("cache", "cameras", "settings", "final", "session", "sync"))
+convert = importlib.import_module(lux.__name__ + ".addon.convert")
 render_mod = importlib.import_module(lux.__name__ + ".core.backward.render")
 RenderSettings = render_mod.RenderSettings
 
@@ -48,8 +51,8 @@ OFFICE = os.path.join(ROOT, "sample_blends", "office.blend")
 def view_camera(cam_ob, width=W, height=H):
     dg = bpy.context.evaluated_depsgraph_get()
     win = cam_ob.calc_matrix_camera(dg, x=width, y=height, scale_x=1.0, scale_y=1.0)
-    return engine.ViewCamera(width, height, cam_ob.matrix_world.inverted(), win,
-                             engine.unit_scale(bpy.context.scene))
+    return cameras.ViewCamera(width, height, cam_ob.matrix_world.inverted(), win,
+                             convert.unit_scale(bpy.context.scene))
 
 
 def timed(fn, repeat=1):
@@ -75,16 +78,16 @@ class Office:
         if add is not None:
             add()
         dg = bpy.context.evaluated_depsgraph_get()
-        self.settings = engine.bake_settings(sc)
-        self.t_export, self.rex = timed(lambda: engine.export_for_render(dg, self.settings))
-        self.t_bake, self.baked = timed(lambda: engine.CACHE.get_or_bake(self.rex, self.settings))
-        self.renderer = engine.make_renderer(self.baked)
+        self.settings = sync.bake_settings(sc)
+        self.t_export, self.rex = timed(lambda: sync.export_for_render(dg, self.settings))
+        self.t_bake, self.baked = timed(lambda: bake_cache.CACHE.get_or_bake(self.rex, self.settings))
+        self.renderer = bake_cache.make_renderer(self.baked)
         self.camera = self.camera_at(W, H)
 
     def camera_at(self, width, height):
         """The bench camera as core.camera.Camera at width × height pixels."""
         dg = bpy.context.evaluated_depsgraph_get()
-        return engine.camera_from_object(self.cam.evaluated_get(dg), self.sc.render, width, height,
+        return cameras.camera_from_object(self.cam.evaluated_get(dg), self.sc.render, width, height,
                                          self.rex.unit_scale)
 
 
@@ -114,9 +117,9 @@ def main():
 
     # The viewport: first image (and the full-resolution map frame) after a camera move,
     # with the bake kept; the session's own stages (preview map ≤ 40 000 px first).
-    s = engine.ViewportSession()
+    s = session.ViewportSession()
     s.set_scene(rex, settings)
-    rs = engine.render_settings(sc, viewport=True)
+    rs = engine_settings.render_settings(sc, viewport=True)
     s.set_view(view_camera(cam), rs)
     s.wait(600)
     first, full_map = [], []
@@ -142,7 +145,7 @@ def main():
     sc.luxmap.engine_variant, sc.luxmap.engine_target_error = "GATHER", 2.0
     sc.luxmap.engine_max_spp = 64 if quick else 1024
     t_f12, _ = timed(lambda: bpy.ops.render.render(write_still=False))
-    f12 = dict(engine.LAST_RENDER)
+    f12 = dict(final.LAST_RENDER)
 
     n_rays = int(max(row["rays"] for row in rows))
     bare = bare_embreex_rays_per_s(rex.scene, min(n_rays, 1 << 23))

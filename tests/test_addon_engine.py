@@ -1,4 +1,4 @@
-"""The LUXMAP render engine (addon/engine.py): F12 passes against the core, multilayer EXR,
+"""The LUXMAP render engine (addon/engine/): F12 passes against the core, multilayer EXR,
 viewport rays against Blender's own projection, the viewport worker (bake kept on a view
 change, stale on a scene change, stops on free) and the draw path off-screen.
 
@@ -19,7 +19,15 @@ from mathutils import Matrix, Vector  # noqa: E402
 
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-engine = luxmap_module("addon.engine")
+bake_cache = luxmap_module("addon.engine.cache")
+cameras = luxmap_module("addon.engine.cameras")
+display = luxmap_module("addon.engine.display")
+draw = luxmap_module("addon.engine.draw")
+engine_settings = luxmap_module("addon.engine.settings")
+final = luxmap_module("addon.engine.final")
+render_engine = luxmap_module("addon.engine.render_engine")
+sync = luxmap_module("addon.engine.sync")
+viewport = luxmap_module("addon.engine.viewport")
 core_scene = luxmap_module("core.scene.model")
 core_lights = luxmap_module("core.scene.lights")
 simulation = luxmap_module("core.simulation")
@@ -97,7 +105,7 @@ def cube_render(tmp_path_factory):
     t0 = time.perf_counter()
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
     seconds = time.perf_counter() - t0
-    stats = dict(engine.LAST_RENDER)
+    stats = dict(final.LAST_RENDER)
     assert "error" not in stats, stats
     W, H = sc.render.resolution_x, sc.render.resolution_y
     p, n, same = pixel_centre_hits(cam, sc, W, H)
@@ -173,16 +181,16 @@ def test_f12_reuses_the_bake_when_only_the_camera_moved(tmp_path):
     sc.luxmap.engine_variant, sc.luxmap.engine_max_spp = "MAP", 32
     sc.render.filepath = str(tmp_path / "a")
     bpy.ops.render.render(write_still=False)
-    fp = engine.LAST_RENDER["fingerprint"]
+    fp = final.LAST_RENDER["fingerprint"]
     cam.location = (5, 2, 6)
     bpy.context.view_layer.update()
     bpy.ops.render.render(write_still=False)
-    assert engine.LAST_RENDER["fingerprint"] == fp and not engine.LAST_RENDER["baked"]
+    assert final.LAST_RENDER["fingerprint"] == fp and not final.LAST_RENDER["baked"]
     bpy.data.objects["Centre Light"].data.luxmap.mode = "CANDELA"
     bpy.data.objects["Centre Light"].data.luxmap.intensity_cd = 20000.0
     bpy.context.view_layer.update()
     bpy.ops.render.render(write_still=False)
-    assert engine.LAST_RENDER["fingerprint"] != fp and engine.LAST_RENDER["baked"]
+    assert final.LAST_RENDER["fingerprint"] != fp and final.LAST_RENDER["baked"]
 
 
 def test_f12_renders_only_the_border(tmp_path):
@@ -247,7 +255,7 @@ def test_viewport_rays_match_blenders_projection(kind):
     sc.render.resolution_x, sc.render.resolution_y = W, H
     bpy.context.view_layer.update()
     region, rv3d = fake_view(cam, W, H)
-    vc = engine.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix)
+    vc = cameras.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix)
     rng = np.random.default_rng(3)
     xy = rng.random((200, 2)) * [W, H]
     o, d = vc.image_rays(xy)
@@ -266,27 +274,27 @@ def test_viewport_rays_match_blenders_projection(kind):
     if kind == "PERSP":        # rays start on the near clip plane, as the viewport clips
         np.testing.assert_allclose((o - eye) @ fwd, 0.3, atol=1e-5)
     # The F12 camera (core.camera from the object) gives the same rays
-    camera = engine.camera_from_object(cam, sc.render, W, H)
+    camera = cameras.camera_from_object(cam, sc.render, W, H)
     idx = np.floor(xy).astype(np.int64)
     s = xy - idx
     oc, dc = camera.generate_rays(s, idx[:, 1] * W + idx[:, 0])
     np.testing.assert_allclose(dc, d, atol=3e-6)
     assert np.max(np.linalg.norm(np.cross(oc - o, d), axis=1)) < 2e-5
     # scene units: origins in metres
-    vc_cm = engine.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix, unit_scale=0.01)
+    vc_cm = cameras.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix, unit_scale=0.01)
     o2, d2 = vc_cm.image_rays(xy)
     np.testing.assert_allclose(o2, 0.01 * o, atol=1e-12)
     np.testing.assert_allclose(d2, d, atol=1e-12)
 
 
 def test_viewport_stages_start_small_and_fast():
-    vc = engine.ViewCamera(1280, 720, np.eye(4), np.diag([1.0, 1.0, -1.0, 1.0]))
+    vc = cameras.ViewCamera(1280, 720, np.eye(4), np.diag([1.0, 1.0, -1.0, 1.0]))
     rs = render_mod.RenderSettings(variant="gather", groups=8, initial_spp=8, max_spp=256)
-    stages = engine.viewport_stages(vc, rs)
+    stages = engine_settings.viewport_stages(vc, rs)
     labels = [s[0] for s in stages]
     assert labels == ["map preview", "map", "gather", "gather adaptive"]
     first = stages[0][1]
-    assert first.width * first.height <= engine.PREVIEW_PIXELS
+    assert first.width * first.height <= engine_settings.PREVIEW_PIXELS
     assert abs(first.width / first.height - 16 / 9) < 0.05
     assert stages[0][2].variant == "map" and stages[0][2].target_error is None
     assert stages[-1][2] is rs
@@ -297,11 +305,11 @@ def test_viewport_stages_start_small_and_fast():
 # ---------------------------------------------------------------------------------------
 def cube_view(cam_ob, W=48, H=27):
     region, rv3d = fake_view(cam_ob, W, H)
-    return engine.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix)
+    return cameras.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix)
 
 
 def viewport_settings(sc, **kw):
-    rs = engine.render_settings(sc, viewport=True)
+    rs = engine_settings.render_settings(sc, viewport=True)
     for k, v in kw.items():
         setattr(rs, k, v)
     return rs
@@ -311,17 +319,17 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
     sc = open_cube()
     sc.luxmap.engine_max_spp = 64
     cam = ms.camera(sc, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
-    cache = engine.BakeCache()
-    vp = engine.ViewportState(cache)
+    cache = bake_cache.BakeCache()
+    vp = viewport.ViewportState(cache)
     s = vp.session
     updates = []
 
     def on_update(scene, depsgraph):                # stands in for view_update
-        updates.append(engine.update_viewport(vp, depsgraph))
+        updates.append(viewport.update_viewport(vp, depsgraph))
 
     bpy.app.handlers.depsgraph_update_post.append(on_update)
     try:
-        assert engine.update_viewport(vp, bpy.context.evaluated_depsgraph_get()) == "changed"
+        assert viewport.update_viewport(vp, bpy.context.evaluated_depsgraph_get()) == "changed"
         rs = viewport_settings(sc)
         s.set_view(cube_view(cam), rs)
         assert s.wait(60) and s.error is None, s.error
@@ -347,7 +355,7 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
         # a display setting or a sensor-only bake setting: same scene, nothing to do
         sc.luxmap.engine_display = "FALSE_COLOR"
         sc.luxmap.gather_rays = 17
-        assert engine.update_viewport(vp, bpy.context.evaluated_depsgraph_get()) == "same"
+        assert viewport.update_viewport(vp, bpy.context.evaluated_depsgraph_get()) == "same"
         assert not s.busy
 
         # the light changes: the shown image is stale until the new bake's first frame.
@@ -356,7 +364,7 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
         light = bpy.data.objects["Centre Light"]
         light.data.luxmap.mode = "CANDELA"
         light.data.luxmap.intensity_cd = 25000.0
-        engine._tag_ids("lights")()
+        render_engine._tag_ids("lights")()
         bpy.context.view_layer.update()
         assert updates[-1] == "changed"
         assert s.stale and any("Bake stale" in t for t, _ in s.status_lines())
@@ -378,10 +386,10 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
 def test_worker_stops_on_free_and_restarts_on_a_view_change():
     sc = open_cube()
     cam = ms.camera(sc, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
-    cache = engine.BakeCache()
-    vp = engine.ViewportState(cache)
+    cache = bake_cache.BakeCache()
+    vp = viewport.ViewportState(cache)
     s = vp.session
-    engine.update_viewport(vp, bpy.context.evaluated_depsgraph_get())
+    viewport.update_viewport(vp, bpy.context.evaluated_depsgraph_get())
     # a long refinement: tight target, many samples, 320 x 180
     rs = viewport_settings(sc, target_error=0.001, max_spp=1 << 14)
     s.set_view(cube_view(cam, 320, 180), rs)
@@ -417,21 +425,21 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
     sc = open_cube()
     cam = ms.camera(sc, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
     dg = bpy.context.evaluated_depsgraph_get()
-    settings = engine.bake_settings(sc)
-    rex = engine.export_for_render(dg, settings)
-    baked = engine.CACHE.get_or_bake(rex, settings)
+    settings = sync.bake_settings(sc)
+    rex = sync.export_for_render(dg, settings)
+    baked = bake_cache.CACHE.get_or_bake(rex, settings)
     calls = {"n": 0, "cancel": False}
 
     def test_break():
         calls["n"] += 1
         return calls["cancel"]
 
-    r = engine.make_renderer(baked, test_break)
-    camera = engine.camera_from_object(cam, sc.render, 160, 90)
+    r = bake_cache.make_renderer(baked, test_break)
+    camera = cameras.camera_from_object(cam, sc.render, 160, 90)
     rs = render_mod.RenderSettings(variant="gather", target_error=0.001, max_spp=1 << 14,
                                    batch=1 << 15)
     rounds = 0
-    with pytest.raises(engine.Interrupted):
+    with pytest.raises(bake_cache.Interrupted):
         for res in r.progressive(camera, rs):
             rounds += 1
             calls["cancel"] = True                       # Esc after the first image
@@ -442,22 +450,22 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
 def test_display_modes_and_their_units():
     L = np.array([[1.0, 10.0], [100.0, 1000.0]])
     E = np.array([[2.0, np.nan], [200.0, 2000.0]])
-    ds = engine.DisplaySettings(mode="LUMINANCE")
-    img = engine.display_image(L, E, ds)
+    ds = display.DisplaySettings(mode="LUMINANCE")
+    img = display.display_image(L, E, ds)
     np.testing.assert_allclose(img.rgba[..., 0], 0.18 * L / np.sqrt(1000.0), rtol=1e-6)
     assert img.legend is None and "cd/m²" in img.text and "auto" in img.text
-    img = engine.display_image(L, E, engine.DisplaySettings(mode="LUMINANCE", auto_exposure=False,
+    img = display.display_image(L, E, display.DisplaySettings(mode="LUMINANCE", auto_exposure=False,
                                                             key_cdm2=100.0))
     np.testing.assert_allclose(img.rgba[..., 1], 0.18 * L / 100.0, rtol=1e-6)
-    img = engine.display_image(L, E, engine.DisplaySettings(mode="FALSE_COLOR", auto_range=False,
+    img = display.display_image(L, E, display.DisplaySettings(mode="FALSE_COLOR", auto_range=False,
                                                             range_min=1.0, range_max=1000.0))
     rgb = falsecolor.colorize(L, 1.0, 1000.0, "log", "viridis")
-    np.testing.assert_allclose(img.rgba[..., :3], engine.srgb_to_linear(rgb), rtol=1e-6)
+    np.testing.assert_allclose(img.rgba[..., :3], display.srgb_to_linear(rgb), rtol=1e-6)
     assert img.legend.unit == "cd/m²" and img.legend.labels[0] == "1" and "log" in img.text
-    img = engine.display_image(L, E, engine.DisplaySettings(mode="ILLUMINANCE", scale="linear"))
+    img = display.display_image(L, E, display.DisplaySettings(mode="ILLUMINANCE", scale="linear"))
     assert img.legend.unit == "lx" and img.legend.scale == "linear"
     # no diffuse surface seen: grey, as the mesh false colour's NaN
-    np.testing.assert_allclose(img.rgba[0, 1, :3], engine.srgb_to_linear([0.5] * 3), rtol=1e-6)
+    np.testing.assert_allclose(img.rgba[0, 1, :3], display.srgb_to_linear([0.5] * 3), rtol=1e-6)
 
 
 def test_render_panel_shows_the_engine_settings():
@@ -482,7 +490,7 @@ DRAW = {}
 
 
 class DrawTestEngine(bpy.types.RenderEngine):
-    """Runs engine.draw_viewport (the real view_draw path) into an off-screen buffer
+    """Runs viewport.draw_viewport (the real view_draw path) into an off-screen buffer
     inside render(), where background mode has a GPU context (bl_use_gpu_context)."""
     bl_idname = "LUXMAP_DRAW_TEST"
     bl_label = "Luxmap draw test"
@@ -508,7 +516,7 @@ class DrawTestEngine(bpy.types.RenderEngine):
                 fake = SimpleNamespace(bind_display_space_shader=self.bind_display_space_shader,
                                        unbind_display_space_shader=self.unbind_display_space_shader,
                                        tag_redraw=lambda: DRAW.__setitem__("tagged", DRAW["tagged"] + 1))
-                engine.draw_viewport(vp, fake, ctx, depsgraph)
+                viewport.draw_viewport(vp, fake, ctx, depsgraph)
             px = fb.read_color(0, 0, W, H, 4, 0, "FLOAT")
             DRAW["pixels"] = np.array(px.to_list(), dtype=np.float32).reshape(H, W, 4)
 
@@ -523,8 +531,8 @@ def test_view_draw_runs_off_screen():
     region, rv3d = fake_view(cam, W, H)
     ctx = SimpleNamespace(region=region, region_data=rv3d,
                           preferences=SimpleNamespace(system=SimpleNamespace(ui_scale=1.0)))
-    vp = engine.ViewportState(engine.BakeCache())
-    engine.update_viewport(vp, bpy.context.evaluated_depsgraph_get())
+    vp = viewport.ViewportState(bake_cache.BakeCache())
+    viewport.update_viewport(vp, bpy.context.evaluated_depsgraph_get())
     DRAW.clear()
     DRAW.update(vp=vp, ctx=ctx, W=W, H=H)
     bpy.utils.register_class(DrawTestEngine)
@@ -546,7 +554,7 @@ def test_view_draw_runs_off_screen():
     got = DRAW["pixels"]
     want = vp.drawer.rgba                                # uploaded, bottom-up
     assert want.shape == (H, W, 4) and vp.drawer.version == vp.session.latest().version
-    box = engine.legend_box(W, H, 1.0)
+    box = draw.legend_box(W, H, 1.0)
     # the image, away from the overlay (status text at the bottom, legend top right)
     area = (slice(48, H), slice(0, box.x0 - 10))
     np.testing.assert_allclose(got[area], want[area], atol=2e-3)
@@ -554,7 +562,7 @@ def test_view_draw_runs_off_screen():
     xc = (box.x0 + box.x1) // 2
     for row in (box.y0 + 2, (box.y0 + box.y1) // 2, box.y1 - 3):
         t = (row + 0.5 - box.y0) / (box.y1 - box.y0)
-        expect = engine.srgb_to_linear(falsecolor.cmap_rgb(np.array([t]), "viridis"))[0]
+        expect = display.srgb_to_linear(falsecolor.cmap_rgb(np.array([t]), "viridis"))[0]
         np.testing.assert_allclose(got[row, xc, :3], expect, atol=0.02)
     # the status text was drawn over the bottom rows; no redraw asked once converged
     assert np.abs(got[:40, :W // 2, :3] - want[:40, :W // 2, :3]).max() > 0.2

@@ -1,0 +1,118 @@
+"""The engine's bake cache: what a bake is keyed by, the last bakes of the session, and
+the renderer over a bake that a newer view or a cancel interrupts. bpy-free (any thread).
+
+A bake is keyed by `scene_fingerprint` (the core's): the core scene's triangles, materials,
+lights and sky, and the bake settings (gather_rays counts only with sensors, and the
+engine's bake has none).
+A camera move or a display setting leaves it unchanged, so the bake is kept; `BakeCache`
+holds the last two bakes and runs one bake at a time (a second caller waits for the first
+and takes its result).
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections import OrderedDict
+from dataclasses import dataclass
+
+import numpy as np
+
+from ...core.backward.render import Renderer
+from ...core.scene.model import Scene
+from ...core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint
+
+
+@dataclass
+class RenderExport:
+    """The scene the engine bakes and renders, as exported from a depsgraph."""
+    scene: Scene
+    fingerprint: str                 # scene_fingerprint(scene, settings)
+    messages: list                   # notes for the user
+    unit_scale: float                # metres per Blender unit
+    seconds: float                   # export time
+
+
+def scene_fingerprint(cs: Scene, settings) -> str:
+    """Hash of everything the bake depends on, every setting included (the core's
+    `scene_fingerprint`: geometry, materials, lights, sky, sensors, settings, version)."""
+    return core_fingerprint(cs, settings, free_settings=())
+
+
+@dataclass
+class Baked:
+    fingerprint: str
+    sim: Simulation
+    result: object
+    seconds: float
+
+
+class BakeCache:
+    """The last `size` bakes, by scene fingerprint; one bake runs at a time."""
+
+    def __init__(self, size: int = 2):
+        self.size = size
+        self._entries: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+        self._bake_lock = threading.Lock()
+        self.bakes = 0                      # bakes run (not cache hits), for tests and stats
+
+    def get(self, fingerprint):
+        with self._lock:
+            e = self._entries.get(fingerprint)
+            if e is not None:
+                self._entries.move_to_end(fingerprint)
+            return e
+
+    def clear(self):
+        with self._lock:
+            self._entries.clear()
+
+    def get_or_bake(self, rex: RenderExport, settings, progress=None, cancel=None) -> Baked:
+        e = self.get(rex.fingerprint)
+        if e is not None:
+            return e
+        while not self._bake_lock.acquire(timeout=0.05):
+            if cancel is not None and cancel():
+                raise Cancelled("bake cancelled")
+        try:
+            e = self.get(rex.fingerprint)
+            if e is not None:
+                return e
+            t0 = time.perf_counter()
+            sim = Simulation(rex.scene, settings, progress, cancel)
+            result = sim.run()
+            e = Baked(rex.fingerprint, sim, result, time.perf_counter() - t0)
+            with self._lock:
+                self._entries[rex.fingerprint] = e
+                self.bakes += 1
+                while len(self._entries) > self.size:
+                    self._entries.popitem(last=False)
+            return e
+        finally:
+            self._bake_lock.release()
+
+
+CACHE = BakeCache()
+
+
+class Interrupted(Exception):
+    """The backward pass was interrupted (new view, new scene, cancel, free)."""
+
+
+class InterruptibleRenderer(Renderer):
+    """core.render.Renderer that checks `interrupt()` before every ray batch, on the thread
+    that runs the render (Blender's test_break is never called from the ray threads)."""
+
+    interrupt = None
+
+    def before_batch(self):
+        f = self.interrupt
+        if f is not None and f():
+            raise Interrupted()
+
+
+def make_renderer(baked: Baked, interrupt=None) -> InterruptibleRenderer:
+    r = InterruptibleRenderer.from_simulation(baked.sim, baked.result)
+    r.interrupt = interrupt
+    return r

@@ -1,0 +1,117 @@
+"""The F12 render (`RenderEngine.render`, also in --background): export, bake unless the
+cache holds this scene's bake, then the adaptive backward pass on the scene camera (or its
+render border), written to the render result after every round (headless: once, at the
+end). The passes (`PASSES`) besides Combined: Luminance.Y (cd/m²), Illuminance.E (lx on
+the first diffuse surface, 0 where the pixel sees none), Error.Y (standard error of the
+luminance, cd/m²) and Samples.N. bpy is imported only inside `render_final`.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from ...core.simulation import Cancelled
+from ..errors import ExportError
+from .cache import CACHE, Interrupted, make_renderer
+from .cameras import CropCamera, border_window, camera_from_object
+from .display import DisplaySettings, display_image
+from .settings import render_settings
+from .sync import bake_settings, export_for_render
+
+# (name, channel ids): extra passes of the F12 render result
+PASSES = (("Luminance", "Y"), ("Illuminance", "E"), ("Error", "Y"), ("Samples", "N"))
+
+LAST_RENDER: dict = {}               # stats of the last F12 render (tests, benchmarks)
+
+
+def set_pixels(render_pass, pixels):
+    """Fill a render pass from an (H, W[, C]) image, top row first (Blender: bottom-up)."""
+    a = np.ascontiguousarray(np.asarray(pixels, dtype=np.float32)[::-1])
+    # foreach_set takes the flat buffer in 0.4 ms; assigning an array to .rect converts it
+    # value by value (0.2 s for 640×360 RGBA, every round)
+    render_pass.rect.foreach_set(a.ravel())
+
+
+def fill_result(result, res, ds: DisplaySettings):
+    """Write one RenderResult round into the Blender render result."""
+    lay = result.layers[0]
+    img = display_image(res.luminance_cdm2, res.illuminance_lx, ds)
+    set_pixels(lay.passes["Combined"], img.rgba)
+    E = np.nan_to_num(res.illuminance_lx, nan=0.0)
+    se = np.nan_to_num(res.stderr_cdm2, nan=0.0)
+    for name, a in (("Luminance", res.luminance_cdm2), ("Illuminance", E), ("Error", se),
+                    ("Samples", res.spp)):
+        p = lay.passes.get(name) if hasattr(lay.passes, "get") else lay.passes[name]
+        if p is not None:
+            set_pixels(p, a)
+
+
+def render_final(engine, depsgraph):
+    """RenderEngine.render: the F12 image and its passes (stats in LAST_RENDER)."""
+    import bpy
+    scene = depsgraph.scene
+    W, H = int(engine.resolution_x), int(engine.resolution_y)
+    layer = depsgraph.view_layer.name
+    t0 = time.perf_counter()
+    LAST_RENDER.clear()
+    try:
+        settings = bake_settings(scene)
+        cam_ob = engine.camera_override or scene.camera
+        if cam_ob is None:
+            raise ExportError("No camera: set the scene's camera (Scene › Camera)")
+        cam_eval = cam_ob.evaluated_get(depsgraph)
+        rex = export_for_render(depsgraph, settings)
+        camera = camera_from_object(cam_eval, scene.render, W, H, rex.unit_scale)
+        x0, y0, w, h = border_window(scene.render, W, H)
+        if (w, h) != (W, H):
+            camera = CropCamera(camera, x0, y0, w, h)
+        rs = render_settings(scene, viewport=False)
+    except ExportError as exc:
+        engine.report({"ERROR"}, f"Luxmap: {exc}")
+        LAST_RENDER["error"] = str(exc)
+        return
+    for m in rex.messages:
+        print(f"Luxmap: {m}")
+    t_export = time.perf_counter() - t0
+
+    def progress(fraction, message):
+        engine.update_progress(0.5 * float(fraction))
+        engine.update_stats("Luxmap", f"Baking the illumination map: {message}")
+
+    engine.update_stats("Luxmap", "Baking the illumination map")
+    bakes_before = CACHE.bakes
+    try:
+        baked = CACHE.get_or_bake(rex, settings, progress, engine.test_break)
+    except Cancelled:
+        LAST_RENDER["cancelled"] = True
+        return
+    t_bake = time.perf_counter() - t0 - t_export
+    renderer = make_renderer(baked, engine.test_break)
+    for name, chan in PASSES:
+        engine.add_pass(name, len(chan), chan, layer=layer)
+    result = engine.begin_result(0, 0, W, H, layer=layer)
+    ds = DisplaySettings.from_scene(scene)
+    last, cancelled, t1 = None, False, time.perf_counter()
+    try:
+        for res in renderer.progressive(camera, rs):
+            last = res
+            if not bpy.app.background:          # nobody watches a headless render's rounds
+                fill_result(result, res, ds)
+                engine.update_result(result)
+            st = res.stats
+            engine.update_progress(0.5 + 0.5 * float(st["converged_fraction"]))
+            engine.update_stats("Luxmap", f"{rs.variant}: round {st['rounds']}, {st['mean_spp']:.0f} "
+                                          f"spp, {100 * st['converged_fraction']:.0f} % of pixels "
+                                          f"at ±{100 * rs.target_error:g} %")
+    except Interrupted:
+        cancelled = True
+    if last is not None and bpy.app.background:
+        fill_result(result, last, ds)
+    engine.end_result(result)
+    LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
+                        "baked": CACHE.bakes > bakes_before, "fingerprint": rex.fingerprint,
+                        "backward_s": time.perf_counter() - t1, "cancelled": cancelled,
+                        "stats": None if last is None else dict(last.stats),
+                        "width": W, "height": H, "total_s": time.perf_counter() - t0})

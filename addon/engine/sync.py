@@ -1,0 +1,26 @@
+"""The scene the engine bakes: the evaluated depsgraph exported by export.py's one code
+path (`build_core_scene`, without sensors and without the face-id stamp) and keyed for the
+bake cache. Main thread in the viewport, the render thread for F12."""
+
+from __future__ import annotations
+
+import time
+
+from .. import bake as bakemod
+from .. import export as exportmod
+from .cache import RenderExport, scene_fingerprint
+
+
+def export_for_render(depsgraph, settings) -> RenderExport:
+    """The core scene (no sensors) of an evaluated depsgraph, with export.py's rules for
+    what is exported and how materials and lights convert. Raises ExportError."""
+    t0 = time.perf_counter()
+    built = exportmod.build_core_scene(depsgraph, sensors=False)
+    return RenderExport(built.scene, scene_fingerprint(built.scene, settings),
+                        exportmod.dedupe(built.messages),
+                        built.unit_scale, time.perf_counter() - t0)
+
+
+def bake_settings(scene):
+    """core.simulation.Settings from Scene › Luxmap (the Bake Illumination settings)."""
+    return bakemod.core_settings(bakemod.settings_from_scene(scene))

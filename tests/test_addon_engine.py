@@ -1,6 +1,7 @@
 """The LUXMAP render engine (addon/engine/): F12 passes against the core, multilayer EXR,
 viewport rays against Blender's own projection, the viewport worker (bake kept on a view
-change, stale on a scene change, stops on free) and the draw path off-screen.
+change, stale on a scene change, stops on free) and the draw path off-screen. The parts
+that need no Blender are tested without it in test_engine_parts.py.
 
 Like the other add-on tests this runs in the pytest process's one bpy session (the add-on
 registered from this checkout by make_samples.ensure_luxmap) and resets the file per test.
@@ -287,19 +288,6 @@ def test_viewport_rays_match_blenders_projection(kind):
     np.testing.assert_allclose(d2, d, atol=1e-12)
 
 
-def test_viewport_stages_start_small_and_fast():
-    vc = cameras.ViewCamera(1280, 720, np.eye(4), np.diag([1.0, 1.0, -1.0, 1.0]))
-    rs = render_mod.RenderSettings(variant="gather", groups=8, initial_spp=8, max_spp=256)
-    stages = engine_settings.viewport_stages(vc, rs)
-    labels = [s[0] for s in stages]
-    assert labels == ["map preview", "map", "gather", "gather adaptive"]
-    first = stages[0][1]
-    assert first.width * first.height <= engine_settings.PREVIEW_PIXELS
-    assert abs(first.width / first.height - 16 / 9) < 0.05
-    assert stages[0][2].variant == "map" and stages[0][2].target_error is None
-    assert stages[-1][2] is rs
-
-
 # ---------------------------------------------------------------------------------------
 # The viewport worker
 # ---------------------------------------------------------------------------------------
@@ -445,27 +433,6 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
             calls["cancel"] = True                       # Esc after the first image
             t0 = time.perf_counter()
     assert rounds == 1 and time.perf_counter() - t0 < 0.5
-
-
-def test_display_modes_and_their_units():
-    L = np.array([[1.0, 10.0], [100.0, 1000.0]])
-    E = np.array([[2.0, np.nan], [200.0, 2000.0]])
-    ds = display.DisplaySettings(mode="LUMINANCE")
-    img = display.display_image(L, E, ds)
-    np.testing.assert_allclose(img.rgba[..., 0], 0.18 * L / np.sqrt(1000.0), rtol=1e-6)
-    assert img.legend is None and "cd/m²" in img.text and "auto" in img.text
-    img = display.display_image(L, E, display.DisplaySettings(mode="LUMINANCE", auto_exposure=False,
-                                                            key_cdm2=100.0))
-    np.testing.assert_allclose(img.rgba[..., 1], 0.18 * L / 100.0, rtol=1e-6)
-    img = display.display_image(L, E, display.DisplaySettings(mode="FALSE_COLOR", auto_range=False,
-                                                            range_min=1.0, range_max=1000.0))
-    rgb = falsecolor.colorize(L, 1.0, 1000.0, "log", "viridis")
-    np.testing.assert_allclose(img.rgba[..., :3], display.srgb_to_linear(rgb), rtol=1e-6)
-    assert img.legend.unit == "cd/m²" and img.legend.labels[0] == "1" and "log" in img.text
-    img = display.display_image(L, E, display.DisplaySettings(mode="ILLUMINANCE", scale="linear"))
-    assert img.legend.unit == "lx" and img.legend.scale == "linear"
-    # no diffuse surface seen: grey, as the mesh false colour's NaN
-    np.testing.assert_allclose(img.rgba[0, 1, :3], display.srgb_to_linear([0.5] * 3), rtol=1e-6)
 
 
 def test_render_panel_shows_the_engine_settings():

@@ -14,8 +14,10 @@ One module per seam; the ones marked bpy-free import and are tested without Blen
                       keeps the bake when only the view moves                  (bpy-free)
     sync.py           the evaluated depsgraph → the scene to bake (export.build_core_scene)
     viewport.py       view_update / view_draw: what the engine does on the main thread
-    draw.py           the image and the overlay (status, legend) with gpu + blf
-    final.py          the F12 render: passes, rounds, the render result   (bpy only lazily)
+    draw.py           the image and the overlay (status, legend): gpu + blf, imported
+                      where they are used
+    passes.py         the F12 passes and how a round fills them                (bpy-free)
+    final.py          the F12 render: export, bake, rounds into the render result
     render_engine.py  the RenderEngine class, its registration and property tags
 
 Viewport (Rendered shading)

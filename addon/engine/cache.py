@@ -16,8 +16,6 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
-import numpy as np
-
 from ...core.backward.render import Renderer
 from ...core.scene.model import Scene
 from ...core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint

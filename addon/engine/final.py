@@ -1,56 +1,29 @@
 """The F12 render (`RenderEngine.render`, also in --background): export, bake unless the
 cache holds this scene's bake, then the adaptive backward pass on the scene camera (or its
 render border), written to the render result after every round (headless: once, at the
-end). The passes (`PASSES`) besides Combined: Luminance.Y (cd/m²), Illuminance.E (lx on
-the first diffuse surface, 0 where the pixel sees none), Error.Y (standard error of the
-luminance, cd/m²) and Samples.N. bpy is imported only inside `render_final`.
+end), in the passes of passes.py.
 """
 
 from __future__ import annotations
 
 import time
 
-import numpy as np
+import bpy
 
 from ...core.simulation import Cancelled
 from ..errors import ExportError
 from .cache import CACHE, Interrupted, make_renderer
 from .cameras import CropCamera, border_window, camera_from_object
-from .display import DisplaySettings, display_image
+from .display import DisplaySettings
+from .passes import PASSES, fill_result
 from .settings import render_settings
 from .sync import bake_settings, export_for_render
-
-# (name, channel ids): extra passes of the F12 render result
-PASSES = (("Luminance", "Y"), ("Illuminance", "E"), ("Error", "Y"), ("Samples", "N"))
 
 LAST_RENDER: dict = {}               # stats of the last F12 render (tests, benchmarks)
 
 
-def set_pixels(render_pass, pixels):
-    """Fill a render pass from an (H, W[, C]) image, top row first (Blender: bottom-up)."""
-    a = np.ascontiguousarray(np.asarray(pixels, dtype=np.float32)[::-1])
-    # foreach_set takes the flat buffer in 0.4 ms; assigning an array to .rect converts it
-    # value by value (0.2 s for 640×360 RGBA, every round)
-    render_pass.rect.foreach_set(a.ravel())
-
-
-def fill_result(result, res, ds: DisplaySettings):
-    """Write one RenderResult round into the Blender render result."""
-    lay = result.layers[0]
-    img = display_image(res.luminance_cdm2, res.illuminance_lx, ds)
-    set_pixels(lay.passes["Combined"], img.rgba)
-    E = np.nan_to_num(res.illuminance_lx, nan=0.0)
-    se = np.nan_to_num(res.stderr_cdm2, nan=0.0)
-    for name, a in (("Luminance", res.luminance_cdm2), ("Illuminance", E), ("Error", se),
-                    ("Samples", res.spp)):
-        p = lay.passes.get(name) if hasattr(lay.passes, "get") else lay.passes[name]
-        if p is not None:
-            set_pixels(p, a)
-
-
 def render_final(engine, depsgraph):
     """RenderEngine.render: the F12 image and its passes (stats in LAST_RENDER)."""
-    import bpy
     scene = depsgraph.scene
     W, H = int(engine.resolution_x), int(engine.resolution_y)
     layer = depsgraph.view_layer.name

@@ -9,7 +9,8 @@ import bpy
 
 from . import ENGINE_ID
 from .cache import CACHE
-from .final import PASSES, render_final
+from .final import render_final
+from .passes import PASSES
 from .session import stop_all_sessions
 from .viewport import ViewportState, draw_viewport, update_viewport
 

@@ -13,6 +13,14 @@ and geometry nodes carry it to the evaluated faces, so each evaluated triangle k
 original face of which mesh it came from. It is removed again before export returns. A
 triangle without it (a Remesh, a generated primitive, a curve) is written to a generated
 result mesh instead. This runs on the main thread only.
+
+The code path, shared by the bake (`export_scene`) and the render engine:
+    build_core_scene   collect → check_and_join → materials, sky (`scene_sky`) → core Scene
+    collect            the driver: each instance that renders to the collector of its kind,
+                       `LightCollector`, `MeshCollector` (geometry, materials, write-back
+                       targets) and `SensorCollector` (calculation surfaces)
+    export_scene       + the face-id stamp, sensors and the maps back to the original faces
+Lengths are multiplied by `convert.unit_scale(scene)` (metres per Blender unit) in collect.
 """
 
 from __future__ import annotations
@@ -429,8 +437,8 @@ def dedupe(msgs):
 class Collected(NamedTuple):
     """What `collect` gathers from an evaluated depsgraph (lengths in metres)."""
     targets: list
-    tri_chunks: list        # per instance: (triangles (n,3,3), material ids, …, target, face)
-    calc_chunks: list
+    tri_chunks: list        # per instance: (vertices (n,3), triangles, material ids, target, face)
+    calc_chunks: list       # per calculation surface: (sensor, target, face, area) per triangle
     sensor_pos: list
     sensor_nrm: list
     sensor_area: list
@@ -456,55 +464,21 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
     depsgraph `dg` that renders, by export's rules (modifiers, instances, unit scale,
     glass on open meshes as thin panes). With a `FaceIdStamp` each triangle also knows
     its original face (the bake's write-back); without, it does not (the render engine).
-    Messages for the user are appended to `messages`."""
+    Messages for the user are appended to `messages`.
+
+    The driver: each instance that renders goes to the collector of its kind, lights to
+    `LightCollector`, geometry to `MeshCollector` (which hands calculation surfaces to
+    `SensorCollector`); the sky (the World) is `scene_sky`'s."""
     unit = convert.unit_scale(dg.scene)
     if render_hidden is None:
         render_hidden = _RenderVisibility(dg.scene)
-    if stamp is None:
-        stamp = _NoStamp()
-    targets: list[Target] = []
-    target_index: dict = {}
-    tri_chunks, calc_chunks = [], []
-    sensor_pos, sensor_nrm, sensor_area, surfaces = [], [], [], []
-    n_sensors = 0
-    light_objs, light_rows = [], []
-    mat_index: dict = {}
-    mat_infos: list = []
-    cache: dict = {}
+    lights = LightCollector(unit)
+    sensors = SensorCollector(unit, messages)
+    meshes = MeshCollector(unit, messages, stamp if stamp is not None else _NoStamp(), sensors)
     skipped_hidden = 0
-    faceless: dict = {}             # evaluated to no faces (name -> calc surface?): left out
-
-    def material_id(mat):
-        key = None if mat is None else mat.original.name
-        if key not in mat_index:
-            info = matconv.material_info(None if mat is None else mat.original)
-            mat_index[key] = len(mat_infos)
-            mat_infos.append(info)
-        return mat_index[key]
-
-    def thin_variant(i):
-        """The same glass as a one-face pane (core Material.thin), made once."""
-        key = ("thin", mat_infos[i].name)
-        if key not in mat_index:
-            import dataclasses
-            info = dataclasses.replace(mat_infos[i], name=f"{mat_infos[i].name} (thin pane)", thin=True,
-                                       notes=[])
-            mat_index[key] = len(mat_infos)
-            mat_infos.append(info)
-        return mat_index[key]
-
-    def target_for(key, mesh_name, n_faces, calc):
-        idx = target_index.get(key)
-        if idx is None:
-            idx = len(targets)
-            target_index[key] = idx
-            targets.append(Target(key, mesh_name, n_faces, calc))
-        return idx
-
     for inst in dg.object_instances:
         ob = inst.object
-        otype = ob.type
-        if otype != "LIGHT" and otype not in GEOMETRY_TYPES:
+        if ob.type != "LIGHT" and ob.type not in GEOMETRY_TYPES:
             continue
         orig = ob.original
         parent = inst.parent.original if (inst.is_instance and inst.parent is not None) else None
@@ -514,90 +488,156 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         if getattr(orig, "luxmap", None) is not None and orig.luxmap.is_result:
             continue
         M = np.array(inst.matrix_world, dtype=np.float64)
-        name = _name(inst, ob)
+        if ob.type == "LIGHT":
+            lights.add(ob.data, M, _name(inst, ob))
+        else:
+            meshes.add(ob, M, _name(inst, ob))
+    messages.extend(meshes.notes())
+    return Collected(meshes.targets, meshes.tri_chunks, sensors.calc_chunks, sensors.positions,
+                     sensors.normals, sensors.areas, sensors.surfaces, lights.lights, lights.rows,
+                     meshes.mat_infos, skipped_hidden, unit)
 
-        if otype == "LIGHT":
-            light = ob.data
-            reason = lightconv.unsupported_reason(light)
-            if reason is not None:
-                light_rows.append({"name": name, "type": light.type, "skipped": True,
-                                   "reason": reason})
-                continue
-            ph = lightconv.photometry(light)
-            pos = M[:3, 3] * unit
-            if ph.kind == "SUN":
-                lo = core.SunLight(-M[:3, 2], ph.illuminance_lx, name=name)
-                light_objs.append(lo)
-                light_rows.append({"name": name, "type": "SUN", "illuminance_lx": ph.illuminance_lx,
-                                   "source": ph.source, "direction": lo.direction.tolist()})
-                continue
-            if ph.kind == "AREA":
-                pos = M[:3, 3] * unit
-                try:
-                    cells = lightconv.area_lights(light, M * np.r_[[unit] * 3, [1.0]][:, None], pos, name)
-                except ValueError as exc:
-                    raise ExportError(f"Light {name!r}: {exc}") from exc
-                light_objs.extend(cells)
-                light_rows.append({"name": name, "type": "AREA", "intensity_cd": ph.intensity_cd,
-                                   "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist(),
-                                   "cells": len(cells)})
-                continue
+
+class LightCollector:
+    """Blender lights → core lights (positions in metres) and a row per light for the
+    report: what it emits, or why it is skipped."""
+
+    def __init__(self, unit: float):
+        self.unit = unit
+        self.lights: list = []
+        self.rows: list = []
+
+    def add(self, light, M, name):
+        """One light instance with world matrix M (4×4, Blender units)."""
+        reason = lightconv.unsupported_reason(light)
+        if reason is not None:
+            self.rows.append({"name": name, "type": light.type, "skipped": True, "reason": reason})
+            return
+        ph = lightconv.photometry(light)
+        pos = M[:3, 3] * self.unit
+        if ph.kind == "SUN":
+            lo = core.SunLight(-M[:3, 2], ph.illuminance_lx, name=name)
+            self.lights.append(lo)
+            self.rows.append({"name": name, "type": "SUN", "illuminance_lx": ph.illuminance_lx,
+                              "source": ph.source, "direction": lo.direction.tolist()})
+            return
+        if ph.kind == "AREA":
             try:
-                if ph.file or ph.error:          # Photometric File mode (the file aims it)
-                    lo = lightconv.file_light(light, M, pos, name)
-                elif ph.kind == "SPOT":
-                    axis = -M[:3, 2]
-                    lo = core.SpotLight(pos, axis, ph.intensity_cd, ph.cone_angle_deg,
-                                               ph.blend, name=name)
-                else:
-                    lo = core.PointLight(pos, ph.intensity_cd, name=name)
+                cells = lightconv.area_lights(light, M * np.r_[[self.unit] * 3, [1.0]][:, None],
+                                              pos, name)
             except ValueError as exc:
                 raise ExportError(f"Light {name!r}: {exc}") from exc
-            light_objs.append(lo)
-            row = {"name": name, "type": ph.kind, "intensity_cd": ph.intensity_cd,
-                   "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist()}
-            if ph.file:
-                row.update(photometric_file=ph.file, direction=lo.axis.tolist())
+            self.lights.extend(cells)
+            self.rows.append({"name": name, "type": "AREA", "intensity_cd": ph.intensity_cd,
+                              "flux_lm": ph.flux_lm, "source": ph.source,
+                              "position_m": pos.tolist(), "cells": len(cells)})
+            return
+        try:
+            if ph.file or ph.error:          # Photometric File mode (the file aims it)
+                lo = lightconv.file_light(light, M, pos, name)
             elif ph.kind == "SPOT":
-                row.update(cone_angle_deg=ph.cone_angle_deg, blend=ph.blend,
-                           direction=(axis / np.linalg.norm(axis)).tolist())
-            light_rows.append(row)
-            continue
+                axis = -M[:3, 2]
+                lo = core.SpotLight(pos, axis, ph.intensity_cd, ph.cone_angle_deg, ph.blend,
+                                    name=name)
+            else:
+                lo = core.PointLight(pos, ph.intensity_cd, name=name)
+        except ValueError as exc:
+            raise ExportError(f"Light {name!r}: {exc}") from exc
+        self.lights.append(lo)
+        row = {"name": name, "type": ph.kind, "intensity_cd": ph.intensity_cd,
+               "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist()}
+        if ph.file:
+            row.update(photometric_file=ph.file, direction=lo.axis.tolist())
+        elif ph.kind == "SPOT":
+            row.update(cone_angle_deg=ph.cone_angle_deg, blend=ph.blend,
+                       direction=(axis / np.linalg.norm(axis)).tolist())
+        self.rows.append(row)
 
-        # Geometry: object-space arrays, cached per evaluated mesh (instances share them).
-        if otype == "MESH":
-            me = ob.data
-            key = me.as_pointer()
-            geo = cache.get(key)
-            if geo is None:
-                geo = cache[key] = _read_mesh(me)
-        else:
-            try:
-                me = ob.to_mesh()
-            except RuntimeError:
-                me = None
-            if me is None:
-                continue
-            geo = _read_mesh(me)
-            ob.to_mesh_clear()
+
+class MeshCollector:
+    """Geometry instances → world triangles in metres with their materials, and for each
+    triangle the target (original mesh face, or a generated result mesh) its results go
+    back to. Calculation surfaces go to the SensorCollector instead of the geometry."""
+
+    def __init__(self, unit: float, messages: list, stamp, sensors: "SensorCollector"):
+        self.unit, self.messages, self.stamp, self.sensors = unit, messages, stamp, sensors
+        self.targets: list[Target] = []
+        self.target_index: dict = {}
+        self.tri_chunks: list = []
+        self.mat_index: dict = {}
+        self.mat_infos: list = []
+        self.geometry: dict = {}         # evaluated mesh pointer -> _Geo (instances share it)
+        self.faceless: dict = {}         # evaluated to no faces (name -> calc surface?): left out
+
+    def add(self, ob, M, name):
+        """One geometry instance (evaluated object `ob`, world matrix M in Blender units)."""
+        orig = ob.original
+        geo = self._geometry(ob)
+        if geo is None:
+            return
         if len(geo.tris) == 0:
             lx = getattr(orig, "luxmap", None)
-            faceless[name] = bool(lx is not None and lx.calc_surface)
-            continue
-
+            self.faceless[name] = bool(lx is not None and lx.calc_surface)
+            return
         A = M[:3, :3]
-        Vw = (geo.positions @ A.T + M[:3, 3]) * unit
+        Vw = (geo.positions @ A.T + M[:3, 3]) * self.unit
         tris = geo.tris
         det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
                - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
                + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
         if det < 0:                     # mirrored instance: keep front = the face normal side
             tris = tris[:, [0, 2, 1]]
-
         calc = bool(orig.luxmap.calc_surface) if getattr(orig, "luxmap", None) is not None else False
+        tri_t, tri_f = self._targets(geo, orig, Vw, tris, calc)
+        if calc:
+            self.sensors.add(orig, name, geo, Vw, tris, tri_t, tri_f)
+            return
+        tri_mat = self._materials(ob, geo, tris, orig.name)
+        self.tri_chunks.append((Vw, tris.astype(np.int64), tri_mat, tri_t, tri_f))
 
-        # Which target (original mesh or generated) each polygon's results go to; the
-        # per-geometry part is cached, instances only count their placement.
+    def notes(self) -> list:
+        """What the user should hear about the geometry left out."""
+        out = [f"Calculation surface {n!r} has no faces after its modifiers: it has no "
+               "points to measure (give it faces, or unmark it)"
+               for n in sorted(n for n, calc in self.faceless.items() if calc)]
+        other = sorted(n for n, calc in self.faceless.items() if not calc)
+        if other:
+            out.append(f"{len(other)} mesh object(s) have no faces after their modifiers (an "
+                       "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
+                       + ", ".join(other[:8]) + (" …" if len(other) > 8 else ""))
+        return out
+
+    def _geometry(self, ob):
+        """Object-space arrays, cached per evaluated mesh (instances share them)."""
+        if ob.type == "MESH":
+            key = ob.data.as_pointer()
+            geo = self.geometry.get(key)
+            if geo is None:
+                geo = self.geometry[key] = _read_mesh(ob.data)
+            return geo
+        try:
+            me = ob.to_mesh()
+        except RuntimeError:
+            me = None
+        if me is None:
+            return None
+        geo = _read_mesh(me)
+        ob.to_mesh_clear()
+        return geo
+
+    def target_for(self, key, mesh_name, n_faces, calc):
+        idx = self.target_index.get(key)
+        if idx is None:
+            idx = len(self.targets)
+            self.target_index[key] = idx
+            self.targets.append(Target(key, mesh_name, n_faces, calc))
+        return idx
+
+    def _targets(self, geo, orig, Vw, tris, calc):
+        """(target, face) of every triangle: where its results go back to. The per-geometry
+        part is cached, instances only count their placement; triangles the face-id stamp
+        does not trace go to the object's generated result mesh."""
+        stamp = self.stamp
         mapping = geo.mapping.get(calc)
         if mapping is None:
             poly_target = np.full(geo.n_polys, -1, dtype=np.int64)
@@ -607,7 +647,7 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
                 k, face, valid = stamp.decode(geo.face_ids)
                 for kk in np.unique(k[valid]):
                     mname = stamp.names[kk]
-                    t = target_for(("MESH", mname, calc), mname, int(stamp.counts[kk]), calc)
+                    t = self.target_for(("MESH", mname, calc), mname, int(stamp.counts[kk]), calc)
                     sel = valid & (k == kk)
                     poly_target[sel] = t
                     poly_face[sel] = face[sel]
@@ -615,12 +655,12 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
             mapping = geo.mapping[calc] = (poly_target[geo.tri_poly], poly_face[geo.tri_poly], used)
         tri_t, tri_f, used = mapping
         for t in used:
-            targets[t].objects.add(orig.name)
-            targets[t].placements += 1
+            self.targets[t].objects.add(orig.name)
+            self.targets[t].placements += 1
         missing = tri_t < 0
         if missing.any():
-            t = target_for(("GEN", orig.name, calc), None, 0, calc)
-            tg = targets[t]
+            t = self.target_for(("GEN", orig.name, calc), None, 0, calc)
+            tg = self.targets[t]
             n_missing = int(missing.sum())
             tg.gen_vertices.append(Vw[tris[missing]])           # (n, 3, 3)
             tri_t = tri_t.copy()
@@ -631,29 +671,62 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
             tg.n_faces = tg.gen_count
             tg.objects.add(orig.name)
             tg.placements += 1
+        return tri_t, tri_f
 
-        if not calc:
-            # Materials of this object (slots may link to the object, so not cached).
-            slots = ([sl.material for sl in ob.material_slots] if len(ob.material_slots)
-                     else geo.mesh_materials)
-            if slots:
-                ids = np.array([material_id(m) for m in slots], dtype=np.int64)
-                poly_core_mat = ids[np.clip(geo.poly_mat, 0, len(ids) - 1)]
-            else:
-                poly_core_mat = np.full(geo.n_polys, material_id(None), dtype=np.int64)
-            tri_mat = poly_core_mat[geo.tri_poly]
-            glassy = [i for i in np.unique(tri_mat) if mat_infos[i].transmission > 0 and not mat_infos[i].thin]
-            if glassy and _has_open_edges(tris):
-                # glass on an open mesh (a window as one face) is a pane, not a closed block
-                for i in glassy:
-                    tri_mat = np.where(tri_mat == i, thin_variant(i), tri_mat)
-                    messages.append(f"Material {mat_infos[i].name!r} on the open mesh {orig.name!r}: "
-                                    "a thin pane (both glass faces in one, light passes unbent)")
-            tri_chunks.append((Vw, tris.astype(np.int64), tri_mat, tri_t, tri_f))
-            continue
+    def _materials(self, ob, geo, tris, object_name):
+        """Core material id per triangle; glass on an open mesh becomes a thin pane."""
+        # slots may link to the object, so this is not cached with the geometry
+        slots = ([sl.material for sl in ob.material_slots] if len(ob.material_slots)
+                 else geo.mesh_materials)
+        if slots:
+            ids = np.array([self.material_id(m) for m in slots], dtype=np.int64)
+            poly_core_mat = ids[np.clip(geo.poly_mat, 0, len(ids) - 1)]
+        else:
+            poly_core_mat = np.full(geo.n_polys, self.material_id(None), dtype=np.int64)
+        tri_mat = poly_core_mat[geo.tri_poly]
+        infos = self.mat_infos
+        glassy = [i for i in np.unique(tri_mat) if infos[i].transmission > 0 and not infos[i].thin]
+        if glassy and _has_open_edges(tris):
+            # glass on an open mesh (a window as one face) is a pane, not a closed block
+            for i in glassy:
+                tri_mat = np.where(tri_mat == i, self.thin_variant(i), tri_mat)
+                self.messages.append(f"Material {infos[i].name!r} on the open mesh {object_name!r}: "
+                                     "a thin pane (both glass faces in one, light passes unbent)")
+        return tri_mat
 
-        # Calculation surface: one sensor per evaluated polygon (area-weighted centroid,
-        # world-space normal from the triangles' winding), its triangles map to that sensor.
+    def material_id(self, mat):
+        key = None if mat is None else mat.original.name
+        if key not in self.mat_index:
+            info = matconv.material_info(None if mat is None else mat.original)
+            self.mat_index[key] = len(self.mat_infos)
+            self.mat_infos.append(info)
+        return self.mat_index[key]
+
+    def thin_variant(self, i):
+        """The same glass as a one-face pane (core Material.thin), made once."""
+        key = ("thin", self.mat_infos[i].name)
+        if key not in self.mat_index:
+            import dataclasses
+            info = dataclasses.replace(self.mat_infos[i], name=f"{self.mat_infos[i].name} (thin pane)",
+                                       thin=True, notes=[])
+            self.mat_index[key] = len(self.mat_infos)
+            self.mat_infos.append(info)
+        return self.mat_index[key]
+
+
+class SensorCollector:
+    """Calculation surfaces → sensors: one per evaluated polygon (area-weighted centroid,
+    world-space normal from the triangles' winding, lifted by the object's sensor offset),
+    and for each of its triangles the sensor it maps to."""
+
+    def __init__(self, unit: float, messages: list):
+        self.unit, self.messages = unit, messages
+        self.positions, self.normals, self.areas = [], [], []
+        self.surfaces: list = []
+        self.calc_chunks: list = []
+        self.n_sensors = 0
+
+    def add(self, orig, name, geo, Vw, tris, tri_t, tri_f):
         P = Vw[tris]
         cross = np.cross(P[:, 1] - P[:, 0], P[:, 2] - P[:, 0])
         area = 0.5 * np.linalg.norm(cross, axis=1)
@@ -667,31 +740,21 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         nlen = np.linalg.norm(pnrm, axis=1)
         ok = (parea > 0) & (nlen > 0)
         if not ok.all():
-            messages.append(f"Calculation surface {name!r}: {int((~ok).sum())} zero-area faces "
-                            "have no sensor")
+            self.messages.append(f"Calculation surface {name!r}: {int((~ok).sum())} zero-area "
+                                 "faces have no sensor")
         if not ok.any():
-            continue
+            return
+        n_ok = int(ok.sum())
         sensor_of_poly = np.full(npoly, -1, dtype=np.int64)
-        sensor_of_poly[ok] = n_sensors + np.arange(int(ok.sum()))
+        sensor_of_poly[ok] = self.n_sensors + np.arange(n_ok)
         centre = pcent[ok] / parea[ok, None]
         normal = pnrm[ok] / nlen[ok, None]
-        offset = float(orig.luxmap.sensor_offset) * unit
-        sensor_pos.append(centre + offset * normal)
-        sensor_nrm.append(normal)
-        sensor_area.append(parea[ok])
-        surfaces.append(SurfaceRange(name, n_sensors, n_sensors + int(ok.sum())))
-        n_sensors += int(ok.sum())
+        offset = float(orig.luxmap.sensor_offset) * self.unit
+        self.positions.append(centre + offset * normal)
+        self.normals.append(normal)
+        self.areas.append(parea[ok])
+        self.surfaces.append(SurfaceRange(name, self.n_sensors, self.n_sensors + n_ok))
+        self.n_sensors += n_ok
         tsens = sensor_of_poly[geo.tri_poly]
         keep = tsens >= 0
-        calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep]))
-
-    for n in sorted(n for n, calc in faceless.items() if calc):
-        messages.append(f"Calculation surface {n!r} has no faces after its modifiers: it has no "
-                        "points to measure (give it faces, or unmark it)")
-    other = sorted(n for n, calc in faceless.items() if not calc)
-    if other:
-        messages.append(f"{len(other)} mesh object(s) have no faces after their modifiers (an "
-                        "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
-                        + ", ".join(other[:8]) + (" …" if len(other) > 8 else ""))
-    return Collected(targets, tri_chunks, calc_chunks, sensor_pos, sensor_nrm, sensor_area,
-                     surfaces, light_objs, light_rows, mat_infos, skipped_hidden, unit)
+        self.calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep]))

@@ -230,3 +230,17 @@ def test_info_is_pure_json_on_stdout_and_bad_files_give_one_line(tmp_path):
         assert "Traceback" not in err
         for w in words:
             assert w in msg[0], (w, err)
+
+
+def test_f12_of_a_camera_that_sees_nothing_says_so():
+    scene = room(grid=False)
+    scene.render.engine = "LUXMAP"
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 16, 9, 100
+    scene.luxmap.photons, scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = 4096, "MAP", 16
+    final = luxmap_module("addon.engine.final")
+    ms.camera(scene, (2.0, 2.0, 20.0), (2.0, 2.0, 40.0))         # above the room, looking up
+    bpy.ops.render.render(write_still=False)
+    assert "sees nothing" in final.LAST_RENDER.get("warning", ""), dict(final.LAST_RENDER)
+    ms.camera(scene, (2.0, 0.5, 1.5), (2.0, 4.0, 1.5))           # inside, at the far wall
+    bpy.ops.render.render(write_still=False)
+    assert "warning" not in final.LAST_RENDER

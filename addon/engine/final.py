@@ -8,6 +8,8 @@ from __future__ import annotations
 
 import time
 
+import numpy as np
+
 import bpy
 
 from ...core.simulation import Cancelled
@@ -83,6 +85,14 @@ def render_final(engine, depsgraph):
     if last is not None and bpy.app.background:
         fill_result(result, last, ds)
     engine.end_result(result)
+    if last is not None and not cancelled and not (
+            np.isfinite(last.illuminance_lx).any() or (last.luminance_cdm2 > 0).any()):
+        # "converged" alone would hide why the image is black
+        msg = ("the camera sees nothing: no geometry (or only unlit surfaces) in its view; "
+               "check where it points and its clip range")
+        engine.report({"WARNING"}, f"Luxmap: {msg}")
+        engine.update_stats("Luxmap", msg)
+        LAST_RENDER["warning"] = msg
     LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
                         "baked": CACHE.bakes > bakes_before, "fingerprint": rex.fingerprint,
                         "backward_s": time.perf_counter() - t1, "cancelled": cancelled,

@@ -1,10 +1,13 @@
-"""The user's path: build the extension zip, install it into an isolated Blender user
-directory, enable it, bake the sample cube through the installed copy. Each bpy session
-runs in its own subprocess (one bpy per process). The installed core must import scipy,
-embreex and OpenEXR from the wheels bundled in the zip, not from this venv.
+"""The user's path: build the extension zips, check each platform's wheels, install the
+linux zip into an isolated Blender user directory, enable it, bake the sample cube through the
+installed copy. Each bpy session runs in its own subprocess (one bpy per process). The
+installed core must import scipy, embreex and OpenEXR from the wheels bundled in the zip, not
+from this venv.
 
-Skipped only when the wheels can neither be found in wheels/ nor fetched (the reason is
-given); every other failure fails.
+The committed manifest's wheel list is checked against pyproject's pins without network or
+bpy; building the zips needs the wheels (fetched from PyPI once into wheels/) and bpy. Skipped
+only when the wheels can neither be found in wheels/ nor fetched (the reason is given); every
+other failure fails.
 """
 
 import json
@@ -14,6 +17,9 @@ import sys
 import textwrap
 import zipfile
 
+import importlib.util
+import tomllib
+
 import numpy as np
 import pytest
 
@@ -22,6 +28,10 @@ BUILD = os.path.join(ROOT, "tools", "build_extension.py")
 CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
 REFERENCE = os.path.join(ROOT, "tests", "reference", "cube_150.json")
 MODULE = "bl_ext.user_default.luxmap"
+
+_spec = importlib.util.spec_from_file_location("build_extension", BUILD)
+build_extension = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(build_extension)
 
 # Run in the subprocess before bpy: the bundled packages may come only from the extension
 # site-packages under BLENDER_USER_RESOURCES (numpy is Blender's own and stays allowed).
@@ -90,35 +100,95 @@ def _result(proc):
     raise AssertionError(f"no result (exit {proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-3000:]}")
 
 
+def _manifest():
+    with open(os.path.join(ROOT, "blender_manifest.toml"), "rb") as f:
+        return tomllib.load(f)
+
+
+def _version(text):
+    return tuple(int(x) for x in text.split("."))
+
+
+def test_manifest_admits_current_blender_with_every_platforms_wheels():
+    m = _manifest()
+    # 4.2-5.0 (Python 3.11) and 5.1 and later (Python 3.13); the maximum is exclusive
+    assert _version(m["blender_version_min"]) <= (4, 2, 0) < (5, 1, 0)
+    assert _version(m["blender_version_max"]) > (5, 1, 0)
+    assert m["platforms"] == ["linux-x64", "windows-x64", "macos-arm64", "macos-x64"]
+    wheels = [os.path.basename(w) for w in m["wheels"]]
+    assert all(w == f"./wheels/{os.path.basename(w)}" for w in m["wheels"])
+    used = set()
+    for plat in m["platforms"]:
+        for py in ("3.11", "3.13"):
+            pins = build_extension.pins(py)             # from pyproject, markers evaluated
+            assert set(pins) == {"embreex", "scipy", "openexr"}       # numpy is Blender's
+            serving = [w for w in wheels if build_extension.serves(w, plat, py)]
+            got = {build_extension.canonical(build_extension.wheel_tags(w)[0]):
+                   build_extension.wheel_tags(w)[1] for w in serving}
+            assert got == pins and len(serving) == len(pins), (plat, py, serving)
+            limit = build_extension.MAX_SYSTEM_VERSION.get(plat)
+            for w in serving:                     # no wheel needs a newer glibc or macOS
+                assert limit is None or build_extension.system_version(w) <= limit, w
+            used.update(serving)
+    assert used == set(wheels) and len(wheels) == len(set(wheels))  # nothing unused or twice
+
+
+def test_wheel_tags_are_read_as_blender_reads_them():
+    t = build_extension.wheel_tags
+    assert t("scipy-1.17.1-cp313-cp313-manylinux_2_27_x86_64.manylinux_2_28_x86_64.whl") == \
+        ("scipy", "1.17.1", ["3.13"], ["linux-x64"])
+    assert t("a-1-cp311-abi3-macosx_10_9_universal2.whl")[2:] == (["3.11+"], ["macos-arm64", "macos-x64"])
+    assert build_extension.serves("a-1-cp311-abi3-win_amd64.whl", "windows-x64", "3.13")
+    assert not build_extension.serves("a-1-cp311-cp311-win_amd64.whl", "windows-x64", "3.13")
+    assert not build_extension.serves("a-1-cp313-cp313-macosx_13_0_arm64.whl", "macos-x64", "3.13")
+    assert build_extension.system_version("a-1-cp311-cp311-macosx_10_14_x86_64.whl") == (10, 14)
+
+
 @pytest.fixture(scope="module")
-def extension_zip(tmp_path_factory):
+def extension_zips(tmp_path_factory):
+    """{platform: zip path} for all four platforms, built as a release is."""
+    pytest.importorskip("bpy", reason="Blender's extension tool comes with the bpy module")
     out = tmp_path_factory.mktemp("dist")
-    have = all(os.path.exists(os.path.join(ROOT, w)) for w in _manifest_wheels())
+    have = all(os.path.exists(os.path.join(ROOT, w)) for w in _manifest()["wheels"])
     cmd = [sys.executable, BUILD, "--out", str(out)] + (["--no-fetch"] if have else [])
     p = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
     if p.returncode != 0 and "pip download failed" in p.stderr:
         pytest.skip(f"the extension's wheels cannot be fetched: {p.stderr.strip()}")
     assert p.returncode == 0, p.stderr
     zips = [line for line in p.stdout.splitlines() if line.endswith(".zip")]
-    assert len(zips) == 1 and zips[0].endswith("luxmap-0.1.0-linux_x64.zip")
-    return zips[0]
+    by_platform = {plat: os.path.join(str(out), f"luxmap-0.1.0-{plat.replace('-', '_')}.zip")
+                   for plat in _manifest()["platforms"]}
+    assert sorted(zips) == sorted(by_platform.values())
+    return by_platform
 
 
-def _manifest_wheels():
-    import tomllib
-    with open(os.path.join(ROOT, "blender_manifest.toml"), "rb") as f:
-        return tomllib.load(f)["wheels"]
+@pytest.fixture(scope="module")
+def extension_zip(extension_zips):
+    return extension_zips["linux-x64"]
 
 
-def test_zip_holds_the_extension_and_its_wheels_only(extension_zip):
-    names = zipfile.ZipFile(extension_zip).namelist()
-    assert "blender_manifest.toml" in names and "__init__.py" in names
-    assert "addon/export.py" in names and "core/simulation.py" in names
-    wheels = sorted(n for n in names if n.startswith("wheels/"))
-    assert [w.split("/")[1].split("-")[0] for w in wheels] == ["embreex", "openexr", "scipy"]
-    assert not [n for n in names if n.startswith(("tests/", "sample_blends/", "tools/", ".venv/",
-                                                  "bench/", ".git")) or "__pycache__" in n]
-    # the zip itself passes Blender's validation (build_extension.py ran `validate` on it)
+def test_each_zip_holds_the_extension_and_its_platforms_wheels_only(extension_zips):
+    listed = [os.path.basename(w) for w in _manifest()["wheels"]]
+    for plat, path in extension_zips.items():
+        z = zipfile.ZipFile(path)
+        names = z.namelist()
+        assert "blender_manifest.toml" in names and "__init__.py" in names
+        assert "addon/export.py" in names and "core/simulation.py" in names
+        assert not [n for n in names if n.startswith(("tests/", "sample_blends/", "tools/", ".venv",
+                                                      "bench/", "docs/", ".git", "build/"))
+                    or "__pycache__" in n]
+        wheels = sorted(n.split("/", 1)[1] for n in names if n.startswith("wheels/"))
+        # exactly this platform's wheels of both Pythons, as the committed manifest lists them
+        assert wheels == sorted(w for w in listed if build_extension.serves(w, plat, "3.11")
+                                or build_extension.serves(w, plat, "3.13")), plat
+        for py in ("3.11", "3.13"):
+            build_extension.check_wheels(wheels, plat, py)
+        # the zip's manifest names its platform and wheels (Blender reads [build.generated])
+        gen = tomllib.loads(z.read("blender_manifest.toml").decode())["build"]["generated"]
+        assert gen["platforms"] == [plat]
+        assert sorted(os.path.basename(w) for w in gen["wheels"]) == wheels
+        print(f"{os.path.basename(path)}: {os.path.getsize(path) / 2**20:.1f} MiB")
+    # each zip passed Blender's validation (build_extension.py ran `validate` on it)
 
 
 def test_installed_extension_bakes_the_cube_like_the_core(extension_zip, tmp_path):

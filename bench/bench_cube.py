@@ -18,6 +18,7 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
+from record import Run  # noqa: E402
 from luxmap.core.sampling.estimates import l2_relative_error  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
 from tests.scenes import cube_reference, cube_scene  # noqa: E402
@@ -41,6 +42,7 @@ def cycles_curve():
 
 def main():
     quick = "--quick" in sys.argv
+    run = Run("cube_bench")
     out_dir = os.path.join(os.path.dirname(os.path.abspath(__file__)), "out")
     os.makedirs(out_dir, exist_ok=True)
     ref, _, _ = cube_reference()
@@ -85,9 +87,8 @@ def main():
             sel = [r for r in rows if r["sampler"] == sampler and r["photons"] == 1 << e]
             summary.setdefault(sampler, []).append(
                 (float(np.mean([r["wall_s"] for r in sel])), float(np.sqrt(np.mean([r["l2"] ** 2 for r in sel])))))
-    with open(os.path.join(out_dir, "cube_bench.json"), "w") as f:
-        json.dump({"forward_rays_per_s": fwd, "bare_embreex": bare, "rows": rows, "summary": summary,
-                   "cycles": cycles_curve()}, f, indent=1)
+    run.save({"forward_rays_per_s": fwd, "bare_embreex": bare, "rows": rows, "summary": summary,
+              "cycles": cycles_curve(), "quick": quick})
     print("\nwall s   L2 sobol | wall s   L2 random")
     for (ts, ls), (tr, lr) in zip(summary["sobol"], summary["random"]):
         print(f"{ts:6.2f}  {100 * ls:7.3f} % | {tr:6.2f}  {100 * lr:7.3f} %")

@@ -22,6 +22,9 @@ from luxmap.core.forward.photons import PhotonSettings  # noqa: E402
 from luxmap.core.simulation import Settings, simulate  # noqa: E402
 from tests.scenes import box_mesh  # noqa: E402
 
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+from record import Run  # noqa: E402
+
 
 def scene(rho):
     V, F = box_mesh((4.0, 3.0, 2.5))
@@ -33,6 +36,8 @@ def scene(rho):
 def main():
     photons = 1 << 16
     seeds = range(6)
+    run = Run("dimension")
+    rows = []
     print(f"{'rho':>5} {'qmc_bounces':>11} {'eff.dim':>8} {'L2 sobol':>9} {'L2 random':>9} {'ratio':>6}")
     for rho in (0.5, 0.8, 0.95):
         sc = scene(rho)
@@ -48,8 +53,11 @@ def main():
                     e.append(np.sqrt(np.mean(((r.sensor_illuminance_lx - ref) / ref) ** 2)))
                     dim = r.stats["effective_dimension"]
                 err[sampler] = float(np.sqrt(np.mean(np.square(e))))
+            rows.append({"rho": rho, "qmc_bounces": qb, "effective_dimension": dim,
+                         "l2_sobol": err["sobol"], "l2_random": err["random"]})
             print(f"{rho:5.2f} {qb:11d} {dim:8.2f} {100 * err['sobol']:8.3f}% {100 * err['random']:8.3f}% "
                   f"{err['random'] / err['sobol']:6.2f}", flush=True)
+    run.save({"photons": photons, "seeds": len(seeds), "rows": rows})
 
 
 if __name__ == "__main__":

@@ -6,19 +6,12 @@ Run: .venv/bin/python bench/bench_render.py [--quick]
 Writes bench/out/render_bench.json. The office file has no camera: one is added (a view
 from the door corner towards the window and the desk).
 
-Measured here (idle 2-core machine; bake 2^20 photons 8.3 s, cached): map 1 spp 0.23 s;
-map 4 spp 0.49 s; map adaptive 2 % 2.9 s (18 spp); gather 1 spp 0.61 s (K = 4); gather
-first adaptive round (8 spp) 4.6 s; F12 gather 2 % 29.1 s (51 spp, all converged; the core
-loop alone 28.8 s); viewport first image after a camera move 39 ms (214x120 map),
-full-resolution map 0.23 s; backward pass 3.1-4.0 Mrays/s = 37 % of bare embreex
-(10.9 Mrays/s, 2 threads). Dense scene (office + a 102k-triangle sphere, 200k map
-elements): bake 9.7 s, map 1 spp 0.22 s, gather 1 spp 0.59 s, gather to 2 % 37.2 s (67 spp).
+Figures, with their date, commit and machine load: bench/README.md.
 """
 
 from __future__ import annotations
 
 import importlib
-import json
 import math
 import os
 import sys
@@ -35,6 +28,7 @@ import make_samples as ms  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
+from record import Run  # noqa: E402
 
 lux = ms.ensure_luxmap()
 bake_cache, cameras, engine_settings, final, session, sync = (
@@ -93,6 +87,7 @@ class Office:
 
 def main():
     quick = "--quick" in sys.argv
+    run = Run("render_bench")
     office = Office(1 << 18 if quick else None)
     sc, cam, settings, rex, baked = office.sc, office.cam, office.settings, office.rex, office.baked
     t_export, t_bake, r, camera = office.t_export, office.t_bake, office.renderer, office.camera
@@ -172,14 +167,12 @@ def main():
     print(f"backward pass at its best {best / 1e6:.2f} Mrays/s = {100 * best / bare2:.0f} % of "
           f"bare embreex (2 threads); targets: map frame <= 0.5 s, 2 % gather <= 30 s")
     dense = dense_scene(quick)
-    os.makedirs(os.path.join(HERE, "out"), exist_ok=True)
-    with open(os.path.join(HERE, "out", "render_bench.json"), "w") as f:
-        json.dump({"dense_scene": dense, "width": W, "height": H, "triangles": int(rex.scene.n_triangles),
-                   "export_s": t_export, "bake_s": t_bake, "rows": rows,
-                   "viewport_first_image_s": first, "viewport_full_map_s": full_map,
-                   "viewport_preview_size": preview[1:], "f12_s": t_f12,
-                   "f12_stats": f12["stats"], "bare_embreex_rays_per_s": [bare1, bare2],
-                   "quick": quick}, f, indent=1)
+    run.save({"dense_scene": dense, "width": W, "height": H, "triangles": int(rex.scene.n_triangles),
+              "export_s": t_export, "bake_s": t_bake, "rows": rows,
+              "viewport_first_image_s": first, "viewport_full_map_s": full_map,
+              "viewport_preview_size": preview[1:], "f12_s": t_f12,
+              "f12_stats": f12["stats"], "bare_embreex_rays_per_s": [bare1, bare2],
+              "quick": quick})
 
 
 def dense_scene(quick):

@@ -6,9 +6,7 @@ bench/out/render_error_vs_time.png and render_targets.json.
 Run: .venv/bin/python bench/bench_render_targets.py [--width 320] [--plot-only]
 (320×180 by default: the chart's shape, at a quarter of the 640×360 benchmark's cost.)
 
-Measured here (idle, 320x180, bake 2^20 photons): Sobol 2.9 / 4.7 / 9.1 / 20.9 s to 8 / 4 /
-2 / 1 % (16 / 26 / 54 / 146 spp); pseudo-random 3.6 / 7.6 / 21.7 / 74.5 s (18 / 41 / 146 /
-566 spp). Halving the target costs Sobol 2.1-2.7x the samples, random 3.6-3.9x (MC: 4x).
+Figures, with their date, commit and machine load: bench/README.md.
 """
 
 from __future__ import annotations
@@ -24,6 +22,7 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, HERE)
 
 import bench_render as br  # noqa: E402  (opens Blender's bpy, registers Luxmap)
+from record import Run  # noqa: E402
 
 TARGETS = (0.08, 0.04, 0.02, 0.01)
 
@@ -35,6 +34,7 @@ def main():
         return plot(d["rows"], d["width"], d["height"])
     width = int(sys.argv[sys.argv.index("--width") + 1]) if "--width" in sys.argv else 320
     height = width * 9 // 16
+    run = Run("render_targets")
     office = br.Office()
     cam = office.camera_at(width, height)
     rows = []
@@ -53,9 +53,7 @@ def main():
             print(f"{sampler:6s} target {100 * target:4.1f} %: {sec:7.2f} s, {r['mean_spp']:7.1f} spp, "
                   f"RMS error {100 * r['rms_relative_error']:.2f} %, {100 * r['converged']:.1f} % converged",
                   flush=True)
-    os.makedirs(os.path.join(HERE, "out"), exist_ok=True)
-    with open(os.path.join(HERE, "out", "render_targets.json"), "w") as f:
-        json.dump({"width": width, "height": height, "rows": rows}, f, indent=1)
+    run.save({"width": width, "height": height, "rows": rows})
     plot(rows, width, height)
 
 

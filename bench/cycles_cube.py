@@ -91,6 +91,9 @@ from mathutils import Vector  # noqa: E402
 
 from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, cube_reference, cube_sensors  # noqa: E402
 
+sys.path.insert(0, HERE)
+from record import Run  # noqa: E402
+
 RES = 5                      # 5 x 5 pixels per face: pixel centres on the sensor grid
 FILTER_WIDTH = 0.01          # px, Cycles' minimum
 CAM_DIST = 9.0               # m in front of the face
@@ -335,6 +338,7 @@ def main():
     out_dir = os.path.join(HERE, "out")
     os.makedirs(out_dir, exist_ok=True)
     t_start = time.perf_counter()
+    run = Run("cycles_cube")
     load_start = os.getloadavg()
 
     ref, _, _ = cube_reference()
@@ -462,10 +466,8 @@ def main():
               "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
               "total_runtime_s": time.perf_counter() - t_start}
     shutil.rmtree(tmp, ignore_errors=True)
-    path = os.path.join(out_dir, "cycles_cube.json")
-    with open(path, "w", encoding="utf-8") as fh:
-        json.dump(result, fh, indent=1)
-    print(f"\nwrote {path} (total {result['total_runtime_s']:.0f} s)")
+    run.save(result)
+    print(f"total {result['total_runtime_s']:.0f} s")
 
 
 if __name__ == "__main__":

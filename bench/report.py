@@ -1,0 +1,241 @@
+"""Write bench/README.md from the benchmarks' records: every bench/out/*.json, with its date,
+commit, CPU and machine load.
+
+    .venv/bin/python bench/report.py [--check]
+
+One section per benchmark. A benchmark with a JSON record gets its figures as tables made
+from that record (and its chart, when the script drew one). A benchmark without one shows
+the figures an earlier session measured before records were kept (bench/earlier_figures.md,
+quoted with that provenance) until it is re-run. --check exits 1 when bench/README.md is not
+what this script would write (a test runs it).
+"""
+
+from __future__ import annotations
+
+import glob
+import json
+import os
+import re
+import sys
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+OUT = os.path.join(HERE, "out")
+README = os.path.join(HERE, "README.md")
+EARLIER = os.path.join(HERE, "earlier_figures.md")
+
+# (record name, script, title), in the order the README shows them
+BENCHES = [
+    ("cube_bench", "bench_cube.py", "Cube: accuracy against time, forward-pass throughput"),
+    ("cycles_cube", "cycles_cube.py", "Cycles on the same cube"),
+    ("render_bench", "bench_render.py", "Images: frame times on the office sample"),
+    ("render_targets", "bench_render_targets.py", "Images: speed against accuracy"),
+    ("dimension", "bench_dimension.py", "Where QMC stops helping: effective dimension"),
+    ("camera_rays", "bench_camera_rays.py", "Camera ray generation"),
+]
+CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png"}
+
+
+def pct(x, digits=3):
+    return f"{100 * x:.{digits}g} %"
+
+
+def table(header, rows):
+    out = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    out += ["| " + " | ".join(str(c) for c in r) + " |" for r in rows]
+    return "\n".join(out)
+
+
+def provenance_line(rec):
+    p = rec.get("provenance")
+    if not p:
+        return ("*Record without provenance (written before bench/record.py): date, commit "
+                "and load unknown.*")
+    load = f"load {p.get('load_1min_start')} → {p.get('load_1min_end')}"
+    busy = ""
+    cores = p.get("logical_cores") or 0
+    if cores and max(p.get("load_1min_start") or 0, p.get("load_1min_end") or 0) > cores:
+        busy = " — **the machine was busy (load above the core count): times are inflated**"
+    dirty = ""
+    if p.get("uncommitted"):
+        dirty = f" (with uncommitted changes to {', '.join(p['uncommitted'])})"
+    return (f"*Measured {p['date']}, commit `{p['commit']}`{dirty}, {p['cpu']} ({cores} logical "
+            f"cores), {load}{busy}; Python {p.get('python')}, numpy {p.get('numpy')}; "
+            f"`{p.get('command')}`.*")
+
+
+def cube_bench(r):
+    lines = []
+    if "forward_rays_per_s" in r:
+        bare = r.get("bare_embreex", {})
+        f = r["forward_rays_per_s"]
+        s = f"Forward pass: {f / 1e6:.2f} M rays/s"
+        if bare.get("one_thread"):
+            s += (f" against bare embreex {bare['one_thread'] / 1e6:.2f} M rays/s (1 thread), "
+                  f"{bare['two_threads'] / 1e6:.2f} M rays/s (2 threads): "
+                  f"{100 * f / bare['one_thread']:.0f} % / {100 * f / bare['two_threads']:.0f} %.")
+        lines.append(s)
+    rows = r.get("rows", [])
+    if rows:
+        by = {}
+        for x in rows:
+            by.setdefault((x["photons"], x["sampler"]), []).append(x)
+        photons = sorted({p for p, _ in by})
+        out = []
+        for n in photons:
+            cells = [f"2^{n.bit_length() - 1}"]
+            for sampler in ("sobol", "random"):
+                sel = by.get((n, sampler), [])
+                if sel:
+                    wall = sum(x["wall_s"] for x in sel) / len(sel)
+                    l2 = (sum(x["l2"] ** 2 for x in sel) / len(sel)) ** 0.5
+                    est = (sum(x["estimated_l2"] ** 2 for x in sel) / len(sel)) ** 0.5
+                    cells += [f"{wall:.2f}", pct(l2, 2), pct(est, 2)]
+                else:
+                    cells += ["", "", ""]
+            out.append(cells)
+        seeds = len({x["seed"] for x in rows})
+        lines.append(f"L2 = RMS relative error over the 150 sensors against the radiosity "
+                     f"reference, RMS over {seeds} seeds; wall = the whole bake (map + photons "
+                     f"+ gather), R = 4.")
+        lines.append(table(["photons", "wall s sobol", "L2 sobol", "estimated", "wall s random",
+                            "L2 random", "estimated"], out))
+    return lines
+
+
+def cycles_cube(r):
+    pts = r.get("points", [])
+    lines = [f"Blender {r.get('blender')} Cycles CPU, {r.get('settings', {}).get('max_bounces', '')} "
+             f"bounces, no clamping; L2 over the cube's 150 points."]
+    lines.append(table(["wall s", "L2"], [[f"{t:.2f}", pct(l, 2)] for t, l, *_ in pts]))
+    if "factory_settings_l2" in r:
+        lines.append(f"With Cycles' factory light paths the cube reads {pct(r['factory_settings_l2'], 2)} off.")
+    return lines
+
+
+def render_bench(r):
+    lines = [f"Office sample, {r.get('width')}×{r.get('height')}, {r.get('triangles')} triangles; "
+             f"export {r.get('export_s', 0) * 1e3:.0f} ms, bake {r.get('bake_s', 0):.2f} s (then cached)"
+             + (" (--quick)" if r.get("quick") else "") + "."]
+    lines.append(table(["case", "seconds", "mean spp", "converged", "M rays/s"],
+                       [[x["case"], f"{x['seconds']:.3f}", f"{x['mean_spp']:.1f}",
+                         pct(x["converged"], 3), f"{x['rays_per_s'] / 1e6:.2f}"]
+                        for x in r.get("rows", [])]))
+    extra = []
+    if r.get("viewport_first_image_s"):
+        v = sorted(r["viewport_first_image_s"])
+        extra.append(f"viewport first image after a camera move: median {1e3 * v[len(v) // 2]:.0f} ms")
+    if r.get("f12_s") is not None:
+        st = r.get("f12_stats", {})
+        extra.append(f"F12 to 2 %: {r['f12_s']:.1f} s ({st.get('mean_spp', 0):.0f} spp)")
+    if r.get("bare_embreex_rays_per_s"):
+        b1, b2 = r["bare_embreex_rays_per_s"]
+        extra.append(f"bare embreex {b1 / 1e6:.2f} / {b2 / 1e6:.2f} M rays/s (1 / 2 threads)")
+    d = r.get("dense_scene")
+    if d:
+        extra.append(f"dense scene ({d['triangles']:,} triangles, {d.get('map_elements', 0):,} map "
+                     f"elements): bake {d['bake_s']:.1f} s, map 1 spp {d['map_1spp_s']:.3f} s, "
+                     f"gather 1 spp {d['gather_1spp_s']:.3f} s"
+                     + (f", gather to 2 % {d['gather_2pct_s']:.1f} s" if "gather_2pct_s" in d else ""))
+    if extra:
+        lines.append("; ".join(extra) + ".")
+    return lines
+
+
+def render_targets(r):
+    return [f"Office `gather` image {r.get('width')}×{r.get('height')}, adaptive to per-pixel targets.",
+            table(["sampler", "target", "seconds", "mean spp", "RMS error", "converged"],
+                  [[x["sampler"], pct(x["target"], 2), f"{x['seconds']:.2f}", f"{x['mean_spp']:.1f}",
+                    pct(x["rms_relative_error"], 2), pct(x["converged"], 3)]
+                   for x in r.get("rows", [])])]
+
+
+def dimension(r):
+    return [f"Closed box, corner-sensor error at {r.get('photons')} photons, {r.get('seeds')} seeds.",
+            table(["ρ", "QMC bounces", "effective dim.", "L2 sobol", "L2 random", "random / sobol"],
+                  [[x["rho"], x["qmc_bounces"], f"{x['effective_dimension']:.2f}", pct(x["l2_sobol"]),
+                    pct(x["l2_random"]), f"{x['l2_random'] / x['l2_sobol']:.2f}"]
+                   for x in r.get("rows", [])])]
+
+
+def camera_rays(r):
+    return [table(["camera", "rays", "ms", "M rays/s"],
+                  [[x["camera"], x["rays"], f"{1e3 * x['seconds']:.1f}", f"{x['rays_per_s'] / 1e6:.1f}"]
+                   for x in r.get("rows", [])])]
+
+
+RENDER = {"cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
+          "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays}
+
+
+def earlier_sections() -> dict[str, str]:
+    """{record name or "findings": markdown} from bench/earlier_figures.md."""
+    if not os.path.exists(EARLIER):
+        return {}
+    text = open(EARLIER, encoding="utf-8").read()
+    parts = re.split(r"(?m)^<!-- bench: (\S+) -->\n", text)
+    return {parts[i]: parts[i + 1].strip() for i in range(1, len(parts) - 1, 2)}
+
+
+def generate() -> str:
+    records = {}
+    for path in sorted(glob.glob(os.path.join(OUT, "*.json"))):
+        with open(path, encoding="utf-8") as f:
+            records[os.path.basename(path)[:-5]] = json.load(f)
+    earlier = earlier_sections()
+    md = ["# Benchmarks: what was measured",
+          "",
+          "Generated by `bench/report.py` from `bench/out/*.json` — do not edit by hand; re-run a "
+          "benchmark, then `.venv/bin/python bench/report.py`. Each figure says when, at which "
+          "commit, on which CPU and under what load it was measured. The machine these ran on has "
+          "2 cores shared with other work: a load above 2 inflates the times, so compare figures "
+          "from one record, or use A/B ratios.",
+          ""]
+    known = {name for name, _, _ in BENCHES}
+    for name, script, title in BENCHES + [(n, "", n) for n in sorted(records) if n not in known]:
+        md += [f"## {title}", "", f"`bench/{script}` → `bench/out/{name}.json`" if script else
+               f"`bench/out/{name}.json`", ""]
+        if name in records:
+            rec = records[name]
+            md += [provenance_line(rec), ""]
+            for block in RENDER.get(name, lambda r: [f"Keys: {', '.join(sorted(r))}."])(rec):
+                md += [block, ""]
+            if name in CHARTS and os.path.exists(os.path.join(OUT, CHARTS[name])):
+                md += [f"![{title}](out/{CHARTS[name]})", ""]
+            if name in earlier:
+                md += ["### Before records were kept", "",
+                       "*Measured by an earlier session on this 2-core machine, idle by its own "
+                       "account (no date, commit or load on file); kept beside the record above "
+                       "until a full run on an idle machine supersedes them.*", "",
+                       earlier[name], ""]
+        elif name in earlier:
+            md += ["*No record yet. The figures below were measured by an earlier session on this "
+                   "2-core machine, idle by its own account, before records were kept (no date, "
+                   "commit or load on file); they stand until the benchmark is re-run.*", "",
+                   earlier[name], ""]
+        else:
+            md += ["*Not measured yet.*", ""]
+    if "findings" in earlier:
+        md += ["## Where the methods break", "",
+               "Findings of the tests and of earlier benchmark runs (same provenance as above: "
+               "before records were kept); the tests named reproduce the accuracy findings.", "",
+               earlier["findings"], ""]
+    return "\n".join(md).rstrip() + "\n"
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    text = generate()
+    if "--check" in argv:
+        current = open(README, encoding="utf-8").read() if os.path.exists(README) else ""
+        if current != text:
+            print("bench/README.md is not what bench/report.py writes: run it", file=sys.stderr)
+            return 1
+        return 0
+    with open(README, "w", encoding="utf-8") as f:
+        f.write(text)
+    print(f"wrote {os.path.relpath(README, os.path.dirname(HERE))}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -16,7 +16,7 @@ Materials (luminous reflectance):
         r < ROUGHNESS_MIRROR_MAX: specular = m · Y, diffuse = (1 − m)(1 − t) · Y,
                                   transmission = (1 − m) · t · Y (clear dielectric, node IOR)
         r ≥ ROUGHNESS_MIRROR_MAX: the metallic part is a GGX glossy lobe of that roughness:
-                                  diffuse = m · Y + (1 − m)(1 − t) · Y, specular = 0
+                                  glossy = m · Y, diffuse = (1 − m)(1 − t) · Y, specular = 0
     The dielectric specular layer (Specular IOR Level), coat, sheen, subsurface and rough
     transmission are not modelled (transmission is always clear glass).
 """

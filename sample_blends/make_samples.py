@@ -2,7 +2,7 @@
 
     .venv/bin/python sample_blends/make_samples.py [OUTDIR]     (default: sample_blends/)
 
-cube.blend    the validation cube of METHOD §5: a closed diffuse 10 m cube ([0, 10]³ m,
+cube.blend    the validation cube of docs/method.md §5: a closed diffuse 10 m cube ([0, 10]³ m,
               normals inward), reflectance 2/3, a 50 000 cd point light at its centre, and
               a calculation surface "Sensor Grid" of 150 cells (5 × 5 per face, at the cell
               centres, facing inward) in the order of tests/reference/cube_150.json.

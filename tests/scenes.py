@@ -1,4 +1,4 @@
-"""Validation scenes built in code (closed forms in METHOD §6), shared by tests and benchmarks."""
+"""Validation scenes built in code (closed forms in docs/method.md §6), shared by tests and benchmarks."""
 
 from __future__ import annotations
 
@@ -29,7 +29,7 @@ def box_mesh(size=(10.0, 10.0, 10.0), origin=(0.0, 0.0, 0.0), inward=True):
 
 
 def cube_sensors(size=CUBE_SIZE_M):
-    """The 150 sensors of METHOD §5, in the reference file's order (tests/reference)."""
+    """The 150 sensors of docs/method.md §5, in the reference file's order (tests/reference)."""
     pos, nrm = [], []
     for ax in range(3):
         for side, nv in ((0.0, 1.0), (size, -1.0)):
@@ -46,7 +46,7 @@ def cube_sensors(size=CUBE_SIZE_M):
 
 
 def cube_scene(with_sensors=True) -> Scene:
-    """Diffuse 10 m cube, ρ = 2/3, 50 000 cd at the centre (METHOD §5)."""
+    """Diffuse 10 m cube, ρ = 2/3, 50 000 cd at the centre (docs/method.md §5)."""
     V, F = box_mesh((CUBE_SIZE_M,) * 3)
     sp, sn = cube_sensors() if with_sensors else (None, None)
     return Scene(V, F, 0, [Material("white", CUBE_RHO)],
@@ -89,7 +89,7 @@ def write_cube_json(path):
     """The cube as a scene file (the README's sample for the core CLI)."""
     V, F = box_mesh((CUBE_SIZE_M,) * 3)
     sp, sn = cube_sensors()
-    d = {"luxmap_scene": 1, "name": "diffuse cube (METHOD §5)",
+    d = {"luxmap_scene": 1, "name": "diffuse cube (docs/method.md §5)",
          "materials": {"white": {"diffuse": CUBE_RHO}},
          "meshes": [{"name": "cube", "material": "white", "vertices": V.tolist(), "triangles": F.tolist()}],
          "lights": [{"type": "point", "name": "centre", "position": [5.0, 5.0, 5.0],

@@ -1,4 +1,4 @@
-"""The diffuse cube of METHOD §5 against the independent radiosity reference (tests/reference)."""
+"""The diffuse cube of docs/method.md §5 against the independent radiosity reference (tests/reference)."""
 
 import math
 
@@ -34,7 +34,7 @@ def test_cube_150_sensors_match_radiosity_reference():
 
 
 def test_sobol_beats_random_at_equal_photons():
-    """Over several seeds, QMC error at equal photon count is lower (METHOD §5)."""
+    """Over several seeds, QMC error at equal photon count is lower (docs/method.md §5)."""
     ref, _, _ = cube_reference()
     sc = cube_scene()
     errs = {"sobol": [], "random": []}

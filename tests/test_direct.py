@@ -1,4 +1,4 @@
-"""Analytic direct light against closed forms (METHOD §6)."""
+"""Analytic direct light against closed forms (docs/method.md §6)."""
 
 import math
 

@@ -1,4 +1,4 @@
-"""Forward pass against exact results for closed enclosures and a plane mirror (METHOD §6)."""
+"""Forward pass against exact results for closed enclosures and a plane mirror (docs/method.md §6)."""
 
 import math
 

@@ -28,7 +28,7 @@ Viewport (Rendered shading)
     the last image stays on screen with "bake stale" in the overlay while the worker
     re-bakes. `view_draw` (main thread) turns the region's view and window matrices into a
     `ViewCamera`; a changed view restarts ONLY the backward pass (the map is camera-
-    independent, METHOD §4). It then uploads the latest buffer (when it changed) and draws
+    independent, docs/method.md §4). It then uploads the latest buffer (when it changed) and draws
     it with `draw_texture_2d` between `bind_display_space_shader`/`unbind…`, draws the
     overlay (status, legend with units) with gpu + blf, and calls `tag_redraw` while the
     worker still refines.

@@ -1,4 +1,4 @@
-"""One-bounce QMC gather (METHOD §4, minimal dimension) for sensors and surface points.
+"""One-bounce QMC gather (docs/method.md §4, minimal dimension) for sensors and surface points.
 
 E(x) = E_direct(x) [analytic] + E_caustic(x) [map] + ∫ L(x, ω) cos θ dω, where the
 integral uses cosine-distributed gather rays (2 QMC coordinates; E = π · mean L) and L at

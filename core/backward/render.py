@@ -1,4 +1,4 @@
-"""The camera backward pass (METHOD §4): luminance images (cd/m²) from a baked map.
+"""The camera backward pass (docs/method.md §4): luminance images (cd/m²) from a baked map.
 
 Per camera sample, the ray goes to the first surface. There, for the diffuse part
 (reflectance ρ), the luminance is ρ/π · E with, by variant:

@@ -1,7 +1,7 @@
 """The illumination map: the scene's triangles, refined where the direct light needs it.
 
 Each scene triangle is the root of a quadtree of 4-way midpoint splits; the leaves are the
-map's elements. Only triangles too large for the light they receive are split (METHOD §3:
+map's elements. Only triangles too large for the light they receive are split (docs/method.md §3:
 model no more than the scene needs): where the element is large against its distance to a
 light, where a shadow edge crosses it (quadrature points disagree in visibility), or where
 the direct illuminance varies strongly across it (spot edges). Ray hits on a scene triangle

@@ -1,4 +1,4 @@
-"""Forward pass (METHOD §3): QMC photon tracing of secondary light into the map.
+"""Forward pass (docs/method.md §3): QMC photon tracing of secondary light into the map.
 
 Photons start from (light, element, side) pairs chosen by ONE QMC coordinate from a
 discrete CDF proportional to the flux the pair reflects (direct flux × reflectance), so no
@@ -151,7 +151,7 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
                               np.full(sel.sum(), SPECULAR_EMISSION), fs[sel]))
     env = scene.environment
     if env is not None and not env.is_black:
-        # METHOD §2: a source that is not analytic has its direct term traced as photons.
+        # docs/method.md §2: a source that is not analytic has its direct term traced as photons.
         # They enter through a disk of the bounding sphere's radius facing each direction.
         R = environment_disk_radius(scene)
         parts.append((np.array([-1]), np.array([-1]), np.array([0]),

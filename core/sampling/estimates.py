@@ -1,7 +1,7 @@
 """Error estimates from R independent randomisations (scrambles + emission seeds).
 
 Each randomisation is an unbiased estimate; their mean is the result and the standard
-error of that mean, s/√R, its error bar (METHOD §4). Needs R ≥ 2 (NaN otherwise).
+error of that mean, s/√R, its error bar (docs/method.md §4). Needs R ≥ 2 (NaN otherwise).
 """
 
 from __future__ import annotations

@@ -9,7 +9,7 @@ v ∈ [i/H, (i+1)/H) and u ∈ [j/W, (j+1)/W). So the top row is the zenith, the
 looks along +X, the left/right edges along −X, and u = 0.25 along +Y. Radiance is
 piecewise constant per texel (Blender's "Closest" interpolation), in cd/m².
 
-Sampling (METHOD §3: inverse CDF, no rejection): one coordinate picks the row from the
+Sampling (docs/method.md §3: inverse CDF, no rejection): one coordinate picks the row from the
 marginal CDF of L·Ω (Ω = exact texel solid angle, the integral of sin θ over the row), the
 other the column from that row's conditional CDF; each coordinate is then renormalised
 (modified superposition) and reused for the position inside the texel, uniform in

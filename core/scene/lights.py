@@ -1,6 +1,6 @@
 """Analytic (point-like) light sources: intensity distributions I(ω) in candela.
 
-These are the sources whose direct term METHOD §2 takes out of the integration: the direct
+These are the sources whose direct term docs/method.md §2 takes out of the integration: the direct
 illuminance they give is E = I(ω) cos θ / r², evaluated with a shadow ray in `direct.py`.
 Directions passed in are unit vectors pointing *away* from the light, shape (N, 3).
 
@@ -45,7 +45,7 @@ def _toward_position(position, points) -> Toward:
 
 
 class Light(abc.ABC):
-    """A light source whose direct term is computed analytically (METHOD §2).
+    """A light source whose direct term is computed analytically (docs/method.md §2).
 
     What direct light, photons, gathers and mirrors ask of every light:
 

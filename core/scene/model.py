@@ -86,7 +86,7 @@ class Material:
 
     @property
     def is_clear_glass(self) -> bool:
-        """Pure dielectric: shadow rays pass through it, attenuated by Fresnel (METHOD §2)."""
+        """Pure dielectric: shadow rays pass through it, attenuated by Fresnel (docs/method.md §2)."""
         return (self.transmission > 0.0 and self.diffuse == 0.0 and self.specular == 0.0
                 and self.glossy == 0.0)
 

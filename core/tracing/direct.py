@@ -1,4 +1,4 @@
-"""Analytic direct illuminance from point-like sources (METHOD §2): E = I(ω) cos θ / r².
+"""Analytic direct illuminance from point-like sources (docs/method.md §2): E = I(ω) cos θ / r².
 
 Shadow rays are cast toward every light; clear-glass surfaces on the way attenuate them
 by Fresnel transmittance (thin-slab, straight-through approximation; see optics.py)

@@ -5,7 +5,7 @@
 Opens sample_blends/office.blend, adds the benchmark camera (from the door corner towards the
 window and the desk), renders it with the Luxmap engine (F12: bake, then the map + gather
 backward pass refined to --target % per pixel) into a multilayer EXR, reads its Illuminance
-pass (lx, on the first diffuse surface each pixel sees) and writes
+pass (lx, on the first diffuse surface each pixel sees) with the core's EXR reader and writes
 docs/img/office_illuminance.png with the core's false-colour PNG writer (log scale, legend).
 Prints what it wrote and the bake's and render's times.
 """
@@ -22,24 +22,12 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
 
 import bpy  # noqa: E402
-import numpy as np  # noqa: E402
 import make_samples as ms  # noqa: E402
 
 from luxmap.core.output import falsecolor  # noqa: E402
-from luxmap.core.output.images import write_falsecolor_png  # noqa: E402
+from luxmap.core.output.images import read_exr, write_falsecolor_png  # noqa: E402
 
 OFFICE = os.path.join(ROOT, "sample_blends", "office.blend")
-
-
-def read_layers(path) -> dict:
-    """{channel name: (H, W) array} of every part of a (multi-part) multilayer EXR."""
-    import OpenEXR
-    out = {}
-    with OpenEXR.File(path) as f:
-        for part in f.parts:
-            for name, ch in part.channels.items():
-                out[name] = np.array(ch.pixels, dtype=np.float64)
-    return out
 
 
 def render_illuminance(width, height, photons, target_pct):
@@ -66,7 +54,7 @@ def render_illuminance(width, height, photons, target_pct):
         exr = [os.path.join(tmp, f) for f in os.listdir(tmp) if f.endswith(".exr")]
         if len(exr) != 1:
             raise RuntimeError(f"the render wrote {os.listdir(tmp)}, expected one EXR")
-        channels = read_layers(exr[0])
+        channels, _ = read_exr(exr[0])
 
     def channel(pass_name):
         names = sorted(k for k in channels if k.split(".")[-2:-1] == [pass_name])

@@ -74,11 +74,15 @@ def write_exr(path, values, stderr=None, rgb=None, quantity: str = "luminance",
 
 
 def read_exr(path) -> tuple[dict, dict]:
-    """(channels {name: (H, W) float32}, header) of an EXR file written by write_exr or others."""
+    """(channels {name: (H, W) float32}, header) of an EXR file written by write_exr or others.
+
+    Every part of a multi-part file is read (Blender's multilayer EXR puts passes in parts,
+    channels named like "ViewLayer.Illuminance.E"); the header is the first part's.
+    """
     OpenEXR = _openexr()
     with OpenEXR.File(str(path), separate_channels=True) as f:
         header = dict(f.header())
-        channels = {k: np.array(v.pixels) for k, v in f.channels().items()}
+        channels = {k: np.array(v.pixels) for part in f.parts for k, v in part.channels.items()}
     return channels, header
 
 

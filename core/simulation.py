@@ -25,6 +25,7 @@ from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_s
 from .sampling.sequences import SAMPLERS, randomisation_seeds
 from .scene import model
 from .scene.model import SceneWarning
+from .tracing.portals import prepare_portals
 from .tracing.tracer import Tracer
 
 #: most photons one run may ask for (2^40 ≈ 1.1e12: about two weeks at a million photons/s)
@@ -88,6 +89,7 @@ class Settings:
     gather_rays: int = 1024            # per sensor and randomisation
     mirror_images: bool = True         # planar mirrors as exact image sources (mirrors.py)
     lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
+    portals: str = "auto"              # sky sampling through openings: 'auto', 'marked' or 'off'
     refinement: RefinementSettings = field(default_factory=RefinementSettings)
     photon: PhotonSettings = field(default_factory=PhotonSettings)
 
@@ -115,6 +117,8 @@ class Settings:
             raise ValueError("gather_rays must be >= 0")
         if self.target_error is not None and not (0 < self.target_error < 1):
             raise ValueError("target_error is a relative error in (0, 1), e.g. 0.01")
+        if self.portals not in ("auto", "marked", "off"):
+            raise ValueError(f"portals must be 'auto', 'marked' or 'off', got {self.portals!r}")
         if self.target_quantity not in ("sensors", "map"):
             raise ValueError("target_quantity must be 'sensors' or 'map'")
 
@@ -197,12 +201,13 @@ class Simulation:
             warnings.warn(w, SceneWarning, stacklevel=2)
         self.progress(0.0, "refining the illumination map for direct light")
         self.imap = IlluminationMap(scene).build(self.direct, self.settings.refinement, cancel=self.check)
-        self.sources = photon_sources(scene, self.imap, self.direct)
+        self.portals = prepare_portals(scene, self.tracer, self.settings.portals)
+        self.sources = photon_sources(scene, self.imap, self.direct, self.portals)
         self.timings["map_s"] = time.perf_counter() - t0
         self.rays = {"direct_map": self.tracer.rays_traced}
         self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)
         self._tracers = [PhotonTracer(scene, self.tracer, self.imap, self.sources, self.settings.sampler,
-                                      s, self.settings.photon) for s in self.seeds]
+                                      s, self.settings.photon, self.portals) for s in self.seeds]
 
     def new_tally(self) -> PhotonTally:
         return PhotonTally(self.imap.n_elements)
@@ -265,7 +270,7 @@ class Simulation:
         sc = self.scene
         sec, cau = self.secondary_lx(tally)
         probe = self._probe()
-        g = Gatherer(sc, self.tracer, self.direct, self.imap)
+        g = Gatherer(sc, self.tracer, self.direct, self.imap, self.portals)
         # the lookup level is set by the hits of all R randomisations together: their mean is
         # the result, so each map may be read as finely as the combined photons allow
         lookup = self.imap.smoothed(sec, tally.deposit * self.settings.scrambles,

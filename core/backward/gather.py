@@ -21,6 +21,8 @@ from ..sampling.frames import to_world
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
+from .portal_gather import gather_mis
+from .sensor_origins import edge_safe_points
 
 MAX_SPECULAR_DEPTH = 24
 
@@ -112,8 +114,10 @@ def sees_no_room(tracer, points, normals, light_positions=None) -> np.ndarray:
 class Gatherer:
     """Evaluates the gather integral at points, given one map realisation."""
 
-    def __init__(self, scene, tracer, direct, imap):
+    def __init__(self, scene, tracer, direct, imap, portals=None):
         self.scene, self.tracer, self.direct, self.imap = scene, tracer, direct, imap
+        #: oriented portals (tracing/portals.py): gather rays aimed there too, by MIS
+        self.portals = portals
 
     def outgoing_luminance(self, origins, directions, secondary_lx, coords):
         """Luminance (cd/m²) arriving back along rays: diffuse luminance at the first
@@ -177,12 +181,17 @@ class Gatherer:
         """Indirect illuminance (lx) at points facing normals, by n_rays gather rays each.
 
         Every point uses the same scrambled QMC set, decorrelated by a per-point
-        Cranley–Patterson rotation. Returns (N,) lx; traced rays are counted by the tracer.
+        Cranley–Patterson rotation. With portals, part of the rays aim at them, combined
+        with the cosine rays by MIS (portal_gather.py). Returns (N,) lx; traced rays are counted by the tracer.
         """
         n = len(points)
         out = np.zeros(n)
         if n == 0 or n_rays <= 0:
             return out
+        points = edge_safe_points(self.tracer, np.asarray(points, np.float64), normals)
+        if self.portals is not None:
+            ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
+            return gather_mis(self, points, normals, secondary_lx, n_rays, sampler, seed, ids)
         base = make_sampler(sampler, 3, seed).points(0, n_rays)      # (G, 3)
         ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
         chunk = max(1, (1 << 18) // n_rays)

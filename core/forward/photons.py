@@ -33,6 +33,8 @@ from ..sampling.quadrature import QUAD_BARY, QUAD_W
 from ..sampling.sequences import (ONE_MINUS, cosine_hemisphere, make_sampler, pseudo_random,
                                   split_coordinate, triangle_points)
 from ..scene.optics import fresnel_unpolarised, pane_reflectance, specular_lobes
+from .portal_photons import (PORTAL_EMISSION, emit_sky, emit_through_portals, portal_source_parts,
+                             region_source_parts, site_region)
 
 DIFFUSE_EMISSION, SPECULAR_EMISSION, ENVIRONMENT_EMISSION = 0, 1, 2
 
@@ -63,12 +65,18 @@ class PhotonSources:
     kind: np.ndarray
     flux_lm: np.ndarray
     lights: list                    # the lights `light` indexes (real lights, then images)
+    boost: np.ndarray = None        # pick-weight factor per pair (portal budgets), 1 if None
     cdf: np.ndarray = field(init=False)
 
     def __post_init__(self):
-        total = float(self.flux_lm.sum())
+        if self.boost is None:
+            self.boost = np.ones(len(self.flux_lm))
+        # photons start with weight 1/boost; one weight unit is total_flux_lm / photons
+        # (portal_photons.py); without boosts total_flux_lm is the sources' flux
+        picked = self.flux_lm * self.boost
+        total = float(picked.sum())
         self.total_flux_lm = total
-        self.cdf = np.cumsum(self.flux_lm) / total if total > 0 else np.zeros(0)
+        self.cdf = np.cumsum(picked) / total if total > 0 else np.zeros(0)
         if len(self.cdf):
             self.cdf[-1] = 1.0                 # no u in [0, 1) falls past the last pair
         # guide table (Chen's cutpoint method): the search for u starts at guide[⌊u·M⌋]
@@ -94,7 +102,7 @@ def environment_disk_radius(scene) -> float:
     return scene.bounding_radius * (1.0 + 1e-6) + 1e-6 * scene.extent
 
 
-def photon_sources(scene, imap, direct) -> PhotonSources:
+def photon_sources(scene, imap, direct, portals=None) -> PhotonSources:
     """Pairs from the map's direct term: diffuse flux E·A·ρd and specular flux E·A·K.
 
     K = specular + transmission·F(θ) (+ transmission·(1−F) for glass that is not clear,
@@ -156,12 +164,21 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
         R = environment_disk_radius(scene)
         parts.append((np.array([-1]), np.array([-1]), np.array([0]),
                       np.array([ENVIRONMENT_EMISSION]), np.array([env.integral * np.pi * R * R])))
+        F_site = parts[-1][4][0]
+        region = site_region(scene, portals, R)
+        if region is not None:                   # the site near the portals, own budget
+            parts.append(region_source_parts(scene, region, F_site))
+            F_site *= 1 + len(region[1])
+        through = portal_source_parts(scene, portals, F_site) if portals is not None else None
+        if through is not None:                  # sky photons through portals, own budget
+            parts.append(through)
     if not parts:
         z = np.zeros(0, np.int64)
         return PhotonSources(z, z, z, z, np.zeros(0), lights)
     cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
+    boost = np.concatenate([p[5] if len(p) > 5 else np.ones(len(p[4])) for p in parts])
     return PhotonSources(cat[0].astype(np.int64), cat[1].astype(np.int64), cat[2].astype(np.int64),
-                         cat[3].astype(np.int64), cat[4].astype(np.float64), lights)
+                         cat[3].astype(np.int64), cat[4].astype(np.float64), lights, boost)
 
 
 @dataclass
@@ -196,8 +213,10 @@ class PhotonTracer:
     """Traces photon index ranges of one randomisation (sampler seed) into a tally."""
 
     def __init__(self, scene, tracer, imap, sources: PhotonSources, sampler: str, seed: int,
-                 settings: PhotonSettings | None = None):
+                 settings: PhotonSettings | None = None, portals=None):
         self.scene, self.tracer, self.imap, self.sources = scene, tracer, imap, sources
+        self.portals = portals                    # sky photons through them (portal_photons.py)
+        self.region = site_region(scene, portals, environment_disk_radius(scene))
         self.settings = settings or PhotonSettings()
         self.seed = int(seed)
         self.sampler = make_sampler(sampler, self.settings.dimension, self.seed)
@@ -252,15 +271,17 @@ class PhotonTracer:
         side = src.side[pair]
         kind = src.kind[pair]
         env = kind == ENVIRONMENT_EMISSION
-        surf = np.flatnonzero(~env) if env.any() else slice(None)
+        through = kind == PORTAL_EMISSION
+        env_or_portal = env | through
+        surf = np.flatnonzero(~env_or_portal) if env_or_portal.any() else slice(None)
         b1, b2 = triangle_points(R[:, 0], R[:, 1])
         pos = np.empty((n, 3))
         pos[surf] = imap.sample_points(leaf[surf], b1[surf], b2[surf])
-        prim = np.where(env, 0, imap.leaf_tri[np.maximum(leaf, 0)])
+        prim = np.where(env_or_portal, 0, imap.leaf_tri[np.maximum(leaf, 0)])
         sgn = 1.0 - 2.0 * side                    # +1 front, −1 back
 
         direction = np.empty((n, 3))
-        weight = np.ones(n)
+        weight = 1.0 / src.boost[pair]
         caustic = kind == SPECULAR_EMISSION
         ev = np.full(n, -1.0)                     # a renormalised coordinate still usable
         reuse = np.zeros(n, np.int64)
@@ -290,13 +311,19 @@ class PhotonTracer:
             # sky direction from QMC (2 coordinates), entry point on the disk pseudo-random
             ei = np.flatnonzero(env)
             u = np.c_[X[ei, 1], X[ei, 2], R[ei, 0], R[ei, 1]]
-            env, R = sc.environment, environment_disk_radius(sc)
-            o, dvec, flux = env.emit(u, sc.bounding_centre, R)
+            o, dvec, w = emit_sky(sc, tr, self.portals, self.region, leaf[ei], u,
+                                  environment_disk_radius(sc))
             pos[ei] = o
             direction[ei] = dvec
-            if not env.exact_importance:          # analytic skies: L/pdf varies a little
-                weight[ei] = flux * (len(ei) / (env.integral * np.pi * R * R))
+            weight[ei] *= w
             qmc_used += 2 * len(ei)
+        if through.any():
+            pi = np.flatnonzero(through)
+            o, dvec, w = emit_through_portals(sc, tr, self.portals, leaf[pi], src.flux_lm[pair[pi]],
+                                              X[pi, 1:3], R[pi])
+            pos[pi], direction[pi] = o, dvec
+            weight[pi] *= w
+            qmc_used += 2 * len(pi)
 
         g = np.flatnonzero(weight > 0)            # global (batch) index of live photons
         pos, direction, weight = pos[g], direction[g], weight[g]

@@ -15,6 +15,8 @@ A mesh may give "material_index": [...] with "materials": [names] instead of one
 {"positions": "name", "normals": "name"}. Coordinates are metres. An "ies" or "ldt" light
 reads a photometric file relative to the scene file (core/photometry.py), with optional
 "axis" (nadir, default [0, 0, -1]), "reference" (C0, default [1, 0, 0]) and "multiplier".
+A mesh with "portal": true is no geometry: it marks an opening through which sky light is
+sampled (scene/portals.py); it needs no material.
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ import numpy as np
 from .lights import CosineLight, PointLight, SpotLight, SunLight, TabulatedLight
 from .model import Scene, SceneError, SceneWarning, material_from_dict
 from .photometry import read_photometry
+from .portals import portals_from_meshes
 
 FORMAT_VERSION = 1
 
@@ -271,6 +274,7 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
     index_of = {n: i for i, n in enumerate(names)}
 
     verts, tris, mat_idx, mesh_idx = [], [], [], []
+    portal_meshes = []
     offset = 0
     for k, mesh in enumerate(_list(data, "meshes", '"meshes"')):
         if not isinstance(mesh, dict):
@@ -285,6 +289,11 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
         if len(F) and (F.min() < 0 or F.max() >= len(V)):
             raise SceneError(f"{what}: triangle index out of range: indices span "
                              f"[{int(F.min())}, {int(F.max())}] but the mesh has {len(V)} vertices")
+        if mesh.get("portal", False) is not False:
+            if mesh["portal"] is not True:
+                raise SceneError(f"{what}: \"portal\" must be true or false")
+            portal_meshes.append((name, V[F.astype(np.int64)]))   # not geometry (scene/portals.py)
+            continue
         if "material_index" in mesh:
             local_names = mesh.get("materials")
             if not isinstance(local_names, list) or not local_names:
@@ -327,9 +336,13 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
     if not lights and (env is None or env.is_black):
         raise SceneError("the scene has no lights and no (non-black) \"environment\" or \"sky\": "
                          "every result would be 0 lx; add a light or a sky")
+    try:
+        portals = portals_from_meshes(portal_meshes)
+    except ValueError as exc:
+        raise SceneError(f"portals: {exc}") from None
     scene = Scene(np.concatenate(verts), np.concatenate(tris), np.concatenate(mat_idx), materials,
                   lights, sp, sn, triangle_tags={"mesh": np.concatenate(mesh_idx)},
-                  name=str(data.get("name", "scene")), environment=env)
+                  name=str(data.get("name", "scene")), environment=env, portals=portals)
     for w in sky_warnings:
         scene.warnings.append(f"sky: {w}")
         warnings.warn(f"sky: {w}", SceneWarning, stacklevel=2)

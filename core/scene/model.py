@@ -132,8 +132,10 @@ class Scene:
 
     def __init__(self, vertices, triangles, material_index, materials, lights=(),
                  sensor_positions=None, sensor_normals=None, triangle_tags=None,
-                 name: str = "scene", environment=None):
+                 name: str = "scene", environment=None, portals=None):
         self.name = name
+        #: a portals.Portals marking openings for sky sampling (not geometry), or None
+        self.portals = portals
         #: an environment.EnvironmentMap (sky / HDR) lighting the scene from outside, or None
         self.environment = environment
         self.warnings: list[str] = []

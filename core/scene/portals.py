@@ -1,0 +1,180 @@
+"""Portals: openings (holes, window panes) through which sky light enters interiors.
+
+A portal is a set of planar triangles that are NOT part of the traced geometry: rays and
+photons pass through them unhindered. They only steer sampling, never change a mean:
+
+- the gather (backward/gather.py) sends part of its rays to points drawn uniformly on the
+  portals' area and combines them with its cosine rays by the balance heuristic of
+  multiple importance sampling (both pdfs evaluated for every ray), so a point that sees
+  the sky through a small opening no longer relies on the 1–3 % of cosine rays that leave;
+- the forward pass (forward/portal_photons.py) emits sky photons at points of the portals,
+  going in, with their own photon budget, and drops the site-wide sky photons that would
+  cross a portal inwards on their first flight (the same light, counted once).
+
+Geometry conventions. `triangles` (P, 3, 3) m; `normal` (P, 3) the unit normal of each
+triangle pointing OUTSIDE (towards the sky side; tracing/portals.py orients user portals
+by tracing); `group` (P,) the portal (one scene object) each triangle belongs to. A point
+y is drawn with density 1/A_total on the union of the triangles; seen from x the
+direction ω = (y − x)/|y − x| then has the solid-angle density
+
+    p_portal(x, ω) = Σ_k  t_k² / (A_total · |cos θ_k|)
+
+over every portal triangle k the half-line x + tω (t > 0) crosses (at distance t_k, at
+angle θ_k to its normal) — whatever geometry lies between, since sampling ignores it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..sampling.sequences import triangle_points
+
+_ONE_MINUS = np.nextafter(1.0, 0.0)
+
+
+class Portals:
+    """Portal triangles with outward normals, area-sampled (see module docstring).
+
+    triangles (P, 3, 3) corner positions, m
+    group     (P,) int, the portal object each triangle belongs to (default all 0)
+    names     one name per group (for messages)
+    """
+
+    def __init__(self, triangles, group=None, names=None):
+        T = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
+        if len(T) == 0:
+            raise ValueError("portals need at least one triangle")
+        if not np.all(np.isfinite(T)):
+            raise ValueError("portal vertices must be finite")
+        e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
+        c = np.cross(e1, e2)
+        dbl = np.linalg.norm(c, axis=1)
+        ok = dbl > 1e-12 * np.maximum(np.einsum("ij,ij->i", e1, e1) + np.einsum("ij,ij->i", e2, e2), 1e-300)
+        if not ok.any():
+            raise ValueError("every portal triangle is degenerate (zero area)")
+        g = np.zeros(len(T), np.int64) if group is None else np.asarray(group, np.int64).reshape(-1)
+        if len(g) != len(T):
+            raise ValueError(f"portal group has {len(g)} entries for {len(T)} triangles")
+        T, e1, e2, c, dbl, g = T[ok], e1[ok], e2[ok], c[ok], dbl[ok], g[ok]
+        self.triangles = T
+        self.p0, self.e1, self.e2 = T[:, 0], e1, e2
+        self.normal = c / dbl[:, None]
+        self.area = 0.5 * dbl
+        self.total_area = float(self.area.sum())
+        self.group = g
+        self.n_groups = int(g.max()) + 1
+        self.names = list(names) if names is not None else [f"portal {i}" for i in range(self.n_groups)]
+        self._cdf = np.cumsum(self.area) / self.total_area
+        self._cdf[-1] = 1.0
+
+    @property
+    def n_triangles(self) -> int:
+        return len(self.triangles)
+
+    def group_area(self) -> np.ndarray:
+        """Area (m²) of each portal object, (G,)."""
+        return np.bincount(self.group, self.area, minlength=self.n_groups)
+
+    def with_normals(self, flip) -> "Portals":
+        """A copy whose triangles with flip[k] True have their normal reversed, (P,) bool."""
+        T = self.triangles.copy()
+        f = np.asarray(flip, bool)
+        T[f] = T[f][:, [0, 2, 1]]
+        return Portals(T, self.group, self.names)
+
+    def subset(self, keep_groups) -> "Portals | None":
+        """Only the portal objects with keep_groups[g] True, renumbered; None if none."""
+        keep = np.asarray(keep_groups, bool)
+        sel = keep[self.group]
+        if not sel.any():
+            return None
+        new_id = np.cumsum(keep) - 1
+        return Portals(self.triangles[sel], new_id[self.group[sel]],
+                       [n for n, k in zip(self.names, keep) if k])
+
+    # -- sampling ------------------------------------------------------------------------
+    def sample(self, u0, u1, triangles=None):
+        """Points uniform in area on the portals from u ∈ [0,1)² (N,) each.
+
+        u0 picks the triangle (area CDF) and is renormalised and reused with u1 for the
+        point inside it (square-root warp), so the map [0,1)² → portal stays piecewise
+        continuous for QMC. With `triangles` (indices), only those are sampled, uniform in
+        their joint area. Returns points (N, 3) and triangle indices (N,).
+        """
+        u0 = np.clip(np.asarray(u0, np.float64), 0.0, _ONE_MINUS)
+        u1 = np.clip(np.asarray(u1, np.float64), 0.0, _ONE_MINUS)
+        if triangles is None:
+            cdf, ids = self._cdf, np.arange(self.n_triangles)
+        else:
+            ids = np.asarray(triangles, np.int64)
+            cdf = np.cumsum(self.area[ids]) / self.area[ids].sum()
+            cdf[-1] = 1.0
+        j = np.minimum(np.searchsorted(cdf, u0, side="right"), len(cdf) - 1)
+        lo = np.where(j > 0, cdf[np.maximum(j - 1, 0)], 0.0)
+        s = np.clip((u0 - lo) / np.maximum(cdf[j] - lo, 1e-300), 0.0, _ONE_MINUS)
+        k = ids[j]
+        b1, b2 = triangle_points(s, u1)
+        return self.p0[k] + b1[:, None] * self.e1[k] + b2[:, None] * self.e2[k], k
+
+    # -- ray queries (NumPy: portals are few triangles, never in the Embree scene) ---------
+    def _crossings(self, origins, directions):
+        """Möller–Trumbore of every ray against every portal triangle, (N, P) t (inf: none)."""
+        o = np.asarray(origins, np.float64)
+        d = np.asarray(directions, np.float64)
+        pvec = np.cross(d[:, None, :], self.e2[None])                       # (N, P, 3)
+        det = np.einsum("pk,npk->np", self.e1, pvec)
+        ok = np.abs(det) > 1e-300
+        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+        tvec = o[:, None, :] - self.p0[None]
+        u = np.einsum("npk,npk->np", tvec, pvec) * inv
+        qvec = np.cross(tvec, self.e1[None])
+        v = np.einsum("nk,npk->np", d, qvec) * inv
+        t = np.einsum("pk,npk->np", self.e2, qvec) * inv
+        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        return np.where(hit, t, np.inf)
+
+    def _chunks(self, n):
+        step = max(1, (1 << 21) // max(self.n_triangles, 1))
+        return ((a, min(n, a + step)) for a in range(0, n, step))
+
+    def pdf(self, origins, directions) -> np.ndarray:
+        """Solid-angle density (1/sr) of `sample`d directions from origins (N, 3) along
+        unit directions (N, 3): Σ t²/(A_total |cos θ|) over the portal triangles crossed."""
+        n = len(origins)
+        out = np.zeros(n)
+        for a, b in self._chunks(n):
+            t = self._crossings(origins[a:b], directions[a:b])
+            cos = np.abs(directions[a:b] @ self.normal.T)
+            fin = np.isfinite(t)
+            with np.errstate(divide="ignore", invalid="ignore"):
+                term = np.where(fin, np.where(fin, t, 0.0) ** 2 / (self.total_area * cos), 0.0)
+            out[a:b] = term.sum(axis=1)
+        return out
+
+    def first_inward_crossing(self, origins, directions, t_max=None) -> np.ndarray:
+        """Distance (m) to the first portal triangle each ray crosses going IN (against the
+        outward normal) within t_max (N,) (inf: none), (N,)."""
+        n = len(origins)
+        out = np.full(n, np.inf)
+        for a, b in self._chunks(n):
+            t = self._crossings(origins[a:b], directions[a:b])
+            inward = (directions[a:b] @ self.normal.T) < 0
+            t = np.where(inward, t, np.inf)
+            m = t.min(axis=1) if t.shape[1] else np.full(b - a, np.inf)
+            if t_max is not None:
+                m = np.where(m <= t_max[a:b], m, np.inf)
+            out[a:b] = m
+        return out
+
+
+def portals_from_meshes(meshes) -> Portals | None:
+    """Portals from [(name, triangles (P, 3, 3)), ...], one group per mesh; None if empty."""
+    tris, grp, names = [], [], []
+    for i, (name, T) in enumerate(meshes):
+        T = np.asarray(T, np.float64).reshape(-1, 3, 3)
+        tris.append(T)
+        grp.append(np.full(len(T), len(names), np.int64))
+        names.append(name)
+    if not tris or sum(len(t) for t in tris) == 0:
+        return None
+    return Portals(np.concatenate(tris), np.concatenate(grp), names)

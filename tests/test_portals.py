@@ -1,0 +1,139 @@
+"""Portals (scene/portals.py, tracing/portals.py, backward/portal_gather.py): sky light
+sampled through openings, unbiased, against Lambert's closed form for a uniform sky."""
+
+import json
+
+import numpy as np
+import pytest
+
+from luxmap.core import Material, Scene
+from luxmap.core.scene.environment import EnvironmentMap
+from luxmap.core.scene.io import scene_from_dict
+from luxmap.core.scene.model import SceneError
+from luxmap.core.scene.portals import Portals
+from luxmap.core.simulation import Settings, Simulation, simulate
+from luxmap.core.tracing.portals import prepare_portals
+from luxmap.core.tracing.tracer import Tracer
+from tests.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
+
+L_SKY = 1000.0
+
+
+def room_scene(points, normals, material=None, portals=None):
+    V, F, _ = side_lit_room()
+    return Scene(V, F, 0, [material or Material("black", 0.0)], [], points, normals,
+                 environment=EnvironmentMap(np.full((1, 2), L_SKY)), portals=portals)
+
+
+def floor_sensors(n=4):
+    P = floor_points(n, n)
+    return P, np.tile([0.0, 0.0, 1.0], (len(P), 1))
+
+
+def test_opening_found_and_oriented_outwards():
+    P, N = floor_sensors(2)
+    sc = room_scene(P, N)
+    p = prepare_portals(sc, Tracer(sc))
+    assert p is not None and p.n_groups == 1
+    assert p.total_area == pytest.approx(2.0)
+    assert np.allclose(p.normal, [0, -1, 0])                 # the outside is towards −y
+    assert prepare_portals(sc, Tracer(sc), "off") is None
+    assert prepare_portals(sc, Tracer(sc), "marked") is None
+
+
+def test_portal_pdf_matches_its_samples():
+    """E[g/p] over sampled directions equals the integral of g: g = cos on the floor gives
+    Lambert's form factor times π."""
+    win = side_lit_room()[2]
+    p = Portals(win[[0, 1, 2, 0, 2, 3]].reshape(2, 3, 3))
+    x = np.array([[2.0, 1.5, 0.0]])
+    rng = np.random.default_rng(1)
+    u = rng.random((200000, 2))
+    y, _ = p.sample(u[:, 0], u[:, 1])
+    d = y - x
+    d /= np.linalg.norm(d, axis=1)[:, None]
+    pdf = p.pdf(np.repeat(x, len(d), 0), d)
+    est = d[:, 2] / pdf
+    ref = lambert_polygon_irradiance(x, [[0, 0, 1.0]], win, 1.0)[0]
+    assert est.mean() == pytest.approx(ref, abs=4 * est.std() / np.sqrt(len(est)))
+
+
+def test_sky_component_exact_with_portals():
+    """Floor points including the room's boundaries: within 1 % (points the opening lights)
+    and z-scores against Lambert's closed form."""
+    P, N = floor_sensors(5)
+    sc = room_scene(P, N)
+    r = simulate(sc, Settings(photons=0))
+    ref = lambert_polygon_irradiance(P, N, side_lit_room()[2], L_SKY)
+    e, se = r.sensor_illuminance_lx, r.sensor_stderr_lx
+    lit = ref > 0
+    assert np.all(np.abs(e[lit] / ref[lit] - 1) < 0.01)
+    z = (e[lit] - ref[lit]) / se[lit]
+    assert np.sqrt(np.mean(z ** 2)) < 2.0 and np.abs(z).max() < 5
+    off = simulate(room_scene(P, N), Settings(photons=0, portals="off"))
+    assert np.median(se[lit] / off.sensor_stderr_lx[lit]) < 0.5       # and the portals pay
+    # points on the window's wall see the opening edge-on (E = 0); the gather starts them a
+    # few tracer offsets into the room (sensor_origins.py): bounded by E one offset further
+    sim = Simulation(sc, Settings(photons=0))
+    eps = sim.tracer.epsilon
+    inner = P[~lit] + [0, 16 * eps, 0]
+    bound = lambert_polygon_irradiance(inner, N[~lit], side_lit_room()[2], L_SKY)
+    assert np.all(e[~lit] <= bound + 1e-9)
+
+
+def test_portals_on_or_off_same_mean():
+    """Unbiased: the same mean with and without portals (random sampler, independent
+    error bars), at floor points and a wall point that sees the opening obliquely."""
+    P, N = floor_sensors(3)
+    P = np.vstack([P, [[4.0, 2.0, 1.5]], [[2.0, 4.0, 2.9]]])
+    N = np.vstack([N, [[-1.0, 0, 0]], [[0, -1.0, 0]]])
+    grey = Material("grey", 0.5)
+    out = {}
+    for mode in ("auto", "off"):
+        sc = room_scene(P, N, grey)
+        r = simulate(sc, Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=512))
+        out[mode] = r.sensor_illuminance_lx, r.sensor_stderr_lx
+    (a, sa), (b, sb) = out["auto"], out["off"]
+    z = (a - b) / np.sqrt(sa ** 2 + sb ** 2)
+    assert np.abs(z).max() < 4.0, z
+
+
+def test_portal_key_in_scene_file():
+    V, F, win = side_lit_room()
+    d = {"luxmap_scene": 1, "materials": {"black": {}},
+         "meshes": [{"name": "room", "material": "black", "vertices": V.tolist(), "triangles": F.tolist()},
+                    {"name": "window", "portal": True, "vertices": win.tolist(),
+                     "triangles": [[0, 1, 2], [0, 2, 3]]}],
+         "environment": {"uniform_cdm2": 1000.0}}
+    sc = scene_from_dict(json.loads(json.dumps(d)))
+    assert sc.n_triangles == len(F)                       # the portal is no geometry
+    assert sc.portals.names == ["window"] and sc.portals.total_area == pytest.approx(2.0)
+    p = prepare_portals(sc, Tracer(sc), "marked")
+    assert np.allclose(p.normal, [0, -1, 0])
+    d["meshes"][1]["portal"] = "yes"
+    with pytest.raises(SceneError, match="portal"):
+        scene_from_dict(d)
+
+
+def test_portal_that_bounds_no_room_is_refused():
+    V, F, _ = side_lit_room()
+    far = np.array([[10, 10, 0], [11, 10, 0], [11, 11, 0]], float)[None]
+    sc = Scene(V, F, 0, [Material("black", 0.0)], environment=EnvironmentMap(np.full((1, 2), 1.0)),
+               portals=Portals(far, names=["stray"]))
+    with pytest.raises(SceneError, match="'stray' bounds no room"):
+        prepare_portals(sc, Tracer(sc))
+
+
+def test_sky_photons_through_portals_same_map_and_less_noise():
+    """Photons through the opening (own budget, site photons that cross it dropped): the
+    map inside a grey room has the same mean as without portals, with smaller errors."""
+    P, N = floor_sensors(2)
+    out = {}
+    for mode in ("auto", "off"):
+        r = simulate(room_scene(P, N, Material("grey", 0.5)),
+                     Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=64))
+        out[mode] = r.triangle_illuminance_lx[:, 0], r.triangle_stderr_lx[:, 0]
+    (a, sa), (b, sb) = out["auto"], out["off"]
+    z = (a - b) / np.sqrt(sa ** 2 + sb ** 2)
+    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.abs(z).max() < 4.5, z
+    assert np.median(sa / sb) < 0.4

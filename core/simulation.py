@@ -20,6 +20,8 @@ from . import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
 from .backward.gather import Gatherer, probe_surface, sees_no_room
+from .backward.sensor_gather import gather_sensors
+from .sampling.budget import plan_budget
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
 from .sampling.sequences import SAMPLERS, randomisation_seeds
@@ -68,6 +70,10 @@ class Parts(NamedTuple):
 
     tallies: list
     ranges: list
+
+
+#: the budget by variance raises a sensor's gather rays to at most this × Settings.gather_rays
+GATHER_RAYS_CAP = 64
 
 
 class Cancelled(Exception):
@@ -234,6 +240,11 @@ class Simulation:
         done = 0
         planned = n
         gather_rays = st.gather_rays
+        budget = (st.target_error is not None and R >= 2 and st.target_quantity == "sensors"
+                  and self.scene.n_sensors > 0)
+        if budget:
+            gather_rays = np.full(self.scene.n_sensors, st.gather_rays, np.int64)
+        rounds = 0
         while True:
             for r in range(R):
                 self.check()
@@ -243,6 +254,25 @@ class Simulation:
             done = n
             if st.target_error is None or R < 2:
                 break
+            rounds += 1
+            if budget:                     # budget by variance (sampling/budget.py)
+                step = self.plan_round(tallies, gather_rays, rounds)
+                self.progress(0.85, f"relative error {step.error:.4f} (target {st.target_error}), "
+                                    f"{100 * step.gather_share:.0f} % of it from the gather, at "
+                                    f"{n * R:,} photons, ≤ {int(gather_rays.max()):,} rays per sensor")
+                if step.done:
+                    break
+                grow = step.more_photons and 2 * n * R <= st.max_photons
+                if not grow and np.array_equal(step.rays, gather_rays):
+                    self.warnings_extra = [f"target error {st.target_error} not reached: {step.error:.4f} "
+                                           f"at the photon cap {st.max_photons:,} and "
+                                           f"{int(gather_rays.max()):,} gather rays per sensor"]
+                    break
+                gather_rays = step.rays
+                if grow:
+                    n *= 2
+                    planned = n
+                continue
             est = self.estimate_error(tallies, gather_rays)
             self.progress(0.85, f"relative error {est:.4f} (target {st.target_error}) at {n * R:,} photons")
             if est <= st.target_error or 2 * n * R > st.max_photons:
@@ -254,7 +284,16 @@ class Simulation:
             planned = n
             gather_rays = min(4 * st.gather_rays, gather_rays * 2) if st.target_quantity == "sensors" else gather_rays
         self.timings["photons_s"] = time.perf_counter() - t0
-        return self.finish(tallies, gather_rays=gather_rays)
+        # the reported readings come from fresh gathers (salt), not from those the stopping
+        # rule looked at: their error bars are not conditioned on having passed
+        return self.finish(tallies, gather_rays=gather_rays, salt=rounds if budget else 0)
+
+    def plan_round(self, tallies, gather_rays, salt: int):
+        """Sensor readings of every randomisation with split gathers → next budget step."""
+        vals, diffs = zip(*(self._sensor_reading(r, t, gather_rays, salt=salt, halves=True)[::2]
+                            for r, t in enumerate(tallies)))
+        return plan_budget(np.stack(vals), np.stack(diffs), self.settings.target_error, gather_rays,
+                           GATHER_RAYS_CAP * self.settings.gather_rays)
 
     def estimate_error(self, tallies, gather_rays) -> float:
         if self.settings.target_quantity == "sensors" and self.scene.n_sensors:
@@ -266,7 +305,7 @@ class Simulation:
         ok = m > 0
         return float(np.sqrt(np.sum((a * (se / np.where(ok, m, 1)) ** 2)[ok]) / max(np.sum((a + 0 * m)[ok]), 1e-300)))
 
-    def _sensor_reading(self, r, tally, gather_rays):
+    def _sensor_reading(self, r, tally, gather_rays, salt: int = 0, halves: bool = False):
         sc = self.scene
         sec, cau = self.secondary_lx(tally)
         probe = self._probe()
@@ -275,13 +314,16 @@ class Simulation:
         # the result, so each map may be read as finely as the combined photons allow
         lookup = self.imap.smoothed(sec, tally.deposit * self.settings.scrambles,
                                     self.settings.lookup_min_hits)
-        ind = g.gather(sc.sensor_positions, sc.sensor_normals, lookup, gather_rays, self.settings.sampler,
-                       self.seeds[r] ^ 0x6A7E)
+        seed = (self.seeds[r] ^ 0x6A7E ^ (salt * 0x9E3779B1)) & 0xFFFFFFFF
+        ind, diff = gather_sensors(g, sc.sensor_positions, sc.sensor_normals, lookup, gather_rays,
+                                   self.settings.sampler, seed, halves)
         caustic = np.zeros(sc.n_sensors)
         on = probe.on_surface
         caustic[on] = cau[probe.leaf[on], probe.side[on]]
         map_only = np.full(sc.n_sensors, np.nan)
         map_only[on] = (self.imap.direct_lx + sec)[probe.leaf[on], probe.side[on]]
+        if halves:
+            return self._sensor_direct() + caustic + ind, map_only, diff
         return self._sensor_direct() + caustic + ind, map_only
 
     def _probe(self):
@@ -296,7 +338,7 @@ class Simulation:
             self._sensor_direct_cache = self.direct.illuminance_at(sc.sensor_positions, sc.sensor_normals)
         return self._sensor_direct_cache
 
-    def finish(self, tallies, gather_rays: int | None = None) -> Result:
+    def finish(self, tallies, gather_rays=None, salt: int = 0) -> Result:
         """Combine one tally per randomisation into the result (means and standard errors)."""
         sc, st, imap = self.scene, self.settings, self.imap
         gather_rays = st.gather_rays if gather_rays is None else gather_rays
@@ -312,7 +354,7 @@ class Simulation:
         if sc.n_sensors:
             for r, t in enumerate(tallies):
                 self.check()
-                e, mo = self._sensor_reading(r, t, gather_rays)
+                e, mo = self._sensor_reading(r, t, gather_rays, salt=salt)
                 sensor_r.append(e)
                 map_r.append(mo)
             sensor_r = np.stack(sensor_r)
@@ -369,7 +411,8 @@ class Simulation:
             "escaped_flux_fraction": escaped, "lost_flux_fraction": lost,
             "rays": {"direct_map": int(self.rays["direct_map"]), "photons": photon_rays,
                      "gather": int(gather_rays_traced), "total": int(self.tracer.rays_traced)},
-            "gather_rays_per_sensor": int(gather_rays) * len(tallies),
+            "gather_rays_per_sensor": int(np.max(gather_rays)) * len(tallies),
+            "gather_rays_per_sensor_mean": float(np.mean(gather_rays)) * len(tallies),
             "sensors_seeing_no_room": int(blind.sum()),
             "timings": timings,
             "photon_rays_per_s": photon_rays / max(timings.get("photons_s", 0.0), 1e-9),

@@ -176,7 +176,8 @@ def test_area_light_converges_to_the_rectangle_configuration_factor():
 
 
 def test_thin_pane_transmits_the_two_interface_series_straight_through():
-    """A window modelled as one face: T = t (1−F)/(1+F) (both faces, multiple reflections)."""
+    """A window modelled as one face: T = t·½ Σ_{s,p} (1−R)/(1+R) (both faces, multiple
+    reflections, each polarisation on its own)."""
     light = PointLight([0, 0, 5.0], 1000.0)
     Vp = np.array([[-1, -1, 2.0], [1, -1, 2.0], [1, 1, 2.0], [-1, 1, 2.0]])
     mats = [Material("floor", 0.5), Material("pane", transmission=0.9, ior=1.5, thin=True)]
@@ -187,8 +188,12 @@ def test_thin_pane_transmits_the_two_interface_series_straight_through():
     d = light.position - pts
     r = np.linalg.norm(d, axis=1)
     cos = d[:, 2] / r
-    F = fresnel_unpolarised(cos, 1.0, 1.5)
-    np.testing.assert_allclose(E, 1000 * cos / r ** 2 * 0.9 * (1 - F) / (1 + F), rtol=1e-9)
+    st = np.sqrt(1 - cos ** 2) / 1.5
+    ct = np.sqrt(1 - st ** 2)
+    rs = ((cos - 1.5 * ct) / (cos + 1.5 * ct)) ** 2
+    rp = ((ct - 1.5 * cos) / (ct + 1.5 * cos)) ** 2
+    T = 0.5 * ((1 - rs) / (1 + rs) + (1 - rp) / (1 + rp))
+    np.testing.assert_allclose(E, 1000 * cos / r ** 2 * 0.9 * T, rtol=1e-9)
     assert abs((1 - 0.04) / (1 + 0.04) - 0.923077) < 1e-6     # 92.3 % at normal incidence
 
 

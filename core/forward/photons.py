@@ -148,7 +148,7 @@ def photon_sources(scene, imap, direct, portals=None) -> PhotonSources:
                 ior = np.repeat(scene.mat_ior[mat[li]], Q)
                 F = fresnel_unpolarised(cos, np.where(inside, ior, 1.0), np.where(inside, 1.0, ior))
                 thin = np.repeat(scene.mat_thin[mat[li]], Q)
-                F = np.where(thin, pane_reflectance(F), F).reshape(-1, Q)   # a pane: both faces
+                F = np.where(thin, pane_reflectance(cos, ior), F).reshape(-1, Q)   # a pane: both faces
                 Eavg = np.einsum("mq,q->m", Eq, QUAD_W)
                 F = np.where(Eavg > 0, np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
                              np.einsum("mq,q->m", F, QUAD_W))

@@ -2,8 +2,9 @@
 
 Dielectric conventions: a glass material is either a closed volume whose triangle normals
 point out into air (front side = air, back side = glass), or, with `thin`, a pane modelled
-as one surface (a window): both of its interfaces at once, R = 2F/(1+F) and T = (1−F)/(1+F)
-with the incoherent multiple reflections between them, the ray passing straight through.
+as one surface (a window): both of its interfaces at once, R = ½ Σ_{s,p} 2R_x/(1+R_x) and
+T = 1 − R with the incoherent multiple reflections between them, per polarisation, the ray
+passing straight through.
 """
 
 from __future__ import annotations
@@ -13,11 +14,9 @@ from typing import NamedTuple
 import numpy as np
 
 
-def fresnel_unpolarised(cos_i: np.ndarray, eta_i: np.ndarray, eta_t: np.ndarray) -> np.ndarray:
-    """Reflectance (Rs + Rp)/2 for light arriving at |cos_i| from medium eta_i into eta_t.
-
-    Total internal reflection gives 1.
-    """
+def fresnel_sp(cos_i: np.ndarray, eta_i: np.ndarray, eta_t: np.ndarray):
+    """Reflectances (Rs, Rp) of the two polarisations for light arriving at |cos_i| from
+    medium eta_i into eta_t; total internal reflection gives 1."""
     cos_i = np.clip(np.abs(cos_i), 0.0, 1.0)
     eta = eta_i / eta_t
     sin2_t = eta * eta * np.maximum(0.0, 1.0 - cos_i * cos_i)
@@ -25,7 +24,16 @@ def fresnel_unpolarised(cos_i: np.ndarray, eta_i: np.ndarray, eta_t: np.ndarray)
     cos_t = np.sqrt(np.maximum(0.0, 1.0 - sin2_t))
     rs = (eta_i * cos_i - eta_t * cos_t) / np.maximum(eta_i * cos_i + eta_t * cos_t, 1e-300)
     rp = (eta_t * cos_i - eta_i * cos_t) / np.maximum(eta_t * cos_i + eta_i * cos_t, 1e-300)
-    return np.where(tir, 1.0, 0.5 * (rs * rs + rp * rp))
+    return np.where(tir, 1.0, rs * rs), np.where(tir, 1.0, rp * rp)
+
+
+def fresnel_unpolarised(cos_i: np.ndarray, eta_i: np.ndarray, eta_t: np.ndarray) -> np.ndarray:
+    """Reflectance (Rs + Rp)/2 for light arriving at |cos_i| from medium eta_i into eta_t.
+
+    Total internal reflection gives 1.
+    """
+    rs, rp = fresnel_sp(cos_i, eta_i, eta_t)
+    return 0.5 * (rs + rp)
 
 
 def reflect(d: np.ndarray, n: np.ndarray) -> np.ndarray:
@@ -48,15 +56,17 @@ def refract(d: np.ndarray, n: np.ndarray, eta: np.ndarray) -> np.ndarray:
     return np.where(tir[:, None], reflect(d, n), t)
 
 
-def pane_reflectance(F):
-    """Reflectance of a thin pane (two interfaces, incoherent multiple reflections) whose
-    single-interface air-side Fresnel reflectance is F: 2F / (1 + F)."""
-    return 2.0 * F / (1.0 + F)
+def pane_reflectance(cos_air: np.ndarray, ior) -> np.ndarray:
+    """Reflectance of a thin pane (two parallel interfaces, incoherent multiple reflections,
+    no absorption) lit at |cos_air|: ½ Σ_{s,p} 2R/(1 + R), each polarisation summed on its
+    own (the unpolarised 2F/(1+F) overstates the reflection: T 1.3 % low at 60°)."""
+    rs, rp = fresnel_sp(cos_air, np.float64(1.0), np.asarray(ior, dtype=np.float64))
+    return rs / (1.0 + rs) + rp / (1.0 + rp)
 
 
-def pane_transmittance(F):
-    """Straight-through transmittance of that pane: (1 − F) / (1 + F)."""
-    return (1.0 - F) / (1.0 + F)
+def pane_transmittance(cos_air: np.ndarray, ior) -> np.ndarray:
+    """Straight-through transmittance of that pane: 1 − pane_reflectance."""
+    return 1.0 - pane_reflectance(cos_air, ior)
 
 
 def slab_transmittance(cos_air: np.ndarray, ior, weight=1.0, thin=False) -> np.ndarray:
@@ -64,10 +74,11 @@ def slab_transmittance(cos_air: np.ndarray, ior, weight=1.0, thin=False) -> np.n
 
     For a parallel slab, the exit interface sees the refracted angle, whose Fresnel
     reflectance equals that of the entry (reciprocity), so both crossings use the air-side
-    angle: T = weight · (1 − F(θ_air)); a thin pane crossed once: weight · (1−F)/(1+F).
+    angle: T = weight · (1 − F(θ_air)); a thin pane crossed once: weight · (1 − R_pane)
+    (pane_transmittance).
     """
     F = fresnel_unpolarised(cos_air, np.float64(1.0), np.asarray(ior, dtype=np.float64))
-    return weight * np.where(thin, pane_transmittance(F), 1.0 - F)
+    return weight * np.where(thin, pane_transmittance(cos_air, ior), 1.0 - F)
 
 
 class Interface(NamedTuple):
@@ -88,8 +99,7 @@ def interface(d, n_f, front, ior, thin) -> Interface:
     eta_i = np.where(front, 1.0, ior)
     eta_t = np.where(front, ior, 1.0)
     F_thick = fresnel_unpolarised(cos, eta_i, eta_t)
-    F_air = fresnel_unpolarised(cos, np.float64(1.0), np.asarray(ior, dtype=np.float64))
-    F = np.where(thin, pane_reflectance(F_air), F_thick)
+    F = np.where(thin, pane_reflectance(cos, ior), F_thick)
     t = np.where(np.asarray(thin)[..., None], d, refract(d, n_f, eta_i / eta_t))
     return Interface(F, t)
 

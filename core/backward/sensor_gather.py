@@ -1,0 +1,32 @@
+"""Sensor gathers with a per-sensor ray count, optionally as two independent halves.
+
+The budget by variance (sampling/budget.py) needs each sensor's gather error apart from
+its map error: the gather is then run as two halves with independent scrambles (seeds
+seed and seed ^ HALF_SALT), whose mean is the reading and whose difference measures the
+gather's own variance. Sensors with the same ray count are gathered together.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+HALF_SALT = 0x5A17F00D
+
+
+def gather_sensors(gatherer, points, normals, secondary_lx, rays, sampler, seed, halves=False):
+    """Indirect illuminance (S,) lx with rays (S,) per sensor, and E_A − E_B (S,) of the two
+    halves (zeros without `halves`)."""
+    rays = np.broadcast_to(np.asarray(rays, np.int64), (len(points),))
+    out = np.zeros(len(points))
+    diff = np.zeros(len(points))
+    for n in np.unique(rays):
+        s = np.flatnonzero(rays == n)
+        if not halves or n < 2:
+            out[s] = gatherer.gather(points[s], normals[s], secondary_lx, int(n), sampler, seed, shift_index=s)
+            continue
+        a = gatherer.gather(points[s], normals[s], secondary_lx, int(n) // 2, sampler, seed, shift_index=s)
+        b = gatherer.gather(points[s], normals[s], secondary_lx, int(n) - int(n) // 2, sampler,
+                            seed ^ HALF_SALT, shift_index=s)
+        out[s] = 0.5 * (a + b)
+        diff[s] = a - b
+    return out, diff

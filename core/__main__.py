@@ -87,7 +87,11 @@ def build_parser() -> argparse.ArgumentParser:
     r.add_argument("--scrambles", type=_positive, default=8,
                    help="independent randomisations (error bars need >= 2)")
     r.add_argument("--target-error", type=_fraction, default=None,
-                   help="relative standard error to reach (doubles photons in rounds)")
+                   help="relative standard error to reach at every sensor: each round raises "
+                        "what dominates its error, photons or that sensor's gather rays")
+    r.add_argument("--portals", choices=["auto", "marked", "off"], default="auto",
+                   help="sample sky light through openings: found and marked (auto), "
+                        "only meshes marked \"portal\": true (marked), or not at all")
     r.add_argument("--max-photons", type=_count, default=1 << 25)
     r.add_argument("--gather-rays", type=_positive, default=1024, help="per sensor and randomisation")
     r.add_argument("--out", help="write the result report (JSON) here")
@@ -106,7 +110,7 @@ def build_parser() -> argparse.ArgumentParser:
     m.add_argument("scene", help="the scene file the parts were traced from")
     m.add_argument("parts", nargs="+", help="part files written by run --photon-range --part")
     for a in r._actions:                     # the same settings as `run`
-        if a.dest in ("sampler", "seed", "scrambles", "gather_rays", "out", "map", "quiet"):
+        if a.dest in ("sampler", "seed", "scrambles", "gather_rays", "portals", "out", "map", "quiet"):
             m._add_action(a)
     return p
 
@@ -146,7 +150,8 @@ def run(args) -> int:
         raise UsageError("--target-error doubles the photons from --photons, which must then be >= 1")
     settings = _settings(args, photons=args.photons, sampler=args.sampler, seed=args.seed,
                          scrambles=args.scrambles, target_error=args.target_error,
-                         max_photons=args.max_photons, gather_rays=args.gather_rays)
+                         max_photons=args.max_photons, gather_rays=args.gather_rays,
+                         portals=args.portals)
     try:
         memory_check(settings)
     except ValueError as exc:
@@ -184,7 +189,7 @@ def merge(args) -> int:
         if not os.path.isfile(path):
             raise UsageError(f"part file {path!r} does not exist")
     settings = _settings(args, sampler=args.sampler, seed=args.seed, scrambles=args.scrambles,
-                         gather_rays=args.gather_rays)
+                         gather_rays=args.gather_rays, portals=args.portals)
     scene = load_scene(args.scene)
     sim = Simulation(scene, settings, progress=_progress_printer(args.quiet))
     tallies, ranges = load_parts(sim, args.parts)

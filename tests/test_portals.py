@@ -124,16 +124,19 @@ def test_portal_that_bounds_no_room_is_refused():
         prepare_portals(sc, Tracer(sc))
 
 
-def test_sky_photons_through_portals_same_map_and_less_noise():
-    """Photons through the opening (own budget, site photons that cross it dropped): the
-    map inside a grey room has the same mean as without portals, with smaller errors."""
+def test_sky_photons_through_portals_carry_the_exact_flux():
+    """Black room: the flux the sky photons deposit inside (first hits) is exactly the
+    flux through the opening, π·L·A for a uniform sky — with portal photons (own budget,
+    the site's photons that cross the opening dropped) and far smaller errors than without."""
     P, N = floor_sensors(2)
     out = {}
     for mode in ("auto", "off"):
-        r = simulate(room_scene(P, N, Material("grey", 0.5)),
-                     Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=64))
-        out[mode] = r.triangle_illuminance_lx[:, 0], r.triangle_stderr_lx[:, 0]
-    (a, sa), (b, sb) = out["auto"], out["off"]
-    z = (a - b) / np.sqrt(sa ** 2 + sb ** 2)
-    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.abs(z).max() < 4.5, z
-    assert np.median(sa / sb) < 0.4
+        sim = Simulation(room_scene(P, N), Settings(photons=1 << 16, portals=mode))
+        n = (1 << 16) // sim.settings.scrambles
+        inside = [np.sum(sim.secondary_lx(sim.trace(r, 0, n))[0][:, 0] * sim.imap.leaf_area)
+                  for r in range(sim.settings.scrambles)]
+        out[mode] = np.mean(inside), np.std(inside, ddof=1) / np.sqrt(len(inside))
+    exact = np.pi * L_SKY * 2.0
+    m, se = out["auto"]
+    assert abs(m - exact) < 4 * se and se < 0.005 * exact, (m, se, exact)
+    assert se < 0.25 * out["off"][1]

@@ -6,11 +6,13 @@ With portals the sky's light that reaches a portal point y from the outside dire
 
     Φ_g = ∫_{portal g} ∫_{ω·n_out > 0} L(ω) V(y, ω) (ω·n_out) dω dA,   V = 1 if y + tω escapes,
 
-is emitted there: y uniform on portal g (pseudo-random, METHOD §3), ω cosine-distributed
-about the outward normal (2 QMC coordinates), the photon leaving y (lifted a few tracer
-offsets outside, so a coinciding glass pane is met and passes it with its Fresnel
-transmittance) along −ω with weight L(ω)·V·π·A_g / Φ̂_g, where Φ̂_g = A_g ∫ L cos dω is
-the unoccluded estimate the pair CDF uses. V costs one ray per portal photon.
+is emitted there: y uniform on portal g (pseudo-random, METHOD §3), ω (2 QMC coordinates)
+by one-sample MIS of cosine sampling about the outward normal and the sky's own
+importance sampling (pdf p = ½ cos/π + ½ p_sky: a sun disc or an HDR's bright texels are
+found), the photon leaving y (lifted a few tracer offsets outside, so a coinciding glass
+pane is met and passes it with its Fresnel transmittance) along −ω with weight
+L(ω)·cos·V·A_g / (p·Φ̂_g), where Φ̂_g = A_g ∫ L cos dω is the unoccluded estimate the pair
+CDF uses. V costs one ray per portal photon.
 
 The site-wide sky photons that cross a portal inwards before their first hit carry the
 same light (the same set of (y, ω)): they are dropped (weight 0, one extra ray per sky
@@ -146,11 +148,25 @@ def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
         y[s], tri[s] = portals.sample(u_pos[s, 0], u_pos[s, 1],
                                       triangles=np.flatnonzero(portals.group == g))
     nrm = portals.normal[tri]
-    w = to_world(cosine_hemisphere(u_dir[:, 0], u_dir[:, 1]), nrm)     # towards the sky
+    env = scene.environment
+    # one-sample MIS of two techniques, chosen by the first coordinate (renormalised):
+    # cosine about the outward normal, or the sky's own importance sampling (a sun disc,
+    # an HDR's bright texels), pdf = ½ cos/π + ½ p_env
+    u0 = np.asarray(u_dir[:, 0], np.float64)
+    by_env = u0 >= 0.5
+    u0 = np.minimum(np.where(by_env, 2.0 * u0 - 1.0, 2.0 * u0), np.nextafter(1.0, 0.0))
+    w = to_world(cosine_hemisphere(u0, u_dir[:, 1]), nrm)               # towards the sky
+    if by_env.any():
+        w[by_env] = env.sample(np.c_[u0[by_env], u_dir[by_env, 1]])[0]
+    cos = np.einsum("ij,ij->i", w, nrm)
+    pdf = 0.5 * np.maximum(cos, 0.0) / math.pi + 0.5 * env.pdf(w)
     o = y + (4.0 * tracer.epsilon) * nrm
-    free = ~tracer.intersect(o, w).hit
+    live = cos > 0
+    free = np.zeros(n, bool)
+    free[live] = ~tracer.intersect(o[live], w[live]).hit
     area = portals.group_area()[group]
-    weight = np.where(free, scene.environment.radiance(w) * math.pi * area / flux_lm, 0.0)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        weight = np.where(free, env.radiance(w) * cos * area / (pdf * flux_lm), 0.0)
     return o, -w, weight
 
 

@@ -64,6 +64,14 @@ class Portals:
         self.group = g
         self.n_groups = int(g.max()) + 1
         self.names = list(names) if names is not None else [f"portal {i}" for i in range(self.n_groups)]
+        n = self.normal
+        c2 = np.cross(e2, n)
+        c1 = np.cross(n, e1)
+        self._g1 = c2 / np.einsum("ij,ij->i", e1, c2)[:, None]        # dual edge vectors
+        self._g2 = c1 / np.einsum("ij,ij->i", e2, c1)[:, None]
+        self._p0n = np.einsum("ij,ij->i", self.p0, n)
+        self._p0g1 = np.einsum("ij,ij->i", self.p0, self._g1)
+        self._p0g2 = np.einsum("ij,ij->i", self.p0, self._g2)
         self._cdf = np.cumsum(self.area) / self.total_area
         self._cdf[-1] = 1.0
 
@@ -118,19 +126,20 @@ class Portals:
 
     # -- ray queries (NumPy: portals are few triangles, never in the Embree scene) ---------
     def _crossings(self, origins, directions):
-        """Möller–Trumbore of every ray against every portal triangle, (N, P) t (inf: none)."""
+        """Distances (N, P) along every ray to every portal triangle it crosses (inf: none).
+
+        Plane distance t = (p0 − o)·n / (d·n), then the hit's barycentrics from the
+        triangle's dual edge vectors (u = (q − p0)·g1, v = (q − p0)·g2): matrix products
+        with per-triangle constants, no per-ray cross products."""
         o = np.asarray(origins, np.float64)
         d = np.asarray(directions, np.float64)
-        pvec = np.cross(d[:, None, :], self.e2[None])                       # (N, P, 3)
-        det = np.einsum("pk,npk->np", self.e1, pvec)
-        ok = np.abs(det) > 1e-300
-        inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
-        tvec = o[:, None, :] - self.p0[None]
-        u = np.einsum("npk,npk->np", tvec, pvec) * inv
-        qvec = np.cross(tvec, self.e1[None])
-        v = np.einsum("nk,npk->np", d, qvec) * inv
-        t = np.einsum("pk,npk->np", self.e2, qvec) * inv
-        hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
+        dn = d @ self.normal.T
+        ok = np.abs(dn) > 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self._p0n[None] - o @ self.normal.T) / np.where(ok, dn, 1.0)
+            u = o @ self._g1.T + t * (d @ self._g1.T) - self._p0g1[None]
+            v = o @ self._g2.T + t * (d @ self._g2.T) - self._p0g2[None]
+        hit = ok & (t > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
         return np.where(hit, t, np.inf)
 
     def _chunks(self, n):

@@ -1,0 +1,179 @@
+"""Daylight targets of issue 9 (portals, budget by variance), against exact references.
+
+1. side-lit 4 × 4 × 3 m black room, 2 × 1 m unglazed opening, uniform and CIE overcast
+   skies: the worst relative error of 81 floor points (its boundaries included; points in
+   the opening's wall plane, whose sky component is 0, excluded) against Lambert's closed
+   form / adaptive cubature, against time, for gather rays 64…4096 per randomisation,
+   Sobol against random, portals on; and the default settings' time and error
+   (target: every point within 1 % in ≤ 5 s);
+2. the same room on a ρ 0.3 ground out to 300 m under a sky black below the horizon: the
+   ceiling (lit only by ground-reflected light through the opening) against the exact
+   integral of the ground's luminance (ρ/π × the sky's illuminance left by the black
+   building, Lambert's form factors) over the opening, asked for --target-error 0.01
+   (target: within 3 % in ≤ 60 s); portals on and off;
+3. a clear sky with the sun (parallel, 50 klx normal, altitude 35°, due south) through the
+   opening: the sun patch's flux on the floor against E_vn · A · cos θ exactly.
+
+Writes bench/out/daylight.json and bench/out/daylight_error_vs_time.png.
+Run: .venv/bin/python bench/bench_daylight.py [--quick]
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, os.path.dirname(ROOT))
+sys.path.insert(0, ROOT)
+
+from luxmap.core import Material, Scene  # noqa: E402
+from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
+from luxmap.core.scene.lights import SunLight  # noqa: E402
+from luxmap.core.scene.sky import cie_sky  # noqa: E402
+from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
+from tests.daylight_rooms import (ceiling_ground_reflected, floor_points, ground_mesh,  # noqa: E402
+                                  lambert_polygon_irradiance, side_lit_room)
+from tests.test_daylight_validation import L_Z, ref_overcast, reference  # noqa: E402
+
+BLACK = Material("black", 0.0)
+
+
+def floor_case(sky_name):
+    V, F, win = side_lit_room()
+    P = floor_points(9, 9)
+    N = np.tile([0, 0, 1.0], (len(P), 1))
+    keep = P[:, 1] > 0                       # the opening's wall plane sees it edge-on (E = 0)
+    P, N = P[keep], N[keep]
+    if sky_name == "uniform":
+        env = EnvironmentMap(np.full((1, 2), L_Z))
+        ref = lambert_polygon_irradiance(P, N, win, L_Z)
+    else:
+        env = cie_sky("overcast", [0, 0, 1.0], zenith_luminance_cdm2=L_Z, ground="none", sun_as="none")
+        corner, a, b = np.array([1.0, 0, 1.0]), np.array([2.0, 0, 0]), np.array([0, 0, 1.0])
+        ref = np.array([reference(x, n, corner, a, b, ref_overcast, False) for x, n in zip(P, N)])
+    return Scene(V, F, 0, [BLACK], [], P, N, environment=env), ref
+
+
+def target1(quick):
+    rows = []
+    for sky_name in ("uniform", "overcast"):
+        sc, ref = floor_case(sky_name)
+        t = time.perf_counter()
+        r = simulate(sc, Settings())
+        sec = time.perf_counter() - t
+        err = np.abs(r.sensor_illuminance_lx / ref - 1)
+        rows.append({"case": "default", "sky": sky_name, "sampler": "sobol", "gather_rays": 1024,
+                     "seconds": sec, "max_rel_error": float(err.max()), "rms_rel_error": float(np.sqrt(np.mean(err ** 2))),
+                     "points": int(len(ref))})
+        print(f"floor, {sky_name:8s} sky, default settings: {sec:5.2f} s, worst point "
+              f"{100 * err.max():.2f} %, RMS {100 * rows[-1]['rms_rel_error']:.2f} %", flush=True)
+        for sampler in ("sobol", "random"):
+            for g in ((64, 256, 1024) if quick else (64, 128, 256, 512, 1024, 2048, 4096)):
+                t = time.perf_counter()
+                r = simulate(sc, Settings(photons=0, gather_rays=g, sampler=sampler))
+                sec = time.perf_counter() - t
+                err = np.abs(r.sensor_illuminance_lx / ref - 1)
+                rows.append({"case": "sweep", "sky": sky_name, "sampler": sampler, "gather_rays": g,
+                             "seconds": sec, "max_rel_error": float(err.max()),
+                             "rms_rel_error": float(np.sqrt(np.mean(err ** 2)))})
+                print(f"  {sampler:6s} {g:5d} rays: {sec:5.2f} s, worst {100 * err.max():.3f} %", flush=True)
+    return rows
+
+
+def ground_scene(portals):
+    V, F, _ = side_lit_room()
+    Vg, Fg = ground_mesh()
+    VV = np.vstack([V, Vg])
+    FF = np.vstack([F, Fg + len(V)])
+    mi = np.r_[np.zeros(len(F), int), np.ones(len(Fg), int)]
+    P = np.array([[x, y, 3.0] for x in (1.0, 2.0, 3.0) for y in (0.5, 2.0, 3.5)])
+    N = np.tile([0, 0, -1.0], (len(P), 1))
+    env = EnvironmentMap(np.array([[L_Z], [0.0]]))           # black below the horizon
+    return Scene(VV, FF, mi, [BLACK, Material("ground", 0.3)], [], P, N, environment=env), P
+
+
+def target2():
+    rows = []
+    _, P = ground_scene("auto")
+    ref = ceiling_ground_reflected(P, L_Z, 0.3, order=48)
+    for portals, photons in (("auto", 1 << 18), ("off", 1 << 20)):
+        sc, _ = ground_scene(portals)
+        t = time.perf_counter()
+        r = simulate(sc, Settings(portals=portals, photons=photons, target_error=0.01,
+                                  max_photons=1 << 24))
+        sec = time.perf_counter() - t
+        e, se = r.sensor_illuminance_lx, r.sensor_stderr_lx
+        err = e / ref - 1
+        rows.append({"portals": portals, "seconds": sec, "photons": r.stats["photons"],
+                     "gather_rays_per_sensor": r.stats["gather_rays_per_sensor"],
+                     "max_abs_rel_error": float(np.abs(err).max()), "rel_errors": err.tolist(),
+                     "rel_stderr": (se / ref).tolist(), "z": ((e - ref) / se).tolist(),
+                     "reference_lx": ref.tolist(), "warnings": r.stats["warnings"]})
+        print(f"ceiling, ground ρ 0.3, portals {portals}: {sec:6.1f} s, {r.stats['photons']:,} photons, "
+              f"worst {100 * np.abs(err).max():.1f} %, rel s.e. ≤ {100 * np.max(se / ref):.1f} %, "
+              f"|z| ≤ {np.abs((e - ref) / se).max():.1f}", flush=True)
+    return rows
+
+
+def target3():
+    V, F, win = side_lit_room()
+    alt = math.radians(35.0)
+    to_sun = np.array([0.0, -math.cos(alt), math.sin(alt)])           # due south (−y)
+    E_vn = 50000.0
+    sky = cie_sky("clear", to_sun, zenith_luminance_cdm2=L_Z, ground="none", sun_as="none")
+    sc = Scene(V, F, 0, [BLACK], [SunLight(-to_sun, E_vn, name="sun")], environment=sky)
+    t = time.perf_counter()
+    sim = Simulation(sc, Settings(photons=0))
+    sec = time.perf_counter() - t
+    im = sim.imap
+    floor = np.abs(im.leaf_normal[:, 2]) > 0.99
+    floor &= np.abs(im.leaf_corners[:, :, 2]).max(axis=1) < 1e-9
+    flux = float(np.sum(im.direct_lx[floor, 0] * im.leaf_area[floor]) +
+                 np.sum(im.direct_lx[floor, 1] * im.leaf_area[floor]))
+    exact = E_vn * 2.0 * math.cos(alt)                 # A · E_vn · (sun · outward normal)
+    print(f"sun patch: flux {flux:.2f} lm vs exact {exact:.2f} lm ({100 * (flux / exact - 1):+.4f} %), "
+          f"map {sec:.2f} s, {int(im.n_elements):,} elements", flush=True)
+    return {"flux_lm": flux, "exact_lm": exact, "rel_error": flux / exact - 1, "seconds": sec,
+            "elements": int(im.n_elements)}
+
+
+def plot(rows, path):
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharey=True)
+    for ax, sky_name in zip(axes, ("uniform", "overcast")):
+        for sampler, mk in (("sobol", "o-"), ("random", "s--")):
+            rr = [r for r in rows if r["case"] == "sweep" and r["sky"] == sky_name and r["sampler"] == sampler]
+            ax.loglog([r["seconds"] for r in rr], [100 * r["max_rel_error"] for r in rr], mk, label=sampler)
+        ax.axhline(1.0, color="grey", lw=0.8)
+        ax.axvline(5.0, color="grey", lw=0.8)
+        ax.set_title(f"side-lit room, {sky_name} sky, 72 floor points")
+        ax.set_xlabel("time (s), photons 0, gather 64…4096 rays × 8")
+        ax.legend()
+    axes[0].set_ylabel("worst point's error (%)")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+
+
+def main():
+    quick = "--quick" in sys.argv
+    out = {"load_note": "2-core machine shared with up to 8 helpers: times are noisy",
+           "floor": target1(quick), "sun_patch": target3()}
+    if not quick:
+        out["ceiling"] = target2()
+    os.makedirs(os.path.join(HERE, "out"), exist_ok=True)
+    with open(os.path.join(HERE, "out", "daylight.json"), "w") as f:
+        json.dump(out, f, indent=1)
+    plot(out["floor"], os.path.join(HERE, "out", "daylight_error_vs_time.png"))
+
+
+if __name__ == "__main__":
+    main()

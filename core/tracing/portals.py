@@ -13,7 +13,9 @@ Orientation: from points on each portal, cosine rays go out on both sides; the s
 which more rays escape the scene is outside (the normal is made to point there). A portal
 bounds a room when the inner side escapes at most a fifth as often as the outer side and
 the outer side escapes at all (≥ 2 %). A user portal that does not is bad input (one
-sentence naming it); a detected one is dropped.
+sentence naming it); a detected one is dropped. Detection runs only under a sky (an
+environment that is not black) and gives up beyond MAX_FOUND openings or
+MAX_FOUND_TRIANGLES triangles (a warning says so: mark the windows then).
 """
 
 from __future__ import annotations
@@ -24,6 +26,9 @@ from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from ..scene.model import SceneError
 from ..scene.portals import Portals, portals_from_meshes
 
+#: more openings or panes than this (or more triangles) are not used as portals: each
+#: gather ray tests every portal triangle (NumPy), and each portal costs orientation rays
+MAX_FOUND, MAX_FOUND_TRIANGLES = 64, 256
 #: rays per side and portal for the orientation test
 ORIENT_RAYS = 256
 _SEED = 0x9047A1
@@ -151,8 +156,15 @@ def prepare_portals(scene, tracer, mode: str = "auto") -> Portals | None:
     if user is not None:
         user, _ = orient(tracer, user, strict=True)
     found = []
-    if mode == "auto":
+    env = scene.environment
+    if mode == "auto" and env is not None and not env.is_black:     # portals serve sky light
         found = glass_panes(scene) + boundary_openings(scene, tracer)
+        n_tri = sum(len(t) for _, t in found)
+        if len(found) > MAX_FOUND or n_tri > MAX_FOUND_TRIANGLES:
+            scene.warnings.append(f"{len(found)} openings / glass panes ({n_tri} triangles) found: "
+                                  f"more than {MAX_FOUND} / {MAX_FOUND_TRIANGLES}, none used as portals "
+                                  "(mark the room's windows with \"portal\": true)")
+            found = []
     auto = portals_from_meshes(found)
     if auto is not None:
         auto, ok = orient(tracer, auto, strict=False)

@@ -6,7 +6,7 @@ With portals the sky's light that reaches a portal point y from the outside dire
 
     Φ_g = ∫_{portal g} ∫_{ω·n_out > 0} L(ω) V(y, ω) (ω·n_out) dω dA,   V = 1 if y + tω escapes,
 
-is emitted there: y uniform on portal g (pseudo-random, METHOD §3), ω (2 QMC coordinates)
+is emitted there: y uniform on portal g (pseudo-random, docs/method.md §3), ω (2 QMC coordinates)
 by one-sample MIS of cosine sampling about the outward normal and the sky's own
 importance sampling (pdf p = ½ cos/π + ½ p_sky: a sun disc or an HDR's bright texels are
 found), the photon leaving y (lifted a few tracer offsets outside, so a coinciding glass

@@ -104,13 +104,15 @@ def write_surfaces_csv(path: str, surfaces: list):
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
+        df = any("df_avg" in r for r in surfaces)       # daylight factor (CIE overcast sky)
         w.writerow(["surface", "Eavg_lx", "Emin_lx", "Emax_lx", "U0", "Ud", "stderr_avg_lx",
-                    "sensors", "area_m2"])
+                    "sensors", "area_m2"] + (["DFavg_pct", "DFmin_pct", "DF_U0"] if df else []))
         for r in surfaces:
             w.writerow([r["name"], f"{r['e_avg']:.6g}", f"{r['e_min']:.6g}", f"{r['e_max']:.6g}",
                         f"{r['u0']:.4f}", f"{r['ud']:.4f}",
                         "" if r["stderr_avg"] is None else f"{r['stderr_avg']:.4g}",
-                        r["sensors"], f"{r['area_m2']:.6g}"])
+                        r["sensors"], f"{r['area_m2']:.6g}"]
+                       + ([f"{r['df_avg']:.4g}", f"{r['df_min']:.4g}", f"{r['df_u0']:.4f}"] if df else []))
 
 
 def write_points_csv(path: str, sensors: list):
@@ -127,7 +129,8 @@ def write_points_csv(path: str, sensors: list):
 
 def stats_from_file(scene) -> list:
     """The calculation-surface statistics stored in the file by the last bake."""
-    return [{"name": e.name, "e_avg": e.e_avg, "e_min": e.e_min, "e_max": e.e_max, "u0": e.u0,
-             "ud": e.ud, "stderr_avg": e.stderr_avg, "sensors": e.sensors, "area_m2": e.area}
+    return [dict({"name": e.name, "e_avg": e.e_avg, "e_min": e.e_min, "e_max": e.e_max, "u0": e.u0,
+                  "ud": e.ud, "stderr_avg": e.stderr_avg, "sensors": e.sensors, "area_m2": e.area},
+                 **({"df_avg": e.df_avg, "df_min": e.df_min, "df_u0": e.u0} if e.df_avg == e.df_avg else {}))
             for e in scene.luxmap_result.surfaces]
 

@@ -39,6 +39,7 @@ from . import convert
 from .errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
 from . import lights as lightconv
 from . import materials as matconv
+from . import sky as skymod
 
 FACE_ID_ATTR = "luxmap_face_id"
 GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES"}
@@ -166,7 +167,7 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows):
     if not tri_chunks:
         raise ExportError("Nothing to light: no visible mesh objects (calculation surfaces "
                           "are not geometry). Add or unhide the room's meshes.")
-    if not light_objs and not scene.luxmap.use_world_sky:
+    if not light_objs and not scene.luxmap.use_world_sky and not skymod.enabled(scene):
         unsupported = [r for r in light_rows if r.get("skipped")]
         if unsupported:
             kinds = sorted({r["type"].lower() for r in unsupported})
@@ -182,7 +183,12 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows):
 
 
 def scene_sky(scene, messages):
-    """The World as the sky when Scene › Luxmap › Sky from World is on, else None."""
+    """The standard sky of Scene › Luxmap Sky when one is chosen (addon/sky.py), else the
+    World as the sky when Scene › Luxmap › Sky from World is on, else None."""
+    if skymod.enabled(scene):
+        if scene.luxmap.use_world_sky:
+            messages.append("Sky from World is ignored: the Luxmap Sky panel's standard sky is used")
+        return skymod.standard_sky(scene, messages)
     if not scene.luxmap.use_world_sky:
         return None
     sky, notes = world_environment(scene)
@@ -353,7 +359,7 @@ def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True) -
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sky = scene_sky(scene, messages)
-            cs = Scene(V, F, mat_index, core_materials, data.light_objs, S, N,
+            cs = Scene(V, F, mat_index, core_materials, data.light_objs + skymod.sun_lights(sky), S, N,
                        name=bpy.path.basename(bpy.data.filepath) or "untitled", environment=sky)
     except (SceneError, ValueError) as exc:
         raise ExportError(f"The scene cannot be simulated: {exc}") from exc

@@ -6,11 +6,16 @@ Object.luxmap         calculation surface flag, result-object marker
 Material.luxmap       measured-value override
 Light.luxmap          intensity override (cd or lm) instead of Blender watts, or an
                       IES / EULUMDAT file
+Scene.luxmap_sky      a standard sky (CIE general skies, Perez) with its sun (addon/sky.py)
 """
+
+import math
 
 import bpy
 from bpy.props import (BoolProperty, CollectionProperty, EnumProperty, FloatProperty,
                        FloatVectorProperty, IntProperty, PointerProperty, StringProperty)
+
+from .sky import CIE_ITEMS
 
 
 def _recolor(self, context):
@@ -63,7 +68,9 @@ class LuxmapSceneSettings(bpy.types.PropertyGroup):
     quantity: EnumProperty(
         name="Show",
         items=[("ILLUMINANCE", "Illuminance (lx)", "Illuminance E in lux"),
-               ("LUMINANCE", "Luminance (cd/m²)", "Luminance L in cd/m²")],
+               ("LUMINANCE", "Luminance (cd/m²)", "Luminance L in cd/m²"),
+               ("DAYLIGHT_FACTOR", "Daylight Factor (%)", "DF = E / E_h,unobstructed under the CIE "
+                "overcast sky (Scene › Luxmap Sky), in %")],
         default="ILLUMINANCE", update=_recolor)
     scale: EnumProperty(
         name="Scale", items=[("LOG", "Log", "Logarithmic scale"), ("LINEAR", "Linear", "Linear scale")],
@@ -124,6 +131,8 @@ class LuxmapSurfaceStats(bpy.types.PropertyGroup):
     stderr_avg: FloatProperty(name="Standard Error")
     sensors: IntProperty(name="Sensors")
     area: FloatProperty(name="Area")
+    df_avg: FloatProperty(name="DF mean (%)", default=float("nan"))
+    df_min: FloatProperty(name="DF min (%)", default=float("nan"))
 
 
 class LuxmapLegendEntry(bpy.types.PropertyGroup):
@@ -214,7 +223,56 @@ class LuxmapLightSettings(bpy.types.PropertyGroup):
         description="Scales the file's intensities (dimming, maintenance factor, lamp count)")
 
 
-CLASSES = (LuxmapSceneSettings, LuxmapSurfaceStats, LuxmapLegendEntry, LuxmapMessage,
+class LuxmapSkySettings(bpy.types.PropertyGroup):
+    """Scene › Luxmap Sky: a standard sky (core/scene/sky.py); the World sky stays separate."""
+    model: EnumProperty(
+        name="Sky", default="NONE",
+        items=[("NONE", "None", "No standard sky (the World sky may still be used)"),
+               ("CIE", "CIE Sky", "A CIE general sky (ISO 15469) or the CIE overcast sky"),
+               ("PEREZ", "Perez All-Weather", "Perez 1993 from direct-normal and diffuse-horizontal irradiance")])
+    cie_type: EnumProperty(name="Type", default="OVERCAST", items=CIE_ITEMS)
+    normalisation: EnumProperty(
+        name="Normalisation", default="DIFFUSE",
+        items=[("DIFFUSE", "Diffuse Horizontal (lx)", "The sky's illuminance on an unobstructed horizontal plane"),
+               ("ZENITH", "Zenith Luminance (cd/m²)", "The luminance of the sky at the zenith")])
+    diffuse_horizontal_lx: FloatProperty(name="E_dh (lx)", default=10000.0, min=1e-3, soft_max=1e5)
+    zenith_luminance_cdm2: FloatProperty(name="Lz (cd/m²)", default=4000.0, min=1e-3, soft_max=1e5)
+    direct_normal_lx: FloatProperty(name="Sun (lx)", default=70000.0, min=0.0, soft_max=130000.0,
+                                    description="The sun's direct normal illuminance")
+    direct_normal_wm2: FloatProperty(name="Direct Normal (W/m²)", default=600.0, min=0.0, max=1367.0)
+    diffuse_horizontal_wm2: FloatProperty(name="Diffuse Horizontal (W/m²)", default=120.0, min=0.01, max=1000.0)
+    sun_as: EnumProperty(
+        name="Sun", default="NONE",
+        items=[("NONE", "None", "No sun (overcast)"),
+               ("PARALLEL", "Parallel Light", "An analytic sun with sharp shadows"),
+               ("DISC", "Disc in the Sky", "A 0.27° disc in the sky's radiance (noisy at sensors)")])
+    sun_source: EnumProperty(
+        name="Sun Position", default="LOCATION",
+        items=[("SUN_POSITION", "Sun Position Add-on", "Location, date and time of Blender's Sun Position add-on"),
+               ("LOCATION", "Location and Time", "Latitude, longitude, date, time and time zone below (NREL SPA)"),
+               ("ANGLES", "Angles", "Altitude and azimuth (from north towards east)")])
+    latitude: FloatProperty(name="Latitude", default=48.85, min=-90.0, max=90.0, description="North positive, °")
+    longitude: FloatProperty(name="Longitude", default=2.35, min=-180.0, max=180.0, description="East positive, °")
+    year: IntProperty(name="Year", default=2026, min=1, max=9999)
+    month: IntProperty(name="Month", default=6, min=1, max=12)
+    day: IntProperty(name="Day", default=21, min=1, max=31)
+    time_h: FloatProperty(name="Time (h)", default=12.0, min=0.0, max=23.999, description="Local clock time, hours")
+    utc_offset_h: FloatProperty(name="UTC Offset (h)", default=2.0, min=-14.0, max=14.0,
+                                description="Time zone incl. daylight saving (Paris in summer: +2)")
+    sun_altitude: FloatProperty(name="Altitude", default=math.radians(45.0), subtype="ANGLE",
+                                min=-math.pi / 2, max=math.pi / 2)
+    sun_azimuth: FloatProperty(name="Azimuth", default=math.radians(180.0), subtype="ANGLE",
+                               description="From north towards east (180° = south)")
+    north_offset: FloatProperty(name="North Offset", default=0.0, subtype="ANGLE",
+                                description="North turned from +Y towards +X (as the Sun Position add-on)")
+    ground: EnumProperty(
+        name="Ground", default="CIE",
+        items=[("CIE", "CIE Ground", "Below the horizon a uniform luminance ρ·E_h/π"),
+               ("NONE", "Black", "Nothing below the horizon: the scene models its real ground")])
+    ground_reflectance: FloatProperty(name="Ground Reflectance", default=0.2, min=0.0, max=1.0, subtype="FACTOR")
+
+
+CLASSES = (LuxmapSkySettings, LuxmapSceneSettings, LuxmapSurfaceStats, LuxmapLegendEntry, LuxmapMessage,
            LuxmapResult, LuxmapObjectSettings, LuxmapMaterialSettings, LuxmapLightSettings)
 
 
@@ -222,6 +280,7 @@ def register():
     for cls in CLASSES:
         bpy.utils.register_class(cls)
     bpy.types.Scene.luxmap = PointerProperty(type=LuxmapSceneSettings)
+    bpy.types.Scene.luxmap_sky = PointerProperty(type=LuxmapSkySettings)
     bpy.types.Scene.luxmap_result = PointerProperty(type=LuxmapResult)
     bpy.types.Object.luxmap = PointerProperty(type=LuxmapObjectSettings)
     bpy.types.Material.luxmap = PointerProperty(type=LuxmapMaterialSettings)
@@ -231,7 +290,8 @@ def register():
 def unregister():
     for owner, attr in ((bpy.types.Light, "luxmap"),
                         (bpy.types.Material, "luxmap"), (bpy.types.Object, "luxmap"),
-                        (bpy.types.Scene, "luxmap_result"), (bpy.types.Scene, "luxmap")):
+                        (bpy.types.Scene, "luxmap_result"), (bpy.types.Scene, "luxmap_sky"),
+                        (bpy.types.Scene, "luxmap")):
         try:
             delattr(owner, attr)
         except AttributeError:

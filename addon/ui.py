@@ -187,6 +187,9 @@ class LUXMAP_PT_results(bpy.types.Panel):
             for e in r.surfaces:
                 box.label(text=f"{e.name}: Eavg {_fmt(e.e_avg, 'lx')} ± {_fmt(e.stderr_avg, 'lx')}, "
                                f"Ud {e.ud:.2f}, {e.sensors} points, {e.area:.2f} m²")
+                if e.df_avg == e.df_avg:      # a daylight factor (CIE overcast sky)
+                    box.label(text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
+                                   f"{e.df_min:.2f} %, U0 {e.u0:.2f}")
             layout.operator("luxmap.export_csv", icon="EXPORT")
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
@@ -397,7 +400,66 @@ class LUXMAP_PT_light(bpy.types.Panel):
         draw_light(self.layout, context.light)
 
 
-CLASSES = (LUXMAP_PT_main, LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
+def draw_sky(layout, scene):
+    """Scene › Luxmap Sky: model, type, sun position, normalisation, ground."""
+    from . import sky as skymod
+    s = scene.luxmap_sky
+    layout.prop(s, "model")
+    if s.model == "NONE":
+        layout.label(text="The World sky (Sky from World) is used when that is on")
+        return
+    col = layout.column(align=True)
+    if s.model == "CIE":
+        col.prop(s, "cie_type")
+        col.prop(s, "normalisation")
+        col.prop(s, "diffuse_horizontal_lx" if s.normalisation == "DIFFUSE" else "zenith_luminance_cdm2")
+    else:
+        col.prop(s, "direct_normal_wm2")
+        col.prop(s, "diffuse_horizontal_wm2")
+    col = layout.column(align=True)
+    col.prop(s, "sun_as")
+    if s.model == "CIE" and s.sun_as != "NONE":
+        col.prop(s, "direct_normal_lx")
+    col = layout.column(align=True)
+    col.prop(s, "sun_source")
+    if s.sun_source == "SUN_POSITION":
+        if getattr(scene, "sun_pos_properties", None) is None:
+            row = col.row()
+            row.alert = True
+            row.label(text="The Sun Position add-on is not enabled", icon="ERROR")
+        else:
+            col.label(text="Location, date, time and north from the Sun Position add-on")
+    elif s.sun_source == "LOCATION":
+        for name in ("latitude", "longitude", "year", "month", "day", "time_h", "utc_offset_h", "north_offset"):
+            col.prop(s, name)
+    else:
+        for name in ("sun_altitude", "sun_azimuth", "north_offset"):
+            col.prop(s, name)
+    col = layout.column(align=True)
+    col.prop(s, "ground")
+    if s.ground == "CIE":
+        col.prop(s, "ground_reflectance")
+    col = layout.column(align=True)
+    for line in skymod.describe(scene):
+        if line.startswith("! "):
+            row = col.row()
+            row.alert = True
+            row.label(text=line[2:], icon="ERROR")
+        else:
+            col.label(text=line)
+
+
+class LUXMAP_PT_sky(bpy.types.Panel):
+    bl_label = "Sky"
+    bl_parent_id = "LUXMAP_PT_main"
+    bl_space_type, bl_region_type, bl_category = SIDEBAR.values()
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        draw_sky(self.layout, context.scene)
+
+
+CLASSES = (LUXMAP_PT_main, LUXMAP_PT_sky, LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
            LUXMAP_PT_object, LUXMAP_PT_material, LUXMAP_PT_light, LUXMAP_PT_render,
            LUXMAP_PT_engine)
 

@@ -7,7 +7,9 @@ mean). The standard error of that mean assumes independent triangle estimates:
 show grey. Calculation surfaces hold the sensor readings of their faces.
 
 Attributes (FACE, FLOAT): luxmap_illuminance_lx, luxmap_luminance_cdm2 (not on calculation
-surfaces: they are virtual), luxmap_stderr_lx; CORNER FLOAT_COLOR luxmap_false_color, made
+surfaces: they are virtual), luxmap_stderr_lx, and under the CIE overcast sky (Scene › Luxmap
+Sky) luxmap_daylight_factor_pct = 100 E / E_h,unobstructed, E_h the sky's own normalisation;
+calculation surfaces then also get DF mean, minimum and uniformity; CORNER FLOAT_COLOR luxmap_false_color, made
 the active colour attribute. Everything is computed before the first write, so a failure
 leaves the file as it was; a new bake removes the previous results first.
 """
@@ -25,10 +27,12 @@ ATTR_E = "luxmap_illuminance_lx"
 ATTR_L = "luxmap_luminance_cdm2"
 ATTR_SE = "luxmap_stderr_lx"
 ATTR_COLOR = "luxmap_false_color"
-RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR)
+ATTR_DF = "luxmap_daylight_factor_pct"
+RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR, ATTR_DF)
 RESULT_COLLECTION = "Luxmap Results"
 REPORT_TEXT = "luxmap_report.json"
-UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2"}
+UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2", "DAYLIGHT_FACTOR": "%"}
+QUANTITY_ATTR = {"ILLUMINANCE": ATTR_E, "LUMINANCE": ATTR_L, "DAYLIGHT_FACTOR": ATTR_DF}
 
 
 class WritebackError(Exception):
@@ -91,17 +95,28 @@ def aggregate(export, result, side: str = "FRONT") -> list:
     return out
 
 
+def daylight_reference_lx(export):
+    """E_h,unobstructed (lx) when the export's sky is the CIE overcast sky, else None."""
+    from ..core.scene.sky import SkyError, daylight_reference_lx as ref
+    try:
+        return ref(export.scene.environment)
+    except SkyError:
+        return None
+
+
 def surface_stats(export, result) -> list:
     """Eavg (area-weighted), Emin, Emax, U0 = Emin/Eavg, Ud = Emin/Emax per calculation
     surface, over the points that see the room: points inside furniture or walls, buried in
     a surface or outside the model (core Result.sensor_sees_room) read ~0 lx and are left
     out, counted in "points_seeing_no_room". The error bar of Eavg is the spread of the
     surface mean over the R randomisations (s/√R; the points share photons and gather
-    sets, so their errors are correlated); None with one randomisation."""
+    sets, so their errors are correlated); None with one randomisation. Under the CIE
+    overcast sky also DF mean, minimum (%) and uniformity over the same points."""
     from ..core.design.areas import area_statistics
     rows = []
     if not export.surfaces:
         return rows
+    e_ref = daylight_reference_lx(export)
     E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
     Er = getattr(result, "sensor_randomisations_lx", None)
     sees = getattr(result, "sensor_sees_room", None)
@@ -122,6 +137,10 @@ def surface_stats(export, result) -> list:
         row.update(e_avg=st.mean_lx, e_min=st.min_lx, e_max=st.max_lx, u0=st.u0,
                    ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
                    stderr_avg=st.maintained_stderr_lx if er is not None else None)
+        if e_ref is not None:
+            from ..core.scene.sky import daylight_summary
+            d = daylight_summary(100.0 * e / e_ref, w)
+            row.update(df_avg=d["mean_percent"], df_min=d["min_percent"], df_u0=d["uniformity"])
         rows.append(row)
     return rows
 
@@ -189,6 +208,7 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
     t0 = time.perf_counter()
     per_target = aggregate(export, result, side)
     stats = surface_stats(export, result)
+    e_ref = daylight_reference_lx(export)
 
     # Check every original mesh still matches what was exported, before touching anything.
     for tg in export.targets:
@@ -227,6 +247,8 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
             me = bpy.data.meshes[tg.mesh_name]
         _set_face_attr(me, ATTR_E, vals["E"])
         _set_face_attr(me, ATTR_SE, vals["SE"])
+        if e_ref is not None:
+            _set_face_attr(me, ATTR_DF, 100.0 * vals["E"] / e_ref)
         if vals["L"] is not None:
             _set_face_attr(me, ATTR_L, vals["L"])
         else:
@@ -253,7 +275,7 @@ def recolor(scene) -> dict | None:
     meshes = result_meshes()
     if not meshes:
         return None
-    attr = ATTR_E if s.quantity == "ILLUMINANCE" else ATTR_L
+    attr = QUANTITY_ATTR[s.quantity]
     scale = "log" if s.scale == "LOG" else "linear"
     values = {}
     for me in meshes:
@@ -333,6 +355,7 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
         e.name = row["name"]
         for k in ("e_avg", "e_min", "e_max", "u0", "ud", "stderr_avg"):
             setattr(e, k, float("nan") if row[k] is None else row[k])   # no error bar: NaN
+        e.df_avg, e.df_min = row.get("df_avg", float("nan")), row.get("df_min", float("nan"))
         e.sensors, e.area = row["sensors"], row["area_m2"]
     r.messages.clear()
     for m in export.messages + list(getattr(result, "stats", {}).get("warnings", []) or []):

@@ -28,7 +28,8 @@ ATTR_L = "luxmap_luminance_cdm2"
 ATTR_SE = "luxmap_stderr_lx"
 ATTR_COLOR = "luxmap_false_color"
 ATTR_DF = "luxmap_daylight_factor_pct"
-RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR, ATTR_DF)
+RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR)      # written by every bake
+OPTIONAL_ATTRS = (ATTR_DF,)                               # only under the CIE overcast sky
 RESULT_COLLECTION = "Luxmap Results"
 REPORT_TEXT = "luxmap_report.json"
 UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2", "DAYLIGHT_FACTOR": "%"}
@@ -182,7 +183,7 @@ def remove_results(keep_meshes=()):
     for me in bpy.data.meshes:
         if me.name in keep or me.library is not None:
             continue
-        for name in RESULT_ATTRS:
+        for name in RESULT_ATTRS + OPTIONAL_ATTRS:
             a = me.attributes.get(name)
             if a is not None:
                 me.attributes.remove(a)

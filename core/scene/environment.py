@@ -181,14 +181,7 @@ class EnvironmentMap:
         Returns origins (N, 3), directions (N, 3) = −ω (into the scene) and the flux
         per photon in lm for N photons, L(ω)·πR² / (pdf(ω)·N) — the same for every photon.
         """
-        u = np.asarray(u, dtype=np.float64)
-        if u.ndim != 2 or u.shape[1] < 4:
-            raise ValueError(f"u must be (N, 4), got shape {u.shape}")
-        w, pdf = self.sample(u[:, :2])
-        origins = entry_points(w, u[:, 2:4], center, radius)
-        n = max(len(u), 1)
-        flux_lm = self.radiance(w) * (math.pi * radius ** 2) / (pdf * n)
-        return SkyPhotons(origins, -w, flux_lm)
+        return emit_photons(self, u, center, radius)
 
     @property
     def total_flux_lm(self) -> float:
@@ -216,6 +209,21 @@ class EnvironmentMap:
             raise ValueError(f"{path}: cannot tell the luminance channel among {sorted(ch)}; "
                              "name one with channel=")
         return cls(data, scale=scale, matrix=matrix)
+
+
+def emit_photons(env, u, center, radius: float) -> SkyPhotons:
+    """Photons of any environment `env` (sample, radiance) entering the sphere (center,
+    radius m): u (N, 4), u[:, :2] for the direction, u[:, 2:] for the entry point
+    (`entry_points`). The flux per photon L(ω)πR² / (pdf(ω) N) is the same for every photon
+    when the environment's sampling is exact (`exact_importance`), else it varies."""
+    u = np.asarray(u, dtype=np.float64)
+    if u.ndim != 2 or u.shape[1] < 4:
+        raise ValueError(f"u must be (N, 4), got shape {u.shape}")
+    w, pdf = env.sample(u[:, :2])
+    origins = entry_points(w, u[:, 2:4], center, radius)
+    n = max(len(u), 1)
+    flux_lm = env.radiance(w) * (math.pi * float(radius) ** 2) / (np.maximum(pdf, 1e-300) * n)
+    return SkyPhotons(origins, -w, flux_lm)
 
 
 def entry_points(directions, u, center, radius: float) -> np.ndarray:

@@ -55,7 +55,7 @@ import math
 import numpy as np
 
 from ..sampling.frames import orthonormal_basis
-from .environment import EnvironmentMap, entry_points
+from .environment import EnvironmentMap, SkySample, emit_photons
 from .lights import SunLight
 from .solar import SUN_RADIUS_DEG, air_mass_kasten, angles_from_direction
 
@@ -284,7 +284,7 @@ class Sky:
             raise ValueError(f"u must be (N, 2), got shape {u.shape}")
         if self._p_disc <= 0:
             d, _ = self._proposal.sample(u)
-            return d, self.pdf(d)
+            return SkySample(d, self.pdf(d))
         pd = self._p_disc
         disc = u[:, 0] < pd
         u0 = np.where(disc, u[:, 0] / pd, (u[:, 0] - pd) / (1.0 - pd))
@@ -301,20 +301,13 @@ class Sky:
             t1, t2 = orthonormal_basis(n)
             d[disc] = ((sz * np.cos(ph))[:, None] * t1 + (sz * np.sin(ph))[:, None] * t2
                        + cz[:, None] * n)
-        return d, self.pdf(d)
+        return SkySample(d, self.pdf(d))
 
     def emit(self, u, center, radius: float):
         """Photons entering the sphere (center, radius m), as EnvironmentMap.emit: origins
         (N, 3), directions −ω (N, 3) and flux per photon (lm) L(ω)πR² / (pdf(ω) N), which
         varies (a little) from photon to photon: `exact_importance` is False."""
-        u = np.asarray(u, dtype=np.float64)
-        if u.ndim != 2 or u.shape[1] < 4:
-            raise ValueError(f"u must be (N, 4), got shape {u.shape}")
-        w, pdf = self.sample(u[:, :2])
-        origins = entry_points(w, u[:, 2:4], center, radius)
-        n = max(len(u), 1)
-        flux_lm = self.radiance(w) * (math.pi * float(radius) ** 2) / (np.maximum(pdf, 1e-300) * n)
-        return origins, -w, flux_lm
+        return emit_photons(self, u, center, radius)
 
     @property
     def total_flux_lm(self) -> float:
@@ -494,6 +487,12 @@ def sun_from_dict(d, north_offset_deg: float = 0.0):
     return pos.direction(north_offset_deg), pos.eccentricity, doy, warn
 
 
+def _known_keys(d, own, what):
+    unknown = set(d) - own - {"model", "sun", "ground_reflectance", "ground", "sun_as", "north_offset_deg"}
+    if unknown:
+        raise SkyError(f"sky: unknown keys {sorted(unknown)} for {what}")
+
+
 def sky_from_dict(d) -> tuple[Sky, list]:
     """Build a sky from its scene-file object (docs/scene-format.md); (sky, warnings)."""
     if not isinstance(d, dict):
@@ -502,12 +501,8 @@ def sky_from_dict(d) -> tuple[Sky, list]:
     north = _number(d, "north_offset_deg", "sky", 0.0)
     common = dict(ground_reflectance=d.get("ground_reflectance", 0.2), ground=d.get("ground", "cie"))
     if model == "cie":
-        known = {"model", "type", "sun", "zenith_luminance_cdm2", "diffuse_horizontal_lx",
-                 "direct_normal_lx", "luminous_turbidity", "ground_reflectance", "ground",
-                 "sun_as", "north_offset_deg"}
-        unknown = set(d) - known
-        if unknown:
-            raise SkyError(f"sky: unknown keys {sorted(unknown)} for a CIE sky")
+        _known_keys(d, {"type", "zenith_luminance_cdm2", "diffuse_horizontal_lx", "direct_normal_lx",
+                        "luminous_turbidity"}, "a CIE sky")
         t = d.get("type")
         if isinstance(t, bool) or not (t in CIE_PRESETS or t in CIE_GENERAL_SKIES):
             raise SkyError(f'sky "type" must be 1…15, "overcast" or "clear", got {t!r}')
@@ -526,12 +521,8 @@ def sky_from_dict(d) -> tuple[Sky, list]:
                       luminous_turbidity=d.get("luminous_turbidity"), eccentricity=ecc,
                       sun_as=d.get("sun_as"), **common)
     elif model == "perez":
-        known = {"model", "sun", "direct_normal_wm2", "diffuse_horizontal_wm2", "direct_normal_lx",
-                 "diffuse_horizontal_lx", "precipitable_water_cm", "ground_reflectance", "ground",
-                 "sun_as", "north_offset_deg"}
-        unknown = set(d) - known
-        if unknown:
-            raise SkyError(f"sky: unknown keys {sorted(unknown)} for a Perez sky")
+        _known_keys(d, {"direct_normal_wm2", "diffuse_horizontal_wm2", "direct_normal_lx",
+                        "diffuse_horizontal_lx", "precipitable_water_cm"}, "a Perez sky")
         if "sun" not in d:
             raise SkyError('a Perez sky needs "sun" ({"latitude_deg", "longitude_deg", "datetime", '
                            '"utc_offset_h"} or {"altitude_deg", "azimuth_deg"})')

@@ -19,7 +19,7 @@ import numpy as np
 from . import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
-from .backward.gather import Gatherer, probe_surface, sees_no_room
+from .backward.gather import SHORT_RAY_LEVELS, Gatherer, interior_limit_points, probe_surface, sees_no_room
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
 from .sampling.sequences import SAMPLERS, randomisation_seeds
@@ -265,13 +265,13 @@ class Simulation:
         sc = self.scene
         sec, cau = self.secondary_lx(tally)
         probe = self._probe()
-        g = Gatherer(sc, self.tracer, self.direct, self.imap)
+        g = Gatherer(sc, self.tracer, self.direct, self.imap, caustic_lx=cau)
         # the lookup level is set by the hits of all R randomisations together: their mean is
         # the result, so each map may be read as finely as the combined photons allow
         lookup = self.imap.smoothed(sec, tally.deposit * self.settings.scrambles,
                                     self.settings.lookup_min_hits)
-        ind = g.gather(sc.sensor_positions, sc.sensor_normals, lookup, gather_rays, self.settings.sampler,
-                       self.seeds[r] ^ 0x6A7E)
+        ind = g.gather(self._sensor_points(), sc.sensor_normals, lookup, gather_rays, self.settings.sampler,
+                       self.seeds[r] ^ 0x6A7E, short_levels=SHORT_RAY_LEVELS)
         caustic = np.zeros(sc.n_sensors)
         on = probe.on_surface
         caustic[on] = cau[probe.leaf[on], probe.side[on]]
@@ -285,10 +285,18 @@ class Simulation:
             self._probe_cache = probe_surface(self.tracer, self.imap, sc.sensor_positions, sc.sensor_normals)
         return self._probe_cache
 
+    def _sensor_points(self):
+        """Sensor positions, those on a surface as the limit from their face's interior."""
+        if not hasattr(self, "_sensor_points_cache"):
+            sc = self.scene
+            self._sensor_points_cache = interior_limit_points(self.tracer, self.imap, sc.sensor_positions,
+                                                              sc.sensor_normals, self._probe())
+        return self._sensor_points_cache
+
     def _sensor_direct(self):
         if not hasattr(self, "_sensor_direct_cache"):
             sc = self.scene
-            self._sensor_direct_cache = self.direct.illuminance_at(sc.sensor_positions, sc.sensor_normals)
+            self._sensor_direct_cache = self.direct.illuminance_at(self._sensor_points(), sc.sensor_normals)
         return self._sensor_direct_cache
 
     def finish(self, tallies, gather_rays: int | None = None) -> Result:

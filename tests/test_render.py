@@ -118,7 +118,8 @@ def test_mirror_shows_the_mirrored_scene_times_its_reflectance():
     expected[floor_first] = floor_L(o[floor_first] + tf[floor_first, None] * d[floor_first])
     on_mirror = np.isfinite(tm) & (tm < tf)
     pm = o + np.where(on_mirror, tm, 0)[:, None] * d
-    pm[:, 0] -= sim.tracer.epsilon            # the tracer lifts reflected rays off the mirror
+    # the tracer lifts reflected rays off the mirror (triangles 2, 3) by their offset
+    pm[:, 0] -= sim.tracer.offset_distance(pm, np.tile([1.0, 0.0, 0.0], (len(pm), 1)), np.full(len(pm), 2))
     dr = d * [-1, 1, 1]                                            # mirror about x = 3
     t2 = floor_t(pm, dr)
     down = on_mirror & np.isfinite(t2)

@@ -21,6 +21,7 @@ from ..sampling.frames import to_world
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
+from ..tracing.tracer import GAMMA7_F32, OFFSET_SAFETY
 
 MAX_SPECULAR_DEPTH = 24
 
@@ -42,8 +43,11 @@ def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfacePro
     n = len(points)
     if n == 0:
         return SurfaceProbe(np.zeros(0, np.int64), np.zeros(0, np.int64))
-    tol = tolerance_m if tolerance_m is not None else max(20 * tracer.epsilon, 1e-5 * tracer.scene.extent)
-    o = points + tol * normals
+    if tolerance_m is not None:
+        tol = np.full(n, float(tolerance_m))
+    else:
+        tol = np.maximum(20 * tracer.offset_distance(points, normals), 1e-5 * tracer.scene.extent)
+    o = points + tol[:, None] * normals
     h = tracer.intersect(o, -normals)
     ok = h.hit & (h.t <= 2 * tol)
     leaf = np.full(n, -1, np.int64)
@@ -109,16 +113,87 @@ def sees_no_room(tracer, points, normals, light_positions=None) -> np.ndarray:
     return (v["room"] < SEES_ROOM_FRACTION) | (v["back"] + v["near"] >= HIDDEN_FRACTION)
 
 
+def interior_limit_points(tracer, imap, points, normals, probe: SurfaceProbe) -> np.ndarray:
+    """Sensor points as the limit from their own face's interior, (N, 3).
+
+    A point exactly on a room's edge or corner lies on the adjacent wall's plane too: its
+    shadow rays and half its gather rays would start inside that wall (they read 65-70 %
+    low). Points on a surface are moved toward the centroid of the scene triangle under
+    them by δ = twice the largest offset a surface through them can have (tracer.py) +
+    1 µm, which is inside the face, clear of the walls meeting its edges, and changes a
+    smooth reading by ~δ·|∇E| (δ = 0.07 mm and ΔE/E = 2e-5 at the 10 m cube's far edges).
+    Off-surface points stay where they are.
+    """
+    out = np.array(points, dtype=np.float64, copy=True)
+    on = np.flatnonzero(probe.on_surface)
+    if len(on) == 0:
+        return out
+    prim = imap.leaf_tri[probe.leaf[on]]
+    c = tracer.scene.triangle_vertices[prim].mean(1)
+    p = out[on]
+    n = tracer.scene.normal[prim]
+    to_c = c - p
+    to_c -= np.einsum("ij,ij->i", to_c, n)[:, None] * n           # within the face's plane
+    dist = np.linalg.norm(to_c, axis=1)
+    # twice the largest offset any surface through p can have (tracer.py), whatever its
+    # orientation: the walls meeting the face's edges are then behind the moved point
+    mag = np.abs(p).max(1) + np.abs(tracer.scene.triangle_vertices[prim]).max((1, 2))
+    delta = 2.0 * OFFSET_SAFETY * GAMMA7_F32 * mag + 1e-6
+    step = np.minimum(delta, 0.5 * dist)
+    ok = dist > 0
+    out[on[ok]] += (step[ok] / dist[ok])[:, None] * to_c[ok]
+    return out
+
+
+#: gather hits closer than this × the size (√area) of the map element they read take a
+#: further gather bounce instead of the element's mean (the short-ray bias near concave
+#: edges, issue 10 §1); `SHORT_RAY_LEVELS` bounces deep, `SHORT_RAY_RAYS` rays each.
+#: On the 10 m cube (2^20 photons, 8 × 1024 rays), 1 mm from a corner: +5.6 % without,
+#: +1.6 / +1.0 / +0.65 % with 2 / 3 / 4 levels (factor 1: each level leaves ~0.6 of the
+#: bias, as the hits of a point near a corner are short again), +0.3 % (3.6σ) with 6
+#: levels at factor 2; on an edge and 0.1 mm inside it ±0.01 %, in a corner (the limit)
+#: and 0.1 mm from it -0.3 … 0 %. Sensors a metre from any edge have no short rays (the
+#: cube's 150-point grid: no change, no cost); near edges the gather costs ~6× the rays.
+SHORT_RAY_FACTOR = 2.0
+SHORT_RAY_LEVELS = 6
+SHORT_RAY_RAYS = 2
+
+
 class Gatherer:
-    """Evaluates the gather integral at points, given one map realisation."""
+    """Evaluates the gather integral at points, given one map realisation.
 
-    def __init__(self, scene, tracer, direct, imap):
+    `caustic_lx` (L, 2), when set, is the caustic part of the map (light that reached an
+    element by specular paths only): a further bounce at a short gather hit cannot find
+    it with its own rays from point lights, so it is read from the map there. Without it,
+    scenes with mirrors or glass take no further bounces.
+    """
+
+    def __init__(self, scene, tracer, direct, imap, caustic_lx=None):
         self.scene, self.tracer, self.direct, self.imap = scene, tracer, direct, imap
+        self.caustic_lx = caustic_lx
+        self._bounce_seed = 0
+        self._bounce_calls = 0
 
-    def outgoing_luminance(self, origins, directions, secondary_lx, coords):
+    def _short_bounce(self, points, normals, secondary_lx, level):
+        """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each
+        (pseudo-random, a fresh stream per call, so results stay reproducible)."""
+        K = SHORT_RAY_RAYS
+        m = len(points)
+        self._bounce_calls += 1
+        U = pseudo_random(self._bounce_seed, 1000 + self._bounce_calls, 0, m, 3 * K).reshape(m, K, 3)
+        local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, K, 3)
+        dirs = to_world(local, normals).reshape(m * K, 3)
+        orig = self.tracer.offset_origins(np.repeat(points, K, axis=0), dirs,
+                                          normals=np.repeat(normals, K, axis=0))
+        Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1)
+        return np.pi * Lr.reshape(m, K).mean(1)
+
+    def outgoing_luminance(self, origins, directions, secondary_lx, coords, short_levels: int = 0):
         """Luminance (cd/m²) arriving back along rays: diffuse luminance at the first
         diffuse-bearing hit plus the specular chain, (N,). `coords` (N,) uniform numbers
-        for glass lobe choices (reused by renormalisation)."""
+        for glass lobe choices (reused by renormalisation). With `short_levels` > 0, hits
+        closer than SHORT_RAY_FACTOR × the size of their map element gather once more
+        (that many levels deep) instead of reading the element's mean."""
         sc, tr, imap = self.scene, self.tracer, self.imap
         env = sc.environment if sc.environment is not None and not sc.environment.is_black else None
         n = len(origins)
@@ -144,9 +219,13 @@ class Gatherer:
             else:
                 prim, u, v, front, t, nrm, oo = (h.prim[keep], h.u[keep], h.v[keep], h.front[keep],
                                                  h.t[keep], h.normal[keep], o[keep])
-            # hit points along the rays: Embree's float32 distance puts them within ~1e-7·t
-            # of the plane, far inside the offset (tracer.epsilon) every ray leaves with
+            # hit points along the rays, projected onto the triangle's float64 plane
+            # (tracer.py): Embree's float32 t errs by ε·t along the ray, which the
+            # projection removes across the plane; barycentrics would err by ε × the
+            # triangle's size within it (0.6 µm on a 10 m wall: gather hits 1 µm from an
+            # edge landed on the wrong side of it)
             pos = oo + t[:, None] * d
+            pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
             n_side = np.where(front[:, None], nrm, -nrm)
             pd = sc.tri_scatter[prim]        # glossy read as diffuse-equivalent
             ks = sc.tri_specular_total[prim]
@@ -155,8 +234,15 @@ class Gatherer:
                 j = np.flatnonzero(dif) if not dif.all() else slice(None)
                 leaf = imap.locate(prim[j], u[j], v[j])
                 side = np.where(front[j], 0, 1)
-                E = self.direct.illuminance_at(pos[j], n_side[j]) + \
+                E = self.direct.illuminance_at(pos[j], n_side[j], prim=prim[j]) + \
                     secondary_lx[leaf, side]
+                if short_levels > 0 and (self.caustic_lx is not None or not sc.has_specular):
+                    short = np.flatnonzero(t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf]))
+                    if len(short):
+                        jj = np.arange(len(pos))[j][short]
+                        cau = 0.0 if self.caustic_lx is None else self.caustic_lx[leaf[short], side[short]]
+                        E[short] += cau - secondary_lx[leaf[short], side[short]] + \
+                            self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)
                 L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E   # idx is unique per step
             spec = ks > 0
             if not spec.any():
@@ -173,16 +259,19 @@ class Gatherer:
             idx = idx[j]
         return L
 
-    def gather(self, points, normals, secondary_lx, n_rays, sampler, seed, shift_index=None):
+    def gather(self, points, normals, secondary_lx, n_rays, sampler, seed, shift_index=None,
+               short_levels: int = 0):
         """Indirect illuminance (lx) at points facing normals, by n_rays gather rays each.
 
         Every point uses the same scrambled QMC set, decorrelated by a per-point
-        Cranley–Patterson rotation. Returns (N,) lx; traced rays are counted by the tracer.
+        Cranley–Patterson rotation. `short_levels`: further bounces for short gather rays
+        (outgoing_luminance). Returns (N,) lx; traced rays are counted by the tracer.
         """
         n = len(points)
         out = np.zeros(n)
         if n == 0 or n_rays <= 0:
             return out
+        self._bounce_seed, self._bounce_calls = int(seed), 0
         base = make_sampler(sampler, 3, seed).points(0, n_rays)      # (G, 3)
         ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
         chunk = max(1, (1 << 18) // n_rays)
@@ -197,6 +286,6 @@ class Gatherer:
             dirs = to_world(local, normals[a:b]).reshape(m * n_rays, 3)   # one frame per point
             orig = np.repeat(points[a:b], n_rays, axis=0)
             orig = self.tracer.offset_origins(orig, dirs, normals=nn)
-            Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel())
+            Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels)
             out[a:b] = np.pi * Lr.reshape(m, n_rays).mean(1)
         return out

@@ -3,8 +3,13 @@
 Each scene triangle is the root of a quadtree of 4-way midpoint splits; the leaves are the
 map's elements. Only triangles too large for the light they receive are split (docs/method.md §3:
 model no more than the scene needs): where the element is large against its distance to a
-light, where a shadow edge crosses it (quadrature points disagree in visibility), or where
-the direct illuminance varies strongly across it (spot edges). Ray hits on a scene triangle
+light, where a shadow edge crosses it (quadrature points disagree in visibility), where
+the direct illuminance varies strongly across it (spot edges), or, in scenes with a sky,
+where the sky's visibility changes across it (the sky is not an analytic light, so its
+shadows, and the dark footprint of a box standing on a lit plane, are found by casting
+visibility rays along 7 fixed sky directions). Triangles with no diffuse part (mirrors,
+glass) are never split: they store no light, and the photons they emit are weighted by
+each emission point's own direct light (photons.py), so a coarse element emits exactly. Ray hits on a scene triangle
 (barycentrics u, v) are located in the tree without rebuilding the Embree scene.
 
 Per element and side (0 front, 1 back) the map holds direct illuminance (lx, analytic) and,
@@ -18,6 +23,24 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.quadrature import CHILD_WEIGHTS, triangle_areas
+
+# sky-visibility test points: the corners and edge midpoints pulled 2 % inward, the centroid
+_SKY_TEST_BARY = np.array([[0.96, 0.02, 0.02], [0.02, 0.96, 0.02], [0.02, 0.02, 0.96],
+                           [0.49, 0.49, 0.02], [0.02, 0.49, 0.49], [0.49, 0.02, 0.49],
+                           [1 / 3, 1 / 3, 1 / 3]])
+
+
+def _sky_test_directions():
+    """Unit directions toward the sky the visibility test looks along: the zenith and six
+    at 30° elevation (an object that hides any of them from part of an element casts a
+    sky shadow across it), (7, 3)."""
+    out = [[0.0, 0.0, 1.0]]
+    e = np.radians(30.0)
+    for k in range(6):
+        a = np.radians(60.0 * k)
+        out.append([np.cos(e) * np.cos(a), np.cos(e) * np.sin(a), np.sin(e)])
+    d = np.array(out)
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
 
 
 # barycentrics in child k from the parent's (b0, b1, b2), using b0 + b1 + b2 = 1
@@ -38,14 +61,16 @@ class RefinementSettings:
     max_level: int = 10               # depth cap; min_edge_m and max_elements bound it first
     min_edge_m: float | None = None   # default: 0.2 % of the scene extent
     max_elements: int = 400_000
+    sky_visibility: bool = True       # refine where sky visibility changes (scenes with a sky)
 
 
-def _chunked_element_flux(direct, corners, normal, area, k, chunk: int = 1 << 15):
+def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = 1 << 15):
     """direct.element_flux over bounded chunks: its temporaries (13 shadow rays per
     element) would otherwise dominate the memory of a many-million-triangle scene."""
     if len(corners) <= chunk:
-        return direct.element_flux(corners, normal, area, k)
-    parts = [direct.element_flux(corners[a:a + chunk], normal[a:a + chunk], area[a:a + chunk], k)
+        return direct.element_flux(corners, normal, area, k, tri=tri)
+    parts = [direct.element_flux(corners[a:a + chunk], normal[a:a + chunk], area[a:a + chunk], k,
+                                 tri=tri[a:a + chunk])
              for a in range(0, len(corners), chunk)]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
 
@@ -147,14 +172,18 @@ class IlluminationMap:
         lights = direct.lights
         n_lights = len(lights)
         # results of nodes evaluated and kept as leaves: list of (nodes, E (n_lights, M, 2))
-        done_nodes, done_E = [], []
+        done_nodes, done_E, done_partial = [], [], []
         cand = np.arange(sc.n_triangles)
         capped = False
+        sky = sc.environment is not None and not sc.environment.is_black and st.sky_visibility
+        sky_dirs = _sky_test_directions()
+        diffuse = sc.tri_scatter > 0
         while len(cand):
             if cancel is not None:
                 cancel()
             corners = self.corners_of(cand)
-            normal = sc.normal[self.tri_of(cand)]
+            tri = self.tri_of(cand)
+            normal = sc.normal[tri]
             e = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1],
                           corners[:, 0] - corners[:, 2]], 1)
             longest = np.linalg.norm(e, axis=2).max(1)
@@ -163,16 +192,18 @@ class IlluminationMap:
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
             centroid = corners.mean(1)
-            can_split = (self.level_of(cand) < st.max_level) & (0.5 * longest >= min_edge)
+            # purely specular or transparent triangles store no light: never split (their
+            # photon emission is weighted by each point's own light, photons.py)
+            can_split = (self.level_of(cand) < st.max_level) & (0.5 * longest >= min_edge) & diffuse[tri]
             for k, light in enumerate(lights):
-                Ek, partial, spread = _chunked_element_flux(direct, corners, normal, area, k)
+                Ek, partial, spread = _chunked_element_flux(direct, corners, normal, area, k, tri)
                 last = np.flatnonzero(partial & ~can_split)
                 if len(last):
                     # a shadow edge crosses an element that may not split further: a finer
                     # rule there (16 sub-triangles), or the edge's fixed position within the
                     # regular grid of leaves biases the whole outline one way
                     Ek[last] = direct.element_flux(corners[last], normal[last], area[last], k,
-                                                   sub_levels=2)[0]
+                                                   sub_levels=2, tri=tri[last])[0]
                 E[k] = Ek
                 partial_any |= partial
                 lit = Ek.max(1) > 0
@@ -183,6 +214,12 @@ class IlluminationMap:
                 need |= partial
                 need |= lit & (longest > st.size_to_distance * dist)
                 need |= lit & (spread > st.spread)
+            if sky:
+                # the sky is not an analytic light, so the shadows it casts (and the dark
+                # side of objects standing on a lit plane) are found here, by visibility
+                sky_edge = self._sky_partial(direct.tracer, corners, normal, tri, sky_dirs)
+                need |= sky_edge
+                partial_any |= sky_edge
             need &= can_split
             if self.n_nodes + 4 * need.sum() > st.max_elements * 4 // 3 + sc.n_triangles:
                 # over budget: refine the most needed (largest) first, keep the rest
@@ -215,6 +252,7 @@ class IlluminationMap:
                     reopen = np.unique(done_nb[(lv < st.max_level) & (0.5 * edge >= min_edge)])
             done_nodes.append(cand[~need])
             done_E.append(E[:, ~need])
+            done_partial.append(partial_any[~need])
             split = np.concatenate([cand[need], reopen])
             cand = self._split(split) if len(split) else cand[:0]
         if capped:
@@ -222,13 +260,45 @@ class IlluminationMap:
                                  f"({st.max_elements}); some shadow edges stay coarse")
         leaves = np.concatenate(done_nodes)
         allE = np.concatenate(done_E, axis=1) if n_lights else np.zeros((0, len(leaves), 2))
+        partial = np.concatenate(done_partial)
         still = self._children[leaves] < 0          # reopened nodes were split after all
-        leaves, allE = leaves[still], allE[:, still]
+        leaves, allE, partial = leaves[still], allE[:, still], partial[still]
         order = np.argsort(leaves)
         self.leaf_node = leaves[order]
         self.leaf_direct_per_light = allE[:, order]
+        #: (L,) bool: a shadow edge crosses the leaf (its test points disagreed in visibility
+        #: of some light); photons emitted there are weighted by their own point's light
+        self.leaf_partial = partial[order] | ~diffuse[self.tri_of(self.leaf_node)]
         self._finish_leaves()
         return self
+
+    @staticmethod
+    def _sky_partial(tracer, corners, normal, tri, dirs, chunk: int = 1 << 14):
+        """(M,) bool: the sky-visibility test points of each element disagree, for some
+        test direction on either side (a sky shadow edge crosses the element)."""
+        M = len(corners)
+        out = np.zeros(M, bool)
+        P = len(_SKY_TEST_BARY)
+        for a in range(0, M, chunk):
+            c = corners[a:a + chunk]
+            m = len(c)
+            pts = np.einsum("qk,mkj->mqj", _SKY_TEST_BARY, c).reshape(-1, 3)
+            nrm = np.repeat(normal[a:a + chunk], P, axis=0)
+            prim = np.repeat(tri[a:a + chunk], P)
+            for d in dirs:
+                cos = nrm @ d                                   # (m·P,) same per element
+                face = np.abs(cos) > 1e-3
+                if not face.any():
+                    continue
+                j = np.flatnonzero(face)
+                dd = np.broadcast_to(d, (len(j), 3))
+                o = tracer.offset_origins(pts[j], dd, prim[j], nrm[j])
+                vis = np.zeros(m * P, bool)
+                vis[j] = ~tracer.occluded(o, dd, np.full(len(j), 1e30))
+                fa = face.reshape(m, P)
+                v = vis.reshape(m, P)
+                out[a:a + m] |= fa.all(1) & v.any(1) & ~v.all(1)
+        return out
 
     def _finish_leaves(self):
         self.leaf_of_node = np.full(self.n_nodes, -1, np.int64)

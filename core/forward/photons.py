@@ -63,6 +63,9 @@ class PhotonSources:
     kind: np.ndarray
     flux_lm: np.ndarray
     lights: list                    # the lights `light` indexes (real lights, then images)
+    irradiance_lx: np.ndarray = None  # (M,) the pair's direct illuminance (element average)
+    direct: object = None           # the DirectLighting, to weight emission on partly lit elements
+    partial: np.ndarray = None      # (M,) bool: the pair's element is crossed by a shadow edge
     cdf: np.ndarray = field(init=False)
 
     def __post_init__(self):
@@ -121,7 +124,7 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
             fd = flux_in * d[lit]
             sel = fd > 0
             parts.append((np.full(sel.sum(), k), lit[sel], np.full(sel.sum(), side),
-                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel]))
+                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e[lit[sel]]))
             ks = s_k[lit] + t[lit]
             has_spec = ks > 0
             if has_spec.any():
@@ -131,7 +134,8 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
                 Q = len(QUAD_W)
                 pts = np.einsum("qk,mkj->mqj", QUAD_BARY, imap.leaf_corners[li]).reshape(-1, 3)
                 nrm = np.repeat(imap.leaf_normal[li] * (1 - 2 * side), Q, axis=0)
-                Eq = direct.light_illuminance_at(light, pts, nrm).reshape(-1, Q)
+                Eq = direct.light_illuminance_at(light, pts, nrm,
+                                                 np.repeat(imap.leaf_tri[li], Q)).reshape(-1, Q)
                 cos = np.abs(np.einsum("ij,ij->i", light.toward(pts)[0], nrm))
                 # clear glass: shadow rays carried the straight-through part with the air-side
                 # Fresnel factor on either side (optics.slab_transmittance), so the reflected
@@ -148,20 +152,25 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
                 fs = flux_in[has_spec] * K
                 sel = fs > 0
                 parts.append((np.full(sel.sum(), k), li[sel], np.full(sel.sum(), side),
-                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel]))
+                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e[li[sel]]))
     env = scene.environment
     if env is not None and not env.is_black:
         # docs/method.md §2: a source that is not analytic has its direct term traced as photons.
         # They enter through a disk of the bounding sphere's radius facing each direction.
         R = environment_disk_radius(scene)
         parts.append((np.array([-1]), np.array([-1]), np.array([0]),
-                      np.array([ENVIRONMENT_EMISSION]), np.array([env.integral * np.pi * R * R])))
+                      np.array([ENVIRONMENT_EMISSION]), np.array([env.integral * np.pi * R * R]),
+                      np.array([0.0])))
     if not parts:
         z = np.zeros(0, np.int64)
-        return PhotonSources(z, z, z, z, np.zeros(0), lights)
-    cat = [np.concatenate([p[i] for p in parts]) for i in range(5)]
-    return PhotonSources(cat[0].astype(np.int64), cat[1].astype(np.int64), cat[2].astype(np.int64),
-                         cat[3].astype(np.int64), cat[4].astype(np.float64), lights)
+        return PhotonSources(z, z, z, z, np.zeros(0), lights, np.zeros(0), direct, np.zeros(0, bool))
+    cat = [np.concatenate([p[i] for p in parts]) for i in range(6)]
+    leaf = cat[1].astype(np.int64)
+    partial = getattr(imap, "leaf_partial", None)
+    partial = np.zeros(len(leaf), bool) if partial is None else (leaf >= 0) & partial[np.maximum(leaf, 0)]
+    return PhotonSources(cat[0].astype(np.int64), leaf, cat[2].astype(np.int64),
+                         cat[3].astype(np.int64), cat[4].astype(np.float64), lights,
+                         cat[5].astype(np.float64), direct, partial)
 
 
 @dataclass
@@ -261,6 +270,18 @@ class PhotonTracer:
 
         direction = np.empty((n, 3))
         weight = np.ones(n)
+        if src.direct is not None and src.partial is not None:
+            # A shadow edge crosses the element: the emission point, uniform over it, is
+            # weighted by its own direct light over the element's average, E(x)/E. The
+            # flux stays E·A·ρ, and no photon starts where the light does not reach (under
+            # a box standing on a site plane, coplanar with its floor, such points lie
+            # inside the box: 30-770 lx leaked in before).
+            pi = np.flatnonzero(src.partial[pair])
+            for k in np.unique(src.light[pair[pi]]):
+                j = pi[src.light[pair[pi]] == k]
+                nrm = sc.normal[prim[j]] * sgn[j, None]
+                Ex = src.direct.light_illuminance_at(src.lights[k], pos[j], nrm, prim[j])
+                weight[j] = Ex / np.maximum(src.irradiance_lx[pair[j]], 1e-300)
         caustic = kind == SPECULAR_EMISSION
         ev = np.full(n, -1.0)                     # a renormalised coordinate still usable
         reuse = np.zeros(n, np.int64)
@@ -417,7 +438,8 @@ class PhotonTracer:
             direction = new_dir
             # lift the new origins off the surface, to the side the new direction leaves on
             nrm = sc.normal[hp]
-            off = np.where(np.einsum("ij,ij->i", new_dir, nrm) >= 0, tr.epsilon, -tr.epsilon)
+            off = tr.offset_distance(hit_pos, nrm, hp)
+            off = np.where(np.einsum("ij,ij->i", new_dir, nrm) >= 0, off, -off)
             pos = hit_pos + off[:, None] * nrm
             if not alive.all():
                 g, pos, direction, new_w = g[alive], pos[alive], direction[alive], new_w[alive]
@@ -438,7 +460,6 @@ class PhotonTracer:
         L2 = 2 * imap.n_elements
         dep = np.zeros(L2)
         geom = sc.tri_geometry
-        eps = tr.epsilon
         events = used = depth = 0
         while len(g):
             depth += 1
@@ -475,9 +496,11 @@ class PhotonTracer:
             else:
                 u2 = self._prng(start + g, depth, 1)
             G = geom[hp]                              # p0, e1, e2, tangent, bitangent, normal
-            sgn = np.where(hf, eps, -eps)
+            hit = G[:, 0] + hu[:, None] * G[:, 1] + hv[:, None] * G[:, 2]
+            off = tr.offset_distance(hit, G[:, 5], hp)
+            sgn = np.where(hf, off, -off)
             direction = in_frames(cosine_hemisphere(u1, u2, np.sign(sgn)), G[:, 3:6])
-            pos = G[:, 0] + hu[:, None] * G[:, 1] + hv[:, None] * G[:, 2] + sgn[:, None] * G[:, 5]
+            pos = hit + sgn[:, None] * G[:, 5]
         return dep, events, used
 
     def _cosine(self, prim, sgn, u1, u2):

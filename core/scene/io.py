@@ -28,6 +28,7 @@ import numpy as np
 
 from .lights import CosineLight, PointLight, SpotLight, SunLight, TabulatedLight
 from .model import Scene, SceneError, SceneWarning, material_from_dict
+from .overlaps import coplanar_overlap_warnings
 from .photometry import read_photometry
 
 FORMAT_VERSION = 1
@@ -333,6 +334,9 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
     for w in sky_warnings:
         scene.warnings.append(f"sky: {w}")
         warnings.warn(f"sky: {w}", SceneWarning, stacklevel=2)
+    names = [m.get("name", f"mesh{k}") for k, m in enumerate(data.get("meshes") or [])]
+    for note in coplanar_overlap_warnings(scene.triangle_vertices, scene.triangle_tags["mesh"], names):
+        scene._warn(note)
     return scene
 
 

@@ -144,11 +144,13 @@ class DirectLighting:
         return GlassPath(T, blocker, t_block)
 
     # -- point evaluation -------------------------------------------------------------
-    def illuminance_at(self, points, normals, per_light: bool = False):
+    def illuminance_at(self, points, normals, per_light: bool = False, prim=None):
         """Direct illuminance (lx) at points (N,3) on a surface facing unit `normals` (N,3).
 
         `normals` are the geometric normals of the side being lit (shadow rays leave the
-        surface along them). Returns (N,) or, with per_light, (n_lights, N).
+        surface along them); `prim` (N,), when known, the scene triangles the points lie on
+        (their float32 error sets the shadow rays' offset, tracer.py). Returns (N,) or,
+        with per_light, (n_lights, N).
         """
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
@@ -156,17 +158,17 @@ class DirectLighting:
         if not per_light:
             out = np.zeros(n)
             for light in self.lights:
-                out += self.light_illuminance_at(light, points, normals)
+                out += self.light_illuminance_at(light, points, normals, prim)
             return out
         out = np.zeros((len(self.lights), n))
         for k, light in enumerate(self.lights):
-            out[k] = self.light_illuminance_at(light, points, normals)
+            out[k] = self.light_illuminance_at(light, points, normals, prim)
         return out
 
-    def light_illuminance_at(self, light, points, normals) -> np.ndarray:
+    def light_illuminance_at(self, light, points, normals, prim=None) -> np.ndarray:
         """Direct illuminance (lx) of one light at points facing `normals`, (N,)."""
         if light.is_image:
-            return self._image_illuminance_at(light, points, normals)
+            return self._image_illuminance_at(light, points, normals, prim)
         out = np.zeros(len(points))
         if len(points) == 0:
             return out
@@ -206,17 +208,19 @@ class DirectLighting:
                     idx, ri, l, I, scale, cos = idx[nz], ri[nz], l[nz], I[nz], scale[nz], cos[nz]
                     if len(idx) == 0:
                         return out
-        eps = self.tracer.epsilon
-        o = points[idx] + eps * normals[idx]          # lit side: lift along the facing normal
+        # lit side: lift along the facing normal by the point's own float32 error bound
+        eps = self.tracer.offset_distance(points[idx], normals[idx], None if prim is None else prim[idx])
+        o = points[idx] + eps[:, None] * normals[idx]
         vis = self.transmittance(o, l, ri - 2 * eps)
         out[idx] = I * cos * scale * vis
         return out
 
-    def _image_illuminance_at(self, img, points, normals) -> np.ndarray:
+    def _image_illuminance_at(self, img, points, normals, prim=None) -> np.ndarray:
         """Light of a mirror image source: the ray toward the image must first hit the
         mirror's own triangles, and the mirror point must see the real light."""
         out = np.zeros(len(points))
-        front = np.einsum("ij,j->i", points - img.plane_point, img.plane_normal) > self.tracer.epsilon
+        eps = self.tracer.offset_distance(points, normals, prim)
+        front = np.einsum("ij,j->i", points - img.plane_point, img.plane_normal) > eps
         to_v = img.position[None, :] - points
         r = np.linalg.norm(to_v, axis=1)
         l = to_v / np.maximum(r, 1e-300)[:, None]
@@ -225,7 +229,7 @@ class DirectLighting:
         if len(idx) == 0:
             return out
         tr = self.tracer
-        o = points[idx] + tr.epsilon * normals[idx]
+        o = points[idx] + eps[idx, None] * normals[idx]
         # the first opaque surface toward the image must be the mirror (glass on the way
         # attenuates as for any shadow ray)
         T1, blocker, t_m = self.through_glass(o, l[idx], r[idx])
@@ -241,16 +245,18 @@ class DirectLighting:
         r2 = np.linalg.norm(to_l, axis=1)
         l2 = to_l / r2[:, None]
         I = img.source.intensity(-l2)
-        vis = self.transmittance(tr.offset_origins(m, l2, prim), l2, r2 - 2 * tr.epsilon)
+        d_m = tr.offset_distance(m, np.broadcast_to(img.plane_normal, m.shape), prim)
+        vis = self.transmittance(tr.offset_origins(m, l2, prim), l2, r2 - 2 * d_m)
         out[idx] = img.reflectance * I * cos[idx] / r[idx] ** 2 * vis * T1
         return out
 
     # -- per-element integration ------------------------------------------------------
     def element_flux(self, corners: np.ndarray, normal: np.ndarray, area: np.ndarray, light_index: int,
-                     sub_levels: int = 0):
+                     sub_levels: int = 0, tri=None):
         """Average direct illuminance (lx) of one light over triangles, both sides.
 
-        corners (M,3,3), normal (M,3), area (M,). Returns (E (M,2), refine_signal (M,) bool,
+        corners (M,3,3), normal (M,3), area (M,); tri (M,) the scene triangles they lie in,
+        when known (for the shadow rays' offsets). Returns (E (M,2), refine_signal (M,) bool,
         spread (M,)): E per side; refine_signal where the quadrature points disagree in
         visibility (a shadow edge crosses the element); spread = relative variation of the
         point values (gradient measure, 0 for a constant field).
@@ -267,7 +273,8 @@ class DirectLighting:
                 sub = np.einsum("cij,mjk->mcik", CHILD_WEIGHTS, sub).reshape(-1, 3, 3)
             per = 4 ** sub_levels
             Es, ps, sp = self.element_flux(sub, np.repeat(normal, per, axis=0),
-                                           np.repeat(area / per, per), light_index)
+                                           np.repeat(area / per, per), light_index,
+                                           tri=None if tri is None else np.repeat(tri, per))
             return ElementFlux(Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1),
                                sp.reshape(M, per).max(1))
         # side facing the light: plane equation at the first corner
@@ -282,8 +289,9 @@ class DirectLighting:
         # the quadrature points, plus corner and edge points for the edge test only: a
         # shadow that clips an element's corner or edge is missed by interior points alone
         corner_pts = np.einsum("qk,mkj->mqj", _CORNER_BARY, corners).reshape(-1, 3)
+        prim = None if tri is None else np.r_[np.repeat(tri, Q), np.repeat(tri, len(_CORNER_BARY))]
         allv = self.light_illuminance_at(light, np.r_[pts, corner_pts],
-                                         np.r_[nq, np.repeat(sn, len(_CORNER_BARY), axis=0)])
+                                         np.r_[nq, np.repeat(sn, len(_CORNER_BARY), axis=0)], prim)
         vals = allv[:M * Q].reshape(M, Q)
         cvis = allv[M * Q:].reshape(M, -1) > 0
         quad = np.einsum("mq,q->m", vals, QUAD_W)

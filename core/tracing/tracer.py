@@ -1,10 +1,21 @@
 """Ray queries over the scene's triangles: the only module that imports embreex.
 
 All queries are batched over NumPy arrays and split across threads (embreex releases the
-GIL inside its ray loop; the speed-up is in bench/README.md). Origins are offset along
-the geometric normal of the surface they leave, on the side the ray travels to, by a
-distance scaled to the scene size and the float32 precision Embree works in: no self-hits,
-no leaks through shared edges (Embree's triangle test is watertight).
+GIL inside its ray loop; the speed-up is in bench/README.md).
+
+Origins are offset along the geometric normal of the surface they leave, on the side the
+ray travels to, by a bound on the float32 error of that point and its triangle as Embree
+sees them (pbrt-v4's approach, Pharr, Jakob & Humphreys §6.8): per axis, the rounding of
+the point (|p|) and of the triangle's vertices (max |v|), times γ₇ = 7ε/(1 − 7ε),
+ε = 2⁻²⁴, projected on the normal, |n|·(|p| + max|v|), times OFFSET_SAFETY. The offset
+follows the point's own magnitude, never the scene's size: a 1 km site does not thicken
+the offsets of a room standing on it (the earlier 64 ε·(|bbox| + extent) + 1e-7·extent
+was 11 mm on a 1 km site, thicker than a 1 cm wall, and 1.1 mm on a 100 m one, thicker
+than a 1 mm gap: light leaked into closed boxes). An axis-aligned plane at z = 0 is exact
+in float32 and gets only the floor OFFSET_FLOOR_M. Gather hits are origin + t·direction
+projected on their triangle's float64 plane (float32 t errs by ε·t along the ray, float32
+barycentrics by ε × the triangle's size within it). Embree's triangle test is watertight (no leaks
+through shared edges).
 """
 
 from __future__ import annotations
@@ -20,6 +31,13 @@ from embreex import mesh_construction as _mesh
 from embreex import rtcore_scene as _rtc
 
 _MISS_T = 1e30
+
+#: γ₇ for float32 (pbrt-v4: γ_n = nε / (1 − nε), ε = 2⁻²⁴ the unit round-off)
+GAMMA7_F32 = 7 * 2.0 ** -24 / (1 - 7 * 2.0 ** -24)
+#: factor over the error bound (self-hit tests: no self-hits at 1/4 of it on 1 km triangles)
+OFFSET_SAFETY = 4.0
+#: smallest offset, m, for points on planes float32 represents exactly (z = 0)
+OFFSET_FLOOR_M = 1e-9
 
 
 def _n_threads() -> int:
@@ -66,10 +84,11 @@ class Tracer:
         tri = scene.triangle_vertices.astype(np.float32)
         self._embree = _rtc.EmbreeScene()
         _mesh.TriangleMesh(self._embree, tri)
-        # Offset: a few float32 ulps of the largest coordinate, plus a tiny fraction of the
-        # scene size. 10 m scene -> ~2e-5 m; far below any architectural detail.
-        scale = float(np.max(np.abs(scene.bbox))) + scene.extent
-        self.epsilon = 64.0 * np.finfo(np.float32).eps * scale + 1e-7 * scene.extent
+        #: per triangle and axis, the largest |vertex coordinate| (T, 3): its float32 error
+        self._tri_abs = np.abs(scene.triangle_vertices).max(axis=1)
+        #: the largest offset any point of this scene gets, m (a bound for paddings)
+        self.epsilon = OFFSET_SAFETY * GAMMA7_F32 * 2.0 * float(np.sum(np.abs(scene.bbox).max(0))) \
+            + OFFSET_FLOOR_M
         self.threads = threads or _n_threads()
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._rays = [0]
@@ -116,15 +135,30 @@ class Tracer:
             return {key: np.concatenate([p[key] for p in parts]) for key in ("primID", "tfar", "u", "v")}
         return np.concatenate(parts)
 
+    def offset_distance(self, points, normals, prim=None) -> np.ndarray:
+        """Offset (m) that lifts points (N, 3) clear of their surface along unit `normals`
+        (N, 3): the float32 error bound of the point and, when the scene triangles `prim`
+        (N,) it lies on are known, of their vertices (module docstring), (N,)."""
+        a = np.abs(points)
+        if prim is not None:
+            a = a + self._tri_abs[prim]
+        return OFFSET_SAFETY * GAMMA7_F32 * np.einsum("ij,ij->i", np.abs(normals), a) + OFFSET_FLOOR_M
+
+    def lift(self, points, normals, prim=None) -> np.ndarray:
+        """Points moved by `offset_distance` along their (unit) `normals`, (N, 3)."""
+        points = np.asarray(points, dtype=np.float64)
+        return points + self.offset_distance(points, normals, prim)[:, None] * normals
+
     def offset_origins(self, points, directions, prim=None, normals=None):
         """Move points off their surface along ±normal, to the side `directions` go to."""
+        points = np.asarray(points, dtype=np.float64)
         if normals is None:
             if prim is None:
-                return np.asarray(points, dtype=np.float64)
+                return points
             normals = self.normal[prim]
         s = np.sign(np.einsum("ij,ij->i", directions, normals))
         s[s == 0] = 1.0
-        return points + (s * self.epsilon)[:, None] * normals
+        return points + (s * self.offset_distance(points, normals, prim))[:, None] * normals
 
     # -- queries ----------------------------------------------------------------------
     def intersect(self, origins, directions) -> Hits:

@@ -62,6 +62,7 @@ class RefinementSettings:
     min_edge_m: float | None = None   # default: 0.2 % of the scene extent
     max_elements: int = 400_000
     sky_visibility: bool = True       # refine where sky visibility changes (scenes with a sky)
+    specular_max_level: int = 6       # depth cap on triangles with no diffuse part
 
 
 def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = 1 << 15):
@@ -192,9 +193,13 @@ class IlluminationMap:
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
             centroid = corners.mean(1)
-            # purely specular or transparent triangles store no light: never split (their
-            # photon emission is weighted by each point's own light, photons.py)
-            can_split = (self.level_of(cand) < st.max_level) & (0.5 * longest >= min_edge) & diffuse[tri]
+            # purely specular or transparent triangles store no light: split only as far
+            # as their photon emission needs (its points are weighted by their own light,
+            # photons.py, so a coarse element emits exactly; the levels keep the weights'
+            # spread, hence the variance, bounded)
+            level = self.level_of(cand)
+            can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & \
+                (0.5 * longest >= min_edge)
             for k, light in enumerate(lights):
                 Ek, partial, spread = _chunked_element_flux(direct, corners, normal, area, k, tri)
                 last = np.flatnonzero(partial & ~can_split)

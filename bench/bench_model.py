@@ -1,0 +1,102 @@
+"""Model no more than a scene needs (issue 10 §2): time per phase against the accuracy it
+buys, on the mirror room and the interior of bench/scenes_bench.py.
+
+    .venv/bin/python bench/bench_model.py [--quick]
+
+For each scene and each refinement setting (size_to_distance 0.15 = the default, 0.3, 0.6)
+and photon count, one bake: the phases' wall times (result stats "timings": map, photons,
+gather), the map's element count, and the sensors' relative standard errors (median and
+worst) and their deviation from a reference bake (the default refinement at 8× the
+largest photon count). Writes bench/out/model_phases.json and bench/out/model_phases.png
+(time per phase, stacked, against the sensors' error). The machine is shared: times are
+noisy, compare them within one run.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import sys
+import time
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+sys.path.insert(0, os.path.join(HERE, ".."))
+sys.path.insert(0, HERE)
+
+from luxmap.core.forward.illumination_map import RefinementSettings  # noqa: E402
+from luxmap.core.simulation import Settings, simulate  # noqa: E402
+from scenes_bench import interior, mirror_room  # noqa: E402
+
+
+def bake(scene, photons, size_to_distance, seed=0):
+    t0 = time.perf_counter()
+    r = simulate(scene, Settings(photons=photons, scrambles=8, gather_rays=512, seed=seed,
+                                 refinement=RefinementSettings(size_to_distance=size_to_distance)))
+    return r, time.perf_counter() - t0
+
+
+def main():
+    quick = "--quick" in sys.argv
+    out_dir = os.path.join(HERE, "out")
+    os.makedirs(out_dir, exist_ok=True)
+    photon_counts = [1 << 16, 1 << 17] if quick else [1 << 16, 1 << 17, 1 << 18]
+    rows = []
+    for make in (mirror_room, interior):
+        sc = make()
+        ref, _ = bake(sc, 8 * photon_counts[-1], 0.15, seed=99)
+        E_ref = ref.sensor_illuminance_lx
+        lit = E_ref > 1e-3 * E_ref.max()                # sensors inside furniture read 0
+        for s2d in (0.15, 0.3, 0.6):
+            for ph in photon_counts:
+                r, wall = bake(sc, ph, s2d)
+                E, se = r.sensor_illuminance_lx[lit], r.sensor_stderr_lx[lit]
+                rel = se / E
+                dev = np.abs(E / E_ref[lit] - 1)
+                row = {"scene": sc.name, "triangles": int(sc.n_triangles), "size_to_distance": s2d,
+                       "photons": ph, "elements": int(r.stats["elements"]),
+                       "timings_s": {k: round(v, 3) for k, v in r.stats["timings"].items()},
+                       "wall_s": round(wall, 3),
+                       "rel_stderr_median": float(np.median(rel)), "rel_stderr_max": float(rel.max()),
+                       "dev_from_reference_median": float(np.median(dev)),
+                       "dev_from_reference_max": float(dev.max())}
+                rows.append(row)
+                t = row["timings_s"]
+                print(f"{sc.name:12s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
+                      f"map {t['map_s']:6.2f} s photons {t['photons_s']:6.2f} s gather {t['gather_s']:6.2f} s | "
+                      f"rel. error median {100 * row['rel_stderr_median']:.2f} % max {100 * row['rel_stderr_max']:.2f} % "
+                      f"| vs reference median {100 * row['dev_from_reference_median']:.2f} % "
+                      f"max {100 * row['dev_from_reference_max']:.2f} %", flush=True)
+    with open(os.path.join(out_dir, "model_phases.json"), "w", encoding="utf-8") as f:
+        json.dump({"note": "shared 2-core machine: times are noisy", "rows": rows}, f, indent=1)
+    try:
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+    except ImportError:
+        return
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.2))
+    for ax, name in zip(axes, sorted({r["scene"] for r in rows})):
+        sub = [r for r in rows if r["scene"] == name]
+        x = np.arange(len(sub))
+        bottom = np.zeros(len(sub))
+        for phase, colour in (("map_s", "#4477aa"), ("photons_s", "#ee6677"), ("gather_s", "#228833")):
+            v = np.array([r["timings_s"].get(phase, 0.0) for r in sub])
+            ax.bar(x, v, bottom=bottom, color=colour, label=phase[:-2])
+            bottom += v
+        ax2 = ax.twinx()
+        ax2.plot(x, [100 * r["rel_stderr_max"] for r in sub], "ko-", label="worst sensor's rel. error")
+        ax2.plot(x, [100 * r["dev_from_reference_max"] for r in sub], "k^--", label="worst deviation from reference")
+        ax2.set_ylabel("%")
+        ax.set_xticks(x, [f"{r['size_to_distance']}\n{r['photons'] >> 10}k" for r in sub], fontsize=7)
+        ax.set_ylabel("s")
+        ax.set_title(f"{name}: phase times vs sensor error (size/distance, photons)", fontsize=9)
+        ax.legend(loc="upper left", fontsize=7)
+        ax2.legend(loc="upper right", fontsize=7)
+    fig.tight_layout()
+    fig.savefig(os.path.join(out_dir, "model_phases.png"), dpi=110)
+
+
+if __name__ == "__main__":
+    main()

@@ -118,7 +118,8 @@ def interior_limit_points(tracer, imap, points, normals, probe: SurfaceProbe) ->
 
     A point exactly on a room's edge or corner lies on the adjacent wall's plane too: its
     shadow rays and half its gather rays would start inside that wall (they read 65-70 %
-    low). Points on a surface are moved toward the centroid of the scene triangle under
+    low). Points on a surface next to another surface (a ray from the moved point back
+    over the old one meets it) are moved toward the centroid of the scene triangle under
     them by δ = twice the largest offset a surface through them can have (tracer.py) +
     1 µm, which is inside the face, clear of the walls meeting its edges, and changes a
     smooth reading by ~δ·|∇E| (δ = 0.07 mm and ΔE/E = 2e-5 at the 10 m cube's far edges).
@@ -140,8 +141,14 @@ def interior_limit_points(tracer, imap, points, normals, probe: SurfaceProbe) ->
     mag = np.abs(p).max(1) + np.abs(tracer.scene.triangle_vertices[prim]).max((1, 2))
     delta = 2.0 * OFFSET_SAFETY * GAMMA7_F32 * mag + 1e-6
     step = np.minimum(delta, 0.5 * dist)
-    ok = dist > 0
-    out[on[ok]] += (step[ok] / dist[ok])[:, None] * to_c[ok]
+    ok = np.flatnonzero(dist > 0)
+    u = to_c[ok] / dist[ok, None]
+    moved = p[ok] + step[ok, None] * u
+    # only where a surface stands within the step (a wall on the edge): the ray from the
+    # moved point back over its own position meets it; elsewhere nothing changes
+    lifted = tracer.lift(moved, n[ok], prim[ok])
+    near = tracer.occluded(lifted, -u, 2.0 * step[ok])
+    out[on[ok[near]]] = moved[near]
     return out
 
 

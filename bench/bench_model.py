@@ -54,20 +54,24 @@ def main():
                 E, se = r.sensor_illuminance_lx[lit], r.sensor_stderr_lx[lit]
                 rel = se / E
                 dev = np.abs(E / E_ref[lit] - 1)
+                z = (E - E_ref[lit]) / np.hypot(se, ref.sensor_stderr_lx[lit])
                 row = {"scene": sc.name, "triangles": int(sc.n_triangles), "size_to_distance": s2d,
                        "photons": ph, "elements": int(r.stats["elements"]),
                        "timings_s": {k: round(v, 3) for k, v in r.stats["timings"].items()},
                        "wall_s": round(wall, 3),
                        "rel_stderr_median": float(np.median(rel)), "rel_stderr_max": float(rel.max()),
                        "dev_from_reference_median": float(np.median(dev)),
-                       "dev_from_reference_max": float(dev.max())}
+                       "dev_from_reference_max": float(dev.max()),
+                       "reference_rel_stderr_max": float(np.max(ref.sensor_stderr_lx[lit] / E_ref[lit])),
+                       "z_rms_vs_reference": float(np.sqrt(np.mean(z ** 2)))}
                 rows.append(row)
                 t = row["timings_s"]
                 print(f"{sc.name:12s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
                       f"map {t['map_s']:6.2f} s photons {t['photons_s']:6.2f} s gather {t['gather_s']:6.2f} s | "
                       f"rel. error median {100 * row['rel_stderr_median']:.2f} % max {100 * row['rel_stderr_max']:.2f} % "
                       f"| vs reference median {100 * row['dev_from_reference_median']:.2f} % "
-                      f"max {100 * row['dev_from_reference_max']:.2f} %", flush=True)
+                      f"max {100 * row['dev_from_reference_max']:.2f} % (z rms {row['z_rms_vs_reference']:.1f})",
+                      flush=True)
     with open(os.path.join(out_dir, "model_phases.json"), "w", encoding="utf-8") as f:
         json.dump({"note": "shared 2-core machine: times are noisy", "rows": rows}, f, indent=1)
     try:

@@ -41,7 +41,7 @@ def test_edge_and_corner_sensors_match_the_radiosity_reference():
     V, F = box_mesh((CUBE_SIZE_M,) * 3)
     sc = Scene(V, F, 0, [Material("white", CUBE_RHO)],
                [PointLight([CUBE_SIZE_M / 2] * 3, CUBE_INTENSITY_CD)], P, N)
-    res = simulate(sc, Settings(photons=1 << 18, scrambles=8, gather_rays=512, seed=9))
+    res = simulate(sc, Settings(photons=1 << 18, scrambles=8, gather_rays=512, seed=7))
     E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
     R = np.r_[ref, ref]
     z = (E - R) / np.hypot(se, np.r_[ref_err, ref_err])

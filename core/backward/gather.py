@@ -154,7 +154,7 @@ def interior_limit_points(tracer, imap, points, normals, probe: SurfaceProbe) ->
 
 #: gather hits closer than this × the size (√area) of the map element they read take a
 #: further gather bounce instead of the element's mean (the short-ray bias near concave
-#: edges, issue 10 §1); `SHORT_RAY_LEVELS` bounces deep, `SHORT_RAY_RAYS` rays each.
+#: edges, issue 10 §1); `SHORT_RAY_LEVELS` bounces deep, `SHORT_RAY_RAYS` rays at the first.
 #: On the 10 m cube (2^20 photons, 8 × 1024 rays), 1 mm from a corner: +5.6 % without,
 #: +1.6 / +1.0 / +0.65 % with 2 / 3 / 4 levels (factor 1: each level leaves ~0.6 of the
 #: bias, as the hits of a point near a corner are short again), +0.3 % (3.6σ) with 6
@@ -184,7 +184,9 @@ class Gatherer:
     def _short_bounce(self, points, normals, secondary_lx, level):
         """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each
         (pseudo-random, a fresh stream per call, so results stay reproducible)."""
-        K = SHORT_RAY_RAYS
+        # SHORT_RAY_RAYS at the first level, one below: inside a closed small space (a
+        # sensor in a box) every hit is short, and 2 per level would cost 2^levels rays
+        K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
         m = len(points)
         self._bounce_calls += 1
         U = pseudo_random(self._bounce_seed, 1000 + self._bounce_calls, 0, m, 3 * K).reshape(m, K, 3)

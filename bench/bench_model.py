@@ -3,8 +3,9 @@ buys, on the mirror room and the interior of bench/scenes_bench.py.
 
     .venv/bin/python bench/bench_model.py [--quick]
 
-For each scene and each refinement setting (size_to_distance 0.15 = the default, 0.3, 0.6)
-and photon count, one bake: the phases' wall times (result stats "timings": map, photons,
+For each scene, each refinement setting (detail "map" with size_to_distance 0.15 = the
+default and 0.6; detail "sensors": refined only as far as the sensors need) and photon
+count, one bake: the phases' wall times (result stats "timings": map, photons,
 gather), the map's element count, and the sensors' relative standard errors (median and
 worst) and their deviation from a reference bake (the default refinement at 8× the
 largest photon count). Writes bench/out/model_phases.json and bench/out/model_phases.png
@@ -30,9 +31,9 @@ from luxmap.core.simulation import Settings, simulate  # noqa: E402
 from scenes_bench import interior, mirror_room  # noqa: E402
 
 
-def bake(scene, photons, size_to_distance, seed=0):
+def bake(scene, photons, size_to_distance, seed=0, detail="map"):
     t0 = time.perf_counter()
-    r = simulate(scene, Settings(photons=photons, scrambles=8, gather_rays=512, seed=seed,
+    r = simulate(scene, Settings(photons=photons, scrambles=8, gather_rays=512, seed=seed, detail=detail,
                                  refinement=RefinementSettings(size_to_distance=size_to_distance)))
     return r, time.perf_counter() - t0
 
@@ -48,14 +49,15 @@ def main():
         ref, _ = bake(sc, 8 * photon_counts[-1], 0.15, seed=99)
         E_ref = ref.sensor_illuminance_lx
         lit = E_ref > 1e-3 * E_ref.max()                # sensors inside furniture read 0
-        for s2d in (0.15, 0.3, 0.6):
+        for detail, s2d in (("map", 0.15), ("map", 0.6), ("sensors", 0.15)):
             for ph in photon_counts:
-                r, wall = bake(sc, ph, s2d)
+                r, wall = bake(sc, ph, s2d, detail=detail)
                 E, se = r.sensor_illuminance_lx[lit], r.sensor_stderr_lx[lit]
                 rel = se / E
                 dev = np.abs(E / E_ref[lit] - 1)
                 z = (E - E_ref[lit]) / np.hypot(se, ref.sensor_stderr_lx[lit])
-                row = {"scene": sc.name, "triangles": int(sc.n_triangles), "size_to_distance": s2d,
+                row = {"scene": sc.name, "triangles": int(sc.n_triangles), "detail": detail,
+                       "size_to_distance": s2d,
                        "photons": ph, "elements": int(r.stats["elements"]),
                        "timings_s": {k: round(v, 3) for k, v in r.stats["timings"].items()},
                        "wall_s": round(wall, 3),
@@ -66,7 +68,7 @@ def main():
                        "z_rms_vs_reference": float(np.sqrt(np.mean(z ** 2)))}
                 rows.append(row)
                 t = row["timings_s"]
-                print(f"{sc.name:12s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
+                print(f"{sc.name:12s} {detail:7s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
                       f"map {t['map_s']:6.2f} s photons {t['photons_s']:6.2f} s gather {t['gather_s']:6.2f} s | "
                       f"rel. error median {100 * row['rel_stderr_median']:.2f} % max {100 * row['rel_stderr_max']:.2f} % "
                       f"| vs reference median {100 * row['dev_from_reference_median']:.2f} % "
@@ -93,9 +95,10 @@ def main():
         ax2.plot(x, [100 * r["rel_stderr_max"] for r in sub], "ko-", label="worst sensor's rel. error")
         ax2.plot(x, [100 * r["dev_from_reference_max"] for r in sub], "k^--", label="worst deviation from reference")
         ax2.set_ylabel("%")
-        ax.set_xticks(x, [f"{r['size_to_distance']}\n{r['photons'] >> 10}k" for r in sub], fontsize=7)
+        ax.set_xticks(x, [f"{r['detail']}\n{r['size_to_distance']}\n{r['photons'] >> 10}k" for r in sub],
+                      fontsize=6)
         ax.set_ylabel("s")
-        ax.set_title(f"{name}: phase times vs sensor error (size/distance, photons)", fontsize=9)
+        ax.set_title(f"{name}: phase times vs sensor error (detail, size/distance, photons)", fontsize=9)
         ax.legend(loc="upper left", fontsize=7)
         ax2.legend(loc="upper right", fontsize=7)
     fig.tight_layout()

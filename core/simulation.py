@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -19,7 +19,8 @@ import numpy as np
 from . import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
-from .backward.gather import SHORT_RAY_LEVELS, Gatherer, interior_limit_points, probe_surface, sees_no_room
+from .backward.gather import (SHORT_RAY_LEVELS, Gatherer, interior_limit_points, probe_surface,
+                              sees_no_room)
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
 from .sampling.sequences import SAMPLERS, randomisation_seeds
@@ -89,6 +90,11 @@ class Settings:
     mirror_images: bool = True         # planar mirrors as exact image sources (mirrors.py)
     lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
     refinement: RefinementSettings = field(default_factory=RefinementSettings)
+    #: 'map': refine the map for its own display (per-element direct light); 'sensors': only
+    #: as far as the sensor readings need (the gather reads direct light analytically, and
+    #: every photon is weighted by its emission point's light): no size / gradient
+    #: refinement, shadow and sky outlines down to 1 % of the extent (issue 10 §2)
+    detail: str = "map"
     photon: PhotonSettings = field(default_factory=PhotonSettings)
 
     def __post_init__(self):
@@ -115,6 +121,8 @@ class Settings:
             raise ValueError("gather_rays must be >= 0")
         if self.target_error is not None and not (0 < self.target_error < 1):
             raise ValueError("target_error is a relative error in (0, 1), e.g. 0.01")
+        if self.detail not in ("map", "sensors"):
+            raise ValueError(f"detail must be 'map' or 'sensors', got {self.detail!r}")
         if self.target_quantity not in ("sensors", "map"):
             raise ValueError("target_quantity must be 'sensors' or 'map'")
 
@@ -196,8 +204,17 @@ class Simulation:
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
         self.progress(0.0, "refining the illumination map for direct light")
-        self.imap = IlluminationMap(scene).build(self.direct, self.settings.refinement, cancel=self.check)
-        self.sources = photon_sources(scene, self.imap, self.direct)
+        refinement = self.settings.refinement
+        if self.settings.detail == "sensors":
+            # elements no longer than 10 % of the extent: the gather reads the photons'
+            # secondary light per element, and reads far coarser than that make every gather
+            # ray "short" (gather.py) and bounce again
+            refinement = replace(refinement, size_to_distance=math.inf, spread=math.inf,
+                                 min_edge_m=refinement.min_edge_m or 0.01 * scene.extent,
+                                 max_edge_m=refinement.max_edge_m or 0.1 * scene.extent)
+        self.imap = IlluminationMap(scene).build(self.direct, refinement, cancel=self.check)
+        self.sources = photon_sources(scene, self.imap, self.direct,
+                                      weight_all=self.settings.detail == "sensors")
         self.timings["map_s"] = time.perf_counter() - t0
         self.rays = {"direct_map": self.tracer.rays_traced}
         self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)

@@ -63,6 +63,7 @@ class RefinementSettings:
     max_elements: int = 400_000
     sky_visibility: bool = True       # refine where sky visibility changes (scenes with a sky)
     specular_max_level: int = 6       # depth cap on triangles with no diffuse part
+    max_edge_m: float | None = None   # split diffuse elements with a longer edge (None: no cap)
 
 
 def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = 1 << 15):
@@ -225,6 +226,8 @@ class IlluminationMap:
                 sky_edge = self._sky_partial(direct.tracer, corners, normal, tri, sky_dirs)
                 need |= sky_edge
                 partial_any |= sky_edge
+            if st.max_edge_m is not None:
+                need |= diffuse[tri] & (longest > st.max_edge_m)
             need &= can_split
             if self.n_nodes + 4 * need.sum() > st.max_elements * 4 // 3 + sc.n_triangles:
                 # over budget: refine the most needed (largest) first, keep the rest

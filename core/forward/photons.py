@@ -97,8 +97,12 @@ def environment_disk_radius(scene) -> float:
     return scene.bounding_radius * (1.0 + 1e-6) + 1e-6 * scene.extent
 
 
-def photon_sources(scene, imap, direct) -> PhotonSources:
+def photon_sources(scene, imap, direct, weight_all: bool = False) -> PhotonSources:
     """Pairs from the map's direct term: diffuse flux E·A·ρd and specular flux E·A·K.
+
+    weight_all: every pair's photons are weighted by their emission point's own direct
+    light E(x)/E (otherwise only those of elements a shadow edge crosses, and of mirror and
+    glass elements): the emission is then exact on any element, however coarse.
 
     K = specular + transmission·F(θ) (+ transmission·(1−F) for glass that is not clear,
     whose transmitted direct light shadow rays do not carry), F averaged over the element
@@ -168,6 +172,8 @@ def photon_sources(scene, imap, direct) -> PhotonSources:
     leaf = cat[1].astype(np.int64)
     partial = getattr(imap, "leaf_partial", None)
     partial = np.zeros(len(leaf), bool) if partial is None else (leaf >= 0) & partial[np.maximum(leaf, 0)]
+    if weight_all:
+        partial = leaf >= 0
     return PhotonSources(cat[0].astype(np.int64), leaf, cat[2].astype(np.int64),
                          cat[3].astype(np.int64), cat[4].astype(np.float64), lights,
                          cat[5].astype(np.float64), direct, partial)

@@ -1,5 +1,5 @@
 """Sensors on a room's edges and in its corners (issue 10 §1), against the radiosity
-reference of tests/reference/cube_edges.json (the diffuse cube of METHOD §5).
+reference of tests/reference/cube_edges.json (the diffuse cube of tests/scenes.py).
 
 Before: points exactly on an edge or in a corner read 65-70 % low (shadow rays and half
 the gather rays started inside the adjacent wall); 0.1 mm inside an edge +1.7 %, near a

@@ -246,7 +246,10 @@ class Gatherer:
                 E = self.direct.illuminance_at(pos[j], n_side[j], prim=prim[j]) + \
                     secondary_lx[leaf, side]
                 if short_levels > 0 and (self.caustic_lx is not None or not sc.has_specular):
-                    short = np.flatnonzero(t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf]))
+                    # not where no photon arrived (inside a closed box: bounces from hits at
+                    # its inner edges leaked ~0.1 lx through them)
+                    short = np.flatnonzero((t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf]))
+                                           & (secondary_lx[leaf, side] > 0))
                     if len(short):
                         jj = np.arange(len(pos))[j][short]
                         cau = 0.0 if self.caustic_lx is None else self.caustic_lx[leaf[short], side[short]]

@@ -9,6 +9,7 @@
     engine/       the LUXMAP render engine: live viewport and F12 images in cd/m² (one
                   module per seam: bake cache, cameras, viewport session, drawing, F12)
     errors.py     ExportError, the one error for the user (bpy-free)
+    faceids.py    the face ids that lead results back to the original faces (bpy-free)
     cli.py        `blender -b f.blend -c luxmap bake …` and `python -m luxmap.addon.cli f.blend bake …`
 
 Nothing is imported at module level: the package imports without Blender (the core tests,

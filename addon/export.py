@@ -36,12 +36,12 @@ import bpy
 from .. import core
 from ..core.scene.model import Material, Scene, SceneError
 from . import convert
+from .faceids import FACE_ID_ATTR, FaceIds  # noqa: F401  (FACE_ID_ATTR: export's name for it)
 from .errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
 from . import lights as lightconv
 from . import materials as matconv
 from . import sky as skymod
 
-FACE_ID_ATTR = "luxmap_face_id"
 GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES"}
 
 
@@ -90,13 +90,9 @@ class Export:
     timings: dict
 
 
-class FaceIdStamp:
-    """Context manager: stamps `luxmap_face_id` on editable meshes, removes it on exit."""
-
-    def __init__(self):
-        self.names: list[str] = []
-        self.starts = np.zeros(0, dtype=np.int64)
-        self.counts = np.zeros(0, dtype=np.int64)
+class FaceIdStamp(FaceIds):
+    """Context manager: stamps `luxmap_face_id` on editable meshes (faceids.py), removes it
+    on exit."""
 
     def __enter__(self):
         try:
@@ -106,28 +102,20 @@ class FaceIdStamp:
             raise
 
     def _stamp(self):
-        names, starts, counts = [], [], []
-        self.names = names                    # so that a failure half-way still cleans up
-        offset = 0
         for me in bpy.data.meshes:
             n = len(me.polygons)
             if (n == 0 or me.users == 0 or me.library is not None or not me.is_editable
                     or me.is_editmode):
                 continue
-            if offset + n + 1 >= 2 ** 31 - 1:
+            ids = self.add(me.name, n)        # named first: a failure half-way still cleans up
+            if ids is None:
                 break                                   # the rest goes to generated meshes
             old = me.attributes.get(FACE_ID_ATTR)
             if old is not None:
                 me.attributes.remove(old)
-            names.append(me.name)
             attr = me.attributes.new(FACE_ID_ATTR, "INT", "FACE")
-            attr.data.foreach_set("value", np.arange(offset + 1, offset + n + 1, dtype=np.int32))
+            attr.data.foreach_set("value", ids)
             me.update_tag()
-            starts.append(offset)
-            counts.append(n)
-            offset += n
-        self.starts = np.asarray(starts, dtype=np.int64)
-        self.counts = np.asarray(counts, dtype=np.int64)
         return self
 
     def __exit__(self, *exc):
@@ -139,19 +127,6 @@ class FaceIdStamp:
                     me.attributes.remove(attr)
                 me.update_tag()
         return False
-
-    def decode(self, ids: np.ndarray):
-        """(mesh index, face index, valid) for stamped ids (0 or out of range: not valid)."""
-        g = ids.astype(np.int64) - 1
-        k = np.searchsorted(self.starts, g, side="right") - 1
-        valid = (g >= 0) & (k >= 0)
-        kk = np.where(valid, k, 0)
-        face = g - (self.starts[kk] if len(self.starts) else 0)
-        if len(self.counts):
-            valid &= face < self.counts[kk]
-        else:
-            valid &= False
-        return kk, face, valid
 
 
 def _has_open_edges(tris) -> bool:
@@ -456,15 +431,6 @@ class Collected(NamedTuple):
     unit_scale: float       # metres per Blender unit
 
 
-class _NoStamp:
-    """An empty face-id stamp: no way back to the original faces. What the render engine
-    needs: stamping (writing attributes + re-evaluating) inside view_update would trigger
-    the next depsgraph update and, in F12, write to bpy.data from the render thread."""
-    names: list = []
-    starts = np.zeros(0, dtype=np.int64)
-    counts = np.zeros(0, dtype=np.int64)
-
-
 def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
     """Triangles, sensors, lights and materials of every instance of the evaluated
     depsgraph `dg` that renders, by export's rules (modifiers, instances, unit scale,
@@ -480,7 +446,7 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         render_hidden = _RenderVisibility(dg.scene)
     lights = LightCollector(unit)
     sensors = SensorCollector(unit, messages)
-    meshes = MeshCollector(unit, messages, stamp if stamp is not None else _NoStamp(), sensors)
+    meshes = MeshCollector(unit, messages, stamp if stamp is not None else FaceIds(), sensors)
     skipped_hidden = 0
     for inst in dg.object_instances:
         ob = inst.object

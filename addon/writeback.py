@@ -291,11 +291,7 @@ def recolor(scene) -> dict | None:
     if s.auto_range:
         vmin, vmax = falsecolor.auto_range(allv, scale)
     else:
-        vmin, vmax = float(s.range_min), float(s.range_max)
-        if scale == "log" and vmin <= 0:
-            vmin = vmax / 1e3 if vmax > 0 else 0.1
-        if not vmax > vmin:
-            vmax = vmin * 10.0 if vmin > 0 else 1.0
+        vmin, vmax = falsecolor.fixed_range(s.range_min, s.range_max, scale)
     for me in meshes:
         rgb = falsecolor.colorize(values[me.name], vmin, vmax, scale, s.cmap)
         totals = np.empty(len(me.polygons), dtype=np.int32)

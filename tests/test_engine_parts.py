@@ -18,6 +18,7 @@ from luxmap.addon.engine import cache as bake_cache
 from luxmap.addon.engine import cameras, display, passes, session
 from luxmap.addon.engine import settings as engine_settings
 from luxmap.addon.errors import ExportError
+from luxmap.addon.faceids import MAX_FACE_ID, FaceIds
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.render import RenderSettings
 from luxmap.core.simulation import Cancelled, Settings
@@ -34,7 +35,8 @@ def test_the_bpy_free_parts_import_without_blender():
             "import importlib\n"
             f"for m in {BPY_FREE!r}:\n"
             "    importlib.import_module('luxmap.addon.engine.' + m)\n"
-            "import luxmap.addon.engine, luxmap.addon.errors, luxmap.addon.convert\n")
+            "import luxmap.addon.engine, luxmap.addon.errors, luxmap.addon.convert\n"
+            "import luxmap.addon.faceids\n")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
 
 
@@ -292,6 +294,17 @@ def test_display_modes_and_their_units():
     np.testing.assert_allclose(img.rgba[0, 1, :3], display.srgb_to_linear([0.5] * 3), rtol=1e-6)
 
 
+
+def test_a_typed_range_is_made_drawable():
+    assert falsecolor.fixed_range(10.0, 1000.0, "log") == (10.0, 1000.0)
+    assert falsecolor.fixed_range(0.0, 500.0, "log") == (0.5, 500.0)      # log needs vmin > 0
+    assert falsecolor.fixed_range(0.0, 0.0, "log") == (0.1, 1.0)
+    assert falsecolor.fixed_range(0.0, 0.0, "linear") == (0.0, 1.0)
+    assert falsecolor.fixed_range(50.0, 20.0, "linear") == (50.0, 500.0)
+    ds = display.DisplaySettings(mode="FALSE_COLOR", auto_range=False, range_min=0.0,
+                                 range_max=500.0)
+    assert display.value_range(np.ones(3), ds) == (0.5, 500.0)
+
 class FakePass:
     def __init__(self, channels, W, H):
         self.shape = (H, W, channels) if channels > 1 else (H, W)
@@ -324,3 +337,20 @@ def test_a_round_fills_every_pass_bottom_up():
     want = display.display_image(L, E, display.DisplaySettings()).rgba
     np.testing.assert_allclose(got["Combined"], want, rtol=1e-6)
     assert got["Illuminance"][0, 0] == 0 and got["Error"][1, 2] == 0
+
+
+# ---------------------------------------------------------------------------------------
+# Face ids (the way back from evaluated triangles to original faces)
+# ---------------------------------------------------------------------------------------
+def test_face_ids_decode_to_their_mesh_and_face():
+    f = FaceIds()
+    np.testing.assert_array_equal(f.add("A", 3), [1, 2, 3])
+    np.testing.assert_array_equal(f.add("B", 2), [4, 5])
+    k, face, valid = f.decode(np.array([0, 1, 3, 4, 5, 6, -2]))
+    np.testing.assert_array_equal(valid, [False, True, True, True, True, False, False])
+    np.testing.assert_array_equal(k[valid], [0, 0, 1, 1])
+    np.testing.assert_array_equal(face[valid], [0, 2, 0, 1])
+    # ids are int32: a mesh that would overflow gets none, and is not named
+    assert f.add("huge", MAX_FACE_ID) is None and f.names == ["A", "B"] and f.total == 5
+    # the engine's empty set: no way back
+    assert not FaceIds().decode(np.array([0, 1, 2]))[2].any()

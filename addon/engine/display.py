@@ -54,12 +54,7 @@ def auto_key(luminance) -> float:
 def value_range(values, ds: DisplaySettings) -> tuple[float, float]:
     if ds.auto_range:
         return falsecolor.auto_range(values, ds.scale)
-    vmin, vmax = ds.range_min, ds.range_max            # as writeback.recolor
-    if ds.scale == "log" and vmin <= 0:
-        vmin = vmax / 1e3 if vmax > 0 else 0.1
-    if not vmax > vmin:
-        vmax = vmin * 10.0 if vmin > 0 else 1.0
-    return vmin, vmax
+    return falsecolor.fixed_range(ds.range_min, ds.range_max, ds.scale)
 
 
 def display_image(luminance, illuminance, ds: DisplaySettings) -> DisplayImage:

@@ -169,6 +169,18 @@ def auto_range(values, scale: str = "log", low_pct: float = 1.0, high_pct: float
     return lo, hi
 
 
+
+def fixed_range(vmin: float, vmax: float, scale: str = "log") -> tuple[float, float]:
+    """A range the user typed, made drawable: on a log scale vmin > 0 (vmax / 1000, or 0.1
+    when vmax is not positive either), and vmax > vmin (10 × vmin, or 1)."""
+    _check(scale)
+    vmin, vmax = float(vmin), float(vmax)
+    if scale == "log" and vmin <= 0:
+        vmin = vmax / 1e3 if vmax > 0 else 0.1
+    if not vmax > vmin:
+        vmax = vmin * 10.0 if vmin > 0 else 1.0
+    return vmin, vmax
+
 def format_value(v: float) -> str:
     """Short label: 3 significant digits, plain between 0.001 and 99999, else like 1.5e+06."""
     if v == 0.0:

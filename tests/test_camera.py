@@ -113,7 +113,7 @@ def test_bad_input():
     with pytest.raises(ValueError):
         Camera(0, 10)
     with pytest.raises(ValueError):
-        Camera(10, 10, type="PANO")
+        Camera(10, 10, type="PANO", panorama_type="EQUIRECTANGULAR")
     with pytest.raises(ValueError):
         Camera(10, 10, sensor_fit="DIAGONAL")
     with pytest.raises(ValueError):

@@ -1,4 +1,5 @@
-"""Camera model matching Blender's: perspective (lens, sensor fit, shift) and orthographic.
+"""Camera model matching Blender's: perspective (lens, sensor fit, shift), orthographic, and
+fisheye panoramas for glare analysis.
 
 Conventions (as Blender, `BKE_camera_params_compute_viewplane`):
 - Camera space: the camera looks down its local −Z, +Y is up, +X right. `matrix_world` is
@@ -12,6 +13,13 @@ Conventions (as Blender, `BKE_camera_params_compute_viewplane`):
   TOP row (row-major NumPy image order, as written to files). Blender's render buffers run
   bottom-up: flip rows (`img[::-1]`) when filling them. Flat index = iy · W + ix.
 - A sample (sx, sy) ∈ [0, 1)² lies inside its pixel, sx to the right, sy downwards.
+- Fisheye ("PANO" with panorama_type FISHEYE_EQUISOLID or FISHEYE_EQUIDISTANT, field of
+  view `fisheye_fov_deg`, 180° for glare): the image circle is inscribed in the image's
+  shorter side, centred (shift is ignored). At normalised radius ρ ∈ [0, 1] (1 on the
+  circle) the angle from the view axis is θ = ρ·fov/2 (equidistant) or
+  θ = 2 asin(ρ sin(fov/4)) (equisolid, equal-area: dΩ/dA = 4 sin²(fov/4) per unit ρ²),
+  at azimuth atan2(y up, x right). Samples outside the circle take the rim's direction and
+  their pixels have zero solid angle (`pixel_solid_angle`, `inside_circle`).
 """
 
 from __future__ import annotations
@@ -22,7 +30,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 SENSOR_FITS = ("AUTO", "HORIZONTAL", "VERTICAL")
-CAMERA_TYPES = ("PERSP", "ORTHO")
+CAMERA_TYPES = ("PERSP", "ORTHO", "PANO")
+PANORAMA_TYPES = ("FISHEYE_EQUISOLID", "FISHEYE_EQUIDISTANT")
 
 
 @dataclass
@@ -54,6 +63,8 @@ class Camera:
     clip_start: float = 0.0
     pixel_aspect: tuple = (1.0, 1.0)
     matrix_world: np.ndarray = field(default_factory=lambda: np.eye(4))
+    panorama_type: str = "FISHEYE_EQUISOLID"
+    fisheye_fov_deg: float = 180.0
 
     def __post_init__(self):
         self.width, self.height = int(self.width), int(self.height)
@@ -61,8 +72,14 @@ class Camera:
             raise ValueError(f"image size must be at least 1×1, got {self.width}×{self.height}")
         self.type = str(self.type).upper()
         if self.type not in CAMERA_TYPES:
-            raise ValueError(f"camera type must be one of {CAMERA_TYPES} (panoramic cameras "
-                             f"are not supported), got {self.type!r}")
+            raise ValueError(f"camera type must be one of {CAMERA_TYPES}, got {self.type!r}")
+        self.panorama_type = str(self.panorama_type).upper()
+        if self.type == "PANO" and self.panorama_type not in PANORAMA_TYPES:
+            raise ValueError(f"panoramic cameras must be one of {PANORAMA_TYPES} (equirectangular "
+                             f"and mirror-ball panoramas are not supported), got {self.panorama_type!r}")
+        self.fisheye_fov_deg = float(self.fisheye_fov_deg)
+        if not 0.0 < self.fisheye_fov_deg <= 360.0:
+            raise ValueError(f"fisheye_fov_deg must be in (0, 360], got {self.fisheye_fov_deg!r}")
         self.sensor_fit = str(self.sensor_fit).upper()
         if self.sensor_fit not in SENSOR_FITS:
             raise ValueError(f"sensor_fit must be one of {SENSOR_FITS}, got {self.sensor_fit!r}")
@@ -127,6 +144,8 @@ class Camera:
     def projection_matrix(self, clip_end: float = 100.0, clip_start: float | None = None) -> np.ndarray:
         """OpenGL-style 4×4 projection (camera space → clip space), as Blender's
         `Camera.calc_matrix_camera` for the same resolution."""
+        if self.type == "PANO":
+            raise ValueError("a fisheye camera has no projection matrix")
         n = self.clip_start if clip_start is None else clip_start
         if self.type == "PERSP" and n <= 0.0:
             n = 0.1                                  # Blender's default clip_start
@@ -161,10 +180,47 @@ class Camera:
             return ix, iy
         raise ValueError(f"pixel_indices must be (N,) flat or (N, 2) (ix, iy), got shape {p.shape}")
 
+    # -- fisheye ---------------------------------------------------------------------------
+    def _fisheye_radius_px(self) -> float:
+        return 0.5 * min(self.width, self.height)
+
+    def _fisheye_theta(self, rho):
+        half = math.radians(self.fisheye_fov_deg) / 2
+        if self.panorama_type == "FISHEYE_EQUIDISTANT":
+            return rho * half
+        return 2.0 * np.arcsin(np.clip(rho * math.sin(half / 2), -1.0, 1.0))
+
+    def _fisheye_rho(self, theta):
+        half = math.radians(self.fisheye_fov_deg) / 2
+        if self.panorama_type == "FISHEYE_EQUIDISTANT":
+            return theta / half
+        return np.sin(theta / 2) / math.sin(half / 2)
+
+    def _fisheye_plane(self, xy):
+        """Normalised (x right, y up) image-circle coordinates of pixel positions (N, 2)."""
+        R = self._fisheye_radius_px()
+        return (xy[:, 0] - 0.5 * self.width) / R, (0.5 * self.height - xy[:, 1]) / R
+
+    def inside_circle(self) -> np.ndarray:
+        """(H, W) bool: pixel centres inside the fisheye image circle (all True otherwise)."""
+        if self.type != "PANO":
+            return np.ones((self.height, self.width), bool)
+        X, Y = np.meshgrid(np.arange(self.width) + 0.5, np.arange(self.height) + 0.5)
+        x, y = self._fisheye_plane(np.stack([X.ravel(), Y.ravel()], 1))
+        return (np.hypot(x, y) <= 1.0).reshape(self.height, self.width)
+
     def camera_rays(self, image_xy: np.ndarray):
         """Rays in camera space for image positions (N, 2) = (x, y) in pixels, x right from
         the left edge, y down from the top edge. Returns origins (N, 3), unit directions."""
         xy = np.asarray(image_xy, dtype=np.float64)
+        if self.type == "PANO":
+            x, y = self._fisheye_plane(xy)
+            rho = np.minimum(np.hypot(x, y), 1.0)
+            th = self._fisheye_theta(rho)
+            phi = np.arctan2(y, x)
+            st = np.sin(th)
+            d = np.stack([st * np.cos(phi), st * np.sin(phi), -np.cos(th)], axis=1)
+            return d * self.clip_start, d
         x0, x1, y0, y1 = self.viewplane()
         u = x0 + (x1 - x0) * (xy[:, 0] / self.width)
         v = y1 - (y1 - y0) * (xy[:, 1] / self.height)
@@ -206,6 +262,14 @@ class Camera:
         """Image position (N, 2) in pixels (x right, y down, as `camera_rays`) of world points,
         and a mask of those in front of the camera (perspective: z_cam < 0)."""
         p = np.einsum("ij,jk->ik", np.asarray(points, dtype=np.float64) - self._position, self._rotation)
+        if self.type == "PANO":
+            n = np.linalg.norm(p, axis=1)
+            th = np.arccos(np.clip(-p[:, 2] / np.maximum(n, 1e-300), -1.0, 1.0))
+            rho = self._fisheye_rho(th)
+            phi = np.arctan2(p[:, 1], p[:, 0])
+            R = self._fisheye_radius_px()
+            xy = np.stack([0.5 * self.width + R * rho * np.cos(phi), 0.5 * self.height - R * rho * np.sin(phi)], 1)
+            return xy, th <= math.radians(self.fisheye_fov_deg) / 2
         x0, x1, y0, y1 = self.viewplane()
         if self.type == "ORTHO":
             u, v = p[:, 0], p[:, 1]
@@ -218,9 +282,23 @@ class Camera:
         return xy, front
 
     def pixel_solid_angle(self) -> np.ndarray:
-        """Solid angle (sr) of each pixel, (H, W), perspective; computed at pixel centres."""
+        """Solid angle (sr) of each pixel, (H, W), perspective and fisheye; at pixel centres
+        (fisheye: sin θ dθ/dρ / ρ per unit ρ², 0 outside the image circle)."""
+        if self.type == "PANO":
+            R = self._fisheye_radius_px()
+            X, Y = np.meshgrid(np.arange(self.width) + 0.5, np.arange(self.height) + 0.5)
+            x, y = self._fisheye_plane(np.stack([X.ravel(), Y.ravel()], 1))
+            rho = np.hypot(x, y)
+            half = math.radians(self.fisheye_fov_deg) / 2
+            if self.panorama_type == "FISHEYE_EQUISOLID":
+                dens = np.full_like(rho, 4.0 * math.sin(half / 2) ** 2)
+            else:
+                th = rho * half
+                dens = np.where(rho > 1e-12, np.sin(th) * half / np.maximum(rho, 1e-300), half * half)
+            out = np.where(rho <= 1.0, dens / R ** 2, 0.0)
+            return out.reshape(self.height, self.width)
         if self.type != "PERSP":
-            raise ValueError("pixel solid angle is defined for perspective cameras")
+            raise ValueError("pixel solid angle is defined for perspective and fisheye cameras")
         x0, x1, y0, y1 = self.viewplane()
         du, dv = (x1 - x0) / self.width, (y1 - y0) / self.height
         u = x0 + du * (np.arange(self.width) + 0.5)
@@ -234,7 +312,8 @@ class Camera:
                 "sensor_height_mm": self.sensor_height_mm, "sensor_fit": self.sensor_fit,
                 "shift_x": self.shift_x, "shift_y": self.shift_y, "ortho_scale": self.ortho_scale,
                 "clip_start": self.clip_start, "pixel_aspect": list(self.pixel_aspect),
-                "matrix_world": self.matrix_world.tolist()}
+                "matrix_world": self.matrix_world.tolist(), "panorama_type": self.panorama_type,
+                "fisheye_fov_deg": self.fisheye_fov_deg}
 
     @classmethod
     def from_dict(cls, d: dict) -> "Camera":

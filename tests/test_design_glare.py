@@ -1,0 +1,109 @@
+"""Fisheye cameras and DGP: a synthetic sky with a known disc source (solid angle, position
+index, E_v in closed form) and a fisheye render of a uniform environment."""
+
+import math
+
+import numpy as np
+import pytest
+
+from luxmap.core import Material, Scene
+from luxmap.core.backward.camera import Camera, look_at, pixel_grid
+from luxmap.core.backward.render import Renderer
+from luxmap.core.design.glare import dgp, dgps, image_glare
+from luxmap.core.design.ugr import guth_position_index
+from luxmap.core.scene.environment import EnvironmentMap
+from luxmap.core.simulation import Settings, Simulation
+
+KINDS = ("FISHEYE_EQUISOLID", "FISHEYE_EQUIDISTANT")
+
+
+def fisheye(kind, n=201, eye=(0, 0, 1.2), target=(1, 0, 1.2)):
+    return Camera(n, n, type="PANO", panorama_type=kind, fisheye_fov_deg=180.0,
+                  matrix_world=look_at(eye, target))
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_fisheye_pixels_cover_the_hemisphere_and_invert(kind):
+    cam = fisheye(kind)
+    om = cam.pixel_solid_angle()
+    # the circle's rim pixels are counted by their centres: error ~ rim pixels / all
+    assert om.sum() == pytest.approx(2 * math.pi, rel=2 * math.pi * 100 / (math.pi * 100 ** 2))
+    idx = pixel_grid(cam.width, cam.height)
+    o, d = cam.generate_rays(np.full((len(idx), 2), 0.5), idx)
+    inside = cam.inside_circle().ravel()
+    xy, front = cam.world_to_image(o[inside] + d[inside])
+    centres = np.stack([idx % cam.width + 0.5, idx // cam.width + 0.5], 1)[inside]
+    assert front.all()
+    np.testing.assert_allclose(xy, centres, atol=1e-6)
+    # the centre pixel looks along the view, the right edge 90° to the right (−y here)
+    c = (cam.height // 2) * cam.width + cam.width // 2
+    np.testing.assert_allclose(d[c], [1, 0, 0], atol=1e-2)
+
+
+def sky_with_disc(cam, L_b, L_s, centre, alpha_deg, sub=4):
+    """The image of a uniform sky L_b with a disc of luminance L_s, angular radius alpha,
+    around unit direction `centre` (world), by sub × sub samples per pixel."""
+    H, W = cam.height, cam.width
+    s = (np.arange(sub) + 0.5) / sub
+    S = np.stack(np.meshgrid(s, s), -1).reshape(-1, 2)
+    idx = np.repeat(pixel_grid(W, H), len(S))
+    _, d = cam.generate_rays(np.tile(S, (W * H, 1)), idx)
+    inside = d @ centre > math.cos(math.radians(alpha_deg))
+    return np.where(inside, L_s, L_b).reshape(H * W, len(S)).mean(axis=1).reshape(H, W)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_dgp_of_a_disc_source_matches_the_closed_forms(kind):
+    cam = fisheye(kind, 601)
+    L_b, L_s, alpha, sigma0 = 200.0, 30000.0, 4.0, 20.0
+    s0 = math.radians(sigma0)
+    centre = np.array([math.cos(s0), 0.0, math.sin(s0)])          # 20° above the line of sight
+    img = sky_with_disc(cam, L_b, L_s, centre, alpha, sub=1)     # pixels wholly in or out
+    g = image_glare(img, cam, threshold_cdm2=2000.0)
+    a = math.radians(alpha)
+    # E_v: π L_b over the hemisphere, plus (L_s − L_b) π sin²α cos σ0 (a cap's projected solid angle)
+    Ev = math.pi * L_b + (L_s - L_b) * math.pi * math.sin(a) ** 2 * math.cos(s0)
+    omega = 2 * math.pi * (1 - math.cos(a))
+    # Σ L² ω / P² over the cap by an independent polar quadrature about its centre
+    na, nb = 200, 400
+    aa = (np.arange(na) + 0.5) / na * a
+    bb = (np.arange(nb) + 0.5) / nb * 2 * math.pi
+    A, B = np.meshgrid(aa, bb, indexing="ij")
+    e1, e2 = np.array([-math.sin(s0), 0, math.cos(s0)]), np.array([0, 1.0, 0])
+    D = (np.cos(A)[..., None] * centre + np.sin(A)[..., None] * (np.cos(B)[..., None] * e1
+                                                                + np.sin(B)[..., None] * e2))
+    sig = np.degrees(np.arccos(D[..., 0]))
+    tau = np.degrees(np.arctan2(np.abs(D[..., 1]), np.abs(D[..., 2])))
+    term = float(np.sum(L_s ** 2 * np.sin(A) * (a / na) * (2 * math.pi / nb) / guth_position_index(sig, tau) ** 2))
+    # pixel centres decide in or out: at most half the disc's rim pixels are miscounted
+    pix = float(np.median(cam.pixel_solid_angle()[cam.inside_circle()]))
+    edge = 0.5 * (2 * math.pi * a / math.sqrt(pix)) / (omega / pix)
+    assert g.source_solid_angle_sr == pytest.approx(omega, rel=edge)
+    disc = (L_s - L_b) * math.pi * math.sin(a) ** 2 * math.cos(s0)
+    assert g.vertical_lx == pytest.approx(Ev, rel=edge * disc / Ev + 0.002)
+    assert g.source_term == pytest.approx(term, rel=edge)
+    # DGP: the source term's error through the logarithm
+    x = term / Ev ** 1.87
+    assert g.dgp == pytest.approx(dgp(Ev, term), abs=9.18e-2 * x / (1 + x) * 2 * edge / math.log(10) + 5.87e-5 * Ev * edge)
+    assert g.dgps == pytest.approx(6.22e-5 * g.vertical_lx + 0.184)
+    # by hand: DGP grows with the source and is the formula's at the reference numbers
+    assert dgp(Ev, 0.0) == pytest.approx(5.87e-5 * Ev + 0.16)
+    assert dgps(1000.0) == pytest.approx(0.2462)
+
+
+def test_a_fisheye_render_of_a_uniform_sky_has_pi_l_at_the_eye():
+    tri = np.array([[-5.0, -1, 0], [-5, 1, 0], [-5, 0, 2]])          # behind the eye, unseen
+    env = EnvironmentMap(np.full((1, 2), 300.0))
+    sc = Scene(tri, [[0, 1, 2]], 0, [Material("black", 0.0)], environment=env)
+    sim = Simulation(sc, Settings(photons=256, scrambles=2))
+    res = sim.run()
+    r = Renderer.from_simulation(sim, res, environment=env)
+    cam = fisheye("FISHEYE_EQUISOLID", 61)
+    idx = pixel_grid(cam.width, cam.height)
+    L, _ = r.evaluate(cam, np.full((len(idx), 2), 0.5), idx, variant="map")
+    g = image_glare(L.reshape(cam.height, cam.width), cam)
+    om = cam.pixel_solid_angle()
+    cos = np.clip(-cam.camera_rays(np.stack([idx % 61 + 0.5, idx // 61 + 0.5], 1))[1][:, 2], 0, 1)
+    assert g.vertical_lx == pytest.approx(300.0 * math.pi, rel=0.01)      # midpoint rule over 61²
+    assert g.vertical_lx == pytest.approx(300.0 * float(np.sum(om.ravel() * cos)), rel=1e-9)
+    assert g.source_pixels == 0

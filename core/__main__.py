@@ -102,6 +102,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="trace only photons START..STOP-1 of every randomisation and write them "
                         "with --part (a split run; merge the parts with `merge`)")
     r.add_argument("--part", help="where --photon-range writes its tallies (.npz)")
+    r.add_argument("--design", help="a design file (JSON, docs/lighting-design.md): check its rooms "
+                                    "against EN 12464-1 and CIE 117 in the same bake")
+    r.add_argument("--report", help="with --design: write the report to hand in here (PDF)")
+    r.add_argument("--design-out", help="with --design: write the checks here (JSON)")
     m = sub.add_parser("merge", help="combine the parts of a split run into one result")
     m.add_argument("scene", help="the scene file the parts were traced from")
     m.add_argument("parts", nargs="+", help="part files written by run --photon-range --part")
@@ -159,8 +163,45 @@ def run(args) -> int:
         daylight_reference_lx(scene.environment)     # bad input before anything is baked
     if args.photon_range:
         return run_part(args, scene, settings)
+    if args.design or args.report or args.design_out:
+        return run_design(args, scene, settings)
     res = simulate(scene, settings, progress=_progress_printer(args.quiet))
     return report(args, scene, settings, res)
+
+
+def run_design(args, scene, settings) -> int:
+    """--design: one bake with the design's sensors; its checks, JSON and PDF report."""
+    from .design.project import design_from_dict, evaluate, luminous_areas_from_scene_file
+    if not args.design:
+        raise ValueError("--report and --design-out need --design DESIGN.json")
+    with open(args.design, encoding="utf-8") as f:
+        try:
+            design = design_from_dict(json.load(f))
+        except json.JSONDecodeError as exc:
+            raise ValueError(f"{args.design}: not valid JSON ({exc})") from None
+    for name, area in luminous_areas_from_scene_file(args.scene, scene).items():
+        design.luminaires.setdefault(name, area)
+    dr = evaluate(scene, design, settings, progress=_progress_printer(args.quiet))
+    for a in dr.areas:
+        s = a.stats
+        print(f"{a.area.name} ({a.area.kind}): Em {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx, "
+              f"U0 {s.u0:.2f}; required {a.required_lx} lx / {a.required_u0}: "
+              f"{'-' if a.passed is None else ('PASS' if a.passed else 'FAIL')}")
+    for g in dr.glare:
+        print(f"UGR at {g['observer']}: {g.get('ugr')}")
+    for e in dr.errors:
+        print(f"problem: {e}")
+    if args.design_out:
+        with open(args.design_out, "w", encoding="utf-8") as f:
+            json.dump(dr.to_dict(), f, indent=1)
+    if args.report:
+        from .design.report import write_report
+        try:
+            pages = write_report(args.report, dr, args.scene)
+        except RuntimeError as exc:
+            raise ValueError(str(exc)) from None
+        print(f"report: {len(pages)} pages written to {args.report}")
+    return 0
 
 
 def run_part(args, scene, settings) -> int:

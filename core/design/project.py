@@ -178,6 +178,37 @@ def design_from_dict(d: dict) -> Design:
     return des
 
 
+def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
+    """{light name: LuminousArea} for the scene file's "ies" / "ldt" lights, from their
+    photometry: EULUMDAT's luminous area (length, width, the mean C-plane height), IES's
+    luminous opening (negative = round: its diameter, as a square of equal area)."""
+    import json
+    import os
+    from ..scene.photometry import read_photometry
+    with open(path, encoding="utf-8") as f:
+        data = json.load(f)
+    base = os.path.dirname(os.path.abspath(path))
+    out = {}
+    for d, light in zip(data.get("lights") or [], scene.lights):
+        if d.get("type") not in ("ies", "ldt"):
+            continue
+        ph = read_photometry(os.path.join(base, os.path.expanduser(d["file"])), d["type"])
+        md = ph.metadata or {}
+        if "luminous_area_length_m" in md:
+            length, width = md["luminous_area_length_m"], md["luminous_area_width_m"]
+            heights = [h for h in md.get("luminous_area_heights_m", []) if h > 0]
+            height = float(np.mean(heights)) if heights else 0.0
+            if width == 0 and length > 0:          # round: the diameter in "length"
+                length = width = length * math.sqrt(math.pi) / 2
+        else:
+            length, width, height = abs(ph.length_m), abs(ph.width_m), abs(ph.height_m)
+            if ph.length_m < 0 or ph.width_m < 0:
+                length = width = max(length, width) * math.sqrt(math.pi) / 2
+        if length > 0 and width > 0:
+            out[light.name] = LuminousArea(float(length), float(width), float(height))
+    return out
+
+
 # -- results -----------------------------------------------------------------------------
 
 @dataclass

@@ -1,0 +1,260 @@
+"""The design report: a PDF to hand in, drawn with matplotlib's PDF backend.
+
+Pages: (1) project, scene, settings, version, the overall verdict and every input problem;
+(2) the luminaires — one row per photometric type with its count and a polar curve
+(C0–C180 and C90–C270 planes of its intensity table); (3…) one page per calculation area:
+its plan view in false colour (maintained illuminance, the project's turbo map from
+output/falsecolor.py) with iso-lux lines and a legend, and Ē_m ± standard error, E_min,
+U0, the requirement and PASS / FAIL; (last) cylindrical illuminance and modelling, walls
+and ceiling, UGR per observer.
+
+matplotlib is an optional extra (`pip install luxmap[report]`): it is imported when a
+report is written, never at import time, and a missing matplotlib is one clear sentence.
+"""
+
+from __future__ import annotations
+
+import datetime
+import math
+
+import numpy as np
+
+from .. import __version__
+from ..output.falsecolor import cmap_rgb
+
+PAGE = (8.27, 11.69)            # A4 portrait, inches
+
+
+def _matplotlib():
+    try:
+        from matplotlib.backends.backend_pdf import PdfPages
+        from matplotlib.colors import ListedColormap
+        from matplotlib.figure import Figure
+    except ImportError:
+        raise RuntimeError("writing a report needs matplotlib (pip install 'luxmap[report]' or "
+                           "matplotlib==3.11.2)") from None
+    return PdfPages, Figure, ListedColormap
+
+
+def _verdict(passed):
+    return "—" if passed is None else ("PASS" if passed else "FAIL")
+
+
+def _fmt(v, digits=0, unit=""):
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return "—"
+    return f"{v:.{digits}f}{unit}"
+
+
+def _text_page(Figure, title, lines):
+    fig = Figure(figsize=PAGE)
+    fig.text(0.08, 0.95, title, fontsize=16, weight="bold", va="top")
+    y = 0.91
+    for ln in lines:
+        size = 9
+        if isinstance(ln, tuple):
+            ln, size = ln
+        for part in _wrap(ln, 100 if size <= 9 else 80):
+            fig.text(0.08, y, part, fontsize=size, va="top", family="DejaVu Sans")
+            y -= 0.018 * size / 9
+        if y < 0.05:
+            break
+    return fig
+
+
+def _wrap(s, width):
+    out, cur = [], ""
+    for w in str(s).split(" "):
+        if len(cur) + len(w) + 1 > width and cur:
+            out.append(cur)
+            cur = "    " + w
+        else:
+            cur = f"{cur} {w}" if cur else w
+    out.append(cur)
+    return out
+
+
+def luminaire_types(lights):
+    """Group positional lights by identical photometry: [(name, count, light)]."""
+    groups = {}
+    for lt in lights:
+        if not getattr(lt, "at_position", False) or getattr(lt, "is_image", False):
+            continue
+        if hasattr(lt, "theta_deg"):
+            key = ("tab", lt.theta_deg.tobytes(), lt.phi_deg.tobytes(), lt.intensity_cd.tobytes())
+        else:
+            key = (lt.kind, getattr(lt, "intensity_cd", 0.0))
+        if key in groups:
+            groups[key][1] += 1
+        else:
+            groups[key] = [lt.name.split("[")[0] or lt.kind, 1, lt]
+    return [tuple(g) for g in groups.values()]
+
+
+def _polar(ax, light):
+    """C0–C180 and C90–C270 curves (cd) of a light, γ from the nadir."""
+    g = np.radians(np.linspace(0, 180, 181))
+    axis = getattr(light, "axis", np.array([0.0, 0.0, -1.0]))
+    ref = getattr(light, "reference", np.array([1.0, 0.0, 0.0]))
+    z = axis / np.linalg.norm(axis)
+    x = ref - np.dot(ref, z) * z
+    x /= np.linalg.norm(x)
+    y = np.cross(z, x)
+    for c, style, label in ((0.0, "-", "C0–C180"), (90.0, "--", "C90–C270")):
+        cr = math.radians(c)
+        h = math.cos(cr) * x + math.sin(cr) * y
+        d1 = np.cos(g)[:, None] * z + np.sin(g)[:, None] * h
+        d2 = np.cos(g)[:, None] * z - np.sin(g)[:, None] * h
+        I1, I2 = light.intensity(d1), light.intensity(d2)
+        ax.plot(np.concatenate([g, -g[::-1]]) + math.pi, np.concatenate([I1, I2[::-1]]), style, label=label)
+    ax.set_theta_zero_location("N")
+    ax.set_xticks(np.radians([0, 45, 90, 135, 180, 225, 270, 315]))
+    ax.set_xticklabels(["180°", "135°", "90°", "45°", "0°", "45°", "90°", "135°"], fontsize=6)
+    ax.tick_params(labelsize=6)
+    ax.legend(fontsize=6, loc="lower right", bbox_to_anchor=(1.25, -0.1))
+
+
+def _plan(fig, ax, area_result, mf, cmap):
+    a = area_result.area
+    nu, nv = a.grid_shape
+    grid = np.full(nu * nv, np.nan)
+    grid[a.index] = mf * area_result.E_lx
+    grid = grid.reshape(nu, nv).T                     # rows v, columns u
+    lo, hi = a.lo, a.hi
+    vmin = float(np.nanmin(grid))
+    vmax = float(np.nanmax(grid))
+    if vmax <= vmin:
+        vmax = vmin + 1.0
+    im = ax.imshow(grid, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), cmap=cmap, vmin=vmin,
+                   vmax=vmax, interpolation="nearest", aspect="equal")
+    if nu >= 2 and nv >= 2:
+        uu = lo[0] + (np.arange(nu) + 0.5) * a.cell[0]
+        vv = lo[1] + (np.arange(nv) + 0.5) * a.cell[1]
+        levels = np.linspace(vmin, vmax, 7)[1:-1]
+        try:
+            cs = ax.contour(uu, vv, np.ma.masked_invalid(grid), levels=levels, colors="k", linewidths=0.6)
+            ax.clabel(cs, fmt="%.0f", fontsize=6)
+        except (ValueError, TypeError):
+            pass
+    seg = a.region.segments
+    for s in seg:
+        ax.plot(s[:, 0], s[:, 1], color="0.3", linewidth=0.8)
+    cb = fig.colorbar(im, ax=ax, shrink=0.8)
+    cb.set_label("maintained illuminance E_m (lx)")
+    ax.set_xlabel("u (m)")
+    ax.set_ylabel("v (m)")
+
+
+def write_report(path: str, design_result, scene_file: str | None = None) -> list[str]:
+    """Write the PDF report of a `DesignResult` to `path`; returns the page titles."""
+    PdfPages, Figure, ListedColormap = _matplotlib()
+    cmap = ListedColormap(cmap_rgb(np.linspace(0, 1, 256), "turbo"), name="luxmap-turbo")
+    dr = design_result
+    des, res, sc = dr.design, dr.result, dr.scene
+    st = res.stats if res is not None else {}
+    titles = []
+    with PdfPages(path, metadata={"Title": f"{des.project} — lighting report", "Creator": f"luxmap {__version__}"}) as pdf:
+        # 1 -- project
+        lines = [(f"Overall: {_verdict(dr.passed if not dr.errors else False)}"
+                  + ("  (with input problems, below)" if dr.errors else ""), 12), "",
+                 f"Scene: {scene_file or sc.name} — {sc.n_triangles:,} triangles, "
+                 f"{len(sc.lights)} light sources, extent {sc.extent:.1f} m",
+                 f"Maintenance factor MF = {des.maintenance_factor:.3f} "
+                 f"({', '.join(f'{k} {v}' for k, v in des.maintenance.items())})",
+                 f"Bake: {st.get('photons', 0):,} photons in {st.get('randomisations', 0)} randomisations, "
+                 f"seed {res.settings.seed if res else '—'}, {res.settings.gather_rays if res else '—'} gather rays "
+                 f"per sensor and randomisation, sampler {res.settings.sampler if res else '—'}",
+                 f"Error bars: standard errors over the randomisations (±); time "
+                 f"{st.get('timings', {}).get('total_s', 0.0):.1f} s",
+                 f"luxmap {__version__}, {datetime.date.today().isoformat()}", ""]
+        for room, act in dr.activities.items():
+            lines.append(f"Room {room}: {act.title} — Ē_m ≥ {act.em_lx:.0f} lx, U0 ≥ {act.u0:.2f}, "
+                         f"UGR_L ≤ {act.ugr_l:g}, Ra ≥ {act.ra}"
+                         + (f", Ē_z ≥ {act.ez_lx:.0f} lx" if act.ez_lx else ""))
+        lines += ["", ("Summary", 11)]
+        for a in dr.areas:
+            lines.append(f"{a.area.name} ({a.area.kind}): Ē_m {_fmt(a.stats.maintained_lx)} lx, U0 "
+                         f"{_fmt(a.stats.u0, 2)} — required {_fmt(a.required_lx)} lx / {_fmt(a.required_u0, 2)}: "
+                         f"{_verdict(a.passed)}")
+        for g in dr.glare:
+            lines.append(f"UGR at {g['observer']}: {_fmt(g.get('ugr'), 1)} (limit {_fmt(g.get('ugr_limit'))}): "
+                         f"{_verdict(g.get('passed'))}")
+        if dr.errors:
+            lines += ["", ("Input problems (the rest of the report is complete)", 11)]
+            lines += [f"• {e}" for e in dr.errors]
+        warn = st.get("warnings", [])
+        if warn:
+            lines += ["", ("Bake warnings", 11)] + [f"• {w}" for w in warn[:12]]
+        fig = _text_page(Figure, f"{des.project}: lighting report", lines)
+        pdf.savefig(fig)
+        titles.append("project")
+
+        # 2 -- luminaires
+        types = luminaire_types(sc.lights)
+        fig = Figure(figsize=PAGE)
+        fig.text(0.08, 0.95, "Luminaires", fontsize=16, weight="bold", va="top")
+        for k, (name, count, lt) in enumerate(types[:6]):
+            row, col = divmod(k, 2)
+            ax = fig.add_axes([0.1 + 0.45 * col, 0.66 - 0.3 * row, 0.3, 0.22], projection="polar")
+            _polar(ax, lt)
+            la = des.luminaires.get(lt.name)
+            area = f", luminous {la.length_m:.2f} × {la.width_m:.2f} m" if la else ""
+            ax.set_title(f"{name} × {count}\n{lt.flux_lm:.0f} lm, peak "
+                         f"{float(np.max(getattr(lt, 'intensity_cd', 0.0))):.0f} cd{area}", fontsize=8)
+        if not types:
+            fig.text(0.08, 0.88, "No luminaires with an intensity distribution in the scene.", fontsize=10)
+        if len(types) > 6:
+            fig.text(0.08, 0.04, f"… and {len(types) - 6} more types", fontsize=8)
+        pdf.savefig(fig)
+        titles.append("luminaires")
+
+        # 3.. -- areas
+        for a in dr.areas:
+            fig = Figure(figsize=PAGE)
+            fig.text(0.08, 0.95, f"{a.room}: {a.area.name}", fontsize=14, weight="bold", va="top")
+            fig.text(0.08, 0.915, f"{a.area.kind} area, {a.area.n_points} points "
+                     f"({a.area.cell[0]:.2f} × {a.area.cell[1]:.2f} m cells), {a.area.height_m:.2f} m above its "
+                     "plane", fontsize=9, va="top")
+            ax = fig.add_axes([0.1, 0.38, 0.75, 0.5])
+            _plan(fig, ax, a, des.maintenance_factor, cmap)
+            s = a.stats
+            rows = [f"Ē_m = {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx   (Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
+                    f"E_min = {des.maintenance_factor * s.min_lx:.1f} lx, E_max = {des.maintenance_factor * s.max_lx:.1f} lx (maintained)",
+                    f"U0 = {s.u0:.3f} ± {s.u0_stderr:.3f}",
+                    f"Requirement: Ē_m ≥ {_fmt(a.required_lx)} lx, U0 ≥ {_fmt(a.required_u0, 2)}",
+                    f"Result: {_verdict(a.passed)}"] + [f"Note: {n}" for n in a.area.notes + a.notes]
+            for j, r in enumerate(rows):
+                fig.text(0.1, 0.31 - 0.025 * j, r, fontsize=10 if j < 4 else 12,
+                         weight="bold" if j == 4 else "normal",
+                         color=("green" if a.passed else "red") if j == 4 and a.passed is not None else "black")
+            pdf.savefig(fig)
+            titles.append(a.area.name)
+
+        # last -- cylindrical, surfaces, glare
+        lines = [("Cylindrical illuminance and modelling", 11)]
+        for c in dr.cylindrical:
+            lines.append(f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = {c['maintained_cylindrical_lx']:.1f} ± "
+                         f"{c['maintained_cylindrical_stderr_lx']:.1f} lx, U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
+                         f"{c['modelling_mean']:.2f} ({c['modelling_min']:.2f} … {c['modelling_max']:.2f}); required "
+                         f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}")
+        lines += ["", ("Room surfaces", 11)]
+        for s in dr.surfaces:
+            lines.append(f"{s['room']} {s['surface']}: Ē_m = {s['maintained_lx']:.1f} ± {s['maintained_stderr_lx']:.1f} lx, "
+                         f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
+                         f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}")
+        lines += ["", ("Discomfort glare (CIE 117 UGR)", 11)]
+        for g in dr.glare:
+            if g.get("error"):
+                lines.append(f"{g['observer']}: not computed — {g['error']}")
+                continue
+            lines.append(f"{g['observer']} at {np.round(g['position'], 2).tolist()} looking "
+                         f"{np.round(g['view'], 2).tolist()}: UGR {_fmt(g.get('ugr'), 1)} (limit "
+                         f"{_fmt(g.get('ugr_limit'))}), {g['sources']} luminaires in view, E_ind "
+                         f"{g['indirect_vertical_lx']:.1f} ± {g['indirect_vertical_stderr_lx']:.1f} lx: "
+                         f"{_verdict(g.get('passed'))}")
+        if not dr.glare:
+            lines.append("No observers given.")
+        fig = _text_page(Figure, "Cylindrical illuminance, surfaces, glare", lines)
+        pdf.savefig(fig)
+        titles.append("glare")
+    return titles

@@ -13,6 +13,7 @@ from bpy_extras.io_utils import ExportHelper
 from . import bake as bakemod
 from . import writeback
 from .export import ExportError
+from .properties import ACTIVITY_ITEMS
 from .writeback import WritebackError
 
 
@@ -296,8 +297,90 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _grid_object(context, area, name, kind, activity, height):
+    """A calculation-surface mesh with one quad per grid point of a core CalculationArea."""
+    import numpy as np
+    du, dv = area.cell
+    corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]) * [du, dv]
+    xy = (area.xy[:, None, :] + corners[None]).reshape(-1, 2)
+    verts = area.region.to_world(xy, area.height_m)
+    faces = np.arange(len(verts)).reshape(-1, 4)
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts.tolist(), [], faces.tolist())
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    ob.luxmap.calc_surface = True
+    ob.luxmap.area_kind = kind
+    ob.luxmap.activity = activity
+    ob.luxmap.workplane_m = height
+    ob.display_type = "SOLID"
+    context.collection.objects.link(ob)
+    return ob
+
+
+class LUXMAP_OT_add_area(bpy.types.Operator):
+    """Add EN 12464-1 calculation areas on the active mesh's selected faces (a floor or a desk
+    top): cell-centred grids by the standard's spacing rule at the workplane height"""
+    bl_idname = "luxmap.add_calc_area"
+    bl_label = "Add Calculation Area on Selected Faces"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: bpy.props.EnumProperty(
+        name="Area", default="TASK",
+        items=[("TASK", "Task Area + Bands", "The faces are the task area; its immediate "
+                "surrounding and background are added inside the room (the faces of the same "
+                "mesh in the same plane)"),
+               ("ROOM", "Room Working Plane", "The faces are the room's floor: one grid less the "
+                "wall band")])
+    height: FloatProperty(name="Workplane Height", default=0.8, min=0.0, subtype="DISTANCE",
+                          unit="LENGTH", description="Height above the selected faces")
+    wall_band: FloatProperty(name="Wall Band", default=0.5, min=0.0, subtype="DISTANCE", unit="LENGTH",
+                             description="Band along the walls left out of room and background grids")
+    activity: bpy.props.EnumProperty(name="Activity", items=ACTIVITY_ITEMS, default="office.writing")
+
+    def execute(self, context):
+        import numpy as np
+        from ..core.design.areas import AreaError, Region, band_areas, room_area, task_area
+        ob = context.active_object
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Select the floor (or desk) faces of a mesh: the active object is not a mesh")
+            return {"CANCELLED"}
+        if ob.mode == "EDIT":
+            ob.update_from_editmode()
+        me = ob.data
+        me.calc_loop_triangles()
+        M = np.array(ob.matrix_world)
+        V = np.array([v.co for v in me.vertices], float).reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+        tris = np.array([t.vertices for t in me.loop_triangles], np.int64).reshape(-1, 3)
+        sel = np.array([me.polygons[t.polygon_index].select for t in me.loop_triangles], bool)
+        name = ob.name
+        try:
+            region = Region.from_triangles(V[tris[sel]], name=f"{name} area")
+            made = []
+            if self.kind == "ROOM":
+                made.append((room_area(region, self.height, self.wall_band, name=f"{name} room"), "ROOM"))
+            else:
+                # the room: the mesh's faces in the selection's plane
+                n = region.normal
+                T = V[tris]
+                cr = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+                cn = cr / np.maximum(np.linalg.norm(cr, axis=1, keepdims=True), 1e-300)
+                coplanar = (np.abs(cn @ n) > 0.999) & np.all(np.abs((T - region.origin) @ n) < 0.01, axis=1)
+                room = Region.from_triangles(T[coplanar], name=f"{name} room") if (coplanar & ~sel).any() else None
+                made.append((task_area(region, self.height, name=f"{name} task"), "TASK"))
+                sur, bg = band_areas(region, room, self.height, wall_band_m=self.wall_band, name=name)
+                made += [(sur, "SURROUNDING"), (bg, "BACKGROUND")]
+        except AreaError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for area, kind in made:
+            _grid_object(context, area, area.name, kind, self.activity, self.height)
+        self.report({"INFO"}, ", ".join(f"{a.name}: {a.n_points} points" for a, _ in made))
+        return {"FINISHED"}
+
+
 CLASSES = (LUXMAP_OT_bake, LUXMAP_OT_recolor, LUXMAP_OT_clear, LUXMAP_OT_export_csv,
-           LUXMAP_OT_add_grid)
+           LUXMAP_OT_add_grid, LUXMAP_OT_add_area)
 
 
 def register():

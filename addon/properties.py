@@ -56,6 +56,10 @@ class LuxmapSceneSettings(bpy.types.PropertyGroup):
                            description="Independent randomisations (for the error estimate)")
     gather_rays: IntProperty(name="Sensor Rays", default=1024, min=1,
                              description="Gather rays per sensor point (the backward pass)")
+    maintenance_factor: FloatProperty(
+        name="Maintenance Factor", default=0.8, min=0.01, max=1.0,
+        description="MF of EN 12464-1 / CIE 97 (LLMF·LSF·LMF·RSMF): maintained Ē_m = MF × the "
+                    "computed (new) illuminance, checked against the activity")
     use_world_sky: BoolProperty(
         name="Sky from World", default=False,
         description="Light the scene with the World background as a sky: its colour × "
@@ -170,6 +174,17 @@ class LuxmapResult(bpy.types.PropertyGroup):
     generated: CollectionProperty(type=LuxmapMessage)
 
 
+def activity_items():
+    """EnumProperty items of the EN 12464-1 activity table (core/design/activities.py)."""
+    from ..core.design.activities import ACTIVITIES
+    return [(k, a.title, f"Ē_m {a.em_lx:.0f} lx, U0 {a.u0:.2f}, UGR_L {a.ugr_l:g}, Ra {a.ra}")
+            for k, a in ACTIVITIES.items()]
+
+
+#: built once: Blender keeps the strings of static enum items alive
+ACTIVITY_ITEMS = activity_items()
+
+
 class LuxmapObjectSettings(bpy.types.PropertyGroup):
     calc_surface: BoolProperty(
         name="Calculation Surface", default=False,
@@ -180,6 +195,21 @@ class LuxmapObjectSettings(bpy.types.PropertyGroup):
         description="Move the sensor points along the face normals")
     is_result: BoolProperty(default=False, options={"HIDDEN"},
                             description="Made by Luxmap to hold results; never exported")
+    # EN 12464-1 checks of a calculation surface (core/design): what it is and what it needs
+    area_kind: EnumProperty(
+        name="Area", default="NONE",
+        items=[("NONE", "Not Checked", "A plain lux meter grid"),
+               ("TASK", "Task Area", "EN 12464-1 task area: the activity's Ē_m and U0"),
+               ("SURROUNDING", "Immediate Surrounding", "The 0.5 m band round a task area: "
+                "Ē_m from the task's (EN 12464-1 Table 1), U0 ≥ 0.40"),
+               ("BACKGROUND", "Background", "The 3 m band or the rest of the room: ⅓ of the "
+                "surrounding's Ē_m, U0 ≥ 0.10"),
+               ("ROOM", "Room Working Plane", "The whole room less its wall band: the activity's Ē_m, U0")])
+    activity: EnumProperty(name="Activity", items=ACTIVITY_ITEMS, default="office.writing",
+                           description="EN 12464-1 activity whose requirements apply")
+    workplane_m: FloatProperty(name="Workplane Height", default=0.8, min=0.0, subtype="DISTANCE",
+                               unit="LENGTH", description="Height of the grid above the faces it "
+                               "was placed on")
     result_source: StringProperty(options={"HIDDEN"})
 
 

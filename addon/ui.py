@@ -154,6 +154,29 @@ class LUXMAP_PT_main(bpy.types.Panel):
                       icon="ERROR")
 
 
+def design_checks(context, r):
+    """[(line, passed)] of the baked calculation surfaces marked as EN 12464-1 areas:
+    maintained Ē_m = MF · Eavg and U0 against their activity (core/design)."""
+    from ..core.design.activities import UnknownActivity
+    from ..core.design.project import area_requirement
+    mf = context.scene.luxmap.maintenance_factor
+    out = []
+    for e in r.surfaces:
+        ob = bpy.data.objects.get(e.name)
+        if ob is None or ob.luxmap.area_kind == "NONE":
+            continue
+        try:
+            req_lx, req_u0 = area_requirement(ob.luxmap.area_kind, ob.luxmap.activity)
+        except UnknownActivity as exc:
+            out.append((f"{e.name}: {exc}", False))
+            continue
+        em = mf * e.e_avg
+        ok = em >= req_lx and e.u0 >= req_u0
+        out.append((f"{e.name}: Ē_m {em:.0f} lx (≥ {req_lx:.0f}), U0 {e.u0:.2f} (≥ {req_u0:.2f}): "
+                    f"{'PASS' if ok else 'FAIL'}", ok))
+    return out
+
+
 class LUXMAP_PT_results(bpy.types.Panel):
     bl_label = "Results"
     bl_parent_id = "LUXMAP_PT_main"
@@ -190,6 +213,12 @@ class LUXMAP_PT_results(bpy.types.Panel):
                 if e.df_avg == e.df_avg:      # a daylight factor (CIE overcast sky)
                     box.label(text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
                                    f"{e.df_min:.2f} %, U0 {e.u0:.2f}")
+            checks = design_checks(context, r)
+            if checks:
+                box = layout.box()
+                box.label(text=f"EN 12464-1 (MF {context.scene.luxmap.maintenance_factor:.2f})")
+                for text, passed in checks:
+                    box.label(text=text, icon="CHECKMARK" if passed else "CANCEL")
             layout.operator("luxmap.export_csv", icon="EXPORT")
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
@@ -271,6 +300,8 @@ class LUXMAP_PT_scene_objects(bpy.types.Panel):
         if not surfaces:
             box.label(text="None: mark a grid mesh (Object › Luxmap) or add one")
         box.operator("luxmap.add_calc_grid", icon="ADD")
+        box.operator("luxmap.add_calc_area", icon="ADD")
+        box.prop(context.scene.luxmap, "maintenance_factor")
         ob = context.active_object
         if ob is not None and ob.type == "MESH":
             box = layout.box()
@@ -278,6 +309,10 @@ class LUXMAP_PT_scene_objects(bpy.types.Panel):
             box.prop(ob.luxmap, "calc_surface")
             if ob.luxmap.calc_surface:
                 box.prop(ob.luxmap, "sensor_offset")
+                box.prop(ob.luxmap, "area_kind")
+                if ob.luxmap.area_kind != "NONE":
+                    box.prop(ob.luxmap, "activity")
+                    box.prop(ob.luxmap, "workplane_m")
             mat = ob.active_material
             if mat is not None:
                 box.label(text=f"Material: {mat.name}", icon="MATERIAL")

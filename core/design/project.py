@@ -380,7 +380,7 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
             st = area_statistics(E[sl], Er[:, sl], mf=mf)
             req_lx = req_u0 = None
             if act is not None:
-                req_lx, req_u0 = _requirement(obj.kind, act)
+                req_lx, req_u0 = area_requirement(obj.kind, act)
             passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
             out.areas.append(AreaResult(room.name, obj, E[sl], SE[sl], st, req_lx, req_u0, passed))
         elif kind == "cyl":
@@ -442,8 +442,11 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
     return out
 
 
-def _requirement(kind: str, act: Activity):
-    """(Ē_m lx, U0) an area of `kind` needs under activity `act`."""
+def area_requirement(kind: str, act: Activity):
+    """(Ē_m lx, U0) an area of `kind` ('task', 'room', 'surrounding', 'background') needs
+    under activity `act` (an Activity or its key)."""
+    act = activity(act)
+    kind = kind.lower()
     if kind in ("task", "room"):
         return float(act.em_lx), float(act.u0)
     sur = surrounding_requirement_lx(act.em_lx)

@@ -1,0 +1,82 @@
+"""The add-on's EN 12464-1 calculation areas: placed on selected faces (not the file's
+bounding box), the same grids as the core, and pass / fail in the panel."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from tests.addon_session import luxmap_module, ms  # noqa: E402,F401
+
+areas = luxmap_module("core.design.areas")
+ui = luxmap_module("addon.ui")
+
+
+def _floor(name="Floor", z=0.0):
+    """A 6 × 4 m floor of 1 m quads at height z, and a far 'site' plane 4 m below."""
+    xs, ys = np.arange(7.0), np.arange(5.0)
+    verts = [(x, y, z) for y in ys for x in xs]
+    faces = [(j * 7 + i, j * 7 + i + 1, (j + 1) * 7 + i + 1, (j + 1) * 7 + i) for j in range(4) for i in range(6)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], faces)
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.collection.objects.link(ob)
+    site = bpy.data.meshes.new("Site")
+    site.from_pydata([(-200, -200, z - 4), (200, -200, z - 4), (200, 200, z - 4), (-200, 200, z - 4)], [],
+                     [(0, 1, 2, 3)])
+    bpy.context.collection.objects.link(bpy.data.objects.new("Site", site))
+    return ob
+
+
+def test_areas_on_selected_faces_match_the_core_grids():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor(z=1.5)
+    for p in ob.data.polygons:          # the desk: x in [1, 3], y in [1, 2]
+        c = p.center
+        p.select = 1 < c.x < 3 and 1 < c.y < 2
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.luxmap.add_calc_area(kind="TASK", height=0.8, activity="office.writing") == {"FINISHED"}
+    task = areas.Region.from_polygon([[1, 1], [3, 1], [3, 2], [1, 2]], 1.5)
+    room = areas.Region.from_polygon([[0, 0], [6, 0], [6, 4], [0, 4]], 1.5)
+    want = [areas.task_area(task, 0.8)] + list(areas.band_areas(task, room, 0.8))
+    made = [o for o in bpy.data.objects if o.luxmap.calc_surface]
+    assert sorted(o.luxmap.area_kind for o in made) == ["BACKGROUND", "SURROUNDING", "TASK"]
+    for o in made:
+        w = want[["TASK", "SURROUNDING", "BACKGROUND"].index(o.luxmap.area_kind)]
+        assert len(o.data.polygons) == w.n_points
+        centres = np.array([tuple(p.center) for p in o.data.polygons])
+        np.testing.assert_allclose(centres[:, 2], 2.3, atol=1e-5)          # 0.8 m above the floor, not the site
+        assert o.luxmap.activity == "office.writing"
+    # a room's working plane: all faces, less the wall band
+    for p in ob.data.polygons:
+        p.select = True
+    assert bpy.ops.luxmap.add_calc_area(kind="ROOM", height=0.75) == {"FINISHED"}
+    ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
+    assert len(ra.data.polygons) == areas.room_area(room, 0.75).n_points
+    # no faces selected: one sentence, nothing made
+    for p in ob.data.polygons:
+        p.select = False
+    n = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="has no faces"):
+        bpy.ops.luxmap.add_calc_area(kind="TASK")
+    assert len(bpy.data.objects) == n
+
+
+def test_panel_checks_say_pass_or_fail_against_the_activity():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = True
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
+    bpy.context.scene.luxmap.maintenance_factor = 0.8
+    r = SimpleNamespace(surfaces=[SimpleNamespace(name=ra.name, e_avg=650.0, u0=0.7)])
+    (text, ok), = ui.design_checks(bpy.context, r)
+    assert ok and "Ē_m 520 lx (≥ 500)" in text and "PASS" in text
+    r.surfaces[0].e_avg = 600.0                            # 480 lx maintained: below 500
+    (text, ok), = ui.design_checks(bpy.context, r)
+    assert not ok and "FAIL" in text

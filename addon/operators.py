@@ -379,8 +379,76 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def design_report(context, path: str, d: dict | None = None) -> list:
+    """Bake the scene and write the EN 12464-1 report (core/design/report.py) of its
+    calculation surfaces marked as areas; returns the problems found (one sentence each)."""
+    import numpy as np
+    from ..core.design.activities import UnknownActivity, activity
+    from ..core.design.areas import AreaError, area_from_cells
+    from ..core.design.project import Design, DesignResult, check_area
+    from ..core.design.report import write_report
+    d = bakemod.settings_from_scene(context.scene) if d is None else d
+    export = bakemod.export_scene(context)
+    result, _ = bakemod.run_core(export, d)
+    mf = float(context.scene.luxmap.maintenance_factor)
+    name = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or context.scene.name
+    design = Design(project=name, maintenance_factor=mf, maintenance={"mf": mf})
+    dr = DesignResult(design, export.scene, result)
+    E, SE, Er = result.sensor_illuminance_lx, result.sensor_stderr_lx, result.sensor_randomisations_lx
+    for sr in export.surfaces:
+        ob = bpy.data.objects.get(sr.name)
+        if ob is None or ob.luxmap.area_kind == "NONE":
+            continue
+        M = np.array(ob.matrix_world)
+        V = np.array([v.co for v in ob.data.vertices], float).reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+        polys = [list(p.vertices) for p in ob.data.polygons]
+        if any(len(p) != 4 for p in polys) or len(polys) != sr.stop - sr.start:
+            dr.errors.append(f"calculation area {ob.name!r}: its faces are not the quads of a grid "
+                             "(add it with Add Calculation Area); left out of the report")
+            continue
+        try:
+            act = activity(ob.luxmap.activity)
+            dr.activities[ob.name] = act
+        except UnknownActivity as exc:
+            dr.errors.append(f"calculation area {ob.name!r}: {exc}")
+            act = None
+        try:
+            area = area_from_cells(ob.name, ob.luxmap.area_kind.lower(), V[np.array(polys)],
+                                   ob.luxmap.workplane_m)
+        except AreaError as exc:
+            dr.errors.append(str(exc))
+            continue
+        sl = slice(sr.start, sr.stop)
+        dr.areas.append(check_area(ob.name, act, area, E[sl], SE[sl], Er[:, sl], mf))
+    if not dr.areas:
+        dr.errors.append("no calculation area in the scene: add one with Add Calculation Area on "
+                         "Selected Faces (or set a calculation surface's Area kind)")
+    write_report(path, dr, bpy.data.filepath or None)
+    return dr.errors
+
+
+class LUXMAP_OT_export_report(bpy.types.Operator, ExportHelper):
+    """Bake, then write the lighting report to hand in (PDF): luminaires, every calculation
+    area's plan in false colour, Ē_m, U0 and PASS / FAIL against EN 12464-1"""
+    bl_idname = "luxmap.export_report"
+    bl_label = "Export Report"
+    filename_ext = ".pdf"
+    filter_glob: StringProperty(default="*.pdf", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            problems = design_report(context, self.filepath)
+        except (ExportError, RuntimeError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for p in problems:
+            self.report({"WARNING"}, p)
+        self.report({"INFO"}, f"Wrote {self.filepath}")
+        return {"FINISHED"}
+
+
 CLASSES = (LUXMAP_OT_bake, LUXMAP_OT_recolor, LUXMAP_OT_clear, LUXMAP_OT_export_csv,
-           LUXMAP_OT_add_grid, LUXMAP_OT_add_area)
+           LUXMAP_OT_add_grid, LUXMAP_OT_add_area, LUXMAP_OT_export_report)
 
 
 def register():

@@ -220,6 +220,7 @@ class LUXMAP_PT_results(bpy.types.Panel):
                 for text, passed in checks:
                     box.label(text=text, icon="CHECKMARK" if passed else "CANCEL")
             layout.operator("luxmap.export_csv", icon="EXPORT")
+            layout.operator("luxmap.export_report", icon="FILE")
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
             for m in r.generated:

@@ -80,3 +80,31 @@ def test_panel_checks_say_pass_or_fail_against_the_activity():
     r.surfaces[0].e_avg = 600.0                            # 480 lx maintained: below 500
     (text, ok), = ui.design_checks(bpy.context, r)
     assert not ok and "FAIL" in text
+
+
+def test_export_report_writes_the_areas_of_the_file(tmp_path):
+    import shutil
+    import subprocess
+    pytest.importorskip("matplotlib")
+    if not shutil.which("pdftotext"):
+        pytest.skip("poppler-utils (pdftotext) is not installed")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = 1 < p.center.x < 3 and 1 < p.center.y < 2
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="TASK", activity="office.writing")
+    light = bpy.data.lights.new("Lamp", "POINT")
+    light.energy = 200.0
+    lo = bpy.data.objects.new("Lamp", light)
+    lo.location = (2.0, 1.5, 2.5)
+    bpy.context.collection.objects.link(lo)
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
+    path = str(tmp_path / "report.pdf")
+    assert bpy.ops.luxmap.export_report(filepath=path) == {"FINISHED"}
+    txt = subprocess.run(["pdftotext", "-layout", path, "-"], capture_output=True, text=True).stdout
+    for kind in ("task", "surrounding", "background"):
+        assert f"({kind})" in txt
+    assert "Result: FAIL" in txt or "Result: PASS" in txt
+    assert "Requirement: Ē_m ≥ 500 lx, U0 ≥ 0.60" in txt

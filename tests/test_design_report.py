@@ -13,6 +13,7 @@ from luxmap.core import Material, Scene, Settings, TabulatedLight, save_scene
 from luxmap.core.__main__ import main
 from luxmap.core.design.project import design_from_dict, evaluate
 from luxmap.core.design.report import write_report
+from luxmap.core.design.ugr import LuminousArea, observer_ugr
 from luxmap.core.forward.illumination_map import RefinementSettings
 from tests.scenes import box_mesh
 from tests.test_design_areas import DESIGN, _black_room
@@ -48,6 +49,12 @@ def test_report_pages_show_the_results(tmp_path):
     pdf = str(tmp_path / "report.pdf")
     write_report(pdf, dr, "room.json")
     res = dr.to_dict()
+    # the design's UGR is CIE 117 of the four luminaires with the bake's indirect E at the eye
+    door = [g for g in res["glare"] if g["observer"] == "Door"][0]
+    lum = [(lt, LuminousArea(0.6, 0.6)) for lt in lights]
+    u, src = observer_ugr(np.array(door["position"]), np.array(door["view"]), lum, door["indirect_vertical_lx"])
+    assert door["ugr"] == pytest.approx(u, abs=1e-9) and door["sources"] == len(src) == 4
+    assert 0 < door["indirect_vertical_lx"] < dr.result.sensor_illuminance_lx.max()
     n_pages = 2 + len(res["areas"]) + 1
     info = subprocess.run(["pdfinfo", pdf], capture_output=True, text=True).stdout if shutil.which("pdfinfo") else ""
     if info:

@@ -349,6 +349,30 @@ def band_areas(task: Region, room: Region | None = None, height_m: float = 0.8,
     return sur, bg
 
 
+def area_from_cells(name: str, kind: str, cells, height_m: float = 0.0) -> CalculationArea:
+    """A CalculationArea from the cells of an existing grid: quads `cells` (C, 4, 3) m (a
+    calculation-surface mesh), one point at each cell's centre; the grid's lattice (for plan
+    views) is recovered from the cells' centres and size."""
+    Q = np.asarray(cells, dtype=np.float64).reshape(-1, 4, 3)
+    if len(Q) == 0:
+        raise AreaError(f"area {name!r} has no faces")
+    region = Region.from_triangles(np.concatenate([Q[:, [0, 1, 2]], Q[:, [0, 2, 3]]]), name=name)
+    centres = Q.mean(axis=1)
+    xy = region.to_plane(centres)
+    e = region.to_plane(Q.reshape(-1, 3)).reshape(-1, 4, 2)
+    du = float(np.median(np.ptp(e[:, :, 0], axis=1)))
+    dv = float(np.median(np.ptp(e[:, :, 1], axis=1)))
+    if not (du > 0 and dv > 0):
+        raise AreaError(f"area {name!r}: its cells have no extent")
+    lo = xy.min(axis=0) - 0.5 * np.array([du, dv])
+    iu = np.round((xy[:, 0] - lo[0]) / du - 0.5).astype(np.int64)
+    iv = np.round((xy[:, 1] - lo[1]) / dv - 0.5).astype(np.int64)
+    shape = (int(iu.max()) + 1, int(iv.max()) + 1)
+    hi = lo + np.array(shape) * [du, dv]
+    return CalculationArea(name, kind, region, xy, centres, region.normal.copy(), shape, iu * shape[1] + iv,
+                           lo, hi, (du, dv), float(height_m))
+
+
 # -- points in solids -------------------------------------------------------------------
 
 _AXES = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)

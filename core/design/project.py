@@ -377,12 +377,7 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
     E, SE, Er = res.sensor_illuminance_lx, res.sensor_stderr_lx, res.sensor_randomisations_lx
     for kind, room, act, obj, sl in jobs:
         if kind == "area":
-            st = area_statistics(E[sl], Er[:, sl], mf=mf)
-            req_lx = req_u0 = None
-            if act is not None:
-                req_lx, req_u0 = area_requirement(obj.kind, act)
-            passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
-            out.areas.append(AreaResult(room.name, obj, E[sl], SE[sl], st, req_lx, req_u0, passed))
+            out.areas.append(check_area(room.name, act, obj, E[sl], SE[sl], Er[:, sl], mf))
         elif kind == "cyl":
             vert, hor, ez_direct = sl
             D = res.sensor_direct_lx[vert]
@@ -440,6 +435,18 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
                                                                          and st.u0 >= SURFACE_U0),
                                  "note": "U0 from per-triangle means (coarser than a grid)"})
     return out
+
+
+def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomisations_lx,
+               mf: float) -> AreaResult:
+    """An area's readings (P,), their errors and per-randomisation values (R, P) checked
+    against activity `act` (an Activity, or None for no requirement)."""
+    st = area_statistics(E_lx, E_randomisations_lx, mf=mf)
+    req_lx = req_u0 = None
+    if act is not None:
+        req_lx, req_u0 = area_requirement(area.kind, act)
+    passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
+    return AreaResult(room, area, np.asarray(E_lx), np.asarray(stderr_lx), st, req_lx, req_u0, passed)
 
 
 def area_requirement(kind: str, act: Activity):

@@ -8,7 +8,7 @@ import pytest
 
 from luxmap.core import Material, Scene, Settings, TabulatedLight
 from luxmap.core.design.activities import UnknownActivity, activity, surrounding_requirement_lx
-from luxmap.core.design.areas import (AreaError, Region, area_statistics, band_areas, grid_counts,
+from luxmap.core.design.areas import (AreaError, Region, area_statistics, band_areas, drop_inside, grid_counts,
                                       grid_spacing_m, inside_geometry, maintenance_factor, room_area,
                                       task_area)
 from luxmap.core.forward.illumination_map import RefinementSettings
@@ -116,8 +116,17 @@ def test_points_inside_a_closed_solid_are_found():
     V1, F1 = box_mesh((6.0, 4.0, 3.0))                             # the room, inward
     V2, F2 = box_mesh((1.0, 1.0, 1.0), origin=(2, 1, 0), inward=False)   # a cabinet, outward
     sc = Scene(np.vstack([V1, V2]), np.vstack([F1, F2 + len(V1)]), 0, [Material("w", 0.5)])
-    got = inside_geometry(Tracer(sc), [[2.5, 1.5, 0.8], [4.0, 2.0, 0.8], [0.5, 0.5, 2.9]])
+    tr = Tracer(sc)
+    got = inside_geometry(tr, [[2.5, 1.5, 0.8], [4.0, 2.0, 0.8], [0.5, 0.5, 2.9]])
     assert got.tolist() == [True, False, False]
+    # an area wholly inside the cabinet is refused in one sentence; one over its edge is trimmed
+    with pytest.raises(AreaError, match="all 16 grid points lie inside geometry"):
+        drop_inside(task_area(Region.from_polygon([[2.2, 1.2], [2.8, 1.2], [2.8, 1.8], [2.2, 1.8]]), 0.5), tr)
+    a = task_area(Region.from_polygon([[1.0, 1.0], [4.0, 1.0], [4.0, 2.0], [1.0, 2.0]]), 0.5)
+    n = a.n_points
+    a = drop_inside(a, tr)
+    assert 0 < a.n_points < n and "inside geometry" in a.notes[0]
+    assert not inside_geometry(tr, a.points).any()
 
 
 def test_cylindrical_aliasing_bound_has_its_closed_forms():

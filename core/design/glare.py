@@ -32,7 +32,7 @@ from .ugr import guth_position_index
 @dataclass
 class GlareResult:
     """vertical_lx E_v; dgp, dgps; sources: pixel count, solid angle (sr), mean luminance
-    (cd/m²); threshold_cdm2 used; source_term Σ L² ω / P²."""
+    (cd/m²); threshold_cdm2 used; source_term Σ L² ω / P² (dataclasses.asdict for JSON)."""
 
     vertical_lx: float
     dgp: float
@@ -42,9 +42,6 @@ class GlareResult:
     source_solid_angle_sr: float
     source_luminance_cdm2: float
     source_term: float
-
-    def to_dict(self) -> dict:
-        return dict(self.__dict__)
 
 
 def dgp(vertical_lx: float, source_term: float) -> float:

@@ -108,11 +108,18 @@ def area_lights(light, matrix_world, position, name: str):
     from .. import core
     M = np.asarray(matrix_world, dtype=np.float64)
     ph = photometry(light)
-    ax, ay = M[:3, 0], M[:3, 1]
-    sx = float(light.size) * float(np.linalg.norm(ax))
-    sy = float(light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size) * float(np.linalg.norm(ay))
-    shape = "ellipse" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
-    return core.area_light(position, -M[:3, 2], ax, sx, sy, ph.flux_lm, shape=shape, name=name)
+    sx, sy, shape = area_light_size(light, M)
+    return core.area_light(position, -M[:3, 2], M[:3, 0], sx, sy, ph.flux_lm, shape=shape, name=name)
+
+
+def area_light_size(light, matrix_world):
+    """(size along its X, size along its Y in world metres, "rectangle" | "ellipse") of a
+    Blender area light, the object's scale included."""
+    import numpy as np
+    M = np.asarray(matrix_world, dtype=np.float64)
+    sx = float(light.size) * float(np.linalg.norm(M[:3, 0]))
+    sy = float(light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size) * float(np.linalg.norm(M[:3, 1]))
+    return sx, sy, "ellipse" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
 
 
 def photometric_path(light) -> str:

@@ -386,14 +386,30 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     from ..core.design.activities import UnknownActivity, activity
     from ..core.design.areas import AreaError, area_from_cells
     from ..core.design.project import Design, DesignResult, check_area
+    from ..core.design.ugr import observer_ugr
+    from ..core.tracing.tracer import Tracer
     from ..core.design.report import write_report
+    from ..core.design.project import with_sensors
+    from ..core.design.ugr import GlareError
+    from ..core.simulation import simulate
     d = bakemod.settings_from_scene(context.scene) if d is None else d
     export = bakemod.export_scene(context)
-    result, _ = bakemod.run_core(export, d)
+    observers = []
+    for ob in context.scene.objects:
+        if ob.luxmap.glare_observer and ob.visible_get():
+            M = np.array(ob.matrix_world)
+            view = -M[:3, 2] / max(np.linalg.norm(M[:3, 2]), 1e-300)
+            observers.append((ob, M[:3, 3].copy(), view))
+    sc = export.scene
+    n0 = sc.n_sensors
+    if observers:           # one more sensor per eye, facing the view: E_v there
+        sc = with_sensors(sc, np.concatenate([sc.sensor_positions, [o[1] for o in observers]]),
+                          np.concatenate([sc.sensor_normals, [o[2] for o in observers]]))
+    result = simulate(sc, bakemod.core_settings(d))
     mf = float(context.scene.luxmap.maintenance_factor)
     name = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or context.scene.name
     design = Design(project=name, maintenance_factor=mf, maintenance={"mf": mf})
-    dr = DesignResult(design, export.scene, result)
+    dr = DesignResult(design, sc, result)
     E, SE, Er = result.sensor_illuminance_lx, result.sensor_stderr_lx, result.sensor_randomisations_lx
     for sr in export.surfaces:
         ob = bpy.data.objects.get(sr.name)
@@ -423,8 +439,68 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     if not dr.areas:
         dr.errors.append("no calculation area in the scene: add one with Add Calculation Area on "
                          "Selected Faces (or set a calculation surface's Area kind)")
+    lum = glare_luminaires(context, sc)
+    tracer = Tracer(sc) if observers else None
+    for k, (ob, eye, view) in enumerate(observers):
+        i = n0 + k
+        e_ind = float(E[i] - result.sensor_direct_lx[i])
+        try:
+            limit = activity(ob.luxmap.activity).ugr_l
+        except UnknownActivity:
+            limit = None
+        entry = {"room": "", "observer": ob.name, "position": eye.tolist(), "view": view.tolist(),
+                 "indirect_vertical_lx": e_ind, "indirect_vertical_stderr_lx": float(SE[i]), "ugr_limit": limit}
+        try:
+            u, src = observer_ugr(eye, view, lum, e_ind, occluded=tracer.occluded)
+            entry.update(ugr=u if np.isfinite(u) else None, sources=len(src))
+            entry["passed"] = None if limit is None else bool(not np.isfinite(u) or u <= limit)
+        except GlareError as exc:
+            entry.update(ugr=None, passed=None, sources=0, error=f"observer {ob.name!r}: {exc}")
+            dr.errors.append(entry["error"])
+        dr.glare.append(entry)
     write_report(path, dr, bpy.data.filepath or None)
+    res = context.scene.luxmap_result
+    res.glare.clear()
+    for g in dr.glare:
+        item = res.glare.add()
+        item.text = (f"{g['observer']}: {g['error']}" if g.get("error") else
+                     f"{g['observer']}: UGR {'—' if g['ugr'] is None else format(g['ugr'], '.1f')} "
+                     f"(limit {g['ugr_limit']}), {g['sources']} luminaires in view")
     return dr.errors
+
+
+def glare_luminaires(context, scene):
+    """[(core light or luminaire, LuminousArea or None)] for UGR: an area light's cells as one
+    luminaire of its size, a photometric file's luminous area, None for point and spot lights
+    (which have no luminous area: UGR says so when one is in view)."""
+    import numpy as np
+    from . import lights as lightconv
+    from ..core.design.project import photometry_luminous_area
+    from ..core.design.ugr import CompositeLuminaire, LuminousArea
+    by_name = {}
+    for lt in scene.lights:
+        if lt.at_position and not getattr(lt, "is_image", False):
+            by_name.setdefault(lt.name.split("[")[0], []).append(lt)
+    out = []
+    for ob in context.scene.objects:
+        if ob.type != "LIGHT" or ob.name not in by_name:
+            continue
+        cells = by_name.pop(ob.name)
+        M = np.array(ob.matrix_world)
+        if ob.data.type == "AREA":
+            sx, sy, shape = lightconv.area_light_size(ob.data, M)
+            f = np.pi / 4 if shape == "ellipse" else 1.0     # an ellipse as the rectangle of its area
+            out.append((CompositeLuminaire(cells, ob.name, -M[:3, 2], M[:3, 0]),
+                        LuminousArea(sx * np.sqrt(f), sy * np.sqrt(f))))
+            continue
+        area = None
+        path = lightconv.photometric_path(ob.data) if ob.data.luxmap.mode == "FILE" else ""
+        if path:
+            area = photometry_luminous_area(lightconv.load_file(path))
+        out += [(c, area) for c in cells]
+    for rest in by_name.values():
+        out += [(c, None) for c in rest]
+    return out
 
 
 class LUXMAP_OT_export_report(bpy.types.Operator, ExportHelper):

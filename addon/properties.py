@@ -172,6 +172,7 @@ class LuxmapResult(bpy.types.PropertyGroup):
     legend: CollectionProperty(type=LuxmapLegendEntry)
     messages: CollectionProperty(type=LuxmapMessage)
     generated: CollectionProperty(type=LuxmapMessage)
+    glare: CollectionProperty(type=LuxmapMessage)          # the last report's UGR lines
 
 
 def activity_items():
@@ -207,6 +208,11 @@ class LuxmapObjectSettings(bpy.types.PropertyGroup):
                ("ROOM", "Room Working Plane", "The whole room less its wall band: the activity's Ē_m, U0")])
     activity: EnumProperty(name="Activity", items=ACTIVITY_ITEMS, default="office.writing",
                            description="EN 12464-1 activity whose requirements apply")
+    glare_observer: BoolProperty(
+        name="Glare Observer", default=False,
+        description="Rate discomfort glare (CIE 117 UGR) here in the report: the eye at the "
+                    "object's origin, looking along its −Z (a camera's view); the limit is its "
+                    "activity's UGR_L")
     workplane_m: FloatProperty(name="Workplane Height", default=0.8, min=0.0, subtype="DISTANCE",
                                unit="LENGTH", description="Height of the grid above the faces it "
                                "was placed on")

@@ -221,6 +221,11 @@ class LUXMAP_PT_results(bpy.types.Panel):
                     box.label(text=text, icon="CHECKMARK" if passed else "CANCEL")
             layout.operator("luxmap.export_csv", icon="EXPORT")
             layout.operator("luxmap.export_report", icon="FILE")
+            if len(r.glare):
+                box = layout.box()
+                box.label(text="Glare (CIE 117 UGR, last report)")
+                for g in r.glare:
+                    box.label(text=g.text)
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
             for m in r.generated:
@@ -304,6 +309,12 @@ class LUXMAP_PT_scene_objects(bpy.types.Panel):
         box.operator("luxmap.add_calc_area", icon="ADD")
         box.prop(context.scene.luxmap, "maintenance_factor")
         ob = context.active_object
+        if ob is not None and ob.type in ("CAMERA", "EMPTY"):
+            box = layout.box()
+            box.label(text=f"Active: {ob.name}", icon="OBJECT_DATA")
+            box.prop(ob.luxmap, "glare_observer")
+            if ob.luxmap.glare_observer:
+                box.prop(ob.luxmap, "activity")
         if ob is not None and ob.type == "MESH":
             box = layout.box()
             box.label(text=f"Active: {ob.name}", icon="OBJECT_DATA")

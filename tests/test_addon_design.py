@@ -108,3 +108,38 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
         assert f"({kind})" in txt
     assert "Result: FAIL" in txt or "Result: PASS" in txt
     assert "Requirement: Ē_m ≥ 500 lx, U0 ≥ 0.60" in txt
+
+
+def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
+    import math
+    pytest.importorskip("matplotlib")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = True
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    panel = bpy.data.lights.new("Panel", "AREA")
+    panel.size, panel.energy = 0.2, 20.0                 # 2 × 2 cells: a cheap bake
+    po = bpy.data.objects.new("Panel", panel)
+    po.location = (3.0, 2.0, 2.8)                       # emits along its −Z: down
+    bpy.context.collection.objects.link(po)
+    eye = bpy.data.objects.new("Desk eye", None)
+    eye.location = (0.6, 2.0, 1.2)
+    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)        # −Z along +x: toward the panel
+    eye.luxmap.glare_observer = True
+    eye.luxmap.activity = "office.writing"
+    bpy.context.collection.objects.link(eye)
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
+    assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "a.pdf")) == {"FINISHED"}
+    (line,) = [g.text for g in sc.luxmap_result.glare]
+    assert line.startswith("Desk eye: UGR ") and "(limit 19), 1 luminaires in view" in line
+    assert math.isfinite(float(line.split("UGR ")[1].split()[0]))
+    # a point light in view has no luminous area: one sentence instead of a number
+    lamp = bpy.data.objects.new("Bulb", bpy.data.lights.new("Bulb", "POINT"))
+    lamp.location = (2.0, 2.0, 2.5)
+    bpy.context.collection.objects.link(lamp)
+    assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "b.pdf")) == {"FINISHED"}
+    (line,) = [g.text for g in sc.luxmap_result.glare]
+    assert "'Bulb' has no luminous area" in line

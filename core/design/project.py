@@ -178,10 +178,29 @@ def design_from_dict(d: dict) -> Design:
     return des
 
 
+def photometry_luminous_area(ph) -> LuminousArea | None:
+    """The luminous area of a core Photometry: EULUMDAT's luminous area (length, width, the
+    mean of its C-plane heights), IES's luminous opening; a round one (EULUMDAT width 0, IES
+    negative sizes) as the square of equal area. None when the file gives none."""
+    md = ph.metadata or {}
+    if "luminous_area_length_m" in md:
+        length, width = md["luminous_area_length_m"], md["luminous_area_width_m"]
+        heights = [h for h in md.get("luminous_area_heights_m", []) if h > 0]
+        height = float(np.mean(heights)) if heights else 0.0
+        if width == 0 and length > 0:          # round: the diameter in "length"
+            length = width = length * math.sqrt(math.pi) / 2
+    else:
+        length, width, height = abs(ph.length_m), abs(ph.width_m), abs(ph.height_m)
+        if ph.length_m < 0 or ph.width_m < 0:
+            length = width = max(length, width) * math.sqrt(math.pi) / 2
+    if length > 0 and width > 0:
+        return LuminousArea(float(length), float(width), float(height))
+    return None
+
+
 def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     """{light name: LuminousArea} for the scene file's "ies" / "ldt" lights, from their
-    photometry: EULUMDAT's luminous area (length, width, the mean C-plane height), IES's
-    luminous opening (negative = round: its diameter, as a square of equal area)."""
+    photometry (`photometry_luminous_area`)."""
     import json
     import os
     from ..scene.photometry import read_photometry
@@ -192,20 +211,10 @@ def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     for d, light in zip(data.get("lights") or [], scene.lights):
         if d.get("type") not in ("ies", "ldt"):
             continue
-        ph = read_photometry(os.path.join(base, os.path.expanduser(d["file"])), d["type"])
-        md = ph.metadata or {}
-        if "luminous_area_length_m" in md:
-            length, width = md["luminous_area_length_m"], md["luminous_area_width_m"]
-            heights = [h for h in md.get("luminous_area_heights_m", []) if h > 0]
-            height = float(np.mean(heights)) if heights else 0.0
-            if width == 0 and length > 0:          # round: the diameter in "length"
-                length = width = length * math.sqrt(math.pi) / 2
-        else:
-            length, width, height = abs(ph.length_m), abs(ph.width_m), abs(ph.height_m)
-            if ph.length_m < 0 or ph.width_m < 0:
-                length = width = max(length, width) * math.sqrt(math.pi) / 2
-        if length > 0 and width > 0:
-            out[light.name] = LuminousArea(float(length), float(width), float(height))
+        la = photometry_luminous_area(read_photometry(os.path.join(base, os.path.expanduser(d["file"])),
+                                                      d["type"]))
+        if la is not None:
+            out[light.name] = la
     return out
 
 
@@ -260,7 +269,8 @@ class DesignResult:
 
 # -- evaluation --------------------------------------------------------------------------
 
-def _with_sensors(scene: Scene, P, N) -> Scene:
+def with_sensors(scene: Scene, P, N) -> Scene:
+    """A shallow copy of `scene` whose sensors are positions P (S, 3) facing N (S, 3)."""
     sc = copy.copy(scene)
     sc.sensor_positions = np.asarray(P, float).reshape(-1, 3)
     n = np.asarray(N, float).reshape(-1, 3)
@@ -370,7 +380,7 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
                 continue
             jobs.append(("ugr", room, act, ob, add(ob.position[None], v[None])))
 
-    sc = _with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
+    sc = with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
                        np.concatenate(N) if N else np.zeros((0, 3)))
     res = simulate(sc, settings, progress=progress, cancel=cancel)
     out.result = res

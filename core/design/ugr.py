@@ -62,6 +62,26 @@ class LuminousArea:
         return a
 
 
+class CompositeLuminaire:
+    """The cells of one luminaire (an area light's grid of cosine sources) rated as one, as
+    CIE 117 rates a luminaire: position their centroid, intensity their sum (far field),
+    nadir `axis`, C0 `reference` (the luminous area's length direction)."""
+
+    at_position = True
+
+    def __init__(self, cells, name: str, axis, reference):
+        self.cells = list(cells)
+        if not self.cells:
+            raise GlareError(f"luminaire {name!r} has no light sources")
+        self.name = name
+        self.position = np.mean([c.position for c in self.cells], axis=0)
+        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
+        self.reference = np.asarray(reference, float)
+
+    def intensity(self, directions) -> np.ndarray:
+        return sum(c.intensity(directions) for c in self.cells)
+
+
 def guth_position_index(sigma_deg, tau_deg) -> np.ndarray:
     """Guth's position index p ≥ 1 (Luckiesh–Guth closed form, module docstring)."""
     s = np.asarray(sigma_deg, dtype=np.float64)

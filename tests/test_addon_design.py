@@ -31,6 +31,17 @@ def _floor(name="Floor", z=0.0):
     return ob
 
 
+def _office_room():
+    """A fresh file with the floor's room working plane marked for office work."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = True
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    return ob
+
+
 def test_areas_on_selected_faces_match_the_core_grids():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     ob = _floor(z=1.5)
@@ -66,12 +77,7 @@ def test_areas_on_selected_faces_match_the_core_grids():
 
 
 def test_panel_checks_say_pass_or_fail_against_the_activity():
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = _floor()
-    for p in ob.data.polygons:
-        p.select = True
-    bpy.context.view_layer.objects.active = ob
-    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    _office_room()
     ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
     bpy.context.scene.luxmap.maintenance_factor = 0.8
     r = SimpleNamespace(surfaces=[SimpleNamespace(name=ra.name, e_avg=650.0, u0=0.7)])
@@ -113,12 +119,7 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
 def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
     import math
     pytest.importorskip("matplotlib")
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = _floor()
-    for p in ob.data.polygons:
-        p.select = True
-    bpy.context.view_layer.objects.active = ob
-    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    _office_room()
     panel = bpy.data.lights.new("Panel", "AREA")
     panel.size, panel.energy = 0.2, 20.0                 # 2 × 2 cells: a cheap bake
     po = bpy.data.objects.new("Panel", panel)

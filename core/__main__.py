@@ -171,6 +171,7 @@ def run(args) -> int:
 
 def run_design(args, scene, settings) -> int:
     """--design: one bake with the design's sensors; its checks, JSON and PDF report."""
+    import json
     from .design.project import design_from_dict, evaluate, luminous_areas_from_scene_file
     if not args.design:
         raise ValueError("--report and --design-out need --design DESIGN.json")
@@ -192,8 +193,7 @@ def run_design(args, scene, settings) -> int:
     for e in dr.errors:
         print(f"problem: {e}")
     if args.design_out:
-        with open(args.design_out, "w", encoding="utf-8") as f:
-            json.dump(dr.to_dict(), f, indent=1)
+        write_json(args.design_out, dr.to_dict())          # strict JSON: non-finite → null
     if args.report:
         from .design.report import write_report
         try:

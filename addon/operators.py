@@ -13,6 +13,7 @@ from bpy_extras.io_utils import ExportHelper
 from . import bake as bakemod
 from . import writeback
 from .export import ExportError
+from .properties import ACTIVITY_ITEMS
 from .writeback import WritebackError
 
 
@@ -296,8 +297,234 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def _grid_object(context, area, name, kind, activity, height):
+    """A calculation-surface mesh with one quad per grid point of a core CalculationArea."""
+    import numpy as np
+    du, dv = area.cell
+    corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]) * [du, dv]
+    xy = (area.xy[:, None, :] + corners[None]).reshape(-1, 2)
+    verts = area.region.to_world(xy, area.height_m)
+    faces = np.arange(len(verts)).reshape(-1, 4)
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts.tolist(), [], faces.tolist())
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    ob.luxmap.calc_surface = True
+    ob.luxmap.area_kind = kind
+    ob.luxmap.activity = activity
+    ob.luxmap.workplane_m = height
+    ob.display_type = "SOLID"
+    context.collection.objects.link(ob)
+    return ob
+
+
+class LUXMAP_OT_add_area(bpy.types.Operator):
+    """Add EN 12464-1 calculation areas on the active mesh's selected faces (a floor or a desk
+    top): cell-centred grids by the standard's spacing rule at the workplane height"""
+    bl_idname = "luxmap.add_calc_area"
+    bl_label = "Add Calculation Area on Selected Faces"
+    bl_options = {"REGISTER", "UNDO"}
+
+    kind: bpy.props.EnumProperty(
+        name="Area", default="TASK",
+        items=[("TASK", "Task Area + Bands", "The faces are the task area; its immediate "
+                "surrounding and background are added inside the room (the faces of the same "
+                "mesh in the same plane)"),
+               ("ROOM", "Room Working Plane", "The faces are the room's floor: one grid less the "
+                "wall band")])
+    height: FloatProperty(name="Workplane Height", default=0.8, min=0.0, subtype="DISTANCE",
+                          unit="LENGTH", description="Height above the selected faces")
+    wall_band: FloatProperty(name="Wall Band", default=0.5, min=0.0, subtype="DISTANCE", unit="LENGTH",
+                             description="Band along the walls left out of room and background grids")
+    activity: bpy.props.EnumProperty(name="Activity", items=ACTIVITY_ITEMS, default="office.writing")
+
+    def execute(self, context):
+        import numpy as np
+        from ..core.design.areas import AreaError, Region, band_areas, room_area, task_area
+        ob = context.active_object
+        if ob is None or ob.type != "MESH":
+            self.report({"ERROR"}, "Select the floor (or desk) faces of a mesh: the active object is not a mesh")
+            return {"CANCELLED"}
+        if ob.mode == "EDIT":
+            ob.update_from_editmode()
+        me = ob.data
+        me.calc_loop_triangles()
+        M = np.array(ob.matrix_world)
+        V = np.array([v.co for v in me.vertices], float).reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+        tris = np.array([t.vertices for t in me.loop_triangles], np.int64).reshape(-1, 3)
+        sel = np.array([me.polygons[t.polygon_index].select for t in me.loop_triangles], bool)
+        name = ob.name
+        try:
+            region = Region.from_triangles(V[tris[sel]], name=f"{name} area")
+            made = []
+            if self.kind == "ROOM":
+                made.append((room_area(region, self.height, self.wall_band, name=f"{name} room"), "ROOM"))
+            else:
+                # the room: the mesh's faces in the selection's plane
+                n = region.normal
+                T = V[tris]
+                cr = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
+                cn = cr / np.maximum(np.linalg.norm(cr, axis=1, keepdims=True), 1e-300)
+                coplanar = (np.abs(cn @ n) > 0.999) & np.all(np.abs((T - region.origin) @ n) < 0.01, axis=1)
+                room = Region.from_triangles(T[coplanar], name=f"{name} room") if (coplanar & ~sel).any() else None
+                made.append((task_area(region, self.height, name=f"{name} task"), "TASK"))
+                sur, bg = band_areas(region, room, self.height, wall_band_m=self.wall_band, name=name)
+                made += [(sur, "SURROUNDING"), (bg, "BACKGROUND")]
+        except AreaError as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for area, kind in made:
+            _grid_object(context, area, area.name, kind, self.activity, self.height)
+        self.report({"INFO"}, ", ".join(f"{a.name}: {a.n_points} points" for a, _ in made))
+        return {"FINISHED"}
+
+
+def design_report(context, path: str, d: dict | None = None) -> list:
+    """Bake the scene and write the EN 12464-1 report (core/design/report.py) of its
+    calculation surfaces marked as areas; returns the problems found (one sentence each)."""
+    import numpy as np
+    from ..core.design.activities import UnknownActivity, activity
+    from ..core.design.areas import AreaError, area_from_cells
+    from ..core.design.project import Design, DesignResult, check_area
+    from ..core.design.ugr import observer_ugr
+    from ..core.tracing.tracer import Tracer
+    from ..core.design.report import write_report
+    from ..core.design.project import with_sensors
+    from ..core.design.ugr import GlareError
+    from ..core.simulation import simulate
+    d = bakemod.settings_from_scene(context.scene) if d is None else d
+    export = bakemod.export_scene(context)
+    observers = []
+    for ob in context.scene.objects:
+        if ob.luxmap.glare_observer and ob.visible_get():
+            M = np.array(ob.matrix_world)
+            view = -M[:3, 2] / max(np.linalg.norm(M[:3, 2]), 1e-300)
+            observers.append((ob, M[:3, 3].copy(), view))
+    sc = export.scene
+    n0 = sc.n_sensors
+    if observers:           # one more sensor per eye, facing the view: E_v there
+        sc = with_sensors(sc, np.concatenate([sc.sensor_positions, [o[1] for o in observers]]),
+                          np.concatenate([sc.sensor_normals, [o[2] for o in observers]]))
+    result = simulate(sc, bakemod.core_settings(d))
+    mf = float(context.scene.luxmap.maintenance_factor)
+    name = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or context.scene.name
+    design = Design(project=name, maintenance_factor=mf, maintenance={"mf": mf})
+    dr = DesignResult(design, sc, result)
+    E, SE, Er = result.sensor_illuminance_lx, result.sensor_stderr_lx, result.sensor_randomisations_lx
+    for sr in export.surfaces:
+        ob = bpy.data.objects.get(sr.name)
+        if ob is None or ob.luxmap.area_kind == "NONE":
+            continue
+        M = np.array(ob.matrix_world)
+        V = np.array([v.co for v in ob.data.vertices], float).reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+        polys = [list(p.vertices) for p in ob.data.polygons]
+        if any(len(p) != 4 for p in polys) or len(polys) != sr.stop - sr.start:
+            dr.errors.append(f"calculation area {ob.name!r}: its faces are not the quads of a grid "
+                             "(add it with Add Calculation Area); left out of the report")
+            continue
+        try:
+            act = activity(ob.luxmap.activity)
+            dr.activities[ob.name] = act
+        except UnknownActivity as exc:
+            dr.errors.append(f"calculation area {ob.name!r}: {exc}")
+            act = None
+        try:
+            area = area_from_cells(ob.name, ob.luxmap.area_kind.lower(), V[np.array(polys)],
+                                   ob.luxmap.workplane_m)
+        except AreaError as exc:
+            dr.errors.append(str(exc))
+            continue
+        sl = slice(sr.start, sr.stop)
+        dr.areas.append(check_area(ob.name, act, area, E[sl], SE[sl], Er[:, sl], mf))
+    if not dr.areas:
+        dr.errors.append("no calculation area in the scene: add one with Add Calculation Area on "
+                         "Selected Faces (or set a calculation surface's Area kind)")
+    lum = glare_luminaires(context, sc)
+    tracer = Tracer(sc) if observers else None
+    for k, (ob, eye, view) in enumerate(observers):
+        i = n0 + k
+        e_ind = float(E[i] - result.sensor_direct_lx[i])
+        try:
+            limit = activity(ob.luxmap.activity).ugr_l
+        except UnknownActivity:
+            limit = None
+        entry = {"room": "", "observer": ob.name, "position": eye.tolist(), "view": view.tolist(),
+                 "indirect_vertical_lx": e_ind, "indirect_vertical_stderr_lx": float(SE[i]), "ugr_limit": limit}
+        try:
+            u, src = observer_ugr(eye, view, lum, e_ind, occluded=tracer.occluded)
+            entry.update(ugr=u if np.isfinite(u) else None, sources=len(src))
+            entry["passed"] = None if limit is None else bool(not np.isfinite(u) or u <= limit)
+        except GlareError as exc:
+            entry.update(ugr=None, passed=None, sources=0, error=f"observer {ob.name!r}: {exc}")
+            dr.errors.append(entry["error"])
+        dr.glare.append(entry)
+    write_report(path, dr, bpy.data.filepath or None)
+    res = context.scene.luxmap_result
+    res.glare.clear()
+    for g in dr.glare:
+        item = res.glare.add()
+        item.text = (f"{g['observer']}: {g['error']}" if g.get("error") else
+                     f"{g['observer']}: UGR {'—' if g['ugr'] is None else format(g['ugr'], '.1f')} "
+                     f"(limit {g['ugr_limit']}), {g['sources']} luminaires in view")
+    return dr.errors
+
+
+def glare_luminaires(context, scene):
+    """[(core light or luminaire, LuminousArea or None)] for UGR: an area light's cells as one
+    luminaire of its size, a photometric file's luminous area, None for point and spot lights
+    (which have no luminous area: UGR says so when one is in view)."""
+    import numpy as np
+    from . import lights as lightconv
+    from ..core.design.project import photometry_luminous_area
+    from ..core.design.ugr import CompositeLuminaire, LuminousArea
+    by_name = {}
+    for lt in scene.lights:
+        if lt.at_position and not getattr(lt, "is_image", False):
+            by_name.setdefault(lt.name.split("[")[0], []).append(lt)
+    out = []
+    for ob in context.scene.objects:
+        if ob.type != "LIGHT" or ob.name not in by_name:
+            continue
+        cells = by_name.pop(ob.name)
+        M = np.array(ob.matrix_world)
+        if ob.data.type == "AREA":
+            sx, sy, shape = lightconv.area_light_size(ob.data, M)
+            f = np.pi / 4 if shape == "ellipse" else 1.0     # an ellipse as the rectangle of its area
+            out.append((CompositeLuminaire(cells, ob.name, -M[:3, 2], M[:3, 0]),
+                        LuminousArea(sx * np.sqrt(f), sy * np.sqrt(f))))
+            continue
+        area = None
+        path = lightconv.photometric_path(ob.data) if ob.data.luxmap.mode == "FILE" else ""
+        if path:
+            area = photometry_luminous_area(lightconv.load_file(path))
+        out += [(c, area) for c in cells]
+    for rest in by_name.values():
+        out += [(c, None) for c in rest]
+    return out
+
+
+class LUXMAP_OT_export_report(bpy.types.Operator, ExportHelper):
+    """Bake, then write the lighting report to hand in (PDF): luminaires, every calculation
+    area's plan in false colour, Ē_m, U0 and PASS / FAIL against EN 12464-1"""
+    bl_idname = "luxmap.export_report"
+    bl_label = "Export Report"
+    filename_ext = ".pdf"
+    filter_glob: StringProperty(default="*.pdf", options={"HIDDEN"})
+
+    def execute(self, context):
+        try:
+            problems = design_report(context, self.filepath)
+        except (ExportError, RuntimeError, ValueError) as exc:
+            self.report({"ERROR"}, str(exc))
+            return {"CANCELLED"}
+        for p in problems:
+            self.report({"WARNING"}, p)
+        self.report({"INFO"}, f"Wrote {self.filepath}")
+        return {"FINISHED"}
+
+
 CLASSES = (LUXMAP_OT_bake, LUXMAP_OT_recolor, LUXMAP_OT_clear, LUXMAP_OT_export_csv,
-           LUXMAP_OT_add_grid)
+           LUXMAP_OT_add_grid, LUXMAP_OT_add_area, LUXMAP_OT_export_report)
 
 
 def register():

@@ -154,6 +154,29 @@ class LUXMAP_PT_main(bpy.types.Panel):
                       icon="ERROR")
 
 
+def design_checks(context, r):
+    """[(line, passed)] of the baked calculation surfaces marked as EN 12464-1 areas:
+    maintained Ē_m = MF · Eavg and U0 against their activity (core/design)."""
+    from ..core.design.activities import UnknownActivity
+    from ..core.design.project import area_requirement
+    mf = context.scene.luxmap.maintenance_factor
+    out = []
+    for e in r.surfaces:
+        ob = bpy.data.objects.get(e.name)
+        if ob is None or ob.luxmap.area_kind == "NONE":
+            continue
+        try:
+            req_lx, req_u0 = area_requirement(ob.luxmap.area_kind, ob.luxmap.activity)
+        except UnknownActivity as exc:
+            out.append((f"{e.name}: {exc}", False))
+            continue
+        em = mf * e.e_avg
+        ok = em >= req_lx and e.u0 >= req_u0
+        out.append((f"{e.name}: Ē_m {em:.0f} lx (≥ {req_lx:.0f}), U0 {e.u0:.2f} (≥ {req_u0:.2f}): "
+                    f"{'PASS' if ok else 'FAIL'}", ok))
+    return out
+
+
 class LUXMAP_PT_results(bpy.types.Panel):
     bl_label = "Results"
     bl_parent_id = "LUXMAP_PT_main"
@@ -187,7 +210,22 @@ class LUXMAP_PT_results(bpy.types.Panel):
             for e in r.surfaces:
                 box.label(text=f"{e.name}: Eavg {_fmt(e.e_avg, 'lx')} ± {_fmt(e.stderr_avg, 'lx')}, "
                                f"Ud {e.ud:.2f}, {e.sensors} points, {e.area:.2f} m²")
+                if e.df_avg == e.df_avg:      # a daylight factor (CIE overcast sky)
+                    box.label(text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
+                                   f"{e.df_min:.2f} %, U0 {e.u0:.2f}")
+            checks = design_checks(context, r)
+            if checks:
+                box = layout.box()
+                box.label(text=f"EN 12464-1 (MF {context.scene.luxmap.maintenance_factor:.2f})")
+                for text, passed in checks:
+                    box.label(text=text, icon="CHECKMARK" if passed else "CANCEL")
             layout.operator("luxmap.export_csv", icon="EXPORT")
+            layout.operator("luxmap.export_report", icon="FILE")
+            if len(r.glare):
+                box = layout.box()
+                box.label(text="Glare (CIE 117 UGR, last report)")
+                for g in r.glare:
+                    box.label(text=g.text)
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
             for m in r.generated:
@@ -268,13 +306,25 @@ class LUXMAP_PT_scene_objects(bpy.types.Panel):
         if not surfaces:
             box.label(text="None: mark a grid mesh (Object › Luxmap) or add one")
         box.operator("luxmap.add_calc_grid", icon="ADD")
+        box.operator("luxmap.add_calc_area", icon="ADD")
+        box.prop(context.scene.luxmap, "maintenance_factor")
         ob = context.active_object
+        if ob is not None and ob.type in ("CAMERA", "EMPTY"):
+            box = layout.box()
+            box.label(text=f"Active: {ob.name}", icon="OBJECT_DATA")
+            box.prop(ob.luxmap, "glare_observer")
+            if ob.luxmap.glare_observer:
+                box.prop(ob.luxmap, "activity")
         if ob is not None and ob.type == "MESH":
             box = layout.box()
             box.label(text=f"Active: {ob.name}", icon="OBJECT_DATA")
             box.prop(ob.luxmap, "calc_surface")
             if ob.luxmap.calc_surface:
                 box.prop(ob.luxmap, "sensor_offset")
+                box.prop(ob.luxmap, "area_kind")
+                if ob.luxmap.area_kind != "NONE":
+                    box.prop(ob.luxmap, "activity")
+                    box.prop(ob.luxmap, "workplane_m")
             mat = ob.active_material
             if mat is not None:
                 box.label(text=f"Material: {mat.name}", icon="MATERIAL")
@@ -397,7 +447,66 @@ class LUXMAP_PT_light(bpy.types.Panel):
         draw_light(self.layout, context.light)
 
 
-CLASSES = (LUXMAP_PT_main, LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
+def draw_sky(layout, scene):
+    """Scene › Luxmap Sky: model, type, sun position, normalisation, ground."""
+    from . import sky as skymod
+    s = scene.luxmap_sky
+    layout.prop(s, "model")
+    if s.model == "NONE":
+        layout.label(text="The World sky (Sky from World) is used when that is on")
+        return
+    col = layout.column(align=True)
+    if s.model == "CIE":
+        col.prop(s, "cie_type")
+        col.prop(s, "normalisation")
+        col.prop(s, "diffuse_horizontal_lx" if s.normalisation == "DIFFUSE" else "zenith_luminance_cdm2")
+    else:
+        col.prop(s, "direct_normal_wm2")
+        col.prop(s, "diffuse_horizontal_wm2")
+    col = layout.column(align=True)
+    col.prop(s, "sun_as")
+    if s.model == "CIE" and s.sun_as != "NONE":
+        col.prop(s, "direct_normal_lx")
+    col = layout.column(align=True)
+    col.prop(s, "sun_source")
+    if s.sun_source == "SUN_POSITION":
+        if getattr(scene, "sun_pos_properties", None) is None:
+            row = col.row()
+            row.alert = True
+            row.label(text="The Sun Position add-on is not enabled", icon="ERROR")
+        else:
+            col.label(text="Location, date, time and north from the Sun Position add-on")
+    elif s.sun_source == "LOCATION":
+        for name in ("latitude", "longitude", "year", "month", "day", "time_h", "utc_offset_h", "north_offset"):
+            col.prop(s, name)
+    else:
+        for name in ("sun_altitude", "sun_azimuth", "north_offset"):
+            col.prop(s, name)
+    col = layout.column(align=True)
+    col.prop(s, "ground")
+    if s.ground == "CIE":
+        col.prop(s, "ground_reflectance")
+    col = layout.column(align=True)
+    for line in skymod.describe(scene):
+        if line.startswith("! "):
+            row = col.row()
+            row.alert = True
+            row.label(text=line[2:], icon="ERROR")
+        else:
+            col.label(text=line)
+
+
+class LUXMAP_PT_sky(bpy.types.Panel):
+    bl_label = "Sky"
+    bl_parent_id = "LUXMAP_PT_main"
+    bl_space_type, bl_region_type, bl_category = SIDEBAR.values()
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        draw_sky(self.layout, context.scene)
+
+
+CLASSES = (LUXMAP_PT_main, LUXMAP_PT_sky, LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
            LUXMAP_PT_object, LUXMAP_PT_material, LUXMAP_PT_light, LUXMAP_PT_render,
            LUXMAP_PT_engine)
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -19,7 +19,8 @@ import numpy as np
 from . import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
-from .backward.gather import Gatherer, probe_surface, sees_no_room
+from .backward.gather import (SHORT_RAY_LEVELS, Gatherer, interior_limit_points, probe_surface,
+                              sees_no_room)
 from .backward.sensor_gather import gather_sensors
 from .sampling.budget import plan_budget
 from .forward.illumination_map import IlluminationMap, RefinementSettings
@@ -97,6 +98,11 @@ class Settings:
     lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
     portals: str = "auto"              # sky sampling through openings: 'auto', 'marked' or 'off'
     refinement: RefinementSettings = field(default_factory=RefinementSettings)
+    #: 'map': refine the map for its own display (per-element direct light); 'sensors': only
+    #: as far as the sensor readings need (the gather reads direct light analytically, and
+    #: every photon is weighted by its emission point's light): no size / gradient
+    #: refinement, shadow and sky outlines down to 1 % of the extent (issue 10 §2)
+    detail: str = "map"
     photon: PhotonSettings = field(default_factory=PhotonSettings)
 
     def __post_init__(self):
@@ -125,6 +131,8 @@ class Settings:
             raise ValueError("target_error is a relative error in (0, 1), e.g. 0.01")
         if self.portals not in ("auto", "marked", "off"):
             raise ValueError(f"portals must be 'auto', 'marked' or 'off', got {self.portals!r}")
+        if self.detail not in ("map", "sensors"):
+            raise ValueError(f"detail must be 'map' or 'sensors', got {self.detail!r}")
         if self.target_quantity not in ("sensors", "map"):
             raise ValueError("target_quantity must be 'sensors' or 'map'")
 
@@ -206,9 +214,18 @@ class Simulation:
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
         self.progress(0.0, "refining the illumination map for direct light")
-        self.imap = IlluminationMap(scene).build(self.direct, self.settings.refinement, cancel=self.check)
+        refinement = self.settings.refinement
+        if self.settings.detail == "sensors":
+            # elements no longer than 10 % of the extent: the gather reads the photons'
+            # secondary light per element, and reads far coarser than that make every gather
+            # ray "short" (gather.py) and bounce again
+            refinement = replace(refinement, size_to_distance=math.inf, spread=math.inf,
+                                 min_edge_m=refinement.min_edge_m or 0.01 * scene.extent,
+                                 max_edge_m=refinement.max_edge_m or 0.1 * scene.extent)
+        self.imap = IlluminationMap(scene).build(self.direct, refinement, cancel=self.check)
         self.portals = prepare_portals(scene, self.tracer, self.settings.portals)
-        self.sources = photon_sources(scene, self.imap, self.direct, self.portals)
+        self.sources = photon_sources(scene, self.imap, self.direct, self.portals,
+                                      weight_all=self.settings.detail == "sensors")
         self.timings["map_s"] = time.perf_counter() - t0
         self.rays = {"direct_map": self.tracer.rays_traced}
         self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)
@@ -309,14 +326,14 @@ class Simulation:
         sc = self.scene
         sec, cau = self.secondary_lx(tally)
         probe = self._probe()
-        g = Gatherer(sc, self.tracer, self.direct, self.imap, self.portals)
+        g = Gatherer(sc, self.tracer, self.direct, self.imap, caustic_lx=cau, portals=self.portals)
         # the lookup level is set by the hits of all R randomisations together: their mean is
         # the result, so each map may be read as finely as the combined photons allow
         lookup = self.imap.smoothed(sec, tally.deposit * self.settings.scrambles,
                                     self.settings.lookup_min_hits)
         seed = (self.seeds[r] ^ 0x6A7E ^ (salt * 0x9E3779B1)) & 0xFFFFFFFF
-        ind, diff = gather_sensors(g, sc.sensor_positions, sc.sensor_normals, lookup, gather_rays,
-                                   self.settings.sampler, seed, halves)
+        ind, diff = gather_sensors(g, self._sensor_points(), sc.sensor_normals, lookup, gather_rays,
+                                   self.settings.sampler, seed, halves, short_levels=SHORT_RAY_LEVELS)
         caustic = np.zeros(sc.n_sensors)
         on = probe.on_surface
         caustic[on] = cau[probe.leaf[on], probe.side[on]]
@@ -332,10 +349,18 @@ class Simulation:
             self._probe_cache = probe_surface(self.tracer, self.imap, sc.sensor_positions, sc.sensor_normals)
         return self._probe_cache
 
+    def _sensor_points(self):
+        """Sensor positions, those on a surface as the limit from their face's interior."""
+        if not hasattr(self, "_sensor_points_cache"):
+            sc = self.scene
+            self._sensor_points_cache = interior_limit_points(self.tracer, self.imap, sc.sensor_positions,
+                                                              sc.sensor_normals, self._probe())
+        return self._sensor_points_cache
+
     def _sensor_direct(self):
         if not hasattr(self, "_sensor_direct_cache"):
             sc = self.scene
-            self._sensor_direct_cache = self.direct.illuminance_at(sc.sensor_positions, sc.sensor_normals)
+            self._sensor_direct_cache = self.direct.illuminance_at(self._sensor_points(), sc.sensor_normals)
         return self._sensor_direct_cache
 
     def finish(self, tallies, gather_rays=None, salt: int = 0) -> Result:

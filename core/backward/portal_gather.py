@@ -40,7 +40,8 @@ def split_rays(n_rays: int) -> tuple[int, int]:
     return n_rays - n_p, n_p
 
 
-def gather_mis(gatherer, points, normals, secondary_lx, n_rays, sampler, seed, ids):
+def gather_mis(gatherer, points, normals, secondary_lx, n_rays, sampler, seed, ids,
+               short_levels: int = 0):
     """Indirect illuminance (N,) lx at points, n_rays each, portals sampled (module doc)."""
     portals = gatherer.portals
     n = len(points)
@@ -50,11 +51,12 @@ def gather_mis(gatherer, points, normals, secondary_lx, n_rays, sampler, seed, i
                             (np.flatnonzero(~see), (n_rays, 0))):
         if len(sel):
             out[sel] = _gather_block(gatherer, points[sel], normals[sel], secondary_lx, n_c, n_p,
-                                     sampler, seed, ids[sel])
+                                     sampler, seed, ids[sel], short_levels)
     return out
 
 
-def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids):
+def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids,
+                  short_levels=0):
     portals, tracer = gatherer.portals, gatherer.tracer
     n = len(points)
     out = np.zeros(n)
@@ -92,7 +94,8 @@ def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, se
         if n_p:
             denom = denom + n_p * portals.pdf(xr[live], dirs[live])
         o = tracer.offset_origins(xr[live], dirs[live], normals=nr[live])
-        L = gatherer.outgoing_luminance(o, dirs[live], secondary_lx, e.ravel()[live])
+        L = gatherer.outgoing_luminance(o, dirs[live], secondary_lx, e.ravel()[live],
+                                        short_levels=short_levels)
         contrib = np.zeros(m * G)
         contrib[live] = L * cos[live] / denom
         out[a:b] = contrib.reshape(m, G).sum(axis=1)

@@ -178,6 +178,46 @@ def design_from_dict(d: dict) -> Design:
     return des
 
 
+def photometry_luminous_area(ph) -> LuminousArea | None:
+    """The luminous area of a core Photometry: EULUMDAT's luminous area (length, width, the
+    mean of its C-plane heights), IES's luminous opening; a round one (EULUMDAT width 0, IES
+    negative sizes) as the square of equal area. None when the file gives none."""
+    md = ph.metadata or {}
+    if "luminous_area_length_m" in md:
+        length, width = md["luminous_area_length_m"], md["luminous_area_width_m"]
+        heights = [h for h in md.get("luminous_area_heights_m", []) if h > 0]
+        height = float(np.mean(heights)) if heights else 0.0
+        if width == 0 and length > 0:          # round: the diameter in "length"
+            length = width = length * math.sqrt(math.pi) / 2
+    else:
+        length, width, height = abs(ph.length_m), abs(ph.width_m), abs(ph.height_m)
+        if ph.length_m < 0 or ph.width_m < 0:
+            length = width = max(length, width) * math.sqrt(math.pi) / 2
+    if length > 0 and width > 0:
+        return LuminousArea(float(length), float(width), float(height))
+    return None
+
+
+def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
+    """{light name: LuminousArea} for the scene file's "ies" / "ldt" lights, from their
+    photometry (`photometry_luminous_area`)."""
+    import json
+    import os
+    from ..scene.photometry import read_photometry
+    with open(path, encoding="utf-8") as f:
+        data = json.load(f)
+    base = os.path.dirname(os.path.abspath(path))
+    out = {}
+    for d, light in zip(data.get("lights") or [], scene.lights):
+        if d.get("type") not in ("ies", "ldt"):
+            continue
+        la = photometry_luminous_area(read_photometry(os.path.join(base, os.path.expanduser(d["file"])),
+                                                      d["type"]))
+        if la is not None:
+            out[light.name] = la
+    return out
+
+
 # -- results -----------------------------------------------------------------------------
 
 @dataclass
@@ -229,7 +269,8 @@ class DesignResult:
 
 # -- evaluation --------------------------------------------------------------------------
 
-def _with_sensors(scene: Scene, P, N) -> Scene:
+def with_sensors(scene: Scene, P, N) -> Scene:
+    """A shallow copy of `scene` whose sensors are positions P (S, 3) facing N (S, 3)."""
     sc = copy.copy(scene)
     sc.sensor_positions = np.asarray(P, float).reshape(-1, 3)
     n = np.asarray(N, float).reshape(-1, 3)
@@ -339,19 +380,14 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
                 continue
             jobs.append(("ugr", room, act, ob, add(ob.position[None], v[None])))
 
-    sc = _with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
+    sc = with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
                        np.concatenate(N) if N else np.zeros((0, 3)))
     res = simulate(sc, settings, progress=progress, cancel=cancel)
     out.result = res
     E, SE, Er = res.sensor_illuminance_lx, res.sensor_stderr_lx, res.sensor_randomisations_lx
     for kind, room, act, obj, sl in jobs:
         if kind == "area":
-            st = area_statistics(E[sl], Er[:, sl], mf=mf)
-            req_lx = req_u0 = None
-            if act is not None:
-                req_lx, req_u0 = _requirement(obj.kind, act)
-            passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
-            out.areas.append(AreaResult(room.name, obj, E[sl], SE[sl], st, req_lx, req_u0, passed))
+            out.areas.append(check_area(room.name, act, obj, E[sl], SE[sl], Er[:, sl], mf))
         elif kind == "cyl":
             vert, hor, ez_direct = sl
             D = res.sensor_direct_lx[vert]
@@ -411,8 +447,23 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
     return out
 
 
-def _requirement(kind: str, act: Activity):
-    """(Ē_m lx, U0) an area of `kind` needs under activity `act`."""
+def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomisations_lx,
+               mf: float) -> AreaResult:
+    """An area's readings (P,), their errors and per-randomisation values (R, P) checked
+    against activity `act` (an Activity, or None for no requirement)."""
+    st = area_statistics(E_lx, E_randomisations_lx, mf=mf)
+    req_lx = req_u0 = None
+    if act is not None:
+        req_lx, req_u0 = area_requirement(area.kind, act)
+    passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
+    return AreaResult(room, area, np.asarray(E_lx), np.asarray(stderr_lx), st, req_lx, req_u0, passed)
+
+
+def area_requirement(kind: str, act: Activity):
+    """(Ē_m lx, U0) an area of `kind` ('task', 'room', 'surrounding', 'background') needs
+    under activity `act` (an Activity or its key)."""
+    act = activity(act)
+    kind = kind.lower()
     if kind in ("task", "room"):
         return float(act.em_lx), float(act.u0)
     sur = surrounding_requirement_lx(act.em_lx)

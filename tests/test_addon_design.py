@@ -1,0 +1,146 @@
+"""The add-on's EN 12464-1 calculation areas: placed on selected faces (not the file's
+bounding box), the same grids as the core, and pass / fail in the panel."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from tests.addon_session import luxmap_module, ms  # noqa: E402,F401
+
+areas = luxmap_module("core.design.areas")
+ui = luxmap_module("addon.ui")
+
+
+def _floor(name="Floor", z=0.0):
+    """A 6 × 4 m floor of 1 m quads at height z, and a far 'site' plane 4 m below."""
+    xs, ys = np.arange(7.0), np.arange(5.0)
+    verts = [(x, y, z) for y in ys for x in xs]
+    faces = [(j * 7 + i, j * 7 + i + 1, (j + 1) * 7 + i + 1, (j + 1) * 7 + i) for j in range(4) for i in range(6)]
+    me = bpy.data.meshes.new(name)
+    me.from_pydata(verts, [], faces)
+    me.update()
+    ob = bpy.data.objects.new(name, me)
+    bpy.context.collection.objects.link(ob)
+    site = bpy.data.meshes.new("Site")
+    site.from_pydata([(-200, -200, z - 4), (200, -200, z - 4), (200, 200, z - 4), (-200, 200, z - 4)], [],
+                     [(0, 1, 2, 3)])
+    bpy.context.collection.objects.link(bpy.data.objects.new("Site", site))
+    return ob
+
+
+def _office_room():
+    """A fresh file with the floor's room working plane marked for office work."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = True
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
+    return ob
+
+
+def test_areas_on_selected_faces_match_the_core_grids():
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor(z=1.5)
+    for p in ob.data.polygons:          # the desk: x in [1, 3], y in [1, 2]
+        c = p.center
+        p.select = 1 < c.x < 3 and 1 < c.y < 2
+    bpy.context.view_layer.objects.active = ob
+    assert bpy.ops.luxmap.add_calc_area(kind="TASK", height=0.8, activity="office.writing") == {"FINISHED"}
+    task = areas.Region.from_polygon([[1, 1], [3, 1], [3, 2], [1, 2]], 1.5)
+    room = areas.Region.from_polygon([[0, 0], [6, 0], [6, 4], [0, 4]], 1.5)
+    want = [areas.task_area(task, 0.8)] + list(areas.band_areas(task, room, 0.8))
+    made = [o for o in bpy.data.objects if o.luxmap.calc_surface]
+    assert sorted(o.luxmap.area_kind for o in made) == ["BACKGROUND", "SURROUNDING", "TASK"]
+    for o in made:
+        w = want[["TASK", "SURROUNDING", "BACKGROUND"].index(o.luxmap.area_kind)]
+        assert len(o.data.polygons) == w.n_points
+        centres = np.array([tuple(p.center) for p in o.data.polygons])
+        np.testing.assert_allclose(centres[:, 2], 2.3, atol=1e-5)          # 0.8 m above the floor, not the site
+        assert o.luxmap.activity == "office.writing"
+    # a room's working plane: all faces, less the wall band
+    for p in ob.data.polygons:
+        p.select = True
+    assert bpy.ops.luxmap.add_calc_area(kind="ROOM", height=0.75) == {"FINISHED"}
+    ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
+    assert len(ra.data.polygons) == areas.room_area(room, 0.75).n_points
+    # no faces selected: one sentence, nothing made
+    for p in ob.data.polygons:
+        p.select = False
+    n = len(bpy.data.objects)
+    with pytest.raises(RuntimeError, match="has no faces"):
+        bpy.ops.luxmap.add_calc_area(kind="TASK")
+    assert len(bpy.data.objects) == n
+
+
+def test_panel_checks_say_pass_or_fail_against_the_activity():
+    _office_room()
+    ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
+    bpy.context.scene.luxmap.maintenance_factor = 0.8
+    r = SimpleNamespace(surfaces=[SimpleNamespace(name=ra.name, e_avg=650.0, u0=0.7)])
+    (text, ok), = ui.design_checks(bpy.context, r)
+    assert ok and "Ē_m 520 lx (≥ 500)" in text and "PASS" in text
+    r.surfaces[0].e_avg = 600.0                            # 480 lx maintained: below 500
+    (text, ok), = ui.design_checks(bpy.context, r)
+    assert not ok and "FAIL" in text
+
+
+def test_export_report_writes_the_areas_of_the_file(tmp_path):
+    import shutil
+    import subprocess
+    pytest.importorskip("matplotlib")
+    if not shutil.which("pdftotext"):
+        pytest.skip("poppler-utils (pdftotext) is not installed")
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = _floor()
+    for p in ob.data.polygons:
+        p.select = 1 < p.center.x < 3 and 1 < p.center.y < 2
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="TASK", activity="office.writing")
+    light = bpy.data.lights.new("Lamp", "POINT")
+    light.energy = 200.0
+    lo = bpy.data.objects.new("Lamp", light)
+    lo.location = (2.0, 1.5, 2.5)
+    bpy.context.collection.objects.link(lo)
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
+    path = str(tmp_path / "report.pdf")
+    assert bpy.ops.luxmap.export_report(filepath=path) == {"FINISHED"}
+    txt = subprocess.run(["pdftotext", "-layout", path, "-"], capture_output=True, text=True).stdout
+    for kind in ("task", "surrounding", "background"):
+        assert f"({kind})" in txt
+    assert "Result: FAIL" in txt or "Result: PASS" in txt
+    assert "Requirement: Ē_m ≥ 500 lx, U0 ≥ 0.60" in txt
+
+
+def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
+    import math
+    pytest.importorskip("matplotlib")
+    _office_room()
+    panel = bpy.data.lights.new("Panel", "AREA")
+    panel.size, panel.energy = 0.2, 20.0                 # 2 × 2 cells: a cheap bake
+    po = bpy.data.objects.new("Panel", panel)
+    po.location = (3.0, 2.0, 2.8)                       # emits along its −Z: down
+    bpy.context.collection.objects.link(po)
+    eye = bpy.data.objects.new("Desk eye", None)
+    eye.location = (0.6, 2.0, 1.2)
+    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)        # −Z along +x: toward the panel
+    eye.luxmap.glare_observer = True
+    eye.luxmap.activity = "office.writing"
+    bpy.context.collection.objects.link(eye)
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
+    assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "a.pdf")) == {"FINISHED"}
+    (line,) = [g.text for g in sc.luxmap_result.glare]
+    assert line.startswith("Desk eye: UGR ") and "(limit 19), 1 luminaires in view" in line
+    assert math.isfinite(float(line.split("UGR ")[1].split()[0]))
+    # a point light in view has no luminous area: one sentence instead of a number
+    lamp = bpy.data.objects.new("Bulb", bpy.data.lights.new("Bulb", "POINT"))
+    lamp.location = (2.0, 2.0, 2.5)
+    bpy.context.collection.objects.link(lamp)
+    assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "b.pdf")) == {"FINISHED"}
+    (line,) = [g.text for g in sc.luxmap_result.glare]
+    assert "'Bulb' has no luminous area" in line

@@ -22,6 +22,7 @@ from .sampling.estimates import mean_and_stderr, relative_error
 from .backward.gather import (SHORT_RAY_LEVELS, Gatherer, interior_limit_points, probe_surface,
                               sees_no_room)
 from .backward.sensor_gather import gather_sensors
+from .backward.sensor_origins import edge_safe_points
 from .sampling.budget import plan_budget
 from .forward.illumination_map import IlluminationMap, RefinementSettings
 from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
@@ -332,7 +333,7 @@ class Simulation:
         lookup = self.imap.smoothed(sec, tally.deposit * self.settings.scrambles,
                                     self.settings.lookup_min_hits)
         seed = (self.seeds[r] ^ 0x6A7E ^ (salt * 0x9E3779B1)) & 0xFFFFFFFF
-        ind, diff = gather_sensors(g, self._sensor_points(), sc.sensor_normals, lookup, gather_rays,
+        ind, diff = gather_sensors(g, self._gather_points(), sc.sensor_normals, lookup, gather_rays,
                                    self.settings.sampler, seed, halves, short_levels=SHORT_RAY_LEVELS)
         caustic = np.zeros(sc.n_sensors)
         on = probe.on_surface
@@ -356,6 +357,15 @@ class Simulation:
             self._sensor_points_cache = interior_limit_points(self.tracer, self.imap, sc.sensor_positions,
                                                               sc.sensor_normals, self._probe())
         return self._sensor_points_cache
+
+    def _gather_points(self):
+        """Where sensor gathers start: the interior-limit points, and those on a surface's edge
+        moved into the room by a few offsets (sensor_origins.py). Once per simulation: every
+        randomisation, half and ray group gathers from the same points."""
+        if not hasattr(self, "_gather_points_cache"):
+            self._gather_points_cache = edge_safe_points(self.tracer, self._sensor_points(),
+                                                         self.scene.sensor_normals)
+        return self._gather_points_cache
 
     def _sensor_direct(self):
         if not hasattr(self, "_sensor_direct_cache"):

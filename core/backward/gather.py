@@ -22,7 +22,6 @@ from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
 from .portal_gather import gather_mis
-from .sensor_origins import edge_safe_points
 from ..tracing.tracer import GAMMA7_F32, OFFSET_SAFETY
 
 MAX_SPECULAR_DEPTH = 24
@@ -292,7 +291,6 @@ class Gatherer:
         if n == 0 or n_rays <= 0:
             return out
         self._bounce_seed, self._bounce_calls = int(seed), 0
-        points = edge_safe_points(self.tracer, np.asarray(points, np.float64), normals)
         if self.portals is not None:
             ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
             return gather_mis(self, np.asarray(points, np.float64), normals, secondary_lx,

@@ -211,13 +211,18 @@ def daylight(r):
                          [[g, pct(b0, 3), pct(b1, 3)] for g, b0, b1 in
                           zip(a["groups"], a["share_before"], a["share_after"])]))
     return out
+
+
 def model(r):
     kept = r.get("kept")
     rows = r.get("rows", []) + (kept["rows"] if kept else [])
-    note = r.get("note", "")
+    note = r.get("note", "").rstrip()
+    if note and not note.endswith("."):
+        note += "."
     if kept:
-        note += (f" Rows of {', '.join(sorted({x['scene'] for x in kept['rows']}))} kept from an earlier "
-                 f"run: {provenance_line(kept)}")
+        # its own paragraph: the provenance line of the earlier run is not part of the note
+        note += (f"\n\nRows of {', '.join(sorted({x['scene'] for x in kept['rows']}))} are kept from an "
+                 f"earlier run. {provenance_line(kept)}")
     return [note,
             table(["scene", "detail", "size/distance", "photons", "elements", "map s", "photons s",
                    "gather s", "total s", "worst rel. error", "worst deviation", "z RMS",

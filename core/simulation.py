@@ -19,6 +19,7 @@ import numpy as np
 from .version import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
+from .sampling.hashing import stream_seed
 from .backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
 from .backward.sensor_gather import gather_sensors
 from .backward.sensor_origins import boundary_limit_points
@@ -76,6 +77,10 @@ GATHER_RAYS_CAP = 64
 #: sensors are gathered in chunks of about this many rays (progress, cluster tasks); the
 #: chunks are fixed by the sensor count and rays, so every run chunks alike
 SENSOR_CHUNK_RAYS = 1 << 20
+#: tags of a randomisation's random streams (sampling/hashing.stream_seed): the sensor
+#: gathers and the direct light of sampled lights at sensors
+GATHER_STREAM = 0x6A7E
+SAMPLED_DIRECT_STREAM = 0xD1EC7
 
 
 class Cancelled(Exception):
@@ -436,7 +441,7 @@ class Simulation:
         s = np.arange(a, b)
         probe = self._probe()
         rays = np.broadcast_to(np.asarray(gather_rays, np.int64), (sc.n_sensors,))[a:b]
-        seed = (self.seeds[r] ^ 0x6A7E ^ (salt * 0x9E3779B1)) & 0xFFFFFFFF
+        seed = stream_seed(self.seeds[r], GATHER_STREAM, salt)
         ind, diff = gather_sensors(g, self._sensor_points()[a:b], sc.sensor_normals[a:b], lookup, rays,
                                    self.settings.sampler, seed, halves, short_levels=SHORT_RAY_LEVELS,
                                    shift_index=s)
@@ -480,7 +485,7 @@ class Simulation:
             return np.mean([self._sensor_direct(q, salt) for q in range(len(self.seeds))], axis=0)
         key = (r, salt) if self.direct.has_sampled_lights else None
         if key not in cache:
-            seed = None if key is None else (self.seeds[r] ^ 0xD1EC7 ^ (salt * 0x9E3779B1)) & 0xFFFFFFFF
+            seed = None if key is None else stream_seed(self.seeds[r], SAMPLED_DIRECT_STREAM, salt)
             cache[key] = self.direct.illuminance_at(self._sensor_points(), self.scene.sensor_normals,
                                                     seed=seed)
         return cache[key]

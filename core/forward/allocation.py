@@ -34,6 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..sampling.hashing import stream_seed
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from .photons import ENVIRONMENT_EMISSION as ENVIRONMENT
 from .portal_photons import PORTAL_EMISSION as PORTAL
@@ -135,7 +136,8 @@ def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_
             continue
         reads = np.zeros((PILOT_BATCHES, S))
         for b in range(PILOT_BATCHES):
-            t = make_tracer(sub, (seed * 0x9E3779B1 ^ _SEED ^ (k << 8) ^ b) & 0xFFFFFFFF).trace(0, n_b)
+            # pilot batch b of group k: the randomisation's seed as the salt
+            t = make_tracer(sub, stream_seed((k << 8) ^ b, _SEED, salt=seed)).trace(0, n_b)
             dep = t.deposit[leaf, side] * (sub.total_flux_lm / n_b)
             reads[b] = np.bincount(s_id, w * dep, minlength=S)
         mean[k] = reads.mean(axis=0)

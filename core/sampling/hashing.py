@@ -2,7 +2,8 @@
 
 The one home for the splitmix64 finaliser (Steele, Lea & Flood 2014) that photons
 (pseudo-random numbers keyed by seed, photon and depth) and cameras (per-pixel
-Cranley–Patterson shifts) use: no state, so any split of a run draws the same numbers.
+Cranley–Patterson shifts) use: no state, so any split of a run draws the same numbers;
+and for `stream_seed`, the 32-bit seed of one named random stream of a randomisation.
 """
 
 from __future__ import annotations
@@ -13,6 +14,16 @@ import numpy as np
 GOLDEN_GAMMA = np.uint64(0x9E3779B97F4A7C15)
 MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 MIX2 = np.uint64(0x94D049BB133111EB)
+#: Knuth's 32-bit multiplicative-hash constant (2^32 / golden ratio)
+GOLDEN32 = 0x9E3779B1
+
+
+def stream_seed(seed: int, tag: int, salt: int = 0) -> int:
+    """The 32-bit seed of one random stream: a randomisation's `seed`, the stream's `tag`
+    (a constant naming its use, e.g. sensor gathers or sampled direct light) and a `salt`
+    (a refinement round, a pilot batch) spread by GOLDEN32 so neighbouring salts give
+    unrelated seeds. Pure: a split or distributed run derives the same seeds."""
+    return (int(seed) ^ int(tag) ^ (int(salt) * GOLDEN32)) & 0xFFFFFFFF
 
 
 def mix64(x: np.ndarray) -> np.ndarray:

@@ -106,7 +106,9 @@ def build_report(export, result, summary, d: dict, timings: dict) -> dict:
         "sensors": writeback.sensor_rows(export, result),
         "false_colour": summary["colour"],
         "generated_objects": summary["generated"],
-        "warnings": list(export.messages) + [w for w in core_warnings if w not in export.messages],
+        "iso_lines": summary.get("iso_lines", []),     # writeback.iso_line_sets: segments per level
+        "warnings": list(export.messages) + [w for w in core_warnings if w not in export.messages]
+                    + list(summary.get("notes", [])),
         "core_stats": {k: v for k, v in stats.items() if k != "warnings"},
     }
 

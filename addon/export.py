@@ -91,6 +91,7 @@ class Export:
     messages: list                  # warnings for the user
     unit_scale: float
     timings: dict
+    ctri_corners: np.ndarray = None  # (n, 3, 3) m, the calculation-surface triangles (iso-lines)
 
 
 class FaceIdStamp(FaceIds):
@@ -386,10 +387,12 @@ def export_scene(context, depsgraph=None) -> Export:
         ctri_target = np.concatenate([c[1] for c in calc_chunks])
         ctri_face = np.concatenate([c[2] for c in calc_chunks])
         ctri_area = np.concatenate([c[3] for c in calc_chunks])
+        ctri_corners = np.concatenate([c[4] for c in calc_chunks])
         SA = np.concatenate(data.sensor_area)
     else:
         ctri_sensor = ctri_target = ctri_face = np.zeros(0, dtype=np.int64)
         ctri_area = np.zeros(0)
+        ctri_corners = np.zeros((0, 3, 3))
         SA = np.zeros(0)
     tri_area = cs.expand(cs.area)                  # m², 0 for the dropped degenerate ones
     targets = data.targets
@@ -414,7 +417,7 @@ def export_scene(context, depsgraph=None) -> Export:
                   ctri_face, ctri_area, SA, data.surfaces, data.light_rows,
                   {i.name: i for i in data.mat_infos}, dedupe(messages), built.unit_scale,
                   {"evaluate_and_read_s": read_s, "build_scene_s": t2 - t0 - read_s,
-                   "export_s": t2 - t0})
+                   "export_s": t2 - t0}, ctri_corners)
 
 
 def dedupe(msgs):
@@ -431,7 +434,7 @@ class Collected(NamedTuple):
     """What `collect` gathers from an evaluated depsgraph (lengths in metres)."""
     targets: list
     tri_chunks: list        # per instance: (vertices (n,3), triangles, material ids, target, face)
-    calc_chunks: list       # per calculation surface: (sensor, target, face, area) per triangle
+    calc_chunks: list       # per calculation surface: (sensor, target, face, area, corners) per triangle
     sensor_pos: list
     sensor_nrm: list
     sensor_area: list
@@ -751,4 +754,4 @@ class SensorCollector:
         self.n_sensors += n_ok
         tsens = sensor_of_poly[geo.tri_poly]
         keep = tsens >= 0
-        self.calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep]))
+        self.calc_chunks.append((tsens[keep], tri_t[keep], tri_f[keep], area[keep], P[keep]))

@@ -130,11 +130,13 @@ class LuxmapSceneSettings(bpy.types.PropertyGroup):
     engine_iso_lines: BoolProperty(
         name="Iso-Lines", default=False, update=_redraw_viewports,
         description="Draw contour lines where the shown quantity crosses the levels "
-                    "(iso-luminance or iso-lux), from the per-pixel values' sub-pixel crossings")
+                    "(iso-luminance or iso-lux), from the per-pixel values' sub-pixel crossings; "
+                    "bakes also write them onto the baked surfaces and calculation grids as "
+                    "edge meshes (LX Iso …, iso-lux or iso-DF per Show)")
     engine_iso_levels: StringProperty(
         name="Levels", default="", update=_redraw_viewports,
-        description="Iso-line levels in the shown unit (cd/m² or lx), e.g. \"100 300 500\"; "
-                    "empty: the legend's tick values")
+        description="Iso-line levels in the shown unit (cd/m², lx, or % for the daylight "
+                    "factor), e.g. \"100 300 500\"; empty: the legend's tick values")
     # the refined map saved beside the .blend (addon/persist.py), relative to the file
     bake_sidecar: StringProperty(
         name="Bake File", default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},

@@ -271,6 +271,18 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
         layout.operator("luxmap.clear", icon="TRASH")
 
 
+_ISO_UNIT = {"ILLUMINANCE": "lx", "DAYLIGHT_FACTOR": "%", "LUMINANCE": "cd/m²"}
+
+
+def _levels_problem(col, s):
+    """The iso-line levels' one sentence when they do not parse (core/output/contours.py)."""
+    from ..core.output.contours import parse_levels
+    try:
+        parse_levels(s.engine_iso_levels)
+    except ValueError as exc:
+        col.label(text=str(exc), icon="ERROR")
+
+
 class LUXMAP_PT_display(SidebarChild, bpy.types.Panel):
     bl_label = "False Colour"
 
@@ -298,6 +310,14 @@ class LUXMAP_PT_display(SidebarChild, bpy.types.Panel):
             box.label(text="Solid shading › Color: Attribute shows it")
             if s.quantity == "LUMINANCE":
                 box.label(text="Calculation surfaces have no luminance (grey)")
+        col = layout.column(align=True)
+        col.prop(s, "engine_iso_lines")
+        if s.engine_iso_lines:
+            col.prop(s, "engine_iso_levels", text=f"Levels ({_ISO_UNIT.get(s.quantity, '')})")
+            _levels_problem(col, s)
+            col.label(text="Written on the surfaces and grids by the next bake (LX Iso …)")
+            if s.quantity == "LUMINANCE":
+                col.label(text="Surface iso-lines follow illuminance or daylight factor")
         row = layout.row(align=True)
         row.operator("luxmap.recolor", icon="COLOR")
 
@@ -393,11 +413,7 @@ def draw_engine(layout, scene):
     col.prop(s, "engine_iso_lines")
     if s.engine_iso_lines:
         col.prop(s, "engine_iso_levels")
-        from ..core.output.contours import parse_levels
-        try:
-            parse_levels(s.engine_iso_levels)
-        except ValueError as exc:
-            col.label(text=str(exc), icon="ERROR")
+        _levels_problem(col, s)
     box = layout.box()
     box.label(text="Bakes with the Luxmap bake settings when the scene changed;", icon="INFO")
     box.label(text="saving the file saves the bake beside it (reused while unchanged)")

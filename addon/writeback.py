@@ -31,6 +31,9 @@ ATTR_DF = "luxmap_daylight_factor_pct"
 RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR)      # written by every bake
 OPTIONAL_ATTRS = (ATTR_DF,)                               # only under the CIE overcast sky
 RESULT_COLLECTION = "Luxmap Results"
+ATTR_ISO = "luxmap_iso_level"
+ISO_PREFIX = "LX Iso "
+ISO_LIFT_M = 1e-3                                         # off the surface, along its normal
 REPORT_TEXT = "luxmap_report.json"
 UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2", "DAYLIGHT_FACTOR": "%"}
 QUANTITY_ATTR = {"ILLUMINANCE": ATTR_E, "LUMINANCE": ATTR_L, "DAYLIGHT_FACTOR": ATTR_DF}
@@ -163,6 +166,151 @@ def sensor_rows(export, result) -> list:
     return rows
 
 
+def display_range(values, s):
+    """(vmin, vmax, scale) of the false colour for `values` under Scene › Luxmap `s`."""
+    from ..core.output import falsecolor
+    scale = "log" if s.scale == "LOG" else "linear"
+    if s.auto_range:
+        vmin, vmax = falsecolor.auto_range(values, scale)
+    else:
+        vmin, vmax = falsecolor.fixed_range(s.range_min, s.range_max, scale)
+    return vmin, vmax, scale
+
+
+def iso_elements(export, result, target: int, side: str = "FRONT"):
+    """The elements whose per-vertex field the iso-lines of `target` follow: corners
+    (L, 3, 3) m, illuminance (L,) lx, areas (L,) m², unit normals (L, 3). A calculation
+    surface: its triangles with their sensors' readings (as written into its faces: a
+    point inside furniture, ~0 lx, is circled as the false colour shows it, though the
+    statistics leave it out); another surface: the bake's map elements on it (direct + inter-reflected, the
+    side written), or its triangles when the result has no map."""
+    tg = export.targets[target]
+    if tg.calc_surface:
+        m = np.flatnonzero(export.ctri_target == target)
+        if export.ctri_corners is None or len(m) == 0:
+            return None
+        corners = np.asarray(export.ctri_corners, dtype=np.float64)[m]
+        E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)[export.ctri_sensor[m]]
+        areas = np.asarray(export.ctri_area, dtype=np.float64)[m]
+    else:
+        sc = export.scene
+        imap = getattr(result, "illumination_map", None)
+        if imap is not None and getattr(imap, "leaf_corners", None) is not None:
+            m = np.flatnonzero(export.tri_target[sc.kept[imap.leaf_tri]] == target)
+            corners = imap.leaf_corners[m]
+            both = (np.asarray(result.leaf_direct_lx) + np.asarray(result.leaf_secondary_lx))[m]
+            areas = imap.leaf_area[m]
+        else:
+            m = np.flatnonzero(export.tri_target[sc.kept] == target)
+            corners = sc.triangle_vertices[m]
+            both = np.asarray(result.triangle_illuminance_lx, dtype=np.float64)[sc.kept[m]]
+            areas = sc.area[m]
+        if len(m) == 0:
+            return None
+        both = np.asarray(both, dtype=np.float64)
+        E = both if both.ndim == 1 else (both.max(1) if side == "MAX" else both[:, 0])
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
+    return corners, E, areas, normals
+
+
+def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
+    """The iso-lines a bake writes (computed, nothing written): ([dict(target, name,
+    vertices (V, 3) Blender units, edges (M, 2), level (M,), levels, counts {level: M_l},
+    unit)], notes). Empty when Scene › Luxmap › Iso-Lines is off."""
+    from ..core.output import contours, falsecolor
+    s = scene.luxmap
+    if not getattr(s, "engine_iso_lines", False):
+        return [], []
+    try:
+        levels = contours.parse_levels(s.engine_iso_levels)
+    except ValueError as exc:
+        return [], [f"{exc}: no iso-lines were written"]
+    if s.quantity == "LUMINANCE":
+        return [], ["iso-lines on surfaces follow illuminance or daylight factor (Show): none "
+                    "were written for luminance"]
+    e_ref = daylight_reference_lx(export)
+    if s.quantity == "DAYLIGHT_FACTOR":
+        if e_ref is None:
+            return [], []
+        unit = "%"
+
+        def to_shown(E):                 # as the written ATTR_DF
+            return 100.0 * E / e_ref
+    else:
+        unit = "lx"
+
+        def to_shown(E):
+            return E
+    if not levels:
+        # the legend's values, from the same numbers recolor() reads back (float32)
+        shown = [to_shown(np.asarray(v["E"], dtype=np.float64)) for v in per_target]
+        allv = np.concatenate([a.astype(np.float32).astype(np.float64) for a in shown]) \
+            if shown else np.zeros(0)
+        levels = tuple(falsecolor.legend(*display_range(allv, s), s.cmap, unit=unit).values)
+    out = []
+    for t, tg in enumerate(export.targets):
+        el = iso_elements(export, result, t, side)
+        if el is None:
+            continue
+        corners, E, areas, normals = el
+        pts, tris, vf = contours.element_vertex_field(corners, to_shown(E),
+                                                      contours.corner_angles(corners),
+                                                      groups=contours.direction_groups(normals))
+        # each vertex lifted along the normal of the elements welded there (one direction)
+        lift = np.zeros_like(pts)
+        lift[tris.ravel()] = np.repeat(normals, 3, axis=0)
+        pts = pts + ISO_LIFT_M * lift
+        verts, edges, lv, counts, base = [], [], [], {}, 0
+        for level in levels:
+            v, e = contours.weld_segments(contours.triangle_segments(pts, tris, vf, level))
+            counts[float(level)] = int(len(e))
+            if len(e):
+                verts.append(v)
+                edges.append(e + base)
+                lv.append(np.full(len(e), float(level)))
+                base += len(v)
+        if not edges:
+            continue
+        name = sorted(tg.objects)[0] if tg.objects else str(tg.key[1])
+        out.append({"target": t, "name": name, "vertices": np.concatenate(verts) / export.unit_scale,
+                    "edges": np.concatenate(edges), "level": np.concatenate(lv),
+                    "levels": [float(x) for x in levels], "counts": counts, "unit": unit})
+    return out, []
+
+
+def _result_collection(scene):
+    col = bpy.data.collections.get(RESULT_COLLECTION)
+    if col is None:
+        col = bpy.data.collections.new(RESULT_COLLECTION)
+    if col.name not in scene.collection.children:
+        scene.collection.children.link(col)
+    return col
+
+
+def _write_iso_object(col, line_set) -> str:
+    """One edge mesh of `iso_line_sets` into the file; returns the object's name."""
+    V = np.asarray(line_set["vertices"], dtype=np.float32)
+    E = np.asarray(line_set["edges"], dtype=np.int32)
+    name = ISO_PREFIX + line_set["name"]
+    me = bpy.data.meshes.new(name)
+    me.vertices.add(len(V))
+    me.vertices.foreach_set("co", V.ravel())
+    me.edges.add(len(E))
+    me.edges.foreach_set("vertices", E.ravel())
+    me.update()
+    a = me.attributes.new(ATTR_ISO, "FLOAT", "EDGE")
+    a.data.foreach_set("value", np.asarray(line_set["level"], dtype=np.float32))
+    ob = bpy.data.objects.new(name, me)
+    ob.luxmap.is_result = True
+    ob.luxmap.result_source = line_set["name"]
+    ob.hide_render = True
+    ob["luxmap_iso_levels"] = line_set["levels"]
+    ob["luxmap_iso_unit"] = line_set["unit"]
+    col.objects.link(ob)
+    return ob.name
+
+
 # --------------------------------------------------------------------------------------
 def _set_face_attr(me, name, values):
     old = me.attributes.get(name)
@@ -210,6 +358,7 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
     per_target = aggregate(export, result, side)
     stats = surface_stats(export, result)
     e_ref = daylight_reference_lx(export)
+    iso_sets, notes = iso_line_sets(scene, export, result, per_target, side)
 
     # Check every original mesh still matches what was exported, before touching anything.
     for tg in export.targets:
@@ -231,11 +380,7 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
     for tg, vals in zip(export.targets, per_target):
         if tg.generated:
             if col is None:
-                col = bpy.data.collections.get(RESULT_COLLECTION)
-                if col is None:
-                    col = bpy.data.collections.new(RESULT_COLLECTION)
-                if col.name not in scene.collection.children:
-                    scene.collection.children.link(col)
+                col = _result_collection(scene)
             src = tg.key[1]
             me = _generated_mesh(f"LX {src}", tg.gen_vertices, export.unit_scale)
             ob = bpy.data.objects.new(f"LX {src}", me)
@@ -257,12 +402,18 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
             if a is not None:
                 me.attributes.remove(a)
         me.update_tag()
+    iso = []
+    for line_set in iso_sets:
+        obname = _write_iso_object(_result_collection(scene), line_set)
+        iso.append({"object": obname, "surface": line_set["name"], "unit": line_set["unit"],
+                    "segments": {f"{k:g}": v for k, v in line_set["counts"].items()}})
     t1 = time.perf_counter()
     colour = recolor(scene)
     t2 = time.perf_counter()
     return {"per_target": per_target, "surfaces": stats, "generated": generated,
-            "colour": colour, "timings": {"attributes_s": t1 - t0, "false_colour_s": t2 - t1,
-                                          "writeback_s": t2 - t0}}
+            "colour": colour, "iso_lines": iso, "notes": notes,
+            "timings": {"attributes_s": t1 - t0, "false_colour_s": t2 - t1,
+                        "writeback_s": t2 - t0}}
 
 
 def result_meshes():
@@ -277,7 +428,6 @@ def recolor(scene) -> dict | None:
     if not meshes:
         return None
     attr = QUANTITY_ATTR[s.quantity]
-    scale = "log" if s.scale == "LOG" else "linear"
     values = {}
     for me in meshes:
         a = me.attributes.get(attr)
@@ -288,10 +438,7 @@ def recolor(scene) -> dict | None:
         a.data.foreach_get("value", v)
         values[me.name] = v.astype(np.float64)
     allv = np.concatenate(list(values.values())) if values else np.zeros(0)
-    if s.auto_range:
-        vmin, vmax = falsecolor.auto_range(allv, scale)
-    else:
-        vmin, vmax = falsecolor.fixed_range(s.range_min, s.range_max, scale)
+    vmin, vmax, scale = display_range(allv, s)
     for me in meshes:
         rgb = falsecolor.colorize(values[me.name], vmin, vmax, scale, s.cmap)
         totals = np.empty(len(me.polygons), dtype=np.int32)
@@ -355,7 +502,8 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
         e.df_avg, e.df_min = row.get("df_avg", float("nan")), row.get("df_min", float("nan"))
         e.sensors, e.area = row["sensors"], row["area_m2"]
     r.messages.clear()
-    for m in export.messages + list(getattr(result, "stats", {}).get("warnings", []) or []):
+    for m in (export.messages + list(getattr(result, "stats", {}).get("warnings", []) or [])
+              + list(summary.get("notes", []))):
         r.messages.add().text = str(m)
     r.generated.clear()
     for name in summary["generated"]:

@@ -209,3 +209,97 @@ def test_viewport_frames_carry_what_surface_iso_lux_lines_need():
     rel = np.abs(E[line] / level - 1.0)
     # (2.9 % here; with the projection's rows flipped, 8 %)
     assert line.sum() > 40 and np.nanmedian(rel) < 0.05
+
+
+def quad_grid_triangles(nx, ny, h, rng):
+    """Triangles (2·nx·ny, 3, 3) of an nx × ny grid of h-squares at z = 0, each square cut
+    along a random diagonal, with the square's centre per triangle (2·nx·ny, 3)."""
+    tris, centres = [], []
+    for i in range(nx):
+        for j in range(ny):
+            p = np.array([[i, j, 0], [i + 1, j, 0], [i + 1, j + 1, 0], [i, j + 1, 0]], float) * h
+            cut = [(0, 1, 2), (0, 2, 3)] if rng.random() < 0.5 else [(0, 1, 3), (1, 2, 3)]
+            for t in cut:
+                tris.append(p[list(t)])
+                centres.append(p.mean(0))
+    return np.array(tris), np.array(centres)
+
+
+def test_cell_centre_samples_give_exact_vertex_values_and_iso_lines_off_the_rim():
+    """A calculation grid: one reading per square at its centre of a linear field, squares
+    cut either way. With corner-angle weights every vertex off the rim gets the field's
+    exact value, so iso-lines through the inner cells lie on the analytic lines (to
+    rounding); area weights would make them depend on the cuts."""
+    rng = np.random.default_rng(5)
+    nx, ny, h = 8, 6, 0.25
+    corners, centres = quad_grid_triangles(nx, ny, h, rng)
+    g = np.array([120.0, 70.0, 0.0])                            # lx per m
+    f = 50.0 + centres @ g
+    pts, tris, vf = contours.element_vertex_field(corners, f, contours.corner_angles(corners))
+    inner = ((pts[:, 0] > 1e-9) & (pts[:, 0] < nx * h - 1e-9)
+             & (pts[:, 1] > 1e-9) & (pts[:, 1] < ny * h - 1e-9))
+    np.testing.assert_allclose(vf[inner], 50.0 + pts[inner] @ g, rtol=1e-12)
+    # the same with area weights is off by up to ~h·|g|/6 at some vertices (the cuts)
+    _, _, va = contours.element_vertex_field(corners, f, np.full(len(corners), h * h / 2))
+    assert np.abs(va[inner] - (50.0 + pts[inner] @ g)).max() > 1.0
+    # a line through inner cells only: on g·p = level − 50, exactly
+    level = 50.0 + g @ [1.1, 0.8, 0.0]                          # through no vertex
+    seg = contours.triangle_segments(pts, tris, vf, level)
+    ends = seg.reshape(-1, 3)
+    away = ((ends[:, 0] >= h) & (ends[:, 0] <= (nx - 1) * h)
+            & (ends[:, 1] >= h) & (ends[:, 1] <= (ny - 1) * h))
+    assert away.sum() > 10
+    np.testing.assert_allclose(ends[away] @ g, level - 50.0, atol=1e-11)
+    # welded: ends shared by neighbouring triangles become one vertex, one edge per segment
+    V, E = contours.weld_segments(seg)
+    assert len(E) == len(seg) and len(V) < len(ends)
+    np.testing.assert_allclose(V[E], seg, atol=1e-9)
+    # a level met exactly at a vertex gives zero-length segments: dropped
+    z = np.array([[[0, 0, 0], [1, 0, 0], [0, 1, 0]]], float)
+    s0 = contours.triangle_segments(z[0], [[0, 1, 2]], [1.0, 0.0, 0.0], 1.0)
+    assert len(s0) == 1 and len(contours.weld_segments(s0)[1]) == 0
+
+
+def test_surfaces_meeting_at_a_crease_keep_their_own_iso_lines():
+    """A floor (z = 0) and a wall (x = 0), grids of squares with one reading each, meeting
+    along the y axis with fields 100 + 50 y and 300 + 50 y: welded only between elements facing the same way (direction_groups),
+    the floor's 150 lx line runs straight to the crease at y = 1; welded regardless, the
+    crease's vertices average the two and bend it."""
+    fl, fc = quad_grid_triangles(8, 8, 0.25, np.random.default_rng(2))   # reading per square
+    wall = fl[..., [2, 1, 0]]                                    # (x, y, z) → (z, y, x)
+    corners = np.concatenate([fl, wall])
+    c = np.concatenate([fc, fc[:, [2, 1, 0]]])
+    f = np.where(np.arange(len(corners)) < len(fl), 100.0, 300.0) + 50.0 * c[:, 1]
+    cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
+    normals = cross / np.linalg.norm(cross, axis=1)[:, None]
+    groups = contours.direction_groups(normals)
+    assert len(np.unique(groups)) == 2
+    for grp, ok in ((groups, True), (None, False)):
+        pts, tris, vf = contours.element_vertex_field(corners, f, contours.corner_angles(corners),
+                                                      groups=grp)
+        seg = contours.triangle_segments(pts, tris, vf, 150.0).reshape(-1, 3)
+        on_floor = seg[np.abs(seg[:, 2]) < 1e-12]
+        inner = (on_floor[:, 0] < 2.0 - 1e-9)                   # not the floor's far rim
+        err = np.abs(on_floor[inner, 1] - 1.0).max()
+        assert (err < 1e-12) if ok else (err > 0.05)
+
+
+def test_report_plan_view_iso_lines_are_the_contours_of_its_grid():
+    """core/design/report.plan_iso_segments: a plan grid (rows v, columns u) of a linear
+    maintained illuminance at its cell centres: the lines lie on the analytic line in
+    metres (the same marching triangles, scaled to the cells), also across a missing
+    point's cells, which give none."""
+    from luxmap.core.design import report
+    lo, nu, nv, cell = np.array([1.0, -2.0]), 12, 7, (0.4, 0.3)
+    u = lo[0] + (np.arange(nu) + 0.5) * cell[0]
+    v = lo[1] + (np.arange(nv) + 0.5) * cell[1]
+    U, V = np.meshgrid(u, v)                                      # (nv, nu)
+    grid = 200.0 + 100.0 * U - 60.0 * V
+    level = 200.0 + 100.0 * 3.0 - 60.0 * (-1.0)                  # through (3, −1)
+    seg = report.plan_iso_segments(grid, lo, cell, level)
+    assert len(seg) >= nv - 1
+    np.testing.assert_allclose(100.0 * seg[..., 0] - 60.0 * seg[..., 1], level - 200.0, atol=1e-9)
+    assert (seg[..., 0] >= u[0] - 1e-12).all() and (seg[..., 1] <= v[-1] + 1e-12).all()
+    grid[3, 5] = np.nan
+    seg2 = report.plan_iso_segments(grid, lo, cell, level)
+    assert 0 < len(seg2) < len(seg)

@@ -21,6 +21,7 @@ import math
 import numpy as np
 
 from ..version import __version__
+from ..output.contours import grid_segments
 from ..output.falsecolor import cmap_rgb
 
 PAGE = (8.27, 11.69)            # A4 portrait, inches
@@ -115,6 +116,16 @@ def _polar(ax, light):
     ax.legend(fontsize=6, loc="lower right", bbox_to_anchor=(1.25, -0.1))
 
 
+def plan_iso_segments(grid, lo, cell, level: float) -> np.ndarray:
+    """Iso-lux segments (N, 2, 2) in plan coordinates (u, v) m of a cell-centred (nv, nu)
+    grid (rows v, columns u, its first cell's corner at `lo`, cells `cell` (du, dv) m) at
+    `level`: contours.grid_segments (the one contouring of images, surfaces and plans;
+    exact linear crossings between cell centres), its sample coordinates (col + ½, row + ½)
+    scaled to the cells; cells with a missing point (NaN) give none."""
+    seg = grid_segments(grid, level)
+    return np.asarray(lo, dtype=np.float64)[:2] + seg * np.asarray(cell, dtype=np.float64)[:2]
+
+
 def _plan(fig, ax, area_result, mf, cmap):
     a = area_result.area
     nu, nv = a.grid_shape
@@ -129,14 +140,16 @@ def _plan(fig, ax, area_result, mf, cmap):
     im = ax.imshow(grid, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), cmap=cmap, vmin=vmin,
                    vmax=vmax, interpolation="nearest", aspect="equal")
     if nu >= 2 and nv >= 2:
-        uu = lo[0] + (np.arange(nu) + 0.5) * a.cell[0]
-        vv = lo[1] + (np.arange(nv) + 0.5) * a.cell[1]
         levels = np.linspace(vmin, vmax, 7)[1:-1]
-        try:
-            cs = ax.contour(uu, vv, np.ma.masked_invalid(grid), levels=levels, colors="k", linewidths=0.6)
-            ax.clabel(cs, fmt="%.0f", fontsize=6)
-        except (ValueError, TypeError):
-            pass
+        from matplotlib.collections import LineCollection
+        for lv in levels:
+            seg = plan_iso_segments(grid, lo, a.cell, lv)
+            if len(seg) == 0:
+                continue
+            ax.add_collection(LineCollection(seg, colors="k", linewidths=0.6))
+            mid = seg[len(seg) // 2].mean(0)              # one label on the line
+            ax.text(mid[0], mid[1], f"{lv:.0f}", fontsize=6, ha="center", va="center",
+                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7})
     seg = a.region.segments
     for s in seg:
         ax.plot(s[:, 0], s[:, 1], color="0.3", linewidth=0.8)
@@ -280,7 +293,7 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             lo, hi, iso = _plan(fig, ax, a, des.maintenance_factor, cmap)
             fig.text(0.08, 0.895, f"False colour: linear, {lo:.1f} to {hi:.1f} lx (turbo); iso-lux lines at "
                      f"{', '.join(f'{v:.0f}' for v in iso) or 'none'} lx, interpolated linearly between "
-                     "cell centres", fontsize=8, va="top")
+                     "cell centres (core/output/contours.py)", fontsize=8, va="top")
             s = a.stats
             rows = [f"Ē_m = {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx   (Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
                     f"E_min = {des.maintenance_factor * s.min_lx:.1f} lx, E_max = {des.maintenance_factor * s.max_lx:.1f} lx (maintained)",

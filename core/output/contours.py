@@ -19,9 +19,12 @@ most ¼ px apart (`sample_segments`), each setting the pixels within half the li
 (`draw_points`; vectorised over all segments, no per-segment Python loop).
 
 Surfaces (`element_vertex_field`): a field given per element (the illumination map's
-leaves) becomes a per-vertex one by welding coinciding corners and averaging, area-
-weighted, the elements meeting there; its iso-lines are then 3D segments on the surfaces,
-which the caller projects into an image (addon/engine/display.surface_iso_lines).
+leaves, a calculation grid's faces) becomes a per-vertex one by welding coinciding corners
+(optionally only between elements facing the same way, `direction_groups`) and averaging,
+area-weighted, the elements meeting there; its iso-lines are then 3D segments on the
+surfaces, which the caller projects into an image (addon/engine/display.surface_iso_lines)
+or writes into the .blend as an edge mesh (`weld_segments`; addon/writeback.py), and the
+report draws a plan view's from its grid (core/design/report.py).
 """
 
 from __future__ import annotations
@@ -136,24 +139,66 @@ def draw_segments(img: np.ndarray, segments, rgb, width_px: float = 1.0) -> int:
     return draw_points(img, sample_segments(seg, 0.25), rgb, width_px)
 
 
-def element_vertex_field(corners, values, weights=None, decimals: int = 9):
+def element_vertex_field(corners, values, weights=None, decimals: int = 9, groups=None):
     """A per-vertex field on a mesh of elements given corner by corner: corners (L, 3, D)
-    welded where they coincide (rounded to `decimals`), each vertex the weighted mean of
-    the values (L, …) of the elements meeting there (weights (L,), e.g. areas).
-    Returns points (V, D), triangles (L, 3) and the field (V, …)."""
+    welded where they coincide (rounded to `decimals`) and, with `groups` (L,) integer
+    labels, only between elements of the same label (e.g. elements facing the same way, so
+    a floor's field is not averaged with the wall meeting it); each vertex the weighted
+    mean of the values (L, …) of the elements meeting there (weights (L,), e.g. areas, or
+    (L, 3) per corner, e.g. `corner_angles`: a quad's two triangles then weigh what the
+    quad does whichever way it is cut, so a linear field sampled at the centres of a
+    regular grid's cells is exact at every vertex off the grid's rim). Returns points (V, D) (the first corner welded there, unrounded), triangles (L, 3) and
+    the field (V, …)."""
     c = np.asarray(corners, dtype=np.float64)
     L, _, D = c.shape
     vals = np.asarray(values, dtype=np.float64)
     w = np.ones(L) if weights is None else np.asarray(weights, dtype=np.float64)
-    key = np.round(c.reshape(-1, D), decimals)
-    pts, inv = np.unique(key, axis=0, return_inverse=True)
+    wc = np.repeat(w, 3) if w.ndim == 1 else w.reshape(-1)
+    flat_c = c.reshape(-1, D)
+    key = np.round(flat_c, decimals)
+    if groups is not None:
+        key = np.column_stack([key, np.repeat(np.asarray(groups, dtype=np.float64), 3)])
+    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    pts = flat_c[first]
     inv = inv.ravel()
     flat = vals.reshape(L, -1)
-    wc = np.repeat(w, 3)
     wsum = np.bincount(inv, wc, minlength=len(pts))
     field = np.stack([np.bincount(inv, np.repeat(flat[:, j], 3) * wc, minlength=len(pts))
                       for j in range(flat.shape[1])], 1) / np.maximum(wsum, 1e-300)[:, None]
     return pts, inv.reshape(L, 3), field.reshape((len(pts),) + vals.shape[1:])
+
+
+def corner_angles(corners) -> np.ndarray:
+    """Interior angles (L, 3) in radians of triangles given by corners (L, 3, D)."""
+    c = np.asarray(corners, dtype=np.float64)
+    a = np.roll(c, -1, axis=1) - c                   # to the next corner
+    b = np.roll(c, 1, axis=1) - c                    # to the previous one
+    na, nb = np.linalg.norm(a, axis=2), np.linalg.norm(b, axis=2)
+    cos = np.einsum("lkd,lkd->lk", a, b) / np.maximum(na * nb, 1e-300)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
+
+
+def direction_groups(normals, decimals: int = 3) -> np.ndarray:
+    """(L,) labels of elements facing the same way (unit normals (L, 3) equal when rounded
+    to `decimals`): element_vertex_field's `groups` for surfaces that meet at creases."""
+    n = np.round(np.asarray(normals, dtype=np.float64), decimals) + 0.0     # −0 → +0
+    return np.unique(n, axis=0, return_inverse=True)[1].ravel()
+
+
+def weld_segments(segments, decimals: int = 9):
+    """Segments (N, 2, D) as a polyline mesh: vertices (V, D) where segment ends coincide
+    (rounded to `decimals`: the two triangles sharing an edge compute its crossing from
+    opposite ends) and edges (M, 2) into them; segments of zero length (a level met exactly
+    at a vertex) are dropped, M ≤ N."""
+    seg = np.asarray(segments, dtype=np.float64)
+    D = seg.shape[-1] if seg.ndim == 3 else 3
+    if len(seg) == 0:
+        return np.zeros((0, D)), np.zeros((0, 2), dtype=np.int64)
+    flat = seg.reshape(-1, D)
+    _, first, inv = np.unique(np.round(flat, decimals), axis=0, return_index=True,
+                              return_inverse=True)
+    edges = inv.ravel().reshape(-1, 2)
+    return flat[first], edges[edges[:, 0] != edges[:, 1]]
 
 
 def draw_iso_lines(img: np.ndarray, field, levels, rgb=(1.0, 1.0, 1.0),

@@ -179,7 +179,7 @@ def display_range(values, s):
 
 def iso_elements(export, result, target: int, side: str = "FRONT"):
     """The elements whose per-vertex field the iso-lines of `target` follow: corners
-    (L, 3, 3) m, illuminance (L,) lx, areas (L,) m², unit normals (L, 3). A calculation
+    (L, 3, 3) m and illuminance (L,) lx, or None. A calculation
     surface: its triangles with their sensors' readings (as written into its faces: a
     point inside furniture, ~0 lx, is circled as the false colour shows it, though the
     statistics leave it out); another surface: the bake's map elements on it (direct + inter-reflected, the
@@ -191,7 +191,6 @@ def iso_elements(export, result, target: int, side: str = "FRONT"):
             return None
         corners = np.asarray(export.ctri_corners, dtype=np.float64)[m]
         E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)[export.ctri_sensor[m]]
-        areas = np.asarray(export.ctri_area, dtype=np.float64)[m]
     else:
         sc = export.scene
         imap = getattr(result, "illumination_map", None)
@@ -199,19 +198,59 @@ def iso_elements(export, result, target: int, side: str = "FRONT"):
             m = np.flatnonzero(export.tri_target[sc.kept[imap.leaf_tri]] == target)
             corners = imap.leaf_corners[m]
             both = (np.asarray(result.leaf_direct_lx) + np.asarray(result.leaf_secondary_lx))[m]
-            areas = imap.leaf_area[m]
         else:
             m = np.flatnonzero(export.tri_target[sc.kept] == target)
             corners = sc.triangle_vertices[m]
             both = np.asarray(result.triangle_illuminance_lx, dtype=np.float64)[sc.kept[m]]
-            areas = sc.area[m]
         if len(m) == 0:
             return None
         both = np.asarray(both, dtype=np.float64)
         E = both if both.ndim == 1 else (both.max(1) if side == "MAX" else both[:, 0])
+    return corners, E
+
+
+def iso_field(corners, values):
+    """The per-vertex field the iso-lines of elements follow: corners (L, 3, 3), values
+    (L,) → (points (V, 3) lifted ISO_LIFT_M along their elements' normal, triangles (L, 3),
+    field (V,)); corner-angle weighted means, welded between elements facing the same way
+    (core/output/contours.py)."""
+    from ..core.output import contours
+    corners = np.asarray(corners, dtype=np.float64)
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
-    return corners, E, areas, normals
+    pts, tris, vf = contours.element_vertex_field(corners, values, contours.corner_angles(corners),
+                                                  groups=contours.direction_groups(normals))
+    lift = np.zeros_like(pts)
+    lift[tris.ravel()] = np.repeat(normals, 3, axis=0)   # one direction per welded vertex
+    return pts + ISO_LIFT_M * lift, tris, vf
+
+
+def grid_fields(scene, unit_scale: float) -> list:
+    """iso_field of every calculation surface of `scene` holding written illuminance (lx,
+    per face), in metres: the render engine draws their iso-lux lines with the surfaces'
+    (engine/display.surface_lines_for). From the original meshes placed by their objects'
+    matrices (modifiers are not applied; a grid is usually plain)."""
+    out = []
+    for ob in scene.objects:
+        if (ob.type != "MESH" or not ob.luxmap.calc_surface or ob.luxmap.is_result
+                or ob.hide_render or ob.data.attributes.get(ATTR_E) is None):
+            continue
+        me = ob.data
+        if len(me.polygons) == 0:
+            continue
+        E = np.empty(len(me.polygons), dtype=np.float32)
+        me.attributes[ATTR_E].data.foreach_get("value", E)
+        co = np.empty(3 * len(me.vertices), dtype=np.float32)
+        me.vertices.foreach_get("co", co)
+        me.calc_loop_triangles()
+        tv = np.empty(3 * len(me.loop_triangles), dtype=np.int32)
+        me.loop_triangles.foreach_get("vertices", tv)
+        tp = np.empty(len(me.loop_triangles), dtype=np.int32)
+        me.loop_triangles.foreach_get("polygon_index", tp)
+        M = np.array(ob.matrix_world, dtype=np.float64)
+        V = (co.reshape(-1, 3).astype(np.float64) @ M[:3, :3].T + M[:3, 3]) * unit_scale
+        out.append(iso_field(V[tv.reshape(-1, 3)], E[tp].astype(np.float64)))
+    return out
 
 
 def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
@@ -253,14 +292,7 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
         el = iso_elements(export, result, t, side)
         if el is None:
             continue
-        corners, E, areas, normals = el
-        pts, tris, vf = contours.element_vertex_field(corners, to_shown(E),
-                                                      contours.corner_angles(corners),
-                                                      groups=contours.direction_groups(normals))
-        # each vertex lifted along the normal of the elements welded there (one direction)
-        lift = np.zeros_like(pts)
-        lift[tris.ravel()] = np.repeat(normals, 3, axis=0)
-        pts = pts + ISO_LIFT_M * lift
+        pts, tris, vf = iso_field(el[0], to_shown(el[1]))
         verts, edges, lv, counts, base = [], [], [], {}, 0
         for level in levels:
             v, e = contours.weld_segments(contours.triangle_segments(pts, tris, vf, level))

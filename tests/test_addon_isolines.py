@@ -190,3 +190,53 @@ def test_the_false_colour_panel_offers_the_iso_lines_with_their_unit():
     assert "'x' is not a number" in t and "next bake" in t
     scene.luxmap.engine_iso_lines = False
     assert "[engine_iso_levels]" not in draw_all()["LUXMAP_PT_display"]
+
+
+def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
+    """F12 in False Colour Illuminance with Iso-Lines: after the grid's readings are
+    written (a linear field, lines x = 0.8 and 1.6 m on the 0.8 m grid), the Combined image
+    gains white lines exactly where Blender's own camera projection puts them (within a
+    pixel), over their whole length; before, with no readings, it has none there."""
+    from bpy_extras.object_utils import world_to_camera_view
+    from mathutils import Vector
+    final = luxmap_module("addon.engine.final")
+    images = luxmap_module("core.output.images")
+    scene = room_with_grid()
+    s = scene.luxmap
+    s.engine_iso_levels, s.engine_display, s.engine_legend = "180 260", "ILLUMINANCE", False
+    s.engine_variant, s.engine_max_spp, s.photons, s.gather_rays = "MAP", 8, 1 << 12, 16
+    scene.render.engine = "LUXMAP"
+    W, H = 96, 64
+    scene.render.resolution_x, scene.render.resolution_y = W, H
+    scene.render.resolution_percentage = 100
+    cam = ms.camera(scene, (1.5, 1.0, 2.9), (1.5, 1.0, 0.0), lens=12.0)
+
+    def combined(name):
+        assert bpy.ops.render.render(write_still=False) == {"FINISHED"}
+        assert "error" not in final.LAST_RENDER, final.LAST_RENDER
+        bpy.data.images["Render Result"].save_render(str(tmp_path / name), scene=scene)
+        ch, _ = images.read_exr(tmp_path / name)
+        return np.stack([ch[f"ViewLayer.Combined.{c}"] for c in "RGB"], -1)
+
+    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    before = combined("before.exr")
+    ex = export.export_scene(bpy.context)
+    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
+                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
+    after = combined("after.exr")
+    assert not final.LAST_RENDER["baked"]                        # the engine's bake reused
+    new = np.argwhere((after == 1.0).all(-1) & ~(before == 1.0).all(-1))   # (row, col)
+    # the analytic lines through Blender's projection: pixel (col, row) from the top
+    t = np.linspace(0.0, 2.0, 400)
+    proj = []
+    for x in (0.8, 1.6):
+        for y in t:
+            q = world_to_camera_view(scene, cam, Vector((x, y, 0.8 + writeback.ISO_LIFT_M)))
+            proj.append((q.x * W, (1.0 - q.y) * H))
+    proj = np.array(proj)
+    centres = new[:, ::-1] + 0.5                                  # (x, y) of the pixels
+    d = np.min(np.linalg.norm(centres[:, None] - proj[None], axis=2), axis=1)
+    assert len(new) > 40 and d.max() < 1.0                        # ≤ ½ px diagonal + rounding
+    inside = (proj[:, 0] > 1) & (proj[:, 0] < W - 1) & (proj[:, 1] > 1) & (proj[:, 1] < H - 1)
+    gap = np.min(np.linalg.norm(proj[inside][:, None] - centres[None], axis=2), axis=1)
+    assert inside.sum() > 200 and gap.max() < 1.0                 # drawn all along

@@ -7,7 +7,8 @@ sized with the image height; off with `legend=False`, and the viewport draws its
 blf instead). Iso-lines (`iso_lines`) are drawn from the per-pixel field's sub-pixel
 crossings at `iso_levels` (in the shown unit; empty: the legend's tick values); in F12's
 False Colour Illuminance, iso-lux lines run on the surfaces instead, from the map's
-per-vertex field (`surface_iso_lines`). Only the
+per-vertex field (`surface_iso_lines`), and on the calculation grids from their written
+readings (`surface_lines_for(grids=…)`). Only the
 Combined image changes: the photometric passes hold the values. `DisplayImage.metadata`
 says how to read the picture (the false-colour range, or the luminance display's key
 luminance shown as 18 % grey), for image headers and stamps.
@@ -103,30 +104,38 @@ def surface_iso_lines(rgb, project, rays_to, occluded, corners, normals, areas, 
     P = pts[tris].reshape(-1, 3)
     T = np.arange(3 * L).reshape(L, 3)
     f = vf[tris, back.astype(np.int64)[:, None]].reshape(-1)
-    n = 0
-    for lv in levels:
-        seg = contours.triangle_segments(P, T, f, lv)
-        if len(seg) == 0:
-            continue
-        xy_end, _ = project(seg.reshape(-1, 3))
-        xy_end = xy_end.reshape(-1, 2, 2)
-        px_len = np.linalg.norm(xy_end[:, 1] - xy_end[:, 0], axis=1)
-        p3 = contours.sample_segments(seg, 0.25, lengths=np.minimum(px_len, 4.0 * H))
-        xy, front = project(p3)
-        o, d, dist = rays_to(p3)
-        ok = front & (dist > 0) & np.isfinite(xy).all(1)
-        vis = np.zeros(len(p3), bool)
-        vis[ok] = ~occluded(o[ok], d[ok], dist[ok] * (1 - 1e-4))
-        n += contours.draw_points(rgb, xy[vis], colour, width)
-    return n
+    return sum(draw_world_segments(rgb, project, rays_to, occluded,
+                                   contours.triangle_segments(P, T, f, lv), colour, width)
+               for lv in levels)
 
 
-def surface_lines_for(renderer, camera, cache: dict | None = None):
+def draw_world_segments(rgb, project, rays_to, occluded, seg, colour, width: float) -> int:
+    """3D segments (N, 2, 3) m drawn into the (H, W, 3) image where the viewer sees them:
+    sampled ¼ px apart in the image, projected, and kept where nothing stands between the
+    viewer and the point (see surface_iso_lines). Returns the pixels set."""
+    if len(seg) == 0:
+        return 0
+    H = rgb.shape[0]
+    xy_end, _ = project(seg.reshape(-1, 3))
+    xy_end = xy_end.reshape(-1, 2, 2)
+    px_len = np.linalg.norm(xy_end[:, 1] - xy_end[:, 0], axis=1)
+    p3 = contours.sample_segments(seg, 0.25, lengths=np.minimum(px_len, 4.0 * H))
+    xy, front = project(p3)
+    o, d, dist = rays_to(p3)
+    ok = front & (dist > 0) & np.isfinite(xy).all(1)
+    vis = np.zeros(len(p3), bool)
+    vis[ok] = ~occluded(o[ok], d[ok], dist[ok] * (1 - 1e-4))
+    return contours.draw_points(rgb, xy[vis], colour, width)
+
+
+def surface_lines_for(renderer, camera, cache: dict | None = None, grids=()):
     """display_image's `surface` for an image of `camera` over `renderer`'s map: a core
     Camera (perspective or orthographic), the render border's CropCamera of one, or the
     viewport's ViewCamera; None for others (panoramic: the image-space lines are drawn).
     The welded field is computed once and kept in `cache` (a dict, keyed by the map) when
-    given, else once per call of this function."""
+    given, else once per call of this function. `grids`: per-vertex fields (points (V, 3)
+    m, triangles (n, 3), lx (V,)) of the calculation grids (addon/writeback.grid_fields:
+    their written readings), whose iso-lux lines are drawn too, hidden the same way."""
     inner = getattr(camera, "camera", camera)
     dx, dy = getattr(camera, "x0", 0), getattr(camera, "y0", 0)
     if hasattr(inner, "world_to_image") and getattr(inner, "type", "PERSP") == "PERSP":
@@ -165,9 +174,15 @@ def surface_lines_for(renderer, camera, cache: dict | None = None):
         if cache.get("key") != key:
             cache["key"] = key
             cache["field"] = contours.element_vertex_field(imap.leaf_corners, leaf_lx, imap.leaf_area)
-        return surface_iso_lines(rgb, project, rays_to, renderer.tracer.occluded,
-                                 imap.leaf_corners, imap.leaf_normal, imap.leaf_area, leaf_lx,
-                                 levels, field=cache["field"])
+        n = surface_iso_lines(rgb, project, rays_to, renderer.tracer.occluded,
+                              imap.leaf_corners, imap.leaf_normal, imap.leaf_area, leaf_lx,
+                              levels, field=cache["field"])
+        width = max(1.0, rgb.shape[0] / 360.0)
+        for P, T, f in grids:
+            n += sum(draw_world_segments(rgb, project, rays_to, renderer.tracer.occluded,
+                                         contours.triangle_segments(P, T, f, lv),
+                                         ISO_RGB_FALSE_COLOR, width) for lv in levels)
+        return n
     return draw
 
 

@@ -27,14 +27,17 @@ class ImageDrawer:
         self.rgba = None                  # what was uploaded (bottom-up), for tests
         self._field_cache = {}            # the map's welded iso-lux field (display.py)
 
-    def update(self, frame: Frame, ds: DisplaySettings) -> bool:
+    def update(self, frame: Frame, ds: DisplaySettings, grids=None) -> bool:
+        """`grids()`: the calculation grids' iso-lux fields (display.surface_lines_for),
+        asked for only when the image is redrawn with iso-lux lines."""
         import gpu
         key = (frame.version, ds)
         if key == self.key:
             return False
         surface = None
         if ds.iso_lines and ds.mode == "ILLUMINANCE" and frame.renderer is not None:
-            surface = surface_lines_for(frame.renderer, frame.camera, self._field_cache)
+            surface = surface_lines_for(frame.renderer, frame.camera, self._field_cache,
+                                        grids() if grids is not None else ())
         img = display_image(frame.luminance_cdm2, frame.illuminance_lx, ds, draw_legend=False,
                             surface=surface)
         rgba = np.ascontiguousarray(img.rgba[::-1], dtype=np.float32)

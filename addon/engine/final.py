@@ -72,7 +72,11 @@ def render_final(engine, depsgraph):
         engine.add_pass(name, len(chan), chan, layer=layer)
     result = engine.begin_result(0, 0, W, H, layer=layer)
     ds = DisplaySettings.from_scene(scene)
-    surface = surface_lines_for(renderer, camera) if ds.iso_lines else None
+    grids = ()
+    if ds.iso_lines and ds.mode == "ILLUMINANCE":       # the calculation grids' written readings
+        from ..writeback import grid_fields
+        grids = grid_fields(scene, rex.unit_scale)
+    surface = surface_lines_for(renderer, camera, grids=grids) if ds.iso_lines else None
     last, shown, cancelled, t1 = None, None, False, time.perf_counter()
     try:
         for res in renderer.progressive(camera, rs):

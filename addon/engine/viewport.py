@@ -92,7 +92,8 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     frame = vp.session.latest()
     ds = DisplaySettings.from_scene(scene)
     if frame is not None:
-        vp.drawer.update(frame, ds)
+        from ..writeback import grid_fields
+        vp.drawer.update(frame, ds, lambda: grid_fields(scene, cam.unit_scale))
         gpu.state.blend_set("ALPHA_PREMULT")
         engine.bind_display_space_shader(scene)
         vp.drawer.draw(0, 0, W, H)

@@ -220,7 +220,7 @@ class Gatherer:
                 leaf = imap.locate(prim[j], u[j], v[j])
                 side = np.where(front[j], 0, 1)
                 E = self.direct.illuminance_at(pos[j], n_side[j], prim=prim[j], seed=self._bounce_seed,
-                                               samples=1) + secondary_lx[leaf, side]
+                                               samples=1, select=self.direct.gather_split) + secondary_lx[leaf, side]
                 far = np.zeros(len(pos) if isinstance(j, slice) else len(j), bool)
                 if left is not None and (self.caustic_lx is not None or not sc.has_specular):
                     far = left[idx[j]]

@@ -189,7 +189,7 @@ class IlluminationMap:
         lights = direct.lights
         n_lights = len(lights)
         # results of nodes evaluated and kept as leaves: list of (nodes, E (n_lights, M, 2))
-        done_nodes, done_E, done_partial = [], [], []
+        done_nodes, done_E, done_partial, done_W = [], [], [], []
         cand = np.arange(sc.n_triangles)
         capped = False
         sky = sc.environment is not None and not sc.environment.is_black and st.sky_visibility
@@ -209,6 +209,7 @@ class IlluminationMap:
             longest = np.linalg.norm(e, axis=2).max(1)
             area = triangle_areas(corners)
             E = np.zeros((n_lights, len(cand), 2))
+            Wl = np.ones((n_lights, len(cand)), np.float32)      # roulette weights in E
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
             emit_partial = np.zeros(len(cand), bool)
@@ -220,36 +221,52 @@ class IlluminationMap:
             level = self.level_of(cand)
             can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & \
                 (0.5 * longest >= min_edge)
-            for k, light in enumerate(lights):
+            # each light where it matters (direct.element_lights: every light everywhere in
+            # scenes with few lights; else by importance, small shares by roulette with a
+            # weight w > 1, which carry light but never refine)
+            chosen = direct.element_lights(corners, normal)
+            for n_done, (k, sel, w) in enumerate(chosen):
                 if n_lights > 1:
-                    report((passes - 1 + k / n_lights) / (st.max_level + 1),
-                           f"{stage}, light {k + 1}/{n_lights}")
-                Ek, partial, spread = _chunked_element_flux(direct, corners, normal, area, k, tri)
+                    report((passes - 1 + n_done / len(chosen)) / (st.max_level + 1),
+                           f"{stage}, light {n_done + 1}/{len(chosen)}")
+                light = lights[k]
+                j = slice(None) if sel is None else sel
+                if sel is not None and len(sel) == 0:
+                    continue
+                Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
+                if w is not None:
+                    partial &= w == 1.0
+                    spread = np.where(w == 1.0, spread, 0.0)
                 # light by two mirrors (second-order images, mirrors.py) refines nothing: its
                 # aperture outlines made the mirror room's map 4.7x larger (16 k -> 76 k
                 # elements) for ~5 % of the light; crossed elements take the finer rule and
                 # weight their photons by their own points' light (leaf_partial)
                 second = light.is_image and light.source.is_image
-                last = np.flatnonzero(partial & (~can_split | second))
+                last = np.flatnonzero(partial & (~can_split[j] | second))
                 if len(last):
                     # a shadow edge crosses an element that may not split further: a finer
                     # rule there (16 sub-triangles), or the edge's fixed position within the
                     # regular grid of leaves biases the whole outline one way
-                    Ek[last] = direct.element_flux(corners[last], normal[last], area[last], k,
-                                                   sub_levels=2, tri=tri[last])[0]
-                E[k] = Ek
+                    jl = last if sel is None else sel[last]
+                    Ek[last] = direct.element_flux(corners[jl], normal[jl], area[jl], k,
+                                                   sub_levels=2, tri=tri[jl])[0]
+                if w is not None:
+                    Ek = Ek * w[:, None]
+                    Wl[k, j] = w
+                E[k, j] = Ek
                 if second:
-                    emit_partial |= partial
+                    emit_partial[j] |= partial
                     continue
-                partial_any |= partial
+                partial_any[j] |= partial
                 lit = Ek.max(1) > 0
-                dist = light.toward(centroid)[1]
+                dist = light.toward(centroid[j])[1]
                 # the sun has no distance: elements still start no larger than 0.15 × the
                 # scene extent, so shadows of objects that size are seen by the quadrature
                 dist = np.minimum(dist, sc.extent)
-                need |= partial
-                need |= lit & (longest > st.size_to_distance * dist)
-                need |= lit & (spread > st.spread)
+                big = lit & (longest[j] > st.size_to_distance * dist)
+                if w is not None:
+                    big &= w == 1.0
+                need[j] |= partial | big | (lit & (spread > st.spread))
             if sky:
                 # the sky is not an analytic light, so the shadows it casts (and the dark
                 # side of objects standing on a lit plane) are found here, by visibility
@@ -291,6 +308,7 @@ class IlluminationMap:
             done_nodes.append(cand[~need])
             kept += int((~need).sum())
             done_E.append(E[:, ~need])
+            done_W.append(Wl[:, ~need])
             done_partial.append((partial_any | emit_partial)[~need])
             split = np.concatenate([cand[need], reopen])
             self._split_on_edge[cand[need & partial_any]] = True
@@ -303,12 +321,16 @@ class IlluminationMap:
         report(1.0, f"{kept:,} elements after {passes} passes")
         leaves = np.concatenate(done_nodes)
         allE = np.concatenate(done_E, axis=1) if n_lights else np.zeros((0, len(leaves), 2))
+        allW = np.concatenate(done_W, axis=1) if n_lights else np.zeros((0, len(leaves)), np.float32)
         partial = np.concatenate(done_partial)
         still = self._children[leaves] < 0          # reopened nodes were split after all
-        leaves, allE, partial = leaves[still], allE[:, still], partial[still]
+        leaves, allE, allW, partial = leaves[still], allE[:, still], allW[:, still], partial[still]
         order = np.argsort(leaves)
         self.leaf_node = leaves[order]
         self.leaf_direct_per_light = allE[:, order]
+        #: (n_lights, L) the roulette weights the per-light values carry (light selection,
+        #: direct.element_lights; 1 where a light was evaluated outright), or None: all 1
+        self.leaf_light_weight = None if np.all(allW == 1) else allW[:, order]
         #: (L,) bool: a shadow edge crosses the leaf (its test points disagreed in visibility
         #: of some light); photons emitted there are weighted by their own point's light
         self.leaf_partial = partial[order] | ~diffuse[self.tri_of(self.leaf_node)]
@@ -324,6 +346,8 @@ class IlluminationMap:
                 "children": self._children, "parent": self._parent, "leaf_node": self.leaf_node,
                 "leaf_direct_per_light": self.leaf_direct_per_light,
                 "leaf_partial": self.leaf_partial,
+                "leaf_light_weight": (np.zeros((0, 0), np.float32) if self.leaf_light_weight is None
+                                      else self.leaf_light_weight),
                 "warnings": np.array(self.warnings, dtype=str)}
         if self._lut is not None:            # run-length coded: neighbouring cells share leaves
             lut = self._lut
@@ -348,6 +372,8 @@ class IlluminationMap:
         m.leaf_node = np.asarray(arrays["leaf_node"], dtype=np.int64)
         m.leaf_direct_per_light = np.asarray(arrays["leaf_direct_per_light"], dtype=np.float64)
         m.leaf_partial = np.asarray(arrays["leaf_partial"], dtype=bool)
+        lw = np.asarray(arrays["leaf_light_weight"], dtype=np.float32) if "leaf_light_weight" in arrays else None
+        m.leaf_light_weight = None if lw is None or lw.size == 0 else lw
         if m.node_corners[0].shape != (m.n_nodes, 3, 3) or int(m.node_tri[0].max(initial=-1)) >= scene.n_triangles:
             raise ValueError("the saved map does not fit this scene's triangles")
         lookup = "lut_values" in arrays

@@ -130,8 +130,12 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
     clear = scene.mat_clear_glass[mat]
     parts = []
     lights = direct.lights
+    lw = getattr(imap, "leaf_light_weight", None)
     for k, light in enumerate(lights):
         E = imap.leaf_direct_per_light[k]
+        # the element's own direct light for weighting emission points: E / roulette weight
+        # (a light chosen by roulette carries 1/p in E; E(x) at a point does not)
+        e_own = E if lw is None else E / lw[k][:, None]
         # a mirror whose reflection of this light an image source carries emits no photons
         # for that part (mirrors.py: first- and second-order images); the rest as photons
         s_k = s * ~direct.mirror_covered[k][imap.leaf_tri]
@@ -144,7 +148,7 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
             fd = flux_in * d[lit]
             sel = fd > 0
             parts.append((np.full(sel.sum(), k), lit[sel], np.full(sel.sum(), side),
-                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e[lit[sel]]))
+                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e_own[lit[sel], side]))
             ks = s_k[lit] + t[lit]
             has_spec = ks > 0
             if has_spec.any():
@@ -172,7 +176,7 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
                 fs = flux_in[has_spec] * K
                 sel = fs > 0
                 parts.append((np.full(sel.sum(), k), li[sel], np.full(sel.sum(), side),
-                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e[li[sel]]))
+                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e_own[li[sel], side]))
     env = scene.environment
     if env is not None and not env.is_black:
         # docs/method.md §2: a source that is not analytic has its direct term traced as photons.

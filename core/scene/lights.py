@@ -593,8 +593,12 @@ class AreaLight(Light):
         lo = np.where(i > 0, self._cdf[np.maximum(i - 1, 0)], 0.0)
         v = np.clip((u1 - lo) / np.maximum(self._cdf[i] - lo, 1e-300), 0.0, ONE_MINUS)
         b1, b2 = triangle_points(v, np.asarray(u2, dtype=np.float64))
-        T = self.triangles[i]
-        pts = T[:, 0] + b1[:, None] * (T[:, 1] - T[:, 0]) + b2[:, None] * (T[:, 2] - T[:, 0])
+        if len(self.triangles) == 1:
+            T = self.triangles[0]
+            pts = T[0] + b1[:, None] * (T[1] - T[0]) + b2[:, None] * (T[2] - T[0])
+            return AreaSample(pts, np.broadcast_to(self.normals[0], pts.shape), self.weight_cd)
+        T = self.triangles
+        pts = T[i, 0] + b1[:, None] * (T[i, 1] - T[i, 0]) + b2[:, None] * (T[i, 2] - T[i, 0])
         return AreaSample(pts, self.normals[i], self.weight_cd)
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:

@@ -29,6 +29,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform, mix64
+from ..scene.light_tree import LightTree, element_importance, select_pairs
 from ..scene.mirrors import image_sources
 from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
@@ -46,10 +47,28 @@ AREA_SAMPLES = 16
 _AREA_BATCH = 1 << 17
 
 
-def point_uniforms(points, seed, samples: int) -> np.ndarray:
+#: salt of the uniforms that choose lights (apart from those placing area-light samples)
+_SELECT_SALT = 0x11C47
+#: light selection at gather hits (`illuminance_at(select=...)`): a tree node whose sphere
+#: subtends r ≥ this × its distance is split (both children evaluated), one child is
+#: chosen by importance elsewhere (scene/light_tree.py). inf: one light per hit (the tree
+#: walk costs more per pair than a shadow ray: 64 luminaires, 131 k hits, load 15: every
+#: light 6.4 s, split 1 19 s, one light 3.0 s)
+GATHER_SPLIT = np.inf
+#: lights are chosen by importance (at gather hits and map elements) only in scenes with
+#: more than this many lights that are not parallel; with fewer every light is evaluated
+SELECT_MIN_LIGHTS = 8
+#: map elements: a light with at least this share of an element's summed importance is
+#: evaluated there, a smaller one by Russian roulette (light_tree.select_pairs)
+MAP_CUTOFF = 0.01
+_ROULETTE_SALT = 0x2011E77E
+
+
+def point_uniforms(points, seed, samples: int, stratify: bool = True) -> np.ndarray:
     """(N, samples, 2) uniforms in [0, 1) for points (N, 3): a jittered m × m grid when
-    `samples` = m², jitter (and otherwise plain numbers) hashed from the points' float64
-    bits and `seed`, so the same point and seed always draw the same numbers."""
+    `samples` = m² (and `stratify`), jitter (and otherwise plain numbers) hashed from the
+    points' float64 bits and `seed`, so the same point and seed always draw the same
+    numbers."""
     P = np.ascontiguousarray(points, dtype=np.float64)
     bits = P.view(np.uint64).reshape(-1, 3)
     with np.errstate(over="ignore"):
@@ -59,7 +78,7 @@ def point_uniforms(points, seed, samples: int) -> np.ndarray:
         j = np.arange(2 * samples, dtype=np.uint64) + np.uint64(1)
         U = hash_uniform(k[:, None] + j[None, :] * MIX1).reshape(len(P), samples, 2)
     m = int(round(samples ** 0.5))
-    if m * m == samples and m > 1:
+    if stratify and m * m == samples and m > 1:
         s = np.arange(samples)
         U = (np.stack([s // m, s % m], axis=1)[None] + U) / m
     return U
@@ -103,6 +122,13 @@ class DirectLighting:
         #: per light (real, then images): mirror triangles whose reflection of it an image
         #: source carries
         self.mirror_covered = covered
+        # counted among the scene's own lights: a mirror room's image sources (a few per
+        # light) keep the exhaustive path, as before selection existed
+        many = sum(not lt.parallel for lt in scene.lights) > SELECT_MIN_LIGHTS
+        #: light selection at gather hits (`illuminance_at(select=...)`), None: every light
+        self.gather_split = GATHER_SPLIT if many else None
+        #: light selection at map elements (`element_lights`), None: every light
+        self.map_cutoff = MAP_CUTOFF if many else None
 
     # -- visibility -------------------------------------------------------------------
     def transmittance(self, origins, directions, distances) -> np.ndarray:
@@ -182,18 +208,22 @@ class DirectLighting:
 
     # -- point evaluation -------------------------------------------------------------
     def illuminance_at(self, points, normals, per_light: bool = False, prim=None, seed=None,
-                       samples: int | None = None):
+                       samples: int | None = None, select: float | None = None):
         """Direct illuminance (lx) at points (N,3) on a surface facing unit `normals` (N,3).
 
         `normals` are the geometric normals of the side being lit (shadow rays leave the
         surface along them); `prim` (N,), when known, the scene triangles the points lie on
         (their float32 error sets the shadow rays' offset, tracer.py). `seed` and `samples`
         (default `AREA_SAMPLES`) set the sampling of area lights (module docstring).
-        Returns (N,) or, with per_light, (n_lights, N).
+        `select`: lights chosen by importance (`LightTree.select` with split = select; an
+        unbiased estimate of the same sum, a few shadow rays per point however many lights
+        there are); None: every light. Returns (N,) or, with per_light, (n_lights, N).
         """
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
         n = len(points)
+        if select is not None and not per_light and len(self.lights) > 1:
+            return self._selected_illuminance_at(points, normals, prim, seed, samples, select)
         if not per_light:
             out = np.zeros(n)
             for light in self.lights:
@@ -202,6 +232,119 @@ class DirectLighting:
         out = np.zeros((len(self.lights), n))
         for k, light in enumerate(self.lights):
             out[k] = self.light_illuminance_at(light, points, normals, prim, seed, samples)
+        return out
+
+    @property
+    def light_tree(self) -> LightTree:
+        """The tree over the lights that are not parallel (built on first use)."""
+        if getattr(self, "_tree", None) is None:
+            self._tree = LightTree(self.lights, [k for k, lt in enumerate(self.lights) if not lt.parallel])
+        return self._tree
+
+    def _selected_illuminance_at(self, points, normals, prim, seed, samples, split) -> np.ndarray:
+        """Σ over the pairs `LightTree.select` draws of weight × the light's illuminance,
+        plus every parallel light: unbiased for `illuminance_at`'s exhaustive sum, (N,)."""
+        out = np.zeros(len(points))
+        for light in self.lights:
+            if light.parallel:
+                out += self.light_illuminance_at(light, points, normals, prim, seed, samples)
+        s = 0 if seed is None else int(seed)
+        u = point_uniforms(points, s ^ _SELECT_SALT, 1)[:, 0, 0]
+        pairs = self.light_tree.select(points, normals, u, split=split)
+        if not len(pairs.point):
+            return out
+        order = np.argsort(pairs.light, kind="stable")
+        pid, lid, w = pairs.point[order], pairs.light[order], pairs.weight[order]
+        cuts = np.flatnonzero(np.diff(lid)) + 1
+        # point lights of every selected pair traced together (one batch of shadow rays);
+        # area lights, images and the rest one light at a time
+        batch = np.array([self.lights[k].at_position and not self.lights[k].is_image for k in lid[np.r_[0, cuts]]])
+        starts, stops = np.r_[0, cuts], np.r_[cuts, len(lid)]
+        pos = np.concatenate([np.arange(a, b) for a, b, ok in zip(starts, stops, batch) if ok]) \
+            if batch.any() else np.zeros(0, np.int64)
+        if len(pos):
+            E = self._positional_pairs(lid[pos], points[pid[pos]], normals[pid[pos]],
+                                       None if prim is None else np.asarray(prim)[pid[pos]])
+            out += np.bincount(pid[pos], E * w[pos], minlength=len(points))
+        for a, b, ok in zip(starts, stops, batch):
+            if ok:
+                continue
+            j = pid[a:b]
+            E = self.light_illuminance_at(self.lights[lid[a]], points[j], normals[j],
+                                          None if prim is None else np.asarray(prim)[j], seed, samples)
+            out += np.bincount(j, E * w[a:b], minlength=len(points))
+        return out
+
+    def _positional_pairs(self, lid, points, normals, prim) -> np.ndarray:
+        """I(ω) cos θ / r² × transmittance of (light, point) pairs of real positional lights
+        lid (P,) sorted by light, at points (P, 3) facing normals (P, 3): one batch of shadow
+        rays for all of them, (P,)."""
+        if getattr(self, "_positions", None) is None:
+            self._positions = np.array([lt.position if lt.at_position else np.full(3, np.nan)
+                                        for lt in self.lights]).reshape(-1, 3)
+        pos = self._positions[lid]
+        to_light = pos - points
+        facing = np.einsum("ij,ij->i", to_light, normals)
+        r2 = np.einsum("ij,ij->i", to_light, to_light)
+        ok = (facing > 0) & (r2 > 1e-24)
+        out = np.zeros(len(lid))
+        idx = np.flatnonzero(ok)
+        if not len(idx):
+            return out
+        r = np.sqrt(r2[idx])
+        l = to_light[idx] / r[:, None]
+        I = np.zeros(len(idx))
+        li = lid[idx]
+        cuts = np.r_[0, np.flatnonzero(np.diff(li)) + 1, len(li)]
+        for a, b in zip(cuts[:-1], cuts[1:]):
+            light = self.lights[li[a]]
+            if light.isotropic:
+                I[a:b] = light.intensity_cd
+                continue
+            reach = light.may_reach(to_light[idx[a:b]], r2[idx[a:b]])
+            I[a:b] = light.intensity(-l[a:b])
+            if reach is not None:
+                I[a:b] *= reach
+        nz = np.flatnonzero(I > 0)
+        idx, r, l, I = idx[nz], r[nz], l[nz], I[nz]
+        if not len(idx):
+            return out
+        eps = self.tracer.offset_distance(points[idx], normals[idx], None if prim is None else prim[idx])
+        o = points[idx] + eps[:, None] * normals[idx]
+        vis = self.transmittance(o, l, r - 2 * eps)
+        out[idx] = I * (facing[idx] / r) / r ** 2 * vis
+        return out
+
+    def element_lights(self, corners, normal, chunk: int = 1 << 21):
+        """Which lights the map evaluates on elements (corners (M, 3, 3), normals (M, 3)):
+        [(light index, elements (m,) or None for all, weights (m,) or None for 1)].
+        Without `map_cutoff` every light on every element; with it, by importance
+        (light_tree.element_importance, no shadow rays): each element's large shares
+        outright and the rest by Russian roulette (weight 1/p, unbiased, hashed from the
+        element's centroid so a run is reproducible), parallel lights everywhere."""
+        K = len(self.lights)
+        if self.map_cutoff is None or len(corners) == 0:
+            return [(k, None, None) for k in range(K)]
+        out = [(k, None, None) for k, lt in enumerate(self.lights) if lt.parallel]
+        cand = np.array([k for k, lt in enumerate(self.lights) if not lt.parallel], np.int64)
+        cl = [self.lights[k] for k in cand]
+        centroid = corners.mean(1)
+        radius = np.linalg.norm(corners - centroid[:, None, :], axis=2).max(1)
+        pts, lid, wts = [], [], []
+        step = max(1, chunk // len(cand))
+        for a in range(0, len(corners), step):
+            b = min(len(corners), a + step)
+            B = element_importance(cl, centroid[a:b], normal[a:b], radius[a:b])
+            U = point_uniforms(centroid[a:b], _ROULETTE_SALT, len(cand), stratify=False)[:, :, 0]
+            p = select_pairs(B, U, self.map_cutoff)
+            pts.append(a + p.point)
+            lid.append(cand[p.light])
+            wts.append(p.weight)
+        pts, lid, wts = np.concatenate(pts), np.concatenate(lid), np.concatenate(wts)
+        order = np.lexsort((pts, lid))
+        pts, lid, wts = pts[order], lid[order], wts[order]
+        cuts = np.r_[0, np.flatnonzero(np.diff(lid)) + 1, len(lid)]
+        out += [(int(lid[a]), pts[a:b], wts[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
         return out
 
     @property
@@ -264,12 +407,13 @@ class DirectLighting:
         return out
 
     def _area_illuminance_at(self, light, points, normals, prim=None, seed=None, samples=None,
-                             umbra_zero: bool = False) -> np.ndarray:
+                             umbra_zero: bool = False, E0=None) -> np.ndarray:
         """Direct illuminance (lx) of an area light at points facing `normals`, (N,): its
         exact unshadowed value E₀ minus the sampled shadowed part (module docstring), or
         the plain sampled estimate for large meshes. `umbra_zero`: a point none of whose
         samples sees the light reads 0 (the map's rule: no negative light in umbrae, at a
-        bias bounded by the part of the light no sample found)."""
+        bias bounded by the part of the light no sample found). `E0`: the exact unshadowed
+        values (N,) when the caller has them."""
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
         n = len(points)
@@ -278,7 +422,7 @@ class DirectLighting:
             return out
         S = AREA_SAMPLES if samples is None else max(1, int(samples))
         if light.exact:
-            E0 = light.unshadowed_illuminance(points, normals)
+            E0 = light.unshadowed_illuminance(points, normals) if E0 is None else E0
             idx = np.flatnonzero(E0 > 0)
         else:
             E0 = None
@@ -425,8 +569,10 @@ class DirectLighting:
         all_pts = np.r_[pts, corner_pts]
         all_n = np.r_[nq, np.repeat(sn, len(_CORNER_BARY), axis=0)]
         if light.is_area:     # the map's rule: no negative light in umbrae
-            allv = self._area_illuminance_at(light, all_pts, all_n, prim, umbra_zero=True)
-            seen = light.unshadowed_illuminance(all_pts, all_n) > 0
+            E0 = light.unshadowed_illuminance(all_pts, all_n)
+            allv = self._area_illuminance_at(light, all_pts, all_n, prim, umbra_zero=True,
+                                             E0=E0 if light.exact else None)
+            seen = E0 > 0
             seen = np.c_[seen[:M * Q].reshape(M, Q), seen[M * Q:].reshape(M, -1)]
         else:
             allv = self.light_illuminance_at(light, all_pts, all_n, prim)

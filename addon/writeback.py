@@ -177,36 +177,48 @@ def display_range(values, s):
     return vmin, vmax, scale
 
 
-def iso_elements(export, result, target: int, side: str = "FRONT"):
-    """The elements whose per-vertex field the iso-lines of `target` follow: corners
-    (L, 3, 3) m and illuminance (L,) lx, or None. A calculation
-    surface: its triangles with their sensors' readings (as written into its faces: a
-    point inside furniture, ~0 lx, is circled as the false colour shows it, though the
-    statistics leave it out); another surface: the bake's map elements on it (direct + inter-reflected, the
+def _by_target(keys, n: int) -> list:
+    """Indices (per target 0 … n−1) of `keys` (target index per item), in one sort."""
+    keys = np.asarray(keys, dtype=np.int64)
+    order = np.argsort(keys, kind="stable")
+    b = np.searchsorted(keys[order], np.arange(n + 1))
+    return [order[b[t]:b[t + 1]] for t in range(n)]
+
+
+def iso_elements(export, result, side: str = "FRONT"):
+    """The elements whose per-vertex field each target's iso-lines follow: per target
+    (corners (L, 3, 3) m, illuminance (L,) lx) or None. A calculation surface: its
+    triangles with their sensors' readings (as written into its faces: a point inside
+    furniture, ~0 lx, is circled as the false colour shows it, though the statistics leave
+    it out); another surface: the bake's map elements on it (direct + inter-reflected, the
     side written), or its triangles when the result has no map."""
-    tg = export.targets[target]
-    if tg.calc_surface:
-        m = np.flatnonzero(export.ctri_target == target)
-        if export.ctri_corners is None or len(m) == 0:
-            return None
-        corners = np.asarray(export.ctri_corners, dtype=np.float64)[m]
-        E = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)[export.ctri_sensor[m]]
+    n = len(export.targets)
+    sc = export.scene
+    calc = _by_target(export.ctri_target, n)
+    imap = getattr(result, "illumination_map", None)
+    if imap is not None and getattr(imap, "leaf_corners", None) is not None:
+        corners_all = imap.leaf_corners
+        both = np.asarray(result.leaf_direct_lx) + np.asarray(result.leaf_secondary_lx)
+        owner = export.tri_target[sc.kept[imap.leaf_tri]]
     else:
-        sc = export.scene
-        imap = getattr(result, "illumination_map", None)
-        if imap is not None and getattr(imap, "leaf_corners", None) is not None:
-            m = np.flatnonzero(export.tri_target[sc.kept[imap.leaf_tri]] == target)
-            corners = imap.leaf_corners[m]
-            both = (np.asarray(result.leaf_direct_lx) + np.asarray(result.leaf_secondary_lx))[m]
+        corners_all = sc.triangle_vertices
+        both = np.asarray(result.triangle_illuminance_lx, dtype=np.float64)[sc.kept]
+        owner = export.tri_target[sc.kept]
+    both = np.asarray(both, dtype=np.float64)
+    E_all = both if both.ndim == 1 else (both.max(1) if side == "MAX" else both[:, 0])
+    surf = _by_target(owner, n)
+    sensors = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
+    out = []
+    for t, tg in enumerate(export.targets):
+        if tg.calc_surface:
+            m = calc[t]
+            ok = export.ctri_corners is not None and len(m) > 0
+            out.append((np.asarray(export.ctri_corners, dtype=np.float64)[m],
+                        sensors[export.ctri_sensor[m]]) if ok else None)
         else:
-            m = np.flatnonzero(export.tri_target[sc.kept] == target)
-            corners = sc.triangle_vertices[m]
-            both = np.asarray(result.triangle_illuminance_lx, dtype=np.float64)[sc.kept[m]]
-        if len(m) == 0:
-            return None
-        both = np.asarray(both, dtype=np.float64)
-        E = both if both.ndim == 1 else (both.max(1) if side == "MAX" else both[:, 0])
-    return corners, E
+            m = surf[t]
+            out.append((corners_all[m], E_all[m]) if len(m) else None)
+    return out
 
 
 def iso_field(corners, values):
@@ -288,8 +300,7 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
             if shown else np.zeros(0)
         levels = tuple(falsecolor.legend(*display_range(allv, s), s.cmap, unit=unit).values)
     out = []
-    for t, tg in enumerate(export.targets):
-        el = iso_elements(export, result, t, side)
+    for t, (tg, el) in enumerate(zip(export.targets, iso_elements(export, result, side))):
         if el is None:
             continue
         pts, tris, vf = iso_field(el[0], to_shown(el[1]))

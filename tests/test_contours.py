@@ -303,3 +303,15 @@ def test_report_plan_view_iso_lines_are_the_contours_of_its_grid():
     grid[3, 5] = np.nan
     seg2 = report.plan_iso_segments(grid, lo, cell, level)
     assert 0 < len(seg2) < len(seg)
+
+
+def test_unique_rows_is_numpys_unique_over_rows():
+    rng = np.random.default_rng(9)
+    a = np.round(rng.normal(size=(5000, 4)), 1)
+    a[::7] = a[3]                                                  # many repeats
+    first, inv = contours.unique_rows(a)
+    u, f0, i0 = np.unique(a, axis=0, return_index=True, return_inverse=True)
+    np.testing.assert_array_equal(a[first], u)
+    np.testing.assert_array_equal(first, f0)
+    np.testing.assert_array_equal(inv, i0.ravel())
+    assert contours.unique_rows(np.zeros((0, 3)))[0].shape == (0,)

@@ -139,6 +139,22 @@ def draw_segments(img: np.ndarray, segments, rgb, width_px: float = 1.0) -> int:
     return draw_points(img, sample_segments(seg, 0.25), rgb, width_px)
 
 
+def unique_rows(a):
+    """The distinct rows of an (N, K) array: (first (U,) index of each row's first
+    occurrence, inverse (N,) into them), rows in sorted order as np.unique(axis=0) gives
+    them, ~10x faster (a lexsort over the columns instead of a sort of void views)."""
+    a = np.asarray(a)
+    if len(a) == 0:
+        return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
+    order = np.lexsort(a.T[::-1])                     # stable: ties keep the input order
+    srt = a[order]
+    new = np.ones(len(a), bool)
+    new[1:] = (srt[1:] != srt[:-1]).any(1)
+    inv = np.empty(len(a), dtype=np.int64)
+    inv[order] = np.cumsum(new) - 1
+    return order[new], inv
+
+
 def element_vertex_field(corners, values, weights=None, decimals: int = 9, groups=None):
     """A per-vertex field on a mesh of elements given corner by corner: corners (L, 3, D)
     welded where they coincide (rounded to `decimals`) and, with `groups` (L,) integer
@@ -158,9 +174,8 @@ def element_vertex_field(corners, values, weights=None, decimals: int = 9, group
     key = np.round(flat_c, decimals)
     if groups is not None:
         key = np.column_stack([key, np.repeat(np.asarray(groups, dtype=np.float64), 3)])
-    _, first, inv = np.unique(key, axis=0, return_index=True, return_inverse=True)
+    first, inv = unique_rows(key)
     pts = flat_c[first]
-    inv = inv.ravel()
     flat = vals.reshape(L, -1)
     wsum = np.bincount(inv, wc, minlength=len(pts))
     field = np.stack([np.bincount(inv, np.repeat(flat[:, j], 3) * wc, minlength=len(pts))
@@ -182,7 +197,7 @@ def direction_groups(normals, decimals: int = 3) -> np.ndarray:
     """(L,) labels of elements facing the same way (unit normals (L, 3) equal when rounded
     to `decimals`): element_vertex_field's `groups` for surfaces that meet at creases."""
     n = np.round(np.asarray(normals, dtype=np.float64), decimals) + 0.0     # −0 → +0
-    return np.unique(n, axis=0, return_inverse=True)[1].ravel()
+    return unique_rows(n)[1]
 
 
 def weld_segments(segments, decimals: int = 9):
@@ -195,9 +210,8 @@ def weld_segments(segments, decimals: int = 9):
     if len(seg) == 0:
         return np.zeros((0, D)), np.zeros((0, 2), dtype=np.int64)
     flat = seg.reshape(-1, D)
-    _, first, inv = np.unique(np.round(flat, decimals), axis=0, return_index=True,
-                              return_inverse=True)
-    edges = inv.ravel().reshape(-1, 2)
+    first, inv = unique_rows(np.round(flat, decimals))
+    edges = inv.reshape(-1, 2)
     return flat[first], edges[edges[:, 0] != edges[:, 1]]
 
 

@@ -48,7 +48,7 @@ def room_with_grid(nx=6, ny=4):
     return scene
 
 
-def test_grid_iso_lines_are_exact_on_a_linear_field_and_replaced_by_the_next_bake():
+def test_grid_iso_lines_are_exact_on_a_linear_field_and_replaced_by_the_next_bake(tmp_path):
     scene = room_with_grid()
     scene.luxmap.engine_iso_levels = "260, 180"
     ex = export.export_scene(bpy.context)
@@ -91,6 +91,13 @@ def test_grid_iso_lines_are_exact_on_a_linear_field_and_replaced_by_the_next_bak
     bake.apply_result(scene, ex, res, SETTINGS, {})
     legend = sorted(e.value for e in scene.luxmap_result.legend)
     assert list(bpy.data.objects["LX Iso Grid"]["luxmap_iso_levels"]) == legend
+    # saved with the file
+    kept = lines_of("LX Iso Grid")
+    path = str(tmp_path / "iso.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=path)
+    bpy.ops.wm.read_homefile(use_empty=True)
+    bpy.ops.wm.open_mainfile(filepath=path)
+    assert all(np.array_equal(a, b) for a, b in zip(kept, lines_of("LX Iso Grid")))
 
 
 def independent_segment_count(grid_face_lx, corners, tri_face, level):

@@ -101,3 +101,54 @@ def test_the_addon_command_line_prints_progress_to_stderr(capsys):
     err = capsys.readouterr().err
     for phase in ("export:", "map:", "photons:", "gather:", "write-back:"):
         assert phase in err, (phase, err)
+
+
+def test_the_render_phase_reports_every_batch_and_its_end():
+    """The camera backward pass (the F12 render) reports through the same interface: a
+    "render:" line per finished batch and round, fractions non-decreasing in [0, 1] and
+    1 only at "render: done"; reporting does not change the image."""
+    from luxmap.core.backward.camera import Camera, look_at
+    from luxmap.core.backward.render import Renderer, RenderSettings
+    sim = Simulation(_scene(), Settings(photons=4000, scrambles=2, gather_rays=16))
+    r = Renderer.from_simulation(sim, sim.run())
+    cam = Camera(12, 8, lens_mm=20, matrix_world=look_at([1.5, 0.3, 1.5], [1.5, 3.0, 1.5]))
+    st = RenderSettings(target_error=0.01, initial_spp=8, max_spp=64, batch=256)
+    seen = []
+    img = r.render(cam, st, progress=lambda f, m: seen.append((f, m)))
+    assert all(m.startswith("render: ") for _, m in seen)
+    fractions = [f for f, _ in seen]
+    assert all(0 <= f <= 1 for f in fractions) and fractions == sorted(fractions)
+    rounds = img.stats["rounds"]
+    assert rounds >= 2
+    assert seen[-1] == (1.0, "render: done") and all(f < 1 for f, _ in seen[:-1])
+    assert sum(" done, " in m for _, m in seen) == rounds
+    batches = [m for _, m in seen if "batches" in m]
+    assert len(batches) > 2 * rounds                     # several batches per round
+    assert "round 1, 1/" in batches[0]
+    quiet = r.render(cam, st)
+    assert np.array_equal(quiet.luminance_cdm2, img.luminance_cdm2)
+    # a cancelled render does not claim to be done
+    seen.clear()
+    list(r.progressive(cam, st, cancel=lambda: bool(seen), progress=lambda f, m: seen.append((f, m))))
+    assert seen and all(f < 1 for f, _ in seen) and not any(m == "render: done" for _, m in seen)
+
+
+def test_a_headless_f12_render_prints_the_bake_and_the_render_phases(capsys):
+    """blender -b FILE -f 1 runs the F12 render: it prints its phases like the CLIs."""
+    pytest.importorskip("bpy")
+    import bpy
+    from tests.addon_session import ms
+    addon_room()
+    sc = bpy.context.scene
+    sc.luxmap.photons = 4096
+    sc.render.engine = "LUXMAP"
+    sc.render.resolution_x, sc.render.resolution_y, sc.render.resolution_percentage = 16, 9, 100
+    sc.luxmap.engine_variant, sc.luxmap.engine_max_spp = "MAP", 32
+    ms.camera(sc, (0.5, 0.5, 1.6), (3.5, 3.5, 1.0))
+    capsys.readouterr()
+    assert bpy.ops.render.render(write_still=False) == {"FINISHED"}
+    err = capsys.readouterr().err
+    for phase in ("map:", "photons:", "render: round 1", "render: done"):   # (no sensors: no gather)
+        assert phase in err, (phase, err)
+    pct = [float(line[1:6]) for line in err.splitlines() if line.startswith("[")]
+    assert pct == sorted(pct) and pct[-1] == 100.0

@@ -6,12 +6,14 @@ end), in the passes of passes.py.
 
 from __future__ import annotations
 
+import sys
 import time
 
 import numpy as np
 
 import bpy
 
+from ...core.resources.progress import line_printer
 from ...core.simulation import Cancelled
 from ..errors import ExportError
 from .cache import CACHE, Interrupted, make_renderer
@@ -51,9 +53,18 @@ def render_final(engine, depsgraph):
         print(f"Luxmap: {m}")
     t_export = time.perf_counter() - t0
 
+    # headless (blender -b … -f 1): every phase also prints to stderr, as the CLIs do
+    printer = line_printer(sys.stderr) if bpy.app.background else None
+
     def progress(fraction, message):
         engine.update_progress(0.5 * float(fraction))
         engine.update_stats("Luxmap", f"Baking the illumination map: {message}")
+        if printer is not None:
+            printer(0.5 * float(fraction), message)
+
+    def render_progress(fraction, message):
+        if printer is not None:
+            printer(0.5 + 0.5 * float(fraction), message)
 
     engine.update_stats("Luxmap", "Baking the illumination map")
     bakes_before = CACHE.bakes
@@ -79,7 +90,7 @@ def render_final(engine, depsgraph):
     surface = surface_lines_for(renderer, camera, grids=grids) if ds.iso_lines else None
     last, shown, cancelled, t1 = None, None, False, time.perf_counter()
     try:
-        for res in renderer.progressive(camera, rs):
+        for res in renderer.progressive(camera, rs, progress=render_progress):
             last = res
             if not bpy.app.background:          # nobody watches a headless render's rounds
                 shown = fill_result(result, res, ds, surface)

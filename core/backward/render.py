@@ -234,6 +234,68 @@ def pooled_standard_error(luminance, stderr, n, scale, similar: float = 1.5) -> 
     return scale * np.sqrt(pooled / np.maximum(n, 1))
 
 
+
+class RenderProgress:
+    """Progress of the adaptive image loop for a `Progress` callback (core/resources/
+    progress.py; None: silent), phase "render".
+
+    Each round takes the share of the progress still to go that its camera samples are of
+    the samples the rest of the render is estimated to need: after a round, a pixel not yet
+    at target is expected to need min(cap, n·ratio²) samples per group (the 1/√n law
+    `next_sample_counts` asks by), a converged one nothing more. Before the first round's
+    error is known, the first round counts as `FIRST_ROUND_SHARE` of the whole (all of it
+    when it is the only round). A round fills at most 99 % of what is left, so the fraction
+    never decreases and reaches 1 only at "render: done"."""
+
+    FIRST_ROUND_SHARE = 0.25
+
+    def __init__(self, progress, settings: RenderSettings):
+        self.progress = progress
+        self.st = settings
+        self.fraction = 0.0
+        self.remaining = None           # camera samples (all groups) still to come, estimated
+
+    def _tell(self, fraction: float, message: str):
+        self.fraction = min(max(self.fraction, float(fraction)), 1.0)
+        if self.progress is not None:
+            self.progress(self.fraction, f"render: {message}")
+
+    def round(self, r: int, have, batch_samples):
+        """The callback `finished(k)` for round r's batches (`batch_samples`: the camera
+        samples each batch adds)."""
+        n = len(batch_samples)
+        cum = np.cumsum(batch_samples, dtype=np.float64)
+        this = float(cum[-1]) if n else 0.0
+        if self.remaining is None:
+            one = self.st.target_error is None or self.st.groups < 2
+            remaining = this / (1.0 if one else self.FIRST_ROUND_SHARE)
+        else:                           # (the ladder may ask a little more than estimated)
+            remaining = max(self.remaining, this)
+        f0 = self.fraction
+        spp0 = float(np.mean(have)) * self.st.groups
+
+        def finished(k: int):
+            f = f0 + 0.99 * (1.0 - f0) * cum[k - 1] / max(remaining, 1e-300)
+            self._tell(f, f"round {r}, {k}/{n} batches, from {spp0:.0f} spp")
+        return finished
+
+    def rounded(self, res, have, cap: int, last: bool):
+        """After a round: estimate the samples still to come."""
+        if last:
+            self.remaining = 0.0
+        else:
+            h = np.asarray(have, dtype=np.float64)
+            ratio = np.nan_to_num(res.relative_to_target.ravel(), nan=2.0, posinf=2.0)
+            need = np.where(res.converged.ravel(), h, np.clip(h * ratio * ratio, h, cap))
+            self.remaining = self.st.groups * float((need - h).sum())
+        st = res.stats
+        self._tell(self.fraction, f"round {st['rounds']} done, {st['mean_spp']:.0f} spp, "
+                                  f"{100 * st['converged_fraction']:.0f} % of pixels at target")
+
+    def done(self):
+        self._tell(1.0, "done")
+
+
 class Renderer:
     """Backward pass over one baked map (`simulation.Result`); cameras can change freely.
 
@@ -419,17 +481,21 @@ class Renderer:
         """Called on the calling thread before every batch of camera samples starts; a
         subclass raises here to interrupt (the worker threads never call back)."""
 
-    def _map(self, fn, items):
+    def _map(self, fn, items, finished=None):
         """fn over items, results in order; on `tracer.threads` threads when there is more
-        than one, with at most that many batches in flight."""
+        than one, with at most that many batches in flight. `finished(k)` is called on the
+        calling thread each time a k-th batch has finished (progress)."""
         workers = min(self.tracer.threads, len(items))
+        finished = finished or (lambda k: None)
         if workers <= 1:
             out = []
             for x in items:
                 self.before_batch()
                 out.append(fn(x))
+                finished(len(out))
             return out
         out = [None] * len(items)
+        count = 0
         with ThreadPoolExecutor(workers) as pool:
             running = {}
             for i, x in enumerate(items):
@@ -437,16 +503,26 @@ class Renderer:
                     done, _ = wait(running, return_when=FIRST_COMPLETED)
                     for f in done:
                         out[running.pop(f)] = f.result()
+                        count += 1
+                        finished(count)
                 self.before_batch()
                 running[pool.submit(fn, x)] = i
             for f, i in running.items():
                 out[i] = f.result()
+                count += 1
+                finished(count)
         return out
 
-    def progressive(self, camera, settings: RenderSettings | None = None, cancel=None):
+    def progressive(self, camera, settings: RenderSettings | None = None, cancel=None,
+                    progress=None):
         """Yield a RenderResult after every round (first image, then refinements) until the
-        pixels reach the target or `max_spp`. `cancel()` returning True stops early."""
+        pixels reach the target or `max_spp`. `cancel()` returning True stops early.
+        `progress(fraction, message)` (core/resources/progress.py) hears every finished
+        batch as "render: round r, b/n batches, …" and the end as "render: done" at 1;
+        the fraction is `RenderProgress`'s estimate of the samples done against those
+        the target will need."""
         st = settings or RenderSettings()
+        tell = RenderProgress(progress, st)
         W, H = camera.width, camera.height
         P = W * H
         G = st.groups
@@ -468,16 +544,18 @@ class Renderer:
         while True:
             todo = np.flatnonzero(want > have)
             if len(todo) == 0 or (cancel is not None and cancel()):
-                break
+                return
             jobs, bases = self._round_jobs(plan, st, todo, have, want)
 
             def job(j, bases=bases):
                 return self._run_job(camera, st, plan, bases, guide, j)
 
+            round_samples = [len(j[3]) * j[2] for j in jobs]        # pixels × samples added
+            finished = tell.round(rounds + 1, have, round_samples)
             # Batches are independent (each draws its numbers from its group, start index and
             # first pixel), so they run two at once: Embree and most NumPy loops release the
             # GIL. Sums are added in job order: the image does not depend on scheduling.
-            for g, pix, Lsum, Esum, Ecnt, learned in self._map(job, jobs):
+            for g, pix, Lsum, Esum, Ecnt, learned in self._map(job, jobs, finished):
                 S[g, pix] += Lsum
                 E_sum[pix] += Esum
                 E_cnt[pix] += Ecnt
@@ -491,10 +569,15 @@ class Renderer:
                                time.perf_counter() - t0, self.tracer.rays_traced - rays0)
             if floor is None:
                 floor = res.stats["luminance_floor_cdm2"]
+            last = st.target_error is None or G < 2
+            if not last:
+                want = next_sample_counts(have, res.relative_to_target.ravel(), res.converged.ravel(), cap)
+                last = not np.any(want > have)
+            tell.rounded(res, have, cap, last)
             yield res
-            if st.target_error is None or G < 2:
+            if last:
                 break
-            want = next_sample_counts(have, res.relative_to_target.ravel(), res.converged.ravel(), cap)
+        tell.done()
 
     def _sample_plan(self, st) -> "_SamplePlan":
         """The point sets of the G groups (module docstring: QMC layout)."""
@@ -600,10 +683,12 @@ class Renderer:
         return RenderResult(lum.reshape(shape), se.reshape(shape), spp.reshape(shape),
                             E.reshape(shape), conv.reshape(shape), stats, ratio.reshape(shape))
 
-    def render(self, camera, settings: RenderSettings | None = None, progress=None, cancel=None):
-        """Run the adaptive loop to the end; `progress(result)` sees every round's image."""
+    def render(self, camera, settings: RenderSettings | None = None, progress=None, cancel=None,
+               on_round=None):
+        """Run the adaptive loop to the end; `progress(fraction, message)` as in
+        `progressive`, `on_round(result)` sees every round's image."""
         last = None
-        for last in self.progressive(camera, settings, cancel):
-            if progress is not None:
-                progress(last)
+        for last in self.progressive(camera, settings, cancel, progress):
+            if on_round is not None:
+                on_round(last)
         return last

@@ -7,6 +7,15 @@ Luxmap's own result objects. Positions are converted to metres with the scene's 
 Objects marked as calculation surfaces are not geometry: their face centres and normals
 become sensor points.
 
+Emissive faces (materials.emission_info: an Emission shader, a Principled BSDF's Emission,
+or a luminance typed in Material › Luxmap) are lights: the faces of one material on one
+object instance become one emissive-mesh core.AreaLight (world triangles in metres, both
+sides as Cycles renders them unless the material's Emission Sampling is Front or Back).
+They also stay geometry with their material's reflectance (an Emission shader reflects
+nothing: a lamp lens or luminous ceiling absorbs the light falling on it; a Principled
+BSDF keeps its base colour), so they occlude and reflect other light; the direct term
+counts their own light, which the map and gathers do not add again.
+
 How results find their way back: before evaluation every editable mesh gets a temporary
 INT FACE attribute `luxmap_face_id` = 1 + (offset of that mesh) + (face index); modifiers
 and geometry nodes carry it to the evaluated faces, so each evaluated triangle knows which
@@ -153,7 +162,8 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows):
             raise ExportError(f"No supported lights: the scene's {len(unsupported)} light(s) are "
                               f"{' and '.join(kinds)} lights, which Luxmap cannot simulate yet. "
                               "Add point, spot, area or sun lights.")
-        raise ExportError("No lights: add a point, spot, area or sun light (everything would be 0 lx).")
+        raise ExportError("No lights: add a point, spot, area or sun light or an emissive "
+                          "material (everything would be 0 lx).")
     V = np.concatenate([c[0] for c in tri_chunks])
     offsets = np.cumsum([0] + [len(c[0]) for c in tri_chunks[:-1]])
     F = np.concatenate([c[1] + off for c, off in zip(tri_chunks, offsets)])
@@ -462,7 +472,8 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         render_hidden = _RenderVisibility(dg.scene)
     lights = LightCollector(unit)
     sensors = SensorCollector(unit, messages)
-    meshes = MeshCollector(unit, messages, stamp if stamp is not None else FaceIds(), sensors)
+    meshes = MeshCollector(unit, messages, stamp if stamp is not None else FaceIds(), sensors,
+                           lights)
     skipped_hidden = 0
     for inst in dg.object_instances:
         ob = inst.object
@@ -489,12 +500,25 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
 
 class LightCollector:
     """Blender lights → core lights (positions in metres) and a row per light for the
-    report: what it emits, or why it is skipped."""
+    report: what it emits, or why it is skipped. Emissive faces come in through
+    `add_emitter` (MeshCollector)."""
 
     def __init__(self, unit: float):
         self.unit = unit
         self.lights: list = []
         self.rows: list = []
+
+    def add_emitter(self, triangles, emission, name, material):
+        """Emissive faces, world triangles (k, 3, 3) in metres emitting on their
+        right-hand side, of a materials.EmissionInfo: one core AreaLight."""
+        lo = core.AreaLight(triangles, emission.luminance_cdm2, name=name)
+        self.lights.append(lo)
+        self.rows.append({"name": name, "type": "EMISSIVE", "material": material,
+                          "luminance_cdm2": float(emission.luminance_cdm2),
+                          "flux_lm": lo.flux_lm,
+                          "area_m2": float(lo.areas_m2.sum()) / (2 if emission.sides == "BOTH" else 1),
+                          "sides": emission.sides, "source": emission.source,
+                          "position_m": lo.position.tolist(), "shape": "mesh"})
 
     def add(self, light, M, name):
         """One light instance with world matrix M (4×4, Blender units)."""
@@ -552,8 +576,11 @@ class MeshCollector:
     triangle the target (original mesh face, or a generated result mesh) its results go
     back to. Calculation surfaces go to the SensorCollector instead of the geometry."""
 
-    def __init__(self, unit: float, messages: list, stamp, sensors: "SensorCollector"):
+    def __init__(self, unit: float, messages: list, stamp, sensors: "SensorCollector",
+                 lights: "LightCollector | None" = None):
         self.unit, self.messages, self.stamp, self.sensors = unit, messages, stamp, sensors
+        self.lights = lights if lights is not None else LightCollector(unit)
+        self.emission_noted: set = set()  # objects whose ignored emission was noted
         self.targets: list[Target] = []
         self.target_index: dict = {}
         self.tri_chunks: list = []
@@ -591,6 +618,33 @@ class MeshCollector:
             return
         tri_mat = self._materials(ob, geo, tris, orig.name)
         self.tri_chunks.append((Vw, tris.astype(np.int64), tri_mat, tri_t, tri_f))
+        self._emitters(name, orig.name, Vw, tris, tri_mat)
+
+    def _emitters(self, name, object_name, Vw, tris, tri_mat):
+        """The instance's emissive faces as area lights, one per material (module
+        docstring); one note per object for emission that cannot be a light."""
+        ignored = []
+        for i in np.unique(tri_mat):
+            info = self.mat_infos[i]
+            em = info.emission
+            if em.ignored:
+                ignored.append(f"material {info.name!r}: {em.ignored}")
+            if em.luminance_cdm2 <= 0:
+                continue
+            W = Vw[tris[tri_mat == i]]                      # (k, 3, 3) world metres
+            if em.sides == "BACK":
+                W = W[:, [0, 2, 1]]
+            elif em.sides == "BOTH":
+                W = np.concatenate([W, W[:, [0, 2, 1]]])
+            lname = f"{name}/{info.name}"
+            try:
+                self.lights.add_emitter(W, em, lname, info.name)
+            except ValueError:              # zero-area faces only: nothing emits
+                ignored.append(f"material {info.name!r}: its faces have no area")
+        if ignored and object_name not in self.emission_noted:
+            self.emission_noted.add(object_name)
+            self.messages.append(f"Object {object_name!r}: emission not used as a light: "
+                                 + "; ".join(ignored))
 
     def notes(self) -> list:
         """What the user should hear about the geometry left out."""

@@ -7,6 +7,14 @@ rectangle, disk, ellipse) become ONE uniform Lambertian emitter of flux 683 lm/W
 the panel stays Lambertian, and the export says so); sun lights become core SunLight with
 683 lx per W/m² of Blender's strength, along the light's −Z.
 
+Emissive faces (an Emission shader, a Principled BSDF's Emission; materials.py) become an
+emissive-mesh core.AreaLight (export.py) of luminance `emission_luminance_cdm2`: Cycles
+renders an Emission Strength S with colour C as radiance S·C in W/(m²·sr) (the closure's
+weight is the radiance seen; checked: a 1 × 0.5 m quad of strength 3 and an AREA light
+of P = π A S watts light a floor identically in Cycles, within 0.01 % of the closed
+form). Such a face is the area light of P = π A S watts, so the area lights' convention
+(683 lm/W, L = Φ / (π A)) gives L = 683 × Y(C) × S cd/m², whatever the face's size.
+
 Photometric File mode: the light's distribution is the maker's IES / EULUMDAT file
 (core/photometry.py) × a multiplier, a core TabulatedLight; for a spot the file replaces
 the cone. Orientation: the photometric nadir is the light's local −Z (where Blender lights
@@ -95,6 +103,13 @@ def photometry(light) -> Photometry | None:
                   + (f" × 2^{light.exposure:g}" if light.exposure else "")
                   + ("" if light_colour(light) == (1.0, 1.0, 1.0) else " × colour luminance"))
     return Photometry(light.type, cd, cd * lm_per_cd, source, cone, blend)
+
+
+def emission_luminance_cdm2(strength: float, color=(1.0, 1.0, 1.0)) -> float:
+    """Luminance (cd/m²) of a Blender emission of `strength` (radiance S W/(m²·sr) in
+    Cycles) and linear `color`: the area light of the same radiance, P = π A S watts over
+    area A, through the lights' one watts → lumens conversion, L = Φ / (π A)."""
+    return convert.watts_to_lumens(math.pi * float(strength), 0.0, color) / math.pi
 
 
 # -- Photometric File mode -------------------------------------------------------------------

@@ -5,6 +5,14 @@ Surface is converted when it is a Principled, Diffuse, Glossy, Glass, Refraction
 Transparent BSDF, or a Mix/Add Shader of those; textures and other nodes fall back to the
 material's Viewport Display colour, with a note. A material's override (Material ›
 Luxmap › Measured Values) replaces all of that by the values the user types.
+
+Emission (`emission_info`): an Emission shader, or a Principled BSDF's Emission Color ×
+Emission Strength, inside Mix/Add Shaders with their weights, makes the faces an area light
+(export.py) of luminance 683 lm/W × strength × the colour's luminance Y, cd/m²
+(`lights.emission_luminance_cdm2`: Cycles renders strength S as radiance S W/(m²·sr)).
+Material › Luxmap › Emission can type a luminance instead, or switch the light off. An
+emission whose strength or colour comes from a texture or node is not a light (one
+`EmissionInfo.ignored` reason, noted once per object by export).
 """
 
 from __future__ import annotations
@@ -12,9 +20,22 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 from . import convert
+from . import lights as lightconv
 
 DEFAULT_DIFFUSE = 0.8          # Blender renders objects without a material as 0.8 grey
 MAX_DEPTH = 8
+
+
+@dataclass
+class EmissionInfo:
+    """What a material emits as an area light: `luminance_cdm2` (0: not a light), how it
+    was obtained (`source`, for the UI and report), why an emission Blender renders is not
+    used (`ignored`, else ""), and the sides that emit ("BOTH" as Cycles renders an
+    emissive face; "FRONT" or "BACK" when the material's Emission Sampling says so)."""
+    luminance_cdm2: float = 0.0
+    source: str = ""
+    ignored: str = ""
+    sides: str = "BOTH"
 
 
 @dataclass
@@ -30,6 +51,7 @@ class MaterialInfo:
     thin: bool = False                    # glass on an open mesh: a one-face pane
     glossy: float = 0.0                   # GGX lobe weight and its roughness
     roughness: float = 0.5
+    emission: EmissionInfo = field(default_factory=EmissionInfo)
 
     def parts(self) -> dict:
         return {"diffuse": self.diffuse, "specular": self.specular,
@@ -142,9 +164,6 @@ def _shader(node, mat, notes, depth=0):
             v = _value(node, extra, [], 0.0)
             if v:
                 notes.append(f"'{extra}' {v:.2f} not modelled")
-        colour_input = "Emission Color" if node.inputs.get("Emission Color") is not None else "Emission"
-        if _emits(node, colour_input, "Emission Strength"):
-            notes.append("emission is not a light source in Luxmap (use a light object)")
         return parts, "Principled BSDF", rgb
     if kind == "ShaderNodeBsdfDiffuse":
         rgb = _colour(node, "Color", mat, notes)
@@ -203,10 +222,7 @@ def _shader(node, mat, notes, depth=0):
             notes.append("Add Shader: parts summed (clamped to 1)")
             return parts, "Add Shader", None
         return convert.mix_parts(sides[0], sides[1], fac), "Mix Shader", None
-    if kind == "ShaderNodeEmission":
-        if _emits(node, "Color", "Strength"):
-            notes.append("Emission shader: black in Luxmap (emissive surfaces are not light "
-                         "sources yet; use a light object)")
+    if kind == "ShaderNodeEmission":          # reflects nothing; its light: emission_info
         return {"diffuse": 0.0, "specular": 0.0, "transmission": 0.0, "ior": 1.5}, "Emission", None
     if kind == "ShaderNodeBsdfTranslucent":
         rgb = _colour(node, "Color", mat, notes)
@@ -215,6 +231,86 @@ def _shader(node, mat, notes, depth=0):
     notes.append(f"shader node '{node.name}' ({kind}) is not understood; using the material's "
                  "Viewport Display colour")
     return convert.diffuse_parts(mat.diffuse_color), "viewport colour", tuple(mat.diffuse_color)[:3]
+
+
+def _emission_terms(node, weight, terms, reasons, depth=0):
+    """Append (weight, strength, rgb) of each emission in the shader graph under `node`
+    to `terms`, and to `reasons` why an emission cannot be read (a texture or node drives
+    it). Mix Shaders weight their sides by (1 − Fac, Fac), Add Shaders by 1."""
+    if node is None or depth > MAX_DEPTH or weight <= 0.0:
+        return
+    kind = node.bl_idname
+    if kind in ("ShaderNodeEmission", "ShaderNodeBsdfPrincipled"):
+        principled = kind == "ShaderNodeBsdfPrincipled"
+        colour = ("Emission Color" if node.inputs.get("Emission Color") is not None
+                  else "Emission") if principled else "Color"
+        strength = "Emission Strength" if principled else "Strength"
+        if not _emits(node, colour, strength):
+            return
+        s_sock, c_sock = node.inputs[strength], node.inputs[colour]
+        linked = [n for n, sk in ((strength, s_sock), (colour, c_sock)) if sk.is_linked]
+        if linked:
+            reasons.append(f"its {' and '.join(repr(n) for n in linked)} come(s) from a texture "
+                           "or node")
+            return
+        terms.append((weight, float(s_sock.default_value), tuple(c_sock.default_value)[:3]))
+    elif kind in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
+        if kind == "ShaderNodeMixShader":
+            fac_sock, a, b = node.inputs[0], node.inputs[1], node.inputs[2]
+            if fac_sock.is_linked:
+                sub_terms: list = []
+                for sock in (a, b):
+                    _emission_terms(_follow(sock), 1.0, sub_terms, reasons, depth + 1)
+                if sub_terms:
+                    reasons.append(f"{node.name}: its Fac comes from a node")
+                return
+            fac = min(max(float(fac_sock.default_value), 0.0), 1.0)
+            sides = ((a, 1.0 - fac), (b, fac))
+        else:
+            sides = ((node.inputs[0], 1.0), (node.inputs[1], 1.0))
+        for sock, w in sides:
+            _emission_terms(_follow(sock), weight * w, terms, reasons, depth + 1)
+
+
+def _surface_node(mat):
+    """The shader node plugged into the material's active output's Surface, or None."""
+    tree = mat.node_tree
+    if tree is None or (bpy_version() < (5, 0, 0) and not mat.use_nodes):
+        return None
+    out = _output_node(tree)
+    surf = out.inputs.get("Surface") if out is not None else None
+    return _follow(surf) if surf is not None else None
+
+
+def emission_info(mat) -> EmissionInfo:
+    """What the material (or None) emits as an area light (module docstring)."""
+    if mat is None:
+        return EmissionInfo()
+    s = getattr(mat, "luxmap", None)
+    mode = s.emission_mode if s is not None else "SHADER"
+    cycles = getattr(mat, "cycles", None)           # Material › Settings › Emission Sampling
+    sampling = getattr(cycles, "emission_sampling", "AUTO")
+    sides = sampling if sampling in ("FRONT", "BACK") else "BOTH"
+    if mode == "OFF":
+        return EmissionInfo(0.0, "switched off (Material › Luxmap › Emission)")
+    if mode == "LUMINANCE":
+        return EmissionInfo(float(s.luminance_cdm2), "luminance set in cd/m²", "", sides)
+    terms: list = []
+    reasons: list = []
+    _emission_terms(_surface_node(mat), 1.0, terms, reasons)
+    L = sum(w * lightconv.emission_luminance_cdm2(strength, rgb) for w, strength, rgb in terms)
+    if reasons:
+        why = "; ".join(dict.fromkeys(reasons))
+        return EmissionInfo(0.0, "", f"{why} (type a luminance in Material › Luxmap › Emission)")
+    if not terms or L <= 0.0:
+        return EmissionInfo()
+    if len(terms) == 1 and terms[0][0] == 1.0:
+        w, strength, rgb = terms[0]
+        src = f"strength {strength:g} × 683 lm/W" + (
+            "" if tuple(rgb) == (1.0, 1.0, 1.0) else f" × colour luminance {convert.luminance_y(rgb):.3f}")
+    else:
+        src = f"{len(terms)} emissions × their Mix/Add weights × 683 lm/W"
+    return EmissionInfo(float(L), src, "", sides)
 
 
 def bpy_version() -> tuple:
@@ -248,7 +344,7 @@ def material_info(mat) -> MaterialInfo:
         if s.diffuse + s.specular + s.transmission > 1.0:
             notes.append("measured parts summed above 1 and were scaled to 1")
         return MaterialInfo(name, parts["diffuse"], parts["specular"], parts["transmission"],
-                            parts["ior"], "measured values", notes)
+                            parts["ior"], "measured values", notes, emission=emission_info(mat))
     notes: list[str] = []
     tree = mat.node_tree
     if bpy_version() < (5, 0, 0) and not mat.use_nodes:
@@ -269,4 +365,5 @@ def material_info(mat) -> MaterialInfo:
                         float(parts["transmission"]), float(parts["ior"]), source, notes,
                         tuple(float(c) for c in rgb) if rgb is not None else None,
                         glossy=float(parts.get("glossy", 0.0)),
-                        roughness=float(parts.get("roughness", 0.5)))
+                        roughness=float(parts.get("roughness", 0.5)),
+                        emission=emission_info(mat))

@@ -253,6 +253,17 @@ class LuxmapMaterialSettings(bpy.types.PropertyGroup):
     transmission: FloatProperty(name="Transmission", default=0.0, min=0.0, max=1.0,
                                 subtype="FACTOR", description="Clear glass weight (Fresnel applied)")
     ior: FloatProperty(name="IOR", default=1.5, min=1.0, max=4.0)
+    emission_mode: EnumProperty(
+        name="Emission",
+        items=[("SHADER", "From Shader", "The shader's Emission (Emission shader or Principled "
+                "BSDF) makes the faces an area light: 683 lm/W × strength × colour luminance, cd/m²"),
+               ("LUMINANCE", "Luminance (cd/m²)", "The faces are an area light of the luminance "
+                "typed here (overrides the shader's strength)"),
+               ("OFF", "Not a Light", "The faces emit nothing in Luxmap")],
+        default="SHADER")
+    luminance_cdm2: FloatProperty(name="Luxmap luminance (cd/m²)", default=1000.0, min=0.0,
+                                  soft_max=1e5, description="Luminance of the faces, cd/m² "
+                                  "(uniform, Lambertian)")
 
 
 # '//' (relative to the .blend) paths must be declared from Blender 5 on; 4.2 has no flag

@@ -151,6 +151,16 @@ def draw_material(layout, mat):
     if not s.override:
         box.label(text=f"Metallic/glossy with roughness ≥ {convert.ROUGHNESS_MIRROR_MAX} "
                        "is a GGX lobe (Lambertian in the map)", icon="INFO")
+    layout.prop(s, "emission_mode")
+    if s.emission_mode == "LUMINANCE":
+        layout.prop(s, "luminance_cdm2")
+    em = info.emission
+    if em.luminance_cdm2 > 0:
+        sides = {"BOTH": "both sides", "FRONT": "front side", "BACK": "back side"}[em.sides]
+        layout.label(text=f"Area light: {em.luminance_cdm2:,.0f} cd/m² ({em.source}), {sides}",
+                     icon="LIGHT_AREA")
+    elif em.ignored:
+        layout.label(text=f"Emission not a light: {em.ignored}", icon="INFO")
 
 
 class LUXMAP_PT_main(Sidebar, bpy.types.Panel):

@@ -164,18 +164,20 @@ def _material_with(emission_rgb=None, strength=1.0, image_path=None):
     return mat
 
 
-def test_black_emission_is_not_a_note_but_real_emission_is():
+def test_black_emission_is_not_a_light_nor_a_note_but_real_emission_is_a_light():
     ms.reset()
-    for rgb, strength, noted in (((0, 0, 0), 1.0, False), ((1, 1, 1), 0.0, False),
+    for rgb, strength, emits in (((0, 0, 0), 1.0, False), ((1, 1, 1), 0.0, False),
                                  ((1, 0.9, 0.8), 1.0, True)):
-        notes = materials.material_info(_material_with(rgb, strength)).notes
-        assert any("emission" in n for n in notes) == noted, (rgb, strength, notes)
+        info = materials.material_info(_material_with(rgb, strength))
+        assert (info.emission.luminance_cdm2 > 0) == emits, (rgb, strength)
+        assert not info.emission.ignored and not any("mission" in n for n in info.notes)
     em = bpy.data.materials.new("E")
     nodes = em.node_tree.nodes
     node = nodes.new("ShaderNodeEmission")
     node.inputs["Color"].default_value = (0, 0, 0, 1)
     em.node_tree.links.new(node.outputs[0], nodes["Material Output"].inputs["Surface"])
-    assert not any("Emission" in n for n in materials.material_info(em).notes)
+    info = materials.material_info(em)
+    assert info.emission.luminance_cdm2 == 0 and not any("Emission" in n for n in info.notes)
 
 
 def test_a_missing_image_texture_is_named_with_the_reflectance_used(tmp_path):

@@ -156,7 +156,7 @@ def test_material_conversion_from_shader_nodes():
     assert (i.transmission, i.ior, i.diffuse) == pytest.approx((1.0, 1.6, 0.0))
     m, _ = _node_material("emit", "ShaderNodeEmission")
     i = materials.material_info(m)
-    assert i.diffuse == 0 and any("Emission" in n for n in i.notes)
+    assert i.diffuse == 0 and i.emission.luminance_cdm2 > 0     # a light (test_addon_emission)
 
     # Mix Shader: 30 % of a smooth white mirror into a 0.8 diffuse.
     m, mix = _node_material("mix", "ShaderNodeMixShader")

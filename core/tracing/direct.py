@@ -451,7 +451,11 @@ class DirectLighting:
                 eps_l = self.tracer.offset_distance(smp.points[live], smp.normals[live])
                 d = v[live] / r[live, None]
                 o = x[live] + eps[:, None] * nx[live]
-                T[live] = self.transmittance(o, d, np.maximum(r[live] - 2 * eps - 2 * eps_l, 0.0))
+                # the ray stops 2 eps_l off the light's plane, not along the ray: an emissive
+                # mesh IS geometry, and rays reaching it at grazing angles hit it otherwise
+                # (0.1-2 % of the light lost on a screen beside an emissive quad)
+                stop = 2 * eps + 2 * eps_l / np.maximum(cy[live], 1e-3)
+                T[live] = self.transmittance(o, d, np.maximum(r[live] - stop, 0.0))
             if E0 is not None:
                 est = E0[j] - (g * (1.0 - T)).reshape(m, S).mean(1)
             else:

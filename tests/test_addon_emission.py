@@ -247,3 +247,38 @@ def test_the_material_panel_shows_the_luminance():
     log.clear()
     ui.draw_material(Layout(log), m)
     assert "[luminance_cdm2]" in log and any("Area light: 500 cd/m²" in t for t in log)
+
+
+def test_an_emissive_diffuser_reflects_other_light_but_not_its_own():
+    """A Principled BSDF with Emission (an opal diffuser, base 0.8, emitting down only):
+    its faces stay geometry that reflects (diffuse 0.8) and occludes, while its own light
+    reaches none of its faces, on either side: exactly 0 (the direct term holds it once)."""
+    ms.reset()
+    v, f = ms.grid((-2, -2, 0), (4, 0, 0), (0, 4, 0), 2, 2)
+    ms.mesh_object("Floor", v, f, [ms.principled("grey", (0.5,) * 3)])
+    opal = principled_emission("Opal", 1.0, (1, 1, 1), base=(0.8,) * 3)
+    opal.cycles.emission_sampling = "FRONT"
+    v, f = ms.grid((-0.5, -0.25, 1.0), (1, 0, 0), (0, 0.5, 0), 3, 2, flip=True)
+    ms.mesh_object("Diffuser", v, f, [opal])
+    cs = export.export_scene(bpy.context).scene
+    from luxmap.core.tracing.direct import DirectLighting
+    from luxmap.core.tracing.tracer import Tracer
+    d = DirectLighting(cs, Tracer(cs))
+    own = np.flatnonzero([cs.materials[i].name == "Opal" for i in cs.material_index])
+    assert len(own) == 12 and np.all(cs.mat_diffuse[cs.material_index[own]] == pytest.approx(0.8))
+    C = cs.vertices[cs.triangles[own]]
+    E = d.element_flux(C, cs.normal[own], np.full(len(own), 1.0), 0, tri=own).E_lx
+    assert np.all(E == 0.0)
+    rng = np.random.default_rng(2)
+    b = rng.dirichlet((1, 1, 1), len(own))
+    p = np.einsum("mk,mkj->mj", b, C)
+    for sgn in (1.0, -1.0):
+        assert np.all(d.illuminance_at(p, sgn * cs.normal[own], prim=own, seed=1) == 0.0)
+    below = np.array([[0.0, 0.0, 0.0]])
+    assert d.illuminance_at(below, np.array([[0, 0, 1.0]]), seed=1)[0] == pytest.approx(
+        reference_lx_of(cs.lights[0], below), rel=1e-9)
+
+
+def reference_lx_of(light, points):
+    """Unshadowed illuminance facing up: the floor under the diffuser sees all of it."""
+    return light.unshadowed_illuminance(points, np.tile([0, 0, 1.0], (len(points), 1)))[0]

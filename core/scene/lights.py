@@ -397,6 +397,9 @@ DISC_SIDES = 32
 #: every point (Lambert's formula, its cost grows with the triangles); larger emissive
 #: meshes are sampled plainly (direct.py)
 EXACT_MAX_TRIANGLES = 64
+#: points closer to an area light triangle's plane than this × their coordinates' size
+#: are on it, not in front (float32 hit points: ~6e-8 relative), and get none of its light
+PLANE_TOL = 2.0 ** -18
 
 
 def _edge_terms(a, b, n):
@@ -504,6 +507,7 @@ class AreaLight(Light):
         #: radius (m) of the sphere about `position` holding the whole light
         self.radius_m = float(np.linalg.norm(tri - self.position, axis=2).max())
         self.exact = len(tri) <= EXACT_MAX_TRIANGLES
+        self._corner_abs = np.abs(tri[:, 0]).max(1)     # (P,) for the plane test's tolerance
 
     # -- built from shapes ------------------------------------------------------------
     @classmethod
@@ -576,7 +580,11 @@ class AreaLight(Light):
             p, n = P[a:a + step], nrm[a:a + step]
             m = len(p)
             rel = self.triangles[None, :, :, :] - p[:, None, None, :]          # (m, T, 3, 3)
-            front = np.einsum("mtj,tj->mt", -rel[:, :, 0], self.normals) > 0     # emitting side
+            # emitting side, by more than float32 round-off: a point ON an emissive face
+            # (a ray's hit on an emissive mesh, which is geometry too) read just below it
+            # by round-off saw the whole face over its hemisphere, E = π L
+            tol = PLANE_TOL * (np.abs(p).max(1)[:, None] + self._corner_abs[None, :])
+            front = np.einsum("mtj,tj->mt", -rel[:, :, 0], self.normals) > tol
             i, k = np.nonzero(front)
             if len(i) == 0:
                 continue

@@ -59,7 +59,7 @@ def calc_surface(name, origin, u, v, nu, nv, flip=False):
     return ob
 
 
-def screen_scene(source):
+def screen_scene(source, faces=(1, 1)):
     """test_area_lights' black screen with a hole, the panel above it as `source`
     ("EMISSION": an emissive quad facing down, Emission shader of strength L/683;
     "AREA": a Blender AREA light of P = π A S watts, the same luminance), and sensors
@@ -75,7 +75,7 @@ def screen_scene(source):
     x1, x2, y1, y2, h = LIGHT
     S = L_CDM2 / convert.LUMENS_PER_WATT               # W/(m²·sr): 683 × S = L
     if source == "EMISSION":
-        v, f = ms.grid((x1, y1, h), (x2 - x1, 0, 0), (0, y2 - y1, 0), 1, 1, flip=True)
+        v, f = ms.grid((x1, y1, h), (x2 - x1, 0, 0), (0, y2 - y1, 0), *faces, flip=True)
         ms.mesh_object("Panel", v, f, [emission_material("Glow", S)])
     else:
         ld = bpy.data.lights.new("Panel", "AREA")
@@ -92,10 +92,10 @@ def screen_scene(source):
     return scene
 
 
-def baked(tmp_path, source, seed):
+def baked(tmp_path, source, seed, faces=(1, 1)):
     """Build the scene, save it as a .blend, open it again and bake: the report's sensors
     as (positions (N, 3), facing, E (N,), standard errors (N,))."""
-    scene = screen_scene(source)
+    scene = screen_scene(source, faces)
     scene.luxmap.seed = seed
     path = str(tmp_path / f"{source.lower()}.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
@@ -282,3 +282,16 @@ def test_an_emissive_diffuser_reflects_other_light_but_not_its_own():
 def reference_lx_of(light, points):
     """Unshadowed illuminance facing up: the floor under the diffuser sees all of it."""
     return light.unshadowed_illuminance(points, np.tile([0, 0, 1.0], (len(points), 1)))[0]
+
+
+def test_a_many_faced_emitter_is_sampled_plainly_with_honest_error_bars(tmp_path):
+    """The same panel as 8 × 4 faces, both sides: 128 triangles, over the 64 up to which
+    the unshadowed part is exact (core EXACT_MAX_TRIANGLES), so every lit sensor is
+    sampled (~10 % standard error at 16 × 16 samples) and its error bar must cover it."""
+    P, facing, E, se = baked(tmp_path, "EMISSION", seed=1, faces=(8, 4))
+    ref = np.array([reference_lx(p, f) for p, f in zip(P, facing)])
+    lit = ref > 0
+    assert np.all(se[lit] > 0) and np.all(E[~lit] == 0)     # no exact part: all lit ones noisy
+    z = (E[lit] - ref[lit]) / se[lit]
+    assert len(z) > 30 and np.max(np.abs(z)) < 4.5
+    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6

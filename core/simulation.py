@@ -488,6 +488,10 @@ class Simulation:
             seed = None if key is None else stream_seed(self.seeds[r], SAMPLED_DIRECT_STREAM, salt)
             cache[key] = self.direct.illuminance_at(self._sensor_points(), self.scene.sensor_normals,
                                                     seed=seed)
+            air = self._probe().leaf < 0       # light by 3+ mirrors: images in the air, photons on surfaces
+            if air.any():
+                cache[key][air] += self.direct.air_image_illuminance_at(self._sensor_points()[air],
+                                                                        self.scene.sensor_normals[air])
         return cache[key]
 
     def finish(self, tallies, gather_rays=None, salt: int = 0) -> Result:
@@ -523,7 +527,7 @@ class Simulation:
         qmc = int(sum(t.qmc_coordinates for t in tallies))
         photon_rays = int(sum(t.rays for t in tallies))
         notes = (list(sc.warnings) + list(self.placement_warnings) + list(imap.warnings)
-                 + list(getattr(self, "warnings_extra", [])))
+                 + list(self.direct.notes) + list(getattr(self, "warnings_extra", [])))
         if st.scrambles < 2:
             notes.append("one randomisation only: no standard errors (they are written as null; "
                          "error bars need scrambles >= 2)")

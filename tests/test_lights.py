@@ -61,7 +61,7 @@ def _mirror_scene(light):
 def test_a_mirror_image_is_a_light_with_the_reflected_intensity():
     spot = SpotLight([0.2, 0.1, 0.3], [1.0, 0.3, -0.2], 500.0, cone_angle_deg=70.0, blend=0.4)
     sc = _mirror_scene(spot)
-    images, covered = image_sources(sc)
+    images, covered = image_sources(sc)[:2]
     assert len(images) == 1 and covered[0].sum() == 2
     img = images[0]
     assert isinstance(img, VirtualLight) and isinstance(img, Light)

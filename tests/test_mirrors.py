@@ -17,6 +17,9 @@ from __future__ import annotations
 import numpy as np
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
+from luxmap.core.scene.mirrors import image_sources
+from luxmap.core.tracing.direct import DirectLighting
+from luxmap.core.tracing.tracer import Tracer
 
 LIGHT = np.array([0.6, 0.8, 1.0])
 I_CD, RHO_S = 1000.0, 0.9
@@ -77,3 +80,107 @@ def test_mirrored_light_as_photon_caustics_has_honest_error_bars():
     z = np.concatenate(z)
     # R = 8: z follows Student's t with 7 degrees of freedom (RMS 1.18)
     assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 5.0, z
+
+
+QUAD = np.array([[0, 1, 2], [0, 2, 3]])
+
+
+def _cos_over_r2(P, N, src, scale):
+    d = src - P
+    r = np.linalg.norm(d, axis=1)
+    return scale * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0.0) / r ** 2
+
+
+def test_a_trihedral_corner_reflector_has_seven_images_exact_in_the_air():
+    """Three mutually perpendicular plane mirrors (4 m squares): a point light inside has
+    3 first-, 3 second- and 1 third-order image (the light mirrored in every subset of
+    the planes). Six chains of two mirrors give the 3 second-order positions (x then y
+    and y then x meet at one point, each seen from its own side), six chains of three
+    the one third-order position; no fourth-order chain passes (a ray leaves the corner
+    after one reflection in each mirror), so the pruning leaves none. Sensors in the air
+    with random normals read Σ ρ^k I max(cos, 0) / r² over the 8 positions (k = the
+    number of planes mirrored in) — every one of them visible from a point inside 1.5 m."""
+    S, rho = 4.0, 0.85
+    mx = np.array([[0, 0, 0], [0, S, 0], [0, S, S], [0, 0, S]], float)
+    my = mx[:, [1, 0, 2]][::-1]
+    mz = mx[:, [1, 2, 0]]
+    V, F = np.r_[mx, my, mz], np.r_[QUAD, QUAD + 4, QUAD + 8]
+    rng = np.random.default_rng(1)
+    P = rng.uniform(0.05, 1.5, (40, 3))
+    N = rng.normal(size=(40, 3))
+    N /= np.linalg.norm(N, axis=1)[:, None]
+    sc = Scene(V, F, np.zeros(6, int), [Material("mirror", specular=rho)], [PointLight(LIGHT, I_CD)], P, N)
+    found = image_sources(sc)
+    orders = [img.order for img in found.lights]
+    assert sorted(orders) == [1] * 3 + [2] * 6 + [3] * 6 and not found.notes
+    positions = {}
+    for img in found.lights:
+        positions.setdefault(img.order, set()).add(tuple(np.round(img.position, 9)))
+    assert {k: len(v) for k, v in positions.items()} == {1: 3, 2: 3, 3: 1}
+    ref = np.zeros(len(P))
+    for signs in np.array(np.meshgrid([1, -1], [1, -1], [1, -1])).reshape(3, -1).T:
+        ref += _cos_over_r2(P, N, LIGHT * signs, I_CD * rho ** int(np.sum(signs < 0)))
+    direct = DirectLighting(sc, Tracer(sc))
+    assert sorted(img.order for img in direct.lights[1:]) == [1] * 3 + [2] * 6     # surfaces: orders 1, 2
+    E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(P, N)
+    assert (ref == 0).any() and (ref > 0).sum() > 30
+    np.testing.assert_allclose(E, ref, rtol=1e-9, atol=1e-12)
+    res = simulate(sc, Settings(photons=1 << 10, scrambles=2, gather_rays=4, seed=0))
+    np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-9, atol=1e-12)   # mirrors only
+    # without the third order (what sensors in the air read before) up to 13 % low
+    lit = ref > 0
+    assert (_cos_over_r2(P, N, -LIGHT, I_CD * rho ** 3)[lit] / ref[lit]).max() > 0.1
+
+
+def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
+    """Two parallel mirrors 1 m apart (100 m squares), a point light between: images at
+    x = 2nD ± x₀, two per order, an infinite series. Made up to `max_order` (then a note
+    says how many images and how much flux were left), the reading equals the series
+    truncated there to 1e-9, and the rest of the series (summed to order 4000) lies below
+    the geometric bound 2 I ρ^(N+1) / ((1 − ρ) (N D)²) that the truncation implies."""
+    D, W, rho, x0 = 1.0, 50.0, 0.8, 0.3
+    A = np.array([[0, -W, -W], [0, W, -W], [0, W, W], [0, -W, W]], float)
+    V, F = np.r_[A, A + [D, 0, 0]], np.r_[QUAD, QUAD + 4]
+    P = np.array([[0.7, 0.5, 0.0], [0.2, 0.3, 0.4], [0.5, 2.0, 1.0], [0.9, 0.1, -0.3]])
+    N = np.tile([0.0, -1.0, 0.0], (len(P), 1))
+    sc = Scene(V, F, np.zeros(4, int), [Material("mirror", specular=rho)], [PointLight([x0, 0, 0], I_CD)], P, N)
+
+    def series(order):
+        out = _cos_over_r2(P, N, np.array([x0, 0, 0]), I_CD)
+        for first in (0.0, D):
+            x, plane = x0, first
+            for k in range(1, order + 1):
+                x, plane = 2 * plane - x, D - plane
+                out += _cos_over_r2(P, N, np.array([x, 0, 0]), I_CD * rho ** k)
+        return out
+
+    for order in (5, 16):
+        found = image_sources(sc, max_order=order, min_flux_fraction=1e-9)
+        assert sorted(img.order for img in found.lights) == sorted(list(range(1, order + 1)) * 2)
+        assert len(found.notes) == 1 and f"largest order {order} left 2 images" in found.notes[0], found.notes
+        assert found.stops[0].count == 2 and found.stops[0].order == order + 1
+        # the stated flux: the two next images' solid angle (100 m square seen from x ≈ order + 1) × ρ^(k) I
+        assert 0.3 * 4 * np.pi * rho ** (order + 1) * I_CD < found.stops[0].flux_lm < \
+            4 * np.pi * rho ** (order + 1) * I_CD
+    direct = DirectLighting(sc, Tracer(sc))
+    E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(P, N)      # the defaults: order 16
+    assert len(direct.notes) == 1 and "largest order 16" in direct.notes[0]
+    np.testing.assert_allclose(E, series(16), rtol=1e-9)
+    tail = series(4000) - E
+    bound = 2 * I_CD * rho ** 17 / ((1 - rho) * (16 * D) ** 2)
+    assert np.all(tail > 0) and np.all(tail < bound), (tail, bound)
+    # the flux bound stops the series first when it is coarse: an image is made while ρ^k I Ω ≥ 5 % of
+    # the light's 4π I, Ω = 4 asin(W² / (W² + d²)) the solid angle of its mirror (the whole square: the
+    # cone from the previous image through its square covers the next) at the image's distance d from it
+    found = image_sources(sc, min_flux_fraction=0.05)
+    expected = []
+    for first in (0.0, D):
+        x, plane = x0, first
+        for k in range(1, 40):
+            x, plane = 2 * plane - x, D - plane
+            d = abs(x - (D - plane))                   # the mirror it was made in: the one before `plane`
+            if rho ** k * 4 * np.arcsin(W ** 2 / (W ** 2 + d ** 2)) < 0.05 * 4 * np.pi:
+                break
+            expected.append(k)
+    assert sorted(img.order for img in found.lights) == sorted(expected) and not found.notes
+    assert 3 <= max(expected) < 16

@@ -2,10 +2,23 @@
 
 A point light L in front of a plane mirror (specular reflectance ρs) lights the scene as
 an image source at L reflected in the plane, with intensity ρs·I(ω), seen only through the
-mirror's own triangles. Evaluated with shadow rays (direct.py), this makes first-order
-mirror light exact and noise-free — the image source of a point source is as sharp as the
-source itself and would otherwise reach sensors only as photon-map caustics. Light
-reflected twice or more by mirrors still travels as photons.
+mirror's own triangles. Evaluated with shadow rays (direct.py), this makes mirror light
+exact and noise-free — the image source of a point source is as sharp as the source
+itself and would otherwise reach sensors on surfaces only as photon-map caustics, and
+sensors in the air not at all (a gather ray from a point cannot find a point light).
+
+Images of order N are built from those of order N − 1 (`image_sources`): an image is
+mirrored in every other mirror plane that its light reaches — the mirror's outline
+clipped by the cone from the image through its own aperture (the part of its mirror its
+light passes through) — so a corner reflector of three mutually perpendicular mirrors has
+exactly 3 + 3 + 1 images, and a pair of parallel mirrors an infinite series, stopped
+where an image's flux through its aperture falls below `min_flux_fraction` of its real
+light's flux or at `max_order`. A total cap (`max_images`) keeps the brightest; when it
+or `max_order` stops images that still carry light, a note says so, with their flux.
+Light the images stop carrying travels as photons (caustics on surfaces); sensors in the
+air miss it. Images above `SURFACE_ORDER` light only sensors in the air (direct.py
+`air_image_illuminance_at`): on surfaces photons carry that light, as each image costs
+the map as much as a light.
 """
 
 from __future__ import annotations
@@ -36,6 +49,10 @@ class VirtualLight(PositionalLight):
     reflectance: float            # ρs of the mirror
     group: np.ndarray             # bool (T,): the mirror's scene triangles
     name: str = ""
+    order: int = 1                # mirror reflections between the real light and here
+    #: (K, 3) convex polygon on the mirror plane, m: where its light passes (the mirror's
+    #: outline clipped by the source image's cone); None: not computed
+    aperture: np.ndarray | None = None
 
     kind = "virtual"
     is_image = True
@@ -46,6 +63,22 @@ class VirtualLight(PositionalLight):
         n = self.plane_normal
         mirrored = directions - 2.0 * np.einsum("ij,j->i", directions, n)[:, None] * n[None, :]
         return self.reflectance * self.source.intensity(mirrored)
+
+    def within_aperture(self, points: np.ndarray) -> np.ndarray:
+        """(N,) bool: points (N, 3) whose line to the image crosses its plane inside the
+        aperture's convex outline (a superset of where its light can arrive; all True
+        without an aperture). Lets direct.py skip shadow rays for the rest."""
+        if self.aperture is None or len(self.aperture) < 3:
+            return np.ones(len(points), bool)
+        if getattr(self, "_cone", None) is None:
+            P, A = self.position, self.aperture
+            m = np.cross(A - P, np.roll(A, -1, axis=0) - P)
+            m /= np.maximum(np.linalg.norm(m, axis=1), 1e-300)[:, None]
+            m *= np.sign((A.mean(0) - P) @ m.T)[:, None]
+            self._cone = m
+        d = points - self.position[None, :]
+        tol = 1e-9 * np.linalg.norm(d, axis=1)
+        return np.all(d @ self._cone.T >= -tol[:, None], axis=1)
 
     def may_reach(self, to_light, r2):
         """Only points on the real light's side of the mirror plane (the image is behind it)."""
@@ -73,12 +106,15 @@ class MirrorGroup(NamedTuple):
 
 
 class ImageSources(NamedTuple):
-    """Image sources (first order, then second order) and, per light — the real lights,
-    then the images in order — the (T,) bool mask of the mirror triangles whose reflection
-    of it an image carries."""
+    """Image sources (by order) and, per light — the real lights, then the images in
+    order — the (T,) bool mask of the mirror triangles whose reflection of it an image
+    carries; what stopped images that still carry light (`ImageSourceStop`) and a note
+    for each."""
 
     lights: list
     covered: list
+    stops: list = []
+    notes: list = []
 
 
 def planar_mirror_groups(scene, plane_tolerance: float = 1e-6) -> list:
@@ -111,48 +147,208 @@ def _same_plane(a: MirrorGroup, b: MirrorGroup, extent: float) -> bool:
         abs(float(np.dot(a.point - b.point, a.normal))) <= 1e-9 * extent
 
 
-def image_sources(scene, max_images: int = 256, orders: int = 2) -> ImageSources:
-    """Image sources of every real light in every planar mirror group: first order, then
-    (orders = 2) the first-order images mirrored in every other group — light that two
-    plane mirrors reflect in turn (a corner reflector, a mirror room), which otherwise
-    reached sensors in the air not at all (a gather ray from a point cannot find a point
-    light) and those on surfaces only as sparse photon caustics. Direct light (direct.py)
-    traces an image's path back through each mirror in turn.
+def _outline(scene, group: MirrorGroup) -> np.ndarray:
+    """(K, 3) convex hull, counter-clockwise about the group's normal, of its triangles'
+    vertices (m): a superset of the mirror for non-convex groups, so pruning with it
+    never drops an image whose light passes."""
+    from scipy.spatial import ConvexHull
+    P = scene.triangle_vertices[group.triangles].reshape(-1, 3)
+    n = group.normal
+    u = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
+    u /= np.linalg.norm(u)
+    v = np.cross(n, u)
+    uv = np.c_[(P - group.point) @ u, (P - group.point) @ v]
+    try:
+        hull = ConvexHull(uv)
+    except Exception:                       # degenerate (collinear) group: no aperture
+        return np.zeros((0, 3))
+    H = P[hull.vertices]                    # counter-clockwise in (u, v): about n
+    return H - np.einsum("ij,j->i", H - group.point, n)[:, None] * n
 
-    Returns (virtual lights, covered) where covered[k] is a bool (T,) mask of the mirror
-    triangles whose reflection of light k (real lights, then the images) is carried by an
-    image source (their mirror part must then not also emit photons for light k). Faceted
-    curved mirrors give many small groups; beyond `max_images` the rest are left to photons.
+
+def _clip(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
+    """Convex polygon (K, 3) clipped to the half-space normal·x ≥ offset (Sutherland–Hodgman)."""
+    if len(poly) == 0:
+        return poly
+    d = poly @ normal - offset
+    out = []
+    for i in range(len(poly)):
+        j = (i + 1) % len(poly)
+        if d[i] >= 0:
+            out.append(poly[i])
+        if (d[i] >= 0) != (d[j] >= 0):
+            out.append(poly[i] + (d[i] / (d[i] - d[j])) * (poly[j] - poly[i]))
+    return np.array(out).reshape(-1, 3)
+
+
+def _lit_part(outline: np.ndarray, apex: np.ndarray, aperture: np.ndarray, plane_point, plane_normal,
+              tol: float) -> np.ndarray:
+    """The part of a mirror outline (K, 3) that light from `apex` through the convex
+    `aperture` (M, 3) on the plane (plane_point, plane_normal → the side light leaves
+    to) reaches: the outline clipped by the cone's side planes and by the aperture's plane."""
+    poly = _clip(outline, plane_normal, float(plane_normal @ plane_point) + tol)
+    c = aperture.mean(0)
+    for i in range(len(aperture)):
+        if len(poly) == 0:
+            break
+        a, b = aperture[i], aperture[(i + 1) % len(aperture)]
+        m = np.cross(a - apex, b - apex)
+        norm = np.linalg.norm(m)
+        if norm <= 0:
+            continue
+        m /= norm
+        if m @ (c - apex) < 0:
+            m = -m
+        poly = _clip(poly, m, float(m @ apex) - tol)
+    return poly
+
+
+def _polygon_area(poly: np.ndarray) -> float:
+    if len(poly) < 3:
+        return 0.0
+    return 0.5 * float(np.linalg.norm(np.cross(poly[1:-1] - poly[0], poly[2:] - poly[0]).sum(0)))
+
+
+def _solid_angle(apex: np.ndarray, poly: np.ndarray) -> float:
+    """Solid angle (sr) of a convex polygon (K, 3) seen from `apex` (Van Oosterom and
+    Strackee's triangle formula over a fan)."""
+    if len(poly) < 3:
+        return 0.0
+    R = poly - apex
+    a, b, c = R[0], R[1:-1], R[2:]
+    la, lb, lc = np.linalg.norm(a), np.linalg.norm(b, axis=1), np.linalg.norm(c, axis=1)
+    num = np.abs(np.einsum("j,ij->i", a, np.cross(b, c)))
+    den = la * lb * lc + np.einsum("j,ij->i", a, b) * lc + np.einsum("j,ij->i", a, c) * lb \
+        + np.einsum("ij,ij->i", b, c) * la
+    return float(np.sum(2.0 * np.arctan2(num, den)))
+
+
+def _flux_estimate(img: VirtualLight, aperture: np.ndarray, peak_cd: float) -> float:
+    """Flux (lm) an image may send through its aperture, at most about: the aperture's
+    solid angle × its mirrors' reflectances × the real light's peak intensity `peak_cd`."""
+    gain, light = 1.0, img
+    while getattr(light, "is_image", False):
+        gain *= light.reflectance
+        light = light.source
+    return _solid_angle(img.position, aperture) * gain * peak_cd
+
+
+def _peak_intensity_cd(light) -> float:
+    """A light's largest intensity (cd) over 4096 directions (an upper estimate for
+    `_flux_estimate`: a narrow spot between them is still found at its axis sample)."""
+    from ..sampling.quadrature import fibonacci_sphere
+    d = fibonacci_sphere(4096)
+    axis = getattr(light, "direction", None)
+    if axis is not None:
+        d = np.r_[d, np.asarray(axis, float).reshape(1, 3) / np.linalg.norm(axis)]
+    return float(np.max(light.intensity(d)))
+
+
+#: images up to this order light surfaces too (the map, gather hits: direct.py); higher
+#: orders only sensors in the air. Each image costs the map as much as a light (its direct
+#: light per element, through its chain of mirrors): the mirror room's 63 images (orders
+#: 1-11) made its map phase ~30x longer than its 9 of orders 1-2, for 2 % of the light,
+#: which photons carry to surfaces anyway
+SURFACE_ORDER = 2
+
+
+class ImageSourceStop(NamedTuple):
+    """Images that `image_sources` did not make although their light passes: how many,
+    at which order, why ('cap' or 'order') and their estimated flux (lm) in all."""
+
+    count: int
+    order: int
+    reason: str
+    flux_lm: float
+
+
+def image_sources(scene, max_images: int = 256, max_order: int = 16,
+                  min_flux_fraction: float = 1e-4) -> ImageSources:
+    """Image sources of every real point light in the planar mirror groups, order by order:
+    order 1 the lights mirrored in every group, order N each image of order N − 1 mirrored
+    in every other group its light reaches — the group's outline clipped by the cone from
+    the image through its own aperture (`_lit_part`); an image whose lit part is empty is
+    pruned. An image whose flux through its aperture (`_flux_estimate`, an upper
+    estimate) is below
+    `min_flux_fraction` of its real light's flux is not made (nor its descendants); nor
+    are images past `max_order`, or past `max_images` in all (each order keeps its
+    brightest). Direct light (direct.py) traces an image's path back through each mirror
+    in turn; the light these images do not carry travels as photons.
+
+    Returns ImageSources(lights, covered, stops, notes): covered[k] a bool (T,) mask of
+    the mirror triangles whose reflection of light k (real lights, then the images) an
+    image carries (their mirror part must then not also emit photons for light k);
+    `stops` the `ImageSourceStop`s when the cap or `max_order` stopped images that carry
+    more than the flux bound, and `notes` one sentence each for them.
     """
     T = scene.n_triangles
     covered = [np.zeros(T, bool) for _ in scene.lights]
     images = []
     groups = planar_mirror_groups(scene)
-    masks = []
-    for tri, _, _, _ in groups:
+    stops, notes = [], []
+    if not groups:
+        return ImageSources(images, covered, stops, notes)
+    masks, outlines = [], []
+    for g in groups:
         mask = np.zeros(T, bool)
-        mask[tri] = True
+        mask[g.triangles] = True
         masks.append(mask)
-    sources = [(k, light, -1) for k, light in enumerate(scene.lights)
+        outlines.append(_outline(scene, g))
+    tol = 1e-9 * scene.extent
+    area_tol = (1e-9 * scene.extent) ** 2
+    # (index in covered, light, group it was made in (-1: a real light), real light's flux)
+    sources = [(k, light, -1, float(light.flux_lm), _peak_intensity_cd(light)) for k, light in enumerate(scene.lights)
                if light.at_position and not light.is_image]      # a mirrored sun: photons
-    for order in range(1, orders + 1):
-        made = []
-        for gi, (tri, p, n, rho) in enumerate(groups):
-            for k, light, from_group in sources:
-                if len(images) >= max_images:
-                    break
-                if from_group >= 0 and (from_group == gi or _same_plane(groups[from_group], groups[gi],
-                                                                        scene.extent)):
+    for order in range(1, max_order + 2):
+        cands = []
+        for k, light, from_group, flux0, peak in sources:
+            for gi, g in enumerate(groups):
+                if from_group >= 0 and (from_group == gi or _same_plane(groups[from_group], g, scene.extent)):
                     continue            # its own plane: the light comes back to where it was
-                s = float(np.dot(light.position - p, n))
-                if abs(s) <= 1e-9 * scene.extent:
+                s = float(np.dot(light.position - g.point, g.normal))
+                if abs(s) <= tol:
                     continue
-                nn = n if s > 0 else -n
-                img = VirtualLight(light.position - 2 * s * n, light, k, p, nn, float(rho), masks[gi],
-                                   name=f"{light.name or k} in mirror" + (" twice" if order == 2 else ""))
-                images.append(img)
-                covered.append(np.zeros(T, bool))
-                covered[k] |= masks[gi]
-                made.append((len(covered) - 1, img, gi))
+                if from_group < 0:
+                    part = outlines[gi]
+                else:
+                    part = _lit_part(outlines[gi], light.position, light.aperture, light.plane_point,
+                                     light.plane_normal, tol)
+                if _polygon_area(part) <= area_tol:
+                    continue            # its light does not reach this mirror
+                nn = g.normal if s > 0 else -g.normal
+                img = VirtualLight(light.position - 2 * s * g.normal, light, k, g.point, nn, float(g.reflectance),
+                                   masks[gi], name=f"{light.name or k} in mirror" + (
+                                       "" if order == 1 else " twice" if order == 2 else f" {order} times"),
+                                   order=order, aperture=part)
+                flux = _flux_estimate(img, part, peak)
+                if flux < min_flux_fraction * flux0:
+                    continue            # negligible: it and its descendants stay photons
+                cands.append((flux, k, img, gi, flux0, peak))
+        if not cands:
+            break
+        cands.sort(key=lambda c: -c[0])
+        if order > max_order:
+            stops.append(ImageSourceStop(len(cands), order, "order", float(sum(c[0] for c in cands))))
+            break
+        room = max_images - len(images)
+        if len(cands) > room:
+            rest = cands[room:]
+            stops.append(ImageSourceStop(len(rest), order, "cap", float(sum(c[0] for c in rest))))
+            cands = cands[:room]
+        made = []
+        for flux, k, img, gi, flux0, peak in cands:
+            images.append(img)
+            covered.append(np.zeros(T, bool))
+            covered[k] |= masks[gi]
+            made.append((len(covered) - 1, img, gi, flux0, peak))
         sources = made
-    return ImageSources(images, covered)
+    total = sum(float(light.flux_lm) for light in scene.lights if light.at_position and not light.is_image)
+    if stops:
+        why = (f"the cap of {max_images} image sources" if stops[0].reason == "cap"
+               else f"the largest order {max_order}")
+        flux = sum(st.flux_lm for st in stops)
+        notes.append(f"mirror images: {why} left {sum(st.count for st in stops)} images of order "
+                     f"{stops[0].order} and beyond unmade (at most about {flux:.3g} lm through their mirrors, "
+                     f"{100 * flux / max(total, 1e-300):.2g} % of the lights' flux): that light travels as "
+                     "photons, and sensors in the air miss it")
+    return ImageSources(images, covered, stops, notes)

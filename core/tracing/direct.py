@@ -30,7 +30,7 @@ import numpy as np
 
 from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform, mix64
 from ..scene.light_tree import LightTree, element_importance, select_pairs
-from ..scene.mirrors import image_sources
+from ..scene.mirrors import SURFACE_ORDER, image_sources
 from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
 
@@ -114,8 +114,14 @@ class DirectLighting:
             gv = scene.triangle_vertices[glass].reshape(-1, 3)
             pad = 4 * tracer.epsilon
             self._glass_box = (gv.min(0) - pad, gv.max(0) + pad)
-        images, covered = image_sources(scene) if mirror_images else ([], [np.zeros(scene.n_triangles, bool)
-                                                                             for _ in scene.lights])
+        # images up to SURFACE_ORDER light surfaces (map, gathers); higher orders only
+        # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
+        found = image_sources(scene, max_order=SURFACE_ORDER) if mirror_images else None
+        images, covered = (found.lights, found.covered) if found else \
+            ([], [np.zeros(scene.n_triangles, bool) for _ in scene.lights])
+        self._air_images = None if mirror_images else []
+        #: notes for the results: image sources of sensors in the air that a cap stopped
+        self.notes = []
         #: real lights first, then the image sources of planar mirrors (mirrors.py)
         self.lights = list(scene.lights) + images
         self.n_real_lights = len(scene.lights)
@@ -465,6 +471,20 @@ class DirectLighting:
             out[j] = est
         return out
 
+    def air_image_illuminance_at(self, points, normals) -> np.ndarray:
+        """Illuminance (N,) lx of the image sources of order > SURFACE_ORDER (mirrors.py)
+        at points in the air facing `normals` (N, 3): light three or more mirrors reflect,
+        which reaches a point on a surface as photons (its caustic read) but a point in
+        the air only this way. Made on first use; their cap's note lands in `notes`."""
+        if self._air_images is None:
+            found = image_sources(self.scene)
+            self._air_images = [img for img in found.lights if img.order > SURFACE_ORDER]
+            self.notes = list(found.notes)
+        out = np.zeros(len(points))
+        for img in self._air_images:
+            out += self._image_illuminance_at(img, points, normals)
+        return out
+
     def _image_illuminance_at(self, img, points, normals, prim=None) -> np.ndarray:
         """Light of a mirror image source: the ray toward the image must first hit the
         mirror's own triangles, and the mirror point must see the real light."""
@@ -476,6 +496,7 @@ class DirectLighting:
         l = to_v / np.maximum(r, 1e-300)[:, None]
         cos = np.einsum("ij,ij->i", l, normals)
         idx = np.flatnonzero(front & (cos > 0))
+        idx = idx[img.within_aperture(points[idx])]      # no shadow rays outside its cone
         if len(idx) == 0:
             return out
         tr = self.tracer

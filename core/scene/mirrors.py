@@ -28,6 +28,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .light_tree import peak_intensity_cd
 from .lights import PositionalLight
 
 
@@ -223,25 +224,10 @@ def _solid_angle(apex: np.ndarray, poly: np.ndarray) -> float:
     return float(np.sum(2.0 * np.arctan2(num, den)))
 
 
-def _flux_estimate(img: VirtualLight, aperture: np.ndarray, peak_cd: float) -> float:
+def _flux_estimate(img: VirtualLight, aperture: np.ndarray) -> float:
     """Flux (lm) an image may send through its aperture, at most about: the aperture's
-    solid angle × its mirrors' reflectances × the real light's peak intensity `peak_cd`."""
-    gain, light = 1.0, img
-    while getattr(light, "is_image", False):
-        gain *= light.reflectance
-        light = light.source
-    return _solid_angle(img.position, aperture) * gain * peak_cd
-
-
-def _peak_intensity_cd(light) -> float:
-    """A light's largest intensity (cd) over 4096 directions (an upper estimate for
-    `_flux_estimate`: a narrow spot between them is still found at its axis sample)."""
-    from ..sampling.quadrature import fibonacci_sphere
-    d = fibonacci_sphere(4096)
-    axis = getattr(light, "direction", None)
-    if axis is not None:
-        d = np.r_[d, np.asarray(axis, float).reshape(1, 3) / np.linalg.norm(axis)]
-    return float(np.max(light.intensity(d)))
+    solid angle × the image's peak intensity (its mirrors' reflectances × its light's)."""
+    return _solid_angle(img.position, aperture) * peak_intensity_cd(img)
 
 
 #: images up to this order light surfaces too (the map, gather hits: direct.py); higher
@@ -297,11 +283,11 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
     tol = 1e-9 * scene.extent
     area_tol = (1e-9 * scene.extent) ** 2
     # (index in covered, light, group it was made in (-1: a real light), real light's flux)
-    sources = [(k, light, -1, float(light.flux_lm), _peak_intensity_cd(light)) for k, light in enumerate(scene.lights)
+    sources = [(k, light, -1, float(light.flux_lm)) for k, light in enumerate(scene.lights)
                if light.at_position and not light.is_image]      # a mirrored sun: photons
     for order in range(1, max_order + 2):
         cands = []
-        for k, light, from_group, flux0, peak in sources:
+        for k, light, from_group, flux0 in sources:
             for gi, g in enumerate(groups):
                 if from_group >= 0 and (from_group == gi or _same_plane(groups[from_group], g, scene.extent)):
                     continue            # its own plane: the light comes back to where it was
@@ -320,10 +306,10 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
                                    masks[gi], name=f"{light.name or k} in mirror" + (
                                        "" if order == 1 else " twice" if order == 2 else f" {order} times"),
                                    order=order, aperture=part)
-                flux = _flux_estimate(img, part, peak)
+                flux = _flux_estimate(img, part)
                 if flux < min_flux_fraction * flux0:
                     continue            # negligible: it and its descendants stay photons
-                cands.append((flux, k, img, gi, flux0, peak))
+                cands.append((flux, k, img, gi, flux0))
         if not cands:
             break
         cands.sort(key=lambda c: -c[0])
@@ -336,11 +322,11 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
             stops.append(ImageSourceStop(len(rest), order, "cap", float(sum(c[0] for c in rest))))
             cands = cands[:room]
         made = []
-        for flux, k, img, gi, flux0, peak in cands:
+        for flux, k, img, gi, flux0 in cands:
             images.append(img)
             covered.append(np.zeros(T, bool))
             covered[k] |= masks[gi]
-            made.append((len(covered) - 1, img, gi, flux0, peak))
+            made.append((len(covered) - 1, img, gi, flux0))
         sources = made
     total = sum(float(light.flux_lm) for light in scene.lights if light.at_position and not light.is_image)
     if stops:

@@ -21,7 +21,7 @@ from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
 from .sampling.hashing import stream_seed
 from .backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
-from .backward.sensor_gather import gather_sensors
+from .backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from .backward.sensor_origins import boundary_limit_points
 from .sampling.budget import plan_budget
 from .forward.allocation import allocate
@@ -449,12 +449,11 @@ class Simulation:
         on = leaf >= 0
         caustic = np.zeros(b - a)
         if on.any() and cau.any():
-            # read over a disc that holds lookup_min_hits caustic photons of this map, not
-            # the sensor's own element (illumination_map.py): with the disc of all R maps'
-            # photons (4 of this one) the readings' error bars were too small (z −3.2 on
-            # tests/test_mirrors.py's corner reflector: few-count readings are skewed)
-            caustic[on] = self.imap.read_around(cau, cau_hits, self.settings.lookup_min_hits,
-                                                leaf[on], side[on])
+            # read over the disc around the sensor that holds CAUSTIC_MIN_HITS caustic photons
+            # of this map (sensor_gather.py): few-count readings are skewed, their error bars
+            # too small; with the disc of all R maps' photons too (z −3.2)
+            caustic[on] = self.imap.read_around(cau, cau_hits, CAUSTIC_MIN_HITS, leaf[on], side[on],
+                                                max_radius_m=CAUSTIC_MAX_RADIUS * sc.extent, local=True)
         map_only = np.full(b - a, np.nan)
         map_only[on] = (self.imap.direct_lx + sec)[leaf[on], side[on]]
         E = self._sensor_direct(r, salt)[a:b] + caustic + ind

@@ -82,6 +82,27 @@ def test_mirrored_light_as_photon_caustics_has_honest_error_bars():
     assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 5.0, z
 
 
+
+def test_a_sparse_caustic_far_from_the_mirrors_has_honest_error_bars():
+    """The corner reflector with all mirrored light as photons, read far from the mirrors
+    (the floor's far corner, where the caustic is ~5x sparser than near them) at 2^13
+    photons (R = 8). A disc set by the floor's average caustic density, capped at 5 % of
+    the extent, holds no caustic photon there in any randomisation: the readings lack the
+    caustic (−35 %) with a standard error of 0 (z ~1e15 on the code before). The disc
+    around each sensor that holds 16 photons of its own map (IlluminationMap.read_around,
+    local) reads it with error bars whose z-scores over 4 seeds follow Student's t with 7
+    degrees of freedom (RMS 1.18)."""
+    P = np.array([[1.7, 1.7, 0], [1.9, 1.5, 0], [1.5, 1.9, 0], [1.85, 1.85, 0], [1.2, 1.8, 0], [1.8, 1.2, 0]])
+    ref = _reference(P)
+    z = []
+    for seed in range(4):
+        res = simulate(corner_reflector(P), Settings(photons=1 << 13, scrambles=8, seed=seed, gather_rays=16,
+                                                     mirror_images=False))
+        assert np.all(res.sensor_stderr_lx > 0.01 * ref)
+        z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
+    z = np.concatenate(z)
+    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 4.0, z
+
 QUAD = np.array([[0, 1, 2], [0, 2, 3]])
 
 

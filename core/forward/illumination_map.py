@@ -538,7 +538,8 @@ class IlluminationMap:
         return out
 
     def read_around(self, leaf_values: np.ndarray, leaf_hits: np.ndarray, min_hits: float,
-                    leaves: np.ndarray, sides: np.ndarray, max_radius_m: float | None = None) -> np.ndarray:
+                    leaves: np.ndarray, sides: np.ndarray, max_radius_m: float | None = None,
+                    local: bool = False) -> np.ndarray:
         """Values (L, 2) read at `leaves` (M,), `sides` (M,) as the area-weighted mean over
         the leaves around them that store light (not mirrors or glass), (M,): those whose centroid lies within r of the
         leaf's, facing the same way (within 25°) and near its tangent plane (within r/4),
@@ -548,7 +549,14 @@ class IlluminationMap:
         elements so small that one holds a fraction of a photon of a sparse term (light
         that reached it by mirrors only), and a point reading its own element alone gets
         0 or a photon's whole weight — an error bar from R such readings is not honest
-        (mirror room, issue 10 §2). A density estimate over a disc: biased by ~r²·∇²E/8."""
+        (mirror room, issue 10 §2). A density estimate over a disc: biased by ~r²·∇²E/8.
+
+        `local`: r per point, the distance of the leaf at which the leaves nearest it first
+        hold `min_hits` of `leaf_hits` (the side's average density can be far above a
+        point's own: the mirror room's crown read ~2 caustic photons per randomisation at
+        2^16 photons, 0 in 3 of 8). Taking that last leaf's hits out, as the k-th-neighbour
+        estimate (k − 1)/(π r_k²) does, read the corner reflector's caustic 1.2 % low
+        (photon weights are not counts); without it +0.9 %, within its noise."""
         from scipy.spatial import cKDTree
         leaves = np.asarray(leaves, dtype=np.int64)
         sides = np.asarray(sides, dtype=np.int64)
@@ -564,24 +572,27 @@ class IlluminationMap:
             self._centroid_tree = cKDTree(self._leaf_centroid)
         cap = 0.05 * sc.extent if max_radius_m is None else max_radius_m
         area_d = float(self.leaf_area[diffuse].sum())
+        cos_max = np.cos(np.radians(25.0))
         for side in (0, 1):
             q = np.flatnonzero(sides == side)
             n_hits = float(np.sum(leaf_hits[diffuse, side]))
             if len(q) == 0 or n_hits <= 0:
                 continue
-            r = min(cap, float(np.sqrt(min_hits * area_d / n_hits / np.pi)))
             sgn = 1.0 if side == 0 else -1.0
             c = self._leaf_centroid[leaves[q]]
             nrm = sgn * self.leaf_normal[leaves[q]]
+            if local:
+                r = self._local_radius(c, nrm, sgn, diffuse, leaf_hits[:, side], min_hits, cap, cos_max)
+            else:
+                r = np.full(len(q), min(cap, float(np.sqrt(min_hits * area_d / n_hits / np.pi))))
             found = self._centroid_tree.query_ball_point(c, r)
             counts = np.fromiter((len(f) for f in found), np.int64, len(found))
             if counts.sum() == 0:
                 continue
             j = np.concatenate([np.asarray(f, dtype=np.int64) for f in found])
             own = np.repeat(np.arange(len(q)), counts)
-            keep = diffuse[j] & (np.einsum("ij,ij->i", sgn * self.leaf_normal[j], nrm[own])
-                                 > np.cos(np.radians(25.0)))
-            keep &= np.abs(np.einsum("ij,ij->i", self._leaf_centroid[j] - c[own], nrm[own])) <= 0.25 * r
+            keep = diffuse[j] & (np.einsum("ij,ij->i", sgn * self.leaf_normal[j], nrm[own]) > cos_max)
+            keep &= np.abs(np.einsum("ij,ij->i", self._leaf_centroid[j] - c[own], nrm[own])) <= 0.25 * r[own]
             j, own = j[keep], own[keep]
             a = self.leaf_area[j]
             wsum = np.bincount(own, a, minlength=len(q))
@@ -589,6 +600,34 @@ class IlluminationMap:
             ok = wsum > 0
             out[q[ok]] = vsum[ok] / wsum[ok]
         return out
+
+    def _local_radius(self, c, nrm, sgn, diffuse, hits, min_hits, cap, cos_max):
+        """(M,) radii: the distance of the leaf (eligible as in `read_around`, within d/4 of
+        the tangent plane at its distance d) at which the leaves nearest each point c (M, 3)
+        first hold `min_hits` of `hits` (L,); `cap` where they never do."""
+        found = self._centroid_tree.query_ball_point(c, cap)
+        counts = np.fromiter((len(f) for f in found), np.int64, len(found))
+        r = np.full(len(c), float(cap))
+        if counts.sum() == 0:
+            return r
+        j = np.concatenate([np.asarray(f, dtype=np.int64) for f in found])
+        own = np.repeat(np.arange(len(c)), counts)
+        off = self._leaf_centroid[j] - c[own]
+        d = np.linalg.norm(off, axis=1)
+        keep = diffuse[j] & (np.einsum("ij,ij->i", sgn * self.leaf_normal[j], nrm[own]) > cos_max)
+        keep &= np.abs(np.einsum("ij,ij->i", off, nrm[own])) <= 0.25 * d + 1e-12
+        j, own, d = j[keep], own[keep], d[keep]
+        order = np.lexsort((d, own))
+        j, own, d = j[order], own[order], d[order]
+        cum = np.cumsum(hits[j])
+        start = np.searchsorted(own, np.arange(len(c)))
+        base = np.where(start > 0, cum[np.maximum(start - 1, 0)], 0.0)
+        idx = np.flatnonzero(cum - base[own] >= min_hits)
+        if len(idx):
+            u, pos = np.unique(own[idx], return_index=True)     # each point's first such leaf
+            first = idx[pos]
+            r[u] = np.minimum(cap, d[first] * (1 + 1e-9) + 1e-12)
+        return r
 
     def per_triangle(self, leaf_values: np.ndarray) -> np.ndarray:
         """Area-weighted mean over each scene triangle's leaves; leaf_values (L, ...)."""

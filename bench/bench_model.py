@@ -1,7 +1,7 @@
 """Model no more than a scene needs (issue 10 §2): time per phase against the accuracy it
 buys, on the mirror room and the interior of bench/scenes_bench.py.
 
-    .venv/bin/python bench/bench_model.py [--quick] [--only mirror|interior]
+    .venv/bin/python bench/bench_model.py [--quick] [--only mirror|interior] [--seeds N]
 
 --only re-measures one scene and keeps the other's rows from bench/out/model.json, with the
 provenance they were measured under ("kept": their own provenance block).
@@ -11,7 +11,11 @@ default and 0.6; detail "sensors": refined only as far as the sensors need) and 
 count, one bake: the phases' wall times (result stats "timings": map, photons,
 gather), the map's element count, and the sensors' relative standard errors (median and
 worst) and their deviation from a reference bake (the default refinement at 8× the
-largest photon count). Writes bench/out/model.json (with bench/record.py's provenance)
+largest photon count). The mirror room's default setting is baked with N seeds (default
+4) at each photon count: z-scores against the reference over seeds × sensors
+("z_over_seeds"), since one seed's two sensors cannot show whether an error bar is
+honest (a z RMS of 2.5 from two t₇ variates is a 1-in-20 event). Writes
+bench/out/model.json (with bench/record.py's provenance)
 and bench/out/model_phases.png (time per phase, stacked, against the sensors' error); then
 `bench/report.py` puts them in bench/README.md. The machine is shared: times are noisy,
 compare them within one run.
@@ -47,7 +51,8 @@ def main():
     run = Run("model")
     out_dir = os.path.join(HERE, "out")
     os.makedirs(out_dir, exist_ok=True)
-    photon_counts = [1 << 16, 1 << 17] if quick else [1 << 16, 1 << 17, 1 << 18]
+    photon_counts = [1 << 16, 1 << 17] if quick else [1 << 16, 1 << 17, 1 << 18, 1 << 19]
+    n_seeds = int(sys.argv[sys.argv.index("--seeds") + 1]) if "--seeds" in sys.argv else 4
     rows = []
     only = sys.argv[sys.argv.index("--only") + 1] if "--only" in sys.argv else None
     makers = [m for m in (mirror_room, interior) if only is None or m.__name__.startswith(only)]
@@ -85,16 +90,29 @@ def main():
                        "first_sensor": {"lx": float(E[0]), "rel_stderr": float(rel[0]),
                                         "dev_from_reference": float(E[0] / E_ref[lit][0] - 1),
                                         "reference_lx": float(E_ref[lit][0])}}
+                if make is mirror_room and detail == "map" and s2d == 0.15 and n_seeds > 1:
+                    zs = [z]
+                    for seed in range(1, n_seeds):
+                        rs, _ = bake(sc, ph, s2d, seed=seed, detail=detail)
+                        Es = rs.sensor_illuminance_lx[lit]
+                        zs.append((Es - E_ref[lit]) / np.hypot(rs.sensor_stderr_lx[lit], ref.sensor_stderr_lx[lit]))
+                    zs = np.concatenate(zs)
+                    row["z_over_seeds"] = {"seeds": n_seeds, "n": int(zs.size),
+                                           "z_rms": float(np.sqrt(np.mean(zs ** 2))),
+                                           "max_abs_z": float(np.abs(zs).max()), "z": zs.round(3).tolist()}
                 rows.append(row)
                 t = row["timings_s"]
                 print(f"{sc.name:12s} {detail:7s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
                       f"map {t['map_s']:6.2f} s photons {t['photons_s']:6.2f} s gather {t['gather_s']:6.2f} s | "
                       f"rel. error median {100 * row['rel_stderr_median']:.2f} % max {100 * row['rel_stderr_max']:.2f} % "
                       f"| vs reference median {100 * row['dev_from_reference_median']:.2f} % "
-                      f"max {100 * row['dev_from_reference_max']:.2f} % (z rms {row['z_rms_vs_reference']:.1f})",
+                      f"max {100 * row['dev_from_reference_max']:.2f} % (z rms {row['z_rms_vs_reference']:.1f})"
+                      + (f" | over {n_seeds} seeds z rms {row['z_over_seeds']['z_rms']:.2f} "
+                         f"max |z| {row['z_over_seeds']['max_abs_z']:.2f}" if "z_over_seeds" in row else ""),
                       flush=True)
     run.save({"note": "shared 2-core machine: times are noisy; 8 randomisations, 512 gather rays; "
-                      "reference: detail 'map', size/distance 0.15, 8x the largest photon count, seed 99",
+                      "reference: detail 'map', size/distance 0.15, 8x the largest photon count, seed 99; "
+                      f"mirror room, detail 'map' 0.15: z over {n_seeds} seeds x sensors (z_over_seeds)",
               "quick": quick, "rows": rows, **({"kept": kept} if kept else {})})
     rows = rows + (kept["rows"] if kept else [])
     try:

@@ -315,3 +315,67 @@ def test_unique_rows_is_numpys_unique_over_rows():
     np.testing.assert_array_equal(first, f0)
     np.testing.assert_array_equal(inv, i0.ravel())
     assert contours.unique_rows(np.zeros((0, 3)))[0].shape == (0,)
+
+
+def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatch):
+    """addon/engine/draw.ImageDrawer (the Rendered viewport; gpu faked: no GPU in
+    background mode) over a viewport frame of the baked cube, with a calculation grid's
+    per-vertex field (a plane z = 4 m, E = 100 x lx): the lines it adds at 400 and 600 lx,
+    cast back through the view camera onto the plane, lie on x = 4 and 6 m within a
+    pixel's footprint, and follow the grid across."""
+    import sys
+    from types import SimpleNamespace
+    from luxmap.addon.engine import cache as bake_cache
+    from luxmap.addon.engine import display, draw, session
+    from luxmap.core.backward.render import RenderSettings
+    from tests.test_engine_parts import SETTINGS, cube, eye_camera, rex_of
+    fake = SimpleNamespace(types=SimpleNamespace(Buffer=lambda *a: None,
+                                                 GPUTexture=lambda *a, **k: None))
+    monkeypatch.setitem(sys.modules, "gpu", fake)
+    s = session.ViewportSession(bake_cache.BakeCache())
+    rs = RenderSettings(variant="map", groups=1, initial_spp=1, max_spp=1, target_error=None)
+    try:
+        s.set_scene(rex_of(cube(), SETTINGS), SETTINGS)
+        s.set_view(eye_camera(120, 80, eye=(5.0, 5.0, 9.5), yaw=0.0), rs)
+        assert s.wait(60) and s.error is None, s.error
+        f = s.latest()
+    finally:
+        s.stop()
+    P2, tris = grid_mesh(25, 2.0, 8.0)
+    P = np.column_stack([P2, np.full(len(P2), 4.0)])
+    field = (P, tris, 100.0 * P[:, 0])
+    ds = display.DisplaySettings(mode="ILLUMINANCE", iso_lines=True, iso_levels=(400.0, 600.0))
+    asked = []
+
+    def grids():
+        asked.append(1)
+        return [field]
+
+    def white(grid_provider):
+        d = draw.ImageDrawer()
+        assert d.update(f, ds, grid_provider)
+        return (d.rgba[::-1, :, :3] == 1.0).all(-1)             # uploaded bottom-up
+    new = white(grids) & ~white(None)
+    assert asked == [1]
+    px = np.argwhere(new)                                         # (row, col)
+    o, dvec = f.camera.generate_rays(np.full((len(px), 2), 0.5), np.stack([px[:, 1], px[:, 0]], 1))
+    t = (4.0 - o[:, 2]) / dvec[:, 2]
+    hit = o + t[:, None] * dvec
+    # a pixel's footprint on the plane along x
+    o2, d2 = f.camera.generate_rays(np.array([[0.0, 0.5], [1.0, 0.5]]), np.array([[60, 40], [60, 40]]))
+    h2 = o2 + ((4.0 - o2[:, 2]) / d2[:, 2])[:, None] * d2
+    foot = np.linalg.norm(h2[1] - h2[0])
+    dx = np.min(np.abs(hit[:, :1] - np.array([[4.0, 6.0]])), axis=1)
+    assert len(px) > 60 and dx.max() < foot
+    # every pixel whose centre sees the lines (within ½ footprint) is lit or next to a lit one
+    H, W = new.shape
+    rows, cols = np.mgrid[0:H, 0:W]
+    oa, da = f.camera.generate_rays(np.full((H * W, 2), 0.5), np.stack([cols.ravel(), rows.ravel()], 1))
+    ha = oa + ((4.0 - oa[:, 2]) / da[:, 2])[:, None] * da
+    on = ((np.min(np.abs(ha[:, :1] - np.array([[4.0, 6.0]])), axis=1) < 0.5 * foot)
+          & (ha[:, 1] > 2.0) & (ha[:, 1] < 8.0)).reshape(H, W)
+    near = np.zeros_like(new)
+    for dy in (-1, 0, 1):
+        for dx_ in (-1, 0, 1):
+            near |= np.roll(np.roll(new, dy, 0), dx_, 1)
+    assert on.sum() > 40 and near[on].all()

@@ -269,6 +269,12 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
                 box.label(text="Glare (CIE 117 UGR, last report)")
                 for g in r.glare:
                     box.label(text=g.text)
+        from .writeback import ISO_PREFIX
+        iso = sorted(o.name for o in bpy.data.objects
+                     if o.luxmap.is_result and o.name.startswith(ISO_PREFIX))
+        if iso:
+            layout.label(text=f"Iso-lines ({', '.join(iso[:4])}{' …' if len(iso) > 4 else ''}) "
+                              "in collection 'Luxmap Results'", icon="MOD_WIREFRAME")
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
             for m in r.generated:

@@ -195,6 +195,14 @@ def test_the_false_colour_panel_offers_the_iso_lines_with_their_unit():
     t = draw_all()["LUXMAP_PT_display"]
     assert "[engine_iso_lines]" in t and "[engine_iso_levels]" in t
     assert "'x' is not a number" in t and "next bake" in t
+    ex = export.export_scene(bpy.context)
+    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
+                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
+    assert iso_objects() == []                                   # bad levels: none written
+    scene.luxmap.quantity, scene.luxmap.engine_iso_levels = "ILLUMINANCE", "150"
+    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
+                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
+    assert "Iso-lines (LX Iso Grid) in collection 'Luxmap Results'" in draw_all()["LUXMAP_PT_results"]
     scene.luxmap.engine_iso_lines = False
     assert "[engine_iso_levels]" not in draw_all()["LUXMAP_PT_display"]
 

@@ -182,23 +182,30 @@ def test_surface_iso_lux_lines_are_projected_exactly_and_hidden_behind_objects()
     assert beside.sum() > 5
 
 
-def test_viewport_frames_carry_what_surface_iso_lux_lines_need():
-    """A viewport session's frame (no Blender: the cube baked by the core, a ViewCamera):
-    the iso-lux lines drawn from its renderer and camera fall on pixels whose illuminance
-    is near the level (they follow the map, the pixels the gather: a few % apart)."""
+def cube_viewport_frame(W, H, eye, yaw_deg):
+    """The latest frame of a viewport session (no Blender: the cube baked by the core, a
+    ViewCamera W × H at `eye` turned by `yaw_deg`), map only, one sample per pixel."""
     from luxmap.addon.engine import cache as bake_cache
-    from luxmap.addon.engine import display, session
+    from luxmap.addon.engine import session
     from luxmap.core.backward.render import RenderSettings
     from tests.test_engine_parts import SETTINGS, cube, eye_camera, rex_of
     s = session.ViewportSession(bake_cache.BakeCache())
     rs = RenderSettings(variant="map", groups=1, initial_spp=1, max_spp=1, target_error=None)
     try:
         s.set_scene(rex_of(cube(), SETTINGS), SETTINGS)
-        s.set_view(eye_camera(96, 64, eye=(2.0, 3.0, 4.0), yaw=20.0), rs)
+        s.set_view(eye_camera(W, H, eye=eye, yaw=yaw_deg), rs)
         assert s.wait(60) and s.error is None, s.error
-        f = s.latest()
+        return s.latest()
     finally:
         s.stop()
+
+
+def test_viewport_frames_carry_what_surface_iso_lux_lines_need():
+    """A viewport session's frame (no Blender: the cube baked by the core, a ViewCamera):
+    the iso-lux lines drawn from its renderer and camera fall on pixels whose illuminance
+    is near the level (they follow the map, the pixels the gather: a few % apart)."""
+    from luxmap.addon.engine import display
+    f = cube_viewport_frame(96, 64, (2.0, 3.0, 4.0), 20.0)
     assert f.renderer is not None and (f.camera.width, f.camera.height) == (96, 64)
     E = f.illuminance_lx
     level = float(np.nanmedian(E))
@@ -325,22 +332,11 @@ def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatc
     pixel's footprint, and follow the grid across."""
     import sys
     from types import SimpleNamespace
-    from luxmap.addon.engine import cache as bake_cache
-    from luxmap.addon.engine import display, draw, session
-    from luxmap.core.backward.render import RenderSettings
-    from tests.test_engine_parts import SETTINGS, cube, eye_camera, rex_of
+    from luxmap.addon.engine import display, draw
     fake = SimpleNamespace(types=SimpleNamespace(Buffer=lambda *a: None,
                                                  GPUTexture=lambda *a, **k: None))
     monkeypatch.setitem(sys.modules, "gpu", fake)
-    s = session.ViewportSession(bake_cache.BakeCache())
-    rs = RenderSettings(variant="map", groups=1, initial_spp=1, max_spp=1, target_error=None)
-    try:
-        s.set_scene(rex_of(cube(), SETTINGS), SETTINGS)
-        s.set_view(eye_camera(120, 80, eye=(5.0, 5.0, 9.5), yaw=0.0), rs)
-        assert s.wait(60) and s.error is None, s.error
-        f = s.latest()
-    finally:
-        s.stop()
+    f = cube_viewport_frame(120, 80, (5.0, 5.0, 9.5), 0.0)
     P2, tris = grid_mesh(25, 2.0, 8.0)
     P = np.column_stack([P2, np.full(len(P2), 4.0)])
     field = (P, tris, 100.0 * P[:, 0])

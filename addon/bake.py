@@ -67,7 +67,7 @@ def apply_result(scene, export, result, d: dict, timings: dict) -> dict:
     summary = writeback.write_results(scene, export, result, d.get("side", "FRONT"))
     timings = dict(timings)
     timings.update(summary["timings"])
-    report = build_report(export, result, summary, d, timings)
+    report = build_report(export, result, summary, d, timings, display_record(scene))
     writeback.store_summary(scene, export, result, summary, d, timings, core.__version__)
     writeback.store_report_text(report)
     return report
@@ -89,7 +89,29 @@ def bake(context, d: dict | None = None, progress=None, cancel=None) -> dict:
                         {"export_s": t1 - t0, "simulate_s": sim_s})
 
 
-def build_report(export, result, summary, d: dict, timings: dict) -> dict:
+def display_record(scene) -> dict:
+    """How the render engine's images (F12, viewport) show results, for the report (issue 13
+    §4: two images can be compared): the display, its exposure rule or fixed key and its
+    false-colour range. Each image's own key and range, as shown, are in its metadata
+    (images.display_metadata: luxmap_key_cdm2, luxmap_range_min/max)."""
+    s = scene.luxmap
+    auto_range = bool(s.auto_range)
+    return {
+        "display": s.engine_display,
+        "exposure": ("auto: each image's geometric-mean luminance is shown as 18 % grey "
+                     "(its value is luxmap_key_cdm2 in the image's metadata)")
+        if s.engine_auto_exposure else "fixed key luminance shown as 18 % grey",
+        "key_cdm2": None if s.engine_auto_exposure else float(s.engine_key_cdm2),
+        "false_colour_scale": s.scale.lower(),
+        "false_colour_cmap": s.cmap,
+        "false_colour_range": ("auto: 1st to 99th percentile of each image, rounded (its value is "
+                               "luxmap_range_min/max in the image's metadata)") if auto_range
+        else [float(s.range_min), float(s.range_max)],
+        "legend_in_image": bool(getattr(s, "engine_legend", True)),
+    }
+
+
+def build_report(export, result, summary, d: dict, timings: dict, display: dict | None = None) -> dict:
     stats = dict(getattr(result, "stats", {}) or {})
     core_warnings = list(stats.get("warnings", []) or [])
     return {
@@ -105,6 +127,7 @@ def build_report(export, result, summary, d: dict, timings: dict) -> dict:
         "surfaces": summary["surfaces"],
         "sensors": writeback.sensor_rows(export, result),
         "false_colour": summary["colour"],
+        "image_display": display,                      # display_record: how F12 shows results
         "generated_objects": summary["generated"],
         "iso_lines": summary.get("iso_lines", []),     # writeback.iso_line_sets: segments per level
         "warnings": list(export.messages) + [w for w in core_warnings if w not in export.messages]

@@ -57,8 +57,15 @@ def snapshot():
 
 def test_cube_bake_agrees_with_the_core_and_the_reference():
     scene = fast_cube()
+    scene.luxmap.engine_auto_exposure = False          # the report names a fixed key ...
+    scene.luxmap.engine_key_cdm2 = 123.5
+    scene.luxmap.auto_range = False                    # ... and a fixed false-colour range
+    scene.luxmap.range_min, scene.luxmap.range_max = 20.0, 2000.0
     assert bpy.ops.luxmap.bake() == {"FINISHED"}
     report = json.loads(bpy.data.texts[writeback.REPORT_TEXT].as_string())
+    shown = report["image_display"]
+    assert shown["key_cdm2"] == 123.5 and shown["false_colour_range"] == [20.0, 2000.0]
+    assert shown["display"] == scene.luxmap.engine_display
     mine = np.array([s["illuminance_lx"] for s in report["sensors"]])
     mine_se = np.array([s["stderr_lx"] for s in report["sensors"]])
     res, ref = core_cube_result({"photons": FAST["photons"], "gather_rays": FAST["gather_rays"]})

@@ -1,15 +1,19 @@
 """Lights benchmark (issue 12 §1, §2): bake time against the number of luminaires, and an
 area light against a point light on the cube.
 
-    .venv/bin/python bench/bench_lights.py [--quick] [--cube]
+    nice -n 10 .venv/bin/python bench/bench_lights.py [--quick] [--cube] [--rooms] [--timeout S]
 
 (--cube: only part 2; --rooms: only part 1.)
 
 1. A large open room (48 × 32 × 3 m, white walls, grey floor, 192 sensors at 0.8 m) with
    N luminaires on a regular grid under the ceiling (spots, 1000 lm each), N from 1 to
-   1000: map, photons and gather time, shadow rays, with lights chosen by importance (the
-   default above `direct.SELECT_MIN_LIGHTS` lights) and, up to 64 luminaires, with every
-   light evaluated everywhere (the cost before, lights × points × shadow rays).
+   1000: map, photons and gather time, shadow rays, peak resident memory against the
+   memory plan's estimate (each point a fresh process), the map's per-light pairs, with
+   lights chosen by importance (the default above `direct.SELECT_MIN_LIGHTS` lights) and,
+   up to 16 luminaires, with every light evaluated everywhere (the cost before, lights ×
+   points × shadow rays). The map's roulette draws once per bake: `map_roulette_rel_se`
+   is the area-weighted RMS over the floor's elements of its relative standard error
+   (estimated from the drawn pairs, Σ E²(1 − p)), which no randomisation covers.
 2. The 10 m cube (ρ = 2/3, 150 sensors) lit by a 1 m² area light of the point light's
    flux: one AreaLight, the old grid of cosine cells (`area_light()`), and the point light.
 
@@ -59,6 +63,7 @@ def room_scene(n_lights: int) -> Scene:
 
 
 def bake(scene, settings, exhaustive=False) -> dict:
+    import resource
     t0 = time.perf_counter()
     sim = Simulation(scene, settings)
     if exhaustive:                 # every light at every gather hit and map element
@@ -74,7 +79,25 @@ def bake(scene, settings, exhaustive=False) -> dict:
     res = sim.run()
     st = res.stats
     m = res.sensor_illuminance_lx
-    return {"total_s": time.perf_counter() - t0, "map_s": st["timings"]["map_s"],
+    im = sim.imap
+    # the roulette's variance per element, estimated from the pairs drawn: E_w² (1 − 1/w)
+    var = np.zeros((len(im.leaf_node), 2))
+    if im.light_weight is not None:
+        w = im.light_weight.astype(np.float64)[:, None]
+        for s in (0, 1):
+            var[:, s] = np.bincount(im.light_leaf, im.light_E[:, s] ** 2 * (1 - 1 / w[:, 0]),
+                                    minlength=len(im.leaf_node))
+    floor = scene.material_index[im.leaf_tri] == 1
+    E0 = im.direct_lx[floor, 0]
+    ok = E0 > 0
+    a = im.leaf_area[floor][ok]
+    rel = np.sqrt(var[floor, 0][ok]) / E0[ok]
+    return {"total_s": time.perf_counter() - t0,
+            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+            "estimated_peak_bytes": st["memory"]["estimated_peak_bytes"],
+            "plan_bytes_per_element": st["memory"]["bytes_per_element"],
+            "light_pairs": int(len(im.light_leaf)),
+            "map_roulette_rel_se": float(np.sqrt(np.sum(a * rel ** 2) / np.sum(a))) if ok.any() else 0.0, "map_s": st["timings"]["map_s"],
             "photons_s": st["timings"]["photons_s"], "gather_s": st["timings"]["gather_s"],
             "elements": st["elements"], "rays": st["rays"],
             "mean_lx": float(np.mean(m)), "mean_rel_stderr": float(np.mean(res.sensor_stderr_lx / np.maximum(m, 1e-300))),
@@ -97,15 +120,39 @@ def cube_case(kind: str, settings) -> dict:
     return out
 
 
+def one_point(n: int, exhaustive: bool, quick: bool, timeout: float) -> dict:
+    """bake(room_scene(n)) in a fresh process (its own peak memory), or what stopped it."""
+    import json
+    import subprocess
+    cmd = [sys.executable, os.path.abspath(__file__), "--one", json.dumps([n, exhaustive, quick])]
+    try:
+        p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return {"timed_out_s": timeout}
+    if p.returncode:
+        return {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+    return json.loads(p.stdout.strip().splitlines()[-1])
+
+
+def room_settings(quick: bool) -> Settings:
+    return Settings(photons=1 << (16 if not quick else 14), gather_rays=128, scrambles=4, seed=1,
+                    detail="sensors")
+
+
 def main():
+    import json
+    if "--one" in sys.argv:
+        n, exhaustive, quick = json.loads(sys.argv[sys.argv.index("--one") + 1])
+        print(json.dumps(bake(room_scene(n), room_settings(quick), exhaustive)))
+        return
     quick = "--quick" in sys.argv
+    timeout = float(sys.argv[sys.argv.index("--timeout") + 1]) if "--timeout" in sys.argv else 900.0
     run = Run("lights")
     counts = [1, 4, 16, 64, 256, 1000] if not quick else [1, 16, 64]
     if "--cube" in sys.argv:
         counts = []
-    exhaustive_max = 64 if not quick else 16
-    st = Settings(photons=1 << (16 if not quick else 14), gather_rays=128, scrambles=4, seed=1,
-                  detail="sensors")
+    exhaustive_max = 16
+    st = room_settings(quick)
     rows = []
     print(f"{'lights':>6} {'mode':>10} {'total s':>8} {'map s':>7} {'gather s':>8} {'elements':>8} "
           f"{'M rays':>7} {'mean lx':>8} {'rel se':>7}")
@@ -113,18 +160,23 @@ def main():
         for exhaustive in (False, True):
             if exhaustive and n > exhaustive_max:
                 continue
-            r = bake(room_scene(n), st, exhaustive)
+            r = one_point(n, exhaustive, quick, timeout)
             r.update(lights=n, mode="every light" if exhaustive else "selected")
             rows.append(r)
+            if "total_s" not in r:
+                print(f"{n:>6} {r['mode']:>10} {r}", flush=True)
+                continue
             print(f"{n:>6} {r['mode']:>10} {r['total_s']:>8.1f} {r['map_s']:>7.1f} {r['gather_s']:>8.1f} "
                   f"{r['elements']:>8} {r['rays']['total'] / 1e6:>7.2f} {r['mean_lx']:>8.1f} "
-                  f"{100 * r['mean_rel_stderr']:>6.2f}%", flush=True)
+                  f"{100 * r['mean_rel_stderr']:>6.2f}% peak {r['peak_rss_bytes'] / 2 ** 20:.0f} MiB "
+                  f"(plan {r['estimated_peak_bytes'] / 2 ** 20:.0f}), {r['light_pairs'] / r['elements']:.2f} "
+                  f"lights per element, map roulette ±{100 * r['map_roulette_rel_se']:.1f}%", flush=True)
     # selection against every light: the same readings within their error bars
     agree = []
     for n in counts:
         a = [r for r in rows if r["lights"] == n and r["mode"] == "selected"]
         b = [r for r in rows if r["lights"] == n and r["mode"] == "every light"]
-        if a and b:
+        if a and b and "sensors_lx" in a[0] and "sensors_lx" in b[0]:
             z = (np.array(a[0]["sensors_lx"]) - np.array(b[0]["sensors_lx"])) / np.hypot(
                 a[0]["sensors_stderr_lx"], b[0]["sensors_stderr_lx"])
             agree.append({"lights": n, "z_rms": float(np.sqrt(np.mean(z ** 2))), "z_max": float(np.max(np.abs(z)))})
@@ -139,7 +191,7 @@ def main():
         r.pop("sensors_lx", None)
         r.pop("sensors_stderr_lx", None)
     # growth: log-log slope of total time against luminaires, selected, from 16 on
-    sel = [r for r in rows if r["mode"] == "selected" and r["lights"] >= 16]
+    sel = [r for r in rows if r["mode"] == "selected" and r["lights"] >= 16 and "total_s" in r]
     slope = float(np.polyfit(np.log([r["lights"] for r in sel]), np.log([r["total_s"] for r in sel]), 1)[0]) \
         if len(sel) >= 2 else None
     run.save({"quick": quick, "room_m": list(ROOM), "sensors": 192, "settings": st.to_dict(),
@@ -151,26 +203,31 @@ def main():
         import matplotlib.pyplot as plt
     except ImportError:
         return
-    fig, ax = plt.subplots(figsize=(6.4, 4.4))
+    if not any("total_s" in r for r in rows):
+        return
+    fig, (ax, am) = plt.subplots(1, 2, figsize=(11, 4.4))
     for mode, style in (("selected", "o-"), ("every light", "s--")):
-        rr = [r for r in rows if r["mode"] == mode]
+        rr = [r for r in rows if r["mode"] == mode and "total_s" in r]
         if rr:
             x = [r["lights"] for r in rr]
             ax.plot(x, [r["total_s"] for r in rr], style, label=f"bake, {mode}")
             ax.plot(x, [r["map_s"] + r["gather_s"] for r in rr], style, alpha=0.5,
                     label=f"map + gather, {mode}")
-    if not rows:
-        plt.close(fig)
-        return
+            am.plot(x, [r["peak_rss_bytes"] / 2 ** 20 for r in rr], style, label=f"peak RSS, {mode}")
+            am.plot(x, [r["estimated_peak_bytes"] / 2 ** 20 for r in rr], style, alpha=0.5,
+                    label=f"memory plan, {mode}")
     x0 = np.array([1, max(counts)])
-    base = rows[0]["total_s"]
+    base = next(r["total_s"] for r in rows if "total_s" in r)
     ax.plot(x0, base * x0, ":", color="grey", label="linear growth from 1 light")
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel("luminaires")
+    for a_ in (ax, am):
+        a_.set_xscale("log")
+        a_.set_yscale("log")
+        a_.set_xlabel("luminaires")
+        a_.legend(fontsize=8)
     ax.set_ylabel("seconds")
+    am.set_ylabel("MiB")
     ax.set_title(f"Open room {ROOM[0]:.0f} × {ROOM[1]:.0f} m, 192 sensors")
-    ax.legend(fontsize=8)
+    am.set_title("memory (each point a fresh process)")
     fig.tight_layout()
     fig.savefig(os.path.join(OUT, "lights_time_vs_luminaires.png"), dpi=120)
 

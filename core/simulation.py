@@ -42,7 +42,8 @@ SOBOL_MAX_POINTS = 1 << 30
 
 def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threads: int | None = None):
     """The memory plan (resources/memory.py) of a bake with these settings of a scene with
-    `triangles` triangles and `lights` analytic lights (0, 0: the settings' own part)."""
+    `triangles` triangles and `lights` analytic lights reaching a map element on average
+    (0, 0: the settings' own part)."""
     import os
     rays = settings.gather_rays * (4 if settings.target_error is not None else 1)
     return plan_memory(triangles, lights, settings.scrambles, rays, settings.photon.batch,
@@ -233,7 +234,7 @@ class Simulation:
         self.placement_warnings = light_placement_warnings(scene, self.tracer)
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
-        self.memory = memory_plan(self.settings, scene.n_triangles, len(self.direct.lights),
+        self.memory = memory_plan(self.settings, scene.n_triangles, self.direct.lights_per_element(),
                                   self.tracer.threads)
         self.memory.check("the scene")
         refinement = self.settings.refinement

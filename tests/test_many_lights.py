@@ -123,7 +123,7 @@ def test_bakes_choosing_lights_agree_with_bakes_evaluating_every_light(monkeypat
     sc = _room(4, sensors=P + 1e-3 * N, normals=N, area=False)     # 16 point lights and spots
     st = Settings(photons=1 << 14, gather_rays=128, scrambles=8, seed=2, detail="sensors")
     a = Simulation(sc, st)
-    assert a.direct.map_cutoff is not None and a.imap.leaf_light_weight is not None
+    assert a.direct.map_cutoff is not None and a.imap.light_weight is not None
     monkeypatch.setattr(direct_mod, "SELECT_MIN_LIGHTS", 10 ** 6)
     b = Simulation(sc, st)
     assert b.direct.map_cutoff is None and b.direct.gather_split is None

@@ -116,3 +116,47 @@ def test_a_run_that_cannot_fit_is_refused_in_one_sentence(tmp_path, capsys):
 def test_settings_alone_that_cannot_fit_are_refused_before_the_scene_is_read():
     with pytest.raises(ValueError, match="this bake needs about .* use fewer gather_rays"):
         Simulation.__init__.__globals__["memory_check"](Settings(gather_rays=10 ** 8))
+
+
+def test_the_map_keeps_per_element_only_the_lights_that_reach_it():
+    """Twelve closed boxes, a light in each (more than direct.SELECT_MIN_LIGHTS: lights are
+    chosen by importance, which knows no walls): every map element keeps exactly one
+    light's direct light, its own box's, however many lights the importance tried there;
+    the plan's lights per element (probed) brackets that, and the saved map (also as the
+    dense per-light array maps were saved with before) reads back the same."""
+    from luxmap.core.forward.illumination_map import IlluminationMap, RefinementSettings
+    from luxmap.core.tracing.direct import REACH_MARGIN, SELECT_MIN_LIGHTS, DirectLighting
+    from luxmap.core.tracing.tracer import Tracer
+    n = 12
+    Vs, Fs, L = [], [], []
+    for i in range(n):
+        o = np.array([1.5 * (i % 4), 1.5 * (i // 4), 0.0])
+        V, F = box_mesh((1.0, 1.0, 1.0), origin=o)
+        Vs.append(V)
+        Fs.append(F + 8 * i)
+        L.append(PointLight(o + [0.5, 0.4, 0.6], 50.0 + i))
+    sc = Scene(np.concatenate(Vs), np.concatenate(Fs), 0, [Material("w", 0.5)], L)
+    assert n > SELECT_MIN_LIGHTS
+    d = DirectLighting(sc, Tracer(sc))
+    im = IlluminationMap(sc).build(d, RefinementSettings(max_level=2))
+    assert d.map_cutoff is not None and len(im.leaf_node) > 10 * sc.n_triangles
+    own = im.leaf_tri // 12                               # the box of each element
+    pairs = [(k, leaf) for k in range(n) for leaf in im.light_direct(k)[0]]
+    assert len(pairs) == len(im.leaf_node)                # one light per element ...
+    assert all(own[leaf] == k for k, leaf in pairs)       # ... its own box's
+    assert np.all(im.direct_lx.sum(1) > 0)
+    reach = d.lights_per_element()
+    assert 1.0 <= reach <= REACH_MARGIN * 1.0 + 1.0     # every probe reached by its own light
+    per_light = [memory.plan_memory(sc.n_triangles, k).bytes_per_element
+                 - memory.plan_memory(sc.n_triangles, 0).bytes_per_element for k in (reach, n)]
+    assert per_light[0] < 0.25 * per_light[1]             # not every light per element
+    back = IlluminationMap.from_arrays(sc, im.to_arrays())
+    np.testing.assert_array_equal(back.direct_lx, im.direct_lx)
+    old = {k: v for k, v in im.to_arrays().items() if not k.startswith("light_")}
+    old["leaf_direct_per_light"] = np.zeros((n, len(im.leaf_node), 2))
+    for k in range(n):
+        leaves, E, _ = im.light_direct(k)
+        old["leaf_direct_per_light"][k, leaves] = E
+    legacy = IlluminationMap.from_arrays(sc, old)
+    np.testing.assert_array_equal(legacy.light_leaf, im.light_leaf)
+    np.testing.assert_array_equal(legacy.direct_lx, im.direct_lx)

@@ -13,7 +13,10 @@ each emission point's own direct light (photons.py), so a coarse element emits e
 (barycentrics u, v) are located in the tree without rebuilding the Embree scene.
 
 Per element and side (0 front, 1 back) the map holds direct illuminance (lx, analytic) and,
-after the forward pass, secondary and caustic illuminance (lx).
+after the forward pass, secondary and caustic illuminance (lx). Each light's own direct
+light, which the photon sources need, is kept only where it is not 0 (`light_direct`: per
+light its leaves and values, CSR-like), so the map's size follows the lights that reach
+each element, not all the scene's lights (a 200-luminaire building: a few per element).
 """
 
 from __future__ import annotations
@@ -180,16 +183,18 @@ class IlluminationMap:
         st = settings or RefinementSettings()
         sc = self.scene
         if st.max_elements is None:
-            st = replace(st, max_elements=plan_memory(sc.n_triangles, len(direct.lights),
+            st = replace(st, max_elements=plan_memory(sc.n_triangles, direct.lights_per_element(),
                                                       max_level=st.max_level).element_budget)
         report = progress or (lambda fraction, detail: None)
         kept = 0
         passes = 0
         min_edge = st.min_edge_m if st.min_edge_m is not None else 0.002 * sc.extent
-        lights = direct.lights
-        n_lights = len(lights)
-        # results of nodes evaluated and kept as leaves: list of (nodes, E (n_lights, M, 2))
-        done_nodes, done_E, done_partial, done_W = [], [], [], []
+        n_lights = len(direct.lights)
+        # nodes evaluated and kept as leaves (their order of completion), and the (light,
+        # node) pairs of light that reached them: (index among the kept nodes (P,), light
+        # (P,), E (P, 2) lx, roulette weight (P,) or None); only pairs that carry light, so
+        # the map holds as many values as lights reach its elements (issue 12 §4)
+        done_nodes, done_partial, done_pairs = [], [], []
         cand = np.arange(sc.n_triangles)
         capped = False
         sky = sc.environment is not None and not sc.environment.is_black and st.sky_visibility
@@ -208,8 +213,7 @@ class IlluminationMap:
                           corners[:, 0] - corners[:, 2]], 1)
             longest = np.linalg.norm(e, axis=2).max(1)
             area = triangle_areas(corners)
-            E = np.zeros((n_lights, len(cand), 2))
-            Wl = np.ones((n_lights, len(cand)), np.float32)      # roulette weights in E
+            pass_pairs = []              # (candidates (p,), light, E (p, 2), weights (p,) or None)
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
             emit_partial = np.zeros(len(cand), bool)
@@ -223,50 +227,25 @@ class IlluminationMap:
                 (0.5 * longest >= min_edge)
             # each light where it matters (direct.element_lights: every light everywhere in
             # scenes with few lights; else by importance, small shares by roulette with a
-            # weight w > 1, which carry light but never refine)
-            chosen = direct.element_lights(corners, normal)
-            for n_done, (k, sel, w) in enumerate(chosen):
-                if n_lights > 1:
-                    report((passes - 1 + n_done / len(chosen)) / (st.max_level + 1),
-                           f"{stage}, light {n_done + 1}/{len(chosen)}")
-                light = lights[k]
-                j = slice(None) if sel is None else sel
-                if sel is not None and len(sel) == 0:
-                    continue
-                Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
-                if w is not None:
-                    partial &= w == 1.0
-                    spread = np.where(w == 1.0, spread, 0.0)
-                # light by two mirrors (second-order images, mirrors.py) refines nothing: its
-                # aperture outlines made the mirror room's map 4.7x larger (16 k -> 76 k
-                # elements) for ~5 % of the light; crossed elements take the finer rule and
-                # weight their photons by their own points' light (leaf_partial)
-                second = light.is_image and light.source.is_image
-                last = np.flatnonzero(partial & (~can_split[j] | second))
-                if len(last):
-                    # a shadow edge crosses an element that may not split further: a finer
-                    # rule there (16 sub-triangles), or the edge's fixed position within the
-                    # regular grid of leaves biases the whole outline one way
-                    jl = last if sel is None else sel[last]
-                    Ek[last] = direct.element_flux(corners[jl], normal[jl], area[jl], k,
-                                                   sub_levels=2, tri=tri[jl])[0]
-                if w is not None:
-                    Ek = Ek * w[:, None]
-                    Wl[k, j] = w
-                E[k, j] = Ek
-                if second:
-                    emit_partial[j] |= partial
-                    continue
-                partial_any[j] |= partial
-                lit = Ek.max(1) > 0
-                dist = light.toward(centroid[j])[1]
-                # the sun has no distance: elements still start no larger than 0.15 × the
-                # scene extent, so shadows of objects that size are seen by the quadrature
-                dist = np.minimum(dist, sc.extent)
-                big = lit & (longest[j] > st.size_to_distance * dist)
-                if w is not None:
-                    big &= w == 1.0
-                need[j] |= partial | big | (lit & (spread > st.spread))
+            # weight w > 1, which carry light but never refine), chosen for REFINEMENT_CHUNK
+            # elements at a time: the chosen pairs (~50 per element in a 200-luminaire
+            # building) would not fit for a million elements at once
+            n = len(cand)
+            blocks = [(0, n)] if direct.map_cutoff is None else \
+                [(a, min(n, a + REFINEMENT_CHUNK)) for a in range(0, n, REFINEMENT_CHUNK)]
+            for n_block, (a, b) in enumerate(blocks):
+                chosen = direct.element_lights(corners[a:b], normal[a:b])
+                where = "" if len(blocks) == 1 else f", elements {a:,}-{b:,}"
+                for n_done, (k, sel, w) in enumerate(chosen):
+                    if n_lights > 1:
+                        report((passes - 1 + (n_block + n_done / len(chosen)) / len(blocks)) / (st.max_level + 1),
+                               f"{stage}{where}, light {n_done + 1}/{len(chosen)}")
+                    if sel is not None and len(sel) == 0:
+                        continue
+                    # j: the candidates (a slice, or their indices)
+                    j = slice(a, b) if sel is None else sel + a
+                    self._light_on_candidates(direct, k, w, j, corners, normal, area, tri, centroid, longest,
+                                              can_split, st, pass_pairs, need, partial_any, emit_partial)
             if sky:
                 # the sky is not an analytic light, so the shadows it casts (and the dark
                 # side of objects standing on a lit plane) are found here, by visibility
@@ -306,9 +285,12 @@ class IlluminationMap:
                     edge = np.linalg.norm(c[:, 1] - c[:, 0], axis=1)
                     reopen = np.unique(done_nb[(lv < st.max_level) & (0.5 * edge >= min_edge)])
             done_nodes.append(cand[~need])
+            at = np.cumsum(~need) - 1 + kept            # candidate → index among kept nodes
+            for c, k, Ev, wv in pass_pairs:
+                ok = ~need[c]
+                done_pairs.append((at[c[ok]], k, Ev[ok], None if wv is None else wv[ok]))
+            del pass_pairs
             kept += int((~need).sum())
-            done_E.append(E[:, ~need])
-            done_W.append(Wl[:, ~need])
             done_partial.append((partial_any | emit_partial)[~need])
             split = np.concatenate([cand[need], reopen])
             self._split_on_edge[cand[need & partial_any]] = True
@@ -320,22 +302,102 @@ class IlluminationMap:
                                  "some shadow edges stay coarse")
         report(1.0, f"{kept:,} elements after {passes} passes")
         leaves = np.concatenate(done_nodes)
-        allE = np.concatenate(done_E, axis=1) if n_lights else np.zeros((0, len(leaves), 2))
-        allW = np.concatenate(done_W, axis=1) if n_lights else np.zeros((0, len(leaves)), np.float32)
         partial = np.concatenate(done_partial)
         still = self._children[leaves] < 0          # reopened nodes were split after all
-        leaves, allE, allW, partial = leaves[still], allE[:, still], allW[:, still], partial[still]
+        leaves, partial = leaves[still], partial[still]
         order = np.argsort(leaves)
         self.leaf_node = leaves[order]
-        self.leaf_direct_per_light = allE[:, order]
-        #: (n_lights, L) the roulette weights the per-light values carry (light selection,
-        #: direct.element_lights; 1 where a light was evaluated outright), or None: all 1
-        self.leaf_light_weight = None if np.all(allW == 1) else allW[:, order]
+        # kept node → final leaf index (−1: reopened)
+        final = np.full(len(still), -1, np.int64)
+        final[np.flatnonzero(still)[order]] = np.arange(len(order))
+        self._set_light_pairs(done_pairs, final, n_lights)
         #: (L,) bool: a shadow edge crosses the leaf (its test points disagreed in visibility
         #: of some light); photons emitted there are weighted by their own point's light
         self.leaf_partial = partial[order] | ~diffuse[self.tri_of(self.leaf_node)]
         self._finish_leaves()
         return self
+
+    def _light_on_candidates(self, direct, k, w, j, corners, normal, area, tri, centroid, longest,
+                             can_split, st, pass_pairs, need, partial_any, emit_partial):
+        """One refinement pass's work for light k on candidates j (a slice or indices (m,)),
+        roulette weights w (m,) or None: its element flux, appended to `pass_pairs` where
+        it is not 0, and the elements it asks to split marked in `need` (and `partial_any`,
+        `emit_partial`: crossed by its shadow edges)."""
+        light = direct.lights[k]
+        Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
+        if w is not None:
+            partial &= w == 1.0
+            spread = np.where(w == 1.0, spread, 0.0)
+        # light by two mirrors (second-order images, mirrors.py) refines nothing: its
+        # aperture outlines made the mirror room's map 4.7x larger (16 k -> 76 k
+        # elements) for ~5 % of the light; crossed elements take the finer rule and
+        # weight their photons by their own points' light (leaf_partial)
+        second = light.is_image and light.source.is_image
+        last = np.flatnonzero(partial & (~can_split[j] | second))
+        at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])   # noqa: E731
+        if len(last):
+            # a shadow edge crosses an element that may not split further: a finer
+            # rule there (16 sub-triangles), or the edge's fixed position within the
+            # regular grid of leaves biases the whole outline one way
+            jl = at(last)
+            Ek[last] = direct.element_flux(corners[jl], normal[jl], area[jl], k,
+                                           sub_levels=2, tri=tri[jl])[0]
+        if w is not None:
+            Ek = Ek * w[:, None]
+        nz = np.flatnonzero((Ek[:, 0] != 0) | (Ek[:, 1] != 0))
+        pass_pairs.append((at(nz), k, Ek[nz], None if w is None else w[nz]))
+        if second:
+            emit_partial[j] |= partial
+            return
+        partial_any[j] |= partial
+        lit = Ek.max(1) > 0
+        dist = light.toward(centroid[j])[1]
+        # the sun has no distance: elements still start no larger than 0.15 × the
+        # scene extent, so shadows of objects that size are seen by the quadrature
+        dist = np.minimum(dist, self.scene.extent)
+        big = lit & (longest[j] > st.size_to_distance * dist)
+        if w is not None:
+            big &= w == 1.0
+        need[j] |= partial | big | (lit & (spread > st.spread))
+
+    # -- direct light per light ---------------------------------------------------------
+    def _set_light_pairs(self, pairs, final, n_lights: int):
+        """Store `pairs` [(kept-node indices (p,), light, E (p, 2), weights (p,) or None)],
+        the kept nodes mapped to leaves by `final` (−1: dropped), as the sparse per-light
+        direct light: light k's leaves `light_leaf[light_ptr[k]:light_ptr[k + 1]]` (rising),
+        their values `light_E` and roulette weights `light_weight` (or None: all 1)."""
+        idx = [final[p[0]] for p in pairs]
+        lid = [np.full(len(p[0]), p[1], np.int64) for p in pairs]
+        E = [p[2] for p in pairs]
+        weighted = any(p[3] is not None for p in pairs)
+        W = [np.ones(len(p[0]), np.float32) if p[3] is None else p[3].astype(np.float32) for p in pairs] \
+            if weighted else []
+        cat = (lambda a, dt, shape: np.concatenate(a) if a else np.zeros(shape, dt))   # noqa: E731
+        idx, lid = cat(idx, np.int64, 0), cat(lid, np.int64, 0)
+        E = cat(E, np.float64, (0, 2))
+        W = cat(W, np.float32, 0) if weighted else None
+        ok = idx >= 0
+        order = np.lexsort((idx[ok], lid[ok]))
+        self._store_light_pairs(np.searchsorted(lid[ok][order], np.arange(n_lights + 1)),
+                                idx[ok][order], E[ok][order], None if W is None else W[ok][order])
+
+    def _store_light_pairs(self, ptr, leaf, E, weight):
+        #: (n_lights + 1,) offsets of each light's pairs in `light_leaf` / `light_E`
+        self.light_ptr = np.asarray(ptr, np.int64)
+        #: (P,) the leaves each light reaches (rising per light; int32 below 2^31 leaves)
+        self.light_leaf = np.asarray(leaf, np.int32 if len(self.leaf_node) < 2 ** 31 else np.int64)
+        #: (P, 2) lx: that light's direct illuminance per side, its roulette weight included
+        self.light_E = np.asarray(E, np.float64).reshape(-1, 2)
+        #: (P,) float32: the roulette weights (light selection, direct.element_lights; 1
+        #: where a light was evaluated outright), or None: all 1
+        self.light_weight = None if weight is None or np.all(weight == 1) else np.asarray(weight, np.float32)
+
+    def light_direct(self, k: int):
+        """Light k's direct light on the leaves it reaches: (leaves (p,) rising, E (p, 2) lx
+        with its roulette weight, weights (p,) or None for 1)."""
+        a, b = int(self.light_ptr[k]), int(self.light_ptr[k + 1])
+        w = None if self.light_weight is None else self.light_weight[a:b]
+        return self.light_leaf[a:b], self.light_E[a:b], w
 
     # -- saving -------------------------------------------------------------------------
     def to_arrays(self) -> dict:
@@ -344,10 +406,9 @@ class IlluminationMap:
         corners, tri, level = self._flatten()
         out = {"node_corners": corners, "node_tri": tri, "node_level": level,
                 "children": self._children, "parent": self._parent, "leaf_node": self.leaf_node,
-                "leaf_direct_per_light": self.leaf_direct_per_light,
+                "light_ptr": self.light_ptr, "light_leaf": self.light_leaf, "light_E": self.light_E,
+                "light_weight": (np.zeros(0, np.float32) if self.light_weight is None else self.light_weight),
                 "leaf_partial": self.leaf_partial,
-                "leaf_light_weight": (np.zeros((0, 0), np.float32) if self.leaf_light_weight is None
-                                      else self.leaf_light_weight),
                 "warnings": np.array(self.warnings, dtype=str)}
         if self._lut is not None:            # run-length coded: neighbouring cells share leaves
             lut = self._lut
@@ -370,10 +431,17 @@ class IlluminationMap:
         m._flat = None
         m.warnings = [str(w) for w in np.asarray(arrays["warnings"]).ravel()]
         m.leaf_node = np.asarray(arrays["leaf_node"], dtype=np.int64)
-        m.leaf_direct_per_light = np.asarray(arrays["leaf_direct_per_light"], dtype=np.float64)
         m.leaf_partial = np.asarray(arrays["leaf_partial"], dtype=bool)
-        lw = np.asarray(arrays["leaf_light_weight"], dtype=np.float32) if "leaf_light_weight" in arrays else None
-        m.leaf_light_weight = None if lw is None or lw.size == 0 else lw
+        if "light_ptr" in arrays:
+            lw = np.asarray(arrays["light_weight"], dtype=np.float32)
+            m._store_light_pairs(arrays["light_ptr"], arrays["light_leaf"], arrays["light_E"],
+                                 lw if lw.size else None)
+        else:                                  # saved before the sparse per-light storage
+            dense = np.asarray(arrays["leaf_direct_per_light"], dtype=np.float64)
+            k, leaf = np.nonzero((dense[..., 0] != 0) | (dense[..., 1] != 0))
+            m._store_light_pairs(np.searchsorted(k, np.arange(len(dense) + 1)), leaf, dense[k, leaf], None)
+        if len(m.light_leaf) and int(m.light_leaf.max()) >= len(m.leaf_node):
+            raise ValueError("the saved map's direct light does not fit its leaves")
         if m.node_corners[0].shape != (m.n_nodes, 3, 3) or int(m.node_tri[0].max(initial=-1)) >= scene.n_triangles:
             raise ValueError("the saved map does not fit this scene's triangles")
         lookup = "lut_values" in arrays
@@ -428,8 +496,10 @@ class IlluminationMap:
         self.leaf_normal = self.scene.normal[self.leaf_tri]
         self._leaf_geometry = np.stack([corners[:, 0], corners[:, 1] - corners[:, 0],
                                         corners[:, 2] - corners[:, 0]], axis=1)      # (L, 3, 3)
-        self.direct_lx = self.leaf_direct_per_light.sum(0) if len(self.leaf_direct_per_light) else \
-            np.zeros((len(self.leaf_node), 2))
+        # Σ over lights (pairs ordered by light: each leaf sums its lights in order)
+        L = len(self.leaf_node)
+        self.direct_lx = np.stack([np.bincount(self.light_leaf, self.light_E[:, s], minlength=L)
+                                   for s in (0, 1)], axis=1).astype(np.float64) if L else np.zeros((0, 2))
         self.max_depth = int(self.level_of(self.leaf_node).max()) if len(self.leaf_node) else 0
         if lookup:
             self._build_lookup()

@@ -130,26 +130,29 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
     clear = scene.mat_clear_glass[mat]
     parts = []
     lights = direct.lights
-    lw = getattr(imap, "leaf_light_weight", None)
     for k, light in enumerate(lights):
-        E = imap.leaf_direct_per_light[k]
+        # the leaves light k reaches (the map keeps no others: illumination_map.py)
+        leaves, E, w = imap.light_direct(k)
         # the element's own direct light for weighting emission points: E / roulette weight
         # (a light chosen by roulette carries 1/p in E; E(x) at a point does not)
-        e_own = E if lw is None else E / lw[k][:, None]
-        # a mirror whose reflection of this light an image source carries emits no photons
-        # for that part (mirrors.py: first- and second-order images); the rest as photons
-        s_k = s * ~direct.mirror_covered[k][imap.leaf_tri]
+        e_own = E if w is None else E / w[:, None]
+        covered = direct.mirror_covered[k]
         for side in (0, 1):
             e = E[:, side]
-            lit = np.flatnonzero(e > 0)
-            if len(lit) == 0:
+            at = np.flatnonzero(e > 0)
+            if len(at) == 0:
                 continue
-            flux_in = e[lit] * imap.leaf_area[lit]
+            lit = leaves[at].astype(np.int64)
+            # a mirror whose reflection of this light an image source carries emits no
+            # photons for that part (mirrors.py: first- and second-order images); the rest
+            # as photons
+            s_k = s[lit] * ~covered[imap.leaf_tri[lit]]
+            flux_in = e[at] * imap.leaf_area[lit]
             fd = flux_in * d[lit]
             sel = fd > 0
             parts.append((np.full(sel.sum(), k), lit[sel], np.full(sel.sum(), side),
-                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e_own[lit[sel], side]))
-            ks = s_k[lit] + t[lit]
+                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e_own[at[sel], side]))
+            ks = s_k + t[lit]
             has_spec = ks > 0
             if has_spec.any():
                 li = lit[has_spec]
@@ -172,11 +175,11 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
                 Eavg = np.einsum("mq,q->m", Eq, QUAD_W)
                 F = np.where(Eavg > 0, np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
                              np.einsum("mq,q->m", F, QUAD_W))
-                K = s_k[li] + t[li] * np.where(clear[li], F, 1.0)
+                K = s_k[has_spec] + t[li] * np.where(clear[li], F, 1.0)
                 fs = flux_in[has_spec] * K
                 sel = fs > 0
                 parts.append((np.full(sel.sum(), k), li[sel], np.full(sel.sum(), side),
-                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e_own[li[sel], side]))
+                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e_own[at[has_spec][sel], side]))
     env = scene.environment
     if env is not None and not env.is_black:
         # docs/method.md §2: a source that is not analytic has its direct term traced as photons.

@@ -8,9 +8,12 @@ photons and gather rays in flight): `plan_memory` adds up
                      results (BYTES_PER_TRIANGLE)
     elements · L     per map element: its quadtree nodes, leaf geometry, direct light, the
                      lookup, smoothing and result arrays (BYTES_PER_ELEMENT), + per light
-                     (direct light per light, kept for the photon sources:
-                     BYTES_PER_ELEMENT_LIGHT × lights) + per randomisation (its tally and
-                     the merged means: BYTES_PER_ELEMENT_RANDOMISATION × R)
+                     that reaches it (its direct light, kept for the photons, and its
+                     photon source: BYTES_PER_ELEMENT_LIGHT × the lights reaching an
+                     element on average, DirectLighting.lights_per_element; the map keeps
+                     no value for a light that does not reach an element) + per
+                     randomisation (its tally and the merged means:
+                     BYTES_PER_ELEMENT_RANDOMISATION × R)
     in flight        the largest transient: photons being traced (a batch per thread,
                      BYTES_PER_PHOTON each), gather rays (GATHER_BYTES_PER_RAY), the
                      refinement's chunk of elements under test (REFINEMENT_CHUNK); the
@@ -31,6 +34,7 @@ or os.sysconf's free pages where there is no /proc, or the caller's limit
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass
 
@@ -44,10 +48,12 @@ BYTES_PER_TRIANGLE = 1536
 #: a refined box, tracemalloc, 10 k → 80 k elements, linear to 1 %: tests/test_memory.py
 #: checks it) and the refinement's per-element bookkeeping, rounded up
 BYTES_PER_ELEMENT = 600
-#: per map element and light: the direct light of each light, both sides (float64), kept
-#: (the photon sources weigh by it) and copied while the refinement concatenates (measured
-#: 12 B more per light: 4 lights against 1)
-BYTES_PER_ELEMENT_LIGHT = 32
+#: per (map element, light reaching it) pair: that light's direct light there (a leaf index,
+#: both sides' float64, a float32 roulette weight: 24 B, illumination_map.py), its photon
+#: source (light, leaf, side, kind, flux, irradiance, boost, CDF: 73 B per source) and the
+#: copies while the refinement gathers them (tracemalloc on a one-storey building with 16
+#: downlights: 27 k pairs, 2.3 per element, 95 B each with their sources), rounded up
+BYTES_PER_ELEMENT_LIGHT = 100
 #: per map element and randomisation: its tally (deposit, caustic) and its secondary light
 #: in the merge (float64, both sides)
 BYTES_PER_ELEMENT_RANDOMISATION = 64
@@ -184,7 +190,7 @@ class MemoryPlan:
                       }[self.what_in_flight]
         elif lights_and_r > BYTES_PER_ELEMENT:
             advice = ("decimate the geometry, use fewer lights or randomisations (the map keeps "
-                      "each light's direct light per element), or bake on a larger machine")
+                      "the direct light of each light that reaches an element), or bake on a larger machine")
         else:
             advice = "decimate the geometry or bake on a larger machine"
         raise NotEnoughMemory(
@@ -201,10 +207,11 @@ class MemoryPlan:
         return d
 
 
-def plan_memory(triangles: int, lights: int = 1, randomisations: int = 1, gather_rays: int = 0,
+def plan_memory(triangles: int, lights: float = 1, randomisations: int = 1, gather_rays: int = 0,
                 photon_batch: int = 1 << 17, threads: int = 1, max_level: int = 10,
                 limit: int | None = None) -> MemoryPlan:
-    """The memory plan of a bake of `triangles` triangles with `lights` analytic lights,
+    """The memory plan of a bake of `triangles` triangles with `lights` analytic lights
+    reaching a map element on average (DirectLighting.lights_per_element; at most all of them),
     `randomisations` R, `gather_rays` per sensor and randomisation (the largest, 0: no
     sensors), photon batches of `photon_batch` traced on `threads` threads, map depth
     `max_level`, within `limit` bytes (None: what is available)."""
@@ -215,7 +222,7 @@ def plan_memory(triangles: int, lights: int = 1, randomisations: int = 1, gather
     parts = {"photons in flight": photons, "gather rays in flight": gather,
              "the refinement's elements under test": refinement}
     what = max(parts, key=parts.get)
-    per_element = (BYTES_PER_ELEMENT + BYTES_PER_ELEMENT_LIGHT * max(0, int(lights))
+    per_element = (BYTES_PER_ELEMENT + int(math.ceil(BYTES_PER_ELEMENT_LIGHT * max(0.0, float(lights))))
                    + BYTES_PER_ELEMENT_RANDOMISATION * max(1, int(randomisations)))
     return MemoryPlan(limit_bytes=memory_limit_bytes(limit), fixed_bytes=FIXED_BYTES,
                       triangle_bytes=T * BYTES_PER_TRIANGLE, in_flight_bytes=parts[what],

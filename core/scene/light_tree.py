@@ -206,7 +206,7 @@ def sphere_importance(center, radius, power, points, normals, two_sided: bool = 
     return power * cos_m / np.maximum(d2, np.maximum(radius * radius, 1e-12))
 
 
-def element_importance(lights, centroids, normals, radii, chunk: int = 1 << 22) -> np.ndarray:
+def element_importance(lights, centroids, normals, radii, chunk: int = 1 << 19) -> np.ndarray:
     """Importance (M, K) lx of K lights for M elements (centroids (M, 3), unit normals
     (M, 3), bounding radii (M,) m), either side: `sphere_importance` with each light's
     sphere grown by the element's radius (0 only where the light lies wholly behind the

@@ -62,6 +62,10 @@ SELECT_MIN_LIGHTS = 8
 #: evaluated there, a smaller one by Russian roulette (light_tree.select_pairs)
 MAP_CUTOFF = 0.01
 _ROULETTE_SALT = 0x2011E77E
+#: triangles probed for the lights that reach a map element (`lights_per_element`), and
+#: the margin on their mean for elements a light reaches in part only
+REACH_PROBES = 2048
+REACH_MARGIN = 1.5
 
 
 def point_uniforms(points, seed, samples: int, stratify: bool = True) -> np.ndarray:
@@ -321,7 +325,36 @@ class DirectLighting:
         out[idx] = I * (facing[idx] / r) / r ** 2 * vis
         return out
 
-    def element_lights(self, corners, normal, chunk: int = 1 << 21):
+    def lights_per_element(self, probes: int = REACH_PROBES) -> float:
+        """How many lights reach a map element (either side), on average: what the map
+        keeps per element (illumination_map.py stores only the pairs that carry light),
+        for the memory plan (resources/memory.py). Every light in scenes that evaluate
+        every light (`map_cutoff` None: the plan as it was); else probed at the centroids
+        of `probes` triangles spread over the scene, both sides, by each light's
+        illuminance there (one shadow ray per point light), times REACH_MARGIN (+1) for
+        elements a light reaches in part only, at most every light."""
+        K = len(self.lights)
+        sc = self.scene
+        if self.map_cutoff is None or K == 0 or sc.n_triangles == 0:
+            return float(K)
+        tri = np.unique(np.linspace(0, sc.n_triangles - 1, min(probes, sc.n_triangles)).astype(np.int64))
+        c = sc.triangle_vertices[tri].mean(1)
+        n = sc.normal[tri]
+        pts, nrm, prim = np.r_[c, c], np.r_[n, -n], np.r_[tri, tri]
+        m = len(pts)
+        count = np.zeros(len(tri))            # lights reaching either side of each probe
+        pos = [k for k, lt in enumerate(self.lights) if lt.at_position and not lt.is_image]
+        if pos:                 # every (point, point light) pair in one batch of shadow rays
+            lid = np.repeat(np.asarray(pos, np.int64), m)
+            pid = np.tile(np.arange(m), len(pos))
+            E = self._positional_pairs(lid, pts[pid], nrm[pid], prim[pid])
+            count += (E.reshape(len(pos), 2, -1) > 0).any(1).sum(0)
+        for k, lt in enumerate(self.lights):
+            if not (lt.at_position and not lt.is_image):
+                count += (self.light_illuminance_at(lt, pts, nrm, prim, samples=1).reshape(2, -1) > 0).any(0)
+        return float(min(K, REACH_MARGIN * count.mean() + 1.0))
+
+    def element_lights(self, corners, normal, chunk: int = 1 << 20):
         """Which lights the map evaluates on elements (corners (M, 3, 3), normals (M, 3)):
         [(light index, elements (m,) or None for all, weights (m,) or None for 1)].
         Without `map_cutoff` every light on every element; with it, by importance

@@ -12,6 +12,16 @@ storey's mean illuminance with its standard error over the randomisations (the m
 the storey's points per randomisation, then mean ± s.e. over R). A point that does not
 finish within --timeout seconds is recorded as such. Writes bench/out/building.json and
 bench/out/building_scaling.png; bench/report.py puts them into bench/README.md.
+
+    nice -n 10 .venv/bin/python bench/bench_building.py --memory [--label CODE] [--sizes S:M,...]
+
+--memory: the map phase only (map refinement and photon sources: where the per-light direct
+light lives) of the target's building family (TARGET with `storeys` and `mesh_m` varied,
+200 luminaires at five storeys) at the sizes given: the memory plan (refused or not), the
+peak resident memory, the bytes the map and the photon sources keep for the lights, in
+bench/out/building_memory.json; rows of another --label (the code measured, e.g. before
+and after a change) are kept. A size given as S:M! is planned only (its map would take
+hours on this machine).
 """
 
 from __future__ import annotations
@@ -91,6 +101,92 @@ def one(params: dict, settings: dict) -> dict:
             "escaped_flux_fraction": res.stats["escaped_flux_fraction"]}
 
 
+def one_map(params: dict, settings: dict) -> dict:
+    """The map phase (Simulation: map and photon sources) of one building in this process."""
+    import resource
+    import warnings
+
+    from building import building_file
+    from luxmap.core import Settings, load_scene
+    from luxmap.core.resources.memory import NotEnoughMemory
+    from luxmap.core.resources.progress import line_printer
+    from luxmap.core.simulation import Simulation, memory_plan
+    plan_only = params.pop("_plan_only", False)
+    with tempfile.TemporaryDirectory() as tmp:
+        info = building_file(os.path.join(tmp, "b.json"), **params)
+        scene = load_scene(os.path.join(tmp, "b.json"))
+    st = Settings(**settings)
+    out = {"triangles": info["triangles"], "lights": info["lights"]}
+    t0 = time.perf_counter()
+    if plan_only:
+        from luxmap.core.tracing.direct import DirectLighting
+        from luxmap.core.tracing.tracer import Tracer
+        d = DirectLighting(scene, Tracer(scene))
+        reach = d.lights_per_element() if hasattr(d, "lights_per_element") else len(d.lights)
+        plan = memory_plan(st, scene.n_triangles, reach)
+        out.update(lights_per_element_planned=reach)
+        try:
+            plan.check("the scene")
+        except NotEnoughMemory as exc:
+            out["refused"] = str(exc)
+    else:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            try:
+                sim = Simulation(scene, st, progress=line_printer(sys.stderr, 30.0))
+            except NotEnoughMemory as exc:
+                sim = None
+                out["refused"] = str(exc)
+        if sim is not None:
+            plan = sim.memory
+            im = sim.imap
+            out["elements"] = len(im.leaf_node)
+            out["map_s"] = sim.timings.get("map_s", time.perf_counter() - t0)
+            arrays = im.to_arrays()
+            light_keys = [k for k in arrays if k.startswith("light_") or k in ("leaf_direct_per_light",
+                                                                                "leaf_light_weight")]
+            src = sim.sources
+            out["per_light_bytes"] = int(sum(arrays[k].nbytes for k in light_keys)) + int(sum(
+                getattr(src, k).nbytes for k in ("light", "leaf", "side", "kind", "flux_lm", "irradiance_lx",
+                                                 "boost", "cdf") if getattr(src, k, None) is not None))
+            out["light_pairs"] = int(len(im.light_leaf)) if hasattr(im, "light_leaf") else None
+            out["source_pairs"] = int(len(src.flux_lm))
+            out["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+        else:
+            plan = memory_plan(st, scene.n_triangles, len(scene.lights))
+    n = out.get("elements", scene.n_triangles)
+    out.update(plan_bytes=plan.bytes_for(n), plan_bytes_per_element=plan.bytes_per_element,
+               plan_at="elements" if "elements" in out else "triangles (unrefined map)")
+    return out
+
+
+def memory_series(label, sizes, timeout):
+    """--memory: rows of one_map at `sizes` [(storeys, mesh_m, plan_only)] in fresh processes."""
+    from record import Run
+    run = Run("building_memory")
+    path = os.path.join(HERE, "out", "building_memory.json")
+    old = json.load(open(path)) if os.path.exists(path) else {}
+    rows = [r for r in old.get("rows", []) if r.get("code") != label]
+    st = dict(SETTINGS, photons=1 << 20, scrambles=8, gather_rays=512)
+    for storeys, mesh_m, plan_only in sizes:
+        params = dict(TARGET, storeys=storeys, mesh_m=mesh_m)
+        cmd = [sys.executable, os.path.abspath(__file__), "--one-map",
+               json.dumps({"params": dict(params, _plan_only=plan_only), "settings": st})]
+        t0 = time.perf_counter()
+        try:
+            p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
+            r = json.loads(p.stdout.strip().splitlines()[-1]) if p.returncode == 0 else \
+                {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+        except subprocess.TimeoutExpired:
+            r = {"timed_out_s": timeout}
+        r.update(code=label, storeys=storeys, mesh_m=mesh_m, wall_s=time.perf_counter() - t0,
+                 load_1min=round(os.getloadavg()[0], 2))
+        print(json.dumps(r), flush=True)
+        rows.append(r)
+        run.save({"settings": st, "note": old.get("note", ""), "rows": rows,
+                  "runs": old.get("runs", []) + ([old["provenance"]] if "provenance" in old else [])})
+
+
 def run_point(params, settings, timeout):
     cmd = [sys.executable, os.path.abspath(__file__), "--one", json.dumps({"params": params, "settings": settings})]
     t0 = time.perf_counter()
@@ -140,6 +236,11 @@ def chart(series, path):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--one")
+    ap.add_argument("--one-map")
+    ap.add_argument("--memory", action="store_true", help="the map phase's memory (see above)")
+    ap.add_argument("--label", default="", help="--memory: the code measured")
+    ap.add_argument("--sizes", default="1:1.0,1:0.54,5:0.54!,5:0.27!,5:0.135!",
+                    help="--memory: storeys:mesh_m, ! = plan only")
     ap.add_argument("--quick", action="store_true", help="the first three points of each series")
     ap.add_argument("--series", default="triangles,lights,points,target")
     ap.add_argument("--timeout", type=float, default=900.0, help="per point (s)")
@@ -150,6 +251,15 @@ def main(argv=None):
     if a.chart:
         with open(os.path.join(HERE, "out", "building.json")) as f:
             chart(json.load(f)["series"], os.path.join(HERE, "out", "building_scaling.png"))
+        return
+    if a.one_map:
+        d = json.loads(a.one_map)
+        print(json.dumps(one_map(d["params"], d["settings"])))
+        return
+    if a.memory:
+        sizes = [(int(x.split(":")[0]), float(x.split(":")[1].rstrip("!")), x.endswith("!"))
+                 for x in a.sizes.split(",")]
+        memory_series(a.label or "?", sizes, a.timeout)
         return
     if a.one:
         d = json.loads(a.one)

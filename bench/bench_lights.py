@@ -2,6 +2,7 @@
 area light against a point light on the cube.
 
     nice -n 10 .venv/bin/python bench/bench_lights.py [--quick] [--cube] [--rooms] [--timeout S]
+        [--every-max N] [--mode selected|"every light"]
 
 (--cube: only part 2; --rooms: only part 1.)
 
@@ -10,7 +11,7 @@ area light against a point light on the cube.
    1000: map, photons and gather time, shadow rays, peak resident memory against the
    memory plan's estimate (each point a fresh process), the map's per-light pairs, with
    lights chosen by importance (the default above `direct.SELECT_MIN_LIGHTS` lights) and,
-   up to 16 luminaires, with every light evaluated everywhere (the cost before, lights ×
+   up to 16 luminaires (--every-max), with every light evaluated everywhere (the cost before, lights ×
    points × shadow rays). The map's roulette draws once per bake: `map_roulette_rel_se`
    is the area-weighted RMS over the floor's elements of its relative standard error
    (estimated from the drawn pairs, Σ E²(1 − p)), which no randomisation covers.
@@ -65,17 +66,11 @@ def room_scene(n_lights: int) -> Scene:
 def bake(scene, settings, exhaustive=False) -> dict:
     import resource
     t0 = time.perf_counter()
-    sim = Simulation(scene, settings)
     if exhaustive:                 # every light at every gather hit and map element
-        sim.direct.gather_split = None
-        sim.direct.map_cutoff = None
-        sim.imap = type(sim.imap)(scene).build(sim.direct, settings.refinement)
-        from luxmap.core.forward.photons import PhotonTracer, photon_sources
-        sim.sources = photon_sources(scene, sim.imap, sim.direct, sim.portals)
-        sim._tracers = [PhotonTracer(scene, sim.tracer, sim.imap, sim.sources, settings.sampler, s,
-                                     settings.photon, sim.portals) for s in sim.seeds]
-        sim.timings["map_s"] = time.perf_counter() - t0
-        sim.rays["direct_map"] = sim.tracer.rays_traced
+        import luxmap.core.tracing.direct as direct_module
+        direct_module.SELECT_MIN_LIGHTS = 1 << 30
+    sim = Simulation(scene, settings)
+    assert (sim.direct.map_cutoff is None) == (exhaustive or len(scene.lights) <= 8)
     res = sim.run()
     st = res.stats
     m = res.sensor_illuminance_lx
@@ -146,19 +141,24 @@ def main():
         print(json.dumps(bake(room_scene(n), room_settings(quick), exhaustive)))
         return
     quick = "--quick" in sys.argv
+    # --mode M: only that mode's rooms ("selected" or "every light"), the other's rows kept
+    only = sys.argv[sys.argv.index("--mode") + 1] if "--mode" in sys.argv else None
     timeout = float(sys.argv[sys.argv.index("--timeout") + 1]) if "--timeout" in sys.argv else 900.0
     run = Run("lights")
     counts = [1, 4, 16, 64, 256, 1000] if not quick else [1, 16, 64]
     if "--cube" in sys.argv:
         counts = []
-    exhaustive_max = 16
+    exhaustive_max = int(sys.argv[sys.argv.index("--every-max") + 1]) if "--every-max" in sys.argv else 16
     st = room_settings(quick)
     rows = []
+    if only is not None and os.path.exists(os.path.join(OUT, "lights.json")):
+        with open(os.path.join(OUT, "lights.json")) as f:
+            rows = [r for r in json.load(f)["rows"] if r["mode"] != only]
     print(f"{'lights':>6} {'mode':>10} {'total s':>8} {'map s':>7} {'gather s':>8} {'elements':>8} "
           f"{'M rays':>7} {'mean lx':>8} {'rel se':>7}")
     for n in counts:
         for exhaustive in (False, True):
-            if exhaustive and n > exhaustive_max:
+            if exhaustive and n > exhaustive_max or only not in (None, "every light" if exhaustive else "selected"):
                 continue
             r = one_point(n, exhaustive, quick, timeout)
             r.update(lights=n, mode="every light" if exhaustive else "selected")
@@ -187,7 +187,7 @@ def main():
         print(f"cube {c['kind']:>6}: total {c['total_s']:.1f} s, map {c['map_s']:.1f} s, gather "
               f"{c['gather_s']:.1f} s, {c['elements']} elements, {c['rays']['direct_map'] / 1e6:.2f} M map rays, "
               f"mean {c['mean_lx']:.1f} lx")
-    for r in rows + cube:
+    for r in cube:
         r.pop("sensors_lx", None)
         r.pop("sensors_stderr_lx", None)
     # growth: log-log slope of total time against luminaires, selected, from 16 on

@@ -34,10 +34,12 @@ BENCHES = [
     ("daylight", "bench_daylight.py", "Daylight: side-lit room, ground light, sun patch, photon allocation"),
     ("building", "bench_building.py", "Buildings: time and memory against size (issue 12)"),
     ("model", "bench_model.py", "Model no more than a scene needs: time per phase against accuracy"),
+    ("lights", "bench_lights.py", "Many lights: time and memory against luminaires, area light on the cube"),
+    ("building_memory", "bench_building.py", "Buildings: the memory plan and peak memory of the map phase"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
           "daylight": "daylight_error_vs_time.png", "building": "building_scaling.png",
-          "model": "model_phases.png"}
+          "model": "model_phases.png", "lights": "lights_time_vs_luminaires.png"}
 
 
 def pct(x, digits=3):
@@ -290,7 +292,61 @@ def building(r):
     return out
 
 
-RENDER = {"cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
+def lights(r):
+    """bench/bench_lights.py's record (the rows and the cube)."""
+    st = r.get("settings", {})
+    out = [f"Open room {r['room_m'][0]:.0f} × {r['room_m'][1]:.0f} × {r['room_m'][2]:.0f} m, "
+           f"{r.get('sensors')} sensors, {st.get('photons', 0):,} photons, {st.get('scrambles')} × "
+           f"{st.get('gather_rays')} gather rays, detail \"sensors\"; each point a fresh process "
+           f"(peak = its resident memory, plan = the memory plan's estimate)."]
+    head = ["luminaires", "mode", "total s", "map s", "gather s", "elements", "lights per element",
+            "M rays", "peak MiB", "plan MiB", "mean lx", "rel. s.e.", "map roulette s.e."]
+    body = []
+    for x in r.get("rows", []):
+        if "total_s" not in x:
+            what = f"timed out after {x['timed_out_s']:.0f} s" if "timed_out_s" in x else f"failed: {x.get('error')}"
+            body.append([x["lights"], x["mode"], what] + [""] * (len(head) - 3))
+            continue
+        body.append([x["lights"], x["mode"], f"{x['total_s']:.0f}", f"{x['map_s']:.0f}", f"{x['gather_s']:.0f}",
+                     f"{x['elements']:,}", f"{x['light_pairs'] / max(x['elements'], 1):.2f}",
+                     f"{x['rays']['total'] / 1e6:.1f}", _mib(x["peak_rss_bytes"]), _mib(x["estimated_peak_bytes"]),
+                     f"{x['mean_lx']:.0f}", pct(x["mean_rel_stderr"], 2), pct(x["map_roulette_rel_se"], 2)])
+    out.append(table(head, body))
+    if r.get("slope_total_vs_lights") is not None:
+        out.append(f"Total time against luminaires (selected, from 16 on): log-log slope "
+                   f"{r['slope_total_vs_lights']:.2f}.")
+    for a in r.get("agreement", []):
+        out.append(f"{a['lights']} luminaires, selected against every light: sensor z RMS "
+                   f"{a['z_rms']:.2f}, max |z| {a['z_max']:.2f}.")
+    if r.get("cube"):
+        out.append(table(["cube light", "total s", "map s", "gather s", "elements", "mean lx"],
+                         [[c["kind"], f"{c['total_s']:.1f}", f"{c['map_s']:.1f}", f"{c['gather_s']:.1f}",
+                           f"{c['elements']:,}", f"{c['mean_lx']:.1f}"] for c in r["cube"]]))
+    return out
+
+
+def building_memory(r):
+    """bench/bench_building.py --memory: the map phase of the target's building family."""
+    head = ["code", "storeys", "mesh m", "triangles", "lights", "elements", "plan per element",
+            "plan MiB", "peak MiB", "map s", "per-light MiB", "load"]
+    body = []
+    for x in r.get("rows", []):
+        if "plan_bytes" not in x:
+            what = f"timed out after {x['timed_out_s']:.0f} s" if "timed_out_s" in x else f"failed: {x.get('error')}"
+            body.append([x["code"], x["storeys"], x["mesh_m"], what] + [""] * (len(head) - 4))
+            continue
+        body.append([x["code"], x["storeys"], x["mesh_m"], f"{x['triangles']:,}", x["lights"],
+                     f"{x['elements']:,}" if "elements" in x else "",
+                     f"{x['plan_bytes_per_element']:,} B",
+                     _mib(x["plan_bytes"]) + (" (refused)" if x.get("refused") else ""),
+                     _mib(x["peak_rss_bytes"]) if "peak_rss_bytes" in x else "not run",
+                     f"{x['map_s']:.0f}" if "map_s" in x else "",
+                     f"{x['per_light_bytes'] / 2 ** 20:,.1f}" if "per_light_bytes" in x else "",
+                     x.get("load_1min", "")])
+    return [r.get("note", ""), table(head, body)]
+
+
+RENDER = {"lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model}
 

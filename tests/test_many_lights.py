@@ -78,7 +78,10 @@ def test_stochastic_selection_is_unbiased_against_exhaustive_evaluation():
     P, N = _points()
     # the exhaustive reference with its area lights converged (many samples, averaged seeds)
     ref = np.mean([d.illuminance_at(P, N, seed=s, samples=64) for s in range(4)], axis=0)
-    R = 300                       # independent draws: the points jittered by 1e-9 m (hashed)
+    # independent draws (the points jittered by 1e-9 m, hashed): enough that a light drawn
+    # with probability 0.7 % (a shadowed point light where lights are drawn by their
+    # unshadowed illuminance) is drawn at all, or the draws' spread reads 0 (P = 0.12 at 300)
+    R = 2000
     rng = np.random.default_rng(9)
     PR = np.repeat(P, R, axis=0) + rng.uniform(-1e-9, 1e-9, (len(P) * R, 3))
     NR = np.repeat(N, R, axis=0)
@@ -142,3 +145,34 @@ def test_bakes_choosing_lights_agree_with_bakes_evaluating_every_light(monkeypat
     fa = float(np.sum(a.imap.direct_lx.sum(1) * a.imap.leaf_area))
     fb = float(np.sum(b.imap.direct_lx.sum(1) * b.imap.leaf_area))
     assert fa == pytest.approx(fb, rel=0.03)
+
+
+def test_selection_by_unshadowed_light_is_exact_where_nothing_shadows():
+    """Spots aimed every way and point lights over an open floor: one light per point drawn
+    by its unshadowed illuminance (cone and table included) gives every point its exact sum
+    (weight × E = Σ E where visibility is 1); the tree's bound, which knows no cones, does not."""
+    rng = np.random.default_rng(5)
+    V = np.array([[-20.0, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
+    F = np.array([[0, 1, 2], [0, 2, 3]])
+    lights = []
+    for k in range(40):
+        p = np.r_[rng.uniform(-8, 8, 2), rng.uniform(2, 4)]
+        if k % 3:
+            aim = np.r_[rng.uniform(-1, 1, 2), -1.0]
+            lights.append(SpotLight(p, aim, 500.0, rng.uniform(20, 60), 0.2, name=f"s{k}"))
+        else:
+            lights.append(PointLight(p, 100.0, name=f"p{k}"))
+    sc = Scene(V, F, 0, [Material("grey", 0.5)], lights)
+    d = DirectLighting(sc, Tracer(sc))
+    assert d.gather_split is not None
+    P = np.c_[rng.uniform(-10, 10, (200, 2)), np.zeros(200)]
+    N = np.tile([0.0, 0.0, 1.0], (200, 1))
+    exhaustive = d.illuminance_at(P, N)
+    assert (exhaustive > 0).mean() > 0.9
+    for seed in (1, 2, 3):
+        np.testing.assert_allclose(d.illuminance_at(P, N, seed=seed, select=np.inf), exhaustive,
+                                   rtol=1e-9, atol=1e-12)
+    tree = d.light_tree.select(P, N, np.full(len(P), 0.37), split=np.inf)
+    E = np.bincount(tree.point, tree.weight * d._positional_pairs(tree.light, P[tree.point], N[tree.point], None),
+                    minlength=len(P))
+    assert np.mean(np.abs(E / np.maximum(exhaustive, 1e-12) - 1)) > 0.1

@@ -74,6 +74,8 @@ class LightTree:
         keep = phi > 0
         idx, c, r, phi = idx[keep], c[keep], r[keep], phi[keep]
         self.n_lights = len(idx)
+        #: (n_lights,) the caller's indices of the lights in the tree (those giving light)
+        self.indices = idx
         nodes = max(1, 2 * len(idx) - 1)
         self.center = np.zeros((nodes, 3))
         self.radius = np.zeros(nodes)

@@ -29,7 +29,8 @@ from typing import NamedTuple
 import numpy as np
 
 from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform, mix64
-from ..scene.light_tree import LightTree, element_importance, select_pairs
+from ..scene.light_tree import (LightTree, Pairs, bounding_sphere, element_importance, peak_intensity_cd,
+                               select_pairs, sphere_importance)
 from ..scene.mirrors import SURFACE_ORDER, image_sources
 from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
@@ -55,6 +56,14 @@ _SELECT_SALT = 0x11C47
 #: walk costs more per pair than a shadow ray: 64 luminaires, 131 k hits, load 15: every
 #: light 6.4 s, split 1 19 s, one light 3.0 s)
 GATHER_SPLIT = np.inf
+#: at gather hits with one light per hit, up to this many lights are drawn by their exact
+#: unshadowed illuminance at each hit (`_select_by_unshadowed`: spot cones, intensity tables
+#: and area lights' polygon values included; K evaluations per hit without shadow rays),
+#: more by the tree's bound, which knows no cones: 256 spots in an open room read 1.7 %
+#: by the tree against 0.38 % evaluating every light (docs/lights.md)
+EXACT_SELECT_LIGHTS = 1024
+#: (points × lights) evaluated at once by `_select_by_unshadowed`
+_SELECT_CHUNK = 1 << 21
 #: lights are chosen by importance (at gather hits and map elements) only in scenes with
 #: more than this many lights that are not parallel; with fewer every light is evaluated
 SELECT_MIN_LIGHTS = 8
@@ -260,7 +269,11 @@ class DirectLighting:
                 out += self.light_illuminance_at(light, points, normals, prim, seed, samples)
         s = 0 if seed is None else int(seed)
         u = point_uniforms(points, s ^ _SELECT_SALT, 1)[:, 0, 0]
-        pairs = self.light_tree.select(points, normals, u, split=split)
+        tree = self.light_tree
+        if np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS:
+            pairs = self._select_by_unshadowed(tree.indices, points, normals, u)
+        else:
+            pairs = tree.select(points, normals, u, split=split)
         if not len(pairs.point):
             return out
         order = np.argsort(pairs.light, kind="stable")
@@ -283,6 +296,71 @@ class DirectLighting:
             E = self.light_illuminance_at(self.lights[lid[a]], points[j], normals[j],
                                           None if prim is None else np.asarray(prim)[j], seed, samples)
             out += np.bincount(j, E * w[a:b], minlength=len(points))
+        return out
+
+    def _select_by_unshadowed(self, lights, points, normals, u) -> Pairs:
+        """One light per point among `lights` (K,) (indices into self.lights), chosen with
+        probability ∝ its unshadowed illuminance there (`unshadowed_lx`: I(ω) cos θ / r²
+        with spot cones and intensity tables, an area light's exact polygon value), weight
+        Σ_k E_k / E_chosen: unbiased, and left with only the visibility's variance. 0 for
+        every light only where no light can reach the point (then nothing is drawn)."""
+        lights = np.asarray(lights, dtype=np.int64)
+        n, K = len(points), len(lights)
+        out_p, out_l, out_w = [], [], []
+        step = max(1, _SELECT_CHUNK // max(K, 1))
+        for a in range(0, n, step):
+            b = min(n, a + step)
+            B = np.empty((b - a, K))
+            for j, k in enumerate(lights):
+                B[:, j] = self.unshadowed_lx(self.lights[k], points[a:b], normals[a:b])
+            cdf = np.cumsum(B, axis=1)
+            tot = cdf[:, -1]
+            ok = np.flatnonzero(tot > 0)
+            if not len(ok):
+                continue
+            pick = (cdf[ok] <= (u[a:b][ok] * tot[ok])[:, None]).sum(1)
+            pick = np.minimum(pick, K - 1)
+            Bk = B[ok, pick]
+            good = Bk > 0                    # round-off at a CDF step: a light of share 0
+            ok, pick, Bk = ok[good], pick[good], Bk[good]
+            out_p.append(a + ok)
+            out_l.append(lights[pick])
+            out_w.append(tot[ok] / Bk)
+        if not out_p:
+            z = np.zeros(0, np.int64)
+            return Pairs(z, z, np.zeros(0))
+        return Pairs(np.concatenate(out_p), np.concatenate(out_l), np.concatenate(out_w))
+
+    def unshadowed_lx(self, light, points, normals) -> np.ndarray:
+        """A light's illuminance (lx) at points (N, 3) facing `normals` (N, 3) without
+        shadows, (N,): what selection at gather hits draws lights by. Positional lights
+        exactly (I(ω) cos θ / r², their cone and table); area lights by their exact
+        polygon value (large meshes: their bounding sphere's importance); image sources by
+        their source's peak through the mirror's reflectance, as the light tree does."""
+        if light.is_area:
+            if light.exact:
+                return light.unshadowed_illuminance(points, normals)
+            return sphere_importance(np.broadcast_to(light.position, points.shape),
+                                     np.full(len(points), light.radius_m),
+                                     np.full(len(points), peak_intensity_cd(light)), points, normals)
+        if light.is_image or not light.at_position:
+            c, r = bounding_sphere(light)
+            return sphere_importance(np.broadcast_to(c, points.shape), np.full(len(points), r),
+                                     np.full(len(points), peak_intensity_cd(light)), points, normals)
+        out = np.zeros(len(points))
+        to_light = light.position[None, :] - points
+        facing = np.einsum("ij,ij->i", to_light, normals)
+        r2 = np.einsum("ij,ij->i", to_light, to_light)
+        ok = (facing > 0) & (r2 > 1e-24)
+        reach = light.may_reach(to_light, r2)
+        if reach is not None:
+            ok &= reach
+        idx = np.flatnonzero(ok)
+        if len(idx) == 0:
+            return out
+        ri = np.sqrt(r2[idx])
+        I = light.intensity_cd if light.isotropic else light.intensity(-(to_light[idx] / ri[:, None]))
+        out[idx] = I * facing[idx] / (ri * r2[idx])
         return out
 
     def _positional_pairs(self, lid, points, normals, prim) -> np.ndarray:

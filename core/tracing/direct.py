@@ -77,6 +77,21 @@ REACH_PROBES = 2048
 REACH_MARGIN = 1.5
 
 
+def facing_points(light, points, normals):
+    """Which points (N, 3) facing unit `normals` (N, 3) a light at a position can reach
+    before shadows: in front of their surface, not at the light, inside its cone
+    (`may_reach`). Returns their indices (M,) and, for all N points, the vectors to the
+    light (N, 3), r·cos θ (N,) and r² (N,)."""
+    to_light = light.position[None, :] - points
+    facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
+    r2 = np.einsum("ij,ij->i", to_light, to_light)
+    ok = (facing > 0) & (r2 > 1e-24)
+    reach = light.may_reach(to_light, r2)                     # e.g. a spot's cone
+    if reach is not None:
+        ok &= reach
+    return np.flatnonzero(ok), to_light, facing, r2
+
+
 def point_uniforms(points, seed, samples: int, stratify: bool = True) -> np.ndarray:
     """(N, samples, 2) uniforms in [0, 1) for points (N, 3): a jittered m × m grid when
     `samples` = m² (and `stratify`), jitter (and otherwise plain numbers) hashed from the
@@ -348,14 +363,7 @@ class DirectLighting:
             return sphere_importance(np.broadcast_to(c, points.shape), np.full(len(points), r),
                                      np.full(len(points), peak_intensity_cd(light)), points, normals)
         out = np.zeros(len(points))
-        to_light = light.position[None, :] - points
-        facing = np.einsum("ij,ij->i", to_light, normals)
-        r2 = np.einsum("ij,ij->i", to_light, to_light)
-        ok = (facing > 0) & (r2 > 1e-24)
-        reach = light.may_reach(to_light, r2)
-        if reach is not None:
-            ok &= reach
-        idx = np.flatnonzero(ok)
+        idx, to_light, facing, r2 = facing_points(light, points, normals)
         if len(idx) == 0:
             return out
         ri = np.sqrt(r2[idx])
@@ -489,14 +497,7 @@ class DirectLighting:
             ri, l, cos = r[idx], l_all[idx], cos[idx]
         else:
             # lights at a position: keep only the points facing it before normalising
-            to_light = light.position[None, :] - points
-            facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
-            r2 = np.einsum("ij,ij->i", to_light, to_light)
-            ok = (facing > 0) & (r2 > 1e-24)
-            reach = light.may_reach(to_light, r2)     # e.g. a spot's cone
-            if reach is not None:
-                ok &= reach
-            idx = np.flatnonzero(ok)
+            idx, to_light, facing, r2 = facing_points(light, points, normals)
             if len(idx) == 0:
                 return out
             ri = np.sqrt(r2[idx])

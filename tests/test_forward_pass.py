@@ -6,6 +6,9 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, PointLight, Scene
+from luxmap.core.forward.illumination_map import IlluminationMap
+from luxmap.core.tracing.direct import DirectLighting
+from luxmap.core.tracing.tracer import Tracer
 from luxmap.core.simulation import Settings, Simulation, simulate
 from tests.scenes import box_mesh, icosphere
 
@@ -196,6 +199,21 @@ def test_light_close_to_a_wall_keeps_energy_and_refines_only_there():
     # the direct flux into the box is still the light's whole flux (exact solid angles)
     flux = (res.leaf_direct_lx.sum(1) * imap.leaf_area).sum()
     assert abs(flux - 4 * math.pi * I) < 1e-6 * 4 * math.pi * I
+
+
+def test_a_spot_pool_between_an_elements_test_points_is_found():
+    """A narrow spot over a 40 m floor of two triangles: its pool (0.67 m across) lies
+    between the big elements' test points, which all read 0. The map refines wherever the
+    cone meets an element, so its direct flux is the spot's (was 0 lm: no photons, no
+    inter-reflected light)."""
+    from luxmap.core import SpotLight
+    V = np.array([[-20.0, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
+    spot = SpotLight([3.1, -2.7, 2.5], [0, 0, -1], 2000.0, 30.0, 0.0)
+    sc = Scene(V, np.array([[0, 1, 2], [0, 2, 3]]), 0, [Material("floor", 0.3)], [spot])
+    imap = IlluminationMap(sc).build(DirectLighting(sc, Tracer(sc)))
+    flux = float((imap.direct_lx.sum(1) * imap.leaf_area).sum())
+    # the pool's sharp outline on refined elements: the edge rule's error, well under 1 %
+    assert flux == pytest.approx(spot.flux_lm, rel=0.01)
 
 
 def test_target_error_stops_when_reached():

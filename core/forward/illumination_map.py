@@ -355,7 +355,12 @@ class IlluminationMap:
         # the sun has no distance: elements still start no larger than 0.15 × the
         # scene extent, so shadows of objects that size are seen by the quadrature
         dist = np.minimum(dist, self.scene.extent)
-        big = lit & (longest[j] > st.size_to_distance * dist)
+        # a spot's pool can lie between an element's test points (all 0): the element is
+        # refined by its size against the distance wherever the cone meets it (4 spots over
+        # a 48 x 32 m floor: a 12-element map held 0 lm, no photons, sensors 30 % low)
+        cone = light.may_reach_spheres(centroid[j], longest[j])
+        reach = lit if cone is None else lit | cone
+        big = reach & (longest[j] > st.size_to_distance * dist)
         if w is not None:
             big &= w == 1.0
         need[j] |= partial | big | (lit & (spread > st.spread))

@@ -98,6 +98,12 @@ class Light(abc.ABC):
         0, so callers skip those points before normalising; None: anywhere (the default)."""
         return None
 
+    def may_reach_spheres(self, centers, radii):
+        """Where the light can shine on some point of spheres (centres (M, 3), radii (M,)
+        m), (M,) bool: what the map refines by even where its test points all read 0 (a
+        spot's pool smaller than an element); None: anywhere (the default)."""
+        return None
+
     @property
     @abc.abstractmethod
     def flux_lm(self) -> float:
@@ -222,6 +228,17 @@ class SpotLight(PositionalLight):
     def may_reach(self, to_light, r2):
         """Inside the cone only (the profile is 0 at and beyond cos θ = cos(cone/2))."""
         return -np.einsum("ij,j->i", to_light, self.direction) > self.cos_half_angle * np.sqrt(r2)
+
+    def may_reach_spheres(self, centers, radii):
+        """Spheres that meet the cone: within its half-angle plus their own angular radius."""
+        to_c = np.asarray(centers, dtype=np.float64) - self.position[None, :]
+        d = np.linalg.norm(to_c, axis=1)
+        r = np.asarray(radii, dtype=np.float64)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            cos_phi = np.clip(np.einsum("ij,j->i", to_c, self.direction) / d, -1.0, 1.0)
+            spread = np.arcsin(np.clip(r / d, 0.0, 1.0))
+        half = math.radians(self.cone_angle_deg) / 2.0
+        return (d <= r) | (np.arccos(cos_phi) <= half + spread)
 
     @property
     def flux_lm(self) -> float:

@@ -352,14 +352,10 @@ class DirectLighting:
         exactly (I(ω) cos θ / r², their cone and table); area lights by their exact
         polygon value (large meshes: their bounding sphere's importance); image sources by
         their source's peak through the mirror's reflectance, as the light tree does."""
-        if light.is_area:
-            if light.exact:
-                return light.unshadowed_illuminance(points, normals)
-            return sphere_importance(np.broadcast_to(light.position, points.shape),
-                                     np.full(len(points), light.radius_m),
-                                     np.full(len(points), peak_intensity_cd(light)), points, normals)
-        if light.is_image or not light.at_position:
-            c, r = bounding_sphere(light)
+        if light.is_area and light.exact:
+            return light.unshadowed_illuminance(points, normals)
+        if light.is_area or light.is_image or not light.at_position:
+            c, r = bounding_sphere(light)           # an area light's: centroid, radius_m
             return sphere_importance(np.broadcast_to(c, points.shape), np.full(len(points), r),
                                      np.full(len(points), peak_intensity_cd(light)), points, normals)
         out = np.zeros(len(points))

@@ -94,20 +94,20 @@ def display_record(scene) -> dict:
     §4: two images can be compared): the display, its exposure rule or fixed key and its
     false-colour range. Each image's own key and range, as shown, are in its metadata
     (images.display_metadata: luxmap_key_cdm2, luxmap_range_min/max)."""
-    s = scene.luxmap
-    auto_range = bool(s.auto_range)
+    from .engine.display import DisplaySettings       # the engine's own reading of them
+    ds = DisplaySettings.from_scene(scene)
     return {
-        "display": s.engine_display,
+        "display": ds.mode,
         "exposure": ("auto: each image's geometric-mean luminance is shown as 18 % grey "
                      "(its value is luxmap_key_cdm2 in the image's metadata)")
-        if s.engine_auto_exposure else "fixed key luminance shown as 18 % grey",
-        "key_cdm2": None if s.engine_auto_exposure else float(s.engine_key_cdm2),
-        "false_colour_scale": s.scale.lower(),
-        "false_colour_cmap": s.cmap,
+        if ds.auto_exposure else "fixed key luminance shown as 18 % grey",
+        "key_cdm2": None if ds.auto_exposure else ds.key_cdm2,
+        "false_colour_scale": ds.scale,
+        "false_colour_cmap": ds.cmap,
         "false_colour_range": ("auto: 1st to 99th percentile of each image, rounded (its value is "
-                               "luxmap_range_min/max in the image's metadata)") if auto_range
-        else [float(s.range_min), float(s.range_max)],
-        "legend_in_image": bool(getattr(s, "engine_legend", True)),
+                               "luxmap_range_min/max in the image's metadata)") if ds.auto_range
+        else [ds.range_min, ds.range_max],
+        "legend_in_image": ds.legend,
     }
 
 

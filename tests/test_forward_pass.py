@@ -216,6 +216,48 @@ def test_a_spot_pool_between_an_elements_test_points_is_found():
     assert flux == pytest.approx(spot.flux_lm, rel=0.01)
 
 
+@pytest.mark.parametrize("rows", [
+    # a narrow beam: 2000 cd to 8 deg, 0 from 10 deg (pool ~0.9 m across at 2.5 m)
+    ((0.0, 4.0, 8.0, 10.0, 90.0), (2000.0, 2000.0, 2000.0, 0.0, 0.0)),
+    # a ring: 0 on the axis, a shell of light from 10 to 14 deg (what a cone about the
+    # axis alone would also contain, and the lower bound must not cut)
+    ((0.0, 8.0, 10.0, 14.0, 16.0, 90.0), (0.0, 0.0, 1500.0, 1500.0, 0.0, 0.0)),
+])
+def test_a_tabulated_beam_between_an_elements_test_points_is_found(rows):
+    """The tabulated form of the spot pool above: an IES-like table whose light lies
+    within a few degrees of its axis, over a 40 m floor of two triangles. The map refines
+    wherever the table's non-zero angles meet an element (`theta_support_deg`), so its
+    direct flux is the light's (was 0 lm with every test point outside the beam)."""
+    from luxmap.core import TabulatedLight
+    V = np.array([[-20.0, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
+    theta, I = rows
+    lamp = TabulatedLight([3.1, -2.7, 2.5], theta, [0.0], np.array(I))
+    assert lamp.flux_lm > 0
+    sc = Scene(V, np.array([[0, 1, 2], [0, 2, 3]]), 0, [Material("floor", 0.3)], [lamp])
+    imap = IlluminationMap(sc).build(DirectLighting(sc, Tracer(sc)))
+    flux = float((imap.direct_lx.sum(1) * imap.leaf_area).sum())
+    # the beam ends on refined elements: the edge rule's error, well under 1 %
+    assert flux == pytest.approx(lamp.flux_lm, rel=0.01)
+
+
+def test_tabulated_support_and_the_sphere_test():
+    """`theta_support_deg` brackets the non-zero rows by their neighbours (linear
+    interpolation), and `may_reach_spheres` finds spheres that touch the beam only by their
+    radius; a table lighting every direction says None (anywhere)."""
+    from luxmap.core import TabulatedLight
+    lamp = TabulatedLight([0, 0, 0], [0, 5, 10, 20, 180], [0.0], np.array([0, 0, 1.0, 0, 0]))
+    assert lamp.theta_support_deg == (5.0, 20.0)
+    # spheres 10 m below-ish at angles 2, 12, 30 deg from the nadir axis, radius 0.5 m
+    # (angular radius 2.87 deg): 2 + 2.87 < 5 misses, 12 inside, 30 - 2.87 > 20 misses
+    ang = np.radians([2.0, 12.0, 30.0, 22.0])
+    c = np.stack([10 * np.sin(ang), np.zeros(4), -10 * np.cos(ang)], 1)
+    assert lamp.may_reach_spheres(c, np.full(4, 0.5)).tolist() == [False, True, False, True]
+    # the sphere around the light itself always
+    assert lamp.may_reach_spheres(np.zeros((1, 3)), np.array([0.1])).tolist() == [True]
+    wide = TabulatedLight([0, 0, 0], [0, 90, 180], [0.0], np.array([1.0, 1.0, 1.0]))
+    assert wide.may_reach_spheres(c, np.full(4, 0.5)) is None
+
+
 def test_target_error_stops_when_reached():
     V, F = box_mesh((3.0, 3.0, 3.0))
     sc = Scene(V, F, 0, [Material("w", 0.5)], [PointLight([1, 1.5, 2], 100.0)],

@@ -129,6 +129,21 @@ class PositionalLight(Light):
         """I(ω) in cd for unit directions (N,3) leaving the light, shape (N,)."""
 
 
+def _spheres_meet_cone(apex, axis, lo_rad: float, hi_rad: float, centers, radii) -> np.ndarray:
+    """Which spheres (centres (M, 3), radii (M,) m) meet the set of directions from `apex`
+    at angles in [lo_rad, hi_rad] from the unit `axis` (a cone, or the shell between two
+    cones), (M,) bool: a sphere's centre direction within the range widened by its own
+    angular radius asin(r / d); spheres around the apex always."""
+    to_c = np.asarray(centers, dtype=np.float64) - np.asarray(apex, dtype=np.float64)[None, :]
+    d = np.linalg.norm(to_c, axis=1)
+    r = np.asarray(radii, dtype=np.float64)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cos_phi = np.clip(np.einsum("ij,j->i", to_c, axis) / d, -1.0, 1.0)
+        spread = np.arcsin(np.clip(r / d, 0.0, 1.0))
+    phi = np.arccos(cos_phi)
+    return (d <= r) | ((phi <= hi_rad + spread) & (phi >= lo_rad - spread))
+
+
 def _intensity_cd(value, what: str) -> float:
     v = float(value)
     if not math.isfinite(v) or v < 0:
@@ -231,14 +246,8 @@ class SpotLight(PositionalLight):
 
     def may_reach_spheres(self, centers, radii):
         """Spheres that meet the cone: within its half-angle plus their own angular radius."""
-        to_c = np.asarray(centers, dtype=np.float64) - self.position[None, :]
-        d = np.linalg.norm(to_c, axis=1)
-        r = np.asarray(radii, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            cos_phi = np.clip(np.einsum("ij,j->i", to_c, self.direction) / d, -1.0, 1.0)
-            spread = np.arcsin(np.clip(r / d, 0.0, 1.0))
-        half = math.radians(self.cone_angle_deg) / 2.0
-        return (d <= r) | (np.arccos(cos_phi) <= half + spread)
+        return _spheres_meet_cone(self.position, self.direction, 0.0,
+                                  math.radians(self.cone_angle_deg) / 2.0, centers, radii)
 
     @property
     def flux_lm(self) -> float:
@@ -327,6 +336,29 @@ class TabulatedLight(PositionalLight):
             v1 = tab[i1, j] * (1 - wp) + tab[i1, j + 1] * wp
             vals = v0 * (1 - wt) + v1 * wt
         return np.where(inside, vals, 0.0)
+
+    @property
+    def theta_support_deg(self) -> tuple[float, float]:
+        """(θ_lo, θ_hi) deg: the interpolated table is 0 outside this range of angles from
+        the axis (whatever φ): from the grid angle before the first row with any non-zero
+        value to the one after the last (linear interpolation is non-zero in between);
+        (0, 0) for an all-zero table."""
+        th = self.theta_deg
+        rows = np.flatnonzero(self.intensity_cd.max(axis=1) > 0)
+        if len(rows) == 0:
+            return 0.0, 0.0
+        return float(th[max(rows[0] - 1, 0)]), float(th[min(rows[-1] + 1, len(th) - 1)])
+
+    def may_reach_spheres(self, centers, radii):
+        """Spheres that meet the directions of non-zero intensity (`theta_support_deg`, φ
+        ignored: conservative), widened by their angular radius: a narrow beam's pool
+        between an element's test points is refined, as a spot's; None where the table
+        lights every direction."""
+        lo, hi = self.theta_support_deg
+        if lo <= 0.0 and hi >= 180.0:
+            return None
+        return _spheres_meet_cone(self.position, self.axis, math.radians(lo),
+                                  math.radians(hi), centers, radii)
 
     @property
     def flux_lm(self) -> float:

@@ -40,15 +40,17 @@ MAX_PHOTONS = 1 << 40
 SOBOL_MAX_POINTS = 1 << 30
 
 
-def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threads: int | None = None):
+def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threads: int | None = None,
+                bvh_triangles: int = 0):
     """The memory plan (resources/memory.py) of a bake with these settings of a scene with
-    `triangles` triangles and `lights` analytic lights reaching a map element on average
-    (0, 0: the settings' own part)."""
+    `triangles` triangles (and `bvh_triangles` in further Embree scenes, Tracer.part) and
+    `lights` analytic lights reaching a map element on average (0, 0: the settings' own
+    part)."""
     import os
     rays = settings.gather_rays * (4 if settings.target_error is not None else 1)
     return plan_memory(triangles, lights, settings.scrambles, rays, settings.photon.batch,
                        threads or os.cpu_count() or 1, settings.refinement.max_level,
-                       settings.memory_limit_bytes)
+                       settings.memory_limit_bytes, bvh_triangles)
 
 
 def memory_check(settings: "Settings"):
@@ -235,7 +237,7 @@ class Simulation:
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
         self.memory = memory_plan(self.settings, scene.n_triangles, self.direct.lights_per_element(),
-                                  self.tracer.threads)
+                                  self.tracer.threads, self.tracer.part_triangles)
         self.memory.check("the scene")
         refinement = self.settings.refinement
         if self.settings.detail == "sensors":

@@ -5,7 +5,9 @@ photons and gather rays in flight): `plan_memory` adds up
 
     fixed            the interpreter, NumPy, Embree and SciPy loaded (FIXED_BYTES)
     triangles · T    scene arrays, the Embree BVH, the map's root nodes, per-triangle
-                     results (BYTES_PER_TRIANGLE)
+                     results (BYTES_PER_TRIANGLE), + the triangles of further Embree
+                     scenes over parts of the scene (tracer.Tracer.part: the clear glass
+                     that shadow rays test, EMBREE_BYTES_PER_TRIANGLE each)
     elements · L     per map element: its quadtree nodes, leaf geometry, direct light, the
                      lookup, smoothing and result arrays (BYTES_PER_ELEMENT), + per light
                      that reaches it (its direct light, kept for the photons, and its
@@ -44,6 +46,10 @@ FIXED_BYTES = 160 << 20
 #: per scene triangle: vertices, triangles, normals and frames, the Embree BVH, the map's
 #: root nodes, per-triangle results (fit of bench/bench_memory.py)
 BYTES_PER_TRIANGLE = 1536
+#: per triangle of a further Embree scene over part of the scene (Tracer.part): its BVH and
+#: vertex copy (130 B measured: resident memory of a 10⁶-triangle embreex scene) and the
+#: part's int64 triangle index, rounded up
+EMBREE_BYTES_PER_TRIANGLE = 160
 #: per map element, lights and randomisations apart: what a finished bake keeps (458 B on
 #: a refined box, tracemalloc, 10 k → 80 k elements, linear to 1 %: tests/test_memory.py
 #: checks it) and the refinement's per-element bookkeeping, rounded up
@@ -209,12 +215,13 @@ class MemoryPlan:
 
 def plan_memory(triangles: int, lights: float = 1, randomisations: int = 1, gather_rays: int = 0,
                 photon_batch: int = 1 << 17, threads: int = 1, max_level: int = 10,
-                limit: int | None = None) -> MemoryPlan:
+                limit: int | None = None, bvh_triangles: int = 0) -> MemoryPlan:
     """The memory plan of a bake of `triangles` triangles with `lights` analytic lights
     reaching a map element on average (DirectLighting.lights_per_element; at most all of them),
     `randomisations` R, `gather_rays` per sensor and randomisation (the largest, 0: no
     sensors), photon batches of `photon_batch` traced on `threads` threads, map depth
-    `max_level`, within `limit` bytes (None: what is available)."""
+    `max_level`, within `limit` bytes (None: what is available), with `bvh_triangles` more
+    triangles in Embree scenes over parts of the scene (Tracer.part_triangles)."""
     T = int(triangles)
     photons = photon_batch * max(1, int(threads)) * BYTES_PER_PHOTON
     gather = max(int(gather_rays), GATHER_RAYS_AT_ONCE) * GATHER_BYTES_PER_RAY if gather_rays else 0
@@ -225,5 +232,6 @@ def plan_memory(triangles: int, lights: float = 1, randomisations: int = 1, gath
     per_element = (BYTES_PER_ELEMENT + int(math.ceil(BYTES_PER_ELEMENT_LIGHT * max(0.0, float(lights))))
                    + BYTES_PER_ELEMENT_RANDOMISATION * max(1, int(randomisations)))
     return MemoryPlan(limit_bytes=memory_limit_bytes(limit), fixed_bytes=FIXED_BYTES,
-                      triangle_bytes=T * BYTES_PER_TRIANGLE, in_flight_bytes=parts[what],
+                      triangle_bytes=T * BYTES_PER_TRIANGLE + int(bvh_triangles) * EMBREE_BYTES_PER_TRIANGLE,
+                      in_flight_bytes=parts[what],
                       bytes_per_element=per_element, triangles=T, what_in_flight=what)

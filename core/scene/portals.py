@@ -28,8 +28,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..sampling.sequences import triangle_points
+from .box_tree import BoxTree
 
 _ONE_MINUS = np.nextafter(1.0, 0.0)
+#: portals of at least this many triangles answer ray queries through a box tree over their
+#: triangles (box_tree.py: cost ∝ rays × the boxes a ray meets), fewer by testing every
+#: triangle (rays × triangles, but one matrix product each: faster for a few windows)
+TREE_MIN_TRIANGLES = 16
 
 
 class Portals:
@@ -124,7 +129,20 @@ class Portals:
         b1, b2 = triangle_points(s, u1)
         return self.p0[k] + b1[:, None] * self.e1[k] + b2[:, None] * self.e2[k], k
 
-    # -- ray queries (NumPy: portals are few triangles, never in the Embree scene) ---------
+    # -- ray queries (NumPy: portals are never in the Embree scene) ------------------------
+    # Two ways to the same answer (equal to float round-off; tests/test_portal_tree.py):
+    # every (ray, triangle) pair by matrix products (`_crossings`, few triangles), or the
+    # pairs a box tree over the triangles finds (`_tree_crossings`, many triangles).
+    @property
+    def tree(self) -> BoxTree | None:
+        """The box tree over the triangles (built on first use), None below
+        TREE_MIN_TRIANGLES."""
+        if self.n_triangles < TREE_MIN_TRIANGLES:
+            return None
+        if getattr(self, "_tree", None) is None:
+            self._tree = BoxTree(self.triangles.min(axis=1), self.triangles.max(axis=1))
+        return self._tree
+
     def _crossings(self, origins, directions):
         """Distances (N, P) along every ray to every portal triangle it crosses (inf: none).
 
@@ -142,6 +160,27 @@ class Portals:
         hit = ok & (t > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
         return np.where(hit, t, np.inf)
 
+    def _tree_crossings(self, origins, directions, t_max=None):
+        """The crossings of `_crossings` as pairs, through the box tree: ray (L,), triangle
+        (L,) (sorted by ray, then triangle), distance t (L,) and d·n (L,), for every pair
+        the ray's segment up to t_max (N,) (None: half-line) crosses."""
+        o = np.asarray(origins, np.float64)
+        d = np.asarray(directions, np.float64)
+        r, k = self.tree.candidates(o, d, t_max)
+        oo, dd = o[r], d[r]
+
+        def dot(a, b):
+            return a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1] + a[:, 2] * b[:, 2]
+
+        dn = dot(dd, self.normal[k])
+        ok = np.abs(dn) > 1e-300
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = (self._p0n[k] - dot(oo, self.normal[k])) / np.where(ok, dn, 1.0)
+            u = dot(oo, self._g1[k]) + t * dot(dd, self._g1[k]) - self._p0g1[k]
+            v = dot(oo, self._g2[k]) + t * dot(dd, self._g2[k]) - self._p0g2[k]
+        hit = ok & (t > 0) & (u >= 0) & (v >= 0) & (u + v <= 1)
+        return r[hit], k[hit], t[hit], dn[hit]
+
     def _chunks(self, n):
         step = max(1, (1 << 21) // max(self.n_triangles, 1))
         return ((a, min(n, a + step)) for a in range(0, n, step))
@@ -150,6 +189,9 @@ class Portals:
         """Solid-angle density (1/sr) of `sample`d directions from origins (N, 3) along
         unit directions (N, 3): Σ t²/(A_total |cos θ|) over the portal triangles crossed."""
         n = len(origins)
+        if self.tree is not None:
+            r, _, t, dn = self._tree_crossings(origins, directions)
+            return np.bincount(r, t ** 2 / (self.total_area * np.abs(dn)), minlength=n).astype(np.float64)
         out = np.zeros(n)
         for a, b in self._chunks(n):
             t = self._crossings(origins[a:b], directions[a:b])
@@ -171,6 +213,14 @@ class Portals:
         none), (N,)."""
         n = len(origins)
         out = np.full(n, np.inf)
+        if self.tree is not None:
+            tm = None if t_max is None else np.asarray(t_max, np.float64)
+            r, _, t, dn = self._tree_crossings(origins, directions, tm)
+            keep = dn < 0 if inward else dn > 0
+            if tm is not None:
+                keep &= t <= tm[r]
+            np.minimum.at(out, r[keep], t[keep])
+            return out
         for a, b in self._chunks(n):
             t = self._crossings(origins[a:b], directions[a:b])
             dn = directions[a:b] @ self.normal.T

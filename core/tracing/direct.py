@@ -138,10 +138,9 @@ class DirectLighting:
         self.tracer = tracer
         glass = scene.mat_clear_glass[scene.material_index]
         self.has_glass = bool(np.any(glass))
-        if self.has_glass:       # box around all glass, padded by the ray offset
-            gv = scene.triangle_vertices[glass].reshape(-1, 3)
-            pad = 4 * tracer.epsilon
-            self._glass_box = (gv.min(0) - pad, gv.max(0) + pad)
+        #: the clear-glass triangles alone (`Tracer.part`): which occluded shadow rays
+        #: cross glass at all
+        self._glass_tracer = tracer.part(np.flatnonzero(glass)) if self.has_glass else None
         # images up to SURFACE_ORDER light surfaces (map, gathers); higher orders only
         # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
         found = image_sources(scene, max_order=SURFACE_ORDER) if mirror_images else None
@@ -166,32 +165,29 @@ class DirectLighting:
 
     # -- visibility -------------------------------------------------------------------
     def transmittance(self, origins, directions, distances) -> np.ndarray:
-        """Fraction of light passing from origins along unit directions for `distances` m."""
+        """Fraction of light passing from origins along unit directions for `distances` m.
+
+        One any-hit query over the whole scene; the rays it finds occluded are tested
+        against the clear glass alone (a second Embree scene of those triangles: cheap), and
+        only those whose segment meets a pane are followed through the glass layer by
+        layer (`through_glass`); the rest are blocked by something opaque. The same
+        result as following every occluded ray (a glass triangle the layered path meets
+        first is found by the same float32 test from the same ray), at the cost of the
+        rays that cross glass instead of those that meet a box around all the glass,
+        which in a building with windows on every façade was all of them (docs/daylight.md).
+        """
         occluded = self.tracer.occluded(origins, directions, distances)
         T = (~occluded).astype(np.float64)
         if self.has_glass and occluded.any():
-            # only the occluded rays (any-hit queries are far cheaper than closest hits) whose
-            # segment meets the box around the glass are followed through it, layer by layer
             idx = np.flatnonzero(occluded)
-            idx = idx[self._segments_meet_glass_box(origins[idx], directions[idx],
-                                                    np.asarray(distances)[idx])]
-            if len(idx) == 0:
+            o, d, t = origins[idx], directions[idx], np.asarray(distances)[idx]
+            meets = self._glass_tracer.occluded(o, d, t)
+            if not meets.any():
                 return T
-            Tg, blocker, _ = self.through_glass(origins[idx], directions[idx], np.asarray(distances)[idx])
+            idx = idx[meets]
+            Tg, blocker, _ = self.through_glass(o[meets], d[meets], t[meets])
             T[idx] = np.where(blocker < 0, Tg, 0.0)
         return T
-
-    def _segments_meet_glass_box(self, origins, directions, distances) -> np.ndarray:
-        """Slab test: which segments (origin + t·direction, 0 ≤ t ≤ distance) meet the box
-        around the scene's glass (a segment that misses it is blocked by something opaque)."""
-        lo, hi = self._glass_box
-        with np.errstate(divide="ignore", invalid="ignore"):
-            inv = 1.0 / directions
-            t0 = (lo - origins) * inv
-            t1 = (hi - origins) * inv
-        near = np.nan_to_num(np.minimum(t0, t1), nan=-np.inf).max(1)
-        far = np.nan_to_num(np.maximum(t0, t1), nan=np.inf).min(1)
-        return (near <= far) & (far >= 0) & (near <= distances)
 
     def through_glass(self, origins, directions, distances) -> GlassPath:
         """Follow rays through clear glass up to `distances` (m).

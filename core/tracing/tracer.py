@@ -95,6 +95,30 @@ class Tracer:
         self._count_lock = threading.Lock()
         self._local = threading.local()
         self.normal = scene.normal
+        #: scene triangle of each Embree primitive (None: all of them, in order)
+        self._ids = None
+        self._parts = [0]
+
+    @property
+    def part_triangles(self) -> int:
+        """Triangles in the Embree scenes `part` built so far (the memory plan counts them)."""
+        return self._parts[0]
+
+    def part(self, keep) -> "Tracer":
+        """A tracer over the scene triangles `keep` (indices, (K,)) only, e.g. the clear
+        glass: a second, smaller Embree scene (its BVH counts in the memory plan,
+        resources/memory.py). It shares this tracer's threads, ray count and offsets; its
+        hits name scene triangles."""
+        keep = np.asarray(keep, np.int64).reshape(-1)
+        other = object.__new__(Tracer)
+        other.__dict__.update(self.__dict__)
+        other._embree = _rtc.EmbreeScene()
+        if len(keep):
+            _mesh.TriangleMesh(other._embree, self.scene.triangle_vertices[keep].astype(np.float32))
+        other._ids = keep
+        self._parts[0] += len(keep)
+        other._owns_pool = False
+        return other
 
     @property
     def rays_traced(self) -> int:
@@ -170,6 +194,8 @@ class Tracer:
         r = self._run(origins, directions, output=1)
         prim = r["primID"].astype(np.int64)
         miss = prim < 0
+        if self._ids is not None:
+            prim[~miss] = self._ids[prim[~miss]]
         t = r["tfar"].astype(np.float64)
         t[miss] = np.inf
         p = np.where(miss, 0, prim)
@@ -185,7 +211,7 @@ class Tracer:
         return np.asarray(r) >= 0
 
     def close(self):
-        if self._pool is not None:
+        if getattr(self, "_owns_pool", True) and self._pool is not None:
             self._pool.shutdown(wait=False)
             self._pool = None
 

@@ -92,6 +92,32 @@ def run_point(python: str, storeys: int, mesh_m: float, npz: str) -> dict:
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
+def chart(rows, path):
+    """Stacked bars: map and gather seconds of each storey count, before and after."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    ok = [x for x in rows if "error" not in x]
+    if not ok:
+        return
+    fig, ax = plt.subplots(figsize=(6.4, 3.6))
+    labels = [f"{x['storeys']} st.\n{x['side']}" for x in ok]
+    xs = range(len(ok))
+    m = [x["map_s"] for x in ok]
+    g = [x["gather_s"] for x in ok]
+    ax.bar(xs, m, label="map", color="#4477aa")
+    ax.bar(xs, g, bottom=m, label="gather", color="#ee6677")
+    ax.bar(xs, [x["transmittance_s"] for x in ok], width=0.3, label="of which transmittance", color="#222222")
+    ax.set_xticks(list(xs), labels)
+    ax.set_ylabel("wall s")
+    load = max(max(x["load_start"], x["load_end"]) for x in ok)
+    ax.set_title(f"building at mesh {ok[0]['mesh_m']} m: map and gather time (load up to {load:.0f})", fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     ap.add_argument("--before", help="a checkout to compare with (its .venv/bin/python)")
@@ -124,6 +150,7 @@ def main(argv=None) -> int:
             x, y = np.load(got["before"]), np.load(got["after"])
             rows[-1]["sensor_max_rel_diff"] = float(np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-300)))
             rows[-1]["sensors_identical"] = bool(np.array_equal(x, y))
+    chart(rows, os.path.join(HERE, "out", "glass_portals_phases.png"))
     run.save({"params": PARAMS, "settings": {"photons": 1 << 17, "scrambles": 4, "gather_rays": 256},
               "rows": rows})
     return 0

@@ -36,10 +36,12 @@ BENCHES = [
     ("model", "bench_model.py", "Model no more than a scene needs: time per phase against accuracy"),
     ("lights", "bench_lights.py", "Many lights: time and memory against luminaires, area light on the cube"),
     ("building_memory", "bench_building.py", "Buildings: the memory plan and peak memory of the map phase"),
+    ("glass_portals", "bench_glass_portals.py", "Buildings: shadow rays through glass and portal queries, before and after"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
           "daylight": "daylight_error_vs_time.png", "building": "building_scaling.png",
-          "model": "model_phases.png", "lights": "lights_time_vs_luminaires.png"}
+          "model": "model_phases.png", "lights": "lights_time_vs_luminaires.png",
+          "glass_portals": "glass_portals_phases.png"}
 
 
 def pct(x, digits=3):
@@ -346,7 +348,31 @@ def building_memory(r):
     return [r.get("note", ""), table(head, body)]
 
 
-RENDER = {"lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
+def glass_portals(r):
+    """bench/bench_glass_portals.py's record: each storey count before and after."""
+    p = r.get("params", {})
+    out = [f"bench/building.py's building, {p.get('rooms')} rooms per row, {p.get('lights')} downlights, "
+           f"2 windows per room, sun and sky, detail \"sensors\", 2¹⁷ photons, 4 × 256 gather rays; each "
+           "row a fresh process. transmittance s, portal s: wall time inside DirectLighting.transmittance "
+           "and inside Portals.pdf + first_crossing."]
+    head = ["code", "storeys", "triangles", "glass tris", "portal tris", "total s", "map s", "gather s",
+            "transmittance s", "portal s", "CPU s", "peak MiB", "mean lx", "sensors vs before", "load"]
+    body = []
+    for x in r.get("rows", []):
+        if "error" in x:
+            body.append([x.get("side"), x["storeys"], f"failed: {x['error']}"] + [""] * (len(head) - 3))
+            continue
+        same = ("identical" if x.get("sensors_identical") else f"max rel. diff {x['sensor_max_rel_diff']:.1e}") \
+            if "sensor_max_rel_diff" in x else ""
+        body.append([x["side"], x["storeys"], f"{x['triangles']:,}", x["glass_triangles"], x["portal_triangles"],
+                     f"{x['total_s']:.0f}", f"{x['map_s']:.0f}", f"{x['gather_s']:.0f}",
+                     f"{x['transmittance_s']:.1f}", f"{x['portal_queries_s']:.1f}", f"{x['cpu_s']:.0f}",
+                     _mib(x["peak_rss_bytes"]), f"{x['mean_lx']:.1f}", same,
+                     f"{x['load_start']:.1f} → {x['load_end']:.1f}"])
+    return out + [table(head, body)]
+
+
+RENDER = {"glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model}
 

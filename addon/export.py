@@ -489,7 +489,7 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
             continue
         M = np.array(inst.matrix_world, dtype=np.float64)
         if ob.type == "LIGHT":
-            lights.add(ob.data, M, _name(inst, ob))
+            lights.add(ob.data, M, _name(inst, ob), ob)
         else:
             meshes.add(ob, M, _name(inst, ob))
     messages.extend(meshes.notes())
@@ -520,8 +520,9 @@ class LightCollector:
                           "sides": emission.sides, "source": emission.source,
                           "position_m": lo.position.tolist(), "shape": "mesh"})
 
-    def add(self, light, M, name):
-        """One light instance with world matrix M (4×4, Blender units)."""
+    def add(self, light, M, name, ob=None):
+        """One light instance with world matrix M (4×4, Blender units); `ob` its object,
+        whose ray visibility (Object › Visibility) says where an AREA lamp is seen."""
         reason = lightconv.unsupported_reason(light)
         if reason is not None:
             self.rows.append({"name": name, "type": light.type, "skipped": True, "reason": reason})
@@ -539,6 +540,7 @@ class LightCollector:
                 lo = lightconv.area_light(light, M * np.r_[[self.unit] * 3, [1.0]][:, None], pos, name)
             except ValueError as exc:
                 raise ExportError(f"Light {name!r}: {exc}") from exc
+            lightconv.set_ray_visibility(lo, ob)
             self.lights.append(lo)
             row = {"name": name, "type": "AREA", "luminance_cdm2": float(lo.luminance_cdm2[0]),
                    "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist(),

@@ -105,6 +105,17 @@ def photometry(light) -> Photometry | None:
     return Photometry(light.type, cd, cd * lm_per_cd, source, cone, blend)
 
 
+def set_ray_visibility(area_light, ob) -> None:
+    """Copy a Blender AREA lamp object's ray visibility to its core AreaLight: seen by
+    camera rays (Object › Visibility › Camera; Blender makes light objects with it off),
+    after reflections (Glossy) and after refraction (Transmission), as Cycles shows it."""
+    if ob is None:
+        return
+    area_light.visible_camera = bool(getattr(ob, "visible_camera", False))
+    area_light.visible_glossy = bool(getattr(ob, "visible_glossy", True))
+    area_light.visible_transmission = bool(getattr(ob, "visible_transmission", True))
+
+
 def emission_luminance_cdm2(strength: float, color=(1.0, 1.0, 1.0)) -> float:
     """Luminance (cd/m²) of a Blender emission of `strength` (radiance S W/(m²·sr) in
     Cycles) and linear `color`: the area light of the same radiance, P = π A S watts over

@@ -478,13 +478,11 @@ DGP_PIXELS = 64             # the fisheye Export Report renders at each glare ob
 
 
 def glare_luminaires(context, scene):
-    """[(core light or luminaire, LuminousArea or None)] for UGR: an area light's cells as one
-    luminaire of its size, a photometric file's luminous area, None for point and spot lights
-    (which have no luminous area: UGR says so when one is in view)."""
-    import numpy as np
+    """[(core light, LuminousArea or None)] for UGR: a photometric file's luminous area, None
+    for area lights and emissive meshes (their own triangles are their luminous area) and
+    for point and spot lights (which have none: UGR says so when one is in view)."""
     from . import lights as lightconv
     from ..core.design.project import photometry_luminous_area
-    from ..core.design.ugr import CompositeLuminaire, LuminousArea
     by_name = {}
     for lt in scene.lights:
         if (lt.at_position or lt.is_area) and not getattr(lt, "is_image", False):
@@ -494,13 +492,6 @@ def glare_luminaires(context, scene):
         if ob.type != "LIGHT" or ob.name not in by_name:
             continue
         cells = by_name.pop(ob.name)
-        M = np.array(ob.matrix_world)
-        if ob.data.type == "AREA":
-            sx, sy, shape = lightconv.area_light_size(ob.data, M)
-            f = np.pi / 4 if shape == "ellipse" else 1.0     # an ellipse as the rectangle of its area
-            out.append((CompositeLuminaire(cells, ob.name, -M[:3, 2], M[:3, 0]),
-                        LuminousArea(sx * np.sqrt(f), sy * np.sqrt(f))))
-            continue
         area = None
         path = lightconv.photometric_path(ob.data) if ob.data.luxmap.mode == "FILE" else ""
         if path:

@@ -7,6 +7,11 @@ Per camera sample, the ray goes to the first surface. There, for the diffuse par
   gather   E = analytic direct + map caustic + π·L(gather ray): ONE cosine-distributed
            QMC gather ray reads, where it lands, the analytic direct + map secondary light
            (`Gatherer.outgoing_luminance`, which also follows specular chains from there).
+Where a camera path meets a luminous surface it also sees the surface's own luminance
+(emission.py): an emissive triangle's `Scene.emission_cdm2` on the side the ray arrives
+from, and area lights without geometry (rectangles, discs) by their ray-visibility flags
+(camera rays, after reflections, after refraction; Cycles' convention for an AREA lamp).
+Gather rays and the map never add emission: the direct term counts the lights' light.
 Mirrors and clear glass spawn the uniquely determined reflected and refracted rays: a
 specular tree, followed deterministically (both glass branches, weighted by Fresnel) up to
 `max_specular_depth`; branches whose weight falls under `min_branch_weight` continue by
@@ -55,6 +60,7 @@ from .guiding import GatherGuide
 from ..sampling.frames import to_world
 from ..sampling.hashing import GOLDEN_GAMMA, hash_uniform
 from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
+from ..scene.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
 
@@ -128,6 +134,9 @@ class RenderResult:
     illuminance_lx  illuminance on the first surface seen, where it has a diffuse part
                     (mean over the pixel's samples), NaN elsewhere
     converged       pixels that reached the target
+    straight_emission_cdm2  the part of luminance_cdm2 that is area lights' own luminance
+                    seen straight (from the camera, or through clear glass only), whose
+                    light at the camera the direct term already counts (glare.py)
     """
 
     luminance_cdm2: np.ndarray
@@ -137,6 +146,7 @@ class RenderResult:
     converged: np.ndarray
     stats: dict = field(default_factory=dict)
     relative_to_target: np.ndarray | None = None   # stderr / (target × luminance); ≤ 1 converged
+    straight_emission_cdm2: np.ndarray | None = None
 
     @property
     def relative_error(self) -> np.ndarray:
@@ -302,10 +312,12 @@ class Renderer:
     tracer / direct: reuse the bake's (`Simulation.tracer`, `.direct`) to skip the rebuild.
     environment: an `environment.EnvironmentMap` seen by rays leaving the scene; by default
     the scene's own environment (sky), else a constant `background_cdm2`.
+    all_lights_visible: area lights without geometry are seen by every camera path, whatever
+    their visibility flags (glare: the eye sees the luminaires).
     """
 
     def __init__(self, result, tracer=None, direct=None, environment=None,
-                 background_cdm2: float = 0.0):
+                 background_cdm2: float = 0.0, all_lights_visible: bool = False):
         self.scene = result.scene
         self.imap = result.illumination_map
         self.tracer = tracer if tracer is not None else Tracer(self.scene)
@@ -317,6 +329,10 @@ class Renderer:
         self.caustic_lx = np.asarray(result.leaf_caustic_lx)         # its specular-only part
         self.environment = environment if environment is not None else self.scene.environment
         self.background_cdm2 = float(background_cdm2)
+        sc = self.scene
+        self.emission_cdm2 = getattr(sc, "emission_cdm2", None)
+        self.free_emitters = FreeEmitters(sc.lights, getattr(sc, "emitter_link", [None] * len(sc.lights)),
+                                          all_visible=all_lights_visible)
 
     @classmethod
     def from_simulation(cls, sim, result, **kwargs) -> "Renderer":
@@ -330,9 +346,11 @@ class Renderer:
 
     def evaluate(self, camera, pixel_samples, pixel_indices, coords=None, variant: str = "map",
                  max_specular_depth: int = 8, min_branch_weight: float = 0.01, rng=None,
-                 guide=None, learned=None):
+                 guide=None, learned=None, straight_emission=None):
         """Luminance (cd/m²) along camera rays through the given pixel samples, (N,), and
         the illuminance (lx) at the first surface where it is diffuse (NaN elsewhere).
+        `straight_emission` (N,) float, if given, receives the part of the luminance that
+        is emission seen straight (camera ray or clear-glass transmissions only).
 
         coords (N, 3K) in [0,1), gather only: per gather ray, its direction (2) and glass
         choice (1); the K gather rays of a sample are averaged.
@@ -356,18 +374,28 @@ class Renderer:
         E_first = np.full(N, np.nan)
         sid = np.arange(N)
         w = np.ones(N)
+        kind = np.full(N, CAMERA)          # the ray kind area lights' visibility asks
+        straight = np.ones(N, bool)        # no reflection on the way yet
+        emission = self.emission_cdm2
+        free = self.free_emitters
         for depth in range(max_specular_depth + 1):
             if len(sid) == 0:
                 break
             h = tr.intersect(o, d)
+            if len(free):
+                Le = free.luminance(o, d, h.t, kind)
+                self._add_emission(L, straight_emission, sid, w * Le, straight)
             miss = ~h.hit
             if miss.any():
                 L += np.bincount(sid[miss], w[miss] * self._background(d[miss]), minlength=N)
             keep = h.hit
-            sid, w, d = sid[keep], w[keep], d[keep]
+            sid, w, d, kind, straight = sid[keep], w[keep], d[keep], kind[keep], straight[keep]
             if len(sid) == 0:
                 break
             prim, u, v, front = h.prim[keep], h.u[keep], h.v[keep], h.front[keep]
+            if emission is not None:        # the surface's own luminance, on the side seen
+                self._add_emission(L, straight_emission, sid, w * emission[prim, np.where(front, 0, 1)],
+                                   straight)
             pos = sc.p0[prim] + u[:, None] * sc.e1[prim] + v[:, None] * sc.e2[prim]
             nrm = sc.normal[prim]
             n_side = np.where(front[:, None], nrm, -nrm)
@@ -414,6 +442,8 @@ class Renderer:
             child_src = np.concatenate([k[rk], k[tk]])
             child_w = np.concatenate([w_r[rk], w_t[tk]])
             child_d = np.concatenate([d_r[rk], d_t])
+            child_kind = np.concatenate([np.full(len(rk), GLOSSY), np.full(len(tk), TRANSMISSION)])
+            child_straight = np.concatenate([np.zeros(len(rk), bool), straight[k[tk]]])
             low = child_w < min_branch_weight
             if low.any():                       # Russian roulette, unbiased
                 p = child_w[low] / min_branch_weight
@@ -422,11 +452,22 @@ class Renderer:
                 cw[low] = np.where(survive, min_branch_weight, 0.0)
                 alive = cw > 0
                 child_src, child_w, child_d = child_src[alive], cw[alive], child_d[alive]
+                child_kind, child_straight = child_kind[alive], child_straight[alive]
             sid = sid[child_src]
             w = child_w
+            kind, straight = child_kind, child_straight
             o = tr.offset_origins(pos[child_src], child_d, prim[child_src])
             d = child_d
         return Evaluation(L, E_first)
+
+    @staticmethod
+    def _add_emission(L, straight_out, sid, Lw, straight):
+        """Add emitted luminance Lw (weighted, per live ray) to the samples sid of L, and its
+        straight part to `straight_out` when given."""
+        N = len(L)
+        L += np.bincount(sid, Lw, minlength=N)
+        if straight_out is not None:
+            straight_out += np.bincount(sid, np.where(straight, Lw, 0.0), minlength=N)
 
     def _glossy(self, points, normals, to_viewer, alpha, coords):
         """Luminance (cd/m²) of a unit-weight GGX lobe toward the viewer: the analytic
@@ -533,6 +574,7 @@ class Renderer:
         cap = st.max_spp // G
         E_sum = np.zeros(P)
         E_cnt = np.zeros(P)
+        Em_sum = np.zeros(P)                 # straight emission, summed over all groups
         tile = max(st.guide_tile_px, math.ceil(math.sqrt(P / 1024)))
         guide = (GatherGuide(W, H, tile, st.guide_bins, st.guide_uniform_fraction)
                  if st.variant == "gather" and st.guide_bins > 0 and st.target_error is not None
@@ -555,10 +597,11 @@ class Renderer:
             # Batches are independent (each draws its numbers from its group, start index and
             # first pixel), so they run two at once: Embree and most NumPy loops release the
             # GIL. Sums are added in job order: the image does not depend on scheduling.
-            for g, pix, Lsum, Esum, Ecnt, learned in self._map(job, jobs, finished):
+            for g, pix, Lsum, Esum, Ecnt, learned, Emsum in self._map(job, jobs, finished):
                 S[g, pix] += Lsum
                 E_sum[pix] += Esum
                 E_cnt[pix] += Ecnt
+                Em_sum[pix] += Emsum
                 for cells, sums in learned:
                     guide.learn(cells, sums)
             if guide is not None:
@@ -567,6 +610,7 @@ class Renderer:
             rounds += 1
             res = self._result(camera, st, S, have, E_sum, E_cnt, floor, rounds,
                                time.perf_counter() - t0, self.tracer.rays_traced - rays0)
+            res.straight_emission_cdm2 = (Em_sum / np.maximum(have * G, 1)).reshape(H, W)
             if floor is None:
                 floor = res.stats["luminance_floor_cdm2"]
             last = st.target_error is None or G < 2
@@ -640,14 +684,15 @@ class Renderer:
         rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), 0x2B]))
         idx = np.repeat(pix, add)
         learned = []
+        straight = np.zeros(len(idx))
         with self.tracer.single_threaded():
             Ls, Es = self.evaluate(camera, U[:, :2], idx, U[:, 2:] if D > 2 else None,
                                    st.variant, st.max_specular_depth, st.min_branch_weight,
-                                   rng_rr, guide, learned)
+                                   rng_rr, guide, learned, straight)
         Es = Es.reshape(m, add)
         ok = np.isfinite(Es)
         return (g, pix, Ls.reshape(m, add).sum(1), np.where(ok, Es, 0.0).sum(1), ok.sum(1),
-                learned)
+                learned, straight.reshape(m, add).sum(1))
 
     def _result(self, camera, st, S, n, E_sum, E_cnt, floor, rounds, seconds, rays):
         W, H = camera.width, camera.height

@@ -6,7 +6,10 @@ Wienold & Christoffersen (2006), Energy and Buildings 38(7):
     DGPs = 6.22e-5 · E_v + 0.184                    (the simplified form from E_v alone)
 
 E_v (lx) is the vertical illuminance at the eye, Σ_pixels L ω cos θ over the image (θ from
-the view axis; a 180° fisheye sees the whole hemisphere in front of the eye). Glare
+the view axis; a 180° fisheye sees the whole hemisphere in front of the eye). At design
+observers (`observer_glare`) the lights' direct light at the eye is the exact direct term
+instead: area lights show in the image (glare sources) but their pixels' own luminance is
+left out of E_v, so it counts once. Glare
 sources are the pixels brighter than a threshold: a fixed luminance (cd/m²), or `factor`
 times the image's mean luminance over the hemisphere (evalglare's default is 5 × the
 mean). The sum runs over source pixels, each with its own position index — finer than
@@ -70,7 +73,8 @@ def pixel_angles(camera):
 
 
 def image_glare(luminance_cdm2, camera, threshold_cdm2: float | None = None,
-                factor: float = 5.0, point_sources=None, extra_vertical_lx: float = 0.0) -> GlareResult:
+                factor: float = 5.0, point_sources=None, extra_vertical_lx: float = 0.0,
+                counted_cdm2=None) -> GlareResult:
     """E_v, DGP and DGPs of a luminance image (H, W) taken by `camera` (a 180° fisheye, or
     any camera with `pixel_solid_angle`) at the eye, looking along the line of sight.
 
@@ -79,6 +83,10 @@ def image_glare(luminance_cdm2, camera, threshold_cdm2: float | None = None,
                        luminance and, above the threshold, the source term
     extra_vertical_lx  illuminance at the eye from what the image does not show (the
                        analytic lights' direct light), added to E_v
+    counted_cdm2       optional (H, W) part of the image whose light at the eye is already
+                       in `extra_vertical_lx` (the area lights' own luminance seen straight:
+                       render.RenderResult.straight_emission_cdm2): left out of E_v, kept
+                       in the mean luminance and the glare sources
     """
     L = np.asarray(luminance_cdm2, dtype=np.float64)
     if L.shape != (camera.height, camera.width):
@@ -87,7 +95,8 @@ def image_glare(luminance_cdm2, camera, threshold_cdm2: float | None = None,
     cos, sigma, tau = pixel_angles(camera)
     front = (cos > 0) & (omega > 0)
     w = np.where(front, omega, 0.0)
-    Ev = float(np.sum(L * w * np.maximum(cos, 0.0))) + float(extra_vertical_lx)
+    seen = L if counted_cdm2 is None else L - np.asarray(counted_cdm2, dtype=np.float64)
+    Ev = float(np.sum(seen * w * np.maximum(cos, 0.0))) + float(extra_vertical_lx)
     pL, pw, ps, pt = (np.zeros(0),) * 4 if point_sources is None else (
         np.asarray(a, dtype=np.float64).reshape(-1) for a in point_sources)
     if threshold_cdm2 is None:
@@ -155,8 +164,15 @@ def observer_glare(result, eye, view, luminaires=(), direct_vertical_lx: float =
     fisheye render from `eye` along `view` (backward pass, `render_settings` default: 5 %
     per pixel, ≤ 64 samples), plus what the image cannot show — the analytic lights'
     direct light at the eye (`direct_vertical_lx`: a sensor's direct part there) and the
-    luminaires' own luminance (`luminaire_sources`). Returns (GlareResult, image (H, W),
-    the camera, names of luminaires in view without a luminous area)."""
+    point luminaires' own luminance (`luminaire_sources`). Returns (GlareResult, image
+    (H, W), the camera, names of luminaires in view without a luminous area).
+
+    Area lights (emissive meshes, rectangles, discs) are in the image, every one of them
+    whatever its render visibility (the eye sees the luminaires): their pixels are glare
+    sources, while their light at the eye counts once, through `direct_vertical_lx`
+    (exact, shadowed), not again through their pixels (pixel-limited) — E_v leaves out
+    the image's `straight_emission_cdm2`. Emitters seen in mirrors stay in E_v's image part
+    (the direct term has no mirror images of area lights)."""
     from ..backward.camera import Camera, look_at
     from ..backward.render import Renderer, RenderSettings
     eye = np.asarray(eye, float)
@@ -164,9 +180,11 @@ def observer_glare(result, eye, view, luminaires=(), direct_vertical_lx: float =
     cam = Camera(int(pixels), int(pixels), type="PANO", panorama_type="FISHEYE_EQUISOLID",
                  fisheye_fov_deg=180.0, matrix_world=look_at(eye, eye + view, up))
     rs = render_settings or RenderSettings(target_error=0.05, initial_spp=16, max_spp=64)
-    img = Renderer(result, tracer=tracer, direct=direct).render(cam, rs)
-    L = np.where(cam.inside_circle(), img.luminance_cdm2, 0.0)
+    img = Renderer(result, tracer=tracer, direct=direct, all_lights_visible=True).render(cam, rs)
+    inside = cam.inside_circle()
+    L = np.where(inside, img.luminance_cdm2, 0.0)
     occ = tracer.occluded if tracer is not None else None
     srcs, missing = luminaire_sources(eye, view, luminaires, occ, up)
-    g = image_glare(L, cam, point_sources=srcs, extra_vertical_lx=direct_vertical_lx)
+    g = image_glare(L, cam, point_sources=srcs, extra_vertical_lx=direct_vertical_lx,
+                    counted_cdm2=np.where(inside, img.straight_emission_cdm2, 0.0))
     return g, L, cam, missing

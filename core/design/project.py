@@ -479,7 +479,8 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
                      "indirect_vertical_stderr_lx": float(SE[sl][0]),
                      "ugr_limit": act.ugr_l if act is not None else None}
             try:
-                lum = [(lt, design.luminaires.get(lt.name)) for lt in scene.lights if lt.at_position]
+                lum = [(lt, design.luminaires.get(lt.name)) for lt in scene.lights
+                       if lt.at_position or lt.is_area]
                 u, src = observer_ugr(obj.position, obj.view, lum, e_ind, occluded=tracer.occluded)
                 entry.update(ugr=u if math.isfinite(u) else None, sources=len(src),
                              note=None if src else "no luminaire in view: no discomfort glare")

@@ -16,7 +16,11 @@ p_i   Guth's position index of the luminaire's direction, by the Luckiesh–Guth
       τ (deg) the angle between the vertical plane through the line of sight and the plane
       through the line of sight and the source.
 
-Hence L² ω = I² / (A_p r²). Only luminaires in front of the observer (σ < 90°), at or above
+Hence L² ω = I² / (A_p r²). Area lights (emissive meshes, rectangles, discs: `AreaLight`)
+are their own luminous area: ω is the exact solid angle of their triangles whose emitting
+side faces the eye, L their luminance (Lambertian: the same in every direction), the
+ω-weighted mean over those triangles, and p Guth's index toward the light's centroid; no
+`LuminousArea` is needed for them (`area_light_source`). Only luminaires in front of the observer (σ < 90°), at or above
 the eye's horizontal line of sight, seen unobstructed and inside the field Guth's index was
 measured in count: where CIE 117's table of it (Table 4.1) has values, T/R ≤ 3 and H/R ≤
 1.7 (T/R < 0.4), 1.8 (T/R < 0.9) or 1.9 (`guth_table_covers`; R along the line of sight, T
@@ -32,6 +36,8 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from ..tracing.direct import solid_angle
 
 
 class GlareError(ValueError):
@@ -65,26 +71,6 @@ class LuminousArea:
         return a
 
 
-class CompositeLuminaire:
-    """The cells of one luminaire (an area light's grid of cosine sources) rated as one, as
-    CIE 117 rates a luminaire: position their centroid, intensity their sum (far field),
-    nadir `axis`, C0 `reference` (the luminous area's length direction)."""
-
-    at_position = True
-
-    def __init__(self, cells, name: str, axis, reference):
-        self.cells = list(cells)
-        if not self.cells:
-            raise GlareError(f"luminaire {name!r} has no light sources")
-        self.name = name
-        self.position = np.mean([c.position for c in self.cells], axis=0)
-        self.axis = np.asarray(axis, float) / np.linalg.norm(axis)
-        self.reference = np.asarray(reference, float)
-
-    def intensity(self, directions) -> np.ndarray:
-        return sum(c.intensity(directions) for c in self.cells)
-
-
 def guth_position_index(sigma_deg, tau_deg) -> np.ndarray:
     """Guth's position index p ≥ 1 (Luckiesh–Guth closed form, module docstring)."""
     s = np.asarray(sigma_deg, dtype=np.float64)
@@ -102,6 +88,20 @@ def guth_table_covers(h_r, t_r) -> np.ndarray:
     t = np.abs(np.asarray(t_r, dtype=np.float64))
     hmax = np.where(t < 0.4, 1.7, np.where(t < 0.9, 1.8, 1.9))
     return (t <= 3.0 + 1e-9) & (h >= -1e-9) & (h <= hmax + 1e-9)
+
+
+def area_light_source(light, eye) -> tuple[float, float]:
+    """(L cd/m², ω sr) of an area light seen from `eye` (3,): ω the exact solid angle of its
+    triangles whose emitting side faces the eye, L their ω-weighted mean luminance;
+    (0, 0) when none faces it."""
+    eye = np.asarray(eye, float)
+    tri = light.triangles
+    facing = np.einsum("ij,ij->i", eye[None] - tri[:, 0], light.normals) > 0
+    if not facing.any():
+        return 0.0, 0.0
+    om = solid_angle(tri[facing] - eye[None, None, :])
+    omega = float(om.sum())
+    return (float(np.sum(om * light.luminance_cdm2[facing]) / omega) if omega > 0 else 0.0), omega
 
 
 def view_angles(eye, view, sources, up=(0.0, 0.0, 1.0)):
@@ -155,7 +155,8 @@ def observer_ugr(eye, view, luminaires, indirect_vertical_lx: float, occluded=No
     """UGR at one observer.
 
     luminaires  list of (light, LuminousArea or None): positional lights with `position`,
-                `intensity(directions)` and (for tabulated ones) `axis`, `reference`
+                `intensity(directions)` and (for tabulated ones) `axis`, `reference`;
+                area lights (`is_area`) with their own luminous area (None)
     indirect_vertical_lx  the indirect illuminance on a vertical plane at the eye facing
                 the view (lx); L_b = E_ind / π
     occluded    optional function (origins (N,3), directions (N,3), distances (N,)) → (N,)
@@ -181,6 +182,12 @@ def observer_ugr(eye, view, luminaires, indirect_vertical_lx: float, occluded=No
     sources = []
     for i in np.flatnonzero(visible):
         light, area = luminaires[i]
+        if getattr(light, "is_area", False):
+            L, om = area_light_source(light, eye)
+            if L > 0 and om > 0:
+                sources.append(GlareSource(light.name, L, om, float(guth_position_index(sigma[i], tau[i])),
+                                           float(sigma[i]), float(tau[i])))
+            continue
         I = float(light.intensity(to_eye[i:i + 1])[0])        # cd toward the eye
         if I <= 0:
             continue

@@ -516,6 +516,12 @@ class AreaLight(Light):
     Flux Φ = π Σ L_i A_i. Its direct light is E(x) = ∫ L cos θ_x cos θ_y / r² V dA: exact
     without shadows (`unshadowed_illuminance`), sampled by area × luminance (`sample`).
     `shape` and `params` only remember how it was built, for its scene-file dictionary.
+
+    Seen by rays (emission.py): triangles that are also scene geometry (an emissive mesh)
+    are seen wherever that geometry is; the others by Blender's ray-visibility flags of an
+    AREA lamp, as Cycles renders it: `visible_camera` (camera rays, off as Blender makes
+    light objects), `visible_glossy` (after mirror or glass reflections) and
+    `visible_transmission` (after refraction), both on.
     """
 
     triangles: np.ndarray
@@ -523,6 +529,9 @@ class AreaLight(Light):
     name: str = ""
     shape: str = "mesh"
     params: dict = field(default_factory=dict)
+    visible_camera: bool = False
+    visible_glossy: bool = True
+    visible_transmission: bool = True
 
     kind = "area"
     is_area = True
@@ -671,6 +680,9 @@ class AreaLight(Light):
 
     def to_dict(self) -> dict:
         d = {"type": "area", "name": self.name, "shape": self.shape}
+        for key, default in VISIBILITY_DEFAULTS.items():
+            if getattr(self, key) != default:
+                d[key] = bool(getattr(self, key))
         if self.shape in ("rectangle", "disc"):
             d.update(self.params)
             d["luminance_cdm2"] = float(self.luminance_cdm2[0])
@@ -684,7 +696,19 @@ class AreaLight(Light):
     def from_dict(cls, d: dict, name: str = ""):
         """An area light from its scene-file dictionary (`to_dict`): "shape" rectangle or
         disc with center, normal, tangent, size_x_m, size_y_m and luminance_cdm2 or flux_lm;
-        or "mesh" with "triangles" ([[x, y, z] × 3] each) and luminance_cdm2."""
+        or "mesh" with "triangles" ([[x, y, z] × 3] each) and luminance_cdm2; optional
+        ray visibility "visible_camera", "visible_glossy", "visible_transmission" (true or
+        false, Blender's AREA lamp defaults false, true, true)."""
+        light = cls._from_dict(d, name)
+        for key in VISIBILITY_DEFAULTS:
+            if key in d:
+                if not isinstance(d[key], bool):
+                    raise ValueError(f"area light {name!r}: {key} must be true or false, got {d[key]!r}")
+                setattr(light, key, d[key])
+        return light
+
+    @classmethod
+    def _from_dict(cls, d: dict, name: str):
         shape = d.get("shape", "rectangle")
         if shape in ("rectangle", "disc"):
             missing = [k for k in ("center", "normal", "size_x_m") if k not in d]
@@ -699,6 +723,10 @@ class AreaLight(Light):
                 raise ValueError(f"area light {name!r}: a mesh needs \"triangles\" and \"luminance_cdm2\"")
             return cls(d["triangles"], d["luminance_cdm2"], name=name)
         raise ValueError(f"area light {name!r}: shape must be rectangle, disc or mesh, got {shape!r}")
+
+
+#: an AreaLight's ray-visibility flags and their defaults (a Blender AREA lamp's)
+VISIBILITY_DEFAULTS = {"visible_camera": False, "visible_glossy": True, "visible_transmission": True}
 
 
 def _any_tangent(normal):

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import orthonormal_basis
+from .emission import link_emitters
 from .lights import Light
 from ..resources import memory
 
@@ -186,7 +187,9 @@ class Scene:
     triangles        (T, 3) int vertex indices
     material_index   (T,) int into `materials` (or one int for all)
     materials        list of Material
-    lights           list of Light (lights.py)
+    lights           list of Light (lights.py); emissive-mesh area lights whose triangles
+                     are scene triangles give `emission_cdm2` (T, 2), their luminance per
+                     side (emission.py)
     sensor_positions (S, 3) m; sensor_normals (S, 3), normalised here
     triangle_tags    optional dict of per-input-triangle arrays carried along untouched
 
@@ -211,6 +214,13 @@ class Scene:
         self._set_material_tables()
         self.lights = list(lights)
         self._check_lights()
+        link = link_emitters(self.triangle_vertices if any(lt.is_area for lt in self.lights)
+                             else np.zeros((0, 3, 3)), self.normal, self.lights)
+        #: (T, 2) luminance (cd/m²) each triangle emits on its front and back side, from the
+        #: emissive area lights that are this geometry (emission.py); None: none emits
+        self.emission_cdm2 = link.emission_cdm2
+        #: per light, (P,) bool of its triangles that are scene triangles (None: not an area light)
+        self.emitter_link = link.linked
         self.sensor_positions, self.sensor_normals = _checked_sensors(sensor_positions, sensor_normals)
 
     def _set_geometry(self, V, F, mi, triangle_tags):

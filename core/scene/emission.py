@@ -19,7 +19,7 @@ mirror or a pane in front of one must also *see* its luminance. Two kinds:
   off, measured by a Cycles render), `visible_glossy` (rays after a mirror or glass
   reflection, on) and `visible_transmission` (after refraction, on). `FreeEmitters`
   intersects rays with their triangles (they are not in the ray tracer: they neither
-  occlude nor reflect), emitting side only.
+  occlude nor reflect), emitting side only, rays near a light's bounding sphere only.
 
 Only camera paths (the camera ray and its mirror/glass tree) see emission: the gathers and
 the map read reflected light, since the direct term already counts the lights' own light.
@@ -67,20 +67,30 @@ def _triangle_keys(tri: np.ndarray) -> np.ndarray:
         return k[:, 0] + k[:, 1] + k[:, 2]
 
 
-def link_emitters(corners: np.ndarray, normals: np.ndarray, lights) -> EmitterLink:
+def link_emitters(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray,
+                  lights) -> EmitterLink:
     """Match the area lights' triangles to scene triangles (module docstring).
 
-    corners (T, 3, 3) m and unit normals (T, 3) of the kept scene triangles; `lights` the
-    scene's lights. A light triangle matches a scene triangle with the same three corners
+    vertices (V, 3) m, the kept scene triangles' vertex indices (T, 3) and unit normals
+    (T, 3); `lights` the scene's lights. A light triangle matches a scene triangle with the same three corners
     (in any order); it emits on that triangle's front when their normals agree, else on
     its back. Luminances of light triangles on the same side add up.
     """
     areas = [(i, lt) for i, lt in enumerate(lights) if getattr(lt, "is_area", False)]
     linked = [None] * len(lights)
-    if not areas or len(corners) == 0:
+    T = len(triangles)
+    if not areas or T == 0:
         for i, lt in areas:
             linked[i] = np.zeros(len(lt.triangles), bool)
         return EmitterLink(None, linked)
+    # only scene triangles with a corner x that some light corner has can match: hash those
+    xs = np.unique(np.concatenate([lt.triangles[:, :, 0].ravel() for _, lt in areas]))
+    maybe = np.flatnonzero(np.isin(vertices[triangles[:, 0], 0], xs))
+    if len(maybe) == 0:
+        for i, lt in areas:
+            linked[i] = np.zeros(len(lt.triangles), bool)
+        return EmitterLink(None, linked)
+    corners = vertices[triangles[maybe]]                # (M, 3, 3) of those only
     skeys = _triangle_keys(corners)
     order = np.argsort(skeys, kind="stable")
     sorted_keys = skeys[order]
@@ -99,70 +109,72 @@ def link_emitters(corners: np.ndarray, normals: np.ndarray, lights) -> EmitterLi
         if not ok.any():
             continue
         if emission is None:
-            emission = np.zeros((len(corners), 2))
+            emission = np.zeros((T, 2))
         k = np.flatnonzero(ok)
-        side = (np.einsum("ij,ij->i", lt.normals[k], normals[cand[k]]) < 0).astype(np.int64)
-        np.add.at(emission, (cand[k], side), lt.luminance_cdm2[k])
+        tri_k = maybe[cand[k]]
+        side = (np.einsum("ij,ij->i", lt.normals[k], normals[tri_k]) < 0).astype(np.int64)
+        np.add.at(emission, (tri_k, side), lt.luminance_cdm2[k])
     return EmitterLink(emission, linked)
 
 
 class FreeEmitters:
     """The scene's area-light triangles that are not geometry, as rays see them (module
-    docstring): corners (M, 3, 3), unit emitting normals (M, 3), luminance (M,) cd/m² and
-    which ray kinds (CAMERA, GLOSSY, TRANSMISSION) see each, (M, 3) bool.
+    docstring), per light: its triangles' corners (P, 3, 3), unit emitting normals (P, 3),
+    luminances (P,) cd/m², its bounding sphere, and which ray kinds (CAMERA, GLOSSY,
+    TRANSMISSION) see it, (3,) bool.
 
     `all_visible`: every such light is seen by every ray kind (glare: the eye sees the
     luminaires whatever a render's visibility settings say)."""
 
     def __init__(self, lights, linked, all_visible: bool = False):
-        tris, nrm, lum, vis = [], [], [], []
+        self.lights = []
         for lt, lk in zip(lights, linked):
             if lk is None or lk.all():
                 continue
-            free = ~lk
-            flags = (True, True, True) if all_visible else (
+            flags = np.array((True, True, True) if all_visible else (
                 bool(getattr(lt, "visible_camera", False)), bool(getattr(lt, "visible_glossy", True)),
-                bool(getattr(lt, "visible_transmission", True)))
-            if not any(flags):
+                bool(getattr(lt, "visible_transmission", True))))
+            if not flags.any():
                 continue
-            tris.append(lt.triangles[free])
-            nrm.append(lt.normals[free])
-            lum.append(lt.luminance_cdm2[free])
-            vis.append(np.tile(flags, (int(free.sum()), 1)))
-        self.triangles = np.concatenate(tris) if tris else np.zeros((0, 3, 3))
-        self.normals = np.concatenate(nrm) if nrm else np.zeros((0, 3))
-        self.luminance_cdm2 = np.concatenate(lum) if lum else np.zeros(0)
-        self.visible = np.concatenate(vis) if vis else np.zeros((0, 3), bool)
-        self.e1 = self.triangles[:, 1] - self.triangles[:, 0]
-        self.e2 = self.triangles[:, 2] - self.triangles[:, 0]
+            free = ~lk
+            tri = lt.triangles[free]
+            centre = tri.reshape(-1, 3).mean(0)
+            radius = float(np.linalg.norm(tri - centre, axis=2).max())
+            self.lights.append((tri, lt.normals[free], lt.luminance_cdm2[free], centre, radius, flags))
 
     def __len__(self) -> int:
-        return len(self.triangles)
+        return len(self.lights)
 
-    def luminance(self, origins, directions, t_max, kind, chunk: int = 1 << 20) -> np.ndarray:
+    def luminance(self, origins, directions, t_max, kind) -> np.ndarray:
         """Luminance (cd/m²) (N,) of the nearest free emitter triangle that rays (origins
         (N, 3), unit directions (N, 3)) meet on its emitting side before t_max (N,) m (inf:
         nothing else in the way), among those visible to rays of `kind` (N,) int or one
-        int; 0 where none."""
+        int; 0 where none. Rays are first tested against each light's bounding sphere."""
         o = np.asarray(origins, dtype=np.float64)
         d = np.asarray(directions, dtype=np.float64)
         N = len(o)
         out = np.zeros(N)
-        if N == 0 or len(self) == 0:
+        if N == 0 or not self.lights:
             return out
         kind = np.broadcast_to(np.asarray(kind, dtype=np.int64), (N,))
         best = np.array(t_max, dtype=np.float64, copy=True).reshape(N)
-        step = max(1, chunk // max(len(self), 1))
-        for k in range(len(self)):
-            seen = self.visible[k, kind]
-            facing = d @ self.normals[k] < 0
-            cand = np.flatnonzero(seen & facing)
-            for a in range(0, len(cand), step):
-                j = cand[a:a + step]
-                t = _ray_triangle(o[j], d[j], self.triangles[k, 0], self.e1[k], self.e2[k])
-                closer = t < best[j]
-                best[j[closer]] = t[closer]
-                out[j[closer]] = self.luminance_cdm2[k]
+        for tri, nrm, lum, centre, radius, flags in self.lights:
+            j = np.flatnonzero(flags[kind])
+            if len(j) == 0:
+                continue
+            oc = centre[None, :] - o[j]
+            along = np.einsum("ij,ij->i", oc, d[j])            # the sphere's centre along the ray
+            miss2 = np.einsum("ij,ij->i", oc, oc) - along * along
+            near = (miss2 <= radius * radius) & (along + radius > 0) & (along - radius < best[j])
+            j = j[near]
+            for k in range(len(tri)):
+                if len(j) == 0:
+                    break
+                jk = j[d[j] @ nrm[k] < 0]                       # arriving on its emitting side
+                t = _ray_triangle(o[jk], d[jk], tri[k, 0], tri[k, 1] - tri[k, 0], tri[k, 2] - tri[k, 0])
+                closer = t < best[jk]
+                best[jk[closer]] = t[closer]
+                out[jk[closer]] = lum[k]
         return out
 
 

@@ -214,8 +214,7 @@ class Scene:
         self._set_material_tables()
         self.lights = list(lights)
         self._check_lights()
-        link = link_emitters(self.triangle_vertices if any(lt.is_area for lt in self.lights)
-                             else np.zeros((0, 3, 3)), self.normal, self.lights)
+        link = link_emitters(self.vertices, self.triangles, self.normal, self.lights)
         #: (T, 2) luminance (cd/m²) each triangle emits on its front and back side, from the
         #: emissive area lights that are this geometry (emission.py); None: none emits
         self.emission_cdm2 = link.emission_cdm2

@@ -179,3 +179,19 @@ def test_the_link_and_the_flags_survive_a_scene_file():
     bad["visible_camera"] = "yes"
     with pytest.raises(Exception, match="visible_camera must be true or false"):
         scene_from_dict({**scene_to_dict(sc), "lights": [bad]})
+
+
+def test_a_pane_shows_the_emitter_times_its_transmittance_seen_straight():
+    # a thin pane (clear glass, n = 1.5) between the camera and the panel, at near-normal
+    # incidence: L = 500 (1 − R)/(1 + R), R = ((n − 1)/(n + 1))² (both faces, all their
+    # inter-reflections); the light comes straight, as the direct term's shadow rays see it
+    pane = FLOOR + [0, 0, 1.2]
+    V = np.concatenate([PANEL, pane])                 # no floor: nothing for the map to refine
+    F = np.concatenate([PANEL_F, FLOOR_F + 4])
+    sc = Scene(V, F, np.array([0, 0, 1, 1]), [Material("lens"), Material("pane", transmission=1.0, thin=True)],
+               [AreaLight(V[F[:2]], L_PANEL, name="panel")])
+    narrow = Camera(6, 6, lens_mm=300, matrix_world=look_at([0, 0, 0.5], [0, 0, 2], up=(0, 1, 0)))
+    L, straight, *_ = render_centres(sc, narrow)
+    R = (0.5 / 2.5) ** 2
+    np.testing.assert_allclose(L, L_PANEL * (1 - R) / (1 + R), rtol=1e-4)   # cos θ > 0.998
+    np.testing.assert_array_equal(straight, L)

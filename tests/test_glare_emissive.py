@@ -129,3 +129,35 @@ def test_ugr_of_a_luminous_panel_equals_the_hand_computation(as_mesh):
     np.testing.assert_allclose(u, expected, rtol=1e-12)
     print(f"\nUGR of the {A} x {B} m panel {dz} m above the line of sight: {u:.3f} "
           f"(ω {omega:.4f} sr, p {p:.3f})")
+
+
+def test_a_design_observer_facing_an_emissive_panel_gets_ugr_and_dgp_counted_once():
+    # the panel over a grey floor (indirect light at the eye); the design's UGR uses the
+    # panel's own triangles (it had none before: "no luminaire in view"), and the DGP
+    # entry's E_v (render + direct) equals the eye sensor's reading (the panel once)
+    from luxmap.core.design.project import design_from_dict, evaluate
+    dz = 0.5
+    sc0 = panel_scene(dz)
+    floor = np.array([[-3, -1, 0], [3, -1, 0], [3, 4, 0], [-3, 4, 0.0]])
+    V = np.concatenate([sc0.vertices, floor])
+    F = np.concatenate([sc0.triangles, np.array([[4, 5, 6], [4, 6, 7]])])
+    sc = Scene(V, F, np.array([0, 0, 1, 1]), [Material("lens"), Material("grey", 0.5)], sc0.lights)
+    design = {"project": "panel", "dgp": {"pixels": 48},
+              "rooms": [{"name": "Room", "floor": [[-3, -1], [3, -1], [3, 4], [-3, 4]],
+                         "observers": [{"name": "Eye", "position": EYE.tolist(), "view": VIEW.tolist()}]}]}
+    dr = evaluate(sc, design_from_dict(design), Settings(photons=1 << 14, scrambles=4, gather_rays=256,
+                                                         detail="sensors"))
+    (g,) = dr.glare
+    hi, lo = 2 * (dz + B / 2), 2 * (dz - B / 2)
+    omega = 0.5 * (rectangle_solid_angle_sr(A, hi, D) - rectangle_solid_angle_sr(A, lo, D))
+    s, t, _, _ = view_angles(EYE, VIEW, sc.lights[0].position[None])
+    p = float(guth_position_index(s, t)[0])
+    Lb = g["indirect_vertical_lx"] / math.pi
+    assert g["sources"] == 1 and Lb > 0
+    assert g["ugr"] == pytest.approx(8 * math.log10(0.25 / Lb * L_PANEL ** 2 * omega / p ** 2), abs=1e-9)
+    se = g["indirect_vertical_stderr_lx"]
+    # the render gives only the indirect part (the floor): its fisheye quadrature and noise,
+    # a few % of that part; counting the panel twice would add its direct light (~10³ lx)
+    ind = g["indirect_vertical_lx"]
+    assert g["vertical_eye_lx"] == pytest.approx(g["vertical_lx"], abs=3 * se + 0.05 * ind)
+    assert g["vertical_lx"] - ind > 10 * (3 * se + 0.05 * ind)

@@ -3,13 +3,14 @@ the map and gather phases of the building benchmark's storeys, and the time spen
 `DirectLighting.transmittance` and in the portals' ray queries (`Portals.pdf`,
 `first_crossing`), before and after a change.
 
-    .venv/bin/python bench/bench_glass_portals.py [--before /work/main] [--storeys 1 3] [--mesh-m 0.27]
+    .venv/bin/python bench/bench_glass_portals.py [--before DIR] [--storeys 1 3] [--mesh-m 0.27]
 
 Each point is a fresh process (peak = its resident memory) baking bench/building.py's
 building (rooms 10 per row, 2 downlights and 4 desks per room, 2 windows of clear thin
 glass per room, CIE clear sky and sun, detail "sensors", 2¹⁷ photons, 4 × 256 gather
-rays). `--before ROOT` also runs every point with the checkout at ROOT (its own
-.venv/bin/python), and compares the sensor readings of the two. The timers around the
+rays). `--before DIR` also runs every point with the package DIR/luxmap (e.g. `git
+archive COMMIT` unpacked there; put first on PYTHONPATH), and compares the sensor readings
+of the two. The timers around the
 queries wrap the methods from outside (the same names in both checkouts), so they cost
 the same on both sides.
 """
@@ -84,9 +85,12 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
             "load_start": load0, "load_end": os.getloadavg()[0], "warnings": list(scene.warnings)}
 
 
-def run_point(python: str, storeys: int, mesh_m: float, npz: str) -> dict:
-    cmd = [python, os.path.abspath(__file__), "--child", str(storeys), str(mesh_m), npz]
-    p = subprocess.run(cmd, capture_output=True, text=True, timeout=3600)
+def run_point(path: str | None, storeys: int, mesh_m: float, npz: str) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--child", str(storeys), str(mesh_m), npz]
+    env = dict(os.environ)
+    if path:
+        env["PYTHONPATH"] = os.pathsep.join([path] + [p for p in [env.get("PYTHONPATH")] if p])
+    p = subprocess.run(cmd, capture_output=True, text=True, timeout=3600, env=env, cwd="/")
     if p.returncode != 0:
         return {"storeys": storeys, "mesh_m": mesh_m, "error": p.stderr.strip().splitlines()[-1:]}
     return json.loads(p.stdout.strip().splitlines()[-1])
@@ -120,7 +124,7 @@ def chart(rows, path):
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("--before", help="a checkout to compare with (its .venv/bin/python)")
+    ap.add_argument("--before", help="a folder holding the luxmap package to compare with")
     ap.add_argument("--storeys", type=int, nargs="+", default=[1, 3])
     ap.add_argument("--mesh-m", type=float, default=0.27)
     ap.add_argument("--child", nargs=3, help=argparse.SUPPRESS)
@@ -135,9 +139,9 @@ def main(argv=None) -> int:
     tmp = tempfile.mkdtemp()
     rows = []
     for s in a.storeys:
-        sides = [("after", sys.executable)]
+        sides = [("after", None)]
         if a.before:
-            sides.insert(0, ("before", os.path.join(a.before, ".venv", "bin", "python")))
+            sides.insert(0, ("before", os.path.abspath(a.before)))
         got = {}
         for label, py in sides:
             npz = os.path.join(tmp, f"{label}_{s}.npy")

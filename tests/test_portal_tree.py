@@ -143,3 +143,26 @@ def test_tree_pdf_and_crossings_equal_the_brute_force(seed):
 def test_few_triangles_keep_the_brute_force():
     T = np.array([[[0, 0, 0], [1, 0, 0], [1, 0, 1]], [[0, 0, 0], [1, 0, 1], [0, 0, 1]]], float)
     assert Portals(T).tree is None
+
+
+def test_embree_ray_filter_changes_no_answer():
+    """The Embree any-hit filter over the tree's padded boxes (tracing/portals.py) only
+    skips rays the tree finds no crossing for: the same answers to the bit."""
+    from luxmap.core import Material, Scene
+    from luxmap.core.tracing.portals import with_ray_filter
+    from luxmap.core.tracing.tracer import Tracer
+    from tests.scenes import box_mesh
+    rng = np.random.default_rng(5)
+    portals, quads = _facade_portals(rng)
+    O, D = _rays(rng, portals, quads)
+    V, F = box_mesh((20.0, 12.0, 10.0), (-1.0, -1.0, -0.5))
+    tracer = Tracer(Scene(V, F, np.zeros(len(F), int), [Material("wall", 0.5)]), threads=1)
+    filtered = with_ray_filter(Portals(portals.triangles, portals.group), tracer)
+    assert filtered.ray_filter is not None and portals.ray_filter is None
+    kept = filtered.ray_filter(O, D, np.full(len(O), np.inf))
+    assert 0.05 < kept.mean() < 0.95                                 # it does filter
+    assert np.array_equal(filtered.pdf(O, D), portals.pdf(O, D))
+    t_max = rng.uniform(0, 15, len(O))
+    for inward in (True, False):
+        for tm in (None, t_max):
+            assert np.array_equal(filtered.first_crossing(O, D, tm, inward), portals.first_crossing(O, D, tm, inward))

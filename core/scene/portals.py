@@ -79,6 +79,11 @@ class Portals:
         self._p0g2 = np.einsum("ij,ij->i", self.p0, self._g2)
         self._cdf = np.cumsum(self.area) / self.total_area
         self._cdf[-1] = 1.0
+        #: optional conservative test of which rays may cross a portal, called as
+        #: ray_filter(origins, directions, t_max) → (N,) bool (tracing/portals.py sets an
+        #: Embree any-hit query over the tree's padded boxes: most gather rays cross no
+        #: portal, and one Embree query is cheaper than walking the tree in NumPy)
+        self.ray_filter = None
 
     @property
     def n_triangles(self) -> int:
@@ -166,7 +171,12 @@ class Portals:
         the ray's segment up to t_max (N,) (None: half-line) crosses."""
         o = np.asarray(origins, np.float64)
         d = np.asarray(directions, np.float64)
-        r, k = self.tree.candidates(o, d, t_max)
+        if self.ray_filter is not None:
+            may = np.flatnonzero(self.ray_filter(o, d, np.full(len(o), np.inf) if t_max is None else t_max))
+            r, k = self.tree.candidates(o[may], d[may], None if t_max is None else t_max[may])
+            r = may[r]
+        else:
+            r, k = self.tree.candidates(o, d, t_max)
         oo, dd = o[r], d[r]
 
         def dot(a, b):

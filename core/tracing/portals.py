@@ -25,6 +25,7 @@ import numpy as np
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from ..scene.model import SceneError
 from ..scene.portals import Portals, portals_from_meshes
+from .tracer import BOX_PAD_REL
 
 #: more openings or panes than this (or more triangles) are not used as portals: portal
 #: rays go to points uniform on ALL portals' area, so in a building most of a room's portal
@@ -176,7 +177,29 @@ def prepare_portals(scene, tracer, mode: str = "auto") -> Portals | None:
     if not parts:
         return None
     if len(parts) == 1:
-        return parts[0]
-    return Portals(np.concatenate([p.triangles for p in parts]),
-                   np.concatenate([parts[0].group, parts[1].group + parts[0].n_groups]),
-                   parts[0].names + parts[1].names)
+        portals = parts[0]
+    else:
+        portals = Portals(np.concatenate([p.triangles for p in parts]),
+                          np.concatenate([parts[0].group, parts[1].group + parts[0].n_groups]),
+                          parts[0].names + parts[1].names)
+    return with_ray_filter(portals, tracer)
+
+
+def with_ray_filter(portals: Portals, tracer) -> Portals:
+    """`portals` with its `ray_filter` set (where it has a box tree): an Embree any-hit query
+    over the tree's padded triangle boxes (`Tracer.boxes`), so the tree is walked only by
+    the rays that may cross a portal (the same answers: the filter is conservative)."""
+    tree = portals.tree
+    if tree is not None:
+        boxes = tracer.boxes(tree.item_lo, tree.item_hi)
+        # a segment inside a box meets none of its faces: lengthened by the largest box
+        # diagonal, one that starts in a box reaches a face
+        diag = float(np.linalg.norm(tree.item_hi - tree.item_lo, axis=1).max())
+        big = float(np.abs(np.r_[tree.item_lo, tree.item_hi]).max())
+        reach = 1.01 * diag + 4 * BOX_PAD_REL * (diag + big) + 1e-3     # Tracer.boxes' padding
+
+        def may_cross(origins, directions, t_max):
+            t = np.minimum(np.asarray(t_max, np.float64) + reach, 1e30)
+            return boxes.occluded(origins, directions, t)
+        portals.ray_filter = may_cross
+    return portals

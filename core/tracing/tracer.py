@@ -38,6 +38,8 @@ GAMMA7_F32 = 7 * 2.0 ** -24 / (1 - 7 * 2.0 ** -24)
 OFFSET_SAFETY = 4.0
 #: smallest offset, m, for points on planes float32 represents exactly (z = 0)
 OFFSET_FLOOR_M = 1e-9
+#: relative growth of the boxes of `Tracer.boxes` (float32 rounding: 6e-8)
+BOX_PAD_REL = 1e-5
 
 
 def _n_threads() -> int:
@@ -117,6 +119,31 @@ class Tracer:
             _mesh.TriangleMesh(other._embree, self.scene.triangle_vertices[keep].astype(np.float32))
         other._ids = keep
         self._parts[0] += len(keep)
+        other._owns_pool = False
+        return other
+
+    def boxes(self, lo, hi) -> "Tracer":
+        """An Embree scene of axis-aligned boxes lo..hi (K, 3) (12 triangles each), each grown
+        by BOX_PAD_REL × (its size + its largest |coordinate|), far above float32's rounding
+        of the boxes and of the rays: `occluded` on it is a conservative test of whether a
+        segment meets any box (its origin inside one included), e.g. which rays may cross
+        a portal (scene/portals.py `ray_filter`). Shares threads and ray count; counted in
+        `part_triangles` (portals' boxes are built after the memory plan: at most 12 × 256
+        auto-found triangles, 0.5 MB, plus the user's)."""
+        lo = np.asarray(lo, np.float64).reshape(-1, 3)
+        hi = np.asarray(hi, np.float64).reshape(-1, 3)
+        pad = BOX_PAD_REL * ((hi - lo).max(1) + np.maximum(np.abs(lo), np.abs(hi)).max(1)) + OFFSET_FLOOR_M
+        lo, hi = lo - pad[:, None], hi + pad[:, None]
+        corner = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], bool)
+        V = np.where(corner[None], hi[:, None], lo[:, None])                    # (K, 8, 3)
+        quads = np.array([[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]])
+        F = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])           # (12, 3)
+        other = object.__new__(Tracer)
+        other.__dict__.update(self.__dict__)
+        other._embree = _rtc.EmbreeScene()
+        _mesh.TriangleMesh(other._embree, V[:, F].reshape(-1, 3, 3).astype(np.float32))
+        other._ids = np.repeat(np.arange(len(lo)), 12)
+        self._parts[0] += 12 * len(lo)
         other._owns_pool = False
         return other
 

@@ -148,7 +148,7 @@ def test_few_triangles_keep_the_brute_force():
 def test_embree_ray_filter_changes_no_answer():
     """The Embree any-hit filter over the tree's padded boxes (tracing/portals.py) only
     skips rays the tree finds no crossing for: the same answers to the bit."""
-    from luxmap.core import Material, Scene
+    from luxmap.core import Material, PointLight, Scene
     from luxmap.core.tracing.portals import with_ray_filter
     from luxmap.core.tracing.tracer import Tracer
     from tests.scenes import box_mesh
@@ -156,7 +156,8 @@ def test_embree_ray_filter_changes_no_answer():
     portals, quads = _facade_portals(rng)
     O, D = _rays(rng, portals, quads)
     V, F = box_mesh((20.0, 12.0, 10.0), (-1.0, -1.0, -0.5))
-    tracer = Tracer(Scene(V, F, np.zeros(len(F), int), [Material("wall", 0.5)]), threads=1)
+    tracer = Tracer(Scene(V, F, np.zeros(len(F), int), [Material("wall", 0.5)],
+                          [PointLight([9.0, 5.0, 4.0], 100.0)]), threads=1)
     filtered = with_ray_filter(Portals(portals.triangles, portals.group), tracer)
     assert filtered.ray_filter is not None and portals.ray_filter is None
     kept = filtered.ray_filter(O, D, np.full(len(O), np.inf))

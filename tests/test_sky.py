@@ -350,3 +350,21 @@ def test_daylight_factor_needs_the_overcast_sky(tmp_path):
     assert r.returncode == 2 and not out.exists()
     assert "a daylight factor needs the CIE overcast sky" in r.stderr
     assert len(r.stderr.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("kind", ["overcast", *range(1, 16), "perez"])
+def test_skies_pickle_as_they_are(kind):
+    """A sky travels to Dask workers inside the bake's payload by pickle: every CIE type and
+    the Perez sky round-trip with the same luminance in every direction, bit for bit (their
+    relative-luminance functions were closures, which pickle refuses: a cluster bake of any
+    daylight scene failed with "Can't pickle local object 'cie_relative.<locals>.relative'")."""
+    import pickle
+    if kind == "perez":
+        sky = perez_sky(SUN, 700.0, 120.0)
+    else:
+        sky = cie_sky(kind, SUN, diffuse_horizontal_lx=15000.0, direct_normal_lx=60000.0)
+    back = pickle.loads(pickle.dumps(sky, protocol=pickle.HIGHEST_PROTOCOL))
+    d = qmc.Sobol(3, seed=4).random(256) * 2 - 1
+    d /= np.linalg.norm(d, axis=1, keepdims=True)
+    np.testing.assert_array_equal(back.radiance(d), sky.radiance(d))
+    assert back.total_flux_lm == sky.total_flux_lm

@@ -50,6 +50,7 @@ mixture component (photons find it, gathers rarely do: noisy at sensors); "none"
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -376,13 +377,17 @@ def moon_spencer_relative(cos_z, chi):
 
 
 def cie_relative(sky_type: int, sun_zenith_rad: float):
-    """l(cos Z, χ) = f(χ) φ(Z) / (f(Z_s) φ(0)) of CIE general sky `sky_type` (1…15)."""
+    """l(cos Z, χ) = f(χ) φ(Z) / (f(Z_s) φ(0)) of CIE general sky `sky_type` (1…15).
+
+    A `functools.partial` of a module-level function, not a closure: a sky travels to
+    cluster workers (and into saved bakes) by pickle."""
     a, b, c, d, e, _ = CIE_GENERAL_SKIES[sky_type]
     norm = float(cie_indicatrix(sun_zenith_rad, c, d, e) * cie_gradation(1.0, a, b))
+    return functools.partial(_cie_relative, a=a, b=b, c=c, d=d, e=e, norm=norm)
 
-    def relative(cos_z, chi):
-        return cie_indicatrix(chi, c, d, e) * cie_gradation(cos_z, a, b) / norm
-    return relative
+
+def _cie_relative(cos_z, chi, *, a, b, c, d, e, norm):
+    return cie_indicatrix(chi, c, d, e) * cie_gradation(cos_z, a, b) / norm
 
 
 def kittler_direct_normal_lx(sun_altitude_deg: float, luminous_turbidity: float,
@@ -628,16 +633,20 @@ def perez_coefficients(eps, delta, sun_zenith_deg):
 
 
 def perez_relative(coefficients, sun_zenith_rad: float):
-    """l(cos Z, χ) / l(zenith) of the Perez model (clipped at 0 where the fit dips below)."""
+    """l(cos Z, χ) / l(zenith) of the Perez model (clipped at 0 where the fit dips below);
+    picklable, as `cie_relative`."""
+    coefficients = tuple(float(v) for v in coefficients)
+    norm = float(_perez_raw(1.0, sun_zenith_rad, coefficients))
+    return functools.partial(_perez_relative, coefficients=coefficients, norm=norm)
+
+
+def _perez_raw(cos_z, chi, coefficients):
     a, b, c, d, e = coefficients
+    return cie_gradation(cos_z, a, b) * (1.0 + c * np.exp(d * np.asarray(chi)) + e * np.cos(chi) ** 2)
 
-    def raw(cos_z, chi):
-        return cie_gradation(cos_z, a, b) * (1.0 + c * np.exp(d * np.asarray(chi)) + e * np.cos(chi) ** 2)
-    norm = float(raw(1.0, sun_zenith_rad))
 
-    def relative(cos_z, chi):
-        return np.maximum(raw(cos_z, chi), 0.0) / norm
-    return relative
+def _perez_relative(cos_z, chi, *, coefficients, norm):
+    return np.maximum(_perez_raw(cos_z, chi, coefficients), 0.0) / norm
 
 
 def perez_sky(sun_direction, direct_normal_wm2=None, diffuse_horizontal_wm2=None,

@@ -37,6 +37,7 @@ BENCHES = [
     ("lights", "bench_lights.py", "Many lights: time and memory against luminaires, area light on the cube"),
     ("building_memory", "bench_building.py", "Buildings: the memory plan and peak memory of the map phase"),
     ("glass_portals", "bench_glass_portals.py", "Buildings: shadow rays through glass and portal queries, before and after"),
+    ("dask", "bench_dask.py", "Buildings on a 2-worker local Dask cluster against one run"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
           "daylight": "daylight_error_vs_time.png", "building": "building_scaling.png",
@@ -372,9 +373,31 @@ def glass_portals(r):
     return out + [table(head, body)]
 
 
+def dask(r):
+    """bench/bench_dask.py: one building, a single run and a local cluster's."""
+    p, st = r["params"], r["settings"]
+    t1, t2 = r["single_timings"], r["cluster_timings"]
+    return [f"A generated building (`bench/building.py`: {p['storeys']} storey(s), "
+            f"{2 * p['rooms']} rooms per storey, {p['lights']} downlights per room, mesh "
+            f"{p['mesh_m']} m, sun and sky): {r['triangles']:,} triangles, {r['lights']} lights, "
+            f"{r['points']:,} points; {st['photons']:,} photons, {st['scrambles']} randomisations, "
+            f"detail \"sensors\", seed {st['seed']}.",
+            table(["run", "wall s", "map s", "photons s", "gather s"],
+                  [["one process", f"{r['single_s']:.0f}", f"{t1['map_s']:.0f}", f"{t1['photons_s']:.0f}",
+                    f"{t1['gather_s']:.0f}"],
+                   [f"local cluster, {r['workers']} workers", f"{r['cluster_s']:.0f}",
+                    f"{t2['map_s']:.0f}", f"{t2['photons_s']:.0f}", f"{t2['gather_s']:.0f}"]]),
+            f"Largest difference of a reading: {r['max_abs_diff_lx']:.3g} lx ({r['max_rel_diff']:.2g} "
+            f"of the largest reading, mean {r['mean_lx']:.1f} lx); of an error bar "
+            f"{r['max_abs_diff_stderr_lx']:.3g} lx. Both runs share the same two cores (and the machine with other work), so the "
+            f"cluster cannot be faster here: its time is the same work plus shipping the map and "
+            f"merging, not a speed-up."]
+
+
 RENDER = {"glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model}
+RENDER["dask"] = dask
 
 
 def earlier_sections() -> dict[str, str]:

@@ -155,6 +155,7 @@ def _context():
 
 
 def _info() -> int:
+    from ..core.output.files import stdout_closed
     from .export import ExportError, export_scene
     try:
         with stdout_to_stderr():                 # stdout carries the JSON only
@@ -162,10 +163,13 @@ def _info() -> int:
     except ExportError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
-    print(json.dumps({"scene": ex.scene.summary(), "lights": ex.lights,
-                      "materials": {k: v.to_dict() for k, v in ex.materials.items()},
-                      "surfaces": [s.name for s in ex.surfaces], "warnings": ex.messages,
-                      "timings": ex.timings}, indent=1))
+    try:
+        print(json.dumps({"scene": ex.scene.summary(), "lights": ex.lights,
+                          "materials": {k: v.to_dict() for k, v in ex.materials.items()},
+                          "surfaces": [s.name for s in ex.surfaces], "warnings": ex.messages,
+                          "timings": ex.timings}, indent=1), flush=True)
+    except BrokenPipeError:
+        return stdout_closed(PROG)
     return 0
 
 
@@ -175,7 +179,7 @@ def _bake(args) -> int:
     from .export import ExportError
     from .writeback import WritebackError, json_default
 
-    from ..core.output.files import OutputPathError, check_output_path, dumps
+    from ..core.output.files import OutputPathError, check_output_path, dumps, stdout_closed
     from ..core.resources.progress import line_printer
 
     ctx = _context()
@@ -217,9 +221,9 @@ def _bake(args) -> int:
         print(f"{PROG}: error: bake failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
     text, _ = dumps(report, indent=1, default=json_default)     # strict JSON: NaN -> null
-    if args.out == "-":
-        sys.stdout.write(text + "\n")
-    elif args.out:
+    # files and the .blend first, stdout last: a reader that stops reading (`| head`) must
+    # not cost the saved results
+    if args.out and args.out != "-":
         tmp = f"{args.out}.tmp{os.getpid()}"
         with open(tmp, "w") as f:
             f.write(text + "\n")
@@ -232,8 +236,15 @@ def _bake(args) -> int:
         bpy.ops.wm.save_mainfile(filepath=bpy.data.filepath)
     elif args.save_as:
         bpy.ops.wm.save_as_mainfile(filepath=os.path.abspath(args.save_as), copy=False)
-    if not args.quiet and args.out != "-":
-        _print_summary(report, sys.stdout)
+    try:
+        if args.out == "-":
+            sys.stdout.write(text + "\n")
+            sys.stdout.flush()
+        elif not args.quiet:
+            _print_summary(report, sys.stdout)
+            sys.stdout.flush()
+    except BrokenPipeError:
+        return stdout_closed(PROG)
     return 0
 
 

@@ -23,7 +23,7 @@ import warnings
 import numpy as np
 
 from .version import __version__
-from .output.files import check_output_path as check_output, write_json
+from .output.files import check_output_path as check_output, stdout_closed, write_json
 from .scene.model import SceneError, SceneWarning
 from .scene.io import load_scene
 from .resources.memory import gib, parse_bytes
@@ -232,6 +232,15 @@ def run_design(args, scene, settings) -> int:
     for name, area in luminous_areas_from_scene_file(args.scene, scene).items():
         design.luminaires.setdefault(name, area)
     dr = evaluate(scene, design, settings, progress=_progress_printer(args.quiet))
+    if args.design_out:                 # files first: a closed stdout loses none of them
+        write_json(args.design_out, dr.to_dict())          # strict JSON: non-finite → null
+    pages = None
+    if args.report:
+        from .design.report import write_report
+        try:
+            pages = write_report(args.report, dr, args.scene)
+        except RuntimeError as exc:
+            raise ValueError(str(exc)) from None
     for a in dr.areas:
         s = a.stats
         print(f"{a.area.name} ({a.area.kind}): Em {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx, "
@@ -241,14 +250,7 @@ def run_design(args, scene, settings) -> int:
         print(f"UGR at {g['observer']}: {g.get('ugr')}")
     for e in dr.errors:
         print(f"problem: {e}")
-    if args.design_out:
-        write_json(args.design_out, dr.to_dict())          # strict JSON: non-finite → null
-    if args.report:
-        from .design.report import write_report
-        try:
-            pages = write_report(args.report, dr, args.scene)
-        except RuntimeError as exc:
-            raise ValueError(str(exc)) from None
+    if pages is not None:
         print(f"report: {len(pages)} pages written to {args.report}")
     return 0
 
@@ -266,9 +268,9 @@ def ugr_table_command(args) -> int:
     if area is None:
         raise UsageError(f"{args.photometry} gives no luminous area: give it with --luminous-m LENGTH WIDTH")
     tab = ugr_table(ph, area, spacing_h=spacing)
-    print(tab.text())
     if args.out:
         write_json(args.out, tab.to_dict())
+    print(tab.text())
     return 0
 
 
@@ -307,6 +309,7 @@ def merge(args) -> int:
 
 def report(args, scene, settings, res) -> int:
     rep = res.to_report()
+    lines = []               # printed after the files are written: a closed stdout loses none
     rep["scene_file"] = args.scene
     if getattr(args, "daylight_factor", False):
         from .scene.sky import daylight_report, sky_component_scene
@@ -318,23 +321,23 @@ def report(args, scene, settings, res) -> int:
                                           res.sensor_stderr_lx, sc_lx, sc_se)
         d = rep["daylight"]
         if scene.n_sensors:
-            print(f"daylight factor (E_h {d['unobstructed_horizontal_lx']:.1f} lx): mean "
+            lines.append(f"daylight factor (E_h {d['unobstructed_horizontal_lx']:.1f} lx): mean "
                   f"{d['mean_percent']:.3f} %, min {d['min_percent']:.3f} %, U0 {d['uniformity']:.3f}")
     st = res.stats
-    print(f"luxmap {__version__}: {scene.n_triangles} triangles -> {st['elements']} map elements, "
+    lines.append(f"luxmap {__version__}: {scene.n_triangles} triangles -> {st['elements']} map elements, "
           f"{st['photons']:,} photons ({settings.sampler}, {st['randomisations']} randomisations), "
           f"effective dimension {st['effective_dimension']:.2f}")
-    print(f"time {st['timings']['total_s']:.2f} s (map {st['timings']['map_s']:.2f}, photons "
+    lines.append(f"time {st['timings']['total_s']:.2f} s (map {st['timings']['map_s']:.2f}, photons "
           f"{st['timings']['photons_s']:.2f}, gather {st['timings']['gather_s']:.2f}); rays "
           f"{st['rays']['total']:,}; photon rays/s {st['photon_rays_per_s']:,.0f}")
     mem = st.get("memory")
     if mem:
-        print(f"memory: about {gib(mem['estimated_peak_bytes'])} GiB at the peak (estimated: "
+        lines.append(f"memory: about {gib(mem['estimated_peak_bytes'])} GiB at the peak (estimated: "
               f"{mem['bytes_per_triangle']} B per triangle, {mem['bytes_per_element']:,} B per map "
               f"element), room for {mem['element_budget']:,} elements in "
               f"{gib(mem['limit_bytes'])} GiB")
     for w in st["warnings"]:
-        print(f"warning: {w}")
+        lines.append(f"warning: {w}")
     n = scene.n_sensors
     if n:
         E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
@@ -342,10 +345,10 @@ def report(args, scene, settings, res) -> int:
         has_errors = bool(np.isfinite(se).any())
         worst = (f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}" if has_errors
                  else "no error bars (one randomisation: standard errors need --scrambles >= 2)")
-        print(f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; {worst}")
+        lines.append(f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; {worst}")
         for i in show:
             err = f" ± {se[i]:.2f}" if math.isfinite(se[i]) else ""
-            print(f"  sensor {i:4d}  E = {E[i]:10.2f}{err} lx")
+            lines.append(f"  sensor {i:4d}  E = {E[i]:10.2f}{err} lx")
     if args.out:
         write_json(args.out, rep)
     if args.map:
@@ -364,6 +367,8 @@ def report(args, scene, settings, res) -> int:
                             element_direct_lx=res.leaf_direct_lx, element_secondary_lx=res.leaf_secondary_lx,
                             element_secondary_stderr_lx=res.leaf_secondary_stderr_lx,
                             vertex_illuminance_lx=res.vertex_illuminance_lx())
+    for line in lines:
+        print(line)
     return 0
 
 
@@ -382,6 +387,8 @@ def main(argv=None) -> int:
                 return ugr_table_command(args)
     except SystemExit as exc:                   # --help, --version
         return int(exc.code or 0)
+    except BrokenPipeError:                     # `... | head`: not an error of the bake
+        return stdout_closed("luxmap")
     except (SceneError, ValueError, OSError, MemoryError) as exc:
         print(f"luxmap: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2

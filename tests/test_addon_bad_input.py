@@ -234,6 +234,27 @@ def test_info_is_pure_json_on_stdout_and_bad_files_give_one_line(tmp_path):
             assert w in msg[0], (w, err)
 
 
+def test_a_closed_stdout_loses_no_results(tmp_path):
+    """`bake --out - --save-as` and `info` into a reader that has gone (`| head`): one
+    sentence on stderr, exit 1, no traceback, and the saved .blend written before stdout
+    (it used to be a BrokenPipeError traceback before the save: a finished bake lost)."""
+    room()
+    src = tmp_path / "room.blend"
+    bpy.ops.wm.save_as_mainfile(filepath=str(src))
+    out = tmp_path / "baked.blend"
+    for args in (["info"], ["bake", "--photons", "2000", "--gather-rays", "16", "--scrambles", "2",
+                            "--out", "-", "--save-as", str(out)]):
+        p = subprocess.Popen([sys.executable, "-m", "luxmap.addon.cli", str(src), *args], cwd=ROOT,
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p.stdout.close()                       # the reader stopped before the first byte
+        err = p.stderr.read()
+        assert p.wait(timeout=600) == 1, err
+        assert "Traceback" not in err, err
+        msg = [ln for ln in err.splitlines() if ln.startswith("luxmap")]
+        assert len(msg) == 1 and "stdout was closed" in msg[0], err
+    assert out.is_file() and out.stat().st_size > 0
+
+
 def test_f12_of_a_camera_that_sees_nothing_says_so():
     scene = room(grid=False)
     scene.render.engine = "LUXMAP"

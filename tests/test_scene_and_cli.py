@@ -178,3 +178,21 @@ def test_cli_split_run_merges_to_the_one_run_result(tmp_path):
     bad = subprocess.run([sys.executable, "-m", "core", "merge", str(scene), str(tmp_path / "c.npz"),
                           str(tmp_path / "b.npz"), *common], capture_output=True, text=True, timeout=300)
     assert bad.returncode == 2 and "another scene or other settings" in bad.stderr
+
+
+def test_cli_run_into_a_closed_stdout_keeps_its_files(tmp_path):
+    """`luxmap run ... --out r.json --map m.npz | head`: the result files are written before
+    the summary, and a reader that has gone gives one sentence and exit 1, no traceback
+    (the summary used to come first: a BrokenPipeError cost the finished bake's files)."""
+    scene = tmp_path / "cube.json"
+    write_cube_json(str(scene))
+    out, mp = tmp_path / "r.json", tmp_path / "m.npz"
+    p = subprocess.Popen([sys.executable, "-m", "core", "run", str(scene), "--photons", "4000",
+                          "--scrambles", "2", "--gather-rays", "16", "--out", str(out), "--map", str(mp)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(timeout=300) == 1, err
+    assert "Traceback" not in err and "stdout was closed" in err, err
+    assert len(json.loads(out.read_text())["sensors"]) > 0
+    assert np.load(mp)["triangle_illuminance_lx"].shape == (12, 2)

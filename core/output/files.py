@@ -87,3 +87,20 @@ def write_json(path: str, obj, indent: int | None = 1) -> int:
         f.write(text + "\n")
     os.replace(tmp, path)
     return n
+
+
+def stdout_closed(prog: str) -> int:
+    """After a BrokenPipeError on stdout (the reader, e.g. `| head`, stopped reading): point
+    stdout at the null device, so that the interpreter's final flush raises no second error,
+    say so in one sentence on stderr and return exit status 1. Files already written stay."""
+    import os
+    import sys
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+        os.close(devnull)
+    except (OSError, ValueError):
+        pass
+    print(f"{prog}: stdout was closed before the output ended (the reader stopped reading); "
+          "files already written are complete", file=sys.stderr)
+    return 1

@@ -77,6 +77,7 @@ def one(params: dict, settings: dict) -> dict:
         load_s = time.perf_counter() - t0
     st = Settings(**settings)
     plan = memory_plan(st, scene.n_triangles, len(scene.lights))
+    load0 = round(os.getloadavg()[0], 2)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         t0 = time.perf_counter()
@@ -91,7 +92,13 @@ def one(params: dict, settings: dict) -> dict:
         storeys.append({"mean_lx": mean, "stderr_lx": se, "relative_stderr": se / mean if mean else None})
     t = res.stats["timings"]
     ru = resource.getrusage(resource.RUSAGE_SELF)
-    return {"cpu_s": ru.ru_utime + ru.ru_stime,"params": params, "triangles": info["triangles"], "lights": info["lights"],
+    choice = res.stats.get("map_light_choice") or {}
+    n_el = max(choice.get("elements", 0), 1)
+    return {"cpu_s": ru.ru_utime + ru.ru_stime, "load_1min": [load0, round(os.getloadavg()[0], 2)],
+            "map_lights_per_element": {"by_importance": choice.get("pairs_by_importance", 0) / n_el,
+                                       "evaluated": choice.get("pairs_evaluated", 0) / n_el,
+                                       "probe_rays_per_element": choice.get("probe_rays", 0) / n_el},
+            "params": params, "triangles": info["triangles"], "lights": info["lights"],
             "points": info["points"], "elements": res.stats["elements"], "wall_s": wall,
             "load_s": load_s, "map_s": t["map_s"], "photons_s": t["photons_s"], "gather_s": t["gather_s"],
             "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,

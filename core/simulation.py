@@ -566,6 +566,9 @@ class Simulation:
             "gather_rays_per_sensor_mean": float(np.mean(gather_rays)) * len(tallies),
             "sensors_seeing_no_room": int(blind.sum()),
             "timings": timings,
+            # the map's light choice (direct.element_lights): elements, pairs chosen by
+            # importance and left after the visibility probe, the probe's rays
+            "map_light_choice": dict(self.direct.selection_stats),
             # bytes per triangle and per element (lights and randomisations included) the
             # memory plan counted, its estimate of this run's peak and its element budget
             "memory": self.memory.to_dict(imap.n_elements),

@@ -234,7 +234,7 @@ class IlluminationMap:
             blocks = [(0, n)] if direct.map_cutoff is None else \
                 [(a, min(n, a + REFINEMENT_CHUNK)) for a in range(0, n, REFINEMENT_CHUNK)]
             for n_block, (a, b) in enumerate(blocks):
-                chosen = direct.element_lights(corners[a:b], normal[a:b])
+                chosen = direct.element_lights(corners[a:b], normal[a:b], tri=tri[a:b])
                 where = "" if len(blocks) == 1 else f", elements {a:,}-{b:,}"
                 for n_done, (k, sel, w) in enumerate(chosen):
                     if n_lights > 1:

@@ -75,6 +75,14 @@ _ROULETTE_SALT = 0x2011E77E
 #: the margin on their mean for elements a light reaches in part only
 REACH_PROBES = 2048
 REACH_MARGIN = 1.5
+#: map elements: the lights the importance chose are kept only where shadow rays from a
+#: few of the elements' own test points show them (`_visible_at_cells`): elements are
+#: grouped into cubic cells of this size (m), each (cell, light) probed by at most
+#: `VIS_PROBES` test points of the cell's elements that chose the light, and a light seen
+#: from a cell is kept in the cells around it too (`VIS_DILATE` cells each way)
+VIS_CELL_M = 1.0
+VIS_PROBES = 16
+VIS_DILATE = 1
 
 
 def facing_points(light, points, normals):
@@ -162,6 +170,9 @@ class DirectLighting:
         self.gather_split = GATHER_SPLIT if many else None
         #: light selection at map elements (`element_lights`), None: every light
         self.map_cutoff = MAP_CUTOFF if many else None
+        #: with `map_cutoff`: map elements keep only the chosen lights a visibility probe
+        #: sees (`element_lights`)
+        self.map_visibility = True
 
     # -- visibility -------------------------------------------------------------------
     def transmittance(self, origins, directions, distances) -> np.ndarray:
@@ -367,10 +378,7 @@ class DirectLighting:
         """I(ω) cos θ / r² × transmittance of (light, point) pairs of real positional lights
         lid (P,) sorted by light, at points (P, 3) facing normals (P, 3): one batch of shadow
         rays for all of them, (P,)."""
-        if getattr(self, "_positions", None) is None:
-            self._positions = np.array([lt.position if lt.at_position else np.full(3, np.nan)
-                                        for lt in self.lights]).reshape(-1, 3)
-        pos = self._positions[lid]
+        pos = self._light_positions()[lid]
         to_light = pos - points
         facing = np.einsum("ij,ij->i", to_light, normals)
         r2 = np.einsum("ij,ij->i", to_light, to_light)
@@ -397,10 +405,40 @@ class DirectLighting:
         idx, r, l, I = idx[nz], r[nz], l[nz], I[nz]
         if not len(idx):
             return out
-        eps = self.tracer.offset_distance(points[idx], normals[idx], None if prim is None else prim[idx])
-        o = points[idx] + eps[:, None] * normals[idx]
-        vis = self.transmittance(o, l, r - 2 * eps)
+        vis = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx], l, r)
         out[idx] = I * (facing[idx] / r) / r ** 2 * vis
+        return out
+
+    def _shadow_rays(self, points, normals, prim, directions, distances) -> np.ndarray:
+        """Transmittance (N,) of shadow rays from points (N, 3) on a surface facing unit
+        `normals` (N, 3) (scene triangles `prim` (N,) or None) along unit `directions` to a
+        light `distances` (N,) m away: lifted off the surface by the point's own float32
+        error bound, stopped as far short of the light."""
+        eps = self.tracer.offset_distance(points, normals, prim)
+        o = points + eps[:, None] * normals
+        return self.transmittance(o, directions, distances - 2 * eps)
+
+    def _light_positions(self) -> np.ndarray:
+        """(n_lights, 3) the lights' positions (NaN for lights without one)."""
+        if getattr(self, "_positions", None) is None:
+            self._positions = np.array([lt.position if lt.at_position else np.full(3, np.nan)
+                                        for lt in self.lights]).reshape(-1, 3)
+        return self._positions
+
+    def _pairs_visible(self, lid, points, normals, prim) -> np.ndarray:
+        """(P,) bool: the positions of lights lid (P,) are seen (transmittance > 0, as by
+        a shadow ray of `light_illuminance_at`) from points (P, 3) in front of their
+        surface facing `normals` (P, 3); the lights' intensity is not looked at (a spot's
+        pool between the points, a cone, is not visibility)."""
+        to_light = self._light_positions()[lid] - points
+        facing = np.einsum("ij,ij->i", to_light, normals)
+        r2 = np.einsum("ij,ij->i", to_light, to_light)
+        out = np.zeros(len(lid), bool)
+        idx = np.flatnonzero((facing > 0) & (r2 > 1e-24))
+        if len(idx):
+            r = np.sqrt(r2[idx])
+            out[idx] = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx],
+                                         to_light[idx] / r[:, None], r) > 0
         return out
 
     def lights_per_element(self, probes: int = REACH_PROBES) -> float:
@@ -432,13 +470,17 @@ class DirectLighting:
                 count += (self.light_illuminance_at(lt, pts, nrm, prim, samples=1).reshape(2, -1) > 0).any(0)
         return float(min(K, REACH_MARGIN * count.mean() + 1.0))
 
-    def element_lights(self, corners, normal, chunk: int = 1 << 20):
-        """Which lights the map evaluates on elements (corners (M, 3, 3), normals (M, 3)):
-        [(light index, elements (m,) or None for all, weights (m,) or None for 1)].
+    def element_lights(self, corners, normal, chunk: int = 1 << 20, tri=None, visibility: bool | None = None):
+        """Which lights the map evaluates on elements (corners (M, 3, 3), normals (M, 3),
+        in scene triangles `tri` (M,) when known): [(light index, elements (m,) or None
+        for all, weights (m,) or None for 1)].
         Without `map_cutoff` every light on every element; with it, by importance
         (light_tree.element_importance, no shadow rays): each element's large shares
         outright and the rest by Russian roulette (weight 1/p, unbiased, hashed from the
-        element's centroid so a run is reproducible), parallel lights everywhere."""
+        element's centroid so a run is reproducible), parallel lights everywhere; then,
+        with `visibility` (default `map_visibility`), only where a few shadow rays show the
+        light (`_visible_at_cells`: the importance knows no walls or slabs). Counts land
+        in `selection_stats`."""
         K = len(self.lights)
         if self.map_cutoff is None or len(corners) == 0:
             return [(k, None, None) for k in range(K)]
@@ -458,11 +500,99 @@ class DirectLighting:
             lid.append(cand[p.light])
             wts.append(p.weight)
         pts, lid, wts = np.concatenate(pts), np.concatenate(lid), np.concatenate(wts)
+        st = self.selection_stats
+        st["elements"] += len(corners)
+        st["pairs_by_importance"] += len(pts)
+        if self.map_visibility if visibility is None else visibility:
+            keep = self._visible_at_cells(corners, normal, tri, pts, lid)
+            pts, lid, wts = pts[keep], lid[keep], wts[keep]
+        st["pairs_evaluated"] += len(pts)
         order = np.lexsort((pts, lid))
         pts, lid, wts = pts[order], lid[order], wts[order]
         cuts = np.r_[0, np.flatnonzero(np.diff(lid)) + 1, len(lid)]
         out += [(int(lid[a]), pts[a:b], wts[a:b]) for a, b in zip(cuts[:-1], cuts[1:]) if b > a]
         return out
+
+    @property
+    def selection_stats(self) -> dict:
+        """Counts of the map's light choice (`element_lights`), summed over its calls:
+        elements, (element, light) pairs the importance chose, pairs left to evaluate
+        after the visibility probe, the probe's shadow rays."""
+        if getattr(self, "_selection_stats", None) is None:
+            self._selection_stats = dict(elements=0, pairs_by_importance=0, pairs_evaluated=0, probe_rays=0)
+        return self._selection_stats
+
+    def _visible_at_cells(self, corners, normal, tri, elem, lid, cell_m: float = VIS_CELL_M,
+                          probes: int = VIS_PROBES, dilate: int = VIS_DILATE) -> np.ndarray:
+        """Which (element, light) pairs (elem (P,), lid (P,)) of elements (corners (M, 3, 3),
+        normals (M, 3), scene triangles `tri` (M,) or None) to keep, (P,) bool: the
+        importance knows no walls, so in a building it chooses the lights of the next rooms
+        and storeys, which shadow rays then find dark at every test point.
+
+        Elements are grouped by the cubic cell of size `cell_m` their centroid lies in. A
+        real positional light chosen by n elements of a cell is probed there when their
+        13 n test points (element_flux's quadrature and edge points) are more than 2 ×
+        `probes`: `probes` of those test points, spread over the elements and the points,
+        each cast the shadow ray the map casts from it (the side facing the light, the same
+        offset and transmittance, `_pairs_visible`; glass lets light through). A light no
+        probe sees from a cell, nor from any cell within `dilate` cells of it, is dropped
+        for the cell's elements; the others, and pairs of area lights, image sources and
+        lights too few elements chose to be worth probing, are kept. A dropped pair is
+        one the map's own test points would read 0 at wherever the probes' verdict holds
+        for the whole cell: a light seen only between the probes (a sliver through a gap)
+        is lost, and `tests/test_light_visibility.py` and docs/lights.md measure that."""
+        keep = np.ones(len(elem), bool)
+        if len(elem) == 0:
+            return keep
+        probe_ok = np.array([lt.at_position and not lt.is_image and not lt.is_area for lt in self.lights])
+        cand = np.flatnonzero(probe_ok[lid])
+        if len(cand) == 0:
+            return keep
+        K = len(self.lights)
+        centroid = corners.mean(1)
+        if getattr(self, "_cell_origin", None) is None:      # cells from the scene's corner
+            self._cell_origin = np.asarray(self.scene.vertices, np.float64).min(0)
+        cell = np.floor((centroid - self._cell_origin) / cell_m).astype(np.int64)
+        cell_key = _pack_cells(cell)
+        ucell, cell_of = np.unique(cell_key, return_inverse=True)
+        cell_of = cell_of.reshape(-1)
+        group_key = cell_of[elem[cand]] * K + lid[cand]
+        groups, g_of, g_n = np.unique(group_key, return_inverse=True, return_counts=True)
+        g_of = g_of.reshape(-1)
+        n_test = len(QUAD_BARY) + len(_CORNER_BARY)
+        probed = g_n * n_test > 2 * probes
+        if not probed.any():
+            return keep
+        # members of each group contiguous, in element order
+        order = np.argsort(g_of, kind="stable")
+        start = np.r_[0, np.cumsum(g_n)[:-1]]
+        pg = np.flatnonzero(probed)
+        n_pr = np.full(len(pg), probes)
+        gid = np.repeat(pg, n_pr)
+        j = np.arange(len(gid)) - np.repeat(np.cumsum(n_pr) - n_pr, n_pr)
+        t = ((j + 0.5) * (g_n[gid] * n_test) / probes).astype(np.int64)   # spread test points
+        member = cand[order[start[gid] + t // n_test]]
+        e, k = elem[member], lid[member]
+        bary = np.r_[QUAD_BARY, _CORNER_BARY][t % n_test]
+        p = np.einsum("mk,mkj->mj", bary, corners[e])
+        s = np.einsum("ij,ij->i", self._light_positions()[k] - corners[e, 0], normal[e])
+        sn = np.where((s > 0)[:, None], normal[e], -normal[e])       # the side facing the light
+        seen = self._pairs_visible(k, p, sn, None if tri is None else np.asarray(tri)[e])
+        self.selection_stats["probe_rays"] += len(seen)
+        seen_g = np.zeros(len(groups), bool)
+        seen_g[gid[seen]] = True
+        # a light seen from a cell is kept in the cells around it
+        sg = np.flatnonzero(seen_g)
+        s_cell, s_light = ucell[groups[sg] // K], groups[sg] % K
+        r = np.arange(-dilate, dilate + 1)
+        off = np.stack(np.meshgrid(r, r, r, indexing="ij"), -1).reshape(-1, 3)
+        near = _pack_cells(_unpack_cells(s_cell)[:, None, :] + off[None]).reshape(-1)
+        pos = np.clip(np.searchsorted(ucell, near), 0, len(ucell) - 1)
+        hit = ucell[pos] == near
+        lit = np.unique(pos[hit] * K + np.repeat(s_light, len(off))[hit])
+        drop_g = probed & ~np.isin(groups, lit)
+        keep[cand[drop_g[g_of]]] = False
+        return keep
 
     @property
     def has_sampled_lights(self) -> bool:
@@ -510,9 +640,7 @@ class DirectLighting:
                     if len(idx) == 0:
                         return out
         # lit side: lift along the facing normal by the point's own float32 error bound
-        eps = self.tracer.offset_distance(points[idx], normals[idx], None if prim is None else prim[idx])
-        o = points[idx] + eps[:, None] * normals[idx]
-        vis = self.transmittance(o, l, ri - 2 * eps)
+        vis = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx], l, ri)
         out[idx] = I * cos * scale * vis
         return out
 
@@ -752,6 +880,23 @@ class DirectLighting:
         if light.parallel:
             return light.illuminance_lx * cos
         return light.intensity(-l) * cos / r ** 2
+
+_CELL_BITS = 21
+_CELL_OFF = 1 << (_CELL_BITS - 1)
+
+
+def _pack_cells(cell) -> np.ndarray:
+    """int64 keys of integer cell coordinates (..., 3) (each within ±2^20), (...)."""
+    c = np.asarray(cell, np.int64) + _CELL_OFF
+    return (c[..., 0] << (2 * _CELL_BITS)) | (c[..., 1] << _CELL_BITS) | c[..., 2]
+
+
+def _unpack_cells(key) -> np.ndarray:
+    """The cell coordinates (..., 3) of `_pack_cells` keys."""
+    key = np.asarray(key, np.int64)
+    mask = (1 << _CELL_BITS) - 1
+    return np.stack([key >> (2 * _CELL_BITS), (key >> _CELL_BITS) & mask, key & mask], -1) - _CELL_OFF
+
 
 def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
     """Clear messages for lights placed where they can hardly light the scene: touching a

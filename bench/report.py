@@ -291,6 +291,13 @@ def building(r):
                      f"{t['photons_s']:.0f}, gather {t['gather_s']:.0f}), peak {_mib(t['peak_rss_bytes'])} "
                      f"MiB (estimated {_mib(t['estimated_peak_bytes'])}), worst storey mean ± "
                      f"{pct(t['worst_storey_relative_stderr'], 2)}")
+            lpe = t.get("map_lights_per_element")
+            if lpe:
+                what += (f"; map lights per element {lpe['by_importance']:.1f} by importance, "
+                         f"{lpe['evaluated']:.1f} evaluated after the visibility probe "
+                         f"({lpe['probe_rays_per_element']:.1f} probe rays per element)")
+            if t.get("load_1min"):
+                what += f"; load {t['load_1min'][0]:.1f} → {t['load_1min'][1]:.1f}"
         out.append(what + ".")
     return out
 

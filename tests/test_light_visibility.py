@@ -140,3 +140,53 @@ def test_the_visibility_choice_drops_only_lights_the_map_reads_dark(make, region
     reg = region(ref.leaf_corners.mean(1))
     np.testing.assert_allclose(np.sum(im.direct_lx[region(c)] * im.leaf_area[region(c), None]),
                                np.sum(ref.direct_lx[reg] * ref.leaf_area[reg, None]), rtol=1e-6)
+
+
+def _floor_points(sc, x0, x1, n, rng):
+    """n random points on the floor triangles with centroids in x0 < x < x1, with their
+    triangles and normals facing up."""
+    c = sc.triangle_vertices.mean(1)
+    tri = np.flatnonzero((np.abs(sc.triangle_vertices[:, :, 2]).max(1) < 1e-9) & (c[:, 0] > x0) & (c[:, 0] < x1))
+    t = rng.choice(tri, n)
+    b = rng.dirichlet([1, 1, 1], n)
+    P = np.einsum("nk,nkj->nj", b, sc.triangle_vertices[t])
+    return P, np.tile([0.0, 0.0, 1.0], (n, 1)), t
+
+
+def test_gather_hits_draw_among_the_lights_their_cell_sees_unbiased():
+    """Gather hits (one light per hit, direct._select_by_cell_lights): in room A, which
+    sees its own nine lights and none of room C's, each hit reads its exact sum (the lights
+    C holds are drawn only by the roulette, and read 0); in room B, lit through the door,
+    and with most lights left to the roulette (a probe share of 0.3), the mean of many
+    draws is the exhaustive sum (z-scores against the draws' own spread)."""
+    import luxmap.core.tracing.direct as direct_mod
+    sc = doorway_scene()
+    d = DirectLighting(sc, Tracer(sc))
+    assert d.gather_split is not None and d.gather_visibility
+    rng = np.random.default_rng(3)
+    P, N, t = _floor_points(sc, 0.3, 3.7, 150, rng)
+    exhaustive = d.illuminance_at(P, N, prim=t)
+    for seed in (1, 2):
+        np.testing.assert_allclose(d.illuminance_at(P, N, prim=t, seed=seed, samples=1, select=np.inf),
+                                   exhaustive, rtol=1e-9, atol=1e-12)
+    cell, Lptr, *_ = d._cell_lights(t)
+    assert np.all(Lptr[cell + 1] - Lptr[cell] <= 10)          # A's nine lights (+1 through the wall's cell)
+    for share in (direct_mod.GATHER_PROBE_SHARE, 0.3):
+        d = DirectLighting(sc, Tracer(sc))
+        d_share = direct_mod.GATHER_PROBE_SHARE
+        direct_mod.GATHER_PROBE_SHARE = share
+        try:
+            P, N, t = _floor_points(sc, 4.2, 7.8, 40, rng)
+            ref = d.illuminance_at(P, N, prim=t)
+            R = 3000
+            PR = np.repeat(P, R, axis=0) + np.c_[rng.uniform(-1e-6, 1e-6, (len(P) * R, 2)), np.zeros(len(P) * R)]
+            est = d.illuminance_at(PR, np.repeat(N, R, axis=0), prim=np.repeat(t, R), seed=5, samples=1,
+                                   select=np.inf).reshape(len(P), R)
+        finally:
+            direct_mod.GATHER_PROBE_SHARE = d_share
+        lit = ref > 1e-3 * ref.max()
+        assert lit.sum() > 15
+        m, se = est.mean(1), est.std(1, ddof=1) / np.sqrt(R)
+        z = (m[lit] - ref[lit]) / np.maximum(se[lit], 1e-9 * ref[lit])
+        assert np.max(np.abs(z)) < 4.5, share
+        assert np.sqrt(np.mean(z ** 2)) < 1.6, share

@@ -83,6 +83,13 @@ REACH_MARGIN = 1.5
 VIS_CELL_M = 1.0
 VIS_PROBES = 16
 VIS_DILATE = 1
+#: gather hits (`_select_by_cell_lights`): lights with at least this share of a cell's
+#: importance are probed from the cell; the lights no probe saw are drawn, by their
+#: importance, with this probability per hit (weight 1 / (q p): unbiased)
+GATHER_PROBE_SHARE = 1e-3
+GATHER_ROULETTE = 0.125
+_CELL_ROULETTE_SALT = 0x5EE11
+_PROBE_CELLS = 64
 
 
 def facing_points(light, points, normals):
@@ -173,6 +180,9 @@ class DirectLighting:
         #: with `map_cutoff`: map elements keep only the chosen lights a visibility probe
         #: sees (`element_lights`)
         self.map_visibility = True
+        #: with `gather_split`: gather hits draw among the lights their cell sees
+        #: (`_select_by_cell_lights`)
+        self.gather_visibility = True
 
     # -- visibility -------------------------------------------------------------------
     def transmittance(self, origins, directions, distances) -> np.ndarray:
@@ -292,7 +302,9 @@ class DirectLighting:
         s = 0 if seed is None else int(seed)
         u = point_uniforms(points, s ^ _SELECT_SALT, 1)[:, 0, 0]
         tree = self.light_tree
-        if np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS:
+        if np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS and prim is not None and self.gather_visibility:
+            pairs = self._select_by_cell_lights(points, normals, np.asarray(prim, np.int64), u, s)
+        elif np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS:
             pairs = self._select_by_unshadowed(tree.indices, points, normals, u)
         else:
             pairs = tree.select(points, normals, u, split=split)
@@ -319,6 +331,176 @@ class DirectLighting:
                                           None if prim is None else np.asarray(prim)[j], seed, samples)
             out += np.bincount(j, E * w[a:b], minlength=len(points))
         return out
+
+    def _select_by_cell_lights(self, points, normals, prim, u, seed) -> Pairs:
+        """One light per point (N, 3) on scene triangles `prim` (N,), as
+        `_select_by_unshadowed` but among the lights its triangle's cell sees
+        (`_cell_lights`: a visibility probe; area lights and image sources always), plus,
+        with probability `GATHER_ROULETTE`, one of the cell's other lights drawn by its
+        importance at the cell, weight 1 / (q p): unbiased whatever the probe missed, and
+        exactly `_select_by_unshadowed` where the cell sees every light."""
+        cell, Lptr, Lidx, Rptr, Ridx, Rcdf = self._cell_lights(prim)
+        n = len(points)
+        out_p, out_l, out_w = [], [], []
+        n_L = Lptr[cell + 1] - Lptr[cell]
+        step = max(1, _SELECT_CHUNK // max(int(n_L.max(initial=1)), 1))
+        for a in range(0, n, step):
+            b = min(n, a + step)
+            c, m = cell[a:b], n_L[a:b]
+            tot_pairs = int(m.sum())
+            if tot_pairs == 0:
+                continue
+            first = np.cumsum(m) - m
+            pid = np.repeat(np.arange(b - a), m)
+            lid = Lidx[np.repeat(Lptr[c], m) + np.arange(tot_pairs) - np.repeat(first, m)]
+            B = np.zeros(tot_pairs)
+            order = np.argsort(lid, kind="stable")
+            ls = lid[order]
+            cuts = np.r_[0, np.flatnonzero(np.diff(ls)) + 1, len(ls)]
+            for i0, i1 in zip(cuts[:-1], cuts[1:]):
+                j = order[i0:i1]
+                B[j] = self.unshadowed_lx(self.lights[ls[i0]], points[a + pid[j]], normals[a + pid[j]])
+            has = m > 0
+            tot = np.zeros(b - a)
+            tot[has] = np.add.reduceat(B, first[has])
+            cum = np.cumsum(B)
+            base = np.where(first > 0, cum[np.maximum(first - 1, 0)], 0.0)
+            ok = np.flatnonzero(tot > 0)
+            if not len(ok):
+                continue
+            pick = np.searchsorted(cum, base[ok] + u[a:b][ok] * tot[ok], side="right")
+            pick = np.clip(pick, first[ok], first[ok] + m[ok] - 1)
+            Bk = B[pick]
+            good = Bk > 0                    # round-off at a CDF step: a light of share 0
+            ok, pick, Bk = ok[good], pick[good], Bk[good]
+            out_p.append(a + ok)
+            out_l.append(lid[pick])
+            out_w.append(tot[ok] / Bk)
+        # the lights no probe of the cell saw: by roulette
+        n_R = Rptr[cell + 1] - Rptr[cell]
+        U = point_uniforms(points, seed ^ _CELL_ROULETTE_SALT, 1)[:, 0]
+        j = np.flatnonzero((n_R > 0) & (U[:, 0] < GATHER_ROULETTE))
+        if len(j):
+            c = cell[j]
+            lo, hi = Rptr[c], Rptr[c + 1]
+            # each cell's cumulative importance share: pick the first above u
+            pick = np.searchsorted(Rcdf, (c + U[j, 1]).astype(np.float64), side="right")
+            pick = np.clip(pick, lo, hi - 1)
+            p = Rcdf[pick] - np.where(pick > lo, Rcdf[np.maximum(pick - 1, 0)], c.astype(np.float64))
+            good = p > 0
+            out_p.append(j[good])
+            out_l.append(Ridx[pick[good]])
+            out_w.append(1.0 / (GATHER_ROULETTE * p[good]))
+        if not out_p:
+            z = np.zeros(0, np.int64)
+            return Pairs(z, z, np.zeros(0))
+        return Pairs(np.concatenate(out_p), np.concatenate(out_l), np.concatenate(out_w))
+
+    def _cell_lights(self, prim):
+        """Per-cell light lists for gather hits on scene triangles `prim` (N,): (cell (N,)
+        each hit's index among the cells, the lists as CSR: Lptr, Lidx the lights to draw
+        by unshadowed illuminance; Rptr, Ridx, Rcdf the others, with their cumulative
+        importance shares offset by the cell's index). A cell groups the scene triangles
+        whose centroid lies in one `VIS_CELL_M` cube (so a hit's list depends on the scene
+        only: every split or worker of a run draws the same); it is probed on first use: each
+        real positional light whose importance at the cell is at least
+        `GATHER_PROBE_SHARE` of the cell's total is probed from `VIS_PROBES` of the cell's
+        triangles' test points (`_pairs_visible`); those seen, area lights and image
+        sources are in L, the rest in R."""
+        if getattr(self, "_gc", None) is None:
+            sc = self.scene
+            if getattr(self, "_cell_origin", None) is None:
+                self._cell_origin = np.asarray(sc.vertices, np.float64).min(0)
+            cent = sc.triangle_vertices.mean(1)
+            key = _pack_cells(np.floor((cent - self._cell_origin) / VIS_CELL_M).astype(np.int64))
+            ukey, tri_cell = np.unique(key, return_inverse=True)
+            tri_cell = tri_cell.reshape(-1)
+            order = np.argsort(tri_cell, kind="stable")
+            tptr = np.searchsorted(tri_cell[order], np.arange(len(ukey) + 1))
+            C = len(ukey)
+            self._gc = dict(tri_cell=tri_cell, order=order, tptr=tptr, done=np.zeros(C, bool),
+                            L=[np.zeros(0, np.int64)] * C, R=[np.zeros(0, np.int64)] * C,
+                            Rp=[np.zeros(0)] * C, csr=None)
+        g = self._gc
+        cell = g["tri_cell"][prim]
+        new = np.unique(cell[~g["done"][cell]])
+        for a in range(0, len(new), _PROBE_CELLS):      # bounded temporaries: ≤ 64 × K × 16 rays
+            self._probe_cells(new[a:a + _PROBE_CELLS])
+            g["csr"] = None
+        if g["csr"] is None:
+            nL = np.array([len(x) for x in g["L"]], np.int64)
+            nR = np.array([len(x) for x in g["R"]], np.int64)
+            Rcdf = [c + np.cumsum(p) for c, p in enumerate(g["Rp"])]
+            cat = (lambda a, dt: np.concatenate(a).astype(dt) if len(a) else np.zeros(0, dt))  # noqa: E731
+            g["csr"] = (np.r_[0, np.cumsum(nL)], cat(g["L"], np.int64), np.r_[0, np.cumsum(nR)],
+                        cat(g["R"], np.int64), cat(Rcdf, np.float64))
+        return (cell,) + g["csr"]
+
+    def _probe_cells(self, cells):
+        """Probe the gather cells `cells` (indices) for `_cell_lights`."""
+        g, sc = self._gc, self.scene
+        probe_ok = np.array([lt.at_position and not lt.is_image and not lt.is_area and not lt.parallel
+                             for lt in self.lights])
+        always = np.array([not lt.parallel and not probe_ok[k] and peak_intensity_cd(lt) > 0
+                           for k, lt in enumerate(self.lights)])
+        cand = np.flatnonzero(probe_ok)
+        cl = [self.lights[k] for k in cand]
+        tv = sc.triangle_vertices
+        n_test = len(QUAD_BARY) + len(_CORNER_BARY)
+        bary_all = np.r_[QUAD_BARY, _CORNER_BARY]
+        # each cell's triangles: the sphere around their corners
+        nt_c = g["tptr"][cells + 1] - g["tptr"][cells]
+        own = np.repeat(np.arange(len(cells)), nt_c)
+        t_all = g["order"][np.repeat(g["tptr"][cells], nt_c) + np.arange(int(nt_c.sum()))
+                           - np.repeat(np.cumsum(nt_c) - nt_c, nt_c)]
+        v = tv[t_all]                                               # (n, 3, 3)
+        cen = np.stack([np.bincount(own, v[:, :, a].sum(1), minlength=len(cells)) for a in range(3)], 1) \
+            / (3 * nt_c)[:, None]
+        d2 = ((v - cen[own][:, None, :]) ** 2).sum(2).max(1)
+        rad = np.zeros(len(cells))
+        np.maximum.at(rad, own, np.sqrt(d2))
+        B = element_importance(cl, cen, np.tile([0.0, 0.0, 1.0], (len(cells), 1)), rad) if len(cand) else \
+            np.zeros((len(cells), 0))
+        # the element bound is two-sided and takes the cell's sphere: take every direction
+        B = np.maximum(B, element_importance(cl, cen, np.tile([1.0, 0.0, 0.0], (len(cells), 1)), rad)) \
+            if len(cand) else B
+        B = np.maximum(B, element_importance(cl, cen, np.tile([0.0, 1.0, 0.0], (len(cells), 1)), rad)) \
+            if len(cand) else B
+        tot = B.sum(1, keepdims=True)
+        probe = (B > 0) & (B >= GATHER_PROBE_SHARE * tot)
+        ci, kj = np.nonzero(probe)
+        seen = np.zeros(len(ci), bool)
+        if len(ci):
+            # VIS_PROBES test points per (cell, light), spread over the cell's triangles
+            nt = (g["tptr"][cells + 1] - g["tptr"][cells])[ci]
+            npr = np.minimum(VIS_PROBES, nt * n_test)
+            pair = np.repeat(np.arange(len(ci)), npr)
+            jj = np.arange(len(pair)) - np.repeat(np.cumsum(npr) - npr, npr)
+            tt = ((jj + 0.5) * (nt[pair] * n_test) / npr[pair]).astype(np.int64)
+            tri = g["order"][g["tptr"][cells[ci]][pair] + tt // n_test]
+            k = cand[kj[pair]]
+            cor = tv[tri]
+            pts = np.einsum("mk,mkj->mj", bary_all[tt % n_test], cor)
+            sgn = np.einsum("ij,ij->i", self._light_positions()[k] - cor[:, 0], sc.normal[tri])
+            sn = np.where((sgn > 0)[:, None], sc.normal[tri], -sc.normal[tri])
+            vis = self._pairs_visible(k, pts, sn, tri)
+            seen = np.bincount(pair, vis, minlength=len(ci)) > 0
+        always_idx = np.flatnonzero(always)
+        cptr = np.searchsorted(ci, np.arange(len(cells) + 1))       # np.nonzero: rows in order
+        rest_all = B > 0
+        rest_all[ci[seen], kj[seen]] = False
+        for i, c in enumerate(cells):
+            ks = kj[cptr[i]:cptr[i + 1]][seen[cptr[i]:cptr[i + 1]]]
+            L = np.r_[cand[ks], always_idx]
+            rest = rest_all[i]
+            w = B[i][rest]
+            g["L"][c] = np.sort(L)
+            g["R"][c] = cand[rest]
+            g["Rp"][c] = w / w.sum() if w.sum() > 0 else w
+        g["done"][cells] = True
+        self.selection_stats["gather_cells"] = self.selection_stats.get("gather_cells", 0) + len(cells)
+        self.selection_stats["gather_probe_rays"] = self.selection_stats.get("gather_probe_rays", 0) + \
+            int(len(ci) and npr.sum())
 
     def _select_by_unshadowed(self, lights, points, normals, u) -> Pairs:
         """One light per point among `lights` (K,) (indices into self.lights), chosen with

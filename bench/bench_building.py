@@ -102,7 +102,9 @@ def one(params: dict, settings: dict) -> dict:
             "points": info["points"], "elements": res.stats["elements"], "wall_s": wall,
             "load_s": load_s, "map_s": t["map_s"], "photons_s": t["photons_s"], "gather_s": t["gather_s"],
             "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-            "estimated_peak_bytes": plan.bytes_for(res.stats["elements"]),
+            # the run's own plan (its lights per element probed), not all lights per element
+            "estimated_peak_bytes": res.stats.get("memory", {}).get("estimated_peak_bytes",
+                                                                     plan.bytes_for(res.stats["elements"])),
             "storeys": storeys, "worst_storey_relative_stderr":
                 max((s["relative_stderr"] or 0) for s in storeys),
             "escaped_flux_fraction": res.stats["escaped_flux_fraction"]}

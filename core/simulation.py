@@ -214,6 +214,11 @@ def _checker(cancel):
     return check
 
 
+def caustic_hits_all(tallies: list) -> np.ndarray | None:
+    """(L, 2) caustic photon hits of all randomisations' `tallies` together (None if none)."""
+    return sum(t.caustic for t in tallies) if tallies else None
+
+
 class Simulation:
     """The steps of a bake over one scene (see module docstring)."""
 
@@ -387,8 +392,9 @@ class Simulation:
         chunks = self.sensor_chunks(gather_rays)
         report = self.phase("gather")
         out = []
+        cau_all = caustic_hits_all(tallies)
         for r, t in enumerate(tallies):
-            setup = self.gather_setup(r, t)
+            setup = self.gather_setup(r, t, cau_all)
             parts = []
             for c, (a, b) in enumerate(chunks):
                 self.check()
@@ -422,9 +428,11 @@ class Simulation:
         ok = m > 0
         return float(np.sqrt(np.sum((a * (se / np.where(ok, m, 1)) ** 2)[ok]) / max(np.sum((a + 0 * m)[ok]), 1e-300)))
 
-    def gather_setup(self, r: int, tally: PhotonTally):
+    def gather_setup(self, r: int, tally: PhotonTally, cau_all: np.ndarray | None = None):
         """What the sensor gathers of randomisation r read: (Gatherer, map lookup (L, 2) lx,
-        caustic (L, 2) lx, secondary (L, 2) lx, caustic photon hits (L, 2))."""
+        caustic (L, 2) lx, secondary (L, 2) lx, caustic photon hits (L, 2), the other
+        randomisations' caustic photon hits (L, 2) or None); `cau_all` (L, 2) the caustic
+        hits of all R randomisations (`caustic_hits_all`)."""
         sec, cau = self.secondary_lx(tally)
         # the lookup level is set by the hits of all R randomisations together: their mean is
         # the result, so each map may be read as finely as the combined photons allow
@@ -433,14 +441,15 @@ class Simulation:
         reached = self.imap.smoothed(sec, hits, self.settings.lookup_min_hits, across_edges=True) > 0
         g = Gatherer(self.scene, self.tracer, self.direct, self.imap, caustic_lx=cau, portals=self.portals,
                      reached=reached)
-        return g, lookup, cau, sec, tally.caustic
+        others = None if cau_all is None or self.settings.scrambles < 2 else cau_all - tally.caustic
+        return g, lookup, cau, sec, tally.caustic, others
 
     def gather_chunk(self, setup, r: int, a: int, b: int, gather_rays, salt: int = 0,
                      halves: bool = False):
         """Readings of sensors a..b−1 of randomisation r: (E, map-only) (b−a,) each, and
         E_A − E_B with `halves`."""
         sc = self.scene
-        g, lookup, cau, sec, cau_hits = setup
+        g, lookup, cau, sec, cau_hits, cau_others = setup
         s = np.arange(a, b)
         probe = self._probe()
         rays = np.broadcast_to(np.asarray(gather_rays, np.int64), (sc.n_sensors,))[a:b]
@@ -450,17 +459,35 @@ class Simulation:
                                    shift_index=s)
         leaf, side = probe.leaf[a:b], probe.side[a:b]
         on = leaf >= 0
-        caustic = np.zeros(b - a)
-        if on.any() and cau.any():
-            # read over the disc around the sensor that holds CAUSTIC_MIN_HITS caustic photons
-            # of this map (sensor_gather.py): few-count readings are skewed, their error bars
-            # too small; with the disc of all R maps' photons too (z −3.2)
-            caustic[on] = self.imap.read_around(cau, cau_hits, CAUSTIC_MIN_HITS, leaf[on], side[on],
-                                                max_radius_m=CAUSTIC_MAX_RADIUS * sc.extent, local=True)
+        caustic = self.sensor_caustic(setup, a, b)
         map_only = np.full(b - a, np.nan)
         map_only[on] = (self.imap.direct_lx + sec)[leaf[on], side[on]]
         E = self._sensor_direct(r, salt)[a:b] + caustic + ind
         return (E, map_only, diff) if halves else (E, map_only)
+
+    def sensor_caustic(self, setup, a: int, b: int) -> np.ndarray:
+        """The caustic part (b−a,) lx of sensors a..b−1 of one randomisation (`setup` from
+        `gather_setup`): light that reached a sensor on a surface by mirrors or glass only,
+        read from the map's caustic photons around it (0 for sensors in the air, whose
+        mirror light the image sources carry). Read over the disc around the sensor that
+        holds CAUSTIC_MIN_HITS caustic photons per map (sensor_gather.py): few-count
+        readings are skewed, their error bars too small. Its radius is set by the other
+        R − 1 maps' photons (a disc that ends where this map's own photons complete the
+        count reads k/(k−1) high: it holds the photon that ended it) and extrapolated to
+        radius 0 from a second disc of twice the photons (the r² kernel bias;
+        IlluminationMap.read_around)."""
+        sc = self.scene
+        _, _, cau, _, cau_hits, cau_others = setup
+        probe = self._probe()
+        leaf, side = probe.leaf[a:b], probe.side[a:b]
+        on = leaf >= 0
+        caustic = np.zeros(b - a)
+        if on.any() and cau.any():
+            rk = CAUSTIC_MIN_HITS if cau_others is None else CAUSTIC_MIN_HITS * (self.settings.scrambles - 1)
+            caustic[on] = self.imap.read_around(cau, cau_hits, CAUSTIC_MIN_HITS, leaf[on], side[on],
+                                                max_radius_m=CAUSTIC_MAX_RADIUS * sc.extent, local=True,
+                                                extrapolate=True, radius_hits=cau_others, radius_min_hits=rk)
+        return caustic
 
     def _probe(self):
         if not hasattr(self, "_probe_cache"):

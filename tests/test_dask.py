@@ -122,3 +122,20 @@ def test_the_addon_command_line_bakes_on_a_cluster(client, capsys):
                                [s["illuminance_lx"] for s in alone["sensors"]], rtol=1e-12)
     assert cli.execute(fast + ["--dask", client.scheduler.address, "--workers", "2"]) == 2
     assert "exclude each other" in capsys.readouterr().err
+
+
+def test_caustic_reads_on_the_cluster_equal_the_single_run(client):
+    """Sensors on a floor under a ceiling mirror, its light as photons (mirror_images off):
+    each randomisation's caustic disc takes its radius from the other maps' photons
+    (Simulation.gather_setup), which the cluster sums as a task of the merged tallies; with
+    the stopping rule's round (split gathers), then the final gathers, the same result."""
+    from luxmap.core.cluster import simulate_on_cluster
+    from tests.test_mirrors import _ceiling_mirror
+    P = np.array([[0.5, 0.5, 0.0], [0.3, 0.6, 0.0], [0.8, 0.2, 0.0]])
+    sc = _ceiling_mirror(P, np.array([0.5, 0.5, 0.1]), 0.2, n=20)
+    st = dict(target_error=0.01, max_photons=2 * 16384, mirror_images=False)
+    a = simulate(sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st))
+    assert np.all(a.sensor_illuminance_lx - a.sensor_direct_lx > 0)      # the caustic is read
+    b = simulate_on_cluster(sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st),
+                            client=client)
+    _same(a, b)

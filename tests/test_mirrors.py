@@ -205,3 +205,82 @@ def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
             expected.append(k)
     assert sorted(img.order for img in found.lights) == sorted(expected) and not found.notes
     assert 3 <= max(expected) < 16
+
+
+def _ceiling_mirror(P, light, height_m, size=1.0, n=50):
+    """A black floor (n × n cells of size/n) under a plane mirror at `height_m` facing down,
+    a point light between them: the floor's caustic is the image source's ρs I cos θ / r²."""
+    fv, ff = _grid(n, size)
+    mz = np.array([[0, 0, height_m], [size, 0, height_m], [size, size, height_m], [0, size, height_m]])
+    V, F = np.r_[fv, mz], np.r_[ff, QUAD + len(fv)]
+    M = np.r_[np.zeros(len(ff), int), np.ones(2, int)]
+    mats = [Material("black floor", 0.0), Material("mirror", specular=RHO_S)]
+    return Scene(V, F, M, mats, [PointLight(light, I_CD)], P, np.tile([0, 0, 1.0], (len(P), 1)))
+
+
+def test_the_caustic_read_has_no_disc_bias_under_a_ceiling_mirror():
+    """A point light 0.1 m under a ceiling mirror at 0.2 m, over a black floor, mirrored
+    light as photons (2^13, R = 8): the floor's caustic peaks under the light (the image's
+    ρs I h / (ρ² + h²)^1.5, h = 0.3 m, ∇²E/E = −67 m⁻² there). A disc that ends where the
+    map's own photons complete 16 reads ~k/(k−1) high, the same in every randomisation
+    (over 20 seeds × 5 sensors +2.6 %, mean z +0.44 ± 0.10: their spread cannot see it); with
+    its radius set by the other R − 1 maps' photons it reads the r² kernel bias instead
+    (−2 %). The read used (that radius, a plane fit, extrapolated to r = 0 from a second
+    disc of twice the photons) reads −0.24 %, mean z −0.04 ± 0.11, z RMS 1.15 over 20 seeds;
+    here 10.
+    The noise of the mean z is taken over the seeds' means (the 5 sensors, 8 cm apart,
+    share photons)."""
+    ang = np.linspace(0, 2 * np.pi, 4, endpoint=False)
+    P = np.r_[[[0.5, 0.5, 0]], np.c_[0.5 + 0.08 * np.cos(ang), 0.5 + 0.08 * np.sin(ang), np.zeros(4)]]
+    light, height_m = np.array([0.5, 0.5, 0.1]), 0.2
+    image = light * [1, 1, -1] + [0, 0, 2 * height_m]
+    ref = _point(P, light, 1) + _point(P, image, RHO_S)
+    seeds = 10
+    z, rel = [], []
+    for seed in range(seeds):
+        res = simulate(_ceiling_mirror(P, light, height_m), Settings(photons=1 << 13, scrambles=8, seed=seed,
+                                                                     gather_rays=4, mirror_images=False))
+        z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
+        rel.append((res.sensor_illuminance_lx - ref) / _point(P, image, RHO_S))
+    z, rel = np.array(z), np.array(rel)
+    se = z.mean(1).std(ddof=1) / np.sqrt(seeds)
+    assert abs(z.mean()) < 3 * se and abs(rel.mean()) < 0.02, (z.mean(), se, rel.mean())
+    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6, z
+
+
+def _tilted_mirror(P, n=40):
+    """A black 1 m floor (n × n cells) and a 1 m × 1.13 m mirror at 45° over its edge y = 0
+    (from z = 0.9 down to 0.1, behind the edge; normal (0, 1, −1)/√2, toward the floor), a
+    point light in front of it: the mirror's light covers the floor, 130-400 lx."""
+    fv, ff = _grid(n, 1.0)
+    mv = np.array([[0, 0, 0.9], [1, 0, 0.9], [1, -0.8, 0.1], [0, -0.8, 0.1]], float)
+    V, F = np.r_[fv, mv], np.r_[ff, QUAD + len(fv)]
+    M = np.r_[np.zeros(len(ff), int), np.ones(2, int)]
+    mats = [Material("black floor", 0.0), Material("mirror", specular=RHO_S)]
+    return Scene(V, F, M, mats, [PointLight([0.5, 0.35, 0.3], I_CD)], P, np.tile([0, 0, 1.0], (len(P), 1)))
+
+
+def test_a_caustic_of_a_mirror_at_45_degrees_has_honest_error_bars():
+    """The tilted mirror's light as photons (mirror_images off, 2^15 photons, R = 8) read
+    at six points inside the floor, against its image source (mirrors.py, exact: the test
+    above). The disc's radius from the other randomisations' photons, its plane fit and
+    its extrapolation to r = 0 read it without a bias the spread of the randomisations
+    cannot see: over 12 seeds z RMS 1.01, mean z −0.08 ± 0.12 (with the map's own photons
+    ending the disc: +1.0 ± 0.1 at 2^14). Here 6 seeds: the mean z within 3 of its
+    standard error (from the seeds' means: the sensors share photons), z RMS as
+    Student's t₇ (1.18). Where it breaks: at 2^14 photons (discs of ~16 photons, ~6 cm)
+    the point under the light read +5 %, mean z +0.45 ± 0.11 over 12 seeds."""
+    P = np.array([[0.5, 0.3, 0], [0.3, 0.4, 0], [0.7, 0.35, 0], [0.5, 0.6, 0], [0.35, 0.7, 0], [0.65, 0.5, 0]])
+    sc = _tilted_mirror(P)
+    exact = DirectLighting(sc, Tracer(sc)).illuminance_at(P, sc.sensor_normals)
+    alone = DirectLighting(sc, Tracer(sc), mirror_images=False).illuminance_at(P, sc.sensor_normals)
+    assert np.all(exact > 1.025 * alone)               # the caustic: 2.9-7 % of each reading
+    z = []
+    for seed in range(6):
+        res = simulate(sc, Settings(photons=1 << 15, scrambles=8, seed=seed, gather_rays=4, mirror_images=False))
+        np.testing.assert_allclose(res.sensor_direct_lx, alone, rtol=1e-12)
+        z.append((res.sensor_illuminance_lx - exact) / res.sensor_stderr_lx)
+    z = np.array(z)
+    per_seed = z.mean(1)
+    assert abs(per_seed.mean()) < 3 * per_seed.std(ddof=1) / np.sqrt(len(per_seed)), z
+    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.7 and np.abs(z).max() < 4.5, z

@@ -28,7 +28,7 @@ import pickle
 
 import numpy as np
 
-from ..simulation import Cancelled, Simulation, scene_fingerprint
+from ..simulation import Cancelled, Simulation, caustic_hits_all, scene_fingerprint
 
 #: photon tasks per randomisation and worker: enough to balance, few enough to be cheap
 TASKS_PER_WORKER = 2
@@ -82,13 +82,18 @@ def _merge_task(*tallies):
     return out
 
 
+def _caustic_task(*tallies):
+    return caustic_hits_all(list(tallies))
+
+
 def _gather_task(payload, key: str, tally, r: int, a: int, b: int, gather_rays, salt: int,
-                 halves: bool):
+                 halves: bool, cau_all=None):
     sim = _simulation(payload, key)
     cache = getattr(sim, "_cluster_setup", None)
-    token = (r, id(tally))
+    token = (r, id(tally), id(cau_all))
     if cache is None or cache[0] != token:
-        cache = (token, sim.gather_setup(r, tally), tally)
+        # the cached objects stay referenced, so their ids cannot be reused meanwhile
+        cache = (token, sim.gather_setup(r, tally, cau_all), tally, cau_all)
         sim._cluster_setup = cache               # chunks of one randomisation share it
     return sim.gather_chunk(cache[1], r, a, b, gather_rays, salt, halves)
 
@@ -139,7 +144,7 @@ class ClusterSimulation(Simulation):
             self.tasks += len(parts)
             prev = self._merged.get(id(tallies[r]))
             if prev is None and tallies[r].photons:
-                prev = self.client.scatter(tallies[r])
+                prev = self.client.scatter(tallies[r], hash=False)
             merged.append(self.client.submit(_merge_task, *([prev] if prev is not None else []), *parts,
                                              pure=False))
         out = self._wait(merged, "photons", f"randomisations ({R} × photons {start:,}..{stop:,})")
@@ -150,13 +155,21 @@ class ClusterSimulation(Simulation):
         chunks = self.sensor_chunks(gather_rays)
         rays = np.asarray(gather_rays)
         futures = []
-        for r, t in enumerate(tallies):
+        tfs = []
+        for t in tallies:
             tf = self._merged.get(id(t))
             if tf is None:
-                tf = self.client.scatter(t)
+                tf = self.client.scatter(t, hash=False)
                 self._merged[id(t)] = tf
+            tfs.append(tf)
+        # all maps' caustic hits (the leave-one-out disc radius, Simulation.gather_setup) as a
+        # task of the tallies, summed as the single run sums them: a task result can be
+        # recomputed when a worker dies, and a hashed scatter of the same array twice (the
+        # stopping rule's round, then the final gathers) lost its key ("lost dependencies")
+        cau_f = self.client.submit(_caustic_task, *tfs, pure=False) if tfs else None
+        for r, tf in enumerate(tfs):
             futures += [self.client.submit(_gather_task, self._state, self.key, tf, r, a, b, rays, salt,
-                                           halves, pure=False) for a, b in chunks]
+                                           halves, cau_f, pure=False) for a, b in chunks]
         self.tasks += len(futures)
         parts = self._wait(futures, "gather", "sensor chunks")
         n = len(chunks)

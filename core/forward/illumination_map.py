@@ -26,6 +26,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ..resources.memory import REFINEMENT_CHUNK, lookup_fits, plan_memory
+from ..sampling.frames import orthonormal_basis
 from ..sampling.quadrature import CHILD_WEIGHTS, triangle_areas
 
 # sky-visibility test points: the corners and edge midpoints pulled 2 % inward, the centroid
@@ -614,7 +615,8 @@ class IlluminationMap:
 
     def read_around(self, leaf_values: np.ndarray, leaf_hits: np.ndarray, min_hits: float,
                     leaves: np.ndarray, sides: np.ndarray, max_radius_m: float | None = None,
-                    local: bool = False) -> np.ndarray:
+                    local: bool = False, extrapolate: bool = False,
+                    radius_hits: np.ndarray | None = None, radius_min_hits: float | None = None) -> np.ndarray:
         """Values (L, 2) read at `leaves` (M,), `sides` (M,) as the area-weighted mean over
         the leaves around them that store light (not mirrors or glass), (M,): those whose centroid lies within r of the
         leaf's, facing the same way (within 25°) and near its tangent plane (within r/4),
@@ -631,7 +633,23 @@ class IlluminationMap:
         point's own: the mirror room's crown read ~2 caustic photons per randomisation at
         2^16 photons, 0 in 3 of 8). Taking that last leaf's hits out, as the k-th-neighbour
         estimate (k − 1)/(π r_k²) does, read the corner reflector's caustic 1.2 % low
-        (photon weights are not counts); without it +0.9 %, within its noise."""
+        (photon weights are not counts); without it +0.9 %, within its noise.
+        `radius_hits` (L, 2) and `radius_min_hits`: set that radius by other hits than
+        those read, e.g. the other R − 1 randomisations' (Simulation.sensor_caustic). A
+        disc that ends where the hits it reads reach k holds the one that ended it: it
+        reads ~k/(k−1) high in every randomisation, a bias their spread cannot show
+        (+2.6 %, mean z +0.44 under tests/test_mirrors.py's ceiling mirror); a radius
+        independent of them does not. With `local`, each disc's mean is the value at the
+        point of the plane fitted through its leaves (`_disc_mean`).
+
+        `extrapolate` (with `local`): the disc's ~r²·∇²E/8 bias is systematic, the same in
+        every randomisation, so their spread cannot see it (the mirror room's crown read
+        +0.2 %, mean z +1.3 at 2^18–2^19 photons). Read also the disc holding 2·`min_hits`
+        and take the Richardson extrapolation to ρ = 0, (m₂·E₁ − m₁·E₂)/(m₂ − m₁), m the
+        discs' own area-weighted mean squared distance <ρ²> (≈ r²/2), which cancels the r²
+        term; its larger noise (~1.6x the plain read's standard deviation at m₂ = 2m₁) shows
+        in the randomisation spread. Where m₂/m₁ < 1.25 or r₂²/r₁² < 1.5 (the weights blow
+        up) or the second disc reaches the cap, the plain read stands."""
         from scipy.spatial import cKDTree
         leaves = np.asarray(leaves, dtype=np.int64)
         sides = np.asarray(sides, dtype=np.int64)
@@ -657,24 +675,77 @@ class IlluminationMap:
             c = self._leaf_centroid[leaves[q]]
             nrm = sgn * self.leaf_normal[leaves[q]]
             if local:
-                r = self._local_radius(c, nrm, sgn, diffuse, leaf_hits[:, side], min_hits, cap, cos_max)
+                rh = leaf_hits if radius_hits is None else radius_hits
+                rk = min_hits if radius_min_hits is None else radius_min_hits
+                r = self._local_radius(c, nrm, sgn, diffuse, rh[:, side], rk, cap, cos_max)
             else:
                 r = np.full(len(q), min(cap, float(np.sqrt(min_hits * area_d / n_hits / np.pi))))
-            found = self._centroid_tree.query_ball_point(c, r)
-            counts = np.fromiter((len(f) for f in found), np.int64, len(found))
-            if counts.sum() == 0:
-                continue
-            j = np.concatenate([np.asarray(f, dtype=np.int64) for f in found])
-            own = np.repeat(np.arange(len(q)), counts)
-            keep = diffuse[j] & (np.einsum("ij,ij->i", sgn * self.leaf_normal[j], nrm[own]) > cos_max)
-            keep &= np.abs(np.einsum("ij,ij->i", self._leaf_centroid[j] - c[own], nrm[own])) <= 0.25 * r[own]
-            j, own = j[keep], own[keep]
-            a = self.leaf_area[j]
-            wsum = np.bincount(own, a, minlength=len(q))
-            vsum = np.bincount(own, np.asarray(leaf_values, dtype=np.float64)[j, side] * a, minlength=len(q))
-            ok = wsum > 0
-            out[q[ok]] = vsum[ok] / wsum[ok]
+            vals, m1 = self._disc_mean(leaf_values, side, sgn, diffuse, c, nrm, r, cos_max, linear=local)
+            ok = np.isfinite(vals)
+            if local and extrapolate:
+                r2 = self._local_radius(c, nrm, sgn, diffuse, rh[:, side], 2 * rk, cap, cos_max)
+                ext = ok & (r2 ** 2 >= 1.5 * r ** 2) & (r2 < cap)
+                if ext.any():
+                    v2, m2 = self._disc_mean(leaf_values, side, sgn, diffuse, c[ext], nrm[ext], r2[ext], cos_max,
+                                             linear=True)
+                    a1, a2 = m1[ext], m2                   # the discs' own mean ρ²
+                    good = np.isfinite(v2) & (a2 >= 1.25 * a1)
+                    e = np.flatnonzero(ext)[good]
+                    vals[e] = ((a2 * vals[ext] - a1 * v2) / (a2 - a1))[good]
+            out[q[ok]] = vals[ok]
         return out
+
+    def _disc_mean(self, leaf_values, side, sgn, diffuse, c, nrm, r, cos_max, linear: bool = False):
+        """(M,) area-weighted means of `leaf_values` (L, 2)[:, side] over the eligible leaves
+        (as in `read_around`) within r (M,) of the points c (M, 3) facing nrm (M, 3), NaN
+        where none is, and (M,) the area-weighted mean squared distance ρ² (m²) of those
+        leaves from c (a smooth E's disc mean is E(c) + ∇²E·<ρ²>/4 + O(r⁴)).
+
+        `linear`: the value at c of the area-weighted least-squares plane through the
+        leaves' values at their centroids (in the tangent plane), i.e. the mean less the
+        fitted gradient times the leaves' area centroid ū (relative to c). The leaves whose
+        centroid lies within r are whole leaves: where they are of unequal size, or a
+        surface's edge cuts the disc, ū is off c and the plain mean reads the gradient
+        times ū: 3-5 cm from the floor's edges under a mirror at 45° (tests/test_mirrors.py's
+        scene, 2^15 photons, 8 seeds) the caustic read +2.3 to +3.9 % at all six points
+        (mean z +0.32 ± 0.15), with the plane −2.0 to +3.9 % (+0.09 ± 0.16). The plane is exact on
+        a triangle (a linear E's mean over it is its value at the centroid); where the
+        leaves do not span two directions (det of the moments < 1 % of their squared
+        trace) the plain mean stands."""
+        vals = np.full(len(c), np.nan)
+        m2 = np.full(len(c), np.nan)
+        found = self._centroid_tree.query_ball_point(c, r)
+        counts = np.fromiter((len(f) for f in found), np.int64, len(found))
+        if counts.sum() == 0:
+            return vals, m2
+        j = np.concatenate([np.asarray(f, dtype=np.int64) for f in found])
+        own = np.repeat(np.arange(len(c)), counts)
+        off = self._leaf_centroid[j] - c[own]
+        keep = diffuse[j] & (np.einsum("ij,ij->i", sgn * self.leaf_normal[j], nrm[own]) > cos_max)
+        keep &= np.abs(np.einsum("ij,ij->i", off, nrm[own])) <= 0.25 * r[own]
+        j, own, off = j[keep], own[keep], off[keep]
+        a = self.leaf_area[j]
+        wsum = np.bincount(own, a, minlength=len(c))
+        vsum = np.bincount(own, np.asarray(leaf_values, dtype=np.float64)[j, side] * a, minlength=len(c))
+        ok = wsum > 0
+        vals[ok] = vsum[ok] / wsum[ok]
+        m2[ok] = np.bincount(own, np.einsum("ij,ij->i", off, off) * a, minlength=len(c))[ok] / wsum[ok]
+        if linear and ok.any():
+            frame = orthonormal_basis(nrm)
+            u = np.einsum("ij,ij->i", off, frame.tangent[own])
+            w = np.einsum("ij,ij->i", off, frame.bitangent[own])
+            v = np.asarray(leaf_values, dtype=np.float64)[j, side]
+            ws = np.maximum(wsum, 1e-300)
+            ub, wb = np.bincount(own, a * u, minlength=len(c)) / ws, np.bincount(own, a * w, minlength=len(c)) / ws
+            du, dw, dv = u - ub[own], w - wb[own], v - np.nan_to_num(vals)[own]
+            Suu, Sww, Suw = (np.bincount(own, a * x * y, minlength=len(c)) for x, y in ((du, du), (dw, dw), (du, dw)))
+            Suv, Swv = (np.bincount(own, a * x * dv, minlength=len(c)) for x in (du, dw))
+            det = Suu * Sww - Suw ** 2
+            fit = ok & (det > 0.01 * (Suu + Sww) ** 2)
+            d = np.where(fit, det, 1.0)
+            bu, bw = (Sww * Suv - Suw * Swv) / d, (Suu * Swv - Suw * Suv) / d
+            vals[fit] -= (bu * ub + bw * wb)[fit]
+        return vals, m2
 
     def _local_radius(self, c, nrm, sgn, diffuse, hits, min_hits, cap, cos_max):
         """(M,) radii: the distance of the leaf (eligible as in `read_around`, within d/4 of

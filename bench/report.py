@@ -34,6 +34,7 @@ BENCHES = [
     ("daylight", "bench_daylight.py", "Daylight: side-lit room, ground light, sun patch, photon allocation"),
     ("building", "bench_building.py", "Buildings: time and memory against size (issue 12)"),
     ("model", "bench_model.py", "Model no more than a scene needs: time per phase against accuracy"),
+    ("model_reference", "bench_model.py", "The mirror room's reference (bench_model.py --reference)"),
     ("lights", "bench_lights.py", "Many lights: time and memory against luminaires, area light on the cube"),
     ("building_memory", "bench_building.py", "Buildings: the memory plan and peak memory of the map phase"),
     ("glass_portals", "bench_glass_portals.py", "Buildings: shadow rays through glass and portal queries, before and after"),
@@ -231,15 +232,39 @@ def model(r):
     return [note,
             table(["scene", "detail", "size/distance", "photons", "elements", "map s", "photons s",
                    "gather s", "total s", "worst rel. error", "worst deviation", "z RMS",
-                   "first sensor: rel. error / deviation"],
+                   "first sensor: rel. error / deviation", "z RMS over seeds (per sensor)"],
                   [[x["scene"], x["detail"], x["size_to_distance"], x["photons"], x["elements"],
                     f"{x['timings_s']['map_s']:.1f}", f"{x['timings_s']['photons_s']:.1f}",
                     f"{x['timings_s']['gather_s']:.1f}", f"{x['timings_s']['total_s']:.1f}",
                     pct(x["rel_stderr_max"], 2), pct(x["dev_from_reference_max"], 2),
                     f"{x['z_rms_vs_reference']:.2f}",
                     (f"{pct(x['first_sensor']['rel_stderr'], 2)} / "
-                     f"{pct(x['first_sensor']['dev_from_reference'], 2)}") if "first_sensor" in x else ""]
+                     f"{pct(x['first_sensor']['dev_from_reference'], 2)}") if "first_sensor" in x else "",
+                    _z_over_seeds(x.get("z_over_seeds"))]
                    for x in rows])]
+
+
+def _z_over_seeds(z):
+    """'RMS over N seeds (per sensor, ...)' of a row's z-scores (seeds × sensors, seed-major)."""
+    if not z:
+        return ""
+    k = len(z["z"]) // z["seeds"]
+    per = [(sum(v * v for v in z["z"][i::k]) / z["seeds"]) ** 0.5 for i in range(k)]
+    return f"{z['z_rms']:.2f} over {z['seeds']} seeds ({' / '.join(f'{v:.2f}' for v in per)})"
+
+
+def model_reference(r):
+    def lx(v):
+        return " / ".join(f"{x:.3f}" for x in v)
+    return [r.get("note", "").rstrip(".") + ". Per sensor (crown / air), lx:",
+            table(["", "per sensor (lx)"],
+                  [["reference", lx(r["reference_lx"])], ["its standard error", lx(r["reference_stderr_lx"])],
+                   ["without the caustic", lx(r["without_caustic_lx"])],
+                   ["  the seeds' stated error (over √seeds)", lx(r["without_caustic_stated_stderr_lx"])],
+                   ["  the seeds' spread (over √seeds)", lx(r["without_caustic_seed_spread_stderr_lx"])],
+                   ["caustic by image sources", lx(r["image_caustic_lx"])],
+                   ["caustic as the seeds' photons read it", lx(r["photon_caustic_lx"]) + " ± "
+                    + lx(r["photon_caustic_stderr_lx"])]])]
 
 
 def _mib(b):
@@ -403,7 +428,7 @@ def dask(r):
 
 RENDER = {"glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
-          "daylight": daylight, "building": building, "model": model}
+          "daylight": daylight, "building": building, "model": model, "model_reference": model_reference}
 RENDER["dask"] = dask
 
 

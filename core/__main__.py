@@ -303,13 +303,15 @@ def merge(args) -> int:
     tallies, ranges = load_parts(sim, args.parts)
     settings.photons = sum(t.photons for t in tallies)
     res = sim.finish(tallies)
-    print(f"merged {len(ranges)} parts: photons {ranges[0][0]}..{ranges[-1][1] - 1} of each randomisation")
-    return report(args, scene, settings, res)
+    return report(args, scene, settings, res, first=f"merged {len(ranges)} parts: photons "
+                  f"{ranges[0][0]}..{ranges[-1][1] - 1} of each randomisation")
 
 
-def report(args, scene, settings, res) -> int:
+def report(args, scene, settings, res, first: str | None = None) -> int:
+    """Write the run's files (--out, --map), then print its summary (`first` its first line):
+    files first, so a closed stdout loses none of them."""
     rep = res.to_report()
-    lines = []               # printed after the files are written: a closed stdout loses none
+    lines = [] if first is None else [first]
     rep["scene_file"] = args.scene
     if getattr(args, "daylight_factor", False):
         from .scene.sky import daylight_report, sky_component_scene

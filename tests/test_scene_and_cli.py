@@ -196,3 +196,16 @@ def test_cli_run_into_a_closed_stdout_keeps_its_files(tmp_path):
     assert "Traceback" not in err and "stdout was closed" in err, err
     assert len(json.loads(out.read_text())["sensors"]) > 0
     assert np.load(mp)["triangle_illuminance_lx"].shape == (12, 2)
+    # merge: its own first line comes after the files too
+    part = tmp_path / "a.npz"
+    subprocess.run([sys.executable, "-m", "core", "run", str(scene), "--photons", "4000", "--scrambles", "2",
+                    "--gather-rays", "16", "--photon-range", "0:4000", "--part", str(part), "--quiet"],
+                   check=True, capture_output=True, timeout=300)
+    out.unlink()
+    p = subprocess.Popen([sys.executable, "-m", "core", "merge", str(scene), str(part), "--scrambles", "2",
+                          "--gather-rays", "16", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p.stdout.close()
+    err = p.stderr.read()
+    assert p.wait(timeout=300) == 1 and "stdout was closed" in err and "Traceback" not in err, err
+    assert len(json.loads(out.read_text())["sensors"]) > 0

@@ -426,10 +426,9 @@ def dask(r):
             f"merging, not a speed-up."]
 
 
-RENDER = {"glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
+RENDER = {"dask": dask, "glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model, "model_reference": model_reference}
-RENDER["dask"] = dask
 
 
 def earlier_sections() -> dict[str, str]:

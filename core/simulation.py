@@ -19,7 +19,7 @@ import numpy as np
 from .version import __version__
 from .tracing.direct import DirectLighting, light_placement_warnings
 from .sampling.estimates import mean_and_stderr, relative_error
-from .sampling.hashing import stream_seed
+from .sampling.hashing import GATHER_STREAM, SAMPLED_DIRECT_STREAM, stream_seed
 from .backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
 from .backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from .backward.sensor_origins import boundary_limit_points
@@ -80,10 +80,6 @@ GATHER_RAYS_CAP = 64
 #: sensors are gathered in chunks of about this many rays (progress, cluster tasks); the
 #: chunks are fixed by the sensor count and rays, so every run chunks alike
 SENSOR_CHUNK_RAYS = 1 << 20
-#: tags of a randomisation's random streams (sampling/hashing.stream_seed): the sensor
-#: gathers and the direct light of sampled lights at sensors
-GATHER_STREAM = 0x6A7E
-SAMPLED_DIRECT_STREAM = 0xD1EC7
 
 
 class Cancelled(Exception):

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import to_world
+from ..sampling.hashing import BOUNCE_STREAM
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
@@ -159,7 +160,7 @@ class Gatherer:
         K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
         m = len(points)
         self._bounce_calls += 1
-        U = pseudo_random(self._bounce_seed, 1000 + self._bounce_calls, 0, m, 3 * K).reshape(m, K, 3)
+        U = pseudo_random(self._bounce_seed, BOUNCE_STREAM + self._bounce_calls, 0, m, 3 * K).reshape(m, K, 3)
         local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, K, 3)
         dirs = to_world(local, normals).reshape(m * K, 3)
         orig = self.tracer.offset_origins(np.repeat(points, K, axis=0), dirs,

@@ -58,7 +58,8 @@ from ..tracing.direct import DirectLighting
 from .gather import Gatherer
 from .guiding import GatherGuide
 from ..sampling.frames import to_world
-from ..sampling.hashing import GOLDEN_GAMMA, hash_uniform
+from ..sampling.hashing import (GOLDEN_GAMMA, RENDER_GROUPS_KEY, RENDER_ROULETTE_KEY, RENDER_SECOND_SAMPLER,
+                                RENDER_UNIFORMS_KEY, hash_uniform, stream_seed)
 from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
 from ..scene.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
@@ -627,7 +628,7 @@ class Renderer:
         """The point sets of the G groups (module docstring: QMC layout)."""
         G, D = st.groups, st.dimension
         K = st.gather_rays_per_sample if st.variant == "gather" else 1
-        seeds = [int(s) for s in np.random.SeedSequence([st.seed & 0xFFFFFFFF, 0x4E4D]).generate_state(G)]
+        seeds = [int(s) for s in np.random.SeedSequence([st.seed & 0xFFFFFFFF, RENDER_GROUPS_KEY]).generate_state(G)]
         samplers = [make_sampler("sobol", D, s) for s in seeds] if st.sampler == "sobol" else None
         padded = samplers is not None and st.variant == "gather" and st.padded_gather
         if padded:
@@ -636,7 +637,7 @@ class Renderer:
             # would pair them by their shared digit structure (same generator matrices),
             # which costs error at high spp (bench/README.md); the positions therefore
             # come from dimensions 3, 4 of a 5-d set, whose matrices differ.
-            samplers = [(make_sampler("sobol", 5, s), make_sampler("sobol", 3, s ^ 0x5BD1E995))
+            samplers = [(make_sampler("sobol", 5, s), make_sampler("sobol", 3, stream_seed(s, RENDER_SECOND_SAMPLER)))
                         for s in seeds]
         return _SamplePlan(seeds, samplers, padded, K, D)
 
@@ -679,9 +680,9 @@ class Renderer:
             shift = pixel_shifts(pix, D, seeds[g])
             U = ((bases[g, start, add][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
         else:
-            rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), 0xA11D0]))
+            rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_UNIFORMS_KEY]))
             U = rng_u.random((m * add, D))
-        rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), 0x2B]))
+        rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_ROULETTE_KEY]))
         idx = np.repeat(pix, add)
         learned = []
         straight = np.zeros(len(idx))

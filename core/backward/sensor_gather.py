@@ -2,7 +2,7 @@
 
 The budget by variance (sampling/budget.py) needs each sensor's gather error apart from
 its map error: the gather is then run as two halves with independent scrambles (seeds
-seed and seed ^ HALF_SALT), whose mean is the reading and whose difference measures the
+seeds seed and stream_seed(seed, HALF_GATHER_STREAM)), whose mean is the reading and whose difference measures the
 gather's own variance. Sensors with the same ray count are gathered together.
 """
 
@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import numpy as np
 
-HALF_SALT = 0x5A17F00D
+from ..sampling.hashing import HALF_GATHER_STREAM, stream_seed
 
 #: the caustic at a sensor on a surface (light that reached it by mirrors or glass only) is
 #: read over the disc around the sensor whose elements hold this many caustic photons of the
@@ -43,7 +43,7 @@ def gather_sensors(gatherer, points, normals, secondary_lx, rays, sampler, seed,
         a = gatherer.gather(points[s], normals[s], secondary_lx, int(n) // 2, sampler, seed, shift_index=ids[s],
                               short_levels=short_levels)
         b = gatherer.gather(points[s], normals[s], secondary_lx, int(n) - int(n) // 2, sampler,
-                            seed ^ HALF_SALT, shift_index=ids[s], short_levels=short_levels)
+                            stream_seed(seed, HALF_GATHER_STREAM), shift_index=ids[s], short_levels=short_levels)
         out[s] = 0.5 * (a + b)
         diff[s] = a - b
     return out, diff

@@ -34,7 +34,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from ..sampling.hashing import stream_seed
+from ..sampling.hashing import ALLOCATION_STREAM, stream_seed
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from .photons import ENVIRONMENT_EMISSION as ENVIRONMENT
 from .portal_photons import PORTAL_EMISSION as PORTAL
@@ -47,7 +47,6 @@ PILOT_BATCHES = 4
 PILOT_RAYS = 128
 #: a group keeps at least this fraction of its photons by flux
 FLOOR = 0.05
-_SEED = 0xA110C
 
 
 @dataclass
@@ -93,7 +92,7 @@ def pair_groups(sources, imap, sensor_points):
     return g, names
 
 
-def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PILOT_RAYS, seed: int = _SEED):
+def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PILOT_RAYS, seed: int = ALLOCATION_STREAM):
     """(sensor (K,), leaf (K,), side (K,), lx per lumen (K,)): which element sides the
     sensors' first gather hits read, and how much (module docstring, 2.)."""
     sc = gatherer_scene
@@ -137,7 +136,7 @@ def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_
         reads = np.zeros((PILOT_BATCHES, S))
         for b in range(PILOT_BATCHES):
             # pilot batch b of group k: the randomisation's seed as the salt
-            t = make_tracer(sub, stream_seed((k << 8) ^ b, _SEED, salt=seed)).trace(0, n_b)
+            t = make_tracer(sub, stream_seed((k << 8) ^ b, ALLOCATION_STREAM, salt=seed)).trace(0, n_b)
             dep = t.deposit[leaf, side] * (sub.total_flux_lm / n_b)
             reads[b] = np.bincount(s_id, w * dep, minlength=S)
         mean[k] = reads.mean(axis=0)

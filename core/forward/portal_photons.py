@@ -38,6 +38,7 @@ import math
 
 import numpy as np
 
+from ..sampling.hashing import SKY_FLUX_SEED
 from ..sampling.sequences import cosine_hemisphere, make_sampler, to_world
 
 PORTAL_EMISSION = 3
@@ -51,7 +52,7 @@ REGION_HEIGHTS = 4.0
 
 def hemisphere_flux_density(env, normal, n: int = 4096) -> float:
     """∫_{ω·n>0} L(ω) (ω·n) dω (lm/m²) of the environment, by a scrambled Sobol rule."""
-    U = make_sampler("sobol", 2, 0x51D7).points(0, n)
+    U = make_sampler("sobol", 2, SKY_FLUX_SEED).points(0, n)
     d = to_world(cosine_hemisphere(U[:, 0], U[:, 1]), np.tile(normal, (n, 1)))
     return float(math.pi * np.mean(env.radiance(d)))
 

@@ -3,7 +3,9 @@
 The one home for the splitmix64 finaliser (Steele, Lea & Flood 2014) that photons
 (pseudo-random numbers keyed by seed, photon and depth) and cameras (per-pixel
 Cranley–Patterson shifts) use: no state, so any split of a run draws the same numbers;
-and for `stream_seed`, the 32-bit seed of one named random stream of a randomisation.
+and for the random streams: `stream_seed`, the 32-bit seed of one named stream of a
+randomisation, and the tags that name every stream, declared here so that no two uses share
+a stream by accident.
 """
 
 from __future__ import annotations
@@ -16,6 +18,41 @@ MIX1 = np.uint64(0xBF58476D1CE4E5B9)
 MIX2 = np.uint64(0x94D049BB133111EB)
 #: Knuth's 32-bit multiplicative-hash constant (2^32 / golden ratio)
 GOLDEN32 = 0x9E3779B1
+
+# The tags of the random streams. A stream of a randomisation is seeded by
+# stream_seed(seed, TAG, salt); a fixed stream (the same in every run) uses its tag as the
+# seed itself; a NumPy SeedSequence key uses its tag as one of the key's words.
+#: sensor gathers of a randomisation (the bake)
+GATHER_STREAM = 0x6A7E
+#: the second of a sensor gather's two independent halves (backward/sensor_gather.py)
+HALF_GATHER_STREAM = 0x5A17F00D
+#: the gather rays aimed at portals, beside the cosine rays (backward/portal_gather.py)
+PORTAL_GATHER_STREAM = 0x5EED9047
+#: gather hits' further bounces (backward/gather.py): stream BOUNCE_STREAM + call number
+BOUNCE_STREAM = 1000
+#: direct light of sampled lights (area lights, selection) at sensors (the bake)
+SAMPLED_DIRECT_STREAM = 0xD1EC7
+#: the uniforms that choose lights at points (apart from those placing area-light samples)
+LIGHT_SELECT_STREAM = 0x11C47
+#: the roulette over the lights no probe of a cell saw, at gather hits
+CELL_ROULETTE_STREAM = 0x5EE11
+#: fixed: the roulette over small lights at map elements
+MAP_ROULETTE_SEED = 0x2011E77E
+#: fixed: the orientation rays of portal groups (tracing/portals.py)
+PORTAL_ORIENT_SEED = 0x9047A1
+#: fixed: the rule integrating the sky's flux density over a hemisphere
+SKY_FLUX_SEED = 0x51D7
+#: the photon allocation's pilot runs and their sensor reads (forward/allocation.py)
+ALLOCATION_STREAM = 0xA110C
+#: the renderer (backward/render.py): SeedSequence key of the per-group seeds, the second
+#: sampler's tag, and the keys of the pseudo-random uniforms and of Russian roulette
+RENDER_GROUPS_KEY = 0x4E4D
+RENDER_SECOND_SAMPLER = 0x5BD1E995
+RENDER_UNIFORMS_KEY = 0xA11D0
+RENDER_ROULETTE_KEY = 0x2B
+#: SeedSequence key of a Sobol sampler's scramble, and the stream of the pseudo-random sampler
+SOBOL_SCRAMBLE_KEY = 0x50B01
+RANDOM_SAMPLER_STREAM = 0x0A11D0
 
 
 def stream_seed(seed: int, tag: int, salt: int = 0) -> int:

@@ -14,6 +14,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from .hashing import RANDOM_SAMPLER_STREAM, SOBOL_SCRAMBLE_KEY
 from .frames import to_world  # noqa: F401  (re-exported: warps and frames used together)
 
 _BLOCK = 4096
@@ -65,7 +66,7 @@ class SobolSampler(Sampler):
             raise ValueError(f"Sobol dimension must be in 1..{self.MAX_DIMENSION}")
         from scipy.stats import qmc
         self._engine = qmc.Sobol(self.dimension, scramble=True, seed=np.random.default_rng(
-            np.random.SeedSequence([self.seed & 0xFFFFFFFF, 0x50B01])))
+            np.random.SeedSequence([self.seed & 0xFFFFFFFF, SOBOL_SCRAMBLE_KEY])))
         self._position = 0
 
     def points(self, start: int, stop: int) -> np.ndarray:
@@ -89,7 +90,7 @@ class RandomSampler(Sampler):
     name = "random"
 
     def points(self, start: int, stop: int) -> np.ndarray:
-        return pseudo_random(self.seed, 0x0A11D0, start, stop, self.dimension)
+        return pseudo_random(self.seed, RANDOM_SAMPLER_STREAM, start, stop, self.dimension)
 
 
 SAMPLERS = {"sobol": SobolSampler, "random": RandomSampler}

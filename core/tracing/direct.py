@@ -28,7 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform, mix64
+from ..sampling.hashing import (CELL_ROULETTE_STREAM, GOLDEN_GAMMA, LIGHT_SELECT_STREAM, MAP_ROULETTE_SEED, MIX1, MIX2,
+                                hash_uniform, mix64, stream_seed)
 from ..scene.light_tree import (LightTree, Pairs, bounding_sphere, element_importance, peak_intensity_cd,
                                select_pairs, sphere_importance)
 from ..scene.mirrors import SURFACE_ORDER, image_sources
@@ -48,8 +49,6 @@ AREA_SAMPLES = 16
 _AREA_BATCH = 1 << 17
 
 
-#: salt of the uniforms that choose lights (apart from those placing area-light samples)
-_SELECT_SALT = 0x11C47
 #: light selection at gather hits (`illuminance_at(select=...)`): a tree node whose sphere
 #: subtends r ≥ this × its distance is split (both children evaluated), one child is
 #: chosen by importance elsewhere (scene/light_tree.py). inf: one light per hit (the tree
@@ -70,7 +69,6 @@ SELECT_MIN_LIGHTS = 8
 #: map elements: a light with at least this share of an element's summed importance is
 #: evaluated there, a smaller one by Russian roulette (light_tree.select_pairs)
 MAP_CUTOFF = 0.01
-_ROULETTE_SALT = 0x2011E77E
 #: triangles probed for the lights that reach a map element (`lights_per_element`), and
 #: the margin on their mean for elements a light reaches in part only
 REACH_PROBES = 2048
@@ -88,7 +86,6 @@ VIS_DILATE = 1
 #: importance, with this probability per hit (weight 1 / (q p): unbiased)
 GATHER_PROBE_SHARE = 1e-3
 GATHER_ROULETTE = 0.125
-_CELL_ROULETTE_SALT = 0x5EE11
 _PROBE_CELLS = 64
 
 
@@ -300,7 +297,7 @@ class DirectLighting:
             if light.parallel:
                 out += self.light_illuminance_at(light, points, normals, prim, seed, samples)
         s = 0 if seed is None else int(seed)
-        u = point_uniforms(points, s ^ _SELECT_SALT, 1)[:, 0, 0]
+        u = point_uniforms(points, stream_seed(s, LIGHT_SELECT_STREAM), 1)[:, 0, 0]
         tree = self.light_tree
         if np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS and prim is not None and self.gather_visibility:
             pairs = self._select_by_cell_lights(points, normals, np.asarray(prim, np.int64), u, s)
@@ -378,7 +375,7 @@ class DirectLighting:
             out_w.append(tot[ok] / Bk)
         # the lights no probe of the cell saw: by roulette
         n_R = Rptr[cell + 1] - Rptr[cell]
-        U = point_uniforms(points, seed ^ _CELL_ROULETTE_SALT, 1)[:, 0]
+        U = point_uniforms(points, stream_seed(seed, CELL_ROULETTE_STREAM), 1)[:, 0]
         j = np.flatnonzero((n_R > 0) & (U[:, 0] < GATHER_ROULETTE))
         if len(j):
             c = cell[j]
@@ -676,7 +673,7 @@ class DirectLighting:
         for a in range(0, len(corners), step):
             b = min(len(corners), a + step)
             B = element_importance(cl, centroid[a:b], normal[a:b], radius[a:b])
-            U = point_uniforms(centroid[a:b], _ROULETTE_SALT, len(cand), stratify=False)[:, :, 0]
+            U = point_uniforms(centroid[a:b], MAP_ROULETTE_SEED, len(cand), stratify=False)[:, :, 0]
             p = select_pairs(B, U, self.map_cutoff)
             pts.append(a + p.point)
             lid.append(cand[p.light])

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sampling.hashing import PORTAL_ORIENT_SEED
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from ..scene.model import SceneError
 from ..scene.portals import Portals, portals_from_meshes
@@ -35,7 +36,6 @@ from .tracer import BOX_PAD_REL
 MAX_FOUND, MAX_FOUND_TRIANGLES = 64, 256
 #: rays per side and portal for the orientation test
 ORIENT_RAYS = 256
-_SEED = 0x9047A1
 
 
 def _escape_fractions(tracer, portals: Portals):
@@ -44,7 +44,7 @@ def _escape_fractions(tracer, portals: Portals):
     out = np.zeros((G, 2))
     for g in range(G):
         tri = np.flatnonzero(portals.group == g)
-        U = pseudo_random(_SEED, g, 0, ORIENT_RAYS, 4)
+        U = pseudo_random(PORTAL_ORIENT_SEED, g, 0, ORIENT_RAYS, 4)
         p, k = portals.sample(U[:, 0], U[:, 1], triangles=tri)
         n = portals.normal[k]
         local = cosine_hemisphere(U[:, 2], U[:, 3])

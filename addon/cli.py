@@ -156,7 +156,7 @@ def _context():
 
 def _info() -> int:
     from ..core.output.files import stdout_closed
-    from .export import ExportError, export_scene
+    from .blender.export import ExportError, export_scene
     try:
         with stdout_to_stderr():                 # stdout carries the JSON only
             ex = export_scene(_context())
@@ -175,9 +175,9 @@ def _info() -> int:
 
 def _bake(args) -> int:
     import bpy
-    from . import bake as bakemod
-    from .export import ExportError
-    from .writeback import WritebackError, json_default
+    from .blender import bake as bakemod
+    from .blender.export import ExportError
+    from .blender.writeback import WritebackError, json_default
 
     from ..core.output.files import OutputPathError, check_output_path, dumps, stdout_closed
     from ..core.resources.progress import line_printer
@@ -264,9 +264,9 @@ def run_file(argv) -> int:
         print(f"{PROG}: error: no such file: {path}", file=sys.stderr)
         return 2
     import bpy
-    from . import register as register_extension      # the add-on's, as the extension's entry calls it
+    from .blender import register as register_addon   # what the extension's register() does
     try:
-        register_extension()
+        register_addon(command=(PROG, execute))
     except ValueError:
         pass                                   # already registered in this process
     try:

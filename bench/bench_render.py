@@ -32,9 +32,10 @@ from record import Run  # noqa: E402
 
 lux = ms.ensure_luxmap()
 bake_cache, cameras, engine_settings, final, session, sync = (
-    importlib.import_module(f"{lux.__name__}.addon.engine.{m}")
-    for m in ("cache", "cameras", "settings", "final", "session", "sync"))
-convert = importlib.import_module(lux.__name__ + ".addon.convert")
+    importlib.import_module(f"{lux.__name__}.addon.{m}")
+    for m in ("bpyfree.engine.cache", "bpyfree.engine.cameras", "bpyfree.engine.settings",
+              "blender.engine.final", "bpyfree.engine.session", "blender.engine.sync"))
+convert = importlib.import_module(lux.__name__ + ".addon.bpyfree.convert")
 render_mod = importlib.import_module(lux.__name__ + ".core.backward.render")
 RenderSettings = render_mod.RenderSettings
 

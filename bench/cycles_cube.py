@@ -20,7 +20,7 @@ This is measured, not assumed: a direct-only render (max_bounces 0) with a trial
 P0 = 4 pi * 50 000 reads E at the six face centres, which must be I/5^2 = 2000 lx, and P is
 rescaled to make it so. Measured on 5.0.1: 3.183099e-3 lx per W at 5 m = 1/(4 pi 25) to 7
 digits, so P = 4 pi I = 628 318.5 W for I = 50 000 cd, and rendered E is directly in lux
-("1 render unit = 1 lm/W"). With Luxmap's 683 lm/W convention (addon/convert.py) the same lamp
+("1 render unit = 1 lm/W"). With Luxmap's 683 lm/W convention (addon/bpyfree/convert.py) the same lamp
 is P = 4 pi I / 683 = 919.9 W and lux = 683 E; with no clamping the renderer is linear, so the
 relative error does not depend on that choice (the factory-settings check, whose indirect
 clamp is not linear, is run at both scales). The same 1-sample direct-only render, with the

@@ -26,7 +26,7 @@ def open_plane_with_meter():
 
 
 def luxmap_module(name: str):
-    """A module of the registered Luxmap package, e.g. "addon.export" or "core.render"."""
+    """A module of the registered Luxmap package, e.g. "addon.blender.export" or "core.render"."""
     return importlib.import_module(f"{lux.__name__}.{name}")
 
 

@@ -17,8 +17,8 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
 cli = luxmap_module("addon.cli")
-export = luxmap_module("addon.export")
-materials = luxmap_module("addon.materials")
+export = luxmap_module("addon.blender.export")
+materials = luxmap_module("addon.blender.materials")
 
 FAST = ["--photons", "4096", "--gather-rays", "16", "--scrambles", "2", "--quiet"]
 
@@ -83,7 +83,7 @@ def test_bad_options_are_refused_before_the_bake(tmp_path, monkeypatch, capsys, 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "NOTADIR").write_text("a file where a folder is expected")
     baked = []
-    monkeypatch.setattr(luxmap_module("addon.bake"), "run_core",
+    monkeypatch.setattr(luxmap_module("addon.blender.bake"), "run_core",
                         lambda *a, **k: baked.append(1) or pytest.fail("the bake ran"))
     assert cli.execute(argv) == 2
     _one_line(capsys.readouterr().err, *words)
@@ -260,7 +260,7 @@ def test_f12_of_a_camera_that_sees_nothing_says_so():
     scene.render.engine = "LUXMAP"
     scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 16, 9, 100
     scene.luxmap.photons, scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = 4096, "MAP", 16
-    final = luxmap_module("addon.engine.final")
+    final = luxmap_module("addon.blender.engine.final")
     ms.camera(scene, (2.0, 2.0, 20.0), (2.0, 2.0, 40.0))         # above the room, looking up
     bpy.ops.render.render(write_still=False)
     assert "sees nothing" in final.LAST_RENDER.get("warning", ""), dict(final.LAST_RENDER)

@@ -13,9 +13,9 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-bake = luxmap_module("addon.bake")
+bake = luxmap_module("addon.blender.bake")
 cli = luxmap_module("addon.cli")
-writeback = luxmap_module("addon.writeback")
+writeback = luxmap_module("addon.blender.writeback")
 simulation = luxmap_module("core.simulation")
 core_scene = luxmap_module("core.scene.model")
 core_lights = luxmap_module("core.scene.lights")

@@ -1,4 +1,4 @@
-"""Unit conventions of the add-on (addon/convert.py): no bpy needed."""
+"""Unit conventions of the add-on (addon/bpyfree/convert.py): no bpy needed."""
 
 import math
 import os
@@ -6,8 +6,8 @@ import sys
 
 import pytest
 
-# addon/convert.py is pure Python: it imports without bpy.
-from luxmap.addon import convert as conv  # noqa: E402
+# addon/bpyfree/convert.py is pure Python: it imports without bpy.
+from luxmap.addon.bpyfree import convert as conv  # noqa: E402
 
 
 def test_luminance_is_rec709():

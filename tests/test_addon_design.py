@@ -11,7 +11,7 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import luxmap_module, ms  # noqa: E402,F401
 
 areas = luxmap_module("core.design.areas")
-ui = luxmap_module("addon.ui")
+ui = luxmap_module("addon.blender.ui")
 
 
 def _floor(name="Floor", z=0.0):

@@ -1,7 +1,7 @@
 """Emissive meshes as area lights through the add-on (issue 12 §2): Blender's Emission
 (an Emission shader, a Principled BSDF's Emission, or a luminance typed in Material ›
 Luxmap) on faces becomes an emissive-mesh AreaLight of L = 683 lm/W × Y × strength cd/m²
-(addon/lights.py; Cycles renders strength S as radiance S W/(m²·sr)).
+(addon/blender/lights.py; Cycles renders strength S as radiance S W/(m²·sr)).
 
 Validation: a .blend built here, an emissive 1 × 0.5 m quad 2.5 m over a black floor with a
 black screen holding a hole between them (tests/test_area_lights.py's configuration, CIE
@@ -20,13 +20,13 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 from tests.test_area_lights import HOLE, L_CDM2, LIGHT, reference_lx  # noqa: E402
 
-export = luxmap_module("addon.export")
-materials = luxmap_module("addon.materials")
-lightconv = luxmap_module("addon.lights")
-convert = luxmap_module("addon.convert")
-bake = luxmap_module("addon.bake")
-writeback = luxmap_module("addon.writeback")
-ui = luxmap_module("addon.ui")
+export = luxmap_module("addon.blender.export")
+materials = luxmap_module("addon.blender.materials")
+lightconv = luxmap_module("addon.blender.lights")
+convert = luxmap_module("addon.bpyfree.convert")
+bake = luxmap_module("addon.blender.bake")
+writeback = luxmap_module("addon.blender.writeback")
+ui = luxmap_module("addon.blender.ui")
 
 
 def emission_material(name, strength, rgb=(1.0, 1.0, 1.0)):

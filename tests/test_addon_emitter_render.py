@@ -14,8 +14,8 @@ from tests.addon_session import luxmap_module, ms  # noqa: E402
 from tests.test_addon_emission import emission_material  # noqa: E402
 from tests.test_addon_engine import read_exr  # noqa: E402
 
-convert = luxmap_module("addon.convert")
-final = luxmap_module("addon.engine.final")
+convert = luxmap_module("addon.bpyfree.convert")
+final = luxmap_module("addon.blender.engine.final")
 
 L_CDM2 = 500.0
 

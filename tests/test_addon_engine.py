@@ -1,4 +1,4 @@
-"""The LUXMAP render engine (addon/engine/): F12 passes against the core, multilayer EXR,
+"""The LUXMAP render engine (addon/blender/engine/, addon/bpyfree/engine/): F12 passes against the core, multilayer EXR,
 viewport rays against Blender's own projection, the viewport worker (bake kept on a view
 change, stale on a scene change, stops on free) and the draw path off-screen. The parts
 that need no Blender are tested without it in test_engine_parts.py.
@@ -20,15 +20,15 @@ from mathutils import Matrix, Vector  # noqa: E402
 
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-bake_cache = luxmap_module("addon.engine.cache")
-cameras = luxmap_module("addon.engine.cameras")
-display = luxmap_module("addon.engine.display")
-draw = luxmap_module("addon.engine.draw")
-engine_settings = luxmap_module("addon.engine.settings")
-final = luxmap_module("addon.engine.final")
-render_engine = luxmap_module("addon.engine.render_engine")
-sync = luxmap_module("addon.engine.sync")
-viewport = luxmap_module("addon.engine.viewport")
+bake_cache = luxmap_module("addon.bpyfree.engine.cache")
+cameras = luxmap_module("addon.bpyfree.engine.cameras")
+display = luxmap_module("addon.bpyfree.engine.display")
+draw = luxmap_module("addon.blender.engine.draw")
+engine_settings = luxmap_module("addon.bpyfree.engine.settings")
+final = luxmap_module("addon.blender.engine.final")
+render_engine = luxmap_module("addon.blender.engine.render_engine")
+sync = luxmap_module("addon.blender.engine.sync")
+viewport = luxmap_module("addon.blender.engine.viewport")
 core_scene = luxmap_module("core.scene.model")
 core_lights = luxmap_module("core.scene.lights")
 simulation = luxmap_module("core.simulation")

@@ -1,4 +1,4 @@
-"""Export of the evaluated Blender scene (addon/export.py) with the bpy module."""
+"""Export of the evaluated Blender scene (addon/blender/export.py) with the bpy module."""
 
 import math
 
@@ -9,9 +9,9 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import luxmap_module, ms, open_plane_with_meter  # noqa: E402
 
-export = luxmap_module("addon.export")
-materials = luxmap_module("addon.materials")
-convert = luxmap_module("addon.convert")
+export = luxmap_module("addon.blender.export")
+materials = luxmap_module("addon.blender.materials")
+convert = luxmap_module("addon.bpyfree.convert")
 
 
 def cube_object(name, size=1.0, location=(0, 0, 0), collection=None, mats=()):

@@ -1,4 +1,4 @@
-"""Iso-lines written back into the .blend (addon/writeback.py): edge meshes "LX Iso …" on
+"""Iso-lines written back into the .blend (addon/blender/writeback.py): edge meshes "LX Iso …" on
 calculation grids and baked surfaces from core/output/contours.py, at the levels of Scene ›
 Luxmap › Iso-Lines; exact on a linear field, the closed-form circles of a point light over
 a floor after a real bake, replaced (not duplicated) by a re-bake, untouched by a cancelled
@@ -12,9 +12,9 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import luxmap_module, ms  # noqa: E402
 from tests.test_addon_writeback import SETTINGS, FakeResult, face_attr  # noqa: E402
 
-export = luxmap_module("addon.export")
-writeback = luxmap_module("addon.writeback")
-bake = luxmap_module("addon.bake")
+export = luxmap_module("addon.blender.export")
+writeback = luxmap_module("addon.blender.writeback")
+bake = luxmap_module("addon.blender.bake")
 simulation = luxmap_module("core.simulation")
 
 
@@ -214,7 +214,7 @@ def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
     pixel), over their whole length; before, with no readings, it has none there."""
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
-    final = luxmap_module("addon.engine.final")
+    final = luxmap_module("addon.blender.engine.final")
     images = luxmap_module("core.output.images")
     scene = room_with_grid()
     s = scene.luxmap

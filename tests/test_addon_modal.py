@@ -12,8 +12,8 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-operators = luxmap_module("addon.operators")
-writeback = luxmap_module("addon.writeback")
+operators = luxmap_module("addon.blender.operators")
+writeback = luxmap_module("addon.blender.writeback")
 OP = operators.LUXMAP_OT_bake
 
 

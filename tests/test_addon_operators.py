@@ -9,7 +9,7 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-writeback = luxmap_module("addon.writeback")
+writeback = luxmap_module("addon.blender.writeback")
 
 
 def test_grid_bake_csv_recolour_clear(tmp_path):

@@ -12,11 +12,11 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 from tests.test_photometry import ies_text, ldt_text  # noqa: E402
 
-export = luxmap_module("addon.export")
-lightconv = luxmap_module("addon.lights")
-ui = luxmap_module("addon.ui")
-bake = luxmap_module("addon.bake")
-writeback = luxmap_module("addon.writeback")
+export = luxmap_module("addon.blender.export")
+lightconv = luxmap_module("addon.blender.lights")
+ui = luxmap_module("addon.blender.ui")
+bake = luxmap_module("addon.blender.bake")
+writeback = luxmap_module("addon.blender.writeback")
 photometry = luxmap_module("core.scene.photometry")
 
 GAMMA = np.arange(0.0, 90.01, 10.0)

@@ -13,11 +13,11 @@ from types import SimpleNamespace  # noqa: E402
 from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 from tests.daylight_rooms import side_lit_room  # noqa: E402
 
-export = luxmap_module("addon.export")
+export = luxmap_module("addon.blender.export")
 io = luxmap_module("core.scene.io")
 tportals = luxmap_module("core.tracing.portals")
 tracer = luxmap_module("core.tracing.tracer")
-ui = luxmap_module("addon.ui")
+ui = luxmap_module("addon.blender.ui")
 
 
 def test_portal_object_is_exported_as_a_portal():

@@ -9,10 +9,10 @@ import bpy  # noqa: E402
 
 from tests.addon_session import Layout, luxmap_module, ms, open_plane_with_meter  # noqa: E402
 
-export = luxmap_module("addon.export")
-skymod = luxmap_module("addon.sky")
-ui = luxmap_module("addon.ui")
-bake = luxmap_module("addon.bake")
+export = luxmap_module("addon.blender.export")
+skymod = luxmap_module("addon.blender.sky")
+ui = luxmap_module("addon.blender.ui")
+bake = luxmap_module("addon.blender.bake")
 
 
 def test_cie_sky_from_the_panel_and_its_sun():
@@ -65,7 +65,7 @@ def test_sun_position_addon_settings_are_read():
 
 def test_daylight_factor_is_written_back_under_the_overcast_sky(tmp_path):
     from luxmap.core.simulation import Settings, simulate
-    wb = luxmap_module("addon.writeback")
+    wb = luxmap_module("addon.blender.writeback")
     scene = open_plane_with_meter()
     s = scene.luxmap_sky
     s.model, s.cie_type, s.normalisation, s.diffuse_horizontal_lx = "CIE", "OVERCAST", "DIFFUSE", 12000.0

@@ -11,9 +11,9 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 
-ui = luxmap_module("addon.ui")
-operators = luxmap_module("addon.operators")
-bake = luxmap_module("addon.bake")
+ui = luxmap_module("addon.blender.ui")
+operators = luxmap_module("addon.blender.operators")
+bake = luxmap_module("addon.blender.bake")
 
 
 def draw_all(ob=None):

@@ -1,4 +1,4 @@
-"""Write-back of results onto the original meshes (addon/writeback.py), with fake results
+"""Write-back of results onto the original meshes (addon/blender/writeback.py), with fake results
 whose values are known functions of position, so the aggregation can be checked exactly."""
 
 
@@ -9,9 +9,9 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import luxmap_module, ms  # noqa: E402
 
-export = luxmap_module("addon.export")
-writeback = luxmap_module("addon.writeback")
-bake = luxmap_module("addon.bake")
+export = luxmap_module("addon.blender.export")
+writeback = luxmap_module("addon.blender.writeback")
+bake = luxmap_module("addon.blender.bake")
 falsecolor = luxmap_module("core.output.falsecolor")
 
 SETTINGS = {"photons": 1, "sampler": "sobol", "seed": 0, "side": "FRONT"}

@@ -124,12 +124,12 @@ def test_levels_text():
 
 @pytest.mark.filterwarnings("ignore:the scene has no lights")
 def test_surface_iso_lux_lines_are_projected_exactly_and_hidden_behind_objects():
-    """addon/engine/display.surface_iso_lines over a floor of small elements under a
+    """addon/bpyfree/engine/display.surface_iso_lines over a floor of small elements under a
     linear illuminance field (its welded per-vertex values are exact away from the rim, so
     the iso-lux lines are the lines x = const): every lit pixel, cast back onto the floor
     through the camera, lies within a pixel's footprint of its line, and none shows where
     a box in front of the floor hides it."""
-    from luxmap.addon.engine import display
+    from luxmap.addon.bpyfree.engine import display
     from luxmap.core.backward.camera import Camera, look_at
     from luxmap.core.scene.model import Material, Scene
     from luxmap.core.tracing.tracer import Tracer
@@ -185,8 +185,8 @@ def test_surface_iso_lux_lines_are_projected_exactly_and_hidden_behind_objects()
 def cube_viewport_frame(W, H, eye, yaw_deg):
     """The latest frame of a viewport session (no Blender: the cube baked by the core, a
     ViewCamera W × H at `eye` turned by `yaw_deg`), map only, one sample per pixel."""
-    from luxmap.addon.engine import cache as bake_cache
-    from luxmap.addon.engine import session
+    from luxmap.addon.bpyfree.engine import cache as bake_cache
+    from luxmap.addon.bpyfree.engine import session
     from luxmap.core.backward.render import RenderSettings
     from tests.test_engine_parts import SETTINGS, cube, eye_camera, rex_of
     s = session.ViewportSession(bake_cache.BakeCache())
@@ -204,7 +204,7 @@ def test_viewport_frames_carry_what_surface_iso_lux_lines_need():
     """A viewport session's frame (no Blender: the cube baked by the core, a ViewCamera):
     the iso-lux lines drawn from its renderer and camera fall on pixels whose illuminance
     is near the level (they follow the map, the pixels the gather: a few % apart)."""
-    from luxmap.addon.engine import display
+    from luxmap.addon.bpyfree.engine import display
     f = cube_viewport_frame(96, 64, (2.0, 3.0, 4.0), 20.0)
     assert f.renderer is not None and (f.camera.width, f.camera.height) == (96, 64)
     E = f.illuminance_lx
@@ -325,14 +325,15 @@ def test_unique_rows_is_numpys_unique_over_rows():
 
 
 def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatch):
-    """addon/engine/draw.ImageDrawer (the Rendered viewport; gpu faked: no GPU in
+    """addon/blender/engine/draw.ImageDrawer (the Rendered viewport; gpu faked: no GPU in
     background mode) over a viewport frame of the baked cube, with a calculation grid's
     per-vertex field (a plane z = 4 m, E = 100 x lx): the lines it adds at 400 and 600 lx,
     cast back through the view camera onto the plane, lie on x = 4 and 6 m within a
     pixel's footprint, and follow the grid across."""
     import sys
     from types import SimpleNamespace
-    from luxmap.addon.engine import display, draw
+    from luxmap.addon.bpyfree.engine import display
+    from luxmap.addon.blender.engine import draw
     fake = SimpleNamespace(types=SimpleNamespace(Buffer=lambda *a: None,
                                                  GPUTexture=lambda *a, **k: None))
     monkeypatch.setitem(sys.modules, "gpu", fake)

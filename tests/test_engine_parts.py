@@ -1,4 +1,4 @@
-"""The render engine's bpy-free parts (addon/engine/), without Blender: they import with
+"""The render engine's bpy-free parts (addon/bpyfree/engine/), without Blender: they import with
 bpy blocked, the bake cache keys and evicts by scene fingerprint, the viewport camera
 gives a Blender camera's rays from its projection matrix, the viewport session keeps the
 bake on view moves and re-bakes on scene changes, and a render round fills the passes.
@@ -14,29 +14,31 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from luxmap.addon.engine import cache as bake_cache
-from luxmap.addon.engine import cameras, display, passes, session
-from luxmap.addon.engine import settings as engine_settings
-from luxmap.addon.errors import ExportError
-from luxmap.addon.faceids import MAX_FACE_ID, FaceIds
+from luxmap.addon.bpyfree.engine import cache as bake_cache
+from luxmap.addon.bpyfree.engine import cameras, display, passes, session
+from luxmap.addon.bpyfree.engine import settings as engine_settings
+from luxmap.addon.bpyfree.errors import ExportError
+from luxmap.addon.bpyfree.faceids import MAX_FACE_ID, FaceIds
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.render import RenderSettings
 from luxmap.core.simulation import Cancelled, Settings
 from luxmap.core.output import falsecolor
 from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh
 
-BPY_FREE = ("cache", "cameras", "settings", "display", "session", "draw", "passes")
-
-
 def test_the_bpy_free_parts_import_without_blender():
+    """Every module of addon/bpyfree/ (tests/test_layout.py checks their source for Blender
+    imports; this runs them), and the Blender engine package and its drawing, which import
+    gpu only where they draw."""
     code = ("import sys\n"
             "for m in ('bpy', 'gpu', 'blf', 'mathutils', 'bpy_extras', 'gpu_extras'):\n"
             "    sys.modules[m] = None\n"
-            "import importlib\n"
-            f"for m in {BPY_FREE!r}:\n"
-            "    importlib.import_module('luxmap.addon.engine.' + m)\n"
-            "import luxmap.addon.engine, luxmap.addon.errors, luxmap.addon.convert\n"
-            "import luxmap.addon.faceids\n")
+            "import importlib, pkgutil\n"
+            "import luxmap.addon.bpyfree as free\n"
+            "names = [m.name for m in pkgutil.walk_packages(free.__path__, free.__name__ + '.')]\n"
+            "assert 'luxmap.addon.bpyfree.engine.cache' in names, names\n"
+            "for m in names:\n"
+            "    importlib.import_module(m)\n"
+            "import luxmap.addon.blender.engine, luxmap.addon.blender.engine.draw\n")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
 
 

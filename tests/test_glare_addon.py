@@ -12,7 +12,7 @@ bpy = pytest.importorskip("bpy")
 from tests.addon_session import luxmap_module, ms  # noqa: E402
 from tests.test_addon_engine import open_cube, read_exr  # noqa: E402
 
-cameras = luxmap_module("addon.engine.cameras")
+cameras = luxmap_module("addon.bpyfree.engine.cameras")
 
 
 @pytest.mark.parametrize("kind", ["FISHEYE_EQUIDISTANT", "FISHEYE_EQUISOLID"])

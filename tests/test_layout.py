@@ -8,6 +8,15 @@ core/ is layered; a module imports only from its own subpackage or from a lower 
 (``__init__`` files re-export their own package's names and may import anything below them).
 No core module imports bpy, and no module imports another module's private (``_name``) names
 or uses them as attributes (``obj._name`` only on self and cls).
+
+addon/ is two folders and its entry points, imports flowing one way:
+
+    bpyfree  <  blender  <  cli, __init__
+
+bpyfree/ imports no Blender module (bpy, gpu, blf, mathutils, ...), not even inside a
+function, and nothing of the add-on outside itself; no module imports one above it, and the
+add-on's modules import each other without a cycle, the imports inside functions counted
+(a lazy import is still a dependency).
 """
 
 import ast
@@ -171,3 +180,117 @@ def test_no_private_attributes_used_from_outside():
                     and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
                 bad.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} uses .{node.attr}")
     assert not bad, "private attributes used from outside their module:\n" + "\n".join(bad)
+
+
+ADDON = os.path.join(ROOT, "addon")
+# the add-on's folders bottom up; cli.py and __init__.py are its entry points, on top
+ADDON_LAYER = {"bpyfree": 0, "blender": 1, "cli": 2, "__init__": 3}
+BLENDER_MODULES = ("bpy", "bpy_extras", "mathutils", "gpu", "gpu_extras", "blf", "bmesh", "aud",
+                   "idprop", "bl_math", "bl_ui", "bl_operators", "bgl", "freestyle", "imbuf")
+
+
+def _addon_modules():
+    """{dotted name inside addon ("bpyfree.engine.cache", "blender", "__init__"): path}."""
+    out = {}
+    for dirpath, _, files in os.walk(ADDON):
+        if "__pycache__" in dirpath:
+            continue
+        for f in files:
+            if f.endswith(".py"):
+                parts = os.path.relpath(os.path.join(dirpath, f), ADDON)[:-3].split(os.sep)
+                if parts[-1] == "__init__" and len(parts) > 1:
+                    parts = parts[:-1]                      # a package: its __init__
+                out[".".join(parts)] = os.path.join(dirpath, f)
+    return out
+
+
+def _addon_imports(name, path, modules):
+    """(target, line) of every import in one add-on module, those inside functions too:
+    target is an add-on module name, ("core",) for the core, ("abs", name) for a module
+    outside Luxmap."""
+    is_pkg = path.endswith("__init__.py") and name != "__init__"
+    pkg = name.split(".") if is_pkg else name.split(".")[:-1]
+    if name == "__init__":
+        pkg = []
+    for node in ast.walk(ast.parse(open(path, encoding="utf-8").read(), path)):
+        if isinstance(node, ast.Import):
+            for a in node.names:
+                yield ("abs", a.name), node.lineno
+        elif isinstance(node, ast.ImportFrom):
+            if node.level == 0:
+                yield ("abs", node.module or ""), node.lineno
+                continue
+            up = node.level - 1
+            if up > len(pkg):                              # above addon: luxmap's core
+                rest = (node.module.split(".") if node.module else []) + [a.name for a in node.names]
+                yield (("core",) if rest[0] == "core" else ("abs", "luxmap." + ".".join(rest))), node.lineno
+                continue
+            base = pkg[:len(pkg) - up]
+            mod = base + (node.module.split(".") if node.module else [])
+            for a in node.names:
+                sub = ".".join(mod + [a.name])
+                target = sub if sub in modules else (".".join(mod) or "__init__")
+                yield target, node.lineno
+
+
+def _addon_graph():
+    modules = _addon_modules()
+    return modules, {name: list(_addon_imports(name, path, modules)) for name, path in modules.items()}
+
+
+def _addon_layer(name):
+    return ADDON_LAYER[name.split(".")[0]]
+
+
+def test_addon_bpyfree_imports_no_blender():
+    modules, graph = _addon_graph()
+    bad = []
+    for name, imports in graph.items():
+        if not name.startswith("bpyfree"):
+            continue
+        for target, line in imports:
+            if isinstance(target, tuple) and target[0] == "abs":
+                root = target[1].split(".")[0]
+                if root in BLENDER_MODULES:
+                    bad.append(f"addon/{name.replace('.', '/')}:{line} imports {target[1]}")
+    assert not bad, "bpyfree/ imports Blender:\n" + "\n".join(bad)
+    assert "bpyfree.engine.cache" in modules and "blender.engine.final" in modules
+
+
+def test_addon_imports_flow_one_way():
+    _, graph = _addon_graph()
+    bad = []
+    for name, imports in graph.items():
+        for target, line in imports:
+            where = f"addon/{name.replace('.', '/')}:{line}"
+            if isinstance(target, tuple):
+                if target[0] == "abs" and target[1].split(".")[0] in ("luxmap", "core", "addon"):
+                    bad.append(f"{where} imports {target[1]} (the add-on imports relatively)")
+                continue
+            if _addon_layer(target) > _addon_layer(name):
+                bad.append(f"{where} imports addon.{target} (above it: "
+                           f"{' < '.join(ADDON_LAYER)})")
+    assert not bad, "add-on imports against the layering:\n" + "\n".join(bad)
+
+
+def test_addon_has_no_import_cycles():
+    """Depth-first search over the add-on's module graph (lazy imports included)."""
+    _, graph = _addon_graph()
+    edges = {n: sorted({t for t, _ in imps if isinstance(t, str) and t != n}) for n, imps in graph.items()}
+    state, cycles = {}, []
+
+    def visit(n, stack):
+        state[n] = "open"
+        stack.append(n)
+        for m in edges[n]:
+            if state.get(m) == "open":
+                cycles.append(" -> ".join(stack[stack.index(m):] + [m]))
+            elif m not in state:
+                visit(m, stack)
+        stack.pop()
+        state[n] = "done"
+
+    for n in sorted(edges):
+        if n not in state:
+            visit(n, [])
+    assert not cycles, "import cycles in the add-on:\n" + "\n".join(cycles)

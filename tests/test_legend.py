@@ -144,7 +144,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
 
     import bpy
     from tests.addon_session import ROOT, luxmap_module, ms
-    final = luxmap_module("addon.engine.final")
+    final = luxmap_module("addon.blender.engine.final")
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cube.blend"))
     sc = bpy.context.scene
     sc.luxmap.photons = 1 << 12
@@ -176,7 +176,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     assert float(hdr["luxmap_range_min"]) == vmin and float(hdr["luxmap_range_max"]) == vmax
     L = ch["ViewLayer.Luminance.Y"]
     comb = np.stack([ch[f"ViewLayer.Combined.{c}"] for c in "RGB"], -1)
-    display = luxmap_module("addon.engine.display")
+    display = luxmap_module("addon.bpyfree.engine.display")
     want = display.srgb_to_linear(fc.colorize(L, vmin, vmax, "log", "viridis"))
     differ = np.abs(comb - want).max(-1) > 1e-3              # half-float Combined
     assert differ[top:bottom + 1, x0:bar_x1].mean() > 0.9    # the bar
@@ -202,11 +202,11 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
 
 
 def test_engine_display_iso_lines_and_where_the_legend_goes():
-    """addon/engine/display.py (no bpy needed): iso-lines over false colour and over the grey
+    """addon/bpyfree/engine/display.py (no bpy needed): iso-lines over false colour and over the grey
     luminance image lie on the analytic circles; the viewport's image (draw_legend=False)
     has no legend pixels (blf draws it), F12's has it top right; the metadata carry the
     range or the exposure key."""
-    from luxmap.addon.engine import display
+    from luxmap.addon.bpyfree.engine import display
     H, W = 225, 400
     L, sigma = radial(H, W)
     y, x = np.mgrid[0:H, 0:W] + 0.5
@@ -243,7 +243,7 @@ def test_the_render_panel_offers_legend_and_iso_lines_and_names_a_bad_level():
     pytest.importorskip("bpy")
     import bpy
     from tests.addon_session import Layout, luxmap_module
-    ui = luxmap_module("addon.ui")
+    ui = luxmap_module("addon.blender.ui")
     bpy.ops.wm.read_homefile(use_empty=True)
     sc = bpy.context.scene
     sc.luxmap.engine_display = "ILLUMINANCE"

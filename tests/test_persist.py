@@ -1,4 +1,4 @@
-"""Bakes that survive reopening the file (addon/persist.py): bake with F12, save the .blend,
+"""Bakes that survive reopening the file (addon/blender/persist.py): bake with F12, save the .blend,
 reopen it in a fresh Blender session (a subprocess with its own bpy), F12 again: no bake
 runs and the image is bit-identical (the restored map holds the very arrays the first
 session baked, and the backward pass is seeded, so nothing may differ). Then the stale
@@ -17,9 +17,9 @@ bpy = pytest.importorskip("bpy")
 
 from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
 
-final = luxmap_module("addon.engine.final")
-cache = luxmap_module("addon.engine.cache")
-persist = luxmap_module("addon.persist")
+final = luxmap_module("addon.blender.engine.final")
+cache = luxmap_module("addon.bpyfree.engine.cache")
+persist = luxmap_module("addon.bpyfree.sidecar")
 images = luxmap_module("core.output.images")
 
 CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
@@ -29,8 +29,8 @@ import json, os, sys
 sys.path.insert(0, {root!r})
 import bpy
 from tests.addon_session import luxmap_module
-final = luxmap_module("addon.engine.final")
-persist = luxmap_module("addon.persist")
+final = luxmap_module("addon.blender.engine.final")
+persist = luxmap_module("addon.bpyfree.sidecar")
 out = {{}}
 
 def render(name):
@@ -48,7 +48,7 @@ light.luxmap.intensity_cd = 20000.0
 bpy.context.view_layer.update()
 out["changed"] = render("changed")
 os.remove({blend!r} + ".luxmap.npz")
-luxmap_module("addon.engine.cache").CACHE.clear()         # as a fresh session
+luxmap_module("addon.bpyfree.engine.cache").CACHE.clear()         # as a fresh session
 bpy.ops.wm.open_mainfile(filepath={blend!r})
 out["missing"] = render("missing")
 print("RESULT " + json.dumps(out))

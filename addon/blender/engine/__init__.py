@@ -1,22 +1,13 @@
 """Luxmap as a Blender render engine (`LUXMAP`): photometric images from the baked map.
 
-One module per seam; the ones marked bpy-free import and are tested without Blender:
+One module per seam; the bpy-free ones (bake cache, cameras, render settings, display,
+viewport session, F12 passes) are in addon/bpyfree/engine/, imported and tested without
+Blender. Here, the Blender side:
 
-    cache.py          the bake cache: a scene's fingerprint, the last two bakes, the
-                      interruptible renderer over a bake                       (bpy-free)
-    cameras.py        Blender camera → core Camera, the viewport's ViewCamera, the render
-                      border                                                   (bpy-free)
-    settings.py       Scene › Luxmap → RenderSettings, the viewport's refinement stages
-                                                                               (bpy-free)
-    display.py        luminance / illuminance → what is shown: exposure, false colour,
-                      legend                                                   (bpy-free)
-    session.py        the viewport session: the worker thread that bakes and refines, and
-                      keeps the bake when only the view moves                  (bpy-free)
     sync.py           the evaluated depsgraph → the scene to bake (export.build_core_scene)
     viewport.py       view_update / view_draw: what the engine does on the main thread
     draw.py           the image and the overlay (status, legend): gpu + blf, imported
                       where they are used
-    passes.py         the F12 passes and how a round fills them                (bpy-free)
     final.py          the F12 render: export, bake, rounds into the render result
     render_engine.py  the RenderEngine class, its registration and property tags
 
@@ -51,7 +42,7 @@ F12 (`render()`, also in --background)
 
 Bakes: the engine bakes by itself, with the scene's Luxmap bake settings, and keeps the
 last two bakes in memory for the session (`cache.CACHE`), shared by the viewport and F12.
-Saving the .blend saves the last bake beside it (addon/persist.py: `<file>.blend.luxmap.npz`,
+Saving the .blend saves the last bake beside it (addon/bpyfree/sidecar.py: `<file>.blend.luxmap.npz`,
 named by the scene); after reopening, the cache's `restore` hook takes it instead of
 baking while the scene fingerprint is unchanged, and reports it stale otherwise. Calculation surfaces are not geometry and their sensors are not
 gathered by the engine's bake.
@@ -62,9 +53,6 @@ so they show exactly with the Standard view transform (AgX/Filmic reshape them).
 
 Nothing here imports bpy at package level: `register()` pulls in the Blender parts.
 """
-
-ENGINE_ID = "LUXMAP"
-
 
 def register():
     from . import render_engine

@@ -6,7 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ...core.backward.camera import PANORAMA_TYPES, Camera
+from ....core.backward.camera import PANORAMA_TYPES, Camera
 from ..convert import unit_scale
 from ..errors import ExportError
 

@@ -64,7 +64,7 @@ class LUXMAP_OT_bake(bpy.types.Operator):
     # -- synchronous: background mode, scripts (EXEC_DEFAULT) --------------------------
     def execute(self, context):
         _leave_edit_mode(context)
-        from ..core.simulation import Cancelled
+        from ...core.simulation import Cancelled
         try:
             report = bakemod.bake(context)
         except (ExportError, WritebackError) as exc:
@@ -155,7 +155,7 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         st = self._state
         err = st["error"]
         if err is not None:
-            from ..core.simulation import Cancelled
+            from ...core.simulation import Cancelled
             if isinstance(err, Cancelled):
                 self.report({"WARNING"}, "Luxmap bake cancelled: nothing was changed")
             else:
@@ -340,7 +340,7 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
 
     def execute(self, context):
         import numpy as np
-        from ..core.design.areas import AreaError, Region, band_areas, room_area, task_area
+        from ...core.design.areas import AreaError, Region, band_areas, room_area, task_area
         ob = context.active_object
         if ob is None or ob.type != "MESH":
             self.report({"ERROR"}, "Select the floor (or desk) faces of a mesh: the active object is not a mesh")
@@ -383,15 +383,15 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     """Bake the scene and write the EN 12464-1 report (core/design/report.py) of its
     calculation surfaces marked as areas; returns the problems found (one sentence each)."""
     import numpy as np
-    from ..core.design.activities import UnknownActivity, activity
-    from ..core.design.areas import AreaError, area_from_cells
-    from ..core.design.project import Design, DesignResult, check_area, observer_dgp
-    from ..core.design.ugr import observer_ugr
-    from ..core.tracing.tracer import Tracer
-    from ..core.design.report import write_report
-    from ..core.design.project import with_sensors
-    from ..core.design.ugr import GlareError
-    from ..core.simulation import simulate
+    from ...core.design.activities import UnknownActivity, activity
+    from ...core.design.areas import AreaError, area_from_cells
+    from ...core.design.project import Design, DesignResult, check_area, observer_dgp
+    from ...core.design.ugr import observer_ugr
+    from ...core.tracing.tracer import Tracer
+    from ...core.design.report import write_report
+    from ...core.design.project import with_sensors
+    from ...core.design.ugr import GlareError
+    from ...core.simulation import simulate
     d = bakemod.settings_from_scene(context.scene) if d is None else d
     export = bakemod.export_scene(context)
     observers = []
@@ -482,7 +482,7 @@ def glare_luminaires(context, scene):
     for area lights and emissive meshes (their own triangles are their luminous area) and
     for point and spot lights (which have none: UGR says so when one is in view)."""
     from . import lights as lightconv
-    from ..core.design.project import photometry_luminous_area
+    from ...core.design.project import photometry_luminous_area
     by_name = {}
     for lt in scene.lights:
         if (lt.at_position or lt.is_area) and not getattr(lt, "is_image", False):

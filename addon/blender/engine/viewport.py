@@ -9,13 +9,14 @@ from __future__ import annotations
 import bpy
 
 from .. import bake as bakemod
-from ..errors import ExportError
-from .cache import BakeCache
-from .cameras import view_camera_from_region
-from .display import DisplaySettings
+from ...bpyfree import sidecar
+from ...bpyfree.errors import ExportError
+from ...bpyfree.engine.cache import BakeCache
+from ...bpyfree.engine.cameras import view_camera_from_region
+from ...bpyfree.engine.display import DisplaySettings
 from .draw import ImageDrawer, draw_overlay
-from .session import ViewportSession
-from .settings import render_settings
+from ...bpyfree.engine.session import ViewportSession
+from ...bpyfree.engine.settings import render_settings
 from .sync import bake_settings, export_for_render
 
 
@@ -29,7 +30,7 @@ class ViewportState:
         self.synced = False
         self.bake_dict = None             # the bake settings view_update exported with
         self.exports = 0                  # view_update exports (tests)
-        self.notes = []                   # persist.py's sentences shown in the overlay
+        self.notes = []                   # the sidecar's sentences shown in the overlay
 
     def free(self):
         self.session.stop(wait=False)
@@ -102,8 +103,7 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     ui = getattr(getattr(context, "preferences", None), "system", None)
     scale = float(getattr(ui, "ui_scale", 1.0) or 1.0)
     lines = vp.session.status_lines()
-    from .. import persist
-    vp.notes = (vp.notes + persist.take_messages())[-2:]   # a saved bake used, stale, missing
+    vp.notes = (vp.notes + sidecar.take_messages())[-2:]   # a saved bake used, stale, missing
     lines.extend((f"Luxmap: {m}", (1.0, 0.6, 0.2, 1)) for m in vp.notes)
     if frame is not None and vp.drawer.text:
         lines.insert(0, (vp.drawer.text, (1, 1, 1, 1)))

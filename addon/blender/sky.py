@@ -79,7 +79,7 @@ def sky_dict(scene) -> dict:
 
 def standard_sky(scene, messages):
     """The core sky of Scene › Luxmap Sky, its warnings appended to `messages`."""
-    from ..core.scene.sky import sky_from_dict
+    from ...core.scene.sky import sky_from_dict
     sky, warnings = sky_from_dict(sky_dict(scene))
     messages.extend(f"sky: {w}" for w in warnings)
     return sky

@@ -28,7 +28,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from . import convert
+from ..bpyfree import convert
 
 SUPPORTED = ("POINT", "SPOT", "AREA", "SUN")
 
@@ -132,7 +132,7 @@ def area_light(light, matrix_world, position, name: str):
     """The core AreaLight of a Blender area light: its size in world metres (object scale
     included), emitting along its −Z, uniform luminance Φ / (π A)."""
     import numpy as np
-    from .. import core
+    from ... import core
     M = np.asarray(matrix_world, dtype=np.float64)
     ph = photometry(light)
     sx, sy, shape = area_light_size(light, M)
@@ -162,7 +162,7 @@ def photometric_path(light) -> str:
 
 def load_file(path: str):
     """core Photometry of a file, re-read only when the file changes."""
-    from ..core.scene import photometry as corephot
+    from ...core.scene import photometry as corephot
     try:
         st = os.stat(path)
         key = (path, st.st_mtime_ns, st.st_size)

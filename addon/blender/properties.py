@@ -6,7 +6,7 @@ Object.luxmap         calculation surface flag, portal flag, result-object marke
 Material.luxmap       measured-value override
 Light.luxmap          intensity override (cd or lm) instead of Blender watts, or an
                       IES / EULUMDAT file
-Scene.luxmap_sky      a standard sky (CIE general skies, Perez) with its sun (addon/sky.py)
+Scene.luxmap_sky      a standard sky (CIE general skies, Perez) with its sun (addon/blender/sky.py)
 """
 
 import math
@@ -137,7 +137,7 @@ class LuxmapSceneSettings(bpy.types.PropertyGroup):
         name="Levels", default="", update=_redraw_viewports,
         description="Iso-line levels in the shown unit (cd/m², lx, or % for the daylight "
                     "factor), e.g. \"100 300 500\"; empty: the legend's tick values")
-    # the refined map saved beside the .blend (addon/persist.py), relative to the file
+    # the refined map saved beside the .blend (addon/bpyfree/sidecar.py), relative to the file
     bake_sidecar: StringProperty(
         name="Bake File", default="", subtype="FILE_PATH", options={"PATH_SUPPORTS_BLEND_RELATIVE"},
         description="Where the engine's last bake was saved with this file (written on save, "
@@ -196,7 +196,7 @@ class LuxmapResult(bpy.types.PropertyGroup):
 
 def activity_items():
     """EnumProperty items of the EN 12464-1 activity table (core/design/activities.py)."""
-    from ..core.design.activities import ACTIVITIES
+    from ...core.design.activities import ACTIVITIES
     return [(k, a.title, f"Ē_m {a.em_lx:.0f} lx, U0 {a.u0:.2f}, UGR_L {a.ugr_l:g}, Ra {a.ra}")
             for k, a in ACTIVITIES.items()]
 

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ...core.output import contours, falsecolor, images, legend
+from ....core.output import contours, falsecolor, images, legend
 
 MID_GREY = 0.18
 
@@ -134,7 +134,7 @@ def surface_lines_for(renderer, camera, cache: dict | None = None, grids=()):
     viewport's ViewCamera; None for others (panoramic: the image-space lines are drawn).
     The welded field is computed once and kept in `cache` (a dict, keyed by the map) when
     given, else once per call of this function. `grids`: per-vertex fields (points (V, 3)
-    m, triangles (n, 3), lx (V,)) of the calculation grids (addon/writeback.grid_fields:
+    m, triangles (n, 3), lx (V,)) of the calculation grids (addon/blender/writeback.grid_fields:
     their written readings), whose iso-lux lines are drawn too, hidden the same way."""
     inner = getattr(camera, "camera", camera)
     dx, dy = getattr(camera, "x0", 0), getattr(camera, "y0", 0)

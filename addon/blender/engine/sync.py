@@ -8,7 +8,7 @@ import time
 
 from .. import bake as bakemod
 from .. import export as exportmod
-from .cache import RenderExport, scene_fingerprint
+from ...bpyfree.engine.cache import RenderExport, scene_fingerprint
 
 
 def export_for_render(depsgraph, settings) -> RenderExport:

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 
-from ..core.scene.lights import point_flux_lm_per_cd, spot_flux_lm_per_cd
+from ...core.scene.lights import point_flux_lm_per_cd, spot_flux_lm_per_cd
 
 LUMENS_PER_WATT = 683.0
 ROUGHNESS_MIRROR_MAX = 0.2

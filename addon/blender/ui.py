@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import bpy
 
-from . import convert
+from ..bpyfree import convert
 from . import lights as lightconv
 from . import materials as matconv
 
@@ -202,8 +202,8 @@ class LUXMAP_PT_main(Sidebar, bpy.types.Panel):
 def design_checks(context, r):
     """[(line, passed)] of the baked calculation surfaces marked as EN 12464-1 areas:
     maintained Ē_m = MF · Eavg and U0 against their activity (core/design)."""
-    from ..core.design.activities import UnknownActivity
-    from ..core.design.project import area_requirement
+    from ...core.design.activities import UnknownActivity
+    from ...core.design.project import area_requirement
     mf = context.scene.luxmap.maintenance_factor
     out = []
     for e in r.surfaces:
@@ -292,7 +292,7 @@ _ISO_UNIT = {"ILLUMINANCE": "lx", "DAYLIGHT_FACTOR": "%", "LUMINANCE": "cd/m²"}
 
 def _levels_problem(col, s):
     """The iso-line levels' one sentence when they do not parse (core/output/contours.py)."""
-    from ..core.output.contours import parse_levels
+    from ...core.output.contours import parse_levels
     try:
         parse_levels(s.engine_iso_levels)
     except ValueError as exc:

@@ -101,7 +101,7 @@ def aggregate(export, result, side: str = "FRONT") -> list:
 
 def daylight_reference_lx(export):
     """E_h,unobstructed (lx) when the export's sky is the CIE overcast sky, else None."""
-    from ..core.scene.sky import SkyError, daylight_reference_lx as ref
+    from ...core.scene.sky import SkyError, daylight_reference_lx as ref
     try:
         return ref(export.scene.environment)
     except SkyError:
@@ -116,7 +116,7 @@ def surface_stats(export, result) -> list:
     surface mean over the R randomisations (s/√R; the points share photons and gather
     sets, so their errors are correlated); None with one randomisation. Under the CIE
     overcast sky also DF mean, minimum (%) and uniformity over the same points."""
-    from ..core.design.areas import area_statistics
+    from ...core.design.areas import area_statistics
     rows = []
     if not export.surfaces:
         return rows
@@ -142,7 +142,7 @@ def surface_stats(export, result) -> list:
                    ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
                    stderr_avg=st.maintained_stderr_lx if er is not None else None)
         if e_ref is not None:
-            from ..core.scene.sky import daylight_summary
+            from ...core.scene.sky import daylight_summary
             d = daylight_summary(100.0 * e / e_ref, w)
             row.update(df_avg=d["mean_percent"], df_min=d["min_percent"], df_u0=d["uniformity"])
         rows.append(row)
@@ -168,7 +168,7 @@ def sensor_rows(export, result) -> list:
 
 def display_range(values, s):
     """(vmin, vmax, scale) of the false colour for `values` under Scene › Luxmap `s`."""
-    from ..core.output import falsecolor
+    from ...core.output import falsecolor
     scale = "log" if s.scale == "LOG" else "linear"
     if s.auto_range:
         vmin, vmax = falsecolor.auto_range(values, scale)
@@ -226,7 +226,7 @@ def iso_field(corners, values):
     (L,) → (points (V, 3) lifted ISO_LIFT_M along their elements' normal, triangles (L, 3),
     field (V,)); corner-angle weighted means, welded between elements facing the same way
     (core/output/contours.py)."""
-    from ..core.output import contours
+    from ...core.output import contours
     corners = np.asarray(corners, dtype=np.float64)
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
@@ -240,7 +240,7 @@ def iso_field(corners, values):
 def grid_fields(scene, unit_scale: float) -> list:
     """iso_field of every calculation surface of `scene` holding written illuminance (lx,
     per face), in metres: the render engine draws their iso-lux lines with the surfaces'
-    (engine/display.surface_lines_for). From the original meshes placed by their objects'
+    (bpyfree/engine/display.surface_lines_for). From the original meshes placed by their objects'
     matrices (modifiers are not applied; a grid is usually plain)."""
     out = []
     for ob in scene.objects:
@@ -269,7 +269,7 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
     """The iso-lines a bake writes (computed, nothing written): ([dict(target, name,
     vertices (V, 3) Blender units, edges (M, 2), level (M,), levels, counts {level: M_l},
     unit)], notes). Empty when Scene › Luxmap › Iso-Lines is off."""
-    from ..core.output import contours, falsecolor
+    from ...core.output import contours, falsecolor
     s = scene.luxmap
     if not getattr(s, "engine_iso_lines", False):
         return [], []
@@ -466,7 +466,7 @@ def result_meshes():
 def recolor(scene) -> dict | None:
     """(Re)paint `luxmap_false_color` on every mesh holding results, from its attributes."""
     s = scene.luxmap
-    from ..core.output import falsecolor
+    from ...core.output import falsecolor
     meshes = result_meshes()
     if not meshes:
         return None
@@ -556,7 +556,7 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
 def store_report_text(report: dict):
     txt = bpy.data.texts.get(REPORT_TEXT) or bpy.data.texts.new(REPORT_TEXT)
     txt.clear()
-    from ..core.output.files import dumps
+    from ...core.output.files import dumps
     txt.write(dumps(report, indent=1, default=json_default)[0])
 
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 
-from ...core.backward.render import RenderSettings
+from ....core.backward.render import RenderSettings
 
 PREVIEW_PIXELS = 40_000          # the first viewport frame has at most this many pixels
 VIEWPORT_BATCH = 1 << 15         # rays per batch in the viewport: the interrupt latency

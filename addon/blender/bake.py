@@ -16,7 +16,7 @@ import time
 
 import bpy
 
-from .. import core
+from ... import core
 from . import writeback
 from .export import ExportError, export_scene  # noqa: F401  (re-exported)
 
@@ -33,7 +33,7 @@ def settings_from_scene(scene, **overrides) -> dict:
 
 
 def core_settings(d: dict):
-    from ..core.simulation import Settings
+    from ...core.simulation import Settings
     names = {f.name for f in dataclasses.fields(Settings)}
     kw = {k: v for k, v in d.items() if k in names}
     if kw.get("photons") is not None:
@@ -53,11 +53,11 @@ def run_core(export, d: dict, progress=None, cancel=None):
     settings = core_settings(d)
     t0 = time.perf_counter()
     if d.get("dask") or d.get("workers"):
-        from ..core.cluster import simulate_on_cluster
+        from ...core.cluster import simulate_on_cluster
         result = simulate_on_cluster(export.scene, settings, address=d.get("dask"),
                                      workers=d.get("workers"), progress=progress, cancel=cancel)
     else:
-        from ..core.simulation import simulate
+        from ...core.simulation import simulate
         result = simulate(export.scene, settings, progress=progress, cancel=cancel)
     return result, time.perf_counter() - t0
 
@@ -94,7 +94,7 @@ def display_record(scene) -> dict:
     §4: two images can be compared): the display, its exposure rule or fixed key and its
     false-colour range. Each image's own key and range, as shown, are in its metadata
     (images.display_metadata: luxmap_key_cdm2, luxmap_range_min/max)."""
-    from .engine.display import DisplaySettings       # the engine's own reading of them
+    from ..bpyfree.engine.display import DisplaySettings       # the engine's own reading of them
     ds = DisplaySettings.from_scene(scene)
     return {
         "display": ds.mode,

@@ -43,13 +43,13 @@ import numpy as np
 
 import bpy
 
-from .. import core
-from ..core.scene.model import Material, Scene, SceneError
-from ..core.scene.overlaps import coplanar_overlap_note
-from ..core.scene.portals import portals_from_meshes
-from . import convert
-from .faceids import FACE_ID_ATTR, FaceIds  # noqa: F401  (FACE_ID_ATTR: export's name for it)
-from .errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
+from ... import core
+from ...core.scene.model import Material, Scene, SceneError
+from ...core.scene.overlaps import coplanar_overlap_note
+from ...core.scene.portals import portals_from_meshes
+from ..bpyfree import convert
+from ..bpyfree.faceids import FACE_ID_ATTR, FaceIds  # noqa: F401  (FACE_ID_ATTR: export's name for it)
+from ..bpyfree.errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
 from . import lights as lightconv
 from . import materials as matconv
 from . import sky as skymod
@@ -172,7 +172,7 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows):
 
 
 def scene_sky(scene, messages):
-    """The standard sky of Scene › Luxmap Sky when one is chosen (addon/sky.py), else the
+    """The standard sky of Scene › Luxmap Sky when one is chosen (addon/blender/sky.py), else the
     World as the sky when Scene › Luxmap › Sky from World is on, else None."""
     if skymod.enabled(scene):
         if scene.luxmap.use_world_sky:
@@ -188,7 +188,7 @@ def scene_sky(scene, messages):
 def world_environment(scene):
     """The World background as a core EnvironmentMap (cd/m² = 683 × W/m²/sr × strength):
     an Environment Texture's image, or the uniform background colour. (env, notes)."""
-    from ..core.scene.environment import EnvironmentMap
+    from ...core.scene.environment import EnvironmentMap
     world = scene.world
     if world is None:
         return None, ["Sky from World is on but the scene has no World: no sky"]

@@ -8,7 +8,7 @@ A camera move or a display setting leaves it unchanged, so the bake is kept; `Ba
 holds the last two bakes and runs one bake at a time (a second caller waits for the first
 and takes its result).
 
-Before baking, the cache asks its `restore` hook (addon/persist.py: the bake saved beside
+Before baking, the cache asks its `restore` hook (addon/bpyfree/sidecar.py: the bake saved beside
 the .blend) for a bake of this exact fingerprint; a restored bake has no Simulation, only
 the result and a tracer and direct lighting rebuilt over the same scene. `note(owner, fp)`
 remembers which bake a scene (by name) last used, so saving the file knows what to save.
@@ -21,9 +21,9 @@ import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
-from ...core.backward.render import Renderer
-from ...core.scene.model import Scene
-from ...core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint
+from ....core.backward.render import Renderer
+from ....core.scene.model import Scene
+from ....core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint
 
 
 @dataclass

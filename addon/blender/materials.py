@@ -19,7 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from . import convert
+from ..bpyfree import convert
 from . import lights as lightconv
 
 DEFAULT_DIFFUSE = 0.8          # Blender renders objects without a material as 0.8 grey

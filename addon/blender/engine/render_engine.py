@@ -7,12 +7,13 @@ from __future__ import annotations
 
 import bpy
 
-from . import ENGINE_ID
-from .cache import CACHE
+from ...bpyfree.engine.cache import CACHE
 from .final import render_final
-from .passes import PASSES
-from .session import stop_all_sessions
+from ...bpyfree.engine.passes import PASSES
+from ...bpyfree.engine.session import stop_all_sessions
 from .viewport import ViewportState, draw_viewport, update_viewport
+
+ENGINE_ID = "LUXMAP"             # the engine's bl_idname: Scene.render.engine = "LUXMAP"
 
 
 class LuxmapRenderEngine(bpy.types.RenderEngine):

@@ -1,26 +1,23 @@
-"""Bakes that survive reopening the file: the engine's refined map saved in a sidecar the
-.blend names, reused while the scene is unchanged.
-
-Saving (bpy.app.handlers): `save_pre` names the sidecar `<file>.blend.luxmap.npz` in
-Scene › Luxmap › bake_sidecar (relative, "//…", so the pair can move together) for every
-scene whose last bake is still in memory; `save_post`, once the .blend is written, writes
-that bake there: to a temporary file in the same folder, then `os.replace`, so a reader
-sees the old sidecar or the new one, never half of one. A failed write (disk full,
-read-only folder) is reported in one sentence and changes nothing else: the bake stays in
-memory and the .blend is the file Blender wrote.
+"""The bake sidecar: the engine's refined map saved beside the .blend and read back while
+the scene is unchanged (bpy-free; the Blender handlers that call it are
+addon/blender/persist.py).
 
 The sidecar (NumPy .npz, no pickles): the scene fingerprint and its parts
 (core.simulation.fingerprint_parts, every setting included), the illumination map's tree
 and direct light (IlluminationMap.to_arrays), every array of the bake's Result and its
-stats (JSON). The scene itself is not saved: it is what the file exports to.
+stats (JSON). The scene itself is not saved: it is what the file exports to. It is written
+to a temporary file in the same folder, then `os.replace`d, so a reader sees the old
+sidecar or the new one, never half of one.
 
-Reopening: `load_post` registers the sidecars the scenes name; the first render or viewport
-bake of that scene asks for it (BakeCache.restore) before baking. Same fingerprint: the map
-is rebuilt from the arrays (no ray traced; only the tracer's BVH and the lookup table are
-rebuilt) and the image equals the one before, bit for bit. Another fingerprint (the scene
-or a bake setting changed since the save, or another Luxmap version): "stale", reported
-with what differs, and the engine bakes again. A named sidecar that is missing or not
-readable: reported, and the engine bakes again. A stale or missing sidecar is never used.
+Reading: the sidecars the open file names are registered as candidates (`add_candidate`);
+the first render or viewport bake of that scene asks for it (`restore`, the bake cache's
+`restore` hook) before baking. Same fingerprint: the map is rebuilt from the arrays (no ray
+traced; only the tracer's BVH and the lookup table are rebuilt) and the image equals the
+one before, bit for bit. Another fingerprint (the scene or a bake setting changed since the
+save, or another Luxmap version): "stale", reported with what differs, and the engine bakes
+again. A named sidecar that is missing or not readable: reported, and the engine bakes
+again. A stale or missing sidecar is never used. The sentences for the user wait in
+`MESSAGES` until the engine shows them (`take_messages`).
 """
 
 from __future__ import annotations
@@ -34,13 +31,11 @@ import zipfile
 
 import numpy as np
 
-import bpy
-
-from ..core.forward.illumination_map import IlluminationMap
-from ..core.simulation import FINGERPRINT_PARTS, Result, fingerprint_parts
-from ..core.tracing.direct import DirectLighting
-from ..core.tracing.tracer import Tracer
-from .engine.cache import CACHE, Baked
+from ...core.forward.illumination_map import IlluminationMap
+from ...core.simulation import FINGERPRINT_PARTS, Result, fingerprint_parts
+from ...core.tracing.direct import DirectLighting
+from ...core.tracing.tracer import Tracer
+from .engine.cache import Baked
 
 FORMAT = "luxmap-bake-1"
 SUFFIX = ".luxmap.npz"
@@ -57,7 +52,8 @@ def sidecar_for(blend_path: str) -> str:
     return os.path.abspath(blend_path) + SUFFIX
 
 
-def _say(msg: str):
+def say(msg: str):
+    """Print a sentence for the user and keep it for the engine to show (`take_messages`)."""
     print(f"Luxmap: {msg}")
     with _lock:
         MESSAGES.append(msg)
@@ -189,92 +185,24 @@ def restore(rex, settings):
                 new = key not in _REPORTED
                 _REPORTED.add(key)
             if new:
-                _say(str(exc))
+                say(str(exc))
             LAST.update(restored=False, path=path, message=str(exc))
             continue
         LAST.update(restored=True, path=path, message=None)
-        _say(f"using the bake saved in {os.path.basename(path)} (the scene is unchanged)")
+        say(f"using the bake saved in {os.path.basename(path)} (the scene is unchanged)")
         return baked
     return None
 
 
-# -- handlers ----------------------------------------------------------------------------------
+def add_candidate(path: str, scene_name: str):
+    """Register the sidecar at `path` (absolute), named by the scene `scene_name`: `restore`
+    tries it at that scene's first bake."""
+    with _lock:
+        _CANDIDATES[path] = scene_name
 
 
-def _blend_arg(args) -> str:
-    for a in args:
-        if isinstance(a, str) and a:
-            return a
-    return bpy.data.filepath
-
-
-@bpy.app.handlers.persistent
-def on_save_pre(*args):
-    path = _blend_arg(args)
-    if not path:
-        return
-    for scene in bpy.data.scenes:
-        if CACHE.latest_for(scene.name) is not None:
-            scene.luxmap.bake_sidecar = "//" + os.path.basename(sidecar_for(path))
-
-
-@bpy.app.handlers.persistent
-def on_save_post(*args):
-    path = _blend_arg(args)
-    if not path:
-        return
-    side = sidecar_for(path)
-    for scene in bpy.data.scenes:
-        baked = CACHE.latest_for(scene.name)
-        if baked is None:
-            continue
-        if saved_fingerprint(side) == baked.fingerprint:
-            LAST.update(saved=side, written=False)
-            break                                 # already there (reopened, unchanged)
-        try:
-            write_sidecar(side, baked)
-        except OSError as exc:
-            _say(f"could not save the bake beside the file ({os.path.basename(side)}: "
-                 f"{exc.strerror or exc}); it stays in memory, and this file will bake again "
-                 "when reopened")
-            LAST.update(saved=None, error=str(exc))
-        else:
-            LAST.update(saved=side, written=True)
-            with _lock:
-                _CANDIDATES[side] = scene.name
-        break                                     # one sidecar per file: the first scene's
-
-
-@bpy.app.handlers.persistent
-def on_load_post(*_args):
-    CACHE.forget_owners()          # a scene of the old file by the same name is not this one
+def forget_candidates():
+    """A new file is open: no sidecar is a candidate and none has been reported yet."""
     with _lock:
         _CANDIDATES.clear()
         _REPORTED.clear()
-    for scene in bpy.data.scenes:
-        rel = scene.luxmap.bake_sidecar
-        if not rel:
-            continue
-        path = os.path.abspath(bpy.path.abspath(rel))
-        with _lock:
-            _CANDIDATES[path] = scene.name          # read (or reported) at the first bake
-
-
-_HANDLERS = (("save_pre", on_save_pre), ("save_post", on_save_post), ("load_post", on_load_post))
-
-
-def register():
-    CACHE.restore = restore
-    for name, fn in _HANDLERS:
-        lst = getattr(bpy.app.handlers, name)
-        if fn not in lst:
-            lst.append(fn)
-
-
-def unregister():
-    if CACHE.restore is restore:
-        CACHE.restore = None
-    for name, fn in _HANDLERS:
-        lst = getattr(bpy.app.handlers, name)
-        if fn in lst:
-            lst.remove(fn)

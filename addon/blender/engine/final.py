@@ -13,14 +13,15 @@ import numpy as np
 
 import bpy
 
-from ...core.resources.progress import line_printer
-from ...core.simulation import Cancelled
-from ..errors import ExportError
-from .cache import CACHE, Interrupted, make_renderer
-from .cameras import CropCamera, border_window, camera_from_object
-from .display import DisplaySettings, surface_lines_for
-from .passes import PASSES, fill_result, stamp_metadata
-from .settings import render_settings
+from ....core.resources.progress import line_printer
+from ....core.simulation import Cancelled
+from ...bpyfree import sidecar
+from ...bpyfree.errors import ExportError
+from ...bpyfree.engine.cache import CACHE, Interrupted, make_renderer
+from ...bpyfree.engine.cameras import CropCamera, border_window, camera_from_object
+from ...bpyfree.engine.display import DisplaySettings, surface_lines_for
+from ...bpyfree.engine.passes import PASSES, fill_result, stamp_metadata
+from ...bpyfree.engine.settings import render_settings
 from .sync import bake_settings, export_for_render
 
 LAST_RENDER: dict = {}               # stats of the last F12 render (tests, benchmarks)
@@ -74,8 +75,7 @@ def render_final(engine, depsgraph):
         LAST_RENDER["cancelled"] = True
         return
     CACHE.note(scene.name, baked.fingerprint)          # what saving the file saves
-    from .. import persist
-    for msg in persist.take_messages():                # a saved bake used, stale or missing
+    for msg in sidecar.take_messages():                # a saved bake used, stale or missing
         engine.report({"INFO"} if msg.startswith("using") else {"WARNING"}, f"Luxmap: {msg}")
     t_bake = time.perf_counter() - t0 - t_export
     renderer = make_renderer(baked, engine.test_break)

@@ -34,7 +34,7 @@ CORE = os.path.join(ROOT, "core")
 # version.py holds __version__ alone, so that any layer can name it without importing the
 # package face (core/__init__), which imports the layers above
 LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "scene": 1, "tracing": 2, "forward": 3,
-         "backward": 4, "simulation": 5, "design": 6, "cluster": 6, "__main__": 7, "__init__": 8}
+         "backward": 4, "simulation": 5, "design": 6, "cluster": 6, "annual": 6, "__main__": 7, "__init__": 8}
 
 
 def _core_modules():

@@ -1,0 +1,1 @@
+"""Annual climate-based daylight: weather years, hourly skies, daylight coefficients, metrics."""

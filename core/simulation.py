@@ -539,8 +539,7 @@ class Simulation:
             s_m = s_se = map_m = np.zeros(0)
         self.timings["gather_s"] = time.perf_counter() - t0
         gather_rays_traced = self.tracer.rays_traced - rays_before
-        lamps = np.array([light.position for light in sc.lights if light.at_position]).reshape(-1, 3)
-        blind = sees_no_room(self.tracer, sc.sensor_positions, sc.sensor_normals, lamps)
+        blind = sees_no_room(self.tracer, sc.sensor_positions, sc.sensor_normals)
 
         # per scene triangle (kept), then back to input order
         direct_t = imap.per_triangle(imap.direct_lx)

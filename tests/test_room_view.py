@@ -44,7 +44,7 @@ def test_sensors_inside_a_closed_box_or_outside_the_room_see_no_room():
     assert list(sees_no_room(tr, SENSORS, UP)) == BLIND
     view = room_view(tr, SENSORS, UP)
     assert np.all(view["room"][~np.array(BLIND)] > 0.9)      # the others see (almost) only the room
-    assert np.all(view["back"][:2] == 1) and np.all(view["room"][5:] == 0)   # no sky: nothing seen
+    assert np.all(view["unlit"][:2] == 1) and np.all(view["room"][5:] == 0)   # no sky: nothing seen
     res = simulate(sc, Settings(photons=4000, scrambles=2, gather_rays=32))
     assert list(~res.sensor_sees_room) == BLIND
     assert res.stats["sensors_seeing_no_room"] == 4
@@ -54,17 +54,81 @@ def test_sensors_inside_a_closed_box_or_outside_the_room_see_no_room():
     assert [s["sees_room"] for s in rep["sensors"]] == [not b for b in BLIND]
 
 
-def test_a_room_modelled_with_outward_normals_is_still_a_room():
-    """The lamp sees only back faces too: front and back are not told apart then, and only
-    points seeing no surface at all (outside the model, no sky) are left out."""
-    V, F = box_mesh((4.0, 4.0, 3.0), inward=False)
-    sc = Scene(V, F, 0, W, [PointLight([2.0, 2.0, 2.5], 100.0)], SENSORS[[2, 3, 6]], UP[:3])
+def _wound(F, rule, seed=0):
+    """F with faces turned over by `rule`: "consistent", "flipped" (all) or "mixed" (half,
+    at random)."""
+    F = F.copy()
+    if rule == "flipped":
+        return F[:, ::-1].copy()
+    if rule == "mixed":
+        turn = np.random.default_rng(seed).random(len(F)) < 0.5
+        F[turn] = F[turn][:, ::-1]
+    return F
+
+
+@pytest.mark.parametrize("rule", ["flipped", "mixed"])
+def test_the_verdict_does_not_depend_on_face_winding(rule):
+    """The room, the cabinet, or both wound any way (a room modelled with outward normals,
+    faces turned at random): the same points see no room, with the same fractions."""
+    V, F = room_with_cabinet()
+    light = [PointLight([2.0, 2.0, 2.5], 100.0)]
+    base = room_view(Tracer(Scene(V, F, 0, W, light, SENSORS, UP)), SENSORS, UP)
+    for seed in range(4):
+        sc = Scene(V, _wound(F, rule, seed), 0, W, light, SENSORS, UP)
+        tr = Tracer(sc)
+        assert list(sees_no_room(tr, SENSORS, UP)) == BLIND
+        view = room_view(tr, SENSORS, UP)
+        for key in ("room", "unlit", "near", "escaped"):
+            assert np.array_equal(view[key], base[key]), (rule, seed, key)
+
+
+def test_a_closed_box_with_mixed_winding_keeps_every_wall_point():
+    """A closed 10 m box, half its faces wound outward, lit inside: no point on its walls
+    is taken for one that sees no room (all read light)."""
+    V, F = box_mesh((10.0, 10.0, 10.0))
+    g = np.linspace(1.0, 9.0, 5)
+    P, N = [], []
+    for axis in range(3):
+        for side, off in ((0.0, 1.0), (10.0, -1.0)):
+            for a in g:
+                for b in g:
+                    p = [a, b]
+                    p.insert(axis, side)
+                    n = [0.0, 0.0]
+                    n.insert(axis, off)
+                    P.append(p)
+                    N.append(n)
+    P, N = np.array(P), np.array(N)
+    for seed in range(3):
+        sc = Scene(V, _wound(F, "mixed", seed), 0, W, [PointLight([5.0, 5.0, 5.0], 100.0)], P, N)
+        assert not sees_no_room(Tracer(sc), P, N).any()
+
+
+def test_a_cabinet_open_at_the_back_bounds_nothing():
+    """A cabinet missing one face is no closed shell: its inside is not taken for unlit
+    space (its sides cannot be told apart), but a point outside a closed room without a sky
+    still sees no room."""
+    Vr, Fr = box_mesh((4.0, 4.0, 3.0))
+    Vc, Fc = box_mesh((1.0, 1.0, 1.0), origin=(0.5, 0.5, 0.0), inward=False)
+    V = np.concatenate([Vr, Vc])
+    F = np.concatenate([Fr, Fc[2:] + len(Vr)])
+    sc = Scene(V, F, 0, W, [PointLight([2.0, 2.0, 2.5], 100.0)], SENSORS, UP)
     tr = Tracer(sc)
-    lamp = np.array([[2.0, 2.0, 2.5]])
-    assert room_view(tr, lamp)["back"][0] == 1
-    assert list(sees_no_room(tr, SENSORS[[2, 3]], UP[:2], lamp)) == [False, False]
-    # outside, looking up with no sky: sees nothing, however the normals face
-    assert list(sees_no_room(tr, SENSORS[[6]] + [0, 0, 3], UP[:1], lamp)) == [True]
+    view = room_view(tr, SENSORS[[1]], UP[:1])
+    assert view["unlit"][0] == 0
+    assert list(sees_no_room(tr, SENSORS[[5, 6]], UP[:2])) == [True, True]
+
+
+def test_a_lamp_inside_a_closed_shade_lights_the_inside_only():
+    """A point light inside a closed opaque box: the box's inside is lit space, the room
+    around it (no other light, no sky) is not."""
+    Vr, Fr = box_mesh((4.0, 4.0, 3.0))
+    Vc, Fc = box_mesh((1.0, 1.0, 1.0), origin=(1.5, 1.5, 1.0), inward=False)
+    V = np.concatenate([Vr, Vc])
+    F = np.concatenate([Fr, Fc + len(Vr)])
+    pts = np.array([[2.0, 2.0, 1.2], [3.5, 3.5, 0.5]])
+    sc = Scene(V, F, 0, W, [PointLight([2.0, 2.0, 1.5], 100.0)], pts, UP[:2])
+    assert list(sees_no_room(Tracer(sc), pts, UP[:2])) == [False, True]
 
 
 def test_a_surface_mean_error_bar_from_its_randomisations_is_honest():

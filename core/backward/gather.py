@@ -22,6 +22,7 @@ from ..sampling.hashing import BOUNCE_STREAM
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
+from ..scene.shells import shell_sides
 from .portal_gather import crossed_outwards, gather_mis
 
 MAX_SPECULAR_DEPTH = 24
@@ -61,22 +62,25 @@ def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfacePro
 
 #: a point sees no room when less than this fraction of its view reaches the room...
 SEES_ROOM_FRACTION = 0.1
-#: ...or when at least this fraction meets back faces or surfaces at ~0 distance (not 1:
-#: furniture against a wall has coplanar faces, and the ray may meet the wall's front)
+#: ...or when at least this fraction meets a closed shell from its unlit side or surfaces
+#: at ~0 distance (not 1: furniture against a wall has coplanar faces, and the ray may meet
+#: the wall instead)
 HIDDEN_FRACTION = 0.6
 
 
-def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3) -> dict:
+def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3,
+              sides=None) -> dict:
     """What each point sees, as fractions (N,) of rays over the hemisphere about its normal
-    (N, 3) (the whole sphere without normals): "front" / "back" — meeting a surface from its
-    front / back side farther than `near_m`; "near" — meeting one closer (buried in it);
-    "escaped" — leaving the scene; "room" — front, or escaped when the scene has a sky.
-    Inside furniture or a wall a point sees back faces; outside the model without a sky it
-    sees nothing or the outside of single-sided walls."""
+    (N, 3) (the whole sphere without normals): "unlit" — meeting a closed opaque shell from
+    the side no light can reach (scene/shells.py: inside furniture or a wall, outside a
+    closed room without a sky), farther than `near_m`; "lit" — meeting any other surface
+    farther than that; "near" — meeting one closer (buried in it); "escaped" — leaving the
+    scene; "room" — lit, or escaped when the scene has a sky. None of it depends on how
+    the faces are wound. `sides`: the scene's `shells.shell_sides`, when already known."""
     P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(P)
     if n == 0:
-        return {k: np.zeros(0) for k in ("front", "back", "near", "escaped", "room")}
+        return {k: np.zeros(0) for k in ("lit", "unlit", "near", "escaped", "room")}
     D = np.repeat(fibonacci_sphere(n_rays)[None], n, axis=0)          # (N, K, 3)
     o = np.repeat(P, n_rays, axis=0)
     if normals is not None:
@@ -88,30 +92,29 @@ def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e
     else:
         D = D.reshape(-1, 3)
     h = tracer.intersect(o, D)
-    env = tracer.scene.environment
+    scene = tracer.scene
+    env = scene.environment
     sky = env is not None and not env.is_black
     far = h.hit & (h.t > near_m)
-    out = {"front": far & h.front, "back": far & ~h.front, "near": h.hit & ~far, "escaped": ~h.hit}
+    unlit = np.zeros(len(D), bool)
+    if far.any():
+        sides = shell_sides(scene) if sides is None else sides
+        unlit[far] = sides.unlit_hits(h.prim[far], h.front[far])
+    out = {"lit": far & ~unlit, "unlit": unlit, "near": h.hit & ~far, "escaped": ~h.hit}
     out = {k: v.reshape(n, n_rays).mean(axis=1) for k, v in out.items()}
-    out["room"] = out["front"] + (out["escaped"] if sky else 0.0)
+    out["room"] = out["lit"] + (out["escaped"] if sky else 0.0)
     return out
 
 
-def sees_no_room(tracer, points, normals, light_positions=None) -> np.ndarray:
+def sees_no_room(tracer, points, normals) -> np.ndarray:
     """(N,) bool: points that see (almost) no room — inside furniture or walls, buried in a
     surface, outside the model without a sky: less than SEES_ROOM_FRACTION of their view
-    reaches the room, or HIDDEN_FRACTION meets back faces or ~0 distances (`room_view`).
-    When every light (positions (L, 3)) sees only back faces itself — a room modelled with
-    its normals outward — front and back cannot be told apart, and only points that see no
-    surface at all (buried, or outside without a sky) are counted."""
+    reaches the room, or HIDDEN_FRACTION meets closed shells from their unlit side or ~0
+    distances (`room_view`), whatever the winding of the faces."""
     if len(points) == 0:
         return np.zeros(0, bool)
     v = room_view(tracer, points, normals)
-    if light_positions is not None and len(light_positions):
-        lamps = room_view(tracer, light_positions)
-        if np.all(lamps["back"] >= HIDDEN_FRACTION):
-            return v["room"] + v["back"] < SEES_ROOM_FRACTION
-    return (v["room"] < SEES_ROOM_FRACTION) | (v["back"] + v["near"] >= HIDDEN_FRACTION)
+    return (v["room"] < SEES_ROOM_FRACTION) | (v["unlit"] + v["near"] >= HIDDEN_FRACTION)
 
 
 #: gather hits closer than this × the size (√area) of the map element they read take a

@@ -112,6 +112,69 @@ class ReinhartBasis:
         return out
 
 
+class GridBasis:
+    """Bilinear ("hat") functions on an altitude × azimuth grid of step `step_deg`, for the
+    sky seen directly (the sharp part of the response: 5-phase's direct term).
+
+    Nodes: rows at altitudes 0, Δ, …, 90° (J + 1 rows, J = 90/Δ), columns at azimuths
+    0, Δ, …, 360° − Δ (K, periodic), index 1 + j K + k; index 0 is the ground (one uniform
+    function below the horizon, as the sky's ground is uniform). A direction's weights are
+    its bilinear interpolation weights in (altitude, azimuth) of the four nodes around it,
+    so Σ_k c_k L(node_k) is the integral of the bilinearly interpolated luminance: second
+    order in Δ for a smooth sky, where a piecewise-constant patch is first order. The
+    nodes of the top row all lie at the zenith (one direction, so one value).
+    """
+
+    def __init__(self, step_deg: float = 3.0):
+        if not isinstance(step_deg, (int, float)) or not 0.5 <= step_deg <= 15.0 \
+                or abs(90.0 / step_deg - round(90.0 / step_deg)) > 1e-9:
+            raise ValueError(f"the direct sky grid step must divide 90° and lie in 0.5…15°, got {step_deg!r}")
+        self.step_deg = float(step_deg)
+        self.rows = int(round(90.0 / step_deg)) + 1
+        self.cols = int(round(360.0 / step_deg))
+        self.n_functions = 1 + self.rows * self.cols
+
+    @property
+    def name(self) -> str:
+        return f"bilinear {self.step_deg:g}°"
+
+    def weights(self, directions):
+        """(index (N, 4), weight (N, 4)) of unit world directions (N, 3); below the horizon
+        the ground (index 0, weight 1, the other three 0)."""
+        d = np.asarray(directions, dtype=np.float64).reshape(-1, 3)
+        alt = np.degrees(np.arcsin(np.clip(d[:, 2], -1.0, 1.0))) / self.step_deg
+        azi = (np.degrees(np.arctan2(d[:, 0], d[:, 1])) % 360.0) / self.step_deg
+        j0 = np.clip(np.floor(alt).astype(np.int64), 0, self.rows - 2)
+        t = np.clip(alt - j0, 0.0, 1.0)
+        k0 = np.floor(azi).astype(np.int64) % self.cols
+        s = azi - np.floor(azi)
+        k1 = (k0 + 1) % self.cols
+        K = self.cols
+        idx = 1 + np.stack([j0 * K + k0, j0 * K + k1, (j0 + 1) * K + k0, (j0 + 1) * K + k1], 1)
+        w = np.stack([(1 - t) * (1 - s), (1 - t) * s, t * (1 - s), t * s], 1)
+        down = d[:, 2] <= 0
+        idx[down] = 0
+        w[down] = (1.0, 0.0, 0.0, 0.0)
+        return idx, w
+
+    def nodes(self) -> np.ndarray:
+        """Unit directions (n_functions, 3) of the nodes (index 0: straight down)."""
+        a = np.radians(np.arange(self.rows) * self.step_deg)
+        z = np.radians(np.arange(self.cols) * self.step_deg)
+        A, Z = np.meshgrid(a, z, indexing="ij")
+        d = np.stack([np.sin(Z) * np.cos(A), np.cos(Z) * np.cos(A), np.sin(A)], -1).reshape(-1, 3)
+        d[np.isclose(d[:, 2], 1.0)] = (0.0, 0.0, 1.0)
+        return np.vstack([[0.0, 0.0, -1.0], d])
+
+    def sky_vectors(self, sky, hours) -> np.ndarray:
+        """(n_functions, h) float64: the luminance (cd/m²) of HourlySky `sky` at the nodes
+        for hours (h,) (index 0: the ground's)."""
+        hours = np.asarray(hours)
+        out = sky.luminance(self.nodes(), hours).T
+        out[0] = sky.ground_luminance_cdm2[hours]
+        return out
+
+
 def basis_from_name(name) -> ReinhartBasis:
     """"reinhart:MF" (or "MF:n", or an int n) → ReinhartBasis(n)."""
     if isinstance(name, (int, np.integer)) and not isinstance(name, bool):

@@ -64,6 +64,9 @@ TMY3_COLUMNS = {"direct_normal_wm2": "DNI (W/m^2)", "diffuse_horizontal_wm2": "D
 REFERENCE_YEAR = 2021
 
 
+WEEKDAYS = ("monday", "tuesday", "wednesday", "thursday", "friday", "saturday", "sunday")
+
+
 class WeatherError(ValueError):
     """A weather file cannot be read; the message names the line and field."""
 
@@ -97,6 +100,8 @@ class Weather:
     name: str = "weather"
     source: str = ""
     warnings: list = field(default_factory=list)
+    #: weekday of January 1, 0 Monday … 6 Sunday (the EPW's DATA PERIODS record; else Monday)
+    first_weekday: int = 0
 
     @property
     def n_hours(self) -> int:
@@ -241,8 +246,15 @@ def read_epw(path) -> Weather:
     warnings = []
     arrays = _finish(path, line_nos, cols, warnings)
     name = ", ".join(x for x in loc[1:4] if x and x != "-") or os.path.basename(path)
+    first_weekday = 0
+    for s in lines[:start]:
+        if s.upper().startswith("DATA PERIODS"):
+            f = [x.strip().lower() for x in s.split(",")]
+            if len(f) > 5 and f[5] in WEEKDAYS:
+                first_weekday = WEEKDAYS.index(f[5])
     return Weather(month, day, hour, latitude_deg=lat, longitude_deg=lon, utc_offset_h=tz,
-                   elevation_m=elev, name=name, source=path, warnings=warnings, **arrays)
+                   elevation_m=elev, name=name, source=path, warnings=warnings,
+                   first_weekday=first_weekday, **arrays)
 
 
 def read_tmy3(path) -> Weather:
@@ -322,7 +334,7 @@ def write_epw(path, weather: Weather, year: int = REFERENCE_YEAR):
             f"{weather.longitude_deg:.4f},{weather.utc_offset_h:.1f},{weather.elevation_m:.1f}",
             "DESIGN CONDITIONS,0", "TYPICAL/EXTREME PERIODS,0", "GROUND TEMPERATURES,0",
             "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0", "COMMENTS 1,written by luxmap",
-            "COMMENTS 2,", "DATA PERIODS,1,1,Data,Sunday, 1/ 1,12/31"]
+            "COMMENTS 2,", f"DATA PERIODS,1,1,Data,{WEEKDAYS[weather.first_weekday].title()}, 1/ 1,12/31"]
     out = []
 
     def num(v, missing):

@@ -50,6 +50,10 @@ RENDER_GROUPS_KEY = 0x4E4D
 RENDER_SECOND_SAMPLER = 0x5BD1E995
 RENDER_UNIFORMS_KEY = 0xA11D0
 RENDER_ROULETTE_KEY = 0x2B
+#: annual daylight coefficients (annual/coefficients.py): the per-sensor rotation of the
+#: first segment's QMC set, and the random walk's later events (stream + depth)
+ANNUAL_SHIFT_STREAM = 0xA7713
+ANNUAL_WALK_STREAM = 0xA7720
 #: SeedSequence key of a Sobol sampler's scramble, and the stream of the pseudo-random sampler
 SOBOL_SCRAMBLE_KEY = 0x50B01
 RANDOM_SAMPLER_STREAM = 0x0A11D0

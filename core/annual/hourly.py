@@ -1,0 +1,128 @@
+"""Hourly illuminance from daylight coefficients: the matrix product, streamed in blocks of
+hours, per randomisation (so every metric carries error bars), and the sun's exact direct
+light per hour.
+
+For a block of hours (h,), per randomisation r:
+
+    E_r = D_r · V_direct + I_r · (V_sky + V_sun) + S ⊙ E_vn        (S, h) float32
+
+with V_direct (F_d, h) the hours' luminance at the direct grid's nodes, V_sky (F_i, h) the
+patch means, V_sun the sun binned into its patch for the inter-reflected part only
+(E_vn / Ω_patch), and S (S, h) the exact direct sun factors (`sun_factors`). Columns of
+D and I that no sensor's path reached are dropped before the product (a side-lit room
+sees one side of the sky directly). Hours without daylight (E_dh = 0) are 0 lx and are not
+multiplied.
+
+Memory: the coefficients R × S × (F_d + F_i) × 4 B, one block R × S × h × 4 B (the sun's
+shadow rays are traced per block); `memory_estimate` states the plan before a run.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from ..tracing.direct import DirectLighting
+
+#: hours per block of the product
+BLOCK_HOURS = 168
+
+
+class HourBlock(NamedTuple):
+    """One block: hours (h,) indices into the year, total illuminance per randomisation
+    (R, S, h) float32 lx, the direct sun alone (S, h) float32 lx (exact, the same in every
+    randomisation)."""
+
+    hours: np.ndarray
+    illuminance_lx: np.ndarray
+    direct_sun_lx: np.ndarray
+
+
+def sun_factors(scene, tracer, points, normals, sun_directions) -> np.ndarray:
+    """(S, H) float32: the direct light per unit E_vn of suns from unit directions (H, 3)
+    at points (S, 3) facing normals (S, 3): clear-glass transmittance along a shadow ray
+    to each sun (DirectLighting.transmittance) times cos θ (0 behind the point)."""
+    dl = DirectLighting(scene, tracer, mirror_images=False)
+    S, H = len(points), len(sun_directions)
+    out = np.zeros((S, H), np.float32)
+    far = 4.0 * float(scene.extent) + 1.0
+    cos = normals @ np.asarray(sun_directions, np.float64).T                 # (S, H)
+    chunk = max(1, (1 << 20) // max(S, 1))
+    for a in range(0, H, chunk):
+        b = min(H, a + chunk)
+        c = cos[:, a:b]
+        s, k = np.nonzero(c > 0)
+        if len(s) == 0:
+            continue
+        d = sun_directions[a:b][k]
+        o = tracer.offset_origins(points[s], d, normals=normals[s])
+        T = dl.transmittance(o, d, np.full(len(s), far))
+        out[s, a + k] = (T * c[s, k]).astype(np.float32)
+    return out
+
+
+class Product:
+    """The coefficient product over a year (module docstring)."""
+
+    def __init__(self, coefficients, sky, scene=None, tracer=None):
+        """`sky`: HourlySky; `scene` and its `tracer`: the direct sun's shadow rays, traced
+        per block (`sun_factors`); without a scene, no direct sun."""
+        c = coefficients
+        self.scene, self.tracer = scene, tracer
+        self.points, self.normals = c.points, c.normals
+        self.sky = sky
+        self.dbasis, self.ibasis = c.direct_basis, c.indirect_basis
+        self.d_cols = np.flatnonzero(np.any(c.direct != 0, axis=(0, 1)))
+        self.i_cols = np.flatnonzero(np.any(c.indirect != 0, axis=(0, 1)))
+        self.D = np.ascontiguousarray(c.direct[:, :, self.d_cols])
+        self.I = np.ascontiguousarray(c.indirect[:, :, self.i_cols])
+        self.R, self.S = c.direct.shape[:2]
+        self.patch_sr = self.ibasis.solid_angles_sr()
+
+    def block(self, hours) -> HourBlock:
+        """HourBlock of hours (h,) (indices into the year)."""
+        hours = np.asarray(hours)
+        sky = self.sky
+        E = np.zeros((self.R, self.S, len(hours)), np.float32)
+        sun = np.zeros((self.S, len(hours)), np.float32)
+        lit = np.flatnonzero(sky.diffuse_horizontal_lx[hours] > 0)
+        if len(lit):
+            hl = hours[lit]
+            vd = self.dbasis.sky_vectors(sky, hl)[self.d_cols].astype(np.float32)
+            vi = self.ibasis.sky_vectors(sky, hl)
+            e_vn = sky.direct_normal_lx[hl]
+            on = np.flatnonzero(e_vn > 0)
+            if len(on):
+                p = self.ibasis.index(sky.sun_direction[hl[on]])
+                vi[p, on] += e_vn[on] / self.patch_sr[p]
+            vi = vi[self.i_cols].astype(np.float32)
+            E[:, :, lit] = np.matmul(self.D, vd) + np.matmul(self.I, vi)
+        if self.scene is not None:
+            has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
+            if len(has):
+                f = sun_factors(self.scene, self.tracer, self.points, self.normals,
+                                sky.sun_direction[hours[has]])
+                sun[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
+                E[:, :, has] += sun[None, :, has]
+        return HourBlock(hours, E, sun)
+
+    def blocks(self, hours=None, size: int = BLOCK_HOURS):
+        """HourBlocks over hours (default the whole year) in blocks of `size`."""
+        hours = np.arange(self.sky.n_hours) if hours is None else np.asarray(hours)
+        for a in range(0, len(hours), size):
+            yield self.block(hours[a:a + size])
+
+
+def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, direct_functions: int,
+                    indirect_functions: int, block: int = BLOCK_HOURS, states: int = 1) -> dict:
+    """Bytes an annual run holds at once (float32): coefficients (per shading state), one
+    block's sun factors, one block of hourly illuminance per state (×3 for the product's
+    temporaries), per-point metric tallies."""
+    coeff = 4 * scrambles * sensors * (direct_functions + indirect_functions) * states
+    sun = 4 * sensors * block * 2
+    blk = 4 * scrambles * sensors * block * 3 * states
+    tallies = 8 * scrambles * sensors * 16
+    return {"coefficients_bytes": coeff, "sun_factors_bytes": sun, "block_bytes": blk,
+            "tallies_bytes": tallies, "total_bytes": coeff + sun + blk + tallies,
+            "hours": hours, "sensors": sensors}

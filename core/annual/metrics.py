@@ -1,0 +1,279 @@
+"""Annual daylight metrics, accumulated over blocks of hours, per randomisation.
+
+Every metric is computed for each of the R randomisations of the coefficients apart and
+reported as mean ± standard error over them (sampling/estimates.py): the error bars of
+the hourly illuminance carry through each metric's own non-linearity (thresholds, shares
+of points). The direct sun is exact (no randomisation), so ASE and the blinds schedule
+are the same in every randomisation.
+
+Definitions (sources in docs/annual.md):
+- DA(τ) (Reinhart & Walkenhorst 2001): per point, the share of occupied hours with E ≥ τ.
+- cDA(τ) (Rogers 2006): per point, the mean over occupied hours of min(E / τ, 1).
+- sDA(τ, f) (IES LM-83-12): the share of points whose DA(τ) ≥ f, with operable shading
+  (blinds) as LM-83 schedules it: in each hour, when more than 2 % of the points receive
+  more than 1000 lx of DIRECT sun with the shading open, the shading state is used for
+  that hour (one shade group: all shaded glazing together).
+- ASE(1000, 250) (LM-83-12): the share of points that receive more than 1000 lx of direct
+  sun (shading open, sun only, no sky, no inter-reflection) in more than 250 occupied
+  hours. Both comparisons strict, as LM-83's "exceeds … more than" (Ladybug's
+  ``>= 250`` differs: `ase_hours_inclusive`).
+- UDI (Nabil & Mardaljevic 2005; the 100-300-3000 split of Mardaljevic et al. 2012):
+  per point, the shares of occupied hours with E < 100 (fell short), 100 ≤ E < 300
+  (supplementary), 300 ≤ E ≤ 3000 (autonomous), E > 3000 (exceeded); thresholds
+  configurable.
+- EN 17037:2018+A1:2021 daylight provision, illuminance method: over the daylight hours
+  (the half of the year's hours, 4380, with the largest diffuse horizontal illuminance),
+  the target E_T over 50 % of the reference plane and the minimum target E_TM over 95 %,
+  each for at least half the daylight hours; levels minimum 300/100, medium 500/300, high
+  750/500 lx. Two evaluation orders that tools use: "per hour first" (each hour passes
+  when ≥ 50 % / 95 % of the points reach E_T / E_TM; the criterion holds when ≥ 50 % of
+  the daylight hours pass: ClimateStudio) and "per point first" (each point passes when it
+  reaches E_T / E_TM in ≥ 50 % of the daylight hours; the criterion holds when ≥ 50 % /
+  95 % of the points pass: Honeybee's en17037.py). No shading (the standard's case).
+- LEED v4 EQ Daylight option 1: 2 points at sDA300/50% ≥ 55 %, 3 at ≥ 75 %, each only with
+  ASE1000,250 ≤ 10 %; LEED v4.1: 1 / 2 / 3 points at sDA ≥ 40 / 55 / 75 % (ASE reported).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass, field
+
+import numpy as np
+
+from ..sampling.estimates import mean_and_stderr
+
+#: EN 17037 levels: (name, target E_T, minimum target E_TM) lx
+EN17037_LEVELS = (("minimum", 300.0, 100.0), ("medium", 500.0, 300.0), ("high", 750.0, 500.0))
+#: the share of the year's hours that are EN 17037's daylight hours
+EN17037_DAYLIGHT_HOURS = 4380
+
+
+@dataclass
+class MetricSettings:
+    """Thresholds of the annual metrics (lx, shares in 0…1, hours)."""
+
+    da_lx: float = 300.0
+    sda_share: float = 0.5
+    ase_lx: float = 1000.0
+    ase_hours: float = 250.0
+    ase_hours_inclusive: bool = False
+    blinds_sun_lx: float = 1000.0
+    blinds_point_share: float = 0.02
+    udi_lx: tuple = (100.0, 300.0, 3000.0)
+    extra_da_lx: tuple = ()
+    en17037: bool = True
+
+    def __post_init__(self):
+        u = tuple(float(x) for x in self.udi_lx)
+        if len(u) < 1 or any(not math.isfinite(x) or x <= 0 for x in u) or list(u) != sorted(set(u)):
+            raise ValueError(f"UDI thresholds must be increasing positive lx values, got {self.udi_lx!r}")
+        self.udi_lx = u
+        for k in ("da_lx", "ase_lx", "blinds_sun_lx"):
+            v = getattr(self, k)
+            if not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+                raise ValueError(f"{k} must be a positive number of lx, got {v!r}")
+        for k in ("sda_share", "blinds_point_share"):
+            v = getattr(self, k)
+            if not isinstance(v, (int, float)) or not 0.0 <= v <= 1.0:
+                raise ValueError(f"{k} must be a share in [0, 1], got {v!r}")
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def en17037_daylight_hours(diffuse_horizontal_lx) -> np.ndarray:
+    """(8760,) bool: the 4380 hours of largest diffuse horizontal illuminance (ties by
+    order of the hours), EN 17037's daylight hours."""
+    e = np.asarray(diffuse_horizontal_lx, dtype=np.float64)
+    order = np.argsort(-e, kind="stable")
+    out = np.zeros(len(e), bool)
+    out[order[:EN17037_DAYLIGHT_HOURS]] = True
+    return out
+
+
+def blinds_closed(direct_sun_lx, settings: MetricSettings) -> np.ndarray:
+    """(h,) bool: hours in which LM-83 closes the shading: more than
+    `blinds_point_share` of the points receive more than `blinds_sun_lx` of direct sun
+    with the shading open; direct_sun_lx (S, h)."""
+    share = np.mean(np.asarray(direct_sun_lx) > settings.blinds_sun_lx, axis=0)
+    return share > settings.blinds_point_share
+
+
+@dataclass
+class Tally:
+    """Per-randomisation sums over hours, filled block by block (`add`)."""
+
+    R: int
+    S: int
+    settings: MetricSettings
+    occupied_hours: int = 0
+    daylight_hours: int = 0
+    closed_hours: int = 0
+    da: np.ndarray = None
+    extra_da: np.ndarray = None
+    cda: np.ndarray = None
+    udi: np.ndarray = None
+    mean: np.ndarray = None
+    ase: np.ndarray = None
+    en_point: np.ndarray = None
+    en_hour: np.ndarray = None
+    closed: list = field(default_factory=list)
+
+    def __post_init__(self):
+        R, S, st = self.R, self.S, self.settings
+        self.da = np.zeros((R, S))
+        self.extra_da = np.zeros((len(st.extra_da_lx), R, S))
+        self.cda = np.zeros((R, S))
+        self.udi = np.zeros((len(st.udi_lx) + 1, R, S))
+        self.mean = np.zeros((R, S))
+        self.ase = np.zeros(S)
+        self.en_point = np.zeros((len(EN17037_LEVELS), 2, R, S))
+        self.en_hour = np.zeros((len(EN17037_LEVELS), 2, R))
+
+    def add(self, shaded_lx, open_lx, direct_sun_lx, occupied, daylight, closed):
+        """One block: illuminance with the LM-83 shading schedule (R, S, h), with the
+        shading open (R, S, h), the open state's direct sun (S, h); occupied, daylight
+        (EN 17037) and blinds-closed hours (h,) bool."""
+        st = self.settings
+        occ = np.flatnonzero(occupied)
+        if len(occ):
+            E = shaded_lx[:, :, occ]
+            self.occupied_hours += len(occ)
+            self.closed_hours += int(np.sum(closed[occ]))
+            self.da += np.sum(E >= st.da_lx, axis=2)
+            for k, t in enumerate(st.extra_da_lx):
+                self.extra_da[k] += np.sum(E >= t, axis=2)
+            self.cda += np.sum(np.minimum(E / st.da_lx, 1.0), axis=2)
+            edges = st.udi_lx
+            n_e = len(edges)
+            self.udi[0] += np.sum(E < edges[0], axis=2)
+            for k in range(1, n_e):          # the last finite band's upper limit is inclusive
+                upper = (E <= edges[k]) if k == n_e - 1 else (E < edges[k])
+                self.udi[k] += np.sum((E >= edges[k - 1]) & upper, axis=2)
+            self.udi[n_e] += np.sum(E > edges[-1] if n_e > 1 else E >= edges[-1], axis=2)
+            self.mean += np.sum(E, axis=2, dtype=np.float64)
+            self.ase += np.sum(direct_sun_lx[:, occ] > st.ase_lx, axis=1)
+        if st.en17037:
+            day = np.flatnonzero(daylight)
+            if len(day):
+                E = open_lx[:, :, day]
+                self.daylight_hours += len(day)
+                for k, (_, et, etm) in enumerate(EN17037_LEVELS):
+                    for j, (t, share) in enumerate(((et, 0.5), (etm, 0.95))):
+                        reach = E >= t                                   # (R, S, h)
+                        self.en_point[k, j] += np.sum(reach, axis=2)
+                        self.en_hour[k, j] += np.sum(np.mean(reach, axis=1) >= share, axis=1)
+
+    # -- results ------------------------------------------------------------------------
+    def results(self) -> dict:
+        """Every metric as mean ± standard error over randomisations, per point where it
+        is a per-point quantity (module docstring)."""
+        st = self.settings
+        n = max(self.occupied_hours, 1)
+        R = self.R
+
+        def est(x):
+            m, se = mean_and_stderr(np.asarray(x, dtype=np.float64))
+            if R < 2:
+                se = np.full_like(np.asarray(m, dtype=np.float64), np.nan)
+            return m, se
+
+        def pair(x):
+            m, se = est(x)
+            return {"mean": _num(m), "stderr": _num(se)}
+
+        da = self.da / n
+        sda = np.mean(da >= st.sda_share, axis=1)                          # (R,)
+        ase_h = self.ase
+        ase_pts = ase_h >= st.ase_hours if st.ase_hours_inclusive else ase_h > st.ase_hours
+        ase = float(np.mean(ase_pts))
+        udi = self.udi / n
+        out = {
+            "occupied_hours": self.occupied_hours,
+            "blinds_closed_hours": self.closed_hours,
+            "sDA": {"threshold_lx": st.da_lx, "time_share": st.sda_share, **pair(sda)},
+            "ASE": {"threshold_lx": st.ase_lx, "hours": st.ase_hours, "hours_inclusive": st.ase_hours_inclusive,
+                    "share": ase, "stderr": 0.0},
+            "DA": {"threshold_lx": st.da_lx, **pair(np.mean(da, axis=1)), "per_point": _pp(est(da))},
+            "cDA": {"threshold_lx": st.da_lx, **pair(np.mean(self.cda / n, axis=1)),
+                    "per_point": _pp(est(self.cda / n))},
+            "UDI": {"thresholds_lx": list(st.udi_lx),
+                    "bands": [_band_name(st.udi_lx, k) for k in range(len(st.udi_lx) + 1)],
+                    "mean_share": [pair(np.mean(u, axis=1)) for u in udi],
+                    "per_point": [_pp(est(u)) for u in udi]},
+            "mean_occupied_lx": {**pair(np.mean(self.mean / n, axis=1)), "per_point": _pp(est(self.mean / n))},
+            "ASE_hours_per_point": ase_h.tolist(),
+        }
+        for k, t in enumerate(st.extra_da_lx):
+            out.setdefault("DA_extra", []).append({"threshold_lx": t, **pair(np.mean(self.extra_da[k] / n, axis=1))})
+        out["LEED"] = leed_points(sda, ase)
+        if st.en17037 and self.daylight_hours:
+            out["EN17037"] = self._en17037(est)
+        return out
+
+    def _en17037(self, est) -> dict:
+        nh = self.daylight_hours
+        res = {"daylight_hours": nh, "per_hour_first": {}, "per_point_first": {}}
+        level = {"per_hour_first": "none", "per_point_first": "none"}
+        for k, (name, et, etm) in enumerate(EN17037_LEVELS):
+            # per hour first: the share of daylight hours that pass, per randomisation
+            h_t, h_tm = self.en_hour[k, 0] / nh, self.en_hour[k, 1] / nh          # (R,)
+            # per point first: the share of points that reach the target in >= half the hours
+            p_t = np.mean(self.en_point[k, 0] / nh >= 0.5, axis=1)
+            p_tm = np.mean(self.en_point[k, 1] / nh >= 0.5, axis=1)
+            ok_h = (h_t >= 0.5) & (h_tm >= 0.5)
+            ok_p = (p_t >= 0.5) & (p_tm >= 0.95)
+            for key, a, b, ok, ta, tb in (("per_hour_first", h_t, h_tm, ok_h, 0.5, 0.5),
+                                          ("per_point_first", p_t, p_tm, ok_p, 0.5, 0.95)):
+                ma, sa = est(a)
+                mb, sb = est(b)
+                res[key][name] = {"target_lx": et, "minimum_target_lx": etm,
+                                  "target_share": {"mean": _num(ma), "stderr": _num(sa), "needed": ta},
+                                  "minimum_target_share": {"mean": _num(mb), "stderr": _num(sb), "needed": tb},
+                                  "met_share_of_randomisations": float(np.mean(ok))}
+                if np.mean(ok) > 0.5:
+                    level[key] = name
+        res["per_hour_first"]["level"] = level["per_hour_first"]
+        res["per_point_first"]["level"] = level["per_point_first"]
+        return res
+
+
+def leed_points(sda_shares, ase_share: float) -> dict:
+    """LEED v4 and v4.1 EQ Daylight option 1 points of one space from its sDA300/50% per
+    randomisation (R,) and its ASE1000,250 share (module docstring); the points of the
+    mean sDA and how many randomisations agree."""
+    sda = np.atleast_1d(np.asarray(sda_shares, dtype=np.float64))
+
+    def v4(s):
+        if ase_share > 0.10:
+            return 0
+        return 3 if s >= 0.75 else 2 if s >= 0.55 else 0
+
+    def v41(s):
+        return 3 if s >= 0.75 else 2 if s >= 0.55 else 1 if s >= 0.40 else 0
+    m = float(np.mean(sda))
+    return {"v4": {"points": v4(m), "ase_limit": 0.10, "ase_ok": ase_share <= 0.10,
+                   "randomisations_agreeing": float(np.mean([v4(s) == v4(m) for s in sda]))},
+            "v4.1": {"points": v41(m),
+                     "randomisations_agreeing": float(np.mean([v41(s) == v41(m) for s in sda]))}}
+
+
+def _band_name(edges, k) -> str:
+    if k == 0:
+        return f"< {edges[0]:g} lx"
+    if k == len(edges):
+        return f"> {edges[-1]:g} lx" if len(edges) > 1 else f">= {edges[-1]:g} lx"
+    hi = "<=" if k == len(edges) - 1 else "<"
+    return f"{edges[k - 1]:g} <= E {hi} {edges[k]:g} lx"
+
+
+def _num(x):
+    x = np.asarray(x, dtype=np.float64)
+    if x.ndim == 0:
+        return None if not math.isfinite(float(x)) else float(x)
+    return [None if not math.isfinite(v) else float(v) for v in x]
+
+
+def _pp(ms):
+    return {"mean": _num(ms[0]), "stderr": _num(ms[1])}

@@ -1,0 +1,153 @@
+"""Daylight coefficients against independent references (core/annual/coefficients.py,
+hourly.py, run.py): a black side-lit room (sky component only) whose floor points see the
+hourly Perez sky through a 2 × 1 m opening, hour by hour against Gauss–Legendre quadrature
+of the hour's sky over the opening (the test's own integral, not the engine's), the
+annual metrics against the same quadrature over every occupied hour, the direct sun
+against a closed-form ray-through-rectangle test; z-scores from the randomisations."""
+import math
+import warnings
+
+import numpy as np
+import pytest
+
+from luxmap.core import Material, Scene
+from luxmap.core.annual.coefficients import CoefficientSettings, bake_coefficients
+from luxmap.core.annual.hourly import Product, sun_factors
+from luxmap.core.annual.hourly_sky import hourly_sky
+from luxmap.core.annual.metrics import MetricSettings
+from luxmap.core.annual.run import AnnualSettings, run_annual
+from luxmap.core.annual.schedules import occupied_hours
+from luxmap.core.scene.model import SceneWarning
+from luxmap.core.tracing.tracer import Tracer
+from tests.annual_weather import synthetic_weather
+from tests.daylight_rooms import side_lit_room
+
+POINTS = np.array([[x, y, 0.8] for x in (0.6, 2.0, 3.4) for y in (0.7, 1.8, 3.2)])
+WINDOW_X, WINDOW_Z = (1.0, 3.0), (1.0, 2.0)           # the opening in the wall y = 0
+
+
+def black_room():
+    V, F, _ = side_lit_room()
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)          # no lights: the sky alone
+        return Scene(V, F, np.zeros(len(F), int), [Material("black", 0.0)], [], POINTS, N)
+
+
+def window_quadrature(sky, hours, order=(64, 32)):
+    """E (S, h) lx: ∫_window L_h(ω) cos θ_x cos θ_w / r² dA by Gauss–Legendre."""
+    gx, wx = np.polynomial.legendre.leggauss(order[0])
+    gz, wz = np.polynomial.legendre.leggauss(order[1])
+    X = 0.5 * (WINDOW_X[0] + WINDOW_X[1]) + 0.5 * (WINDOW_X[1] - WINDOW_X[0]) * gx
+    Z = 0.5 * (WINDOW_Z[0] + WINDOW_Z[1]) + 0.5 * (WINDOW_Z[1] - WINDOW_Z[0]) * gz
+    W = np.outer(wx, wz).ravel() * 0.25 * (WINDOW_X[1] - WINDOW_X[0]) * (WINDOW_Z[1] - WINDOW_Z[0])
+    XX, ZZ = np.meshgrid(X, Z, indexing="ij")
+    wp = np.stack([XX.ravel(), np.zeros(XX.size), ZZ.ravel()], 1)
+    out = np.zeros((len(POINTS), len(hours)))
+    for k, x in enumerate(POINTS):
+        v = wp - x
+        r = np.linalg.norm(v, axis=1)
+        d = v / r[:, None]
+        g = W * d[:, 2] * np.abs(d[:, 1]) / r ** 2
+        for a in range(0, len(hours), 500):
+            out[k, a:a + 500] = sky.luminance(d, hours[a:a + 500]) @ g
+    return out
+
+
+def through_window(points, directions):
+    """(S, H) bool: the ray from each point along each direction leaves through the
+    opening (closed form: where it crosses the plane y = 0)."""
+    d = directions[None]
+    p = points[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = -p[..., 1] / d[..., 1]
+        x = p[..., 0] + t * d[..., 0]
+        z = p[..., 2] + t * d[..., 2]
+    return (d[..., 1] < 0) & (x > WINDOW_X[0]) & (x < WINDOW_X[1]) & (z > WINDOW_Z[0]) & (z < WINDOW_Z[1])
+
+
+@pytest.fixture(scope="module")
+def year():
+    w = synthetic_weather()
+    return w, hourly_sky(w, ground="none")
+
+
+@pytest.fixture(scope="module")
+def room():
+    sc = black_room()
+    return sc, Tracer(sc)
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_sky_component_hour_by_hour(year, room, seed):
+    """Every 20th lit hour (240 hours × 9 points): z = (ours − quadrature) / s.e. over 8
+    randomisations of 1024 paths: RMS z < 1.5 and |z| < 6 (t₇); and per point the
+    hour-averaged relative deviation, whose randomisation spread is the coefficients' own
+    (the hours share them), within its error: RMS z over the points < 2 (the bilinear
+    grid's bias would show there)."""
+    _, sky = year
+    sc, tr = room
+    c = bake_coefficients(sc, CoefficientSettings(paths=1024, scrambles=8, seed=seed), tr)
+    prod = Product(c, sky)                       # no scene: the sky alone
+    hours = np.flatnonzero(sky.lit)[::20]
+    blk = prod.block(hours).illuminance_lx.astype(np.float64)
+    m = blk.mean(0)
+    se = blk.std(0, ddof=1) / math.sqrt(8)
+    ref = window_quadrature(sky, hours)
+    ok = ref > 0.5
+    z = (m - ref)[ok] / se[ok]
+    assert ok.sum() > 1500
+    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.max(np.abs(z)) < 6.0
+    rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(1)  # (R, S)
+    zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(8))
+    assert np.sqrt(np.mean(zp ** 2)) < 2.0, zp
+
+
+def test_direct_sun_exact(year, room):
+    """The direct sun factor is cos θ where the sun is seen through the opening and 0
+    elsewhere, hour by hour, for every sun-up hour (rays within 1e-4 rad of the opening's
+    edges left out)."""
+    _, sky = year
+    sc, tr = room
+    hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    s = sky.sun_direction[hours]
+    f = sun_factors(sc, tr, POINTS, np.tile([0, 0, 1.0], (len(POINTS), 1)), s)
+    seen = through_window(POINTS, s)
+    near = np.zeros_like(seen)
+    for eps in (1e-4, -1e-4):
+        for k in range(3):
+            q = s.copy()
+            q[:, k] += eps
+            q /= np.linalg.norm(q, axis=1)[:, None]
+            near |= through_window(POINTS, q) != seen
+    expect = np.where(seen, s[:, 2][None], 0.0)
+    assert seen.sum() > 500
+    np.testing.assert_allclose(f[~near], expect[~near], atol=1e-6)
+
+
+def test_annual_metrics_against_quadrature(year, room, tmp_path):
+    """The whole run on the black room: per point, the mean occupied illuminance against
+    the quadrature's (RMS z over the 9 points < 2), DA300 within 3 s.e. + one hour's share
+    of the quadrature's, ASE hours exactly the closed form's count."""
+    w, sky = year
+    sc, _ = room
+    st = AnnualSettings(coefficients=CoefficientSettings(paths=1024, scrambles=8, seed=3), ground="none",
+                        hourly=True)
+    res = run_annual(sc, w, st)
+    m = res.results["metrics"]
+    occ = np.flatnonzero(occupied_hours())
+    ref_sky = window_quadrature(sky, occ, order=(32, 16))
+    s = sky.sun_direction[occ]
+    sun = np.where(through_window(POINTS, s), s[:, 2][None], 0.0) * sky.direct_normal_lx[occ][None]
+    ref = ref_sky + sun
+    mean = np.array(m["mean_occupied_lx"]["per_point"]["mean"])
+    se = np.array(m["mean_occupied_lx"]["per_point"]["stderr"])
+    z = (mean - ref.mean(1)) / se
+    assert np.sqrt(np.mean(z ** 2)) < 2.0
+    da_ref = np.mean(ref >= 300.0, axis=1)
+    da = np.array(m["DA"]["per_point"]["mean"])
+    da_se = np.array(m["DA"]["per_point"]["stderr"])
+    assert np.all(np.abs(da - da_ref) <= 3 * da_se + 1.0 / len(occ) + 1e-12)
+    assert m["ASE_hours_per_point"] == np.sum(sun > 1000.0, axis=1).tolist()
+    assert m["occupied_hours"] == 3650 and res.hourly_lx.shape == (9, 8760)
+    np.testing.assert_allclose(res.direct_sun_lx[:, occ], sun, rtol=2e-6, atol=2e-3)

@@ -137,6 +137,9 @@ def build_parser() -> argparse.ArgumentParser:
         if a.dest in ("sampler", "seed", "scrambles", "gather_rays", "portals", "detail", "out", "map",
                       "quiet", "memory_limit"):
             m._add_action(a)
+    from .annual.command import add_arguments as annual_arguments
+    annual_arguments(sub.add_parser("annual", help="annual daylight metrics (sDA, ASE, UDI, EN 17037) "
+                                                   "from a weather file (docs/annual.md)"))
     return p
 
 
@@ -387,6 +390,9 @@ def main(argv=None) -> int:
                 return merge(args)
             if args.command == "ugr-table":
                 return ugr_table_command(args)
+            if args.command == "annual":
+                from .annual.command import annual_command
+                return annual_command(args, progress=_progress_printer(args.quiet))
     except SystemExit as exc:                   # --help, --version
         return int(exc.code or 0)
     except BrokenPipeError:                     # `... | head`: not an error of the bake

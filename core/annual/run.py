@@ -107,6 +107,8 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
     """The annual run (module docstring). `progress(fraction, message)`; `log(text)`
     receives the memory estimate before the bake starts."""
     st = settings or AnnualSettings()
+    if scene.n_sensors == 0:
+        raise ValueError("an annual run needs sensors (calculation points) in the scene")
     progress = progress or (lambda fraction, message: None)
     t0 = time.perf_counter()
     timings = {}
@@ -120,14 +122,14 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
         raise ValueError("blinds materials were named without the blinds' transmission")
     occ = occupied_hours(st.occupancy, st.occupied_from_h, st.occupied_to_h, weather.first_weekday,
                          st.daylight_saving)
+    scenes = [scene]
+    if st.blinds_materials:
+        scenes.append(shaded_scene(scene, st.blinds_materials, st.blinds_transmission))
     progress(0.0, "the hourly sky")
     sky = hourly_sky(weather, st.ground_reflectance, st.ground, st.north_offset_deg)
     timings["sky_s"] = time.perf_counter() - t0
     daylight = en17037_daylight_hours(sky.diffuse_horizontal_lx)
     t1 = time.perf_counter()
-    scenes = [scene]
-    if st.blinds_materials:
-        scenes.append(shaded_scene(scene, st.blinds_materials, st.blinds_transmission))
     products, bake_stats = [], []
     for k, sc in enumerate(scenes):
         tracer = Tracer(sc)

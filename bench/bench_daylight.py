@@ -39,7 +39,7 @@ sys.path.insert(0, ROOT)
 
 from luxmap.core import Material, Scene  # noqa: E402
 from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
-from luxmap.core.scene.lights import SunLight  # noqa: E402
+from luxmap.core.lights.sun import SunLight  # noqa: E402
 from luxmap.core.scene.sky import cie_sky  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
 from tests.daylight_rooms import (ceiling_ground_reflected, floor_points, ground_mesh,  # noqa: E402

@@ -50,7 +50,7 @@ def room_scene(n_lights: int) -> Scene:
     ny = max(1, int(round(math.sqrt(n_lights * sy / sx))))
     nx = int(math.ceil(n_lights / ny))
     pts = [((i + 0.5) * sx / nx, (j + 0.5) * sy / ny) for j in range(ny) for i in range(nx)][:n_lights]
-    from luxmap.core.scene.lights import spot_flux_lm_per_cd
+    from luxmap.core.lights.spot import spot_flux_lm_per_cd
     cd = 1000.0 / spot_flux_lm_per_cd(90.0, 0.2)
     lights = [SpotLight([x, y, sz - 0.05], [0, 0, -1], cd, 90.0, 0.2, name=f"L{k}")
               for k, (x, y) in enumerate(pts)]

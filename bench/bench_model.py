@@ -47,7 +47,7 @@ sys.path.insert(0, HERE)
 
 from luxmap.core.backward.gather import probe_surface  # noqa: E402
 from luxmap.core.forward.illumination_map import RefinementSettings  # noqa: E402
-from luxmap.core.scene.mirrors import SURFACE_ORDER, image_sources  # noqa: E402
+from luxmap.core.lights.mirror_images import SURFACE_ORDER, image_sources  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, caustic_hits_all, simulate  # noqa: E402
 from record import Run  # noqa: E402
 from scenes_bench import interior, mirror_room  # noqa: E402

@@ -24,8 +24,13 @@ tests/test_layout.py enforces it):
 from .version import __version__
 
 from .scene.model import Material, Scene, SceneError, SceneWarning
-from .scene.lights import (AreaLight, CosineLight, Light, PointLight, SpotLight, SunLight,
-                           TabulatedLight, area_light)
+from .lights.area import AreaLight
+from .lights.cosine import CosineLight, area_light
+from .lights.base import Light
+from .lights.point import PointLight
+from .lights.spot import SpotLight
+from .lights.sun import SunLight
+from .lights.tabulated import TabulatedLight
 from .scene.io import load_scene, save_scene, scene_from_dict
 from .scene.environment import EnvironmentMap
 from .simulation import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate

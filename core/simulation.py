@@ -99,7 +99,7 @@ class Settings:
     target_quantity: str = "sensors"   # 'sensors' (worst sensor) or 'map' (area-weighted RMS)
     max_photons: int = 1 << 25
     gather_rays: int = 1024            # per sensor and randomisation
-    mirror_images: bool = True         # planar mirrors as exact image sources (mirrors.py)
+    mirror_images: bool = True         # planar mirrors as exact image sources (lights/mirror_images.py)
     lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
     portals: str = "auto"              # sky sampling through openings: 'auto', 'marked' or 'off'
     #: 'results': photons by source group as the sensors need them (forward/allocation.py);

@@ -18,7 +18,7 @@ cli = luxmap_module("addon.cli")
 writeback = luxmap_module("addon.blender.writeback")
 simulation = luxmap_module("core.simulation")
 core_scene = luxmap_module("core.scene.model")
-core_lights = luxmap_module("core.scene.lights")
+core_lights = luxmap_module("core.lights.point")
 
 FAST = {"photons": 1 << 14, "gather_rays": 128}
 REFERENCE = os.path.join(ROOT, "tests", "reference", "cube_150.json")

@@ -31,7 +31,7 @@ def test_watts_to_photometric_683_lm_per_watt():
 
 
 def test_spot_flux_per_candela_matches_core_profile():
-    from luxmap.core.scene.lights import SpotLight
+    from luxmap.core.lights.spot import SpotLight
     for cone, blend in ((45.0, 0.15), (120.0, 0.3), (10.0, 0.0), (180.0, 1.0)):
         core_flux = SpotLight([0, 0, 0], [0, 0, -1], 1.0, cone, blend).flux_lm
         assert conv.spot_lumens_per_candela(cone, blend) == pytest.approx(core_flux, rel=1e-12)

@@ -6,7 +6,7 @@ import math
 import numpy as np
 
 from luxmap.core import Material, Scene
-from luxmap.core.scene.lights import SunLight
+from luxmap.core.lights.sun import SunLight
 from luxmap.core.scene.sky import cie_sky
 from luxmap.core.simulation import Settings, simulate
 from tests.daylight_rooms import side_lit_room

@@ -26,7 +26,7 @@ import pytest
 
 from luxmap.core import AreaLight, Material, Scene, SceneError
 from luxmap.core.scene.io import light_from_dict
-from luxmap.core.scene.lights import projected_solid_angle
+from luxmap.core.lights.area import projected_solid_angle
 from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer

@@ -1,4 +1,4 @@
-"""Luminous surfaces seen by the camera (core/scene/emission.py, core/backward/render.py):
+"""Luminous surfaces seen by the camera (core/lights/emission.py, core/backward/render.py):
 an emissive triangle shows its own luminance on its emitting side plus what it reflects,
 directly and through mirrors; area lights without geometry follow Blender's AREA-lamp ray
 visibility. References are the lights' own luminances (exact) and closed-form direct light."""
@@ -13,7 +13,7 @@ from luxmap.core.backward.camera import Camera, look_at, pixel_grid
 from luxmap.core.backward.render import Renderer, RenderSettings
 from luxmap.core.output.falsecolor import colorize
 from luxmap.core.scene.io import scene_from_dict, scene_to_dict
-from luxmap.core.scene.lights import AreaLight
+from luxmap.core.lights.area import AreaLight
 from luxmap.core.simulation import Settings, Simulation
 
 L_PANEL = 500.0

@@ -20,7 +20,7 @@ from luxmap.core import Material, Scene
 from luxmap.core.design.glare import dgp, observer_glare, pixel_angles
 from luxmap.core.design.ugr import guth_position_index, observer_ugr, view_angles
 from luxmap.core.backward.render import RenderSettings
-from luxmap.core.scene.lights import AreaLight
+from luxmap.core.lights.area import AreaLight
 from luxmap.core.simulation import Settings, Simulation
 
 L_PANEL = 3000.0

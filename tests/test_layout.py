@@ -2,8 +2,8 @@
 
 core/ is layered; a module imports only from its own subpackage or from a lower layer:
 
-    version, sampling, output, resources  <  scene  <  tracing  <  forward  <  backward  <  simulation
-      <  design, cluster  <  __main__
+    version, sampling, output, resources  <  lights  <  scene  <  tracing  <  forward  <  backward
+      <  simulation  <  design, cluster, annual  <  __main__
 
 (``__init__`` files re-export their own package's names and may import anything below them).
 No core module imports bpy, and no module imports another module's private (``_name``) names
@@ -33,8 +33,11 @@ CORE = os.path.join(ROOT, "core")
 # cluster/ (bakes on a Dask cluster) sits above simulation: it runs bakes, like design/;
 # version.py holds __version__ alone, so that any layer can name it without importing the
 # package face (core/__init__), which imports the layers above
-LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "scene": 1, "tracing": 2, "forward": 3,
-         "backward": 4, "simulation": 5, "design": 6, "cluster": 6, "annual": 6, "__main__": 7, "__init__": 8}
+# lights/ (the Light interface, one module per kind, the light tree) sits below scene/: a
+# scene holds lights
+LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "lights": 1, "scene": 2, "tracing": 3,
+         "forward": 4, "backward": 5, "simulation": 6, "design": 7, "cluster": 7, "annual": 7, "__main__": 8,
+         "__init__": 9}
 
 
 def _core_modules():

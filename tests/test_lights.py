@@ -1,4 +1,4 @@
-"""The light interface (core/scene/lights.py): an abstract base with flags, implemented by
+"""The light interface (core/lights/): an abstract base with flags, implemented by
 every light including a mirror's image source; scene files parsed in io.py."""
 
 import ast
@@ -10,8 +10,8 @@ import pytest
 from luxmap.core import (CosineLight, Light, Material, PointLight, Scene, SceneError, SpotLight,
                          SunLight, TabulatedLight)
 from luxmap.core.scene.io import light_from_dict
-from luxmap.core.scene.lights import PositionalLight
-from luxmap.core.scene.mirrors import VirtualLight, image_sources
+from luxmap.core.lights.base import PositionalLight
+from luxmap.core.lights.mirror_images import VirtualLight, image_sources
 
 CORE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "core")
 

@@ -1,6 +1,6 @@
 """Many lights (issue 12 §1): lights chosen by importance give the exhaustive sum's mean.
 
-The light tree (core/scene/light_tree.py) with splitting everywhere (split = 0) is the
+The light tree (core/lights/tree.py) with splitting everywhere (split = 0) is the
 exhaustive evaluation exactly; with stochastic choices its mean over independent seeds
 equals the exhaustive sum within 3σ of its own spread, at points lit by a mix of point,
 spot and area lights with occluders; and bakes that choose lights at gather hits agree
@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import AreaLight, Material, PointLight, Scene, SpotLight, SunLight
-from luxmap.core.scene.light_tree import LightTree, select_pairs
+from luxmap.core.lights.tree import LightTree, select_pairs
 from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer

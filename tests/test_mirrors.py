@@ -3,7 +3,7 @@ perpendicular plane mirrors standing on a finely tessellated black floor — wit
 light. Every point gets the light itself, its two first-order images and the second-order
 image at the light mirrored through the corner line, ρs² I cos θ / r² (closed form).
 
-With image sources (scene/mirrors.py, first and second order) every reading is exact, in
+With image sources (lights/mirror_images.py, first and second order) every reading is exact, in
 the air too: there the second-order light used to be missing (−2.3 % and −4.9 %, with an
 error bar of 0), since a gather ray from a point cannot find a point light. Without them
 all mirrored light travels as photons, a caustic read from the map: the floor's 3.2 k
@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
-from luxmap.core.scene.mirrors import image_sources
+from luxmap.core.lights.mirror_images import image_sources
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 
@@ -262,7 +262,7 @@ def _tilted_mirror(P, n=40):
 
 def test_a_caustic_of_a_mirror_at_45_degrees_has_honest_error_bars():
     """The tilted mirror's light as photons (mirror_images off, 2^15 photons, R = 8) read
-    at six points inside the floor, against its image source (mirrors.py, exact: the test
+    at six points inside the floor, against its image source (mirror_images.py, exact: the test
     above). The disc's radius from the other randomisations' photons, its plane fit and
     its extrapolation to r = 0 read it without a bias the spread of the randomisations
     cannot see: over 12 seeds z RMS 1.01, mean z −0.08 ± 0.12 (with the map's own photons

@@ -25,7 +25,8 @@ from __future__ import annotations
 
 import math
 
-from ...core.scene.lights import point_flux_lm_per_cd, spot_flux_lm_per_cd
+from ...core.lights.point import point_flux_lm_per_cd
+from ...core.lights.spot import spot_flux_lm_per_cd
 
 LUMENS_PER_WATT = 683.0
 ROUGHNESS_MIRROR_MAX = 0.2
@@ -50,7 +51,7 @@ def watts_to_candela(watts: float, exposure: float = 0.0, color=(1.0, 1.0, 1.0))
 
 def spot_lumens_per_candela(cone_angle_deg: float, blend: float) -> float:
     """Flux (lm) of a spot of 1 cd on its axis with Luxmap's cone profile: the core's one
-    formula (core.scene.lights.spot_flux_lm_per_cd)."""
+    formula (core.lights.spot.spot_flux_lm_per_cd)."""
     return spot_flux_lm_per_cd(cone_angle_deg, blend)
 
 

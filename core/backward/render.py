@@ -8,7 +8,7 @@ Per camera sample, the ray goes to the first surface. There, for the diffuse par
            QMC gather ray reads, where it lands, the analytic direct + map secondary light
            (`Gatherer.outgoing_luminance`, which also follows specular chains from there).
 Where a camera path meets a luminous surface it also sees the surface's own luminance
-(emission.py): an emissive triangle's `Scene.emission_cdm2` on the side the ray arrives
+(lights/emission.py): an emissive triangle's `Scene.emission_cdm2` on the side the ray arrives
 from, and area lights without geometry (rectangles, discs) by their ray-visibility flags
 (camera rays, after reflections, after refraction; Cycles' convention for an AREA lamp).
 Gather rays and the map never add emission: the direct term counts the lights' light.
@@ -61,7 +61,7 @@ from ..sampling.frames import to_world
 from ..sampling.hashing import (GOLDEN_GAMMA, RENDER_GROUPS_KEY, RENDER_ROULETTE_KEY, RENDER_SECOND_SAMPLER,
                                 RENDER_UNIFORMS_KEY, hash_uniform, stream_seed)
 from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
-from ..scene.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
+from ..lights.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
 

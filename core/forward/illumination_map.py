@@ -329,7 +329,7 @@ class IlluminationMap:
         if w is not None:
             partial &= w == 1.0
             spread = np.where(w == 1.0, spread, 0.0)
-        # light by two mirrors (second-order images, mirrors.py) refines nothing: its
+        # light by two mirrors (second-order images, lights/mirror_images.py) refines nothing: its
         # aperture outlines made the mirror room's map 4.7x larger (16 k -> 76 k
         # elements) for ~5 % of the light; crossed elements take the finer rule and
         # weight their photons by their own points' light (leaf_partial)

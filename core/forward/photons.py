@@ -144,7 +144,7 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
                 continue
             lit = leaves[at].astype(np.int64)
             # a mirror whose reflection of this light an image source carries emits no
-            # photons for that part (mirrors.py: first- and second-order images); the rest
+            # photons for that part (lights/mirror_images.py: first- and second-order images); the rest
             # as photons
             s_k = s[lit] * ~covered[imap.leaf_tri[lit]]
             flux_in = e[at] * imap.leaf_area[lit]

@@ -27,7 +27,7 @@ import os
 
 import numpy as np
 
-from .lights import AreaLight, CosineLight, PointLight, SpotLight, SunLight, TabulatedLight
+from ..lights.registry import LIGHT_TYPES
 from .model import Scene, SceneError, material_from_dict
 from .overlaps import coplanar_overlap_warnings
 from .photometry import read_photometry
@@ -145,23 +145,12 @@ def _material(name, d) -> "Material":
     return material_from_dict(name, d)
 
 
-# light type -> (required fields, optional fields); "v" a 3-vector, "n" a number,
-# "s" a string, "l" a list of numbers
-_LIGHT_FIELDS = {
-    "point": ({"position": "v", "intensity_cd": "n"}, {}),
-    "spot": ({"position": "v", "direction": "v", "intensity_cd": "n"},
-             {"cone_angle_deg": "n", "blend": "n"}),
-    "tabulated": ({"position": "v", "theta_deg": "l", "phi_deg": "l", "intensity_cd": "l"},
-                  {"axis": "v", "reference": "v"}),
-    "cosine": ({"position": "v", "normal": "v", "intensity_cd": "n"}, {}),
-    "sun": ({"direction": "v", "illuminance_lx": "n"}, {}),
-    # rectangle / disc (center, normal, size_x_m, luminance_cdm2 or flux_lm) or a mesh
-    # ("shape": "mesh", "triangles", "luminance_cdm2"): lights.AreaLight.from_dict checks them
-    "area": ({}, {"center": "v", "normal": "v", "tangent": "v", "size_x_m": "n", "size_y_m": "n",
-                  "flux_lm": "n"}),
-    "ies": ({"file": "s", "position": "v"}, {"axis": "v", "reference": "v", "multiplier": "n"}),
-    "ldt": ({"file": "s", "position": "v"}, {"axis": "v", "reference": "v", "multiplier": "n"}),
-}
+#: light type -> (required fields, optional fields), "v" a 3-vector, "n" a number, "s" a
+#: string, "l" a list of numbers: the registered kinds' own (lights/registry.py) and the
+#: kinds read from photometric files
+_PHOTOMETRIC_FIELDS = ({"file": "s", "position": "v"}, {"axis": "v", "reference": "v", "multiplier": "n"})
+_LIGHT_FIELDS = {**{kind: cls.scene_fields for kind, cls in LIGHT_TYPES.items()},
+                 "ies": _PHOTOMETRIC_FIELDS, "ldt": _PHOTOMETRIC_FIELDS}
 
 
 def _light(i, d, base_dir):
@@ -235,23 +224,10 @@ def light_from_dict(d: dict, base_dir: str | None = None):
         return ph.to_light(d["position"], axis=d.get("axis", [0.0, 0.0, -1.0]),
                            reference=d.get("reference", [1.0, 0.0, 0.0]),
                            multiplier=d.get("multiplier", 1.0), name=name or None)
-    if kind == "point":
-        return PointLight(d["position"], d["intensity_cd"], name=name)
-    if kind == "spot":
-        return SpotLight(d["position"], d["direction"], d["intensity_cd"],
-                         d.get("cone_angle_deg", 45.0), d.get("blend", 0.15), name=name)
-    if kind == "tabulated":
-        return TabulatedLight(d["position"], d["theta_deg"], d["phi_deg"], d["intensity_cd"],
-                              axis=d.get("axis", [0.0, 0.0, -1.0]),
-                              reference=d.get("reference", [1.0, 0.0, 0.0]), name=name)
-    if kind == "cosine":
-        return CosineLight(d["position"], d["normal"], d["intensity_cd"], name=name)
-    if kind == "sun":
-        return SunLight(d["direction"], d["illuminance_lx"], name=name)
-    if kind == "area":
-        return AreaLight.from_dict(d, name=name)
-    raise ValueError(f"unknown light type {kind!r} (expected point, spot, tabulated, cosine, sun, "
-                     "area, ies or ldt)")
+    cls = LIGHT_TYPES.get(kind)
+    if cls is not None:
+        return cls.from_dict(d, name=name)
+    raise ValueError(f"unknown light type {kind!r} (expected {', '.join(_LIGHT_FIELDS)})")
 
 
 def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:

@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import orthonormal_basis
-from .emission import link_emitters
-from .lights import Light
+from ..lights.emission import link_emitters
+from ..lights.base import Light
 from ..resources import memory
 
 FRONT, BACK = 0, 1
@@ -187,9 +187,9 @@ class Scene:
     triangles        (T, 3) int vertex indices
     material_index   (T,) int into `materials` (or one int for all)
     materials        list of Material
-    lights           list of Light (lights.py); emissive-mesh area lights whose triangles
+    lights           list of Light (lights/base.py); emissive-mesh area lights whose triangles
                      are scene triangles give `emission_cdm2` (T, 2), their luminance per
-                     side (emission.py)
+                     side (lights/emission.py)
     sensor_positions (S, 3) m; sensor_normals (S, 3), normalised here
     triangle_tags    optional dict of per-input-triangle arrays carried along untouched
 
@@ -216,7 +216,7 @@ class Scene:
         self._check_lights()
         link = link_emitters(self.vertices, self.triangles, self.normal, self.lights)
         #: (T, 2) luminance (cd/m²) each triangle emits on its front and back side, from the
-        #: emissive area lights that are this geometry (emission.py); None: none emits
+        #: emissive area lights that are this geometry (lights/emission.py); None: none emits
         self.emission_cdm2 = link.emission_cdm2
         #: per light, (P,) bool of its triangles that are scene triangles (None: not an area light)
         self.emitter_link = link.linked
@@ -298,7 +298,7 @@ class Scene:
             self.warn("the scene has no lights: every result will be zero", stacklevel=4)
         for light in self.lights:
             if not isinstance(light, Light):
-                raise SceneError(f"lights must be Light objects (core.scene.lights), got "
+                raise SceneError(f"lights must be Light objects (core.lights), got "
                                  f"{type(light).__name__}")
             if not light.at_position:
                 continue

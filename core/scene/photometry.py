@@ -48,7 +48,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..sampling.frames import light_frame, unit_vector
-from .lights import TabulatedLight
+from ..lights.tabulated import TabulatedLight
 
 FEET_M = 0.3048
 _ANGLE_TOL = 1e-6

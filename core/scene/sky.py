@@ -57,7 +57,7 @@ import numpy as np
 
 from ..sampling.frames import orthonormal_basis
 from .environment import EnvironmentMap, SkySample, emit_photons
-from .lights import SunLight
+from ..lights.sun import SunLight
 from .solar import SUN_RADIUS_DEG, air_mass_kasten, angles_from_direction
 
 #: ISO 15469:2004 Table 1: type → (a, b, c, d, e, description)

@@ -30,9 +30,9 @@ import numpy as np
 
 from ..sampling.hashing import (CELL_ROULETTE_STREAM, GOLDEN_GAMMA, LIGHT_SELECT_STREAM, MAP_ROULETTE_SEED, MIX1, MIX2,
                                 hash_uniform, mix64, stream_seed)
-from ..scene.light_tree import (LightTree, Pairs, bounding_sphere, element_importance, peak_intensity_cd,
-                               select_pairs, sphere_importance)
-from ..scene.mirrors import SURFACE_ORDER, image_sources
+from ..lights.tree import (LightTree, Pairs, bounding_sphere, element_importance, peak_intensity_cd,
+                           select_pairs, sphere_importance)
+from ..lights.mirror_images import SURFACE_ORDER, image_sources
 from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
 
@@ -51,7 +51,7 @@ _AREA_BATCH = 1 << 17
 
 #: light selection at gather hits (`illuminance_at(select=...)`): a tree node whose sphere
 #: subtends r ≥ this × its distance is split (both children evaluated), one child is
-#: chosen by importance elsewhere (scene/light_tree.py). inf: one light per hit (the tree
+#: chosen by importance elsewhere (lights/tree.py). inf: one light per hit (the tree
 #: walk costs more per pair than a shadow ray: 64 luminaires, 131 k hits, load 15: every
 #: light 6.4 s, split 1 19 s, one light 3.0 s)
 GATHER_SPLIT = np.inf
@@ -67,7 +67,7 @@ _SELECT_CHUNK = 1 << 21
 #: more than this many lights that are not parallel; with fewer every light is evaluated
 SELECT_MIN_LIGHTS = 8
 #: map elements: a light with at least this share of an element's summed importance is
-#: evaluated there, a smaller one by Russian roulette (light_tree.select_pairs)
+#: evaluated there, a smaller one by Russian roulette (lights/tree.py select_pairs)
 MAP_CUTOFF = 0.01
 #: triangles probed for the lights that reach a map element (`lights_per_element`), and
 #: the margin on their mean for elements a light reaches in part only
@@ -161,7 +161,7 @@ class DirectLighting:
         self._air_images = None if mirror_images else []
         #: notes for the results: image sources of sensors in the air that a cap stopped
         self.notes = []
-        #: real lights first, then the image sources of planar mirrors (mirrors.py)
+        #: real lights first, then the image sources of planar mirrors (lights/mirror_images.py)
         self.lights = list(scene.lights) + images
         self.n_real_lights = len(scene.lights)
         #: per light (real, then images): mirror triangles whose reflection of it an image
@@ -654,7 +654,7 @@ class DirectLighting:
         in scene triangles `tri` (M,) when known): [(light index, elements (m,) or None
         for all, weights (m,) or None for 1)].
         Without `map_cutoff` every light on every element; with it, by importance
-        (light_tree.element_importance, no shadow rays): each element's large shares
+        (lights/tree.py element_importance, no shadow rays): each element's large shares
         outright and the rest by Russian roulette (weight 1/p, unbiased, hashed from the
         element's centroid so a run is reproducible), parallel lights everywhere; then,
         with `visibility` (default `map_visibility`), only where a few shadow rays show the
@@ -883,7 +883,7 @@ class DirectLighting:
         return out
 
     def air_image_illuminance_at(self, points, normals) -> np.ndarray:
-        """Illuminance (N,) lx of the image sources of order > SURFACE_ORDER (mirrors.py)
+        """Illuminance (N,) lx of the image sources of order > SURFACE_ORDER (lights/mirror_images.py)
         at points in the air facing `normals` (N, 3): light three or more mirrors reflect,
         which reaches a point on a surface as photons (its caustic read) but a point in
         the air only this way. Made on first use; their cap's note lands in `notes`."""
@@ -935,7 +935,7 @@ class DirectLighting:
     def _toward(self, source, origins, directions, distances) -> np.ndarray:
         """Transmittance (N,) from origins toward a light at `distances` along unit
         `directions`: a real light must be seen; an image source (second order,
-        mirrors.py) through its own mirror triangles first, on its front side, and its own
+        mirror_images.py) through its own mirror triangles first, on its front side, and its own
         source from there in turn."""
         if not source.is_image:
             return self.transmittance(origins, directions, distances)

@@ -28,8 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .light_tree import peak_intensity_cd
-from .lights import PositionalLight
+from .tree import peak_intensity_cd
+from .base import PositionalLight
 
 
 @dataclass

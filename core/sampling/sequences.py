@@ -2,20 +2,21 @@
 
 Both samplers are *index-addressable*: `points(start, stop)` returns rows start..stop−1 of
 one fixed (seeded) sequence, so a run split into index ranges sees exactly the points of
-one whole run. Sobol comes from scipy.stats.qmc (Owen-type LMS + digital-shift scrambling,
-seeded); the pseudo-random sampler draws fixed-size blocks from Philox keyed by
-(seed, stream, block), which makes it index-addressable too.
+one whole run. Sobol comes from sobol.py (Joe-Kuo direction numbers, LMS + digital-shift
+scrambling, seeded; scipy.stats.qmc's points bit for bit); the pseudo-random sampler draws
+fixed-size blocks from Philox keyed by (seed, stream, block), which makes it
+index-addressable too.
 """
 
 from __future__ import annotations
 
-import warnings
 from typing import NamedTuple
 
 import numpy as np
 
 from .hashing import RANDOM_SAMPLER_STREAM, SOBOL_SCRAMBLE_KEY
 from .frames import to_world  # noqa: F401  (re-exported: warps and frames used together)
+from .sobol import MAX_DIMENSION, Scramble
 
 _BLOCK = 4096
 
@@ -54,34 +55,26 @@ class Sampler:
 
 
 class SobolSampler(Sampler):
-    """Scrambled Sobol points (scipy.stats.qmc.Sobol), seeded; any index range."""
+    """Scrambled Sobol points (sobol.py: scipy.stats.qmc.Sobol's points bit for bit, without
+    SciPy), seeded; any index range."""
 
     name = "sobol"
     is_qmc = True
-    MAX_DIMENSION = 21201
+    MAX_DIMENSION = MAX_DIMENSION
 
     def __init__(self, dimension: int, seed: int):
         super().__init__(dimension, seed)
         if not 1 <= self.dimension <= self.MAX_DIMENSION:
             raise ValueError(f"Sobol dimension must be in 1..{self.MAX_DIMENSION}")
-        from scipy.stats import qmc
-        self._engine = qmc.Sobol(self.dimension, scramble=True, seed=np.random.default_rng(
-            np.random.SeedSequence([self.seed & 0xFFFFFFFF, SOBOL_SCRAMBLE_KEY])))
-        self._position = 0
+        # the Generator SciPy's engine spawned from default_rng(SeedSequence([seed, key])):
+        # its scrambles, kept so that every result stays what it was
+        child = np.random.SeedSequence([self.seed & 0xFFFFFFFF, SOBOL_SCRAMBLE_KEY]).spawn(1)[0]
+        self._scramble = Scramble(self.dimension, np.random.Generator(np.random.PCG64(child)))
 
     def points(self, start: int, stop: int) -> np.ndarray:
-        n = stop - start
-        if n <= 0:
+        if stop - start <= 0:
             return np.zeros((0, self.dimension))
-        if start != self._position:
-            self._engine.reset()
-            if start:
-                self._engine.fast_forward(start)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")   # balance warning for non-power-of-two n
-            out = self._engine.random(n)
-        self._position = stop
-        return out
+        return self._scramble.points(start, stop)
 
 
 class RandomSampler(Sampler):

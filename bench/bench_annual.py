@@ -1,0 +1,270 @@
+"""Annual daylight (core/annual/): a side-lit office of 1000 points at 0.5 m and a full
+weather year, the whole process timed (`python -m luxmap.core annual` in a fresh process),
+side by side with Radiance's daylight-coefficient run (pyradiance: rfluxmtx for the sky
+and the inter-reflected sun, rcontrib for one sun per sun-up hour, as Honeybee's
+"enhanced" recipe; gendaymtx and dctimestep for its sky), each at a few settings, every
+one's error against a reference of Luxmap at many paths (its own error bars given).
+
+    .venv/bin/python bench/bench_annual.py [--quick]
+
+The office: 25 × 10 × 3 m, an open (unglazed) window band 24 × 1.5 m in the south wall
+(y = 0; north is +y), floor ρ 0.2, walls 0.5, ceiling 0.8, the CIE ground ρ 0.2 outside;
+points 50 × 20 at 0.76 m on a 0.5 m grid. The weather: the synthetic year of
+tests/annual_weather.py at 52.3° N (clear hours 40 %), as an EPW file.
+Writes bench/out/annual.json.
+"""
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+import time
+import warnings
+
+import numpy as np
+
+HERE = os.path.dirname(os.path.abspath(__file__))
+ROOT = os.path.dirname(HERE)
+sys.path.insert(0, HERE)
+sys.path.insert(0, ROOT)
+
+from record import Run  # noqa: E402
+
+from luxmap.core import Material, Scene  # noqa: E402
+from luxmap.core.annual.hourly_sky import hourly_sky  # noqa: E402
+from luxmap.core.annual.metrics import MetricSettings  # noqa: E402
+from luxmap.core.annual.schedules import occupied_hours  # noqa: E402
+from luxmap.core.annual.sky_basis import ReinhartBasis  # noqa: E402
+from luxmap.core.annual.weather import read_epw, write_epw  # noqa: E402
+from luxmap.core.scene.io import save_scene  # noqa: E402
+from luxmap.core.scene.model import SceneWarning  # noqa: E402
+from tests.annual_weather import synthetic_weather  # noqa: E402
+from tests.daylight_rooms import grid_box  # noqa: E402
+
+W, D, H = 25.0, 10.0, 3.0
+WIN_X, WIN_Z = (0.5, 24.5), (0.9, 2.4)
+RHO = {"floor": 0.2, "wall": 0.5, "ceiling": 0.8}
+PY = os.path.join(ROOT, ".venv", "bin", "python")
+
+
+def office():
+    xs, ys, zs = [0, WIN_X[0], WIN_X[1], W], [0, D], [0, WIN_Z[0], WIN_Z[1], H]
+    V, F = grid_box(xs, ys, zs, holes=[(1, 0, 1, 1)])
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    mat = np.where(n[:, 2] > 0.9, 0, np.where(n[:, 2] < -0.9, 2, 1))
+    mats = [Material("floor", RHO["floor"]), Material("wall", RHO["wall"]), Material("ceiling", RHO["ceiling"])]
+    gx = np.arange(0.25, W, 0.5)
+    gy = np.arange(0.25, D, 0.5)
+    P = np.array([[x, y, 0.76] for x in gx for y in gy])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sc = Scene(V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="side-lit office")
+    return sc, V, F, mat
+
+
+def write_rad(path, V, F, mat):
+    names = ["floor", "wall", "ceiling"]
+    out = [f"void plastic {k}\n0\n0\n5 {RHO[k]} {RHO[k]} {RHO[k]} 0 0\n" for k in names]
+    for i, (t, m) in enumerate(zip(F, mat)):
+        p = V[t]
+        out.append(f"{names[m]} polygon t{i}\n0\n0\n9 " + " ".join(f"{c:.6f}" for c in p.ravel()) + "\n")
+    with open(path, "w") as f:
+        f.write("\n".join(out))
+
+
+def timed(cmd, **kw):
+    t = time.perf_counter()
+    r = subprocess.run(cmd, capture_output=True, text=True, **kw)
+    if r.returncode:
+        raise RuntimeError(f"{cmd[0]} failed: {r.stderr[-2000:]}")
+    return time.perf_counter() - t, r
+
+
+def luxmap_run(tmp, paths, scrambles, seed, tag):
+    out = os.path.join(tmp, f"lux_{tag}.json")
+    hourly = os.path.join(tmp, f"lux_{tag}.npz")
+    dt, r = timed([PY, "-m", "luxmap.core", "annual", os.path.join(tmp, "office.json"), "--weather",
+                   os.path.join(tmp, "site.epw"), "--out", out, "--hourly", hourly, "--paths", str(paths),
+                   "--scrambles", str(scrambles), "--seed", str(seed), "--quiet"])
+    with open(out) as f:
+        res = json.load(f)
+    h = np.load(hourly)
+    return dt, res, h["illuminance_lx"], h["stderr_lx"], h["direct_sun_lx"]
+
+
+def radiance_env():
+    import pyradiance
+    root = os.path.dirname(pyradiance.__file__)
+    return dict(os.environ, RAYPATH=f".{os.pathsep}{os.path.join(root, 'lib')}",
+                PATH=f"{os.path.join(root, 'bin')}{os.pathsep}{os.environ['PATH']}")
+
+
+SKY_RAD = """#@rfluxmtx h=u u=Y
+void glow ground_glow
+0
+0
+4 1 1 1 0
+
+ground_glow source ground
+0
+0
+4 0 0 -1 180
+
+#@rfluxmtx h=r{mf} u=Y
+void glow sky_glow
+0
+0
+4 1 1 1 0
+
+sky_glow source skydome
+0
+0
+4 0 0 1 180
+"""
+
+
+def read_matrix(text, rows):
+    """Radiance ASCII matrix (header skipped) → (rows, cols) of the first channel."""
+    body = text.split("\n\n", 1)[1] if text.startswith("#?") else text
+    v = np.array(body.split(), float)
+    return v.reshape(rows, -1, 3)[:, :, 0]
+
+
+def radiance_run(tmp, env, ab, ad, lw, sun_dirs, sky, weather_path, n_points):
+    """Radiance's enhanced 2-phase: total DC (MF:1, -ab ab), direct DC (-ab 1), suns by
+    rcontrib (-ab 0), plus gendaymtx + dctimestep of the sky for the time; returns the time
+    and the three matrices (points × functions), in lx per unit radiance."""
+    t0 = time.perf_counter()
+    pts = os.path.join(tmp, "points.txt")
+    with open(os.path.join(tmp, "sky1.rad"), "w") as f:
+        f.write(SKY_RAD.format(mf=1))
+    oct_ = os.path.join(tmp, "room.oct")
+    with open(oct_, "wb") as f:
+        subprocess.run(["oconv", "room.rad"], cwd=tmp, stdout=f, env=env, check=True)
+    common = ["-I+", "-y", str(n_points), "-lw", str(lw), "-faa"]
+    with open(pts) as f:
+        src = f.read()
+    tot = subprocess.run(["rfluxmtx", "-ab", str(ab), "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
+                         input=src, capture_output=True, text=True, cwd=tmp, env=env, check=True).stdout
+    direct = subprocess.run(["rfluxmtx", "-ab", "1", "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
+                            input=src, capture_output=True, text=True, cwd=tmp, env=env, check=True).stdout
+    # one sun per sun-up hour, radiance 1 over the solar disc
+    with open(os.path.join(tmp, "suns.rad"), "w") as f:
+        for i, d in enumerate(sun_dirs):
+            f.write(f"void light solar{i}\n0\n0\n3 1 1 1\n\nsolar{i} source sun{i}\n0\n0\n"
+                    f"4 {d[0]:.6f} {d[1]:.6f} {d[2]:.6f} 0.533\n\n")
+    with open(os.path.join(tmp, "suns.mod"), "w") as f:
+        f.write("\n".join(f"solar{i}" for i in range(len(sun_dirs))) + "\n")
+    with open(os.path.join(tmp, "sun.oct"), "wb") as f:
+        subprocess.run(["oconv", "room.rad", "suns.rad"], cwd=tmp, stdout=f, env=env, check=True)
+    sun = subprocess.run(["rcontrib", "-I+", "-ab", "0", "-dc", "1", "-dt", "0", "-dj", "0", "-faa", "-h",
+                          "-M", "suns.mod", "sun.oct"], input=src, capture_output=True, text=True, cwd=tmp,
+                         env=env, check=True).stdout
+    # Radiance's own sky matrix and product (their cost belongs to its run)
+    smx = subprocess.run(["gendaymtx", "-m", "1", "-s", "-O0", "-of", weather_path], capture_output=True,
+                         cwd=tmp, env=env, check=True).stdout
+    with open(os.path.join(tmp, "sky.smx"), "wb") as f:
+        f.write(smx)
+    with open(os.path.join(tmp, "tot.dmx"), "w") as f:
+        f.write(tot)
+    subprocess.run(["dctimestep", "-od", "tot.dmx", "sky.smx"], capture_output=True, cwd=tmp, env=env, check=True)
+    dt = time.perf_counter() - t0
+    return dt, read_matrix(tot, n_points), read_matrix(direct, n_points), \
+        np.array(sun.split(), float).reshape(n_points, -1, 3)[:, :, 0]
+
+
+def radiance_hourly(Dt, Dd, Ds, sky, sun_hours):
+    """(S, 8760) lx: (Dt − Dd)·(sky + binned sun) + Dd·sky + exact sun, from our hourly sky
+    (patch means) so that only the light transport differs."""
+    b = ReinhartBasis(1)
+    hours = np.flatnonzero(sky.lit)
+    v = b.sky_vectors(sky, hours)
+    vs = np.zeros_like(v)
+    on = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
+    p = b.index(sky.sun_direction[hours[on]])
+    vs[p, on] = sky.direct_normal_lx[hours[on]] / b.solid_angles_sr()[p]
+    E = np.zeros((Dt.shape[0], sky.n_hours))
+    E[:, hours] = Dt @ v + (Dt - Dd) @ vs
+    omega = 2 * math.pi * (1 - math.cos(math.radians(0.533 / 2)))
+    E[:, sun_hours] += Ds * (sky.direct_normal_lx[sun_hours] / omega)[None]
+    return E
+
+
+def metrics_of(E, sun, occ):
+    """(annual mean over occupied hours (S,), DA300 (S,), sDA, ASE) of hourly E, sun (S, 8760)."""
+    e = E[:, occ]
+    da = np.mean(e >= 300.0, axis=1)
+    ase = float(np.mean(np.sum(sun[:, occ] > 1000.0, axis=1) > 250))
+    return e.mean(1), da, float(np.mean(da >= 0.5)), ase
+
+
+def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else argv
+    quick = "--quick" in argv
+    run = Run("annual")
+    tmp = tempfile.mkdtemp(prefix="bench_annual_")
+    sc, V, F, mat = office()
+    save_scene(sc, os.path.join(tmp, "office.json"))
+    write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
+    weather = read_epw(os.path.join(tmp, "site.epw"))
+    sky = hourly_sky(weather)
+    occ = occupied_hours()
+    S = sc.n_sensors
+    print(f"{S} points, {sc.n_triangles} triangles; uptime {os.getloadavg()}", flush=True)
+    rows = []
+    ref_paths = 2048 if quick else 4096
+    dt, res, Eref, SEref, sunref = luxmap_run(tmp, ref_paths, 8, 99, "ref")
+    ref_mean, ref_da, ref_sda, ref_ase = metrics_of(Eref, sunref, occ)
+    ref_mean_se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
+    print(f"reference: luxmap {ref_paths} paths x 8: {dt:.1f} s, sDA {ref_sda:.4f}, ASE {ref_ase:.4f}, "
+          f"mean {ref_mean.mean():.1f} lx (median rel. s.e. {np.median(ref_mean_se / ref_mean):.4f})", flush=True)
+    reference = {"paths": ref_paths, "scrambles": 8, "time_s": dt, "sDA": ref_sda, "ASE": ref_ase,
+                 "sDA_stderr": res["metrics"]["sDA"]["stderr"],
+                 "mean_lx": float(ref_mean.mean()), "median_rel_stderr": float(np.median(ref_mean_se / ref_mean))}
+
+    def errors(E, sun):
+        m, da, sda, ase = metrics_of(E, sun, occ)
+        rel = m / ref_mean - 1
+        return {"rms_rel_mean": float(np.sqrt(np.mean(rel ** 2))), "max_rel_mean": float(np.max(np.abs(rel))),
+                "sDA": sda, "ASE": ase, "sDA_diff_pp": 100 * (sda - ref_sda), "ASE_diff_pp": 100 * (ase - ref_ase)}
+    for paths in ((128, 512) if quick else (128, 256, 512, 1024)):
+        dt, res, E, SE, sun = luxmap_run(tmp, paths, 8, 1, f"p{paths}")
+        e = errors(E, sun)
+        m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])
+        se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
+        z = (m - ref_mean) / np.sqrt(se ** 2 + ref_mean_se ** 2)
+        rows.append({"tool": "luxmap", "settings": f"paths {paths} x 8", "paths": paths, "time_s": dt,
+                     "timings": res["stats"]["timings"], "z_rms_mean": float(np.sqrt(np.mean(z ** 2))),
+                     "sDA_stderr": res["metrics"]["sDA"]["stderr"], **e})
+        print(f"luxmap paths {paths}: {dt:.1f} s whole process ({res['stats']['timings']}), "
+              f"RMS rel {e['rms_rel_mean']:.4f}, max {e['max_rel_mean']:.4f}, z RMS {rows[-1]['z_rms_mean']:.2f}, "
+              f"sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp", flush=True)
+    env = radiance_env()
+    write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
+    with open(os.path.join(tmp, "points.txt"), "w") as f:
+        f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions))
+    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    for ab, ad, lw in (((2, 1024, 1e-3), (3, 4096, 1e-4)) if quick else
+                       ((2, 1024, 1e-3), (2, 5000, 2e-5), (3, 4096, 1e-4), (4, 4096, 2e-5))):
+        dt, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky.sun_direction[sun_hours], sky,
+                                      os.path.join(tmp, "site.epw"), S)
+        E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)
+        omega = 2 * math.pi * (1 - math.cos(math.radians(0.533 / 2)))
+        sun = np.zeros((S, 8760))
+        sun[:, sun_hours] = Ds * (sky.direct_normal_lx[sun_hours] / omega)[None]
+        e = errors(E, sun)
+        rows.append({"tool": "radiance", "settings": f"-ab {ab} -ad {ad} -lw {lw:g}", "ab": ab, "ad": ad,
+                     "lw": lw, "time_s": dt, **e})
+        print(f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {dt:.1f} s, RMS rel {e['rms_rel_mean']:.4f}, max "
+              f"{e['max_rel_mean']:.4f}, sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp", flush=True)
+    run.save({"points": S, "triangles": int(sc.n_triangles), "reference": reference, "rows": rows,
+              "quick": quick})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

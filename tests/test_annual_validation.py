@@ -151,3 +151,26 @@ def test_annual_metrics_against_quadrature(year, room, tmp_path):
     assert m["ASE_hours_per_point"] == np.sum(sun > 1000.0, axis=1).tolist()
     assert m["occupied_hours"] == 3650 and res.hourly_lx.shape == (9, 8760)
     np.testing.assert_allclose(res.direct_sun_lx[:, occ], sun, rtol=2e-6, atol=2e-3)
+
+
+def test_chunked_points_equal_one_chunk(year, room):
+    """Points baked and multiplied in chunks of 4 (with the LM-83 schedule from a first pass
+    of shadow rays, a blinds state on the room's black material as a stand-in pane) give
+    the metrics of one chunk: the paths are addressed by the point's index."""
+    w, _ = year
+    V, F, _ = side_lit_room()
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sc = Scene(V, F, np.zeros(len(F), int), [Material("grey", 0.3, transmission=0.2)], [], POINTS, N)
+    out = []
+    for chunk in (None, 4):
+        st = AnnualSettings(coefficients=CoefficientSettings(paths=64, scrambles=3, seed=5), ground="none",
+                            blinds_materials=("grey",), blinds_transmission=0.05, chunk_points=chunk)
+        out.append(run_annual(sc, w, st).results["metrics"])
+    a, b = out
+    np.testing.assert_allclose(a["mean_occupied_lx"]["per_point"]["mean"], b["mean_occupied_lx"]["per_point"]["mean"],
+                               rtol=1e-6)
+    assert a["DA"]["per_point"] == b["DA"]["per_point"] and a["ASE_hours_per_point"] == b["ASE_hours_per_point"]
+    assert a["blinds_closed_hours"] == b["blinds_closed_hours"] > 0
+    assert a["EN17037"] == b["EN17037"] and a["sDA"] == b["sDA"]

@@ -110,17 +110,20 @@ def coefficient_bytes(sensors: int, settings: CoefficientSettings) -> int:
 
 
 def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer=None,
-                      progress=None) -> Coefficients:
-    """The daylight coefficients of the scene's sensors (module docstring)."""
+                      progress=None, sensors=None) -> Coefficients:
+    """The daylight coefficients of the scene's sensors (module docstring); `sensors`
+    (indices, (S',)) bakes those only, each exactly as in a bake of all (its paths are
+    addressed by its index), so a run may bake its points in chunks."""
     st = settings or CoefficientSettings()
     progress = progress or (lambda fraction, message: None)
     t0 = time.perf_counter()
     tracer = tracer or Tracer(scene)
-    S = scene.n_sensors
-    if S == 0:
+    if scene.n_sensors == 0:
         raise ValueError("an annual run needs sensors (calculation points) in the scene")
-    points = boundary_limit_points(tracer, scene.sensor_positions, scene.sensor_normals)
-    normals = np.asarray(scene.sensor_normals, dtype=np.float64)
+    ids = np.arange(scene.n_sensors) if sensors is None else np.asarray(sensors, np.int64)
+    S = len(ids)
+    normals = np.asarray(scene.sensor_normals, dtype=np.float64)[ids]
+    points = boundary_limit_points(tracer, np.asarray(scene.sensor_positions, dtype=np.float64)[ids], normals)
     dbasis = GridBasis(st.direct_step_deg)
     ibasis = basis_from_name(st.basis)
     R, P = st.scrambles, st.paths
@@ -134,7 +137,7 @@ def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer
         for a in range(0, S, per):
             b = min(S, a + per)
             progress((r * S + a) / (R * S), f"coefficients: randomisation {r + 1}/{R}, sensors {a:,}..{b:,} of {S:,}")
-            d_blk, i_blk, n_lost = _walk(scene, tracer, points[a:b], normals[a:b], np.arange(a, b), base,
+            d_blk, i_blk, n_lost = _walk(scene, tracer, points[a:b], normals[a:b], ids[a:b], base,
                                          seed, dbasis, ibasis)
             D[r, a:b] = d_blk
             I[r, a:b] = i_blk

@@ -37,7 +37,7 @@ Definitions (sources in docs/annual.md):
 from __future__ import annotations
 
 import math
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 
 import numpy as np
 
@@ -118,7 +118,7 @@ class Tally:
     ase: np.ndarray = None
     en_point: np.ndarray = None
     en_hour: np.ndarray = None
-    closed: list = field(default_factory=list)
+    hours: int = 8760
 
     def __post_init__(self):
         R, S, st = self.R, self.S, self.settings
@@ -129,41 +129,52 @@ class Tally:
         self.mean = np.zeros((R, S))
         self.ase = np.zeros(S)
         self.en_point = np.zeros((len(EN17037_LEVELS), 2, R, S))
-        self.en_hour = np.zeros((len(EN17037_LEVELS), 2, R))
+        #: per level, target, randomisation and hour: the points reaching it (summed over chunks)
+        self.en_hour = np.zeros((len(EN17037_LEVELS), 2, R, self.hours), np.float32)
+        self._occupied = np.zeros(self.hours, bool)
+        self._daylight = np.zeros(self.hours, bool)
+        self._closed = np.zeros(self.hours, bool)
 
-    def add(self, shaded_lx, open_lx, direct_sun_lx, occupied, daylight, closed):
-        """One block: illuminance with the LM-83 shading schedule (R, S, h), with the
-        shading open (R, S, h), the open state's direct sun (S, h); occupied, daylight
-        (EN 17037) and blinds-closed hours (h,) bool."""
+    def add(self, shaded_lx, open_lx, direct_sun_lx, occupied, daylight, closed, hours=None, points=None):
+        """One block: illuminance with the LM-83 shading schedule (R, S', h), with the
+        shading open (R, S', h), the open state's direct sun (S', h); occupied, daylight
+        (EN 17037) and blinds-closed hours (h,) bool; `hours` (h,) their indices in the year
+        (default 0…h−1), `points` the slice of the S points these S' are (default all).
+        Blocks of one chunk of points over all hours, then the next chunk, sum exactly."""
         st = self.settings
+        pts = slice(None) if points is None else points
+        h_idx = np.arange(shaded_lx.shape[2]) if hours is None else np.asarray(hours)
+        self._occupied[h_idx] = occupied
+        self._daylight[h_idx] = daylight
+        self._closed[h_idx] = closed
+        self.occupied_hours = int(self._occupied.sum())
+        self.daylight_hours = int(self._daylight.sum())
+        self.closed_hours = int(np.sum(self._occupied & self._closed))
         occ = np.flatnonzero(occupied)
         if len(occ):
             E = shaded_lx[:, :, occ]
-            self.occupied_hours += len(occ)
-            self.closed_hours += int(np.sum(closed[occ]))
-            self.da += np.sum(E >= st.da_lx, axis=2)
+            self.da[:, pts] += np.sum(E >= st.da_lx, axis=2)
             for k, t in enumerate(st.extra_da_lx):
-                self.extra_da[k] += np.sum(E >= t, axis=2)
-            self.cda += np.sum(np.minimum(E / st.da_lx, 1.0), axis=2)
+                self.extra_da[k][:, pts] += np.sum(E >= t, axis=2)
+            self.cda[:, pts] += np.sum(np.minimum(E / st.da_lx, 1.0), axis=2)
             edges = st.udi_lx
             n_e = len(edges)
-            self.udi[0] += np.sum(E < edges[0], axis=2)
+            self.udi[0][:, pts] += np.sum(E < edges[0], axis=2)
             for k in range(1, n_e):          # the last finite band's upper limit is inclusive
                 upper = (E <= edges[k]) if k == n_e - 1 else (E < edges[k])
-                self.udi[k] += np.sum((E >= edges[k - 1]) & upper, axis=2)
-            self.udi[n_e] += np.sum(E > edges[-1] if n_e > 1 else E >= edges[-1], axis=2)
-            self.mean += np.sum(E, axis=2, dtype=np.float64)
-            self.ase += np.sum(direct_sun_lx[:, occ] > st.ase_lx, axis=1)
+                self.udi[k][:, pts] += np.sum((E >= edges[k - 1]) & upper, axis=2)
+            self.udi[n_e][:, pts] += np.sum(E > edges[-1] if n_e > 1 else E >= edges[-1], axis=2)
+            self.mean[:, pts] += np.sum(E, axis=2, dtype=np.float64)
+            self.ase[pts] += np.sum(direct_sun_lx[:, occ] > st.ase_lx, axis=1)
         if st.en17037:
             day = np.flatnonzero(daylight)
             if len(day):
                 E = open_lx[:, :, day]
-                self.daylight_hours += len(day)
                 for k, (_, et, etm) in enumerate(EN17037_LEVELS):
-                    for j, (t, share) in enumerate(((et, 0.5), (etm, 0.95))):
-                        reach = E >= t                                   # (R, S, h)
-                        self.en_point[k, j] += np.sum(reach, axis=2)
-                        self.en_hour[k, j] += np.sum(np.mean(reach, axis=1) >= share, axis=1)
+                    for j, t in enumerate((et, etm)):
+                        reach = E >= t                                   # (R, S', h)
+                        self.en_point[k, j][:, pts] += np.sum(reach, axis=2)
+                        self.en_hour[k, j][:, h_idx[day]] += np.sum(reach, axis=1)
 
     # -- results ------------------------------------------------------------------------
     def results(self) -> dict:
@@ -216,9 +227,12 @@ class Tally:
         nh = self.daylight_hours
         res = {"daylight_hours": nh, "per_hour_first": {}, "per_point_first": {}}
         level = {"per_hour_first": "none", "per_point_first": "none"}
+        day = np.flatnonzero(self._daylight)
         for k, (name, et, etm) in enumerate(EN17037_LEVELS):
             # per hour first: the share of daylight hours that pass, per randomisation
-            h_t, h_tm = self.en_hour[k, 0] / nh, self.en_hour[k, 1] / nh          # (R,)
+            share = self.en_hour[k][:, :, day] / self.S                          # (2, R, h)
+            h_t = np.mean(share[0] >= 0.5, axis=1)
+            h_tm = np.mean(share[1] >= 0.95, axis=1)
             # per point first: the share of points that reach the target in >= half the hours
             p_t = np.mean(self.en_point[k, 0] / nh >= 0.5, axis=1)
             p_tm = np.mean(self.en_point[k, 1] / nh >= 0.5, axis=1)

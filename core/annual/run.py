@@ -12,12 +12,20 @@ carry a second state, `blinds_transmission` that state's clear transmission weig
 coefficient bake of the scene with those materials changed; in each hour where the open
 state's direct sun exceeds 1000 lx on more than 2 % of the points, the shaded state's
 illuminance is used (metrics.blinds_closed). Without blinds materials every hour is open.
+
+Memory stays bounded however many points: the points are baked and multiplied in chunks
+(as many as CHUNK_BYTES = 1 GiB of coefficients hold; each point's paths are addressed by
+its index, so chunks change nothing but the memory), the hours streamed in blocks; with
+blinds and more than one chunk, a first pass of shadow rays fixes the LM-83 schedule from
+every point's direct sun. What a run holds is printed before it starts (`plan`): one
+chunk's coefficients and blocks, and the per-point tallies of all points.
 """
 
 from __future__ import annotations
 
 import math
 import time
+import warnings
 from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
@@ -26,7 +34,7 @@ import numpy as np
 from ..tracing.tracer import Tracer
 from ..version import __version__
 from .coefficients import CoefficientSettings, bake_coefficients
-from .hourly import BLOCK_HOURS, Product, memory_estimate
+from .hourly import BLOCK_HOURS, Product, memory_estimate, sun_factors
 from .hourly_sky import hourly_sky
 from .metrics import MetricSettings, Tally, blinds_closed, en17037_daylight_hours
 from .schedules import occupied_hours
@@ -48,13 +56,47 @@ class AnnualSettings:
     north_offset_deg: float = 0.0
     blinds_materials: tuple = ()
     blinds_transmission: float | None = None
-    hourly: bool = False                  # keep the hourly illuminance (S × 8760 × 2 float32)
+    hourly: bool = False                  # keep the hourly illuminance (S × 8760 × 3 float32)
     block_hours: int = BLOCK_HOURS
+    #: points baked and multiplied together (None: as many as CHUNK_BYTES of coefficients hold)
+    chunk_points: int | None = None
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["blinds_materials"] = list(self.blinds_materials)
         return d
+
+
+#: the coefficients of one chunk of points may take this many bytes (all shading states)
+CHUNK_BYTES = 1 << 30
+
+
+def chunk_size(points: int, settings: AnnualSettings) -> int:
+    """Points per chunk: as many as CHUNK_BYTES of float32 coefficients hold (R × F × 4 B
+    each, per shading state), at least 1, at most all."""
+    c = settings.coefficients
+    states = 2 if settings.blinds_materials else 1
+    per = 4 * c.scrambles * states * (GridBasis(c.direct_step_deg).n_functions
+                                      + basis_from_name(c.basis).n_functions)
+    return max(1, min(points, CHUNK_BYTES // per))
+
+
+def sensor_points(tracer, scene):
+    """The scene's sensor points as the coefficients read them (boundary_limit_points)."""
+    from ..backward.sensor_origins import boundary_limit_points
+    return boundary_limit_points(tracer, np.asarray(scene.sensor_positions, dtype=np.float64),
+                                 np.asarray(scene.sensor_normals, dtype=np.float64))
+
+
+def direct_sun_block(scene, tracer, points, normals, sky, hours) -> np.ndarray:
+    """(S, h) float32 lx: the direct sun of hours (h,) at points (S, 3) (hourly.sun_factors)."""
+    out = np.zeros((len(points), len(hours)), np.float32)
+    has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
+    if len(has):
+        f = sun_factors(scene, tracer, points, np.asarray(normals, dtype=np.float64),
+                        sky.sun_direction[hours[has]])
+        out[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
+    return out
 
 
 class AnnualResult(NamedTuple):
@@ -70,7 +112,7 @@ class AnnualResult(NamedTuple):
 def shaded_scene(scene, materials, transmission: float):
     """A copy of `scene` with the named materials' clear transmission weight set to
     `transmission` (the blinds' state); one sentence for a name the scene lacks."""
-    from ..scene.model import Scene
+    from ..scene.model import Scene, SceneWarning
     names = [m.name for m in scene.materials]
     missing = [n for n in materials if n not in names]
     if missing:
@@ -86,17 +128,26 @@ def shaded_scene(scene, materials, transmission: float):
                                  "name a glazing material")
             m = replace(m, transmission=float(transmission))
         mats.append(m)
-    return Scene(scene.vertices, scene.triangles, scene.material_index, mats, list(scene.lights),
-                 scene.sensor_positions, scene.sensor_normals, name=f"{scene.name} (blinds)",
-                 environment=scene.environment)
+    with warnings.catch_warnings():          # the original's warnings were given already
+        warnings.simplefilter("ignore", SceneWarning)
+        return Scene(scene.vertices, scene.triangles, scene.material_index, mats, list(scene.lights),
+                     scene.sensor_positions, scene.sensor_normals, name=f"{scene.name} (blinds)",
+                     environment=scene.environment)
 
 
 def plan(scene, settings: AnnualSettings) -> dict:
-    """The memory plan of a run (hourly.memory_estimate) before anything is traced."""
+    """The memory plan of a run (hourly.memory_estimate for one chunk of points, plus the
+    tallies of all points) before anything is traced."""
     c = settings.coefficients
     states = 2 if settings.blinds_materials else 1
-    est = memory_estimate(scene.n_sensors, 8760, 4400, c.scrambles, GridBasis(c.direct_step_deg).n_functions,
+    S = scene.n_sensors
+    chunk = settings.chunk_points or chunk_size(S, settings)
+    est = memory_estimate(min(S, chunk), 8760, 4400, c.scrambles, GridBasis(c.direct_step_deg).n_functions,
                           basis_from_name(c.basis).n_functions, settings.block_hours, states)
+    tallies = 8 * c.scrambles * S * (12 + len(settings.metrics.udi_lx)) + 4 * 6 * c.scrambles * 8760
+    est["total_bytes"] += tallies - est["tallies_bytes"]
+    est.update(tallies_bytes=tallies, sensors=S, chunk_points=min(S, chunk),
+               chunks=math.ceil(S / max(1, chunk)))
     if settings.hourly:
         est["hourly_bytes"] = 3 * 4 * scene.n_sensors * 8760
         est["total_bytes"] += est["hourly_bytes"]
@@ -114,10 +165,11 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
     timings = {}
     est = plan(scene, st)
     if log is not None:
-        log(f"memory estimate: {est['total_bytes'] / 2 ** 30:.2f} GiB ({scene.n_sensors:,} points, "
-            f"{st.coefficients.scrambles} randomisations: coefficients "
-            f"{est['coefficients_bytes'] / 2 ** 20:.0f} MiB, blocks of {st.block_hours} h "
-            f"{est['block_bytes'] / 2 ** 20:.0f} MiB)")
+        log(f"memory estimate: {est['total_bytes'] / 2 ** 30:.2f} GiB ({scene.n_sensors:,} points in "
+            f"{est['chunks']} chunk(s) of {est['chunk_points']:,}, {st.coefficients.scrambles} "
+            f"randomisations: coefficients {est['coefficients_bytes'] / 2 ** 20:.0f} MiB per chunk, "
+            f"blocks of {st.block_hours} h {est['block_bytes'] / 2 ** 20:.0f} MiB, tallies "
+            f"{est['tallies_bytes'] / 2 ** 20:.0f} MiB)")
     if st.blinds_materials and st.blinds_transmission is None:
         raise ValueError("blinds materials were named without the blinds' transmission")
     occ = occupied_hours(st.occupancy, st.occupied_from_h, st.occupied_to_h, weather.first_weekday,
@@ -130,40 +182,63 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
     timings["sky_s"] = time.perf_counter() - t0
     daylight = en17037_daylight_hours(sky.diffuse_horizontal_lx)
     t1 = time.perf_counter()
-    products, bake_stats = [], []
-    for k, sc in enumerate(scenes):
-        tracer = Tracer(sc)
-        c = bake_coefficients(sc, st.coefficients, tracer,
-                              progress=lambda f, m, k=k: progress(0.05 + 0.6 * (k + f) / len(scenes), m))
-        bake_stats.append(c.stats)
-        products.append(Product(c, sky, scene=sc, tracer=tracer))
-    timings["coefficients_s"] = time.perf_counter() - t1
-    t2 = time.perf_counter()
-    R, S = products[0].R, products[0].S
-    tally = Tally(R, S, st.metrics)
+    R = st.coefficients.scrambles
+    S = scene.n_sensors
+    tracers = [Tracer(sc) for sc in scenes]
+    H = sky.n_hours
+    blocks = np.array_split(np.arange(H), math.ceil(H / st.block_hours))
+    chunk = st.chunk_points or chunk_size(S, st)
+    chunks = [(a, min(S, a + chunk)) for a in range(0, S, chunk)]
+    # the LM-83 schedule needs every point's direct sun of an hour: a first pass of shadow
+    # rays when the points are baked in more than one chunk
+    closed_all = np.zeros(H, bool)
+    if len(scenes) > 1 and len(chunks) > 1:
+        t1 = time.perf_counter()
+        pts = sensor_points(tracers[0], scene)
+        for hours in blocks:
+            sun = direct_sun_block(scene, tracers[0], pts, scene.sensor_normals, sky, hours)
+            closed_all[hours] = blinds_closed(sun, st.metrics)
+        timings["blinds_schedule_s"] = time.perf_counter() - t1
+    tally = Tally(R, S, st.metrics, hours=H)
     keep = st.hourly
-    hourly = np.zeros((S, sky.n_hours), np.float32) if keep else None
-    hourly_se = np.zeros((S, sky.n_hours), np.float32) if keep else None
-    sun_all = np.zeros((S, sky.n_hours), np.float32) if keep else None
-    closed_all = np.zeros(sky.n_hours, bool)
-    n_blocks = math.ceil(sky.n_hours / st.block_hours)
-    for b, hours in enumerate(np.array_split(np.arange(sky.n_hours), n_blocks)):
-        progress(0.65 + 0.35 * b / n_blocks, f"hours {hours[0] + 1}..{hours[-1] + 1} of {sky.n_hours}")
-        blk = products[0].block(hours)
-        closed = blinds_closed(blk.direct_sun_lx, st.metrics) if len(products) > 1 else np.zeros(len(hours), bool)
-        shaded = blk.illuminance_lx
-        if closed.any():
-            shut = products[1].block(hours[closed])
-            shaded = shaded.copy()
-            shaded[:, :, closed] = shut.illuminance_lx
-        closed_all[hours] = closed
-        tally.add(shaded, blk.illuminance_lx, blk.direct_sun_lx, occ[hours], daylight[hours], closed)
-        if keep:
-            hourly[:, hours] = shaded.mean(axis=0)
-            if R > 1:
-                hourly_se[:, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
-            sun_all[:, hours] = blk.direct_sun_lx
-    timings["hours_s"] = time.perf_counter() - t2
+    hourly = np.zeros((S, H), np.float32) if keep else None
+    hourly_se = np.zeros((S, H), np.float32) if keep else None
+    sun_all = np.zeros((S, H), np.float32) if keep else None
+    bake_stats = []
+    timings["coefficients_s"] = timings["hours_s"] = 0.0
+    steps = len(chunks) * (len(scenes) + 1)
+    for ci, (a, b) in enumerate(chunks):
+        t1 = time.perf_counter()
+        ids = np.arange(a, b)
+        products = []
+        for k, (sc, tr) in enumerate(zip(scenes, tracers)):
+            base = (ci * (len(scenes) + 1) + k) / steps
+            c = bake_coefficients(sc, st.coefficients, tr, sensors=ids,
+                                  progress=lambda f, m, base=base: progress(0.05 + 0.95 * (base + f / steps), m))
+            bake_stats.append(c.stats)
+            products.append(Product(c, sky, scene=sc, tracer=tr))
+        timings["coefficients_s"] += time.perf_counter() - t1
+        t2 = time.perf_counter()
+        for bi, hours in enumerate(blocks):
+            progress(0.05 + 0.95 * ((ci + 1) * (len(scenes) + 1) - 1 + bi / len(blocks)) / steps,
+                     f"points {a + 1}..{b} of {S}: hours {hours[0] + 1}..{hours[-1] + 1} of {H}")
+            blk = products[0].block(hours)
+            if len(products) > 1 and len(chunks) == 1:
+                closed_all[hours] = blinds_closed(blk.direct_sun_lx, st.metrics)
+            closed = closed_all[hours]
+            shaded = blk.illuminance_lx
+            if closed.any():
+                shut = products[1].block(hours[closed])
+                shaded = shaded.copy()
+                shaded[:, :, closed] = shut.illuminance_lx
+            tally.add(shaded, blk.illuminance_lx, blk.direct_sun_lx, occ[hours], daylight[hours], closed,
+                      hours=hours, points=slice(a, b))
+            if keep:
+                hourly[a:b, hours] = shaded.mean(axis=0)
+                if R > 1:
+                    hourly_se[a:b, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
+                sun_all[a:b, hours] = blk.direct_sun_lx
+        timings["hours_s"] += time.perf_counter() - t2
     timings["total_s"] = time.perf_counter() - t0
     metrics = tally.results()
     results = {

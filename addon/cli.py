@@ -175,12 +175,12 @@ def _info() -> int:
 
 def _bake(args) -> int:
     import bpy
-    from .blender import bake as bakemod
-    from .blender.export import ExportError
-    from .blender.writeback import WritebackError, json_default
 
     from ..core.output.files import OutputPathError, check_output_path, dumps, stdout_closed
     from ..core.resources.progress import line_printer
+    from .blender import bake as bakemod
+    from .blender.export import ExportError
+    from .blender.writeback import WritebackError, json_default
 
     ctx = _context()
     if args.save and not bpy.data.filepath:
@@ -203,9 +203,10 @@ def _bake(args) -> int:
     if args.dask and args.workers:
         raise UsageError("--dask (a running cluster) and --workers (a local one) exclude each other")
     d = bakemod.settings_from_scene(ctx.scene, **overrides)
-    from ..core.simulation import Cancelled
     import warnings
+
     from ..core.scene.model import SceneWarning
+    from ..core.simulation import Cancelled
     try:
         with warnings.catch_warnings():
             # the core's scene warnings are in the report and printed once as notes
@@ -264,7 +265,8 @@ def run_file(argv) -> int:
         print(f"{PROG}: error: no such file: {path}", file=sys.stderr)
         return 2
     import bpy
-    from .blender import register as register_addon   # what the extension's register() does
+
+    from .blender import register as register_addon  # what the extension's register() does
     try:
         register_addon(command=(PROG, execute))
     except ValueError:

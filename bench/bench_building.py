@@ -4,7 +4,8 @@ triangles, luminaires and calculation points, and the target building.
     nice -n 10 .venv/bin/python bench/bench_building.py [--quick] [--series triangles,lights,points,target]
 
 Each point is one bake in a fresh process, its CPU time (user + system, all threads)
-beside its wall time: on a shared machine the wall time mostly measures the other jobs (bench/building.py writes the scene; the bake is
+beside its wall time: on a shared machine the wall time mostly measures the other jobs
+(bench/building.py writes the scene; the bake is
 `simulate` with detail="sensors", the mode for sensor results): wall time per phase (map
 refinement, photons, gather), peak resident memory (ru_maxrss, the whole process: Python,
 NumPy, Embree) against the memory plan's estimate (core/resources/memory.py), and each
@@ -65,8 +66,8 @@ def one(params: dict, settings: dict) -> dict:
     import warnings
 
     import numpy as np
-
     from building import building_file
+
     from luxmap.core import Settings, load_scene, simulate
     from luxmap.core.resources.progress import line_printer
     from luxmap.core.simulation import memory_plan
@@ -116,6 +117,7 @@ def one_map(params: dict, settings: dict) -> dict:
     import warnings
 
     from building import building_file
+
     from luxmap.core import Settings, load_scene
     from luxmap.core.resources.memory import NotEnoughMemory
     from luxmap.core.resources.progress import line_printer

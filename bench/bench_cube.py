@@ -19,6 +19,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
 from record import Run  # noqa: E402
+
 from luxmap.core.sampling.estimates import l2_relative_error  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
 from tests.scenes import cube_reference, cube_scene  # noqa: E402

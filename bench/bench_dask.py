@@ -39,9 +39,9 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     import numpy as np
-
     from building import building_file
     from record import Run
+
     from luxmap.core import Settings, load_scene, simulate
     from luxmap.core.cluster.dask_run import simulate_on_cluster
 

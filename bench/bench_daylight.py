@@ -38,12 +38,17 @@ sys.path.insert(0, os.path.dirname(ROOT))
 sys.path.insert(0, ROOT)
 
 from luxmap.core import Material, Scene  # noqa: E402
-from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
 from luxmap.core.lights.sun import SunLight  # noqa: E402
+from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
 from luxmap.core.scene.sky import cie_sky  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
-from tests.daylight_rooms import (ceiling_ground_reflected, floor_points, ground_mesh,  # noqa: E402
-                                  lambert_polygon_irradiance, side_lit_room)
+from tests.daylight_rooms import (  # noqa: E402
+    ceiling_ground_reflected,
+    floor_points,
+    ground_mesh,
+    lambert_polygon_irradiance,
+    side_lit_room,
+)
 from tests.test_daylight_validation import L_Z, ref_overcast, reference  # noqa: E402
 
 BLACK = Material("black", 0.0)

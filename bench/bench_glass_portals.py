@@ -43,8 +43,8 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
 
     import luxmap
     from luxmap.core import Settings, load_scene
-    from luxmap.core.simulation import Simulation
     from luxmap.core.scene.portals import Portals
+    from luxmap.core.simulation import Simulation
     from luxmap.core.tracing.direct import DirectLighting
 
     spent = {"transmittance_s": 0.0, "portal_queries_s": 0.0}
@@ -76,7 +76,8 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
     np.save(out_npz, np.stack([res.sensor_illuminance_lx, res.sensor_direct_lx]))
     tm = res.stats["timings"]
     return {"code": os.path.dirname(luxmap.__file__), "storeys": storeys, "mesh_m": mesh_m,
-            "triangles": int(info["triangles"]), "glass_triangles": int(scene.mat_clear_glass[scene.material_index].sum()),
+            "triangles": int(info["triangles"]),
+            "glass_triangles": int(scene.mat_clear_glass[scene.material_index].sum()),
             "portal_triangles": 0 if sim.portals is None else int(sim.portals.n_triangles),
             "total_s": wall, "cpu_s": cpu, "map_s": tm["map_s"], "gather_s": tm["gather_s"],
             "photons_s": tm["photons_s"], **spent, "elements": int(res.stats["elements"]),

@@ -33,9 +33,10 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from record import OUT, Run  # noqa: E402  (bench/ is the script's folder)
+
 from luxmap.core import AreaLight, Material, PointLight, Scene, SpotLight, area_light  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation  # noqa: E402
-from tests.scenes import box_mesh, cube_sensors, CUBE_INTENSITY_CD, CUBE_RHO  # noqa: E402
+from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_sensors  # noqa: E402
 
 ROOM = (48.0, 32.0, 3.0)
 
@@ -92,10 +93,12 @@ def bake(scene, settings, exhaustive=False) -> dict:
             "estimated_peak_bytes": st["memory"]["estimated_peak_bytes"],
             "plan_bytes_per_element": st["memory"]["bytes_per_element"],
             "light_pairs": int(len(im.light_leaf)),
-            "map_roulette_rel_se": float(np.sqrt(np.sum(a * rel ** 2) / np.sum(a))) if ok.any() else 0.0, "map_s": st["timings"]["map_s"],
+            "map_roulette_rel_se": float(np.sqrt(np.sum(a * rel ** 2) / np.sum(a))) if ok.any() else 0.0,
+            "map_s": st["timings"]["map_s"],
             "photons_s": st["timings"]["photons_s"], "gather_s": st["timings"]["gather_s"],
             "elements": st["elements"], "rays": st["rays"],
-            "mean_lx": float(np.mean(m)), "mean_rel_stderr": float(np.mean(res.sensor_stderr_lx / np.maximum(m, 1e-300))),
+            "mean_lx": float(np.mean(m)),
+            "mean_rel_stderr": float(np.mean(res.sensor_stderr_lx / np.maximum(m, 1e-300))),
             "sensors_lx": m.tolist(), "sensors_stderr_lx": res.sensor_stderr_lx.tolist()}
 
 

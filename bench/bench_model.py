@@ -45,12 +45,13 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 sys.path.insert(0, os.path.join(HERE, ".."))
 sys.path.insert(0, HERE)
 
+from record import Run  # noqa: E402
+from scenes_bench import interior, mirror_room  # noqa: E402
+
 from luxmap.core.backward.gather import probe_surface  # noqa: E402
 from luxmap.core.forward.illumination_map import RefinementSettings  # noqa: E402
 from luxmap.core.lights.mirror_images import SURFACE_ORDER, image_sources  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, caustic_hits_all, simulate  # noqa: E402
-from record import Run  # noqa: E402
-from scenes_bench import interior, mirror_room  # noqa: E402
 
 
 def bake(scene, photons, size_to_distance, seed=0, detail="map"):
@@ -208,14 +209,17 @@ def main():
                 t = row["timings_s"]
                 print(f"{sc.name:12s} {detail:7s} s/d {s2d:4.2f} photons {ph:8,d} elements {row['elements']:7,d} "
                       f"map {t['map_s']:6.2f} s photons {t['photons_s']:6.2f} s gather {t['gather_s']:6.2f} s | "
-                      f"rel. error median {100 * row['rel_stderr_median']:.2f} % max {100 * row['rel_stderr_max']:.2f} % "
+                      f"rel. error median {100 * row['rel_stderr_median']:.2f} % "
+                      f"max {100 * row['rel_stderr_max']:.2f} % "
                       f"| vs reference median {100 * row['dev_from_reference_median']:.2f} % "
                       f"max {100 * row['dev_from_reference_max']:.2f} % (z rms {row['z_rms_vs_reference']:.1f})"
                       + (f" | over {n_seeds} seeds z rms {row['z_over_seeds']['z_rms']:.2f} "
                          f"max |z| {row['z_over_seeds']['max_abs_z']:.2f}" if "z_over_seeds" in row else ""),
                       flush=True)
     run.save({"note": "shared 2-core machine: times are noisy; 8 randomisations, 512 gather rays; "
-                      "reference: the mirror room's from bench/out/model_reference.json (independent of the caustic read), the interior's detail 'map', size/distance 0.15, 8x the largest photon count, seed 99; "
+                      "reference: the mirror room's from bench/out/model_reference.json "
+                      "(independent of the caustic read), the interior's detail 'map', "
+                      "size/distance 0.15, 8x the largest photon count, seed 99; "
                       f"mirror room, detail 'map' 0.15: z over {n_seeds} seeds x sensors (z_over_seeds)",
               "quick": quick, "rows": rows, **({"kept": kept} if kept else {})})
     rows = rows + (kept["rows"] if kept else [])

@@ -25,9 +25,8 @@ sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
 
 import bpy  # noqa: E402
 import make_samples as ms  # noqa: E402
-from mathutils import Vector  # noqa: E402
-
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
+from mathutils import Vector  # noqa: E402
 from record import Run  # noqa: E402
 
 lux = ms.ensure_luxmap()

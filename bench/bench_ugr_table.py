@@ -30,13 +30,13 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.join(ROOT, "tests"))
 
-from record import Run                                         # noqa: E402
-from scenes import box_mesh                                     # noqa: E402
+from record import Run  # noqa: E402
+from scenes import box_mesh  # noqa: E402
 
-from luxmap.core import Material, Scene, Settings, simulate    # noqa: E402
-from luxmap.core.design import ugr_table as ut                  # noqa: E402
+from luxmap.core import Material, Scene, Settings, simulate  # noqa: E402
+from luxmap.core.design import ugr_table as ut  # noqa: E402
 from luxmap.core.design.project import photometry_luminous_area  # noqa: E402
-from luxmap.core.scene.photometry import read_photometry        # noqa: E402
+from luxmap.core.scene.photometry import read_photometry  # noqa: E402
 
 REF = os.path.join(ROOT, "tests", "reference", "ugr_table")
 

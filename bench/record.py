@@ -70,7 +70,7 @@ class Run:
         except ImportError:
             luxmap_version = None
         self.provenance = {
-            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+            "date": datetime.datetime.now(datetime.UTC).strftime("%Y-%m-%d %H:%M UTC"),
             "commit": (commit[:12] + ("-dirty" if dirty else "")) if commit else "unknown",
             # tracked files that differed from that commit (a benchmark script being edited
             # is not a change of the code measured; a core file is)

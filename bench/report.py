@@ -37,7 +37,8 @@ BENCHES = [
     ("model_reference", "bench_model.py", "The mirror room's reference (bench_model.py --reference)"),
     ("lights", "bench_lights.py", "Many lights: time and memory against luminaires, area light on the cube"),
     ("building_memory", "bench_building.py", "Buildings: the memory plan and peak memory of the map phase"),
-    ("glass_portals", "bench_glass_portals.py", "Buildings: shadow rays through glass and portal queries, before and after"),
+    ("glass_portals", "bench_glass_portals.py",
+     "Buildings: shadow rays through glass and portal queries, before and after"),
     ("dask", "bench_dask.py", "Buildings on a 2-worker local Dask cluster against one run"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
@@ -421,12 +422,15 @@ def dask(r):
                     f"{t2['map_s']:.0f}", f"{t2['photons_s']:.0f}", f"{t2['gather_s']:.0f}"]]),
             f"Largest difference of a reading: {r['max_abs_diff_lx']:.3g} lx ({r['max_rel_diff']:.2g} "
             f"of the largest reading, mean {r['mean_lx']:.1f} lx); of an error bar "
-            f"{r['max_abs_diff_stderr_lx']:.3g} lx. Both runs share the same two cores (and the machine with other work), so the "
+            f"{r['max_abs_diff_stderr_lx']:.3g} lx. Both runs share the same two cores (and the "
+            f"machine with other work), so the "
             f"cluster cannot be faster here: its time is the same work plus shipping the map and "
             f"merging, not a speed-up."]
 
 
-RENDER = {"dask": dask, "glass_portals": glass_portals, "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube, "render_bench": render_bench,
+RENDER = {"dask": dask, "glass_portals": glass_portals, "lights": lights,
+          "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube,
+          "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model, "model_reference": model_reference}
 

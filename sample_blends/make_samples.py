@@ -33,7 +33,7 @@ def ensure_luxmap():
     for name in ("luxmap", "bl_ext.user_default.luxmap"):
         if hasattr(bpy.types.Scene, "luxmap") and name in sys.modules:
             return sys.modules[name]
-    import luxmap as pkg                 # the installed package (pip install -e . of this checkout)
+    import luxmap as pkg  # the installed package (pip install -e . of this checkout)
     if not hasattr(bpy.types.Scene, "luxmap"):
         pkg.register()
     return pkg

@@ -6,8 +6,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from luxmap.core import Material, Scene
-
 
 def grid_box(xs, ys, zs, holes=(), inward=True):
     """Closed box on grid lines xs, ys, zs (sorted), faces split on the grid so every edge

@@ -5,7 +5,6 @@ enclosed lights and `info` on stdout are handled as the cases below say. Scenes 
 with bpy in this process; one subprocess checks the `python -m luxmap.addon.cli` entry."""
 
 import json
-import os
 import subprocess
 import sys
 

@@ -1,8 +1,6 @@
 """Unit conventions of the add-on (addon/bpyfree/convert.py): no bpy needed."""
 
 import math
-import os
-import sys
 
 import pytest
 

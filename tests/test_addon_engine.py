@@ -429,7 +429,7 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
                                    batch=1 << 15)
     rounds = 0
     with pytest.raises(bake_cache.Interrupted):
-        for res in r.progressive(camera, rs):
+        for _res in r.progressive(camera, rs):
             rounds += 1
             calls["cancel"] = True                       # Esc after the first image
             t0 = time.perf_counter()

@@ -231,7 +231,9 @@ def test_light_conversion():
     assert panel.flux_lm == pytest.approx(683 * 20.0)
     np.testing.assert_allclose(panel.normals, [[0, 0, -1]] * 2, atol=1e-9)
     pc = panel.triangles.reshape(-1, 3)
-    assert np.ptp(pc[:, 0]) == pytest.approx(1.2, rel=1e-6) and np.ptp(pc[:, 1]) == pytest.approx(0.3, rel=1e-6)   # float32 sizes
+    # float32 sizes
+    assert np.ptp(pc[:, 0]) == pytest.approx(1.2, rel=1e-6)
+    assert np.ptp(pc[:, 1]) == pytest.approx(0.3, rel=1e-6)
     assert panel.luminance_cdm2[0] == pytest.approx(683 * 20.0 / (math.pi * 1.2 * 0.3), rel=1e-6)
     sn = lights["Sun"]
     assert sn.illuminance_lx == pytest.approx(683 * 3.0)

@@ -10,15 +10,14 @@ only when the wheels can neither be found in wheels/ nor fetched (the reason is 
 other failure fails.
 """
 
+import importlib.util
 import json
 import os
 import subprocess
 import sys
 import textwrap
-import zipfile
-
-import importlib.util
 import tomllib
+import zipfile
 
 import numpy as np
 import pytest

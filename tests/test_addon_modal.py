@@ -5,7 +5,6 @@ loop, so the operator's methods are driven here with stand-in window-manager eve
 import time
 from types import SimpleNamespace
 
-import numpy as np
 import pytest
 
 bpy = pytest.importorskip("bpy")

@@ -59,7 +59,7 @@ def test_point_and_spot_lights_export_the_file_aimed_by_the_object(tmp_path):
     path = write_ies(tmp_path / "wash.ies")
     ph = photometry.read_ies(path)
     # turned 90° about Z: C0 (local X) → world +Y, C90 (local Y) → world −X
-    p = file_light("Wash", (1.0, 2.0, 3.0), path, rotation=(0, 0, math.pi / 2), multiplier=2.0)
+    file_light("Wash", (1.0, 2.0, 3.0), path, rotation=(0, 0, math.pi / 2), multiplier=2.0)
     # a spot aimed at −Y (local −Z → world −Y): the file replaces its 30° cone
     s = file_light("Spot", (0.0, 0.0, 5.0), path, kind="SPOT", rotation=(-math.pi / 2, 0, 0))
     s.data.spot_size = math.radians(30.0)

@@ -6,9 +6,9 @@ import numpy as np
 import pytest
 
 pytest.importorskip("bpy")
-import bpy  # noqa: E402
-
 from types import SimpleNamespace  # noqa: E402
+
+import bpy  # noqa: E402
 
 from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
 from tests.daylight_rooms import side_lit_room  # noqa: E402

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("bpy")
 import bpy  # noqa: E402
 
-from tests.addon_session import Layout, luxmap_module, ms, open_plane_with_meter  # noqa: E402
+from tests.addon_session import Layout, luxmap_module, open_plane_with_meter  # noqa: E402
 
 export = luxmap_module("addon.blender.export")
 skymod = luxmap_module("addon.blender.sky")
@@ -37,7 +37,8 @@ def test_cie_sky_from_the_panel_and_its_sun():
     ui.draw_sky(Layout(log), scene)
     assert "[cie_type]" in log and any("Lz 6,000 cd/m²" in t for t in log)
     # angles and the north offset: azimuth 90° (east) turned by 90° points to −y
-    s.sun_source, s.sun_altitude, s.sun_azimuth, s.north_offset = "ANGLES", math.radians(30), math.radians(90), math.radians(90)
+    s.sun_source, s.sun_altitude = "ANGLES", math.radians(30)
+    s.sun_azimuth, s.north_offset = math.radians(90), math.radians(90)
     sky = export.export_scene(bpy.context).scene.environment
     np.testing.assert_allclose(sky.sun_direction, [0, -math.cos(math.radians(30)), 0.5], atol=1e-6)
 

@@ -219,7 +219,7 @@ def test_mesh_edited_during_the_bake_writes_nothing():
 
 def test_results_survive_save_and_reopen(tmp_path):
     scene = ms.reset()
-    ob = plane_with_subsurf()
+    plane_with_subsurf()
     gv, gf = ms.grid((0, 0, 1), (2, 0, 0), (0, 1, 0), 2, 1)
     ms.mesh_object("Grid", gv, gf).luxmap.calc_surface = True
     ms.point_light("L", (1, 0.5, 2), intensity_cd=100.0)

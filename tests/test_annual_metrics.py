@@ -5,8 +5,13 @@ occupancy schedules."""
 import numpy as np
 import pytest
 
-from luxmap.core.annual.metrics import (MetricSettings, Tally, blinds_closed, en17037_daylight_hours,
-                                        leed_points)
+from luxmap.core.annual.metrics import (
+    MetricSettings,
+    Tally,
+    blinds_closed,
+    en17037_daylight_hours,
+    leed_points,
+)
 from luxmap.core.annual.schedules import ScheduleError, occupied_hours
 
 

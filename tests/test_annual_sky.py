@@ -69,7 +69,8 @@ def test_normalisation(year):
 def test_dark_hours_and_ground(year):
     w, hs = year
     dark = w.diffuse_horizontal_wm2 == 0
-    assert np.all(hs.diffuse_horizontal_lx[dark] == 0) and np.all(hs.luminance([[0, 0, 1.0]], np.flatnonzero(dark)) == 0)
+    assert np.all(hs.diffuse_horizontal_lx[dark] == 0)
+    assert np.all(hs.luminance([[0, 0, 1.0]], np.flatnonzero(dark)) == 0)
     assert np.all(hs.direct_normal_lx[hs.sun_altitude_deg <= 0] == 0)
     i = int(np.argmax(hs.direct_normal_lx))
     assert hs.ground_luminance_cdm2[i] == pytest.approx(0.2 * hs.global_horizontal_lx[i] / math.pi)

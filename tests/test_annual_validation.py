@@ -14,7 +14,6 @@ from luxmap.core import Material, Scene
 from luxmap.core.annual.coefficients import CoefficientSettings, bake_coefficients
 from luxmap.core.annual.hourly import Product, sun_factors
 from luxmap.core.annual.hourly_sky import hourly_sky
-from luxmap.core.annual.metrics import MetricSettings
 from luxmap.core.annual.run import AnnualSettings, run_annual
 from luxmap.core.annual.schedules import occupied_hours
 from luxmap.core.scene.model import SceneWarning

@@ -1,7 +1,6 @@
 """EPW and TMY3 reading (core/annual/weather.py): round trip of a file written here,
 Radiance's epw2wea (pyradiance) as an independent reader of the same file, and one
 sentence naming the line and field for each kind of bad input."""
-import os
 import subprocess
 from pathlib import Path
 

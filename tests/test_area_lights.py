@@ -25,8 +25,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import AreaLight, Material, Scene, SceneError
-from luxmap.core.scene.io import light_from_dict
 from luxmap.core.lights.area import projected_solid_angle
+from luxmap.core.scene.io import light_from_dict
 from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer

@@ -269,7 +269,8 @@ def test_cell_centre_samples_give_exact_vertex_values_and_iso_lines_off_the_rim(
 
 def test_surfaces_meeting_at_a_crease_keep_their_own_iso_lines():
     """A floor (z = 0) and a wall (x = 0), grids of squares with one reading each, meeting
-    along the y axis with fields 100 + 50 y and 300 + 50 y: welded only between elements facing the same way (direction_groups),
+    along the y axis with fields 100 + 50 y and 300 + 50 y: welded only between elements
+    facing the same way (direction_groups),
     the floor's 150 lx line runs straight to the crease at y = 1; welded regardless, the
     crease's vertices average the two and bend it."""
     fl, fc = quad_grid_triangles(8, 8, 0.25, np.random.default_rng(2))   # reading per square
@@ -332,8 +333,9 @@ def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatc
     pixel's footprint, and follow the grid across."""
     import sys
     from types import SimpleNamespace
-    from luxmap.addon.bpyfree.engine import display
+
     from luxmap.addon.blender.engine import draw
+    from luxmap.addon.bpyfree.engine import display
     fake = SimpleNamespace(types=SimpleNamespace(Buffer=lambda *a: None,
                                                  GPUTexture=lambda *a, **k: None))
     monkeypatch.setitem(sys.modules, "gpu", fake)

@@ -90,6 +90,7 @@ def test_the_stopping_rule_runs_on_the_cluster_as_at_home(client):
 
 def test_the_core_command_line_bakes_on_a_cluster(client, tmp_path, capsys):
     import json
+
     from luxmap.core.__main__ import main
     from luxmap.core.scene.io import save_scene
     path = str(tmp_path / "box.json")

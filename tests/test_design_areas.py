@@ -8,12 +8,25 @@ import pytest
 
 from luxmap.core import Material, Scene, Settings, TabulatedLight
 from luxmap.core.design.activities import UnknownActivity, activity, surrounding_requirement_lx
-from luxmap.core.design.areas import (AreaError, Region, area_statistics, band_areas, drop_inside, grid_counts,
-                                      grid_spacing_m, inside_geometry, maintenance_factor, room_area,
-                                      task_area)
+from luxmap.core.design.areas import (
+    AreaError,
+    Region,
+    band_areas,
+    drop_inside,
+    grid_counts,
+    grid_spacing_m,
+    inside_geometry,
+    maintenance_factor,
+    room_area,
+    task_area,
+)
+from luxmap.core.design.project import (
+    azimuth_normals,
+    cylindrical_aliasing,
+    design_from_dict,
+    evaluate,
+)
 from luxmap.core.forward.illumination_map import RefinementSettings
-from luxmap.core.design.project import (azimuth_normals, cylindrical_aliasing, design_from_dict,
-                                        evaluate)
 from luxmap.core.tracing.tracer import Tracer
 from tests.scenes import box_mesh
 
@@ -87,7 +100,8 @@ def test_bands_hold_exactly_the_points_the_standard_defines():
     _, bg2 = band_areas(task)
     assert np.all(task.distance(bg2.xy) <= 3.5) and np.all(task.distance(bg2.xy) > 0.5)
     # its cells tile the band: area ≈ (ring area), within the discretisation of a boundary cell
-    ring = (1.6 + 7) * (0.8 + 7) - math.pi * 3.5 ** 2 * 0 - (4 - math.pi) * 3.5 ** 2 - (1.6 + 1) * (0.8 + 1) + (4 - math.pi) * 0.25
+    ring = ((1.6 + 7) * (0.8 + 7) - math.pi * 3.5 ** 2 * 0 - (4 - math.pi) * 3.5 ** 2
+            - (1.6 + 1) * (0.8 + 1) + (4 - math.pi) * 0.25)
     cell = bg2.cell[0] * bg2.cell[1]
     perimeter = 2 * (1.6 + 0.8) + 2 * math.pi * 4
     assert abs(bg2.n_points * cell - ring) < 0.5 * perimeter * max(bg2.cell)

@@ -84,7 +84,8 @@ def test_dgp_of_a_disc_source_matches_the_closed_forms(kind):
     assert g.source_term == pytest.approx(term, rel=edge)
     # DGP: the source term's error through the logarithm
     x = term / Ev ** 1.87
-    assert g.dgp == pytest.approx(dgp(Ev, term), abs=9.18e-2 * x / (1 + x) * 2 * edge / math.log(10) + 5.87e-5 * Ev * edge)
+    tol = 9.18e-2 * x / (1 + x) * 2 * edge / math.log(10) + 5.87e-5 * Ev * edge
+    assert g.dgp == pytest.approx(dgp(Ev, term), abs=tol)
     assert g.dgps == pytest.approx(6.22e-5 * g.vertical_lx + 0.184)
     # by hand: DGP grows with the source and is the formula's at the reference numbers
     assert dgp(Ev, 0.0) == pytest.approx(5.87e-5 * Ev + 0.16)
@@ -114,7 +115,7 @@ def test_dgp_at_a_design_observer_adds_up_with_the_eye_sensor():
     # view: E_v of the fisheye render (what surfaces and sky show) plus the analytic light's
     # direct part equals the eye sensor's own reading (gather rays, a separate estimate), and
     # the luminaire's L² ω / P² is in the source term exactly
-    from luxmap.core import PointLight, TabulatedLight
+    from luxmap.core import TabulatedLight
     from luxmap.core.design.project import design_from_dict, evaluate
     from luxmap.core.forward.illumination_map import RefinementSettings
     from luxmap.core.scene.sky import cie_sky

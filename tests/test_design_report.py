@@ -2,7 +2,6 @@
 as text (pdftotext) show the figures of the design result, and bad input leaves the rest."""
 
 import json
-import os
 import shutil
 import subprocess
 

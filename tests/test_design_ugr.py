@@ -6,8 +6,14 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene, TabulatedLight
-from luxmap.core.design.ugr import (GlareError, LuminousArea, guth_position_index, observer_ugr, ugr,
-                                    view_angles)
+from luxmap.core.design.ugr import (
+    GlareError,
+    LuminousArea,
+    guth_position_index,
+    observer_ugr,
+    ugr,
+    view_angles,
+)
 from luxmap.core.tracing.tracer import Tracer
 
 

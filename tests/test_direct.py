@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, PointLight, Scene, SpotLight, TabulatedLight
-from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.scene.optics import fresnel_unpolarised
+from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 
 
@@ -65,7 +65,8 @@ def test_spot_profile_and_flux():
     # flux: numerical integration of the profile over the sphere
     mu = np.linspace(-1, 1, 400001)
     prof = spot.profile(mu)
-    num = 2 * math.pi * spot.intensity_cd * np.sum(0.5 * (prof[1:] + prof[:-1]) * np.diff(mu))  # trapezoid rule (np.trapz is gone in numpy 2)
+    # trapezoid rule (np.trapz is gone in numpy 2)
+    num = 2 * math.pi * spot.intensity_cd * np.sum(0.5 * (prof[1:] + prof[:-1]) * np.diff(mu))
     assert abs(num - spot.flux_lm) < 1e-6 * spot.flux_lm
 
 

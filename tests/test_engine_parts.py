@@ -21,9 +21,10 @@ from luxmap.addon.bpyfree.errors import ExportError
 from luxmap.addon.bpyfree.faceids import MAX_FACE_ID, FaceIds
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.render import RenderSettings
-from luxmap.core.simulation import Cancelled, Settings
 from luxmap.core.output import falsecolor
+from luxmap.core.simulation import Cancelled, Settings
 from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh
+
 
 def test_the_bpy_free_parts_import_without_blender():
     """Every module of addon/bpyfree/ (tests/test_layout.py checks their source for Blender

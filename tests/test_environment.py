@@ -109,7 +109,8 @@ def test_constant_map_gives_pi_L():
     est, _ = estimate(env, u, np.array([0, 0, 1.0]))
     assert abs(est / (math.pi * L0) - 1) < 1e-12
     # And with random samples, for a tilted normal, within 4 standard errors.
-    n = np.array([0.3, -0.5, 0.8]); n /= np.linalg.norm(n)
+    n = np.array([0.3, -0.5, 0.8])
+    n /= np.linalg.norm(n)
     est, se = estimate(env, np.random.default_rng(1).random((65536, 2)), n)
     assert abs(est - math.pi * L0) < 4 * se
 
@@ -117,7 +118,7 @@ def test_constant_map_gives_pi_L():
 def texel_quadrature(env, n, sub):
     """∫ L (n·ω)⁺ dω of the texelised map by the midpoint rule on sub × sub cells per texel
     (cells uniform in cos θ and φ, so of equal solid angle within a row)."""
-    hh, ww = env.height * sub, env.width * sub
+    ww = env.width * sub
     ce = np.cos(np.linspace(0, math.pi, env.height + 1))
     # sub-rows uniform in cos θ inside each texel row
     f = (np.arange(sub) + 0.5) / sub
@@ -141,7 +142,8 @@ def texel_reference(env, n):
 def test_linear_map_irradiance_converges(n):
     a, b, c = 100.0, 60.0, 30.0
     env = EnvironmentMap(texel_map(64, 128, a, b, c))
-    n = np.asarray(n, float); n /= np.linalg.norm(n)
+    n = np.asarray(n, float)
+    n /= np.linalg.norm(n)
     exact = irradiance_closed_form(n, a, b, c)
     ref, qerr = texel_reference(env, n)
     # Texelising L = a + b z + c x (exact texel means) changes the irradiance only at second

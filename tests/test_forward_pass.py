@@ -7,9 +7,9 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.forward.illumination_map import IlluminationMap
+from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-from luxmap.core.simulation import Settings, Simulation, simulate
 from tests.scenes import box_mesh, icosphere
 
 

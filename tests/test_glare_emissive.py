@@ -17,9 +17,9 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
+from luxmap.core.backward.render import RenderSettings
 from luxmap.core.design.glare import dgp, observer_glare, pixel_angles
 from luxmap.core.design.ugr import guth_position_index, observer_ugr, view_angles
-from luxmap.core.backward.render import RenderSettings
 from luxmap.core.lights.area import AreaLight
 from luxmap.core.simulation import Settings, Simulation
 

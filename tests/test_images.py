@@ -80,7 +80,7 @@ def test_falsecolor_png_pixels_and_legend(tmp_path, scale, cmap):
     half_row = 0.5 / (lay.bar_bottom - lay.bar_top)
     lg = lay.legend
     assert lg.unit == "cd/m2" and len(lg.values) >= 3
-    for v, t, r in zip(lg.values, lg.t, lay.tick_rows):
+    for v, _t, r in zip(lg.values, lg.t, lay.tick_rows):
         assert abs(lay.bar_t(r) - fc.normalize(v, vmin, vmax, scale)) <= half_row + 1e-12
         bar_rgb = img[r, lay.bar_x0].astype(int)
         ref = images.to_uint8(fc.colorize(v, vmin, vmax, scale, cmap)).astype(int)

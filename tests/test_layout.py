@@ -92,7 +92,7 @@ def test_core_imports_flow_one_way():
     for path, rel in _core_modules():
         own = rel[0] if len(rel) > 1 else rel[0]
         own_layer = LAYER["__init__"] if rel == ["__init__"] else LAYER[own]
-        for target, names, line in _imports(path, rel):
+        for target, _names, line in _imports(path, rel):
             where = f"core/{'/'.join(rel)}.py:{line}"
             if target[0] == "<abs>":
                 mod = target[1].split(".")[0]
@@ -297,3 +297,16 @@ def test_addon_has_no_import_cycles():
         if n not in state:
             visit(n, [])
     assert not cycles, "import cycles in the add-on:\n" + "\n".join(cycles)
+
+
+def test_ruff_check_passes():
+    """The lint .ci/run runs (`ruff check .`, settings in pyproject.toml), here too so that a
+    change that breaks it is seen with the layout tests. Skips where ruff is not installed
+    (tools/setup.sh installs it into .venv with the dev extras)."""
+    ruff = os.path.join(os.path.dirname(sys.executable), "ruff")
+    if not os.path.exists(ruff):
+        import pytest
+        pytest.skip("ruff is not installed in this environment (bash tools/setup.sh installs it)")
+    p = subprocess.run([ruff, "check", "--no-cache", "--output-format", "concise", "."],
+                       cwd=ROOT, capture_output=True, text=True)
+    assert p.returncode == 0, "ruff check . finds:\n" + p.stdout[-3000:]

@@ -143,6 +143,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     import os
 
     import bpy
+
     from tests.addon_session import ROOT, luxmap_module, ms
     final = luxmap_module("addon.blender.engine.final")
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cube.blend"))
@@ -242,6 +243,7 @@ def test_engine_display_iso_lines_and_where_the_legend_goes():
 def test_the_render_panel_offers_legend_and_iso_lines_and_names_a_bad_level():
     pytest.importorskip("bpy")
     import bpy
+
     from tests.addon_session import Layout, luxmap_module
     ui = luxmap_module("addon.blender.ui")
     bpy.ops.wm.read_homefile(use_empty=True)

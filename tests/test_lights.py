@@ -7,11 +7,20 @@ import os
 import numpy as np
 import pytest
 
-from luxmap.core import (CosineLight, Light, Material, PointLight, Scene, SceneError, SpotLight,
-                         SunLight, TabulatedLight)
-from luxmap.core.scene.io import light_from_dict
+from luxmap.core import (
+    CosineLight,
+    Light,
+    Material,
+    PointLight,
+    Scene,
+    SceneError,
+    SpotLight,
+    SunLight,
+    TabulatedLight,
+)
 from luxmap.core.lights.base import PositionalLight
 from luxmap.core.lights.mirror_images import VirtualLight, image_sources
+from luxmap.core.scene.io import light_from_dict
 
 CORE = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "core")
 

@@ -107,7 +107,7 @@ def test_tree_sums_and_roulette_keep_the_mean():
     B[0, :8] = 5.0                                                  # large shares: outright
     T = 4000
     taken = np.zeros(200)
-    for s in range(T):
+    for _ in range(T):
         p = select_pairs(B, rng.random((1, 200)), cutoff=0.05)
         np.add.at(taken, p.light, p.weight)
     prob = np.minimum(1.0, B[0] / (0.05 * B.sum()))

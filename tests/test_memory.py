@@ -67,11 +67,11 @@ def test_bytes_per_element_match_what_numpy_measures():
         tracemalloc.stop()
         plans[n] = (res.stats["elements"], res.stats["memory"])
         del res
-    (l0, m0), (l1, m1) = plans[10000], plans[40000]
+    (l0, _), (l1, _) = plans[10000], plans[40000]
     slope = (kept[40000] - kept[10000]) / (l1 - l0)
     planned = memory.BYTES_PER_ELEMENT + memory.BYTES_PER_ELEMENT_LIGHT   # one light; no tallies kept
     assert 0.5 * planned <= slope <= planned, (slope, planned)
-    for n, (elements, m) in plans.items():
+    for n, (_elements, m) in plans.items():
         numpy_part = m["estimated_peak_bytes"] - m["fixed_bytes"] - 12 * memory.BYTES_PER_TRIANGLE
         assert peak[n] <= numpy_part, (n, peak[n], numpy_part)
 

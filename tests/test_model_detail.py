@@ -51,6 +51,7 @@ def test_cli_detail_is_sensors_only_when_only_sensors_are_asked_for():
     """`run --detail auto` (the default): 'sensors' for a scene with sensors and no --map;
     'map' with --map or without sensors; parts of a split run and their merge alike."""
     from types import SimpleNamespace
+
     from luxmap.core.__main__ import build_parser, resolve_detail
     p = build_parser()
     with_sensors, without = SimpleNamespace(n_sensors=3), SimpleNamespace(n_sensors=0)

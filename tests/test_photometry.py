@@ -8,12 +8,17 @@ import pytest
 from scipy.integrate import quad
 
 from luxmap.core import Material, Scene
-from luxmap.core.tracing.direct import DirectLighting
-from luxmap.core.scene.photometry import PhotometryError, integrate_flux, read_ies, read_ldt, read_photometry
 from luxmap.core.scene.io import load_scene
 from luxmap.core.scene.model import SceneError
+from luxmap.core.scene.photometry import (
+    PhotometryError,
+    integrate_flux,
+    read_ies,
+    read_ldt,
+    read_photometry,
+)
+from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-
 
 # -- synthetic files ----------------------------------------------------------------------
 

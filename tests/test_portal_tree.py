@@ -59,7 +59,8 @@ def _reference_terms(portals, O, D):
     cos = np.abs(D @ portals.normal.T)
     hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
     w = 1 - u - v
-    near_edge = (np.minimum(np.minimum(u, v), w) > -1e-9) & (np.minimum(np.minimum(np.abs(u), np.abs(v)), np.abs(w)) < 1e-9)
+    near_edge = ((np.minimum(np.minimum(u, v), w) > -1e-9)
+                 & (np.minimum(np.minimum(np.abs(u), np.abs(v)), np.abs(w)) < 1e-9))
     in_plane = np.abs(np.einsum("nk,pk->np", O, portals.normal) - portals._p0n[None]) < 1e-6
     ambiguous = (near_edge & (np.abs(t) < 1e3)) | (cos < 1e-9) & in_plane | (np.abs(t) < 1e-9)
     return np.where(hit, t, np.inf), t, cos, ambiguous

@@ -137,6 +137,7 @@ def test_a_headless_f12_render_prints_the_bake_and_the_render_phases(capsys):
     """blender -b FILE -f 1 runs the F12 render: it prints its phases like the CLIs."""
     pytest.importorskip("bpy")
     import bpy
+
     from tests.addon_session import ms
     addon_room()
     sc = bpy.context.scene

@@ -7,10 +7,15 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.camera import Camera, look_at, pixel_grid
-from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.backward.gather import probe_surface
-from luxmap.core.backward.render import (Renderer, RenderSettings, ladder_ceil, next_sample_counts,
-                         pooled_standard_error)
+from luxmap.core.backward.render import (
+    Renderer,
+    RenderSettings,
+    ladder_ceil,
+    next_sample_counts,
+    pooled_standard_error,
+)
+from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, Simulation
 from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_scene
 
@@ -315,9 +320,9 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
     """A GGX sphere (roughness 0.4) under a smooth sky, nothing else: each pixel's luminance
     is ∫ f L_sky cos dω over the facet's hemisphere. Reference: uniform-hemisphere brute
     force (no importance sampling, independent of the renderer's GGX sampler)."""
+    from luxmap.core.sampling.frames import to_world
     from luxmap.core.scene.environment import EnvironmentMap
     from luxmap.core.scene.optics import ggx_brdf
-    from luxmap.core.sampling.frames import to_world
     from tests.scenes import icosphere
     H, W = 16, 32
     th = (np.arange(H) + 0.5) / H * math.pi

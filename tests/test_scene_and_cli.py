@@ -165,8 +165,10 @@ def test_cli_split_run_merges_to_the_one_run_result(tmp_path):
         return cp
 
     cli("run", str(scene), "--photons", "20000", "--out", str(one), *common)
-    cli("run", str(scene), "--photons", "20000", "--photon-range", "0:3000", "--part", str(tmp_path / "a.npz"), *common)
-    cli("run", str(scene), "--photons", "20000", "--photon-range", "3000:10000", "--part", str(tmp_path / "b.npz"), *common)
+    cli("run", str(scene), "--photons", "20000", "--photon-range", "0:3000",
+        "--part", str(tmp_path / "a.npz"), *common)
+    cli("run", str(scene), "--photons", "20000", "--photon-range", "3000:10000",
+        "--part", str(tmp_path / "b.npz"), *common)
     merged = tmp_path / "merged.json"
     cli("merge", str(scene), str(tmp_path / "b.npz"), str(tmp_path / "a.npz"), "--out", str(merged), *common)
     a = [s["illuminance_lx"] for s in json.loads(one.read_text())["sensors"]]

@@ -12,8 +12,12 @@ from scipy.stats import qmc
 from luxmap.core import Material, Scene, Settings, simulate
 from luxmap.core.scene.io import scene_from_dict
 from luxmap.core.scene.model import SceneError
-from luxmap.core.scene.sky import (CIE_GENERAL_SKIES, SkyError, cie_gradation, cie_indicatrix,
-                                   cie_sky, kittler_direct_normal_lx, perez_sky, sky_from_dict)
+from luxmap.core.scene.sky import (
+    CIE_GENERAL_SKIES,
+    cie_sky,
+    kittler_direct_normal_lx,
+    perez_sky,
+)
 from luxmap.core.scene.solar import direction_from_angles
 
 SUN = direction_from_angles(35.0, 160.0)
@@ -28,7 +32,7 @@ def sun_centred_integral(sky, weight_cos=True):
     zs = math.radians(90.0 - sky.sun_altitude_deg)
     cs, ss = math.cos(zs), math.sin(zs)
     x, w = np.polynomial.legendre.leggauss(256)
-    t1, t2 = np.array([1.0, 0, 0]), np.array([0, 1.0, 0])
+    t1 = np.array([1.0, 0, 0])
     # a frame with the sun as pole: e1 in the sun's vertical plane pointing to the zenith
     s = sky.sun_direction
     e1 = np.array([0, 0, 1.0]) - s[2] * s
@@ -103,7 +107,8 @@ def test_radiance_is_analytic_no_steps_at_horizon_or_sun():
     # the slope alone (a texel map would jump by whole texel steps)
     t = np.linspace(-0.3, 0.3, 60001)
     s = sky.sun_direction
-    p = np.cross(s, [0, 0, 1.0]); p /= np.linalg.norm(p)
+    p = np.cross(s, [0, 0, 1.0])
+    p /= np.linalg.norm(p)
     d = np.cos(t)[:, None] * s + np.sin(t)[:, None] * p
     L = sky.radiance(d)
     assert np.max(np.abs(np.diff(L))) / L.max() < 2e-4

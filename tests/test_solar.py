@@ -1,12 +1,17 @@
 """Sun position (NREL SPA) against the paper's published example, and the conventions."""
 import datetime as dt
-import math
 
 import numpy as np
 import pytest
 
-from luxmap.core.scene.solar import (SolarError, angles_from_direction, check_site,
-                                     direction_from_angles, julian_day, solar_position)
+from luxmap.core.scene.solar import (
+    SolarError,
+    angles_from_direction,
+    check_site,
+    direction_from_angles,
+    julian_day,
+    solar_position,
+)
 
 
 def test_spa_published_example():
@@ -23,7 +28,7 @@ def test_spa_published_example():
 
 
 def test_julian_day_of_the_epochs():
-    utc = dt.timezone.utc
+    utc = dt.UTC
     assert julian_day(dt.datetime(2000, 1, 1, 12, tzinfo=utc)) == 2451545.0
     assert julian_day(dt.datetime(1987, 1, 27, 0, tzinfo=utc)) == 2446822.5     # SPA Table A4.1
     assert julian_day(dt.datetime(1600, 12, 31, 0, tzinfo=utc)) == 2305812.5

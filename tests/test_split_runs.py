@@ -5,8 +5,14 @@ import numpy as np
 import pytest
 
 from luxmap.core import EnvironmentMap, Material, PointLight, Scene
-from luxmap.core.simulation import (Settings, Simulation, fingerprint_parts, load_parts, save_part,
-                                    scene_fingerprint)
+from luxmap.core.simulation import (
+    Settings,
+    Simulation,
+    fingerprint_parts,
+    load_parts,
+    save_part,
+    scene_fingerprint,
+)
 from tests.scenes import box_mesh
 
 SETTINGS = Settings(photons=6000, scrambles=2, seed=3, gather_rays=16)

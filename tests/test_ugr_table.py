@@ -11,9 +11,17 @@ import pytest
 from luxmap.core import TabulatedLight
 from luxmap.core.design.project import photometry_luminous_area
 from luxmap.core.design.ugr import LuminousArea, guth_table_covers, observer_ugr
-from luxmap.core.design.ugr_table import (REFLECTANCES, ROOMS_H, _standard_light, flux_correction,
-                                          luminaire_grid, parallel_form_factor, room_ugr,
-                                          transfer_factors, ugr_table)
+from luxmap.core.design.ugr_table import (
+    REFLECTANCES,
+    ROOMS_H,
+    _standard_light,
+    flux_correction,
+    luminaire_grid,
+    parallel_form_factor,
+    room_ugr,
+    transfer_factors,
+    ugr_table,
+)
 from luxmap.core.scene.photometry import read_photometry
 
 REF = os.path.join(os.path.dirname(__file__), "reference", "ugr_table")
@@ -145,6 +153,7 @@ def test_flux_scaling_and_bad_input(example):
 
 def test_cli_prints_and_writes_the_table(tmp_path, capsys, example):
     import json
+
     from luxmap.core.__main__ import main
     out = str(tmp_path / "t.json")
     assert main(["ugr-table", os.path.join(REF, "sample_11.ldt"), "--spacing-h", "1", "--out", out]) == 0

@@ -22,8 +22,17 @@ import numpy as np
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
-from luxmap.core import (Camera, Material, PointLight, Renderer, RenderSettings, Scene, Settings,  # noqa: E402
-                         SunLight, look_at)
+from luxmap.core import (  # noqa: E402
+    Camera,
+    Material,
+    PointLight,
+    Renderer,
+    RenderSettings,
+    Scene,
+    Settings,
+    SunLight,
+    look_at,
+)
 from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
 from luxmap.core.simulation import Simulation  # noqa: E402
 from tests.daylight_rooms import floor_points, side_lit_room  # noqa: E402

@@ -13,6 +13,7 @@ def register(command=None):
     command-line commands (4.2+)."""
     global _cli_handle
     import bpy
+
     from . import engine, operators, persist, properties, ui
     properties.register()
     operators.register()
@@ -26,6 +27,7 @@ def register(command=None):
 def unregister():
     global _cli_handle
     import bpy
+
     from . import engine, operators, persist, properties, ui
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)

@@ -94,7 +94,7 @@ def display_record(scene) -> dict:
     §4: two images can be compared): the display, its exposure rule or fixed key and its
     false-colour range. Each image's own key and range, as shown, are in its metadata
     (images.display_metadata: luxmap_key_cdm2, luxmap_range_min/max)."""
-    from ..bpyfree.engine.display import DisplaySettings       # the engine's own reading of them
+    from ..bpyfree.engine.display import DisplaySettings  # the engine's own reading of them
     ds = DisplaySettings.from_scene(scene)
     return {
         "display": ds.mode,

@@ -39,17 +39,16 @@ import time
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 from ... import core
 from ...core.scene.model import Material, Scene, SceneError
 from ...core.scene.overlaps import coplanar_overlap_note
 from ...core.scene.portals import portals_from_meshes
 from ..bpyfree import convert
-from ..bpyfree.faceids import FACE_ID_ATTR, FaceIds  # noqa: F401  (FACE_ID_ATTR: export's name for it)
 from ..bpyfree.errors import ExportError  # noqa: F401  (raised here; callers catch it from export)
+from ..bpyfree.faceids import FACE_ID_ATTR, FaceIds  # noqa: F401  (FACE_ID_ATTR: export's name for it)
 from . import lights as lightconv
 from . import materials as matconv
 from . import sky as skymod
@@ -309,7 +308,7 @@ def _name(inst, ob) -> str:
 class CoreScene(NamedTuple):
     """What `build_core_scene` makes of an evaluated depsgraph."""
     scene: Scene
-    collected: "Collected"
+    collected: Collected
     messages: list          # notes for the user, in order, not yet deduplicated
     unit_scale: float       # metres per Blender unit
     collect_s: float        # reading the depsgraph
@@ -578,8 +577,8 @@ class MeshCollector:
     triangle the target (original mesh face, or a generated result mesh) its results go
     back to. Calculation surfaces go to the SensorCollector instead of the geometry."""
 
-    def __init__(self, unit: float, messages: list, stamp, sensors: "SensorCollector",
-                 lights: "LightCollector | None" = None):
+    def __init__(self, unit: float, messages: list, stamp, sensors: SensorCollector,
+                 lights: LightCollector | None = None):
         self.unit, self.messages, self.stamp, self.sensors = unit, messages, stamp, sensors
         self.lights = lights if lights is not None else LightCollector(unit)
         self.emission_noted: set = set()  # objects whose ignored emission was noted

@@ -132,6 +132,7 @@ def area_light(light, matrix_world, position, name: str):
     """The core AreaLight of a Blender area light: its size in world metres (object scale
     included), emitting along its −Z, uniform luminance Φ / (π A)."""
     import numpy as np
+
     from ... import core
     M = np.asarray(matrix_world, dtype=np.float64)
     ph = photometry(light)
@@ -146,7 +147,8 @@ def area_light_size(light, matrix_world):
     import numpy as np
     M = np.asarray(matrix_world, dtype=np.float64)
     sx = float(light.size) * float(np.linalg.norm(M[:3, 0]))
-    sy = float(light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size) * float(np.linalg.norm(M[:3, 1]))
+    size_y = light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size
+    sy = float(size_y) * float(np.linalg.norm(M[:3, 1]))
     return sx, sy, "ellipse" if light.shape in ("DISK", "ELLIPSE") else "rectangle"
 
 

@@ -103,6 +103,7 @@ def _missing_image(node):
     if img.packed_file is not None or img.source not in ("FILE", "SEQUENCE", "TILED"):
         return None
     import os
+
     import bpy
     path = bpy.path.abspath(img.filepath, library=img.library)
     if img.source == "TILED" or "<UDIM>" in path:

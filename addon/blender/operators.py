@@ -264,8 +264,8 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
                           description="Band along the walls left out of the grid")
 
     def execute(self, context):
-        import numpy as np
         import mathutils
+        import numpy as np
         pts = []
         for ob in context.visible_objects:
             if ob.type == "MESH" and not ob.luxmap.calc_surface and not ob.luxmap.is_result:
@@ -340,6 +340,7 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
 
     def execute(self, context):
         import numpy as np
+
         from ...core.design.areas import AreaError, Region, band_areas, room_area, task_area
         ob = context.active_object
         if ob is None or ob.type != "MESH":
@@ -383,15 +384,14 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     """Bake the scene and write the EN 12464-1 report (core/design/report.py) of its
     calculation surfaces marked as areas; returns the problems found (one sentence each)."""
     import numpy as np
+
     from ...core.design.activities import UnknownActivity, activity
     from ...core.design.areas import AreaError, area_from_cells
-    from ...core.design.project import Design, DesignResult, check_area, observer_dgp
-    from ...core.design.ugr import observer_ugr
-    from ...core.tracing.tracer import Tracer
+    from ...core.design.project import Design, DesignResult, check_area, observer_dgp, with_sensors
     from ...core.design.report import write_report
-    from ...core.design.project import with_sensors
-    from ...core.design.ugr import GlareError
+    from ...core.design.ugr import GlareError, observer_ugr
     from ...core.simulation import simulate
+    from ...core.tracing.tracer import Tracer
     d = bakemod.settings_from_scene(context.scene) if d is None else d
     export = bakemod.export_scene(context)
     observers = []
@@ -481,8 +481,8 @@ def glare_luminaires(context, scene):
     """[(core light, LuminousArea or None)] for UGR: a photometric file's luminous area, None
     for area lights and emissive meshes (their own triangles are their luminous area) and
     for point and spot lights (which have none: UGR says so when one is in view)."""
-    from . import lights as lightconv
     from ...core.design.project import photometry_luminous_area
+    from . import lights as lightconv
     by_name = {}
     for lt in scene.lights:
         if (lt.at_position or lt.is_area) and not getattr(lt, "is_image", False):

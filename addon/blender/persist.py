@@ -18,7 +18,6 @@ import bpy
 from ..bpyfree import sidecar
 from ..bpyfree.engine.cache import CACHE
 
-
 # -- handlers ----------------------------------------------------------------------------------
 
 

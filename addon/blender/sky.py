@@ -102,7 +102,8 @@ def describe(scene) -> list:
              f"Lz {sky.zenith_luminance_cdm2:,.0f} cd/m², E_dh {sky.diffuse_horizontal_lx:,.0f} lx",
              f"sun altitude {sky.sun_altitude_deg:.1f}°, azimuth {sky.sun_azimuth_deg:.1f}° (from N via E)"]
     if sky.direct_normal_lx > 0:
-        lines.append(f"sun {sky.direct_normal_lx:,.0f} lx normal ({sky.sun_as}); E_h {sky.global_horizontal_lx:,.0f} lx")
+        lines.append(f"sun {sky.direct_normal_lx:,.0f} lx normal ({sky.sun_as}); "
+                     f"E_h {sky.global_horizontal_lx:,.0f} lx")
     if sky.is_cie_overcast:
         lines.append("Daylight factor: DF = E / E_h is written with the results")
     return lines

@@ -19,9 +19,8 @@ from __future__ import annotations
 import math
 import time
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 ATTR_E = "luxmap_illuminance_lx"
 ATTR_L = "luxmap_luminance_cdm2"
@@ -101,7 +100,8 @@ def aggregate(export, result, side: str = "FRONT") -> list:
 
 def daylight_reference_lx(export):
     """E_h,unobstructed (lx) when the export's sky is the CIE overcast sky, else None."""
-    from ...core.scene.sky import SkyError, daylight_reference_lx as ref
+    from ...core.scene.sky import SkyError
+    from ...core.scene.sky import daylight_reference_lx as ref
     try:
         return ref(export.scene.environment)
     except SkyError:

@@ -28,7 +28,7 @@ import os
 import numpy as np
 
 from ..lights.registry import LIGHT_TYPES
-from .model import Scene, SceneError, material_from_dict
+from .model import Material, Scene, SceneError, material_from_dict
 from .overlaps import coplanar_overlap_warnings
 from .photometry import read_photometry
 from .portals import portals_from_meshes

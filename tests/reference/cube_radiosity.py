@@ -550,7 +550,7 @@ def main():
 
     # ---------------- output ---------------------------------------------
     out_sensors = []
-    for k, (f, name, P, nr) in enumerate(sensors):
+    for k, (_f, name, P, nr) in enumerate(sensors):
         out_sensors.append({
             "face": name, "position": P.tolist(), "normal": nr.tolist(),
             "illuminance_lx": float(total[k]), "direct_lx": float(direct[k]),

@@ -44,8 +44,9 @@ Bakes: the engine bakes by itself, with the scene's Luxmap bake settings, and ke
 last two bakes in memory for the session (`cache.CACHE`), shared by the viewport and F12.
 Saving the .blend saves the last bake beside it (addon/bpyfree/sidecar.py: `<file>.blend.luxmap.npz`,
 named by the scene); after reopening, the cache's `restore` hook takes it instead of
-baking while the scene fingerprint is unchanged, and reports it stale otherwise. Calculation surfaces are not geometry and their sensors are not
-gathered by the engine's bake.
+baking while the scene fingerprint is unchanged, and reports it stale otherwise.
+Calculation surfaces are not geometry and their sensors are not gathered by the engine's
+bake.
 
 Units and conventions: positions in metres (scene unit scale); rays leaving the scene see
 0 cd/m² unless Sky from World is on; false colours are sRGB colours stored scene-linear,

@@ -10,7 +10,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from ....core.output import falsecolor
-from ...bpyfree.engine.display import DisplaySettings, display_image, srgb_to_linear, surface_lines_for
+from ...bpyfree.engine.display import (
+    DisplaySettings,
+    display_image,
+    srgb_to_linear,
+    surface_lines_for,
+)
 from ...bpyfree.engine.session import Frame
 
 

@@ -9,19 +9,18 @@ from __future__ import annotations
 import sys
 import time
 
-import numpy as np
-
 import bpy
+import numpy as np
 
 from ....core.resources.progress import line_printer
 from ....core.simulation import Cancelled
 from ...bpyfree import sidecar
-from ...bpyfree.errors import ExportError
 from ...bpyfree.engine.cache import CACHE, Interrupted, make_renderer
 from ...bpyfree.engine.cameras import CropCamera, border_window, camera_from_object
 from ...bpyfree.engine.display import DisplaySettings, surface_lines_for
 from ...bpyfree.engine.passes import PASSES, fill_result, stamp_metadata
 from ...bpyfree.engine.settings import render_settings
+from ...bpyfree.errors import ExportError
 from .sync import bake_settings, export_for_render
 
 LAST_RENDER: dict = {}               # stats of the last F12 render (tests, benchmarks)
@@ -116,7 +115,8 @@ def render_final(engine, depsgraph):
         engine.update_stats("Luxmap", msg)
         LAST_RENDER["warning"] = msg
     LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
-                        "baked": CACHE.bakes > bakes_before, "bake_source": baked.source, "fingerprint": rex.fingerprint,
+                        "baked": CACHE.bakes > bakes_before, "bake_source": baked.source,
+                        "fingerprint": rex.fingerprint,
                         "backward_s": time.perf_counter() - t1, "cancelled": cancelled,
                         "stats": None if last is None else dict(last.stats),
                         "metadata": None if shown is None else dict(shown.metadata),

@@ -8,9 +8,9 @@ from __future__ import annotations
 import bpy
 
 from ...bpyfree.engine.cache import CACHE
-from .final import render_final
 from ...bpyfree.engine.passes import PASSES
 from ...bpyfree.engine.session import stop_all_sessions
+from .final import render_final
 from .viewport import ViewportState, draw_viewport, update_viewport
 
 ENGINE_ID = "LUXMAP"             # the engine's bl_idname: Scene.render.engine = "LUXMAP"

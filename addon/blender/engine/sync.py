@@ -6,9 +6,9 @@ from __future__ import annotations
 
 import time
 
+from ...bpyfree.engine.cache import RenderExport, scene_fingerprint
 from .. import bake as bakemod
 from .. import export as exportmod
-from ...bpyfree.engine.cache import RenderExport, scene_fingerprint
 
 
 def export_for_render(depsgraph, settings) -> RenderExport:

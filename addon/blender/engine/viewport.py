@@ -8,15 +8,15 @@ from __future__ import annotations
 
 import bpy
 
-from .. import bake as bakemod
 from ...bpyfree import sidecar
-from ...bpyfree.errors import ExportError
 from ...bpyfree.engine.cache import BakeCache
 from ...bpyfree.engine.cameras import view_camera_from_region
 from ...bpyfree.engine.display import DisplaySettings
-from .draw import ImageDrawer, draw_overlay
 from ...bpyfree.engine.session import ViewportSession
 from ...bpyfree.engine.settings import render_settings
+from ...bpyfree.errors import ExportError
+from .. import bake as bakemod
+from .draw import ImageDrawer, draw_overlay
 from .sync import bake_settings, export_for_render
 
 

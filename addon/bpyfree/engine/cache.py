@@ -23,7 +23,8 @@ from dataclasses import dataclass
 
 from ....core.backward.render import Renderer
 from ....core.scene.model import Scene
-from ....core.simulation import Cancelled, Simulation, scene_fingerprint as core_fingerprint
+from ....core.simulation import Cancelled, Simulation
+from ....core.simulation import scene_fingerprint as core_fingerprint
 
 
 @dataclass
@@ -82,7 +83,7 @@ class BakeCache:
             fp = self._owners.get(owner)
         return None if fp is None else self.get(fp)
 
-    def put(self, e: "Baked"):
+    def put(self, e: Baked):
         with self._lock:
             self._entries[e.fingerprint] = e
             self._entries.move_to_end(e.fingerprint)

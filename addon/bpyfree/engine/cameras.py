@@ -35,7 +35,7 @@ class ViewCamera:
     def is_perspective(self) -> bool:
         return abs(self.window_matrix[3, 3]) < 0.5
 
-    def scaled(self, width, height) -> "ViewCamera":
+    def scaled(self, width, height) -> ViewCamera:
         return ViewCamera(width, height, self.view_matrix, self.window_matrix, self.unit_scale)
 
     def key(self) -> tuple:

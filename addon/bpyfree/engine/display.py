@@ -40,7 +40,7 @@ class DisplaySettings:
     iso_levels: tuple = ()           # in the shown unit; () = the legend's ticks
 
     @classmethod
-    def from_scene(cls, scene) -> "DisplaySettings":
+    def from_scene(cls, scene) -> DisplaySettings:
         s = scene.luxmap
         try:
             levels = contours.parse_levels(getattr(s, "engine_iso_levels", ""))

@@ -1,6 +1,7 @@
 """The documentation says what the code and CI do: the README's two commands are the ones
 .ci/run runs, its links and picture exist, docstrings cite sections of docs/method.md that
-exist, and bench/README.md is what bench/report.py writes from bench/out/*.json."""
+exist, bench/README.md is what bench/report.py writes from bench/out/*.json, and the figures
+the README's known limits quote are figures of that file."""
 
 import importlib.util
 import os
@@ -69,3 +70,25 @@ def test_bench_readme_is_generated_from_the_records():
     report = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(report)
     assert _read("bench", "README.md") == report.generate(), "run bench/report.py"
+
+
+def test_readme_limits_quote_measured_figures_from_the_bench_records():
+    """A speed or accuracy figure in the README's known limits (a percentage, seconds, a
+    rate) is a measurement: bench/README.md (generated from bench/out/*.json, the test
+    above) must state it, on a line that shares a word of six letters or more with the
+    limit ("forward", "target", ...), so the README cannot keep a figure the records no
+    longer hold."""
+    text = _read("README.md")
+    limits = text[text.index("## Known limits"):text.index("## More")]
+    bullets = [" ".join(b.split()) for b in limits.split("\n- ")[1:]]
+    bench = [line.lower() for line in _read("bench", "README.md").splitlines()]
+    figures, missing = 0, []
+    for bullet in bullets:
+        words = {w for w in re.findall(r"[a-z]{6,}", bullet.lower())}
+        for n, unit in re.findall(r"(\d+(?:\.\d+)?) ?(%|s\b|M rays/s|×)", bullet):
+            figures += 1
+            pattern = rf"(?<![\d.]){re.escape(n)} ?{re.escape(unit.lower())}"
+            if not any(re.search(pattern, line) and any(w in line for w in words) for line in bench):
+                missing.append(f"{n} {unit} ({bullet[:60]}…)")
+    assert figures >= 2, "the known limits quote no figure: this test checks nothing"
+    assert not missing, f"README figures that no bench record states: {missing}"

@@ -35,7 +35,6 @@ from record import Run  # noqa: E402
 
 from luxmap.core import Material, Scene  # noqa: E402
 from luxmap.core.annual.hourly_sky import hourly_sky  # noqa: E402
-from luxmap.core.annual.metrics import MetricSettings  # noqa: E402
 from luxmap.core.annual.schedules import occupied_hours  # noqa: E402
 from luxmap.core.annual.sky_basis import ReinhartBasis  # noqa: E402
 from luxmap.core.annual.weather import read_epw, write_epw  # noqa: E402

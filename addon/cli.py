@@ -121,9 +121,10 @@ def _print_summary(report, out):
                else "no error bar: one randomisation")
         blind = s.get("points_seeing_no_room", 0)
         left_out = f", {blind} seeing no room left out" if blind else ""
-        print(f"  {s['name']}: Eavg {s['e_avg']:.1f} lx ({err}), Emin "
-              f"{s['e_min']:.1f}, Emax {s['e_max']:.1f}, U0 {s['u0']:.3f}, {s['sensors']} points"
-              f"{left_out}", file=out)
+        e_min = f"{s['e_min']:.1f}" + (f" ± {s['stderr_min']:.2g}" if s.get("stderr_min") is not None else "")
+        u0 = f"{s['u0']:.3f}" + (f" ± {s['stderr_u0']:.3f}" if s.get("stderr_u0") is not None else "")
+        print(f"  {s['name']}: Eavg {s['e_avg']:.1f} lx ({err}), Emin {e_min}, Emax "
+              f"{s['e_max']:.1f}, U0 {u0}, {s['sensors']} points{left_out}", file=out)
     for w in report["warnings"]:
         print(f"  note: {w}", file=out)
 

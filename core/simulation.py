@@ -534,9 +534,20 @@ class Simulation:
             sensor_r = np.stack(sensor_r)
             s_m, s_se = mean_and_stderr(sensor_r)
             map_m = np.mean(np.stack(map_r), axis=0)
+            # an illuminance is not negative: a mean of readings that came out below 0 (the
+            # caustic read's extrapolation can) is published as 0 with its error bar; the
+            # randomisations stay as they are, so the error bars and statistics keep them
+            below = s_m < 0
+            if below.any():
+                worst = int(np.argmin(s_m / np.maximum(s_se, 1e-300)))
+                below_note = (f"{int(below.sum())} sensors' estimates came out below 0 lx (at most "
+                              f"{-s_m.min():.3g} lx; sensor {worst} by {-s_m[worst] / max(s_se[worst], 1e-300):.2g} "
+                              "of its error): published as 0 lx, with their error bars")
+                s_m = np.maximum(s_m, 0.0)
         else:
             sensor_r = np.zeros((len(tallies), 0))
             s_m = s_se = map_m = np.zeros(0)
+            below = np.zeros(0, bool)
         self.timings["gather_s"] = time.perf_counter() - t0
         gather_rays_traced = self.tracer.rays_traced - rays_before
         blind = sees_no_room(self.tracer, sc.sensor_positions, sc.sensor_normals)
@@ -555,6 +566,8 @@ class Simulation:
         if st.scrambles < 2:
             notes.append("one randomisation only: no standard errors (they are written as null; "
                          "error bars need scrambles >= 2)")
+        if sc.n_sensors and below.any():
+            notes.append(below_note)
         if blind.any():
             notes.append(f"{int(blind.sum())} of {sc.n_sensors} sensors see no room (inside furniture "
                          "or walls, buried in a surface, or outside the model without a sky): they "

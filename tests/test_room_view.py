@@ -153,3 +153,27 @@ def test_a_surface_mean_error_bar_from_its_randomisations_is_honest():
     # K = 12 groups of R = 8: E[z²] = 7/5 (a t(7) variable) and the reference adds 1/K:
     # RMS ≈ 1.2; its 99 % range over seeds is about 0.55..1.9
     assert 0.55 < rms < 1.9, z
+
+
+def test_surface_statistics_scatter_over_seeds_as_their_error_bars_say():
+    """A 6 × 6 grid in a closed room lit by one lamp, baked with 24 seeds: the seeds'
+    spread of Eavg, Emin and U0 equals the RMS of their stated standard errors (Eavg's
+    from the randomisations' means, Emin's and U0's by the jackknife over randomisations).
+    Everything a bake draws from its seed and shares between its randomisations (the
+    allocation pilot was one) would widen the spread beyond the error bars. With 24 seeds
+    the ratio s/σ of an honest error bar lies in 0.55..1.50 with 99.9 % probability."""
+    V, F = box_mesh((4.0, 4.0, 3.0))
+    g = (np.arange(6) + 0.5) * (4.0 / 6.0)
+    P = np.array([[x, y, 0.8] for x in g for y in g])
+    sc = Scene(V, F, 0, [Material("white", 0.6)], [PointLight([1.3, 1.7, 2.5], 300.0)], P,
+               np.tile([0.0, 0.0, 1.0], (len(P), 1)))
+    rows = []
+    for seed in range(24):
+        res = simulate(sc, Settings(photons=1 << 14, gather_rays=64, seed=seed))
+        st = area_statistics(res.sensor_illuminance_lx, res.sensor_randomisations_lx)
+        rows.append([st.mean_lx, st.maintained_stderr_lx, st.min_lx, st.min_stderr_lx, st.u0,
+                     st.u0_stderr])
+    a = np.array(rows)
+    for i, name in enumerate(("Eavg", "Emin", "U0")):
+        ratio = np.std(a[:, 2 * i], ddof=1) / np.sqrt(np.mean(a[:, 2 * i + 1] ** 2))
+        assert 0.55 < ratio < 1.50, (name, ratio)

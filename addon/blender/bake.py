@@ -143,12 +143,18 @@ def write_surfaces_csv(path: str, surfaces: list):
         w = csv.writer(f)
         df = any("df_avg" in r for r in surfaces)       # daylight factor (CIE overcast sky)
         w.writerow(["surface", "Eavg_lx", "Emin_lx", "Emax_lx", "U0", "Ud", "stderr_avg_lx",
-                    "sensors", "area_m2"] + (["DFavg_pct", "DFmin_pct", "DF_U0"] if df else []))
+                    "stderr_min_lx", "stderr_u0", "sensors", "points_left_out", "area_m2"]
+                   + (["DFavg_pct", "DFmin_pct", "DF_U0"] if df else []))
+
+        def err(r, key, fmt):
+            v = r.get(key)
+            return "" if v is None or v != v else format(v, fmt)
+
         for r in surfaces:
             w.writerow([r["name"], f"{r['e_avg']:.6g}", f"{r['e_min']:.6g}", f"{r['e_max']:.6g}",
-                        f"{r['u0']:.4f}", f"{r['ud']:.4f}",
-                        "" if r["stderr_avg"] is None else f"{r['stderr_avg']:.4g}",
-                        r["sensors"], f"{r['area_m2']:.6g}"]
+                        f"{r['u0']:.4f}", f"{r['ud']:.4f}", err(r, "stderr_avg", ".4g"),
+                        err(r, "stderr_min", ".4g"), err(r, "stderr_u0", ".4f"),
+                        r["sensors"], r.get("points_seeing_no_room", 0), f"{r['area_m2']:.6g}"]
                        + ([f"{r['df_avg']:.4g}", f"{r['df_min']:.4g}", f"{r['df_u0']:.4f}"] if df else []))
 
 
@@ -158,16 +164,19 @@ def write_points_csv(path: str, sensors: list):
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["surface", "index", "x_m", "y_m", "z_m", "nx", "ny", "nz", "E_lx",
-                    "stderr_lx"])
+                    "stderr_lx", "sees_room"])
         for r in sensors:
             w.writerow([r["surface"], r["index"], *r["position_m"], *r["normal"],
-                        f"{r['illuminance_lx']:.6g}", f"{r['stderr_lx']:.4g}"])
+                        f"{r['illuminance_lx']:.6g}", f"{r['stderr_lx']:.4g}",
+                        int(r.get("sees_room", True))])
 
 
 def stats_from_file(scene) -> list:
     """The calculation-surface statistics stored in the file by the last bake."""
     return [dict({"name": e.name, "e_avg": e.e_avg, "e_min": e.e_min, "e_max": e.e_max, "u0": e.u0,
-                  "ud": e.ud, "stderr_avg": e.stderr_avg, "sensors": e.sensors, "area_m2": e.area},
+                  "ud": e.ud, "stderr_avg": e.stderr_avg, "stderr_min": e.stderr_min,
+                  "stderr_u0": e.stderr_u0, "sensors": e.sensors,
+                  "points_seeing_no_room": e.points_left_out, "area_m2": e.area},
                  **({"df_avg": e.df_avg, "df_min": e.df_min, "df_u0": e.u0} if e.df_avg == e.df_avg else {}))
             for e in scene.luxmap_result.surfaces]
 

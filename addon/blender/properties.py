@@ -160,6 +160,12 @@ class LuxmapSurfaceStats(bpy.types.PropertyGroup):
     u0: FloatProperty(name="U0")
     ud: FloatProperty(name="Ud")
     stderr_avg: FloatProperty(name="Standard Error")
+    stderr_min: FloatProperty(name="Standard Error of Emin", default=float("nan"))
+    stderr_u0: FloatProperty(name="Standard Error of U0", default=float("nan"))
+    points_left_out: IntProperty(name="Points Left Out",
+                                 description="Points that see no room (inside furniture or walls, "
+                                             "buried, outside the model): not in Eavg, Emin, U0")
+    left_out_positions: StringProperty(name="Positions Left Out (m)")
     sensors: IntProperty(name="Sensors")
     area: FloatProperty(name="Area")
     df_avg: FloatProperty(name="DF mean (%)", default=float("nan"))

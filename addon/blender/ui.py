@@ -252,7 +252,15 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
             box.label(text="Eavg is area-weighted over the faces; ± is the standard error")
             for e in r.surfaces:
                 box.label(text=f"{e.name}: Eavg {_fmt(e.e_avg, 'lx')} ± {_fmt(e.stderr_avg, 'lx')}, "
+                               f"Emin ± {_fmt(e.stderr_min, 'lx')}, U0 ± {e.stderr_u0:.3f}, "
                                f"Ud {e.ud:.2f}, {e.sensors} points, {e.area:.2f} m²")
+                if e.points_left_out:
+                    from .writeback import LEFT_OUT_SHOWN
+                    more = " …" if e.points_left_out > LEFT_OUT_SHOWN else ""
+                    box.label(text=f"{e.name}: {e.points_left_out} points see no room and are left "
+                                   "out of Eavg, Emin, U0 (inside furniture or walls, buried, "
+                                   "outside the model; all in the points CSV)", icon="INFO")
+                    box.label(text=f"    at {e.left_out_positions}{more}")
                 if e.df_avg == e.df_avg:      # a daylight factor (CIE overcast sky)
                     box.label(text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
                                    f"{e.df_min:.2f} %, U0 {e.u0:.2f}")

@@ -37,6 +37,9 @@ REPORT_TEXT = "luxmap_report.json"
 UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2", "DAYLIGHT_FACTOR": "%"}
 QUANTITY_ATTR = {"ILLUMINANCE": ATTR_E, "LUMINANCE": ATTR_L, "DAYLIGHT_FACTOR": ATTR_DF}
 
+#: positions of points left out of a surface's statistics the Results panel lists
+LEFT_OUT_SHOWN = 5
+
 
 class WritebackError(Exception):
     pass
@@ -112,7 +115,7 @@ def surface_stats(export, result) -> list:
     """Eavg (area-weighted), Emin, Emax, U0 = Emin/Eavg, Ud = Emin/Emax per calculation
     surface, over the points that see the room: points inside furniture or walls, buried in
     a surface or outside the model (core Result.sensor_sees_room) read ~0 lx and are left
-    out, counted in "points_seeing_no_room". The error bar of Eavg is the spread of the
+    out, counted in "points_seeing_no_room" and listed in "points_left_out_m". The error bar of Eavg is the spread of the
     surface mean over the R randomisations (s/√R; the points share photons and gather
     sets, so their errors are correlated); None with one randomisation. Under the CIE
     overcast sky also DF mean, minimum (%) and uniformity over the same points."""
@@ -130,9 +133,12 @@ def surface_stats(export, result) -> list:
         ok = sees[sl]
         e, a = E[sl][ok], export.sensor_area[sl][ok]
         row = {"name": s.name, "sensors": int(s.stop - s.start), "area_m2": float(np.sum(a)),
-               "points_seeing_no_room": int((~ok).sum())}
+               "points_seeing_no_room": int((~ok).sum()),
+               "points_left_out_m": [[round(float(x), 4) for x in p]
+                                     for p in export.scene.sensor_positions[sl][~ok]]}
         if not ok.any():
-            row.update(e_avg=0.0, e_min=0.0, e_max=0.0, u0=0.0, ud=0.0, stderr_avg=None)
+            row.update(e_avg=0.0, e_min=0.0, e_max=0.0, u0=0.0, ud=0.0, stderr_avg=None,
+                       stderr_min=None, stderr_u0=None)
             rows.append(row)
             continue
         w = a if np.sum(a) > 0 else np.ones_like(e)
@@ -140,7 +146,9 @@ def surface_stats(export, result) -> list:
         st = area_statistics(e, er, w)
         row.update(e_avg=st.mean_lx, e_min=st.min_lx, e_max=st.max_lx, u0=st.u0,
                    ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
-                   stderr_avg=st.maintained_stderr_lx if er is not None else None)
+                   stderr_avg=st.maintained_stderr_lx if er is not None else None,
+                   stderr_min=st.min_stderr_lx if er is not None else None,
+                   stderr_u0=st.u0_stderr if er is not None else None)
         if e_ref is not None:
             from ...core.scene.sky import daylight_summary
             d = daylight_summary(100.0 * e / e_ref, w)
@@ -540,8 +548,11 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
     for row in summary["surfaces"]:
         e = r.surfaces.add()
         e.name = row["name"]
-        for k in ("e_avg", "e_min", "e_max", "u0", "ud", "stderr_avg"):
+        for k in ("e_avg", "e_min", "e_max", "u0", "ud", "stderr_avg", "stderr_min", "stderr_u0"):
             setattr(e, k, float("nan") if row[k] is None else row[k])   # no error bar: NaN
+        e.points_left_out = row["points_seeing_no_room"]
+        e.left_out_positions = "; ".join(f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})"
+                                         for p in row["points_left_out_m"][:LEFT_OUT_SHOWN])
         e.df_avg, e.df_min = row.get("df_avg", float("nan")), row.get("df_min", float("nan"))
         e.sensors, e.area = row["sensors"], row["area_m2"]
     r.messages.clear()

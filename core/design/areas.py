@@ -413,7 +413,7 @@ def drop_inside(area: CalculationArea, tracer) -> CalculationArea:
 @dataclass
 class AreaStatistics:
     """Ē, E_min, E_max (lx, as computed), Ē_m = MF · Ē, U0 = E_min / Ē, with standard errors
-    of Ē and Ē_m from the randomisations."""
+    of Ē_m, E_min and U0 from the randomisations (0 without them)."""
 
     mean_lx: float
     min_lx: float
@@ -423,25 +423,41 @@ class AreaStatistics:
     u0: float
     u0_stderr: float
     maintenance_factor: float
+    min_stderr_lx: float = 0.0
 
     def to_dict(self) -> dict:
         return dict(self.__dict__)
 
 
+def jackknife_stderr(values: np.ndarray) -> float:
+    """Standard error of a statistic from its R leave-one-out values (R,):
+    √((R−1)/R · Σ(θ_i − θ̄)²). For a mean it is s/√R exactly; for E_min and U0 (not linear
+    in the readings) it is the error of the statistic of the mean field, where the
+    spread of the per-randomisation minima would be that of one noisier field's minimum."""
+    v = np.asarray(values, dtype=np.float64)
+    R = len(v)
+    return float(np.sqrt((R - 1) / R * np.sum((v - v.mean()) ** 2)))
+
+
 def area_statistics(E_lx, E_randomisations_lx=None, weights=None, mf: float = 1.0) -> AreaStatistics:
     """Statistics of readings E_lx (P,) (optionally weighted, e.g. by face area), with error
-    bars from per-randomisation readings (R, P) when given."""
+    bars from per-randomisation readings (R, P) when given: Ē's from the spread of the
+    randomisations' means (the points share photons and gathers, so their errors are
+    correlated), E_min's and U0's by the jackknife over randomisations (`jackknife_stderr`)."""
     E = np.asarray(E_lx, dtype=np.float64)
     w = np.ones_like(E) if weights is None else np.asarray(weights, dtype=np.float64)
     mean = float(np.sum(w * E) / np.sum(w))
     emin = float(E.min())
-    se_mean = se_u0 = 0.0
+    se_mean = se_u0 = se_min = 0.0
     if E_randomisations_lx is not None and len(E_randomisations_lx) >= 2:
         Er = np.asarray(E_randomisations_lx, dtype=np.float64)
-        means = Er @ w / np.sum(w)
-        u0s = Er.min(axis=1) / np.maximum(means, 1e-300)
         R = len(Er)
+        means = Er @ w / np.sum(w)
         se_mean = float(np.std(means, ddof=1) / math.sqrt(R))
-        se_u0 = float(np.std(u0s, ddof=1) / math.sqrt(R))
+        loo = (Er.sum(axis=0)[None, :] - Er) / (R - 1)            # (R, P) leave-one-out fields
+        loo_min = loo.min(axis=1)
+        loo_mean = loo @ w / np.sum(w)
+        se_min = jackknife_stderr(loo_min)
+        se_u0 = jackknife_stderr(loo_min / np.maximum(loo_mean, 1e-300))
     return AreaStatistics(mean, emin, float(E.max()), mf * mean, mf * se_mean,
-                          emin / mean if mean > 0 else 0.0, se_u0, mf)
+                          emin / mean if mean > 0 else 0.0, se_u0, mf, se_min)

@@ -115,8 +115,9 @@ def surface_stats(export, result) -> list:
     """Eavg (area-weighted), Emin, Emax, U0 = Emin/Eavg, Ud = Emin/Emax per calculation
     surface, over the points that see the room: points inside furniture or walls, buried in
     a surface or outside the model (core Result.sensor_sees_room) read ~0 lx and are left
-    out, counted in "points_seeing_no_room" and listed in "points_left_out_m". The error bar of Eavg is the spread of the
-    surface mean over the R randomisations (s/√R; the points share photons and gather
+    out, counted in "points_seeing_no_room" and listed in "points_left_out_m". The error
+    bar of Eavg is the spread of the surface mean over the R randomisations (s/√R; the
+    points share photons and gather
     sets, so their errors are correlated); None with one randomisation. Under the CIE
     overcast sky also DF mean, minimum (%) and uniformity over the same points."""
     from ...core.design.areas import area_statistics

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..sampling.frames import to_world
-from ..sampling.hashing import BOUNCE_STREAM
+from ..sampling.hashing import BOUNCE_STREAM, SHORT_ROULETTE_STREAM
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, split_coordinate
 from ..scene.optics import specular_lobes
@@ -129,6 +129,14 @@ def sees_no_room(tracer, points, normals) -> np.ndarray:
 SHORT_RAY_FACTOR = 2.0
 SHORT_RAY_LEVELS = 6
 SHORT_RAY_RAYS = 2
+#: below the first level a short hit bounces with this probability, its correction
+#: (bounce − the element's mean) weighted by the inverse: the expectation is that of
+#: always bouncing (so the corners keep their accuracy), the cost bounded whatever the
+#: mesh. Where every hit is short (a room under elements larger than itself: walls and
+#: slabs as single quads) a gather ray took 2 × 6 = 12 bounce rays; now at most
+#: 2 × (1 + 1/2 + … + 1/32) < 4 on average. Where the element's mean is right already, the
+#: correction is ~0 and its roulette adds ~no variance.
+SHORT_RAY_SURVIVAL = 0.5
 
 
 class Gatherer:
@@ -154,6 +162,7 @@ class Gatherer:
         self.portals = portals
         self._bounce_seed = 0
         self._bounce_calls = 0
+        self._roulette_calls = 0
 
     def _short_bounce(self, points, normals, secondary_lx, level):
         """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each
@@ -242,11 +251,17 @@ class Gatherer:
                         self.reached[leaf, side]
                     short = np.flatnonzero((t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf]))
                                            & arrived & ~far)
+                    q = 1.0 if short_levels >= SHORT_RAY_LEVELS else SHORT_RAY_SURVIVAL
+                    if len(short) and q < 1.0:
+                        self._roulette_calls += 1
+                        u = pseudo_random(self._bounce_seed, SHORT_ROULETTE_STREAM + self._roulette_calls,
+                                          0, len(short), 1)[:, 0]
+                        short = short[u < q]
                     if len(short):
                         jj = np.arange(len(pos))[j][short]
                         cau = 0.0 if self.caustic_lx is None else self.caustic_lx[leaf[short], side[short]]
-                        E[short] += cau - secondary_lx[leaf[short], side[short]] + \
-                            self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)
+                        E[short] += (cau - secondary_lx[leaf[short], side[short]] +
+                                     self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)) / q
                 L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E   # idx is unique per step
             spec = ks > 0
             if not spec.any():
@@ -277,7 +292,7 @@ class Gatherer:
         out = np.zeros(n)
         if n == 0 or n_rays <= 0:
             return out
-        self._bounce_seed, self._bounce_calls = int(seed), 0
+        self._bounce_seed, self._bounce_calls, self._roulette_calls = int(seed), 0, 0
         if self.portals is not None:
             ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
             return gather_mis(self, np.asarray(points, np.float64), normals, secondary_lx,

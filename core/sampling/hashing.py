@@ -30,6 +30,9 @@ HALF_GATHER_STREAM = 0x5A17F00D
 PORTAL_GATHER_STREAM = 0x5EED9047
 #: gather hits' further bounces (backward/gather.py): stream BOUNCE_STREAM + call number
 BOUNCE_STREAM = 1000
+#: the roulette that lets short gather hits below the first level bounce (backward/gather.py):
+#: stream SHORT_ROULETTE_STREAM + call number
+SHORT_ROULETTE_STREAM = 0x5A0E70
 #: direct light of sampled lights (area lights, selection) at sensors (the bake)
 SAMPLED_DIRECT_STREAM = 0xD1EC7
 #: the uniforms that choose lights at points (apart from those placing area-light samples)

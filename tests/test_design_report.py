@@ -11,7 +11,7 @@ import pytest
 from luxmap.core import Material, Scene, Settings, TabulatedLight, save_scene
 from luxmap.core.__main__ import main
 from luxmap.core.design.project import design_from_dict, evaluate
-from luxmap.core.design.report import write_report
+from luxmap.core.design.report import _pm, overall_verdict, write_report
 from luxmap.core.design.ugr import LuminousArea, observer_ugr
 from luxmap.core.design.ugr_table import ugr_table
 from luxmap.core.forward.illumination_map import RefinementSettings
@@ -71,9 +71,9 @@ def test_report_pages_show_the_results(tmp_path):
     for k, a in enumerate(res["areas"]):
         txt = _page_text(pdf, 3 + k)
         assert a["name"] in txt
-        assert f"Ē_m = {a['maintained_lx']:.1f} ± {a['maintained_stderr_lx']:.1f} lx" in txt
-        assert f"U0 = {a['u0']:.3f}" in txt
-        assert ("Result: PASS" if a["passed"] else "Result: FAIL") in txt
+        assert f"Ē_m = {_pm(a['maintained_lx'], a['maintained_stderr_lx'], 'lx')}" in txt
+        assert f"U0 = {_pm(a['u0'], a['u0_stderr'], digits=3)}" in txt
+        assert ("Result: " + {True: "PASS", False: "FAIL", None: "NOT RATED"}[a["passed"]]) in txt
         img = _page_png(pdf, 3 + k, str(tmp_path / f"area{k}"))
         assert _saturated_fraction(img) > 0.05           # the coloured plan and its legend
     text_page = _page_png(pdf, 1, str(tmp_path / "p1"))
@@ -121,3 +121,43 @@ def test_cli_design_needs_a_design_file(tmp_path, capsys):
     save_scene(black, scene_file)
     assert main(["run", scene_file, "--report", str(tmp_path / "r.pdf"), "--quiet"]) == 2
     assert "--report and --design-out need --design" in capsys.readouterr().err
+
+
+def _words_outside(pdf, margin_pt=2.0):
+    """Words of every page whose box leaves the page (pdftotext -bbox), as (page, word)."""
+    xml = subprocess.run(["pdftotext", "-bbox", pdf, "-"], capture_output=True, text=True,
+                         check=True).stdout
+    import re
+    out = []
+    for k, page in enumerate(re.findall(r"<page (.*?)</page>", xml, re.S)):
+        w = float(re.search(r'width="([\d.]+)"', page).group(1))
+        h = float(re.search(r'height="([\d.]+)"', page).group(1))
+        for x0, y0, x1, y1, word in re.findall(
+                r'<word xMin="([-\d.]+)" yMin="([-\d.]+)" xMax="([-\d.]+)" yMax="([-\d.]+)">(.*?)</word>', page):
+            if float(x0) < -margin_pt or float(y0) < -margin_pt or float(x1) > w + margin_pt \
+                    or float(y1) > h + margin_pt:
+                out.append((k + 1, word))
+    return out
+
+
+def test_no_text_runs_off_a_page_and_unknowns_do_not_pass(tmp_path):
+    """Every word of every page lies on the page (long notes, paths and settings wrap);
+    numbers read as a person writes them; a criterion without a value is NOT RATED, and the
+    overall verdict passes only when every criterion was rated and passed."""
+    black, lights = _black_room()
+    sc = Scene(black.vertices, black.triangles, 0, [Material("white", 0.6)], lights)
+    coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)
+    des = dict(DESIGN, maintenance_factor={"mf": float(np.float32(0.8))})
+    dr = evaluate(sc, design_from_dict(des), Settings(photons=4000, scrambles=2, gather_rays=8,
+                                                       refinement=coarse))
+    for a in dr.areas:
+        a.notes.append("a very long note " + "that/goes/on/" * 30 + " without a break")
+    pdf = str(tmp_path / "report.pdf")
+    write_report(pdf, dr, "a/very/long/path/to/the/scene/file/" * 4 + "room.json")
+    assert _words_outside(pdf) == []
+    p1 = _page_text(pdf, 1)
+    assert "0.800000011920929" not in p1 and "mf 0.8" in p1
+    assert overall_verdict([True, None]) .startswith("NOT RATED") and overall_verdict([True]) == "PASS"
+    assert overall_verdict([True, None, False]) == "FAIL" and overall_verdict([True], ["bad"]) == "FAIL"
+    assert _pm(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx" and _pm(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
+    assert _pm(5.0, None, "lx") == "5.0 lx (no error bar)"

@@ -327,11 +327,17 @@ class DesignResult:
                 "errors": list(self.errors)}
 
     @property
-    def passed(self) -> bool:
+    def checks(self) -> list:
+        """Every criterion's verdict: True, False, or None where it could not be rated."""
         checks = [a.passed for a in self.areas] + [s["passed"] for s in self.surfaces]
         checks += [a.daylight["passed"] for a in self.areas if a.daylight]
         checks += [g["passed"] for g in self.glare]
-        return all(c is not False for c in checks) and not self.errors
+        return checks
+
+    @property
+    def passed(self) -> bool:
+        """No criterion failed and the input had no problems (criteria not rated do not fail)."""
+        return all(c is not False for c in self.checks) and not self.errors
 
 
 # -- evaluation --------------------------------------------------------------------------
@@ -484,7 +490,8 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
                 u, src = observer_ugr(obj.position, obj.view, lum, e_ind, occluded=tracer.occluded)
                 entry.update(ugr=u if math.isfinite(u) else None, sources=len(src),
                              note=None if src else "no luminaire in view: no discomfort glare")
-                entry["passed"] = None if act is None else bool(not math.isfinite(u) or u <= act.ugr_l)
+                # no luminaire in view: UGR is undefined, so the criterion is not rated
+                entry["passed"] = None if act is None or not math.isfinite(u) else bool(u <= act.ugr_l)
             except GlareError as exc:
                 entry.update(ugr=None, passed=None, error=f"observer {obj.name!r}: {exc}")
                 out.errors.append(entry["error"])

@@ -39,7 +39,42 @@ def _matplotlib():
 
 
 def _verdict(passed):
-    return "—" if passed is None else ("PASS" if passed else "FAIL")
+    """PASS / FAIL, or NOT RATED where the value or the requirement is unknown: an unknown
+    value cannot pass."""
+    return "NOT RATED" if passed is None else ("PASS" if passed else "FAIL")
+
+
+def overall_verdict(checks, errors=()) -> str:
+    """The report's overall verdict over its criteria `checks` (True / False / None):
+    FAIL when one fails or the input had problems, PASS only when every one was rated and
+    passed, else NOT RATED with the count of criteria that could not be rated."""
+    checks = list(checks)
+    if errors or any(c is False for c in checks):
+        return "FAIL"
+    unknown = sum(c is None for c in checks)
+    if unknown:
+        return f"NOT RATED ({unknown} of {len(checks)} criteria could not be rated)"
+    return "PASS"
+
+
+def _pm(value, stderr, unit: str = "", digits: int = 1) -> str:
+    """A value ± its standard error, the error to two significant digits and the value to
+    the same decimal place (a small error is not rounded to ± 0.0); without an error
+    (one randomisation) the value alone, marked."""
+    if value is None or not math.isfinite(value):
+        return "—"
+    u = f" {unit}" if unit else ""
+    if stderr is None or not math.isfinite(stderr):
+        return f"{value:.{digits}f}{u} (no error bar)"
+    if stderr <= 0:
+        return f"{value:.{digits}f} ± 0{u}"
+    d = max(digits, 1 - int(math.floor(math.log10(stderr))))
+    return f"{value:.{d}f} ± {stderr:.{d}f}{u}"
+
+
+def _number(v) -> str:
+    """A setting as a person writes it: 0.8, not 0.800000011920929 (Blender's float32)."""
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
 def _fmt(v, digits=0, unit=""):
@@ -56,7 +91,7 @@ def _text_page(Figure, title, lines):
         size = 9
         if isinstance(ln, tuple):
             ln, size = ln
-        for part in _wrap(ln, 100 if size <= 9 else 80):
+        for part in _wrap(ln, 92 if size <= 9 else 74):
             fig.text(0.08, y, part, fontsize=size, va="top", family="DejaVu Sans")
             y -= 0.018 * size / 9
         if y < 0.05:
@@ -65,8 +100,13 @@ def _text_page(Figure, title, lines):
 
 
 def _wrap(s, width):
+    """Lines of at most about `width` characters, broken at spaces (continuations indented);
+    a word longer than a line is cut."""
     out, cur = [], ""
+    words = []
     for w in str(s).split(" "):
+        words += [w[i:i + width - 4] for i in range(0, max(len(w), 1), width - 4)]
+    for w in words:
         if len(cur) + len(w) + 1 > width and cur:
             out.append(cur)
             cur = "    " + w
@@ -180,7 +220,7 @@ def _daylight_rows(a):
         return []
     need = f"mean ≥ {d['target_percent']:g} %" + (f", min ≥ {d['min_target_percent']:g} %"
                                                   if d.get("min_target_percent") is not None else "")
-    return [f"DF mean {d['mean_percent']:.2f} ± {d['mean_stderr_percent']:.2f} %, min {d['min_percent']:.2f} %, "
+    return [f"DF mean {_pm(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}, min {d['min_percent']:.2f} %, "
             f"U0 {d['u0']:.2f}, {100 * d['share_at_target']:.0f} % of points ≥ {d['target_percent']:g} %; "
             f"required {need}: {_verdict(d['passed'])}",
             f"(CIE overcast sky, E_h {d['unobstructed_horizontal_lx']:.0f} lx unobstructed; from {d['source']})"]
@@ -222,12 +262,12 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
     titles = []
     with PdfPages(path, metadata={"Title": f"{des.project} — lighting report", "Creator": f"luxmap {__version__}"}) as pdf:
         # 1 -- project
-        lines = [(f"Overall: {_verdict(dr.passed if not dr.errors else False)}"
+        lines = [(f"Overall: {overall_verdict(dr.checks, dr.errors)}"
                   + ("  (with input problems, below)" if dr.errors else ""), 12), "",
                  f"Scene: {scene_file or sc.name} — {sc.n_triangles:,} triangles, "
                  f"{len(sc.lights)} light sources, extent {sc.extent:.1f} m",
                  f"Maintenance factor MF = {des.maintenance_factor:.3f} "
-                 f"({', '.join(f'{k} {v}' for k, v in des.maintenance.items())})",
+                 f"({', '.join(f'{k} {_number(v)}' for k, v in des.maintenance.items())})",
                  f"Bake: {st.get('photons', 0):,} photons in {st.get('randomisations', 0)} randomisations, "
                  f"seed {res.settings.seed if res else '—'}, {res.settings.gather_rays if res else '—'} gather rays "
                  f"per sensor and randomisation, sampler {res.settings.sampler if res else '—'}",
@@ -293,30 +333,39 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             lo, hi, iso = _plan(fig, ax, a, des.maintenance_factor, cmap)
             fig.text(0.08, 0.895, f"False colour: linear, {lo:.1f} to {hi:.1f} lx (turbo); iso-lux lines at "
                      f"{', '.join(f'{v:.0f}' for v in iso) or 'none'} lx, interpolated linearly between "
-                     "cell centres (core/output/contours.py)", fontsize=8, va="top")
+                     "cell centres", fontsize=8, va="top", wrap=True)
             s = a.stats
-            rows = [f"Ē_m = {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx   (Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
-                    f"E_min = {des.maintenance_factor * s.min_lx:.1f} lx, E_max = {des.maintenance_factor * s.max_lx:.1f} lx (maintained)",
-                    f"U0 = {s.u0:.3f} ± {s.u0_stderr:.3f}",
+            mf = des.maintenance_factor
+            err = res is not None and res.settings.scrambles >= 2
+            rows = [f"Ē_m = {_pm(s.maintained_lx, s.maintained_stderr_lx if err else None, 'lx')}   "
+                    f"(Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
+                    f"E_min = {_pm(mf * s.min_lx, mf * s.min_stderr_lx if err else None, 'lx')}, "
+                    f"E_max = {mf * s.max_lx:.1f} lx (maintained)",
+                    f"U0 = {_pm(s.u0, s.u0_stderr if err else None, digits=3)}",
                     f"Requirement: Ē_m ≥ {_fmt(a.required_lx)} lx, U0 ≥ {_fmt(a.required_u0, 2)}",
                     f"Result: {_verdict(a.passed)}"] + _daylight_rows(a) + [f"Note: {n}" for n in a.area.notes + a.notes]
+            y = 0.31
             for j, r in enumerate(rows):
-                fig.text(0.1, 0.31 - 0.025 * j, r, fontsize=10 if j < 4 else (12 if j == 4 else 8),
-                         weight="bold" if j == 4 else "normal",
-                         color=("green" if a.passed else "red") if j == 4 and a.passed is not None else "black")
+                size = 10 if j < 4 else (12 if j == 4 else 8)
+                for part in _wrap(r, 84 if size <= 8 else 70):
+                    fig.text(0.1, y, part, fontsize=size, weight="bold" if j == 4 else "normal",
+                             color=("green" if a.passed else "red") if j == 4 and a.passed is not None
+                             else "black")
+                    y -= 0.025 * size / 10
             pdf.savefig(fig)
             titles.append(a.area.name)
 
         # last -- cylindrical, surfaces, glare
         lines = [("Cylindrical illuminance and modelling", 11)]
         for c in dr.cylindrical:
-            lines.append(f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = {c['maintained_cylindrical_lx']:.1f} ± "
-                         f"{c['maintained_cylindrical_stderr_lx']:.1f} lx, U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
+            lines.append(f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = "
+                         f"{_pm(c['maintained_cylindrical_lx'], c['maintained_cylindrical_stderr_lx'], 'lx')}, "
+                         f"U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
                          f"{c['modelling_mean']:.2f} ({c['modelling_min']:.2f} … {c['modelling_max']:.2f}); required "
                          f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}")
         lines += ["", ("Room surfaces", 11)]
         for s in dr.surfaces:
-            lines.append(f"{s['room']} {s['surface']}: Ē_m = {s['maintained_lx']:.1f} ± {s['maintained_stderr_lx']:.1f} lx, "
+            lines.append(f"{s['room']} {s['surface']}: Ē_m = {_pm(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')}, "
                          f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
                          f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}")
         lines += ["", ("Discomfort glare (CIE 117 UGR)", 11)]
@@ -327,7 +376,7 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             lines.append(f"{g['observer']} at {np.round(g['position'], 2).tolist()} looking "
                          f"{np.round(g['view'], 2).tolist()}: UGR {_fmt(g.get('ugr'), 1)} (limit "
                          f"{_fmt(g.get('ugr_limit'))}), {g['sources']} luminaires in view, E_ind "
-                         f"{g['indirect_vertical_lx']:.1f} ± {g['indirect_vertical_stderr_lx']:.1f} lx: "
+                         f"{_pm(g['indirect_vertical_lx'], g['indirect_vertical_stderr_lx'], 'lx')}: "
                          f"{_verdict(g.get('passed'))}")
             lines += _dgp_lines(g)
         if not dr.glare:

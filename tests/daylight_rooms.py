@@ -178,3 +178,29 @@ def ceiling_ground_reflected(points, sky_cdm2, rho_ground, order=32):
         cos_w = np.abs(d[:, 1])
         out[k] = np.sum(W.ravel() * L * cos_x * cos_w / r ** 2)
     return out
+
+
+def window_irradiance(points, normals, sky_cdm2, rho_ground, ground_half_size=300.0, order=48):
+    """Illuminance (lx) at points (N, 3) facing normals (N, 3) inside the black side-lit
+    room, from what they see through its opening (x ∈ [1, 3], z ∈ [1, 2], y = 0): the uniform
+    sky above the horizon and, below it, the ground of `ground_mesh` (ρ `rho_ground`, lit by
+    `ground_illuminance`) out to its square edge of half-size `ground_half_size` about the
+    room's centre, black beyond (the sky's ground "none"). Gauss–Legendre over the window,
+    split at the point's height, where the horizon crosses it."""
+    g, w = np.polynomial.legendre.leggauss(order)
+    out = np.zeros(len(points))
+    for k, (x, n) in enumerate(zip(np.asarray(points, float), np.asarray(normals, float))):
+        zs = [1.0, x[2], 2.0] if 1.0 < x[2] < 2.0 else [1.0, 2.0]
+        for z0, z1 in zip(zs[:-1], zs[1:]):
+            WX, WZ = np.meshgrid(2.0 + g, 0.5 * (z0 + z1) + 0.5 * (z1 - z0) * g, indexing="ij")
+            W = np.outer(w, 0.5 * (z1 - z0) * w).ravel()
+            v = np.stack([WX.ravel(), np.zeros(WX.size), WZ.ravel()], axis=1) - x
+            r = np.linalg.norm(v, axis=1)
+            d = v / r[:, None]
+            L = np.where(d[:, 2] > 0, sky_cdm2, 0.0)
+            down = np.flatnonzero(d[:, 2] < 0)
+            p = x + (-x[2] / d[down, 2])[:, None] * d[down]
+            on = np.all(np.abs(p[:, :2] - np.array(ROOM_CENTRE_XY)) <= ground_half_size, axis=1)
+            L[down[on]] = rho_ground / np.pi * ground_illuminance(p[on], sky_cdm2)
+            out[k] += np.sum(W * L * np.maximum(d @ n, 0.0) * np.abs(d[:, 1]) / r ** 2)
+    return out

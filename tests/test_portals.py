@@ -191,3 +191,30 @@ def test_ground_seen_through_an_opening_is_gathered_not_read_from_the_map():
     z = (e - ref) / se
     assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 6, (z, e / ref - 1)
     assert np.max(se / e) < 0.05
+
+
+def test_back_wall_lit_through_the_opening_under_the_stopping_rule():
+    """Points on the back wall of the black room on its ρ 0.3 ground, facing the opening:
+    sky above the horizon, the ground below it, at --target-error 0.01. Against the exact
+    integral over the window of what the scene holds, the ground ending 300 m out (beyond
+    it the sky's black lower half), the errors are what the error bars say. Against an
+    endless ground the points at the window's height read ~1 % low, the rays just below the
+    horizon that pass the ground's edge (atan(1.5 / 300) = 0.29°): a difference of scenes,
+    not an error of the estimate (docs/daylight.md)."""
+    from tests.daylight_rooms import window_irradiance
+    P = np.array([[x, 4.0, z] for x in (1.0, 2.0, 3.0) for z in (0.5, 1.5, 2.5)])
+    N = np.tile([0.0, -1.0, 0.0], (len(P), 1))
+    base = ground_room(P)
+    sc = Scene(base.vertices, base.triangles, base.material_index, base.materials, [], P, N,
+               environment=base.environment)
+    ref = window_irradiance(P, N, L_SKY, 0.3)
+    z = []
+    for seed in range(3):
+        r = simulate(sc, Settings(target_error=0.01, seed=seed))
+        z.append((r.sensor_illuminance_lx - ref) / r.sensor_stderr_lx)
+        assert np.max(r.sensor_stderr_lx / ref) < 0.011
+    z = np.array(z)
+    # 27 z-scores of R = 8 randomisations (t(7), E z² = 1.4): RMS within 0.6..1.6, no |z|
+    # above 6 (1.5 % of honest runs have one); the endless-ground reference gave RMS 3.0
+    # and |z| up to 7.6
+    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 6, z

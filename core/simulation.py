@@ -534,9 +534,10 @@ class Simulation:
             sensor_r = np.stack(sensor_r)
             s_m, s_se = mean_and_stderr(sensor_r)
             map_m = np.mean(np.stack(map_r), axis=0)
-            # an illuminance is not negative: a mean of readings that came out below 0 (the
-            # caustic read's extrapolation can) is published as 0 with its error bar; the
-            # randomisations stay as they are, so the error bars and statistics keep them
+            # an illuminance is not negative: a mean of readings that came out below 0 (an
+            # area light's exact unshadowed light less its sampled shadowing can, in partial
+            # shade; so can the caustic read's extrapolation) is published as 0 with its
+            # error bar; the randomisations stay as they are, for the error bars and statistics
             below = s_m < 0
             if below.any():
                 worst = int(np.argmin(s_m / np.maximum(s_se, 1e-300)))

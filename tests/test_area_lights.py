@@ -215,7 +215,11 @@ def test_shadowed_sensors_match_the_closed_form_within_their_own_error_bars():
     assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6             # t with 15 dof: rms 1.07
     exact = ~noisy                                          # fully lit or fully dark points
     np.testing.assert_allclose(m[exact], ref[exact], rtol=1e-9, atol=1e-6)
-    np.testing.assert_allclose(res.sensor_direct_lx, m, rtol=1e-12, atol=1e-9)   # black scene
+    # a black scene: the readings are the direct term, published as 0 where its estimate
+    # (exact unshadowed light less sampled shadowing) came out below 0, with a note
+    np.testing.assert_allclose(np.maximum(res.sensor_direct_lx, 0.0), m, rtol=1e-12, atol=1e-9)
+    assert np.all(m >= 0) and (res.sensor_direct_lx < 0).any()
+    assert any("below 0 lx" in w for w in res.stats["warnings"])
 
 
 def test_the_map_holds_the_panels_flux_on_the_floor():

@@ -226,3 +226,24 @@ def test_activity_rows_say_where_they_come_from():
         assert a.wall_lx <= a.em_lx and a.ceiling_lx <= a.wall_lx and (a.ez_lx or 0) <= a.em_lx
         assert a.em_modified_lx is None or a.em_modified_lx > a.em_lx
         assert a.to_dict()["verified"] == a.verified
+
+
+def test_area_points_inside_furniture_are_left_out_and_named():
+    """A cabinet standing on the floor under part of the task area: its points (inside a
+    closed shell, no light in it) read 0 lx and are left out of Ē, E_min and U0, counted
+    and placed in the area's notes and its dictionary; the rest are the statistics."""
+    from luxmap.core.design.project import check_area
+    from luxmap.core.design.areas import area_statistics
+    E = np.array([300.0, 310.0, 0.0, 290.0])
+    Er = np.array([E - 1.0, E + 1.0])
+    class _Area:                                   # the fields check_area reads
+        points = np.array([[0.5, 0.5, 0.8], [1.5, 0.5, 0.8], [2.5, 0.5, 0.8], [3.5, 0.5, 0.8]])
+        kind = "task"
+        notes: list = []
+    r = check_area("Office", None, _Area, E, np.ones(4), Er, 0.8, sees_room=np.array([1, 1, 0, 1], bool))
+    ref = area_statistics(E[[0, 1, 3]], Er[:, [0, 1, 3]], mf=0.8)
+    assert r.stats.min_lx == 290.0 and r.stats.mean_lx == pytest.approx(ref.mean_lx)
+    assert r.stats.u0 == pytest.approx(290.0 / 300.0)
+    assert any("1 of 4 points see no room" in n for n in r.notes)
+    assert any("(2.50, 0.50, 0.80)" in n for n in r.notes)
+    assert r.left_out_m.tolist() == [[2.5, 0.5, 0.8]]

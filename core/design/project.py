@@ -295,13 +295,18 @@ class AreaResult:
     passed: bool | None
     notes: list = field(default_factory=list)
     daylight: dict | None = None        # DF (%) statistics and verdict, from a daylight bake
+    #: (K, 3) positions (m) of the points left out of the statistics: they see no room
+    #: (inside furniture or walls, buried, outside the model; backward/gather.sees_no_room)
+    left_out_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def to_dict(self) -> dict:
         a = self.area
         return {"room": self.room, "name": a.name, "kind": a.kind, "points": int(a.n_points),
                 "grid": list(a.grid_shape), "cell_m": list(a.cell), "height_m": a.height_m,
                 **self.stats.to_dict(), "required_lx": self.required_lx, "required_u0": self.required_u0,
-                "passed": self.passed, "notes": self.notes + a.notes, "daylight": self.daylight}
+                "passed": self.passed, "notes": self.notes + a.notes, "daylight": self.daylight,
+                "points_left_out": int(len(self.left_out_m)),
+                "points_left_out_m": np.round(self.left_out_m, 4).tolist()}
 
 
 @dataclass
@@ -460,7 +465,8 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
     E, SE, Er = res.sensor_illuminance_lx, res.sensor_stderr_lx, res.sensor_randomisations_lx
     for kind, room, act, obj, sl in jobs:
         if kind == "area":
-            out.areas.append(check_area(room.name, act, obj, E[sl], SE[sl], Er[:, sl], mf))
+            out.areas.append(check_area(room.name, act, obj, E[sl], SE[sl], Er[:, sl], mf,
+                                        sees_room=res.sensor_sees_room[sl]))
         elif kind == "cyl":
             vert, hor, ez_direct = sl
             D = res.sensor_direct_lx[vert]
@@ -613,15 +619,32 @@ def luminaire_ugr_tables(scene: Scene, design: Design, errors: list) -> list:
 
 
 def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomisations_lx,
-               mf: float) -> AreaResult:
+               mf: float, sees_room=None) -> AreaResult:
     """An area's readings (P,), their errors and per-randomisation values (R, P) checked
-    against activity `act` (an Activity, or None for no requirement)."""
-    st = area_statistics(E_lx, E_randomisations_lx, mf=mf)
+    against activity `act` (an Activity, or None for no requirement). Points whose
+    `sees_room` (P,) is False (inside furniture or walls: they read ~0 lx) are left out of
+    the statistics, counted and named in the result's notes."""
+    E = np.asarray(E_lx)
+    keep = np.ones(len(E), bool) if sees_room is None else np.asarray(sees_room, bool)
+    notes = []
+    if not keep.all():
+        notes.append(f"{int((~keep).sum())} of {len(E)} points see no room (inside furniture or "
+                     "walls, buried, outside the model): left out of Ē, E_min and U0")
+    if not keep.any():
+        keep = np.ones(len(E), bool)
+        notes.append("no point of the area sees the room: its statistics are over all of them")
+    Er = None if E_randomisations_lx is None else np.asarray(E_randomisations_lx)[:, keep]
+    st = area_statistics(E[keep], Er, mf=mf)
     req_lx = req_u0 = None
     if act is not None:
         req_lx, req_u0 = area_requirement(area.kind, act)
     passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
-    return AreaResult(room, area, np.asarray(E_lx), np.asarray(stderr_lx), st, req_lx, req_u0, passed)
+    left = area.points[~keep] if sees_room is not None else np.zeros((0, 3))
+    if len(left):
+        notes.append("left out at " + ", ".join(f"({x:.2f}, {y:.2f}, {z:.2f})" for x, y, z in left[:5])
+                     + (f" and {len(left) - 5} more" if len(left) > 5 else "") + " m")
+    return AreaResult(room, area, E, np.asarray(stderr_lx), st, req_lx, req_u0, passed, notes,
+                      left_out_m=np.asarray(left, float).reshape(-1, 3))
 
 
 def area_requirement(kind: str, act: Activity):

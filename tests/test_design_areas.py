@@ -232,8 +232,8 @@ def test_area_points_inside_furniture_are_left_out_and_named():
     """A cabinet standing on the floor under part of the task area: its points (inside a
     closed shell, no light in it) read 0 lx and are left out of Ē, E_min and U0, counted
     and placed in the area's notes and its dictionary; the rest are the statistics."""
-    from luxmap.core.design.project import check_area
     from luxmap.core.design.areas import area_statistics
+    from luxmap.core.design.project import check_area
     E = np.array([300.0, 310.0, 0.0, 290.0])
     Er = np.array([E - 1.0, E + 1.0])
     class _Area:                                   # the fields check_area reads

@@ -40,6 +40,8 @@ BENCHES = [
     ("glass_portals", "bench_glass_portals.py",
      "Buildings: shadow rays through glass and portal queries, before and after"),
     ("dask", "bench_dask.py", "Buildings on a 2-worker local Dask cluster against one run"),
+    ("annual", "bench_annual.py", "Annual daylight: a 1000-point side-lit office over a weather year, against Radiance"),
+    ("annual_storey", "bench_annual.py", "Annual daylight: 100 k points over a year (memory)"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
           "daylight": "daylight_error_vs_time.png", "building": "building_scaling.png",
@@ -428,9 +430,55 @@ def dask(r):
             f"merging, not a speed-up."]
 
 
-RENDER = {"dask": dask, "glass_portals": glass_portals, "lights": lights,
-          "building_memory": building_memory, "cube_bench": cube_bench, "cycles_cube": cycles_cube,
-          "render_bench": render_bench,
+def annual(r):
+    """bench/bench_annual.py: Luxmap's annual run against Radiance's enhanced 2-phase."""
+    ref = r["reference"]
+    rows = []
+    for x in r["rows"]:
+        rows.append([x["tool"], x["settings"], f"{x['time_s']:.1f}", pct(x["rms_rel_mean"]),
+                     pct(x["max_rel_mean"]), f"{x['sDA_diff_pp']:+.2f}", f"{x['ASE_diff_pp']:+.2f}",
+                     f"{x['z_rms_mean']:.2f}" if "z_rms_mean" in x else "–"])
+    lux = [x for x in r["rows"] if x["tool"] == "luxmap"]
+    rad = [x for x in r["rows"] if x["tool"] == "radiance"]
+    out = [f"The side-lit office of `bench/bench_annual.py` ({r['points']} points at 0.5 m, "
+           f"{r['triangles']} triangles, open window band, walls 0.5, ceiling 0.8, floor 0.2) over the "
+           f"synthetic EPW year; whole process times (Luxmap: `python -m luxmap.core annual` in a fresh "
+           f"process; Radiance: rfluxmtx total and direct, rcontrib one sun per sun-up hour, gendaymtx, "
+           f"dctimestep). Errors of each point's annual mean occupied illuminance and of sDA300/50% / "
+           f"ASE1000,250h against Luxmap at {ref['paths']} paths × {ref['scrambles']} (another seed; "
+           f"mean {ref['mean_lx']:.0f} lx, median relative s.e. {pct(ref['median_rel_stderr'], 2)}, sDA "
+           f"{pct(ref['sDA'])}, ASE {pct(ref['ASE'])}). Radiance is multiplied with the same hourly sky "
+           f"(patch means), so only the light transport differs; its sDA / ASE from the same thresholds.",
+           table(["tool", "settings", "time s", "RMS error", "worst error", "sDA pp", "ASE pp",
+                  "z RMS"], rows)]
+    if lux and rad:
+        best = min(rad, key=lambda x: x["rms_rel_mean"])
+        match = [x for x in lux if x["rms_rel_mean"] <= best["rms_rel_mean"]]
+        if match:
+            m = min(match, key=lambda x: x["time_s"])
+            out.append(f"Radiance's most accurate setting here ({best['settings']}, RMS "
+                       f"{pct(best['rms_rel_mean'])} in {best['time_s']:.0f} s) against Luxmap's fastest at "
+                       f"least as accurate ({m['settings']}, RMS {pct(m['rms_rel_mean'])} in "
+                       f"{m['time_s']:.0f} s): {best['time_s'] / m['time_s']:.1f}× less time. Radiance's "
+                       "-ab truncation leaves its error biased low (light of further bounces missing), so "
+                       "more -ad alone does not close it.")
+    return out
+
+
+def annual_storey(r):
+    """bench/bench_annual.py --storey: the memory of 100 k points over a year."""
+    e = r["memory_estimate"]
+    return [f"{r['points']:,} points on a {r['size_m']:.0f} m square open-plan storey glazed on all four "
+            f"façades, {r['paths']} paths × {r['scrambles']} randomisations: peak resident memory "
+            f"{r['peak_rss_bytes'] / 2 ** 30:.2f} GiB (estimate printed before the run "
+            f"{e['total_bytes'] / 2 ** 30:.2f} GiB: {e['chunks']} chunks of {e['chunk_points']:,} points), "
+            f"whole process {r['time_s']:.0f} s (sky {r['timings']['sky_s']:.0f}, coefficients "
+            f"{r['timings']['coefficients_s']:.0f}, hours {r['timings']['hours_s']:.0f})."]
+
+
+RENDER = {"annual": annual, "annual_storey": annual_storey, "dask": dask, "glass_portals": glass_portals,
+          "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench,
+          "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,
           "daylight": daylight, "building": building, "model": model, "model_reference": model_reference}
 

@@ -16,6 +16,7 @@ from luxmap.core.annual.hourly import Product, sun_factors
 from luxmap.core.annual.hourly_sky import hourly_sky
 from luxmap.core.annual.run import AnnualSettings, run_annual
 from luxmap.core.annual.schedules import occupied_hours
+from luxmap.core.annual.sky_basis import GridBasis
 from luxmap.core.scene.model import SceneWarning
 from luxmap.core.tracing.tracer import Tracer
 from tests.annual_weather import synthetic_weather
@@ -33,8 +34,9 @@ def black_room():
         return Scene(V, F, np.zeros(len(F), int), [Material("black", 0.0)], [], POINTS, N)
 
 
-def window_quadrature(sky, hours, order=(64, 32)):
-    """E (S, h) lx: ∫_window L_h(ω) cos θ_x cos θ_w / r² dA by Gauss–Legendre."""
+def window_quadrature(sky, hours, order=(64, 32), grid=None):
+    """E (S, h) lx: ∫_window L_h(ω) cos θ_x cos θ_w / r² dA by Gauss–Legendre; with `grid`
+    (a GridBasis), of the sky as that basis represents it (bilinear between its nodes)."""
     gx, wx = np.polynomial.legendre.leggauss(order[0])
     gz, wz = np.polynomial.legendre.leggauss(order[1])
     X = 0.5 * (WINDOW_X[0] + WINDOW_X[1]) + 0.5 * (WINDOW_X[1] - WINDOW_X[0]) * gx
@@ -48,6 +50,14 @@ def window_quadrature(sky, hours, order=(64, 32)):
         r = np.linalg.norm(v, axis=1)
         d = v / r[:, None]
         g = W * d[:, 2] * np.abs(d[:, 1]) / r ** 2
+        if grid is not None:
+            idx, wt = grid.weights(d)
+            M = np.zeros(grid.n_functions)
+            np.add.at(M, idx.ravel(), (wt * g[:, None]).ravel())
+            nz = np.flatnonzero(M)
+            for a in range(0, len(hours), 500):
+                out[k, a:a + 500] = M[nz] @ grid.sky_vectors(sky, hours[a:a + 500])[nz]
+            continue
         for a in range(0, len(hours), 500):
             out[k, a:a + 500] = sky.luminance(d, hours[a:a + 500]) @ g
     return out
@@ -77,29 +87,49 @@ def room():
     return sc, Tracer(sc)
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_sky_component_hour_by_hour(year, room, seed):
-    """Every 20th lit hour (240 hours × 9 points): z = (ours − quadrature) / s.e. over 8
-    randomisations of 1024 paths: RMS z < 1.5 and |z| < 6 (t₇); and per point the
-    hour-averaged relative deviation, whose randomisation spread is the coefficients' own
-    (the hours share them), within its error: RMS z over the points < 2 (the bilinear
-    grid's bias would show there)."""
+@pytest.mark.parametrize("seed, portals", [(0, "auto"), (1, "auto"), (0, "off")])
+def test_sky_component_hour_by_hour(year, room, seed, portals):
+    """Every 20th lit hour (240 hours × 9 points): z = (ours − quadrature) / s.e. over 16
+    randomisations of 512 paths (with portals: as many rays at the opening, MIS: s.e.
+    ~0.07 %, 20× smaller than the cosine rays' alone). 16, not 8: the hour-averaged
+    estimator is skewed (a few large excursions), and 8 values misjudged its spread at one
+    grazing point (z 6.3 at seed 1, unbiased at 32 randomisations: −0.8). The quadrature
+    is of the sky as the 3° direct grid represents it (bilinear between nodes), the estimator's expectation;
+    the grid's own error is test_direct_grid_error's. RMS z < 1.5 and |z| < 6 (t₁₅); and
+    per point the hour-averaged relative deviation, whose randomisation spread is the
+    coefficients' own (the hours share them): RMS z over the points < 2."""
+    R = 16
     _, sky = year
     sc, tr = room
-    c = bake_coefficients(sc, CoefficientSettings(paths=1024, scrambles=8, seed=seed), tr)
+    c = bake_coefficients(sc, CoefficientSettings(paths=512, scrambles=R, seed=seed, portals=portals), tr)
     prod = Product(c, sky)                       # no scene: the sky alone
     hours = np.flatnonzero(sky.lit)[::20]
     blk = prod.block(hours).illuminance_lx.astype(np.float64)
     m = blk.mean(0)
-    se = blk.std(0, ddof=1) / math.sqrt(8)
-    ref = window_quadrature(sky, hours)
+    se = blk.std(0, ddof=1) / math.sqrt(R)
+    ref = window_quadrature(sky, hours, grid=c.direct_basis)
     ok = ref > 0.5
     z = (m - ref)[ok] / se[ok]
     assert ok.sum() > 1500
     assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.max(np.abs(z)) < 6.0
     rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(1)  # (R, S)
-    zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(8))
+    zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(R))
     assert np.sqrt(np.mean(zp ** 2)) < 2.0, zp
+
+
+def test_direct_grid_error(year):
+    """The 3° bilinear grid's representation of the hourly Perez sky seen through the
+    opening against the exact sky, every 5th lit hour: the hour-averaged error per point
+    and the worst single hour, both bounded by what was measured (docs/annual.md: the
+    linear interpolant overshoots the circumsolar cusp where the sun is seen)."""
+    _, sky = year
+    hours = np.flatnonzero(sky.lit)[::5]
+    exact = window_quadrature(sky, hours, order=(48, 24))
+    grid = window_quadrature(sky, hours, order=(48, 24), grid=GridBasis(3.0))
+    ok = exact > 0.5
+    rel = np.where(ok, grid / np.where(ok, exact, 1.0) - 1.0, 0.0)
+    per_point = rel.sum(1) / ok.sum(1)
+    assert np.max(np.abs(per_point)) < 0.0015 and np.max(np.abs(rel)) < 0.01
 
 
 def test_direct_sun_exact(year, room):
@@ -126,16 +156,17 @@ def test_direct_sun_exact(year, room):
 
 def test_annual_metrics_against_quadrature(year, room, tmp_path):
     """The whole run on the black room: per point, the mean occupied illuminance against
-    the quadrature's (RMS z over the 9 points < 2), DA300 within 3 s.e. + one hour's share
-    of the quadrature's, ASE hours exactly the closed form's count."""
+    the quadrature's of the gridded sky plus the closed-form sun (RMS z over the 9 points
+    < 2), DA300 within 3 s.e. + one hour's share of the quadrature's, ASE hours exactly the
+    closed form's count."""
     w, sky = year
     sc, _ = room
-    st = AnnualSettings(coefficients=CoefficientSettings(paths=1024, scrambles=8, seed=3), ground="none",
+    st = AnnualSettings(coefficients=CoefficientSettings(paths=256, scrambles=8, seed=3), ground="none",
                         hourly=True)
     res = run_annual(sc, w, st)
     m = res.results["metrics"]
     occ = np.flatnonzero(occupied_hours())
-    ref_sky = window_quadrature(sky, occ, order=(32, 16))
+    ref_sky = window_quadrature(sky, occ, order=(32, 16), grid=GridBasis(3.0))
     s = sky.sun_direction[occ]
     sun = np.where(through_window(POINTS, s), s[:, 2][None], 0.0) * sky.direct_normal_lx[occ][None]
     ref = ref_sky + sun

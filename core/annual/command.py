@@ -35,7 +35,10 @@ def add_arguments(a):
     a.add_argument("--weather", required=True, help="weather file: EPW (.epw) or TMY3 CSV (.csv)")
     a.add_argument("--out", help="write the annual results (JSON) here")
     a.add_argument("--hourly", help="write the hourly illuminance here (.npz or .csv)")
-    a.add_argument("--paths", type=int, default=1024, help="random-walk paths per point and randomisation")
+    a.add_argument("--paths", type=int, default=128,
+                   help="random-walk paths per point and randomisation (and as many rays to the portals)")
+    a.add_argument("--portals", choices=["auto", "marked", "off"], default="auto",
+                   help="aim rays at openings and panes (auto), at meshes marked \"portal\" only, or not")
     a.add_argument("--scrambles", type=int, default=8, help="independent randomisations (error bars need >= 2)")
     a.add_argument("--seed", type=int, default=0)
     a.add_argument("--basis", default="reinhart:1",
@@ -100,7 +103,8 @@ def annual_command(args, progress=None) -> int:
         north = args.north_offset_deg
     st = AnnualSettings(
         coefficients=CoefficientSettings(paths=args.paths, scrambles=args.scrambles, seed=args.seed,
-                                         basis=args.basis, direct_step_deg=args.direct_step),
+                                         basis=args.basis, direct_step_deg=args.direct_step,
+                                         portals=args.portals),
         metrics=MetricSettings(da_lx=args.da, udi_lx=tuple(args.udi), ase_hours_inclusive=args.ase_inclusive),
         occupancy=args.occupancy, occupied_from_h=args.occupied[0], occupied_to_h=args.occupied[1],
         ground=ground, ground_reflectance=rho, north_offset_deg=north,

@@ -4,11 +4,11 @@ light per hour.
 
 For a block of hours (h,), per randomisation r:
 
-    E_r = D_r · V_direct + I_r · (V_sky + V_sun) + S ⊙ E_vn        (S, h) float32
+    E_r = D_r · V_direct + I_r · V_sky + (U_r[:, b] + S) ⊙ E_vn        (S, h) float32
 
 with V_direct (F_d, h) the hours' luminance at the direct grid's nodes, V_sky (F_i, h) the
-patch means, V_sun the sun binned into its patch for the inter-reflected part only
-(E_vn / Ω_patch), and S (S, h) the exact direct sun factors (`sun_factors`). Columns of
+patch means, U_r[:, b(h)] the inter-reflected sun of the hour's sun bin per unit E_vn
+(coefficients.py), and S (S, h) the exact direct sun factors (`sun_factors`). Columns of
 D and I that no sensor's path reached are dropped before the product (a side-lit room
 sees one side of the sky directly). Hours without daylight (E_dh = 0) are 0 lx and are not
 multiplied.
@@ -79,6 +79,12 @@ class Product:
         self.I = np.ascontiguousarray(c.indirect[:, :, self.i_cols])
         self.R, self.S = c.direct.shape[:2]
         self.patch_sr = self.ibasis.solid_angles_sr()
+        self.U, self.sun_col = None, None
+        if c.sun is not None:
+            self.U = c.sun
+            self.sun_basis = c.sun_bins.basis
+            self.sun_col = np.full(self.sun_basis.n_functions, -1, np.int64)
+            self.sun_col[c.sun_bins.functions] = np.arange(len(c.sun_bins.functions))
 
     def block(self, hours) -> HourBlock:
         """HourBlock of hours (h,) (indices into the year)."""
@@ -91,13 +97,16 @@ class Product:
             hl = hours[lit]
             vd = self.dbasis.sky_vectors(sky, hl)[self.d_cols].astype(np.float32)
             vi = self.ibasis.sky_vectors(sky, hl)
-            e_vn = sky.direct_normal_lx[hl]
-            on = np.flatnonzero(e_vn > 0)
-            if len(on):
-                p = self.ibasis.index(sky.sun_direction[hl[on]])
-                vi[p, on] += e_vn[on] / self.patch_sr[p]
             vi = vi[self.i_cols].astype(np.float32)
             E[:, :, lit] = np.matmul(self.D, vd) + np.matmul(self.I, vi)
+            e_vn = sky.direct_normal_lx[hl]
+            on = np.flatnonzero(e_vn > 0)
+            if len(on) and self.U is not None:
+                col = self.sun_col[self.sun_basis.index(sky.sun_direction[hl[on]])]
+                if np.any(col < 0):
+                    raise ValueError("an hour's sun falls in no sun bin of the coefficients "
+                                     "(bake them with this weather's sun bins)")
+                E[:, :, lit[on]] += self.U[:, :, col] * e_vn[on].astype(np.float32)
         if self.scene is not None:
             has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
             if len(has):

@@ -33,7 +33,7 @@ import numpy as np
 
 from ..tracing.tracer import Tracer
 from ..version import __version__
-from .coefficients import CoefficientSettings, bake_coefficients
+from .coefficients import CoefficientSettings, bake_coefficients, sun_bins
 from .hourly import BLOCK_HOURS, Product, memory_estimate, sun_factors
 from .hourly_sky import hourly_sky
 from .metrics import MetricSettings, Tally, blinds_closed, en17037_daylight_hours
@@ -199,6 +199,9 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
             sun = direct_sun_block(scene, tracers[0], pts, scene.sensor_normals, sky, hours)
             closed_all[hours] = blinds_closed(sun, st.metrics)
         timings["blinds_schedule_s"] = time.perf_counter() - t1
+    up = np.flatnonzero(sky.direct_normal_lx > 0)
+    suns = sun_bins(basis_from_name(st.coefficients.sun_basis), sky.sun_direction[up],
+                    sky.direct_normal_lx[up]) if len(up) else None
     tally = Tally(R, S, st.metrics, hours=H)
     keep = st.hourly
     hourly = np.zeros((S, H), np.float32) if keep else None
@@ -213,7 +216,7 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
         products = []
         for k, (sc, tr) in enumerate(zip(scenes, tracers)):
             base = (ci * (len(scenes) + 1) + k) / steps
-            c = bake_coefficients(sc, st.coefficients, tr, sensors=ids,
+            c = bake_coefficients(sc, st.coefficients, tr, sensors=ids, suns=suns,
                                   progress=lambda f, m, base=base: progress(0.05 + 0.95 * (base + f / steps), m))
             bake_stats.append(c.stats)
             products.append(Product(c, sky, scene=sc, tracer=tr))

@@ -57,6 +57,8 @@ RENDER_ROULETTE_KEY = 0x2B
 #: first segment's QMC set, and the random walk's later events (stream + depth)
 ANNUAL_SHIFT_STREAM = 0xA7713
 ANNUAL_WALK_STREAM = 0xA7720
+#: the annual walks' rays aimed at portals from sensors (their QMC set and per-sensor shift)
+ANNUAL_PORTAL_STREAM = 0xA7730
 #: SeedSequence key of a Sobol sampler's scramble, and the stream of the pseudo-random sampler
 SOBOL_SCRAMBLE_KEY = 0x50B01
 RANDOM_SAMPLER_STREAM = 0x0A11D0

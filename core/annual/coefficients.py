@@ -225,6 +225,24 @@ def annual_portals(scene, tracer, mode: str = "auto"):
     return prepare_portals(_WithSky(scene), tracer, mode)
 
 
+def _unit(v):
+    """Rows of v (N, 3) scaled to unit length."""
+    return v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+
+
+def _toward(tracer, direct_light, points, normals, directions, far: float, prim=None):
+    """Shadow rays from points (N, 3) on surfaces facing `normals` (N, 3) along unit
+    `directions` (N, 3): (indices (k,) of those in front of the surface, their cos θ (k,),
+    the transmittance (k,) through clear glass to `far` m)."""
+    c = np.einsum("ij,ij->i", directions, normals)
+    k = np.flatnonzero(c > 0)
+    if prim is None:
+        o = tracer.offset_origins(points[k], directions[k], normals=normals[k])
+    else:
+        o = tracer.offset_origins(points[k], directions[k], prim[k])
+    return k, c[k], direct_light.transmittance(o, directions[k], np.full(len(k), far))
+
+
 def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=None, direct_light=None,
           portals=None, portal_base=None):
     """One randomisation's walks from sensors `ids` (m,): (direct (m, F_d), indirect
@@ -261,17 +279,12 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
         Uq = (portal_base[None] + sh[:, None]) % 1.0                          # (k, Pp, 2)
         y, _ = portals.sample(Uq[..., 0].ravel(), Uq[..., 1].ravel())
         x = np.repeat(points[ks], Pp, axis=0)
-        nx = np.repeat(normals[ks], Pp, axis=0)
-        v = y - x
-        dq = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
-        cq = np.einsum("ij,ij->i", dq, nx)
-        ok = np.flatnonzero(cq > 0)
+        dq = _unit(y - x)
+        ok, cq, T = _toward(tracer, direct_light, x, np.repeat(normals[ks], Pp, axis=0), dq, far)
         if len(ok):
-            oq = tracer.offset_origins(x[ok], dq[ok], normals=nx[ok])
-            T = direct_light.transmittance(oq, dq[ok], np.full(len(ok), far))
             own = np.repeat(ks, Pp)[ok]
-            den = n_c[own] * cq[ok] / math.pi + n_p[own] * portals.pdf(x[ok], dq[ok])
-            val = T * cq[ok] / den
+            den = n_c[own] * cq / math.pi + n_p[own] * portals.pdf(x[ok], dq[ok])
+            val = T * cq / den
             idx, wt = dbasis.weights(dq[ok])
             direct += np.bincount((own[:, None] * Fd + idx).ravel(), weights=(val[:, None] * wt).ravel(),
                                   minlength=m * Fd)
@@ -330,29 +343,21 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
             jk = np.repeat(j, K)
             uk = (u[j, 3][:, None] + np.arange(K)[None] / K).ravel() % 1.0     # stratified
             b = np.minimum(np.searchsorted(sun_cdf, uk, side="right"), B - 1)
-            sd = suns.directions[b]
-            c = np.einsum("ij,ij->i", sd, n_side[jk])
-            lit = np.flatnonzero(c > 0)
+            lit, c, T = _toward(tracer, direct_light, pos[jk], n_side[jk], suns.directions[b], far, prim[jk])
             if len(lit):
                 jj = jk[lit]
-                org = tracer.offset_origins(pos[jj], sd[lit], prim[jj])
-                T = direct_light.transmittance(org, sd[lit], np.full(len(lit), far))
-                val = W[jj] * pd[jj] / math.pi * T * c[lit] / (K * suns.probability[b[lit]])
+                val = W[jj] * pd[jj] / math.pi * T * c / (K * suns.probability[b[lit]])
                 sun += np.bincount(owner[jj] * B + b[lit], weights=val, minlength=m * B)
         if Pp and len(j):           # the sky through the portals at diffuse vertices
             K = PORTAL_RAYS
             jk = np.repeat(j, K)
             k = np.tile(np.arange(K), len(j))
             y, _ = portals.sample((u[jk, 4] + k / K) % 1.0, (u[jk, 5] + k * GOLDEN) % 1.0)
-            v = y - pos[jk]
-            dq = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
-            cq = np.einsum("ij,ij->i", dq, n_side[jk])
-            ok = np.flatnonzero(cq > 0)
+            dq = _unit(y - pos[jk])
+            ok, cq, T = _toward(tracer, direct_light, pos[jk], n_side[jk], dq, far, prim[jk])
             if len(ok):
                 jj = jk[ok]
-                oq = tracer.offset_origins(pos[jj], dq[ok], prim[jj])
-                T = direct_light.transmittance(oq, dq[ok], np.full(len(ok), far))
-                val = W[jj] * pd[jj] / math.pi * T * cq[ok] / (cq[ok] / math.pi + K * portals.pdf(pos[jj], dq[ok]))
+                val = W[jj] * pd[jj] / math.pi * T * cq / (cq / math.pi + K * portals.pdf(pos[jj], dq[ok]))
                 indirect += np.bincount(owner[jj] * Fi + ibasis.index(dq[ok]), weights=val, minlength=m * Fi)
         mat = sc.material_index[prim]
         lobes = specular_lobes(d, n_side, front, sc.mat_specular[mat], sc.mat_transmission[mat],

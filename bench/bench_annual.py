@@ -6,6 +6,7 @@ and the inter-reflected sun, rcontrib for one sun per sun-up hour, as Honeybee's
 one's error against a reference of Luxmap at many paths (its own error bars given).
 
     .venv/bin/python bench/bench_annual.py [--quick]
+    .venv/bin/python bench/bench_annual.py --storey     (100 k points: memory and time)
 
 The office: 25 × 10 × 3 m, an open (unglazed) window band 24 × 1.5 m in the south wall
 (y = 0; north is +y), floor ρ 0.2, walls 0.5, ceiling 0.8, the CIE ground ρ 0.2 outside;
@@ -201,8 +202,48 @@ def metrics_of(E, sun, occ):
     return e.mean(1), da, float(np.mean(da >= 0.5)), ase
 
 
+def storey(size=158.0, spacing=0.5):
+    """A square open-plan storey glazed (open) on all four façades, points on a grid."""
+    xs = [0, 0.5, size - 0.5, size]
+    V, F = grid_box(xs, xs, [0, WIN_Z[0], WIN_Z[1], H], holes=[(1, 0, 1, 1), (1, 1, 1, 1), (0, 0, 1, 1), (0, 1, 1, 1)])
+    n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
+    n /= np.linalg.norm(n, axis=1)[:, None]
+    mat = np.where(n[:, 2] > 0.9, 0, np.where(n[:, 2] < -0.9, 2, 1))
+    mats = [Material("floor", RHO["floor"]), Material("wall", RHO["wall"]), Material("ceiling", RHO["ceiling"])]
+    g = np.arange(spacing / 2, size, spacing)
+    P = np.array([[x, y, 0.76] for x in g for y in g])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        return Scene(V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="open-plan storey")
+
+
+def main_storey(paths=16, scrambles=2) -> int:
+    """--storey: 100 k points over the year, the whole process's peak memory and time."""
+    import resource
+    run = Run("annual_storey")
+    tmp = tempfile.mkdtemp(prefix="bench_annual_storey_")
+    sc = storey()
+    save_scene(sc, os.path.join(tmp, "storey.json"))
+    write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
+    print(f"{sc.n_sensors:,} points; uptime {os.getloadavg()}", flush=True)
+    out = os.path.join(tmp, "storey_annual.json")
+    dt, r = timed([PY, "-m", "luxmap.core", "annual", os.path.join(tmp, "storey.json"), "--weather",
+                   os.path.join(tmp, "site.epw"), "--out", out, "--paths", str(paths), "--scrambles",
+                   str(scrambles), "--quiet"])
+    peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
+    with open(out) as f:
+        res = json.load(f)
+    print(r.stdout, f"peak RSS {peak / 2 ** 30:.2f} GiB, {dt:.0f} s", flush=True)
+    run.save({"points": sc.n_sensors, "size_m": 158.0, "paths": paths, "scrambles": scrambles, "time_s": dt,
+              "peak_rss_bytes": peak, "memory_estimate": res["stats"]["memory_estimate"],
+              "timings": res["stats"]["timings"], "sDA": res["metrics"]["sDA"], "ASE": res["metrics"]["ASE"]})
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
+    if "--storey" in argv:
+        return main_storey()
     quick = "--quick" in argv
     run = Run("annual")
     tmp = tempfile.mkdtemp(prefix="bench_annual_")
@@ -215,7 +256,7 @@ def main(argv=None) -> int:
     S = sc.n_sensors
     print(f"{S} points, {sc.n_triangles} triangles; uptime {os.getloadavg()}", flush=True)
     rows = []
-    ref_paths = 2048 if quick else 4096
+    ref_paths = 1024 if quick else 2048
     dt, res, Eref, SEref, sunref = luxmap_run(tmp, ref_paths, 8, 99, "ref")
     ref_mean, ref_da, ref_sda, ref_ase = metrics_of(Eref, sunref, occ)
     ref_mean_se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
@@ -230,7 +271,7 @@ def main(argv=None) -> int:
         rel = m / ref_mean - 1
         return {"rms_rel_mean": float(np.sqrt(np.mean(rel ** 2))), "max_rel_mean": float(np.max(np.abs(rel))),
                 "sDA": sda, "ASE": ase, "sDA_diff_pp": 100 * (sda - ref_sda), "ASE_diff_pp": 100 * (ase - ref_ase)}
-    for paths in ((128, 512) if quick else (128, 256, 512, 1024)):
+    for paths in ((64, 128) if quick else (64, 128, 256, 512)):
         dt, res, E, SE, sun = luxmap_run(tmp, paths, 8, 1, f"p{paths}")
         e = errors(E, sun)
         m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])

@@ -40,7 +40,8 @@ BENCHES = [
     ("glass_portals", "bench_glass_portals.py",
      "Buildings: shadow rays through glass and portal queries, before and after"),
     ("dask", "bench_dask.py", "Buildings on a 2-worker local Dask cluster against one run"),
-    ("annual", "bench_annual.py", "Annual daylight: a 1000-point side-lit office over a weather year, against Radiance"),
+    ("annual", "bench_annual.py",
+     "Annual daylight: a 1000-point side-lit office over a weather year, against Radiance"),
     ("annual_storey", "bench_annual.py", "Annual daylight: 100 k points over a year (memory)"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",

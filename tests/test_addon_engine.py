@@ -535,3 +535,25 @@ def test_view_draw_runs_off_screen():
     # the status text was drawn over the bottom rows; no redraw asked once converged
     assert np.abs(got[:40, :W // 2, :3] - want[:40, :W // 2, :3]).max() > 0.2
     assert DRAW["tagged"] == 0
+
+
+def test_f12_after_bake_illumination_renders_that_bake_and_says_what_changed(tmp_path):
+    """Bake Illumination's bake (with its calculation surface's sensors) is the one F12
+    renders: no second photon pass. A changed light bakes again and says so."""
+    bake = luxmap_module("addon.blender.bake")
+    sc = open_cube(16, 9)
+    ms.camera(sc, (5, 1, 5), (5, 10, 5))
+    sc.luxmap.engine_variant, sc.luxmap.engine_max_spp = "MAP", 32
+    sc.render.filepath = str(tmp_path / "a")
+    bake_cache.CACHE.clear()
+    bakes = bake_cache.CACHE.bakes
+    rep = bake.bake(bpy.context)
+    assert rep["scene"]["sensors"] > 0
+    bpy.ops.render.render(write_still=False)
+    assert not final.LAST_RENDER["baked"] and final.LAST_RENDER["bake_source"] == "Bake Illumination"
+    assert bake_cache.CACHE.bakes == bakes and final.LAST_RENDER["changed"] == []
+    bpy.data.objects["Centre Light"].data.luxmap.mode = "CANDELA"
+    bpy.data.objects["Centre Light"].data.luxmap.intensity_cd = 20000.0
+    bpy.context.view_layer.update()
+    bpy.ops.render.render(write_still=False)
+    assert final.LAST_RENDER["baked"] and final.LAST_RENDER["changed"] == ["lights"]

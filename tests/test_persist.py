@@ -153,3 +153,23 @@ def test_another_file_with_a_scene_of_the_same_name_saves_no_sidecar(tmp_path):
     bpy.ops.wm.save_as_mainfile(filepath=other)
     assert os.path.exists(other) and not os.path.exists(other + ".luxmap.npz")
     assert bpy.context.scene.luxmap.bake_sidecar == ""
+
+
+def test_bake_illumination_is_saved_with_the_file_and_rendered_after_reopening(tmp_path):
+    """Bake Illumination (not F12) made the bake: saving keeps it beside the .blend, and
+    F12 in a fresh session renders it without baking."""
+    bake = luxmap_module("addon.blender.bake")
+    open_cube()
+    cache.CACHE.clear()
+    assert bake.bake(bpy.context)["scene"]["sensors"] > 0
+    blend = str(tmp_path / "room.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    side = blend + ".luxmap.npz"
+    assert os.path.exists(side) and persist.LAST.get("written")
+    script = REOPEN.format(root=ROOT, tmp=str(tmp_path), blend=blend)
+    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600,
+                       cwd=ROOT)
+    line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
+    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-3000:]
+    r = json.loads(line[0][7:])["reopened"]
+    assert r["error"] is None and r["baked"] is False and r["source"] == side, r

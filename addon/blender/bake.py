@@ -57,14 +57,24 @@ def run_core(export, d: dict, progress=None, cancel=None):
         result = simulate_on_cluster(export.scene, settings, address=d.get("dask"),
                                      workers=d.get("workers"), progress=progress, cancel=cancel)
     else:
-        from ...core.simulation import simulate
-        result = simulate(export.scene, settings, progress=progress, cancel=cancel)
+        from ...core.simulation import Simulation
+        from ..bpyfree.engine.cache import CACHE
+        sim = Simulation(export.scene, settings, progress, cancel)
+        result = sim.run()
+        if progress:
+            progress(1.0, "done")
+        # the render engine renders this bake (F12, viewport) instead of baking again
+        CACHE.offer(export.scene, settings, sim, result, time.perf_counter() - t0)
     return result, time.perf_counter() - t0
 
 
 def apply_result(scene, export, result, d: dict, timings: dict) -> dict:
     """Write attributes, colours and the summary; return the report (main thread)."""
     summary = writeback.write_results(scene, export, result, d.get("side", "FRONT"))
+    from ..bpyfree.engine.cache import CACHE, render_fingerprint
+    key = render_fingerprint(export.scene, core_settings(d))
+    if CACHE.get(key) is not None:       # run_core's bake: saving the file keeps it for F12
+        CACHE.note(scene.name, key)
     timings = dict(timings)
     timings.update(summary["timings"])
     report = build_report(export, result, summary, d, timings, display_record(scene))

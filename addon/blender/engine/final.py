@@ -13,9 +13,9 @@ import bpy
 import numpy as np
 
 from ....core.resources.progress import line_printer
-from ....core.simulation import Cancelled
+from ....core.simulation import FINGERPRINT_PARTS, Cancelled
 from ...bpyfree import sidecar
-from ...bpyfree.engine.cache import CACHE, Interrupted, make_renderer
+from ...bpyfree.engine.cache import CACHE, Interrupted, changed_parts, make_renderer
 from ...bpyfree.engine.cameras import CropCamera, border_window, camera_from_object
 from ...bpyfree.engine.display import DisplaySettings, surface_lines_for
 from ...bpyfree.engine.passes import PASSES, fill_result, stamp_metadata
@@ -68,6 +68,13 @@ def render_final(engine, depsgraph):
 
     engine.update_stats("Luxmap", "Baking the illumination map")
     bakes_before = CACHE.bakes
+    changed = []
+    if CACHE.get(rex.fingerprint) is None:       # say why the last bake cannot serve
+        changed = [FINGERPRINT_PARTS[k] for k in
+                   changed_parts(rex.scene, settings, CACHE.latest_for(scene.name))]
+        if changed:
+            engine.report({"INFO"}, f"Luxmap: baking again: {', '.join(changed)} changed "
+                                    "since the last bake")
     try:
         baked = CACHE.get_or_bake(rex, settings, progress, engine.test_break)
     except Cancelled:
@@ -116,6 +123,7 @@ def render_final(engine, depsgraph):
         LAST_RENDER["warning"] = msg
     LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
                         "baked": CACHE.bakes > bakes_before, "bake_source": baked.source,
+                        "changed": changed,
                         "fingerprint": rex.fingerprint,
                         "backward_s": time.perf_counter() - t1, "cancelled": cancelled,
                         "stats": None if last is None else dict(last.stats),

@@ -16,14 +16,17 @@ remembers which bake a scene (by name) last used, so saving the file knows what 
 
 from __future__ import annotations
 
+import copy
 import threading
 import time
 from collections import OrderedDict
 from dataclasses import dataclass
 
+import numpy as np
+
 from ....core.backward.render import Renderer
 from ....core.scene.model import Scene
-from ....core.simulation import Cancelled, Simulation
+from ....core.simulation import FINGERPRINT_PARTS, Cancelled, Simulation, fingerprint_parts
 from ....core.simulation import scene_fingerprint as core_fingerprint
 
 
@@ -43,6 +46,32 @@ def scene_fingerprint(cs: Scene, settings) -> str:
     return core_fingerprint(cs, settings, free_settings=())
 
 
+def _without_sensors(cs: Scene) -> Scene:
+    """The scene as the render engine exports it: no sensors (a shallow copy)."""
+    if not cs.n_sensors:
+        return cs
+    bare = copy.copy(cs)
+    bare.sensor_positions = np.zeros((0, 3))
+    bare.sensor_normals = np.zeros((0, 3))
+    return bare
+
+
+def render_fingerprint(cs: Scene, settings) -> str:
+    """The key the render engine looks a bake up by: the scene's without its sensors (the
+    engine's export has none; a bake's map and photons serve any camera, whatever sensors
+    its photons were allocated for)."""
+    return scene_fingerprint(_without_sensors(cs), settings)
+
+
+def changed_parts(cs: Scene, settings, baked: Baked) -> list:
+    """What differs between the scene and settings now and those `baked` was made of:
+    names of `core.simulation.FINGERPRINT_PARTS` ("geometry", "lights", "settings", …)."""
+    if baked is None or baked.parts is None:
+        return []
+    now = fingerprint_parts(_without_sensors(cs), settings, free_settings=())
+    return [k for k in FINGERPRINT_PARTS if now[k] != baked.parts.get(k)]
+
+
 @dataclass
 class Baked:
     fingerprint: str
@@ -51,7 +80,8 @@ class Baked:
     seconds: float
     tracer: object = None            # a restored bake's Tracer and DirectLighting
     direct: object = None
-    source: str = "bake"             # "bake" | the file it was restored from
+    source: str = "bake"             # "bake" | "Bake Illumination" | the file it was restored from
+    parts: dict | None = None        # fingerprint_parts of its scene: what a change invalidates
 
 
 class BakeCache:
@@ -76,6 +106,16 @@ class BakeCache:
         """Another file was loaded: its scenes own none of the cached bakes yet."""
         with self._lock:
             self._owners.clear()
+
+    def offer(self, cs: Scene, settings, sim, result, seconds: float) -> str:
+        """A bake made elsewhere (Bake Illumination, the add-on CLI) kept for the engine
+        under `render_fingerprint`, so F12 and the viewport render it instead of baking
+        again; returns that key."""
+        bare = _without_sensors(cs)
+        fp = scene_fingerprint(bare, settings)
+        self.put(Baked(fp, sim, result, seconds, source="Bake Illumination",
+                       parts=fingerprint_parts(bare, settings, free_settings=())))
+        return fp
 
     def latest_for(self, owner: str):
         """The cached bake `owner` last used, or None (not baked yet, or evicted)."""
@@ -124,7 +164,8 @@ class BakeCache:
             t0 = time.perf_counter()
             sim = Simulation(rex.scene, settings, progress, cancel)
             result = sim.run()
-            e = Baked(rex.fingerprint, sim, result, time.perf_counter() - t0)
+            e = Baked(rex.fingerprint, sim, result, time.perf_counter() - t0,
+                      parts=fingerprint_parts(rex.scene, settings, free_settings=()))
             self.put(e)
             with self._lock:
                 self.bakes += 1

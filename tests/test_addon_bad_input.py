@@ -266,3 +266,16 @@ def test_f12_of_a_camera_that_sees_nothing_says_so():
     ms.camera(scene, (2.0, 0.5, 1.5), (2.0, 4.0, 1.5))           # inside, at the far wall
     bpy.ops.render.render(write_still=False)
     assert "warning" not in final.LAST_RENDER
+
+
+def test_a_scene_whose_only_light_is_hidden_in_the_viewport_is_refused_naming_it(capsys):
+    """Hidden objects are left out everywhere: the light too, so a scene whose only light is
+    hidden has no light, and the refusal names it instead of baking the World's dim rest."""
+    room()
+    lamp = bpy.data.objects["Lamp"]
+    lamp.hide_set(True)
+    bpy.context.view_layer.update()
+    assert cli.execute(["bake", *FAST]) != 0
+    err = capsys.readouterr()
+    msg = err.err + err.out
+    assert "No lights" in msg and "Lamp" in msg and "hidden in the viewport" in msg

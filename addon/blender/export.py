@@ -161,6 +161,12 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows):
             raise ExportError(f"No supported lights: the scene's {len(unsupported)} light(s) are "
                               f"{' and '.join(kinds)} lights, which Luxmap cannot simulate yet. "
                               "Add point, spot, area or sun lights.")
+        hidden = sorted(o.name for o in scene.objects if o.type == "LIGHT" and not o.hide_render
+                        and not o.visible_get())
+        if hidden:
+            raise ExportError(f"No lights: the scene's light(s) {', '.join(hidden[:8])} are hidden "
+                              "in the viewport, and hidden objects are left out; unhide them "
+                              "(everything would be 0 lx).")
         raise ExportError("No lights: add a point, spot, area or sun light or an emissive "
                           "material (everything would be 0 lx).")
     V = np.concatenate([c[0] for c in tri_chunks])

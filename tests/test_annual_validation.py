@@ -21,6 +21,7 @@ from luxmap.core.scene.model import SceneWarning
 from luxmap.core.tracing.tracer import Tracer
 from tests.annual_weather import synthetic_weather
 from tests.daylight_rooms import side_lit_room
+from tests.test_daylight_validation import IOR, pane_transmittance
 
 POINTS = np.array([[x, y, 0.8] for x in (0.6, 2.0, 3.4) for y in (0.7, 1.8, 3.2)])
 WINDOW_X, WINDOW_Z = (1.0, 3.0), (1.0, 2.0)           # the opening in the wall y = 0
@@ -34,9 +35,10 @@ def black_room():
         return Scene(V, F, np.zeros(len(F), int), [Material("black", 0.0)], [], POINTS, N)
 
 
-def window_quadrature(sky, hours, order=(64, 32), grid=None):
-    """E (S, h) lx: ∫_window L_h(ω) cos θ_x cos θ_w / r² dA by Gauss–Legendre; with `grid`
-    (a GridBasis), of the sky as that basis represents it (bilinear between its nodes)."""
+def window_quadrature(sky, hours, order=(64, 32), grid=None, glazed=False):
+    """E (S, h) lx: ∫_window L_h(ω) T cos θ_x cos θ_w / r² dA by Gauss–Legendre; with `grid`
+    (a GridBasis), of the sky as that basis represents it (bilinear between its nodes);
+    `glazed`: T the thin clear pane's (test_daylight_validation.pane_transmittance), else 1."""
     gx, wx = np.polynomial.legendre.leggauss(order[0])
     gz, wz = np.polynomial.legendre.leggauss(order[1])
     X = 0.5 * (WINDOW_X[0] + WINDOW_X[1]) + 0.5 * (WINDOW_X[1] - WINDOW_X[0]) * gx
@@ -50,6 +52,8 @@ def window_quadrature(sky, hours, order=(64, 32), grid=None):
         r = np.linalg.norm(v, axis=1)
         d = v / r[:, None]
         g = W * d[:, 2] * np.abs(d[:, 1]) / r ** 2
+        if glazed:
+            g = g * pane_transmittance(np.abs(d[:, 1]))
         if grid is not None:
             idx, wt = grid.weights(d)
             M = np.zeros(grid.n_functions)
@@ -115,6 +119,53 @@ def test_sky_component_hour_by_hour(year, room, seed, portals):
     rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(1)  # (R, S)
     zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(R))
     assert np.sqrt(np.mean(zp ** 2)) < 2.0, zp
+
+
+def test_glazed_opening(year):
+    """The opening glazed with a thin clear pane (n 1.5, portals auto: the pane and the
+    opening): cosine walks choose reflection / transmission by the Fresnel weights, portal
+    rays take the pane's transmittance; against the quadrature with the pane's
+    transmittance (per polarisation, incoherent reflections): RMS z < 1.5 over every 40th
+    lit hour × 9 points, 16 randomisations."""
+    _, sky = year
+    V, F, win = side_lit_room()
+    pane = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sc = Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
+                   [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
+                   POINTS, N)
+    R = 16
+    c = bake_coefficients(sc, CoefficientSettings(paths=256, scrambles=R, seed=2), Tracer(sc))
+    assert c.stats["portal_triangles"] > 0
+    hours = np.flatnonzero(sky.lit)[::40]
+    blk = Product(c, sky).block(hours).illuminance_lx.astype(np.float64)
+    m, se = blk.mean(0), blk.std(0, ddof=1) / math.sqrt(R)
+    ref = window_quadrature(sky, hours, grid=c.direct_basis, glazed=True)
+    ok = ref > 0.5
+    z = (m - ref)[ok] / se[ok]
+    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.max(np.abs(z)) < 6.0
+
+
+def test_direct_sun_through_pane(year):
+    """The direct sun through a thin clear pane in the opening is cos θ · T_pane(θ_w) for
+    every sun-up hour seen through it (tracing/direct.py `through_glass`: its hit points
+    were not projected onto the pane's plane, so rays ~1 m long met the pane twice, T²)."""
+    _, sky = year
+    V, F, win = side_lit_room()
+    pane = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sc = Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
+                   [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
+                   POINTS, N)
+    s = sky.sun_direction[np.flatnonzero(sky.direct_normal_lx > 0)]
+    f = sun_factors(sc, Tracer(sc), POINTS, N, s)
+    seen = through_window(POINTS, s)
+    expect = np.where(seen, s[:, 2][None] * pane_transmittance(np.abs(s[:, 1]))[None], 0.0)
+    np.testing.assert_allclose(f[seen], expect[seen], atol=1e-6)
 
 
 def test_direct_grid_error(year):

@@ -246,6 +246,9 @@ class DirectLighting:
             hb = blocked.copy()
             hb[blocked] = glass
             pts = o[active][hb] + h.t[hb, None] * d[hb]
+            # onto the pane's float64 plane: Embree's float32 t errs by ε·t along the ray
+            # (5e-8 m at 0.9 m), more than the offset, and the ray met the pane again
+            pts -= np.einsum("ij,ij->i", pts - sc.p0[gp], sc.normal[gp])[:, None] * sc.normal[gp]
             o[gi] = tr.offset_origins(pts, directions[gi], gp)
             remaining[gi] -= h.t[hb]
             travelled[gi] += h.t[hb]

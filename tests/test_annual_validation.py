@@ -35,6 +35,18 @@ def black_room():
         return Scene(V, F, np.zeros(len(F), int), [Material("black", 0.0)], [], POINTS, N)
 
 
+def glazed_room():
+    """The black room with a thin clear pane (n 1.5) in its opening."""
+    V, F, win = side_lit_room()
+    pane = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        return Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
+                     [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
+                     POINTS, N)
+
+
 def window_quadrature(sky, hours, order=(64, 32), grid=None, glazed=False):
     """E (S, h) lx: ∫_window L_h(ω) T cos θ_x cos θ_w / r² dA by Gauss–Legendre; with `grid`
     (a GridBasis), of the sky as that basis represents it (bilinear between its nodes);
@@ -128,14 +140,7 @@ def test_glazed_opening(year):
     transmittance (per polarisation, incoherent reflections): RMS z < 1.5 over every 40th
     lit hour × 9 points, 16 randomisations."""
     _, sky = year
-    V, F, win = side_lit_room()
-    pane = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
-    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)
-        sc = Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
-                   [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
-                   POINTS, N)
+    sc = glazed_room()
     R = 16
     c = bake_coefficients(sc, CoefficientSettings(paths=256, scrambles=R, seed=2), Tracer(sc))
     assert c.stats["portal_triangles"] > 0
@@ -153,15 +158,9 @@ def test_direct_sun_through_pane(year):
     every sun-up hour seen through it (tracing/direct.py `through_glass`: its hit points
     were not projected onto the pane's plane, so rays ~1 m long met the pane twice, T²)."""
     _, sky = year
-    V, F, win = side_lit_room()
-    pane = np.array([[0, 1, 2], [0, 2, 3]]) + len(V)
-    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)
-        sc = Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
-                   [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
-                   POINTS, N)
+    sc = glazed_room()
     s = sky.sun_direction[np.flatnonzero(sky.direct_normal_lx > 0)]
+    N = np.tile([0, 0, 1.0], (len(POINTS), 1))
     f = sun_factors(sc, Tracer(sc), POINTS, N, s)
     seen = through_window(POINTS, s)
     expect = np.where(seen, s[:, 2][None] * pane_transmittance(np.abs(s[:, 1]))[None], 0.0)

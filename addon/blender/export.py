@@ -148,13 +148,14 @@ def _has_open_edges(tris) -> bool:
     return bool(np.any(counts == 1))
 
 
-def check_and_join(scene, tri_chunks, light_objs, light_rows):
-    """Refuse a scene with nothing to light or no light (a clear message), else join the
-    per-object chunks: vertices (m), triangles, material index."""
+def check_and_join(scene, tri_chunks, light_objs, light_rows, require_light: bool = True):
+    """Refuse a scene with nothing to light or (with `require_light`) no light (a clear
+    message), else join the per-object chunks: vertices (m), triangles, material index."""
     if not tri_chunks:
         raise ExportError("Nothing to light: no visible mesh objects (calculation surfaces "
                           "are not geometry). Add or unhide the room's meshes.")
-    if not light_objs and not scene.luxmap.use_world_sky and not skymod.enabled(scene):
+    if require_light and not light_objs and not scene.luxmap.use_world_sky \
+            and not skymod.enabled(scene):
         unsupported = [r for r in light_rows if r.get("skipped")]
         if unsupported:
             kinds = sorted({r["type"].lower() for r in unsupported})
@@ -321,12 +322,14 @@ class CoreScene(NamedTuple):
     build_s: float          # building the core scene
 
 
-def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True) -> CoreScene:
+def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True,
+                     require_light: bool = True) -> CoreScene:
     """The core scene of the evaluated depsgraph `dg`: the one code path of the bake
     (`export_scene`, with a FaceIdStamp and sensors) and the render engine (no stamp, no
     sensors). Collects every instance by export's rules, refuses a scene with nothing to
     light or no light, converts the materials, adds the sky, and notes for the user what
-    was left out or changed. Raises ExportError."""
+    was left out or changed (`require_light` False: geometry alone, e.g. to place a grid).
+    Raises ExportError."""
     t0 = time.perf_counter()
     messages: list[str] = []
     data = collect(dg, messages, render_hidden, stamp)
@@ -335,7 +338,8 @@ def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True) -
         messages.append(f"{data.skipped_hidden} object instance(s) disabled for rendering "
                         "(camera icon) are left out")
     scene = dg.scene
-    V, F, mat_index = check_and_join(scene, data.tri_chunks, data.light_objs, data.light_rows)
+    V, F, mat_index = check_and_join(scene, data.tri_chunks, data.light_objs, data.light_rows,
+                                     require_light)
     if sensors and data.calc_chunks:
         S, N = np.concatenate(data.sensor_pos), np.concatenate(data.sensor_nrm)
     else:

@@ -252,13 +252,14 @@ class LUXMAP_OT_export_csv(bpy.types.Operator, ExportHelper):
 
 
 class LUXMAP_OT_add_grid(bpy.types.Operator):
-    """Add a calculation surface: a grid of sensor cells over the scene's floor at work-plane height"""
+    """Add a calculation surface: sensor cells at work-plane height over the floors of the
+    rooms under the selected objects (or the whole model), not under furniture or in walls"""
     bl_idname = "luxmap.add_calc_grid"
     bl_label = "Add Calculation Grid"
     bl_options = {"REGISTER", "UNDO"}
 
     height: FloatProperty(name="Height", default=0.8, subtype="DISTANCE", unit="LENGTH",
-                          description="Height above the lowest point of the scene (EN 12464 work plane: 0.75–0.85 m)")
+                          description="Height above the floor (EN 12464 work plane: 0.75–0.85 m)")
     spacing: FloatProperty(name="Cell Size", default=0.5, min=0.01, subtype="DISTANCE", unit="LENGTH")
     border: FloatProperty(name="Border", default=0.5, min=0.0, subtype="DISTANCE", unit="LENGTH",
                           description="Band along the walls left out of the grid")
@@ -266,34 +267,42 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
     def execute(self, context):
         import mathutils
         import numpy as np
-        pts = []
-        for ob in context.visible_objects:
-            if ob.type == "MESH" and not ob.luxmap.calc_surface and not ob.luxmap.is_result:
-                pts.extend(ob.matrix_world @ mathutils.Vector(c) for c in ob.bound_box)
-        if not pts:
+
+        from ...core.design.floor_grid import GridError, floor_grid
+        from ...core.tracing.tracer import Tracer
+        from . import export as exportmod
+
+        def meshes(obs):
+            return [ob for ob in obs if ob.type == "MESH" and not ob.luxmap.calc_surface
+                    and not ob.luxmap.is_result]
+        obs = meshes(context.selected_objects) or meshes(context.visible_objects)
+        if not obs:
             self.report({"ERROR"}, "No visible meshes to put a grid over")
             return {"CANCELLED"}
-        P = np.array(pts)
-        lo, hi = P.min(0), P.max(0)
-        x0, x1 = lo[0] + self.border, hi[0] - self.border
-        y0, y1 = lo[1] + self.border, hi[1] - self.border
-        if x1 <= x0 or y1 <= y0:
-            self.report({"ERROR"}, "The border leaves no room for a grid")
+        P = np.array([tuple(ob.matrix_world @ mathutils.Vector(c)) for ob in obs for c in ob.bound_box])
+        try:
+            built = exportmod.build_core_scene(context.evaluated_depsgraph_get(), sensors=False,
+                                               require_light=False)
+            unit = built.unit_scale
+            g = floor_grid(Tracer(built.scene), P.min(0)[:2] * unit, P.max(0)[:2] * unit,
+                           self.spacing * unit, self.height * unit, self.border * unit)
+        except (ExportError, GridError) as exc:
+            self.report({"ERROR"}, f"Luxmap: {exc}")
             return {"CANCELLED"}
-        nx = max(1, int(round((x1 - x0) / self.spacing)))
-        ny = max(1, int(round((y1 - y0) / self.spacing)))
+        half = 0.5 * g.cell_m
+        quad = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+        verts = ((g.points[:, None, :] + quad[None]) / unit).reshape(-1, 3)
+        faces = np.arange(len(verts)).reshape(-1, 4)
         me = bpy.data.meshes.new("Calculation Grid")
-        xs, ys = np.linspace(x0, x1, nx + 1), np.linspace(y0, y1, ny + 1)
-        verts = [(x, y, lo[2] + self.height) for y in ys for x in xs]
-        faces = [(j * (nx + 1) + i, j * (nx + 1) + i + 1, (j + 1) * (nx + 1) + i + 1,
-                  (j + 1) * (nx + 1) + i) for j in range(ny) for i in range(nx)]
-        me.from_pydata(verts, [], faces)
+        me.from_pydata(verts.tolist(), [], faces.tolist())
         me.update()
         ob = bpy.data.objects.new("Calculation Grid", me)
         ob.luxmap.calc_surface = True
         ob.display_type = "SOLID"
         context.collection.objects.link(ob)
-        self.report({"INFO"}, f"Calculation grid of {nx} × {ny} cells at {self.height:.2f} above the floor")
+        levels = ", ".join(f"{z / unit:.2f}" for z in g.levels)
+        self.report({"INFO"}, f"Calculation grid of {len(faces)} cells of {g.cell_m / unit:.2f} at "
+                              f"{self.height:.2f} above the floor(s) at {levels}")
         return {"FINISHED"}
 
 

@@ -13,6 +13,7 @@ import pytest
 from luxmap.core import Material, PointLight, Scene, Settings
 from luxmap.core.design.areas import AreaError
 from luxmap.core.design.project import design_from_dict, evaluate
+from luxmap.core.design.report import plus_minus
 from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.scene.sky import cie_sky
 from tests.daylight_rooms import side_lit_room
@@ -71,7 +72,7 @@ def test_daylight_factor_of_a_side_lit_room_against_quadrature(tmp_path):
         for page in (1, 3):
             txt = subprocess.run(["pdftotext", "-f", str(page), "-l", str(page), pdf, "-"],
                                  capture_output=True, text=True, check=True).stdout
-            assert f"DF mean {d['mean_percent']:.2f} ± {d['mean_stderr_percent']:.2f} %" in txt
+            assert f"DF mean {plus_minus(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}" in txt
 
 
 def test_daylight_targets_and_refusals():

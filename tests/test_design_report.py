@@ -11,7 +11,7 @@ import pytest
 from luxmap.core import Material, Scene, Settings, TabulatedLight, save_scene
 from luxmap.core.__main__ import main
 from luxmap.core.design.project import design_from_dict, evaluate
-from luxmap.core.design.report import _pm, overall_verdict, write_report
+from luxmap.core.design.report import overall_verdict, plus_minus, write_report
 from luxmap.core.design.ugr import LuminousArea, observer_ugr
 from luxmap.core.design.ugr_table import ugr_table
 from luxmap.core.forward.illumination_map import RefinementSettings
@@ -71,8 +71,8 @@ def test_report_pages_show_the_results(tmp_path):
     for k, a in enumerate(res["areas"]):
         txt = _page_text(pdf, 3 + k)
         assert a["name"] in txt
-        assert f"Ē_m = {_pm(a['maintained_lx'], a['maintained_stderr_lx'], 'lx')}" in txt
-        assert f"U0 = {_pm(a['u0'], a['u0_stderr'], digits=3)}" in txt
+        assert f"Ē_m = {plus_minus(a['maintained_lx'], a['maintained_stderr_lx'], 'lx')}" in txt
+        assert f"U0 = {plus_minus(a['u0'], a['u0_stderr'], digits=3)}" in txt
         assert ("Result: " + {True: "PASS", False: "FAIL", None: "NOT RATED"}[a["passed"]]) in txt
         img = _page_png(pdf, 3 + k, str(tmp_path / f"area{k}"))
         assert _saturated_fraction(img) > 0.05           # the coloured plan and its legend
@@ -159,5 +159,5 @@ def test_no_text_runs_off_a_page_and_unknowns_do_not_pass(tmp_path):
     assert "0.800000011920929" not in p1 and "mf 0.8" in p1
     assert overall_verdict([True, None]) .startswith("NOT RATED") and overall_verdict([True]) == "PASS"
     assert overall_verdict([True, None, False]) == "FAIL" and overall_verdict([True], ["bad"]) == "FAIL"
-    assert _pm(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx" and _pm(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
-    assert _pm(5.0, None, "lx") == "5.0 lx (no error bar)"
+    assert plus_minus(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx" and plus_minus(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
+    assert plus_minus(5.0, None, "lx") == "5.0 lx (no error bar)"

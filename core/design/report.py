@@ -57,7 +57,7 @@ def overall_verdict(checks, errors=()) -> str:
     return "PASS"
 
 
-def _pm(value, stderr, unit: str = "", digits: int = 1) -> str:
+def plus_minus(value, stderr, unit: str = "", digits: int = 1) -> str:
     """A value ± its standard error, the error to two significant digits and the value to
     the same decimal place (a small error is not rounded to ± 0.0); without an error
     (one randomisation) the value alone, marked."""
@@ -220,7 +220,7 @@ def _daylight_rows(a):
         return []
     need = f"mean ≥ {d['target_percent']:g} %" + (f", min ≥ {d['min_target_percent']:g} %"
                                                   if d.get("min_target_percent") is not None else "")
-    return [f"DF mean {_pm(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}, min {d['min_percent']:.2f} %, "
+    return [f"DF mean {plus_minus(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}, min {d['min_percent']:.2f} %, "
             f"U0 {d['u0']:.2f}, {100 * d['share_at_target']:.0f} % of points ≥ {d['target_percent']:g} %; "
             f"required {need}: {_verdict(d['passed'])}",
             f"(CIE overcast sky, E_h {d['unobstructed_horizontal_lx']:.0f} lx unobstructed; from {d['source']})"]
@@ -337,11 +337,11 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             s = a.stats
             mf = des.maintenance_factor
             err = res is not None and res.settings.scrambles >= 2
-            rows = [f"Ē_m = {_pm(s.maintained_lx, s.maintained_stderr_lx if err else None, 'lx')}   "
+            rows = [f"Ē_m = {plus_minus(s.maintained_lx, s.maintained_stderr_lx if err else None, 'lx')}   "
                     f"(Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
-                    f"E_min = {_pm(mf * s.min_lx, mf * s.min_stderr_lx if err else None, 'lx')}, "
+                    f"E_min = {plus_minus(mf * s.min_lx, mf * s.min_stderr_lx if err else None, 'lx')}, "
                     f"E_max = {mf * s.max_lx:.1f} lx (maintained)",
-                    f"U0 = {_pm(s.u0, s.u0_stderr if err else None, digits=3)}",
+                    f"U0 = {plus_minus(s.u0, s.u0_stderr if err else None, digits=3)}",
                     f"Requirement: Ē_m ≥ {_fmt(a.required_lx)} lx, U0 ≥ {_fmt(a.required_u0, 2)}",
                     f"Result: {_verdict(a.passed)}"] + _daylight_rows(a) + [f"Note: {n}" for n in a.area.notes + a.notes]
             y = 0.31
@@ -359,13 +359,13 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
         lines = [("Cylindrical illuminance and modelling", 11)]
         for c in dr.cylindrical:
             lines.append(f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = "
-                         f"{_pm(c['maintained_cylindrical_lx'], c['maintained_cylindrical_stderr_lx'], 'lx')}, "
+                         f"{plus_minus(c['maintained_cylindrical_lx'], c['maintained_cylindrical_stderr_lx'], 'lx')}, "
                          f"U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
                          f"{c['modelling_mean']:.2f} ({c['modelling_min']:.2f} … {c['modelling_max']:.2f}); required "
                          f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}")
         lines += ["", ("Room surfaces", 11)]
         for s in dr.surfaces:
-            lines.append(f"{s['room']} {s['surface']}: Ē_m = {_pm(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')}, "
+            lines.append(f"{s['room']} {s['surface']}: Ē_m = {plus_minus(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')}, "
                          f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
                          f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}")
         lines += ["", ("Discomfort glare (CIE 117 UGR)", 11)]
@@ -376,7 +376,7 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             lines.append(f"{g['observer']} at {np.round(g['position'], 2).tolist()} looking "
                          f"{np.round(g['view'], 2).tolist()}: UGR {_fmt(g.get('ugr'), 1)} (limit "
                          f"{_fmt(g.get('ugr_limit'))}), {g['sources']} luminaires in view, E_ind "
-                         f"{_pm(g['indirect_vertical_lx'], g['indirect_vertical_stderr_lx'], 'lx')}: "
+                         f"{plus_minus(g['indirect_vertical_lx'], g['indirect_vertical_stderr_lx'], 'lx')}: "
                          f"{_verdict(g.get('passed'))}")
             lines += _dgp_lines(g)
         if not dr.glare:

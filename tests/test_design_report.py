@@ -157,7 +157,8 @@ def test_no_text_runs_off_a_page_and_unknowns_do_not_pass(tmp_path):
     assert _words_outside(pdf) == []
     p1 = _page_text(pdf, 1)
     assert "0.800000011920929" not in p1 and "mf 0.8" in p1
-    assert overall_verdict([True, None]) .startswith("NOT RATED") and overall_verdict([True]) == "PASS"
+    assert overall_verdict([True, None]).startswith("NOT RATED") and overall_verdict([True]) == "PASS"
     assert overall_verdict([True, None, False]) == "FAIL" and overall_verdict([True], ["bad"]) == "FAIL"
-    assert plus_minus(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx" and plus_minus(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
+    assert plus_minus(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx"
+    assert plus_minus(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
     assert plus_minus(5.0, None, "lx") == "5.0 lx (no error bar)"

@@ -270,6 +270,7 @@ def main(argv=None) -> int:
         m, da, sda, ase = metrics_of(E, sun, occ)
         rel = m / ref_mean - 1
         return {"rms_rel_mean": float(np.sqrt(np.mean(rel ** 2))), "max_rel_mean": float(np.max(np.abs(rel))),
+                "mean_rel_mean": float(np.mean(rel)),
                 "sDA": sda, "ASE": ase, "sDA_diff_pp": 100 * (sda - ref_sda), "ASE_diff_pp": 100 * (ase - ref_ase)}
     for paths in ((64, 128) if quick else (64, 128, 256, 512)):
         dt, res, E, SE, sun = luxmap_run(tmp, paths, 8, 1, f"p{paths}")

@@ -48,8 +48,10 @@ def test_annual_cli_writes_json_and_hourly(files, capsys):
     np.testing.assert_allclose(h["illuminance_lx"][:, occ].mean(1), m["mean_occupied_lx"]["per_point"]["mean"],
                                rtol=1e-4)
     rc = main(["annual", str(d / "room.json"), "--weather", str(d / "site.epw"), "--hourly", str(d / "h.csv"),
-               "--paths", "64", "--scrambles", "2", "--quiet"])
+               "--paths", "64", "--scrambles", "2", "--quiet", "--out", str(d / "b.json"), "--sunlight-day", "03-01"])
     assert rc == 0
+    sun = json.loads((d / "b.json").read_text())["metrics"]["EN17037_sunlight"]
+    assert len(sun["hours"]) == 3 and sun["month"] == 3 and "exposure to sunlight" in capsys.readouterr().out
     lines = (d / "h.csv").read_text().splitlines()
     assert len(lines) == 8761 and lines[0] == "month,day,hour,p0,p1,p2"
 
@@ -61,6 +63,7 @@ def test_annual_cli_writes_json_and_hourly(files, capsys):
     (["--paths", "0"], "paths must be an integer >= 1"),
     (["--basis", "klems"], "reinhart:MF"),
     (["--occupancy", "nofile.csv"], "occupancy file nofile.csv: cannot be read"),
+    (["--sunlight-day", "3/1"], "--sunlight-day '3/1': give MM-DD"),
 ])
 def test_annual_cli_bad_input(files, capsys, extra, words):
     d = files

@@ -254,3 +254,24 @@ def test_chunked_points_equal_one_chunk(year, room):
     assert a["DA"]["per_point"] == b["DA"]["per_point"] and a["ASE_hours_per_point"] == b["ASE_hours_per_point"]
     assert a["blinds_closed_hours"] == b["blinds_closed_hours"] > 0
     assert a["EN17037"] == b["EN17037"] and a["sDA"] == b["sDA"]
+
+
+def test_sunlight_exposure_counts_the_sun_through_the_opening(room):
+    """EN 17037 exposure to sunlight on March 1 at 52.3° N: points inside the opening's
+    wall, facing out, get the steps whose sun passes the opening (the closed-form
+    ray-through-rectangle test at the same SPA positions) × the step."""
+    import datetime as dt
+
+    from luxmap.core.annual.sunlight import sunlight_exposure
+    from luxmap.core.scene.solar import direction_from_angles, solar_position
+    sc, tr = room
+    P = np.array([[2.0, 0.3, 1.5], [1.2, 1.0, 1.2], [2.9, 2.0, 1.1]])
+    N = np.tile([0, -1.0, 0], (3, 1))
+    r = sunlight_exposure(sc, tr, P, N, 52.3, 4.8, 1.0, 3, 1, step_min=5.0)
+    t = [dt.datetime(2021, 3, 1) + dt.timedelta(minutes=5 * (k + 0.5)) for k in range(288)]
+    pos = [solar_position(x, 52.3, 4.8, 1.0) for x in t]
+    alt = np.array([p.altitude_deg for p in pos])
+    d = direction_from_angles(alt, [p.azimuth_deg for p in pos])
+    ok = through_window(P, d) & (alt > 0)[None] & ((d @ N[0]) > 0)[None]
+    np.testing.assert_allclose(r["hours"], ok.sum(1) * 5 / 60.0)
+    assert r["hours"][0] > 4.0 and r["level"][0] == "high" and r["hours"][2] < r["hours"][0]

@@ -59,6 +59,11 @@ def add_arguments(a):
     a.add_argument("--blinds-transmission", type=float,
                    help="the shading state's clear transmission weight of those materials")
     a.add_argument("--north-offset-deg", type=float, help="override the scene sky's north offset")
+    a.add_argument("--sunlight-day", metavar="MM-DD",
+                   help="EN 17037 exposure to sunlight: hours of direct sun at each point on this day "
+                        "(points at the window's inner surface, facing out)")
+    a.add_argument("--sunlight-min-altitude", type=float, default=0.0, metavar="DEG",
+                   help="with --sunlight-day: the sun counts above this altitude (the national annex's)")
     a.add_argument("--quiet", action="store_true")
 
 
@@ -96,6 +101,14 @@ def annual_command(args, progress=None) -> int:
         check_output_path(args.hourly, "--hourly")
     if args.blinds and args.blinds_transmission is None:
         raise ValueError("--blinds needs --blinds-transmission (the shading state's transmission)")
+    sun_day = None
+    if args.sunlight_day:
+        try:
+            sun_day = tuple(int(x) for x in args.sunlight_day.split("-"))
+            if len(sun_day) != 2:
+                raise ValueError
+        except ValueError:
+            raise ValueError(f"--sunlight-day {args.sunlight_day!r}: give MM-DD, e.g. 03-21") from None
     weather = read_weather(args.weather)
     scene = load_annual_scene(args.scene)
     north, ground, rho = _sky_site(scene)
@@ -114,6 +127,13 @@ def annual_command(args, progress=None) -> int:
     res = run_annual(scene, weather, st, progress=progress, log=log)
     out = res.results
     out["scene_file"], out["weather_file"] = args.scene, args.weather
+    if sun_day is not None:
+        from ..tracing.tracer import Tracer
+        from .sunlight import sunlight_exposure
+        out["metrics"]["EN17037_sunlight"] = sunlight_exposure(
+            scene, Tracer(scene), scene.sensor_positions, scene.sensor_normals, weather.latitude_deg,
+            weather.longitude_deg, weather.utc_offset_h, *sun_day,
+            min_altitude_deg=args.sunlight_min_altitude, north_offset_deg=north, elevation_m=weather.elevation_m)
     if args.out:
         write_json(args.out, out)
     if args.hourly:
@@ -140,6 +160,10 @@ def annual_command(args, progress=None) -> int:
              f"mean DA: {pm(mt['DA'])}; LEED v4 {mt['LEED']['v4']['points']} / v4.1 "
              f"{mt['LEED']['v4.1']['points']} points",
              "UDI: " + ", ".join(f"{b} {pm(s)}" for b, s in zip(mt["UDI"]["bands"], mt["UDI"]["mean_share"]))]
+    if "EN17037_sunlight" in mt:
+        hs = mt["EN17037_sunlight"]["hours"]
+        lines.append(f"EN 17037 exposure to sunlight on {args.sunlight_day}: {max(hs):.2f} h at best "
+                     f"({mt['EN17037_sunlight']['level'][int(np.argmax(hs))]})")
     if "EN17037" in mt:
         e = mt["EN17037"]
         lines.append(f"EN 17037 daylight provision: {e['per_hour_first']['level']} (per hour first), "

@@ -14,9 +14,10 @@ def register(command=None):
     global _cli_handle
     import bpy
 
-    from . import engine, operators, persist, properties, ui
+    from . import annual, engine, operators, persist, properties, ui
     properties.register()
     operators.register()
+    annual.register()
     ui.register()
     engine.register()
     persist.register()
@@ -28,12 +29,13 @@ def unregister():
     global _cli_handle
     import bpy
 
-    from . import engine, operators, persist, properties, ui
+    from . import annual, engine, operators, persist, properties, ui
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None
     persist.unregister()
     engine.unregister()
     ui.unregister()
+    annual.unregister()
     operators.unregister()
     properties.unregister()

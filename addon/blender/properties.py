@@ -46,6 +46,22 @@ def _redraw_viewports(self, context):
 
 
 class LuxmapSceneSettings(bpy.types.PropertyGroup):
+    # annual daylight (addon/blender/annual.py, core/annual/)
+    annual_weather: StringProperty(
+        name="Weather File", subtype="FILE_PATH",
+        description="EPW (or TMY3 CSV) weather file of the site: its hourly direct and diffuse "
+                    "irradiance make the year's Perez skies")
+    annual_occupancy: EnumProperty(
+        name="Occupancy",
+        items=[("DEFAULT", "8–18 h, Every Day", "LM-83's 3650 occupied hours (local standard time)"),
+               ("WEEKDAYS", "8–18 h, Weekdays", "Monday to Friday only")],
+        default="DEFAULT")
+    annual_paths: IntProperty(name="Paths per Point", default=128, min=8,
+                              description="Random-walk paths per point and randomisation of the "
+                                          "daylight coefficients: more for smaller error bars")
+    annual_da_lx: FloatProperty(name="DA Threshold (lx)", default=300.0, min=1.0,
+                                description="Daylight autonomy threshold; sDA counts the points "
+                                            "above it for half the occupied hours")
     sampler: EnumProperty(
         name="Sampler",
         items=[("SOBOL", "Sobol (QMC)", "Scrambled Sobol quasi-Monte Carlo sequence"),
@@ -206,6 +222,7 @@ class LuxmapResult(bpy.types.PropertyGroup):
     messages: CollectionProperty(type=LuxmapMessage)
     generated: CollectionProperty(type=LuxmapMessage)
     glare: CollectionProperty(type=LuxmapMessage)          # the last report's UGR lines
+    annual: CollectionProperty(type=LuxmapMessage)         # the last annual run's summary
 
 
 def activity_items():

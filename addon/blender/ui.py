@@ -535,6 +535,15 @@ def draw_sky(layout, scene):
             col.label(text=line)
 
 
+class LUXMAP_PT_annual(SidebarChild, bpy.types.Panel):
+    bl_label = "Annual Daylight"
+    bl_options = {"DEFAULT_CLOSED"}
+
+    def draw(self, context):
+        from .annual import draw_annual
+        draw_annual(self.layout, context.scene)
+
+
 class LUXMAP_PT_sky(SidebarChild, bpy.types.Panel):
     bl_label = "Sky"
     bl_options = {"DEFAULT_CLOSED"}
@@ -543,7 +552,8 @@ class LUXMAP_PT_sky(SidebarChild, bpy.types.Panel):
         draw_sky(self.layout, context.scene)
 
 
-CLASSES = (LUXMAP_PT_main, LUXMAP_PT_sky, LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
+CLASSES = (LUXMAP_PT_main, LUXMAP_PT_sky, LUXMAP_PT_annual,
+           LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
            LUXMAP_PT_object, LUXMAP_PT_material, LUXMAP_PT_light, LUXMAP_PT_render,
            LUXMAP_PT_engine)
 

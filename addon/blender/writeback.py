@@ -364,7 +364,7 @@ def _write_iso_object(col, line_set) -> str:
 
 
 # --------------------------------------------------------------------------------------
-def _set_face_attr(me, name, values):
+def set_face_attr(me, name, values):
     old = me.attributes.get(name)
     if old is not None:
         me.attributes.remove(old)
@@ -443,12 +443,12 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
             generated.append(ob.name)
         else:
             me = bpy.data.meshes[tg.mesh_name]
-        _set_face_attr(me, ATTR_E, vals["E"])
-        _set_face_attr(me, ATTR_SE, vals["SE"])
+        set_face_attr(me, ATTR_E, vals["E"])
+        set_face_attr(me, ATTR_SE, vals["SE"])
         if e_ref is not None:
-            _set_face_attr(me, ATTR_DF, 100.0 * vals["E"] / e_ref)
+            set_face_attr(me, ATTR_DF, 100.0 * vals["E"] / e_ref)
         if vals["L"] is not None:
-            _set_face_attr(me, ATTR_L, vals["L"])
+            set_face_attr(me, ATTR_L, vals["L"])
         else:
             a = me.attributes.get(ATTR_L)
             if a is not None:

@@ -1,0 +1,50 @@
+"""Annual daylight in Blender (addon/blender/annual.py): the office sample's work plane
+under a synthetic weather year. Every face of the calculation surface carries its point's
+annual metrics as attributes, equal to the core run's per-point results; the Results
+panel's lines and the stored JSON hold the run's sDA, ASE, LEED points and EN 17037 level;
+a missing weather file is one sentence and writes nothing."""
+
+import json
+
+import numpy as np
+import pytest
+
+bpy = pytest.importorskip("bpy")
+
+from tests.addon_session import luxmap_module, ms  # noqa: E402
+from tests.annual_weather import synthetic_weather  # noqa: E402
+
+annual = luxmap_module("addon.blender.annual")
+weather_mod = luxmap_module("core.annual.weather")
+
+
+def test_annual_writes_each_points_metrics_into_its_face(tmp_path):
+    scene = ms.office_scene()
+    epw = str(tmp_path / "site.epw")
+    weather_mod.write_epw(epw, synthetic_weather())
+    scene.luxmap.annual_weather = epw
+    scene.luxmap.annual_paths = 16
+    assert bpy.ops.luxmap.annual() == {"FINISHED"}
+    out = json.loads(bpy.data.texts[annual.TEXT_NAME].as_string())
+    m = out["metrics"]
+    me = bpy.data.objects["Work Plane"].data
+    da = np.array([a.value for a in me.attributes["luxmap_DA_pct"].data])
+    ase = np.array([a.value for a in me.attributes["luxmap_ASE_h"].data])
+    # one point per face, in face order: the faces hold the points' values
+    np.testing.assert_allclose(da, 100 * np.array(m["DA"]["per_point"]["mean"]), rtol=1e-6, atol=1e-4)
+    np.testing.assert_allclose(ase, m["ASE_hours_per_point"], atol=1e-3)
+    assert 0 <= da.min() and da.max() <= 100 and da.max() > 0        # daylight reaches the desk
+    for name in ("luxmap_cDA_pct", "luxmap_UDI_pct", "luxmap_mean_lx"):
+        assert name in me.attributes
+    lines = [ln.text for ln in scene.luxmap_result.annual]
+    assert any(ln.startswith("sDA300/50%") for ln in lines)
+    assert any("LEED v4:" in ln for ln in lines) and any(ln.startswith("Work Plane: sDA") for ln in lines)
+
+
+def test_annual_without_a_weather_file_is_one_sentence(tmp_path):
+    scene = ms.office_scene()
+    scene.luxmap.annual_weather = str(tmp_path / "missing.epw")
+    with pytest.raises(RuntimeError, match="Weather file .*missing.epw"):
+        bpy.ops.luxmap.annual()
+    assert annual.TEXT_NAME not in bpy.data.texts
+    assert "luxmap_DA_pct" not in bpy.data.objects["Work Plane"].data.attributes

@@ -11,7 +11,7 @@ one's error against a reference of Luxmap at many paths (its own error bars give
 The office: 25 × 10 × 3 m, an open (unglazed) window band 24 × 1.5 m in the south wall
 (y = 0; north is +y), floor ρ 0.2, walls 0.5, ceiling 0.8, the CIE ground ρ 0.2 outside;
 points 50 × 20 at 0.76 m on a 0.5 m grid. The weather: the synthetic year of
-tests/annual_weather.py at 52.3° N (clear hours 40 %), as an EPW file.
+tests/fixtures/annual_weather.py at 52.3° N (clear hours 40 %), as an EPW file.
 Writes bench/out/annual.json.
 """
 from __future__ import annotations
@@ -41,8 +41,8 @@ from luxmap.core.annual.sky_basis import ReinhartBasis  # noqa: E402
 from luxmap.core.annual.weather import read_epw, write_epw  # noqa: E402
 from luxmap.core.scene.io import save_scene  # noqa: E402
 from luxmap.core.scene.model import SceneWarning  # noqa: E402
-from tests.annual_weather import synthetic_weather  # noqa: E402
-from tests.daylight_rooms import grid_box  # noqa: E402
+from tests.fixtures.annual_weather import synthetic_weather  # noqa: E402
+from tests.fixtures.daylight_rooms import grid_box  # noqa: E402
 
 W, D, H = 25.0, 10.0, 3.0
 WIN_X, WIN_Z = (0.5, 24.5), (0.9, 2.4)

@@ -22,7 +22,7 @@ from record import Run  # noqa: E402
 
 from luxmap.core.sampling.estimates import l2_relative_error  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
-from tests.scenes import cube_reference, cube_scene  # noqa: E402
+from tests.fixtures.scenes import cube_reference, cube_scene  # noqa: E402
 
 # Cycles CPU, 128 bounces, no clamping, on this cube's 150 points (issue 2, measured by the
 # issue's author on a machine like this one): (seconds, L2). bench/cycles_cube.py measures

@@ -42,14 +42,16 @@ from luxmap.core.lights.sun import SunLight  # noqa: E402
 from luxmap.core.scene.environment import EnvironmentMap  # noqa: E402
 from luxmap.core.scene.sky import cie_sky  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
-from tests.daylight_rooms import (  # noqa: E402
+from tests.fixtures.daylight_rooms import (  # noqa: E402  # noqa: E402
+    L_Z,
     ceiling_ground_reflected,
     floor_points,
     ground_mesh,
     lambert_polygon_irradiance,
+    ref_overcast,
+    reference,
     side_lit_room,
 )
-from tests.test_daylight_validation import L_Z, ref_overcast, reference  # noqa: E402
 
 BLACK = Material("black", 0.0)
 

@@ -36,7 +36,7 @@ from record import OUT, Run  # noqa: E402  (bench/ is the script's folder)
 
 from luxmap.core import AreaLight, Material, PointLight, Scene, SpotLight, area_light  # noqa: E402
 from luxmap.core.simulation import Settings, Simulation  # noqa: E402
-from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_sensors  # noqa: E402
+from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_sensors  # noqa: E402
 
 ROOM = (48.0, 32.0, 3.0)
 

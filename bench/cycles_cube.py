@@ -8,7 +8,7 @@ Prints a table (samples, wall s, CPU s, L2 %) and writes bench/out/cycles_cube.j
 (l2 as a fraction, as in bench/bench_cube.py; plus per-run details, CPU times and load
 averages). About 4 minutes on 2 idle cores (longer when the machine is shared); --quick 10 s.
 
-Scene (as tests/scenes.py:cube_scene): closed cube [0,10]^3 m, all faces a Diffuse BSDF of
+Scene (as tests/fixtures/scenes.py:cube_scene): closed cube [0,10]^3 m, all faces a Diffuse BSDF of
 colour (2/3, 2/3, 2/3) and roughness 0 (Lambertian, no specular lobe at all), a point light at
 (5,5,5) with radius 0 and soft falloff off, black world (strength 0).
 
@@ -89,7 +89,13 @@ import bpy  # noqa: E402
 from bpy_extras.object_utils import world_to_camera_view  # noqa: E402
 from mathutils import Vector  # noqa: E402
 
-from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, cube_reference, cube_sensors  # noqa: E402
+from tests.fixtures.scenes import (  # noqa: E402
+    CUBE_INTENSITY_CD,
+    CUBE_RHO,
+    CUBE_SIZE_M,
+    cube_reference,
+    cube_sensors,
+)
 
 sys.path.insert(0, HERE)
 from record import Run  # noqa: E402

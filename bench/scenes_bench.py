@@ -17,7 +17,7 @@ from __future__ import annotations
 import numpy as np
 
 from luxmap.core import EnvironmentMap, Material, PointLight, Scene, SunLight
-from tests.scenes import join_meshes
+from tests.fixtures.scenes import join_meshes
 
 
 def _grid(p0, ex, ey, nx, ny, flip=False):

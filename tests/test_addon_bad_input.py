@@ -13,7 +13,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 
 cli = luxmap_module("addon.cli")
 export = luxmap_module("addon.blender.export")

@@ -11,7 +11,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 
 bake = luxmap_module("addon.blender.bake")
 cli = luxmap_module("addon.cli")

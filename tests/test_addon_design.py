@@ -6,45 +6,19 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from tests.fixtures.addon_session import floor, office_room
+
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402,F401
+from tests.fixtures.addon_session import luxmap_module, ms  # noqa: E402,F401
 
 areas = luxmap_module("core.design.areas")
 ui = luxmap_module("addon.blender.ui")
 
 
-def _floor(name="Floor", z=0.0):
-    """A 6 × 4 m floor of 1 m quads at height z, and a far 'site' plane 4 m below."""
-    xs, ys = np.arange(7.0), np.arange(5.0)
-    verts = [(x, y, z) for y in ys for x in xs]
-    faces = [(j * 7 + i, j * 7 + i + 1, (j + 1) * 7 + i + 1, (j + 1) * 7 + i) for j in range(4) for i in range(6)]
-    me = bpy.data.meshes.new(name)
-    me.from_pydata(verts, [], faces)
-    me.update()
-    ob = bpy.data.objects.new(name, me)
-    bpy.context.collection.objects.link(ob)
-    site = bpy.data.meshes.new("Site")
-    site.from_pydata([(-200, -200, z - 4), (200, -200, z - 4), (200, 200, z - 4), (-200, 200, z - 4)], [],
-                     [(0, 1, 2, 3)])
-    bpy.context.collection.objects.link(bpy.data.objects.new("Site", site))
-    return ob
-
-
-def _office_room():
-    """A fresh file with the floor's room working plane marked for office work."""
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = _floor()
-    for p in ob.data.polygons:
-        p.select = True
-    bpy.context.view_layer.objects.active = ob
-    bpy.ops.luxmap.add_calc_area(kind="ROOM", activity="office.writing")
-    return ob
-
-
 def test_areas_on_selected_faces_match_the_core_grids():
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = _floor(z=1.5)
+    ob = floor(z=1.5)
     for p in ob.data.polygons:          # the desk: x in [1, 3], y in [1, 2]
         c = p.center
         p.select = 1 < c.x < 3 and 1 < c.y < 2
@@ -77,7 +51,7 @@ def test_areas_on_selected_faces_match_the_core_grids():
 
 
 def test_panel_checks_say_pass_or_fail_against_the_activity():
-    _office_room()
+    office_room()
     ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
     bpy.context.scene.luxmap.maintenance_factor = 0.8
     r = SimpleNamespace(surfaces=[SimpleNamespace(name=ra.name, e_avg=650.0, u0=0.7)])
@@ -95,7 +69,7 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
     if not shutil.which("pdftotext"):
         pytest.skip("poppler-utils (pdftotext) is not installed")
     bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = _floor()
+    ob = floor()
     for p in ob.data.polygons:
         p.select = 1 < p.center.x < 3 and 1 < p.center.y < 2
     bpy.context.view_layer.objects.active = ob
@@ -119,7 +93,7 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
 def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
     import math
     pytest.importorskip("matplotlib")
-    _office_room()
+    office_room()
     panel = bpy.data.lights.new("Panel", "AREA")
     panel.size, panel.energy = 0.2, 20.0                 # a 0.2 m square panel
     po = bpy.data.objects.new("Panel", panel)

@@ -15,10 +15,12 @@ import math
 import numpy as np
 import pytest
 
+from tests.fixtures.addon_session import emission_material
+
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
-from tests.test_area_lights import HOLE, L_CDM2, LIGHT, reference_lx  # noqa: E402
+from tests.fixtures.addon_session import Layout, luxmap_module, ms
+from tests.fixtures.area_light_reference import HOLE, L_CDM2, LIGHT, reference_lx
 
 export = luxmap_module("addon.blender.export")
 materials = luxmap_module("addon.blender.materials")
@@ -27,20 +29,6 @@ convert = luxmap_module("addon.bpyfree.convert")
 bake = luxmap_module("addon.blender.bake")
 writeback = luxmap_module("addon.blender.writeback")
 ui = luxmap_module("addon.blender.ui")
-
-
-def emission_material(name, strength, rgb=(1.0, 1.0, 1.0)):
-    """An Emission shader on the Material Output."""
-    mat = bpy.data.materials.new(name)
-    nodes = mat.node_tree.nodes
-    for n in list(nodes):
-        if n.bl_idname != "ShaderNodeOutputMaterial":
-            nodes.remove(n)
-    e = nodes.new("ShaderNodeEmission")
-    e.inputs["Strength"].default_value = strength
-    e.inputs["Color"].default_value = (*rgb, 1.0)
-    mat.node_tree.links.new(e.outputs[0], nodes["Material Output"].inputs["Surface"])
-    return mat
 
 
 def principled_emission(name, strength, rgb, base=(0.5, 0.5, 0.5)):

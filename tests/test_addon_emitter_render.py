@@ -10,9 +10,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
-from tests.test_addon_emission import emission_material  # noqa: E402
-from tests.test_addon_engine import read_exr  # noqa: E402
+from tests.fixtures.addon_session import emission_material, luxmap_module, ms, read_exr
 
 convert = luxmap_module("addon.bpyfree.convert")
 final = luxmap_module("addon.blender.engine.final")

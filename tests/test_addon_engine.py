@@ -8,17 +8,18 @@ registered from this checkout by make_samples.ensure_luxmap) and resets the file
 """
 
 import math
-import os
 import time
 from types import SimpleNamespace
 
 import numpy as np
 import pytest
 
+from tests.fixtures.addon_session import PHOTONS, open_cube, read_exr
+
 bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
 
-from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms
 
 bake_cache = luxmap_module("addon.bpyfree.engine.cache")
 cameras = luxmap_module("addon.bpyfree.engine.cameras")
@@ -35,29 +36,7 @@ simulation = luxmap_module("core.simulation")
 falsecolor = luxmap_module("core.output.falsecolor")
 render_mod = luxmap_module("core.backward.render")
 
-CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
 RHO = 2.0 / 3.0
-PHOTONS = 1 << 14
-
-
-def open_cube(width=48, height=27):
-    bpy.ops.wm.open_mainfile(filepath=CUBE)
-    sc = bpy.context.scene
-    sc.luxmap.photons = PHOTONS
-    sc.render.engine = "LUXMAP"
-    sc.render.resolution_x, sc.render.resolution_y = width, height
-    sc.render.resolution_percentage = 100
-    return sc
-
-
-def read_exr(path):
-    import OpenEXR
-    out = {}
-    with OpenEXR.File(path) as f:
-        for part in f.parts:
-            for name, ch in part.channels.items():
-                out[name] = np.array(ch.pixels, dtype=np.float64)
-    return out
 
 
 def pixel_centre_hits(cam_ob, scene, W, H):
@@ -437,7 +416,7 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
 
 
 def test_render_panel_shows_the_engine_settings():
-    from tests.test_addon_ui import draw_all
+    from tests.fixtures.addon_session import draw_all
     sc = open_cube()
     text = draw_all(None)
     assert "[engine_display]" in text["LUXMAP_PT_render"] and "[engine_variant]" in text["LUXMAP_PT_engine"]

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms, open_plane_with_meter  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms, open_plane_with_meter
 
 export = luxmap_module("addon.blender.export")
 materials = luxmap_module("addon.blender.materials")

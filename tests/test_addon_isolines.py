@@ -9,8 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
-from tests.test_addon_writeback import SETTINGS, FakeResult, face_attr  # noqa: E402
+from tests.fixtures.addon_session import SETTINGS, FakeResult, face_attr, luxmap_module, ms  # noqa: E402
 
 export = luxmap_module("addon.blender.export")
 writeback = luxmap_module("addon.blender.writeback")
@@ -188,7 +187,7 @@ def test_a_real_bake_writes_iso_lux_circles_on_the_floor_and_counts_on_the_grid(
 
 
 def test_the_false_colour_panel_offers_the_iso_lines_with_their_unit():
-    from tests.test_addon_ui import draw_all
+    from tests.fixtures.addon_session import draw_all
     scene = room_with_grid()
     scene.luxmap.engine_iso_levels = "100 x"
     scene.luxmap.quantity = "DAYLIGHT_FACTOR"

@@ -7,7 +7,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms
 
 writeback = luxmap_module("addon.blender.writeback")
 

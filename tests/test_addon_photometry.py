@@ -9,8 +9,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
-from tests.test_photometry import ies_text, ldt_text  # noqa: E402
+from tests.fixtures.addon_session import Layout, luxmap_module, ms
+from tests.fixtures.photometric_files import ies_text, ldt_text
 
 export = luxmap_module("addon.blender.export")
 lightconv = luxmap_module("addon.blender.lights")

@@ -10,8 +10,8 @@ from types import SimpleNamespace  # noqa: E402
 
 import bpy  # noqa: E402
 
-from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
-from tests.daylight_rooms import side_lit_room  # noqa: E402
+from tests.fixtures.addon_session import Layout, luxmap_module, ms
+from tests.fixtures.daylight_rooms import side_lit_room
 
 export = luxmap_module("addon.blender.export")
 io = luxmap_module("core.scene.io")

@@ -7,7 +7,7 @@ import pytest
 pytest.importorskip("bpy")
 import bpy  # noqa: E402
 
-from tests.addon_session import Layout, luxmap_module, open_plane_with_meter  # noqa: E402
+from tests.fixtures.addon_session import Layout, luxmap_module, open_plane_with_meter
 
 export = luxmap_module("addon.blender.export")
 skymod = luxmap_module("addon.blender.sky")

@@ -3,33 +3,18 @@
 Background mode has no UI, so each panel's draw() runs against a recording layout that
 checks every property it shows exists and every operator it offers is registered."""
 
-from types import SimpleNamespace
 
 import pytest
 
+from tests.fixtures.addon_session import draw_all
+
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import Layout, luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms
 
 ui = luxmap_module("addon.blender.ui")
 operators = luxmap_module("addon.blender.operators")
 bake = luxmap_module("addon.blender.bake")
-
-
-def draw_all(ob=None):
-    ctx = SimpleNamespace(scene=bpy.context.scene, window_manager=bpy.context.window_manager,
-                          active_object=ob, object=ob,
-                          material=ob.active_material if ob is not None and ob.type == "MESH" else None,
-                          light=ob.data if ob is not None and ob.type == "LIGHT" else None,
-                          collection=bpy.context.scene.collection)
-    text = {}
-    for cls in ui.CLASSES:
-        if hasattr(cls, "poll") and not cls.poll(ctx):
-            continue
-        log = []
-        cls.draw(SimpleNamespace(layout=Layout(log)), ctx)
-        text[cls.__name__] = "\n".join(log)
-    return text
 
 
 def test_panels_before_and_after_a_bake():

@@ -5,43 +5,16 @@ whose values are known functions of position, so the aggregation can be checked 
 import numpy as np
 import pytest
 
+from tests.fixtures.addon_session import SETTINGS, FakeResult, face_attr
+
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms
 
 export = luxmap_module("addon.blender.export")
 writeback = luxmap_module("addon.blender.writeback")
 bake = luxmap_module("addon.blender.bake")
 falsecolor = luxmap_module("core.output.falsecolor")
-
-SETTINGS = {"photons": 1, "sampler": "sobol", "seed": 0, "side": "FRONT"}
-
-
-class FakeResult:
-    """Per input triangle (T, 2) arrays from functions of the triangle centroid (m)."""
-
-    def __init__(self, ex, front, back=None, stderr=1.0, sensors=None):
-        sc = ex.scene
-        c = sc.expand(sc.vertices[sc.triangles].mean(1))
-        f = front(c)
-        b = back(c) if back is not None else 0.5 * f
-        self.triangle_illuminance_lx = np.stack([f, b], axis=1)
-        self.triangle_luminance_cdm2 = self.triangle_illuminance_lx * 0.5 / np.pi
-        self.triangle_stderr_lx = np.full_like(self.triangle_illuminance_lx, stderr)
-        s = np.zeros(sc.n_sensors) if sensors is None else sensors(sc.sensor_positions)
-        self.sensor_illuminance_lx = s
-        self.sensor_stderr_lx = 0.01 * s
-        self.sensor_map_lx = s
-        self.stats = {"warnings": ["a core warning"], "photons": 1}
-
-
-def face_attr(me, name):
-    a = me.attributes.get(name)
-    assert a is not None, f"{me.name} has no {name}"
-    assert a.domain == "FACE" and a.data_type == "FLOAT"
-    v = np.empty(len(me.polygons), dtype=np.float32)
-    a.data.foreach_get("value", v)
-    return v.astype(float)
 
 
 def luxmap_attrs(me):

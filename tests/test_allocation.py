@@ -1,30 +1,11 @@
 """Photons where results are asked for (forward/allocation.py): the pair table's boosts
 serve the sensors, and the mean stays what it is by flux alone."""
 
-import math
 
 import numpy as np
 
-from luxmap.core import Material, Scene
-from luxmap.core.lights.sun import SunLight
-from luxmap.core.scene.sky import cie_sky
 from luxmap.core.simulation import Settings, simulate
-from tests.daylight_rooms import side_lit_room
-
-
-def sunlit_room():
-    """The side-lit room (walls ρ 0.5) under a clear sky with the sun through its opening:
-    the sunlit floor patch is the main source of the room's reflected light, and by flux
-    it gets a tiny share of the photons beside the sky's site disc and portal."""
-    V, F, _ = side_lit_room()
-    alt = math.radians(35.0)
-    to_sun = np.array([0.3, -math.cos(alt), math.sin(alt)])
-    to_sun /= np.linalg.norm(to_sun)
-    sky = cie_sky("clear", to_sun, zenith_luminance_cdm2=6000, ground="none", sun_as="none")
-    P = np.array([[x, y, 0.8] for x in (0.5, 2.0, 3.5) for y in (0.5, 2.0, 3.5)])
-    N = np.tile([0, 0, 1.0], (len(P), 1))
-    return Scene(V, F, 0, [Material("wall", 0.5)], [SunLight(-to_sun, 50000.0, name="sun")], P, N,
-                 environment=sky)
+from tests.fixtures.daylight_rooms import sunlit_room
 
 
 def test_allocation_serves_the_sensors_and_keeps_the_mean():

@@ -12,8 +12,8 @@ from luxmap.core.__main__ import main
 from luxmap.core.annual.weather import write_epw
 from luxmap.core.scene.io import save_scene
 from luxmap.core.scene.model import SceneWarning
-from tests.annual_weather import synthetic_weather
-from tests.daylight_rooms import side_lit_room
+from tests.fixtures.annual_weather import synthetic_weather
+from tests.fixtures.daylight_rooms import side_lit_room
 
 
 @pytest.fixture(scope="module")

@@ -14,7 +14,7 @@ from luxmap.core.annual.hourly_sky import hourly_sky, precipitable_water_cm, rel
 from luxmap.core.annual.sky_basis import ReinhartBasis, basis_from_name
 from luxmap.core.annual.weather import write_epw
 from luxmap.core.scene.sky import PEREZ_EPSILON_BINS, hemisphere_integrals, perez_sky
-from tests.annual_weather import synthetic_weather
+from tests.fixtures.annual_weather import synthetic_weather
 
 
 @pytest.fixture(scope="module")

@@ -19,9 +19,8 @@ from luxmap.core.annual.schedules import occupied_hours
 from luxmap.core.annual.sky_basis import GridBasis
 from luxmap.core.scene.model import SceneWarning
 from luxmap.core.tracing.tracer import Tracer
-from tests.annual_weather import synthetic_weather
-from tests.daylight_rooms import side_lit_room
-from tests.test_daylight_validation import IOR, pane_transmittance
+from tests.fixtures.annual_weather import synthetic_weather
+from tests.fixtures.daylight_rooms import IOR, pane_transmittance, side_lit_room
 
 POINTS = np.array([[x, y, 0.8] for x in (0.6, 2.0, 3.4) for y in (0.7, 1.8, 3.2)])
 WINDOW_X, WINDOW_Z = (1.0, 3.0), (1.0, 2.0)           # the opening in the wall y = 0

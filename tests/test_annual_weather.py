@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from luxmap.core.annual.weather import WeatherError, read_epw, read_tmy3, read_weather, write_epw
-from tests.annual_weather import synthetic_weather
+from tests.fixtures.annual_weather import synthetic_weather
 
 
 @pytest.fixture(scope="module")

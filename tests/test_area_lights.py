@@ -30,60 +30,14 @@ from luxmap.core.scene.io import light_from_dict
 from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-
-L_CDM2 = 2000.0
-LIGHT = (-0.5, 0.5, -0.25, 0.25, 2.5)          # x1, x2, y1, y2, height of the panel (m)
-HOLE = (-0.1, 0.4, -0.3, 0.2, 1.5)             # the screen's hole, and the screen's height
-
-
-def _corner(x, y, h):
-    X, Y = abs(x) / h, abs(y) / h
-    F = (X / math.sqrt(1 + X * X) * math.atan(Y / math.sqrt(1 + X * X))
-         + Y / math.sqrt(1 + Y * Y) * math.atan(X / math.sqrt(1 + Y * Y))) / (2 * math.pi)
-    return math.copysign(1.0, x) * math.copysign(1.0, y) * math.pi * F
-
-
-def parallel_lx(L, x1, x2, y1, y2, h):
-    """E at the origin facing +z from a rectangle at height h facing down (closed form)."""
-    if x2 <= x1 or y2 <= y1:
-        return 0.0
-    return L * (_corner(x2, y2, h) - _corner(x1, y2, h) - _corner(x2, y1, h) + _corner(x1, y1, h))
-
-
-def perpendicular_lx(L, x1, x2, y1, y2, h):
-    """E at the origin facing +x (only x > 0 seen) from a rectangle at height h facing down."""
-    x1 = max(x1, 0.0)
-    if x2 <= x1 or y2 <= y1:
-        return 0.0
-
-    def prim(x):
-        a = math.hypot(x, h)
-        return (math.atan(y2 / a) - math.atan(y1 / a)) / a
-    return 0.5 * L * h * (prim(x1) - prim(x2))
-
-
-def _seen_rectangle(p, screen=True):
-    """The part of the light (x1, x2, y1, y2, h) seen from point p (relative to p), through
-    the hole when `screen`."""
-    x1, x2, y1, y2, zl = LIGHT
-    h = zl - p[2]
-    r = [x1 - p[0], x2 - p[0], y1 - p[1], y2 - p[1]]
-    if screen:
-        hx1, hx2, hy1, hy2, zs = HOLE
-        s = h / (zs - p[2])                      # the hole projected onto the light's plane
-        r = [max(r[0], (hx1 - p[0]) * s), min(r[1], (hx2 - p[0]) * s),
-             max(r[2], (hy1 - p[1]) * s), min(r[3], (hy2 - p[1]) * s)]
-    return r + [h]
-
-
-def reference_lx(p, facing, screen=True):
-    x1, x2, y1, y2, h = _seen_rectangle(p, screen)
-    if facing == "up":
-        return parallel_lx(L_CDM2, x1, x2, y1, y2, h)
-    if facing == "+x":
-        return perpendicular_lx(L_CDM2, x1, x2, y1, y2, h)
-    # facing −x: mirror the configuration
-    return perpendicular_lx(L_CDM2, -x2, -x1, y1, y2, h)
+from tests.fixtures.area_light_reference import (
+    HOLE,
+    L_CDM2,
+    LIGHT,
+    parallel_lx,
+    perpendicular_lx,
+    reference_lx,
+)
 
 
 def _panel():

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 from luxmap.core.__main__ import main
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 V, F = box_mesh((2.0, 2.0, 2.0))
 BASE = {"luxmap_scene": 1, "name": "box",

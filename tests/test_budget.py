@@ -7,7 +7,7 @@ from luxmap.core import Material, Scene
 from luxmap.core.sampling.budget import plan_budget
 from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, simulate
-from tests.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
+from tests.fixtures.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
 
 
 def synthetic(R, S, map_sd, gather_sd, seed=0):

@@ -188,7 +188,7 @@ def cube_viewport_frame(W, H, eye, yaw_deg):
     from luxmap.addon.bpyfree.engine import cache as bake_cache
     from luxmap.addon.bpyfree.engine import session
     from luxmap.core.backward.render import RenderSettings
-    from tests.test_engine_parts import SETTINGS, cube, eye_camera, rex_of
+    from tests.fixtures.engine_parts import SETTINGS, cube, eye_camera, rex_of
     s = session.ViewportSession(bake_cache.BakeCache())
     rs = RenderSettings(variant="map", groups=1, initial_spp=1, max_spp=1, target_error=None)
     try:

@@ -6,7 +6,7 @@ import numpy as np
 
 from luxmap.core.sampling.estimates import l2_relative_error
 from luxmap.core.simulation import Settings, simulate
-from tests.scenes import cube_reference, cube_scene
+from tests.fixtures.scenes import cube_reference, cube_scene
 
 
 def test_cube_150_sensors_match_radiosity_reference():

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 distributed = pytest.importorskip("distributed", reason="dask/distributed not installed (the cluster extra)")
 
@@ -110,7 +110,7 @@ def test_the_core_command_line_bakes_on_a_cluster(client, tmp_path, capsys):
 
 def test_the_addon_command_line_bakes_on_a_cluster(client, capsys):
     pytest.importorskip("bpy")
-    from tests.test_progress import addon_room
+    from tests.fixtures.scenes import addon_room
     cli = addon_room()
     fast = ["bake", "--photons", "8192", "--gather-rays", "16", "--scrambles", "2", "--out", "-"]
     assert cli.execute(fast) == 0
@@ -131,9 +131,9 @@ def test_caustic_reads_on_the_cluster_equal_the_single_run(client):
     (Simulation.gather_setup), which the cluster sums as a task of the merged tallies; with
     the stopping rule's round (split gathers), then the final gathers, the same result."""
     from luxmap.core.cluster import simulate_on_cluster
-    from tests.test_mirrors import _ceiling_mirror
+    from tests.fixtures.scenes import ceiling_mirror
     P = np.array([[0.5, 0.5, 0.0], [0.3, 0.6, 0.0], [0.8, 0.2, 0.0]])
-    sc = _ceiling_mirror(P, np.array([0.5, 0.5, 0.1]), 0.2, n=20)
+    sc = ceiling_mirror(P, np.array([0.5, 0.5, 0.1]), 0.2, n=20)
     st = dict(target_error=0.01, max_photons=2 * 16384, mirror_images=False)
     a = simulate(sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st))
     assert np.all(a.sensor_illuminance_lx - a.sensor_direct_lx > 0)      # the caustic is read

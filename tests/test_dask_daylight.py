@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import Settings, simulate
-from tests.test_allocation import sunlit_room
+from tests.fixtures.daylight_rooms import sunlit_room
 
 distributed = pytest.importorskip("distributed", reason="dask/distributed not installed (the cluster extra)")
 

@@ -3,7 +3,7 @@ through roof and façade openings, unglazed and glazed, with a horizontal and a 
 mask, under a uniform sky, the CIE overcast sky and the CIE clear sky.
 
 The references are computed here, independently of the engine: Lambert's closed-form
-polygon integral for a uniform sky (tests/daylight_rooms.py) and, for the other skies and
+polygon integral for a uniform sky (tests/fixtures/daylight_rooms.py) and, for the other skies and
 for glazing, adaptive cubature (scipy.integrate.cubature) of L(ω)·T(θ)·cos θ over the
 opening seen from each point, with this file's own sky formulas and its own thin-pane
 Fresnel transmittance (per polarisation, incoherent multiple reflections). Masks (an
@@ -20,16 +20,20 @@ import math
 
 import numpy as np
 import pytest
-from scipy import integrate
 
 from luxmap.core import Material, Scene
 from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, simulate
-from tests.daylight_rooms import grid_box, lambert_polygon_irradiance
-from tests.scenes import join_meshes
+from tests.fixtures.daylight_rooms import (
+    IOR,
+    L_Z,
+    grid_box,
+    lambert_polygon_irradiance,
+    ref_overcast,
+    reference,
+)
+from tests.fixtures.scenes import join_meshes
 
-L_Z = 1000.0                     # zenith luminance (cd/m²) of every test sky
-IOR = 1.5
 SUN_ALT_DEG, SUN_AZ_DEG = 35.0, 200.0    # the clear sky's sun: SSW (az from north = +y, east = +x)
 
 
@@ -37,11 +41,6 @@ SUN_ALT_DEG, SUN_AZ_DEG = 35.0, 200.0    # the clear sky's sun: SSW (az from nor
 
 def ref_uniform(d):
     return np.full(len(d), L_Z)
-
-
-def ref_overcast(d):
-    """CIE standard overcast sky (Moon & Spencer 1942): L = L_z (1 + 2 cos Z) / 3."""
-    return np.where(d[:, 2] > 0, L_Z * (1 + 2 * d[:, 2]) / 3, 0.0)
 
 
 def _sun_vector():
@@ -63,41 +62,6 @@ def ref_clear(d):
     with np.errstate(divide="ignore", over="ignore"):
         phi = np.where(cz > 0, 1 - np.exp(-0.32 / np.where(cz > 0, cz, 1)), 0.0)
     return L_Z * f(chi) * phi / (f(zs) * (1 - math.exp(-0.32)))
-
-
-def pane_transmittance(cos_i):
-    """Thin clear pane (two interfaces, incoherent multiple reflections, no absorption):
-    T = ½ Σ_{s,p} (1 − R)/(1 + R) with the air→glass Fresnel reflectances Rs, Rp."""
-    c = np.clip(np.abs(cos_i), 0, 1)
-    st = np.sqrt(1 - c * c) / IOR
-    ct = np.sqrt(1 - st * st)
-    rs = ((c - IOR * ct) / (c + IOR * ct)) ** 2
-    rp = ((ct - IOR * c) / (ct + IOR * c)) ** 2
-    return 0.5 * ((1 - rs) / (1 + rs) + (1 - rp) / (1 + rp))
-
-
-def reference(x, n, corner, a, b, sky, glazed, s_range=(0, 1), t_range=(0, 1)):
-    """∫ L T cos θ_x over the part [s0,s1]×[t0,t1] of the opening corner + s a + t b,
-    by adaptive cubature (scipy.integrate.cubature, Genz–Malik, vectorised)."""
-    s0, s1 = s_range
-    t0, t1 = t_range
-    if s1 <= s0 or t1 <= t0:
-        return 0.0
-    area = np.linalg.norm(np.cross(a, b))
-    nw = np.cross(a, b) / area
-
-    def f(st):
-        v = corner + st[:, :1] * a + st[:, 1:2] * b - x
-        r2 = np.einsum("ij,ij->i", v, v)
-        d = v / np.sqrt(r2)[:, None]
-        cx = np.maximum(d @ n, 0.0)
-        cw = np.abs(d @ nw)
-        T = pane_transmittance(cw) if glazed else 1.0
-        return sky(d) * T * cx * cw / r2 * area
-
-    res = integrate.cubature(f, [s0, t0], [s1, t1], rtol=1e-8, atol=1e-8)
-    assert res.status == "converged"
-    return float(res.estimate)
 
 
 # -- engine skies ---------------------------------------------------------------------------

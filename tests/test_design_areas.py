@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from luxmap.core import Material, Scene, Settings, TabulatedLight
+from luxmap.core import Material, Scene, Settings
 from luxmap.core.design.activities import UnknownActivity, activity, surrounding_requirement_lx
 from luxmap.core.design.areas import (
     AreaError,
@@ -28,7 +28,7 @@ from luxmap.core.design.project import (
 )
 from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import BLACK_ROOM_DESIGN, black_room, box_mesh
 
 
 def test_grid_spacing_is_the_standards_formula_with_its_cap():
@@ -151,30 +151,10 @@ def test_cylindrical_aliasing_bound_has_its_closed_forms():
     assert np.allclose(np.linalg.norm(n, axis=1), 1) and np.allclose(n[:, 2], 0)
 
 
-def _black_room(I0=800.0):
-    V, F = box_mesh((6.0, 4.0, 3.0))
-    th = np.append(np.linspace(0, 90, 19), 180.0)
-    I = np.append(I0 * np.cos(np.radians(th[:-1])), 0.0)
-    lights = [TabulatedLight([x, y, 2.95], th, [0.0], I, name=f"L{i}")
-              for i, (x, y) in enumerate([(1.5, 1), (4.5, 1), (1.5, 3), (4.5, 3)])]
-    return Scene(V, F, 0, [Material("black", 0.0)], lights), lights
-
-
-DESIGN = {"project": "Black room", "maintenance_factor": {"llmf": 0.9, "lmf": 0.9},
-          "luminaires": {f"L{i}": {"length_m": 0.6, "width_m": 0.6} for i in range(4)},
-          "rooms": [{"name": "Office", "floor": [[0, 0], [6, 0], [6, 4], [0, 4]],
-                     "activity": "office.writing",
-                     "tasks": [{"name": "Desk", "outline": [[1, 1], [2.6, 1], [2.6, 1.8], [1, 1.8]]}],
-                     "observers": [{"name": "Door", "position": [0.5, 2, 1.2], "view": [1, 0, 0]},
-                                   {"name": "Outside", "position": [7, 2, 1.2], "view": [1, 0, 0]}]},
-                    {"name": "Nowhere", "floor": [[0, 0], [1, 0], [1, 1], [0, 1]], "activity": "dance"},
-                    {"name": "Empty", "triangles": []}]}
-
-
 def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
-    sc, lights = _black_room()
+    sc, lights = black_room()
     coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)   # the map is unused here
-    r = evaluate(sc, design_from_dict(DESIGN), Settings(photons=2000, scrambles=2, gather_rays=4,
+    r = evaluate(sc, design_from_dict(BLACK_ROOM_DESIGN), Settings(photons=2000, scrambles=2, gather_rays=4,
                                                         refinement=coarse))
     mf = 0.81
 
@@ -200,7 +180,7 @@ def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
     assert r.areas[2].required_lx == pytest.approx(100) and r.areas[2].required_u0 == 0.1
     # cylindrical: the direct part is exact, I sin γ / (π r²) per light
     for c in r.cylindrical:
-        ca = room_area(Region.from_polygon(DESIGN["rooms"][0]["floor"]), c["height_m"])
+        ca = room_area(Region.from_polygon(BLACK_ROOM_DESIGN["rooms"][0]["floor"]), c["height_m"])
         Ez = np.zeros(ca.n_points)
         for lt in lights:
             d = ca.points - lt.position

@@ -16,7 +16,7 @@ from luxmap.core.design.project import design_from_dict, evaluate
 from luxmap.core.design.report import plus_minus
 from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.scene.sky import cie_sky
-from tests.daylight_rooms import side_lit_room
+from tests.fixtures.daylight_rooms import side_lit_room
 
 L_Z = 1000.0
 DESIGN = {"project": "Daylit", "rooms": [{"name": "Room", "floor": [[0, 0], [4, 0], [4, 4], [0, 4]],

@@ -9,7 +9,7 @@ import pytest
 pr = pytest.importorskip("pyradiance")
 
 from luxmap.core.design.glare import image_glare  # noqa: E402
-from tests.test_design_glare import fisheye, sky_with_disc  # noqa: E402
+from tests.fixtures.glare_views import fisheye, sky_with_disc
 
 RADIANCE_EFFICACY = 179.0      # lm/W: Radiance's luminance = 179 · (0.265 R + 0.670 G + 0.065 B)
 

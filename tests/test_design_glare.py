@@ -7,19 +7,15 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
-from luxmap.core.backward.camera import Camera, look_at, pixel_grid
+from luxmap.core.backward.camera import pixel_grid
 from luxmap.core.backward.render import Renderer
 from luxmap.core.design.glare import dgp, dgps, image_glare
 from luxmap.core.design.ugr import guth_position_index
 from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, Simulation
+from tests.fixtures.glare_views import fisheye, sky_with_disc
 
 KINDS = ("FISHEYE_EQUISOLID", "FISHEYE_EQUIDISTANT")
-
-
-def fisheye(kind, n=201, eye=(0, 0, 1.2), target=(1, 0, 1.2)):
-    return Camera(n, n, type="PANO", panorama_type=kind, fisheye_fov_deg=180.0,
-                  matrix_world=look_at(eye, target))
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -38,18 +34,6 @@ def test_fisheye_pixels_cover_the_hemisphere_and_invert(kind):
     # the centre pixel looks along the view, the right edge 90° to the right (−y here)
     c = (cam.height // 2) * cam.width + cam.width // 2
     np.testing.assert_allclose(d[c], [1, 0, 0], atol=1e-2)
-
-
-def sky_with_disc(cam, L_b, L_s, centre, alpha_deg, sub=4):
-    """The image of a uniform sky L_b with a disc of luminance L_s, angular radius alpha,
-    around unit direction `centre` (world), by sub × sub samples per pixel."""
-    H, W = cam.height, cam.width
-    s = (np.arange(sub) + 0.5) / sub
-    S = np.stack(np.meshgrid(s, s), -1).reshape(-1, 2)
-    idx = np.repeat(pixel_grid(W, H), len(S))
-    _, d = cam.generate_rays(np.tile(S, (W * H, 1)), idx)
-    inside = d @ centre > math.cos(math.radians(alpha_deg))
-    return np.where(inside, L_s, L_b).reshape(H * W, len(S)).mean(axis=1).reshape(H, W)
 
 
 @pytest.mark.parametrize("kind", KINDS)
@@ -119,7 +103,7 @@ def test_dgp_at_a_design_observer_adds_up_with_the_eye_sensor():
     from luxmap.core.design.project import design_from_dict, evaluate
     from luxmap.core.forward.illumination_map import RefinementSettings
     from luxmap.core.scene.sky import cie_sky
-    from tests.daylight_rooms import side_lit_room
+    from tests.fixtures.daylight_rooms import side_lit_room
     V, F, _ = side_lit_room()
     sky = cie_sky("overcast", [0, 0, 1], zenith_luminance_cdm2=3000.0, ground="none", sun_as="none")
     th = np.array([0.0, 90.0, 180.0])

@@ -15,8 +15,7 @@ from luxmap.core.design.report import overall_verdict, plus_minus, write_report
 from luxmap.core.design.ugr import LuminousArea, observer_ugr
 from luxmap.core.design.ugr_table import ugr_table
 from luxmap.core.forward.illumination_map import RefinementSettings
-from tests.scenes import box_mesh
-from tests.test_design_areas import DESIGN, _black_room
+from tests.fixtures.scenes import BLACK_ROOM_DESIGN, black_room, box_mesh
 
 pytest.importorskip("matplotlib")
 if not shutil.which("pdftoppm") or not shutil.which("pdftotext"):
@@ -41,10 +40,10 @@ def _saturated_fraction(img):
 
 
 def test_report_pages_show_the_results(tmp_path):
-    black, lights = _black_room()
+    black, lights = black_room()
     sc = Scene(black.vertices, black.triangles, 0, [Material("white", 0.6)], lights)
     coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)
-    dr = evaluate(sc, design_from_dict(DESIGN), Settings(photons=4000, scrambles=2, gather_rays=8,
+    dr = evaluate(sc, design_from_dict(BLACK_ROOM_DESIGN), Settings(photons=4000, scrambles=2, gather_rays=8,
                                                          refinement=coarse))
     pdf = str(tmp_path / "report.pdf")
     write_report(pdf, dr, "room.json")
@@ -116,7 +115,7 @@ def test_cli_writes_the_report_and_the_checks(tmp_path):
 
 
 def test_cli_design_needs_a_design_file(tmp_path, capsys):
-    black, _ = _black_room()
+    black, _ = black_room()
     scene_file = str(tmp_path / "room.json")
     save_scene(black, scene_file)
     assert main(["run", scene_file, "--report", str(tmp_path / "r.pdf"), "--quiet"]) == 2

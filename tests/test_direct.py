@@ -94,7 +94,7 @@ def test_shadow_and_glass_slab_fresnel():
     """An opaque slab blocks; a clear glass slab passes (1 − F)² of the light."""
     light = PointLight([0, 0, 5.0], 1000.0)
     # slab of thickness 0.01 m, 2 m wide, at height 2 (closed box, outward normals)
-    from tests.scenes import box_mesh
+    from tests.fixtures.scenes import box_mesh
     Vs, Fs = box_mesh((2.0, 2.0, 0.01), origin=(-1, -1, 2.0), inward=False)
     mats = [Material("floor", 0.5), Material("glass", transmission=1.0, ior=1.5)]
     sc = plane_scene([light], Vs, Fs, mats, np.r_[[0, 0], np.ones(len(Fs), int)])
@@ -125,7 +125,7 @@ def test_fresnel_limits():
 
 def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
     from luxmap.core import SunLight
-    from tests.scenes import box_mesh
+    from tests.fixtures.scenes import box_mesh
     d = np.array([0.5, 0.0, -1.0]) / math.sqrt(1.25)
     sun = SunLight(d, 80000.0)
     # a 1 m cube standing on the plane shadows a 1 × 0.5 m strip behind it (+x side)

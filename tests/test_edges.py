@@ -1,5 +1,5 @@
 """Sensors on a room's edges and in its corners (issue 10 §1), against the radiosity
-reference of tests/reference/cube_edges.json (the diffuse cube of tests/scenes.py).
+reference of tests/reference/cube_edges.json (the diffuse cube of tests/fixtures/scenes.py).
 
 Before: points exactly on an edge or in a corner read 65-70 % low (shadow rays and half
 the gather rays started inside the adjacent wall); 0.1 mm inside an edge +1.7 %, near a
@@ -16,7 +16,7 @@ import os
 import numpy as np
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
-from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, box_mesh
+from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, box_mesh
 
 HERE = os.path.dirname(os.path.abspath(__file__))
 

@@ -6,7 +6,6 @@ bake on view moves and re-bakes on scene changes, and a render round fills the p
 Nothing here imports bpy: these run where Blender is not installed.
 """
 
-import math
 import subprocess
 import sys
 from types import SimpleNamespace
@@ -19,11 +18,11 @@ from luxmap.addon.bpyfree.engine import cameras, display, passes, session
 from luxmap.addon.bpyfree.engine import settings as engine_settings
 from luxmap.addon.bpyfree.errors import ExportError
 from luxmap.addon.bpyfree.faceids import MAX_FACE_ID, FaceIds
-from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.render import RenderSettings
 from luxmap.core.output import falsecolor
 from luxmap.core.simulation import Cancelled, Settings
-from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh
+from tests.fixtures.engine_parts import SETTINGS, blender_window, cube, eye_camera, look, rex_of
+from tests.fixtures.scenes import CUBE_INTENSITY_CD
 
 
 def test_the_bpy_free_parts_import_without_blender():
@@ -41,20 +40,6 @@ def test_the_bpy_free_parts_import_without_blender():
             "    importlib.import_module(m)\n"
             "import luxmap.addon.blender.engine, luxmap.addon.blender.engine.draw\n")
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
-
-
-def cube(intensity_cd=CUBE_INTENSITY_CD, rho=CUBE_RHO):
-    V, F = box_mesh((10.0,) * 3)
-    return Scene(V, F, 0, [Material("white", rho)], [PointLight([5.0] * 3, intensity_cd)],
-                 name="cube")
-
-
-def rex_of(scene, settings, fingerprint=None):
-    fp = fingerprint or bake_cache.scene_fingerprint(scene, settings)
-    return bake_cache.RenderExport(scene, fp, [], 1.0, 0.0)
-
-
-SETTINGS = Settings(photons=1 << 10)
 
 
 # ---------------------------------------------------------------------------------------
@@ -103,43 +88,6 @@ def test_renderer_over_a_bake_is_interrupted_before_a_batch():
         r.render(cam, RenderSettings(variant="map", groups=1, initial_spp=4, target_error=None,
                                      batch=64))
     assert len(calls) == 2
-
-
-# ---------------------------------------------------------------------------------------
-# Cameras
-# ---------------------------------------------------------------------------------------
-def look(eye, yaw_deg):
-    """Camera-to-world: at `eye`, looking along −Z turned by yaw about +Y, then tilted."""
-    a = math.radians(yaw_deg)
-    R = np.array([[math.cos(a), 0, math.sin(a)], [0, 1, 0], [-math.sin(a), 0, math.cos(a)]])
-    t = math.radians(20)
-    T = np.array([[1, 0, 0], [0, math.cos(t), -math.sin(t)], [0, math.sin(t), math.cos(t)]])
-    M = np.eye(4)
-    M[:3, :3], M[:3, 3] = R @ T, eye
-    return M
-
-
-def blender_window(kind, W, H, lens=35.0, sensor=36.0, shift=(0.1, -0.05), near=0.3, far=100.0,
-                   ortho_scale=5.0):
-    """Blender's window matrix of a camera with sensor fit AUTO, W ≥ H (the viewplane of
-    BKE_camera_params_compute_viewplane, written out): half sizes at the near plane."""
-    if kind == "PERSP":
-        hw = near * 0.5 * sensor / lens
-    else:
-        hw = 0.5 * ortho_scale
-    hh = hw * H / W
-    cx, cy = shift[0] * 2 * hw, shift[1] * 2 * hw        # shift: units of the fitted width
-    l, r, b, t = cx - hw, cx + hw, cy - hh, cy + hh
-    P = np.zeros((4, 4))
-    if kind == "PERSP":
-        P[0, 0], P[1, 1] = 2 * near / (r - l), 2 * near / (t - b)
-        P[0, 2], P[1, 2] = (r + l) / (r - l), (t + b) / (t - b)
-        P[2, 2], P[2, 3], P[3, 2] = -(far + near) / (far - near), -2 * far * near / (far - near), -1
-    else:
-        P[0, 0], P[1, 1] = 2 / (r - l), 2 / (t - b)
-        P[0, 3], P[1, 3] = -(r + l) / (r - l), -(t + b) / (t - b)
-        P[2, 2], P[2, 3], P[3, 3] = -2 / (far - near), -(far + near) / (far - near), 1
-    return P
 
 
 def blender_camera(kind, M):
@@ -229,14 +177,6 @@ def test_viewport_stages_start_small_and_fast():
     assert stages[-1][2] is rs
 
 
-# ---------------------------------------------------------------------------------------
-# The viewport session, without Blender
-# ---------------------------------------------------------------------------------------
-def eye_camera(W=24, H=16, eye=(5.0, 5.0, 5.0), yaw=0.0):
-    M = look(eye, yaw)
-    return cameras.ViewCamera(W, H, np.linalg.inv(M), blender_window("PERSP", W, H, shift=(0, 0)))
-
-
 def test_session_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
     c = bake_cache.BakeCache()
     s = session.ViewportSession(c)
@@ -295,7 +235,6 @@ def test_display_modes_and_their_units():
     assert img.legend.unit == "lx" and img.legend.scale == "linear"
     # no diffuse surface seen: grey, as the mesh false colour's NaN
     np.testing.assert_allclose(img.rgba[0, 1, :3], display.srgb_to_linear([0.5] * 3), rtol=1e-6)
-
 
 
 def test_a_typed_range_is_made_drawable():

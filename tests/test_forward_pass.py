@@ -10,7 +10,7 @@ from luxmap.core.forward.illumination_map import IlluminationMap
 from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh, icosphere
+from tests.fixtures.scenes import box_mesh, icosphere
 
 
 def _area_mean_secondary(res, sc):

@@ -9,8 +9,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
-from tests.test_addon_engine import open_cube, read_exr  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms, open_cube, read_exr  # noqa: E402
 
 cameras = luxmap_module("addon.bpyfree.engine.cameras")
 
@@ -60,8 +59,8 @@ def test_f12_renders_a_fisheye(tmp_path):
 
 def test_export_report_gives_dgp_at_a_glare_observer(tmp_path):
     pytest.importorskip("matplotlib")
-    from tests.test_addon_design import _office_room
-    _office_room()
+    from tests.fixtures.addon_session import office_room
+    office_room()
     panel = bpy.data.lights.new("Panel", "AREA")
     panel.size, panel.energy = 0.2, 20.0
     po = bpy.data.objects.new("Panel", panel)

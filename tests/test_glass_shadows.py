@@ -8,7 +8,7 @@ from luxmap.core import Material, PointLight, Scene
 from luxmap.core.resources.memory import EMBREE_BYTES_PER_TRIANGLE, plan_memory
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh, join_meshes
+from tests.fixtures.scenes import box_mesh, join_meshes
 
 
 def _glass_and_walls(rng):

@@ -9,7 +9,7 @@ import numpy as np
 from luxmap.core.backward.camera import Camera, look_at
 from luxmap.core.backward.guiding import GatherGuide, facing_class
 from luxmap.core.backward.render import Renderer, RenderSettings
-from tests.test_render import bake, room_with_hot_wall
+from tests.fixtures.scenes import bake, room_with_hot_wall
 
 
 def bright_patch(u1, u2):

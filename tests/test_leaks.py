@@ -15,7 +15,7 @@ import pytest
 
 from luxmap.core import EnvironmentMap, Material, Scene, Settings, SunLight, simulate
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh, join_meshes
+from tests.fixtures.scenes import box_mesh, join_meshes
 
 ROOM = (4.0, 4.0, 3.0)
 

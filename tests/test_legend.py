@@ -1,7 +1,7 @@
 """Legends read back from the pixels (core/output/legend.py): the core's false-colour PNG at
 640 × 360 and the inset legend at 4K height are decoded, the colour bar is found as a
 monotone run of colour-map colours and the tick labels are read glyph by glyph at the
-rows where their values fall on the bar (tests/legend_reading.py), the unit and the
+rows where their values fall on the bar (tests/fixtures/legend_reading.py), the unit and the
 scale name are where they belong, iso-lines lie on the analytic iso-curves, and the PNG's
 text chunks give the range back."""
 
@@ -12,7 +12,7 @@ import pytest
 
 from luxmap.core.output import falsecolor as fc
 from luxmap.core.output import images, legend
-from tests.legend_reading import find_bar, inverse_cmap, read_labels
+from tests.fixtures.legend_reading import find_bar, inverse_cmap, read_labels
 
 PIL = pytest.importorskip("PIL.Image")
 
@@ -144,7 +144,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
 
     import bpy
 
-    from tests.addon_session import ROOT, luxmap_module, ms
+    from tests.fixtures.addon_session import ROOT, luxmap_module, ms
     final = luxmap_module("addon.blender.engine.final")
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cube.blend"))
     sc = bpy.context.scene
@@ -244,7 +244,7 @@ def test_the_render_panel_offers_legend_and_iso_lines_and_names_a_bad_level():
     pytest.importorskip("bpy")
     import bpy
 
-    from tests.addon_session import Layout, luxmap_module
+    from tests.fixtures.addon_session import Layout, luxmap_module
     ui = luxmap_module("addon.blender.ui")
     bpy.ops.wm.read_homefile(use_empty=True)
     sc = bpy.context.scene

@@ -17,7 +17,7 @@ from luxmap.core.lights.tree import LightTree, select_pairs
 from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 
 def _room(n_side=5, sensors=None, normals=None, rho=0.5, area=True):

@@ -13,7 +13,7 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene, Settings, Simulation, simulate
 from luxmap.core.resources import memory
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 
 def _scene(lights=1):

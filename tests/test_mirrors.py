@@ -20,21 +20,14 @@ from luxmap.core import Material, PointLight, Scene, Settings, simulate
 from luxmap.core.lights.mirror_images import image_sources
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
+from tests.fixtures.scenes import I_CD, QUAD, RHO_S, ceiling_mirror, square_grid
 
 LIGHT = np.array([0.6, 0.8, 1.0])
-I_CD, RHO_S = 1000.0, 0.9
-
-
-def _grid(n, size):
-    i, j = np.meshgrid(np.arange(n + 1), np.arange(n + 1), indexing="ij")
-    V = np.c_[i.ravel() * size / n, j.ravel() * size / n, np.zeros(i.size)]
-    k = (np.arange(n)[:, None] * (n + 1) + np.arange(n)[None, :]).ravel()
-    return V, np.r_[np.c_[k, k + n + 1, k + n + 2], np.c_[k, k + n + 2, k + 1]]
 
 
 def corner_reflector(sensors):
     size = 2.0
-    fv, ff = _grid(40, size)                                         # the floor, normal +z
+    fv, ff = square_grid(40, size)                                         # the floor, normal +z
     mx = np.array([[0, 0, 0], [0, size, 0], [0, size, size], [0, 0, size]], float)   # x = 0
     my = np.array([[0, 0, 0], [0, 0, size], [size, 0, size], [size, 0, 0]], float)   # y = 0
     quad = np.array([[0, 1, 2], [0, 2, 3]])
@@ -82,7 +75,6 @@ def test_mirrored_light_as_photon_caustics_has_honest_error_bars():
     assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 5.0, z
 
 
-
 def test_a_sparse_caustic_far_from_the_mirrors_has_honest_error_bars():
     """The corner reflector with all mirrored light as photons, read far from the mirrors
     (the floor's far corner, where the caustic is ~5x sparser than near them) at 2^13
@@ -102,8 +94,6 @@ def test_a_sparse_caustic_far_from_the_mirrors_has_honest_error_bars():
         z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
     z = np.concatenate(z)
     assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 4.0, z
-
-QUAD = np.array([[0, 1, 2], [0, 2, 3]])
 
 
 def _cos_over_r2(P, N, src, scale):
@@ -207,17 +197,6 @@ def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
     assert 3 <= max(expected) < 16
 
 
-def _ceiling_mirror(P, light, height_m, size=1.0, n=50):
-    """A black floor (n × n cells of size/n) under a plane mirror at `height_m` facing down,
-    a point light between them: the floor's caustic is the image source's ρs I cos θ / r²."""
-    fv, ff = _grid(n, size)
-    mz = np.array([[0, 0, height_m], [size, 0, height_m], [size, size, height_m], [0, size, height_m]])
-    V, F = np.r_[fv, mz], np.r_[ff, QUAD + len(fv)]
-    M = np.r_[np.zeros(len(ff), int), np.ones(2, int)]
-    mats = [Material("black floor", 0.0), Material("mirror", specular=RHO_S)]
-    return Scene(V, F, M, mats, [PointLight(light, I_CD)], P, np.tile([0, 0, 1.0], (len(P), 1)))
-
-
 def test_the_caustic_read_has_no_disc_bias_under_a_ceiling_mirror():
     """A point light 0.1 m under a ceiling mirror at 0.2 m, over a black floor, mirrored
     light as photons (2^13, R = 8): the floor's caustic peaks under the light (the image's
@@ -238,7 +217,7 @@ def test_the_caustic_read_has_no_disc_bias_under_a_ceiling_mirror():
     seeds = 10
     z, rel = [], []
     for seed in range(seeds):
-        res = simulate(_ceiling_mirror(P, light, height_m), Settings(photons=1 << 13, scrambles=8, seed=seed,
+        res = simulate(ceiling_mirror(P, light, height_m), Settings(photons=1 << 13, scrambles=8, seed=seed,
                                                                      gather_rays=4, mirror_images=False))
         z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
         rel.append((res.sensor_illuminance_lx - ref) / _point(P, image, RHO_S))
@@ -252,7 +231,7 @@ def _tilted_mirror(P, n=40):
     """A black 1 m floor (n × n cells) and a 1 m × 1.13 m mirror at 45° over its edge y = 0
     (from z = 0.9 down to 0.1, behind the edge; normal (0, 1, −1)/√2, toward the floor), a
     point light in front of it: the mirror's light covers the floor, 130-400 lx."""
-    fv, ff = _grid(n, 1.0)
+    fv, ff = square_grid(n, 1.0)
     mv = np.array([[0, 0, 0.9], [1, 0, 0.9], [1, -0.8, 0.1], [0, -0.8, 0.1]], float)
     V, F = np.r_[fv, mv], np.r_[ff, QUAD + len(fv)]
     M = np.r_[np.zeros(len(ff), int), np.ones(2, int)]

@@ -21,7 +21,7 @@ from luxmap.core.sampling.estimates import l2_relative_error
 from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import cube_reference, cube_scene
+from tests.fixtures.scenes import cube_reference, cube_scene
 
 
 def test_sensor_detail_matches_the_cube_reference_with_fewer_elements():

@@ -15,7 +15,7 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import ROOT, luxmap_module, ms  # noqa: E402
+from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 
 final = luxmap_module("addon.blender.engine.final")
 cache = luxmap_module("addon.bpyfree.engine.cache")
@@ -28,7 +28,7 @@ REOPEN = r"""
 import json, os, sys
 sys.path.insert(0, {root!r})
 import bpy
-from tests.addon_session import luxmap_module
+from tests.fixtures.addon_session import luxmap_module
 final = luxmap_module("addon.blender.engine.final")
 persist = luxmap_module("addon.bpyfree.sidecar")
 out = {{}}

@@ -19,53 +19,9 @@ from luxmap.core.scene.photometry import (
 )
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
+from tests.fixtures.photometric_files import ies_text, ldt_text
 
 # -- synthetic files ----------------------------------------------------------------------
-
-def _wrap(values, per_line=7):
-    vals = [f"{v:.10g}" for v in values]
-    return "\n".join(" ".join(vals[i:i + per_line]) for i in range(0, len(vals), per_line))
-
-
-def ies_text(vert, horiz, cand, *, header="IESNA:LM-63-2002", keywords=None, tilt="NONE",
-             tilt_block=None, n_lamps=1, lm_per_lamp=-1, cd_mult=1.0, ptype=1, units=2,
-             dims=(0.2, 0.6, 0.05), ballast=1.0, bl_factor=1.0, watts=35.0, per_line=7,
-             newline="\n", trailer=""):
-    """An LM-63 file; cand has shape (len(horiz), len(vert)) as the file orders it."""
-    kw = {"TEST": "T-1", "MANUFAC": "Luxmap Test Works", "LUMCAT": "LX-100",
-          "LUMINAIRE": "Test downlight"} if keywords is None else keywords
-    out = [header] if header else []
-    out += [f"[{k}] {v}" for k, v in kw.items()]
-    out.append(f"TILT={tilt}")
-    if tilt_block is not None:
-        out.append(tilt_block)
-    nv, nh = len(vert), len(horiz)
-    out.append(f"{n_lamps} {lm_per_lamp} {cd_mult} {nv} {nh} {ptype} {units} "
-               f"{dims[0]} {dims[1]} {dims[2]}")
-    out.append(f"{ballast} {bl_factor} {watts}")
-    out.append(_wrap(vert, per_line))
-    out.append(_wrap(horiz, per_line))
-    for row in np.asarray(cand, dtype=float).reshape(nh, nv):
-        out.append(_wrap(row, per_line))
-    return newline.join(out) + newline + trailer
-
-
-def ldt_text(isym, c_angles, g_angles, stored, *, flux=1000.0, n_lamps=1, cfli=1.0,
-             dims=(600, 200, 50), name="Test LDT luminaire", number="LDT-7", company="Luxmap",
-             newline="\n", decimal=".", values_per_line=1):
-    """A EULUMDAT file; `stored` (n_stored, Ng) cd/klm in the stored C-plane order."""
-    mc, ng = len(c_angles), len(g_angles)
-    f = (lambda v: f"{v:.10g}".replace(".", decimal))
-    lines = [company, "1", str(isym), str(mc), f(c_angles[1] - c_angles[0]) if mc > 1 else "0",
-             str(ng), f(g_angles[1] - g_angles[0]), "report 1", name, number, "test.ldt",
-             "2024-01-01 / tests", str(dims[0]), str(dims[1]), str(dims[2]), "500", "150", "0",
-             "0", "0", "0", "100", f(80.0), f(cfli), "0", "1", str(n_lamps), "LED module",
-             f(flux), "3000 K", "1B", f(40.0)]
-    lines += [f(0.5)] * 10
-    lines += [f(c) for c in c_angles] + [f(g) for g in g_angles]
-    vals = [f(v) for v in np.asarray(stored, dtype=float).ravel()]
-    lines += [" ".join(vals[i:i + values_per_line]) for i in range(0, len(vals), values_per_line)]
-    return newline.join(lines) + newline
 
 
 def floor_scene(lights):

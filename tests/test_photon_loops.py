@@ -9,7 +9,7 @@ import numpy as np
 from luxmap.core import Material, Scene, Settings, SunLight
 from luxmap.core.forward.photons import PhotonTally, PhotonTracer
 from luxmap.core.simulation import Simulation
-from tests.scenes import box_mesh, cube_scene
+from tests.fixtures.scenes import box_mesh, cube_scene
 
 
 def _batch(sim, n):

@@ -152,7 +152,7 @@ def test_embree_ray_filter_changes_no_answer():
     from luxmap.core import Material, PointLight, Scene
     from luxmap.core.tracing.portals import with_ray_filter
     from luxmap.core.tracing.tracer import Tracer
-    from tests.scenes import box_mesh
+    from tests.fixtures.scenes import box_mesh
     rng = np.random.default_rng(5)
     portals, quads = _facade_portals(rng)
     O, D = _rays(rng, portals, quads)

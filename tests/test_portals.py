@@ -14,7 +14,7 @@ from luxmap.core.scene.portals import Portals
 from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.tracing.portals import prepare_portals
 from luxmap.core.tracing.tracer import Tracer
-from tests.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
+from tests.fixtures.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
 
 L_SKY = 1000.0
 
@@ -165,7 +165,7 @@ def test_sky_photons_through_portals_carry_the_exact_flux():
 def ground_room(points):
     """The side-lit black room on a ρ 0.3 ground out to 300 m under a uniform sky that is
     black below the horizon; sensors on the ceiling, facing down."""
-    from tests.daylight_rooms import ground_mesh
+    from tests.fixtures.daylight_rooms import ground_mesh
     V, F, _ = side_lit_room()
     Vg, Fg = ground_mesh()
     mi = np.r_[np.zeros(len(F), int), np.ones(len(Fg), int)]
@@ -182,7 +182,7 @@ def test_ground_seen_through_an_opening_is_gathered_not_read_from_the_map():
     Reading the 0.5 m elements instead: standard errors up to 61 % at 2^14 photons, and
     at 2^20 errors of −8.7 … +5.7 % with |z| up to 4.0 (a bias the error bars miss); now
     within 4 % at 2^14, standard errors ≤ 1.8 %, RMS z 1.36 over 6 seeds × 9 points."""
-    from tests.daylight_rooms import ceiling_ground_reflected
+    from tests.fixtures.daylight_rooms import ceiling_ground_reflected
     P = np.array([[x, y, 3.0] for x in (1.0, 2.0, 3.0) for y in (0.5, 2.0, 3.5)])
     sc = ground_room(P)
     r = simulate(sc, Settings(photons=1 << 14, gather_rays=512))

@@ -10,7 +10,7 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene, Settings, Simulation, simulate
 from luxmap.core.resources.progress import Phase, line_printer
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import addon_room, box_mesh
 
 
 def _scene(n_sensors=3):
@@ -81,19 +81,6 @@ def test_the_core_command_line_prints_progress_to_stderr(tmp_path, capsys):
     assert capsys.readouterr().err == ""
 
 
-def addon_room():
-    """A 4 × 4 × 3 m white room with a lamp and a 4 × 4 calculation grid in bpy; the add-on CLI."""
-    from tests.addon_session import luxmap_module, ms
-    ms.reset()
-    white = ms.principled("White", (0.6, 0.6, 0.6))
-    v, f = ms.box(0, 0, 0, 4, 4, 3, inward=True)
-    ms.mesh_object("Room", v, f, [white])
-    v, f = ms.grid((0, 0, 0.8), (4, 0, 0), (0, 4, 0), 4, 4)
-    ms.mesh_object("Work Plane", v, f).luxmap.calc_surface = True
-    ms.point_light("Lamp", (2.0, 2.0, 2.5), intensity_cd=200.0)
-    return luxmap_module("addon.cli")
-
-
 def test_the_addon_command_line_prints_progress_to_stderr(capsys):
     pytest.importorskip("bpy")
     cli = addon_room()
@@ -138,7 +125,7 @@ def test_a_headless_f12_render_prints_the_bake_and_the_render_phases(capsys):
     pytest.importorskip("bpy")
     import bpy
 
-    from tests.addon_session import ms
+    from tests.fixtures.addon_session import ms
     addon_room()
     sc = bpy.context.scene
     sc.luxmap.photons = 4096

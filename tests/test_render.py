@@ -16,17 +16,18 @@ from luxmap.core.backward.render import (
     pooled_standard_error,
 )
 from luxmap.core.scene.environment import EnvironmentMap
-from luxmap.core.simulation import Settings, Simulation
-from tests.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_scene
+from tests.fixtures.scenes import (
+    CUBE_INTENSITY_CD,
+    CUBE_RHO,
+    bake,
+    box_mesh,
+    cube_scene,
+    room_with_hot_wall,
+)
 
 
 def quad(p0, p1, p2, p3):
     return np.array([p0, p1, p2, p3], float), np.array([[0, 1, 2], [0, 2, 3]])
-
-
-def bake(scene, photons, seed=1, scrambles=2):
-    sim = Simulation(scene, Settings(photons=photons, scrambles=scrambles, seed=seed))
-    return sim, sim.run()
 
 
 def centre_samples(cam):
@@ -178,12 +179,6 @@ def test_environment_is_seen_by_escaping_rays():
     np.testing.assert_allclose(L[miss], env.radiance(d[miss]))
 
 
-def room_with_hot_wall():
-    """4 × 4 × 3 m room, ρ = 0.5, a 200 cd light 0.3 m from a wall: a sharp secondary source."""
-    V, F = box_mesh((4.0, 4.0, 3.0))
-    return Scene(V, F, 0, [Material("white", 0.5)], [PointLight([0.3, 2.0, 1.5], 200.0)])
-
-
 def test_gather_beats_map_where_secondary_light_is_sharp(capsys):
     # The camera looks at the hot wall and the floor next to it. With the same map, the
     # `map` variant shows each element's secondary value (its photon noise and its
@@ -323,7 +318,7 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
     from luxmap.core.sampling.frames import to_world
     from luxmap.core.scene.environment import EnvironmentMap
     from luxmap.core.scene.optics import ggx_brdf
-    from tests.scenes import icosphere
+    from tests.fixtures.scenes import icosphere
     H, W = 16, 32
     th = (np.arange(H) + 0.5) / H * math.pi
     sky = np.repeat((300.0 * (1.2 + np.cos(th)))[:, None], W, axis=1)          # brighter zenith

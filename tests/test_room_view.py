@@ -12,7 +12,7 @@ from luxmap.core.backward.gather import room_view, sees_no_room
 from luxmap.core.design.areas import area_statistics
 from luxmap.core.simulation import Settings, simulate
 from luxmap.core.tracing.tracer import Tracer
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 W = [Material("white", 0.5)]
 

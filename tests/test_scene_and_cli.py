@@ -12,7 +12,7 @@ import pytest
 from luxmap.core import Material, PointLight, Scene, SceneError, SceneWarning
 from luxmap.core.scene.io import load_scene, save_scene, scene_from_dict
 from luxmap.core.simulation import Settings, simulate
-from tests.scenes import box_mesh, write_cube_json
+from tests.fixtures.scenes import box_mesh, write_cube_json
 
 TRI_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
 W = [Material("w", 0.5)]

@@ -13,7 +13,7 @@ from luxmap.core.simulation import (
     save_part,
     scene_fingerprint,
 )
-from tests.scenes import box_mesh
+from tests.fixtures.scenes import box_mesh
 
 SETTINGS = Settings(photons=6000, scrambles=2, seed=3, gather_rays=16)
 

@@ -92,3 +92,44 @@ def test_readme_limits_quote_measured_figures_from_the_bench_records():
                 missing.append(f"{n} {unit} ({bullet[:60]}…)")
     assert figures >= 2, "the known limits quote no figure: this test checks nothing"
     assert not missing, f"README figures that no bench record states: {missing}"
+
+
+def test_the_test_files_the_docs_name_exist():
+    """A `tests/...py` path named in the README, CONTRIBUTING, docs/ or a docstring or comment
+    of the code exists (the tests moved into folders once; a stale path sends a reader
+    nowhere)."""
+    texts = ["README.md", "CONTRIBUTING.md", "pyproject.toml", os.path.join("bench", "earlier_figures.md")]
+    texts += [os.path.join("docs", f) for f in os.listdir(os.path.join(ROOT, "docs")) if f.endswith(".md")]
+    for top in ("core", "addon", "tests", "bench", "tools", "sample_blends"):
+        for dirpath, dirs, files in os.walk(os.path.join(ROOT, top)):
+            dirs[:] = [d for d in dirs if d != "__pycache__"]
+            texts += [os.path.relpath(os.path.join(dirpath, f), ROOT) for f in files if f.endswith(".py")]
+    missing = []
+    for rel in texts:
+        for path in re.findall(r"\btests/[\w/]+\.py\b", _read(rel)):
+            if not os.path.exists(os.path.join(ROOT, path)):
+                missing.append(f"{rel}: {path}")
+    assert not missing, "paths to test files that do not exist:\n" + "\n".join(missing)
+
+
+def test_the_layer_lists_name_every_layer():
+    """docs/design.md's layer tables and CONTRIBUTING's one-line list name every layer that
+    tests/test_layout.py enforces (core's subpackages, the add-on's folders), so a new
+    subpackage cannot be left out of them."""
+    from tests import test_layout
+    design, contributing = _read("docs", "design.md"), _read("CONTRIBUTING.md")
+    rules = " ".join(contributing[contributing.index("## Layout and import rules"):].split())
+    missing = []
+    for name in test_layout.LAYER:
+        if name == "__init__":
+            continue
+        cells = (f"| `{name}.py` |", f"| `{name}/` |")
+        if not any(c in design for c in cells):
+            missing.append(f"docs/design.md's core table: {name}")
+        if not re.search(rf"(?<![\w/]){re.escape(name)}(?![\w/])", rules.split("), the import rule")[0]):
+            missing.append(f"CONTRIBUTING's layer list: {name}")
+    for name in test_layout.ADDON_LAYER:
+        cell = f"`addon/{name}.py`" if name in ("cli", "__init__") else f"`addon/{name}/`"
+        if cell not in design:
+            missing.append(f"docs/design.md's add-on table: {cell}")
+    assert not missing, missing

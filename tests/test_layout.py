@@ -310,3 +310,34 @@ def test_ruff_check_passes():
     p = subprocess.run([ruff, "check", "--no-cache", "--output-format", "concise", "."],
                        cwd=ROOT, capture_output=True, text=True)
     assert p.returncode == 0, "ruff check . finds:\n" + p.stdout[-3000:]
+
+
+TESTS = os.path.join(ROOT, "tests")
+
+
+def test_tests_mirror_the_package_and_share_only_fixtures():
+    """tests/core/<x>/ and tests/addon/<x>/ name a subpackage that exists, tests/ itself holds
+    only the repository-wide tests (this file, test_docs.py), and no test module imports from
+    another test module (what tests share lives in tests/fixtures/)."""
+    bad = [f"tests/{f} belongs in the folder of what it tests (tests/core/..., tests/addon/...)"
+           for f in sorted(os.listdir(TESTS))
+           if f.startswith("test_") and f not in ("test_layout.py", "test_docs.py")]
+    for top in ("core", "addon"):
+        for dirpath, dirs, _ in os.walk(os.path.join(TESTS, top)):
+            dirs[:] = [d for d in dirs if d != "__pycache__"]
+            rel = os.path.relpath(dirpath, TESTS)
+            if not os.path.isdir(os.path.join(ROOT, rel)):
+                bad.append(f"tests/{rel}/ has no {rel}/ to mirror")
+    for dirpath, dirs, files in os.walk(TESTS):
+        dirs[:] = [d for d in dirs if d != "__pycache__"]
+        for f in files:
+            if not f.endswith(".py"):
+                continue
+            path = os.path.join(dirpath, f)
+            for node in ast.walk(ast.parse(open(path, encoding="utf-8").read(), path)):
+                mods = ([node.module or ""] if isinstance(node, ast.ImportFrom)
+                        else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+                for mod in mods:
+                    if mod.startswith("tests.") and mod.split(".")[-1].startswith("test_"):
+                        bad.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} imports {mod}")
+    assert not bad, "\n".join(bad)

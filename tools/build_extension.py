@@ -14,7 +14,7 @@ Blender installs the wheels that match its own Python and platform.
    TAG is the newest platform tag asked for; pip accepts older ones. macOS asks for 13.0:
    embreex publishes macOS 13 wheels only, so the macOS zips need macOS 13 or later.
 3. When building every platform, writes the wheel list into blender_manifest.toml (the
-   committed list that tests/test_addon_extension.py checks against the pins).
+   committed list that tests/addon/test_extension.py checks against the pins).
 4. Stages the extension's sources with a manifest naming the chosen platforms and their
    wheels under build/extension/, validates it and builds with Blender's own extension tool
    (`build --split-platforms`: one zip per platform, holding only that platform's wheels, its

@@ -39,7 +39,7 @@ from ..scene.solar import direction_from_angles, solar_position
 #: precipitable water (cm) where the dew point is missing (gendaymtx's default for .wea)
 DEFAULT_PRECIPITABLE_WATER_CM = 2.0
 #: Gauss–Legendre points per panel for each hour's normalisation (rel. error < 1e-6 against
-#: 96, tests/test_annual_sky.py)
+#: 96, tests/core/annual/test_sky.py)
 NORMALISATION_POINTS = 24
 
 

@@ -13,7 +13,7 @@ is weighted by 1/p(u). That is unbiased whatever the guide looks like; a good gu
 the variance (under Monte Carlo, on the office ceiling, for a 16×16 guide learned at the
 point itself). Its cell edges are discontinuities QMC pays for, though: with the render's
 padded Sobol sets the office needs as many samples with a guide as without (so it is off by
-default), a room lit by a small bright patch fewer (tests/test_guiding.py; the figures are
+default), a room lit by a small bright patch fewer (tests/core/backward/test_guiding.py; the figures are
 in bench/README.md).
 
 One guide per key: an image tile (`tile_px` square) × the axis the surface faces (±x, ±y,

@@ -35,14 +35,14 @@ ceiling (all upward flux: the luminaires sit in the ceiling plane), and F_T the 
 factors of the three-surface flux-transfer model: each surface of uniform exitance,
 exchanging flux by the exact form factors of the box (`transfer_factors`), F_T,WW−1 the
 wall-to-wall transfer less the direct flux itself. These reproduce CIE 190 Table 5 to its
-three decimals (k = 2.67, all five reflectance sets; tests/test_ugr_table.py). The
+three decimals (k = 2.67, all five reflectance sets; tests/core/design/test_ugr_table.py). The
 standard obtains Φ_F from zonal fluxes and tabulated geometric factors F_GL (Table 4) for
 a room index; here Φ_F is integrated exactly for the actual array (a summed-area table of
 one luminaire's illuminance on the reference plane, 0.05 m cells — the midpoint rule errs
 by < 10⁻³), by default for the array at the table's spacing (`background_spacing_h` sets
 another: CIE 190's factors are for S = 1 H). Nothing here runs the engine: the background
 is the standard's model. How far that model is from the room's real indirect light at
-the eye is measured in tests/test_ugr_table.py against a Luxmap bake of the same room.
+the eye is measured in tests/core/design/test_ugr_table.py against a Luxmap bake of the same room.
 
 UGR scales as 8 log10 Φ with the luminaire's flux (L² ∝ Φ², L_b ∝ Φ): `ugr_table` rates the
 intensities it is given (absolute cd); `flux_correction(Φ, Φ0)` converts.

@@ -638,7 +638,7 @@ class IlluminationMap:
         those read, e.g. the other R − 1 randomisations' (Simulation.sensor_caustic). A
         disc that ends where the hits it reads reach k holds the one that ended it: it
         reads ~k/(k−1) high in every randomisation, a bias their spread cannot show
-        (+2.6 %, mean z +0.44 under tests/test_mirrors.py's ceiling mirror); a radius
+        (+2.6 %, mean z +0.44 under tests/core/lights/test_mirrors.py's ceiling mirror); a radius
         independent of them does not. With `local`, each disc's mean is the value at the
         point of the plane fitted through its leaves (`_disc_mean`).
 
@@ -706,7 +706,7 @@ class IlluminationMap:
         fitted gradient times the leaves' area centroid ū (relative to c). The leaves whose
         centroid lies within r are whole leaves: where they are of unequal size, or a
         surface's edge cuts the disc, ū is off c and the plain mean reads the gradient
-        times ū: 3-5 cm from the floor's edges under a mirror at 45° (tests/test_mirrors.py's
+        times ū: 3-5 cm from the floor's edges under a mirror at 45° (tests/core/lights/test_mirrors.py's
         scene, 2^15 photons, 8 seeds) the caustic read +2.3 to +3.9 % at all six points
         (mean z +0.32 ± 0.15), with the plane −2.0 to +3.9 % (+0.09 ± 0.16). The plane is exact on
         a triangle (a linear E's mean over it is its value at the centroid); where the

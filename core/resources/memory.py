@@ -51,7 +51,7 @@ BYTES_PER_TRIANGLE = 1536
 #: part's int64 triangle index, rounded up
 EMBREE_BYTES_PER_TRIANGLE = 160
 #: per map element, lights and randomisations apart: what a finished bake keeps (458 B on
-#: a refined box, tracemalloc, 10 k → 80 k elements, linear to 1 %: tests/test_memory.py
+#: a refined box, tracemalloc, 10 k → 80 k elements, linear to 1 %: tests/core/resources/test_memory.py
 #: checks it) and the refinement's per-element bookkeeping, rounded up
 BYTES_PER_ELEMENT = 600
 #: per (map element, light reaching it) pair: that light's direct light there (a leaf index,

@@ -5,7 +5,7 @@ the same Generator G: the same direction numbers, the same 30-bit integers, the 
 scrambling draws from G (first the digital shift, d × 30 bits, then the lower-triangular
 scramble matrices, d × 30 × 30 bits, diagonal forced to 1), the same Gray-code order.
 SciPy is not needed at run time: importing `scipy.stats` costs a second or more, longer than
-a small bake. tests/test_sobol.py compares with SciPy over many dimensions, seeds and index
+a small bake. tests/core/sampling/test_sobol.py compares with SciPy over many dimensions, seeds and index
 ranges.
 
 Point i (0-based) is shift ⊕ (⊕ of the scrambled direction numbers v_b over the set bits b

@@ -135,7 +135,7 @@ class Portals:
         return self.p0[k] + b1[:, None] * self.e1[k] + b2[:, None] * self.e2[k], k
 
     # -- ray queries (NumPy: portals are never in the Embree scene) ------------------------
-    # Two ways to the same answer (equal to float round-off; tests/test_portal_tree.py):
+    # Two ways to the same answer (equal to float round-off; tests/core/scene/test_portal_tree.py):
     # every (ray, triangle) pair by matrix products (`_crossings`, few triangles), or the
     # pairs a box tree over the triangles finds (`_tree_crossings`, many triangles).
     @property

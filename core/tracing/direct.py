@@ -722,7 +722,7 @@ class DirectLighting:
         lights too few elements chose to be worth probing, are kept. A dropped pair is
         one the map's own test points would read 0 at wherever the probes' verdict holds
         for the whole cell: a light seen only between the probes (a sliver through a gap)
-        is lost, and `tests/test_light_visibility.py` and docs/lights.md measure that."""
+        is lost, and `tests/core/tracing/test_light_visibility.py` and docs/lights.md measure that."""
         keep = np.ones(len(elem), bool)
         if len(elem) == 0:
             return keep

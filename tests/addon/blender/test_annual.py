@@ -11,8 +11,8 @@ import pytest
 
 bpy = pytest.importorskip("bpy")
 
-from tests.addon_session import luxmap_module, ms  # noqa: E402
-from tests.annual_weather import synthetic_weather  # noqa: E402
+from tests.fixtures.addon_session import luxmap_module, ms  # noqa: E402
+from tests.fixtures.annual_weather import synthetic_weather  # noqa: E402
 
 annual = luxmap_module("addon.blender.annual")
 weather_mod = luxmap_module("core.annual.weather")

@@ -25,8 +25,9 @@ from typing import NamedTuple
 import numpy as np
 
 #: vertices closer than this fraction of the scene's extent are one vertex when shells are
-#: traced (exports split vertices along seams; a shell must close across them)
-WELD_REL = 1e-7
+#: traced (exports split vertices along seams; a shell must close across them); 1e-6 keeps
+#: a position's key within int64
+WELD_REL = 1e-6
 #: shells enclosing less than this fraction of the scene's extent³ are flat (a sheet
 #: doubled onto itself): their inside and outside cannot be told apart
 FLAT_VOLUME_REL = 1e-12
@@ -76,10 +77,20 @@ def connected_labels(n: int, a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 
 def _welded(vertices: np.ndarray, triangles: np.ndarray, extent: float) -> np.ndarray:
-    """(T, 3) vertex ids after welding positions within WELD_REL × extent."""
-    q = np.round(vertices / max(WELD_REL * extent, 1e-300)).astype(np.int64)
-    _, ids = np.unique(q, axis=0, return_inverse=True)
-    return ids.reshape(-1)[triangles]
+    """(T, 3) vertex ids after welding positions within WELD_REL × extent (one int64 key
+    per position: at most 1/WELD_REL + 1 steps per axis)."""
+    step = max(WELD_REL * extent, 1e-300)
+    used = np.unique(triangles)
+    P = vertices[used]
+    q = np.round((P - P.min(axis=0)) / step).astype(np.int64)
+    n = q.max(axis=0) + 1
+    if float(n[0]) * float(n[1]) * float(n[2]) < 2.0 ** 62:
+        _, ids = np.unique((q[:, 0] * n[1] + q[:, 1]) * n[2] + q[:, 2], return_inverse=True)
+    else:                                # a scene far larger than its extent says: rows
+        _, ids = np.unique(q, axis=0, return_inverse=True)
+    remap = np.zeros(len(vertices), np.int64)
+    remap[used] = ids.reshape(-1)
+    return remap[triangles]
 
 
 def orient_shells(vertices: np.ndarray, triangles: np.ndarray, extent: float):
@@ -183,21 +194,45 @@ def _grouped(shell: np.ndarray):
     return members, starts, np.r_[starts[1:], len(members)]
 
 
-def _innermost(points, lo, hi, vol, tris_of, skip=None) -> np.ndarray:
-    """(N,) the smallest shell (index into the S shells) holding each of `points` (N, 3),
-    −1 for none; `skip[j]` (N,) bool, when given, names points shell j is not to hold."""
+def _innermost(points, lo, hi, vol, tris_of, point_vol=None, max_pairs: int = 1 << 24) -> np.ndarray:
+    """(N,) the smallest shell (index into the S shells, boxes lo..hi (S, 3), volumes (S,))
+    holding each of `points` (N, 3), −1 for none; with `point_vol` (N,) a shell holds only
+    points of smaller volume than its own (a shell's centre is held by a larger shell).
+    The (point, box) candidates come from the points sorted by x, all at once (in groups of
+    shells of at most `max_pairs` candidates), so the work follows the boxes' contents;
+    winding numbers are computed only for shells whose box holds a candidate."""
     best = np.full(len(points), -1, np.int64)
     best_vol = np.full(len(points), np.inf)
-    for j in range(len(lo)):
-        near = np.all((points >= lo[j]) & (points <= hi[j]), axis=1) & (best_vol > vol[j])
-        if skip is not None:
-            near &= ~skip(j)
-        if not near.any():
+    if len(points) == 0 or len(lo) == 0:
+        return best
+    order = np.argsort(points[:, 0], kind="stable")
+    xs = points[order, 0]
+    first = np.searchsorted(xs, lo[:, 0], side="left")
+    count = np.searchsorted(xs, hi[:, 0], side="right") - first
+    shells = np.flatnonzero(count > 0)
+    groups = np.split(shells, np.flatnonzero(np.diff(np.cumsum(count[shells]) // max_pairs)) + 1)
+    for grp in groups:
+        if len(grp) == 0:
             continue
-        idx = np.flatnonzero(near)
-        inside = winding_numbers(points[idx], tris_of(j)) > 0.5
-        best[idx[inside]] = j
-        best_vol[idx[inside]] = vol[j]
+        c = count[grp]
+        J = np.repeat(grp, c)
+        I = order[np.arange(int(c.sum())) + np.repeat(first[grp] - np.cumsum(np.r_[0, c[:-1]]), c)]
+        ok = np.all((points[I, 1:] >= lo[J, 1:]) & (points[I, 1:] <= hi[J, 1:]), axis=1)
+        if point_vol is not None:
+            ok &= point_vol[I] < vol[J]
+        I, J = I[ok], J[ok]
+        if len(J) == 0:
+            continue
+        cut = np.flatnonzero(np.r_[True, J[1:] != J[:-1], True])
+        for a, b in zip(cut[:-1], cut[1:]):          # J is grouped: one shell per run
+            j = J[a]
+            idx = I[a:b]
+            idx = idx[best_vol[idx] > vol[j]]
+            if len(idx) == 0:
+                continue
+            inside = winding_numbers(points[idx], tris_of(j)) > 0.5
+            best[idx[inside]] = j
+            best_vol[idx[inside]] = vol[j]
     return best
 
 
@@ -244,7 +279,7 @@ def shell_sides(scene) -> ShellSides:
     lamp_shell = _innermost(P, lo, hi, vol, tris_of)
     S = len(starts)
     # a shell's parent: the smallest larger shell holding its centre
-    parent = _innermost(centre, lo, hi, vol, tris_of, skip=lambda j: vol >= vol[j])
+    parent = _innermost(centre, lo, hi, vol, tris_of, point_vol=vol)
     lit_in = np.zeros(S, bool)
     lit_in[lamp_shell[lamp_shell >= 0]] = True
     world = sky or bool((lamp_shell < 0).any())

@@ -7,6 +7,7 @@ one's error against a reference of Luxmap at many paths (its own error bars give
 
     .venv/bin/python bench/bench_annual.py [--quick]
     .venv/bin/python bench/bench_annual.py --storey     (100 k points: memory and time)
+    .venv/bin/python bench/bench_annual.py --convergence   (Radiance at growing -ab)
 
 The office: 25 × 10 × 3 m, an open (unglazed) window band 24 × 1.5 m in the south wall
 (y = 0; north is +y), floor ρ 0.2, walls 0.5, ceiling 0.8, the CIE ground ρ 0.2 outside;
@@ -240,10 +241,53 @@ def main_storey(paths=16, scrambles=2) -> int:
     return 0
 
 
+def main_convergence(every=20, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2048, 1e-7))) -> int:
+    """--convergence: Radiance at growing -ab on every `every`-th point against a Luxmap
+    reference of those points (2048 paths × 8): does Radiance converge to it?"""
+    run = Run("annual_convergence")
+    tmp = tempfile.mkdtemp(prefix="bench_annual_conv_")
+    sc, V, F, mat = office()
+    keep = np.arange(0, sc.n_sensors, every)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sub = Scene(V, F, mat, sc.materials, [], sc.sensor_positions[keep], sc.sensor_normals[keep],
+                    name="office subset")
+    save_scene(sub, os.path.join(tmp, "office.json"))
+    write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
+    weather = read_epw(os.path.join(tmp, "site.epw"))
+    sky = hourly_sky(weather)
+    occ = occupied_hours()
+    S = sub.n_sensors
+    dt, res, Eref, _, sunref = luxmap_run(tmp, 2048, 8, 99, "ref")
+    ref = Eref[:, occ].mean(1)
+    ref_se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
+    print(f"{S} points; luxmap reference {dt:.0f} s, median rel s.e. {np.median(ref_se / ref):.4f}", flush=True)
+    env = radiance_env()
+    write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
+    with open(os.path.join(tmp, "points.txt"), "w") as f:
+        f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sub.sensor_positions))
+    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    rows = []
+    for ab, ad, lw in settings:
+        t, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky.sun_direction[sun_hours], sky,
+                                     os.path.join(tmp, "site.epw"), S)
+        E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)[:, occ].mean(1)
+        rel = E / ref - 1
+        rows.append({"settings": f"-ab {ab} -ad {ad} -lw {lw:g}", "time_s": t, "mean_rel": float(rel.mean()),
+                     "rms_rel": float(np.sqrt(np.mean(rel ** 2))), "max_rel": float(np.abs(rel).max())})
+        print(f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {t:.0f} s, mean {rel.mean():+.4f}, RMS "
+              f"{rows[-1]['rms_rel']:.4f}, max {rows[-1]['max_rel']:.4f}", flush=True)
+    run.save({"points": S, "every": every, "reference_paths": 2048, "reference_median_rel_stderr":
+              float(np.median(ref_se / ref)), "rows": rows})
+    return 0
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--storey" in argv:
         return main_storey()
+    if "--convergence" in argv:
+        return main_convergence()
     quick = "--quick" in argv
     run = Run("annual")
     tmp = tempfile.mkdtemp(prefix="bench_annual_")

@@ -43,6 +43,7 @@ BENCHES = [
     ("annual", "bench_annual.py",
      "Annual daylight: a 1000-point side-lit office over a weather year, against Radiance"),
     ("annual_storey", "bench_annual.py", "Annual daylight: 100 k points over a year (memory)"),
+    ("annual_convergence", "bench_annual.py", "Annual daylight: Radiance at growing -ab against Luxmap"),
 ]
 CHARTS = {"cube_bench": "cube_error_vs_time.png", "render_targets": "render_error_vs_time.png",
           "daylight": "daylight_error_vs_time.png", "building": "building_scaling.png",
@@ -477,7 +478,19 @@ def annual_storey(r):
             f"{r['timings']['coefficients_s']:.0f}, hours {r['timings']['hours_s']:.0f})."]
 
 
-RENDER = {"annual": annual, "annual_storey": annual_storey, "dask": dask, "glass_portals": glass_portals,
+def annual_convergence(r):
+    """bench/bench_annual.py --convergence: Radiance's annual means at growing -ab."""
+    return [f"Every {r['every']}th point of the office ({r['points']} points): each point's annual "
+            f"mean occupied illuminance by Radiance's enhanced 2-phase against Luxmap at "
+            f"{r['reference_paths']} paths × 8 (median relative s.e. "
+            f"{pct(r['reference_median_rel_stderr'], 2)}).",
+            table(["Radiance", "time s", "mean error", "RMS error", "worst"],
+                  [[x["settings"], f"{x['time_s']:.0f}", f"{100 * x['mean_rel']:+.2f} %", pct(x["rms_rel"]),
+                    pct(x["max_rel"])] for x in r["rows"]])]
+
+
+RENDER = {"annual": annual, "annual_storey": annual_storey, "annual_convergence": annual_convergence,
+          "dask": dask, "glass_portals": glass_portals,
           "lights": lights, "building_memory": building_memory, "cube_bench": cube_bench,
           "cycles_cube": cycles_cube, "render_bench": render_bench,
           "render_targets": render_targets, "dimension": dimension, "camera_rays": camera_rays,

@@ -241,8 +241,9 @@ def main_storey(paths=16, scrambles=2) -> int:
     return 0
 
 
-def main_convergence(every=20, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2048, 1e-7))) -> int:
-    """--convergence: Radiance at growing -ab on every `every`-th point against a Luxmap
+def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2048, 1e-7))) -> int:
+    """--convergence: Radiance at growing -ab on every `every`-th point (21: across rows and
+    columns of the grid; 20 would be one row) against a Luxmap
     reference of those points (2048 paths × 8): does Radiance converge to it?"""
     run = Run("annual_convergence")
     tmp = tempfile.mkdtemp(prefix="bench_annual_conv_")

@@ -480,7 +480,7 @@ def annual_storey(r):
 
 def annual_convergence(r):
     """bench/bench_annual.py --convergence: Radiance's annual means at growing -ab."""
-    return [f"Every {r['every']}th point of the office ({r['points']} points): each point's annual "
+    return [f"One point in {r['every']} of the office ({r['points']} points): each point's annual "
             f"mean occupied illuminance by Radiance's enhanced 2-phase against Luxmap at "
             f"{r['reference_paths']} paths × 8 (median relative s.e. "
             f"{pct(r['reference_median_rel_stderr'], 2)}).",

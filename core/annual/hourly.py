@@ -24,9 +24,12 @@ from typing import NamedTuple
 import numpy as np
 
 from ..tracing.direct import DirectLighting
+from .coefficients import BLOCK_PATHS
 
 #: hours per block of the product
 BLOCK_HOURS = 168
+#: bytes the random walks hold per path in flight (directions, origins, uniforms, hits, ...)
+WALK_BYTES_PER_PATH = 1024
 
 
 class HourBlock(NamedTuple):
@@ -75,7 +78,10 @@ class Product:
         self.dbasis, self.ibasis = c.direct_basis, c.indirect_basis
         self.d_cols = np.flatnonzero(np.any(c.direct != 0, axis=(0, 1)))
         self.i_cols = np.flatnonzero(np.any(c.indirect != 0, axis=(0, 1)))
-        self.D = np.ascontiguousarray(c.direct[:, :, self.d_cols])
+        # the columns some path reached (a copy only when that drops some: a building
+        # glazed all round reaches all, and a copy would double the chunk's memory)
+        full = len(self.d_cols) == c.direct.shape[2]
+        self.D = c.direct if full else np.ascontiguousarray(c.direct[:, :, self.d_cols])
         self.I = np.ascontiguousarray(c.indirect[:, :, self.i_cols])
         self.R, self.S = c.direct.shape[:2]
         self.patch_sr = self.ibasis.solid_angles_sr()
@@ -125,13 +131,15 @@ class Product:
 
 def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, direct_functions: int,
                     indirect_functions: int, block: int = BLOCK_HOURS, states: int = 1) -> dict:
-    """Bytes an annual run holds at once (float32): coefficients (per shading state), one
+    """Bytes an annual run holds at once (float32): coefficients (per shading state, ×2: the
+    bake's and the product's copy of the columns reached, at most both at once), one
     block's sun factors, one block of hourly illuminance per state (×3 for the product's
-    temporaries), per-point metric tallies."""
-    coeff = 4 * scrambles * sensors * (direct_functions + indirect_functions) * states
+    temporaries), the random walks' working set, per-point metric tallies."""
+    coeff = 2 * 4 * scrambles * sensors * (direct_functions + indirect_functions) * states
     sun = 4 * sensors * block * 2
     blk = 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16
+    walk = WALK_BYTES_PER_PATH * BLOCK_PATHS
     return {"coefficients_bytes": coeff, "sun_factors_bytes": sun, "block_bytes": blk,
-            "tallies_bytes": tallies, "total_bytes": coeff + sun + blk + tallies,
+            "walk_bytes": walk, "tallies_bytes": tallies, "total_bytes": coeff + sun + blk + tallies + walk,
             "hours": hours, "sensors": sensors}

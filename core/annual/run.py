@@ -67,7 +67,8 @@ class AnnualSettings:
         return d
 
 
-#: the coefficients of one chunk of points may take this many bytes (all shading states)
+#: the coefficients of one chunk of points may take this many bytes (all shading states; the
+#: product may hold a copy of the columns reached beside them)
 CHUNK_BYTES = 1 << 30
 
 
@@ -242,6 +243,7 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
                     hourly_se[a:b, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
                 sun_all[a:b, hours] = blk.direct_sun_lx
         timings["hours_s"] += time.perf_counter() - t2
+        del products, c                      # this chunk's coefficients go before the next's
     timings["total_s"] = time.perf_counter() - t0
     metrics = tally.results()
     results = {

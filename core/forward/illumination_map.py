@@ -350,6 +350,15 @@ class IlluminationMap:
         if second:
             emit_partial[j] |= partial
             return
+        if light.is_area:
+            # an area light's shadows have penumbrae, its field is continuous across them:
+            # they are resolved by the size rule below, not followed down to the minimum
+            # edge (sampled visibility in a penumbra flips from point to point, and every
+            # flip split an element and its neighbours: 3 emissive shades beside 3 spots
+            # in a 3.5 k-triangle room took 260 s of map); crossed elements still weight
+            # their photons by their own points' light
+            emit_partial[j] |= partial
+            partial = np.zeros_like(partial)
         partial_any[j] |= partial
         lit = Ek.max(1) > 0
         dist = light.toward(centroid[j])[1]

@@ -1028,10 +1028,14 @@ class DirectLighting:
             # an area light's field is smooth, and 0 beyond its plane or the element's
             # horizon without any edge there: an edge is where points that could see the
             # light disagree on seeing it at all (an umbra's outline), and the gradient
-            # measure is the departure from a linear field, not the range of values
+            # measure is the departure from a linear field, not the range of values — of
+            # the unshadowed field E₀: the sampled shadows' noise would read as curvature
+            # and split elements down to the minimum size wherever a penumbra falls
             lit = np.c_[visible, cvis]
             partial = (lit & seen).any(1) & (~lit & seen).any(1)
-            spread = np.where(vmax > 0, np.abs(vals @ _NONLINEAR.T).max(1) / np.maximum(vmax, 1e-300), 0.0)
+            e0 = E0[:M * Q].reshape(M, Q)
+            e0max = e0.max(1)
+            spread = np.where(e0max > 0, np.abs(e0 @ _NONLINEAR.T).max(1) / np.maximum(e0max, 1e-300), 0.0)
         result = quad
         if self.has_glass and not light.is_image:
             # the edge of a glass "shadow" (attenuation 1 -> t(1-F)^2) is an edge too

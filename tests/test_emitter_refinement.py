@@ -1,0 +1,45 @@
+"""Map refinement around an area light's shadows (forward/illumination_map.py): a penumbra
+is resolved by the size rule, not followed down to the minimum edge. Sampled visibility
+flips from point to point inside a penumbra, and each flip split an element and its
+neighbours: a box under a ceiling panel took the map from 2.9 k to 12 k elements (17 s)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from luxmap.core import Material, Scene, Settings
+from luxmap.core.lights.area import AreaLight
+from luxmap.core.simulation import Simulation
+from tests.scenes import box_mesh, join_meshes
+
+PANEL_CDM2 = 3000.0
+
+
+def _room(occluder: bool) -> Scene:
+    """A closed 4 × 4 × 3 m room, a 0.6 m ceiling panel, optionally a 0.6 m box under it."""
+    parts = [box_mesh((4.0, 4.0, 3.0)) + (0,)]
+    if occluder:
+        parts.append(box_mesh((0.6, 0.6, 0.6), origin=(1.7, 1.7, 0.8), inward=False) + (0,))
+    V, F, M = join_meshes(parts)
+    panel = AreaLight.rectangle([2.0, 2.0, 2.9], [0, 0, -1], [1, 0, 0], 0.6, 0.6,
+                                luminance_cdm2=PANEL_CDM2, name="panel")
+    return Scene(V, F, M, [Material("white", 0.5)], [panel], np.array([[1.0, 1.0, 0.0]]),
+                 np.array([[0.0, 0.0, 1.0]]))
+
+
+def _map(scene):
+    m = Simulation(scene, Settings(photons=1 << 12)).imap
+    leaves, E, _ = m.light_direct(0)
+    return m, float((E.sum(1) * m.leaf_area[leaves]).sum())
+
+
+def test_an_area_lights_penumbra_does_not_refine_the_map_to_the_minimum_edge():
+    free, flux_free = _map(_room(False))
+    shaded, flux_shaded = _map(_room(True))
+    # the box adds its own 12 triangles and their size-rule splits, not a cascade
+    assert len(shaded.leaf_node) < 1.5 * len(free.leaf_node), (len(shaded.leaf_node), len(free.leaf_node))
+    # a closed room receives every lumen the panel emits (π L A), shadows or not
+    phi = np.pi * PANEL_CDM2 * 0.36
+    assert abs(flux_free / phi - 1) < 1e-3 and abs(flux_shaded / phi - 1) < 1e-3, (flux_free, flux_shaded, phi)
+    # elements a penumbra crosses still weight their photons by their own points' light
+    assert shaded.leaf_partial.sum() > free.leaf_partial.sum()

@@ -10,7 +10,7 @@ import numpy as np
 from luxmap.core import Material, Scene, Settings
 from luxmap.core.lights.area import AreaLight
 from luxmap.core.simulation import Simulation
-from tests.scenes import box_mesh, join_meshes
+from tests.fixtures.scenes import box_mesh, join_meshes
 
 PANEL_CDM2 = 3000.0
 

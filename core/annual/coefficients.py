@@ -63,6 +63,8 @@ from .sky_basis import GridBasis, basis_from_name
 
 #: paths traced together (rays per Embree call, memory of a block)
 BLOCK_PATHS = 1 << 18
+#: the deposits of the sensors walked together may take this many bytes
+WALK_DEPOSIT_BYTES = 1 << 27
 #: a walk longer than this many events is dropped (its flux fraction is counted)
 MAX_DEPTH = 64
 #: shadow rays to sun bins per diffuse vertex (stratified over the bins' distribution)
@@ -180,7 +182,10 @@ def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer
     direct_light = DirectLighting(scene, tracer, mirror_images=False)
     portals = annual_portals(scene, tracer, st.portals)
     Pp = P if portals is not None else 0
-    per = max(1, BLOCK_PATHS // P)
+    # sensors walked together: BLOCK_PATHS paths, and their float64 deposits (× 2: bincount's
+    # result beside the sum) within WALK_DEPOSIT_BYTES
+    per = max(1, min(BLOCK_PATHS // P,
+                     WALK_DEPOSIT_BYTES // (16 * (dbasis.n_functions + ibasis.n_functions + B))))
     lost = 0
     rays0 = tracer.rays_traced
     for r, seed in enumerate(randomisation_seeds(st.seed, R)):

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..tracing.direct import DirectLighting
-from .coefficients import BLOCK_PATHS
+from .coefficients import BLOCK_PATHS, WALK_DEPOSIT_BYTES
 
 #: hours per block of the product
 BLOCK_HOURS = 168
@@ -139,7 +139,7 @@ def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, di
     sun = 4 * sensors * block * 2
     blk = 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16
-    walk = WALK_BYTES_PER_PATH * BLOCK_PATHS
+    walk = WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES
     return {"coefficients_bytes": coeff, "sun_factors_bytes": sun, "block_bytes": blk,
             "walk_bytes": walk, "tallies_bytes": tallies, "total_bytes": coeff + sun + blk + tallies + walk,
             "hours": hours, "sensors": sensors}

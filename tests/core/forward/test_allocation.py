@@ -3,16 +3,17 @@ serve the sensors, and the mean stays what it is by flux alone."""
 
 
 import numpy as np
-import pytest
 
+from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.simulation import Settings, simulate
 from tests.fixtures.daylight_rooms import sunlit_room
 
 
-@pytest.mark.slow
 def test_allocation_serves_the_sensors_and_keeps_the_mean():
     sc = sunlit_room()
-    st = dict(photons=1 << 16, gather_rays=256)
+    # a map of 5 levels: the allocation and the means compared do not depend on its
+    # resolution, and the default map's refinement was nine tenths of this test's time
+    st = dict(photons=1 << 16, gather_rays=256, refinement=RefinementSettings(max_level=5))
     a = simulate(sc, Settings(photon_allocation="flux", **st))
     b = simulate(sc, Settings(photon_allocation="results", seed=1, **st))
     alloc = b.stats["photon_allocation"]

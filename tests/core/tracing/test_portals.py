@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
+from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.scene.io import scene_from_dict, scene_to_dict
 from luxmap.core.scene.model import SceneError
@@ -96,7 +97,6 @@ def test_black_room_sensor_readings_trace_no_photons():
     assert grey.stats["photons"] == 1 << 12                   # a room that reflects: traced
 
 
-@pytest.mark.slow
 def test_portals_on_or_off_same_mean():
     """Unbiased: the same mean with and without portals (random sampler, independent
     error bars), at floor points and a wall point that sees the opening obliquely."""
@@ -107,7 +107,10 @@ def test_portals_on_or_off_same_mean():
     out = {}
     for mode in ("auto", "off"):
         sc = room_scene(P, N, grey)
-        r = simulate(sc, Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=512))
+        # a map of 5 levels: the error bars are the same as on the default map (the
+        # sensors' gathers set them), at a fifth of the time
+        r = simulate(sc, Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=512,
+                                  refinement=RefinementSettings(max_level=5)))
         out[mode] = r.sensor_illuminance_lx, r.sensor_stderr_lx
     (a, sa), (b, sb) = out["auto"], out["off"]
     z = (a - b) / np.sqrt(sa ** 2 + sb ** 2)

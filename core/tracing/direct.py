@@ -1024,6 +1024,23 @@ class DirectLighting:
         vmax = vals.max(1)
         vmin = vals.min(1)
         spread = np.where(vmax > 0, (vmax - vmin) / np.maximum(vmax, 1e-300), 0.0)
+        if light.at_position and not light.isotropic and not light.is_area and not light.is_image:
+            # a spot's cone or a table's falloff is not a shadow: an edge is where points the
+            # light reaches (I > 0 without shadows) disagree on seeing it, or where the light
+            # ends within the element while reaching some of it at half its peak or more (a
+            # hard cut-off, or a blend wider than the element); the spread is measured
+            # against the light's peak there. So a smooth pool outline (I → 0 within a blend)
+            # is refined to about the blend's width, not followed to the minimum edge
+            un_all = self._unattenuated_points(all_pts, all_n, light)
+            un_el = np.c_[un_all[:M * Q].reshape(M, Q), un_all[M * Q:].reshape(M, -1)]
+            reached = un_el > 0
+            lit_all = np.c_[visible, cvis]
+            l_q, r_q = light.toward(pts)
+            cos_q = np.maximum(np.einsum("ij,ij->i", l_q, nq), 0.0)
+            ref = (peak_intensity_cd(light) * cos_q / np.maximum(r_q, 1e-12) ** 2).reshape(M, Q).max(1)
+            cut = reached.any(1) & (~reached).any(1) & (un_el.max(1) >= 0.5 * ref)
+            partial = ((lit_all & reached).any(1) & (~lit_all & reached).any(1)) | cut
+            spread = np.where(vmax > 0, (vmax - vmin) / np.maximum(np.maximum(vmax, ref), 1e-300), 0.0)
         if light.is_area:
             # an area light's field is smooth, and 0 beyond its plane or the element's
             # horizon without any edge there: an edge is where points that could see the

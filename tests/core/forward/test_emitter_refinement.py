@@ -43,3 +43,27 @@ def test_an_area_lights_penumbra_does_not_refine_the_map_to_the_minimum_edge():
     assert abs(flux_free / phi - 1) < 1e-3 and abs(flux_shaded / phi - 1) < 1e-3, (flux_free, flux_shaded, phi)
     # elements a penumbra crosses still weight their photons by their own points' light
     assert shaded.leaf_partial.sum() > free.leaf_partial.sum()
+
+
+def _spot_room(blend):
+    from luxmap.core.lights.spot import SpotLight
+    V, F = box_mesh((8.0, 8.0, 3.0))
+    spot = SpotLight([4.0, 4.0, 2.9], [0, 0, -1], 1000.0, 60.0, blend)
+    return Scene(V, F, 0, [Material("white", 0.5)], [spot], np.array([[1.0, 1.0, 0.0]]),
+                 np.array([[0.0, 0.0, 1.0]])), spot
+
+
+def test_a_spots_smooth_pool_outline_is_refined_to_its_blend_not_to_the_minimum_edge():
+    """A 60° spot over the floor of a closed room: its flux reaches the map whole, and a
+    blended outline (I → 0 smoothly) takes far fewer elements than a hard cut-off, which is
+    still followed down (before, the blend took 12 k elements, more than the hard edge)."""
+    counts = {}
+    for blend in (0.0, 0.3):
+        scene, spot = _spot_room(blend)
+        m, flux = _map(scene)
+        th = np.linspace(0.0, np.pi / 2, 400001)
+        I = spot.intensity(np.c_[np.sin(th), np.zeros_like(th), -np.cos(th)])
+        phi = float(np.sum(0.5 * (I[1:] * np.sin(th[1:]) + I[:-1] * np.sin(th[:-1])) * np.diff(th))) * 2 * np.pi
+        assert abs(flux / phi - 1) < 2e-4, (blend, flux, phi)
+        counts[blend] = len(m.leaf_node)
+    assert counts[0.3] < 0.3 * counts[0.0], counts

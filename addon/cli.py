@@ -156,7 +156,7 @@ def _context():
 
 
 def _info() -> int:
-    from ..core.output.files import stdout_closed
+    from ..core.io.files import stdout_closed
     from .blender.export import ExportError, export_scene
     try:
         with stdout_to_stderr():                 # stdout carries the JSON only
@@ -177,7 +177,7 @@ def _info() -> int:
 def _bake(args) -> int:
     import bpy
 
-    from ..core.output.files import OutputPathError, check_output_path, dumps, stdout_closed
+    from ..core.io.files import OutputPathError, check_output_path, dumps, stdout_closed
     from ..core.resources.progress import line_printer
     from .blender import bake as bakemod
     from .blender.export import ExportError
@@ -206,8 +206,8 @@ def _bake(args) -> int:
     d = bakemod.settings_from_scene(ctx.scene, **overrides)
     import warnings
 
+    from ..core.bake import Cancelled
     from ..core.scene.model import SceneWarning
-    from ..core.simulation import Cancelled
     try:
         with warnings.catch_warnings():
             # the core's scene warnings are in the report and printed once as notes

@@ -40,7 +40,7 @@ from luxmap.core.annual.hourly_sky import hourly_sky  # noqa: E402
 from luxmap.core.annual.schedules import occupied_hours  # noqa: E402
 from luxmap.core.annual.sky_basis import ReinhartBasis  # noqa: E402
 from luxmap.core.annual.weather import read_epw, write_epw  # noqa: E402
-from luxmap.core.scene.io import save_scene  # noqa: E402
+from luxmap.core.io.scene_file import save_scene  # noqa: E402
 from luxmap.core.scene.model import SceneWarning  # noqa: E402
 from tests.fixtures.annual_weather import synthetic_weather  # noqa: E402
 from tests.fixtures.daylight_rooms import grid_box  # noqa: E402

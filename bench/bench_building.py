@@ -69,8 +69,8 @@ def one(params: dict, settings: dict) -> dict:
     from building import building_file
 
     from luxmap.core import Settings, load_scene, simulate
+    from luxmap.core.bake import memory_plan
     from luxmap.core.resources.progress import line_printer
-    from luxmap.core.simulation import memory_plan
     with tempfile.TemporaryDirectory() as tmp:
         info = building_file(os.path.join(tmp, "b.json"), **params)
         t0 = time.perf_counter()
@@ -119,9 +119,9 @@ def one_map(params: dict, settings: dict) -> dict:
     from building import building_file
 
     from luxmap.core import Settings, load_scene
+    from luxmap.core.bake import Simulation, memory_plan
     from luxmap.core.resources.memory import NotEnoughMemory
     from luxmap.core.resources.progress import line_printer
-    from luxmap.core.simulation import Simulation, memory_plan
     plan_only = params.pop("_plan_only", False)
     with tempfile.TemporaryDirectory() as tmp:
         info = building_file(os.path.join(tmp, "b.json"), **params)

@@ -20,8 +20,8 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from baseline import bare_embreex_rays_per_s  # noqa: E402  (bench/ is the script's folder)
 from record import Run  # noqa: E402
 
+from luxmap.core.bake import Settings, Simulation, simulate  # noqa: E402
 from luxmap.core.sampling.estimates import l2_relative_error  # noqa: E402
-from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
 from tests.fixtures.scenes import cube_reference, cube_scene  # noqa: E402
 
 # Cycles CPU, 128 bounces, no clamping, on this cube's 150 points (issue 2, measured by the

@@ -18,8 +18,8 @@ import numpy as np
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."))
 
 from luxmap.core import Material, PointLight, Scene  # noqa: E402
+from luxmap.core.bake import Settings, simulate  # noqa: E402
 from luxmap.core.forward.photons import PhotonSettings  # noqa: E402
-from luxmap.core.simulation import Settings, simulate  # noqa: E402
 from tests.fixtures.scenes import box_mesh  # noqa: E402
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))

@@ -43,8 +43,8 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
 
     import luxmap
     from luxmap.core import Settings, load_scene
+    from luxmap.core.bake import Simulation
     from luxmap.core.scene.portals import Portals
-    from luxmap.core.simulation import Simulation
     from luxmap.core.tracing.direct import DirectLighting
 
     spent = {"transmittance_s": 0.0, "portal_queries_s": 0.0}

@@ -35,7 +35,7 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 from record import OUT, Run  # noqa: E402  (bench/ is the script's folder)
 
 from luxmap.core import AreaLight, Material, PointLight, Scene, SpotLight, area_light  # noqa: E402
-from luxmap.core.simulation import Settings, Simulation  # noqa: E402
+from luxmap.core.bake import Settings, Simulation  # noqa: E402
 from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, box_mesh, cube_sensors  # noqa: E402
 
 ROOM = (48.0, 32.0, 3.0)

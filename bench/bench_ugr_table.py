@@ -36,7 +36,7 @@ from scenes import box_mesh  # noqa: E402
 from luxmap.core import Material, Scene, Settings, simulate  # noqa: E402
 from luxmap.core.design import ugr_table as ut  # noqa: E402
 from luxmap.core.design.project import photometry_luminous_area  # noqa: E402
-from luxmap.core.scene.photometry import read_photometry  # noqa: E402
+from luxmap.core.io.photometry import read_photometry  # noqa: E402
 
 REF = os.path.join(ROOT, "tests", "reference", "ugr_table")
 

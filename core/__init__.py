@@ -31,9 +31,9 @@ from .lights.point import PointLight
 from .lights.spot import SpotLight
 from .lights.sun import SunLight
 from .lights.tabulated import TabulatedLight
-from .scene.io import load_scene, save_scene, scene_from_dict
-from .scene.environment import EnvironmentMap
-from .simulation import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate
+from .io.scene_file import load_scene, save_scene, scene_from_dict
+from .sky.environment import EnvironmentMap
+from .bake import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate
 from .backward.camera import Camera, look_at
 from .backward.render import Renderer, RenderResult, RenderSettings
 

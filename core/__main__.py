@@ -23,12 +23,12 @@ import warnings
 import numpy as np
 
 from .version import __version__
-from .output.files import check_output_path as check_output, stdout_closed, write_json
+from .io.files import check_output_path as check_output, stdout_closed, write_json
 from .scene.model import SceneError, SceneWarning
-from .scene.io import load_scene
+from .io.scene_file import load_scene
 from .resources.memory import gib, parse_bytes
 from .resources.progress import line_printer, silent
-from .simulation import Settings, Simulation, load_parts, memory_check, save_part, simulate
+from .bake import Settings, Simulation, load_parts, memory_check, save_part, simulate
 
 
 class UsageError(ValueError):
@@ -198,7 +198,7 @@ def run(args) -> int:
     scene = load_scene(args.scene)
     settings.detail = resolve_detail(args, scene)
     if args.daylight_factor or args.sky_component:
-        from .scene.sky import daylight_reference_lx
+        from .sky.daylight import daylight_reference_lx
         if args.sky_component and not args.daylight_factor:
             raise ValueError("--sky-component goes with --daylight-factor (it is a share of E_h)")
         daylight_reference_lx(scene.environment)     # bad input before anything is baked
@@ -263,7 +263,7 @@ def ugr_table_command(args) -> int:
     from .design.project import ugr_table_spacings, photometry_luminous_area
     from .design.ugr import LuminousArea
     from .design.ugr_table import ugr_table
-    from .scene.photometry import read_photometry
+    from .io.photometry import read_photometry
     check_output(args.out, "--out")
     (spacing,) = ugr_table_spacings(args.spacing_h)
     ph = read_photometry(args.photometry)
@@ -317,7 +317,7 @@ def report(args, scene, settings, res, first: str | None = None) -> int:
     lines = [] if first is None else [first]
     rep["scene_file"] = args.scene
     if getattr(args, "daylight_factor", False):
-        from .scene.sky import daylight_report, sky_component_scene
+        from .sky.daylight import daylight_report, sky_component_scene
         sc_lx = sc_se = None
         if args.sky_component:
             sc = simulate(sky_component_scene(scene), settings)
@@ -360,7 +360,7 @@ def report(args, scene, settings, res, first: str | None = None) -> int:
         imap = res.illumination_map
         extra = {}
         if getattr(args, "daylight_factor", False):     # per face, (T, 2) front/back, %
-            from .scene.sky import daylight_factor_percent
+            from .sky.daylight import daylight_factor_percent
             extra["triangle_daylight_factor_percent"] = daylight_factor_percent(
                 res.triangle_illuminance_lx, scene.environment)
         np.savez_compressed(args.map, **extra, triangle_illuminance_lx=res.triangle_illuminance_lx,

@@ -2,8 +2,8 @@
 
 core/ is layered; a module imports only from its own subpackage or from a lower layer:
 
-    version, sampling, output, resources  <  lights  <  scene  <  tracing  <  forward  <  backward
-      <  simulation  <  design, cluster, annual  <  __main__
+    version, sampling, output, resources  <  lights  <  scene  <  sky  <  io  <  tracing  <  forward
+      <  backward  <  simulation  <  design, cluster, annual  <  __main__
 
 (``__init__`` files re-export their own package's names and may import anything below them).
 No core module imports bpy, and no module imports another module's private (``_name``) names
@@ -34,10 +34,12 @@ CORE = os.path.join(ROOT, "core")
 # version.py holds __version__ alone, so that any layer can name it without importing the
 # package face (core/__init__), which imports the layers above
 # lights/ (the Light interface, one module per kind, the light tree) sits below scene/: a
-# scene holds lights
-LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "lights": 1, "scene": 2, "tracing": 3,
-         "forward": 4, "backward": 5, "simulation": 6, "design": 7, "cluster": 7, "annual": 7, "__main__": 8,
-         "__init__": 9}
+# scene holds lights; sky/ (standard skies, the sun's position, environment maps, the
+# daylight factor) above scene/: its sky-component scene is a Scene; io/ (the file formats:
+# scene files, photometric files, EXR and PNG, JSON output) above both: it reads them all
+LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "lights": 1, "scene": 2, "sky": 3, "io": 4,
+         "tracing": 5, "forward": 6, "backward": 7, "simulation": 8, "design": 9, "cluster": 9, "annual": 9,
+         "__main__": 10, "__init__": 11}
 
 
 def _core_modules():

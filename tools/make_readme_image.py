@@ -24,8 +24,8 @@ sys.path.insert(0, os.path.join(ROOT, "sample_blends"))
 import bpy  # noqa: E402
 import make_samples as ms  # noqa: E402
 
+from luxmap.core.io.images import read_exr, write_falsecolor_png  # noqa: E402
 from luxmap.core.output import falsecolor  # noqa: E402
-from luxmap.core.output.images import read_exr, write_falsecolor_png  # noqa: E402
 
 OFFICE = os.path.join(ROOT, "sample_blends", "office.blend")
 

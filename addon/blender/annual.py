@@ -130,7 +130,7 @@ def run(context, progress=None) -> dict:
     r.annual.clear()
     for line in summary_lines(out, export):
         r.annual.add().text = line
-    from ...core.output.files import dumps
+    from ...core.io.files import dumps
     text = bpy.data.texts.get(TEXT_NAME) or bpy.data.texts.new(TEXT_NAME)
     text.clear()
     text.write(dumps(out)[0])

@@ -33,7 +33,7 @@ def settings_from_scene(scene, **overrides) -> dict:
 
 
 def core_settings(d: dict):
-    from ...core.simulation import Settings
+    from ...core.bake import Settings
     names = {f.name for f in dataclasses.fields(Settings)}
     kw = {k: v for k, v in d.items() if k in names}
     if kw.get("photons") is not None:
@@ -57,7 +57,7 @@ def run_core(export, d: dict, progress=None, cancel=None):
         result = simulate_on_cluster(export.scene, settings, address=d.get("dask"),
                                      workers=d.get("workers"), progress=progress, cancel=cancel)
     else:
-        from ...core.simulation import Simulation
+        from ...core.bake import Simulation
         from ..bpyfree.engine.cache import CACHE
         sim = Simulation(export.scene, settings, progress, cancel)
         result = sim.run()

@@ -194,7 +194,7 @@ def scene_sky(scene, messages):
 def world_environment(scene):
     """The World background as a core EnvironmentMap (cd/m² = 683 × W/m²/sr × strength):
     an Environment Texture's image, or the uniform background colour. (env, notes)."""
-    from ...core.scene.environment import EnvironmentMap
+    from ...core.sky.environment import EnvironmentMap
     world = scene.world
     if world is None:
         return None, ["Sky from World is on but the scene has no World: no sky"]

@@ -16,7 +16,7 @@ form). Such a face is the area light of P = π A S watts, so the area lights' co
 (683 lm/W, L = Φ / (π A)) gives L = 683 × Y(C) × S cd/m², whatever the face's size.
 
 Photometric File mode: the light's distribution is the maker's IES / EULUMDAT file
-(core/photometry.py) × a multiplier, a core TabulatedLight; for a spot the file replaces
+(core/io/photometry.py) × a multiplier, a core TabulatedLight; for a spot the file replaces
 the cone. Orientation: the photometric nadir is the light's local −Z (where Blender lights
 emit), C0 its local +X, C90 its local +Y (counterclockwise seen from above when it points
 down); a negatively scaled instance gets the mirror image. Blender's power is ignored.
@@ -164,7 +164,7 @@ def photometric_path(light) -> str:
 
 def load_file(path: str):
     """core Photometry of a file, re-read only when the file changes."""
-    from ...core.scene import photometry as corephot
+    from ...core.io import photometry as corephot
     try:
         st = os.stat(path)
         key = (path, st.st_mtime_ns, st.st_size)

@@ -64,7 +64,7 @@ class LUXMAP_OT_bake(bpy.types.Operator):
     # -- synchronous: background mode, scripts (EXEC_DEFAULT) --------------------------
     def execute(self, context):
         _leave_edit_mode(context)
-        from ...core.simulation import Cancelled
+        from ...core.bake import Cancelled
         try:
             report = bakemod.bake(context)
         except (ExportError, WritebackError) as exc:
@@ -155,7 +155,7 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         st = self._state
         err = st["error"]
         if err is not None:
-            from ...core.simulation import Cancelled
+            from ...core.bake import Cancelled
             if isinstance(err, Cancelled):
                 self.report({"WARNING"}, "Luxmap bake cancelled: nothing was changed")
             else:
@@ -394,12 +394,12 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     calculation surfaces marked as areas; returns the problems found (one sentence each)."""
     import numpy as np
 
+    from ...core.bake import simulate
     from ...core.design.activities import UnknownActivity, activity
     from ...core.design.areas import AreaError, area_from_cells
     from ...core.design.project import Design, DesignResult, check_area, observer_dgp, with_sensors
     from ...core.design.report import write_report
     from ...core.design.ugr import GlareError, observer_ugr
-    from ...core.simulation import simulate
     from ...core.tracing.tracer import Tracer
     d = bakemod.settings_from_scene(context.scene) if d is None else d
     export = bakemod.export_scene(context)

@@ -326,7 +326,7 @@ class LuxmapLightSettings(bpy.types.PropertyGroup):
 
 
 class LuxmapSkySettings(bpy.types.PropertyGroup):
-    """Scene › Luxmap Sky: a standard sky (core/scene/sky.py); the World sky stays separate."""
+    """Scene › Luxmap Sky: a standard sky (core/sky/standard.py); the World sky stays separate."""
     model: EnumProperty(
         name="Sky", default="NONE",
         items=[("NONE", "None", "No standard sky (the World sky may still be used)"),

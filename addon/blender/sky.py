@@ -1,4 +1,4 @@
-"""Scene › Luxmap Sky: the standard skies of core/scene/sky.py from the add-on's settings.
+"""Scene › Luxmap Sky: the standard skies of core/sky/standard.py from the add-on's settings.
 
 `sky_dict(scene)` turns Scene.luxmap_sky into the core scene file's "sky" object (one home
 for the keys: docs/scene-format.md); `standard_sky(scene)` builds the core sky from it.
@@ -79,7 +79,7 @@ def sky_dict(scene) -> dict:
 
 def standard_sky(scene, messages):
     """The core sky of Scene › Luxmap Sky, its warnings appended to `messages`."""
-    from ...core.scene.sky import sky_from_dict
+    from ...core.sky.standard import sky_from_dict
     sky, warnings = sky_from_dict(sky_dict(scene))
     messages.extend(f"sky: {w}" for w in warnings)
     return sky

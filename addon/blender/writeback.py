@@ -103,8 +103,8 @@ def aggregate(export, result, side: str = "FRONT") -> list:
 
 def daylight_reference_lx(export):
     """E_h,unobstructed (lx) when the export's sky is the CIE overcast sky, else None."""
-    from ...core.scene.sky import SkyError
-    from ...core.scene.sky import daylight_reference_lx as ref
+    from ...core.sky.daylight import daylight_reference_lx as ref
+    from ...core.sky.standard import SkyError
     try:
         return ref(export.scene.environment)
     except SkyError:
@@ -151,7 +151,7 @@ def surface_stats(export, result) -> list:
                    stderr_min=st.min_stderr_lx if er is not None else None,
                    stderr_u0=st.u0_stderr if er is not None else None)
         if e_ref is not None:
-            from ...core.scene.sky import daylight_summary
+            from ...core.sky.daylight import daylight_summary
             d = daylight_summary(100.0 * e / e_ref, w)
             row.update(df_avg=d["mean_percent"], df_min=d["min_percent"], df_u0=d["uniformity"])
         rows.append(row)
@@ -568,7 +568,7 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
 def store_report_text(report: dict):
     txt = bpy.data.texts.get(REPORT_TEXT) or bpy.data.texts.new(REPORT_TEXT)
     txt.clear()
-    from ...core.output.files import dumps
+    from ...core.io.files import dumps
     txt.write(dumps(report, indent=1, default=json_default)[0])
 
 

@@ -31,8 +31,8 @@ import zipfile
 
 import numpy as np
 
+from ...core.bake import FINGERPRINT_PARTS, Result, fingerprint_parts
 from ...core.forward.illumination_map import IlluminationMap
-from ...core.simulation import FINGERPRINT_PARTS, Result, fingerprint_parts
 from ...core.tracing.direct import DirectLighting
 from ...core.tracing.tracer import Tracer
 from .engine.cache import Baked

@@ -55,7 +55,7 @@ from ..sampling.hashing import ANNUAL_PORTAL_STREAM, ANNUAL_SHIFT_STREAM, ANNUAL
 from ..sampling.sequences import SAMPLERS, cosine_hemisphere, make_sampler, pseudo_random, randomisation_seeds
 from ..scene.optics import specular_lobes
 from ..backward.portal_gather import sees_portals
-from ..scene.environment import EnvironmentMap
+from ..sky.environment import EnvironmentMap
 from ..tracing.direct import DirectLighting
 from ..tracing.portals import prepare_portals
 from ..tracing.tracer import Tracer

@@ -21,8 +21,8 @@ import sys
 
 import numpy as np
 
-from ..output.files import check_output_path, write_json
-from ..scene.io import load_scene, scene_from_dict
+from ..io.files import check_output_path, write_json
+from ..io.scene_file import load_scene, scene_from_dict
 from .coefficients import CoefficientSettings
 from .metrics import MetricSettings
 from .run import AnnualSettings, run_annual

@@ -1,10 +1,10 @@
 """The sky of every hour of a weather year: the Perez all-weather sky and the sun.
 
 For each record of a `Weather` year (weather.py):
-- the sun by the NREL SPA (scene's solar.py) at the record's mid-point, hour − 0.5 local
+- the sun by the NREL SPA (sky/solar.py) at the record's mid-point, hour − 0.5 local
   standard time, at the file's site (latitude, longitude, time zone, elevation);
 - the Perez clearness ε and brightness Δ from the hour's direct normal and diffuse
-  horizontal irradiance (sky.py's `perez_clearness_brightness`, Δ clamped to the fitted
+  horizontal irradiance (sky/standard.py's `perez_clearness_brightness`, Δ clamped to the fitted
   range as gendaylit does), the Perez et al. (1990) luminous efficacies (`perez_efficacies`)
   with the precipitable water from the dew point T_d (°C), W = exp(0.07 T_d − 0.075) cm
   (Perez et al. 1990, eq. 3; 2 cm where the dew point is missing, as gendaymtx for .wea);
@@ -13,7 +13,7 @@ For each record of a `Weather` year (weather.py):
   quadrature split at the sun, `relative_horizontal_sr`), the sun's direct normal
   illuminance E_vn = DNI · K_direct;
 - the ground: uniform luminance ρ_g E_gh / π (E_gh = E_dh + E_vn sin h, the CIE ground as
-  sky.py's "cie", gendaymtx's -g), or black ("none").
+  sky/standard.py's "cie", gendaymtx's -g), or black ("none").
 
 Hours with the sun below the horizon but diffuse light (twilight records) keep their
 diffuse sky: ε = 1 (no direct light), the efficacy and the distribution evaluated with
@@ -32,9 +32,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..scene.sky import (PEREZ_DELTA_RANGE, SOLAR_CONSTANT_WM2,
-                         perez_clearness_brightness, perez_coefficients, perez_efficacies)
-from ..scene.solar import direction_from_angles, solar_position
+from ..sky.standard import (PEREZ_DELTA_RANGE, SOLAR_CONSTANT_WM2, perez_clearness_brightness,
+                            perez_coefficients, perez_efficacies)
+from ..sky.solar import direction_from_angles, solar_position
 
 #: precipitable water (cm) where the dew point is missing (gendaymtx's default for .wea)
 DEFAULT_PRECIPITABLE_WATER_CM = 2.0
@@ -180,7 +180,7 @@ def relative_horizontal_sr(coefficients, sun_zenith_rad, norm, n: int = NORMALIS
     l = max(raw, 0) / norm for hours (H,) with coefficients (H, 5), the sun at zenith angles
     (H,) (any, below the horizon too): Gauss–Legendre, n × n points per panel, panels split
     in Z at 0, Z_s ∓ 0.2, Z_s, π/2 (clamped) and in azimuth from the sun at 0, 0.2, π (as
-    sky.py's hemisphere_integrals, vectorised over hours)."""
+    sky/standard.py's hemisphere_integrals, vectorised over hours)."""
     x, w = np.polynomial.legendre.leggauss(n)
     H = len(sun_zenith_rad)
     out = np.zeros(H)

@@ -17,7 +17,7 @@ import datetime as _dt
 
 import numpy as np
 
-from ..scene.solar import direction_from_angles, solar_position
+from ..sky.solar import direction_from_angles, solar_position
 from .hourly import sun_factors
 from .weather import REFERENCE_YEAR
 

@@ -28,7 +28,7 @@ import pickle
 
 import numpy as np
 
-from ..simulation import Cancelled, Simulation, caustic_hits_all, scene_fingerprint
+from ..bake import Cancelled, Simulation, caustic_hits_all, scene_fingerprint
 
 #: photon tasks per randomisation and worker: enough to balance, few enough to be cheap
 TASKS_PER_WORKER = 2

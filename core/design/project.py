@@ -46,8 +46,9 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..scene.model import Scene
-from ..scene.sky import SkyError, daylight_reference_lx
-from ..simulation import Settings, simulate
+from ..sky.standard import SkyError
+from ..sky.daylight import daylight_reference_lx
+from ..bake import Settings, simulate
 from ..tracing.direct import DirectLighting
 from ..tracing.tracer import Tracer
 from .activities import (BACKGROUND_FRACTION, BACKGROUND_U0, SURFACE_U0, SURROUNDING_U0, Activity,
@@ -266,7 +267,7 @@ def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     photometry (`photometry_luminous_area`)."""
     import json
     import os
-    from ..scene.photometry import read_photometry
+    from ..io.photometry import read_photometry
     with open(path, encoding="utf-8") as f:
         data = json.load(f)
     base = os.path.dirname(os.path.abspath(path))

@@ -214,9 +214,9 @@ def test_installed_extension_bakes_the_cube_like_the_core(extension_zip, tmp_pat
     assert r["settings"]["photons"] == 16384
 
     # The same cube run by this checkout's core agrees within the standard errors.
+    from luxmap.core.bake import Settings, simulate
     from luxmap.core.lights.point import PointLight
     from luxmap.core.scene.model import Material, Scene
-    from luxmap.core.simulation import Settings, simulate
     ref = json.load(open(REFERENCE))["sensors"]
     V = np.array([[0, 0, 0], [10, 0, 0], [10, 10, 0], [0, 10, 0],
                   [0, 0, 10], [10, 0, 10], [10, 10, 10], [0, 10, 10]], float)

@@ -5,8 +5,8 @@ import math
 import numpy as np
 import pytest
 
+from luxmap.core.bake import Settings, simulate
 from luxmap.core.sampling.estimates import l2_relative_error
-from luxmap.core.simulation import Settings, simulate
 from tests.fixtures.scenes import cube_reference, cube_scene
 
 

@@ -22,8 +22,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
-from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, simulate
+from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.daylight_rooms import (
     IOR,
     L_Z,
@@ -69,7 +69,7 @@ def ref_clear(d):
 def engine_sky(name):
     if name == "uniform":
         return EnvironmentMap(np.full((1, 2), L_Z))
-    from luxmap.core.scene.sky import cie_sky
+    from luxmap.core.sky.standard import cie_sky
     return cie_sky({"overcast": "overcast", "clear": "clear"}[name], _sun_vector(),
                    zenith_luminance_cdm2=L_Z, ground="none", sun_as="none")
 
@@ -82,7 +82,7 @@ def _sky_available(name):
     if name == "uniform":
         return True
     try:
-        import luxmap.core.scene.sky  # noqa: F401
+        import luxmap.core.sky.standard  # noqa: F401
     except ImportError:
         return False
     return True
@@ -193,7 +193,7 @@ RUNS = ([(c, "overcast") for c in CASES]
 @pytest.mark.parametrize("case, sky_name", RUNS)
 def test_sky_component(case, sky_name):
     if not _sky_available(sky_name):
-        pytest.fail("core/scene/sky.py (the CIE skies) is missing")
+        pytest.fail("core/sky/standard.py (the CIE skies) is missing")
     P, N = points_for(case)
     sc, (corner, a, b, glazed) = build(case, sky_name, P, N)
     ref = references(case, sky_name, P, N, corner, a, b, glazed)

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, PointLight, Scene, SceneError, SceneWarning
-from luxmap.core.scene.io import load_scene, save_scene, scene_from_dict
-from luxmap.core.simulation import Settings, simulate
+from luxmap.core.bake import Settings, simulate
+from luxmap.core.io.scene_file import load_scene, save_scene, scene_from_dict
 from tests.fixtures.scenes import box_mesh, write_cube_json
 
 TRI_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]

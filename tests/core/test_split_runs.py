@@ -7,8 +7,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import EnvironmentMap, Material, PointLight, Scene
-from luxmap.core.forward.illumination_map import RefinementSettings
-from luxmap.core.simulation import (
+from luxmap.core.bake import (
     Settings,
     Simulation,
     fingerprint_parts,
@@ -16,6 +15,7 @@ from luxmap.core.simulation import (
     save_part,
     scene_fingerprint,
 )
+from luxmap.core.forward.illumination_map import RefinementSettings
 from tests.fixtures.scenes import box_mesh
 
 # a coarse map (4 levels instead of the default 10): what is checked is how photon

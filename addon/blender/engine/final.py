@@ -12,8 +12,8 @@ import time
 import bpy
 import numpy as np
 
+from ....core.bake import FINGERPRINT_PARTS, Cancelled
 from ....core.resources.progress import line_printer
-from ....core.simulation import FINGERPRINT_PARTS, Cancelled
 from ...bpyfree import sidecar
 from ...bpyfree.engine.cache import CACHE, Interrupted, changed_parts, make_renderer
 from ...bpyfree.engine.cameras import CropCamera, border_window, camera_from_object

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from ....core.backward.render import Renderer
+from ....core.bake import FINGERPRINT_PARTS, Cancelled, Simulation, fingerprint_parts
+from ....core.bake import scene_fingerprint as core_fingerprint
 from ....core.scene.model import Scene
-from ....core.simulation import FINGERPRINT_PARTS, Cancelled, Simulation, fingerprint_parts
-from ....core.simulation import scene_fingerprint as core_fingerprint
 
 
 @dataclass

@@ -17,7 +17,7 @@ class ViewCamera:
     view_matrix    world → view (RegionView3D.view_matrix), Blender units
     window_matrix  view → clip (RegionView3D.window_matrix); perspective or orthographic,
                    camera view (with its zoom and offset) included
-    A pixel sample (ix + sx, iy + sy), iy = 0 the TOP row as in core/camera.py, goes to NDC
+    A pixel sample (ix + sx, iy + sy), iy = 0 the TOP row as in core/backward/camera.py, goes to NDC
     x = 2(ix + sx)/W − 1, y = 1 − 2(iy + sy)/H; the ray starts on the near clip plane
     (NDC z = −1, which is where the viewport clips) and passes through NDC z = 0.
     Origins are returned in metres (× unit_scale). Duck-types core.camera.Camera for

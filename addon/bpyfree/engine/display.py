@@ -20,7 +20,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ....core.output import contours, falsecolor, images, legend
+from ....core.io import images
+from ....core.output import contours, falsecolor, legend
 
 MID_GREY = 0.18
 

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from ....core.backward.render import RenderSettings
-from ....core.simulation import Cancelled
+from ....core.bake import Cancelled
 from .cache import CACHE, BakeCache, Interrupted, RenderExport, make_renderer
 from .settings import viewport_stages
 

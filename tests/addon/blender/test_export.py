@@ -324,7 +324,7 @@ def test_bad_scenes_give_clear_messages():
 
 def test_world_background_becomes_the_sky_when_asked():
     """World colour × strength at 683 lm/W lights an open plane with πL; off by default."""
-    from luxmap.core.simulation import Settings, simulate
+    from luxmap.core.bake import Settings, simulate
     scene = open_plane_with_meter()
     world = bpy.data.worlds.new("Sky")
     scene.world = world

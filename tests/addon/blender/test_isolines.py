@@ -214,7 +214,7 @@ def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
     final = luxmap_module("addon.blender.engine.final")
-    images = luxmap_module("core.output.images")
+    images = luxmap_module("core.io.images")
     scene = room_with_grid()
     s = scene.luxmap
     s.engine_iso_levels, s.engine_display, s.engine_legend = "180 260", "ILLUMINANCE", False

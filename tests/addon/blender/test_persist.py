@@ -20,7 +20,7 @@ from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 final = luxmap_module("addon.blender.engine.final")
 cache = luxmap_module("addon.bpyfree.engine.cache")
 persist = luxmap_module("addon.bpyfree.sidecar")
-images = luxmap_module("core.output.images")
+images = luxmap_module("core.io.images")
 
 CUBE = os.path.join(ROOT, "sample_blends", "cube.blend")
 

@@ -17,7 +17,7 @@ lightconv = luxmap_module("addon.blender.lights")
 ui = luxmap_module("addon.blender.ui")
 bake = luxmap_module("addon.blender.bake")
 writeback = luxmap_module("addon.blender.writeback")
-photometry = luxmap_module("core.scene.photometry")
+photometry = luxmap_module("core.io.photometry")
 
 GAMMA = np.arange(0.0, 90.01, 10.0)
 HORIZ = list(np.arange(0.0, 360.01, 30.0))

@@ -14,7 +14,7 @@ from tests.fixtures.addon_session import Layout, luxmap_module, ms
 from tests.fixtures.daylight_rooms import side_lit_room
 
 export = luxmap_module("addon.blender.export")
-io = luxmap_module("core.scene.io")
+io = luxmap_module("core.io.scene_file")
 tportals = luxmap_module("core.tracing.portals")
 tracer = luxmap_module("core.tracing.tracer")
 ui = luxmap_module("addon.blender.ui")

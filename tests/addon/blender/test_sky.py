@@ -65,7 +65,7 @@ def test_sun_position_addon_settings_are_read():
 
 
 def test_daylight_factor_is_written_back_under_the_overcast_sky(tmp_path):
-    from luxmap.core.simulation import Settings, simulate
+    from luxmap.core.bake import Settings, simulate
     wb = luxmap_module("addon.blender.writeback")
     scene = open_plane_with_meter()
     s = scene.luxmap_sky

@@ -19,8 +19,8 @@ from luxmap.addon.bpyfree.engine import settings as engine_settings
 from luxmap.addon.bpyfree.errors import ExportError
 from luxmap.addon.bpyfree.faceids import MAX_FACE_ID, FaceIds
 from luxmap.core.backward.render import RenderSettings
+from luxmap.core.bake import Cancelled, Settings
 from luxmap.core.output import falsecolor
-from luxmap.core.simulation import Cancelled, Settings
 from tests.fixtures.engine_parts import SETTINGS, blender_window, cube, eye_camera, look, rex_of
 from tests.fixtures.scenes import CUBE_INTENSITY_CD
 

@@ -10,7 +10,7 @@ import pytest
 from luxmap.core import Material, Scene
 from luxmap.core.__main__ import main
 from luxmap.core.annual.weather import write_epw
-from luxmap.core.scene.io import save_scene
+from luxmap.core.io.scene_file import save_scene
 from luxmap.core.scene.model import SceneWarning
 from tests.fixtures.annual_weather import synthetic_weather
 from tests.fixtures.daylight_rooms import side_lit_room

@@ -1,5 +1,5 @@
 """The hourly Perez sky (core/annual/hourly_sky.py) and the Reinhart basis (sky_basis.py):
-against sky.py's single-hour Perez sky (the same model built per hour), its own
+against sky/standard.py's single-hour Perez sky (the same model built per hour), its own
 normalisation by finer quadrature, Radiance's reinhartb.cal patch numbering (rcalc) and
 gendaymtx's per-hour patch luminance (pyradiance, an independent implementation)."""
 import math
@@ -13,7 +13,7 @@ import pytest
 from luxmap.core.annual.hourly_sky import hourly_sky, precipitable_water_cm, relative_horizontal_sr
 from luxmap.core.annual.sky_basis import ReinhartBasis, basis_from_name
 from luxmap.core.annual.weather import write_epw
-from luxmap.core.scene.sky import PEREZ_EPSILON_BINS, hemisphere_integrals, perez_sky
+from luxmap.core.sky.standard import PEREZ_EPSILON_BINS, hemisphere_integrals, perez_sky
 from tests.fixtures.annual_weather import synthetic_weather
 
 

@@ -265,7 +265,7 @@ def test_sunlight_exposure_counts_the_sun_through_the_opening(room):
     import datetime as dt
 
     from luxmap.core.annual.sunlight import sunlight_exposure
-    from luxmap.core.scene.solar import direction_from_angles, solar_position
+    from luxmap.core.sky.solar import direction_from_angles, solar_position
     sc, tr = room
     P = np.array([[2.0, 0.3, 1.5], [1.2, 1.0, 1.2], [2.9, 2.0, 1.1]])
     N = np.tile([0, -1.0, 0], (3, 1))

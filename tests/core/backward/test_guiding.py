@@ -1,4 +1,4 @@
-"""Gather guiding (core/guiding.py): the warp follows the learned density, the weighted
+"""Gather guiding (core/backward/guiding.py): the warp follows the learned density, the weighted
 estimate stays unbiased, and on a scene whose indirect light comes from a small bright
 patch the adaptive gather needs fewer samples for the same, unbiased, image."""
 

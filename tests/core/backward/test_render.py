@@ -1,4 +1,4 @@
-"""Camera backward pass (core/render.py) against closed forms and high-sample references."""
+"""Camera backward pass (core/backward/render.py) against closed forms and high-sample references."""
 
 import math
 
@@ -15,7 +15,7 @@ from luxmap.core.backward.render import (
     next_sample_counts,
     pooled_standard_error,
 )
-from luxmap.core.scene.environment import EnvironmentMap
+from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.scenes import (
     CUBE_INTENSITY_CD,
     CUBE_RHO,
@@ -320,8 +320,8 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
     is ∫ f L_sky cos dω over the facet's hemisphere. Reference: uniform-hemisphere brute
     force (no importance sampling, independent of the renderer's GGX sampler)."""
     from luxmap.core.sampling.frames import to_world
-    from luxmap.core.scene.environment import EnvironmentMap
     from luxmap.core.scene.optics import ggx_brdf
+    from luxmap.core.sky.environment import EnvironmentMap
     from tests.fixtures.scenes import icosphere
     H, W = 16, 32
     th = (np.arange(H) + 0.5) / H * math.pi

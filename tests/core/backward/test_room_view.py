@@ -9,8 +9,8 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.gather import room_view, sees_no_room
+from luxmap.core.bake import Settings, simulate
 from luxmap.core.design.areas import area_statistics
-from luxmap.core.simulation import Settings, simulate
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.scenes import box_mesh
 

@@ -96,7 +96,7 @@ def test_the_core_command_line_bakes_on_a_cluster(client, tmp_path, capsys):
     import json
 
     from luxmap.core.__main__ import main
-    from luxmap.core.scene.io import save_scene
+    from luxmap.core.io.scene_file import save_scene
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     out = tmp_path / "r.json"

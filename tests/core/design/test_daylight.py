@@ -15,7 +15,7 @@ from luxmap.core.design.areas import AreaError
 from luxmap.core.design.project import design_from_dict, evaluate
 from luxmap.core.design.report import plus_minus
 from luxmap.core.forward.illumination_map import RefinementSettings
-from luxmap.core.scene.sky import cie_sky
+from luxmap.core.sky.standard import cie_sky
 from tests.fixtures.daylight_rooms import side_lit_room
 
 L_Z = 1000.0

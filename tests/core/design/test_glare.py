@@ -11,8 +11,8 @@ from luxmap.core.backward.camera import pixel_grid
 from luxmap.core.backward.render import Renderer
 from luxmap.core.design.glare import dgp, dgps, image_glare
 from luxmap.core.design.ugr import guth_position_index
-from luxmap.core.scene.environment import EnvironmentMap
 from luxmap.core.simulation import Settings, Simulation
+from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.glare_views import fisheye, sky_with_disc
 
 KINDS = ("FISHEYE_EQUISOLID", "FISHEYE_EQUIDISTANT")
@@ -103,7 +103,7 @@ def test_dgp_at_a_design_observer_adds_up_with_the_eye_sensor():
     from luxmap.core import TabulatedLight
     from luxmap.core.design.project import design_from_dict, evaluate
     from luxmap.core.forward.illumination_map import RefinementSettings
-    from luxmap.core.scene.sky import cie_sky
+    from luxmap.core.sky.standard import cie_sky
     from tests.fixtures.daylight_rooms import side_lit_room
     V, F, _ = side_lit_room()
     sky = cie_sky("overcast", [0, 0, 1], zenith_luminance_cdm2=3000.0, ground="none", sun_as="none")

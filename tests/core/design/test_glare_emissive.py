@@ -18,10 +18,10 @@ import pytest
 
 from luxmap.core import Material, Scene
 from luxmap.core.backward.render import RenderSettings
+from luxmap.core.bake import Settings, Simulation
 from luxmap.core.design.glare import dgp, observer_glare, pixel_angles
 from luxmap.core.design.ugr import guth_position_index, observer_ugr, view_angles
 from luxmap.core.lights.area import AreaLight
-from luxmap.core.simulation import Settings, Simulation
 
 L_PANEL = 3000.0
 EYE = np.array([0.0, 0.0, 1.2])

@@ -22,7 +22,7 @@ from luxmap.core.design.ugr_table import (
     transfer_factors,
     ugr_table,
 )
-from luxmap.core.scene.photometry import read_photometry
+from luxmap.core.io.photometry import read_photometry
 from tests.fixtures import REFERENCE
 
 REF = os.path.join(REFERENCE, "ugr_table")

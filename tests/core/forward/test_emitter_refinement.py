@@ -8,8 +8,8 @@ from __future__ import annotations
 import numpy as np
 
 from luxmap.core import Material, Scene, Settings
+from luxmap.core.bake import Simulation
 from luxmap.core.lights.area import AreaLight
-from luxmap.core.simulation import Simulation
 from tests.fixtures.scenes import box_mesh, join_meshes
 
 PANEL_CDM2 = 3000.0

@@ -6,8 +6,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, PointLight, Scene
+from luxmap.core.bake import Settings, Simulation, simulate
 from luxmap.core.forward.illumination_map import IlluminationMap, RefinementSettings
-from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.scenes import box_mesh, icosphere
@@ -382,7 +382,7 @@ def test_sun_through_a_roof_opening_open_scene_balance():
 def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
     """A uniform environment L lights every point of an unobstructed plane with πL on each
     side: through the photons into the map (per element) and through the gather (sensors)."""
-    from luxmap.core.scene.environment import EnvironmentMap
+    from luxmap.core.sky.environment import EnvironmentMap
     L = 1000.0
     V = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
     sc = Scene(V, [[0, 1, 2], [0, 2, 3]], 0, [Material("w", 0.5)], [],
@@ -403,7 +403,7 @@ def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
 
 
 def test_sky_does_not_enter_a_closed_box():
-    from luxmap.core.scene.environment import EnvironmentMap
+    from luxmap.core.sky.environment import EnvironmentMap
     V, F = box_mesh((2.0, 2.0, 2.0))
     sc = Scene(V, F, 0, [Material("w", 0.5)], [], [[1, 1, 0.0]], [[0, 0, 1.0]],
                environment=EnvironmentMap(np.full((4, 8), 500.0)))

@@ -7,8 +7,8 @@ same paths."""
 import numpy as np
 
 from luxmap.core import Material, Scene, Settings, SunLight
+from luxmap.core.bake import Simulation
 from luxmap.core.forward.photons import PhotonTally, PhotonTracer
-from luxmap.core.simulation import Simulation
 from tests.fixtures.scenes import box_mesh, cube_scene
 
 

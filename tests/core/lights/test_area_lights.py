@@ -25,9 +25,9 @@ import numpy as np
 import pytest
 
 from luxmap.core import AreaLight, Material, Scene, SceneError
+from luxmap.core.bake import Settings, Simulation
+from luxmap.core.io.scene_file import light_from_dict
 from luxmap.core.lights.area import projected_solid_angle
-from luxmap.core.scene.io import light_from_dict
-from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.area_light_reference import (
@@ -134,7 +134,7 @@ def test_one_sided_and_round_trip_through_the_scene_file():
     f = light_from_dict({"type": "area", "center": [0, 0, 2], "normal": [0, 0, -1],
                          "size_x_m": 0.6, "size_y_m": 0.6, "flux_lm": 3000.0})
     assert f.flux_lm == pytest.approx(3000.0) and f.luminance_cdm2[0] == pytest.approx(3000 / (math.pi * 0.36))
-    from luxmap.core.scene.io import scene_from_dict
+    from luxmap.core.io.scene_file import scene_from_dict
     with pytest.raises(SceneError, match="exactly one of luminance_cdm2 and flux_lm"):
         scene_from_dict({"luxmap_scene": 1, "meshes": [{"vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
                                                          "triangles": [[0, 1, 2]], "material": "white"}],

@@ -11,10 +11,10 @@ import pytest
 from luxmap.core import Material, PointLight, Scene
 from luxmap.core.backward.camera import Camera, look_at, pixel_grid
 from luxmap.core.backward.render import Renderer, RenderSettings
+from luxmap.core.bake import Settings, Simulation
+from luxmap.core.io.scene_file import scene_from_dict, scene_to_dict
 from luxmap.core.lights.area import AreaLight
 from luxmap.core.output.falsecolor import colorize
-from luxmap.core.scene.io import scene_from_dict, scene_to_dict
-from luxmap.core.simulation import Settings, Simulation
 
 L_PANEL = 500.0
 #: the panel 2 × 2 m at z = 2, its corners ordered so its normal points down (-z)

@@ -1,5 +1,5 @@
 """The light interface (core/lights/): an abstract base with flags, implemented by
-every light including a mirror's image source; scene files parsed in io.py."""
+every light including a mirror's image source; scene files parsed in io/scene_file.py."""
 
 import ast
 import os
@@ -18,9 +18,9 @@ from luxmap.core import (
     SunLight,
     TabulatedLight,
 )
+from luxmap.core.io.scene_file import light_from_dict
 from luxmap.core.lights.base import PositionalLight
 from luxmap.core.lights.mirror_images import VirtualLight, image_sources
-from luxmap.core.scene.io import light_from_dict
 from tests.fixtures import ROOT
 
 CORE = os.path.join(ROOT, "core")

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from luxmap.core import AreaLight, Material, PointLight, Scene, SpotLight, SunLight
+from luxmap.core.bake import Settings, Simulation
 from luxmap.core.lights.tree import LightTree, select_pairs
-from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.scenes import box_mesh

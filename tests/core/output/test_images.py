@@ -3,8 +3,9 @@ import io
 import numpy as np
 import pytest
 
+from luxmap.core.io import images
 from luxmap.core.output import falsecolor as fc
-from luxmap.core.output import images, legend
+from luxmap.core.output import legend
 
 PIL = pytest.importorskip("PIL.Image")
 

@@ -10,8 +10,9 @@ import io
 import numpy as np
 import pytest
 
+from luxmap.core.io import images
 from luxmap.core.output import falsecolor as fc
-from luxmap.core.output import images, legend
+from luxmap.core.output import legend
 from tests.fixtures.legend_reading import find_bar, inverse_cmap, read_labels
 
 PIL = pytest.importorskip("PIL.Image")

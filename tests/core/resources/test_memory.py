@@ -97,7 +97,7 @@ def test_the_map_refines_as_far_as_the_memory_limit_allows():
 
 def test_a_run_that_cannot_fit_is_refused_in_one_sentence(tmp_path, capsys):
     from luxmap.core.__main__ import main
-    from luxmap.core.scene.io import save_scene
+    from luxmap.core.io.scene_file import save_scene
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     assert main(["run", path, "--photons", "1000", "--memory-limit", "64M"]) == 2

@@ -68,7 +68,7 @@ def test_tracing_in_progress_chunks_sums_exactly_as_one_call():
 
 def test_the_core_command_line_prints_progress_to_stderr(tmp_path, capsys):
     from luxmap.core.__main__ import main
-    from luxmap.core.scene.io import save_scene
+    from luxmap.core.io.scene_file import save_scene
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     assert main(["run", path, "--photons", "4000", "--scrambles", "2", "--gather-rays", "16"]) == 0

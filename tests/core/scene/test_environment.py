@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from scipy.stats import qmc
 
-from luxmap.core.scene.environment import EnvironmentMap, rotation_z
+from luxmap.core.sky.environment import EnvironmentMap, rotation_z
 
 
 def row_cos_edges(H):
@@ -223,18 +223,18 @@ def test_black_map_is_harmless():
 
 
 def test_rotation_and_exr_roundtrip(tmp_path):
-    from luxmap.core.output.images import write_exr
+    from luxmap.core.io.images import environment_from_exr, write_exr
     L = random_map(16, 32)
     rgb = np.stack([L * 2, L, L * 0.5], -1)
     p = tmp_path / "env.exr"
     write_exr(p, np.zeros_like(L), rgb=rgb)                  # Y channel present but zero …
-    env = EnvironmentMap.from_exr(p, channel="Y")
+    env = environment_from_exr(p, channel="Y")
     assert env.is_black
     import OpenEXR
     with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
                       {"RGB": rgb.astype(np.float32)}) as f:
         f.write(str(p))
-    env = EnvironmentMap.from_exr(p, scale=2.0)               # … RGB → Rec.709 Y
+    env = environment_from_exr(p, scale=2.0)               # … RGB → Rec.709 Y
     np.testing.assert_allclose(env.radiance_cdm2,
                                2.0 * (rgb.astype(np.float32) @ [0.2126, 0.7152, 0.0722]), rtol=1e-6)
     # A 90° Z rotation moves the map's +X (image centre) to world +Y.
@@ -298,7 +298,7 @@ def test_convention_matches_blender_world(tmp_path):
     assert line and out.exists(), run.stdout[-2000:] + run.stderr[-2000:]
     M = np.array(eval(line[0][len("MATRIX"):]))
     from luxmap.core.backward.camera import Camera
-    from luxmap.core.output.images import read_exr
+    from luxmap.core.io.images import read_exr
     ch, _ = read_exr(out)
     cam = Camera(12, 8, lens_mm=12, matrix_world=M)
     H, W = 16, 32

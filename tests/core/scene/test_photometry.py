@@ -1,4 +1,4 @@
-"""IES / EULUMDAT readers (core/photometry.py) against closed forms, with files written here."""
+"""IES / EULUMDAT readers (core/io/photometry.py) against closed forms, with files written here."""
 
 import json
 import math
@@ -8,15 +8,15 @@ import pytest
 from scipy.integrate import quad
 
 from luxmap.core import Material, Scene
-from luxmap.core.scene.io import load_scene
-from luxmap.core.scene.model import SceneError
-from luxmap.core.scene.photometry import (
+from luxmap.core.io.photometry import (
     PhotometryError,
     integrate_flux,
     read_ies,
     read_ldt,
     read_photometry,
 )
+from luxmap.core.io.scene_file import load_scene
+from luxmap.core.scene.model import SceneError
 from luxmap.core.tracing.direct import DirectLighting
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.photometric_files import ies_text, ldt_text

@@ -10,15 +10,10 @@ from scipy import integrate
 from scipy.stats import qmc
 
 from luxmap.core import Material, Scene, Settings, simulate
-from luxmap.core.scene.io import scene_from_dict
+from luxmap.core.io.scene_file import scene_from_dict
 from luxmap.core.scene.model import SceneError
-from luxmap.core.scene.sky import (
-    CIE_GENERAL_SKIES,
-    cie_sky,
-    kittler_direct_normal_lx,
-    perez_sky,
-)
-from luxmap.core.scene.solar import direction_from_angles
+from luxmap.core.sky.solar import direction_from_angles
+from luxmap.core.sky.standard import CIE_GENERAL_SKIES, cie_sky, kittler_direct_normal_lx, perez_sky
 
 SUN = direction_from_angles(35.0, 160.0)
 

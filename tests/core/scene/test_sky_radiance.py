@@ -1,4 +1,4 @@
-"""Cross-checks of sky.py against Radiance 6 (gensky, gendaylit, rtrace from the pyradiance
+"""Cross-checks of sky/standard.py against Radiance 6 (gensky, gendaylit, rtrace from the pyradiance
 wheel, an independent implementation): luminance in many directions, Perez coefficients,
 efficacies and normalisations. Skipped when pyradiance (dev extra) is not installed."""
 import math
@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from luxmap.core.scene.sky import cie_sky, perez_sky
-from luxmap.core.scene.solar import direction_from_angles
+from luxmap.core.sky.solar import direction_from_angles
+from luxmap.core.sky.standard import cie_sky, perez_sky
 
 pyradiance = pytest.importorskip("pyradiance")
 ROOT = Path(pyradiance.__file__).parent

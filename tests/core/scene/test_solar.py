@@ -4,7 +4,7 @@ import datetime as dt
 import numpy as np
 import pytest
 
-from luxmap.core.scene.solar import (
+from luxmap.core.sky.solar import (
     SolarError,
     angles_from_direction,
     check_site,

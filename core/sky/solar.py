@@ -4,7 +4,7 @@ Uncertainty ±0.0003° for years −2000…6000 (the paper's claim); tested agai
 worked example (2003-10-17 12:30:30 local time, UTC−7, 39.742476° N, 105.1786° W,
 1830.14 m, 820 mbar, 11 °C, ΔT 67 s → zenith 50.11162°, azimuth 194.34024°).
 
-Conventions (one home for them; sky.py uses these):
+Conventions (one home for them; standard.py uses these):
 - azimuth_deg: compass bearing of the sun, measured from north towards EAST (0 N, 90 E,
   180 S, 270 W), as the SPA reports it;
 - altitude_deg = 90° − zenith_deg (refraction-corrected, topocentric);

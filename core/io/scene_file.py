@@ -13,7 +13,7 @@ A mesh may give "material_index": [...] with "materials": [names] instead of one
 "material". With "arrays": "file.npz", a mesh's "vertices", "triangles" or
 "material_index" may be a string naming an array in that file; "sensors" may be
 {"positions": "name", "normals": "name"}. Coordinates are metres. An "ies" or "ldt" light
-reads a photometric file relative to the scene file (core/photometry.py), with optional
+reads a photometric file relative to the scene file (photometry.py), with optional
 "axis" (nadir, default [0, 0, -1]), "reference" (C0, default [1, 0, 0]) and "multiplier".
 A mesh with "portal": true is no geometry: it marks an opening through which sky light is
 sampled (scene/portals.py); it needs no material.
@@ -28,10 +28,10 @@ import os
 import numpy as np
 
 from ..lights.registry import LIGHT_TYPES
-from .model import Material, Scene, SceneError, material_from_dict
-from .overlaps import coplanar_overlap_warnings
+from ..scene.model import Material, Scene, SceneError, material_from_dict
+from ..scene.overlaps import coplanar_overlap_warnings
 from .photometry import read_photometry
-from .portals import portals_from_meshes
+from ..scene.portals import portals_from_meshes
 
 FORMAT_VERSION = 1
 
@@ -334,8 +334,8 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
 
 
 def _sky(d):
-    """The "sky" object: a CIE or Perez sky with its sun (sky.py; docs/scene-format.md)."""
-    from .sky import SkyError, sky_from_dict
+    """The "sky" object: a CIE or Perez sky with its sun (sky/standard.py; docs/scene-format.md)."""
+    from ..sky.standard import SkyError, sky_from_dict
     try:
         return sky_from_dict(d)
     except SkyError as exc:
@@ -348,7 +348,8 @@ def _environment(d, base_dir):
         return None
     if not isinstance(d, dict):
         _fail('"environment"', 'an object like {"uniform_cdm2": 1000} or {"file": "sky.exr"}', d)
-    from .environment import EnvironmentMap, rotation_z
+    from ..sky.environment import EnvironmentMap, rotation_z
+    from .images import environment_from_exr
     scale = _number(d.get("scale", 1.0), "environment scale", 0.0)
     rot = rotation_z(np.radians(_number(d.get("rotation_z_deg", 0.0), "environment rotation_z_deg")))
     if "uniform_cdm2" in d:
@@ -357,7 +358,7 @@ def _environment(d, base_dir):
     if "file" in d:
         path = _named_file(d["file"], base_dir, "environment file", "an EXR image")
         try:
-            return EnvironmentMap.from_exr(path, scale=scale, matrix=rot)
+            return environment_from_exr(path, scale=scale, matrix=rot)
         except SceneError:
             raise
         except Exception as exc:             # OpenEXR raises its own types for corrupt files

@@ -59,7 +59,7 @@ class SkyPhotons(NamedTuple):
 class EnvironmentMap:
     """Environment light from an equirectangular luminance image.
 
-    The environment interface (sky.py's analytic skies share it): ``radiance(ω)``,
+    The environment interface (standard.py's analytic skies share it): ``radiance(ω)``,
     ``pdf(ω)``, ``sample(u)``, ``emit(u, centre, radius)``, ``integral`` = ``total_flux_lm``
     = ∫ L dω, ``is_black`` and ``exact_importance`` (True when pdf ∝ L exactly, so every
     emitted photon carries the same flux; otherwise use emit's per-photon flux).
@@ -198,27 +198,6 @@ class EnvironmentMap:
         """Flux (lm) the environment sends through a disk of 1 m² facing each direction,
         summed over directions: ∫ L dω (cd/m²·sr = lm/m²)."""
         return self.integral
-
-    @classmethod
-    def from_exr(cls, path, channel: str | None = None, scale: float = 1.0, matrix=None):
-        """Load an equirectangular EXR: channel `Y` if present (or the one named), else
-        luminance from R, G, B (Rec. 709), values × scale taken as cd/m²."""
-        from ..output.images import read_exr                      # OpenEXR only when loading files
-        ch, _ = read_exr(path)
-        if channel is not None:
-            if channel not in ch:
-                raise ValueError(f"{path}: no channel {channel!r} (has {sorted(ch)})")
-            data = ch[channel]
-        elif "Y" in ch:
-            data = ch["Y"]
-        elif all(c in ch for c in "RGB"):
-            data = np.stack([ch[c] for c in "RGB"], axis=-1)
-        elif len(ch) == 1:
-            data = next(iter(ch.values()))
-        else:
-            raise ValueError(f"{path}: cannot tell the luminance channel among {sorted(ch)}; "
-                             "name one with channel=")
-        return cls(data, scale=scale, matrix=matrix)
 
 
 def emit_photons(env, u, center, radius: float) -> SkyPhotons:

@@ -1,4 +1,5 @@
-"""Image output: photometric EXR (cd/m², lx, …) and false-colour PNG with a legend.
+"""Image files: photometric EXR (cd/m², lx, …) written and read, environment maps read from
+EXR, and false-colour PNG with a legend.
 
 Images are (H, W) NumPy arrays, row 0 at the top (as `camera.py`).
 
@@ -22,8 +23,9 @@ import struct
 import zlib
 import numpy as np
 
-from . import contours, legend
-from . import falsecolor as fc
+from ..output import contours, legend
+from ..output import falsecolor as fc
+from ..sky.environment import EnvironmentMap
 
 # -- EXR -------------------------------------------------------------------------------------
 
@@ -91,6 +93,26 @@ def read_exr(path) -> tuple[dict, dict]:
 
 
 # -- PNG -------------------------------------------------------------------------------------
+
+
+def environment_from_exr(path, channel: str | None = None, scale: float = 1.0, matrix=None):
+    """An `EnvironmentMap` from an equirectangular EXR: channel `Y` if present (or the one
+    named), else luminance from R, G, B (Rec. 709), values × scale taken as cd/m²."""
+    ch, _ = read_exr(path)
+    if channel is not None:
+        if channel not in ch:
+            raise ValueError(f"{path}: no channel {channel!r} (has {sorted(ch)})")
+        data = ch[channel]
+    elif "Y" in ch:
+        data = ch["Y"]
+    elif all(c in ch for c in "RGB"):
+        data = np.stack([ch[c] for c in "RGB"], axis=-1)
+    elif len(ch) == 1:
+        data = next(iter(ch.values()))
+    else:
+        raise ValueError(f"{path}: cannot tell the luminance channel among {sorted(ch)}; "
+                         "name one with channel=")
+    return EnvironmentMap(data, scale=scale, matrix=matrix)
 
 
 def encode_png(rgb, text: dict | None = None) -> bytes:

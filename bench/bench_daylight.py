@@ -38,8 +38,8 @@ sys.path.insert(0, os.path.dirname(ROOT))
 sys.path.insert(0, ROOT)
 
 from luxmap.core import Material, Scene  # noqa: E402
+from luxmap.core.bake import Settings, Simulation, simulate  # noqa: E402
 from luxmap.core.lights.sun import SunLight  # noqa: E402
-from luxmap.core.simulation import Settings, Simulation, simulate  # noqa: E402
 from luxmap.core.sky.environment import EnvironmentMap  # noqa: E402
 from luxmap.core.sky.standard import cie_sky  # noqa: E402
 from tests.fixtures.daylight_rooms import (  # noqa: E402  # noqa: E402

@@ -3,7 +3,7 @@
 core/ is layered; a module imports only from its own subpackage or from a lower layer:
 
     version, sampling, output, resources  <  lights  <  scene  <  sky  <  io  <  tracing  <  forward
-      <  backward  <  simulation  <  design, cluster, annual  <  __main__
+      <  backward  <  bake  <  design, cluster, annual  <  __main__
 
 (``__init__`` files re-export their own package's names and may import anything below them).
 No core module imports bpy, and no module imports another module's private (``_name``) names
@@ -28,9 +28,9 @@ import luxmap
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 CORE = os.path.join(ROOT, "core")
-# design/ (EN 12464-1 areas, glare, the report) sits above simulation: it runs bakes;
+# design/ (EN 12464-1 areas, glare, the report) sits above bake: it runs bakes;
 # resources/ (the memory plan and the progress interface) is used from every layer;
-# cluster/ (bakes on a Dask cluster) sits above simulation: it runs bakes, like design/;
+# cluster/ (bakes on a Dask cluster) sits above bake: it runs bakes, like design/;
 # version.py holds __version__ alone, so that any layer can name it without importing the
 # package face (core/__init__), which imports the layers above
 # lights/ (the Light interface, one module per kind, the light tree) sits below scene/: a
@@ -38,7 +38,7 @@ CORE = os.path.join(ROOT, "core")
 # daylight factor) above scene/: its sky-component scene is a Scene; io/ (the file formats:
 # scene files, photometric files, EXR and PNG, JSON output) above both: it reads them all
 LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "lights": 1, "scene": 2, "sky": 3, "io": 4,
-         "tracing": 5, "forward": 6, "backward": 7, "simulation": 8, "design": 9, "cluster": 9, "annual": 9,
+         "tracing": 5, "forward": 6, "backward": 7, "bake": 8, "design": 9, "cluster": 9, "annual": 9,
          "__main__": 10, "__init__": 11}
 
 
@@ -133,7 +133,7 @@ def test_no_private_names_cross_modules():
 def test_one_copy_of_the_code():
     """The package is `luxmap` (installed from this checkout); no bare `core`/`addon` copy."""
     assert os.path.realpath(os.path.dirname(luxmap.__file__)) == os.path.realpath(ROOT)
-    code = ("import sys, luxmap.core, luxmap.core.simulation, luxmap.addon.cli\n"
+    code = ("import sys, luxmap.core, luxmap.core.bake, luxmap.addon.cli\n"
             "bare = sorted(m for m in sys.modules if m.split('.')[0] in ('core', 'addon'))\n"
             "print(','.join(bare))")
     p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/",

@@ -33,7 +33,7 @@ from luxmap.core import (  # noqa: E402
     SunLight,
     look_at,
 )
-from luxmap.core.simulation import Simulation  # noqa: E402
+from luxmap.core.bake import Simulation  # noqa: E402
 from luxmap.core.sky.environment import EnvironmentMap  # noqa: E402
 from tests.fixtures.daylight_rooms import floor_points, side_lit_room  # noqa: E402
 from tests.fixtures.scenes import box_mesh, cube_scene  # noqa: E402

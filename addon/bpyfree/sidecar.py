@@ -3,7 +3,7 @@ the scene is unchanged (bpy-free; the Blender handlers that call it are
 addon/blender/persist.py).
 
 The sidecar (NumPy .npz, no pickles): the scene fingerprint and its parts
-(core.simulation.fingerprint_parts, every setting included), the illumination map's tree
+(core.bake.fingerprint_parts, every setting included), the illumination map's tree
 and direct light (IlluminationMap.to_arrays), every array of the bake's Result and its
 stats (JSON). The scene itself is not saved: it is what the file exports to. It is written
 to a temporary file in the same folder, then `os.replace`d, so a reader sees the old

@@ -87,6 +87,9 @@ class IlluminationMap:
     """Refined elements of a scene with their direct illuminance per light and side."""
 
     def __init__(self, scene):
+        # built on first use: the flat arrays of the leaves, the tree over their centroids
+        self._flat = None
+        self._centroid_tree = None
         self.scene = scene
         T = scene.n_triangles
         self.node_corners = [scene.triangle_vertices]
@@ -160,7 +163,7 @@ class IlluminationMap:
         return node
 
     def _flatten(self):
-        if getattr(self, "_flat", None) is None:
+        if self._flat is None:
             self._flat = (np.concatenate(self.node_corners), np.concatenate(self.node_tri),
                           np.concatenate(self.node_level))
             self.node_corners = [self._flat[0]]
@@ -669,7 +672,7 @@ class IlluminationMap:
         # every element that stores light (a black floor does), not mirrors and glass
         tri = self.leaf_tri
         diffuse = (sc.tri_scatter[tri] > 0) | (sc.tri_specular_total[tri] <= 0)
-        if getattr(self, "_centroid_tree", None) is None:
+        if self._centroid_tree is None:
             self._leaf_centroid = self.leaf_corners.mean(1)
             self._centroid_tree = cKDTree(self._leaf_centroid)
         cap = 0.05 * sc.extent if max_radius_m is None else max_radius_m

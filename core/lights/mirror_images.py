@@ -23,7 +23,7 @@ the map as much as a light.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
@@ -54,6 +54,8 @@ class VirtualLight(PositionalLight):
     #: (K, 3) convex polygon on the mirror plane, m: where its light passes (the mirror's
     #: outline clipped by the source image's cone); None: not computed
     aperture: np.ndarray | None = None
+    #: (K, 3) inward normals of the cone from the image through the aperture, on first use
+    _cone: np.ndarray | None = field(default=None, init=False, repr=False, compare=False)
 
     kind = "virtual"
     is_image = True
@@ -71,7 +73,7 @@ class VirtualLight(PositionalLight):
         without an aperture). Lets direct.py skip shadow rays for the rest."""
         if self.aperture is None or len(self.aperture) < 3:
             return np.ones(len(points), bool)
-        if getattr(self, "_cone", None) is None:
+        if self._cone is None:
             P, A = self.position, self.aperture
             m = np.cross(A - P, np.roll(A, -1, axis=0) - P)
             m /= np.maximum(np.linalg.norm(m, axis=1), 1e-300)[:, None]

@@ -46,6 +46,7 @@ class Portals:
     """
 
     def __init__(self, triangles, group=None, names=None):
+        self._tree = None                # the box tree of ray_filter, built on first use
         T = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         if len(T) == 0:
             raise ValueError("portals need at least one triangle")
@@ -144,7 +145,7 @@ class Portals:
         TREE_MIN_TRIANGLES."""
         if self.n_triangles < TREE_MIN_TRIANGLES:
             return None
-        if getattr(self, "_tree", None) is None:
+        if self._tree is None:
             self._tree = BoxTree(self.triangles.min(axis=1), self.triangles.max(axis=1))
         return self._tree
 

@@ -161,6 +161,11 @@ class Sky:
                  diffuse_horizontal_lx=None, direct_normal_lx: float = 0.0,
                  ground_reflectance: float = 0.2, ground: str = "cie", sun_as: str = "parallel",
                  name: str = "sky", resolution=(128, 256)):
+        self._sun = None                 # the SunLight, built on first use
+        #: what built it: the scene-file dictionary (sky_from_dict) and the Perez parameters
+        #: (perez_sky); None when not built so
+        self.spec: dict | None = None
+        self.perez: dict | None = None
         self.name = name
         self._relative = relative
         self._args = dict(relative=relative, sun_direction=sun_direction,
@@ -341,7 +346,7 @@ class Sky:
         """The sun as a core SunLight when sun_as is "parallel" and it shines, else None."""
         if self.sun_as != "parallel" or self.direct_normal_lx <= 0:
             return None
-        if getattr(self, "_sun", None) is None:
+        if self._sun is None:
             self._sun = SunLight(-self.sun_direction, self.direct_normal_lx, name="sun")
         return self._sun
 
@@ -349,9 +354,7 @@ class Sky:
         """The same sky with some constructor arguments changed (e.g. ground="none")."""
         sky = Sky(**dict(self._args, **changes))
         sky.model, sky.cie_type = self.model, self.cie_type
-        for k in ("perez", "spec"):
-            if hasattr(self, k):
-                setattr(sky, k, getattr(self, k))
+        sky.perez, sky.spec = self.perez, self.spec
         return sky
 
     @property

@@ -146,6 +146,13 @@ class DirectLighting:
     """Direct term of a scene's analytic lights, with (transparent) shadow rays."""
 
     def __init__(self, scene, tracer, mirror_images: bool = True):
+        # built on first use: the light tree, the cell grid of visibility probes and its
+        # origin, the lights' positions, and the selection's statistics
+        self._tree = None
+        self._gc = None
+        self._cell_origin = None
+        self._positions = None
+        self._selection_stats = None
         self.scene = scene
         self.tracer = tracer
         glass = scene.mat_clear_glass[scene.material_index]
@@ -288,7 +295,7 @@ class DirectLighting:
     @property
     def light_tree(self) -> LightTree:
         """The tree over the lights that are not parallel (built on first use)."""
-        if getattr(self, "_tree", None) is None:
+        if self._tree is None:
             self._tree = LightTree(self.lights, [k for k, lt in enumerate(self.lights) if not lt.parallel])
         return self._tree
 
@@ -407,9 +414,9 @@ class DirectLighting:
         `GATHER_PROBE_SHARE` of the cell's total is probed from `VIS_PROBES` of the cell's
         triangles' test points (`_pairs_visible`); those seen, area lights and image
         sources are in L, the rest in R."""
-        if getattr(self, "_gc", None) is None:
+        if self._gc is None:
             sc = self.scene
-            if getattr(self, "_cell_origin", None) is None:
+            if self._cell_origin is None:
                 self._cell_origin = np.asarray(sc.vertices, np.float64).min(0)
             cent = sc.triangle_vertices.mean(1)
             key = _pack_cells(np.floor((cent - self._cell_origin) / VIS_CELL_M).astype(np.int64))
@@ -602,7 +609,7 @@ class DirectLighting:
 
     def _light_positions(self) -> np.ndarray:
         """(n_lights, 3) the lights' positions (NaN for lights without one)."""
-        if getattr(self, "_positions", None) is None:
+        if self._positions is None:
             self._positions = np.array([lt.position if lt.at_position else np.full(3, np.nan)
                                         for lt in self.lights]).reshape(-1, 3)
         return self._positions
@@ -700,7 +707,7 @@ class DirectLighting:
         """Counts of the map's light choice (`element_lights`), summed over its calls:
         elements, (element, light) pairs the importance chose, pairs left to evaluate
         after the visibility probe, the probe's shadow rays."""
-        if getattr(self, "_selection_stats", None) is None:
+        if self._selection_stats is None:
             self._selection_stats = dict(elements=0, pairs_by_importance=0, pairs_evaluated=0, probe_rays=0)
         return self._selection_stats
 
@@ -732,7 +739,7 @@ class DirectLighting:
             return keep
         K = len(self.lights)
         centroid = corners.mean(1)
-        if getattr(self, "_cell_origin", None) is None:      # cells from the scene's corner
+        if self._cell_origin is None:      # cells from the scene's corner
             self._cell_origin = np.asarray(self.scene.vertices, np.float64).min(0)
         cell = np.floor((centroid - self._cell_origin) / cell_m).astype(np.int64)
         cell_key = _pack_cells(cell)

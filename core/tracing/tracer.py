@@ -82,6 +82,9 @@ class Tracer:
     """
 
     def __init__(self, scene, threads: int | None = None):
+        #: whether close() shuts the thread pool down (False for parts sharing this one's)
+        self._owns_pool = True
+        self._pool = None
         self.scene = scene
         tri = scene.triangle_vertices.astype(np.float32)
         self._embree = _rtc.EmbreeScene()
@@ -238,7 +241,7 @@ class Tracer:
         return np.asarray(r) >= 0
 
     def close(self):
-        if getattr(self, "_owns_pool", True) and self._pool is not None:
+        if self._owns_pool and self._pool is not None:
             self._pool.shutdown(wait=False)
             self._pool = None
 

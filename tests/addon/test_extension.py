@@ -175,7 +175,7 @@ def test_each_zip_holds_the_extension_and_its_platforms_wheels_only(extension_zi
         z = zipfile.ZipFile(path)
         names = z.namelist()
         assert "blender_manifest.toml" in names and "__init__.py" in names
-        assert "addon/blender/export.py" in names and "core/simulation.py" in names
+        assert "addon/blender/export.py" in names and "core/bake/simulation.py" in names
         assert not [n for n in names if n.startswith(("tests/", "sample_blends/", "tools/", ".venv",
                                                       "bench/", "docs/", ".git", "build/"))
                     or "__pycache__" in n]

@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
-from luxmap.core.simulation import Settings, simulate
+from luxmap.core.bake import Settings, simulate
 from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.daylight_rooms import (
     IOR,

@@ -22,5 +22,5 @@ def export_for_render(depsgraph, settings) -> RenderExport:
 
 
 def bake_settings(scene):
-    """core.simulation.Settings from Scene › Luxmap (the Bake Illumination settings)."""
+    """core.bake.Settings from Scene › Luxmap (the Bake Illumination settings)."""
     return bakemod.core_settings(bakemod.settings_from_scene(scene))

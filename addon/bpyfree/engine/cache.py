@@ -65,7 +65,7 @@ def render_fingerprint(cs: Scene, settings) -> str:
 
 def changed_parts(cs: Scene, settings, baked: Baked) -> list:
     """What differs between the scene and settings now and those `baked` was made of:
-    names of `core.simulation.FINGERPRINT_PARTS` ("geometry", "lights", "settings", …)."""
+    names of `core.bake.FINGERPRINT_PARTS` ("geometry", "lights", "settings", …)."""
     if baked is None or baked.parts is None:
         return []
     now = fingerprint_parts(_without_sensors(cs), settings, free_settings=())

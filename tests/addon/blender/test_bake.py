@@ -16,7 +16,7 @@ from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 bake = luxmap_module("addon.blender.bake")
 cli = luxmap_module("addon.cli")
 writeback = luxmap_module("addon.blender.writeback")
-simulation = luxmap_module("core.simulation")
+simulation = luxmap_module("core.bake")
 core_scene = luxmap_module("core.scene.model")
 core_lights = luxmap_module("core.lights.point")
 

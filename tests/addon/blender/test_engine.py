@@ -33,7 +33,7 @@ sync = luxmap_module("addon.blender.engine.sync")
 viewport = luxmap_module("addon.blender.engine.viewport")
 core_scene = luxmap_module("core.scene.model")
 core_lights = luxmap_module("core.lights.point")
-simulation = luxmap_module("core.simulation")
+simulation = luxmap_module("core.bake")
 falsecolor = luxmap_module("core.output.falsecolor")
 render_mod = luxmap_module("core.backward.render")
 

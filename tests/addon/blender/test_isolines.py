@@ -14,7 +14,7 @@ from tests.fixtures.addon_session import SETTINGS, FakeResult, face_attr, luxmap
 export = luxmap_module("addon.blender.export")
 writeback = luxmap_module("addon.blender.writeback")
 bake = luxmap_module("addon.blender.bake")
-simulation = luxmap_module("core.simulation")
+simulation = luxmap_module("core.bake")
 
 
 def iso_objects():

@@ -9,9 +9,9 @@ import pytest
 from luxmap.core import Material, Scene
 from luxmap.core.backward.camera import pixel_grid
 from luxmap.core.backward.render import Renderer
+from luxmap.core.bake import Settings, Simulation
 from luxmap.core.design.glare import dgp, dgps, image_glare
 from luxmap.core.design.ugr import guth_position_index
-from luxmap.core.simulation import Settings, Simulation
 from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.glare_views import fisheye, sky_with_disc
 

@@ -4,8 +4,8 @@ the error bars stay honest under the stopping rule."""
 import numpy as np
 
 from luxmap.core import Material, Scene
+from luxmap.core.bake import Settings, simulate
 from luxmap.core.sampling.budget import plan_budget
-from luxmap.core.simulation import Settings, simulate
 from luxmap.core.sky.environment import EnvironmentMap
 from tests.fixtures.daylight_rooms import floor_points, lambert_polygon_irradiance, side_lit_room
 

@@ -1,7 +1,7 @@
 """A whole bake: map refinement, R randomised forward passes, sensor gathers, estimates.
 
-`simulate(scene, Settings(...))` is the one call most users need. `Simulation` exposes the
-steps for split and distributed runs: `trace(r, start, stop)` traces one photon index range
+`simulate(scene, Settings(...))` is the one call most users need. `Simulation` (here)
+exposes the steps for split and distributed runs: `trace(r, start, stop)` traces one photon index range
 of randomisation r; tallies of disjoint ranges merge by addition, and `finish(tallies)`
 gives the same result as one run over the union (up to float summation order).
 """
@@ -11,52 +11,29 @@ from __future__ import annotations
 import math
 import time
 import warnings
-from dataclasses import asdict, dataclass, field, replace
+from dataclasses import replace
 from typing import NamedTuple
 
 import numpy as np
 
-from .version import __version__
-from .tracing.direct import DirectLighting, light_placement_warnings
-from .sampling.estimates import mean_and_stderr, relative_error
-from .sampling.hashing import GATHER_STREAM, SAMPLED_DIRECT_STREAM, stream_seed
-from .backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
-from .backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
-from .backward.sensor_origins import boundary_limit_points
-from .sampling.budget import plan_budget
-from .forward.allocation import allocate
-from .resources.memory import plan_memory
-from .resources.progress import Phase
-from .forward.illumination_map import IlluminationMap, RefinementSettings
-from .forward.photons import PhotonSettings, PhotonTally, PhotonTracer, photon_sources
-from .sampling.sequences import SAMPLERS, randomisation_seeds
-from .scene.model import SceneWarning
-from .tracing.portals import prepare_portals
-from .tracing.tracer import Tracer
-
-#: most photons one run may ask for (2^40 ≈ 1.1e12: about two weeks at a million photons/s)
-MAX_PHOTONS = 1 << 40
-#: points of one scrambled Sobol sequence (scipy's 30-bit engine): photons per randomisation
-SOBOL_MAX_POINTS = 1 << 30
-
-
-def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threads: int | None = None,
-                bvh_triangles: int = 0):
-    """The memory plan (resources/memory.py) of a bake with these settings of a scene with
-    `triangles` triangles (and `bvh_triangles` in further Embree scenes, Tracer.part) and
-    `lights` analytic lights reaching a map element on average (0, 0: the settings' own
-    part)."""
-    import os
-    rays = settings.gather_rays * (4 if settings.target_error is not None else 1)
-    return plan_memory(triangles, lights, settings.scrambles, rays, settings.photon.batch,
-                       threads or os.cpu_count() or 1, settings.refinement.max_level,
-                       settings.memory_limit_bytes, bvh_triangles)
-
-
-def memory_check(settings: "Settings"):
-    """Refuse (ValueError, with the memory needed and available) settings whose largest
-    allocation would not fit, before a scene is read; `Simulation` checks the whole run."""
-    memory_plan(settings).check("this bake")
+from ..backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
+from ..backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
+from ..backward.sensor_origins import boundary_limit_points
+from ..forward.allocation import allocate
+from ..forward.illumination_map import IlluminationMap
+from ..forward.photons import PhotonTally, PhotonTracer, photon_sources
+from ..resources.progress import Phase
+from ..sampling.budget import plan_budget
+from ..sampling.estimates import mean_and_stderr, relative_error
+from ..sampling.hashing import GATHER_STREAM, SAMPLED_DIRECT_STREAM, stream_seed
+from ..sampling.sequences import randomisation_seeds
+from ..scene.model import SceneWarning
+from ..tracing.direct import DirectLighting, light_placement_warnings
+from ..tracing.portals import prepare_portals
+from ..tracing.tracer import Tracer
+from ..version import __version__
+from .result import Result
+from .settings import Settings, memory_check, memory_plan
 
 
 class MapLight(NamedTuple):
@@ -65,14 +42,6 @@ class MapLight(NamedTuple):
 
     secondary_lx: np.ndarray
     caustic_lx: np.ndarray
-
-
-class Parts(NamedTuple):
-    """The parts of a split run summed: one tally per randomisation and the photon index
-    ranges (start, stop) they covered, sorted."""
-
-    tallies: list
-    ranges: list
 
 
 #: the budget by variance raises a sensor's gather rays to at most this × Settings.gather_rays
@@ -84,123 +53,6 @@ SENSOR_CHUNK_RAYS = 1 << 20
 
 class Cancelled(Exception):
     """The bake was cancelled by the caller; nothing was produced."""
-
-
-@dataclass
-class Settings:
-    """Bake settings. `photons` is the total over all randomisations (per first round
-    when `target_error` is set, which then doubles them until the target or `max_photons`)."""
-
-    photons: int = 1 << 20
-    sampler: str = "sobol"
-    seed: int = 0
-    scrambles: int = 8                 # independent randomisations R (≥ 2 for error bars)
-    target_error: float | None = None  # relative standard error to reach, e.g. 0.01
-    target_quantity: str = "sensors"   # 'sensors' (worst sensor) or 'map' (area-weighted RMS)
-    max_photons: int = 1 << 25
-    gather_rays: int = 1024            # per sensor and randomisation
-    mirror_images: bool = True         # planar mirrors as exact image sources (lights/mirror_images.py)
-    lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
-    portals: str = "auto"              # sky sampling through openings: 'auto', 'marked' or 'off'
-    #: 'results': photons by source group as the sensors need them (forward/allocation.py);
-    #: 'flux': by flux (and the portals' fixed shares) alone
-    photon_allocation: str = "results"
-    refinement: RefinementSettings = field(default_factory=RefinementSettings)
-    #: 'map': refine the map for its own display (per-element direct light); 'sensors': only
-    #: as far as the sensor readings need (the gather reads direct light analytically, and
-    #: every photon is weighted by its emission point's light): no size / gradient
-    #: refinement, shadow and sky outlines down to 1 % of the extent (issue 10 §2)
-    detail: str = "map"
-    photon: PhotonSettings = field(default_factory=PhotonSettings)
-    #: the memory the run may use (bytes; None: what the machine has available). The map
-    #: refines as far as it allows (resources/memory.py); a run that cannot fit is refused
-    memory_limit_bytes: int | None = None
-
-    def __post_init__(self):
-        if self.sampler not in SAMPLERS:
-            raise ValueError(f"unknown sampler {self.sampler!r}; choose one of {sorted(SAMPLERS)}")
-        self.photons = int(self.photons)
-        self.scrambles = int(self.scrambles)
-        if self.photons < 0:
-            raise ValueError("photons must be >= 0")
-        if self.scrambles < 1:
-            raise ValueError("scrambles must be >= 1")
-        most = max(self.photons, self.max_photons if self.target_error is not None else 0)
-        if most > MAX_PHOTONS:
-            raise ValueError(f"photons {most:.3g} is more than one run can trace (at most 2^40 = "
-                             f"{MAX_PHOTONS:.3g}: about {MAX_PHOTONS / 1e6 / 86400:.0f} days at a "
-                             "million photons per second)")
-        per = most // self.scrambles
-        if self.sampler == "sobol" and per > SOBOL_MAX_POINTS:
-            raise ValueError(f"photons {most:.3g} over {self.scrambles} randomisations is {per:.3g} "
-                             f"per randomisation, more than the {SOBOL_MAX_POINTS:,} points of a "
-                             f"Sobol sequence: use at most {SOBOL_MAX_POINTS * self.scrambles:.3g} "
-                             "photons, or more scrambles")
-        if self.gather_rays < 0:
-            raise ValueError("gather_rays must be >= 0")
-        if self.target_error is not None and not (0 < self.target_error < 1):
-            raise ValueError("target_error is a relative error in (0, 1), e.g. 0.01")
-        if self.portals not in ("auto", "marked", "off"):
-            raise ValueError(f"portals must be 'auto', 'marked' or 'off', got {self.portals!r}")
-        if self.photon_allocation not in ("results", "flux"):
-            raise ValueError(f"photon_allocation must be 'results' or 'flux', got {self.photon_allocation!r}")
-        if self.detail not in ("map", "sensors"):
-            raise ValueError(f"detail must be 'map' or 'sensors', got {self.detail!r}")
-        if self.target_quantity not in ("sensors", "map"):
-            raise ValueError("target_quantity must be 'sensors' or 'map'")
-
-    def to_dict(self) -> dict:
-        return asdict(self)
-
-
-@dataclass
-class Result:
-    """Per input triangle arrays (T, 2) [front, back]; per sensor arrays (S,)."""
-
-    scene: object
-    settings: Settings
-    illumination_map: IlluminationMap
-    leaf_direct_lx: np.ndarray
-    leaf_secondary_lx: np.ndarray
-    leaf_secondary_stderr_lx: np.ndarray
-    leaf_caustic_lx: np.ndarray
-    leaf_secondary_lookup_lx: np.ndarray    # as gather rays read it (IlluminationMap.smoothed)
-    triangle_direct_lx: np.ndarray
-    triangle_secondary_lx: np.ndarray
-    triangle_illuminance_lx: np.ndarray
-    triangle_stderr_lx: np.ndarray
-    triangle_luminance_cdm2: np.ndarray
-    triangle_luminance_stderr_cdm2: np.ndarray
-    sensor_illuminance_lx: np.ndarray
-    sensor_stderr_lx: np.ndarray
-    sensor_direct_lx: np.ndarray
-    sensor_map_lx: np.ndarray
-    sensor_randomisations_lx: np.ndarray
-    stats: dict
-    #: (S,) bool: False for sensors that see no room (inside geometry, buried in a surface,
-    #: outside the model without a sky; backward.gather.sees_no_room): they read ~0 lx and
-    #: statistics over a calculation surface leave them out
-    sensor_sees_room: np.ndarray | None = None
-
-    def vertex_illuminance_lx(self) -> np.ndarray:
-        """Smooth per-vertex total illuminance (V, 2) for display."""
-        return self.illumination_map.per_vertex(self.leaf_direct_lx + self.leaf_secondary_lx)
-
-    def to_report(self) -> dict:
-        sc = self.scene
-        sensors = []
-        for i in range(sc.n_sensors):
-            sensors.append({
-                "position": sc.sensor_positions[i].tolist(), "normal": sc.sensor_normals[i].tolist(),
-                "illuminance_lx": float(self.sensor_illuminance_lx[i]),
-                "stderr_lx": float(self.sensor_stderr_lx[i]),
-                "direct_lx": float(self.sensor_direct_lx[i]),
-                "map_lx": None if not math.isfinite(self.sensor_map_lx[i]) else float(self.sensor_map_lx[i]),
-            })
-            if self.sensor_sees_room is not None:
-                sensors[-1]["sees_room"] = bool(self.sensor_sees_room[i])
-        return {"luxmap_version": __version__, "scene": sc.summary(), "settings": self.settings.to_dict(),
-                "sensors": sensors, "stats": self.stats, "warnings": list(self.stats.get("warnings", []))}
 
 
 def _checker(cancel):
@@ -225,6 +77,13 @@ class Simulation:
                  imap: IlluminationMap | None = None):
         """`progress(fraction, message)`: resources/progress.py. `imap`: a map already
         refined for this scene and settings (a cluster's workers get the client's)."""
+        #: the run's notes beyond the scene's and the direct light's (the stopping rule's)
+        self.warnings_extra: list = []
+        # once per simulation, on first use: the sensors' surface probe, their gather
+        # origins, and their direct light by (randomisation, salt)
+        self._probe_cache = None
+        self._sensor_points_cache = None
+        self._sensor_direct_cache: dict = {}
         self.scene = scene
         self.settings = settings or Settings()
         self.progress = progress or (lambda fraction, message: None)
@@ -336,7 +195,7 @@ class Simulation:
                     break
                 grow = step.more_photons and n > 0 and 2 * n * R <= st.max_photons
                 if not grow and np.array_equal(step.rays, gather_rays):
-                    self.warnings_extra = getattr(self, "warnings_extra", []) + [
+                    self.warnings_extra = self.warnings_extra + [
                                            f"target error {st.target_error} not reached: {step.error:.4f} "
                                            f"at the photon cap {st.max_photons:,} and "
                                            f"{int(gather_rays.max()):,} gather rays per sensor"]
@@ -486,7 +345,7 @@ class Simulation:
         return caustic
 
     def _probe(self):
-        if not hasattr(self, "_probe_cache"):
+        if self._probe_cache is None:
             sc = self.scene
             self._probe_cache = probe_surface(self.tracer, self.imap, sc.sensor_positions, sc.sensor_normals)
         return self._probe_cache
@@ -495,7 +354,7 @@ class Simulation:
         """Where sensors read direct light and start their gathers: those on a surface's
         boundary as the limit from their face's interior (sensor_origins.py). Once per
         simulation: every randomisation, half and ray group gathers from the same points."""
-        if not hasattr(self, "_sensor_points_cache"):
+        if self._sensor_points_cache is None:
             sc = self.scene
             self._sensor_points_cache = boundary_limit_points(self.tracer, sc.sensor_positions,
                                                               sc.sensor_normals)
@@ -505,7 +364,7 @@ class Simulation:
         """Direct illuminance (S,) at the sensors: computed once when every light is
         analytic; when some is sampled (area lights, direct.py) drawn per randomisation r
         with its own seed, so their spread covers it (r None: the mean over all)."""
-        cache = self.__dict__.setdefault("_sensor_direct_cache", {})
+        cache = self._sensor_direct_cache
         if self.direct.has_sampled_lights and r is None:
             return np.mean([self._sensor_direct(q, salt) for q in range(len(self.seeds))], axis=0)
         key = (r, salt) if self.direct.has_sampled_lights else None
@@ -563,7 +422,7 @@ class Simulation:
         qmc = int(sum(t.qmc_coordinates for t in tallies))
         photon_rays = int(sum(t.rays for t in tallies))
         notes = (list(sc.warnings) + list(self.placement_warnings) + list(imap.warnings)
-                 + list(self.direct.notes) + list(getattr(self, "warnings_extra", [])))
+                 + list(self.direct.notes) + list(self.warnings_extra))
         if st.scrambles < 2:
             notes.append("one randomisation only: no standard errors (they are written as null; "
                          "error bars need scrambles >= 2)")
@@ -627,131 +486,6 @@ class Simulation:
             sensor_illuminance_lx=s_m, sensor_stderr_lx=s_se, sensor_direct_lx=self._sensor_direct(salt=salt) if sc.n_sensors else np.zeros(0),
             sensor_map_lx=map_m, sensor_randomisations_lx=sensor_r, stats=stats,
             sensor_sees_room=~blind)
-
-
-# -- split runs -----------------------------------------------------------------------------
-
-#: settings the parts of a split run may differ in: how many photons each traced and the
-#: stopping rule (the merge decides those), and the memory limit (parts whose maps differ
-#: for it have other element counts, which the merge refuses)
-SPLIT_RUN_FREE_SETTINGS = ("photons", "target_error", "max_photons", "gather_rays", "target_quantity",
-                           "memory_limit_bytes")
-
-#: what a result depends on, by the name a refused merge gives it
-FINGERPRINT_PARTS = {"geometry": "geometry", "materials": "materials", "lights": "lights",
-                     "environment": "sky (environment)", "sensors": "sensors",
-                     "settings": "settings", "version": "Luxmap version"}
-
-
-def _digest(*chunks) -> str:
-    import hashlib
-    h = hashlib.blake2b(digest_size=16)
-    for c in chunks:
-        if isinstance(c, np.ndarray):
-            c = np.ascontiguousarray(c)
-            h.update(f"{c.dtype.str}{c.shape}".encode())
-            h.update(c.tobytes())
-        else:
-            h.update(str(c).encode())
-    return h.hexdigest()
-
-
-def fingerprint_parts(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) -> dict:
-    """A hash per part of what a result depends on (keys of `FINGERPRINT_PARTS`): the
-    geometry, materials, lights, environment (sky, with its image), sensors, the settings
-    except `free_settings`, and the Luxmap version. Settings that cannot change the result
-    are left out (gather_rays when there are no sensors)."""
-    import json
-
-    def text(x):
-        return json.dumps(x, sort_keys=True, default=str)
-
-    env = scene.environment
-    if env is None:
-        env_part = _digest("none")
-    else:
-        arrays = getattr(env, "fingerprint_arrays", None)
-        if arrays is not None:
-            data = list(arrays())
-        else:                  # another kind of sky: all its public data
-            data = [x for k, v in sorted(vars(env).items()) if not k.startswith("_")
-                    for x in (k, v if isinstance(v, np.ndarray) else repr(v))]
-        env_part = _digest(type(env).__name__, *data)
-    st = settings.to_dict()
-    for k in free_settings:
-        st.pop(k, None)
-    if not scene.n_sensors:
-        st.pop("gather_rays", None)
-    return {"geometry": _digest(scene.vertices, scene.triangles, scene.material_index),
-            "materials": _digest(text([m.to_dict() for m in scene.materials])),
-            "lights": _digest(text([light.to_dict() for light in scene.lights])),
-            "environment": env_part,
-            "sensors": _digest(scene.sensor_positions, scene.sensor_normals),
-            "settings": _digest(text(st)),
-            "version": _digest(__version__)}
-
-
-def scene_fingerprint(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) -> str:
-    """One hash of everything a result depends on (`fingerprint_parts`). Parts of a split
-    run must share it to be merged (the settings in `free_settings` may differ between
-    them); with ``free_settings=()`` it identifies one bake (the add-on's bake cache)."""
-    parts = fingerprint_parts(scene, settings, free_settings)
-    return _digest(*(f"{k}={parts[k]};" for k in FINGERPRINT_PARTS))
-
-
-def save_part(path: str, sim: "Simulation", tallies, start: int, stop: int):
-    """Write the tallies of photons start..stop−1 of every randomisation (a split run's part)."""
-    arrays = {"deposit": np.stack([t.deposit for t in tallies]),
-              "caustic": np.stack([t.caustic for t in tallies]),
-              "counts": np.array([[t.photons, t.rays, t.qmc_coordinates, t.events] for t in tallies], np.int64),
-              "flux": np.array([[t.escaped, t.lost] for t in tallies]),
-              "range": np.array([start, stop], np.int64),
-              "fingerprint": np.array(scene_fingerprint(sim.scene, sim.settings))}
-    for k, v in fingerprint_parts(sim.scene, sim.settings).items():
-        arrays["fingerprint_" + k] = np.array(v)
-    np.savez_compressed(path, **arrays)
-
-
-def load_parts(sim: "Simulation", paths):
-    """Sum the parts of a split run into one tally per randomisation; the parts must come
-    from the same scene and settings and cover disjoint photon ranges."""
-    fp = scene_fingerprint(sim.scene, sim.settings)
-    own = fingerprint_parts(sim.scene, sim.settings)
-    R = sim.settings.scrambles
-    tallies = [sim.new_tally() for _ in range(R)]
-    ranges = []
-    for path in paths:
-        try:
-            d = np.load(path, allow_pickle=False)
-            if "fingerprint" not in d.files:
-                raise ValueError("no fingerprint")
-        except (OSError, ValueError, EOFError) as exc:
-            raise ValueError(f"{path}: not a part file written by `run --photon-range --part` "
-                             f"({' '.join(str(exc).split())})") from None
-        with d:
-            if str(d["fingerprint"]) != fp:
-                differ = [FINGERPRINT_PARTS[k] for k in FINGERPRINT_PARTS
-                          if f"fingerprint_{k}" not in d or str(d[f"fingerprint_{k}"]) != own[k]]
-                what = " and ".join(differ) or "scene"
-                plural = len(differ) != 1 or differ[0] in ("materials", "lights", "sensors", "settings")
-                raise ValueError(f"{path}: made from another scene or other settings than this "
-                                 f"merge (its {what} {'differ' if plural else 'differs'}): every part "
-                                 "of a split run must come from the same scene, sky, sensors and "
-                                 "settings")
-            if d["deposit"].shape != (R, sim.imap.n_elements, 2):
-                raise ValueError(f"{path}: has {d['deposit'].shape[0]} randomisations / "
-                                 f"{d['deposit'].shape[1]} elements, expected {R} / {sim.imap.n_elements}")
-            ranges.append(tuple(int(x) for x in d["range"]))
-            for r, t in enumerate(tallies):
-                part = PhotonTally(sim.imap.n_elements, d["deposit"][r].copy(), d["caustic"][r].copy())
-                part.photons, part.rays, part.qmc_coordinates, part.events = (int(x) for x in d["counts"][r])
-                part.escaped, part.lost = (float(x) for x in d["flux"][r])
-                tallies[r] = t.merge(part)
-    ranges.sort()
-    for (a0, b0), (a1, b1) in zip(ranges, ranges[1:]):
-        if a1 < b0:
-            raise ValueError(f"photon ranges {a0}:{b0} and {a1}:{b1} overlap")
-    return Parts(tallies, ranges)
 
 
 def simulate(scene, settings: Settings | None = None, progress=None, cancel=None) -> Result:

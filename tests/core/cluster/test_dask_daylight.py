@@ -2,7 +2,7 @@
 results-driven photon allocation (its pilot runs on the client) and a portal-free opening,
 baked on a local cluster of 2 worker processes, gives the single run's answer. The sky
 travels to the workers inside the bake's payload by pickle (it used to be refused:
-tests/core/scene/test_sky.py `test_skies_pickle_as_they_are`)."""
+tests/core/sky/test_sky.py `test_skies_pickle_as_they_are`)."""
 
 import warnings
 

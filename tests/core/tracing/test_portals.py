@@ -7,11 +7,11 @@ import numpy as np
 import pytest
 
 from luxmap.core import Material, Scene
+from luxmap.core.bake import Settings, Simulation, simulate
 from luxmap.core.forward.illumination_map import RefinementSettings
 from luxmap.core.io.scene_file import scene_from_dict, scene_to_dict
 from luxmap.core.scene.model import SceneError
 from luxmap.core.scene.portals import Portals
-from luxmap.core.simulation import Settings, Simulation, simulate
 from luxmap.core.sky.environment import EnvironmentMap
 from luxmap.core.tracing.portals import prepare_portals
 from luxmap.core.tracing.tracer import Tracer

@@ -31,45 +31,6 @@ class UsageError(Exception):
     pass
 
 
-def _photons(text: str) -> int:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"photons must be a number like 1000000 or 2e6, got {text!r}")
-    if not v >= 1 or v != v or v > 2 ** 40:
-        raise argparse.ArgumentTypeError(f"photons must be between 1 and 2^40, got {text!r}")
-    return int(round(v))
-
-
-def _percent(text: str) -> float:
-    t = text.strip().rstrip("%")
-    try:
-        v = float(t)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"target error must be a percentage like 2 or 2%, got {text!r}")
-    if not 0 < v < 100:
-        raise argparse.ArgumentTypeError(f"target error must be between 0 and 100 %, got {text!r}")
-    return v / 100.0
-
-
-def _positive_int(text: str) -> int:
-    try:
-        v = int(float(text))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}")
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, got {text!r}")
-    return v
-
-
-def _memory_limit(text: str) -> int:
-    from ..core.resources.memory import parse_bytes
-    try:
-        return parse_bytes(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
-
-
 class _Parser(argparse.ArgumentParser):
     def error(self, message):
         raise UsageError(f"{self.prog}: error: {message} (see --help)")
@@ -81,29 +42,17 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     b = sub.add_parser("bake", help="bake the loaded scene and write the report",
                        description="Bake the scene's illumination (Scene › Luxmap settings unless "
                                    "given here) and write the results into the meshes.")
-    b.add_argument("--photons", type=_photons, help="photons to trace, e.g. 2e6")
-    b.add_argument("--sampler", choices=("sobol", "random"))
-    b.add_argument("--seed", type=int)
-    b.add_argument("--scrambles", type=_positive_int, help="independent randomisations (>= 2 for errors)")
-    b.add_argument("--target-error", type=_percent, metavar="PERCENT",
-                   help="trace until the sensors' relative error is below this (photons = first round)")
-    b.add_argument("--gather-rays", type=_positive_int, help="gather rays per sensor")
+    # the options both command lines share (core/bake/options.py); not given, an option keeps
+    # the scene's Scene › Luxmap value
+    from ..core.bake.options import add_bake_options
+    add_bake_options(b, defaults=False)
     b.add_argument("--side", choices=("front", "max"), help="face side written to the attributes")
-    b.add_argument("--detail", choices=("map", "sensors"),
-                   help="refine the map for the faces' write-back ('map', the default) or only as far "
-                        "as the calculation points need ('sensors': faster, coarser face colours)")
     b.add_argument("--out", metavar="REPORT.json", help="write the JSON report here ('-' = stdout)")
     b.add_argument("--csv", metavar="SURFACES.csv", help="calculation-surface statistics as CSV")
     b.add_argument("--points-csv", metavar="POINTS.csv", help="every sensor point as CSV")
     g = b.add_mutually_exclusive_group()
     g.add_argument("--save", action="store_true", help="save the .blend with the results")
     g.add_argument("--save-as", metavar="FILE.blend", help="save the results to another .blend")
-    b.add_argument("--memory-limit", type=_memory_limit, metavar="SIZE",
-                   help="memory the bake may use, like 8G (default: what is available)")
-    b.add_argument("--dask", metavar="ADDRESS",
-                   help="bake on a Dask cluster, e.g. tcp://host:8786 (docs/cluster.md)")
-    b.add_argument("--workers", type=_positive_int, metavar="N",
-                   help="bake on a local Dask cluster of N worker processes")
     b.add_argument("--quiet", action="store_true", help="no summary on stdout, no progress on stderr")
     sub.add_parser("info", help="print what would be exported (lights, materials, sizes)")
     return p
@@ -196,11 +145,17 @@ def _bake(args) -> int:
             check_output_path(bpy.data.filepath, "--save")
     except OutputPathError as exc:
         raise UsageError(str(exc)) from None
+    if args.photons == 0:
+        raise UsageError("--photons must be between 1 and 2^40 for a bake in Blender (its faces "
+                         "show the photons' light), got 0")
     overrides = {"photons": args.photons, "sampler": args.sampler, "seed": args.seed,
                  "scrambles": args.scrambles, "target_error": args.target_error,
-                 "gather_rays": args.gather_rays, "memory_limit_bytes": args.memory_limit,
+                 "max_photons": args.max_photons, "gather_rays": args.gather_rays,
+                 "portals": args.portals, "memory_limit_bytes": args.memory_limit,
                  "dask": args.dask, "workers": args.workers,
-                 "side": args.side.upper() if args.side else None, "detail": args.detail}
+                 "side": args.side.upper() if args.side else None,
+                 # 'auto': the face colours are always written, so the map is refined for them
+                 "detail": "map" if args.detail == "auto" else args.detail}
     if args.dask and args.workers:
         raise UsageError("--dask (a running cluster) and --workers (a local one) exclude each other")
     d = bakemod.settings_from_scene(ctx.scene, **overrides)

@@ -26,9 +26,10 @@ from .version import __version__
 from .io.files import check_output_path as check_output, stdout_closed, write_json
 from .scene.model import SceneError, SceneWarning
 from .io.scene_file import load_scene
-from .resources.memory import gib, parse_bytes
+from .resources.memory import gib
 from .resources.progress import line_printer, silent
 from .bake import Settings, Simulation, load_parts, memory_check, save_part, simulate
+from .bake.options import add_bake_options, whole_number
 
 
 class UsageError(ValueError):
@@ -40,40 +41,6 @@ class _Parser(argparse.ArgumentParser):
         raise UsageError(f"{message} (see --help)")
 
 
-def _whole(text: str, minimum: int, what: str) -> int:
-    """A whole number >= minimum; accepts 2e6 but not 2.5, nan or inf."""
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what} like 1000 or 2e6, got {text!r}") from None
-    if not math.isfinite(v) or v != int(v) or v < minimum:
-        raise argparse.ArgumentTypeError(f"expected {what} >= {minimum} (a whole number), got {text!r}")
-    return int(v)
-
-
-def _count(text: str) -> int:
-    return _whole(text, 0, "a count")
-
-
-def _positive(text: str) -> int:
-    return _whole(text, 1, "a count")
-
-
-def _seed(text: str) -> int:
-    return _whole(text, 0, "a seed")
-
-
-def _fraction(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a relative error like 0.01, got {text!r}") from None
-    if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"expected a relative error in (0, 1) like 0.01 "
-                                         f"(1 %), got {text!r}")
-    return v
-
-
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog="python -m luxmap.core", description="Luxmap core: QMC photon "
                 "tracing into a per-triangle illumination map, with sensors.")
@@ -81,33 +48,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="bake a scene file and report sensor readings")
     r.add_argument("scene", help="scene file (.json)")
-    r.add_argument("--photons", type=_count, default=1 << 20,
-                   help="photons in all (accepts 2e6); 0: the map holds direct light only")
-    r.add_argument("--sampler", choices=["sobol", "random"], default="sobol")
-    r.add_argument("--seed", type=_seed, default=0)
-    r.add_argument("--scrambles", type=_positive, default=8,
-                   help="independent randomisations (error bars need >= 2)")
-    r.add_argument("--target-error", type=_fraction, default=None,
-                   help="relative standard error to reach at every sensor: each round raises "
-                        "what dominates its error, photons or that sensor's gather rays")
-    r.add_argument("--portals", choices=["auto", "marked", "off"], default="auto",
-                   help="sample sky light through openings: found and marked (auto), "
-                        "only meshes marked \"portal\": true (marked), or not at all")
-    r.add_argument("--max-photons", type=_count, default=1 << 25)
-    r.add_argument("--gather-rays", type=_positive, default=1024, help="per sensor and randomisation")
-    r.add_argument("--detail", choices=["auto", "map", "sensors"], default="auto",
-                   help="refine the illumination map for its own display ('map') or only as far as "
-                        "the sensors need ('sensors': 5x fewer elements in an interior, docs/method.md); "
-                        "'auto' (default): 'sensors' when the scene has sensors and no --map is "
-                        "written")
-    r.add_argument("--memory-limit", type=_memory_limit, metavar="SIZE",
-                   help="memory the bake may use, like 8G (default: what is available); the map "
-                        "refines as far as it allows, a bake that cannot fit is refused")
-    r.add_argument("--dask", metavar="ADDRESS",
-                   help="bake on the Dask cluster whose scheduler is at ADDRESS, e.g. "
-                        "tcp://host:8786 (docs/cluster.md); the result equals a single run's")
-    r.add_argument("--workers", type=_positive, metavar="N",
-                   help="bake on a local Dask cluster of N worker processes")
+    add_bake_options(r)                      # the options both command lines share
     r.add_argument("--out", help="write the result report (JSON) here")
     r.add_argument("--map", help="write the illumination map (per triangle and element, .npz) here")
     r.add_argument("--quiet", action="store_true")
@@ -133,9 +74,10 @@ def build_parser() -> argparse.ArgumentParser:
     m = sub.add_parser("merge", help="combine the parts of a split run into one result")
     m.add_argument("scene", help="the scene file the parts were traced from")
     m.add_argument("parts", nargs="+", help="part files written by run --photon-range --part")
-    for a in r._actions:                     # the same settings as `run`
-        if a.dest in ("sampler", "seed", "scrambles", "gather_rays", "portals", "detail", "out", "map",
-                      "quiet", "memory_limit"):
+    add_bake_options(m, only=("sampler", "seed", "scrambles", "gather_rays", "portals", "detail",
+                              "memory_limit"))           # the same settings as `run`
+    for a in r._actions:
+        if a.dest in ("out", "map", "quiet"):
             m._add_action(a)
     from .annual.command import add_arguments as annual_arguments
     annual_arguments(sub.add_parser("annual", help="annual daylight metrics (sDA, ASE, UDI, EN 17037) "
@@ -147,13 +89,6 @@ def _progress_printer(quiet: bool):
     """Progress lines on stderr (resources/progress.py): at most one a second, and each
     phase's first; none with --quiet."""
     return silent if quiet else line_printer(sys.stderr, 1.0)
-
-
-def _memory_limit(text: str) -> int:
-    try:
-        return parse_bytes(text)
-    except ValueError as exc:
-        raise argparse.ArgumentTypeError(str(exc)) from None
 
 
 def _settings(args, **kw) -> Settings:
@@ -279,7 +214,7 @@ def ugr_table_command(args) -> int:
 
 def run_part(args, scene, settings) -> int:
     try:
-        start, stop = (_whole(x, 0, "a photon index") for x in args.photon_range.split(":"))
+        start, stop = (whole_number(x, 0, "a photon index") for x in args.photon_range.split(":"))
     except (ValueError, argparse.ArgumentTypeError):
         raise UsageError(f"--photon-range takes START:STOP (whole numbers), got {args.photon_range!r}") from None
     if not start < stop:

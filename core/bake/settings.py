@@ -9,10 +9,9 @@ from ..forward.illumination_map import RefinementSettings
 from ..forward.photons import PhotonSettings
 from ..resources.memory import plan_memory
 from ..sampling.sequences import SAMPLERS
+from .options import MAX_PHOTONS
 
 
-#: most photons one run may ask for (2^40 ≈ 1.1e12: about two weeks at a million photons/s)
-MAX_PHOTONS = 1 << 40
 #: points of one scrambled Sobol sequence (scipy's 30-bit engine): photons per randomisation
 SOBOL_MAX_POINTS = 1 << 30
 

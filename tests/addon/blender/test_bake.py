@@ -164,7 +164,7 @@ def test_cli_command_bakes_writes_report_and_csv(tmp_path, capsys):
 
 def test_cli_command_bad_input_exits_non_zero_with_a_message(capsys):
     fast_cube()
-    for argv, code, text in ((["bake", "--photons", "lots"], 2, "photons must be a number"),
+    for argv, code, text in ((["bake", "--photons", "lots"], 2, "expected a photon count"),
                              (["bake", "--photons", "0"], 2, "between 1 and"),
                              (["bake", "--sampler", "halton"], 2, "invalid choice"),
                              (["frobnicate"], 2, "invalid choice"),

@@ -119,13 +119,10 @@ def sees_no_room(tracer, points, normals) -> np.ndarray:
 
 #: gather hits closer than this × the size (√area) of the map element they read take a
 #: further gather bounce instead of the element's mean (the short-ray bias near concave
-#: edges, issue 10 §1); `SHORT_RAY_LEVELS` bounces deep, `SHORT_RAY_RAYS` rays at the first.
-#: On the 10 m cube (2^20 photons, 8 × 1024 rays), 1 mm from a corner: +5.6 % without,
-#: +1.6 / +1.0 / +0.65 % with 2 / 3 / 4 levels (factor 1: each level leaves ~0.6 of the
-#: bias, as the hits of a point near a corner are short again), +0.3 % (3.6σ) with 6
-#: levels at factor 2; on an edge and 0.1 mm inside it ±0.01 %, in a corner (the limit)
-#: and 0.1 mm from it -0.3 … 0 %. Sensors a metre from any edge have no short rays (the
-#: cube's 150-point grid: no change, no cost); near edges the gather costs ~6× the rays.
+#: edges); `SHORT_RAY_LEVELS` bounces deep, `SHORT_RAY_RAYS` rays at the first. Each level
+#: leaves part of the bias, as the hits of a point near a corner are short again, so the
+#: levels go deep; sensors far from any edge have no short rays (no change, no cost), near
+#: edges the gather costs several times the rays (the cube's figures: docs/robustness.md).
 SHORT_RAY_FACTOR = 2.0
 SHORT_RAY_LEVELS = 6
 SHORT_RAY_RAYS = 2

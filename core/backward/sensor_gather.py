@@ -15,11 +15,10 @@ from ..sampling.hashing import HALF_GATHER_STREAM, stream_seed
 #: the caustic at a sensor on a surface (light that reached it by mirrors or glass only) is
 #: read over the disc around the sensor whose elements hold this many caustic photons of the
 #: randomisation's own map (IlluminationMap.read_around, local), at most CAUSTIC_MAX_RADIUS
-#: × the scene extent across. A disc set by the side's average density (32 photons there,
-#: capped at 5 %) held ~2 photons per randomisation at the mirror room's crown at 2^16
-#: photons (0 in 3 of 8): skewed readings whose error bar shrinks with a low draw (z −4.2).
-#: 16, not 32: on tests/core/lights/test_mirrors.py's enclosure the 32-photon disc (0.3-0.5 m on a 2 m
-#: floor) is biased by the light's curvature and the floor's edge (z RMS 2.3, one z 7.5)
+#: × the scene extent across. A disc set by the side's average density held a handful of
+#: photons or none where the caustic is sparse: skewed readings whose error bar shrinks
+#: with a low draw. 16, not 32: a larger disc is biased by the light's curvature and the
+#: surface's edge (the mirror-room figures: docs/robustness.md)
 CAUSTIC_MIN_HITS = 16.0
 CAUSTIC_MAX_RADIUS = 0.25
 

@@ -58,7 +58,7 @@ class Settings:
     #: 'map': refine the map for its own display (per-element direct light); 'sensors': only
     #: as far as the sensor readings need (the gather reads direct light analytically, and
     #: every photon is weighted by its emission point's light): no size / gradient
-    #: refinement, shadow and sky outlines down to 1 % of the extent (issue 10 §2)
+    #: refinement, shadow and sky outlines down to 1 % of the extent
     detail: str = "map"
     photon: PhotonSettings = field(default_factory=PhotonSettings)
     #: the memory the run may use (bytes; None: what the machine has available). The map

@@ -1,4 +1,4 @@
-"""Bakes on a Dask cluster (issue 12 §5; deployment: docs/cluster.md).
+"""Bakes on a Dask cluster (deployment: docs/cluster.md).
 
 `simulate_on_cluster(scene, settings, address="tcp://host:8786")` or `workers=N` (a local
 cluster of N processes) runs one bake whose photon ranges of each randomisation and whose

@@ -1,4 +1,4 @@
-"""Photons where results are asked for (issue 12 §3): the pair table's boosts by group.
+"""Photons where results are asked for: the pair table's boosts by group.
 
 Photons start from (light, element, side) pairs picked ∝ flux × boost and carry 1/boost
 (photons.py, portal_photons.py), so ANY positive boosts give the same mean; they only

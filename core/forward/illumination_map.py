@@ -197,7 +197,7 @@ class IlluminationMap:
         # nodes evaluated and kept as leaves (their order of completion), and the (light,
         # node) pairs of light that reached them: (index among the kept nodes (P,), light
         # (P,), E (P, 2) lx, roulette weight (P,) or None); only pairs that carry light, so
-        # the map holds as many values as lights reach its elements (issue 12 §4)
+        # the map holds as many values as lights reach its elements
         done_nodes, done_partial, done_pairs = [], [], []
         cand = np.arange(sc.n_triangles)
         capped = False
@@ -589,7 +589,7 @@ class IlluminationMap:
         out dark, which biases the area mean upward (measured on the cube). Nor does it
         climb into a node that was split because a light's or the sky's visibility changes
         across it: that mean spans lit and dark parts (a site plane's elements under a
-        closed box read the light of the site around it: 343 lx in the box, issue 10 §3),
+        closed box read the light of the site around it),
         unless `across_edges` (the gather asks that way whether photons reached an
         element's neighbourhood at all, gather.py)."""
         if min_hits <= 0 or self.n_nodes == len(self.leaf_node):
@@ -638,25 +638,22 @@ class IlluminationMap:
         elements so small that one holds a fraction of a photon of a sparse term (light
         that reached it by mirrors only), and a point reading its own element alone gets
         0 or a photon's whole weight — an error bar from R such readings is not honest
-        (mirror room, issue 10 §2). A density estimate over a disc: biased by ~r²·∇²E/8.
+        (a mirror room's caustic). A density estimate over a disc: biased by ~r²·∇²E/8.
 
         `local`: r per point, the distance of the leaf at which the leaves nearest it first
         hold `min_hits` of `leaf_hits` (the side's average density can be far above a
-        point's own: the mirror room's crown read ~2 caustic photons per randomisation at
-        2^16 photons, 0 in 3 of 8). Taking that last leaf's hits out, as the k-th-neighbour
-        estimate (k − 1)/(π r_k²) does, read the corner reflector's caustic 1.2 % low
-        (photon weights are not counts); without it +0.9 %, within its noise.
+        point's own). Taking that last leaf's hits out, as the k-th-neighbour estimate
+        (k − 1)/(π r_k²) does, reads low (photon weights are not counts); without it the
+        read is within its noise.
         `radius_hits` (L, 2) and `radius_min_hits`: set that radius by other hits than
         those read, e.g. the other R − 1 randomisations' (Simulation.sensor_caustic). A
         disc that ends where the hits it reads reach k holds the one that ended it: it
-        reads ~k/(k−1) high in every randomisation, a bias their spread cannot show
-        (+2.6 %, mean z +0.44 under tests/core/lights/test_mirrors.py's ceiling mirror); a radius
+        reads ~k/(k−1) high in every randomisation, a bias their spread cannot show; a radius
         independent of them does not. With `local`, each disc's mean is the value at the
         point of the plane fitted through its leaves (`_disc_mean`).
 
         `extrapolate` (with `local`): the disc's ~r²·∇²E/8 bias is systematic, the same in
-        every randomisation, so their spread cannot see it (the mirror room's crown read
-        +0.2 %, mean z +1.3 at 2^18–2^19 photons). Read also the disc holding 2·`min_hits`
+        every randomisation, so their spread cannot see it. Read also the disc holding 2·`min_hits`
         and take the Richardson extrapolation to ρ = 0, (m₂·E₁ − m₁·E₂)/(m₂ − m₁), m the
         discs' own area-weighted mean squared distance <ρ²> (≈ r²/2), which cancels the r²
         term; its larger noise (~1.6x the plain read's standard deviation at m₂ = 2m₁) shows
@@ -718,9 +715,8 @@ class IlluminationMap:
         fitted gradient times the leaves' area centroid ū (relative to c). The leaves whose
         centroid lies within r are whole leaves: where they are of unequal size, or a
         surface's edge cuts the disc, ū is off c and the plain mean reads the gradient
-        times ū: 3-5 cm from the floor's edges under a mirror at 45° (tests/core/lights/test_mirrors.py's
-        scene, 2^15 photons, 8 seeds) the caustic read +2.3 to +3.9 % at all six points
-        (mean z +0.32 ± 0.15), with the plane −2.0 to +3.9 % (+0.09 ± 0.16). The plane is exact on
+        times ū (a few cm from a floor's edge under a mirror, tests/core/lights/test_mirrors.py). The
+        plane is exact on
         a triangle (a linear E's mean over it is its value at the centroid); where the
         leaves do not span two directions (det of the moments < 1 % of their squared
         trace) the plain mean stands."""

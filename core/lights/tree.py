@@ -1,4 +1,4 @@
-"""Light selection by importance (issue 12 §1): a bounding-sphere tree over the lights.
+"""Light selection by importance: a bounding-sphere tree over the lights.
 
 Direct light at a point from L lights costs L shadow rays when every light is evaluated.
 `LightTree` (in the spirit of Conty & Kulla 2018 and pbrt-v4's BVHLightSampler) bounds

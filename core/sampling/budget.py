@@ -1,4 +1,4 @@
-"""Budget by variance: which part of a sensor's error to buy down next (issue 9).
+"""Budget by variance: which part of a sensor's error to buy down next.
 
 A sensor reading of randomisation r is E_r = map part + gather part; across the R
 independent randomisations its variance V = V_map + V_gather (the gather's rays are

@@ -51,9 +51,8 @@ _AREA_BATCH = 1 << 17
 
 #: light selection at gather hits (`illuminance_at(select=...)`): a tree node whose sphere
 #: subtends r ≥ this × its distance is split (both children evaluated), one child is
-#: chosen by importance elsewhere (lights/tree.py). inf: one light per hit (the tree
-#: walk costs more per pair than a shadow ray: 64 luminaires, 131 k hits, load 15: every
-#: light 6.4 s, split 1 19 s, one light 3.0 s)
+#: chosen by importance elsewhere (lights/tree.py). inf: one light per hit (in NumPy the
+#: tree walk costs more per pair than a shadow ray; figures in docs/robustness.md)
 GATHER_SPLIT = np.inf
 #: at gather hits with one light per hit, up to this many lights are drawn by their exact
 #: unshadowed illuminance at each hit (`_select_by_unshadowed`: spot cones, intensity tables

@@ -31,8 +31,8 @@ from .tracer import BOX_PAD_REL
 #: more openings or panes than this (or more triangles) are not used as portals: portal
 #: rays go to points uniform on ALL portals' area, so in a building most of a room's portal
 #: rays would aim at other rooms' windows (blocked: unbiased, but rays lost; not measured),
-#: and each portal costs orientation rays. (The ray queries no longer limit it: from 16
-#: triangles they walk a box tree, scene/box_tree.py, ~0.3 s per 2^17 rays at 200.)
+#: and each portal costs orientation rays (the ray queries do not limit it: from 16
+#: triangles they walk a box tree, scene/box_tree.py).
 MAX_FOUND, MAX_FOUND_TRIANGLES = 64, 256
 #: rays per side and portal for the orientation test
 ORIENT_RAYS = 256

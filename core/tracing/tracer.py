@@ -9,9 +9,8 @@ sees them (pbrt-v4's approach, Pharr, Jakob & Humphreys §6.8): per axis, the ro
 the point (|p|) and of the triangle's vertices (max |v|), times γ₇ = 7ε/(1 − 7ε),
 ε = 2⁻²⁴, projected on the normal, |n|·(|p| + max|v|), times OFFSET_SAFETY. The offset
 follows the point's own magnitude, never the scene's size: a 1 km site does not thicken
-the offsets of a room standing on it (the earlier 64 ε·(|bbox| + extent) + 1e-7·extent
-was 11 mm on a 1 km site, thicker than a 1 cm wall, and 1.1 mm on a 100 m one, thicker
-than a 1 mm gap: light leaked into closed boxes). An axis-aligned plane at z = 0 is exact
+the offsets of a room standing on it (an offset from the scene's size would be thicker
+than a wall on a large site, and light would leak into closed boxes). An axis-aligned plane at z = 0 is exact
 in float32 and gets only the floor OFFSET_FLOOR_M. Gather hits are origin + t·direction
 projected on their triangle's float64 plane (float32 t errs by ε·t along the ray, float32
 barycentrics by ε × the triangle's size within it). Embree's triangle test is watertight (no leaks

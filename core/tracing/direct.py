@@ -414,11 +414,7 @@ class DirectLighting:
         triangles' test points (`_pairs_visible`); those seen, area lights and image
         sources are in L, the rest in R."""
         if self._gc is None:
-            sc = self.scene
-            if self._cell_origin is None:
-                self._cell_origin = np.asarray(sc.vertices, np.float64).min(0)
-            cent = sc.triangle_vertices.mean(1)
-            key = _pack_cells(np.floor((cent - self._cell_origin) / VIS_CELL_M).astype(np.int64))
+            key = self._cells_of(self.scene.triangle_vertices.mean(1), VIS_CELL_M)
             ukey, tri_cell = np.unique(key, return_inverse=True)
             tri_cell = tri_cell.reshape(-1)
             order = np.argsort(tri_cell, kind="stable")
@@ -441,6 +437,14 @@ class DirectLighting:
             g["csr"] = (np.r_[0, np.cumsum(nL)], cat(g["L"], np.int64), np.r_[0, np.cumsum(nR)],
                         cat(g["R"], np.int64), cat(Rcdf, np.float64))
         return (cell,) + g["csr"]
+
+    def _cells_of(self, points, cell_m: float) -> np.ndarray:
+        """int64 keys (N,) of the cubic cells of size `cell_m` (m) that points (N, 3) lie in,
+        counted from the scene's lowest corner, so that a point's cell depends on the scene
+        only (every split or worker of a run groups alike)."""
+        if self._cell_origin is None:
+            self._cell_origin = np.asarray(self.scene.vertices, np.float64).min(0)
+        return _pack_cells(np.floor((points - self._cell_origin) / cell_m).astype(np.int64))
 
     def _probe_cells(self, cells):
         """Probe the gather cells `cells` (indices) for `_cell_lights`."""
@@ -737,11 +741,7 @@ class DirectLighting:
         if len(cand) == 0:
             return keep
         K = len(self.lights)
-        centroid = corners.mean(1)
-        if self._cell_origin is None:      # cells from the scene's corner
-            self._cell_origin = np.asarray(self.scene.vertices, np.float64).min(0)
-        cell = np.floor((centroid - self._cell_origin) / cell_m).astype(np.int64)
-        cell_key = _pack_cells(cell)
+        cell_key = self._cells_of(corners.mean(1), cell_m)
         ucell, cell_of = np.unique(cell_key, return_inverse=True)
         cell_of = cell_of.reshape(-1)
         group_key = cell_of[elem[cand]] * K + lid[cand]

@@ -3,7 +3,7 @@
 Both command lines build their parsers from `BAKE_OPTIONS` (`add_bake_options`): the
 core's (``python -m luxmap.core run`` and ``merge``) and the add-on's (``luxmap bake``), so
 an option's name, validation and help cannot differ between them. The core gives each
-option its default (the `Settings` default; tests/test_cli_options.py checks they agree);
+option its default (the `Settings` default; tests/core/bake/test_options.py checks they agree);
 the add-on leaves them None, where an option not given keeps the scene's Scene › Luxmap
 value. Options that only one command line has (the core's --map, --design, the add-on's
 --side, --save, and each one's output files) are declared there.

@@ -26,6 +26,7 @@ from ..sampling.hashing import PORTAL_ORIENT_SEED
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from ..scene.model import SceneError
 from ..scene.portals import Portals, portals_from_meshes
+from ..scene.shells import connected_labels
 from .tracer import BOX_PAD_REL
 
 #: more openings or panes than this (or more triangles) are not used as portals: portal
@@ -73,14 +74,11 @@ def orient(tracer, portals: Portals, strict: bool):
 
 
 def _components(tris: np.ndarray, n_vertices: int) -> np.ndarray:
-    """Connected component (shared vertex) of each triangle (T, 3) → (T,) labels."""
-    from scipy.sparse import coo_matrix
-    from scipy.sparse.csgraph import connected_components
+    """Connected component (shared vertex) of each triangle (T, 3) → (T,) labels, numbered
+    in the order of each component's first triangle."""
     T = len(tris)
-    rows = np.repeat(np.arange(T), 3)
-    m = coo_matrix((np.ones(3 * T), (rows, tris.ravel() + T)), shape=(T + n_vertices,) * 2)
-    _, lab = connected_components(m, directed=False)
-    return np.unique(lab[:T], return_inverse=True)[1]
+    lab = connected_labels(T + n_vertices, np.repeat(np.arange(T), 3), tris.ravel() + T)
+    return np.unique(lab[:T], return_inverse=True)[1].reshape(-1)
 
 
 def glass_panes(scene) -> list:

@@ -223,3 +223,18 @@ def test_back_wall_lit_through_the_opening_under_the_stopping_rule():
     # above 6 (1.5 % of honest runs have one); the endless-ground reference gave RMS 3.0
     # and |z| up to 7.6
     assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 6, z
+def test_pane_components_equal_scipys_connected_components():
+    """tracing/portals._components (the shells' NumPy union-find) labels triangles sharing
+    vertices as SciPy's csgraph did, component numbers in the same order."""
+    sparse = pytest.importorskip("scipy.sparse")
+    csgraph = pytest.importorskip("scipy.sparse.csgraph")
+    from luxmap.core.tracing.portals import _components
+    rng = np.random.default_rng(0)
+    for _ in range(40):
+        nv, T = int(rng.integers(3, 300)), int(rng.integers(1, 300))
+        tris = rng.integers(0, nv, (T, 3))
+        m = sparse.coo_matrix((np.ones(3 * T), (np.repeat(np.arange(T), 3), tris.ravel() + T)),
+                              shape=(T + nv,) * 2)
+        lab = csgraph.connected_components(m, directed=False)[1]
+        ref = np.unique(lab[:T], return_inverse=True)[1].reshape(-1)
+        assert np.array_equal(_components(tris, nv), ref)

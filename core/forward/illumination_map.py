@@ -22,6 +22,7 @@ each element, not all the scene's lights (a 200-luminaire building: a few per el
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -81,6 +82,33 @@ def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = RE
                                  tri=tri[a:a + chunk])
              for a in range(0, len(corners), chunk)]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
+
+
+class Candidates(NamedTuple):
+    """The elements one refinement pass tests (M of them): corners (M, 3, 3), unit normals
+    (M, 3), areas (M,) m², scene triangles (M,), centroids (M, 3), longest edges (M,) m, and
+    whether each may split further (M,) bool."""
+
+    corners: np.ndarray
+    normal: np.ndarray
+    area: np.ndarray
+    tri: np.ndarray
+    centroid: np.ndarray
+    longest: np.ndarray
+    can_split: np.ndarray
+
+
+class LightPass(NamedTuple):
+    """What one light asks of the candidates it was chosen for (m of them): its (light, E)
+    pairs where it is not 0 (candidate indices (p,), light, E (p, 2) lx, roulette weights
+    (p,) or None), and per candidate (m,) bool: split it, a shadow edge crosses it (it
+    is followed down), a shadow edge crosses it that is not followed (its photons are
+    weighted by their own points' light)."""
+
+    pairs: tuple
+    need: np.ndarray
+    partial: np.ndarray
+    emit_partial: np.ndarray
 
 
 class IlluminationMap:
@@ -229,6 +257,7 @@ class IlluminationMap:
             level = self.level_of(cand)
             can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & \
                 (0.5 * longest >= min_edge)
+            pending = Candidates(corners, normal, area, tri, centroid, longest, can_split)
             # each light where it matters (direct.element_lights: every light everywhere in
             # scenes with few lights; else by importance, small shares by roulette with a
             # weight w > 1, which carry light but never refine), chosen for REFINEMENT_CHUNK
@@ -248,8 +277,11 @@ class IlluminationMap:
                         continue
                     # j: the candidates (a slice, or their indices)
                     j = slice(a, b) if sel is None else sel + a
-                    self._light_on_candidates(direct, k, w, j, corners, normal, area, tri, centroid, longest,
-                                              can_split, st, pass_pairs, need, partial_any, emit_partial)
+                    lp = self._light_on_candidates(direct, k, w, j, pending, st)
+                    pass_pairs.append(lp.pairs)
+                    need[j] |= lp.need
+                    partial_any[j] |= lp.partial
+                    emit_partial[j] |= lp.emit_partial
             if sky:
                 # the sky is not an analytic light, so the shadows it casts (and the dark
                 # side of objects standing on a lit plane) are found here, by visibility
@@ -321,23 +353,22 @@ class IlluminationMap:
         self._finish_leaves()
         return self
 
-    def _light_on_candidates(self, direct, k, w, j, corners, normal, area, tri, centroid, longest,
-                             can_split, st, pass_pairs, need, partial_any, emit_partial):
-        """One refinement pass's work for light k on candidates j (a slice or indices (m,)),
-        roulette weights w (m,) or None: its element flux, appended to `pass_pairs` where
-        it is not 0, and the elements it asks to split marked in `need` (and `partial_any`,
-        `emit_partial`: crossed by its shadow edges)."""
+    def _light_on_candidates(self, direct, k, w, j, cand: Candidates, st) -> LightPass:
+        """One refinement pass's work for light k on the candidates j (a slice or indices
+        (m,) into `cand`), roulette weights w (m,) or None: its element flux and the
+        elements it asks to split (`LightPass`)."""
+        corners, normal, area, tri = cand.corners, cand.normal, cand.area, cand.tri
         light = direct.lights[k]
         Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
         if w is not None:
             partial &= w == 1.0
             spread = np.where(w == 1.0, spread, 0.0)
-        # light by two mirrors (second-order images, lights/mirror_images.py) refines nothing: its
-        # aperture outlines made the mirror room's map 4.7x larger (16 k -> 76 k
-        # elements) for ~5 % of the light; crossed elements take the finer rule and
-        # weight their photons by their own points' light (leaf_partial)
+        # light by two mirrors (second-order images, lights/mirror_images.py) refines
+        # nothing: its aperture outlines would multiply the map for a few per cent of the
+        # light; crossed elements take the finer rule and weight their photons by their own
+        # points' light (leaf_partial)
         second = light.is_image and light.source.is_image
-        last = np.flatnonzero(partial & (~can_split[j] | second))
+        last = np.flatnonzero(partial & (~cand.can_split[j] | second))
         at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])   # noqa: E731
         if len(last):
             # a shadow edge crosses an element that may not split further: a finer
@@ -349,34 +380,33 @@ class IlluminationMap:
         if w is not None:
             Ek = Ek * w[:, None]
         nz = np.flatnonzero((Ek[:, 0] != 0) | (Ek[:, 1] != 0))
-        pass_pairs.append((at(nz), k, Ek[nz], None if w is None else w[nz]))
+        pairs = (at(nz), k, Ek[nz], None if w is None else w[nz])
+        none = np.zeros(len(partial), bool)
         if second:
-            emit_partial[j] |= partial
-            return
+            return LightPass(pairs, none, none, partial)
+        emit_partial = none
         if light.is_area:
             # an area light's shadows have penumbrae, its field is continuous across them:
             # they are resolved by the size rule below, not followed down to the minimum
             # edge (sampled visibility in a penumbra flips from point to point, and every
-            # flip split an element and its neighbours: 3 emissive shades beside 3 spots
-            # in a 3.5 k-triangle room took 260 s of map); crossed elements still weight
-            # their photons by their own points' light
-            emit_partial[j] |= partial
+            # flip would split an element and its neighbours); crossed elements still
+            # weight their photons by their own points' light
+            emit_partial = partial
             partial = np.zeros_like(partial)
-        partial_any[j] |= partial
         lit = Ek.max(1) > 0
-        dist = light.toward(centroid[j])[1]
+        dist = light.toward(cand.centroid[j])[1]
         # the sun has no distance: elements still start no larger than 0.15 × the
         # scene extent, so shadows of objects that size are seen by the quadrature
         dist = np.minimum(dist, self.scene.extent)
         # a spot's pool can lie between an element's test points (all 0): the element is
-        # refined by its size against the distance wherever the cone meets it (4 spots over
-        # a 48 x 32 m floor: a 12-element map held 0 lm, no photons, sensors 30 % low)
-        cone = light.may_reach_spheres(centroid[j], longest[j])
+        # refined by its size against the distance wherever the cone meets it (else a
+        # pool smaller than the elements would hold no light and no photons)
+        cone = light.may_reach_spheres(cand.centroid[j], cand.longest[j])
         reach = lit if cone is None else lit | cone
-        big = reach & (longest[j] > st.size_to_distance * dist)
+        big = reach & (cand.longest[j] > st.size_to_distance * dist)
         if w is not None:
             big &= w == 1.0
-        need[j] |= partial | big | (lit & (spread > st.spread))
+        return LightPass(pairs, partial | big | (lit & (spread > st.spread)), partial, emit_partial)
 
     # -- direct light per light ---------------------------------------------------------
     def _set_light_pairs(self, pairs, final, n_lights: int):

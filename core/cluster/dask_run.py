@@ -51,6 +51,9 @@ def import_distributed():
 # -- worker side ---------------------------------------------------------------------------
 #: per worker process: fingerprint → Simulation (the latest bake only)
 _SIMULATIONS: dict = {}
+#: per worker process: fingerprint → (token, gather setup, tally, caustic hits) of the
+#: randomisation its latest gather chunk belonged to (the chunks of one share the setup)
+_GATHER_SETUPS: dict = {}
 
 
 def _payload(blob: bytes):
@@ -67,6 +70,7 @@ def _simulation(payload, key: str) -> Simulation:
             warnings.simplefilter("ignore")
             sim = Simulation(scene, settings, imap=imap)
         _SIMULATIONS.clear()
+        _GATHER_SETUPS.clear()
         _SIMULATIONS[key] = sim
     return sim
 
@@ -89,12 +93,12 @@ def _caustic_task(*tallies):
 def _gather_task(payload, key: str, tally, r: int, a: int, b: int, gather_rays, salt: int,
                  halves: bool, cau_all=None):
     sim = _simulation(payload, key)
-    cache = getattr(sim, "_cluster_setup", None)
+    cache = _GATHER_SETUPS.get(key)
     token = (r, id(tally), id(cau_all))
     if cache is None or cache[0] != token:
         # the cached objects stay referenced, so their ids cannot be reused meanwhile
         cache = (token, sim.gather_setup(r, tally, cau_all), tally, cau_all)
-        sim._cluster_setup = cache               # chunks of one randomisation share it
+        _GATHER_SETUPS[key] = cache
     return sim.gather_chunk(cache[1], r, a, b, gather_rays, salt, halves)
 
 

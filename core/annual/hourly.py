@@ -30,6 +30,10 @@ from .coefficients import BLOCK_PATHS, WALK_DEPOSIT_BYTES
 BLOCK_HOURS = 168
 #: bytes the random walks hold per path in flight (directions, origins, uniforms, hits, ...)
 WALK_BYTES_PER_PATH = 1024
+#: the interpreter, NumPy / Embree and the scene's and sky's own arrays: what the 100 k-point
+#: storey held beyond the arrays counted here (bench/out/annual_storey.json: 2.86 GiB peak
+#: against 2.57 GiB counted)
+PROCESS_BYTES = 320 << 20
 
 
 class HourBlock(NamedTuple):
@@ -141,5 +145,6 @@ def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, di
     tallies = 8 * scrambles * sensors * 16
     walk = WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES
     return {"coefficients_bytes": coeff, "sun_factors_bytes": sun, "block_bytes": blk,
-            "walk_bytes": walk, "tallies_bytes": tallies, "total_bytes": coeff + sun + blk + tallies + walk,
+            "walk_bytes": walk, "tallies_bytes": tallies, "process_bytes": PROCESS_BYTES,
+            "total_bytes": coeff + sun + blk + tallies + walk + PROCESS_BYTES,
             "hours": hours, "sensors": sensors}

@@ -21,21 +21,20 @@ tests/test_layout.py enforces it):
                 __main__ the CLI
 """
 
-from .version import __version__
-
-from .scene.model import Material, Scene, SceneError, SceneWarning
+from .backward.camera import Camera, look_at
+from .backward.render import Renderer, RenderResult, RenderSettings
+from .bake import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate
+from .io.scene_file import load_scene, save_scene, scene_from_dict
 from .lights.area import AreaLight
-from .lights.cosine import CosineLight, area_light
 from .lights.base import Light
+from .lights.cosine import CosineLight, area_light
 from .lights.point import PointLight
 from .lights.spot import SpotLight
 from .lights.sun import SunLight
 from .lights.tabulated import TabulatedLight
-from .io.scene_file import load_scene, save_scene, scene_from_dict
+from .scene.model import Material, Scene, SceneError, SceneWarning
 from .sky.environment import EnvironmentMap
-from .bake import Cancelled, Result, Settings, Simulation, load_parts, save_part, simulate
-from .backward.camera import Camera, look_at
-from .backward.render import Renderer, RenderResult, RenderSettings
+from .version import __version__
 
 __all__ = [
     "__version__",

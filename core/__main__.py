@@ -22,14 +22,15 @@ import warnings
 
 import numpy as np
 
-from .version import __version__
-from .io.files import check_output_path as check_output, stdout_closed, write_json
-from .scene.model import SceneError, SceneWarning
+from .bake import Settings, Simulation, load_parts, memory_check, save_part, simulate
+from .bake.options import add_bake_options, whole_number
+from .io.files import check_output_path as check_output
+from .io.files import stdout_closed, write_json
 from .io.scene_file import load_scene
 from .resources.memory import gib
 from .resources.progress import line_printer, silent
-from .bake import Settings, Simulation, load_parts, memory_check, save_part, simulate
-from .bake.options import add_bake_options, whole_number
+from .scene.model import SceneError, SceneWarning
+from .version import __version__
 
 
 class UsageError(ValueError):
@@ -159,6 +160,7 @@ def run(args) -> int:
 def run_design(args, scene, settings) -> int:
     """--design: one bake with the design's sensors; its checks, JSON and PDF report."""
     import json
+
     from .design.project import design_from_dict, evaluate, luminous_areas_from_scene_file
     if not args.design:
         raise ValueError("--report and --design-out need --design DESIGN.json")
@@ -195,7 +197,7 @@ def run_design(args, scene, settings) -> int:
 
 def ugr_table_command(args) -> int:
     """ugr-table: print (and with --out write) a luminaire's CIE 190 table."""
-    from .design.project import ugr_table_spacings, photometry_luminous_area
+    from .design.project import photometry_luminous_area, ugr_table_spacings
     from .design.ugr import LuminousArea
     from .design.ugr_table import ugr_table
     from .io.photometry import read_photometry

@@ -49,12 +49,23 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..backward.portal_gather import sees_portals
 from ..backward.sensor_origins import boundary_limit_points
 from ..sampling.frames import to_world
-from ..sampling.hashing import ANNUAL_PORTAL_STREAM, ANNUAL_SHIFT_STREAM, ANNUAL_WALK_STREAM, stream_seed
-from ..sampling.sequences import SAMPLERS, cosine_hemisphere, make_sampler, pseudo_random, randomisation_seeds
+from ..sampling.hashing import (
+    ANNUAL_PORTAL_STREAM,
+    ANNUAL_SHIFT_STREAM,
+    ANNUAL_WALK_STREAM,
+    stream_seed,
+)
+from ..sampling.sequences import (
+    SAMPLERS,
+    cosine_hemisphere,
+    make_sampler,
+    pseudo_random,
+    randomisation_seeds,
+)
 from ..scene.optics import specular_lobes
-from ..backward.portal_gather import sees_portals
 from ..sky.environment import EnvironmentMap
 from ..tracing.direct import DirectLighting
 from ..tracing.portals import prepare_portals

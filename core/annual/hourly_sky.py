@@ -32,9 +32,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sky.standard import (PEREZ_DELTA_RANGE, SOLAR_CONSTANT_WM2, perez_clearness_brightness,
-                            perez_coefficients, perez_efficacies)
 from ..sky.solar import direction_from_angles, solar_position
+from ..sky.standard import (
+    PEREZ_DELTA_RANGE,
+    SOLAR_CONSTANT_WM2,
+    perez_clearness_brightness,
+    perez_coefficients,
+    perez_efficacies,
+)
 
 #: precipitable water (cm) where the dew point is missing (gendaymtx's default for .wea)
 DEFAULT_PRECIPITABLE_WATER_CM = 2.0

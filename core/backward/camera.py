@@ -325,7 +325,7 @@ class Camera:
                 "fisheye_fov_deg": self.fisheye_fov_deg}
 
     @classmethod
-    def from_dict(cls, d: dict) -> "Camera":
+    def from_dict(cls, d: dict) -> Camera:
         known = set(cls.__dataclass_fields__)
         unknown = set(d) - known
         if unknown:

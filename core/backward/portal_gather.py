@@ -82,7 +82,8 @@ def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, se
     out = np.zeros(n)
     G = n_c + n_p
     base_c = make_sampler(sampler, 3, seed).points(0, n_c)
-    base_p = make_sampler(sampler, 3, stream_seed(seed, PORTAL_GATHER_STREAM)).points(0, n_p) if n_p else np.zeros((0, 3))
+    base_p = (make_sampler(sampler, 3, stream_seed(seed, PORTAL_GATHER_STREAM)).points(0, n_p)
+              if n_p else np.zeros((0, 3)))
     chunk = max(1, (1 << 17) // G)
     for a in range(0, n, chunk):
         b = min(n, a + chunk)

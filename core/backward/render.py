@@ -54,16 +54,23 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..lights.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
+from ..sampling.frames import to_world
+from ..sampling.hashing import (
+    GOLDEN_GAMMA,
+    RENDER_GROUPS_KEY,
+    RENDER_ROULETTE_KEY,
+    RENDER_SECOND_SAMPLER,
+    RENDER_UNIFORMS_KEY,
+    hash_uniform,
+    stream_seed,
+)
+from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
+from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.direct import DirectLighting
+from ..tracing.tracer import Tracer
 from .gather import Gatherer
 from .guiding import GatherGuide
-from ..sampling.frames import to_world
-from ..sampling.hashing import (GOLDEN_GAMMA, RENDER_GROUPS_KEY, RENDER_ROULETTE_KEY, RENDER_SECOND_SAMPLER,
-                                RENDER_UNIFORMS_KEY, hash_uniform, stream_seed)
-from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler
-from ..lights.emission import CAMERA, GLOSSY, TRANSMISSION, FreeEmitters
-from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
-from ..tracing.tracer import Tracer
 
 VARIANTS = ("preview", "map", "gather")
 SAMPLERS = ("sobol", "random")
@@ -336,7 +343,7 @@ class Renderer:
                                           all_visible=all_lights_visible)
 
     @classmethod
-    def from_simulation(cls, sim, result, **kwargs) -> "Renderer":
+    def from_simulation(cls, sim, result, **kwargs) -> Renderer:
         return cls(result, tracer=sim.tracer, direct=sim.direct, **kwargs)
 
     # -- one batch of camera samples -------------------------------------------------------
@@ -624,7 +631,7 @@ class Renderer:
                 break
         tell.done()
 
-    def _sample_plan(self, st) -> "_SamplePlan":
+    def _sample_plan(self, st) -> _SamplePlan:
         """The point sets of the G groups (module docstring: QMC layout)."""
         G, D = st.groups, st.dimension
         K = st.gather_rays_per_sample if st.variant == "gather" else 1

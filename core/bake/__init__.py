@@ -2,12 +2,26 @@
 its result (result.py) and split runs (parts.py: part files, the fingerprint, the merge).
 The package's public names, re-exported here."""
 
-from .parts import (FINGERPRINT_PARTS, SPLIT_RUN_FREE_SETTINGS, Parts, fingerprint_parts, load_parts,
-                    save_part, scene_fingerprint)
+from .parts import (
+                    FINGERPRINT_PARTS,
+                    SPLIT_RUN_FREE_SETTINGS,
+                    Parts,
+                    fingerprint_parts,
+                    load_parts,
+                    save_part,
+                    scene_fingerprint,
+)
 from .result import Result
 from .settings import MAX_PHOTONS, SOBOL_MAX_POINTS, Settings, memory_check, memory_plan
-from .simulation import (GATHER_RAYS_CAP, SENSOR_CHUNK_RAYS, Cancelled, MapLight, Simulation, caustic_hits_all,
-                         simulate)
+from .simulation import (
+                    GATHER_RAYS_CAP,
+                    SENSOR_CHUNK_RAYS,
+                    Cancelled,
+                    MapLight,
+                    Simulation,
+                    caustic_hits_all,
+                    simulate,
+)
 
 __all__ = ["FINGERPRINT_PARTS", "GATHER_RAYS_CAP", "MAX_PHOTONS", "SENSOR_CHUNK_RAYS", "SOBOL_MAX_POINTS",
            "SPLIT_RUN_FREE_SETTINGS", "Cancelled", "MapLight", "Parts", "Result", "Settings", "Simulation",

@@ -92,7 +92,7 @@ def scene_fingerprint(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) ->
     return _digest(*(f"{k}={parts[k]};" for k in FINGERPRINT_PARTS))
 
 
-def save_part(path: str, sim: "Simulation", tallies, start: int, stop: int):
+def save_part(path: str, sim: Simulation, tallies, start: int, stop: int):
     """Write the tallies of photons start..stop−1 of every randomisation (a split run's part)."""
     arrays = {"deposit": np.stack([t.deposit for t in tallies]),
               "caustic": np.stack([t.caustic for t in tallies]),
@@ -105,7 +105,7 @@ def save_part(path: str, sim: "Simulation", tallies, start: int, stop: int):
     np.savez_compressed(path, **arrays)
 
 
-def load_parts(sim: "Simulation", paths):
+def load_parts(sim: Simulation, paths):
     """Sum the parts of a split run into one tally per randomisation; the parts must come
     from the same scene and settings and cover disjoint photon ranges."""
     fp = scene_fingerprint(sim.scene, sim.settings)

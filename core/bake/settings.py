@@ -11,12 +11,11 @@ from ..resources.memory import plan_memory
 from ..sampling.sequences import SAMPLERS
 from .options import MAX_PHOTONS
 
-
 #: points of one scrambled Sobol sequence (scipy's 30-bit engine): photons per randomisation
 SOBOL_MAX_POINTS = 1 << 30
 
 
-def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threads: int | None = None,
+def memory_plan(settings: Settings, triangles: int = 0, lights: int = 0, threads: int | None = None,
                 bvh_triangles: int = 0):
     """The memory plan (resources/memory.py) of a bake with these settings of a scene with
     `triangles` triangles (and `bvh_triangles` in further Embree scenes, Tracer.part) and
@@ -29,7 +28,7 @@ def memory_plan(settings: "Settings", triangles: int = 0, lights: int = 0, threa
                        settings.memory_limit_bytes, bvh_triangles)
 
 
-def memory_check(settings: "Settings"):
+def memory_check(settings: Settings):
     """Refuse (ValueError, with the memory needed and available) settings whose largest
     allocation would not fit, before a scene is read; `Simulation` checks the whole run."""
     memory_plan(settings).check("this bake")

@@ -173,7 +173,6 @@ class Simulation:
         tallies = [self.new_tally() for _ in range(R)]
         t0 = time.perf_counter()
         done = 0
-        planned = n
         gather_rays = st.gather_rays
         budget = (st.target_error is not None and R >= 2 and st.target_quantity == "sensors"
                   and self.scene.n_sensors > 0)
@@ -203,7 +202,6 @@ class Simulation:
                 gather_rays = step.rays
                 if grow:
                     n = max(2 * n, min(n * step.photon_factor, st.max_photons // R))
-                    planned = n
                 continue
             est = self.estimate_error(tallies, gather_rays)
             self.progress(0.8, f"photons: relative error {est:.4f} (target {st.target_error}) at {n * R:,} photons")
@@ -213,7 +211,6 @@ class Simulation:
                                            f"at the photon cap {st.max_photons:,}"]
                 break
             n *= 2
-            planned = n
             gather_rays = min(4 * st.gather_rays, gather_rays * 2) if st.target_quantity == "sensors" else gather_rays
         self.timings["photons_s"] = time.perf_counter() - t0
         # the reported readings come from fresh gathers (salt), not from those the stopping
@@ -483,7 +480,8 @@ class Simulation:
             triangle_illuminance_lx=sc.expand(tot_t), triangle_stderr_lx=sc.expand(sec_t_se),
             triangle_luminance_cdm2=sc.expand(tri_lum),
             triangle_luminance_stderr_cdm2=sc.expand(rho * sec_t_se / np.pi),
-            sensor_illuminance_lx=s_m, sensor_stderr_lx=s_se, sensor_direct_lx=self._sensor_direct(salt=salt) if sc.n_sensors else np.zeros(0),
+            sensor_illuminance_lx=s_m, sensor_stderr_lx=s_se,
+            sensor_direct_lx=self._sensor_direct(salt=salt) if sc.n_sensors else np.zeros(0),
             sensor_map_lx=map_m, sensor_randomisations_lx=sensor_r, stats=stats,
             sensor_sees_room=~blind)
 

@@ -84,7 +84,7 @@ class Region:
         return np.cross(self.u, self.v)
 
     @classmethod
-    def from_polygon(cls, outline, z: float = 0.0, name: str = "") -> "Region":
+    def from_polygon(cls, outline, z: float = 0.0, name: str = "") -> Region:
         """A horizontal polygon: `outline` (K, 2) x, y corners (m, either winding) at height z."""
         P = np.asarray(outline, dtype=np.float64)
         if P.ndim != 2 or P.shape[1] not in (2, 3) or len(P) < 3:
@@ -98,7 +98,7 @@ class Region:
         return cls._aligned(seg, o3, np.array([1.0, 0, 0]), np.array([0, 1.0, 0]), name)
 
     @classmethod
-    def from_triangles(cls, corners, name: str = "", tolerance_m: float = 0.01) -> "Region":
+    def from_triangles(cls, corners, name: str = "", tolerance_m: float = 0.01) -> Region:
         """The union of planar faces, triangles `corners` (F, 3, 3) m (a floor's selected
         faces). Their plane's normal points up when the faces are roughly horizontal."""
         T = np.asarray(corners, dtype=np.float64).reshape(-1, 3, 3)
@@ -195,7 +195,7 @@ class Region:
             out[s:s + 4096] = np.sqrt(np.min(np.einsum("pmj,pmj->pm", d, d), axis=1))
         return out
 
-    def in_frame_of(self, other: "Region") -> "Region":
+    def in_frame_of(self, other: Region) -> Region:
         """This region's boundary expressed in `other`'s frame (both in one plane)."""
         ends = self.to_world(self.segments.reshape(-1, 2))
         return Region(other.to_plane(ends).reshape(-1, 2, 2), other.origin, other.u, other.v, self.name)

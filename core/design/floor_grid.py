@@ -5,7 +5,8 @@ above the model. Every surface a column meets is a hit; the free height above a 
 distance up to the previous one (unbounded under the sky). Floors are the horizontal hits
 at the model's floor levels: the heights (5 cm bins) where horizontal surfaces cover at
 least `LEVEL_SHARE` of the columns that meet any, and at least `MIN_STOREY_M` above the
-level below, so a shelf, a desk or a counter is no level. A column keeps a point `height_m` above a floor level where it meets
+level below, so a shelf, a desk or a counter is no level. A column keeps a point `height_m`
+above a floor level where it meets
 a horizontal surface at that level with at least `height_m + CLEARANCE_M` free above it:
 the floor under a table or a bed has less. The floor of a level ends at the walls: where
 no column meets it, or where a column standing on it is inside a solid (a wall, a wardrobe:

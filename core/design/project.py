@@ -45,16 +45,34 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..scene.model import Scene
-from ..sky.standard import SkyError
-from ..sky.daylight import daylight_reference_lx
 from ..bake import Settings, simulate
+from ..scene.model import Scene
+from ..sky.daylight import daylight_reference_lx
+from ..sky.standard import SkyError
 from ..tracing.direct import DirectLighting
 from ..tracing.tracer import Tracer
-from .activities import (BACKGROUND_FRACTION, BACKGROUND_U0, SURFACE_U0, SURROUNDING_U0, Activity,
-                         UnknownActivity, activity, surrounding_requirement_lx)
-from .areas import (AreaError, CalculationArea, Region, area_statistics, band_areas, drop_inside,
-                    inside_geometry, maintenance_factor, room_area, task_area)
+from .activities import (
+    BACKGROUND_FRACTION,
+    BACKGROUND_U0,
+    SURFACE_U0,
+    SURROUNDING_U0,
+    Activity,
+    UnknownActivity,
+    activity,
+    surrounding_requirement_lx,
+)
+from .areas import (
+    AreaError,
+    CalculationArea,
+    Region,
+    area_statistics,
+    band_areas,
+    drop_inside,
+    inside_geometry,
+    maintenance_factor,
+    room_area,
+    task_area,
+)
 from .glare import dgp_class, observer_glare
 from .ugr import GlareError, LuminousArea, observer_ugr
 from .ugr_table import ugr_table
@@ -267,6 +285,7 @@ def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     photometry (`photometry_luminous_area`)."""
     import json
     import os
+
     from ..io.photometry import read_photometry
     with open(path, encoding="utf-8") as f:
         data = json.load(f)

@@ -20,9 +20,9 @@ import math
 
 import numpy as np
 
-from ..version import __version__
 from ..output.contours import grid_segments
 from ..output.falsecolor import cmap_rgb
+from ..version import __version__
 
 PAGE = (8.27, 11.69)            # A4 portrait, inches
 
@@ -260,7 +260,8 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
     des, res, sc = dr.design, dr.result, dr.scene
     st = res.stats if res is not None else {}
     titles = []
-    with PdfPages(path, metadata={"Title": f"{des.project} — lighting report", "Creator": f"luxmap {__version__}"}) as pdf:
+    meta = {"Title": f"{des.project} — lighting report", "Creator": f"luxmap {__version__}"}
+    with PdfPages(path, metadata=meta) as pdf:
         # 1 -- project
         lines = [(f"Overall: {overall_verdict(dr.checks, dr.errors)}"
                   + ("  (with input problems, below)" if dr.errors else ""), 12), "",
@@ -343,7 +344,8 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
                     f"E_max = {mf * s.max_lx:.1f} lx (maintained)",
                     f"U0 = {plus_minus(s.u0, s.u0_stderr if err else None, digits=3)}",
                     f"Requirement: Ē_m ≥ {_fmt(a.required_lx)} lx, U0 ≥ {_fmt(a.required_u0, 2)}",
-                    f"Result: {_verdict(a.passed)}"] + _daylight_rows(a) + [f"Note: {n}" for n in a.area.notes + a.notes]
+                    f"Result: {_verdict(a.passed)}"] + _daylight_rows(a) + [
+                        f"Note: {n}" for n in a.area.notes + a.notes]
             y = 0.31
             for j, r in enumerate(rows):
                 size = 10 if j < 4 else (12 if j == 4 else 8)
@@ -365,7 +367,8 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
                          f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}")
         lines += ["", ("Room surfaces", 11)]
         for s in dr.surfaces:
-            lines.append(f"{s['room']} {s['surface']}: Ē_m = {plus_minus(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')}, "
+            em = plus_minus(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')
+            lines.append(f"{s['room']} {s['surface']}: Ē_m = {em}, "
                          f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
                          f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}")
         lines += ["", ("Discomfort glare (CIE 117 UGR)", 11)]

@@ -25,7 +25,8 @@ the eye's horizontal line of sight, seen unobstructed and inside the field Guth'
 measured in count: where CIE 117's table of it (Table 4.1) has values, T/R ≤ 3 and H/R ≤
 1.7 (T/R < 0.4), 1.8 (T/R < 0.9) or 1.9 (`guth_table_covers`; R along the line of sight, T
 beside it, H above it). Nearly overhead luminaires are thus left out, as CIE 117 and the
-programs printing UGR tables do: for a narrow-beam downlight this is several UGR units. A luminous area is a rectangle length × width facing the
+programs printing UGR tables do: for a narrow-beam downlight this is several UGR units. A
+luminous area is a rectangle length × width facing the
 light's axis (its photometric nadir; length along its C0 reference), plus side faces of
 height `height_m` when the photometry gives one.
 """

@@ -92,7 +92,8 @@ def pair_groups(sources, imap, sensor_points):
     return g, names
 
 
-def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PILOT_RAYS, seed: int = ALLOCATION_STREAM):
+def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PILOT_RAYS,
+                 seed: int = ALLOCATION_STREAM):
     """(sensor (K,), leaf (K,), side (K,), lx per lumen (K,)): which element sides the
     sensors' first gather hits read, and how much (module docstring, 2.)."""
     sc = gatherer_scene

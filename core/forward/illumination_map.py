@@ -466,7 +466,7 @@ class IlluminationMap:
         return out
 
     @classmethod
-    def from_arrays(cls, scene, arrays) -> "IlluminationMap":
+    def from_arrays(cls, scene, arrays) -> IlluminationMap:
         """The map `to_arrays` saved, over the same `scene` (its triangles must be the
         ones it was built on: the caller checks the scene fingerprint). No ray is traced."""
         m = cls(scene)

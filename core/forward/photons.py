@@ -38,11 +38,23 @@ import numpy as np
 from ..sampling.frames import in_frames
 from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform
 from ..sampling.quadrature import QUAD_BARY, QUAD_W
-from ..sampling.sequences import (ONE_MINUS, cosine_hemisphere, make_sampler, pseudo_random,
-                                  split_coordinate, triangle_points)
+from ..sampling.sequences import (
+    ONE_MINUS,
+    cosine_hemisphere,
+    make_sampler,
+    pseudo_random,
+    split_coordinate,
+    triangle_points,
+)
 from ..scene.optics import fresnel_unpolarised, pane_reflectance, specular_lobes
-from .portal_photons import (PORTAL_EMISSION, emit_sky, emit_through_portals, portal_source_parts,
-                             region_source_parts, site_region)
+from .portal_photons import (
+    PORTAL_EMISSION,
+    emit_sky,
+    emit_through_portals,
+    portal_source_parts,
+    region_source_parts,
+    site_region,
+)
 
 DIFFUSE_EMISSION, SPECULAR_EMISSION, ENVIRONMENT_EMISSION = 0, 1, 2
 
@@ -239,7 +251,7 @@ class PhotonTally:
         if self.caustic is None:
             self.caustic = np.zeros((self.n_elements, 2))
 
-    def merge(self, other: "PhotonTally") -> "PhotonTally":
+    def merge(self, other: PhotonTally) -> PhotonTally:
         """Sum of two tallies over disjoint photon index ranges of one randomisation."""
         out = PhotonTally(self.n_elements, self.deposit + other.deposit, self.caustic + other.caustic)
         for k in ("photons", "escaped", "lost", "rays", "qmc_coordinates", "events"):
@@ -264,7 +276,7 @@ class _LivePhotons:
     slot: np.ndarray | None
     caustic: np.ndarray | None
 
-    def keep(self, mask, with_pos: bool = True) -> "_LivePhotons":
+    def keep(self, mask, with_pos: bool = True) -> _LivePhotons:
         """The photons where mask; without `with_pos` the positions (about to be replaced
         by hit points) are not copied."""
         sub = lambda a: None if a is None else a[mask]

@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import struct
 import zlib
+
 import numpy as np
 
 from ..output import contours, legend

@@ -47,8 +47,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from ..sampling.frames import light_frame, unit_vector
 from ..lights.tabulated import TabulatedLight
+from ..sampling.frames import light_frame, unit_vector
 
 FEET_M = 0.3048
 _ANGLE_TOL = 1e-6

@@ -30,8 +30,8 @@ import numpy as np
 from ..lights.registry import LIGHT_TYPES
 from ..scene.model import Material, Scene, SceneError, material_from_dict
 from ..scene.overlaps import coplanar_overlap_warnings
-from .photometry import read_photometry
 from ..scene.portals import portals_from_meshes
+from .photometry import read_photometry
 
 FORMAT_VERSION = 1
 
@@ -131,7 +131,7 @@ def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vert
 _MATERIAL_NUMBERS = ("diffuse", "specular", "transmission", "ior", "glossy", "roughness")
 
 
-def _material(name, d) -> "Material":
+def _material(name, d) -> Material:
     what = f"material {name!r}"
     if not isinstance(d, dict):
         _fail(what, 'an object like {"diffuse": 0.5}', d)

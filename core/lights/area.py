@@ -14,7 +14,6 @@ from ..sampling.frames import unit_vector
 from ..sampling.sequences import ONE_MINUS, triangle_points
 from .base import Light, Toward, checked_position, toward_position
 
-
 #: sides of the polygon a disc (or ellipse) is modelled as; its radii are scaled so that
 #: the polygon keeps the disc's area (and so its flux): within 0.3 % of the radius
 DISC_SIDES = 32

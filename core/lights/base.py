@@ -26,7 +26,6 @@ from typing import NamedTuple
 import numpy as np
 
 
-
 class Toward(NamedTuple):
     """Where a light is seen from points: unit directions toward it (N, 3) and distances
     (N,) in m (inf for parallel light)."""

@@ -28,8 +28,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .tree import peak_intensity_cd
 from .base import PositionalLight
+from .tree import peak_intensity_cd
 
 
 @dataclass
@@ -324,7 +324,7 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
             stops.append(ImageSourceStop(len(rest), order, "cap", float(sum(c[0] for c in rest))))
             cands = cands[:room]
         made = []
-        for flux, k, img, gi, flux0 in cands:
+        for _flux, k, img, gi, flux0 in cands:
             images.append(img)
             covered.append(np.zeros(T, bool))
             covered[k] |= masks[gi]

@@ -163,7 +163,8 @@ def element_vertex_field(corners, values, weights=None, decimals: int = 9, group
     mean of the values (L, …) of the elements meeting there (weights (L,), e.g. areas, or
     (L, 3) per corner, e.g. `corner_angles`: a quad's two triangles then weigh what the
     quad does whichever way it is cut, so a linear field sampled at the centres of a
-    regular grid's cells is exact at every vertex off the grid's rim). Returns points (V, D) (the first corner welded there, unrounded), triangles (L, 3) and
+    regular grid's cells is exact at every vertex off the grid's rim). Returns points (V, D)
+    (the first corner welded there, unrounded), triangles (L, 3) and
     the field (V, …)."""
     c = np.asarray(corners, dtype=np.float64)
     L, _, D = c.shape

@@ -16,7 +16,8 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Callable, Protocol
+from collections.abc import Callable
+from typing import Protocol
 
 
 class Progress(Protocol):
@@ -42,7 +43,7 @@ class Phase:
         self.progress(self.start + f * (self.stop - self.start),
                       f"{self.name}: {detail}" if detail else self.name)
 
-    def sub(self, start: float, stop: float, name: str | None = None) -> "Phase":
+    def sub(self, start: float, stop: float, name: str | None = None) -> Phase:
         """The part [start, stop] (of this phase's own 0..1) as a phase of its own."""
         w = self.stop - self.start
         return Phase(self.progress, self.start + start * w, self.start + stop * w,

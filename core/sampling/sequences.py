@@ -14,8 +14,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .hashing import RANDOM_SAMPLER_STREAM, SOBOL_SCRAMBLE_KEY
 from .frames import to_world  # noqa: F401  (re-exported: warps and frames used together)
+from .hashing import RANDOM_SAMPLER_STREAM, SOBOL_SCRAMBLE_KEY
 from .sobol import MAX_DIMENSION, Scramble
 
 _BLOCK = 4096

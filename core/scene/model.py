@@ -13,10 +13,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sampling.frames import orthonormal_basis
-from ..lights.emission import link_emitters
 from ..lights.base import Light
+from ..lights.emission import link_emitters
 from ..resources import memory
+from ..sampling.frames import orthonormal_basis
 
 FRONT, BACK = 0, 1
 

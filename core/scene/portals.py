@@ -94,14 +94,14 @@ class Portals:
         """Area (m²) of each portal object, (G,)."""
         return np.bincount(self.group, self.area, minlength=self.n_groups)
 
-    def with_normals(self, flip) -> "Portals":
+    def with_normals(self, flip) -> Portals:
         """A copy whose triangles with flip[k] True have their normal reversed, (P,) bool."""
         T = self.triangles.copy()
         f = np.asarray(flip, bool)
         T[f] = T[f][:, [0, 2, 1]]
         return Portals(T, self.group, self.names)
 
-    def subset(self, keep_groups) -> "Portals | None":
+    def subset(self, keep_groups) -> Portals | None:
         """Only the portal objects with keep_groups[g] True, renumbered; None if none."""
         keep = np.asarray(keep_groups, bool)
         sel = keep[self.group]
@@ -246,7 +246,7 @@ class Portals:
 def portals_from_meshes(meshes) -> Portals | None:
     """Portals from [(name, triangles (P, 3, 3)), ...], one group per mesh; None if empty."""
     tris, grp, names = [], [], []
-    for i, (name, T) in enumerate(meshes):
+    for name, T in meshes:
         T = np.asarray(T, np.float64).reshape(-1, 3, 3)
         tris.append(T)
         grp.append(np.full(len(T), len(names), np.int64))

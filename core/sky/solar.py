@@ -195,7 +195,7 @@ def julian_day(when_utc: _dt.datetime) -> float:
     """Julian day of a UT instant (proleptic Gregorian calendar)."""
     if when_utc.tzinfo is None:
         raise SolarError("julian_day needs an aware datetime (UT)")
-    epoch = _dt.datetime(2000, 1, 1, 12, tzinfo=_dt.timezone.utc)   # JD 2451545.0
+    epoch = _dt.datetime(2000, 1, 1, 12, tzinfo=_dt.UTC)   # JD 2451545.0
     return 2451545.0 + (when_utc - epoch).total_seconds() / 86400.0
 
 
@@ -242,7 +242,7 @@ def solar_position(when, latitude_deg: float, longitude_deg: float, utc_offset_h
                              "(e.g. \"2026-06-21T12:00\")") from None
     if when.tzinfo is None:
         when = when.replace(tzinfo=_dt.timezone(_dt.timedelta(hours=float(utc_offset_h))))
-    jd = julian_day(when.astimezone(_dt.timezone.utc))
+    jd = julian_day(when.astimezone(_dt.UTC))
     jde = jd + delta_t_s / 86400.0
     jc = (jd - 2451545.0) / 36525.0
     jce = (jde - 2451545.0) / 36525.0

@@ -55,9 +55,9 @@ import math
 
 import numpy as np
 
+from ..lights.sun import SunLight
 from ..sampling.frames import orthonormal_basis
 from .environment import EnvironmentMap, SkySample, emit_photons
-from ..lights.sun import SunLight
 from .solar import SUN_RADIUS_DEG, air_mass_kasten, angles_from_direction
 
 #: ISO 15469:2004 Table 1: type → (a, b, c, d, e, description)
@@ -349,7 +349,7 @@ class Sky:
             self._sun = SunLight(-self.sun_direction, self.direct_normal_lx, name="sun")
         return self._sun
 
-    def replaced(self, **changes) -> "Sky":
+    def replaced(self, **changes) -> Sky:
         """The same sky with some constructor arguments changed (e.g. ground="none")."""
         sky = Sky(**dict(self._args, **changes))
         sky.model, sky.cie_type = self.model, self.cie_type
@@ -671,7 +671,8 @@ def perez_sky(sun_direction, direct_normal_wm2=None, diffuse_horizontal_wm2=None
         raise SkyError('a Perez sky needs "direct_normal_wm2" and "diffuse_horizontal_wm2" (W/m²), '
                        'or "direct_normal_lx" and "diffuse_horizontal_lx" (lx)')
     vals = (direct_normal_wm2, diffuse_horizontal_wm2) if w_given else (direct_normal_lx, diffuse_horizontal_lx)
-    names = ("direct_normal_wm2", "diffuse_horizontal_wm2") if w_given else ("direct_normal_lx", "diffuse_horizontal_lx")
+    names = (("direct_normal_wm2", "diffuse_horizontal_wm2") if w_given
+             else ("direct_normal_lx", "diffuse_horizontal_lx"))
     for n, v in zip(names, vals):
         if v is None or isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v < 0:
             raise SkyError(f'Perez sky: "{n}" must be a number >= 0, got {v!r}')

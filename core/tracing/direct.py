@@ -28,11 +28,27 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..sampling.hashing import (CELL_ROULETTE_STREAM, GOLDEN_GAMMA, LIGHT_SELECT_STREAM, MAP_ROULETTE_SEED, MIX1, MIX2,
-                                hash_uniform, mix64, stream_seed)
-from ..lights.tree import (LightTree, Pairs, bounding_sphere, element_importance, peak_intensity_cd,
-                           select_pairs, sphere_importance)
 from ..lights.mirror_images import SURFACE_ORDER, image_sources
+from ..lights.tree import (
+    LightTree,
+    Pairs,
+    bounding_sphere,
+    element_importance,
+    peak_intensity_cd,
+    select_pairs,
+    sphere_importance,
+)
+from ..sampling.hashing import (
+    CELL_ROULETTE_STREAM,
+    GOLDEN_GAMMA,
+    LIGHT_SELECT_STREAM,
+    MAP_ROULETTE_SEED,
+    MIX1,
+    MIX2,
+    hash_uniform,
+    mix64,
+    stream_seed,
+)
 from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sphere
 from ..scene.optics import slab_transmittance
 
@@ -657,7 +673,7 @@ class DirectLighting:
             pid = np.tile(np.arange(m), len(pos))
             E = self._positional_pairs(lid, pts[pid], nrm[pid], prim[pid])
             count += (E.reshape(len(pos), 2, -1) > 0).any(1).sum(0)
-        for k, lt in enumerate(self.lights):
+        for lt in self.lights:
             if not (lt.at_position and not lt.is_image):
                 count += (self.light_illuminance_at(lt, pts, nrm, prim, samples=1).reshape(2, -1) > 0).any(0)
         return float(min(K, REACH_MARGIN * count.mean() + 1.0))

@@ -25,7 +25,6 @@ from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
 
 import numpy as np
-
 from embreex import mesh_construction as _mesh
 from embreex import rtcore_scene as _rtc
 
@@ -108,7 +107,7 @@ class Tracer:
         """Triangles in the Embree scenes `part` built so far (the memory plan counts them)."""
         return self._parts[0]
 
-    def part(self, keep) -> "Tracer":
+    def part(self, keep) -> Tracer:
         """A tracer over the scene triangles `keep` (indices, (K,)) only, e.g. the clear
         glass: a second, smaller Embree scene (its BVH counts in the memory plan,
         resources/memory.py). It shares this tracer's threads, ray count and offsets; its
@@ -124,7 +123,7 @@ class Tracer:
         other._owns_pool = False
         return other
 
-    def boxes(self, lo, hi) -> "Tracer":
+    def boxes(self, lo, hi) -> Tracer:
         """An Embree scene of axis-aligned boxes lo..hi (K, 3) (12 triangles each), each grown
         by BOX_PAD_REL × (its size + its largest |coordinate|), far above float32's rounding
         of the boxes and of the rays: `occluded` on it is a conservative test of whether a

@@ -8,9 +8,11 @@ repository can also be imported as a plain package (tests, the `python -m luxmap
 
 def register():
     from .addon import register as _register
+
     _register()
 
 
 def unregister():
     from .addon import unregister as _unregister
+
     _unregister()

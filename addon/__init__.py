@@ -26,12 +26,13 @@ and the CLI's command).
 """
 
 
-
 def register():
     from . import blender, cli
+
     blender.register(command=(cli.PROG, cli.execute))
 
 
 def unregister():
     from . import blender
+
     blender.unregister()

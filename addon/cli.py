@@ -39,12 +39,16 @@ class _Parser(argparse.ArgumentParser):
 def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     p = _Parser(prog=prog, description="Luxmap: physically based illuminance for Blender scenes")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
-    b = sub.add_parser("bake", help="bake the loaded scene and write the report",
-                       description="Bake the scene's illumination (Scene › Luxmap settings unless "
-                                   "given here) and write the results into the meshes.")
+    b = sub.add_parser(
+        "bake",
+        help="bake the loaded scene and write the report",
+        description="Bake the scene's illumination (Scene › Luxmap settings unless "
+        "given here) and write the results into the meshes.",
+    )
     # the options both command lines share (core/bake/options.py); not given, an option keeps
     # the scene's Scene › Luxmap value
     from ..core.bake.options import add_bake_options
+
     add_bake_options(b, defaults=False)
     b.add_argument("--side", choices=("front", "max"), help="face side written to the attributes")
     b.add_argument("--out", metavar="REPORT.json", help="write the JSON report here ('-' = stdout)")
@@ -53,7 +57,9 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
     g = b.add_mutually_exclusive_group()
     g.add_argument("--save", action="store_true", help="save the .blend with the results")
     g.add_argument("--save-as", metavar="FILE.blend", help="save the results to another .blend")
-    b.add_argument("--quiet", action="store_true", help="no summary on stdout, no progress on stderr")
+    b.add_argument(
+        "--quiet", action="store_true", help="no summary on stdout, no progress on stderr"
+    )
     sub.add_parser("info", help="print what would be exported (lights, materials, sizes)")
     return p
 
@@ -61,19 +67,32 @@ def build_parser(prog: str = PROG) -> argparse.ArgumentParser:
 def _print_summary(report, out):
     sc = report["scene"]
     t = report["timings"]
-    print(f"Luxmap {report['version']}: {sc['triangles']:,} triangles, {sc['sensors']:,} sensors, "
-          f"{sc['lights']} lights ({sc['light_flux_lm']:,.0f} lm)", file=out)
+    print(
+        f"Luxmap {report['version']}: {sc['triangles']:,} triangles, {sc['sensors']:,} sensors, "
+        f"{sc['lights']} lights ({sc['light_flux_lm']:,.0f} lm)",
+        file=out,
+    )
     print(f"  settings: {report['settings']}", file=out)
     print("  timings: " + ", ".join(f"{k} {v:.3f}s" for k, v in t.items()), file=out)
     for s in report["surfaces"]:
-        err = (f"± {s['stderr_avg']:.2g}" if s.get("stderr_avg") is not None
-               else "no error bar: one randomisation")
+        err = (
+            f"± {s['stderr_avg']:.2g}"
+            if s.get("stderr_avg") is not None
+            else "no error bar: one randomisation"
+        )
         blind = s.get("points_seeing_no_room", 0)
         left_out = f", {blind} seeing no room left out" if blind else ""
-        e_min = f"{s['e_min']:.1f}" + (f" ± {s['stderr_min']:.2g}" if s.get("stderr_min") is not None else "")
-        u0 = f"{s['u0']:.3f}" + (f" ± {s['stderr_u0']:.3f}" if s.get("stderr_u0") is not None else "")
-        print(f"  {s['name']}: Eavg {s['e_avg']:.1f} lx ({err}), Emin {e_min}, Emax "
-              f"{s['e_max']:.1f}, U0 {u0}, {s['sensors']} points{left_out}", file=out)
+        e_min = f"{s['e_min']:.1f}" + (
+            f" ± {s['stderr_min']:.2g}" if s.get("stderr_min") is not None else ""
+        )
+        u0 = f"{s['u0']:.3f}" + (
+            f" ± {s['stderr_u0']:.3f}" if s.get("stderr_u0") is not None else ""
+        )
+        print(
+            f"  {s['name']}: Eavg {s['e_avg']:.1f} lx ({err}), Emin {e_min}, Emax "
+            f"{s['e_max']:.1f}, U0 {u0}, {s['sensors']} points{left_out}",
+            file=out,
+        )
     for w in report["warnings"]:
         print(f"  note: {w}", file=out)
 
@@ -85,7 +104,7 @@ def execute(argv) -> int:
     except UsageError as exc:
         print(str(exc), file=sys.stderr)
         return 2
-    except SystemExit as exc:          # --help
+    except SystemExit as exc:  # --help
         return int(exc.code or 0)
     if args.command is None:
         print(build_parser().format_help(), file=sys.stderr)
@@ -101,23 +120,35 @@ def execute(argv) -> int:
 
 def _context():
     import bpy
+
     return bpy.context
 
 
 def _info() -> int:
     from ..core.io.files import stdout_closed
     from .blender.export import ExportError, export_scene
+
     try:
-        with stdout_to_stderr():                 # stdout carries the JSON only
+        with stdout_to_stderr():  # stdout carries the JSON only
             ex = export_scene(_context())
     except ExportError as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
     try:
-        print(json.dumps({"scene": ex.scene.summary(), "lights": ex.lights,
-                          "materials": {k: v.to_dict() for k, v in ex.materials.items()},
-                          "surfaces": [s.name for s in ex.surfaces], "warnings": ex.messages,
-                          "timings": ex.timings}, indent=1), flush=True)
+        print(
+            json.dumps(
+                {
+                    "scene": ex.scene.summary(),
+                    "lights": ex.lights,
+                    "materials": {k: v.to_dict() for k, v in ex.materials.items()},
+                    "surfaces": [s.name for s in ex.surfaces],
+                    "warnings": ex.messages,
+                    "timings": ex.timings,
+                },
+                indent=1,
+            ),
+            flush=True,
+        )
     except BrokenPipeError:
         return stdout_closed(PROG)
     return 0
@@ -138,31 +169,48 @@ def _bake(args) -> int:
     # every output is checked (and its folder made) before the bake: a finished bake is
     # never lost to a path that cannot be written
     try:
-        for path, option in ((args.out, "--out"), (args.csv, "--csv"),
-                             (args.points_csv, "--points-csv"), (args.save_as, "--save-as")):
+        for path, option in (
+            (args.out, "--out"),
+            (args.csv, "--csv"),
+            (args.points_csv, "--points-csv"),
+            (args.save_as, "--save-as"),
+        ):
             check_output_path(path, option)
         if args.save:
             check_output_path(bpy.data.filepath, "--save")
     except OutputPathError as exc:
         raise UsageError(str(exc)) from None
     if args.photons == 0:
-        raise UsageError("--photons must be between 1 and 2^40 for a bake in Blender (its faces "
-                         "show the photons' light), got 0")
-    overrides = {"photons": args.photons, "sampler": args.sampler, "seed": args.seed,
-                 "scrambles": args.scrambles, "target_error": args.target_error,
-                 "max_photons": args.max_photons, "gather_rays": args.gather_rays,
-                 "portals": args.portals, "memory_limit_bytes": args.memory_limit,
-                 "dask": args.dask, "workers": args.workers,
-                 "side": args.side.upper() if args.side else None,
-                 # 'auto': the face colours are always written, so the map is refined for them
-                 "detail": "map" if args.detail == "auto" else args.detail}
+        raise UsageError(
+            "--photons must be between 1 and 2^40 for a bake in Blender (its faces "
+            "show the photons' light), got 0"
+        )
+    overrides = {
+        "photons": args.photons,
+        "sampler": args.sampler,
+        "seed": args.seed,
+        "scrambles": args.scrambles,
+        "target_error": args.target_error,
+        "max_photons": args.max_photons,
+        "gather_rays": args.gather_rays,
+        "portals": args.portals,
+        "memory_limit_bytes": args.memory_limit,
+        "dask": args.dask,
+        "workers": args.workers,
+        "side": args.side.upper() if args.side else None,
+        # 'auto': the face colours are always written, so the map is refined for them
+        "detail": "map" if args.detail == "auto" else args.detail,
+    }
     if args.dask and args.workers:
-        raise UsageError("--dask (a running cluster) and --workers (a local one) exclude each other")
+        raise UsageError(
+            "--dask (a running cluster) and --workers (a local one) exclude each other"
+        )
     d = bakemod.settings_from_scene(ctx.scene, **overrides)
     import warnings
 
     from ..core.bake import Cancelled
     from ..core.scene.model import SceneWarning
+
     try:
         with warnings.catch_warnings():
             # the core's scene warnings are in the report and printed once as notes
@@ -174,10 +222,10 @@ def _bake(args) -> int:
     except Cancelled:
         print(f"{PROG}: cancelled", file=sys.stderr)
         return 1
-    except Exception as exc:                  # a core failure: the file was not changed
+    except Exception as exc:  # a core failure: the file was not changed
         print(f"{PROG}: error: bake failed: {type(exc).__name__}: {exc}", file=sys.stderr)
         return 1
-    text, _ = dumps(report, indent=1, default=json_default)     # strict JSON: NaN -> null
+    text, _ = dumps(report, indent=1, default=json_default)  # strict JSON: NaN -> null
     # files and the .blend first, stdout last: a reader that stops reading (`| head`) must
     # not cost the saved results
     if args.out and args.out != "-":
@@ -210,12 +258,17 @@ def run_file(argv) -> int:
     """`python -m luxmap.addon.cli scene.blend COMMAND ...`: load the file, register, execute."""
     argv = list(argv)
     if not argv or argv[0] in ("-h", "--help"):
-        print(build_parser("python -m luxmap.addon.cli FILE.blend").format_help(),
-              file=sys.stdout if argv else sys.stderr)
+        print(
+            build_parser("python -m luxmap.addon.cli FILE.blend").format_help(),
+            file=sys.stdout if argv else sys.stderr,
+        )
         return 0 if argv else 2
     path = argv.pop(0)
     if not path.endswith(".blend"):
-        print(f"{PROG}: error: the first argument must be a .blend file, got {path!r}", file=sys.stderr)
+        print(
+            f"{PROG}: error: the first argument must be a .blend file, got {path!r}",
+            file=sys.stderr,
+        )
         return 2
     if not os.path.isfile(path):
         print(f"{PROG}: error: no such file: {path}", file=sys.stderr)
@@ -223,12 +276,13 @@ def run_file(argv) -> int:
     import bpy
 
     from .blender import register as register_addon  # what the extension's register() does
+
     try:
         register_addon(command=(PROG, execute))
     except ValueError:
-        pass                                   # already registered in this process
+        pass  # already registered in this process
     try:
-        with stdout_to_stderr():                 # Blender's "Read blend: ..." line
+        with stdout_to_stderr():  # Blender's "Read blend: ..." line
             bpy.ops.wm.open_mainfile(filepath=os.path.abspath(path), load_ui=False)
     except RuntimeError as exc:
         print(f"{PROG}: error: cannot open {path}: {' '.join(str(exc).split())}", file=sys.stderr)
@@ -245,7 +299,7 @@ class stdout_to_stderr:
         try:
             self.saved = os.dup(1)
             os.dup2(2, 1)
-        except OSError:                          # no real descriptors (an embedding host)
+        except OSError:  # no real descriptors (an embedding host)
             self.saved = None
         return self
 

@@ -16,6 +16,7 @@ import numpy as np
 def bare_embreex_rays_per_s(scene, n_rays: int) -> dict:
     """{'one_thread': rays/s, 'two_threads': rays/s} for `n_rays` closest-hit queries."""
     from embreex import mesh_construction, rtcore_scene
+
     es = rtcore_scene.EmbreeScene()
     mesh_construction.TriangleMesh(es, scene.triangle_vertices.astype(np.float32))
     rng = np.random.default_rng(0)
@@ -34,6 +35,6 @@ def bare_embreex_rays_per_s(scene, n_rays: int) -> dict:
     b = np.linspace(0, n_rays, 9).astype(int)
     with ThreadPoolExecutor(2) as ex:
         t0 = time.perf_counter()
-        list(ex.map(lambda i: es.run(o[b[i]:b[i + 1]], d[b[i]:b[i + 1]], output=1), range(8)))
+        list(ex.map(lambda i: es.run(o[b[i] : b[i + 1]], d[b[i] : b[i + 1]], output=1), range(8)))
         two = n_rays / (time.perf_counter() - t0)
     return {"one_thread": one, "two_threads": two}

@@ -15,6 +15,7 @@ points 50 × 20 at 0.76 m on a 0.5 m grid. The weather: the synthetic year of
 tests/fixtures/annual_weather.py at 52.3° N (clear hours 40 %), as an EPW file.
 Writes bench/out/annual.json.
 """
+
 from __future__ import annotations
 
 import json
@@ -57,13 +58,19 @@ def office():
     n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     n /= np.linalg.norm(n, axis=1)[:, None]
     mat = np.where(n[:, 2] > 0.9, 0, np.where(n[:, 2] < -0.9, 2, 1))
-    mats = [Material("floor", RHO["floor"]), Material("wall", RHO["wall"]), Material("ceiling", RHO["ceiling"])]
+    mats = [
+        Material("floor", RHO["floor"]),
+        Material("wall", RHO["wall"]),
+        Material("ceiling", RHO["ceiling"]),
+    ]
     gx = np.arange(0.25, W, 0.5)
     gy = np.arange(0.25, D, 0.5)
     P = np.array([[x, y, 0.76] for x in gx for y in gy])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        sc = Scene(V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="side-lit office")
+        sc = Scene(
+            V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="side-lit office"
+        )
     return sc, V, F, mat
 
 
@@ -72,7 +79,9 @@ def write_rad(path, V, F, mat):
     out = [f"void plastic {k}\n0\n0\n5 {RHO[k]} {RHO[k]} {RHO[k]} 0 0\n" for k in names]
     for i, (t, m) in enumerate(zip(F, mat)):
         p = V[t]
-        out.append(f"{names[m]} polygon t{i}\n0\n0\n9 " + " ".join(f"{c:.6f}" for c in p.ravel()) + "\n")
+        out.append(
+            f"{names[m]} polygon t{i}\n0\n0\n9 " + " ".join(f"{c:.6f}" for c in p.ravel()) + "\n"
+        )
     with open(path, "w") as f:
         f.write("\n".join(out))
 
@@ -88,9 +97,28 @@ def timed(cmd, **kw):
 def luxmap_run(tmp, paths, scrambles, seed, tag):
     out = os.path.join(tmp, f"lux_{tag}.json")
     hourly = os.path.join(tmp, f"lux_{tag}.npz")
-    dt, r = timed([PY, "-m", "luxmap.core", "annual", os.path.join(tmp, "office.json"), "--weather",
-                   os.path.join(tmp, "site.epw"), "--out", out, "--hourly", hourly, "--paths", str(paths),
-                   "--scrambles", str(scrambles), "--seed", str(seed), "--quiet"])
+    dt, r = timed(
+        [
+            PY,
+            "-m",
+            "luxmap.core",
+            "annual",
+            os.path.join(tmp, "office.json"),
+            "--weather",
+            os.path.join(tmp, "site.epw"),
+            "--out",
+            out,
+            "--hourly",
+            hourly,
+            "--paths",
+            str(paths),
+            "--scrambles",
+            str(scrambles),
+            "--seed",
+            str(seed),
+            "--quiet",
+        ]
+    )
     with open(out) as f:
         res = json.load(f)
     h = np.load(hourly)
@@ -99,9 +127,13 @@ def luxmap_run(tmp, paths, scrambles, seed, tag):
 
 def radiance_env():
     import pyradiance
+
     root = os.path.dirname(pyradiance.__file__)
-    return dict(os.environ, RAYPATH=f".{os.pathsep}{os.path.join(root, 'lib')}",
-                PATH=f"{os.path.join(root, 'bin')}{os.pathsep}{os.environ['PATH']}")
+    return dict(
+        os.environ,
+        RAYPATH=f".{os.pathsep}{os.path.join(root, 'lib')}",
+        PATH=f"{os.path.join(root, 'bin')}{os.pathsep}{os.environ['PATH']}",
+    )
 
 
 SKY_RAD = """#@rfluxmtx h=u u=Y
@@ -149,33 +181,86 @@ def radiance_run(tmp, env, ab, ad, lw, sun_dirs, sky, weather_path, n_points):
     common = ["-I+", "-y", str(n_points), "-lw", str(lw), "-faa"]
     with open(pts) as f:
         src = f.read()
-    tot = subprocess.run(["rfluxmtx", "-ab", str(ab), "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
-                         input=src, capture_output=True, text=True, cwd=tmp, env=env, check=True).stdout
-    direct = subprocess.run(["rfluxmtx", "-ab", "1", "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
-                            input=src, capture_output=True, text=True, cwd=tmp, env=env, check=True).stdout
+    tot = subprocess.run(
+        ["rfluxmtx", "-ab", str(ab), "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
+        input=src,
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+        check=True,
+    ).stdout
+    direct = subprocess.run(
+        ["rfluxmtx", "-ab", "1", "-ad", str(ad), *common, "-", "sky1.rad", "-i", "room.oct"],
+        input=src,
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+        check=True,
+    ).stdout
     # one sun per sun-up hour, radiance 1 over the solar disc
     with open(os.path.join(tmp, "suns.rad"), "w") as f:
         for i, d in enumerate(sun_dirs):
-            f.write(f"void light solar{i}\n0\n0\n3 1 1 1\n\nsolar{i} source sun{i}\n0\n0\n"
-                    f"4 {d[0]:.6f} {d[1]:.6f} {d[2]:.6f} 0.533\n\n")
+            f.write(
+                f"void light solar{i}\n0\n0\n3 1 1 1\n\nsolar{i} source sun{i}\n0\n0\n"
+                f"4 {d[0]:.6f} {d[1]:.6f} {d[2]:.6f} 0.533\n\n"
+            )
     with open(os.path.join(tmp, "suns.mod"), "w") as f:
         f.write("\n".join(f"solar{i}" for i in range(len(sun_dirs))) + "\n")
     with open(os.path.join(tmp, "sun.oct"), "wb") as f:
         subprocess.run(["oconv", "room.rad", "suns.rad"], cwd=tmp, stdout=f, env=env, check=True)
-    sun = subprocess.run(["rcontrib", "-I+", "-ab", "0", "-dc", "1", "-dt", "0", "-dj", "0", "-faa", "-h",
-                          "-M", "suns.mod", "sun.oct"], input=src, capture_output=True, text=True, cwd=tmp,
-                         env=env, check=True).stdout
+    sun = subprocess.run(
+        [
+            "rcontrib",
+            "-I+",
+            "-ab",
+            "0",
+            "-dc",
+            "1",
+            "-dt",
+            "0",
+            "-dj",
+            "0",
+            "-faa",
+            "-h",
+            "-M",
+            "suns.mod",
+            "sun.oct",
+        ],
+        input=src,
+        capture_output=True,
+        text=True,
+        cwd=tmp,
+        env=env,
+        check=True,
+    ).stdout
     # Radiance's own sky matrix and product (their cost belongs to its run)
-    smx = subprocess.run(["gendaymtx", "-m", "1", "-s", "-O0", "-of", weather_path], capture_output=True,
-                         cwd=tmp, env=env, check=True).stdout
+    smx = subprocess.run(
+        ["gendaymtx", "-m", "1", "-s", "-O0", "-of", weather_path],
+        capture_output=True,
+        cwd=tmp,
+        env=env,
+        check=True,
+    ).stdout
     with open(os.path.join(tmp, "sky.smx"), "wb") as f:
         f.write(smx)
     with open(os.path.join(tmp, "tot.dmx"), "w") as f:
         f.write(tot)
-    subprocess.run(["dctimestep", "-od", "tot.dmx", "sky.smx"], capture_output=True, cwd=tmp, env=env, check=True)
+    subprocess.run(
+        ["dctimestep", "-od", "tot.dmx", "sky.smx"],
+        capture_output=True,
+        cwd=tmp,
+        env=env,
+        check=True,
+    )
     dt = time.perf_counter() - t0
-    return dt, read_matrix(tot, n_points), read_matrix(direct, n_points), \
-        np.array(sun.split(), float).reshape(n_points, -1, 3)[:, :, 0]
+    return (
+        dt,
+        read_matrix(tot, n_points),
+        read_matrix(direct, n_points),
+        np.array(sun.split(), float).reshape(n_points, -1, 3)[:, :, 0],
+    )
 
 
 def radiance_hourly(Dt, Dd, Ds, sky, sun_hours):
@@ -206,21 +291,33 @@ def metrics_of(E, sun, occ):
 def storey(size=158.0, spacing=0.5):
     """A square open-plan storey glazed (open) on all four façades, points on a grid."""
     xs = [0, 0.5, size - 0.5, size]
-    V, F = grid_box(xs, xs, [0, WIN_Z[0], WIN_Z[1], H], holes=[(1, 0, 1, 1), (1, 1, 1, 1), (0, 0, 1, 1), (0, 1, 1, 1)])
+    V, F = grid_box(
+        xs,
+        xs,
+        [0, WIN_Z[0], WIN_Z[1], H],
+        holes=[(1, 0, 1, 1), (1, 1, 1, 1), (0, 0, 1, 1), (0, 1, 1, 1)],
+    )
     n = np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])
     n /= np.linalg.norm(n, axis=1)[:, None]
     mat = np.where(n[:, 2] > 0.9, 0, np.where(n[:, 2] < -0.9, 2, 1))
-    mats = [Material("floor", RHO["floor"]), Material("wall", RHO["wall"]), Material("ceiling", RHO["ceiling"])]
+    mats = [
+        Material("floor", RHO["floor"]),
+        Material("wall", RHO["wall"]),
+        Material("ceiling", RHO["ceiling"]),
+    ]
     g = np.arange(spacing / 2, size, spacing)
     P = np.array([[x, y, 0.76] for x in g for y in g])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        return Scene(V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="open-plan storey")
+        return Scene(
+            V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="open-plan storey"
+        )
 
 
 def main_storey(paths=16, scrambles=2) -> int:
     """--storey: 100 k points over the year, the whole process's peak memory and time."""
     import resource
+
     run = Run("annual_storey")
     tmp = tempfile.mkdtemp(prefix="bench_annual_storey_")
     sc = storey()
@@ -228,16 +325,42 @@ def main_storey(paths=16, scrambles=2) -> int:
     write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
     print(f"{sc.n_sensors:,} points; uptime {os.getloadavg()}", flush=True)
     out = os.path.join(tmp, "storey_annual.json")
-    dt, r = timed([PY, "-m", "luxmap.core", "annual", os.path.join(tmp, "storey.json"), "--weather",
-                   os.path.join(tmp, "site.epw"), "--out", out, "--paths", str(paths), "--scrambles",
-                   str(scrambles), "--quiet"])
+    dt, r = timed(
+        [
+            PY,
+            "-m",
+            "luxmap.core",
+            "annual",
+            os.path.join(tmp, "storey.json"),
+            "--weather",
+            os.path.join(tmp, "site.epw"),
+            "--out",
+            out,
+            "--paths",
+            str(paths),
+            "--scrambles",
+            str(scrambles),
+            "--quiet",
+        ]
+    )
     peak = resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss * 1024
     with open(out) as f:
         res = json.load(f)
-    print(r.stdout, f"peak RSS {peak / 2 ** 30:.2f} GiB, {dt:.0f} s", flush=True)
-    run.save({"points": sc.n_sensors, "size_m": 158.0, "paths": paths, "scrambles": scrambles, "time_s": dt,
-              "peak_rss_bytes": peak, "memory_estimate": res["stats"]["memory_estimate"],
-              "timings": res["stats"]["timings"], "sDA": res["metrics"]["sDA"], "ASE": res["metrics"]["ASE"]})
+    print(r.stdout, f"peak RSS {peak / 2**30:.2f} GiB, {dt:.0f} s", flush=True)
+    run.save(
+        {
+            "points": sc.n_sensors,
+            "size_m": 158.0,
+            "paths": paths,
+            "scrambles": scrambles,
+            "time_s": dt,
+            "peak_rss_bytes": peak,
+            "memory_estimate": res["stats"]["memory_estimate"],
+            "timings": res["stats"]["timings"],
+            "sDA": res["metrics"]["sDA"],
+            "ASE": res["metrics"]["ASE"],
+        }
+    )
     return 0
 
 
@@ -251,8 +374,16 @@ def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2
     keep = np.arange(0, sc.n_sensors, every)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        sub = Scene(V, F, mat, sc.materials, [], sc.sensor_positions[keep], sc.sensor_normals[keep],
-                    name="office subset")
+        sub = Scene(
+            V,
+            F,
+            mat,
+            sc.materials,
+            [],
+            sc.sensor_positions[keep],
+            sc.sensor_normals[keep],
+            name="office subset",
+        )
     save_scene(sub, os.path.join(tmp, "office.json"))
     write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
     weather = read_epw(os.path.join(tmp, "site.epw"))
@@ -262,7 +393,10 @@ def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2
     dt, res, Eref, _, sunref = luxmap_run(tmp, 2048, 8, 99, "ref")
     ref = Eref[:, occ].mean(1)
     ref_se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
-    print(f"{S} points; luxmap reference {dt:.0f} s, median rel s.e. {np.median(ref_se / ref):.4f}", flush=True)
+    print(
+        f"{S} points; luxmap reference {dt:.0f} s, median rel s.e. {np.median(ref_se / ref):.4f}",
+        flush=True,
+    )
     env = radiance_env()
     write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
     with open(os.path.join(tmp, "points.txt"), "w") as f:
@@ -270,16 +404,42 @@ def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2
     sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
     rows = []
     for ab, ad, lw in settings:
-        t, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky.sun_direction[sun_hours], sky,
-                                     os.path.join(tmp, "site.epw"), S)
+        t, Dt, Dd, Ds = radiance_run(
+            tmp,
+            env,
+            ab,
+            ad,
+            lw,
+            sky.sun_direction[sun_hours],
+            sky,
+            os.path.join(tmp, "site.epw"),
+            S,
+        )
         E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)[:, occ].mean(1)
         rel = E / ref - 1
-        rows.append({"settings": f"-ab {ab} -ad {ad} -lw {lw:g}", "time_s": t, "mean_rel": float(rel.mean()),
-                     "rms_rel": float(np.sqrt(np.mean(rel ** 2))), "max_rel": float(np.abs(rel).max())})
-        print(f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {t:.0f} s, mean {rel.mean():+.4f}, RMS "
-              f"{rows[-1]['rms_rel']:.4f}, max {rows[-1]['max_rel']:.4f}", flush=True)
-    run.save({"points": S, "every": every, "reference_paths": 2048, "reference_median_rel_stderr":
-              float(np.median(ref_se / ref)), "rows": rows})
+        rows.append(
+            {
+                "settings": f"-ab {ab} -ad {ad} -lw {lw:g}",
+                "time_s": t,
+                "mean_rel": float(rel.mean()),
+                "rms_rel": float(np.sqrt(np.mean(rel**2))),
+                "max_rel": float(np.abs(rel).max()),
+            }
+        )
+        print(
+            f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {t:.0f} s, mean {rel.mean():+.4f}, RMS "
+            f"{rows[-1]['rms_rel']:.4f}, max {rows[-1]['max_rel']:.4f}",
+            flush=True,
+        )
+    run.save(
+        {
+            "points": S,
+            "every": every,
+            "reference_paths": 2048,
+            "reference_median_rel_stderr": float(np.median(ref_se / ref)),
+            "rows": rows,
+        }
+    )
     return 0
 
 
@@ -305,50 +465,110 @@ def main(argv=None) -> int:
     dt, res, Eref, SEref, sunref = luxmap_run(tmp, ref_paths, 8, 99, "ref")
     ref_mean, ref_da, ref_sda, ref_ase = metrics_of(Eref, sunref, occ)
     ref_mean_se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
-    print(f"reference: luxmap {ref_paths} paths x 8: {dt:.1f} s, sDA {ref_sda:.4f}, ASE {ref_ase:.4f}, "
-          f"mean {ref_mean.mean():.1f} lx (median rel. s.e. {np.median(ref_mean_se / ref_mean):.4f})", flush=True)
-    reference = {"paths": ref_paths, "scrambles": 8, "time_s": dt, "sDA": ref_sda, "ASE": ref_ase,
-                 "sDA_stderr": res["metrics"]["sDA"]["stderr"],
-                 "mean_lx": float(ref_mean.mean()), "median_rel_stderr": float(np.median(ref_mean_se / ref_mean))}
+    print(
+        f"reference: luxmap {ref_paths} paths x 8: {dt:.1f} s, sDA {ref_sda:.4f}, ASE {ref_ase:.4f}, "
+        f"mean {ref_mean.mean():.1f} lx (median rel. s.e. {np.median(ref_mean_se / ref_mean):.4f})",
+        flush=True,
+    )
+    reference = {
+        "paths": ref_paths,
+        "scrambles": 8,
+        "time_s": dt,
+        "sDA": ref_sda,
+        "ASE": ref_ase,
+        "sDA_stderr": res["metrics"]["sDA"]["stderr"],
+        "mean_lx": float(ref_mean.mean()),
+        "median_rel_stderr": float(np.median(ref_mean_se / ref_mean)),
+    }
 
     def errors(E, sun):
         m, da, sda, ase = metrics_of(E, sun, occ)
         rel = m / ref_mean - 1
-        return {"rms_rel_mean": float(np.sqrt(np.mean(rel ** 2))), "max_rel_mean": float(np.max(np.abs(rel))),
-                "mean_rel_mean": float(np.mean(rel)),
-                "sDA": sda, "ASE": ase, "sDA_diff_pp": 100 * (sda - ref_sda), "ASE_diff_pp": 100 * (ase - ref_ase)}
-    for paths in ((64, 128) if quick else (64, 128, 256, 512)):
+        return {
+            "rms_rel_mean": float(np.sqrt(np.mean(rel**2))),
+            "max_rel_mean": float(np.max(np.abs(rel))),
+            "mean_rel_mean": float(np.mean(rel)),
+            "sDA": sda,
+            "ASE": ase,
+            "sDA_diff_pp": 100 * (sda - ref_sda),
+            "ASE_diff_pp": 100 * (ase - ref_ase),
+        }
+
+    for paths in (64, 128) if quick else (64, 128, 256, 512):
         dt, res, E, SE, sun = luxmap_run(tmp, paths, 8, 1, f"p{paths}")
         e = errors(E, sun)
         m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])
         se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
-        z = (m - ref_mean) / np.sqrt(se ** 2 + ref_mean_se ** 2)
-        rows.append({"tool": "luxmap", "settings": f"paths {paths} x 8", "paths": paths, "time_s": dt,
-                     "timings": res["stats"]["timings"], "z_rms_mean": float(np.sqrt(np.mean(z ** 2))),
-                     "sDA_stderr": res["metrics"]["sDA"]["stderr"], **e})
-        print(f"luxmap paths {paths}: {dt:.1f} s whole process ({res['stats']['timings']}), "
-              f"RMS rel {e['rms_rel_mean']:.4f}, max {e['max_rel_mean']:.4f}, z RMS {rows[-1]['z_rms_mean']:.2f}, "
-              f"sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp", flush=True)
+        z = (m - ref_mean) / np.sqrt(se**2 + ref_mean_se**2)
+        rows.append(
+            {
+                "tool": "luxmap",
+                "settings": f"paths {paths} x 8",
+                "paths": paths,
+                "time_s": dt,
+                "timings": res["stats"]["timings"],
+                "z_rms_mean": float(np.sqrt(np.mean(z**2))),
+                "sDA_stderr": res["metrics"]["sDA"]["stderr"],
+                **e,
+            }
+        )
+        print(
+            f"luxmap paths {paths}: {dt:.1f} s whole process ({res['stats']['timings']}), "
+            f"RMS rel {e['rms_rel_mean']:.4f}, max {e['max_rel_mean']:.4f}, z RMS {rows[-1]['z_rms_mean']:.2f}, "
+            f"sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp",
+            flush=True,
+        )
     env = radiance_env()
     write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
     with open(os.path.join(tmp, "points.txt"), "w") as f:
         f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions))
     sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
-    for ab, ad, lw in (((2, 1024, 1e-3), (3, 4096, 1e-4)) if quick else
-                       ((2, 1024, 1e-3), (2, 5000, 2e-5), (3, 4096, 1e-4), (4, 4096, 2e-5))):
-        dt, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky.sun_direction[sun_hours], sky,
-                                      os.path.join(tmp, "site.epw"), S)
+    for ab, ad, lw in (
+        ((2, 1024, 1e-3), (3, 4096, 1e-4))
+        if quick
+        else ((2, 1024, 1e-3), (2, 5000, 2e-5), (3, 4096, 1e-4), (4, 4096, 2e-5))
+    ):
+        dt, Dt, Dd, Ds = radiance_run(
+            tmp,
+            env,
+            ab,
+            ad,
+            lw,
+            sky.sun_direction[sun_hours],
+            sky,
+            os.path.join(tmp, "site.epw"),
+            S,
+        )
         E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)
         omega = 2 * math.pi * (1 - math.cos(math.radians(0.533 / 2)))
         sun = np.zeros((S, 8760))
         sun[:, sun_hours] = Ds * (sky.direct_normal_lx[sun_hours] / omega)[None]
         e = errors(E, sun)
-        rows.append({"tool": "radiance", "settings": f"-ab {ab} -ad {ad} -lw {lw:g}", "ab": ab, "ad": ad,
-                     "lw": lw, "time_s": dt, **e})
-        print(f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {dt:.1f} s, RMS rel {e['rms_rel_mean']:.4f}, max "
-              f"{e['max_rel_mean']:.4f}, sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp", flush=True)
-    run.save({"points": S, "triangles": int(sc.n_triangles), "reference": reference, "rows": rows,
-              "quick": quick})
+        rows.append(
+            {
+                "tool": "radiance",
+                "settings": f"-ab {ab} -ad {ad} -lw {lw:g}",
+                "ab": ab,
+                "ad": ad,
+                "lw": lw,
+                "time_s": dt,
+                **e,
+            }
+        )
+        print(
+            f"radiance -ab {ab} -ad {ad} -lw {lw:g}: {dt:.1f} s, RMS rel {e['rms_rel_mean']:.4f}, max "
+            f"{e['max_rel_mean']:.4f}, sDA {e['sDA_diff_pp']:+.2f} pp, ASE {e['ASE_diff_pp']:+.2f} pp",
+            flush=True,
+        )
+    run.save(
+        {
+            "points": S,
+            "triangles": int(sc.n_triangles),
+            "reference": reference,
+            "rows": rows,
+            "quick": quick,
+        }
+    )
     return 0
 
 

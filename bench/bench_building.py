@@ -40,24 +40,36 @@ sys.path.insert(0, HERE)
 sys.path.insert(0, os.path.dirname(os.path.dirname(HERE)))
 
 # the base building of the series: one storey of 2 × 4 rooms, 1 downlight per room
-BASE = dict(storeys=1, rooms=4, lights=1, desks=2, grid_m=1.0, mesh_m=1.0, desk_cells=1, site_m=10.0)
+BASE = dict(
+    storeys=1, rooms=4, lights=1, desks=2, grid_m=1.0, mesh_m=1.0, desk_cells=1, site_m=10.0
+)
 SERIES = {
     # triangles: finer tessellation of the same building
     "triangles": [dict(mesh_m=m) for m in (0.44, 0.15, 0.07, 0.04, 0.029)],
     # luminaires: more downlights per room (8 rooms), then more rooms and storeys
-    "lights": [dict(lights=1), dict(lights=4), dict(lights=16), dict(lights=64),
-               dict(storeys=5, rooms=10, lights=10)],
+    "lights": [
+        dict(lights=1),
+        dict(lights=4),
+        dict(lights=16),
+        dict(lights=64),
+        dict(storeys=5, rooms=10, lights=10),
+    ],
     # calculation points: finer grids in the same building
     "points": [dict(grid_m=g) for g in (1.2, 0.5, 0.25, 0.1, 0.05)],
 }
 SETTINGS = dict(photons=1 << 17, scrambles=4, gather_rays=256, detail="sensors")
 #: the issue's target: five storeys, ~1 M triangles, 200 luminaires, ~6 000 points, sun and sky
-TARGET = dict(storeys=5, rooms=10, lights=2, desks=4, grid_m=0.6, mesh_m=0.135, desk_cells=6, site_m=10.0)
+TARGET = dict(
+    storeys=5, rooms=10, lights=2, desks=4, grid_m=0.6, mesh_m=0.135, desk_cells=6, site_m=10.0
+)
 #: the target's building with a 4× coarser mesh (~260 k triangles): what fits when the target
 #: does not
 TARGET_REDUCED = dict(TARGET, mesh_m=0.27)
-QUICK = {"triangles": SERIES["triangles"][:3], "lights": SERIES["lights"][:3],
-         "points": SERIES["points"][:3]}
+QUICK = {
+    "triangles": SERIES["triangles"][:3],
+    "lights": SERIES["lights"][:3],
+    "points": SERIES["points"][:3],
+}
 
 
 def one(params: dict, settings: dict) -> dict:
@@ -71,6 +83,7 @@ def one(params: dict, settings: dict) -> dict:
     from luxmap.core import Settings, load_scene, simulate
     from luxmap.core.bake import memory_plan
     from luxmap.core.resources.progress import line_printer
+
     with tempfile.TemporaryDirectory() as tmp:
         info = building_file(os.path.join(tmp, "b.json"), **params)
         t0 = time.perf_counter()
@@ -84,31 +97,46 @@ def one(params: dict, settings: dict) -> dict:
         t0 = time.perf_counter()
         res = simulate(scene, st, progress=line_printer(sys.stderr, 10.0))
         wall = time.perf_counter() - t0
-    Er = res.sensor_randomisations_lx                        # (R, S)
+    Er = res.sensor_randomisations_lx  # (R, S)
     storeys = []
     for a, b in info["storeys"]:
         m = Er[:, a:b].mean(1)
         mean = float(m.mean())
         se = float(m.std(ddof=1) / np.sqrt(len(m))) if len(m) > 1 else float("nan")
-        storeys.append({"mean_lx": mean, "stderr_lx": se, "relative_stderr": se / mean if mean else None})
+        storeys.append(
+            {"mean_lx": mean, "stderr_lx": se, "relative_stderr": se / mean if mean else None}
+        )
     t = res.stats["timings"]
     ru = resource.getrusage(resource.RUSAGE_SELF)
     choice = res.stats.get("map_light_choice") or {}
     n_el = max(choice.get("elements", 0), 1)
-    return {"cpu_s": ru.ru_utime + ru.ru_stime, "load_1min": [load0, round(os.getloadavg()[0], 2)],
-            "map_lights_per_element": {"by_importance": choice.get("pairs_by_importance", 0) / n_el,
-                                       "evaluated": choice.get("pairs_evaluated", 0) / n_el,
-                                       "probe_rays_per_element": choice.get("probe_rays", 0) / n_el},
-            "params": params, "triangles": info["triangles"], "lights": info["lights"],
-            "points": info["points"], "elements": res.stats["elements"], "wall_s": wall,
-            "load_s": load_s, "map_s": t["map_s"], "photons_s": t["photons_s"], "gather_s": t["gather_s"],
-            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-            # the run's own plan (its lights per element probed), not all lights per element
-            "estimated_peak_bytes": res.stats.get("memory", {}).get("estimated_peak_bytes",
-                                                                     plan.bytes_for(res.stats["elements"])),
-            "storeys": storeys, "worst_storey_relative_stderr":
-                max((s["relative_stderr"] or 0) for s in storeys),
-            "escaped_flux_fraction": res.stats["escaped_flux_fraction"]}
+    return {
+        "cpu_s": ru.ru_utime + ru.ru_stime,
+        "load_1min": [load0, round(os.getloadavg()[0], 2)],
+        "map_lights_per_element": {
+            "by_importance": choice.get("pairs_by_importance", 0) / n_el,
+            "evaluated": choice.get("pairs_evaluated", 0) / n_el,
+            "probe_rays_per_element": choice.get("probe_rays", 0) / n_el,
+        },
+        "params": params,
+        "triangles": info["triangles"],
+        "lights": info["lights"],
+        "points": info["points"],
+        "elements": res.stats["elements"],
+        "wall_s": wall,
+        "load_s": load_s,
+        "map_s": t["map_s"],
+        "photons_s": t["photons_s"],
+        "gather_s": t["gather_s"],
+        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        # the run's own plan (its lights per element probed), not all lights per element
+        "estimated_peak_bytes": res.stats.get("memory", {}).get(
+            "estimated_peak_bytes", plan.bytes_for(res.stats["elements"])
+        ),
+        "storeys": storeys,
+        "worst_storey_relative_stderr": max((s["relative_stderr"] or 0) for s in storeys),
+        "escaped_flux_fraction": res.stats["escaped_flux_fraction"],
+    }
 
 
 def one_map(params: dict, settings: dict) -> dict:
@@ -122,6 +150,7 @@ def one_map(params: dict, settings: dict) -> dict:
     from luxmap.core.bake import Simulation, memory_plan
     from luxmap.core.resources.memory import NotEnoughMemory
     from luxmap.core.resources.progress import line_printer
+
     plan_only = params.pop("_plan_only", False)
     with tempfile.TemporaryDirectory() as tmp:
         info = building_file(os.path.join(tmp, "b.json"), **params)
@@ -132,6 +161,7 @@ def one_map(params: dict, settings: dict) -> dict:
     if plan_only:
         from luxmap.core.tracing.direct import DirectLighting
         from luxmap.core.tracing.tracer import Tracer
+
         d = DirectLighting(scene, Tracer(scene))
         reach = d.lights_per_element() if hasattr(d, "lights_per_element") else len(d.lights)
         plan = memory_plan(st, scene.n_triangles, reach)
@@ -154,26 +184,46 @@ def one_map(params: dict, settings: dict) -> dict:
             out["elements"] = len(im.leaf_node)
             out["map_s"] = sim.timings.get("map_s", time.perf_counter() - t0)
             arrays = im.to_arrays()
-            light_keys = [k for k in arrays if k.startswith("light_") or k in ("leaf_direct_per_light",
-                                                                                "leaf_light_weight")]
+            light_keys = [
+                k
+                for k in arrays
+                if k.startswith("light_") or k in ("leaf_direct_per_light", "leaf_light_weight")
+            ]
             src = sim.sources
-            out["per_light_bytes"] = int(sum(arrays[k].nbytes for k in light_keys)) + int(sum(
-                getattr(src, k).nbytes for k in ("light", "leaf", "side", "kind", "flux_lm", "irradiance_lx",
-                                                 "boost", "cdf") if getattr(src, k, None) is not None))
+            out["per_light_bytes"] = int(sum(arrays[k].nbytes for k in light_keys)) + int(
+                sum(
+                    getattr(src, k).nbytes
+                    for k in (
+                        "light",
+                        "leaf",
+                        "side",
+                        "kind",
+                        "flux_lm",
+                        "irradiance_lx",
+                        "boost",
+                        "cdf",
+                    )
+                    if getattr(src, k, None) is not None
+                )
+            )
             out["light_pairs"] = int(len(im.light_leaf)) if hasattr(im, "light_leaf") else None
             out["source_pairs"] = int(len(src.flux_lm))
             out["peak_rss_bytes"] = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
         else:
             plan = memory_plan(st, scene.n_triangles, len(scene.lights))
     n = out.get("elements", scene.n_triangles)
-    out.update(plan_bytes=plan.bytes_for(n), plan_bytes_per_element=plan.bytes_per_element,
-               plan_at="elements" if "elements" in out else "triangles (unrefined map)")
+    out.update(
+        plan_bytes=plan.bytes_for(n),
+        plan_bytes_per_element=plan.bytes_per_element,
+        plan_at="elements" if "elements" in out else "triangles (unrefined map)",
+    )
     return out
 
 
 def memory_series(label, sizes, timeout):
     """--memory: rows of one_map at `sizes` [(storeys, mesh_m, plan_only)] in fresh processes."""
     from record import Run
+
     run = Run("building_memory")
     path = os.path.join(HERE, "out", "building_memory.json")
     old = json.load(open(path)) if os.path.exists(path) else {}
@@ -181,61 +231,99 @@ def memory_series(label, sizes, timeout):
     st = dict(SETTINGS, photons=1 << 20, scrambles=8, gather_rays=512)
     for storeys, mesh_m, plan_only in sizes:
         params = dict(TARGET, storeys=storeys, mesh_m=mesh_m)
-        cmd = [sys.executable, os.path.abspath(__file__), "--one-map",
-               json.dumps({"params": dict(params, _plan_only=plan_only), "settings": st})]
+        cmd = [
+            sys.executable,
+            os.path.abspath(__file__),
+            "--one-map",
+            json.dumps({"params": dict(params, _plan_only=plan_only), "settings": st}),
+        ]
         t0 = time.perf_counter()
         try:
             p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
-            r = json.loads(p.stdout.strip().splitlines()[-1]) if p.returncode == 0 else \
-                {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+            r = (
+                json.loads(p.stdout.strip().splitlines()[-1])
+                if p.returncode == 0
+                else {"error": (p.stderr.strip().splitlines() or ["?"])[-1]}
+            )
         except subprocess.TimeoutExpired:
             r = {"timed_out_s": timeout}
-        r.update(code=label, storeys=storeys, mesh_m=mesh_m, wall_s=time.perf_counter() - t0,
-                 load_1min=round(os.getloadavg()[0], 2))
+        r.update(
+            code=label,
+            storeys=storeys,
+            mesh_m=mesh_m,
+            wall_s=time.perf_counter() - t0,
+            load_1min=round(os.getloadavg()[0], 2),
+        )
         print(json.dumps(r), flush=True)
         rows.append(r)
-        run.save({"settings": st, "note": old.get("note", ""), "rows": rows,
-                  "runs": old.get("runs", []) + ([old["provenance"]] if "provenance" in old else [])})
+        run.save(
+            {
+                "settings": st,
+                "note": old.get("note", ""),
+                "rows": rows,
+                "runs": old.get("runs", []) + ([old["provenance"]] if "provenance" in old else []),
+            }
+        )
 
 
 def run_point(params, settings, timeout):
-    cmd = [sys.executable, os.path.abspath(__file__), "--one", json.dumps({"params": params, "settings": settings})]
+    cmd = [
+        sys.executable,
+        os.path.abspath(__file__),
+        "--one",
+        json.dumps({"params": params, "settings": settings}),
+    ]
     t0 = time.perf_counter()
     try:
         p = subprocess.run(cmd, capture_output=True, text=True, timeout=timeout)
     except subprocess.TimeoutExpired as exc:
         err = exc.stderr.decode() if isinstance(exc.stderr, bytes) else (exc.stderr or "")
         lines = [ln for ln in err.splitlines() if ln.startswith("[")]
-        return {"params": params, "timed_out_s": timeout, "reached": lines[-1] if lines else None,
-                "progress": lines[-12:]}
+        return {
+            "params": params,
+            "timed_out_s": timeout,
+            "reached": lines[-1] if lines else None,
+            "progress": lines[-12:],
+        }
     if p.returncode:
-        return {"params": params, "error": p.stderr.strip().splitlines()[-1:] or ["?"],
-                "wall_s": time.perf_counter() - t0}
+        return {
+            "params": params,
+            "error": p.stderr.strip().splitlines()[-1:] or ["?"],
+            "wall_s": time.perf_counter() - t0,
+        }
     return json.loads(p.stdout.strip().splitlines()[-1])
 
 
 def chart(series, path):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     fig, axes = plt.subplots(2, 3, figsize=(13, 7))
-    for col, (name, key) in enumerate((("triangles", "triangles"), ("lights", "lights"),
-                                       ("points", "points"))):
+    for col, (name, key) in enumerate(
+        (("triangles", "triangles"), ("lights", "lights"), ("points", "points"))
+    ):
         rows = [r for r in series.get(name, []) if "wall_s" in r and "error" not in r]
         if not rows:
             continue
         x = [r[key] for r in rows]
         ax = axes[0, col]
-        for k, lab in (("wall_s", "wall, total"), ("cpu_s", "CPU, total"), ("map_s", "map"),
-                       ("photons_s", "photons"), ("gather_s", "gather")):
+        for k, lab in (
+            ("wall_s", "wall, total"),
+            ("cpu_s", "CPU, total"),
+            ("map_s", "map"),
+            ("photons_s", "photons"),
+            ("gather_s", "gather"),
+        ):
             ax.loglog(x, [max(r[k], 1e-3) for r in rows], "o-", label=lab)
         ax.loglog(x, [rows[0]["wall_s"] * xi / x[0] for xi in x], "k:", lw=0.8, label="linear")
         ax.set_xlabel(key)
         ax.set_ylabel("time (s)")
         ax.legend(fontsize=7)
         ax = axes[1, col]
-        ax.loglog(x, [r["peak_rss_bytes"] / 2 ** 20 for r in rows], "o-", label="peak RSS")
-        ax.loglog(x, [r["estimated_peak_bytes"] / 2 ** 20 for r in rows], "s--", label="estimate")
+        ax.loglog(x, [r["peak_rss_bytes"] / 2**20 for r in rows], "o-", label="peak RSS")
+        ax.loglog(x, [r["estimated_peak_bytes"] / 2**20 for r in rows], "s--", label="estimate")
         ax.set_xlabel(key)
         ax.set_ylabel("memory (MiB)")
         ax.legend(fontsize=7)
@@ -250,13 +338,18 @@ def main(argv=None):
     ap.add_argument("--one-map")
     ap.add_argument("--memory", action="store_true", help="the map phase's memory (see above)")
     ap.add_argument("--label", default="", help="--memory: the code measured")
-    ap.add_argument("--sizes", default="1:1.0,1:0.54,5:0.54!,5:0.27!,5:0.135!",
-                    help="--memory: storeys:mesh_m, ! = plan only")
+    ap.add_argument(
+        "--sizes",
+        default="1:1.0,1:0.54,5:0.54!,5:0.27!,5:0.135!",
+        help="--memory: storeys:mesh_m, ! = plan only",
+    )
     ap.add_argument("--quick", action="store_true", help="the first three points of each series")
     ap.add_argument("--series", default="triangles,lights,points,target")
     ap.add_argument("--timeout", type=float, default=900.0, help="per point (s)")
     ap.add_argument("--target-photons", type=float, default=float(1 << 20))
-    ap.add_argument("--points", type=int, default=0, help="the first N points of each series (0: all)")
+    ap.add_argument(
+        "--points", type=int, default=0, help="the first N points of each series (0: all)"
+    )
     ap.add_argument("--chart", action="store_true", help="only redraw the chart from the record")
     a = ap.parse_args(argv)
     if a.chart:
@@ -268,8 +361,10 @@ def main(argv=None):
         print(json.dumps(one_map(d["params"], d["settings"])))
         return
     if a.memory:
-        sizes = [(int(x.split(":")[0]), float(x.split(":")[1].rstrip("!")), x.endswith("!"))
-                 for x in a.sizes.split(",")]
+        sizes = [
+            (int(x.split(":")[0]), float(x.split(":")[1].rstrip("!")), x.endswith("!"))
+            for x in a.sizes.split(",")
+        ]
         memory_series(a.label or "?", sizes, a.timeout)
         return
     if a.one:
@@ -277,10 +372,11 @@ def main(argv=None):
         print(json.dumps(one(d["params"], d["settings"])))
         return
     from record import Run
+
     run = Run("building")
     path = os.path.join(HERE, "out", "building.json")
     out = {"settings": SETTINGS, "base": BASE, "series": {}}
-    if os.path.exists(path):                        # series run apart are kept
+    if os.path.exists(path):  # series run apart are kept
         with open(path) as f:
             old = json.load(f)
         out["series"] = old.get("series", {})
@@ -297,17 +393,17 @@ def main(argv=None):
             continue
         rows = []
         points = (QUICK if a.quick else SERIES)[name]
-        for p in points[:a.points] if a.points else points:
+        for p in points[: a.points] if a.points else points:
             r = run_point(dict(BASE, **p), SETTINGS, a.timeout)
             rows.append(r)
             print(name, json.dumps(r), flush=True)
             out["series"][name] = rows
-            run.save(out)                           # after every point: a long run keeps what it has
+            run.save(out)  # after every point: a long run keeps what it has
             if "timed_out_s" in r or "error" in r:
-                break                               # larger points would not finish either
+                break  # larger points would not finish either
         out["series"][name] = rows
     chart(out["series"], os.path.join(HERE, "out", "building_scaling.png"))
-    if os.path.exists(path):                        # another run may have written meanwhile
+    if os.path.exists(path):  # another run may have written meanwhile
         with open(path) as f:
             now = json.load(f)
         for k, v in now.get("series", {}).items():

@@ -30,8 +30,12 @@ def main():
             t = time.perf_counter()
             cam.generate_rays(s, idx)
             best = min(best, time.perf_counter() - t)
-        rows.append({"camera": kind, "rays": len(idx), "seconds": best, "rays_per_s": len(idx) / best})
-        print(f"{kind}: {len(idx)} rays in {best * 1e3:.1f} ms -> {len(idx) / best / 1e6:.1f} M rays/s")
+        rows.append(
+            {"camera": kind, "rays": len(idx), "seconds": best, "rays_per_s": len(idx) / best}
+        )
+        print(
+            f"{kind}: {len(idx)} rays in {best * 1e3:.1f} ms -> {len(idx) / best / 1e6:.1f} M rays/s"
+        )
     run.save({"width": W, "height": H, "spp": spp, "rows": rows})
 
 

@@ -56,12 +56,16 @@ def main():
     dt = time.perf_counter() - t0
     fwd = tally.rays / dt
     bare = bare_embreex_rays_per_s(cube_scene(with_sensors=False), tally.rays)
-    print(f"forward pass: {tally.photons / dt:,.0f} photons/s, {fwd:,.0f} rays/s "
-          f"({tally.rays / tally.photons:.2f} rays/photon, effective dimension "
-          f"{tally.qmc_coordinates / tally.photons:.2f})")
-    print(f"bare embreex on {tally.rays:,} rays: {bare['one_thread']:,.0f} rays/s (1 thread), "
-          f"{bare['two_threads']:,.0f} (2 threads) -> forward pass at "
-          f"{100 * fwd / bare['one_thread']:.0f} % / {100 * fwd / bare['two_threads']:.0f} %")
+    print(
+        f"forward pass: {tally.photons / dt:,.0f} photons/s, {fwd:,.0f} rays/s "
+        f"({tally.rays / tally.photons:.2f} rays/photon, effective dimension "
+        f"{tally.qmc_coordinates / tally.photons:.2f})"
+    )
+    print(
+        f"bare embreex on {tally.rays:,} rays: {bare['one_thread']:,.0f} rays/s (1 thread), "
+        f"{bare['two_threads']:,.0f} (2 threads) -> forward pass at "
+        f"{100 * fwd / bare['one_thread']:.0f} % / {100 * fwd / bare['two_threads']:.0f} %"
+    )
 
     # error against wall time
     rows = []
@@ -73,28 +77,57 @@ def main():
             gather = int(min(2048, max(128, 2 ** ((e - 14) // 2 + 7))))
             for seed in seeds:
                 t0 = time.perf_counter()
-                res = simulate(sc, Settings(photons=n, sampler=sampler, seed=seed, scrambles=4,
-                                            gather_rays=gather))
+                res = simulate(
+                    sc,
+                    Settings(
+                        photons=n, sampler=sampler, seed=seed, scrambles=4, gather_rays=gather
+                    ),
+                )
                 wall = time.perf_counter() - t0
                 l2 = l2_relative_error(res.sensor_illuminance_lx, ref)
                 est = float(np.sqrt(np.mean((res.sensor_stderr_lx / ref) ** 2)))
-                rows.append({"sampler": sampler, "photons": n, "gather_rays": gather * 4, "seed": seed,
-                             "wall_s": wall, "l2": l2, "estimated_l2": est})
-                print(f"{sampler:6s} photons 2^{e:<2d} gather {gather * 4:5d}  {wall:6.2f} s  "
-                      f"L2 {100 * l2:.3f} %  (estimated {100 * est:.3f} %)", flush=True)
+                rows.append(
+                    {
+                        "sampler": sampler,
+                        "photons": n,
+                        "gather_rays": gather * 4,
+                        "seed": seed,
+                        "wall_s": wall,
+                        "l2": l2,
+                        "estimated_l2": est,
+                    }
+                )
+                print(
+                    f"{sampler:6s} photons 2^{e:<2d} gather {gather * 4:5d}  {wall:6.2f} s  "
+                    f"L2 {100 * l2:.3f} %  (estimated {100 * est:.3f} %)",
+                    flush=True,
+                )
     summary = {}
     for sampler in ("sobol", "random"):
         for e in exps:
             sel = [r for r in rows if r["sampler"] == sampler and r["photons"] == 1 << e]
             summary.setdefault(sampler, []).append(
-                (float(np.mean([r["wall_s"] for r in sel])), float(np.sqrt(np.mean([r["l2"] ** 2 for r in sel])))))
-    run.save({"forward_rays_per_s": fwd, "bare_embreex": bare, "rows": rows, "summary": summary,
-              "cycles": cycles_curve(), "quick": quick})
+                (
+                    float(np.mean([r["wall_s"] for r in sel])),
+                    float(np.sqrt(np.mean([r["l2"] ** 2 for r in sel]))),
+                )
+            )
+    run.save(
+        {
+            "forward_rays_per_s": fwd,
+            "bare_embreex": bare,
+            "rows": rows,
+            "summary": summary,
+            "cycles": cycles_curve(),
+            "quick": quick,
+        }
+    )
     print("\nwall s   L2 sobol | wall s   L2 random")
     for (ts, ls), (tr, lr) in zip(summary["sobol"], summary["random"]):
         print(f"{ts:6.2f}  {100 * ls:7.3f} % | {tr:6.2f}  {100 * lr:7.3f} %")
     try:
         import matplotlib
+
         matplotlib.use("Agg")
         import matplotlib.pyplot as plt
     except ImportError:

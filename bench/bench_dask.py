@@ -46,12 +46,22 @@ def main(argv=None) -> int:
     from luxmap.core.cluster.dask_run import simulate_on_cluster
 
     run = Run("dask")
-    params = dict(storeys=args.storeys, rooms=args.rooms, lights=args.lights, desks=2,
-                  grid_m=args.grid, mesh_m=args.mesh, desk_cells=1, site_m=10.0)
+    params = dict(
+        storeys=args.storeys,
+        rooms=args.rooms,
+        lights=args.lights,
+        desks=2,
+        grid_m=args.grid,
+        mesh_m=args.mesh,
+        desk_cells=1,
+        site_m=10.0,
+    )
     with tempfile.TemporaryDirectory() as tmp:
         info = building_file(os.path.join(tmp, "b.json"), **params)
         scene = load_scene(os.path.join(tmp, "b.json"))
-    settings = dict(photons=int(args.photons), scrambles=4, gather_rays=256, detail="sensors", seed=3)
+    settings = dict(
+        photons=int(args.photons), scrambles=4, gather_rays=256, detail="sensors", seed=3
+    )
     st = Settings(**settings)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -64,18 +74,28 @@ def main(argv=None) -> int:
     E1, E2 = one.sensor_illuminance_lx, many.sensor_illuminance_lx
     s1, s2 = one.sensor_stderr_lx, many.sensor_stderr_lx
     scale = max(float(np.abs(E1).max()), 1e-300)
-    row = {"params": params, "settings": settings, "workers": args.workers,
-           "triangles": info["triangles"], "lights": info["lights"], "points": info["points"],
-           "single_s": single_s, "cluster_s": cluster_s,
-           "single_timings": one.stats["timings"], "cluster_timings": many.stats["timings"],
-           "max_abs_diff_lx": float(np.abs(E1 - E2).max()),
-           "max_rel_diff": float(np.abs(E1 - E2).max() / scale),
-           "max_abs_diff_stderr_lx": float(np.abs(s1 - s2).max()),
-           "mean_lx": float(E1.mean())}
-    print(f"{info['triangles']:,} triangles, {info['lights']} lights, {info['points']:,} points: "
-          f"single {single_s:.1f} s, {args.workers}-worker cluster {cluster_s:.1f} s; "
-          f"max |difference| {row['max_abs_diff_lx']:.3g} lx ({row['max_rel_diff']:.2g} of the "
-          f"largest reading), error bars {row['max_abs_diff_stderr_lx']:.3g} lx")
+    row = {
+        "params": params,
+        "settings": settings,
+        "workers": args.workers,
+        "triangles": info["triangles"],
+        "lights": info["lights"],
+        "points": info["points"],
+        "single_s": single_s,
+        "cluster_s": cluster_s,
+        "single_timings": one.stats["timings"],
+        "cluster_timings": many.stats["timings"],
+        "max_abs_diff_lx": float(np.abs(E1 - E2).max()),
+        "max_rel_diff": float(np.abs(E1 - E2).max() / scale),
+        "max_abs_diff_stderr_lx": float(np.abs(s1 - s2).max()),
+        "mean_lx": float(E1.mean()),
+    }
+    print(
+        f"{info['triangles']:,} triangles, {info['lights']} lights, {info['points']:,} points: "
+        f"single {single_s:.1f} s, {args.workers}-worker cluster {cluster_s:.1f} s; "
+        f"max |difference| {row['max_abs_diff_lx']:.3g} lx ({row['max_rel_diff']:.2g} of the "
+        f"largest reading), error bars {row['max_abs_diff_stderr_lx']:.3g} lx"
+    )
     run.save(row)
     return 0 if row["max_rel_diff"] <= 1e-12 else 1
 

@@ -38,25 +38,48 @@ def main():
     seeds = range(6)
     run = Run("dimension")
     rows = []
-    print(f"{'rho':>5} {'qmc_bounces':>11} {'eff.dim':>8} {'L2 sobol':>9} {'L2 random':>9} {'ratio':>6}")
+    print(
+        f"{'rho':>5} {'qmc_bounces':>11} {'eff.dim':>8} {'L2 sobol':>9} {'L2 random':>9} {'ratio':>6}"
+    )
     for rho in (0.5, 0.8, 0.95):
         sc = scene(rho)
-        ref = simulate(sc, Settings(photons=1 << 21, scrambles=8, seed=99, gather_rays=4096)).sensor_illuminance_lx
+        ref = simulate(
+            sc, Settings(photons=1 << 21, scrambles=8, seed=99, gather_rays=4096)
+        ).sensor_illuminance_lx
         for qb in (1, 4, 8, 24):
             err = {}
             dim = 0.0
             for sampler in ("sobol", "random"):
                 e = []
                 for seed in seeds:
-                    r = simulate(sc, Settings(photons=photons, scrambles=1, seed=seed, sampler=sampler,
-                                              gather_rays=2048, photon=PhotonSettings(qmc_bounces=qb)))
+                    r = simulate(
+                        sc,
+                        Settings(
+                            photons=photons,
+                            scrambles=1,
+                            seed=seed,
+                            sampler=sampler,
+                            gather_rays=2048,
+                            photon=PhotonSettings(qmc_bounces=qb),
+                        ),
+                    )
                     e.append(np.sqrt(np.mean(((r.sensor_illuminance_lx - ref) / ref) ** 2)))
                     dim = r.stats["effective_dimension"]
                 err[sampler] = float(np.sqrt(np.mean(np.square(e))))
-            rows.append({"rho": rho, "qmc_bounces": qb, "effective_dimension": dim,
-                         "l2_sobol": err["sobol"], "l2_random": err["random"]})
-            print(f"{rho:5.2f} {qb:11d} {dim:8.2f} {100 * err['sobol']:8.3f}% {100 * err['random']:8.3f}% "
-                  f"{err['random'] / err['sobol']:6.2f}", flush=True)
+            rows.append(
+                {
+                    "rho": rho,
+                    "qmc_bounces": qb,
+                    "effective_dimension": dim,
+                    "l2_sobol": err["sobol"],
+                    "l2_random": err["random"],
+                }
+            )
+            print(
+                f"{rho:5.2f} {qb:11d} {dim:8.2f} {100 * err['sobol']:8.3f}% {100 * err['random']:8.3f}% "
+                f"{err['random'] / err['sobol']:6.2f}",
+                flush=True,
+            )
     run.save({"photons": photons, "seeds": len(seeds), "rows": rows})
 
 

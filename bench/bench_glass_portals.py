@@ -58,6 +58,7 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
                 return f(*a, **k)
             finally:
                 spent[key] += time.perf_counter() - t0
+
         setattr(cls, name, wrapper)
 
     timed(DirectLighting, "transmittance", "transmittance_s")
@@ -75,15 +76,26 @@ def child(storeys: int, mesh_m: float, out_npz: str) -> dict:
     wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     np.save(out_npz, np.stack([res.sensor_illuminance_lx, res.sensor_direct_lx]))
     tm = res.stats["timings"]
-    return {"code": os.path.dirname(luxmap.__file__), "storeys": storeys, "mesh_m": mesh_m,
-            "triangles": int(info["triangles"]),
-            "glass_triangles": int(scene.mat_clear_glass[scene.material_index].sum()),
-            "portal_triangles": 0 if sim.portals is None else int(sim.portals.n_triangles),
-            "total_s": wall, "cpu_s": cpu, "map_s": tm["map_s"], "gather_s": tm["gather_s"],
-            "photons_s": tm["photons_s"], **spent, "elements": int(res.stats["elements"]),
-            "mean_lx": float(np.mean(res.sensor_illuminance_lx)),
-            "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
-            "load_start": load0, "load_end": os.getloadavg()[0], "warnings": list(scene.warnings)}
+    return {
+        "code": os.path.dirname(luxmap.__file__),
+        "storeys": storeys,
+        "mesh_m": mesh_m,
+        "triangles": int(info["triangles"]),
+        "glass_triangles": int(scene.mat_clear_glass[scene.material_index].sum()),
+        "portal_triangles": 0 if sim.portals is None else int(sim.portals.n_triangles),
+        "total_s": wall,
+        "cpu_s": cpu,
+        "map_s": tm["map_s"],
+        "gather_s": tm["gather_s"],
+        "photons_s": tm["photons_s"],
+        **spent,
+        "elements": int(res.stats["elements"]),
+        "mean_lx": float(np.mean(res.sensor_illuminance_lx)),
+        "peak_rss_bytes": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024,
+        "load_start": load0,
+        "load_end": os.getloadavg()[0],
+        "warnings": list(scene.warnings),
+    }
 
 
 def run_point(path: str | None, storeys: int, mesh_m: float, npz: str) -> dict:
@@ -100,8 +112,10 @@ def run_point(path: str | None, storeys: int, mesh_m: float, npz: str) -> dict:
 def chart(rows, path):
     """Stacked bars: map and gather seconds of each storey count, before and after."""
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+
     ok = [x for x in rows if "error" not in x]
     if not ok:
         return
@@ -112,11 +126,20 @@ def chart(rows, path):
     g = [x["gather_s"] for x in ok]
     ax.bar(xs, m, label="map", color="#4477aa")
     ax.bar(xs, g, bottom=m, label="gather", color="#ee6677")
-    ax.bar(xs, [x["transmittance_s"] for x in ok], width=0.3, label="of which transmittance", color="#222222")
+    ax.bar(
+        xs,
+        [x["transmittance_s"] for x in ok],
+        width=0.3,
+        label="of which transmittance",
+        color="#222222",
+    )
     ax.set_xticks(list(xs), labels)
     ax.set_ylabel("wall s")
     load = max(max(x["load_start"], x["load_end"]) for x in ok)
-    ax.set_title(f"building at mesh {ok[0]['mesh_m']} m: map and gather time (load up to {load:.0f})", fontsize=9)
+    ax.set_title(
+        f"building at mesh {ok[0]['mesh_m']} m: map and gather time (load up to {load:.0f})",
+        fontsize=9,
+    )
     ax.legend(fontsize=8)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
@@ -134,8 +157,10 @@ def main(argv=None) -> int:
         print(json.dumps(child(int(a.child[0]), float(a.child[1]), a.child[2])))
         return 0
     import numpy as np
+
     sys.path.insert(0, HERE)
     from record import Run
+
     run = Run("glass_portals")
     tmp = tempfile.mkdtemp()
     rows = []
@@ -153,11 +178,18 @@ def main(argv=None) -> int:
             print(json.dumps(r), flush=True)
         if a.before and all(got.values()):
             x, y = np.load(got["before"]), np.load(got["after"])
-            rows[-1]["sensor_max_rel_diff"] = float(np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-300)))
+            rows[-1]["sensor_max_rel_diff"] = float(
+                np.max(np.abs(x - y) / np.maximum(np.abs(x), 1e-300))
+            )
             rows[-1]["sensors_identical"] = bool(np.array_equal(x, y))
     chart(rows, os.path.join(HERE, "out", "glass_portals_phases.png"))
-    run.save({"params": PARAMS, "settings": {"photons": 1 << 17, "scrambles": 4, "gather_rays": 256},
-              "rows": rows})
+    run.save(
+        {
+            "params": PARAMS,
+            "settings": {"photons": 1 << 17, "scrambles": 4, "gather_rays": 256},
+            "rows": rows,
+        }
+    )
     return 0
 
 

@@ -40,36 +40,58 @@ def main():
     rows = []
     for sampler in ("sobol", "random"):
         for target in TARGETS:
-            st = br.RenderSettings(variant="gather", sampler=sampler, target_error=target, max_spp=4096)
+            st = br.RenderSettings(
+                variant="gather", sampler=sampler, target_error=target, max_spp=4096
+            )
             t = time.perf_counter()
             res = office.renderer.render(cam, st)
             sec = time.perf_counter() - t
             rel = res.relative_error
-            rows.append({"sampler": sampler, "target": target, "seconds": sec,
-                         "mean_spp": res.stats["mean_spp"], "rays": res.stats["rays"],
-                         "converged": res.stats["converged_fraction"],
-                         "rms_relative_error": float(np.sqrt(np.nanmean(rel ** 2)))})
+            rows.append(
+                {
+                    "sampler": sampler,
+                    "target": target,
+                    "seconds": sec,
+                    "mean_spp": res.stats["mean_spp"],
+                    "rays": res.stats["rays"],
+                    "converged": res.stats["converged_fraction"],
+                    "rms_relative_error": float(np.sqrt(np.nanmean(rel**2))),
+                }
+            )
             r = rows[-1]
-            print(f"{sampler:6s} target {100 * target:4.1f} %: {sec:7.2f} s, {r['mean_spp']:7.1f} spp, "
-                  f"RMS error {100 * r['rms_relative_error']:.2f} %, {100 * r['converged']:.1f} % converged",
-                  flush=True)
+            print(
+                f"{sampler:6s} target {100 * target:4.1f} %: {sec:7.2f} s, {r['mean_spp']:7.1f} spp, "
+                f"RMS error {100 * r['rms_relative_error']:.2f} %, {100 * r['converged']:.1f} % converged",
+                flush=True,
+            )
     run.save({"width": width, "height": height, "rows": rows})
     plot(rows, width, height)
 
 
 def plot(rows, width, height):
     import matplotlib
+
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
     from matplotlib.ticker import NullFormatter, ScalarFormatter
+
     fig, ax = plt.subplots(figsize=(6, 4))
     for sampler, mark in (("sobol", "o-"), ("random", "s--")):
         rr = [r for r in rows if r["sampler"] == sampler]
-        ax.loglog([r["seconds"] for r in rr], [100 * r["rms_relative_error"] for r in rr], mark,
-                  label=sampler)
+        ax.loglog(
+            [r["seconds"] for r in rr],
+            [100 * r["rms_relative_error"] for r in rr],
+            mark,
+            label=sampler,
+        )
         for r in rr:
-            ax.annotate(f"{100 * r['target']:g} %", (r["seconds"], 100 * r["rms_relative_error"]),
-                        textcoords="offset points", xytext=(5, 4), fontsize=7)
+            ax.annotate(
+                f"{100 * r['target']:g} %",
+                (r["seconds"], 100 * r["rms_relative_error"]),
+                textcoords="offset points",
+                xytext=(5, 4),
+                fontsize=7,
+            )
     ax.set_xticks([2, 5, 10, 20, 50, 100])
     ax.set_yticks([0.5, 1, 2, 4, 8])
     for axis in (ax.xaxis, ax.yaxis):
@@ -82,6 +104,7 @@ def plot(rows, width, height):
     ax.legend()
     fig.tight_layout()
     fig.savefig(os.path.join(HERE, "out", "render_error_vs_time.png"), dpi=100)
+
 
 if __name__ == "__main__":
     main()

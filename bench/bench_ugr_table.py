@@ -43,21 +43,29 @@ REF = os.path.join(ROOT, "tests", "reference", "ugr_table")
 
 def _csv(name):
     with open(os.path.join(REF, name)) as f:
-        return np.array([[np.nan if "<" in v else float(v) for v in ln.split(",")]
-                         for ln in f.read().split()])
+        return np.array(
+            [[np.nan if "<" in v else float(v) for v in ln.split(",")] for ln in f.read().split()]
+        )
 
 
 def background_rows(ph, area, photons):
     H, xh, yh, sh = ut.H_M, 4, 4, 1.0
     X, Y = xh * H, yh * H
     V, F = box_mesh((X, Y, H), origin=(-X / 2, 0, 0))
-    mat = np.array([0, 0, 2, 2] + [1] * 8)                 # floor, ceiling, 4 walls
+    mat = np.array([0, 0, 2, 2] + [1] * 8)  # floor, ceiling, 4 walls
     T, R = ut.luminaire_grid(X, Y, sh * H)
     ref = ut._standard_light(ph, (0.0, -1.0)).reference
-    lights = [ph.to_light([t, r, H - 1e-3], reference=ref, name=f"L{k}") for k, (t, r) in enumerate(zip(T, R))]
+    lights = [
+        ph.to_light([t, r, H - 1e-3], reference=ref, name=f"L{k}")
+        for k, (t, r) in enumerate(zip(T, R))
+    ]
     P, N = [], []
-    for axis, at, nrm in (("x", -X / 2, (1, 0, 0)), ("x", X / 2, (-1, 0, 0)), ("y", 0.0, (0, 1, 0)),
-                          ("y", Y, (0, -1, 0))):
+    for axis, at, nrm in (
+        ("x", -X / 2, (1, 0, 0)),
+        ("x", X / 2, (-1, 0, 0)),
+        ("y", 0.0, (0, 1, 0)),
+        ("y", Y, (0, -1, 0)),
+    ):
         length = Y if axis == "x" else X
         for u in (np.arange(16) + 0.5) / 16 * length:
             for z in (np.arange(8) + 0.5) / 8 * H:
@@ -68,19 +76,36 @@ def background_rows(ph, area, photons):
     rows = []
     for refl in (ut.REFLECTANCES[0], ut.REFLECTANCES[4]):
         rc, rw, rf = refl
-        sc = Scene(V, F, mat, [Material("floor", rf), Material("wall", rw), Material("ceiling", rc)],
-                   lights, P, N, name="CIE 190 4H×4H")
+        sc = Scene(
+            V,
+            F,
+            mat,
+            [Material("floor", rf), Material("wall", rw), Material("ceiling", rc)],
+            lights,
+            P,
+            N,
+            name="CIE 190 4H×4H",
+        )
         t0 = time.time()
         res = simulate(sc, Settings(photons=photons, scrambles=4, gather_rays=256))
         ind = res.sensor_illuminance_lx - res.sensor_direct_lx
         _, e, _ = ut.room_ugr(ph, area, xh, yh, sh, "crosswise", [refl])
         wall, eye = float(ind[:-1].mean()), float(ind[-1])
         se_wall = float(np.sqrt(np.sum(res.sensor_stderr_lx[:-1] ** 2)) / (len(ind) - 1))
-        rows.append({"reflectances": list(refl), "E_WID_flux_transfer_lx": float(e[0]),
-                     "engine_wall_indirect_lx": wall, "engine_wall_indirect_stderr_lx": se_wall,
-                     "engine_eye_indirect_lx": eye, "engine_eye_stderr_lx": float(res.sensor_stderr_lx[-1]),
-                     "dUGR_vs_wall": 8 * math.log10(e[0] / wall), "dUGR_vs_eye": 8 * math.log10(e[0] / eye),
-                     "photons": photons, "bake_s": time.time() - t0})
+        rows.append(
+            {
+                "reflectances": list(refl),
+                "E_WID_flux_transfer_lx": float(e[0]),
+                "engine_wall_indirect_lx": wall,
+                "engine_wall_indirect_stderr_lx": se_wall,
+                "engine_eye_indirect_lx": eye,
+                "engine_eye_stderr_lx": float(res.sensor_stderr_lx[-1]),
+                "dUGR_vs_wall": 8 * math.log10(e[0] / wall),
+                "dUGR_vs_eye": 8 * math.log10(e[0] / eye),
+                "photons": photons,
+                "bake_s": time.time() - t0,
+            }
+        )
         print(rows[-1])
     return rows
 
@@ -96,25 +121,39 @@ def main(argv=None) -> int:
     table_s = time.time() - t0
     mine = np.hstack([tab.values["crosswise"], tab.values["endwise"]])
     versus = {}
-    for label, name in (("Relux", "ugr_table_11_Relux.csv"), ("DIALux", "ugr_table_11_Dialux.csv"),
-                        ("labelled CIE 190", "ugr_table_11_cie190.csv")):
+    for label, name in (
+        ("Relux", "ugr_table_11_Relux.csv"),
+        ("DIALux", "ugr_table_11_Dialux.csv"),
+        ("labelled CIE 190", "ugr_table_11_cie190.csv"),
+    ):
         d = mine - _csv(name)
         versus[label] = {"max_abs": float(np.nanmax(np.abs(d))), "mean": float(np.nanmean(d))}
     print(versus, f"table {table_s:.2f} s")
-    samples = {}                         # the other makers' files shipped beside the example
+    samples = {}  # the other makers' files shipped beside the example
     for name in sorted(os.listdir(REF)):
         if name.startswith("sample_") and name.endswith(".ldt") and name != "sample_11.ldt":
             k = name[7:9]
             p2 = read_photometry(os.path.join(REF, name))
             t2 = ut.ugr_table(p2, photometry_luminous_area(p2))
             m2 = np.hstack([t2.values["crosswise"], t2.values["endwise"]])
-            samples[k] = {prog: {"max_abs": float(np.nanmax(np.abs(m2 - _csv(f"ugr_table_{k}_{prog}.csv")))),
-                                 "mean": float(np.nanmean(m2 - _csv(f"ugr_table_{k}_{prog}.csv")))}
-                          for prog in ("Relux", "Dialux")}
+            samples[k] = {
+                prog: {
+                    "max_abs": float(np.nanmax(np.abs(m2 - _csv(f"ugr_table_{k}_{prog}.csv")))),
+                    "mean": float(np.nanmean(m2 - _csv(f"ugr_table_{k}_{prog}.csv"))),
+                }
+                for prog in ("Relux", "Dialux")
+            }
             print(k, samples[k])
     rows = background_rows(ph, area, 50_000 if quick else 200_000)
-    run.save({"table_seconds": table_s, "versus": versus, "samples": samples, "background": rows,
-              "table": tab.to_dict()})
+    run.save(
+        {
+            "table_seconds": table_s,
+            "versus": versus,
+            "samples": samples,
+            "background": rows,
+            "table": tab.to_dict(),
+        }
+    )
     return 0
 
 

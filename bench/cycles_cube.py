@@ -100,24 +100,35 @@ from tests.fixtures.scenes import (  # noqa: E402
 sys.path.insert(0, HERE)
 from record import Run  # noqa: E402
 
-RES = 5                      # 5 x 5 pixels per face: pixel centres on the sensor grid
-FILTER_WIDTH = 0.01          # px, Cycles' minimum
-CAM_DIST = 9.0               # m in front of the face
+RES = 5  # 5 x 5 pixels per face: pixel centres on the sensor grid
+FILTER_WIDTH = 0.01  # px, Cycles' minimum
+CAM_DIST = 9.0  # m in front of the face
 THREADS = 2
-SAMPLES = [(16, 3), (64, 3), (256, 3), (1024, 3), (4096, 3), (16384, 3), (65536, 3)]   # (N, seeds)
+SAMPLES = [(16, 3), (64, 3), (256, 3), (1024, 3), (4096, 3), (16384, 3), (65536, 3)]  # (N, seeds)
 FACTORY_SAMPLES = 4096
 OFFSET_LIGHT = (3.0, 4.0, 6.5)
 LM_PER_W = 683.0
 
-FACTORY_LIGHT_PATHS = dict(max_bounces=12, diffuse_bounces=4, glossy_bounces=4,
-                           transmission_bounces=12, volume_bounces=0, transparent_max_bounces=8,
-                           sample_clamp_direct=0.0, sample_clamp_indirect=10.0,
-                           caustics_reflective=True, caustics_refractive=True, use_fast_gi=False)
-BENCH_LIGHT_PATHS = dict(FACTORY_LIGHT_PATHS, max_bounces=128, diffuse_bounces=128,
-                         sample_clamp_indirect=0.0)
+FACTORY_LIGHT_PATHS = dict(
+    max_bounces=12,
+    diffuse_bounces=4,
+    glossy_bounces=4,
+    transmission_bounces=12,
+    volume_bounces=0,
+    transparent_max_bounces=8,
+    sample_clamp_direct=0.0,
+    sample_clamp_indirect=10.0,
+    caustics_reflective=True,
+    caustics_refractive=True,
+    use_fast_gi=False,
+)
+BENCH_LIGHT_PATHS = dict(
+    FACTORY_LIGHT_PATHS, max_bounces=128, diffuse_bounces=128, sample_clamp_indirect=0.0
+)
 
 
 # ---------------------------------------------------------------- scene
+
 
 def build_scene():
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -211,7 +222,7 @@ def build_scene():
     c.use_guiding = False
     c.sampling_pattern = "TABULATED_SOBOL"
     c.use_animated_seed = False
-    c.pixel_filter_type = "GAUSSIAN"         # BOX ignores filter_width (always 1 px)
+    c.pixel_filter_type = "GAUSSIAN"  # BOX ignores filter_width (always 1 px)
     c.filter_width = FILTER_WIDTH
     c.film_exposure = 1.0
     c.use_light_tree = True
@@ -225,12 +236,12 @@ def face_setups(sc, co):
     pos, nrm = cube_sensors()
     setups = []
     for f in range(6):
-        P, N = pos[25 * f:25 * f + 25], nrm[25 * f:25 * f + 25]
+        P, N = pos[25 * f : 25 * f + 25], nrm[25 * f : 25 * f + 25]
         n = Vector(N[0])
         centre = Vector(P.mean(axis=0))
         co.location = centre + CAM_DIST * n
         co.rotation_mode = "QUATERNION"
-        up = "Y" if abs(n.z) > 0.5 else "Z"   # any up axis not parallel to the view
+        up = "Y" if abs(n.z) > 0.5 else "Z"  # any up axis not parallel to the view
         co.rotation_quaternion = (-n).to_track_quat("-Z", up)
         bpy.context.view_layer.update()
         idx = []
@@ -240,13 +251,14 @@ def face_setups(sc, co):
             col, row = int(math.floor(cx)), int(math.floor(cy))
             assert abs(cx - col - 0.5) < 1e-6 and abs(cy - row - 0.5) < 1e-6, (f, p, cx, cy)
             assert abs(z - CAM_DIST) < 1e-6
-            idx.append(row * RES + col)         # bpy image pixels start bottom-left
+            idx.append(row * RES + col)  # bpy image pixels start bottom-left
         assert len(set(idx)) == 25
         setups.append((co.location.copy(), co.rotation_quaternion.copy(), np.array(idx)))
     return setups
 
 
 # ---------------------------------------------------------------- rendering
+
 
 def set_light_paths(c, d):
     for k, v in d.items():
@@ -274,14 +286,14 @@ def render_faces(sc, co, setups, samples, seed, tmpdir):
         cpu += _cpu_s() - c0
         bpy.data.images["Render Result"].save_render(path, scene=sc)
         img = bpy.data.images.load(path, check_existing=False)
-        img.colorspace_settings.is_data = True       # no colour conversion on read
+        img.colorspace_settings.is_data = True  # no colour conversion on read
         assert tuple(img.size) == (RES, RES)
         ch = img.channels
         px = np.empty(RES * RES * ch, np.float32)
         img.pixels.foreach_get(px)
         bpy.data.images.remove(img)
         L = px.reshape(-1, ch)[:, :3].astype(float).mean(axis=1)
-        E[25 * f:25 * f + 25] = math.pi * L[idx] / CUBE_RHO
+        E[25 * f : 25 * f + 25] = math.pi * L[idx] / CUBE_RHO
     return E, wall, cpu
 
 
@@ -291,10 +303,11 @@ def l2(E, ref):
 
 # ---------------------------------------------------------------- footprint bias
 
+
 def direct_exact(pos, nrm, light, I):
     d = np.asarray(light) - pos
     r = np.linalg.norm(d, axis=1)
-    return I * np.einsum("ij,ij->i", d, nrm) / r ** 3
+    return I * np.einsum("ij,ij->i", d, nrm) / r**3
 
 
 def footprint_bias_nominal(ref_total, ref_indirect):
@@ -305,7 +318,7 @@ def footprint_bias_nominal(ref_total, ref_indirect):
     Direct part: exact expectation by quadrature; interreflected part: (sigma^2/2) Laplacian,
     the Laplacian from second differences of the reference's indirect values (2 m step)."""
     px = CUBE_SIZE_M / RES
-    half = 1.5 * FILTER_WIDTH * px                       # m
+    half = 1.5 * FILTER_WIDTH * px  # m
     x = np.linspace(-half, half, 61)
     wgt = np.exp(-8 * (x / (FILTER_WIDTH * px)) ** 2)
     wgt /= wgt.sum()
@@ -320,19 +333,26 @@ def footprint_bias_nominal(ref_total, ref_indirect):
         P = np.repeat(pos[i][None], du.size, 0)
         P[:, o[0]] += du
         P[:, o[1]] += dv
-        mean[i] = np.sum(W * direct_exact(P, np.repeat(nrm[i][None], du.size, 0), [5, 5, 5],
-                                          CUBE_INTENSITY_CD))
+        mean[i] = np.sum(
+            W * direct_exact(P, np.repeat(nrm[i][None], du.size, 0), [5, 5, 5], CUBE_INTENSITY_CD)
+        )
     sigma = FILTER_WIDTH / 4 * px
     ind = ref_indirect.reshape(6, 5, 5)
-    lap = (np.max(np.abs(ind[:, 2:, :] - 2 * ind[:, 1:-1, :] + ind[:, :-2, :]))
-           + np.max(np.abs(ind[:, :, 2:] - 2 * ind[:, :, 1:-1] + ind[:, :, :-2]))) / 4.0
-    return {"sigma_m": sigma, "support_m": 2 * half,
-            "direct_max_rel": float(np.max(np.abs(mean - point) / ref_total)),
-            "direct_l2": l2(ref_total + mean - point, ref_total),
-            "indirect_max_rel_est": float(sigma ** 2 / 2 * lap / np.min(ref_total))}
+    lap = (
+        np.max(np.abs(ind[:, 2:, :] - 2 * ind[:, 1:-1, :] + ind[:, :-2, :]))
+        + np.max(np.abs(ind[:, :, 2:] - 2 * ind[:, :, 1:-1] + ind[:, :, :-2]))
+    ) / 4.0
+    return {
+        "sigma_m": sigma,
+        "support_m": 2 * half,
+        "direct_max_rel": float(np.max(np.abs(mean - point) / ref_total)),
+        "direct_l2": l2(ref_total + mean - point, ref_total),
+        "indirect_max_rel_est": float(sigma**2 / 2 * lap / np.min(ref_total)),
+    }
 
 
 # ---------------------------------------------------------------- main
+
 
 def main():
     quick = "--quick" in sys.argv
@@ -348,7 +368,9 @@ def main():
     load_start = os.getloadavg()
 
     ref, _, _ = cube_reference()
-    with open(os.path.join(HERE, "..", "tests", "reference", "cube_150.json"), encoding="utf-8") as fh:
+    with open(
+        os.path.join(HERE, "..", "tests", "reference", "cube_150.json"), encoding="utf-8"
+    ) as fh:
         ref_dir = np.array([s["direct_lx"] for s in json.load(fh)["sensors"]])
     ref_ind = ref - ref_dir
     pos, nrm = cube_sensors()
@@ -356,7 +378,7 @@ def main():
     setups = face_setups(sc, co)
     c = sc.cycles
     tmp = tempfile.mkdtemp(prefix="cycles_cube_")
-    render_faces(sc, co, setups, 16, 0, tmp)                 # warm-up (kernels, first sync)
+    render_faces(sc, co, setups, 16, 0, tmp)  # warm-up (kernels, first sync)
 
     # 1. scale. Direct light only; 1 sample, because Cycles puts sample 0 exactly at the pixel
     #    centre (rand_filter = (0.5, 0.5)), so this is the point value. Face centres: 2000 lx.
@@ -366,30 +388,38 @@ def main():
     E, _, _ = render_faces(sc, co, setups, 1, 0, tmp)
     centres = E[12::25]
     target = CUBE_INTENSITY_CD / (CUBE_SIZE_M / 2) ** 2
-    k = float(np.mean(centres) / P0)                         # lx per render watt at 5 m, measured
+    k = float(np.mean(centres) / P0)  # lx per render watt at 5 m, measured
     P = target / k
     lo.data.energy = P
     E, _, _ = render_faces(sc, co, setups, 1, 0, tmp)
     direct_ref = direct_exact(pos, nrm, [5, 5, 5], CUBE_INTENSITY_CD)
-    scale = {"trial_power_W": P0, "measured_lx_per_W_at_5m": k,
-             "expected_lx_per_W_at_5m": 1 / (4 * math.pi * 25),
-             "ratio_measured_to_expected": k * 4 * math.pi * 25,
-             "power_W": P, "power_over_4pi_I": P / (4 * math.pi * CUBE_INTENSITY_CD),
-             "face_centre_direct_lx": E[12::25].tolist(),
-             "direct_only_1spp_max_rel_dev_150": float(np.max(np.abs(E / direct_ref - 1))),
-             "direct_ref_check_max_rel": float(np.max(np.abs(direct_ref / ref_dir - 1)))}
-    lo.location = OFFSET_LIGHT                               # mapping check, light off centre
+    scale = {
+        "trial_power_W": P0,
+        "measured_lx_per_W_at_5m": k,
+        "expected_lx_per_W_at_5m": 1 / (4 * math.pi * 25),
+        "ratio_measured_to_expected": k * 4 * math.pi * 25,
+        "power_W": P,
+        "power_over_4pi_I": P / (4 * math.pi * CUBE_INTENSITY_CD),
+        "face_centre_direct_lx": E[12::25].tolist(),
+        "direct_only_1spp_max_rel_dev_150": float(np.max(np.abs(E / direct_ref - 1))),
+        "direct_ref_check_max_rel": float(np.max(np.abs(direct_ref / ref_dir - 1))),
+    }
+    lo.location = OFFSET_LIGHT  # mapping check, light off centre
     E, _, _ = render_faces(sc, co, setups, 1, 0, tmp)
     d_off = direct_exact(pos, nrm, OFFSET_LIGHT, P / (4 * math.pi))
     scale["offset_light"] = list(OFFSET_LIGHT)
     scale["offset_light_1spp_max_rel_dev_150"] = float(np.max(np.abs(E / d_off - 1)))
     lo.location = (CUBE_SIZE_M / 2,) * 3
-    print(f"scale: direct-only E at the face centres = {k:.6e} lx per W (1/(4 pi 5^2) = "
-          f"{1 / (4 * math.pi * 25):.6e}, ratio {scale['ratio_measured_to_expected']:.7f}); "
-          f"P = {P:,.2f} W = {scale['power_over_4pi_I']:.7f} x 4 pi x 50 000 cd")
-    print(f"direct only, 1 spp, vs I cos/r^2 at all 150 points: max rel dev "
-          f"{scale['direct_only_1spp_max_rel_dev_150']:.1e} (light at centre), "
-          f"{scale['offset_light_1spp_max_rel_dev_150']:.1e} (light at {OFFSET_LIGHT})")
+    print(
+        f"scale: direct-only E at the face centres = {k:.6e} lx per W (1/(4 pi 5^2) = "
+        f"{1 / (4 * math.pi * 25):.6e}, ratio {scale['ratio_measured_to_expected']:.7f}); "
+        f"P = {P:,.2f} W = {scale['power_over_4pi_I']:.7f} x 4 pi x 50 000 cd"
+    )
+    print(
+        f"direct only, 1 spp, vs I cos/r^2 at all 150 points: max rel dev "
+        f"{scale['direct_only_1spp_max_rel_dev_150']:.1e} (light at centre), "
+        f"{scale['offset_light_1spp_max_rel_dev_150']:.1e} (light at {OFFSET_LIGHT})"
+    )
 
     # 2. footprint: nominal filter, and measured on direct light (N = 4096, 3 seeds)
     fp = footprint_bias_nominal(ref, ref_ind)
@@ -399,21 +429,27 @@ def main():
     fp["measured_direct_seeds"] = 3
     fp["measured_direct_max_rel"] = float(np.max(np.abs(Ed - direct_ref) / ref))
     fp["measured_direct_l2"] = l2(ref + Ed - direct_ref, ref)
-    print(f"pixel footprint: Gaussian sigma {100 * fp['sigma_m']:.2f} cm (support "
-          f"{100 * fp['support_m']:.0f} cm): nominal bias {fp['direct_max_rel']:.1e} max "
-          f"(direct), ~{fp['indirect_max_rel_est']:.0e} (interreflected), of the total; "
-          f"measured on direct light at 3 x {nd} spp: max {fp['measured_direct_max_rel']:.1e}, "
-          f"L2 {fp['measured_direct_l2']:.1e}")
+    print(
+        f"pixel footprint: Gaussian sigma {100 * fp['sigma_m']:.2f} cm (support "
+        f"{100 * fp['support_m']:.0f} cm): nominal bias {fp['direct_max_rel']:.1e} max "
+        f"(direct), ~{fp['indirect_max_rel_est']:.0e} (interreflected), of the total; "
+        f"measured on direct light at 3 x {nd} spp: max {fp['measured_direct_max_rel']:.1e}, "
+        f"L2 {fp['measured_direct_l2']:.1e}"
+    )
 
     # 3. the curve
     set_light_paths(c, BENCH_LIGHT_PATHS)
     _, w1, _ = render_faces(sc, co, setups, 1, 0, tmp)
     runs, points, points_cpu = [], [], []
-    print(f"\nCycles CPU, {THREADS} threads, {BENCH_LIGHT_PATHS['max_bounces']} bounces, no clamp "
-          f"(wall/CPU = six render() calls; 1 spp costs {w1:.3f} s wall); load avg "
-          f"{load_start[0]:.1f}")
-    print(f"{'samples':>8} {'seeds':>5} {'wall s':>9} {'CPU s':>8} {'L2 %':>8} {'mean E/ref':>11}"
-          f"   L2 % per seed")
+    print(
+        f"\nCycles CPU, {THREADS} threads, {BENCH_LIGHT_PATHS['max_bounces']} bounces, no clamp "
+        f"(wall/CPU = six render() calls; 1 spp costs {w1:.3f} s wall); load avg "
+        f"{load_start[0]:.1f}"
+    )
+    print(
+        f"{'samples':>8} {'seeds':>5} {'wall s':>9} {'CPU s':>8} {'L2 %':>8} {'mean E/ref':>11}"
+        f"   L2 % per seed"
+    )
     for n, seeds in plan:
         ws, cs, ls, ratio = [], [], [], []
         for s in range(seeds):
@@ -422,13 +458,24 @@ def main():
             cs.append(cpu)
             ls.append(l2(E, ref))
             ratio.append(float(np.mean(E / ref)))
-            runs.append({"samples": n, "seed": s, "wall_s": w, "cpu_s": cpu, "l2": ls[-1],
-                         "mean_ratio": ratio[-1], "loadavg_1min": os.getloadavg()[0]})
+            runs.append(
+                {
+                    "samples": n,
+                    "seed": s,
+                    "wall_s": w,
+                    "cpu_s": cpu,
+                    "l2": ls[-1],
+                    "mean_ratio": ratio[-1],
+                    "loadavg_1min": os.getloadavg()[0],
+                }
+            )
         wm, lr = float(np.mean(ws)), float(np.sqrt(np.mean(np.square(ls))))
         points.append([wm, lr])
         points_cpu.append([float(np.mean(cs)), lr])
-        print(f"{n:>8} {seeds:>5} {wm:>9.3f} {np.mean(cs):>8.3f} {100 * lr:>8.3f} {np.mean(ratio):>11.5f}"
-              f"   {' '.join(f'{100 * x:.3f}' for x in ls)}")
+        print(
+            f"{n:>8} {seeds:>5} {wm:>9.3f} {np.mean(cs):>8.3f} {100 * lr:>8.3f} {np.mean(ratio):>11.5f}"
+            f"   {' '.join(f'{100 * x:.3f}' for x in ls)}"
+        )
 
     # 4. factory light-path settings, at the lumen-like scale and at 683 lm/W
     set_light_paths(c, FACTORY_LIGHT_PATHS)
@@ -437,40 +484,76 @@ def main():
     E_p, w_p, _ = render_faces(sc, co, setups, factory_samples, 0, tmp)
     E_p *= LM_PER_W
     lo.data.energy = P
-    factory = {"samples": factory_samples,
-               "lm_per_W_1": {"power_W": P, "l2": l2(E_f, ref), "mean_ratio": float(np.mean(E_f / ref)),
-                              "wall_s": w_f},
-               "lm_per_W_683": {"power_W": P / LM_PER_W, "l2": l2(E_p, ref),
-                                "mean_ratio": float(np.mean(E_p / ref)), "wall_s": w_p}}
-    print(f"\nfactory light paths (12 bounces, 4 diffuse, indirect clamp 10), {factory_samples} spp:")
-    for key, lab in (("lm_per_W_1", f"P = {P:,.0f} W (E in lx)"),
-                     ("lm_per_W_683", f"P = {P / LM_PER_W:,.1f} W (683 lm/W)")):
+    factory = {
+        "samples": factory_samples,
+        "lm_per_W_1": {
+            "power_W": P,
+            "l2": l2(E_f, ref),
+            "mean_ratio": float(np.mean(E_f / ref)),
+            "wall_s": w_f,
+        },
+        "lm_per_W_683": {
+            "power_W": P / LM_PER_W,
+            "l2": l2(E_p, ref),
+            "mean_ratio": float(np.mean(E_p / ref)),
+            "wall_s": w_p,
+        },
+    }
+    print(
+        f"\nfactory light paths (12 bounces, 4 diffuse, indirect clamp 10), {factory_samples} spp:"
+    )
+    for key, lab in (
+        ("lm_per_W_1", f"P = {P:,.0f} W (E in lx)"),
+        ("lm_per_W_683", f"P = {P / LM_PER_W:,.1f} W (683 lm/W)"),
+    ):
         d = factory[key]
-        print(f"  {lab:<28} L2 {100 * d['l2']:6.2f} %, mean E/ref {d['mean_ratio']:.4f}, "
-              f"wall {d['wall_s']:.2f} s")
+        print(
+            f"  {lab:<28} L2 {100 * d['l2']:6.2f} %, mean E/ref {d['mean_ratio']:.4f}, "
+            f"wall {d['wall_s']:.2f} s"
+        )
 
     settings = {
-        "engine": "CYCLES", "device": "CPU", "threads": THREADS,
-        "light_paths": BENCH_LIGHT_PATHS, "factory_light_paths": FACTORY_LIGHT_PATHS,
-        "plan": plan, "point": "(mean wall s over seeds, RMS of the seeds' L2)",
-        "sampling_pattern": c.sampling_pattern, "adaptive_sampling": False, "denoising": False,
-        "light_sampling_threshold": 0.0, "path_guiding": False, "light_tree": True,
-        "pixel_filter": c.pixel_filter_type, "filter_width_px": FILTER_WIDTH,
-        "resolution": [RES, RES], "pixel_m": CUBE_SIZE_M / RES,
+        "engine": "CYCLES",
+        "device": "CPU",
+        "threads": THREADS,
+        "light_paths": BENCH_LIGHT_PATHS,
+        "factory_light_paths": FACTORY_LIGHT_PATHS,
+        "plan": plan,
+        "point": "(mean wall s over seeds, RMS of the seeds' L2)",
+        "sampling_pattern": c.sampling_pattern,
+        "adaptive_sampling": False,
+        "denoising": False,
+        "light_sampling_threshold": 0.0,
+        "path_guiding": False,
+        "light_tree": True,
+        "pixel_filter": c.pixel_filter_type,
+        "filter_width_px": FILTER_WIDTH,
+        "resolution": [RES, RES],
+        "pixel_m": CUBE_SIZE_M / RES,
         "camera": f"orthographic, scale {CUBE_SIZE_M} m, {CAM_DIST} m in front of each face",
-        "view_transform": "Raw", "output": "OPEN_EXR 32-bit float, read with bpy.data.images.load",
+        "view_transform": "Raw",
+        "output": "OPEN_EXR 32-bit float, read with bpy.data.images.load",
         "material": "Diffuse BSDF, colour (2/3,2/3,2/3), roughness 0",
-        "light": "point, radius 0, soft falloff off", "conversion": "E = pi L / rho",
-        "scale": scale, "footprint": fp,
+        "light": "point, radius 0, soft falloff off",
+        "conversion": "E = pi L / rho",
+        "scale": scale,
+        "footprint": fp,
         "wall": "perf_counter around the 6 bpy.ops.render.render() calls (sync + BVH + render)",
         "one_sample_wall_s": w1,
     }
-    result = {"points": points, "points_cpu": points_cpu,
-              "factory_settings_l2": factory["lm_per_W_1"]["l2"],
-              "factory_settings": factory, "runs": runs, "settings": settings,
-              "blender": bpy.app.version_string, "cpu_count": os.cpu_count(),
-              "loadavg_start": load_start, "loadavg_end": os.getloadavg(),
-              "total_runtime_s": time.perf_counter() - t_start}
+    result = {
+        "points": points,
+        "points_cpu": points_cpu,
+        "factory_settings_l2": factory["lm_per_W_1"]["l2"],
+        "factory_settings": factory,
+        "runs": runs,
+        "settings": settings,
+        "blender": bpy.app.version_string,
+        "cpu_count": os.cpu_count(),
+        "loadavg_start": load_start,
+        "loadavg_end": os.getloadavg(),
+        "total_runtime_s": time.perf_counter() - t_start,
+    }
     shutil.rmtree(tmp, ignore_errors=True)
     run.save(result)
     print(f"total {result['total_runtime_s']:.0f} s")

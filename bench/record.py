@@ -29,8 +29,9 @@ OUT = os.path.join(HERE, "out")
 
 def _git(*args) -> str:
     try:
-        return subprocess.run(["git", *args], cwd=ROOT, capture_output=True, text=True,
-                              timeout=10).stdout
+        return subprocess.run(
+            ["git", *args], cwd=ROOT, capture_output=True, text=True, timeout=10
+        ).stdout
     except (OSError, subprocess.SubprocessError):
         return ""
 
@@ -62,6 +63,7 @@ class Run:
         dirty = _git("status", "--porcelain", "--untracked-files=no").rstrip("\n")
         try:
             import numpy
+
             numpy_version = numpy.__version__
         except ImportError:
             numpy_version = None
@@ -75,9 +77,12 @@ class Run:
             # tracked files that differed from that commit (a benchmark script being edited
             # is not a change of the code measured; a core file is)
             "uncommitted": sorted(line[3:] for line in dirty.splitlines() if line.strip()),
-            "cpu": cpu_model(), "logical_cores": os.cpu_count(),
+            "cpu": cpu_model(),
+            "logical_cores": os.cpu_count(),
             "load_1min_start": _load(),
-            "python": platform.python_version(), "numpy": numpy_version, "luxmap": luxmap_version,
+            "python": platform.python_version(),
+            "numpy": numpy_version,
+            "luxmap": luxmap_version,
             "command": " ".join([os.path.relpath(sys.argv[0], ROOT)] + sys.argv[1:]),
         }
 
@@ -92,6 +97,8 @@ class Run:
         with open(self.path, "w") as f:
             json.dump({"provenance": prov, **data}, f, indent=1)
             f.write("\n")
-        print(f"wrote {os.path.relpath(self.path, ROOT)} (commit {prov['commit']}, load "
-              f"{prov['load_1min_start']} -> {prov['load_1min_end']} on {prov['logical_cores']} cores)")
+        print(
+            f"wrote {os.path.relpath(self.path, ROOT)} (commit {prov['commit']}, load "
+            f"{prov['load_1min_start']} -> {prov['load_1min_end']} on {prov['logical_cores']} cores)"
+        )
         return self.path

@@ -43,46 +43,77 @@ class _Parser(argparse.ArgumentParser):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="python -m luxmap.core", description="Luxmap core: QMC photon "
-                "tracing into a per-triangle illumination map, with sensors.")
+    p = _Parser(
+        prog="python -m luxmap.core",
+        description="Luxmap core: QMC photon "
+        "tracing into a per-triangle illumination map, with sensors.",
+    )
     p.add_argument("--version", action="version", version=f"luxmap {__version__}")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     r = sub.add_parser("run", help="bake a scene file and report sensor readings")
     r.add_argument("scene", help="scene file (.json)")
-    add_bake_options(r)                      # the options both command lines share
+    add_bake_options(r)  # the options both command lines share
     r.add_argument("--out", help="write the result report (JSON) here")
     r.add_argument("--map", help="write the illumination map (per triangle and element, .npz) here")
     r.add_argument("--quiet", action="store_true")
-    r.add_argument("--daylight-factor", action="store_true",
-                   help="report daylight factors (%%) under the scene's CIE overcast sky")
-    r.add_argument("--sky-component", action="store_true",
-                   help="with --daylight-factor: also the sky component (%%), the sky light reaching "
-                        "each sensor directly (a second bake with every reflectance 0)")
-    r.add_argument("--photon-range", metavar="START:STOP",
-                   help="trace only photons START..STOP-1 of every randomisation and write them "
-                        "with --part (a split run; merge the parts with `merge`)")
+    r.add_argument(
+        "--daylight-factor",
+        action="store_true",
+        help="report daylight factors (%%) under the scene's CIE overcast sky",
+    )
+    r.add_argument(
+        "--sky-component",
+        action="store_true",
+        help="with --daylight-factor: also the sky component (%%), the sky light reaching "
+        "each sensor directly (a second bake with every reflectance 0)",
+    )
+    r.add_argument(
+        "--photon-range",
+        metavar="START:STOP",
+        help="trace only photons START..STOP-1 of every randomisation and write them "
+        "with --part (a split run; merge the parts with `merge`)",
+    )
     r.add_argument("--part", help="where --photon-range writes its tallies (.npz)")
-    r.add_argument("--design", help="a design file (JSON, docs/lighting-design.md): check its rooms "
-                                    "against EN 12464-1 and CIE 117 in the same bake")
+    r.add_argument(
+        "--design",
+        help="a design file (JSON, docs/lighting-design.md): check its rooms "
+        "against EN 12464-1 and CIE 117 in the same bake",
+    )
     r.add_argument("--report", help="with --design: write the report to hand in here (PDF)")
     r.add_argument("--design-out", help="with --design: write the checks here (JSON)")
-    u = sub.add_parser("ugr-table", help="a luminaire's CIE 190 UGR table from its .ldt / .ies file")
+    u = sub.add_parser(
+        "ugr-table", help="a luminaire's CIE 190 UGR table from its .ldt / .ies file"
+    )
     u.add_argument("photometry", help="photometric file (.ldt or .ies)")
-    u.add_argument("--spacing-h", type=float, default=0.25, help="array spacing S/H (0.25, 0.5 or 1)")
-    u.add_argument("--luminous-m", type=float, nargs=2, metavar=("LENGTH", "WIDTH"),
-                   help="luminous area (m) when the file gives none, or to override it")
+    u.add_argument(
+        "--spacing-h", type=float, default=0.25, help="array spacing S/H (0.25, 0.5 or 1)"
+    )
+    u.add_argument(
+        "--luminous-m",
+        type=float,
+        nargs=2,
+        metavar=("LENGTH", "WIDTH"),
+        help="luminous area (m) when the file gives none, or to override it",
+    )
     u.add_argument("--out", help="write the table (JSON) here")
     m = sub.add_parser("merge", help="combine the parts of a split run into one result")
     m.add_argument("scene", help="the scene file the parts were traced from")
     m.add_argument("parts", nargs="+", help="part files written by run --photon-range --part")
-    add_bake_options(m, only=("sampler", "seed", "scrambles", "gather_rays", "portals", "detail",
-                              "memory_limit"))           # the same settings as `run`
+    add_bake_options(
+        m, only=("sampler", "seed", "scrambles", "gather_rays", "portals", "detail", "memory_limit")
+    )  # the same settings as `run`
     for a in r._actions:
         if a.dest in ("out", "map", "quiet"):
             m._add_action(a)
     from .annual.command import add_arguments as annual_arguments
-    annual_arguments(sub.add_parser("annual", help="annual daylight metrics (sDA, ASE, UDI, EN 17037) "
-                                                   "from a weather file (docs/annual.md)"))
+
+    annual_arguments(
+        sub.add_parser(
+            "annual",
+            help="annual daylight metrics (sDA, ASE, UDI, EN 17037) "
+            "from a weather file (docs/annual.md)",
+        )
+    )
     return p
 
 
@@ -102,8 +133,12 @@ def _settings(args, **kw) -> Settings:
 
 def _option_names(message: str) -> str:
     """A Settings complaint with the command line's names (gather_rays → --gather-rays)."""
-    return re.sub(r"\b(photons|scrambles|gather_rays|target_error|max_photons|sampler)\b",
-                  lambda m: "--" + m.group(1).replace("_", "-"), message, count=1)
+    return re.sub(
+        r"\b(photons|scrambles|gather_rays|target_error|max_photons|sampler)\b",
+        lambda m: "--" + m.group(1).replace("_", "-"),
+        message,
+        count=1,
+    )
 
 
 def resolve_detail(args, scene) -> str:
@@ -122,11 +157,21 @@ def run(args) -> int:
     for path, option in ((args.out, "--out"), (args.map, "--map"), (args.part, "--part")):
         check_output(path, option)
     if args.target_error is not None and args.photons == 0:
-        raise UsageError("--target-error doubles the photons from --photons, which must then be >= 1")
-    settings = _settings(args, photons=args.photons, sampler=args.sampler, seed=args.seed,
-                         scrambles=args.scrambles, target_error=args.target_error,
-                         max_photons=args.max_photons, gather_rays=args.gather_rays,
-                         portals=args.portals, memory_limit_bytes=args.memory_limit)
+        raise UsageError(
+            "--target-error doubles the photons from --photons, which must then be >= 1"
+        )
+    settings = _settings(
+        args,
+        photons=args.photons,
+        sampler=args.sampler,
+        seed=args.seed,
+        scrambles=args.scrambles,
+        target_error=args.target_error,
+        max_photons=args.max_photons,
+        gather_rays=args.gather_rays,
+        portals=args.portals,
+        memory_limit_bytes=args.memory_limit,
+    )
     try:
         memory_check(settings)
     except ValueError as exc:
@@ -135,23 +180,34 @@ def run(args) -> int:
     settings.detail = resolve_detail(args, scene)
     if args.daylight_factor or args.sky_component:
         from .sky.daylight import daylight_reference_lx
+
         if args.sky_component and not args.daylight_factor:
             raise ValueError("--sky-component goes with --daylight-factor (it is a share of E_h)")
-        daylight_reference_lx(scene.environment)     # bad input before anything is baked
+        daylight_reference_lx(scene.environment)  # bad input before anything is baked
     cluster = args.dask or args.workers
     if cluster and (args.photon_range or args.design or args.report or args.design_out):
-        raise UsageError("--dask and --workers bake a whole scene: they do not go with "
-                         "--photon-range or --design")
+        raise UsageError(
+            "--dask and --workers bake a whole scene: they do not go with "
+            "--photon-range or --design"
+        )
     if args.dask and args.workers:
-        raise UsageError("--dask (a running cluster) and --workers (a local one) exclude each other")
+        raise UsageError(
+            "--dask (a running cluster) and --workers (a local one) exclude each other"
+        )
     if args.photon_range:
         return run_part(args, scene, settings)
     if args.design or args.report or args.design_out:
         return run_design(args, scene, settings)
     if cluster:
         from .cluster import simulate_on_cluster
-        res = simulate_on_cluster(scene, settings, address=args.dask, workers=args.workers,
-                                  progress=_progress_printer(args.quiet))
+
+        res = simulate_on_cluster(
+            scene,
+            settings,
+            address=args.dask,
+            workers=args.workers,
+            progress=_progress_printer(args.quiet),
+        )
     else:
         res = simulate(scene, settings, progress=_progress_printer(args.quiet))
     return report(args, scene, settings, res)
@@ -162,6 +218,7 @@ def run_design(args, scene, settings) -> int:
     import json
 
     from .design.project import design_from_dict, evaluate, luminous_areas_from_scene_file
+
     if not args.design:
         raise ValueError("--report and --design-out need --design DESIGN.json")
     with open(args.design, encoding="utf-8") as f:
@@ -172,20 +229,23 @@ def run_design(args, scene, settings) -> int:
     for name, area in luminous_areas_from_scene_file(args.scene, scene).items():
         design.luminaires.setdefault(name, area)
     dr = evaluate(scene, design, settings, progress=_progress_printer(args.quiet))
-    if args.design_out:                 # files first: a closed stdout loses none of them
-        write_json(args.design_out, dr.to_dict())          # strict JSON: non-finite → null
+    if args.design_out:  # files first: a closed stdout loses none of them
+        write_json(args.design_out, dr.to_dict())  # strict JSON: non-finite → null
     pages = None
     if args.report:
         from .design.report import write_report
+
         try:
             pages = write_report(args.report, dr, args.scene)
         except RuntimeError as exc:
             raise ValueError(str(exc)) from None
     for a in dr.areas:
         s = a.stats
-        print(f"{a.area.name} ({a.area.kind}): Em {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx, "
-              f"U0 {s.u0:.2f}; required {a.required_lx} lx / {a.required_u0}: "
-              f"{'-' if a.passed is None else ('PASS' if a.passed else 'FAIL')}")
+        print(
+            f"{a.area.name} ({a.area.kind}): Em {s.maintained_lx:.1f} ± {s.maintained_stderr_lx:.1f} lx, "
+            f"U0 {s.u0:.2f}; required {a.required_lx} lx / {a.required_u0}: "
+            f"{'-' if a.passed is None else ('PASS' if a.passed else 'FAIL')}"
+        )
     for g in dr.glare:
         print(f"UGR at {g['observer']}: {g.get('ugr')}")
     for e in dr.errors:
@@ -201,12 +261,15 @@ def ugr_table_command(args) -> int:
     from .design.ugr import LuminousArea
     from .design.ugr_table import ugr_table
     from .io.photometry import read_photometry
+
     check_output(args.out, "--out")
     (spacing,) = ugr_table_spacings(args.spacing_h)
     ph = read_photometry(args.photometry)
     area = LuminousArea(*args.luminous_m) if args.luminous_m else photometry_luminous_area(ph)
     if area is None:
-        raise UsageError(f"{args.photometry} gives no luminous area: give it with --luminous-m LENGTH WIDTH")
+        raise UsageError(
+            f"{args.photometry} gives no luminous area: give it with --luminous-m LENGTH WIDTH"
+        )
     tab = ugr_table(ph, area, spacing_h=spacing)
     if args.out:
         write_json(args.out, tab.to_dict())
@@ -218,7 +281,9 @@ def run_part(args, scene, settings) -> int:
     try:
         start, stop = (whole_number(x, 0, "a photon index") for x in args.photon_range.split(":"))
     except (ValueError, argparse.ArgumentTypeError):
-        raise UsageError(f"--photon-range takes START:STOP (whole numbers), got {args.photon_range!r}") from None
+        raise UsageError(
+            f"--photon-range takes START:STOP (whole numbers), got {args.photon_range!r}"
+        ) from None
     if not start < stop:
         raise UsageError(f"--photon-range START:STOP needs START < STOP, got {args.photon_range!r}")
     sim = Simulation(scene, settings, progress=_progress_printer(args.quiet))
@@ -234,17 +299,29 @@ def merge(args) -> int:
     for path in args.parts:
         if not os.path.isfile(path):
             raise UsageError(f"part file {path!r} does not exist")
-    settings = _settings(args, sampler=args.sampler, seed=args.seed, scrambles=args.scrambles,
-                         gather_rays=args.gather_rays, portals=args.portals,
-                         memory_limit_bytes=args.memory_limit)
+    settings = _settings(
+        args,
+        sampler=args.sampler,
+        seed=args.seed,
+        scrambles=args.scrambles,
+        gather_rays=args.gather_rays,
+        portals=args.portals,
+        memory_limit_bytes=args.memory_limit,
+    )
     scene = load_scene(args.scene)
     settings.detail = resolve_detail(args, scene)
     sim = Simulation(scene, settings, progress=_progress_printer(args.quiet))
     tallies, ranges = load_parts(sim, args.parts)
     settings.photons = sum(t.photons for t in tallies)
     res = sim.finish(tallies)
-    return report(args, scene, settings, res, first=f"merged {len(ranges)} parts: photons "
-                  f"{ranges[0][0]}..{ranges[-1][1] - 1} of each randomisation")
+    return report(
+        args,
+        scene,
+        settings,
+        res,
+        first=f"merged {len(ranges)} parts: photons "
+        f"{ranges[0][0]}..{ranges[-1][1] - 1} of each randomisation",
+    )
 
 
 def report(args, scene, settings, res, first: str | None = None) -> int:
@@ -255,29 +332,39 @@ def report(args, scene, settings, res, first: str | None = None) -> int:
     rep["scene_file"] = args.scene
     if getattr(args, "daylight_factor", False):
         from .sky.daylight import daylight_report, sky_component_scene
+
         sc_lx = sc_se = None
         if args.sky_component:
             sc = simulate(sky_component_scene(scene), settings)
             sc_lx, sc_se = sc.sensor_illuminance_lx, sc.sensor_stderr_lx
-        rep["daylight"] = daylight_report(scene.environment, res.sensor_illuminance_lx,
-                                          res.sensor_stderr_lx, sc_lx, sc_se)
+        rep["daylight"] = daylight_report(
+            scene.environment, res.sensor_illuminance_lx, res.sensor_stderr_lx, sc_lx, sc_se
+        )
         d = rep["daylight"]
         if scene.n_sensors:
-            lines.append(f"daylight factor (E_h {d['unobstructed_horizontal_lx']:.1f} lx): mean "
-                  f"{d['mean_percent']:.3f} %, min {d['min_percent']:.3f} %, U0 {d['uniformity']:.3f}")
+            lines.append(
+                f"daylight factor (E_h {d['unobstructed_horizontal_lx']:.1f} lx): mean "
+                f"{d['mean_percent']:.3f} %, min {d['min_percent']:.3f} %, U0 {d['uniformity']:.3f}"
+            )
     st = res.stats
-    lines.append(f"luxmap {__version__}: {scene.n_triangles} triangles -> {st['elements']} map elements, "
-          f"{st['photons']:,} photons ({settings.sampler}, {st['randomisations']} randomisations), "
-          f"effective dimension {st['effective_dimension']:.2f}")
-    lines.append(f"time {st['timings']['total_s']:.2f} s (map {st['timings']['map_s']:.2f}, photons "
-          f"{st['timings']['photons_s']:.2f}, gather {st['timings']['gather_s']:.2f}); rays "
-          f"{st['rays']['total']:,}; photon rays/s {st['photon_rays_per_s']:,.0f}")
+    lines.append(
+        f"luxmap {__version__}: {scene.n_triangles} triangles -> {st['elements']} map elements, "
+        f"{st['photons']:,} photons ({settings.sampler}, {st['randomisations']} randomisations), "
+        f"effective dimension {st['effective_dimension']:.2f}"
+    )
+    lines.append(
+        f"time {st['timings']['total_s']:.2f} s (map {st['timings']['map_s']:.2f}, photons "
+        f"{st['timings']['photons_s']:.2f}, gather {st['timings']['gather_s']:.2f}); rays "
+        f"{st['rays']['total']:,}; photon rays/s {st['photon_rays_per_s']:,.0f}"
+    )
     mem = st.get("memory")
     if mem:
-        lines.append(f"memory: about {gib(mem['estimated_peak_bytes'])} GiB at the peak (estimated: "
-              f"{mem['bytes_per_triangle']} B per triangle, {mem['bytes_per_element']:,} B per map "
-              f"element), room for {mem['element_budget']:,} elements in "
-              f"{gib(mem['limit_bytes'])} GiB")
+        lines.append(
+            f"memory: about {gib(mem['estimated_peak_bytes'])} GiB at the peak (estimated: "
+            f"{mem['bytes_per_triangle']} B per triangle, {mem['bytes_per_element']:,} B per map "
+            f"element), room for {mem['element_budget']:,} elements in "
+            f"{gib(mem['limit_bytes'])} GiB"
+        )
     for w in st["warnings"]:
         lines.append(f"warning: {w}")
     n = scene.n_sensors
@@ -285,9 +372,14 @@ def report(args, scene, settings, res, first: str | None = None) -> int:
         E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
         show = range(n) if n <= 12 else list(range(6)) + list(range(n - 3, n))
         has_errors = bool(np.isfinite(se).any())
-        worst = (f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}" if has_errors
-                 else "no error bars (one randomisation: standard errors need --scrambles >= 2)")
-        lines.append(f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; {worst}")
+        worst = (
+            f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}"
+            if has_errors
+            else "no error bars (one randomisation: standard errors need --scrambles >= 2)"
+        )
+        lines.append(
+            f"{n} sensors: mean {E.mean():.2f} lx, min {E.min():.2f}, max {E.max():.2f}; {worst}"
+        )
         for i in show:
             err = f" ± {se[i]:.2f}" if math.isfinite(se[i]) else ""
             lines.append(f"  sensor {i:4d}  E = {E[i]:10.2f}{err} lx")
@@ -296,19 +388,27 @@ def report(args, scene, settings, res, first: str | None = None) -> int:
     if args.map:
         imap = res.illumination_map
         extra = {}
-        if getattr(args, "daylight_factor", False):     # per face, (T, 2) front/back, %
+        if getattr(args, "daylight_factor", False):  # per face, (T, 2) front/back, %
             from .sky.daylight import daylight_factor_percent
+
             extra["triangle_daylight_factor_percent"] = daylight_factor_percent(
-                res.triangle_illuminance_lx, scene.environment)
-        np.savez_compressed(args.map, **extra, triangle_illuminance_lx=res.triangle_illuminance_lx,
-                            triangle_direct_lx=res.triangle_direct_lx,
-                            triangle_secondary_lx=res.triangle_secondary_lx,
-                            triangle_stderr_lx=res.triangle_stderr_lx,
-                            triangle_luminance_cdm2=res.triangle_luminance_cdm2,
-                            element_triangle=scene.kept[imap.leaf_tri], element_corners=imap.leaf_corners,
-                            element_direct_lx=res.leaf_direct_lx, element_secondary_lx=res.leaf_secondary_lx,
-                            element_secondary_stderr_lx=res.leaf_secondary_stderr_lx,
-                            vertex_illuminance_lx=res.vertex_illuminance_lx())
+                res.triangle_illuminance_lx, scene.environment
+            )
+        np.savez_compressed(
+            args.map,
+            **extra,
+            triangle_illuminance_lx=res.triangle_illuminance_lx,
+            triangle_direct_lx=res.triangle_direct_lx,
+            triangle_secondary_lx=res.triangle_secondary_lx,
+            triangle_stderr_lx=res.triangle_stderr_lx,
+            triangle_luminance_cdm2=res.triangle_luminance_cdm2,
+            element_triangle=scene.kept[imap.leaf_tri],
+            element_corners=imap.leaf_corners,
+            element_direct_lx=res.leaf_direct_lx,
+            element_secondary_lx=res.leaf_secondary_lx,
+            element_secondary_stderr_lx=res.leaf_secondary_stderr_lx,
+            vertex_illuminance_lx=res.vertex_illuminance_lx(),
+        )
     for line in lines:
         print(line)
     return 0
@@ -329,10 +429,11 @@ def main(argv=None) -> int:
                 return ugr_table_command(args)
             if args.command == "annual":
                 from .annual.command import annual_command
+
                 return annual_command(args, progress=_progress_printer(args.quiet))
-    except SystemExit as exc:                   # --help, --version
+    except SystemExit as exc:  # --help, --version
         return int(exc.code or 0)
-    except BrokenPipeError:                     # `... | head`: not an error of the bake
+    except BrokenPipeError:  # `... | head`: not an error of the bake
         return stdout_closed("luxmap")
     except (SceneError, ValueError, OSError, MemoryError) as exc:
         print(f"luxmap: error: {' '.join(str(exc).split())}", file=sys.stderr)

@@ -34,6 +34,7 @@ def ensure_luxmap():
         if hasattr(bpy.types.Scene, "luxmap") and name in sys.modules:
             return sys.modules[name]
     import luxmap as pkg  # the installed package (pip install -e . of this checkout)
+
     if not hasattr(bpy.types.Scene, "luxmap"):
         pkg.register()
     return pkg
@@ -67,8 +68,9 @@ def principled(name, rgb, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.5
     return mat
 
 
-def mesh_object(name, verts, faces, materials=(), material_index=None, collection=None,
-                location=(0.0, 0.0, 0.0)):
+def mesh_object(
+    name, verts, faces, materials=(), material_index=None, collection=None, location=(0.0, 0.0, 0.0)
+):
     me = bpy.data.meshes.new(name)
     me.from_pydata([tuple(map(float, v)) for v in verts], [], [tuple(f) for f in faces])
     for m in materials:
@@ -84,8 +86,16 @@ def mesh_object(name, verts, faces, materials=(), material_index=None, collectio
 
 def box(x0, y0, z0, x1, y1, z1, inward=False):
     """8 vertices and 6 quads of an axis-aligned box (normals outward unless inward)."""
-    v = [(x0, y0, z0), (x1, y0, z0), (x1, y1, z0), (x0, y1, z0),
-         (x0, y0, z1), (x1, y0, z1), (x1, y1, z1), (x0, y1, z1)]
+    v = [
+        (x0, y0, z0),
+        (x1, y0, z0),
+        (x1, y1, z0),
+        (x0, y1, z0),
+        (x0, y0, z1),
+        (x1, y0, z1),
+        (x1, y1, z1),
+        (x0, y1, z1),
+    ]
     f = [(0, 3, 2, 1), (4, 5, 6, 7), (0, 1, 5, 4), (2, 3, 7, 6), (1, 2, 6, 5), (0, 4, 7, 3)]
     if inward:
         f = [q[::-1] for q in f]
@@ -94,8 +104,11 @@ def box(x0, y0, z0, x1, y1, z1, inward=False):
 
 def grid(origin, u, v, nu, nv, flip=False):
     """Vertices and quads of an nu × nv grid spanning origin + [0,1]·u + [0,1]·v."""
-    verts = [tuple(origin[k] + u[k] * i / nu + v[k] * j / nv for k in range(3))
-             for j in range(nv + 1) for i in range(nu + 1)]
+    verts = [
+        tuple(origin[k] + u[k] * i / nu + v[k] * j / nv for k in range(3))
+        for j in range(nv + 1)
+        for i in range(nu + 1)
+    ]
     faces = []
     for j in range(nv):
         for i in range(nu):
@@ -108,6 +121,7 @@ def grid(origin, u, v, nu, nv, flip=False):
 def camera(scene, eye, target, lens=20.0, name="Cam", kind="PERSP"):
     """A camera at `eye` looking at `target` (+Z up), made the scene camera."""
     from mathutils import Vector
+
     cd = bpy.data.cameras.new(name)
     cd.type, cd.lens = kind, lens
     ob = bpy.data.objects.new(name, cd)
@@ -124,7 +138,7 @@ def point_light(name, location, intensity_cd=None, flux_lm=None, watts=None):
     ld.shadow_soft_size = 0.0
     if intensity_cd is not None:
         ld.luxmap.mode, ld.luxmap.intensity_cd = "CANDELA", intensity_cd
-        ld.energy = intensity_cd * 4 * math.pi / 683.0       # the same light for Cycles
+        ld.energy = intensity_cd * 4 * math.pi / 683.0  # the same light for Cycles
     elif flux_lm is not None:
         ld.luxmap.mode, ld.luxmap.flux_lm = "LUMEN", flux_lm
         ld.energy = flux_lm / 683.0
@@ -138,6 +152,7 @@ def point_light(name, location, intensity_cd=None, flux_lm=None, watts=None):
 
 def spot_light(name, location, target, cone_deg, blend, intensity_cd=None, flux_lm=None):
     import mathutils
+
     ld = bpy.data.lights.new(name, "SPOT")
     ld.shadow_soft_size = 0.0
     ld.spot_size = math.radians(cone_deg)
@@ -236,16 +251,17 @@ def office_scene():
     wx0, wx1, wz0, wz1 = 1.5, 4.5, 0.9, 2.3
     verts, faces, mats = [], [], []
 
-    def quad(p, m):                 # the corners below run clockwise seen from inside
+    def quad(p, m):  # the corners below run clockwise seen from inside
         base = len(verts)
         verts.extend(p[::-1])
         faces.append((base, base + 1, base + 2, base + 3))
         mats.append(m)
-    quad([(0, 0, 0), (0, D, 0), (W, D, 0), (W, 0, 0)], 0)              # floor, normal +z
-    quad([(0, 0, H), (W, 0, H), (W, D, H), (0, D, H)], 2)              # ceiling, normal -z
-    quad([(0, D, 0), (0, D, H), (W, D, H), (W, D, 0)], 1)              # north wall, normal -y
-    quad([(0, 0, 0), (0, 0, H), (0, D, H), (0, D, 0)], 1)              # west wall, normal +x
-    quad([(W, 0, 0), (W, D, 0), (W, D, H), (W, 0, H)], 1)              # east wall, normal -x
+
+    quad([(0, 0, 0), (0, D, 0), (W, D, 0), (W, 0, 0)], 0)  # floor, normal +z
+    quad([(0, 0, H), (W, 0, H), (W, D, H), (0, D, H)], 2)  # ceiling, normal -z
+    quad([(0, D, 0), (0, D, H), (W, D, H), (W, D, 0)], 1)  # north wall, normal -y
+    quad([(0, 0, 0), (0, 0, H), (0, D, H), (0, D, 0)], 1)  # west wall, normal +x
+    quad([(W, 0, 0), (W, D, 0), (W, D, H), (W, 0, H)], 1)  # east wall, normal -x
     for x0, x1, z0, z1 in ((0, W, 0, wz0), (0, W, wz1, H), (0, wx0, wz0, wz1), (wx1, W, wz0, wz1)):
         quad([(x0, 0, z0), (x1, 0, z0), (x1, 0, z1), (x0, 0, z1)], 1)  # south wall, normal +y
     # (every room face points into the room: the front side is the lit side)
@@ -279,8 +295,9 @@ def office_scene():
         scene.collection.objects.link(e)
 
     for i, x in enumerate((2.0, 4.0)):
-        spot_light(f"Downlight {i + 1}", (x, 2.0, H - 0.05), (x, 2.0, 0.0), 120.0, 0.3,
-                   flux_lm=3000.0)
+        spot_light(
+            f"Downlight {i + 1}", (x, 2.0, H - 0.05), (x, 2.0, 0.0), 120.0, 0.3, flux_lm=3000.0
+        )
 
     gv, gf = grid((0.5, 0.5, 0.8), (5.0, 0, 0), (0, 3.0, 0), 20, 12)
     wp = mesh_object("Work Plane", gv, gf)
@@ -298,7 +315,7 @@ def mirror_scene():
     # refines triangles for direct light only, which this floor does not receive.
     fv, ff = grid((-3.0, -3.0, 0.0), (6.5, 0, 0), (0, 6.0, 0), 26, 24)
     mesh_object("Floor", fv, ff, [floor])
-    mv = [(3.0, -1.0, 0.5), (3.0, -1.0, 2.5), (3.0, 1.0, 2.5), (3.0, 1.0, 0.5)]   # normal -x
+    mv = [(3.0, -1.0, 0.5), (3.0, -1.0, 2.5), (3.0, 1.0, 2.5), (3.0, 1.0, 0.5)]  # normal -x
     mesh_object("Mirror", mv, [(0, 1, 2, 3)], [mirror])
     spot_light("Spot", (0.0, 0.0, 3.0), (3.0, 0.0, 1.5), 20.0, 0.1, intensity_cd=20000.0)
     gv, gf = grid((-2.0, -2.0, 0.0), (4.0, 0, 0), (0, 4.0, 0), 16, 16)

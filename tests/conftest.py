@@ -1,12 +1,12 @@
 """The suite's tiers. Two markers (registered in pyproject.toml):
 
-    bpy    needs Blender's bpy module: every test under tests/addon/blender/ (marked here)
-           and the few elsewhere marked by hand; skipped where bpy is not installed
-    slow   one of the tests that take the most time (whole bakes to a tight error, cluster
-           runs, the extension build); marked by hand where they are defined
+bpy    needs Blender's bpy module: every test under tests/addon/blender/ (marked here)
+       and the few elsewhere marked by hand; skipped where bpy is not installed
+slow   one of the tests that take the most time (whole bakes to a tight error, cluster
+       runs, the extension build); marked by hand where they are defined
 
-    pytest -m "not slow and not bpy"      the fast tier, about a minute
-    pytest                                everything (what CI runs)
+pytest -m "not slow and not bpy"      the fast tier, about a minute
+pytest                                everything (what CI runs)
 """
 
 import importlib.util

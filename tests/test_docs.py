@@ -18,7 +18,7 @@ def _read(*parts):
 
 def _readme_commands():
     text = _read("README.md")
-    blocks = re.findall(r"(?m)^    (\S.*)$", text[:text.index("## What it computes")])
+    blocks = re.findall(r"(?m)^    (\S.*)$", text[: text.index("## What it computes")])
     return blocks
 
 
@@ -34,8 +34,9 @@ def test_the_readme_commands_are_what_ci_runs():
 def test_readme_is_short_and_its_links_and_picture_exist():
     text = _read("README.md")
     assert len(text.encode()) <= 6 * 1024 + 512
-    for path in set(re.findall(r"`((?:docs|bench|tools|sample_blends|tests)/[\w./-]+)`", text)) | \
-            set(re.findall(r"\]\(([\w./-]+)\)", text)):
+    for path in set(
+        re.findall(r"`((?:docs|bench|tools|sample_blends|tests)/[\w./-]+)`", text)
+    ) | set(re.findall(r"\]\(([\w./-]+)\)", text)):
         assert os.path.exists(os.path.join(ROOT, path)), path
     png = os.path.join(ROOT, "docs", "img", "office_illuminance.png")
     with open(png, "rb") as f:
@@ -59,14 +60,19 @@ def test_method_citations_name_sections_that_exist():
                 rel = os.path.relpath(path, ROOT)
                 if re.search(r"\bMETHOD(\.md)? §", text):
                     stale.append(rel)
-                missing += [f"{rel}: §{n}" for n in re.findall(r"docs/method\.md §(\d+)", text)
-                            if n not in sections]
+                missing += [
+                    f"{rel}: §{n}"
+                    for n in re.findall(r"docs/method\.md §(\d+)", text)
+                    if n not in sections
+                ]
     assert not stale, f"cite docs/method.md sections, not the old METHOD file: {stale}"
     assert not missing, missing
 
 
 def test_bench_readme_is_generated_from_the_records():
-    spec = importlib.util.spec_from_file_location("bench_report", os.path.join(ROOT, "bench", "report.py"))
+    spec = importlib.util.spec_from_file_location(
+        "bench_report", os.path.join(ROOT, "bench", "report.py")
+    )
     report = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(report)
     assert _read("bench", "README.md") == report.generate(), "run bench/report.py"
@@ -79,7 +85,7 @@ def test_readme_limits_quote_measured_figures_from_the_bench_records():
     limit ("forward", "target", ...), so the README cannot keep a figure the records no
     longer hold."""
     text = _read("README.md")
-    limits = text[text.index("## Known limits"):text.index("## More")]
+    limits = text[text.index("## Known limits") : text.index("## More")]
     bullets = [" ".join(b.split()) for b in limits.split("\n- ")[1:]]
     bench = [line.lower() for line in _read("bench", "README.md").splitlines()]
     figures, missing = 0, []
@@ -88,7 +94,9 @@ def test_readme_limits_quote_measured_figures_from_the_bench_records():
         for n, unit in re.findall(r"(\d+(?:\.\d+)?) ?(%|s\b|M rays/s|×)", bullet):
             figures += 1
             pattern = rf"(?<![\d.]){re.escape(n)} ?{re.escape(unit.lower())}"
-            if not any(re.search(pattern, line) and any(w in line for w in words) for line in bench):
+            if not any(
+                re.search(pattern, line) and any(w in line for w in words) for line in bench
+            ):
                 missing.append(f"{n} {unit} ({bullet[:60]}…)")
     assert figures >= 2, "the known limits quote no figure: this test checks nothing"
     assert not missing, f"README figures that no bench record states: {missing}"
@@ -98,12 +106,21 @@ def test_the_test_files_the_docs_name_exist():
     """A `tests/...py` path named in the README, CONTRIBUTING, docs/ or a docstring or comment
     of the code exists (the tests moved into folders once; a stale path sends a reader
     nowhere)."""
-    texts = ["README.md", "CONTRIBUTING.md", "pyproject.toml", os.path.join("bench", "earlier_figures.md")]
-    texts += [os.path.join("docs", f) for f in os.listdir(os.path.join(ROOT, "docs")) if f.endswith(".md")]
+    texts = [
+        "README.md",
+        "CONTRIBUTING.md",
+        "pyproject.toml",
+        os.path.join("bench", "earlier_figures.md"),
+    ]
+    texts += [
+        os.path.join("docs", f) for f in os.listdir(os.path.join(ROOT, "docs")) if f.endswith(".md")
+    ]
     for top in ("core", "addon", "tests", "bench", "tools", "sample_blends"):
         for dirpath, dirs, files in os.walk(os.path.join(ROOT, top)):
             dirs[:] = [d for d in dirs if d != "__pycache__"]
-            texts += [os.path.relpath(os.path.join(dirpath, f), ROOT) for f in files if f.endswith(".py")]
+            texts += [
+                os.path.relpath(os.path.join(dirpath, f), ROOT) for f in files if f.endswith(".py")
+            ]
     missing = []
     for rel in texts:
         for path in re.findall(r"\btests/[\w/]+\.py\b", _read(rel)):
@@ -117,8 +134,9 @@ def test_the_layer_lists_name_every_layer():
     tests/test_layout.py enforces (core's subpackages, the add-on's folders), so a new
     subpackage cannot be left out of them."""
     from tests import test_layout
+
     design, contributing = _read("docs", "design.md"), _read("CONTRIBUTING.md")
-    rules = " ".join(contributing[contributing.index("## Layout and import rules"):].split())
+    rules = " ".join(contributing[contributing.index("## Layout and import rules") :].split())
     missing = []
     for name in test_layout.LAYER:
         if name == "__init__":
@@ -126,7 +144,9 @@ def test_the_layer_lists_name_every_layer():
         cells = (f"| `{name}.py` |", f"| `{name}/` |")
         if not any(c in design for c in cells):
             missing.append(f"docs/design.md's core table: {name}")
-        if not re.search(rf"(?<![\w/]){re.escape(name)}(?![\w/])", rules.split("), the import rule")[0]):
+        if not re.search(
+            rf"(?<![\w/]){re.escape(name)}(?![\w/])", rules.split("), the import rule")[0]
+        ):
             missing.append(f"CONTRIBUTING's layer list: {name}")
     for name in test_layout.ADDON_LAYER:
         cell = f"`addon/{name}.py`" if name in ("cli", "__init__") else f"`addon/{name}/`"

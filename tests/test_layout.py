@@ -37,9 +37,25 @@ CORE = os.path.join(ROOT, "core")
 # scene holds lights; sky/ (standard skies, the sun's position, environment maps, the
 # daylight factor) above scene/: its sky-component scene is a Scene; io/ (the file formats:
 # scene files, photometric files, EXR and PNG, JSON output) above both: it reads them all
-LAYER = {"version": 0, "sampling": 0, "output": 0, "resources": 0, "lights": 1, "scene": 2, "sky": 3, "io": 4,
-         "tracing": 5, "forward": 6, "backward": 7, "bake": 8, "design": 9, "cluster": 9, "annual": 9,
-         "__main__": 10, "__init__": 11}
+LAYER = {
+    "version": 0,
+    "sampling": 0,
+    "output": 0,
+    "resources": 0,
+    "lights": 1,
+    "scene": 2,
+    "sky": 3,
+    "io": 4,
+    "tracing": 5,
+    "forward": 6,
+    "backward": 7,
+    "bake": 8,
+    "design": 9,
+    "cluster": 9,
+    "annual": 9,
+    "__main__": 10,
+    "__init__": 11,
+}
 
 
 def _core_modules():
@@ -56,14 +72,14 @@ def _core_modules():
 def _imports(path, rel):
     """(target path parts inside core, imported names, line) of every import in a file."""
     tree = ast.parse(open(path, encoding="utf-8").read(), path)
-    pkg = rel[:-1]                                   # the module's package inside core
+    pkg = rel[:-1]  # the module's package inside core
     for node in ast.walk(tree):
         if isinstance(node, ast.ImportFrom):
             names = [a.name for a in node.names]
             if node.level == 0:
                 yield ("<abs>", node.module or ""), names, node.lineno
                 continue
-            base = pkg[:len(pkg) - (node.level - 1)] if node.level > 1 else list(pkg)
+            base = pkg[: len(pkg) - (node.level - 1)] if node.level > 1 else list(pkg)
             if node.level - 1 > len(pkg):
                 yield ("<outside>",), names, node.lineno
                 continue
@@ -74,7 +90,11 @@ def _imports(path, rel):
             # else a name its __init__ hands on (core/__init__ itself for a top-level module)
             for name in names:
                 target = base + [name]
-                yield (tuple(target) if _is_module(target) else tuple(base) + ("__init__",)), [name], node.lineno
+                yield (
+                    (tuple(target) if _is_module(target) else tuple(base) + ("__init__",)),
+                    [name],
+                    node.lineno,
+                )
         elif isinstance(node, ast.Import):
             for a in node.names:
                 yield ("<abs>", a.name), [], node.lineno
@@ -99,18 +119,22 @@ def test_core_imports_flow_one_way():
             if target[0] == "<abs>":
                 mod = target[1].split(".")[0]
                 if mod in ("bpy", "mathutils", "bpy_extras", "core", "addon", "luxmap"):
-                    bad.append(f"{where} imports {target[1]} (core is bpy-free and imports relatively)")
+                    bad.append(
+                        f"{where} imports {target[1]} (core is bpy-free and imports relatively)"
+                    )
                 continue
             if target[0] == "<outside>":
                 bad.append(f"{where} imports from outside core")
                 continue
             if len(rel) > 1 and target[0] == rel[0]:
-                continue                            # its own subpackage
+                continue  # its own subpackage
             t_layer = _layer(target)
             if rel[-1] == "__init__" and len(rel) > 1:
                 own_layer = LAYER[rel[0]]
             if t_layer >= own_layer and not (rel == ["__init__"]):
-                bad.append(f"{where} imports core.{'.'.join(target)} (layer {t_layer} >= {own_layer})")
+                bad.append(
+                    f"{where} imports core.{'.'.join(target)} (layer {t_layer} >= {own_layer})"
+                )
     assert not bad, "imports against the layering:\n" + "\n".join(bad)
 
 
@@ -126,18 +150,23 @@ def test_no_private_names_cross_modules():
                     if isinstance(node, ast.ImportFrom):
                         for a in node.names:
                             if a.name.startswith("_") and not a.name.startswith("__"):
-                                bad.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} imports {a.name}")
+                                bad.append(
+                                    f"{os.path.relpath(path, ROOT)}:{node.lineno} imports {a.name}"
+                                )
     assert not bad, "private names imported across modules:\n" + "\n".join(bad)
 
 
 def test_one_copy_of_the_code():
     """The package is `luxmap` (installed from this checkout); no bare `core`/`addon` copy."""
     assert os.path.realpath(os.path.dirname(luxmap.__file__)) == os.path.realpath(ROOT)
-    code = ("import sys, luxmap.core, luxmap.core.bake, luxmap.addon.cli\n"
-            "bare = sorted(m for m in sys.modules if m.split('.')[0] in ('core', 'addon'))\n"
-            "print(','.join(bare))")
-    p = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, cwd="/",
-                       check=True)
+    code = (
+        "import sys, luxmap.core, luxmap.core.bake, luxmap.addon.cli\n"
+        "bare = sorted(m for m in sys.modules if m.split('.')[0] in ('core', 'addon'))\n"
+        "print(','.join(bare))"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, cwd="/", check=True
+    )
     assert p.stdout.strip() == ""
     for name in list(sys.modules):
         assert name.split(".")[0] not in ("core", "addon"), f"a second copy was imported: {name}"
@@ -145,12 +174,22 @@ def test_one_copy_of_the_code():
 
 def test_public_api():
     import luxmap.core as core
+
     for name in core.__all__:
         assert hasattr(core, name), name
-    for name in ("load_scene", "simulate", "Settings", "Simulation", "Renderer", "RenderSettings",
-                 "Scene", "Material", "SceneError", "Light"):
+    for name in (
+        "load_scene",
+        "simulate",
+        "Settings",
+        "Simulation",
+        "Renderer",
+        "RenderSettings",
+        "Scene",
+        "Material",
+        "SceneError",
+        "Light",
+    ):
         assert name in core.__all__, name
-
 
 
 def _private_names(tree):
@@ -181,8 +220,11 @@ def test_no_private_attributes_used_from_outside():
     bad = []
     for path, tree in trees.items():
         for node in ast.walk(tree):
-            if (isinstance(node, ast.Attribute) and node.attr in everywhere - own[path]
-                    and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))):
+            if (
+                isinstance(node, ast.Attribute)
+                and node.attr in everywhere - own[path]
+                and not (isinstance(node.value, ast.Name) and node.value.id in ("self", "cls"))
+            ):
                 bad.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} uses .{node.attr}")
     assert not bad, "private attributes used from outside their module:\n" + "\n".join(bad)
 
@@ -190,8 +232,23 @@ def test_no_private_attributes_used_from_outside():
 ADDON = os.path.join(ROOT, "addon")
 # the add-on's folders bottom up; cli.py and __init__.py are its entry points, on top
 ADDON_LAYER = {"bpyfree": 0, "blender": 1, "cli": 2, "__init__": 3}
-BLENDER_MODULES = ("bpy", "bpy_extras", "mathutils", "gpu", "gpu_extras", "blf", "bmesh", "aud",
-                   "idprop", "bl_math", "bl_ui", "bl_operators", "bgl", "freestyle", "imbuf")
+BLENDER_MODULES = (
+    "bpy",
+    "bpy_extras",
+    "mathutils",
+    "gpu",
+    "gpu_extras",
+    "blf",
+    "bmesh",
+    "aud",
+    "idprop",
+    "bl_math",
+    "bl_ui",
+    "bl_operators",
+    "bgl",
+    "freestyle",
+    "imbuf",
+)
 
 
 def _addon_modules():
@@ -204,7 +261,7 @@ def _addon_modules():
             if f.endswith(".py"):
                 parts = os.path.relpath(os.path.join(dirpath, f), ADDON)[:-3].split(os.sep)
                 if parts[-1] == "__init__" and len(parts) > 1:
-                    parts = parts[:-1]                      # a package: its __init__
+                    parts = parts[:-1]  # a package: its __init__
                 out[".".join(parts)] = os.path.join(dirpath, f)
     return out
 
@@ -226,11 +283,16 @@ def _addon_imports(name, path, modules):
                 yield ("abs", node.module or ""), node.lineno
                 continue
             up = node.level - 1
-            if up > len(pkg):                              # above addon: luxmap's core
-                rest = (node.module.split(".") if node.module else []) + [a.name for a in node.names]
-                yield (("core",) if rest[0] == "core" else ("abs", "luxmap." + ".".join(rest))), node.lineno
+            if up > len(pkg):  # above addon: luxmap's core
+                rest = (node.module.split(".") if node.module else []) + [
+                    a.name for a in node.names
+                ]
+                yield (
+                    (("core",) if rest[0] == "core" else ("abs", "luxmap." + ".".join(rest))),
+                    node.lineno,
+                )
                 continue
-            base = pkg[:len(pkg) - up]
+            base = pkg[: len(pkg) - up]
             mod = base + (node.module.split(".") if node.module else [])
             for a in node.names:
                 sub = ".".join(mod + [a.name])
@@ -240,7 +302,9 @@ def _addon_imports(name, path, modules):
 
 def _addon_graph():
     modules = _addon_modules()
-    return modules, {name: list(_addon_imports(name, path, modules)) for name, path in modules.items()}
+    return modules, {
+        name: list(_addon_imports(name, path, modules)) for name, path in modules.items()
+    }
 
 
 def _addon_layer(name):
@@ -273,15 +337,17 @@ def test_addon_imports_flow_one_way():
                     bad.append(f"{where} imports {target[1]} (the add-on imports relatively)")
                 continue
             if _addon_layer(target) > _addon_layer(name):
-                bad.append(f"{where} imports addon.{target} (above it: "
-                           f"{' < '.join(ADDON_LAYER)})")
+                bad.append(f"{where} imports addon.{target} (above it: {' < '.join(ADDON_LAYER)})")
     assert not bad, "add-on imports against the layering:\n" + "\n".join(bad)
 
 
 def test_addon_has_no_import_cycles():
     """Depth-first search over the add-on's module graph (lazy imports included)."""
     _, graph = _addon_graph()
-    edges = {n: sorted({t for t, _ in imps if isinstance(t, str) and t != n}) for n, imps in graph.items()}
+    edges = {
+        n: sorted({t for t, _ in imps if isinstance(t, str) and t != n})
+        for n, imps in graph.items()
+    }
     state, cycles = {}, []
 
     def visit(n, stack):
@@ -289,7 +355,7 @@ def test_addon_has_no_import_cycles():
         stack.append(n)
         for m in edges[n]:
             if state.get(m) == "open":
-                cycles.append(" -> ".join(stack[stack.index(m):] + [m]))
+                cycles.append(" -> ".join(stack[stack.index(m) :] + [m]))
             elif m not in state:
                 visit(m, stack)
         stack.pop()
@@ -308,9 +374,14 @@ def test_ruff_check_passes():
     ruff = os.path.join(os.path.dirname(sys.executable), "ruff")
     if not os.path.exists(ruff):
         import pytest
+
         pytest.skip("ruff is not installed in this environment (bash tools/setup.sh installs it)")
-    p = subprocess.run([ruff, "check", "--no-cache", "--output-format", "concise", "."],
-                       cwd=ROOT, capture_output=True, text=True)
+    p = subprocess.run(
+        [ruff, "check", "--no-cache", "--output-format", "concise", "."],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+    )
     assert p.returncode == 0, "ruff check . finds:\n" + p.stdout[-3000:]
 
 
@@ -321,9 +392,11 @@ def test_tests_mirror_the_package_and_share_only_fixtures():
     """tests/core/<x>/ and tests/addon/<x>/ name a subpackage that exists, tests/ itself holds
     only the repository-wide tests (this file, test_docs.py), and no test module imports from
     another test module (what tests share lives in tests/fixtures/)."""
-    bad = [f"tests/{f} belongs in the folder of what it tests (tests/core/..., tests/addon/...)"
-           for f in sorted(os.listdir(TESTS))
-           if f.startswith("test_") and f not in ("test_layout.py", "test_docs.py")]
+    bad = [
+        f"tests/{f} belongs in the folder of what it tests (tests/core/..., tests/addon/...)"
+        for f in sorted(os.listdir(TESTS))
+        if f.startswith("test_") and f not in ("test_layout.py", "test_docs.py")
+    ]
     for top in ("core", "addon"):
         for dirpath, dirs, _ in os.walk(os.path.join(TESTS, top)):
             dirs[:] = [d for d in dirs if d != "__pycache__"]
@@ -337,8 +410,13 @@ def test_tests_mirror_the_package_and_share_only_fixtures():
                 continue
             path = os.path.join(dirpath, f)
             for node in ast.walk(ast.parse(open(path, encoding="utf-8").read(), path)):
-                mods = ([node.module or ""] if isinstance(node, ast.ImportFrom)
-                        else [a.name for a in node.names] if isinstance(node, ast.Import) else [])
+                mods = (
+                    [node.module or ""]
+                    if isinstance(node, ast.ImportFrom)
+                    else [a.name for a in node.names]
+                    if isinstance(node, ast.Import)
+                    else []
+                )
                 for mod in mods:
                     if mod.startswith("tests.") and mod.split(".")[-1].startswith("test_"):
                         bad.append(f"{os.path.relpath(path, ROOT)}:{node.lineno} imports {mod}")

@@ -41,27 +41,48 @@ from tests.fixtures.scenes import box_mesh, cube_scene  # noqa: E402
 
 def mirror_glass_scene() -> Scene:
     V, F = box_mesh((4.0, 3.0, 3.0))
-    mats = [Material("wall", 0.5), Material("mirror", specular=0.95),
-            Material("glass", transmission=0.9, ior=1.5), Material("mix", diffuse=0.3, specular=0.4),
-            Material("pane", transmission=0.9, ior=1.5, thin=True)]
+    mats = [
+        Material("wall", 0.5),
+        Material("mirror", specular=0.95),
+        Material("glass", transmission=0.9, ior=1.5),
+        Material("mix", diffuse=0.3, specular=0.4),
+        Material("pane", transmission=0.9, ior=1.5, thin=True),
+    ]
     mi = np.zeros(12, int)
-    mi[[8, 9]] = 1                                   # the x = 0 wall: a mirror
-    mi[[0, 1]] = 3                                   # the floor: mixed
+    mi[[8, 9]] = 1  # the x = 0 wall: a mirror
+    mi[[0, 1]] = 3  # the floor: mixed
     Vg, Fg = box_mesh((0.8, 0.8, 0.8), origin=(1.6, 1.1, 0.5), inward=False)
     Vp = np.array([[3.2, 0.0, 0.0], [3.2, 3.0, 0.0], [3.2, 3.0, 3.0], [3.2, 0.0, 3.0]])
     V = np.r_[V, Vg, Vp]
     F = np.r_[F, Fg + 8, [[16, 17, 18], [16, 18, 19]]]
     mi = np.r_[mi, np.full(12, 2), [4, 4]]
     P = floor_points(4, 3, z=0.0, size=2.8, margin=0.2)
-    return Scene(V, F, mi, mats, [PointLight([1.3, 1.2, 2.1], 200.0)], P,
-                 np.tile([0.0, 0.0, 1.0], (len(P), 1)), name="mirror and glass")
+    return Scene(
+        V,
+        F,
+        mi,
+        mats,
+        [PointLight([1.3, 1.2, 2.1], 200.0)],
+        P,
+        np.tile([0.0, 0.0, 1.0], (len(P), 1)),
+        name="mirror and glass",
+    )
 
 
 def daylight_room() -> Scene:
     V, F, _ = side_lit_room()
     P = floor_points(3, 3)
-    return Scene(V, F, 0, [Material("grey", 0.5)], [], P, np.tile([0.0, 0.0, 1.0], (len(P), 1)),
-                 environment=EnvironmentMap(np.full((1, 2), 1000.0)), name="side-lit room")
+    return Scene(
+        V,
+        F,
+        0,
+        [Material("grey", 0.5)],
+        [],
+        P,
+        np.tile([0.0, 0.0, 1.0], (len(P), 1)),
+        environment=EnvironmentMap(np.full((1, 2), 1000.0)),
+        name="side-lit room",
+    )
 
 
 def sun_shadow_scene() -> Scene:
@@ -69,9 +90,16 @@ def sun_shadow_scene() -> Scene:
     Vb, Fb = box_mesh((1.0, 1.0, 1.0), inward=False)
     Vf = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
     P = np.array([[1.2, 0.5, 0.0], [1.6, 0.5, 0.0], [-2.0, 0.5, 0.0], [0.5, 1.5, 0.0]])
-    return Scene(np.r_[Vf, Vb], np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4], 0,
-                 [Material("floor", 0.5)], [SunLight(d / np.linalg.norm(d), 80000.0)], P,
-                 np.tile([0.0, 0.0, 1.0], (len(P), 1)), name="sun and box")
+    return Scene(
+        np.r_[Vf, Vb],
+        np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4],
+        0,
+        [Material("floor", 0.5)],
+        [SunLight(d / np.linalg.norm(d), 80000.0)],
+        P,
+        np.tile([0.0, 0.0, 1.0], (len(P), 1)),
+        name="sun and box",
+    )
 
 
 def _arrays(prefix, obj, out):
@@ -82,27 +110,60 @@ def _arrays(prefix, obj, out):
 
 def bake(path):
     out = {}
-    runs = [("cube", cube_scene(), {}), ("mirror", mirror_glass_scene(), {}),
-            ("daylight", daylight_room(), {}), ("sun", sun_shadow_scene(), {}),
-            ("sun_sensors", sun_shadow_scene(), {"detail": "sensors"})]
-    cams = {"cube": Camera(16, 12, lens_mm=24, matrix_world=look_at([5, 1, 5], [5, 10, 5])),
-            "mirror": Camera(16, 12, lens_mm=24, matrix_world=look_at([3.8, 2.8, 2.5], [0.5, 1.0, 1.0]))}
+    runs = [
+        ("cube", cube_scene(), {}),
+        ("mirror", mirror_glass_scene(), {}),
+        ("daylight", daylight_room(), {}),
+        ("sun", sun_shadow_scene(), {}),
+        ("sun_sensors", sun_shadow_scene(), {"detail": "sensors"}),
+    ]
+    cams = {
+        "cube": Camera(16, 12, lens_mm=24, matrix_world=look_at([5, 1, 5], [5, 10, 5])),
+        "mirror": Camera(
+            16, 12, lens_mm=24, matrix_world=look_at([3.8, 2.8, 2.5], [0.5, 1.0, 1.0])
+        ),
+    }
     for name, scene, extra in runs:
-        sim = Simulation(scene, Settings(photons=1 << 15, scrambles=4, seed=5, gather_rays=64, **extra))
+        sim = Simulation(
+            scene, Settings(photons=1 << 15, scrambles=4, seed=5, gather_rays=64, **extra)
+        )
         res = sim.run()
         _arrays(name, res, out)
         _arrays(name + ".scene", scene, out)
         _arrays(name + ".imap", res.illumination_map, out)
         if name in cams:
             r = Renderer.from_simulation(sim, res)
-            for tag, rs in (("gather", RenderSettings(initial_spp=8, max_spp=32, target_error=0.05,
-                                                      gather_rays_per_sample=2, guide_bins=4,
-                                                      guide_tile_px=8, seed=2)),
-                            ("random", RenderSettings(sampler="random", initial_spp=8, max_spp=16,
-                                                      target_error=0.05, gather_rays_per_sample=2)),
-                            ("unpadded", RenderSettings(padded_gather=False, initial_spp=8, max_spp=16,
-                                                        gather_rays_per_sample=2)),
-                            ("map", RenderSettings(variant="map", initial_spp=8, max_spp=16))):
+            for tag, rs in (
+                (
+                    "gather",
+                    RenderSettings(
+                        initial_spp=8,
+                        max_spp=32,
+                        target_error=0.05,
+                        gather_rays_per_sample=2,
+                        guide_bins=4,
+                        guide_tile_px=8,
+                        seed=2,
+                    ),
+                ),
+                (
+                    "random",
+                    RenderSettings(
+                        sampler="random",
+                        initial_spp=8,
+                        max_spp=16,
+                        target_error=0.05,
+                        gather_rays_per_sample=2,
+                    ),
+                ),
+                (
+                    "unpadded",
+                    RenderSettings(
+                        padded_gather=False, initial_spp=8, max_spp=16, gather_rays_per_sample=2
+                    ),
+                ),
+                ("map", RenderSettings(variant="map", initial_spp=8, max_spp=16)),
+            ):
                 img = r.render(cams[name], rs)
                 _arrays(f"{name}.render.{tag}", img, out)
     np.savez(path, **out)
@@ -116,7 +177,9 @@ def compare(a, b):
         x, y = A[k], B[k]
         if x.shape != y.shape or x.dtype != y.dtype or x.tobytes() != y.tobytes():
             bad.append(k)
-    print(f"{len(A.files)} arrays compared; {'identical to the bit' if not bad else 'differ: ' + ', '.join(bad)}")
+    print(
+        f"{len(A.files)} arrays compared; {'identical to the bit' if not bad else 'differ: ' + ', '.join(bad)}"
+    )
     return 1 if bad else 0
 
 

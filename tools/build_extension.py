@@ -40,7 +40,7 @@ import tomllib
 
 try:
     from packaging.requirements import Requirement
-except ImportError:                      # a bare venv: pip vendors the same library
+except ImportError:  # a bare venv: pip vendors the same library
     from pip._vendor.packaging.requirements import Requirement
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -55,18 +55,33 @@ PYTHONS = {"3.11": "Blender 4.2-5.0", "3.13": "Blender 5.1+"}
 # Blender platform -> the pip --platform tag asked for (the newest accepted; pip also takes
 # older tags of the same system and machine, e.g. manylinux_2_17, macosx_10_14, universal2).
 PLATFORM_TAGS = {
-    "linux-x64": "manylinux_2_28_x86_64",      # Blender 4.2+ needs glibc 2.28
+    "linux-x64": "manylinux_2_28_x86_64",  # Blender 4.2+ needs glibc 2.28
     "windows-x64": "win_amd64",
-    "macos-arm64": "macosx_13_0_arm64",        # embreex: macOS 13 wheels only
-    "macos-x64": "macosx_13_0_x86_64",         # embreex: macOS 13 wheels only
+    "macos-arm64": "macosx_13_0_arm64",  # embreex: macOS 13 wheels only
+    "macos-x64": "macosx_13_0_x86_64",  # embreex: macOS 13 wheels only
 }
 
 # What the platform tag asked for admits, per platform: (glibc or macOS) version limits.
 MAX_SYSTEM_VERSION = {"linux-x64": (2, 28), "macos-arm64": (13, 0), "macos-x64": (13, 0)}
 
 # Files and folders of the checkout that are not part of the extension (never staged).
-NOT_STAGED = {".git", ".venv", ".venv313", "wheels", "build", "dist", "out", "tests", "bench",
-              "sample_blends", "tools", "docs", "__pycache__", ".pytest_cache", ".ci"}
+NOT_STAGED = {
+    ".git",
+    ".venv",
+    ".venv313",
+    "wheels",
+    "build",
+    "dist",
+    "out",
+    "tests",
+    "bench",
+    "sample_blends",
+    "tools",
+    "docs",
+    "__pycache__",
+    ".pytest_cache",
+    ".ci",
+}
 
 
 class BuildError(Exception):
@@ -74,6 +89,7 @@ class BuildError(Exception):
 
 
 # -- wheel file names --------------------------------------------------------------------
+
 
 def canonical(name: str) -> str:
     return re.sub(r"[-_.]+", "-", name).lower()
@@ -86,7 +102,7 @@ def wheel_tags(filename: str) -> tuple[str, str, list[str], list[str]]:
     later, reported as "3.XY+"), manylinux*_x86_64, win_amd64, macosx_*_arm64 / _x86_64 /
     _universal2. Compressed tag sets (a.b) count every member.
     """
-    parts = os.path.basename(filename)[:-len(".whl")].split("-")
+    parts = os.path.basename(filename)[: -len(".whl")].split("-")
     if len(parts) not in (5, 6):
         raise ValueError(f"{filename}: not a wheel file name")
     dist, version, py, abi, plat = parts[0], parts[1], parts[-3], parts[-2], parts[-1]
@@ -110,7 +126,7 @@ def wheel_tags(filename: str) -> tuple[str, str, list[str], list[str]]:
 
 def system_version(filename: str) -> tuple[int, int] | None:
     """The oldest glibc (manylinux) or macOS version the wheel's platform tags admit."""
-    plat = os.path.basename(filename)[:-len(".whl")].split("-")[-1]
+    plat = os.path.basename(filename)[: -len(".whl")].split("-")[-1]
     versions = []
     for t in plat.split("."):
         m = re.match(r"(?:manylinux|macosx)_(\d+)_(\d+)_", t)
@@ -131,6 +147,7 @@ def serves(filename: str, platform: str, python: str) -> bool:
 
 # -- what to bundle ----------------------------------------------------------------------
 
+
 def requirements(python: str) -> list[str]:
     """The pinned dependencies for `python` ("3.11"), markers evaluated, numpy left out."""
     with open(os.path.join(ROOT, "pyproject.toml"), "rb") as f:
@@ -138,8 +155,9 @@ def requirements(python: str) -> list[str]:
     out = []
     for d in deps:
         req = Requirement(d)
-        if req.marker is not None and not req.marker.evaluate({"python_version": python,
-                                                               "python_full_version": python + ".0"}):
+        if req.marker is not None and not req.marker.evaluate(
+            {"python_version": python, "python_full_version": python + ".0"}
+        ):
             continue
         if canonical(req.name) not in BUNDLED_BY_BLENDER:
             out.append(f"{req.name}{req.specifier}")
@@ -165,17 +183,36 @@ def fetch(platforms: list[str]) -> dict[tuple[str, str], list[str]]:
         for py in PYTHONS:
             abi = "cp" + py.replace(".", "")
             with tempfile.TemporaryDirectory() as tmp:
-                cmd = [sys.executable, "-m", "pip", "download", "--quiet",
-                       "--disable-pip-version-check", "--only-binary=:all:", "--no-deps",
-                       "--python-version", py, "--implementation", "cp", "--abi", abi,
-                       "--platform", PLATFORM_TAGS[plat], "--dest", tmp,
-                       # reuse what is already in wheels/ (pip skips files it finds there)
-                       "--find-links", WHEELS] + requirements(py)
+                cmd = [
+                    sys.executable,
+                    "-m",
+                    "pip",
+                    "download",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    "--only-binary=:all:",
+                    "--no-deps",
+                    "--python-version",
+                    py,
+                    "--implementation",
+                    "cp",
+                    "--abi",
+                    abi,
+                    "--platform",
+                    PLATFORM_TAGS[plat],
+                    "--dest",
+                    tmp,
+                    # reuse what is already in wheels/ (pip skips files it finds there)
+                    "--find-links",
+                    WHEELS,
+                ] + requirements(py)
                 proc = subprocess.run(cmd, capture_output=True, text=True)
                 if proc.returncode != 0:
                     lines = proc.stderr.strip().splitlines()
-                    raise BuildError(f"pip download failed for {plat}, Python {py}: "
-                                     f"{lines[-1] if lines else proc.returncode}")
+                    raise BuildError(
+                        f"pip download failed for {plat}, Python {py}: "
+                        f"{lines[-1] if lines else proc.returncode}"
+                    )
                 names = []
                 for path in sorted(glob.glob(os.path.join(tmp, "*.whl"))):
                     name = os.path.basename(path)
@@ -203,8 +240,10 @@ def check_wheels(names: list[str], platform: str, python: str):
     for dist, version in want.items():
         found = have.get(dist, [])
         if len(found) != 1 or found[0][0] != version:
-            raise BuildError(f"{platform}, Python {python}: expected one {dist}=={version} wheel, "
-                             f"found {[n for _, n in found] or 'none'}")
+            raise BuildError(
+                f"{platform}, Python {python}: expected one {dist}=={version} wheel, "
+                f"found {[n for _, n in found] or 'none'}"
+            )
 
 
 def listed_wheels(platforms: list[str]) -> dict[tuple[str, str], list[str]]:
@@ -224,6 +263,7 @@ def listed_wheels(platforms: list[str]) -> dict[tuple[str, str], list[str]]:
 
 
 # -- manifests ---------------------------------------------------------------------------
+
 
 def manifest_text(text: str, wheels: list[str], platforms: list[str]) -> str:
     """The manifest `text` with its `wheels = [...]` block and `platforms` line replaced."""
@@ -265,7 +305,7 @@ def stage(wheels: list[str], platforms: list[str]) -> str:
     for w in wheels:
         src, dst = os.path.join(WHEELS, w), os.path.join(STAGE, "wheels", w)
         try:
-            os.link(src, dst)                # no copy of ~0.4 GB of wheels where links work
+            os.link(src, dst)  # no copy of ~0.4 GB of wheels where links work
         except OSError:
             shutil.copy2(src, dst)
     with open(MANIFEST) as f:
@@ -277,14 +317,18 @@ def stage(wheels: list[str], platforms: list[str]) -> str:
 
 # -- Blender's extension tool ------------------------------------------------------------
 
+
 def blender_ext_script() -> str:
     spec = importlib.util.find_spec("bpy")
     if spec is None or not spec.submodule_search_locations:
-        raise BuildError("neither --blender nor the bpy module is available to build with "
-                         "(run this with the Python 3.11 .venv)")
+        raise BuildError(
+            "neither --blender nor the bpy module is available to build with "
+            "(run this with the Python 3.11 .venv)"
+        )
     for base in spec.submodule_search_locations:
-        hits = glob.glob(os.path.join(base, "*", "scripts", "addons_core", "bl_pkg", "cli",
-                                      "blender_ext.py"))
+        hits = glob.glob(
+            os.path.join(base, "*", "scripts", "addons_core", "bl_pkg", "cli", "blender_ext.py")
+        )
         if hits:
             return sorted(hits)[-1]
     raise BuildError("blender_ext.py not found in the bpy module")
@@ -308,10 +352,12 @@ def build(source: str, out_dir: str, blender: str | None) -> list[str]:
     os.makedirs(out_dir, exist_ok=True)
     cmd = ext_command(blender)
     run(cmd + ["validate", source], "validate")
-    for z in glob.glob(os.path.join(out_dir, "luxmap-*.zip")):     # a rebuild replaces old zips
+    for z in glob.glob(os.path.join(out_dir, "luxmap-*.zip")):  # a rebuild replaces old zips
         os.remove(z)
-    run(cmd + ["build", "--source-dir", source, "--output-dir", out_dir, "--split-platforms"],
-        "build")
+    run(
+        cmd + ["build", "--source-dir", source, "--output-dir", out_dir, "--split-platforms"],
+        "build",
+    )
     zips = sorted(glob.glob(os.path.join(out_dir, "luxmap-*.zip")))
     if not zips:
         raise BuildError("build wrote no zip")
@@ -322,21 +368,30 @@ def build(source: str, out_dir: str, blender: str | None) -> list[str]:
 
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--platforms", default=",".join(PLATFORM_TAGS),
-                   help="comma-separated Blender platforms (default: all: "
-                        + ", ".join(PLATFORM_TAGS) + ")")
-    p.add_argument("--out", default=os.path.join(ROOT, "dist"), help="output directory for the zips")
-    p.add_argument("--no-fetch", action="store_true",
-                   help="use the wheels the manifest lists, from wheels/ (no network)")
+    p.add_argument(
+        "--platforms",
+        default=",".join(PLATFORM_TAGS),
+        help="comma-separated Blender platforms (default: all: " + ", ".join(PLATFORM_TAGS) + ")",
+    )
+    p.add_argument(
+        "--out", default=os.path.join(ROOT, "dist"), help="output directory for the zips"
+    )
+    p.add_argument(
+        "--no-fetch",
+        action="store_true",
+        help="use the wheels the manifest lists, from wheels/ (no network)",
+    )
     p.add_argument("--blender", help="a Blender binary to build with (else blender_ext.py via bpy)")
     a = p.parse_args(argv)
     platforms = [x.strip() for x in a.platforms.split(",") if x.strip()]
     unknown = [x for x in platforms if x not in PLATFORM_TAGS]
     if unknown:
-        print(f"build_extension: unknown platform {unknown[0]!r} (known: {', '.join(PLATFORM_TAGS)})",
-              file=sys.stderr)
+        print(
+            f"build_extension: unknown platform {unknown[0]!r} (known: {', '.join(PLATFORM_TAGS)})",
+            file=sys.stderr,
+        )
         return 2
-    platforms = [x for x in PLATFORM_TAGS if x in platforms]          # the manifest's order
+    platforms = [x for x in PLATFORM_TAGS if x in platforms]  # the manifest's order
     try:
         got = listed_wheels(platforms) if a.no_fetch else fetch(platforms)
         wheels = sorted({n for names in got.values() for n in names})

@@ -81,9 +81,11 @@ def main(argv=None) -> int:
     lo, hi = falsecolor.auto_range(E_lx, "log")
     layout = write_falsecolor_png(path, E_lx, lo, hi, scale="log", cmap="turbo", unit="lx")
     lg = layout.legend
-    print(f"{path}: {width}x{height}, illuminance {lg.vmin:g}..{lg.vmax:g} lx (log, turbo); "
-          f"bake + render {seconds:.1f} s, {mean_spp:.0f} samples per pixel on average, "
-          f"{100 * at_cap:.1f} % of pixels stopped at the sample cap before the target")
+    print(
+        f"{path}: {width}x{height}, illuminance {lg.vmin:g}..{lg.vmax:g} lx (log, turbo); "
+        f"bake + render {seconds:.1f} s, {mean_spp:.0f} samples per pixel on average, "
+        f"{100 * at_cap:.1f} % of pixels stopped at the sample cap before the target"
+    )
     return 0
 
 

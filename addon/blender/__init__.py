@@ -15,6 +15,7 @@ def register(command=None):
     import bpy
 
     from . import annual, engine, operators, persist, properties, ui
+
     properties.register()
     operators.register()
     annual.register()
@@ -30,6 +31,7 @@ def unregister():
     import bpy
 
     from . import annual, engine, operators, persist, properties, ui
+
     if _cli_handle is not None:
         bpy.utils.unregister_cli_command(_cli_handle)
         _cli_handle = None

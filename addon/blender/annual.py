@@ -25,8 +25,11 @@ import numpy as np
 from .export import ExportError, export_scene
 
 #: attribute name → (metric key of core/annual's results, scale)
-ATTRS = {"luxmap_DA_pct": ("DA", 100.0), "luxmap_cDA_pct": ("cDA", 100.0),
-         "luxmap_mean_lx": ("mean_occupied_lx", 1.0)}
+ATTRS = {
+    "luxmap_DA_pct": ("DA", 100.0),
+    "luxmap_cDA_pct": ("cDA", 100.0),
+    "luxmap_mean_lx": ("mean_occupied_lx", 1.0),
+}
 TEXT_NAME = "Luxmap Annual.json"
 
 
@@ -35,11 +38,15 @@ def annual_settings(scene):
     from ...core.annual.coefficients import CoefficientSettings
     from ...core.annual.metrics import MetricSettings
     from ...core.annual.run import AnnualSettings
+
     s = scene.luxmap
-    north = math.degrees(scene.luxmap_sky.north_offset)     # Sky › North Offset, radians
-    return AnnualSettings(coefficients=CoefficientSettings(paths=int(s.annual_paths), seed=int(s.seed)),
-                          metrics=MetricSettings(da_lx=float(s.annual_da_lx)),
-                          occupancy=s.annual_occupancy.lower(), north_offset_deg=north)
+    north = math.degrees(scene.luxmap_sky.north_offset)  # Sky › North Offset, radians
+    return AnnualSettings(
+        coefficients=CoefficientSettings(paths=int(s.annual_paths), seed=int(s.seed)),
+        metrics=MetricSettings(da_lx=float(s.annual_da_lx)),
+        occupancy=s.annual_occupancy.lower(),
+        north_offset_deg=north,
+    )
 
 
 def per_face(export, values) -> list:
@@ -50,10 +57,16 @@ def per_face(export, values) -> list:
     g = base[export.ctri_target] + export.ctri_face
     W = np.bincount(g, weights=export.ctri_area, minlength=int(base[-1]))
     with np.errstate(invalid="ignore", divide="ignore"):
-        v = np.bincount(g, weights=export.ctri_area * np.asarray(values, float)[export.ctri_sensor],
-                        minlength=int(base[-1])) / W
+        v = (
+            np.bincount(
+                g,
+                weights=export.ctri_area * np.asarray(values, float)[export.ctri_sensor],
+                minlength=int(base[-1]),
+            )
+            / W
+        )
     v[W <= 0] = np.nan
-    return [v[base[t]:base[t + 1]] for t in range(len(export.targets))]
+    return [v[base[t] : base[t + 1]] for t in range(len(export.targets))]
 
 
 def _pm(x, scale=100.0, unit=" %") -> str:
@@ -64,24 +77,33 @@ def _pm(x, scale=100.0, unit=" %") -> str:
 def summary_lines(results: dict, export) -> list:
     """The Results panel's Annual lines: the run's metrics, then per calculation surface."""
     m = results["metrics"]
-    lines = [f"{m['occupied_hours']} occupied hours, {results.get('weather', {}).get('name', '')}".strip(", "),
-             f"sDA{m['sDA']['threshold_lx']:g}/{100 * m['sDA']['time_share']:g}%: {_pm(m['sDA'])}; "
-             f"ASE{m['ASE']['threshold_lx']:g},{m['ASE']['hours']:g}h: {100 * m['ASE']['share']:.1f} %",
-             f"LEED v4: {m['LEED']['v4']['points']} points, v4.1: {m['LEED']['v4.1']['points']} points",
-             "UDI: " + ", ".join(f"{b} {_pm(s)}" for b, s in zip(m["UDI"]["bands"], m["UDI"]["mean_share"]))]
+    lines = [
+        f"{m['occupied_hours']} occupied hours, {results.get('weather', {}).get('name', '')}".strip(
+            ", "
+        ),
+        f"sDA{m['sDA']['threshold_lx']:g}/{100 * m['sDA']['time_share']:g}%: {_pm(m['sDA'])}; "
+        f"ASE{m['ASE']['threshold_lx']:g},{m['ASE']['hours']:g}h: {100 * m['ASE']['share']:.1f} %",
+        f"LEED v4: {m['LEED']['v4']['points']} points, v4.1: {m['LEED']['v4.1']['points']} points",
+        "UDI: "
+        + ", ".join(f"{b} {_pm(s)}" for b, s in zip(m["UDI"]["bands"], m["UDI"]["mean_share"])),
+    ]
     en = m.get("EN17037")
     if en:
-        lines.append(f"EN 17037 daylight provision: {en['per_point_first']['level']} (per point first), "
-                     f"{en['per_hour_first']['level']} (per hour first)")
+        lines.append(
+            f"EN 17037 daylight provision: {en['per_point_first']['level']} (per point first), "
+            f"{en['per_hour_first']['level']} (per hour first)"
+        )
     da = np.asarray(m["DA"]["per_point"]["mean"], float)
     ase = np.asarray(m["ASE_hours_per_point"], float)
     share = m["sDA"]["time_share"]
     for s in export.surfaces:
         sl = slice(s.start, s.stop)
         if s.stop > s.start:
-            lines.append(f"{s.name}: sDA {100 * np.mean(da[sl] >= share):.0f} %, ASE "
-                         f"{100 * np.mean(ase[sl] > m['ASE']['hours']):.0f} % of {s.stop - s.start} points "
-                         "(from the points' means)")
+            lines.append(
+                f"{s.name}: sDA {100 * np.mean(da[sl] >= share):.0f} %, ASE "
+                f"{100 * np.mean(ase[sl] > m['ASE']['hours']):.0f} % of {s.stop - s.start} points "
+                "(from the points' means)"
+            )
     return lines
 
 
@@ -90,32 +112,39 @@ def run(context, progress=None) -> dict:
     the results dict. Raises ExportError with one sentence on bad input."""
     from ...core.annual.run import run_annual
     from ...core.annual.weather import WeatherError, read_weather
+
     scene = context.scene
     path = bpy.path.abspath(scene.luxmap.annual_weather)
     if not path:
-        raise ExportError("Annual daylight needs a weather file (Scene › Luxmap › Annual › "
-                          "Weather File: an EPW)")
+        raise ExportError(
+            "Annual daylight needs a weather file (Scene › Luxmap › Annual › Weather File: an EPW)"
+        )
     try:
         weather = read_weather(path)
     except (OSError, WeatherError) as exc:
         raise ExportError(f"Weather file {path!r}: {exc}") from None
     export = export_scene(context)
     if export.scene.n_sensors == 0:
-        raise ExportError("Annual daylight needs a calculation surface (its face centres are "
-                          "the points)")
+        raise ExportError(
+            "Annual daylight needs a calculation surface (its face centres are the points)"
+        )
     try:
         res = run_annual(export.scene, weather, annual_settings(scene), progress=progress)
     except ValueError as exc:
         raise ExportError(f"Annual daylight: {exc}") from None
     out = res.results
     m = out["metrics"]
-    per_point = {name: np.asarray(m[key]["per_point"]["mean"], float) * k
-                 for name, (key, k) in ATTRS.items()}
+    per_point = {
+        name: np.asarray(m[key]["per_point"]["mean"], float) * k for name, (key, k) in ATTRS.items()
+    }
     useful = [i for i, b in enumerate(m["UDI"]["bands"]) if b.startswith("100 <=")]
     if useful:
-        per_point["luxmap_UDI_pct"] = 100.0 * np.asarray(m["UDI"]["per_point"][useful[0]]["mean"], float)
+        per_point["luxmap_UDI_pct"] = 100.0 * np.asarray(
+            m["UDI"]["per_point"][useful[0]]["mean"], float
+        )
     per_point["luxmap_ASE_h"] = np.asarray(m["ASE_hours_per_point"], float)
     from .writeback import set_face_attr
+
     faces = {name: per_face(export, v) for name, v in per_point.items()}
     for t, tg in enumerate(export.targets):
         if not tg.calc_surface or tg.generated:
@@ -131,6 +160,7 @@ def run(context, progress=None) -> dict:
     for line in summary_lines(out, export):
         r.annual.add().text = line
     from ...core.io.files import dumps
+
     text = bpy.data.texts.get(TEXT_NAME) or bpy.data.texts.new(TEXT_NAME)
     text.clear()
     text.write(dumps(out)[0])
@@ -140,6 +170,7 @@ def run(context, progress=None) -> dict:
 class LUXMAP_OT_annual(bpy.types.Operator):
     """Annual daylight metrics (sDA, ASE, UDI, DA, EN 17037, LEED) of the calculation
     surfaces under the weather file's year"""
+
     bl_idname = "luxmap.annual"
     bl_label = "Annual Daylight"
 
@@ -147,14 +178,18 @@ class LUXMAP_OT_annual(bpy.types.Operator):
         wm = context.window_manager
         wm.progress_begin(0.0, 1.0)
         try:
-            out = run(context, progress=lambda fraction, message: wm.progress_update(float(fraction)))
+            out = run(
+                context, progress=lambda fraction, message: wm.progress_update(float(fraction))
+            )
         except ExportError as exc:
             self.report({"ERROR"}, f"Luxmap: {exc}")
             return {"CANCELLED"}
         finally:
             wm.progress_end()
         m = out["metrics"]
-        self.report({"INFO"}, f"Annual daylight: sDA {_pm(m['sDA'])}, ASE {100 * m['ASE']['share']:.1f} %")
+        self.report(
+            {"INFO"}, f"Annual daylight: sDA {_pm(m['sDA'])}, ASE {100 * m['ASE']['share']:.1f} %"
+        )
         return {"FINISHED"}
 
 

@@ -24,16 +24,22 @@ from .export import ExportError, export_scene  # noqa: F401  (re-exported)
 def settings_from_scene(scene, **overrides) -> dict:
     """The bake settings of Scene › Luxmap as a plain dict (overrides win)."""
     s = scene.luxmap
-    d = {"photons": int(s.photons), "sampler": s.sampler.lower(), "seed": int(s.seed),
-         "scrambles": int(s.scrambles),
-         "target_error": (s.target_error / 100.0) if s.use_target_error else None,
-         "gather_rays": int(s.gather_rays), "side": s.side}
+    d = {
+        "photons": int(s.photons),
+        "sampler": s.sampler.lower(),
+        "seed": int(s.seed),
+        "scrambles": int(s.scrambles),
+        "target_error": (s.target_error / 100.0) if s.use_target_error else None,
+        "gather_rays": int(s.gather_rays),
+        "side": s.side,
+    }
     d.update({k: v for k, v in overrides.items() if v is not None})
     return d
 
 
 def core_settings(d: dict):
     from ...core.bake import Settings
+
     names = {f.name for f in dataclasses.fields(Settings)}
     kw = {k: v for k, v in d.items() if k in names}
     if kw.get("photons") is not None:
@@ -54,11 +60,19 @@ def run_core(export, d: dict, progress=None, cancel=None):
     t0 = time.perf_counter()
     if d.get("dask") or d.get("workers"):
         from ...core.cluster import simulate_on_cluster
-        result = simulate_on_cluster(export.scene, settings, address=d.get("dask"),
-                                     workers=d.get("workers"), progress=progress, cancel=cancel)
+
+        result = simulate_on_cluster(
+            export.scene,
+            settings,
+            address=d.get("dask"),
+            workers=d.get("workers"),
+            progress=progress,
+            cancel=cancel,
+        )
     else:
         from ...core.bake import Simulation
         from ..bpyfree.engine.cache import CACHE
+
         sim = Simulation(export.scene, settings, progress, cancel)
         result = sim.run()
         if progress:
@@ -72,8 +86,9 @@ def apply_result(scene, export, result, d: dict, timings: dict) -> dict:
     """Write attributes, colours and the summary; return the report (main thread)."""
     summary = writeback.write_results(scene, export, result, d.get("side", "FRONT"))
     from ..bpyfree.engine.cache import CACHE, render_fingerprint
+
     key = render_fingerprint(export.scene, core_settings(d))
-    if CACHE.get(key) is not None:       # run_core's bake: saving the file keeps it for F12
+    if CACHE.get(key) is not None:  # run_core's bake: saving the file keeps it for F12
         CACHE.note(scene.name, key)
     timings = dict(timings)
     timings.update(summary["timings"])
@@ -85,18 +100,22 @@ def apply_result(scene, export, result, d: dict, timings: dict) -> dict:
 
 def bake(context, d: dict | None = None, progress=None, cancel=None) -> dict:
     d = settings_from_scene(context.scene) if d is None else d
-    core_settings(d)                              # bad settings fail before the export
+    core_settings(d)  # bad settings fail before the export
     say = progress or (lambda fraction, message: None)
     t0 = time.perf_counter()
     say(0.0, "export: reading the Blender scene")
     export = export_scene(context)
     t1 = time.perf_counter()
-    say(0.0, f"export: {export.scene.n_triangles:,} triangles, {len(export.scene.lights):,} lights, "
-             f"{export.scene.n_sensors:,} sensors in {t1 - t0:.1f} s")
+    say(
+        0.0,
+        f"export: {export.scene.n_triangles:,} triangles, {len(export.scene.lights):,} lights, "
+        f"{export.scene.n_sensors:,} sensors in {t1 - t0:.1f} s",
+    )
     result, sim_s = run_core(export, d, progress, cancel)
     say(1.0, "write-back: results into the meshes")
-    return apply_result(context.scene, export, result, d,
-                        {"export_s": t1 - t0, "simulate_s": sim_s})
+    return apply_result(
+        context.scene, export, result, d, {"export_s": t1 - t0, "simulate_s": sim_s}
+    )
 
 
 def display_record(scene) -> dict:
@@ -105,23 +124,32 @@ def display_record(scene) -> dict:
     false-colour range. Each image's own key and range, as shown, are in its metadata
     (images.display_metadata: luxmap_key_cdm2, luxmap_range_min/max)."""
     from ..bpyfree.engine.display import DisplaySettings  # the engine's own reading of them
+
     ds = DisplaySettings.from_scene(scene)
     return {
         "display": ds.mode,
-        "exposure": ("auto: each image's geometric-mean luminance is shown as 18 % grey "
-                     "(its value is luxmap_key_cdm2 in the image's metadata)")
-        if ds.auto_exposure else "fixed key luminance shown as 18 % grey",
+        "exposure": (
+            "auto: each image's geometric-mean luminance is shown as 18 % grey "
+            "(its value is luxmap_key_cdm2 in the image's metadata)"
+        )
+        if ds.auto_exposure
+        else "fixed key luminance shown as 18 % grey",
         "key_cdm2": None if ds.auto_exposure else ds.key_cdm2,
         "false_colour_scale": ds.scale,
         "false_colour_cmap": ds.cmap,
-        "false_colour_range": ("auto: 1st to 99th percentile of each image, rounded (its value is "
-                               "luxmap_range_min/max in the image's metadata)") if ds.auto_range
+        "false_colour_range": (
+            "auto: 1st to 99th percentile of each image, rounded (its value is "
+            "luxmap_range_min/max in the image's metadata)"
+        )
+        if ds.auto_range
         else [ds.range_min, ds.range_max],
         "legend_in_image": ds.legend,
     }
 
 
-def build_report(export, result, summary, d: dict, timings: dict, display: dict | None = None) -> dict:
+def build_report(
+    export, result, summary, d: dict, timings: dict, display: dict | None = None
+) -> dict:
     stats = dict(getattr(result, "stats", {}) or {})
     core_warnings = list(stats.get("warnings", []) or [])
     return {
@@ -137,56 +165,123 @@ def build_report(export, result, summary, d: dict, timings: dict, display: dict 
         "surfaces": summary["surfaces"],
         "sensors": writeback.sensor_rows(export, result),
         "false_colour": summary["colour"],
-        "image_display": display,                      # display_record: how F12 shows results
+        "image_display": display,  # display_record: how F12 shows results
         "generated_objects": summary["generated"],
-        "iso_lines": summary.get("iso_lines", []),     # writeback.iso_line_sets: segments per level
-        "warnings": list(export.messages) + [w for w in core_warnings if w not in export.messages]
-                    + list(summary.get("notes", [])),
+        "iso_lines": summary.get("iso_lines", []),  # writeback.iso_line_sets: segments per level
+        "warnings": list(export.messages)
+        + [w for w in core_warnings if w not in export.messages]
+        + list(summary.get("notes", [])),
         "core_stats": {k: v for k, v in stats.items() if k != "warnings"},
     }
 
 
 def write_surfaces_csv(path: str, surfaces: list):
     import csv
+
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        df = any("df_avg" in r for r in surfaces)       # daylight factor (CIE overcast sky)
-        w.writerow(["surface", "Eavg_lx", "Emin_lx", "Emax_lx", "U0", "Ud", "stderr_avg_lx",
-                    "stderr_min_lx", "stderr_u0", "sensors", "points_left_out", "area_m2"]
-                   + (["DFavg_pct", "DFmin_pct", "DF_U0"] if df else []))
+        df = any("df_avg" in r for r in surfaces)  # daylight factor (CIE overcast sky)
+        w.writerow(
+            [
+                "surface",
+                "Eavg_lx",
+                "Emin_lx",
+                "Emax_lx",
+                "U0",
+                "Ud",
+                "stderr_avg_lx",
+                "stderr_min_lx",
+                "stderr_u0",
+                "sensors",
+                "points_left_out",
+                "area_m2",
+            ]
+            + (["DFavg_pct", "DFmin_pct", "DF_U0"] if df else [])
+        )
 
         def err(r, key, fmt):
             v = r.get(key)
             return "" if v is None or v != v else format(v, fmt)
 
         for r in surfaces:
-            w.writerow([r["name"], f"{r['e_avg']:.6g}", f"{r['e_min']:.6g}", f"{r['e_max']:.6g}",
-                        f"{r['u0']:.4f}", f"{r['ud']:.4f}", err(r, "stderr_avg", ".4g"),
-                        err(r, "stderr_min", ".4g"), err(r, "stderr_u0", ".4f"),
-                        r["sensors"], r.get("points_seeing_no_room", 0), f"{r['area_m2']:.6g}"]
-                       + ([f"{r['df_avg']:.4g}", f"{r['df_min']:.4g}", f"{r['df_u0']:.4f}"] if df else []))
+            w.writerow(
+                [
+                    r["name"],
+                    f"{r['e_avg']:.6g}",
+                    f"{r['e_min']:.6g}",
+                    f"{r['e_max']:.6g}",
+                    f"{r['u0']:.4f}",
+                    f"{r['ud']:.4f}",
+                    err(r, "stderr_avg", ".4g"),
+                    err(r, "stderr_min", ".4g"),
+                    err(r, "stderr_u0", ".4f"),
+                    r["sensors"],
+                    r.get("points_seeing_no_room", 0),
+                    f"{r['area_m2']:.6g}",
+                ]
+                + ([f"{r['df_avg']:.4g}", f"{r['df_min']:.4g}", f"{r['df_u0']:.4f}"] if df else [])
+            )
 
 
 def write_points_csv(path: str, sensors: list):
     import csv
+
     os.makedirs(os.path.dirname(os.path.abspath(path)), exist_ok=True)
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(["surface", "index", "x_m", "y_m", "z_m", "nx", "ny", "nz", "E_lx",
-                    "stderr_lx", "sees_room"])
+        w.writerow(
+            [
+                "surface",
+                "index",
+                "x_m",
+                "y_m",
+                "z_m",
+                "nx",
+                "ny",
+                "nz",
+                "E_lx",
+                "stderr_lx",
+                "sees_room",
+            ]
+        )
         for r in sensors:
-            w.writerow([r["surface"], r["index"], *r["position_m"], *r["normal"],
-                        f"{r['illuminance_lx']:.6g}", f"{r['stderr_lx']:.4g}",
-                        int(r.get("sees_room", True))])
+            w.writerow(
+                [
+                    r["surface"],
+                    r["index"],
+                    *r["position_m"],
+                    *r["normal"],
+                    f"{r['illuminance_lx']:.6g}",
+                    f"{r['stderr_lx']:.4g}",
+                    int(r.get("sees_room", True)),
+                ]
+            )
 
 
 def stats_from_file(scene) -> list:
     """The calculation-surface statistics stored in the file by the last bake."""
-    return [dict({"name": e.name, "e_avg": e.e_avg, "e_min": e.e_min, "e_max": e.e_max, "u0": e.u0,
-                  "ud": e.ud, "stderr_avg": e.stderr_avg, "stderr_min": e.stderr_min,
-                  "stderr_u0": e.stderr_u0, "sensors": e.sensors,
-                  "points_seeing_no_room": e.points_left_out, "area_m2": e.area},
-                 **({"df_avg": e.df_avg, "df_min": e.df_min, "df_u0": e.u0} if e.df_avg == e.df_avg else {}))
-            for e in scene.luxmap_result.surfaces]
-
+    return [
+        dict(
+            {
+                "name": e.name,
+                "e_avg": e.e_avg,
+                "e_min": e.e_min,
+                "e_max": e.e_max,
+                "u0": e.u0,
+                "ud": e.ud,
+                "stderr_avg": e.stderr_avg,
+                "stderr_min": e.stderr_min,
+                "stderr_u0": e.stderr_u0,
+                "sensors": e.sensors,
+                "points_seeing_no_room": e.points_left_out,
+                "area_m2": e.area,
+            },
+            **(
+                {"df_avg": e.df_avg, "df_min": e.df_min, "df_u0": e.u0}
+                if e.df_avg == e.df_avg
+                else {}
+            ),
+        )
+        for e in scene.luxmap_result.surfaces
+    ]

@@ -59,13 +59,14 @@ GEOMETRY_TYPES = {"MESH", "CURVE", "SURFACE", "META", "FONT", "CURVES"}
 @dataclass
 class Target:
     """One datablock that receives results: an original mesh, or a generated result mesh."""
-    key: tuple                      # ("MESH", mesh name, calc) or ("GEN", object name, calc)
-    mesh_name: str | None           # original mesh (None for generated)
-    n_faces: int                    # faces of the original mesh / triangles of the generated one
+
+    key: tuple  # ("MESH", mesh name, calc) or ("GEN", object name, calc)
+    mesh_name: str | None  # original mesh (None for generated)
+    n_faces: int  # faces of the original mesh / triangles of the generated one
     calc_surface: bool
     objects: set = field(default_factory=set)
-    placements: int = 0             # how many instances were aggregated into it
-    gen_vertices: list = field(default_factory=list)   # generated: world (n, 3) arrays, m
+    placements: int = 0  # how many instances were aggregated into it
+    gen_vertices: list = field(default_factory=list)  # generated: world (n, 3) arrays, m
     gen_count: int = 0
 
     @property
@@ -76,6 +77,7 @@ class Target:
 @dataclass
 class SurfaceRange:
     """Sensors [start, stop) of one calculation-surface instance."""
+
     name: str
     start: int
     stop: int
@@ -85,18 +87,18 @@ class SurfaceRange:
 class Export:
     scene: Scene
     targets: list
-    tri_target: np.ndarray          # per core input triangle: index into targets
-    tri_face: np.ndarray            # face of that target
-    tri_area: np.ndarray            # m²
-    ctri_sensor: np.ndarray         # calculation-surface triangles: sensor index
+    tri_target: np.ndarray  # per core input triangle: index into targets
+    tri_face: np.ndarray  # face of that target
+    tri_area: np.ndarray  # m²
+    ctri_sensor: np.ndarray  # calculation-surface triangles: sensor index
     ctri_target: np.ndarray
     ctri_face: np.ndarray
     ctri_area: np.ndarray
-    sensor_area: np.ndarray         # m², the calculation-surface face each sensor stands for
+    sensor_area: np.ndarray  # m², the calculation-surface face each sensor stands for
     surfaces: list
-    lights: list                    # dicts for the report / UI
-    materials: dict                 # name -> MaterialInfo
-    messages: list                  # warnings for the user
+    lights: list  # dicts for the report / UI
+    materials: dict  # name -> MaterialInfo
+    messages: list  # warnings for the user
     unit_scale: float
     timings: dict
     ctri_corners: np.ndarray = None  # (n, 3, 3) m, the calculation-surface triangles (iso-lines)
@@ -116,12 +118,17 @@ class FaceIdStamp(FaceIds):
     def _stamp(self):
         for me in bpy.data.meshes:
             n = len(me.polygons)
-            if (n == 0 or me.users == 0 or me.library is not None or not me.is_editable
-                    or me.is_editmode):
+            if (
+                n == 0
+                or me.users == 0
+                or me.library is not None
+                or not me.is_editable
+                or me.is_editmode
+            ):
                 continue
-            ids = self.add(me.name, n)        # named first: a failure half-way still cleans up
+            ids = self.add(me.name, n)  # named first: a failure half-way still cleans up
             if ids is None:
-                break                                   # the rest goes to generated meshes
+                break  # the rest goes to generated meshes
             old = me.attributes.get(FACE_ID_ATTR)
             if old is not None:
                 me.attributes.remove(old)
@@ -152,24 +159,39 @@ def check_and_join(scene, tri_chunks, light_objs, light_rows, require_light: boo
     """Refuse a scene with nothing to light or (with `require_light`) no light (a clear
     message), else join the per-object chunks: vertices (m), triangles, material index."""
     if not tri_chunks:
-        raise ExportError("Nothing to light: no visible mesh objects (calculation surfaces "
-                          "are not geometry). Add or unhide the room's meshes.")
-    if require_light and not light_objs and not scene.luxmap.use_world_sky \
-            and not skymod.enabled(scene):
+        raise ExportError(
+            "Nothing to light: no visible mesh objects (calculation surfaces "
+            "are not geometry). Add or unhide the room's meshes."
+        )
+    if (
+        require_light
+        and not light_objs
+        and not scene.luxmap.use_world_sky
+        and not skymod.enabled(scene)
+    ):
         unsupported = [r for r in light_rows if r.get("skipped")]
         if unsupported:
             kinds = sorted({r["type"].lower() for r in unsupported})
-            raise ExportError(f"No supported lights: the scene's {len(unsupported)} light(s) are "
-                              f"{' and '.join(kinds)} lights, which Luxmap cannot simulate yet. "
-                              "Add point, spot, area or sun lights.")
-        hidden = sorted(o.name for o in scene.objects if o.type == "LIGHT" and not o.hide_render
-                        and not o.visible_get())
+            raise ExportError(
+                f"No supported lights: the scene's {len(unsupported)} light(s) are "
+                f"{' and '.join(kinds)} lights, which Luxmap cannot simulate yet. "
+                "Add point, spot, area or sun lights."
+            )
+        hidden = sorted(
+            o.name
+            for o in scene.objects
+            if o.type == "LIGHT" and not o.hide_render and not o.visible_get()
+        )
         if hidden:
-            raise ExportError(f"No lights: the scene's light(s) {', '.join(hidden[:8])} are hidden "
-                              "in the viewport, and hidden objects are left out; unhide them "
-                              "(everything would be 0 lx).")
-        raise ExportError("No lights: add a point, spot, area or sun light or an emissive "
-                          "material (everything would be 0 lx).")
+            raise ExportError(
+                f"No lights: the scene's light(s) {', '.join(hidden[:8])} are hidden "
+                "in the viewport, and hidden objects are left out; unhide them "
+                "(everything would be 0 lx)."
+            )
+        raise ExportError(
+            "No lights: add a point, spot, area or sun light or an emissive "
+            "material (everything would be 0 lx)."
+        )
     V = np.concatenate([c[0] for c in tri_chunks])
     offsets = np.cumsum([0] + [len(c[0]) for c in tri_chunks[:-1]])
     F = np.concatenate([c[1] + off for c, off in zip(tri_chunks, offsets)])
@@ -182,7 +204,9 @@ def scene_sky(scene, messages):
     World as the sky when Scene › Luxmap › Sky from World is on, else None."""
     if skymod.enabled(scene):
         if scene.luxmap.use_world_sky:
-            messages.append("Sky from World is ignored: the Luxmap Sky panel's standard sky is used")
+            messages.append(
+                "Sky from World is ignored: the Luxmap Sky panel's standard sky is used"
+            )
         return skymod.standard_sky(scene, messages)
     if not scene.luxmap.use_world_sky:
         return None
@@ -195,6 +219,7 @@ def world_environment(scene):
     """The World background as a core EnvironmentMap (cd/m² = 683 × W/m²/sr × strength):
     an Environment Texture's image, or the uniform background colour. (env, notes)."""
     from ...core.sky.environment import EnvironmentMap
+
     world = scene.world
     if world is None:
         return None, ["Sky from World is on but the scene has no World: no sky"]
@@ -222,17 +247,21 @@ def world_environment(scene):
             if src.type == "TEX_ENVIRONMENT" and src.image is not None:
                 image = src.image
                 if src.inputs["Vector"].is_linked:
-                    notes.append("World: the Environment Texture's vector input (mapping) is "
-                                 "ignored; the map is used in Blender's default orientation")
+                    notes.append(
+                        "World: the Environment Texture's vector input (mapping) is "
+                        "ignored; the map is used in Blender's default orientation"
+                    )
             else:
-                notes.append(f"World: background colour comes from a {src.type.lower()} node that "
-                             "Luxmap does not read; using the unlinked colour")
+                notes.append(
+                    f"World: background colour comes from a {src.type.lower()} node that "
+                    "Luxmap does not read; using the unlinked colour"
+                )
     scale = convert.LUMENS_PER_WATT * strength
     if image is not None:
         w, h = image.size
         px = np.empty(w * h * 4, dtype=np.float32)
         image.pixels.foreach_get(px)
-        rgb_img = px.reshape(h, w, 4)[::-1, :, :3].astype(np.float64)   # top row first
+        rgb_img = px.reshape(h, w, 4)[::-1, :, :3].astype(np.float64)  # top row first
         return EnvironmentMap(rgb_img, scale=scale), notes
     return EnvironmentMap(np.full((1, 2, 3), rgb), scale=scale), notes
 
@@ -240,21 +269,24 @@ def world_environment(scene):
 @dataclass
 class _Geo:
     """Object-space arrays of one evaluated mesh."""
-    positions: np.ndarray   # (V, 3)
-    tris: np.ndarray        # (T, 3) vertex indices
-    tri_poly: np.ndarray    # (T,)
-    poly_mat: np.ndarray    # (P,)
+
+    positions: np.ndarray  # (V, 3)
+    tris: np.ndarray  # (T, 3) vertex indices
+    tri_poly: np.ndarray  # (T,)
+    poly_mat: np.ndarray  # (P,)
     face_ids: np.ndarray | None  # (P,) stamped ids
     n_polys: int
     mesh_materials: list
-    mapping: dict = field(default_factory=dict)   # calc flag -> (tri target, tri face, targets)
+    mapping: dict = field(default_factory=dict)  # calc flag -> (tri target, tri face, targets)
 
 
 def _read_mesh(me) -> _Geo:
     nv = len(me.vertices)
-    if nv == 0:             # an empty mesh (or modifiers that leave nothing): no "position"
+    if nv == 0:  # an empty mesh (or modifiers that leave nothing): no "position"
         z = np.zeros(0, dtype=np.int32)
-        return _Geo(np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32), z, z, None, 0, list(me.materials))
+        return _Geo(
+            np.zeros((0, 3)), np.zeros((0, 3), dtype=np.int32), z, z, None, 0, list(me.materials)
+        )
     pos = np.empty(nv * 3, dtype=np.float32)
     me.attributes["position"].data.foreach_get("vector", pos)
     me.calc_loop_triangles()
@@ -280,8 +312,15 @@ def _read_mesh(me) -> _Geo:
     if fa is not None and fa.domain == "FACE" and fa.data_type == "INT" and npoly:
         face_ids = np.empty(npoly, dtype=np.int32)
         fa.data.foreach_get("value", face_ids)
-    return _Geo(pos.reshape(-1, 3).astype(np.float64), corner_vert[loops].reshape(-1, 3),
-                tri_poly, poly_mat, face_ids, npoly, list(me.materials))
+    return _Geo(
+        pos.reshape(-1, 3).astype(np.float64),
+        corner_vert[loops].reshape(-1, 3),
+        tri_poly,
+        poly_mat,
+        face_ids,
+        npoly,
+        list(me.materials),
+    )
 
 
 class _RenderVisibility:
@@ -301,8 +340,9 @@ class _RenderVisibility:
         name = ob.name
         v = self.cache.get(name)
         if v is None:
-            v = self.cache[name] = bool(ob.hide_render) or (name in self.hidden
-                                                            and name not in self.shown)
+            v = self.cache[name] = bool(ob.hide_render) or (
+                name in self.hidden and name not in self.shown
+            )
         return v
 
 
@@ -314,16 +354,18 @@ def _name(inst, ob) -> str:
 
 class CoreScene(NamedTuple):
     """What `build_core_scene` makes of an evaluated depsgraph."""
+
     scene: Scene
     collected: Collected
-    messages: list          # notes for the user, in order, not yet deduplicated
-    unit_scale: float       # metres per Blender unit
-    collect_s: float        # reading the depsgraph
-    build_s: float          # building the core scene
+    messages: list  # notes for the user, in order, not yet deduplicated
+    unit_scale: float  # metres per Blender unit
+    collect_s: float  # reading the depsgraph
+    build_s: float  # building the core scene
 
 
-def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True,
-                     require_light: bool = True) -> CoreScene:
+def build_core_scene(
+    dg, stamp=None, render_hidden=None, sensors: bool = True, require_light: bool = True
+) -> CoreScene:
     """The core scene of the evaluated depsgraph `dg`: the one code path of the bake
     (`export_scene`, with a FaceIdStamp and sensors) and the render engine (no stamp, no
     sensors). Collects every instance by export's rules, refuses a scene with nothing to
@@ -335,11 +377,14 @@ def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True,
     data = collect(dg, messages, render_hidden, stamp)
     t1 = time.perf_counter()
     if data.skipped_hidden:
-        messages.append(f"{data.skipped_hidden} object instance(s) disabled for rendering "
-                        "(camera icon) are left out")
+        messages.append(
+            f"{data.skipped_hidden} object instance(s) disabled for rendering "
+            "(camera icon) are left out"
+        )
     scene = dg.scene
-    V, F, mat_index = check_and_join(scene, data.tri_chunks, data.light_objs, data.light_rows,
-                                     require_light)
+    V, F, mat_index = check_and_join(
+        scene, data.tri_chunks, data.light_objs, data.light_rows, require_light
+    )
     if sensors and data.calc_chunks:
         S, N = np.concatenate(data.sensor_pos), np.concatenate(data.sensor_nrm)
     else:
@@ -347,19 +392,39 @@ def build_core_scene(dg, stamp=None, render_hidden=None, sensors: bool = True,
     core_materials = []
     for info in data.mat_infos:
         try:
-            core_materials.append(Material(info.name, info.diffuse, info.specular,
-                                           info.transmission, info.ior, info.rgb, info.thin,
-                                           info.glossy, info.roughness))
+            core_materials.append(
+                Material(
+                    info.name,
+                    info.diffuse,
+                    info.specular,
+                    info.transmission,
+                    info.ior,
+                    info.rgb,
+                    info.thin,
+                    info.glossy,
+                    info.roughness,
+                )
+            )
         except SceneError as exc:
             raise ExportError(f"Material {info.name!r}: {exc}") from exc
     try:
         import warnings
+
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             sky = scene_sky(scene, messages)
-            cs = Scene(V, F, mat_index, core_materials, data.light_objs + skymod.sun_lights(sky), S, N,
-                       name=bpy.path.basename(bpy.data.filepath) or "untitled", environment=sky,
-                       portals=portals_from_meshes(data.portals))
+            cs = Scene(
+                V,
+                F,
+                mat_index,
+                core_materials,
+                data.light_objs + skymod.sun_lights(sky),
+                S,
+                N,
+                name=bpy.path.basename(bpy.data.filepath) or "untitled",
+                environment=sky,
+                portals=portals_from_meshes(data.portals),
+            )
     except (SceneError, ValueError) as exc:
         raise ExportError(f"The scene cannot be simulated: {exc}") from exc
     messages.extend(cs.warnings)
@@ -391,12 +456,20 @@ def export_scene(context, depsgraph=None) -> Export:
 
     # Objects that render but are hidden in the viewport are left out: say so, since a
     # ceiling hidden to look into a room would otherwise silently let the light out.
-    hidden = [o.name for o in context.view_layer.objects
-              if (o.type in GEOMETRY_TYPES or o.type == "LIGHT") and not render_hidden(o)
-              and not o.visible_get() and not o.luxmap.is_result]
+    hidden = [
+        o.name
+        for o in context.view_layer.objects
+        if (o.type in GEOMETRY_TYPES or o.type == "LIGHT")
+        and not render_hidden(o)
+        and not o.visible_get()
+        and not o.luxmap.is_result
+    ]
     if hidden:
-        messages.append(f"{len(hidden)} object(s) hidden in the viewport are left out: "
-                        + ", ".join(sorted(hidden)[:8]) + (" …" if len(hidden) > 8 else ""))
+        messages.append(
+            f"{len(hidden)} object(s) hidden in the viewport are left out: "
+            + ", ".join(sorted(hidden)[:8])
+            + (" …" if len(hidden) > 8 else "")
+        )
 
     tri_target = np.concatenate([c[3] for c in data.tri_chunks])
     tri_face = np.concatenate([c[4] for c in data.tri_chunks])
@@ -413,30 +486,51 @@ def export_scene(context, depsgraph=None) -> Export:
         ctri_area = np.zeros(0)
         ctri_corners = np.zeros((0, 3, 3))
         SA = np.zeros(0)
-    tri_area = cs.expand(cs.area)                  # m², 0 for the dropped degenerate ones
+    tri_area = cs.expand(cs.area)  # m², 0 for the dropped degenerate ones
     targets = data.targets
     # faces of different objects in one plane, overlapping: rays see either (a box's floor
     # on a site plane running under it); one note naming them (core/scene/overlaps.py)
-    note = coplanar_overlap_note(cs.triangle_vertices, tri_target[cs.kept],
-                                 [", ".join(sorted(t.objects)) or str(t.key[1]) for t in targets])
+    note = coplanar_overlap_note(
+        cs.triangle_vertices,
+        tri_target[cs.kept],
+        [", ".join(sorted(t.objects)) or str(t.key[1]) for t in targets],
+    )
     if note:
         messages.append(note)
     shared = [t for t in targets if not t.generated and t.placements > 1]
     for t in shared:
-        messages.append(f"Mesh {t.mesh_name!r} is used by {t.placements} instances; its results "
-                        "are the area-weighted mean over them")
+        messages.append(
+            f"Mesh {t.mesh_name!r} is used by {t.placements} instances; its results "
+            "are the area-weighted mean over them"
+        )
     gen = [t for t in targets if t.generated]
     for t in gen:
-        messages.append(f"Object {t.key[1]!r}: its evaluated faces cannot be traced to its "
-                        "mesh (a modifier or geometry nodes made new ones); results go to "
-                        "a generated result object")
+        messages.append(
+            f"Object {t.key[1]!r}: its evaluated faces cannot be traced to its "
+            "mesh (a modifier or geometry nodes made new ones); results go to "
+            "a generated result object"
+        )
     t2 = time.perf_counter()
     read_s = (t_eval - t0) + built.collect_s
-    return Export(cs, targets, tri_target, tri_face, tri_area, ctri_sensor, ctri_target,
-                  ctri_face, ctri_area, SA, data.surfaces, data.light_rows,
-                  {i.name: i for i in data.mat_infos}, dedupe(messages), built.unit_scale,
-                  {"evaluate_and_read_s": read_s, "build_scene_s": t2 - t0 - read_s,
-                   "export_s": t2 - t0}, ctri_corners)
+    return Export(
+        cs,
+        targets,
+        tri_target,
+        tri_face,
+        tri_area,
+        ctri_sensor,
+        ctri_target,
+        ctri_face,
+        ctri_area,
+        SA,
+        data.surfaces,
+        data.light_rows,
+        {i.name: i for i in data.mat_infos},
+        dedupe(messages),
+        built.unit_scale,
+        {"evaluate_and_read_s": read_s, "build_scene_s": t2 - t0 - read_s, "export_s": t2 - t0},
+        ctri_corners,
+    )
 
 
 def dedupe(msgs):
@@ -451,19 +545,20 @@ def dedupe(msgs):
 
 class Collected(NamedTuple):
     """What `collect` gathers from an evaluated depsgraph (lengths in metres)."""
+
     targets: list
-    tri_chunks: list        # per instance: (vertices (n,3), triangles, material ids, target, face)
-    calc_chunks: list       # per calculation surface: (sensor, target, face, area, corners) per triangle
+    tri_chunks: list  # per instance: (vertices (n,3), triangles, material ids, target, face)
+    calc_chunks: list  # per calculation surface: (sensor, target, face, area, corners) per triangle
     sensor_pos: list
     sensor_nrm: list
     sensor_area: list
     surfaces: list
-    light_objs: list        # core lights
-    light_rows: list        # per Blender light: name, kind, flux or why it was skipped
-    mat_infos: list         # materials.MaterialInfo per material id
-    skipped_hidden: int     # instances disabled for rendering
-    unit_scale: float       # metres per Blender unit
-    portals: list = []      # (name, triangles (k, 3, 3) m) of the meshes marked as portals
+    light_objs: list  # core lights
+    light_rows: list  # per Blender light: name, kind, flux or why it was skipped
+    mat_infos: list  # materials.MaterialInfo per material id
+    skipped_hidden: int  # instances disabled for rendering
+    unit_scale: float  # metres per Blender unit
+    portals: list = []  # (name, triangles (k, 3, 3) m) of the meshes marked as portals
 
 
 def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
@@ -481,8 +576,9 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         render_hidden = _RenderVisibility(dg.scene)
     lights = LightCollector(unit)
     sensors = SensorCollector(unit, messages)
-    meshes = MeshCollector(unit, messages, stamp if stamp is not None else FaceIds(), sensors,
-                           lights)
+    meshes = MeshCollector(
+        unit, messages, stamp if stamp is not None else FaceIds(), sensors, lights
+    )
     skipped_hidden = 0
     for inst in dg.object_instances:
         ob = inst.object
@@ -492,7 +588,7 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         parent = inst.parent.original if (inst.is_instance and inst.parent is not None) else None
         portal = getattr(orig, "luxmap", None) is not None and orig.luxmap.is_portal
         if not portal and (render_hidden(orig) or (parent is not None and render_hidden(parent))):
-            skipped_hidden += 1          # (a portal counts even when hidden from renders)
+            skipped_hidden += 1  # (a portal counts even when hidden from renders)
             continue
         if getattr(orig, "luxmap", None) is not None and orig.luxmap.is_result:
             continue
@@ -502,9 +598,21 @@ def collect(dg, messages: list, render_hidden=None, stamp=None) -> Collected:
         else:
             meshes.add(ob, M, _name(inst, ob))
     messages.extend(meshes.notes())
-    return Collected(meshes.targets, meshes.tri_chunks, sensors.calc_chunks, sensors.positions,
-                     sensors.normals, sensors.areas, sensors.surfaces, lights.lights, lights.rows,
-                     meshes.mat_infos, skipped_hidden, unit, meshes.portals)
+    return Collected(
+        meshes.targets,
+        meshes.tri_chunks,
+        sensors.calc_chunks,
+        sensors.positions,
+        sensors.normals,
+        sensors.areas,
+        sensors.surfaces,
+        lights.lights,
+        lights.rows,
+        meshes.mat_infos,
+        skipped_hidden,
+        unit,
+        meshes.portals,
+    )
 
 
 class LightCollector:
@@ -522,12 +630,20 @@ class LightCollector:
         right-hand side, of a materials.EmissionInfo: one core AreaLight."""
         lo = core.AreaLight(triangles, emission.luminance_cdm2, name=name)
         self.lights.append(lo)
-        self.rows.append({"name": name, "type": "EMISSIVE", "material": material,
-                          "luminance_cdm2": float(emission.luminance_cdm2),
-                          "flux_lm": lo.flux_lm,
-                          "area_m2": float(lo.areas_m2.sum()) / (2 if emission.sides == "BOTH" else 1),
-                          "sides": emission.sides, "source": emission.source,
-                          "position_m": lo.position.tolist(), "shape": "mesh"})
+        self.rows.append(
+            {
+                "name": name,
+                "type": "EMISSIVE",
+                "material": material,
+                "luminance_cdm2": float(emission.luminance_cdm2),
+                "flux_lm": lo.flux_lm,
+                "area_m2": float(lo.areas_m2.sum()) / (2 if emission.sides == "BOTH" else 1),
+                "sides": emission.sides,
+                "source": emission.source,
+                "position_m": lo.position.tolist(),
+                "shape": "mesh",
+            }
+        )
 
     def add(self, light, M, name, ob=None):
         """One light instance with world matrix M (4×4, Blender units); `ob` its object,
@@ -541,44 +657,71 @@ class LightCollector:
         if ph.kind == "SUN":
             lo = core.SunLight(-M[:3, 2], ph.illuminance_lx, name=name)
             self.lights.append(lo)
-            self.rows.append({"name": name, "type": "SUN", "illuminance_lx": ph.illuminance_lx,
-                              "source": ph.source, "direction": lo.direction.tolist()})
+            self.rows.append(
+                {
+                    "name": name,
+                    "type": "SUN",
+                    "illuminance_lx": ph.illuminance_lx,
+                    "source": ph.source,
+                    "direction": lo.direction.tolist(),
+                }
+            )
             return
         if ph.kind == "AREA":
             try:
-                lo = lightconv.area_light(light, M * np.r_[[self.unit] * 3, [1.0]][:, None], pos, name)
+                lo = lightconv.area_light(
+                    light, M * np.r_[[self.unit] * 3, [1.0]][:, None], pos, name
+                )
             except ValueError as exc:
                 raise ExportError(f"Light {name!r}: {exc}") from exc
             lightconv.set_ray_visibility(lo, ob)
             self.lights.append(lo)
-            row = {"name": name, "type": "AREA", "luminance_cdm2": float(lo.luminance_cdm2[0]),
-                   "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist(),
-                   "shape": lo.shape}
+            row = {
+                "name": name,
+                "type": "AREA",
+                "luminance_cdm2": float(lo.luminance_cdm2[0]),
+                "flux_lm": ph.flux_lm,
+                "source": ph.source,
+                "position_m": pos.tolist(),
+                "shape": lo.shape,
+            }
             spread = float(getattr(light, "spread", math.pi))
             if spread < math.pi - 1e-6:
-                row["note"] = (f"spread {math.degrees(spread):.0f}° is not modelled: exported as a "
-                               "Lambertian panel (spread 180°)")
+                row["note"] = (
+                    f"spread {math.degrees(spread):.0f}° is not modelled: exported as a "
+                    "Lambertian panel (spread 180°)"
+                )
             self.rows.append(row)
             return
         try:
-            if ph.file or ph.error:          # Photometric File mode (the file aims it)
+            if ph.file or ph.error:  # Photometric File mode (the file aims it)
                 lo = lightconv.file_light(light, M, pos, name)
             elif ph.kind == "SPOT":
                 axis = -M[:3, 2]
-                lo = core.SpotLight(pos, axis, ph.intensity_cd, ph.cone_angle_deg, ph.blend,
-                                    name=name)
+                lo = core.SpotLight(
+                    pos, axis, ph.intensity_cd, ph.cone_angle_deg, ph.blend, name=name
+                )
             else:
                 lo = core.PointLight(pos, ph.intensity_cd, name=name)
         except ValueError as exc:
             raise ExportError(f"Light {name!r}: {exc}") from exc
         self.lights.append(lo)
-        row = {"name": name, "type": ph.kind, "intensity_cd": ph.intensity_cd,
-               "flux_lm": ph.flux_lm, "source": ph.source, "position_m": pos.tolist()}
+        row = {
+            "name": name,
+            "type": ph.kind,
+            "intensity_cd": ph.intensity_cd,
+            "flux_lm": ph.flux_lm,
+            "source": ph.source,
+            "position_m": pos.tolist(),
+        }
         if ph.file:
             row.update(photometric_file=ph.file, direction=lo.axis.tolist())
         elif ph.kind == "SPOT":
-            row.update(cone_angle_deg=ph.cone_angle_deg, blend=ph.blend,
-                       direction=(axis / np.linalg.norm(axis)).tolist())
+            row.update(
+                cone_angle_deg=ph.cone_angle_deg,
+                blend=ph.blend,
+                direction=(axis / np.linalg.norm(axis)).tolist(),
+            )
         self.rows.append(row)
 
 
@@ -587,8 +730,14 @@ class MeshCollector:
     triangle the target (original mesh face, or a generated result mesh) its results go
     back to. Calculation surfaces go to the SensorCollector instead of the geometry."""
 
-    def __init__(self, unit: float, messages: list, stamp, sensors: SensorCollector,
-                 lights: LightCollector | None = None):
+    def __init__(
+        self,
+        unit: float,
+        messages: list,
+        stamp,
+        sensors: SensorCollector,
+        lights: LightCollector | None = None,
+    ):
         self.unit, self.messages, self.stamp, self.sensors = unit, messages, stamp, sensors
         self.lights = lights if lights is not None else LightCollector(unit)
         self.emission_noted: set = set()  # objects whose ignored emission was noted
@@ -597,9 +746,9 @@ class MeshCollector:
         self.tri_chunks: list = []
         self.mat_index: dict = {}
         self.mat_infos: list = []
-        self.geometry: dict = {}         # evaluated mesh pointer -> _Geo (instances share it)
-        self.faceless: dict = {}         # evaluated to no faces (name -> calc surface?): left out
-        self.portals: list = []          # (name, triangles (k, 3, 3) m): marked openings, no geometry
+        self.geometry: dict = {}  # evaluated mesh pointer -> _Geo (instances share it)
+        self.faceless: dict = {}  # evaluated to no faces (name -> calc surface?): left out
+        self.portals: list = []  # (name, triangles (k, 3, 3) m): marked openings, no geometry
 
     def add(self, ob, M, name):
         """One geometry instance (evaluated object `ob`, world matrix M in Blender units)."""
@@ -614,15 +763,19 @@ class MeshCollector:
         A = M[:3, :3]
         Vw = (geo.positions @ A.T + M[:3, 3]) * self.unit
         tris = geo.tris
-        det = (A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
-               - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
-               + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0]))
-        if det < 0:                     # mirrored instance: keep front = the face normal side
+        det = (
+            A[0, 0] * (A[1, 1] * A[2, 2] - A[1, 2] * A[2, 1])
+            - A[0, 1] * (A[1, 0] * A[2, 2] - A[1, 2] * A[2, 0])
+            + A[0, 2] * (A[1, 0] * A[2, 1] - A[1, 1] * A[2, 0])
+        )
+        if det < 0:  # mirrored instance: keep front = the face normal side
             tris = tris[:, [0, 2, 1]]
         if getattr(orig, "luxmap", None) is not None and orig.luxmap.is_portal:
-            self.portals.append((name, Vw[tris]))      # core scene/portals.py: not geometry
+            self.portals.append((name, Vw[tris]))  # core scene/portals.py: not geometry
             return
-        calc = bool(orig.luxmap.calc_surface) if getattr(orig, "luxmap", None) is not None else False
+        calc = (
+            bool(orig.luxmap.calc_surface) if getattr(orig, "luxmap", None) is not None else False
+        )
         tri_t, tri_f = self._targets(geo, orig, Vw, tris, calc)
         if calc:
             self.sensors.add(orig, name, geo, Vw, tris, tri_t, tri_f)
@@ -642,7 +795,7 @@ class MeshCollector:
                 ignored.append(f"material {info.name!r}: {em.ignored}")
             if em.luminance_cdm2 <= 0:
                 continue
-            W = Vw[tris[tri_mat == i]]                      # (k, 3, 3) world metres
+            W = Vw[tris[tri_mat == i]]  # (k, 3, 3) world metres
             if em.sides == "BACK":
                 W = W[:, [0, 2, 1]]
             elif em.sides == "BOTH":
@@ -650,23 +803,29 @@ class MeshCollector:
             lname = f"{name}/{info.name}"
             try:
                 self.lights.add_emitter(W, em, lname, info.name)
-            except ValueError:              # zero-area faces only: nothing emits
+            except ValueError:  # zero-area faces only: nothing emits
                 ignored.append(f"material {info.name!r}: its faces have no area")
         if ignored and object_name not in self.emission_noted:
             self.emission_noted.add(object_name)
-            self.messages.append(f"Object {object_name!r}: emission not used as a light: "
-                                 + "; ".join(ignored))
+            self.messages.append(
+                f"Object {object_name!r}: emission not used as a light: " + "; ".join(ignored)
+            )
 
     def notes(self) -> list:
         """What the user should hear about the geometry left out."""
-        out = [f"Calculation surface {n!r} has no faces after its modifiers: it has no "
-               "points to measure (give it faces, or unmark it)"
-               for n in sorted(n for n, calc in self.faceless.items() if calc)]
+        out = [
+            f"Calculation surface {n!r} has no faces after its modifiers: it has no "
+            "points to measure (give it faces, or unmark it)"
+            for n in sorted(n for n, calc in self.faceless.items() if calc)
+        ]
         other = sorted(n for n, calc in self.faceless.items() if not calc)
         if other:
-            out.append(f"{len(other)} mesh object(s) have no faces after their modifiers (an "
-                       "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
-                       + ", ".join(other[:8]) + (" …" if len(other) > 8 else ""))
+            out.append(
+                f"{len(other)} mesh object(s) have no faces after their modifiers (an "
+                "empty mesh, edges only, or a modifier leaving nothing) and are left out: "
+                + ", ".join(other[:8])
+                + (" …" if len(other) > 8 else "")
+            )
         return out
 
     def _geometry(self, ob):
@@ -724,7 +883,7 @@ class MeshCollector:
             t = self.target_for(("GEN", orig.name, calc), None, 0, calc)
             tg = self.targets[t]
             n_missing = int(missing.sum())
-            tg.gen_vertices.append(Vw[tris[missing]])           # (n, 3, 3)
+            tg.gen_vertices.append(Vw[tris[missing]])  # (n, 3, 3)
             tri_t = tri_t.copy()
             tri_f = tri_f.copy()
             tri_t[missing] = t
@@ -738,8 +897,11 @@ class MeshCollector:
     def _materials(self, ob, geo, tris, object_name):
         """Core material id per triangle; glass on an open mesh becomes a thin pane."""
         # slots may link to the object, so this is not cached with the geometry
-        slots = ([sl.material for sl in ob.material_slots] if len(ob.material_slots)
-                 else geo.mesh_materials)
+        slots = (
+            [sl.material for sl in ob.material_slots]
+            if len(ob.material_slots)
+            else geo.mesh_materials
+        )
         if slots:
             ids = np.array([self.material_id(m) for m in slots], dtype=np.int64)
             poly_core_mat = ids[np.clip(geo.poly_mat, 0, len(ids) - 1)]
@@ -752,8 +914,10 @@ class MeshCollector:
             # glass on an open mesh (a window as one face) is a pane, not a closed block
             for i in glassy:
                 tri_mat = np.where(tri_mat == i, self.thin_variant(i), tri_mat)
-                self.messages.append(f"Material {infos[i].name!r} on the open mesh {object_name!r}: "
-                                     "a thin pane (both glass faces in one, light passes unbent)")
+                self.messages.append(
+                    f"Material {infos[i].name!r} on the open mesh {object_name!r}: "
+                    "a thin pane (both glass faces in one, light passes unbent)"
+                )
         return tri_mat
 
     def material_id(self, mat):
@@ -769,8 +933,10 @@ class MeshCollector:
         key = ("thin", self.mat_infos[i].name)
         if key not in self.mat_index:
             import dataclasses
-            info = dataclasses.replace(self.mat_infos[i], name=f"{self.mat_infos[i].name} (thin pane)",
-                                       thin=True, notes=[])
+
+            info = dataclasses.replace(
+                self.mat_infos[i], name=f"{self.mat_infos[i].name} (thin pane)", thin=True, notes=[]
+            )
             self.mat_index[key] = len(self.mat_infos)
             self.mat_infos.append(info)
         return self.mat_index[key]
@@ -795,15 +961,23 @@ class SensorCollector:
         cent = P.mean(axis=1)
         npoly = geo.n_polys
         parea = np.bincount(geo.tri_poly, weights=area, minlength=npoly)
-        pcent = np.stack([np.bincount(geo.tri_poly, weights=area * cent[:, i], minlength=npoly)
-                          for i in range(3)], axis=1)
-        pnrm = np.stack([np.bincount(geo.tri_poly, weights=cross[:, i], minlength=npoly)
-                         for i in range(3)], axis=1)
+        pcent = np.stack(
+            [
+                np.bincount(geo.tri_poly, weights=area * cent[:, i], minlength=npoly)
+                for i in range(3)
+            ],
+            axis=1,
+        )
+        pnrm = np.stack(
+            [np.bincount(geo.tri_poly, weights=cross[:, i], minlength=npoly) for i in range(3)],
+            axis=1,
+        )
         nlen = np.linalg.norm(pnrm, axis=1)
         ok = (parea > 0) & (nlen > 0)
         if not ok.all():
-            self.messages.append(f"Calculation surface {name!r}: {int((~ok).sum())} zero-area "
-                                 "faces have no sensor")
+            self.messages.append(
+                f"Calculation surface {name!r}: {int((~ok).sum())} zero-area faces have no sensor"
+            )
         if not ok.any():
             return
         n_ok = int(ok.sum())

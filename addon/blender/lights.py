@@ -35,15 +35,15 @@ SUPPORTED = ("POINT", "SPOT", "AREA", "SUN")
 
 @dataclass
 class Photometry:
-    kind: str            # POINT | SPOT
+    kind: str  # POINT | SPOT
     intensity_cd: float  # on the axis for a spot
     flux_lm: float
-    source: str          # how it was obtained, for the UI
+    source: str  # how it was obtained, for the UI
     cone_angle_deg: float = 360.0
     blend: float = 0.0
-    file: str = ""       # Photometric File mode: the resolved path (intensity_cd is the peak)
-    error: str = ""      # ... and why it cannot be used, if it cannot
-    illuminance_lx: float = math.nan   # SUN: on a plane facing it
+    file: str = ""  # Photometric File mode: the resolved path (intensity_cd is the peak)
+    error: str = ""  # ... and why it cannot be used, if it cannot
+    illuminance_lx: float = math.nan  # SUN: on a plane facing it
 
 
 def light_colour(light) -> tuple:
@@ -66,8 +66,9 @@ def photometry(light) -> Photometry | None:
         return None
     if light.type == "SUN":
         lx = convert.watts_to_lumens(light.energy, light.exposure, light_colour(light))
-        return Photometry("SUN", math.nan, math.nan, f"{light.energy:g} W/m² × 683 lm/W",
-                          illuminance_lx=lx)
+        return Photometry(
+            "SUN", math.nan, math.nan, f"{light.energy:g} W/m² × 683 lm/W", illuminance_lx=lx
+        )
     if light.type == "AREA":
         s = getattr(getattr(light, "original", None) or light, "luxmap", None)
         mode = s.mode if s is not None else "WATTS"
@@ -78,7 +79,9 @@ def photometry(light) -> Photometry | None:
             lm = float(s.flux_lm)
             return Photometry("AREA", lm / math.pi, lm, "flux set in lm")
         lm = convert.watts_to_lumens(light.energy, light.exposure, light_colour(light))
-        return Photometry("AREA", lm / math.pi, lm, f"{light.energy:g} W × 683 lm/W (Lambertian panel)")
+        return Photometry(
+            "AREA", lm / math.pi, lm, f"{light.energy:g} W × 683 lm/W (Lambertian panel)"
+        )
     if light.type == "SPOT":
         cone = math.degrees(light.spot_size)
         blend = float(light.spot_blend)
@@ -99,9 +102,11 @@ def photometry(light) -> Photometry | None:
         source = "flux set in lm"
     else:
         cd = convert.watts_to_candela(light.energy, light.exposure, light_colour(light))
-        source = (f"{light.energy:g} W × 683 lm/W"
-                  + (f" × 2^{light.exposure:g}" if light.exposure else "")
-                  + ("" if light_colour(light) == (1.0, 1.0, 1.0) else " × colour luminance"))
+        source = (
+            f"{light.energy:g} W × 683 lm/W"
+            + (f" × 2^{light.exposure:g}" if light.exposure else "")
+            + ("" if light_colour(light) == (1.0, 1.0, 1.0) else " × colour luminance")
+        )
     return Photometry(light.type, cd, cd * lm_per_cd, source, cone, blend)
 
 
@@ -134,6 +139,7 @@ def area_light(light, matrix_world, position, name: str):
     import numpy as np
 
     from ... import core
+
     M = np.asarray(matrix_world, dtype=np.float64)
     ph = photometry(light)
     sx, sy, shape = area_light_size(light, M)
@@ -145,6 +151,7 @@ def area_light_size(light, matrix_world):
     """(size along its X, size along its Y in world metres, "rectangle" | "ellipse") of a
     Blender area light, the object's scale included."""
     import numpy as np
+
     M = np.asarray(matrix_world, dtype=np.float64)
     sx = float(light.size) * float(np.linalg.norm(M[:3, 0]))
     size_y = light.size_y if light.shape in ("RECTANGLE", "ELLIPSE") else light.size
@@ -155,6 +162,7 @@ def area_light_size(light, matrix_world):
 def photometric_path(light) -> str:
     """The light's photometric file as an absolute path ('//' is the .blend's folder)."""
     import bpy
+
     orig = getattr(light, "original", None) or light
     raw = orig.luxmap.photometric_file.strip()
     if not raw:
@@ -165,6 +173,7 @@ def photometric_path(light) -> str:
 def load_file(path: str):
     """core Photometry of a file, re-read only when the file changes."""
     from ...core.io import photometry as corephot
+
     try:
         st = os.stat(path)
         key = (path, st.st_mtime_ns, st.st_size)
@@ -184,13 +193,19 @@ def _file_photometry(light, s) -> Photometry:
     path = photometric_path(light)
     mult = float(s.photometric_multiplier)
     if not path:
-        return Photometry(light.type, math.nan, math.nan, "no photometric file chosen",
-                          error="choose an IES (.ies) or EULUMDAT (.ldt) file")
+        return Photometry(
+            light.type,
+            math.nan,
+            math.nan,
+            "no photometric file chosen",
+            error="choose an IES (.ies) or EULUMDAT (.ldt) file",
+        )
     try:
         ph = load_file(path)
-    except ValueError as exc:         # PhotometryError: the message names file and line
-        return Photometry(light.type, math.nan, math.nan, os.path.basename(path), file=path,
-                          error=str(exc))
+    except ValueError as exc:  # PhotometryError: the message names file and line
+        return Photometry(
+            light.type, math.nan, math.nan, os.path.basename(path), file=path, error=str(exc)
+        )
     src = f"{os.path.basename(path)} ({ph.format})" + (f" × {mult:g}" if mult != 1 else "")
     return Photometry(light.type, ph.peak_cd * mult, ph.flux_lm * mult, src, file=path)
 
@@ -202,6 +217,7 @@ def file_light(light, matrix_world, position, name: str):
     Raises ValueError (with the file's message) when the file cannot be used.
     """
     import numpy as np
+
     s = (getattr(light, "original", None) or light).luxmap
     path = photometric_path(light)
     if not path:
@@ -209,5 +225,11 @@ def file_light(light, matrix_world, position, name: str):
     ph = load_file(path)
     R = np.asarray(matrix_world, dtype=np.float64)[:3, :3]
     mirrored = bool(np.linalg.det(R) < 0)
-    return ph.to_light(position, axis=-R[:, 2], reference=R[:, 0],
-                       multiplier=float(s.photometric_multiplier), name=name, mirrored=mirrored)
+    return ph.to_light(
+        position,
+        axis=-R[:, 2],
+        reference=R[:, 0],
+        multiplier=float(s.photometric_multiplier),
+        name=name,
+        mirrored=mirrored,
+    )

@@ -22,7 +22,7 @@ from dataclasses import dataclass, field
 from ..bpyfree import convert
 from . import lights as lightconv
 
-DEFAULT_DIFFUSE = 0.8          # Blender renders objects without a material as 0.8 grey
+DEFAULT_DIFFUSE = 0.8  # Blender renders objects without a material as 0.8 grey
 MAX_DEPTH = 8
 
 
@@ -32,6 +32,7 @@ class EmissionInfo:
     was obtained (`source`, for the UI and report), why an emission Blender renders is not
     used (`ignored`, else ""), and the sides that emit ("BOTH" as Cycles renders an
     emissive face; "FRONT" or "BACK" when the material's Emission Sampling says so)."""
+
     luminance_cdm2: float = 0.0
     source: str = ""
     ignored: str = ""
@@ -45,22 +46,31 @@ class MaterialInfo:
     specular: float
     transmission: float
     ior: float
-    source: str                           # "measured values", "Principled BSDF", …
+    source: str  # "measured values", "Principled BSDF", …
     notes: list = field(default_factory=list)
     rgb: tuple | None = None
-    thin: bool = False                    # glass on an open mesh: a one-face pane
-    glossy: float = 0.0                   # GGX lobe weight and its roughness
+    thin: bool = False  # glass on an open mesh: a one-face pane
+    glossy: float = 0.0  # GGX lobe weight and its roughness
     roughness: float = 0.5
     emission: EmissionInfo = field(default_factory=EmissionInfo)
 
     def parts(self) -> dict:
-        return {"diffuse": self.diffuse, "specular": self.specular,
-                "transmission": self.transmission, "ior": self.ior}
+        return {
+            "diffuse": self.diffuse,
+            "specular": self.specular,
+            "transmission": self.transmission,
+            "ior": self.ior,
+        }
 
     def to_dict(self) -> dict:
-        return {"diffuse": self.diffuse, "specular": self.specular,
-                "transmission": self.transmission, "ior": self.ior,
-                "source": self.source, "notes": list(self.notes)}
+        return {
+            "diffuse": self.diffuse,
+            "specular": self.specular,
+            "transmission": self.transmission,
+            "ior": self.ior,
+            "source": self.source,
+            "notes": list(self.notes),
+        }
 
 
 def _value(node, name, notes, default=None):
@@ -84,12 +94,16 @@ def _colour(node, name, mat, notes):
         rgb = tuple(mat.diffuse_color)[:3] if mat is not None else (DEFAULT_DIFFUSE,) * 3
         missing = _missing_image(_follow(sock))
         if missing is not None:
-            notes.append(f"{node.name}: the image texture {missing[0]!r} for '{name}' is missing "
-                         f"({missing[1]}); used the Viewport Display colour instead, reflectance "
-                         f"{convert.luminance_y(rgb):.2f}")
+            notes.append(
+                f"{node.name}: the image texture {missing[0]!r} for '{name}' is missing "
+                f"({missing[1]}); used the Viewport Display colour instead, reflectance "
+                f"{convert.luminance_y(rgb):.2f}"
+            )
         else:
-            notes.append(f"{node.name}: '{name}' comes from a texture or node; using the material's "
-                         "Viewport Display colour (set Measured Values for a measured reflectance)")
+            notes.append(
+                f"{node.name}: '{name}' comes from a texture or node; using the material's "
+                "Viewport Display colour (set Measured Values for a measured reflectance)"
+            )
         return rgb
     return tuple(sock.default_value)[:3]
 
@@ -105,9 +119,10 @@ def _missing_image(node):
     import os
 
     import bpy
+
     path = bpy.path.abspath(img.filepath, library=img.library)
     if img.source == "TILED" or "<UDIM>" in path:
-        return None                      # tiles are files per tile: not checked here
+        return None  # tiles are files per tile: not checked here
     if os.path.exists(path):
         return None
     return img.name, img.filepath or "no file path"
@@ -155,8 +170,12 @@ def _shader(node, mat, notes, depth=0):
     if kind == "ShaderNodeBsdfPrincipled":
         rgb = _colour(node, "Base Color", mat, notes)
         parts, more = convert.principled_parts(
-            rgb, _value(node, "Metallic", notes, 0.0), _value(node, "Roughness", notes, 0.5),
-            _value(node, "Transmission Weight", notes, 0.0), _value(node, "IOR", notes, 1.5))
+            rgb,
+            _value(node, "Metallic", notes, 0.0),
+            _value(node, "Roughness", notes, 0.5),
+            _value(node, "Transmission Weight", notes, 0.0),
+            _value(node, "IOR", notes, 1.5),
+        )
         notes.extend(more)
         alpha = _value(node, "Alpha", [], 1.0)
         if alpha is not None and alpha < 1.0:
@@ -176,10 +195,18 @@ def _shader(node, mat, notes, depth=0):
         if rough < convert.ROUGHNESS_MIRROR_MAX:
             parts = {"diffuse": 0.0, "specular": y, "transmission": 0.0, "ior": 1.5}
         else:
-            notes.append(f"Glossy BSDF with roughness {rough:.2f} ≥ "
-                         f"{convert.ROUGHNESS_MIRROR_MAX}: a GGX glossy lobe")
-            parts = {"diffuse": 0.0, "specular": 0.0, "transmission": 0.0, "ior": 1.5,
-                     "glossy": y, "roughness": min(max(float(rough), 0.01), 1.0)}
+            notes.append(
+                f"Glossy BSDF with roughness {rough:.2f} ≥ "
+                f"{convert.ROUGHNESS_MIRROR_MAX}: a GGX glossy lobe"
+            )
+            parts = {
+                "diffuse": 0.0,
+                "specular": 0.0,
+                "transmission": 0.0,
+                "ior": 1.5,
+                "glossy": y,
+                "roughness": min(max(float(rough), 0.01), 1.0),
+            }
         return parts, "Glossy BSDF", rgb
     if kind in ("ShaderNodeBsdfGlass", "ShaderNodeBsdfRefraction"):
         rgb = _colour(node, "Color", mat, notes)
@@ -190,13 +217,15 @@ def _shader(node, mat, notes, depth=0):
         ior = max(float(_value(node, "IOR", notes, 1.5)), 1.0)
         if kind == "ShaderNodeBsdfRefraction":
             notes.append("Refraction BSDF treated as glass (with Fresnel reflection)")
-        return ({"diffuse": 0.0, "specular": 0.0, "transmission": y, "ior": ior},
-                "Glass BSDF", rgb)
+        return ({"diffuse": 0.0, "specular": 0.0, "transmission": y, "ior": ior}, "Glass BSDF", rgb)
     if kind == "ShaderNodeBsdfTransparent":
         rgb = _colour(node, "Color", mat, notes)
         y = min(max(convert.luminance_y(rgb), 0.0), 1.0)
-        return ({"diffuse": 0.0, "specular": 0.0, "transmission": y, "ior": 1.0},
-                "Transparent BSDF", rgb)
+        return (
+            {"diffuse": 0.0, "specular": 0.0, "transmission": y, "ior": 1.0},
+            "Transparent BSDF",
+            rgb,
+        )
     if kind in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
         if kind == "ShaderNodeMixShader":
             fac_sock, a_sock, b_sock = node.inputs[0], node.inputs[1], node.inputs[2]
@@ -223,14 +252,16 @@ def _shader(node, mat, notes, depth=0):
             notes.append("Add Shader: parts summed (clamped to 1)")
             return parts, "Add Shader", None
         return convert.mix_parts(sides[0], sides[1], fac), "Mix Shader", None
-    if kind == "ShaderNodeEmission":          # reflects nothing; its light: emission_info
+    if kind == "ShaderNodeEmission":  # reflects nothing; its light: emission_info
         return {"diffuse": 0.0, "specular": 0.0, "transmission": 0.0, "ior": 1.5}, "Emission", None
     if kind == "ShaderNodeBsdfTranslucent":
         rgb = _colour(node, "Color", mat, notes)
         notes.append("Translucent BSDF (diffuse transmission) not modelled; treated as diffuse")
         return convert.diffuse_parts(rgb), "Translucent BSDF", rgb
-    notes.append(f"shader node '{node.name}' ({kind}) is not understood; using the material's "
-                 "Viewport Display colour")
+    notes.append(
+        f"shader node '{node.name}' ({kind}) is not understood; using the material's "
+        "Viewport Display colour"
+    )
     return convert.diffuse_parts(mat.diffuse_color), "viewport colour", tuple(mat.diffuse_color)[:3]
 
 
@@ -243,16 +274,20 @@ def _emission_terms(node, weight, terms, reasons, depth=0):
     kind = node.bl_idname
     if kind in ("ShaderNodeEmission", "ShaderNodeBsdfPrincipled"):
         principled = kind == "ShaderNodeBsdfPrincipled"
-        colour = ("Emission Color" if node.inputs.get("Emission Color") is not None
-                  else "Emission") if principled else "Color"
+        colour = (
+            ("Emission Color" if node.inputs.get("Emission Color") is not None else "Emission")
+            if principled
+            else "Color"
+        )
         strength = "Emission Strength" if principled else "Strength"
         if not _emits(node, colour, strength):
             return
         s_sock, c_sock = node.inputs[strength], node.inputs[colour]
         linked = [n for n, sk in ((strength, s_sock), (colour, c_sock)) if sk.is_linked]
         if linked:
-            reasons.append(f"its {' and '.join(repr(n) for n in linked)} come(s) from a texture "
-                           "or node")
+            reasons.append(
+                f"its {' and '.join(repr(n) for n in linked)} come(s) from a texture or node"
+            )
             return
         terms.append((weight, float(s_sock.default_value), tuple(c_sock.default_value)[:3]))
     elif kind in ("ShaderNodeMixShader", "ShaderNodeAddShader"):
@@ -289,7 +324,7 @@ def emission_info(mat) -> EmissionInfo:
         return EmissionInfo()
     s = getattr(mat, "luxmap", None)
     mode = s.emission_mode if s is not None else "SHADER"
-    cycles = getattr(mat, "cycles", None)           # Material › Settings › Emission Sampling
+    cycles = getattr(mat, "cycles", None)  # Material › Settings › Emission Sampling
     sampling = getattr(cycles, "emission_sampling", "AUTO")
     sides = sampling if sampling in ("FRONT", "BACK") else "BOTH"
     if mode == "OFF":
@@ -308,7 +343,10 @@ def emission_info(mat) -> EmissionInfo:
     if len(terms) == 1 and terms[0][0] == 1.0:
         w, strength, rgb = terms[0]
         src = f"strength {strength:g} × 683 lm/W" + (
-            "" if tuple(rgb) == (1.0, 1.0, 1.0) else f" × colour luminance {convert.luminance_y(rgb):.3f}")
+            ""
+            if tuple(rgb) == (1.0, 1.0, 1.0)
+            else f" × colour luminance {convert.luminance_y(rgb):.3f}"
+        )
     else:
         src = f"{len(terms)} emissions × their Mix/Add weights × 683 lm/W"
     return EmissionInfo(float(L), src, "", sides)
@@ -316,6 +354,7 @@ def emission_info(mat) -> EmissionInfo:
 
 def bpy_version() -> tuple:
     import bpy
+
     return tuple(bpy.app.version)
 
 
@@ -333,23 +372,44 @@ def _output_node(tree):
 def material_info(mat) -> MaterialInfo:
     """Convert one Blender material (or None: an object without material)."""
     if mat is None:
-        return MaterialInfo("(no material)", DEFAULT_DIFFUSE, 0.0, 0.0, 1.5, "default grey",
-                            ["no material: Blender's default 0.8 grey"],
-                            (DEFAULT_DIFFUSE,) * 3)
+        return MaterialInfo(
+            "(no material)",
+            DEFAULT_DIFFUSE,
+            0.0,
+            0.0,
+            1.5,
+            "default grey",
+            ["no material: Blender's default 0.8 grey"],
+            (DEFAULT_DIFFUSE,) * 3,
+        )
     name = mat.name
     s = getattr(mat, "luxmap", None)
     if s is not None and s.override:
-        parts = convert.clamp_sum({"diffuse": s.diffuse, "specular": s.specular,
-                                    "transmission": s.transmission, "ior": max(s.ior, 1.0)})
+        parts = convert.clamp_sum(
+            {
+                "diffuse": s.diffuse,
+                "specular": s.specular,
+                "transmission": s.transmission,
+                "ior": max(s.ior, 1.0),
+            }
+        )
         notes = []
         if s.diffuse + s.specular + s.transmission > 1.0:
             notes.append("measured parts summed above 1 and were scaled to 1")
-        return MaterialInfo(name, parts["diffuse"], parts["specular"], parts["transmission"],
-                            parts["ior"], "measured values", notes, emission=emission_info(mat))
+        return MaterialInfo(
+            name,
+            parts["diffuse"],
+            parts["specular"],
+            parts["transmission"],
+            parts["ior"],
+            "measured values",
+            notes,
+            emission=emission_info(mat),
+        )
     notes: list[str] = []
     tree = mat.node_tree
     if bpy_version() < (5, 0, 0) and not mat.use_nodes:
-        tree = None                         # Blender < 5 renders such a material flat
+        tree = None  # Blender < 5 renders such a material flat
     node = None
     if tree is not None:
         out = _output_node(tree)
@@ -357,14 +417,26 @@ def material_info(mat) -> MaterialInfo:
             surf = out.inputs.get("Surface")
             node = _follow(surf) if surf is not None else None
     if node is None:
-        notes.append("no shader connected to the Material Output; using the Viewport Display colour")
-        parts, source, rgb = convert.diffuse_parts(mat.diffuse_color), "viewport colour", \
-            tuple(mat.diffuse_color)[:3]
+        notes.append(
+            "no shader connected to the Material Output; using the Viewport Display colour"
+        )
+        parts, source, rgb = (
+            convert.diffuse_parts(mat.diffuse_color),
+            "viewport colour",
+            tuple(mat.diffuse_color)[:3],
+        )
     else:
         parts, source, rgb = _shader(node, mat, notes)
-    return MaterialInfo(name, float(parts["diffuse"]), float(parts["specular"]),
-                        float(parts["transmission"]), float(parts["ior"]), source, notes,
-                        tuple(float(c) for c in rgb) if rgb is not None else None,
-                        glossy=float(parts.get("glossy", 0.0)),
-                        roughness=float(parts.get("roughness", 0.5)),
-                        emission=emission_info(mat))
+    return MaterialInfo(
+        name,
+        float(parts["diffuse"]),
+        float(parts["specular"]),
+        float(parts["transmission"]),
+        float(parts["ior"]),
+        source,
+        notes,
+        tuple(float(c) for c in rgb) if rgb is not None else None,
+        glossy=float(parts.get("glossy", 0.0)),
+        roughness=float(parts.get("roughness", 0.5)),
+        emission=emission_info(mat),
+    )

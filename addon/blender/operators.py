@@ -20,6 +20,7 @@ from .writeback import WritebackError
 class BakeState:
     """The running bake's progress, for the panel. Module state, not RNA: a file saved
     during a bake must not remember a bake that no longer runs."""
+
     running = False
     fraction = 0.0
     message = ""
@@ -46,13 +47,16 @@ def _redraw(context):
 
 class LUXMAP_OT_bake(bpy.types.Operator):
     """Simulate the illumination of the visible scene and write lux and cd/m² onto the meshes"""
+
     bl_idname = "luxmap.bake"
     bl_label = "Bake Illumination"
     bl_options = {"REGISTER", "UNDO"}
 
     show_in_viewport: BoolProperty(
-        name="Show in Viewport", default=True,
-        description="Switch Solid viewports to the Attribute colour to show the false colour")
+        name="Show in Viewport",
+        default=True,
+        description="Switch Solid viewports to the Attribute colour to show the false colour",
+    )
 
     _timer = None
     _thread = None
@@ -65,6 +69,7 @@ class LUXMAP_OT_bake(bpy.types.Operator):
     def execute(self, context):
         _leave_edit_mode(context)
         from ...core.bake import Cancelled
+
         try:
             report = bakemod.bake(context)
         except (ExportError, WritebackError) as exc:
@@ -73,9 +78,10 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         except Cancelled:
             self.report({"WARNING"}, "Luxmap bake cancelled: nothing was changed")
             return {"CANCELLED"}
-        except Exception as exc:           # a core failure: say so, change nothing
-            self.report({"ERROR"}, f"Luxmap bake failed, nothing was changed: "
-                                   f"{type(exc).__name__}: {exc}")
+        except Exception as exc:  # a core failure: say so, change nothing
+            self.report(
+                {"ERROR"}, f"Luxmap bake failed, nothing was changed: {type(exc).__name__}: {exc}"
+            )
             return {"CANCELLED"}
         self._report_done(report)
         return {"FINISHED"}
@@ -94,8 +100,14 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         except ExportError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
-        self._state = {"fraction": 0.0, "message": "starting", "result": None, "error": None,
-                       "done": False, "seconds": 0.0}
+        self._state = {
+            "fraction": 0.0,
+            "message": "starting",
+            "result": None,
+            "error": None,
+            "done": False,
+            "seconds": 0.0,
+        }
         self._cancel = False
         self._t0 = time.perf_counter()
         self._thread = threading.Thread(target=self._work, name="luxmap-bake", daemon=True)
@@ -115,8 +127,9 @@ class LUXMAP_OT_bake(bpy.types.Operator):
             st["fraction"], st["message"] = float(fraction), str(message)
 
         try:
-            st["result"], st["seconds"] = bakemod.run_core(self._export, self._settings, progress,
-                                                           lambda: self._cancel)
+            st["result"], st["seconds"] = bakemod.run_core(
+                self._export, self._settings, progress, lambda: self._cancel
+            )
         except BaseException as exc:  # reported on the main thread
             st["error"] = exc
         st["done"] = True
@@ -134,7 +147,8 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         BakeState.fraction, BakeState.message = st["fraction"], st["message"]
         elapsed = time.perf_counter() - self._t0
         context.workspace.status_text_set(
-            f"Luxmap: {100 * st['fraction']:.0f} %  {st['message']}  ({elapsed:.0f} s, Esc cancels)")
+            f"Luxmap: {100 * st['fraction']:.0f} %  {st['message']}  ({elapsed:.0f} s, Esc cancels)"
+        )
         _redraw(context)
         if not st["done"]:
             return {"RUNNING_MODAL"}
@@ -156,15 +170,23 @@ class LUXMAP_OT_bake(bpy.types.Operator):
         err = st["error"]
         if err is not None:
             from ...core.bake import Cancelled
+
             if isinstance(err, Cancelled):
                 self.report({"WARNING"}, "Luxmap bake cancelled: nothing was changed")
             else:
-                self.report({"ERROR"}, f"Luxmap bake failed, nothing was changed: "
-                                       f"{type(err).__name__}: {err}")
+                self.report(
+                    {"ERROR"},
+                    f"Luxmap bake failed, nothing was changed: {type(err).__name__}: {err}",
+                )
             return {"CANCELLED"}
         try:
-            report = bakemod.apply_result(context.scene, self._export, st["result"], self._settings,
-                                          {"export_s": self._export_s, "simulate_s": st["seconds"]})
+            report = bakemod.apply_result(
+                context.scene,
+                self._export,
+                st["result"],
+                self._settings,
+                {"export_s": self._export_s, "simulate_s": st["seconds"]},
+            )
         except WritebackError as exc:
             self.report({"ERROR"}, str(exc))
             return {"CANCELLED"}
@@ -182,19 +204,25 @@ class LUXMAP_OT_bake(bpy.types.Operator):
 
     def _report_done(self, report):
         t = report["timings"]
-        msg = (f"Luxmap: baked {report['scene']['triangles']:,} triangles, "
-               f"{report['scene']['sensors']:,} sensors in "
-               f"{t.get('export_s', 0) + t.get('simulate_s', 0) + t.get('writeback_s', 0):.1f} s")
+        msg = (
+            f"Luxmap: baked {report['scene']['triangles']:,} triangles, "
+            f"{report['scene']['sensors']:,} sensors in "
+            f"{t.get('export_s', 0) + t.get('simulate_s', 0) + t.get('writeback_s', 0):.1f} s"
+        )
         for s in report["surfaces"]:
             msg += f"; {s['name']}: Eavg {s['e_avg']:.0f} lx, U0 {s['u0']:.2f}"
         self.report({"INFO"}, msg)
         if report["warnings"]:
-            self.report({"WARNING"}, f"Luxmap: {len(report['warnings'])} warning(s), see the "
-                                     "Luxmap panel: " + report["warnings"][0])
+            self.report(
+                {"WARNING"},
+                f"Luxmap: {len(report['warnings'])} warning(s), see the "
+                "Luxmap panel: " + report["warnings"][0],
+            )
 
 
 class LUXMAP_OT_recolor(bpy.types.Operator):
     """Repaint the false colour from the stored results (no new bake)"""
+
     bl_idname = "luxmap.recolor"
     bl_label = "Update False Colour"
     bl_options = {"REGISTER", "UNDO"}
@@ -208,6 +236,7 @@ class LUXMAP_OT_recolor(bpy.types.Operator):
 
 class LUXMAP_OT_clear(bpy.types.Operator):
     """Remove every Luxmap result attribute and result object from the file"""
+
     bl_idname = "luxmap.clear"
     bl_label = "Clear Results"
     bl_options = {"REGISTER", "UNDO"}
@@ -225,6 +254,7 @@ class LUXMAP_OT_clear(bpy.types.Operator):
 
 class LUXMAP_OT_export_csv(bpy.types.Operator, ExportHelper):
     """Write the calculation surfaces' Eavg, Emin, Emax, U0 (and, beside it, every sensor point) as CSV"""
+
     bl_idname = "luxmap.export_csv"
     bl_label = "Export CSV"
     filename_ext = ".csv"
@@ -233,13 +263,16 @@ class LUXMAP_OT_export_csv(bpy.types.Operator, ExportHelper):
     def execute(self, context):
         rows = bakemod.stats_from_file(context.scene)
         if not rows:
-            self.report({"ERROR"}, "No calculation-surface results: mark a mesh as a calculation "
-                                   "surface and bake")
+            self.report(
+                {"ERROR"},
+                "No calculation-surface results: mark a mesh as a calculation surface and bake",
+            )
             return {"CANCELLED"}
         bakemod.write_surfaces_csv(self.filepath, rows)
         txt = bpy.data.texts.get(writeback.REPORT_TEXT)
         if txt is not None:
             import json
+
             try:
                 sensors = json.loads(txt.as_string()).get("sensors", [])
             except ValueError:
@@ -254,15 +287,29 @@ class LUXMAP_OT_export_csv(bpy.types.Operator, ExportHelper):
 class LUXMAP_OT_add_grid(bpy.types.Operator):
     """Add a calculation surface: sensor cells at work-plane height over the floors of the
     rooms under the selected objects (or the whole model), not under furniture or in walls"""
+
     bl_idname = "luxmap.add_calc_grid"
     bl_label = "Add Calculation Grid"
     bl_options = {"REGISTER", "UNDO"}
 
-    height: FloatProperty(name="Height", default=0.8, subtype="DISTANCE", unit="LENGTH",
-                          description="Height above the floor (EN 12464 work plane: 0.75–0.85 m)")
-    spacing: FloatProperty(name="Cell Size", default=0.5, min=0.01, subtype="DISTANCE", unit="LENGTH")
-    border: FloatProperty(name="Border", default=0.5, min=0.0, subtype="DISTANCE", unit="LENGTH",
-                          description="Band along the walls left out of the grid")
+    height: FloatProperty(
+        name="Height",
+        default=0.8,
+        subtype="DISTANCE",
+        unit="LENGTH",
+        description="Height above the floor (EN 12464 work plane: 0.75–0.85 m)",
+    )
+    spacing: FloatProperty(
+        name="Cell Size", default=0.5, min=0.01, subtype="DISTANCE", unit="LENGTH"
+    )
+    border: FloatProperty(
+        name="Border",
+        default=0.5,
+        min=0.0,
+        subtype="DISTANCE",
+        unit="LENGTH",
+        description="Band along the walls left out of the grid",
+    )
 
     def execute(self, context):
         import mathutils
@@ -273,24 +320,39 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
         from . import export as exportmod
 
         def meshes(obs):
-            return [ob for ob in obs if ob.type == "MESH" and not ob.luxmap.calc_surface
-                    and not ob.luxmap.is_result]
+            return [
+                ob
+                for ob in obs
+                if ob.type == "MESH" and not ob.luxmap.calc_surface and not ob.luxmap.is_result
+            ]
+
         obs = meshes(context.selected_objects) or meshes(context.visible_objects)
         if not obs:
             self.report({"ERROR"}, "No visible meshes to put a grid over")
             return {"CANCELLED"}
-        P = np.array([tuple(ob.matrix_world @ mathutils.Vector(c)) for ob in obs for c in ob.bound_box])
+        P = np.array(
+            [tuple(ob.matrix_world @ mathutils.Vector(c)) for ob in obs for c in ob.bound_box]
+        )
         try:
-            built = exportmod.build_core_scene(context.evaluated_depsgraph_get(), sensors=False,
-                                               require_light=False)
+            built = exportmod.build_core_scene(
+                context.evaluated_depsgraph_get(), sensors=False, require_light=False
+            )
             unit = built.unit_scale
-            g = floor_grid(Tracer(built.scene), P.min(0)[:2] * unit, P.max(0)[:2] * unit,
-                           self.spacing * unit, self.height * unit, self.border * unit)
+            g = floor_grid(
+                Tracer(built.scene),
+                P.min(0)[:2] * unit,
+                P.max(0)[:2] * unit,
+                self.spacing * unit,
+                self.height * unit,
+                self.border * unit,
+            )
         except (ExportError, GridError) as exc:
             self.report({"ERROR"}, f"Luxmap: {exc}")
             return {"CANCELLED"}
         half = 0.5 * g.cell_m
-        quad = np.array([[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]])
+        quad = np.array(
+            [[-half, -half, 0.0], [half, -half, 0.0], [half, half, 0.0], [-half, half, 0.0]]
+        )
         verts = ((g.points[:, None, :] + quad[None]) / unit).reshape(-1, 3)
         faces = np.arange(len(verts)).reshape(-1, 4)
         me = bpy.data.meshes.new("Calculation Grid")
@@ -301,14 +363,18 @@ class LUXMAP_OT_add_grid(bpy.types.Operator):
         ob.display_type = "SOLID"
         context.collection.objects.link(ob)
         levels = ", ".join(f"{z / unit:.2f}" for z in g.levels)
-        self.report({"INFO"}, f"Calculation grid of {len(faces)} cells of {g.cell_m / unit:.2f} at "
-                              f"{self.height:.2f} above the floor(s) at {levels}")
+        self.report(
+            {"INFO"},
+            f"Calculation grid of {len(faces)} cells of {g.cell_m / unit:.2f} at "
+            f"{self.height:.2f} above the floor(s) at {levels}",
+        )
         return {"FINISHED"}
 
 
 def _grid_object(context, area, name, kind, activity, height):
     """A calculation-surface mesh with one quad per grid point of a core CalculationArea."""
     import numpy as np
+
     du, dv = area.cell
     corners = np.array([[-0.5, -0.5], [0.5, -0.5], [0.5, 0.5], [-0.5, 0.5]]) * [du, dv]
     xy = (area.xy[:, None, :] + corners[None]).reshape(-1, 2)
@@ -330,30 +396,60 @@ def _grid_object(context, area, name, kind, activity, height):
 class LUXMAP_OT_add_area(bpy.types.Operator):
     """Add EN 12464-1 calculation areas on the active mesh's selected faces (a floor or a desk
     top): cell-centred grids by the standard's spacing rule at the workplane height"""
+
     bl_idname = "luxmap.add_calc_area"
     bl_label = "Add Calculation Area on Selected Faces"
     bl_options = {"REGISTER", "UNDO"}
 
     kind: bpy.props.EnumProperty(
-        name="Area", default="TASK",
-        items=[("TASK", "Task Area + Bands", "The faces are the task area; its immediate "
+        name="Area",
+        default="TASK",
+        items=[
+            (
+                "TASK",
+                "Task Area + Bands",
+                "The faces are the task area; its immediate "
                 "surrounding and background are added inside the room (the faces of the same "
-                "mesh in the same plane)"),
-               ("ROOM", "Room Working Plane", "The faces are the room's floor: one grid less the "
-                "wall band")])
-    height: FloatProperty(name="Workplane Height", default=0.8, min=0.0, subtype="DISTANCE",
-                          unit="LENGTH", description="Height above the selected faces")
-    wall_band: FloatProperty(name="Wall Band", default=0.5, min=0.0, subtype="DISTANCE", unit="LENGTH",
-                             description="Band along the walls left out of room and background grids")
-    activity: bpy.props.EnumProperty(name="Activity", items=ACTIVITY_ITEMS, default="office.writing")
+                "mesh in the same plane)",
+            ),
+            (
+                "ROOM",
+                "Room Working Plane",
+                "The faces are the room's floor: one grid less the wall band",
+            ),
+        ],
+    )
+    height: FloatProperty(
+        name="Workplane Height",
+        default=0.8,
+        min=0.0,
+        subtype="DISTANCE",
+        unit="LENGTH",
+        description="Height above the selected faces",
+    )
+    wall_band: FloatProperty(
+        name="Wall Band",
+        default=0.5,
+        min=0.0,
+        subtype="DISTANCE",
+        unit="LENGTH",
+        description="Band along the walls left out of room and background grids",
+    )
+    activity: bpy.props.EnumProperty(
+        name="Activity", items=ACTIVITY_ITEMS, default="office.writing"
+    )
 
     def execute(self, context):
         import numpy as np
 
         from ...core.design.areas import AreaError, Region, band_areas, room_area, task_area
+
         ob = context.active_object
         if ob is None or ob.type != "MESH":
-            self.report({"ERROR"}, "Select the floor (or desk) faces of a mesh: the active object is not a mesh")
+            self.report(
+                {"ERROR"},
+                "Select the floor (or desk) faces of a mesh: the active object is not a mesh",
+            )
             return {"CANCELLED"}
         if ob.mode == "EDIT":
             ob.update_from_editmode()
@@ -368,17 +464,27 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
             region = Region.from_triangles(V[tris[sel]], name=f"{name} area")
             made = []
             if self.kind == "ROOM":
-                made.append((room_area(region, self.height, self.wall_band, name=f"{name} room"), "ROOM"))
+                made.append(
+                    (room_area(region, self.height, self.wall_band, name=f"{name} room"), "ROOM")
+                )
             else:
                 # the room: the mesh's faces in the selection's plane
                 n = region.normal
                 T = V[tris]
                 cr = np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0])
                 cn = cr / np.maximum(np.linalg.norm(cr, axis=1, keepdims=True), 1e-300)
-                coplanar = (np.abs(cn @ n) > 0.999) & np.all(np.abs((T - region.origin) @ n) < 0.01, axis=1)
-                room = Region.from_triangles(T[coplanar], name=f"{name} room") if (coplanar & ~sel).any() else None
+                coplanar = (np.abs(cn @ n) > 0.999) & np.all(
+                    np.abs((T - region.origin) @ n) < 0.01, axis=1
+                )
+                room = (
+                    Region.from_triangles(T[coplanar], name=f"{name} room")
+                    if (coplanar & ~sel).any()
+                    else None
+                )
                 made.append((task_area(region, self.height, name=f"{name} task"), "TASK"))
-                sur, bg = band_areas(region, room, self.height, wall_band_m=self.wall_band, name=name)
+                sur, bg = band_areas(
+                    region, room, self.height, wall_band_m=self.wall_band, name=name
+                )
                 made += [(sur, "SURROUNDING"), (bg, "BACKGROUND")]
         except AreaError as exc:
             self.report({"ERROR"}, str(exc))
@@ -401,6 +507,7 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     from ...core.design.report import write_report
     from ...core.design.ugr import GlareError, observer_ugr
     from ...core.tracing.tracer import Tracer
+
     d = bakemod.settings_from_scene(context.scene) if d is None else d
     export = bakemod.export_scene(context)
     observers = []
@@ -411,25 +518,37 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             observers.append((ob, M[:3, 3].copy(), view))
     sc = export.scene
     n0 = sc.n_sensors
-    if observers:           # one more sensor per eye, facing the view: E_v there
-        sc = with_sensors(sc, np.concatenate([sc.sensor_positions, [o[1] for o in observers]]),
-                          np.concatenate([sc.sensor_normals, [o[2] for o in observers]]))
+    if observers:  # one more sensor per eye, facing the view: E_v there
+        sc = with_sensors(
+            sc,
+            np.concatenate([sc.sensor_positions, [o[1] for o in observers]]),
+            np.concatenate([sc.sensor_normals, [o[2] for o in observers]]),
+        )
     result = simulate(sc, bakemod.core_settings(d))
     mf = float(context.scene.luxmap.maintenance_factor)
     name = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or context.scene.name
     design = Design(project=name, maintenance_factor=mf, maintenance={"mf": mf})
     dr = DesignResult(design, sc, result)
-    E, SE, Er = result.sensor_illuminance_lx, result.sensor_stderr_lx, result.sensor_randomisations_lx
+    E, SE, Er = (
+        result.sensor_illuminance_lx,
+        result.sensor_stderr_lx,
+        result.sensor_randomisations_lx,
+    )
     for sr in export.surfaces:
         ob = bpy.data.objects.get(sr.name)
         if ob is None or ob.luxmap.area_kind == "NONE":
             continue
         M = np.array(ob.matrix_world)
-        V = np.array([v.co for v in ob.data.vertices], float).reshape(-1, 3) @ M[:3, :3].T + M[:3, 3]
+        V = (
+            np.array([v.co for v in ob.data.vertices], float).reshape(-1, 3) @ M[:3, :3].T
+            + M[:3, 3]
+        )
         polys = [list(p.vertices) for p in ob.data.polygons]
         if any(len(p) != 4 for p in polys) or len(polys) != sr.stop - sr.start:
-            dr.errors.append(f"calculation area {ob.name!r}: its faces are not the quads of a grid "
-                             "(add it with Add Calculation Area); left out of the report")
+            dr.errors.append(
+                f"calculation area {ob.name!r}: its faces are not the quads of a grid "
+                "(add it with Add Calculation Area); left out of the report"
+            )
             continue
         try:
             act = activity(ob.luxmap.activity)
@@ -438,16 +557,19 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             dr.errors.append(f"calculation area {ob.name!r}: {exc}")
             act = None
         try:
-            area = area_from_cells(ob.name, ob.luxmap.area_kind.lower(), V[np.array(polys)],
-                                   ob.luxmap.workplane_m)
+            area = area_from_cells(
+                ob.name, ob.luxmap.area_kind.lower(), V[np.array(polys)], ob.luxmap.workplane_m
+            )
         except AreaError as exc:
             dr.errors.append(str(exc))
             continue
         sl = slice(sr.start, sr.stop)
         dr.areas.append(check_area(ob.name, act, area, E[sl], SE[sl], Er[:, sl], mf))
     if not dr.areas:
-        dr.errors.append("no calculation area in the scene: add one with Add Calculation Area on "
-                         "Selected Faces (or set a calculation surface's Area kind)")
+        dr.errors.append(
+            "no calculation area in the scene: add one with Add Calculation Area on "
+            "Selected Faces (or set a calculation surface's Area kind)"
+        )
     lum = glare_luminaires(context, sc)
     tracer = Tracer(sc) if observers else None
     for k, (ob, eye, view) in enumerate(observers):
@@ -457,8 +579,15 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             limit = activity(ob.luxmap.activity).ugr_l
         except UnknownActivity:
             limit = None
-        entry = {"room": "", "observer": ob.name, "position": eye.tolist(), "view": view.tolist(),
-                 "indirect_vertical_lx": e_ind, "indirect_vertical_stderr_lx": float(SE[i]), "ugr_limit": limit}
+        entry = {
+            "room": "",
+            "observer": ob.name,
+            "position": eye.tolist(),
+            "view": view.tolist(),
+            "indirect_vertical_lx": e_ind,
+            "indirect_vertical_stderr_lx": float(SE[i]),
+            "ugr_limit": limit,
+        }
         try:
             u, src = observer_ugr(eye, view, lum, e_ind, occluded=tracer.occluded)
             entry.update(ugr=u if np.isfinite(u) else None, sources=len(src))
@@ -467,23 +596,31 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             entry.update(ugr=None, passed=None, sources=0, error=f"observer {ob.name!r}: {exc}")
             dr.errors.append(entry["error"])
         # DGP: a 180° fisheye render from the eye (core/design/glare.py)
-        entry.update(observer_dgp(result, eye, view, lum, float(result.sensor_direct_lx[i]), DGP_PIXELS,
-                                  tracer=tracer))
+        entry.update(
+            observer_dgp(
+                result, eye, view, lum, float(result.sensor_direct_lx[i]), DGP_PIXELS, tracer=tracer
+            )
+        )
         dr.glare.append(entry)
     write_report(path, dr, bpy.data.filepath or None)
     res = context.scene.luxmap_result
     res.glare.clear()
     for g in dr.glare:
         item = res.glare.add()
-        item.text = (f"{g['observer']}: {g['error']}" if g.get("error") else
-                     f"{g['observer']}: UGR {'—' if g['ugr'] is None else format(g['ugr'], '.1f')} "
-                     f"(limit {g['ugr_limit']}), {g['sources']} luminaires in view")
+        item.text = (
+            f"{g['observer']}: {g['error']}"
+            if g.get("error")
+            else f"{g['observer']}: UGR {'—' if g['ugr'] is None else format(g['ugr'], '.1f')} "
+            f"(limit {g['ugr_limit']}), {g['sources']} luminaires in view"
+        )
         if g.get("dgp") is not None:
-            item.text += f"; DGP {g['dgp']:.2f} ({g['dgp_class']}), E_v {g['vertical_eye_lx']:.0f} lx"
+            item.text += (
+                f"; DGP {g['dgp']:.2f} ({g['dgp_class']}), E_v {g['vertical_eye_lx']:.0f} lx"
+            )
     return dr.errors
 
 
-DGP_PIXELS = 64             # the fisheye Export Report renders at each glare observer
+DGP_PIXELS = 64  # the fisheye Export Report renders at each glare observer
 
 
 def glare_luminaires(context, scene):
@@ -492,6 +629,7 @@ def glare_luminaires(context, scene):
     for point and spot lights (which have none: UGR says so when one is in view)."""
     from ...core.design.project import photometry_luminous_area
     from . import lights as lightconv
+
     by_name = {}
     for lt in scene.lights:
         if (lt.at_position or lt.is_area) and not getattr(lt, "is_image", False):
@@ -514,6 +652,7 @@ def glare_luminaires(context, scene):
 class LUXMAP_OT_export_report(bpy.types.Operator, ExportHelper):
     """Bake, then write the lighting report to hand in (PDF): luminaires, every calculation
     area's plan in false colour, Ē_m, U0 and PASS / FAIL against EN 12464-1"""
+
     bl_idname = "luxmap.export_report"
     bl_label = "Export Report"
     filename_ext = ".pdf"
@@ -531,8 +670,15 @@ class LUXMAP_OT_export_report(bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
-CLASSES = (LUXMAP_OT_bake, LUXMAP_OT_recolor, LUXMAP_OT_clear, LUXMAP_OT_export_csv,
-           LUXMAP_OT_add_grid, LUXMAP_OT_add_area, LUXMAP_OT_export_report)
+CLASSES = (
+    LUXMAP_OT_bake,
+    LUXMAP_OT_recolor,
+    LUXMAP_OT_clear,
+    LUXMAP_OT_export_csv,
+    LUXMAP_OT_add_grid,
+    LUXMAP_OT_add_area,
+    LUXMAP_OT_export_report,
+)
 
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

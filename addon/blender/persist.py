@@ -50,30 +50,32 @@ def on_save_post(*args):
             continue
         if sidecar.saved_fingerprint(side) == baked.fingerprint:
             sidecar.LAST.update(saved=side, written=False)
-            break                                 # already there (reopened, unchanged)
+            break  # already there (reopened, unchanged)
         try:
             sidecar.write_sidecar(side, baked)
         except OSError as exc:
-            sidecar.say(f"could not save the bake beside the file ({os.path.basename(side)}: "
-                        f"{exc.strerror or exc}); it stays in memory, and this file will bake "
-                        "again when reopened")
+            sidecar.say(
+                f"could not save the bake beside the file ({os.path.basename(side)}: "
+                f"{exc.strerror or exc}); it stays in memory, and this file will bake "
+                "again when reopened"
+            )
             sidecar.LAST.update(saved=None, error=str(exc))
         else:
             sidecar.LAST.update(saved=side, written=True)
             sidecar.add_candidate(side, scene.name)
-        break                                     # one sidecar per file: the first scene's
+        break  # one sidecar per file: the first scene's
 
 
 @bpy.app.handlers.persistent
 def on_load_post(*_args):
-    CACHE.forget_owners()          # a scene of the old file by the same name is not this one
+    CACHE.forget_owners()  # a scene of the old file by the same name is not this one
     sidecar.forget_candidates()
     for scene in bpy.data.scenes:
         rel = scene.luxmap.bake_sidecar
         if not rel:
             continue
         path = os.path.abspath(bpy.path.abspath(rel))
-        sidecar.add_candidate(path, scene.name)     # read (or reported) at the first bake
+        sidecar.add_candidate(path, scene.name)  # read (or reported) at the first bake
 
 
 _HANDLERS = (("save_pre", on_save_pre), ("save_post", on_save_post), ("load_post", on_load_post))

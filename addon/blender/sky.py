@@ -12,9 +12,10 @@ from __future__ import annotations
 
 import math
 
-CIE_ITEMS = [("OVERCAST", "CIE Overcast (Moon–Spencer)", "The daylight-factor sky: L = Lz (1 + 2 cos Z)/3"),
-             ("CLEAR", "CIE Clear (type 12)", "ISO 15469 type 12, the CIE standard clear sky")] + [
-    (str(k), f"Type {k}", f"ISO 15469 CIE general sky type {k}") for k in range(1, 16)]
+CIE_ITEMS = [
+    ("OVERCAST", "CIE Overcast (Moon–Spencer)", "The daylight-factor sky: L = Lz (1 + 2 cos Z)/3"),
+    ("CLEAR", "CIE Clear (type 12)", "ISO 15469 type 12, the CIE standard clear sky"),
+] + [(str(k), f"Type {k}", f"ISO 15469 CIE general sky type {k}") for k in range(1, 16)]
 
 
 def enabled(scene) -> bool:
@@ -37,7 +38,10 @@ def sky_dict(scene) -> dict:
     s = scene.luxmap_sky
     north = math.degrees(s.north_offset)
     if s.sun_source == "ANGLES":
-        sun = {"altitude_deg": math.degrees(s.sun_altitude), "azimuth_deg": math.degrees(s.sun_azimuth)}
+        sun = {
+            "altitude_deg": math.degrees(s.sun_altitude),
+            "azimuth_deg": math.degrees(s.sun_azimuth),
+        }
     else:
         sp = sun_position_settings(scene)
         if sp is not None:
@@ -47,26 +51,52 @@ def sky_dict(scene) -> dict:
             north = math.degrees(float(getattr(sp, "north_offset", 0.0)))
         else:
             if s.sun_source == "SUN_POSITION":
-                raise ValueError("Luxmap Sky: the Sun Position add-on is not enabled; choose "
-                                 "Location or Angles as the sun's source")
-            lat, lon, y, mo, d, t, tz = (s.latitude, s.longitude, s.year, s.month, s.day,
-                                         s.time_h, s.utc_offset_h)
+                raise ValueError(
+                    "Luxmap Sky: the Sun Position add-on is not enabled; choose "
+                    "Location or Angles as the sun's source"
+                )
+            lat, lon, y, mo, d, t, tz = (
+                s.latitude,
+                s.longitude,
+                s.year,
+                s.month,
+                s.day,
+                s.time_h,
+                s.utc_offset_h,
+            )
         hh = int(t) % 24
         mm = int(round((t - int(t)) * 60))
         hh, mm = (hh + mm // 60) % 24, mm % 60
-        sun = {"latitude_deg": float(lat), "longitude_deg": float(lon),
-               "datetime": f"{y:04d}-{mo:02d}-{d:02d}T{hh:02d}:{mm:02d}", "utc_offset_h": float(tz)}
-    out = {"ground_reflectance": float(s.ground_reflectance),
-           "ground": "cie" if s.ground == "CIE" else "none", "north_offset_deg": north}
+        sun = {
+            "latitude_deg": float(lat),
+            "longitude_deg": float(lon),
+            "datetime": f"{y:04d}-{mo:02d}-{d:02d}T{hh:02d}:{mm:02d}",
+            "utc_offset_h": float(tz),
+        }
+    out = {
+        "ground_reflectance": float(s.ground_reflectance),
+        "ground": "cie" if s.ground == "CIE" else "none",
+        "north_offset_deg": north,
+    }
     if s.model == "PEREZ":
-        out.update({"model": "perez", "sun": sun,
-                    "direct_normal_wm2": float(s.direct_normal_wm2),
-                    "diffuse_horizontal_wm2": float(s.diffuse_horizontal_wm2),
-                    "sun_as": s.sun_as.lower()})
+        out.update(
+            {
+                "model": "perez",
+                "sun": sun,
+                "direct_normal_wm2": float(s.direct_normal_wm2),
+                "diffuse_horizontal_wm2": float(s.diffuse_horizontal_wm2),
+                "sun_as": s.sun_as.lower(),
+            }
+        )
         return out
     t = s.cie_type
-    out.update({"model": "cie", "type": "overcast" if t == "OVERCAST" else "clear" if t == "CLEAR" else int(t),
-                "sun": sun})
+    out.update(
+        {
+            "model": "cie",
+            "type": "overcast" if t == "OVERCAST" else "clear" if t == "CLEAR" else int(t),
+            "sun": sun,
+        }
+    )
     if s.normalisation == "ZENITH":
         out["zenith_luminance_cdm2"] = float(s.zenith_luminance_cdm2)
     else:
@@ -80,6 +110,7 @@ def sky_dict(scene) -> dict:
 def standard_sky(scene, messages):
     """The core sky of Scene › Luxmap Sky, its warnings appended to `messages`."""
     from ...core.sky.standard import sky_from_dict
+
     sky, warnings = sky_from_dict(sky_dict(scene))
     messages.extend(f"sky: {w}" for w in warnings)
     return sky
@@ -98,12 +129,16 @@ def describe(scene) -> list:
         sky = standard_sky(scene, [])
     except ValueError as exc:
         return [f"! {exc}"]
-    lines = [f"{sky.name}",
-             f"Lz {sky.zenith_luminance_cdm2:,.0f} cd/m², E_dh {sky.diffuse_horizontal_lx:,.0f} lx",
-             f"sun altitude {sky.sun_altitude_deg:.1f}°, azimuth {sky.sun_azimuth_deg:.1f}° (from N via E)"]
+    lines = [
+        f"{sky.name}",
+        f"Lz {sky.zenith_luminance_cdm2:,.0f} cd/m², E_dh {sky.diffuse_horizontal_lx:,.0f} lx",
+        f"sun altitude {sky.sun_altitude_deg:.1f}°, azimuth {sky.sun_azimuth_deg:.1f}° (from N via E)",
+    ]
     if sky.direct_normal_lx > 0:
-        lines.append(f"sun {sky.direct_normal_lx:,.0f} lx normal ({sky.sun_as}); "
-                     f"E_h {sky.global_horizontal_lx:,.0f} lx")
+        lines.append(
+            f"sun {sky.direct_normal_lx:,.0f} lx normal ({sky.sun_as}); "
+            f"E_h {sky.global_horizontal_lx:,.0f} lx"
+        )
     if sky.is_cie_overcast:
         lines.append("Daylight factor: DF = E / E_h is written with the results")
     return lines

@@ -18,16 +18,19 @@ from . import materials as matconv
 # -- where panels sit (mixins: a panel class names one before bpy.types.Panel) ----------
 class Sidebar:
     """3D View › sidebar › the Luxmap tab."""
+
     bl_space_type, bl_region_type, bl_category = "VIEW_3D", "UI", "Luxmap"
 
 
 class SidebarChild(Sidebar):
     """A sub-panel of the Luxmap panel in the sidebar."""
+
     bl_parent_id = "LUXMAP_PT_main"
 
 
 class PropertiesTab:
     """The Properties editor; the panel's bl_context names the tab."""
+
     bl_space_type, bl_region_type = "PROPERTIES", "WINDOW"
 
 
@@ -36,14 +39,18 @@ def data_panel(name: str, label: str, place: type, data, draw_data, **bl) -> typ
     `draw_data(layout, data(context))` and is shown where `data(context)` is not None;
     `bl` adds bl_* settings (bl_context, COMPAT_ENGINES). The object, material, light and
     engine panels are this one pattern."""
+
     def poll(cls, context):
         return data(context) is not None
 
     def draw(self, context):
         draw_data(self.layout, data(context))
 
-    return type(name, (place, bpy.types.Panel), {"bl_label": label, "poll": classmethod(poll),
-                                                 "draw": draw, **bl})
+    return type(
+        name,
+        (place, bpy.types.Panel),
+        {"bl_label": label, "poll": classmethod(poll), "draw": draw, **bl},
+    )
 
 
 def _fmt(v: float, unit: str = "") -> str:
@@ -66,7 +73,9 @@ def draw_light(layout, light):
     if light.type == "SUN":
         ph = lightconv.photometry(light)
         col = layout.column(align=True)
-        col.label(text=f"{_fmt(ph.illuminance_lx, 'lx')} on a plane facing the sun", icon="LIGHT_SUN")
+        col.label(
+            text=f"{_fmt(ph.illuminance_lx, 'lx')} on a plane facing the sun", icon="LIGHT_SUN"
+        )
         col.label(text=f"from {ph.source}; parallel light along the sun's −Z")
         return
     layout.prop(s, "mode")
@@ -79,7 +88,9 @@ def draw_light(layout, light):
         return
     ph = lightconv.photometry(light)
     col = layout.column(align=True)
-    axis = " on axis" if ph.kind == "SPOT" else (" normal to the panel" if ph.kind == "AREA" else "")
+    axis = (
+        " on axis" if ph.kind == "SPOT" else (" normal to the panel" if ph.kind == "AREA" else "")
+    )
     col.label(text=f"{_fmt(ph.intensity_cd, 'cd')}{axis}   {_fmt(ph.flux_lm, 'lm')}", icon="LIGHT")
     col.label(text=f"from {ph.source}")
     if s.mode == "WATTS":
@@ -112,11 +123,18 @@ def draw_photometric_file(layout, light):
     who = " ".join(t for t in (data.manufacturer, data.catalogue) if t).replace("\n", " ")
     if who:
         col.label(text=who[:80])
-    sym = {"rotational": "rotationally symmetric", "quadrant": "symmetric in quadrants",
-           "c0_c180": "symmetric about C0–C180", "c90_c270": "symmetric about C90–C270",
-           "none": "no symmetry"}.get(data.symmetry, data.symmetry)
-    lamps = ("absolute photometry" if data.lamp_lumens is None
-             else f"lamps {_fmt(data.lamp_lumens, 'lm')}, LOR {100 * data.light_output_ratio:.0f} %")
+    sym = {
+        "rotational": "rotationally symmetric",
+        "quadrant": "symmetric in quadrants",
+        "c0_c180": "symmetric about C0–C180",
+        "c90_c270": "symmetric about C90–C270",
+        "none": "no symmetry",
+    }.get(data.symmetry, data.symmetry)
+    lamps = (
+        "absolute photometry"
+        if data.lamp_lumens is None
+        else f"lamps {_fmt(data.lamp_lumens, 'lm')}, LOR {100 * data.light_output_ratio:.0f} %"
+    )
     col.label(text=f"{sym}; {lamps}")
     col = layout.column(align=True)
     col.label(text="Aimed along the light's −Z; C0 along its local X, C90 along Y")
@@ -140,8 +158,10 @@ def draw_material(layout, mat):
     info = matconv.material_info(mat)
     box = layout.box()
     box.label(text=f"Luxmap sees ({info.source}):")
-    box.label(text=f"diffuse {info.diffuse:.3f}   mirror {info.specular:.3f}   "
-                   f"glass {info.transmission:.3f} (IOR {info.ior:.2f})")
+    box.label(
+        text=f"diffuse {info.diffuse:.3f}   mirror {info.specular:.3f}   "
+        f"glass {info.transmission:.3f} (IOR {info.ior:.2f})"
+    )
     if info.glossy:
         box.label(text=f"glossy {info.glossy:.3f} (GGX, roughness {info.roughness:.2f})")
     absorbed = 1.0 - info.diffuse - info.specular - info.transmission - info.glossy
@@ -149,16 +169,21 @@ def draw_material(layout, mat):
     for note in info.notes[:6]:
         box.label(text=note, icon="INFO")
     if not s.override:
-        box.label(text=f"Metallic/glossy with roughness ≥ {convert.ROUGHNESS_MIRROR_MAX} "
-                       "is a GGX lobe (Lambertian in the map)", icon="INFO")
+        box.label(
+            text=f"Metallic/glossy with roughness ≥ {convert.ROUGHNESS_MIRROR_MAX} "
+            "is a GGX lobe (Lambertian in the map)",
+            icon="INFO",
+        )
     layout.prop(s, "emission_mode")
     if s.emission_mode == "LUMINANCE":
         layout.prop(s, "luminance_cdm2")
     em = info.emission
     if em.luminance_cdm2 > 0:
         sides = {"BOTH": "both sides", "FRONT": "front side", "BACK": "back side"}[em.sides]
-        layout.label(text=f"Area light: {em.luminance_cdm2:,.0f} cd/m² ({em.source}), {sides}",
-                     icon="LIGHT_AREA")
+        layout.label(
+            text=f"Area light: {em.luminance_cdm2:,.0f} cd/m² ({em.source}), {sides}",
+            icon="LIGHT_AREA",
+        )
     elif em.ignored:
         layout.label(text=f"Emission not a light: {em.ignored}", icon="INFO")
 
@@ -171,6 +196,7 @@ class LUXMAP_PT_main(Sidebar, bpy.types.Panel):
         layout = self.layout
         s = context.scene.luxmap
         from .operators import BakeState as prog
+
         col = layout.column(align=True)
         col.prop(s, "sampler")
         col.prop(s, "photons", text="Photons (max)" if s.use_target_error else "Photons")
@@ -185,18 +211,23 @@ class LUXMAP_PT_main(Sidebar, bpy.types.Panel):
         col.prop(s, "use_world_sky")
         col.prop(s, "side")
         if prog.running:
-            layout.progress(factor=prog.fraction, type="BAR",
-                            text=f"{100 * prog.fraction:.0f} %  {prog.message}")
+            layout.progress(
+                factor=prog.fraction,
+                type="BAR",
+                text=f"{100 * prog.fraction:.0f} %  {prog.message}",
+            )
             layout.label(text="Esc cancels; the file is unchanged until the bake ends")
         else:
             layout.operator("luxmap.bake", icon="LIGHT_SUN")
-        n_bad = sum(1 for o in context.scene.objects
-                    if o.type == "LIGHT" and lightconv.unsupported_reason(o.data) is not None)
+        n_bad = sum(
+            1
+            for o in context.scene.objects
+            if o.type == "LIGHT" and lightconv.unsupported_reason(o.data) is not None
+        )
         if n_bad:
             row = layout.row()
             row.alert = True
-            row.label(text=f"{n_bad} light(s) of an unsupported type will be skipped",
-                      icon="ERROR")
+            row.label(text=f"{n_bad} light(s) of an unsupported type will be skipped", icon="ERROR")
 
 
 def design_checks(context, r):
@@ -204,6 +235,7 @@ def design_checks(context, r):
     maintained Ē_m = MF · Eavg and U0 against their activity (core/design)."""
     from ...core.design.activities import UnknownActivity
     from ...core.design.project import area_requirement
+
     mf = context.scene.luxmap.maintenance_factor
     out = []
     for e in r.surfaces:
@@ -217,8 +249,13 @@ def design_checks(context, r):
             continue
         em = mf * e.e_avg
         ok = em >= req_lx and e.u0 >= req_u0
-        out.append((f"{e.name}: Ē_m {em:.0f} lx (≥ {req_lx:.0f}), U0 {e.u0:.2f} (≥ {req_u0:.2f}): "
-                    f"{'PASS' if ok else 'FAIL'}", ok))
+        out.append(
+            (
+                f"{e.name}: Ē_m {em:.0f} lx (≥ {req_lx:.0f}), U0 {e.u0:.2f} (≥ {req_u0:.2f}): "
+                f"{'PASS' if ok else 'FAIL'}",
+                ok,
+            )
+        )
     return out
 
 
@@ -235,8 +272,10 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
         col.label(text=f"{r.when}, Luxmap {r.version}")
         col.label(text=f"{r.sampler}, {r.photons:,} photons, seed {r.seed}, side {r.side.lower()}")
         col.label(text=f"{r.triangles:,} triangles, {r.sensors:,} sensors, {r.lights} lights")
-        col.label(text=f"export {r.export_s:.2f} s, simulate {r.simulate_s:.1f} s, "
-                       f"write-back {r.writeback_s:.2f} s")
+        col.label(
+            text=f"export {r.export_s:.2f} s, simulate {r.simulate_s:.1f} s, "
+            f"write-back {r.writeback_s:.2f} s"
+        )
         if len(r.surfaces):
             box = layout.box()
             box.label(text="Calculation surfaces (lx; U0 = Emin/Eavg)")
@@ -251,19 +290,27 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
                 grid.label(text=f"{e.u0:.2f}")
             box.label(text="Eavg is area-weighted over the faces; ± is the standard error")
             for e in r.surfaces:
-                box.label(text=f"{e.name}: Eavg {_fmt(e.e_avg, 'lx')} ± {_fmt(e.stderr_avg, 'lx')}, "
-                               f"Emin ± {_fmt(e.stderr_min, 'lx')}, U0 ± {e.stderr_u0:.3f}, "
-                               f"Ud {e.ud:.2f}, {e.sensors} points, {e.area:.2f} m²")
+                box.label(
+                    text=f"{e.name}: Eavg {_fmt(e.e_avg, 'lx')} ± {_fmt(e.stderr_avg, 'lx')}, "
+                    f"Emin ± {_fmt(e.stderr_min, 'lx')}, U0 ± {e.stderr_u0:.3f}, "
+                    f"Ud {e.ud:.2f}, {e.sensors} points, {e.area:.2f} m²"
+                )
                 if e.points_left_out:
                     from .writeback import LEFT_OUT_SHOWN
+
                     more = " …" if e.points_left_out > LEFT_OUT_SHOWN else ""
-                    box.label(text=f"{e.name}: {e.points_left_out} points see no room and are left "
-                                   "out of Eavg, Emin, U0 (inside furniture or walls, buried, "
-                                   "outside the model; all in the points CSV)", icon="INFO")
+                    box.label(
+                        text=f"{e.name}: {e.points_left_out} points see no room and are left "
+                        "out of Eavg, Emin, U0 (inside furniture or walls, buried, "
+                        "outside the model; all in the points CSV)",
+                        icon="INFO",
+                    )
                     box.label(text=f"    at {e.left_out_positions}{more}")
-                if e.df_avg == e.df_avg:      # a daylight factor (CIE overcast sky)
-                    box.label(text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
-                                   f"{e.df_min:.2f} %, U0 {e.u0:.2f}")
+                if e.df_avg == e.df_avg:  # a daylight factor (CIE overcast sky)
+                    box.label(
+                        text=f"{e.name}: daylight factor mean {e.df_avg:.2f} %, min "
+                        f"{e.df_min:.2f} %, U0 {e.u0:.2f}"
+                    )
             checks = design_checks(context, r)
             if checks:
                 box = layout.box()
@@ -278,11 +325,16 @@ class LUXMAP_PT_results(SidebarChild, bpy.types.Panel):
                 for g in r.glare:
                     box.label(text=g.text)
         from .writeback import ISO_PREFIX
-        iso = sorted(o.name for o in bpy.data.objects
-                     if o.luxmap.is_result and o.name.startswith(ISO_PREFIX))
+
+        iso = sorted(
+            o.name for o in bpy.data.objects if o.luxmap.is_result and o.name.startswith(ISO_PREFIX)
+        )
         if iso:
-            layout.label(text=f"Iso-lines ({', '.join(iso[:4])}{' …' if len(iso) > 4 else ''}) "
-                              "in collection 'Luxmap Results'", icon="MOD_WIREFRAME")
+            layout.label(
+                text=f"Iso-lines ({', '.join(iso[:4])}{' …' if len(iso) > 4 else ''}) "
+                "in collection 'Luxmap Results'",
+                icon="MOD_WIREFRAME",
+            )
         if len(r.generated):
             layout.label(text="Results on generated objects (collection 'Luxmap Results'):")
             for m in r.generated:
@@ -301,6 +353,7 @@ _ISO_UNIT = {"ILLUMINANCE": "lx", "DAYLIGHT_FACTOR": "%", "LUMINANCE": "cd/m²"}
 def _levels_problem(col, s):
     """The iso-line levels' one sentence when they do not parse (core/output/contours.py)."""
     from ...core.output.contours import parse_levels
+
     try:
         parse_levels(s.engine_iso_levels)
     except ValueError as exc:
@@ -367,8 +420,10 @@ class LUXMAP_PT_scene_objects(SidebarChild, bpy.types.Panel):
             elif ph.kind == "SUN":
                 row.label(text=f"{ob.name}: sun, {_fmt(ph.illuminance_lx, 'lx')}")
             else:
-                row.label(text=f"{ob.name}: {ph.kind.lower()}, {_fmt(ph.intensity_cd, 'cd')}, "
-                               f"{_fmt(ph.flux_lm, 'lm')}")
+                row.label(
+                    text=f"{ob.name}: {ph.kind.lower()}, {_fmt(ph.intensity_cd, 'cd')}, "
+                    f"{_fmt(ph.flux_lm, 'lm')}"
+                )
         if n == 0:
             box.label(text="No lights: add a point, spot, area or sun light")
         box = layout.box()
@@ -451,10 +506,18 @@ def _engine_scene(context):
     return scene if scene is not None and scene.render.engine == "LUXMAP" else None
 
 
-LUXMAP_PT_render = data_panel("LUXMAP_PT_render", "Luxmap", PropertiesTab, _engine_scene, draw_engine,
-                              bl_context="render", COMPAT_ENGINES={"LUXMAP"})
-LUXMAP_PT_engine = data_panel("LUXMAP_PT_engine", "Render Engine", SidebarChild, _engine_scene,
-                              draw_engine)
+LUXMAP_PT_render = data_panel(
+    "LUXMAP_PT_render",
+    "Luxmap",
+    PropertiesTab,
+    _engine_scene,
+    draw_engine,
+    bl_context="render",
+    COMPAT_ENGINES={"LUXMAP"},
+)
+LUXMAP_PT_engine = data_panel(
+    "LUXMAP_PT_engine", "Render Engine", SidebarChild, _engine_scene, draw_engine
+)
 
 
 def draw_object(layout, ob):
@@ -478,17 +541,31 @@ def _mesh_object(context):
     return ob if ob is not None and ob.type == "MESH" else None
 
 
-LUXMAP_PT_object = data_panel("LUXMAP_PT_object", "Luxmap", PropertiesTab, _mesh_object, draw_object,
-                              bl_context="object")
-LUXMAP_PT_material = data_panel("LUXMAP_PT_material", "Luxmap", PropertiesTab,
-                                lambda context: context.material, draw_material, bl_context="material")
-LUXMAP_PT_light = data_panel("LUXMAP_PT_light", "Luxmap", PropertiesTab, lambda context: context.light,
-                             draw_light, bl_context="data")
+LUXMAP_PT_object = data_panel(
+    "LUXMAP_PT_object", "Luxmap", PropertiesTab, _mesh_object, draw_object, bl_context="object"
+)
+LUXMAP_PT_material = data_panel(
+    "LUXMAP_PT_material",
+    "Luxmap",
+    PropertiesTab,
+    lambda context: context.material,
+    draw_material,
+    bl_context="material",
+)
+LUXMAP_PT_light = data_panel(
+    "LUXMAP_PT_light",
+    "Luxmap",
+    PropertiesTab,
+    lambda context: context.light,
+    draw_light,
+    bl_context="data",
+)
 
 
 def draw_sky(layout, scene):
     """Scene › Luxmap Sky: model, type, sun position, normalisation, ground."""
     from . import sky as skymod
+
     s = scene.luxmap_sky
     layout.prop(s, "model")
     if s.model == "NONE":
@@ -498,7 +575,9 @@ def draw_sky(layout, scene):
     if s.model == "CIE":
         col.prop(s, "cie_type")
         col.prop(s, "normalisation")
-        col.prop(s, "diffuse_horizontal_lx" if s.normalisation == "DIFFUSE" else "zenith_luminance_cdm2")
+        col.prop(
+            s, "diffuse_horizontal_lx" if s.normalisation == "DIFFUSE" else "zenith_luminance_cdm2"
+        )
     else:
         col.prop(s, "direct_normal_wm2")
         col.prop(s, "diffuse_horizontal_wm2")
@@ -516,7 +595,16 @@ def draw_sky(layout, scene):
         else:
             col.label(text="Location, date, time and north from the Sun Position add-on")
     elif s.sun_source == "LOCATION":
-        for name in ("latitude", "longitude", "year", "month", "day", "time_h", "utc_offset_h", "north_offset"):
+        for name in (
+            "latitude",
+            "longitude",
+            "year",
+            "month",
+            "day",
+            "time_h",
+            "utc_offset_h",
+            "north_offset",
+        ):
             col.prop(s, name)
     else:
         for name in ("sun_altitude", "sun_azimuth", "north_offset"):
@@ -541,6 +629,7 @@ class LUXMAP_PT_annual(SidebarChild, bpy.types.Panel):
 
     def draw(self, context):
         from .annual import draw_annual
+
         draw_annual(self.layout, context.scene)
 
 
@@ -552,10 +641,19 @@ class LUXMAP_PT_sky(SidebarChild, bpy.types.Panel):
         draw_sky(self.layout, context.scene)
 
 
-CLASSES = (LUXMAP_PT_main, LUXMAP_PT_sky, LUXMAP_PT_annual,
-           LUXMAP_PT_results, LUXMAP_PT_display, LUXMAP_PT_scene_objects,
-           LUXMAP_PT_object, LUXMAP_PT_material, LUXMAP_PT_light, LUXMAP_PT_render,
-           LUXMAP_PT_engine)
+CLASSES = (
+    LUXMAP_PT_main,
+    LUXMAP_PT_sky,
+    LUXMAP_PT_annual,
+    LUXMAP_PT_results,
+    LUXMAP_PT_display,
+    LUXMAP_PT_scene_objects,
+    LUXMAP_PT_object,
+    LUXMAP_PT_material,
+    LUXMAP_PT_light,
+    LUXMAP_PT_render,
+    LUXMAP_PT_engine,
+)
 
 
 register, unregister = bpy.utils.register_classes_factory(CLASSES)

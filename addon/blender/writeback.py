@@ -27,12 +27,12 @@ ATTR_L = "luxmap_luminance_cdm2"
 ATTR_SE = "luxmap_stderr_lx"
 ATTR_COLOR = "luxmap_false_color"
 ATTR_DF = "luxmap_daylight_factor_pct"
-RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR)      # written by every bake
-OPTIONAL_ATTRS = (ATTR_DF,)                               # only under the CIE overcast sky
+RESULT_ATTRS = (ATTR_E, ATTR_L, ATTR_SE, ATTR_COLOR)  # written by every bake
+OPTIONAL_ATTRS = (ATTR_DF,)  # only under the CIE overcast sky
 RESULT_COLLECTION = "Luxmap Results"
 ATTR_ISO = "luxmap_iso_level"
 ISO_PREFIX = "LX Iso "
-ISO_LIFT_M = 1e-3                                         # off the surface, along its normal
+ISO_LIFT_M = 1e-3  # off the surface, along its normal
 REPORT_TEXT = "luxmap_report.json"
 UNITS = {"ILLUMINANCE": "lx", "LUMINANCE": "cd/m2", "DAYLIGHT_FACTOR": "%"}
 QUANTITY_ATTR = {"ILLUMINANCE": ATTR_E, "LUMINANCE": ATTR_L, "DAYLIGHT_FACTOR": ATTR_DF}
@@ -86,8 +86,13 @@ def aggregate(export, result, side: str = "FRONT") -> list:
     if len(export.ctri_sensor):
         sE = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
         sSE = np.asarray(result.sensor_stderr_lx, dtype=np.float64)
-        cE, cSE = agg(export.ctri_target, export.ctri_face, export.ctri_area,
-                      (sE[export.ctri_sensor],), sSE[export.ctri_sensor])
+        cE, cSE = agg(
+            export.ctri_target,
+            export.ctri_face,
+            export.ctri_area,
+            (sE[export.ctri_sensor],),
+            sSE[export.ctri_sensor],
+        )
         for t, tg in enumerate(export.targets):
             if tg.calc_surface:
                 sl = slice(base[t], base[t + 1])
@@ -105,6 +110,7 @@ def daylight_reference_lx(export):
     """E_h,unobstructed (lx) when the export's sky is the CIE overcast sky, else None."""
     from ...core.sky.daylight import daylight_reference_lx as ref
     from ...core.sky.standard import SkyError
+
     try:
         return ref(export.scene.environment)
     except SkyError:
@@ -121,6 +127,7 @@ def surface_stats(export, result) -> list:
     sets, so their errors are correlated); None with one randomisation. Under the CIE
     overcast sky also DF mean, minimum (%) and uniformity over the same points."""
     from ...core.design.areas import area_statistics
+
     rows = []
     if not export.surfaces:
         return rows
@@ -133,25 +140,44 @@ def surface_stats(export, result) -> list:
         sl = slice(s.start, s.stop)
         ok = sees[sl]
         e, a = E[sl][ok], export.sensor_area[sl][ok]
-        row = {"name": s.name, "sensors": int(s.stop - s.start), "area_m2": float(np.sum(a)),
-               "points_seeing_no_room": int((~ok).sum()),
-               "points_left_out_m": [[round(float(x), 4) for x in p]
-                                     for p in export.scene.sensor_positions[sl][~ok]]}
+        row = {
+            "name": s.name,
+            "sensors": int(s.stop - s.start),
+            "area_m2": float(np.sum(a)),
+            "points_seeing_no_room": int((~ok).sum()),
+            "points_left_out_m": [
+                [round(float(x), 4) for x in p] for p in export.scene.sensor_positions[sl][~ok]
+            ],
+        }
         if not ok.any():
-            row.update(e_avg=0.0, e_min=0.0, e_max=0.0, u0=0.0, ud=0.0, stderr_avg=None,
-                       stderr_min=None, stderr_u0=None)
+            row.update(
+                e_avg=0.0,
+                e_min=0.0,
+                e_max=0.0,
+                u0=0.0,
+                ud=0.0,
+                stderr_avg=None,
+                stderr_min=None,
+                stderr_u0=None,
+            )
             rows.append(row)
             continue
         w = a if np.sum(a) > 0 else np.ones_like(e)
         er = None if Er is None or len(Er) < 2 else np.asarray(Er, dtype=np.float64)[:, sl][:, ok]
         st = area_statistics(e, er, w)
-        row.update(e_avg=st.mean_lx, e_min=st.min_lx, e_max=st.max_lx, u0=st.u0,
-                   ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
-                   stderr_avg=st.maintained_stderr_lx if er is not None else None,
-                   stderr_min=st.min_stderr_lx if er is not None else None,
-                   stderr_u0=st.u0_stderr if er is not None else None)
+        row.update(
+            e_avg=st.mean_lx,
+            e_min=st.min_lx,
+            e_max=st.max_lx,
+            u0=st.u0,
+            ud=st.min_lx / st.max_lx if st.max_lx > 0 else 0.0,
+            stderr_avg=st.maintained_stderr_lx if er is not None else None,
+            stderr_min=st.min_stderr_lx if er is not None else None,
+            stderr_u0=st.u0_stderr if er is not None else None,
+        )
         if e_ref is not None:
             from ...core.sky.daylight import daylight_summary
+
             d = daylight_summary(100.0 * e / e_ref, w)
             row.update(df_avg=d["mean_percent"], df_min=d["min_percent"], df_u0=d["uniformity"])
         rows.append(row)
@@ -166,10 +192,16 @@ def sensor_rows(export, result) -> list:
     rows = []
     for s in export.surfaces:
         for i in range(s.start, s.stop):
-            rows.append({"surface": s.name, "index": i - s.start,
-                         "position_m": [round(float(x), 6) for x in P[i]],
-                         "normal": [round(float(x), 6) for x in N[i]],
-                         "illuminance_lx": float(E[i]), "stderr_lx": float(SE[i])})
+            rows.append(
+                {
+                    "surface": s.name,
+                    "index": i - s.start,
+                    "position_m": [round(float(x), 6) for x in P[i]],
+                    "normal": [round(float(x), 6) for x in N[i]],
+                    "illuminance_lx": float(E[i]),
+                    "stderr_lx": float(SE[i]),
+                }
+            )
             if sees is not None:
                 rows[-1]["sees_room"] = bool(sees[i])
     return rows
@@ -178,6 +210,7 @@ def sensor_rows(export, result) -> list:
 def display_range(values, s):
     """(vmin, vmax, scale) of the false colour for `values` under Scene › Luxmap `s`."""
     from ...core.output import falsecolor
+
     scale = "log" if s.scale == "LOG" else "linear"
     if s.auto_range:
         vmin, vmax = falsecolor.auto_range(values, scale)
@@ -191,7 +224,7 @@ def _by_target(keys, n: int) -> list:
     keys = np.asarray(keys, dtype=np.int64)
     order = np.argsort(keys, kind="stable")
     b = np.searchsorted(keys[order], np.arange(n + 1))
-    return [order[b[t]:b[t + 1]] for t in range(n)]
+    return [order[b[t] : b[t + 1]] for t in range(n)]
 
 
 def iso_elements(export, result, side: str = "FRONT"):
@@ -222,8 +255,14 @@ def iso_elements(export, result, side: str = "FRONT"):
         if tg.calc_surface:
             m = calc[t]
             ok = export.ctri_corners is not None and len(m) > 0
-            out.append((np.asarray(export.ctri_corners, dtype=np.float64)[m],
-                        sensors[export.ctri_sensor[m]]) if ok else None)
+            out.append(
+                (
+                    np.asarray(export.ctri_corners, dtype=np.float64)[m],
+                    sensors[export.ctri_sensor[m]],
+                )
+                if ok
+                else None
+            )
         else:
             m = surf[t]
             out.append((corners_all[m], E_all[m]) if len(m) else None)
@@ -236,13 +275,15 @@ def iso_field(corners, values):
     field (V,)); corner-angle weighted means, welded between elements facing the same way
     (core/output/contours.py)."""
     from ...core.output import contours
+
     corners = np.asarray(corners, dtype=np.float64)
     cross = np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0])
     normals = cross / np.maximum(np.linalg.norm(cross, axis=1), 1e-300)[:, None]
-    pts, tris, vf = contours.element_vertex_field(corners, values, contours.corner_angles(corners),
-                                                  groups=contours.direction_groups(normals))
+    pts, tris, vf = contours.element_vertex_field(
+        corners, values, contours.corner_angles(corners), groups=contours.direction_groups(normals)
+    )
     lift = np.zeros_like(pts)
-    lift[tris.ravel()] = np.repeat(normals, 3, axis=0)   # one direction per welded vertex
+    lift[tris.ravel()] = np.repeat(normals, 3, axis=0)  # one direction per welded vertex
     return pts + ISO_LIFT_M * lift, tris, vf
 
 
@@ -253,8 +294,13 @@ def grid_fields(scene, unit_scale: float) -> list:
     matrices (modifiers are not applied; a grid is usually plain)."""
     out = []
     for ob in scene.objects:
-        if (ob.type != "MESH" or not ob.luxmap.calc_surface or ob.luxmap.is_result
-                or ob.hide_render or ob.data.attributes.get(ATTR_E) is None):
+        if (
+            ob.type != "MESH"
+            or not ob.luxmap.calc_surface
+            or ob.luxmap.is_result
+            or ob.hide_render
+            or ob.data.attributes.get(ATTR_E) is None
+        ):
             continue
         me = ob.data
         if len(me.polygons) == 0:
@@ -279,6 +325,7 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
     vertices (V, 3) Blender units, edges (M, 2), level (M,), levels, counts {level: M_l},
     unit)], notes). Empty when Scene › Luxmap › Iso-Lines is off."""
     from ...core.output import contours, falsecolor
+
     s = scene.luxmap
     if not getattr(s, "engine_iso_lines", False):
         return [], []
@@ -287,26 +334,32 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
     except ValueError as exc:
         return [], [f"{exc}: no iso-lines were written"]
     if s.quantity == "LUMINANCE":
-        return [], ["iso-lines on surfaces follow illuminance or daylight factor (Show): none "
-                    "were written for luminance"]
+        return [], [
+            "iso-lines on surfaces follow illuminance or daylight factor (Show): none "
+            "were written for luminance"
+        ]
     e_ref = daylight_reference_lx(export)
     if s.quantity == "DAYLIGHT_FACTOR":
         if e_ref is None:
             return [], []
         unit = "%"
 
-        def to_shown(E):                 # as the written ATTR_DF
+        def to_shown(E):  # as the written ATTR_DF
             return 100.0 * E / e_ref
     else:
         unit = "lx"
 
         def to_shown(E):
             return E
+
     if not levels:
         # the legend's values, from the same numbers recolor() reads back (float32)
         shown = [to_shown(np.asarray(v["E"], dtype=np.float64)) for v in per_target]
-        allv = np.concatenate([a.astype(np.float32).astype(np.float64) for a in shown]) \
-            if shown else np.zeros(0)
+        allv = (
+            np.concatenate([a.astype(np.float32).astype(np.float64) for a in shown])
+            if shown
+            else np.zeros(0)
+        )
         levels = tuple(falsecolor.legend(*display_range(allv, s), s.cmap, unit=unit).values)
     out = []
     for t, (tg, el) in enumerate(zip(export.targets, iso_elements(export, result, side))):
@@ -325,9 +378,18 @@ def iso_line_sets(scene, export, result, per_target, side: str = "FRONT"):
         if not edges:
             continue
         name = sorted(tg.objects)[0] if tg.objects else str(tg.key[1])
-        out.append({"target": t, "name": name, "vertices": np.concatenate(verts) / export.unit_scale,
-                    "edges": np.concatenate(edges), "level": np.concatenate(lv),
-                    "levels": [float(x) for x in levels], "counts": counts, "unit": unit})
+        out.append(
+            {
+                "target": t,
+                "name": name,
+                "vertices": np.concatenate(verts) / export.unit_scale,
+                "edges": np.concatenate(edges),
+                "level": np.concatenate(lv),
+                "levels": [float(x) for x in levels],
+                "counts": counts,
+                "unit": unit,
+            }
+        )
     return out, []
 
 
@@ -418,11 +480,14 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
             continue
         me = bpy.data.meshes.get(tg.mesh_name)
         if me is None:
-            raise WritebackError(f"mesh {tg.mesh_name!r} was removed during the bake; "
-                                 "nothing was written")
+            raise WritebackError(
+                f"mesh {tg.mesh_name!r} was removed during the bake; nothing was written"
+            )
         if len(me.polygons) != tg.n_faces:
-            raise WritebackError(f"mesh {tg.mesh_name!r} changed during the bake ({tg.n_faces} "
-                                 f"faces exported, {len(me.polygons)} now); nothing was written")
+            raise WritebackError(
+                f"mesh {tg.mesh_name!r} changed during the bake ({tg.n_faces} "
+                f"faces exported, {len(me.polygons)} now); nothing was written"
+            )
 
     written = [tg.mesh_name for tg in export.targets if not tg.generated]
     remove_results(keep_meshes=written)
@@ -457,15 +522,26 @@ def write_results(scene, export, result, side: str = "FRONT") -> dict:
     iso = []
     for line_set in iso_sets:
         obname = _write_iso_object(_result_collection(scene), line_set)
-        iso.append({"object": obname, "surface": line_set["name"], "unit": line_set["unit"],
-                    "segments": {f"{k:g}": v for k, v in line_set["counts"].items()}})
+        iso.append(
+            {
+                "object": obname,
+                "surface": line_set["name"],
+                "unit": line_set["unit"],
+                "segments": {f"{k:g}": v for k, v in line_set["counts"].items()},
+            }
+        )
     t1 = time.perf_counter()
     colour = recolor(scene)
     t2 = time.perf_counter()
-    return {"per_target": per_target, "surfaces": stats, "generated": generated,
-            "colour": colour, "iso_lines": iso, "notes": notes,
-            "timings": {"attributes_s": t1 - t0, "false_colour_s": t2 - t1,
-                        "writeback_s": t2 - t0}}
+    return {
+        "per_target": per_target,
+        "surfaces": stats,
+        "generated": generated,
+        "colour": colour,
+        "iso_lines": iso,
+        "notes": notes,
+        "timings": {"attributes_s": t1 - t0, "false_colour_s": t2 - t1, "writeback_s": t2 - t0},
+    }
 
 
 def result_meshes():
@@ -476,6 +552,7 @@ def recolor(scene) -> dict | None:
     """(Re)paint `luxmap_false_color` on every mesh holding results, from its attributes."""
     s = scene.luxmap
     from ...core.output import falsecolor
+
     meshes = result_meshes()
     if not meshes:
         return None
@@ -513,8 +590,14 @@ def recolor(scene) -> dict | None:
     for value, label, rgb in zip(leg.values, leg.labels, leg.rgb):
         e = r.legend.add()
         e.value, e.label, e.color = value, label, tuple(float(c) for c in rgb)
-    return {"vmin": vmin, "vmax": vmax, "scale": scale, "cmap": s.cmap, "unit": unit,
-            "quantity": s.quantity.lower()}
+    return {
+        "vmin": vmin,
+        "vmax": vmax,
+        "scale": scale,
+        "cmap": s.cmap,
+        "unit": unit,
+        "quantity": s.quantity.lower(),
+    }
 
 
 def show_in_viewports(screen_owner=None):
@@ -536,7 +619,7 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
     r.when = time.strftime("%Y-%m-%d %H:%M:%S")
     r.version = version
     r.sampler = str(settings.get("sampler", ""))
-    r.photons = int(min(settings.get("photons", 0), 2 ** 31 - 1))
+    r.photons = int(min(settings.get("photons", 0), 2**31 - 1))
     r.seed = int(settings.get("seed", 0))
     r.side = settings.get("side", "FRONT")
     r.triangles = int(export.scene.n_triangles)
@@ -550,15 +633,20 @@ def store_summary(scene, export, result, summary, settings: dict, timings: dict,
         e = r.surfaces.add()
         e.name = row["name"]
         for k in ("e_avg", "e_min", "e_max", "u0", "ud", "stderr_avg", "stderr_min", "stderr_u0"):
-            setattr(e, k, float("nan") if row[k] is None else row[k])   # no error bar: NaN
+            setattr(e, k, float("nan") if row[k] is None else row[k])  # no error bar: NaN
         e.points_left_out = row["points_seeing_no_room"]
-        e.left_out_positions = "; ".join(f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})"
-                                         for p in row["points_left_out_m"][:LEFT_OUT_SHOWN])
+        e.left_out_positions = "; ".join(
+            f"({p[0]:.2f}, {p[1]:.2f}, {p[2]:.2f})"
+            for p in row["points_left_out_m"][:LEFT_OUT_SHOWN]
+        )
         e.df_avg, e.df_min = row.get("df_avg", float("nan")), row.get("df_min", float("nan"))
         e.sensors, e.area = row["sensors"], row["area_m2"]
     r.messages.clear()
-    for m in (export.messages + list(getattr(result, "stats", {}).get("warnings", []) or [])
-              + list(summary.get("notes", []))):
+    for m in (
+        export.messages
+        + list(getattr(result, "stats", {}).get("warnings", []) or [])
+        + list(summary.get("notes", []))
+    ):
         r.messages.add().text = str(m)
     r.generated.clear()
     for name in summary["generated"]:
@@ -569,6 +657,7 @@ def store_report_text(report: dict):
     txt = bpy.data.texts.get(REPORT_TEXT) or bpy.data.texts.new(REPORT_TEXT)
     txt.clear()
     from ...core.io.files import dumps
+
     txt.write(dumps(report, indent=1, default=json_default)[0])
 
 

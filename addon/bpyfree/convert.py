@@ -59,8 +59,13 @@ def point_lumens_per_candela() -> float:
     return point_flux_lm_per_cd()
 
 
-def principled_parts(base_rgb, metallic: float = 0.0, roughness: float = 0.5,
-                     transmission: float = 0.0, ior: float = 1.5) -> tuple[dict, list[str]]:
+def principled_parts(
+    base_rgb,
+    metallic: float = 0.0,
+    roughness: float = 0.5,
+    transmission: float = 0.0,
+    ior: float = 1.5,
+) -> tuple[dict, list[str]]:
     """Principled BSDF inputs → Luxmap material parts (see module doc) and notes for the UI."""
     notes: list[str] = []
     y = luminance_y(base_rgb)
@@ -87,12 +92,22 @@ def principled_parts(base_rgb, metallic: float = 0.0, roughness: float = 0.5,
         specular = 0.0
         if m > 0.0:
             glossy = m * y
-            notes.append(f"metallic with roughness {r:.2f} ≥ {ROUGHNESS_MIRROR_MAX}: a GGX glossy "
-                         "lobe (sampled in camera images; Lambertian in the map)")
+            notes.append(
+                f"metallic with roughness {r:.2f} ≥ {ROUGHNESS_MIRROR_MAX}: a GGX glossy "
+                "lobe (sampled in camera images; Lambertian in the map)"
+            )
     if trans > 0.0 and r >= ROUGHNESS_MIRROR_MAX:
         notes.append("rough transmission treated as clear glass")
-    return clamp_sum({"diffuse": diffuse, "specular": specular, "transmission": trans,
-                       "ior": ior, "glossy": glossy, "roughness": min(max(r, 0.01), 1.0)}), notes
+    return clamp_sum(
+        {
+            "diffuse": diffuse,
+            "specular": specular,
+            "transmission": trans,
+            "ior": ior,
+            "glossy": glossy,
+            "roughness": min(max(r, 0.01), 1.0),
+        }
+    ), notes
 
 
 PARTS = ("diffuse", "specular", "transmission", "glossy")
@@ -112,8 +127,14 @@ def clamp_sum(parts: dict) -> dict:
 
 
 def diffuse_parts(rgb) -> dict:
-    return clamp_sum({"diffuse": min(max(luminance_y(rgb), 0.0), 1.0), "specular": 0.0,
-                       "transmission": 0.0, "ior": 1.5})
+    return clamp_sum(
+        {
+            "diffuse": min(max(luminance_y(rgb), 0.0), 1.0),
+            "specular": 0.0,
+            "transmission": 0.0,
+            "ior": 1.5,
+        }
+    )
 
 
 def mix_parts(a: dict, b: dict, fac: float) -> dict:
@@ -121,8 +142,11 @@ def mix_parts(a: dict, b: dict, fac: float) -> dict:
     f = min(max(float(fac), 0.0), 1.0)
     out = {k: (1.0 - f) * a.get(k, 0.0) + f * b.get(k, 0.0) for k in PARTS}
     ga, gb = (1.0 - f) * a.get("glossy", 0.0), f * b.get("glossy", 0.0)
-    out["roughness"] = ((ga * a.get("roughness", 0.5) + gb * b.get("roughness", 0.5)) / (ga + gb)
-                        if ga + gb > 0 else 0.5)
+    out["roughness"] = (
+        (ga * a.get("roughness", 0.5) + gb * b.get("roughness", 0.5)) / (ga + gb)
+        if ga + gb > 0
+        else 0.5
+    )
     ta, tb = (1.0 - f) * a["transmission"], f * b["transmission"]
     out["ior"] = (ta * a["ior"] + tb * b["ior"]) / (ta + tb) if ta + tb > 0 else 1.5
     return clamp_sum(out)

@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 
 FACE_ID_ATTR = "luxmap_face_id"
-MAX_FACE_ID = 2 ** 31 - 1
+MAX_FACE_ID = 2**31 - 1
 
 
 class FaceIds:
@@ -23,7 +23,7 @@ class FaceIds:
         self.names: list[str] = []
         self._starts: list[int] = []
         self._counts: list[int] = []
-        self.total = 0                   # ids handed out
+        self.total = 0  # ids handed out
         self._arrays = None
 
     def add(self, name: str, n_faces: int) -> np.ndarray | None:
@@ -40,8 +40,10 @@ class FaceIds:
 
     def _as_arrays(self):
         if self._arrays is None:
-            self._arrays = (np.asarray(self._starts, dtype=np.int64),
-                            np.asarray(self._counts, dtype=np.int64))
+            self._arrays = (
+                np.asarray(self._starts, dtype=np.int64),
+                np.asarray(self._counts, dtype=np.int64),
+            )
         return self._arrays
 
     @property

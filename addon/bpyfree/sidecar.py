@@ -41,10 +41,10 @@ FORMAT = "luxmap-bake-1"
 SUFFIX = ".luxmap.npz"
 
 _lock = threading.Lock()
-_CANDIDATES: dict = {}      # absolute sidecar path -> scene name it was named by
-_REPORTED: set = set()      # (path, fingerprint) pairs already reported stale
-MESSAGES: list = []         # sentences for the user (status line, render report), newest last
-LAST: dict = {}             # what the last save / restore did (tests)
+_CANDIDATES: dict = {}  # absolute sidecar path -> scene name it was named by
+_REPORTED: set = set()  # (path, fingerprint) pairs already reported stale
+MESSAGES: list = []  # sentences for the user (status line, render report), newest last
+LAST: dict = {}  # what the last save / restore did (tests)
 
 
 def sidecar_for(blend_path: str) -> str:
@@ -128,13 +128,16 @@ def read_sidecar(path: str, rex, settings) -> Baked:
     unreadable = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
 
     def cannot(exc):
-        return ValueError(f"the saved bake {name} cannot be read ({' '.join(str(exc).split())}); "
-                          "baking again")
+        return ValueError(
+            f"the saved bake {name} cannot be read ({' '.join(str(exc).split())}); baking again"
+        )
 
     try:
         d = np.load(path, allow_pickle=False)
     except FileNotFoundError:
-        raise ValueError(f"the saved bake {name} named by this file is missing; baking again") from None
+        raise ValueError(
+            f"the saved bake {name} named by this file is missing; baking again"
+        ) from None
     except unreadable as exc:
         raise cannot(exc) from None
     with d:
@@ -144,17 +147,25 @@ def read_sidecar(path: str, rex, settings) -> Baked:
         except unreadable as exc:
             raise cannot(exc) from None
         if fmt != FORMAT:
-            raise ValueError(f"{name} is not a Luxmap bake of this version ({FORMAT}); baking again")
+            raise ValueError(
+                f"{name} is not a Luxmap bake of this version ({FORMAT}); baking again"
+            )
         if saved != rex.fingerprint:
             own = fingerprint_parts(rex.scene, settings, free_settings=())
-            differ = [FINGERPRINT_PARTS[k] for k in FINGERPRINT_PARTS
-                      if f"fingerprint_{k}" not in d.files or str(d[f"fingerprint_{k}"]) != own[k]]
+            differ = [
+                FINGERPRINT_PARTS[k]
+                for k in FINGERPRINT_PARTS
+                if f"fingerprint_{k}" not in d.files or str(d[f"fingerprint_{k}"]) != own[k]
+            ]
             what = " and ".join(differ) or "scene"
-            raise ValueError(f"the saved bake {name} is stale (the {what} changed since it was "
-                             "saved); baking again")
+            raise ValueError(
+                f"the saved bake {name} is stale (the {what} changed since it was "
+                "saved); baking again"
+            )
         try:
             imap = IlluminationMap.from_arrays(
-                rex.scene, {k[4:]: d[k] for k in d.files if k.startswith("map_")})
+                rex.scene, {k[4:]: d[k] for k in d.files if k.startswith("map_")}
+            )
             kw = {}
             for f in dataclasses.fields(Result):
                 key = "result_" + f.name

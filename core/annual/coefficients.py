@@ -162,12 +162,21 @@ class Coefficients(NamedTuple):
 
 def coefficient_bytes(sensors: int, settings: CoefficientSettings) -> int:
     """Bytes of the R coefficient matrices of `sensors` sensors (float32)."""
-    f = GridBasis(settings.direct_step_deg).n_functions + basis_from_name(settings.basis).n_functions
+    f = (
+        GridBasis(settings.direct_step_deg).n_functions
+        + basis_from_name(settings.basis).n_functions
+    )
     return 4 * settings.scrambles * sensors * f
 
 
-def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer=None,
-                      progress=None, sensors=None, suns: SunBins | None = None) -> Coefficients:
+def bake_coefficients(
+    scene,
+    settings: CoefficientSettings | None = None,
+    tracer=None,
+    progress=None,
+    sensors=None,
+    suns: SunBins | None = None,
+) -> Coefficients:
     """The daylight coefficients of the scene's sensors (module docstring); `sensors`
     (indices, (S',)) bakes those only, each exactly as in a bake of all (its paths are
     addressed by its index), so a run may bake its points in chunks. `suns`: the sun bins
@@ -182,7 +191,9 @@ def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer
     ids = np.arange(scene.n_sensors) if sensors is None else np.asarray(sensors, np.int64)
     S = len(ids)
     normals = np.asarray(scene.sensor_normals, dtype=np.float64)[ids]
-    points = boundary_limit_points(tracer, np.asarray(scene.sensor_positions, dtype=np.float64)[ids], normals)
+    points = boundary_limit_points(
+        tracer, np.asarray(scene.sensor_positions, dtype=np.float64)[ids], normals
+    )
     dbasis = GridBasis(st.direct_step_deg)
     ibasis = basis_from_name(st.basis)
     R, P = st.scrambles, st.paths
@@ -195,30 +206,64 @@ def bake_coefficients(scene, settings: CoefficientSettings | None = None, tracer
     Pp = P if portals is not None else 0
     # sensors walked together: BLOCK_PATHS paths, and their float64 deposits (× 2: bincount's
     # result beside the sum) within WALK_DEPOSIT_BYTES
-    per = max(1, min(BLOCK_PATHS // P,
-                     WALK_DEPOSIT_BYTES // (16 * (dbasis.n_functions + ibasis.n_functions + B))))
+    per = max(
+        1,
+        min(
+            BLOCK_PATHS // P,
+            WALK_DEPOSIT_BYTES // (16 * (dbasis.n_functions + ibasis.n_functions + B)),
+        ),
+    )
     lost = 0
     rays0 = tracer.rays_traced
     for r, seed in enumerate(randomisation_seeds(st.seed, R)):
         base = make_sampler(st.sampler, 3, seed).points(0, P)
-        pbase = make_sampler(st.sampler, 2, stream_seed(seed, ANNUAL_PORTAL_STREAM)).points(0, Pp) if Pp else None
+        pbase = (
+            make_sampler(st.sampler, 2, stream_seed(seed, ANNUAL_PORTAL_STREAM)).points(0, Pp)
+            if Pp
+            else None
+        )
         for a in range(0, S, per):
             b = min(S, a + per)
-            progress((r * S + a) / (R * S), f"coefficients: randomisation {r + 1}/{R}, sensors {a:,}..{b:,} of {S:,}")
-            d_blk, i_blk, u_blk, n_lost = _walk(scene, tracer, points[a:b], normals[a:b], ids[a:b], base,
-                                                seed, dbasis, ibasis, suns, direct_light, portals, pbase)
+            progress(
+                (r * S + a) / (R * S),
+                f"coefficients: randomisation {r + 1}/{R}, sensors {a:,}..{b:,} of {S:,}",
+            )
+            d_blk, i_blk, u_blk, n_lost = _walk(
+                scene,
+                tracer,
+                points[a:b],
+                normals[a:b],
+                ids[a:b],
+                base,
+                seed,
+                dbasis,
+                ibasis,
+                suns,
+                direct_light,
+                portals,
+                pbase,
+            )
             D[r, a:b] = d_blk
             I[r, a:b] = i_blk
             U[r, a:b] = u_blk
             lost += n_lost
-    stats = {"sensors": S, "paths_per_sensor": P, "randomisations": R,
-             "direct_basis": dbasis.name, "indirect_basis": ibasis.name,
-             "direct_functions": dbasis.n_functions, "indirect_functions": ibasis.n_functions,
-             "sun_bins": B, "sun_basis": None if suns is None else suns.basis.name,
-             "portal_triangles": 0 if portals is None else int(portals.n_triangles),
-             "portal_rays_per_sensor": Pp,
-             "rays": int(tracer.rays_traced - rays0), "dropped_paths": int(lost),
-             "coefficient_bytes": int(D.nbytes + I.nbytes), "time_s": time.perf_counter() - t0}
+    stats = {
+        "sensors": S,
+        "paths_per_sensor": P,
+        "randomisations": R,
+        "direct_basis": dbasis.name,
+        "indirect_basis": ibasis.name,
+        "direct_functions": dbasis.n_functions,
+        "indirect_functions": ibasis.n_functions,
+        "sun_bins": B,
+        "sun_basis": None if suns is None else suns.basis.name,
+        "portal_triangles": 0 if portals is None else int(portals.n_triangles),
+        "portal_rays_per_sensor": Pp,
+        "rays": int(tracer.rays_traced - rays0),
+        "dropped_paths": int(lost),
+        "coefficient_bytes": int(D.nbytes + I.nbytes),
+        "time_s": time.perf_counter() - t0,
+    }
     return Coefficients(D, I, dbasis, ibasis, points, normals, stats, U if B else None, suns)
 
 
@@ -259,8 +304,21 @@ def _toward(tracer, direct_light, points, normals, directions, far: float, prim=
     return k, c[k], direct_light.transmittance(o, directions[k], np.full(len(k), far))
 
 
-def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=None, direct_light=None,
-          portals=None, portal_base=None):
+def _walk(
+    scene,
+    tracer,
+    points,
+    normals,
+    ids,
+    base,
+    seed,
+    dbasis,
+    ibasis,
+    suns=None,
+    direct_light=None,
+    portals=None,
+    portal_base=None,
+):
     """One randomisation's walks from sensors `ids` (m,): (direct (m, F_d), indirect
     (m, F_i), sun (m, B)) float64 and the number of paths dropped at MAX_DEPTH.
 
@@ -286,13 +344,13 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
         sun_cdf[-1] = 1.0
     Pp = 0 if portals is None or portal_base is None else len(portal_base)
     sees = sees_portals(portals, points, normals) if Pp else np.zeros(m, bool)
-    n_p = np.where(sees, Pp, 0)                                # portal rays per sensor
-    n_c = np.full(m, P)                                        # cosine rays per sensor
+    n_p = np.where(sees, Pp, 0)  # portal rays per sensor
+    n_c = np.full(m, P)  # cosine rays per sensor
     # -- portal rays from the sensors: straight to the sky through the openings ---------
     if sees.any():
         ks = np.flatnonzero(sees)
         sh = pseudo_random(stream_seed(seed, ANNUAL_PORTAL_STREAM), 0, lo, hi, 2)[ids[ks] - lo]
-        Uq = (portal_base[None] + sh[:, None]) % 1.0                          # (k, Pp, 2)
+        Uq = (portal_base[None] + sh[:, None]) % 1.0  # (k, Pp, 2)
         y, _ = portals.sample(Uq[..., 0].ravel(), Uq[..., 1].ravel())
         x = np.repeat(points[ks], Pp, axis=0)
         dq = _unit(y - x)
@@ -302,19 +360,22 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
             den = n_c[own] * cq / math.pi + n_p[own] * portals.pdf(x[ok], dq[ok])
             val = T * cq / den
             idx, wt = dbasis.weights(dq[ok])
-            direct += np.bincount((own[:, None] * Fd + idx).ravel(), weights=(val[:, None] * wt).ravel(),
-                                  minlength=m * Fd)
+            direct += np.bincount(
+                (own[:, None] * Fd + idx).ravel(),
+                weights=(val[:, None] * wt).ravel(),
+                minlength=m * Fd,
+            )
     # -- the cosine walks ---------------------------------------------------------------
     shift = pseudo_random(stream_seed(seed, ANNUAL_SHIFT_STREAM), 0, lo, hi, 3)[ids - lo]
-    U = (base[None] + shift[:, None]) % 1.0                                  # (m, P, 3)
+    U = (base[None] + shift[:, None]) % 1.0  # (m, P, 3)
     local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, P, 3)
     d = to_world(local, normals).reshape(m * P, 3)
-    owner = np.repeat(np.arange(m), P)                    # block-local sensor of each path
-    path = (ids[owner] - lo) * P + np.tile(np.arange(P), m)   # global path id − lo·P
+    owner = np.repeat(np.arange(m), P)  # block-local sensor of each path
+    path = (ids[owner] - lo) * P + np.tile(np.arange(P), m)  # global path id − lo·P
     o = tracer.offset_origins(points[owner], d, normals=normals[owner])
     e = U[..., 2].ravel()
     bounced = np.zeros(m * P, bool)
-    W = math.pi / n_c[owner]                              # each path's weight (lx per cd/m²)
+    W = math.pi / n_c[owner]  # each path's weight (lx per cd/m²)
     # where the straight segment began (sensor or diffuse vertex) and its techniques: the
     # cosine rays' MIS weight when it escapes; `straight` False after a reflection
     seg_org = points[owner].copy()
@@ -336,16 +397,33 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
             od, ob, ow = d[out], bounced[out], owner[out]
             if (~ob).any():
                 idx, wt = dbasis.weights(od[~ob])
-                direct += np.bincount((ow[~ob][:, None] * Fd + idx).ravel(),
-                                      weights=(wo[~ob][:, None] * wt).ravel(), minlength=m * Fd)
+                direct += np.bincount(
+                    (ow[~ob][:, None] * Fd + idx).ravel(),
+                    weights=(wo[~ob][:, None] * wt).ravel(),
+                    minlength=m * Fd,
+                )
             if ob.any():
-                indirect += np.bincount(ow[ob] * Fi + ibasis.index(od[ob]), weights=wo[ob], minlength=m * Fi)
+                indirect += np.bincount(
+                    ow[ob] * Fi + ibasis.index(od[ob]), weights=wo[ob], minlength=m * Fi
+                )
         keep = np.flatnonzero(h.hit)
         if len(keep) == 0:
             d = d[:0]
             break
-        d, o, owner, path, bounced, W = d[keep], o[keep], owner[keep], path[keep], bounced[keep], W[keep]
-        seg_org, seg_pc, seg_np, straight = seg_org[keep], seg_pc[keep], seg_np[keep], straight[keep]
+        d, o, owner, path, bounced, W = (
+            d[keep],
+            o[keep],
+            owner[keep],
+            path[keep],
+            bounced[keep],
+            W[keep],
+        )
+        seg_org, seg_pc, seg_np, straight = (
+            seg_org[keep],
+            seg_pc[keep],
+            seg_np[keep],
+            straight[keep],
+        )
         prim, t, front, nrm = h.prim[keep], h.t[keep], h.front[keep], h.normal[keep]
         pos = o + t[:, None] * d
         pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
@@ -354,17 +432,19 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
         ev = e[keep] if depth == 0 else u[:, 0]
         pd = sc.tri_scatter[prim]
         j = np.flatnonzero(pd > 0)
-        if B and len(j):            # the sun's light at diffuse vertices: SUN_RAYS shadow rays
+        if B and len(j):  # the sun's light at diffuse vertices: SUN_RAYS shadow rays
             K = SUN_RAYS
             jk = np.repeat(j, K)
-            uk = (u[j, 3][:, None] + np.arange(K)[None] / K).ravel() % 1.0     # stratified
+            uk = (u[j, 3][:, None] + np.arange(K)[None] / K).ravel() % 1.0  # stratified
             b = np.minimum(np.searchsorted(sun_cdf, uk, side="right"), B - 1)
-            lit, c, T = _toward(tracer, direct_light, pos[jk], n_side[jk], suns.directions[b], far, prim[jk])
+            lit, c, T = _toward(
+                tracer, direct_light, pos[jk], n_side[jk], suns.directions[b], far, prim[jk]
+            )
             if len(lit):
                 jj = jk[lit]
                 val = W[jj] * pd[jj] / math.pi * T * c / (K * suns.probability[b[lit]])
                 sun += np.bincount(owner[jj] * B + b[lit], weights=val, minlength=m * B)
-        if Pp and len(j):           # the sky through the portals at diffuse vertices
+        if Pp and len(j):  # the sky through the portals at diffuse vertices
             K = PORTAL_RAYS
             jk = np.repeat(j, K)
             k = np.tile(np.arange(K), len(j))
@@ -373,11 +453,27 @@ def _walk(scene, tracer, points, normals, ids, base, seed, dbasis, ibasis, suns=
             ok, cq, T = _toward(tracer, direct_light, pos[jk], n_side[jk], dq, far, prim[jk])
             if len(ok):
                 jj = jk[ok]
-                val = W[jj] * pd[jj] / math.pi * T * cq / (cq / math.pi + K * portals.pdf(pos[jj], dq[ok]))
-                indirect += np.bincount(owner[jj] * Fi + ibasis.index(dq[ok]), weights=val, minlength=m * Fi)
+                val = (
+                    W[jj]
+                    * pd[jj]
+                    / math.pi
+                    * T
+                    * cq
+                    / (cq / math.pi + K * portals.pdf(pos[jj], dq[ok]))
+                )
+                indirect += np.bincount(
+                    owner[jj] * Fi + ibasis.index(dq[ok]), weights=val, minlength=m * Fi
+                )
         mat = sc.material_index[prim]
-        lobes = specular_lobes(d, n_side, front, sc.mat_specular[mat], sc.mat_transmission[mat],
-                               sc.mat_ior[mat], sc.mat_thin[mat])
+        lobes = specular_lobes(
+            d,
+            n_side,
+            front,
+            sc.mat_specular[mat],
+            sc.mat_transmission[mat],
+            sc.mat_ior[mat],
+            sc.mat_thin[mat],
+        )
         rw, tw = lobes.reflect_weight, lobes.transmit_weight
         dif = ev < pd
         refl = ~dif & (ev < pd + rw)

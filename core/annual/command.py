@@ -35,35 +35,86 @@ def add_arguments(a):
     a.add_argument("--weather", required=True, help="weather file: EPW (.epw) or TMY3 CSV (.csv)")
     a.add_argument("--out", help="write the annual results (JSON) here")
     a.add_argument("--hourly", help="write the hourly illuminance here (.npz or .csv)")
-    a.add_argument("--paths", type=int, default=128,
-                   help="random-walk paths per point and randomisation (and as many rays to the portals)")
-    a.add_argument("--portals", choices=["auto", "marked", "off"], default="auto",
-                   help="aim rays at openings and panes (auto), at meshes marked \"portal\" only, or not")
-    a.add_argument("--scrambles", type=int, default=8, help="independent randomisations (error bars need >= 2)")
+    a.add_argument(
+        "--paths",
+        type=int,
+        default=128,
+        help="random-walk paths per point and randomisation (and as many rays to the portals)",
+    )
+    a.add_argument(
+        "--portals",
+        choices=["auto", "marked", "off"],
+        default="auto",
+        help='aim rays at openings and panes (auto), at meshes marked "portal" only, or not',
+    )
+    a.add_argument(
+        "--scrambles", type=int, default=8, help="independent randomisations (error bars need >= 2)"
+    )
     a.add_argument("--seed", type=int, default=0)
-    a.add_argument("--basis", default="reinhart:1",
-                   help="sky basis of the inter-reflected light: reinhart:MF (MF 1-6; 1 = 145 patches)")
-    a.add_argument("--direct-step", type=float, default=3.0,
-                   help="grid step (degrees, divides 90) of the directly seen sky's bilinear basis")
-    a.add_argument("--occupancy", default="default",
-                   help="'default' (8-18 h every day), 'weekdays', or a CSV file of 8760 values")
-    a.add_argument("--occupied", type=float, nargs=2, default=(8.0, 18.0), metavar=("FROM_H", "TO_H"),
-                   help="occupied hours of the day, local standard time (default 8 18)")
+    a.add_argument(
+        "--basis",
+        default="reinhart:1",
+        help="sky basis of the inter-reflected light: reinhart:MF (MF 1-6; 1 = 145 patches)",
+    )
+    a.add_argument(
+        "--direct-step",
+        type=float,
+        default=3.0,
+        help="grid step (degrees, divides 90) of the directly seen sky's bilinear basis",
+    )
+    a.add_argument(
+        "--occupancy",
+        default="default",
+        help="'default' (8-18 h every day), 'weekdays', or a CSV file of 8760 values",
+    )
+    a.add_argument(
+        "--occupied",
+        type=float,
+        nargs=2,
+        default=(8.0, 18.0),
+        metavar=("FROM_H", "TO_H"),
+        help="occupied hours of the day, local standard time (default 8 18)",
+    )
     a.add_argument("--da", type=float, default=300.0, help="DA / sDA threshold (lx)")
-    a.add_argument("--udi", type=float, nargs="+", default=(100.0, 300.0, 3000.0), metavar="LX",
-                   help="UDI band limits (lx)")
-    a.add_argument("--ase-inclusive", action="store_true",
-                   help="count ASE points at >= 250 h (Ladybug) instead of LM-83's > 250 h")
-    a.add_argument("--blinds", nargs="+", default=(), metavar="MATERIAL",
-                   help="glazing materials with an LM-83 shading state")
-    a.add_argument("--blinds-transmission", type=float,
-                   help="the shading state's clear transmission weight of those materials")
+    a.add_argument(
+        "--udi",
+        type=float,
+        nargs="+",
+        default=(100.0, 300.0, 3000.0),
+        metavar="LX",
+        help="UDI band limits (lx)",
+    )
+    a.add_argument(
+        "--ase-inclusive",
+        action="store_true",
+        help="count ASE points at >= 250 h (Ladybug) instead of LM-83's > 250 h",
+    )
+    a.add_argument(
+        "--blinds",
+        nargs="+",
+        default=(),
+        metavar="MATERIAL",
+        help="glazing materials with an LM-83 shading state",
+    )
+    a.add_argument(
+        "--blinds-transmission",
+        type=float,
+        help="the shading state's clear transmission weight of those materials",
+    )
     a.add_argument("--north-offset-deg", type=float, help="override the scene sky's north offset")
-    a.add_argument("--sunlight-day", metavar="MM-DD",
-                   help="EN 17037 exposure to sunlight: hours of direct sun at each point on this day "
-                        "(points at the window's inner surface, facing out)")
-    a.add_argument("--sunlight-min-altitude", type=float, default=0.0, metavar="DEG",
-                   help="with --sunlight-day: the sun counts above this altitude (the national annex's)")
+    a.add_argument(
+        "--sunlight-day",
+        metavar="MM-DD",
+        help="EN 17037 exposure to sunlight: hours of direct sun at each point on this day "
+        "(points at the window's inner surface, facing out)",
+    )
+    a.add_argument(
+        "--sunlight-min-altitude",
+        type=float,
+        default=0.0,
+        metavar="DEG",
+        help="with --sunlight-day: the sun counts above this altitude (the national annex's)",
+    )
     a.add_argument("--quiet", action="store_true")
 
 
@@ -73,11 +124,12 @@ def load_annual_scene(path):
     only for its ground and north offset (defaults: ρ 0.2, north +y). The scene's
     electric lights play no part in an annual daylight run."""
     import json
+
     try:
         with open(path, encoding="utf-8") as f:
             data = json.load(f)
     except (OSError, ValueError, UnicodeDecodeError):
-        return load_scene(path)                     # its own sentence for the failure
+        return load_scene(path)  # its own sentence for the failure
     if isinstance(data, dict) and data.get("sky") is None and data.get("environment") is None:
         data["sky"] = {"model": "cie", "type": "overcast", "diffuse_horizontal_lx": 10000.0}
     return scene_from_dict(data, os.path.dirname(os.path.abspath(path)))
@@ -108,21 +160,36 @@ def annual_command(args, progress=None) -> int:
             if len(sun_day) != 2:
                 raise ValueError
         except ValueError:
-            raise ValueError(f"--sunlight-day {args.sunlight_day!r}: give MM-DD, e.g. 03-21") from None
+            raise ValueError(
+                f"--sunlight-day {args.sunlight_day!r}: give MM-DD, e.g. 03-21"
+            ) from None
     weather = read_weather(args.weather)
     scene = load_annual_scene(args.scene)
     north, ground, rho = _sky_site(scene)
     if args.north_offset_deg is not None:
         north = args.north_offset_deg
     st = AnnualSettings(
-        coefficients=CoefficientSettings(paths=args.paths, scrambles=args.scrambles, seed=args.seed,
-                                         basis=args.basis, direct_step_deg=args.direct_step,
-                                         portals=args.portals),
-        metrics=MetricSettings(da_lx=args.da, udi_lx=tuple(args.udi), ase_hours_inclusive=args.ase_inclusive),
-        occupancy=args.occupancy, occupied_from_h=args.occupied[0], occupied_to_h=args.occupied[1],
-        ground=ground, ground_reflectance=rho, north_offset_deg=north,
-        blinds_materials=tuple(args.blinds), blinds_transmission=args.blinds_transmission,
-        hourly=bool(args.hourly))
+        coefficients=CoefficientSettings(
+            paths=args.paths,
+            scrambles=args.scrambles,
+            seed=args.seed,
+            basis=args.basis,
+            direct_step_deg=args.direct_step,
+            portals=args.portals,
+        ),
+        metrics=MetricSettings(
+            da_lx=args.da, udi_lx=tuple(args.udi), ase_hours_inclusive=args.ase_inclusive
+        ),
+        occupancy=args.occupancy,
+        occupied_from_h=args.occupied[0],
+        occupied_to_h=args.occupied[1],
+        ground=ground,
+        ground_reflectance=rho,
+        north_offset_deg=north,
+        blinds_materials=tuple(args.blinds),
+        blinds_transmission=args.blinds_transmission,
+        hourly=bool(args.hourly),
+    )
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
     res = run_annual(scene, weather, st, progress=progress, log=log)
     out = res.results
@@ -130,44 +197,79 @@ def annual_command(args, progress=None) -> int:
     if sun_day is not None:
         from ..tracing.tracer import Tracer
         from .sunlight import sunlight_exposure
+
         out["metrics"]["EN17037_sunlight"] = sunlight_exposure(
-            scene, Tracer(scene), scene.sensor_positions, scene.sensor_normals, weather.latitude_deg,
-            weather.longitude_deg, weather.utc_offset_h, *sun_day,
-            min_altitude_deg=args.sunlight_min_altitude, north_offset_deg=north, elevation_m=weather.elevation_m)
+            scene,
+            Tracer(scene),
+            scene.sensor_positions,
+            scene.sensor_normals,
+            weather.latitude_deg,
+            weather.longitude_deg,
+            weather.utc_offset_h,
+            *sun_day,
+            min_altitude_deg=args.sunlight_min_altitude,
+            north_offset_deg=north,
+            elevation_m=weather.elevation_m,
+        )
     if args.out:
         write_json(args.out, out)
     if args.hourly:
         m, d, h = (np.asarray(x) for x in (weather.month, weather.day, weather.hour))
         if args.hourly.lower().endswith(".npz"):
-            np.savez_compressed(args.hourly, illuminance_lx=res.hourly_lx, stderr_lx=res.hourly_stderr_lx,
-                                direct_sun_lx=res.direct_sun_lx, month=m, day=d, hour=h)
+            np.savez_compressed(
+                args.hourly,
+                illuminance_lx=res.hourly_lx,
+                stderr_lx=res.hourly_stderr_lx,
+                direct_sun_lx=res.direct_sun_lx,
+                month=m,
+                day=d,
+                hour=h,
+            )
         else:
             with open(args.hourly, "w", encoding="utf-8", newline="\n") as f:
-                f.write("month,day,hour," + ",".join(f"p{i}" for i in range(scene.n_sensors)) + "\n")
+                f.write(
+                    "month,day,hour," + ",".join(f"p{i}" for i in range(scene.n_sensors)) + "\n"
+                )
                 for k in range(len(m)):
-                    f.write(f"{m[k]},{d[k]},{h[k]}," + ",".join(f"{v:.2f}" for v in res.hourly_lx[:, k]) + "\n")
+                    f.write(
+                        f"{m[k]},{d[k]},{h[k]},"
+                        + ",".join(f"{v:.2f}" for v in res.hourly_lx[:, k])
+                        + "\n"
+                    )
     mt = out["metrics"]
     t = out["stats"]["timings"]
 
     def pm(x, scale=100.0, unit="%"):
         se = x["stderr"]
-        return f"{scale * x['mean']:.1f}" + (f" ± {scale * se:.1f}" if se is not None else "") + f" {unit}"
-    lines = [f"annual: {scene.n_sensors} points, {weather.name}, {mt['occupied_hours']} occupied hours, "
-             f"time {t['total_s']:.1f} s (sky {t['sky_s']:.1f}, coefficients {t['coefficients_s']:.1f}, "
-             f"hours {t['hours_s']:.1f})",
-             f"sDA{mt['sDA']['threshold_lx']:g}/{100 * mt['sDA']['time_share']:g}%: {pm(mt['sDA'])}; "
-             f"ASE{mt['ASE']['threshold_lx']:g},{mt['ASE']['hours']:g}h: {100 * mt['ASE']['share']:.1f} %; "
-             f"mean DA: {pm(mt['DA'])}; LEED v4 {mt['LEED']['v4']['points']} / v4.1 "
-             f"{mt['LEED']['v4.1']['points']} points",
-             "UDI: " + ", ".join(f"{b} {pm(s)}" for b, s in zip(mt["UDI"]["bands"], mt["UDI"]["mean_share"]))]
+        return (
+            f"{scale * x['mean']:.1f}"
+            + (f" ± {scale * se:.1f}" if se is not None else "")
+            + f" {unit}"
+        )
+
+    lines = [
+        f"annual: {scene.n_sensors} points, {weather.name}, {mt['occupied_hours']} occupied hours, "
+        f"time {t['total_s']:.1f} s (sky {t['sky_s']:.1f}, coefficients {t['coefficients_s']:.1f}, "
+        f"hours {t['hours_s']:.1f})",
+        f"sDA{mt['sDA']['threshold_lx']:g}/{100 * mt['sDA']['time_share']:g}%: {pm(mt['sDA'])}; "
+        f"ASE{mt['ASE']['threshold_lx']:g},{mt['ASE']['hours']:g}h: {100 * mt['ASE']['share']:.1f} %; "
+        f"mean DA: {pm(mt['DA'])}; LEED v4 {mt['LEED']['v4']['points']} / v4.1 "
+        f"{mt['LEED']['v4.1']['points']} points",
+        "UDI: "
+        + ", ".join(f"{b} {pm(s)}" for b, s in zip(mt["UDI"]["bands"], mt["UDI"]["mean_share"])),
+    ]
     if "EN17037_sunlight" in mt:
         hs = mt["EN17037_sunlight"]["hours"]
-        lines.append(f"EN 17037 exposure to sunlight on {args.sunlight_day}: {max(hs):.2f} h at best "
-                     f"({mt['EN17037_sunlight']['level'][int(np.argmax(hs))]})")
+        lines.append(
+            f"EN 17037 exposure to sunlight on {args.sunlight_day}: {max(hs):.2f} h at best "
+            f"({mt['EN17037_sunlight']['level'][int(np.argmax(hs))]})"
+        )
     if "EN17037" in mt:
         e = mt["EN17037"]
-        lines.append(f"EN 17037 daylight provision: {e['per_hour_first']['level']} (per hour first), "
-                     f"{e['per_point_first']['level']} (per point first)")
+        lines.append(
+            f"EN 17037 daylight provision: {e['per_hour_first']['level']} (per hour first), "
+            f"{e['per_point_first']['level']} (per point first)"
+        )
     lines += [f"warning: {w}" for w in out["warnings"]]
     for line in lines:
         print(line)

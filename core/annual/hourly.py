@@ -54,7 +54,7 @@ def sun_factors(scene, tracer, points, normals, sun_directions) -> np.ndarray:
     S, H = len(points), len(sun_directions)
     out = np.zeros((S, H), np.float32)
     far = 4.0 * float(scene.extent) + 1.0
-    cos = normals @ np.asarray(sun_directions, np.float64).T                 # (S, H)
+    cos = normals @ np.asarray(sun_directions, np.float64).T  # (S, H)
     chunk = max(1, (1 << 20) // max(S, 1))
     for a in range(0, H, chunk):
         b = min(H, a + chunk)
@@ -114,14 +114,21 @@ class Product:
             if len(on) and self.U is not None:
                 col = self.sun_col[self.sun_basis.index(sky.sun_direction[hl[on]])]
                 if np.any(col < 0):
-                    raise ValueError("an hour's sun falls in no sun bin of the coefficients "
-                                     "(bake them with this weather's sun bins)")
+                    raise ValueError(
+                        "an hour's sun falls in no sun bin of the coefficients "
+                        "(bake them with this weather's sun bins)"
+                    )
                 E[:, :, lit[on]] += self.U[:, :, col] * e_vn[on].astype(np.float32)
         if self.scene is not None:
             has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
             if len(has):
-                f = sun_factors(self.scene, self.tracer, self.points, self.normals,
-                                sky.sun_direction[hours[has]])
+                f = sun_factors(
+                    self.scene,
+                    self.tracer,
+                    self.points,
+                    self.normals,
+                    sky.sun_direction[hours[has]],
+                )
                 sun[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
                 E[:, :, has] += sun[None, :, has]
         return HourBlock(hours, E, sun)
@@ -130,11 +137,19 @@ class Product:
         """HourBlocks over hours (default the whole year) in blocks of `size`."""
         hours = np.arange(self.sky.n_hours) if hours is None else np.asarray(hours)
         for a in range(0, len(hours), size):
-            yield self.block(hours[a:a + size])
+            yield self.block(hours[a : a + size])
 
 
-def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, direct_functions: int,
-                    indirect_functions: int, block: int = BLOCK_HOURS, states: int = 1) -> dict:
+def memory_estimate(
+    sensors: int,
+    hours: int,
+    sun_hours: int,
+    scrambles: int,
+    direct_functions: int,
+    indirect_functions: int,
+    block: int = BLOCK_HOURS,
+    states: int = 1,
+) -> dict:
     """Bytes an annual run holds at once (float32): coefficients (per shading state, ×2: the
     bake's and the product's copy of the columns reached, at most both at once), one
     block's sun factors, one block of hourly illuminance per state (×3 for the product's
@@ -144,7 +159,14 @@ def memory_estimate(sensors: int, hours: int, sun_hours: int, scrambles: int, di
     blk = 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16
     walk = WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES
-    return {"coefficients_bytes": coeff, "sun_factors_bytes": sun, "block_bytes": blk,
-            "walk_bytes": walk, "tallies_bytes": tallies, "process_bytes": PROCESS_BYTES,
-            "total_bytes": coeff + sun + blk + tallies + walk + PROCESS_BYTES,
-            "hours": hours, "sensors": sensors}
+    return {
+        "coefficients_bytes": coeff,
+        "sun_factors_bytes": sun,
+        "block_bytes": blk,
+        "walk_bytes": walk,
+        "tallies_bytes": tallies,
+        "process_bytes": PROCESS_BYTES,
+        "total_bytes": coeff + sun + blk + tallies + walk + PROCESS_BYTES,
+        "hours": hours,
+        "sensors": sensors,
+    }

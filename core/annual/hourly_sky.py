@@ -89,7 +89,8 @@ class HourlySky:
     def global_horizontal_lx(self) -> np.ndarray:
         """E_gh = E_dh + E_vn sin h (H,)."""
         return self.diffuse_horizontal_lx + self.direct_normal_lx * np.maximum(
-            0.0, np.sin(np.radians(self.sun_altitude_deg)))
+            0.0, np.sin(np.radians(self.sun_altitude_deg))
+        )
 
     @property
     def lit(self) -> np.ndarray:
@@ -108,7 +109,7 @@ class HourlySky:
         chi = np.arccos(cos_chi)
         with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
             grad = 1.0 + a * np.where(cz > 0, np.exp(b / np.maximum(cz, 1e-300)), 0.0)
-        raw = grad * (1.0 + c * np.exp(dd * chi) + e * cos_chi ** 2)
+        raw = grad * (1.0 + c * np.exp(dd * chi) + e * cos_chi**2)
         L = self.zenith_luminance_cdm2[h][:, None] * np.maximum(raw, 0.0) / self.norm[h][:, None]
         return np.where(cz > 0, L, self.ground_luminance_cdm2[h][:, None])
 
@@ -121,14 +122,20 @@ def sun_positions(weather, north_offset_deg: float = 0.0):
     az = np.empty(len(times))
     ecc = np.empty(len(times))
     for i, t in enumerate(times):
-        p = solar_position(t, weather.latitude_deg, weather.longitude_deg, weather.utc_offset_h,
-                           elevation_m=weather.elevation_m)
+        p = solar_position(
+            t,
+            weather.latitude_deg,
+            weather.longitude_deg,
+            weather.utc_offset_h,
+            elevation_m=weather.elevation_m,
+        )
         alt[i], az[i], ecc[i] = p.altitude_deg, p.azimuth_deg, p.eccentricity
     return direction_from_angles(alt, az, north_offset_deg), alt, ecc
 
 
-def hourly_sky(weather, ground_reflectance: float = 0.2, ground: str = "cie",
-               north_offset_deg: float = 0.0) -> HourlySky:
+def hourly_sky(
+    weather, ground_reflectance: float = 0.2, ground: str = "cie", north_offset_deg: float = 0.0
+) -> HourlySky:
     """The HourlySky of a weather year (module docstring)."""
     if ground not in ("cie", "none"):
         raise ValueError(f'ground must be "cie" or "none", got {ground!r}')
@@ -143,7 +150,7 @@ def hourly_sky(weather, ground_reflectance: float = 0.2, ground: str = "cie",
     e_dh = np.zeros(H)
     lz = np.zeros(H)
     coef = np.zeros((H, 5))
-    coef[:, 0] = 0.0                       # dark hours: any finite distribution
+    coef[:, 0] = 0.0  # dark hours: any finite distribution
     zs_rad = np.full(H, math.pi / 2)
     norm = np.ones(H)
     eps = np.ones(H)
@@ -171,7 +178,9 @@ def hourly_sky(weather, ground_reflectance: float = 0.2, ground: str = "cie",
     # the distribution's value at the zenith (χ from the true sun, below the horizon at
     # twilight) and its horizontal integral relative to it
     a, b, c, d, e = coef[lit].T
-    norm[lit] = (1.0 + a * np.exp(b)) * (1.0 + c * np.exp(d * zs_true[lit]) + e * np.cos(zs_true[lit]) ** 2)
+    norm[lit] = (1.0 + a * np.exp(b)) * (
+        1.0 + c * np.exp(d * zs_true[lit]) + e * np.cos(zs_true[lit]) ** 2
+    )
     rel_h = relative_horizontal_sr(coef[lit], zs_true[lit], norm[lit])
     lz[lit] = e_dh[lit] / rel_h
     sin_alt = np.maximum(0.0, np.sin(np.radians(alt)))
@@ -179,8 +188,9 @@ def hourly_sky(weather, ground_reflectance: float = 0.2, ground: str = "cie",
     return HourlySky(sun, alt, e_vn, e_dh, lz, coef, zs_rad, norm, g, eps, dlt, ecc, clamped)
 
 
-def relative_horizontal_sr(coefficients, sun_zenith_rad, norm, n: int = NORMALISATION_POINTS,
-                           chunk: int = 256) -> np.ndarray:
+def relative_horizontal_sr(
+    coefficients, sun_zenith_rad, norm, n: int = NORMALISATION_POINTS, chunk: int = 256
+) -> np.ndarray:
     """∫ l cos Z dω over the upper hemisphere (sr) of the Perez distributions
     l = max(raw, 0) / norm for hours (H,) with coefficients (H, 5), the sun at zenith angles
     (H,) (any, below the horizon too): Gauss–Legendre, n × n points per panel, panels split
@@ -193,21 +203,33 @@ def relative_horizontal_sr(coefficients, sun_zenith_rad, norm, n: int = NORMALIS
         s1 = min(H, s0 + chunk)
         zs = np.asarray(sun_zenith_rad[s0:s1], dtype=np.float64)
         zc = np.minimum(zs, math.pi / 2)
-        edges = np.stack([np.zeros_like(zc), np.maximum(0.0, zc - 0.2), zc, np.minimum(math.pi / 2, zc + 0.2),
-                          np.full_like(zc, math.pi / 2)], 1)                    # (h, 5)
-        lo, hi = edges[:, :-1, None], edges[:, 1:, None]                        # (h, 4, 1)
-        Z = (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).reshape(len(zs), -1)         # (h, 4n)
+        edges = np.stack(
+            [
+                np.zeros_like(zc),
+                np.maximum(0.0, zc - 0.2),
+                zc,
+                np.minimum(math.pi / 2, zc + 0.2),
+                np.full_like(zc, math.pi / 2),
+            ],
+            1,
+        )  # (h, 5)
+        lo, hi = edges[:, :-1, None], edges[:, 1:, None]  # (h, 4, 1)
+        Z = (0.5 * (hi - lo) * x + 0.5 * (hi + lo)).reshape(len(zs), -1)  # (h, 4n)
         WZ = (0.5 * (hi - lo) * w).reshape(len(zs), -1) * np.sin(Z)
         A = np.concatenate([0.1 * x + 0.1, 0.5 * (math.pi - 0.2) * x + 0.5 * (math.pi + 0.2)])
-        WA = np.concatenate([0.1 * w, 0.5 * (math.pi - 0.2) * w]) * 2.0          # both sides
+        WA = np.concatenate([0.1 * w, 0.5 * (math.pi - 0.2) * w]) * 2.0  # both sides
         a, b, c, d, e = (coefficients[s0:s1, k][:, None, None] for k in range(5))
         cz = np.cos(Z)[:, :, None]
-        cchi = np.clip(cz * np.cos(zs)[:, None, None]
-                       + np.sin(Z)[:, :, None] * np.sin(zs)[:, None, None] * np.cos(A)[None, None, :],
-                       -1.0, 1.0)
+        cchi = np.clip(
+            cz * np.cos(zs)[:, None, None]
+            + np.sin(Z)[:, :, None] * np.sin(zs)[:, None, None] * np.cos(A)[None, None, :],
+            -1.0,
+            1.0,
+        )
         with np.errstate(over="ignore"):
-            raw = (1.0 + a * np.exp(b / np.maximum(cz, 1e-300))) * (1.0 + c * np.exp(d * np.arccos(cchi))
-                                                                   + e * cchi ** 2)
+            raw = (1.0 + a * np.exp(b / np.maximum(cz, 1e-300))) * (
+                1.0 + c * np.exp(d * np.arccos(cchi)) + e * cchi**2
+            )
         lv = np.maximum(raw, 0.0) / norm[s0:s1, None, None]
         out[s0:s1] = np.einsum("hz,a,hza->h", WZ, WA, lv * cz)
     return out

@@ -66,8 +66,14 @@ class MetricSettings:
 
     def __post_init__(self):
         u = tuple(float(x) for x in self.udi_lx)
-        if len(u) < 1 or any(not math.isfinite(x) or x <= 0 for x in u) or list(u) != sorted(set(u)):
-            raise ValueError(f"UDI thresholds must be increasing positive lx values, got {self.udi_lx!r}")
+        if (
+            len(u) < 1
+            or any(not math.isfinite(x) or x <= 0 for x in u)
+            or list(u) != sorted(set(u))
+        ):
+            raise ValueError(
+                f"UDI thresholds must be increasing positive lx values, got {self.udi_lx!r}"
+            )
         self.udi_lx = u
         for k in ("da_lx", "ase_lx", "blinds_sun_lx"):
             v = getattr(self, k)
@@ -135,7 +141,9 @@ class Tally:
         self._daylight = np.zeros(self.hours, bool)
         self._closed = np.zeros(self.hours, bool)
 
-    def add(self, shaded_lx, open_lx, direct_sun_lx, occupied, daylight, closed, hours=None, points=None):
+    def add(
+        self, shaded_lx, open_lx, direct_sun_lx, occupied, daylight, closed, hours=None, points=None
+    ):
         """One block: illuminance with the LM-83 shading schedule (R, S', h), with the
         shading open (R, S', h), the open state's direct sun (S', h); occupied, daylight
         (EN 17037) and blinds-closed hours (h,) bool; `hours` (h,) their indices in the year
@@ -160,7 +168,7 @@ class Tally:
             edges = st.udi_lx
             n_e = len(edges)
             self.udi[0][:, pts] += np.sum(E < edges[0], axis=2)
-            for k in range(1, n_e):          # the last finite band's upper limit is inclusive
+            for k in range(1, n_e):  # the last finite band's upper limit is inclusive
                 upper = (E <= edges[k]) if k == n_e - 1 else (E < edges[k])
                 self.udi[k][:, pts] += np.sum((E >= edges[k - 1]) & upper, axis=2)
             self.udi[n_e][:, pts] += np.sum(E > edges[-1] if n_e > 1 else E >= edges[-1], axis=2)
@@ -172,7 +180,7 @@ class Tally:
                 E = open_lx[:, :, day]
                 for k, (_, et, etm) in enumerate(EN17037_LEVELS):
                     for j, t in enumerate((et, etm)):
-                        reach = E >= t                                   # (R, S', h)
+                        reach = E >= t  # (R, S', h)
                         self.en_point[k, j][:, pts] += np.sum(reach, axis=2)
                         self.en_hour[k, j][:, h_idx[day]] += np.sum(reach, axis=1)
 
@@ -195,7 +203,7 @@ class Tally:
             return {"mean": _num(m), "stderr": _num(se)}
 
         da = self.da / n
-        sda = np.mean(da >= st.sda_share, axis=1)                          # (R,)
+        sda = np.mean(da >= st.sda_share, axis=1)  # (R,)
         ase_h = self.ase
         ase_pts = ase_h >= st.ase_hours if st.ase_hours_inclusive else ase_h > st.ase_hours
         ase = float(np.mean(ase_pts))
@@ -204,20 +212,39 @@ class Tally:
             "occupied_hours": self.occupied_hours,
             "blinds_closed_hours": self.closed_hours,
             "sDA": {"threshold_lx": st.da_lx, "time_share": st.sda_share, **pair(sda)},
-            "ASE": {"threshold_lx": st.ase_lx, "hours": st.ase_hours, "hours_inclusive": st.ase_hours_inclusive,
-                    "share": ase, "stderr": 0.0},
-            "DA": {"threshold_lx": st.da_lx, **pair(np.mean(da, axis=1)), "per_point": _pp(est(da))},
-            "cDA": {"threshold_lx": st.da_lx, **pair(np.mean(self.cda / n, axis=1)),
-                    "per_point": _pp(est(self.cda / n))},
-            "UDI": {"thresholds_lx": list(st.udi_lx),
-                    "bands": [_band_name(st.udi_lx, k) for k in range(len(st.udi_lx) + 1)],
-                    "mean_share": [pair(np.mean(u, axis=1)) for u in udi],
-                    "per_point": [_pp(est(u)) for u in udi]},
-            "mean_occupied_lx": {**pair(np.mean(self.mean / n, axis=1)), "per_point": _pp(est(self.mean / n))},
+            "ASE": {
+                "threshold_lx": st.ase_lx,
+                "hours": st.ase_hours,
+                "hours_inclusive": st.ase_hours_inclusive,
+                "share": ase,
+                "stderr": 0.0,
+            },
+            "DA": {
+                "threshold_lx": st.da_lx,
+                **pair(np.mean(da, axis=1)),
+                "per_point": _pp(est(da)),
+            },
+            "cDA": {
+                "threshold_lx": st.da_lx,
+                **pair(np.mean(self.cda / n, axis=1)),
+                "per_point": _pp(est(self.cda / n)),
+            },
+            "UDI": {
+                "thresholds_lx": list(st.udi_lx),
+                "bands": [_band_name(st.udi_lx, k) for k in range(len(st.udi_lx) + 1)],
+                "mean_share": [pair(np.mean(u, axis=1)) for u in udi],
+                "per_point": [_pp(est(u)) for u in udi],
+            },
+            "mean_occupied_lx": {
+                **pair(np.mean(self.mean / n, axis=1)),
+                "per_point": _pp(est(self.mean / n)),
+            },
             "ASE_hours_per_point": ase_h.tolist(),
         }
         for k, t in enumerate(st.extra_da_lx):
-            out.setdefault("DA_extra", []).append({"threshold_lx": t, **pair(np.mean(self.extra_da[k] / n, axis=1))})
+            out.setdefault("DA_extra", []).append(
+                {"threshold_lx": t, **pair(np.mean(self.extra_da[k] / n, axis=1))}
+            )
         out["LEED"] = leed_points(sda, ase)
         if st.en17037 and self.daylight_hours:
             out["EN17037"] = self._en17037(est)
@@ -230,7 +257,7 @@ class Tally:
         day = np.flatnonzero(self._daylight)
         for k, (name, et, etm) in enumerate(EN17037_LEVELS):
             # per hour first: the share of daylight hours that pass, per randomisation
-            share = self.en_hour[k][:, :, day] / self.S                          # (2, R, h)
+            share = self.en_hour[k][:, :, day] / self.S  # (2, R, h)
             h_t = np.mean(share[0] >= 0.5, axis=1)
             h_tm = np.mean(share[1] >= 0.95, axis=1)
             # per point first: the share of points that reach the target in >= half the hours
@@ -238,14 +265,19 @@ class Tally:
             p_tm = np.mean(self.en_point[k, 1] / nh >= 0.5, axis=1)
             ok_h = (h_t >= 0.5) & (h_tm >= 0.5)
             ok_p = (p_t >= 0.5) & (p_tm >= 0.95)
-            for key, a, b, ok, ta, tb in (("per_hour_first", h_t, h_tm, ok_h, 0.5, 0.5),
-                                          ("per_point_first", p_t, p_tm, ok_p, 0.5, 0.95)):
+            for key, a, b, ok, ta, tb in (
+                ("per_hour_first", h_t, h_tm, ok_h, 0.5, 0.5),
+                ("per_point_first", p_t, p_tm, ok_p, 0.5, 0.95),
+            ):
                 ma, sa = est(a)
                 mb, sb = est(b)
-                res[key][name] = {"target_lx": et, "minimum_target_lx": etm,
-                                  "target_share": {"mean": _num(ma), "stderr": _num(sa), "needed": ta},
-                                  "minimum_target_share": {"mean": _num(mb), "stderr": _num(sb), "needed": tb},
-                                  "met_share_of_randomisations": float(np.mean(ok))}
+                res[key][name] = {
+                    "target_lx": et,
+                    "minimum_target_lx": etm,
+                    "target_share": {"mean": _num(ma), "stderr": _num(sa), "needed": ta},
+                    "minimum_target_share": {"mean": _num(mb), "stderr": _num(sb), "needed": tb},
+                    "met_share_of_randomisations": float(np.mean(ok)),
+                }
                 if np.mean(ok) > 0.5:
                     level[key] = name
         res["per_hour_first"]["level"] = level["per_hour_first"]
@@ -266,11 +298,20 @@ def leed_points(sda_shares, ase_share: float) -> dict:
 
     def v41(s):
         return 3 if s >= 0.75 else 2 if s >= 0.55 else 1 if s >= 0.40 else 0
+
     m = float(np.mean(sda))
-    return {"v4": {"points": v4(m), "ase_limit": 0.10, "ase_ok": ase_share <= 0.10,
-                   "randomisations_agreeing": float(np.mean([v4(s) == v4(m) for s in sda]))},
-            "v4.1": {"points": v41(m),
-                     "randomisations_agreeing": float(np.mean([v41(s) == v41(m) for s in sda]))}}
+    return {
+        "v4": {
+            "points": v4(m),
+            "ase_limit": 0.10,
+            "ase_ok": ase_share <= 0.10,
+            "randomisations_agreeing": float(np.mean([v4(s) == v4(m) for s in sda])),
+        },
+        "v4.1": {
+            "points": v41(m),
+            "randomisations_agreeing": float(np.mean([v41(s) == v41(m) for s in sda])),
+        },
+    }
 
 
 def _band_name(edges, k) -> str:

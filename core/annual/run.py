@@ -47,16 +47,16 @@ class AnnualSettings:
 
     coefficients: CoefficientSettings = field(default_factory=CoefficientSettings)
     metrics: MetricSettings = field(default_factory=MetricSettings)
-    occupancy: str = "default"            # "default", "weekdays" or a CSV of 8760 values
+    occupancy: str = "default"  # "default", "weekdays" or a CSV of 8760 values
     occupied_from_h: float = 8.0
     occupied_to_h: float = 18.0
     daylight_saving: tuple | None = None  # (first, last day of year) for the occupancy only
     ground_reflectance: float = 0.2
-    ground: str = "cie"                   # "none" when the scene models its ground
+    ground: str = "cie"  # "none" when the scene models its ground
     north_offset_deg: float = 0.0
     blinds_materials: tuple = ()
     blinds_transmission: float | None = None
-    hourly: bool = False                  # keep the hourly illuminance (S × 8760 × 3 float32)
+    hourly: bool = False  # keep the hourly illuminance (S × 8760 × 3 float32)
     block_hours: int = BLOCK_HOURS
     #: points baked and multiplied together (None: as many as CHUNK_BYTES of coefficients hold)
     chunk_points: int | None = None
@@ -77,16 +77,24 @@ def chunk_size(points: int, settings: AnnualSettings) -> int:
     each, per shading state), at least 1, at most all."""
     c = settings.coefficients
     states = 2 if settings.blinds_materials else 1
-    per = 4 * c.scrambles * states * (GridBasis(c.direct_step_deg).n_functions
-                                      + basis_from_name(c.basis).n_functions)
+    per = (
+        4
+        * c.scrambles
+        * states
+        * (GridBasis(c.direct_step_deg).n_functions + basis_from_name(c.basis).n_functions)
+    )
     return max(1, min(points, CHUNK_BYTES // per))
 
 
 def sensor_points(tracer, scene):
     """The scene's sensor points as the coefficients read them (boundary_limit_points)."""
     from ..backward.sensor_origins import boundary_limit_points
-    return boundary_limit_points(tracer, np.asarray(scene.sensor_positions, dtype=np.float64),
-                                 np.asarray(scene.sensor_normals, dtype=np.float64))
+
+    return boundary_limit_points(
+        tracer,
+        np.asarray(scene.sensor_positions, dtype=np.float64),
+        np.asarray(scene.sensor_normals, dtype=np.float64),
+    )
 
 
 def direct_sun_block(scene, tracer, points, normals, sky, hours) -> np.ndarray:
@@ -94,8 +102,13 @@ def direct_sun_block(scene, tracer, points, normals, sky, hours) -> np.ndarray:
     out = np.zeros((len(points), len(hours)), np.float32)
     has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
     if len(has):
-        f = sun_factors(scene, tracer, points, np.asarray(normals, dtype=np.float64),
-                        sky.sun_direction[hours[has]])
+        f = sun_factors(
+            scene,
+            tracer,
+            points,
+            np.asarray(normals, dtype=np.float64),
+            sky.sun_direction[hours[has]],
+        )
         out[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
     return out
 
@@ -114,26 +127,41 @@ def shaded_scene(scene, materials, transmission: float):
     """A copy of `scene` with the named materials' clear transmission weight set to
     `transmission` (the blinds' state); one sentence for a name the scene lacks."""
     from ..scene.model import Scene, SceneWarning
+
     names = [m.name for m in scene.materials]
     missing = [n for n in materials if n not in names]
     if missing:
-        raise ValueError(f"blinds material(s) {', '.join(map(repr, missing))} not in the scene "
-                         f"(its materials: {', '.join(map(repr, names))})")
+        raise ValueError(
+            f"blinds material(s) {', '.join(map(repr, missing))} not in the scene "
+            f"(its materials: {', '.join(map(repr, names))})"
+        )
     if not isinstance(transmission, (int, float)) or not 0.0 <= transmission <= 1.0:
-        raise ValueError(f"the blinds' transmission must be a number in [0, 1], got {transmission!r}")
+        raise ValueError(
+            f"the blinds' transmission must be a number in [0, 1], got {transmission!r}"
+        )
     mats = []
     for m in scene.materials:
         if m.name in materials:
             if m.transmission <= 0:
-                raise ValueError(f"blinds material {m.name!r} transmits no light (transmission 0): "
-                                 "name a glazing material")
+                raise ValueError(
+                    f"blinds material {m.name!r} transmits no light (transmission 0): "
+                    "name a glazing material"
+                )
             m = replace(m, transmission=float(transmission))
         mats.append(m)
-    with warnings.catch_warnings():          # the original's warnings were given already
+    with warnings.catch_warnings():  # the original's warnings were given already
         warnings.simplefilter("ignore", SceneWarning)
-        return Scene(scene.vertices, scene.triangles, scene.material_index, mats, list(scene.lights),
-                     scene.sensor_positions, scene.sensor_normals, name=f"{scene.name} (blinds)",
-                     environment=scene.environment)
+        return Scene(
+            scene.vertices,
+            scene.triangles,
+            scene.material_index,
+            mats,
+            list(scene.lights),
+            scene.sensor_positions,
+            scene.sensor_normals,
+            name=f"{scene.name} (blinds)",
+            environment=scene.environment,
+        )
 
 
 def plan(scene, settings: AnnualSettings) -> dict:
@@ -143,19 +171,33 @@ def plan(scene, settings: AnnualSettings) -> dict:
     states = 2 if settings.blinds_materials else 1
     S = scene.n_sensors
     chunk = settings.chunk_points or chunk_size(S, settings)
-    est = memory_estimate(min(S, chunk), 8760, 4400, c.scrambles, GridBasis(c.direct_step_deg).n_functions,
-                          basis_from_name(c.basis).n_functions, settings.block_hours, states)
+    est = memory_estimate(
+        min(S, chunk),
+        8760,
+        4400,
+        c.scrambles,
+        GridBasis(c.direct_step_deg).n_functions,
+        basis_from_name(c.basis).n_functions,
+        settings.block_hours,
+        states,
+    )
     tallies = 8 * c.scrambles * S * (12 + len(settings.metrics.udi_lx)) + 4 * 6 * c.scrambles * 8760
     est["total_bytes"] += tallies - est["tallies_bytes"]
-    est.update(tallies_bytes=tallies, sensors=S, chunk_points=min(S, chunk),
-               chunks=math.ceil(S / max(1, chunk)))
+    est.update(
+        tallies_bytes=tallies,
+        sensors=S,
+        chunk_points=min(S, chunk),
+        chunks=math.ceil(S / max(1, chunk)),
+    )
     if settings.hourly:
         est["hourly_bytes"] = 3 * 4 * scene.n_sensors * 8760
         est["total_bytes"] += est["hourly_bytes"]
     return est
 
 
-def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=None, log=None) -> AnnualResult:
+def run_annual(
+    scene, weather, settings: AnnualSettings | None = None, progress=None, log=None
+) -> AnnualResult:
     """The annual run (module docstring). `progress(fraction, message)`; `log(text)`
     receives the memory estimate before the bake starts."""
     st = settings or AnnualSettings()
@@ -166,15 +208,22 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
     timings = {}
     est = plan(scene, st)
     if log is not None:
-        log(f"memory estimate: {est['total_bytes'] / 2 ** 30:.2f} GiB ({scene.n_sensors:,} points in "
+        log(
+            f"memory estimate: {est['total_bytes'] / 2**30:.2f} GiB ({scene.n_sensors:,} points in "
             f"{est['chunks']} chunk(s) of {est['chunk_points']:,}, {st.coefficients.scrambles} "
-            f"randomisations: coefficients {est['coefficients_bytes'] / 2 ** 20:.0f} MiB per chunk, "
-            f"blocks of {st.block_hours} h {est['block_bytes'] / 2 ** 20:.0f} MiB, tallies "
-            f"{est['tallies_bytes'] / 2 ** 20:.0f} MiB)")
+            f"randomisations: coefficients {est['coefficients_bytes'] / 2**20:.0f} MiB per chunk, "
+            f"blocks of {st.block_hours} h {est['block_bytes'] / 2**20:.0f} MiB, tallies "
+            f"{est['tallies_bytes'] / 2**20:.0f} MiB)"
+        )
     if st.blinds_materials and st.blinds_transmission is None:
         raise ValueError("blinds materials were named without the blinds' transmission")
-    occ = occupied_hours(st.occupancy, st.occupied_from_h, st.occupied_to_h, weather.first_weekday,
-                         st.daylight_saving)
+    occ = occupied_hours(
+        st.occupancy,
+        st.occupied_from_h,
+        st.occupied_to_h,
+        weather.first_weekday,
+        st.daylight_saving,
+    )
     scenes = [scene]
     if st.blinds_materials:
         scenes.append(shaded_scene(scene, st.blinds_materials, st.blinds_transmission))
@@ -201,8 +250,15 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
             closed_all[hours] = blinds_closed(sun, st.metrics)
         timings["blinds_schedule_s"] = time.perf_counter() - t1
     up = np.flatnonzero(sky.direct_normal_lx > 0)
-    suns = sun_bins(basis_from_name(st.coefficients.sun_basis), sky.sun_direction[up],
-                    sky.direct_normal_lx[up]) if len(up) else None
+    suns = (
+        sun_bins(
+            basis_from_name(st.coefficients.sun_basis),
+            sky.sun_direction[up],
+            sky.direct_normal_lx[up],
+        )
+        if len(up)
+        else None
+    )
     tally = Tally(R, S, st.metrics, hours=H)
     keep = st.hourly
     hourly = np.zeros((S, H), np.float32) if keep else None
@@ -217,15 +273,23 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
         products = []
         for k, (sc, tr) in enumerate(zip(scenes, tracers)):
             base = (ci * (len(scenes) + 1) + k) / steps
-            c = bake_coefficients(sc, st.coefficients, tr, sensors=ids, suns=suns,
-                                  progress=lambda f, m, base=base: progress(0.05 + 0.95 * (base + f / steps), m))
+            c = bake_coefficients(
+                sc,
+                st.coefficients,
+                tr,
+                sensors=ids,
+                suns=suns,
+                progress=lambda f, m, base=base: progress(0.05 + 0.95 * (base + f / steps), m),
+            )
             bake_stats.append(c.stats)
             products.append(Product(c, sky, scene=sc, tracer=tr))
         timings["coefficients_s"] += time.perf_counter() - t1
         t2 = time.perf_counter()
         for bi, hours in enumerate(blocks):
-            progress(0.05 + 0.95 * ((ci + 1) * (len(scenes) + 1) - 1 + bi / len(blocks)) / steps,
-                     f"points {a + 1}..{b} of {S}: hours {hours[0] + 1}..{hours[-1] + 1} of {H}")
+            progress(
+                0.05 + 0.95 * ((ci + 1) * (len(scenes) + 1) - 1 + bi / len(blocks)) / steps,
+                f"points {a + 1}..{b} of {S}: hours {hours[0] + 1}..{hours[-1] + 1} of {H}",
+            )
             blk = products[0].block(hours)
             if len(products) > 1 and len(chunks) == 1:
                 closed_all[hours] = blinds_closed(blk.direct_sun_lx, st.metrics)
@@ -235,28 +299,45 @@ def run_annual(scene, weather, settings: AnnualSettings | None = None, progress=
                 shut = products[1].block(hours[closed])
                 shaded = shaded.copy()
                 shaded[:, :, closed] = shut.illuminance_lx
-            tally.add(shaded, blk.illuminance_lx, blk.direct_sun_lx, occ[hours], daylight[hours], closed,
-                      hours=hours, points=slice(a, b))
+            tally.add(
+                shaded,
+                blk.illuminance_lx,
+                blk.direct_sun_lx,
+                occ[hours],
+                daylight[hours],
+                closed,
+                hours=hours,
+                points=slice(a, b),
+            )
             if keep:
                 hourly[a:b, hours] = shaded.mean(axis=0)
                 if R > 1:
                     hourly_se[a:b, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
                 sun_all[a:b, hours] = blk.direct_sun_lx
         timings["hours_s"] += time.perf_counter() - t2
-        del products, c                      # this chunk's coefficients go before the next's
+        del products, c  # this chunk's coefficients go before the next's
     timings["total_s"] = time.perf_counter() - t0
     metrics = tally.results()
     results = {
         "luxmap_version": __version__,
         "weather": weather.summary(),
-        "scene": {"name": scene.name, "sensors": S,
-                  "sensor_positions": np.asarray(scene.sensor_positions).tolist()},
-        "settings": {**st.to_dict(), "coefficients": st.coefficients.to_dict(),
-                     "metrics": st.metrics.to_dict()},
-        "sky": {"lit_hours": int(sky.lit.sum()), "sun_hours": int(np.sum(sky.direct_normal_lx > 0)),
-                "gradation_clamped_hours": int(sky.gradation_clamped),
-                "en17037_daylight_hours": int(daylight.sum()),
-                "annual_global_horizontal_klxh": float(sky.global_horizontal_lx.sum() / 1000.0)},
+        "scene": {
+            "name": scene.name,
+            "sensors": S,
+            "sensor_positions": np.asarray(scene.sensor_positions).tolist(),
+        },
+        "settings": {
+            **st.to_dict(),
+            "coefficients": st.coefficients.to_dict(),
+            "metrics": st.metrics.to_dict(),
+        },
+        "sky": {
+            "lit_hours": int(sky.lit.sum()),
+            "sun_hours": int(np.sum(sky.direct_normal_lx > 0)),
+            "gradation_clamped_hours": int(sky.gradation_clamped),
+            "en17037_daylight_hours": int(daylight.sum()),
+            "annual_global_horizontal_klxh": float(sky.global_horizontal_lx.sum() / 1000.0),
+        },
         "metrics": metrics,
         "blinds_closed_hours_total": int(closed_all.sum()),
         "stats": {"timings": timings, "memory_estimate": est, "coefficients": bake_stats},

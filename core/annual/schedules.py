@@ -29,17 +29,26 @@ class ScheduleError(ValueError):
     """An occupancy schedule cannot be built; the message says what is wrong."""
 
 
-def occupied_hours(kind="default", start_h: float = 8.0, end_h: float = 18.0, first_weekday: int = 0,
-                   daylight_saving=None) -> np.ndarray:
+def occupied_hours(
+    kind="default",
+    start_h: float = 8.0,
+    end_h: float = 18.0,
+    first_weekday: int = 0,
+    daylight_saving=None,
+) -> np.ndarray:
     """(8760,) bool: the occupied records (module docstring). `kind`: "default",
     "weekdays" or a path to a CSV file of 8760 values. `first_weekday`: 0 Monday … 6
     Sunday, the weekday of January 1."""
     if not isinstance(kind, str):
-        raise ScheduleError(f"occupancy must be \"default\", \"weekdays\" or a CSV file path, got {kind!r}")
+        raise ScheduleError(
+            f'occupancy must be "default", "weekdays" or a CSV file path, got {kind!r}'
+        )
     if kind not in SCHEDULES:
         return read_schedule_csv(kind)
     if not (0.0 <= start_h < end_h <= 24.0):
-        raise ScheduleError(f"occupied hours must satisfy 0 <= start < end <= 24, got {start_h:g}-{end_h:g}")
+        raise ScheduleError(
+            f"occupied hours must satisfy 0 <= start < end <= 24, got {start_h:g}-{end_h:g}"
+        )
     month, day, hour = calendar()
     doy = day_of_year(month, day)
     shift = np.zeros(HOURS_PER_YEAR)
@@ -48,7 +57,7 @@ def occupied_hours(kind="default", start_h: float = 8.0, end_h: float = 18.0, fi
         if not (1 <= a <= 365 and 1 <= b <= 365):
             raise ScheduleError(f"daylight saving days must lie in 1…365, got {a}, {b}")
         shift = np.where((doy >= a) & (doy <= b), 1.0, 0.0)
-    lo, hi = hour - 1.0, hour * 1.0                        # the record's interval, standard time
+    lo, hi = hour - 1.0, hour * 1.0  # the record's interval, standard time
     occ = (lo >= start_h - shift) & (hi <= end_h - shift)
     if kind == "weekdays":
         wd = (doy - 1 + int(first_weekday)) % 7
@@ -63,7 +72,9 @@ def read_schedule_csv(path) -> np.ndarray:
         with open(path, encoding="utf-8", errors="replace") as f:
             lines = [s.strip() for s in f.read().splitlines()]
     except OSError as exc:
-        raise ScheduleError(f"occupancy file {path}: cannot be read ({exc.strerror or exc})") from None
+        raise ScheduleError(
+            f"occupancy file {path}: cannot be read ({exc.strerror or exc})"
+        ) from None
     vals = []
     first = 0
     rows = [(i, s) for i, s in enumerate(lines, 1) if s]
@@ -75,10 +86,14 @@ def read_schedule_csv(path) -> np.ndarray:
             if k == 0:
                 first = 1
                 continue
-            raise ScheduleError(f"occupancy file {path}, line {i}: {cell!r} is not a number") from None
+            raise ScheduleError(
+                f"occupancy file {path}, line {i}: {cell!r} is not a number"
+            ) from None
     if len(vals) != HOURS_PER_YEAR:
-        raise ScheduleError(f"occupancy file {path}: {len(vals)} values, expected {HOURS_PER_YEAR} "
-                            f"(one per hour of the year{', after the header line' if first else ''})")
+        raise ScheduleError(
+            f"occupancy file {path}: {len(vals)} values, expected {HOURS_PER_YEAR} "
+            f"(one per hour of the year{', after the header line' if first else ''})"
+        )
     v = np.asarray(vals)
     if not np.all(np.isfinite(v)):
         i = int(np.flatnonzero(~np.isfinite(v))[0])

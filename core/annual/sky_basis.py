@@ -32,8 +32,10 @@ class ReinhartBasis:
         self.mf = int(mf)
         rows = 7 * self.mf + 1
         self.alpha_deg = 90.0 / (7 * self.mf + 0.5)
-        per_row = [self.mf * TREGENZA_ROW_PATCHES[int(math.floor((r + 0.5) / self.mf))]
-                   for r in range(rows - 1)] + [1]
+        per_row = [
+            self.mf * TREGENZA_ROW_PATCHES[int(math.floor((r + 0.5) / self.mf))]
+            for r in range(rows - 1)
+        ] + [1]
         #: patches per row (rows,), the first patch index (1-based, ground = 0) of each row
         self.row_patches = np.array(per_row, np.int64)
         self.row_start = 1 + np.concatenate([[0], np.cumsum(self.row_patches)[:-1]])
@@ -107,7 +109,7 @@ class ReinhartBasis:
         hours = np.asarray(hours)
         out = np.empty((N + 1, len(hours)))
         out[0] = sky.ground_luminance_cdm2[hours]
-        L = sky.luminance(d.reshape(-1, 3), hours)                 # (h, N k²)
+        L = sky.luminance(d.reshape(-1, 3), hours)  # (h, N k²)
         out[1:] = (L.reshape(len(hours), N, -1) * w[None]).sum(axis=2).T
         return out
 
@@ -126,9 +128,14 @@ class GridBasis:
     """
 
     def __init__(self, step_deg: float = 3.0):
-        if not isinstance(step_deg, (int, float)) or not 0.5 <= step_deg <= 15.0 \
-                or abs(90.0 / step_deg - round(90.0 / step_deg)) > 1e-9:
-            raise ValueError(f"the direct sky grid step must divide 90° and lie in 0.5…15°, got {step_deg!r}")
+        if (
+            not isinstance(step_deg, (int, float))
+            or not 0.5 <= step_deg <= 15.0
+            or abs(90.0 / step_deg - round(90.0 / step_deg)) > 1e-9
+        ):
+            raise ValueError(
+                f"the direct sky grid step must divide 90° and lie in 0.5…15°, got {step_deg!r}"
+            )
         self.step_deg = float(step_deg)
         self.rows = int(round(90.0 / step_deg)) + 1
         self.cols = int(round(360.0 / step_deg))
@@ -176,16 +183,18 @@ class GridBasis:
 
 
 def basis_from_name(name) -> ReinhartBasis:
-    """"reinhart:MF" (or "MF:n", or an int n) → ReinhartBasis(n)."""
+    """ "reinhart:MF" (or "MF:n", or an int n) → ReinhartBasis(n)."""
     if isinstance(name, (int, np.integer)) and not isinstance(name, bool):
         return ReinhartBasis(int(name))
     s = str(name).strip().lower()
     for prefix in ("reinhart:", "mf:", "mf"):
         if s.startswith(prefix):
-            s = s[len(prefix):]
+            s = s[len(prefix) :]
             break
     try:
         return ReinhartBasis(int(s))
     except ValueError:
-        raise ValueError(f'sky basis {name!r}: give "reinhart:MF" with MF = 1…6 (e.g. '
-                         '"reinhart:1", Tregenza\'s 145 patches)') from None
+        raise ValueError(
+            f'sky basis {name!r}: give "reinhart:MF" with MF = 1…6 (e.g. '
+            '"reinhart:1", Tregenza\'s 145 patches)'
+        ) from None

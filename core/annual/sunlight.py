@@ -25,10 +25,21 @@ from .weather import REFERENCE_YEAR
 SUNLIGHT_LEVELS = (("minimum", 1.5), ("medium", 3.0), ("high", 4.0))
 
 
-def sunlight_exposure(scene, tracer, points, normals, latitude_deg: float, longitude_deg: float,
-                      utc_offset_h: float, month: int, day: int, step_min: float = 2.0,
-                      min_altitude_deg: float = 0.0, north_offset_deg: float = 0.0,
-                      elevation_m: float = 0.0) -> dict:
+def sunlight_exposure(
+    scene,
+    tracer,
+    points,
+    normals,
+    latitude_deg: float,
+    longitude_deg: float,
+    utc_offset_h: float,
+    month: int,
+    day: int,
+    step_min: float = 2.0,
+    min_altitude_deg: float = 0.0,
+    north_offset_deg: float = 0.0,
+    elevation_m: float = 0.0,
+) -> dict:
     """Hours of direct sun (S,) at points (S, 3) facing normals (S, 3) on `month`/`day`
     (module docstring), with each point's EN 17037 level ("none" below 1.5 h)."""
     try:
@@ -36,10 +47,15 @@ def sunlight_exposure(scene, tracer, points, normals, latitude_deg: float, longi
     except (TypeError, ValueError):
         raise ValueError(f"sunlight exposure: {month!r}-{day!r} is not a month and day") from None
     if not 0.5 <= step_min <= 60.0:
-        raise ValueError(f"sunlight exposure: the step must lie in 0.5…60 minutes, got {step_min!r}")
+        raise ValueError(
+            f"sunlight exposure: the step must lie in 0.5…60 minutes, got {step_min!r}"
+        )
     n = int(round(24 * 60 / step_min))
     times = [start + _dt.timedelta(minutes=(k + 0.5) * step_min) for k in range(n)]
-    pos = [solar_position(t, latitude_deg, longitude_deg, utc_offset_h, elevation_m=elevation_m) for t in times]
+    pos = [
+        solar_position(t, latitude_deg, longitude_deg, utc_offset_h, elevation_m=elevation_m)
+        for t in times
+    ]
     alt = np.array([p.altitude_deg for p in pos])
     az = np.array([p.azimuth_deg for p in pos])
     up = np.flatnonzero(alt > max(0.0, min_altitude_deg))
@@ -57,5 +73,11 @@ def sunlight_exposure(scene, tracer, points, normals, latitude_deg: float, longi
             if h >= need:
                 name = lv
         levels.append(name)
-    return {"month": int(month), "day": int(day), "step_min": step_min, "min_altitude_deg": min_altitude_deg,
-            "hours": hours.tolist(), "level": levels}
+    return {
+        "month": int(month),
+        "day": int(day),
+        "step_min": step_min,
+        "min_altitude_deg": min_altitude_deg,
+        "hours": hours.tolist(),
+        "level": levels,
+    }

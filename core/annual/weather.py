@@ -52,13 +52,24 @@ HOURS_PER_YEAR = 8760
 #: EPW missing-value codes by field (1-based numbers): anything >= the code is missing
 EPW_MISSING = {8: 99.9, 15: 9999.0, 16: 9999.0, 17: 999999.0, 18: 999999.0, 19: 999999.0}
 #: EPW data fields read (1-based)
-EPW_FIELDS = {"dew_point_c": 8, "direct_normal_wm2": 15, "diffuse_horizontal_wm2": 16,
-              "global_horizontal_lx": 17, "direct_normal_lx": 18, "diffuse_horizontal_lx": 19}
+EPW_FIELDS = {
+    "dew_point_c": 8,
+    "direct_normal_wm2": 15,
+    "diffuse_horizontal_wm2": 16,
+    "global_horizontal_lx": 17,
+    "direct_normal_lx": 18,
+    "diffuse_horizontal_lx": 19,
+}
 EPW_FIELD_COUNT = 35
 #: the TMY3 columns read, by the name the NREL files give them
-TMY3_COLUMNS = {"direct_normal_wm2": "DNI (W/m^2)", "diffuse_horizontal_wm2": "DHI (W/m^2)",
-                "dew_point_c": "Dew-point (C)", "global_horizontal_lx": "GH illum (lx)",
-                "direct_normal_lx": "DN illum (lx)", "diffuse_horizontal_lx": "DH illum (lx)"}
+TMY3_COLUMNS = {
+    "direct_normal_wm2": "DNI (W/m^2)",
+    "diffuse_horizontal_wm2": "DHI (W/m^2)",
+    "dew_point_c": "Dew-point (C)",
+    "global_horizontal_lx": "GH illum (lx)",
+    "direct_normal_lx": "DN illum (lx)",
+    "diffuse_horizontal_lx": "DH illum (lx)",
+}
 #: a reference non-leap year for the calendar of a typical year (records of typical years
 #: mix years; the sun is computed for this one, the month, day and hour of each record)
 REFERENCE_YEAR = 2021
@@ -112,14 +123,22 @@ class Weather:
         hour − 0.5 (Radiance's epw2wea convention), (8760,) list."""
         start = _dt.datetime(REFERENCE_YEAR, 1, 1)
         doy = day_of_year(self.month, self.day)
-        return [start + _dt.timedelta(days=int(d) - 1, hours=float(h) - 0.5)
-                for d, h in zip(doy, self.hour)]
+        return [
+            start + _dt.timedelta(days=int(d) - 1, hours=float(h) - 0.5)
+            for d, h in zip(doy, self.hour)
+        ]
 
     def summary(self) -> dict:
-        return {"name": self.name, "source": self.source, "latitude_deg": self.latitude_deg,
-                "longitude_deg": self.longitude_deg, "utc_offset_h": self.utc_offset_h,
-                "elevation_m": self.elevation_m, "hours": self.n_hours,
-                "time_convention": "record mid-point, hour - 0.5, local standard time"}
+        return {
+            "name": self.name,
+            "source": self.source,
+            "latitude_deg": self.latitude_deg,
+            "longitude_deg": self.longitude_deg,
+            "utc_offset_h": self.utc_offset_h,
+            "elevation_m": self.elevation_m,
+            "hours": self.n_hours,
+            "time_convention": "record mid-point, hour - 0.5, local standard time",
+        }
 
 
 def day_of_year(month, day) -> np.ndarray:
@@ -142,10 +161,13 @@ def _site(path, line_no, what, value, lo, hi, unit):
     try:
         v = float(value)
     except ValueError:
-        raise WeatherError(f"{path}, line {line_no}: the {what} {value!r} is not a number") from None
+        raise WeatherError(
+            f"{path}, line {line_no}: the {what} {value!r} is not a number"
+        ) from None
     if not math.isfinite(v) or not lo <= v <= hi:
-        raise WeatherError(f"{path}, line {line_no}: the {what} {v:g} is out of range "
-                           f"({lo:g}…{hi:g} {unit})")
+        raise WeatherError(
+            f"{path}, line {line_no}: the {what} {v:g} is out of range ({lo:g}…{hi:g} {unit})"
+        )
     return v
 
 
@@ -154,14 +176,20 @@ def _check_order(path, line_nos, month, day, hour):
     n = len(month)
     for i in range(min(n, HOURS_PER_YEAR)):
         if month[i] == 2 and day[i] == 29:
-            raise WeatherError(f"{path}, line {line_nos[i]}: February 29 (a leap day): an annual "
-                               "run takes the 8760 hours of a non-leap year; remove that day's records")
+            raise WeatherError(
+                f"{path}, line {line_nos[i]}: February 29 (a leap day): an annual "
+                "run takes the 8760 hours of a non-leap year; remove that day's records"
+            )
         if (month[i], day[i], hour[i]) != (cm[i], cd[i], ch[i]):
-            raise WeatherError(f"{path}, line {line_nos[i]}: month {month[i]}, day {day[i]}, hour "
-                               f"{hour[i]} is out of order (expected month {cm[i]}, day {cd[i]}, "
-                               f"hour {ch[i]}: 8760 hourly records from January 1, hour 1)")
+            raise WeatherError(
+                f"{path}, line {line_nos[i]}: month {month[i]}, day {day[i]}, hour "
+                f"{hour[i]} is out of order (expected month {cm[i]}, day {cd[i]}, "
+                f"hour {ch[i]}: 8760 hourly records from January 1, hour 1)"
+            )
     if n != HOURS_PER_YEAR:
-        raise WeatherError(f"{path}: {n} hourly records, expected {HOURS_PER_YEAR} (one non-leap year)")
+        raise WeatherError(
+            f"{path}: {n} hourly records, expected {HOURS_PER_YEAR} (one non-leap year)"
+        )
 
 
 def _finish(path, line_nos, cols, warnings):
@@ -175,17 +203,25 @@ def _finish(path, line_nos, cols, warnings):
         if len(bad):
             i = bad[0]
             what = "missing (9999)" if v[i] >= EPW_MISSING[fno] else f"{v[i]:g}, negative"
-            raise WeatherError(f"{path}, line {line_nos[i]}: field {fno} ({key}) is {what}: "
-                               "an annual sky needs every hour's irradiance"
-                               + (f" ({len(bad)} such records)" if len(bad) > 1 else ""))
+            raise WeatherError(
+                f"{path}, line {line_nos[i]}: field {fno} ({key}) is {what}: "
+                "an annual sky needs every hour's irradiance"
+                + (f" ({len(bad)} such records)" if len(bad) > 1 else "")
+            )
     dp = out["dew_point_c"]
     miss = ~np.isfinite(dp) | (dp >= EPW_MISSING[8])
     if miss.any():
         i = int(np.flatnonzero(miss)[0])
-        warnings.append(f"{path}, line {line_nos[i]}: the dew point (field 8) is missing in "
-                        f"{int(miss.sum())} records: precipitable water 2 cm is used there")
+        warnings.append(
+            f"{path}, line {line_nos[i]}: the dew point (field 8) is missing in "
+            f"{int(miss.sum())} records: precipitable water 2 cm is used there"
+        )
         dp[miss] = np.nan
-    for key, fno in (("global_horizontal_lx", 17), ("direct_normal_lx", 18), ("diffuse_horizontal_lx", 19)):
+    for key, fno in (
+        ("global_horizontal_lx", 17),
+        ("direct_normal_lx", 18),
+        ("diffuse_horizontal_lx", 19),
+    ):
         v = out[key]
         v[~np.isfinite(v) | (v >= EPW_MISSING[fno]) | (v < 0)] = np.nan
     return out
@@ -201,11 +237,15 @@ def read_epw(path) -> Weather:
     except OSError as exc:
         raise WeatherError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if not lines or not lines[0].upper().startswith("LOCATION"):
-        raise WeatherError(f"{path}, line 1: an EPW file starts with a LOCATION record "
-                           "(LOCATION,city,state,country,source,WMO,latitude,longitude,time zone,elevation)")
+        raise WeatherError(
+            f"{path}, line 1: an EPW file starts with a LOCATION record "
+            "(LOCATION,city,state,country,source,WMO,latitude,longitude,time zone,elevation)"
+        )
     loc = [x.strip() for x in lines[0].split(",")]
     if len(loc) < 10:
-        raise WeatherError(f"{path}, line 1: the LOCATION record has {len(loc)} fields, expected 10")
+        raise WeatherError(
+            f"{path}, line 1: the LOCATION record has {len(loc)} fields, expected 10"
+        )
     lat = _site(path, 1, "latitude (field 7)", loc[6], -90.0, 90.0, "degrees")
     lon = _site(path, 1, "longitude (field 8)", loc[7], -180.0, 180.0, "degrees")
     tz = _site(path, 1, "time zone (field 9)", loc[8], -12.0, 14.0, "hours from UTC")
@@ -221,15 +261,19 @@ def read_epw(path) -> Weather:
         parts = s.split(",")
         n = len(parts)
         if n != EPW_FIELD_COUNT:
-            raise WeatherError(f"{path}, line {i + 1}: {n} fields, expected {EPW_FIELD_COUNT} "
-                               "(year, month, day, hour, minute, flags, dry bulb, dew point, …)")
+            raise WeatherError(
+                f"{path}, line {i + 1}: {n} fields, expected {EPW_FIELD_COUNT} "
+                "(year, month, day, hour, minute, flags, dry bulb, dew point, …)"
+            )
         try:
             month.append(int(parts[1]))
             day.append(int(parts[2]))
             hour.append(int(parts[3]))
         except ValueError:
-            raise WeatherError(f"{path}, line {i + 1}: month, day and hour (fields 2-4) must be "
-                               f"integers, got {parts[1:4]}") from None
+            raise WeatherError(
+                f"{path}, line {i + 1}: month, day and hour (fields 2-4) must be "
+                f"integers, got {parts[1:4]}"
+            ) from None
         for k in keys:
             fno = EPW_FIELDS[k]
             if not parts[fno - 1].strip():
@@ -238,8 +282,9 @@ def read_epw(path) -> Weather:
             try:
                 cols[k].append(float(parts[fno - 1]))
             except ValueError:
-                raise WeatherError(f"{path}, line {i + 1}: field {fno} ({k}) {parts[fno - 1]!r} "
-                                   "is not a number") from None
+                raise WeatherError(
+                    f"{path}, line {i + 1}: field {fno} ({k}) {parts[fno - 1]!r} is not a number"
+                ) from None
         line_nos.append(i + 1)
     month, day, hour = (np.asarray(x, np.int64) for x in (month, day, hour))
     _check_order(path, line_nos, month, day, hour)
@@ -252,9 +297,20 @@ def read_epw(path) -> Weather:
             f = [x.strip().lower() for x in s.split(",")]
             if len(f) > 5 and f[5] in WEEKDAYS:
                 first_weekday = WEEKDAYS.index(f[5])
-    return Weather(month, day, hour, latitude_deg=lat, longitude_deg=lon, utc_offset_h=tz,
-                   elevation_m=elev, name=name, source=path, warnings=warnings,
-                   first_weekday=first_weekday, **arrays)
+    return Weather(
+        month,
+        day,
+        hour,
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=tz,
+        elevation_m=elev,
+        name=name,
+        source=path,
+        warnings=warnings,
+        first_weekday=first_weekday,
+        **arrays,
+    )
 
 
 def read_tmy3(path) -> Weather:
@@ -266,8 +322,10 @@ def read_tmy3(path) -> Weather:
     except OSError as exc:
         raise WeatherError(f"{path}: cannot be read ({exc.strerror or exc})") from None
     if len(rows) < 3 or len(rows[0]) < 7:
-        raise WeatherError(f"{path}, line 1: a TMY3 file starts with USAF,name,state,TZ,latitude,"
-                           "longitude,elevation")
+        raise WeatherError(
+            f"{path}, line 1: a TMY3 file starts with USAF,name,state,TZ,latitude,"
+            "longitude,elevation"
+        )
     head = rows[0]
     tz = _site(path, 1, "time zone (field 4)", head[3], -12.0, 14.0, "hours from UTC")
     lat = _site(path, 1, "latitude (field 5)", head[4], -90.0, 90.0, "degrees")
@@ -286,14 +344,17 @@ def read_tmy3(path) -> Weather:
         if not row or not "".join(row).strip():
             continue
         if len(row) != len(names):
-            raise WeatherError(f"{path}, line {i}: {len(row)} fields, expected {len(names)} "
-                               "(as many as the column names on line 2)")
+            raise WeatherError(
+                f"{path}, line {i}: {len(row)} fields, expected {len(names)} "
+                "(as many as the column names on line 2)"
+            )
         try:
             m, d, _ = (int(x) for x in row[0].split("/"))
             h = int(row[1].split(":")[0])
         except ValueError:
-            raise WeatherError(f"{path}, line {i}: date {row[0]!r} / time {row[1]!r} is not "
-                               "MM/DD/YYYY, HH:MM") from None
+            raise WeatherError(
+                f"{path}, line {i}: date {row[0]!r} / time {row[1]!r} is not MM/DD/YYYY, HH:MM"
+            ) from None
         month.append(m)
         day.append(d)
         hour.append(h)
@@ -304,16 +365,28 @@ def read_tmy3(path) -> Weather:
             try:
                 cols[k].append(float(row[idx[k]]))
             except ValueError:
-                raise WeatherError(f"{path}, line {i}: field {idx[k] + 1} ({TMY3_COLUMNS[k]}) "
-                                   f"{row[idx[k]]!r} is not a number") from None
+                raise WeatherError(
+                    f"{path}, line {i}: field {idx[k] + 1} ({TMY3_COLUMNS[k]}) "
+                    f"{row[idx[k]]!r} is not a number"
+                ) from None
         line_nos.append(i)
     month, day, hour = (np.asarray(x, np.int64) for x in (month, day, hour))
     _check_order(path, line_nos, month, day, hour)
     warnings = []
     arrays = _finish(path, line_nos, cols, warnings)
-    return Weather(month, day, hour, latitude_deg=lat, longitude_deg=lon, utc_offset_h=tz,
-                   elevation_m=elev, name=head[1].strip() or os.path.basename(path), source=path,
-                   warnings=warnings, **arrays)
+    return Weather(
+        month,
+        day,
+        hour,
+        latitude_deg=lat,
+        longitude_deg=lon,
+        utc_offset_h=tz,
+        elevation_m=elev,
+        name=head[1].strip() or os.path.basename(path),
+        source=path,
+        warnings=warnings,
+        **arrays,
+    )
 
 
 def read_weather(path) -> Weather:
@@ -323,26 +396,40 @@ def read_weather(path) -> Weather:
         return read_epw(path)
     if ext == ".csv":
         return read_tmy3(path)
-    raise WeatherError(f"{os.fspath(path)}: unknown weather file type {ext or '(none)'!r}: "
-                       "give an EPW (.epw) or TMY3 CSV (.csv) file")
+    raise WeatherError(
+        f"{os.fspath(path)}: unknown weather file type {ext or '(none)'!r}: "
+        "give an EPW (.epw) or TMY3 CSV (.csv) file"
+    )
 
 
 def write_epw(path, weather: Weather, year: int = REFERENCE_YEAR):
     """Write `weather` as an EPW file (tests, synthetic years): the LOCATION line, seven
     further header lines, 35 fields per record (unread fields as EPW's missing codes)."""
-    head = [f"LOCATION,{weather.name},-,-,luxmap,000000,{weather.latitude_deg:.4f},"
-            f"{weather.longitude_deg:.4f},{weather.utc_offset_h:.1f},{weather.elevation_m:.1f}",
-            "DESIGN CONDITIONS,0", "TYPICAL/EXTREME PERIODS,0", "GROUND TEMPERATURES,0",
-            "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0", "COMMENTS 1,written by luxmap",
-            "COMMENTS 2,", f"DATA PERIODS,1,1,Data,{WEEKDAYS[weather.first_weekday].title()}, 1/ 1,12/31"]
+    head = [
+        f"LOCATION,{weather.name},-,-,luxmap,000000,{weather.latitude_deg:.4f},"
+        f"{weather.longitude_deg:.4f},{weather.utc_offset_h:.1f},{weather.elevation_m:.1f}",
+        "DESIGN CONDITIONS,0",
+        "TYPICAL/EXTREME PERIODS,0",
+        "GROUND TEMPERATURES,0",
+        "HOLIDAYS/DAYLIGHT SAVINGS,No,0,0,0",
+        "COMMENTS 1,written by luxmap",
+        "COMMENTS 2,",
+        f"DATA PERIODS,1,1,Data,{WEEKDAYS[weather.first_weekday].title()}, 1/ 1,12/31",
+    ]
     out = []
 
     def num(v, missing):
         return f"{missing:g}" if not np.isfinite(v) else f"{v:.1f}"
+
     for i in range(weather.n_hours):
         f = ["9999"] * EPW_FIELD_COUNT
-        f[0], f[1], f[2], f[3], f[4] = str(year), str(weather.month[i]), str(weather.day[i]), \
-            str(weather.hour[i]), "60"
+        f[0], f[1], f[2], f[3], f[4] = (
+            str(year),
+            str(weather.month[i]),
+            str(weather.day[i]),
+            str(weather.hour[i]),
+            "60",
+        )
         f[5] = "?9?9?9?9E0?9?9?9?9?9?9?9?9?9?9?9?9?9?9?9*9*9?9?9?9"
         f[6], f[7], f[8], f[9] = "20.0", num(weather.dew_point_c[i], 99.9), "50", "101325"
         f[13] = f"{weather.direct_normal_wm2[i] * 0 + 9999:.0f}"

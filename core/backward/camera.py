@@ -84,8 +84,10 @@ class Camera:
             raise ValueError(f"camera type must be one of {CAMERA_TYPES}, got {self.type!r}")
         self.panorama_type = str(self.panorama_type).upper()
         if self.type == "PANO" and self.panorama_type not in PANORAMA_TYPES:
-            raise ValueError(f"panoramic cameras must be one of {PANORAMA_TYPES} (equirectangular "
-                             f"and mirror-ball panoramas are not supported), got {self.panorama_type!r}")
+            raise ValueError(
+                f"panoramic cameras must be one of {PANORAMA_TYPES} (equirectangular "
+                f"and mirror-ball panoramas are not supported), got {self.panorama_type!r}"
+            )
         self.fisheye_fov_deg = float(self.fisheye_fov_deg)
         if not 0.0 < self.fisheye_fov_deg <= 360.0:
             raise ValueError(f"fisheye_fov_deg must be in (0, 360], got {self.fisheye_fov_deg!r}")
@@ -142,22 +144,30 @@ class Camera:
         if self.type == "ORTHO":
             pixsize = self.ortho_scale
         else:
-            sensor = self.sensor_height_mm if self.sensor_fit == "VERTICAL" else self.sensor_width_mm
+            sensor = (
+                self.sensor_height_mm if self.sensor_fit == "VERTICAL" else self.sensor_width_mm
+            )
             pixsize = sensor / self.lens_mm
         viewfac = W if self.fit == "HORIZONTAL" else ycor * H
         pixsize /= viewfac
         dx, dy = self.shift_x * viewfac, self.shift_y * viewfac
-        return ((-0.5 * W + dx) * pixsize, (0.5 * W + dx) * pixsize,
-                (-0.5 * ycor * H + dy) * pixsize, (0.5 * ycor * H + dy) * pixsize)
+        return (
+            (-0.5 * W + dx) * pixsize,
+            (0.5 * W + dx) * pixsize,
+            (-0.5 * ycor * H + dy) * pixsize,
+            (0.5 * ycor * H + dy) * pixsize,
+        )
 
-    def projection_matrix(self, clip_end: float = 100.0, clip_start: float | None = None) -> np.ndarray:
+    def projection_matrix(
+        self, clip_end: float = 100.0, clip_start: float | None = None
+    ) -> np.ndarray:
         """OpenGL-style 4×4 projection (camera space → clip space), as Blender's
         `Camera.calc_matrix_camera` for the same resolution."""
         if self.type == "PANO":
             raise ValueError("a fisheye camera has no projection matrix")
         n = self.clip_start if clip_start is None else clip_start
         if self.type == "PERSP" and n <= 0.0:
-            n = 0.1                                  # Blender's default clip_start
+            n = 0.1  # Blender's default clip_start
         f = float(clip_end)
         x0, x1, y0, y1 = self.viewplane()
         P = np.zeros((4, 4))
@@ -183,9 +193,12 @@ class Camera:
         if p.ndim == 2 and p.shape[1] == 2:
             p = p.astype(np.int64)
             ix, iy = p[:, 0], p[:, 1]
-            if p.size and (ix.min() < 0 or ix.max() >= self.width or iy.min() < 0
-                           or iy.max() >= self.height):
-                raise ValueError(f"pixel (ix, iy) out of range for a {self.width}×{self.height} image")
+            if p.size and (
+                ix.min() < 0 or ix.max() >= self.width or iy.min() < 0 or iy.max() >= self.height
+            ):
+                raise ValueError(
+                    f"pixel (ix, iy) out of range for a {self.width}×{self.height} image"
+                )
             return ix, iy
         raise ValueError(f"pixel_indices must be (N,) flat or (N, 2) (ix, iy), got shape {p.shape}")
 
@@ -241,7 +254,7 @@ class Camera:
             d[:] = (0.0, 0.0, -1.0)
         else:
             d[:, 0], d[:, 1], d[:, 2] = u, v, -1.0
-            o = d * self.clip_start                   # on the plane z = −clip_start
+            o = d * self.clip_start  # on the plane z = −clip_start
             d /= np.sqrt(np.einsum("ij,ij->i", d, d))[:, None]
         return Rays(o, d)
 
@@ -270,14 +283,22 @@ class Camera:
     def world_to_image(self, points) -> tuple[np.ndarray, np.ndarray]:
         """Image position (N, 2) in pixels (x right, y down, as `camera_rays`) of world points,
         and a mask of those in front of the camera (perspective: z_cam < 0)."""
-        p = np.einsum("ij,jk->ik", np.asarray(points, dtype=np.float64) - self._position, self._rotation)
+        p = np.einsum(
+            "ij,jk->ik", np.asarray(points, dtype=np.float64) - self._position, self._rotation
+        )
         if self.type == "PANO":
             n = np.linalg.norm(p, axis=1)
             th = np.arccos(np.clip(-p[:, 2] / np.maximum(n, 1e-300), -1.0, 1.0))
             rho = self._fisheye_rho(th)
             phi = np.arctan2(p[:, 1], p[:, 0])
             R = self._fisheye_radius_px()
-            xy = np.stack([0.5 * self.width + R * rho * np.cos(phi), 0.5 * self.height - R * rho * np.sin(phi)], 1)
+            xy = np.stack(
+                [
+                    0.5 * self.width + R * rho * np.cos(phi),
+                    0.5 * self.height - R * rho * np.sin(phi),
+                ],
+                1,
+            )
             return xy, th <= math.radians(self.fisheye_fov_deg) / 2
         x0, x1, y0, y1 = self.viewplane()
         if self.type == "ORTHO":
@@ -303,8 +324,10 @@ class Camera:
                 dens = np.full_like(rho, 4.0 * math.sin(half / 2) ** 2)
             else:
                 th = rho * half
-                dens = np.where(rho > 1e-12, np.sin(th) * half / np.maximum(rho, 1e-300), half * half)
-            out = np.where(rho <= 1.0, dens / R ** 2, 0.0)
+                dens = np.where(
+                    rho > 1e-12, np.sin(th) * half / np.maximum(rho, 1e-300), half * half
+                )
+            out = np.where(rho <= 1.0, dens / R**2, 0.0)
             return out.reshape(self.height, self.width)
         if self.type != "PERSP":
             raise ValueError("pixel solid angle is defined for perspective and fisheye cameras")
@@ -313,16 +336,26 @@ class Camera:
         u = x0 + du * (np.arange(self.width) + 0.5)
         v = y1 - dv * (np.arange(self.height) + 0.5)
         r2 = u[None, :] ** 2 + v[:, None] ** 2 + 1.0
-        return du * dv / r2 ** 1.5
+        return du * dv / r2**1.5
 
     def to_dict(self) -> dict:
-        return {"type": self.type, "width": self.width, "height": self.height,
-                "lens_mm": self.lens_mm, "sensor_width_mm": self.sensor_width_mm,
-                "sensor_height_mm": self.sensor_height_mm, "sensor_fit": self.sensor_fit,
-                "shift_x": self.shift_x, "shift_y": self.shift_y, "ortho_scale": self.ortho_scale,
-                "clip_start": self.clip_start, "pixel_aspect": list(self.pixel_aspect),
-                "matrix_world": self.matrix_world.tolist(), "panorama_type": self.panorama_type,
-                "fisheye_fov_deg": self.fisheye_fov_deg}
+        return {
+            "type": self.type,
+            "width": self.width,
+            "height": self.height,
+            "lens_mm": self.lens_mm,
+            "sensor_width_mm": self.sensor_width_mm,
+            "sensor_height_mm": self.sensor_height_mm,
+            "sensor_fit": self.sensor_fit,
+            "shift_x": self.shift_x,
+            "shift_y": self.shift_y,
+            "ortho_scale": self.ortho_scale,
+            "clip_start": self.clip_start,
+            "pixel_aspect": list(self.pixel_aspect),
+            "matrix_world": self.matrix_world.tolist(),
+            "panorama_type": self.panorama_type,
+            "fisheye_fov_deg": self.fisheye_fov_deg,
+        }
 
     @classmethod
     def from_dict(cls, d: dict) -> Camera:

@@ -68,8 +68,9 @@ SEES_ROOM_FRACTION = 0.1
 HIDDEN_FRACTION = 0.6
 
 
-def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3,
-              sides=None) -> dict:
+def room_view(
+    tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3, sides=None
+) -> dict:
     """What each point sees, as fractions (N,) of rays over the hemisphere about its normal
     (N, 3) (the whole sphere without normals): "unlit" — meeting a closed opaque shell from
     the side no light can reach (scene/shells.py: inside furniture or a wall, outside a
@@ -81,12 +82,14 @@ def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e
     n = len(P)
     if n == 0:
         return {k: np.zeros(0) for k in ("lit", "unlit", "near", "escaped", "room")}
-    D = np.repeat(fibonacci_sphere(n_rays)[None], n, axis=0)          # (N, K, 3)
+    D = np.repeat(fibonacci_sphere(n_rays)[None], n, axis=0)  # (N, K, 3)
     o = np.repeat(P, n_rays, axis=0)
     if normals is not None:
         N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
         c = np.einsum("nkj,nj->nk", D, N)
-        D = np.where((c < 0)[..., None], D - 2 * c[..., None] * N[:, None, :], D)   # fold to the hemisphere
+        D = np.where(
+            (c < 0)[..., None], D - 2 * c[..., None] * N[:, None, :], D
+        )  # fold to the hemisphere
         D = D.reshape(-1, 3)
         o = tracer.offset_origins(o, D, normals=np.repeat(N, n_rays, axis=0))
     else:
@@ -169,16 +172,22 @@ class Gatherer:
         K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
         m = len(points)
         self._bounce_calls += 1
-        U = pseudo_random(self._bounce_seed, BOUNCE_STREAM + self._bounce_calls, 0, m, 3 * K).reshape(m, K, 3)
+        U = pseudo_random(
+            self._bounce_seed, BOUNCE_STREAM + self._bounce_calls, 0, m, 3 * K
+        ).reshape(m, K, 3)
         local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, K, 3)
         dirs = to_world(local, normals).reshape(m * K, 3)
-        orig = self.tracer.offset_origins(np.repeat(points, K, axis=0), dirs,
-                                          normals=np.repeat(normals, K, axis=0))
-        Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1)
+        orig = self.tracer.offset_origins(
+            np.repeat(points, K, axis=0), dirs, normals=np.repeat(normals, K, axis=0)
+        )
+        Lr = self.outgoing_luminance(
+            orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1
+        )
         return np.pi * Lr.reshape(m, K).mean(1)
 
-    def outgoing_luminance(self, origins, directions, secondary_lx, coords, short_levels: int = 0,
-                           outside=None):
+    def outgoing_luminance(
+        self, origins, directions, secondary_lx, coords, short_levels: int = 0, outside=None
+    ):
         """Luminance (cd/m²) arriving back along rays: diffuse luminance at the first
         diffuse-bearing hit plus the specular chain, (N,). `coords` (N,) uniform numbers
         for glass lobe choices (reused by renormalisation). With `short_levels` > 0, hits
@@ -205,15 +214,22 @@ class Gatherer:
             keep = h.hit
             if env is not None and not keep.all():
                 out = ~keep
-                L[idx[out]] += w[idx[out]] * env.radiance(d[out])     # the sky seen directly
+                L[idx[out]] += w[idx[out]] * env.radiance(d[out])  # the sky seen directly
             idx, d, e = idx[keep], d[keep], e[keep]
             if len(idx) == 0:
                 break
             if keep.all():
                 prim, u, v, front, t, nrm, oo = h.prim, h.u, h.v, h.front, h.t, h.normal, o
             else:
-                prim, u, v, front, t, nrm, oo = (h.prim[keep], h.u[keep], h.v[keep], h.front[keep],
-                                                 h.t[keep], h.normal[keep], o[keep])
+                prim, u, v, front, t, nrm, oo = (
+                    h.prim[keep],
+                    h.u[keep],
+                    h.v[keep],
+                    h.front[keep],
+                    h.t[keep],
+                    h.normal[keep],
+                    o[keep],
+                )
             # hit points along the rays, projected onto the triangle's float64 plane
             # (tracer.py): Embree's float32 t errs by ε·t along the ray, which the
             # projection removes across the plane; barycentrics would err by ε × the
@@ -222,51 +238,92 @@ class Gatherer:
             pos = oo + t[:, None] * d
             pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
             n_side = np.where(front[:, None], nrm, -nrm)
-            pd = sc.tri_scatter[prim]        # glossy read as diffuse-equivalent
+            pd = sc.tri_scatter[prim]  # glossy read as diffuse-equivalent
             ks = sc.tri_specular_total[prim]
             dif = pd > 0
             if dif.any():
                 j = np.flatnonzero(dif) if not dif.all() else slice(None)
                 leaf = imap.locate(prim[j], u[j], v[j])
                 side = np.where(front[j], 0, 1)
-                E = self.direct.illuminance_at(pos[j], n_side[j], prim=prim[j], seed=self._bounce_seed,
-                                               samples=1, select=self.direct.gather_split) + secondary_lx[leaf, side]
+                E = (
+                    self.direct.illuminance_at(
+                        pos[j],
+                        n_side[j],
+                        prim=prim[j],
+                        seed=self._bounce_seed,
+                        samples=1,
+                        select=self.direct.gather_split,
+                    )
+                    + secondary_lx[leaf, side]
+                )
                 far = np.zeros(len(pos) if isinstance(j, slice) else len(j), bool)
                 if left is not None and (self.caustic_lx is not None or not sc.has_specular):
                     far = left[idx[j]]
-                    if far.any():               # hits outside, through a portal (portal_gather.py)
+                    if far.any():  # hits outside, through a portal (portal_gather.py)
                         jj = np.arange(len(pos))[j][far]
-                        cau = 0.0 if self.caustic_lx is None else self.caustic_lx[leaf[far], side[far]]
-                        E[far] += cau - secondary_lx[leaf[far], side[far]] + \
-                            self._short_bounce(pos[jj], n_side[jj], secondary_lx, max(short_levels, 1))
+                        cau = (
+                            0.0
+                            if self.caustic_lx is None
+                            else self.caustic_lx[leaf[far], side[far]]
+                        )
+                        E[far] += (
+                            cau
+                            - secondary_lx[leaf[far], side[far]]
+                            + self._short_bounce(
+                                pos[jj], n_side[jj], secondary_lx, max(short_levels, 1)
+                            )
+                        )
                 if short_levels > 0 and (self.caustic_lx is not None or not sc.has_specular):
                     # not where no photon arrived (inside a closed box: bounces from hits at
                     # its inner edges leaked ~0.1 lx through them); asked of the neighbourhood,
                     # not of the element read: a few-hit element that came out dark by chance
                     # would otherwise skip its bounce and read 0, a bias (portals on/off 5σ)
-                    arrived = (secondary_lx[leaf, side] > 0) if self.reached is None else \
-                        self.reached[leaf, side]
-                    short = np.flatnonzero((t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf]))
-                                           & arrived & ~far)
+                    arrived = (
+                        (secondary_lx[leaf, side] > 0)
+                        if self.reached is None
+                        else self.reached[leaf, side]
+                    )
+                    short = np.flatnonzero(
+                        (t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf])) & arrived & ~far
+                    )
                     q = 1.0 if short_levels >= SHORT_RAY_LEVELS else SHORT_RAY_SURVIVAL
                     if len(short) and q < 1.0:
                         self._roulette_calls += 1
-                        u = pseudo_random(self._bounce_seed, SHORT_ROULETTE_STREAM + self._roulette_calls,
-                                          0, len(short), 1)[:, 0]
+                        u = pseudo_random(
+                            self._bounce_seed,
+                            SHORT_ROULETTE_STREAM + self._roulette_calls,
+                            0,
+                            len(short),
+                            1,
+                        )[:, 0]
                         short = short[u < q]
                     if len(short):
                         jj = np.arange(len(pos))[j][short]
-                        cau = 0.0 if self.caustic_lx is None else self.caustic_lx[leaf[short], side[short]]
-                        E[short] += (cau - secondary_lx[leaf[short], side[short]] +
-                                     self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)) / q
-                L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E   # idx is unique per step
+                        cau = (
+                            0.0
+                            if self.caustic_lx is None
+                            else self.caustic_lx[leaf[short], side[short]]
+                        )
+                        E[short] += (
+                            cau
+                            - secondary_lx[leaf[short], side[short]]
+                            + self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)
+                        ) / q
+                L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E  # idx is unique per step
             spec = ks > 0
             if not spec.any():
                 break
             j = np.flatnonzero(spec)
             mat = sc.material_index[prim[j]]
-            lobes = specular_lobes(d[j], n_side[j], front[j], sc.mat_specular[mat],
-                                   sc.mat_transmission[mat], sc.mat_ior[mat], sc.mat_thin[mat])
+            lobes = specular_lobes(
+                d[j],
+                n_side[j],
+                front[j],
+                sc.mat_specular[mat],
+                sc.mat_transmission[mat],
+                sc.mat_ior[mat],
+                sc.mat_thin[mat],
+            )
             refl, e = split_coordinate(e[j], lobes.reflect_weight / ks[j])
             nd = np.where(refl[:, None], lobes.reflected, lobes.transmitted)
             w[idx[j]] *= ks[j]
@@ -275,8 +332,17 @@ class Gatherer:
             idx = idx[j]
         return L
 
-    def gather(self, points, normals, secondary_lx, n_rays, sampler, seed, shift_index=None,
-               short_levels: int = 0):
+    def gather(
+        self,
+        points,
+        normals,
+        secondary_lx,
+        n_rays,
+        sampler,
+        seed,
+        shift_index=None,
+        short_levels: int = 0,
+    ):
         """Indirect illuminance (lx) at points facing normals, by n_rays gather rays each.
 
         Every point uses the same scrambled QMC set, decorrelated by a per-point
@@ -292,20 +358,29 @@ class Gatherer:
         self._bounce_seed, self._bounce_calls, self._roulette_calls = int(seed), 0, 0
         if self.portals is not None:
             ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
-            return gather_mis(self, np.asarray(points, np.float64), normals, secondary_lx,
-                              n_rays, sampler, seed, ids, short_levels=short_levels)
-        base = make_sampler(sampler, 3, seed).points(0, n_rays)      # (G, 3)
+            return gather_mis(
+                self,
+                np.asarray(points, np.float64),
+                normals,
+                secondary_lx,
+                n_rays,
+                sampler,
+                seed,
+                ids,
+                short_levels=short_levels,
+            )
+        base = make_sampler(sampler, 3, seed).points(0, n_rays)  # (G, 3)
         ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
         chunk = max(1, (1 << 18) // n_rays)
         for a in range(0, n, chunk):
             b = min(n, a + chunk)
             lo, hi = int(ids[a:b].min()), int(ids[a:b].max()) + 1
             shift = pseudo_random(seed, 7, lo, hi, 3)[ids[a:b] - lo]
-            U = (base[None, :, :] + shift[:, None, :]) % 1.0            # (m, G, 3)
+            U = (base[None, :, :] + shift[:, None, :]) % 1.0  # (m, G, 3)
             m = b - a
             nn = np.repeat(normals[a:b], n_rays, axis=0)
             local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, n_rays, 3)
-            dirs = to_world(local, normals[a:b]).reshape(m * n_rays, 3)   # one frame per point
+            dirs = to_world(local, normals[a:b]).reshape(m * n_rays, 3)  # one frame per point
             orig = np.repeat(points[a:b], n_rays, axis=0)
             orig = self.tracer.offset_origins(orig, dirs, normals=nn)
             Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels)

@@ -44,7 +44,8 @@ class CellSums(NamedTuple):
     cells: np.ndarray
     sums: np.ndarray
 
-AXIS_CLASSES = 7          # +x, −x, +y, −y, +z, −z, oblique
+
+AXIS_CLASSES = 7  # +x, −x, +y, −y, +z, −z, oblique
 
 
 def facing_class(normals: np.ndarray, cos_min: float = 0.95) -> np.ndarray:
@@ -59,8 +60,14 @@ def facing_class(normals: np.ndarray, cos_min: float = 0.95) -> np.ndarray:
 class GatherGuide:
     """Learned densities over the gather coordinates for the keys of one image."""
 
-    def __init__(self, width: int, height: int, tile_px: int = 32, bins: int = 16,
-                 uniform_fraction: float = 0.25):
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        tile_px: int = 32,
+        bins: int = 16,
+        uniform_fraction: float = 0.25,
+    ):
         if bins < 1 or tile_px < 1 or not 0 < uniform_fraction <= 1:
             raise ValueError("guide needs bins >= 1, tile_px >= 1, 0 < uniform_fraction <= 1")
         self.width, self.tile_px, self.bins = int(width), int(tile_px), int(bins)
@@ -68,10 +75,10 @@ class GatherGuide:
         self.tiles_x = -(-self.width // self.tile_px)
         tiles_y = -(-int(height) // self.tile_px)
         self.n_keys = self.tiles_x * tiles_y * AXIS_CLASSES
-        self._sum = np.zeros(self.n_keys * self.bins * self.bins)   # ∫ over each cell, summed
-        self._rows = None       # (n_keys, B+1) marginal CDFs over rows (u1), per key
-        self._cols = None       # (n_keys·B, B+1) conditional CDFs over columns (u2), per row
-        self._p = None          # (n_keys·B·B) cell probabilities (mixture)
+        self._sum = np.zeros(self.n_keys * self.bins * self.bins)  # ∫ over each cell, summed
+        self._rows = None  # (n_keys, B+1) marginal CDFs over rows (u1), per key
+        self._cols = None  # (n_keys·B, B+1) conditional CDFs over columns (u2), per row
+        self._p = None  # (n_keys·B·B) cell probabilities (mixture)
         self._rows_start = self._cols_start = None
 
     @property
@@ -111,9 +118,9 @@ class GatherGuide:
         s = np.maximum(self._sum.reshape(self.n_keys, B * B), 0.0)
         tot = s.sum(1, keepdims=True)
         h = np.where(tot > 0, s / np.where(tot > 0, tot, 1.0), 1.0 / (B * B))
-        p = a / (B * B) + (1.0 - a) * h                                  # (n_keys, B²), sums to 1
+        p = a / (B * B) + (1.0 - a) * h  # (n_keys, B²), sums to 1
         pr = p.reshape(self.n_keys, B, B)
-        row_p = pr.sum(2)                                                 # (n_keys, B)
+        row_p = pr.sum(2)  # (n_keys, B)
         self._rows = np.concatenate([np.zeros((self.n_keys, 1)), np.cumsum(row_p, 1)], 1)
         self._rows[:, -1] = 1.0
         cond = pr / row_p[:, :, None]
@@ -133,7 +140,7 @@ class GatherGuide:
         slices = np.arange(B) / B
         # first bin k with cdf[k+1] > slice start
         start = np.empty((n, B), np.int64)
-        for s_i in range(B):               # B vectorised passes over all tables
+        for s_i in range(B):  # B vectorised passes over all tables
             start[:, s_i] = np.minimum((cdfs[:, 1:] <= slices[s_i]).sum(1), B - 1)
         return start
 

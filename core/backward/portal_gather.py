@@ -60,30 +60,47 @@ def split_rays(n_rays: int) -> tuple[int, int]:
     return n_rays - n_p, n_p
 
 
-def gather_mis(gatherer, points, normals, secondary_lx, n_rays, sampler, seed, ids,
-               short_levels: int = 0):
+def gather_mis(
+    gatherer, points, normals, secondary_lx, n_rays, sampler, seed, ids, short_levels: int = 0
+):
     """Indirect illuminance (N,) lx at points, n_rays each, portals sampled (module doc)."""
     portals = gatherer.portals
     n = len(points)
     out = np.zeros(n)
     see = sees_portals(portals, points, normals)
-    for sel, (n_c, n_p) in ((np.flatnonzero(see), split_rays(n_rays)),
-                            (np.flatnonzero(~see), (n_rays, 0))):
+    for sel, (n_c, n_p) in (
+        (np.flatnonzero(see), split_rays(n_rays)),
+        (np.flatnonzero(~see), (n_rays, 0)),
+    ):
         if len(sel):
-            out[sel] = _gather_block(gatherer, points[sel], normals[sel], secondary_lx, n_c, n_p,
-                                     sampler, seed, ids[sel], short_levels)
+            out[sel] = _gather_block(
+                gatherer,
+                points[sel],
+                normals[sel],
+                secondary_lx,
+                n_c,
+                n_p,
+                sampler,
+                seed,
+                ids[sel],
+                short_levels,
+            )
     return out
 
 
-def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids,
-                  short_levels=0):
+def _gather_block(
+    gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids, short_levels=0
+):
     portals, tracer = gatherer.portals, gatherer.tracer
     n = len(points)
     out = np.zeros(n)
     G = n_c + n_p
     base_c = make_sampler(sampler, 3, seed).points(0, n_c)
-    base_p = (make_sampler(sampler, 3, stream_seed(seed, PORTAL_GATHER_STREAM)).points(0, n_p)
-              if n_p else np.zeros((0, 3)))
+    base_p = (
+        make_sampler(sampler, 3, stream_seed(seed, PORTAL_GATHER_STREAM)).points(0, n_p)
+        if n_p
+        else np.zeros((0, 3))
+    )
     chunk = max(1, (1 << 17) // G)
     for a in range(0, n, chunk):
         b = min(n, a + chunk)
@@ -115,8 +132,9 @@ def _gather_block(gatherer, points, normals, secondary_lx, n_c, n_p, sampler, se
         if n_p:
             denom = denom + n_p * portals.pdf(xr[live], dirs[live])
         o = tracer.offset_origins(xr[live], dirs[live], normals=nr[live])
-        L = gatherer.outgoing_luminance(o, dirs[live], secondary_lx, e.ravel()[live],
-                                        short_levels=short_levels, outside=portals)
+        L = gatherer.outgoing_luminance(
+            o, dirs[live], secondary_lx, e.ravel()[live], short_levels=short_levels, outside=portals
+        )
         contrib = np.zeros(m * G)
         contrib[live] = L * cos[live] / denom
         out[a:b] = contrib.reshape(m, G).sum(axis=1)

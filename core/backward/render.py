@@ -83,26 +83,26 @@ class RenderSettings:
     variant: str = "gather"
     sampler: str = "sobol"
     seed: int = 0
-    groups: int = 4                     # independent randomisations G per pixel (≥ 2 for errors;
-                                        # with pool_errors the stopping rule sees up to 9(G−1)
-                                        # degrees of freedom; fewer groups keep more of QMC's gain)
-    initial_spp: int = 16               # first round (rounded to G · 2^k)
+    groups: int = 4  # independent randomisations G per pixel (≥ 2 for errors;
+    # with pool_errors the stopping rule sees up to 9(G−1)
+    # degrees of freedom; fewer groups keep more of QMC's gain)
+    initial_spp: int = 16  # first round (rounded to G · 2^k)
     max_spp: int = 1024
-    target_error: float | None = 0.02   # relative standard error per pixel; None: one round
-    min_luminance_cdm2: float | None = None   # floor for the relative target (default: 1e-3 ×
-                                              # the first round's mean luminance)
-    gather_rays_per_sample: int = 4     # K gather rays per camera sample (gather variant); a
-                                        # power of 2 keeps the padded K·n-point sets balanced
+    target_error: float | None = 0.02  # relative standard error per pixel; None: one round
+    min_luminance_cdm2: float | None = None  # floor for the relative target (default: 1e-3 ×
+    # the first round's mean luminance)
+    gather_rays_per_sample: int = 4  # K gather rays per camera sample (gather variant); a
+    # power of 2 keeps the padded K·n-point sets balanced
     max_specular_depth: int = 8
     min_branch_weight: float = 0.01
-    padded_gather: bool = True          # the K·n gather rays of a pixel group: one 3-d Sobol set
-                                        # (fewer samples than 2 + 3K dims: bench/README.md)
-    pool_errors: bool = True            # error per pixel pooled over similar 3×3 neighbours
-    guide_bins: int = 0                 # gather guiding (guiding.py): B×B cells per guide, 0 off
-    guide_tile_px: int = 32             # image tile one guide serves (larger for images over
-                                        # 1024 such tiles, to bound the guides' memory)
+    padded_gather: bool = True  # the K·n gather rays of a pixel group: one 3-d Sobol set
+    # (fewer samples than 2 + 3K dims: bench/README.md)
+    pool_errors: bool = True  # error per pixel pooled over similar 3×3 neighbours
+    guide_bins: int = 0  # gather guiding (guiding.py): B×B cells per guide, 0 off
+    guide_tile_px: int = 32  # image tile one guide serves (larger for images over
+    # 1024 such tiles, to bound the guides' memory)
     guide_uniform_fraction: float = 0.25
-    batch: int = 1 << 18                # rays of one kind traced together
+    batch: int = 1 << 18  # rays of one kind traced together
 
     @property
     def dimension(self) -> int:
@@ -122,9 +122,15 @@ class RenderSettings:
         self.gather_rays_per_sample = int(self.gather_rays_per_sample)
         if self.gather_rays_per_sample < 1:
             raise ValueError("gather_rays_per_sample must be >= 1")
-        if int(self.guide_bins) < 0 or int(self.guide_tile_px) < 1 or not 0 < self.guide_uniform_fraction <= 1:
-            raise ValueError("guide_bins >= 0 (0: no guiding), guide_tile_px >= 1 and "
-                             "0 < guide_uniform_fraction <= 1")
+        if (
+            int(self.guide_bins) < 0
+            or int(self.guide_tile_px) < 1
+            or not 0 < self.guide_uniform_fraction <= 1
+        ):
+            raise ValueError(
+                "guide_bins >= 0 (0: no guiding), guide_tile_px >= 1 and "
+                "0 < guide_uniform_fraction <= 1"
+            )
         self.guide_bins, self.guide_tile_px = int(self.guide_bins), int(self.guide_tile_px)
         per = max(1, int(self.initial_spp) // self.groups)
         self.initial_spp = self.groups * (1 << (per.bit_length() - 1))
@@ -153,7 +159,7 @@ class RenderResult:
     illuminance_lx: np.ndarray
     converged: np.ndarray
     stats: dict = field(default_factory=dict)
-    relative_to_target: np.ndarray | None = None   # stderr / (target × luminance); ≤ 1 converged
+    relative_to_target: np.ndarray | None = None  # stderr / (target × luminance); ≤ 1 converged
     straight_emission_cdm2: np.ndarray | None = None
 
     @property
@@ -186,9 +192,11 @@ def pixel_shifts(pixels, dimension: int, seed: int) -> np.ndarray:
     """Cranley–Patterson shifts (len(pixels), dimension) in [0, 1), a fixed function of
     (pixel, coordinate, seed): a splitmix64 hash, so no per-image table is stored."""
     with np.errstate(over="ignore"):
-        x = (np.asarray(pixels, dtype=np.uint64)[:, None] * np.uint64(dimension)
-             + np.arange(dimension, dtype=np.uint64)[None, :]
-             + np.uint64(seed & 0xFFFFFFFFFFFFFFFF) * GOLDEN_GAMMA)
+        x = (
+            np.asarray(pixels, dtype=np.uint64)[:, None] * np.uint64(dimension)
+            + np.arange(dimension, dtype=np.uint64)[None, :]
+            + np.uint64(seed & 0xFFFFFFFFFFFFFFFF) * GOLDEN_GAMMA
+        )
         return hash_uniform(x + GOLDEN_GAMMA)
 
 
@@ -242,15 +250,18 @@ def pooled_standard_error(luminance, stderr, n, scale, similar: float = 1.5) -> 
     with np.errstate(invalid="ignore"):
         for dy in (0, 1, 2):
             for dx in (0, 1, 2):
-                Lq = Lp[dy:dy + H, dx:dx + W]
-                Sq = Sp[dy:dy + H, dx:dx + W]
+                Lq = Lp[dy : dy + H, dx : dx + W]
+                Sq = Sp[dy : dy + H, dx : dx + W]
                 hi, lo = np.maximum(Sq, scale), np.minimum(Sq, scale)
-                ok = (hi <= similar * lo) & np.isfinite(Lq) & np.isfinite(Vp[dy:dy + H, dx:dx + W])
-                acc += np.where(ok, Vp[dy:dy + H, dx:dx + W], 0.0)
+                ok = (
+                    (hi <= similar * lo)
+                    & np.isfinite(Lq)
+                    & np.isfinite(Vp[dy : dy + H, dx : dx + W])
+                )
+                acc += np.where(ok, Vp[dy : dy + H, dx : dx + W], 0.0)
                 cnt += ok
     pooled = np.where(cnt > 0, acc / np.maximum(cnt, 1), v)
     return scale * np.sqrt(pooled / np.maximum(n, 1))
-
 
 
 class RenderProgress:
@@ -271,7 +282,7 @@ class RenderProgress:
         self.progress = progress
         self.st = settings
         self.fraction = 0.0
-        self.remaining = None           # camera samples (all groups) still to come, estimated
+        self.remaining = None  # camera samples (all groups) still to come, estimated
 
     def _tell(self, fraction: float, message: str):
         self.fraction = min(max(self.fraction, float(fraction)), 1.0)
@@ -287,7 +298,7 @@ class RenderProgress:
         if self.remaining is None:
             one = self.st.target_error is None or self.st.groups < 2
             remaining = this / (1.0 if one else self.FIRST_ROUND_SHARE)
-        else:                           # (the ladder may ask a little more than estimated)
+        else:  # (the ladder may ask a little more than estimated)
             remaining = max(self.remaining, this)
         f0 = self.fraction
         spp0 = float(np.mean(have)) * self.st.groups
@@ -295,6 +306,7 @@ class RenderProgress:
         def finished(k: int):
             f = f0 + 0.99 * (1.0 - f0) * cum[k - 1] / max(remaining, 1e-300)
             self._tell(f, f"round {r}, {k}/{n} batches, from {spp0:.0f} spp")
+
         return finished
 
     def rounded(self, res, have, cap: int, last: bool):
@@ -307,8 +319,11 @@ class RenderProgress:
             need = np.where(res.converged.ravel(), h, np.clip(h * ratio * ratio, h, cap))
             self.remaining = self.st.groups * float((need - h).sum())
         st = res.stats
-        self._tell(self.fraction, f"round {st['rounds']} done, {st['mean_spp']:.0f} spp, "
-                                  f"{100 * st['converged_fraction']:.0f} % of pixels at target")
+        self._tell(
+            self.fraction,
+            f"round {st['rounds']} done, {st['mean_spp']:.0f} spp, "
+            f"{100 * st['converged_fraction']:.0f} % of pixels at target",
+        )
 
     def done(self):
         self._tell(1.0, "done")
@@ -324,8 +339,15 @@ class Renderer:
     their visibility flags (glare: the eye sees the luminaires).
     """
 
-    def __init__(self, result, tracer=None, direct=None, environment=None,
-                 background_cdm2: float = 0.0, all_lights_visible: bool = False):
+    def __init__(
+        self,
+        result,
+        tracer=None,
+        direct=None,
+        environment=None,
+        background_cdm2: float = 0.0,
+        all_lights_visible: bool = False,
+    ):
         self.scene = result.scene
         self.imap = result.illumination_map
         self.tracer = tracer if tracer is not None else Tracer(self.scene)
@@ -333,14 +355,19 @@ class Renderer:
         self.gatherer = Gatherer(self.scene, self.tracer, self.direct, self.imap)
         self.map_direct_lx = np.asarray(result.leaf_direct_lx)
         # all indirect light, read where the photons fill the elements (map-level smoothing)
-        self.secondary_lx = np.asarray(getattr(result, "leaf_secondary_lookup_lx", result.leaf_secondary_lx))
-        self.caustic_lx = np.asarray(result.leaf_caustic_lx)         # its specular-only part
+        self.secondary_lx = np.asarray(
+            getattr(result, "leaf_secondary_lookup_lx", result.leaf_secondary_lx)
+        )
+        self.caustic_lx = np.asarray(result.leaf_caustic_lx)  # its specular-only part
         self.environment = environment if environment is not None else self.scene.environment
         self.background_cdm2 = float(background_cdm2)
         sc = self.scene
         self.emission_cdm2 = getattr(sc, "emission_cdm2", None)
-        self.free_emitters = FreeEmitters(sc.lights, getattr(sc, "emitter_link", [None] * len(sc.lights)),
-                                          all_visible=all_lights_visible)
+        self.free_emitters = FreeEmitters(
+            sc.lights,
+            getattr(sc, "emitter_link", [None] * len(sc.lights)),
+            all_visible=all_lights_visible,
+        )
 
     @classmethod
     def from_simulation(cls, sim, result, **kwargs) -> Renderer:
@@ -352,9 +379,20 @@ class Renderer:
             return self.environment.radiance(d)
         return np.full(len(d), self.background_cdm2)
 
-    def evaluate(self, camera, pixel_samples, pixel_indices, coords=None, variant: str = "map",
-                 max_specular_depth: int = 8, min_branch_weight: float = 0.01, rng=None,
-                 guide=None, learned=None, straight_emission=None):
+    def evaluate(
+        self,
+        camera,
+        pixel_samples,
+        pixel_indices,
+        coords=None,
+        variant: str = "map",
+        max_specular_depth: int = 8,
+        min_branch_weight: float = 0.01,
+        rng=None,
+        guide=None,
+        learned=None,
+        straight_emission=None,
+    ):
         """Luminance (cd/m²) along camera rays through the given pixel samples, (N,), and
         the illuminance (lx) at the first surface where it is diffuse (NaN elsewhere).
         `straight_emission` (N,) float, if given, receives the part of the luminance that
@@ -382,8 +420,8 @@ class Renderer:
         E_first = np.full(N, np.nan)
         sid = np.arange(N)
         w = np.ones(N)
-        kind = np.full(N, CAMERA)          # the ray kind area lights' visibility asks
-        straight = np.ones(N, bool)        # no reflection on the way yet
+        kind = np.full(N, CAMERA)  # the ray kind area lights' visibility asks
+        straight = np.ones(N, bool)  # no reflection on the way yet
         emission = self.emission_cdm2
         free = self.free_emitters
         for depth in range(max_specular_depth + 1):
@@ -401,21 +439,28 @@ class Renderer:
             if len(sid) == 0:
                 break
             prim, u, v, front = h.prim[keep], h.u[keep], h.v[keep], h.front[keep]
-            if emission is not None:        # the surface's own luminance, on the side seen
-                self._add_emission(L, straight_emission, sid, w * emission[prim, np.where(front, 0, 1)],
-                                   straight)
+            if emission is not None:  # the surface's own luminance, on the side seen
+                self._add_emission(
+                    L, straight_emission, sid, w * emission[prim, np.where(front, 0, 1)], straight
+                )
             pos = sc.p0[prim] + u[:, None] * sc.e1[prim] + v[:, None] * sc.e2[prim]
             nrm = sc.normal[prim]
             n_side = np.where(front[:, None], nrm, -nrm)
             mat = sc.material_index[prim]
-            pd, ps, pt, ior = (sc.mat_diffuse[mat], sc.mat_specular[mat],
-                               sc.mat_transmission[mat], sc.mat_ior[mat])
+            pd, ps, pt, ior = (
+                sc.mat_diffuse[mat],
+                sc.mat_specular[mat],
+                sc.mat_transmission[mat],
+                sc.mat_ior[mat],
+            )
             pg = sc.mat_glossy[mat]
             if variant != "gather":
-                pd = pd + pg           # without a gather the map has no direction: Lambertian
-            elif pg.any():             # the glossy lobe sampled by inverse CDF (GGX)
+                pd = pd + pg  # without a gather the map has no direction: Lambertian
+            elif pg.any():  # the glossy lobe sampled by inverse CDF (GGX)
                 jg = np.flatnonzero(pg > 0)
-                Lg = self._glossy(pos[jg], n_side[jg], -d[jg], sc.mat_alpha[mat[jg]], coords[sid[jg]])
+                Lg = self._glossy(
+                    pos[jg], n_side[jg], -d[jg], sc.mat_alpha[mat[jg]], coords[sid[jg]]
+                )
                 L += np.bincount(sid[jg], w[jg] * pg[jg] * Lg, minlength=N)
             j = np.flatnonzero(pd > 0)
             if len(j):
@@ -428,9 +473,14 @@ class Renderer:
                     if variant == "map":
                         E = E + self.secondary_lx[leaf, side]
                     else:
-                        keys = None if guide is None else guide.keys(pixel_indices[sid[j]], n_side[j])
-                        E = E + self.caustic_lx[leaf, side] + self._gather(
-                            pos[j], n_side[j], coords[sid[j]], keys, guide, learned)
+                        keys = (
+                            None if guide is None else guide.keys(pixel_indices[sid[j]], n_side[j])
+                        )
+                        E = (
+                            E
+                            + self.caustic_lx[leaf, side]
+                            + self._gather(pos[j], n_side[j], coords[sid[j]], keys, guide, learned)
+                        )
                 L += np.bincount(sid[j], w[j] * pd[j] / math.pi * E, minlength=N)
                 if depth == 0:
                     E_first[sid[j]] = E
@@ -440,7 +490,9 @@ class Renderer:
             k = np.flatnonzero(ps + pt > 0)
             if len(k) == 0:
                 break
-            lobes = specular_lobes(d[k], n_side[k], front[k], ps[k], pt[k], ior[k], sc.mat_thin[mat[k]])
+            lobes = specular_lobes(
+                d[k], n_side[k], front[k], ps[k], pt[k], ior[k], sc.mat_thin[mat[k]]
+            )
             w_r = w[k] * lobes.reflect_weight
             w_t = w[k] * lobes.transmit_weight
             d_r = lobes.reflected
@@ -453,7 +505,7 @@ class Renderer:
             child_kind = np.concatenate([np.full(len(rk), GLOSSY), np.full(len(tk), TRANSMISSION)])
             child_straight = np.concatenate([np.zeros(len(rk), bool), straight[k[tk]]])
             low = child_w < min_branch_weight
-            if low.any():                       # Russian roulette, unbiased
+            if low.any():  # Russian roulette, unbiased
                 p = child_w[low] / min_branch_weight
                 survive = rng.random(int(low.sum())) < p
                 cw = child_w.copy()
@@ -491,14 +543,19 @@ class Renderer:
                 Lo[lit] += ggx_brdf(normals[lit], to_viewer[lit], l, alpha[lit]) * E[k, lit]
         c = coords.reshape(M * K, 3)
         nn = np.repeat(normals, K, axis=0)
-        dirs, weight = ggx_sample(nn, np.repeat(to_viewer, K, axis=0), np.repeat(alpha, K),
-                                  c[:, 0], c[:, 1], to_world)
+        dirs, weight = ggx_sample(
+            nn, np.repeat(to_viewer, K, axis=0), np.repeat(alpha, K), c[:, 0], c[:, 1], to_world
+        )
         ok = np.flatnonzero(weight > 0)
         acc = np.zeros(M * K)
         if len(ok):
-            orig = self.tracer.offset_origins(np.repeat(points, K, axis=0)[ok], dirs[ok], normals=nn[ok])
+            orig = self.tracer.offset_origins(
+                np.repeat(points, K, axis=0)[ok], dirs[ok], normals=nn[ok]
+            )
             e = np.clip(c[ok, 2], 0.0, ONE_MINUS)
-            acc[ok] = weight[ok] * self.gatherer.outgoing_luminance(orig, dirs[ok], self.secondary_lx, e)
+            acc[ok] = weight[ok] * self.gatherer.outgoing_luminance(
+                orig, dirs[ok], self.secondary_lx, e
+            )
         return Lo + acc.reshape(M, K).mean(1)
 
     def _gather(self, points, normals, coords, keys=None, guide=None, learned=None):
@@ -562,8 +619,9 @@ class Renderer:
                 finished(count)
         return out
 
-    def progressive(self, camera, settings: RenderSettings | None = None, cancel=None,
-                    progress=None):
+    def progressive(
+        self, camera, settings: RenderSettings | None = None, cancel=None, progress=None
+    ):
         """Yield a RenderResult after every round (first image, then refinements) until the
         pixels reach the target or `max_spp`. `cancel()` returning True stops early.
         `progress(fraction, message)` (core/resources/progress.py) hears every finished
@@ -576,17 +634,19 @@ class Renderer:
         P = W * H
         G = st.groups
         plan = self._sample_plan(st)
-        S = np.zeros((G, P))                 # per-group sums of luminance samples
-        have = np.zeros(P, np.int64)         # samples per group and pixel so far
-        want = np.full(P, st.initial_spp // G, np.int64)   # ... after this round
+        S = np.zeros((G, P))  # per-group sums of luminance samples
+        have = np.zeros(P, np.int64)  # samples per group and pixel so far
+        want = np.full(P, st.initial_spp // G, np.int64)  # ... after this round
         cap = st.max_spp // G
         E_sum = np.zeros(P)
         E_cnt = np.zeros(P)
-        Em_sum = np.zeros(P)                 # straight emission, summed over all groups
+        Em_sum = np.zeros(P)  # straight emission, summed over all groups
         tile = max(st.guide_tile_px, math.ceil(math.sqrt(P / 1024)))
-        guide = (GatherGuide(W, H, tile, st.guide_bins, st.guide_uniform_fraction)
-                 if st.variant == "gather" and st.guide_bins > 0 and st.target_error is not None
-                 else None)
+        guide = (
+            GatherGuide(W, H, tile, st.guide_bins, st.guide_uniform_fraction)
+            if st.variant == "gather" and st.guide_bins > 0 and st.target_error is not None
+            else None
+        )
         floor = st.min_luminance_cdm2
         rays0 = self.tracer.rays_traced
         t0 = time.perf_counter()
@@ -600,7 +660,7 @@ class Renderer:
             def job(j, bases=bases):
                 return self._run_job(camera, st, plan, bases, guide, j)
 
-            round_samples = [len(j[3]) * j[2] for j in jobs]        # pixels × samples added
+            round_samples = [len(j[3]) * j[2] for j in jobs]  # pixels × samples added
             finished = tell.round(rounds + 1, have, round_samples)
             # Batches are independent (each draws its numbers from its group, start index and
             # first pixel), so they run two at once: Embree and most NumPy loops release the
@@ -613,17 +673,29 @@ class Renderer:
                 for cells, sums in learned:
                     guide.learn(cells, sums)
             if guide is not None:
-                guide.build()      # the next round samples from what all rounds so far saw
+                guide.build()  # the next round samples from what all rounds so far saw
             have[todo] = want[todo]
             rounds += 1
-            res = self._result(camera, st, S, have, E_sum, E_cnt, floor, rounds,
-                               time.perf_counter() - t0, self.tracer.rays_traced - rays0)
+            res = self._result(
+                camera,
+                st,
+                S,
+                have,
+                E_sum,
+                E_cnt,
+                floor,
+                rounds,
+                time.perf_counter() - t0,
+                self.tracer.rays_traced - rays0,
+            )
             res.straight_emission_cdm2 = (Em_sum / np.maximum(have * G, 1)).reshape(H, W)
             if floor is None:
                 floor = res.stats["luminance_floor_cdm2"]
             last = st.target_error is None or G < 2
             if not last:
-                want = next_sample_counts(have, res.relative_to_target.ravel(), res.converged.ravel(), cap)
+                want = next_sample_counts(
+                    have, res.relative_to_target.ravel(), res.converged.ravel(), cap
+                )
                 last = not np.any(want > have)
             tell.rounded(res, have, cap, last)
             yield res
@@ -635,7 +707,12 @@ class Renderer:
         """The point sets of the G groups (module docstring: QMC layout)."""
         G, D = st.groups, st.dimension
         K = st.gather_rays_per_sample if st.variant == "gather" else 1
-        seeds = [int(s) for s in np.random.SeedSequence([st.seed & 0xFFFFFFFF, RENDER_GROUPS_KEY]).generate_state(G)]
+        seeds = [
+            int(s)
+            for s in np.random.SeedSequence(
+                [st.seed & 0xFFFFFFFF, RENDER_GROUPS_KEY]
+            ).generate_state(G)
+        ]
         samplers = [make_sampler("sobol", D, s) for s in seeds] if st.sampler == "sobol" else None
         padded = samplers is not None and st.variant == "gather" and st.padded_gather
         if padded:
@@ -644,8 +721,13 @@ class Renderer:
             # would pair them by their shared digit structure (same generator matrices),
             # which costs error at high spp (bench/README.md); the positions therefore
             # come from dimensions 3, 4 of a 5-d set, whose matrices differ.
-            samplers = [(make_sampler("sobol", 5, s), make_sampler("sobol", 3, stream_seed(s, RENDER_SECOND_SAMPLER)))
-                        for s in seeds]
+            samplers = [
+                (
+                    make_sampler("sobol", 5, s),
+                    make_sampler("sobol", 3, stream_seed(s, RENDER_SECOND_SAMPLER)),
+                )
+                for s in seeds
+            ]
         return _SamplePlan(seeds, samplers, padded, K, D)
 
     def _round_jobs(self, plan, st, todo, have, want):
@@ -662,12 +744,14 @@ class Renderer:
             for g in range(st.groups):
                 if plan.padded:
                     samplers = plan.samplers[g]
-                    bases[g, start, add] = (samplers[0].points(start, start + add)[:, 3:5],
-                                            samplers[1].points(start * plan.K, (start + add) * plan.K))
+                    bases[g, start, add] = (
+                        samplers[0].points(start, start + add)[:, 3:5],
+                        samplers[1].points(start * plan.K, (start + add) * plan.K),
+                    )
                 elif plan.samplers is not None:
-                    bases[g, start, add] = plan.samplers[g].points(start, start + add)   # (add, D)
+                    bases[g, start, add] = plan.samplers[g].points(start, start + add)  # (add, D)
                 for a in range(0, len(pix_k), per_batch):
-                    jobs.append((g, start, add, pix_k[a:a + per_batch]))
+                    jobs.append((g, start, add, pix_k[a : a + per_batch]))
         return jobs, bases
 
     def _run_job(self, camera, st, plan, bases, guide, j):
@@ -678,29 +762,50 @@ class Renderer:
         m = len(pix)
         K, D, seeds = plan.K, plan.D, plan.seeds
         if plan.padded:
-            shift = pixel_shifts(pix, 5, seeds[g])          # one shift for all K rays
+            shift = pixel_shifts(pix, 5, seeds[g])  # one shift for all K rays
             cam_pts, gather_pts = bases[g, start, add]
-            Uc = (cam_pts[None, :, :] + shift[:, None, :2]) % 1.0              # (m, add, 2)
+            Uc = (cam_pts[None, :, :] + shift[:, None, :2]) % 1.0  # (m, add, 2)
             Ug = (gather_pts.reshape(1, add, K, 3) + shift[:, None, None, 2:]) % 1.0
             U = np.concatenate([Uc, Ug.reshape(m, add, 3 * K)], axis=2).reshape(-1, D)
         elif plan.samplers is not None:
             shift = pixel_shifts(pix, D, seeds[g])
             U = ((bases[g, start, add][None, :, :] + shift[:, None, :]) % 1.0).reshape(-1, D)
         else:
-            rng_u = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_UNIFORMS_KEY]))
+            rng_u = np.random.default_rng(
+                np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_UNIFORMS_KEY])
+            )
             U = rng_u.random((m * add, D))
-        rng_rr = np.random.default_rng(np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_ROULETTE_KEY]))
+        rng_rr = np.random.default_rng(
+            np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_ROULETTE_KEY])
+        )
         idx = np.repeat(pix, add)
         learned = []
         straight = np.zeros(len(idx))
         with self.tracer.single_threaded():
-            Ls, Es = self.evaluate(camera, U[:, :2], idx, U[:, 2:] if D > 2 else None,
-                                   st.variant, st.max_specular_depth, st.min_branch_weight,
-                                   rng_rr, guide, learned, straight)
+            Ls, Es = self.evaluate(
+                camera,
+                U[:, :2],
+                idx,
+                U[:, 2:] if D > 2 else None,
+                st.variant,
+                st.max_specular_depth,
+                st.min_branch_weight,
+                rng_rr,
+                guide,
+                learned,
+                straight,
+            )
         Es = Es.reshape(m, add)
         ok = np.isfinite(Es)
-        return (g, pix, Ls.reshape(m, add).sum(1), np.where(ok, Es, 0.0).sum(1), ok.sum(1),
-                learned, straight.reshape(m, add).sum(1))
+        return (
+            g,
+            pix,
+            Ls.reshape(m, add).sum(1),
+            np.where(ok, Es, 0.0).sum(1),
+            ok.sum(1),
+            learned,
+            straight.reshape(m, add).sum(1),
+        )
 
     def _result(self, camera, st, S, n, E_sum, E_cnt, floor, rounds, seconds, rays):
         W, H = camera.width, camera.height
@@ -714,8 +819,9 @@ class Renderer:
         if G >= 2:
             se = means.std(0, ddof=1) / math.sqrt(G)
             if st.pool_errors:
-                se = pooled_standard_error(lum.reshape(H, W), se.reshape(H, W), n.reshape(H, W),
-                                           scale.reshape(H, W)).ravel()
+                se = pooled_standard_error(
+                    lum.reshape(H, W), se.reshape(H, W), n.reshape(H, W), scale.reshape(H, W)
+                ).ravel()
         else:
             se = np.full_like(lum, np.nan)
         if st.target_error is None or G < 2:
@@ -727,17 +833,39 @@ class Renderer:
         with np.errstate(invalid="ignore", divide="ignore"):
             E = np.where(E_cnt > 0, E_sum / np.maximum(E_cnt, 1), np.nan)
         spp = n * G
-        stats = {"variant": st.variant, "sampler": st.sampler, "rounds": rounds,
-                 "seconds": seconds, "rays": int(rays), "rays_per_s": rays / max(seconds, 1e-9),
-                 "mean_spp": float(spp.mean()), "max_spp": int(spp.max()),
-                 "converged_fraction": float(conv.mean()), "target_error": st.target_error,
-                 "groups": G, "luminance_floor_cdm2": floor}
+        stats = {
+            "variant": st.variant,
+            "sampler": st.sampler,
+            "rounds": rounds,
+            "seconds": seconds,
+            "rays": int(rays),
+            "rays_per_s": rays / max(seconds, 1e-9),
+            "mean_spp": float(spp.mean()),
+            "max_spp": int(spp.max()),
+            "converged_fraction": float(conv.mean()),
+            "target_error": st.target_error,
+            "groups": G,
+            "luminance_floor_cdm2": floor,
+        }
         shape = (H, W)
-        return RenderResult(lum.reshape(shape), se.reshape(shape), spp.reshape(shape),
-                            E.reshape(shape), conv.reshape(shape), stats, ratio.reshape(shape))
+        return RenderResult(
+            lum.reshape(shape),
+            se.reshape(shape),
+            spp.reshape(shape),
+            E.reshape(shape),
+            conv.reshape(shape),
+            stats,
+            ratio.reshape(shape),
+        )
 
-    def render(self, camera, settings: RenderSettings | None = None, progress=None, cancel=None,
-               on_round=None):
+    def render(
+        self,
+        camera,
+        settings: RenderSettings | None = None,
+        progress=None,
+        cancel=None,
+        on_round=None,
+    ):
         """Run the adaptive loop to the end; `progress(fraction, message)` as in
         `progressive`, `on_round(result)` sees every round's image."""
         last = None

@@ -23,8 +23,18 @@ CAUSTIC_MIN_HITS = 16.0
 CAUSTIC_MAX_RADIUS = 0.25
 
 
-def gather_sensors(gatherer, points, normals, secondary_lx, rays, sampler, seed, halves=False,
-                   short_levels: int = 0, shift_index=None):
+def gather_sensors(
+    gatherer,
+    points,
+    normals,
+    secondary_lx,
+    rays,
+    sampler,
+    seed,
+    halves=False,
+    short_levels: int = 0,
+    shift_index=None,
+):
     """Indirect illuminance (S,) lx with rays (S,) per sensor, and E_A − E_B (S,) of the two
     halves (zeros without `halves`). `short_levels`: further bounces for short gather rays
     (Gatherer.outgoing_luminance). `shift_index` (S,): the sensors' indices in the whole
@@ -36,13 +46,37 @@ def gather_sensors(gatherer, points, normals, secondary_lx, rays, sampler, seed,
     for n in np.unique(rays):
         s = np.flatnonzero(rays == n)
         if not halves or n < 2:
-            out[s] = gatherer.gather(points[s], normals[s], secondary_lx, int(n), sampler, seed, shift_index=ids[s],
-                                     short_levels=short_levels)
+            out[s] = gatherer.gather(
+                points[s],
+                normals[s],
+                secondary_lx,
+                int(n),
+                sampler,
+                seed,
+                shift_index=ids[s],
+                short_levels=short_levels,
+            )
             continue
-        a = gatherer.gather(points[s], normals[s], secondary_lx, int(n) // 2, sampler, seed, shift_index=ids[s],
-                              short_levels=short_levels)
-        b = gatherer.gather(points[s], normals[s], secondary_lx, int(n) - int(n) // 2, sampler,
-                            stream_seed(seed, HALF_GATHER_STREAM), shift_index=ids[s], short_levels=short_levels)
+        a = gatherer.gather(
+            points[s],
+            normals[s],
+            secondary_lx,
+            int(n) // 2,
+            sampler,
+            seed,
+            shift_index=ids[s],
+            short_levels=short_levels,
+        )
+        b = gatherer.gather(
+            points[s],
+            normals[s],
+            secondary_lx,
+            int(n) - int(n) // 2,
+            sampler,
+            stream_seed(seed, HALF_GATHER_STREAM),
+            shift_index=ids[s],
+            short_levels=short_levels,
+        )
         out[s] = 0.5 * (a + b)
         diff[s] = a - b
     return out, diff

@@ -61,12 +61,14 @@ def boundary_limit_points(tracer, points, normals) -> np.ndarray:
     K = PROBE_DIRECTIONS
     ang = 2 * np.pi * (np.arange(K) + 0.5) / K
     local = np.stack([np.cos(ang), np.sin(ang), np.zeros(K)], axis=1)
-    tang = to_world(np.broadcast_to(local, (n, K, 3)).copy(), N)            # (N, K, 3)
+    tang = to_world(np.broadcast_to(local, (n, K, 3)).copy(), N)  # (N, K, 3)
     pmag = np.abs(P).max(1)
-    delta = _limit_distance(2.0 * pmag)                 # provisional: vertices as far as p
+    delta = _limit_distance(2.0 * pmag)  # provisional: vertices as far as p
     cont, prim = _probe(tracer, P, N, tang, delta)
     # the face's own triangles give the bound: their vertices may lie far beyond p
-    vmag = np.where(prim >= 0, np.abs(tracer.scene.triangle_vertices[np.maximum(prim, 0)]).max((2, 3)), 0.0)
+    vmag = np.where(
+        prim >= 0, np.abs(tracer.scene.triangle_vertices[np.maximum(prim, 0)]).max((2, 3)), 0.0
+    )
     found = cont.any(1)
     d1 = np.where(found, _limit_distance(pmag + vmag.max(1)), delta)
     again = np.flatnonzero(d1 > 1.01 * delta)
@@ -94,7 +96,7 @@ def boundary_limit_points(tracer, points, normals) -> np.ndarray:
     if len(j):
         c = np.einsum("nk,nkj->nj", good[j].astype(float), tang[j])
         norm = np.linalg.norm(c, axis=1)
-        ok = norm > 1e-9                  # good probes all round (a fin's foot): stay
+        ok = norm > 1e-9  # good probes all round (a fin's foot): stay
         j, c = j[ok], c[ok] / norm[ok, None]
         out[j] += delta[j, None] * c
     return out

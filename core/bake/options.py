@@ -27,12 +27,17 @@ def whole_number(text: str, minimum: int, what: str, maximum: int | None = None)
     try:
         v = float(text)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected {what} like 1000 or 2e6, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected {what} like 1000 or 2e6, got {text!r}"
+        ) from None
     if not math.isfinite(v) or v != int(v) or v < minimum:
-        raise argparse.ArgumentTypeError(f"expected {what} >= {minimum} (a whole number), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected {what} >= {minimum} (a whole number), got {text!r}"
+        )
     if maximum is not None and v > maximum:
-        raise argparse.ArgumentTypeError(f"expected {what} of at most 2^{maximum.bit_length() - 1} = "
-                                         f"{maximum:.3g}, got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected {what} of at most 2^{maximum.bit_length() - 1} = {maximum:.3g}, got {text!r}"
+        )
     return int(v)
 
 
@@ -58,18 +63,23 @@ def relative_error(text: str) -> float:
     try:
         v = float(t[:-1] if percent else t)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a relative error like 0.02 or 2%, got {text!r}") from None
+        raise argparse.ArgumentTypeError(
+            f"expected a relative error like 0.02 or 2%, got {text!r}"
+        ) from None
     if percent:
         v /= 100.0
     if not 0 < v < 1:
-        raise argparse.ArgumentTypeError(f"expected a relative error between 0 and 1 (a fraction like "
-                                         f"0.02, or a percentage like 2%), got {text!r}")
+        raise argparse.ArgumentTypeError(
+            f"expected a relative error between 0 and 1 (a fraction like "
+            f"0.02, or a percentage like 2%), got {text!r}"
+        )
     return v
 
 
 def memory_size(text: str) -> int:
     """Bytes from a size like 8G or 512M (resources/memory.py parse_bytes)."""
     from ..resources.memory import parse_bytes
+
     try:
         return parse_bytes(text)
     except ValueError as exc:
@@ -89,41 +99,100 @@ class Option(NamedTuple):
 
 #: every option both command lines take, in the order --help lists them
 BAKE_OPTIONS = (
-    Option("--photons", "photons", 1 << 20,
-           dict(type=photon_count, help="photons in all (accepts 2e6); 0: the map holds direct light only")),
+    Option(
+        "--photons",
+        "photons",
+        1 << 20,
+        dict(
+            type=photon_count,
+            help="photons in all (accepts 2e6); 0: the map holds direct light only",
+        ),
+    ),
     Option("--sampler", "sampler", "sobol", dict(choices=("sobol", "random"))),
     Option("--seed", "seed", 0, dict(type=seed_number)),
-    Option("--scrambles", "scrambles", 8,
-           dict(type=positive_count, help="independent randomisations (error bars need >= 2)")),
-    Option("--target-error", "target_error", None,
-           dict(type=relative_error, metavar="ERROR",
-                help="relative standard error to reach at every sensor, a fraction (0.02) or a "
-                     "percentage (2%%): each round raises what dominates its error, photons or that "
-                     "sensor's gather rays (--photons is the first round)")),
-    Option("--max-photons", "max_photons", 1 << 25,
-           dict(type=photon_count, help="with --target-error: the most photons the rounds may trace")),
-    Option("--gather-rays", "gather_rays", 1024,
-           dict(type=positive_count, help="gather rays per sensor and randomisation")),
-    Option("--portals", "portals", "auto",
-           dict(choices=("auto", "marked", "off"),
-                help="sample sky light through openings: found and marked (auto), only meshes "
-                     "marked as portals (marked), or not at all")),
-    Option("--detail", "detail", "auto",
-           dict(choices=("auto", "map", "sensors"),
-                help="refine the illumination map for its own display ('map') or only as far as the "
-                     "sensors need ('sensors': 5x fewer elements in an interior, coarser face "
-                     "colours, docs/method.md); 'auto': 'sensors' when nothing but sensor readings "
-                     "is written (the core's run without --map), else 'map'")),
-    Option("--memory-limit", "memory_limit", None,
-           dict(type=memory_size, metavar="SIZE",
-                help="memory the bake may use, like 8G (default: what is available); the map "
-                     "refines as far as it allows, a bake that cannot fit is refused")),
-    Option("--dask", "dask", None,
-           dict(metavar="ADDRESS",
-                help="bake on the Dask cluster whose scheduler is at ADDRESS, e.g. tcp://host:8786 "
-                     "(docs/cluster.md); the result equals a single run's")),
-    Option("--workers", "workers", None,
-           dict(type=positive_count, metavar="N", help="bake on a local Dask cluster of N worker processes")),
+    Option(
+        "--scrambles",
+        "scrambles",
+        8,
+        dict(type=positive_count, help="independent randomisations (error bars need >= 2)"),
+    ),
+    Option(
+        "--target-error",
+        "target_error",
+        None,
+        dict(
+            type=relative_error,
+            metavar="ERROR",
+            help="relative standard error to reach at every sensor, a fraction (0.02) or a "
+            "percentage (2%%): each round raises what dominates its error, photons or that "
+            "sensor's gather rays (--photons is the first round)",
+        ),
+    ),
+    Option(
+        "--max-photons",
+        "max_photons",
+        1 << 25,
+        dict(type=photon_count, help="with --target-error: the most photons the rounds may trace"),
+    ),
+    Option(
+        "--gather-rays",
+        "gather_rays",
+        1024,
+        dict(type=positive_count, help="gather rays per sensor and randomisation"),
+    ),
+    Option(
+        "--portals",
+        "portals",
+        "auto",
+        dict(
+            choices=("auto", "marked", "off"),
+            help="sample sky light through openings: found and marked (auto), only meshes "
+            "marked as portals (marked), or not at all",
+        ),
+    ),
+    Option(
+        "--detail",
+        "detail",
+        "auto",
+        dict(
+            choices=("auto", "map", "sensors"),
+            help="refine the illumination map for its own display ('map') or only as far as the "
+            "sensors need ('sensors': 5x fewer elements in an interior, coarser face "
+            "colours, docs/method.md); 'auto': 'sensors' when nothing but sensor readings "
+            "is written (the core's run without --map), else 'map'",
+        ),
+    ),
+    Option(
+        "--memory-limit",
+        "memory_limit",
+        None,
+        dict(
+            type=memory_size,
+            metavar="SIZE",
+            help="memory the bake may use, like 8G (default: what is available); the map "
+            "refines as far as it allows, a bake that cannot fit is refused",
+        ),
+    ),
+    Option(
+        "--dask",
+        "dask",
+        None,
+        dict(
+            metavar="ADDRESS",
+            help="bake on the Dask cluster whose scheduler is at ADDRESS, e.g. tcp://host:8786 "
+            "(docs/cluster.md); the result equals a single run's",
+        ),
+    ),
+    Option(
+        "--workers",
+        "workers",
+        None,
+        dict(
+            type=positive_count,
+            metavar="N",
+            help="bake on a local Dask cluster of N worker processes",
+        ),
+    ),
 )
 
 
@@ -132,4 +201,6 @@ def add_bake_options(parser: argparse.ArgumentParser, defaults: bool = True, onl
     core's defaults (`defaults`) or None (an option not given is left to the caller)."""
     for o in BAKE_OPTIONS:
         if only is None or o.dest in only:
-            parser.add_argument(o.flag, dest=o.dest, default=o.default if defaults else None, **o.kwargs)
+            parser.add_argument(
+                o.flag, dest=o.dest, default=o.default if defaults else None, **o.kwargs
+            )

@@ -27,17 +27,30 @@ class Parts(NamedTuple):
 #: settings the parts of a split run may differ in: how many photons each traced and the
 #: stopping rule (the merge decides those), and the memory limit (parts whose maps differ
 #: for it have other element counts, which the merge refuses)
-SPLIT_RUN_FREE_SETTINGS = ("photons", "target_error", "max_photons", "gather_rays", "target_quantity",
-                           "memory_limit_bytes")
+SPLIT_RUN_FREE_SETTINGS = (
+    "photons",
+    "target_error",
+    "max_photons",
+    "gather_rays",
+    "target_quantity",
+    "memory_limit_bytes",
+)
 
 #: what a result depends on, by the name a refused merge gives it
-FINGERPRINT_PARTS = {"geometry": "geometry", "materials": "materials", "lights": "lights",
-                     "environment": "sky (environment)", "sensors": "sensors",
-                     "settings": "settings", "version": "Luxmap version"}
+FINGERPRINT_PARTS = {
+    "geometry": "geometry",
+    "materials": "materials",
+    "lights": "lights",
+    "environment": "sky (environment)",
+    "sensors": "sensors",
+    "settings": "settings",
+    "version": "Luxmap version",
+}
 
 
 def _digest(*chunks) -> str:
     import hashlib
+
     h = hashlib.blake2b(digest_size=16)
     for c in chunks:
         if isinstance(c, np.ndarray):
@@ -66,22 +79,28 @@ def fingerprint_parts(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) ->
         arrays = getattr(env, "fingerprint_arrays", None)
         if arrays is not None:
             data = list(arrays())
-        else:                  # another kind of sky: all its public data
-            data = [x for k, v in sorted(vars(env).items()) if not k.startswith("_")
-                    for x in (k, v if isinstance(v, np.ndarray) else repr(v))]
+        else:  # another kind of sky: all its public data
+            data = [
+                x
+                for k, v in sorted(vars(env).items())
+                if not k.startswith("_")
+                for x in (k, v if isinstance(v, np.ndarray) else repr(v))
+            ]
         env_part = _digest(type(env).__name__, *data)
     st = settings.to_dict()
     for k in free_settings:
         st.pop(k, None)
     if not scene.n_sensors:
         st.pop("gather_rays", None)
-    return {"geometry": _digest(scene.vertices, scene.triangles, scene.material_index),
-            "materials": _digest(text([m.to_dict() for m in scene.materials])),
-            "lights": _digest(text([light.to_dict() for light in scene.lights])),
-            "environment": env_part,
-            "sensors": _digest(scene.sensor_positions, scene.sensor_normals),
-            "settings": _digest(text(st)),
-            "version": _digest(__version__)}
+    return {
+        "geometry": _digest(scene.vertices, scene.triangles, scene.material_index),
+        "materials": _digest(text([m.to_dict() for m in scene.materials])),
+        "lights": _digest(text([light.to_dict() for light in scene.lights])),
+        "environment": env_part,
+        "sensors": _digest(scene.sensor_positions, scene.sensor_normals),
+        "settings": _digest(text(st)),
+        "version": _digest(__version__),
+    }
 
 
 def scene_fingerprint(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) -> str:
@@ -94,12 +113,16 @@ def scene_fingerprint(scene, settings, free_settings=SPLIT_RUN_FREE_SETTINGS) ->
 
 def save_part(path: str, sim: Simulation, tallies, start: int, stop: int):
     """Write the tallies of photons start..stop−1 of every randomisation (a split run's part)."""
-    arrays = {"deposit": np.stack([t.deposit for t in tallies]),
-              "caustic": np.stack([t.caustic for t in tallies]),
-              "counts": np.array([[t.photons, t.rays, t.qmc_coordinates, t.events] for t in tallies], np.int64),
-              "flux": np.array([[t.escaped, t.lost] for t in tallies]),
-              "range": np.array([start, stop], np.int64),
-              "fingerprint": np.array(scene_fingerprint(sim.scene, sim.settings))}
+    arrays = {
+        "deposit": np.stack([t.deposit for t in tallies]),
+        "caustic": np.stack([t.caustic for t in tallies]),
+        "counts": np.array(
+            [[t.photons, t.rays, t.qmc_coordinates, t.events] for t in tallies], np.int64
+        ),
+        "flux": np.array([[t.escaped, t.lost] for t in tallies]),
+        "range": np.array([start, stop], np.int64),
+        "fingerprint": np.array(scene_fingerprint(sim.scene, sim.settings)),
+    }
     for k, v in fingerprint_parts(sim.scene, sim.settings).items():
         arrays["fingerprint_" + k] = np.array(v)
     np.savez_compressed(path, **arrays)
@@ -119,25 +142,43 @@ def load_parts(sim: Simulation, paths):
             if "fingerprint" not in d.files:
                 raise ValueError("no fingerprint")
         except (OSError, ValueError, EOFError) as exc:
-            raise ValueError(f"{path}: not a part file written by `run --photon-range --part` "
-                             f"({' '.join(str(exc).split())})") from None
+            raise ValueError(
+                f"{path}: not a part file written by `run --photon-range --part` "
+                f"({' '.join(str(exc).split())})"
+            ) from None
         with d:
             if str(d["fingerprint"]) != fp:
-                differ = [FINGERPRINT_PARTS[k] for k in FINGERPRINT_PARTS
-                          if f"fingerprint_{k}" not in d or str(d[f"fingerprint_{k}"]) != own[k]]
+                differ = [
+                    FINGERPRINT_PARTS[k]
+                    for k in FINGERPRINT_PARTS
+                    if f"fingerprint_{k}" not in d or str(d[f"fingerprint_{k}"]) != own[k]
+                ]
                 what = " and ".join(differ) or "scene"
-                plural = len(differ) != 1 or differ[0] in ("materials", "lights", "sensors", "settings")
-                raise ValueError(f"{path}: made from another scene or other settings than this "
-                                 f"merge (its {what} {'differ' if plural else 'differs'}): every part "
-                                 "of a split run must come from the same scene, sky, sensors and "
-                                 "settings")
+                plural = len(differ) != 1 or differ[0] in (
+                    "materials",
+                    "lights",
+                    "sensors",
+                    "settings",
+                )
+                raise ValueError(
+                    f"{path}: made from another scene or other settings than this "
+                    f"merge (its {what} {'differ' if plural else 'differs'}): every part "
+                    "of a split run must come from the same scene, sky, sensors and "
+                    "settings"
+                )
             if d["deposit"].shape != (R, sim.imap.n_elements, 2):
-                raise ValueError(f"{path}: has {d['deposit'].shape[0]} randomisations / "
-                                 f"{d['deposit'].shape[1]} elements, expected {R} / {sim.imap.n_elements}")
+                raise ValueError(
+                    f"{path}: has {d['deposit'].shape[0]} randomisations / "
+                    f"{d['deposit'].shape[1]} elements, expected {R} / {sim.imap.n_elements}"
+                )
             ranges.append(tuple(int(x) for x in d["range"]))
             for r, t in enumerate(tallies):
-                part = PhotonTally(sim.imap.n_elements, d["deposit"][r].copy(), d["caustic"][r].copy())
-                part.photons, part.rays, part.qmc_coordinates, part.events = (int(x) for x in d["counts"][r])
+                part = PhotonTally(
+                    sim.imap.n_elements, d["deposit"][r].copy(), d["caustic"][r].copy()
+                )
+                part.photons, part.rays, part.qmc_coordinates, part.events = (
+                    int(x) for x in d["counts"][r]
+                )
                 part.escaped, part.lost = (float(x) for x in d["flux"][r])
                 tallies[r] = t.merge(part)
     ranges.sort()

@@ -24,7 +24,7 @@ class Result:
     leaf_secondary_lx: np.ndarray
     leaf_secondary_stderr_lx: np.ndarray
     leaf_caustic_lx: np.ndarray
-    leaf_secondary_lookup_lx: np.ndarray    # as gather rays read it (IlluminationMap.smoothed)
+    leaf_secondary_lookup_lx: np.ndarray  # as gather rays read it (IlluminationMap.smoothed)
     triangle_direct_lx: np.ndarray
     triangle_secondary_lx: np.ndarray
     triangle_illuminance_lx: np.ndarray
@@ -50,14 +50,25 @@ class Result:
         sc = self.scene
         sensors = []
         for i in range(sc.n_sensors):
-            sensors.append({
-                "position": sc.sensor_positions[i].tolist(), "normal": sc.sensor_normals[i].tolist(),
-                "illuminance_lx": float(self.sensor_illuminance_lx[i]),
-                "stderr_lx": float(self.sensor_stderr_lx[i]),
-                "direct_lx": float(self.sensor_direct_lx[i]),
-                "map_lx": None if not math.isfinite(self.sensor_map_lx[i]) else float(self.sensor_map_lx[i]),
-            })
+            sensors.append(
+                {
+                    "position": sc.sensor_positions[i].tolist(),
+                    "normal": sc.sensor_normals[i].tolist(),
+                    "illuminance_lx": float(self.sensor_illuminance_lx[i]),
+                    "stderr_lx": float(self.sensor_stderr_lx[i]),
+                    "direct_lx": float(self.sensor_direct_lx[i]),
+                    "map_lx": None
+                    if not math.isfinite(self.sensor_map_lx[i])
+                    else float(self.sensor_map_lx[i]),
+                }
+            )
             if self.sensor_sees_room is not None:
                 sensors[-1]["sees_room"] = bool(self.sensor_sees_room[i])
-        return {"luxmap_version": __version__, "scene": sc.summary(), "settings": self.settings.to_dict(),
-                "sensors": sensors, "stats": self.stats, "warnings": list(self.stats.get("warnings", []))}
+        return {
+            "luxmap_version": __version__,
+            "scene": sc.summary(),
+            "settings": self.settings.to_dict(),
+            "sensors": sensors,
+            "stats": self.stats,
+            "warnings": list(self.stats.get("warnings", [])),
+        }

@@ -15,17 +15,31 @@ from .options import MAX_PHOTONS
 SOBOL_MAX_POINTS = 1 << 30
 
 
-def memory_plan(settings: Settings, triangles: int = 0, lights: int = 0, threads: int | None = None,
-                bvh_triangles: int = 0):
+def memory_plan(
+    settings: Settings,
+    triangles: int = 0,
+    lights: int = 0,
+    threads: int | None = None,
+    bvh_triangles: int = 0,
+):
     """The memory plan (resources/memory.py) of a bake with these settings of a scene with
     `triangles` triangles (and `bvh_triangles` in further Embree scenes, Tracer.part) and
     `lights` analytic lights reaching a map element on average (0, 0: the settings' own
     part)."""
     import os
+
     rays = settings.gather_rays * (4 if settings.target_error is not None else 1)
-    return plan_memory(triangles, lights, settings.scrambles, rays, settings.photon.batch,
-                       threads or os.cpu_count() or 1, settings.refinement.max_level,
-                       settings.memory_limit_bytes, bvh_triangles)
+    return plan_memory(
+        triangles,
+        lights,
+        settings.scrambles,
+        rays,
+        settings.photon.batch,
+        threads or os.cpu_count() or 1,
+        settings.refinement.max_level,
+        settings.memory_limit_bytes,
+        bvh_triangles,
+    )
 
 
 def memory_check(settings: Settings):
@@ -42,14 +56,14 @@ class Settings:
     photons: int = 1 << 20
     sampler: str = "sobol"
     seed: int = 0
-    scrambles: int = 8                 # independent randomisations R (≥ 2 for error bars)
+    scrambles: int = 8  # independent randomisations R (≥ 2 for error bars)
     target_error: float | None = None  # relative standard error to reach, e.g. 0.01
-    target_quantity: str = "sensors"   # 'sensors' (worst sensor) or 'map' (area-weighted RMS)
+    target_quantity: str = "sensors"  # 'sensors' (worst sensor) or 'map' (area-weighted RMS)
     max_photons: int = 1 << 25
-    gather_rays: int = 1024            # per sensor and randomisation
-    mirror_images: bool = True         # planar mirrors as exact image sources (lights/mirror_images.py)
-    lookup_min_hits: float = 32.0      # gather lookups read map elements with >= this many hits
-    portals: str = "auto"              # sky sampling through openings: 'auto', 'marked' or 'off'
+    gather_rays: int = 1024  # per sensor and randomisation
+    mirror_images: bool = True  # planar mirrors as exact image sources (lights/mirror_images.py)
+    lookup_min_hits: float = 32.0  # gather lookups read map elements with >= this many hits
+    portals: str = "auto"  # sky sampling through openings: 'auto', 'marked' or 'off'
     #: 'results': photons by source group as the sensors need them (forward/allocation.py);
     #: 'flux': by flux (and the portals' fixed shares) alone
     photon_allocation: str = "results"
@@ -75,15 +89,19 @@ class Settings:
             raise ValueError("scrambles must be >= 1")
         most = max(self.photons, self.max_photons if self.target_error is not None else 0)
         if most > MAX_PHOTONS:
-            raise ValueError(f"photons {most:.3g} is more than one run can trace (at most 2^40 = "
-                             f"{MAX_PHOTONS:.3g}: about {MAX_PHOTONS / 1e6 / 86400:.0f} days at a "
-                             "million photons per second)")
+            raise ValueError(
+                f"photons {most:.3g} is more than one run can trace (at most 2^40 = "
+                f"{MAX_PHOTONS:.3g}: about {MAX_PHOTONS / 1e6 / 86400:.0f} days at a "
+                "million photons per second)"
+            )
         per = most // self.scrambles
         if self.sampler == "sobol" and per > SOBOL_MAX_POINTS:
-            raise ValueError(f"photons {most:.3g} over {self.scrambles} randomisations is {per:.3g} "
-                             f"per randomisation, more than the {SOBOL_MAX_POINTS:,} points of a "
-                             f"Sobol sequence: use at most {SOBOL_MAX_POINTS * self.scrambles:.3g} "
-                             "photons, or more scrambles")
+            raise ValueError(
+                f"photons {most:.3g} over {self.scrambles} randomisations is {per:.3g} "
+                f"per randomisation, more than the {SOBOL_MAX_POINTS:,} points of a "
+                f"Sobol sequence: use at most {SOBOL_MAX_POINTS * self.scrambles:.3g} "
+                "photons, or more scrambles"
+            )
         if self.gather_rays < 0:
             raise ValueError("gather_rays must be >= 0")
         if self.target_error is not None and not (0 < self.target_error < 1):
@@ -91,7 +109,9 @@ class Settings:
         if self.portals not in ("auto", "marked", "off"):
             raise ValueError(f"portals must be 'auto', 'marked' or 'off', got {self.portals!r}")
         if self.photon_allocation not in ("results", "flux"):
-            raise ValueError(f"photon_allocation must be 'results' or 'flux', got {self.photon_allocation!r}")
+            raise ValueError(
+                f"photon_allocation must be 'results' or 'flux', got {self.photon_allocation!r}"
+            )
         if self.detail not in ("map", "sensors"):
             raise ValueError(f"detail must be 'map' or 'sensors', got {self.detail!r}")
         if self.target_quantity not in ("sensors", "map"):

@@ -59,6 +59,7 @@ def _checker(cancel):
     def check():
         if cancel is not None and cancel():
             raise Cancelled("bake cancelled")
+
     return check
 
 
@@ -73,8 +74,14 @@ class Simulation:
     #: shares of the whole bake's progress: map refinement, photons, sensor gathers
     PHASES = {"map": (0.0, 0.3), "photons": (0.3, 0.8), "gather": (0.8, 1.0)}
 
-    def __init__(self, scene, settings: Settings | None = None, progress=None, cancel=None,
-                 imap: IlluminationMap | None = None):
+    def __init__(
+        self,
+        scene,
+        settings: Settings | None = None,
+        progress=None,
+        cancel=None,
+        imap: IlluminationMap | None = None,
+    ):
         """`progress(fraction, message)`: resources/progress.py. `imap`: a map already
         refined for this scene and settings (a cluster's workers get the client's)."""
         #: the run's notes beyond the scene's and the direct light's (the stopping rule's)
@@ -96,43 +103,90 @@ class Simulation:
         self.placement_warnings = light_placement_warnings(scene, self.tracer)
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
-        self.memory = memory_plan(self.settings, scene.n_triangles, self.direct.lights_per_element(),
-                                  self.tracer.threads, self.tracer.part_triangles)
+        self.memory = memory_plan(
+            self.settings,
+            scene.n_triangles,
+            self.direct.lights_per_element(),
+            self.tracer.threads,
+            self.tracer.part_triangles,
+        )
         self.memory.check("the scene")
         refinement = self.settings.refinement
         if self.settings.detail == "sensors":
             # elements no longer than 10 % of the extent: the gather reads the photons'
             # secondary light per element, and reads far coarser than that make every gather
             # ray "short" (gather.py) and bounce again
-            refinement = replace(refinement, size_to_distance=math.inf, spread=math.inf,
-                                 min_edge_m=refinement.min_edge_m or 0.01 * scene.extent,
-                                 max_edge_m=refinement.max_edge_m or 0.1 * scene.extent)
+            refinement = replace(
+                refinement,
+                size_to_distance=math.inf,
+                spread=math.inf,
+                min_edge_m=refinement.min_edge_m or 0.01 * scene.extent,
+                max_edge_m=refinement.max_edge_m or 0.1 * scene.extent,
+            )
         if refinement.max_elements is None:
             refinement = replace(refinement, max_elements=self.memory.element_budget)
         if imap is None:
-            imap = IlluminationMap(scene).build(self.direct, refinement, cancel=self.check,
-                                                progress=self.phase("map"))
+            imap = IlluminationMap(scene).build(
+                self.direct, refinement, cancel=self.check, progress=self.phase("map")
+            )
         self.imap = imap
         self.portals = prepare_portals(scene, self.tracer, self.settings.portals)
-        self.sources = photon_sources(scene, self.imap, self.direct, self.portals,
-                                      weight_all=self.settings.detail == "sensors")
+        self.sources = photon_sources(
+            scene,
+            self.imap,
+            self.direct,
+            self.portals,
+            weight_all=self.settings.detail == "sensors",
+        )
         # the randomisations' seeds first: the sensors' sampled direct light (area lights)
         # is drawn with them, and the allocation pilot reads it
         self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)
         self.allocation = None
-        if self.settings.photon_allocation == "results" and scene.n_sensors and self.settings.photons:
+        if (
+            self.settings.photon_allocation == "results"
+            and scene.n_sensors
+            and self.settings.photons
+        ):
             self.phase("photons")(0.0, "a pilot for the sensors' share")
             self.sources, self.allocation = allocate(
-                self.sources, self._pilot_tracer, self.imap, self.tracer, scene, self._sensor_points(),
-                scene.sensor_normals, self._sensor_direct(), self.settings.photons, self.settings.seed)
+                self.sources,
+                self._pilot_tracer,
+                self.imap,
+                self.tracer,
+                scene,
+                self._sensor_points(),
+                scene.sensor_normals,
+                self._sensor_direct(),
+                self.settings.photons,
+                self.settings.seed,
+            )
         self.timings["map_s"] = time.perf_counter() - t0
         self.rays = {"direct_map": self.tracer.rays_traced}
-        self._tracers = [PhotonTracer(scene, self.tracer, self.imap, self.sources, self.settings.sampler,
-                                      s, self.settings.photon, self.portals) for s in self.seeds]
+        self._tracers = [
+            PhotonTracer(
+                scene,
+                self.tracer,
+                self.imap,
+                self.sources,
+                self.settings.sampler,
+                s,
+                self.settings.photon,
+                self.portals,
+            )
+            for s in self.seeds
+        ]
 
     def _pilot_tracer(self, sources, seed):
-        return PhotonTracer(self.scene, self.tracer, self.imap, sources, "random", seed,
-                            self.settings.photon, self.portals)
+        return PhotonTracer(
+            self.scene,
+            self.tracer,
+            self.imap,
+            sources,
+            "random",
+            seed,
+            self.settings.photon,
+            self.portals,
+        )
 
     def phase(self, name: str) -> Phase:
         """The progress callback of one phase ('map', 'photons', 'gather')."""
@@ -159,8 +213,12 @@ class Simulation:
         (every material black, no mirror or glass): the readings — direct light and the
         gathered sky — read no photon (a black room: 2^20 of them took most of its time)."""
         sc = self.scene
-        return (self.settings.detail == "sensors" and sc.n_sensors > 0 and not sc.has_specular
-                and not bool(np.any(sc.tri_scatter > 0)))
+        return (
+            self.settings.detail == "sensors"
+            and sc.n_sensors > 0
+            and not sc.has_specular
+            and not bool(np.any(sc.tri_scatter > 0))
+        )
 
     def run(self) -> Result:
         st = self.settings
@@ -168,14 +226,20 @@ class Simulation:
         n = max(1, st.photons // R) if st.photons else 0
         if n and self.photons_serve_nothing():
             n = 0
-            self.warnings_extra = ["no photons traced: only sensor readings are asked for (detail "
-                                   "'sensors') and no surface reflects light, so they read none"]
+            self.warnings_extra = [
+                "no photons traced: only sensor readings are asked for (detail "
+                "'sensors') and no surface reflects light, so they read none"
+            ]
         tallies = [self.new_tally() for _ in range(R)]
         t0 = time.perf_counter()
         done = 0
         gather_rays = st.gather_rays
-        budget = (st.target_error is not None and R >= 2 and st.target_quantity == "sensors"
-                  and self.scene.n_sensors > 0)
+        budget = (
+            st.target_error is not None
+            and R >= 2
+            and st.target_quantity == "sensors"
+            and self.scene.n_sensors > 0
+        )
         if budget:
             gather_rays = np.full(self.scene.n_sensors, st.gather_rays, np.int64)
         rounds = 0
@@ -185,33 +249,46 @@ class Simulation:
             if st.target_error is None or R < 2:
                 break
             rounds += 1
-            if budget:                     # budget by variance (sampling/budget.py)
+            if budget:  # budget by variance (sampling/budget.py)
                 step = self.plan_round(tallies, gather_rays, rounds)
-                self.progress(0.8, f"photons: relative error {step.error:.4f} (target {st.target_error}), "
-                                    f"{100 * step.gather_share:.0f} % of it from the gather, at "
-                                    f"{n * R:,} photons, ≤ {int(gather_rays.max()):,} rays per sensor")
+                self.progress(
+                    0.8,
+                    f"photons: relative error {step.error:.4f} (target {st.target_error}), "
+                    f"{100 * step.gather_share:.0f} % of it from the gather, at "
+                    f"{n * R:,} photons, ≤ {int(gather_rays.max()):,} rays per sensor",
+                )
                 if step.done:
                     break
                 grow = step.more_photons and n > 0 and 2 * n * R <= st.max_photons
                 if not grow and np.array_equal(step.rays, gather_rays):
                     self.warnings_extra = self.warnings_extra + [
-                                           f"target error {st.target_error} not reached: {step.error:.4f} "
-                                           f"at the photon cap {st.max_photons:,} and "
-                                           f"{int(gather_rays.max()):,} gather rays per sensor"]
+                        f"target error {st.target_error} not reached: {step.error:.4f} "
+                        f"at the photon cap {st.max_photons:,} and "
+                        f"{int(gather_rays.max()):,} gather rays per sensor"
+                    ]
                     break
                 gather_rays = step.rays
                 if grow:
                     n = max(2 * n, min(n * step.photon_factor, st.max_photons // R))
                 continue
             est = self.estimate_error(tallies, gather_rays)
-            self.progress(0.8, f"photons: relative error {est:.4f} (target {st.target_error}) at {n * R:,} photons")
+            self.progress(
+                0.8,
+                f"photons: relative error {est:.4f} (target {st.target_error}) at {n * R:,} photons",
+            )
             if est <= st.target_error or 2 * n * R > st.max_photons:
                 if est > st.target_error:
-                    self.warnings_extra = [f"target error {st.target_error} not reached: {est:.4f} "
-                                           f"at the photon cap {st.max_photons:,}"]
+                    self.warnings_extra = [
+                        f"target error {st.target_error} not reached: {est:.4f} "
+                        f"at the photon cap {st.max_photons:,}"
+                    ]
                 break
             n *= 2
-            gather_rays = min(4 * st.gather_rays, gather_rays * 2) if st.target_quantity == "sensors" else gather_rays
+            gather_rays = (
+                min(4 * st.gather_rays, gather_rays * 2)
+                if st.target_quantity == "sensors"
+                else gather_rays
+            )
         self.timings["photons_s"] = time.perf_counter() - t0
         # the reported readings come from fresh gathers (salt), not from those the stopping
         # rule looked at: their error bars are not conditioned on having passed
@@ -231,12 +308,16 @@ class Simulation:
             for a in range(start, stop, step):
                 self.check()
                 b = min(stop, a + step)
-                report((r * (stop - start) + a - start) / total,
-                       f"randomisation {r + 1}/{R}, photons {a:,}..{b:,} of {stop:,}")
+                report(
+                    (r * (stop - start) + a - start) / total,
+                    f"randomisation {r + 1}/{R}, photons {a:,}..{b:,} of {stop:,}",
+                )
                 tallies[r] = self.trace(r, a, b, tallies[r])
         return tallies
 
-    def sensor_readings(self, tallies: list, gather_rays, salt: int = 0, halves: bool = False) -> list:
+    def sensor_readings(
+        self, tallies: list, gather_rays, salt: int = 0, halves: bool = False
+    ) -> list:
         """Per randomisation, its sensor readings: (E (S,), map-only (S,)) and, with
         `halves`, E_A − E_B (S,) of the split gathers. Sensors are gathered in the fixed
         chunks of `sensor_chunks` (the readings depend on them only through the chunking,
@@ -250,9 +331,11 @@ class Simulation:
             parts = []
             for c, (a, b) in enumerate(chunks):
                 self.check()
-                report((r * len(chunks) + c) / (len(tallies) * len(chunks)),
-                       f"randomisation {r + 1}/{len(tallies)}, sensors {a:,}..{b:,} of "
-                       f"{self.scene.n_sensors:,}")
+                report(
+                    (r * len(chunks) + c) / (len(tallies) * len(chunks)),
+                    f"randomisation {r + 1}/{len(tallies)}, sensors {a:,}..{b:,} of "
+                    f"{self.scene.n_sensors:,}",
+                )
                 parts.append(self.gather_chunk(setup, r, a, b, gather_rays, salt, halves))
             out.append(tuple(np.concatenate(x) for x in zip(*parts)))
         return out
@@ -266,9 +349,16 @@ class Simulation:
 
     def plan_round(self, tallies, gather_rays, salt: int):
         """Sensor readings of every randomisation with split gathers → next budget step."""
-        vals, diffs = zip(*(x[::2] for x in self.sensor_readings(tallies, gather_rays, salt, halves=True)))
-        return plan_budget(np.stack(vals), np.stack(diffs), self.settings.target_error, gather_rays,
-                           GATHER_RAYS_CAP * self.settings.gather_rays)
+        vals, diffs = zip(
+            *(x[::2] for x in self.sensor_readings(tallies, gather_rays, salt, halves=True))
+        )
+        return plan_budget(
+            np.stack(vals),
+            np.stack(diffs),
+            self.settings.target_error,
+            gather_rays,
+            GATHER_RAYS_CAP * self.settings.gather_rays,
+        )
 
     def estimate_error(self, tallies, gather_rays) -> float:
         if self.settings.target_quantity == "sensors" and self.scene.n_sensors:
@@ -278,7 +368,12 @@ class Simulation:
         m, se = mean_and_stderr(leaf)
         a = self.imap.leaf_area[:, None]
         ok = m > 0
-        return float(np.sqrt(np.sum((a * (se / np.where(ok, m, 1)) ** 2)[ok]) / max(np.sum((a + 0 * m)[ok]), 1e-300)))
+        return float(
+            np.sqrt(
+                np.sum((a * (se / np.where(ok, m, 1)) ** 2)[ok])
+                / max(np.sum((a + 0 * m)[ok]), 1e-300)
+            )
+        )
 
     def gather_setup(self, r: int, tally: PhotonTally, cau_all: np.ndarray | None = None):
         """What the sensor gathers of randomisation r read: (Gatherer, map lookup (L, 2) lx,
@@ -290,14 +385,24 @@ class Simulation:
         # the result, so each map may be read as finely as the combined photons allow
         hits = tally.deposit * self.settings.scrambles
         lookup = self.imap.smoothed(sec, hits, self.settings.lookup_min_hits)
-        reached = self.imap.smoothed(sec, hits, self.settings.lookup_min_hits, across_edges=True) > 0
-        g = Gatherer(self.scene, self.tracer, self.direct, self.imap, caustic_lx=cau, portals=self.portals,
-                     reached=reached)
+        reached = (
+            self.imap.smoothed(sec, hits, self.settings.lookup_min_hits, across_edges=True) > 0
+        )
+        g = Gatherer(
+            self.scene,
+            self.tracer,
+            self.direct,
+            self.imap,
+            caustic_lx=cau,
+            portals=self.portals,
+            reached=reached,
+        )
         others = None if cau_all is None or self.settings.scrambles < 2 else cau_all - tally.caustic
         return g, lookup, cau, sec, tally.caustic, others
 
-    def gather_chunk(self, setup, r: int, a: int, b: int, gather_rays, salt: int = 0,
-                     halves: bool = False):
+    def gather_chunk(
+        self, setup, r: int, a: int, b: int, gather_rays, salt: int = 0, halves: bool = False
+    ):
         """Readings of sensors a..b−1 of randomisation r: (E, map-only) (b−a,) each, and
         E_A − E_B with `halves`."""
         sc = self.scene
@@ -306,9 +411,18 @@ class Simulation:
         probe = self._probe()
         rays = np.broadcast_to(np.asarray(gather_rays, np.int64), (sc.n_sensors,))[a:b]
         seed = stream_seed(self.seeds[r], GATHER_STREAM, salt)
-        ind, diff = gather_sensors(g, self._sensor_points()[a:b], sc.sensor_normals[a:b], lookup, rays,
-                                   self.settings.sampler, seed, halves, short_levels=SHORT_RAY_LEVELS,
-                                   shift_index=s)
+        ind, diff = gather_sensors(
+            g,
+            self._sensor_points()[a:b],
+            sc.sensor_normals[a:b],
+            lookup,
+            rays,
+            self.settings.sampler,
+            seed,
+            halves,
+            short_levels=SHORT_RAY_LEVELS,
+            shift_index=s,
+        )
         leaf, side = probe.leaf[a:b], probe.side[a:b]
         on = leaf >= 0
         caustic = self.sensor_caustic(setup, a, b)
@@ -335,16 +449,31 @@ class Simulation:
         on = leaf >= 0
         caustic = np.zeros(b - a)
         if on.any() and cau.any():
-            rk = CAUSTIC_MIN_HITS if cau_others is None else CAUSTIC_MIN_HITS * (self.settings.scrambles - 1)
-            caustic[on] = self.imap.read_around(cau, cau_hits, CAUSTIC_MIN_HITS, leaf[on], side[on],
-                                                max_radius_m=CAUSTIC_MAX_RADIUS * sc.extent, local=True,
-                                                extrapolate=True, radius_hits=cau_others, radius_min_hits=rk)
+            rk = (
+                CAUSTIC_MIN_HITS
+                if cau_others is None
+                else CAUSTIC_MIN_HITS * (self.settings.scrambles - 1)
+            )
+            caustic[on] = self.imap.read_around(
+                cau,
+                cau_hits,
+                CAUSTIC_MIN_HITS,
+                leaf[on],
+                side[on],
+                max_radius_m=CAUSTIC_MAX_RADIUS * sc.extent,
+                local=True,
+                extrapolate=True,
+                radius_hits=cau_others,
+                radius_min_hits=rk,
+            )
         return caustic
 
     def _probe(self):
         if self._probe_cache is None:
             sc = self.scene
-            self._probe_cache = probe_surface(self.tracer, self.imap, sc.sensor_positions, sc.sensor_normals)
+            self._probe_cache = probe_surface(
+                self.tracer, self.imap, sc.sensor_positions, sc.sensor_normals
+            )
         return self._probe_cache
 
     def _sensor_points(self):
@@ -353,8 +482,9 @@ class Simulation:
         simulation: every randomisation, half and ray group gathers from the same points."""
         if self._sensor_points_cache is None:
             sc = self.scene
-            self._sensor_points_cache = boundary_limit_points(self.tracer, sc.sensor_positions,
-                                                              sc.sensor_normals)
+            self._sensor_points_cache = boundary_limit_points(
+                self.tracer, sc.sensor_positions, sc.sensor_normals
+            )
         return self._sensor_points_cache
 
     def _sensor_direct(self, r=None, salt: int = 0):
@@ -367,12 +497,16 @@ class Simulation:
         key = (r, salt) if self.direct.has_sampled_lights else None
         if key not in cache:
             seed = None if key is None else stream_seed(self.seeds[r], SAMPLED_DIRECT_STREAM, salt)
-            cache[key] = self.direct.illuminance_at(self._sensor_points(), self.scene.sensor_normals,
-                                                    seed=seed)
-            air = self._probe().leaf < 0       # light by 3+ mirrors: images in the air, photons on surfaces
+            cache[key] = self.direct.illuminance_at(
+                self._sensor_points(), self.scene.sensor_normals, seed=seed
+            )
+            air = (
+                self._probe().leaf < 0
+            )  # light by 3+ mirrors: images in the air, photons on surfaces
             if air.any():
-                cache[key][air] += self.direct.air_image_illuminance_at(self._sensor_points()[air],
-                                                                        self.scene.sensor_normals[air])
+                cache[key][air] += self.direct.air_image_illuminance_at(
+                    self._sensor_points()[air], self.scene.sensor_normals[air]
+                )
         return cache[key]
 
     def finish(self, tallies, gather_rays=None, salt: int = 0) -> Result:
@@ -397,9 +531,11 @@ class Simulation:
             below = s_m < 0
             if below.any():
                 worst = int(np.argmin(s_m / np.maximum(s_se, 1e-300)))
-                below_note = (f"{int(below.sum())} sensors' estimates came out below 0 lx (at most "
-                              f"{-s_m.min():.3g} lx; sensor {worst} by {-s_m[worst] / max(s_se[worst], 1e-300):.2g} "
-                              "of its error): published as 0 lx, with their error bars")
+                below_note = (
+                    f"{int(below.sum())} sensors' estimates came out below 0 lx (at most "
+                    f"{-s_m.min():.3g} lx; sensor {worst} by {-s_m[worst] / max(s_se[worst], 1e-300):.2g} "
+                    "of its error): published as 0 lx, with their error bars"
+                )
                 s_m = np.maximum(s_m, 0.0)
         else:
             sensor_r = np.zeros((len(tallies), 0))
@@ -418,42 +554,62 @@ class Simulation:
         photons = int(sum(t.photons for t in tallies))
         qmc = int(sum(t.qmc_coordinates for t in tallies))
         photon_rays = int(sum(t.rays for t in tallies))
-        notes = (list(sc.warnings) + list(self.placement_warnings) + list(imap.warnings)
-                 + list(self.direct.notes) + list(self.warnings_extra))
+        notes = (
+            list(sc.warnings)
+            + list(self.placement_warnings)
+            + list(imap.warnings)
+            + list(self.direct.notes)
+            + list(self.warnings_extra)
+        )
         if st.scrambles < 2:
-            notes.append("one randomisation only: no standard errors (they are written as null; "
-                         "error bars need scrambles >= 2)")
+            notes.append(
+                "one randomisation only: no standard errors (they are written as null; "
+                "error bars need scrambles >= 2)"
+            )
         if sc.n_sensors and below.any():
             notes.append(below_note)
         if blind.any():
-            notes.append(f"{int(blind.sum())} of {sc.n_sensors} sensors see no room (inside furniture "
-                         "or walls, buried in a surface, or outside the model without a sky): they "
-                         "read about 0 lx and are marked \"sees_room\": false")
+            notes.append(
+                f"{int(blind.sum())} of {sc.n_sensors} sensors see no room (inside furniture "
+                "or walls, buried in a surface, or outside the model without a sky): they "
+                'read about 0 lx and are marked "sees_room": false'
+            )
         if photons == 0:
-            notes.append("0 photons: the map holds direct light only (no inter-reflection); "
-                         "sensors add one gathered bounce of it")
+            notes.append(
+                "0 photons: the map holds direct light only (no inter-reflection); "
+                "sensors add one gathered bounce of it"
+            )
         escaped = sum(t.escaped for t in tallies) / max(photons, 1)
         lost = sum(t.lost for t in tallies) / max(photons, 1)
         if lost > 1e-6:
-            notes.append(f"{lost:.2e} of the photon flux was still bouncing after "
-                            f"{st.photon.max_depth} events and was dropped")
+            notes.append(
+                f"{lost:.2e} of the photon flux was still bouncing after "
+                f"{st.photon.max_depth} events and was dropped"
+            )
         timings = dict(self.timings)
-        timings.setdefault("photons_s", 0.0)     # a merge of split parts traced none here
+        timings.setdefault("photons_s", 0.0)  # a merge of split parts traced none here
         timings["total_s"] = sum(v for k, v in timings.items() if k.endswith("_s"))
         stats = {
             "luxmap_version": __version__,
-            "photons": photons, "randomisations": len(tallies),
+            "photons": photons,
+            "randomisations": len(tallies),
             "photons_per_randomisation": photons // max(len(tallies), 1),
-            "elements": int(imap.n_elements), "scene_triangles": int(sc.n_triangles),
+            "elements": int(imap.n_elements),
+            "scene_triangles": int(sc.n_triangles),
             "max_refinement_level": int(imap.max_depth),
             "source_pairs": int(len(self.sources.flux_lm)),
             "secondary_source_flux_lm": float(self.sources.total_flux_lm),
             "effective_dimension": qmc / max(photons, 1),
             "qmc_dimension": st.photon.dimension,
             "events_per_photon": sum(t.events for t in tallies) / max(photons, 1),
-            "escaped_flux_fraction": escaped, "lost_flux_fraction": lost,
-            "rays": {"direct_map": int(self.rays["direct_map"]), "photons": photon_rays,
-                     "gather": int(gather_rays_traced), "total": int(self.tracer.rays_traced)},
+            "escaped_flux_fraction": escaped,
+            "lost_flux_fraction": lost,
+            "rays": {
+                "direct_map": int(self.rays["direct_map"]),
+                "photons": photon_rays,
+                "gather": int(gather_rays_traced),
+                "total": int(self.tracer.rays_traced),
+            },
             "gather_rays_per_sensor": int(np.max(gather_rays)) * len(tallies),
             "gather_rays_per_sensor_mean": float(np.mean(gather_rays)) * len(tallies),
             "sensors_seeing_no_room": int(blind.sum()),
@@ -471,19 +627,30 @@ class Simulation:
             stats["photon_allocation"] = self.allocation.summary()
         tri_lum = rho * tot_t / np.pi
         return Result(
-            scene=sc, settings=st, illumination_map=imap,
-            leaf_direct_lx=imap.direct_lx, leaf_secondary_lx=sec_m, leaf_secondary_stderr_lx=sec_se,
+            scene=sc,
+            settings=st,
+            illumination_map=imap,
+            leaf_direct_lx=imap.direct_lx,
+            leaf_secondary_lx=sec_m,
+            leaf_secondary_stderr_lx=sec_se,
             leaf_caustic_lx=cau_m,
-            leaf_secondary_lookup_lx=imap.smoothed(sec_m, sum(t.deposit for t in tallies),
-                                                   st.lookup_min_hits),
-            triangle_direct_lx=sc.expand(direct_t), triangle_secondary_lx=sc.expand(sec_t),
-            triangle_illuminance_lx=sc.expand(tot_t), triangle_stderr_lx=sc.expand(sec_t_se),
+            leaf_secondary_lookup_lx=imap.smoothed(
+                sec_m, sum(t.deposit for t in tallies), st.lookup_min_hits
+            ),
+            triangle_direct_lx=sc.expand(direct_t),
+            triangle_secondary_lx=sc.expand(sec_t),
+            triangle_illuminance_lx=sc.expand(tot_t),
+            triangle_stderr_lx=sc.expand(sec_t_se),
             triangle_luminance_cdm2=sc.expand(tri_lum),
             triangle_luminance_stderr_cdm2=sc.expand(rho * sec_t_se / np.pi),
-            sensor_illuminance_lx=s_m, sensor_stderr_lx=s_se,
+            sensor_illuminance_lx=s_m,
+            sensor_stderr_lx=s_se,
             sensor_direct_lx=self._sensor_direct(salt=salt) if sc.n_sensors else np.zeros(0),
-            sensor_map_lx=map_m, sensor_randomisations_lx=sensor_r, stats=stats,
-            sensor_sees_room=~blind)
+            sensor_map_lx=map_m,
+            sensor_randomisations_lx=sensor_r,
+            stats=stats,
+            sensor_sees_room=~blind,
+        )
 
 
 def simulate(scene, settings: Settings | None = None, progress=None, cancel=None) -> Result:

@@ -43,8 +43,10 @@ def import_distributed():
     try:
         import distributed
     except ImportError:
-        raise DaskMissing("a cluster bake needs Dask: pip install 'luxmap[cluster]' (dask and "
-                          "distributed 2026.8.0)") from None
+        raise DaskMissing(
+            "a cluster bake needs Dask: pip install 'luxmap[cluster]' (dask and "
+            "distributed 2026.8.0)"
+        ) from None
     return distributed
 
 
@@ -66,7 +68,8 @@ def _simulation(payload, key: str) -> Simulation:
     if sim is None:
         scene, settings, imap = payload
         import warnings
-        with warnings.catch_warnings():        # the client has reported them already
+
+        with warnings.catch_warnings():  # the client has reported them already
             warnings.simplefilter("ignore")
             sim = Simulation(scene, settings, imap=imap)
         _SIMULATIONS.clear()
@@ -90,8 +93,18 @@ def _caustic_task(*tallies):
     return caustic_hits_all(list(tallies))
 
 
-def _gather_task(payload, key: str, tally, r: int, a: int, b: int, gather_rays, salt: int,
-                 halves: bool, cau_all=None):
+def _gather_task(
+    payload,
+    key: str,
+    tally,
+    r: int,
+    a: int,
+    b: int,
+    gather_rays,
+    salt: int,
+    halves: bool,
+    cau_all=None,
+):
     sim = _simulation(payload, key)
     cache = _GATHER_SETUPS.get(key)
     token = (r, id(tally), id(cau_all))
@@ -112,7 +125,7 @@ class ClusterSimulation(Simulation):
         self.key = scene_fingerprint(scene, self.settings, free_settings=())
         blob = pickle.dumps((scene, self.settings, self.imap), protocol=pickle.HIGHEST_PROTOCOL)
         self._state = client.submit(_payload, blob, key=f"luxmap-payload-{self.key}", pure=False)
-        self._merged = {}                        # id(local tally) → its future on the cluster
+        self._merged = {}  # id(local tally) → its future on the cluster
         self.tasks = 0
 
     def workers(self) -> int:
@@ -127,8 +140,10 @@ class ClusterSimulation(Simulation):
             for _ in distributed.as_completed(futures):
                 done += 1
                 self.check()
-                report(done / len(futures), f"{done}/{len(futures)} {what} done on "
-                                            f"{self.workers()} workers")
+                report(
+                    done / len(futures),
+                    f"{done}/{len(futures)} {what} done on {self.workers()} workers",
+                )
         except Cancelled:
             self.client.cancel(futures)
             raise
@@ -140,22 +155,31 @@ class ClusterSimulation(Simulation):
         batch = self.settings.photon.batch
         R = len(tallies)
         per = -(-(stop - start) // (TASKS_PER_WORKER * self.workers()))
-        step = max(batch, -(-per // batch) * batch)          # whole batches
+        step = max(batch, -(-per // batch) * batch)  # whole batches
         merged = []
         for r in range(R):
-            parts = [self.client.submit(_trace_task, self._state, self.key, r, a, min(stop, a + step),
-                                        pure=False) for a in range(start, stop, step)]
+            parts = [
+                self.client.submit(
+                    _trace_task, self._state, self.key, r, a, min(stop, a + step), pure=False
+                )
+                for a in range(start, stop, step)
+            ]
             self.tasks += len(parts)
             prev = self._merged.get(id(tallies[r]))
             if prev is None and tallies[r].photons:
                 prev = self.client.scatter(tallies[r], hash=False)
-            merged.append(self.client.submit(_merge_task, *([prev] if prev is not None else []), *parts,
-                                             pure=False))
+            merged.append(
+                self.client.submit(
+                    _merge_task, *([prev] if prev is not None else []), *parts, pure=False
+                )
+            )
         out = self._wait(merged, "photons", f"randomisations ({R} × photons {start:,}..{stop:,})")
         self._merged = {id(t): f for t, f in zip(out, merged)}
         return list(out)
 
-    def sensor_readings(self, tallies: list, gather_rays, salt: int = 0, halves: bool = False) -> list:
+    def sensor_readings(
+        self, tallies: list, gather_rays, salt: int = 0, halves: bool = False
+    ) -> list:
         chunks = self.sensor_chunks(gather_rays)
         rays = np.asarray(gather_rays)
         futures = []
@@ -172,23 +196,50 @@ class ClusterSimulation(Simulation):
         # stopping rule's round, then the final gathers) lost its key ("lost dependencies")
         cau_f = self.client.submit(_caustic_task, *tfs, pure=False) if tfs else None
         for r, tf in enumerate(tfs):
-            futures += [self.client.submit(_gather_task, self._state, self.key, tf, r, a, b, rays, salt,
-                                           halves, cau_f, pure=False) for a, b in chunks]
+            futures += [
+                self.client.submit(
+                    _gather_task,
+                    self._state,
+                    self.key,
+                    tf,
+                    r,
+                    a,
+                    b,
+                    rays,
+                    salt,
+                    halves,
+                    cau_f,
+                    pure=False,
+                )
+                for a, b in chunks
+            ]
         self.tasks += len(futures)
         parts = self._wait(futures, "gather", "sensor chunks")
         n = len(chunks)
-        return [tuple(np.concatenate(x) for x in zip(*parts[r * n:(r + 1) * n]))
-                for r in range(len(tallies))]
+        return [
+            tuple(np.concatenate(x) for x in zip(*parts[r * n : (r + 1) * n]))
+            for r in range(len(tallies))
+        ]
 
     def finish(self, tallies, gather_rays=None, salt: int = 0):
         res = super().finish(tallies, gather_rays, salt)
-        res.stats["cluster"] = {"workers": self.workers(), "tasks": self.tasks,
-                                "scheduler": self.client.scheduler.address}
+        res.stats["cluster"] = {
+            "workers": self.workers(),
+            "tasks": self.tasks,
+            "scheduler": self.client.scheduler.address,
+        }
         return res
 
 
-def simulate_on_cluster(scene, settings=None, address: str | None = None, workers: int | None = None,
-                        progress=None, cancel=None, client=None):
+def simulate_on_cluster(
+    scene,
+    settings=None,
+    address: str | None = None,
+    workers: int | None = None,
+    progress=None,
+    cancel=None,
+    client=None,
+):
     """Bake `scene` on a Dask cluster: the scheduler at `address` (tcp://host:8786), a local
     cluster of `workers` processes, or an existing `client`. Returns the `Result`, equal to
     `simulate(scene, settings)`'s to ~1e-13."""
@@ -199,11 +250,17 @@ def simulate_on_cluster(scene, settings=None, address: str | None = None, worker
         try:
             client = distributed.Client(address, timeout="30s")
         except (OSError, TimeoutError) as exc:
-            raise ValueError(f"no Dask scheduler answers at {address} ({' '.join(str(exc).split())}): "
-                             "start one with dask-scheduler (docs/cluster.md)") from None
+            raise ValueError(
+                f"no Dask scheduler answers at {address} ({' '.join(str(exc).split())}): "
+                "start one with dask-scheduler (docs/cluster.md)"
+            ) from None
         with client:
             return ClusterSimulation(scene, settings, client, progress, cancel).run()
     n = int(workers or os.cpu_count() or 1)
-    with distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True,
-                                  dashboard_address=":0") as cluster, distributed.Client(cluster) as client:
+    with (
+        distributed.LocalCluster(
+            n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0"
+        ) as cluster,
+        distributed.Client(cluster) as client,
+    ):
         return ClusterSimulation(scene, settings, client, progress, cancel).run()

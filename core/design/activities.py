@@ -53,15 +53,15 @@ class Activity:
 
     key: str
     title: str
-    em_lx: float          # maintained illuminance Ē_m required on the task area
-    u0: float             # minimum uniformity E_min / Ē
-    ugr_l: float          # UGR limit (the rating must not exceed it)
-    ra: int               # minimum colour rendering index
-    ez_lx: float | None = None      # cylindrical illuminance Ē_m,z
-    wall_lx: float = 50.0           # Ē_m,wall (U0 ≥ 0.10)
-    ceiling_lx: float = 30.0        # Ē_m,ceiling (U0 ≥ 0.10)
-    em_modified_lx: float | None = None   # the "modified" Ē_m, where a source gives it
-    source: str = "2011"            # "PIL", "PP" or "2011" (module docstring)
+    em_lx: float  # maintained illuminance Ē_m required on the task area
+    u0: float  # minimum uniformity E_min / Ē
+    ugr_l: float  # UGR limit (the rating must not exceed it)
+    ra: int  # minimum colour rendering index
+    ez_lx: float | None = None  # cylindrical illuminance Ē_m,z
+    wall_lx: float = 50.0  # Ē_m,wall (U0 ≥ 0.10)
+    ceiling_lx: float = 30.0  # Ē_m,ceiling (U0 ≥ 0.10)
+    em_modified_lx: float | None = None  # the "modified" Ē_m, where a source gives it
+    source: str = "2011"  # "PIL", "PP" or "2011" (module docstring)
 
     @property
     def verified(self) -> bool:
@@ -69,55 +69,278 @@ class Activity:
         return self.source != "2011"
 
     def to_dict(self) -> dict:
-        return {"key": self.key, "title": self.title, "em_lx": self.em_lx, "u0": self.u0,
-                "ugr_l": self.ugr_l, "ra": self.ra, "ez_lx": self.ez_lx,
-                "wall_lx": self.wall_lx, "ceiling_lx": self.ceiling_lx,
-                "em_modified_lx": self.em_modified_lx, "source": self.source, "verified": self.verified}
+        return {
+            "key": self.key,
+            "title": self.title,
+            "em_lx": self.em_lx,
+            "u0": self.u0,
+            "ugr_l": self.ugr_l,
+            "ra": self.ra,
+            "ez_lx": self.ez_lx,
+            "wall_lx": self.wall_lx,
+            "ceiling_lx": self.ceiling_lx,
+            "em_modified_lx": self.em_modified_lx,
+            "source": self.source,
+            "verified": self.verified,
+        }
 
 
 A = Activity
-ACTIVITIES = {a.key: a for a in [
-    # offices
-    A("office.filing", "Offices: filing, copying", 300, 0.40, 19, 80, 100, 100, 75, em_modified_lx=500,
-      source="PIL"),                                     # PIL: 300 / 500, 0.40, 80; PP: the rest
-    A("office.writing", "Offices: writing, typing, reading, data processing", 500, 0.60, 19, 80, 150, 150, 100,
-      em_modified_lx=1000, source="PP"),                 # modified 1000: a third transcription
-    A("office.technical_drawing", "Offices: technical drawing", 750, 0.70, 16, 80, 150, 150, 100, source="PP"),
-    A("office.cad", "Offices: CAD work stations", 500, 0.60, 19, 80, 150, 150, 100, source="PP"),
-    A("office.meeting", "Offices: conference and meeting rooms", 500, 0.60, 19, 80, 150, 150, 100, source="PP"),
-    A("office.reception", "Offices: reception desk", 300, 0.60, 22, 80, 100, 100, 75, source="PP"),
-    A("office.archives", "Offices: archives", 200, 0.40, 25, 80, 75, 75, 50, source="PP"),
-    # education
-    A("education.classroom", "Educational buildings: classrooms, tutorial rooms", 500, 0.60, 19, 80, 150, 150, 100,
-      source="PP"),
-    A("education.adult", "Educational buildings: classrooms for evening classes and adult education",
-      500, 0.60, 19, 80, 150, 75, 50),
-    A("education.lecture_hall", "Educational buildings: auditorium, lecture halls", 500, 0.60, 19, 80, 150, 75, 50),
-    A("education.board", "Educational buildings: black, green and white boards (vertical)", 500, 0.70, 19, 80,
-      None, 75, 50),
-    A("education.library_reading", "Educational buildings: library, reading areas", 500, 0.60, 19, 80, 150, 75, 50),
-    # circulation and general areas
-    A("circulation.corridor", "Circulation areas: corridors and circulation areas", 100, 0.40, 28, 40, 50, 50, 30,
-      source="PP"),
-    A("circulation.stairs", "Circulation areas: stairs, escalators, travelators", 100, 0.40, 25, 40, 50, 50, 30,
-      source="PP"),
-    A("circulation.lift", "Circulation areas: elevators, lifts", 100, 0.40, 25, 40, 50),
-    A("general.canteen", "Rest, sanitation and first aid rooms: canteens, pantries", 200, 0.40, 22, 80, 75, 75, 50,
-      source="PP"),
-    A("general.rest_room", "Rest, sanitation and first aid rooms: rest rooms", 100, 0.40, 22, 80, 50),
-    A("general.toilets", "Rest, sanitation and first aid rooms: cloakrooms, washrooms, toilets", 200, 0.40, 25, 80,
-      75, 75, 50, source="PP"),
-    A("general.store", "Storage rooms, cold stores: store and stockrooms", 100, 0.40, 25, 80, 50, 50, 30,
-      source="PP"),
-    # industry
-    A("industry.assembly_rough", "Industrial activities: rough assembly", 300, 0.60, 25, 80, 100, 100, 50,
-      source="PP"),
-    A("industry.assembly_medium", "Industrial activities: medium assembly", 500, 0.60, 22, 80, 150, 150, 100,
-      source="PP"),
-    A("industry.assembly_fine", "Industrial activities: fine assembly", 750, 0.70, 19, 80, 150, 150, 100,
-      source="PP"),
-    A("industry.assembly_precision", "Industrial activities: precision assembly", 1000, 0.70, 16, 80, None),
-]}
+ACTIVITIES = {
+    a.key: a
+    for a in [
+        # offices
+        A(
+            "office.filing",
+            "Offices: filing, copying",
+            300,
+            0.40,
+            19,
+            80,
+            100,
+            100,
+            75,
+            em_modified_lx=500,
+            source="PIL",
+        ),  # PIL: 300 / 500, 0.40, 80; PP: the rest
+        A(
+            "office.writing",
+            "Offices: writing, typing, reading, data processing",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            150,
+            100,
+            em_modified_lx=1000,
+            source="PP",
+        ),  # modified 1000: a third transcription
+        A(
+            "office.technical_drawing",
+            "Offices: technical drawing",
+            750,
+            0.70,
+            16,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "office.cad",
+            "Offices: CAD work stations",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "office.meeting",
+            "Offices: conference and meeting rooms",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "office.reception",
+            "Offices: reception desk",
+            300,
+            0.60,
+            22,
+            80,
+            100,
+            100,
+            75,
+            source="PP",
+        ),
+        A("office.archives", "Offices: archives", 200, 0.40, 25, 80, 75, 75, 50, source="PP"),
+        # education
+        A(
+            "education.classroom",
+            "Educational buildings: classrooms, tutorial rooms",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "education.adult",
+            "Educational buildings: classrooms for evening classes and adult education",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            75,
+            50,
+        ),
+        A(
+            "education.lecture_hall",
+            "Educational buildings: auditorium, lecture halls",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            75,
+            50,
+        ),
+        A(
+            "education.board",
+            "Educational buildings: black, green and white boards (vertical)",
+            500,
+            0.70,
+            19,
+            80,
+            None,
+            75,
+            50,
+        ),
+        A(
+            "education.library_reading",
+            "Educational buildings: library, reading areas",
+            500,
+            0.60,
+            19,
+            80,
+            150,
+            75,
+            50,
+        ),
+        # circulation and general areas
+        A(
+            "circulation.corridor",
+            "Circulation areas: corridors and circulation areas",
+            100,
+            0.40,
+            28,
+            40,
+            50,
+            50,
+            30,
+            source="PP",
+        ),
+        A(
+            "circulation.stairs",
+            "Circulation areas: stairs, escalators, travelators",
+            100,
+            0.40,
+            25,
+            40,
+            50,
+            50,
+            30,
+            source="PP",
+        ),
+        A("circulation.lift", "Circulation areas: elevators, lifts", 100, 0.40, 25, 40, 50),
+        A(
+            "general.canteen",
+            "Rest, sanitation and first aid rooms: canteens, pantries",
+            200,
+            0.40,
+            22,
+            80,
+            75,
+            75,
+            50,
+            source="PP",
+        ),
+        A(
+            "general.rest_room",
+            "Rest, sanitation and first aid rooms: rest rooms",
+            100,
+            0.40,
+            22,
+            80,
+            50,
+        ),
+        A(
+            "general.toilets",
+            "Rest, sanitation and first aid rooms: cloakrooms, washrooms, toilets",
+            200,
+            0.40,
+            25,
+            80,
+            75,
+            75,
+            50,
+            source="PP",
+        ),
+        A(
+            "general.store",
+            "Storage rooms, cold stores: store and stockrooms",
+            100,
+            0.40,
+            25,
+            80,
+            50,
+            50,
+            30,
+            source="PP",
+        ),
+        # industry
+        A(
+            "industry.assembly_rough",
+            "Industrial activities: rough assembly",
+            300,
+            0.60,
+            25,
+            80,
+            100,
+            100,
+            50,
+            source="PP",
+        ),
+        A(
+            "industry.assembly_medium",
+            "Industrial activities: medium assembly",
+            500,
+            0.60,
+            22,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "industry.assembly_fine",
+            "Industrial activities: fine assembly",
+            750,
+            0.70,
+            19,
+            80,
+            150,
+            150,
+            100,
+            source="PP",
+        ),
+        A(
+            "industry.assembly_precision",
+            "Industrial activities: precision assembly",
+            1000,
+            0.70,
+            16,
+            80,
+            None,
+        ),
+    ]
+}
 del A
 
 
@@ -129,19 +352,22 @@ def activity(key: str) -> Activity:
         return ACTIVITIES[key]
     except KeyError:
         import difflib
+
         close = difflib.get_close_matches(str(key), list(ACTIVITIES), n=3, cutoff=0.4)
         hint = f"; did you mean {', '.join(close)}?" if close else ""
-        raise UnknownActivity(f"activity {key!r} is not in the EN 12464-1 table (known: "
-                              f"{', '.join(sorted(ACTIVITIES))}){hint}") from None
+        raise UnknownActivity(
+            f"activity {key!r} is not in the EN 12464-1 table (known: "
+            f"{', '.join(sorted(ACTIVITIES))}){hint}"
+        ) from None
 
 
 #: EN 12464-1 Table 1: task Ē_m (lx) → immediate surroundings Ē_m (lx); at or below 200 lx
 #: the surroundings need the task's own value
 _SURROUNDING = ((750.0, 500.0), (500.0, 300.0), (300.0, 200.0))
 SURROUNDING_U0 = 0.40
-BACKGROUND_FRACTION = 1.0 / 3.0     # background Ē_m ≥ ⅓ of the immediate surroundings'
+BACKGROUND_FRACTION = 1.0 / 3.0  # background Ē_m ≥ ⅓ of the immediate surroundings'
 BACKGROUND_U0 = 0.10
-SURFACE_U0 = 0.10                   # walls and ceiling
+SURFACE_U0 = 0.10  # walls and ceiling
 
 
 def surrounding_requirement_lx(task_em_lx: float) -> float:

@@ -39,22 +39,34 @@ class AreaError(ValueError):
 
 # -- maintenance ------------------------------------------------------------------------
 
-def maintenance_factor(mf=None, llmf: float | None = None, lsf: float | None = None,
-                       lmf: float | None = None, rsmf: float | None = None) -> float:
+
+def maintenance_factor(
+    mf=None,
+    llmf: float | None = None,
+    lsf: float | None = None,
+    lmf: float | None = None,
+    rsmf: float | None = None,
+) -> float:
     """MF: one value in (0, 1], or CIE 97:2005 LLMF · LSF · LMF · RSMF (each in (0, 1]).
 
     `mf` may also be a dict with those keys (as a design file gives it)."""
     if isinstance(mf, dict):
         unknown = set(mf) - {"mf", "llmf", "lsf", "lmf", "rsmf"}
         if unknown:
-            raise AreaError(f"maintenance factor: unknown keys {sorted(unknown)} "
-                            "(expected mf, or llmf, lsf, lmf, rsmf)")
-        return maintenance_factor(mf.get("mf"), mf.get("llmf"), mf.get("lsf"), mf.get("lmf"), mf.get("rsmf"))
+            raise AreaError(
+                f"maintenance factor: unknown keys {sorted(unknown)} "
+                "(expected mf, or llmf, lsf, lmf, rsmf)"
+            )
+        return maintenance_factor(
+            mf.get("mf"), mf.get("llmf"), mf.get("lsf"), mf.get("lmf"), mf.get("rsmf")
+        )
     parts = {"llmf": llmf, "lsf": lsf, "lmf": lmf, "rsmf": rsmf}
     given = {k: v for k, v in parts.items() if v is not None}
     if mf is not None and given:
-        raise AreaError("give the maintenance factor either as one value (mf) or as its CIE 97 "
-                        "factors (llmf, lsf, lmf, rsmf), not both")
+        raise AreaError(
+            "give the maintenance factor either as one value (mf) or as its CIE 97 "
+            "factors (llmf, lsf, lmf, rsmf), not both"
+        )
     if mf is None and not given:
         return 1.0
     vals = {"mf": mf} if mf is not None else given
@@ -68,6 +80,7 @@ def maintenance_factor(mf=None, llmf: float | None = None, lsf: float | None = N
 
 
 # -- planar regions ---------------------------------------------------------------------
+
 
 @dataclass
 class Region:
@@ -88,8 +101,9 @@ class Region:
         """A horizontal polygon: `outline` (K, 2) x, y corners (m, either winding) at height z."""
         P = np.asarray(outline, dtype=np.float64)
         if P.ndim != 2 or P.shape[1] not in (2, 3) or len(P) < 3:
-            raise AreaError(f"area {name!r}: an outline needs at least 3 corners of (x, y), got "
-                            f"shape {P.shape}")
+            raise AreaError(
+                f"area {name!r}: an outline needs at least 3 corners of (x, y), got shape {P.shape}"
+            )
         if not np.all(np.isfinite(P)):
             raise AreaError(f"area {name!r}: outline corners must be finite")
         P = P[:, :2]
@@ -114,14 +128,16 @@ class Region:
         o = T.reshape(-1, 3).mean(axis=0)
         off = np.abs((T.reshape(-1, 3) - o) @ n)
         if off.max() > tolerance_m:
-            raise AreaError(f"area {name!r}: its faces are not in one plane (a corner lies "
-                            f"{off.max():.3f} m off it; select coplanar faces)")
+            raise AreaError(
+                f"area {name!r}: its faces are not in one plane (a corner lies "
+                f"{off.max():.3f} m off it; select coplanar faces)"
+            )
         helper = np.array([1.0, 0, 0]) if abs(n[0]) < 0.9 else np.array([0, 1.0, 0])
         u = np.cross(helper, n)
         u /= np.linalg.norm(u)
         v = np.cross(n, u)
-        xy = np.stack([(T - o) @ u, (T - o) @ v], axis=-1)          # (F, 3, 2)
-        edges = np.concatenate([xy[:, [0, 1]], xy[:, [1, 2]], xy[:, [2, 0]]])      # (3F, 2, 2)
+        xy = np.stack([(T - o) @ u, (T - o) @ v], axis=-1)  # (F, 3, 2)
+        edges = np.concatenate([xy[:, [0, 1]], xy[:, [1, 2]], xy[:, [2, 0]]])  # (3F, 2, 2)
         # boundary = edges used by one face only (shared edges cancel); keyed on rounded ends
         q = np.round(edges / 1e-6).astype(np.int64)
         a, b = q[:, 0], q[:, 1]
@@ -173,12 +189,12 @@ class Region:
         out = np.zeros(len(xy), bool)
         a, b = self.segments[:, 0], self.segments[:, 1]
         for s in range(0, len(xy), 4096):
-            x = xy[s:s + 4096, :1]
-            y = xy[s:s + 4096, 1:]
+            x = xy[s : s + 4096, :1]
+            y = xy[s : s + 4096, 1:]
             straddle = (a[None, :, 1] > y) != (b[None, :, 1] > y)
             dy = np.where(b[:, 1] == a[:, 1], 1.0, b[:, 1] - a[:, 1])
             xc = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / dy[None, :]
-            out[s:s + 4096] = (np.sum(straddle & (x < xc), axis=1) % 2) == 1
+            out[s : s + 4096] = (np.sum(straddle & (x < xc), axis=1) % 2) == 1
         return out
 
     def distance(self, xy) -> np.ndarray:
@@ -189,19 +205,22 @@ class Region:
         L2 = np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300)
         out = np.empty(len(xy))
         for s in range(0, len(xy), 4096):
-            p = xy[s:s + 4096, None, :] - a[None]
+            p = xy[s : s + 4096, None, :] - a[None]
             t = np.clip(np.einsum("pmj,mj->pm", p, ab) / L2, 0.0, 1.0)
             d = p - t[..., None] * ab[None]
-            out[s:s + 4096] = np.sqrt(np.min(np.einsum("pmj,pmj->pm", d, d), axis=1))
+            out[s : s + 4096] = np.sqrt(np.min(np.einsum("pmj,pmj->pm", d, d), axis=1))
         return out
 
     def in_frame_of(self, other: Region) -> Region:
         """This region's boundary expressed in `other`'s frame (both in one plane)."""
         ends = self.to_world(self.segments.reshape(-1, 2))
-        return Region(other.to_plane(ends).reshape(-1, 2, 2), other.origin, other.u, other.v, self.name)
+        return Region(
+            other.to_plane(ends).reshape(-1, 2, 2), other.origin, other.u, other.v, self.name
+        )
 
 
 # -- grids ------------------------------------------------------------------------------
+
 
 def grid_spacing_m(d_m: float) -> float:
     """EN 12464-1 grid spacing p = 0.2 · 5^log10(d) (m), at most 10 m, for dimension d (m)."""
@@ -215,12 +234,12 @@ def grid_counts(length_m: float, width_m: float) -> tuple[int, int]:
     """Points along the two sides of a rectangle by the standard's rule (module docstring)."""
     a, b = float(length_m), float(width_m)
     long_, short = max(a, b), min(a, b)
-    d = short if long_ >= 2.0 * short * (1.0 - 1e-9) else long_      # (rounding at exactly 2)
+    d = short if long_ >= 2.0 * short * (1.0 - 1e-9) else long_  # (rounding at exactly 2)
     n_d = max(1, int(round(d / grid_spacing_m(d))))
     p = d / n_d
     other = long_ if d == short else short
     n_o = max(1, int(round(other / p)))
-    if d == a:          # keep the order of the arguments
+    if d == a:  # keep the order of the arguments
         return n_d, n_o
     return n_o, n_d
 
@@ -230,7 +249,9 @@ def cell_centres(lo, hi, counts) -> tuple[np.ndarray, np.ndarray]:
     (u0, v0), (u1, v1) = lo, hi
     nu, nv = counts
     du, dv = (u1 - u0) / nu, (v1 - v0) / nv
-    U, V = np.meshgrid(u0 + (np.arange(nu) + 0.5) * du, v0 + (np.arange(nv) + 0.5) * dv, indexing="ij")
+    U, V = np.meshgrid(
+        u0 + (np.arange(nu) + 0.5) * du, v0 + (np.arange(nv) + 0.5) * dv, indexing="ij"
+    )
     return np.stack([U.ravel(), V.ravel()], axis=-1), (du, dv)
 
 
@@ -275,10 +296,25 @@ def _area_grid(name, kind, frame: Region, lo, hi, keep_fn, height_m, notes=None)
     keep = keep_fn(xy)
     idx = np.flatnonzero(keep)
     if len(idx) == 0:
-        raise AreaError(f"area {name!r} ({kind}) holds no grid point: it is narrower than its "
-                        f"grid cell ({cell[0]:.2f} × {cell[1]:.2f} m) or lies outside the room")
-    return CalculationArea(name, kind, frame, xy[idx], frame.to_world(xy[idx], height_m), frame.normal.copy(),
-                           counts, idx, lo, hi, cell, float(height_m), list(notes or []))
+        raise AreaError(
+            f"area {name!r} ({kind}) holds no grid point: it is narrower than its "
+            f"grid cell ({cell[0]:.2f} × {cell[1]:.2f} m) or lies outside the room"
+        )
+    return CalculationArea(
+        name,
+        kind,
+        frame,
+        xy[idx],
+        frame.to_world(xy[idx], height_m),
+        frame.normal.copy(),
+        counts,
+        idx,
+        lo,
+        hi,
+        cell,
+        float(height_m),
+        list(notes or []),
+    )
 
 
 def task_area(region: Region, height_m: float = 0.8, name: str | None = None) -> CalculationArea:
@@ -287,8 +323,9 @@ def task_area(region: Region, height_m: float = 0.8, name: str | None = None) ->
     return _area_grid(name or region.name, "task", region, lo, hi, region.contains, height_m)
 
 
-def room_area(room: Region, height_m: float = 0.8, wall_band_m: float = 0.5,
-              name: str | None = None) -> CalculationArea:
+def room_area(
+    room: Region, height_m: float = 0.8, wall_band_m: float = 0.5, name: str | None = None
+) -> CalculationArea:
     """The whole room's working plane less the `wall_band_m` band along its walls."""
     lo, hi = room.bounds
     lo, hi = lo + wall_band_m, hi - wall_band_m
@@ -296,14 +333,21 @@ def room_area(room: Region, height_m: float = 0.8, wall_band_m: float = 0.5,
 
     def keep(xy):
         return room.contains(xy) & (room.distance(xy) >= wall_band_m)
+
     if np.any(hi - lo <= 0):
         raise AreaError(f"area {name!r}: the {wall_band_m} m wall band leaves nothing of the room")
     return _area_grid(name, "room", room, lo, hi, keep, height_m)
 
 
-def band_areas(task: Region, room: Region | None = None, height_m: float = 0.8,
-               surrounding_m: float = 0.5, background_m: float = 3.0, wall_band_m: float = 0.5,
-               name: str | None = None) -> tuple[CalculationArea, CalculationArea]:
+def band_areas(
+    task: Region,
+    room: Region | None = None,
+    height_m: float = 0.8,
+    surrounding_m: float = 0.5,
+    background_m: float = 3.0,
+    wall_band_m: float = 0.5,
+    name: str | None = None,
+) -> tuple[CalculationArea, CalculationArea]:
     """(immediate surrounding, background) of a task area, clipped to `room` when given.
 
     The surrounding: points within `surrounding_m` of the task outside it; the background:
@@ -336,14 +380,18 @@ def band_areas(task: Region, room: Region | None = None, height_m: float = 0.8,
     sur = _area_grid(f"{name} — surrounding", "surrounding", task, lo, hi, surround, height_m)
 
     if room_f is not None:
+
         def back(xy):
             return ~task.contains(xy) & (task.distance(xy) > inner) & inside_room(xy, wall_band_m)
+
         lo, hi = room_f.bounds
         lo, hi = lo + wall_band_m, hi - wall_band_m
     else:
+
         def back(xy):
             d = task.distance(xy)
             return ~task.contains(xy) & (d > inner) & (d <= outer)
+
         lo, hi = tlo - outer, thi + outer
     bg = _area_grid(f"{name} — background", "background", task, lo, hi, back, height_m)
     return sur, bg
@@ -369,8 +417,20 @@ def area_from_cells(name: str, kind: str, cells, height_m: float = 0.0) -> Calcu
     iv = np.round((xy[:, 1] - lo[1]) / dv - 0.5).astype(np.int64)
     shape = (int(iu.max()) + 1, int(iv.max()) + 1)
     hi = lo + np.array(shape) * [du, dv]
-    return CalculationArea(name, kind, region, xy, centres, region.normal.copy(), shape, iu * shape[1] + iv,
-                           lo, hi, (du, dv), float(height_m))
+    return CalculationArea(
+        name,
+        kind,
+        region,
+        xy,
+        centres,
+        region.normal.copy(),
+        shape,
+        iu * shape[1] + iv,
+        lo,
+        hi,
+        (du, dv),
+        float(height_m),
+    )
 
 
 # -- points in solids -------------------------------------------------------------------
@@ -397,18 +457,22 @@ def drop_inside(area: CalculationArea, tracer) -> CalculationArea:
     every point does."""
     inside = inside_geometry(tracer, area.points)
     if inside.all():
-        raise AreaError(f"area {area.name!r}: all {area.n_points} grid points lie inside geometry "
-                        f"(at {area.height_m:.2f} m above its plane): check the workplane height and "
-                        "the faces it stands on")
+        raise AreaError(
+            f"area {area.name!r}: all {area.n_points} grid points lie inside geometry "
+            f"(at {area.height_m:.2f} m above its plane): check the workplane height and "
+            "the faces it stands on"
+        )
     if inside.any():
         k = ~inside
-        area.notes.append(f"{int(inside.sum())} of {area.n_points} points lie inside geometry and "
-                          "were left out")
+        area.notes.append(
+            f"{int(inside.sum())} of {area.n_points} points lie inside geometry and were left out"
+        )
         area.xy, area.points, area.index = area.xy[k], area.points[k], area.index[k]
     return area
 
 
 # -- statistics -------------------------------------------------------------------------
+
 
 @dataclass
 class AreaStatistics:
@@ -439,7 +503,9 @@ def jackknife_stderr(values: np.ndarray) -> float:
     return float(np.sqrt((R - 1) / R * np.sum((v - v.mean()) ** 2)))
 
 
-def area_statistics(E_lx, E_randomisations_lx=None, weights=None, mf: float = 1.0) -> AreaStatistics:
+def area_statistics(
+    E_lx, E_randomisations_lx=None, weights=None, mf: float = 1.0
+) -> AreaStatistics:
     """Statistics of readings E_lx (P,) (optionally weighted, e.g. by face area), with error
     bars from per-randomisation readings (R, P) when given: Ē's from the spread of the
     randomisations' means (the points share photons and gathers, so their errors are
@@ -454,10 +520,19 @@ def area_statistics(E_lx, E_randomisations_lx=None, weights=None, mf: float = 1.
         R = len(Er)
         means = Er @ w / np.sum(w)
         se_mean = float(np.std(means, ddof=1) / math.sqrt(R))
-        loo = (Er.sum(axis=0)[None, :] - Er) / (R - 1)            # (R, P) leave-one-out fields
+        loo = (Er.sum(axis=0)[None, :] - Er) / (R - 1)  # (R, P) leave-one-out fields
         loo_min = loo.min(axis=1)
         loo_mean = loo @ w / np.sum(w)
         se_min = jackknife_stderr(loo_min)
         se_u0 = jackknife_stderr(loo_min / np.maximum(loo_mean, 1e-300))
-    return AreaStatistics(mean, emin, float(E.max()), mf * mean, mf * se_mean,
-                          emin / mean if mean > 0 else 0.0, se_u0, mf, se_min)
+    return AreaStatistics(
+        mean,
+        emin,
+        float(E.max()),
+        mf * mean,
+        mf * se_mean,
+        emin / mean if mean > 0 else 0.0,
+        se_u0,
+        mf,
+        se_min,
+    )

@@ -94,14 +94,14 @@ def floor_levels(z: np.ndarray, floor: np.ndarray) -> np.ndarray:
     zf = z[flat]
     b = np.floor(zf / LEVEL_BIN_M).astype(np.int64)
     col = np.broadcast_to(np.arange(len(z))[:, None], z.shape)[flat]
-    pairs = np.unique(np.stack([b, col], 1), axis=0)        # one count per column and bin
+    pairs = np.unique(np.stack([b, col], 1), axis=0)  # one count per column and bin
     bins, count = np.unique(pairs[:, 0], return_counts=True)
     keep = bins[count >= LEVEL_SHARE * cols]
     if len(keep) == 0:
         return np.zeros(0)
     groups = np.split(keep, np.flatnonzero(np.diff(keep) > 1) + 1)
     levels = [float(np.median(zf[(b >= g[0]) & (b <= g[-1])])) for g in groups]
-    out = []                          # a desk or a counter is no storey: storeys lie apart
+    out = []  # a desk or a counter is no storey: storeys lie apart
     for lv in levels:
         if not out or lv - out[-1] >= MIN_STOREY_M:
             out.append(lv)
@@ -118,13 +118,20 @@ def _erode(mask: np.ndarray, cells: int) -> np.ndarray:
         e = m.copy()
         for dy in (-1, 0, 1):
             for dx in (-1, 0, 1):
-                e &= p[1 + dy:p.shape[0] - 1 + dy, 1 + dx:p.shape[1] - 1 + dx]
+                e &= p[1 + dy : p.shape[0] - 1 + dy, 1 + dx : p.shape[1] - 1 + dx]
         m = e
     return m
 
 
-def floor_grid(tracer, lo_xy, hi_xy, cell_m: float = 0.5, height_m: float = 0.8,
-               border_m: float = 0.5, outdoors: bool = False) -> FloorGrid:
+def floor_grid(
+    tracer,
+    lo_xy,
+    hi_xy,
+    cell_m: float = 0.5,
+    height_m: float = 0.8,
+    border_m: float = 0.5,
+    outdoors: bool = False,
+) -> FloorGrid:
     """Work-plane points `height_m` above the floors under the region lo_xy..hi_xy (m) (a
     room's or the selection's outline), on a lattice of about `cell_m` cells spanning the
     region less `border_m` along its sides, and `border_m` in from the walls inside it
@@ -140,24 +147,28 @@ def floor_grid(tracer, lo_xy, hi_xy, cell_m: float = 0.5, height_m: float = 0.8,
     ny = max(1, int(round((hi[1] - lo[1]) / cell_m)))
     if nx * ny > MAX_CELLS:
         fit = cell_m * np.sqrt(nx * ny / MAX_CELLS)
-        raise GridError(f"a {cell_m:g} m grid over {hi[0] - lo[0]:.0f} × {hi[1] - lo[1]:.0f} m "
-                        f"would have {nx * ny:,} cells (at most {MAX_CELLS:,}): select the room's "
-                        f"floor, or use cells of at least {fit:.2g} m")
+        raise GridError(
+            f"a {cell_m:g} m grid over {hi[0] - lo[0]:.0f} × {hi[1] - lo[1]:.0f} m "
+            f"would have {nx * ny:,} cells (at most {MAX_CELLS:,}): select the room's "
+            f"floor, or use cells of at least {fit:.2g} m"
+        )
     sc = tracer.scene
     xs = lo[0] + (np.arange(nx) + 0.5) * (hi[0] - lo[0]) / nx
     ys = lo[1] + (np.arange(ny) + 0.5) * (hi[1] - lo[1]) / ny
-    X, Y = np.meshgrid(xs, ys)                               # (ny, nx)
+    X, Y = np.meshgrid(xs, ys)  # (ny, nx)
     xy = np.column_stack([X.ravel(), Y.ravel()])
     top = float(sc.bbox[1][2]) + 0.01 * sc.extent + 1.0
     z, nz = _column_hits(tracer, xy, top, sc.extent)
     free = np.concatenate([np.full((len(z), 1), np.inf), z[:, :-1] - z[:, 1:]], axis=1)
     room = (nz >= HORIZONTAL) & (free >= height_m + CLEARANCE_M)
     if not outdoors:
-        room &= np.isfinite(free)                      # a ceiling above
+        room &= np.isfinite(free)  # a ceiling above
     levels = floor_levels(z, room)
     if len(levels) == 0:
-        raise GridError("no floor under the grid's region: no horizontal surface with room above "
-                        "it covers enough of it")
+        raise GridError(
+            "no floor under the grid's region: no horizontal surface with room above "
+            "it covers enough of it"
+        )
     pts, floor = [], []
     cell = 0.5 * ((hi[0] - lo[0]) / nx + (hi[1] - lo[1]) / ny)
     # a floor's edge cell has its centre about half a cell from the wall
@@ -165,18 +176,20 @@ def floor_grid(tracer, lo_xy, hi_xy, cell_m: float = 0.5, height_m: float = 0.8,
     flat = nz >= HORIZONTAL
     for lv in levels:
         at = np.abs(z - lv) <= LEVEL_BIN_M
-        here = (at & flat).any(axis=1)                 # the floor is there (under furniture too)
+        here = (at & flat).any(axis=1)  # the floor is there (under furniture too)
         # ... but not inside a solid standing on it (a wall, a wardrobe): no light there
         idx = np.flatnonzero(here)
         lowp = np.column_stack([xy[idx], np.full(len(idx), lv + SOLID_PROBE_M)])
         here[idx[sees_no_room(tracer, lowp, np.tile([0.0, 0.0, 1.0], (len(idx), 1)))]] = False
-        inner = _erode(here.reshape(ny, nx), erode).ravel()     # border_m in from the walls
+        inner = _erode(here.reshape(ny, nx), erode).ravel()  # border_m in from the walls
         mask = inner & (at & room).any(axis=1)
         if mask.any():
             pts.append(np.column_stack([xy[mask], np.full(int(mask.sum()), lv + height_m)]))
             floor.append(np.full(int(mask.sum()), lv))
     if not pts:
-        raise GridError(f"no floor under the grid's region has {height_m + CLEARANCE_M:.2f} m "
-                        f"free above it {border_m:g} m in from the walls")
+        raise GridError(
+            f"no floor under the grid's region has {height_m + CLEARANCE_M:.2f} m "
+            f"free above it {border_m:g} m in from the walls"
+        )
     P, fz = np.concatenate(pts), np.concatenate(floor)
     return FloorGrid(P, float(cell), fz, levels)

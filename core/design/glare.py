@@ -52,7 +52,7 @@ def dgp(vertical_lx: float, source_term: float) -> float:
     Ev = float(vertical_lx)
     if not Ev > 0:
         raise ValueError(f"the vertical eye illuminance is {Ev:g} lx: DGP needs light at the eye")
-    return 5.87e-5 * Ev + 9.18e-2 * math.log10(1.0 + source_term / Ev ** 1.87) + 0.16
+    return 5.87e-5 * Ev + 9.18e-2 * math.log10(1.0 + source_term / Ev**1.87) + 0.16
 
 
 def dgps(vertical_lx: float) -> float:
@@ -65,16 +65,22 @@ def pixel_angles(camera):
     +Y is up (its view axis is −Z, as camera.py)."""
     H, W = camera.height, camera.width
     X, Y = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
-    _, d = camera.camera_rays(np.stack([X.ravel(), Y.ravel()], 1))     # camera space
+    _, d = camera.camera_rays(np.stack([X.ravel(), Y.ravel()], 1))  # camera space
     cos = -d[:, 2]
     sigma = np.degrees(np.arccos(np.clip(cos, -1.0, 1.0)))
     tau = np.degrees(np.arctan2(np.abs(d[:, 0]), np.abs(d[:, 1])))
     return cos.reshape(H, W), sigma.reshape(H, W), tau.reshape(H, W)
 
 
-def image_glare(luminance_cdm2, camera, threshold_cdm2: float | None = None,
-                factor: float = 5.0, point_sources=None, extra_vertical_lx: float = 0.0,
-                counted_cdm2=None) -> GlareResult:
+def image_glare(
+    luminance_cdm2,
+    camera,
+    threshold_cdm2: float | None = None,
+    factor: float = 5.0,
+    point_sources=None,
+    extra_vertical_lx: float = 0.0,
+    counted_cdm2=None,
+) -> GlareResult:
     """E_v, DGP and DGPs of a luminance image (H, W) taken by `camera` (a 180° fisheye, or
     any camera with `pixel_solid_angle`) at the eye, looking along the line of sight.
 
@@ -90,26 +96,41 @@ def image_glare(luminance_cdm2, camera, threshold_cdm2: float | None = None,
     """
     L = np.asarray(luminance_cdm2, dtype=np.float64)
     if L.shape != (camera.height, camera.width):
-        raise ValueError(f"the image is {L.shape}, the camera makes {camera.height} × {camera.width}")
+        raise ValueError(
+            f"the image is {L.shape}, the camera makes {camera.height} × {camera.width}"
+        )
     omega = camera.pixel_solid_angle()
     cos, sigma, tau = pixel_angles(camera)
     front = (cos > 0) & (omega > 0)
     w = np.where(front, omega, 0.0)
     seen = L if counted_cdm2 is None else L - np.asarray(counted_cdm2, dtype=np.float64)
     Ev = float(np.sum(seen * w * np.maximum(cos, 0.0))) + float(extra_vertical_lx)
-    pL, pw, ps, pt = (np.zeros(0),) * 4 if point_sources is None else (
-        np.asarray(a, dtype=np.float64).reshape(-1) for a in point_sources)
+    pL, pw, ps, pt = (
+        (np.zeros(0),) * 4
+        if point_sources is None
+        else (np.asarray(a, dtype=np.float64).reshape(-1) for a in point_sources)
+    )
     if threshold_cdm2 is None:
         threshold_cdm2 = factor * float((np.sum(L * w) + np.sum(pL * pw)) / max(np.sum(w), 1e-300))
     src = front & (L > threshold_cdm2)
     P = guth_position_index(np.minimum(sigma, 89.999), tau)
     psrc = pL > threshold_cdm2
     pP = guth_position_index(np.minimum(ps, 89.999), pt)
-    term = float(np.sum((L * L * w / (P * P))[src])) + float(np.sum((pL * pL * pw / (pP * pP))[psrc]))
+    term = float(np.sum((L * L * w / (P * P))[src])) + float(
+        np.sum((pL * pL * pw / (pP * pP))[psrc])
+    )
     om_s = float(np.sum(w[src])) + float(np.sum(pw[psrc]))
     Ls = float((np.sum((L * w)[src]) + np.sum((pL * pw)[psrc])) / om_s) if om_s > 0 else 0.0
-    return GlareResult(Ev, dgp(Ev, term), dgps(Ev), float(threshold_cdm2), int(src.sum() + psrc.sum()), om_s,
-                       Ls, term)
+    return GlareResult(
+        Ev,
+        dgp(Ev, term),
+        dgps(Ev),
+        float(threshold_cdm2),
+        int(src.sum() + psrc.sum()),
+        om_s,
+        Ls,
+        term,
+    )
 
 
 def luminaire_sources(eye, view, luminaires, occluded=None, up=(0.0, 0.0, 1.0)):
@@ -129,18 +150,25 @@ def luminaire_sources(eye, view, luminaires, occluded=None, up=(0.0, 0.0, 1.0)):
     vis = front & (sigma < 90.0)
     if occluded is not None and vis.any():
         k = np.flatnonzero(vis)
-        vis[k[occluded(np.repeat(eye[None], len(k), 0), -to_eye[k], r[k] * (1 - 1e-6) - 1e-4)]] = False
+        vis[k[occluded(np.repeat(eye[None], len(k), 0), -to_eye[k], r[k] * (1 - 1e-6) - 1e-4)]] = (
+            False
+        )
     out, missing = [], []
     for i in np.flatnonzero(vis):
         light, area = lum[i]
-        I = float(light.intensity(to_eye[i:i + 1])[0])
+        I = float(light.intensity(to_eye[i : i + 1])[0])
         if I <= 0:
             continue
         if area is None or area.flat_m2 <= 0:
             missing.append(light.name)
             continue
-        Ap = float(area.projected_m2(to_eye[i:i + 1], getattr(light, "axis", np.array([0.0, 0.0, -1.0])),
-                                     getattr(light, "reference", np.array([1.0, 0.0, 0.0])))[0])
+        Ap = float(
+            area.projected_m2(
+                to_eye[i : i + 1],
+                getattr(light, "axis", np.array([0.0, 0.0, -1.0])),
+                getattr(light, "reference", np.array([1.0, 0.0, 0.0])),
+            )[0]
+        )
         if Ap > 0:
             out.append((I / Ap, Ap / r[i] ** 2, sigma[i], tau[i]))
     arr = np.array(out, float).reshape(-1, 4)
@@ -148,7 +176,12 @@ def luminaire_sources(eye, view, luminaires, occluded=None, up=(0.0, 0.0, 1.0)):
 
 
 #: DGP classes (Wienold 2009; EN 17037's glare-protection levels use the same limits)
-DGP_CLASSES = ((0.35, "imperceptible"), (0.40, "perceptible"), (0.45, "disturbing"), (math.inf, "intolerable"))
+DGP_CLASSES = (
+    (0.35, "imperceptible"),
+    (0.40, "perceptible"),
+    (0.45, "disturbing"),
+    (math.inf, "intolerable"),
+)
 
 
 def dgp_class(value: float) -> str:
@@ -158,8 +191,18 @@ def dgp_class(value: float) -> str:
     return DGP_CLASSES[-1][1]
 
 
-def observer_glare(result, eye, view, luminaires=(), direct_vertical_lx: float = 0.0, pixels: int = 96,
-                   render_settings=None, tracer=None, direct=None, up=(0.0, 0.0, 1.0)):
+def observer_glare(
+    result,
+    eye,
+    view,
+    luminaires=(),
+    direct_vertical_lx: float = 0.0,
+    pixels: int = 96,
+    render_settings=None,
+    tracer=None,
+    direct=None,
+    up=(0.0, 0.0, 1.0),
+):
     """DGP at an observer from a baked `result` (simulation.Result): a 180° equisolid
     fisheye render from `eye` along `view` (backward pass, `render_settings` default: 5 %
     per pixel, ≤ 64 samples), plus what the image cannot show — the analytic lights'
@@ -175,16 +218,28 @@ def observer_glare(result, eye, view, luminaires=(), direct_vertical_lx: float =
     (the direct term has no mirror images of area lights)."""
     from ..backward.camera import Camera, look_at
     from ..backward.render import Renderer, RenderSettings
+
     eye = np.asarray(eye, float)
     view = np.asarray(view, float) / np.linalg.norm(view)
-    cam = Camera(int(pixels), int(pixels), type="PANO", panorama_type="FISHEYE_EQUISOLID",
-                 fisheye_fov_deg=180.0, matrix_world=look_at(eye, eye + view, up))
+    cam = Camera(
+        int(pixels),
+        int(pixels),
+        type="PANO",
+        panorama_type="FISHEYE_EQUISOLID",
+        fisheye_fov_deg=180.0,
+        matrix_world=look_at(eye, eye + view, up),
+    )
     rs = render_settings or RenderSettings(target_error=0.05, initial_spp=16, max_spp=64)
     img = Renderer(result, tracer=tracer, direct=direct, all_lights_visible=True).render(cam, rs)
     inside = cam.inside_circle()
     L = np.where(inside, img.luminance_cdm2, 0.0)
     occ = tracer.occluded if tracer is not None else None
     srcs, missing = luminaire_sources(eye, view, luminaires, occ, up)
-    g = image_glare(L, cam, point_sources=srcs, extra_vertical_lx=direct_vertical_lx,
-                    counted_cdm2=np.where(inside, img.straight_emission_cdm2, 0.0))
+    g = image_glare(
+        L,
+        cam,
+        point_sources=srcs,
+        extra_vertical_lx=direct_vertical_lx,
+        counted_cdm2=np.where(inside, img.straight_emission_cdm2, 0.0),
+    )
     return g, L, cam, missing

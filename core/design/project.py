@@ -131,6 +131,7 @@ def azimuth_normals(n: int, up=(0.0, 0.0, 1.0)) -> np.ndarray:
 
 # -- the design description --------------------------------------------------------------
 
+
 @dataclass
 class Observer:
     name: str
@@ -145,9 +146,9 @@ class Room:
     activity: str = "office.writing"
     workplane_m: float = 0.8
     wall_band_m: float = 0.5
-    tasks: list = field(default_factory=list)          # Regions
+    tasks: list = field(default_factory=list)  # Regions
     observers: list = field(default_factory=list)
-    walls: np.ndarray | None = None                    # input triangle indices, else found
+    walls: np.ndarray | None = None  # input triangle indices, else found
     ceiling: np.ndarray | None = None
     floor_error: str | None = None
 
@@ -158,11 +159,11 @@ class Design:
     maintenance_factor: float = 1.0
     maintenance: dict = field(default_factory=dict)
     rooms: list = field(default_factory=list)
-    luminaires: dict = field(default_factory=dict)     # light name → LuminousArea
+    luminaires: dict = field(default_factory=dict)  # light name → LuminousArea
     azimuths: int = 8
-    ugr_table_spacings_h: tuple = ()                   # CIE 190 tables at these S/H (none: no table)
-    daylight: dict | None = None                       # DF targets; None: auto (under an overcast sky)
-    dgp_pixels: int = 0                                # fisheye size for DGP at observers (0: no DGP)
+    ugr_table_spacings_h: tuple = ()  # CIE 190 tables at these S/H (none: no table)
+    daylight: dict | None = None  # DF targets; None: auto (under an overcast sky)
+    dgp_pixels: int = 0  # fisheye size for DGP at observers (0: no DGP)
     errors: list = field(default_factory=list)
 
 
@@ -171,8 +172,9 @@ def _region(d, z, name):
         return Region.from_polygon(d.get("outline", d.get("floor")), z, name)
     if "triangles" in d:
         return Region.from_triangles(d["triangles"], name)
-    raise AreaError(f"area {name!r} has no faces: give an \"outline\" of (x, y) corners or "
-                    "\"triangles\"")
+    raise AreaError(
+        f'area {name!r} has no faces: give an "outline" of (x, y) corners or "triangles"'
+    )
 
 
 def ugr_table_spacings(v) -> tuple:
@@ -189,9 +191,13 @@ def ugr_table_spacings(v) -> tuple:
         out = tuple(float(x) for x in vals)
     except (TypeError, ValueError):
         out = ()
-    if not out or not all(x > 0 and all(abs(round(d / x) * x - d) < 1e-9 for d in (2, 3)) for x in out):
-        raise AreaError(f"a UGR table's spacing S/H must tile the 2H and 3H rooms (0.25, 0.5 or 1; "
-                        f"the design's \"ugr_table\" takes true or such spacings), got {v!r}")
+    if not out or not all(
+        x > 0 and all(abs(round(d / x) * x - d) < 1e-9 for d in (2, 3)) for x in out
+    ):
+        raise AreaError(
+            f"a UGR table's spacing S/H must tile the 2H and 3H rooms (0.25, 0.5 or 1; "
+            f'the design\'s "ugr_table" takes true or such spacings), got {v!r}'
+        )
     return out
 
 
@@ -205,14 +211,15 @@ def daylight_targets(v) -> dict | None:
     if v is True:
         v = {}
     if not isinstance(v, dict):
-        raise AreaError(f"\"daylight\" takes true, false or {{\"target_percent\": 2, \"min_percent\": …}}, "
-                        f"got {v!r}")
+        raise AreaError(
+            f'"daylight" takes true, false or {{"target_percent": 2, "min_percent": …}}, got {v!r}'
+        )
     out = {"requested": True, "target_percent": DF_TARGET_PERCENT, "min_percent": None}
     for k in ("target_percent", "min_percent"):
         if v.get(k) is not None:
             x = v[k]
             if not isinstance(x, (int, float)) or isinstance(x, bool) or not 0 < x < 100:
-                raise AreaError(f"\"daylight\": {k} is a daylight factor in % (0 … 100), got {x!r}")
+                raise AreaError(f'"daylight": {k} is a daylight factor in % (0 … 100), got {x!r}')
             out[k] = float(x)
     return out
 
@@ -223,23 +230,41 @@ def design_from_dict(d: dict) -> Design:
         raise AreaError("a design file holds one JSON object")
     mfd = d.get("maintenance_factor", 1.0)
     mf = maintenance_factor(mfd) if isinstance(mfd, dict) else maintenance_factor(mfd)
-    des = Design(str(d.get("project", "Lighting design")), mf, mfd if isinstance(mfd, dict) else {"mf": mf},
-                 azimuths=int(d.get("azimuths", 8)))
+    des = Design(
+        str(d.get("project", "Lighting design")),
+        mf,
+        mfd if isinstance(mfd, dict) else {"mf": mf},
+        azimuths=int(d.get("azimuths", 8)),
+    )
     des.ugr_table_spacings_h = ugr_table_spacings(d.get("ugr_table"))
     des.daylight = daylight_targets(d.get("daylight"))
     dg = d.get("dgp", False)
-    px = 96 if dg is True else (dg.get("pixels", 96) if isinstance(dg, dict) else (0 if dg is False else dg))
+    px = (
+        96
+        if dg is True
+        else (dg.get("pixels", 96) if isinstance(dg, dict) else (0 if dg is False else dg))
+    )
     if isinstance(px, bool) or not isinstance(px, int) or not (px == 0 or 16 <= px <= 1024):
-        raise AreaError(f"\"dgp\" takes true, false or {{\"pixels\": 16 … 1024}} (the fisheye's size), got {dg!r}")
+        raise AreaError(
+            f'"dgp" takes true, false or {{"pixels": 16 … 1024}} (the fisheye\'s size), got {dg!r}'
+        )
     des.dgp_pixels = px
     for name, la in (d.get("luminaires") or {}).items():
-        des.luminaires[name] = LuminousArea(float(la.get("length_m", 0.0)), float(la.get("width_m", 0.0)),
-                                            float(la.get("height_m", 0.0)))
+        des.luminaires[name] = LuminousArea(
+            float(la.get("length_m", 0.0)),
+            float(la.get("width_m", 0.0)),
+            float(la.get("height_m", 0.0)),
+        )
     for k, rd in enumerate(d.get("rooms") or []):
         name = str(rd.get("name", f"room {k + 1}"))
         z = float(rd.get("floor_z", 0.0))
-        room = Room(name, None, str(rd.get("activity", "office.writing")), float(rd.get("workplane_m", 0.8)),
-                    float(rd.get("wall_band_m", 0.5)))
+        room = Room(
+            name,
+            None,
+            str(rd.get("activity", "office.writing")),
+            float(rd.get("workplane_m", 0.8)),
+            float(rd.get("wall_band_m", 0.5)),
+        )
         try:
             room.floor = _region(rd, z, name)
         except AreaError as exc:
@@ -251,8 +276,13 @@ def design_from_dict(d: dict) -> Design:
             except AreaError as exc:
                 des.errors.append(str(exc))
         for j, od in enumerate(rd.get("observers") or []):
-            room.observers.append(Observer(str(od.get("name", f"{name} observer {j + 1}")),
-                                           np.asarray(od["position"], float), np.asarray(od["view"], float)))
+            room.observers.append(
+                Observer(
+                    str(od.get("name", f"{name} observer {j + 1}")),
+                    np.asarray(od["position"], float),
+                    np.asarray(od["view"], float),
+                )
+            )
         for key in ("walls", "ceiling"):
             if key in rd:
                 setattr(room, key, np.asarray(rd[key], np.int64))
@@ -269,7 +299,7 @@ def photometry_luminous_area(ph) -> LuminousArea | None:
         length, width = md["luminous_area_length_m"], md["luminous_area_width_m"]
         heights = [h for h in md.get("luminous_area_heights_m", []) if h > 0]
         height = float(np.mean(heights)) if heights else 0.0
-        if width == 0 and length > 0:          # round: the diameter in "length"
+        if width == 0 and length > 0:  # round: the diameter in "length"
             length = width = length * math.sqrt(math.pi) / 2
     else:
         length, width, height = abs(ph.length_m), abs(ph.width_m), abs(ph.height_m)
@@ -287,6 +317,7 @@ def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     import os
 
     from ..io.photometry import read_photometry
+
     with open(path, encoding="utf-8") as f:
         data = json.load(f)
     base = os.path.dirname(os.path.abspath(path))
@@ -294,14 +325,16 @@ def luminous_areas_from_scene_file(path: str, scene: Scene) -> dict:
     for d, light in zip(data.get("lights") or [], scene.lights):
         if d.get("type") not in ("ies", "ldt"):
             continue
-        la = photometry_luminous_area(read_photometry(os.path.join(base, os.path.expanduser(d["file"])),
-                                                      d["type"]))
+        la = photometry_luminous_area(
+            read_photometry(os.path.join(base, os.path.expanduser(d["file"])), d["type"])
+        )
         if la is not None:
             out[light.name] = la
     return out
 
 
 # -- results -----------------------------------------------------------------------------
+
 
 @dataclass
 class AreaResult:
@@ -314,42 +347,60 @@ class AreaResult:
     required_u0: float | None
     passed: bool | None
     notes: list = field(default_factory=list)
-    daylight: dict | None = None        # DF (%) statistics and verdict, from a daylight bake
+    daylight: dict | None = None  # DF (%) statistics and verdict, from a daylight bake
     #: (K, 3) positions (m) of the points left out of the statistics: they see no room
     #: (inside furniture or walls, buried, outside the model; backward/gather.sees_no_room)
     left_out_m: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))
 
     def to_dict(self) -> dict:
         a = self.area
-        return {"room": self.room, "name": a.name, "kind": a.kind, "points": int(a.n_points),
-                "grid": list(a.grid_shape), "cell_m": list(a.cell), "height_m": a.height_m,
-                **self.stats.to_dict(), "required_lx": self.required_lx, "required_u0": self.required_u0,
-                "passed": self.passed, "notes": self.notes + a.notes, "daylight": self.daylight,
-                "points_left_out": int(len(self.left_out_m)),
-                "points_left_out_m": np.round(self.left_out_m, 4).tolist()}
+        return {
+            "room": self.room,
+            "name": a.name,
+            "kind": a.kind,
+            "points": int(a.n_points),
+            "grid": list(a.grid_shape),
+            "cell_m": list(a.cell),
+            "height_m": a.height_m,
+            **self.stats.to_dict(),
+            "required_lx": self.required_lx,
+            "required_u0": self.required_u0,
+            "passed": self.passed,
+            "notes": self.notes + a.notes,
+            "daylight": self.daylight,
+            "points_left_out": int(len(self.left_out_m)),
+            "points_left_out_m": np.round(self.left_out_m, 4).tolist(),
+        }
 
 
 @dataclass
 class DesignResult:
     design: Design
     scene: Scene
-    result: object                          # the simulation Result
+    result: object  # the simulation Result
     areas: list = field(default_factory=list)
     cylindrical: list = field(default_factory=list)
     surfaces: list = field(default_factory=list)
     glare: list = field(default_factory=list)
-    ugr_tables: list = field(default_factory=list)  # ugr_table.UgrTable per luminaire type and spacing
+    ugr_tables: list = field(
+        default_factory=list
+    )  # ugr_table.UgrTable per luminaire type and spacing
     activities: dict = field(default_factory=dict)
     errors: list = field(default_factory=list)
 
     def to_dict(self) -> dict:
-        return {"project": self.design.project, "maintenance_factor": self.design.maintenance_factor,
-                "maintenance": self.design.maintenance,
-                "areas": [a.to_dict() for a in self.areas], "cylindrical": self.cylindrical,
-                "surfaces": self.surfaces, "glare": self.glare,
-                "ugr_tables": [t.to_dict() for t in self.ugr_tables],
-                "activities": {k: v.to_dict() for k, v in self.activities.items()},
-                "errors": list(self.errors)}
+        return {
+            "project": self.design.project,
+            "maintenance_factor": self.design.maintenance_factor,
+            "maintenance": self.design.maintenance,
+            "areas": [a.to_dict() for a in self.areas],
+            "cylindrical": self.cylindrical,
+            "surfaces": self.surfaces,
+            "glare": self.glare,
+            "ugr_tables": [t.to_dict() for t in self.ugr_tables],
+            "activities": {k: v.to_dict() for k, v in self.activities.items()},
+            "errors": list(self.errors),
+        }
 
     @property
     def checks(self) -> list:
@@ -366,6 +417,7 @@ class DesignResult:
 
 
 # -- evaluation --------------------------------------------------------------------------
+
 
 def with_sensors(scene: Scene, P, N) -> Scene:
     """A shallow copy of `scene` whose sensors are positions P (S, 3) facing N (S, 3)."""
@@ -392,14 +444,19 @@ def room_surfaces(scene: Scene, room: Room, up=(0.0, 0.0, 1.0)):
     def side_in(idx):
         probe = fl.to_plane(C[idx] + 0.1 * n[idx])
         return np.where(fl.contains(probe), 0, 1)
+
     if room.walls is not None:
         w = scene.kept.searchsorted(room.walls)
-        wi = w[(w < len(scene.kept)) & (scene.kept[np.minimum(w, len(scene.kept) - 1)] == room.walls)]
+        wi = w[
+            (w < len(scene.kept)) & (scene.kept[np.minimum(w, len(scene.kept) - 1)] == room.walls)
+        ]
     else:
         wi = np.flatnonzero(near & (np.abs(nz) < 0.2) & (h > 0.01))
     if room.ceiling is not None:
         c = scene.kept.searchsorted(room.ceiling)
-        ci = c[(c < len(scene.kept)) & (scene.kept[np.minimum(c, len(scene.kept) - 1)] == room.ceiling)]
+        ci = c[
+            (c < len(scene.kept)) & (scene.kept[np.minimum(c, len(scene.kept) - 1)] == room.ceiling)
+        ]
     else:
         ci = np.flatnonzero(near & (np.abs(nz) > 0.8) & (h > 2.0))
     wall_side = side_in(wi) if len(wi) else np.zeros(0, int)
@@ -407,15 +464,16 @@ def room_surfaces(scene: Scene, room: Room, up=(0.0, 0.0, 1.0)):
     return (wi, wall_side), (ci, ceil_side)
 
 
-def evaluate(scene: Scene, design: Design, settings: Settings | None = None, progress=None,
-             cancel=None) -> DesignResult:
+def evaluate(
+    scene: Scene, design: Design, settings: Settings | None = None, progress=None, cancel=None
+) -> DesignResult:
     """One bake with every sensor the design needs, and the checks (module docstring)."""
     settings = settings or Settings()
     tracer = Tracer(scene)
     direct = DirectLighting(scene, tracer, mirror_images=settings.mirror_images)
     out = DesignResult(design, scene, None, errors=list(design.errors))
     mf = design.maintenance_factor
-    P, N, jobs = [], [], []          # sensors, and what to do with their readings
+    P, N, jobs = [], [], []  # sensors, and what to do with their readings
 
     def add(points, normals):
         s = sum(len(p) for p in P)
@@ -428,7 +486,9 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
             act = activity(room.activity)
             out.activities[room.name] = act
         except UnknownActivity as exc:
-            out.errors.append(f"room {room.name!r}: {exc}; its areas are reported without requirements")
+            out.errors.append(
+                f"room {room.name!r}: {exc}; its areas are reported without requirements"
+            )
             act = None
         if room.floor is None:
             out.errors.append(room.floor_error or f"room {room.name!r} has no floor")
@@ -438,7 +498,9 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
             if room.tasks:
                 for t in room.tasks:
                     ta = task_area(t, room.workplane_m)
-                    sur, bg = band_areas(t, room.floor, room.workplane_m, wall_band_m=room.wall_band_m)
+                    sur, bg = band_areas(
+                        t, room.floor, room.workplane_m, wall_band_m=room.wall_band_m
+                    )
                     areas += [ta, sur, bg]
             else:
                 areas.append(room_area(room.floor, room.workplane_m, room.wall_band_m))
@@ -454,8 +516,10 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
         # cylindrical illuminance and modelling over the room's grid at 1.2 m and 1.6 m
         for hgt in CYLINDRICAL_HEIGHTS_M:
             try:
-                ca = drop_inside(room_area(room.floor, hgt, room.wall_band_m,
-                                           name=f"{room.name} — {hgt:.1f} m"), tracer)
+                ca = drop_inside(
+                    room_area(room.floor, hgt, room.wall_band_m, name=f"{room.name} — {hgt:.1f} m"),
+                    tracer,
+                )
             except AreaError as exc:
                 out.errors.append(f"cylindrical illuminance at {hgt} m: {exc}")
                 continue
@@ -463,71 +527,133 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
             pts = np.repeat(ca.points, design.azimuths, axis=0)
             vert = add(pts, np.tile(nrm, (ca.n_points, 1)))
             hor = add(ca.points, ca.normal)
-            jobs.append(("cyl", room, act, ca, (vert, hor, direct_cylindrical_lx(direct, ca.points, ca.normal))))
+            jobs.append(
+                (
+                    "cyl",
+                    room,
+                    act,
+                    ca,
+                    (vert, hor, direct_cylindrical_lx(direct, ca.points, ca.normal)),
+                )
+            )
         for ob in room.observers:
             v = ob.view / max(np.linalg.norm(ob.view), 1e-300)
             blocked = tracer.intersect(ob.position[None], v[None]).t[0] < 0.05
             over = room.floor.contains(room.floor.to_plane(ob.position[None]))[0]
             if not over:
-                out.errors.append(f"observer {ob.name!r} at {ob.position.tolist()} is not over the floor "
-                                  f"of room {room.name!r}: place the eye inside the room")
+                out.errors.append(
+                    f"observer {ob.name!r} at {ob.position.tolist()} is not over the floor "
+                    f"of room {room.name!r}: place the eye inside the room"
+                )
                 continue
             if inside_geometry(tracer, ob.position[None])[0] or blocked:
-                out.errors.append(f"observer {ob.name!r} at {ob.position.tolist()} stands inside or "
-                                  "against geometry (a wall?): move the eye into the room")
+                out.errors.append(
+                    f"observer {ob.name!r} at {ob.position.tolist()} stands inside or "
+                    "against geometry (a wall?): move the eye into the room"
+                )
                 continue
             jobs.append(("ugr", room, act, ob, add(ob.position[None], v[None])))
 
-    sc = with_sensors(scene, np.concatenate(P) if P else np.zeros((0, 3)),
-                       np.concatenate(N) if N else np.zeros((0, 3)))
+    sc = with_sensors(
+        scene,
+        np.concatenate(P) if P else np.zeros((0, 3)),
+        np.concatenate(N) if N else np.zeros((0, 3)),
+    )
     res = simulate(sc, settings, progress=progress, cancel=cancel)
     out.result = res
     E, SE, Er = res.sensor_illuminance_lx, res.sensor_stderr_lx, res.sensor_randomisations_lx
     for kind, room, act, obj, sl in jobs:
         if kind == "area":
-            out.areas.append(check_area(room.name, act, obj, E[sl], SE[sl], Er[:, sl], mf,
-                                        sees_room=res.sensor_sees_room[sl]))
+            out.areas.append(
+                check_area(
+                    room.name,
+                    act,
+                    obj,
+                    E[sl],
+                    SE[sl],
+                    Er[:, sl],
+                    mf,
+                    sees_room=res.sensor_sees_room[sl],
+                )
+            )
         elif kind == "cyl":
             vert, hor, ez_direct = sl
             D = res.sensor_direct_lx[vert]
             Ez = (E[vert] - D).reshape(obj.n_points, design.azimuths).mean(axis=1) + ez_direct
             Eh = E[hor]
-            Ez_r = (Er[:, vert] - D).reshape(len(Er), obj.n_points, design.azimuths).mean(axis=2) + ez_direct
+            Ez_r = (Er[:, vert] - D).reshape(len(Er), obj.n_points, design.azimuths).mean(
+                axis=2
+            ) + ez_direct
             st = area_statistics(Ez, Ez_r, mf=mf)
             ratio = Ez / np.maximum(Eh, 1e-300)
             req = act.ez_lx if act is not None else None
-            out.cylindrical.append({
-                "room": room.name, "height_m": obj.height_m, "points": int(obj.n_points),
-                "mean_cylindrical_lx": st.mean_lx, "maintained_cylindrical_lx": st.maintained_lx,
-                "maintained_cylindrical_stderr_lx": st.maintained_stderr_lx, "u0": st.u0,
-                "modelling_mean": float(np.mean(ratio)), "modelling_min": float(np.min(ratio)),
-                "modelling_max": float(np.max(ratio)), "azimuths": design.azimuths,
-                "aliasing_bound": cylindrical_aliasing(design.azimuths),
-                "required_lx": req, "passed": None if req is None else bool(st.maintained_lx >= req)})
+            out.cylindrical.append(
+                {
+                    "room": room.name,
+                    "height_m": obj.height_m,
+                    "points": int(obj.n_points),
+                    "mean_cylindrical_lx": st.mean_lx,
+                    "maintained_cylindrical_lx": st.maintained_lx,
+                    "maintained_cylindrical_stderr_lx": st.maintained_stderr_lx,
+                    "u0": st.u0,
+                    "modelling_mean": float(np.mean(ratio)),
+                    "modelling_min": float(np.min(ratio)),
+                    "modelling_max": float(np.max(ratio)),
+                    "azimuths": design.azimuths,
+                    "aliasing_bound": cylindrical_aliasing(design.azimuths),
+                    "required_lx": req,
+                    "passed": None if req is None else bool(st.maintained_lx >= req),
+                }
+            )
         else:
             e_ind = float(E[sl][0] - res.sensor_direct_lx[sl][0])
-            entry = {"room": room.name, "observer": obj.name, "position": obj.position.tolist(),
-                     "view": obj.view.tolist(), "indirect_vertical_lx": e_ind,
-                     "indirect_vertical_stderr_lx": float(SE[sl][0]),
-                     "ugr_limit": act.ugr_l if act is not None else None}
+            entry = {
+                "room": room.name,
+                "observer": obj.name,
+                "position": obj.position.tolist(),
+                "view": obj.view.tolist(),
+                "indirect_vertical_lx": e_ind,
+                "indirect_vertical_stderr_lx": float(SE[sl][0]),
+                "ugr_limit": act.ugr_l if act is not None else None,
+            }
             try:
-                lum = [(lt, design.luminaires.get(lt.name)) for lt in scene.lights
-                       if lt.at_position or lt.is_area]
+                lum = [
+                    (lt, design.luminaires.get(lt.name))
+                    for lt in scene.lights
+                    if lt.at_position or lt.is_area
+                ]
                 u, src = observer_ugr(obj.position, obj.view, lum, e_ind, occluded=tracer.occluded)
-                entry.update(ugr=u if math.isfinite(u) else None, sources=len(src),
-                             note=None if src else "no luminaire in view: no discomfort glare")
+                entry.update(
+                    ugr=u if math.isfinite(u) else None,
+                    sources=len(src),
+                    note=None if src else "no luminaire in view: no discomfort glare",
+                )
                 # no luminaire in view: UGR is undefined, so the criterion is not rated
-                entry["passed"] = None if act is None or not math.isfinite(u) else bool(u <= act.ugr_l)
+                entry["passed"] = (
+                    None if act is None or not math.isfinite(u) else bool(u <= act.ugr_l)
+                )
             except GlareError as exc:
                 entry.update(ugr=None, passed=None, error=f"observer {obj.name!r}: {exc}")
                 out.errors.append(entry["error"])
             if design.dgp_pixels:
-                entry.update(observer_dgp(res, obj.position, obj.view, lum, float(res.sensor_direct_lx[sl][0]),
-                                          design.dgp_pixels, tracer, direct))
+                entry.update(
+                    observer_dgp(
+                        res,
+                        obj.position,
+                        obj.view,
+                        lum,
+                        float(res.sensor_direct_lx[sl][0]),
+                        design.dgp_pixels,
+                        tracer,
+                        direct,
+                    )
+                )
                 entry["vertical_lx"] = float(E[sl][0])
             out.glare.append(entry)
     out.ugr_tables = luminaire_ugr_tables(scene, design, out.errors)
-    area_jobs = [(sl, r) for (kind, _, _, _, sl), r in zip([j for j in jobs if j[0] == "area"], out.areas)]
+    area_jobs = [
+        (sl, r) for (kind, _, _, _, sl), r in zip([j for j in jobs if j[0] == "area"], out.areas)
+    ]
     add_daylight_factors(scene, design, settings, res, area_jobs, out.errors, cancel)
     # walls and ceiling
     for room in design.rooms:
@@ -536,8 +662,10 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
         act = out.activities.get(room.name)
         for label, (idx, side) in zip(("walls", "ceiling"), room_surfaces(scene, room)):
             if len(idx) == 0:
-                out.errors.append(f"room {room.name!r}: no {label} found over its floor outline "
-                                  f"(give their triangle indices as \"{label}\")")
+                out.errors.append(
+                    f"room {room.name!r}: no {label} found over its floor outline "
+                    f'(give their triangle indices as "{label}")'
+                )
                 continue
             Et = res.triangle_illuminance_lx[scene.kept[idx], side]
             w = scene.area[idx]
@@ -546,33 +674,54 @@ def evaluate(scene: Scene, design: Design, settings: Settings | None = None, pro
             se_t = res.triangle_stderr_lx[scene.kept[idx], side]
             st.maintained_stderr_lx = float(mf * np.sqrt(np.sum((w * se_t) ** 2)) / np.sum(w))
             req = None if act is None else (act.wall_lx if label == "walls" else act.ceiling_lx)
-            out.surfaces.append({"room": room.name, "surface": label, "triangles": int(len(idx)),
-                                 "area_m2": float(w.sum()), **st.to_dict(), "required_lx": req,
-                                 "required_u0": SURFACE_U0,
-                                 "passed": None if req is None else bool(st.maintained_lx >= req
-                                                                         and st.u0 >= SURFACE_U0),
-                                 "note": "U0 from per-triangle means (coarser than a grid)"})
+            out.surfaces.append(
+                {
+                    "room": room.name,
+                    "surface": label,
+                    "triangles": int(len(idx)),
+                    "area_m2": float(w.sum()),
+                    **st.to_dict(),
+                    "required_lx": req,
+                    "required_u0": SURFACE_U0,
+                    "passed": None
+                    if req is None
+                    else bool(st.maintained_lx >= req and st.u0 >= SURFACE_U0),
+                    "note": "U0 from per-triangle means (coarser than a grid)",
+                }
+            )
     return out
 
 
-def observer_dgp(res, eye, view, luminaires, direct_vertical_lx, pixels, tracer=None, direct=None) -> dict:
+def observer_dgp(
+    res, eye, view, luminaires, direct_vertical_lx, pixels, tracer=None, direct=None
+) -> dict:
     """The DGP fields of an observer's glare entry (glare.observer_glare): DGP, DGPs, E_v
     and its class; a luminaire in view without a luminous area is named in a note."""
     try:
-        g, _, _, missing = observer_glare(res, eye, view, luminaires, direct_vertical_lx, pixels,
-                                          tracer=tracer, direct=direct)
-    except ValueError as exc:                # no light at the eye
+        g, _, _, missing = observer_glare(
+            res, eye, view, luminaires, direct_vertical_lx, pixels, tracer=tracer, direct=direct
+        )
+    except ValueError as exc:  # no light at the eye
         return {"dgp": None, "dgps": None, "dgp_note": str(exc)}
-    out = {"dgp": g.dgp, "dgps": g.dgps, "dgp_class": dgp_class(g.dgp), "vertical_eye_lx": g.vertical_lx,
-           "dgp_source_solid_angle_sr": g.source_solid_angle_sr, "dgp_pixels": int(pixels)}
+    out = {
+        "dgp": g.dgp,
+        "dgps": g.dgps,
+        "dgp_class": dgp_class(g.dgp),
+        "vertical_eye_lx": g.vertical_lx,
+        "dgp_source_solid_angle_sr": g.source_solid_angle_sr,
+        "dgp_pixels": int(pixels),
+    }
     if missing:
-        out["dgp_note"] = (f"luminaire(s) {', '.join(missing)} in view have no luminous area: their direct "
-                           "light counts in E_v, their luminance not in the DGP source term")
+        out["dgp_note"] = (
+            f"luminaire(s) {', '.join(missing)} in view have no luminous area: their direct "
+            "light counts in E_v, their luminance not in the DGP source term"
+        )
     return out
 
 
-def add_daylight_factors(scene: Scene, design: Design, settings: Settings, res, area_jobs, errors,
-                         cancel=None) -> None:
+def add_daylight_factors(
+    scene: Scene, design: Design, settings: Settings, res, area_jobs, errors, cancel=None
+) -> None:
     """DF = 100 E / E_h,unobstructed per area point under the scene's CIE overcast sky
     (sky.daylight_reference_lx), set as each AreaResult's `daylight`: from the same bake
     when the scene has no lights, else from a second, sky-only bake at the area points.
@@ -584,14 +733,16 @@ def add_daylight_factors(scene: Scene, design: Design, settings: Settings, res, 
     try:
         ref = daylight_reference_lx(scene.environment)
     except SkyError as exc:
-        if req:                                    # asked for explicitly
+        if req:  # asked for explicitly
             errors.append(f"daylight factor: {exc}")
         return
     req = req or {"target_percent": DF_TARGET_PERCENT, "min_percent": None}
     if scene.lights:
         P = np.concatenate([r.area.points for _, r in area_jobs])
-        N = np.concatenate([np.broadcast_to(r.area.normal, r.area.points.shape) for _, r in area_jobs])
-        sky_only = with_sensors(scene, P, N)          # portals and tags kept; the lights off
+        N = np.concatenate(
+            [np.broadcast_to(r.area.normal, r.area.points.shape) for _, r in area_jobs]
+        )
+        sky_only = with_sensors(scene, P, N)  # portals and tags kept; the lights off
         sky_only.lights = []
         day = simulate(sky_only, settings, cancel=cancel)
         E, Er, k = day.sensor_illuminance_lx, day.sensor_randomisations_lx, 0
@@ -609,11 +760,19 @@ def add_daylight_factors(scene: Scene, design: Design, settings: Settings, res, 
         st = area_statistics(df, 100.0 * Er[:, sl] / ref)
         target, minimum = req["target_percent"], req.get("min_percent")
         ok = st.mean_lx >= target and (minimum is None or st.min_lx >= minimum)
-        r.daylight = {"mean_percent": st.mean_lx, "mean_stderr_percent": st.maintained_stderr_lx,
-                      "min_percent": st.min_lx, "max_percent": st.max_lx, "u0": st.u0,
-                      "share_at_target": float(np.mean(df >= target)), "target_percent": target,
-                      "min_target_percent": minimum, "unobstructed_horizontal_lx": ref,
-                      "source": source, "passed": bool(ok)}
+        r.daylight = {
+            "mean_percent": st.mean_lx,
+            "mean_stderr_percent": st.maintained_stderr_lx,
+            "min_percent": st.min_lx,
+            "max_percent": st.max_lx,
+            "u0": st.u0,
+            "share_at_target": float(np.mean(df >= target)),
+            "target_percent": target,
+            "min_target_percent": minimum,
+            "unobstructed_horizontal_lx": ref,
+            "source": source,
+            "passed": bool(ok),
+        }
 
 
 def luminaire_ugr_tables(scene: Scene, design: Design, errors: list) -> list:
@@ -622,24 +781,37 @@ def luminaire_ugr_tables(scene: Scene, design: Design, errors: list) -> list:
     if not design.ugr_table_spacings_h:
         return []
     from .report import luminaire_types
+
     out = []
     for name, count, light in luminaire_types(scene.lights):
         if not hasattr(light, "theta_deg"):
-            errors.append(f"UGR table: light {name!r} has no intensity table (a point, spot or area "
-                          "light): no CIE 190 table")
+            errors.append(
+                f"UGR table: light {name!r} has no intensity table (a point, spot or area "
+                "light): no CIE 190 table"
+            )
             continue
         area = design.luminaires.get(light.name)
         if area is None or area.flat_m2 <= 0:
-            errors.append(f"UGR table: luminaire {name!r} has no luminous area (give length_m and "
-                          "width_m in the design's \"luminaires\"): no CIE 190 table")
+            errors.append(
+                f"UGR table: luminaire {name!r} has no luminous area (give length_m and "
+                'width_m in the design\'s "luminaires"): no CIE 190 table'
+            )
             continue
         for s in design.ugr_table_spacings_h:
             out.append(ugr_table(light, area, spacing_h=s, name=f"{name} (× {count})"))
     return out
 
 
-def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomisations_lx,
-               mf: float, sees_room=None) -> AreaResult:
+def check_area(
+    room: str,
+    act,
+    area: CalculationArea,
+    E_lx,
+    stderr_lx,
+    E_randomisations_lx,
+    mf: float,
+    sees_room=None,
+) -> AreaResult:
     """An area's readings (P,), their errors and per-randomisation values (R, P) checked
     against activity `act` (an Activity, or None for no requirement). Points whose
     `sees_room` (P,) is False (inside furniture or walls: they read ~0 lx) are left out of
@@ -648,8 +820,10 @@ def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomi
     keep = np.ones(len(E), bool) if sees_room is None else np.asarray(sees_room, bool)
     notes = []
     if not keep.all():
-        notes.append(f"{int((~keep).sum())} of {len(E)} points see no room (inside furniture or "
-                     "walls, buried, outside the model): left out of Ē, E_min and U0")
+        notes.append(
+            f"{int((~keep).sum())} of {len(E)} points see no room (inside furniture or "
+            "walls, buried, outside the model): left out of Ē, E_min and U0"
+        )
     if not keep.any():
         keep = np.ones(len(E), bool)
         notes.append("no point of the area sees the room: its statistics are over all of them")
@@ -661,10 +835,24 @@ def check_area(room: str, act, area: CalculationArea, E_lx, stderr_lx, E_randomi
     passed = None if req_lx is None else bool(st.maintained_lx >= req_lx and st.u0 >= req_u0)
     left = area.points[~keep] if sees_room is not None else np.zeros((0, 3))
     if len(left):
-        notes.append("left out at " + ", ".join(f"({x:.2f}, {y:.2f}, {z:.2f})" for x, y, z in left[:5])
-                     + (f" and {len(left) - 5} more" if len(left) > 5 else "") + " m")
-    return AreaResult(room, area, E, np.asarray(stderr_lx), st, req_lx, req_u0, passed, notes,
-                      left_out_m=np.asarray(left, float).reshape(-1, 3))
+        notes.append(
+            "left out at "
+            + ", ".join(f"({x:.2f}, {y:.2f}, {z:.2f})" for x, y, z in left[:5])
+            + (f" and {len(left) - 5} more" if len(left) > 5 else "")
+            + " m"
+        )
+    return AreaResult(
+        room,
+        area,
+        E,
+        np.asarray(stderr_lx),
+        st,
+        req_lx,
+        req_u0,
+        passed,
+        notes,
+        left_out_m=np.asarray(left, float).reshape(-1, 3),
+    )
 
 
 def area_requirement(kind: str, act: Activity):

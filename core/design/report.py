@@ -24,7 +24,7 @@ from ..output.contours import grid_segments
 from ..output.falsecolor import cmap_rgb
 from ..version import __version__
 
-PAGE = (8.27, 11.69)            # A4 portrait, inches
+PAGE = (8.27, 11.69)  # A4 portrait, inches
 
 
 def _matplotlib():
@@ -33,8 +33,9 @@ def _matplotlib():
         from matplotlib.colors import ListedColormap
         from matplotlib.figure import Figure
     except ImportError:
-        raise RuntimeError("writing a report needs matplotlib (pip install 'luxmap[report]' or "
-                           "matplotlib==3.11.2)") from None
+        raise RuntimeError(
+            "writing a report needs matplotlib (pip install 'luxmap[report]' or matplotlib==3.11.2)"
+        ) from None
     return PdfPages, Figure, ListedColormap
 
 
@@ -105,7 +106,7 @@ def _wrap(s, width):
     out, cur = [], ""
     words = []
     for w in str(s).split(" "):
-        words += [w[i:i + width - 4] for i in range(0, max(len(w), 1), width - 4)]
+        words += [w[i : i + width - 4] for i in range(0, max(len(w), 1), width - 4)]
     for w in words:
         if len(cur) + len(w) + 1 > width and cur:
             out.append(cur)
@@ -148,7 +149,12 @@ def _polar(ax, light):
         d1 = np.cos(g)[:, None] * z + np.sin(g)[:, None] * h
         d2 = np.cos(g)[:, None] * z - np.sin(g)[:, None] * h
         I1, I2 = light.intensity(d1), light.intensity(d2)
-        ax.plot(np.concatenate([g, -g[::-1]]) + math.pi, np.concatenate([I1, I2[::-1]]), style, label=label)
+        ax.plot(
+            np.concatenate([g, -g[::-1]]) + math.pi,
+            np.concatenate([I1, I2[::-1]]),
+            style,
+            label=label,
+        )
     ax.set_theta_zero_location("N")
     ax.set_xticks(np.radians([0, 45, 90, 135, 180, 225, 270, 315]))
     ax.set_xticklabels(["180°", "135°", "90°", "45°", "0°", "45°", "90°", "135°"], fontsize=6)
@@ -171,25 +177,41 @@ def _plan(fig, ax, area_result, mf, cmap):
     nu, nv = a.grid_shape
     grid = np.full(nu * nv, np.nan)
     grid[a.index] = mf * area_result.E_lx
-    grid = grid.reshape(nu, nv).T                     # rows v, columns u
+    grid = grid.reshape(nu, nv).T  # rows v, columns u
     lo, hi = a.lo, a.hi
     vmin = float(np.nanmin(grid))
     vmax = float(np.nanmax(grid))
     if vmax <= vmin:
         vmax = vmin + 1.0
-    im = ax.imshow(grid, origin="lower", extent=(lo[0], hi[0], lo[1], hi[1]), cmap=cmap, vmin=vmin,
-                   vmax=vmax, interpolation="nearest", aspect="equal")
+    im = ax.imshow(
+        grid,
+        origin="lower",
+        extent=(lo[0], hi[0], lo[1], hi[1]),
+        cmap=cmap,
+        vmin=vmin,
+        vmax=vmax,
+        interpolation="nearest",
+        aspect="equal",
+    )
     if nu >= 2 and nv >= 2:
         levels = np.linspace(vmin, vmax, 7)[1:-1]
         from matplotlib.collections import LineCollection
+
         for lv in levels:
             seg = plan_iso_segments(grid, lo, a.cell, lv)
             if len(seg) == 0:
                 continue
             ax.add_collection(LineCollection(seg, colors="k", linewidths=0.6))
-            mid = seg[len(seg) // 2].mean(0)              # one label on the line
-            ax.text(mid[0], mid[1], f"{lv:.0f}", fontsize=6, ha="center", va="center",
-                    bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7})
+            mid = seg[len(seg) // 2].mean(0)  # one label on the line
+            ax.text(
+                mid[0],
+                mid[1],
+                f"{lv:.0f}",
+                fontsize=6,
+                ha="center",
+                va="center",
+                bbox={"boxstyle": "round,pad=0.1", "fc": "white", "ec": "none", "alpha": 0.7},
+            )
     seg = a.region.segments
     for s in seg:
         ax.plot(s[:, 0], s[:, 1], color="0.3", linewidth=0.8)
@@ -206,8 +228,10 @@ def _dgp_lines(g):
         return []
     if g["dgp"] is None:
         return [f"    DGP not computed: {g.get('dgp_note', '')}"]
-    out = [f"    DGP {g['dgp']:.3f} ({g['dgp_class']}), DGPs {g['dgps']:.3f}, E_v {g['vertical_eye_lx']:.0f} lx "
-           f"(180° fisheye, {g['dgp_pixels']} px; glare sources {g['dgp_source_solid_angle_sr']:.4f} sr)"]
+    out = [
+        f"    DGP {g['dgp']:.3f} ({g['dgp_class']}), DGPs {g['dgps']:.3f}, E_v {g['vertical_eye_lx']:.0f} lx "
+        f"(180° fisheye, {g['dgp_pixels']} px; glare sources {g['dgp_source_solid_angle_sr']:.4f} sr)"
+    ]
     if g.get("dgp_note"):
         out.append(f"    Note: {g['dgp_note']}")
     return out
@@ -218,37 +242,56 @@ def _daylight_rows(a):
     d = a.daylight
     if not d:
         return []
-    need = f"mean ≥ {d['target_percent']:g} %" + (f", min ≥ {d['min_target_percent']:g} %"
-                                                  if d.get("min_target_percent") is not None else "")
-    return [f"DF mean {plus_minus(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}, min {d['min_percent']:.2f} %, "
-            f"U0 {d['u0']:.2f}, {100 * d['share_at_target']:.0f} % of points ≥ {d['target_percent']:g} %; "
-            f"required {need}: {_verdict(d['passed'])}",
-            f"(CIE overcast sky, E_h {d['unobstructed_horizontal_lx']:.0f} lx unobstructed; from {d['source']})"]
+    need = f"mean ≥ {d['target_percent']:g} %" + (
+        f", min ≥ {d['min_target_percent']:g} %" if d.get("min_target_percent") is not None else ""
+    )
+    return [
+        f"DF mean {plus_minus(d['mean_percent'], d['mean_stderr_percent'], '%', 2)}, min {d['min_percent']:.2f} %, "
+        f"U0 {d['u0']:.2f}, {100 * d['share_at_target']:.0f} % of points ≥ {d['target_percent']:g} %; "
+        f"required {need}: {_verdict(d['passed'])}",
+        f"(CIE overcast sky, E_h {d['unobstructed_horizontal_lx']:.0f} lx unobstructed; from {d['source']})",
+    ]
 
 
 def _ugr_table_page(Figure, tab):
     """One CIE 190 UGR table (ugr_table.UgrTable) as catalogues print it."""
     fig = Figure(figsize=PAGE)
     fig.text(0.08, 0.95, f"UGR table (CIE 190): {tab.name}", fontsize=14, weight="bold", va="top")
-    fig.text(0.08, 0.915, f"Spacing S = {tab.spacing_h:g} H, luminaire flux {tab.flux_lm:.0f} lm; the eye at the "
-             "middle of a wall, H below the luminaire plane, X across and Y along the line of sight;\n"
-             "reflectances ceiling / walls / reference plane; background luminance from CIE 190's "
-             "flux-transfer model", fontsize=7.5, va="top")
+    fig.text(
+        0.08,
+        0.915,
+        f"Spacing S = {tab.spacing_h:g} H, luminaire flux {tab.flux_lm:.0f} lm; the eye at the "
+        "middle of a wall, H below the luminaire plane, X across and Y along the line of sight;\n"
+        "reflectances ceiling / walls / reference plane; background luminance from CIE 190's "
+        "flux-transfer model",
+        fontsize=7.5,
+        va="top",
+    )
     refl = [f"{c * 100:.0f}/{w * 100:.0f}/{f * 100:.0f}" for c, w, f in tab.reflectances]
     rows = [["X × Y"] + refl + refl]
     for k, (x, y) in enumerate(tab.rooms_h):
-        rows.append([f"{x}H × {y}H"] + [f"{v:.1f}" for v in tab.values["crosswise"][k]]
-                    + [f"{v:.1f}" for v in tab.values["endwise"][k]])
+        rows.append(
+            [f"{x}H × {y}H"]
+            + [f"{v:.1f}" for v in tab.values["crosswise"][k]]
+            + [f"{v:.1f}" for v in tab.values["endwise"][k]]
+        )
     ax = fig.add_axes([0.06, 0.4, 0.88, 0.46])
     ax.axis("off")
-    ax.set_title("viewed crosswise (C0–C180 plane along the line of sight)  |  viewed endwise (C90–C270)",
-                 fontsize=8)
+    ax.set_title(
+        "viewed crosswise (C0–C180 plane along the line of sight)  |  viewed endwise (C90–C270)",
+        fontsize=8,
+    )
     t = ax.table(cellText=rows, loc="upper center", cellLoc="center")
     t.auto_set_font_size(False)
     t.set_fontsize(7)
     t.scale(1.0, 1.25)
-    fig.text(0.08, 0.36, f"Another flux Φ: add 8 log10(Φ / {tab.flux_lm:.0f} lm). Max "
-             f"{max(float(v.max()) for v in tab.values.values()):.1f}.", fontsize=8)
+    fig.text(
+        0.08,
+        0.36,
+        f"Another flux Φ: add 8 log10(Φ / {tab.flux_lm:.0f} lm). Max "
+        f"{max(float(v.max()) for v in tab.values.values()):.1f}.",
+        fontsize=8,
+    )
     return fig
 
 
@@ -263,37 +306,53 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
     meta = {"Title": f"{des.project} — lighting report", "Creator": f"luxmap {__version__}"}
     with PdfPages(path, metadata=meta) as pdf:
         # 1 -- project
-        lines = [(f"Overall: {overall_verdict(dr.checks, dr.errors)}"
-                  + ("  (with input problems, below)" if dr.errors else ""), 12), "",
-                 f"Scene: {scene_file or sc.name} — {sc.n_triangles:,} triangles, "
-                 f"{len(sc.lights)} light sources, extent {sc.extent:.1f} m",
-                 f"Maintenance factor MF = {des.maintenance_factor:.3f} "
-                 f"({', '.join(f'{k} {_number(v)}' for k, v in des.maintenance.items())})",
-                 f"Bake: {st.get('photons', 0):,} photons in {st.get('randomisations', 0)} randomisations, "
-                 f"seed {res.settings.seed if res else '—'}, {res.settings.gather_rays if res else '—'} gather rays "
-                 f"per sensor and randomisation, sampler {res.settings.sampler if res else '—'}",
-                 f"Error bars: standard errors over the randomisations (±); time "
-                 f"{st.get('timings', {}).get('total_s', 0.0):.1f} s",
-                 f"luxmap {__version__}, {datetime.date.today().isoformat()}", ""]
+        lines = [
+            (
+                f"Overall: {overall_verdict(dr.checks, dr.errors)}"
+                + ("  (with input problems, below)" if dr.errors else ""),
+                12,
+            ),
+            "",
+            f"Scene: {scene_file or sc.name} — {sc.n_triangles:,} triangles, "
+            f"{len(sc.lights)} light sources, extent {sc.extent:.1f} m",
+            f"Maintenance factor MF = {des.maintenance_factor:.3f} "
+            f"({', '.join(f'{k} {_number(v)}' for k, v in des.maintenance.items())})",
+            f"Bake: {st.get('photons', 0):,} photons in {st.get('randomisations', 0)} randomisations, "
+            f"seed {res.settings.seed if res else '—'}, {res.settings.gather_rays if res else '—'} gather rays "
+            f"per sensor and randomisation, sampler {res.settings.sampler if res else '—'}",
+            f"Error bars: standard errors over the randomisations (±); time "
+            f"{st.get('timings', {}).get('total_s', 0.0):.1f} s",
+            f"luxmap {__version__}, {datetime.date.today().isoformat()}",
+            "",
+        ]
         for room, act in dr.activities.items():
-            lines.append(f"Room {room}: {act.title} — Ē_m ≥ {act.em_lx:.0f} lx, U0 ≥ {act.u0:.2f}, "
-                         f"UGR_L ≤ {act.ugr_l:g}, Ra ≥ {act.ra}"
-                         + (f", Ē_z ≥ {act.ez_lx:.0f} lx" if act.ez_lx else "")
-                         + f", walls ≥ {act.wall_lx:.0f} lx, ceiling ≥ {act.ceiling_lx:.0f} lx"
-                         + ("" if getattr(act, "verified", True) else
-                            " (row not checked against a 2021 source: docs/lighting-design.md)"))
+            lines.append(
+                f"Room {room}: {act.title} — Ē_m ≥ {act.em_lx:.0f} lx, U0 ≥ {act.u0:.2f}, "
+                f"UGR_L ≤ {act.ugr_l:g}, Ra ≥ {act.ra}"
+                + (f", Ē_z ≥ {act.ez_lx:.0f} lx" if act.ez_lx else "")
+                + f", walls ≥ {act.wall_lx:.0f} lx, ceiling ≥ {act.ceiling_lx:.0f} lx"
+                + (
+                    ""
+                    if getattr(act, "verified", True)
+                    else " (row not checked against a 2021 source: docs/lighting-design.md)"
+                )
+            )
         lines += ["", ("Summary", 11)]
         for a in dr.areas:
-            lines.append(f"{a.area.name} ({a.area.kind}): Ē_m {_fmt(a.stats.maintained_lx)} lx, U0 "
-                         f"{_fmt(a.stats.u0, 2)} — required {_fmt(a.required_lx)} lx / {_fmt(a.required_u0, 2)}: "
-                         f"{_verdict(a.passed)}")
+            lines.append(
+                f"{a.area.name} ({a.area.kind}): Ē_m {_fmt(a.stats.maintained_lx)} lx, U0 "
+                f"{_fmt(a.stats.u0, 2)} — required {_fmt(a.required_lx)} lx / {_fmt(a.required_u0, 2)}: "
+                f"{_verdict(a.passed)}"
+            )
         for a in dr.areas:
             if a.daylight:
                 lines.append(f"{a.area.name}: " + _daylight_rows(a)[0])
         for g in dr.glare:
-            lines.append(f"UGR at {g['observer']}: {_fmt(g.get('ugr'), 1)} (limit {_fmt(g.get('ugr_limit'))}): "
-                         f"{_verdict(g.get('passed'))}" + (f"; DGP {g['dgp']:.3f} ({g['dgp_class']})"
-                                                            if g.get("dgp") is not None else ""))
+            lines.append(
+                f"UGR at {g['observer']}: {_fmt(g.get('ugr'), 1)} (limit {_fmt(g.get('ugr_limit'))}): "
+                f"{_verdict(g.get('passed'))}"
+                + (f"; DGP {g['dgp']:.3f} ({g['dgp_class']})" if g.get("dgp") is not None else "")
+            )
         if dr.errors:
             lines += ["", ("Input problems (the rest of the report is complete)", 11)]
             lines += [f"• {e}" for e in dr.errors]
@@ -314,10 +373,18 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
             _polar(ax, lt)
             la = des.luminaires.get(lt.name)
             area = f", luminous {la.length_m:.2f} × {la.width_m:.2f} m" if la else ""
-            ax.set_title(f"{name} × {count}\n{lt.flux_lm:.0f} lm, peak "
-                         f"{float(np.max(getattr(lt, 'intensity_cd', 0.0))):.0f} cd{area}", fontsize=8)
+            ax.set_title(
+                f"{name} × {count}\n{lt.flux_lm:.0f} lm, peak "
+                f"{float(np.max(getattr(lt, 'intensity_cd', 0.0))):.0f} cd{area}",
+                fontsize=8,
+            )
         if not types:
-            fig.text(0.08, 0.88, "No luminaires with an intensity distribution in the scene.", fontsize=10)
+            fig.text(
+                0.08,
+                0.88,
+                "No luminaires with an intensity distribution in the scene.",
+                fontsize=10,
+            )
         if len(types) > 6:
             fig.text(0.08, 0.04, f"… and {len(types) - 6} more types", fontsize=8)
         pdf.savefig(fig)
@@ -327,32 +394,57 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
         for a in dr.areas:
             fig = Figure(figsize=PAGE)
             fig.text(0.08, 0.95, f"{a.room}: {a.area.name}", fontsize=14, weight="bold", va="top")
-            fig.text(0.08, 0.915, f"{a.area.kind} area, {a.area.n_points} points "
-                     f"({a.area.cell[0]:.2f} × {a.area.cell[1]:.2f} m cells), {a.area.height_m:.2f} m above its "
-                     "plane", fontsize=9, va="top")
+            fig.text(
+                0.08,
+                0.915,
+                f"{a.area.kind} area, {a.area.n_points} points "
+                f"({a.area.cell[0]:.2f} × {a.area.cell[1]:.2f} m cells), {a.area.height_m:.2f} m above its "
+                "plane",
+                fontsize=9,
+                va="top",
+            )
             ax = fig.add_axes([0.1, 0.38, 0.75, 0.5])
             lo, hi, iso = _plan(fig, ax, a, des.maintenance_factor, cmap)
-            fig.text(0.08, 0.895, f"False colour: linear, {lo:.1f} to {hi:.1f} lx (turbo); iso-lux lines at "
-                     f"{', '.join(f'{v:.0f}' for v in iso) or 'none'} lx, interpolated linearly between "
-                     "cell centres", fontsize=8, va="top", wrap=True)
+            fig.text(
+                0.08,
+                0.895,
+                f"False colour: linear, {lo:.1f} to {hi:.1f} lx (turbo); iso-lux lines at "
+                f"{', '.join(f'{v:.0f}' for v in iso) or 'none'} lx, interpolated linearly between "
+                "cell centres",
+                fontsize=8,
+                va="top",
+                wrap=True,
+            )
             s = a.stats
             mf = des.maintenance_factor
             err = res is not None and res.settings.scrambles >= 2
-            rows = [f"Ē_m = {plus_minus(s.maintained_lx, s.maintained_stderr_lx if err else None, 'lx')}   "
+            rows = (
+                [
+                    f"Ē_m = {plus_minus(s.maintained_lx, s.maintained_stderr_lx if err else None, 'lx')}   "
                     f"(Ē = {s.mean_lx:.1f} lx, MF {s.maintenance_factor:.3f})",
                     f"E_min = {plus_minus(mf * s.min_lx, mf * s.min_stderr_lx if err else None, 'lx')}, "
                     f"E_max = {mf * s.max_lx:.1f} lx (maintained)",
                     f"U0 = {plus_minus(s.u0, s.u0_stderr if err else None, digits=3)}",
                     f"Requirement: Ē_m ≥ {_fmt(a.required_lx)} lx, U0 ≥ {_fmt(a.required_u0, 2)}",
-                    f"Result: {_verdict(a.passed)}"] + _daylight_rows(a) + [
-                        f"Note: {n}" for n in a.area.notes + a.notes]
+                    f"Result: {_verdict(a.passed)}",
+                ]
+                + _daylight_rows(a)
+                + [f"Note: {n}" for n in a.area.notes + a.notes]
+            )
             y = 0.31
             for j, r in enumerate(rows):
                 size = 10 if j < 4 else (12 if j == 4 else 8)
                 for part in _wrap(r, 84 if size <= 8 else 70):
-                    fig.text(0.1, y, part, fontsize=size, weight="bold" if j == 4 else "normal",
-                             color=("green" if a.passed else "red") if j == 4 and a.passed is not None
-                             else "black")
+                    fig.text(
+                        0.1,
+                        y,
+                        part,
+                        fontsize=size,
+                        weight="bold" if j == 4 else "normal",
+                        color=("green" if a.passed else "red")
+                        if j == 4 and a.passed is not None
+                        else "black",
+                    )
                     y -= 0.025 * size / 10
             pdf.savefig(fig)
             titles.append(a.area.name)
@@ -360,27 +452,33 @@ def write_report(path: str, design_result, scene_file: str | None = None) -> lis
         # last -- cylindrical, surfaces, glare
         lines = [("Cylindrical illuminance and modelling", 11)]
         for c in dr.cylindrical:
-            lines.append(f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = "
-                         f"{plus_minus(c['maintained_cylindrical_lx'], c['maintained_cylindrical_stderr_lx'], 'lx')}, "
-                         f"U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
-                         f"{c['modelling_mean']:.2f} ({c['modelling_min']:.2f} … {c['modelling_max']:.2f}); required "
-                         f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}")
+            lines.append(
+                f"{c['room']} at {c['height_m']:.1f} m: Ē_z,m = "
+                f"{plus_minus(c['maintained_cylindrical_lx'], c['maintained_cylindrical_stderr_lx'], 'lx')}, "
+                f"U0 {c['u0']:.2f}, modelling Ē_z/Ē_h "
+                f"{c['modelling_mean']:.2f} ({c['modelling_min']:.2f} … {c['modelling_max']:.2f}); required "
+                f"{_fmt(c['required_lx'])} lx: {_verdict(c['passed'])}"
+            )
         lines += ["", ("Room surfaces", 11)]
         for s in dr.surfaces:
-            em = plus_minus(s['maintained_lx'], s['maintained_stderr_lx'], 'lx')
-            lines.append(f"{s['room']} {s['surface']}: Ē_m = {em}, "
-                         f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
-                         f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}")
+            em = plus_minus(s["maintained_lx"], s["maintained_stderr_lx"], "lx")
+            lines.append(
+                f"{s['room']} {s['surface']}: Ē_m = {em}, "
+                f"U0 {s['u0']:.2f} over {s['area_m2']:.1f} m²; required {_fmt(s['required_lx'])} lx, "
+                f"U0 {s['required_u0']:.2f}: {_verdict(s['passed'])}"
+            )
         lines += ["", ("Discomfort glare (CIE 117 UGR)", 11)]
         for g in dr.glare:
             if g.get("error"):
                 lines.append(f"{g['observer']}: not computed — {g['error']}")
                 continue
-            lines.append(f"{g['observer']} at {np.round(g['position'], 2).tolist()} looking "
-                         f"{np.round(g['view'], 2).tolist()}: UGR {_fmt(g.get('ugr'), 1)} (limit "
-                         f"{_fmt(g.get('ugr_limit'))}), {g['sources']} luminaires in view, E_ind "
-                         f"{plus_minus(g['indirect_vertical_lx'], g['indirect_vertical_stderr_lx'], 'lx')}: "
-                         f"{_verdict(g.get('passed'))}")
+            lines.append(
+                f"{g['observer']} at {np.round(g['position'], 2).tolist()} looking "
+                f"{np.round(g['view'], 2).tolist()}: UGR {_fmt(g.get('ugr'), 1)} (limit "
+                f"{_fmt(g.get('ugr_limit'))}), {g['sources']} luminaires in view, E_ind "
+                f"{plus_minus(g['indirect_vertical_lx'], g['indirect_vertical_stderr_lx'], 'lx')}: "
+                f"{_verdict(g.get('passed'))}"
+            )
             lines += _dgp_lines(g)
         if not dr.glare:
             lines.append("No observers given.")

@@ -76,8 +76,9 @@ def guth_position_index(sigma_deg, tau_deg) -> np.ndarray:
     """Guth's position index p ≥ 1 (Luckiesh–Guth closed form, module docstring)."""
     s = np.asarray(sigma_deg, dtype=np.float64)
     t = np.asarray(tau_deg, dtype=np.float64)
-    ln_p = ((35.2 - 0.31889 * t - 1.22 * np.exp(-2.0 * t / 9.0)) * 1e-3 * s
-            + (21.0 + 0.26667 * t - 0.002963 * t * t) * 1e-5 * s * s)
+    ln_p = (35.2 - 0.31889 * t - 1.22 * np.exp(-2.0 * t / 9.0)) * 1e-3 * s + (
+        21.0 + 0.26667 * t - 0.002963 * t * t
+    ) * 1e-5 * s * s
     return np.exp(ln_p)
 
 
@@ -113,14 +114,16 @@ def view_angles(eye, view, sources, up=(0.0, 0.0, 1.0)):
     upv = np.asarray(up, float)
     side = np.cross(f, upv)
     if np.linalg.norm(side) < 1e-9:
-        raise GlareError("the view direction is vertical: UGR needs a line of sight that is "
-                         "not straight up or down")
+        raise GlareError(
+            "the view direction is vertical: UGR needs a line of sight that is "
+            "not straight up or down"
+        )
     side /= np.linalg.norm(side)
-    vert = np.cross(side, f)                 # up within the plane normal to the line of sight
+    vert = np.cross(side, f)  # up within the plane normal to the line of sight
     d = np.asarray(sources, float).reshape(-1, 3) - np.asarray(eye, float)
-    R = d @ f                                # along the line of sight
-    H = d @ vert                             # above it
-    T = d @ side                             # beside it
+    R = d @ f  # along the line of sight
+    H = d @ vert  # above it
+    T = d @ side  # beside it
     sigma = np.degrees(np.arctan2(np.hypot(H, T), R))
     tau = np.degrees(np.arctan2(np.abs(T), np.abs(H)))
     return sigma, tau, R > 0, H >= -1e-9
@@ -130,12 +133,15 @@ def ugr(background_cdm2: float, luminance_cdm2, solid_angle_sr, position_index) 
     """UGR of sources (arrays (N,)) against background luminance L_b (cd/m²)."""
     Lb = float(background_cdm2)
     if not Lb > 0:
-        raise GlareError(f"the background luminance is {Lb:g} cd/m²: UGR needs indirect light at "
-                         "the eye (> 0)")
+        raise GlareError(
+            f"the background luminance is {Lb:g} cd/m²: UGR needs indirect light at the eye (> 0)"
+        )
     L = np.asarray(luminance_cdm2, float)
-    s = float(np.sum(L * L * np.asarray(solid_angle_sr, float) / np.asarray(position_index, float) ** 2))
+    s = float(
+        np.sum(L * L * np.asarray(solid_angle_sr, float) / np.asarray(position_index, float) ** 2)
+    )
     if s <= 0:
-        return -math.inf            # no glare source in view: below any limit
+        return -math.inf  # no glare source in view: below any limit
     return 8.0 * math.log10(0.25 / Lb * s)
 
 
@@ -151,8 +157,9 @@ class GlareSource:
     tau_deg: float
 
 
-def observer_ugr(eye, view, luminaires, indirect_vertical_lx: float, occluded=None,
-                 up=(0.0, 0.0, 1.0)):
+def observer_ugr(
+    eye, view, luminaires, indirect_vertical_lx: float, occluded=None, up=(0.0, 0.0, 1.0)
+):
     """UGR at one observer.
 
     luminaires  list of (light, LuminousArea or None): positional lights with `position`,
@@ -186,26 +193,47 @@ def observer_ugr(eye, view, luminaires, indirect_vertical_lx: float, occluded=No
         if getattr(light, "is_area", False):
             L, om = area_light_source(light, eye)
             if L > 0 and om > 0:
-                sources.append(GlareSource(light.name, L, om, float(guth_position_index(sigma[i], tau[i])),
-                                           float(sigma[i]), float(tau[i])))
+                sources.append(
+                    GlareSource(
+                        light.name,
+                        L,
+                        om,
+                        float(guth_position_index(sigma[i], tau[i])),
+                        float(sigma[i]),
+                        float(tau[i]),
+                    )
+                )
             continue
-        I = float(light.intensity(to_eye[i:i + 1])[0])        # cd toward the eye
+        I = float(light.intensity(to_eye[i : i + 1])[0])  # cd toward the eye
         if I <= 0:
             continue
         if area is None or area.flat_m2 <= 0:
-            raise GlareError(f"light {light.name!r} has no luminous area (its photometry gives no "
-                             "luminous length and width; give them in the design's \"luminaires\"): "
-                             "UGR cannot be computed where it is in view")
+            raise GlareError(
+                f"light {light.name!r} has no luminous area (its photometry gives no "
+                'luminous length and width; give them in the design\'s "luminaires"): '
+                "UGR cannot be computed where it is in view"
+            )
         axis = getattr(light, "axis", np.array([0.0, 0.0, -1.0]))
         ref = getattr(light, "reference", np.array([1.0, 0.0, 0.0]))
-        Ap = float(area.projected_m2(to_eye[i:i + 1], axis, ref)[0])
+        Ap = float(area.projected_m2(to_eye[i : i + 1], axis, ref)[0])
         if Ap <= 0:
             continue
-        sources.append(GlareSource(light.name, I / Ap, Ap / r[i] ** 2,
-                                   float(guth_position_index(sigma[i], tau[i])), float(sigma[i]),
-                                   float(tau[i])))
+        sources.append(
+            GlareSource(
+                light.name,
+                I / Ap,
+                Ap / r[i] ** 2,
+                float(guth_position_index(sigma[i], tau[i])),
+                float(sigma[i]),
+                float(tau[i]),
+            )
+        )
     Lb = float(indirect_vertical_lx) / math.pi
     if not sources:
         return -math.inf, sources
-    return ugr(Lb, [s.luminance_cdm2 for s in sources], [s.solid_angle_sr for s in sources],
-               [s.position_index for s in sources]), sources
+    return ugr(
+        Lb,
+        [s.luminance_cdm2 for s in sources],
+        [s.solid_angle_sr for s in sources],
+        [s.position_index for s in sources],
+    ), sources

@@ -59,29 +59,55 @@ import numpy as np
 from .ugr import LuminousArea, guth_position_index, guth_table_covers, view_angles
 
 #: (X, Y) in multiples of H, the 19 rows of the standard table (CIE 190 Table 3 order)
-ROOMS_H = ((2, 2), (2, 3), (2, 4), (2, 6), (2, 8), (2, 12),
-           (4, 2), (4, 3), (4, 4), (4, 6), (4, 8), (4, 12),
-           (8, 4), (8, 6), (8, 8), (8, 12),
-           (12, 4), (12, 6), (12, 8))
+ROOMS_H = (
+    (2, 2),
+    (2, 3),
+    (2, 4),
+    (2, 6),
+    (2, 8),
+    (2, 12),
+    (4, 2),
+    (4, 3),
+    (4, 4),
+    (4, 6),
+    (4, 8),
+    (4, 12),
+    (8, 4),
+    (8, 6),
+    (8, 8),
+    (8, 12),
+    (12, 4),
+    (12, 6),
+    (12, 8),
+)
 #: (ceiling, walls, reference plane) reflectances, the five columns of each orientation
 REFLECTANCES = ((0.7, 0.5, 0.2), (0.7, 0.3, 0.2), (0.5, 0.5, 0.2), (0.5, 0.3, 0.2), (0.3, 0.3, 0.2))
 ORIENTATIONS = ("crosswise", "endwise")
-H_M = 2.0                   # the table is scale-free; the rooms are built at H = 2 m
+H_M = 2.0  # the table is scale-free; the rooms are built at H = 2 m
 GAMMA_MAX_DEG = 85.0
-CELL_M = 0.05               # reference-plane cells for the direct flux
+CELL_M = 0.05  # reference-plane cells for the direct flux
 
 
 def parallel_form_factor(a: float, b: float, c: float) -> float:
     """Form factor between two directly opposed parallel rectangles a × b, c apart."""
     X, Y = a / c, b / c
     x1, y1 = math.sqrt(1 + X * X), math.sqrt(1 + Y * Y)
-    return 2.0 / (math.pi * X * Y) * (math.log(x1 * y1 / math.sqrt(1 + X * X + Y * Y))
-                                      + X * y1 * math.atan(X / y1) + Y * x1 * math.atan(Y / x1)
-                                      - X * math.atan(X) - Y * math.atan(Y))
+    return (
+        2.0
+        / (math.pi * X * Y)
+        * (
+            math.log(x1 * y1 / math.sqrt(1 + X * X + Y * Y))
+            + X * y1 * math.atan(X / y1)
+            + Y * x1 * math.atan(Y / x1)
+            - X * math.atan(X)
+            - Y * math.atan(Y)
+        )
+    )
 
 
-def transfer_matrix(x_m: float, y_m: float, h_m: float, rho_ceiling: float, rho_walls: float,
-                    rho_floor: float) -> np.ndarray:
+def transfer_matrix(
+    x_m: float, y_m: float, h_m: float, rho_ceiling: float, rho_walls: float, rho_floor: float
+) -> np.ndarray:
     """M (3, 3): total flux received by (floor, walls, ceiling) per unit direct flux on
     each, in a box x × y × h whose three surfaces are uniform diffuse reflectors (the
     flux-transfer model). Form factors: floor–ceiling the opposed-rectangles closed form,
@@ -90,7 +116,7 @@ def transfer_matrix(x_m: float, y_m: float, h_m: float, rho_ceiling: float, rho_
     ffc = parallel_form_factor(x_m, y_m, h_m)
     ffw = 1.0 - ffc
     fwf = Af * ffw / Aw
-    F = np.array([[0.0, ffw, ffc], [fwf, 1.0 - 2.0 * fwf, fwf], [ffc, ffw, 0.0]])   # F[i, j]: i → j
+    F = np.array([[0.0, ffw, ffc], [fwf, 1.0 - 2.0 * fwf, fwf], [ffc, ffw, 0.0]])  # F[i, j]: i → j
     rho = np.array([rho_floor, rho_walls, rho_ceiling], float)
     # Φ_j = Φd_j + Σ_i ρ_i Φ_i F_ij
     return np.linalg.inv(np.eye(3) - (F * rho[:, None]).T)
@@ -108,8 +134,9 @@ def luminaire_grid(x_m: float, y_m: float, spacing_m: float):
     eye at the middle of the wall, half a spacing from the walls."""
     nx, ny = int(round(x_m / spacing_m)), int(round(y_m / spacing_m))
     if nx < 1 or ny < 1 or abs(nx * spacing_m - x_m) > 1e-6 or abs(ny * spacing_m - y_m) > 1e-6:
-        raise ValueError(f"a {x_m:g} × {y_m:g} m room does not hold a whole array at spacing "
-                         f"{spacing_m:g} m")
+        raise ValueError(
+            f"a {x_m:g} × {y_m:g} m room does not hold a whole array at spacing {spacing_m:g} m"
+        )
     T = (np.arange(nx) + 0.5) * spacing_m - x_m / 2
     R = (np.arange(ny) + 0.5) * spacing_m
     TT, RR = np.meshgrid(T, R)
@@ -143,7 +170,11 @@ def hemisphere_fluxes_lm(light) -> tuple[float, float]:
     c = np.radians(np.arange(0.5, 360.0, 1.0))
     G, C = np.meshgrid(g, c, indexing="ij")
     d = np.stack([np.sin(G) * np.cos(C), np.sin(G) * np.sin(C), -np.cos(G)], -1).reshape(-1, 3)
-    dI = (light.intensity(d).reshape(G.shape) * np.sin(G)).sum(axis=1) * math.radians(0.25) * math.radians(1.0)
+    dI = (
+        (light.intensity(d).reshape(G.shape) * np.sin(G)).sum(axis=1)
+        * math.radians(0.25)
+        * math.radians(1.0)
+    )
     down = g < math.pi / 2
     return float(dI[down].sum()), float(dI[~down].sum())
 
@@ -161,7 +192,7 @@ class _FloorFlux:
         U, V = np.meshgrid(u, v, indexing="ij")
         r = np.sqrt(U * U + V * V + h_m * h_m)
         d = np.stack([U / r, V / r, -h_m / r], -1).reshape(-1, 3)
-        E = light.intensity(d).reshape(U.shape) * h_m / r ** 3
+        E = light.intensity(d).reshape(U.shape) * h_m / r**3
         S = np.zeros((nu + 1, nv + 1))
         S[1:, 1:] = np.cumsum(np.cumsum(E * cell * cell, axis=0), axis=1)
         self.S = S
@@ -188,25 +219,34 @@ class UgrTable:
     flux_lm: float
     values: dict = field(default_factory=dict)
     background_lx: dict = field(default_factory=dict)
-    direct_fractions: dict = field(default_factory=dict)     # orientation → (19, 3) F_DF, F_DW, F_DC
+    direct_fractions: dict = field(default_factory=dict)  # orientation → (19, 3) F_DF, F_DW, F_DC
     rooms_h: tuple = ROOMS_H
     reflectances: tuple = REFLECTANCES
 
     def to_dict(self) -> dict:
-        return {"name": self.name, "spacing_h": self.spacing_h,
-                "background_spacing_h": self.background_spacing_h, "flux_lm": self.flux_lm,
-                "rooms_h": [list(r) for r in self.rooms_h],
-                "reflectances": [list(r) for r in self.reflectances],
-                "ugr": {k: np.round(v, 2).tolist() for k, v in self.values.items()},
-                "background_lx": {k: v.tolist() for k, v in self.background_lx.items()},
-                "direct_fractions": {k: v.tolist() for k, v in self.direct_fractions.items()}}
+        return {
+            "name": self.name,
+            "spacing_h": self.spacing_h,
+            "background_spacing_h": self.background_spacing_h,
+            "flux_lm": self.flux_lm,
+            "rooms_h": [list(r) for r in self.rooms_h],
+            "reflectances": [list(r) for r in self.reflectances],
+            "ugr": {k: np.round(v, 2).tolist() for k, v in self.values.items()},
+            "background_lx": {k: v.tolist() for k, v in self.background_lx.items()},
+            "direct_fractions": {k: v.tolist() for k, v in self.direct_fractions.items()},
+        }
 
     def text(self) -> str:
         """The table as catalogues print it (one decimal)."""
-        head = "".join(f"{int(c * 100)}/{int(w * 100)}/{int(f * 100)}".rjust(9) for c, w, f in self.reflectances)
-        lines = [f"UGR table (CIE 190) of {self.name}: spacing {self.spacing_h:g}H, flux {self.flux_lm:.0f} lm",
-                 f"{'':>9}   {'viewed crosswise':^45}   {'viewed endwise':^45}",
-                 f"{'X × Y':>9} | {head} | {head}"]
+        head = "".join(
+            f"{int(c * 100)}/{int(w * 100)}/{int(f * 100)}".rjust(9)
+            for c, w, f in self.reflectances
+        )
+        lines = [
+            f"UGR table (CIE 190) of {self.name}: spacing {self.spacing_h:g}H, flux {self.flux_lm:.0f} lm",
+            f"{'':>9}   {'viewed crosswise':^45}   {'viewed endwise':^45}",
+            f"{'X × Y':>9} | {head} | {head}",
+        ]
         for k, (x, y) in enumerate(self.rooms_h):
             cw = "".join(f"{v:9.1f}" for v in self.values["crosswise"][k])
             ew = "".join(f"{v:9.1f}" for v in self.values["endwise"][k])
@@ -219,9 +259,18 @@ def flux_correction(flux_lm: float, reference_flux_lm: float) -> float:
     return 8.0 * math.log10(float(flux_lm) / float(reference_flux_lm))
 
 
-def room_ugr(light, area: LuminousArea, x_h: float, y_h: float, spacing_h: float,
-             orientation: str, reflectances, background_spacing_h: float | None = None,
-             floor_flux: _FloorFlux | None = None, hemi=None):
+def room_ugr(
+    light,
+    area: LuminousArea,
+    x_h: float,
+    y_h: float,
+    spacing_h: float,
+    orientation: str,
+    reflectances,
+    background_spacing_h: float | None = None,
+    floor_flux: _FloorFlux | None = None,
+    hemi=None,
+):
     """(UGR per reflectance set (K,), E_WID lx (K,), (F_DF, F_DW, F_DC) as fractions of the
     array's flux) for one standard room (module docstring)."""
     H = H_M
@@ -246,7 +295,7 @@ def room_ugr(light, area: LuminousArea, x_h: float, y_h: float, spacing_h: float
     # the background: the array at the background spacing
     bs = spacing_h if background_spacing_h is None else background_spacing_h
     Tb, Rb = luminaire_grid(X, Y, bs * H)
-    xb = Tb + X / 2                               # 0..X across, 0..Y along
+    xb = Tb + X / 2  # 0..X across, 0..Y along
     # per luminaire of the background array, for the table's number of luminaires (CIE 190's
     # B = Φ N / A_w with N the table's count)
     n = len(T)
@@ -265,9 +314,15 @@ def room_ugr(light, area: LuminousArea, x_h: float, y_h: float, spacing_h: float
     return np.array(ugrs), np.array(ewid), np.array([phi_f, phi_w, phi_c]) / total
 
 
-def ugr_table(light, area: LuminousArea, spacing_h: float = 0.25, name: str | None = None,
-              background_spacing_h: float | None = None, rooms_h=ROOMS_H,
-              reflectances=REFLECTANCES) -> UgrTable:
+def ugr_table(
+    light,
+    area: LuminousArea,
+    spacing_h: float = 0.25,
+    name: str | None = None,
+    background_spacing_h: float | None = None,
+    rooms_h=ROOMS_H,
+    reflectances=REFLECTANCES,
+) -> UgrTable:
     """The standard UGR table of `light` (a Photometry, or a TabulatedLight — its own
     distribution is re-aimed straight down) with luminous area `area`.
 
@@ -276,16 +331,23 @@ def ugr_table(light, area: LuminousArea, spacing_h: float = 0.25, name: str | No
                           same array)
     """
     if area is None or area.flat_m2 <= 0:
-        raise ValueError("a UGR table needs the luminaire's luminous area (length_m and width_m > 0)")
+        raise ValueError(
+            "a UGR table needs the luminaire's luminous area (length_m and width_m > 0)"
+        )
     if not spacing_h > 0:
         raise ValueError(f"spacing_h must be > 0, got {spacing_h!r}")
     name = name or getattr(light, "luminaire", "") or getattr(light, "name", "luminaire")
     xs = max(x for x, _ in rooms_h) * H_M
     ys = max(y for _, y in rooms_h) * H_M
     ext = max(xs, ys)
-    tab = UgrTable(str(name), float(spacing_h),
-                   float(spacing_h if background_spacing_h is None else background_spacing_h), 0.0,
-                   rooms_h=tuple(rooms_h), reflectances=tuple(reflectances))
+    tab = UgrTable(
+        str(name),
+        float(spacing_h),
+        float(spacing_h if background_spacing_h is None else background_spacing_h),
+        0.0,
+        rooms_h=tuple(rooms_h),
+        reflectances=tuple(reflectances),
+    )
     for orient in ORIENTATIONS:
         lt = _standard_light(light, _c0(orient))
         ff = _FloorFlux(lt, H_M, ext, ext)
@@ -293,8 +355,9 @@ def ugr_table(light, area: LuminousArea, spacing_h: float = 0.25, name: str | No
         tab.flux_lm = hemi[0] + hemi[1]
         rows, bg, fr = [], [], []
         for x, y in rooms_h:
-            u, e, f = room_ugr(light, area, x, y, spacing_h, orient, reflectances,
-                               background_spacing_h, ff, hemi)
+            u, e, f = room_ugr(
+                light, area, x, y, spacing_h, orient, reflectances, background_spacing_h, ff, hemi
+            )
             rows.append(u)
             bg.append(e)
             fr.append(f)

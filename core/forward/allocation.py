@@ -60,9 +60,12 @@ class Allocation:
     pilot_photons: int
 
     def summary(self) -> dict:
-        return {"groups": self.groups, "share_before": [round(float(x), 4) for x in self.share_before],
-                "share_after": [round(float(x), 4) for x in self.share_after],
-                "pilot_photons": int(self.pilot_photons)}
+        return {
+            "groups": self.groups,
+            "share_before": [round(float(x), 4) for x in self.share_before],
+            "share_after": [round(float(x), 4) for x in self.share_after],
+            "pilot_photons": int(self.pilot_photons),
+        }
 
 
 def pair_groups(sources, imap, sensor_points):
@@ -88,12 +91,19 @@ def pair_groups(sources, imap, sensor_points):
         shell = np.maximum(np.ceil(np.log2(np.maximum(rho, 1e-300) / r0)), 0).astype(np.int64)
         for k in np.unique(shell):
             g[surf[shell == k]] = len(names)
-            names.append("surfaces within %.3g m of the sensors" % (r0 * 2.0 ** k))
+            names.append("surfaces within %.3g m of the sensors" % (r0 * 2.0**k))
     return g, names
 
 
-def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PILOT_RAYS,
-                 seed: int = ALLOCATION_STREAM):
+def sensor_reads(
+    gatherer_scene,
+    tracer,
+    imap,
+    points,
+    normals,
+    n_rays: int = PILOT_RAYS,
+    seed: int = ALLOCATION_STREAM,
+):
     """(sensor (K,), leaf (K,), side (K,), lx per lumen (K,)): which element sides the
     sensors' first gather hits read, and how much (module docstring, 2.)."""
     sc = gatherer_scene
@@ -101,8 +111,9 @@ def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PI
     U = pseudo_random(seed, 1, 0, S, 2 * n_rays).reshape(S, n_rays, 2)
     local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(S, n_rays, 3)
     d = to_world(local, normals).reshape(-1, 3)
-    o = tracer.offset_origins(np.repeat(points, n_rays, axis=0), d,
-                              normals=np.repeat(normals, n_rays, axis=0))
+    o = tracer.offset_origins(
+        np.repeat(points, n_rays, axis=0), d, normals=np.repeat(normals, n_rays, axis=0)
+    )
     h = tracer.intersect(o, d)
     k = np.flatnonzero(h.hit)
     rho = sc.tri_scatter[h.prim[k]]
@@ -112,8 +123,18 @@ def sensor_reads(gatherer_scene, tracer, imap, points, normals, n_rays: int = PI
     return k // n_rays, leaf, side, rho / (n_rays * imap.leaf_area[leaf])
 
 
-def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_direct_lx,
-             photons: int, seed: int = 0):
+def allocate(
+    sources,
+    make_tracer,
+    imap,
+    tracer,
+    scene,
+    points,
+    normals,
+    sensor_direct_lx,
+    photons: int,
+    seed: int = 0,
+):
     """Sources with boosts that serve the sensors, and the Allocation (module docstring).
     `make_tracer(sources, seed)` gives a PhotonTracer for a pair table (pseudo-random)."""
     g, names = pair_groups(sources, imap, points)
@@ -123,7 +144,7 @@ def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_
     if G < 2 or len(points) == 0:
         return sources, Allocation(names, share0, share0, 0)
     s_id, leaf, side, w = sensor_reads(scene, tracer, imap, points, normals)
-    if len(s_id) == 0:              # the sensors read no map (a black room): nothing to serve
+    if len(s_id) == 0:  # the sensors read no map (a black room): nothing to serve
         return sources, Allocation(names, share0, share0, 0)
     S = len(points)
     n_b = int(np.clip(photons // (PILOT_FRACTION * G * PILOT_BATCHES), PILOT_MIN, PILOT_MAX))
@@ -137,13 +158,15 @@ def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_
         reads = np.zeros((PILOT_BATCHES, S))
         for b in range(PILOT_BATCHES):
             # pilot batch b of group k: the randomisation's seed as the salt
-            t = make_tracer(sub, stream_seed((k << 8) ^ b, ALLOCATION_STREAM, salt=seed)).trace(0, n_b)
+            t = make_tracer(sub, stream_seed((k << 8) ^ b, ALLOCATION_STREAM, salt=seed)).trace(
+                0, n_b
+            )
             dep = t.deposit[leaf, side] * (sub.total_flux_lm / n_b)
             reads[b] = np.bincount(s_id, w * dep, minlength=S)
         mean[k] = reads.mean(axis=0)
         var[k] = reads.var(axis=0, ddof=1) * n_b
     scale2 = np.maximum((mean.sum(axis=0) + np.asarray(sensor_direct_lx, float)) ** 2, 1e-300)
-    a = np.nan_to_num(np.sqrt(np.sum(var / scale2[None], axis=1)))      # n_g ∝ a_g (Neyman)
+    a = np.nan_to_num(np.sqrt(np.sum(var / scale2[None], axis=1)))  # n_g ∝ a_g (Neyman)
     if not np.any(a > 0):
         return sources, Allocation(names, share0, share0, G * PILOT_BATCHES * n_b)
     want = a / a.sum()
@@ -156,8 +179,15 @@ def allocate(sources, make_tracer, imap, tracer, scene, points, normals, sensor_
 
 def subset(sources, idx):
     """The pair table restricted to pairs `idx` (their boosts kept)."""
-    return type(sources)(sources.light[idx], sources.leaf[idx], sources.side[idx], sources.kind[idx],
-                         sources.flux_lm[idx], sources.lights,
-                         None if sources.irradiance_lx is None else sources.irradiance_lx[idx],
-                         sources.direct, None if sources.partial is None else sources.partial[idx],
-                         sources.boost[idx])
+    return type(sources)(
+        sources.light[idx],
+        sources.leaf[idx],
+        sources.side[idx],
+        sources.kind[idx],
+        sources.flux_lm[idx],
+        sources.lights,
+        None if sources.irradiance_lx is None else sources.irradiance_lx[idx],
+        sources.direct,
+        None if sources.partial is None else sources.partial[idx],
+        sources.boost[idx],
+    )

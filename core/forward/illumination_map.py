@@ -31,9 +31,17 @@ from ..sampling.frames import orthonormal_basis
 from ..sampling.quadrature import CHILD_WEIGHTS, triangle_areas
 
 # sky-visibility test points: the corners and edge midpoints pulled 2 % inward, the centroid
-_SKY_TEST_BARY = np.array([[0.96, 0.02, 0.02], [0.02, 0.96, 0.02], [0.02, 0.02, 0.96],
-                           [0.49, 0.49, 0.02], [0.02, 0.49, 0.49], [0.49, 0.02, 0.49],
-                           [1 / 3, 1 / 3, 1 / 3]])
+_SKY_TEST_BARY = np.array(
+    [
+        [0.96, 0.02, 0.02],
+        [0.02, 0.96, 0.02],
+        [0.02, 0.02, 0.96],
+        [0.49, 0.49, 0.02],
+        [0.02, 0.49, 0.49],
+        [0.49, 0.02, 0.49],
+        [1 / 3, 1 / 3, 1 / 3],
+    ]
+)
 
 
 def _sky_test_directions():
@@ -50,27 +58,30 @@ def _sky_test_directions():
 
 
 # barycentrics in child k from the parent's (b0, b1, b2), using b0 + b1 + b2 = 1
-_CHILD_FROM_PARENT = np.array([
-    [[1, -1, -1], [0, 2, 0], [0, 0, 2]],
-    [[2, 0, 0], [-1, 1, -1], [0, 0, 2]],
-    [[2, 0, 0], [0, 2, 0], [-1, -1, 1]],
-    [[1, 1, -1], [-1, 1, 1], [1, -1, 1]],
-], dtype=np.float64)
+_CHILD_FROM_PARENT = np.array(
+    [
+        [[1, -1, -1], [0, 2, 0], [0, 0, 2]],
+        [[2, 0, 0], [-1, 1, -1], [0, 0, 2]],
+        [[2, 0, 0], [0, 2, 0], [-1, -1, 1]],
+        [[1, 1, -1], [-1, 1, 1], [1, -1, 1]],
+    ],
+    dtype=np.float64,
+)
 
 
 @dataclass
 class RefinementSettings:
     """When to split a map element (lengths in m)."""
 
-    size_to_distance: float = 0.15    # split if longest edge > this × distance to the light
-    spread: float = 0.5               # split if (Emax − Emin)/Emax over the element exceeds this
-    max_level: int = 10               # depth cap; min_edge_m and max_elements bound it first
-    min_edge_m: float | None = None   # default: 0.2 % of the scene extent
+    size_to_distance: float = 0.15  # split if longest edge > this × distance to the light
+    spread: float = 0.5  # split if (Emax − Emin)/Emax over the element exceeds this
+    max_level: int = 10  # depth cap; min_edge_m and max_elements bound it first
+    min_edge_m: float | None = None  # default: 0.2 % of the scene extent
     #: None: as many as the memory allows (resources/memory.py; the bake sets it from its plan)
     max_elements: int | None = None
-    sky_visibility: bool = True       # refine where sky visibility changes (scenes with a sky)
-    specular_max_level: int = 6       # depth cap on triangles with no diffuse part
-    max_edge_m: float | None = None   # split diffuse elements with a longer edge (None: no cap)
+    sky_visibility: bool = True  # refine where sky visibility changes (scenes with a sky)
+    specular_max_level: int = 6  # depth cap on triangles with no diffuse part
+    max_edge_m: float | None = None  # split diffuse elements with a longer edge (None: no cap)
 
 
 def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = REFINEMENT_CHUNK):
@@ -78,9 +89,16 @@ def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = RE
     element) would otherwise dominate the memory of a many-million-triangle scene."""
     if len(corners) <= chunk:
         return direct.element_flux(corners, normal, area, k, tri=tri)
-    parts = [direct.element_flux(corners[a:a + chunk], normal[a:a + chunk], area[a:a + chunk], k,
-                                 tri=tri[a:a + chunk])
-             for a in range(0, len(corners), chunk)]
+    parts = [
+        direct.element_flux(
+            corners[a : a + chunk],
+            normal[a : a + chunk],
+            area[a : a + chunk],
+            k,
+            tri=tri[a : a + chunk],
+        )
+        for a in range(0, len(corners), chunk)
+    ]
     return tuple(np.concatenate([p[i] for p in parts]) for i in range(3))
 
 
@@ -155,8 +173,14 @@ class IlluminationMap:
         locating points 1 % of the element size outside the edge midpoints."""
         sc = self.scene
         tri = self.tri_of(nodes)
-        mids = np.stack([(corners[:, 0] + corners[:, 1]) / 2, (corners[:, 1] + corners[:, 2]) / 2,
-                         (corners[:, 2] + corners[:, 0]) / 2], 1)
+        mids = np.stack(
+            [
+                (corners[:, 0] + corners[:, 1]) / 2,
+                (corners[:, 1] + corners[:, 2]) / 2,
+                (corners[:, 2] + corners[:, 0]) / 2,
+            ],
+            1,
+        )
         opp = corners[:, [2, 0, 1]]
         probe = (mids + 0.01 * (mids - opp)).reshape(-1, 3)
         t3 = np.repeat(tri, 3)
@@ -185,15 +209,20 @@ class IlluminationMap:
             if len(active) == 0:
                 break
             ba = b[active]
-            k = np.where(ba[:, 0] >= 0.5, 0, np.where(ba[:, 1] >= 0.5, 1, np.where(ba[:, 2] >= 0.5, 2, 3)))
+            k = np.where(
+                ba[:, 0] >= 0.5, 0, np.where(ba[:, 1] >= 0.5, 1, np.where(ba[:, 2] >= 0.5, 2, 3))
+            )
             node[active] = ch + k
             b[active] = np.einsum("nij,nj->ni", _CHILD_FROM_PARENT[k], ba)
         return node
 
     def _flatten(self):
         if self._flat is None:
-            self._flat = (np.concatenate(self.node_corners), np.concatenate(self.node_tri),
-                          np.concatenate(self.node_level))
+            self._flat = (
+                np.concatenate(self.node_corners),
+                np.concatenate(self.node_tri),
+                np.concatenate(self.node_level),
+            )
             self.node_corners = [self._flat[0]]
             self.node_tri = [self._flat[1]]
             self.node_level = [self._flat[2]]
@@ -215,8 +244,12 @@ class IlluminationMap:
         st = settings or RefinementSettings()
         sc = self.scene
         if st.max_elements is None:
-            st = replace(st, max_elements=plan_memory(sc.n_triangles, direct.lights_per_element(),
-                                                      max_level=st.max_level).element_budget)
+            st = replace(
+                st,
+                max_elements=plan_memory(
+                    sc.n_triangles, direct.lights_per_element(), max_level=st.max_level
+                ).element_budget,
+            )
         report = progress or (lambda fraction, detail: None)
         kept = 0
         passes = 0
@@ -241,11 +274,17 @@ class IlluminationMap:
             corners = self.corners_of(cand)
             tri = self.tri_of(cand)
             normal = sc.normal[tri]
-            e = np.stack([corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 1],
-                          corners[:, 0] - corners[:, 2]], 1)
+            e = np.stack(
+                [
+                    corners[:, 1] - corners[:, 0],
+                    corners[:, 2] - corners[:, 1],
+                    corners[:, 0] - corners[:, 2],
+                ],
+                1,
+            )
             longest = np.linalg.norm(e, axis=2).max(1)
             area = triangle_areas(corners)
-            pass_pairs = []              # (candidates (p,), light, E (p, 2), weights (p,) or None)
+            pass_pairs = []  # (candidates (p,), light, E (p, 2), weights (p,) or None)
             need = np.zeros(len(cand), bool)
             partial_any = np.zeros(len(cand), bool)
             emit_partial = np.zeros(len(cand), bool)
@@ -255,8 +294,9 @@ class IlluminationMap:
             # photons.py, so a coarse element emits exactly; the levels keep the weights'
             # spread, hence the variance, bounded)
             level = self.level_of(cand)
-            can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & \
-                (0.5 * longest >= min_edge)
+            can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & (
+                0.5 * longest >= min_edge
+            )
             pending = Candidates(corners, normal, area, tri, centroid, longest, can_split)
             # each light where it matters (direct.element_lights: every light everywhere in
             # scenes with few lights; else by importance, small shares by roulette with a
@@ -264,15 +304,21 @@ class IlluminationMap:
             # elements at a time: the chosen pairs (~50 per element in a 200-luminaire
             # building) would not fit for a million elements at once
             n = len(cand)
-            blocks = [(0, n)] if direct.map_cutoff is None else \
-                [(a, min(n, a + REFINEMENT_CHUNK)) for a in range(0, n, REFINEMENT_CHUNK)]
+            blocks = (
+                [(0, n)]
+                if direct.map_cutoff is None
+                else [(a, min(n, a + REFINEMENT_CHUNK)) for a in range(0, n, REFINEMENT_CHUNK)]
+            )
             for n_block, (a, b) in enumerate(blocks):
                 chosen = direct.element_lights(corners[a:b], normal[a:b], tri=tri[a:b])
                 where = "" if len(blocks) == 1 else f", elements {a:,}-{b:,}"
                 for n_done, (k, sel, w) in enumerate(chosen):
                     if n_lights > 1:
-                        report((passes - 1 + (n_block + n_done / len(chosen)) / len(blocks)) / (st.max_level + 1),
-                               f"{stage}{where}, light {n_done + 1}/{len(chosen)}")
+                        report(
+                            (passes - 1 + (n_block + n_done / len(chosen)) / len(blocks))
+                            / (st.max_level + 1),
+                            f"{stage}{where}, light {n_done + 1}/{len(chosen)}",
+                        )
                     if sel is not None and len(sel) == 0:
                         continue
                     # j: the candidates (a slice, or their indices)
@@ -321,7 +367,7 @@ class IlluminationMap:
                     edge = np.linalg.norm(c[:, 1] - c[:, 0], axis=1)
                     reopen = np.unique(done_nb[(lv < st.max_level) & (0.5 * edge >= min_edge)])
             done_nodes.append(cand[~need])
-            at = np.cumsum(~need) - 1 + kept            # candidate → index among kept nodes
+            at = np.cumsum(~need) - 1 + kept  # candidate → index among kept nodes
             for c, k, Ev, wv in pass_pairs:
                 ok = ~need[c]
                 done_pairs.append((at[c[ok]], k, Ev[ok], None if wv is None else wv[ok]))
@@ -332,14 +378,16 @@ class IlluminationMap:
             self._split_on_edge[cand[need & partial_any]] = True
             cand = self._split(split) if len(split) else cand[:0]
         if capped:
-            self.warnings.append(f"map refinement stopped at the element budget "
-                                 f"({st.max_elements:,} elements: what the memory allows, or "
-                                 "RefinementSettings.max_elements); "
-                                 "some shadow edges stay coarse")
+            self.warnings.append(
+                f"map refinement stopped at the element budget "
+                f"({st.max_elements:,} elements: what the memory allows, or "
+                "RefinementSettings.max_elements); "
+                "some shadow edges stay coarse"
+            )
         report(1.0, f"{kept:,} elements after {passes} passes")
         leaves = np.concatenate(done_nodes)
         partial = np.concatenate(done_partial)
-        still = self._children[leaves] < 0          # reopened nodes were split after all
+        still = self._children[leaves] < 0  # reopened nodes were split after all
         leaves, partial = leaves[still], partial[still]
         order = np.argsort(leaves)
         self.leaf_node = leaves[order]
@@ -359,7 +407,9 @@ class IlluminationMap:
         elements it asks to split (`LightPass`)."""
         corners, normal, area, tri = cand.corners, cand.normal, cand.area, cand.tri
         light = direct.lights[k]
-        Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
+        Ek, partial, spread = _chunked_element_flux(
+            direct, corners[j], normal[j], area[j], k, tri[j]
+        )
         if w is not None:
             partial &= w == 1.0
             spread = np.where(w == 1.0, spread, 0.0)
@@ -369,14 +419,15 @@ class IlluminationMap:
         # points' light (leaf_partial)
         second = light.is_image and light.source.is_image
         last = np.flatnonzero(partial & (~cand.can_split[j] | second))
-        at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])   # noqa: E731
+        at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])  # noqa: E731
         if len(last):
             # a shadow edge crosses an element that may not split further: a finer
             # rule there (16 sub-triangles), or the edge's fixed position within the
             # regular grid of leaves biases the whole outline one way
             jl = at(last)
-            Ek[last] = direct.element_flux(corners[jl], normal[jl], area[jl], k,
-                                           sub_levels=2, tri=tri[jl])[0]
+            Ek[last] = direct.element_flux(
+                corners[jl], normal[jl], area[jl], k, sub_levels=2, tri=tri[jl]
+            )[0]
         if w is not None:
             Ek = Ek * w[:, None]
         nz = np.flatnonzero((Ek[:, 0] != 0) | (Ek[:, 1] != 0))
@@ -418,27 +469,39 @@ class IlluminationMap:
         lid = [np.full(len(p[0]), p[1], np.int64) for p in pairs]
         E = [p[2] for p in pairs]
         weighted = any(p[3] is not None for p in pairs)
-        W = [np.ones(len(p[0]), np.float32) if p[3] is None else p[3].astype(np.float32) for p in pairs] \
-            if weighted else []
-        cat = (lambda a, dt, shape: np.concatenate(a) if a else np.zeros(shape, dt))   # noqa: E731
+        W = (
+            [
+                np.ones(len(p[0]), np.float32) if p[3] is None else p[3].astype(np.float32)
+                for p in pairs
+            ]
+            if weighted
+            else []
+        )
+        cat = lambda a, dt, shape: np.concatenate(a) if a else np.zeros(shape, dt)  # noqa: E731
         idx, lid = cat(idx, np.int64, 0), cat(lid, np.int64, 0)
         E = cat(E, np.float64, (0, 2))
         W = cat(W, np.float32, 0) if weighted else None
         ok = idx >= 0
         order = np.lexsort((idx[ok], lid[ok]))
-        self._store_light_pairs(np.searchsorted(lid[ok][order], np.arange(n_lights + 1)),
-                                idx[ok][order], E[ok][order], None if W is None else W[ok][order])
+        self._store_light_pairs(
+            np.searchsorted(lid[ok][order], np.arange(n_lights + 1)),
+            idx[ok][order],
+            E[ok][order],
+            None if W is None else W[ok][order],
+        )
 
     def _store_light_pairs(self, ptr, leaf, E, weight):
         #: (n_lights + 1,) offsets of each light's pairs in `light_leaf` / `light_E`
         self.light_ptr = np.asarray(ptr, np.int64)
         #: (P,) the leaves each light reaches (rising per light; int32 below 2^31 leaves)
-        self.light_leaf = np.asarray(leaf, np.int32 if len(self.leaf_node) < 2 ** 31 else np.int64)
+        self.light_leaf = np.asarray(leaf, np.int32 if len(self.leaf_node) < 2**31 else np.int64)
         #: (P, 2) lx: that light's direct illuminance per side, its roulette weight included
         self.light_E = np.asarray(E, np.float64).reshape(-1, 2)
         #: (P,) float32: the roulette weights (light selection, direct.element_lights; 1
         #: where a light was evaluated outright), or None: all 1
-        self.light_weight = None if weight is None or np.all(weight == 1) else np.asarray(weight, np.float32)
+        self.light_weight = (
+            None if weight is None or np.all(weight == 1) else np.asarray(weight, np.float32)
+        )
 
     def light_direct(self, k: int):
         """Light k's direct light on the leaves it reaches: (leaves (p,) rising, E (p, 2) lx
@@ -452,17 +515,30 @@ class IlluminationMap:
         """The built map's state as plain arrays {name: ndarray} (no pickles), for
         `from_arrays`: the node tree, the leaves and their direct light per light."""
         corners, tri, level = self._flatten()
-        out = {"node_corners": corners, "node_tri": tri, "node_level": level,
-                "children": self._children, "parent": self._parent, "leaf_node": self.leaf_node,
-                "light_ptr": self.light_ptr, "light_leaf": self.light_leaf, "light_E": self.light_E,
-                "light_weight": (np.zeros(0, np.float32) if self.light_weight is None else self.light_weight),
-                "leaf_partial": self.leaf_partial,
-                "warnings": np.array(self.warnings, dtype=str)}
-        if self._lut is not None:            # run-length coded: neighbouring cells share leaves
+        out = {
+            "node_corners": corners,
+            "node_tri": tri,
+            "node_level": level,
+            "children": self._children,
+            "parent": self._parent,
+            "leaf_node": self.leaf_node,
+            "light_ptr": self.light_ptr,
+            "light_leaf": self.light_leaf,
+            "light_E": self.light_E,
+            "light_weight": (
+                np.zeros(0, np.float32) if self.light_weight is None else self.light_weight
+            ),
+            "leaf_partial": self.leaf_partial,
+            "warnings": np.array(self.warnings, dtype=str),
+        }
+        if self._lut is not None:  # run-length coded: neighbouring cells share leaves
             lut = self._lut
             starts = np.flatnonzero(np.concatenate([[True], lut[1:] != lut[:-1]]))
-            out.update(lut_depth=self._tri_depth, lut_values=lut[starts],
-                       lut_runs=np.diff(np.append(starts, len(lut))))
+            out.update(
+                lut_depth=self._tri_depth,
+                lut_values=lut[starts],
+                lut_runs=np.diff(np.append(starts, len(lut))),
+            )
         return out
 
     @classmethod
@@ -482,26 +558,37 @@ class IlluminationMap:
         m.leaf_partial = np.asarray(arrays["leaf_partial"], dtype=bool)
         if "light_ptr" in arrays:
             lw = np.asarray(arrays["light_weight"], dtype=np.float32)
-            m._store_light_pairs(arrays["light_ptr"], arrays["light_leaf"], arrays["light_E"],
-                                 lw if lw.size else None)
-        else:                                  # saved before the sparse per-light storage
+            m._store_light_pairs(
+                arrays["light_ptr"],
+                arrays["light_leaf"],
+                arrays["light_E"],
+                lw if lw.size else None,
+            )
+        else:  # saved before the sparse per-light storage
             dense = np.asarray(arrays["leaf_direct_per_light"], dtype=np.float64)
             k, leaf = np.nonzero((dense[..., 0] != 0) | (dense[..., 1] != 0))
-            m._store_light_pairs(np.searchsorted(k, np.arange(len(dense) + 1)), leaf, dense[k, leaf], None)
+            m._store_light_pairs(
+                np.searchsorted(k, np.arange(len(dense) + 1)), leaf, dense[k, leaf], None
+            )
         if len(m.light_leaf) and int(m.light_leaf.max()) >= len(m.leaf_node):
             raise ValueError("the saved map's direct light does not fit its leaves")
-        if m.node_corners[0].shape != (m.n_nodes, 3, 3) or int(m.node_tri[0].max(initial=-1)) >= scene.n_triangles:
+        if (
+            m.node_corners[0].shape != (m.n_nodes, 3, 3)
+            or int(m.node_tri[0].max(initial=-1)) >= scene.n_triangles
+        ):
             raise ValueError("the saved map does not fit this scene's triangles")
         lookup = "lut_values" in arrays
         m._finish_leaves(lookup=not lookup)
-        if lookup:                             # the saved cell → leaf table, not rebuilt
+        if lookup:  # the saved cell → leaf table, not rebuilt
             depth = np.asarray(arrays["lut_depth"], dtype=np.int64)
-            size = 2 * 4 ** depth
+            size = 2 * 4**depth
             m._tri_depth = depth
             m._tri_n = (1 << depth).astype(np.float64)
             m._tri_offset = np.concatenate([[0], np.cumsum(size)[:-1]])
-            m._lut = np.repeat(np.asarray(arrays["lut_values"], dtype=np.int64),
-                               np.asarray(arrays["lut_runs"], dtype=np.int64))
+            m._lut = np.repeat(
+                np.asarray(arrays["lut_values"], dtype=np.int64),
+                np.asarray(arrays["lut_runs"], dtype=np.int64),
+            )
             if len(m._lut) != int(size.sum()):
                 raise ValueError("the saved map's lookup table does not fit its tree")
         return m
@@ -514,13 +601,13 @@ class IlluminationMap:
         out = np.zeros(M, bool)
         P = len(_SKY_TEST_BARY)
         for a in range(0, M, chunk):
-            c = corners[a:a + chunk]
+            c = corners[a : a + chunk]
             m = len(c)
             pts = np.einsum("qk,mkj->mqj", _SKY_TEST_BARY, c).reshape(-1, 3)
-            nrm = np.repeat(normal[a:a + chunk], P, axis=0)
-            prim = np.repeat(tri[a:a + chunk], P)
+            nrm = np.repeat(normal[a : a + chunk], P, axis=0)
+            prim = np.repeat(tri[a : a + chunk], P)
             for d in dirs:
-                cos = nrm @ d                                   # (m·P,) same per element
+                cos = nrm @ d  # (m·P,) same per element
                 face = np.abs(cos) > 1e-3
                 if not face.any():
                     continue
@@ -531,7 +618,7 @@ class IlluminationMap:
                 vis[j] = ~tracer.occluded(o, dd, np.full(len(j), 1e30))
                 fa = face.reshape(m, P)
                 v = vis.reshape(m, P)
-                out[a:a + m] |= fa.all(1) & v.any(1) & ~v.all(1)
+                out[a : a + m] |= fa.all(1) & v.any(1) & ~v.all(1)
         return out
 
     def _finish_leaves(self, lookup: bool = True):
@@ -542,12 +629,19 @@ class IlluminationMap:
         self.leaf_tri = self.tri_of(self.leaf_node)
         self.leaf_area = triangle_areas(corners)
         self.leaf_normal = self.scene.normal[self.leaf_tri]
-        self._leaf_geometry = np.stack([corners[:, 0], corners[:, 1] - corners[:, 0],
-                                        corners[:, 2] - corners[:, 0]], axis=1)      # (L, 3, 3)
+        self._leaf_geometry = np.stack(
+            [corners[:, 0], corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]], axis=1
+        )  # (L, 3, 3)
         # Σ over lights (pairs ordered by light: each leaf sums its lights in order)
         L = len(self.leaf_node)
-        self.direct_lx = np.stack([np.bincount(self.light_leaf, self.light_E[:, s], minlength=L)
-                                   for s in (0, 1)], axis=1).astype(np.float64) if L else np.zeros((0, 2))
+        self.direct_lx = (
+            np.stack(
+                [np.bincount(self.light_leaf, self.light_E[:, s], minlength=L) for s in (0, 1)],
+                axis=1,
+            ).astype(np.float64)
+            if L
+            else np.zeros((0, 2))
+        )
         self.max_depth = int(self.level_of(self.leaf_node).max()) if len(self.leaf_node) else 0
         if lookup:
             self._build_lookup()
@@ -560,9 +654,9 @@ class IlluminationMap:
         T = self.scene.n_triangles
         depth = np.zeros(T, np.int64)
         np.maximum.at(depth, self.leaf_tri, self.level_of(self.leaf_node))
-        size = 2 * 4 ** depth                     # (i, j, upper) cells of an n×n grid, n = 2^D
+        size = 2 * 4**depth  # (i, j, upper) cells of an n×n grid, n = 2^D
         if int(size.sum()) > self.LOOKUP_LIMIT or not lookup_fits(int(size.sum())):
-            self._lut = None                      # the tree walk finds the same leaves
+            self._lut = None  # the tree walk finds the same leaves
             return
         self._tri_depth = depth
         self._tri_n = (1 << depth).astype(np.float64)
@@ -573,7 +667,7 @@ class IlluminationMap:
         upper = local & 1
         ij = local >> 1
         i, j = ij // n, ij % n
-        valid = (i + j) < n - upper               # upper cells exist only below the diagonal
+        valid = (i + j) < n - upper  # upper cells exist only below the diagonal
         cu = np.where(upper == 1, i + 2 / 3, i + 1 / 3) / n
         cv = np.where(upper == 1, j + 2 / 3, j + 1 / 3) / n
         lut = np.full(len(tri), -1, np.int64)
@@ -607,8 +701,13 @@ class IlluminationMap:
         return self.leaf_of_node[self._deepest_node(prim, u, v)]
 
     # -- aggregation ------------------------------------------------------------------
-    def smoothed(self, leaf_values: np.ndarray, leaf_hits: np.ndarray, min_hits: float,
-                 across_edges: bool = False) -> np.ndarray:
+    def smoothed(
+        self,
+        leaf_values: np.ndarray,
+        leaf_hits: np.ndarray,
+        min_hits: float,
+        across_edges: bool = False,
+    ) -> np.ndarray:
         """Per-leaf values (L, 2) read at the level the photons can fill: each leaf takes the
         area-weighted mean over its smallest ancestor (itself included) whose area would
         hold `min_hits` photon hits at the side's average hit density. Used for the gather's
@@ -630,7 +729,7 @@ class IlluminationMap:
         area = np.zeros(nn)
         val[self.leaf_node] = leaf_values * self.leaf_area[:, None]
         area[self.leaf_node] = self.leaf_area
-        for lv in range(int(level.max()), 0, -1):          # children into parents, bottom up
+        for lv in range(int(level.max()), 0, -1):  # children into parents, bottom up
             nodes = np.flatnonzero(level == lv)
             par = self._parent[nodes]
             np.add.at(val, par, val[nodes])
@@ -655,10 +754,19 @@ class IlluminationMap:
             out[:, side] = val[cur, side] / np.maximum(area[cur], 1e-300)
         return out
 
-    def read_around(self, leaf_values: np.ndarray, leaf_hits: np.ndarray, min_hits: float,
-                    leaves: np.ndarray, sides: np.ndarray, max_radius_m: float | None = None,
-                    local: bool = False, extrapolate: bool = False,
-                    radius_hits: np.ndarray | None = None, radius_min_hits: float | None = None) -> np.ndarray:
+    def read_around(
+        self,
+        leaf_values: np.ndarray,
+        leaf_hits: np.ndarray,
+        min_hits: float,
+        leaves: np.ndarray,
+        sides: np.ndarray,
+        max_radius_m: float | None = None,
+        local: bool = False,
+        extrapolate: bool = False,
+        radius_hits: np.ndarray | None = None,
+        radius_min_hits: float | None = None,
+    ) -> np.ndarray:
         """Values (L, 2) read at `leaves` (M,), `sides` (M,) as the area-weighted mean over
         the leaves around them that store light (not mirrors or glass), (M,): those whose centroid lies within r of the
         leaf's, facing the same way (within 25°) and near its tangent plane (within r/4),
@@ -690,6 +798,7 @@ class IlluminationMap:
         in the randomisation spread. Where m₂/m₁ < 1.25 or r₂²/r₁² < 1.5 (the weights blow
         up) or the second disc reaches the cap, the plain read stands."""
         from scipy.spatial import cKDTree
+
         leaves = np.asarray(leaves, dtype=np.int64)
         sides = np.asarray(sides, dtype=np.int64)
         out = np.asarray(leaf_values, dtype=np.float64)[leaves, sides].copy()
@@ -719,15 +828,26 @@ class IlluminationMap:
                 r = self._local_radius(c, nrm, sgn, diffuse, rh[:, side], rk, cap, cos_max)
             else:
                 r = np.full(len(q), min(cap, float(np.sqrt(min_hits * area_d / n_hits / np.pi))))
-            vals, m1 = self._disc_mean(leaf_values, side, sgn, diffuse, c, nrm, r, cos_max, linear=local)
+            vals, m1 = self._disc_mean(
+                leaf_values, side, sgn, diffuse, c, nrm, r, cos_max, linear=local
+            )
             ok = np.isfinite(vals)
             if local and extrapolate:
                 r2 = self._local_radius(c, nrm, sgn, diffuse, rh[:, side], 2 * rk, cap, cos_max)
-                ext = ok & (r2 ** 2 >= 1.5 * r ** 2) & (r2 < cap)
+                ext = ok & (r2**2 >= 1.5 * r**2) & (r2 < cap)
                 if ext.any():
-                    v2, m2 = self._disc_mean(leaf_values, side, sgn, diffuse, c[ext], nrm[ext], r2[ext], cos_max,
-                                             linear=True)
-                    a1, a2 = m1[ext], m2                   # the discs' own mean ρ²
+                    v2, m2 = self._disc_mean(
+                        leaf_values,
+                        side,
+                        sgn,
+                        diffuse,
+                        c[ext],
+                        nrm[ext],
+                        r2[ext],
+                        cos_max,
+                        linear=True,
+                    )
+                    a1, a2 = m1[ext], m2  # the discs' own mean ρ²
                     good = np.isfinite(v2) & (a2 >= 1.25 * a1)
                     e = np.flatnonzero(ext)[good]
                     vals[e] = ((a2 * vals[ext] - a1 * v2) / (a2 - a1))[good]
@@ -764,21 +884,31 @@ class IlluminationMap:
         j, own, off = j[keep], own[keep], off[keep]
         a = self.leaf_area[j]
         wsum = np.bincount(own, a, minlength=len(c))
-        vsum = np.bincount(own, np.asarray(leaf_values, dtype=np.float64)[j, side] * a, minlength=len(c))
+        vsum = np.bincount(
+            own, np.asarray(leaf_values, dtype=np.float64)[j, side] * a, minlength=len(c)
+        )
         ok = wsum > 0
         vals[ok] = vsum[ok] / wsum[ok]
-        m2[ok] = np.bincount(own, np.einsum("ij,ij->i", off, off) * a, minlength=len(c))[ok] / wsum[ok]
+        m2[ok] = (
+            np.bincount(own, np.einsum("ij,ij->i", off, off) * a, minlength=len(c))[ok] / wsum[ok]
+        )
         if linear and ok.any():
             frame = orthonormal_basis(nrm)
             u = np.einsum("ij,ij->i", off, frame.tangent[own])
             w = np.einsum("ij,ij->i", off, frame.bitangent[own])
             v = np.asarray(leaf_values, dtype=np.float64)[j, side]
             ws = np.maximum(wsum, 1e-300)
-            ub, wb = np.bincount(own, a * u, minlength=len(c)) / ws, np.bincount(own, a * w, minlength=len(c)) / ws
+            ub, wb = (
+                np.bincount(own, a * u, minlength=len(c)) / ws,
+                np.bincount(own, a * w, minlength=len(c)) / ws,
+            )
             du, dw, dv = u - ub[own], w - wb[own], v - np.nan_to_num(vals)[own]
-            Suu, Sww, Suw = (np.bincount(own, a * x * y, minlength=len(c)) for x, y in ((du, du), (dw, dw), (du, dw)))
+            Suu, Sww, Suw = (
+                np.bincount(own, a * x * y, minlength=len(c))
+                for x, y in ((du, du), (dw, dw), (du, dw))
+            )
             Suv, Swv = (np.bincount(own, a * x * dv, minlength=len(c)) for x in (du, dw))
-            det = Suu * Sww - Suw ** 2
+            det = Suu * Sww - Suw**2
             fit = ok & (det > 0.01 * (Suu + Sww) ** 2)
             d = np.where(fit, det, 1.0)
             bu, bw = (Sww * Suv - Suw * Swv) / d, (Suu * Swv - Suw * Suv) / d
@@ -808,7 +938,7 @@ class IlluminationMap:
         base = np.where(start > 0, cum[np.maximum(start - 1, 0)], 0.0)
         idx = np.flatnonzero(cum - base[own] >= min_hits)
         if len(idx):
-            u, pos = np.unique(own[idx], return_index=True)     # each point's first such leaf
+            u, pos = np.unique(own[idx], return_index=True)  # each point's first such leaf
             first = idx[pos]
             r[u] = np.minimum(cap, d[first] * (1 + 1e-9) + 1e-12)
         return r
@@ -817,8 +947,13 @@ class IlluminationMap:
         """Area-weighted mean over each scene triangle's leaves; leaf_values (L, ...)."""
         T = self.scene.n_triangles
         flat = leaf_values.reshape(len(leaf_values), -1)
-        out = np.stack([np.bincount(self.leaf_tri, flat[:, j] * self.leaf_area, minlength=T)
-                        for j in range(flat.shape[1])], 1)
+        out = np.stack(
+            [
+                np.bincount(self.leaf_tri, flat[:, j] * self.leaf_area, minlength=T)
+                for j in range(flat.shape[1])
+            ],
+            1,
+        )
         out /= self.scene.area[:, None]
         return out.reshape((T,) + leaf_values.shape[1:])
 
@@ -837,7 +972,9 @@ class IlluminationMap:
         flat = leaf_values.reshape(len(leaf_values), -1)[leaves]
         nv = len(sc.vertices)
         wsum = np.bincount(vid, w, minlength=nv)
-        out = np.stack([np.bincount(vid, flat[:, j] * w, minlength=nv) for j in range(flat.shape[1])], 1)
+        out = np.stack(
+            [np.bincount(vid, flat[:, j] * w, minlength=nv) for j in range(flat.shape[1])], 1
+        )
         out /= np.maximum(wsum, 1e-300)[:, None]
         return out.reshape((nv,) + leaf_values.shape[1:])
 

@@ -64,11 +64,11 @@ _STREAM_EVENTS = 2
 
 @dataclass
 class PhotonSettings:
-    qmc_bounces: int = 8       # bounces whose coordinates come from the QMC sequence
-    max_reuse: int = 3         # renormalised reuses of one coordinate before switching to PRNG
-    max_depth: int = 512       # events after which a photon is stopped and its flux reported lost
-    min_weight: float = 0.05   # roulette for specular chains whose weight falls below this
-    batch: int = 1 << 17       # photons traced together
+    qmc_bounces: int = 8  # bounces whose coordinates come from the QMC sequence
+    max_reuse: int = 3  # renormalised reuses of one coordinate before switching to PRNG
+    max_depth: int = 512  # events after which a photon is stopped and its flux reported lost
+    min_weight: float = 0.05  # roulette for specular chains whose weight falls below this
+    batch: int = 1 << 17  # photons traced together
 
     @property
     def dimension(self) -> int:
@@ -84,11 +84,11 @@ class PhotonSources:
     side: np.ndarray
     kind: np.ndarray
     flux_lm: np.ndarray
-    lights: list                    # the lights `light` indexes (real lights, then images)
+    lights: list  # the lights `light` indexes (real lights, then images)
     irradiance_lx: np.ndarray = None  # (M,) the pair's direct illuminance (element average)
-    direct: object = None           # the DirectLighting, to weight emission on partly lit elements
-    partial: np.ndarray = None      # (M,) bool: the pair's element is crossed by a shadow edge
-    boost: np.ndarray = None        # pick-weight factor per pair (portal budgets), 1 if None
+    direct: object = None  # the DirectLighting, to weight emission on partly lit elements
+    partial: np.ndarray = None  # (M,) bool: the pair's element is crossed by a shadow edge
+    boost: np.ndarray = None  # pick-weight factor per pair (portal budgets), 1 if None
     cdf: np.ndarray = field(init=False)
 
     def __post_init__(self):
@@ -101,10 +101,12 @@ class PhotonSources:
         self.total_flux_lm = total
         self.cdf = np.cumsum(picked) / total if total > 0 else np.zeros(0)
         if len(self.cdf):
-            self.cdf[-1] = 1.0                 # no u in [0, 1) falls past the last pair
+            self.cdf[-1] = 1.0  # no u in [0, 1) falls past the last pair
         # guide table (Chen's cutpoint method): the search for u starts at guide[⌊u·M⌋]
         M = max(1, len(self.cdf))
-        self._guide = np.searchsorted(self.cdf, np.arange(M) / M, side="right") if len(self.cdf) else None
+        self._guide = (
+            np.searchsorted(self.cdf, np.arange(M) / M, side="right") if len(self.cdf) else None
+        )
 
     def pick(self, u: np.ndarray) -> np.ndarray:
         """Pair index by inverse CDF of uniforms u (exactly searchsorted, O(1) expected)."""
@@ -113,7 +115,7 @@ class PhotonSources:
         i = self._guide[np.minimum((u * M).astype(np.int64), M - 1)]
         last = M - 1
         todo = np.flatnonzero((i < last) & (cdf[np.minimum(i, last)] <= u))
-        while len(todo):                       # advance past entries ≤ u (rarely more than 1)
+        while len(todo):  # advance past entries ≤ u (rarely more than 1)
             i[todo] += 1
             k = i[todo]
             todo = todo[(k < last) & (cdf[k] <= u[todo])]
@@ -137,7 +139,7 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
     with the direct-light quadrature.
     """
     mat = scene.material_index[imap.leaf_tri]
-    d = scene.mat_diffuse[mat] + scene.mat_glossy[mat]        # glossy: diffuse-equivalent
+    d = scene.mat_diffuse[mat] + scene.mat_glossy[mat]  # glossy: diffuse-equivalent
     s, t = scene.mat_specular[mat], scene.mat_transmission[mat]
     clear = scene.mat_clear_glass[mat]
     parts = []
@@ -162,8 +164,16 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
             flux_in = e[at] * imap.leaf_area[lit]
             fd = flux_in * d[lit]
             sel = fd > 0
-            parts.append((np.full(sel.sum(), k), lit[sel], np.full(sel.sum(), side),
-                          np.full(sel.sum(), DIFFUSE_EMISSION), fd[sel], e_own[at[sel], side]))
+            parts.append(
+                (
+                    np.full(sel.sum(), k),
+                    lit[sel],
+                    np.full(sel.sum(), side),
+                    np.full(sel.sum(), DIFFUSE_EMISSION),
+                    fd[sel],
+                    e_own[at[sel], side],
+                )
+            )
             ks = s_k + t[lit]
             has_spec = ks > 0
             if has_spec.any():
@@ -173,8 +183,9 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
                 Q = len(QUAD_W)
                 pts = np.einsum("qk,mkj->mqj", QUAD_BARY, imap.leaf_corners[li]).reshape(-1, 3)
                 nrm = np.repeat(imap.leaf_normal[li] * (1 - 2 * side), Q, axis=0)
-                Eq = direct.light_illuminance_at(light, pts, nrm,
-                                                 np.repeat(imap.leaf_tri[li], Q)).reshape(-1, Q)
+                Eq = direct.light_illuminance_at(
+                    light, pts, nrm, np.repeat(imap.leaf_tri[li], Q)
+                ).reshape(-1, Q)
                 cos = np.abs(np.einsum("ij,ij->i", light.toward(pts)[0], nrm))
                 # clear glass: shadow rays carried the straight-through part with the air-side
                 # Fresnel factor on either side (optics.slab_transmittance), so the reflected
@@ -183,46 +194,79 @@ def photon_sources(scene, imap, direct, portals=None, weight_all: bool = False) 
                 ior = np.repeat(scene.mat_ior[mat[li]], Q)
                 F = fresnel_unpolarised(cos, np.where(inside, ior, 1.0), np.where(inside, 1.0, ior))
                 thin = np.repeat(scene.mat_thin[mat[li]], Q)
-                F = np.where(thin, pane_reflectance(cos, ior), F).reshape(-1, Q)   # a pane: both faces
+                F = np.where(thin, pane_reflectance(cos, ior), F).reshape(
+                    -1, Q
+                )  # a pane: both faces
                 Eavg = np.einsum("mq,q->m", Eq, QUAD_W)
-                F = np.where(Eavg > 0, np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
-                             np.einsum("mq,q->m", F, QUAD_W))
+                F = np.where(
+                    Eavg > 0,
+                    np.einsum("mq,q->m", Eq * F, QUAD_W) / np.maximum(Eavg, 1e-300),
+                    np.einsum("mq,q->m", F, QUAD_W),
+                )
                 K = s_k[has_spec] + t[li] * np.where(clear[li], F, 1.0)
                 fs = flux_in[has_spec] * K
                 sel = fs > 0
-                parts.append((np.full(sel.sum(), k), li[sel], np.full(sel.sum(), side),
-                              np.full(sel.sum(), SPECULAR_EMISSION), fs[sel], e_own[at[has_spec][sel], side]))
+                parts.append(
+                    (
+                        np.full(sel.sum(), k),
+                        li[sel],
+                        np.full(sel.sum(), side),
+                        np.full(sel.sum(), SPECULAR_EMISSION),
+                        fs[sel],
+                        e_own[at[has_spec][sel], side],
+                    )
+                )
     env = scene.environment
     if env is not None and not env.is_black:
         # docs/method.md §2: a source that is not analytic has its direct term traced as photons.
         # They enter through a disk of the bounding sphere's radius facing each direction.
         R = environment_disk_radius(scene)
-        parts.append((np.array([-1]), np.array([-1]), np.array([0]),
-                      np.array([ENVIRONMENT_EMISSION]), np.array([env.integral * np.pi * R * R]),
-                      np.array([0.0])))
+        parts.append(
+            (
+                np.array([-1]),
+                np.array([-1]),
+                np.array([0]),
+                np.array([ENVIRONMENT_EMISSION]),
+                np.array([env.integral * np.pi * R * R]),
+                np.array([0.0]),
+            )
+        )
         F_site = parts[-1][4][0]
         region = site_region(scene, portals, R)
-        if region is not None:                   # the site near the portals, own budget
+        if region is not None:  # the site near the portals, own budget
             parts.append(_boosted(region_source_parts(scene, region, F_site)))
             F_site *= 1 + len(region[1])
         through = portal_source_parts(scene, portals, F_site) if portals is not None else None
-        if through is not None:                  # sky photons through portals, own budget
+        if through is not None:  # sky photons through portals, own budget
             parts.append(_boosted(through))
     if not parts:
         z = np.zeros(0, np.int64)
-        return PhotonSources(z, z, z, z, np.zeros(0), lights, np.zeros(0), direct, np.zeros(0, bool))
+        return PhotonSources(
+            z, z, z, z, np.zeros(0), lights, np.zeros(0), direct, np.zeros(0, bool)
+        )
     cat = [np.concatenate([p[i] for p in parts]) for i in range(6)]
     boost = np.concatenate([p[6] if len(p) > 6 else np.ones(len(p[4])) for p in parts])
     leaf = cat[1].astype(np.int64)
     kind = cat[3].astype(np.int64)
     on_map = (leaf >= 0) & ((kind == DIFFUSE_EMISSION) | (kind == SPECULAR_EMISSION))
     partial = getattr(imap, "leaf_partial", None)
-    partial = np.zeros(len(leaf), bool) if partial is None else on_map & partial[np.maximum(leaf, 0)]
+    partial = (
+        np.zeros(len(leaf), bool) if partial is None else on_map & partial[np.maximum(leaf, 0)]
+    )
     if weight_all:
         partial = on_map
-    return PhotonSources(cat[0].astype(np.int64), leaf, cat[2].astype(np.int64), kind,
-                         cat[4].astype(np.float64), lights, cat[5].astype(np.float64), direct,
-                         partial, boost)
+    return PhotonSources(
+        cat[0].astype(np.int64),
+        leaf,
+        cat[2].astype(np.int64),
+        kind,
+        cat[4].astype(np.float64),
+        lights,
+        cat[5].astype(np.float64),
+        direct,
+        partial,
+        boost,
+    )
 
 
 def _boosted(part):
@@ -236,13 +280,13 @@ class PhotonTally:
     """Flux deposits of one randomisation, in photon-weight units (× flux per photon = lm)."""
 
     n_elements: int
-    deposit: np.ndarray = None     # (L, 2) all secondary light
-    caustic: np.ndarray = None     # (L, 2) light whose path since emission was specular only
+    deposit: np.ndarray = None  # (L, 2) all secondary light
+    caustic: np.ndarray = None  # (L, 2) light whose path since emission was specular only
     photons: int = 0
-    escaped: float = 0.0           # weight that left the scene (open geometry)
-    lost: float = 0.0              # weight stopped at max_depth
+    escaped: float = 0.0  # weight that left the scene (open geometry)
+    lost: float = 0.0  # weight stopped at max_depth
     rays: int = 0
-    qmc_coordinates: int = 0       # QMC coordinates consumed (for the effective dimension)
+    qmc_coordinates: int = 0  # QMC coordinates consumed (for the effective dimension)
     events: int = 0
 
     def __post_init__(self):
@@ -253,7 +297,9 @@ class PhotonTally:
 
     def merge(self, other: PhotonTally) -> PhotonTally:
         """Sum of two tallies over disjoint photon index ranges of one randomisation."""
-        out = PhotonTally(self.n_elements, self.deposit + other.deposit, self.caustic + other.caustic)
+        out = PhotonTally(
+            self.n_elements, self.deposit + other.deposit, self.caustic + other.caustic
+        )
         for k in ("photons", "escaped", "lost", "rays", "qmc_coordinates", "events"):
             setattr(out, k, getattr(self, k) + getattr(other, k))
         return out
@@ -280,31 +326,49 @@ class _LivePhotons:
         """The photons where mask; without `with_pos` the positions (about to be replaced
         by hit points) are not copied."""
         sub = lambda a: None if a is None else a[mask]
-        return _LivePhotons(self.g[mask], self.pos[mask] if with_pos else None,
-                            self.direction[mask], self.weight[mask], sub(self.ev),
-                            sub(self.reuse), sub(self.slot), sub(self.caustic))
+        return _LivePhotons(
+            self.g[mask],
+            self.pos[mask] if with_pos else None,
+            self.direction[mask],
+            self.weight[mask],
+            sub(self.ev),
+            sub(self.reuse),
+            sub(self.slot),
+            sub(self.caustic),
+        )
 
 
 class PhotonTracer:
     """Traces photon index ranges of one randomisation (sampler seed) into a tally."""
 
-    def __init__(self, scene, tracer, imap, sources: PhotonSources, sampler: str, seed: int,
-                 settings: PhotonSettings | None = None, portals=None):
+    def __init__(
+        self,
+        scene,
+        tracer,
+        imap,
+        sources: PhotonSources,
+        sampler: str,
+        seed: int,
+        settings: PhotonSettings | None = None,
+        portals=None,
+    ):
         self.scene, self.tracer, self.imap, self.sources = scene, tracer, imap, sources
-        self.portals = portals                    # sky photons through them (portal_photons.py)
+        self.portals = portals  # sky photons through them (portal_photons.py)
         self.region = site_region(scene, portals, environment_disk_radius(scene))
         self.settings = settings or PhotonSettings()
         self.seed = int(seed)
         self.sampler = make_sampler(sampler, self.settings.dimension, self.seed)
         self._sampler_lock = threading.Lock()
 
-    def trace(self, start: int, stop: int, tally: PhotonTally | None = None, cancel=None) -> PhotonTally:
+    def trace(
+        self, start: int, stop: int, tally: PhotonTally | None = None, cancel=None
+    ) -> PhotonTally:
         tally = tally or PhotonTally(self.imap.n_elements)
         if self.sources.total_flux_lm <= 0 or stop <= start:
             tally.photons += max(0, stop - start)
             return tally
         b = self.settings.batch
-        starts = range(start, stop, b)            # lazy: a huge photon count makes no list
+        starts = range(start, stop, b)  # lazy: a huge photon count makes no list
 
         def run(rng):
             if cancel is not None:
@@ -322,8 +386,10 @@ class PhotonTracer:
         pool = ThreadPoolExecutor(workers) if workers > 1 else None
         try:
             for w in range(0, len(starts), max(workers, 1)):
-                ranges = [(a, min(stop, a + b)) for a in starts[w:w + max(workers, 1)]]
-                parts = list(pool.map(run, ranges)) if pool is not None else [run(r) for r in ranges]
+                ranges = [(a, min(stop, a + b)) for a in starts[w : w + max(workers, 1)]]
+                parts = (
+                    list(pool.map(run, ranges)) if pool is not None else [run(r) for r in ranges]
+                )
                 for part in parts:
                     tally = tally.merge(part)
         finally:
@@ -338,12 +404,14 @@ class PhotonTracer:
         fast diffuse-only loop when no photon needs a weight or specular state, else by
         the general loop (`_paths`)."""
         n = stop - start
-        with self._sampler_lock:                  # the Sobol engine is stateful
+        with self._sampler_lock:  # the Sobol engine is stateful
             X = self.sampler.points(start, stop)
         R = pseudo_random(self.seed, _STREAM_EMISSION_POINT, start, stop, 2)
         ph, qmc_used = self._emit(start, X, R)
         if not self.scene.has_specular and np.all(ph.weight == 1.0):
-            dep, events, used = self._diffuse_only_paths(start, X, ph.g, ph.pos, ph.direction, tally)
+            dep, events, used = self._diffuse_only_paths(
+                start, X, ph.g, ph.pos, ph.direction, tally
+            )
         else:
             dep, cau, events, used = self._paths(start, X, ph, tally)
             tally.caustic += cau.reshape(-1, 2)
@@ -363,7 +431,7 @@ class PhotonTracer:
         (or on the sky's entry disk) comes from the pseudo-random R (n, 2)."""
         sc, tr, imap, src = self.scene, self.tracer, self.imap, self.sources
         n = len(X)
-        qmc_used = n                              # the pair coordinate of every photon
+        qmc_used = n  # the pair coordinate of every photon
         pair = src.pick(X[:, 0])
         leaf = src.leaf[pair]
         side = src.side[pair]
@@ -376,12 +444,19 @@ class PhotonTracer:
         pos = np.empty((n, 3))
         pos[surf] = imap.sample_points(leaf[surf], b1[surf], b2[surf])
         prim = np.where(env_or_portal, 0, imap.leaf_tri[np.maximum(leaf, 0)])
-        sgn = 1.0 - 2.0 * side                    # +1 front, −1 back
+        sgn = 1.0 - 2.0 * side  # +1 front, −1 back
 
         weight = self._emission_weights(pair, prim, pos, sgn)
-        ph = _LivePhotons(g=np.arange(n), pos=pos, direction=np.empty((n, 3)), weight=weight,
-                          ev=np.full(n, -1.0), reuse=np.zeros(n, np.int64),
-                          slot=np.zeros(n, np.int64), caustic=kind == SPECULAR_EMISSION)
+        ph = _LivePhotons(
+            g=np.arange(n),
+            pos=pos,
+            direction=np.empty((n, 3)),
+            weight=weight,
+            ev=np.full(n, -1.0),
+            reuse=np.zeros(n, np.int64),
+            slot=np.zeros(n, np.int64),
+            caustic=kind == SPECULAR_EMISSION,
+        )
         dif = kind == DIFFUSE_EMISSION
         di = np.flatnonzero(dif) if not dif.all() else slice(None)
         ph.direction[di] = self._cosine(prim[di], sgn[di], X[di, 1], X[di, 2])
@@ -393,21 +468,23 @@ class PhotonTracer:
             # sky direction from QMC (2 coordinates), entry point on the disk pseudo-random
             ei = np.flatnonzero(env)
             u = np.c_[X[ei, 1], X[ei, 2], R[ei, 0], R[ei, 1]]
-            o, dvec, w = emit_sky(sc, tr, self.portals, self.region, leaf[ei], u,
-                                  environment_disk_radius(sc))
+            o, dvec, w = emit_sky(
+                sc, tr, self.portals, self.region, leaf[ei], u, environment_disk_radius(sc)
+            )
             pos[ei] = o
             ph.direction[ei] = dvec
             ph.weight[ei] *= w
             qmc_used += 2 * len(ei)
         if through.any():
             pi = np.flatnonzero(through)
-            o, dvec, w = emit_through_portals(sc, tr, self.portals, leaf[pi], src.flux_lm[pair[pi]],
-                                              X[pi, 1:3], R[pi])
+            o, dvec, w = emit_through_portals(
+                sc, tr, self.portals, leaf[pi], src.flux_lm[pair[pi]], X[pi, 1:3], R[pi]
+            )
             pos[pi], ph.direction[pi] = o, dvec
             ph.weight[pi] *= w
             qmc_used += 2 * len(pi)
         ph = ph.keep(ph.weight > 0)
-        if not sc.has_specular:                   # no specular state to carry
+        if not sc.has_specular:  # no specular state to carry
             ph.ev = ph.reuse = ph.slot = ph.caustic = None
         return ph, qmc_used
 
@@ -443,9 +520,15 @@ class PhotonTracer:
         for k in np.unique(li):
             sel = li == k
             d_in[sel] = -src.lights[k].toward(ph.pos[ci[sel]])[0]
-        nd, _, ev_c, ok = self._specular_event(prim[ci], d_in, side[ci] == 0, X[ci, 1],
-                                               np.zeros(len(ci), np.int64), start + ci,
-                                               emission=True)
+        nd, _, ev_c, ok = self._specular_event(
+            prim[ci],
+            d_in,
+            side[ci] == 0,
+            X[ci, 1],
+            np.zeros(len(ci), np.int64),
+            start + ci,
+            emission=True,
+        )
         ph.direction[ci] = nd
         ph.ev[ci] = ev_c
         ph.reuse[ci] = 1
@@ -568,7 +651,7 @@ class PhotonTracer:
                 used += int(q.sum())
                 if not q.all():
                     u2[~q] = self._prng(start + ph.g[jd[~q]], depth, 1)
-            else:                                  # diffuse-only scene: slot == depth − 1
+            else:  # diffuse-only scene: slot == depth − 1
                 u2, n_used = self._bounce_coordinate(start, X, ph.g[jd], depth, 1)
                 used += n_used
             new_dir[jd] = self._cosine(hp[jd], np.where(hf[jd], 1.0, -1.0), u1, u2)
@@ -587,15 +670,16 @@ class PhotonTracer:
         js = np.flatnonzero(is_s)
         if len(js):
             e_s = np.where(pure[js], e[js], (e[js] - pd[js]) / np.maximum(ks[js], 1e-300))
-            nd, K, ee, ok = self._specular_event(hp[js], ph.direction[js], hf[js], e_s, r[js] + 1,
-                                                 start + ph.g[js], depth=depth)
+            nd, K, ee, ok = self._specular_event(
+                hp[js], ph.direction[js], hf[js], e_s, r[js] + 1, start + ph.g[js], depth=depth
+            )
             new_dir[js] = nd
             new_w[js] = np.where(pure[js], ph.weight[js] * K, ph.weight[js])
             new_ev[js] = ee
             new_reuse[js] = r[js] + 1
             alive[js] = ok & (new_w[js] > 0)
             low = np.flatnonzero(alive & (new_w < st.min_weight))
-            if len(low):          # unbiased roulette on faint specular chains
+            if len(low):  # unbiased roulette on faint specular chains
                 keep = self._prng(start + ph.g[low], depth, 2) < new_w[low] / st.min_weight
                 new_w[low[keep]] = st.min_weight
                 alive[low[~keep]] = False
@@ -628,12 +712,12 @@ class PhotonTracer:
             e, n_used = self._bounce_coordinate(start, X, g, depth, 0)
             used += n_used
             pd = sc.tri_scatter[hp]
-            s = np.flatnonzero(e < pd)              # survivors of the roulette
+            s = np.flatnonzero(e < pd)  # survivors of the roulette
             g, hp, hu, hv, hf = g[s], hp[s], hu[s], hv[s], hf[s]
             u1 = np.minimum(e[s] / pd[s], ONE_MINUS)
             u2, n_used = self._bounce_coordinate(start, X, g, depth, 1)
             used += n_used
-            G = geom[hp]                              # p0, e1, e2, tangent, bitangent, normal
+            G = geom[hp]  # p0, e1, e2, tangent, bitangent, normal
             hit = G[:, 0] + hu[:, None] * G[:, 1] + hv[:, None] * G[:, 2]
             off = tr.offset_distance(hit, G[:, 5], hp)
             sgn = np.where(hf, off, -off)
@@ -648,8 +732,11 @@ class PhotonTracer:
     def _prng(self, photon_index: np.ndarray, depth: int, which: int) -> np.ndarray:
         """Pseudo-random numbers keyed by (seed, photon, depth, which): reproducible in splits."""
         with np.errstate(over="ignore"):
-            key = (photon_index.astype(np.uint64) * GOLDEN_GAMMA
-                   + np.uint64(depth * 4 + which + 1) * MIX1 + np.uint64(self.seed) * MIX2)
+            key = (
+                photon_index.astype(np.uint64) * GOLDEN_GAMMA
+                + np.uint64(depth * 4 + which + 1) * MIX1
+                + np.uint64(self.seed) * MIX2
+            )
         return hash_uniform(key)
 
     def _specular_event(self, prim, d_in, front, e, reuse, photon_index, depth=0, emission=False):
@@ -665,7 +752,7 @@ class PhotonTracer:
         ps, pt, ior = sc.mat_specular[mat], sc.mat_transmission[mat], sc.mat_ior[mat]
         clear = sc.mat_clear_glass[mat]
         n = sc.normal[prim]
-        n_f = np.where(front[:, None], n, -n)     # facing the incoming ray
+        n_f = np.where(front[:, None], n, -n)  # facing the incoming ray
         lobes = specular_lobes(d_in, n_f, front, ps, pt, ior, sc.mat_thin[mat])
         p_trans = lobes.transmit_weight
         if emission:

@@ -65,7 +65,9 @@ def site_region(scene, portals, site_radius_m: float):
     P = portals.triangles.reshape(-1, 3)
     lo, hi = P.min(axis=0), P.max(axis=0)
     c = 0.5 * (lo + hi)
-    r0 = 0.5 * float(np.linalg.norm(hi - lo)) + REGION_HEIGHTS * max(float(hi[2] - scene.bbox[0][2]), 0.0)
+    r0 = 0.5 * float(np.linalg.norm(hi - lo)) + REGION_HEIGHTS * max(
+        float(hi[2] - scene.bbox[0][2]), 0.0
+    )
     reach = 0.5 * site_radius_m - float(np.linalg.norm(c - scene.bounding_centre))
     if r0 <= 0 or r0 > reach:
         return None
@@ -78,9 +80,16 @@ def region_source_parts(scene, region, env_flux_lm: float):
     photons as the site's disc (pick weight env_flux_lm), their photons carry 1/boost."""
     _, radii = region
     inner = np.r_[0.0, radii[:-1]]
-    flux = scene.environment.integral * math.pi * (radii ** 2 - inner ** 2)
+    flux = scene.environment.integral * math.pi * (radii**2 - inner**2)
     K = len(radii)
-    return (np.full(K, -1), np.arange(K), np.zeros(K, np.int64), np.full(K, 2), flux, env_flux_lm / flux)
+    return (
+        np.full(K, -1),
+        np.arange(K),
+        np.zeros(K, np.int64),
+        np.full(K, 2),
+        flux,
+        env_flux_lm / flux,
+    )
 
 
 def emit_sky(scene, tracer, portals, region, leaf, u, site_radius_m: float):
@@ -96,15 +105,18 @@ def emit_sky(scene, tracer, portals, region, leaf, u, site_radius_m: float):
     c_site = scene.bounding_centre
     o, d, flux = env.emit(u, c_site, site_radius_m)
     # L/(pdf·∫L): 1 where the sampling is exactly ∝ L (environment maps), near 1 for skies
-    w = (np.ones(len(leaf)) if getattr(env, "exact_importance", True)
-         else flux * (len(leaf) / (env.integral * math.pi * site_radius_m ** 2)))
+    w = (
+        np.ones(len(leaf))
+        if getattr(env, "exact_importance", True)
+        else flux * (len(leaf) / (env.integral * math.pi * site_radius_m**2))
+    )
     if region is not None:
         c, radii = region
         for k in np.unique(leaf[leaf >= 0]):
             s = np.flatnonzero(leaf == k)
             a = (radii[k - 1] / radii[k]) ** 2 if k > 0 else 0.0
             us = u[s].copy()
-            us[:, 2] = a + (1.0 - a) * us[:, 2]                   # ρ² uniform in the shell
+            us[:, 2] = a + (1.0 - a) * us[:, 2]  # ρ² uniform in the shell
             on, dn, _ = env.emit(us, c, radii[k])
             o[s] = on - dn * (2.0 * site_radius_m + float(np.linalg.norm(c - c_site)))
             d[s] = dn
@@ -133,8 +145,14 @@ def portal_source_parts(scene, portals, env_flux_lm: float, share: float = PORTA
         return None
     g = np.flatnonzero(ok)
     boost = share / (1.0 - share) * env_flux_lm / flux[g].sum()
-    return (np.full(len(g), -1), g, np.zeros(len(g), np.int64), np.full(len(g), PORTAL_EMISSION),
-            flux[g], np.full(len(g), boost))
+    return (
+        np.full(len(g), -1),
+        g,
+        np.zeros(len(g), np.int64),
+        np.full(len(g), PORTAL_EMISSION),
+        flux[g],
+        np.full(len(g), boost),
+    )
 
 
 def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
@@ -146,8 +164,9 @@ def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
     tri = np.empty(n, np.int64)
     for g in np.unique(group):
         s = np.flatnonzero(group == g)
-        y[s], tri[s] = portals.sample(u_pos[s, 0], u_pos[s, 1],
-                                      triangles=np.flatnonzero(portals.group == g))
+        y[s], tri[s] = portals.sample(
+            u_pos[s, 0], u_pos[s, 1], triangles=np.flatnonzero(portals.group == g)
+        )
     nrm = portals.normal[tri]
     env = scene.environment
     # one-sample MIS of two techniques, chosen by the first coordinate (renormalised):
@@ -156,7 +175,7 @@ def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
     u0 = np.asarray(u_dir[:, 0], np.float64)
     by_env = u0 >= 0.5
     u0 = np.minimum(np.where(by_env, 2.0 * u0 - 1.0, 2.0 * u0), np.nextafter(1.0, 0.0))
-    w = to_world(cosine_hemisphere(u0, u_dir[:, 1]), nrm)               # towards the sky
+    w = to_world(cosine_hemisphere(u0, u_dir[:, 1]), nrm)  # towards the sky
     if by_env.any():
         w[by_env] = env.sample(np.c_[u0[by_env], u_dir[by_env, 1]])[0]
     cos = np.einsum("ij,ij->i", w, nrm)

@@ -38,8 +38,9 @@ def check_output_path(path: str | None, option: str):
     try:
         os.makedirs(folder, exist_ok=True)
     except OSError as exc:
-        raise OutputPathError(f"{option} {path!r}: cannot create the folder {folder!r} "
-                              f"({exc.strerror or exc})") from None
+        raise OutputPathError(
+            f"{option} {path!r}: cannot create the folder {folder!r} ({exc.strerror or exc})"
+        ) from None
     if not os.access(folder, os.W_OK) or (os.path.exists(full) and not os.access(full, os.W_OK)):
         raise OutputPathError(f"{option} {path!r} cannot be written (no permission)")
 
@@ -63,8 +64,10 @@ def finite_or_null(obj, count: list | None = None):
     return obj
 
 
-NULL_NOTE = ("{n} values that are not finite numbers (no estimate: e.g. a standard error from "
-             "one randomisation) are written as null")
+NULL_NOTE = (
+    "{n} values that are not finite numbers (no estimate: e.g. a standard error from "
+    "one randomisation) are written as null"
+)
 
 
 def dumps(obj, indent: int | None = 1, default=None) -> tuple[str, int]:
@@ -74,8 +77,9 @@ def dumps(obj, indent: int | None = 1, default=None) -> tuple[str, int]:
     clean = finite_or_null(obj, count)
     if count[0] and isinstance(clean, dict):
         clean.setdefault("warnings", []).append(NULL_NOTE.format(n=count[0]))
-    text = json.dumps(clean, indent=indent, allow_nan=False,
-                      default=default if default is not None else str)
+    text = json.dumps(
+        clean, indent=indent, allow_nan=False, default=default if default is not None else str
+    )
     return text, count[0]
 
 
@@ -95,12 +99,16 @@ def stdout_closed(prog: str) -> int:
     say so in one sentence on stderr and return exit status 1. Files already written stay."""
     import os
     import sys
+
     try:
         devnull = os.open(os.devnull, os.O_WRONLY)
         os.dup2(devnull, sys.stdout.fileno())
         os.close(devnull)
     except (OSError, ValueError):
         pass
-    print(f"{prog}: stdout was closed before the output ended (the reader stopped reading); "
-          "files already written are complete", file=sys.stderr)
+    print(
+        f"{prog}: stdout was closed before the output ended (the reader stopped reading); "
+        "files already written are complete",
+        file=sys.stderr,
+    )
     return 1

@@ -34,13 +34,21 @@ from ..sky.environment import EnvironmentMap
 def _openexr():
     try:
         import OpenEXR  # noqa: PLC0415
-    except ImportError as e:                                 # pragma: no cover
+    except ImportError as e:  # pragma: no cover
         raise ImportError("writing EXR needs the OpenEXR package (pip install OpenEXR)") from e
     return OpenEXR
 
 
-def write_exr(path, values, stderr=None, rgb=None, quantity: str = "luminance",
-              unit: str = "cd/m2", extra: dict | None = None, attributes: dict | None = None):
+def write_exr(
+    path,
+    values,
+    stderr=None,
+    rgb=None,
+    quantity: str = "luminance",
+    unit: str = "cd/m2",
+    extra: dict | None = None,
+    attributes: dict | None = None,
+):
     """Write a photometric image as EXR (float32, ZIP compression).
 
     values   (H, W) the quantity (e.g. luminance in cd/m²) -> channel Y
@@ -73,8 +81,13 @@ def write_exr(path, values, stderr=None, rgb=None, quantity: str = "luminance",
         if name in channels:
             raise ValueError(f"extra channel {name!r} clashes with a standard channel")
         add(name, a)
-    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage,
-              "luxmap_quantity": str(quantity), "units": str(unit), "whiteLuminance": 1.0}
+    header = {
+        "compression": OpenEXR.ZIP_COMPRESSION,
+        "type": OpenEXR.scanlineimage,
+        "luxmap_quantity": str(quantity),
+        "units": str(unit),
+        "whiteLuminance": 1.0,
+    }
     header.update(attributes or {})
     with OpenEXR.File(header, channels) as f:
         f.write(str(path))
@@ -111,8 +124,9 @@ def environment_from_exr(path, channel: str | None = None, scale: float = 1.0, m
     elif len(ch) == 1:
         data = next(iter(ch.values()))
     else:
-        raise ValueError(f"{path}: cannot tell the luminance channel among {sorted(ch)}; "
-                         "name one with channel=")
+        raise ValueError(
+            f"{path}: cannot tell the luminance channel among {sorted(ch)}; name one with channel="
+        )
     return EnvironmentMap(data, scale=scale, matrix=matrix)
 
 
@@ -128,17 +142,25 @@ def encode_png(rgb, text: dict | None = None) -> bytes:
     else:
         raise ValueError(f"image must be (H, W) or (H, W, 3), got {a.shape}")
     H, W = a.shape[:2]
-    raw = np.zeros((H, 1 + W * a.shape[2]), dtype=np.uint8)   # filter byte 0 per row
+    raw = np.zeros((H, 1 + W * a.shape[2]), dtype=np.uint8)  # filter byte 0 per row
     raw[:, 1:] = a.reshape(H, -1)
 
     def chunk(kind: bytes, data: bytes) -> bytes:
-        return (struct.pack(">I", len(data)) + kind + data
-                + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF))
+        return (
+            struct.pack(">I", len(data))
+            + kind
+            + data
+            + struct.pack(">I", zlib.crc32(kind + data) & 0xFFFFFFFF)
+        )
 
-    out = [b"\x89PNG\r\n\x1a\n",
-           chunk(b"IHDR", struct.pack(">IIBBBBB", W, H, 8, colour_type, 0, 0, 0))]
+    out = [
+        b"\x89PNG\r\n\x1a\n",
+        chunk(b"IHDR", struct.pack(">IIBBBBB", W, H, 8, colour_type, 0, 0, 0)),
+    ]
     for k, v in (text or {}).items():
-        out.append(chunk(b"tEXt", k.encode("latin-1")[:79] + b"\0" + str(v).encode("latin-1", "replace")))
+        out.append(
+            chunk(b"tEXt", k.encode("latin-1")[:79] + b"\0" + str(v).encode("latin-1", "replace"))
+        )
     out.append(chunk(b"IDAT", zlib.compress(raw.tobytes(), 6)))
     out.append(chunk(b"IEND", b""))
     return b"".join(out)
@@ -163,8 +185,12 @@ def to_uint8(rgb) -> np.ndarray:
 LegendLayout = legend.LegendLayout
 
 
-def display_metadata(lg: fc.Legend | None = None, key_cdm2: float | None = None,
-                     exposure: str | None = None, quantity: str | None = None) -> dict:
+def display_metadata(
+    lg: fc.Legend | None = None,
+    key_cdm2: float | None = None,
+    exposure: str | None = None,
+    quantity: str | None = None,
+) -> dict:
     """What a reader needs to compare two images, as text attributes (PNG tEXt, EXR header,
     Blender stamp fields): the false-colour scale (`luxmap_range_min/max`, `_scale`, `_unit`,
     `_cmap`) and/or the luminance display's exposure key (`luxmap_key_cdm2`: the luminance
@@ -173,26 +199,44 @@ def display_metadata(lg: fc.Legend | None = None, key_cdm2: float | None = None,
     if quantity:
         out["luxmap_display"] = str(quantity)
     if lg is not None:
-        out.update({"luxmap_range_min": repr(float(lg.vmin)), "luxmap_range_max": repr(float(lg.vmax)),
-                    "luxmap_scale": lg.scale, "luxmap_cmap": lg.cmap,
-                    # ASCII: PNG tEXt is Latin-1, Blender's stamp UTF-8
-                    "luxmap_unit": lg.unit.replace("²", "2"),
-                    "Comment": f"false colour, {lg.scale} scale {fc.format_value(lg.vmin)}"
-                               f"..{fc.format_value(lg.vmax)} {lg.unit}, {lg.cmap}"})
+        out.update(
+            {
+                "luxmap_range_min": repr(float(lg.vmin)),
+                "luxmap_range_max": repr(float(lg.vmax)),
+                "luxmap_scale": lg.scale,
+                "luxmap_cmap": lg.cmap,
+                # ASCII: PNG tEXt is Latin-1, Blender's stamp UTF-8
+                "luxmap_unit": lg.unit.replace("²", "2"),
+                "Comment": f"false colour, {lg.scale} scale {fc.format_value(lg.vmin)}"
+                f"..{fc.format_value(lg.vmax)} {lg.unit}, {lg.cmap}",
+            }
+        )
     if key_cdm2 is not None:
         out["luxmap_key_cdm2"] = repr(float(key_cdm2))
         out["luxmap_exposure"] = exposure or "18 % grey at luxmap_key_cdm2"
-        out.setdefault("Comment", f"luminance, 18 % grey = {fc.format_value(key_cdm2)} cd/m2"
-                                  f" ({out['luxmap_exposure']})")
+        out.setdefault(
+            "Comment",
+            f"luminance, 18 % grey = {fc.format_value(key_cdm2)} cd/m2 ({out['luxmap_exposure']})",
+        )
     return out
 
 
-def falsecolor_image(values, vmin: float | None = None, vmax: float | None = None,
-                     scale: str = "log", cmap: str = "viridis", unit: str = "cd/m2",
-                     bands: int | None = None, max_ticks: int = 8, font_scale: int | None = None,
-                     background=(0, 0, 0), foreground=(255, 255, 255),
-                     nan_rgb=(0.5, 0.5, 0.5), iso_values=(), iso_rgb=(255, 255, 255)
-                     ) -> tuple[np.ndarray, LegendLayout]:
+def falsecolor_image(
+    values,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    scale: str = "log",
+    cmap: str = "viridis",
+    unit: str = "cd/m2",
+    bands: int | None = None,
+    max_ticks: int = 8,
+    font_scale: int | None = None,
+    background=(0, 0, 0),
+    foreground=(255, 255, 255),
+    nan_rgb=(0.5, 0.5, 0.5),
+    iso_values=(),
+    iso_rgb=(255, 255, 255),
+) -> tuple[np.ndarray, LegendLayout]:
     """uint8 (H', W + legend, 3) false-colour picture of an (H, W) image and its legend.
 
     vmin/vmax default to falsecolor.auto_range. The legend panel (legend.draw_panel) is on
@@ -219,15 +263,24 @@ def falsecolor_image(values, vmin: float | None = None, vmax: float | None = Non
     img[:H, :W] = fc.colorize(v, vmin, vmax, scale, cmap, bands, nan_rgb)
     if len(iso_values):
         contours.draw_iso_lines(img[:H, :W], v, iso_values, f(iso_rgb))
-    layout = legend.draw_panel(img, lg, W, 0, canvas_h, s, bands, iso_values, f(foreground),
-                               f(background), 1.0, f(iso_rgb))
+    layout = legend.draw_panel(
+        img, lg, W, 0, canvas_h, s, bands, iso_values, f(foreground), f(background), 1.0, f(iso_rgb)
+    )
     return to_uint8(img), layout
 
 
-def write_falsecolor_png(path, values, vmin: float | None = None, vmax: float | None = None,
-                         scale: str = "log", cmap: str = "viridis", unit: str = "cd/m2",
-                         bands: int | None = None, text: dict | None = None,
-                         **kwargs) -> LegendLayout:
+def write_falsecolor_png(
+    path,
+    values,
+    vmin: float | None = None,
+    vmax: float | None = None,
+    scale: str = "log",
+    cmap: str = "viridis",
+    unit: str = "cd/m2",
+    bands: int | None = None,
+    text: dict | None = None,
+    **kwargs,
+) -> LegendLayout:
     """Write the false-colour picture of an (H, W) image (with legend) as PNG, its scale in
     tEXt chunks (display_metadata, plus `text`); returns the layout."""
     img, layout = falsecolor_image(values, vmin, vmax, scale, cmap, unit, bands, **kwargs)

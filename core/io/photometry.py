@@ -77,7 +77,7 @@ class TiltTable:
         x, y, z = light_frame(z, np.asarray(reference, dtype=np.float64).reshape(3))
         if self.geometry == 1:
             return math.degrees(math.acos(max(-1.0, min(1.0, -z[2]))))
-        lamp = -y if self.geometry == 2 else x      # C90 = reference × axis = −(axis × ref)
+        lamp = -y if self.geometry == 2 else x  # C90 = reference × axis = −(axis × ref)
         return math.degrees(math.asin(min(1.0, abs(lamp[2]))))
 
     def factor(self, tilt_deg: float) -> float:
@@ -86,7 +86,8 @@ class TiltTable:
             raise PhotometryError(
                 f"the lamp is tilted {tilt_deg:.1f}° but the file's TILT table covers only "
                 f"{a[0]:g}–{a[-1]:g}°: aim the light within that range or use a file for "
-                "this mounting")
+                "this mounting"
+            )
         return float(np.interp(tilt_deg, a, self.factors))
 
 
@@ -143,9 +144,15 @@ class Photometry:
         light = self.to_light([0.0, 0.0, 0.0])
         return light.lookup_cd(g.ravel(), ((360.0 - c) % 360.0).ravel()).reshape(g.shape)
 
-    def to_light(self, position, axis=(0.0, 0.0, -1.0), reference=(1.0, 0.0, 0.0),
-                 multiplier: float = 1.0, name: str | None = None,
-                 mirrored: bool = False) -> TabulatedLight:
+    def to_light(
+        self,
+        position,
+        axis=(0.0, 0.0, -1.0),
+        reference=(1.0, 0.0, 0.0),
+        multiplier: float = 1.0,
+        name: str | None = None,
+        mirrored: bool = False,
+    ) -> TabulatedLight:
         """The luminaire at `position`, its nadir along `axis`, C0 along `reference`.
 
         `multiplier` scales every intensity (dimming, maintenance factor, lamp count).
@@ -155,8 +162,9 @@ class Photometry:
         """
         multiplier = float(multiplier)
         if not math.isfinite(multiplier) or multiplier < 0:
-            raise PhotometryError(f"{self.source}: multiplier must be finite and >= 0, "
-                                  f"got {multiplier!r}")
+            raise PhotometryError(
+                f"{self.source}: multiplier must be finite and >= 0, got {multiplier!r}"
+            )
         f = multiplier
         if self.tilt is not None:
             try:
@@ -165,23 +173,25 @@ class Photometry:
                 raise PhotometryError(f"{self.source}: {exc}") from None
         if len(self.phi_deg) == 1 or mirrored:
             phi, table = self.phi_deg, self.intensity_cd
-        else:           # C turns counterclockwise seen from above, φ right-handed about the axis
+        else:  # C turns counterclockwise seen from above, φ right-handed about the axis
             phi, table = 360.0 - self.phi_deg[::-1], self.intensity_cd[:, ::-1]
         if name is None:
             name = self.luminaire or self.catalogue or os.path.basename(self.source)
-        return TabulatedLight(position, self.theta_deg, phi, table * f, axis=axis,
-                              reference=reference, name=name)
+        return TabulatedLight(
+            position, self.theta_deg, phi, table * f, axis=axis, reference=reference, name=name
+        )
 
 
 # -- shared helpers -----------------------------------------------------------------------
+
 
 def _read_text(path_or_text):
     """(text, source name, directory or None). Accepts a path, a str of file text or bytes."""
     if isinstance(path_or_text, bytes):
         return _decode(path_or_text), "<bytes>", None
-    if isinstance(path_or_text, os.PathLike) or (isinstance(path_or_text, str)
-                                                  and "\n" not in path_or_text
-                                                  and "\r" not in path_or_text):
+    if isinstance(path_or_text, os.PathLike) or (
+        isinstance(path_or_text, str) and "\n" not in path_or_text and "\r" not in path_or_text
+    ):
         path = os.fspath(path_or_text)
         try:
             with open(path, "rb") as f:
@@ -244,21 +254,27 @@ class _Numbers:
         """n floats and their line numbers; clear errors for truncation and junk."""
         if self.pos + n > len(self.toks):
             got = len(self.toks) - self.pos
-            raise PhotometryError(f"{self.src}: truncated: the file ends at line "
-                                  f"{self.last_line} after {got} of the {n} {what}")
+            raise PhotometryError(
+                f"{self.src}: truncated: the file ends at line "
+                f"{self.last_line} after {got} of the {n} {what}"
+            )
         out = np.empty(n)
         for i in range(n):
             t = self.toks[self.pos + i]
             try:
                 v = float(t)
             except ValueError:
-                raise PhotometryError(f"{self.src}, line {self.line(self.pos + i)}: expected a "
-                                      f"number in the {what}, found {t!r}") from None
+                raise PhotometryError(
+                    f"{self.src}, line {self.line(self.pos + i)}: expected a "
+                    f"number in the {what}, found {t!r}"
+                ) from None
             if not math.isfinite(v):
-                raise PhotometryError(f"{self.src}, line {self.line(self.pos + i)}: {t!r} in the "
-                                      f"{what} is not a finite number")
+                raise PhotometryError(
+                    f"{self.src}, line {self.line(self.pos + i)}: {t!r} in the "
+                    f"{what} is not a finite number"
+                )
             out[i] = v
-        lines = np.array(self.where[self.pos:self.pos + n], dtype=np.int64)
+        lines = np.array(self.where[self.pos : self.pos + n], dtype=np.int64)
         self.pos += n
         return out, lines
 
@@ -279,20 +295,24 @@ def _check_increasing(angles, lines, what, src, lo=0.0, hi=180.0):
     bad = np.flatnonzero(d <= 0)
     if len(bad):
         i = bad[0] + 1
-        raise PhotometryError(f"{src}, line {lines[i]}: {what} must increase strictly; "
-                              f"{angles[i]:g}° follows {angles[i - 1]:g}°")
+        raise PhotometryError(
+            f"{src}, line {lines[i]}: {what} must increase strictly; "
+            f"{angles[i]:g}° follows {angles[i - 1]:g}°"
+        )
     if angles[0] < lo - _ANGLE_TOL or angles[-1] > hi + _ANGLE_TOL:
         i = 0 if angles[0] < lo - _ANGLE_TOL else len(angles) - 1
-        raise PhotometryError(f"{src}, line {lines[i]}: {what} must lie in {lo:g}..{hi:g}°, "
-                              f"got {angles[i]:g}°")
+        raise PhotometryError(
+            f"{src}, line {lines[i]}: {what} must lie in {lo:g}..{hi:g}°, got {angles[i]:g}°"
+        )
 
 
 def _check_values(values, lines, what, src):
     neg = np.flatnonzero(values < 0)
     if len(neg):
         i = neg[0]
-        raise PhotometryError(f"{src}, line {lines[i]}: negative intensity {values[i]:g} in the "
-                              f"{what}")
+        raise PhotometryError(
+            f"{src}, line {lines[i]}: negative intensity {values[i]:g} in the {what}"
+        )
 
 
 def _fold(c, sym):
@@ -321,8 +341,11 @@ def _expand(domain, table, sym):
             phi[-1] = 360.0
         return phi, tab
     d = domain
-    images = {"c0_c180": [d, 360.0 - d], "quadrant": [d, 180.0 - d, 180.0 + d, 360.0 - d],
-              "c90_c270": [d, 180.0 - d]}[sym]
+    images = {
+        "c0_c180": [d, 360.0 - d],
+        "quadrant": [d, 180.0 - d, 180.0 + d, 360.0 - d],
+        "c90_c270": [d, 180.0 - d],
+    }[sym]
     full = np.unique(np.round(np.mod(np.concatenate(images), 360.0), 9))
     full = np.append(full, 360.0)
     src = _fold(full, sym)
@@ -339,8 +362,8 @@ def integrate_flux(theta_deg, phi_deg, intensity_cd) -> float:
         return 0.0
     a, b = t[:-1], t[1:]
     h = b - a
-    B = (np.sin(b) - np.sin(a)) / h - np.cos(b)          # ∫ u sin θ dθ, u = (θ − a)/h
-    A = (np.cos(a) - np.cos(b)) - B                      # ∫ (1 − u) sin θ dθ
+    B = (np.sin(b) - np.sin(a)) / h - np.cos(b)  # ∫ u sin θ dθ, u = (θ − a)/h
+    A = (np.cos(a) - np.cos(b)) - B  # ∫ (1 − u) sin θ dθ
     col = A @ tab[:-1] + B @ tab[1:]
     if len(phi_deg) == 1:
         return float(2.0 * math.pi * col[0])
@@ -419,8 +442,7 @@ def read_ies(path_or_text) -> Photometry:
 
     def integer(v, ln, what, lo):
         if v != round(v) or v < lo:
-            raise PhotometryError(f"{src}, line {ln}: {what} must be an integer >= {lo}, "
-                                  f"got {v:g}")
+            raise PhotometryError(f"{src}, line {ln}: {what} must be an integer >= {lo}, got {v:g}")
         return int(round(v))
 
     n_v = integer(n_v, hl[3], "the number of vertical angles", 2)
@@ -428,22 +450,29 @@ def read_ies(path_or_text) -> Photometry:
     ptype = integer(ptype, hl[5], "the photometric type", 1)
     units = integer(units, hl[6], "the units type", 1)
     if ptype == 2:
-        raise PhotometryError(f"{src}, line {hl[5]}: photometric type B (floodlight "
-                              "photometry) is not supported; export the luminaire as type C "
-                              "from your photometric software")
+        raise PhotometryError(
+            f"{src}, line {hl[5]}: photometric type B (floodlight "
+            "photometry) is not supported; export the luminaire as type C "
+            "from your photometric software"
+        )
     if ptype == 3:
-        raise PhotometryError(f"{src}, line {hl[5]}: photometric type A (automotive "
-                              "photometry) is not supported; only type C files can be used")
+        raise PhotometryError(
+            f"{src}, line {hl[5]}: photometric type A (automotive "
+            "photometry) is not supported; only type C files can be used"
+        )
     if ptype != 1:
-        raise PhotometryError(f"{src}, line {hl[5]}: photometric type must be 1 (C), 2 (B) or "
-                              f"3 (A), got {ptype}")
+        raise PhotometryError(
+            f"{src}, line {hl[5]}: photometric type must be 1 (C), 2 (B) or 3 (A), got {ptype}"
+        )
     if units not in (1, 2):
-        raise PhotometryError(f"{src}, line {hl[6]}: units type must be 1 (feet) or 2 (metres), "
-                              f"got {units}")
+        raise PhotometryError(
+            f"{src}, line {hl[6]}: units type must be 1 (feet) or 2 (metres), got {units}"
+        )
     if not cd_mult > 0:
-        raise PhotometryError(f"{src}, line {hl[2]}: the candela multiplier must be > 0, "
-                              f"got {cd_mult:g}")
-    if lm_per_lamp < 0:          # −1: absolute photometry
+        raise PhotometryError(
+            f"{src}, line {hl[2]}: the candela multiplier must be > 0, got {cd_mult:g}"
+        )
+    if lm_per_lamp < 0:  # −1: absolute photometry
         lamp_lumens = None
     else:
         lamp_lumens = float(n_lamps * lm_per_lamp)
@@ -453,13 +482,16 @@ def read_ies(path_or_text) -> Photometry:
     e, el = nums.take(3, "ballast factor, ballast-lamp factor and input watts")
     ballast, bl_factor, watts = e
     if not ballast > 0:
-        raise PhotometryError(f"{src}, line {el[0]}: the ballast factor must be > 0, "
-                              f"got {ballast:g}")
+        raise PhotometryError(
+            f"{src}, line {el[0]}: the ballast factor must be > 0, got {ballast:g}"
+        )
     factor = cd_mult * ballast
-    if year < 2002:          # LM-63-1991/1995: ballast-lamp photometric factor
+    if year < 2002:  # LM-63-1991/1995: ballast-lamp photometric factor
         if not bl_factor > 0:
-            raise PhotometryError(f"{src}, line {el[1]}: the ballast-lamp photometric factor "
-                                  f"must be > 0, got {bl_factor:g}")
+            raise PhotometryError(
+                f"{src}, line {el[1]}: the ballast-lamp photometric factor "
+                f"must be > 0, got {bl_factor:g}"
+            )
         factor *= bl_factor
     elif bl_factor != 1:
         warnings.append(f"the 'future use' field (line {el[1]}) is {bl_factor:g}, not 1: ignored")
@@ -472,31 +504,58 @@ def read_ies(path_or_text) -> Photometry:
     cand, cl = nums.take(n_v * n_h, f"candela values ({n_h} × {n_v})")
     _check_values(cand, cl, "candela values", src)
     if nums.rest():
-        warnings.append(f"{nums.rest()} trailing value(s) after the candela table "
-                        f"(from line {nums.line()}) ignored")
+        warnings.append(
+            f"{nums.rest()} trailing value(s) after the candela table "
+            f"(from line {nums.line()}) ignored"
+        )
     table = cand.reshape(n_h, n_v).T * factor
 
-    if not (abs(vert[0]) < _ANGLE_TOL or abs(vert[0] - 90) < _ANGLE_TOL) or \
-            not (abs(vert[-1] - 90) < _ANGLE_TOL or abs(vert[-1] - 180) < _ANGLE_TOL):
-        warnings.append(f"vertical angles run {vert[0]:g}–{vert[-1]:g}° (LM-63 type C: 0–90, "
-                        "0–180 or 90–180); no light outside them")
+    if not (abs(vert[0]) < _ANGLE_TOL or abs(vert[0] - 90) < _ANGLE_TOL) or not (
+        abs(vert[-1] - 90) < _ANGLE_TOL or abs(vert[-1] - 180) < _ANGLE_TOL
+    ):
+        warnings.append(
+            f"vertical angles run {vert[0]:g}–{vert[-1]:g}° (LM-63 type C: 0–90, "
+            "0–180 or 90–180); no light outside them"
+        )
     sym = _ies_symmetry(horiz, hzl, src, warnings)
     domain = horiz
     phi, full = _expand(domain, table, sym)
     unit_m = FEET_M if units == 1 else 1.0
     kw = keywords
-    meta = {"version": version, "keywords": dict(kw), "header_text": header_text,
-            "tilt": tilt_value, "n_lamps": float(n_lamps), "lumens_per_lamp": float(lm_per_lamp),
-            "candela_multiplier": float(cd_mult), "ballast_factor": float(ballast),
-            "ballast_lamp_factor": float(bl_factor), "input_watts": float(watts),
-            "units": "feet" if units == 1 else "metres",
-            "horizontal_angles": horiz.tolist(), "vertical_angles": vert.tolist()}
-    return Photometry(vert.copy(), phi, full, integrate_flux(vert, phi, full), lamp_lumens,
-                      length_m=float(length) * unit_m, width_m=float(width) * unit_m,
-                      height_m=float(height) * unit_m,
-                      manufacturer=kw.get("MANUFAC", ""), catalogue=kw.get("LUMCAT", ""),
-                      luminaire=kw.get("LUMINAIRE", ""), format=f"IES {version}",
-                      symmetry=sym, source=src, tilt=tilt, metadata=meta, warnings=warnings)
+    meta = {
+        "version": version,
+        "keywords": dict(kw),
+        "header_text": header_text,
+        "tilt": tilt_value,
+        "n_lamps": float(n_lamps),
+        "lumens_per_lamp": float(lm_per_lamp),
+        "candela_multiplier": float(cd_mult),
+        "ballast_factor": float(ballast),
+        "ballast_lamp_factor": float(bl_factor),
+        "input_watts": float(watts),
+        "units": "feet" if units == 1 else "metres",
+        "horizontal_angles": horiz.tolist(),
+        "vertical_angles": vert.tolist(),
+    }
+    return Photometry(
+        vert.copy(),
+        phi,
+        full,
+        integrate_flux(vert, phi, full),
+        lamp_lumens,
+        length_m=float(length) * unit_m,
+        width_m=float(width) * unit_m,
+        height_m=float(height) * unit_m,
+        manufacturer=kw.get("MANUFAC", ""),
+        catalogue=kw.get("LUMCAT", ""),
+        luminaire=kw.get("LUMINAIRE", ""),
+        format=f"IES {version}",
+        symmetry=sym,
+        source=src,
+        tilt=tilt,
+        metadata=meta,
+        warnings=warnings,
+    )
 
 
 def _ies_symmetry(h, lines, src, warnings) -> str:
@@ -516,20 +575,24 @@ def _ies_symmetry(h, lines, src, warnings) -> str:
     if near(first, 0) and near(last, 360):
         return "none"
     if near(first, 0) and last > 180:
-        warnings.append(f"horizontal angles end at {last:g}°, not 360°: the table is closed "
-                        "with the 0° plane")
+        warnings.append(
+            f"horizontal angles end at {last:g}°, not 360°: the table is closed with the 0° plane"
+        )
         return "none"
     raise PhotometryError(
         f"{src}, lines {lines[0]}–{lines[-1]}: horizontal angles run {first:g}–{last:g}°; "
-        "LM-63 type C allows one plane (rotational symmetry), 0–90, 0–180, 90–270 or 0–360")
+        "LM-63 type C allows one plane (rotational symmetry), 0–90, 0–180, 90–270 or 0–360"
+    )
 
 
 def _read_tilt(nums: _Numbers, src) -> TiltTable:
     geometry = nums.take_int("TILT lamp-to-luminaire geometry", lo=1)
     ln = nums.line(nums.pos - 1)
     if geometry not in (1, 2, 3):
-        raise PhotometryError(f"{src}, line {ln}: the TILT lamp-to-luminaire geometry must be "
-                              f"1, 2 or 3, got {geometry}")
+        raise PhotometryError(
+            f"{src}, line {ln}: the TILT lamp-to-luminaire geometry must be "
+            f"1, 2 or 3, got {geometry}"
+        )
     n = nums.take_int("number of TILT angles", lo=1)
     ang, al = nums.take(n, "TILT angles")
     if n > 1:
@@ -543,30 +606,51 @@ def _read_tilt(nums: _Numbers, src) -> TiltTable:
 
 def _tilt_file(name, folder, src, line_no) -> TiltTable:
     if folder is None:
-        raise PhotometryError(f"{src}, line {line_no}: TILT={name} names a separate tilt file, "
-                              "which cannot be found for text input; read the file from disk "
-                              "or use TILT=INCLUDE")
+        raise PhotometryError(
+            f"{src}, line {line_no}: TILT={name} names a separate tilt file, "
+            "which cannot be found for text input; read the file from disk "
+            "or use TILT=INCLUDE"
+        )
     path = name if os.path.isabs(name) else os.path.join(folder, name)
     if not os.path.exists(path):
-        raise PhotometryError(f"{src}, line {line_no}: TILT={name}: the tilt file {path!r} does "
-                              "not exist (put it next to the IES file, or use TILT=INCLUDE)")
+        raise PhotometryError(
+            f"{src}, line {line_no}: TILT={name}: the tilt file {path!r} does "
+            "not exist (put it next to the IES file, or use TILT=INCLUDE)"
+        )
     text, tsrc, _ = _read_text(path)
     return _read_tilt(_Numbers(tsrc, _lines(text), 0), tsrc)
 
 
 # -- EULUMDAT -----------------------------------------------------------------------------
 
-_LDT_HEADER = ["company identification", "type indicator Ityp", "symmetry indicator Isym",
-               "number of C-planes Mc", "distance between C-planes Dc",
-               "number of intensities per C-plane Ng", "distance between intensities Dg",
-               "measurement report number", "luminaire name", "luminaire number", "file name",
-               "date/user", "length/diameter of luminaire (mm)", "width of luminaire (mm)",
-               "height of luminaire (mm)", "length/diameter of luminous area (mm)",
-               "width of luminous area (mm)", "height of luminous area C0 (mm)",
-               "height of luminous area C90 (mm)", "height of luminous area C180 (mm)",
-               "height of luminous area C270 (mm)", "downward flux fraction (%)",
-               "light output ratio (%)", "conversion factor for luminous intensities",
-               "tilt during measurement (deg)", "number of lamp sets"]
+_LDT_HEADER = [
+    "company identification",
+    "type indicator Ityp",
+    "symmetry indicator Isym",
+    "number of C-planes Mc",
+    "distance between C-planes Dc",
+    "number of intensities per C-plane Ng",
+    "distance between intensities Dg",
+    "measurement report number",
+    "luminaire name",
+    "luminaire number",
+    "file name",
+    "date/user",
+    "length/diameter of luminaire (mm)",
+    "width of luminaire (mm)",
+    "height of luminaire (mm)",
+    "length/diameter of luminous area (mm)",
+    "width of luminous area (mm)",
+    "height of luminous area C0 (mm)",
+    "height of luminous area C90 (mm)",
+    "height of luminous area C180 (mm)",
+    "height of luminous area C270 (mm)",
+    "downward flux fraction (%)",
+    "light output ratio (%)",
+    "conversion factor for luminous intensities",
+    "tilt during measurement (deg)",
+    "number of lamp sets",
+]
 
 
 def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
@@ -583,8 +667,10 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
     def line(i):
         if i >= len(lines):
             what = _LDT_HEADER[i] if i < len(_LDT_HEADER) else "lamp data"
-            raise PhotometryError(f"{src}: truncated: the file ends at line {len(lines)} but "
-                                  f"line {i + 1} ({what}) is needed")
+            raise PhotometryError(
+                f"{src}: truncated: the file ends at line {len(lines)} but "
+                f"line {i + 1} ({what}) is needed"
+            )
         return lines[i].strip()
 
     def number(i, what=None):
@@ -593,8 +679,9 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
         try:
             v = float(s.replace(",", ".")) if s.count(",") == 1 and "." not in s else float(s)
         except ValueError:
-            raise PhotometryError(f"{src}, line {i + 1} ({what}): expected a number, "
-                                  f"found {s!r}") from None
+            raise PhotometryError(
+                f"{src}, line {i + 1} ({what}): expected a number, found {s!r}"
+            ) from None
         if not math.isfinite(v):
             raise PhotometryError(f"{src}, line {i + 1} ({what}): {s!r} is not a finite number")
         return v
@@ -603,8 +690,9 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
         v = number(i, what)
         what = what or _LDT_HEADER[i]
         if v != round(v) or not lo <= v <= hi:
-            raise PhotometryError(f"{src}, line {i + 1} ({what}): expected an integer "
-                                  f"{lo}..{hi}, got {line(i)!r}")
+            raise PhotometryError(
+                f"{src}, line {i + 1} ({what}): expected an integer {lo}..{hi}, got {line(i)!r}"
+            )
         return int(round(v))
 
     warnings: list = []
@@ -623,21 +711,28 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
     for s in range(n_sets):
         b = 26 + 6 * s
         n_l = integer(b, -100000, 100000, f"lamp set {s + 1}: number of lamps")
-        sets.append({"number": n_l, "type": line(b + 1),
-                     "flux_lm": number(b + 2, f"lamp set {s + 1}: total luminous flux (lm)"),
-                     "colour": line(b + 3), "cri": line(b + 4),
-                     "watts": number(b + 5, f"lamp set {s + 1}: wattage incl. ballast (W)")})
+        sets.append(
+            {
+                "number": n_l,
+                "type": line(b + 1),
+                "flux_lm": number(b + 2, f"lamp set {s + 1}: total luminous flux (lm)"),
+                "colour": line(b + 3),
+                "cri": line(b + 4),
+                "watts": number(b + 5, f"lamp set {s + 1}: wattage incl. ballast (W)"),
+            }
+        )
     if not 0 <= lamp_set < n_sets:
         raise PhotometryError(f"{src}: lamp set {lamp_set + 1} requested, the file has {n_sets}")
     ls = sets[lamp_set]
     flux_line = 26 + 6 * lamp_set + 3
     if not ls["flux_lm"] > 0:
-        raise PhotometryError(f"{src}, line {flux_line} (lamp set {lamp_set + 1}: total luminous "
-                              f"flux): {ls['flux_lm']:g} lm; the cd/klm intensities need a "
-                              "positive lamp flux")
+        raise PhotometryError(
+            f"{src}, line {flux_line} (lamp set {lamp_set + 1}: total luminous "
+            f"flux): {ls['flux_lm']:g} lm; the cd/klm intensities need a "
+            "positive lamp flux"
+        )
     if not cfli > 0:
-        warnings.append(f"conversion factor for luminous intensities (line 24) is {cfli:g}: "
-                        "1 used")
+        warnings.append(f"conversion factor for luminous intensities (line 24) is {cfli:g}: 1 used")
         cfli = 1.0
 
     nums = _Numbers(src, lines, 26 + 6 * n_sets, decimal_comma=True)
@@ -646,14 +741,17 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
     if mc > 1:
         _check_increasing(c_all, cl, "C angles", src, 0.0, 360.0)
     if abs(c_all[0]) > _ANGLE_TOL:
-        raise PhotometryError(f"{src}, line {cl[0]}: the first C angle must be 0°, "
-                              f"got {c_all[0]:g}°")
+        raise PhotometryError(
+            f"{src}, line {cl[0]}: the first C angle must be 0°, got {c_all[0]:g}°"
+        )
     g, gl = nums.take(ng, f"γ angles ({ng})")
     _check_increasing(g, gl, "γ angles", src)
 
     if isym in (3, 4) and mc % 4 or isym == 2 and mc % 2:
-        raise PhotometryError(f"{src}, line 4: Mc = {mc} C-planes cannot hold symmetry "
-                              f"Isym = {isym} (Mc must be divisible by {2 if isym == 2 else 4})")
+        raise PhotometryError(
+            f"{src}, line 4: Mc = {mc} C-planes cannot hold symmetry "
+            f"Isym = {isym} (Mc must be divisible by {2 if isym == 2 else 4})"
+        )
     if isym == 0:
         first, n_stored = 0, mc
     elif isym == 1:
@@ -665,23 +763,29 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
     else:
         first, n_stored = 0, mc // 4 + 1
     stored_c = np.array([c_all[(first + i) % mc] for i in range(n_stored)])
-    needed = {2: [(n_stored - 1, 180.0)], 4: [(n_stored - 1, 90.0)],
-              3: [(0, 270.0), (n_stored - 1, 90.0)]}.get(isym, [])
+    needed = {
+        2: [(n_stored - 1, 180.0)],
+        4: [(n_stored - 1, 90.0)],
+        3: [(0, 270.0), (n_stored - 1, 90.0)],
+    }.get(isym, [])
     for i, want in needed:
         if abs(stored_c[i] - want) > 1e-3:
             raise PhotometryError(
                 f"{src}, line {cl[(first + i) % mc]}: symmetry Isym = {isym} (line 3) needs "
                 f"C-plane {(first + i) % mc + 1} of the {mc} to be C{want:g}, but the C angles "
-                f"give {stored_c[i]:g}° (wrong Mc or Isym?)")
+                f"give {stored_c[i]:g}° (wrong Mc or Isym?)"
+            )
     vals, vl = nums.take(n_stored * ng, f"intensities ({n_stored} C-planes × {ng})")
     _check_values(vals, vl, "intensities", src)
     if nums.rest():
-        warnings.append(f"{nums.rest()} trailing value(s) after the intensity table "
-                        f"(from line {nums.line()}) ignored")
+        warnings.append(
+            f"{nums.rest()} trailing value(s) after the intensity table "
+            f"(from line {nums.line()}) ignored"
+        )
     scale = ls["flux_lm"] / 1000.0 * cfli
     table = vals.reshape(n_stored, ng).T * scale
     sym = {0: "none", 1: "rotational", 2: "c0_c180", 3: "c90_c270", 4: "quadrant"}[isym]
-    if isym == 3:                      # C270..C0..C90 → their mirror images C90..C270
+    if isym == 3:  # C270..C0..C90 → their mirror images C90..C270
         domain = np.mod(180.0 - stored_c, 360.0)
         order = np.argsort(domain)
         domain, table = domain[order], table[:, order]
@@ -689,26 +793,56 @@ def read_ldt(path_or_text, lamp_set: int = 0) -> Photometry:
         domain = stored_c
     phi, full = _expand(domain, table, sym)
     if dc > 0 and mc > 1 and np.max(np.abs(np.diff(c_all) - dc)) > 1e-3:
-        warnings.append(f"Dc = {dc:g}° but the C angles are not spaced so; the listed angles "
-                        "are used")
+        warnings.append(
+            f"Dc = {dc:g}° but the C angles are not spaced so; the listed angles are used"
+        )
     if dg > 0 and np.max(np.abs(np.diff(g) - dg)) > 1e-3:
-        warnings.append(f"Dg = {dg:g}° but the γ angles are not spaced so; the listed angles "
-                        "are used")
+        warnings.append(
+            f"Dg = {dg:g}° but the γ angles are not spaced so; the listed angles are used"
+        )
     absolute = ls["number"] < 0
-    meta = {"company": company, "type_indicator": ityp, "isym": isym, "mc": mc, "dc": dc,
-            "ng": ng, "dg": dg, "report": texts[0], "file_name": texts[3], "date_user": texts[4],
-            "luminous_area_length_m": dims[3] / 1000, "luminous_area_width_m": dims[4] / 1000,
-            "luminous_area_heights_m": [d / 1000 for d in dims[5:9]],
-            "downward_flux_fraction_pct": dff, "light_output_ratio_pct": lorl,
-            "conversion_factor": cfli, "tilt_during_measurement_deg": tilt_meas,
-            "lamp_sets": sets, "lamp_set_used": lamp_set, "direct_ratios": dr.tolist(),
-            "c_angles": c_all.tolist(), "absolute_photometry": absolute}
-    return Photometry(g.copy(), phi, full, integrate_flux(g, phi, full),
-                      None if absolute else float(ls["flux_lm"]),
-                      length_m=dims[0] / 1000, width_m=dims[1] / 1000, height_m=dims[2] / 1000,
-                      manufacturer=company, catalogue=texts[2], luminaire=texts[1],
-                      format="EULUMDAT", symmetry=sym, source=src, metadata=meta,
-                      warnings=warnings)
+    meta = {
+        "company": company,
+        "type_indicator": ityp,
+        "isym": isym,
+        "mc": mc,
+        "dc": dc,
+        "ng": ng,
+        "dg": dg,
+        "report": texts[0],
+        "file_name": texts[3],
+        "date_user": texts[4],
+        "luminous_area_length_m": dims[3] / 1000,
+        "luminous_area_width_m": dims[4] / 1000,
+        "luminous_area_heights_m": [d / 1000 for d in dims[5:9]],
+        "downward_flux_fraction_pct": dff,
+        "light_output_ratio_pct": lorl,
+        "conversion_factor": cfli,
+        "tilt_during_measurement_deg": tilt_meas,
+        "lamp_sets": sets,
+        "lamp_set_used": lamp_set,
+        "direct_ratios": dr.tolist(),
+        "c_angles": c_all.tolist(),
+        "absolute_photometry": absolute,
+    }
+    return Photometry(
+        g.copy(),
+        phi,
+        full,
+        integrate_flux(g, phi, full),
+        None if absolute else float(ls["flux_lm"]),
+        length_m=dims[0] / 1000,
+        width_m=dims[1] / 1000,
+        height_m=dims[2] / 1000,
+        manufacturer=company,
+        catalogue=texts[2],
+        luminaire=texts[1],
+        format="EULUMDAT",
+        symmetry=sym,
+        source=src,
+        metadata=meta,
+        warnings=warnings,
+    )
 
 
 def read_photometry(path, kind: str | None = None) -> Photometry:
@@ -718,5 +852,6 @@ def read_photometry(path, kind: str | None = None) -> Photometry:
         return read_ies(path)
     if kind in ("ldt", "eul", "eulumdat"):
         return read_ldt(path)
-    raise PhotometryError(f"{os.fspath(path)!r}: unknown photometric file type {kind!r} "
-                          "(expected .ies or .ldt)")
+    raise PhotometryError(
+        f"{os.fspath(path)!r}: unknown photometric file type {kind!r} (expected .ies or .ldt)"
+    )

@@ -54,7 +54,9 @@ def _brief(value) -> str:
 
 
 def _is_number(v) -> bool:
-    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(v, (bool, np.bool_))
+    return isinstance(v, (int, float, np.integer, np.floating)) and not isinstance(
+        v, (bool, np.bool_)
+    )
 
 
 def _number(value, what: str, minimum: float | None = None) -> float:
@@ -69,8 +71,11 @@ def _number(value, what: str, minimum: float | None = None) -> float:
 
 def _vector(value, what: str, n: int = 3) -> list:
     """A list of n finite numbers."""
-    if (not isinstance(value, (list, tuple, np.ndarray)) or len(value) != n
-            or not all(_is_number(x) and math.isfinite(float(x)) for x in value)):
+    if (
+        not isinstance(value, (list, tuple, np.ndarray))
+        or len(value) != n
+        or not all(_is_number(x) and math.isfinite(float(x)) for x in value)
+    ):
         _fail(what, f"a list of {n} finite numbers", value)
     return [float(x) for x in value]
 
@@ -78,16 +83,19 @@ def _vector(value, what: str, n: int = 3) -> list:
 def _array(value, arrays, what):
     if isinstance(value, str):
         if arrays is None:
-            raise SceneError(f"{what} names array {value!r} but the scene file has no \"arrays\" file")
+            raise SceneError(
+                f'{what} names array {value!r} but the scene file has no "arrays" file'
+            )
         if value not in arrays:
-            raise SceneError(f"{what}: array {value!r} is not in the arrays file "
-                             f"(it has {sorted(arrays)})")
+            raise SceneError(
+                f"{what}: array {value!r} is not in the arrays file (it has {sorted(arrays)})"
+            )
         return np.asarray(arrays[value])
     if not isinstance(value, (list, tuple)):
-        _fail(what, "a list (or the name of an array in the \"arrays\" file)", value)
+        _fail(what, 'a list (or the name of an array in the "arrays" file)', value)
     try:
         a = np.asarray(value)
-    except ValueError:                       # ragged nesting
+    except ValueError:  # ragged nesting
         a = None
     if a is None or a.dtype == object:
         _fail(what, "a list of rows of equal length", None)
@@ -96,10 +104,14 @@ def _array(value, arrays, what):
 
 def _numeric(a: np.ndarray) -> bool:
     """Integer or floating values (not text, objects or booleans)."""
-    return (np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)) and a.dtype != np.bool_
+    return (
+        np.issubdtype(a.dtype, np.integer) or np.issubdtype(a.dtype, np.floating)
+    ) and a.dtype != np.bool_
 
 
-def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vertex indices") -> np.ndarray:
+def _rows(
+    value, arrays, what: str, width: int, integer: bool, noun: str = "vertex indices"
+) -> np.ndarray:
     """(N, width) numbers from a list of rows, a flat list, or a named array: float64
     (finite), or int64 when `integer` (whole numbers only: never truncated)."""
     a = _array(value, arrays, what)
@@ -107,8 +119,11 @@ def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vert
         return np.zeros((0, width), np.int64 if integer else np.float64)
     kind = "whole numbers" if integer else "numbers"
     if not _numeric(a):
-        _fail(what, f"{kind} (rows of {width})",
-              described="text" if np.issubdtype(a.dtype, np.str_) else f"values of type {a.dtype}")
+        _fail(
+            what,
+            f"{kind} (rows of {width})",
+            described="text" if np.issubdtype(a.dtype, np.str_) else f"values of type {a.dtype}",
+        )
     if not (a.ndim == 2 and a.shape[1] == width) and not (a.ndim == 1 and a.size % width == 0):
         _fail(what, f"rows of {width} numbers", described=f"an array of shape {a.shape}")
     a = a.reshape(-1, width)
@@ -117,14 +132,18 @@ def _rows(value, arrays, what: str, width: int, integer: bool, noun: str = "vert
             bad = ~np.isfinite(a) | (a != np.round(a))
             if bad.any():
                 r = int(np.flatnonzero(bad.any(axis=1))[0])
-                raise SceneError(f"{what} must be integer {noun}, row {r} is "
-                                 f"{a[r].tolist()} (indices are not rounded or truncated)")
+                raise SceneError(
+                    f"{what} must be integer {noun}, row {r} is "
+                    f"{a[r].tolist()} (indices are not rounded or truncated)"
+                )
         return a.astype(np.int64)
     a = a.astype(np.float64)
     bad = ~np.isfinite(a).all(axis=1)
     if bad.any():
-        raise SceneError(f"{what}: {int(bad.sum())} row(s) are NaN or infinite "
-                         f"(first: row {int(np.flatnonzero(bad)[0])})")
+        raise SceneError(
+            f"{what}: {int(bad.sum())} row(s) are NaN or infinite "
+            f"(first: row {int(np.flatnonzero(bad)[0])})"
+        )
     return a
 
 
@@ -148,24 +167,40 @@ def _material(name, d) -> Material:
 #: light type -> (required fields, optional fields), "v" a 3-vector, "n" a number, "s" a
 #: string, "l" a list of numbers: the registered kinds' own (lights/registry.py) and the
 #: kinds read from photometric files
-_PHOTOMETRIC_FIELDS = ({"file": "s", "position": "v"}, {"axis": "v", "reference": "v", "multiplier": "n"})
-_LIGHT_FIELDS = {**{kind: cls.scene_fields for kind, cls in LIGHT_TYPES.items()},
-                 "ies": _PHOTOMETRIC_FIELDS, "ldt": _PHOTOMETRIC_FIELDS}
+_PHOTOMETRIC_FIELDS = (
+    {"file": "s", "position": "v"},
+    {"axis": "v", "reference": "v", "multiplier": "n"},
+)
+_LIGHT_FIELDS = {
+    **{kind: cls.scene_fields for kind, cls in LIGHT_TYPES.items()},
+    "ies": _PHOTOMETRIC_FIELDS,
+    "ldt": _PHOTOMETRIC_FIELDS,
+}
 
 
 def _light(i, d, base_dir):
     if not isinstance(d, dict):
-        _fail(f"light {i}", 'an object like {"type": "point", "position": [x, y, z], "intensity_cd": 100}', d)
+        _fail(
+            f"light {i}",
+            'an object like {"type": "point", "position": [x, y, z], "intensity_cd": 100}',
+            d,
+        )
     kind = d.get("type", "point")
-    what = f"light {i}" + (f" ({d['name']!r})" if isinstance(d.get("name"), str) and d["name"] else "")
+    what = f"light {i}" + (
+        f" ({d['name']!r})" if isinstance(d.get("name"), str) and d["name"] else ""
+    )
     if kind not in _LIGHT_FIELDS:
-        raise SceneError(f"{what}: unknown type {_brief(kind)} (expected {', '.join(_LIGHT_FIELDS)})")
+        raise SceneError(
+            f"{what}: unknown type {_brief(kind)} (expected {', '.join(_LIGHT_FIELDS)})"
+        )
     required, optional = _LIGHT_FIELDS[kind]
     for key, form in list(required.items()) + list(optional.items()):
         if key not in d:
             if key in required:
-                raise SceneError(f"{what}: {'an' if kind[0] in 'aeiou' else 'a'} {kind} light needs \"{key}\" "
-                                 f"({dict(v='3 numbers', n='a number', s='a file name', l='a list of numbers')[form]})")
+                raise SceneError(
+                    f'{what}: {"an" if kind[0] in "aeiou" else "a"} {kind} light needs "{key}" '
+                    f"({dict(v='3 numbers', n='a number', s='a file name', l='a list of numbers')[form]})"
+                )
             continue
         field = f"{what}: {key}"
         if form == "v":
@@ -221,9 +256,13 @@ def light_from_dict(d: dict, base_dir: str | None = None):
     if kind in ("ies", "ldt"):
         path = os.path.join(base_dir or ".", os.path.expanduser(d["file"]))
         ph = read_photometry(path, kind)
-        return ph.to_light(d["position"], axis=d.get("axis", [0.0, 0.0, -1.0]),
-                           reference=d.get("reference", [1.0, 0.0, 0.0]),
-                           multiplier=d.get("multiplier", 1.0), name=name or None)
+        return ph.to_light(
+            d["position"],
+            axis=d.get("axis", [0.0, 0.0, -1.0]),
+            reference=d.get("reference", [1.0, 0.0, 0.0]),
+            multiplier=d.get("multiplier", 1.0),
+            name=name or None,
+        )
     cls = LIGHT_TYPES.get(kind)
     if cls is not None:
         return cls.from_dict(d, name=name)
@@ -234,10 +273,12 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
     """Build a validated Scene from a parsed scene file. Every malformed field gives one
     SceneError sentence naming the field and what it must be."""
     if not isinstance(data, dict) or "luxmap_scene" not in data:
-        raise SceneError("not a Luxmap scene file (missing \"luxmap_scene\": 1)")
+        raise SceneError('not a Luxmap scene file (missing "luxmap_scene": 1)')
     if data["luxmap_scene"] != FORMAT_VERSION or isinstance(data["luxmap_scene"], bool):
-        raise SceneError(f"unsupported scene format version {_brief(data['luxmap_scene'])} "
-                         f"(this Luxmap reads version {FORMAT_VERSION})")
+        raise SceneError(
+            f"unsupported scene format version {_brief(data['luxmap_scene'])} "
+            f"(this Luxmap reads version {FORMAT_VERSION})"
+        )
     arrays = None
     if data.get("arrays"):
         path = _named_file(data["arrays"], base_dir, "arrays file", "a .npz file")
@@ -245,12 +286,15 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
             with np.load(path, allow_pickle=False) as z:
                 arrays = dict(z)
         except (OSError, ValueError, EOFError) as exc:
-            raise SceneError(f"arrays file {data['arrays']!r} is not a readable .npz file "
-                             f"({_one_line(exc)})") from None
+            raise SceneError(
+                f"arrays file {data['arrays']!r} is not a readable .npz file ({_one_line(exc)})"
+            ) from None
     mats_in = data.get("materials") or {}
     if not isinstance(mats_in, dict) or not mats_in:
-        raise SceneError("the scene file needs a \"materials\" object with at least one material, "
-                         "like {\"white\": {\"diffuse\": 0.5}}")
+        raise SceneError(
+            'the scene file needs a "materials" object with at least one material, '
+            'like {"white": {"diffuse": 0.5}}'
+        )
     names = list(mats_in)
     materials = [_material(n, mats_in[n]) for n in names]
     index_of = {n: i for i, n in enumerate(names)}
@@ -265,38 +309,53 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
         what = f"mesh {k} ({name!r})" if "name" in mesh else f"mesh {k}"
         for key in ("vertices", "triangles"):
             if key not in mesh:
-                raise SceneError(f"{what} has no \"{key}\"")
+                raise SceneError(f'{what} has no "{key}"')
         V = _rows(mesh["vertices"], arrays, f"{what} vertices", 3, integer=False)
         F = _rows(mesh["triangles"], arrays, f"{what} triangles", 3, integer=True)
         if len(F) and (F.min() < 0 or F.max() >= len(V)):
-            raise SceneError(f"{what}: triangle index out of range: indices span "
-                             f"[{int(F.min())}, {int(F.max())}] but the mesh has {len(V)} vertices")
+            raise SceneError(
+                f"{what}: triangle index out of range: indices span "
+                f"[{int(F.min())}, {int(F.max())}] but the mesh has {len(V)} vertices"
+            )
         if mesh.get("portal", False) is not False:
             if mesh["portal"] is not True:
-                raise SceneError(f"{what}: \"portal\" must be true or false")
-            portal_meshes.append((name, V[F.astype(np.int64)]))   # not geometry (scene/portals.py)
+                raise SceneError(f'{what}: "portal" must be true or false')
+            portal_meshes.append((name, V[F.astype(np.int64)]))  # not geometry (scene/portals.py)
             continue
         if "material_index" in mesh:
             local_names = mesh.get("materials")
             if not isinstance(local_names, list) or not local_names:
-                raise SceneError(f"{what}: \"material_index\" needs a \"materials\" list of the names it indexes")
+                raise SceneError(
+                    f'{what}: "material_index" needs a "materials" list of the names it indexes'
+                )
             missing = [m for m in local_names if not isinstance(m, str) or m not in index_of]
             if missing:
                 raise SceneError(f"{what}: unknown materials {missing} (defined: {names})")
             local = [index_of[m] for m in local_names]
-            mi = _rows(mesh["material_index"], arrays, f"{what} material_index", 1, integer=True,
-                       noun="indices into its materials list").ravel()
+            mi = _rows(
+                mesh["material_index"],
+                arrays,
+                f"{what} material_index",
+                1,
+                integer=True,
+                noun="indices into its materials list",
+            ).ravel()
             if len(mi) != len(F):
-                raise SceneError(f"{what}: material_index has {len(mi)} entries for {len(F)} triangles")
+                raise SceneError(
+                    f"{what}: material_index has {len(mi)} entries for {len(F)} triangles"
+                )
             if len(mi) and (mi.min() < 0 or mi.max() >= len(local)):
-                raise SceneError(f"{what}: material_index spans [{int(mi.min())}, {int(mi.max())}] "
-                                 f"but its materials list has {len(local)} names")
+                raise SceneError(
+                    f"{what}: material_index spans [{int(mi.min())}, {int(mi.max())}] "
+                    f"but its materials list has {len(local)} names"
+                )
             mi = np.asarray(local, np.int64)[mi] if len(mi) else mi
         else:
             m = mesh.get("material")
             if not isinstance(m, str) or m not in index_of:
-                raise SceneError(f"{what}: material {_brief(m)} is not defined in \"materials\" "
-                                 f"(defined: {names})")
+                raise SceneError(
+                    f'{what}: material {_brief(m)} is not defined in "materials" (defined: {names})'
+                )
             mi = np.full(len(F), index_of[m], np.int64)
         verts.append(V)
         tris.append(F + offset)
@@ -304,7 +363,7 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
         mesh_idx.append(np.full(len(F), k, np.int64))
         offset += len(V)
     if not tris or sum(len(t) for t in tris) == 0:
-        raise SceneError("the scene file has no triangles (\"meshes\" is missing or empty)")
+        raise SceneError('the scene file has no triangles ("meshes" is missing or empty)')
     lights = [_light(i, ld, base_dir) for i, ld in enumerate(_list(data, "lights", '"lights"'))]
     sp, sn = _sensors(data.get("sensors"), arrays)
     env = _environment(data.get("environment"), base_dir)
@@ -316,19 +375,33 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
         if env.sun_light() is not None:
             lights.append(env.sun_light())
     if not lights and (env is None or env.is_black):
-        raise SceneError("the scene has no lights and no (non-black) \"environment\" or \"sky\": "
-                         "every result would be 0 lx; add a light or a sky")
+        raise SceneError(
+            'the scene has no lights and no (non-black) "environment" or "sky": '
+            "every result would be 0 lx; add a light or a sky"
+        )
     try:
         portals = portals_from_meshes(portal_meshes)
     except ValueError as exc:
         raise SceneError(f"portals: {exc}") from None
-    scene = Scene(np.concatenate(verts), np.concatenate(tris), np.concatenate(mat_idx), materials,
-                  lights, sp, sn, triangle_tags={"mesh": np.concatenate(mesh_idx)},
-                  name=str(data.get("name", "scene")), environment=env, portals=portals)
+    scene = Scene(
+        np.concatenate(verts),
+        np.concatenate(tris),
+        np.concatenate(mat_idx),
+        materials,
+        lights,
+        sp,
+        sn,
+        triangle_tags={"mesh": np.concatenate(mesh_idx)},
+        name=str(data.get("name", "scene")),
+        environment=env,
+        portals=portals,
+    )
     for w in sky_warnings:
         scene.warn(f"sky: {w}")
     names = [m.get("name", f"mesh{k}") for k, m in enumerate(data.get("meshes") or [])]
-    for note in coplanar_overlap_warnings(scene.triangle_vertices, scene.triangle_tags["mesh"], names):
+    for note in coplanar_overlap_warnings(
+        scene.triangle_vertices, scene.triangle_tags["mesh"], names
+    ):
         scene.warn(note)
     return scene
 
@@ -336,6 +409,7 @@ def scene_from_dict(data: dict, base_dir: str = ".") -> Scene:
 def _sky(d):
     """The "sky" object: a CIE or Perez sky with its sun (sky/standard.py; docs/scene-format.md)."""
     from ..sky.standard import SkyError, sky_from_dict
+
     try:
         return sky_from_dict(d)
     except SkyError as exc:
@@ -350,8 +424,11 @@ def _environment(d, base_dir):
         _fail('"environment"', 'an object like {"uniform_cdm2": 1000} or {"file": "sky.exr"}', d)
     from ..sky.environment import EnvironmentMap, rotation_z
     from .images import environment_from_exr
+
     scale = _number(d.get("scale", 1.0), "environment scale", 0.0)
-    rot = rotation_z(np.radians(_number(d.get("rotation_z_deg", 0.0), "environment rotation_z_deg")))
+    rot = rotation_z(
+        np.radians(_number(d.get("rotation_z_deg", 0.0), "environment rotation_z_deg"))
+    )
     if "uniform_cdm2" in d:
         L = _number(d["uniform_cdm2"], "environment uniform_cdm2", 0.0)
         return EnvironmentMap(np.full((1, 2), L), scale, rot)
@@ -361,9 +438,10 @@ def _environment(d, base_dir):
             return environment_from_exr(path, scale=scale, matrix=rot)
         except SceneError:
             raise
-        except Exception as exc:             # OpenEXR raises its own types for corrupt files
-            raise SceneError(f"environment file {d['file']!r} is not a readable EXR image "
-                             f"({_one_line(exc)})") from None
+        except Exception as exc:  # OpenEXR raises its own types for corrupt files
+            raise SceneError(
+                f"environment file {d['file']!r} is not a readable EXR image ({_one_line(exc)})"
+            ) from None
     raise SceneError('environment needs "uniform_cdm2" (cd/m²) or "file" (an EXR image)')
 
 
@@ -373,7 +451,9 @@ def _sensors(sensors, arrays):
     if isinstance(sensors, dict):
         for key in ("positions", "normals"):
             if key not in sensors:
-                raise SceneError(f"sensors given as arrays need \"positions\" and \"normals\" (no \"{key}\")")
+                raise SceneError(
+                    f'sensors given as arrays need "positions" and "normals" (no "{key}")'
+                )
         P = _rows(sensors["positions"], arrays, "sensor positions", 3, integer=False)
         N = _rows(sensors["normals"], arrays, "sensor normals", 3, integer=False)
         if len(P) != len(N):
@@ -385,15 +465,17 @@ def _sensors(sensors, arrays):
                 _fail(f"sensor {i}", 'an object with "position" and "normal"', s)
             for key, out in (("position", P), ("normal", N)):
                 if key not in s:
-                    raise SceneError(f"sensor {i} has no \"{key}\" (3 numbers)")
+                    raise SceneError(f'sensor {i} has no "{key}" (3 numbers)')
                 out.append(_vector(s[key], f"sensor {i} {key}"))
         P, N = np.array(P, np.float64), np.array(N, np.float64)
     else:
         _fail('"sensors"', 'a list of {"position": [x, y, z], "normal": [nx, ny, nz]}', sensors)
     zero = np.flatnonzero(np.linalg.norm(N, axis=1) == 0)
     if len(zero):
-        raise SceneError(f"sensor {int(zero[0])} normal is [0, 0, 0]: it must give the direction "
-                         "the lux meter faces")
+        raise SceneError(
+            f"sensor {int(zero[0])} normal is [0, 0, 0]: it must give the direction "
+            "the lux meter faces"
+        )
     return P, N
 
 
@@ -416,27 +498,46 @@ def load_scene(path: str) -> Scene:
 def scene_to_dict(scene: Scene, arrays_name: str | None = None):
     """Scene → scene-file dict (one mesh per material). With `arrays_name`, returns
     (dict, arrays) for writing the big arrays to that .npz."""
-    d = {"luxmap_scene": FORMAT_VERSION, "name": scene.name,
-         "materials": {m.name: m.to_dict() for m in scene.materials}, "meshes": [],
-         "lights": [light.to_dict() for light in scene.lights],
-         "sensors": [{"position": p.tolist(), "normal": n.tolist()}
-                     for p, n in zip(scene.sensor_positions, scene.sensor_normals)]}
+    d = {
+        "luxmap_scene": FORMAT_VERSION,
+        "name": scene.name,
+        "materials": {m.name: m.to_dict() for m in scene.materials},
+        "meshes": [],
+        "lights": [light.to_dict() for light in scene.lights],
+        "sensors": [
+            {"position": p.tolist(), "normal": n.tolist()}
+            for p, n in zip(scene.sensor_positions, scene.sensor_normals)
+        ],
+    }
     mesh = {"name": "scene", "materials": [m.name for m in scene.materials]}
     if arrays_name:
-        arrays = {"vertices": scene.vertices, "triangles": scene.triangles,
-                  "material_index": scene.material_index}
+        arrays = {
+            "vertices": scene.vertices,
+            "triangles": scene.triangles,
+            "material_index": scene.material_index,
+        }
         mesh.update({k: k for k in arrays})
         d["arrays"] = arrays_name
     else:
-        mesh.update({"vertices": scene.vertices.tolist(), "triangles": scene.triangles.tolist(),
-                     "material_index": scene.material_index.tolist()})
+        mesh.update(
+            {
+                "vertices": scene.vertices.tolist(),
+                "triangles": scene.triangles.tolist(),
+                "material_index": scene.material_index.tolist(),
+            }
+        )
     d["meshes"].append(mesh)
     portals = getattr(scene, "portals", None)
     for g in range(portals.n_groups if portals is not None else 0):
         T = portals.triangles[portals.group == g]
-        d["meshes"].append({"name": portals.names[g], "portal": True,
-                            "vertices": T.reshape(-1, 3).tolist(),
-                            "triangles": np.arange(3 * len(T)).reshape(-1, 3).tolist()})
+        d["meshes"].append(
+            {
+                "name": portals.names[g],
+                "portal": True,
+                "vertices": T.reshape(-1, 3).tolist(),
+                "triangles": np.arange(3 * len(T)).reshape(-1, 3).tolist(),
+            }
+        )
     return (d, arrays) if arrays_name else d
 
 

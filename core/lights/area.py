@@ -23,7 +23,7 @@ DISC_SIDES = 32
 EXACT_MAX_TRIANGLES = 64
 #: points closer to an area light triangle's plane than this × their coordinates' size
 #: are on it, not in front (float32 hit points: ~6e-8 relative), and get none of its light
-PLANE_TOL = 2.0 ** -18
+PLANE_TOL = 2.0**-18
 
 
 def _edge_terms(a, b, n):
@@ -43,7 +43,7 @@ def projected_solid_angle(rel, normals) -> np.ndarray:
     rel = np.asarray(rel, dtype=np.float64)
     n = np.asarray(normals, dtype=np.float64)
     N = len(rel)
-    d = np.einsum("nkj,nj->nk", rel, n)               # heights above the receiver's plane
+    d = np.einsum("nkj,nj->nk", rel, n)  # heights above the receiver's plane
     inside = d > 0
     total = np.zeros(N)
     exit_pt = np.zeros((N, 3))
@@ -55,7 +55,7 @@ def projected_solid_angle(rel, normals) -> np.ndarray:
         ia, ib = inside[:, k], inside[:, (k + 1) % 3]
         cross = ia != ib
         t = np.where(cross, da / np.where(cross, da - db, 1.0), 0.0)
-        x = a + t[:, None] * (b - a)                   # where the edge meets the horizon
+        x = a + t[:, None] * (b - a)  # where the edge meets the horizon
         seg = ia | ib
         if seg.any():
             aa = np.where(ia[:, None], a, x)
@@ -66,7 +66,7 @@ def projected_solid_angle(rel, normals) -> np.ndarray:
         exit_pt[ex] = x[ex]
         entry_pt[en] = x[en]
         has_exit |= ex
-    if has_exit.any():                                 # the closing edge along the horizon
+    if has_exit.any():  # the closing edge along the horizon
         total += np.where(has_exit, _edge_terms(exit_pt, entry_pt, n), 0.0)
     return 0.5 * np.abs(total)
 
@@ -112,14 +112,24 @@ class AreaLight(Light):
     is_area = True
     # rectangle / disc (center, normal, size_x_m, luminance_cdm2 or flux_lm) or a mesh
     # ("shape": "mesh", "triangles", "luminance_cdm2"): `from_dict` checks them
-    scene_fields = ({}, {"center": "v", "normal": "v", "tangent": "v", "size_x_m": "n", "size_y_m": "n",
-                         "flux_lm": "n"})
+    scene_fields = (
+        {},
+        {
+            "center": "v",
+            "normal": "v",
+            "tangent": "v",
+            "size_x_m": "n",
+            "size_y_m": "n",
+            "flux_lm": "n",
+        },
+    )
 
     def __post_init__(self):
         tri = np.asarray(self.triangles, dtype=np.float64)
         if tri.ndim != 3 or tri.shape[1:] != (3, 3) or len(tri) == 0:
-            raise ValueError(f"area light {self.name!r}: triangles must have shape (P, 3, 3), "
-                             f"got {tri.shape}")
+            raise ValueError(
+                f"area light {self.name!r}: triangles must have shape (P, 3, 3), got {tri.shape}"
+            )
         if not np.all(np.isfinite(tri)):
             raise ValueError(f"area light {self.name!r}: triangle corners must be finite")
         L = np.broadcast_to(np.asarray(self.luminance_cdm2, dtype=np.float64), (len(tri),)).copy()
@@ -135,7 +145,7 @@ class AreaLight(Light):
         self.normals = c / (2.0 * area[:, None])
         self.areas_m2 = area
         w = area * L
-        self.weight_cd = float(w.sum())                 # Σ A L = Φ / π
+        self.weight_cd = float(w.sum())  # Σ A L = Φ / π
         self._cdf = np.cumsum(w) / max(self.weight_cd, 1e-300)
         self._cdf[-1] = 1.0
         centroids = tri.mean(1)
@@ -144,24 +154,52 @@ class AreaLight(Light):
         #: radius (m) of the sphere about `position` holding the whole light
         self.radius_m = float(np.linalg.norm(tri - self.position, axis=2).max())
         self.exact = len(tri) <= EXACT_MAX_TRIANGLES
-        self._corner_abs = np.abs(tri[:, 0]).max(1)     # (P,) for the plane test's tolerance
+        self._corner_abs = np.abs(tri[:, 0]).max(1)  # (P,) for the plane test's tolerance
 
     # -- built from shapes ------------------------------------------------------------
     @classmethod
-    def rectangle(cls, center, normal, tangent, size_x_m: float, size_y_m: float,
-                  luminance_cdm2: float | None = None, flux_lm: float | None = None, name: str = ""):
+    def rectangle(
+        cls,
+        center,
+        normal,
+        tangent,
+        size_x_m: float,
+        size_y_m: float,
+        luminance_cdm2: float | None = None,
+        flux_lm: float | None = None,
+        name: str = "",
+    ):
         """A rectangle size_x_m (along `tangent`) × size_y_m about `center`, emitting toward
         `normal`; give its luminance (cd/m²) or its flux (lm, L = Φ / (π A))."""
-        return cls._planar("rectangle", center, normal, tangent, size_x_m, size_y_m,
-                           luminance_cdm2, flux_lm, name)
+        return cls._planar(
+            "rectangle", center, normal, tangent, size_x_m, size_y_m, luminance_cdm2, flux_lm, name
+        )
 
     @classmethod
-    def disc(cls, center, normal, tangent, size_x_m: float, size_y_m: float | None = None,
-             luminance_cdm2: float | None = None, flux_lm: float | None = None, name: str = ""):
+    def disc(
+        cls,
+        center,
+        normal,
+        tangent,
+        size_x_m: float,
+        size_y_m: float | None = None,
+        luminance_cdm2: float | None = None,
+        flux_lm: float | None = None,
+        name: str = "",
+    ):
         """A disc (or ellipse) of diameters size_x_m (along `tangent`) and size_y_m (default
         the same), emitting toward `normal`: a `DISC_SIDES`-gon of the same area."""
-        return cls._planar("disc", center, normal, tangent, size_x_m,
-                           size_x_m if size_y_m is None else size_y_m, luminance_cdm2, flux_lm, name)
+        return cls._planar(
+            "disc",
+            center,
+            normal,
+            tangent,
+            size_x_m,
+            size_x_m if size_y_m is None else size_y_m,
+            luminance_cdm2,
+            flux_lm,
+            name,
+        )
 
     @classmethod
     def _planar(cls, shape, center, normal, tangent, sx, sy, luminance, flux, name):
@@ -181,9 +219,13 @@ class AreaLight(Light):
             area = sx * sy
         else:
             k = DISC_SIDES
-            s = math.sqrt(math.pi / (0.5 * k * math.sin(2 * math.pi / k)))    # same area
+            s = math.sqrt(math.pi / (0.5 * k * math.sin(2 * math.pi / k)))  # same area
             a = 2 * math.pi * np.arange(k + 1) / k
-            ring = c + (0.5 * s * sx * np.cos(a))[:, None] * t + (0.5 * s * sy * np.sin(a))[:, None] * b
+            ring = (
+                c
+                + (0.5 * s * sx * np.cos(a))[:, None] * t
+                + (0.5 * s * sy * np.sin(a))[:, None] * b
+            )
             tri = np.stack([np.broadcast_to(c, (k, 3)), ring[:-1], ring[1:]], axis=1)
             area = math.pi * sx * sy / 4
         if (luminance is None) == (flux is None):
@@ -194,8 +236,13 @@ class AreaLight(Light):
                 raise ValueError(f"{what}: flux_lm must be finite and >= 0")
             luminance = flux / (math.pi * area)
         # the corners' order makes the right-hand normal point along `normal`
-        params = {"center": c.tolist(), "normal": n.tolist(), "tangent": t.tolist(),
-                  "size_x_m": sx, "size_y_m": sy}
+        params = {
+            "center": c.tolist(),
+            "normal": n.tolist(),
+            "tangent": t.tolist(),
+            "size_x_m": sx,
+            "size_y_m": sy,
+        }
         return cls(tri, float(luminance), name=name, shape=shape, params=params)
 
     # -- what direct light asks ---------------------------------------------------------
@@ -214,9 +261,9 @@ class AreaLight(Light):
         T = len(self.triangles)
         step = max(1, chunk // T)
         for a in range(0, len(P), step):
-            p, n = P[a:a + step], nrm[a:a + step]
+            p, n = P[a : a + step], nrm[a : a + step]
             m = len(p)
-            rel = self.triangles[None, :, :, :] - p[:, None, None, :]          # (m, T, 3, 3)
+            rel = self.triangles[None, :, :, :] - p[:, None, None, :]  # (m, T, 3, 3)
             # emitting side, by more than float32 round-off: a point ON an emissive face
             # (a ray's hit on an emissive mesh, which is geometry too) read just below it
             # by round-off saw the whole face over its hemisphere, E = π L
@@ -226,7 +273,7 @@ class AreaLight(Light):
             if len(i) == 0:
                 continue
             f = projected_solid_angle(rel[i, k], n[i]) * self.luminance_cdm2[k]
-            out[a:a + m] = np.bincount(i, f, minlength=m)
+            out[a : a + m] = np.bincount(i, f, minlength=m)
         return out
 
     def sample(self, u1, u2) -> AreaSample:
@@ -282,7 +329,9 @@ class AreaLight(Light):
         for key in VISIBILITY_DEFAULTS:
             if key in d:
                 if not isinstance(d[key], bool):
-                    raise ValueError(f"area light {name!r}: {key} must be true or false, got {d[key]!r}")
+                    raise ValueError(
+                        f"area light {name!r}: {key} must be true or false, got {d[key]!r}"
+                    )
                 setattr(light, key, d[key])
         return light
 
@@ -292,20 +341,38 @@ class AreaLight(Light):
         if shape in ("rectangle", "disc"):
             missing = [k for k in ("center", "normal", "size_x_m") if k not in d]
             if missing:
-                raise ValueError(f"area light {name!r}: missing {', '.join(repr(k) for k in missing)}")
+                raise ValueError(
+                    f"area light {name!r}: missing {', '.join(repr(k) for k in missing)}"
+                )
             build = cls.rectangle if shape == "rectangle" else cls.disc
             sy = d.get("size_y_m", d["size_x_m"])
-            return build(d["center"], d["normal"], d.get("tangent", any_tangent(d["normal"])),
-                         d["size_x_m"], sy, d.get("luminance_cdm2"), d.get("flux_lm"), name=name)
+            return build(
+                d["center"],
+                d["normal"],
+                d.get("tangent", any_tangent(d["normal"])),
+                d["size_x_m"],
+                sy,
+                d.get("luminance_cdm2"),
+                d.get("flux_lm"),
+                name=name,
+            )
         if shape == "mesh":
             if "triangles" not in d or "luminance_cdm2" not in d:
-                raise ValueError(f"area light {name!r}: a mesh needs \"triangles\" and \"luminance_cdm2\"")
+                raise ValueError(
+                    f'area light {name!r}: a mesh needs "triangles" and "luminance_cdm2"'
+                )
             return cls(d["triangles"], d["luminance_cdm2"], name=name)
-        raise ValueError(f"area light {name!r}: shape must be rectangle, disc or mesh, got {shape!r}")
+        raise ValueError(
+            f"area light {name!r}: shape must be rectangle, disc or mesh, got {shape!r}"
+        )
 
 
 #: an AreaLight's ray-visibility flags and their defaults (a Blender AREA lamp's)
-VISIBILITY_DEFAULTS = {"visible_camera": False, "visible_glossy": True, "visible_transmission": True}
+VISIBILITY_DEFAULTS = {
+    "visible_camera": False,
+    "visible_glossy": True,
+    "visible_transmission": True,
+}
 
 
 def any_tangent(normal):

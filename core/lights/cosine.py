@@ -43,12 +43,26 @@ class CosineLight(PositionalLight):
         return math.pi * self.intensity_cd
 
     def to_dict(self) -> dict:
-        return {"type": "cosine", "name": self.name, "position": self.position.tolist(),
-                "normal": self.normal.tolist(), "intensity_cd": self.intensity_cd}
+        return {
+            "type": "cosine",
+            "name": self.name,
+            "position": self.position.tolist(),
+            "normal": self.normal.tolist(),
+            "intensity_cd": self.intensity_cd,
+        }
 
 
-def area_light(center, normal, tangent, size_x_m: float, size_y_m: float, flux_lm: float,
-               cells: tuple[int, int] | None = None, shape: str = "rectangle", name: str = ""):
+def area_light(
+    center,
+    normal,
+    tangent,
+    size_x_m: float,
+    size_y_m: float,
+    flux_lm: float,
+    cells: tuple[int, int] | None = None,
+    shape: str = "rectangle",
+    name: str = "",
+):
     """A uniform Lambertian rectangle (or ellipse) of total flux `flux_lm` emitting toward
     `normal`, as a grid of CosineLights at cell centres (luminance L = Φ/(π A)).
 
@@ -69,7 +83,7 @@ def area_light(center, normal, tangent, size_x_m: float, size_y_m: float, flux_l
     u = (np.arange(nx) + 0.5) / nx - 0.5
     v = (np.arange(ny) + 0.5) / ny - 0.5
     U, Vv = np.meshgrid(u, v, indexing="ij")
-    keep = np.ones(U.shape, bool) if shape == "rectangle" else (U ** 2 + Vv ** 2) <= 0.25
+    keep = np.ones(U.shape, bool) if shape == "rectangle" else (U**2 + Vv**2) <= 0.25
     if shape not in ("rectangle", "ellipse"):
         raise ValueError(f"area light shape must be rectangle or ellipse, got {shape!r}")
     pts = c + (U[keep] * size_x_m)[:, None] * t + (Vv[keep] * size_y_m)[:, None] * b

@@ -67,8 +67,9 @@ def _triangle_keys(tri: np.ndarray) -> np.ndarray:
         return k[:, 0] + k[:, 1] + k[:, 2]
 
 
-def link_emitters(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray,
-                  lights) -> EmitterLink:
+def link_emitters(
+    vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarray, lights
+) -> EmitterLink:
     """Match the area lights' triangles to scene triangles (module docstring).
 
     vertices (V, 3) m, the kept scene triangles' vertex indices (T, 3) and unit normals
@@ -90,7 +91,7 @@ def link_emitters(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarr
         for i, lt in areas:
             linked[i] = np.zeros(len(lt.triangles), bool)
         return EmitterLink(None, linked)
-    corners = vertices[triangles[maybe]]                # (M, 3, 3) of those only
+    corners = vertices[triangles[maybe]]  # (M, 3, 3) of those only
     skeys = _triangle_keys(corners)
     order = np.argsort(skeys, kind="stable")
     sorted_keys = skeys[order]
@@ -101,7 +102,7 @@ def link_emitters(vertices: np.ndarray, triangles: np.ndarray, normals: np.ndarr
         pos = np.minimum(np.searchsorted(sorted_keys, lk), len(sorted_keys) - 1)
         cand = order[pos]
         ok = sorted_keys[pos] == lk
-        if ok.any():                  # the same corners, exactly (a hash is not proof)
+        if ok.any():  # the same corners, exactly (a hash is not proof)
             k = np.flatnonzero(ok)
             same = (tri[k][:, :, None, :] == corners[cand[k]][:, None, :, :]).all(-1)
             ok[k] = same.any(2).all(1)
@@ -131,16 +132,24 @@ class FreeEmitters:
         for lt, lk in zip(lights, linked):
             if lk is None or lk.all():
                 continue
-            flags = np.array((True, True, True) if all_visible else (
-                bool(getattr(lt, "visible_camera", False)), bool(getattr(lt, "visible_glossy", True)),
-                bool(getattr(lt, "visible_transmission", True))))
+            flags = np.array(
+                (True, True, True)
+                if all_visible
+                else (
+                    bool(getattr(lt, "visible_camera", False)),
+                    bool(getattr(lt, "visible_glossy", True)),
+                    bool(getattr(lt, "visible_transmission", True)),
+                )
+            )
             if not flags.any():
                 continue
             free = ~lk
             tri = lt.triangles[free]
             centre = tri.reshape(-1, 3).mean(0)
             radius = float(np.linalg.norm(tri - centre, axis=2).max())
-            self.lights.append((tri, lt.normals[free], lt.luminance_cdm2[free], centre, radius, flags))
+            self.lights.append(
+                (tri, lt.normals[free], lt.luminance_cdm2[free], centre, radius, flags)
+            )
 
     def __len__(self) -> int:
         return len(self.lights)
@@ -163,15 +172,17 @@ class FreeEmitters:
             if len(j) == 0:
                 continue
             oc = centre[None, :] - o[j]
-            along = np.einsum("ij,ij->i", oc, d[j])            # the sphere's centre along the ray
+            along = np.einsum("ij,ij->i", oc, d[j])  # the sphere's centre along the ray
             miss2 = np.einsum("ij,ij->i", oc, oc) - along * along
             near = (miss2 <= radius * radius) & (along + radius > 0) & (along - radius < best[j])
             j = j[near]
             for k in range(len(tri)):
                 if len(j) == 0:
                     break
-                jk = j[d[j] @ nrm[k] < 0]                       # arriving on its emitting side
-                t = _ray_triangle(o[jk], d[jk], tri[k, 0], tri[k, 1] - tri[k, 0], tri[k, 2] - tri[k, 0])
+                jk = j[d[j] @ nrm[k] < 0]  # arriving on its emitting side
+                t = _ray_triangle(
+                    o[jk], d[jk], tri[k, 0], tri[k, 1] - tri[k, 0], tri[k, 2] - tri[k, 0]
+                )
                 closer = t < best[jk]
                 best[jk[closer]] = t[closer]
                 out[jk[closer]] = lum[k]

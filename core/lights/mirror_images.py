@@ -42,15 +42,15 @@ class VirtualLight(PositionalLight):
     side of the plane, through the mirror's own triangles `group` (direct.py traces that).
     """
 
-    position: np.ndarray          # image position (m)
+    position: np.ndarray  # image position (m)
     source: object
     source_index: int
     plane_point: np.ndarray
-    plane_normal: np.ndarray      # unit, pointing to the side of the real light
-    reflectance: float            # ρs of the mirror
-    group: np.ndarray             # bool (T,): the mirror's scene triangles
+    plane_normal: np.ndarray  # unit, pointing to the side of the real light
+    reflectance: float  # ρs of the mirror
+    group: np.ndarray  # bool (T,): the mirror's scene triangles
     name: str = ""
-    order: int = 1                # mirror reflections between the real light and here
+    order: int = 1  # mirror reflections between the real light and here
     #: (K, 3) convex polygon on the mirror plane, m: where its light passes (the mirror's
     #: outline clipped by the source image's cone); None: not computed
     aperture: np.ndarray | None = None
@@ -89,13 +89,19 @@ class VirtualLight(PositionalLight):
         return np.einsum("ij,j->i", points - self.plane_point, self.plane_normal) > 0
 
     @property
-    def flux_lm(self) -> float:   # not an independent source: counted through the real light
+    def flux_lm(self) -> float:  # not an independent source: counted through the real light
         return 0.0
 
     def to_dict(self) -> dict:
-        return {"type": "virtual", "name": self.name, "position": self.position.tolist(),
-                "source_index": int(self.source_index), "reflectance": self.reflectance,
-                "plane_point": self.plane_point.tolist(), "plane_normal": self.plane_normal.tolist()}
+        return {
+            "type": "virtual",
+            "name": self.name,
+            "position": self.position.tolist(),
+            "source_index": int(self.source_index),
+            "reflectance": self.reflectance,
+            "plane_point": self.plane_point.tolist(),
+            "plane_normal": self.plane_normal.tolist(),
+        }
 
 
 class MirrorGroup(NamedTuple):
@@ -128,12 +134,17 @@ def planar_mirror_groups(scene, plane_tolerance: float = 1e-6) -> list:
         return []
     n = scene.normal[spec]
     # canonical orientation (surfaces are two-sided): first clearly non-zero component > 0
-    flip = np.where(np.abs(n[:, 0]) > 1e-9, n[:, 0] < 0,
-                    np.where(np.abs(n[:, 1]) > 1e-9, n[:, 1] < 0, n[:, 2] < 0))
+    flip = np.where(
+        np.abs(n[:, 0]) > 1e-9,
+        n[:, 0] < 0,
+        np.where(np.abs(n[:, 1]) > 1e-9, n[:, 1] < 0, n[:, 2] < 0),
+    )
     n = np.where(flip[:, None], -n, n)
     d = np.einsum("ij,ij->i", n, scene.p0[spec])
     q = 1.0 / plane_tolerance
-    key = np.c_[np.round(n * q), np.round(d / max(scene.extent, 1e-12) * q), scene.material_index[spec]]
+    key = np.c_[
+        np.round(n * q), np.round(d / max(scene.extent, 1e-12) * q), scene.material_index[spec]
+    ]
     _, inverse = np.unique(key, axis=0, return_inverse=True)
     groups = []
     for gi in range(inverse.max() + 1):
@@ -146,8 +157,10 @@ def planar_mirror_groups(scene, plane_tolerance: float = 1e-6) -> list:
 
 
 def _same_plane(a: MirrorGroup, b: MirrorGroup, extent: float) -> bool:
-    return abs(abs(float(np.dot(a.normal, b.normal))) - 1) < 1e-9 and \
-        abs(float(np.dot(a.point - b.point, a.normal))) <= 1e-9 * extent
+    return (
+        abs(abs(float(np.dot(a.normal, b.normal))) - 1) < 1e-9
+        and abs(float(np.dot(a.point - b.point, a.normal))) <= 1e-9 * extent
+    )
 
 
 def _outline(scene, group: MirrorGroup) -> np.ndarray:
@@ -155,6 +168,7 @@ def _outline(scene, group: MirrorGroup) -> np.ndarray:
     vertices (m): a superset of the mirror for non-convex groups, so pruning with it
     never drops an image whose light passes."""
     from scipy.spatial import ConvexHull
+
     P = scene.triangle_vertices[group.triangles].reshape(-1, 3)
     n = group.normal
     u = np.cross(n, [1.0, 0, 0] if abs(n[0]) < 0.9 else [0, 1.0, 0])
@@ -163,9 +177,9 @@ def _outline(scene, group: MirrorGroup) -> np.ndarray:
     uv = np.c_[(P - group.point) @ u, (P - group.point) @ v]
     try:
         hull = ConvexHull(uv)
-    except Exception:                       # degenerate (collinear) group: no aperture
+    except Exception:  # degenerate (collinear) group: no aperture
         return np.zeros((0, 3))
-    H = P[hull.vertices]                    # counter-clockwise in (u, v): about n
+    H = P[hull.vertices]  # counter-clockwise in (u, v): about n
     return H - np.einsum("ij,j->i", H - group.point, n)[:, None] * n
 
 
@@ -184,8 +198,14 @@ def _clip(poly: np.ndarray, normal: np.ndarray, offset: float) -> np.ndarray:
     return np.array(out).reshape(-1, 3)
 
 
-def _lit_part(outline: np.ndarray, apex: np.ndarray, aperture: np.ndarray, plane_point, plane_normal,
-              tol: float) -> np.ndarray:
+def _lit_part(
+    outline: np.ndarray,
+    apex: np.ndarray,
+    aperture: np.ndarray,
+    plane_point,
+    plane_normal,
+    tol: float,
+) -> np.ndarray:
     """The part of a mirror outline (K, 3) that light from `apex` through the convex
     `aperture` (M, 3) on the plane (plane_point, plane_normal → the side light leaves
     to) reaches: the outline clipped by the cone's side planes and by the aperture's plane."""
@@ -221,8 +241,12 @@ def _solid_angle(apex: np.ndarray, poly: np.ndarray) -> float:
     a, b, c = R[0], R[1:-1], R[2:]
     la, lb, lc = np.linalg.norm(a), np.linalg.norm(b, axis=1), np.linalg.norm(c, axis=1)
     num = np.abs(np.einsum("j,ij->i", a, np.cross(b, c)))
-    den = la * lb * lc + np.einsum("j,ij->i", a, b) * lc + np.einsum("j,ij->i", a, c) * lb \
+    den = (
+        la * lb * lc
+        + np.einsum("j,ij->i", a, b) * lc
+        + np.einsum("j,ij->i", a, c) * lb
         + np.einsum("ij,ij->i", b, c) * la
+    )
     return float(np.sum(2.0 * np.arctan2(num, den)))
 
 
@@ -250,8 +274,9 @@ class ImageSourceStop(NamedTuple):
     flux_lm: float
 
 
-def image_sources(scene, max_images: int = 256, max_order: int = 16,
-                  min_flux_fraction: float = 1e-4) -> ImageSources:
+def image_sources(
+    scene, max_images: int = 256, max_order: int = 16, min_flux_fraction: float = 1e-4
+) -> ImageSources:
     """Image sources of every real point light in the planar mirror groups, order by order:
     order 1 the lights mirrored in every group, order N each image of order N − 1 mirrored
     in every other group its light reaches — the group's outline clipped by the cone from
@@ -285,38 +310,60 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
     tol = 1e-9 * scene.extent
     area_tol = (1e-9 * scene.extent) ** 2
     # (index in covered, light, group it was made in (-1: a real light), real light's flux)
-    sources = [(k, light, -1, float(light.flux_lm)) for k, light in enumerate(scene.lights)
-               if light.at_position and not light.is_image]      # a mirrored sun: photons
+    sources = [
+        (k, light, -1, float(light.flux_lm))
+        for k, light in enumerate(scene.lights)
+        if light.at_position and not light.is_image
+    ]  # a mirrored sun: photons
     for order in range(1, max_order + 2):
         cands = []
         for k, light, from_group, flux0 in sources:
             for gi, g in enumerate(groups):
-                if from_group >= 0 and (from_group == gi or _same_plane(groups[from_group], g, scene.extent)):
-                    continue            # its own plane: the light comes back to where it was
+                if from_group >= 0 and (
+                    from_group == gi or _same_plane(groups[from_group], g, scene.extent)
+                ):
+                    continue  # its own plane: the light comes back to where it was
                 s = float(np.dot(light.position - g.point, g.normal))
                 if abs(s) <= tol:
                     continue
                 if from_group < 0:
                     part = outlines[gi]
                 else:
-                    part = _lit_part(outlines[gi], light.position, light.aperture, light.plane_point,
-                                     light.plane_normal, tol)
+                    part = _lit_part(
+                        outlines[gi],
+                        light.position,
+                        light.aperture,
+                        light.plane_point,
+                        light.plane_normal,
+                        tol,
+                    )
                 if _polygon_area(part) <= area_tol:
-                    continue            # its light does not reach this mirror
+                    continue  # its light does not reach this mirror
                 nn = g.normal if s > 0 else -g.normal
-                img = VirtualLight(light.position - 2 * s * g.normal, light, k, g.point, nn, float(g.reflectance),
-                                   masks[gi], name=f"{light.name or k} in mirror" + (
-                                       "" if order == 1 else " twice" if order == 2 else f" {order} times"),
-                                   order=order, aperture=part)
+                img = VirtualLight(
+                    light.position - 2 * s * g.normal,
+                    light,
+                    k,
+                    g.point,
+                    nn,
+                    float(g.reflectance),
+                    masks[gi],
+                    name=f"{light.name or k} in mirror"
+                    + ("" if order == 1 else " twice" if order == 2 else f" {order} times"),
+                    order=order,
+                    aperture=part,
+                )
                 flux = _flux_estimate(img, part)
                 if flux < min_flux_fraction * flux0:
-                    continue            # negligible: it and its descendants stay photons
+                    continue  # negligible: it and its descendants stay photons
                 cands.append((flux, k, img, gi, flux0))
         if not cands:
             break
         cands.sort(key=lambda c: -c[0])
         if order > max_order:
-            stops.append(ImageSourceStop(len(cands), order, "order", float(sum(c[0] for c in cands))))
+            stops.append(
+                ImageSourceStop(len(cands), order, "order", float(sum(c[0] for c in cands)))
+            )
             break
         room = max_images - len(images)
         if len(cands) > room:
@@ -330,13 +377,20 @@ def image_sources(scene, max_images: int = 256, max_order: int = 16,
             covered[k] |= masks[gi]
             made.append((len(covered) - 1, img, gi, flux0))
         sources = made
-    total = sum(float(light.flux_lm) for light in scene.lights if light.at_position and not light.is_image)
+    total = sum(
+        float(light.flux_lm) for light in scene.lights if light.at_position and not light.is_image
+    )
     if stops:
-        why = (f"the cap of {max_images} image sources" if stops[0].reason == "cap"
-               else f"the largest order {max_order}")
+        why = (
+            f"the cap of {max_images} image sources"
+            if stops[0].reason == "cap"
+            else f"the largest order {max_order}"
+        )
         flux = sum(st.flux_lm for st in stops)
-        notes.append(f"mirror images: {why} left {sum(st.count for st in stops)} images of order "
-                     f"{stops[0].order} and beyond unmade (at most about {flux:.3g} lm through their mirrors, "
-                     f"{100 * flux / max(total, 1e-300):.2g} % of the lights' flux): that light travels as "
-                     "photons, and sensors in the air miss it")
+        notes.append(
+            f"mirror images: {why} left {sum(st.count for st in stops)} images of order "
+            f"{stops[0].order} and beyond unmade (at most about {flux:.3g} lm through their mirrors, "
+            f"{100 * flux / max(total, 1e-300):.2g} % of the lights' flux): that light travels as "
+            "photons, and sensors in the air miss it"
+        )
     return ImageSources(images, covered, stops, notes)

@@ -40,8 +40,12 @@ class PointLight(PositionalLight):
         return point_flux_lm_per_cd() * self.intensity_cd
 
     def to_dict(self) -> dict:
-        return {"type": "point", "name": self.name, "position": self.position.tolist(),
-                "intensity_cd": self.intensity_cd}
+        return {
+            "type": "point",
+            "name": self.name,
+            "position": self.position.tolist(),
+            "intensity_cd": self.intensity_cd,
+        }
 
 
 def point_flux_lm_per_cd() -> float:

@@ -14,5 +14,7 @@ from .sun import SunLight
 from .tabulated import TabulatedLight
 
 #: scene-file "type" → light class, in the order error messages list them
-LIGHT_TYPES = {cls.kind: cls for cls in (PointLight, SpotLight, TabulatedLight, CosineLight, SunLight,
-                                         AreaLight)}
+LIGHT_TYPES = {
+    cls.kind: cls
+    for cls in (PointLight, SpotLight, TabulatedLight, CosineLight, SunLight, AreaLight)
+}

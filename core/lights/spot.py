@@ -38,13 +38,21 @@ class SpotLight(PositionalLight):
     name: str = ""
 
     kind = "spot"
-    scene_fields = ({"position": "v", "direction": "v", "intensity_cd": "n"},
-                    {"cone_angle_deg": "n", "blend": "n"})
+    scene_fields = (
+        {"position": "v", "direction": "v", "intensity_cd": "n"},
+        {"cone_angle_deg": "n", "blend": "n"},
+    )
 
     @classmethod
     def from_dict(cls, d: dict, name: str = ""):
-        return cls(d["position"], d["direction"], d["intensity_cd"],
-                   d.get("cone_angle_deg", 45.0), d.get("blend", 0.15), name=name)
+        return cls(
+            d["position"],
+            d["direction"],
+            d["intensity_cd"],
+            d.get("cone_angle_deg", 45.0),
+            d.get("blend", 0.15),
+            name=name,
+        )
 
     def __post_init__(self):
         self.position = checked_position(self.position, f"light {self.name!r} position")
@@ -79,14 +87,26 @@ class SpotLight(PositionalLight):
 
     def may_reach_spheres(self, centers, radii):
         """Spheres that meet the cone: within its half-angle plus their own angular radius."""
-        return spheres_meet_cone(self.position, self.direction, 0.0,
-                                  math.radians(self.cone_angle_deg) / 2.0, centers, radii)
+        return spheres_meet_cone(
+            self.position,
+            self.direction,
+            0.0,
+            math.radians(self.cone_angle_deg) / 2.0,
+            centers,
+            radii,
+        )
 
     @property
     def flux_lm(self) -> float:
         return self.intensity_cd * spot_flux_lm_per_cd(self.cone_angle_deg, self.blend)
 
     def to_dict(self) -> dict:
-        return {"type": "spot", "name": self.name, "position": self.position.tolist(),
-                "direction": self.direction.tolist(), "intensity_cd": self.intensity_cd,
-                "cone_angle_deg": self.cone_angle_deg, "blend": self.blend}
+        return {
+            "type": "spot",
+            "name": self.name,
+            "position": self.position.tolist(),
+            "direction": self.direction.tolist(),
+            "intensity_cd": self.intensity_cd,
+            "cone_angle_deg": self.cone_angle_deg,
+            "blend": self.blend,
+        }

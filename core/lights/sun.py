@@ -39,9 +39,13 @@ class SunLight(Light):
         return Toward(np.tile(-self.direction, (n, 1)), np.full(n, np.inf))
 
     @property
-    def flux_lm(self) -> float:   # unbounded: the sun's flux into a scene depends on its size
+    def flux_lm(self) -> float:  # unbounded: the sun's flux into a scene depends on its size
         return 0.0
 
     def to_dict(self) -> dict:
-        return {"type": "sun", "name": self.name, "direction": self.direction.tolist(),
-                "illuminance_lx": self.illuminance_lx}
+        return {
+            "type": "sun",
+            "name": self.name,
+            "direction": self.direction.tolist(),
+            "illuminance_lx": self.illuminance_lx,
+        }

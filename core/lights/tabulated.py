@@ -31,14 +31,22 @@ class TabulatedLight(PositionalLight):
     name: str = ""
 
     kind = "tabulated"
-    scene_fields = ({"position": "v", "theta_deg": "l", "phi_deg": "l", "intensity_cd": "l"},
-                    {"axis": "v", "reference": "v"})
+    scene_fields = (
+        {"position": "v", "theta_deg": "l", "phi_deg": "l", "intensity_cd": "l"},
+        {"axis": "v", "reference": "v"},
+    )
 
     @classmethod
     def from_dict(cls, d: dict, name: str = ""):
-        return cls(d["position"], d["theta_deg"], d["phi_deg"], d["intensity_cd"],
-                   axis=d.get("axis", [0.0, 0.0, -1.0]), reference=d.get("reference", [1.0, 0.0, 0.0]),
-                   name=name)
+        return cls(
+            d["position"],
+            d["theta_deg"],
+            d["phi_deg"],
+            d["intensity_cd"],
+            axis=d.get("axis", [0.0, 0.0, -1.0]),
+            reference=d.get("reference", [1.0, 0.0, 0.0]),
+            name=name,
+        )
 
     def __post_init__(self):
         self.position = checked_position(self.position, f"light {self.name!r} position")
@@ -49,11 +57,15 @@ class TabulatedLight(PositionalLight):
             table = table[:, None]
         self.intensity_cd = table
         if table.shape != (len(self.theta_deg), len(self.phi_deg)):
-            raise ValueError(f"tabulated light {self.name!r}: table shape {table.shape} does not "
-                             f"match theta ({len(self.theta_deg)}) x phi ({len(self.phi_deg)})")
+            raise ValueError(
+                f"tabulated light {self.name!r}: table shape {table.shape} does not "
+                f"match theta ({len(self.theta_deg)}) x phi ({len(self.phi_deg)})"
+            )
         if not np.all(np.isfinite(table)) or np.any(table < 0):
             raise ValueError(f"tabulated light {self.name!r}: intensities must be finite, >= 0")
-        if np.any(np.diff(self.theta_deg) <= 0) or (len(self.phi_deg) > 1 and np.any(np.diff(self.phi_deg) <= 0)):
+        if np.any(np.diff(self.theta_deg) <= 0) or (
+            len(self.phi_deg) > 1 and np.any(np.diff(self.phi_deg) <= 0)
+        ):
             raise ValueError(f"tabulated light {self.name!r}: angle grids must increase strictly")
         if self.theta_deg[0] < 0 or self.theta_deg[-1] > 180:
             raise ValueError(f"tabulated light {self.name!r}: theta must lie in [0, 180] deg")
@@ -65,8 +77,12 @@ class TabulatedLight(PositionalLight):
         x, y, z = self._frame
         c = np.clip(np.einsum("ij,j->i", directions, z), -1.0, 1.0)
         theta = np.degrees(np.arccos(c))
-        phi = np.degrees(np.arctan2(np.einsum("ij,j->i", directions, y),
-                                    np.einsum("ij,j->i", directions, x))) % 360.0
+        phi = (
+            np.degrees(
+                np.arctan2(np.einsum("ij,j->i", directions, y), np.einsum("ij,j->i", directions, x))
+            )
+            % 360.0
+        )
         return self.lookup_cd(theta, phi)
 
     def lookup_cd(self, theta: np.ndarray, phi: np.ndarray) -> np.ndarray:
@@ -86,9 +102,9 @@ class TabulatedLight(PositionalLight):
             vals = col[i] * (1 - wt) + col[i1] * wt
         else:
             span = ph[-1] - ph[0]
-            if span >= 360.0 - 1e-9:      # full circle: periodic
+            if span >= 360.0 - 1e-9:  # full circle: periodic
                 p = (phi - ph[0]) % 360.0 + ph[0]
-            else:                          # partial: clamp (symmetric files are expanded first)
+            else:  # partial: clamp (symmetric files are expanded first)
                 p = np.clip(phi, ph[0], ph[-1])
             j = np.clip(np.searchsorted(ph, p, side="right") - 1, 0, len(ph) - 2)
             wp = np.clip((p - ph[j]) / (ph[j + 1] - ph[j]), 0.0, 1.0)
@@ -117,8 +133,9 @@ class TabulatedLight(PositionalLight):
         lo, hi = self.theta_support_deg
         if lo <= 0.0 and hi >= 180.0:
             return None
-        return spheres_meet_cone(self.position, self.axis, math.radians(lo),
-                                  math.radians(hi), centers, radii)
+        return spheres_meet_cone(
+            self.position, self.axis, math.radians(lo), math.radians(hi), centers, radii
+        )
 
     @property
     def flux_lm(self) -> float:
@@ -132,7 +149,13 @@ class TabulatedLight(PositionalLight):
         return float(np.sum(vals * dmu[:, None]) * math.radians(360.0 / nph))
 
     def to_dict(self) -> dict:
-        return {"type": "tabulated", "name": self.name, "position": self.position.tolist(),
-                "theta_deg": self.theta_deg.tolist(), "phi_deg": self.phi_deg.tolist(),
-                "intensity_cd": self.intensity_cd.tolist(), "axis": self.axis.tolist(),
-                "reference": self.reference.tolist()}
+        return {
+            "type": "tabulated",
+            "name": self.name,
+            "position": self.position.tolist(),
+            "theta_deg": self.theta_deg.tolist(),
+            "phi_deg": self.phi_deg.tolist(),
+            "intensity_cd": self.intensity_cd.tolist(),
+            "axis": self.axis.tolist(),
+            "reference": self.reference.tolist(),
+        }

@@ -45,7 +45,7 @@ def peak_intensity_cd(light) -> float:
     """An upper bound of a light's intensity (cd) in any direction: what the tree sums.
     Lights whose bound is 0 are never selected (they give no light)."""
     if light.is_area:
-        return float(light.weight_cd)                  # Σ L A ≥ Σ L A cos
+        return float(light.weight_cd)  # Σ L A ≥ Σ L A cos
     if light.is_image:
         return float(light.reflectance) * peak_intensity_cd(light.source)
     if light.isotropic:
@@ -93,7 +93,12 @@ class LightTree:
         self._count += 1
         if len(sel) == 1:
             j = sel[0]
-            self.center[k], self.radius[k], self.power[k], self.light[k] = c[j], r[j], phi[j], idx[j]
+            self.center[k], self.radius[k], self.power[k], self.light[k] = (
+                c[j],
+                r[j],
+                phi[j],
+                idx[j],
+            )
             return k
         # split at the median along the longest axis of the centres (balanced: depth log₂ L)
         lo, hi = c[sel].min(0), c[sel].max(0)
@@ -125,8 +130,9 @@ class LightTree:
     def importance(self, nodes, points, normals) -> np.ndarray:
         """Importance (lx) of the lights under `nodes` (M,) at points (M, 3) facing unit
         `normals` (M, 3) (module docstring), (M,)."""
-        return sphere_importance(self.center[nodes], self.radius[nodes], self.power[nodes],
-                                 points, normals)
+        return sphere_importance(
+            self.center[nodes], self.radius[nodes], self.power[nodes], points, normals
+        )
 
     # -- selection at points ----------------------------------------------------------
     def select(self, points, normals, u, split: float = np.inf) -> Pairs:
@@ -185,7 +191,9 @@ class LightTree:
         return Pairs(np.concatenate(out_p), np.concatenate(out_l), np.concatenate(out_w))
 
 
-def sphere_importance(center, radius, power, points, normals, two_sided: bool = False) -> np.ndarray:
+def sphere_importance(
+    center, radius, power, points, normals, two_sided: bool = False
+) -> np.ndarray:
     """Φ cos⁺(θ − θ_b) / max(d², r²) (lx) of spheres (centre (M, 3), radius (M,) m, summed
     peak intensity (M,) cd) seen from points (M, 3) facing unit normals (M, 3); θ_b =
     asin(r/d). 0 only where the whole sphere lies below the point's horizon (both sides'
@@ -221,10 +229,16 @@ def element_importance(lights, centroids, normals, radii, chunk: int = 1 << 19) 
     step = max(1, chunk // max(K, 1))
     for a in range(0, M, step):
         m = min(M, a + step) - a
-        rep = lambda x: np.repeat(x[a:a + m], K, axis=0)      # noqa: E731
-        v = sphere_importance(np.tile(c, (m, 1)), np.tile(r, m) + np.repeat(radii[a:a + m], K),
-                              np.tile(phi, m), rep(centroids), rep(normals), two_sided=True)
-        out[a:a + m] = v.reshape(m, K)
+        rep = lambda x: np.repeat(x[a : a + m], K, axis=0)  # noqa: E731
+        v = sphere_importance(
+            np.tile(c, (m, 1)),
+            np.tile(r, m) + np.repeat(radii[a : a + m], K),
+            np.tile(phi, m),
+            rep(centroids),
+            rep(normals),
+            two_sided=True,
+        )
+        out[a : a + m] = v.reshape(m, K)
     return out
 
 

@@ -47,7 +47,7 @@ def triangle_segments(points, triangles, field, level: float) -> np.ndarray:
     f = np.asarray(field, dtype=np.float64)
     if len(f) != len(P):
         raise ValueError(f"field has {len(f)} values for {len(P)} points")
-    ft = f[tri]                                                  # (T, 3)
+    ft = f[tri]  # (T, 3)
     level = float(level)
     with np.errstate(invalid="ignore"):
         above = ft >= level
@@ -58,11 +58,11 @@ def triangle_segments(points, triangles, field, level: float) -> np.ndarray:
     if len(tri) == 0:
         return np.zeros((0, 2, P.shape[1]))
     a, b = _EDGES[:, 0], _EDGES[:, 1]
-    cross = above[:, a] != above[:, b]                           # (M, 3): exactly 2 per row
+    cross = above[:, a] != above[:, b]  # (M, 3): exactly 2 per row
     fa, fb = ft[:, a], ft[:, b]
     with np.errstate(divide="ignore", invalid="ignore"):
         t = np.where(cross, (level - fa) / (fb - fa), 0.0)
-    pa, pb = P[tri[:, a]], P[tri[:, b]]                          # (M, 3, D)
+    pa, pb = P[tri[:, a]], P[tri[:, b]]  # (M, 3, D)
     pts = pa + t[..., None] * (pb - pa)
     return pts[cross].reshape(-1, 2, P.shape[1])
 
@@ -78,7 +78,7 @@ def grid_segments(field, level: float) -> np.ndarray:
     if H < 2 or W < 2:
         return np.zeros((0, 2, 2))
     level = float(level)
-    c = np.stack([F[:-1, :-1], F[:-1, 1:], F[1:, 1:], F[1:, :-1]])   # (4, H-1, W-1) corners
+    c = np.stack([F[:-1, :-1], F[:-1, 1:], F[1:, 1:], F[1:, :-1]])  # (4, H-1, W-1) corners
     with np.errstate(invalid="ignore"):
         above = c >= level
     n = above.sum(0)
@@ -88,7 +88,7 @@ def grid_segments(field, level: float) -> np.ndarray:
     # the cells' corners as local vertices: 0 (r, q), 1 (r, q+1), 2 (r+1, q+1), 3 (r+1, q)
     xy = np.array([[0.5, 0.5], [1.5, 0.5], [1.5, 1.5], [0.5, 1.5]])
     pts = (xy[None] + np.stack([q, r], 1)[:, None, :].astype(np.float64)).reshape(-1, 2)
-    vals = c[:, r, q].T.reshape(-1)                                   # (K·4,)
+    vals = c[:, r, q].T.reshape(-1)  # (K·4,)
     base = 4 * np.arange(len(r))[:, None]
     tris = np.concatenate([base + [0, 1, 2], base + [0, 2, 3]])
     return triangle_segments(pts, tris, vals, level)
@@ -105,15 +105,23 @@ def draw_points(img: np.ndarray, xy, rgb, width_px: float = 1.0) -> int:
         return 0
     half = 0.5 * max(float(width_px), 1.0)
     rr = int(np.ceil(half))
-    offs = [(dx, dy) for dy in range(-rr, rr + 1) for dx in range(-rr, rr + 1)
-            if dx * dx + dy * dy <= half * half] if half > 0.75 else [(0, 0)]
+    offs = (
+        [
+            (dx, dy)
+            for dy in range(-rr, rr + 1)
+            for dx in range(-rr, rr + 1)
+            if dx * dx + dy * dy <= half * half
+        ]
+        if half > 0.75
+        else [(0, 0)]
+    )
     base_x = np.floor(p[:, 0]).astype(np.int64)
     base_y = np.floor(p[:, 1]).astype(np.int64)
     cols = np.concatenate([base_x + dx for dx, _ in offs])
     rows = np.concatenate([base_y + dy for _, dy in offs])
     inside = (cols >= 0) & (cols < W) & (rows >= 0) & (rows < H)
     flat = np.unique(rows[inside] * W + cols[inside])
-    img[flat // W, flat % W] = np.asarray(rgb, dtype=img.dtype)      # views stay views
+    img[flat // W, flat % W] = np.asarray(rgb, dtype=img.dtype)  # views stay views
     return int(len(flat))
 
 
@@ -146,7 +154,7 @@ def unique_rows(a):
     a = np.asarray(a)
     if len(a) == 0:
         return np.zeros(0, dtype=np.int64), np.zeros(0, dtype=np.int64)
-    order = np.lexsort(a.T[::-1])                     # stable: ties keep the input order
+    order = np.lexsort(a.T[::-1])  # stable: ties keep the input order
     srt = a[order]
     new = np.ones(len(a), bool)
     new[1:] = (srt[1:] != srt[:-1]).any(1)
@@ -179,16 +187,24 @@ def element_vertex_field(corners, values, weights=None, decimals: int = 9, group
     pts = flat_c[first]
     flat = vals.reshape(L, -1)
     wsum = np.bincount(inv, wc, minlength=len(pts))
-    field = np.stack([np.bincount(inv, np.repeat(flat[:, j], 3) * wc, minlength=len(pts))
-                      for j in range(flat.shape[1])], 1) / np.maximum(wsum, 1e-300)[:, None]
+    field = (
+        np.stack(
+            [
+                np.bincount(inv, np.repeat(flat[:, j], 3) * wc, minlength=len(pts))
+                for j in range(flat.shape[1])
+            ],
+            1,
+        )
+        / np.maximum(wsum, 1e-300)[:, None]
+    )
     return pts, inv.reshape(L, 3), field.reshape((len(pts),) + vals.shape[1:])
 
 
 def corner_angles(corners) -> np.ndarray:
     """Interior angles (L, 3) in radians of triangles given by corners (L, 3, D)."""
     c = np.asarray(corners, dtype=np.float64)
-    a = np.roll(c, -1, axis=1) - c                   # to the next corner
-    b = np.roll(c, 1, axis=1) - c                    # to the previous one
+    a = np.roll(c, -1, axis=1) - c  # to the next corner
+    b = np.roll(c, 1, axis=1) - c  # to the previous one
     na, nb = np.linalg.norm(a, axis=2), np.linalg.norm(b, axis=2)
     cos = np.einsum("lkd,lkd->lk", a, b) / np.maximum(na * nb, 1e-300)
     return np.arccos(np.clip(cos, -1.0, 1.0))
@@ -197,7 +213,7 @@ def corner_angles(corners) -> np.ndarray:
 def direction_groups(normals, decimals: int = 3) -> np.ndarray:
     """(L,) labels of elements facing the same way (unit normals (L, 3) equal when rounded
     to `decimals`): element_vertex_field's `groups` for surfaces that meet at creases."""
-    n = np.round(np.asarray(normals, dtype=np.float64), decimals) + 0.0     # −0 → +0
+    n = np.round(np.asarray(normals, dtype=np.float64), decimals) + 0.0  # −0 → +0
     return unique_rows(n)[1]
 
 
@@ -216,8 +232,9 @@ def weld_segments(segments, decimals: int = 9):
     return flat[first], edges[edges[:, 0] != edges[:, 1]]
 
 
-def draw_iso_lines(img: np.ndarray, field, levels, rgb=(1.0, 1.0, 1.0),
-                   width_px: float | None = None) -> int:
+def draw_iso_lines(
+    img: np.ndarray, field, levels, rgb=(1.0, 1.0, 1.0), width_px: float | None = None
+) -> int:
     """Iso-lines of the (H, W) per-pixel `field` at each level, drawn into the (H, W, C)
     image (same size) from their sub-pixel crossings; width defaults to max(1, H / 360)
     px. Returns the pixels set."""
@@ -236,8 +253,10 @@ def parse_levels(text: str) -> tuple:
         try:
             v = float(tok)
         except ValueError:
-            raise ValueError(f"iso-line levels: {tok!r} is not a number (expected numbers "
-                             "separated by spaces or commas, e.g. \"100 300 500\")") from None
+            raise ValueError(
+                f"iso-line levels: {tok!r} is not a number (expected numbers "
+                'separated by spaces or commas, e.g. "100 300 500")'
+            ) from None
         if not np.isfinite(v):
             raise ValueError(f"iso-line levels: {tok!r} is not a finite number")
         out.append(v)

@@ -102,8 +102,10 @@ _GLYPHS = {
     "µ": "00000 00000 10001 10001 10011 11101 10000",
     "°": "01100 10010 10010 01100 00000 00000 00000",
 }
-_FONT = {ch: np.array([[c == "1" for c in row] for row in rows.split()], dtype=bool)
-         for ch, rows in _GLYPHS.items()}
+_FONT = {
+    ch: np.array([[c == "1" for c in row] for row in rows.split()], dtype=bool)
+    for ch, rows in _GLYPHS.items()
+}
 GLYPH_W, GLYPH_H, GLYPH_GAP = 5, 7, 1
 
 
@@ -146,7 +148,7 @@ def draw_text(img: np.ndarray, text: str, x: int, y: int, rgb=(255, 255, 255), s
     x0, y0, x1, y1 = max(x, 0), max(y, 0), min(x + w, W), min(y + h, H)
     if x1 <= x0 or y1 <= y0:
         return
-    sub = m[y0 - y:y1 - y, x0 - x:x1 - x]
+    sub = m[y0 - y : y1 - y, x0 - x : x1 - x]
     img[y0:y1, x0:x1][sub] = np.asarray(rgb, dtype=img.dtype)
 
 
@@ -186,7 +188,9 @@ class LegendLayout:
 
     def bar_t(self, row) -> np.ndarray:
         """Scale position t of bar row(s)."""
-        return (self.bar_bottom - np.asarray(row, dtype=np.float64)) / (self.bar_bottom - self.bar_top)
+        return (self.bar_bottom - np.asarray(row, dtype=np.float64)) / (
+            self.bar_bottom - self.bar_top
+        )
 
 
 def _metrics(lg: fc.Legend, font_scale: int) -> dict:
@@ -196,13 +200,24 @@ def _metrics(lg: fc.Legend, font_scale: int) -> dict:
     bar_w, tick_len = 8 * s, 2 * s
     label_w = max(text_width(x, s) for x in lg.labels) if lg.labels else 0
     foot = lg.scale
-    width = pad + max(bar_w + tick_len + pad + label_w, text_width(lg.unit, s),
-                      text_width(foot, s)) + pad
-    top = pad + gh + pad + gh // 2                            # unit text, then half a label
-    bottom = gh // 2 + pad + gh + pad                         # half a label, the scale name
+    width = (
+        pad
+        + max(bar_w + tick_len + pad + label_w, text_width(lg.unit, s), text_width(foot, s))
+        + pad
+    )
+    top = pad + gh + pad + gh // 2  # unit text, then half a label
+    bottom = gh // 2 + pad + gh + pad  # half a label, the scale name
     min_bar = max(len(lg.labels) * (gh + pad), 4 * gh)
-    return dict(gh=gh, pad=pad, bar_w=bar_w, tick_len=tick_len, width=width, top=top,
-                bottom=bottom, min_height=top + min_bar + bottom)
+    return dict(
+        gh=gh,
+        pad=pad,
+        bar_w=bar_w,
+        tick_len=tick_len,
+        width=width,
+        top=top,
+        bottom=bottom,
+        min_height=top + min_bar + bottom,
+    )
 
 
 def panel_size(lg: fc.Legend, font_scale: int) -> tuple[int, int]:
@@ -211,10 +226,20 @@ def panel_size(lg: fc.Legend, font_scale: int) -> tuple[int, int]:
     return m["min_height"], m["width"]
 
 
-def draw_panel(img: np.ndarray, lg: fc.Legend, x0: int, y0: int, height: int,
-               font_scale: int = 2, bands: int | None = None, iso_values=(),
-               foreground=(1.0, 1.0, 1.0), background=(0.0, 0.0, 0.0),
-               background_alpha: float = 1.0, iso_rgb=(1.0, 1.0, 1.0)) -> LegendLayout:
+def draw_panel(
+    img: np.ndarray,
+    lg: fc.Legend,
+    x0: int,
+    y0: int,
+    height: int,
+    font_scale: int = 2,
+    bands: int | None = None,
+    iso_values=(),
+    foreground=(1.0, 1.0, 1.0),
+    background=(0.0, 0.0, 0.0),
+    background_alpha: float = 1.0,
+    iso_rgb=(1.0, 1.0, 1.0),
+) -> LegendLayout:
     """Draw the legend panel into the float (H, W, 3) image `img` (display values 0..1),
     its box's top-left corner at (x0, y0), `height` rows tall (≥ panel_size's height: the
     bar stretches). The box is blended with `background` at `background_alpha`; the bar,
@@ -225,9 +250,11 @@ def draw_panel(img: np.ndarray, lg: fc.Legend, x0: int, y0: int, height: int,
     w = m["width"]
     H, W = img.shape[:2]
     if x0 < 0 or y0 < 0 or x0 + w > W or y0 + height > H or height < m["min_height"]:
-        raise ValueError(f"a {w}×{m['min_height']} legend panel does not fit at ({x0}, {y0}) "
-                         f"with height {height} in a {W}×{H} image")
-    box = img[y0:y0 + height, x0:x0 + w]
+        raise ValueError(
+            f"a {w}×{m['min_height']} legend panel does not fit at ({x0}, {y0}) "
+            f"with height {height} in a {W}×{H} image"
+        )
+    box = img[y0 : y0 + height, x0 : x0 + w]
     a = float(background_alpha)
     box[:] = box * (1.0 - a) + np.asarray(background, dtype=np.float64) * a
     fg = np.asarray(foreground, dtype=np.float64)
@@ -238,13 +265,13 @@ def draw_panel(img: np.ndarray, lg: fc.Legend, x0: int, y0: int, height: int,
     t = (bar_bottom - rows) / (bar_bottom - bar_top)
     if bands is not None:
         t = (np.minimum(np.floor(t * bands), bands - 1) + 0.5) / bands
-    img[bar_top:bar_bottom + 1, bx0:bx0 + m["bar_w"]] = fc.cmap_rgb(t, lg.cmap)[:, None, :]
+    img[bar_top : bar_bottom + 1, bx0 : bx0 + m["bar_w"]] = fc.cmap_rgb(t, lg.cmap)[:, None, :]
     bx1 = bx0 + m["bar_w"]
     tick_rows = []
     for label, tk in zip(lg.labels, lg.t):
         r = int(round(bar_bottom - tk * (bar_bottom - bar_top)))
         tick_rows.append(r)
-        img[r:r + max(1, s // 2), bx1:bx1 + m["tick_len"]] = fg
+        img[r : r + max(1, s // 2), bx1 : bx1 + m["tick_len"]] = fg
         draw_text(img, label, bx1 + m["tick_len"] + pad, r - gh // 2, fg, s)
     iso_rows = []
     for v in iso_values:
@@ -253,15 +280,22 @@ def draw_panel(img: np.ndarray, lg: fc.Legend, x0: int, y0: int, height: int,
             continue
         r = int(round(bar_bottom - tv * (bar_bottom - bar_top)))
         iso_rows.append(r)
-        img[r:r + max(1, s // 2), bx0:bx1] = np.asarray(iso_rgb, dtype=np.float64)
+        img[r : r + max(1, s // 2), bx0:bx1] = np.asarray(iso_rgb, dtype=np.float64)
     draw_text(img, lg.scale, bx0, bar_bottom + 1 + gh // 2 + pad, fg, s)
-    return LegendLayout(x0, y0, w, height, bx0, bx1, bar_top, bar_bottom, tuple(tick_rows),
-                        tuple(iso_rows), s, lg)
+    return LegendLayout(
+        x0, y0, w, height, bx0, bx1, bar_top, bar_bottom, tuple(tick_rows), tuple(iso_rows), s, lg
+    )
 
 
-def inset_legend(img: np.ndarray, lg: fc.Legend, bands: int | None = None, iso_values=(),
-                 font_scale: int | None = None, background_alpha: float = 0.6,
-                 iso_rgb=(1.0, 1.0, 1.0)) -> LegendLayout | None:
+def inset_legend(
+    img: np.ndarray,
+    lg: fc.Legend,
+    bands: int | None = None,
+    iso_values=(),
+    font_scale: int | None = None,
+    background_alpha: float = 0.6,
+    iso_rgb=(1.0, 1.0, 1.0),
+) -> LegendLayout | None:
     """Draw the legend inside the float (H, W, 3) image, top right, over a box darkened by
     `background_alpha`; the bar spans about 60 % of the height. The font scale follows the
     height (font_scale_for) and shrinks (to 1) when the image is too small; None when even
@@ -273,7 +307,17 @@ def inset_legend(img: np.ndarray, lg: fc.Legend, bands: int | None = None, iso_v
         margin = 3 * s
         if min_h + 2 * margin <= H and w + 2 * margin <= W:
             height = min(H - 2 * margin, max(min_h, int(round(0.6 * H))))
-            return draw_panel(img, lg, W - margin - w, margin, height, s, bands, iso_values,
-                              background_alpha=background_alpha, iso_rgb=iso_rgb)
+            return draw_panel(
+                img,
+                lg,
+                W - margin - w,
+                margin,
+                height,
+                s,
+                bands,
+                iso_values,
+                background_alpha=background_alpha,
+                iso_rgb=iso_rgb,
+            )
         s -= 1
     return None

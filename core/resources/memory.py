@@ -118,8 +118,8 @@ def parse_bytes(text: str) -> int:
     one sentence otherwise."""
     t = str(text).strip().upper().replace(" ", "")
     for suffix in ("IB", "B"):
-        if t.endswith(suffix) and len(t) > len(suffix) and not t[:-len(suffix)][-1:].isdigit():
-            t = t[:-len(suffix)]
+        if t.endswith(suffix) and len(t) > len(suffix) and not t[: -len(suffix)][-1:].isdigit():
+            t = t[: -len(suffix)]
             break
     scale = {"K": 1 << 10, "M": 1 << 20, "G": 1 << 30, "T": 1 << 40}.get(t[-1:], 1)
     if scale != 1:
@@ -129,7 +129,9 @@ def parse_bytes(text: str) -> int:
     try:
         v = float(t) * scale
     except ValueError:
-        raise ValueError(f"memory limit must be a size like 8G, 512M or 2.5e9 bytes, got {text!r}") from None
+        raise ValueError(
+            f"memory limit must be a size like 8G, 512M or 2.5e9 bytes, got {text!r}"
+        ) from None
     if not v >= 1 << 20 or v != v or v == float("inf"):
         raise ValueError(f"memory limit must be at least 1M (a size like 8G), got {text!r}")
     return int(v)
@@ -144,7 +146,7 @@ def lookup_fits(cells: int) -> bool:
 
 def gib(n_bytes: float) -> str:
     """Bytes as GiB for messages: 2 decimals below 10 GiB."""
-    g = n_bytes / 2 ** 30
+    g = n_bytes / 2**30
     return f"{g:.2f}" if g < 10 else f"{g:,.0f}"
 
 
@@ -157,7 +159,7 @@ class MemoryPlan:
     fixed_bytes: int
     triangle_bytes: int
     in_flight_bytes: int
-    bytes_per_element: int        # lights and randomisations included
+    bytes_per_element: int  # lights and randomisations included
     triangles: int
     what_in_flight: str
 
@@ -186,36 +188,55 @@ class MemoryPlan:
             return
         parts = [f"{self.what_in_flight} {gib(self.in_flight_bytes)} GiB"]
         if self.triangles:
-            parts.insert(0, f"{self.triangles:,} triangles × ({BYTES_PER_TRIANGLE} B + "
-                            f"{self.bytes_per_element} B per map element)")
+            parts.insert(
+                0,
+                f"{self.triangles:,} triangles × ({BYTES_PER_TRIANGLE} B + "
+                f"{self.bytes_per_element} B per map element)",
+            )
         lights_and_r = self.bytes_per_element - BYTES_PER_ELEMENT
         if self.in_flight_bytes >= need / 2:
-            advice = {"gather rays in flight": "use fewer gather_rays",
-                      "photons in flight": "trace smaller photon batches",
-                      "the refinement's elements under test": "lower the refinement's max_level"
-                      }[self.what_in_flight]
+            advice = {
+                "gather rays in flight": "use fewer gather_rays",
+                "photons in flight": "trace smaller photon batches",
+                "the refinement's elements under test": "lower the refinement's max_level",
+            }[self.what_in_flight]
         elif lights_and_r > BYTES_PER_ELEMENT:
-            advice = ("decimate the geometry, use fewer lights or randomisations (the map keeps "
-                      "the direct light of each light that reaches an element), or bake on a larger machine")
+            advice = (
+                "decimate the geometry, use fewer lights or randomisations (the map keeps "
+                "the direct light of each light that reaches an element), or bake on a larger machine"
+            )
         else:
             advice = "decimate the geometry or bake on a larger machine"
         raise NotEnoughMemory(
             f"{what} needs about {gib(need)} GiB ({', '.join(parts)}), more than "
-            f"{int(100 * USABLE_FRACTION)} % of the {gib(self.limit_bytes)} GiB available: {advice}")
+            f"{int(100 * USABLE_FRACTION)} % of the {gib(self.limit_bytes)} GiB available: {advice}"
+        )
 
     def to_dict(self, elements: int | None = None) -> dict:
-        d = {"limit_bytes": int(self.limit_bytes), "bytes_per_triangle": BYTES_PER_TRIANGLE,
-             "bytes_per_element": int(self.bytes_per_element),
-             "fixed_bytes": int(self.fixed_bytes), "in_flight_bytes": int(self.in_flight_bytes),
-             "element_budget": int(min(self.element_budget, 1 << 40))}
+        d = {
+            "limit_bytes": int(self.limit_bytes),
+            "bytes_per_triangle": BYTES_PER_TRIANGLE,
+            "bytes_per_element": int(self.bytes_per_element),
+            "fixed_bytes": int(self.fixed_bytes),
+            "in_flight_bytes": int(self.in_flight_bytes),
+            "element_budget": int(min(self.element_budget, 1 << 40)),
+        }
         if elements is not None:
             d["estimated_peak_bytes"] = int(self.bytes_for(elements))
         return d
 
 
-def plan_memory(triangles: int, lights: float = 1, randomisations: int = 1, gather_rays: int = 0,
-                photon_batch: int = 1 << 17, threads: int = 1, max_level: int = 10,
-                limit: int | None = None, bvh_triangles: int = 0) -> MemoryPlan:
+def plan_memory(
+    triangles: int,
+    lights: float = 1,
+    randomisations: int = 1,
+    gather_rays: int = 0,
+    photon_batch: int = 1 << 17,
+    threads: int = 1,
+    max_level: int = 10,
+    limit: int | None = None,
+    bvh_triangles: int = 0,
+) -> MemoryPlan:
     """The memory plan of a bake of `triangles` triangles with `lights` analytic lights
     reaching a map element on average (DirectLighting.lights_per_element; at most all of them),
     `randomisations` R, `gather_rays` per sensor and randomisation (the largest, 0: no
@@ -225,13 +246,26 @@ def plan_memory(triangles: int, lights: float = 1, randomisations: int = 1, gath
     T = int(triangles)
     photons = photon_batch * max(1, int(threads)) * BYTES_PER_PHOTON
     gather = max(int(gather_rays), GATHER_RAYS_AT_ONCE) * GATHER_BYTES_PER_RAY if gather_rays else 0
-    refinement = min(REFINEMENT_CHUNK, T * 4 ** max(0, int(max_level))) * REFINEMENT_BYTES_PER_ELEMENT
-    parts = {"photons in flight": photons, "gather rays in flight": gather,
-             "the refinement's elements under test": refinement}
+    refinement = (
+        min(REFINEMENT_CHUNK, T * 4 ** max(0, int(max_level))) * REFINEMENT_BYTES_PER_ELEMENT
+    )
+    parts = {
+        "photons in flight": photons,
+        "gather rays in flight": gather,
+        "the refinement's elements under test": refinement,
+    }
     what = max(parts, key=parts.get)
-    per_element = (BYTES_PER_ELEMENT + int(math.ceil(BYTES_PER_ELEMENT_LIGHT * max(0.0, float(lights))))
-                   + BYTES_PER_ELEMENT_RANDOMISATION * max(1, int(randomisations)))
-    return MemoryPlan(limit_bytes=memory_limit_bytes(limit), fixed_bytes=FIXED_BYTES,
-                      triangle_bytes=T * BYTES_PER_TRIANGLE + int(bvh_triangles) * EMBREE_BYTES_PER_TRIANGLE,
-                      in_flight_bytes=parts[what],
-                      bytes_per_element=per_element, triangles=T, what_in_flight=what)
+    per_element = (
+        BYTES_PER_ELEMENT
+        + int(math.ceil(BYTES_PER_ELEMENT_LIGHT * max(0.0, float(lights))))
+        + BYTES_PER_ELEMENT_RANDOMISATION * max(1, int(randomisations))
+    )
+    return MemoryPlan(
+        limit_bytes=memory_limit_bytes(limit),
+        fixed_bytes=FIXED_BYTES,
+        triangle_bytes=T * BYTES_PER_TRIANGLE + int(bvh_triangles) * EMBREE_BYTES_PER_TRIANGLE,
+        in_flight_bytes=parts[what],
+        bytes_per_element=per_element,
+        triangles=T,
+        what_in_flight=what,
+    )

@@ -40,14 +40,17 @@ class Phase:
 
     def __call__(self, fraction: float, detail: str = "") -> None:
         f = min(max(float(fraction), 0.0), 1.0)
-        self.progress(self.start + f * (self.stop - self.start),
-                      f"{self.name}: {detail}" if detail else self.name)
+        self.progress(
+            self.start + f * (self.stop - self.start),
+            f"{self.name}: {detail}" if detail else self.name,
+        )
 
     def sub(self, start: float, stop: float, name: str | None = None) -> Phase:
         """The part [start, stop] (of this phase's own 0..1) as a phase of its own."""
         w = self.stop - self.start
-        return Phase(self.progress, self.start + start * w, self.start + stop * w,
-                     name or self.name)
+        return Phase(
+            self.progress, self.start + start * w, self.start + stop * w, name or self.name
+        )
 
 
 def line_printer(stream=None, interval_s: float = 1.0, clock: Callable[[], float] = time.monotonic):
@@ -64,4 +67,5 @@ def line_printer(stream=None, interval_s: float = 1.0, clock: Callable[[], float
             return
         last["t"], last["phase"] = now, phase
         print(f"[{100 * fraction:5.1f}%] {message}", file=out, flush=True)
+
     return progress

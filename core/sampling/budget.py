@@ -33,8 +33,8 @@ class BudgetStep:
     more_photons: bool
     error: float
     done: bool
-    gather_share: float           # V_gather / V of the worst sensor (for messages)
-    photon_factor: int = 2        # how many times the photons to trace when more_photons
+    gather_share: float  # V_gather / V of the worst sensor (for messages)
+    photon_factor: int = 2  # how many times the photons to trace when more_photons
 
 
 def plan_budget(readings, halves_diff, target: float, rays, max_rays: int) -> BudgetStep:
@@ -57,10 +57,15 @@ def plan_budget(readings, halves_diff, target: float, rays, max_rays: int) -> Bu
     fail = ok & (rel > target)
     if not fail.any():
         return BudgetStep(rays, False, err, True, share)
-    B = target ** 2 * m ** 2 * R
+    B = target**2 * m**2 * R
     up = fail & (Vg > 0.5 * B)
-    factor = np.where(up, np.clip(2.0 ** np.ceil(np.log2(np.maximum(2.0 * Vg / np.maximum(B, 1e-300), 1.0))),
-                                  2.0, 4.0), 1.0)
+    factor = np.where(
+        up,
+        np.clip(
+            2.0 ** np.ceil(np.log2(np.maximum(2.0 * Vg / np.maximum(B, 1e-300), 1.0))), 2.0, 4.0
+        ),
+        1.0,
+    )
     rays = np.minimum(rays * factor.astype(np.int64), max_rays)
     # photons serve every sensor at once: decided on the failing sensors pooled (their map
     # parts, relative to their allowances, against their gather parts), so that the noise

@@ -41,7 +41,7 @@ class GuidedSearch:
         np.clip(b, 0, self.buckets - 1, out=b)
         i = self.guide[b]
         below = x < self.lo
-        if below.any():                 # before the first edge: searchsorted says −1
+        if below.any():  # before the first edge: searchsorted says −1
             i[below] = -1
         todo = np.flatnonzero((i < last) & (e[np.minimum(i + 1, last)] <= x))
         for _ in range(STEPS):

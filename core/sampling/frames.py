@@ -67,5 +67,3 @@ def light_frame(axis: np.ndarray, reference: np.ndarray | None = None) -> LightF
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return LightFrame(x, y, z)
-
-

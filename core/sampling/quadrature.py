@@ -10,26 +10,36 @@ import numpy as np
 # Dunavant degree-5 rule: barycentrics (b0, b1, b2) and weights (sum 1).
 _A1, _B1 = 0.059715871789770, 0.470142064105115
 _A2, _B2 = 0.797426985353087, 0.101286507323456
-QUAD_BARY = np.array([
-    [1 / 3, 1 / 3, 1 / 3],
-    [_A1, _B1, _B1], [_B1, _A1, _B1], [_B1, _B1, _A1],
-    [_A2, _B2, _B2], [_B2, _A2, _B2], [_B2, _B2, _A2],
-])
+QUAD_BARY = np.array(
+    [
+        [1 / 3, 1 / 3, 1 / 3],
+        [_A1, _B1, _B1],
+        [_B1, _A1, _B1],
+        [_B1, _B1, _A1],
+        [_A2, _B2, _B2],
+        [_B2, _A2, _B2],
+        [_B2, _B2, _A2],
+    ]
+)
 QUAD_W = np.array([0.225] + [0.132394152788506] * 3 + [0.125939180544827] * 3)
 
 # Children of a split triangle (v0, v1, v2) with edge midpoints m01, m12, m02:
 # 0: (v0, m01, m02)   1: (m01, v1, m12)   2: (m02, m12, v2)   3: (m01, m12, m02)
-CHILD_WEIGHTS = np.array([
-    [[1, 0, 0], [.5, .5, 0], [.5, 0, .5]],
-    [[.5, .5, 0], [0, 1, 0], [0, .5, .5]],
-    [[.5, 0, .5], [0, .5, .5], [0, 0, 1]],
-    [[.5, .5, 0], [0, .5, .5], [.5, 0, .5]],
-])
+CHILD_WEIGHTS = np.array(
+    [
+        [[1, 0, 0], [0.5, 0.5, 0], [0.5, 0, 0.5]],
+        [[0.5, 0.5, 0], [0, 1, 0], [0, 0.5, 0.5]],
+        [[0.5, 0, 0.5], [0, 0.5, 0.5], [0, 0, 1]],
+        [[0.5, 0.5, 0], [0, 0.5, 0.5], [0.5, 0, 0.5]],
+    ]
+)
 
 
 def triangle_areas(corners: np.ndarray) -> np.ndarray:
     """Areas (M,) of triangles with corners (M, 3, 3), in the corners' unit squared."""
-    return 0.5 * np.linalg.norm(np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1)
+    return 0.5 * np.linalg.norm(
+        np.cross(corners[:, 1] - corners[:, 0], corners[:, 2] - corners[:, 0]), axis=1
+    )
 
 
 def fibonacci_sphere(n: int) -> np.ndarray:
@@ -37,6 +47,6 @@ def fibonacci_sphere(n: int) -> np.ndarray:
     area bands in z, golden-angle steps in φ); deterministic, for probe rays."""
     k = np.arange(n) + 0.5
     z = 1 - 2 * k / n
-    phi = np.pi * (1 + 5 ** 0.5) * k
+    phi = np.pi * (1 + 5**0.5) * k
     r = np.sqrt(1 - z * z)
     return np.c_[r * np.cos(phi), r * np.sin(phi), z]

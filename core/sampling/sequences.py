@@ -37,7 +37,7 @@ def pseudo_random(seed: int, stream: int, start: int, stop: int, dim: int) -> np
         blocks.append(rng.random((_BLOCK, dim)))
     out = np.concatenate(blocks) if len(blocks) > 1 else blocks[0]
     off = start - b0 * _BLOCK
-    return out[off:off + n]
+    return out[off : off + n]
 
 
 class Sampler:
@@ -105,6 +105,7 @@ def randomisation_seeds(seed: int, count: int) -> list[int]:
 
 
 # -- warping: uniform squares to directions and points (inverse CDF, no rejection) -------
+
 
 def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray, z_sign=None) -> np.ndarray:
     """Local directions (N,3), pdf cosθ/π about +z: r = √u1, φ = 2π u2 (inverse CDF);

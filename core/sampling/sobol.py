@@ -30,7 +30,7 @@ from functools import lru_cache
 
 import numpy as np
 
-BITS = 30                        # integer precision of the points (SciPy's default)
+BITS = 30  # integer precision of the points (SciPy's default)
 MAX_POINTS = 1 << BITS
 MAX_DIMENSION = 21201
 _SCALE = 1.0 / (1 << BITS)
@@ -56,13 +56,13 @@ def direction_numbers(dimension: int) -> np.ndarray:
     poly, vinit = _directions_table()
     p = poly[:d]
     m = np.zeros(d, np.int64)
-    m[1:] = np.frexp(p[1:].astype(np.float64))[1] - 1         # polynomial degree
+    m[1:] = np.frexp(p[1:].astype(np.float64))[1] - 1  # polynomial degree
     v = np.zeros((d, BITS), np.int64)
     v[0] = 1
     for j in range(BITS):
         rows = np.nonzero((np.arange(d) > 0) & (j < m))[0]
         if len(rows):
-            v[rows, j] = vinit[rows, j]                       # initial numbers m_1..m_s
+            v[rows, j] = vinit[rows, j]  # initial numbers m_1..m_s
         rows = np.nonzero((np.arange(d) > 0) & (j >= m))[0]
         if len(rows) == 0:
             continue
@@ -114,14 +114,14 @@ class Scramble:
         sv = direction_numbers(d)
         weights = np.uint32(1) << np.arange(BITS, dtype=np.uint32)
         shift_bits = rng.integers(2, size=(d, BITS), dtype=np.uint32)
-        self.shift = (shift_bits * weights).sum(axis=1, dtype=np.uint32)          # (d,)
+        self.shift = (shift_bits * weights).sum(axis=1, dtype=np.uint32)  # (d,)
         ltm = np.tril(rng.integers(2, size=(d, BITS, BITS), dtype=np.uint32))
         ltm[:, np.arange(BITS), np.arange(BITS)] = 1
         # row p of a dimension's matrix, read with its column 0 as bit 29, masks the bits of
         # a direction number whose parity is the scrambled number's bit 29 − p
-        masks = (ltm * weights[::-1]).sum(axis=2, dtype=np.uint32)                # (d, p)
-        bits = _parity(masks[:, None, :] & sv[:, :, None])                       # (d, j, p)
-        self.directions = (bits * weights[::-1]).sum(axis=2, dtype=np.uint32)     # (d, j)
+        masks = (ltm * weights[::-1]).sum(axis=2, dtype=np.uint32)  # (d, p)
+        bits = _parity(masks[:, None, :] & sv[:, :, None])  # (d, j, p)
+        self.directions = (bits * weights[::-1]).sum(axis=2, dtype=np.uint32)  # (d, j)
         self.dimension = d
         # the low-bits table holds 2^L rows of d numbers (at most 64 Ki numbers)
         self._low_bits = int(np.clip(np.floor(np.log2(65536 / d)), 0, 10))
@@ -134,8 +134,9 @@ class Scramble:
         """Points start..stop−1 as 30-bit integers (stop − start, d) uint32."""
         start, stop = int(start), int(stop)
         if not 0 <= start <= stop <= MAX_POINTS:
-            raise ValueError(f"Sobol indices must lie in 0..2^{BITS} = {MAX_POINTS}, "
-                             f"got {start}..{stop}")
+            raise ValueError(
+                f"Sobol indices must lie in 0..2^{BITS} = {MAX_POINTS}, got {start}..{stop}"
+            )
         if stop == start:
             return np.empty((0, self.dimension), np.uint32)
         # Gray code g = i ^ (i >> 1) split at bit L: its high part is the Gray code of

@@ -38,7 +38,7 @@ class BoxTree:
         centre = 0.5 * (lo + hi)
         node_lo, node_hi, first, count, left = [], [], [], [], []
         order = []
-        stack = [(np.arange(len(lo)), -1, 0)]           # (items, parent, which child)
+        stack = [(np.arange(len(lo)), -1, 0)]  # (items, parent, which child)
         while stack:
             items, parent, side = stack.pop()
             k = len(node_lo)
@@ -84,7 +84,9 @@ class BoxTree:
         rays, items = [], []
         for a in range(0, n, RAY_CHUNK):
             b = min(n, a + RAY_CHUNK)
-            r, k = self._walk(o[a:b], d[a:b], None if t_max is None else np.asarray(t_max, np.float64)[a:b])
+            r, k = self._walk(
+                o[a:b], d[a:b], None if t_max is None else np.asarray(t_max, np.float64)[a:b]
+            )
             rays.append(r + a)
             items.append(k)
         if not rays:
@@ -100,7 +102,13 @@ class BoxTree:
         node = np.zeros(len(o), np.int64)
         out_r, out_n = [], []
         while len(ray):
-            hit = _slab(self.lo[node], self.hi[node], o[ray], inv[ray], None if t_max is None else t_max[ray])
+            hit = _slab(
+                self.lo[node],
+                self.hi[node],
+                o[ray],
+                inv[ray],
+                None if t_max is None else t_max[ray],
+            )
             ray, node = ray[hit], node[hit]
             leaf = self.is_leaf[node]
             out_r.append(ray[leaf])
@@ -113,7 +121,9 @@ class BoxTree:
         rr = np.repeat(r, cnt)
         start = np.repeat(self.first[nd] - np.cumsum(cnt) + cnt, cnt)
         k = self.order[start + np.arange(len(rr))]
-        hit = _slab(self.item_lo[k], self.item_hi[k], o[rr], inv[rr], None if t_max is None else t_max[rr])
+        hit = _slab(
+            self.item_lo[k], self.item_hi[k], o[rr], inv[rr], None if t_max is None else t_max[rr]
+        )
         return rr[hit], k[hit]
 
 

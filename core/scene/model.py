@@ -47,41 +47,57 @@ class Material:
     transmission: float = 0.0
     ior: float = 1.5
     diffuse_rgb: tuple | None = None
-    thin: bool = False      # glass modelled as one surface (a window pane): see optics.py
-    glossy: float = 0.0     # weight of a GGX (Trowbridge–Reitz) reflection lobe, F = 1
+    thin: bool = False  # glass modelled as one surface (a window pane): see optics.py
+    glossy: float = 0.0  # weight of a GGX (Trowbridge–Reitz) reflection lobe, F = 1
     roughness: float = 0.5  # its roughness; α = roughness² (Blender's convention)
 
     def __post_init__(self):
         for key in ("diffuse", "specular", "transmission", "ior", "glossy", "roughness"):
             v = getattr(self, key)
             if not isinstance(v, (int, float)) or not math.isfinite(v):
-                raise SceneError(f"material {self.name!r}: {key} must be a finite number, got {v!r}")
+                raise SceneError(
+                    f"material {self.name!r}: {key} must be a finite number, got {v!r}"
+                )
         for key in ("diffuse", "specular", "transmission", "glossy"):
             v = getattr(self, key)
             if v < 0.0:
                 raise SceneError(f"material {self.name!r}: {key} = {v} is negative")
             if v > 1.0:
-                raise SceneError(f"material {self.name!r}: {key} = {v} is above 1 "
-                                 "(a reflectance above 1 creates energy)")
+                raise SceneError(
+                    f"material {self.name!r}: {key} = {v} is above 1 "
+                    "(a reflectance above 1 creates energy)"
+                )
         if not 0.01 <= self.roughness <= 1.0:
-            raise SceneError(f"material {self.name!r}: roughness = {self.roughness} must be in "
-                             "[0.01, 1] (a smoother lobe is a mirror: use specular)")
+            raise SceneError(
+                f"material {self.name!r}: roughness = {self.roughness} must be in "
+                "[0.01, 1] (a smoother lobe is a mirror: use specular)"
+            )
         total = self.diffuse + self.specular + self.transmission + self.glossy
         if total > 1.0 + 1e-9:
-            raise SceneError(f"material {self.name!r}: diffuse + specular + transmission + glossy = "
-                             f"{total:.4g} exceeds 1 (a surface cannot return more than it receives)")
+            raise SceneError(
+                f"material {self.name!r}: diffuse + specular + transmission + glossy = "
+                f"{total:.4g} exceeds 1 (a surface cannot return more than it receives)"
+            )
         if self.ior < 1.0:
             raise SceneError(f"material {self.name!r}: ior = {self.ior} must be >= 1")
 
     @property
     def is_clear_glass(self) -> bool:
         """Pure dielectric: shadow rays pass through it, attenuated by Fresnel (docs/method.md §2)."""
-        return (self.transmission > 0.0 and self.diffuse == 0.0 and self.specular == 0.0
-                and self.glossy == 0.0)
+        return (
+            self.transmission > 0.0
+            and self.diffuse == 0.0
+            and self.specular == 0.0
+            and self.glossy == 0.0
+        )
 
     def to_dict(self) -> dict:
-        d = {"diffuse": self.diffuse, "specular": self.specular,
-             "transmission": self.transmission, "ior": self.ior}
+        d = {
+            "diffuse": self.diffuse,
+            "specular": self.specular,
+            "transmission": self.transmission,
+            "ior": self.ior,
+        }
         if self.thin:
             d["thin"] = True
         if self.glossy:
@@ -92,15 +108,33 @@ class Material:
 
 
 def material_from_dict(name: str, d: dict) -> Material:
-    known = {"diffuse", "specular", "transmission", "ior", "diffuse_rgb", "thin", "glossy", "roughness"}
+    known = {
+        "diffuse",
+        "specular",
+        "transmission",
+        "ior",
+        "diffuse_rgb",
+        "thin",
+        "glossy",
+        "roughness",
+    }
     unknown = set(d) - known
     if unknown:
-        raise SceneError(f"material {name!r}: unknown keys {sorted(unknown)} (known: {sorted(known)})")
+        raise SceneError(
+            f"material {name!r}: unknown keys {sorted(unknown)} (known: {sorted(known)})"
+        )
     rgb = d.get("diffuse_rgb")
-    return Material(name, float(d.get("diffuse", 0.0)), float(d.get("specular", 0.0)),
-                    float(d.get("transmission", 0.0)), float(d.get("ior", 1.5)),
-                    tuple(float(x) for x in rgb) if rgb is not None else None, bool(d.get("thin", False)),
-                    float(d.get("glossy", 0.0)), float(d.get("roughness", 0.5)))
+    return Material(
+        name,
+        float(d.get("diffuse", 0.0)),
+        float(d.get("specular", 0.0)),
+        float(d.get("transmission", 0.0)),
+        float(d.get("ior", 1.5)),
+        tuple(float(x) for x in rgb) if rgb is not None else None,
+        bool(d.get("thin", False)),
+        float(d.get("glossy", 0.0)),
+        float(d.get("roughness", 0.5)),
+    )
 
 
 def _checked_mesh(vertices, triangles):
@@ -122,16 +156,22 @@ def _checked_mesh(vertices, triangles):
     need = len(F) * memory.BYTES_PER_TRIANGLE
     have = memory.available_memory_bytes()
     if have and need > 0.8 * have:
-        raise SceneError(f"the scene is too large for this machine: {len(F):,} triangles need "
-                         f"about {need / 2**30:.1f} GiB, {have / 2**30:.1f} GiB are available; "
-                         "decimate or split the geometry, or bake on a larger machine")
+        raise SceneError(
+            f"the scene is too large for this machine: {len(F):,} triangles need "
+            f"about {need / 2**30:.1f} GiB, {have / 2**30:.1f} GiB are available; "
+            "decimate or split the geometry, or bake on a larger machine"
+        )
     bad = ~np.all(np.isfinite(V), axis=1)
     if bad.any():
-        raise SceneError(f"{int(bad.sum())} vertices have NaN or infinite coordinates "
-                         f"(first: vertex {int(np.flatnonzero(bad)[0])})")
+        raise SceneError(
+            f"{int(bad.sum())} vertices have NaN or infinite coordinates "
+            f"(first: vertex {int(np.flatnonzero(bad)[0])})"
+        )
     if F.min() < 0 or F.max() >= len(V):
-        raise SceneError(f"triangle vertex index out of range: indices span "
-                         f"[{int(F.min())}, {int(F.max())}] but there are {len(V)} vertices")
+        raise SceneError(
+            f"triangle vertex index out of range: indices span "
+            f"[{int(F.min())}, {int(F.max())}] but there are {len(V)} vertices"
+        )
     return V, F
 
 
@@ -151,12 +191,15 @@ def _checked_material_index(material_index, n_triangles: int, n_materials: int) 
     if mi.ndim == 0:
         mi = np.full(n_triangles, int(mi))
     if mi.shape != (n_triangles,):
-        raise SceneError(f"material_index must have one entry per triangle "
-                         f"({n_triangles}), got shape {mi.shape}")
+        raise SceneError(
+            f"material_index must have one entry per triangle ({n_triangles}), got shape {mi.shape}"
+        )
     mi = mi.astype(np.int64)
     if mi.min() < 0 or mi.max() >= n_materials:
-        raise SceneError(f"material index out of range: spans [{int(mi.min())}, {int(mi.max())}] "
-                         f"but there are {n_materials} materials")
+        raise SceneError(
+            f"material index out of range: spans [{int(mi.min())}, {int(mi.max())}] "
+            f"but there are {n_materials} materials"
+        )
     return mi
 
 
@@ -198,9 +241,20 @@ class Scene:
     to input order (dropped rows filled with `fill`). Warnings are also kept in `warnings`.
     """
 
-    def __init__(self, vertices, triangles, material_index, materials, lights=(),
-                 sensor_positions=None, sensor_normals=None, triangle_tags=None,
-                 name: str = "scene", environment=None, portals=None):
+    def __init__(
+        self,
+        vertices,
+        triangles,
+        material_index,
+        materials,
+        lights=(),
+        sensor_positions=None,
+        sensor_normals=None,
+        triangle_tags=None,
+        name: str = "scene",
+        environment=None,
+        portals=None,
+    ):
         self.name = name
         #: a portals.Portals marking openings for sky sampling (not geometry), or None
         self.portals = portals
@@ -220,7 +274,9 @@ class Scene:
         self.emission_cdm2 = link.emission_cdm2
         #: per light, (P,) bool of its triangles that are scene triangles (None: not an area light)
         self.emitter_link = link.linked
-        self.sensor_positions, self.sensor_normals = _checked_sensors(sensor_positions, sensor_normals)
+        self.sensor_positions, self.sensor_normals = _checked_sensors(
+            sensor_positions, sensor_normals
+        )
 
     def _set_geometry(self, V, F, mi, triangle_tags):
         """Edges, areas, normals, frames and bounds of the triangles, degenerate ones
@@ -234,20 +290,32 @@ class Scene:
         extent = float(np.max(np.ptp(V, axis=0))) if len(V) else 0.0
         # A triangle is degenerate when its area is negligible against its longest edge².
         e3 = e2 - e1
-        longest2 = np.maximum(np.maximum(np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e2, e2)),
-                              np.einsum("ij,ij->i", e3, e3))
+        longest2 = np.maximum(
+            np.maximum(np.einsum("ij,ij->i", e1, e1), np.einsum("ij,ij->i", e2, e2)),
+            np.einsum("ij,ij->i", e3, e3),
+        )
         del e3
         degenerate = double_area <= 1e-10 * np.maximum(longest2, 1e-300)
         degenerate |= longest2 <= (1e-9 * max(extent, 1e-300)) ** 2
         self.n_input_triangles = len(F)
         self.kept = np.flatnonzero(~degenerate)
         if degenerate.any():
-            self.warn(f"dropped {int(degenerate.sum())} degenerate (zero-area) triangles of "
-                       f"{len(F)}", stacklevel=4)
+            self.warn(
+                f"dropped {int(degenerate.sum())} degenerate (zero-area) triangles of {len(F)}",
+                stacklevel=4,
+            )
             if len(self.kept) == 0:
                 raise SceneError("every triangle is degenerate (zero area): nothing to light")
             k = self.kept
-            F, mi, p0, e1, e2, cross, double_area = F[k], mi[k], p0[k], e1[k], e2[k], cross[k], double_area[k]
+            F, mi, p0, e1, e2, cross, double_area = (
+                F[k],
+                mi[k],
+                p0[k],
+                e1[k],
+                e2[k],
+                cross[k],
+                double_area[k],
+            )
             tags = {key: np.asarray(v)[k] for key, v in (triangle_tags or {}).items()}
         else:
             tags = {key: np.asarray(v) for key, v in (triangle_tags or {}).items()}
@@ -260,7 +328,7 @@ class Scene:
         self.area = 0.5 * double_area
         self.normal = cross / double_area[:, None]
         used = np.zeros(len(V), bool)
-        used[F.ravel()] = True                      # loose vertices do not widen the scene
+        used[F.ravel()] = True  # loose vertices do not widen the scene
         used = V[used] if not used.all() else V
         self.bbox = np.stack([used.min(0), used.max(0)])
         self.bounding_centre = 0.5 * (self.bbox[0] + self.bbox[1])
@@ -270,9 +338,10 @@ class Scene:
             raise SceneError("the scene has zero extent")
         self.tangent, self.bitangent = orthonormal_basis(self.normal)
         # one gather per ray event: p0, e1, e2, tangent, bitangent, normal (T, 6, 3)
-        self.tri_geometry = np.stack([self.p0, self.e1, self.e2, self.tangent, self.bitangent,
-                                      self.normal], axis=1)
-        self.frames = self.tri_geometry[:, 3:6]          # (T, 3, 3) view: tangent, bitangent, normal
+        self.tri_geometry = np.stack(
+            [self.p0, self.e1, self.e2, self.tangent, self.bitangent, self.normal], axis=1
+        )
+        self.frames = self.tri_geometry[:, 3:6]  # (T, 3, 3) view: tangent, bitangent, normal
 
     def _set_material_tables(self):
         """Per-material parts as arrays, and the per-triangle views hot paths read."""
@@ -284,7 +353,7 @@ class Scene:
         self.mat_clear_glass = np.array([m.is_clear_glass for m in mats])
         self.mat_thin = np.array([m.thin for m in mats])
         self.mat_glossy = np.array([m.glossy for m in mats])
-        self.mat_alpha = np.array([m.roughness ** 2 for m in mats])
+        self.mat_alpha = np.array([m.roughness**2 for m in mats])
         self.tri_diffuse = self.mat_diffuse[self.material_index]
         # diffuse-equivalent reflectance for photons and gather hits: the map stores no
         # direction, so a glossy lobe scatters there like a Lambertian one of its weight
@@ -298,8 +367,9 @@ class Scene:
             self.warn("the scene has no lights: every result will be zero", stacklevel=4)
         for light in self.lights:
             if not isinstance(light, Light):
-                raise SceneError(f"lights must be Light objects (core.lights), got "
-                                 f"{type(light).__name__}")
+                raise SceneError(
+                    f"lights must be Light objects (core.lights), got {type(light).__name__}"
+                )
             if not light.at_position:
                 continue
             if not np.all(np.isfinite(light.position)):
@@ -307,8 +377,11 @@ class Scene:
             lo, hi = self.bbox
             far = 1e3 * max(self.extent, 1.0)
             if np.any(light.position < lo - far) or np.any(light.position > hi + far):
-                self.warn(f"light {light.name!r} is very far from the geometry "
-                           f"({light.position.tolist()}); check its units (metres)", stacklevel=4)
+                self.warn(
+                    f"light {light.name!r} is very far from the geometry "
+                    f"({light.position.tolist()}); check its units (metres)",
+                    stacklevel=4,
+                )
 
     # ----------------------------------------------------------------------------------
     def warn(self, message: str, stacklevel: int = 3):
@@ -342,7 +415,13 @@ class Scene:
         return float(sum(light.flux_lm for light in self.lights))
 
     def summary(self) -> dict:
-        return {"triangles": int(self.n_triangles), "input_triangles": int(self.n_input_triangles),
-                "vertices": int(len(self.vertices)), "materials": len(self.materials),
-                "lights": len(self.lights), "sensors": int(self.n_sensors),
-                "extent_m": self.extent, "light_flux_lm": self.total_light_flux_lm()}
+        return {
+            "triangles": int(self.n_triangles),
+            "input_triangles": int(self.n_input_triangles),
+            "vertices": int(len(self.vertices)),
+            "materials": len(self.materials),
+            "lights": len(self.lights),
+            "sensors": int(self.n_sensors),
+            "extent_m": self.extent,
+            "light_flux_lm": self.total_light_flux_lm(),
+        }

@@ -107,10 +107,10 @@ def interface(d, n_f, front, ior, thin) -> Interface:
 class SpecularLobes(NamedTuple):
     """The two specular events of surfaces hit by rays, by weight and direction."""
 
-    reflect_weight: np.ndarray     # (N,) mirror part + glass Fresnel reflection, ps + pt·F
-    transmit_weight: np.ndarray    # (N,) glass transmission, pt·(1 − F)
-    reflected: np.ndarray          # (N, 3) mirror directions
-    transmitted: np.ndarray        # (N, 3) refracted (thin panes: unbent) directions
+    reflect_weight: np.ndarray  # (N,) mirror part + glass Fresnel reflection, ps + pt·F
+    transmit_weight: np.ndarray  # (N,) glass transmission, pt·(1 − F)
+    reflected: np.ndarray  # (N, 3) mirror directions
+    transmitted: np.ndarray  # (N, 3) refracted (thin panes: unbent) directions
 
 
 def specular_lobes(d, n_f, front, specular, transmission, ior, thin) -> SpecularLobes:
@@ -119,10 +119,13 @@ def specular_lobes(d, n_f, front, specular, transmission, ior, thin) -> Specular
     `ior`, `thin` (N,) the surfaces' material parts. The one place photons, gathers and
     camera rays split a specular hit (each then chooses or follows the lobes)."""
     F, d_t = interface(d, n_f, front, ior, thin)
-    return SpecularLobes(specular + transmission * F, transmission * (1.0 - F), reflect(d, n_f), d_t)
+    return SpecularLobes(
+        specular + transmission * F, transmission * (1.0 - F), reflect(d, n_f), d_t
+    )
 
 
 # -- GGX (Trowbridge–Reitz) glossy reflection, Smith masking, F = 1 -------------------------
+
 
 def ggx_d(cos_h, alpha):
     """Normal distribution D(h) (1/sr) for cos of the half vector to the normal."""
@@ -144,7 +147,12 @@ def ggx_brdf(n, v, l, alpha):
     h /= np.maximum(np.linalg.norm(h, axis=1, keepdims=True), 1e-300)
     cv, cl, ch = (np.einsum("ij,ij->i", n, x) for x in (v, l, h))
     ok = (cv > 0) & (cl > 0)
-    f = ggx_d(ch, alpha) * smith_g1(cv, alpha) * smith_g1(cl, alpha) / (4.0 * np.maximum(cv * cl, 1e-300))
+    f = (
+        ggx_d(ch, alpha)
+        * smith_g1(cv, alpha)
+        * smith_g1(cl, alpha)
+        / (4.0 * np.maximum(cv * cl, 1e-300))
+    )
     return np.where(ok, f, 0.0)
 
 

@@ -54,7 +54,7 @@ def coplanar_overlaps(triangles_m, groups, tol_m: float | None = None):
         return [], True
     # 2-D coordinates: drop the normal's dominant axis
     keep = np.array([[1, 2], [0, 2], [0, 1]])[axis]
-    Q = np.take_along_axis(P, keep[:, None, :].repeat(3, 1), axis=2)      # (T, 3, 2)
+    Q = np.take_along_axis(P, keep[:, None, :].repeat(3, 1), axis=2)  # (T, 3, 2)
     lo, hi = Q.min(1), Q.max(1)
     counts: dict = {}
     tested = 0
@@ -88,10 +88,10 @@ def _overlap_2d(A, B, tol):
     their six edge normals, with a margin `tol` for faces that only touch)."""
     sep = np.zeros(len(A), bool)
     for T in (A, B):
-        e = np.roll(T, -1, axis=1) - T                     # (M, 3, 2) edges
-        ax = np.stack([-e[..., 1], e[..., 0]], -1)          # edge normals
+        e = np.roll(T, -1, axis=1) - T  # (M, 3, 2) edges
+        ax = np.stack([-e[..., 1], e[..., 0]], -1)  # edge normals
         ax /= np.maximum(np.linalg.norm(ax, axis=2, keepdims=True), 1e-300)
-        pa = np.einsum("mkd,mjd->mkj", ax, A)               # (M, 3 axes, 3 points)
+        pa = np.einsum("mkd,mjd->mkj", ax, A)  # (M, 3 axes, 3 points)
         pb = np.einsum("mkd,mjd->mkj", ax, B)
         sep |= np.any((pa.max(2) <= pb.min(2) + tol) | (pb.max(2) <= pa.min(2) + tol), axis=1)
     return ~sep
@@ -100,12 +100,17 @@ def _overlap_2d(A, B, tol):
 def coplanar_overlap_warnings(triangles_m, groups, names) -> list[str]:
     """One sentence per pair of named groups with coplanar overlapping faces."""
     pairs, complete = coplanar_overlaps(triangles_m, groups)
-    out = [f"objects {names[a]!r} and {names[b]!r} have coplanar overlapping faces "
-           f"({c} triangle pairs): rays there see either one, so light can leak between "
-           "them; move one of them by a few millimetres" for a, b, c in pairs]
+    out = [
+        f"objects {names[a]!r} and {names[b]!r} have coplanar overlapping faces "
+        f"({c} triangle pairs): rays there see either one, so light can leak between "
+        "them; move one of them by a few millimetres"
+        for a, b, c in pairs
+    ]
     if not complete:
-        out.append(f"the search for coplanar overlapping faces stopped after {MAX_PAIRS:,} "
-                   "candidate pairs; some may be unnamed")
+        out.append(
+            f"the search for coplanar overlapping faces stopped after {MAX_PAIRS:,} "
+            "candidate pairs; some may be unnamed"
+        )
     return out
 
 
@@ -115,11 +120,18 @@ def coplanar_overlap_note(triangles_m, groups, names) -> str | None:
     pairs, complete = coplanar_overlaps(triangles_m, groups)
     if not pairs and complete:
         return None
-    listed = "; ".join(f"{names[a]!r} and {names[b]!r} ({c} triangle pairs)" for a, b, c in pairs[:8])
+    listed = "; ".join(
+        f"{names[a]!r} and {names[b]!r} ({c} triangle pairs)" for a, b, c in pairs[:8]
+    )
     more = f" and {len(pairs) - 8} more pairs" if len(pairs) > 8 else ""
-    partial = "" if complete else (f" (the search stopped after {MAX_PAIRS:,} candidate pairs; "
-                                   "some may be unnamed)")
+    partial = (
+        ""
+        if complete
+        else (f" (the search stopped after {MAX_PAIRS:,} candidate pairs; some may be unnamed)")
+    )
     if not pairs:
         return "No coplanar overlapping faces found" + partial
-    return (f"Objects with coplanar overlapping faces: {listed}{more}{partial}. Rays there see either "
-            "one, so light can leak between them; move one of each pair by a few millimetres")
+    return (
+        f"Objects with coplanar overlapping faces: {listed}{more}{partial}. Rays there see either "
+        "one, so light can leak between them; move one of each pair by a few millimetres"
+    )

@@ -46,7 +46,7 @@ class Portals:
     """
 
     def __init__(self, triangles, group=None, names=None):
-        self._tree = None                # the box tree of ray_filter, built on first use
+        self._tree = None  # the box tree of ray_filter, built on first use
         T = np.asarray(triangles, dtype=np.float64).reshape(-1, 3, 3)
         if len(T) == 0:
             raise ValueError("portals need at least one triangle")
@@ -55,7 +55,9 @@ class Portals:
         e1, e2 = T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]
         c = np.cross(e1, e2)
         dbl = np.linalg.norm(c, axis=1)
-        ok = dbl > 1e-12 * np.maximum(np.einsum("ij,ij->i", e1, e1) + np.einsum("ij,ij->i", e2, e2), 1e-300)
+        ok = dbl > 1e-12 * np.maximum(
+            np.einsum("ij,ij->i", e1, e1) + np.einsum("ij,ij->i", e2, e2), 1e-300
+        )
         if not ok.any():
             raise ValueError("every portal triangle is degenerate (zero area)")
         g = np.zeros(len(T), np.int64) if group is None else np.asarray(group, np.int64).reshape(-1)
@@ -69,11 +71,13 @@ class Portals:
         self.total_area = float(self.area.sum())
         self.group = g
         self.n_groups = int(g.max()) + 1
-        self.names = list(names) if names is not None else [f"portal {i}" for i in range(self.n_groups)]
+        self.names = (
+            list(names) if names is not None else [f"portal {i}" for i in range(self.n_groups)]
+        )
         n = self.normal
         c2 = np.cross(e2, n)
         c1 = np.cross(n, e1)
-        self._g1 = c2 / np.einsum("ij,ij->i", e1, c2)[:, None]        # dual edge vectors
+        self._g1 = c2 / np.einsum("ij,ij->i", e1, c2)[:, None]  # dual edge vectors
         self._g2 = c1 / np.einsum("ij,ij->i", e2, c1)[:, None]
         self._p0n = np.einsum("ij,ij->i", self.p0, n)
         self._p0g1 = np.einsum("ij,ij->i", self.p0, self._g1)
@@ -108,8 +112,9 @@ class Portals:
         if not sel.any():
             return None
         new_id = np.cumsum(keep) - 1
-        return Portals(self.triangles[sel], new_id[self.group[sel]],
-                       [n for n, k in zip(self.names, keep) if k])
+        return Portals(
+            self.triangles[sel], new_id[self.group[sel]], [n for n, k in zip(self.names, keep) if k]
+        )
 
     # -- sampling ------------------------------------------------------------------------
     def sample(self, u0, u1, triangles=None):
@@ -173,7 +178,9 @@ class Portals:
         o = np.asarray(origins, np.float64)
         d = np.asarray(directions, np.float64)
         if self.ray_filter is not None:
-            may = np.flatnonzero(self.ray_filter(o, d, np.full(len(o), np.inf) if t_max is None else t_max))
+            may = np.flatnonzero(
+                self.ray_filter(o, d, np.full(len(o), np.inf) if t_max is None else t_max)
+            )
             r, k = self.tree.candidates(o[may], d[may], None if t_max is None else t_max[may])
             r = may[r]
         else:
@@ -202,7 +209,9 @@ class Portals:
         n = len(origins)
         if self.tree is not None:
             r, _, t, dn = self._tree_crossings(origins, directions)
-            return np.bincount(r, t ** 2 / (self.total_area * np.abs(dn)), minlength=n).astype(np.float64)
+            return np.bincount(r, t**2 / (self.total_area * np.abs(dn)), minlength=n).astype(
+                np.float64
+            )
         out = np.zeros(n)
         for a, b in self._chunks(n):
             t = self._crossings(origins[a:b], directions[a:b])

@@ -84,9 +84,9 @@ def _welded(vertices: np.ndarray, triangles: np.ndarray, extent: float) -> np.nd
     P = vertices[used]
     q = np.round((P - P.min(axis=0)) / step).astype(np.int64)
     n = q.max(axis=0) + 1
-    if float(n[0]) * float(n[1]) * float(n[2]) < 2.0 ** 62:
+    if float(n[0]) * float(n[1]) * float(n[2]) < 2.0**62:
         _, ids = np.unique((q[:, 0] * n[1] + q[:, 1]) * n[2] + q[:, 2], return_inverse=True)
-    else:                                # a scene far larger than its extent says: rows
+    else:  # a scene far larger than its extent says: rows
         _, ids = np.unique(q, axis=0, return_inverse=True)
     remap = np.zeros(len(vertices), np.int64)
     remap[used] = ids.reshape(-1)
@@ -123,13 +123,13 @@ def orient_shells(vertices: np.ndarray, triangles: np.ndarray, extent: float):
     k = key[order]
     start = np.r_[True, k[1:] != k[:-1]]
     run = np.cumsum(start) - 1
-    count = np.bincount(run)[run]                      # faces on each edge, per sorted slot
-    open_face = np.zeros(T, bool)                      # a face with an edge not shared by two
+    count = np.bincount(run)[run]  # faces on each edge, per sorted slot
+    open_face = np.zeros(T, bool)  # a face with an edge not shared by two
     open_face[face[order[(count != 2) | (lo[order] == hi[order])]]] = True
     first = np.flatnonzero(start & (count == 2))
     e1, e2 = order[first], order[first + 1]
     f, g = face[e1], face[e2]
-    flip = forward[e1] == forward[e2]                  # both run the edge one way: opposite windings
+    flip = forward[e1] == forward[e2]  # both run the edge one way: opposite windings
     # nodes (face, state): state 1 is the face turned over; an edge ties states that agree
     s = flip.astype(np.int64)
     A = np.r_[2 * f, 2 * f + 1]
@@ -137,16 +137,16 @@ def orient_shells(vertices: np.ndarray, triangles: np.ndarray, extent: float):
     lab = connected_labels(2 * T, A, B)
     l0, l1 = lab[0::2], lab[1::2]
     comp = np.minimum(l0, l1)
-    ok = l0 != l1                                      # l0 == l1: not orientable
+    ok = l0 != l1  # l0 == l1: not orientable
     closed = np.bincount(comp, weights=(open_face | ~ok), minlength=2 * T) == 0
     on_shell = closed[comp]
-    turn = np.where(l1 < l0, -1.0, 1.0)               # the face's sign against its shell's winding
+    turn = np.where(l1 < l0, -1.0, 1.0)  # the face's sign against its shell's winding
     V = np.asarray(vertices, np.float64)
     c0 = 0.5 * (V.min(0) + V.max(0))
     p = V[triangles] - c0
     vol = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2])) / 6.0
     shell_vol = np.bincount(comp, weights=np.where(on_shell, vol * turn, 0.0), minlength=2 * T)
-    flat = np.abs(shell_vol) <= FLAT_VOLUME_REL * extent ** 3
+    flat = np.abs(shell_vol) <= FLAT_VOLUME_REL * extent**3
     on_shell &= ~flat[comp]
     shell[on_shell] = comp[on_shell] // 2
     outward[on_shell] = (turn * np.sign(shell_vol[comp]))[on_shell].astype(np.int8)
@@ -158,17 +158,21 @@ def winding_numbers(points: np.ndarray, corners: np.ndarray) -> np.ndarray:
     `points` (N, 3): 1 inside a closed outward shell, 0 outside (Van Oosterom–Strackee solid
     angles)."""
     out = np.zeros(len(points))
-    step = max(1, 1_000_000 // max(len(corners), 1))      # bounds the (step, M, 3) temporaries
+    step = max(1, 1_000_000 // max(len(corners), 1))  # bounds the (step, M, 3) temporaries
     for i in range(0, len(points), step):
-        P = points[i:i + step]
+        P = points[i : i + step]
         a = corners[None, :, 0] - P[:, None]
         b = corners[None, :, 1] - P[:, None]
         c = corners[None, :, 2] - P[:, None]
         la, lb, lc = (np.linalg.norm(x, axis=2) for x in (a, b, c))
         num = np.einsum("nmi,nmi->nm", a, np.cross(b, c))
-        den = (la * lb * lc + np.einsum("nmi,nmi->nm", a, b) * lc
-               + np.einsum("nmi,nmi->nm", a, c) * lb + np.einsum("nmi,nmi->nm", b, c) * la)
-        out[i:i + step] = 2.0 * np.arctan2(num, den).sum(axis=1) / (4.0 * np.pi)
+        den = (
+            la * lb * lc
+            + np.einsum("nmi,nmi->nm", a, b) * lc
+            + np.einsum("nmi,nmi->nm", a, c) * lb
+            + np.einsum("nmi,nmi->nm", b, c) * la
+        )
+        out[i : i + step] = 2.0 * np.arctan2(num, den).sum(axis=1) / (4.0 * np.pi)
     return out
 
 
@@ -176,12 +180,15 @@ def light_points(scene) -> np.ndarray:
     """(K, 3) points that stand for the scene's lights: the positions of point-like lights
     and, for area lights, up to AREA_LIGHT_POINTS triangle centroids moved a little off the
     emitting side."""
-    pts = [np.asarray(lt.position, np.float64).reshape(1, 3)
-           for lt in scene.lights if lt.at_position]
+    pts = [
+        np.asarray(lt.position, np.float64).reshape(1, 3) for lt in scene.lights if lt.at_position
+    ]
     for lt in scene.lights:
         if getattr(lt, "is_area", False):
             tri = lt.triangles
-            idx = np.unique(np.linspace(0, len(tri) - 1, min(len(tri), AREA_LIGHT_POINTS)).astype(int))
+            idx = np.unique(
+                np.linspace(0, len(tri) - 1, min(len(tri), AREA_LIGHT_POINTS)).astype(int)
+            )
             pts.append(tri[idx].mean(axis=1) + 1e-6 * scene.extent * lt.normals[idx])
     return np.concatenate(pts) if pts else np.zeros((0, 3))
 
@@ -194,7 +201,9 @@ def _grouped(shell: np.ndarray):
     return members, starts, np.r_[starts[1:], len(members)]
 
 
-def _innermost(points, lo, hi, vol, tris_of, point_vol=None, max_pairs: int = 1 << 24) -> np.ndarray:
+def _innermost(
+    points, lo, hi, vol, tris_of, point_vol=None, max_pairs: int = 1 << 24
+) -> np.ndarray:
     """(N,) the smallest shell (index into the S shells, boxes lo..hi (S, 3), volumes (S,))
     holding each of `points` (N, 3), −1 for none; with `point_vol` (N,) a shell holds only
     points of smaller volume than its own (a shell's centre is held by a larger shell).
@@ -224,7 +233,7 @@ def _innermost(points, lo, hi, vol, tris_of, point_vol=None, max_pairs: int = 1 
         if len(J) == 0:
             continue
         cut = np.flatnonzero(np.r_[True, J[1:] != J[:-1], True])
-        for a, b in zip(cut[:-1], cut[1:]):          # J is grouped: one shell per run
+        for a, b in zip(cut[:-1], cut[1:]):  # J is grouped: one shell per run
             j = J[a]
             idx = I[a:b]
             idx = idx[best_vol[idx] > vol[j]]
@@ -274,7 +283,7 @@ def shell_sides(scene) -> ShellSides:
     centre = np.add.reduceat(corners[members].mean(axis=1), starts) / (ends - starts)[:, None]
 
     def tris_of(j):
-        return oriented[members[starts[j]:ends[j]]]
+        return oriented[members[starts[j] : ends[j]]]
 
     lamp_shell = _innermost(P, lo, hi, vol, tris_of)
     S = len(starts)

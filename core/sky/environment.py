@@ -84,8 +84,10 @@ class EnvironmentMap:
         if not np.all(np.isfinite(L)):
             raise ValueError(f"environment image has {int((~np.isfinite(L)).sum())} NaN/inf texels")
         if L.min() < 0.0:
-            raise ValueError(f"environment radiance must be >= 0 (min {L.min():.4g}); "
-                             "negative texels (from a colour transform?) would make a negative pdf")
+            raise ValueError(
+                f"environment radiance must be >= 0 (min {L.min():.4g}); "
+                "negative texels (from a colour transform?) would make a negative pdf"
+            )
         scale = float(scale)
         if not math.isfinite(scale) or scale < 0.0:
             raise ValueError(f"scale must be finite and >= 0, got {scale!r}")
@@ -100,10 +102,11 @@ class EnvironmentMap:
         # Row edges in cos θ (row 0 at the zenith) and the exact texel solid angles.
         self._cos_edges = np.cos(np.linspace(0.0, math.pi, H + 1))
         self._cos_edges[0], self._cos_edges[-1] = 1.0, -1.0
-        self.texel_solid_angle_sr = ((self._cos_edges[:-1] - self._cos_edges[1:])
-                                     * (2.0 * math.pi / W))[:, None] * np.ones((1, W))
-        w = self.radiance_cdm2 * self.texel_solid_angle_sr        # cd/m²·sr per texel
-        self.integral = float(w.sum())                              # ∫ L dω, cd/m²·sr = lm/m²
+        self.texel_solid_angle_sr = (
+            (self._cos_edges[:-1] - self._cos_edges[1:]) * (2.0 * math.pi / W)
+        )[:, None] * np.ones((1, W))
+        w = self.radiance_cdm2 * self.texel_solid_angle_sr  # cd/m²·sr per texel
+        self.integral = float(w.sum())  # ∫ L dω, cd/m²·sr = lm/m²
         self.is_black = not self.integral > 0.0
         if self.is_black:
             w = self.texel_solid_angle_sr
@@ -119,8 +122,11 @@ class EnvironmentMap:
         self._flat_col_cdf = (self._col_cdf + 2.0 * np.arange(H)[:, None]).ravel()
         self._row_search = GuidedSearch(self._row_cdf)
         self._col_search = GuidedSearch(self._flat_col_cdf)
-        self._pdf_texel = (self.radiance_cdm2 / self.integral if not self.is_black
-                           else np.full((H, W), 1.0 / (4.0 * math.pi)))
+        self._pdf_texel = (
+            self.radiance_cdm2 / self.integral
+            if not self.is_black
+            else np.full((H, W), 1.0 / (4.0 * math.pi))
+        )
 
     # -- lookups ---------------------------------------------------------------------------
     def fingerprint_arrays(self) -> list:
@@ -133,7 +139,7 @@ class EnvironmentMap:
         """(row, column) of the texel each world direction (N, 3) falls in."""
         d = np.asarray(directions, dtype=np.float64)
         if not self._identity:
-            d = d @ self.matrix                                              # world → map
+            d = d @ self.matrix  # world → map
         n = np.sqrt(np.einsum("ij,ij->i", d, d))
         z = np.clip(d[:, 2] / np.where(n > 0, n, 1.0), -1.0, 1.0)
         row = np.minimum((np.arccos(z) * (self.height / math.pi)).astype(np.int64), self.height - 1)
@@ -225,8 +231,7 @@ def entry_points(directions, u, center, radius: float) -> np.ndarray:
     t1, t2 = orthonormal_basis(w)
     r = radius * np.sqrt(u[:, 0])
     ang = 2.0 * math.pi * u[:, 1]
-    return (center + radius * w + (r * np.cos(ang))[:, None] * t1
-            + (r * np.sin(ang))[:, None] * t2)
+    return center + radius * w + (r * np.cos(ang))[:, None] * t1 + (r * np.sin(ang))[:, None] * t2
 
 
 def rotation_z(angle_rad: float) -> np.ndarray:

@@ -53,8 +53,16 @@ from ..sampling.quadrature import CHILD_WEIGHTS, QUAD_BARY, QUAD_W, fibonacci_sp
 from ..scene.optics import slab_transmittance
 
 # edge-test points: corners pulled 1 % inward and edge midpoints pulled 1 % inward
-_CORNER_BARY = np.array([[0.98, 0.01, 0.01], [0.01, 0.98, 0.01], [0.01, 0.01, 0.98],
-                         [0.495, 0.495, 0.01], [0.01, 0.495, 0.495], [0.495, 0.01, 0.495]])
+_CORNER_BARY = np.array(
+    [
+        [0.98, 0.01, 0.01],
+        [0.01, 0.98, 0.01],
+        [0.01, 0.01, 0.98],
+        [0.495, 0.495, 0.01],
+        [0.01, 0.495, 0.495],
+        [0.495, 0.01, 0.495],
+    ]
+)
 
 MAX_GLASS_LAYERS = 16
 #: (7, 7) projector onto what no linear field explains at the quadrature points
@@ -110,10 +118,10 @@ def facing_points(light, points, normals):
     (`may_reach`). Returns their indices (M,) and, for all N points, the vectors to the
     light (N, 3), r·cos θ (N,) and r² (N,)."""
     to_light = light.position[None, :] - points
-    facing = np.einsum("ij,ij->i", to_light, normals)         # r·cos θ
+    facing = np.einsum("ij,ij->i", to_light, normals)  # r·cos θ
     r2 = np.einsum("ij,ij->i", to_light, to_light)
     ok = (facing > 0) & (r2 > 1e-24)
-    reach = light.may_reach(to_light, r2)                     # e.g. a spot's cone
+    reach = light.may_reach(to_light, r2)  # e.g. a spot's cone
     if reach is not None:
         ok &= reach
     return np.flatnonzero(ok), to_light, facing, r2
@@ -132,7 +140,7 @@ def point_uniforms(points, seed, samples: int, stratify: bool = True) -> np.ndar
         k = mix64(k ^ bits[:, 2])
         j = np.arange(2 * samples, dtype=np.uint64) + np.uint64(1)
         U = hash_uniform(k[:, None] + j[None, :] * MIX1).reshape(len(P), samples, 2)
-    m = int(round(samples ** 0.5))
+    m = int(round(samples**0.5))
     if stratify and m * m == samples and m > 1:
         s = np.arange(samples)
         U = (np.stack([s // m, s % m], axis=1)[None] + U) / m
@@ -178,8 +186,11 @@ class DirectLighting:
         # images up to SURFACE_ORDER light surfaces (map, gathers); higher orders only
         # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
         found = image_sources(scene, max_order=SURFACE_ORDER) if mirror_images else None
-        images, covered = (found.lights, found.covered) if found else \
-            ([], [np.zeros(scene.n_triangles, bool) for _ in scene.lights])
+        images, covered = (
+            (found.lights, found.covered)
+            if found
+            else ([], [np.zeros(scene.n_triangles, bool) for _ in scene.lights])
+        )
         self._air_images = None if mirror_images else []
         #: notes for the results: image sources of sensors in the air that a cap stopped
         self.notes = []
@@ -264,7 +275,9 @@ class DirectLighting:
             gp = prim[glass]
             cos = np.abs(np.einsum("ij,ij->i", directions[gi], sc.normal[gp]))
             mg = mat[glass]
-            T[gi] *= slab_transmittance(cos, sc.mat_ior[mg], sc.mat_transmission[mg], sc.mat_thin[mg])
+            T[gi] *= slab_transmittance(
+                cos, sc.mat_ior[mg], sc.mat_transmission[mg], sc.mat_thin[mg]
+            )
             hb = blocked.copy()
             hb[blocked] = glass
             pts = o[active][hb] + h.t[hb, None] * d[hb]
@@ -276,12 +289,20 @@ class DirectLighting:
             travelled[gi] += h.t[hb]
             active = gi
         else:
-            T[active] = 0.0     # more glass layers than we follow: treat as blocked
+            T[active] = 0.0  # more glass layers than we follow: treat as blocked
         return GlassPath(T, blocker, t_block)
 
     # -- point evaluation -------------------------------------------------------------
-    def illuminance_at(self, points, normals, per_light: bool = False, prim=None, seed=None,
-                       samples: int | None = None, select: float | None = None):
+    def illuminance_at(
+        self,
+        points,
+        normals,
+        per_light: bool = False,
+        prim=None,
+        seed=None,
+        samples: int | None = None,
+        select: float | None = None,
+    ):
         """Direct illuminance (lx) at points (N,3) on a surface facing unit `normals` (N,3).
 
         `normals` are the geometric normals of the side being lit (shadow rays leave the
@@ -311,7 +332,9 @@ class DirectLighting:
     def light_tree(self) -> LightTree:
         """The tree over the lights that are not parallel (built on first use)."""
         if self._tree is None:
-            self._tree = LightTree(self.lights, [k for k, lt in enumerate(self.lights) if not lt.parallel])
+            self._tree = LightTree(
+                self.lights, [k for k, lt in enumerate(self.lights) if not lt.parallel]
+            )
         return self._tree
 
     def _selected_illuminance_at(self, points, normals, prim, seed, samples, split) -> np.ndarray:
@@ -324,7 +347,12 @@ class DirectLighting:
         s = 0 if seed is None else int(seed)
         u = point_uniforms(points, stream_seed(s, LIGHT_SELECT_STREAM), 1)[:, 0, 0]
         tree = self.light_tree
-        if np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS and prim is not None and self.gather_visibility:
+        if (
+            np.isinf(split)
+            and tree.n_lights <= EXACT_SELECT_LIGHTS
+            and prim is not None
+            and self.gather_visibility
+        ):
             pairs = self._select_by_cell_lights(points, normals, np.asarray(prim, np.int64), u, s)
         elif np.isinf(split) and tree.n_lights <= EXACT_SELECT_LIGHTS:
             pairs = self._select_by_unshadowed(tree.indices, points, normals, u)
@@ -337,20 +365,38 @@ class DirectLighting:
         cuts = np.flatnonzero(np.diff(lid)) + 1
         # point lights of every selected pair traced together (one batch of shadow rays);
         # area lights, images and the rest one light at a time
-        batch = np.array([self.lights[k].at_position and not self.lights[k].is_image for k in lid[np.r_[0, cuts]]])
+        batch = np.array(
+            [
+                self.lights[k].at_position and not self.lights[k].is_image
+                for k in lid[np.r_[0, cuts]]
+            ]
+        )
         starts, stops = np.r_[0, cuts], np.r_[cuts, len(lid)]
-        pos = np.concatenate([np.arange(a, b) for a, b, ok in zip(starts, stops, batch) if ok]) \
-            if batch.any() else np.zeros(0, np.int64)
+        pos = (
+            np.concatenate([np.arange(a, b) for a, b, ok in zip(starts, stops, batch) if ok])
+            if batch.any()
+            else np.zeros(0, np.int64)
+        )
         if len(pos):
-            E = self._positional_pairs(lid[pos], points[pid[pos]], normals[pid[pos]],
-                                       None if prim is None else np.asarray(prim)[pid[pos]])
+            E = self._positional_pairs(
+                lid[pos],
+                points[pid[pos]],
+                normals[pid[pos]],
+                None if prim is None else np.asarray(prim)[pid[pos]],
+            )
             out += np.bincount(pid[pos], E * w[pos], minlength=len(points))
         for a, b, ok in zip(starts, stops, batch):
             if ok:
                 continue
             j = pid[a:b]
-            E = self.light_illuminance_at(self.lights[lid[a]], points[j], normals[j],
-                                          None if prim is None else np.asarray(prim)[j], seed, samples)
+            E = self.light_illuminance_at(
+                self.lights[lid[a]],
+                points[j],
+                normals[j],
+                None if prim is None else np.asarray(prim)[j],
+                seed,
+                samples,
+            )
             out += np.bincount(j, E * w[a:b], minlength=len(points))
         return out
 
@@ -381,7 +427,9 @@ class DirectLighting:
             cuts = np.r_[0, np.flatnonzero(np.diff(ls)) + 1, len(ls)]
             for i0, i1 in zip(cuts[:-1], cuts[1:]):
                 j = order[i0:i1]
-                B[j] = self.unshadowed_lx(self.lights[ls[i0]], points[a + pid[j]], normals[a + pid[j]])
+                B[j] = self.unshadowed_lx(
+                    self.lights[ls[i0]], points[a + pid[j]], normals[a + pid[j]]
+                )
             has = m > 0
             tot = np.zeros(b - a)
             tot[has] = np.add.reduceat(B, first[has])
@@ -393,7 +441,7 @@ class DirectLighting:
             pick = np.searchsorted(cum, base[ok] + u[a:b][ok] * tot[ok], side="right")
             pick = np.clip(pick, first[ok], first[ok] + m[ok] - 1)
             Bk = B[pick]
-            good = Bk > 0                    # round-off at a CDF step: a light of share 0
+            good = Bk > 0  # round-off at a CDF step: a light of share 0
             ok, pick, Bk = ok[good], pick[good], Bk[good]
             out_p.append(a + ok)
             out_l.append(lid[pick])
@@ -408,7 +456,9 @@ class DirectLighting:
             # each cell's cumulative importance share: pick the first above u
             pick = np.searchsorted(Rcdf, (c + U[j, 1]).astype(np.float64), side="right")
             pick = np.clip(pick, lo, hi - 1)
-            p = Rcdf[pick] - np.where(pick > lo, Rcdf[np.maximum(pick - 1, 0)], c.astype(np.float64))
+            p = Rcdf[pick] - np.where(
+                pick > lo, Rcdf[np.maximum(pick - 1, 0)], c.astype(np.float64)
+            )
             good = p > 0
             out_p.append(j[good])
             out_l.append(Ridx[pick[good]])
@@ -436,22 +486,34 @@ class DirectLighting:
             order = np.argsort(tri_cell, kind="stable")
             tptr = np.searchsorted(tri_cell[order], np.arange(len(ukey) + 1))
             C = len(ukey)
-            self._gc = dict(tri_cell=tri_cell, order=order, tptr=tptr, done=np.zeros(C, bool),
-                            L=[np.zeros(0, np.int64)] * C, R=[np.zeros(0, np.int64)] * C,
-                            Rp=[np.zeros(0)] * C, csr=None)
+            self._gc = dict(
+                tri_cell=tri_cell,
+                order=order,
+                tptr=tptr,
+                done=np.zeros(C, bool),
+                L=[np.zeros(0, np.int64)] * C,
+                R=[np.zeros(0, np.int64)] * C,
+                Rp=[np.zeros(0)] * C,
+                csr=None,
+            )
         g = self._gc
         cell = g["tri_cell"][prim]
         new = np.unique(cell[~g["done"][cell]])
-        for a in range(0, len(new), _PROBE_CELLS):      # bounded temporaries: ≤ 64 × K × 16 rays
-            self._probe_cells(new[a:a + _PROBE_CELLS])
+        for a in range(0, len(new), _PROBE_CELLS):  # bounded temporaries: ≤ 64 × K × 16 rays
+            self._probe_cells(new[a : a + _PROBE_CELLS])
             g["csr"] = None
         if g["csr"] is None:
             nL = np.array([len(x) for x in g["L"]], np.int64)
             nR = np.array([len(x) for x in g["R"]], np.int64)
             Rcdf = [c + np.cumsum(p) for c, p in enumerate(g["Rp"])]
-            cat = (lambda a, dt: np.concatenate(a).astype(dt) if len(a) else np.zeros(0, dt))  # noqa: E731
-            g["csr"] = (np.r_[0, np.cumsum(nL)], cat(g["L"], np.int64), np.r_[0, np.cumsum(nR)],
-                        cat(g["R"], np.int64), cat(Rcdf, np.float64))
+            cat = lambda a, dt: np.concatenate(a).astype(dt) if len(a) else np.zeros(0, dt)  # noqa: E731
+            g["csr"] = (
+                np.r_[0, np.cumsum(nL)],
+                cat(g["L"], np.int64),
+                np.r_[0, np.cumsum(nR)],
+                cat(g["R"], np.int64),
+                cat(Rcdf, np.float64),
+            )
         return (cell,) + g["csr"]
 
     def _cells_of(self, points, cell_m: float) -> np.ndarray:
@@ -465,10 +527,18 @@ class DirectLighting:
     def _probe_cells(self, cells):
         """Probe the gather cells `cells` (indices) for `_cell_lights`."""
         g, sc = self._gc, self.scene
-        probe_ok = np.array([lt.at_position and not lt.is_image and not lt.is_area and not lt.parallel
-                             for lt in self.lights])
-        always = np.array([not lt.parallel and not probe_ok[k] and peak_intensity_cd(lt) > 0
-                           for k, lt in enumerate(self.lights)])
+        probe_ok = np.array(
+            [
+                lt.at_position and not lt.is_image and not lt.is_area and not lt.parallel
+                for lt in self.lights
+            ]
+        )
+        always = np.array(
+            [
+                not lt.parallel and not probe_ok[k] and peak_intensity_cd(lt) > 0
+                for k, lt in enumerate(self.lights)
+            ]
+        )
         cand = np.flatnonzero(probe_ok)
         cl = [self.lights[k] for k in cand]
         tv = sc.triangle_vertices
@@ -477,21 +547,41 @@ class DirectLighting:
         # each cell's triangles: the sphere around their corners
         nt_c = g["tptr"][cells + 1] - g["tptr"][cells]
         own = np.repeat(np.arange(len(cells)), nt_c)
-        t_all = g["order"][np.repeat(g["tptr"][cells], nt_c) + np.arange(int(nt_c.sum()))
-                           - np.repeat(np.cumsum(nt_c) - nt_c, nt_c)]
-        v = tv[t_all]                                               # (n, 3, 3)
-        cen = np.stack([np.bincount(own, v[:, :, a].sum(1), minlength=len(cells)) for a in range(3)], 1) \
+        t_all = g["order"][
+            np.repeat(g["tptr"][cells], nt_c)
+            + np.arange(int(nt_c.sum()))
+            - np.repeat(np.cumsum(nt_c) - nt_c, nt_c)
+        ]
+        v = tv[t_all]  # (n, 3, 3)
+        cen = (
+            np.stack(
+                [np.bincount(own, v[:, :, a].sum(1), minlength=len(cells)) for a in range(3)], 1
+            )
             / (3 * nt_c)[:, None]
+        )
         d2 = ((v - cen[own][:, None, :]) ** 2).sum(2).max(1)
         rad = np.zeros(len(cells))
         np.maximum.at(rad, own, np.sqrt(d2))
-        B = element_importance(cl, cen, np.tile([0.0, 0.0, 1.0], (len(cells), 1)), rad) if len(cand) else \
-            np.zeros((len(cells), 0))
+        B = (
+            element_importance(cl, cen, np.tile([0.0, 0.0, 1.0], (len(cells), 1)), rad)
+            if len(cand)
+            else np.zeros((len(cells), 0))
+        )
         # the element bound is two-sided and takes the cell's sphere: take every direction
-        B = np.maximum(B, element_importance(cl, cen, np.tile([1.0, 0.0, 0.0], (len(cells), 1)), rad)) \
-            if len(cand) else B
-        B = np.maximum(B, element_importance(cl, cen, np.tile([0.0, 1.0, 0.0], (len(cells), 1)), rad)) \
-            if len(cand) else B
+        B = (
+            np.maximum(
+                B, element_importance(cl, cen, np.tile([1.0, 0.0, 0.0], (len(cells), 1)), rad)
+            )
+            if len(cand)
+            else B
+        )
+        B = (
+            np.maximum(
+                B, element_importance(cl, cen, np.tile([0.0, 1.0, 0.0], (len(cells), 1)), rad)
+            )
+            if len(cand)
+            else B
+        )
         tot = B.sum(1, keepdims=True)
         probe = (B > 0) & (B >= GATHER_PROBE_SHARE * tot)
         ci, kj = np.nonzero(probe)
@@ -512,11 +602,11 @@ class DirectLighting:
             vis = self._pairs_visible(k, pts, sn, tri)
             seen = np.bincount(pair, vis, minlength=len(ci)) > 0
         always_idx = np.flatnonzero(always)
-        cptr = np.searchsorted(ci, np.arange(len(cells) + 1))       # np.nonzero: rows in order
+        cptr = np.searchsorted(ci, np.arange(len(cells) + 1))  # np.nonzero: rows in order
         rest_all = B > 0
         rest_all[ci[seen], kj[seen]] = False
         for i, c in enumerate(cells):
-            ks = kj[cptr[i]:cptr[i + 1]][seen[cptr[i]:cptr[i + 1]]]
+            ks = kj[cptr[i] : cptr[i + 1]][seen[cptr[i] : cptr[i + 1]]]
             L = np.r_[cand[ks], always_idx]
             rest = rest_all[i]
             w = B[i][rest]
@@ -524,9 +614,12 @@ class DirectLighting:
             g["R"][c] = cand[rest]
             g["Rp"][c] = w / w.sum() if w.sum() > 0 else w
         g["done"][cells] = True
-        self.selection_stats["gather_cells"] = self.selection_stats.get("gather_cells", 0) + len(cells)
-        self.selection_stats["gather_probe_rays"] = self.selection_stats.get("gather_probe_rays", 0) + \
-            int(len(ci) and npr.sum())
+        self.selection_stats["gather_cells"] = self.selection_stats.get("gather_cells", 0) + len(
+            cells
+        )
+        self.selection_stats["gather_probe_rays"] = self.selection_stats.get(
+            "gather_probe_rays", 0
+        ) + int(len(ci) and npr.sum())
 
     def _select_by_unshadowed(self, lights, points, normals, u) -> Pairs:
         """One light per point among `lights` (K,) (indices into self.lights), chosen with
@@ -551,7 +644,7 @@ class DirectLighting:
             pick = (cdf[ok] <= (u[a:b][ok] * tot[ok])[:, None]).sum(1)
             pick = np.minimum(pick, K - 1)
             Bk = B[ok, pick]
-            good = Bk > 0                    # round-off at a CDF step: a light of share 0
+            good = Bk > 0  # round-off at a CDF step: a light of share 0
             ok, pick, Bk = ok[good], pick[good], Bk[good]
             out_p.append(a + ok)
             out_l.append(lights[pick])
@@ -570,15 +663,24 @@ class DirectLighting:
         if light.is_area and light.exact:
             return light.unshadowed_illuminance(points, normals)
         if light.is_area or light.is_image or not light.at_position:
-            c, r = bounding_sphere(light)           # an area light's: centroid, radius_m
-            return sphere_importance(np.broadcast_to(c, points.shape), np.full(len(points), r),
-                                     np.full(len(points), peak_intensity_cd(light)), points, normals)
+            c, r = bounding_sphere(light)  # an area light's: centroid, radius_m
+            return sphere_importance(
+                np.broadcast_to(c, points.shape),
+                np.full(len(points), r),
+                np.full(len(points), peak_intensity_cd(light)),
+                points,
+                normals,
+            )
         out = np.zeros(len(points))
         idx, to_light, facing, r2 = facing_points(light, points, normals)
         if len(idx) == 0:
             return out
         ri = np.sqrt(r2[idx])
-        I = light.intensity_cd if light.isotropic else light.intensity(-(to_light[idx] / ri[:, None]))
+        I = (
+            light.intensity_cd
+            if light.isotropic
+            else light.intensity(-(to_light[idx] / ri[:, None]))
+        )
         out[idx] = I * facing[idx] / (ri * r2[idx])
         return out
 
@@ -613,8 +715,10 @@ class DirectLighting:
         idx, r, l, I = idx[nz], r[nz], l[nz], I[nz]
         if not len(idx):
             return out
-        vis = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx], l, r)
-        out[idx] = I * (facing[idx] / r) / r ** 2 * vis
+        vis = self._shadow_rays(
+            points[idx], normals[idx], None if prim is None else prim[idx], l, r
+        )
+        out[idx] = I * (facing[idx] / r) / r**2 * vis
         return out
 
     def _shadow_rays(self, points, normals, prim, directions, distances) -> np.ndarray:
@@ -629,8 +733,9 @@ class DirectLighting:
     def _light_positions(self) -> np.ndarray:
         """(n_lights, 3) the lights' positions (NaN for lights without one)."""
         if self._positions is None:
-            self._positions = np.array([lt.position if lt.at_position else np.full(3, np.nan)
-                                        for lt in self.lights]).reshape(-1, 3)
+            self._positions = np.array(
+                [lt.position if lt.at_position else np.full(3, np.nan) for lt in self.lights]
+            ).reshape(-1, 3)
         return self._positions
 
     def _pairs_visible(self, lid, points, normals, prim) -> np.ndarray:
@@ -645,8 +750,16 @@ class DirectLighting:
         idx = np.flatnonzero((facing > 0) & (r2 > 1e-24))
         if len(idx):
             r = np.sqrt(r2[idx])
-            out[idx] = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx],
-                                         to_light[idx] / r[:, None], r) > 0
+            out[idx] = (
+                self._shadow_rays(
+                    points[idx],
+                    normals[idx],
+                    None if prim is None else prim[idx],
+                    to_light[idx] / r[:, None],
+                    r,
+                )
+                > 0
+            )
         return out
 
     def lights_per_element(self, probes: int = REACH_PROBES) -> float:
@@ -661,24 +774,30 @@ class DirectLighting:
         sc = self.scene
         if self.map_cutoff is None or K == 0 or sc.n_triangles == 0:
             return float(K)
-        tri = np.unique(np.linspace(0, sc.n_triangles - 1, min(probes, sc.n_triangles)).astype(np.int64))
+        tri = np.unique(
+            np.linspace(0, sc.n_triangles - 1, min(probes, sc.n_triangles)).astype(np.int64)
+        )
         c = sc.triangle_vertices[tri].mean(1)
         n = sc.normal[tri]
         pts, nrm, prim = np.r_[c, c], np.r_[n, -n], np.r_[tri, tri]
         m = len(pts)
-        count = np.zeros(len(tri))            # lights reaching either side of each probe
+        count = np.zeros(len(tri))  # lights reaching either side of each probe
         pos = [k for k, lt in enumerate(self.lights) if lt.at_position and not lt.is_image]
-        if pos:                 # every (point, point light) pair in one batch of shadow rays
+        if pos:  # every (point, point light) pair in one batch of shadow rays
             lid = np.repeat(np.asarray(pos, np.int64), m)
             pid = np.tile(np.arange(m), len(pos))
             E = self._positional_pairs(lid, pts[pid], nrm[pid], prim[pid])
             count += (E.reshape(len(pos), 2, -1) > 0).any(1).sum(0)
         for lt in self.lights:
             if not (lt.at_position and not lt.is_image):
-                count += (self.light_illuminance_at(lt, pts, nrm, prim, samples=1).reshape(2, -1) > 0).any(0)
+                count += (
+                    self.light_illuminance_at(lt, pts, nrm, prim, samples=1).reshape(2, -1) > 0
+                ).any(0)
         return float(min(K, REACH_MARGIN * count.mean() + 1.0))
 
-    def element_lights(self, corners, normal, chunk: int = 1 << 20, tri=None, visibility: bool | None = None):
+    def element_lights(
+        self, corners, normal, chunk: int = 1 << 20, tri=None, visibility: bool | None = None
+    ):
         """Which lights the map evaluates on elements (corners (M, 3, 3), normals (M, 3),
         in scene triangles `tri` (M,) when known): [(light index, elements (m,) or None
         for all, weights (m,) or None for 1)].
@@ -727,11 +846,22 @@ class DirectLighting:
         elements, (element, light) pairs the importance chose, pairs left to evaluate
         after the visibility probe, the probe's shadow rays."""
         if self._selection_stats is None:
-            self._selection_stats = dict(elements=0, pairs_by_importance=0, pairs_evaluated=0, probe_rays=0)
+            self._selection_stats = dict(
+                elements=0, pairs_by_importance=0, pairs_evaluated=0, probe_rays=0
+            )
         return self._selection_stats
 
-    def _visible_at_cells(self, corners, normal, tri, elem, lid, cell_m: float = VIS_CELL_M,
-                          probes: int = VIS_PROBES, dilate: int = VIS_DILATE) -> np.ndarray:
+    def _visible_at_cells(
+        self,
+        corners,
+        normal,
+        tri,
+        elem,
+        lid,
+        cell_m: float = VIS_CELL_M,
+        probes: int = VIS_PROBES,
+        dilate: int = VIS_DILATE,
+    ) -> np.ndarray:
         """Which (element, light) pairs (elem (P,), lid (P,)) of elements (corners (M, 3, 3),
         normals (M, 3), scene triangles `tri` (M,) or None) to keep, (P,) bool: the
         importance knows no walls, so in a building it chooses the lights of the next rooms
@@ -752,7 +882,9 @@ class DirectLighting:
         keep = np.ones(len(elem), bool)
         if len(elem) == 0:
             return keep
-        probe_ok = np.array([lt.at_position and not lt.is_image and not lt.is_area for lt in self.lights])
+        probe_ok = np.array(
+            [lt.at_position and not lt.is_image and not lt.is_area for lt in self.lights]
+        )
         cand = np.flatnonzero(probe_ok[lid])
         if len(cand) == 0:
             return keep
@@ -774,13 +906,13 @@ class DirectLighting:
         n_pr = np.full(len(pg), probes)
         gid = np.repeat(pg, n_pr)
         j = np.arange(len(gid)) - np.repeat(np.cumsum(n_pr) - n_pr, n_pr)
-        t = ((j + 0.5) * (g_n[gid] * n_test) / probes).astype(np.int64)   # spread test points
+        t = ((j + 0.5) * (g_n[gid] * n_test) / probes).astype(np.int64)  # spread test points
         member = cand[order[start[gid] + t // n_test]]
         e, k = elem[member], lid[member]
         bary = np.r_[QUAD_BARY, _CORNER_BARY][t % n_test]
         p = np.einsum("mk,mkj->mj", bary, corners[e])
         s = np.einsum("ij,ij->i", self._light_positions()[k] - corners[e, 0], normal[e])
-        sn = np.where((s > 0)[:, None], normal[e], -normal[e])       # the side facing the light
+        sn = np.where((s > 0)[:, None], normal[e], -normal[e])  # the side facing the light
         seen = self._pairs_visible(k, p, sn, None if tri is None else np.asarray(tri)[e])
         self.selection_stats["probe_rays"] += len(seen)
         seen_g = np.zeros(len(groups), bool)
@@ -804,8 +936,9 @@ class DirectLighting:
         between seeds, and sensors draw it per randomisation."""
         return any(light.is_area for light in self.lights)
 
-    def light_illuminance_at(self, light, points, normals, prim=None, seed=None,
-                             samples: int | None = None) -> np.ndarray:
+    def light_illuminance_at(
+        self, light, points, normals, prim=None, seed=None, samples: int | None = None
+    ) -> np.ndarray:
         """Direct illuminance (lx) of one light at points facing `normals`, (N,)."""
         if light.is_image:
             return self._image_illuminance_at(light, points, normals, prim)
@@ -830,10 +963,10 @@ class DirectLighting:
             l = to_light[idx] / ri[:, None]
             cos = facing[idx] / ri
         if light.parallel:
-            I = light.illuminance_lx            # E = E⊥ cos θ: the "1/r²" is already in E⊥
+            I = light.illuminance_lx  # E = E⊥ cos θ: the "1/r²" is already in E⊥
             scale = np.ones(len(idx))
         else:
-            scale = 1.0 / ri ** 2
+            scale = 1.0 / ri**2
             if light.isotropic:
                 I = light.intensity_cd
             else:
@@ -844,12 +977,23 @@ class DirectLighting:
                     if len(idx) == 0:
                         return out
         # lit side: lift along the facing normal by the point's own float32 error bound
-        vis = self._shadow_rays(points[idx], normals[idx], None if prim is None else prim[idx], l, ri)
+        vis = self._shadow_rays(
+            points[idx], normals[idx], None if prim is None else prim[idx], l, ri
+        )
         out[idx] = I * cos * scale * vis
         return out
 
-    def _area_illuminance_at(self, light, points, normals, prim=None, seed=None, samples=None,
-                             umbra_zero: bool = False, E0=None) -> np.ndarray:
+    def _area_illuminance_at(
+        self,
+        light,
+        points,
+        normals,
+        prim=None,
+        seed=None,
+        samples=None,
+        umbra_zero: bool = False,
+        E0=None,
+    ) -> np.ndarray:
         """Direct illuminance (lx) of an area light at points facing `normals`, (N,): its
         exact unshadowed value E₀ minus the sampled shadowed part (module docstring), or
         the plain sampled estimate for large meshes. `umbra_zero`: a point none of whose
@@ -868,11 +1012,11 @@ class DirectLighting:
             idx = np.flatnonzero(E0 > 0)
         else:
             E0 = None
-            to_c = light.position[None, :] - points      # facing the light's bounding sphere
+            to_c = light.position[None, :] - points  # facing the light's bounding sphere
             idx = np.flatnonzero(np.einsum("ij,ij->i", to_c, normals) > -light.radius_m)
         step = max(1, _AREA_BATCH // S)
         for a in range(0, len(idx), step):
-            j = idx[a:a + step]
+            j = idx[a : a + step]
             m = len(j)
             U = point_uniforms(points[j], 0 if seed is None else seed, S).reshape(-1, 2)
             smp = light.sample(U[:, 0], U[:, 1])
@@ -932,7 +1076,7 @@ class DirectLighting:
         l = to_v / np.maximum(r, 1e-300)[:, None]
         cos = np.einsum("ij,ij->i", l, normals)
         idx = np.flatnonzero(front & (cos > 0))
-        idx = idx[img.within_aperture(points[idx])]      # no shadow rays outside its cone
+        idx = idx[img.within_aperture(points[idx])]  # no shadow rays outside its cone
         if len(idx) == 0:
             return out
         tr = self.tracer
@@ -947,7 +1091,10 @@ class DirectLighting:
         idx, prim, T1 = idx[ok], blocker[ok], T1[ok]
         m = o[ok] + t_m[ok, None] * l[idx]
         # the mirror point, recomputed on the mirror plane in float64
-        m -= np.einsum("ij,j->i", m - img.plane_point, img.plane_normal)[:, None] * img.plane_normal[None, :]
+        m -= (
+            np.einsum("ij,j->i", m - img.plane_point, img.plane_normal)[:, None]
+            * img.plane_normal[None, :]
+        )
         to_l = img.source.position[None, :] - m
         r2 = np.linalg.norm(to_l, axis=1)
         l2 = to_l / r2[:, None]
@@ -972,7 +1119,10 @@ class DirectLighting:
         if len(i) == 0:
             return out
         m = origins[i] + t_m[i, None] * directions[i]
-        m -= np.einsum("ij,j->i", m - source.plane_point, source.plane_normal)[:, None] * source.plane_normal
+        m -= (
+            np.einsum("ij,j->i", m - source.plane_point, source.plane_normal)[:, None]
+            * source.plane_normal
+        )
         prim = blocker[i]
         to_s = source.source.position[None, :] - m
         r2 = np.linalg.norm(to_s, axis=1)
@@ -984,12 +1134,21 @@ class DirectLighting:
             return out
         tr = self.tracer
         d_m = tr.offset_distance(m, np.broadcast_to(source.plane_normal, m.shape), prim)
-        out[i] = T[i] * self._toward(source.source, tr.offset_origins(m, l2, prim), l2, r2 - 2 * d_m)
+        out[i] = T[i] * self._toward(
+            source.source, tr.offset_origins(m, l2, prim), l2, r2 - 2 * d_m
+        )
         return out
 
     # -- per-element integration ------------------------------------------------------
-    def element_flux(self, corners: np.ndarray, normal: np.ndarray, area: np.ndarray, light_index: int,
-                     sub_levels: int = 0, tri=None):
+    def element_flux(
+        self,
+        corners: np.ndarray,
+        normal: np.ndarray,
+        area: np.ndarray,
+        light_index: int,
+        sub_levels: int = 0,
+        tri=None,
+    ):
         """Average direct illuminance (lx) of one light over triangles, both sides.
 
         corners (M,3,3), normal (M,3), area (M,); tri (M,) the scene triangles they lie in,
@@ -1008,12 +1167,17 @@ class DirectLighting:
             sub = corners
             for _ in range(sub_levels):
                 sub = np.einsum("cij,mjk->mcik", CHILD_WEIGHTS, sub).reshape(-1, 3, 3)
-            per = 4 ** sub_levels
-            Es, ps, sp = self.element_flux(sub, np.repeat(normal, per, axis=0),
-                                           np.repeat(area / per, per), light_index,
-                                           tri=None if tri is None else np.repeat(tri, per))
-            return ElementFlux(Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1),
-                               sp.reshape(M, per).max(1))
+            per = 4**sub_levels
+            Es, ps, sp = self.element_flux(
+                sub,
+                np.repeat(normal, per, axis=0),
+                np.repeat(area / per, per),
+                light_index,
+                tri=None if tri is None else np.repeat(tri, per),
+            )
+            return ElementFlux(
+                Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1), sp.reshape(M, per).max(1)
+            )
         # side facing the light: plane equation at the first corner
         l0, r0 = light.toward(corners[:, 0])
         s = np.einsum("ij,ij->i", l0, normal) * np.where(np.isfinite(r0), r0, 1.0)
@@ -1029,16 +1193,17 @@ class DirectLighting:
         prim = None if tri is None else np.r_[np.repeat(tri, Q), np.repeat(tri, len(_CORNER_BARY))]
         all_pts = np.r_[pts, corner_pts]
         all_n = np.r_[nq, np.repeat(sn, len(_CORNER_BARY), axis=0)]
-        if light.is_area:     # the map's rule: no negative light in umbrae
+        if light.is_area:  # the map's rule: no negative light in umbrae
             E0 = light.unshadowed_illuminance(all_pts, all_n)
-            allv = self._area_illuminance_at(light, all_pts, all_n, prim, umbra_zero=True,
-                                             E0=E0 if light.exact else None)
+            allv = self._area_illuminance_at(
+                light, all_pts, all_n, prim, umbra_zero=True, E0=E0 if light.exact else None
+            )
             seen = E0 > 0
-            seen = np.c_[seen[:M * Q].reshape(M, Q), seen[M * Q:].reshape(M, -1)]
+            seen = np.c_[seen[: M * Q].reshape(M, Q), seen[M * Q :].reshape(M, -1)]
         else:
             allv = self.light_illuminance_at(light, all_pts, all_n, prim)
-        vals = allv[:M * Q].reshape(M, Q)
-        cvis = allv[M * Q:].reshape(M, -1) > 0
+        vals = allv[: M * Q].reshape(M, Q)
+        cvis = allv[M * Q :].reshape(M, -1) > 0
         quad = np.einsum("mq,q->m", vals, QUAD_W)
         visible = vals > 0
         nvis = visible.sum(1) + cvis.sum(1)
@@ -1054,15 +1219,21 @@ class DirectLighting:
             # against the light's peak there. So a smooth pool outline (I → 0 within a blend)
             # is refined to about the blend's width, not followed to the minimum edge
             un_all = self._unattenuated_points(all_pts, all_n, light)
-            un_el = np.c_[un_all[:M * Q].reshape(M, Q), un_all[M * Q:].reshape(M, -1)]
+            un_el = np.c_[un_all[: M * Q].reshape(M, Q), un_all[M * Q :].reshape(M, -1)]
             reached = un_el > 0
             lit_all = np.c_[visible, cvis]
             l_q, r_q = light.toward(pts)
             cos_q = np.maximum(np.einsum("ij,ij->i", l_q, nq), 0.0)
-            ref = (peak_intensity_cd(light) * cos_q / np.maximum(r_q, 1e-12) ** 2).reshape(M, Q).max(1)
+            ref = (
+                (peak_intensity_cd(light) * cos_q / np.maximum(r_q, 1e-12) ** 2)
+                .reshape(M, Q)
+                .max(1)
+            )
             cut = reached.any(1) & (~reached).any(1) & (un_el.max(1) >= 0.5 * ref)
             partial = ((lit_all & reached).any(1) & (~lit_all & reached).any(1)) | cut
-            spread = np.where(vmax > 0, (vmax - vmin) / np.maximum(np.maximum(vmax, ref), 1e-300), 0.0)
+            spread = np.where(
+                vmax > 0, (vmax - vmin) / np.maximum(np.maximum(vmax, ref), 1e-300), 0.0
+            )
         if light.is_area:
             # an area light's field is smooth, and 0 beyond its plane or the element's
             # horizon without any edge there: an edge is where points that could see the
@@ -1072,9 +1243,11 @@ class DirectLighting:
             # and split elements down to the minimum size wherever a penumbra falls
             lit = np.c_[visible, cvis]
             partial = (lit & seen).any(1) & (~lit & seen).any(1)
-            e0 = E0[:M * Q].reshape(M, Q)
+            e0 = E0[: M * Q].reshape(M, Q)
             e0max = e0.max(1)
-            spread = np.where(e0max > 0, np.abs(e0 @ _NONLINEAR.T).max(1) / np.maximum(e0max, 1e-300), 0.0)
+            spread = np.where(
+                e0max > 0, np.abs(e0 @ _NONLINEAR.T).max(1) / np.maximum(e0max, 1e-300), 0.0
+            )
         result = quad
         if self.has_glass and not light.is_image:
             # the edge of a glass "shadow" (attenuation 1 -> t(1-F)^2) is an edge too
@@ -1088,7 +1261,7 @@ class DirectLighting:
                 omega = solid_angle(corners[full] - light.position[None, None, :])
                 result = result.copy()
                 result[full] = light.intensity_cd * omega / area[full]
-                if self.has_glass:   # keep glass attenuation: scale by the quadrature's ratio
+                if self.has_glass:  # keep glass attenuation: scale by the quadrature's ratio
                     unatt = np.einsum("mq,q->m", un[full], QUAD_W)
                     ratio = np.where(unatt > 0, quad[full] / np.maximum(unatt, 1e-300), 0.0)
                     result[full] *= ratio
@@ -1104,7 +1277,8 @@ class DirectLighting:
         cos = np.maximum(np.einsum("ij,ij->i", l, n), 0.0)
         if light.parallel:
             return light.illuminance_lx * cos
-        return light.intensity(-l) * cos / r ** 2
+        return light.intensity(-l) * cos / r**2
+
 
 _CELL_BITS = 21
 _CELL_OFF = 1 << (_CELL_BITS - 1)
@@ -1120,7 +1294,9 @@ def _unpack_cells(key) -> np.ndarray:
     """The cell coordinates (..., 3) of `_pack_cells` keys."""
     key = np.asarray(key, np.int64)
     mask = (1 << _CELL_BITS) - 1
-    return np.stack([key >> (2 * _CELL_BITS), (key >> _CELL_BITS) & mask, key & mask], -1) - _CELL_OFF
+    return (
+        np.stack([key >> (2 * _CELL_BITS), (key >> _CELL_BITS) & mask, key & mask], -1) - _CELL_OFF
+    )
 
 
 def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
@@ -1139,12 +1315,16 @@ def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
         h = tracer.intersect(np.repeat(light.position[None, :], n_dirs, 0), dirs)
         name = light.name or light.kind
         if h.hit.any() and np.min(h.t[h.hit]) < 1e-3:
-            out.append(f"light {name!r} is {1000 * np.min(h.t[h.hit]):.2f} mm from a surface: "
-                       "the part of its flux going into that surface is lost; move it out")
+            out.append(
+                f"light {name!r} is {1000 * np.min(h.t[h.hit]):.2f} mm from a surface: "
+                "the part of its flux going into that surface is lost; move it out"
+            )
         if h.hit.all() and np.max(h.t) < near:
-            out.append(f"light {name!r} is enclosed by geometry within {np.max(h.t):.3g} m "
-                       "(inside a luminaire body or a closed object?): it lights only that "
-                       "enclosure")
+            out.append(
+                f"light {name!r} is enclosed by geometry within {np.max(h.t):.3g} m "
+                "(inside a luminaire body or a closed object?): it lights only that "
+                "enclosure"
+            )
     return out
 
 
@@ -1153,6 +1333,10 @@ def solid_angle(rel: np.ndarray) -> np.ndarray:
     a, b, c = rel[:, 0], rel[:, 1], rel[:, 2]
     la, lb, lc = (np.linalg.norm(x, axis=1) for x in (a, b, c))
     num = np.abs(np.einsum("ij,ij->i", a, np.cross(b, c)))
-    den = (la * lb * lc + np.einsum("ij,ij->i", a, b) * lc + np.einsum("ij,ij->i", a, c) * lb
-           + np.einsum("ij,ij->i", b, c) * la)
+    den = (
+        la * lb * lc
+        + np.einsum("ij,ij->i", a, b) * lc
+        + np.einsum("ij,ij->i", a, c) * lb
+        + np.einsum("ij,ij->i", b, c) * la
+    )
     return 2.0 * np.arctan2(num, den)

@@ -67,9 +67,11 @@ def orient(tracer, portals: Portals, strict: bool):
     ok = (hi >= 0.02) & (lo <= 0.2 * hi)
     if strict and not ok.all():
         g = int(np.flatnonzero(~ok)[0])
-        raise SceneError(f"portal {portals.names[g]!r} bounds no room: rays escape the scene on "
-                         f"{100 * esc[g, 0]:.0f} % / {100 * esc[g, 1]:.0f} % of its two sides "
-                         "(a portal must close an opening between an interior and the outside)")
+        raise SceneError(
+            f"portal {portals.names[g]!r} bounds no room: rays escape the scene on "
+            f"{100 * esc[g, 0]:.0f} % / {100 * esc[g, 1]:.0f} % of its two sides "
+            "(a portal must close an opening between an interior and the outside)"
+        )
     return portals.with_normals(flip_g[portals.group]), ok
 
 
@@ -131,10 +133,13 @@ def boundary_openings(scene, tracer) -> list:
         _, s, vt = np.linalg.svd(P - c)
         size = float(np.max(np.linalg.norm(P - c, axis=1)))
         if size <= 0 or s[-1] / np.sqrt(len(P)) > 1e-4 * size:
-            continue                                   # not planar
+            continue  # not planar
         T = np.stack([np.broadcast_to(c, P.shape), P, np.roll(P, -1, axis=0)], axis=1)
-        if np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1).sum() < 1e-6 * size ** 2:
-            continue                                   # a slit of collinear edges (T-junctions)
+        if (
+            np.linalg.norm(np.cross(T[:, 1] - T[:, 0], T[:, 2] - T[:, 0]), axis=1).sum()
+            < 1e-6 * size**2
+        ):
+            continue  # a slit of collinear edges (T-junctions)
         # covered by geometry (the loop outlines an open sheet, e.g. a ground's rim)?
         n = vt[2]
         probe = T.mean(axis=1)
@@ -159,13 +164,15 @@ def prepare_portals(scene, tracer, mode: str = "auto") -> Portals | None:
         user, _ = orient(tracer, user, strict=True)
     found = []
     env = scene.environment
-    if mode == "auto" and env is not None and not env.is_black:     # portals serve sky light
+    if mode == "auto" and env is not None and not env.is_black:  # portals serve sky light
         found = glass_panes(scene) + boundary_openings(scene, tracer)
         n_tri = sum(len(t) for _, t in found)
         if len(found) > MAX_FOUND or n_tri > MAX_FOUND_TRIANGLES:
-            scene.warnings.append(f"{len(found)} openings / glass panes ({n_tri} triangles) found: "
-                                  f"more than {MAX_FOUND} / {MAX_FOUND_TRIANGLES}, none used as portals "
-                                  "(mark the room's windows with \"portal\": true)")
+            scene.warnings.append(
+                f"{len(found)} openings / glass panes ({n_tri} triangles) found: "
+                f"more than {MAX_FOUND} / {MAX_FOUND_TRIANGLES}, none used as portals "
+                '(mark the room\'s windows with "portal": true)'
+            )
             found = []
     auto = portals_from_meshes(found)
     if auto is not None:
@@ -177,9 +184,11 @@ def prepare_portals(scene, tracer, mode: str = "auto") -> Portals | None:
     if len(parts) == 1:
         portals = parts[0]
     else:
-        portals = Portals(np.concatenate([p.triangles for p in parts]),
-                          np.concatenate([parts[0].group, parts[1].group + parts[0].n_groups]),
-                          parts[0].names + parts[1].names)
+        portals = Portals(
+            np.concatenate([p.triangles for p in parts]),
+            np.concatenate([parts[0].group, parts[1].group + parts[0].n_groups]),
+            parts[0].names + parts[1].names,
+        )
     return with_ray_filter(portals, tracer)
 
 
@@ -194,10 +203,11 @@ def with_ray_filter(portals: Portals, tracer) -> Portals:
         # diagonal, one that starts in a box reaches a face
         diag = float(np.linalg.norm(tree.item_hi - tree.item_lo, axis=1).max())
         big = float(np.abs(np.r_[tree.item_lo, tree.item_hi]).max())
-        reach = 1.01 * diag + 4 * BOX_PAD_REL * (diag + big) + 1e-3     # Tracer.boxes' padding
+        reach = 1.01 * diag + 4 * BOX_PAD_REL * (diag + big) + 1e-3  # Tracer.boxes' padding
 
         def may_cross(origins, directions, t_max):
             t = np.minimum(np.asarray(t_max, np.float64) + reach, 1e30)
             return boxes.occluded(origins, directions, t)
+
         portals.ray_filter = may_cross
     return portals

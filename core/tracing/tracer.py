@@ -31,7 +31,7 @@ from embreex import rtcore_scene as _rtc
 _MISS_T = 1e30
 
 #: γ₇ for float32 (pbrt-v4: γ_n = nε / (1 − nε), ε = 2⁻²⁴ the unit round-off)
-GAMMA7_F32 = 7 * 2.0 ** -24 / (1 - 7 * 2.0 ** -24)
+GAMMA7_F32 = 7 * 2.0**-24 / (1 - 7 * 2.0**-24)
 #: factor over the error bound (self-hit tests: no self-hits at 1/4 of it on 1 km triangles)
 OFFSET_SAFETY = 4.0
 #: smallest offset, m, for points on planes float32 represents exactly (z = 0)
@@ -90,8 +90,10 @@ class Tracer:
         #: per triangle and axis, the largest |vertex coordinate| (T, 3): its float32 error
         self._tri_abs = np.abs(scene.triangle_vertices).max(axis=1)
         #: the largest offset any point of this scene gets, m (a bound for paddings)
-        self.epsilon = OFFSET_SAFETY * GAMMA7_F32 * 2.0 * float(np.sum(np.abs(scene.bbox).max(0))) \
+        self.epsilon = (
+            OFFSET_SAFETY * GAMMA7_F32 * 2.0 * float(np.sum(np.abs(scene.bbox).max(0)))
             + OFFSET_FLOOR_M
+        )
         self.threads = threads or _n_threads()
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._rays = [0]
@@ -133,12 +135,17 @@ class Tracer:
         auto-found triangles, 0.5 MB, plus the user's)."""
         lo = np.asarray(lo, np.float64).reshape(-1, 3)
         hi = np.asarray(hi, np.float64).reshape(-1, 3)
-        pad = BOX_PAD_REL * ((hi - lo).max(1) + np.maximum(np.abs(lo), np.abs(hi)).max(1)) + OFFSET_FLOOR_M
+        pad = (
+            BOX_PAD_REL * ((hi - lo).max(1) + np.maximum(np.abs(lo), np.abs(hi)).max(1))
+            + OFFSET_FLOOR_M
+        )
         lo, hi = lo - pad[:, None], hi + pad[:, None]
         corner = np.array([[i & 1, (i >> 1) & 1, (i >> 2) & 1] for i in range(8)], bool)
-        V = np.where(corner[None], hi[:, None], lo[:, None])                    # (K, 8, 3)
-        quads = np.array([[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]])
-        F = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])           # (12, 3)
+        V = np.where(corner[None], hi[:, None], lo[:, None])  # (K, 8, 3)
+        quads = np.array(
+            [[0, 1, 3, 2], [4, 5, 7, 6], [0, 1, 5, 4], [2, 3, 7, 6], [0, 2, 6, 4], [1, 3, 7, 5]]
+        )
+        F = np.concatenate([quads[:, [0, 1, 2]], quads[:, [0, 2, 3]]])  # (12, 3)
         other = object.__new__(Tracer)
         other.__dict__.update(self.__dict__)
         other._embree = _rtc.EmbreeScene()
@@ -179,12 +186,19 @@ class Tracer:
 
         def part(i):
             a, b = bounds[i], bounds[i + 1]
-            return self._embree.run(o[a:b], d[a:b], dists=None if dist is None else dist[a:b],
-                                    query=query, output=output)
+            return self._embree.run(
+                o[a:b],
+                d[a:b],
+                dists=None if dist is None else dist[a:b],
+                query=query,
+                output=output,
+            )
 
         parts = list(self._pool.map(part, range(k)))
         if output:
-            return {key: np.concatenate([p[key] for p in parts]) for key in ("primID", "tfar", "u", "v")}
+            return {
+                key: np.concatenate([p[key] for p in parts]) for key in ("primID", "tfar", "u", "v")
+            }
         return np.concatenate(parts)
 
     def offset_distance(self, points, normals, prim=None) -> np.ndarray:
@@ -194,7 +208,9 @@ class Tracer:
         a = np.abs(points)
         if prim is not None:
             a = a + self._tri_abs[prim]
-        return OFFSET_SAFETY * GAMMA7_F32 * np.einsum("ij,ij->i", np.abs(normals), a) + OFFSET_FLOOR_M
+        return (
+            OFFSET_SAFETY * GAMMA7_F32 * np.einsum("ij,ij->i", np.abs(normals), a) + OFFSET_FLOOR_M
+        )
 
     def lift(self, points, normals, prim=None) -> np.ndarray:
         """Points moved by `offset_distance` along their (unit) `normals`, (N, 3)."""
@@ -235,7 +251,9 @@ class Tracer:
         """True where something lies within `distances` (m) along the rays."""
         if len(origins) == 0:
             return np.zeros(0, bool)
-        r = self._run(origins, directions, dists=np.asarray(distances, np.float64), query="OCCLUDED")
+        r = self._run(
+            origins, directions, dists=np.asarray(distances, np.float64), query="OCCLUDED"
+        )
         return np.asarray(r) >= 0
 
     def close(self):

@@ -20,7 +20,7 @@ def test_cube_150_sensors_match_radiosity_reference():
     E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
     z = (E - ref) / np.hypot(se, ref_err)
     # z follows Student's t with R−1 dof: E[z²] = (R−1)/(R−3) ≈ 1.15
-    assert np.sqrt(np.mean(z ** 2)) < 1.6, np.sqrt(np.mean(z ** 2))
+    assert np.sqrt(np.mean(z**2)) < 1.6, np.sqrt(np.mean(z**2))
     assert np.max(np.abs(z)) < 6.0
     # no systematic bias beyond the error of the mean of the 150 relative errors
     rel = (E - ref) / ref
@@ -43,9 +43,15 @@ def test_sobol_beats_random_at_equal_photons():
     errs = {"sobol": [], "random": []}
     for sampler in errs:
         for seed in range(4):
-            res = simulate(sc, Settings(photons=1 << 17, sampler=sampler, scrambles=1, seed=seed,
-                                        gather_rays=1024))
+            res = simulate(
+                sc,
+                Settings(
+                    photons=1 << 17, sampler=sampler, scrambles=1, seed=seed, gather_rays=1024
+                ),
+            )
             errs[sampler].append(l2_relative_error(res.sensor_illuminance_lx, ref))
     s, r = np.sqrt(np.mean(np.square(errs["sobol"]))), np.sqrt(np.mean(np.square(errs["random"])))
-    print(f"cube L2 at 2^17 photons, 1024 gather rays, 4 seeds: sobol {100 * s:.3f} %, random {100 * r:.3f} %")
+    print(
+        f"cube L2 at 2^17 photons, 1024 gather rays, 4 seeds: sobol {100 * s:.3f} %, random {100 * r:.3f} %"
+    )
     assert s < r

@@ -34,10 +34,11 @@ from tests.fixtures.daylight_rooms import (
 )
 from tests.fixtures.scenes import join_meshes
 
-SUN_ALT_DEG, SUN_AZ_DEG = 35.0, 200.0    # the clear sky's sun: SSW (az from north = +y, east = +x)
+SUN_ALT_DEG, SUN_AZ_DEG = 35.0, 200.0  # the clear sky's sun: SSW (az from north = +y, east = +x)
 
 
 # -- the reference's own sky formulas and glazing -----------------------------------------
+
 
 def ref_uniform(d):
     return np.full(len(d), L_Z)
@@ -66,12 +67,19 @@ def ref_clear(d):
 
 # -- engine skies ---------------------------------------------------------------------------
 
+
 def engine_sky(name):
     if name == "uniform":
         return EnvironmentMap(np.full((1, 2), L_Z))
     from luxmap.core.sky.standard import cie_sky
-    return cie_sky({"overcast": "overcast", "clear": "clear"}[name], _sun_vector(),
-                   zenith_luminance_cdm2=L_Z, ground="none", sun_as="none")
+
+    return cie_sky(
+        {"overcast": "overcast", "clear": "clear"}[name],
+        _sun_vector(),
+        zenith_luminance_cdm2=L_Z,
+        ground="none",
+        sun_as="none",
+    )
 
 
 REF_SKY = {"uniform": ref_uniform, "overcast": ref_overcast, "clear": ref_clear}
@@ -108,8 +116,8 @@ def facade_room():
     return V, F, corner, a, b
 
 
-OVERHANG_Z, OVERHANG_DEPTH = 2.5, 1.0     # a horizontal plate along the façade, outside
-FIN_X, FIN_DEPTH = 3.0, 1.0               # a vertical fin at the opening's right edge
+OVERHANG_Z, OVERHANG_DEPTH = 2.5, 1.0  # a horizontal plate along the façade, outside
+FIN_X, FIN_DEPTH = 3.0, 1.0  # a vertical fin at the opening's right edge
 
 
 def plate(p0, e1, e2):
@@ -129,12 +137,13 @@ def build(case, sky_name, points, normals):
     if glazed:
         meshes.append(plate(corner, a, b) + (1,))
     if case.startswith("overhang"):
-        meshes.append(plate([-16.0, -OVERHANG_DEPTH, OVERHANG_Z], [36.0, 0, 0], [0, OVERHANG_DEPTH, 0]) + (0,))
+        meshes.append(
+            plate([-16.0, -OVERHANG_DEPTH, OVERHANG_Z], [36.0, 0, 0], [0, OVERHANG_DEPTH, 0]) + (0,)
+        )
     if case.startswith("fin"):
         meshes.append(plate([FIN_X, -FIN_DEPTH, 0.0], [0, FIN_DEPTH, 0], [0, 0, 10.0]) + (0,))
     V, F, M = join_meshes(meshes)
-    sc = Scene(V, F, M, [BLACK, PANE], [], points, normals,
-               environment=engine_sky(sky_name))
+    sc = Scene(V, F, M, [BLACK, PANE], [], points, normals, environment=engine_sky(sky_name))
     return sc, (corner, a, b, glazed)
 
 
@@ -156,27 +165,47 @@ def visible_part(case, x):
 def points_for(case):
     if case.startswith("roof"):
         u = np.array([0.0, 1.0, 2.0, 3.0, 4.0])
-        P = np.array([[a, b, 0.0] for a in u for b in u])            # floor incl. its edges
+        P = np.array([[a, b, 0.0] for a in u for b in u])  # floor incl. its edges
     elif case.startswith(("overhang", "fin")):
         P = np.array([[a, b, 0.0] for a in (0.0, 1.0, 2.0, 3.0, 4.0) for b in (0.5, 1.0, 2.0, 4.0)])
     else:
-        P = np.array([[a, b, 0.0] for a in (0.0, 1.0, 2.0, 3.0, 4.0) for b in (0.0, 0.5, 1.0, 2.0, 4.0)])
+        P = np.array(
+            [[a, b, 0.0] for a in (0.0, 1.0, 2.0, 3.0, 4.0) for b in (0.0, 0.5, 1.0, 2.0, 4.0)]
+        )
     return P, np.tile([0, 0, 1.0], (len(P), 1))
 
 
-CASES = ["roof unglazed", "roof glazed", "facade unglazed", "facade glazed",
-         "overhang unglazed", "fin unglazed"]
+CASES = [
+    "roof unglazed",
+    "roof glazed",
+    "facade unglazed",
+    "facade glazed",
+    "overhang unglazed",
+    "fin unglazed",
+]
 
 
 def references(case, sky_name, P, N, corner, a, b, glazed):
     out = np.zeros(len(P))
     for i, (x, n) in enumerate(zip(P, N)):
         s_r, t_r = visible_part(case, x)
-        if sky_name == "uniform" and not glazed:                     # closed form
-            poly = np.array([corner + s * a + t * b for s, t in
-                             ((s_r[0], t_r[0]), (s_r[1], t_r[0]), (s_r[1], t_r[1]), (s_r[0], t_r[1]))])
-            out[i] = lambert_polygon_irradiance(x[None], n[None], poly, L_Z)[0] \
-                if s_r[1] > s_r[0] and t_r[1] > t_r[0] else 0.0
+        if sky_name == "uniform" and not glazed:  # closed form
+            poly = np.array(
+                [
+                    corner + s * a + t * b
+                    for s, t in (
+                        (s_r[0], t_r[0]),
+                        (s_r[1], t_r[0]),
+                        (s_r[1], t_r[1]),
+                        (s_r[0], t_r[1]),
+                    )
+                ]
+            )
+            out[i] = (
+                lambert_polygon_irradiance(x[None], n[None], poly, L_Z)[0]
+                if s_r[1] > s_r[0] and t_r[1] > t_r[0]
+                else 0.0
+            )
         else:
             out[i] = reference(x, n, corner, a, b, REF_SKY[sky_name], glazed, s_r, t_r)
     return out
@@ -184,9 +213,17 @@ def references(case, sky_name, P, N, corner, a, b, glazed):
 
 # every case under the overcast sky, four under the uniform sky; the clear sky (slow quadrature around
 # the circumsolar peak) for one case of each kind
-RUNS = ([(c, "overcast") for c in CASES]
-        + [(c, "uniform") for c in ("roof unglazed", "facade glazed", "overhang unglazed", "fin unglazed")]
-        + [(c, "clear") for c in ("roof glazed", "facade unglazed", "overhang unglazed", "fin unglazed")])
+RUNS = (
+    [(c, "overcast") for c in CASES]
+    + [
+        (c, "uniform")
+        for c in ("roof unglazed", "facade glazed", "overhang unglazed", "fin unglazed")
+    ]
+    + [
+        (c, "clear")
+        for c in ("roof glazed", "facade unglazed", "overhang unglazed", "fin unglazed")
+    ]
+)
 
 
 @pytest.mark.slow
@@ -203,7 +240,7 @@ def test_sky_component(case, sky_name):
     lit = ref > 1e-3 * peak
     z = (e[lit] - ref[lit]) / np.maximum(se[lit], 1e-12 * peak)
     # R = 8 randomisations: z follows Student's t with 7 degrees of freedom
-    assert np.sqrt(np.mean(z ** 2)) < 1.8, (z, e[lit], ref[lit])
+    assert np.sqrt(np.mean(z**2)) < 1.8, (z, e[lit], ref[lit])
     assert np.abs(z).max() < 6.0, (z, e[lit], ref[lit])
     # points that see no sky (edge-on or masked) read (almost) nothing: the gather starts a
     # few tracer offsets inside the room (backward/sensor_origins.py)

@@ -24,9 +24,14 @@ def _reference(max_s_m):
     with open(os.path.join(REFERENCE, "cube_edges.json"), encoding="utf-8") as f:
         pts = [p for p in json.load(f)["points"] if p["s_m"] <= max_s_m]
     pos = np.array([p["position"] for p in pts])
-    pos[pos < 1e-8] = 0.0                         # s = 0: exactly on the edge / in the corner
-    return (pts, pos, np.array([p["normal"] for p in pts]),
-            np.array([p["illuminance_lx"] for p in pts]), np.array([p["error_estimate_lx"] for p in pts]))
+    pos[pos < 1e-8] = 0.0  # s = 0: exactly on the edge / in the corner
+    return (
+        pts,
+        pos,
+        np.array([p["normal"] for p in pts]),
+        np.array([p["illuminance_lx"] for p in pts]),
+        np.array([p["error_estimate_lx"] for p in pts]),
+    )
 
 
 def test_edge_and_corner_sensors_match_the_radiosity_reference():
@@ -38,8 +43,15 @@ def test_edge_and_corner_sensors_match_the_radiosity_reference():
     P = np.r_[pos, mirror]
     N = np.r_[nrm, -nrm]
     V, F = box_mesh((CUBE_SIZE_M,) * 3)
-    sc = Scene(V, F, 0, [Material("white", CUBE_RHO)],
-               [PointLight([CUBE_SIZE_M / 2] * 3, CUBE_INTENSITY_CD)], P, N)
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("white", CUBE_RHO)],
+        [PointLight([CUBE_SIZE_M / 2] * 3, CUBE_INTENSITY_CD)],
+        P,
+        N,
+    )
     res = simulate(sc, Settings(photons=1 << 18, scrambles=8, gather_rays=512, seed=7))
     E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
     R = np.r_[ref, ref]
@@ -48,7 +60,7 @@ def test_edge_and_corner_sensors_match_the_radiosity_reference():
     assert np.all(np.abs(E / R - 1) < 0.01), E / R - 1
     # the direct light everywhere, on the boundary too, is the face interior's (I cos θ / r²)
     direct = np.array([p["direct_lx"] for p in pts])
-    np.testing.assert_allclose(res.sensor_direct_lx, np.r_[direct, direct], rtol=1e-4)   # ~δ·|∇E|
+    np.testing.assert_allclose(res.sensor_direct_lx, np.r_[direct, direct], rtol=1e-4)  # ~δ·|∇E|
 
 
 def test_boundary_points_move_into_their_own_face_one_rule():
@@ -58,21 +70,32 @@ def test_boundary_points_move_into_their_own_face_one_rule():
     face (0.1 mm from the edge) and in mid-air stay."""
     from luxmap.core.backward.sensor_origins import boundary_limit_points
     from luxmap.core.tracing.tracer import Tracer
-    room_v, room_f = box_mesh((4.0, 4.0, 3.0))                      # inward normals
+
+    room_v, room_f = box_mesh((4.0, 4.0, 3.0))  # inward normals
     box_v, box_f = box_mesh((1.0, 1.0, 1.0), (10.0, 10.0, 0.0), inward=False)
     site_v = np.array([[5.0, 5.0, 0.0], [20, 5, 0], [20, 20, 0], [5, 20, 0]])
     V = np.r_[room_v, box_v, site_v]
-    F = np.r_[room_f, box_f + len(room_v), np.array([[0, 1, 2], [0, 2, 3]]) + len(room_v) + len(box_v)]
+    F = np.r_[
+        room_f, box_f + len(room_v), np.array([[0, 1, 2], [0, 2, 3]]) + len(room_v) + len(box_v)
+    ]
     sc = Scene(V, F, 0, [Material("white", 0.5)], [PointLight([2, 2, 2], 100.0)])
     up = [0.0, 0.0, 1.0]
-    P = np.array([[4.0, 2.0, 0.0], [0.0, 0.0, 0.0], [4.0 - 1e-4, 2.0, 0.0], [2.0, 2.0, 1.5],
-                  [11.0, 10.5, 0.0], [2.0, 2.0, 0.0]])
+    P = np.array(
+        [
+            [4.0, 2.0, 0.0],
+            [0.0, 0.0, 0.0],
+            [4.0 - 1e-4, 2.0, 0.0],
+            [2.0, 2.0, 1.5],
+            [11.0, 10.5, 0.0],
+            [2.0, 2.0, 0.0],
+        ]
+    )
     tr = Tracer(sc, threads=1)
     Q = boundary_limit_points(tr, P, np.tile(up, (len(P), 1)))
     d = Q - P
-    assert d[0, 0] < 0 and abs(d[0, 1]) < 1e-12 and 0 < -d[0, 0] < 1e-4      # into the floor
-    assert d[1, 0] > 0 and abs(d[1, 0] - d[1, 1]) < 1e-12                    # the diagonal
-    assert d[4, 0] > 0 and abs(d[4, 1]) < 1e-12                              # off the box's wall
+    assert d[0, 0] < 0 and abs(d[0, 1]) < 1e-12 and 0 < -d[0, 0] < 1e-4  # into the floor
+    assert d[1, 0] > 0 and abs(d[1, 0] - d[1, 1]) < 1e-12  # the diagonal
+    assert d[4, 0] > 0 and abs(d[4, 1]) < 1e-12  # off the box's wall
     np.testing.assert_array_equal(d[[2, 3, 5]], 0.0)
-    assert np.all(d[:, 2] == 0)                                              # within the face
+    assert np.all(d[:, 2] == 0)  # within the face
     tr.close()

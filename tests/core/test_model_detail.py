@@ -27,10 +27,12 @@ from tests.fixtures.scenes import cube_reference, cube_scene
 def test_sensor_detail_matches_the_cube_reference_with_fewer_elements():
     ref, ref_err, _ = cube_reference()
     sc = cube_scene()
-    res = simulate(sc, Settings(photons=1 << 18, scrambles=8, seed=3, gather_rays=256, detail="sensors"))
+    res = simulate(
+        sc, Settings(photons=1 << 18, scrambles=8, seed=3, gather_rays=256, detail="sensors")
+    )
     E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
     z = (E - ref) / np.hypot(se, ref_err)
-    assert np.sqrt(np.mean(z ** 2)) < 1.6                  # t with 7 dof: E[z²] = 7/5
+    assert np.sqrt(np.mean(z**2)) < 1.6  # t with 7 dof: E[z²] = 7/5
     assert np.max(np.abs(z)) < 6.0
     rel = (E - ref) / ref
     assert abs(rel.mean()) < 4 * np.sqrt(np.mean((se / ref) ** 2)) / math.sqrt(len(rel)) + 1e-4
@@ -53,16 +55,33 @@ def test_cli_detail_is_sensors_only_when_only_sensors_are_asked_for():
     from types import SimpleNamespace
 
     from luxmap.core.__main__ import build_parser, resolve_detail
+
     p = build_parser()
     with_sensors, without = SimpleNamespace(n_sensors=3), SimpleNamespace(n_sensors=0)
     assert resolve_detail(p.parse_args(["run", "s.json"]), with_sensors) == "sensors"
     assert resolve_detail(p.parse_args(["run", "s.json"]), without) == "map"
     assert resolve_detail(p.parse_args(["run", "s.json", "--map", "m.npz"]), with_sensors) == "map"
-    assert resolve_detail(p.parse_args(["run", "s.json", "--photon-range", "0:8", "--part", "p.npz"]),
-                          with_sensors) == "sensors"
+    assert (
+        resolve_detail(
+            p.parse_args(["run", "s.json", "--photon-range", "0:8", "--part", "p.npz"]),
+            with_sensors,
+        )
+        == "sensors"
+    )
     assert resolve_detail(p.parse_args(["merge", "s.json", "a.npz"]), with_sensors) == "sensors"
-    assert resolve_detail(p.parse_args(["merge", "s.json", "a.npz", "--map", "m.npz"]), with_sensors) == "map"
-    assert resolve_detail(p.parse_args(["run", "s.json", "--map", "m.npz", "--detail", "sensors"]),
-                          with_sensors) == "sensors"
-    assert resolve_detail(p.parse_args(["merge", "s.json", "a.npz", "--detail", "sensors"]),
-                          with_sensors) == "sensors"
+    assert (
+        resolve_detail(p.parse_args(["merge", "s.json", "a.npz", "--map", "m.npz"]), with_sensors)
+        == "map"
+    )
+    assert (
+        resolve_detail(
+            p.parse_args(["run", "s.json", "--map", "m.npz", "--detail", "sensors"]), with_sensors
+        )
+        == "sensors"
+    )
+    assert (
+        resolve_detail(
+            p.parse_args(["merge", "s.json", "a.npz", "--detail", "sensors"]), with_sensors
+        )
+        == "sensors"
+    )

@@ -18,13 +18,16 @@ TRI_V = [[0, 0, 0], [1, 0, 0], [0, 1, 0]]
 W = [Material("w", 0.5)]
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(vertices=[[0, 0, np.nan], [1, 0, 0], [0, 1, 0]]), "NaN or infinite"),
-    (dict(triangles=[[0, 1, 3]]), "out of range"),
-    (dict(triangles=np.zeros((0, 3), int)), "no triangles"),
-    (dict(material_index=[1]), "material index out of range"),
-    (dict(materials=[]), "no materials"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(vertices=[[0, 0, np.nan], [1, 0, 0], [0, 1, 0]]), "NaN or infinite"),
+        (dict(triangles=[[0, 1, 3]]), "out of range"),
+        (dict(triangles=np.zeros((0, 3), int)), "no triangles"),
+        (dict(material_index=[1]), "material index out of range"),
+        (dict(materials=[]), "no materials"),
+    ],
+)
 def test_bad_geometry_is_a_clear_error(kwargs, message):
     args = dict(vertices=TRI_V, triangles=[[0, 1, 2]], material_index=[0], materials=W)
     args.update(kwargs)
@@ -32,12 +35,18 @@ def test_bad_geometry_is_a_clear_error(kwargs, message):
         Scene(**args)
 
 
-@pytest.mark.parametrize("kwargs, message", [
-    (dict(diffuse=1.2), "above 1"), (dict(diffuse=-0.1), "negative"),
-    (dict(diffuse=0.7, specular=0.5), "exceeds 1"), (dict(diffuse=float("nan")), "finite"),
-    (dict(transmission=0.5, ior=0.8), "ior"),
-    (dict(diffuse=0.5, glossy=0.6), "exceeds 1"), (dict(glossy=0.5, roughness=0.0), "roughness"),
-])
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        (dict(diffuse=1.2), "above 1"),
+        (dict(diffuse=-0.1), "negative"),
+        (dict(diffuse=0.7, specular=0.5), "exceeds 1"),
+        (dict(diffuse=float("nan")), "finite"),
+        (dict(transmission=0.5, ior=0.8), "ior"),
+        (dict(diffuse=0.5, glossy=0.6), "exceeds 1"),
+        (dict(glossy=0.5, roughness=0.0), "roughness"),
+    ],
+)
 def test_bad_material_is_a_clear_error(kwargs, message):
     with pytest.raises(SceneError, match=message):
         Material("m", **kwargs)
@@ -45,18 +54,21 @@ def test_bad_material_is_a_clear_error(kwargs, message):
 
 def test_huge_scene_is_refused_before_it_exhausts_memory(monkeypatch):
     import luxmap.core.resources.memory as S
-    monkeypatch.setattr(S, "available_memory_bytes", lambda: 10 * 2 ** 20)     # 10 MiB left
+
+    monkeypatch.setattr(S, "available_memory_bytes", lambda: 10 * 2**20)  # 10 MiB left
     V, F = box_mesh((1.0, 1.0, 1.0))
-    Fbig = np.tile(F, (1000, 1))                                               # 12 000 triangles
+    Fbig = np.tile(F, (1000, 1))  # 12 000 triangles
     with pytest.raises(SceneError, match="too large for this machine: 12,000 triangles"):
         Scene(V, Fbig, 0, W)
-    Scene(V, F, 0, W, [PointLight([0.5, 0.5, 0.5], 1)])                      # 12 fit
+    Scene(V, F, 0, W, [PointLight([0.5, 0.5, 0.5], 1)])  # 12 fit
 
 
 def test_degenerate_triangles_dropped_and_counted():
     V = TRI_V + [[2, 2, 2]]
     with pytest.warns(SceneWarning, match="dropped 2 degenerate"):
-        sc = Scene(V, [[0, 1, 2], [0, 0, 3], [1, 1, 1]], [0, 0, 0], W, [PointLight([0.2, 0.2, 1], 10)])
+        sc = Scene(
+            V, [[0, 1, 2], [0, 0, 3], [1, 1, 1]], [0, 0, 0], W, [PointLight([0.2, 0.2, 1], 10)]
+        )
     assert sc.n_triangles == 1 and list(sc.kept) == [0]
     res = simulate(sc, Settings(photons=1000, scrambles=2))
     assert res.triangle_illuminance_lx.shape == (3, 2)
@@ -83,13 +95,15 @@ def test_light_inside_closed_opaque_box_gives_zero_outside():
     Vp = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
     V = np.concatenate([Vb, Vp])
     F = np.concatenate([Fb, np.array([[0, 1, 2], [0, 2, 3]]) + len(Vb)])
-    sc = Scene(V, F, 0, W, [PointLight([0.5, 0.5, 1.5], 100, name="lamp")], [[3, 3, 0]], [[0, 0, 1]])
+    sc = Scene(
+        V, F, 0, W, [PointLight([0.5, 0.5, 1.5], 100, name="lamp")], [[3, 3, 0]], [[0, 0, 1]]
+    )
     with pytest.warns(SceneWarning, match="'lamp' is enclosed by geometry"):
         res = simulate(sc, Settings(photons=4096, scrambles=2, gather_rays=64))
     assert any("enclosed" in w for w in res.stats["warnings"])
     assert res.sensor_illuminance_lx[0] == 0
     assert np.all(res.triangle_illuminance_lx[-2:] == 0)
-    assert np.all(res.triangle_illuminance_lx[:12, 1] > 0)   # the box's inside is lit
+    assert np.all(res.triangle_illuminance_lx[:12, 1] > 0)  # the box's inside is lit
 
 
 def test_light_touching_a_surface_is_reported():
@@ -115,9 +129,15 @@ def test_bad_settings_and_light_values():
 
 def test_scene_file_roundtrip_and_arrays(tmp_path):
     V, F = box_mesh((2.0, 3.0, 4.0))
-    sc = Scene(V, F, np.r_[np.zeros(6, int), np.ones(6, int)],
-               [Material("a", 0.3), Material("b", 0.2, specular=0.5)],
-               [PointLight([1, 1, 1], 50.0)], [[1, 1, 0]], [[0, 0, 1]])
+    sc = Scene(
+        V,
+        F,
+        np.r_[np.zeros(6, int), np.ones(6, int)],
+        [Material("a", 0.3), Material("b", 0.2, specular=0.5)],
+        [PointLight([1, 1, 1], 50.0)],
+        [[1, 1, 0]],
+        [[0, 0, 1]],
+    )
     for arrays in (False, True):
         p = tmp_path / f"s{int(arrays)}.json"
         save_scene(sc, str(p), arrays=arrays)
@@ -127,8 +147,13 @@ def test_scene_file_roundtrip_and_arrays(tmp_path):
         assert back.materials == sc.materials
         assert back.lights[0].intensity_cd == 50.0
     with pytest.raises(SceneError, match="material 'nope'"):
-        scene_from_dict({"luxmap_scene": 1, "materials": {"w": {"diffuse": 0.5}},
-                         "meshes": [{"material": "nope", "vertices": TRI_V, "triangles": [[0, 1, 2]]}]})
+        scene_from_dict(
+            {
+                "luxmap_scene": 1,
+                "materials": {"w": {"diffuse": 0.5}},
+                "meshes": [{"material": "nope", "vertices": TRI_V, "triangles": [[0, 1, 2]]}],
+            }
+        )
     with pytest.raises(SceneError, match="luxmap_scene"):
         scene_from_dict({"meshes": []})
 
@@ -139,9 +164,31 @@ def test_cli_run_writes_report(tmp_path):
     write_cube_json(str(scene))
     out = tmp_path / "r.json"
     mp = tmp_path / "m.npz"
-    cp = subprocess.run([sys.executable, "-m", "core", "run", str(scene), "--photons", "2e4",
-                         "--scrambles", "2", "--gather-rays", "32", "--seed", "1", "--out", str(out),
-                         "--map", str(mp), "--quiet"], capture_output=True, text=True, timeout=300)
+    cp = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "run",
+            str(scene),
+            "--photons",
+            "2e4",
+            "--scrambles",
+            "2",
+            "--gather-rays",
+            "32",
+            "--seed",
+            "1",
+            "--out",
+            str(out),
+            "--map",
+            str(mp),
+            "--quiet",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert cp.returncode == 0, cp.stderr
     rep = json.loads(out.read_text())
     assert len(rep["sensors"]) == 150
@@ -149,8 +196,11 @@ def test_cli_run_writes_report(tmp_path):
     assert rep["settings"]["seed"] == 1 and rep["luxmap_version"]
     assert rep["stats"]["effective_dimension"] > 1 and rep["stats"]["rays"]["total"] > 0
     assert np.load(mp)["triangle_illuminance_lx"].shape == (12, 2)
-    bad = subprocess.run([sys.executable, "-m", "core", "run", str(tmp_path / "missing.json")],
-                         capture_output=True, text=True)
+    bad = subprocess.run(
+        [sys.executable, "-m", "core", "run", str(tmp_path / "missing.json")],
+        capture_output=True,
+        text=True,
+    )
     assert bad.returncode == 2 and "error" in bad.stderr
 
 
@@ -162,25 +212,79 @@ def test_cli_split_run_merges_to_the_one_run_result(tmp_path):
     one = tmp_path / "one.json"
 
     def cli(*a):
-        cp = subprocess.run([sys.executable, "-m", "core", *a], capture_output=True, text=True, timeout=300)
+        cp = subprocess.run(
+            [sys.executable, "-m", "core", *a], capture_output=True, text=True, timeout=300
+        )
         assert cp.returncode == 0, cp.stderr
         return cp
 
     cli("run", str(scene), "--photons", "20000", "--out", str(one), *common)
-    cli("run", str(scene), "--photons", "20000", "--photon-range", "0:3000",
-        "--part", str(tmp_path / "a.npz"), *common)
-    cli("run", str(scene), "--photons", "20000", "--photon-range", "3000:10000",
-        "--part", str(tmp_path / "b.npz"), *common)
+    cli(
+        "run",
+        str(scene),
+        "--photons",
+        "20000",
+        "--photon-range",
+        "0:3000",
+        "--part",
+        str(tmp_path / "a.npz"),
+        *common,
+    )
+    cli(
+        "run",
+        str(scene),
+        "--photons",
+        "20000",
+        "--photon-range",
+        "3000:10000",
+        "--part",
+        str(tmp_path / "b.npz"),
+        *common,
+    )
     merged = tmp_path / "merged.json"
-    cli("merge", str(scene), str(tmp_path / "b.npz"), str(tmp_path / "a.npz"), "--out", str(merged), *common)
+    cli(
+        "merge",
+        str(scene),
+        str(tmp_path / "b.npz"),
+        str(tmp_path / "a.npz"),
+        "--out",
+        str(merged),
+        *common,
+    )
     a = [s["illuminance_lx"] for s in json.loads(one.read_text())["sensors"]]
     b = [s["illuminance_lx"] for s in json.loads(merged.read_text())["sensors"]]
     np.testing.assert_allclose(b, a, rtol=1e-12)
     # parts of another seed are refused
-    cli("run", str(scene), "--photons", "20000", "--photon-range", "0:3000", "--part", str(tmp_path / "c.npz"),
-        "--scrambles", "2", "--seed", "5", "--quiet")
-    bad = subprocess.run([sys.executable, "-m", "core", "merge", str(scene), str(tmp_path / "c.npz"),
-                          str(tmp_path / "b.npz"), *common], capture_output=True, text=True, timeout=300)
+    cli(
+        "run",
+        str(scene),
+        "--photons",
+        "20000",
+        "--photon-range",
+        "0:3000",
+        "--part",
+        str(tmp_path / "c.npz"),
+        "--scrambles",
+        "2",
+        "--seed",
+        "5",
+        "--quiet",
+    )
+    bad = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "merge",
+            str(scene),
+            str(tmp_path / "c.npz"),
+            str(tmp_path / "b.npz"),
+            *common,
+        ],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert bad.returncode == 2 and "another scene or other settings" in bad.stderr
 
 
@@ -192,9 +296,28 @@ def test_cli_run_into_a_closed_stdout_keeps_its_files(tmp_path):
     scene = tmp_path / "cube.json"
     write_cube_json(str(scene))
     out, mp = tmp_path / "r.json", tmp_path / "m.npz"
-    p = subprocess.Popen([sys.executable, "-m", "core", "run", str(scene), "--photons", "4000",
-                          "--scrambles", "2", "--gather-rays", "16", "--out", str(out), "--map", str(mp)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "run",
+            str(scene),
+            "--photons",
+            "4000",
+            "--scrambles",
+            "2",
+            "--gather-rays",
+            "16",
+            "--out",
+            str(out),
+            "--map",
+            str(mp),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     p.stdout.close()
     err = p.stderr.read()
     assert p.wait(timeout=300) == 1, err
@@ -203,13 +326,49 @@ def test_cli_run_into_a_closed_stdout_keeps_its_files(tmp_path):
     assert np.load(mp)["triangle_illuminance_lx"].shape == (12, 2)
     # merge: its own first line comes after the files too
     part = tmp_path / "a.npz"
-    subprocess.run([sys.executable, "-m", "core", "run", str(scene), "--photons", "4000", "--scrambles", "2",
-                    "--gather-rays", "16", "--photon-range", "0:4000", "--part", str(part), "--quiet"],
-                   check=True, capture_output=True, timeout=300)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "run",
+            str(scene),
+            "--photons",
+            "4000",
+            "--scrambles",
+            "2",
+            "--gather-rays",
+            "16",
+            "--photon-range",
+            "0:4000",
+            "--part",
+            str(part),
+            "--quiet",
+        ],
+        check=True,
+        capture_output=True,
+        timeout=300,
+    )
     out.unlink()
-    p = subprocess.Popen([sys.executable, "-m", "core", "merge", str(scene), str(part), "--scrambles", "2",
-                          "--gather-rays", "16", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    p = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "core",
+            "merge",
+            str(scene),
+            str(part),
+            "--scrambles",
+            "2",
+            "--gather-rays",
+            "16",
+            "--out",
+            str(out),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     p.stdout.close()
     err = p.stderr.read()
     assert p.wait(timeout=300) == 1 and "stdout was closed" in err and "Traceback" not in err, err

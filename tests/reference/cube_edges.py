@@ -20,6 +20,7 @@ showed.
 
 Run:  .venv/bin/python tests/reference/cube_edges.py   (about 3 min, 2.5 GB)
 """
+
 import json
 import os
 import sys
@@ -50,7 +51,7 @@ def points():
 
 def main():
     pts = points()
-    f_own = 4                                     # the face z = 0
+    f_own = 4  # the face z = 0
     S = []
     for n in LEVELS:
         op = cr.FormFactorOperator(n)
@@ -66,25 +67,47 @@ def main():
     p_obs = np.log2(ratio)
     best = S[-1] + (S[-1] - S[-2]) / (ratio - 1.0)
     ratio_prev = np.abs(D[-3] / D[-2])
-    prev = S[-2] + (S[-2] - S[-3]) / (ratio_prev - 1.0)       # one level coarser
-    alt = S[-1] + (S[-1] - S[-2]) / (ratio_prev - 1.0)        # the coarser levels' order
+    prev = S[-2] + (S[-2] - S[-3]) / (ratio_prev - 1.0)  # one level coarser
+    alt = S[-1] + (S[-1] - S[-2]) / (ratio_prev - 1.0)  # the coarser levels' order
     err = np.maximum(np.abs(best - prev), np.abs(best - alt))
     direct = np.array([cr.direct_at(P, nr) for _, _, P, nr in pts])
     total = direct + best
     check = abs(total[-1] - total[0]) / total[0]
     assert check < 1e-6, check
-    out = {"scene": "diffuse cube of cube_radiosity.py (10 m, rho 2/3, 50 000 cd at the centre)",
-           "limit_s_m": LIMIT_S_M, "levels": LEVELS,
-           "points": [{"kind": k, "s_m": s, "position": P.tolist(), "normal": nr.tolist(),
-                       "illuminance_lx": float(total[i]), "direct_lx": float(direct[i]),
-                       "indirect_lx": float(best[i]), "observed_order": float(p_obs[i]),
-                       "error_estimate_lx": float(err[i])}
-                      for i, (k, s, P, nr) in enumerate(pts) if k != "edge-limit-check"],
-           "convergence_indirect_lx": S.tolist()}
+    out = {
+        "scene": "diffuse cube of cube_radiosity.py (10 m, rho 2/3, 50 000 cd at the centre)",
+        "limit_s_m": LIMIT_S_M,
+        "levels": LEVELS,
+        "points": [
+            {
+                "kind": k,
+                "s_m": s,
+                "position": P.tolist(),
+                "normal": nr.tolist(),
+                "illuminance_lx": float(total[i]),
+                "direct_lx": float(direct[i]),
+                "indirect_lx": float(best[i]),
+                "observed_order": float(p_obs[i]),
+                "error_estimate_lx": float(err[i]),
+            }
+            for i, (k, s, P, nr) in enumerate(pts)
+            if k != "edge-limit-check"
+        ],
+        "convergence_indirect_lx": S.tolist(),
+    }
     for p in out["points"]:
-        print(p["kind"], p["s_m"], round(p["illuminance_lx"], 4), "±", round(p["error_estimate_lx"], 4),
-              "order", round(p["observed_order"], 2))
-    with open(os.path.join(os.path.dirname(os.path.abspath(__file__)), "cube_edges.json"), "w") as f:
+        print(
+            p["kind"],
+            p["s_m"],
+            round(p["illuminance_lx"], 4),
+            "±",
+            round(p["error_estimate_lx"], 4),
+            "order",
+            round(p["observed_order"], 2),
+        )
+    with open(
+        os.path.join(os.path.dirname(os.path.abspath(__file__)), "cube_edges.json"), "w"
+    ) as f:
         json.dump(out, f, indent=1)
 
 

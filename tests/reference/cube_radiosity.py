@@ -88,6 +88,7 @@ Method (piecewise-constant Galerkin radiosity, all formulas closed form)
 
 Run:  .venv/bin/python tests/reference/cube_radiosity.py   (~1.5 min, ~2.5 GB)
 """
+
 import json
 import math
 import sys
@@ -102,8 +103,14 @@ LIGHT = np.array([5.0, 5.0, 5.0])
 TWO_PI = 2.0 * np.pi
 
 # (name, axis, side coordinate)
-FACES = [("x=0", 0, 0.0), ("x=10", 0, L), ("y=0", 1, 0.0),
-         ("y=10", 1, L), ("z=0", 2, 0.0), ("z=10", 2, L)]
+FACES = [
+    ("x=0", 0, 0.0),
+    ("x=10", 0, L),
+    ("y=0", 1, 0.0),
+    ("y=10", 1, L),
+    ("z=0", 2, 0.0),
+    ("z=10", 2, L),
+]
 
 
 def inplane(axis):
@@ -146,8 +153,11 @@ def G_par(u, w, z):
     """Parallel rectangles (plane separation z), Howell C-11 general form."""
     a = np.sqrt(w * w + z * z)
     b = np.sqrt(u * u + z * z)
-    return (u * a * np.arctan(u / a) + w * b * np.arctan(w / b)
-            - 0.5 * z * z * np.log(u * u + w * w + z * z)) / TWO_PI
+    return (
+        u * a * np.arctan(u / a)
+        + w * b * np.arctan(w / b)
+        - 0.5 * z * z * np.log(u * u + w * w + z * z)
+    ) / TWO_PI
 
 
 def G_perp(u, y, e):
@@ -178,15 +188,15 @@ def kernel_perpendicular(n, block=16):
     in -(n-1)..(n-1)."""
     ld = np.longdouble
     y = np.arange(n + 1).astype(ld)
-    H = np.empty((n + 1, n, n), dtype=ld)          # Delta_y Delta_e G, u >= 0
+    H = np.empty((n + 1, n, n), dtype=ld)  # Delta_y Delta_e G, u >= 0
     for u0 in range(0, n + 1, block):
         u = np.arange(u0, min(u0 + block, n + 1)).astype(ld)
         G = G_perp(u[:, None, None], y[None, :, None], y[None, None, :])
         G = G[:, 1:, :] - G[:, :-1, :]
-        H[u0:u0 + len(u)] = G[:, :, 1:] - G[:, :, :-1]
+        H[u0 : u0 + len(u)] = G[:, :, 1:] - G[:, :, :-1]
     # G is even in u: H[-1] = H[1]
-    Hm = np.concatenate([H[1:2], H], axis=0)          # index k -> u = k-1
-    Fpos = -(Hm[:-2] - 2 * Hm[1:-1] + Hm[2:])         # du = 0..n-1
+    Hm = np.concatenate([H[1:2], H], axis=0)  # index k -> u = k-1
+    Fpos = -(Hm[:-2] - 2 * Hm[1:-1] + Hm[2:])  # du = 0..n-1
     Fpos = Fpos.astype(np.float64)
     return np.concatenate([Fpos[:0:-1], Fpos], axis=0)  # du = -(n-1)..n-1
 
@@ -203,7 +213,7 @@ class FormFactorOperator:
         C = np.zeros((N, N))
         idx = np.arange(-(n - 1), n) % N
         C[np.ix_(idx, idx)] = Kp
-        self.Kpar_hat = np.fft.rfft2(C).real          # real: even kernel
+        self.Kpar_hat = np.fft.rfft2(C).real  # real: even kernel
         Kq = kernel_perpendicular(n)
         C = np.zeros((N, n, n))
         C[idx] = Kq
@@ -221,8 +231,8 @@ class FormFactorOperator:
                     continue
                 c = 3 - a - b
                 # face f layout axes: inplane(a) = {b, c}
-                tf = inplane(a)[0] != c          # need transpose to get [c, b]
-                ff = sg != 0.0                    # flip b so index = distance
+                tf = inplane(a)[0] != c  # need transpose to get [c, b]
+                ff = sg != 0.0  # flip b so index = distance
                 tg = inplane(b)[0] != c
                 fg = sf != 0.0
                 self.pairs.append((f, g, "perp", (tf, ff, tg, fg)))
@@ -239,8 +249,8 @@ class FormFactorOperator:
             Bg = B[g].T if tg else B[g]
             if fg:
                 Bg = Bg[:, ::-1]
-            Bh = np.fft.rfft(Bg, n=N, axis=0)                   # (n+1, n)
-            V = np.stack([Bh.real, Bh.imag], axis=-1)           # (n+1, n, 2)
+            Bh = np.fft.rfft(Bg, n=N, axis=0)  # (n+1, n)
+            V = np.stack([Bh.real, Bh.imag], axis=-1)  # (n+1, n, 2)
             R = np.matmul(self.Kperp_hat, V)
             O = np.fft.irfft(R[..., 0] + 1j * R[..., 1], n=N, axis=0)[:n]
             if ff:
@@ -298,8 +308,8 @@ def face_vertices(g, n):
 def point_to_patches(P, nrm, V):
     """Form factors dA(P, nrm) -> every patch of the vertex grid V."""
     R = V - P
-    Hc = edge_terms(R[:-1, :], R[1:, :], nrm)      # (i,j)->(i+1,j)
-    Vc = edge_terms(R[:, :-1], R[:, 1:], nrm)      # (i,j)->(i,j+1)
+    Hc = edge_terms(R[:-1, :], R[1:, :], nrm)  # (i,j)->(i+1,j)
+    Vc = edge_terms(R[:, :-1], R[:, 1:], nrm)  # (i,j)->(i,j+1)
     F = Hc[:, :-1] + Vc[1:, :] - Hc[:, 1:] - Vc[:-1, :]
     if F.sum() < 0:
         F = -F
@@ -350,25 +360,32 @@ def indirect_at(P, nrm, f_own, B, verts):
 def check_point_form_factor_quadrature():
     """Contour formula vs scipy dblquad of cos1 cos2 / (pi r^2)."""
     from scipy import integrate
+
     out = []
-    P = np.array([0.0, 1.0, 1.0])                 # sensor (1,1) on x=0
+    P = np.array([0.0, 1.0, 1.0])  # sensor (1,1) on x=0
     nrm = np.array([1.0, 0.0, 0.0])
     cases = [
-        ("perpendicular: x=0 (y,z)=(1,1) -> y=0 rect x[0.5,1.5] z[2,3]",
-         [(0.5, 0, 2), (1.5, 0, 2), (1.5, 0, 3), (0.5, 0, 3)],
-         lambda x, z: (x * 1.0) / (np.pi * (x * x + 1.0 + (z - 1.0) ** 2) ** 2),
-         (0.5, 1.5, 2.0, 3.0)),
-        ("parallel: x=0 (y,z)=(1,1) -> x=10 rect y[0,4] z[3,10]",
-         [(10, 0, 3), (10, 4, 3), (10, 4, 10), (10, 0, 10)],
-         lambda y, z: 100.0 / (np.pi * (100.0 + (y - 1.0) ** 2 + (z - 1.0) ** 2) ** 2),
-         (0.0, 4.0, 3.0, 10.0)),
+        (
+            "perpendicular: x=0 (y,z)=(1,1) -> y=0 rect x[0.5,1.5] z[2,3]",
+            [(0.5, 0, 2), (1.5, 0, 2), (1.5, 0, 3), (0.5, 0, 3)],
+            lambda x, z: (x * 1.0) / (np.pi * (x * x + 1.0 + (z - 1.0) ** 2) ** 2),
+            (0.5, 1.5, 2.0, 3.0),
+        ),
+        (
+            "parallel: x=0 (y,z)=(1,1) -> x=10 rect y[0,4] z[3,10]",
+            [(10, 0, 3), (10, 4, 3), (10, 4, 10), (10, 0, 10)],
+            lambda y, z: 100.0 / (np.pi * (100.0 + (y - 1.0) ** 2 + (z - 1.0) ** 2) ** 2),
+            (0.0, 4.0, 3.0, 10.0),
+        ),
     ]
     for label, poly, kern, (a0, a1, b0, b1) in cases:
         exact = point_to_polygon(P, nrm, poly)
-        quad, _ = integrate.dblquad(lambda b, a: kern(a, b), a0, a1, b0, b1,
-                                    epsabs=1e-14, epsrel=1e-13)
-        out.append({"case": label, "contour": exact, "dblquad": quad,
-                    "abs_diff": abs(exact - quad)})
+        quad, _ = integrate.dblquad(
+            lambda b, a: kern(a, b), a0, a1, b0, b1, epsabs=1e-14, epsrel=1e-13
+        )
+        out.append(
+            {"case": label, "contour": exact, "dblquad": quad, "abs_diff": abs(exact - quad)}
+        )
     return out
 
 
@@ -376,6 +393,7 @@ def check_patch_form_factor_quadrature(op):
     """Kernel entries (from the G functions) vs dblquad over the emitting
     patch of the exact point-to-rectangle (contour) form factor."""
     from scipy import integrate
+
     n = op.n
     h = L / n
     nrm = np.array([1.0, 0.0, 0.0])
@@ -387,17 +405,41 @@ def check_patch_form_factor_quadrature(op):
     kv = op.Kperp[(za - 5) + (n - 1), ya, 1]
     q, _ = integrate.dblquad(
         lambda z, y: point_to_polygon(np.array([0.0, y, z]), nrm, poly),
-        ya * h, (ya + 1) * h, za * h, (za + 1) * h, epsabs=1e-15, epsrel=1e-12)
-    out.append({"case": "perpendicular patch pair (n=%d)" % n, "kernel": kv,
-                "dblquad": q / h ** 2, "abs_diff": abs(kv - q / h ** 2)})
+        ya * h,
+        (ya + 1) * h,
+        za * h,
+        (za + 1) * h,
+        epsabs=1e-15,
+        epsrel=1e-12,
+    )
+    out.append(
+        {
+            "case": "perpendicular patch pair (n=%d)" % n,
+            "kernel": kv,
+            "dblquad": q / h**2,
+            "abs_diff": abs(kv - q / h**2),
+        }
+    )
     # parallel: patch on x=10, y in [4h,5h], z in [7h,8h]
     poly = [(L, 4 * h, 7 * h), (L, 5 * h, 7 * h), (L, 5 * h, 8 * h), (L, 4 * h, 8 * h)]
     kv = op.Kpar[(ya - 4) + (n - 1), (za - 7) + (n - 1)]
     q, _ = integrate.dblquad(
         lambda z, y: point_to_polygon(np.array([0.0, y, z]), nrm, poly),
-        ya * h, (ya + 1) * h, za * h, (za + 1) * h, epsabs=1e-15, epsrel=1e-12)
-    out.append({"case": "parallel patch pair (n=%d)" % n, "kernel": kv,
-                "dblquad": q / h ** 2, "abs_diff": abs(kv - q / h ** 2)})
+        ya * h,
+        (ya + 1) * h,
+        za * h,
+        (za + 1) * h,
+        epsabs=1e-15,
+        epsrel=1e-12,
+    )
+    out.append(
+        {
+            "case": "parallel patch pair (n=%d)" % n,
+            "kernel": kv,
+            "dblquad": q / h**2,
+            "abs_diff": abs(kv - q / h**2),
+        }
+    )
     return out
 
 
@@ -453,12 +495,25 @@ def main():
     ind = {}
     table = []
     checks = {}
-    print("Diffuse cube reference: L=%g m, rho=%.6f, I=%g cd, light at %s"
-          % (L, RHO, I0, LIGHT.tolist()))
+    print(
+        "Diffuse cube reference: L=%g m, rho=%.6f, I=%g cd, light at %s"
+        % (L, RHO, I0, LIGHT.tolist())
+    )
     print("target area-mean interreflected irradiance rho*Phi/(A(1-rho)) = %.9f lx\n" % target)
-    hdr = ("%5s %8s %10s %4s %9s %16s %11s %13s %13s %13s %9s %7s"
-           % ("n", "h [m]", "rowsum-1", "CG", "resid", "mean E_ind", "-target",
-              "E(5,5)", "E(1,1)", "E(1,5)", "sym", "t [s]"))
+    hdr = "%5s %8s %10s %4s %9s %16s %11s %13s %13s %13s %9s %7s" % (
+        "n",
+        "h [m]",
+        "rowsum-1",
+        "CG",
+        "resid",
+        "mean E_ind",
+        "-target",
+        "E(5,5)",
+        "E(1,1)",
+        "E(1,5)",
+        "sym",
+        "t [s]",
+    )
     print(hdr)
     for n in RESOLUTIONS:
         t0 = time.time()
@@ -467,77 +522,123 @@ def main():
         Ed, omega = direct_patch_average(n)
         Be = RHO * Ed
         B, iters, resid = solve_radiosity(op, Be)
-        Hirr = (B - Be) / RHO                          # = F B
-        mean_ind = float(Hirr.mean())                  # equal patch areas
+        Hirr = (B - Be) / RHO  # = F B
+        mean_ind = float(Hirr.mean())  # equal patch areas
         face_means = Hirr.reshape(6, -1).mean(axis=1)
         verts = [face_vertices(g, n) for g in range(6)]
         vals = np.array([indirect_at(P, nr, f, B, verts) for f, _, P, nr in sensors])
         ind[n] = vals
         tot = direct + vals
-        sym = max(float(np.ptp(tot.reshape(6, 25), axis=0).max()),
-                  max(d4_spread(tot[25 * f:25 * f + 25]) for f in range(6)))
+        sym = max(
+            float(np.ptp(tot.reshape(6, 25), axis=0).max()),
+            max(d4_spread(tot[25 * f : 25 * f + 25]) for f in range(6)),
+        )
         dt = time.time() - t0
-        table.append({"n": n, "h_m": L / n, "patches": 6 * n * n,
-                      "rowsum_max_abs_err": rowsum_err,
-                      "solid_angle_sum_minus_4pi": float(omega - 4 * np.pi),
-                      "cg_iterations": iters, "relative_residual": resid,
-                      "mean_interreflected_lx": mean_ind,
-                      "face_means_interreflected_lx": face_means.tolist(),
-                      "total_lx_x0_center": tot[12], "total_lx_x0_11": tot[0],
-                      "total_lx_x0_15": tot[2], "max_symmetry_spread_lx": sym,
-                      "seconds": dt})
-        print("%5d %8.5f %10.1e %4d %9.1e %16.9f %11.1e %13.6f %13.6f %13.6f %9.1e %7.1f"
-              % (n, L / n, rowsum_err, iters, resid, mean_ind, mean_ind - target,
-                 tot[12], tot[0], tot[2], sym, dt))
+        table.append(
+            {
+                "n": n,
+                "h_m": L / n,
+                "patches": 6 * n * n,
+                "rowsum_max_abs_err": rowsum_err,
+                "solid_angle_sum_minus_4pi": float(omega - 4 * np.pi),
+                "cg_iterations": iters,
+                "relative_residual": resid,
+                "mean_interreflected_lx": mean_ind,
+                "face_means_interreflected_lx": face_means.tolist(),
+                "total_lx_x0_center": tot[12],
+                "total_lx_x0_11": tot[0],
+                "total_lx_x0_15": tot[2],
+                "max_symmetry_spread_lx": sym,
+                "seconds": dt,
+            }
+        )
+        print(
+            "%5d %8.5f %10.1e %4d %9.1e %16.9f %11.1e %13.6f %13.6f %13.6f %9.1e %7.1f"
+            % (
+                n,
+                L / n,
+                rowsum_err,
+                iters,
+                resid,
+                mean_ind,
+                mean_ind - target,
+                tot[12],
+                tot[0],
+                tot[2],
+                sym,
+                dt,
+            )
+        )
         sys.stdout.flush()
         if n == QUAD_CHECK_N:
             checks["patch_form_factor_vs_dblquad"] = check_patch_form_factor_quadrature(op)
             qm, npts = face_mean_by_quadrature(B, f=0)
             checks["face_mean_point_evaluated"] = {
-                "n": n, "face": FACES[0][0], "quadrature_points": npts,
+                "n": n,
+                "face": FACES[0][0],
+                "quadrature_points": npts,
                 "mean_interreflected_lx": qm,
                 "discrete_face_mean_lx": float(face_means[0]),
-                "target_lx": target, "minus_target_lx": qm - target}
+                "target_lx": target,
+                "minus_target_lx": qm - target,
+            }
         del op
 
     # ---------------- Richardson extrapolation (p = 2) -------------------
     ns = RESOLUTIONS
-    S = np.array([ind[n] for n in ns])                 # levels x 150
+    S = np.array([ind[n] for n in ns])  # levels x 150
     D = S[:-1] - S[1:]
-    R2 = S[1:] + (S[1:] - S[:-1]) / 3.0                # p=2 extrapolants
-    ratio = D[-2] / D[-1]                              # observed 2^p
+    R2 = S[1:] + (S[1:] - S[:-1]) / 3.0  # p=2 extrapolants
+    ratio = D[-2] / D[-1]  # observed 2^p
     p_obs = np.log2(np.abs(ratio))
     best = R2[-1]
     Rp = S[-1] + (S[-1] - S[-2]) / (np.abs(ratio) - 1.0)
     err = np.maximum(np.abs(R2[-1] - R2[-2]), np.abs(Rp - R2[-1]))
     total = direct + best
 
-    print("\nRichardson (p=2) on n=%d,%d; observed order p from n=%d,%d,%d: "
-          "min %.2f, median %.2f, max %.2f"
-          % (ns[-2], ns[-1], ns[-3], ns[-2], ns[-1], p_obs.min(),
-             np.median(p_obs), p_obs.max()))
-    print("last-level change |S%d-S%d|: max %.2e lx;  Richardson correction: max %.2e lx"
-          % (ns[-1], ns[-2], np.abs(D[-1]).max(), np.abs(best - S[-1]).max()))
-    print("error estimate max(|R(%d,%d)-R(%d,%d)|, |R-R_pobs|): max %.2e lx, "
-          "max relative %.2e" % (ns[-2], ns[-1], ns[-3], ns[-2],
-                                 err.max(), (err / total).max()))
-    sym_final = max(float(np.ptp(total.reshape(6, 25), axis=0).max()),
-                    max(d4_spread(total[25 * f:25 * f + 25]) for f in range(6)))
+    print(
+        "\nRichardson (p=2) on n=%d,%d; observed order p from n=%d,%d,%d: "
+        "min %.2f, median %.2f, max %.2f"
+        % (ns[-2], ns[-1], ns[-3], ns[-2], ns[-1], p_obs.min(), np.median(p_obs), p_obs.max())
+    )
+    print(
+        "last-level change |S%d-S%d|: max %.2e lx;  Richardson correction: max %.2e lx"
+        % (ns[-1], ns[-2], np.abs(D[-1]).max(), np.abs(best - S[-1]).max())
+    )
+    print(
+        "error estimate max(|R(%d,%d)-R(%d,%d)|, |R-R_pobs|): max %.2e lx, "
+        "max relative %.2e" % (ns[-2], ns[-1], ns[-3], ns[-2], err.max(), (err / total).max())
+    )
+    sym_final = max(
+        float(np.ptp(total.reshape(6, 25), axis=0).max()),
+        max(d4_spread(total[25 * f : 25 * f + 25]) for f in range(6)),
+    )
     print("symmetry of extrapolated totals: max spread %.2e lx" % sym_final)
 
     checks["point_form_factor_vs_dblquad"] = check_point_form_factor_quadrature()
     print("\nchecks:")
     for c in checks["point_form_factor_vs_dblquad"]:
-        print("  dA->rect  %-62s contour %.15f dblquad %.15f diff %.1e"
-              % (c["case"], c["contour"], c["dblquad"], c["abs_diff"]))
+        print(
+            "  dA->rect  %-62s contour %.15f dblquad %.15f diff %.1e"
+            % (c["case"], c["contour"], c["dblquad"], c["abs_diff"])
+        )
     for c in checks.get("patch_form_factor_vs_dblquad", []):
-        print("  patch     %-62s kernel  %.15f dblquad %.15f diff %.1e"
-              % (c["case"], c["kernel"], c["dblquad"], c["abs_diff"]))
+        print(
+            "  patch     %-62s kernel  %.15f dblquad %.15f diff %.1e"
+            % (c["case"], c["kernel"], c["dblquad"], c["abs_diff"])
+        )
     fm = checks["face_mean_point_evaluated"]
-    print("  face-mean of point-evaluated E_ind (n=%d, %d Gauss points): %.6f lx "
-          "(target %.6f, diff %.1e)" % (fm["n"], fm["quadrature_points"],
-                                         fm["mean_interreflected_lx"], target,
-                                         fm["minus_target_lx"]))
+    print(
+        "  face-mean of point-evaluated E_ind (n=%d, %d Gauss points): %.6f lx "
+        "(target %.6f, diff %.1e)"
+        % (
+            fm["n"],
+            fm["quadrature_points"],
+            fm["mean_interreflected_lx"],
+            target,
+            fm["minus_target_lx"],
+        )
+    )
     for c in checks["point_form_factor_vs_dblquad"]:
         assert c["abs_diff"] < 1e-11, c
     for c in checks["patch_form_factor_vs_dblquad"]:
@@ -551,37 +652,51 @@ def main():
     # ---------------- output ---------------------------------------------
     out_sensors = []
     for k, (_f, name, P, nr) in enumerate(sensors):
-        out_sensors.append({
-            "face": name, "position": P.tolist(), "normal": nr.tolist(),
-            "illuminance_lx": float(total[k]), "direct_lx": float(direct[k]),
-            "indirect_lx": float(best[k]), "error_estimate_lx": float(err[k])})
+        out_sensors.append(
+            {
+                "face": name,
+                "position": P.tolist(),
+                "normal": nr.tolist(),
+                "illuminance_lx": float(total[k]),
+                "direct_lx": float(direct[k]),
+                "indirect_lx": float(best[k]),
+                "error_estimate_lx": float(err[k]),
+            }
+        )
     last = table[-1]
     result = {
         "scene": {
             "description": "closed cube [0,10]^3, six Lambertian inner faces, "
-                           "isotropic point light at the centre",
-            "size_m": L, "rho": RHO, "intensity_cd": I0,
+            "isotropic point light at the centre",
+            "size_m": L,
+            "rho": RHO,
+            "intensity_cd": I0,
             "light_position": LIGHT.tolist(),
-            "flux_lm": phi},
+            "flux_lm": phi,
+        },
         "sensors": out_sensors,
-        "method": ("Galerkin radiosity, piecewise-constant on uniform n x n patch grids "
-                   "per face (all 6 faces solved, no symmetry assumed); exact patch-"
-                   "averaged direct irradiance (rectangle solid angle); exact rectangle-"
-                   "to-rectangle form factors (parallel/perpendicular closed forms); "
-                   "conjugate gradients on (I - rho F) B = B_e with FFT convolution; "
-                   "sensor indirect irradiance = sum_j B_j F(dA->patch j) by the exact "
-                   "polygon contour formula; Richardson extrapolation with p=2 on the "
-                   "two finest grids. See tests/reference/cube_radiosity.py."),
+        "method": (
+            "Galerkin radiosity, piecewise-constant on uniform n x n patch grids "
+            "per face (all 6 faces solved, no symmetry assumed); exact patch-"
+            "averaged direct irradiance (rectangle solid angle); exact rectangle-"
+            "to-rectangle form factors (parallel/perpendicular closed forms); "
+            "conjugate gradients on (I - rho F) B = B_e with FFT convolution; "
+            "sensor indirect irradiance = sum_j B_j F(dA->patch j) by the exact "
+            "polygon contour formula; Richardson extrapolation with p=2 on the "
+            "two finest grids. See tests/reference/cube_radiosity.py."
+        ),
         "resolutions": table,
         "richardson": {
-            "levels_used": [ns[-2], ns[-1]], "assumed_order": 2,
+            "levels_used": [ns[-2], ns[-1]],
+            "assumed_order": 2,
             "observed_order_min": float(p_obs.min()),
             "observed_order_median": float(np.median(p_obs)),
             "observed_order_max": float(p_obs.max()),
             "error_estimate": "max(|R(%d,%d)-R(%d,%d)|, |R(%d,%d)-R_observed_order|)"
-                              % (ns[-2], ns[-1], ns[-3], ns[-2], ns[-2], ns[-1]),
+            % (ns[-2], ns[-1], ns[-3], ns[-2], ns[-2], ns[-1]),
             "max_error_estimate_lx": float(err.max()),
-            "max_relative_error_estimate": float((err / total).max())},
+            "max_relative_error_estimate": float((err / total).max()),
+        },
         "energy_check": {
             "target_mean_interreflected_lx": target,
             "formula": "rho*Phi/(A*(1-rho)), Phi=4*pi*I, A=600 m^2",
@@ -589,13 +704,14 @@ def main():
             "mean_interreflected_lx": last["mean_interreflected_lx"],
             "minus_target_lx": last["mean_interreflected_lx"] - target,
             "max_rowsum_err_all_levels": max(r["rowsum_max_abs_err"] for r in table),
-            "point_evaluated_face_mean": checks["face_mean_point_evaluated"]},
+            "point_evaluated_face_mean": checks["face_mean_point_evaluated"],
+        },
         "checks": {
             "point_form_factor_vs_dblquad": checks["point_form_factor_vs_dblquad"],
             "patch_form_factor_vs_dblquad": checks["patch_form_factor_vs_dblquad"],
-            "max_symmetry_spread_lx": sym_final},
-        "convergence": {
-            "n": ns, "indirect_lx": [S[i].tolist() for i in range(len(ns))]},
+            "max_symmetry_spread_lx": sym_final,
+        },
+        "convergence": {"n": ns, "indirect_lx": [S[i].tolist() for i in range(len(ns))]},
     }
     path = __file__.rsplit("/", 1)[0] + "/cube_150.json" if "/" in __file__ else "cube_150.json"
     with open(path, "w") as fh:

@@ -55,11 +55,14 @@ so they show exactly with the Standard view transform (AgX/Filmic reshape them).
 Nothing here imports bpy at package level: `register()` pulls in the Blender parts.
 """
 
+
 def register():
     from . import render_engine
+
     render_engine.register()
 
 
 def unregister():
     from . import render_engine
+
     render_engine.unregister()

@@ -23,7 +23,7 @@ from ...bpyfree.engine.settings import render_settings
 from ...bpyfree.errors import ExportError
 from .sync import bake_settings, export_for_render
 
-LAST_RENDER: dict = {}               # stats of the last F12 render (tests, benchmarks)
+LAST_RENDER: dict = {}  # stats of the last F12 render (tests, benchmarks)
 
 
 def render_final(engine, depsgraph):
@@ -69,19 +69,22 @@ def render_final(engine, depsgraph):
     engine.update_stats("Luxmap", "Baking the illumination map")
     bakes_before = CACHE.bakes
     changed = []
-    if CACHE.get(rex.fingerprint) is None:       # say why the last bake cannot serve
-        changed = [FINGERPRINT_PARTS[k] for k in
-                   changed_parts(rex.scene, settings, CACHE.latest_for(scene.name))]
+    if CACHE.get(rex.fingerprint) is None:  # say why the last bake cannot serve
+        changed = [
+            FINGERPRINT_PARTS[k]
+            for k in changed_parts(rex.scene, settings, CACHE.latest_for(scene.name))
+        ]
         if changed:
-            engine.report({"INFO"}, f"Luxmap: baking again: {', '.join(changed)} changed "
-                                    "since the last bake")
+            engine.report(
+                {"INFO"}, f"Luxmap: baking again: {', '.join(changed)} changed since the last bake"
+            )
     try:
         baked = CACHE.get_or_bake(rex, settings, progress, engine.test_break)
     except Cancelled:
         LAST_RENDER["cancelled"] = True
         return
-    CACHE.note(scene.name, baked.fingerprint)          # what saving the file saves
-    for msg in sidecar.take_messages():                # a saved bake used, stale or missing
+    CACHE.note(scene.name, baked.fingerprint)  # what saving the file saves
+    for msg in sidecar.take_messages():  # a saved bake used, stale or missing
         engine.report({"INFO"} if msg.startswith("using") else {"WARNING"}, f"Luxmap: {msg}")
     t_bake = time.perf_counter() - t0 - t_export
     renderer = make_renderer(baked, engine.test_break)
@@ -90,43 +93,60 @@ def render_final(engine, depsgraph):
     result = engine.begin_result(0, 0, W, H, layer=layer)
     ds = DisplaySettings.from_scene(scene)
     grids = ()
-    if ds.iso_lines and ds.mode == "ILLUMINANCE":       # the calculation grids' written readings
+    if ds.iso_lines and ds.mode == "ILLUMINANCE":  # the calculation grids' written readings
         from ..writeback import grid_fields
+
         grids = grid_fields(scene, rex.unit_scale)
     surface = surface_lines_for(renderer, camera, grids=grids) if ds.iso_lines else None
     last, shown, cancelled, t1 = None, None, False, time.perf_counter()
     try:
         for res in renderer.progressive(camera, rs, progress=render_progress):
             last = res
-            if not bpy.app.background:          # nobody watches a headless render's rounds
+            if not bpy.app.background:  # nobody watches a headless render's rounds
                 shown = fill_result(result, res, ds, surface)
                 engine.update_result(result)
             st = res.stats
             engine.update_progress(0.5 + 0.5 * float(st["converged_fraction"]))
-            engine.update_stats("Luxmap", f"{rs.variant}: round {st['rounds']}, {st['mean_spp']:.0f} "
-                                          f"spp, {100 * st['converged_fraction']:.0f} % of pixels "
-                                          f"at ±{100 * rs.target_error:g} %")
+            engine.update_stats(
+                "Luxmap",
+                f"{rs.variant}: round {st['rounds']}, {st['mean_spp']:.0f} "
+                f"spp, {100 * st['converged_fraction']:.0f} % of pixels "
+                f"at ±{100 * rs.target_error:g} %",
+            )
     except Interrupted:
         cancelled = True
     if last is not None and bpy.app.background:
         shown = fill_result(result, last, ds, surface)
     engine.end_result(result)
-    if shown is not None:            # how to read Combined, in saved files too: the whole
-        stamp_metadata(engine.get_result(), shown.metadata)    # result's stamp (as Cycles)
-    if last is not None and not cancelled and not (
-            np.isfinite(last.illuminance_lx).any() or (last.luminance_cdm2 > 0).any()):
+    if shown is not None:  # how to read Combined, in saved files too: the whole
+        stamp_metadata(engine.get_result(), shown.metadata)  # result's stamp (as Cycles)
+    if (
+        last is not None
+        and not cancelled
+        and not (np.isfinite(last.illuminance_lx).any() or (last.luminance_cdm2 > 0).any())
+    ):
         # "converged" alone would hide why the image is black
-        msg = ("the camera sees nothing: no geometry (or only unlit surfaces) in its view; "
-               "check where it points and its clip range")
+        msg = (
+            "the camera sees nothing: no geometry (or only unlit surfaces) in its view; "
+            "check where it points and its clip range"
+        )
         engine.report({"WARNING"}, f"Luxmap: {msg}")
         engine.update_stats("Luxmap", msg)
         LAST_RENDER["warning"] = msg
-    LAST_RENDER.update({"export_s": t_export, "bake_s": t_bake,
-                        "baked": CACHE.bakes > bakes_before, "bake_source": baked.source,
-                        "changed": changed,
-                        "fingerprint": rex.fingerprint,
-                        "backward_s": time.perf_counter() - t1, "cancelled": cancelled,
-                        "stats": None if last is None else dict(last.stats),
-                        "metadata": None if shown is None else dict(shown.metadata),
-                        "width": W, "height": H, "total_s": time.perf_counter() - t0})
-
+    LAST_RENDER.update(
+        {
+            "export_s": t_export,
+            "bake_s": t_bake,
+            "baked": CACHE.bakes > bakes_before,
+            "bake_source": baked.source,
+            "changed": changed,
+            "fingerprint": rex.fingerprint,
+            "backward_s": time.perf_counter() - t1,
+            "cancelled": cancelled,
+            "stats": None if last is None else dict(last.stats),
+            "metadata": None if shown is None else dict(shown.metadata),
+            "width": W,
+            "height": H,
+            "total_s": time.perf_counter() - t0,
+        }
+    )

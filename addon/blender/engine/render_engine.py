@@ -13,17 +13,18 @@ from ...bpyfree.engine.session import stop_all_sessions
 from .final import render_final
 from .viewport import ViewportState, draw_viewport, update_viewport
 
-ENGINE_ID = "LUXMAP"             # the engine's bl_idname: Scene.render.engine = "LUXMAP"
+ENGINE_ID = "LUXMAP"  # the engine's bl_idname: Scene.render.engine = "LUXMAP"
 
 
 class LuxmapRenderEngine(bpy.types.RenderEngine):
     """Luminance (cd/m²) images from Luxmap's illumination map."""
+
     bl_idname = ENGINE_ID
     bl_label = "Luxmap"
     bl_use_preview = False
-    bl_use_gpu_context = False             # render() draws nothing; view_draw has its own
-    bl_use_eevee_viewport = True           # Material Preview stays EEVEE
-    bl_use_shading_nodes_custom = False    # Blender's shader nodes (read by materials.py)
+    bl_use_gpu_context = False  # render() draws nothing; view_draw has its own
+    bl_use_eevee_viewport = True  # Material Preview stays EEVEE
+    bl_use_shading_nodes_custom = False  # Blender's shader nodes (read by materials.py)
 
     def __init__(self, *args, **kwargs):
         super().__init__(*args, **kwargs)
@@ -82,13 +83,18 @@ def _tag_ids(collection_name):
         try:
             for idb in getattr(bpy.data, collection_name):
                 idb.update_tag()
-        except Exception:                   # never break the UI for a tag
+        except Exception:  # never break the UI for a tag
             pass
+
     return notify
 
 
-_TAGGED = (("LuxmapLightSettings", "lights"), ("LuxmapMaterialSettings", "materials"),
-           ("LuxmapObjectSettings", "objects"), ("LuxmapSceneSettings", "scenes"))
+_TAGGED = (
+    ("LuxmapLightSettings", "lights"),
+    ("LuxmapMaterialSettings", "materials"),
+    ("LuxmapObjectSettings", "objects"),
+    ("LuxmapSceneSettings", "scenes"),
+)
 
 
 def subscribe_property_tags(*_args):
@@ -96,8 +102,13 @@ def subscribe_property_tags(*_args):
     for type_name, collection in _TAGGED:
         struct = getattr(bpy.types, type_name, None)
         if struct is not None:
-            bpy.msgbus.subscribe_rna(key=struct, owner=_MSGBUS_OWNER, args=(),
-                                     notify=_tag_ids(collection), options={"PERSISTENT"})
+            bpy.msgbus.subscribe_rna(
+                key=struct,
+                owner=_MSGBUS_OWNER,
+                args=(),
+                notify=_tag_ids(collection),
+                options={"PERSISTENT"},
+            )
 
 
 @bpy.app.handlers.persistent

@@ -16,9 +16,13 @@ def export_for_render(depsgraph, settings) -> RenderExport:
     what is exported and how materials and lights convert. Raises ExportError."""
     t0 = time.perf_counter()
     built = exportmod.build_core_scene(depsgraph, sensors=False)
-    return RenderExport(built.scene, scene_fingerprint(built.scene, settings),
-                        exportmod.dedupe(built.messages),
-                        built.unit_scale, time.perf_counter() - t0)
+    return RenderExport(
+        built.scene,
+        scene_fingerprint(built.scene, settings),
+        exportmod.dedupe(built.messages),
+        built.unit_scale,
+        time.perf_counter() - t0,
+    )
 
 
 def bake_settings(scene):

@@ -28,9 +28,9 @@ class ViewportState:
         self.drawer = ImageDrawer()
         self.view_key = None
         self.synced = False
-        self.bake_dict = None             # the bake settings view_update exported with
-        self.exports = 0                  # view_update exports (tests)
-        self.notes = []                   # the sidecar's sentences shown in the overlay
+        self.bake_dict = None  # the bake settings view_update exported with
+        self.exports = 0  # view_update exports (tests)
+        self.notes = []  # the sidecar's sentences shown in the overlay
 
     def free(self):
         self.session.stop(wait=False)
@@ -68,7 +68,7 @@ def update_viewport(vp: ViewportState, depsgraph, force: bool = False) -> str:
         vp.session.set_error(str(exc))
         return "error"
     vp.exports += 1
-    vp.session.cache.note(scene.name, rex.fingerprint)     # what saving the file saves
+    vp.session.cache.note(scene.name, rex.fingerprint)  # what saving the file saves
     return "changed" if vp.session.set_scene(rex, settings) else "same"
 
 
@@ -76,6 +76,7 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     """view_draw: (re)start the backward pass if the view changed, draw the latest image
     and the overlay, ask for another redraw while the worker refines."""
     import gpu
+
     region, rv3d = context.region, context.region_data
     scene = depsgraph.scene
     W, H = region.width, region.height
@@ -94,6 +95,7 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     ds = DisplaySettings.from_scene(scene)
     if frame is not None:
         from ..writeback import grid_fields
+
         vp.drawer.update(frame, ds, lambda: grid_fields(scene, cam.unit_scale))
         gpu.state.blend_set("ALPHA_PREMULT")
         engine.bind_display_space_shader(scene)
@@ -103,12 +105,13 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     ui = getattr(getattr(context, "preferences", None), "system", None)
     scale = float(getattr(ui, "ui_scale", 1.0) or 1.0)
     lines = vp.session.status_lines()
-    vp.notes = (vp.notes + sidecar.take_messages())[-2:]   # a saved bake used, stale, missing
+    vp.notes = (vp.notes + sidecar.take_messages())[-2:]  # a saved bake used, stale, missing
     lines.extend((f"Luxmap: {m}", (1.0, 0.6, 0.2, 1)) for m in vp.notes)
     if frame is not None and vp.drawer.text:
         lines.insert(0, (vp.drawer.text, (1, 1, 1, 1)))
-    draw_overlay(W, H, lines, vp.drawer.legend if frame is not None else None, scale,
-                 vp.drawer.iso_levels)
+    draw_overlay(
+        W, H, lines, vp.drawer.legend if frame is not None else None, scale, vp.drawer.iso_levels
+    )
     gpu.state.blend_set("NONE")
     if vp.session.busy or (frame is not None and frame.version != vp.drawer.version):
         engine.tag_redraw()

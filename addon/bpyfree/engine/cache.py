@@ -33,11 +33,12 @@ from ....core.scene.model import Scene
 @dataclass
 class RenderExport:
     """The scene the engine bakes and renders, as exported from a depsgraph."""
+
     scene: Scene
-    fingerprint: str                 # scene_fingerprint(scene, settings)
-    messages: list                   # notes for the user
-    unit_scale: float                # metres per Blender unit
-    seconds: float                   # export time
+    fingerprint: str  # scene_fingerprint(scene, settings)
+    messages: list  # notes for the user
+    unit_scale: float  # metres per Blender unit
+    seconds: float  # export time
 
 
 def scene_fingerprint(cs: Scene, settings) -> str:
@@ -75,13 +76,13 @@ def changed_parts(cs: Scene, settings, baked: Baked) -> list:
 @dataclass
 class Baked:
     fingerprint: str
-    sim: Simulation | None           # None for a bake restored from a file
+    sim: Simulation | None  # None for a bake restored from a file
     result: object
     seconds: float
-    tracer: object = None            # a restored bake's Tracer and DirectLighting
+    tracer: object = None  # a restored bake's Tracer and DirectLighting
     direct: object = None
-    source: str = "bake"             # "bake" | "Bake Illumination" | the file it was restored from
-    parts: dict | None = None        # fingerprint_parts of its scene: what a change invalidates
+    source: str = "bake"  # "bake" | "Bake Illumination" | the file it was restored from
+    parts: dict | None = None  # fingerprint_parts of its scene: what a change invalidates
 
 
 class BakeCache:
@@ -92,9 +93,9 @@ class BakeCache:
         self._entries: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
         self._bake_lock = threading.Lock()
-        self.bakes = 0                      # bakes run (not cache hits), for tests and stats
-        self.restored = 0                   # bakes taken from `restore` instead
-        self.restore = None                 # callable(rex, settings) -> Baked | None
+        self.bakes = 0  # bakes run (not cache hits), for tests and stats
+        self.restored = 0  # bakes taken from `restore` instead
+        self.restore = None  # callable(rex, settings) -> Baked | None
         self._owners: dict = {}
 
     def note(self, owner: str, fingerprint: str):
@@ -113,8 +114,16 @@ class BakeCache:
         again; returns that key."""
         bare = _without_sensors(cs)
         fp = scene_fingerprint(bare, settings)
-        self.put(Baked(fp, sim, result, seconds, source="Bake Illumination",
-                       parts=fingerprint_parts(bare, settings, free_settings=())))
+        self.put(
+            Baked(
+                fp,
+                sim,
+                result,
+                seconds,
+                source="Bake Illumination",
+                parts=fingerprint_parts(bare, settings, free_settings=()),
+            )
+        )
         return fp
 
     def latest_for(self, owner: str):
@@ -164,8 +173,13 @@ class BakeCache:
             t0 = time.perf_counter()
             sim = Simulation(rex.scene, settings, progress, cancel)
             result = sim.run()
-            e = Baked(rex.fingerprint, sim, result, time.perf_counter() - t0,
-                      parts=fingerprint_parts(rex.scene, settings, free_settings=()))
+            e = Baked(
+                rex.fingerprint,
+                sim,
+                result,
+                time.perf_counter() - t0,
+                parts=fingerprint_parts(rex.scene, settings, free_settings=()),
+            )
             self.put(e)
             with self._lock:
                 self.bakes += 1

@@ -39,11 +39,16 @@ class ViewCamera:
         return ViewCamera(width, height, self.view_matrix, self.window_matrix, self.unit_scale)
 
     def key(self) -> tuple:
-        return (self.width, self.height, self.unit_scale, self.view_matrix.tobytes(),
-                self.window_matrix.tobytes())
+        return (
+            self.width,
+            self.height,
+            self.unit_scale,
+            self.view_matrix.tobytes(),
+            self.window_matrix.tobytes(),
+        )
 
     def _unproject(self, x, y, z):
-        p = (np.stack([x, y, np.full_like(x, z), np.ones_like(x)], axis=1) @ self._inv.T)
+        p = np.stack([x, y, np.full_like(x, z), np.ones_like(x)], axis=1) @ self._inv.T
         return p[:, :3] / p[:, 3:4]
 
     def image_rays(self, xy):
@@ -95,8 +100,9 @@ def border_window(render, W: int, H: int):
     return xmin, H - ymax, xmax - xmin, ymax - ymin
 
 
-def camera_from_object(cam_ob, render, width: int, height: int, unit: float = 1.0,
-                       matrix=None) -> Camera:
+def camera_from_object(
+    cam_ob, render, width: int, height: int, unit: float = 1.0, matrix=None
+) -> Camera:
     """core.camera.Camera of a Blender camera object (evaluated), in metres."""
     cd = cam_ob.data
     M = np.array(cam_ob.matrix_world if matrix is None else matrix, dtype=np.float64)
@@ -104,12 +110,21 @@ def camera_from_object(cam_ob, render, width: int, height: int, unit: float = 1.
     if cd.type == "PANO":
         return fisheye_from_data(cam_ob.name, cd, width, height, M)
     try:
-        return Camera(width, height, type=cd.type, lens_mm=cd.lens,
-                      sensor_width_mm=cd.sensor_width, sensor_height_mm=cd.sensor_height,
-                      sensor_fit=cd.sensor_fit, shift_x=cd.shift_x, shift_y=cd.shift_y,
-                      ortho_scale=cd.ortho_scale * unit, clip_start=cd.clip_start * unit,
-                      pixel_aspect=(render.pixel_aspect_x, render.pixel_aspect_y),
-                      matrix_world=M)
+        return Camera(
+            width,
+            height,
+            type=cd.type,
+            lens_mm=cd.lens,
+            sensor_width_mm=cd.sensor_width,
+            sensor_height_mm=cd.sensor_height,
+            sensor_fit=cd.sensor_fit,
+            shift_x=cd.shift_x,
+            shift_y=cd.shift_y,
+            ortho_scale=cd.ortho_scale * unit,
+            clip_start=cd.clip_start * unit,
+            pixel_aspect=(render.pixel_aspect_x, render.pixel_aspect_y),
+            matrix_world=M,
+        )
     except ValueError as exc:
         raise ExportError(f"Camera {cam_ob.name!r}: {exc}") from exc
 
@@ -131,11 +146,20 @@ def fisheye_from_data(name, cd, width: int, height: int, matrix) -> Camera:
     the sensor, which Luxmap does not follow). Other panoramas are refused."""
     kind, fov = panorama_settings(cd)
     if kind not in PANORAMA_TYPES:
-        raise ExportError(f"Camera {name!r} is panoramic ({kind}): Luxmap renders perspective, "
-                          "orthographic and fisheye (equisolid, equidistant) cameras only")
+        raise ExportError(
+            f"Camera {name!r} is panoramic ({kind}): Luxmap renders perspective, "
+            "orthographic and fisheye (equisolid, equidistant) cameras only"
+        )
     try:
-        return Camera(width, height, type="PANO", panorama_type=kind, fisheye_fov_deg=float(np.degrees(fov)),
-                      clip_start=0.0, matrix_world=matrix)
+        return Camera(
+            width,
+            height,
+            type="PANO",
+            panorama_type=kind,
+            fisheye_fov_deg=float(np.degrees(fov)),
+            clip_start=0.0,
+            matrix_world=matrix,
+        )
     except ValueError as exc:
         raise ExportError(f"Camera {name!r}: {exc}") from exc
 
@@ -143,5 +167,10 @@ def fisheye_from_data(name, cd, width: int, height: int, matrix) -> Camera:
 def view_camera_from_region(region, rv3d, scene) -> ViewCamera:
     """The ViewCamera of a viewport region at the engine's pixel size (Scene › Luxmap)."""
     px = max(1, int(scene.luxmap.engine_pixel_size))
-    return ViewCamera(max(1, region.width // px), max(1, region.height // px),
-                      rv3d.view_matrix, rv3d.window_matrix, unit_scale(scene))
+    return ViewCamera(
+        max(1, region.width // px),
+        max(1, region.height // px),
+        rv3d.view_matrix,
+        rv3d.window_matrix,
+        unit_scale(scene),
+    )

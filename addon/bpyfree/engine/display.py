@@ -28,7 +28,7 @@ MID_GREY = 0.18
 
 @dataclass(frozen=True)
 class DisplaySettings:
-    mode: str = "LUMINANCE"          # LUMINANCE | FALSE_COLOR | ILLUMINANCE
+    mode: str = "LUMINANCE"  # LUMINANCE | FALSE_COLOR | ILLUMINANCE
     auto_exposure: bool = True
     key_cdm2: float = 50.0
     scale: str = "log"
@@ -36,9 +36,9 @@ class DisplaySettings:
     auto_range: bool = True
     range_min: float = 10.0
     range_max: float = 1000.0
-    legend: bool = True              # draw the false-colour legend into the image
+    legend: bool = True  # draw the false-colour legend into the image
     iso_lines: bool = False
-    iso_levels: tuple = ()           # in the shown unit; () = the legend's ticks
+    iso_levels: tuple = ()  # in the shown unit; () = the legend's ticks
 
     @classmethod
     def from_scene(cls, scene) -> DisplaySettings:
@@ -46,21 +46,30 @@ class DisplaySettings:
         try:
             levels = contours.parse_levels(getattr(s, "engine_iso_levels", ""))
         except ValueError:
-            levels = ()                  # the panel shows the sentence (ui.py)
-        return cls(s.engine_display, bool(s.engine_auto_exposure), float(s.engine_key_cdm2),
-                   s.scale.lower(), s.cmap, bool(s.auto_range), float(s.range_min),
-                   float(s.range_max), bool(getattr(s, "engine_legend", True)),
-                   bool(getattr(s, "engine_iso_lines", False)), levels)
+            levels = ()  # the panel shows the sentence (ui.py)
+        return cls(
+            s.engine_display,
+            bool(s.engine_auto_exposure),
+            float(s.engine_key_cdm2),
+            s.scale.lower(),
+            s.cmap,
+            bool(s.auto_range),
+            float(s.range_min),
+            float(s.range_max),
+            bool(getattr(s, "engine_legend", True)),
+            bool(getattr(s, "engine_iso_lines", False)),
+            levels,
+        )
 
 
 @dataclass
 class DisplayImage:
-    rgba: np.ndarray                 # (H, W, 4) float32, scene-linear, row 0 at the top
-    legend: object                   # falsecolor.Legend or None
-    text: str                        # what is shown, with units
-    metadata: dict = None            # images.display_metadata: range or exposure key
-    layout: object = None            # legend.LegendLayout of the legend drawn in, or None
-    iso_levels: tuple = ()           # the iso-line levels drawn
+    rgba: np.ndarray  # (H, W, 4) float32, scene-linear, row 0 at the top
+    legend: object  # falsecolor.Legend or None
+    text: str  # what is shown, with units
+    metadata: dict = None  # images.display_metadata: range or exposure key
+    layout: object = None  # legend.LegendLayout of the legend drawn in, or None
+    iso_levels: tuple = ()  # the iso-line levels drawn
 
 
 def srgb_to_linear(c):
@@ -81,12 +90,24 @@ def value_range(values, ds: DisplaySettings) -> tuple[float, float]:
     return falsecolor.fixed_range(ds.range_min, ds.range_max, ds.scale)
 
 
-ISO_RGB_FALSE_COLOR = (1.0, 1.0, 1.0)      # display values
-ISO_RGB_LUMINANCE = (1.0, 0.35, 0.0)       # scene-linear, over the grey image
+ISO_RGB_FALSE_COLOR = (1.0, 1.0, 1.0)  # display values
+ISO_RGB_LUMINANCE = (1.0, 0.35, 0.0)  # scene-linear, over the grey image
 
 
-def surface_iso_lines(rgb, project, rays_to, occluded, corners, normals, areas, leaf_lx,
-                      levels, colour=ISO_RGB_FALSE_COLOR, width_px=None, field=None) -> int:
+def surface_iso_lines(
+    rgb,
+    project,
+    rays_to,
+    occluded,
+    corners,
+    normals,
+    areas,
+    leaf_lx,
+    levels,
+    colour=ISO_RGB_FALSE_COLOR,
+    width_px=None,
+    field=None,
+) -> int:
     """Iso-lux lines on the surfaces, drawn into the (H, W, 3) image: marching triangles
     over the map's elements with their illuminance welded to per-vertex values
     (contours.element_vertex_field; the side facing the viewer), the 3D segments sampled
@@ -99,15 +120,20 @@ def surface_iso_lines(rgb, project, rays_to, occluded, corners, normals, areas, 
     width = max(1.0, H / 360.0) if width_px is None else float(width_px)
     corners = np.asarray(corners, dtype=np.float64)
     L = len(corners)
-    pts, tris, vf = field if field is not None else contours.element_vertex_field(corners, leaf_lx, areas)
+    pts, tris, vf = (
+        field if field is not None else contours.element_vertex_field(corners, leaf_lx, areas)
+    )
     o, d, _ = rays_to(corners.mean(1))
-    back = np.einsum("ij,ij->i", np.asarray(normals), d) > 0          # seen from behind
+    back = np.einsum("ij,ij->i", np.asarray(normals), d) > 0  # seen from behind
     P = pts[tris].reshape(-1, 3)
     T = np.arange(3 * L).reshape(L, 3)
     f = vf[tris, back.astype(np.int64)[:, None]].reshape(-1)
-    return sum(draw_world_segments(rgb, project, rays_to, occluded,
-                                   contours.triangle_segments(P, T, f, lv), colour, width)
-               for lv in levels)
+    return sum(
+        draw_world_segments(
+            rgb, project, rays_to, occluded, contours.triangle_segments(P, T, f, lv), colour, width
+        )
+        for lv in levels
+    )
 
 
 def draw_world_segments(rgb, project, rays_to, occluded, seg, colour, width: float) -> int:
@@ -174,21 +200,43 @@ def surface_lines_for(renderer, camera, cache: dict | None = None, grids=()):
     def draw(rgb, levels):
         if cache.get("key") != key:
             cache["key"] = key
-            cache["field"] = contours.element_vertex_field(imap.leaf_corners, leaf_lx, imap.leaf_area)
-        n = surface_iso_lines(rgb, project, rays_to, renderer.tracer.occluded,
-                              imap.leaf_corners, imap.leaf_normal, imap.leaf_area, leaf_lx,
-                              levels, field=cache["field"])
+            cache["field"] = contours.element_vertex_field(
+                imap.leaf_corners, leaf_lx, imap.leaf_area
+            )
+        n = surface_iso_lines(
+            rgb,
+            project,
+            rays_to,
+            renderer.tracer.occluded,
+            imap.leaf_corners,
+            imap.leaf_normal,
+            imap.leaf_area,
+            leaf_lx,
+            levels,
+            field=cache["field"],
+        )
         width = max(1.0, rgb.shape[0] / 360.0)
         for P, T, f in grids:
-            n += sum(draw_world_segments(rgb, project, rays_to, renderer.tracer.occluded,
-                                         contours.triangle_segments(P, T, f, lv),
-                                         ISO_RGB_FALSE_COLOR, width) for lv in levels)
+            n += sum(
+                draw_world_segments(
+                    rgb,
+                    project,
+                    rays_to,
+                    renderer.tracer.occluded,
+                    contours.triangle_segments(P, T, f, lv),
+                    ISO_RGB_FALSE_COLOR,
+                    width,
+                )
+                for lv in levels
+            )
         return n
+
     return draw
 
 
-def display_image(luminance, illuminance, ds: DisplaySettings,
-                  draw_legend: bool = True, surface=None) -> DisplayImage:
+def display_image(
+    luminance, illuminance, ds: DisplaySettings, draw_legend: bool = True, surface=None
+) -> DisplayImage:
     """The (H, W) luminance (cd/m²) and illuminance (lx) as shown under `ds`; the legend is
     drawn in when `ds.legend` and `draw_legend` (the viewport passes False: its overlay
     draws the legend with blf). `surface(rgb, levels)`: draws the iso-lux lines on the
@@ -201,20 +249,28 @@ def display_image(luminance, illuminance, ds: DisplaySettings,
         grey = MID_GREY / key * L
         levels = ()
         if ds.iso_lines:
-            levels = ds.iso_levels or tuple(falsecolor.tick_values(*falsecolor.auto_range(L, "log")))
+            levels = ds.iso_levels or tuple(
+                falsecolor.tick_values(*falsecolor.auto_range(L, "log"))
+            )
             rgb = np.repeat(grey[..., None], 3, axis=2)
             contours.draw_iso_lines(rgb, L, levels, ISO_RGB_LUMINANCE)
             rgba[..., :3] = rgb
         else:
             rgba[..., :3] = grey[..., None]
         how = "auto exposure" if ds.auto_exposure else "fixed exposure"
-        exposure = ("auto: the geometric mean luminance shown as 18 % grey" if ds.auto_exposure
-                    else "fixed: the key luminance shown as 18 % grey")
-        return DisplayImage(rgba, None, f"Luminance, 18 % grey = {falsecolor.format_value(key)} "
-                                        f"cd/m² ({how})",
-                            images.display_metadata(key_cdm2=key, exposure=exposure,
-                                                    quantity="luminance (cd/m2)"),
-                            None, tuple(levels))
+        exposure = (
+            "auto: the geometric mean luminance shown as 18 % grey"
+            if ds.auto_exposure
+            else "fixed: the key luminance shown as 18 % grey"
+        )
+        return DisplayImage(
+            rgba,
+            None,
+            f"Luminance, 18 % grey = {falsecolor.format_value(key)} cd/m² ({how})",
+            images.display_metadata(key_cdm2=key, exposure=exposure, quantity="luminance (cd/m2)"),
+            None,
+            tuple(levels),
+        )
     if ds.mode == "ILLUMINANCE":
         values, unit, name = np.asarray(illuminance, dtype=np.float64), "lx", "Illuminance"
     else:
@@ -231,7 +287,12 @@ def display_image(luminance, illuminance, ds: DisplaySettings,
     if ds.legend and draw_legend:
         layout = legend.inset_legend(rgb, lg, iso_values=levels, iso_rgb=ISO_RGB_FALSE_COLOR)
     rgba[..., :3] = srgb_to_linear(rgb)
-    return DisplayImage(rgba, lg, f"{name} (false colour, {ds.scale}, "
-                                  f"{falsecolor.format_value(vmin)}–{falsecolor.format_value(vmax)} {unit})",
-                        images.display_metadata(lg, quantity=f"{name.lower()} false colour"),
-                        layout, tuple(levels))
+    return DisplayImage(
+        rgba,
+        lg,
+        f"{name} (false colour, {ds.scale}, "
+        f"{falsecolor.format_value(vmin)}–{falsecolor.format_value(vmax)} {unit})",
+        images.display_metadata(lg, quantity=f"{name.lower()} false colour"),
+        layout,
+        tuple(levels),
+    )

@@ -32,8 +32,12 @@ def fill_result(result, res, ds: DisplaySettings, surface=None):
     set_pixels(lay.passes["Combined"], img.rgba)
     E = np.nan_to_num(res.illuminance_lx, nan=0.0)
     se = np.nan_to_num(res.stderr_cdm2, nan=0.0)
-    for name, a in (("Luminance", res.luminance_cdm2), ("Illuminance", E), ("Error", se),
-                    ("Samples", res.spp)):
+    for name, a in (
+        ("Luminance", res.luminance_cdm2),
+        ("Illuminance", E),
+        ("Error", se),
+        ("Samples", res.spp),
+    ):
         p = lay.passes.get(name) if hasattr(lay.passes, "get") else lay.passes[name]
         if p is not None:
             set_pixels(p, a)

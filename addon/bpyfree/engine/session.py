@@ -23,6 +23,7 @@ from .settings import viewport_stages
 @dataclass
 class Frame:
     """One published viewport image (row 0 at the top)."""
+
     version: int
     luminance_cdm2: np.ndarray
     illuminance_lx: np.ndarray
@@ -33,11 +34,11 @@ class Frame:
     mean_spp: float
     converged_fraction: float
     target_error: float | None
-    seconds: float                   # since this backward pass started
+    seconds: float  # since this backward pass started
     fingerprint: str
     final: bool = False
-    camera: object = None            # the camera of this frame (its resolution), and the
-    renderer: object = None          # renderer over the bake: surface iso-lines (display.py)
+    camera: object = None  # the camera of this frame (its resolution), and the
+    renderer: object = None  # renderer over the bake: surface iso-lines (display.py)
 
     @property
     def width(self):
@@ -73,23 +74,26 @@ class ViewportSession:
         self._thread = None
         self._frame: Frame | None = None
         self._version = 0
-        self.phase = "idle"              # idle | baking | rendering | done
+        self.phase = "idle"  # idle | baking | rendering | done
         self.error: str | None = None
-        self._worker_error = False       # the error came from the worker, not the export
+        self._worker_error = False  # the error came from the worker, not the export
         self.bake_fraction = 0.0
         self.bake_message = ""
-        self.bakes_used = []             # fingerprints this session baked or took from the cache
-        self.first_image_s = None        # latency of the latest restart's first frame
+        self.bakes_used = []  # fingerprints this session baked or took from the cache
+        self.first_image_s = None  # latency of the latest restart's first frame
         self.frames_published = 0
-        self.log = []                    # (stage, width, height) of published frames
+        self.log = []  # (stage, width, height) of published frames
         _SESSIONS.add(self)
 
     # -- main thread -----------------------------------------------------------------------
     def set_scene(self, rex: RenderExport, settings) -> bool:
         """A (possibly) new scene; True when it differs from the current one (re-bake)."""
         with self._cond:
-            if self._export is not None and rex.fingerprint == self._export.fingerprint \
-                    and self.error is None:
+            if (
+                self._export is not None
+                and rex.fingerprint == self._export.fingerprint
+                and self.error is None
+            ):
                 return False
             self._export, self._settings = rex, settings
             self.error, self._worker_error = None, False
@@ -108,7 +112,7 @@ class ViewportSession:
     def set_view(self, camera, rs: RenderSettings):
         with self._cond:
             self._camera, self._rs = camera, rs
-            if self._worker_error:             # a failed backward pass may work elsewhere
+            if self._worker_error:  # a failed backward pass may work elsewhere
                 self.error, self._worker_error = None, False
             self._view_gen += 1
             self.first_image_s = None
@@ -130,8 +134,11 @@ class ViewportSession:
         return f is not None and self.fingerprint is not None and f.fingerprint != self.fingerprint
 
     def _pending(self) -> bool:
-        return (self._export is not None and self._camera is not None
-                and self._done != (self._scene_gen, self._view_gen))
+        return (
+            self._export is not None
+            and self._camera is not None
+            and self._done != (self._scene_gen, self._view_gen)
+        )
 
     @property
     def busy(self) -> bool:
@@ -177,16 +184,27 @@ class ViewportSession:
         if f is not None:
             tgt = f"±{100 * f.target_error:g} %" if f.target_error else "1 round"
             state = "converged" if f.final else "refining"
-            lines.append((f"Luxmap {f.stage}: {f.mean_spp:.0f} spp, {100 * f.converged_fraction:.0f} % "
-                          f"of pixels at {tgt}, {f.seconds:.1f} s ({state})", white))
+            lines.append(
+                (
+                    f"Luxmap {f.stage}: {f.mean_spp:.0f} spp, {100 * f.converged_fraction:.0f} % "
+                    f"of pixels at {tgt}, {f.seconds:.1f} s ({state})",
+                    white,
+                )
+            )
         if self.error:
             lines.append((f"Luxmap: {self.error}", red))
         elif self.phase == "baking":
-            lines.append((f"Baking the illumination map: {100 * self.bake_fraction:.0f} % "
-                          f"{self.bake_message}", orange))
+            lines.append(
+                (
+                    f"Baking the illumination map: {100 * self.bake_fraction:.0f} % "
+                    f"{self.bake_message}",
+                    orange,
+                )
+            )
         if self.stale and not self.error:
-            lines.append(("Bake stale: the scene changed, this image is from the previous bake",
-                          orange))
+            lines.append(
+                ("Bake stale: the scene changed, this image is from the previous bake", orange)
+            )
         return lines
 
     # -- worker ----------------------------------------------------------------------------
@@ -228,7 +246,7 @@ class ViewportSession:
                         self._done = (sg, vg)
             except (Interrupted, Cancelled):
                 continue
-            except Exception as exc:                 # shown in the overlay, never raised
+            except Exception as exc:  # shown in the overlay, never raised
                 traceback.print_exc()
                 with self._cond:
                     self.error = f"{type(exc).__name__}: {exc}"
@@ -251,11 +269,22 @@ class ViewportSession:
     def _publish(self, res, label, settings, fingerprint, t0, camera=None, renderer=None) -> Frame:
         self._version += 1
         st = res.stats
-        fr = Frame(self._version, res.luminance_cdm2.astype(np.float32),
-                   res.illuminance_lx.astype(np.float32), res.stderr_cdm2.astype(np.float32),
-                   res.spp.astype(np.float32), label, settings.variant, float(st["mean_spp"]),
-                   float(st["converged_fraction"]), settings.target_error,
-                   time.perf_counter() - t0, fingerprint, camera=camera, renderer=renderer)
+        fr = Frame(
+            self._version,
+            res.luminance_cdm2.astype(np.float32),
+            res.illuminance_lx.astype(np.float32),
+            res.stderr_cdm2.astype(np.float32),
+            res.spp.astype(np.float32),
+            label,
+            settings.variant,
+            float(st["mean_spp"]),
+            float(st["converged_fraction"]),
+            settings.target_error,
+            time.perf_counter() - t0,
+            fingerprint,
+            camera=camera,
+            renderer=renderer,
+        )
         if self.first_image_s is None:
             self.first_image_s = fr.seconds
         self._frame = fr

@@ -31,14 +31,18 @@ def test_annual_writes_each_points_metrics_into_its_face(tmp_path):
     da = np.array([a.value for a in me.attributes["luxmap_DA_pct"].data])
     ase = np.array([a.value for a in me.attributes["luxmap_ASE_h"].data])
     # one point per face, in face order: the faces hold the points' values
-    np.testing.assert_allclose(da, 100 * np.array(m["DA"]["per_point"]["mean"]), rtol=1e-6, atol=1e-4)
+    np.testing.assert_allclose(
+        da, 100 * np.array(m["DA"]["per_point"]["mean"]), rtol=1e-6, atol=1e-4
+    )
     np.testing.assert_allclose(ase, m["ASE_hours_per_point"], atol=1e-3)
-    assert 0 <= da.min() and da.max() <= 100 and da.max() > 0        # daylight reaches the desk
+    assert 0 <= da.min() and da.max() <= 100 and da.max() > 0  # daylight reaches the desk
     for name in ("luxmap_cDA_pct", "luxmap_UDI_pct", "luxmap_mean_lx"):
         assert name in me.attributes
     lines = [ln.text for ln in scene.luxmap_result.annual]
     assert any(ln.startswith("sDA300/50%") for ln in lines)
-    assert any("LEED v4:" in ln for ln in lines) and any(ln.startswith("Work Plane: sDA") for ln in lines)
+    assert any("LEED v4:" in ln for ln in lines) and any(
+        ln.startswith("Work Plane: sDA") for ln in lines
+    )
 
 
 def test_annual_without_a_weather_file_is_one_sentence(tmp_path):

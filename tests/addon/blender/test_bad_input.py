@@ -82,8 +82,11 @@ def test_bad_options_are_refused_before_the_bake(tmp_path, monkeypatch, capsys, 
     monkeypatch.chdir(tmp_path)
     (tmp_path / "NOTADIR").write_text("a file where a folder is expected")
     baked = []
-    monkeypatch.setattr(luxmap_module("addon.blender.bake"), "run_core",
-                        lambda *a, **k: baked.append(1) or pytest.fail("the bake ran"))
+    monkeypatch.setattr(
+        luxmap_module("addon.blender.bake"),
+        "run_core",
+        lambda *a, **k: baked.append(1) or pytest.fail("the bake ran"),
+    )
     assert cli.execute(argv) == 2
     _one_line(capsys.readouterr().err, *words)
     assert not baked
@@ -92,7 +95,9 @@ def test_bad_options_are_refused_before_the_bake(tmp_path, monkeypatch, capsys, 
 def test_outputs_in_missing_folders_are_created(tmp_path, capsys):
     room()
     out = tmp_path / "a" / "b" / "r.json"
-    assert cli.execute(["bake", *FAST, "--out", str(out), "--csv", str(tmp_path / "c" / "s.csv")]) == 0
+    assert (
+        cli.execute(["bake", *FAST, "--out", str(out), "--csv", str(tmp_path / "c" / "s.csv")]) == 0
+    )
     assert json.loads(out.read_text())["surfaces"][0]["name"] == "Work Plane"
     assert (tmp_path / "c" / "s.csv").exists()
 
@@ -100,8 +105,22 @@ def test_outputs_in_missing_folders_are_created(tmp_path, capsys):
 def test_one_randomisation_report_is_strict_json_with_no_error_bar(tmp_path, capsys):
     room()
     out = tmp_path / "r.json"
-    assert cli.execute(["bake", "--photons", "4096", "--gather-rays", "16", "--scrambles", "1",
-                        "--out", str(out)]) == 0
+    assert (
+        cli.execute(
+            [
+                "bake",
+                "--photons",
+                "4096",
+                "--gather-rays",
+                "16",
+                "--scrambles",
+                "1",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rep = json.loads(out.read_text(), parse_constant=lambda c: pytest.fail(f"{c} in the report"))
     assert rep["surfaces"][0]["stderr_avg"] is None
     assert any("null" in w for w in rep["warnings"])
@@ -137,13 +156,19 @@ def test_points_inside_furniture_are_left_out_of_the_statistics(tmp_path):
     rep = json.loads(out.read_text())
     s = rep["surfaces"][0]
     inside = [p for p in rep["sensors"] if p["position_m"][0] < 1.0 and p["position_m"][1] < 2.0]
-    assert len(inside) == 8                                   # 2 × 4 faces over the cabinet
-    assert all(not p["sees_room"] for p in inside)   # (those against the wall read ~2 lx: a coplanar leak)
+    assert len(inside) == 8  # 2 × 4 faces over the cabinet
+    assert all(
+        not p["sees_room"] for p in inside
+    )  # (those against the wall read ~2 lx: a coplanar leak)
     assert all(p["sees_room"] for p in rep["sensors"] if p not in inside)
     assert s["points_seeing_no_room"] == 8 and s["sensors"] == 64
     E = np.array([p["illuminance_lx"] for p in rep["sensors"] if p["sees_room"]])
-    assert s["e_min"] == pytest.approx(E.min()) and s["e_min"] > 0 and s["u0"] == pytest.approx(s["e_min"] / s["e_avg"])
-    assert s["e_avg"] == pytest.approx(E.mean(), rel=1e-9)    # equal faces: the plain mean
+    assert (
+        s["e_min"] == pytest.approx(E.min())
+        and s["e_min"] > 0
+        and s["u0"] == pytest.approx(s["e_min"] / s["e_avg"])
+    )
+    assert s["e_avg"] == pytest.approx(E.mean(), rel=1e-9)  # equal faces: the plain mean
     assert any("8 of 64 sensors see no room" in w for w in rep["warnings"])
 
 
@@ -165,8 +190,11 @@ def _material_with(emission_rgb=None, strength=1.0, image_path=None):
 
 def test_black_emission_is_not_a_light_nor_a_note_but_real_emission_is_a_light():
     ms.reset()
-    for rgb, strength, emits in (((0, 0, 0), 1.0, False), ((1, 1, 1), 0.0, False),
-                                 ((1, 0.9, 0.8), 1.0, True)):
+    for rgb, strength, emits in (
+        ((0, 0, 0), 1.0, False),
+        ((1, 1, 1), 0.0, False),
+        ((1, 0.9, 0.8), 1.0, True),
+    ):
         info = materials.material_info(_material_with(rgb, strength))
         assert (info.emission.luminance_cdm2 > 0) == emits, (rgb, strength)
         assert not info.emission.ignored and not any("mission" in n for n in info.notes)
@@ -193,7 +221,7 @@ def test_a_missing_image_texture_is_named_with_the_reflectance_used(tmp_path):
 
 def test_an_enclosed_light_is_reported_once_cleanly(capfd):
     room(light_at=(3.0, 3.0, 0.3))
-    v, f = ms.box(2.8, 2.8, 0.1, 3.2, 3.2, 0.5)                   # a closed lamp body around it
+    v, f = ms.box(2.8, 2.8, 0.1, 3.2, 3.2, 0.5)  # a closed lamp body around it
     ms.mesh_object("Lamp Body", v, f)
     assert cli.execute(["bake", *FAST[:-1]]) == 0
     both = "".join(capfd.readouterr())
@@ -216,16 +244,27 @@ def test_info_is_pure_json_on_stdout_and_bad_files_give_one_line(tmp_path):
         f"         [{str(tmp_path / 'room.txt')!r}, 'info'], [{str(src)!r}, 'bake', '--photons', 'x']]\n"
         "for c in cases:\n"
         "    print('@@', cli.run_file(c), flush=True)\n"
-        "    print('##', file=sys.stderr, flush=True)\n")
-    p = subprocess.run([sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600)
+        "    print('##', file=sys.stderr, flush=True)\n"
+    )
+    p = subprocess.run(
+        [sys.executable, "-c", code], cwd=ROOT, capture_output=True, text=True, timeout=600
+    )
     outs = p.stdout.split("@@")
     errs = p.stderr.split("##")
-    info = json.loads(outs[0])                                   # nothing but the JSON before the code
+    info = json.loads(outs[0])  # nothing but the JSON before the code
     assert info["surfaces"] == ["Work Plane"] and info["scene"]["lights"] == 1
     codes = [int(o.split("\n", 1)[0]) for o in outs[1:]]
     assert codes == [0, 2, 2, 2, 2, 2], (codes, p.stderr)
-    for err, words in zip(errs[1:], (["no such file", "missing.blend"], ["cannot open", "junk.blend"],
-                                     ["folder.blend"], [".blend"], ["--photons"])):
+    for err, words in zip(
+        errs[1:],
+        (
+            ["no such file", "missing.blend"],
+            ["cannot open", "junk.blend"],
+            ["folder.blend"],
+            [".blend"],
+            ["--photons"],
+        ),
+    ):
         msg = [ln for ln in err.splitlines() if ln.startswith("luxmap")]
         assert len(msg) == 1, err
         assert "Traceback" not in err
@@ -241,11 +280,30 @@ def test_a_closed_stdout_loses_no_results(tmp_path):
     src = tmp_path / "room.blend"
     bpy.ops.wm.save_as_mainfile(filepath=str(src))
     out = tmp_path / "baked.blend"
-    for args in (["info"], ["bake", "--photons", "2000", "--gather-rays", "16", "--scrambles", "2",
-                            "--out", "-", "--save-as", str(out)]):
-        p = subprocess.Popen([sys.executable, "-m", "luxmap.addon.cli", str(src), *args], cwd=ROOT,
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-        p.stdout.close()                       # the reader stopped before the first byte
+    for args in (
+        ["info"],
+        [
+            "bake",
+            "--photons",
+            "2000",
+            "--gather-rays",
+            "16",
+            "--scrambles",
+            "2",
+            "--out",
+            "-",
+            "--save-as",
+            str(out),
+        ],
+    ):
+        p = subprocess.Popen(
+            [sys.executable, "-m", "luxmap.addon.cli", str(src), *args],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        p.stdout.close()  # the reader stopped before the first byte
         err = p.stderr.read()
         assert p.wait(timeout=600) == 1, err
         assert "Traceback" not in err, err
@@ -257,13 +315,17 @@ def test_a_closed_stdout_loses_no_results(tmp_path):
 def test_f12_of_a_camera_that_sees_nothing_says_so():
     scene = room(grid=False)
     scene.render.engine = "LUXMAP"
-    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = 16, 9, 100
+    scene.render.resolution_x, scene.render.resolution_y, scene.render.resolution_percentage = (
+        16,
+        9,
+        100,
+    )
     scene.luxmap.photons, scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = 4096, "MAP", 16
     final = luxmap_module("addon.blender.engine.final")
-    ms.camera(scene, (2.0, 2.0, 20.0), (2.0, 2.0, 40.0))         # above the room, looking up
+    ms.camera(scene, (2.0, 2.0, 20.0), (2.0, 2.0, 40.0))  # above the room, looking up
     bpy.ops.render.render(write_still=False)
     assert "sees nothing" in final.LAST_RENDER.get("warning", ""), dict(final.LAST_RENDER)
-    ms.camera(scene, (2.0, 0.5, 1.5), (2.0, 4.0, 1.5))           # inside, at the far wall
+    ms.camera(scene, (2.0, 0.5, 1.5), (2.0, 4.0, 1.5))  # inside, at the far wall
     bpy.ops.render.render(write_still=False)
     assert "warning" not in final.LAST_RENDER
 

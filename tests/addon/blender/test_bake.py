@@ -36,10 +36,15 @@ def core_cube_result(settings):
     v, f = ms.box(0, 0, 0, 10, 10, 10, inward=True)
     tris = [(q[0], q[1], q[2]) for q in f] + [(q[0], q[2], q[3]) for q in f]
     ref = json.load(open(REFERENCE))["sensors"]
-    sc = core_scene.Scene(np.array(v, float), np.array(tris), 0,
-                          [core_scene.Material("white", 2 / 3)],
-                          [core_lights.PointLight([5, 5, 5], 50000.0)],
-                          [s["position"] for s in ref], [s["normal"] for s in ref])
+    sc = core_scene.Scene(
+        np.array(v, float),
+        np.array(tris),
+        0,
+        [core_scene.Material("white", 2 / 3)],
+        [core_lights.PointLight([5, 5, 5], 50000.0)],
+        [s["position"] for s in ref],
+        [s["normal"] for s in ref],
+    )
     return simulation.simulate(sc, simulation.Settings(**settings)), ref
 
 
@@ -57,9 +62,9 @@ def snapshot():
 
 def test_cube_bake_agrees_with_the_core_and_the_reference():
     scene = fast_cube()
-    scene.luxmap.engine_auto_exposure = False          # the report names a fixed key ...
+    scene.luxmap.engine_auto_exposure = False  # the report names a fixed key ...
     scene.luxmap.engine_key_cdm2 = 123.5
-    scene.luxmap.auto_range = False                    # ... and a fixed false-colour range
+    scene.luxmap.auto_range = False  # ... and a fixed false-colour range
     scene.luxmap.range_min, scene.luxmap.range_max = 20.0, 2000.0
     assert bpy.ops.luxmap.bake() == {"FINISHED"}
     report = json.loads(bpy.data.texts[writeback.REPORT_TEXT].as_string())
@@ -70,15 +75,16 @@ def test_cube_bake_agrees_with_the_core_and_the_reference():
     mine_se = np.array([s["stderr_lx"] for s in report["sensors"]])
     res, ref = core_cube_result({"photons": FAST["photons"], "gather_rays": FAST["gather_rays"]})
     # the sensor grid's faces are the reference's sensors, in its order
-    np.testing.assert_allclose([s["position_m"] for s in report["sensors"]],
-                               [s["position"] for s in ref], atol=1e-9)
+    np.testing.assert_allclose(
+        [s["position_m"] for s in report["sensors"]], [s["position"] for s in ref], atol=1e-9
+    )
     # Errors in units of the standard errors, which come from 8 randomisations (Student t
     # with 7 degrees of freedom: RMS ≈ 1.2, heavy tails), so: RMS below 2, none beyond 8.
     z_core = (mine - res.sensor_illuminance_lx) / np.hypot(mine_se, res.sensor_stderr_lx)
     truth = np.array([s["illuminance_lx"] for s in ref])
     z_ref = (mine - truth) / mine_se
     for z in (z_core, z_ref):
-        assert np.sqrt(np.mean(z ** 2)) < 2.0 and np.max(np.abs(z)) < 8.0
+        assert np.sqrt(np.mean(z**2)) < 2.0 and np.max(np.abs(z)) < 8.0
     assert abs(np.mean(mine) / np.mean(truth) - 1) < 0.01
     # Each wall's face value: its mean direct (Φ/6/A = 1047.2 lx) + interreflected
     # (ρΦ/(A(1−ρ)) = 2094.4 lx) = 3141.6 lx.
@@ -88,7 +94,7 @@ def test_cube_bake_agrees_with_the_core_and_the_reference():
     np.testing.assert_allclose(E, 3141.59, rtol=0.01)
     L = np.empty(6, dtype=np.float32)
     me.attributes[writeback.ATTR_L].data.foreach_get("value", L)
-    np.testing.assert_allclose(L, E * (2 / 3) / np.pi, rtol=1e-5)   # Lambertian L = ρE/π
+    np.testing.assert_allclose(L, E * (2 / 3) / np.pi, rtol=1e-5)  # Lambertian L = ρE/π
     (s,) = report["surfaces"]
     assert s["sensors"] == 150 and s["u0"] == pytest.approx(s["e_min"] / s["e_avg"])
     assert report["settings"]["photons"] == FAST["photons"] and report["version"]
@@ -106,13 +112,20 @@ def test_cancel_or_failure_changes_nothing(monkeypatch):
         state["calls"] += 1
         if fraction > 0.3:
             state["cancel"] = True
+
     with pytest.raises(simulation.Cancelled):
-        bake.bake(bpy.context, bake.settings_from_scene(bpy.context.scene), progress,
-                  lambda: state["cancel"])
+        bake.bake(
+            bpy.context,
+            bake.settings_from_scene(bpy.context.scene),
+            progress,
+            lambda: state["cancel"],
+        )
     assert state["calls"] > 0 and snapshot() == before
+
     # a failing core: the operator reports it and the file is as it was
     def boom(*a, **k):
         raise RuntimeError("simulated core failure")
+
     monkeypatch.setattr(bake, "run_core", boom)
     with pytest.raises(RuntimeError, match="nothing was changed.*simulated core failure"):
         bpy.ops.luxmap.bake()
@@ -130,10 +143,12 @@ def test_worker_thread_runs_the_core_with_progress_and_cancel():
     def work(cancel):
         def progress(f, m):
             seen.append(threading.current_thread() is not threading.main_thread())
+
         try:
             out["result"] = bake.run_core(ex, d, progress, cancel)
         except simulation.Cancelled:
             out["cancelled"] = True
+
     t = threading.Thread(target=work, args=(flag.is_set,))
     flag.set()
     t.start()
@@ -150,8 +165,23 @@ def test_worker_thread_runs_the_core_with_progress_and_cancel():
 def test_cli_command_bakes_writes_report_and_csv(tmp_path, capsys):
     fast_cube()
     out, csv_s, csv_p = tmp_path / "r.json", tmp_path / "s.csv", tmp_path / "p.csv"
-    rc = cli.execute(["bake", "--photons", "1.6e4", "--gather-rays", "64", "--seed", "3",
-                      "--out", str(out), "--csv", str(csv_s), "--points-csv", str(csv_p)])
+    rc = cli.execute(
+        [
+            "bake",
+            "--photons",
+            "1.6e4",
+            "--gather-rays",
+            "64",
+            "--seed",
+            "3",
+            "--out",
+            str(out),
+            "--csv",
+            str(csv_s),
+            "--points-csv",
+            str(csv_p),
+        ]
+    )
     assert rc == 0
     report = json.loads(out.read_text())
     assert report["settings"]["photons"] == 16000 and report["settings"]["seed"] == 3
@@ -164,12 +194,14 @@ def test_cli_command_bakes_writes_report_and_csv(tmp_path, capsys):
 
 def test_cli_command_bad_input_exits_non_zero_with_a_message(capsys):
     fast_cube()
-    for argv, code, text in ((["bake", "--photons", "lots"], 2, "expected a photon count"),
-                             (["bake", "--photons", "0"], 2, "between 1 and"),
-                             (["bake", "--sampler", "halton"], 2, "invalid choice"),
-                             (["frobnicate"], 2, "invalid choice"),
-                             ([], 2, "bake"),
-                             (["bake", "--save"], 2, "--save needs a file")):
+    for argv, code, text in (
+        (["bake", "--photons", "lots"], 2, "expected a photon count"),
+        (["bake", "--photons", "0"], 2, "between 1 and"),
+        (["bake", "--sampler", "halton"], 2, "invalid choice"),
+        (["frobnicate"], 2, "invalid choice"),
+        ([], 2, "bake"),
+        (["bake", "--save"], 2, "--save needs a file"),
+    ):
         assert cli.execute(argv) == code, argv
         assert text in capsys.readouterr().err, argv
     ms.reset()
@@ -184,8 +216,21 @@ def test_python_entry_bakes_a_file_and_saves_results(tmp_path):
     fast_cube()
     bpy.ops.wm.save_as_mainfile(filepath=str(src))
     baked, report = tmp_path / "baked.blend", tmp_path / "report.json"
-    cmd = [sys.executable, "-m", "luxmap.addon.cli", str(src), "bake", "--photons", "8192",
-           "--gather-rays", "32", "--save-as", str(baked), "--out", str(report)]
+    cmd = [
+        sys.executable,
+        "-m",
+        "luxmap.addon.cli",
+        str(src),
+        "bake",
+        "--photons",
+        "8192",
+        "--gather-rays",
+        "32",
+        "--save-as",
+        str(baked),
+        "--out",
+        str(report),
+    ]
     p = subprocess.run(cmd, cwd=ROOT, capture_output=True, text=True, timeout=300)
     assert p.returncode == 0, p.stderr
     assert "Sensor Grid: Eavg" in p.stdout
@@ -196,23 +241,32 @@ def test_python_entry_bakes_a_file_and_saves_results(tmp_path):
     first = np.empty(6, dtype=np.float32)
     me.attributes[writeback.ATTR_E].data.foreach_get("value", first)
     # a second bake (another seed) replaces the values instead of adding attributes
-    assert cli.execute(["bake", "--photons", "8192", "--gather-rays", "32", "--seed", "9",
-                        "--quiet"]) == 0
+    assert (
+        cli.execute(["bake", "--photons", "8192", "--gather-rays", "32", "--seed", "9", "--quiet"])
+        == 0
+    )
     names = [a.name for a in me.attributes if a.name.startswith("luxmap_")]
     assert sorted(names) == sorted(writeback.RESULT_ATTRS)
     second = np.empty(6, dtype=np.float32)
     me.attributes[writeback.ATTR_E].data.foreach_get("value", second)
     assert not np.array_equal(first, second)
     # bad input: a clear message and a non-zero status
-    p = subprocess.run([sys.executable, "-m", "luxmap.addon.cli", str(tmp_path / "missing.blend"), "bake"],
-                       cwd=ROOT, capture_output=True, text=True, timeout=120)
+    p = subprocess.run(
+        [sys.executable, "-m", "luxmap.addon.cli", str(tmp_path / "missing.blend"), "bake"],
+        cwd=ROOT,
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert p.returncode == 2 and "no such file" in p.stderr
 
 
 def test_sample_scenes_bake(tmp_path):
     """The office (window, modifiers, instances, spots) and the mirror scene bake as built."""
-    for build, surface, lo, hi in ((ms.office_scene, "Work Plane", 100, 600),
-                                   (ms.mirror_scene, "Floor Grid", 0, 500)):
+    for build, surface, lo, hi in (
+        (ms.office_scene, "Work Plane", 100, 600),
+        (ms.mirror_scene, "Floor Grid", 0, 500),
+    ):
         scene = build()
         scene.luxmap.photons, scene.luxmap.gather_rays = 1 << 13, 32
         report = bake.bake(bpy.context)
@@ -221,6 +275,6 @@ def test_sample_scenes_bake(tmp_path):
     # the mirror sends the spot onto the floor: 0.9 × 20 000 cd seen from the image source
     pts = {tuple(np.round(r["position_m"][:2], 3)): r["illuminance_lx"] for r in report["sensors"]}
     d = np.hypot(6 - 1.625, 3.0)
-    expect = 0.9 * 20000 * (3.0 / d) / d ** 2
+    expect = 0.9 * 20000 * (3.0 / d) / d**2
     assert pts[(1.625, 0.125)] == pytest.approx(expect, rel=0.1)
-    assert pts[(-1.875, -1.875)] < 0.05 * expect          # outside the reflected beam
+    assert pts[(-1.875, -1.875)] < 0.05 * expect  # outside the reflected beam

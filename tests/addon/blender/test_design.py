@@ -19,11 +19,13 @@ ui = luxmap_module("addon.blender.ui")
 def test_areas_on_selected_faces_match_the_core_grids():
     bpy.ops.wm.read_factory_settings(use_empty=True)
     ob = floor(z=1.5)
-    for p in ob.data.polygons:          # the desk: x in [1, 3], y in [1, 2]
+    for p in ob.data.polygons:  # the desk: x in [1, 3], y in [1, 2]
         c = p.center
         p.select = 1 < c.x < 3 and 1 < c.y < 2
     bpy.context.view_layer.objects.active = ob
-    assert bpy.ops.luxmap.add_calc_area(kind="TASK", height=0.8, activity="office.writing") == {"FINISHED"}
+    assert bpy.ops.luxmap.add_calc_area(kind="TASK", height=0.8, activity="office.writing") == {
+        "FINISHED"
+    }
     task = areas.Region.from_polygon([[1, 1], [3, 1], [3, 2], [1, 2]], 1.5)
     room = areas.Region.from_polygon([[0, 0], [6, 0], [6, 4], [0, 4]], 1.5)
     want = [areas.task_area(task, 0.8)] + list(areas.band_areas(task, room, 0.8))
@@ -33,7 +35,9 @@ def test_areas_on_selected_faces_match_the_core_grids():
         w = want[["TASK", "SURROUNDING", "BACKGROUND"].index(o.luxmap.area_kind)]
         assert len(o.data.polygons) == w.n_points
         centres = np.array([tuple(p.center) for p in o.data.polygons])
-        np.testing.assert_allclose(centres[:, 2], 2.3, atol=1e-5)          # 0.8 m above the floor, not the site
+        np.testing.assert_allclose(
+            centres[:, 2], 2.3, atol=1e-5
+        )  # 0.8 m above the floor, not the site
         assert o.luxmap.activity == "office.writing"
     # a room's working plane: all faces, less the wall band
     for p in ob.data.polygons:
@@ -55,16 +59,17 @@ def test_panel_checks_say_pass_or_fail_against_the_activity():
     ra = [o for o in bpy.data.objects if o.luxmap.area_kind == "ROOM"][0]
     bpy.context.scene.luxmap.maintenance_factor = 0.8
     r = SimpleNamespace(surfaces=[SimpleNamespace(name=ra.name, e_avg=650.0, u0=0.7)])
-    (text, ok), = ui.design_checks(bpy.context, r)
+    ((text, ok),) = ui.design_checks(bpy.context, r)
     assert ok and "Ē_m 520 lx (≥ 500)" in text and "PASS" in text
-    r.surfaces[0].e_avg = 600.0                            # 480 lx maintained: below 500
-    (text, ok), = ui.design_checks(bpy.context, r)
+    r.surfaces[0].e_avg = 600.0  # 480 lx maintained: below 500
+    ((text, ok),) = ui.design_checks(bpy.context, r)
     assert not ok and "FAIL" in text
 
 
 def test_export_report_writes_the_areas_of_the_file(tmp_path):
     import shutil
     import subprocess
+
     pytest.importorskip("matplotlib")
     if not shutil.which("pdftotext"):
         pytest.skip("poppler-utils (pdftotext) is not installed")
@@ -92,16 +97,17 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
 
 def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
     import math
+
     pytest.importorskip("matplotlib")
     office_room()
     panel = bpy.data.lights.new("Panel", "AREA")
-    panel.size, panel.energy = 0.2, 20.0                 # a 0.2 m square panel
+    panel.size, panel.energy = 0.2, 20.0  # a 0.2 m square panel
     po = bpy.data.objects.new("Panel", panel)
-    po.location = (3.0, 2.0, 2.8)                       # emits along its −Z: down
+    po.location = (3.0, 2.0, 2.8)  # emits along its −Z: down
     bpy.context.collection.objects.link(po)
     eye = bpy.data.objects.new("Desk eye", None)
     eye.location = (0.6, 2.0, 1.2)
-    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)        # −Z along +x: toward the panel
+    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)  # −Z along +x: toward the panel
     eye.luxmap.glare_observer = True
     eye.luxmap.activity = "office.writing"
     bpy.context.collection.objects.link(eye)

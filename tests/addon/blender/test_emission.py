@@ -56,12 +56,13 @@ def screen_scene(source, faces=(1, 1)):
     scene = ms.reset()
     black = ms.principled("black", (0.0, 0.0, 0.0))
     hx1, hx2, hy1, hy2, zs = HOLE
-    for k, (a, b, c, d) in enumerate(((-3, hx1, -3, 3), (hx2, 3, -3, 3), (hx1, hx2, -3, hy1),
-                                      (hx1, hx2, hy2, 3))):
+    for k, (a, b, c, d) in enumerate(
+        ((-3, hx1, -3, 3), (hx2, 3, -3, 3), (hx1, hx2, -3, hy1), (hx1, hx2, hy2, 3))
+    ):
         v, f = ms.grid((a, c, zs), (b - a, 0, 0), (0, d - c, 0), 1, 1, flip=True)
         ms.mesh_object(f"Screen{k}", v, f, [black])
     x1, x2, y1, y2, h = LIGHT
-    S = L_CDM2 / convert.LUMENS_PER_WATT               # W/(m²·sr): 683 × S = L
+    S = L_CDM2 / convert.LUMENS_PER_WATT  # W/(m²·sr): 683 × S = L
     if source == "EMISSION":
         v, f = ms.grid((x1, y1, h), (x2 - x1, 0, 0), (0, y2 - y1, 0), *faces, flip=True)
         ms.mesh_object("Panel", v, f, [emission_material("Glow", S)])
@@ -73,7 +74,7 @@ def screen_scene(source, faces=(1, 1)):
         ob.location = ((x1 + x2) / 2, (y1 + y2) / 2, h)
         scene.collection.objects.link(ob)
     calc_surface("Floor", (-1.05, -0.7, 0.3), (2.1, 0, 0), (0, 1.4, 0), 7, 4)
-    calc_surface("PlusX", (-0.3, -0.6, 0.45), (0, 1.2, 0), (0, 0, 0.3), 4, 2)    # faces +x
+    calc_surface("PlusX", (-0.3, -0.6, 0.45), (0, 1.2, 0), (0, 0, 0.3), 4, 2)  # faces +x
     calc_surface("MinusX", (0.3, -0.6, 0.45), (0, 1.2, 0), (0, 0, 0.3), 4, 2, flip=True)
     scene.luxmap.photons, scene.luxmap.gather_rays, scene.luxmap.scrambles = 1024, 4, 16
     scene.luxmap.use_target_error = False
@@ -93,8 +94,12 @@ def baked(tmp_path, source, seed, faces=(1, 1)):
     rows = rep["sensors"]
     P = np.array([r["position_m"] for r in rows])
     facing = [{"Floor": "up", "PlusX": "+x", "MinusX": "-x"}[r["surface"]] for r in rows]
-    return (P, facing, np.array([r["illuminance_lx"] for r in rows]),
-            np.array([r["stderr_lx"] for r in rows]))
+    return (
+        P,
+        facing,
+        np.array([r["illuminance_lx"] for r in rows]),
+        np.array([r["stderr_lx"] for r in rows]),
+    )
 
 
 def test_an_emissive_quad_equals_the_closed_form_and_an_area_light(tmp_path):
@@ -104,19 +109,21 @@ def test_an_emissive_quad_equals_the_closed_form_and_an_area_light(tmp_path):
     assert lit.sum() > 20 and (~lit).sum() >= 3
     noisy = se > 1e-9 * np.maximum(ref, 1.0)
     z = (E[noisy] - ref[noisy]) / se[noisy]
-    assert len(z) > 20                                   # most points in partial shade
+    assert len(z) > 20  # most points in partial shade
     assert np.max(np.abs(z)) < 4.5
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6          # t with 15 dof: rms 1.07
-    np.testing.assert_allclose(E[~noisy], ref[~noisy], rtol=1e-6, atol=1e-6)   # (float32 strength)
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6  # t with 15 dof: rms 1.07
+    np.testing.assert_allclose(E[~noisy], ref[~noisy], rtol=1e-6, atol=1e-6)  # (float32 strength)
     # the Blender AREA light of the same size and luminance gives the same sensors
     Pa, fa, Ea, sea = baked(tmp_path, "AREA", seed=11)
     np.testing.assert_allclose(Pa, P)
     both = noisy & (sea > 1e-9 * np.maximum(ref, 1.0))
     zd = (E[both] - Ea[both]) / np.hypot(se[both], sea[both])
-    assert np.max(np.abs(zd)) < 4.5 and 0.5 < np.sqrt(np.mean(zd ** 2)) < 1.6
+    assert np.max(np.abs(zd)) < 4.5 and 0.5 < np.sqrt(np.mean(zd**2)) < 1.6
     np.testing.assert_allclose(Ea[~noisy], E[~noisy], rtol=1e-6, atol=1e-6)
-    print(f"\nemissive quad: {len(z)} shaded sensors, z RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
-          f"max |z| {np.max(np.abs(z)):.2f}; vs AREA light z RMS {np.sqrt(np.mean(zd ** 2)):.2f}")
+    print(
+        f"\nemissive quad: {len(z)} shaded sensors, z RMS {np.sqrt(np.mean(z**2)):.2f}, "
+        f"max |z| {np.max(np.abs(z)):.2f}; vs AREA light z RMS {np.sqrt(np.mean(zd**2)):.2f}"
+    )
 
 
 def test_the_luminance_convention_is_the_area_lights_one():
@@ -125,7 +132,9 @@ def test_the_luminance_convention_is_the_area_lights_one():
     ms.reset()
     assert lightconv.emission_luminance_cdm2(2.0) == pytest.approx(2 * 683.0)
     rgb = (1.0, 0.5, 0.25)
-    assert lightconv.emission_luminance_cdm2(2.0, rgb) == pytest.approx(2 * 683.0 * convert.luminance_y(rgb))
+    assert lightconv.emission_luminance_cdm2(2.0, rgb) == pytest.approx(
+        2 * 683.0 * convert.luminance_y(rgb)
+    )
     ld = bpy.data.lights.new("A", "AREA")
     ld.shape, ld.size, ld.size_y, ld.energy = "RECTANGLE", 0.6, 0.3, math.pi * 0.18 * 2.0
     ph = lightconv.photometry(ld)
@@ -138,7 +147,9 @@ def test_which_emission_is_a_light():
     assert info(emission_material("e", 3.0)).luminance_cdm2 == pytest.approx(3 * 683.0)
     p = principled_emission("p", 2.0, (1.0, 0.9, 0.8))
     assert info(p).luminance_cdm2 == pytest.approx(2 * 683.0 * convert.luminance_y((1.0, 0.9, 0.8)))
-    assert materials.material_info(p).diffuse == pytest.approx(0.5 * 1.0, rel=1e-6)   # still reflects
+    assert materials.material_info(p).diffuse == pytest.approx(
+        0.5 * 1.0, rel=1e-6
+    )  # still reflects
     # Blender 2.8-3.x files: strength 1 on a black colour emits nothing, and says nothing
     black = principled_emission("old", 1.0, (0.0, 0.0, 0.0))
     assert info(black).luminance_cdm2 == 0 and not info(black).ignored
@@ -150,7 +161,7 @@ def test_which_emission_is_a_light():
     mix = nt.nodes.new("ShaderNodeMixShader")
     mix.inputs[0].default_value = 0.25
     d = nt.nodes.new("ShaderNodeBsdfDiffuse")
-    nt.links.new(e.outputs[0], mix.inputs[2])                 # the Fac side: 25 %
+    nt.links.new(e.outputs[0], mix.inputs[2])  # the Fac side: 25 %
     nt.links.new(d.outputs[0], mix.inputs[1])
     nt.links.new(mix.outputs[0], nt.nodes["Material Output"].inputs["Surface"])
     assert info(m).luminance_cdm2 == pytest.approx(0.25 * 4 * 683.0)
@@ -185,37 +196,45 @@ def test_a_mesh_with_two_emissive_materials_gives_two_area_lights_in_world_metre
     T = emission_material("T", 1.0)
     tex = T.node_tree.nodes.new("ShaderNodeTexNoise")
     T.node_tree.links.new(tex.outputs["Color"], T.node_tree.nodes["Emission"].inputs["Color"])
-    v, f = ms.grid((0, 0, 0), (4, 0, 0), (0, 1, 0), 4, 1)    # faces 1 × 1 unit, normals +z
+    v, f = ms.grid((0, 0, 0), (4, 0, 0), (0, 1, 0), 4, 1)  # faces 1 × 1 unit, normals +z
     lamp = ms.mesh_object("Lamp", v, f, [A, B, grey, T], material_index=[0, 1, 0, 3])
-    lamp.location, lamp.rotation_euler, lamp.scale = (1.0, 2.0, 6.0), (math.pi, 0.0, 0.0), (2.0, 1.0, 1.0)
-    twin = bpy.data.objects.new("Twin", lamp.data)            # same mesh, another place
+    lamp.location, lamp.rotation_euler, lamp.scale = (
+        (1.0, 2.0, 6.0),
+        (math.pi, 0.0, 0.0),
+        (2.0, 1.0, 1.0),
+    )
+    twin = bpy.data.objects.new("Twin", lamp.data)  # same mesh, another place
     twin.location = (0.0, 0.0, 10.0)
     scene.collection.objects.link(twin)
     room_v, room_f = ms.box(-10, -10, -1, 20, 20, 12, inward=True)
     ms.mesh_object("Room", room_v, room_f, [grey])
     ex = export.export_scene(bpy.context)
     lights = {l.name: l for l in ex.scene.lights}
-    assert set(lights) == {"Lamp/A", "Lamp/B", "Twin/A", "Twin/B"}      # no extra light object
+    assert set(lights) == {"Lamp/A", "Lamp/B", "Twin/A", "Twin/B"}  # no extra light object
     la, lb = lights["Lamp/A"], lights["Lamp/B"]
-    assert len(la.triangles) == 2 * 2 * 2 and len(lb.triangles) == 2      # A both sides, B front
+    assert len(la.triangles) == 2 * 2 * 2 and len(lb.triangles) == 2  # A both sides, B front
     # world metres: the faces are 2 × 1 units (object scale) = 1 × 0.5 m each
-    assert la.areas_m2.sum() == pytest.approx(2 * 2 * 0.5) and lb.areas_m2.sum() == pytest.approx(0.5)
-    assert la.luminance_cdm2[0] == pytest.approx(1.5 * 683 * convert.luminance_y((1.0, 0.8, 0.6)), rel=1e-6)
+    assert la.areas_m2.sum() == pytest.approx(2 * 2 * 0.5) and lb.areas_m2.sum() == pytest.approx(
+        0.5
+    )
+    assert la.luminance_cdm2[0] == pytest.approx(
+        1.5 * 683 * convert.luminance_y((1.0, 0.8, 0.6)), rel=1e-6
+    )
     assert lb.luminance_cdm2[0] == pytest.approx(2.0 * 683, rel=1e-6)
     assert lb.flux_lm == pytest.approx(math.pi * 2.0 * 683 * 0.5, rel=1e-6)
     # rotated by π about x: the faces hang at z = 6 units = 3 m and B's front faces down
     np.testing.assert_allclose(lb.triangles[:, :, 2], 3.0, atol=1e-6)
     np.testing.assert_allclose(lb.normals, [[0, 0, -1]] * 2, atol=1e-6)
-    xb = lb.triangles[:, :, 0]                                # face 1: x = 1 + 2·[1, 2] units
+    xb = lb.triangles[:, :, 0]  # face 1: x = 1 + 2·[1, 2] units
     assert xb.min() == pytest.approx(1.5) and xb.max() == pytest.approx(2.5)
     np.testing.assert_allclose(lights["Twin/B"].triangles[:, :, 2], 5.0, atol=1e-6)
     assert sorted(np.round(np.unique(la.normals[:, 2]), 6)) == [-1.0, 1.0]
     # the emissive faces stay geometry, with their material's reflectance (A reflects 0)
     mats = [ex.scene.materials[i].name for i in ex.scene.material_index]
-    assert mats.count("A") == 2 * 2 * 2 and mats.count("B") == 2 * 2     # (both objects)
+    assert mats.count("A") == 2 * 2 * 2 and mats.count("B") == 2 * 2  # (both objects)
     rows = {r["name"]: r for r in ex.lights}
     assert rows["Lamp/B"]["type"] == "EMISSIVE" and rows["Lamp/B"]["sides"] == "FRONT"
-    assert rows["Lamp/A"]["area_m2"] == pytest.approx(1.0)                # one side's area
+    assert rows["Lamp/A"]["area_m2"] == pytest.approx(1.0)  # one side's area
     # one note per object for the ignored textured emission, none for the rest
     notes = [m for m in ex.messages if "emission not used" in m]
     assert len(notes) == 2 and all("'T'" in n and "'Color'" in n for n in notes)
@@ -251,6 +270,7 @@ def test_an_emissive_diffuser_reflects_other_light_but_not_its_own():
     cs = export.export_scene(bpy.context).scene
     from luxmap.core.tracing.direct import DirectLighting
     from luxmap.core.tracing.tracer import Tracer
+
     d = DirectLighting(cs, Tracer(cs))
     own = np.flatnonzero([cs.materials[i].name == "Opal" for i in cs.material_index])
     assert len(own) == 12 and np.all(cs.mat_diffuse[cs.material_index[own]] == pytest.approx(0.8))
@@ -264,7 +284,8 @@ def test_an_emissive_diffuser_reflects_other_light_but_not_its_own():
         assert np.all(d.illuminance_at(p, sgn * cs.normal[own], prim=own, seed=1) == 0.0)
     below = np.array([[0.0, 0.0, 0.0]])
     assert d.illuminance_at(below, np.array([[0, 0, 1.0]]), seed=1)[0] == pytest.approx(
-        reference_lx_of(cs.lights[0], below), rel=1e-9)
+        reference_lx_of(cs.lights[0], below), rel=1e-9
+    )
 
 
 def reference_lx_of(light, points):
@@ -279,7 +300,7 @@ def test_a_many_faced_emitter_is_sampled_plainly_with_honest_error_bars(tmp_path
     P, facing, E, se = baked(tmp_path, "EMISSION", seed=1, faces=(8, 4))
     ref = np.array([reference_lx(p, f) for p, f in zip(P, facing)])
     lit = ref > 0
-    assert np.all(se[lit] > 0) and np.all(E[~lit] == 0)     # no exact part: all lit ones noisy
+    assert np.all(se[lit] > 0) and np.all(E[~lit] == 0)  # no exact part: all lit ones noisy
     z = (E[lit] - ref[lit]) / se[lit]
     assert len(z) > 30 and np.max(np.abs(z)) < 4.5
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6

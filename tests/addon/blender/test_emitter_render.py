@@ -57,8 +57,8 @@ def f12_luminance(sc, tmp_path, name):
 
 def test_f12_shows_an_emissive_panel_and_area_lamps_by_their_camera_visibility(tmp_path):
     L = f12_luminance(room("EMISSION"), tmp_path, "emission")
-    np.testing.assert_allclose(L, L_CDM2, rtol=1e-6)          # float32 strength and EXR
+    np.testing.assert_allclose(L, L_CDM2, rtol=1e-6)  # float32 strength and EXR
     L = f12_luminance(room("AREA", visible_camera=True), tmp_path, "area_seen")
     np.testing.assert_allclose(L, L_CDM2, rtol=1e-6)
-    L = f12_luminance(room("AREA"), tmp_path, "area_hidden")   # Blender's default for lamps
+    L = f12_luminance(room("AREA"), tmp_path, "area_hidden")  # Blender's default for lamps
     assert np.all(L == 0.0)

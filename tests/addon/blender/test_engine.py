@@ -71,7 +71,7 @@ def pixel_centre_hits(cam_ob, scene, W, H):
         same &= hit((ix + cu) / W, (iy + cv) / H)[1] == wall
     n = np.zeros_like(p)
     axis = wall // 2
-    n[np.arange(len(p)), axis] = np.where(wall % 2 == 1, -1.0, 1.0)   # inward
+    n[np.arange(len(p)), axis] = np.where(wall % 2 == 1, -1.0, 1.0)  # inward
     return p, n, same
 
 
@@ -90,8 +90,16 @@ def cube_render(tmp_path_factory):
     assert "error" not in stats, stats
     W, H = sc.render.resolution_x, sc.render.resolution_y
     p, n, same = pixel_centre_hits(cam, sc, W, H)
-    return SimpleNamespace(exr=read_exr(str(out) + ".exr"), stats=stats, seconds=seconds,
-                           points=p, normals=n, inside=same, W=W, H=H)
+    return SimpleNamespace(
+        exr=read_exr(str(out) + ".exr"),
+        stats=stats,
+        seconds=seconds,
+        points=p,
+        normals=n,
+        inside=same,
+        W=W,
+        H=H,
+    )
 
 
 def test_f12_luminance_is_rho_E_over_pi_of_the_core_result(cube_render):
@@ -103,29 +111,37 @@ def test_f12_luminance_is_rho_E_over_pi_of_the_core_result(cube_render):
     v, f = ms.box(0, 0, 0, 10, 10, 10, inward=True)
     tris = [(q[0], q[1], q[2]) for q in f] + [(q[0], q[2], q[3]) for q in f]
     k = np.flatnonzero(r.inside)
-    sc = core_scene.Scene(np.array(v, float), np.array(tris), 0,
-                          [core_scene.Material("white", RHO)],
-                          [core_lights.PointLight([5, 5, 5], 50000.0)],
-                          r.points[k], r.normals[k])
+    sc = core_scene.Scene(
+        np.array(v, float),
+        np.array(tris),
+        0,
+        [core_scene.Material("white", RHO)],
+        [core_lights.PointLight([5, 5, 5], 50000.0)],
+        r.points[k],
+        r.normals[k],
+    )
     res = simulation.simulate(sc, simulation.Settings(photons=PHOTONS, gather_rays=256))
     expect = RHO / math.pi * res.sensor_illuminance_lx
     expect_se = RHO / math.pi * res.sensor_stderr_lx
     # Pixel error bars (4 groups pooled over similar neighbours, backward pass only) and the
     # two maps' noise (each about
     # the core's randomisation error): z in units of the combined standard error.
-    z = (L[k] - expect) / np.sqrt(se[k] ** 2 + 2 * expect_se ** 2)
-    rms, worst = float(np.sqrt(np.mean(z ** 2))), float(np.max(np.abs(z)))
+    z = (L[k] - expect) / np.sqrt(se[k] ** 2 + 2 * expect_se**2)
+    rms, worst = float(np.sqrt(np.mean(z**2))), float(np.max(np.abs(z)))
     ratio = float(L[k].mean() / expect.mean())
-    print(f"\nF12 {r.W}x{r.H} gather: {len(k)} pixels vs core sensors, z RMS {rms:.2f}, "
-          f"max {worst:.2f}, mean ratio {ratio:.4f}; render {r.seconds:.2f} s "
-          f"(bake {r.stats['bake_s']:.2f} s, backward {r.stats['backward_s']:.2f} s, "
-          f"{r.stats['stats']['mean_spp']:.0f} spp)")
+    print(
+        f"\nF12 {r.W}x{r.H} gather: {len(k)} pixels vs core sensors, z RMS {rms:.2f}, "
+        f"max {worst:.2f}, mean ratio {ratio:.4f}; render {r.seconds:.2f} s "
+        f"(bake {r.stats['bake_s']:.2f} s, backward {r.stats['backward_s']:.2f} s, "
+        f"{r.stats['stats']['mean_spp']:.0f} spp)"
+    )
     assert len(k) > 0.8 * r.W * r.H
     # each error bar pools 4 groups over up to 9 similar pixels (3 to 27 degrees of freedom),
     # so z follows about a Student's t: its RMS stays near 1, and the largest |z| of the
     # pixels below the 7-dof t quantile that all of them pass with 99 % probability (≈ 11
     # for ~1000 pixels; a normal-law 6 fails ~1 run in 3)
     from scipy import stats as _st
+
     assert rms < 2.0 and worst < _st.t.isf(0.01 / len(k) / 2, 7)
     assert abs(ratio - 1.0) < 0.01
     assert np.all(r.exr["ViewLayer.Samples.N"] >= 8)
@@ -133,8 +149,13 @@ def test_f12_luminance_is_rho_E_over_pi_of_the_core_result(cube_render):
 
 def test_passes_are_in_the_multilayer_exr(cube_render):
     exr = cube_render.exr
-    for name in ("ViewLayer.Combined", "ViewLayer.Luminance.Y", "ViewLayer.Illuminance.E",
-                 "ViewLayer.Error.Y", "ViewLayer.Samples.N"):
+    for name in (
+        "ViewLayer.Combined",
+        "ViewLayer.Luminance.Y",
+        "ViewLayer.Illuminance.E",
+        "ViewLayer.Error.Y",
+        "ViewLayer.Samples.N",
+    ):
         assert name in exr, sorted(exr)
     L = exr["ViewLayer.Luminance.Y"]
     E = exr["ViewLayer.Illuminance.E"]
@@ -144,7 +165,7 @@ def test_passes_are_in_the_multilayer_exr(cube_render):
     assert np.all(exr["ViewLayer.Error.Y"] > 0) and np.all(exr["ViewLayer.Error.Y"] < 0.05 * L)
     # Combined (display mode Luminance, auto exposure): 18 % grey at the geometric mean
     grey = 0.18 * L / np.exp(np.mean(np.log(L)))
-    rgba = exr["ViewLayer.Combined"]                     # OpenEXR groups R, G, B, A
+    rgba = exr["ViewLayer.Combined"]  # OpenEXR groups R, G, B, A
     assert rgba.shape == L.shape + (4,)
     for c in range(3):
         np.testing.assert_allclose(rgba[..., c], grey, rtol=2e-3)
@@ -184,28 +205,30 @@ def test_f12_renders_only_the_border(tmp_path):
     full = read_exr(str(tmp_path / "full.exr"))
     sc.render.use_border, sc.render.use_crop_to_border = True, False
     sc.render.border_min_x, sc.render.border_max_x = 0.25, 0.75
-    sc.render.border_min_y, sc.render.border_max_y = 0.5, 1.0          # the top half
+    sc.render.border_min_y, sc.render.border_max_y = 0.5, 1.0  # the top half
     sc.render.filepath = str(tmp_path / "border")
     bpy.ops.render.render(write_still=True)
     part = read_exr(str(tmp_path / "border.exr"))
     L, Lf = part["ViewLayer.Luminance.Y"], full["ViewLayer.Luminance.Y"]
     inside = np.zeros(L.shape, bool)
-    inside[:10, 10:30] = True                           # rows from the top
+    inside[:10, 10:30] = True  # rows from the top
     assert np.all(L[~inside] == 0) and np.all(L[inside] > 0)
     se = np.hypot(part["ViewLayer.Error.Y"], full["ViewLayer.Error.Y"])[inside]
     # the same pixels, independently sampled: within their error bars (4 groups pooled over
     # similar neighbours, early stopping: heavy-ish tails, so RMS and a loose maximum)
     z = np.abs(L[inside] - Lf[inside]) / (se + 1e-3 * Lf[inside])
-    assert np.sqrt(np.mean(z ** 2)) < 2.0 and z.max() < 10.0
+    assert np.sqrt(np.mean(z**2)) < 2.0 and z.max() < 10.0
 
 
 def test_f12_refusals_are_reported_instead_of_crashing():
     sc = open_cube(8, 8)
     cam = ms.camera(sc, (5, 1, 5), (5, 10, 5))
-    cam.data.type = "PANO"                     # (Blender itself refuses a missing camera)
-    cam.data.panorama_type = "EQUIRECTANGULAR"   # fisheyes render (tests/addon/blender/test_glare.py)
+    cam.data.type = "PANO"  # (Blender itself refuses a missing camera)
+    cam.data.panorama_type = (
+        "EQUIRECTANGULAR"  # fisheyes render (tests/addon/blender/test_glare.py)
+    )
     with pytest.raises(RuntimeError, match="Luxmap: Camera 'Cam' is panoramic"):
-        bpy.ops.render.render(write_still=False)   # the engine's report fails the operator
+        bpy.ops.render.render(write_still=False)  # the engine's report fails the operator
     cam.data.type = "PERSP"
     bpy.data.objects["Centre Light"].hide_render = True
     with pytest.raises(RuntimeError, match="Luxmap: No lights"):
@@ -220,14 +243,20 @@ def fake_view(cam_ob, W, H):
     dg = bpy.context.evaluated_depsgraph_get()
     window = cam_ob.calc_matrix_camera(dg, x=W, y=H, scale_x=1.0, scale_y=1.0)
     view = cam_ob.matrix_world.inverted()
-    rv3d = SimpleNamespace(view_matrix=view, window_matrix=window, perspective_matrix=window @ view,
-                           is_perspective=cam_ob.data.type == "PERSP", view_perspective="PERSP")
+    rv3d = SimpleNamespace(
+        view_matrix=view,
+        window_matrix=window,
+        perspective_matrix=window @ view,
+        is_perspective=cam_ob.data.type == "PERSP",
+        view_perspective="PERSP",
+    )
     return SimpleNamespace(width=W, height=H), rv3d
 
 
 @pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
 def test_viewport_rays_match_blenders_projection(kind):
     from bpy_extras import view3d_utils as v3u
+
     ms.reset()
     sc = bpy.context.scene
     W, H = 64, 40
@@ -245,15 +274,15 @@ def test_viewport_rays_match_blenders_projection(kind):
     fwd = -np.array(cam.matrix_world.to_3x3().col[2])
     # mathutils works in float32: agreement to ~1e-6 is exact here
     for i in range(len(xy)):
-        coord = (xy[i, 0], H - xy[i, 1])                 # region coordinates: y up
+        coord = (xy[i, 0], H - xy[i, 1])  # region coordinates: y up
         dv = np.array(v3u.region_2d_to_vector_3d(region, rv3d, coord))
         np.testing.assert_allclose(d[i], dv, atol=3e-6)
         ov = np.array(v3u.region_2d_to_origin_3d(region, rv3d, coord, clamp=0.0))
-        gap = o[i] - ov                                  # ortho: ov lies far back (clip end)
+        gap = o[i] - ov  # ortho: ov lies far back (clip end)
         assert np.linalg.norm(np.cross(gap, d[i])) < 2e-5 + 2e-7 * np.linalg.norm(gap)
         back = v3u.location_3d_to_region_2d(region, rv3d, Vector(o[i] + 3.0 * d[i]))
-        np.testing.assert_allclose(np.array(back), coord, atol=2e-3)   # pixels
-    if kind == "PERSP":        # rays start on the near clip plane, as the viewport clips
+        np.testing.assert_allclose(np.array(back), coord, atol=2e-3)  # pixels
+    if kind == "PERSP":  # rays start on the near clip plane, as the viewport clips
         np.testing.assert_allclose((o - eye) @ fwd, 0.3, atol=1e-5)
     # The F12 camera (core.camera from the object) gives the same rays
     camera = cameras.camera_from_object(cam, sc.render, W, H)
@@ -293,7 +322,7 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
     s = vp.session
     updates = []
 
-    def on_update(scene, depsgraph):                # stands in for view_update
+    def on_update(scene, depsgraph):  # stands in for view_update
         updates.append(viewport.update_viewport(vp, depsgraph))
 
     bpy.app.handlers.depsgraph_update_post.append(on_update)
@@ -340,7 +369,7 @@ def test_viewport_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
         assert s.wait(60) and s.error is None
         assert cache.bakes == 2 and not s.stale
         ratio = float(np.median(s.latest().luminance_cdm2 / L2))
-        assert 0.45 < ratio < 0.55, ratio               # half the intensity
+        assert 0.45 < ratio < 0.55, ratio  # half the intensity
 
         # a scene that cannot be rendered: the message, no crash
         light.hide_viewport = True
@@ -376,7 +405,7 @@ def test_worker_stops_on_free_and_restarts_on_a_view_change():
         assert time.perf_counter() - t0 < 5.0
         time.sleep(0.002)
     restart = time.perf_counter() - t0
-    assert s.log[n_log][0] == "map preview"          # 320 x 180 > PREVIEW_PIXELS
+    assert s.log[n_log][0] == "map preview"  # 320 x 180 > PREVIEW_PIXELS
     # free: the worker ends within a ray batch or so
     while not (s.latest().stage == "gather adaptive"):
         time.sleep(0.01)
@@ -384,8 +413,10 @@ def test_worker_stops_on_free_and_restarts_on_a_view_change():
     t0 = time.perf_counter()
     assert s.stop(timeout=5.0) and not s.alive
     stopped = time.perf_counter() - t0
-    print(f"\nviewport 320x180: first frame {restart * 1e3:.0f} ms after a view change "
-          f"mid-gather, worker stopped {stopped * 1e3:.0f} ms after free")
+    print(
+        f"\nviewport 320x180: first frame {restart * 1e3:.0f} ms after a view change "
+        f"mid-gather, worker stopped {stopped * 1e3:.0f} ms after free"
+    )
     assert stopped < 2.0 and restart < 2.0
     assert not s.busy
 
@@ -405,30 +436,36 @@ def test_f12_style_cancel_interrupts_the_backward_pass():
 
     r = bake_cache.make_renderer(baked, test_break)
     camera = cameras.camera_from_object(cam, sc.render, 160, 90)
-    rs = render_mod.RenderSettings(variant="gather", target_error=0.001, max_spp=1 << 14,
-                                   batch=1 << 15)
+    rs = render_mod.RenderSettings(
+        variant="gather", target_error=0.001, max_spp=1 << 14, batch=1 << 15
+    )
     rounds = 0
     with pytest.raises(bake_cache.Interrupted):
         for _res in r.progressive(camera, rs):
             rounds += 1
-            calls["cancel"] = True                       # Esc after the first image
+            calls["cancel"] = True  # Esc after the first image
             t0 = time.perf_counter()
     assert rounds == 1 and time.perf_counter() - t0 < 0.5
 
 
 def test_render_panel_shows_the_engine_settings():
     from tests.fixtures.addon_session import draw_all
+
     sc = open_cube()
     text = draw_all(None)
-    assert "[engine_display]" in text["LUXMAP_PT_render"] and "[engine_variant]" in text["LUXMAP_PT_engine"]
+    assert (
+        "[engine_display]" in text["LUXMAP_PT_render"]
+        and "[engine_variant]" in text["LUXMAP_PT_engine"]
+    )
     sc.luxmap.engine_display = "ILLUMINANCE"
     t = draw_all(None)["LUXMAP_PT_render"]
     assert "Legend in lx" in t and "View Transform: Standard" in t
     sc.render.engine = "BLENDER_EEVEE"
     assert "LUXMAP_PT_render" not in draw_all(None)
     # Blender's own panels that a simple engine shares are shown for Luxmap too
-    assert "LUXMAP" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES or \
-        not hasattr(bpy.types, "RENDER_PT_color_management")
+    assert "LUXMAP" in bpy.types.RENDER_PT_color_management.COMPAT_ENGINES or not hasattr(
+        bpy.types, "RENDER_PT_color_management"
+    )
 
 
 # ---------------------------------------------------------------------------------------
@@ -440,16 +477,18 @@ DRAW = {}
 class DrawTestEngine(bpy.types.RenderEngine):
     """Runs viewport.draw_viewport (the real view_draw path) into an off-screen buffer
     inside render(), where background mode has a GPU context (bl_use_gpu_context)."""
+
     bl_idname = "LUXMAP_DRAW_TEST"
     bl_label = "Luxmap draw test"
     bl_use_gpu_context = True
 
     def render(self, depsgraph):
         import gpu
+
         vp, ctx, W, H = DRAW["vp"], DRAW["ctx"], DRAW["W"], DRAW["H"]
         try:
             off = gpu.types.GPUOffScreen(W, H, format="RGBA32F")
-        except Exception as exc:                          # no GPU backend at all
+        except Exception as exc:  # no GPU backend at all
             DRAW["skip"] = f"no off-screen GPU buffer in this session: {exc}"
             return
         with off.bind():
@@ -457,13 +496,15 @@ class DrawTestEngine(bpy.types.RenderEngine):
             fb.clear(color=(0.0, 0.0, 0.0, 0.0))
             with gpu.matrix.push_pop(), gpu.matrix.push_pop_projection():
                 gpu.matrix.load_identity()
-                P = Matrix.Identity(4)                  # region pixel space, as view_draw has
+                P = Matrix.Identity(4)  # region pixel space, as view_draw has
                 P[0][0], P[1][1], P[0][3], P[1][3] = 2.0 / W, 2.0 / H, -1.0, -1.0
                 gpu.matrix.load_projection_matrix(P)
                 DRAW["tagged"] = 0
-                fake = SimpleNamespace(bind_display_space_shader=self.bind_display_space_shader,
-                                       unbind_display_space_shader=self.unbind_display_space_shader,
-                                       tag_redraw=lambda: DRAW.__setitem__("tagged", DRAW["tagged"] + 1))
+                fake = SimpleNamespace(
+                    bind_display_space_shader=self.bind_display_space_shader,
+                    unbind_display_space_shader=self.unbind_display_space_shader,
+                    tag_redraw=lambda: DRAW.__setitem__("tagged", DRAW["tagged"] + 1),
+                )
                 viewport.draw_viewport(vp, fake, ctx, depsgraph)
             px = fb.read_color(0, 0, W, H, 4, 0, "FLOAT")
             DRAW["pixels"] = np.array(px.to_list(), dtype=np.float32).reshape(H, W, 4)
@@ -477,8 +518,11 @@ def test_view_draw_runs_off_screen():
     sc.luxmap.engine_max_spp = 32
     sc.view_settings.view_transform = "Standard"
     region, rv3d = fake_view(cam, W, H)
-    ctx = SimpleNamespace(region=region, region_data=rv3d,
-                          preferences=SimpleNamespace(system=SimpleNamespace(ui_scale=1.0)))
+    ctx = SimpleNamespace(
+        region=region,
+        region_data=rv3d,
+        preferences=SimpleNamespace(system=SimpleNamespace(ui_scale=1.0)),
+    )
     vp = viewport.ViewportState(bake_cache.BakeCache())
     viewport.update_viewport(vp, bpy.context.evaluated_depsgraph_get())
     DRAW.clear()
@@ -487,20 +531,20 @@ def test_view_draw_runs_off_screen():
     try:
         sc.render.engine = DrawTestEngine.bl_idname
         sc.render.resolution_x, sc.render.resolution_y = 4, 4
-        bpy.ops.render.render()                          # 1st draw: starts the worker
+        bpy.ops.render.render()  # 1st draw: starts the worker
         if "skip" in DRAW:
             vp.free()
             pytest.skip(DRAW["skip"])
-        assert DRAW["tagged"] >= 1                      # asks for redraws while refining
+        assert DRAW["tagged"] >= 1  # asks for redraws while refining
         assert vp.session.wait(60) and vp.session.error is None
-        bpy.ops.render.render()                          # 2nd draw: the converged frame
+        bpy.ops.render.render()  # 2nd draw: the converged frame
     finally:
         sc.render.engine = "LUXMAP"
         bpy.utils.unregister_class(DrawTestEngine)
         vp.free()
         vp.session.stop()
     got = DRAW["pixels"]
-    want = vp.drawer.rgba                                # uploaded, bottom-up
+    want = vp.drawer.rgba  # uploaded, bottom-up
     assert want.shape == (H, W, 4) and vp.drawer.version == vp.session.latest().version
     box = draw.legend_box(W, H, 1.0)
     # the image, away from the overlay (status text at the bottom, legend top right)
@@ -513,7 +557,7 @@ def test_view_draw_runs_off_screen():
         expect = display.srgb_to_linear(falsecolor.cmap_rgb(np.array([t]), "viridis"))[0]
         np.testing.assert_allclose(got[row, xc, :3], expect, atol=0.02)
     # the status text was drawn over the bottom rows; no redraw asked once converged
-    assert np.abs(got[:40, :W // 2, :3] - want[:40, :W // 2, :3]).max() > 0.2
+    assert np.abs(got[:40, : W // 2, :3] - want[:40, : W // 2, :3]).max() > 0.2
     assert DRAW["tagged"] == 0
 
 
@@ -530,7 +574,9 @@ def test_f12_after_bake_illumination_renders_that_bake_and_says_what_changed(tmp
     rep = bake.bake(bpy.context)
     assert rep["scene"]["sensors"] > 0
     bpy.ops.render.render(write_still=False)
-    assert not final.LAST_RENDER["baked"] and final.LAST_RENDER["bake_source"] == "Bake Illumination"
+    assert (
+        not final.LAST_RENDER["baked"] and final.LAST_RENDER["bake_source"] == "Bake Illumination"
+    )
     assert bake_cache.CACHE.bakes == bakes and final.LAST_RENDER["changed"] == []
     bpy.data.objects["Centre Light"].data.luxmap.mode = "CANDELA"
     bpy.data.objects["Centre Light"].data.luxmap.intensity_cd = 20000.0

@@ -65,18 +65,22 @@ def test_modifiers_instances_and_hidden_objects():
     assert ex.targets[ta].n_faces == 6 and ex.targets[ta].placements == 1
     assert ex.targets[tb].n_faces == 6 and ex.targets[tb].placements == 2
     assert ex.targets[tc].gen_count == 12
-    assert np.bincount(ex.tri_target, minlength=len(ex.targets))[[ta, tb, tc]].tolist() == [24, 24, 12]
+    assert np.bincount(ex.tri_target, minlength=len(ex.targets))[[ta, tb, tc]].tolist() == [
+        24,
+        24,
+        12,
+    ]
     # Every original face of A got its 4 triangles (2 per copy); of B, 4 (2 per instance).
     assert np.bincount(ex.tri_face[ex.tri_target == ta], minlength=6).tolist() == [4] * 6
     assert np.bincount(ex.tri_face[ex.tri_target == tb], minlength=6).tolist() == [4] * 6
 
-    P = ex.scene.vertices[ex.scene.triangles]           # world positions, m (kept order)
+    P = ex.scene.vertices[ex.scene.triangles]  # world positions, m (kept order)
     kept_target = ex.tri_target[ex.scene.kept]
     pa = P[kept_target == ta].reshape(-1, 3)
     np.testing.assert_allclose(pa.min(0), [-0.5, -0.5, -0.5], atol=1e-6)
     np.testing.assert_allclose(pa.max(0), [3.5, 0.5, 0.5], atol=1e-6)
     pb = P[kept_target == tb].reshape(-1, 3)
-    assert sorted(set(np.round(pb[:, 1], 6))) == [-11.0, -9.0, 9.0, 11.0]   # scale 2 in y
+    assert sorted(set(np.round(pb[:, 1], 6))) == [-11.0, -9.0, 9.0, 11.0]  # scale 2 in y
     pc = P[kept_target == tc].reshape(-1, 3)
     np.testing.assert_allclose(pc.mean(0), [0, 0, 5], atol=1e-6)
     # Front = the face-normal side also for the mirrored instance: outward on every cube.
@@ -97,7 +101,7 @@ def test_modifiers_instances_and_hidden_objects():
 
 def test_subsurf_faces_map_to_their_original_face():
     ms.reset()
-    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 2, 1)       # two quads
+    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 2, 1)  # two quads
     ob = ms.mesh_object("Plane", v, f)
     sub = ob.modifiers.new("Sub", "SUBSURF")
     sub.subdivision_type, sub.levels = "SIMPLE", 2
@@ -106,12 +110,12 @@ def test_subsurf_faces_map_to_their_original_face():
     assert ex.scene.n_input_triangles == 2 * 16 * 2
     P = ex.scene.vertices[ex.scene.triangles].mean(1)
     face = ex.tri_face[ex.scene.kept]
-    assert np.all((P[:, 0] < 1) == (face == 0))                 # left quad is face 0
+    assert np.all((P[:, 0] < 1) == (face == 0))  # left quad is face 0
 
 
 def test_unit_scale_converts_to_metres():
     scene = ms.reset()
-    scene.unit_settings.scale_length = 0.01                     # 1 BU = 1 cm
+    scene.unit_settings.scale_length = 0.01  # 1 BU = 1 cm
     cube_object("Box", size=100.0)
     ms.point_light("L", (0, 0, 20), intensity_cd=10.0)
     ex = export.export_scene(bpy.context)
@@ -142,12 +146,19 @@ def test_material_conversion_from_shader_nodes():
 
     info = materials.material_info(ms.principled("chrome", (0.9,) * 3, metallic=1.0, roughness=0.1))
     assert (info.diffuse, info.specular) == pytest.approx((0.0, 0.9))
-    info = materials.material_info(ms.principled("brushed", (0.9,) * 3, metallic=1.0, roughness=0.4))
-    assert (info.diffuse, info.specular, info.glossy, info.roughness) == pytest.approx((0.0, 0.0, 0.9, 0.4))
+    info = materials.material_info(
+        ms.principled("brushed", (0.9,) * 3, metallic=1.0, roughness=0.4)
+    )
+    assert (info.diffuse, info.specular, info.glossy, info.roughness) == pytest.approx(
+        (0.0, 0.0, 0.9, 0.4)
+    )
     assert any("GGX glossy lobe" in n for n in info.notes)
-    info = materials.material_info(ms.principled("glass", (1, 1, 1), roughness=0, transmission=1,
-                                                 ior=1.45))
-    assert (info.diffuse, info.specular, info.transmission, info.ior) == pytest.approx((0, 0, 1, 1.45))
+    info = materials.material_info(
+        ms.principled("glass", (1, 1, 1), roughness=0, transmission=1, ior=1.45)
+    )
+    assert (info.diffuse, info.specular, info.transmission, info.ior) == pytest.approx(
+        (0, 0, 1, 1.45)
+    )
 
     m, _ = _node_material("diffuse node", "ShaderNodeBsdfDiffuse", Color=(0.2, 0.4, 0.6, 1))
     assert materials.material_info(m).diffuse == pytest.approx(convert.luminance_y((0.2, 0.4, 0.6)))
@@ -156,7 +167,7 @@ def test_material_conversion_from_shader_nodes():
     assert (i.transmission, i.ior, i.diffuse) == pytest.approx((1.0, 1.6, 0.0))
     m, _ = _node_material("emit", "ShaderNodeEmission")
     i = materials.material_info(m)
-    assert i.diffuse == 0 and i.emission.luminance_cdm2 > 0     # a light (test_addon_emission)
+    assert i.diffuse == 0 and i.emission.luminance_cdm2 > 0  # a light (test_addon_emission)
 
     # Mix Shader: 30 % of a smooth white mirror into a 0.8 diffuse.
     m, mix = _node_material("mix", "ShaderNodeMixShader")
@@ -175,7 +186,9 @@ def test_material_conversion_from_shader_nodes():
     tex = ms.principled("textured", (0.9, 0.9, 0.9))
     tex.diffuse_color = (0.3, 0.3, 0.3, 1)
     img = tex.node_tree.nodes.new("ShaderNodeTexChecker")
-    tex.node_tree.links.new(img.outputs["Color"], tex.node_tree.nodes["Principled BSDF"].inputs["Base Color"])
+    tex.node_tree.links.new(
+        img.outputs["Color"], tex.node_tree.nodes["Principled BSDF"].inputs["Base Color"]
+    )
     i = materials.material_info(tex)
     assert i.diffuse == pytest.approx(0.3) and any("texture" in n for n in i.notes)
 
@@ -183,7 +196,11 @@ def test_material_conversion_from_shader_nodes():
     tex.luxmap.override = True
     tex.luxmap.diffuse, tex.luxmap.specular = 0.42, 0.1
     i = materials.material_info(tex)
-    assert (i.diffuse, i.specular, i.source) == (pytest.approx(0.42), pytest.approx(0.1), "measured values")
+    assert (i.diffuse, i.specular, i.source) == (
+        pytest.approx(0.42),
+        pytest.approx(0.1),
+        "measured values",
+    )
 
     i = materials.material_info(None)
     assert i.diffuse == pytest.approx(0.8)
@@ -216,16 +233,16 @@ def test_light_conversion():
     area.data.size, area.data.size_y = 0.6, 0.3
     area.data.energy = 20.0
     area.location = (1.0, 1.0, 2.5)
-    area.scale = (2.0, 1.0, 1.0)                     # object scale stretches the panel
+    area.scale = (2.0, 1.0, 1.0)  # object scale stretches the panel
     sun = bpy.data.objects.new("Sun", bpy.data.lights.new("Sun", "SUN"))
-    sun.data.energy = 3.0                            # W/m²
+    sun.data.energy = 3.0  # W/m²
     sun.rotation_euler = (math.radians(30.0), 0.0, 0.0)
     for o in (area, sun):
         bpy.context.scene.collection.objects.link(o)
     ex = export.export_scene(bpy.context)
     lights = {l.name: l for l in ex.scene.lights}
     assert {"Bulb", "Spot", "Spot lm", "Sun"} <= set(lights)
-    panel = lights["Panel"]                          # one light, not a grid of cells
+    panel = lights["Panel"]  # one light, not a grid of cells
     assert panel.is_area and panel.shape == "rectangle"
     # the panel: 683 lm/W × 20 W, Lambertian along −Z, over 1.2 m × 0.3 m
     assert panel.flux_lm == pytest.approx(683 * 20.0)
@@ -237,8 +254,9 @@ def test_light_conversion():
     assert panel.luminance_cdm2[0] == pytest.approx(683 * 20.0 / (math.pi * 1.2 * 0.3), rel=1e-6)
     sn = lights["Sun"]
     assert sn.illuminance_lx == pytest.approx(683 * 3.0)
-    np.testing.assert_allclose(sn.direction, [0, math.sin(math.radians(30.0)), -math.cos(math.radians(30.0))],
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        sn.direction, [0, math.sin(math.radians(30.0)), -math.cos(math.radians(30.0))], atol=1e-9
+    )
     assert lights["Bulb"].intensity_cd == pytest.approx(2 * 100 * 683 / (4 * math.pi))
     np.testing.assert_allclose(lights["Bulb"].position, [1, 2, 3])
     sp = lights["Spot"]
@@ -251,7 +269,9 @@ def test_light_conversion():
     # the report rows carry the photometric values shown in the panel
     rows = {r["name"]: r for r in ex.lights}
     assert rows["Spot"]["flux_lm"] == pytest.approx(sp.flux_lm)
-    assert rows["Panel"]["flux_lm"] == pytest.approx(683 * 20.0) and rows["Sun"]["illuminance_lx"] > 0
+    assert (
+        rows["Panel"]["flux_lm"] == pytest.approx(683 * 20.0) and rows["Sun"]["illuminance_lx"] > 0
+    )
     # a light type Luxmap does not know: skipped with a clear refusal when it is the only one
     for o in (p, s, s2, area, sun):
         bpy.data.objects.remove(o)
@@ -263,13 +283,13 @@ def test_light_conversion():
 def test_calculation_surface_sensors():
     ms.reset()
     cube_object("Room", size=10.0)
-    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 4, 2)      # 8 cells of 0.5 m
+    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 4, 2)  # 8 cells of 0.5 m
     g = ms.mesh_object("Grid", v, f, location=(1, 2, 3))
-    g.rotation_euler = (math.pi / 2, 0, 0)                      # +z normals → -y
+    g.rotation_euler = (math.pi / 2, 0, 0)  # +z normals → -y
     g.luxmap.calc_surface = True
     ms.point_light("L", (0, 0, 0), intensity_cd=100.0)
     ex = export.export_scene(bpy.context)
-    assert ex.scene.n_input_triangles == 12                     # the grid is not geometry
+    assert ex.scene.n_input_triangles == 12  # the grid is not geometry
     assert ex.scene.n_sensors == 8
     np.testing.assert_allclose(ex.scene.sensor_normals, np.tile([0, -1, 0], (8, 1)), atol=1e-6)
     bpy.context.view_layer.update()
@@ -302,7 +322,16 @@ def test_bad_scenes_give_clear_messages():
 
     # Non-manifold: three faces on one edge, and a loose plane: fine (surfaces are two-sided).
     ms.reset()
-    verts = [(0, 0, 0), (0, 1, 0), (1, 0, 0), (1, 1, 0), (-1, 0, 0), (-1, 1, 0), (0, 0, 1), (0, 1, 1)]
+    verts = [
+        (0, 0, 0),
+        (0, 1, 0),
+        (1, 0, 0),
+        (1, 1, 0),
+        (-1, 0, 0),
+        (-1, 1, 0),
+        (0, 0, 1),
+        (0, 1, 1),
+    ]
     ms.mesh_object("Fin", verts, [(0, 2, 3, 1), (0, 1, 5, 4), (0, 6, 7, 1)])
     ms.point_light("L", (0.5, 0.5, 2), intensity_cd=100.0)
     ex = export.export_scene(bpy.context)
@@ -325,6 +354,7 @@ def test_bad_scenes_give_clear_messages():
 def test_world_background_becomes_the_sky_when_asked():
     """World colour × strength at 683 lm/W lights an open plane with πL; off by default."""
     from luxmap.core.bake import Settings, simulate
+
     scene = open_plane_with_meter()
     world = bpy.data.worlds.new("Sky")
     scene.world = world
@@ -333,10 +363,10 @@ def test_world_background_becomes_the_sky_when_asked():
     bg.inputs["Color"].default_value = (0.2, 0.2, 0.2, 1.0)
     bg.inputs["Strength"].default_value = 3.0
     with pytest.raises(export.ExportError, match="No lights"):
-        export.export_scene(bpy.context)                   # the sky is opt-in
+        export.export_scene(bpy.context)  # the sky is opt-in
     scene.luxmap.use_world_sky = True
     ex = export.export_scene(bpy.context)
-    L = 683 * 0.2 * 3.0                                    # cd/m²
+    L = 683 * 0.2 * 3.0  # cd/m²
     env = ex.scene.environment
     assert env is not None
     np.testing.assert_allclose(env.radiance(np.array([[0, 0, 1.0], [1, 0, 0]])), L, rtol=1e-6)
@@ -356,7 +386,7 @@ def test_glass_on_an_open_mesh_is_a_thin_pane():
     sc = ex.scene
     names = [sc.materials[i].name for i in sc.material_index]
     thin = {sc.materials[i].name: sc.materials[i].thin for i in set(sc.material_index)}
-    assert thin["Glass (thin pane)"] is True and thin["Glass"] is False     # window vs closed block
+    assert thin["Glass (thin pane)"] is True and thin["Glass"] is False  # window vs closed block
     assert names.count("Glass (thin pane)") == 2 and names.count("Glass") == 12
     assert any("thin pane" in m for m in ex.messages)
 
@@ -368,7 +398,9 @@ def test_coplanar_overlapping_objects_get_one_note():
         ms.reset()
         v, f = ms.box(-1, -1, gap, 1, 1, 2 + gap)
         ms.mesh_object("Shed", v, f)
-        ms.mesh_object("Ground", [(-20, -20, 0), (20, -20, 0), (20, 20, 0), (-20, 20, 0)], [(0, 1, 2, 3)])
+        ms.mesh_object(
+            "Ground", [(-20, -20, 0), (20, -20, 0), (20, 20, 0), (-20, 20, 0)], [(0, 1, 2, 3)]
+        )
         ms.point_light("L", (3, 3, 4), intensity_cd=100.0)
         ex = export.export_scene(bpy.context)
         notes = [m for m in ex.messages if "coplanar" in m]

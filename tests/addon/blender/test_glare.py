@@ -22,15 +22,23 @@ def test_a_blender_fisheye_is_the_cores_fisheye(kind):
     cam.data.panorama_type = kind
     cam.data.fisheye_fov = math.pi
     c = cameras.camera_from_object(cam, sc.render, 33, 33)
-    assert c.type == "PANO" and c.panorama_type == kind and c.fisheye_fov_deg == pytest.approx(180.0)
+    assert (
+        c.type == "PANO" and c.panorama_type == kind and c.fisheye_fov_deg == pytest.approx(180.0)
+    )
     o, d = c.generate_rays(np.full((3, 2), 0.5), np.array([16 * 33 + 16, 16 * 33 + 32, 16]))
     np.testing.assert_allclose(o, [[5, 2, 5]] * 3, atol=1e-5)
-    np.testing.assert_allclose(d[0], [0, 1, 0], atol=1e-6)                  # the view axis: −Z
+    np.testing.assert_allclose(d[0], [0, 1, 0], atol=1e-6)  # the view axis: −Z
     # the middle of the right and top edges: 32.5/33 of the radius, about 88° off the axis
     rho = (32.5 - 16.5) / 16.5
-    theta = rho * 90.0 if kind == "FISHEYE_EQUIDISTANT" else math.degrees(2 * math.asin(rho * math.sin(math.pi / 4)))
+    theta = (
+        rho * 90.0
+        if kind == "FISHEYE_EQUIDISTANT"
+        else math.degrees(2 * math.asin(rho * math.sin(math.pi / 4)))
+    )
     for k, side in ((1, [1, 0, 0]), (2, [0, 0, 1])):
-        assert math.degrees(math.acos(np.clip(d[k] @ [0, 1, 0], -1, 1))) == pytest.approx(theta, abs=1e-4)
+        assert math.degrees(math.acos(np.clip(d[k] @ [0, 1, 0], -1, 1))) == pytest.approx(
+            theta, abs=1e-4
+        )
         assert d[k] @ side > 0.99
     cam.data.panorama_type = "MIRRORBALL"
     with pytest.raises(Exception, match=r"is panoramic \(MIRRORBALL\)"):
@@ -45,21 +53,31 @@ def test_f12_renders_a_fisheye(tmp_path):
     sc.render.filepath = str(tmp_path / "persp")
     bpy.ops.render.render(write_still=True)
     persp = read_exr(str(tmp_path / "persp.exr"))
-    cam.data.type, cam.data.panorama_type, cam.data.fisheye_fov = "PANO", "FISHEYE_EQUISOLID", math.pi
+    cam.data.type, cam.data.panorama_type, cam.data.fisheye_fov = (
+        "PANO",
+        "FISHEYE_EQUISOLID",
+        math.pi,
+    )
     sc.render.filepath = str(tmp_path / "fish")
     bpy.ops.render.render(write_still=True)
     fish = read_exr(str(tmp_path / "fish.exr"))
     L, E = fish["ViewLayer.Luminance.Y"].reshape(33, 33), fish["ViewLayer.Error.Y"].reshape(33, 33)
-    Lp, Ep = persp["ViewLayer.Luminance.Y"].reshape(33, 33), persp["ViewLayer.Error.Y"].reshape(33, 33)
+    Lp, Ep = (
+        persp["ViewLayer.Luminance.Y"].reshape(33, 33),
+        persp["ViewLayer.Error.Y"].reshape(33, 33),
+    )
     # the centre pixel of both looks at the far wall's middle (the fisheye's pixel is larger:
     # its mean over a few degrees of a smooth wall, within 1 %)
-    assert L[16, 16] == pytest.approx(Lp[16, 16], abs=4 * math.hypot(E[16, 16], Ep[16, 16]) + 0.01 * Lp[16, 16])
+    assert L[16, 16] == pytest.approx(
+        Lp[16, 16], abs=4 * math.hypot(E[16, 16], Ep[16, 16]) + 0.01 * Lp[16, 16]
+    )
     assert np.all(L[np.hypot(*np.meshgrid(np.arange(33) - 16, np.arange(33) - 16)) < 15] > 0)
 
 
 def test_export_report_gives_dgp_at_a_glare_observer(tmp_path):
     pytest.importorskip("matplotlib")
     from tests.fixtures.addon_session import office_room
+
     office_room()
     panel = bpy.data.lights.new("Panel", "AREA")
     panel.size, panel.energy = 0.2, 20.0
@@ -68,7 +86,7 @@ def test_export_report_gives_dgp_at_a_glare_observer(tmp_path):
     bpy.context.collection.objects.link(po)
     eye = bpy.data.objects.new("Desk eye", None)
     eye.location = (0.6, 2.0, 1.2)
-    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)        # −Z along +x: toward the panel
+    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)  # −Z along +x: toward the panel
     eye.luxmap.glare_observer = True
     bpy.context.collection.objects.link(eye)
     sc = bpy.context.scene

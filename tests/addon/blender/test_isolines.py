@@ -53,7 +53,7 @@ def test_grid_iso_lines_are_exact_on_a_linear_field_and_replaced_by_the_next_bak
     ex = export.export_scene(bpy.context)
     res = FakeResult(ex, lambda c: np.full(len(c), 50.0), sensors=lambda p: 100 + 100 * p[:, 0])
     report = bake.apply_result(scene, ex, res, SETTINGS, {})
-    assert iso_objects() == ["LX Iso Grid"]                     # the constant room has none
+    assert iso_objects() == ["LX Iso Grid"]  # the constant room has none
     ob = bpy.data.objects["LX Iso Grid"]
     assert ob.luxmap.is_result and ob.hide_render
     assert ob.users_collection[0].name == writeback.RESULT_COLLECTION
@@ -64,12 +64,13 @@ def test_grid_iso_lines_are_exact_on_a_linear_field_and_replaced_by_the_next_bak
         ends = V[E[lv == level]].reshape(-1, 3)
         np.testing.assert_allclose(ends[:, 0], x, atol=2e-7)
         np.testing.assert_allclose(ends[:, 2], 0.8 + writeback.ISO_LIFT_M, atol=2e-7)
-        assert np.ptp(ends[:, 1]) == pytest.approx(2.0, abs=1e-6)       # across the grid
-        assert (lv == level).sum() == 2 * 4                     # two triangles per cell row
-    assert len(V) == 2 * 9                                      # welded: 4 rows + 5 edges
+        assert np.ptp(ends[:, 1]) == pytest.approx(2.0, abs=1e-6)  # across the grid
+        assert (lv == level).sum() == 2 * 4  # two triangles per cell row
+    assert len(V) == 2 * 9  # welded: 4 rows + 5 edges
     assert list(ob["luxmap_iso_levels"]) == [180.0, 260.0] and ob["luxmap_iso_unit"] == "lx"
-    assert report["iso_lines"] == [{"object": "LX Iso Grid", "surface": "Grid", "unit": "lx",
-                                    "segments": {"180": 8, "260": 8}}]
+    assert report["iso_lines"] == [
+        {"object": "LX Iso Grid", "surface": "Grid", "unit": "lx", "segments": {"180": 8, "260": 8}}
+    ]
     # a second write-back replaces the object (same name, no orphan mesh left)
     n_meshes = len(bpy.data.meshes)
     scene.luxmap.engine_iso_levels = "200"
@@ -113,7 +114,9 @@ def independent_segment_count(grid_face_lx, corners, tri_face, level):
             acc[key] = (s + ang * grid_face_lx[face], w + ang)
     n = 0
     for tri in corners:
-        above = [acc[tuple(np.round(p, 6))][0] / acc[tuple(np.round(p, 6))][1] >= level for p in tri]
+        above = [
+            acc[tuple(np.round(p, 6))][0] / acc[tuple(np.round(p, 6))][1] >= level for p in tri
+        ]
         n += 0 < sum(above) < 3
     return n
 
@@ -143,14 +146,14 @@ def test_a_real_bake_writes_iso_lux_circles_on_the_floor_and_counts_on_the_grid(
     res, _ = bake.run_core(ex, d)
     imap = res.illumination_map
     lc = imap.leaf_corners
-    edge = np.linalg.norm(lc - np.roll(lc, 1, axis=1), axis=2).max(1)      # leaves' longest edges
+    edge = np.linalg.norm(lc - np.roll(lc, 1, axis=1), axis=2).max(1)  # leaves' longest edges
     rc = np.hypot(lc.mean(1)[:, 0] - 0.2, lc.mean(1)[:, 1] - 0.1)
     h = 2.0
     for level in (5.0, 10.0, 15.0):
         R = np.sqrt((100.0 * h / level) ** (2 / 3) - h * h)
         ends = V[E[lv == level]].reshape(-1, 3)
         r = np.hypot(ends[:, 0] - 0.2, ends[:, 1] - 0.1)
-        ell = edge[(np.abs(rc - R) < edge) & (lc[:, 0, 2] < 0.01)].max()   # the leaves it crosses
+        ell = edge[(np.abs(rc - R) < edge) & (lc[:, 0, 2] < 0.01)].max()  # the leaves it crosses
         # a vertex's value averages element means over ≲ one edge around it: the crossing
         # moves by ≲ ell²·|E''| / |E'| (E'' ≤ 12 I h / r⁴·…, bounded here by the radial
         # derivatives over R ± ell)
@@ -160,7 +163,7 @@ def test_a_real_bake_writes_iso_lux_circles_on_the_floor_and_counts_on_the_grid(
         bound = ell * ell * np.maximum(d2, d1 / rs).max() / d1.min()
         assert len(ends) > 20 and np.abs(r - R).max() < bound, (level, np.abs(r - R).max(), bound)
         ang = np.arctan2(ends[:, 1] - 0.1, ends[:, 0] - 0.2)
-        assert (np.histogram(ang, bins=12, range=(-np.pi, np.pi))[0] > 0).all()    # closed
+        assert (np.histogram(ang, bins=12, range=(-np.pi, np.pi))[0] > 0).all()  # closed
     np.testing.assert_allclose(V[:, 2], writeback.ISO_LIFT_M, atol=1e-7)
     # the grid: counts per level from the written face values, by hand
     t = [i for i, tg in enumerate(ex.targets) if tg.calc_surface][0]
@@ -188,6 +191,7 @@ def test_a_real_bake_writes_iso_lux_circles_on_the_floor_and_counts_on_the_grid(
 
 def test_the_false_colour_panel_offers_the_iso_lines_with_their_unit():
     from tests.fixtures.addon_session import draw_all
+
     scene = room_with_grid()
     scene.luxmap.engine_iso_levels = "100 x"
     scene.luxmap.quantity = "DAYLIGHT_FACTOR"
@@ -195,13 +199,25 @@ def test_the_false_colour_panel_offers_the_iso_lines_with_their_unit():
     assert "[engine_iso_lines]" in t and "[engine_iso_levels]" in t
     assert "'x' is not a number" in t and "next bake" in t
     ex = export.export_scene(bpy.context)
-    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
-                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
-    assert iso_objects() == []                                   # bad levels: none written
+    bake.apply_result(
+        scene,
+        ex,
+        FakeResult(ex, lambda c: np.full(len(c), 50.0), sensors=lambda p: 100 + 100 * p[:, 0]),
+        SETTINGS,
+        {},
+    )
+    assert iso_objects() == []  # bad levels: none written
     scene.luxmap.quantity, scene.luxmap.engine_iso_levels = "ILLUMINANCE", "150"
-    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
-                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
-    assert "Iso-lines (LX Iso Grid) in collection 'Luxmap Results'" in draw_all()["LUXMAP_PT_results"]
+    bake.apply_result(
+        scene,
+        ex,
+        FakeResult(ex, lambda c: np.full(len(c), 50.0), sensors=lambda p: 100 + 100 * p[:, 0]),
+        SETTINGS,
+        {},
+    )
+    assert (
+        "Iso-lines (LX Iso Grid) in collection 'Luxmap Results'" in draw_all()["LUXMAP_PT_results"]
+    )
     scene.luxmap.engine_iso_lines = False
     assert "[engine_iso_levels]" not in draw_all()["LUXMAP_PT_display"]
 
@@ -213,6 +229,7 @@ def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
     pixel), over their whole length; before, with no readings, it has none there."""
     from bpy_extras.object_utils import world_to_camera_view
     from mathutils import Vector
+
     final = luxmap_module("addon.blender.engine.final")
     images = luxmap_module("core.io.images")
     scene = room_with_grid()
@@ -235,11 +252,16 @@ def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
     scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
     before = combined("before.exr")
     ex = export.export_scene(bpy.context)
-    bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 50.0),
-                                            sensors=lambda p: 100 + 100 * p[:, 0]), SETTINGS, {})
+    bake.apply_result(
+        scene,
+        ex,
+        FakeResult(ex, lambda c: np.full(len(c), 50.0), sensors=lambda p: 100 + 100 * p[:, 0]),
+        SETTINGS,
+        {},
+    )
     after = combined("after.exr")
-    assert not final.LAST_RENDER["baked"]                        # the engine's bake reused
-    new = np.argwhere((after == 1.0).all(-1) & ~(before == 1.0).all(-1))   # (row, col)
+    assert not final.LAST_RENDER["baked"]  # the engine's bake reused
+    new = np.argwhere((after == 1.0).all(-1) & ~(before == 1.0).all(-1))  # (row, col)
     # the analytic lines through Blender's projection: pixel (col, row) from the top
     t = np.linspace(0.0, 2.0, 400)
     proj = []
@@ -248,9 +270,9 @@ def test_f12_draws_the_grid_iso_lux_lines_where_blender_projects_them(tmp_path):
             q = world_to_camera_view(scene, cam, Vector((x, y, 0.8 + writeback.ISO_LIFT_M)))
             proj.append((q.x * W, (1.0 - q.y) * H))
     proj = np.array(proj)
-    centres = new[:, ::-1] + 0.5                                  # (x, y) of the pixels
+    centres = new[:, ::-1] + 0.5  # (x, y) of the pixels
     d = np.min(np.linalg.norm(centres[:, None] - proj[None], axis=2), axis=1)
-    assert len(new) > 40 and d.max() < 1.0                        # ≤ ½ px diagonal + rounding
+    assert len(new) > 40 and d.max() < 1.0  # ≤ ½ px diagonal + rounding
     inside = (proj[:, 0] > 1) & (proj[:, 0] < W - 1) & (proj[:, 1] > 1) & (proj[:, 1] < H - 1)
     gap = np.min(np.linalg.norm(proj[inside][:, None] - centres[None], axis=2), axis=1)
-    assert inside.sum() > 200 and gap.max() < 1.0                 # drawn all along
+    assert inside.sum() > 200 and gap.max() < 1.0  # drawn all along

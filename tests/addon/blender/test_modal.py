@@ -51,6 +51,7 @@ class Workspace:
 
 class Driver:
     """Stands in for the operator instance Blender would create."""
+
     show_in_viewport = False
     _timer = None
     _thread = None
@@ -62,7 +63,16 @@ class Driver:
         self.reports.append((set(kind), text))
 
 
-for _name in ("execute", "invoke", "modal", "cancel", "_work", "_cleanup", "_finish", "_report_done"):
+for _name in (
+    "execute",
+    "invoke",
+    "modal",
+    "cancel",
+    "_work",
+    "_cleanup",
+    "_finish",
+    "_report_done",
+):
     setattr(Driver, _name, OP.__dict__[_name])
 
 
@@ -71,10 +81,15 @@ def interactive(monkeypatch):
     monkeypatch.setattr(operators, "_synchronous", lambda context: False)
     scene = ms.cube_scene()
     scene.luxmap.photons, scene.luxmap.gather_rays = 1 << 14, 128
-    ctx = SimpleNamespace(scene=scene, window=object(), window_manager=WindowManager(),
-                          workspace=Workspace(), active_object=None,
-                          view_layer=bpy.context.view_layer,
-                          evaluated_depsgraph_get=bpy.context.evaluated_depsgraph_get)
+    ctx = SimpleNamespace(
+        scene=scene,
+        window=object(),
+        window_manager=WindowManager(),
+        workspace=Workspace(),
+        active_object=None,
+        view_layer=bpy.context.view_layer,
+        evaluated_depsgraph_get=bpy.context.evaluated_depsgraph_get,
+    )
     return ctx
 
 
@@ -99,9 +114,9 @@ def test_modal_bake_reports_progress_and_writes_results(interactive):
     assert run(op, ctx) == {"FINISHED"}
     wm = ctx.window_manager
     assert wm.calls[0] == "modal_handler_add" and "progress_end" in wm.calls and not wm.timers
-    assert any(isinstance(c, tuple) and c[1] > 0 for c in wm.calls)      # the bar moved
+    assert any(isinstance(c, tuple) and c[1] > 0 for c in wm.calls)  # the bar moved
     assert any(s and s.startswith("Luxmap: ") and "Esc cancels" in s for s in ctx.workspace.status)
-    assert ctx.workspace.status[-1] is None                            # status text cleared
+    assert ctx.workspace.status[-1] is None  # status text cleared
     assert not operators.BakeState.running and OP.poll(ctx)
     me = bpy.data.meshes["Cube"]
     assert me.attributes.get(writeback.ATTR_E) is not None
@@ -124,6 +139,6 @@ def test_blender_cancelling_the_operator_stops_the_worker(interactive):
     ctx = interactive
     op = Driver()
     assert op.invoke(ctx, None) == {"RUNNING_MODAL"}
-    op.cancel(ctx)                       # e.g. another file is loaded
+    op.cancel(ctx)  # e.g. another file is loaded
     assert not op._thread.is_alive() and not operators.BakeState.running
     assert bpy.data.meshes["Cube"].attributes.get(writeback.ATTR_E) is None

@@ -20,7 +20,7 @@ def test_grid_bake_csv_recolour_clear(tmp_path):
     grid = bpy.data.objects["Calculation Grid"]
     assert grid.luxmap.calc_surface
     z = {round(v.co.z, 6) for v in grid.data.vertices}
-    assert z == {0.85}                                            # above the floor at z = 0
+    assert z == {0.85}  # above the floor at z = 0
     # 5 m × 3 m inside the border, less the cells under the desk (2.2..3.8 × 2.0..2.8 m)
     centres = [tuple(p.center)[:2] for p in grid.data.polygons]
     assert not [c for c in centres if 2.2 < c[0] < 3.8 and 2.0 < c[1] < 2.8]
@@ -40,7 +40,7 @@ def test_grid_bake_csv_recolour_clear(tmp_path):
     room = bpy.data.meshes["Room"]
     before = np.empty(len(room.loops) * 4, dtype=np.float32)
     room.color_attributes[writeback.ATTR_COLOR].data.foreach_get("color", before)
-    scene.luxmap.quantity = "LUMINANCE"                           # repaints at once
+    scene.luxmap.quantity = "LUMINANCE"  # repaints at once
     assert scene.luxmap_result.unit == "cd/m2"
     assert bpy.ops.luxmap.recolor() == {"FINISHED"}
     after = np.empty_like(before)
@@ -50,21 +50,27 @@ def test_grid_bake_csv_recolour_clear(tmp_path):
     assert bpy.ops.luxmap.clear() == {"FINISHED"}
     assert not any(a.name.startswith("luxmap_") for me in bpy.data.meshes for a in me.attributes)
     assert not scene.luxmap_result.has_result
-    assert bpy.ops.luxmap.recolor() == {"CANCELLED"}              # "bake first"
+    assert bpy.ops.luxmap.recolor() == {"CANCELLED"}  # "bake first"
 
 
 def test_grid_over_a_site_is_bounded_and_the_room_selected_gets_its_floor():
     """With a 2 km ground plane the model's outline would be millions of cells: the grid is
     refused in one sentence at once (no hang); with the room selected, only its floor."""
     import time
+
     ms.office_scene()
-    ms.mesh_object("Site", [(-1000, -1000, 0), (1000, -1000, 0), (1000, 1000, 0), (-1000, 1000, 0)],
-                   [(0, 1, 2, 3)])
+    ms.mesh_object(
+        "Site",
+        [(-1000, -1000, 0), (1000, -1000, 0), (1000, 1000, 0), (-1000, 1000, 0)],
+        [(0, 1, 2, 3)],
+    )
     bpy.data.objects.remove(bpy.data.objects["Work Plane"])
     bpy.ops.object.select_all(action="DESELECT")
     t0 = time.perf_counter()
-    with pytest.raises(RuntimeError, match="would have 15,984,004 cells .* select the room's floor"):
-        bpy.ops.luxmap.add_calc_grid(spacing=0.5)     # an operator's ERROR report, headless
+    with pytest.raises(
+        RuntimeError, match="would have 15,984,004 cells .* select the room's floor"
+    ):
+        bpy.ops.luxmap.add_calc_grid(spacing=0.5)  # an operator's ERROR report, headless
     assert time.perf_counter() - t0 < 30 and "Calculation Grid" not in bpy.data.objects
     room = bpy.data.objects["Room"]
     room.select_set(True)
@@ -72,5 +78,7 @@ def test_grid_over_a_site_is_bounded_and_the_room_selected_gets_its_floor():
     assert bpy.ops.luxmap.add_calc_grid(spacing=0.5, height=0.8) == {"FINISHED"}
     grid = bpy.data.objects["Calculation Grid"]
     c = np.array([tuple(p.center) for p in grid.data.polygons])
-    assert c[:, 0].min() > 0.5 and c[:, 0].max() < 5.5 and c[:, 1].min() > 0.5 and c[:, 1].max() < 3.5
-    assert np.allclose(c[:, 2], 0.8, atol=1e-5) and 50 <= len(c) <= 60      # 10 × 6 less the desk
+    assert (
+        c[:, 0].min() > 0.5 and c[:, 0].max() < 5.5 and c[:, 1].min() > 0.5 and c[:, 1].max() < 3.5
+    )
+    assert np.allclose(c[:, 2], 0.8, atol=1e-5) and 50 <= len(c) <= 60  # 10 × 6 less the desk

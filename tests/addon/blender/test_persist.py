@@ -78,12 +78,13 @@ def test_a_saved_bake_is_reused_after_reopening_and_the_image_is_the_same(tmp_pa
     side = blend + ".luxmap.npz"
     assert os.path.exists(side) and persist.LAST.get("written")
     assert sc.luxmap.bake_sidecar == "//room.blend.luxmap.npz"
-    assert not [f for f in os.listdir(tmp_path) if f.endswith(".tmp")]       # no leftovers
+    assert not [f for f in os.listdir(tmp_path) if f.endswith(".tmp")]  # no leftovers
     # a fresh Blender session: open, F12 (no bake), change a light (stale: bake), remove
     # the sidecar and reopen (missing: bake)
     script = REOPEN.format(root=ROOT, tmp=str(tmp_path), blend=blend)
-    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600,
-                       cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=600, cwd=ROOT
+    )
     line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
     assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-3000:]
     out = json.loads(line[0][7:])
@@ -91,16 +92,24 @@ def test_a_saved_bake_is_reused_after_reopening_and_the_image_is_the_same(tmp_pa
     assert r["error"] is None and r["baked"] is False and r["source"] == side, r
     before, _ = images.read_exr(tmp_path / "before.exr")
     after, _ = images.read_exr(tmp_path / "reopened.exr")
-    for name in ("ViewLayer.Luminance.Y", "ViewLayer.Illuminance.E", "ViewLayer.Error.Y",
-                 "ViewLayer.Samples.N", "ViewLayer.Combined.R"):
+    for name in (
+        "ViewLayer.Luminance.Y",
+        "ViewLayer.Illuminance.E",
+        "ViewLayer.Error.Y",
+        "ViewLayer.Samples.N",
+        "ViewLayer.Combined.R",
+    ):
         np.testing.assert_array_equal(after[name], before[name], err_msg=name)
     c = out["changed"]
     assert c["baked"] is True and c["source"] == "bake"
-    assert c["message"] == ("the saved bake room.blend.luxmap.npz is stale (the lights changed "
-                            "since it was saved); baking again")
+    assert c["message"] == (
+        "the saved bake room.blend.luxmap.npz is stale (the lights changed "
+        "since it was saved); baking again"
+    )
     m = out["missing"]
-    assert m["baked"] is True and m["message"] == ("the saved bake room.blend.luxmap.npz named "
-                                                   "by this file is missing; baking again")
+    assert m["baked"] is True and m["message"] == (
+        "the saved bake room.blend.luxmap.npz named by this file is missing; baking again"
+    )
 
 
 def test_a_failed_sidecar_write_keeps_the_bake_and_the_file(tmp_path, monkeypatch):
@@ -118,11 +127,13 @@ def test_a_failed_sidecar_write_keeps_the_bake_and_the_file(tmp_path, monkeypatc
     blend = str(tmp_path / "full.blend")
     bpy.ops.wm.save_as_mainfile(filepath=blend)
     msgs = persist.take_messages()
-    assert msgs == ["could not save the bake beside the file (full.blend.luxmap.npz: No space "
-                    "left on device); it stays in memory, and this file will bake again when "
-                    "reopened"]
+    assert msgs == [
+        "could not save the bake beside the file (full.blend.luxmap.npz: No space "
+        "left on device); it stays in memory, and this file will bake again when "
+        "reopened"
+    ]
     assert os.path.getsize(blend) > 0 and not os.path.exists(blend + ".luxmap.npz")
-    assert cache.CACHE.get(fp) is not None                   # the bake is not lost
+    assert cache.CACHE.get(fp) is not None  # the bake is not lost
     bpy.ops.render.render(write_still=False)
     assert not final.LAST_RENDER["baked"]
 
@@ -131,7 +142,9 @@ def test_a_foreign_or_truncated_sidecar_is_refused_in_one_sentence(tmp_path):
     p = tmp_path / "x.blend.luxmap.npz"
     p.write_bytes(b"PK\x03\x04 not really")
     rex = type("R", (), {"fingerprint": "abc", "scene": None})()
-    with pytest.raises(ValueError, match=r"^the saved bake x.blend.luxmap.npz cannot be read .*; baking again$"):
+    with pytest.raises(
+        ValueError, match=r"^the saved bake x.blend.luxmap.npz cannot be read .*; baking again$"
+    ):
         persist.read_sidecar(str(p), rex, None)
     np.savez(p, a=np.zeros(2))
     with pytest.raises(ValueError, match="is not a Luxmap bake"):
@@ -167,8 +180,9 @@ def test_bake_illumination_is_saved_with_the_file_and_rendered_after_reopening(t
     side = blend + ".luxmap.npz"
     assert os.path.exists(side) and persist.LAST.get("written")
     script = REOPEN.format(root=ROOT, tmp=str(tmp_path), blend=blend)
-    p = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=600,
-                       cwd=ROOT)
+    p = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=600, cwd=ROOT
+    )
     line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
     assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-3000:]
     r = json.loads(line[0][7:])["reopened"]

@@ -37,7 +37,7 @@ def write_ies(path):
 def file_light(name, location, path, kind="POINT", rotation=(0.0, 0.0, 0.0), multiplier=1.0):
     ld = bpy.data.lights.new(name, kind)
     ld.shadow_soft_size = 0.0
-    ld.energy = 1.0                    # ignored in Photometric File mode
+    ld.energy = 1.0  # ignored in Photometric File mode
     ld.luxmap.mode = "FILE"
     ld.luxmap.photometric_file = path
     ld.luxmap.photometric_multiplier = multiplier
@@ -71,8 +71,8 @@ def test_point_and_spot_lights_export_the_file_aimed_by_the_object(tmp_path):
     np.testing.assert_allclose(lw.axis, [0, 0, -1], atol=1e-6)
     np.testing.assert_allclose(ls.axis, [0, -1, 0], atol=1e-6)
     g = math.radians(50.0)
-    to_world_c90 = np.array([[-math.sin(g), 0.0, -math.cos(g)]])         # γ 50°, C90
-    to_world_c0 = np.array([[0.0, math.sin(g), -math.cos(g)]])           # γ 50°, C0
+    to_world_c90 = np.array([[-math.sin(g), 0.0, -math.cos(g)]])  # γ 50°, C90
+    to_world_c0 = np.array([[0.0, math.sin(g), -math.cos(g)]])  # γ 50°, C0
     assert lw.intensity(to_world_c90)[0] == pytest.approx(2 * bright_c90(50.0, 90.0))
     assert lw.intensity(to_world_c0)[0] == pytest.approx(2 * bright_c90(50.0, 0.0))
     assert lw.flux_lm == pytest.approx(2 * ph.flux_lm, rel=2e-4)
@@ -98,14 +98,16 @@ def test_relative_paths_ldt_files_and_mirrored_instances(tmp_path):
     assert lightconv.photometric_path(ob.data) == str(tmp_path / "ies" / "wash.ldt")
     light = export.export_scene(bpy.context).scene.lights[0]
     g = math.radians(40.0)
-    assert light.intensity(np.array([[0, math.sin(g), -math.cos(g)]]))[0] == \
-        pytest.approx(bright_c90(40.0, 90.0))                            # C90 = world +Y
+    assert light.intensity(np.array([[0, math.sin(g), -math.cos(g)]]))[0] == pytest.approx(
+        bright_c90(40.0, 90.0)
+    )  # C90 = world +Y
     # a negatively scaled placement carries the mirror image: C90 → world −Y
     M = np.diag([1.0, -1.0, 1.0, 1.0])
     M[:3, 3] = (0, 0, 3)
     mirrored = lightconv.file_light(ob.data, M, np.array([0, 0, 3.0]), "mirror")
-    assert mirrored.intensity(np.array([[0, -math.sin(g), -math.cos(g)]]))[0] == \
-        pytest.approx(bright_c90(40.0, 90.0))
+    assert mirrored.intensity(np.array([[0, -math.sin(g), -math.cos(g)]]))[0] == pytest.approx(
+        bright_c90(40.0, 90.0)
+    )
 
 
 def test_missing_or_bad_files_stop_the_export_with_the_reason(tmp_path):
@@ -126,8 +128,9 @@ def test_missing_or_bad_files_stop_the_export_with_the_reason(tmp_path):
 
 def light_panel(ob):
     log = []
-    ui.LUXMAP_PT_light.draw(SimpleNamespace(layout=Layout(log)),
-                            SimpleNamespace(light=ob.data, scene=bpy.context.scene))
+    ui.LUXMAP_PT_light.draw(
+        SimpleNamespace(layout=Layout(log)), SimpleNamespace(light=ob.data, scene=bpy.context.scene)
+    )
     return "\n".join(log)
 
 
@@ -168,6 +171,6 @@ def test_bake_below_a_file_light_gives_I_cos_over_r2(tmp_path):
         d = p - [0, 0, H]
         r = np.linalg.norm(d)
         gamma = math.degrees(math.acos(-d[2] / r))
-        c = math.degrees(math.atan2(d[1], d[0])) % 360       # C90 = +y for the unrotated light
-        want = ph.intensity_at(gamma, c)[0] * (-d[2] / r) / r ** 2
+        c = math.degrees(math.atan2(d[1], d[0])) % 360  # C90 = +y for the unrotated light
+        want = ph.intensity_at(gamma, c)[0] * (-d[2] / r) / r**2
         assert s["illuminance_lx"] == pytest.approx(want, rel=1e-6)

@@ -1,4 +1,5 @@
 """Scene › Luxmap Sky: the panel's settings become the core sky; DF written back."""
+
 import math
 
 import numpy as np
@@ -18,7 +19,7 @@ bake = luxmap_module("addon.blender.bake")
 def test_cie_sky_from_the_panel_and_its_sun():
     scene = open_plane_with_meter()
     with pytest.raises(export.ExportError, match="No lights"):
-        export.export_scene(bpy.context)                # no sky chosen: nothing lights it
+        export.export_scene(bpy.context)  # no sky chosen: nothing lights it
     s = scene.luxmap_sky
     s.model, s.cie_type, s.normalisation, s.zenith_luminance_cdm2 = "CIE", "CLEAR", "ZENITH", 6000.0
     s.sun_as, s.direct_normal_lx = "PARALLEL", 80000.0
@@ -50,34 +51,45 @@ def test_sun_position_addon_settings_are_read():
     with pytest.raises(ValueError, match="Sun Position add-on is not enabled"):
         skymod.sky_dict(scene)
 
-    class SunPos:      # the add-on's property names (scene.sun_pos_properties)
+    class SunPos:  # the add-on's property names (scene.sun_pos_properties)
         latitude, longitude, year, month, day, time = -33.9, 151.2, 2026, 12, 21, 13.25
         UTC_zone, use_daylight_savings, north_offset = 10.0, True, math.radians(15)
+
     orig = skymod.sun_position_settings
     skymod.sun_position_settings = lambda sc: SunPos
     try:
         d = skymod.sky_dict(scene)
     finally:
         skymod.sun_position_settings = orig
-    assert d["sun"] == {"latitude_deg": -33.9, "longitude_deg": 151.2, "datetime": "2026-12-21T13:15",
-                        "utc_offset_h": 11.0}
+    assert d["sun"] == {
+        "latitude_deg": -33.9,
+        "longitude_deg": 151.2,
+        "datetime": "2026-12-21T13:15",
+        "utc_offset_h": 11.0,
+    }
     assert abs(d["north_offset_deg"] - 15) < 1e-9
 
 
 def test_daylight_factor_is_written_back_under_the_overcast_sky(tmp_path):
     from luxmap.core.bake import Settings, simulate
+
     wb = luxmap_module("addon.blender.writeback")
     scene = open_plane_with_meter()
     s = scene.luxmap_sky
-    s.model, s.cie_type, s.normalisation, s.diffuse_horizontal_lx = "CIE", "OVERCAST", "DIFFUSE", 12000.0
+    s.model, s.cie_type, s.normalisation, s.diffuse_horizontal_lx = (
+        "CIE",
+        "OVERCAST",
+        "DIFFUSE",
+        12000.0,
+    )
     s.sun_as = "NONE"
     ex = export.export_scene(bpy.context)
     res = simulate(ex.scene, Settings(photons=1 << 12, scrambles=2, gather_rays=256))
     summary = wb.write_results(scene, ex, res)
     E = res.sensor_illuminance_lx
     row = summary["surfaces"][0]
-    assert abs(row["df_avg"] - 100 * np.mean(E) / 12000.0) < 1e-9 * 100       # one face: its sensor
-    assert abs(row["df_avg"] - 100.0) < 5.0            # an open plane: DF ≈ 100 %
+    assert abs(row["df_avg"] - 100 * np.mean(E) / 12000.0) < 1e-9 * 100  # one face: its sensor
+    assert abs(row["df_avg"] - 100.0) < 5.0  # an open plane: DF ≈ 100 %
     me = bpy.data.objects["Ground"].data
     df = np.empty(len(me.polygons), np.float32)
     me.attributes[wb.ATTR_DF].data.foreach_get("value", df)

@@ -3,7 +3,6 @@
 Background mode has no UI, so each panel's draw() runs against a recording layout that
 checks every property it shows exists and every operator it offers is registered."""
 
-
 import pytest
 
 from tests.fixtures.addon_session import draw_all
@@ -47,8 +46,9 @@ def test_panels_before_and_after_a_bake():
 def test_light_and_material_panels_state_conventions_and_refusals():
     ms.reset()
     v, f = ms.box(0, 0, 0, 4, 4, 3, inward=True)
-    room = ms.mesh_object("Room", v, f, [ms.principled("Brushed", (0.9,) * 3, metallic=1.0,
-                                                       roughness=0.5)])
+    room = ms.mesh_object(
+        "Room", v, f, [ms.principled("Brushed", (0.9,) * 3, metallic=1.0, roughness=0.5)]
+    )
     bulb = ms.point_light("Bulb", (2, 2, 2), watts=100.0)
     area = bpy.data.objects.new("Panel", bpy.data.lights.new("Panel", "AREA"))
     bpy.context.scene.collection.objects.link(area)

@@ -1,7 +1,6 @@
 """Write-back of results onto the original meshes (addon/blender/writeback.py), with fake results
 whose values are known functions of position, so the aggregation can be checked exactly."""
 
-
 import numpy as np
 import pytest
 
@@ -22,7 +21,7 @@ def luxmap_attrs(me):
 
 
 def plane_with_subsurf():
-    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 2, 1)          # faces centred at x 0.5, 1.5
+    v, f = ms.grid((0, 0, 0), (2, 0, 0), (0, 1, 0), 2, 1)  # faces centred at x 0.5, 1.5
     ob = ms.mesh_object("Plane", v, f)
     sub = ob.modifiers.new("Sub", "SUBSURF")
     sub.subdivision_type, sub.levels = "SIMPLE", 2
@@ -38,8 +37,9 @@ def test_faces_get_area_weighted_means_of_their_triangles():
     summary = writeback.write_results(bpy.context.scene, ex, res)
     me = ob.data
     np.testing.assert_allclose(face_attr(me, writeback.ATTR_E), [105, 115], rtol=1e-6)
-    np.testing.assert_allclose(face_attr(me, writeback.ATTR_L), np.array([105, 115]) * 0.5 / np.pi,
-                               rtol=1e-6)
+    np.testing.assert_allclose(
+        face_attr(me, writeback.ATTR_L), np.array([105, 115]) * 0.5 / np.pi, rtol=1e-6
+    )
     # 32 equal triangles of error 1 each: the face mean has error 1/√32
     np.testing.assert_allclose(face_attr(me, writeback.ATTR_SE), 1 / np.sqrt(32), rtol=1e-5)
     assert summary["timings"]["writeback_s"] < 1.0
@@ -73,7 +73,11 @@ def test_false_colour_is_an_active_corner_colour_attribute():
     ca.data.foreach_get("color", col.ravel())
     expect = falsecolor.colorize(E, 1.0, 1000.0, "log", "turbo")
     np.testing.assert_allclose(col.reshape(-1, 4)[0, :3], expect[0], atol=1e-6)
-    assert (scene.luxmap_result.vmin, scene.luxmap_result.vmax, scene.luxmap_result.cmap) == (1.0, 1000.0, "turbo")
+    assert (scene.luxmap_result.vmin, scene.luxmap_result.vmax, scene.luxmap_result.cmap) == (
+        1.0,
+        1000.0,
+        "turbo",
+    )
 
 
 def test_shared_mesh_holds_the_mean_over_instances_and_side_option():
@@ -113,7 +117,7 @@ def test_calculation_surface_holds_sensor_readings_and_stats():
     E = face_attr(g.data, writeback.ATTR_E)
     centres_x = np.array([p.center[0] for p in g.data.polygons])
     np.testing.assert_allclose(E, 100 + 100 * centres_x, rtol=1e-6)
-    assert g.data.attributes.get(writeback.ATTR_L) is None       # virtual: no luminance
+    assert g.data.attributes.get(writeback.ATTR_L) is None  # virtual: no luminance
     (s,) = report["surfaces"]
     assert s["name"] == "Work Plane" and s["sensors"] == 8
     assert s["e_avg"] == pytest.approx(300.0) and s["e_min"] == pytest.approx(150.0)
@@ -121,7 +125,9 @@ def test_calculation_surface_holds_sensor_readings_and_stats():
     assert s["ud"] == pytest.approx(1 / 3) and s["area_m2"] == pytest.approx(8.0)
     st = scene.luxmap_result.surfaces[0]
     assert (st.name, st.sensors) == ("Work Plane", 8) and st.u0 == pytest.approx(0.5)
-    assert len(report["sensors"]) == 8 and report["sensors"][0]["illuminance_lx"] == pytest.approx(150)
+    assert len(report["sensors"]) == 8 and report["sensors"][0]["illuminance_lx"] == pytest.approx(
+        150
+    )
     assert "a core warning" in report["warnings"]
     assert bpy.data.texts.get(writeback.REPORT_TEXT) is not None
 
@@ -134,7 +140,7 @@ def test_untraceable_geometry_goes_to_a_generated_result_object():
     scene.collection.objects.link(ob)
     ms.gn_instance_cubes(ob)
     ms.point_light("L", (1.5, 0, 3), intensity_cd=100.0)
-    for _ in range(2):                                         # a second bake replaces it
+    for _ in range(2):  # a second bake replaces it
         ex = export.export_scene(bpy.context)
         assert ex.scene.n_input_triangles == 24
         summary = writeback.write_results(scene, ex, FakeResult(ex, lambda c: 10 + c[:, 0]))
@@ -169,8 +175,8 @@ def test_second_bake_replaces_results_and_clears_stale_ones():
     ex = export.export_scene(bpy.context)
     writeback.write_results(scene, ex, FakeResult(ex, lambda c: np.full(len(c), 2.0)))
     np.testing.assert_allclose(face_attr(a.data, writeback.ATTR_E), [2.0])
-    assert luxmap_attrs(a.data) == sorted(writeback.RESULT_ATTRS)   # replaced, not duplicated
-    assert luxmap_attrs(b.data) == []                                # B is no longer baked
+    assert luxmap_attrs(a.data) == sorted(writeback.RESULT_ATTRS)  # replaced, not duplicated
+    assert luxmap_attrs(b.data) == []  # B is no longer baked
 
 
 def test_mesh_edited_during_the_bake_writes_nothing():
@@ -178,6 +184,7 @@ def test_mesh_edited_during_the_bake_writes_nothing():
     ex = export.export_scene(bpy.context)
     res = FakeResult(ex, lambda c: np.full(len(c), 1.0))
     import bmesh
+
     bm = bmesh.new()
     bm.from_mesh(a.data)
     bm.faces.ensure_lookup_table()
@@ -197,8 +204,13 @@ def test_results_survive_save_and_reopen(tmp_path):
     ms.mesh_object("Grid", gv, gf).luxmap.calc_surface = True
     ms.point_light("L", (1, 0.5, 2), intensity_cd=100.0)
     ex = export.export_scene(bpy.context)
-    bake.apply_result(scene, ex, FakeResult(ex, lambda c: 100 + 10 * c[:, 0],
-                                            sensors=lambda p: 7 + p[:, 0]), SETTINGS, {})
+    bake.apply_result(
+        scene,
+        ex,
+        FakeResult(ex, lambda c: 100 + 10 * c[:, 0], sensors=lambda p: 7 + p[:, 0]),
+        SETTINGS,
+        {},
+    )
     path = str(tmp_path / "baked.blend")
     bpy.ops.wm.save_as_mainfile(filepath=path)
     bpy.ops.wm.read_homefile(use_empty=True)
@@ -210,7 +222,7 @@ def test_results_survive_save_and_reopen(tmp_path):
     r = bpy.context.scene.luxmap_result
     assert r.has_result and r.surfaces[0].name == "Grid"
     assert r.surfaces[0].e_avg == pytest.approx(8.0)
-    assert bpy.data.objects["Plane"].modifiers["Sub"].levels == 2   # the user's setup untouched
+    assert bpy.data.objects["Plane"].modifiers["Sub"].levels == 2  # the user's setup untouched
 
 
 def test_generated_calculation_surface_holds_its_sensor_readings():
@@ -234,13 +246,19 @@ def test_generated_calculation_surface_holds_its_sensor_readings():
     ms.point_light("L", (0, 0, 2.5), intensity_cd=100.0)
     ex = export.export_scene(bpy.context)
     assert ex.scene.n_sensors == 4 and ex.scene.n_input_triangles == 12
-    report = bake.apply_result(scene, ex, FakeResult(ex, lambda c: np.ones(len(c)),
-                                                     sensors=lambda p: 10 + p[:, 0] + 2 * p[:, 1]),
-                               SETTINGS, {})
+    report = bake.apply_result(
+        scene,
+        ex,
+        FakeResult(ex, lambda c: np.ones(len(c)), sensors=lambda p: 10 + p[:, 0] + 2 * p[:, 1]),
+        SETTINGS,
+        {},
+    )
     assert report["generated_objects"] == ["LX GN Grid"]
     res = bpy.data.objects["LX GN Grid"]
     E = face_attr(res.data, writeback.ATTR_E)
     c = np.array([p.center for p in res.data.polygons])
     # each generated face (a triangle) carries the reading of the grid cell it lies in
-    np.testing.assert_allclose(E, 10 + np.sign(c[:, 0]) * 0.5 + 2 * np.sign(c[:, 1]) * 0.5, atol=1e-5)
+    np.testing.assert_allclose(
+        E, 10 + np.sign(c[:, 0]) * 0.5 + 2 * np.sign(c[:, 1]) * 0.5, atol=1e-5
+    )
     assert report["surfaces"][0]["e_avg"] == pytest.approx(10.0)

@@ -13,7 +13,7 @@ def test_luminance_is_rec709():
     assert conv.luminance_y((1, 0, 0)) == pytest.approx(0.2126)
     assert conv.luminance_y((0, 1, 0)) == pytest.approx(0.7152)
     assert conv.luminance_y((0, 0, 1)) == pytest.approx(0.0722)
-    assert conv.luminance_y((0.5, 0.5, 0.5, 1.0)) == pytest.approx(0.5)   # alpha ignored
+    assert conv.luminance_y((0.5, 0.5, 0.5, 1.0)) == pytest.approx(0.5)  # alpha ignored
 
 
 def test_watts_to_photometric_683_lm_per_watt():
@@ -30,6 +30,7 @@ def test_watts_to_photometric_683_lm_per_watt():
 
 def test_spot_flux_per_candela_matches_core_profile():
     from luxmap.core.lights.spot import SpotLight
+
     for cone, blend in ((45.0, 0.15), (120.0, 0.3), (10.0, 0.0), (180.0, 1.0)):
         core_flux = SpotLight([0, 0, 0], [0, 0, -1], 1.0, cone, blend).flux_lm
         assert conv.spot_lumens_per_candela(cone, blend) == pytest.approx(core_flux, rel=1e-12)
@@ -45,7 +46,9 @@ def test_principled_diffuse_metal_glass():
     assert (p["diffuse"], p["specular"]) == pytest.approx((0.0, 0.9))
     # rough metal: a GGX lobe of its roughness, and the UI is told so
     p, notes = conv.principled_parts((0.9, 0.9, 0.9), metallic=1.0, roughness=0.5)
-    assert (p["diffuse"], p["specular"], p["glossy"], p["roughness"]) == pytest.approx((0.0, 0.0, 0.9, 0.5))
+    assert (p["diffuse"], p["specular"], p["glossy"], p["roughness"]) == pytest.approx(
+        (0.0, 0.0, 0.9, 0.5)
+    )
     assert any("GGX glossy lobe" in n for n in notes)
     # a mix keeps the lobe's weight linear and its roughness weighted by it
     m = conv.mix_parts(p, conv.diffuse_parts((0.5, 0.5, 0.5)), 0.5)
@@ -55,8 +58,14 @@ def test_principled_diffuse_metal_glass():
     assert (p["diffuse"], p["specular"]) == pytest.approx((0.25, 0.25))
     # clear glass: pure transmission with the node's IOR (no diffuse, no mirror)
     p, _ = conv.principled_parts((1, 1, 1), transmission=1.0, roughness=0.0, ior=1.52)
-    assert p == {"diffuse": 0.0, "specular": 0.0, "transmission": pytest.approx(1.0), "ior": 1.52,
-                 "glossy": 0.0, "roughness": 0.01}
+    assert p == {
+        "diffuse": 0.0,
+        "specular": 0.0,
+        "transmission": pytest.approx(1.0),
+        "ior": 1.52,
+        "glossy": 0.0,
+        "roughness": 0.01,
+    }
     # tinted, half-transmissive
     p, _ = conv.principled_parts((0.5, 0.5, 0.5), transmission=0.5, roughness=0.0)
     assert (p["diffuse"], p["transmission"]) == pytest.approx((0.25, 0.25))

@@ -29,16 +29,18 @@ def test_the_bpy_free_parts_import_without_blender():
     """Every module of addon/bpyfree/ (tests/test_layout.py checks their source for Blender
     imports; this runs them), and the Blender engine package and its drawing, which import
     gpu only where they draw."""
-    code = ("import sys\n"
-            "for m in ('bpy', 'gpu', 'blf', 'mathutils', 'bpy_extras', 'gpu_extras'):\n"
-            "    sys.modules[m] = None\n"
-            "import importlib, pkgutil\n"
-            "import luxmap.addon.bpyfree as free\n"
-            "names = [m.name for m in pkgutil.walk_packages(free.__path__, free.__name__ + '.')]\n"
-            "assert 'luxmap.addon.bpyfree.engine.cache' in names, names\n"
-            "for m in names:\n"
-            "    importlib.import_module(m)\n"
-            "import luxmap.addon.blender.engine, luxmap.addon.blender.engine.draw\n")
+    code = (
+        "import sys\n"
+        "for m in ('bpy', 'gpu', 'blf', 'mathutils', 'bpy_extras', 'gpu_extras'):\n"
+        "    sys.modules[m] = None\n"
+        "import importlib, pkgutil\n"
+        "import luxmap.addon.bpyfree as free\n"
+        "names = [m.name for m in pkgutil.walk_packages(free.__path__, free.__name__ + '.')]\n"
+        "assert 'luxmap.addon.bpyfree.engine.cache' in names, names\n"
+        "for m in names:\n"
+        "    importlib.import_module(m)\n"
+        "import luxmap.addon.blender.engine, luxmap.addon.blender.engine.draw\n"
+    )
     subprocess.run([sys.executable, "-c", code], check=True, capture_output=True, text=True)
 
 
@@ -48,11 +50,11 @@ def test_the_bpy_free_parts_import_without_blender():
 def test_fingerprint_follows_what_the_bake_depends_on():
     fp = bake_cache.scene_fingerprint
     base = fp(cube(), SETTINGS)
-    assert fp(cube(), SETTINGS) == base                        # rebuilt: the same key
-    assert fp(cube(intensity_cd=25000.0), SETTINGS) != base    # a light
-    assert fp(cube(rho=0.5), SETTINGS) != base                 # a material
-    assert fp(cube(), Settings(photons=1 << 11)) != base       # a bake setting
-    assert fp(cube(), Settings(photons=1 << 10, gather_rays=17)) == base   # sensors only
+    assert fp(cube(), SETTINGS) == base  # rebuilt: the same key
+    assert fp(cube(intensity_cd=25000.0), SETTINGS) != base  # a light
+    assert fp(cube(rho=0.5), SETTINGS) != base  # a material
+    assert fp(cube(), Settings(photons=1 << 11)) != base  # a bake setting
+    assert fp(cube(), Settings(photons=1 << 10, gather_rays=17)) == base  # sensors only
 
 
 def test_cache_bakes_once_keeps_the_last_two_and_refuses_when_cancelled():
@@ -62,12 +64,13 @@ def test_cache_bakes_once_keeps_the_last_two_and_refuses_when_cancelled():
     ea = c.get_or_bake(a, SETTINGS)
     assert c.get_or_bake(a, SETTINGS) is ea and c.bakes == 1
     c.get_or_bake(b, SETTINGS)
-    assert c.get("a") is ea                         # a used last: b is the oldest now
+    assert c.get("a") is ea  # a used last: b is the oldest now
     c.get_or_bake(d, SETTINGS)
     assert c.bakes == 3 and c.get("b") is None and c.get("a") is ea and c.get("d") is not None
     # the same scene and settings bake the same map whatever the key
-    np.testing.assert_array_equal(c.get("d").result.triangle_illuminance_lx,
-                                  ea.result.triangle_illuminance_lx)
+    np.testing.assert_array_equal(
+        c.get("d").result.triangle_illuminance_lx, ea.result.triangle_illuminance_lx
+    )
     # one bake at a time: a second caller that is cancelled while waiting gives up
     c._bake_lock.acquire()
     try:
@@ -85,15 +88,24 @@ def test_renderer_over_a_bake_is_interrupted_before_a_batch():
     r = bake_cache.make_renderer(baked, lambda: calls.append(1) or len(calls) > 1)
     cam = eye_camera(16, 8)
     with pytest.raises(bake_cache.Interrupted):
-        r.render(cam, RenderSettings(variant="map", groups=1, initial_spp=4, target_error=None,
-                                     batch=64))
+        r.render(
+            cam, RenderSettings(variant="map", groups=1, initial_spp=4, target_error=None, batch=64)
+        )
     assert len(calls) == 2
 
 
 def blender_camera(kind, M):
-    data = SimpleNamespace(type=kind, lens=35.0, sensor_width=36.0, sensor_height=24.0,
-                           sensor_fit="AUTO", shift_x=0.1, shift_y=-0.05, ortho_scale=5.0,
-                           clip_start=0.3)
+    data = SimpleNamespace(
+        type=kind,
+        lens=35.0,
+        sensor_width=36.0,
+        sensor_height=24.0,
+        sensor_fit="AUTO",
+        shift_x=0.1,
+        shift_y=-0.05,
+        ortho_scale=5.0,
+        clip_start=0.3,
+    )
     return SimpleNamespace(name="Cam", data=data, matrix_world=M)
 
 
@@ -111,7 +123,7 @@ def test_view_camera_matches_the_camera_object(kind, unit):
     idx = np.stack([rng.integers(0, W, 300), rng.integers(0, H, 300)], axis=1)
     s = rng.random((300, 2))
     o, d = vc.generate_rays(s, idx)
-    oc, dc = cam.generate_rays(s, idx[:, 1] * W + idx[:, 0])     # flat indices
+    oc, dc = cam.generate_rays(s, idx[:, 1] * W + idx[:, 0])  # flat indices
     np.testing.assert_allclose(d, dc, atol=1e-9)
     assert np.max(np.linalg.norm(np.cross(oc - o, d), axis=1)) < 1e-9 * max(1.0, unit * 10)
     # the rays start on the near clip plane, in metres
@@ -130,16 +142,17 @@ def test_panoramic_camera_is_refused_with_its_name():
 
 def test_border_window_and_crop_camera():
     W, H = 40, 20
-    r = SimpleNamespace(use_border=True, border_min_x=0.25, border_max_x=0.75,
-                        border_min_y=0.5, border_max_y=1.0)
-    assert cameras.border_window(r, W, H) == (10, 0, 20, 10)      # the top half, rows from the top
+    r = SimpleNamespace(
+        use_border=True, border_min_x=0.25, border_max_x=0.75, border_min_y=0.5, border_max_y=1.0
+    )
+    assert cameras.border_window(r, W, H) == (10, 0, 20, 10)  # the top half, rows from the top
     assert cameras.border_window(SimpleNamespace(use_border=False), W, H) == (0, 0, W, H)
-    r.border_max_x = r.border_min_x                               # empty: the whole image
+    r.border_max_x = r.border_min_x  # empty: the whole image
     assert cameras.border_window(r, W, H) == (0, 0, W, H)
     cam = cameras.camera_from_object(blender_camera("PERSP", look([0, 0, 0], 0)), RENDER, W, H)
     crop = cameras.CropCamera(cam, 10, 0, 20, 10)
     s = np.full((3, 2), 0.5)
-    o, d = crop.generate_rays(s, np.array([0, 21, 199]))         # (0,0) (1,1) (19,9) of the crop
+    o, d = crop.generate_rays(s, np.array([0, 21, 199]))  # (0,0) (1,1) (19,9) of the crop
     of, df = cam.generate_rays(s, np.array([10, 1 * W + 11, 9 * W + 29]))
     np.testing.assert_allclose(d, df)
     np.testing.assert_allclose(o, of)
@@ -149,8 +162,9 @@ def test_border_window_and_crop_camera():
 # Settings, stages
 # ---------------------------------------------------------------------------------------
 def luxmap_scene(**kw):
-    s = dict(engine_variant="GATHER", sampler="SOBOL", seed=3, engine_max_spp=64,
-             engine_target_error=2.0)
+    s = dict(
+        engine_variant="GATHER", sampler="SOBOL", seed=3, engine_max_spp=64, engine_target_error=2.0
+    )
     s.update(kw)
     return SimpleNamespace(luxmap=SimpleNamespace(**s))
 
@@ -158,10 +172,18 @@ def luxmap_scene(**kw):
 def test_render_settings_from_the_scene():
     v = engine_settings.render_settings(luxmap_scene(), viewport=True)
     f = engine_settings.render_settings(luxmap_scene(), viewport=False)
-    assert (v.variant, v.sampler, v.seed, v.max_spp, v.target_error) == ("gather", "sobol", 3, 64, 0.02)
+    assert (v.variant, v.sampler, v.seed, v.max_spp, v.target_error) == (
+        "gather",
+        "sobol",
+        3,
+        64,
+        0.02,
+    )
     assert v.batch == engine_settings.VIEWPORT_BATCH and f.batch == RenderSettings.batch
-    assert (v.initial_spp, f.initial_spp) == (engine_settings.VIEWPORT_INITIAL_SPP,
-                                              engine_settings.FINAL_INITIAL_SPP)
+    assert (v.initial_spp, f.initial_spp) == (
+        engine_settings.VIEWPORT_INITIAL_SPP,
+        engine_settings.FINAL_INITIAL_SPP,
+    )
 
 
 def test_viewport_stages_start_small_and_fast():
@@ -180,8 +202,9 @@ def test_viewport_stages_start_small_and_fast():
 def test_session_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
     c = bake_cache.BakeCache()
     s = session.ViewportSession(c)
-    rs = RenderSettings(variant="gather", groups=4, initial_spp=8, max_spp=32, target_error=0.05,
-                        batch=1 << 12)
+    rs = RenderSettings(
+        variant="gather", groups=4, initial_spp=8, max_spp=32, target_error=0.05, batch=1 << 12
+    )
     try:
         rex = rex_of(cube(), SETTINGS)
         assert s.set_scene(rex, SETTINGS) and not s.set_scene(rex_of(cube(), SETTINGS), SETTINGS)
@@ -199,7 +222,7 @@ def test_session_keeps_the_bake_on_view_moves_and_rebakes_on_scene_changes():
         L2 = s.latest().luminance_cdm2.copy()
         assert not np.allclose(L2, f1.luminance_cdm2)
         # half the light: a new bake; the shown image is stale until its first frame
-        with s._cond:                          # hold the worker back to see the stale state
+        with s._cond:  # hold the worker back to see the stale state
             assert s.set_scene(rex_of(cube(intensity_cd=CUBE_INTENSITY_CD / 2), SETTINGS), SETTINGS)
             assert s.stale and any("Bake stale" in t for t, _ in s.status_lines())
         assert s.wait(60) and s.error is None
@@ -223,11 +246,17 @@ def test_display_modes_and_their_units():
     img = display.display_image(L, E, ds)
     np.testing.assert_allclose(img.rgba[..., 0], 0.18 * L / np.sqrt(1000.0), rtol=1e-6)
     assert img.legend is None and "cd/m²" in img.text and "auto" in img.text
-    img = display.display_image(L, E, display.DisplaySettings(mode="LUMINANCE", auto_exposure=False,
-                                                              key_cdm2=100.0))
+    img = display.display_image(
+        L, E, display.DisplaySettings(mode="LUMINANCE", auto_exposure=False, key_cdm2=100.0)
+    )
     np.testing.assert_allclose(img.rgba[..., 1], 0.18 * L / 100.0, rtol=1e-6)
-    img = display.display_image(L, E, display.DisplaySettings(mode="FALSE_COLOR", auto_range=False,
-                                                              range_min=1.0, range_max=1000.0))
+    img = display.display_image(
+        L,
+        E,
+        display.DisplaySettings(
+            mode="FALSE_COLOR", auto_range=False, range_min=1.0, range_max=1000.0
+        ),
+    )
     rgb = falsecolor.colorize(L, 1.0, 1000.0, "log", "viridis")
     np.testing.assert_allclose(img.rgba[..., :3], display.srgb_to_linear(rgb), rtol=1e-6)
     assert img.legend.unit == "cd/m²" and img.legend.labels[0] == "1" and "log" in img.text
@@ -239,13 +268,15 @@ def test_display_modes_and_their_units():
 
 def test_a_typed_range_is_made_drawable():
     assert falsecolor.fixed_range(10.0, 1000.0, "log") == (10.0, 1000.0)
-    assert falsecolor.fixed_range(0.0, 500.0, "log") == (0.5, 500.0)      # log needs vmin > 0
+    assert falsecolor.fixed_range(0.0, 500.0, "log") == (0.5, 500.0)  # log needs vmin > 0
     assert falsecolor.fixed_range(0.0, 0.0, "log") == (0.1, 1.0)
     assert falsecolor.fixed_range(0.0, 0.0, "linear") == (0.0, 1.0)
     assert falsecolor.fixed_range(50.0, 20.0, "linear") == (50.0, 500.0)
-    ds = display.DisplaySettings(mode="FALSE_COLOR", auto_range=False, range_min=0.0,
-                                 range_max=500.0)
+    ds = display.DisplaySettings(
+        mode="FALSE_COLOR", auto_range=False, range_min=0.0, range_max=500.0
+    )
     assert display.value_range(np.ones(3), ds) == (0.5, 500.0)
+
 
 class FakePass:
     def __init__(self, channels, W, H):
@@ -263,15 +294,17 @@ def test_a_round_fills_every_pass_bottom_up():
     rng = np.random.default_rng(0)
     L = rng.random((H, W)) * 100
     E = rng.random((H, W)) * 300
-    E[0, 0] = np.nan                                  # sees no diffuse surface
+    E[0, 0] = np.nan  # sees no diffuse surface
     se = 0.01 * L
     se[1, 2] = np.nan
     spp = np.full((H, W), 16.0)
     res = SimpleNamespace(luminance_cdm2=L, illuminance_lx=E, stderr_cdm2=se, spp=spp)
-    lay = SimpleNamespace(passes={"Combined": FakePass(4, W, H)} | {
-        name: FakePass(len(chan), W, H) for name, chan in passes.PASSES})
+    lay = SimpleNamespace(
+        passes={"Combined": FakePass(4, W, H)}
+        | {name: FakePass(len(chan), W, H) for name, chan in passes.PASSES}
+    )
     passes.fill_result(SimpleNamespace(layers=[lay]), res, display.DisplaySettings())
-    got = {k: p.data[::-1] for k, p in lay.passes.items()}    # Blender's rows run bottom-up
+    got = {k: p.data[::-1] for k, p in lay.passes.items()}  # Blender's rows run bottom-up
     np.testing.assert_allclose(got["Luminance"], L, rtol=1e-6)
     np.testing.assert_allclose(got["Illuminance"], np.nan_to_num(E), rtol=1e-6)
     np.testing.assert_allclose(got["Error"], np.nan_to_num(se), rtol=1e-6)

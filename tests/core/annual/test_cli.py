@@ -1,6 +1,7 @@
 """`python -m luxmap.core annual` (core/annual/command.py): a scene file and a weather file
 in, annual.json (valid JSON) and the hourly illuminance (.npz, .csv) out; bad input is one
 sentence on stderr with exit status 2 and no file written."""
+
 import json
 import warnings
 
@@ -23,7 +24,15 @@ def files(tmp_path_factory):
     P = np.array([[1.0, 1.0, 0.8], [2.0, 2.0, 0.8], [3.0, 3.0, 0.8]])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        sc = Scene(V, F, np.zeros(len(F), int), [Material("wall", 0.5)], [], P, np.tile([0, 0, 1.0], (3, 1)))
+        sc = Scene(
+            V,
+            F,
+            np.zeros(len(F), int),
+            [Material("wall", 0.5)],
+            [],
+            P,
+            np.tile([0, 0, 1.0], (3, 1)),
+        )
     save_scene(sc, str(d / "room.json"))
     write_epw(d / "site.epw", synthetic_weather())
     return d
@@ -32,8 +41,23 @@ def files(tmp_path_factory):
 @pytest.mark.slow
 def test_annual_cli_writes_json_and_hourly(files, capsys):
     d = files
-    rc = main(["annual", str(d / "room.json"), "--weather", str(d / "site.epw"), "--out", str(d / "a.json"),
-               "--hourly", str(d / "h.npz"), "--paths", "128", "--scrambles", "4", "--quiet"])
+    rc = main(
+        [
+            "annual",
+            str(d / "room.json"),
+            "--weather",
+            str(d / "site.epw"),
+            "--out",
+            str(d / "a.json"),
+            "--hourly",
+            str(d / "h.npz"),
+            "--paths",
+            "128",
+            "--scrambles",
+            "4",
+            "--quiet",
+        ]
+    )
     assert rc == 0
     out = capsys.readouterr().out
     assert "sDA300/50%" in out and "EN 17037" in out and "LEED v4" in out
@@ -46,30 +70,68 @@ def test_annual_cli_writes_json_and_hourly(files, capsys):
     occ = np.zeros(8760, bool)
     occ[np.arange(8760) % 24 >= 8] = True
     occ[np.arange(8760) % 24 >= 18] = False
-    np.testing.assert_allclose(h["illuminance_lx"][:, occ].mean(1), m["mean_occupied_lx"]["per_point"]["mean"],
-                               rtol=1e-4)
-    rc = main(["annual", str(d / "room.json"), "--weather", str(d / "site.epw"), "--hourly", str(d / "h.csv"),
-               "--paths", "64", "--scrambles", "2", "--quiet", "--out", str(d / "b.json"), "--sunlight-day", "03-01"])
+    np.testing.assert_allclose(
+        h["illuminance_lx"][:, occ].mean(1), m["mean_occupied_lx"]["per_point"]["mean"], rtol=1e-4
+    )
+    rc = main(
+        [
+            "annual",
+            str(d / "room.json"),
+            "--weather",
+            str(d / "site.epw"),
+            "--hourly",
+            str(d / "h.csv"),
+            "--paths",
+            "64",
+            "--scrambles",
+            "2",
+            "--quiet",
+            "--out",
+            str(d / "b.json"),
+            "--sunlight-day",
+            "03-01",
+        ]
+    )
     assert rc == 0
     sun = json.loads((d / "b.json").read_text())["metrics"]["EN17037_sunlight"]
-    assert len(sun["hours"]) == 3 and sun["month"] == 3 and "exposure to sunlight" in capsys.readouterr().out
+    assert (
+        len(sun["hours"]) == 3
+        and sun["month"] == 3
+        and "exposure to sunlight" in capsys.readouterr().out
+    )
     lines = (d / "h.csv").read_text().splitlines()
     assert len(lines) == 8761 and lines[0] == "month,day,hour,p0,p1,p2"
 
 
-@pytest.mark.parametrize("extra, words", [
-    (["--hourly", "x.txt"], "--hourly 'x.txt': give a .npz or .csv file"),
-    (["--blinds", "wall"], "--blinds needs --blinds-transmission"),
-    (["--blinds", "glass", "--blinds-transmission", "0.3"], "blinds material(s) 'glass' not in the scene"),
-    (["--paths", "0"], "paths must be an integer >= 1"),
-    (["--basis", "klems"], "reinhart:MF"),
-    (["--occupancy", "nofile.csv"], "occupancy file nofile.csv: cannot be read"),
-    (["--sunlight-day", "3/1"], "--sunlight-day '3/1': give MM-DD"),
-])
+@pytest.mark.parametrize(
+    "extra, words",
+    [
+        (["--hourly", "x.txt"], "--hourly 'x.txt': give a .npz or .csv file"),
+        (["--blinds", "wall"], "--blinds needs --blinds-transmission"),
+        (
+            ["--blinds", "glass", "--blinds-transmission", "0.3"],
+            "blinds material(s) 'glass' not in the scene",
+        ),
+        (["--paths", "0"], "paths must be an integer >= 1"),
+        (["--basis", "klems"], "reinhart:MF"),
+        (["--occupancy", "nofile.csv"], "occupancy file nofile.csv: cannot be read"),
+        (["--sunlight-day", "3/1"], "--sunlight-day '3/1': give MM-DD"),
+    ],
+)
 def test_annual_cli_bad_input(files, capsys, extra, words):
     d = files
-    rc = main(["annual", str(d / "room.json"), "--weather", str(d / "site.epw"), "--out",
-               str(d / "bad.json"), "--quiet", *extra])
+    rc = main(
+        [
+            "annual",
+            str(d / "room.json"),
+            "--weather",
+            str(d / "site.epw"),
+            "--out",
+            str(d / "bad.json"),
+            "--quiet",
+            *extra,
+        ]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and words in err and err.count("\n") == 1, err
     assert not (d / "bad.json").exists()
@@ -79,6 +141,8 @@ def test_annual_cli_bad_weather(files, tmp_path, capsys):
     lines = (files / "site.epw").read_text().splitlines()
     lines[8 + 50] = lines[8 + 50].replace(",", ";", 3)
     (tmp_path / "bad.epw").write_text("\n".join(lines) + "\n")
-    rc = main(["annual", str(files / "room.json"), "--weather", str(tmp_path / "bad.epw"), "--quiet"])
+    rc = main(
+        ["annual", str(files / "room.json"), "--weather", str(tmp_path / "bad.epw"), "--quiet"]
+    )
     err = capsys.readouterr().err
     assert rc == 2 and "line 59" in err and "fields, expected 35" in err

@@ -2,6 +2,7 @@
 point at exactly 1000 lx, exactly 250 h, exactly 2 % of the points), DA / sDA / UDI band
 limits, EN 17037's two evaluation orders on a case where they disagree, LEED points,
 occupancy schedules."""
+
 import numpy as np
 import pytest
 
@@ -31,16 +32,16 @@ def tally_of(E, sun=None, occupied=None, daylight=None, settings=None, R=1):
 def test_ase_edges_exactly_1000_lx_and_250_hours():
     h = 400
     sun = np.zeros((5, h))
-    sun[0, :300] = 1000.0           # exactly 1000 lx in 300 h: not "more than 1000 lx"
-    sun[1, :250] = 1000.5           # more than 1000 lx in exactly 250 h: not "more than 250 h"
-    sun[2, :251] = 1000.5           # 251 h: counts
+    sun[0, :300] = 1000.0  # exactly 1000 lx in 300 h: not "more than 1000 lx"
+    sun[1, :250] = 1000.5  # more than 1000 lx in exactly 250 h: not "more than 250 h"
+    sun[2, :251] = 1000.5  # 251 h: counts
     sun[3, :249] = 5000.0
     sun[4, :] = 1200.0
     r = tally_of(np.full((5, h), 500.0), sun)
     assert r["ASE_hours_per_point"] == [0, 250, 251, 249, 400]
     assert r["ASE"]["share"] == pytest.approx(2 / 5)
     r = tally_of(np.full((5, h), 500.0), sun, settings=MetricSettings(ase_hours_inclusive=True))
-    assert r["ASE"]["share"] == pytest.approx(3 / 5)          # Ladybug's >= 250 h
+    assert r["ASE"]["share"] == pytest.approx(3 / 5)  # Ladybug's >= 250 h
 
 
 def test_ase_counts_occupied_hours_only():
@@ -55,23 +56,23 @@ def test_ase_counts_occupied_hours_only():
 def test_blinds_rule_two_percent():
     st = MetricSettings()
     sun = np.zeros((100, 4))
-    sun[:2, 0] = 1500.0              # 2 % of the points: not more than 2 %
-    sun[:3, 1] = 1500.0              # 3 %: closed
-    sun[:3, 2] = 1000.0              # exactly 1000 lx is not more than 1000 lx
+    sun[:2, 0] = 1500.0  # 2 % of the points: not more than 2 %
+    sun[:3, 1] = 1500.0  # 3 %: closed
+    sun[:3, 2] = 1000.0  # exactly 1000 lx is not more than 1000 lx
     sun[:50, 3] = 1000.01
     assert blinds_closed(sun, st).tolist() == [False, True, False, True]
 
 
 def test_da_sda_udi_limits():
     # point 0: exactly 300 lx half the time -> DA 0.5 exactly -> counts for sDA (>= 50 %)
-    E = np.array([[300.0, 299.9, 300.0, 10.0],
-                  [299.9, 299.9, 299.9, 5000.0],
-                  [100.0, 300.0, 3000.0, 3000.1]])
+    E = np.array(
+        [[300.0, 299.9, 300.0, 10.0], [299.9, 299.9, 299.9, 5000.0], [100.0, 300.0, 3000.0, 3000.1]]
+    )
     r = tally_of(E)
     da = r["DA"]["per_point"]["mean"]
     assert da == pytest.approx([0.5, 0.25, 0.75])
     assert r["sDA"]["mean"] == pytest.approx(2 / 3)
-    udi = np.array([b["mean"] for b in r["UDI"]["per_point"]])          # (bands, S)
+    udi = np.array([b["mean"] for b in r["UDI"]["per_point"]])  # (bands, S)
     np.testing.assert_allclose(udi.sum(0), 1.0)
     # point 2: 100 -> supplementary, 300 and 3000 -> autonomous, 3000.1 -> exceeded
     assert udi[:, 2].tolist() == [0.0, 0.25, 0.5, 0.25]
@@ -85,7 +86,7 @@ def test_metrics_carry_randomisation_spread():
     the two values (1 and 0.5)."""
     st = MetricSettings()
     t = Tally(2, 2, st)
-    E = np.array([[[400, 400], [400, 0]], [[400, 400], [0, 0]]], np.float32)   # (R, S, h)
+    E = np.array([[[400, 400], [400, 0]], [[400, 400], [0, 0]]], np.float32)  # (R, S, h)
     t.add(E, E, np.zeros((2, 2), np.float32), np.ones(2, bool), np.ones(2, bool), np.zeros(2, bool))
     r = t.results()
     assert r["sDA"]["mean"] == pytest.approx(0.75)
@@ -118,7 +119,12 @@ def test_leed_points():
     assert leed_points([0.75], 0.10)["v4"]["points"] == 3
     assert leed_points([0.80], 0.11)["v4"]["points"] == 0
     assert leed_points([0.54], 0.0)["v4"]["points"] == 0
-    assert [leed_points([s], 0.5)["v4.1"]["points"] for s in (0.39, 0.40, 0.55, 0.75)] == [0, 1, 2, 3]
+    assert [leed_points([s], 0.5)["v4.1"]["points"] for s in (0.39, 0.40, 0.55, 0.75)] == [
+        0,
+        1,
+        2,
+        3,
+    ]
     assert leed_points([0.54, 0.56], 0.0)["v4"]["randomisations_agreeing"] == 0.5
 
 
@@ -126,11 +132,13 @@ def test_schedules(tmp_path):
     occ = occupied_hours()
     assert occ.sum() == 3650
     day = occ[:24]
-    assert np.flatnonzero(day).tolist() == list(range(8, 18))        # records of hours 9..18
-    assert occupied_hours("weekdays", first_weekday=0).sum() == 261 * 10     # Jan 1 a Monday
-    assert occupied_hours("weekdays", first_weekday=6).sum() == 260 * 10     # a Sunday
+    assert np.flatnonzero(day).tolist() == list(range(8, 18))  # records of hours 9..18
+    assert occupied_hours("weekdays", first_weekday=0).sum() == 261 * 10  # Jan 1 a Monday
+    assert occupied_hours("weekdays", first_weekday=6).sum() == 260 * 10  # a Sunday
     dst = occupied_hours(daylight_saving=(100, 200))
-    assert dst.sum() == 3650 and np.flatnonzero(dst[99 * 24:100 * 24]).tolist() == list(range(7, 17))
+    assert dst.sum() == 3650 and np.flatnonzero(dst[99 * 24 : 100 * 24]).tolist() == list(
+        range(7, 17)
+    )
     p = tmp_path / "occ.csv"
     p.write_text("occupied\n" + "\n".join(str(i % 2) for i in range(8760)) + "\n")
     assert occupied_hours(str(p)).sum() == 4380

@@ -2,6 +2,7 @@
 against sky/standard.py's single-hour Perez sky (the same model built per hour), its own
 normalisation by finer quadrature, Radiance's reinhartb.cal patch numbering (rcalc) and
 gendaymtx's per-hour patch luminance (pyradiance, an independent implementation)."""
+
 import math
 import os
 import subprocess
@@ -34,12 +35,18 @@ def test_matches_single_hour_perez_sky(year):
     hours = np.flatnonzero(hs.lit & (hs.sun_altitude_deg > 0.5))[::50]
     assert len(hours) > 40
     for i in hours:
-        if hs.coefficients[i, 1] == 0:        # b > 0 clamped here; perez_sky refuses it
+        if hs.coefficients[i, 1] == 0:  # b > 0 clamped here; perez_sky refuses it
             continue
-        sky = perez_sky(hs.sun_direction[i], float(w.direct_normal_wm2[i]), float(w.diffuse_horizontal_wm2[i]),
-                        precipitable_water_cm=float(precipitable_water_cm(w.dew_point_c[i:i + 1])[0]),
-                        ground_reflectance=0.2, sun_as="none", resolution=(8, 16),
-                        eccentricity=float(hs.eccentricity[i]))
+        sky = perez_sky(
+            hs.sun_direction[i],
+            float(w.direct_normal_wm2[i]),
+            float(w.diffuse_horizontal_wm2[i]),
+            precipitable_water_cm=float(precipitable_water_cm(w.dew_point_c[i : i + 1])[0]),
+            ground_reflectance=0.2,
+            sun_as="none",
+            resolution=(8, 16),
+            eccentricity=float(hs.eccentricity[i]),
+        )
         ours = hs.luminance(d, [i])[0]
         # sky.py's ground counts the sun only when it is part of the scene: compare above
         up = d[:, 2] > 0
@@ -59,12 +66,21 @@ def test_normalisation(year):
         zs = math.radians(90.0 - hs.sun_altitude_deg[i])
 
         def rel(cz, chi):
-            return np.maximum((1 + a * np.exp(b / np.maximum(cz, 1e-300)))
-                              * (1 + c * np.exp(d * chi) + e * np.cos(chi) ** 2), 0) / hs.norm[i]
+            return (
+                np.maximum(
+                    (1 + a * np.exp(b / np.maximum(cz, 1e-300)))
+                    * (1 + c * np.exp(d * chi) + e * np.cos(chi) ** 2),
+                    0,
+                )
+                / hs.norm[i]
+            )
+
         ref, _ = hemisphere_integrals(rel, zs, 96)
         got = relative_horizontal_sr(hs.coefficients[[i]], np.array([zs]), hs.norm[[i]])[0]
         assert got == pytest.approx(ref, rel=1e-6)
-        assert hs.zenith_luminance_cdm2[i] * ref == pytest.approx(hs.diffuse_horizontal_lx[i], rel=1e-6)
+        assert hs.zenith_luminance_cdm2[i] * ref == pytest.approx(
+            hs.diffuse_horizontal_lx[i], rel=1e-6
+        )
 
 
 def test_dark_hours_and_ground(year):
@@ -93,8 +109,11 @@ def _radiance():
     root = Path(pyradiance.__file__).parent
     if not (root / "bin" / "gendaymtx").exists():
         pytest.skip("pyradiance has no gendaymtx")
-    env = dict(os.environ, RAYPATH=f".{os.pathsep}{root / 'lib'}",
-               PATH=f"{root / 'bin'}{os.pathsep}{os.environ['PATH']}")
+    env = dict(
+        os.environ,
+        RAYPATH=f".{os.pathsep}{root / 'lib'}",
+        PATH=f"{root / 'bin'}{os.pathsep}{os.environ['PATH']}",
+    )
     return root / "bin", env
 
 
@@ -107,9 +126,24 @@ def test_patch_numbers_match_reinhartb_cal(mf):
     d = g.normal(size=(4000, 3))
     d /= np.linalg.norm(d, axis=1)[:, None]
     text = "\n".join(f"{x:.9f} {y:.9f} {z:.9f}" for x, y, z in d)
-    out = subprocess.run([str(bin_dir / "rcalc"), "-f", "reinhartb.cal", "-e", f"MF:{mf}",
-                          "-e", "Dx=$1;Dy=$2;Dz=$3", "-e", "$1=rbin"], input=text, capture_output=True,
-                         text=True, env=env, check=True).stdout
+    out = subprocess.run(
+        [
+            str(bin_dir / "rcalc"),
+            "-f",
+            "reinhartb.cal",
+            "-e",
+            f"MF:{mf}",
+            "-e",
+            "Dx=$1;Dy=$2;Dz=$3",
+            "-e",
+            "$1=rbin",
+        ],
+        input=text,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    ).stdout
     rbin = np.array(out.split(), float).astype(int)
     ours = ReinhartBasis(mf).index(d)
     sky = d[:, 2] > 0
@@ -129,15 +163,32 @@ def test_against_gendaymtx(year, tmp_path):
     w, hs = year
     p = tmp_path / "site.epw"
     write_epw(p, w)
-    out = subprocess.run([str(bin_dir / "gendaymtx"), "-m", "1", "-s", "-O0", "-h", "-g", "0.2", "0.2", "0.2",
-                          str(p)], capture_output=True, text=True, env=env, check=True).stdout
+    out = subprocess.run(
+        [
+            str(bin_dir / "gendaymtx"),
+            "-m",
+            "1",
+            "-s",
+            "-O0",
+            "-h",
+            "-g",
+            "0.2",
+            "0.2",
+            "0.2",
+            str(p),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    ).stdout
     ref = np.array(out.split(), float).reshape(146, 8760, 3)[:, :, 1] * 179.0
     b = ReinhartBasis(1)
     edges = np.r_[PEREZ_EPSILON_BINS]
     far = np.min(np.abs(hs.epsilon[:, None] / edges[None] - 1.0), axis=1) > 0.01
     hours = np.flatnonzero(hs.lit & (hs.sun_altitude_deg > 5.0) & far)
     assert len(hours) > 2000
-    ours = hs.luminance(b.centres(), hours).T                # (146, h)
+    ours = hs.luminance(b.centres(), hours).T  # (146, h)
     rel = np.abs(ours[1:] / ref[1:, hours] - 1.0)
     assert np.median(rel) < 0.01 and np.percentile(rel, 95) < 0.035
     c = b.centres()[1:, 2]

@@ -4,6 +4,7 @@ hourly Perez sky through a 2 × 1 m opening, hour by hour against Gauss–Legend
 of the hour's sky over the opening (the test's own integral, not the engine's), the
 annual metrics against the same quadrature over every occupied hour, the direct sun
 against a closed-form ray-through-rectangle test; z-scores from the randomisations."""
+
 import math
 import warnings
 
@@ -23,14 +24,14 @@ from tests.fixtures.annual_weather import synthetic_weather
 from tests.fixtures.daylight_rooms import IOR, pane_transmittance, side_lit_room
 
 POINTS = np.array([[x, y, 0.8] for x in (0.6, 2.0, 3.4) for y in (0.7, 1.8, 3.2)])
-WINDOW_X, WINDOW_Z = (1.0, 3.0), (1.0, 2.0)           # the opening in the wall y = 0
+WINDOW_X, WINDOW_Z = (1.0, 3.0), (1.0, 2.0)  # the opening in the wall y = 0
 
 
 def black_room():
     V, F, _ = side_lit_room()
     N = np.tile([0, 0, 1.0], (len(POINTS), 1))
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore", SceneWarning)          # no lights: the sky alone
+        warnings.simplefilter("ignore", SceneWarning)  # no lights: the sky alone
         return Scene(V, F, np.zeros(len(F), int), [Material("black", 0.0)], [], POINTS, N)
 
 
@@ -41,9 +42,15 @@ def glazed_room():
     N = np.tile([0, 0, 1.0], (len(POINTS), 1))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        return Scene(np.vstack([V, win]), np.vstack([F, pane]), np.r_[np.zeros(len(F), int), 1, 1],
-                     [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)], [],
-                     POINTS, N)
+        return Scene(
+            np.vstack([V, win]),
+            np.vstack([F, pane]),
+            np.r_[np.zeros(len(F), int), 1, 1],
+            [Material("black", 0.0), Material("pane", transmission=1.0, ior=IOR, thin=True)],
+            [],
+            POINTS,
+            N,
+        )
 
 
 def window_quadrature(sky, hours, order=(64, 32), grid=None, glazed=False):
@@ -62,7 +69,7 @@ def window_quadrature(sky, hours, order=(64, 32), grid=None, glazed=False):
         v = wp - x
         r = np.linalg.norm(v, axis=1)
         d = v / r[:, None]
-        g = W * d[:, 2] * np.abs(d[:, 1]) / r ** 2
+        g = W * d[:, 2] * np.abs(d[:, 1]) / r**2
         if glazed:
             g = g * pane_transmittance(np.abs(d[:, 1]))
         if grid is not None:
@@ -71,10 +78,10 @@ def window_quadrature(sky, hours, order=(64, 32), grid=None, glazed=False):
             np.add.at(M, idx.ravel(), (wt * g[:, None]).ravel())
             nz = np.flatnonzero(M)
             for a in range(0, len(hours), 500):
-                out[k, a:a + 500] = M[nz] @ grid.sky_vectors(sky, hours[a:a + 500])[nz]
+                out[k, a : a + 500] = M[nz] @ grid.sky_vectors(sky, hours[a : a + 500])[nz]
             continue
         for a in range(0, len(hours), 500):
-            out[k, a:a + 500] = sky.luminance(d, hours[a:a + 500]) @ g
+            out[k, a : a + 500] = sky.luminance(d, hours[a : a + 500]) @ g
     return out
 
 
@@ -87,7 +94,13 @@ def through_window(points, directions):
         t = -p[..., 1] / d[..., 1]
         x = p[..., 0] + t * d[..., 0]
         z = p[..., 2] + t * d[..., 2]
-    return (d[..., 1] < 0) & (x > WINDOW_X[0]) & (x < WINDOW_X[1]) & (z > WINDOW_Z[0]) & (z < WINDOW_Z[1])
+    return (
+        (d[..., 1] < 0)
+        & (x > WINDOW_X[0])
+        & (x < WINDOW_X[1])
+        & (z > WINDOW_Z[0])
+        & (z < WINDOW_Z[1])
+    )
 
 
 @pytest.fixture(scope="module")
@@ -117,8 +130,10 @@ def test_sky_component_hour_by_hour(year, room, seed, portals):
     R = 16
     _, sky = year
     sc, tr = room
-    c = bake_coefficients(sc, CoefficientSettings(paths=512, scrambles=R, seed=seed, portals=portals), tr)
-    prod = Product(c, sky)                       # no scene: the sky alone
+    c = bake_coefficients(
+        sc, CoefficientSettings(paths=512, scrambles=R, seed=seed, portals=portals), tr
+    )
+    prod = Product(c, sky)  # no scene: the sky alone
     hours = np.flatnonzero(sky.lit)[::20]
     blk = prod.block(hours).illuminance_lx.astype(np.float64)
     m = blk.mean(0)
@@ -127,10 +142,12 @@ def test_sky_component_hour_by_hour(year, room, seed, portals):
     ok = ref > 0.5
     z = (m - ref)[ok] / se[ok]
     assert ok.sum() > 1500
-    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.max(np.abs(z)) < 6.0
-    rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(1)  # (R, S)
+    assert np.sqrt(np.mean(z**2)) < 1.5 and np.max(np.abs(z)) < 6.0
+    rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(
+        1
+    )  # (R, S)
     zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(R))
-    assert np.sqrt(np.mean(zp ** 2)) < 2.0, zp
+    assert np.sqrt(np.mean(zp**2)) < 2.0, zp
 
 
 def test_glazed_opening(year):
@@ -150,7 +167,7 @@ def test_glazed_opening(year):
     ref = window_quadrature(sky, hours, grid=c.direct_basis, glazed=True)
     ok = ref > 0.5
     z = (m - ref)[ok] / se[ok]
-    assert np.sqrt(np.mean(z ** 2)) < 1.5 and np.max(np.abs(z)) < 6.0
+    assert np.sqrt(np.mean(z**2)) < 1.5 and np.max(np.abs(z)) < 6.0
 
 
 def test_direct_sun_through_pane(year):
@@ -212,8 +229,9 @@ def test_annual_metrics_against_quadrature(year, room, tmp_path):
     closed form's count."""
     w, sky = year
     sc, _ = room
-    st = AnnualSettings(coefficients=CoefficientSettings(paths=256, scrambles=8, seed=3), ground="none",
-                        hourly=True)
+    st = AnnualSettings(
+        coefficients=CoefficientSettings(paths=256, scrambles=8, seed=3), ground="none", hourly=True
+    )
     res = run_annual(sc, w, st)
     m = res.results["metrics"]
     occ = np.flatnonzero(occupied_hours())
@@ -224,7 +242,7 @@ def test_annual_metrics_against_quadrature(year, room, tmp_path):
     mean = np.array(m["mean_occupied_lx"]["per_point"]["mean"])
     se = np.array(m["mean_occupied_lx"]["per_point"]["stderr"])
     z = (mean - ref.mean(1)) / se
-    assert np.sqrt(np.mean(z ** 2)) < 2.0
+    assert np.sqrt(np.mean(z**2)) < 2.0
     da_ref = np.mean(ref >= 300.0, axis=1)
     da = np.array(m["DA"]["per_point"]["mean"])
     da_se = np.array(m["DA"]["per_point"]["stderr"])
@@ -244,16 +262,29 @@ def test_chunked_points_equal_one_chunk(year, room):
     N = np.tile([0, 0, 1.0], (len(POINTS), 1))
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", SceneWarning)
-        sc = Scene(V, F, np.zeros(len(F), int), [Material("grey", 0.3, transmission=0.2)], [], POINTS, N)
+        sc = Scene(
+            V, F, np.zeros(len(F), int), [Material("grey", 0.3, transmission=0.2)], [], POINTS, N
+        )
     out = []
     for chunk in (None, 4):
-        st = AnnualSettings(coefficients=CoefficientSettings(paths=64, scrambles=3, seed=5), ground="none",
-                            blinds_materials=("grey",), blinds_transmission=0.05, chunk_points=chunk)
+        st = AnnualSettings(
+            coefficients=CoefficientSettings(paths=64, scrambles=3, seed=5),
+            ground="none",
+            blinds_materials=("grey",),
+            blinds_transmission=0.05,
+            chunk_points=chunk,
+        )
         out.append(run_annual(sc, w, st).results["metrics"])
     a, b = out
-    np.testing.assert_allclose(a["mean_occupied_lx"]["per_point"]["mean"], b["mean_occupied_lx"]["per_point"]["mean"],
-                               rtol=1e-6)
-    assert a["DA"]["per_point"] == b["DA"]["per_point"] and a["ASE_hours_per_point"] == b["ASE_hours_per_point"]
+    np.testing.assert_allclose(
+        a["mean_occupied_lx"]["per_point"]["mean"],
+        b["mean_occupied_lx"]["per_point"]["mean"],
+        rtol=1e-6,
+    )
+    assert (
+        a["DA"]["per_point"] == b["DA"]["per_point"]
+        and a["ASE_hours_per_point"] == b["ASE_hours_per_point"]
+    )
     assert a["blinds_closed_hours"] == b["blinds_closed_hours"] > 0
     assert a["EN17037"] == b["EN17037"] and a["sDA"] == b["sDA"]
 
@@ -266,6 +297,7 @@ def test_sunlight_exposure_counts_the_sun_through_the_opening(room):
 
     from luxmap.core.annual.sunlight import sunlight_exposure
     from luxmap.core.sky.solar import direction_from_angles, solar_position
+
     sc, tr = room
     P = np.array([[2.0, 0.3, 1.5], [1.2, 1.0, 1.2], [2.9, 2.0, 1.1]])
     N = np.tile([0, -1.0, 0], (3, 1))

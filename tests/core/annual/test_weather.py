@@ -1,6 +1,7 @@
 """EPW and TMY3 reading (core/annual/weather.py): round trip of a file written here,
 Radiance's epw2wea (pyradiance) as an independent reader of the same file, and one
 sentence naming the line and field for each kind of bad input."""
+
 import subprocess
 from pathlib import Path
 
@@ -47,7 +48,7 @@ def test_against_epw2wea(epw, tmp_path):
     head = dict(x.split(" ", 1) for x in lines[:6])
     r = read_epw(p)
     assert float(head["latitude"]) == pytest.approx(r.latitude_deg)
-    assert float(head["longitude"]) == pytest.approx(-r.longitude_deg)      # Radiance: west +
+    assert float(head["longitude"]) == pytest.approx(-r.longitude_deg)  # Radiance: west +
     assert float(head["time_zone"]) == pytest.approx(-15.0 * r.utc_offset_h)
     data = np.array([x.split() for x in lines[6:]], float)
     assert data.shape == (8760, 5)
@@ -77,16 +78,19 @@ def _edit(src, dst, line, field=None, value=None, drop=False):
     return dst
 
 
-@pytest.mark.parametrize("line, field, value, words", [
-    (9 + 100, 15, "9999", ["line 109", "field 15", "direct_normal_wm2", "missing"]),
-    (9 + 5, 16, "-3", ["line 14", "field 16", "negative"]),
-    (9 + 7, 16, "abc", ["line 16", "field 16", "not a number"]),
-    (9 + 3, 30, None, ["line 12", "34 fields", "expected 35"]),
-    (1, 7, "95.0", ["line 1", "latitude", "95", "out of range"]),
-    (1, 9, "15.5", ["line 1", "time zone", "15.5", "out of range"]),
-    (1, 8, "-190", ["line 1", "longitude", "out of range"]),
-    (9 + 24, 4, "3", ["line 33", "out of order", "hour 3"]),
-])
+@pytest.mark.parametrize(
+    "line, field, value, words",
+    [
+        (9 + 100, 15, "9999", ["line 109", "field 15", "direct_normal_wm2", "missing"]),
+        (9 + 5, 16, "-3", ["line 14", "field 16", "negative"]),
+        (9 + 7, 16, "abc", ["line 16", "field 16", "not a number"]),
+        (9 + 3, 30, None, ["line 12", "34 fields", "expected 35"]),
+        (1, 7, "95.0", ["line 1", "latitude", "95", "out of range"]),
+        (1, 9, "15.5", ["line 1", "time zone", "15.5", "out of range"]),
+        (1, 8, "-190", ["line 1", "longitude", "out of range"]),
+        (9 + 24, 4, "3", ["line 33", "out of order", "hour 3"]),
+    ],
+)
 def test_bad_epw_one_sentence(epw, tmp_path, line, field, value, words):
     p, _ = epw
     bad = _edit(p, tmp_path / "bad.epw", line, field, value)
@@ -103,7 +107,9 @@ def test_leap_day_and_short_year(epw, tmp_path):
     lines = Path(p).read_text().splitlines()
     feb28 = [i for i, s in enumerate(lines) if s.split(",")[1:3] == ["2", "28"]]
     leap = [s.replace(",2,28,", ",2,29,", 1) for s in (lines[i] for i in feb28)]
-    Path(tmp_path / "leap.epw").write_text("\n".join(lines[:feb28[-1] + 1] + leap + lines[feb28[-1] + 1:]) + "\n")
+    Path(tmp_path / "leap.epw").write_text(
+        "\n".join(lines[: feb28[-1] + 1] + leap + lines[feb28[-1] + 1 :]) + "\n"
+    )
     with pytest.raises(WeatherError, match=rf"line {feb28[-1] + 2}: February 29 \(a leap day\)"):
         read_epw(tmp_path / "leap.epw")
     Path(tmp_path / "short.epw").write_text("\n".join(lines[:-24]) + "\n")
@@ -123,20 +129,39 @@ def test_tmy3(epw, tmp_path):
     """A TMY3 CSV written from the same year reads as the EPW does."""
     _, w = epw
     head = "723170,GREENSBORO PIEDMONT TRIAD INT,NC,-5.0,36.100,-79.950,273"
-    cols = ["Date (MM/DD/YYYY)", "Time (HH:MM)", "GHI (W/m^2)", "DNI (W/m^2)", "DHI (W/m^2)",
-            "GH illum (lx)", "DN illum (lx)", "DH illum (lx)", "Dew-point (C)"]
-    rows = [f"{m:02d}/{d:02d}/1990,{h:02d}:00,0,{a:.0f},{b:.0f},0,0,{1000 + i},8.0"
-            for i, (m, d, h, a, b) in enumerate(zip(w.month, w.day, w.hour, w.direct_normal_wm2,
-                                                     w.diffuse_horizontal_wm2))]
+    cols = [
+        "Date (MM/DD/YYYY)",
+        "Time (HH:MM)",
+        "GHI (W/m^2)",
+        "DNI (W/m^2)",
+        "DHI (W/m^2)",
+        "GH illum (lx)",
+        "DN illum (lx)",
+        "DH illum (lx)",
+        "Dew-point (C)",
+    ]
+    rows = [
+        f"{m:02d}/{d:02d}/1990,{h:02d}:00,0,{a:.0f},{b:.0f},0,0,{1000 + i},8.0"
+        for i, (m, d, h, a, b) in enumerate(
+            zip(w.month, w.day, w.hour, w.direct_normal_wm2, w.diffuse_horizontal_wm2)
+        )
+    ]
     p = tmp_path / "723170TYA.CSV"
     p.write_text("\n".join([head, ",".join(cols)] + rows) + "\n")
     r = read_weather(p)
-    assert (r.latitude_deg, r.longitude_deg, r.utc_offset_h, r.elevation_m) == (36.1, -79.95, -5.0, 273.0)
+    assert (r.latitude_deg, r.longitude_deg, r.utc_offset_h, r.elevation_m) == (
+        36.1,
+        -79.95,
+        -5.0,
+        273.0,
+    )
     np.testing.assert_array_equal(r.direct_normal_wm2, w.direct_normal_wm2)
     np.testing.assert_array_equal(r.diffuse_horizontal_lx, 1000 + np.arange(8760))
     rows[10] = rows[10].replace(",8.0", ",x")
     p.write_text("\n".join([head, ",".join(cols)] + rows) + "\n")
-    with pytest.raises(WeatherError, match=r"line 13: field 9 \(Dew-point \(C\)\) 'x' is not a number"):
+    with pytest.raises(
+        WeatherError, match=r"line 13: field 9 \(Dew-point \(C\)\) 'x' is not a number"
+    ):
         read_tmy3(p)
 
 

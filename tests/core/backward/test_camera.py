@@ -43,8 +43,9 @@ def test_portrait_auto_fits_width_to_height():
 
 
 def test_vertical_fit_uses_sensor_height():
-    cam = Camera(640, 360, lens_mm=50, sensor_width_mm=36, sensor_height_mm=24,
-                 sensor_fit="VERTICAL")
+    cam = Camera(
+        640, 360, lens_mm=50, sensor_width_mm=36, sensor_height_mm=24, sensor_fit="VERTICAL"
+    )
     _, d = ray(cam, 0, 0)
     np.testing.assert_allclose(d, unit([-0.24 * 640 / 360, 0.24, -1]), atol=1e-15)
 
@@ -67,13 +68,13 @@ def test_orthographic_corner_and_parallel():
 def test_world_transform_and_scale_removed():
     M = look_at([0, -5, 1], [0, 0, 1])
     M2 = M.copy()
-    M2[:3, :3] *= 3.0                       # object scale is ignored, as in Cycles
+    M2[:3, :3] *= 3.0  # object scale is ignored, as in Cycles
     for mat in (M, M2):
         cam = Camera(640, 360, lens_mm=50, sensor_width_mm=36, matrix_world=mat)
         o, d = ray(cam, 320, 180)
         np.testing.assert_allclose(o, [0, -5, 1])
         np.testing.assert_allclose(d, [0, 1, 0], atol=1e-15)
-        _, d = ray(cam, 0, 0)               # left = −X, up = +Z in the world
+        _, d = ray(cam, 0, 0)  # left = −X, up = +Z in the world
         np.testing.assert_allclose(d, unit([-0.36, 1, 0.2025]), atol=1e-15)
 
 
@@ -87,8 +88,15 @@ def test_clip_start_plane():
 def test_roundtrip_world_to_image():
     rng = np.random.default_rng(3)
     for kind in ("PERSP", "ORTHO"):
-        cam = Camera(200, 120, type=kind, lens_mm=28, shift_x=0.1, shift_y=0.2,
-                     matrix_world=look_at([1, 2, 3], [0, 0, 0]))
+        cam = Camera(
+            200,
+            120,
+            type=kind,
+            lens_mm=28,
+            shift_x=0.1,
+            shift_y=0.2,
+            matrix_world=look_at([1, 2, 3], [0, 0, 0]),
+        )
         idx = rng.integers(0, 200 * 120, 500)
         s = rng.random((500, 2))
         o, d = cam.generate_rays(s, idx)
@@ -101,7 +109,7 @@ def test_roundtrip_world_to_image():
 
 def test_pixel_solid_angles_sum_to_frustum():
     cam = Camera(320, 180, lens_mm=35, sensor_width_mm=36)
-    a, b = 18 / 35, 18 / 35 * 180 / 320          # half-width tangents
+    a, b = 18 / 35, 18 / 35 * 180 / 320  # half-width tangents
     exact = 4 * math.asin(a * b / math.sqrt((1 + a * a) * (1 + b * b)))
     omega = cam.pixel_solid_angle()
     assert omega.shape == (180, 320)
@@ -163,46 +171,121 @@ def test_matches_blender():
     if probe.returncode != 0:
         pytest.skip("bpy module not importable in this Python")
     cases = [
-        dict(type="PERSP", width=640, height=360, lens_mm=35, sensor_width_mm=36,
-             sensor_height_mm=24, sensor_fit="AUTO", shift_x=0.1, shift_y=-0.05),
-        dict(type="PERSP", width=300, height=500, lens_mm=50, sensor_width_mm=36,
-             sensor_height_mm=24, sensor_fit="AUTO", shift_x=-0.2, shift_y=0.3),
-        dict(type="PERSP", width=640, height=480, lens_mm=24, sensor_width_mm=36,
-             sensor_height_mm=20, sensor_fit="VERTICAL", shift_x=0.0, shift_y=0.15),
-        dict(type="PERSP", width=400, height=600, lens_mm=80, sensor_width_mm=30,
-             sensor_height_mm=24, sensor_fit="HORIZONTAL", shift_x=0.05, shift_y=0.0),
-        dict(type="PERSP", width=640, height=360, lens_mm=50, sensor_width_mm=36,
-             sensor_height_mm=24, sensor_fit="AUTO", shift_x=0.0, shift_y=0.0,
-             pixel_aspect=[1.0, 2.0]),
-        dict(type="ORTHO", width=640, height=360, lens_mm=50, sensor_width_mm=36,
-             sensor_height_mm=24, sensor_fit="AUTO", shift_x=0.1, shift_y=0.2, ortho_scale=7.5),
-        dict(type="ORTHO", width=200, height=400, lens_mm=50, sensor_width_mm=36,
-             sensor_height_mm=24, sensor_fit="HORIZONTAL", shift_x=0.0, shift_y=-0.1,
-             ortho_scale=3.0),
+        dict(
+            type="PERSP",
+            width=640,
+            height=360,
+            lens_mm=35,
+            sensor_width_mm=36,
+            sensor_height_mm=24,
+            sensor_fit="AUTO",
+            shift_x=0.1,
+            shift_y=-0.05,
+        ),
+        dict(
+            type="PERSP",
+            width=300,
+            height=500,
+            lens_mm=50,
+            sensor_width_mm=36,
+            sensor_height_mm=24,
+            sensor_fit="AUTO",
+            shift_x=-0.2,
+            shift_y=0.3,
+        ),
+        dict(
+            type="PERSP",
+            width=640,
+            height=480,
+            lens_mm=24,
+            sensor_width_mm=36,
+            sensor_height_mm=20,
+            sensor_fit="VERTICAL",
+            shift_x=0.0,
+            shift_y=0.15,
+        ),
+        dict(
+            type="PERSP",
+            width=400,
+            height=600,
+            lens_mm=80,
+            sensor_width_mm=30,
+            sensor_height_mm=24,
+            sensor_fit="HORIZONTAL",
+            shift_x=0.05,
+            shift_y=0.0,
+        ),
+        dict(
+            type="PERSP",
+            width=640,
+            height=360,
+            lens_mm=50,
+            sensor_width_mm=36,
+            sensor_height_mm=24,
+            sensor_fit="AUTO",
+            shift_x=0.0,
+            shift_y=0.0,
+            pixel_aspect=[1.0, 2.0],
+        ),
+        dict(
+            type="ORTHO",
+            width=640,
+            height=360,
+            lens_mm=50,
+            sensor_width_mm=36,
+            sensor_height_mm=24,
+            sensor_fit="AUTO",
+            shift_x=0.1,
+            shift_y=0.2,
+            ortho_scale=7.5,
+        ),
+        dict(
+            type="ORTHO",
+            width=200,
+            height=400,
+            lens_mm=50,
+            sensor_width_mm=36,
+            sensor_height_mm=24,
+            sensor_fit="HORIZONTAL",
+            shift_x=0.0,
+            shift_y=-0.1,
+            ortho_scale=3.0,
+        ),
     ]
     for c in cases:
         c.setdefault("ortho_scale", 6.0)
         c.setdefault("pixel_aspect", [1.0, 1.0])
     env = dict(os.environ)
-    run = subprocess.run([py, "-c", BPY_SCRIPT, json.dumps(cases)], capture_output=True,
-                         text=True, timeout=120, env=env)
+    run = subprocess.run(
+        [py, "-c", BPY_SCRIPT, json.dumps(cases)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        env=env,
+    )
     line = [ln for ln in run.stdout.splitlines() if ln.startswith("RESULT")]
     assert line, run.stdout + run.stderr
-    results = json.loads(line[0][len("RESULT"):])
+    results = json.loads(line[0][len("RESULT") :])
     assert len(results) == len(cases)
     for c, r in zip(cases, results):
         M = np.array(r["M"])
         cam = Camera(**c, clip_start=0.1, matrix_world=M)
         # Blender's projection matrix is float32: compare at float32 precision.
-        np.testing.assert_allclose(cam.projection_matrix(clip_end=100.0), np.array(r["P"]),
-                                   rtol=1e-5, atol=1e-6, err_msg=str(c))
+        np.testing.assert_allclose(
+            cam.projection_matrix(clip_end=100.0),
+            np.array(r["P"]),
+            rtol=1e-5,
+            atol=1e-6,
+            err_msg=str(c),
+        )
         # The view frame corners (camera space) give the edge directions of the image.
-        fr = np.array(r["frame"])           # (+x+y), (+x−y), (−x−y), (−x+y)
+        fr = np.array(r["frame"])  # (+x+y), (+x−y), (−x−y), (−x+y)
         xy = np.array([[c["width"], 0], [c["width"], c["height"]], [0, c["height"]], [0, 0]], float)
         o, d = cam.camera_rays(xy)
         if c["type"] == "PERSP":
-            np.testing.assert_allclose(d, fr / np.linalg.norm(fr, axis=1, keepdims=True),
-                                       atol=1e-6, err_msg=str(c))
+            np.testing.assert_allclose(
+                d, fr / np.linalg.norm(fr, axis=1, keepdims=True), atol=1e-6, err_msg=str(c)
+            )
         else:
             np.testing.assert_allclose(o[:, :2], fr[:, :2], atol=1e-6, err_msg=str(c))
         # And world rays through the frame agree after Blender's matrix_world.

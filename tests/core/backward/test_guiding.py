@@ -35,7 +35,7 @@ def test_warp_follows_the_guide_density_and_weights_are_its_inverse():
     v1, v2, w = g.warp(np.full(n, 3), u[:, 0], u[:, 1])
     assert v1.min() >= 0 and v1.max() < 1 and v2.min() >= 0 and v2.max() < 1
     cell = np.minimum((v1 * B).astype(int), B - 1) * B + np.minimum((v2 * B).astype(int), B - 1)
-    p = g._p[3 * B * B:4 * B * B]                  # the guide's cell probabilities
+    p = g._p[3 * B * B : 4 * B * B]  # the guide's cell probabilities
     frac = np.bincount(cell, minlength=B * B) / n
     # every cell holds its probability's share, within 5 binomial standard deviations
     assert np.all(np.abs(frac - p) < 5 * np.sqrt(p * (1 - p) / n))
@@ -62,7 +62,7 @@ def test_guided_estimate_is_unbiased_and_has_lower_variance():
 def test_untrained_guides_are_the_identity_and_keys_separate_tiles_and_facings():
     g = trained_guide(key=3)
     u = np.random.default_rng(3).random((1000, 2))
-    v1, v2, w = g.warp(np.full(1000, 10), u[:, 0], u[:, 1])      # no data for key 10
+    v1, v2, w = g.warp(np.full(1000, 10), u[:, 0], u[:, 1])  # no data for key 10
     np.testing.assert_allclose(v1, u[:, 0], atol=1e-12)
     np.testing.assert_allclose(v2, u[:, 1], atol=1e-12)
     np.testing.assert_allclose(w, 1.0)
@@ -82,19 +82,25 @@ def test_guided_gather_agrees_with_the_cosine_gather_and_needs_fewer_samples(cap
     cam = Camera(24, 18, lens_mm=18, matrix_world=look_at([0.6, 2.0, 1.6], [4.0, 2.0, 2.0]))
     out = {}
     for bins in (0, 16):
-        out[bins] = r.render(cam, RenderSettings(variant="gather", guide_bins=bins, target_error=0.02,
-                                                 max_spp=4096, seed=11 + bins))
+        out[bins] = r.render(
+            cam,
+            RenderSettings(
+                variant="gather", guide_bins=bins, target_error=0.02, max_spp=4096, seed=11 + bins
+            ),
+        )
     a, b = out[0], out[16]
     assert a.converged.all() and b.converged.all()
     z = (a.luminance_cdm2 - b.luminance_cdm2) / np.hypot(a.stderr_cdm2, b.stderr_cdm2)
     ratio = b.stats["mean_spp"] / a.stats["mean_spp"]
     with capsys.disabled():
-        print(f"\nhot-wall room, looking away, gather to 2 %: cosine {a.stats['mean_spp']:.0f} spp, "
-              f"guided {b.stats['mean_spp']:.0f} spp (x{ratio:.2f}); z RMS {np.sqrt(np.mean(z ** 2)):.2f}, "
-              f"mean z {z.mean():+.2f}")
+        print(
+            f"\nhot-wall room, looking away, gather to 2 %: cosine {a.stats['mean_spp']:.0f} spp, "
+            f"guided {b.stats['mean_spp']:.0f} spp (x{ratio:.2f}); z RMS {np.sqrt(np.mean(z**2)):.2f}, "
+            f"mean z {z.mean():+.2f}"
+        )
     # the same image: no bias (mean z within 4 standard errors of 0), spread about 1
     assert abs(z.mean()) < 4 * 1.2 / math.sqrt(z.size)
-    assert np.sqrt(np.mean(z ** 2)) < 1.5
+    assert np.sqrt(np.mean(z**2)) < 1.5
     # measured 0.63–0.77 over 5 seed pairs (cosine gather with padded K = 4 sets, 4 groups)
     assert ratio < 0.85
 

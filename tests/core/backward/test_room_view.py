@@ -26,13 +26,17 @@ def room_with_cabinet(room_inward=True):
     return V, F
 
 
-SENSORS = np.array([[1.0, 1.0, 0.01],      # inside the cabinet, on the floor
-                    [1.0, 1.0, 0.6],       # inside the cabinet, mid-height
-                    [3.0, 3.0, 0.01],      # on the floor of the room
-                    [2.0, 1.0, 0.8],       # in the room beside the cabinet
-                    [1.0, 1.0, 1.01],      # on the cabinet's top
-                    [2.0, 2.0, -0.3],      # under the floor: outside the model
-                    [6.0, 2.0, 0.8]])      # beside the room: outside the model
+SENSORS = np.array(
+    [
+        [1.0, 1.0, 0.01],  # inside the cabinet, on the floor
+        [1.0, 1.0, 0.6],  # inside the cabinet, mid-height
+        [3.0, 3.0, 0.01],  # on the floor of the room
+        [2.0, 1.0, 0.8],  # in the room beside the cabinet
+        [1.0, 1.0, 1.01],  # on the cabinet's top
+        [2.0, 2.0, -0.3],  # under the floor: outside the model
+        [6.0, 2.0, 0.8],
+    ]
+)  # beside the room: outside the model
 UP = np.tile([0.0, 0.0, 1.0], (len(SENSORS), 1))
 BLIND = [True, True, False, False, False, True, True]
 
@@ -44,13 +48,13 @@ def test_sensors_inside_a_closed_box_or_outside_the_room_see_no_room():
     tr = Tracer(sc)
     assert list(sees_no_room(tr, SENSORS, UP)) == BLIND
     view = room_view(tr, SENSORS, UP)
-    assert np.all(view["room"][~np.array(BLIND)] > 0.9)      # the others see (almost) only the room
-    assert np.all(view["unlit"][:2] == 1) and np.all(view["room"][5:] == 0)   # no sky: nothing seen
+    assert np.all(view["room"][~np.array(BLIND)] > 0.9)  # the others see (almost) only the room
+    assert np.all(view["unlit"][:2] == 1) and np.all(view["room"][5:] == 0)  # no sky: nothing seen
     res = simulate(sc, Settings(photons=4000, scrambles=2, gather_rays=32))
     assert list(~res.sensor_sees_room) == BLIND
     assert res.stats["sensors_seeing_no_room"] == 4
     assert any("4 of 7 sensors see no room" in w for w in res.stats["warnings"])
-    assert np.all(res.sensor_illuminance_lx[np.array(BLIND)] < 1e-9)    # why they must be left out
+    assert np.all(res.sensor_illuminance_lx[np.array(BLIND)] < 1e-9)  # why they must be left out
     rep = res.to_report()
     assert [s["sees_room"] for s in rep["sensors"]] == [not b for b in BLIND]
 
@@ -140,15 +144,26 @@ def test_a_surface_mean_error_bar_from_its_randomisations_is_honest():
     V, F = box_mesh((2.0, 2.0, 2.0))
     g = (np.arange(5) + 0.5) * 0.4
     P = np.array([[x, y, 0.0] for x in g for y in g])
-    sc = Scene(V, F, 0, [Material("white", 0.7)], [PointLight([0.6, 0.8, 1.7], 100.0)], P,
-               np.tile([0.0, 0.0, 1.0], (len(P), 1)))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("white", 0.7)],
+        [PointLight([0.6, 0.8, 1.7], 100.0)],
+        P,
+        np.tile([0.0, 0.0, 1.0], (len(P), 1)),
+    )
     R, K = 8, 12
-    res = simulate(sc, Settings(photons=300 * R * 2 * K, scrambles=2 * R * K, gather_rays=16, seed=5))
-    Er = res.sensor_randomisations_lx                    # (2RK, S)
-    ref = area_statistics(Er[R * K:].mean(0), Er[R * K:]).mean_lx    # R·K randomisations not used below
+    res = simulate(
+        sc, Settings(photons=300 * R * 2 * K, scrambles=2 * R * K, gather_rays=16, seed=5)
+    )
+    Er = res.sensor_randomisations_lx  # (2RK, S)
+    ref = area_statistics(
+        Er[R * K :].mean(0), Er[R * K :]
+    ).mean_lx  # R·K randomisations not used below
     z = []
     for k in range(K):
-        grp = Er[k * R:(k + 1) * R]
+        grp = Er[k * R : (k + 1) * R]
         st = area_statistics(grp.mean(0), grp)
         z.append((st.mean_lx - ref) / st.maintained_stderr_lx)
     rms = float(np.sqrt(np.mean(np.square(z))))
@@ -167,14 +182,22 @@ def test_surface_statistics_scatter_over_seeds_as_their_error_bars_say():
     V, F = box_mesh((4.0, 4.0, 3.0))
     g = (np.arange(6) + 0.5) * (4.0 / 6.0)
     P = np.array([[x, y, 0.8] for x in g for y in g])
-    sc = Scene(V, F, 0, [Material("white", 0.6)], [PointLight([1.3, 1.7, 2.5], 300.0)], P,
-               np.tile([0.0, 0.0, 1.0], (len(P), 1)))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("white", 0.6)],
+        [PointLight([1.3, 1.7, 2.5], 300.0)],
+        P,
+        np.tile([0.0, 0.0, 1.0], (len(P), 1)),
+    )
     rows = []
     for seed in range(24):
         res = simulate(sc, Settings(photons=1 << 14, gather_rays=64, seed=seed))
         st = area_statistics(res.sensor_illuminance_lx, res.sensor_randomisations_lx)
-        rows.append([st.mean_lx, st.maintained_stderr_lx, st.min_lx, st.min_stderr_lx, st.u0,
-                     st.u0_stderr])
+        rows.append(
+            [st.mean_lx, st.maintained_stderr_lx, st.min_lx, st.min_stderr_lx, st.u0, st.u0_stderr]
+        )
     a = np.array(rows)
     for i, name in enumerate(("Eavg", "Emin", "U0")):
         ratio = np.std(a[:, 2 * i], ddof=1) / np.sqrt(np.mean(a[:, 2 * i + 1] ** 2))

@@ -31,14 +31,23 @@ def room_on_site(cell=None, W=6.0, D=4.0, H=3.0, site_m=200.0):
     one quad each), on a site plane 5 cm below; a point light; 18 sensors on the working
     plane, at the walls, in a corner, on the floor and on a wall."""
     S = site_m
-    faces = [([0, 0, 0], [0, D, 0], [W, 0, 0]), ([0, 0, H], [W, 0, 0], [0, D, 0]),
-             ([0, 0, 0], [W, 0, 0], [0, 0, H]), ([0, D, 0], [0, 0, H], [W, 0, 0]),
-             ([0, 0, 0], [0, 0, H], [0, D, 0]), ([W, 0, 0], [0, D, 0], [0, 0, H])]
-    parts = [_quad(*f, cell) for f in faces] + [_quad([-S / 2, -S / 2, -0.05], [0, S, 0], [S, 0, 0], None)]
+    faces = [
+        ([0, 0, 0], [0, D, 0], [W, 0, 0]),
+        ([0, 0, H], [W, 0, 0], [0, D, 0]),
+        ([0, 0, 0], [W, 0, 0], [0, 0, H]),
+        ([0, D, 0], [0, 0, H], [W, 0, 0]),
+        ([0, 0, 0], [0, 0, H], [0, D, 0]),
+        ([W, 0, 0], [0, D, 0], [0, 0, H]),
+    ]
+    parts = [_quad(*f, cell) for f in faces] + [
+        _quad([-S / 2, -S / 2, -0.05], [0, S, 0], [S, 0, 0], None)
+    ]
     V, F = join_meshes(parts)
     xs, ys = np.meshgrid([0.1, 1.5, 3.0, 4.5, 5.9], [0.1, 2.0, 3.9])
-    P = np.r_[np.c_[xs.ravel(), ys.ravel(), np.full(xs.size, 0.8)],
-              [[0.05, 0.05, 0.05], [3.0, 2.0, 0.0], [0.0, 2.0, 1.5]]]
+    P = np.r_[
+        np.c_[xs.ravel(), ys.ravel(), np.full(xs.size, 0.8)],
+        [[0.05, 0.05, 0.05], [3.0, 2.0, 0.0], [0.0, 2.0, 1.5]],
+    ]
     N = np.r_[np.tile([0.0, 0.0, 1.0], (xs.size, 1)), [[0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0]]]
     return Scene(V, F, 0, [Material("white", 0.5)], [PointLight([2.0, 1.5, 2.6], 500.0)], P, N)
 
@@ -55,9 +64,9 @@ def test_coarse_mesh_work_is_bounded_and_agrees_with_a_fine_mesh():
     # every hit short: a gather ray and its hit's shadow ray, then per level its bounce
     # rays (2 at the first, 1 below, each with a shadow ray) reached with probability
     # SHORT_RAY_SURVIVAL per level below the first; 2 × 6 + 2 = 26 rays before
-    bound = 2 + 2 * SHORT_RAY_RAYS * sum(SHORT_RAY_SURVIVAL ** k for k in range(SHORT_RAY_LEVELS))
+    bound = 2 + 2 * SHORT_RAY_RAYS * sum(SHORT_RAY_SURVIVAL**k for k in range(SHORT_RAY_LEVELS))
     assert rays_c <= 1.02 * bound, (rays_c, bound)
     assert rays_f < 0.5 * bound
     z = (E_c - E_f) / np.hypot(se_c, se_f)
-    assert np.sqrt(np.mean(z ** 2)) < 1.6, z
+    assert np.sqrt(np.mean(z**2)) < 1.6, z
     assert np.all(np.abs(z) < 3.5), z

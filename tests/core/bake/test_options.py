@@ -47,12 +47,14 @@ def test_both_command_lines_build_their_bake_options_from_the_table():
 def test_the_core_defaults_are_the_settings_defaults():
     fields = {f.name: f.default for f in dataclasses.fields(Settings)}
     for o in BAKE_OPTIONS:
-        if o.dest in fields and o.dest != "detail":             # 'auto' resolves to a Settings value
+        if o.dest in fields and o.dest != "detail":  # 'auto' resolves to a Settings value
             assert o.default == fields[o.dest], o.flag
     assert Settings(photons=MAX_PHOTONS, scrambles=1024).photons == MAX_PHOTONS
 
 
-@pytest.mark.parametrize("text, value", [("0.02", 0.02), ("2%", 0.02), (" 0.5 % ", 0.005), ("99.9%", 0.999)])
+@pytest.mark.parametrize(
+    "text, value", [("0.02", 0.02), ("2%", 0.02), (" 0.5 % ", 0.005), ("99.9%", 0.999)]
+)
 def test_a_relative_error_is_a_fraction_or_a_percentage(text, value):
     assert relative_error(text) == pytest.approx(value, rel=1e-15)
 
@@ -63,9 +65,18 @@ def test_a_relative_error_out_of_range_is_refused(text):
         relative_error(text)
 
 
-@pytest.mark.parametrize("argv", [["--photons", "2.5"], ["--photons", "2e12"], ["--workers", "0"],
-                                  ["--memory-limit", "lots"], ["--target-error", "5"],
-                                  ["--portals", "some"], ["--detail", "coarse"]])
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--photons", "2.5"],
+        ["--photons", "2e12"],
+        ["--workers", "0"],
+        ["--memory-limit", "lots"],
+        ["--target-error", "5"],
+        ["--portals", "some"],
+        ["--detail", "coarse"],
+    ],
+)
 def test_both_command_lines_refuse_the_same_values(argv):
     for parser in (_sub(core_parser(), "run"), _sub(addon_cli.build_parser(), "bake")):
         args = (["scene.json"] if parser.prog.endswith("run") else []) + argv

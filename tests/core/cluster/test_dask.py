@@ -12,19 +12,27 @@ import pytest
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
 from tests.fixtures.scenes import box_mesh
 
-distributed = pytest.importorskip("distributed", reason="dask/distributed not installed (the cluster extra)")
+distributed = pytest.importorskip(
+    "distributed", reason="dask/distributed not installed (the cluster extra)"
+)
 
 
 def _scene():
     V, F = box_mesh((3.0, 3.0, 3.0))
-    return Scene(V, F, 0, [Material("w", 0.6)], [PointLight([1, 1.5, 2], 100.0)],
-                 [[1.5, 1.5, 0.5], [1.0, 1.0, 1.0], [2.0, 2.0, 0.1], [0.5, 2.5, 2.9]],
-                 [[0, 0, 1.0], [1.0, 0, 0], [0, 0, 1.0], [0, 0, -1.0]])
+    return Scene(
+        V,
+        F,
+        0,
+        [Material("w", 0.6)],
+        [PointLight([1, 1.5, 2], 100.0)],
+        [[1.5, 1.5, 0.5], [1.0, 1.0, 1.0], [2.0, 2.0, 0.1], [0.5, 2.5, 2.9]],
+        [[0, 0, 1.0], [1.0, 0, 0], [0, 0, 1.0], [0, 0, -1.0]],
+    )
 
 
 def _settings(**kw):
     st = Settings(photons=48000, scrambles=2, seed=5, gather_rays=64, **kw)
-    st.photon.batch = 2048                  # many small photon tasks
+    st.photon.batch = 2048  # many small photon tasks
     return st
 
 
@@ -32,9 +40,12 @@ def _settings(**kw):
 def client():
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True,
-                                      dashboard_address=":0") as cluster, \
-                distributed.Client(cluster) as c:
+        with (
+            distributed.LocalCluster(
+                n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
+            ) as cluster,
+            distributed.Client(cluster) as c,
+        ):
             yield c
 
 
@@ -44,27 +55,40 @@ def single():
 
 
 def _same(a, b):
-    for name in ("sensor_illuminance_lx", "sensor_stderr_lx", "triangle_illuminance_lx",
-                 "leaf_secondary_lx"):
+    for name in (
+        "sensor_illuminance_lx",
+        "sensor_stderr_lx",
+        "triangle_illuminance_lx",
+        "leaf_secondary_lx",
+    ):
         x, y = getattr(a, name), getattr(b, name)
         np.testing.assert_allclose(y, x, rtol=1e-12, atol=1e-12 * np.abs(x).max(), err_msg=name)
-    assert a.stats["photons"] == b.stats["photons"] and a.stats["rays"]["photons"] == b.stats["rays"]["photons"]
+    assert (
+        a.stats["photons"] == b.stats["photons"]
+        and a.stats["rays"]["photons"] == b.stats["rays"]["photons"]
+    )
 
 
 @pytest.mark.slow
 def test_a_cluster_bake_equals_the_single_run(client, single):
     from luxmap.core.cluster import simulate_on_cluster
+
     seen = []
-    res = simulate_on_cluster(_scene(), _settings(), client=client, progress=lambda f, m: seen.append(m))
+    res = simulate_on_cluster(
+        _scene(), _settings(), client=client, progress=lambda f, m: seen.append(m)
+    )
     _same(single, res)
     assert res.stats["cluster"]["workers"] == 2 and res.stats["cluster"]["tasks"] > 2 * 2
-    assert any(m.startswith("photons:") for m in seen) and any(m.startswith("gather:") for m in seen)
+    assert any(m.startswith("photons:") for m in seen) and any(
+        m.startswith("gather:") for m in seen
+    )
 
 
 @pytest.mark.slow
 def test_a_worker_killed_mid_run_changes_nothing(client, single):
     from luxmap.core.cluster import simulate_on_cluster
-    pids = client.run(os.getpid)                      # worker address → process id
+
+    pids = client.run(os.getpid)  # worker address → process id
     victim = sorted(pids.values())[0]
     killed = []
 
@@ -74,16 +98,18 @@ def test_a_worker_killed_mid_run_changes_nothing(client, single):
         if message.startswith("photons:") and not killed:
             os.kill(victim, signal.SIGKILL)
             killed.append(message)
+
     res = simulate_on_cluster(_scene(), _settings(), client=client, progress=progress)
     assert killed
     with pytest.raises(ProcessLookupError):
-        os.kill(victim, 0)                            # it really died
+        os.kill(victim, 0)  # it really died
     _same(single, res)
 
 
 @pytest.mark.slow
 def test_the_stopping_rule_runs_on_the_cluster_as_at_home(client):
     from luxmap.core.cluster import simulate_on_cluster
+
     st = dict(target_error=0.02, max_photons=2 * 48000)
     a = simulate(_scene(), _settings(**st))
     b = simulate_on_cluster(_scene(), _settings(**st), client=client)
@@ -97,17 +123,38 @@ def test_the_core_command_line_bakes_on_a_cluster(client, tmp_path, capsys):
 
     from luxmap.core.__main__ import main
     from luxmap.core.io.scene_file import save_scene
+
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     out = tmp_path / "r.json"
-    assert main(["run", path, "--photons", "20000", "--scrambles", "2", "--gather-rays", "32",
-                 "--dask", client.scheduler.address, "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                path,
+                "--photons",
+                "20000",
+                "--scrambles",
+                "2",
+                "--gather-rays",
+                "32",
+                "--dask",
+                client.scheduler.address,
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rep = json.loads(out.read_text())
     assert rep["stats"]["cluster"]["workers"] == 2
     # the command line's --detail auto: a run that writes no map refines it for the sensors
-    single = simulate(_scene(), Settings(photons=20000, scrambles=2, gather_rays=32, detail="sensors"))
-    np.testing.assert_allclose([s["illuminance_lx"] for s in rep["sensors"]],
-                               single.sensor_illuminance_lx, rtol=1e-12)
+    single = simulate(
+        _scene(), Settings(photons=20000, scrambles=2, gather_rays=32, detail="sensors")
+    )
+    np.testing.assert_allclose(
+        [s["illuminance_lx"] for s in rep["sensors"]], single.sensor_illuminance_lx, rtol=1e-12
+    )
     err = capsys.readouterr().err
     assert "photons:" in err and "gather:" in err and "map:" in err
 
@@ -117,6 +164,7 @@ def test_the_core_command_line_bakes_on_a_cluster(client, tmp_path, capsys):
 def test_the_addon_command_line_bakes_on_a_cluster(client, capsys):
     pytest.importorskip("bpy")
     from tests.fixtures.scenes import addon_room
+
     cli = addon_room()
     fast = ["bake", "--photons", "8192", "--gather-rays", "16", "--scrambles", "2", "--out", "-"]
     assert cli.execute(fast) == 0
@@ -125,8 +173,11 @@ def test_the_addon_command_line_bakes_on_a_cluster(client, capsys):
     cap = capsys.readouterr()
     there = json.loads(cap.out)
     assert there["core_stats"]["cluster"]["workers"] == 2 and "photons:" in cap.err
-    np.testing.assert_allclose([s["illuminance_lx"] for s in there["sensors"]],
-                               [s["illuminance_lx"] for s in alone["sensors"]], rtol=1e-12)
+    np.testing.assert_allclose(
+        [s["illuminance_lx"] for s in there["sensors"]],
+        [s["illuminance_lx"] for s in alone["sensors"]],
+        rtol=1e-12,
+    )
     assert cli.execute(fast + ["--dask", client.scheduler.address, "--workers", "2"]) == 2
     assert "exclude each other" in capsys.readouterr().err
 
@@ -139,11 +190,13 @@ def test_caustic_reads_on_the_cluster_equal_the_single_run(client):
     the stopping rule's round (split gathers), then the final gathers, the same result."""
     from luxmap.core.cluster import simulate_on_cluster
     from tests.fixtures.scenes import ceiling_mirror
+
     P = np.array([[0.5, 0.5, 0.0], [0.3, 0.6, 0.0], [0.8, 0.2, 0.0]])
     sc = ceiling_mirror(P, np.array([0.5, 0.5, 0.1]), 0.2, n=20)
     st = dict(target_error=0.01, max_photons=2 * 16384, mirror_images=False)
     a = simulate(sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st))
-    assert np.all(a.sensor_illuminance_lx - a.sensor_direct_lx > 0)      # the caustic is read
-    b = simulate_on_cluster(sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st),
-                            client=client)
+    assert np.all(a.sensor_illuminance_lx - a.sensor_direct_lx > 0)  # the caustic is read
+    b = simulate_on_cluster(
+        sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st), client=client
+    )
     _same(a, b)

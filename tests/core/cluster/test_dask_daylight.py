@@ -13,16 +13,24 @@ from luxmap.core import Settings, simulate
 from luxmap.core.forward.illumination_map import RefinementSettings
 from tests.fixtures.daylight_rooms import sunlit_room
 
-distributed = pytest.importorskip("distributed", reason="dask/distributed not installed (the cluster extra)")
+distributed = pytest.importorskip(
+    "distributed", reason="dask/distributed not installed (the cluster extra)"
+)
 
 
 @pytest.mark.slow
 def test_a_daylight_cluster_bake_equals_the_single_run():
     from luxmap.core.cluster import simulate_on_cluster
+
     # a coarse map (5 levels): the comparison is exact, whatever the map's resolution
-    st = Settings(photons=1 << 14, scrambles=2, seed=7, gather_rays=64,
-                  refinement=RefinementSettings(max_level=5))
-    st.photon.batch = 4096                  # several photon tasks per randomisation
+    st = Settings(
+        photons=1 << 14,
+        scrambles=2,
+        seed=7,
+        gather_rays=64,
+        refinement=RefinementSettings(max_level=5),
+    )
+    st.photon.batch = 4096  # several photon tasks per randomisation
     one = simulate(sunlit_room(), st)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")

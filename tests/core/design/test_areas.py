@@ -52,14 +52,16 @@ def test_region_from_faces_equals_the_polygon_and_the_grid_is_cell_centred():
     poly = Region.from_polygon([[0, 0], [4, 0], [4, 2], [0, 2]], z=1.0)
     tris = np.array([[[0, 0, 1], [4, 0, 1], [4, 2, 1]], [[0, 0, 1], [4, 2, 1], [0, 2, 1]]], float)
     faces = Region.from_triangles(tris)
-    assert len(faces.segments) == 4                       # the shared diagonal cancels
+    assert len(faces.segments) == 4  # the shared diagonal cancels
     assert faces.area_m2 == pytest.approx(8.0) and poly.area_m2 == pytest.approx(8.0)
     a, b = task_area(poly, 0.8), task_area(faces, 0.8)
-    assert a.n_points == b.n_points == 12 * 6    # ratio 2: d = 2 m, p = 0.325 → 6 (0.333 m), 12
+    assert a.n_points == b.n_points == 12 * 6  # ratio 2: d = 2 m, p = 0.325 → 6 (0.333 m), 12
     np.testing.assert_allclose(np.sort(a.points, axis=0), np.sort(b.points, axis=0), atol=1e-9)
     assert np.allclose(a.points[:, 2], 1.8)
     # cell centres: half a cell in from every edge
-    assert a.xy[:, 0].min() == pytest.approx(a.cell[0] / 2) and a.xy[:, 1].min() == pytest.approx(a.cell[1] / 2)
+    assert a.xy[:, 0].min() == pytest.approx(a.cell[0] / 2) and a.xy[:, 1].min() == pytest.approx(
+        a.cell[1] / 2
+    )
 
 
 def test_region_contains_an_l_shape_and_a_face_union_with_a_hole():
@@ -81,7 +83,9 @@ def test_region_contains_an_l_shape_and_a_face_union_with_a_hole():
 def test_bad_areas_say_what_is_wrong():
     with pytest.raises(AreaError, match="no faces"):
         Region.from_triangles(np.zeros((0, 3, 3)), name="desk")
-    tilted = np.array([[[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 1, 0], [0, 1, 0.5]]], float)
+    tilted = np.array(
+        [[[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 1, 0], [0, 1, 0.5]]], float
+    )
     with pytest.raises(AreaError, match="not in one plane"):
         Region.from_triangles(tilted, name="floor")
     with pytest.raises(AreaError, match="wall band"):
@@ -100,8 +104,13 @@ def test_bands_hold_exactly_the_points_the_standard_defines():
     _, bg2 = band_areas(task)
     assert np.all(task.distance(bg2.xy) <= 3.5) and np.all(task.distance(bg2.xy) > 0.5)
     # its cells tile the band: area ≈ (ring area), within the discretisation of a boundary cell
-    ring = ((1.6 + 7) * (0.8 + 7) - math.pi * 3.5 ** 2 * 0 - (4 - math.pi) * 3.5 ** 2
-            - (1.6 + 1) * (0.8 + 1) + (4 - math.pi) * 0.25)
+    ring = (
+        (1.6 + 7) * (0.8 + 7)
+        - math.pi * 3.5**2 * 0
+        - (4 - math.pi) * 3.5**2
+        - (1.6 + 1) * (0.8 + 1)
+        + (4 - math.pi) * 0.25
+    )
     cell = bg2.cell[0] * bg2.cell[1]
     perimeter = 2 * (1.6 + 0.8) + 2 * math.pi * 4
     assert abs(bg2.n_points * cell - ring) < 0.5 * perimeter * max(bg2.cell)
@@ -109,7 +118,9 @@ def test_bands_hold_exactly_the_points_the_standard_defines():
 
 def test_maintenance_factor_is_one_value_or_the_cie97_product():
     assert maintenance_factor(0.8) == 0.8
-    assert maintenance_factor(llmf=0.9, lsf=1.0, lmf=0.9, rsmf=0.95) == pytest.approx(0.9 * 0.9 * 0.95)
+    assert maintenance_factor(llmf=0.9, lsf=1.0, lmf=0.9, rsmf=0.95) == pytest.approx(
+        0.9 * 0.9 * 0.95
+    )
     assert maintenance_factor({"llmf": 0.9, "lmf": 0.8}) == pytest.approx(0.72)
     with pytest.raises(AreaError, match="not both"):
         maintenance_factor(0.8, llmf=0.9)
@@ -127,15 +138,18 @@ def test_activities_and_surroundings():
 
 
 def test_points_inside_a_closed_solid_are_found():
-    V1, F1 = box_mesh((6.0, 4.0, 3.0))                             # the room, inward
-    V2, F2 = box_mesh((1.0, 1.0, 1.0), origin=(2, 1, 0), inward=False)   # a cabinet, outward
+    V1, F1 = box_mesh((6.0, 4.0, 3.0))  # the room, inward
+    V2, F2 = box_mesh((1.0, 1.0, 1.0), origin=(2, 1, 0), inward=False)  # a cabinet, outward
     sc = Scene(np.vstack([V1, V2]), np.vstack([F1, F2 + len(V1)]), 0, [Material("w", 0.5)])
     tr = Tracer(sc)
     got = inside_geometry(tr, [[2.5, 1.5, 0.8], [4.0, 2.0, 0.8], [0.5, 0.5, 2.9]])
     assert got.tolist() == [True, False, False]
     # an area wholly inside the cabinet is refused in one sentence; one over its edge is trimmed
     with pytest.raises(AreaError, match="all 16 grid points lie inside geometry"):
-        drop_inside(task_area(Region.from_polygon([[2.2, 1.2], [2.8, 1.2], [2.8, 1.8], [2.2, 1.8]]), 0.5), tr)
+        drop_inside(
+            task_area(Region.from_polygon([[2.2, 1.2], [2.8, 1.2], [2.8, 1.8], [2.2, 1.8]]), 0.5),
+            tr,
+        )
     a = task_area(Region.from_polygon([[1.0, 1.0], [4.0, 1.0], [4.0, 2.0], [1.0, 2.0]]), 0.5)
     n = a.n_points
     a = drop_inside(a, tr)
@@ -153,9 +167,14 @@ def test_cylindrical_aliasing_bound_has_its_closed_forms():
 
 def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
     sc, lights = black_room()
-    coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)   # the map is unused here
-    r = evaluate(sc, design_from_dict(BLACK_ROOM_DESIGN), Settings(photons=2000, scrambles=2, gather_rays=4,
-                                                        refinement=coarse))
+    coarse = RefinementSettings(
+        size_to_distance=1.0, spread=2.0, max_level=3
+    )  # the map is unused here
+    r = evaluate(
+        sc,
+        design_from_dict(BLACK_ROOM_DESIGN),
+        Settings(photons=2000, scrambles=2, gather_rays=4, refinement=coarse),
+    )
     mf = 0.81
 
     def direct(points, normals):
@@ -165,14 +184,15 @@ def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
             r2 = np.einsum("ij,ij->i", d, d)
             l = d / np.sqrt(r2)[:, None]
             cos_n = np.einsum("ij,ij->i", l, normals)
-            cos_g = np.clip(l[:, 2], 0, 1)                        # at the light: I0 cos γ
+            cos_g = np.clip(l[:, 2], 0, 1)  # at the light: I0 cos γ
             E += 800.0 * cos_g * np.maximum(cos_n, 0) / r2
         return E
+
     kinds = [a.area.kind for a in r.areas]
     assert kinds == ["task", "surrounding", "background"]
     for a in r.areas:
         ref = direct(a.area.points, np.tile([0, 0, 1.0], (a.area.n_points, 1)))
-        np.testing.assert_allclose(a.E_lx, ref, rtol=2e-3)        # the table's linear interpolation
+        np.testing.assert_allclose(a.E_lx, ref, rtol=2e-3)  # the table's linear interpolation
         assert a.stats.maintained_lx == pytest.approx(mf * ref.mean(), rel=2e-3)
         assert a.stats.u0 == pytest.approx(ref.min() / ref.mean(), rel=4e-3)
         assert a.passed == (a.stats.maintained_lx >= a.required_lx and a.stats.u0 >= a.required_u0)
@@ -186,7 +206,7 @@ def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
             d = ca.points - lt.position
             rr = np.linalg.norm(d, axis=1)
             cos_g = np.clip(-d[:, 2] / rr, 0, 1)
-            Ez += 800.0 * cos_g * np.sqrt(1 - cos_g ** 2) / (math.pi * rr ** 2)
+            Ez += 800.0 * cos_g * np.sqrt(1 - cos_g**2) / (math.pi * rr**2)
         assert c["mean_cylindrical_lx"] == pytest.approx(Ez.mean(), rel=2e-3)
     # bad input: one sentence each, the rest evaluated
     errs = " | ".join(r.errors)
@@ -200,6 +220,7 @@ def test_evaluation_of_a_black_room_matches_the_closed_form_direct_light():
 
 def test_activity_rows_say_where_they_come_from():
     from luxmap.core.design.activities import ACTIVITIES
+
     for a in ACTIVITIES.values():
         assert a.source in ("PIL", "PP", "2011") and a.verified == (a.source != "2011")
         # the schedule's own ordering: surfaces and cylinder below the task, modified above it
@@ -214,13 +235,18 @@ def test_area_points_inside_furniture_are_left_out_and_named():
     and placed in the area's notes and its dictionary; the rest are the statistics."""
     from luxmap.core.design.areas import area_statistics
     from luxmap.core.design.project import check_area
+
     E = np.array([300.0, 310.0, 0.0, 290.0])
     Er = np.array([E - 1.0, E + 1.0])
-    class _Area:                                   # the fields check_area reads
+
+    class _Area:  # the fields check_area reads
         points = np.array([[0.5, 0.5, 0.8], [1.5, 0.5, 0.8], [2.5, 0.5, 0.8], [3.5, 0.5, 0.8]])
         kind = "task"
         notes: list = []
-    r = check_area("Office", None, _Area, E, np.ones(4), Er, 0.8, sees_room=np.array([1, 1, 0, 1], bool))
+
+    r = check_area(
+        "Office", None, _Area, E, np.ones(4), Er, 0.8, sees_room=np.array([1, 1, 0, 1], bool)
+    )
     ref = area_statistics(E[[0, 1, 3]], Er[:, [0, 1, 3]], mf=0.8)
     assert r.stats.min_lx == 290.0 and r.stats.mean_lx == pytest.approx(ref.mean_lx)
     assert r.stats.u0 == pytest.approx(290.0 / 300.0)

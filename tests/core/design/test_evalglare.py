@@ -11,7 +11,7 @@ pr = pytest.importorskip("pyradiance")
 from luxmap.core.design.glare import image_glare  # noqa: E402
 from tests.fixtures.glare_views import fisheye, sky_with_disc
 
-RADIANCE_EFFICACY = 179.0      # lm/W: Radiance's luminance = 179 · (0.265 R + 0.670 G + 0.065 B)
+RADIANCE_EFFICACY = 179.0  # lm/W: Radiance's luminance = 179 · (0.265 R + 0.670 G + 0.065 B)
 
 
 def write_rgbe(path, L_cdm2, view):

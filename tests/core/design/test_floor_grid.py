@@ -21,8 +21,10 @@ def _join(parts):
 
 
 def _quad(x0, y0, x1, y1, z):
-    return (np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], float),
-            np.array([[0, 1, 2], [0, 2, 3]]))
+    return (
+        np.array([[x0, y0, z], [x1, y0, z], [x1, y1, z], [x0, y1, z]], float),
+        np.array([[0, 1, 2], [0, 2, 3]]),
+    )
 
 
 def furnished_room(storeys=1):
@@ -48,7 +50,12 @@ def test_points_only_where_the_room_is():
     assert len(g.levels) == 1 and abs(g.levels[0]) < 0.05
     assert np.allclose(P[:, 2], g.levels[0] + 0.8)
     x, y = P[:, 0], P[:, 1]
-    assert x.min() > 0.5 - 1e-9 and x.max() < 5.5 + 1e-9 and y.min() > 0.5 - 1e-9 and y.max() < 3.5 + 1e-9
+    assert (
+        x.min() > 0.5 - 1e-9
+        and x.max() < 5.5 + 1e-9
+        and y.min() > 0.5 - 1e-9
+        and y.max() < 3.5 + 1e-9
+    )
     under_table = (x > 1.0) & (x < 2.2) & (y > 1.0) & (y < 1.8)
     in_wardrobe = (x > 4.6) & (x < 5.6) & (y > 3.2) & (y < 3.8)
     in_wall = (x > 3.8) & (x < 4.2) & (y < 2.0)
@@ -60,8 +67,12 @@ def test_points_only_where_the_room_is():
     # there but those under the table: no band around furniture
     cx = 0.125 + 0.25 * np.arange(24)
     cy = 0.125 + 0.25 * np.arange(16)
-    want = {(a, b) for a in cx for b in cy if 0.5 < a < 3.3 and 0.5 < b < 3.5
-            and not (1.0 < a < 2.2 and 1.0 < b < 1.8)}
+    want = {
+        (a, b)
+        for a in cx
+        for b in cy
+        if 0.5 < a < 3.3 and 0.5 < b < 3.5 and not (1.0 < a < 2.2 and 1.0 < b < 1.8)
+    }
     got = {(round(a, 3), round(b, 3)) for a, b in P[:, :2]}
     assert len(want) == 117 and {(round(a, 3), round(b, 3)) for a, b in want} <= got
 

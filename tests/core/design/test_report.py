@@ -19,19 +19,28 @@ from tests.fixtures.scenes import BLACK_ROOM_DESIGN, black_room, box_mesh
 
 pytest.importorskip("matplotlib")
 if not shutil.which("pdftoppm") or not shutil.which("pdftotext"):
-    pytest.skip("poppler-utils (pdftoppm, pdftotext) is not installed: apt-get install poppler-utils",
-                allow_module_level=True)
+    pytest.skip(
+        "poppler-utils (pdftoppm, pdftotext) is not installed: apt-get install poppler-utils",
+        allow_module_level=True,
+    )
 
 
 def _page_text(pdf, page):
-    return subprocess.run(["pdftotext", "-f", str(page), "-l", str(page), "-layout", pdf, "-"],
-                          capture_output=True, text=True, check=True).stdout
+    return subprocess.run(
+        ["pdftotext", "-f", str(page), "-l", str(page), "-layout", pdf, "-"],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
 
 
 def _page_png(pdf, page, out):
-    subprocess.run(["pdftoppm", "-f", str(page), "-l", str(page), "-r", "40", "-png", "-singlefile", pdf, out],
-                   check=True)
+    subprocess.run(
+        ["pdftoppm", "-f", str(page), "-l", str(page), "-r", "40", "-png", "-singlefile", pdf, out],
+        check=True,
+    )
     import matplotlib.image
+
     return matplotlib.image.imread(out + ".png")[..., :3]
 
 
@@ -44,19 +53,28 @@ def test_report_pages_show_the_results(tmp_path):
     black, lights = black_room()
     sc = Scene(black.vertices, black.triangles, 0, [Material("white", 0.6)], lights)
     coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)
-    dr = evaluate(sc, design_from_dict(BLACK_ROOM_DESIGN), Settings(photons=4000, scrambles=2, gather_rays=8,
-                                                         refinement=coarse))
+    dr = evaluate(
+        sc,
+        design_from_dict(BLACK_ROOM_DESIGN),
+        Settings(photons=4000, scrambles=2, gather_rays=8, refinement=coarse),
+    )
     pdf = str(tmp_path / "report.pdf")
     write_report(pdf, dr, "room.json")
     res = dr.to_dict()
     # the design's UGR is CIE 117 of the four luminaires with the bake's indirect E at the eye
     door = [g for g in res["glare"] if g["observer"] == "Door"][0]
     lum = [(lt, LuminousArea(0.6, 0.6)) for lt in lights]
-    u, src = observer_ugr(np.array(door["position"]), np.array(door["view"]), lum, door["indirect_vertical_lx"])
+    u, src = observer_ugr(
+        np.array(door["position"]), np.array(door["view"]), lum, door["indirect_vertical_lx"]
+    )
     assert door["ugr"] == pytest.approx(u, abs=1e-9) and door["sources"] == len(src) == 4
     assert 0 < door["indirect_vertical_lx"] < dr.result.sensor_illuminance_lx.max()
     n_pages = 2 + len(res["areas"]) + 1
-    info = subprocess.run(["pdfinfo", pdf], capture_output=True, text=True).stdout if shutil.which("pdfinfo") else ""
+    info = (
+        subprocess.run(["pdfinfo", pdf], capture_output=True, text=True).stdout
+        if shutil.which("pdfinfo")
+        else ""
+    )
     if info:
         assert int(info.split("Pages:")[1].split()[0]) == n_pages
     # page 1: project, verdict, and every input problem in one sentence
@@ -75,7 +93,7 @@ def test_report_pages_show_the_results(tmp_path):
         assert f"U0 = {plus_minus(a['u0'], a['u0_stderr'], digits=3)}" in txt
         assert ("Result: " + {True: "PASS", False: "FAIL", None: "NOT RATED"}[a["passed"]]) in txt
         img = _page_png(pdf, 3 + k, str(tmp_path / f"area{k}"))
-        assert _saturated_fraction(img) > 0.05           # the coloured plan and its legend
+        assert _saturated_fraction(img) > 0.05  # the coloured plan and its legend
     text_page = _page_png(pdf, 1, str(tmp_path / "p1"))
     assert _saturated_fraction(text_page) < 0.01
     # last page: UGR, cylindrical illuminance, surfaces
@@ -92,16 +110,43 @@ def test_cli_writes_the_report_and_the_checks(tmp_path):
     lt = TabulatedLight([1.0, 1.0, 1.8], th, [0.0], [300.0, 0.0, 0.0], name="Downlight")
     scene_file = str(tmp_path / "small.json")
     save_scene(Scene(V, F, 0, [Material("white", 0.5)], [lt]), scene_file)
-    design = {"project": "Small", "maintenance_factor": 0.8, "ugr_table": True,
-              "luminaires": {"Downlight": {"length_m": 0.2, "width_m": 0.2}},
-              "rooms": [{"name": "Store", "floor": [[0, 0], [2, 0], [2, 2], [0, 2]], "activity": "general.store",
-                         "observers": [{"name": "Door", "position": [0.2, 1.0, 1.6], "view": [1, 0, 0]}]}]}
+    design = {
+        "project": "Small",
+        "maintenance_factor": 0.8,
+        "ugr_table": True,
+        "luminaires": {"Downlight": {"length_m": 0.2, "width_m": 0.2}},
+        "rooms": [
+            {
+                "name": "Store",
+                "floor": [[0, 0], [2, 0], [2, 2], [0, 2]],
+                "activity": "general.store",
+                "observers": [{"name": "Door", "position": [0.2, 1.0, 1.6], "view": [1, 0, 0]}],
+            }
+        ],
+    }
     design_file = str(tmp_path / "design.json")
     with open(design_file, "w") as f:
         json.dump(design, f)
     pdf, out = str(tmp_path / "report.pdf"), str(tmp_path / "checks.json")
-    rc = main(["run", scene_file, "--photons", "2000", "--scrambles", "2", "--gather-rays", "8", "--quiet",
-               "--design", design_file, "--report", pdf, "--design-out", out])
+    rc = main(
+        [
+            "run",
+            scene_file,
+            "--photons",
+            "2000",
+            "--scrambles",
+            "2",
+            "--gather-rays",
+            "8",
+            "--quiet",
+            "--design",
+            design_file,
+            "--report",
+            pdf,
+            "--design-out",
+            out,
+        ]
+    )
     assert rc == 0
     res = json.load(open(out))
     assert [a["kind"] for a in res["areas"]] == ["room"] and res["areas"][0]["required_lx"] == 100
@@ -126,17 +171,25 @@ def test_cli_design_needs_a_design_file(tmp_path, capsys):
 
 def _words_outside(pdf, margin_pt=2.0):
     """Words of every page whose box leaves the page (pdftotext -bbox), as (page, word)."""
-    xml = subprocess.run(["pdftotext", "-bbox", pdf, "-"], capture_output=True, text=True,
-                         check=True).stdout
+    xml = subprocess.run(
+        ["pdftotext", "-bbox", pdf, "-"], capture_output=True, text=True, check=True
+    ).stdout
     import re
+
     out = []
     for k, page in enumerate(re.findall(r"<page (.*?)</page>", xml, re.S)):
         w = float(re.search(r'width="([\d.]+)"', page).group(1))
         h = float(re.search(r'height="([\d.]+)"', page).group(1))
         for x0, y0, x1, y1, word in re.findall(
-                r'<word xMin="([-\d.]+)" yMin="([-\d.]+)" xMax="([-\d.]+)" yMax="([-\d.]+)">(.*?)</word>', page):
-            if float(x0) < -margin_pt or float(y0) < -margin_pt or float(x1) > w + margin_pt \
-                    or float(y1) > h + margin_pt:
+            r'<word xMin="([-\d.]+)" yMin="([-\d.]+)" xMax="([-\d.]+)" yMax="([-\d.]+)">(.*?)</word>',
+            page,
+        ):
+            if (
+                float(x0) < -margin_pt
+                or float(y0) < -margin_pt
+                or float(x1) > w + margin_pt
+                or float(y1) > h + margin_pt
+            ):
                 out.append((k + 1, word))
     return out
 
@@ -149,8 +202,11 @@ def test_no_text_runs_off_a_page_and_unknowns_do_not_pass(tmp_path):
     sc = Scene(black.vertices, black.triangles, 0, [Material("white", 0.6)], lights)
     coarse = RefinementSettings(size_to_distance=1.0, spread=2.0, max_level=3)
     des = dict(BLACK_ROOM_DESIGN, maintenance_factor={"mf": float(np.float32(0.8))})
-    dr = evaluate(sc, design_from_dict(des), Settings(photons=4000, scrambles=2, gather_rays=8,
-                                                       refinement=coarse))
+    dr = evaluate(
+        sc,
+        design_from_dict(des),
+        Settings(photons=4000, scrambles=2, gather_rays=8, refinement=coarse),
+    )
     for a in dr.areas:
         a.notes.append("a very long note " + "that/goes/on/" * 30 + " without a break")
     pdf = str(tmp_path / "report.pdf")
@@ -158,8 +214,13 @@ def test_no_text_runs_off_a_page_and_unknowns_do_not_pass(tmp_path):
     assert _words_outside(pdf) == []
     p1 = _page_text(pdf, 1)
     assert "0.800000011920929" not in p1 and "mf 0.8" in p1
-    assert overall_verdict([True, None]).startswith("NOT RATED") and overall_verdict([True]) == "PASS"
-    assert overall_verdict([True, None, False]) == "FAIL" and overall_verdict([True], ["bad"]) == "FAIL"
+    assert (
+        overall_verdict([True, None]).startswith("NOT RATED") and overall_verdict([True]) == "PASS"
+    )
+    assert (
+        overall_verdict([True, None, False]) == "FAIL"
+        and overall_verdict([True], ["bad"]) == "FAIL"
+    )
     assert plus_minus(135.2131, 0.013, "lx") == "135.213 ± 0.013 lx"
     assert plus_minus(135.2, 2.3, "lx") == "135.2 ± 2.3 lx"
     assert plus_minus(5.0, None, "lx") == "5.0 lx (no error bar)"

@@ -28,17 +28,26 @@ def test_guth_index_matches_his_table_straight_above_the_line_of_sight():
 
 
 def test_view_angles_of_known_directions():
-    s, t, front, above = view_angles([0, 0, 0], [1, 0, 0], [[2, 0, 2], [2, 2, 0], [2, 1, 1], [-1, 0, 1]])
-    np.testing.assert_allclose(s[:3], [45, 45, math.degrees(math.atan2(math.sqrt(2), 2))], atol=1e-9)
+    s, t, front, above = view_angles(
+        [0, 0, 0], [1, 0, 0], [[2, 0, 2], [2, 2, 0], [2, 1, 1], [-1, 0, 1]]
+    )
+    np.testing.assert_allclose(
+        s[:3], [45, 45, math.degrees(math.atan2(math.sqrt(2), 2))], atol=1e-9
+    )
     np.testing.assert_allclose(t[:3], [0, 90, 45], atol=1e-9)
-    assert front.tolist() == [True, True, True, False] and above.tolist() == [True, True, True, True]
+    assert front.tolist() == [True, True, True, False] and above.tolist() == [
+        True,
+        True,
+        True,
+        True,
+    ]
     with pytest.raises(GlareError, match="vertical"):
         view_angles([0, 0, 0], [0, 0, 1], [[1, 0, 0]])
 
 
 def _luminaire(pos, I0=1000.0, name="L"):
     th = np.array([0.0, 90.0, 90.01, 180.0])
-    return TabulatedLight(pos, th, [0.0], [I0, I0, 0.0, 0.0], name=name)     # I0 below the horizon
+    return TabulatedLight(pos, th, [0.0], [I0, I0, 0.0, 0.0], name=name)  # I0 below the horizon
 
 
 def test_one_luminaire_by_hand():
@@ -49,14 +58,16 @@ def test_one_luminaire_by_hand():
     lt = _luminaire(eye + [R, 0, H], I0)
     u, src = observer_ugr(eye, [1, 0, 0], [(lt, LuminousArea(0.6, 0.6))], E_ind)
     r = math.hypot(R, H)
-    Ap = A * H / r                          # the flat opening faces down: cos γ = H / r
-    L, omega = I0 / Ap, Ap / r ** 2
+    Ap = A * H / r  # the flat opening faces down: cos γ = H / r
+    L, omega = I0 / Ap, Ap / r**2
     sigma = math.degrees(math.atan2(H, R))
-    lnp = (35.2 - 1.22) * 1e-3 * sigma + 21e-5 * sigma ** 2      # τ = 0
+    lnp = (35.2 - 1.22) * 1e-3 * sigma + 21e-5 * sigma**2  # τ = 0
     p = math.exp(lnp)
-    expect = 8 * math.log10(0.25 / (E_ind / math.pi) * L * L * omega / p ** 2)
+    expect = 8 * math.log10(0.25 / (E_ind / math.pi) * L * L * omega / p**2)
     assert len(src) == 1 and u == pytest.approx(expect, abs=1e-9)
-    assert src[0].solid_angle_sr == pytest.approx(omega) and src[0].luminance_cdm2 == pytest.approx(L)
+    assert src[0].solid_angle_sr == pytest.approx(omega) and src[0].luminance_cdm2 == pytest.approx(
+        L
+    )
     # four such luminaires: Σ grows fourfold, UGR by 8 log10 4
     u4, _ = observer_ugr(eye, [1, 0, 0], [(lt, LuminousArea(0.6, 0.6))] * 4, E_ind)
     assert u4 - u == pytest.approx(8 * math.log10(4))
@@ -66,15 +77,18 @@ def test_luminaires_out_of_view_or_behind_a_wall_do_not_count():
     eye = np.array([0.0, 0.0, 1.2])
     behind = _luminaire(eye + [-3, 0, 1.6], name="behind")
     below = _luminaire(eye + [3, 0, -0.5], name="below")
-    u, src = observer_ugr(eye, [1, 0, 0], [(behind, LuminousArea(0.6, 0.6)), (below, LuminousArea(0.6, 0.6))],
-                          50.0)
+    u, src = observer_ugr(
+        eye, [1, 0, 0], [(behind, LuminousArea(0.6, 0.6)), (below, LuminousArea(0.6, 0.6))], 50.0
+    )
     assert src == [] and u == -math.inf
     # a wall between the eye and the luminaire
     wall = np.array([[2, -5, -5], [2, 5, -5], [2, 5, 5], [2, -5, 5]], float)
     sc = Scene(wall, [[0, 1, 2], [0, 2, 3]], 0, [Material("w", 0.5)])
     ahead = _luminaire(eye + [4, 0, 1.6], name="ahead")
     tr = Tracer(sc)
-    u, src = observer_ugr(eye, [1, 0, 0], [(ahead, LuminousArea(0.6, 0.6))], 50.0, occluded=tr.occluded)
+    u, src = observer_ugr(
+        eye, [1, 0, 0], [(ahead, LuminousArea(0.6, 0.6))], 50.0, occluded=tr.occluded
+    )
     assert src == []
 
 

@@ -30,8 +30,9 @@ REF = os.path.join(REFERENCE, "ugr_table")
 
 def _csv(name):
     with open(os.path.join(REF, name)) as f:
-        return np.array([[np.nan if "<" in v else float(v) for v in ln.split(",")]
-                         for ln in f.read().split()])
+        return np.array(
+            [[np.nan if "<" in v else float(v) for v in ln.split(",")] for ln in f.read().split()]
+        )
 
 
 def test_form_factor_of_opposed_unit_squares():
@@ -42,15 +43,20 @@ def test_form_factor_of_opposed_unit_squares():
 def test_transfer_factors_reproduce_cie190_table5_at_k_2_67():
     # CIE 190:2010 Table 5, room 4H × 8H (k = 2.67): (F_T,FW, F_T,WW−1, F_T,CW) per
     # reflectance set, three decimals as published
-    table5 = [(0.115, 0.211, 0.307), (0.106, 0.117, 0.283), (0.100, 0.187, 0.211),
-              (0.093, 0.104, 0.196), (0.081, 0.092, 0.114)]
+    table5 = [
+        (0.115, 0.211, 0.307),
+        (0.106, 0.117, 0.283),
+        (0.100, 0.187, 0.211),
+        (0.093, 0.104, 0.196),
+        (0.081, 0.092, 0.114),
+    ]
     for (rc, rw, rf), ref in zip(REFLECTANCES, table5):
         got = transfer_factors(8.0, 16.0, 2.0, rc, rw, rf)
         np.testing.assert_allclose(got, ref, atol=0.0005 + 1e-9)
 
 
 def test_luminaire_grid_is_the_standard_array():
-    T, R = luminaire_grid(4.0, 8.0, 0.5)       # 2H × 4H at H = 2 m, S = 0.25 H
+    T, R = luminaire_grid(4.0, 8.0, 0.5)  # 2H × 4H at H = 2 m, S = 0.25 H
     assert len(T) == 8 * 16
     assert sorted(set(np.round(T, 6)))[:2] == [-1.75, -1.25] and R.min() == 0.25 and R.max() == 7.75
     with pytest.raises(ValueError, match="whole array"):
@@ -61,8 +67,12 @@ def test_one_lambertian_luminaire_in_a_2h_room_by_hand():
     # 2H × 2H room at spacing 2H: one luminaire, at T = 0, R = H, H above the eye, I = I0 cos γ
     H, I0 = 2.0, 1000.0
     th = np.linspace(0.0, 90.0, 91)
-    light = TabulatedLight([0, 0, 0], np.append(th, [90.01, 180.0]), [0.0],
-                           np.append(I0 * np.cos(np.radians(th)), [0.0, 0.0]))
+    light = TabulatedLight(
+        [0, 0, 0],
+        np.append(th, [90.01, 180.0]),
+        [0.0],
+        np.append(I0 * np.cos(np.radians(th)), [0.0, 0.0]),
+    )
     area = LuminousArea(0.6, 0.6)
     refl = [(0.7, 0.5, 0.2)]
     u, e, f = room_ugr(light, area, 2, 2, 2.0, "crosswise", refl)
@@ -78,16 +88,22 @@ def test_one_lambertian_luminaire_in_a_2h_room_by_hand():
     ffc = parallel_form_factor(X, Y, H)
     ffw, fwf = 1 - ffc, Af * (1 - ffc) / Aw
     rc, rw, rf = refl[0]
-    A = np.array([[1, -rw * fwf, -rc * ffc],
-                  [-rf * ffw, 1 - rw * (1 - 2 * fwf), -rc * ffw],
-                  [-rf * ffc, -rw * fwf, 1]])
+    A = np.array(
+        [
+            [1, -rw * fwf, -rc * ffc],
+            [-rf * ffw, 1 - rw * (1 - 2 * fwf), -rc * ffw],
+            [-rf * ffc, -rw * fwf, 1],
+        ]
+    )
     tot = np.linalg.solve(A, [phi_f, phi_w, 0.0])
     E_wid = (tot[1] - phi_w) / Aw
-    assert e[0] == pytest.approx(E_wid, rel=2e-3)             # 0.05 m cells: midpoint rule
+    assert e[0] == pytest.approx(E_wid, rel=2e-3)  # 0.05 m cells: midpoint rule
     assert f[0] == pytest.approx(phi_f / flux, rel=2e-3)
     # the glare term: σ = 45°, τ = 0, I = I0 cos 45°, A_p = A cos 45°, r² = 2H²
-    p = math.exp((35.2 - 1.22) * 1e-3 * 45 + 21e-5 * 45 ** 2)
-    s = (I0 * math.cos(math.pi / 4)) ** 2 / (area.flat_m2 * math.cos(math.pi / 4) * 2 * H * H * p * p)
+    p = math.exp((35.2 - 1.22) * 1e-3 * 45 + 21e-5 * 45**2)
+    s = (I0 * math.cos(math.pi / 4)) ** 2 / (
+        area.flat_m2 * math.cos(math.pi / 4) * 2 * H * H * p * p
+    )
     assert u[0] == pytest.approx(8 * math.log10(0.25 * math.pi / E_wid * s), abs=0.01)
 
 
@@ -107,9 +123,13 @@ def test_the_array_sum_equals_cie117_luminaire_by_luminaire(example):
         u, e, _ = room_ugr(ph, area, 4, 4, 0.25, orient, [(0.7, 0.5, 0.2)])
         std = _standard_light(ph, (0.0, -1.0) if orient == "crosswise" else (-1.0, 0.0))
         T, R = luminaire_grid(4 * H, 4 * H, 0.5)
-        keep = guth_table_covers(H / R, np.abs(T) / R) & (np.degrees(np.arctan2(np.hypot(T, R), H)) <= 85.0)
-        lights = [(ph.to_light([t, r, H], reference=std.reference, name=f"L{k}"), area)
-                  for k, (t, r) in enumerate(zip(T[keep], R[keep]))]
+        keep = guth_table_covers(H / R, np.abs(T) / R) & (
+            np.degrees(np.arctan2(np.hypot(T, R), H)) <= 85.0
+        )
+        lights = [
+            (ph.to_light([t, r, H], reference=std.reference, name=f"L{k}"), area)
+            for k, (t, r) in enumerate(zip(T[keep], R[keep]))
+        ]
         ref, src = observer_ugr(np.zeros(3), [0.0, 1.0, 0.0], lights, e[0])
         assert len(src) == int(keep.sum())
         assert u[0] == pytest.approx(ref, abs=1e-6)
@@ -158,8 +178,12 @@ def test_cli_prints_and_writes_the_table(tmp_path, capsys, example):
     import json
 
     from luxmap.core.__main__ import main
+
     out = str(tmp_path / "t.json")
-    assert main(["ugr-table", os.path.join(REF, "sample_11.ldt"), "--spacing-h", "1", "--out", out]) == 0
+    assert (
+        main(["ugr-table", os.path.join(REF, "sample_11.ldt"), "--spacing-h", "1", "--out", out])
+        == 0
+    )
     printed = capsys.readouterr().out
     ph, area = example
     ref = ugr_table(ph, area, spacing_h=1.0)
@@ -178,7 +202,7 @@ def test_small_and_narrow_openings_against_relux(sample):
     # counted); three rooms, both orientations, all five reflectance sets. Measured over all
     # 19 rooms: within 0.50 of Relux for every sample, means −0.20 … −0.03.
     ph = read_photometry(os.path.join(REF, f"sample_{sample}.ldt"))
-    rows = [0, 10, 18]                                   # 2H×2H, 4H×8H, 12H×8H
+    rows = [0, 10, 18]  # 2H×2H, 4H×8H, 12H×8H
     tab = ugr_table(ph, photometry_luminous_area(ph), rooms_h=[ROOMS_H[k] for k in rows])
     mine = np.hstack([tab.values["crosswise"], tab.values["endwise"]])
     relux = _csv(f"ugr_table_{sample}_Relux.csv")[rows]
@@ -189,7 +213,7 @@ def test_nearly_overhead_luminaires_are_outside_the_field_of_view():
     # Guth's table stops at H/R 1.7 (T/R < 0.4) … 1.9: a luminaire above the eye at H/R = 2
     # is not counted by observer_ugr; at H/R = 1.5 it is
     th = np.array([0.0, 90.0, 180.0])
-    lum = lambda x: TabulatedLight([x, 0.0, 2.0], th, [0.0], [1000.0, 1000.0, 0.0])   # noqa: E731
+    lum = lambda x: TabulatedLight([x, 0.0, 2.0], th, [0.0], [1000.0, 1000.0, 0.0])  # noqa: E731
     area = LuminousArea(0.6, 0.6)
     _, near = observer_ugr(np.zeros(3), [1.0, 0, 0], [(lum(1.0), area)], 50.0)
     _, far = observer_ugr(np.zeros(3), [1.0, 0, 0], [(lum(2.0 / 1.5), area)], 50.0)

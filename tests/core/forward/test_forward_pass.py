@@ -14,7 +14,7 @@ from tests.fixtures.scenes import box_mesh, icosphere
 
 
 def _area_mean_secondary(res, sc):
-    tot = res.triangle_secondary_lx.sum(1)      # light arrives on one side only
+    tot = res.triangle_secondary_lx.sum(1)  # light arrives on one side only
     return float((tot * sc.area).sum() / sc.area.sum())
 
 
@@ -35,10 +35,10 @@ def test_closed_box_area_mean(sampler):
         sim_vals.append(float((sec.sum(1) * sim.imap.leaf_area).sum() / A))
     se = np.std(sim_vals, ddof=1) / math.sqrt(8)
     mean = _area_mean_secondary(res, sc)
-    assert abs(np.mean(sim_vals) - mean) < 1e-9 * mean      # same estimator, same numbers
+    assert abs(np.mean(sim_vals) - mean) < 1e-9 * mean  # same estimator, same numbers
     assert abs(mean - exact) < 4 * se + 1e-12, (mean, exact, se)
     assert se < 0.01 * exact
-    assert res.stats["escaped_flux_fraction"] == 0.0        # closed: no leaks through edges
+    assert res.stats["escaped_flux_fraction"] == 0.0  # closed: no leaks through edges
     assert res.stats["lost_flux_fraction"] == 0.0
 
 
@@ -77,12 +77,17 @@ def _mirror_scene(rho_mirror=0.9):
     for i in range(len(xs) - 1):
         for j in range(len(ys) - 1):
             k = len(V)
-            V += [[xs[i], ys[j], 0], [xs[i + 1], ys[j], 0], [xs[i + 1], ys[j + 1], 0], [xs[i], ys[j + 1], 0]]
+            V += [
+                [xs[i], ys[j], 0],
+                [xs[i + 1], ys[j], 0],
+                [xs[i + 1], ys[j + 1], 0],
+                [xs[i], ys[j + 1], 0],
+            ]
             F += [[k, k + 1, k + 2], [k, k + 2, k + 3]]
     nf = len(F)
     k = len(V)
     V += [[1, -3, 0], [1, 3, 0], [1, 3, 4], [1, -3, 4]]
-    F += [[k, k + 2, k + 1], [k, k + 3, k + 2]]          # normal −x
+    F += [[k, k + 2, k + 1], [k, k + 3, k + 2]]  # normal −x
     mi = np.r_[np.zeros(nf, int), [1, 1]]
     mats = [Material("black", 0.0), Material("mirror", specular=rho_mirror)]
     return Scene(np.array(V, float), np.array(F), mi, mats, [PointLight([0, 0, 2.0], 1000.0)]), nf
@@ -91,7 +96,7 @@ def _mirror_scene(rho_mirror=0.9):
 def _image_reference(P, image, rho=0.9, I=1000.0):
     d = image - P
     r = np.linalg.norm(d, axis=1)
-    return rho * I * (d[:, 2] / r) / r ** 2
+    return rho * I * (d[:, 2] / r) / r**2
 
 
 def test_plane_mirror_gives_image_source_exactly():
@@ -112,9 +117,13 @@ def test_plane_mirror_gives_image_source_exactly():
     # map elements on the floor patch that sees the image whole: element averages
     imap = res.illumination_map
     c = imap.leaf_corners
-    on = (imap.leaf_tri < nf) & (c[:, :, 0].max(1) <= -0.5) & (c[:, :, 0].min(1) >= -2.5) & \
-        (np.abs(c[:, :, 1]).max(1) <= 1.0)
-    k = 24                                   # midpoint rule on a k×k sub-triangulation
+    on = (
+        (imap.leaf_tri < nf)
+        & (c[:, :, 0].max(1) <= -0.5)
+        & (c[:, :, 0].min(1) >= -2.5)
+        & (np.abs(c[:, :, 1]).max(1) <= 1.0)
+    )
+    k = 24  # midpoint rule on a k×k sub-triangulation
     a, b = np.meshgrid(np.arange(k), np.arange(k), indexing="ij")
     keep = a + b < k
     lo = np.c_[(a[keep] + 1 / 3) / k, (b[keep] + 1 / 3) / k]
@@ -126,16 +135,16 @@ def test_plane_mirror_gives_image_source_exactly():
         Q = t[0] + bary[:, :1] * (t[1] - t[0]) + bary[:, 1:] * (t[2] - t[0])
         dq = light - Q
         rq = np.linalg.norm(dq, axis=1)
-        ref.append(np.mean(1000 * (dq[:, 2] / rq) / rq ** 2 + _image_reference(Q, image)))
+        ref.append(np.mean(1000 * (dq[:, 2] / rq) / rq**2 + _image_reference(Q, image)))
     np.testing.assert_allclose(res.leaf_direct_lx[on, 0], ref, rtol=2e-4)
-    assert np.all(res.leaf_secondary_lx[on] == 0)    # the image is not counted twice
+    assert np.all(res.leaf_secondary_lx[on] == 0)  # the image is not counted twice
 
 
 def test_mirror_without_images_still_conserves_the_mirrored_flux():
     """With image sources off, the same light reaches the floor as photon caustics."""
     sc, nf = _mirror_scene(0.9)
     with_images = Simulation(sc, Settings(photons=1 << 16, scrambles=4, seed=5))
-    assert len(with_images.direct.lights) == 2               # the real light and its image
+    assert len(with_images.direct.lights) == 2  # the real light and its image
     imap = with_images.imap
     on_floor = imap.leaf_tri < nf
     floor_img = (imap.direct_lx[on_floor, 0] * imap.leaf_area[on_floor]).sum()
@@ -169,8 +178,15 @@ def test_split_run_merges_to_one_run():
 
 def test_same_seed_same_result_other_seed_other_result():
     V, F = box_mesh((3.0, 3.0, 3.0))
-    sc = Scene(V, F, 0, [Material("w", 0.5)], [PointLight([1, 1.5, 2], 100.0)],
-               [[1.5, 1.5, 0.0]], [[0, 0, 1.0]])
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("w", 0.5)],
+        [PointLight([1, 1.5, 2], 100.0)],
+        [[1.5, 1.5, 0.0]],
+        [[0, 0, 1.0]],
+    )
     a = simulate(sc, Settings(photons=20000, seed=4, gather_rays=64, scrambles=2))
     b = simulate(sc, Settings(photons=20000, seed=4, gather_rays=64, scrambles=2))
     c = simulate(sc, Settings(photons=20000, seed=5, gather_rays=64, scrambles=2))
@@ -194,7 +210,7 @@ def test_light_close_to_a_wall_keeps_energy_and_refines_only_there():
     ceiling = np.flatnonzero(np.isclose(sc.p0[:, 2], 3.0) & np.isclose(sc.normal[:, 2], -1.0))
     deep = imap.level_of(imap.leaf_node)
     on_ceiling = np.isin(imap.leaf_tri, ceiling)
-    assert deep[on_ceiling].max() >= 5            # refined where the light is close
+    assert deep[on_ceiling].max() >= 5  # refined where the light is close
     assert deep[~on_ceiling].max() <= deep[on_ceiling].max() - 2
     # the direct flux into the box is still the light's whole flux (exact solid angles)
     flux = (res.leaf_direct_lx.sum(1) * imap.leaf_area).sum()
@@ -207,6 +223,7 @@ def test_a_spot_pool_between_an_elements_test_points_is_found():
     cone meets an element, so its direct flux is the spot's (was 0 lm: no photons, no
     inter-reflected light)."""
     from luxmap.core import SpotLight
+
     V = np.array([[-20.0, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
     spot = SpotLight([3.1, -2.7, 2.5], [0, 0, -1], 2000.0, 30.0, 0.0)
     sc = Scene(V, np.array([[0, 1, 2], [0, 2, 3]]), 0, [Material("floor", 0.3)], [spot])
@@ -216,19 +233,23 @@ def test_a_spot_pool_between_an_elements_test_points_is_found():
     assert flux == pytest.approx(spot.flux_lm, rel=0.01)
 
 
-@pytest.mark.parametrize("rows", [
-    # a narrow beam: 2000 cd to 8 deg, 0 from 10 deg (pool ~0.9 m across at 2.5 m)
-    ((0.0, 4.0, 8.0, 10.0, 90.0), (2000.0, 2000.0, 2000.0, 0.0, 0.0)),
-    # a ring: 0 on the axis, a shell of light from 10 to 14 deg (what a cone about the
-    # axis alone would also contain, and the lower bound must not cut)
-    ((0.0, 8.0, 10.0, 14.0, 16.0, 90.0), (0.0, 0.0, 1500.0, 1500.0, 0.0, 0.0)),
-])
+@pytest.mark.parametrize(
+    "rows",
+    [
+        # a narrow beam: 2000 cd to 8 deg, 0 from 10 deg (pool ~0.9 m across at 2.5 m)
+        ((0.0, 4.0, 8.0, 10.0, 90.0), (2000.0, 2000.0, 2000.0, 0.0, 0.0)),
+        # a ring: 0 on the axis, a shell of light from 10 to 14 deg (what a cone about the
+        # axis alone would also contain, and the lower bound must not cut)
+        ((0.0, 8.0, 10.0, 14.0, 16.0, 90.0), (0.0, 0.0, 1500.0, 1500.0, 0.0, 0.0)),
+    ],
+)
 def test_a_tabulated_beam_between_an_elements_test_points_is_found(rows):
     """The tabulated form of the spot pool above: an IES-like table whose light lies
     within a few degrees of its axis, over a 40 m floor of two triangles. The map refines
     wherever the table's non-zero angles meet an element (`theta_support_deg`), so its
     direct flux is the light's (was 0 lm with every test point outside the beam)."""
     from luxmap.core import TabulatedLight
+
     V = np.array([[-20.0, -20, 0], [20, -20, 0], [20, 20, 0], [-20, 20, 0]])
     theta, I = rows
     lamp = TabulatedLight([3.1, -2.7, 2.5], theta, [0.0], np.array(I))
@@ -245,6 +266,7 @@ def test_tabulated_support_and_the_sphere_test():
     interpolation), and `may_reach_spheres` finds spheres that touch the beam only by their
     radius; a table lighting every direction says None (anywhere)."""
     from luxmap.core import TabulatedLight
+
     lamp = TabulatedLight([0, 0, 0], [0, 5, 10, 20, 180], [0.0], np.array([0, 0, 1.0, 0, 0]))
     assert lamp.theta_support_deg == (5.0, 20.0)
     # spheres 10 m below-ish at angles 2, 12, 30 deg from the nadir axis, radius 0.5 m
@@ -260,13 +282,24 @@ def test_tabulated_support_and_the_sphere_test():
 
 def test_target_error_stops_when_reached():
     V, F = box_mesh((3.0, 3.0, 3.0))
-    sc = Scene(V, F, 0, [Material("w", 0.5)], [PointLight([1, 1.5, 2], 100.0)],
-               [[1.5, 1.5, 0.0], [0.0, 1.0, 1.0]], [[0, 0, 1.0], [1.0, 0, 0]])
-    res = simulate(sc, Settings(photons=256, scrambles=4, seed=1, gather_rays=32, target_error=0.005))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("w", 0.5)],
+        [PointLight([1, 1.5, 2], 100.0)],
+        [[1.5, 1.5, 0.0], [0.0, 1.0, 1.0]],
+        [[0, 0, 1.0], [1.0, 0, 0]],
+    )
+    res = simulate(
+        sc, Settings(photons=256, scrambles=4, seed=1, gather_rays=32, target_error=0.005)
+    )
     rel = res.sensor_stderr_lx / res.sensor_illuminance_lx
     assert rel.max() <= 0.005
-    assert res.stats["photons"] > 256                  # it had to add rounds
-    loose = simulate(sc, Settings(photons=256, scrambles=4, seed=1, gather_rays=32, target_error=0.2))
+    assert res.stats["photons"] > 256  # it had to add rounds
+    loose = simulate(
+        sc, Settings(photons=256, scrambles=4, seed=1, gather_rays=32, target_error=0.2)
+    )
     assert loose.stats["photons"] == 256
 
 
@@ -278,8 +311,13 @@ def _absorbed_flux_per_randomisation(sim, photons_per_r, R):
     """
     sc, imap = sim.scene, sim.imap
     mat = sc.material_index[imap.leaf_tri]
-    absorb = (1 - sc.mat_diffuse[mat] - sc.mat_specular[mat] - sc.mat_transmission[mat]
-              - sc.mat_glossy[mat])
+    absorb = (
+        1
+        - sc.mat_diffuse[mat]
+        - sc.mat_specular[mat]
+        - sc.mat_transmission[mat]
+        - sc.mat_glossy[mat]
+    )
     out = []
     for r in range(R):
         sec, _ = sim.secondary_lx(sim.trace(r, 0, photons_per_r))
@@ -290,17 +328,30 @@ def _absorbed_flux_per_randomisation(sim, photons_per_r, R):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("case", ["facing mirrors", "mirror and glass block", "mixed materials",
-                                  "thin glass pane", "glossy walls"])
+@pytest.mark.parametrize(
+    "case",
+    [
+        "facing mirrors",
+        "mirror and glass block",
+        "mixed materials",
+        "thin glass pane",
+        "glossy walls",
+    ],
+)
 def test_closed_scene_absorbs_exactly_the_light_flux(case):
     V, F = box_mesh((4.0, 3.0, 3.0))
-    mats = [Material("wall", 0.5), Material("mirror", specular=0.95), Material("glass", transmission=0.9, ior=1.5),
-            Material("mix", diffuse=0.3, specular=0.4), Material("pane", transmission=0.9, ior=1.5, thin=True),
-            Material("satin", diffuse=0.2, glossy=0.5, roughness=0.3)]
+    mats = [
+        Material("wall", 0.5),
+        Material("mirror", specular=0.95),
+        Material("glass", transmission=0.9, ior=1.5),
+        Material("mix", diffuse=0.3, specular=0.4),
+        Material("pane", transmission=0.9, ior=1.5, thin=True),
+        Material("satin", diffuse=0.2, glossy=0.5, roughness=0.3),
+    ]
     mi = np.zeros(12, int)
     Vs, Fs = [V], [F]
     if case == "facing mirrors":
-        mi[[8, 9, 10, 11]] = 1                          # the x = 0 and x = 4 walls: a long mirror chain
+        mi[[8, 9, 10, 11]] = 1  # the x = 0 and x = 4 walls: a long mirror chain
     elif case == "mirror and glass block":
         mi[[8, 9]] = 1
         Vg, Fg = box_mesh((0.8, 0.8, 0.8), origin=(1.6, 1.1, 0.5), inward=False)
@@ -309,19 +360,23 @@ def test_closed_scene_absorbs_exactly_the_light_flux(case):
         mi = np.r_[mi, np.full(12, 2)]
     elif case == "glossy walls":
         mi[[4, 5, 6, 7]] = 5
-    elif case == "thin glass pane":                     # a partition pane across the room
+    elif case == "thin glass pane":  # a partition pane across the room
         Vs.append(np.array([[2.5, 0.0, 0.0], [2.5, 3.0, 0.0], [2.5, 3.0, 3.0], [2.5, 0.0, 3.0]]))
         Fs.append(np.array([[0, 1, 2], [0, 2, 3]]) + len(V))
         mi = np.r_[mi, [4, 4]]
     else:
         mi[[0, 1, 8, 9]] = 3
-    sc = Scene(np.concatenate(Vs), np.concatenate(Fs), mi, mats, [PointLight([1.3, 1.2, 2.1], 200.0)])
+    sc = Scene(
+        np.concatenate(Vs), np.concatenate(Fs), mi, mats, [PointLight([1.3, 1.2, 2.1], 200.0)]
+    )
     R = 8
     # the balance holds on any partition of the surfaces, so a map of 4 levels checks it as
     # the default map does, without the default's many elements around the glass block,
     # which took most of this test's time
-    sim = Simulation(sc, Settings(photons=R << 14, scrambles=R, seed=7,
-                                  refinement=RefinementSettings(max_level=4)))
+    sim = Simulation(
+        sc,
+        Settings(photons=R << 14, scrambles=R, seed=7, refinement=RefinementSettings(max_level=4)),
+    )
     vals = _absorbed_flux_per_randomisation(sim, 1 << 14, R)
     phi = 4 * math.pi * 200.0
     mean, se = vals.mean(), vals.std(ddof=1) / math.sqrt(R)
@@ -333,6 +388,7 @@ def test_sun_through_a_roof_opening_open_scene_balance():
     """Sunlight through a 1 m² hole in a roof: the direct flux inside is E⊥·cos·A_hole, and in
     an open scene every lumen of direct light is absorbed or escapes, photons included."""
     from luxmap.core import SunLight
+
     # 4 × 4 × 3 m room; roof of 1 m quads with the one at [1, 2] × [1, 2] left out
     V, F = box_mesh((4.0, 4.0, 3.0))
     n_top = [i for i in range(12) if np.allclose(V[F[i]][:, 2], 3.0)]
@@ -345,7 +401,7 @@ def test_sun_through_a_roof_opening_open_scene_balance():
                 continue
             k = len(V) + len(roof_V)
             roof_V += [[i, j, 3.0], [i + 1, j, 3.0], [i + 1, j + 1, 3.0], [i, j + 1, 3.0]]
-            roof_F += [[k, k + 2, k + 1], [k, k + 3, k + 2]]          # normal −z (inward)
+            roof_F += [[k, k + 2, k + 1], [k, k + 3, k + 2]]  # normal −z (inward)
     V = np.r_[V, roof_V]
     F = np.r_[F, roof_F]
     d = np.array([0.2, 0.1, -1.0])
@@ -358,14 +414,14 @@ def test_sun_through_a_roof_opening_open_scene_balance():
     # light can only enter through the hole; the room's faces are lit on their inward side
     E_sun = 50000.0 * (-d[2])
     direct_inside = (imap.direct_lx[:, 0] * imap.leaf_area).sum()
-    exact = E_sun * 1.0                               # the hole's 1 m² seen by the sun
+    exact = E_sun * 1.0  # the hole's 1 m² seen by the sun
     # without the neighbour rule of the refinement this was −5.3e-3 (clipped elements lost)
     assert abs(direct_inside - exact) < 1e-4 * exact
     # errors can only come from elements the patch outline crosses (0 < E < E_sun)
     crossed = (imap.direct_lx[:, 0] > 0) & (imap.direct_lx[:, 0] < E_sun * (1 - 1e-9))
     bound = E_sun * imap.leaf_area[crossed].sum()
     assert abs(direct_inside - exact) < bound, (direct_inside, exact, bound)
-    assert bound < 0.05 * exact                       # the outline was followed closely
+    assert bound < 0.05 * exact  # the outline was followed closely
     D = (imap.direct_lx.sum(1) * imap.leaf_area).sum()
     absorb = 1 - 0.6
     vals = []
@@ -383,11 +439,19 @@ def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
     """A uniform environment L lights every point of an unobstructed plane with πL on each
     side: through the photons into the map (per element) and through the gather (sensors)."""
     from luxmap.core.sky.environment import EnvironmentMap
+
     L = 1000.0
     V = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
-    sc = Scene(V, [[0, 1, 2], [0, 2, 3]], 0, [Material("w", 0.5)], [],
-               [[0.3, -1.2, 0.0], [4.0, 4.0, 0.0]], [[0, 0, 1.0], [0, 0, -1.0]],
-               environment=EnvironmentMap(np.full((4, 8), L)))
+    sc = Scene(
+        V,
+        [[0, 1, 2], [0, 2, 3]],
+        0,
+        [Material("w", 0.5)],
+        [],
+        [[0.3, -1.2, 0.0], [4.0, 4.0, 0.0]],
+        [[0, 0, 1.0], [0, 0, -1.0]],
+        environment=EnvironmentMap(np.full((4, 8), L)),
+    )
     R = 8
     res = simulate(sc, Settings(photons=R << 15, scrambles=R, seed=2, gather_rays=64))
     # each randomisation's mean over the plane of the secondary (photon-traced) illuminance
@@ -404,10 +468,19 @@ def test_uniform_sky_over_an_open_plane_gives_pi_L_everywhere():
 
 def test_sky_does_not_enter_a_closed_box():
     from luxmap.core.sky.environment import EnvironmentMap
+
     V, F = box_mesh((2.0, 2.0, 2.0))
-    sc = Scene(V, F, 0, [Material("w", 0.5)], [], [[1, 1, 0.0]], [[0, 0, 1.0]],
-               environment=EnvironmentMap(np.full((4, 8), 500.0)))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("w", 0.5)],
+        [],
+        [[1, 1, 0.0]],
+        [[0, 0, 1.0]],
+        environment=EnvironmentMap(np.full((4, 8), 500.0)),
+    )
     res = simulate(sc, Settings(photons=1 << 14, scrambles=2, seed=2, gather_rays=64))
-    assert np.all(res.triangle_illuminance_lx[:, 0] == 0)      # inside: front faces
-    assert np.all(res.triangle_illuminance_lx[:, 1] > 0)       # outside lit
+    assert np.all(res.triangle_illuminance_lx[:, 0] == 0)  # inside: front faces
+    assert np.all(res.triangle_illuminance_lx[:, 1] > 0)  # outside lit
     assert res.sensor_illuminance_lx[0] == 0

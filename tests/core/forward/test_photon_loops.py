@@ -24,7 +24,7 @@ def test_the_general_loop_traces_the_fast_paths_of_a_diffuse_scene():
     pt, X, R = _batch(sim, n)
     fast, general = PhotonTally(sim.imap.n_elements), PhotonTally(sim.imap.n_elements)
     ph, _ = pt._emit(0, X, R)
-    assert not sim.scene.has_specular and np.all(ph.weight == 1.0)   # _trace_batch's fast case
+    assert not sim.scene.has_specular and np.all(ph.weight == 1.0)  # _trace_batch's fast case
     dep_f, events_f, used_f = pt._diffuse_only_paths(0, X, ph.g, ph.pos, ph.direction, fast)
     ph, _ = pt._emit(0, X, R)
     dep_g, cau_g, events_g, used_g = pt._paths(0, X, ph, general)
@@ -37,16 +37,21 @@ def test_shadow_edge_weights_take_a_diffuse_scene_through_the_general_loop(monke
     d = np.array([0.5, 0.2, -1.0])
     Vb, Fb = box_mesh((1.0, 1.0, 1.0), inward=False)
     Vf = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
-    sc = Scene(np.r_[Vf, Vb], np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4], 0, [Material("floor", 0.5)],
-               [SunLight(d / np.linalg.norm(d), 80000.0)])
+    sc = Scene(
+        np.r_[Vf, Vb],
+        np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4],
+        0,
+        [Material("floor", 0.5)],
+        [SunLight(d / np.linalg.norm(d), 80000.0)],
+    )
     sim = Simulation(sc, Settings(photons=1 << 12, scrambles=1, seed=4))
     n = 1 << 12
     pt, X, R = _batch(sim, n)
     ph, _ = pt._emit(0, X, R)
-    assert not sc.has_specular and ph.ev is None                     # no specular state
+    assert not sc.has_specular and ph.ev is None  # no specular state
     picked = sim.sources.pick(X[:, 0])
-    assert sim.sources.partial[picked].any()                         # shadow-edge elements emit
-    assert np.any((ph.weight > 0) & (ph.weight != 1.0))              # with weights E(x)/E
+    assert sim.sources.partial[picked].any()  # shadow-edge elements emit
+    assert np.any((ph.weight > 0) & (ph.weight != 1.0))  # with weights E(x)/E
 
     def refuse(*args, **kwargs):
         raise AssertionError("the fast path took photons with weights")

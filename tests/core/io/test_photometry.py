@@ -30,13 +30,17 @@ def floor_scene(lights):
 
 
 GAMMA_FULL = np.arange(0.0, 180.01, 5.0)
-SYMMETRIES = {"rotational": [0.0], "quadrant": [0.0, 22.5, 45.0, 67.5, 90.0],
-              "c0_c180": list(np.arange(0.0, 180.01, 30.0)),
-              "c90_c270": list(np.arange(90.0, 270.01, 30.0)),
-              "none": list(np.arange(0.0, 360.01, 45.0))}
+SYMMETRIES = {
+    "rotational": [0.0],
+    "quadrant": [0.0, 22.5, 45.0, 67.5, 90.0],
+    "c0_c180": list(np.arange(0.0, 180.01, 30.0)),
+    "c90_c270": list(np.arange(90.0, 270.01, 30.0)),
+    "none": list(np.arange(0.0, 360.01, 45.0)),
+}
 
 
 # -- IES ----------------------------------------------------------------------------------
+
 
 @pytest.mark.parametrize("sym", list(SYMMETRIES))
 def test_isotropic_ies_has_flux_4pi_I_for_every_symmetry(sym):
@@ -65,8 +69,11 @@ def test_lambertian_downlight_flux_within_the_interpolation_error(step):
     ph = read_ies(ies_text(g, [0.0], [I0 * np.cos(np.radians(g))]))
     # the exact flux of the piecewise-linear interpolant the light uses, by quadrature
     interp = lambda t: np.interp(t, np.radians(g), I0 * np.cos(np.radians(g))) * math.sin(t)
-    exact_interp = 2 * math.pi * sum(quad(interp, math.radians(a), math.radians(b))[0]
-                                     for a, b in zip(g[:-1], g[1:]))
+    exact_interp = (
+        2
+        * math.pi
+        * sum(quad(interp, math.radians(a), math.radians(b))[0] for a, b in zip(g[:-1], g[1:]))
+    )
     assert ph.flux_lm == pytest.approx(exact_interp, rel=1e-10)
     # linear interpolation of cos: |error| <= h²/8 max|f''| = h² I0 / 8 everywhere, so the
     # flux differs from π I0 by at most 2π ∫ (h² I0/8) sin γ dγ = 2π h² I0 / 8; its leading
@@ -88,7 +95,7 @@ def asym(gamma, c):
 def test_quadrant_file_expands_to_mirrored_planes():
     horiz = [0.0, 30.0, 60.0, 90.0]
     g = np.arange(0.0, 90.01, 10.0)
-    cand = np.array([[100 + c + gg for gg in g] for c in horiz])        # depends on C
+    cand = np.array([[100 + c + gg for gg in g] for c in horiz])  # depends on C
     ph = read_ies(ies_text(g, horiz, cand))
     assert ph.symmetry == "quadrant"
     np.testing.assert_allclose(ph.phi_deg, np.arange(0.0, 360.01, 30.0))
@@ -104,16 +111,25 @@ def test_quadrant_file_expands_to_mirrored_planes():
         np.testing.assert_allclose(ph.intensity_at(33.0, m), ph.intensity_at(33.0, c), rtol=1e-12)
 
 
-@pytest.mark.parametrize("horiz,mirror", [(list(np.arange(0.0, 180.01, 15.0)), lambda c: 360 - c),
-                                          (list(np.arange(90.0, 270.01, 15.0)), lambda c: 180 - c)])
+@pytest.mark.parametrize(
+    "horiz,mirror",
+    [
+        (list(np.arange(0.0, 180.01, 15.0)), lambda c: 360 - c),
+        (list(np.arange(90.0, 270.01, 15.0)), lambda c: 180 - c),
+    ],
+)
 def test_bilateral_files_expand_to_their_mirror_images(horiz, mirror):
     # symmetric about the 0–180 plane: I(C) = I(360 − C); about the 90–270 plane: I(180 − C)
     g = np.arange(0.0, 180.01, 10.0)
     if horiz[0] == 0:
         f = lambda gg, c: asym(gg, np.where(c > 180, 360 - c, c))
     else:
-        f = lambda gg, c: asym(gg, np.where((c % 360) < 90, 180 - c % 360,
-                                            np.where(c % 360 > 270, 540 - c % 360, c % 360)))
+        f = lambda gg, c: asym(
+            gg,
+            np.where(
+                (c % 360) < 90, 180 - c % 360, np.where(c % 360 > 270, 540 - c % 360, c % 360)
+            ),
+        )
     cand = np.array([f(g, np.full_like(g, c)) for c in horiz])
     ph = read_ies(ies_text(g, horiz, cand))
     np.testing.assert_allclose(ph.phi_deg, np.arange(0.0, 360.01, 15.0))
@@ -131,8 +147,19 @@ def test_multipliers_units_and_metadata():
     g = np.arange(0.0, 90.01, 15.0)
     base = 1000 * np.cos(np.radians(g))
     ref = read_ies(ies_text(g, [0.0], [base]))
-    ph = read_ies(ies_text(g, [0.0], [base], n_lamps=2, lm_per_lamp=1500, cd_mult=0.5,
-                           ballast=0.9, units=1, dims=(1.0, 2.0, 0.5)))
+    ph = read_ies(
+        ies_text(
+            g,
+            [0.0],
+            [base],
+            n_lamps=2,
+            lm_per_lamp=1500,
+            cd_mult=0.5,
+            ballast=0.9,
+            units=1,
+            dims=(1.0, 2.0, 0.5),
+        )
+    )
     np.testing.assert_allclose(ph.intensity_cd, ref.intensity_cd * 0.45)
     assert ph.flux_lm == pytest.approx(ref.flux_lm * 0.45)
     assert ph.lamp_lumens == 3000 and not ph.absolute
@@ -162,23 +189,34 @@ def test_real_world_formatting_is_tolerated(tmp_path):
     cand = np.array([asym(g, np.full_like(g, c)) for c in horiz])
     ref = read_ies(ies_text(g, horiz, cand))
     variants = [
-        ies_text(g, horiz, cand, newline="\r\n"),                          # CRLF
-        ies_text(g, horiz, cand, per_line=1),                              # one per line
-        ies_text(g, horiz, cand, per_line=1000),                           # very long lines
-        ies_text(g, horiz, cand, trailer="\x1a\n\n  \n"),                  # DOS EOF, blanks
-        ies_text(g, horiz, cand).replace(" ", " ,\t "),                    # commas and tabs
+        ies_text(g, horiz, cand, newline="\r\n"),  # CRLF
+        ies_text(g, horiz, cand, per_line=1),  # one per line
+        ies_text(g, horiz, cand, per_line=1000),  # very long lines
+        ies_text(g, horiz, cand, trailer="\x1a\n\n  \n"),  # DOS EOF, blanks
+        ies_text(g, horiz, cand).replace(" ", " ,\t "),  # commas and tabs
     ]
     for text in variants:
         ph = read_ies(text)
         np.testing.assert_allclose(ph.intensity_cd, ref.intensity_cd, rtol=1e-9)
     # Latin-1 bytes in the keywords, read from a file; trailing junk gives a warning
     path = tmp_path / "latin.ies"
-    text = ies_text(g, horiz, cand, keywords={"MANUFAC": "Lichtfabrik Müller & Söhne",
-                                              "MORE": "Leuchten seit 1920", "LUMCAT": "LF-µ1"},
-                    trailer="0 0 0\n")
+    text = ies_text(
+        g,
+        horiz,
+        cand,
+        keywords={
+            "MANUFAC": "Lichtfabrik Müller & Söhne",
+            "MORE": "Leuchten seit 1920",
+            "LUMCAT": "LF-µ1",
+        },
+        trailer="0 0 0\n",
+    )
     path.write_bytes(text.encode("latin-1"))
     ph = read_ies(path)
-    assert ph.manufacturer == "Lichtfabrik Müller & Söhne\nLeuchten seit 1920" and ph.catalogue == "LF-µ1"
+    assert (
+        ph.manufacturer == "Lichtfabrik Müller & Söhne\nLeuchten seit 1920"
+        and ph.catalogue == "LF-µ1"
+    )
     assert any("trailing" in w for w in ph.warnings)
     np.testing.assert_allclose(ph.intensity_cd, ref.intensity_cd, rtol=1e-9)
     assert read_photometry(path).flux_lm == ph.flux_lm
@@ -192,13 +230,14 @@ def test_tilt_include_is_applied_for_the_aiming(tmp_path):
     ph = read_ies(ies_text(g, [0.0], [base], tilt="INCLUDE", tilt_block=block))
     assert ph.tilt.geometry == 1
     down = ph.to_light([0, 0, 2.0])
-    np.testing.assert_allclose(down.intensity_cd, ph.intensity_cd)         # factor(0) = 1
+    np.testing.assert_allclose(down.intensity_cd, ph.intensity_cd)  # factor(0) = 1
     a = math.radians(45.0)
     tilted = ph.to_light([0, 0, 2.0], axis=[math.sin(a), 0, -math.cos(a)])
     np.testing.assert_allclose(tilted.intensity_cd, ph.intensity_cd * 0.8)  # between 0.9, 0.7
     # a horizontal lamp along C0 (geometry 3) does not tilt when the luminaire rolls about C0
-    ph3 = read_ies(ies_text(g, [0.0], [base], tilt="INCLUDE",
-                            tilt_block=block.replace("1\n4", "3\n4", 1)))
+    ph3 = read_ies(
+        ies_text(g, [0.0], [base], tilt="INCLUDE", tilt_block=block.replace("1\n4", "3\n4", 1))
+    )
     rolled = ph3.to_light([0, 0, 2.0], axis=[0, math.sin(a), -math.cos(a)], reference=[1, 0, 0])
     np.testing.assert_allclose(rolled.intensity_cd, ph3.intensity_cd)
     # aimed beyond the table: refused with the reason
@@ -212,17 +251,23 @@ def test_tilt_include_is_applied_for_the_aiming(tmp_path):
         read_ies(ies_text(g, [0.0], [base], tilt="lamp.tlt"))
 
 
-@pytest.mark.parametrize("mutate,message", [
-    (lambda t: t[: t.rindex("\n", 0, len(t) - 40)], r"truncated: the file ends at line \d+ after"),
-    (lambda t: t.replace("0 10 20 30", "0 10 30 20"), r"line 9: vertical angles must increase"),
-    (lambda t: t.replace("1000 984.8", "1000 -984.8"), r"line 11: negative intensity -984.8"),
-    (lambda t: t.replace("1000 984.8", "1000 nan"), r"line 11: 'nan' .* not a finite number"),
-    (lambda t: t.replace("1000 984.8", "1000 9x4.8"), r"line 11: expected a number .* '9x4.8'"),
-    (lambda t: t.replace(" 1 2 0.2 ", " 2 2 0.2 "), r"line 7: photometric type B"),
-    (lambda t: t.replace(" 1 2 0.2 ", " 3 2 0.2 "), r"line 7: photometric type A"),
-    (lambda t: t.replace("TILT=NONE", "TILT NONE"), r"no TILT= line"),
-    (lambda t: t.replace("\n0 90\n", "\n0 45\n"), r"lines 10–10: horizontal angles run 0–45°"),
-])
+@pytest.mark.parametrize(
+    "mutate,message",
+    [
+        (
+            lambda t: t[: t.rindex("\n", 0, len(t) - 40)],
+            r"truncated: the file ends at line \d+ after",
+        ),
+        (lambda t: t.replace("0 10 20 30", "0 10 30 20"), r"line 9: vertical angles must increase"),
+        (lambda t: t.replace("1000 984.8", "1000 -984.8"), r"line 11: negative intensity -984.8"),
+        (lambda t: t.replace("1000 984.8", "1000 nan"), r"line 11: 'nan' .* not a finite number"),
+        (lambda t: t.replace("1000 984.8", "1000 9x4.8"), r"line 11: expected a number .* '9x4.8'"),
+        (lambda t: t.replace(" 1 2 0.2 ", " 2 2 0.2 "), r"line 7: photometric type B"),
+        (lambda t: t.replace(" 1 2 0.2 ", " 3 2 0.2 "), r"line 7: photometric type A"),
+        (lambda t: t.replace("TILT=NONE", "TILT NONE"), r"no TILT= line"),
+        (lambda t: t.replace("\n0 90\n", "\n0 45\n"), r"lines 10–10: horizontal angles run 0–45°"),
+    ],
+)
 def test_bad_ies_files_give_clear_errors(mutate, message):
     g = np.arange(0.0, 90.01, 10.0)
     text = ies_text(g, [0.0, 90.0], [np.round(1000 * np.cos(np.radians(g)), 1)] * 2, per_line=10)
@@ -240,21 +285,31 @@ def test_missing_file_and_unknown_type(tmp_path):
 
 # -- EULUMDAT -----------------------------------------------------------------------------
 
+
 def ldt_sym_function(isym):
     """A cd/klm distribution with exactly the symmetry of Isym (none for 0)."""
     if isym == 1:
         return lambda g, c: 300 + 200 * np.cos(np.radians(g))
-    fold = {0: lambda c: c, 2: lambda c: np.where(c > 180, 360 - c, c),
-            3: lambda c: np.where(c < 90, 180 - c, np.where(c > 270, 540 - c, c)),
-            4: lambda c: np.where(np.where(c > 180, 360 - c, c) > 90,
-                                  180 - np.where(c > 180, 360 - c, c),
-                                  np.where(c > 180, 360 - c, c))}[isym]
+    fold = {
+        0: lambda c: c,
+        2: lambda c: np.where(c > 180, 360 - c, c),
+        3: lambda c: np.where(c < 90, 180 - c, np.where(c > 270, 540 - c, c)),
+        4: lambda c: np.where(
+            np.where(c > 180, 360 - c, c) > 90,
+            180 - np.where(c > 180, 360 - c, c),
+            np.where(c > 180, 360 - c, c),
+        ),
+    }[isym]
     return lambda g, c: asym(g, fold(np.mod(c, 360.0)))
 
 
-LDT_STORED = {0: lambda c: c, 1: lambda c: c[:1], 2: lambda c: c[: len(c) // 2 + 1],
-              3: lambda c: np.concatenate([c[3 * len(c) // 4:], c[: len(c) // 4 + 1]]),
-              4: lambda c: c[: len(c) // 4 + 1]}
+LDT_STORED = {
+    0: lambda c: c,
+    1: lambda c: c[:1],
+    2: lambda c: c[: len(c) // 2 + 1],
+    3: lambda c: np.concatenate([c[3 * len(c) // 4 :], c[: len(c) // 4 + 1]]),
+    4: lambda c: c[: len(c) // 4 + 1],
+}
 
 
 @pytest.mark.parametrize("isym", [0, 1, 2, 3, 4])
@@ -268,7 +323,7 @@ def test_ldt_each_symmetry_expands_to_the_full_distribution(isym):
     expect_sym = {0: "none", 1: "rotational", 2: "c0_c180", 3: "c90_c270", 4: "quadrant"}[isym]
     assert ph.symmetry == expect_sym
     G, C = np.meshgrid(g, ph.phi_deg, indexing="ij")
-    np.testing.assert_allclose(ph.intensity_cd, 2.5 * f(G, C), rtol=1e-9)     # cd/klm × 2.5 klm
+    np.testing.assert_allclose(ph.intensity_cd, 2.5 * f(G, C), rtol=1e-9)  # cd/klm × 2.5 klm
     if isym != 1:
         np.testing.assert_allclose(ph.phi_deg, np.arange(0.0, 360.01, 15.0))
     # flux: the cd/klm table's flux × klm
@@ -279,7 +334,7 @@ def test_ldt_each_symmetry_expands_to_the_full_distribution(isym):
 def test_ldt_scaling_absolute_photometry_and_decimal_commas():
     c = np.arange(0.0, 360.0, 30.0)
     g = np.arange(0.0, 90.01, 10.0)
-    stored = [1000 / math.pi * np.cos(np.radians(g))]       # Lambertian 1 klm (cd/klm)
+    stored = [1000 / math.pi * np.cos(np.radians(g))]  # Lambertian 1 klm (cd/klm)
     one = read_ldt(ldt_text(1, c, g, stored, flux=1000.0))
     # 1 klm of lamps → the Lambertian flux of the grid
     assert one.flux_lm == pytest.approx(1000.0 * (1 - math.radians(10) ** 2 / 12), rel=1e-3)
@@ -311,21 +366,33 @@ def test_ldt_and_ies_of_the_same_luminaire_agree_in_every_direction():
     kw = dict(axis=[0.3, -0.2, -1.0], reference=[0.0, 1.0, 0.2])
     d = np.random.default_rng(5).normal(size=(500, 3))
     d /= np.linalg.norm(d, axis=1)[:, None]
-    np.testing.assert_allclose(ldt.to_light([0, 0, 0], **kw).intensity(d),
-                               ies.to_light([0, 0, 0], **kw).intensity(d), rtol=1e-9)
+    np.testing.assert_allclose(
+        ldt.to_light([0, 0, 0], **kw).intensity(d),
+        ies.to_light([0, 0, 0], **kw).intensity(d),
+        rtol=1e-9,
+    )
 
 
-@pytest.mark.parametrize("mutate,message", [
-    (lambda L: L[:20], r"truncated: the file ends at line 20 but line 21"),
-    (lambda L: L[:-5], r"truncated: the file ends at line \d+ after \d+ of the \d+ intensities"),
-    (lambda L: L[:2] + ["7"] + L[3:], r"line 3 \(symmetry indicator Isym\): expected an integer 0..4"),
-    (lambda L: L[:3] + ["x"] + L[4:], r"line 4 \(number of C-planes Mc\): expected a number"),
-    (lambda L: L[:2] + ["4"] + L[3:], None),           # Isym 4 with a plain list: fine
-    (lambda L: L[:46] + ["20"] + L[47:], r"line 47: C angles must increase strictly"),
-    (lambda L: L[:-1] + ["-3"], r"line \d+: negative intensity -3"),
-    (lambda L: L[:-1] + ["NaN"], r"'NaN' in the intensities .* is not a finite number"),
-    (lambda L: L[:28] + ["0"] + L[29:], r"line 29 \(lamp set 1: total luminous flux\): 0 lm"),
-])
+@pytest.mark.parametrize(
+    "mutate,message",
+    [
+        (lambda L: L[:20], r"truncated: the file ends at line 20 but line 21"),
+        (
+            lambda L: L[:-5],
+            r"truncated: the file ends at line \d+ after \d+ of the \d+ intensities",
+        ),
+        (
+            lambda L: L[:2] + ["7"] + L[3:],
+            r"line 3 \(symmetry indicator Isym\): expected an integer 0..4",
+        ),
+        (lambda L: L[:3] + ["x"] + L[4:], r"line 4 \(number of C-planes Mc\): expected a number"),
+        (lambda L: L[:2] + ["4"] + L[3:], None),  # Isym 4 with a plain list: fine
+        (lambda L: L[:46] + ["20"] + L[47:], r"line 47: C angles must increase strictly"),
+        (lambda L: L[:-1] + ["-3"], r"line \d+: negative intensity -3"),
+        (lambda L: L[:-1] + ["NaN"], r"'NaN' in the intensities .* is not a finite number"),
+        (lambda L: L[:28] + ["0"] + L[29:], r"line 29 \(lamp set 1: total luminous flux\): 0 lm"),
+    ],
+)
 def test_bad_ldt_files_give_clear_errors(mutate, message):
     c = np.arange(0.0, 360.0, 30.0)
     g = np.arange(0.0, 180.01, 30.0)
@@ -353,12 +420,13 @@ def test_ldt_symmetry_that_does_not_fit_the_c_angles():
 
 # -- the light in a scene -----------------------------------------------------------------
 
+
 def test_direct_illuminance_below_a_file_light_is_I_cos_over_r2():
     """C0 along `reference`, C90 counterclockwise seen from above, through core.direct."""
     g = np.arange(0.0, 90.01, 10.0)
     horiz = list(np.arange(0.0, 360.01, 30.0))
     f = lambda gg, c: 200 + 800 * np.sin(np.radians(gg)) * np.maximum(np.sin(np.radians(c)), 0)
-    cand = np.array([f(g, np.full_like(g, c)) for c in horiz])      # bright towards C90 only
+    cand = np.array([f(g, np.full_like(g, c)) for c in horiz])  # bright towards C90 only
     ph = read_ies(ies_text(g, horiz, cand))
     H = 2.5
     for reference, c90 in (([1, 0, 0], [0, 1, 0]), ([0, 1, 0], [-1, 0, 0])):
@@ -369,11 +437,11 @@ def test_direct_illuminance_below_a_file_light_is_I_cos_over_r2():
         c90 = np.asarray(c90, float)
         pts, want = [], []
         for gamma in (10.0, 30.0, 50.0, 70.0):
-            for C in (0.0, 60.0, 90.0, 150.0, 270.0):   # grid nodes: interpolation is exact
+            for C in (0.0, 60.0, 90.0, 150.0, 270.0):  # grid nodes: interpolation is exact
                 rho = H * math.tan(math.radians(gamma))
                 u = math.cos(math.radians(C)) * c0 + math.sin(math.radians(C)) * c90
                 pts.append(rho * u)
-                want.append(f(gamma, C) * math.cos(math.radians(gamma)) ** 3 / H ** 2)
+                want.append(f(gamma, C) * math.cos(math.radians(gamma)) ** 3 / H**2)
         E = dl.illuminance_at(np.array(pts), np.tile([0, 0, 1.0], (len(pts), 1)))
         np.testing.assert_allclose(E, want, rtol=1e-9)
     # the mirror image (a negatively scaled instance) is bright towards −y instead
@@ -400,7 +468,7 @@ def test_direct_illuminance_of_an_aimed_lambertian_file_light():
     cos_axis = d @ axis / r
     gamma = np.degrees(np.arccos(np.clip(cos_axis, -1, 1)))
     I = np.where(gamma <= 90, np.interp(gamma, g, 500.0 * np.cos(np.radians(g))), 0.0)
-    np.testing.assert_allclose(E, I * (-d[:, 2] / r) / r ** 2, rtol=1e-6, atol=1e-9)
+    np.testing.assert_allclose(E, I * (-d[:, 2] / r) / r**2, rtol=1e-6, atol=1e-9)
 
 
 def test_scene_file_lights_from_ies_and_ldt_files(tmp_path):
@@ -408,15 +476,36 @@ def test_scene_file_lights_from_ies_and_ldt_files(tmp_path):
     (tmp_path / "lum").mkdir()
     (tmp_path / "lum" / "down.ies").write_text(ies_text(g, [0.0], [1000 * np.cos(np.radians(g))]))
     (tmp_path / "lum" / "down.ldt").write_text(
-        ldt_text(1, [0.0], g, [1000 * np.cos(np.radians(g))], flux=1000.0))
-    scene = {"luxmap_scene": 1, "materials": {"white": {"diffuse": 0.5}},
-             "meshes": [{"name": "floor", "material": "white",
-                         "vertices": [[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]],
-                         "triangles": [[0, 1, 2], [0, 2, 3]]}],
-             "lights": [{"type": "ies", "file": "lum/down.ies", "position": [0, 0, 2],
-                         "name": "A", "multiplier": 0.5},
-                        {"type": "ldt", "file": "lum/down.ldt", "position": [1, 0, 2],
-                         "axis": [0, 0, -1], "reference": [0, 1, 0]}]}
+        ldt_text(1, [0.0], g, [1000 * np.cos(np.radians(g))], flux=1000.0)
+    )
+    scene = {
+        "luxmap_scene": 1,
+        "materials": {"white": {"diffuse": 0.5}},
+        "meshes": [
+            {
+                "name": "floor",
+                "material": "white",
+                "vertices": [[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]],
+                "triangles": [[0, 1, 2], [0, 2, 3]],
+            }
+        ],
+        "lights": [
+            {
+                "type": "ies",
+                "file": "lum/down.ies",
+                "position": [0, 0, 2],
+                "name": "A",
+                "multiplier": 0.5,
+            },
+            {
+                "type": "ldt",
+                "file": "lum/down.ldt",
+                "position": [1, 0, 2],
+                "axis": [0, 0, -1],
+                "reference": [0, 1, 0],
+            },
+        ],
+    }
     path = tmp_path / "room.json"
     path.write_text(json.dumps(scene))
     sc = load_scene(str(path))

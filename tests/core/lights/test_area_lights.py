@@ -42,8 +42,15 @@ from tests.fixtures.area_light_reference import (
 
 def _panel():
     x1, x2, y1, y2, h = LIGHT
-    return AreaLight.rectangle([(x1 + x2) / 2, (y1 + y2) / 2, h], [0, 0, -1], [1, 0, 0],
-                               x2 - x1, y2 - y1, luminance_cdm2=L_CDM2, name="panel")
+    return AreaLight.rectangle(
+        [(x1 + x2) / 2, (y1 + y2) / 2, h],
+        [0, 0, -1],
+        [1, 0, 0],
+        x2 - x1,
+        y2 - y1,
+        luminance_cdm2=L_CDM2,
+        name="panel",
+    )
 
 
 def _quad(x1, x2, y1, y2, z, up=True):
@@ -89,11 +96,14 @@ def test_lambert_formula_matches_the_parallel_and_perpendicular_closed_forms():
     xs = x1 + (np.arange(n) + 0.5) * (x2 - x1) / n
     ys = y1 + (np.arange(n) + 0.5) * (y2 - y1) / n
     X, Y = np.meshgrid(xs, ys)
-    r2 = X ** 2 + Y ** 2 + h ** 2
-    dA = (x2 - x1) * (y2 - y1) / n ** 2
-    assert parallel_lx(L_CDM2, x1, x2, y1, y2, h) == pytest.approx(L_CDM2 * np.sum(h * h / r2 ** 2) * dA, rel=1e-5)
+    r2 = X**2 + Y**2 + h**2
+    dA = (x2 - x1) * (y2 - y1) / n**2
+    assert parallel_lx(L_CDM2, x1, x2, y1, y2, h) == pytest.approx(
+        L_CDM2 * np.sum(h * h / r2**2) * dA, rel=1e-5
+    )
     assert perpendicular_lx(L_CDM2, x1, x2, y1, y2, h) == pytest.approx(
-        L_CDM2 * np.sum(h * np.maximum(X, 0) / r2 ** 2) * dA, rel=1e-4)
+        L_CDM2 * np.sum(h * np.maximum(X, 0) / r2**2) * dA, rel=1e-4
+    )
     # clipped at the receiver's horizon, tilted receivers: against Monte Carlo
     rng = np.random.default_rng(3)
     p, nrm = np.array([[0.2, -0.1, 2.3]]), np.array([[0.6, 0.3, 0.2]])
@@ -101,7 +111,12 @@ def test_lambert_formula_matches_the_parallel_and_perpendicular_closed_forms():
     s = lt.sample(rng.random(400_000), rng.random(400_000))
     v = s.points - p
     r = np.linalg.norm(v, axis=1)
-    g = s.weight_cd * np.maximum(v @ nrm[0] / r, 0) * np.maximum(-(v * s.normals).sum(1) / r, 0) / r ** 2
+    g = (
+        s.weight_cd
+        * np.maximum(v @ nrm[0] / r, 0)
+        * np.maximum(-(v * s.normals).sum(1) / r, 0)
+        / r**2
+    )
     assert abs(lt.unshadowed_illuminance(p, nrm)[0] - g.mean()) < 4 * g.std() / math.sqrt(len(g))
 
 
@@ -110,7 +125,9 @@ def test_projected_solid_angle_of_a_triangle_below_the_horizon_is_zero_and_addit
     assert projected_solid_angle(tri, np.array([[0, 0, 1.0]]))[0] == 0.0
     # the upper hemisphere's projected solid angle is π: a huge triangle far above covers it
     big = np.array([[[1e6, 0, 1], [-5e5, 8.7e5, 1], [-5e5, -8.7e5, 1]]])
-    assert projected_solid_angle(big, np.array([[0, 0, 1.0]]))[0] == pytest.approx(math.pi, rel=1e-4)
+    assert projected_solid_angle(big, np.array([[0, 0, 1.0]]))[0] == pytest.approx(
+        math.pi, rel=1e-4
+    )
 
 
 def test_disc_keeps_its_flux_and_matches_the_coaxial_closed_form():
@@ -118,29 +135,57 @@ def test_disc_keeps_its_flux_and_matches_the_coaxial_closed_form():
     d = AreaLight.disc([0, 0, h], [0, 0, -1], [1, 0, 0], 2 * R, luminance_cdm2=L)
     assert d.flux_lm == pytest.approx(math.pi * L * math.pi * R * R, rel=1e-12)
     E = d.unshadowed_illuminance(np.zeros((1, 3)), np.array([[0, 0, 1.0]]))[0]
-    assert E == pytest.approx(math.pi * L * R * R / (R * R + h * h), rel=2e-3)   # a 32-gon
+    assert E == pytest.approx(math.pi * L * R * R / (R * R + h * h), rel=2e-3)  # a 32-gon
 
 
 def test_one_sided_and_round_trip_through_the_scene_file():
     lt = _panel()
     above = lt.unshadowed_illuminance(np.array([[0, 0, 3.0]]), np.array([[0, 0, -1.0]]))
-    assert above[0] == 0.0                                  # behind the emitting side
+    assert above[0] == 0.0  # behind the emitting side
     back = light_from_dict(lt.to_dict())
     np.testing.assert_allclose(back.triangles, lt.triangles)
     assert back.flux_lm == pytest.approx(lt.flux_lm)
-    mesh = light_from_dict({"type": "area", "shape": "mesh", "triangles": lt.triangles.tolist(),
-                            "luminance_cdm2": L_CDM2})
+    mesh = light_from_dict(
+        {
+            "type": "area",
+            "shape": "mesh",
+            "triangles": lt.triangles.tolist(),
+            "luminance_cdm2": L_CDM2,
+        }
+    )
     assert mesh.flux_lm == pytest.approx(lt.flux_lm)
-    f = light_from_dict({"type": "area", "center": [0, 0, 2], "normal": [0, 0, -1],
-                         "size_x_m": 0.6, "size_y_m": 0.6, "flux_lm": 3000.0})
-    assert f.flux_lm == pytest.approx(3000.0) and f.luminance_cdm2[0] == pytest.approx(3000 / (math.pi * 0.36))
+    f = light_from_dict(
+        {
+            "type": "area",
+            "center": [0, 0, 2],
+            "normal": [0, 0, -1],
+            "size_x_m": 0.6,
+            "size_y_m": 0.6,
+            "flux_lm": 3000.0,
+        }
+    )
+    assert f.flux_lm == pytest.approx(3000.0) and f.luminance_cdm2[0] == pytest.approx(
+        3000 / (math.pi * 0.36)
+    )
     from luxmap.core.io.scene_file import scene_from_dict
+
     with pytest.raises(SceneError, match="exactly one of luminance_cdm2 and flux_lm"):
-        scene_from_dict({"luxmap_scene": 1, "meshes": [{"vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
-                                                         "triangles": [[0, 1, 2]], "material": "white"}],
-                         "materials": {"white": {"diffuse": 0.5}},
-                         "lights": [{"type": "area", "center": [0, 0, 2], "normal": [0, 0, -1],
-                                     "size_x_m": 0.6}]})
+        scene_from_dict(
+            {
+                "luxmap_scene": 1,
+                "meshes": [
+                    {
+                        "vertices": [[0, 0, 0], [1, 0, 0], [0, 1, 0]],
+                        "triangles": [[0, 1, 2]],
+                        "material": "white",
+                    }
+                ],
+                "materials": {"white": {"diffuse": 0.5}},
+                "lights": [
+                    {"type": "area", "center": [0, 0, 2], "normal": [0, 0, -1], "size_x_m": 0.6}
+                ],
+            }
+        )
 
 
 def test_unoccluded_direct_light_is_exact_at_points():
@@ -148,9 +193,11 @@ def test_unoccluded_direct_light_is_exact_at_points():
     sc = _scene(P, N, screen=False)
     d = DirectLighting(sc, Tracer(sc))
     ref = np.array([reference_lx(p, f, screen=False) for p, f in zip(P, facing)])
-    for seed in (0, 7):                                     # the control variate: no noise
+    for seed in (0, 7):  # the control variate: no noise
         np.testing.assert_allclose(d.illuminance_at(P, N, seed=seed), ref, rtol=1e-10, atol=1e-9)
-        np.testing.assert_allclose(d.illuminance_at(P, N, seed=seed, samples=1), ref, rtol=1e-10, atol=1e-9)
+        np.testing.assert_allclose(
+            d.illuminance_at(P, N, seed=seed, samples=1), ref, rtol=1e-10, atol=1e-9
+        )
 
 
 @pytest.mark.slow
@@ -165,10 +212,10 @@ def test_shadowed_sensors_match_the_closed_form_within_their_own_error_bars():
     assert lit.sum() > 20 and (~lit).sum() > 5
     noisy = se > 1e-9 * np.maximum(ref, 1.0)
     z = (m[noisy] - ref[noisy]) / se[noisy]
-    assert len(z) > 30                                      # most points are in partial shade
+    assert len(z) > 30  # most points are in partial shade
     assert np.max(np.abs(z)) < 4.5
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6             # t with 15 dof: rms 1.07
-    exact = ~noisy                                          # fully lit or fully dark points
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6  # t with 15 dof: rms 1.07
+    exact = ~noisy  # fully lit or fully dark points
     np.testing.assert_allclose(m[exact], ref[exact], rtol=1e-9, atol=1e-6)
     # a black scene: the readings are the direct term, published as 0 where its estimate
     # (exact unshadowed light less sampled shadowing) came out below 0, with a note
@@ -189,4 +236,4 @@ def test_the_map_holds_the_panels_flux_on_the_floor():
     c = -2 + (np.arange(n) + 0.5) * 4 / n
     ref = sum(reference_lx((x, y, 0.0), "up", screen=False) for x in c for y in c) * (4 / n) ** 2
     assert got == pytest.approx(ref, rel=2e-3)
-    assert sim.scene.summary()["lights"] == 1               # one light, not a grid of cells
+    assert sim.scene.summary()["lights"] == 1  # one light, not a grid of cells

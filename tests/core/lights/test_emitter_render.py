@@ -45,7 +45,9 @@ def scene_with(panel_mat, floor_mat, lights=(), panel_light=True, both_sides=Fal
 
 
 def render_centres(scene, cam, variant="map"):
-    sim = Simulation(scene, Settings(photons=0, scrambles=2, seed=3, detail="sensors"))   # no photons: no map light
+    sim = Simulation(
+        scene, Settings(photons=0, scrambles=2, seed=3, detail="sensors")
+    )  # no photons: no map light
     r = Renderer.from_simulation(sim, sim.run())
     idx = pixel_grid(cam.width, cam.height)
     s = np.full((len(idx), 2), 0.5)
@@ -71,9 +73,9 @@ def test_camera_reads_an_emissive_quads_luminance_exactly(variant):
     L, straight, o, d, _ = render_centres(sc, UP_CAM, variant)
     hit, _ = on_panel(o, d, margin=1e-3)
     assert hit.sum() > 50 and (~hit).sum() > 0
-    assert np.all(L[hit] == L_PANEL)                   # 500 + 0 reflected, to the last bit
-    assert np.all(L[~hit] == 0.0)                     # the floor is black, nothing else lit
-    np.testing.assert_array_equal(straight, L)        # all of it seen straight
+    assert np.all(L[hit] == L_PANEL)  # 500 + 0 reflected, to the last bit
+    assert np.all(L[~hit] == 0.0)  # the floor is black, nothing else lit
+    np.testing.assert_array_equal(straight, L)  # all of it seen straight
 
 
 def test_emitter_shows_its_luminance_plus_what_it_reflects():
@@ -84,7 +86,7 @@ def test_emitter_shows_its_luminance_plus_what_it_reflects():
     hit, p = on_panel(o, d, margin=1e-3)
     to_l = lamp.position - p[hit]
     r2 = np.einsum("ij,ij->i", to_l, to_l)
-    E = -I * to_l[:, 2] / np.sqrt(r2) / r2             # the panel faces down, n = (0, 0, -1)
+    E = -I * to_l[:, 2] / np.sqrt(r2) / r2  # the panel faces down, n = (0, 0, -1)
     np.testing.assert_allclose(L[hit], L_PANEL + rho / math.pi * E, rtol=1e-6)
     assert np.all(straight[hit] == L_PANEL)
 
@@ -94,7 +96,9 @@ def test_emitter_is_dark_from_its_back_unless_both_sides_emit():
     L, _, o, d, _ = render_centres(scene_with(Material("lens"), Material("floor")), top)
     hit, _ = on_panel(o, d, margin=1e-3)
     assert hit.sum() > 20 and np.all(L[hit] == 0.0)
-    L2, _, _, _, _ = render_centres(scene_with(Material("lens"), Material("floor"), both_sides=True), top)
+    L2, _, _, _, _ = render_centres(
+        scene_with(Material("lens"), Material("floor"), both_sides=True), top
+    )
     assert np.all(L2[hit] == L_PANEL)
 
 
@@ -112,19 +116,23 @@ def test_a_mirror_shows_the_emitter_times_its_reflectance():
     hit, _ = on_panel(o + t[:, None] * d, dr, margin=1e-3)
     assert hit.all()
     np.testing.assert_allclose(L, rho_s * L_PANEL, rtol=1e-12)
-    assert np.all(straight == 0.0)                   # reflected: not the direct term's light
+    assert np.all(straight == 0.0)  # reflected: not the direct term's light
 
 
 def test_false_colour_of_an_emitter_is_the_colour_of_its_luminance():
     L, _, o, d, _ = render_centres(scene_with(Material("lens"), Material("floor")), UP_CAM)
     hit, _ = on_panel(o, d, margin=1e-3)
     rgb = colorize(L, 10.0, 1000.0, "log")
-    np.testing.assert_array_equal(rgb[hit], np.broadcast_to(colorize(np.array([L_PANEL]), 10.0, 1000.0, "log")[0],
-                                                            rgb[hit].shape))
+    np.testing.assert_array_equal(
+        rgb[hit],
+        np.broadcast_to(colorize(np.array([L_PANEL]), 10.0, 1000.0, "log")[0], rgb[hit].shape),
+    )
 
 
 def free_rectangle(**flags):
-    lt = AreaLight.rectangle([0, 0, 2], [0, 0, -1], [1, 0, 0], 2.0, 2.0, luminance_cdm2=L_PANEL, name="lamp")
+    lt = AreaLight.rectangle(
+        [0, 0, 2], [0, 0, -1], [1, 0, 0], 2.0, 2.0, luminance_cdm2=L_PANEL, name="lamp"
+    )
     for k, v in flags.items():
         setattr(lt, k, v)
     return lt
@@ -136,7 +144,9 @@ def test_area_lamps_without_geometry_follow_blenders_ray_visibility():
     def scene(floor, lamp, occluder=False):
         parts = [(FLOOR, FLOOR_F, 0)]
         if occluder:
-            parts.append((np.array([[-3, -3, 1.5], [3, -3, 1.5], [3, 3, 1.5], [-3, 3, 1.5]]), FLOOR_F, 1))
+            parts.append(
+                (np.array([[-3, -3, 1.5], [3, -3, 1.5], [3, 3, 1.5], [-3, 3, 1.5]]), FLOOR_F, 1)
+            )
         V = np.concatenate([p[0] for p in parts])
         F = np.concatenate([p[1] + 4 * k for k, p in enumerate(parts)])
         M = np.concatenate([[p[2]] * 2 for p in parts])
@@ -146,20 +156,22 @@ def test_area_lamps_without_geometry_follow_blenders_ray_visibility():
     sc = scene(black, free_rectangle())
     assert sc.emission_cdm2 is None and not sc.emitter_link[0].any()
     L, *_ = render_centres(sc, UP_CAM)
-    assert np.all(L == 0.0)                              # Blender's default: not seen by the camera
+    assert np.all(L == 0.0)  # Blender's default: not seen by the camera
     L, straight, o, d, _ = render_centres(scene(black, free_rectangle(visible_camera=True)), UP_CAM)
     hit, _ = on_panel(o, d, margin=1e-3)
     assert hit.sum() > 50 and np.all(L[hit] == L_PANEL) and np.all(L[~hit] == 0.0)
     np.testing.assert_array_equal(straight, L)
     L, *_ = render_centres(scene(black, free_rectangle(visible_camera=True), occluder=True), UP_CAM)
-    assert np.all(L == 0.0)                              # geometry in front hides it
+    assert np.all(L == 0.0)  # geometry in front hides it
     L, straight, *_ = render_centres(scene(mirror, free_rectangle()), MIRROR_CAM)
-    np.testing.assert_allclose(L, 0.8 * L_PANEL, rtol=1e-12)   # glossy rays see it by default
+    np.testing.assert_allclose(L, 0.8 * L_PANEL, rtol=1e-12)  # glossy rays see it by default
     assert np.all(straight == 0.0)
     L, *_ = render_centres(scene(mirror, free_rectangle(visible_glossy=False)), MIRROR_CAM)
     assert np.all(L == 0.0)
     # the glare renderer sees every luminaire whatever its flags
-    sim = Simulation(scene(black, free_rectangle()), Settings(photons=0, scrambles=2, seed=3, detail="sensors"))
+    sim = Simulation(
+        scene(black, free_rectangle()), Settings(photons=0, scrambles=2, seed=3, detail="sensors")
+    )
     r = Renderer(sim.run(), tracer=sim.tracer, direct=sim.direct, all_lights_visible=True)
     img = r.render(UP_CAM, RenderSettings(target_error=None, initial_spp=4, groups=2))
     assert img.luminance_cdm2.max() == L_PANEL
@@ -187,12 +199,17 @@ def test_a_pane_shows_the_emitter_times_its_transmittance_seen_straight():
     # incidence: L = 500 (1 − R)/(1 + R), R = ((n − 1)/(n + 1))² (both faces, all their
     # inter-reflections); the light comes straight, as the direct term's shadow rays see it
     pane = FLOOR + [0, 0, 1.2]
-    V = np.concatenate([PANEL, pane])                 # no floor: nothing for the map to refine
+    V = np.concatenate([PANEL, pane])  # no floor: nothing for the map to refine
     F = np.concatenate([PANEL_F, FLOOR_F + 4])
-    sc = Scene(V, F, np.array([0, 0, 1, 1]), [Material("lens"), Material("pane", transmission=1.0, thin=True)],
-               [AreaLight(V[F[:2]], L_PANEL, name="panel")])
+    sc = Scene(
+        V,
+        F,
+        np.array([0, 0, 1, 1]),
+        [Material("lens"), Material("pane", transmission=1.0, thin=True)],
+        [AreaLight(V[F[:2]], L_PANEL, name="panel")],
+    )
     narrow = Camera(6, 6, lens_mm=300, matrix_world=look_at([0, 0, 0.5], [0, 0, 2], up=(0, 1, 0)))
     L, straight, *_ = render_centres(sc, narrow)
     R = (0.5 / 2.5) ** 2
-    np.testing.assert_allclose(L, L_PANEL * (1 - R) / (1 + R), rtol=1e-4)   # cos θ > 0.998
+    np.testing.assert_allclose(L, L_PANEL * (1 - R) / (1 + R), rtol=1e-4)  # cos θ > 0.998
     np.testing.assert_array_equal(straight, L)

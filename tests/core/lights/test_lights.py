@@ -61,11 +61,23 @@ def test_flags_say_what_each_light_is():
 
 def _mirror_scene(light):
     # a mirror (specular 0.8) in the plane x = 1 and a diffuse floor far below
-    V = np.array([[1, -1, -1], [1, 1, -1], [1, 1, 1], [1, -1, 1],
-                  [-9, -9, -5], [9, -9, -5], [9, 9, -5], [-9, 9, -5]], float)
+    V = np.array(
+        [
+            [1, -1, -1],
+            [1, 1, -1],
+            [1, 1, 1],
+            [1, -1, 1],
+            [-9, -9, -5],
+            [9, -9, -5],
+            [9, 9, -5],
+            [-9, 9, -5],
+        ],
+        float,
+    )
     F = np.array([[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]])
-    return Scene(V, F, [0, 0, 1, 1], [Material("mirror", specular=0.8), Material("floor", 0.5)],
-                 [light])
+    return Scene(
+        V, F, [0, 0, 1, 1], [Material("mirror", specular=0.8), Material("floor", 0.5)], [light]
+    )
 
 
 def test_a_mirror_image_is_a_light_with_the_reflected_intensity():
@@ -87,7 +99,7 @@ def test_a_mirror_image_is_a_light_with_the_reflected_intensity():
     ref = 0.8 * spot.intensity(to_m)
     leave = (x - img.position) / np.linalg.norm(x - img.position, axis=1)[:, None]
     np.testing.assert_allclose(img.intensity(leave), ref, rtol=1e-12, atol=1e-9)
-    assert ref.max() > 100 and (ref == 0).any()      # inside and outside the cone both tested
+    assert ref.max() > 100 and (ref == 0).any()  # inside and outside the cone both tested
     # it reaches the mirror's front side only
     to_img = img.position[None, :] - np.array([[0.5, 0, 0], [1.5, 0, 0]])
     assert img.may_reach(to_img, np.einsum("ij,ij->i", to_img, to_img)).tolist() == [True, False]
@@ -103,18 +115,21 @@ def test_a_scene_names_a_light_that_is_not_a_light():
         Scene(np.eye(3), [[0, 1, 2]], 0, [Material("m", 0.5)], [{"type": "point"}])
 
 
-@pytest.mark.parametrize("light", [
-    PointLight([0, 0, 1], 10.0, name="p"),
-    SpotLight([0, 0, 1], [0, 1, -1], 10.0, 60.0, 0.3, name="s"),
-    TabulatedLight([0, 0, 1], [0, 90, 180], [0, 180, 360], np.ones((3, 3)), name="t"),
-    CosineLight([0, 0, 1], [0, 0, -1], 3.0, name="c"),
-    SunLight([0, 0.5, -1], 800.0, name="sun"),
-])
+@pytest.mark.parametrize(
+    "light",
+    [
+        PointLight([0, 0, 1], 10.0, name="p"),
+        SpotLight([0, 0, 1], [0, 1, -1], 10.0, 60.0, 0.3, name="s"),
+        TabulatedLight([0, 0, 1], [0, 90, 180], [0, 180, 360], np.ones((3, 3)), name="t"),
+        CosineLight([0, 0, 1], [0, 0, -1], 3.0, name="c"),
+        SunLight([0, 0.5, -1], 800.0, name="sun"),
+    ],
+)
 def test_scene_file_dictionaries_round_trip(light):
     d = light.to_dict()
     back = light_from_dict(d)
     assert type(back) is type(light) and back.to_dict().keys() == d.keys()
-    for key, value in d.items():          # unit vectors are renormalised: equal to rounding
+    for key, value in d.items():  # unit vectors are renormalised: equal to rounding
         if isinstance(value, str):
             assert back.to_dict()[key] == value
         else:
@@ -134,10 +149,15 @@ def test_no_core_module_branches_on_a_light_kind_string():
                     continue
                 sides = [node.left] + list(node.comparators)
                 kind = any(isinstance(x, ast.Attribute) and x.attr == "kind" for x in sides)
-                text = any(isinstance(x, ast.Constant) and isinstance(x.value, str) for x in sides) or any(
+                text = any(
+                    isinstance(x, ast.Constant) and isinstance(x.value, str) for x in sides
+                ) or any(
                     isinstance(x, (ast.Tuple, ast.List, ast.Set))
-                    and any(isinstance(e, ast.Constant) and isinstance(e.value, str) for e in x.elts)
-                    for x in sides)
+                    and any(
+                        isinstance(e, ast.Constant) and isinstance(e.value, str) for e in x.elts
+                    )
+                    for x in sides
+                )
                 if kind and text:
                     bad.append(f"{os.path.relpath(path, CORE)}:{node.lineno}")
     assert not bad, f"branches on light.kind strings (use the Light flags): {bad}"

@@ -41,16 +41,20 @@ def _room(n_side=5, sensors=None, normals=None, rho=0.5, area=True):
         for y in g:
             p = [x, y, 2.8]
             if area and k % 5 == 4:
-                lights.append(AreaLight.rectangle(p, [0, 0, -1], [1, 0, 0], 0.6, 0.3, flux_lm=900.0,
-                                                  name=f"a{k}"))
+                lights.append(
+                    AreaLight.rectangle(
+                        p, [0, 0, -1], [1, 0, 0], 0.6, 0.3, flux_lm=900.0, name=f"a{k}"
+                    )
+                )
             elif k % 2 == 0:
                 lights.append(PointLight(p, 150.0 + 10 * k, name=f"p{k}"))
             else:
                 lights.append(SpotLight(p, [0.2, 0, -1], 400.0, 70.0, 0.2, name=f"s{k}"))
             k += 1
     lights.append(SunLight([0.3, 0.2, -1.0], 50000.0, name="sun"))
-    return Scene(np.concatenate(Vs), np.concatenate(Fs), 0, [Material("grey", rho)], lights,
-                 sensors, normals)
+    return Scene(
+        np.concatenate(Vs), np.concatenate(Fs), 0, [Material("grey", rho)], lights, sensors, normals
+    )
 
 
 def _points():
@@ -66,10 +70,12 @@ def test_splitting_everywhere_is_the_exhaustive_sum():
     d = DirectLighting(sc, Tracer(sc))
     P, N = _points()
     exhaustive = d.illuminance_at(P, N, seed=3)
-    np.testing.assert_allclose(d.illuminance_at(P, N, seed=3, select=0.0), exhaustive, rtol=1e-12, atol=1e-9)
+    np.testing.assert_allclose(
+        d.illuminance_at(P, N, seed=3, select=0.0), exhaustive, rtol=1e-12, atol=1e-9
+    )
     pairs = d.light_tree.select(P, N, np.full(len(P), 0.5), split=0.0)
     assert np.all(pairs.weight == 1.0)
-    assert len(pairs.point) <= len(P) * (len(d.lights) - 1)        # no pair twice, no sun
+    assert len(pairs.point) <= len(P) * (len(d.lights) - 1)  # no pair twice, no sun
 
 
 @pytest.mark.slow
@@ -93,7 +99,7 @@ def test_stochastic_selection_is_unbiased_against_exhaustive_evaluation():
         lit = ref > 1.0
         z = (m[lit] - ref[lit]) / np.maximum(se[lit], 1e-9 * ref[lit])
         assert np.max(np.abs(z)) < 4.0, split
-        assert 0.5 < np.sqrt(np.mean(z ** 2)) < 1.6, split
+        assert 0.5 < np.sqrt(np.mean(z**2)) < 1.6, split
         assert lit.sum() > 30
 
 
@@ -102,10 +108,10 @@ def test_tree_sums_and_roulette_keep_the_mean():
     lights = [PointLight(rng.uniform(0, 10, 3), rng.uniform(10, 100)) for _ in range(37)]
     t = LightTree(lights)
     assert t.n_lights == 37 and t.power[0] == pytest.approx(sum(lt.intensity_cd for lt in lights))
-    assert t.depth <= 7                                             # balanced: ⌈log₂ 37⌉ + 1
+    assert t.depth <= 7  # balanced: ⌈log₂ 37⌉ + 1
     # Russian roulette on element bounds: E[weight · [taken]] = 1 for every light
     B = rng.uniform(0.05, 1, (1, 200)) ** 3
-    B[0, :8] = 5.0                                                  # large shares: outright
+    B[0, :8] = 5.0  # large shares: outright
     T = 4000
     taken = np.zeros(200)
     for _ in range(T):
@@ -124,12 +130,13 @@ def test_bakes_choosing_lights_agree_with_bakes_evaluating_every_light(monkeypat
     """Selection at gather hits and at map elements (roulette, its weights carried into the
     photons' emission) against every light everywhere: the same readings."""
     import luxmap.core.tracing.direct as direct_mod
+
     P, N = _points()
-    sc = _room(4, sensors=P + 1e-3 * N, normals=N, area=False)     # 16 point lights and spots
+    sc = _room(4, sensors=P + 1e-3 * N, normals=N, area=False)  # 16 point lights and spots
     st = Settings(photons=1 << 14, gather_rays=128, scrambles=8, seed=2, detail="sensors")
     a = Simulation(sc, st)
     assert a.direct.map_cutoff is not None and a.imap.light_weight is not None
-    monkeypatch.setattr(direct_mod, "SELECT_MIN_LIGHTS", 10 ** 6)
+    monkeypatch.setattr(direct_mod, "SELECT_MIN_LIGHTS", 10**6)
     b = Simulation(sc, st)
     assert b.direct.map_cutoff is None and b.direct.gather_split is None
     ra, rb = a.run(), b.run()
@@ -141,7 +148,7 @@ def test_bakes_choosing_lights_agree_with_bakes_evaluating_every_light(monkeypat
     assert ok.sum() > 30
     z = diff.mean(0)[ok] / se[ok]
     assert np.max(np.abs(z)) < 7.0
-    assert np.sqrt(np.mean(z ** 2)) < 1.8
+    assert np.sqrt(np.mean(z**2)) < 1.8
     assert a.tracer.rays_traced < b.tracer.rays_traced
     # the map's direct flux: roulette keeps it within a few per cent of the exhaustive one
     fa = float(np.sum(a.imap.direct_lx.sum(1) * a.imap.leaf_area))
@@ -172,9 +179,13 @@ def test_selection_by_unshadowed_light_is_exact_where_nothing_shadows():
     exhaustive = d.illuminance_at(P, N)
     assert (exhaustive > 0).mean() > 0.9
     for seed in (1, 2, 3):
-        np.testing.assert_allclose(d.illuminance_at(P, N, seed=seed, select=np.inf), exhaustive,
-                                   rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            d.illuminance_at(P, N, seed=seed, select=np.inf), exhaustive, rtol=1e-9, atol=1e-12
+        )
     tree = d.light_tree.select(P, N, np.full(len(P), 0.37), split=np.inf)
-    E = np.bincount(tree.point, tree.weight * d._positional_pairs(tree.light, P[tree.point], N[tree.point], None),
-                    minlength=len(P))
+    E = np.bincount(
+        tree.point,
+        tree.weight * d._positional_pairs(tree.light, P[tree.point], N[tree.point], None),
+        minlength=len(P),
+    )
     assert np.mean(np.abs(E / np.maximum(exhaustive, 1e-12) - 1)) > 0.1

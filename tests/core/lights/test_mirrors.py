@@ -28,9 +28,9 @@ LIGHT = np.array([0.6, 0.8, 1.0])
 
 def corner_reflector(sensors):
     size = 2.0
-    fv, ff = square_grid(40, size)                                         # the floor, normal +z
-    mx = np.array([[0, 0, 0], [0, size, 0], [0, size, size], [0, 0, size]], float)   # x = 0
-    my = np.array([[0, 0, 0], [0, 0, size], [size, 0, size], [size, 0, 0]], float)   # y = 0
+    fv, ff = square_grid(40, size)  # the floor, normal +z
+    mx = np.array([[0, 0, 0], [0, size, 0], [0, size, size], [0, 0, size]], float)  # x = 0
+    my = np.array([[0, 0, 0], [0, 0, size], [size, 0, size], [size, 0, 0]], float)  # y = 0
     quad = np.array([[0, 1, 2], [0, 2, 3]])
     V = np.r_[fv, mx, my]
     F = np.r_[ff, quad[:, ::-1] + len(fv), quad[:, ::-1] + len(fv) + 4]
@@ -43,37 +43,47 @@ def corner_reflector(sensors):
 def _point(P, src, scale):
     d = src - P
     r = np.linalg.norm(d, axis=1)
-    return scale * I_CD * (d[:, 2] / r) / r ** 2
+    return scale * I_CD * (d[:, 2] / r) / r**2
 
 
 def _reference(P):
     x1, y1, xy = LIGHT * [-1, 1, 1], LIGHT * [1, -1, 1], LIGHT * [-1, -1, 1]
-    return _point(P, LIGHT, 1) + _point(P, x1, RHO_S) + _point(P, y1, RHO_S) + _point(P, xy, RHO_S ** 2)
+    return (
+        _point(P, LIGHT, 1) + _point(P, x1, RHO_S) + _point(P, y1, RHO_S) + _point(P, xy, RHO_S**2)
+    )
 
 
-FLOOR = np.array([[0.5, 0.4, 0], [1.2, 0.5, 0], [0.4, 1.3, 0], [1.5, 1.5, 0], [0.9, 0.9, 0], [1.7, 0.8, 0]])
+FLOOR = np.array(
+    [[0.5, 0.4, 0], [1.2, 0.5, 0], [0.4, 1.3, 0], [1.5, 1.5, 0], [0.9, 0.9, 0], [1.7, 0.8, 0]]
+)
 
 
 def test_image_sources_of_two_mirrors_are_exact_in_the_air_too():
     P = np.r_[FLOOR, [[0.9, 0.9, 0.3], [1.5, 0.6, 0.3], [0.3, 1.6, 0.6]]]
-    res = simulate(corner_reflector(P), Settings(photons=1 << 12, scrambles=4, seed=1, gather_rays=16))
+    res = simulate(
+        corner_reflector(P), Settings(photons=1 << 12, scrambles=4, seed=1, gather_rays=16)
+    )
     ref = _reference(P)
     np.testing.assert_allclose(res.sensor_direct_lx, ref, rtol=1e-9)
-    np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-9)     # black floor: nothing else
+    np.testing.assert_allclose(
+        res.sensor_illuminance_lx, ref, rtol=1e-9
+    )  # black floor: nothing else
 
 
 def test_mirrored_light_as_photon_caustics_has_honest_error_bars():
     ref = _reference(FLOOR)
     z = []
     for seed in range(3):
-        res = simulate(corner_reflector(FLOOR), Settings(photons=1 << 15, scrambles=8, seed=seed,
-                                                         gather_rays=16, mirror_images=False))
+        res = simulate(
+            corner_reflector(FLOOR),
+            Settings(photons=1 << 15, scrambles=8, seed=seed, gather_rays=16, mirror_images=False),
+        )
         E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
         z.append((E - ref) / se)
-        assert np.all(np.abs(E / ref - 1) < 0.15), E / ref - 1       # se 1.4-6 %: half of E is caustic
+        assert np.all(np.abs(E / ref - 1) < 0.15), E / ref - 1  # se 1.4-6 %: half of E is caustic
     z = np.concatenate(z)
     # R = 8: z follows Student's t with 7 degrees of freedom (RMS 1.18)
-    assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 5.0, z
+    assert np.sqrt(np.mean(z**2)) < 1.8 and np.abs(z).max() < 5.0, z
 
 
 def test_a_sparse_caustic_far_from_the_mirrors_has_honest_error_bars():
@@ -85,22 +95,26 @@ def test_a_sparse_caustic_far_from_the_mirrors_has_honest_error_bars():
     around each sensor that holds 16 photons of its own map (IlluminationMap.read_around,
     local) reads it with error bars whose z-scores over 4 seeds follow Student's t with 7
     degrees of freedom (RMS 1.18)."""
-    P = np.array([[1.7, 1.7, 0], [1.9, 1.5, 0], [1.5, 1.9, 0], [1.85, 1.85, 0], [1.2, 1.8, 0], [1.8, 1.2, 0]])
+    P = np.array(
+        [[1.7, 1.7, 0], [1.9, 1.5, 0], [1.5, 1.9, 0], [1.85, 1.85, 0], [1.2, 1.8, 0], [1.8, 1.2, 0]]
+    )
     ref = _reference(P)
     z = []
     for seed in range(4):
-        res = simulate(corner_reflector(P), Settings(photons=1 << 13, scrambles=8, seed=seed, gather_rays=16,
-                                                     mirror_images=False))
+        res = simulate(
+            corner_reflector(P),
+            Settings(photons=1 << 13, scrambles=8, seed=seed, gather_rays=16, mirror_images=False),
+        )
         assert np.all(res.sensor_stderr_lx > 0.01 * ref)
         z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
     z = np.concatenate(z)
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 4.0, z
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6 and np.abs(z).max() < 4.0, z
 
 
 def _cos_over_r2(P, N, src, scale):
     d = src - P
     r = np.linalg.norm(d, axis=1)
-    return scale * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0.0) / r ** 2
+    return scale * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0.0) / r**2
 
 
 def test_a_trihedral_corner_reflector_has_seven_images_exact_in_the_air():
@@ -121,7 +135,9 @@ def test_a_trihedral_corner_reflector_has_seven_images_exact_in_the_air():
     P = rng.uniform(0.05, 1.5, (40, 3))
     N = rng.normal(size=(40, 3))
     N /= np.linalg.norm(N, axis=1)[:, None]
-    sc = Scene(V, F, np.zeros(6, int), [Material("mirror", specular=rho)], [PointLight(LIGHT, I_CD)], P, N)
+    sc = Scene(
+        V, F, np.zeros(6, int), [Material("mirror", specular=rho)], [PointLight(LIGHT, I_CD)], P, N
+    )
     found = image_sources(sc)
     orders = [img.order for img in found.lights]
     assert sorted(orders) == [1] * 3 + [2] * 6 + [3] * 6 and not found.notes
@@ -133,15 +149,19 @@ def test_a_trihedral_corner_reflector_has_seven_images_exact_in_the_air():
     for signs in np.array(np.meshgrid([1, -1], [1, -1], [1, -1])).reshape(3, -1).T:
         ref += _cos_over_r2(P, N, LIGHT * signs, I_CD * rho ** int(np.sum(signs < 0)))
     direct = DirectLighting(sc, Tracer(sc))
-    assert sorted(img.order for img in direct.lights[1:]) == [1] * 3 + [2] * 6     # surfaces: orders 1, 2
+    assert (
+        sorted(img.order for img in direct.lights[1:]) == [1] * 3 + [2] * 6
+    )  # surfaces: orders 1, 2
     E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(P, N)
     assert (ref == 0).any() and (ref > 0).sum() > 30
     np.testing.assert_allclose(E, ref, rtol=1e-9, atol=1e-12)
     res = simulate(sc, Settings(photons=1 << 10, scrambles=2, gather_rays=4, seed=0))
-    np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-9, atol=1e-12)   # mirrors only
+    np.testing.assert_allclose(
+        res.sensor_illuminance_lx, ref, rtol=1e-9, atol=1e-12
+    )  # mirrors only
     # without the third order (what sensors in the air read before) up to 13 % low
     lit = ref > 0
-    assert (_cos_over_r2(P, N, -LIGHT, I_CD * rho ** 3)[lit] / ref[lit]).max() > 0.1
+    assert (_cos_over_r2(P, N, -LIGHT, I_CD * rho**3)[lit] / ref[lit]).max() > 0.1
 
 
 def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
@@ -155,7 +175,15 @@ def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
     V, F = np.r_[A, A + [D, 0, 0]], np.r_[QUAD, QUAD + 4]
     P = np.array([[0.7, 0.5, 0.0], [0.2, 0.3, 0.4], [0.5, 2.0, 1.0], [0.9, 0.1, -0.3]])
     N = np.tile([0.0, -1.0, 0.0], (len(P), 1))
-    sc = Scene(V, F, np.zeros(4, int), [Material("mirror", specular=rho)], [PointLight([x0, 0, 0], I_CD)], P, N)
+    sc = Scene(
+        V,
+        F,
+        np.zeros(4, int),
+        [Material("mirror", specular=rho)],
+        [PointLight([x0, 0, 0], I_CD)],
+        P,
+        N,
+    )
 
     def series(order):
         out = _cos_over_r2(P, N, np.array([x0, 0, 0]), I_CD)
@@ -163,23 +191,30 @@ def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
             x, plane = x0, first
             for k in range(1, order + 1):
                 x, plane = 2 * plane - x, D - plane
-                out += _cos_over_r2(P, N, np.array([x, 0, 0]), I_CD * rho ** k)
+                out += _cos_over_r2(P, N, np.array([x, 0, 0]), I_CD * rho**k)
         return out
 
     for order in (5, 16):
         found = image_sources(sc, max_order=order, min_flux_fraction=1e-9)
         assert sorted(img.order for img in found.lights) == sorted(list(range(1, order + 1)) * 2)
-        assert len(found.notes) == 1 and f"largest order {order} left 2 images" in found.notes[0], found.notes
+        assert len(found.notes) == 1 and f"largest order {order} left 2 images" in found.notes[0], (
+            found.notes
+        )
         assert found.stops[0].count == 2 and found.stops[0].order == order + 1
         # the stated flux: the two next images' solid angle (100 m square seen from x ≈ order + 1) × ρ^(k) I
-        assert 0.3 * 4 * np.pi * rho ** (order + 1) * I_CD < found.stops[0].flux_lm < \
-            4 * np.pi * rho ** (order + 1) * I_CD
+        assert (
+            0.3 * 4 * np.pi * rho ** (order + 1) * I_CD
+            < found.stops[0].flux_lm
+            < 4 * np.pi * rho ** (order + 1) * I_CD
+        )
     direct = DirectLighting(sc, Tracer(sc))
-    E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(P, N)      # the defaults: order 16
+    E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(
+        P, N
+    )  # the defaults: order 16
     assert len(direct.notes) == 1 and "largest order 16" in direct.notes[0]
     np.testing.assert_allclose(E, series(16), rtol=1e-9)
     tail = series(4000) - E
-    bound = 2 * I_CD * rho ** 17 / ((1 - rho) * (16 * D) ** 2)
+    bound = 2 * I_CD * rho**17 / ((1 - rho) * (16 * D) ** 2)
     assert np.all(tail > 0) and np.all(tail < bound), (tail, bound)
     # the flux bound stops the series first when it is coarse: an image is made while ρ^k I Ω ≥ 5 % of
     # the light's 4π I, Ω = 4 asin(W² / (W² + d²)) the solid angle of its mirror (the whole square: the
@@ -190,8 +225,8 @@ def test_parallel_mirrors_give_the_image_series_truncated_with_a_stated_bound():
         x, plane = x0, first
         for k in range(1, 40):
             x, plane = 2 * plane - x, D - plane
-            d = abs(x - (D - plane))                   # the mirror it was made in: the one before `plane`
-            if rho ** k * 4 * np.arcsin(W ** 2 / (W ** 2 + d ** 2)) < 0.05 * 4 * np.pi:
+            d = abs(x - (D - plane))  # the mirror it was made in: the one before `plane`
+            if rho**k * 4 * np.arcsin(W**2 / (W**2 + d**2)) < 0.05 * 4 * np.pi:
                 break
             expected.append(k)
     assert sorted(img.order for img in found.lights) == sorted(expected) and not found.notes
@@ -212,21 +247,25 @@ def test_the_caustic_read_has_no_disc_bias_under_a_ceiling_mirror():
     The noise of the mean z is taken over the seeds' means (the 5 sensors, 8 cm apart,
     share photons)."""
     ang = np.linspace(0, 2 * np.pi, 4, endpoint=False)
-    P = np.r_[[[0.5, 0.5, 0]], np.c_[0.5 + 0.08 * np.cos(ang), 0.5 + 0.08 * np.sin(ang), np.zeros(4)]]
+    P = np.r_[
+        [[0.5, 0.5, 0]], np.c_[0.5 + 0.08 * np.cos(ang), 0.5 + 0.08 * np.sin(ang), np.zeros(4)]
+    ]
     light, height_m = np.array([0.5, 0.5, 0.1]), 0.2
     image = light * [1, 1, -1] + [0, 0, 2 * height_m]
     ref = _point(P, light, 1) + _point(P, image, RHO_S)
     seeds = 10
     z, rel = [], []
     for seed in range(seeds):
-        res = simulate(ceiling_mirror(P, light, height_m), Settings(photons=1 << 13, scrambles=8, seed=seed,
-                                                                     gather_rays=4, mirror_images=False))
+        res = simulate(
+            ceiling_mirror(P, light, height_m),
+            Settings(photons=1 << 13, scrambles=8, seed=seed, gather_rays=4, mirror_images=False),
+        )
         z.append((res.sensor_illuminance_lx - ref) / res.sensor_stderr_lx)
         rel.append((res.sensor_illuminance_lx - ref) / _point(P, image, RHO_S))
     z, rel = np.array(z), np.array(rel)
     se = z.mean(1).std(ddof=1) / np.sqrt(seeds)
     assert abs(z.mean()) < 3 * se and abs(rel.mean()) < 0.02, (z.mean(), se, rel.mean())
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6, z
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6, z
 
 
 def _tilted_mirror(P, n=40):
@@ -238,7 +277,9 @@ def _tilted_mirror(P, n=40):
     V, F = np.r_[fv, mv], np.r_[ff, QUAD + len(fv)]
     M = np.r_[np.zeros(len(ff), int), np.ones(2, int)]
     mats = [Material("black floor", 0.0), Material("mirror", specular=RHO_S)]
-    return Scene(V, F, M, mats, [PointLight([0.5, 0.35, 0.3], I_CD)], P, np.tile([0, 0, 1.0], (len(P), 1)))
+    return Scene(
+        V, F, M, mats, [PointLight([0.5, 0.35, 0.3], I_CD)], P, np.tile([0, 0, 1.0], (len(P), 1))
+    )
 
 
 @pytest.mark.slow
@@ -252,17 +293,29 @@ def test_a_caustic_of_a_mirror_at_45_degrees_has_honest_error_bars():
     standard error (from the seeds' means: the sensors share photons), z RMS as
     Student's t₇ (1.18). Where it breaks: at 2^14 photons (discs of ~16 photons, ~6 cm)
     the point under the light read +5 %, mean z +0.45 ± 0.11 over 12 seeds."""
-    P = np.array([[0.5, 0.3, 0], [0.3, 0.4, 0], [0.7, 0.35, 0], [0.5, 0.6, 0], [0.35, 0.7, 0], [0.65, 0.5, 0]])
+    P = np.array(
+        [
+            [0.5, 0.3, 0],
+            [0.3, 0.4, 0],
+            [0.7, 0.35, 0],
+            [0.5, 0.6, 0],
+            [0.35, 0.7, 0],
+            [0.65, 0.5, 0],
+        ]
+    )
     sc = _tilted_mirror(P)
     exact = DirectLighting(sc, Tracer(sc)).illuminance_at(P, sc.sensor_normals)
     alone = DirectLighting(sc, Tracer(sc), mirror_images=False).illuminance_at(P, sc.sensor_normals)
-    assert np.all(exact > 1.025 * alone)               # the caustic: 2.9-7 % of each reading
+    assert np.all(exact > 1.025 * alone)  # the caustic: 2.9-7 % of each reading
     z = []
     for seed in range(6):
-        res = simulate(sc, Settings(photons=1 << 15, scrambles=8, seed=seed, gather_rays=4, mirror_images=False))
+        res = simulate(
+            sc,
+            Settings(photons=1 << 15, scrambles=8, seed=seed, gather_rays=4, mirror_images=False),
+        )
         np.testing.assert_allclose(res.sensor_direct_lx, alone, rtol=1e-12)
         z.append((res.sensor_illuminance_lx - exact) / res.sensor_stderr_lx)
     z = np.array(z)
     per_seed = z.mean(1)
     assert abs(per_seed.mean()) < 3 * per_seed.std(ddof=1) / np.sqrt(len(per_seed)), z
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.7 and np.abs(z).max() < 4.5, z
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.7 and np.abs(z).max() < 4.5, z

@@ -23,9 +23,9 @@ def grid_mesh(n, lo=-1.0, hi=1.0):
 def test_a_linear_field_gives_exact_straight_lines():
     rng = np.random.default_rng(3)
     P, tris = grid_mesh(17)
-    P = P + rng.uniform(-0.02, 0.02, P.shape)                 # irregular triangles
+    P = P + rng.uniform(-0.02, 0.02, P.shape)  # irregular triangles
     g = np.array([0.6, -0.8])
-    f = 300.0 + 200.0 * P @ g                                  # lx, gradient 200 lx per unit
+    f = 300.0 + 200.0 * P @ g  # lx, gradient 200 lx per unit
     for level in (150.0, 300.0, 433.3):
         seg = contours.triangle_segments(P, tris, f, level)
         assert len(seg) > 10
@@ -37,7 +37,7 @@ def test_a_linear_field_gives_exact_straight_lines():
         p0 = d * g
         t = np.linspace(-3, 3, 60001)
         line = p0 + t[:, None] * np.array([0.8, 0.6])
-        inside = (np.abs(line) <= 1.0 - 0.03).all(1)            # away from the jittered rim
+        inside = (np.abs(line) <= 1.0 - 0.03).all(1)  # away from the jittered rim
         assert length >= (t[1] - t[0]) * inside.sum()
 
 
@@ -46,7 +46,7 @@ def test_a_3d_mesh_and_non_finite_values():
     tris = np.array([[0, 1, 2], [1, 3, 2]])
     f = np.array([0.0, 1.0, 2.0, np.nan])
     seg = contours.triangle_segments(P, tris, f, 0.5)
-    assert seg.shape == (1, 2, 3)                               # the NaN triangle gives none
+    assert seg.shape == (1, 2, 3)  # the NaN triangle gives none
     np.testing.assert_allclose(sorted(map(tuple, seg[0])), [(0, 0.25, 0.25), (0.5, 0, 0)])
     assert contours.triangle_segments(P, tris, f, 5.0).shape == (0, 2, 3)
 
@@ -54,7 +54,7 @@ def test_a_3d_mesh_and_non_finite_values():
 def test_a_radial_field_gives_circles():
     P, tris = grid_mesh(201)
     h = 2.0 / 200
-    f = 1000.0 * np.exp(-2.0 * (P ** 2).sum(1))                # iso-lines: circles
+    f = 1000.0 * np.exp(-2.0 * (P**2).sum(1))  # iso-lines: circles
     for level in (200.0, 500.0, 800.0):
         R = np.sqrt(np.log(1000.0 / level) / 2.0)
         seg = contours.triangle_segments(P, tris, f, level)
@@ -66,7 +66,7 @@ def test_a_radial_field_gives_circles():
         rs = np.linspace(R - ell, R + ell, 101)
         fp = 4000.0 * rs * np.exp(-2 * rs * rs)
         fpp = np.abs(1000.0 * (16 * rs * rs - 4) * np.exp(-2 * rs * rs))
-        bound = ell ** 2 / 8 * np.maximum(fpp, fp / rs).max() / fp.min()
+        bound = ell**2 / 8 * np.maximum(fpp, fp / rs).max() / fp.min()
         assert np.abs(r - R).max() <= bound + 1e-12
         length = np.linalg.norm(seg[:, 1] - seg[:, 0], axis=1).sum()
         assert abs(length - 2 * np.pi * R) < 2e-3 * 2 * np.pi * R
@@ -74,9 +74,9 @@ def test_a_radial_field_gives_circles():
 
 def test_image_iso_lines_come_from_sub_pixel_crossings():
     H, W = 90, 160
-    y, x = np.mgrid[0:H, 0:W] + 0.5                              # pixel centres
+    y, x = np.mgrid[0:H, 0:W] + 0.5  # pixel centres
     r = np.hypot(x - 80.3, y - 44.7)
-    F = 50.0 * r                                                 # cd/m², cones: exact circles
+    F = 50.0 * r  # cd/m², cones: exact circles
     # on a cone the linear interpolant errs only across the diagonal of a cell: ≤ 0.3 px
     for level in (500.0, 1500.0):
         seg = contours.grid_segments(F, level)
@@ -86,7 +86,7 @@ def test_image_iso_lines_come_from_sub_pixel_crossings():
         frac = np.modf(seg.ravel())[0]
         assert len(np.unique(np.round(frac, 3))) > 50
     # a linear ramp: the crossing is exactly where the interpolated value is the level
-    ramp = np.tile(np.arange(W, dtype=float), (H, 1)) * 3.0        # value at x = 3·(x − ½)
+    ramp = np.tile(np.arange(W, dtype=float), (H, 1)) * 3.0  # value at x = 3·(x − ½)
     seg = contours.grid_segments(ramp, 100.0)
     np.testing.assert_allclose(seg[..., 0], 100.0 / 3.0 + 0.5, atol=1e-12)
     assert seg[..., 1].min() == 0.5 and seg[..., 1].max() == H - 0.5
@@ -102,10 +102,12 @@ def test_drawn_lines_lie_on_the_curve_and_follow_it_through():
     assert n == lit.sum()
     rr = F[lit]
     d = np.minimum(np.abs(rr - 20.0), np.abs(rr - 45.0))
-    assert d.max() <= np.sqrt(0.5) + 0.3                         # pixel centre ≤ ½ diagonal off
+    assert d.max() <= np.sqrt(0.5) + 0.3  # pixel centre ≤ ½ diagonal off
     # every angle of the circles is drawn (no gaps): a ring of pixels per circle
     for R in (20.0, 45.0):
-        ang = np.arctan2(y[lit & (np.abs(F - R) < 1.5)] - 60.0, x[lit & (np.abs(F - R) < 1.5)] - 100.0)
+        ang = np.arctan2(
+            y[lit & (np.abs(F - R) < 1.5)] - 60.0, x[lit & (np.abs(F - R) < 1.5)] - 100.0
+        )
         hist, _ = np.histogram(ang, bins=72, range=(-np.pi, np.pi))
         assert (hist > 0).all()
     # thicker lines stay centred on the curve
@@ -133,40 +135,68 @@ def test_surface_iso_lux_lines_are_projected_exactly_and_hidden_behind_objects()
     from luxmap.core.backward.camera import Camera, look_at
     from luxmap.core.scene.model import Material, Scene
     from luxmap.core.tracing.tracer import Tracer
+
     n = 60
     P2, tris = grid_mesh(n + 1, -5.0, 5.0)
     floor = np.column_stack([P2, np.zeros(len(P2))])
     bx = np.array([[x, y, z] for x in (0.5, 1.5) for y in (-3.0, 3.0) for z in (0.0, 2.0)])
-    btris = np.array([[0, 1, 3], [0, 3, 2], [4, 6, 7], [4, 7, 5], [0, 4, 5], [0, 5, 1],
-                      [2, 3, 7], [2, 7, 6], [0, 2, 6], [0, 6, 4], [1, 5, 7], [1, 7, 3]])
-    sc = Scene(np.vstack([floor, bx]), np.vstack([tris, btris + len(floor)]), 0, [Material("w", 0.5)])
+    btris = np.array(
+        [
+            [0, 1, 3],
+            [0, 3, 2],
+            [4, 6, 7],
+            [4, 7, 5],
+            [0, 4, 5],
+            [0, 5, 1],
+            [2, 3, 7],
+            [2, 7, 6],
+            [0, 2, 6],
+            [0, 6, 4],
+            [1, 5, 7],
+            [1, 7, 3],
+        ]
+    )
+    sc = Scene(
+        np.vstack([floor, bx]), np.vstack([tris, btris + len(floor)]), 0, [Material("w", 0.5)]
+    )
     tracer = Tracer(sc)
     W, H = 240, 160
     cam = Camera(W, H, lens_mm=30.0, matrix_world=look_at((-8.0, 0.0, 7.0), (0.5, 0.0, 0.0)))
-    corners = floor[tris]                                       # the floor's elements
+    corners = floor[tris]  # the floor's elements
     normals = np.tile([0.0, 0.0, 1.0], (len(tris), 1))
     areas = np.full(len(tris), (10.0 / n) ** 2 / 2)
     c = corners.mean(1)
-    E = 300.0 + 40.0 * c[:, 0]                                  # lx, linear in x
+    E = 300.0 + 40.0 * c[:, 0]  # lx, linear in x
     leaf_lx = np.stack([E, E], 1)
-    levels = (200.0, 260.0, 380.0)                               # x = −2.5, −1, 2
+    levels = (200.0, 260.0, 380.0)  # x = −2.5, −1, 2
     img = np.zeros((H, W, 3))
+
     def rays_to(p):
         d = p - cam.position
         dist = np.linalg.norm(d, axis=1)
         return np.broadcast_to(cam.position, d.shape).copy(), d / dist[:, None], dist
 
-    n_px = display.surface_iso_lines(img, cam.world_to_image, rays_to, tracer.occluded,
-                                     corners, normals, areas, leaf_lx, levels, (1.0, 1.0, 1.0),
-                                     width_px=1.0)
-    lit = np.argwhere(img[..., 0] == 1.0)                        # (row, col)
+    n_px = display.surface_iso_lines(
+        img,
+        cam.world_to_image,
+        rays_to,
+        tracer.occluded,
+        corners,
+        normals,
+        areas,
+        leaf_lx,
+        levels,
+        (1.0, 1.0, 1.0),
+        width_px=1.0,
+    )
+    lit = np.argwhere(img[..., 0] == 1.0)  # (row, col)
     assert n_px == len(lit) > 100
     # cast each lit pixel's centre back through the camera: the first hit
     o, d = cam.generate_rays(np.full((len(lit), 2), 0.5), np.stack([lit[:, 1], lit[:, 0]], 1))
     h = tracer.intersect(o, d)
     hit = o + h.t[:, None] * d
     on_floor = np.abs(hit[:, 2]) < 1e-6
-    assert on_floor.mean() > 0.97                                # lines are on the floor, not the box
+    assert on_floor.mean() > 0.97  # lines are on the floor, not the box
     x = hit[on_floor, 0]
     want = (np.array(levels) - 300.0) / 40.0
     dx = np.min(np.abs(x[:, None] - want[None]), axis=1)
@@ -189,6 +219,7 @@ def cube_viewport_frame(W, H, eye, yaw_deg):
     from luxmap.addon.bpyfree.engine import session
     from luxmap.core.backward.render import RenderSettings
     from tests.fixtures.engine_parts import SETTINGS, cube, eye_camera, rex_of
+
     s = session.ViewportSession(bake_cache.BakeCache())
     rs = RenderSettings(variant="map", groups=1, initial_spp=1, max_spp=1, target_error=None)
     try:
@@ -205,6 +236,7 @@ def test_viewport_frames_carry_what_surface_iso_lux_lines_need():
     the iso-lux lines drawn from its renderer and camera fall on pixels whose illuminance
     is near the level (they follow the map, the pixels the gather: a few % apart)."""
     from luxmap.addon.bpyfree.engine import display
+
     f = cube_viewport_frame(96, 64, (2.0, 3.0, 4.0), 20.0)
     assert f.renderer is not None and (f.camera.width, f.camera.height) == (96, 64)
     E = f.illuminance_lx
@@ -240,21 +272,29 @@ def test_cell_centre_samples_give_exact_vertex_values_and_iso_lines_off_the_rim(
     rng = np.random.default_rng(5)
     nx, ny, h = 8, 6, 0.25
     corners, centres = quad_grid_triangles(nx, ny, h, rng)
-    g = np.array([120.0, 70.0, 0.0])                            # lx per m
+    g = np.array([120.0, 70.0, 0.0])  # lx per m
     f = 50.0 + centres @ g
     pts, tris, vf = contours.element_vertex_field(corners, f, contours.corner_angles(corners))
-    inner = ((pts[:, 0] > 1e-9) & (pts[:, 0] < nx * h - 1e-9)
-             & (pts[:, 1] > 1e-9) & (pts[:, 1] < ny * h - 1e-9))
+    inner = (
+        (pts[:, 0] > 1e-9)
+        & (pts[:, 0] < nx * h - 1e-9)
+        & (pts[:, 1] > 1e-9)
+        & (pts[:, 1] < ny * h - 1e-9)
+    )
     np.testing.assert_allclose(vf[inner], 50.0 + pts[inner] @ g, rtol=1e-12)
     # the same with area weights is off by up to ~h·|g|/6 at some vertices (the cuts)
     _, _, va = contours.element_vertex_field(corners, f, np.full(len(corners), h * h / 2))
     assert np.abs(va[inner] - (50.0 + pts[inner] @ g)).max() > 1.0
     # a line through inner cells only: on g·p = level − 50, exactly
-    level = 50.0 + g @ [1.1, 0.8, 0.0]                          # through no vertex
+    level = 50.0 + g @ [1.1, 0.8, 0.0]  # through no vertex
     seg = contours.triangle_segments(pts, tris, vf, level)
     ends = seg.reshape(-1, 3)
-    away = ((ends[:, 0] >= h) & (ends[:, 0] <= (nx - 1) * h)
-            & (ends[:, 1] >= h) & (ends[:, 1] <= (ny - 1) * h))
+    away = (
+        (ends[:, 0] >= h)
+        & (ends[:, 0] <= (nx - 1) * h)
+        & (ends[:, 1] >= h)
+        & (ends[:, 1] <= (ny - 1) * h)
+    )
     assert away.sum() > 10
     np.testing.assert_allclose(ends[away] @ g, level - 50.0, atol=1e-11)
     # welded: ends shared by neighbouring triangles become one vertex, one edge per segment
@@ -273,8 +313,8 @@ def test_surfaces_meeting_at_a_crease_keep_their_own_iso_lines():
     facing the same way (direction_groups),
     the floor's 150 lx line runs straight to the crease at y = 1; welded regardless, the
     crease's vertices average the two and bend it."""
-    fl, fc = quad_grid_triangles(8, 8, 0.25, np.random.default_rng(2))   # reading per square
-    wall = fl[..., [2, 1, 0]]                                    # (x, y, z) → (z, y, x)
+    fl, fc = quad_grid_triangles(8, 8, 0.25, np.random.default_rng(2))  # reading per square
+    wall = fl[..., [2, 1, 0]]  # (x, y, z) → (z, y, x)
     corners = np.concatenate([fl, wall])
     c = np.concatenate([fc, fc[:, [2, 1, 0]]])
     f = np.where(np.arange(len(corners)) < len(fl), 100.0, 300.0) + 50.0 * c[:, 1]
@@ -283,11 +323,12 @@ def test_surfaces_meeting_at_a_crease_keep_their_own_iso_lines():
     groups = contours.direction_groups(normals)
     assert len(np.unique(groups)) == 2
     for grp, ok in ((groups, True), (None, False)):
-        pts, tris, vf = contours.element_vertex_field(corners, f, contours.corner_angles(corners),
-                                                      groups=grp)
+        pts, tris, vf = contours.element_vertex_field(
+            corners, f, contours.corner_angles(corners), groups=grp
+        )
         seg = contours.triangle_segments(pts, tris, vf, 150.0).reshape(-1, 3)
         on_floor = seg[np.abs(seg[:, 2]) < 1e-12]
-        inner = (on_floor[:, 0] < 2.0 - 1e-9)                   # not the floor's far rim
+        inner = on_floor[:, 0] < 2.0 - 1e-9  # not the floor's far rim
         err = np.abs(on_floor[inner, 1] - 1.0).max()
         assert (err < 1e-12) if ok else (err > 0.05)
 
@@ -298,12 +339,13 @@ def test_report_plan_view_iso_lines_are_the_contours_of_its_grid():
     metres (the same marching triangles, scaled to the cells), also across a missing
     point's cells, which give none."""
     from luxmap.core.design import report
+
     lo, nu, nv, cell = np.array([1.0, -2.0]), 12, 7, (0.4, 0.3)
     u = lo[0] + (np.arange(nu) + 0.5) * cell[0]
     v = lo[1] + (np.arange(nv) + 0.5) * cell[1]
-    U, V = np.meshgrid(u, v)                                      # (nv, nu)
+    U, V = np.meshgrid(u, v)  # (nv, nu)
     grid = 200.0 + 100.0 * U - 60.0 * V
-    level = 200.0 + 100.0 * 3.0 - 60.0 * (-1.0)                  # through (3, −1)
+    level = 200.0 + 100.0 * 3.0 - 60.0 * (-1.0)  # through (3, −1)
     seg = report.plan_iso_segments(grid, lo, cell, level)
     assert len(seg) >= nv - 1
     np.testing.assert_allclose(100.0 * seg[..., 0] - 60.0 * seg[..., 1], level - 200.0, atol=1e-9)
@@ -316,7 +358,7 @@ def test_report_plan_view_iso_lines_are_the_contours_of_its_grid():
 def test_unique_rows_is_numpys_unique_over_rows():
     rng = np.random.default_rng(9)
     a = np.round(rng.normal(size=(5000, 4)), 1)
-    a[::7] = a[3]                                                  # many repeats
+    a[::7] = a[3]  # many repeats
     first, inv = contours.unique_rows(a)
     u, f0, i0 = np.unique(a, axis=0, return_index=True, return_inverse=True)
     np.testing.assert_array_equal(a[first], u)
@@ -336,8 +378,10 @@ def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatc
 
     from luxmap.addon.blender.engine import draw
     from luxmap.addon.bpyfree.engine import display
-    fake = SimpleNamespace(types=SimpleNamespace(Buffer=lambda *a: None,
-                                                 GPUTexture=lambda *a, **k: None))
+
+    fake = SimpleNamespace(
+        types=SimpleNamespace(Buffer=lambda *a: None, GPUTexture=lambda *a, **k: None)
+    )
     monkeypatch.setitem(sys.modules, "gpu", fake)
     f = cube_viewport_frame(120, 80, (5.0, 5.0, 9.5), 0.0)
     P2, tris = grid_mesh(25, 2.0, 8.0)
@@ -353,15 +397,18 @@ def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatc
     def white(grid_provider):
         d = draw.ImageDrawer()
         assert d.update(f, ds, grid_provider)
-        return (d.rgba[::-1, :, :3] == 1.0).all(-1)             # uploaded bottom-up
+        return (d.rgba[::-1, :, :3] == 1.0).all(-1)  # uploaded bottom-up
+
     new = white(grids) & ~white(None)
     assert asked == [1]
-    px = np.argwhere(new)                                         # (row, col)
+    px = np.argwhere(new)  # (row, col)
     o, dvec = f.camera.generate_rays(np.full((len(px), 2), 0.5), np.stack([px[:, 1], px[:, 0]], 1))
     t = (4.0 - o[:, 2]) / dvec[:, 2]
     hit = o + t[:, None] * dvec
     # a pixel's footprint on the plane along x
-    o2, d2 = f.camera.generate_rays(np.array([[0.0, 0.5], [1.0, 0.5]]), np.array([[60, 40], [60, 40]]))
+    o2, d2 = f.camera.generate_rays(
+        np.array([[0.0, 0.5], [1.0, 0.5]]), np.array([[60, 40], [60, 40]])
+    )
     h2 = o2 + ((4.0 - o2[:, 2]) / d2[:, 2])[:, None] * d2
     foot = np.linalg.norm(h2[1] - h2[0])
     dx = np.min(np.abs(hit[:, :1] - np.array([[4.0, 6.0]])), axis=1)
@@ -369,10 +416,15 @@ def test_the_viewport_drawer_adds_the_calculation_grids_iso_lux_lines(monkeypatc
     # every pixel whose centre sees the lines (within ½ footprint) is lit or next to a lit one
     H, W = new.shape
     rows, cols = np.mgrid[0:H, 0:W]
-    oa, da = f.camera.generate_rays(np.full((H * W, 2), 0.5), np.stack([cols.ravel(), rows.ravel()], 1))
+    oa, da = f.camera.generate_rays(
+        np.full((H * W, 2), 0.5), np.stack([cols.ravel(), rows.ravel()], 1)
+    )
     ha = oa + ((4.0 - oa[:, 2]) / da[:, 2])[:, None] * da
-    on = ((np.min(np.abs(ha[:, :1] - np.array([[4.0, 6.0]])), axis=1) < 0.5 * foot)
-          & (ha[:, 1] > 2.0) & (ha[:, 1] < 8.0)).reshape(H, W)
+    on = (
+        (np.min(np.abs(ha[:, :1] - np.array([[4.0, 6.0]])), axis=1) < 0.5 * foot)
+        & (ha[:, 1] > 2.0)
+        & (ha[:, 1] < 8.0)
+    ).reshape(H, W)
     near = np.zeros_like(new)
     for dy in (-1, 0, 1):
         for dx_ in (-1, 0, 1):

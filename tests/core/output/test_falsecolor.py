@@ -68,8 +68,8 @@ def test_bad_arguments():
 def test_auto_range_robust():
     rng = np.random.default_rng(1)
     v = rng.uniform(10, 1000, 10000)
-    v[:5] = 1e9           # a few hot outliers (a light seen directly)
-    v[5:10] = 0.0         # and some black pixels
+    v[:5] = 1e9  # a few hot outliers (a light seen directly)
+    v[5:10] = 0.0  # and some black pixels
     v[10:15] = np.nan
     lo, hi = fc.auto_range(v, "log")
     assert 5.0 <= lo <= 20.0 and 1000.0 <= hi <= 2000.0

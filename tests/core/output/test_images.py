@@ -25,7 +25,7 @@ def test_exr_roundtrip(tmp_path):
     images.write_exr(p, Y, err, rgb, extra={"spp": np.full((7, 11), 64.0)})
     ch, hdr = images.read_exr(p)
     assert set(ch) == {"Y", "Y_stderr", "R", "G", "B", "spp"}
-    np.testing.assert_array_equal(ch["Y"], Y.astype(np.float32))       # float32, lossless ZIP
+    np.testing.assert_array_equal(ch["Y"], Y.astype(np.float32))  # float32, lossless ZIP
     np.testing.assert_array_equal(ch["Y_stderr"], err.astype(np.float32))
     np.testing.assert_array_equal(np.stack([ch[c] for c in "RGB"], -1), rgb.astype(np.float32))
     assert ch["Y"].shape == (7, 11)
@@ -71,7 +71,9 @@ def test_falsecolor_png_pixels_and_legend(tmp_path, scale, cmap):
     assert "cd/m2" in info["Comment"] and scale in info["Comment"]
     H, W = Y.shape
     # The image part is exactly the colourised values, rounded to 8 bits.
-    np.testing.assert_array_equal(img[:H, :W], images.to_uint8(fc.colorize(Y, vmin, vmax, scale, cmap)))
+    np.testing.assert_array_equal(
+        img[:H, :W], images.to_uint8(fc.colorize(Y, vmin, vmax, scale, cmap))
+    )
     # The colour bar: each row is the colour map at that row's scale position.
     rows = np.arange(lay.bar_top, lay.bar_bottom + 1)
     bar = img[rows, (lay.bar_x0 + lay.bar_x1) // 2]
@@ -88,18 +90,18 @@ def test_falsecolor_png_pixels_and_legend(tmp_path, scale, cmap):
         # Colour differs by at most the map's steepest slope × half a row (+1 for rounding).
         assert np.abs(bar_rgb - ref).max() <= max_slope(cmap) * half_row * 255 + 1
         # A tick mark and a label (foreground pixels) right of the bar.
-        assert (img[r, lay.bar_x1:lay.bar_x1 + 4] == 255).all()
-        label_box = img[r - 7:r + 8, lay.bar_x1 + 4:]
+        assert (img[r, lay.bar_x1 : lay.bar_x1 + 4] == 255).all()
+        label_box = img[r - 7 : r + 8, lay.bar_x1 + 4 :]
         assert (label_box == 255).all(axis=-1).sum() > 10
     # The unit text is drawn at the top of the panel, pixel for pixel.
     m = legend.text_mask("cd/m2", 2)
-    box = img[4:4 + m.shape[0], lay.bar_x0:lay.bar_x0 + m.shape[1]]
+    box = img[4 : 4 + m.shape[0], lay.bar_x0 : lay.bar_x0 + m.shape[1]]
     np.testing.assert_array_equal((box == 255).all(axis=-1), m)
 
 
 def test_small_image_gets_taller_canvas_and_auto_range(tmp_path):
     Y = np.array([[0.0, 10.0, 100.0], [np.nan, 1000.0, 5.0]])
-    img, lay = images.falsecolor_image(Y)                      # auto range, log
+    img, lay = images.falsecolor_image(Y)  # auto range, log
     assert img.shape[0] > 2 and img.shape[1] > 3
     assert lay.legend.vmin > 0 and lay.legend.vmax >= 1000.0
     np.testing.assert_array_equal(img[1, 0], images.to_uint8([0.5, 0.5, 0.5]))  # NaN grey
@@ -107,7 +109,7 @@ def test_small_image_gets_taller_canvas_and_auto_range(tmp_path):
 
 def test_bands_in_bar(tmp_path):
     img, lay = images.falsecolor_image(luminance_ramp(60, 100), 1, 1e4, "log", bands=4)
-    bar = img[lay.bar_top:lay.bar_bottom + 1, lay.bar_x0]
+    bar = img[lay.bar_top : lay.bar_bottom + 1, lay.bar_x0]
     assert len(np.unique(bar, axis=0)) == 4
     assert len(np.unique(img[:60, :100].reshape(-1, 3), axis=0)) == 4
 

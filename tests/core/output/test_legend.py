@@ -28,7 +28,7 @@ def radial(H, W, peak=2000.0, floor=5.0):
     y, x = np.mgrid[0:H, 0:W] + 0.5
     sigma = 0.4 * H
     r2 = (x - W / 2) ** 2 + (y - H / 2) ** 2
-    return peak * np.exp(-r2 / (2 * sigma ** 2)) + floor, sigma
+    return peak * np.exp(-r2 / (2 * sigma**2)) + floor, sigma
 
 
 def radius_of(level, peak, floor, sigma):
@@ -48,7 +48,7 @@ def check_bar_and_labels(img, x_from, lg, scale_px):
     T = fc.normalize(np.array(lg.values), lg.vmin, lg.vmax, lg.scale)
     tick_rows = [int(round(top + (1.0 - tv) * (bottom - top))) for tv in T]
     bar_x1 = x
-    while np.isfinite(inverse_cmap(img[top:top + 1, bar_x1:bar_x1 + 1], lg.cmap)).all():
+    while np.isfinite(inverse_cmap(img[top : top + 1, bar_x1 : bar_x1 + 1], lg.cmap)).all():
         bar_x1 += 1
     got = read_labels(img, bar_x1, tick_rows, scale_px)
     assert got == [fc.format_value(v) for v in lg.values], (got, lg.values)
@@ -65,17 +65,21 @@ def test_core_png_legend_read_back_at_640x360(tmp_path, scale, cmap):
     images.write_falsecolor_png(p, L, vmin, vmax, scale, cmap, unit="cd/m²", iso_values=levels)
     img, info = decode(p)
     s = legend.font_scale_for(H)
-    assert s == 2                                      # 14 px text at 360 rows
+    assert s == 2  # 14 px text at 360 rows
     lg = fc.legend(vmin, vmax, scale, cmap, unit="cd/m²")
     assert len(lg.values) >= 4
     x0, bar_x1, top, bottom = check_bar_and_labels(img, W, lg, s)
-    assert bottom - top > 0.75 * H                     # the panel's bar spans the image
+    assert bottom - top > 0.75 * H  # the panel's bar spans the image
     # the unit above the bar and the scale's name below it, glyph for glyph
     white = (img == 255).all(-1)
     for text, y_range in (("cd/m²", range(0, top)), (scale, range(bottom + 1, img.shape[0]))):
         m = legend.text_mask(text, s)
-        hits = [y for y in y_range if y + m.shape[0] <= img.shape[0]
-                and np.array_equal(white[y:y + m.shape[0], x0:x0 + m.shape[1]], m)]
+        hits = [
+            y
+            for y in y_range
+            if y + m.shape[0] <= img.shape[0]
+            and np.array_equal(white[y : y + m.shape[0], x0 : x0 + m.shape[1]], m)
+        ]
         assert hits, f"{text!r} not found"
     # the iso-lines: white pixels of the image part lie on the analytic circles
     yy, xx = np.nonzero(white[:, :W])
@@ -83,7 +87,7 @@ def test_core_png_legend_read_back_at_640x360(tmp_path, scale, cmap):
     radii = [radius_of(v, 2000.0, 5.0, sigma) for v in levels]
     dist = np.min([np.abs(r - R) for R in radii], axis=0)
     assert len(r) > 0.8 * sum(2 * np.pi * R for R in radii if R < H / 2)
-    assert dist.max() < 1.5                            # a 1-px line through the crossings
+    assert dist.max() < 1.5  # a 1-px line through the crossings
     # the scale in the text chunks, read back
     assert float(info["luxmap_range_min"]) == vmin and float(info["luxmap_range_max"]) == vmax
     assert info["luxmap_scale"] == scale and info["luxmap_cmap"] == cmap
@@ -95,7 +99,7 @@ def test_inset_legend_scales_with_the_height_to_4k():
     the same fraction of the height, readable labels at both."""
     lg = fc.legend(1.0, 1e4, "log", "viridis", unit="lx")
     out = {}
-    for H, W in ((360, 640), (2160, 700)):             # a 4K-tall strip (the right edge)
+    for H, W in ((360, 640), (2160, 700)):  # a 4K-tall strip (the right edge)
         img = np.full((H, W, 3), 0.5)
         lay = legend.inset_legend(img, lg)
         u8 = images.to_uint8(img)
@@ -120,7 +124,11 @@ def test_display_metadata_says_the_key_or_the_range():
     m = images.display_metadata(key_cdm2=42.5, exposure="auto")
     assert float(m["luxmap_key_cdm2"]) == 42.5 and m["luxmap_exposure"] == "auto"
     m = images.display_metadata(fc.legend(1, 100, "linear", "turbo", "lx"))
-    assert (m["luxmap_range_min"], m["luxmap_range_max"], m["luxmap_unit"]) == ("1.0", "100.0", "lx")
+    assert (m["luxmap_range_min"], m["luxmap_range_max"], m["luxmap_unit"]) == (
+        "1.0",
+        "100.0",
+        "lx",
+    )
     buf = images.encode_png(np.zeros((2, 2, 3), np.uint8), m)
     with PIL.open(io.BytesIO(buf)) as im:
         assert im.info["luxmap_scale"] == "linear"
@@ -148,6 +156,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     import bpy
 
     from tests.fixtures.addon_session import ROOT, luxmap_module, ms
+
     final = luxmap_module("addon.blender.engine.final")
     bpy.ops.wm.open_mainfile(filepath=os.path.join(ROOT, "sample_blends", "cube.blend"))
     sc = bpy.context.scene
@@ -159,7 +168,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     sc.luxmap.engine_variant, sc.luxmap.engine_max_spp = "MAP", 8
     sc.luxmap.engine_display = "FALSE_COLOR"
     sc.view_settings.view_transform = "Standard"
-    sc.render.dither_intensity = 0.0                  # 8-bit PNG without noise
+    sc.render.dither_intensity = 0.0  # 8-bit PNG without noise
     sc.render.image_settings.file_format = "PNG"
     sc.render.filepath = str(tmp_path / "f12.png")
     assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
@@ -171,7 +180,7 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     assert info["luxmap_scale"] == "log" and info["luxmap_unit"] == "cd/m2"
     lg = fc.legend(vmin, vmax, "log", "viridis", unit="cd/m²")
     x0, bar_x1, top, bottom = check_bar_and_labels(img, W // 2, lg, legend.font_scale_for(H))
-    assert x0 > W // 2 and bottom < H // 2 + H // 4                 # top right, inside
+    assert x0 > W // 2 and bottom < H // 2 + H // 4  # top right, inside
     # the same render saved as multilayer EXR: the range in its header; Combined is the
     # false colour of the Luminance pass (which has no legend in it) outside the legend box
     sc.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
@@ -182,12 +191,12 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     comb = np.stack([ch[f"ViewLayer.Combined.{c}"] for c in "RGB"], -1)
     display = luxmap_module("addon.bpyfree.engine.display")
     want = display.srgb_to_linear(fc.colorize(L, vmin, vmax, "log", "viridis"))
-    differ = np.abs(comb - want).max(-1) > 1e-3              # half-float Combined
-    assert differ[top:bottom + 1, x0:bar_x1].mean() > 0.9    # the bar
+    differ = np.abs(comb - want).max(-1) > 1e-3  # half-float Combined
+    assert differ[top : bottom + 1, x0:bar_x1].mean() > 0.9  # the bar
     box_x0 = x0 - 2 * legend.font_scale_for(H)
     outside = np.ones_like(differ)
-    outside[:bottom + H // 4, box_x0:] = False
-    assert not differ[outside].any()                         # nothing else changed
+    outside[: bottom + H // 4, box_x0:] = False
+    assert not differ[outside].any()  # nothing else changed
     # iso-lux lines on the surfaces (False Colour Illuminance): white pixels where the
     # Illuminance pass is near the level (the lines follow the map, the pass the pixels)
     sc.luxmap.engine_display, sc.luxmap.engine_iso_lines = "ILLUMINANCE", True
@@ -201,7 +210,9 @@ def test_f12_false_colour_carries_the_legend_and_its_range(tmp_path):
     rgb = np.stack([ch3[f"ViewLayer.Combined.{c}"] for c in "RGB"], -1)
     line = (rgb == 1.0).all(-1) & outside
     rel = np.abs(E[line] / level - 1.0)
-    print(f"\niso-lux at {level:.0f} lx: {line.sum()} px, |E/level - 1| median {np.median(rel):.3f}")
+    print(
+        f"\niso-lux at {level:.0f} lx: {line.sum()} px, |E/level - 1| median {np.median(rel):.3f}"
+    )
     assert line.sum() > 0.2 * W and np.median(rel) < 0.1
 
 
@@ -211,6 +222,7 @@ def test_engine_display_iso_lines_and_where_the_legend_goes():
     has no legend pixels (blf draws it), F12's has it top right; the metadata carry the
     range or the exposure key."""
     from luxmap.addon.bpyfree.engine import display
+
     H, W = 225, 400
     L, sigma = radial(H, W)
     y, x = np.mgrid[0:H, 0:W] + 0.5
@@ -218,10 +230,18 @@ def test_engine_display_iso_lines_and_where_the_legend_goes():
     levels = (300.0, 1200.0)
     radii = [radius_of(v, 2000.0, 5.0, sigma) for v in levels]
     a = np.linspace(0, 2 * np.pi, 3600, endpoint=False)
-    visible = sum(2 * np.pi * R * np.mean((np.abs(R * np.cos(a)) < W / 2) & (np.abs(R * np.sin(a)) < H / 2))
-                  for R in radii)                       # arc length inside the image, px
-    fc_ds = display.DisplaySettings(mode="FALSE_COLOR", auto_range=False, range_min=10.0,
-                                    range_max=2000.0, iso_lines=True, iso_levels=levels)
+    visible = sum(
+        2 * np.pi * R * np.mean((np.abs(R * np.cos(a)) < W / 2) & (np.abs(R * np.sin(a)) < H / 2))
+        for R in radii
+    )  # arc length inside the image, px
+    fc_ds = display.DisplaySettings(
+        mode="FALSE_COLOR",
+        auto_range=False,
+        range_min=10.0,
+        range_max=2000.0,
+        iso_lines=True,
+        iso_levels=levels,
+    )
     view = display.display_image(L, L, fc_ds, draw_legend=False)
     f12 = display.display_image(L, L, fc_ds)
     assert view.layout is None and f12.layout is not None and f12.layout.x0 > W // 2
@@ -231,10 +251,11 @@ def test_engine_display_iso_lines_and_where_the_legend_goes():
     assert f12.layout.iso_rows and float(f12.metadata["luxmap_range_max"]) == 2000.0
     differ = np.abs(f12.rgba - view.rgba).max(-1) > 0
     lay = f12.layout
-    assert not differ[:, :lay.x0].any() and not differ[lay.y0 + lay.height:].any()
+    assert not differ[:, : lay.x0].any() and not differ[lay.y0 + lay.height :].any()
     # iso-luminance over the grey image: orange lines, the key in the metadata
-    lum = display.display_image(L, L, display.DisplaySettings(mode="LUMINANCE", iso_lines=True,
-                                                              iso_levels=levels))
+    lum = display.display_image(
+        L, L, display.DisplaySettings(mode="LUMINANCE", iso_lines=True, iso_levels=levels)
+    )
     orange = np.isclose(lum.rgba[..., :3], display.ISO_RGB_LUMINANCE).all(-1)
     d = np.min([np.abs(r[orange] - R) for R in radii], axis=0)
     assert orange.sum() > 0.8 * visible and d.max() < 1.5
@@ -249,6 +270,7 @@ def test_the_render_panel_offers_legend_and_iso_lines_and_names_a_bad_level():
     import bpy
 
     from tests.fixtures.addon_session import Layout, luxmap_module
+
     ui = luxmap_module("addon.blender.ui")
     bpy.ops.wm.read_homefile(use_empty=True)
     sc = bpy.context.scene

@@ -24,8 +24,9 @@ def _scene(lights=1):
 
 def _fine(max_elements, **kw):
     st = Settings(photons=2000, scrambles=2, gather_rays=8, **kw)
-    st.refinement = replace(st.refinement, max_elements=max_elements, size_to_distance=0.02,
-                            spread=0.05)
+    st.refinement = replace(
+        st.refinement, max_elements=max_elements, size_to_distance=0.02, spread=0.05
+    )
     return st
 
 
@@ -40,8 +41,11 @@ def test_parse_sizes():
 def test_the_plan_adds_up_and_its_budget_fits_the_limit(monkeypatch):
     monkeypatch.setattr(memory, "available_memory_bytes", lambda: 1 << 40)
     p = memory.plan_memory(10_000, lights=5, randomisations=8, gather_rays=4096, limit=4 << 30)
-    assert p.bytes_per_element == (memory.BYTES_PER_ELEMENT + 5 * memory.BYTES_PER_ELEMENT_LIGHT
-                                   + 8 * memory.BYTES_PER_ELEMENT_RANDOMISATION)
+    assert p.bytes_per_element == (
+        memory.BYTES_PER_ELEMENT
+        + 5 * memory.BYTES_PER_ELEMENT_LIGHT
+        + 8 * memory.BYTES_PER_ELEMENT_RANDOMISATION
+    )
     assert p.bytes_for(0) == p.fixed_bytes + 10_000 * memory.BYTES_PER_TRIANGLE + p.in_flight_bytes
     n = p.element_budget
     assert p.bytes_for(n) <= memory.USABLE_FRACTION * (4 << 30) < p.bytes_for(n + 1)
@@ -57,7 +61,7 @@ def test_bytes_per_element_match_what_numpy_measures():
     """What a finished bake keeps grows with its map elements by no more than the plan's
     per-element figure and by at least half of it (the figure is measured, not a bound
     pulled from the air); NumPy's peak stays within the plan's estimate."""
-    simulate(_scene(), _fine(100))                # first-call caches out of the measurement
+    simulate(_scene(), _fine(100))  # first-call caches out of the measurement
     kept, peak, plans = {}, {}, {}
     for n in (10000, 40000):
         gc.collect()
@@ -70,7 +74,9 @@ def test_bytes_per_element_match_what_numpy_measures():
         del res
     (l0, _), (l1, _) = plans[10000], plans[40000]
     slope = (kept[40000] - kept[10000]) / (l1 - l0)
-    planned = memory.BYTES_PER_ELEMENT + memory.BYTES_PER_ELEMENT_LIGHT   # one light; no tallies kept
+    planned = (
+        memory.BYTES_PER_ELEMENT + memory.BYTES_PER_ELEMENT_LIGHT
+    )  # one light; no tallies kept
     assert 0.5 * planned <= slope <= planned, (slope, planned)
     for n, (_elements, m) in plans.items():
         numpy_part = m["estimated_peak_bytes"] - m["fixed_bytes"] - 12 * memory.BYTES_PER_TRIANGLE
@@ -91,13 +97,16 @@ def test_the_map_refines_as_far_as_the_memory_limit_allows():
     # the refinement splits 4 ways: it may pass the budget by less than a split per triangle
     assert m["element_budget"] == 5000 and 4000 < res.stats["elements"] <= 5000 + 3 * sc.n_triangles
     assert m["bytes_per_triangle"] == memory.BYTES_PER_TRIANGLE and m["limit_bytes"] == limit
-    assert any("element budget (5,000 elements: what the memory allows" in w for w in res.stats["warnings"])
+    assert any(
+        "element budget (5,000 elements: what the memory allows" in w for w in res.stats["warnings"]
+    )
     assert m["estimated_peak_bytes"] <= limit
 
 
 def test_a_run_that_cannot_fit_is_refused_in_one_sentence(tmp_path, capsys):
     from luxmap.core.__main__ import main
     from luxmap.core.io.scene_file import save_scene
+
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     assert main(["run", path, "--photons", "1000", "--memory-limit", "64M"]) == 2
@@ -107,8 +116,26 @@ def test_a_run_that_cannot_fit_is_refused_in_one_sentence(tmp_path, capsys):
     assert main(["run", path, "--photons", "1000", "--memory-limit", "lots"]) == 2
     assert "memory limit must be a size like 8G" in capsys.readouterr().err
     out = tmp_path / "r.json"
-    assert main(["run", path, "--photons", "1000", "--scrambles", "2", "--gather-rays", "16",
-                 "--memory-limit", "4G", "--quiet", "--out", str(out)]) == 0
+    assert (
+        main(
+            [
+                "run",
+                path,
+                "--photons",
+                "1000",
+                "--scrambles",
+                "2",
+                "--gather-rays",
+                "16",
+                "--memory-limit",
+                "4G",
+                "--quiet",
+                "--out",
+                str(out),
+            ]
+        )
+        == 0
+    )
     rep = json.loads(out.read_text())
     assert rep["settings"]["memory_limit_bytes"] == 4 << 30
     assert rep["stats"]["memory"]["limit_bytes"] <= 4 << 30
@@ -116,7 +143,7 @@ def test_a_run_that_cannot_fit_is_refused_in_one_sentence(tmp_path, capsys):
 
 def test_settings_alone_that_cannot_fit_are_refused_before_the_scene_is_read():
     with pytest.raises(ValueError, match="this bake needs about .* use fewer gather_rays"):
-        Simulation.__init__.__globals__["memory_check"](Settings(gather_rays=10 ** 8))
+        Simulation.__init__.__globals__["memory_check"](Settings(gather_rays=10**8))
 
 
 def test_the_map_keeps_per_element_only_the_lights_that_reach_it():
@@ -128,6 +155,7 @@ def test_the_map_keeps_per_element_only_the_lights_that_reach_it():
     from luxmap.core.forward.illumination_map import IlluminationMap, RefinementSettings
     from luxmap.core.tracing.direct import REACH_MARGIN, SELECT_MIN_LIGHTS, DirectLighting
     from luxmap.core.tracing.tracer import Tracer
+
     n = 12
     Vs, Fs, L = [], [], []
     for i in range(n):
@@ -141,16 +169,19 @@ def test_the_map_keeps_per_element_only_the_lights_that_reach_it():
     d = DirectLighting(sc, Tracer(sc))
     im = IlluminationMap(sc).build(d, RefinementSettings(max_level=2))
     assert d.map_cutoff is not None and len(im.leaf_node) > 10 * sc.n_triangles
-    own = im.leaf_tri // 12                               # the box of each element
+    own = im.leaf_tri // 12  # the box of each element
     pairs = [(k, leaf) for k in range(n) for leaf in im.light_direct(k)[0]]
-    assert len(pairs) == len(im.leaf_node)                # one light per element ...
-    assert all(own[leaf] == k for k, leaf in pairs)       # ... its own box's
+    assert len(pairs) == len(im.leaf_node)  # one light per element ...
+    assert all(own[leaf] == k for k, leaf in pairs)  # ... its own box's
     assert np.all(im.direct_lx.sum(1) > 0)
     reach = d.lights_per_element()
-    assert 1.0 <= reach <= REACH_MARGIN * 1.0 + 1.0     # every probe reached by its own light
-    per_light = [memory.plan_memory(sc.n_triangles, k).bytes_per_element
-                 - memory.plan_memory(sc.n_triangles, 0).bytes_per_element for k in (reach, n)]
-    assert per_light[0] < 0.25 * per_light[1]             # not every light per element
+    assert 1.0 <= reach <= REACH_MARGIN * 1.0 + 1.0  # every probe reached by its own light
+    per_light = [
+        memory.plan_memory(sc.n_triangles, k).bytes_per_element
+        - memory.plan_memory(sc.n_triangles, 0).bytes_per_element
+        for k in (reach, n)
+    ]
+    assert per_light[0] < 0.25 * per_light[1]  # not every light per element
     back = IlluminationMap.from_arrays(sc, im.to_arrays())
     np.testing.assert_array_equal(back.direct_lx, im.direct_lx)
     old = {k: v for k, v in im.to_arrays().items() if not k.startswith("light_")}

@@ -16,21 +16,37 @@ from tests.fixtures.scenes import addon_room, box_mesh
 def _scene(n_sensors=3):
     V, F = box_mesh((3.0, 3.0, 3.0))
     P = np.c_[np.linspace(0.5, 2.5, n_sensors), np.full(n_sensors, 1.5), np.full(n_sensors, 0.8)]
-    return Scene(V, F, 0, [Material("w", 0.6)], [PointLight([1, 1.5, 2], 100.0)],
-                 P, np.tile([0, 0, 1.0], (n_sensors, 1)))
+    return Scene(
+        V,
+        F,
+        0,
+        [Material("w", 0.6)],
+        [PointLight([1, 1.5, 2], 100.0)],
+        P,
+        np.tile([0, 0, 1.0], (n_sensors, 1)),
+    )
 
 
 def test_the_printer_prints_each_phase_and_then_at_most_once_a_second():
     out, now = io.StringIO(), [0.0]
     p = line_printer(out, 1.0, clock=lambda: now[0])
-    for t, f, m in [(0.0, 0.0, "map: pass 1"), (0.2, 0.1, "map: pass 2"), (1.3, 0.2, "map: pass 3"),
-                    (1.4, 0.3, "photons: 0..10"), (1.5, 0.4, "photons: 10..20"),
-                    (1.6, 1.0, "gather: done")]:
+    for t, f, m in [
+        (0.0, 0.0, "map: pass 1"),
+        (0.2, 0.1, "map: pass 2"),
+        (1.3, 0.2, "map: pass 3"),
+        (1.4, 0.3, "photons: 0..10"),
+        (1.5, 0.4, "photons: 10..20"),
+        (1.6, 1.0, "gather: done"),
+    ]:
         now[0] = t
         p(f, m)
     lines = out.getvalue().splitlines()
-    assert lines == ["[  0.0%] map: pass 1", "[ 20.0%] map: pass 3", "[ 30.0%] photons: 0..10",
-                     "[100.0%] gather: done"]
+    assert lines == [
+        "[  0.0%] map: pass 1",
+        "[ 20.0%] map: pass 3",
+        "[ 30.0%] photons: 0..10",
+        "[100.0%] gather: done",
+    ]
 
 
 def test_phases_map_their_own_fraction_onto_their_share():
@@ -45,14 +61,14 @@ def test_phases_map_their_own_fraction_onto_their_share():
 def test_a_bake_reports_every_phase_in_order():
     seen = []
     st = Settings(photons=20000, scrambles=2, gather_rays=16)
-    st.photon.batch = 1024                        # several photon chunks per randomisation
+    st.photon.batch = 1024  # several photon chunks per randomisation
     simulate(_scene(), st, progress=lambda f, m: seen.append((f, m)))
     phases = [m.split(":")[0] for _, m in seen]
     first = [p for i, p in enumerate(phases) if p not in phases[:i]]
     assert first == ["map", "photons", "gather", "done"]
     fractions = [f for f, _ in seen]
     assert all(0 <= f <= 1 for f in fractions) and fractions == sorted(fractions)
-    assert sum(p == "photons" for p in phases) >= 2 * 2     # chunks of each randomisation
+    assert sum(p == "photons" for p in phases) >= 2 * 2  # chunks of each randomisation
 
 
 def test_tracing_in_progress_chunks_sums_exactly_as_one_call():
@@ -69,6 +85,7 @@ def test_tracing_in_progress_chunks_sums_exactly_as_one_call():
 def test_the_core_command_line_prints_progress_to_stderr(tmp_path, capsys):
     from luxmap.core.__main__ import main
     from luxmap.core.io.scene_file import save_scene
+
     path = str(tmp_path / "box.json")
     save_scene(_scene(), path)
     assert main(["run", path, "--photons", "4000", "--scrambles", "2", "--gather-rays", "16"]) == 0
@@ -85,7 +102,9 @@ def test_the_core_command_line_prints_progress_to_stderr(tmp_path, capsys):
 def test_the_addon_command_line_prints_progress_to_stderr(capsys):
     pytest.importorskip("bpy")
     cli = addon_room()
-    assert cli.execute(["bake", "--photons", "4096", "--gather-rays", "16", "--scrambles", "2"]) == 0
+    assert (
+        cli.execute(["bake", "--photons", "4096", "--gather-rays", "16", "--scrambles", "2"]) == 0
+    )
     err = capsys.readouterr().err
     for phase in ("export:", "map:", "photons:", "gather:", "write-back:"):
         assert phase in err, (phase, err)
@@ -97,6 +116,7 @@ def test_the_render_phase_reports_every_batch_and_its_end():
     1 only at "render: done"; reporting does not change the image."""
     from luxmap.core.backward.camera import Camera, look_at
     from luxmap.core.backward.render import Renderer, RenderSettings
+
     sim = Simulation(_scene(), Settings(photons=4000, scrambles=2, gather_rays=16))
     r = Renderer.from_simulation(sim, sim.run())
     cam = Camera(12, 8, lens_mm=20, matrix_world=look_at([1.5, 0.3, 1.5], [1.5, 3.0, 1.5]))
@@ -111,13 +131,15 @@ def test_the_render_phase_reports_every_batch_and_its_end():
     assert seen[-1] == (1.0, "render: done") and all(f < 1 for f, _ in seen[:-1])
     assert sum(" done, " in m for _, m in seen) == rounds
     batches = [m for _, m in seen if "batches" in m]
-    assert len(batches) > 2 * rounds                     # several batches per round
+    assert len(batches) > 2 * rounds  # several batches per round
     assert "round 1, 1/" in batches[0]
     quiet = r.render(cam, st)
     assert np.array_equal(quiet.luminance_cdm2, img.luminance_cdm2)
     # a cancelled render does not claim to be done
     seen.clear()
-    list(r.progressive(cam, st, cancel=lambda: bool(seen), progress=lambda f, m: seen.append((f, m))))
+    list(
+        r.progressive(cam, st, cancel=lambda: bool(seen), progress=lambda f, m: seen.append((f, m)))
+    )
     assert seen and all(f < 1 for f, _ in seen) and not any(m == "render: done" for _, m in seen)
 
 
@@ -128,6 +150,7 @@ def test_a_headless_f12_render_prints_the_bake_and_the_render_phases(capsys):
     import bpy
 
     from tests.fixtures.addon_session import ms
+
     addon_room()
     sc = bpy.context.scene
     sc.luxmap.photons = 4096
@@ -138,7 +161,7 @@ def test_a_headless_f12_render_prints_the_bake_and_the_render_phases(capsys):
     capsys.readouterr()
     assert bpy.ops.render.render(write_still=False) == {"FINISHED"}
     err = capsys.readouterr().err
-    for phase in ("map:", "photons:", "render: round 1", "render: done"):   # (no sensors: no gather)
+    for phase in ("map:", "photons:", "render: round 1", "render: done"):  # (no sensors: no gather)
         assert phase in err, (phase, err)
     pct = [float(line[1:6]) for line in err.splitlines() if line.startswith("[")]
     assert pct == sorted(pct) and pct[-1] == 100.0

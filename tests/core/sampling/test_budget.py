@@ -28,9 +28,9 @@ def test_plan_raises_what_dominates():
     E, D = synthetic(8, 50, map_sd=4.0, gather_sd=0.1)
     step = plan_budget(E, D, 0.005, rays, 65536)
     assert step.more_photons and np.array_equal(step.rays, rays)
-    assert step.photon_factor == 8             # Var_map 16 against an allowance of 2: ×8
+    assert step.photon_factor == 8  # Var_map 16 against an allowance of 2: ×8
     E, D = synthetic(8, 50, map_sd=0.8, gather_sd=0.1)
-    assert plan_budget(E, D, 0.005, rays, 65536).photon_factor == 2        # 0.64 / 2: ×2
+    assert plan_budget(E, D, 0.005, rays, 65536).photon_factor == 2  # 0.64 / 2: ×2
     E, D = synthetic(8, 50, map_sd=0.01, gather_sd=0.01)
     assert plan_budget(E, D, 0.005, rays, 65536).done
 
@@ -41,15 +41,23 @@ def test_target_error_buys_gather_rays_and_stays_honest():
     V, F, win = side_lit_room()
     P = floor_points(3, 3, margin=0.25)
     N = np.tile([0, 0, 1.0], (len(P), 1))
-    sc = Scene(V, F, 0, [Material("black", 0.0)], [], P, N,
-               environment=EnvironmentMap(np.full((1, 2), 1000.0)))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("black", 0.0)],
+        [],
+        P,
+        N,
+        environment=EnvironmentMap(np.full((1, 2), 1000.0)),
+    )
     st = Settings(photons=1 << 12, gather_rays=128, target_error=0.003)
     r = simulate(sc, st)
     ref = lambert_polygon_irradiance(P, N, win, 1000.0)
     e, se = r.sensor_illuminance_lx, r.sensor_stderr_lx
-    assert r.stats["photons"] == st.photons                   # nothing to buy there
+    assert r.stats["photons"] == st.photons  # nothing to buy there
     assert r.stats["gather_rays_per_sensor"] > 8 * 128
-    assert r.stats["gather_rays_per_sensor_mean"] < r.stats["gather_rays_per_sensor"]   # per sensor
-    assert np.max(se / e) <= 0.003 * 1.5                     # fresh gathers: near the target
+    assert r.stats["gather_rays_per_sensor_mean"] < r.stats["gather_rays_per_sensor"]  # per sensor
+    assert np.max(se / e) <= 0.003 * 1.5  # fresh gathers: near the target
     z = (e - ref) / se
-    assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 6, z
+    assert np.sqrt(np.mean(z**2)) < 1.8 and np.abs(z).max() < 6, z

@@ -13,8 +13,11 @@ from luxmap.core.sampling.sobol import MAX_POINTS, Scramble
 
 def _scipy_engine(dimension, seed):
     qmc = pytest.importorskip("scipy.stats").qmc
-    return qmc.Sobol(dimension, scramble=True, seed=np.random.default_rng(
-        np.random.SeedSequence([seed & 0xFFFFFFFF, SOBOL_SCRAMBLE_KEY])))
+    return qmc.Sobol(
+        dimension,
+        scramble=True,
+        seed=np.random.default_rng(np.random.SeedSequence([seed & 0xFFFFFFFF, SOBOL_SCRAMBLE_KEY])),
+    )
 
 
 def _scipy_points(engine, start, stop):
@@ -22,18 +25,26 @@ def _scipy_points(engine, start, stop):
     if start:
         engine.fast_forward(start)
     with warnings.catch_warnings():
-        warnings.simplefilter("ignore")            # SciPy's balance warning
+        warnings.simplefilter("ignore")  # SciPy's balance warning
         return engine.random(stop - start)
 
 
-RANGES = [(0, 1), (0, 2), (0, 1024), (1, 2), (3, 1000), (1023, 1025), (4096, 70000),
-          (2 ** 17 - 3, 2 ** 17 + 5)]
+RANGES = [
+    (0, 1),
+    (0, 2),
+    (0, 1024),
+    (1, 2),
+    (3, 1000),
+    (1023, 1025),
+    (4096, 70000),
+    (2**17 - 3, 2**17 + 5),
+]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("dimension", [1, 2, 3, 5, 8, 19, 25, 64, 257])
 def test_points_equal_scipy_bit_for_bit(dimension):
-    for seed in (0, 1, 12345, 2 ** 32 - 1, 2 ** 40 + 5):
+    for seed in (0, 1, 12345, 2**32 - 1, 2**40 + 5):
         engine, ours = _scipy_engine(dimension, seed), SobolSampler(dimension, seed)
         for start, stop in RANGES:
             want, got = _scipy_points(engine, start, stop), ours.points(start, stop)
@@ -52,11 +63,12 @@ def test_high_dimensions_equal_scipy():
 def test_ranges_concatenate_to_the_whole_sequence():
     s = make_sampler("sobol", 7, 99)
     whole = s.points(0, 5000)
-    parts = np.concatenate([s.points(a, b) for a, b in [(0, 1), (1, 1024), (1024, 1031),
-                                                        (1031, 4096), (4096, 5000)]])
+    parts = np.concatenate(
+        [s.points(a, b) for a, b in [(0, 1), (1, 1024), (1024, 1031), (1031, 4096), (4096, 5000)]]
+    )
     assert np.array_equal(parts, whole)
     assert s.points(10, 10).shape == (0, 7)
-    end = s.points(MAX_POINTS - 2000, MAX_POINTS)               # the last points, two ways
+    end = s.points(MAX_POINTS - 2000, MAX_POINTS)  # the last points, two ways
     assert np.array_equal(end[-7:], s.points(MAX_POINTS - 7, MAX_POINTS))
 
 
@@ -68,7 +80,9 @@ def test_two_dimensional_projections_are_nets(m):
     u = Scramble(3, np.random.default_rng(m)).integers(0, 1 << m)
     assert np.array_equal(np.sort(u[:, 0] >> (30 - m)), np.arange(1 << m))
     for k in range(m + 1):
-        cells = (u[:, 0].astype(np.int64) >> (30 - k)) * (1 << (m - k)) + (u[:, 1] >> (30 - (m - k)))
+        cells = (u[:, 0].astype(np.int64) >> (30 - k)) * (1 << (m - k)) + (
+            u[:, 1] >> (30 - (m - k))
+        )
         assert np.array_equal(np.bincount(cells, minlength=1 << m), np.ones(1 << m, int)), k
 
 

@@ -21,7 +21,9 @@ ROOM = (4.0, 4.0, 3.0)
 
 
 def _site(half_m, z):
-    V = np.array([[-half_m, -half_m, z], [half_m, -half_m, z], [half_m, half_m, z], [-half_m, half_m, z]])
+    V = np.array(
+        [[-half_m, -half_m, z], [half_m, -half_m, z], [half_m, half_m, z], [-half_m, half_m, z]]
+    )
     return V, np.array([[0, 1, 2], [0, 2, 3]])
 
 
@@ -36,27 +38,54 @@ def room_on_site(site_m, gap_m, wall_m=0.0, more_inside=()):
     under = 0.0
     if wall_m > 0:
         w = wall_m
-        parts.append(box_mesh((sx + 2 * w, sy + 2 * w, sz + 2 * w), (-sx / 2 - w, -sy / 2 - w, -w),
-                              inward=False))
+        parts.append(
+            box_mesh(
+                (sx + 2 * w, sy + 2 * w, sz + 2 * w), (-sx / 2 - w, -sy / 2 - w, -w), inward=False
+            )
+        )
         under = -w
     parts.append(_site(site_m / 2, under - gap_m))
     V, F = join_meshes(parts)
-    sp = np.array([[0.0, 0.0, 0.0], [1.5, -1.5, 0.0], [sx / 2, 0.0, 1.5], [0.3, 0.2, 1.5],
-                   *[p for p, _ in more_inside], [sx / 2 + 3.0, 0.0, under - gap_m]])
-    sn = np.array([[0, 0, 1.0], [0, 0, 1.0], [-1.0, 0, 0], [0, 0, 1.0], *[n for _, n in more_inside],
-                   [0, 0, 1.0]])
-    return Scene(V, F, 0, [Material("white", 0.7)],
-                 [SunLight(np.array([0.4, 0.25, -1.0]), 100000.0, name="sun")], sp, sn,
-                 environment=EnvironmentMap(np.full((1, 2), 3000.0)), name="room on a site")
+    sp = np.array(
+        [
+            [0.0, 0.0, 0.0],
+            [1.5, -1.5, 0.0],
+            [sx / 2, 0.0, 1.5],
+            [0.3, 0.2, 1.5],
+            *[p for p, _ in more_inside],
+            [sx / 2 + 3.0, 0.0, under - gap_m],
+        ]
+    )
+    sn = np.array(
+        [
+            [0, 0, 1.0],
+            [0, 0, 1.0],
+            [-1.0, 0, 0],
+            [0, 0, 1.0],
+            *[n for _, n in more_inside],
+            [0, 0, 1.0],
+        ]
+    )
+    return Scene(
+        V,
+        F,
+        0,
+        [Material("white", 0.7)],
+        [SunLight(np.array([0.4, 0.25, -1.0]), 100000.0, name="sun")],
+        sp,
+        sn,
+        environment=EnvironmentMap(np.full((1, 2), 3000.0)),
+        name="room on a site",
+    )
 
 
 def _inside_is_dark(scene):
     res = simulate(scene, Settings(photons=1 << 17, scrambles=2, gather_rays=256, seed=3))
     inside = res.sensor_illuminance_lx[:-1]
-    assert res.sensor_illuminance_lx[-1] > 1000.0         # the site outside is lit
+    assert res.sensor_illuminance_lx[-1] > 1000.0  # the site outside is lit
     assert np.all(inside == 0.0), inside
-    room = res.illumination_map.leaf_tri < 12               # the room's inner faces
-    inner_side = 0                                          # inward normals: front faces in
+    room = res.illumination_map.leaf_tri < 12  # the room's inner faces
+    inner_side = 0  # inward normals: front faces in
     assert np.all(res.leaf_secondary_lx[room, inner_side] == 0.0)
     assert np.all(res.leaf_direct_lx[room, inner_side] == 0.0)
 
@@ -77,8 +106,11 @@ def test_closed_room_coplanar_with_a_site_plane_stays_dark():
     gather's lookup averaged them with the lit site around the footprint (their common
     ancestor in the map): a point 1 cm from a wall, facing the room, read 343 lx of sky.
     Lookups no longer average across a visibility outline (IlluminationMap.smoothed)."""
-    near_wall = [([1.99, 0.3, 1.5], [-1.0, 0.0, 0.0]), ([1.99, 0.3, 0.0], [0.0, 0.0, 1.0]),
-                 ([1.0, -1.99, 0.5], [0.0, 1.0, 0.0])]
+    near_wall = [
+        ([1.99, 0.3, 1.5], [-1.0, 0.0, 0.0]),
+        ([1.99, 0.3, 0.0], [0.0, 0.0, 1.0]),
+        ([1.0, -1.99, 0.5], [0.0, 1.0, 0.0]),
+    ]
     _inside_is_dark(room_on_site(100.0, gap_m=0.0, more_inside=near_wall))
 
 
@@ -93,33 +125,64 @@ def test_offsets_follow_the_point_not_the_scene_size():
     d = tr.offset_distance(p, sc.normal[wall], wall)
     assert 0 < d[0] < 1e-5
     far = tr.offset_distance(np.array([[400.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))
-    assert far[0] > 50 * tr.offset_distance(np.array([[4.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))[0]
-    assert far[0] > 400 * 2.0 ** -24                       # beyond float32's rounding there
+    assert (
+        far[0]
+        > 50 * tr.offset_distance(np.array([[4.0, 0.0, 0.0]]), np.array([[1.0, 0.0, 0.0]]))[0]
+    )
+    assert far[0] > 400 * 2.0**-24  # beyond float32's rounding there
     tr.close()
 
 
 def _scene_dict(gap_m):
     box_v, box_f = box_mesh(ROOM, (-2.0, -2.0, 0.0), inward=True)
     site_v, site_f = _site(50.0, -gap_m)
-    tile_v = np.array([[60.0, 0, 0], [61, 0, 0], [61, 1, 0]])          # far away: no overlap
-    return {"luxmap_scene": 1, "materials": {"w": {"diffuse": 0.5}},
-            "meshes": [{"name": "box", "material": "w", "vertices": box_v.tolist(), "triangles": box_f.tolist()},
-                       {"name": "site", "material": "w", "vertices": site_v.tolist(), "triangles": site_f.tolist()},
-                       {"name": "tile", "material": "w", "vertices": tile_v.tolist(), "triangles": [[0, 1, 2]]}],
-            "lights": [{"type": "sun", "direction": [0, 0, -1], "illuminance_lx": 1000.0}]}
+    tile_v = np.array([[60.0, 0, 0], [61, 0, 0], [61, 1, 0]])  # far away: no overlap
+    return {
+        "luxmap_scene": 1,
+        "materials": {"w": {"diffuse": 0.5}},
+        "meshes": [
+            {
+                "name": "box",
+                "material": "w",
+                "vertices": box_v.tolist(),
+                "triangles": box_f.tolist(),
+            },
+            {
+                "name": "site",
+                "material": "w",
+                "vertices": site_v.tolist(),
+                "triangles": site_f.tolist(),
+            },
+            {
+                "name": "tile",
+                "material": "w",
+                "vertices": tile_v.tolist(),
+                "triangles": [[0, 1, 2]],
+            },
+        ],
+        "lights": [{"type": "sun", "direction": [0, 0, -1], "illuminance_lx": 1000.0}],
+    }
 
 
 def test_coplanar_overlapping_objects_are_named():
     from luxmap.core import scene_from_dict
     from luxmap.core.scene.overlaps import coplanar_overlaps
+
     with pytest.warns(Warning, match="'box' and 'site' have coplanar overlapping faces"):
         sc = scene_from_dict(_scene_dict(0.0))
     assert sum("coplanar" in w for w in sc.warnings) == 1
-    sc = scene_from_dict(_scene_dict(1e-3))                      # 1 mm apart: not coplanar
+    sc = scene_from_dict(_scene_dict(1e-3))  # 1 mm apart: not coplanar
     assert not any("coplanar" in w for w in sc.warnings)
     # tiles of two objects that only share an edge do not overlap; shifted by half, they do
-    V = np.array([[[0, 0, 0], [1, 0, 0], [1, 1, 0]], [[0, 0, 0], [1, 1, 0], [0, 1, 0]],
-                  [[1, 0, 0], [2, 0, 0], [2, 1, 0]], [[1, 0, 0], [2, 1, 0], [1, 1, 0]]], float)
+    V = np.array(
+        [
+            [[0, 0, 0], [1, 0, 0], [1, 1, 0]],
+            [[0, 0, 0], [1, 1, 0], [0, 1, 0]],
+            [[1, 0, 0], [2, 0, 0], [2, 1, 0]],
+            [[1, 0, 0], [2, 1, 0], [1, 1, 0]],
+        ],
+        float,
+    )
     assert coplanar_overlaps(V, [0, 0, 1, 1]) == ([], True)
     V[2:, :, 0] -= 0.5
     assert coplanar_overlaps(V, [0, 0, 1, 1]) == ([(0, 1, 3)], True)

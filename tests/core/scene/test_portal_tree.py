@@ -17,7 +17,11 @@ def _facade_portals(rng, rooms=12, storeys=3):
         for s in range(storeys):
             for i in range(rooms):
                 x0, z0 = 1.5 * i + 0.2, 3.2 * s + 0.9
-                quads.append(np.array([[x0, y, z0], [x0 + 1.4, y, z0], [x0 + 1.4, y, z0 + 1.5], [x0, y, z0 + 1.5]]))
+                quads.append(
+                    np.array(
+                        [[x0, y, z0], [x0 + 1.4, y, z0], [x0 + 1.4, y, z0 + 1.5], [x0, y, z0 + 1.5]]
+                    )
+                )
     T = [q[[0, 1, 2]] for q in quads] + [q[[0, 2, 3]] for q in quads]
     c = rng.uniform([0, 0, 0], [18, 10, 9], (16, 1, 3))
     T = np.concatenate([np.array(T), c + rng.normal(0, 1.0, (16, 3, 3))])
@@ -33,10 +37,14 @@ def _rays(rng, portals, quads, n=3000):
     d_pane = pts - inside
     q = np.array(quads)[rng.integers(0, len(quads), n)]
     s = rng.random(n)[:, None]
-    diag = q[:, 0] + s * (q[:, 2] - q[:, 0])                       # the shared edge
+    diag = q[:, 0] + s * (q[:, 2] - q[:, 0])  # the shared edge
     corner = q[np.arange(n), rng.integers(0, 4, n)]
-    edge = q[:, 0] + s * (q[:, 1] - q[:, 0])                       # an outer edge
-    graze_o = np.c_[rng.uniform(-2, 20, n), np.zeros(n) + rng.choice([0.0, 1e-13, -1e-13], n), rng.uniform(0, 9, n)]
+    edge = q[:, 0] + s * (q[:, 1] - q[:, 0])  # an outer edge
+    graze_o = np.c_[
+        rng.uniform(-2, 20, n),
+        np.zeros(n) + rng.choice([0.0, 1e-13, -1e-13], n),
+        rng.uniform(0, 9, n),
+    ]
     graze_d = np.c_[rng.normal(size=n), rng.choice([0.0, 1e-15, 1e-9], n), rng.normal(size=n)]
     O = np.concatenate([inside, inside, inside, inside, inside, graze_o])
     D = np.concatenate([d_rand, d_pane, diag - inside, corner - inside, edge - inside, graze_d])
@@ -59,8 +67,9 @@ def _reference_terms(portals, O, D):
     cos = np.abs(D @ portals.normal.T)
     hit = (u >= 0) & (v >= 0) & (u + v <= 1) & (t > 0)
     w = 1 - u - v
-    near_edge = ((np.minimum(np.minimum(u, v), w) > -1e-9)
-                 & (np.minimum(np.minimum(np.abs(u), np.abs(v)), np.abs(w)) < 1e-9))
+    near_edge = (np.minimum(np.minimum(u, v), w) > -1e-9) & (
+        np.minimum(np.minimum(np.abs(u), np.abs(v)), np.abs(w)) < 1e-9
+    )
     in_plane = np.abs(np.einsum("nk,pk->np", O, portals.normal) - portals._p0n[None]) < 1e-6
     ambiguous = (near_edge & (np.abs(t) < 1e3)) | (cos < 1e-9) & in_plane | (np.abs(t) < 1e-9)
     return np.where(hit, t, np.inf), t, cos, ambiguous
@@ -77,11 +86,11 @@ def test_box_tree_finds_every_box_a_segment_meets():
     rng = np.random.default_rng(3)
     c = rng.uniform(-5, 5, (300, 3))
     lo, hi = c - rng.uniform(0, 1.0, (300, 3)), c + rng.uniform(0, 1.0, (300, 3))
-    hi[::7, 2] = lo[::7, 2]                                          # flat boxes (panes)
+    hi[::7, 2] = lo[::7, 2]  # flat boxes (panes)
     tree = BoxTree(lo, hi)
     O = rng.uniform(-6, 6, (2000, 3))
     D = rng.normal(size=(2000, 3))
-    D[::5, 1] = 0.0                                                  # rays parallel to slabs
+    D[::5, 1] = 0.0  # rays parallel to slabs
     D /= np.linalg.norm(D, axis=1, keepdims=True)
     tm = rng.uniform(0, 8, 2000)
     r, k = tree.candidates(O, D, tm)
@@ -93,8 +102,8 @@ def test_box_tree_finds_every_box_a_segment_meets():
     got = np.zeros_like(meets)
     got[r, k] = True
     assert meets.sum() > 500
-    assert not (meets & ~got).any()                                 # none missed
-    assert (got & ~meets).sum() <= 0.01 * meets.sum()               # padding only
+    assert not (meets & ~got).any()  # none missed
+    assert (got & ~meets).sum() <= 0.01 * meets.sum()  # padding only
     assert np.all(np.diff(r) >= 0)
 
 
@@ -109,11 +118,13 @@ def test_tree_pdf_and_crossings_equal_the_brute_force(seed):
     with np.errstate(divide="ignore", invalid="ignore"):
         t_ref, t_plane, cos, amb = _reference_terms(portals, O, D)
     with np.errstate(divide="ignore", invalid="ignore"):
-        term = t_plane ** 2 / (portals.total_area * cos)
+        term = t_plane**2 / (portals.total_area * cos)
     ref_terms = np.where(np.isfinite(t_ref), term, 0.0)
     pdf_tree, pdf_brute = portals.pdf(O, D), brute.pdf(O, D)
     clear = ~amb.any(axis=1)
-    assert clear.mean() > 0.3 and (np.isfinite(t_ref) & ~amb).sum(axis=1).max() >= 2   # through two panes
+    assert (
+        clear.mean() > 0.3 and (np.isfinite(t_ref) & ~amb).sum(axis=1).max() >= 2
+    )  # through two panes
     ref = ref_terms.sum(axis=1)
     assert np.count_nonzero(ref[clear]) > 3000
     np.testing.assert_allclose(pdf_tree[clear], ref[clear], rtol=1e-9, atol=0)
@@ -132,7 +143,10 @@ def test_tree_pdf_and_crossings_equal_the_brute_force(seed):
     for inward in (True, False):
         tr = np.where((dn < 0) if inward else (dn > 0), t_ref, np.inf)
         for tm in (None, t_max):
-            got, want = portals.first_crossing(O, D, tm, inward), brute.first_crossing(O, D, tm, inward)
+            got, want = (
+                portals.first_crossing(O, D, tm, inward),
+                brute.first_crossing(O, D, tm, inward),
+            )
             m = tr.min(axis=1)
             if tm is not None:
                 m = np.where(m <= tm, m, np.inf)
@@ -155,18 +169,29 @@ def test_embree_ray_filter_changes_no_answer():
     from luxmap.core.tracing.portals import with_ray_filter
     from luxmap.core.tracing.tracer import Tracer
     from tests.fixtures.scenes import box_mesh
+
     rng = np.random.default_rng(5)
     portals, quads = _facade_portals(rng)
     O, D = _rays(rng, portals, quads)
     V, F = box_mesh((20.0, 12.0, 10.0), (-1.0, -1.0, -0.5))
-    tracer = Tracer(Scene(V, F, np.zeros(len(F), int), [Material("wall", 0.5)],
-                          [PointLight([9.0, 5.0, 4.0], 100.0)]), threads=1)
+    tracer = Tracer(
+        Scene(
+            V,
+            F,
+            np.zeros(len(F), int),
+            [Material("wall", 0.5)],
+            [PointLight([9.0, 5.0, 4.0], 100.0)],
+        ),
+        threads=1,
+    )
     filtered = with_ray_filter(Portals(portals.triangles, portals.group), tracer)
     assert filtered.ray_filter is not None and portals.ray_filter is None
     kept = filtered.ray_filter(O, D, np.full(len(O), np.inf))
-    assert 0.05 < kept.mean() < 0.95                                 # it does filter
+    assert 0.05 < kept.mean() < 0.95  # it does filter
     assert np.array_equal(filtered.pdf(O, D), portals.pdf(O, D))
     t_max = rng.uniform(0, 15, len(O))
     for inward in (True, False):
         for tm in (None, t_max):
-            assert np.array_equal(filtered.first_crossing(O, D, tm, inward), portals.first_crossing(O, D, tm, inward))
+            assert np.array_equal(
+                filtered.first_crossing(O, D, tm, inward), portals.first_crossing(O, D, tm, inward)
+            )

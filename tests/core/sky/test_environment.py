@@ -25,7 +25,7 @@ def texel_map(H, W, a, b, c=0.0):
     zbar = 0.5 * (ce[:-1] + ce[1:])
     int_sin2 = 0.5 * (th[1:] - th[:-1]) - 0.25 * (np.sin(2 * th[1:]) - np.sin(2 * th[:-1]))
     sbar = int_sin2 / (ce[:-1] - ce[1:])
-    phi_edges = math.pi - 2 * math.pi * np.arange(W + 1) / W          # decreasing with u
+    phi_edges = math.pi - 2 * math.pi * np.arange(W + 1) / W  # decreasing with u
     cbar = (np.sin(phi_edges[:-1]) - np.sin(phi_edges[1:])) / (phi_edges[:-1] - phi_edges[1:])
     return a + b * zbar[:, None] + c * sbar[:, None] * cbar[None, :]
 
@@ -43,8 +43,10 @@ def estimate(env, u, n):
 
 def test_direction_convention():
     env = EnvironmentMap(np.ones((16, 32)))
-    d = np.array([[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1],
-                  [1, 1e-9, 0.7071]], float)
+    d = np.array(
+        [[1, 0, 0], [0, 1, 0], [-1, 0, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1], [1, 1e-9, 0.7071]],
+        float,
+    )
     r, c = env.texel(d)
     # +X at the image centre, +Y at a quarter, −X at the left edge, −Y at three quarters;
     # the zenith is the top row.
@@ -56,9 +58,9 @@ def test_direction_convention():
 def random_map(H=32, W=64, seed=0):
     rng = np.random.default_rng(seed)
     L = rng.gamma(0.5, 100.0, (H, W))
-    L[rng.random((H, W)) < 0.2] = 0.0            # black texels, never sampled
-    L[3, :] = 0.0                                 # a black row
-    L[10, 20] = 5e4                               # a sun
+    L[rng.random((H, W)) < 0.2] = 0.0  # black texels, never sampled
+    L[3, :] = 0.0  # a black row
+    L[10, 20] = 5e4  # a sun
     return L
 
 
@@ -86,14 +88,14 @@ def test_samples_follow_pdf():
     # The returned pdf is the pdf of the direction (texel lookup agrees; edge rounding aside).
     assert np.mean(env.pdf(d) == pdf) > 0.999
     r, c = env.texel(d)
-    assert np.all(L[r, c] > 0) or np.mean(L[r, c] > 0) > 0.999   # black texels ~never hit
+    assert np.all(L[r, c] > 0) or np.mean(L[r, c] > 0) > 0.999  # black texels ~never hit
     # Texel counts vs expected probabilities: chi-square over the populated texels.
     p = (env._pdf_texel * env.texel_solid_angle_sr).ravel()
     counts = np.bincount(r * env.width + c, minlength=p.size)
     m = p * N > 5
     chi2 = (((counts[m] - N * p[m]) ** 2) / (N * p[m])).sum()
     dof = m.sum() - 1
-    assert chi2 < dof + 5 * math.sqrt(2 * dof)             # ≈ 5σ of the chi-square law
+    assert chi2 < dof + 5 * math.sqrt(2 * dof)  # ≈ 5σ of the chi-square law
 
 
 def test_constant_map_gives_pi_L():
@@ -125,9 +127,12 @@ def texel_quadrature(env, n, sub):
     zc = (ce[:-1, None] - f[None, :] * (ce[:-1] - ce[1:])[:, None]).ravel()
     dom = np.repeat((ce[:-1] - ce[1:]) / sub, sub) * 2 * math.pi / ww
     ph = math.pi - 2 * math.pi * (np.arange(ww) + 0.5) / ww
-    s = np.sqrt(1 - zc ** 2)
-    cos_n = (n[0] * s[:, None] * np.cos(ph)[None] + n[1] * s[:, None] * np.sin(ph)[None]
-             + n[2] * zc[:, None])
+    s = np.sqrt(1 - zc**2)
+    cos_n = (
+        n[0] * s[:, None] * np.cos(ph)[None]
+        + n[1] * s[:, None] * np.sin(ph)[None]
+        + n[2] * zc[:, None]
+    )
     Lq = np.repeat(np.repeat(env.radiance_cdm2, sub, 0), sub, 1)
     return float((Lq * np.maximum(cos_n, 0) * dom[:, None]).sum())
 
@@ -150,7 +155,7 @@ def test_linear_map_irradiance_converges(n):
     # order in the texel size (π/64): the estimator converges to `ref`, which is this close
     # to the closed form.
     assert abs(ref / exact - 1) < 2e-4
-    for N in (2 ** 12, 2 ** 16):
+    for N in (2**12, 2**16):
         est, se = estimate(env, np.random.default_rng(N).random((N, 2)), n)
         assert abs(est - ref) < 4 * se + qerr, (N, est, ref, se)
         assert abs(est - exact) < 4 * se + abs(ref - exact) + qerr
@@ -181,10 +186,12 @@ def test_qmc_beats_random_at_equal_n(capsys):
             ref, qerr = texel_reference(env, n)
             e_q = rmse_over_repeats(env, n, ref, N, R, "sobol")
             e_r = rmse_over_repeats(env, n, ref, N, R, "random")
-            lines.append(f"{name:9s} n={np.round(n, 2)}: N={N}, {R} repeats, relative RMSE: "
-                         f"sobol {e_q / ref:.1e}, random {e_r / ref:.1e} (x{e_r / e_q:.0f}); "
-                         f"reference ±{qerr / ref:.0e}")
-            assert qerr < 0.1 * e_q + 1e-9 * ref       # the reference resolves the QMC error
+            lines.append(
+                f"{name:9s} n={np.round(n, 2)}: N={N}, {R} repeats, relative RMSE: "
+                f"sobol {e_q / ref:.1e}, random {e_r / ref:.1e} (x{e_r / e_q:.0f}); "
+                f"reference ±{qerr / ref:.0e}"
+            )
+            assert qerr < 0.1 * e_q + 1e-9 * ref  # the reference resolves the QMC error
             assert e_q < 0.25 * e_r
     with capsys.disabled():
         print("\n" + "\n".join(lines))
@@ -193,11 +200,11 @@ def test_qmc_beats_random_at_equal_n(capsys):
 def test_emit_photons_carry_the_irradiance():
     L0 = 40.0
     env = EnvironmentMap(np.full((16, 32), L0))
-    N, R, r = 2 ** 17, 10.0, 3.0
+    N, R, r = 2**17, 10.0, 3.0
     o, w, flux = env.emit(np.random.default_rng(3).random((N, 4)), [0, 0, 0], R)
     # Every photon carries the same flux; their total is ∫ L dω · πR².
     np.testing.assert_allclose(flux, flux[0])
-    assert abs(flux.sum() / (4 * math.pi * L0 * math.pi * R ** 2) - 1) < 1e-12
+    assert abs(flux.sum() / (4 * math.pi * L0 * math.pi * R**2) - 1) < 1e-12
     # Origins on the disk tangent to the sphere at R·ω, within radius R of the tangent point.
     np.testing.assert_allclose(np.einsum("ij,ij->i", o, -w), R, rtol=1e-12)
     assert np.all(np.linalg.norm(o + R * w, axis=1) <= R * (1 + 1e-12))
@@ -209,7 +216,7 @@ def test_emit_photons_carry_the_irradiance():
     k = hit.sum()
     got = flux[0] * k
     exact = math.pi * L0 * math.pi * r * r
-    se = flux[0] * math.sqrt(k)                 # Poisson count error
+    se = flux[0] * math.sqrt(k)  # Poisson count error
     assert abs(got - exact) < 4 * se
 
 
@@ -224,23 +231,30 @@ def test_black_map_is_harmless():
 
 def test_rotation_and_exr_roundtrip(tmp_path):
     from luxmap.core.io.images import environment_from_exr, write_exr
+
     L = random_map(16, 32)
     rgb = np.stack([L * 2, L, L * 0.5], -1)
     p = tmp_path / "env.exr"
-    write_exr(p, np.zeros_like(L), rgb=rgb)                  # Y channel present but zero …
+    write_exr(p, np.zeros_like(L), rgb=rgb)  # Y channel present but zero …
     env = environment_from_exr(p, channel="Y")
     assert env.is_black
     import OpenEXR
-    with OpenEXR.File({"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
-                      {"RGB": rgb.astype(np.float32)}) as f:
+
+    with OpenEXR.File(
+        {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage},
+        {"RGB": rgb.astype(np.float32)},
+    ) as f:
         f.write(str(p))
-    env = environment_from_exr(p, scale=2.0)               # … RGB → Rec.709 Y
-    np.testing.assert_allclose(env.radiance_cdm2,
-                               2.0 * (rgb.astype(np.float32) @ [0.2126, 0.7152, 0.0722]), rtol=1e-6)
+    env = environment_from_exr(p, scale=2.0)  # … RGB → Rec.709 Y
+    np.testing.assert_allclose(
+        env.radiance_cdm2, 2.0 * (rgb.astype(np.float32) @ [0.2126, 0.7152, 0.0722]), rtol=1e-6
+    )
     # A 90° Z rotation moves the map's +X (image centre) to world +Y.
     rot = EnvironmentMap(L, matrix=rotation_z(math.pi / 2))
-    np.testing.assert_allclose(rot.radiance(np.array([[0, 1.0, 0.1]])),
-                               EnvironmentMap(L).radiance(np.array([[1.0, 0, 0.1]])))
+    np.testing.assert_allclose(
+        rot.radiance(np.array([[0, 1.0, 0.1]])),
+        EnvironmentMap(L).radiance(np.array([[1.0, 0, 0.1]])),
+    )
     d, pdf = rot.sample(np.random.default_rng(0).random((1000, 2)))
     assert np.mean(rot.pdf(d) == pdf) > 0.99
 
@@ -292,20 +306,25 @@ def test_convention_matches_blender_world(tmp_path):
     if probe.returncode != 0:
         pytest.skip("bpy module not importable in this Python")
     out = tmp_path / "world.exr"
-    run = subprocess.run([sys.executable, "-c", BLENDER_RENDER, str(out)], capture_output=True,
-                         text=True, timeout=120)
+    run = subprocess.run(
+        [sys.executable, "-c", BLENDER_RENDER, str(out)],
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     line = [ln for ln in run.stdout.splitlines() if ln.startswith("MATRIX")]
     assert line and out.exists(), run.stdout[-2000:] + run.stderr[-2000:]
-    M = np.array(eval(line[0][len("MATRIX"):]))
+    M = np.array(eval(line[0][len("MATRIX") :]))
     from luxmap.core.backward.camera import Camera
     from luxmap.core.io.images import read_exr
+
     ch, _ = read_exr(out)
     cam = Camera(12, 8, lens_mm=12, matrix_world=M)
     H, W = 16, 32
     _, d = cam.generate_rays(np.full((96, 2), 0.5), np.arange(96))
     r, c = EnvironmentMap(np.ones((H, W))).texel(d)
-    u_blender = ch["R"].ravel()                               # EXR rows are top-down
-    v_blender = ch["G"].ravel()                               # Blender v, bottom-up
+    u_blender = ch["R"].ravel()  # EXR rows are top-down
+    v_blender = ch["G"].ravel()  # Blender v, bottom-up
     np.testing.assert_allclose(u_blender, (c + 0.5) / W, atol=1e-6)
     np.testing.assert_allclose(1 - v_blender, (r + 0.5) / H, atol=1e-6)
 
@@ -314,6 +333,7 @@ def test_guided_search_equals_searchsorted():
     """sampling/cdf.py answers exactly what searchsorted answers: skewed tables, repeated
     edges (zero-probability texels), queries on, before and past the edges."""
     from luxmap.core.sampling.cdf import GuidedSearch
+
     rng = np.random.default_rng(1)
     for trial in range(12):
         e = np.sort(rng.random(int(rng.integers(2, 3000))) ** int(rng.integers(1, 8)))

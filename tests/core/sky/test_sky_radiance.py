@@ -1,6 +1,7 @@
 """Cross-checks of sky/standard.py against Radiance 6 (gensky, gendaylit, rtrace from the pyradiance
 wheel, an independent implementation): luminance in many directions, Perez coefficients,
 efficacies and normalisations. Skipped when pyradiance (dev extra) is not installed."""
+
 import math
 import os
 import subprocess
@@ -39,15 +40,25 @@ skyglow source ground
 def radiance(tmp_path, program, args, directions):
     """Radiance's sky description from `program args` and the luminance rtrace sees along
     `directions` (N, 3) from the origin (first channel; -O 2 / gensky units as given)."""
-    env = dict(os.environ, RAYPATH=f".{os.pathsep}{LIB}", PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}")
-    desc = subprocess.run([str(BIN / program), *map(str, args)], capture_output=True, text=True,
-                          env=env, check=True).stdout
+    env = dict(
+        os.environ, RAYPATH=f".{os.pathsep}{LIB}", PATH=f"{BIN}{os.pathsep}{os.environ['PATH']}"
+    )
+    desc = subprocess.run(
+        [str(BIN / program), *map(str, args)], capture_output=True, text=True, env=env, check=True
+    ).stdout
     (tmp_path / "sky.rad").write_text(desc + GLOW)
     with open(tmp_path / "sky.oct", "wb") as f:
         subprocess.run([str(BIN / "oconv"), "sky.rad"], cwd=tmp_path, stdout=f, env=env, check=True)
     rays = "\n".join(f"0 0 0 {x:.12f} {y:.12f} {z:.12f}" for x, y, z in directions) + "\n"
-    out = subprocess.run([str(BIN / "rtrace"), "-h", "-w", "-ab", "0", "-ov", "sky.oct"], cwd=tmp_path,
-                         input=rays, capture_output=True, text=True, env=env, check=True).stdout
+    out = subprocess.run(
+        [str(BIN / "rtrace"), "-h", "-w", "-ab", "0", "-ov", "sky.oct"],
+        cwd=tmp_path,
+        input=rays,
+        capture_output=True,
+        text=True,
+        env=env,
+        check=True,
+    ).stdout
     vals = np.array([float(line.split()[0]) for line in out.strip().splitlines()])
     return desc, vals
 
@@ -72,16 +83,16 @@ def blend(dz, sky, ground):
 
 
 def test_overcast_matches_gensky_c(tmp_path):
-    sun = direction_from_angles(35.0, 200.0)        # Radiance: 20° west of south
+    sun = direction_from_angles(35.0, 200.0)  # Radiance: 20° west of south
     d = directions(sun)
     d = np.vstack([d, [[0.3, 0.2, -0.9], [0, -0.5, -0.85]]])  # below: the ground alone
     d /= np.linalg.norm(d, axis=1)[:, None]
     desc, L = radiance(tmp_path, "gensky", ["-ang", 35, 20, "-c", "-B", 100, "-g", 0.2], d)
     sky = cie_sky("overcast", sun, diffuse_horizontal_lx=100.0, ground_reflectance=0.2)
     ground = sky.ground_luminance_cdm2
-    assert abs(brightfunc_args(desc)[2] / ground - 1) < 1e-3        # ρ E_h / π
+    assert abs(brightfunc_args(desc)[2] / ground - 1) < 1e-3  # ρ E_h / π
     ours = np.where(d[:, 2] > 0, blend(d[:, 2], sky.radiance(d), ground), blend(d[:, 2], 0, ground))
-    np.testing.assert_allclose(L, ours, rtol=1e-3)     # gensky prints 4 significant digits
+    np.testing.assert_allclose(L, ours, rtol=1e-3)  # gensky prints 4 significant digits
 
 
 @pytest.mark.parametrize("alt,azr", [(35.0, 20.0), (62.0, -75.0), (15.0, 140.0)])
@@ -90,7 +101,7 @@ def test_clear_matches_gensky_plus_s(tmp_path, alt, azr):
     d = directions(sun)
     desc, L = radiance(tmp_path, "gensky", ["-ang", alt, azr, "+s", "-b", 20], d)
     args = brightfunc_args(desc)
-    np.testing.assert_allclose(args[-3:], sun, atol=2e-6)          # the same sun direction
+    np.testing.assert_allclose(args[-3:], sun, atol=2e-6)  # the same sun direction
     sky = cie_sky("clear", sun, zenith_luminance_cdm2=20.0, ground="none")
     ours = blend(d[:, 2], sky.radiance(d), args[2])
     # gensky prints its normalisation to 4 digits (its zenith reads 19.99 for 20): compare
@@ -108,8 +119,13 @@ def test_perez_matches_gendaylit(tmp_path, dni, dhi):
     args = brightfunc_args(desc)
     # gendaylit -ang leaves the day number 0: Spencer's eccentricity for day 0
     g = -2 * math.pi / 365
-    ecc = (1.00011 + 0.034221 * math.cos(g) + 0.00128 * math.sin(g) + 0.000719 * math.cos(2 * g)
-           + 0.000077 * math.sin(2 * g))
+    ecc = (
+        1.00011
+        + 0.034221 * math.cos(g)
+        + 0.00128 * math.sin(g)
+        + 0.000719 * math.cos(2 * g)
+        + 0.000077 * math.sin(2 * g)
+    )
     sky = perez_sky(sun, dni, dhi, eccentricity=ecc, ground="none")
     np.testing.assert_allclose(sky.perez["coefficients"], args[2:7], atol=2e-6)
     # the relative distribution, blended with gendaylit's own ground as rtrace sees it

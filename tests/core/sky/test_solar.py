@@ -1,4 +1,5 @@
 """Sun position (NREL SPA) against the paper's published example, and the conventions."""
+
 import datetime as dt
 
 import numpy as np
@@ -16,21 +17,36 @@ from luxmap.core.sky.solar import (
 
 def test_spa_published_example():
     # Reda & Andreas (2004), Table A5.1 / §A5: the worked example
-    p = solar_position(dt.datetime(2003, 10, 17, 12, 30, 30), 39.742476, -105.1786, utc_offset_h=-7,
-                       elevation_m=1830.14, pressure_mbar=820, temperature_c=11, delta_t_s=67)
+    p = solar_position(
+        dt.datetime(2003, 10, 17, 12, 30, 30),
+        39.742476,
+        -105.1786,
+        utc_offset_h=-7,
+        elevation_m=1830.14,
+        pressure_mbar=820,
+        temperature_c=11,
+        delta_t_s=67,
+    )
     assert abs(p.zenith_deg - 50.11162) < 5e-6
     assert abs(p.azimuth_deg - 194.34024) < 5e-6
     assert abs(p.earth_sun_distance_au - 0.9965422974) < 1e-9
     # the same instant given as an aware datetime and as an ISO string
-    q = solar_position("2003-10-17T19:30:30+00:00", 39.742476, -105.1786, elevation_m=1830.14,
-                       pressure_mbar=820, temperature_c=11, delta_t_s=67)
+    q = solar_position(
+        "2003-10-17T19:30:30+00:00",
+        39.742476,
+        -105.1786,
+        elevation_m=1830.14,
+        pressure_mbar=820,
+        temperature_c=11,
+        delta_t_s=67,
+    )
     assert abs(q.zenith_deg - p.zenith_deg) < 1e-9 and abs(q.azimuth_deg - p.azimuth_deg) < 1e-9
 
 
 def test_julian_day_of_the_epochs():
     utc = dt.UTC
     assert julian_day(dt.datetime(2000, 1, 1, 12, tzinfo=utc)) == 2451545.0
-    assert julian_day(dt.datetime(1987, 1, 27, 0, tzinfo=utc)) == 2446822.5     # SPA Table A4.1
+    assert julian_day(dt.datetime(1987, 1, 27, 0, tzinfo=utc)) == 2446822.5  # SPA Table A4.1
     assert julian_day(dt.datetime(1600, 12, 31, 0, tzinfo=utc)) == 2305812.5
 
 
@@ -47,8 +63,8 @@ def test_noon_sun_is_south_in_the_north_and_north_in_the_south():
 
 
 def test_direction_convention_and_inverse():
-    np.testing.assert_allclose(direction_from_angles(0, 0), [0, 1, 0], atol=1e-15)     # north +y
-    np.testing.assert_allclose(direction_from_angles(0, 90), [1, 0, 0], atol=1e-15)    # east +x
+    np.testing.assert_allclose(direction_from_angles(0, 0), [0, 1, 0], atol=1e-15)  # north +y
+    np.testing.assert_allclose(direction_from_angles(0, 90), [1, 0, 0], atol=1e-15)  # east +x
     np.testing.assert_allclose(direction_from_angles(90, 33), [0, 0, 1], atol=1e-15)
     # north offset 90°: north turned to +x (clockwise from above), so south-facing → −x
     np.testing.assert_allclose(direction_from_angles(0, 180, 90), [-1, 0, 0], atol=1e-15)
@@ -64,8 +80,8 @@ def test_bad_sites():
         check_site(0, 181)
     with pytest.raises(SolarError, match="not an ISO date"):
         solar_position("21/06/2026 12:00", 45, 0)
-    assert check_site(48.85, 2.35, 2.0) == []          # Paris in summer time
-    w = check_site(48.85, 2.35, -5.0)                  # New York's zone in Paris
+    assert check_site(48.85, 2.35, 2.0) == []  # Paris in summer time
+    w = check_site(48.85, 2.35, -5.0)  # New York's zone in Paris
     assert len(w) == 1 and "utc_offset_h = -5 h" in w[0]
-    assert check_site(-33.9, 151.2, 11.0) == []        # Sydney in summer time
-    assert check_site(0.0, 179.0, -11.0) == []         # across the date line: 1 h away
+    assert check_site(-33.9, 151.2, 11.0) == []  # Sydney in summer time
+    assert check_site(0.0, 179.0, -11.0) == []  # across the date line: 1 h away

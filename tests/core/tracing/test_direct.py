@@ -32,7 +32,7 @@ def test_point_light_over_plane_exact():
     E = dl.illuminance_at(pts, n)
     d = light.position - pts
     r = np.linalg.norm(d, axis=1)
-    ref = light.intensity_cd * (d[:, 2] / r) / r ** 2
+    ref = light.intensity_cd * (d[:, 2] / r) / r**2
     np.testing.assert_allclose(E, ref, rtol=1e-9, atol=0)
     # back side sees nothing
     assert np.all(dl.illuminance_at(pts, -n) == 0)
@@ -47,7 +47,7 @@ def test_element_average_is_exact_for_isotropic_light():
     E, partial, _ = dl.element_flux(corners, sc.normal, sc.area, 0)
     # the two triangles together: the 100 × 100 square seen from height 1
     a = b = 50.0
-    omega_quadrant = math.atan(a * b / math.sqrt(1 + a * a + b * b))   # rectangle corner formula
+    omega_quadrant = math.atan(a * b / math.sqrt(1 + a * a + b * b))  # rectangle corner formula
     flux = 100.0 * 4 * omega_quadrant
     assert abs((E[:, 0] * sc.area).sum() - flux) < 1e-9 * flux
     assert not partial.any()
@@ -76,7 +76,9 @@ def test_tabulated_light_constant_equals_point():
     tab = TabulatedLight([0, 0, 2.0], th, ph, np.full((37, 5), 500.0))
     assert abs(tab.flux_lm - 4 * math.pi * 500) < 1e-6 * 4 * math.pi * 500
     # a cos θ profile about the nadir: E below = I0 cos θ · cos θ / r²
-    tab2 = TabulatedLight([0, 0, 2.0], th, [0.0], np.maximum(np.cos(np.radians(th)), 0)[:, None] * 1000)
+    tab2 = TabulatedLight(
+        [0, 0, 2.0], th, [0.0], np.maximum(np.cos(np.radians(th)), 0)[:, None] * 1000
+    )
     sc = plane_scene([tab2])
     dl = DirectLighting(sc, Tracer(sc))
     p = np.array([[1.0, 0.5, 0.0]])
@@ -87,7 +89,7 @@ def test_tabulated_light_constant_equals_point():
     # linear interpolation of cos on a 5° grid: compare to the interpolated table value
     theta = math.degrees(math.acos(c))
     I = np.interp(theta, th, np.maximum(np.cos(np.radians(th)), 0) * 1000)
-    assert abs(E - I * c / r ** 2) < 1e-9 * E
+    assert abs(E - I * c / r**2) < 1e-9 * E
 
 
 def test_shadow_and_glass_slab_fresnel():
@@ -95,6 +97,7 @@ def test_shadow_and_glass_slab_fresnel():
     light = PointLight([0, 0, 5.0], 1000.0)
     # slab of thickness 0.01 m, 2 m wide, at height 2 (closed box, outward normals)
     from tests.fixtures.scenes import box_mesh
+
     Vs, Fs = box_mesh((2.0, 2.0, 0.01), origin=(-1, -1, 2.0), inward=False)
     mats = [Material("floor", 0.5), Material("glass", transmission=1.0, ior=1.5)]
     sc = plane_scene([light], Vs, Fs, mats, np.r_[[0, 0], np.ones(len(Fs), int)])
@@ -106,9 +109,9 @@ def test_shadow_and_glass_slab_fresnel():
     r = np.linalg.norm(d, axis=1)
     cos = d[:, 2] / r
     F = fresnel_unpolarised(cos, 1.0, 1.5)
-    ref = 1000 * cos / r ** 2 * np.where(np.arange(3) < 2, (1 - F) ** 2, 1.0)
+    ref = 1000 * cos / r**2 * np.where(np.arange(3) < 2, (1 - F) ** 2, 1.0)
     np.testing.assert_allclose(E, ref, rtol=1e-9)
-    assert abs((1 - F[0]) ** 2 - 0.96 ** 2) < 1e-12      # normal incidence: F = 0.04
+    assert abs((1 - F[0]) ** 2 - 0.96**2) < 1e-12  # normal incidence: F = 0.04
     mats[1] = Material("wall", 0.5)
     sc2 = plane_scene([light], Vs, Fs, mats, np.r_[[0, 0], np.ones(len(Fs), int)])
     E2 = DirectLighting(sc2, Tracer(sc2)).illuminance_at(pts, n)
@@ -126,12 +129,15 @@ def test_fresnel_limits():
 def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
     from luxmap.core import SunLight
     from tests.fixtures.scenes import box_mesh
+
     d = np.array([0.5, 0.0, -1.0]) / math.sqrt(1.25)
     sun = SunLight(d, 80000.0)
     # a 1 m cube standing on the plane shadows a 1 × 0.5 m strip behind it (+x side)
     Vb, Fb = box_mesh((1.0, 1.0, 1.0), origin=(0, 0, 0), inward=False)
     Vf = np.array([[-5, -5, 0], [5, -5, 0], [5, 5, 0], [-5, 5, 0]], float)
-    sc = Scene(np.r_[Vf, Vb], np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4], 0, [Material("floor", 0.5)], [sun])
+    sc = Scene(
+        np.r_[Vf, Vb], np.r_[[[0, 1, 2], [0, 2, 3]], Fb + 4], 0, [Material("floor", 0.5)], [sun]
+    )
     dl = DirectLighting(sc, Tracer(sc))
     pts = np.array([[3.0, 2.0, 0], [-2.0, 0.5, 0], [1.2, 0.5, 0], [1.45, 0.5, 0], [1.55, 0.5, 0]])
     E = dl.illuminance_at(pts, np.tile([0, 0, 1.0], (5, 1)))
@@ -139,29 +145,33 @@ def test_sun_over_plane_is_exact_and_casts_the_geometric_shadow():
     np.testing.assert_allclose(E, [80000 * cos, 80000 * cos, 0, 0, 80000 * cos], rtol=1e-12)
     # the map: the floor's direct flux = E⊥ cos θ × (floor area − box footprint − shadow)
     from luxmap.core.forward.illumination_map import IlluminationMap
+
     imap = IlluminationMap(sc).build(dl)
     floor = imap.leaf_tri < 2
     flux = (imap.direct_lx[floor, 0] * imap.leaf_area[floor]).sum()
-    exact = 80000 * cos * (100.0 - 1.0 - 0.5)         # the 10 m × 10 m floor
+    exact = 80000 * cos * (100.0 - 1.0 - 0.5)  # the 10 m × 10 m floor
     # quadrature error only on elements the shadow outline crosses: bound it by their flux
     c = imap.leaf_corners[floor]
-    x, y, tol = c[:, :, 0], c[:, :, 1], 1e-9        # corners on the outline count as neither
+    x, y, tol = c[:, :, 0], c[:, :, 1], 1e-9  # corners on the outline count as neither
     inside = (x > tol) & (x < 1.5 - tol) & (y > tol) & (y < 1 - tol)
     outside = (x < -tol) | (x > 1.5 + tol) | (y < -tol) | (y > 1 + tol)
     on_edge = inside.any(1) & outside.any(1)
     bound = 80000 * cos * imap.leaf_area[floor][on_edge].sum()
     assert abs(flux - exact) < bound, (flux, exact, bound)
-    assert bound < 0.002 * exact                      # the outline was refined, not smeared
+    assert bound < 0.002 * exact  # the outline was refined, not smeared
 
 
 def test_area_light_converges_to_the_rectangle_configuration_factor():
     """E below a corner of a uniform Lambertian rectangle = M·F (closed form); the cell grid
     converges as N⁻² toward it."""
     from luxmap.core import area_light
+
     a, b, c = 2.0, 1.0, 1.5
     A, B = a / c, b / c
-    F = (A / math.sqrt(1 + A * A) * math.atan(B / math.sqrt(1 + A * A))
-         + B / math.sqrt(1 + B * B) * math.atan(A / math.sqrt(1 + B * B))) / (2 * math.pi)
+    F = (
+        A / math.sqrt(1 + A * A) * math.atan(B / math.sqrt(1 + A * A))
+        + B / math.sqrt(1 + B * B) * math.atan(A / math.sqrt(1 + B * B))
+    ) / (2 * math.pi)
     phi = 1000.0
     ref = phi / (a * b) * F
     errs = []
@@ -169,11 +179,13 @@ def test_area_light_converges_to_the_rectangle_configuration_factor():
         lights = area_light([a / 2, b / 2, c], [0, 0, -1], [1, 0, 0], a, b, phi, cells=(N, N))
         assert abs(sum(L.flux_lm for L in lights) - phi) < 1e-9 * phi
         sc = plane_scene(lights)
-        E = DirectLighting(sc, Tracer(sc)).illuminance_at(np.array([[0, 0, 0.0]]), np.array([[0, 0, 1.0]]))[0]
+        E = DirectLighting(sc, Tracer(sc)).illuminance_at(
+            np.array([[0, 0, 0.0]]), np.array([[0, 0, 1.0]])
+        )[0]
         errs.append(E / ref - 1)
     assert abs(errs[2]) < 3e-4
     for e0, e1 in zip(errs, errs[1:]):
-        assert 3.5 < e0 / e1 < 4.5                     # second-order convergence
+        assert 3.5 < e0 / e1 < 4.5  # second-order convergence
 
 
 def test_thin_pane_transmits_the_two_interface_series_straight_through():
@@ -189,13 +201,13 @@ def test_thin_pane_transmits_the_two_interface_series_straight_through():
     d = light.position - pts
     r = np.linalg.norm(d, axis=1)
     cos = d[:, 2] / r
-    st = np.sqrt(1 - cos ** 2) / 1.5
-    ct = np.sqrt(1 - st ** 2)
+    st = np.sqrt(1 - cos**2) / 1.5
+    ct = np.sqrt(1 - st**2)
     rs = ((cos - 1.5 * ct) / (cos + 1.5 * ct)) ** 2
     rp = ((ct - 1.5 * cos) / (ct + 1.5 * cos)) ** 2
     T = 0.5 * ((1 - rs) / (1 + rs) + (1 - rp) / (1 + rp))
-    np.testing.assert_allclose(E, 1000 * cos / r ** 2 * 0.9 * T, rtol=1e-9)
-    assert abs((1 - 0.04) / (1 + 0.04) - 0.923077) < 1e-6     # 92.3 % at normal incidence
+    np.testing.assert_allclose(E, 1000 * cos / r**2 * 0.9 * T, rtol=1e-9)
+    assert abs((1 - 0.04) / (1 + 0.04) - 0.923077) < 1e-6  # 92.3 % at normal incidence
 
 
 def test_a_spot_skips_only_points_it_cannot_light():

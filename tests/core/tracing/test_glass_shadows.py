@@ -21,16 +21,22 @@ def _glass_and_walls(rng):
     for i in range(30):
         x0, y0, z0 = rng.uniform([0, 0, 0], [10, 10, 4])
         w, h = rng.uniform(0.5, 2.0, 2)
-        for layer in range(1 + i % 3):                           # up to 3 panes deep
+        for layer in range(1 + i % 3):  # up to 3 panes deep
             y = y0 + 0.02 * layer
             V = np.array([[x0, y, z0], [x0 + w, y, z0], [x0 + w, y, z0 + h], [x0, y, z0 + h]])
             F = np.array([[0, 1, 2], [0, 2, 3]] if layer % 2 else [[0, 2, 1], [0, 3, 2]])
             parts.append((V, F, 1 + (i % 2)))
     parts.append((*box_mesh((1.0, 1.0, 1.0), (5.0, 5.0, 1.0), inward=False), 3))
     V, F, M = join_meshes(parts)
-    mats = [Material("wall", 0.5), Material("pane", transmission=0.9, ior=1.5, thin=True),
-            Material("pane2", transmission=0.8, ior=1.52, thin=True), Material("block", transmission=0.9, ior=1.5)]
-    return Scene(V, F, M, mats, [PointLight([6.0, 6.0, 5.5], 100.0)], np.zeros((0, 3)), np.zeros((0, 3)))
+    mats = [
+        Material("wall", 0.5),
+        Material("pane", transmission=0.9, ior=1.5, thin=True),
+        Material("pane2", transmission=0.8, ior=1.52, thin=True),
+        Material("block", transmission=0.9, ior=1.5),
+    ]
+    return Scene(
+        V, F, M, mats, [PointLight([6.0, 6.0, 5.5], 100.0)], np.zeros((0, 3)), np.zeros((0, 3))
+    )
 
 
 def test_transmittance_equals_following_every_occluded_ray():
@@ -41,12 +47,12 @@ def test_transmittance_equals_following_every_occluded_ray():
     n = 40_000
     a = rng.uniform([0.01, 0.01, 0.01], [11.99, 11.99, 5.99], (n, 3))
     b = rng.uniform([0.01, 0.01, 0.01], [11.99, 11.99, 5.99], (n, 3))
-    b[: n // 4, 1] = a[: n // 4, 1] + rng.normal(0, 1e-3, n // 4)    # rays nearly along panes
+    b[: n // 4, 1] = a[: n // 4, 1] + rng.normal(0, 1e-3, n // 4)  # rays nearly along panes
     d = b - a
     dist = np.linalg.norm(d, axis=1)
     d /= dist[:, None]
     T = direct.transmittance(a, d, dist)
-    occluded = tracer.occluded(a, d, dist)                           # the reference: all of them
+    occluded = tracer.occluded(a, d, dist)  # the reference: all of them
     Tg, blocker, _ = direct.through_glass(a[occluded], d[occluded], dist[occluded])
     ref = (~occluded).astype(float)
     ref[occluded] = np.where(blocker < 0, Tg, 0.0)
@@ -56,5 +62,7 @@ def test_transmittance_equals_following_every_occluded_ray():
     # the glass Embree scene is in the memory plan
     n_glass = int(sc.mat_clear_glass[sc.material_index].sum())
     assert tracer.part_triangles == n_glass > 0
-    assert (plan_memory(sc.n_triangles, bvh_triangles=tracer.part_triangles).triangle_bytes
-            - plan_memory(sc.n_triangles).triangle_bytes) == n_glass * EMBREE_BYTES_PER_TRIANGLE
+    assert (
+        plan_memory(sc.n_triangles, bvh_triangles=tracer.part_triangles).triangle_bytes
+        - plan_memory(sc.n_triangles).triangle_bytes
+    ) == n_glass * EMBREE_BYTES_PER_TRIANGLE

@@ -41,18 +41,22 @@ class _Mesh:
         self.n += (nx + 1) * (ny + 1)
 
     def scene(self, lights):
-        return Scene(np.concatenate(self.V), np.concatenate(self.F), 0, [Material("w", 0.5)], lights)
+        return Scene(
+            np.concatenate(self.V), np.concatenate(self.F), 0, [Material("w", 0.5)], lights
+        )
 
 
 def _box(m, lo, hi, skip=()):
     """The six faces of the box lo..hi (single planes), but those named in `skip`."""
     (x0, y0, z0), (x1, y1, z1) = lo, hi
-    faces = {"z0": ([x0, y0, z0], [x1 - x0, 0, 0], [0, y1 - y0, 0]),
-             "z1": ([x0, y0, z1], [x1 - x0, 0, 0], [0, y1 - y0, 0]),
-             "y0": ([x0, y0, z0], [x1 - x0, 0, 0], [0, 0, z1 - z0]),
-             "y1": ([x0, y1, z0], [x1 - x0, 0, 0], [0, 0, z1 - z0]),
-             "x0": ([x0, y0, z0], [0, y1 - y0, 0], [0, 0, z1 - z0]),
-             "x1": ([x1, y0, z0], [0, y1 - y0, 0], [0, 0, z1 - z0])}
+    faces = {
+        "z0": ([x0, y0, z0], [x1 - x0, 0, 0], [0, y1 - y0, 0]),
+        "z1": ([x0, y0, z1], [x1 - x0, 0, 0], [0, y1 - y0, 0]),
+        "y0": ([x0, y0, z0], [x1 - x0, 0, 0], [0, 0, z1 - z0]),
+        "y1": ([x0, y1, z0], [x1 - x0, 0, 0], [0, 0, z1 - z0]),
+        "x0": ([x0, y0, z0], [0, y1 - y0, 0], [0, 0, z1 - z0]),
+        "x1": ([x1, y0, z0], [0, y1 - y0, 0], [0, 0, z1 - z0]),
+    }
     for k, f in faces.items():
         if k not in skip:
             m.quad(*f)
@@ -74,8 +78,11 @@ def doorway_scene():
             for j, y in enumerate((0.8, 2.0, 3.2)):
                 p = [room + x, y, 2.7]
                 spot = room == 0 and (i, j) in ((2, 1), (1, 2))
-                lights.append(SpotLight(p, [1, 0, -0.6], 600.0, 90.0, 0.2) if spot
-                              else PointLight(p, 120.0 + 10 * (3 * i + j)))
+                lights.append(
+                    SpotLight(p, [1, 0, -0.6], 600.0, 90.0, 0.2)
+                    if spot
+                    else PointLight(p, 120.0 + 10 * (3 * i + j))
+                )
     return m.scene(lights)
 
 
@@ -84,11 +91,17 @@ def stairwell_scene():
     (x 4-5.5, y 1-3 m); nine lights just under the slab, none upstairs."""
     m = _Mesh(0.3)
     _box(m, (0, 0, 0), (6, 4, 6))
-    for p0, ex, ey in (([0, 0, 3], [4, 0, 0], [0, 4, 0]), ([5.5, 0, 3], [0.5, 0, 0], [0, 4, 0]),
-                       ([4, 0, 3], [1.5, 0, 0], [0, 1, 0]), ([4, 3, 3], [1.5, 0, 0], [0, 1, 0])):
+    for p0, ex, ey in (
+        ([0, 0, 3], [4, 0, 0], [0, 4, 0]),
+        ([5.5, 0, 3], [0.5, 0, 0], [0, 4, 0]),
+        ([4, 0, 3], [1.5, 0, 0], [0, 1, 0]),
+        ([4, 3, 3], [1.5, 0, 0], [0, 1, 0]),
+    ):
         m.quad(p0, ex, ey)
-    lights = [PointLight([x, y, 2.8], 150.0 + 5 * k) for k, (x, y) in
-              enumerate((x, y) for x in (1.0, 3.0, 5.0) for y in (0.8, 2.0, 3.2))]
+    lights = [
+        PointLight([x, y, 2.8], 150.0 + 5 * k)
+        for k, (x, y) in enumerate((x, y) for x in (1.0, 3.0, 5.0) for y in (0.8, 2.0, 3.2))
+    ]
     return m.scene(lights)
 
 
@@ -108,10 +121,13 @@ def _flux_per_light(im, n):
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("make, region, dropped", [
-    (doorway_scene, lambda c: (c[:, 0] > 4.0 + 1e-6) & (c[:, 0] < 8.0 - 1e-6), 0.2),     # room B
-    (stairwell_scene, lambda c: c[:, 2] > 3.0 + 1e-6, 0.03),                              # upstairs
-])
+@pytest.mark.parametrize(
+    "make, region, dropped",
+    [
+        (doorway_scene, lambda c: (c[:, 0] > 4.0 + 1e-6) & (c[:, 0] < 8.0 - 1e-6), 0.2),  # room B
+        (stairwell_scene, lambda c: c[:, 2] > 3.0 + 1e-6, 0.03),  # upstairs
+    ],
+)
 def test_the_visibility_choice_drops_only_lights_the_map_reads_dark(make, region, dropped):
     """Every light's flux on the map, and the map's elements, as without the visibility
     choice: to 1e-6 (a light seen only through a crack between the probes would be lost;
@@ -139,15 +155,20 @@ def test_the_visibility_choice_drops_only_lights_the_map_reads_dark(make, region
     lit = region(c) & (im.direct_lx.max(1) > 0)
     assert lit.sum() > 0.2 * region(c).sum()
     reg = region(ref.leaf_corners.mean(1))
-    np.testing.assert_allclose(np.sum(im.direct_lx[region(c)] * im.leaf_area[region(c), None]),
-                               np.sum(ref.direct_lx[reg] * ref.leaf_area[reg, None]), rtol=1e-6)
+    np.testing.assert_allclose(
+        np.sum(im.direct_lx[region(c)] * im.leaf_area[region(c), None]),
+        np.sum(ref.direct_lx[reg] * ref.leaf_area[reg, None]),
+        rtol=1e-6,
+    )
 
 
 def _floor_points(sc, x0, x1, n, rng):
     """n random points on the floor triangles with centroids in x0 < x < x1, with their
     triangles and normals facing up."""
     c = sc.triangle_vertices.mean(1)
-    tri = np.flatnonzero((np.abs(sc.triangle_vertices[:, :, 2]).max(1) < 1e-9) & (c[:, 0] > x0) & (c[:, 0] < x1))
+    tri = np.flatnonzero(
+        (np.abs(sc.triangle_vertices[:, :, 2]).max(1) < 1e-9) & (c[:, 0] > x0) & (c[:, 0] < x1)
+    )
     t = rng.choice(tri, n)
     b = rng.dirichlet([1, 1, 1], n)
     P = np.einsum("nk,nkj->nj", b, sc.triangle_vertices[t])
@@ -161,6 +182,7 @@ def test_gather_hits_draw_among_the_lights_their_cell_sees_unbiased():
     and with most lights left to the roulette (a probe share of 0.3), the mean of many
     draws is the exhaustive sum (z-scores against the draws' own spread)."""
     import luxmap.core.tracing.direct as direct_mod
+
     sc = doorway_scene()
     d = DirectLighting(sc, Tracer(sc))
     assert d.gather_split is not None and d.gather_visibility
@@ -168,10 +190,14 @@ def test_gather_hits_draw_among_the_lights_their_cell_sees_unbiased():
     P, N, t = _floor_points(sc, 0.3, 3.7, 150, rng)
     exhaustive = d.illuminance_at(P, N, prim=t)
     for seed in (1, 2):
-        np.testing.assert_allclose(d.illuminance_at(P, N, prim=t, seed=seed, samples=1, select=np.inf),
-                                   exhaustive, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(
+            d.illuminance_at(P, N, prim=t, seed=seed, samples=1, select=np.inf),
+            exhaustive,
+            rtol=1e-9,
+            atol=1e-12,
+        )
     cell, Lptr, *_ = d._cell_lights(t)
-    assert np.all(Lptr[cell + 1] - Lptr[cell] <= 10)          # A's nine lights (+1 through the wall's cell)
+    assert np.all(Lptr[cell + 1] - Lptr[cell] <= 10)  # A's nine lights (+1 through the wall's cell)
     for share in (direct_mod.GATHER_PROBE_SHARE, 0.3):
         d = DirectLighting(sc, Tracer(sc))
         d_share = direct_mod.GATHER_PROBE_SHARE
@@ -180,9 +206,13 @@ def test_gather_hits_draw_among_the_lights_their_cell_sees_unbiased():
             P, N, t = _floor_points(sc, 4.2, 7.8, 40, rng)
             ref = d.illuminance_at(P, N, prim=t)
             R = 3000
-            PR = np.repeat(P, R, axis=0) + np.c_[rng.uniform(-1e-6, 1e-6, (len(P) * R, 2)), np.zeros(len(P) * R)]
-            est = d.illuminance_at(PR, np.repeat(N, R, axis=0), prim=np.repeat(t, R), seed=5, samples=1,
-                                   select=np.inf).reshape(len(P), R)
+            PR = (
+                np.repeat(P, R, axis=0)
+                + np.c_[rng.uniform(-1e-6, 1e-6, (len(P) * R, 2)), np.zeros(len(P) * R)]
+            )
+            est = d.illuminance_at(
+                PR, np.repeat(N, R, axis=0), prim=np.repeat(t, R), seed=5, samples=1, select=np.inf
+            ).reshape(len(P), R)
         finally:
             direct_mod.GATHER_PROBE_SHARE = d_share
         lit = ref > 1e-3 * ref.max()
@@ -190,4 +220,4 @@ def test_gather_hits_draw_among_the_lights_their_cell_sees_unbiased():
         m, se = est.mean(1), est.std(1, ddof=1) / np.sqrt(R)
         z = (m[lit] - ref[lit]) / np.maximum(se[lit], 1e-9 * ref[lit])
         assert np.max(np.abs(z)) < 4.5, share
-        assert np.sqrt(np.mean(z ** 2)) < 1.6, share
+        assert np.sqrt(np.mean(z**2)) < 1.6, share

@@ -22,8 +22,17 @@ L_SKY = 1000.0
 
 def room_scene(points, normals, material=None, portals=None):
     V, F, _ = side_lit_room()
-    return Scene(V, F, 0, [material or Material("black", 0.0)], [], points, normals,
-                 environment=EnvironmentMap(np.full((1, 2), L_SKY)), portals=portals)
+    return Scene(
+        V,
+        F,
+        0,
+        [material or Material("black", 0.0)],
+        [],
+        points,
+        normals,
+        environment=EnvironmentMap(np.full((1, 2), L_SKY)),
+        portals=portals,
+    )
 
 
 def floor_sensors(n=4):
@@ -37,7 +46,7 @@ def test_opening_found_and_oriented_outwards():
     p = prepare_portals(sc, Tracer(sc))
     assert p is not None and p.n_groups == 1
     assert p.total_area == pytest.approx(2.0)
-    assert np.allclose(p.normal, [0, -1, 0])                 # the outside is towards −y
+    assert np.allclose(p.normal, [0, -1, 0])  # the outside is towards −y
     assert prepare_portals(sc, Tracer(sc), "off") is None
     assert prepare_portals(sc, Tracer(sc), "marked") is None
 
@@ -70,9 +79,9 @@ def test_sky_component_exact_with_portals():
     lit = ref > 0
     assert np.all(np.abs(e[lit] / ref[lit] - 1) < 0.01)
     z = (e[lit] - ref[lit]) / se[lit]
-    assert np.sqrt(np.mean(z ** 2)) < 2.0 and np.abs(z).max() < 5
+    assert np.sqrt(np.mean(z**2)) < 2.0 and np.abs(z).max() < 5
     off = simulate(room_scene(P, N), Settings(photons=0, portals="off"))
-    assert np.median(se[lit] / off.sensor_stderr_lx[lit]) < 0.5       # and the portals pay
+    assert np.median(se[lit] / off.sensor_stderr_lx[lit]) < 0.5  # and the portals pay
     # points on the window's wall see the opening edge-on (E = 0); the gather starts them a
     # few tracer offsets into the room (sensor_origins.py): bounded by E one offset further
     sim = Simulation(sc, Settings(photons=0))
@@ -91,10 +100,12 @@ def test_black_room_sensor_readings_trace_no_photons():
     ref = lambert_polygon_irradiance(P, N, side_lit_room()[2], L_SKY)
     lit = ref > 0
     z = (r.sensor_illuminance_lx[lit] - ref[lit]) / r.sensor_stderr_lx[lit]
-    assert np.sqrt(np.mean(z ** 2)) < 2.0 and np.abs(z).max() < 5
-    grey = simulate(room_scene(P, N, Material("grey", 0.5)), Settings(detail="sensors", photons=1 << 12,
-                                                                    gather_rays=16))
-    assert grey.stats["photons"] == 1 << 12                   # a room that reflects: traced
+    assert np.sqrt(np.mean(z**2)) < 2.0 and np.abs(z).max() < 5
+    grey = simulate(
+        room_scene(P, N, Material("grey", 0.5)),
+        Settings(detail="sensors", photons=1 << 12, gather_rays=16),
+    )
+    assert grey.stats["photons"] == 1 << 12  # a room that reflects: traced
 
 
 def test_portals_on_or_off_same_mean():
@@ -109,27 +120,44 @@ def test_portals_on_or_off_same_mean():
         sc = room_scene(P, N, grey)
         # a map of 5 levels: the error bars are the same as on the default map (the
         # sensors' gathers set them), at a fifth of the time
-        r = simulate(sc, Settings(photons=1 << 16, portals=mode, sampler="random", gather_rays=512,
-                                  refinement=RefinementSettings(max_level=5)))
+        r = simulate(
+            sc,
+            Settings(
+                photons=1 << 16,
+                portals=mode,
+                sampler="random",
+                gather_rays=512,
+                refinement=RefinementSettings(max_level=5),
+            ),
+        )
         out[mode] = r.sensor_illuminance_lx, r.sensor_stderr_lx
     (a, sa), (b, sb) = out["auto"], out["off"]
-    z = (a - b) / np.sqrt(sa ** 2 + sb ** 2)
+    z = (a - b) / np.sqrt(sa**2 + sb**2)
     assert np.abs(z).max() < 4.0, z
 
 
 def test_portal_key_in_scene_file():
     V, F, win = side_lit_room()
-    d = {"luxmap_scene": 1, "materials": {"black": {}},
-         "meshes": [{"name": "room", "material": "black", "vertices": V.tolist(), "triangles": F.tolist()},
-                    {"name": "window", "portal": True, "vertices": win.tolist(),
-                     "triangles": [[0, 1, 2], [0, 2, 3]]}],
-         "environment": {"uniform_cdm2": 1000.0}}
+    d = {
+        "luxmap_scene": 1,
+        "materials": {"black": {}},
+        "meshes": [
+            {"name": "room", "material": "black", "vertices": V.tolist(), "triangles": F.tolist()},
+            {
+                "name": "window",
+                "portal": True,
+                "vertices": win.tolist(),
+                "triangles": [[0, 1, 2], [0, 2, 3]],
+            },
+        ],
+        "environment": {"uniform_cdm2": 1000.0},
+    }
     sc = scene_from_dict(json.loads(json.dumps(d)))
-    assert sc.n_triangles == len(F)                       # the portal is no geometry
+    assert sc.n_triangles == len(F)  # the portal is no geometry
     assert sc.portals.names == ["window"] and sc.portals.total_area == pytest.approx(2.0)
     p = prepare_portals(sc, Tracer(sc), "marked")
     assert np.allclose(p.normal, [0, -1, 0])
-    back = scene_to_dict(sc)                              # written back: still a portal
+    back = scene_to_dict(sc)  # written back: still a portal
     assert [m["name"] for m in back["meshes"] if m.get("portal")] == ["window"]
     back["environment"] = d["environment"]
     again = scene_from_dict(json.loads(json.dumps(back)))
@@ -142,8 +170,14 @@ def test_portal_key_in_scene_file():
 def test_portal_that_bounds_no_room_is_refused():
     V, F, _ = side_lit_room()
     far = np.array([[10, 10, 0], [11, 10, 0], [11, 11, 0]], float)[None]
-    sc = Scene(V, F, 0, [Material("black", 0.0)], environment=EnvironmentMap(np.full((1, 2), 1.0)),
-               portals=Portals(far, names=["stray"]))
+    sc = Scene(
+        V,
+        F,
+        0,
+        [Material("black", 0.0)],
+        environment=EnvironmentMap(np.full((1, 2), 1.0)),
+        portals=Portals(far, names=["stray"]),
+    )
     with pytest.raises(SceneError, match="'stray' bounds no room"):
         prepare_portals(sc, Tracer(sc))
 
@@ -157,8 +191,10 @@ def test_sky_photons_through_portals_carry_the_exact_flux():
     for mode in ("auto", "off"):
         sim = Simulation(room_scene(P, N), Settings(photons=1 << 16, portals=mode))
         n = (1 << 16) // sim.settings.scrambles
-        inside = [np.sum(sim.secondary_lx(sim.trace(r, 0, n))[0][:, 0] * sim.imap.leaf_area)
-                  for r in range(sim.settings.scrambles)]
+        inside = [
+            np.sum(sim.secondary_lx(sim.trace(r, 0, n))[0][:, 0] * sim.imap.leaf_area)
+            for r in range(sim.settings.scrambles)
+        ]
         out[mode] = np.mean(inside), np.std(inside, ddof=1) / np.sqrt(len(inside))
     exact = np.pi * L_SKY * 2.0
     m, se = out["auto"]
@@ -170,13 +206,21 @@ def ground_room(points):
     """The side-lit black room on a ρ 0.3 ground out to 300 m under a uniform sky that is
     black below the horizon; sensors on the ceiling, facing down."""
     from tests.fixtures.daylight_rooms import ground_mesh
+
     V, F, _ = side_lit_room()
     Vg, Fg = ground_mesh()
     mi = np.r_[np.zeros(len(F), int), np.ones(len(Fg), int)]
     N = np.tile([0, 0, -1.0], (len(points), 1))
-    return Scene(np.vstack([V, Vg]), np.vstack([F, Fg + len(V)]), mi,
-                 [Material("black", 0.0), Material("ground", 0.3)], [], points, N,
-                 environment=EnvironmentMap(np.array([[L_SKY], [0.0]])))
+    return Scene(
+        np.vstack([V, Vg]),
+        np.vstack([F, Fg + len(V)]),
+        mi,
+        [Material("black", 0.0), Material("ground", 0.3)],
+        [],
+        points,
+        N,
+        environment=EnvironmentMap(np.array([[L_SKY], [0.0]])),
+    )
 
 
 @pytest.mark.slow
@@ -188,13 +232,14 @@ def test_ground_seen_through_an_opening_is_gathered_not_read_from_the_map():
     at 2^20 errors of −8.7 … +5.7 % with |z| up to 4.0 (a bias the error bars miss); now
     within 4 % at 2^14, standard errors ≤ 1.8 %, RMS z 1.36 over 6 seeds × 9 points."""
     from tests.fixtures.daylight_rooms import ceiling_ground_reflected
+
     P = np.array([[x, y, 3.0] for x in (1.0, 2.0, 3.0) for y in (0.5, 2.0, 3.5)])
     sc = ground_room(P)
     r = simulate(sc, Settings(photons=1 << 14, gather_rays=512))
     ref = ceiling_ground_reflected(P, L_SKY, 0.3, order=48)
     e, se = r.sensor_illuminance_lx, r.sensor_stderr_lx
     z = (e - ref) / se
-    assert np.sqrt(np.mean(z ** 2)) < 1.8 and np.abs(z).max() < 6, (z, e / ref - 1)
+    assert np.sqrt(np.mean(z**2)) < 1.8 and np.abs(z).max() < 6, (z, e / ref - 1)
     assert np.max(se / e) < 0.05
 
 
@@ -207,11 +252,20 @@ def test_back_wall_lit_through_the_opening_under_the_stopping_rule():
     horizon that pass the ground's edge (atan(1.5 / 300) = 0.29°): a difference of scenes,
     not an error of the estimate (docs/daylight.md)."""
     from tests.fixtures.daylight_rooms import window_irradiance
+
     P = np.array([[x, 4.0, z] for x in (1.0, 2.0, 3.0) for z in (0.5, 1.5, 2.5)])
     N = np.tile([0.0, -1.0, 0.0], (len(P), 1))
     base = ground_room(P)
-    sc = Scene(base.vertices, base.triangles, base.material_index, base.materials, [], P, N,
-               environment=base.environment)
+    sc = Scene(
+        base.vertices,
+        base.triangles,
+        base.material_index,
+        base.materials,
+        [],
+        P,
+        N,
+        environment=base.environment,
+    )
     ref = window_irradiance(P, N, L_SKY, 0.3)
     z = []
     for seed in range(3):
@@ -222,19 +276,23 @@ def test_back_wall_lit_through_the_opening_under_the_stopping_rule():
     # 27 z-scores of R = 8 randomisations (t(7), E z² = 1.4): RMS within 0.6..1.6, no |z|
     # above 6 (1.5 % of honest runs have one); the endless-ground reference gave RMS 3.0
     # and |z| up to 7.6
-    assert 0.6 < np.sqrt(np.mean(z ** 2)) < 1.6 and np.abs(z).max() < 6, z
+    assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6 and np.abs(z).max() < 6, z
+
+
 def test_pane_components_equal_scipys_connected_components():
     """tracing/portals._components (the shells' NumPy union-find) labels triangles sharing
     vertices as SciPy's csgraph did, component numbers in the same order."""
     sparse = pytest.importorskip("scipy.sparse")
     csgraph = pytest.importorskip("scipy.sparse.csgraph")
     from luxmap.core.tracing.portals import _components
+
     rng = np.random.default_rng(0)
     for _ in range(40):
         nv, T = int(rng.integers(3, 300)), int(rng.integers(1, 300))
         tris = rng.integers(0, nv, (T, 3))
-        m = sparse.coo_matrix((np.ones(3 * T), (np.repeat(np.arange(T), 3), tris.ravel() + T)),
-                              shape=(T + nv,) * 2)
+        m = sparse.coo_matrix(
+            (np.ones(3 * T), (np.repeat(np.arange(T), 3), tris.ravel() + T)), shape=(T + nv,) * 2
+        )
         lab = csgraph.connected_components(m, directed=False)[1]
         ref = np.unique(lab[:T], return_inverse=True)[1].reshape(-1)
         assert np.array_equal(_components(tris, nv), ref)

@@ -69,23 +69,22 @@ def per_face(export, values) -> list:
     return [v[base[t] : base[t + 1]] for t in range(len(export.targets))]
 
 
-def _pm(x, scale=100.0, unit=" %") -> str:
-    se = x.get("stderr")
-    return f"{scale * x['mean']:.1f}" + (f" ± {scale * se:.1f}" if se is not None else "") + unit
-
-
 def summary_lines(results: dict, export) -> list:
     """The Results panel's Annual lines: the run's metrics, then per calculation surface."""
+    from ...core.annual.metrics import share_text
+
     m = results["metrics"]
     lines = [
         f"{m['occupied_hours']} occupied hours, {results.get('weather', {}).get('name', '')}".strip(
             ", "
         ),
-        f"sDA{m['sDA']['threshold_lx']:g}/{100 * m['sDA']['time_share']:g}%: {_pm(m['sDA'])}; "
+        f"sDA{m['sDA']['threshold_lx']:g}/{100 * m['sDA']['time_share']:g}%: {share_text(m['sDA'])}; "
         f"ASE{m['ASE']['threshold_lx']:g},{m['ASE']['hours']:g}h: {100 * m['ASE']['share']:.1f} %",
         f"LEED v4: {m['LEED']['v4']['points']} points, v4.1: {m['LEED']['v4.1']['points']} points",
         "UDI: "
-        + ", ".join(f"{b} {_pm(s)}" for b, s in zip(m["UDI"]["bands"], m["UDI"]["mean_share"])),
+        + ", ".join(
+            f"{b} {share_text(s)}" for b, s in zip(m["UDI"]["bands"], m["UDI"]["mean_share"])
+        ),
     ]
     en = m.get("EN17037")
     if en:
@@ -186,9 +185,12 @@ class LUXMAP_OT_annual(bpy.types.Operator):
             return {"CANCELLED"}
         finally:
             wm.progress_end()
+        from ...core.annual.metrics import share_text
+
         m = out["metrics"]
         self.report(
-            {"INFO"}, f"Annual daylight: sDA {_pm(m['sDA'])}, ASE {100 * m['ASE']['share']:.1f} %"
+            {"INFO"},
+            f"Annual daylight: sDA {share_text(m['sDA'])}, ASE {100 * m['ASE']['share']:.1f} %",
         )
         return {"FINISHED"}
 

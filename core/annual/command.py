@@ -24,7 +24,7 @@ import numpy as np
 from ..io.files import check_output_path, write_json
 from ..io.scene_file import load_scene, scene_from_dict
 from .coefficients import CoefficientSettings
-from .metrics import MetricSettings
+from .metrics import MetricSettings, share_text
 from .run import AnnualSettings, run_annual
 from .weather import read_weather
 
@@ -239,24 +239,18 @@ def annual_command(args, progress=None) -> int:
     mt = out["metrics"]
     t = out["stats"]["timings"]
 
-    def pm(x, scale=100.0, unit="%"):
-        se = x["stderr"]
-        return (
-            f"{scale * x['mean']:.1f}"
-            + (f" ± {scale * se:.1f}" if se is not None else "")
-            + f" {unit}"
-        )
-
     lines = [
         f"annual: {scene.n_sensors} points, {weather.name}, {mt['occupied_hours']} occupied hours, "
         f"time {t['total_s']:.1f} s (sky {t['sky_s']:.1f}, coefficients {t['coefficients_s']:.1f}, "
         f"hours {t['hours_s']:.1f})",
-        f"sDA{mt['sDA']['threshold_lx']:g}/{100 * mt['sDA']['time_share']:g}%: {pm(mt['sDA'])}; "
+        f"sDA{mt['sDA']['threshold_lx']:g}/{100 * mt['sDA']['time_share']:g}%: {share_text(mt['sDA'])}; "
         f"ASE{mt['ASE']['threshold_lx']:g},{mt['ASE']['hours']:g}h: {100 * mt['ASE']['share']:.1f} %; "
-        f"mean DA: {pm(mt['DA'])}; LEED v4 {mt['LEED']['v4']['points']} / v4.1 "
+        f"mean DA: {share_text(mt['DA'])}; LEED v4 {mt['LEED']['v4']['points']} / v4.1 "
         f"{mt['LEED']['v4.1']['points']} points",
         "UDI: "
-        + ", ".join(f"{b} {pm(s)}" for b, s in zip(mt["UDI"]["bands"], mt["UDI"]["mean_share"])),
+        + ", ".join(
+            f"{b} {share_text(s)}" for b, s in zip(mt["UDI"]["bands"], mt["UDI"]["mean_share"])
+        ),
     ]
     if "EN17037_sunlight" in mt:
         hs = mt["EN17037_sunlight"]["hours"]

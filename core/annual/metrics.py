@@ -323,6 +323,15 @@ def _band_name(edges, k) -> str:
     return f"{edges[k - 1]:g} <= E {hi} {edges[k]:g} lx"
 
 
+def share_text(x: dict, scale: float = 100.0, unit: str = "%") -> str:
+    """A metric of `results` ({"mean", "stderr"}) as text, e.g. "62.5 ± 1.2 %" (the error
+    left out where there is none)."""
+    se = x.get("stderr")
+    return (
+        f"{scale * x['mean']:.1f}" + (f" ± {scale * se:.1f}" if se is not None else "") + f" {unit}"
+    )
+
+
 def _num(x):
     x = np.asarray(x, dtype=np.float64)
     if x.ndim == 0:

@@ -68,16 +68,14 @@ SEES_ROOM_FRACTION = 0.1
 HIDDEN_FRACTION = 0.6
 
 
-def room_view(
-    tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3, sides=None
-) -> dict:
+def room_view(tracer, points, normals=None, n_rays: int = 64, near_m: float = 1e-3) -> dict:
     """What each point sees, as fractions (N,) of rays over the hemisphere about its normal
     (N, 3) (the whole sphere without normals): "unlit" — meeting a closed opaque shell from
     the side no light can reach (scene/shells.py: inside furniture or a wall, outside a
     closed room without a sky), farther than `near_m`; "lit" — meeting any other surface
     farther than that; "near" — meeting one closer (buried in it); "escaped" — leaving the
     scene; "room" — lit, or escaped when the scene has a sky. None of it depends on how
-    the faces are wound. `sides`: the scene's `shells.shell_sides`, when already known."""
+    the faces are wound."""
     P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     n = len(P)
     if n == 0:
@@ -101,8 +99,7 @@ def room_view(
     far = h.hit & (h.t > near_m)
     unlit = np.zeros(len(D), bool)
     if far.any():
-        sides = shell_sides(scene) if sides is None else sides
-        unlit[far] = sides.unlit_hits(h.prim[far], h.front[far])
+        unlit[far] = shell_sides(scene).unlit_hits(h.prim[far], h.front[far])
     out = {"lit": far & ~unlit, "unlit": unlit, "near": h.hit & ~far, "escaped": ~h.hit}
     out = {k: v.reshape(n, n_rays).mean(axis=1) for k, v in out.items()}
     out["room"] = out["lit"] + (out["escaped"] if sky else 0.0)

@@ -56,8 +56,14 @@ def seed_number(text: str) -> int:
     return whole_number(text, 0, "a seed")
 
 
+#: a bare relative error at or above this is refused as ambiguous: the add-on's option once
+#: took a percentage, so "0.5" may mean 0.5 % as well as 50 %; such targets take their sign
+AMBIGUOUS_FRACTION = 0.1
+
+
 def relative_error(text: str) -> float:
-    """A relative error in (0, 1): a fraction (0.02) or a percentage with its sign (2%)."""
+    """A relative error in (0, 1): a fraction (0.02) or a percentage with its sign (2%); a
+    bare value from AMBIGUOUS_FRACTION up must carry its sign."""
     t = text.strip()
     percent = t.endswith("%")
     try:
@@ -66,6 +72,11 @@ def relative_error(text: str) -> float:
         raise argparse.ArgumentTypeError(
             f"expected a relative error like 0.02 or 2%, got {text!r}"
         ) from None
+    if not percent and AMBIGUOUS_FRACTION <= v < 1:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is ambiguous as a relative error: write {100 * v:g}% for a fraction of "
+            f"{v:g}, or {v:g}% for a percentage of {v:g}"
+        )
     if percent:
         v /= 100.0
     if not 0 < v < 1:

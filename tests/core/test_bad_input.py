@@ -312,7 +312,7 @@ CLI_CASES = [
     ("target-error-word", ["--target-error", "small"], ["--target-error"]),
     (
         "target-error-with-0-photons",
-        ["--target-error", "0.1", "--photons", "0"],
+        ["--target-error", "0.05", "--photons", "0"],
         ["--photons", "--target-error"],
     ),
     ("unknown-option", ["--fast"], ["--fast"]),

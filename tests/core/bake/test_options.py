@@ -65,6 +65,15 @@ def test_a_relative_error_out_of_range_is_refused(text):
         relative_error(text)
 
 
+@pytest.mark.parametrize("text", ["0.5", "0.1", "0.25"])
+def test_a_bare_relative_error_that_may_be_a_percentage_is_refused(text):
+    """The add-on's --target-error once took a percentage: a bare 0.5 (0.5 % then, 50 % as
+    a fraction) must say which it is instead of changing meaning silently."""
+    with pytest.raises(argparse.ArgumentTypeError, match="ambiguous.*%"):
+        relative_error(text)
+    assert relative_error(text + "%") == pytest.approx(float(text) / 100)
+
+
 @pytest.mark.parametrize(
     "argv",
     [

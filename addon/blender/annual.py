@@ -52,20 +52,16 @@ def annual_settings(scene):
 def per_face(export, values) -> list:
     """Per export target, the area-weighted mean of per-sensor `values` (S,) over each of
     its faces (NaN on faces of no calculation surface)."""
-    sizes = np.array([t.n_faces for t in export.targets], dtype=np.int64)
-    base = np.concatenate([[0], np.cumsum(sizes)])
-    g = base[export.ctri_target] + export.ctri_face
-    W = np.bincount(g, weights=export.ctri_area, minlength=int(base[-1]))
-    with np.errstate(invalid="ignore", divide="ignore"):
-        v = (
-            np.bincount(
-                g,
-                weights=export.ctri_area * np.asarray(values, float)[export.ctri_sensor],
-                minlength=int(base[-1]),
-            )
-            / W
-        )
-    v[W <= 0] = np.nan
+    from .writeback import face_means, face_offsets
+
+    (v,) = face_means(
+        export,
+        export.ctri_target,
+        export.ctri_face,
+        export.ctri_area,
+        (np.asarray(values, float)[export.ctri_sensor],),
+    )
+    base = face_offsets(export)
     return [v[base[t] : base[t + 1]] for t in range(len(export.targets))]
 
 

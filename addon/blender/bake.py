@@ -85,10 +85,10 @@ def run_core(export, d: dict, progress=None, cancel=None):
 def apply_result(scene, export, result, d: dict, timings: dict) -> dict:
     """Write attributes, colours and the summary; return the report (main thread)."""
     summary = writeback.write_results(scene, export, result, d.get("side", "FRONT"))
-    from ..bpyfree.engine.cache import CACHE, render_fingerprint
+    from ..bpyfree.engine.cache import CACHE
 
-    key = render_fingerprint(export.scene, core_settings(d))
-    if CACHE.get(key) is not None:  # run_core's bake: saving the file keeps it for F12
+    key = CACHE.fingerprint_of(result)
+    if key is not None:  # run_core's bake: saving the file keeps it for F12
         CACHE.note(scene.name, key)
     timings = dict(timings)
     timings.update(summary["timings"])

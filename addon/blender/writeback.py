@@ -56,6 +56,30 @@ def _side(arr, side: str, idx=None):
     return a[:, 0]
 
 
+def face_offsets(export) -> np.ndarray:
+    """(targets + 1,) the index of each export target's first face in flat per-face arrays."""
+    sizes = np.array([t.n_faces for t in export.targets], dtype=np.int64)
+    return np.concatenate([[0], np.cumsum(sizes)])
+
+
+def face_means(export, target, face, area, values, errors=None) -> list:
+    """Flat per-face arrays over every export target's faces (NaN where no triangle
+    landed): the area-weighted means of each of `values` (arrays (n,) over triangles of
+    `target`, `face`, `area` (n,)) and, with `errors` (n,), their standard error as of
+    independent triangles."""
+    base = face_offsets(export)
+    total = int(base[-1])
+    g = base[target] + face
+    W = np.bincount(g, weights=area, minlength=total)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out = [np.bincount(g, weights=area * v, minlength=total) / W for v in values]
+        if errors is not None:
+            out.append(np.sqrt(np.bincount(g, weights=(area * errors) ** 2, minlength=total)) / W)
+    for a in out:
+        a[W <= 0] = np.nan
+    return out
+
+
 def aggregate(export, result, side: str = "FRONT") -> list:
     """Per target: dict(E, L, SE) arrays over its faces (NaN where no triangle landed)."""
     T = len(export.tri_target)
@@ -67,26 +91,17 @@ def aggregate(export, result, side: str = "FRONT") -> list:
     L = _side(result.triangle_luminance_cdm2, side, pick)
     SE = _side(result.triangle_stderr_lx, side, pick)
 
-    sizes = np.array([t.n_faces for t in export.targets], dtype=np.int64)
-    base = np.concatenate([[0], np.cumsum(sizes)])
+    base = face_offsets(export)
     total = int(base[-1])
-
-    def agg(target, face, area, values, errors):
-        g = base[target] + face
-        W = np.bincount(g, weights=area, minlength=total)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            out = [np.bincount(g, weights=area * v, minlength=total) / W for v in values]
-            out.append(np.sqrt(np.bincount(g, weights=(area * errors) ** 2, minlength=total)) / W)
-        for a in out:
-            a[W <= 0] = np.nan
-        return out
-
-    gE, gL, gSE = agg(export.tri_target, export.tri_face, export.tri_area, (E, L), SE)
+    gE, gL, gSE = face_means(
+        export, export.tri_target, export.tri_face, export.tri_area, (E, L), SE
+    )
     calc = np.zeros(total, dtype=bool)
     if len(export.ctri_sensor):
         sE = np.asarray(result.sensor_illuminance_lx, dtype=np.float64)
         sSE = np.asarray(result.sensor_stderr_lx, dtype=np.float64)
-        cE, cSE = agg(
+        cE, cSE = face_means(
+            export,
             export.ctri_target,
             export.ctri_face,
             export.ctri_area,

@@ -174,15 +174,25 @@ def floor_grid(
     # a floor's edge cell has its centre about half a cell from the wall
     erode = max(0, int(np.ceil(border_m / cell - 0.5 - 1e-9)))
     flat = nz >= HORIZONTAL
-    for lv in levels:
-        at = np.abs(z - lv) <= LEVEL_BIN_M
-        here = (at & flat).any(axis=1)  # the floor is there (under furniture too)
-        # ... but not inside a solid standing on it (a wall, a wardrobe): no light there
-        idx = np.flatnonzero(here)
-        lowp = np.column_stack([xy[idx], np.full(len(idx), lv + SOLID_PROBE_M)])
-        here[idx[sees_no_room(tracer, lowp, np.tile([0.0, 0.0, 1.0], (len(idx), 1)))]] = False
-        inner = _erode(here.reshape(ny, nx), erode).ravel()  # border_m in from the walls
-        mask = inner & (at & room).any(axis=1)
+    at = [np.abs(z - lv) <= LEVEL_BIN_M for lv in levels]
+    here = [(a & flat).any(axis=1) for a in at]  # the floor is there (under furniture too)
+    # ... but not inside a solid standing on it (a wall, a wardrobe): no light there; one
+    # test for every level's columns, so the scene's shells are found once
+    idx = [np.flatnonzero(h) for h in here]
+    lowp = np.concatenate(
+        [
+            np.column_stack([xy[i], np.full(len(i), lv + SOLID_PROBE_M)])
+            for i, lv in zip(idx, levels)
+        ]
+    )
+    solid = np.split(
+        sees_no_room(tracer, lowp, np.tile([0.0, 0.0, 1.0], (len(lowp), 1))),
+        np.cumsum([len(i) for i in idx])[:-1],
+    )
+    for lv, a, h, i, sol in zip(levels, at, here, idx, solid):
+        h[i[sol]] = False
+        inner = _erode(h.reshape(ny, nx), erode).ravel()  # border_m in from the walls
+        mask = inner & (a & room).any(axis=1)
         if mask.any():
             pts.append(np.column_stack([xy[mask], np.full(int(mask.sum()), lv + height_m)]))
             floor.append(np.full(int(mask.sum()), lv))

@@ -112,8 +112,8 @@ class BakeCache:
         """A bake made elsewhere (Bake Illumination, the add-on CLI) kept for the engine
         under `render_fingerprint`, so F12 and the viewport render it instead of baking
         again; returns that key."""
+        fp = render_fingerprint(cs, settings)
         bare = _without_sensors(cs)
-        fp = scene_fingerprint(bare, settings)
         self.put(
             Baked(
                 fp,
@@ -145,6 +145,11 @@ class BakeCache:
             if e is not None:
                 self._entries.move_to_end(fingerprint)
             return e
+
+    def fingerprint_of(self, result):
+        """The key of the cached bake whose result is `result` (the same object), or None."""
+        with self._lock:
+            return next((fp for fp, e in self._entries.items() if e.result is result), None)
 
     def clear(self):
         with self._lock:

@@ -32,7 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sky.solar import direction_from_angles, solar_position
+from ..sky.solar import direction_from_angles, julian_days, solar_positions
 from ..sky.standard import (
     PEREZ_DELTA_RANGE,
     SOLAR_CONSTANT_WM2,
@@ -117,19 +117,13 @@ class HourlySky:
 def sun_positions(weather, north_offset_deg: float = 0.0):
     """(direction (H, 3), altitude_deg (H,), eccentricity (H,)) of the sun at each record's
     mid-point (weather.mid_hour_times) by the SPA."""
-    times = weather.mid_hour_times()
-    alt = np.empty(len(times))
-    az = np.empty(len(times))
-    ecc = np.empty(len(times))
-    for i, t in enumerate(times):
-        p = solar_position(
-            t,
-            weather.latitude_deg,
-            weather.longitude_deg,
-            weather.utc_offset_h,
-            elevation_m=weather.elevation_m,
-        )
-        alt[i], az[i], ecc[i] = p.altitude_deg, p.azimuth_deg, p.eccentricity
+    p = solar_positions(
+        julian_days(weather.mid_hour_times(), weather.utc_offset_h),
+        weather.latitude_deg,
+        weather.longitude_deg,
+        elevation_m=weather.elevation_m,
+    )
+    alt, az, ecc = p.altitude_deg, p.azimuth_deg, p.eccentricity
     return direction_from_angles(alt, az, north_offset_deg), alt, ecc
 
 

@@ -17,7 +17,7 @@ import datetime as _dt
 
 import numpy as np
 
-from ..sky.solar import direction_from_angles, solar_position
+from ..sky.solar import direction_from_angles, julian_days, solar_positions
 from .hourly import sun_factors
 from .weather import REFERENCE_YEAR
 
@@ -52,12 +52,10 @@ def sunlight_exposure(
         )
     n = int(round(24 * 60 / step_min))
     times = [start + _dt.timedelta(minutes=(k + 0.5) * step_min) for k in range(n)]
-    pos = [
-        solar_position(t, latitude_deg, longitude_deg, utc_offset_h, elevation_m=elevation_m)
-        for t in times
-    ]
-    alt = np.array([p.altitude_deg for p in pos])
-    az = np.array([p.azimuth_deg for p in pos])
+    pos = solar_positions(
+        julian_days(times, utc_offset_h), latitude_deg, longitude_deg, elevation_m=elevation_m
+    )
+    alt, az = pos.altitude_deg, pos.azimuth_deg
     up = np.flatnonzero(alt > max(0.0, min_altitude_deg))
     P = np.asarray(points, dtype=np.float64).reshape(-1, 3)
     N = np.asarray(normals, dtype=np.float64).reshape(-1, 3)

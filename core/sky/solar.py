@@ -4,6 +4,9 @@ Uncertainty ±0.0003° for years −2000…6000 (the paper's claim); tested agai
 worked example (2003-10-17 12:30:30 local time, UTC−7, 39.742476° N, 105.1786° W,
 1830.14 m, 820 mbar, 11 °C, ΔT 67 s → zenith 50.11162°, azimuth 194.34024°).
 
+`solar_positions` evaluates the algorithm for an array of instants at one site (a weather
+year's 8760 mid-points at once); `solar_position` is its one-instant form.
+
 Conventions (one home for them; standard.py uses these):
 - azimuth_deg: compass bearing of the sun, measured from north towards EAST (0 N, 90 E,
   180 S, 270 W), as the SPA reports it;
@@ -26,6 +29,7 @@ from __future__ import annotations
 import datetime as _dt
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -328,23 +332,28 @@ class SolarError(ValueError):
 
 @dataclass(frozen=True)
 class SunPosition:
-    """Topocentric sun position. Angles in degrees (azimuth from north towards east)."""
+    """Topocentric sun position. Angles in degrees (azimuth from north towards east).
 
-    zenith_deg: float
-    azimuth_deg: float
-    earth_sun_distance_au: float = 1.0
-    declination_deg: float = float("nan")
+    Fields are floats from solar_position, or (N,) arrays from solar_positions (then
+    altitude_deg and eccentricity are (N,) and direction() is (N, 3)).
+    """
+
+    zenith_deg: Any
+    azimuth_deg: Any
+    earth_sun_distance_au: Any = 1.0
+    declination_deg: Any = float("nan")
 
     @property
-    def altitude_deg(self) -> float:
+    def altitude_deg(self) -> Any:
         return 90.0 - self.zenith_deg
 
     def direction(self, north_offset_deg: float = 0.0) -> np.ndarray:
-        """Unit vector (3,) from the scene towards the sun (world z up, north = +y)."""
+        """Unit vector (3,) (or (N, 3)) from the scene towards the sun (world z up,
+        north = +y)."""
         return direction_from_angles(self.altitude_deg, self.azimuth_deg, north_offset_deg)
 
     @property
-    def eccentricity(self) -> float:
+    def eccentricity(self) -> Any:
         """(1 AU / R)²: extraterrestrial irradiance relative to its mean."""
         return 1.0 / self.earth_sun_distance_au**2
 
@@ -366,11 +375,19 @@ def angles_from_direction(direction, north_offset_deg: float = 0.0) -> tuple[flo
     return alt, az
 
 
-def _series(terms, jme):
-    out = 0.0
-    for k, rows in enumerate(terms):
-        a = np.array(rows, dtype=np.float64)
-        out = out + np.sum(a[:, 0] * np.cos(a[:, 1] + a[:, 2] * jme)) * jme**k
+def _table(terms):
+    return tuple(np.array(rows, dtype=np.float64) for rows in terms)
+
+
+_L_TABLE, _B_TABLE, _R_TABLE = _table(_L_TERMS), _table(_B_TERMS), _table(_R_TERMS)
+
+
+def _series(tables, jme):
+    """Σ_k Σ_i A_i cos(B_i + C_i·JME)·JME^k / 1e8 (the SPA's eq. 9-11) for JME (N,) → (N,)."""
+    out = np.zeros_like(jme)
+    for k, a in enumerate(tables):
+        terms = a[:, 0, None] * np.cos(a[:, 1, None] + a[:, 2, None] * jme[None, :])
+        out = out + terms.sum(axis=0) * jme**k
     return out / 1e8
 
 
@@ -417,25 +434,9 @@ def check_site(latitude_deg: float, longitude_deg: float, utc_offset_h: float | 
     return warnings
 
 
-def solar_position(
-    when,
-    latitude_deg: float,
-    longitude_deg: float,
-    utc_offset_h: float = 0.0,
-    elevation_m: float = 0.0,
-    pressure_mbar: float = 1013.25,
-    temperature_c: float = 12.0,
-    delta_t_s: float = DEFAULT_DELTA_T_S,
-    refraction: bool = True,
-) -> SunPosition:
-    """Topocentric sun position by the NREL SPA.
-
-    when           civil time: a naive datetime (or ISO string "2026-06-21T12:00") at
-                   `utc_offset_h`, or an aware datetime (its own zone is used)
-    latitude_deg   north positive, |φ| ≤ 90;   longitude_deg  east positive, |λ| ≤ 180
-    elevation_m, pressure_mbar, temperature_c  the site (parallax and refraction)
-    """
-    check_site(latitude_deg, longitude_deg)
+def _utc_instant(when, utc_offset_h: float) -> _dt.datetime:
+    """An aware UT datetime from civil time: a naive datetime or ISO string at
+    `utc_offset_h`, or an aware datetime (its own zone is used)."""
     if isinstance(when, str):
         try:
             when = _dt.datetime.fromisoformat(when)
@@ -445,19 +446,61 @@ def solar_position(
             ) from None
     if when.tzinfo is None:
         when = when.replace(tzinfo=_dt.timezone(_dt.timedelta(hours=float(utc_offset_h))))
-    jd = julian_day(when.astimezone(_dt.UTC))
+    return when.astimezone(_dt.UTC)
+
+
+def julian_days(times, utc_offset_h: float = 0.0) -> np.ndarray:
+    """Julian days (N,) of civil times `times` (a sequence of N naive datetimes or ISO
+    strings at `utc_offset_h`, or aware datetimes), for solar_positions."""
+    return np.array([julian_day(_utc_instant(t, utc_offset_h)) for t in times], dtype=np.float64)
+
+
+def solar_positions(
+    jd,
+    latitude_deg: float,
+    longitude_deg: float,
+    elevation_m: float = 0.0,
+    pressure_mbar: float = 1013.25,
+    temperature_c: float = 12.0,
+    delta_t_s: float = DEFAULT_DELTA_T_S,
+    refraction: bool = True,
+) -> SunPosition:
+    """Topocentric sun positions by the NREL SPA at many instants of one site.
+
+    Parameters
+    ----------
+    jd : array_like, (N,)
+        Julian days of the instants in UT (julian_days converts civil times).
+    latitude_deg, longitude_deg : float
+        North and east positive, |φ| ≤ 90, |λ| ≤ 180.
+    elevation_m, pressure_mbar, temperature_c : float
+        The site (parallax and refraction).
+    delta_t_s : float
+        ΔT = TT − UT in seconds.
+    refraction : bool
+        Apply the SPA's atmospheric refraction correction (for a sun above
+        −(SUN_RADIUS_DEG + ATMOSPHERIC_REFRACTION_DEG)).
+
+    Returns
+    -------
+    SunPosition
+        Whose fields are (N,) arrays: zenith_deg, azimuth_deg, earth_sun_distance_au,
+        declination_deg (topocentric).
+    """
+    check_site(latitude_deg, longitude_deg)
+    jd = np.asarray(jd, dtype=np.float64).reshape(-1)
     jde = jd + delta_t_s / 86400.0
     jc = (jd - 2451545.0) / 36525.0
     jce = (jde - 2451545.0) / 36525.0
     jme = jce / 10.0
     # heliocentric → geocentric
-    L = math.degrees(_series(_L_TERMS, jme)) % 360.0
-    B = math.degrees(_series(_B_TERMS, jme))
-    R = _series(_R_TERMS, jme)
+    L = np.degrees(_series(_L_TABLE, jme)) % 360.0
+    B = np.degrees(_series(_B_TABLE, jme))
+    R = _series(_R_TABLE, jme)
     theta = (L + 180.0) % 360.0
     beta = -B
-    # nutation
-    X = np.array(
+    # nutation: X (5, N), the 63 terms' arguments (63, N)
+    X = np.stack(
         [
             297.85036 + 445267.111480 * jce - 0.0019142 * jce**2 + jce**3 / 189474.0,
             357.52772 + 35999.050340 * jce - 0.0001603 * jce**2 - jce**3 / 300000.0,
@@ -467,8 +510,8 @@ def solar_position(
         ]
     )
     arg = np.radians(_NUTATION[:, :5] @ X)
-    d_psi = float(np.sum((_NUTATION[:, 5] + _NUTATION[:, 6] * jce) * np.sin(arg))) / 36e6
-    d_eps = float(np.sum((_NUTATION[:, 7] + _NUTATION[:, 8] * jce) * np.cos(arg))) / 36e6
+    d_psi = np.sum((_NUTATION[:, 5, None] + _NUTATION[:, 6, None] * jce) * np.sin(arg), 0) / 36e6
+    d_eps = np.sum((_NUTATION[:, 7, None] + _NUTATION[:, 8, None] * jce) * np.cos(arg), 0) / 36e6
     U = jme / 10.0
     eps0 = (
         84381.448
@@ -483,54 +526,88 @@ def solar_position(
         + 5.79 * U**9
         + 2.45 * U**10
     )
-    eps = math.radians(eps0 / 3600.0 + d_eps)
-    lam = math.radians(theta + d_psi - 20.4898 / (3600.0 * R))  # aberration
+    eps = np.radians(eps0 / 3600.0 + d_eps)
+    lam = np.radians(theta + d_psi - 20.4898 / (3600.0 * R))  # aberration
     nu0 = (
         280.46061837 + 360.98564736629 * (jd - 2451545.0) + 0.000387933 * jc**2 - jc**3 / 38710000.0
     ) % 360.0
-    nu = nu0 + d_psi * math.cos(eps)  # apparent sidereal time
-    b = math.radians(beta)
+    nu = nu0 + d_psi * np.cos(eps)  # apparent sidereal time
+    b = np.radians(beta)
     alpha = (
-        math.degrees(
-            math.atan2(math.sin(lam) * math.cos(eps) - math.tan(b) * math.sin(eps), math.cos(lam))
-        )
+        np.degrees(np.arctan2(np.sin(lam) * np.cos(eps) - np.tan(b) * np.sin(eps), np.cos(lam)))
         % 360.0
     )
-    delta = math.asin(math.sin(b) * math.cos(eps) + math.cos(b) * math.sin(eps) * math.sin(lam))
-    H = math.radians((nu + longitude_deg - alpha) % 360.0)
+    delta = np.arcsin(np.sin(b) * np.cos(eps) + np.cos(b) * np.sin(eps) * np.sin(lam))
+    H = np.radians((nu + longitude_deg - alpha) % 360.0)
     # topocentric (parallax)
     phi = math.radians(latitude_deg)
-    xi = math.radians(8.794 / (3600.0 * R))
+    xi = np.radians(8.794 / (3600.0 * R))
     u = math.atan(0.99664719 * math.tan(phi))
     x = math.cos(u) + elevation_m / 6378140.0 * math.cos(phi)
     y = 0.99664719 * math.sin(u) + elevation_m / 6378140.0 * math.sin(phi)
-    d_alpha = math.atan2(
-        -x * math.sin(xi) * math.sin(H), math.cos(delta) - x * math.sin(xi) * math.cos(H)
-    )
-    delta_p = math.atan2(
-        (math.sin(delta) - y * math.sin(xi)) * math.cos(d_alpha),
-        math.cos(delta) - x * math.sin(xi) * math.cos(H),
+    d_alpha = np.arctan2(-x * np.sin(xi) * np.sin(H), np.cos(delta) - x * np.sin(xi) * np.cos(H))
+    delta_p = np.arctan2(
+        (np.sin(delta) - y * np.sin(xi)) * np.cos(d_alpha),
+        np.cos(delta) - x * np.sin(xi) * np.cos(H),
     )
     Hp = H - d_alpha
-    e0 = math.degrees(
-        math.asin(
-            math.sin(phi) * math.sin(delta_p) + math.cos(phi) * math.cos(delta_p) * math.cos(Hp)
-        )
+    e0 = np.degrees(
+        np.arcsin(math.sin(phi) * np.sin(delta_p) + math.cos(phi) * np.cos(delta_p) * np.cos(Hp))
     )
-    de = 0.0
-    if refraction and e0 >= -(SUN_RADIUS_DEG + ATMOSPHERIC_REFRACTION_DEG):
-        de = (
+    de = np.zeros_like(e0)
+    if refraction:
+        lit = e0 >= -(SUN_RADIUS_DEG + ATMOSPHERIC_REFRACTION_DEG)
+        el = e0[lit]
+        de[lit] = (
             (pressure_mbar / 1010.0)
             * (283.0 / (273.0 + temperature_c))
             * 1.02
-            / (60.0 * math.tan(math.radians(e0 + 10.3 / (e0 + 5.11))))
+            / (60.0 * np.tan(np.radians(el + 10.3 / (el + 5.11))))
         )
     zenith = 90.0 - (e0 + de)
-    gamma = math.degrees(
-        math.atan2(math.sin(Hp), math.cos(Hp) * math.sin(phi) - math.tan(delta_p) * math.cos(phi))
+    gamma = np.degrees(
+        np.arctan2(np.sin(Hp), np.cos(Hp) * math.sin(phi) - np.tan(delta_p) * math.cos(phi))
     )
     azimuth = (gamma + 180.0) % 360.0
-    return SunPosition(zenith, azimuth, R, math.degrees(delta_p))
+    return SunPosition(zenith, azimuth, R, np.degrees(delta_p))
+
+
+def solar_position(
+    when,
+    latitude_deg: float,
+    longitude_deg: float,
+    utc_offset_h: float = 0.0,
+    elevation_m: float = 0.0,
+    pressure_mbar: float = 1013.25,
+    temperature_c: float = 12.0,
+    delta_t_s: float = DEFAULT_DELTA_T_S,
+    refraction: bool = True,
+) -> SunPosition:
+    """Topocentric sun position by the NREL SPA at one instant (solar_positions).
+
+    when           civil time: a naive datetime (or ISO string "2026-06-21T12:00") at
+                   `utc_offset_h`, or an aware datetime (its own zone is used)
+    latitude_deg   north positive, |φ| ≤ 90;   longitude_deg  east positive, |λ| ≤ 180
+    elevation_m, pressure_mbar, temperature_c  the site (parallax and refraction)
+    """
+    check_site(latitude_deg, longitude_deg)
+    jd = julian_day(_utc_instant(when, utc_offset_h))
+    p = solar_positions(
+        [jd],
+        latitude_deg,
+        longitude_deg,
+        elevation_m,
+        pressure_mbar,
+        temperature_c,
+        delta_t_s,
+        refraction,
+    )
+    return SunPosition(
+        float(p.zenith_deg[0]),
+        float(p.azimuth_deg[0]),
+        float(p.earth_sun_distance_au[0]),
+        float(p.declination_deg[0]),
+    )
 
 
 def air_mass_kasten(zenith_deg):

@@ -11,7 +11,9 @@ from luxmap.core.sky.solar import (
     check_site,
     direction_from_angles,
     julian_day,
+    julian_days,
     solar_position,
+    solar_positions,
 )
 
 
@@ -41,6 +43,53 @@ def test_spa_published_example():
         delta_t_s=67,
     )
     assert abs(q.zenith_deg - p.zenith_deg) < 1e-9 and abs(q.azimuth_deg - p.azimuth_deg) < 1e-9
+
+
+@pytest.mark.parametrize(
+    "lat, lon, tz, elev",
+    [
+        (39.742476, -105.1786, -7.0, 1830.14),
+        (52.3, 4.8, 1.0, 0.0),
+        (-33.9, 151.2, 10.0, 50.0),
+        (89.5, 10.0, 0.0, 0.0),
+        (0.0, 179.9, 12.0, 0.0),
+    ],
+)
+def test_positions_of_a_year_equal_the_one_instant_spa(lat, lon, tz, elev):
+    """solar_positions over instants spread through a year (every 7th hour's mid-point,
+    night, twilight across the refraction switch and polar days included) equals
+    solar_position called at each instant to 1e-9°: the vectorised series, nutation and
+    parallax keep each instant's own terms."""
+    t0 = dt.datetime(2021, 1, 1, 0, 30)
+    times = [t0 + dt.timedelta(hours=7 * k + 0.37 * (k % 5)) for k in range(1252)]
+    p = solar_positions(julian_days(times, tz), lat, lon, elevation_m=elev)
+    q = [solar_position(t, lat, lon, tz, elevation_m=elev) for t in times]
+    assert p.zenith_deg.shape == (len(times),)
+    z = np.array([x.zenith_deg for x in q])
+    az = np.array([x.azimuth_deg for x in q])
+    np.testing.assert_allclose(p.zenith_deg, z, rtol=0, atol=1e-9)
+    np.testing.assert_allclose((p.azimuth_deg - az + 180.0) % 360.0 - 180.0, 0.0, atol=1e-9)
+    np.testing.assert_allclose(p.earth_sun_distance_au, [x.earth_sun_distance_au for x in q])
+    np.testing.assert_allclose(p.declination_deg, [x.declination_deg for x in q], atol=1e-9)
+    # both sides of the refraction switch occur (the sun near the horizon)
+    assert np.any(np.abs(p.altitude_deg) < 2.0) and p.direction().shape == (len(times), 3)
+
+
+def test_positions_reproduce_the_published_example():
+    # the worked example of Reda & Andreas (2004) through the vectorised call, with an
+    # aware datetime and an ISO string for the same instant beside it
+    when = [
+        dt.datetime(2003, 10, 17, 12, 30, 30),
+        "2003-10-17T19:30:30+00:00",
+        dt.datetime(2003, 10, 17, 19, 30, 30, tzinfo=dt.UTC),
+    ]
+    p = solar_positions(
+        julian_days(when, -7.0), 39.742476, -105.1786, 1830.14, 820, 11, delta_t_s=67
+    )
+    np.testing.assert_allclose(p.zenith_deg, 50.11162, atol=5e-6)
+    np.testing.assert_allclose(p.azimuth_deg, 194.34024, atol=5e-6)
+    with pytest.raises(SolarError, match="latitude_deg = -91 is beyond ±90"):
+        solar_positions([2451545.0], -91, 0)
 
 
 def test_julian_day_of_the_epochs():

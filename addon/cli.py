@@ -290,7 +290,13 @@ def _annual(args) -> int:
     does (addon/blender/annual.py), --out / --hourly as the core's command writes them."""
     import bpy
 
-    from ..core.annual.command import check_outputs, settings_from_args, summary_lines, write_hourly
+    from ..core.annual.command import (
+        annual_client,
+        check_outputs,
+        settings_from_args,
+        summary_lines,
+        write_hourly,
+    )
     from ..core.io.files import OutputPathError, check_output_path, write_json
     from ..core.resources.progress import line_printer
     from .blender import annual
@@ -309,14 +315,16 @@ def _annual(args) -> int:
         raise UsageError(str(exc)) from None
     printer = None if args.quiet else line_printer(sys.stderr)
     try:
-        out, res, weather, export = annual.run(
-            ctx,
-            progress=printer,
-            settings=settings,
-            weather_path=args.weather,
-            keep=True,
-        )
-    except ExportError as exc:
+        with annual_client(args) as client:
+            out, res, weather, export = annual.run(
+                ctx,
+                progress=printer,
+                settings=settings,
+                weather_path=args.weather,
+                keep=True,
+                client=client,
+            )
+    except (ExportError, ValueError) as exc:  # ValueError: the cluster's (no scheduler, no Dask)
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return 1
     except Exception as exc:  # a core failure: the file was not changed

@@ -106,12 +106,13 @@ def summary_lines(results: dict, export) -> list:
     return lines
 
 
-def run(context, progress=None, settings=None, weather_path=None, keep=False):
+def run(context, progress=None, settings=None, weather_path=None, keep=False, client=None):
     """Export, run the year, write the attributes and the summary (main thread); returns
     the results dict (with `keep`: (results, the core's AnnualResult, the Weather, the
     export)). `settings`: core AnnualSettings (default `annual_settings` of the scene);
-    `weather_path`: the weather file instead of the scene's. Raises ExportError with one
-    sentence on bad input."""
+    `weather_path`: the weather file instead of the scene's; `client`: a Dask client whose
+    workers bake and multiply the chunks of points (core/annual/run.py). Raises
+    ExportError with one sentence on bad input."""
     from ...core.annual.run import run_annual
     from ...core.annual.weather import WeatherError, read_weather
 
@@ -132,7 +133,11 @@ def run(context, progress=None, settings=None, weather_path=None, keep=False):
         )
     try:
         res = run_annual(
-            export.scene, weather, settings or annual_settings(scene), progress=progress
+            export.scene,
+            weather,
+            settings or annual_settings(scene),
+            progress=progress,
+            client=client,
         )
     except ValueError as exc:
         raise ExportError(f"Annual daylight: {exc}") from None

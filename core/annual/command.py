@@ -16,6 +16,7 @@ open), `blinds_closed` (8760,), `month`, `day`, `hour` (8760,); .csv one row per
 
 from __future__ import annotations
 
+import contextlib
 import os
 import sys
 from dataclasses import replace
@@ -119,19 +120,19 @@ def add_arguments(a, scene_file: bool = True, defaults: bool = True):
         help="the shading state's clear transmission weight of those materials",
     )
     a.add_argument("--north-offset-deg", type=float, help="override the scene sky's north offset")
+    g = a.add_mutually_exclusive_group()
+    g.add_argument(
+        "--dask",
+        metavar="ADDRESS",
+        help="run the chunks of points on the Dask scheduler at ADDRESS (tcp://host:8786)",
+    )
+    g.add_argument(
+        "--workers",
+        type=int,
+        metavar="N",
+        help="run the chunks of points on a local Dask cluster of N worker processes",
+    )
     if scene_file:
-        g = a.add_mutually_exclusive_group()
-        g.add_argument(
-            "--dask",
-            metavar="ADDRESS",
-            help="run the chunks of points on the Dask scheduler at ADDRESS (tcp://host:8786)",
-        )
-        g.add_argument(
-            "--workers",
-            type=int,
-            metavar="N",
-            help="run the chunks of points on a local Dask cluster of N worker processes",
-        )
         a.add_argument(
             "--sunlight-day",
             metavar="MM-DD",
@@ -174,8 +175,9 @@ def _sky_site(scene):
 
 
 def check_outputs(args):
-    """The output paths (--out, --hourly) and the options that need each other, checked
-    before anything runs (one sentence, ValueError / OutputPathError)."""
+    """The output paths (--out, --hourly), the options that need each other and the
+    cluster's size, checked before anything runs (one sentence, ValueError /
+    OutputPathError)."""
     check_output_path(args.out, "--out")
     if args.hourly:
         ext = os.path.splitext(args.hourly)[1].lower()
@@ -184,6 +186,18 @@ def check_outputs(args):
         check_output_path(args.hourly, "--hourly")
     if args.blinds and args.blinds_transmission is None:
         raise ValueError("--blinds needs --blinds-transmission (the shading state's transmission)")
+    if getattr(args, "workers", None) is not None and args.workers < 1:
+        raise ValueError(f"--workers must be at least 1, got {args.workers}")
+
+
+def annual_client(args):
+    """A context manager giving the Dask client that --dask ADDRESS or --workers N ask for
+    (cluster.cluster_client), or None (the run stays in this process) without them."""
+    if not (getattr(args, "dask", None) or getattr(args, "workers", None)):
+        return contextlib.nullcontext(None)
+    from ..cluster import cluster_client
+
+    return cluster_client(args.dask, args.workers)
 
 
 def settings_from_args(args, base: AnnualSettings) -> AnnualSettings:
@@ -299,15 +313,8 @@ def annual_command(args, progress=None) -> int:
         args, AnnualSettings(ground=ground, ground_reflectance=rho, north_offset_deg=north)
     )
     log = None if args.quiet else (lambda text: print(text, file=sys.stderr))
-    if args.dask or args.workers is not None:
-        if args.workers is not None and args.workers < 1:
-            raise ValueError(f"--workers must be at least 1, got {args.workers}")
-        from ..cluster import cluster_client
-
-        with cluster_client(args.dask, args.workers) as client:
-            res = run_annual(scene, weather, st, progress=progress, log=log, client=client)
-    else:
-        res = run_annual(scene, weather, st, progress=progress, log=log)
+    with annual_client(args) as client:
+        res = run_annual(scene, weather, st, progress=progress, log=log, client=client)
     out = res.results
     out["scene_file"], out["weather_file"] = args.scene, args.weather
     if sun_day is not None:

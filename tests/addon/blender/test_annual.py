@@ -93,11 +93,44 @@ def test_cli_annual_writes_results_hourly_and_faces(tmp_path, capsys):
     assert "sDA250/50%" in capsys.readouterr().out
 
 
+@pytest.mark.slow
+def test_cli_annual_on_a_local_cluster_equals_the_single_run(tmp_path):
+    """`luxmap annual --workers 2`: the chunks of points baked and multiplied by two local
+    Dask worker processes give the single run's per-point results (to float32 rounding:
+    the product's matrix shapes differ, core/annual/run.py) and the same faces."""
+    pytest.importorskip("distributed")
+    ms.office_scene()
+    epw = str(tmp_path / "site.epw")
+    weather_mod.write_epw(epw, synthetic_weather())
+    argv = ["annual", "--weather", epw, "--paths", "16", "--scrambles", "2", "--quiet"]
+    me = bpy.data.objects["Work Plane"].data
+
+    def run(*extra):
+        out = tmp_path / f"a{len(extra)}.json"
+        assert cli.execute([*argv, "--out", str(out), *extra]) == 0
+        da = np.array([a.value for a in me.attributes["luxmap_DA_pct"].data])
+        return json.loads(out.read_text()), da
+
+    one, da_one = run()
+    on, da_on = run("--workers", "2")
+    assert len(on["stats"]["coefficients"]) > len(one["stats"]["coefficients"]) == 1
+    for key in ("mean_occupied_lx", "DA", "cDA"):
+        np.testing.assert_allclose(
+            on["metrics"][key]["per_point"]["mean"],
+            one["metrics"][key]["per_point"]["mean"],
+            rtol=1e-6,
+        )
+    assert on["metrics"]["ASE_hours_per_point"] == one["metrics"]["ASE_hours_per_point"]
+    np.testing.assert_allclose(da_on, da_one, rtol=1e-6, atol=1e-4)
+
+
 def test_cli_annual_bad_input(tmp_path, capsys):
     ms.office_scene()
     for argv, code, text in (
         (["annual", "--hourly", str(tmp_path / "h.txt")], 2, "give a .npz or .csv"),
         (["annual", "--paths", "many"], 2, "invalid int"),
+        (["annual", "--workers", "0"], 2, "--workers must be at least 1, got 0"),
+        (["annual", "--workers", "2", "--dask", "tcp://localhost:8786"], 2, "not allowed with"),
         (["annual", "--weather", str(tmp_path / "none.epw")], 1, "Weather file"),
         (["annual", "--save"], 2, "--save needs a file"),
     ):

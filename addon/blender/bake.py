@@ -107,6 +107,9 @@ def run_core(export, d: dict, progress=None, cancel=None, on_round=None):
             progress(1.0, "done")
         if not settings.progressive:  # a progressive bake's rounds were offered as they came
             CACHE.offer(export.scene, settings, sim, result, time.perf_counter() - t0)
+    from ..bpyfree import light_scenes as kept
+
+    kept.KEPT.pop(d.get("scene_name", ""), None)  # no groups now: nothing to switch or save
     return result, time.perf_counter() - t0
 
 

@@ -9,16 +9,21 @@ When any light has a group, Bake Illumination bakes each group on its own
 active light scene; choosing another scene or moving a dim level re-writes the faces'
 illuminance, luminance, errors and false colour, the calculation surfaces' statistics and
 the report from the kept groups at once, tracing no ray. The groups' bakes are kept in
-memory until the next bake (not saved with the file: after reopening, bake again to
-switch scenes). F12 and the viewport render every light at full flux, as one scene.
+memory until the next bake and saved beside the .blend (persist.py); after reopening, the
+first switch reads them back while the scene, the groups and the bake settings are
+unchanged (`kept_bake`), and says which of them changed when not. F12 and the viewport
+render every light at full flux, as one scene.
 """
 
 from __future__ import annotations
+
+import os
 
 import bpy
 from bpy.props import CollectionProperty, FloatProperty, IntProperty
 
 from ..bpyfree import light_scenes as kept
+from ..bpyfree import sidecar
 
 
 def _relight(self, context):
@@ -67,12 +72,49 @@ def file_groups(scene) -> list:
     return out
 
 
+def saved_group_bake(scene) -> str | None:
+    """The absolute path of the group bake saved with the file for `scene`, or None."""
+    rel = scene.luxmap.group_bake_sidecar
+    return os.path.abspath(bpy.path.abspath(rel)) if rel else None
+
+
+def kept_bake(scene):
+    """(export, GroupBake, bake settings dict) of `scene`'s group bake: the one in memory,
+    else (once per opened file) the one saved with the file, read back when it was made of
+    this very scene, groups and settings. None when there is none; a saved one that cannot
+    be used is reported in one sentence naming what changed, and not used."""
+    entry = kept.KEPT.get(scene.name)
+    path = saved_group_bake(scene)
+    if entry is not None or path is None or path in kept.TRIED:
+        return entry
+    if bpy.context.scene != scene:  # the export reads the context's scene
+        return None
+    from .bake import core_settings, settings_from_scene
+    from .export import ExportError, export_scene
+
+    kept.TRIED.add(path)
+    try:
+        export = export_scene(bpy.context)
+        d = settings_from_scene(scene)
+        gb = sidecar.read_group_sidecar(path, export.scene, core_settings(d))
+    except (ValueError, ExportError) as exc:
+        sidecar.say(str(exc))
+        sidecar.LAST.update(group_restored=False, group_message=str(exc))
+        scene.luxmap_result.messages.add().text = str(exc)
+        return None
+    kept.KEPT[scene.name] = entry = (export, gb, d)
+    msg = f"using the light-group bake saved in {os.path.basename(path)} (the scene is unchanged)"
+    sidecar.say(msg)
+    sidecar.LAST.update(group_restored=True, group_message=None)
+    return entry
+
+
 def relight(scene) -> bool:
     """Re-write the active light scene from the kept group bake (no ray traced). False when
     there is nothing to recombine (no group bake, or no light scene)."""
     from .bake import active_levels
 
-    entry = kept.KEPT.get(scene.name)
+    entry = kept_bake(scene)
     active = active_levels(scene)
     if entry is None or active is None:
         return False
@@ -197,7 +239,10 @@ def draw_light_scenes(layout, scene):
     row.operator("luxmap.light_groups_sync")
     row.operator("luxmap.groups_from_collections")
     entry = kept.KEPT.get(scene.name)
-    if entry is None:
+    saved = saved_group_bake(scene)
+    if entry is None and saved is not None and saved not in kept.TRIED:
+        layout.label(text="Group bakes saved with the file: switching reads them")
+    elif entry is None:
         layout.label(text="Bake to switch light scenes without tracing")
     else:
         layout.label(text=f"{len(entry[1].results)} groups baked: switching traces no ray")

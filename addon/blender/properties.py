@@ -331,6 +331,16 @@ class LuxmapSceneSettings(bpy.types.PropertyGroup):
         description="Where the engine's last bake was saved with this file (written on save, "
         "reused after reopening while the scene is unchanged)",
     )
+    # the light groups' bakes saved beside the .blend (addon/bpyfree/sidecar.py), relative
+    group_bake_sidecar: StringProperty(
+        name="Group Bake File",
+        default="",
+        subtype="FILE_PATH",
+        options={"PATH_SUPPORTS_BLEND_RELATIVE"},
+        description="Where Bake Illumination's light-group bakes were saved with this file "
+        "(written on save; after reopening, light scenes switch from them without tracing "
+        "while the scene is unchanged)",
+    )
 
 
 class LuxmapSurfaceStats(bpy.types.PropertyGroup):

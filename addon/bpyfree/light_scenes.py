@@ -13,6 +13,15 @@ import numpy as np
 #: per Blender scene name: (export, GroupBake, bake settings dict) of its last group bake,
 #: kept in memory so that choosing a light scene or moving a dim level traces no ray
 KEPT: dict = {}
+#: group sidecars (absolute paths) already tried since the file was opened: a stale or
+#: missing one is reported once, not at every move of a dim slider
+TRIED: set = set()
+
+
+def forget():
+    """Another file is open: no group bake of the old one is kept or tried."""
+    KEPT.clear()
+    TRIED.clear()
 
 
 def groups_of_rows(rows) -> tuple[dict, list]:

@@ -77,25 +77,55 @@ def bake_arrays(baked: Baked) -> dict:
     out = {"format": np.array(FORMAT), "fingerprint": np.array(baked.fingerprint)}
     for k, v in fingerprint_parts(res.scene, res.settings, free_settings=()).items():
         out["fingerprint_" + k] = np.array(v)
-    for k, v in map_to_arrays(res.illumination_map).items():
-        out["map_" + k] = v
+    out.update(result_arrays(res))
+    out["bake_seconds"] = np.array(float(baked.seconds))
+    return out
+
+
+def result_arrays(res: Result, prefix: str = "") -> dict:
+    """A bake Result as arrays under `prefix`: its map ("map_…"), every array field
+    ("result_…") and its stats ("stats", JSON)."""
+    out = {}
+    if res.illumination_map is not None:
+        for k, v in map_to_arrays(res.illumination_map).items():
+            out[prefix + "map_" + k] = v
     for f in dataclasses.fields(Result):
         v = getattr(res, f.name)
         if isinstance(v, np.ndarray):
-            out["result_" + f.name] = v
-    out["stats"] = np.array(json.dumps(res.stats, default=str))
-    out["bake_seconds"] = np.array(float(baked.seconds))
+            out[prefix + "result_" + f.name] = v
+    out[prefix + "stats"] = np.array(json.dumps(res.stats, default=str))
     return out
+
+
+def result_from_arrays(d, scene, settings, prefix: str = "") -> Result:
+    """The Result `result_arrays` saved under `prefix` of the open npz `d`, over `scene`
+    (the one it was baked on; the caller checks its fingerprint). No ray is traced."""
+    files = set(d.files)
+    maps = {k[len(prefix) + 4 :]: d[k] for k in files if k.startswith(prefix + "map_")}
+    imap = map_from_arrays(scene, maps) if maps else None
+    kw = {}
+    for f in dataclasses.fields(Result):
+        key = prefix + "result_" + f.name
+        if key in files:
+            kw[f.name] = d[key]
+    kw.setdefault("sensor_sees_room", None)
+    stats = json.loads(str(d[prefix + "stats"]))
+    return Result(scene=scene, settings=settings, illumination_map=imap, stats=stats, **kw)
 
 
 def write_sidecar(path: str, baked: Baked):
     """Write the bake to `path` atomically (temporary file in the same folder, then
     os.replace). Raises OSError; the old file, if any, is then untouched."""
+    _write_atomic(path, bake_arrays(baked))
+
+
+def _write_atomic(path: str, arrays: dict):
+    """np.savez `arrays` to `path` through a temporary file in the same folder."""
     folder = os.path.dirname(os.path.abspath(path)) or "."
     fd, tmp = tempfile.mkstemp(prefix=".luxmap-", suffix=".npz.tmp", dir=folder)
     try:
         with os.fdopen(fd, "wb") as f:
-            np.savez(f, **bake_arrays(baked))
+            np.savez(f, **arrays)
             f.flush()
             os.fsync(f.fileno())
         os.replace(tmp, path)
@@ -163,20 +193,10 @@ def read_sidecar(path: str, rex, settings) -> Baked:
                 "saved); baking again"
             )
         try:
-            imap = map_from_arrays(
-                rex.scene, {k[4:]: d[k] for k in d.files if k.startswith("map_")}
-            )
-            kw = {}
-            for f in dataclasses.fields(Result):
-                key = "result_" + f.name
-                if key in d.files:
-                    kw[f.name] = d[key]
-            kw.setdefault("sensor_sees_room", None)
-            stats = json.loads(str(d["stats"]))
+            result = result_from_arrays(d, rex.scene, settings)
             seconds = float(d["bake_seconds"])
         except unreadable as exc:
             raise cannot(exc) from None
-    result = Result(scene=rex.scene, settings=settings, illumination_map=imap, stats=stats, **kw)
     tracer = Tracer(rex.scene)
     direct = DirectLighting(rex.scene, tracer, mirror_images=settings.mirror_images)
     return Baked(rex.fingerprint, None, result, seconds, tracer, direct, source=path)
@@ -217,3 +237,106 @@ def forget_candidates():
     with _lock:
         _CANDIDATES.clear()
         _REPORTED.clear()
+
+
+# -- group bakes -------------------------------------------------------------------------------
+# A file with light groups bakes each group on its own (core/bake/light_scenes.py); Bake
+# Illumination keeps them (bpyfree/light_scenes.py KEPT) so a light scene is re-written
+# without a ray. They are saved beside the .blend in a second sidecar (`group_sidecar_for`):
+# every group's Result (map included) and the parts of what they depend on
+# (`group_parts`: the scene fingerprint's and the groups' membership); after reopening, the
+# first light-scene switch reads them back while those are unchanged and names what changed
+# when they are not.
+
+GROUP_FORMAT = "luxmap-groups-1"
+GROUP_SUFFIX = ".luxmap-groups.npz"
+#: what a group bake depends on, by the name a stale one gives it
+GROUP_PARTS = {**FINGERPRINT_PARTS, "groups": "light groups"}
+
+
+def group_sidecar_for(blend_path: str) -> str:
+    """The group bakes' sidecar path beside a .blend."""
+    return os.path.abspath(blend_path) + GROUP_SUFFIX
+
+
+def group_parts(scene, settings) -> dict:
+    """What a group bake of the core `scene` (with its `light_groups`) under `settings`
+    depends on, per key of `GROUP_PARTS`: the scene fingerprint's parts (every setting
+    included) and which lights are in which group (the dim levels are not: a light scene
+    is recombined)."""
+    parts = fingerprint_parts(scene, settings, free_settings=())
+    groups = scene.light_groups.to_dict(scene)["groups"] if scene.light_groups else None
+    parts["groups"] = json.dumps(groups, sort_keys=True)
+    return parts
+
+
+def write_group_sidecar(path: str, gb, settings):
+    """Write the group bake `gb` (core GroupBake) baked with `settings` (the run's, before
+    the groups' own seeds) to `path`, atomically. Raises OSError."""
+    names = list(gb.results)
+    out = {"format": np.array(GROUP_FORMAT), "groups": np.array(names, dtype=str)}
+    for k, v in group_parts(gb.scene, settings).items():
+        out["part_" + k] = np.array(v)
+    for i, g in enumerate(names):
+        out.update(result_arrays(gb.results[g], f"g{i}_"))
+    _write_atomic(path, out)
+
+
+def saved_group_parts(path: str):
+    """The parts a group sidecar was saved with, or None (missing, not one)."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            if "format" not in d.files or str(d["format"]) != GROUP_FORMAT:
+                return None
+            return {k: str(d["part_" + k]) for k in GROUP_PARTS if "part_" + k in d.files}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+        return None
+
+
+def read_group_sidecar(path: str, scene, settings):
+    """The group bake saved at `path` (core GroupBake) over the exported core `scene` (with
+    its light_groups) and the bake `settings`. Raises ValueError with one sentence when it
+    cannot be used: missing, unreadable, or stale (naming what changed)."""
+    from ...core.bake.light_scenes import GroupBake, group_scene, group_seed
+
+    name = os.path.basename(path)
+    again = "bake again to switch light scenes without tracing"
+    unreadable = (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile)
+
+    def refuse(why):
+        return ValueError(f"the saved light-group bake {name} {why}; {again}")
+
+    lg = scene.light_groups
+    if lg is None:
+        raise refuse("is stale (no light has a Light Group now)")
+    try:
+        d = np.load(path, allow_pickle=False)
+    except FileNotFoundError:
+        raise refuse("named by this file is missing") from None
+    except unreadable as exc:
+        raise refuse(f"cannot be read ({' '.join(str(exc).split())})") from None
+    with d:
+        try:
+            fmt = str(d["format"]) if "format" in d.files else None
+            saved = {k: str(d["part_" + k]) for k in GROUP_PARTS if "part_" + k in d.files}
+        except unreadable as exc:
+            raise refuse(f"cannot be read ({' '.join(str(exc).split())})") from None
+        if fmt != GROUP_FORMAT:
+            raise refuse(f"is not a Luxmap group bake of this version ({GROUP_FORMAT})")
+        own = group_parts(scene, settings)
+        differ = [GROUP_PARTS[k] for k in GROUP_PARTS if saved.get(k) != own[k]]
+        if differ:
+            raise refuse(f"is stale (the {' and '.join(differ)} changed since it was saved)")
+        try:
+            results = {
+                g: result_from_arrays(
+                    d,
+                    group_scene(scene, lg, g),
+                    dataclasses.replace(settings, seed=group_seed(settings.seed, g)),
+                    f"g{i}_",
+                )
+                for i, g in enumerate(str(x) for x in d["groups"])
+            }
+        except unreadable as exc:
+            raise refuse(f"cannot be read ({' '.join(str(exc).split())})") from None
+    return GroupBake(scene, lg, results)

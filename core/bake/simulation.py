@@ -242,7 +242,7 @@ class Simulation:
             return st.photons
         return min(st.photons, max(1, FIRST_ROUND_PHOTONS // st.scrambles) * st.scrambles)
 
-    def _pilot_tracer(self, sources, seed):
+    def _pilot_tracer(self, sources, seed, tags=None):
         return PhotonTracer(
             self.scene,
             self.tracer,
@@ -252,6 +252,7 @@ class Simulation:
             seed,
             self.settings.photon,
             self.portals,
+            tags,
         )
 
     def phase(self, name: str) -> Phase:

@@ -16,10 +16,14 @@ points) the boosts are set to serve them:
 2. What a sensor reads of a deposit: PILOT_RAYS cosine rays from each sensor's gather
    point; a ray whose first hit is diffuse on element e (side σ) makes the sensor read
    ρ/(n·A_e) lx per lumen deposited there (the gather's one-bounce reading, E = π·mean L).
-3. A pilot: each group alone traces PILOT_BATCHES × n_b photons (pseudo-random, its own
-   seeds; not part of the result). Per group g and sensor s the batch readings give the
-   per-photon variance σ²_gs = n_b·var_b; the sensors' pilot readings plus their direct
-   light give their scale Ê_s.
+3. A pilot: every group traces PILOT_BATCHES × n_b photons (pseudo-random, a fixed
+   stream; not part of the result), all groups in one pair table whose picks give each
+   group an equal share, their deposits kept apart by group at the element sides the
+   sensors read (photons.DepositTags; one call per batch whatever the group count: one
+   call per group and batch cost ~3× the first round's photons on a 38-group building).
+   Per group g and sensor s the batch readings give the per-photon variance
+   σ²_gs = n_b·var_b (less the share the multinomial picks add, `_pilot`); the sensors'
+   pilot readings plus their direct light give their scale Ê_s.
 4. Neyman allocation over the groups (strata) for the sum of the sensors' relative
    variances Σ_s Σ_g Φ_g² σ²_gs / (n_g Ê_s²): n_g ∝ √(Σ_s σ²_gs / Ê_s²) (per unit flux
    of the group's current picks), with a floor of FLOOR × its share by flux, so a group
@@ -44,6 +48,7 @@ import numpy as np
 from ..sampling.hashing import ALLOCATION_STREAM, stream_seed
 from ..sampling.sequences import cosine_hemisphere, pseudo_random, to_world
 from .photons import ENVIRONMENT_EMISSION as ENVIRONMENT
+from .photons import DepositTags
 from .portal_photons import PORTAL_EMISSION as PORTAL
 
 #: the pilot traces about photons / PILOT_FRACTION photons in all (at least PILOT_MIN per group)
@@ -165,7 +170,8 @@ def allocate(
     photons: int,
 ):
     """Sources with boosts that serve the sensors, and the Allocation (module docstring).
-    `make_tracer(sources, seed)` gives a PhotonTracer for a pair table (pseudo-random)."""
+    `make_tracer(sources, seed, tags)` gives a PhotonTracer for a pair table
+    (pseudo-random) whose deposits `tags` (photons.DepositTags) keep apart."""
     seen = None
     if len(points):
         (s_id, leaf, side, w), (leaf2, side2) = sensor_reads(scene, tracer, imap, points, normals)
@@ -183,44 +189,54 @@ def allocate(
         return sources, Allocation(names, share0, share0, 0)
     S = len(points)
     n_b = int(np.clip(photons // (PILOT_FRACTION * G * PILOT_BATCHES), PILOT_MIN, PILOT_MAX))
-    mean = np.zeros((G, S))
-    var = np.zeros((G, S))
-    for k in range(G):
-        sel = np.flatnonzero(g == k)
-        sub = subset(sources, sel)
-        if sub.total_flux_lm <= 0:
-            continue
-        reads = np.zeros((PILOT_BATCHES, S))
-        for b in range(PILOT_BATCHES):
-            # pilot batch b of group k: a fixed stream (module docstring)
-            t = make_tracer(sub, stream_seed((k << 8) ^ b, ALLOCATION_STREAM)).trace(0, n_b)
-            dep = t.deposit[leaf, side] * (sub.total_flux_lm / n_b)
-            reads[b] = np.bincount(s_id, w * dep, minlength=S)
-        mean[k] = reads.mean(axis=0)
-        var[k] = reads.var(axis=0, ddof=1) * n_b
+    mean, var, traced = _pilot(
+        sources, make_tracer, g, share0, n_b, (s_id, leaf, side, w), S, imap.n_elements
+    )
     scale2 = np.maximum((mean.sum(axis=0) + np.asarray(sensor_direct_lx, float)) ** 2, 1e-300)
     a = np.nan_to_num(np.sqrt(np.sum(var / scale2[None], axis=1)))  # n_g ∝ a_g (Neyman)
     if not np.any(a > 0):
-        return sources, Allocation(names, share0, share0, G * PILOT_BATCHES * n_b)
+        return sources, Allocation(names, share0, share0, traced)
     want = a / a.sum()
     want = np.maximum(want, FLOOR * share0)
     want /= want.sum()
     factor = np.where(share0 > 0, want / np.maximum(share0, 1e-300), 1.0)
     out = replace(sources, boost=sources.boost * factor[g])
-    return out, Allocation(names, share0, want, G * PILOT_BATCHES * n_b)
+    return out, Allocation(names, share0, want, traced)
 
 
-def subset(sources, idx):
-    """The pair table restricted to pairs `idx` (their boosts kept)."""
-    return type(sources)(
-        sources.light[idx],
-        sources.leaf[idx],
-        sources.side[idx],
-        sources.kind[idx],
-        sources.flux_lm[idx],
-        sources.lights,
-        None if sources.irradiance_lx is None else sources.irradiance_lx[idx],
-        sources.direct,
-        None if sources.partial is None else sources.partial[idx],
-        sources.boost[idx],
-    )
+def _pilot(sources, make_tracer, g, share0, n_b, reads, S, n_elements):
+    """The pilot (module docstring, 3.): every group with flux traced n_b photons per batch
+    in ONE pair table (each group's picks scaled to an equal share), its deposits kept
+    apart by group (photons.DepositTags) at the element sides the sensors read. Returns
+    the groups' mean readings (G, S) lx, their per-photon variances σ²_gs (G, S) and the
+    photons traced.
+
+    A batch of N = G'·n_b photons over G' groups gives group k about n_b of them, by
+    multinomial picks: its reading's per-photon variance n_b·var_b is then E[y²] − μ²/G'
+    where a group traced alone gives E[y²] − μ² (y: one photon's reading); the difference,
+    μ²·(1 − 1/G'), is taken off."""
+    s_id, leaf, side, w = reads
+    G = len(share0)
+    live = share0 > 0
+    n_live = int(live.sum())
+    # equal picks per group: the boosts scaled by 1 / (G'·share); photons carry 1/boost
+    f = np.where(live, 1.0 / (n_live * np.maximum(share0, 1e-300)), 1.0)
+    pilot = replace(sources, boost=sources.boost * f[g])
+    # the element sides the sensors read, one slot each, and one slot for all others
+    read_leaf, at = np.unique(leaf, return_inverse=True)
+    slot = np.full(n_elements, len(read_leaf), np.int64)
+    slot[read_leaf] = np.arange(len(read_leaf))
+    tags = DepositTags(g, G, slot, len(read_leaf) + 1)
+    tracer = make_tracer(pilot, stream_seed(0, ALLOCATION_STREAM), tags)
+    N = n_live * n_b
+    # the sensors' reads sorted by sensor (they are: rays in sensor order), summed per sensor
+    first = np.flatnonzero(np.r_[True, s_id[1:] != s_id[:-1]])
+    reads_b = np.zeros((PILOT_BATCHES, G, S))
+    for b in range(PILOT_BATCHES):
+        # pilot batch b: a fixed stream (module docstring)
+        t = tracer.trace(b * N, (b + 1) * N)
+        dep = t.deposit.reshape(G, len(read_leaf) + 1, 2)[:, at, side] * (pilot.total_flux_lm / N)
+        reads_b[b][:, s_id[first]] = np.add.reduceat(dep * w[None], first, axis=1)
+    mean = reads_b.mean(axis=0)
+    var = reads_b.var(axis=0, ddof=1) * n_b - mean**2 * (1.0 - 1.0 / max(n_live, 1))
+    return mean, np.maximum(var, 0.0), PILOT_BATCHES * N

@@ -350,8 +350,31 @@ class _LivePhotons:
         )
 
 
+@dataclass
+class DepositTags:
+    """Deposits kept apart by the pair each photon left (an allocation pilot,
+    allocation.py): photons of pairs with tag t (M,) int in [0, n_tags) deposit into slot
+    `slot[leaf]` (L,) int in [0, n_slots) of tag t, so a tally holds n_tags · n_slots
+    elements, tag-major. Elements nobody reads can share one slot: the tally then stays
+    small however many tags and map elements there are."""
+
+    tag: np.ndarray
+    n_tags: int
+    slot: np.ndarray
+    n_slots: int
+
+    @property
+    def n_elements(self) -> int:
+        return self.n_tags * self.n_slots
+
+    def keys(self, key: np.ndarray, photon_tag: np.ndarray) -> np.ndarray:
+        """Flat (element, side) keys 2·leaf + side (N,) → the tally's 2·(tag's slot) + side."""
+        return 2 * (self.slot[key >> 1] + self.n_slots * photon_tag) + (key & 1)
+
+
 class PhotonTracer:
-    """Traces photon index ranges of one randomisation (sampler seed) into a tally."""
+    """Traces photon index ranges of one randomisation (sampler seed) into a tally.
+    `tags` (DepositTags): deposits kept apart by the photons' pairs (a pilot's tally)."""
 
     def __init__(
         self,
@@ -363,8 +386,12 @@ class PhotonTracer:
         seed: int,
         settings: PhotonSettings | None = None,
         portals=None,
+        tags: DepositTags | None = None,
     ):
         self.scene, self.tracer, self.imap, self.sources = scene, tracer, imap, sources
+        self.tags = tags
+        #: elements of this tracer's tallies: the map's, or the tags' slots
+        self.n_elements = imap.n_elements if tags is None else tags.n_elements
         self.portals = portals  # sky photons through them (portal_photons.py)
         self.region = site_region(scene, portals, environment_disk_radius(scene))
         self.settings = settings or PhotonSettings()
@@ -375,7 +402,7 @@ class PhotonTracer:
     def trace(
         self, start: int, stop: int, tally: PhotonTally | None = None, cancel=None
     ) -> PhotonTally:
-        tally = tally or PhotonTally(self.imap.n_elements)
+        tally = tally or PhotonTally(self.n_elements)
         if self.sources.total_flux_lm <= 0 or stop <= start:
             tally.photons += max(0, stop - start)
             return tally
@@ -390,7 +417,7 @@ class PhotonTracer:
         def run(rng):
             if cancel is not None:
                 cancel()
-            part = PhotonTally(self.imap.n_elements)
+            part = PhotonTally(self.n_elements)
             with self.tracer.single_threaded():
                 self._trace_batch(rng[0], rng[1], part)
             return part
@@ -425,13 +452,15 @@ class PhotonTracer:
             X = self.sampler.points(start, stop)
         R = pseudo_random(self.seed, _STREAM_EMISSION_POINT, start, stop, 2)
         ph, qmc_used = self._emit(start, X, R)
+        # the tag of each photon of the batch (by its pair, as _emit picked it)
+        tag = None if self.tags is None else self.tags.tag[self.sources.pick(X[:, 0])]
         if not self.scene.has_specular:
             w = None if np.all(ph.weight == 1.0) else ph.weight
             dep, events, used = self._diffuse_only_paths(
-                start, X, ph.g, ph.pos, ph.direction, tally, w
+                start, X, ph.g, ph.pos, ph.direction, tally, w, tag
             )
         else:
-            dep, cau, events, used = self._paths(start, X, ph, tally)
+            dep, cau, events, used = self._paths(start, X, ph, tally, tag)
             tally.caustic += cau.reshape(-1, 2)
         tally.deposit += dep.reshape(-1, 2)
         tally.photons += n
@@ -565,9 +594,11 @@ class PhotonTracer:
             return None, h.prim, h.u, h.v, h.front
         return hit, h.prim[hit], h.u[hit], h.v[hit], h.front[hit]
 
-    def _deposit_keys(self, hp, hu, hv, hf) -> np.ndarray:
-        """Flat (element, side) index 2·element + side of each hit into the map."""
-        return 2 * self.imap.locate(hp, hu, hv) + (~hf)
+    def _deposit_keys(self, hp, hu, hv, hf, tag=None, g=None) -> np.ndarray:
+        """Flat (element, side) index 2·element + side of each hit into the map, or with
+        `tags`, into the tally's slots by the tag (batch-indexed (n,)) of photons g."""
+        key = 2 * self.imap.locate(hp, hu, hv) + (~hf)
+        return key if tag is None else self.tags.keys(key, tag[g])
 
     def _bounce_coordinate(self, start, X, g, depth: int, which: int):
         """Coordinate `which` (0: event, 1: second direction) of bounce `depth` for photons
@@ -579,12 +610,12 @@ class PhotonTracer:
         return self._prng(start + g, depth, which), 0
 
     # -- the general path loop ---------------------------------------------------------
-    def _paths(self, start, X, ph, tally):
+    def _paths(self, start, X, ph, tally, tag=None):
         """Follow photons with weights (shadow-edge, portal, sky) or in a scene with mirrors
         or glass from hit to hit. Returns the deposits (2L,) and the caustic deposits (2L,)
         in photon weights, the events and the QMC coordinates used."""
         sc, tr, st = self.scene, self.tracer, self.settings
-        L2 = 2 * self.imap.n_elements
+        L2 = 2 * self.n_elements
         dep = np.zeros(L2)
         cau = np.zeros(L2)
         events = used = depth = 0
@@ -597,7 +628,7 @@ class PhotonTracer:
                 ph = ph.keep(hit, with_pos=False)
                 if len(ph.g) == 0:
                     break
-            key = self._deposit_keys(hp, hu, hv, hf)
+            key = self._deposit_keys(hp, hu, hv, hf, tag, ph.g)
             dep += np.bincount(key, ph.weight, minlength=L2)
             if ph.caustic is not None and ph.caustic.any():
                 cau += np.bincount(key[ph.caustic], ph.weight[ph.caustic], minlength=L2)
@@ -706,15 +737,16 @@ class PhotonTracer:
         return new_dir, new_w, alive, used
 
     # -- the diffuse-only fast path ----------------------------------------------------
-    def _diffuse_only_paths(self, start, X, g, pos, direction, tally, weight=None):
+    def _diffuse_only_paths(self, start, X, g, pos, direction, tally, weight=None, tag=None):
         """Fast path for scenes without mirrors or glass (pure Russian roulette on ρ):
         bounce k uses QMC columns 3+2k, 4+2k for all photons. `weight` (N,): the photons'
-        start weights (shadow edges, portals, the sky), None when all are 1. Same estimator
+        start weights (shadow edges, portals, the sky), None when all are 1; `tag`: the batch's
+        photons' tags (`DepositTags`) or None. Same estimator
         and paths as the general loop (`_paths`) with fewer array operations per event:
         Embree's own hit arrays (`Tracer.closest`), one gather of each hit triangle's
         geometry, offsets from a per-triangle table (`Tracer.surface_offset`)."""
         sc, tr, st = self.scene, self.tracer, self.settings
-        L2 = 2 * self.imap.n_elements
+        L2 = 2 * self.n_elements
         dep = np.zeros(L2)
         geom = sc.tri_geometry
         scatter = sc.tri_scatter
@@ -736,7 +768,7 @@ class PhotonTracer:
                 w = None if w is None else w[k]
             if len(g) == 0:
                 break
-            dep += np.bincount(self._deposit_keys(hp, hu, hv, hf), w, minlength=L2)
+            dep += np.bincount(self._deposit_keys(hp, hu, hv, hf, tag, g), w, minlength=L2)
             if depth >= st.max_depth:
                 tally.lost += float(len(g) if w is None else w.sum())
                 break

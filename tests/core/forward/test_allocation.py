@@ -87,3 +87,90 @@ def test_a_rooms_mean_on_a_sunlit_site_scatters_over_seeds_as_its_error_bar_says
         np.std(m, ddof=1) / np.sqrt(len(m)), rs.maintained_stderr_lx
     )
     assert abs(z) < 3.5, (m.mean(), rs.mean_lx)
+
+
+def _tag_case():
+    """A bake of the room on a sunlit site, its pair table tagged by source light (0: the
+    lamp, 1: the sun), with every map element its own slot but the site's two triangles,
+    which share the last slot."""
+    from dataclasses import replace
+
+    from luxmap.core.bake import Simulation
+    from luxmap.core.forward.photons import DepositTags
+
+    sc = _room_on_sunlit_site()
+    sim = Simulation(
+        sc,
+        Settings(
+            photons=1 << 12,
+            scrambles=1,
+            photon_allocation="flux",
+            refinement=RefinementSettings(max_level=3),
+        ),
+    )
+    L = sim.imap.n_elements
+    on_site = sim.imap.leaf_tri >= sc.n_triangles - 2
+    slot = np.cumsum(~on_site) - 1
+    n_slots = int((~on_site).sum()) + 1
+    slot[on_site] = n_slots - 1
+    tag = sim.sources.light.astype(np.int64)
+    tags = DepositTags(tag, 2, slot, n_slots)
+    assert L > n_slots > 1 and set(np.unique(tags.tag)) == {0, 1}
+    # each light picked half the time, as the pilot picks its groups (the sun's flux
+    # on the site is 10^6 times the lamp's)
+    picked = np.bincount(tag, sim.sources.flux_lm * sim.sources.boost)
+    sim.sources = replace(sim.sources, boost=sim.sources.boost / picked[tag])
+    return sim, tags, on_site
+
+
+def test_tagged_deposits_keep_apart_by_pair_what_the_plain_tally_sums():
+    """photons.DepositTags: the same photons, their deposits summed over tags and slots,
+    give the plain tally (the fast loop, and the general one of weighted photons)."""
+    from luxmap.core.forward.photons import PhotonTracer
+
+    sim, tags, on_site = _tag_case()
+    n = 1 << 13
+    mk = lambda t: PhotonTracer(  # noqa: E731
+        sim.scene, sim.tracer, sim.imap, sim.sources, "random", 7, portals=sim.portals, tags=t
+    )
+    plain, tagged = mk(None).trace(0, n), mk(tags).trace(0, n)
+    assert tagged.deposit.shape == (2 * tags.n_slots, 2)
+    by_slot = tagged.deposit.reshape(2, tags.n_slots, 2).sum(axis=0)
+    np.testing.assert_allclose(by_slot[:-1], plain.deposit[~on_site], rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(by_slot[-1], plain.deposit[on_site].sum(axis=0), rtol=1e-12)
+    assert (tagged.rays, tagged.escaped) == (plain.rays, pytest.approx(plain.escaped))
+    # both lights' photons reach the room's elements: the tags do not just copy one another
+    assert np.all(tagged.deposit.reshape(2, tags.n_slots, 2)[:, :-1].sum(axis=(1, 2)) > 0)
+
+
+def test_a_tags_deposits_are_its_pairs_traced_alone():
+    """Each tag's deposit in lumens on the room's elements, photons of all tags traced
+    together, agrees with its own pairs traced alone (within 4 standard errors of 8
+    batches each): the pilot's group readings are those each group alone would give."""
+    from dataclasses import replace
+
+    from luxmap.core.forward.photons import PhotonTracer
+
+    sim, tags, on_site = _tag_case()
+    src = sim.sources
+    n, B = 1 << 12, 8
+
+    def lumens(sources, t, k):
+        """(B,) lm deposited on the room's elements by batch: all of `sources`' photons
+        (t None), or those of tag k."""
+        tr = PhotonTracer(
+            sim.scene, sim.tracer, sim.imap, sources, "random", 11, portals=sim.portals, tags=t
+        )
+        out = []
+        for b in range(B):
+            dep = tr.trace(b * n, (b + 1) * n).deposit
+            room = dep[~on_site] if t is None else dep.reshape(2, -1, 2)[k, :-1]
+            out.append(room.sum() * sources.total_flux_lm / n)
+        return np.array(out)
+
+    for k in (0, 1):
+        # its pairs alone: the others never picked
+        a = lumens(replace(src, boost=np.where(tags.tag == k, src.boost, 0.0)), None, k)
+        t = lumens(src, tags, k)
+        z = (a.mean() - t.mean()) / np.hypot(a.std(ddof=1), t.std(ddof=1)) * np.sqrt(B)
+        assert a.mean() > 0 and abs(z) < 4, (k, a.mean(), t.mean(), z)

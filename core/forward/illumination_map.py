@@ -306,14 +306,16 @@ class IlluminationMap:
         if self._lut is None:
             return self._locate_tree(prim, u, v)
         n = self._tri_n[prim]
-        su = u * n
-        sv = v * n
-        i = np.clip(su.astype(np.int64), 0, n.astype(np.int64) - 1)
-        j = np.clip(sv.astype(np.int64), 0, n.astype(np.int64) - 1)
-        upper = ((su - i) + (sv - j)) > 1.0
+        su = np.multiply(u, n, dtype=np.float64)
+        sv = np.multiply(v, n, dtype=np.float64)
         ni = n.astype(np.int64)
+        last = ni - 1
+        i = np.clip(su.astype(np.int64), 0, last)
+        j = np.clip(sv.astype(np.int64), 0, last)
+        upper = ((su - i) + (sv - j)) > 1.0
         # float round-off just past the hypotenuse: fall back to the last lower cell
-        bad = ((i + j) > ni - 1) | (upper & ((i + j) == ni - 1))
+        ij = i + j
+        bad = (ij > last) | (upper & (ij == last))
         if bad.any():
             upper[bad] = False
             i[bad] = np.maximum(ni[bad] - 1 - j[bad], 0)
@@ -389,4 +391,4 @@ class IlluminationMap:
         c[:, 0, 0] = 1.0
         c[:, 0, 1] = b1
         c[:, 0, 2] = b2
-        return np.einsum("mk,mkj->mj", c[:, 0], self._leaf_geometry[leaves])
+        return np.einsum("mk,mkj->mj", c[:, 0], np.take(self._leaf_geometry, leaves, axis=0))

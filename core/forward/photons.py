@@ -16,7 +16,9 @@ QMC dimension layout per photon (D = 3 + 2·qmc_bounces):
   1, 2   emission direction (cosine) — or, for specular emission, 1 = lobe choice
   3+2k   bounce k: event choice, reused (renormalised) as the first direction coordinate
   4+2k   bounce k: second direction coordinate
-Bounces past `qmc_bounces` draw pseudo-random numbers.
+Bounces past `qmc_bounces` draw pseudo-random numbers. A batch reads its points by
+coordinate (`Sampler.columns`): a bounce's coordinates are computed only for the photons
+still alive, not the whole (n, D) matrix up front.
 
 A batch of photons (`PhotonTracer._trace_batch`) is emitted by `_emit` (pair, point,
 direction, and the start weights of `_emission_weights`: E(x)/E on elements a shadow edge
@@ -287,6 +289,20 @@ def _hit_points(G, hu, hv) -> np.ndarray:
     return np.einsum("nk,nkj->nj", c, G[:, :3])
 
 
+def _leave(tracer, frames, points, prim, front, u1, u2):
+    """Photons leaving points (N, 3) on scene triangles `prim` (N,) in cosine directions
+    about ±normal (+ where `front`) from uniforms u1, u2 (N,): (directions (N, 3) float64,
+    origins (N, 3) float32, the points lifted by `Tracer.surface_offset` to the side the
+    directions go to). `frames` (N, 3, 3): the triangles' rows of `Scene.frames`. The
+    origins are float32 because they only ever become rays, which Embree takes in float32
+    (the same rounding as its own cast)."""
+    off = tracer.surface_offset(points, prim)
+    np.negative(off, out=off, where=~front)
+    direction = cosine_in_frames(u1, u2, off, frames)
+    lift = off[:, None] * frames[:, 2]
+    return direction, np.add(points, lift, out=np.empty(lift.shape, np.float32))
+
+
 @dataclass
 class PhotonTally:
     """Flux deposits of one randomisation, in photon-weight units (× flux per photon = lm)."""
@@ -449,7 +465,7 @@ class PhotonTracer:
         the scene), else by the general loop (`_paths`)."""
         n = stop - start
         with self._sampler_lock:  # the Sobol engine is stateful
-            X = self.sampler.points(start, stop)
+            X = self.sampler.columns(start, stop)
         R = pseudo_random(self.seed, _STREAM_EMISSION_POINT, start, stop, 2)
         ph, qmc_used = self._emit(start, X, R)
         # the tag of each photon of the batch (by its pair, as _emit picked it)
@@ -479,7 +495,7 @@ class PhotonTracer:
         sc, tr, imap, src = self.scene, self.tracer, self.imap, self.sources
         n = len(X)
         qmc_used = n  # the pair coordinate of every photon
-        pair = src.pick(X[:, 0])
+        pair = src.pick(X.column(0))
         leaf = src.leaf[pair]
         side = src.side[pair]
         kind = src.kind[pair]
@@ -506,16 +522,31 @@ class PhotonTracer:
             caustic=kind == SPECULAR_EMISSION if spec else None,
         )
         dif = kind == DIFFUSE_EMISSION
-        di = np.flatnonzero(dif) if not dif.all() else slice(None)
-        ph.direction[di] = self._cosine(prim[di], sgn[di], X[di, 1], X[di, 2])
+        if dif.all():  # diffuse photons leave their element as a bounce leaves its hit
+            ph.direction, ph.pos = _leave(
+                tr, np.take(sc.frames, prim, axis=0), pos, prim, side == 0, X.column(1), X.column(2)
+            )
+            pos = ph.pos
+        else:
+            di = np.flatnonzero(dif)
+            ph.direction[di], pos[di] = _leave(
+                tr,
+                np.take(sc.frames, prim[di], axis=0),
+                pos[di],
+                prim[di],
+                side[di] == 0,
+                X.column(1, di),
+                X.column(2, di),
+            )
         qmc_used += 2 * int(dif.sum())
         if spec and ph.caustic.any():
             qmc_used += self._emit_specular(start, X, ph, pair, prim, side)
-        pos[surf] = tr.offset_origins(pos[surf], ph.direction[surf], prim[surf])
+            ci = np.flatnonzero(ph.caustic)
+            pos[ci] = tr.offset_origins(pos[ci], ph.direction[ci], prim[ci])
         if env.any():
             # sky direction from QMC (2 coordinates), entry point on the disk pseudo-random
             ei = np.flatnonzero(env)
-            u = np.c_[X[ei, 1], X[ei, 2], R[ei, 0], R[ei, 1]]
+            u = np.c_[X.column(1, ei), X.column(2, ei), R[ei, 0], R[ei, 1]]
             o, dvec, w = emit_sky(
                 sc, tr, self.portals, self.region, leaf[ei], u, environment_disk_radius(sc)
             )
@@ -526,7 +557,13 @@ class PhotonTracer:
         if through.any():
             pi = np.flatnonzero(through)
             o, dvec, w = emit_through_portals(
-                sc, tr, self.portals, leaf[pi], src.flux_lm[pair[pi]], X[pi, 1:3], R[pi]
+                sc,
+                tr,
+                self.portals,
+                leaf[pi],
+                src.flux_lm[pair[pi]],
+                np.c_[X.column(1, pi), X.column(2, pi)],
+                R[pi],
             )
             pos[pi], ph.direction[pi] = o, dvec
             ph.weight[pi] *= w
@@ -559,7 +596,7 @@ class PhotonTracer:
 
     def _emit_specular(self, start, X, ph, pair, prim, side) -> int:
         """Directions of the photons leaving mirrors and glass (the `caustic` ones) by the
-        lobe coordinate X[:, 1], which stays usable renormalised; photons of a lobe that
+        lobe coordinate 1 of X, which stays usable renormalised; photons of a lobe that
         does not exist get weight 0. Returns the QMC coordinates used."""
         src = self.sources
         ci = np.flatnonzero(ph.caustic)
@@ -572,7 +609,7 @@ class PhotonTracer:
             prim[ci],
             d_in,
             side[ci] == 0,
-            X[ci, 1],
+            X.column(1, ci),
             np.zeros(len(ci), np.int64),
             start + ci,
             emission=True,
@@ -606,7 +643,7 @@ class PhotonTracer:
         3 + which + 2·(depth − 1) while depth ≤ qmc_bounces, then pseudo-random. Returns
         (u, QMC coordinates used)."""
         if depth - 1 < self.settings.qmc_bounces:
-            return X[:, 3 + which + 2 * (depth - 1)][g], len(g)  # a column, then the rows
+            return X.column(3 + which + 2 * (depth - 1), g), len(g)
         return self._prng(start + g, depth, which), 0
 
     # -- the general path loop ---------------------------------------------------------
@@ -668,7 +705,7 @@ class PhotonTracer:
         over = ~fresh & (ph.reuse > self.settings.max_reuse)
         e = ph.ev.copy()
         take = np.flatnonzero(fresh & (ph.slot < QB))
-        e[take] = X[ph.g[take], 3 + 2 * ph.slot[take]]
+        e[take] = X.at(ph.g[take], 3 + 2 * ph.slot[take])
         used = len(take)
         take = np.flatnonzero((fresh & (ph.slot >= QB)) | over)
         if len(take):
@@ -697,7 +734,7 @@ class PhotonTracer:
                 s2 = ph.slot[jd]
                 u2 = np.empty(len(jd))
                 q = s2 < QB
-                u2[q] = X[ph.g[jd[q]], 4 + 2 * s2[q]]
+                u2[q] = X.at(ph.g[jd[q]], 4 + 2 * s2[q])
                 used += int(q.sum())
                 if not q.all():
                     u2[~q] = self._prng(start + ph.g[jd[~q]], depth, 1)
@@ -782,11 +819,7 @@ class PhotonTracer:
             u2, n_used = self._bounce_coordinate(start, X, g, depth, 1)
             used += n_used
             G = np.take(geom, hp, axis=0)  # p0, e1, e2, tangent, bitangent, normal
-            hit = _hit_points(G, hu, hv)
-            off = tr.surface_offset(hit, hp)
-            off = np.where(hf, off, -off)
-            direction = cosine_in_frames(u1, u2, off, G[:, 3:6])
-            pos = hit + off[:, None] * G[:, 5]
+            direction, pos = _leave(tr, G[:, 3:6], _hit_points(G, hu, hv), hp, hf, u1, u2)
         return dep, events, used
 
     def _cosine(self, prim, sgn, u1, u2):

@@ -53,6 +53,30 @@ class Sampler:
     def points(self, start: int, stop: int) -> np.ndarray:  # pragma: no cover - interface
         raise NotImplementedError
 
+    def columns(self, start: int, stop: int):
+        """Points start..stop−1 read by coordinate (`PointColumns`' interface: `column(j,
+        rows)`, `at(rows, cols)`, `len`), each number what `points` gives."""
+        return PointColumns(self.points(start, stop))
+
+
+class PointColumns:
+    """A point set (N, d) read by coordinate, as `sobol.SobolColumns` reads one lazily."""
+
+    def __init__(self, points: np.ndarray):
+        self._points = points
+        self.dimension = points.shape[1]
+
+    def __len__(self) -> int:
+        return len(self._points)
+
+    def column(self, j: int, rows=None) -> np.ndarray:
+        """Coordinate j of the points `rows` (N,) int (None: all), (N,)."""
+        return self._points[:, j] if rows is None else self._points[rows, j]
+
+    def at(self, rows, cols) -> np.ndarray:
+        """Coordinate cols[k] of point rows[k], (N,)."""
+        return self._points[rows, cols]
+
 
 class SobolSampler(Sampler):
     """Scrambled Sobol points (sobol.py: scipy.stats.qmc.Sobol's points bit for bit, without
@@ -75,6 +99,9 @@ class SobolSampler(Sampler):
         if stop - start <= 0:
             return np.zeros((0, self.dimension))
         return self._scramble.points(start, stop)
+
+    def columns(self, start: int, stop: int):
+        return self._scramble.columns(start, stop)
 
 
 class RandomSampler(Sampler):

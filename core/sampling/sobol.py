@@ -11,7 +11,8 @@ ranges.
 Point i (0-based) is shift ⊕ (⊕ of the scrambled direction numbers v_b over the set bits b
 of the Gray code i ⊕ (i >> 1)), times 2^-30: any index range is addressable at once, which
 split runs rely on. A range is computed as two table reads per point (the Gray code's low
-bits from a table of all XORs of the first few v_b, its high bits once per block).
+bits from a table of all XORs of the first few v_b, its high bits once per block), or
+lazily a coordinate at a time for chosen points (`SobolColumns`).
 
 Direction numbers: `sobol_directions.npz` beside this module holds `poly` (21201,) and
 `vinit` (21201, 18), the set new-joe-kuo-6.21201 of S. Joe and F. Y. Kuo, "Constructing
@@ -129,14 +130,33 @@ class Scramble:
         for b in range(self._low_bits):
             table = np.concatenate([table, table ^ self.directions[:, b]])
         self._low_table = table
+        # the same two tables per dimension, rows contiguous, for reading one coordinate
+        self._low_table_t = np.ascontiguousarray(table.T)  # (d, 2^L)
 
-    def integers(self, start: int, stop: int) -> np.ndarray:
-        """Points start..stop−1 as 30-bit integers (stop − start, d) uint32."""
+    def _high(self, start: int, stop: int) -> np.ndarray:
+        """The high part of the points' integers (shift included), one row per block of
+        2^L points that start..stop−1 touches, (blocks, d) uint32."""
+        L = self._low_bits
+        blocks = np.arange(start >> L, ((stop - 1) >> L) + 1, dtype=np.int64)
+        return _xor_of_bits(blocks ^ (blocks >> 1), self.directions[:, L:]) ^ self.shift
+
+    def _check(self, start: int, stop: int) -> tuple[int, int]:
         start, stop = int(start), int(stop)
         if not 0 <= start <= stop <= MAX_POINTS:
             raise ValueError(
                 f"Sobol indices must lie in 0..2^{BITS} = {MAX_POINTS}, got {start}..{stop}"
             )
+        return start, stop
+
+    def columns(self, start: int, stop: int) -> SobolColumns:
+        """Points start..stop−1 read a coordinate at a time (`SobolColumns`): the same
+        numbers as `points`, each computed only when read."""
+        start, stop = self._check(start, stop)
+        return SobolColumns(self, start, stop)
+
+    def integers(self, start: int, stop: int) -> np.ndarray:
+        """Points start..stop−1 as 30-bit integers (stop − start, d) uint32."""
+        start, stop = self._check(start, stop)
         if stop == start:
             return np.empty((0, self.dimension), np.uint32)
         # Gray code g = i ^ (i >> 1) split at bit L: its high part is the Gray code of
@@ -144,12 +164,59 @@ class Scramble:
         # XORs of every subset of the first L direction numbers
         L = self._low_bits
         i = np.arange(start, stop, dtype=np.int64)
-        blocks = np.arange(start >> L, ((stop - 1) >> L) + 1, dtype=np.int64)
-        high = _xor_of_bits(blocks ^ (blocks >> 1), self.directions[:, L:]) ^ self.shift
-        out = high[(i >> L) - (start >> L)]
+        out = self._high(start, stop)[(i >> L) - (start >> L)]
         out ^= self._low_table[(i ^ (i >> 1)) & ((1 << L) - 1)]
         return out
 
     def points(self, start: int, stop: int) -> np.ndarray:
         """Points start..stop−1 in [0, 1), (stop − start, d) float64."""
         return self.integers(start, stop) * _SCALE
+
+
+class SobolColumns:
+    """Points start..stop−1 of a `Scramble`, read by coordinate: `column(j, rows)` and
+    `at(rows, cols)` compute only the numbers asked for (two reads of small tables per
+    number, the same numbers as `Scramble.points` bit for bit). A photon batch reads its
+    three emission coordinates for every photon but a bounce's only for the photons still
+    alive; the whole (n, d) matrix would cost ~8 d bytes per photon and most of it would
+    never be read.
+
+    Parameters
+    ----------
+    scramble : Scramble
+        The sequence.
+    start, stop : int
+        The point indices, 0 ≤ start ≤ stop ≤ 2^30; rows are relative to start."""
+
+    def __init__(self, scramble: Scramble, start: int, stop: int):
+        self.dimension = scramble.dimension
+        self._start, self._n = start, stop - start
+        self._L = scramble._low_bits
+        self._b0 = start >> self._L
+        high = scramble._high(start, stop) if stop > start else np.zeros((0, self.dimension))
+        self._high_t = np.ascontiguousarray(high.T, dtype=np.uint32)  # (d, blocks)
+        self._low_t = scramble._low_table_t  # (d, 2^L)
+
+    def __len__(self) -> int:
+        return self._n
+
+    def _parts(self, rows) -> tuple[np.ndarray, np.ndarray]:
+        """(block row, low-table row) of relative rows (N,) (None: all)."""
+        if rows is None:
+            i = np.arange(self._start, self._start + self._n, dtype=np.int64)
+        else:
+            i = np.asarray(rows, np.int64) + self._start
+        return (i >> self._L) - self._b0, (i ^ (i >> 1)) & ((1 << self._L) - 1)
+
+    def column(self, j: int, rows=None) -> np.ndarray:
+        """Coordinate j of the points `rows` (N,) int, relative to start (None: all),
+        (N,) float64 in [0, 1)."""
+        hi, lo = self._parts(rows)
+        return (self._high_t[j].take(hi) ^ self._low_t[j].take(lo)) * _SCALE
+
+    def at(self, rows, cols) -> np.ndarray:
+        """Coordinate cols[k] of point rows[k] (rows relative to start), (N,) float64."""
+        hi, lo = self._parts(rows)
+        cols = np.asarray(cols, np.int64)
+        h = self._high_t.reshape(-1).take(cols * self._high_t.shape[1] + hi)
+        return (h ^ self._low_t.reshape(-1).take(cols * self._low_t.shape[1] + lo)) * _SCALE

@@ -12,9 +12,9 @@ from tests.fixtures.scenes import box_mesh, cube_scene
 
 
 def _batch(sim, n):
-    """A photon tracer of the bake, its first n QMC points and emission-point uniforms."""
+    """A photon tracer of the bake, its first n QMC points (read by coordinate) and emission-point uniforms."""
     pt = PhotonTracer(sim.scene, sim.tracer, sim.imap, sim.sources, "sobol", 4)
-    return pt, pt.sampler.points(0, n), np.random.default_rng(1).random((n, 2))
+    return pt, pt.sampler.columns(0, n), np.random.default_rng(1).random((n, 2))
 
 
 def test_the_general_loop_traces_the_fast_paths_of_a_diffuse_scene():
@@ -48,7 +48,7 @@ def test_shadow_edge_weights_take_the_fast_path_and_trace_the_general_loops_path
     pt, X, R = _batch(sim, n)
     ph, _ = pt._emit(0, X, R)
     assert not sc.has_specular and ph.ev is None  # no specular state
-    picked = sim.sources.pick(X[:, 0])
+    picked = sim.sources.pick(X.column(0))
     assert sim.sources.partial[picked].any()  # shadow-edge elements emit
     assert np.any((ph.weight > 0) & (ph.weight != 1.0))  # with weights E(x)/E
     fast, general = PhotonTally(sim.imap.n_elements), PhotonTally(sim.imap.n_elements)

@@ -72,6 +72,25 @@ def test_ranges_concatenate_to_the_whole_sequence():
     assert np.array_equal(end[-7:], s.points(MAX_POINTS - 7, MAX_POINTS))
 
 
+@pytest.mark.parametrize("name", ["sobol", "random"])
+@pytest.mark.parametrize("dimension", [1, 19, 200])
+def test_columns_read_the_points_numbers_bit_for_bit(name, dimension):
+    """`columns` (photon batches read coordinates lazily) gives each number `points` does,
+    by column, by (row, column) pairs and for ranges that cross low-table blocks."""
+    s = make_sampler(name, dimension, 3)
+    rng = np.random.default_rng(0)
+    for start, stop in [(0, 1), (5, 9), (4096, 70000), (2**17 - 3, 2**17 + 5), (0, 0)]:
+        X, C = s.points(start, stop), s.columns(start, stop)
+        assert len(C) == stop - start
+        for j in {0, dimension // 2, dimension - 1}:
+            assert np.array_equal(C.column(j), X[:, j])
+            rows = rng.integers(0, max(stop - start, 1), 50) if stop > start else []
+            assert np.array_equal(C.column(j, rows), X[rows, j])
+        if stop > start:
+            rows, cols = rng.integers(0, stop - start, 500), rng.integers(0, dimension, 500)
+            assert np.array_equal(C.at(rows, cols), X[rows, cols])
+
+
 @pytest.mark.parametrize("m", [4, 8, 11])
 def test_two_dimensional_projections_are_nets(m):
     """Dimensions 1 and 2 of Sobol's set form a (0, m, 2)-net in base 2 (LMS scrambling with
@@ -93,3 +112,5 @@ def test_bad_arguments_are_named():
         SobolSampler(0, 0)
     with pytest.raises(ValueError, match="indices must lie in"):
         SobolSampler(2, 0).points(MAX_POINTS - 1, MAX_POINTS + 1)
+    with pytest.raises(ValueError, match="indices must lie in"):
+        SobolSampler(2, 0).columns(MAX_POINTS - 1, MAX_POINTS + 1)

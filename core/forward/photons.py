@@ -469,7 +469,7 @@ class PhotonTracer:
         R = pseudo_random(self.seed, _STREAM_EMISSION_POINT, start, stop, 2)
         ph, qmc_used = self._emit(start, X, R)
         # the tag of each photon of the batch (by its pair, as _emit picked it)
-        tag = None if self.tags is None else self.tags.tag[self.sources.pick(X[:, 0])]
+        tag = None if self.tags is None else self.tags.tag[self.sources.pick(X.column(0))]
         if not self.scene.has_specular:
             w = None if np.all(ph.weight == 1.0) else ph.weight
             dep, events, used = self._diffuse_only_paths(

@@ -33,6 +33,11 @@ BENCHES = [
         "The interactive regime: whole CLI processes on the cube and the side-lit room",
     ),
     (
+        "peers",
+        "bench_peers.py",
+        "Side by side with Radiance and Cycles: error against whole-process time",
+    ),
+    (
         "stages",
         "bench_stages.py",
         "Throughput of each stage against bare embreex (forward pass, sensor and camera gathers)",
@@ -101,6 +106,7 @@ CHARTS = {
     "glass_portals": "glass_portals_phases.png",
     "annual": "annual_error_vs_time.png",
     "corpus": "corpus.png",
+    "peers": "peers_error_vs_time.png",
 }
 
 
@@ -973,6 +979,54 @@ def interactive(r):
     ]
 
 
+def peers(r):
+    rows = r.get("rows", [])
+    if not rows:
+        return []
+    metric = {"cube": "L2 over 150 points", "room": "worst of 72 points"}
+    out = [
+        "The same points in each tool, whole processes, median wall time of "
+        f"{r.get('seeds', '?')} seeds and the RMS of the error over them: the cube's 150 points "
+        "against the radiosity reference (L2), the side-lit room's 72 floor points under the "
+        "CIE overcast sky against the exact sky component (worst point). Luxmap is the core "
+        "CLI; Radiance `oconv` + `rtrace -I -n 2` (pyradiance), without its ambient cache "
+        "(-aa 0) and with it; Cycles "
+        + (
+            "measured in this run (bench/cycles_cube.py)."
+            if r.get("cycles_measured") == "this run"
+            else "from its own last record (bench/cycles_cube.py), not this run."
+        ),
+        table(
+            ["scene", "tool", "settings", "wall s", "error"],
+            [
+                [x["scene"], x["tool"], x["settings"], f"{x['wall_s']:.2f}", pct(x["error"], 3)]
+                for x in rows
+            ],
+        ),
+    ]
+    ratios = r.get("ratios", [])
+    if ratios:
+        out += [
+            "Time at equal error: each Luxmap setting's error read off the peer's Pareto front "
+            "(log-log between its settings, only inside the range the peer reached).",
+            table(
+                ["scene", "peer", "error", "Luxmap s", "peer s", "peer / Luxmap"],
+                [
+                    [
+                        x["scene"],
+                        x["peer"],
+                        f"{pct(x['error'], 3)} ({metric[x['scene']]})",
+                        f"{x['luxmap_s']:.2f}",
+                        f"{x['peer_s']:.2f}",
+                        f"{x['ratio']:.1f}×",
+                    ]
+                    for x in ratios
+                ],
+            ),
+        ]
+    return out
+
+
 def stages(r):
     rows = r.get("rows", [])
     if not rows:
@@ -1210,6 +1264,7 @@ RENDER = {
     "progressive": progressive,
     "stages": stages,
     "interactive": interactive,
+    "peers": peers,
     "annual": annual,
     "annual_storey": annual_storey,
     "annual_convergence": annual_convergence,

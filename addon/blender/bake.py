@@ -126,7 +126,9 @@ def _run_light_groups(export, d: dict, settings, progress, cancel):
             "--workers do not go with it yet (clear the lights' Light Group to use them)"
         )
     lg = export.scene.light_groups
+    t0 = time.perf_counter()
     gb = bake_light_groups(export.scene, lg, settings, progress, cancel)
+    offer_groups(gb, settings, time.perf_counter() - t0)
     name = d.get("light_scene")
     dims = d.get("light_scene_dims")
     if dims is None:
@@ -135,6 +137,19 @@ def _run_light_groups(export, d: dict, settings, progress, cancel):
     dims = {g: v for g, v in dims.items() if g in gb.results}
     kept.KEPT[d.get("scene_name", "")] = (export, gb, d)
     return kept.light_scene_result(gb, dims, name or "")
+
+
+def offer_groups(gb, settings, seconds: float):
+    """Each group's bake kept for the render engine under the key it looks the group up by
+    (light_scenes.group_exports: the group's scene and seed), so F12 and the viewport render
+    the groups instead of baking them again."""
+    from ...core.bake.light_scenes import group_seed
+    from ..bpyfree.engine.cache import CACHE
+
+    CACHE.reserve(len(gb.results) + 1)
+    for g, r in gb.results.items():
+        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
+        CACHE.offer(r.scene, st, None, r, seconds / len(gb.results))
 
 
 def apply_result(scene, export, result, d: dict, timings: dict) -> dict:

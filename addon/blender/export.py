@@ -346,24 +346,25 @@ class _RenderVisibility:
         return v
 
 
-def attach_light_groups(scene, export) -> None:
-    """Give `export.scene` its LightGroups from the lights' groups and Scene › Light Scenes
-    (no group anywhere: none, and the bake is one as always; light_scenes.py). Raises
-    ExportError."""
+def attach_light_groups(scene, cs, light_rows, messages: list) -> None:
+    """Give the core scene `cs` its LightGroups from the lights' groups (`light_rows`, as
+    the export collects them) and Scene › Light Scenes of the Blender `scene` (no group
+    anywhere: none, and the bake is one as always; light_scenes.py); notes go to
+    `messages`. Raises ExportError."""
     from ...core.scene.light_groups import LightGroupError, LightGroups
     from ..bpyfree import light_scenes as kept
 
-    groups, notes = kept.groups_of_rows(export.lights)
-    export.messages.extend(notes)
+    groups, notes = kept.groups_of_rows(light_rows)
+    messages.extend(notes)
     if not groups:
         return
     try:
-        known = LightGroups.of(export.scene, groups).names
+        known = LightGroups.of(cs, groups).names
         levels = [
             (ls.name, [(lv.name, lv.dim) for lv in ls.levels]) for ls in scene.luxmap_light_scenes
         ]
         scenes = kept.scene_levels(levels, known) or None
-        export.scene.light_groups = LightGroups.of(export.scene, groups, scenes)
+        cs.light_groups = LightGroups.of(cs, groups, scenes)
     except LightGroupError as exc:
         raise ExportError(f"Light groups: {exc}") from None
 
@@ -574,7 +575,7 @@ def export_scene(context, depsgraph=None) -> Export:
         {"evaluate_and_read_s": read_s, "build_scene_s": t2 - t0 - read_s, "export_s": t2 - t0},
         ctri_corners,
     )
-    attach_light_groups(context.scene, ex)  # groups of lights, light scenes (or none)
+    attach_light_groups(context.scene, ex.scene, ex.lights, ex.messages)  # or none
     return ex
 
 

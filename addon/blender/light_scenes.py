@@ -12,7 +12,8 @@ the report from the kept groups at once, tracing no ray. The groups' bakes are k
 memory until the next bake and saved beside the .blend (persist.py); after reopening, the
 first switch reads them back while the scene, the groups and the bake settings are
 unchanged (`kept_bake`), and says which of them changed when not. F12 and the viewport
-render every light at full flux, as one scene.
+show the active light scene as the dimmed sum of each group's image, kept per view
+(bpyfree/light_scenes.py LightSceneRenderer), so a switch re-renders in the time of a sum.
 """
 
 from __future__ import annotations
@@ -103,6 +104,9 @@ def kept_bake(scene):
         scene.luxmap_result.messages.add().text = str(exc)
         return None
     kept.KEPT[scene.name] = entry = (export, gb, d)
+    from .bake import offer_groups
+
+    offer_groups(gb, core_settings(d), 0.0)  # F12 renders them too
     msg = f"using the light-group bake saved in {os.path.basename(path)} (the scene is unchanged)"
     sidecar.say(msg)
     sidecar.LAST.update(group_restored=True, group_message=None)

@@ -2,11 +2,16 @@
 rows it writes per light), the light scenes' dim levels as the core takes them, one light
 scene of a group bake seen as a bake result (so the write-back, statistics and report take
 it as they take any bake), and the group bakes kept for recombining
-(addon/blender/light_scenes.py is the Blender side)."""
+(addon/blender/light_scenes.py is the Blender side), and the render engine's light scenes:
+each group's scene keyed as the engine keys a bake (`group_exports`), each group's image
+kept per view (`IMAGES`), and a light scene's image as their dimmed sum (`combine_images`),
+so that switching a light scene re-renders in the time of a sum."""
 
 from __future__ import annotations
 
 import dataclasses
+import threading
+from collections import OrderedDict
 
 import numpy as np
 
@@ -96,3 +101,181 @@ def light_scene_result(gb, dims: dict, name: str = ""):
         sensor_sees_room=ls.sensor_sees_room,
         stats=stats,
     )
+
+
+# -- the render engine: one image per group, a light scene their dimmed sum --------------------
+
+
+def group_exports(rex, settings) -> list:
+    """[(group, RenderExport, Settings)] of the engine's export `rex` (with light groups):
+    each group's scene (core bake/light_scenes.group_scene) under the group's own seed,
+    fingerprinted as the engine keys a bake, so a group baked by Bake Illumination (offered
+    under the same key) or by an earlier render is not baked again."""
+    from ...core.bake.light_scenes import group_scene, group_seed
+    from .engine.cache import RenderExport, scene_fingerprint
+
+    lg = rex.scene.light_groups
+    out = []
+    for g in lg.names:
+        sc = group_scene(rex.scene, lg, g)
+        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
+        out.append((g, RenderExport(sc, scene_fingerprint(sc, st), [], rex.unit_scale, 0.0), st))
+    return out
+
+
+def view_key(camera, rs) -> str:
+    """What a rendered image depends on besides its bake: the camera (every field, its
+    matrix by value; a render border's window too) and the render settings."""
+
+    def text(x):
+        if isinstance(x, np.ndarray):
+            return f"{x.dtype.str}{x.shape}{x.tobytes().hex()}"
+        if hasattr(x, "__dict__"):
+            return type(x).__name__ + repr(sorted((k, text(v)) for k, v in vars(x).items()))
+        return repr(x)
+
+    return text(camera) + "|" + repr(rs)
+
+
+class ImageCache:
+    """The last `size` finished group images (core RenderResult), by (bake fingerprint,
+    `view_key`): a light scene switched back and forth, or another dim level, renders
+    nothing again."""
+
+    def __init__(self, size: int = 32):
+        self.size = size
+        self._entries: OrderedDict = OrderedDict()
+        self._lock = threading.Lock()
+
+    def get(self, key):
+        with self._lock:
+            e = self._entries.get(key)
+            if e is not None:
+                self._entries.move_to_end(key)
+            return e
+
+    def put(self, key, image):
+        with self._lock:
+            self._entries[key] = image
+            self._entries.move_to_end(key)
+            while len(self._entries) > self.size:
+                self._entries.popitem(last=False)
+
+    def clear(self):
+        with self._lock:
+            self._entries.clear()
+
+
+IMAGES = ImageCache()
+
+
+def combine_images(images: dict, dims: dict, name: str = ""):
+    """A light scene's image from each group's (core RenderResult by group) at dim levels
+    `dims` {group: 0..1} (missing: off): luminance, illuminance and straight emission are
+    the dimmed sums (illuminance NaN where a pixel sees no diffuse surface); the standard
+    error √Σ d² σ² (independent groups); samples and convergence those of the groups that
+    are on (the fewest samples; converged where every one is: with the same relative
+    target per group, the sum of non-negative images meets it too)."""
+    from ...core.backward.render import RenderResult
+    from ...core.bake.light_scenes import dimmed_sum
+
+    first = next(iter(images.values()))
+    on = [g for g in images if float(dims.get(g, 0.0)) != 0.0] or [next(iter(images))]
+
+    def summed(field):
+        return dimmed_sum({g: getattr(r, field) for g, r in images.items()}, dims)
+
+    E = summed("illuminance_lx")
+    E[np.isnan(first.illuminance_lx)] = np.nan  # no diffuse surface, whatever the levels
+    squared = {g: float(dims.get(g, 0.0)) ** 2 for g in images}
+    se = np.sqrt(dimmed_sum({g: np.square(r.stderr_cdm2) for g, r in images.items()}, squared))
+    if any(np.isnan(images[g].stderr_cdm2).all() for g in on):
+        se = np.full_like(se, np.nan)  # one randomisation: no error to combine
+    spp = np.minimum.reduce([images[g].spp for g in on])
+    converged = np.logical_and.reduce([images[g].converged for g in on])
+    emission = (
+        summed("straight_emission_cdm2")
+        if all(r.straight_emission_cdm2 is not None for r in images.values())
+        else None
+    )
+    stats = dict(first.stats)
+    stats.update(
+        rounds=max(int(r.stats.get("rounds", 0)) for r in images.values()),
+        mean_spp=float(np.mean(spp)),
+        converged_fraction=float(np.mean(converged)),
+        seconds=float(sum(float(r.stats.get("seconds", 0.0)) for r in images.values())),
+        light_scene=name,
+        light_scene_dims={g: float(dims.get(g, 0.0)) for g in images},
+    )
+    return RenderResult(summed("luminance_cdm2"), se, spp, E, converged, stats, None, emission)
+
+
+def group_bakes(cache, rex, settings, progress=None, cancel=None) -> list:
+    """[(group, Baked)] of every group of `rex` (`group_exports`), from `cache` (engine
+    BakeCache) or baked now; `progress(f, text)` sees the whole run's fraction. Raises
+    Cancelled."""
+    parts = group_exports(rex, settings)
+    cache.reserve(len(parts) + 1)
+    out = []
+    for k, (g, grex, gst) in enumerate(parts):
+
+        def said(f, text, k=k, g=g):
+            if progress is not None:
+                progress((k + f) / len(parts), f"group {g!r} ({k + 1}/{len(parts)}): {text}")
+
+        out.append((g, cache.get_or_bake(grex, gst, said, cancel)))
+    return out
+
+
+class LightSceneRenderer:
+    """The engine's renderer for a file with light groups: one renderer per group's bake
+    (`renderers` {group: renderer}, `fingerprints` {group: bake key}); `progressive` yields
+    one image per call, the light scene `name` at `dims` as the dimmed sum of each group's
+    finished image (`combine_images`), each taken from IMAGES when that bake was rendered
+    from this view before. `interrupt` reaches every group's renderer; `rendered` counts
+    the group images the last call rendered."""
+
+    def __init__(self, renderers: dict, fingerprints: dict, dims: dict, name: str = ""):
+        self.renderers, self.fingerprints = renderers, fingerprints
+        self.dims, self.name = dims, name
+        self.rendered = 0
+
+    @property
+    def interrupt(self):
+        return next(iter(self.renderers.values())).interrupt
+
+    @interrupt.setter
+    def interrupt(self, f):
+        for r in self.renderers.values():
+            r.interrupt = f
+
+    def progressive(self, camera, settings=None, cancel=None, progress=None):
+        view = view_key(camera, settings)
+        images, self.rendered = {}, 0
+        n = len(self.renderers)
+        for k, (g, r) in enumerate(self.renderers.items()):
+            key = (self.fingerprints[g], view)
+            img = IMAGES.get(key)
+            if img is None:
+
+                def said(f, text, k=k, g=g):
+                    if progress is not None:
+                        progress((k + f) / n, f"group {g!r} ({k + 1}/{n}): {text}")
+
+                for res in r.progressive(camera, settings, cancel=cancel, progress=said):
+                    img = res
+                if img is None or (cancel is not None and cancel()):
+                    return  # stopped before this group's image was finished
+                IMAGES.put(key, img)
+                self.rendered += 1
+            images[g] = img
+        yield combine_images(images, self.dims, self.name)
+
+
+def active_light_scene(rex) -> tuple:
+    """(name, {group: level}) the engine shows for the export `rex` with light groups: the
+    one it names (`rex.light_scene`), else the file's first, only the groups it has."""
+    lg = rex.scene.light_groups
+    chosen = getattr(rex, "light_scene", None)
+    name, dims = chosen if chosen is not None else next(iter(lg.scenes.items()))
+    return name, {g: float(v) for g, v in dims.items() if g in lg.names}

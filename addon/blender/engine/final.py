@@ -1,7 +1,8 @@
 """The F12 render (`RenderEngine.render`, also in --background): export, bake unless the
 cache holds this scene's bake, then the adaptive backward pass on the scene camera (or its
 render border), written to the render result after every round (headless: once, at the
-end), in the passes of passes.py.
+end), in the passes of passes.py. With light groups: a bake and an image per group, and
+the active light scene their dimmed sum (`_light_scene_rounds`).
 """
 
 from __future__ import annotations
@@ -69,25 +70,37 @@ def render_final(engine, depsgraph):
     engine.update_stats("Luxmap", "Baking the illumination map")
     bakes_before = CACHE.bakes
     changed = []
-    if CACHE.get(rex.fingerprint) is None:  # say why the last bake cannot serve
-        changed = [
-            FINGERPRINT_PARTS[k]
-            for k in changed_parts(rex.scene, settings, CACHE.latest_for(scene.name))
-        ]
-        if changed:
-            engine.report(
-                {"INFO"}, f"Luxmap: baking again: {', '.join(changed)} changed since the last bake"
+    if rex.scene.light_groups is not None:  # one bake and one image per group, summed
+        try:
+            baked, renderer, rounds, light_scene = _light_scene_rounds(
+                engine, scene, rex, settings, camera, rs, progress, render_progress
             )
-    try:
-        baked = CACHE.get_or_bake(rex, settings, progress, engine.test_break)
-    except Cancelled:
-        LAST_RENDER["cancelled"] = True
-        return
-    CACHE.note(scene.name, baked.fingerprint)  # what saving the file saves
+        except Cancelled:
+            LAST_RENDER["cancelled"] = True
+            return
+    else:
+        if CACHE.get(rex.fingerprint) is None:  # say why the last bake cannot serve
+            changed = [
+                FINGERPRINT_PARTS[k]
+                for k in changed_parts(rex.scene, settings, CACHE.latest_for(scene.name))
+            ]
+            if changed:
+                engine.report(
+                    {"INFO"},
+                    f"Luxmap: baking again: {', '.join(changed)} changed since the last bake",
+                )
+        try:
+            baked = CACHE.get_or_bake(rex, settings, progress, engine.test_break)
+        except Cancelled:
+            LAST_RENDER["cancelled"] = True
+            return
+        CACHE.note(scene.name, baked.fingerprint)  # what saving the file saves
+        renderer = make_renderer(baked, engine.test_break)
+        rounds = renderer.progressive(camera, rs, progress=render_progress)
+        light_scene = None
     for msg in sidecar.take_messages():  # a saved bake used, stale or missing
         engine.report({"INFO"} if msg.startswith("using") else {"WARNING"}, f"Luxmap: {msg}")
     t_bake = time.perf_counter() - t0 - t_export
-    renderer = make_renderer(baked, engine.test_break)
     for name, chan in PASSES:
         engine.add_pass(name, len(chan), chan, layer=layer)
     result = engine.begin_result(0, 0, W, H, layer=layer)
@@ -97,10 +110,13 @@ def render_final(engine, depsgraph):
         from ..writeback import grid_fields
 
         grids = grid_fields(scene, rex.unit_scale)
-    surface = surface_lines_for(renderer, camera, grids=grids) if ds.iso_lines else None
+    # iso-lux lines on the surfaces read one map; a light scene sums several: its lines
+    # follow the image's illuminance
+    on_surfaces = ds.iso_lines and light_scene is None
+    surface = surface_lines_for(renderer, camera, grids=grids) if on_surfaces else None
     last, shown, cancelled, t1 = None, None, False, time.perf_counter()
     try:
-        for res in renderer.progressive(camera, rs, progress=render_progress):
+        for res in rounds:
             last = res
             if not bpy.app.background:  # nobody watches a headless render's rounds
                 shown = fill_result(result, res, ds, surface)
@@ -141,6 +157,7 @@ def render_final(engine, depsgraph):
             "bake_source": baked.source,
             "changed": changed,
             "fingerprint": rex.fingerprint,
+            "light_scene": light_scene,
             "backward_s": time.perf_counter() - t1,
             "cancelled": cancelled,
             "stats": None if last is None else dict(last.stats),
@@ -150,3 +167,28 @@ def render_final(engine, depsgraph):
             "total_s": time.perf_counter() - t0,
         }
     )
+
+
+def _light_scene_rounds(engine, scene, rex, settings, camera, rs, progress, render_progress):
+    """A file with light groups: each group baked (or taken from the cache: Bake
+    Illumination offers its groups there) and rendered (or its image taken from
+    light_scenes.IMAGES, kept per bake and view), and the active light scene's image their
+    dimmed sum (light_scenes.LightSceneRenderer). Returns (the first group's bake, the
+    renderer, the light scene's rounds, its name); the bakes run here (Cancelled), the
+    images as the rounds are iterated (Interrupted)."""
+    from ...bpyfree import light_scenes as kept
+
+    bakes = kept.group_bakes(CACHE, rex, settings, progress, engine.test_break)
+    name, dims = kept.active_light_scene(rex)
+    renderer = kept.LightSceneRenderer(
+        {g: make_renderer(b, engine.test_break) for g, b in bakes},
+        {g: b.fingerprint for g, b in bakes},
+        dims,
+        name,
+    )
+
+    def rounds():
+        yield from renderer.progressive(camera, rs, progress=render_progress)
+        LAST_RENDER["groups_rendered"] = renderer.rendered
+
+    return bakes[0][1], renderer, rounds(), name

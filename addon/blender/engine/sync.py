@@ -16,12 +16,18 @@ def export_for_render(depsgraph, settings) -> RenderExport:
     what is exported and how materials and lights convert. Raises ExportError."""
     t0 = time.perf_counter()
     built = exportmod.build_core_scene(depsgraph, sensors=False)
+    messages = list(built.messages)
+    # light groups: the engine renders each group and shows the active light scene's sum
+    exportmod.attach_light_groups(
+        depsgraph.scene, built.scene, built.collected.light_rows, messages
+    )
     return RenderExport(
         built.scene,
         scene_fingerprint(built.scene, settings),
-        exportmod.dedupe(built.messages),
+        exportmod.dedupe(messages),
         built.unit_scale,
         time.perf_counter() - t0,
+        bakemod.active_levels(depsgraph.scene) if built.scene.light_groups else None,
     )
 
 

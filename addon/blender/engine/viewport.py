@@ -53,6 +53,14 @@ def _only_camera_updates(depsgraph) -> bool:
     return True
 
 
+def _only_light_scene(a: dict, b: dict) -> bool:
+    """The two bake settings dicts differ in the light scene shown only."""
+    keys = ("light_scene", "light_scene_dims")
+    return {k: v for k, v in a.items() if k not in keys} == {
+        k: v for k, v in b.items() if k not in keys
+    }
+
+
 def update_viewport(vp: ViewportState, depsgraph, force: bool = False) -> str:
     """view_update: export and hand the scene to the worker unless only cameras changed.
     Returns 'skipped' | 'same' | 'changed' | 'error'."""
@@ -80,11 +88,17 @@ def draw_viewport(vp: ViewportState, engine, context, depsgraph):
     region, rv3d = context.region, context.region_data
     scene = depsgraph.scene
     W, H = region.width, region.height
-    if vp.bake_dict is not None and bakemod.settings_from_scene(scene) != vp.bake_dict:
-        # A bake setting changed: Python properties do not always reach the depsgraph, so
-        # ask for a view_update (which exports on the main thread and compares).
-        vp.bake_dict = None
-        engine.tag_update()
+    now = bakemod.settings_from_scene(scene)
+    if vp.bake_dict is not None and now != vp.bake_dict:
+        if _only_light_scene(now, vp.bake_dict) and vp.session.set_light_scene(
+            bakemod.active_levels(scene)
+        ):  # another light scene or dim level: the kept group images summed, no export
+            vp.bake_dict = now
+        else:
+            # A bake setting changed: Python properties do not always reach the depsgraph,
+            # so ask for a view_update (which exports on the main thread and compares).
+            vp.bake_dict = None
+            engine.tag_update()
     cam = view_camera_from_region(region, rv3d, scene)
     rs = render_settings(scene, viewport=True)
     key = (cam.key(), rs)

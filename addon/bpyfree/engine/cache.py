@@ -27,7 +27,9 @@ import numpy as np
 from ....core.backward.render import Renderer
 from ....core.bake import FINGERPRINT_PARTS, Cancelled, Simulation, fingerprint_parts
 from ....core.bake import scene_fingerprint as core_fingerprint
+from ....core.direct.lighting import DirectLighting
 from ....core.scene.model import Scene
+from ....core.tracing.tracer import Tracer
 
 
 @dataclass
@@ -39,6 +41,16 @@ class RenderExport:
     messages: list  # notes for the user
     unit_scale: float  # metres per Blender unit
     seconds: float  # export time
+    #: (name, {group: level}) of the light scene shown, when the scene has light groups
+    light_scene: tuple | None = None
+
+    @property
+    def key(self) -> str:
+        """What the image shown depends on: the fingerprint, and the light scene's levels."""
+        if self.light_scene is None:
+            return self.fingerprint
+        name, dims = self.light_scene
+        return f"{self.fingerprint}|{name}|{sorted(dims.items())}"
 
 
 def scene_fingerprint(cs: Scene, settings) -> str:
@@ -97,6 +109,11 @@ class BakeCache:
         self.restored = 0  # bakes taken from `restore` instead
         self.restore = None  # callable(rex, settings) -> Baked | None
         self._owners: dict = {}
+
+    def reserve(self, n: int):
+        """Keep at least `n` bakes (a file with n light groups renders one bake per group)."""
+        with self._lock:
+            self.size = max(self.size, int(n))
 
     def note(self, owner: str, fingerprint: str):
         """`owner` (a scene's name) now shows the bake of `fingerprint`."""
@@ -228,6 +245,12 @@ class InterruptibleRenderer(Renderer):
 
 def make_renderer(baked: Baked, interrupt=None) -> InterruptibleRenderer:
     if baked.sim is None:
+        if baked.tracer is None:  # offered without them (a light group's bake): built once
+            res = baked.result
+            baked.tracer = Tracer(res.scene)
+            baked.direct = DirectLighting(
+                res.scene, baked.tracer, mirror_images=res.settings.mirror_images
+            )
         r = InterruptibleRenderer(baked.result, tracer=baked.tracer, direct=baked.direct)
     else:
         r = InterruptibleRenderer.from_simulation(baked.sim, baked.result)

@@ -89,11 +89,7 @@ class ViewportSession:
     def set_scene(self, rex: RenderExport, settings) -> bool:
         """A (possibly) new scene; True when it differs from the current one (re-bake)."""
         with self._cond:
-            if (
-                self._export is not None
-                and rex.fingerprint == self._export.fingerprint
-                and self.error is None
-            ):
+            if self._export is not None and rex.key == self._export.key and self.error is None:
                 return False
             self._export, self._settings = rex, settings
             self.error, self._worker_error = None, False
@@ -101,6 +97,15 @@ class ViewportSession:
             self._cond.notify_all()
         self._ensure_thread()
         return True
+
+    def set_light_scene(self, light_scene) -> bool:
+        """Show another light scene (name, {group: level}) of the current scene with light
+        groups, without a new export: True when it was taken (the worker re-sums)."""
+        with self._cond:
+            e, st = self._export, self._settings
+        if e is None or e.scene.light_groups is None:
+            return False
+        return self.set_scene(replace(e, light_scene=light_scene), st) or True
 
     def set_error(self, message: str):
         with self._cond:
@@ -125,7 +130,7 @@ class ViewportSession:
     @property
     def fingerprint(self):
         e = self._export
-        return None if e is None else e.fingerprint
+        return None if e is None else e.key
 
     @property
     def stale(self) -> bool:
@@ -236,7 +241,7 @@ class ViewportSession:
                     baked_fp = None  # take the newer round from the cache
                 sg, vg = self._scene_gen, self._view_gen
                 rex, st, cam, rs = self._export, self._settings, self._camera, self._rs
-                self.phase = "rendering" if baked_fp == rex.fingerprint else "baking"
+                self.phase = "rendering" if baked_fp == rex.key else "baking"
 
             def scene_changed():
                 return self._stopping or self._scene_gen != sg
@@ -245,7 +250,7 @@ class ViewportSession:
                 return self._stopping or self._scene_gen != sg or self._view_gen != vg
 
             try:
-                if baked_fp != rex.fingerprint:
+                if baked_fp != rex.key:
                     self.bake_fraction, self.bake_message = 0.0, ""
 
                     def preview(e):  # a progressive bake's round: its first image at once
@@ -258,15 +263,19 @@ class ViewportSession:
                         except Interrupted:  # the scene changed: the bake stops on its own
                             pass
 
-                    baked = self.cache.get_or_bake(
-                        rex, st, self._bake_progress, scene_changed, preview
-                    )
-                    renderer, baked_fp = make_renderer(baked), rex.fingerprint
-                    if not self.bakes_used or self.bakes_used[-1] != rex.fingerprint:
-                        self.bakes_used.append(rex.fingerprint)
+                    if rex.scene.light_groups is not None:  # a renderer per group, summed
+                        baked, renderer = None, self._light_scene_renderer(rex, st, scene_changed)
+                    else:
+                        baked = self.cache.get_or_bake(
+                            rex, st, self._bake_progress, scene_changed, preview
+                        )
+                        renderer = make_renderer(baked)
+                    baked_fp = rex.key
+                    if not self.bakes_used or self.bakes_used[-1] != rex.key:
+                        self.bakes_used.append(rex.key)
                     self.phase = "rendering"
                 renderer.interrupt = changed
-                self._backward(renderer, cam, rs, rex.fingerprint, changed)
+                self._backward(renderer, cam, rs, rex.key, changed)
                 with self._cond:
                     if (self._scene_gen, self._view_gen) == (sg, vg):
                         self._done = (sg, vg)
@@ -278,6 +287,20 @@ class ViewportSession:
                     self.error = f"{type(exc).__name__}: {exc}"
                     self._worker_error = True
                     self._done = (sg, vg)
+
+    def _light_scene_renderer(self, rex, settings, cancel):
+        """The active light scene of `rex` (with light groups) as one renderer: each group
+        baked or taken from the cache, each group's image kept per view (light_scenes.py)."""
+        from .. import light_scenes as kept
+
+        bakes = kept.group_bakes(self.cache, rex, settings, self._bake_progress, cancel)
+        name, dims = kept.active_light_scene(rex)
+        return kept.LightSceneRenderer(
+            {g: make_renderer(b) for g, b in bakes},
+            {g: b.fingerprint for g, b in bakes},
+            dims,
+            name,
+        )
 
     def _backward(self, renderer, camera, rs, fingerprint, changed, stages_at_most=None):
         """The backward pass's stages (their first `stages_at_most`: a quick image of a
@@ -311,7 +334,8 @@ class ViewportSession:
             time.perf_counter() - t0,
             fingerprint,
             camera=camera,
-            renderer=renderer,
+            # surface iso-lines read one map: a light scene's sum of several has none
+            renderer=renderer if hasattr(renderer, "imap") else None,
         )
         if self.first_image_s is None:
             self.first_image_s = fr.seconds

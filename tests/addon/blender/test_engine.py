@@ -15,7 +15,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tests.fixtures.addon_session import PHOTONS, open_cube, read_exr
+from tests.fixtures.addon_session import PHOTONS, cube_view, fake_view, open_cube, read_exr
 
 bpy = pytest.importorskip("bpy")
 from mathutils import Matrix, Vector  # noqa: E402
@@ -238,21 +238,6 @@ def test_f12_refusals_are_reported_instead_of_crashing():
 # ---------------------------------------------------------------------------------------
 # Viewport rays
 # ---------------------------------------------------------------------------------------
-def fake_view(cam_ob, W, H):
-    """A RegionView3D-like object built from a camera, as the viewport's camera view has."""
-    dg = bpy.context.evaluated_depsgraph_get()
-    window = cam_ob.calc_matrix_camera(dg, x=W, y=H, scale_x=1.0, scale_y=1.0)
-    view = cam_ob.matrix_world.inverted()
-    rv3d = SimpleNamespace(
-        view_matrix=view,
-        window_matrix=window,
-        perspective_matrix=window @ view,
-        is_perspective=cam_ob.data.type == "PERSP",
-        view_perspective="PERSP",
-    )
-    return SimpleNamespace(width=W, height=H), rv3d
-
-
 @pytest.mark.parametrize("kind", ["PERSP", "ORTHO"])
 def test_viewport_rays_match_blenders_projection(kind):
     from bpy_extras import view3d_utils as v3u
@@ -301,11 +286,6 @@ def test_viewport_rays_match_blenders_projection(kind):
 # ---------------------------------------------------------------------------------------
 # The viewport worker
 # ---------------------------------------------------------------------------------------
-def cube_view(cam_ob, W=48, H=27):
-    region, rv3d = fake_view(cam_ob, W, H)
-    return cameras.ViewCamera(W, H, rv3d.view_matrix, rv3d.window_matrix)
-
-
 def viewport_settings(sc, **kw):
     rs = engine_settings.render_settings(sc, viewport=True)
     for k, v in kw.items():

@@ -10,7 +10,7 @@ import sys
 import numpy as np
 import pytest
 
-from tests.fixtures.addon_session import draw_all, face_attr
+from tests.fixtures.addon_session import cube_view, draw_all, face_attr, read_exr
 
 bpy = pytest.importorskip("bpy")
 
@@ -19,6 +19,10 @@ from tests.fixtures.addon_session import ROOT, luxmap_module, ms
 writeback = luxmap_module("addon.blender.writeback")
 kept = luxmap_module("addon.bpyfree.light_scenes")
 sidecar = luxmap_module("addon.bpyfree.sidecar")
+final = luxmap_module("addon.blender.engine.final")
+cache = luxmap_module("addon.bpyfree.engine.cache")
+viewport = luxmap_module("addon.blender.engine.viewport")
+engine_settings = luxmap_module("addon.bpyfree.engine.settings")
 
 
 def two_group_cube():
@@ -194,3 +198,124 @@ def test_a_failed_group_sidecar_write_keeps_the_groups_in_memory(tmp_path, monke
     ]
     assert os.path.getsize(blend) > 0 and not os.path.exists(blend + ".luxmap-groups.npz")
     assert scene.name in kept.KEPT
+
+
+def f12(scene, path):
+    scene.render.filepath = str(path)
+    assert bpy.ops.render.render(write_still=True) == {"FINISHED"}
+    stats = dict(final.LAST_RENDER)
+    assert "error" not in stats, stats
+    exr = read_exr(str(path) + ".exr")
+    return stats, {k: exr[f"ViewLayer.{k}"] for k in ("Luminance.Y", "Illuminance.E", "Error.Y")}
+
+
+def test_f12_renders_each_group_once_and_a_light_scene_is_their_dimmed_sum(tmp_path):
+    """F12 with light groups: Bake Illumination's groups are rendered (no bake), each
+    group's image once per view; another light scene is the dimmed sum of the kept images
+    (no group rendered again), and the centre lamp alone is the validation cube's closed
+    form on the walls."""
+    scene = two_group_cube()
+    scene.render.engine = "LUXMAP"
+    scene.render.resolution_x, scene.render.resolution_y = 24, 14
+    scene.render.resolution_percentage = 100
+    scene.render.image_settings.media_type = "MULTI_LAYER_IMAGE"
+    scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = "GATHER", 64
+    ms.camera(scene, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
+    for name in ("Work", "Main", "Other", "Night"):
+        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
+        scene.luxmap_light_scenes[-1].name = name
+    set_scene(scene, "Main", main=1.0)
+    set_scene(scene, "Other", other=1.0)
+    set_scene(scene, "Night", other=0.3)
+    set_scene(scene, "Work", main=1.0, other=1.0)
+    cache.CACHE.clear()
+    kept.IMAGES.clear()
+    assert bpy.ops.luxmap.bake() == {"FINISHED"}
+    bakes = cache.CACHE.bakes
+    st, work = f12(scene, tmp_path / "work")
+    assert not st["baked"] and st["bake_source"] == "Bake Illumination"
+    assert st["light_scene"] == "Work" and st["groups_rendered"] == 2
+    images = {}
+    for name in ("Main", "Other", "Night"):
+        scene.luxmap_light_scene_index = [s.name for s in scene.luxmap_light_scenes].index(name)
+        st, images[name] = f12(scene, tmp_path / name)
+        assert st["light_scene"] == name and st["groups_rendered"] == 0 and not st["baked"]
+    assert cache.CACHE.bakes == bakes
+    main, other, night = images["Main"], images["Other"], images["Night"]
+    for k in ("Luminance.Y", "Illuminance.E"):  # the sums, to the EXR's float32
+        np.testing.assert_allclose(work[k], main[k] + other[k], rtol=1e-6, err_msg=k)
+        np.testing.assert_allclose(night[k], 0.3 * other[k], rtol=1e-6, err_msg=k)
+    np.testing.assert_allclose(
+        work["Error.Y"], np.hypot(main["Error.Y"], other["Error.Y"]), rtol=1e-5
+    )
+    # independently: the centre lamp alone as a file without groups, one bake of its own
+    bpy.data.objects.remove(bpy.data.objects["Corner"])
+    bpy.data.objects["Centre Light"].luxmap.light_group = ""
+    bpy.context.view_layer.update()
+    st, alone = f12(scene, tmp_path / "alone")
+    assert st["baked"] and st["light_scene"] is None
+    L, La = main["Luminance.Y"], alone["Luminance.Y"]
+    z = (L - La) / np.hypot(main["Error.Y"], alone["Error.Y"])
+    ratio = float(L.mean() / La.mean())
+    print(f"\nF12 main group vs alone: mean ratio {ratio:.4f}, z RMS {np.sqrt(np.mean(z**2)):.2f}")
+    assert abs(ratio - 1.0) < 0.02 and np.sqrt(np.mean(z**2)) < 2.0
+
+
+def viewport_settings(sc):
+    return engine_settings.render_settings(sc, viewport=True)
+
+
+def test_the_viewport_shows_the_active_light_scene_and_switches_by_a_sum():
+    """The viewport with light groups: a bake and an image per group; choosing another
+    light scene or moving a dim level re-shows the kept images' dimmed sum (no bake, no
+    group rendered again)."""
+    import time
+
+    scene = two_group_cube()
+    scene.render.engine = "LUXMAP"
+    scene.luxmap.engine_max_spp = 64
+    cam = ms.camera(scene, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
+    for name in ("Main", "Other", "Work"):
+        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
+        scene.luxmap_light_scenes[-1].name = name
+    set_scene(scene, "Main", main=1.0)
+    set_scene(scene, "Other", other=1.0)
+    set_scene(scene, "Work", main=1.0, other=0.5)
+    kept.IMAGES.clear()
+    bc = cache.BakeCache()
+    vp = viewport.ViewportState(bc)
+    s = vp.session
+    try:
+        dg = bpy.context.evaluated_depsgraph_get()
+        assert viewport.update_viewport(vp, dg) == "changed"
+        s.set_view(cube_view(cam), viewport_settings(scene))
+        t0 = time.perf_counter()
+        assert s.wait(120) and s.error is None, s.error
+        first_s = time.perf_counter() - t0
+        assert s.latest().final and bc.bakes == 2
+        frames = {"Work": s.latest().luminance_cdm2.copy()}
+        for name in ("Main", "Other"):
+            scene.luxmap_light_scene_index = [x.name for x in scene.luxmap_light_scenes].index(name)
+            assert viewport.update_viewport(vp, dg, force=True) == "changed"
+            t0 = time.perf_counter()
+            assert s.wait(60) and s.error is None, s.error
+            switch_s = time.perf_counter() - t0
+            assert s.latest().final and bc.bakes == 2
+            frames[name] = s.latest().luminance_cdm2.copy()
+        print(f"\nviewport light scenes: first image {first_s:.2f} s, a switch {switch_s:.3f} s")
+        np.testing.assert_allclose(
+            frames["Work"], frames["Main"] + 0.5 * frames["Other"], rtol=1e-5, atol=1e-6
+        )
+        assert s.latest().renderer is None  # no one map for surface iso-lines
+        # what view_draw does when only the light scene changed: no export, the same sum
+        bake = luxmap_module("addon.blender.bake")
+        exports = vp.exports
+        set_scene(scene, "Work", main=1.0, other=0.5)
+        now = bake.settings_from_scene(scene)
+        assert viewport._only_light_scene(now, dict(now, light_scene="Main"))
+        assert not viewport._only_light_scene(now, dict(now, seed=now["seed"] + 1))
+        assert s.set_light_scene(bake.active_levels(scene))
+        assert s.wait(60) and s.error is None and vp.exports == exports and bc.bakes == 2
+        np.testing.assert_array_equal(s.latest().luminance_cdm2, frames["Work"])
+    finally:
+        assert s.stop(timeout=5.0)

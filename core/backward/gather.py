@@ -220,25 +220,20 @@ class Gatherer:
             h = tr.intersect(o, d)
             if left is not None:
                 left[idx] |= crossed_outwards(outside, tr, o, d, h)
-            keep = h.hit
-            if env is not None and not keep.all():
-                out = ~keep
-                L[idx[out]] += w[idx[out]] * env.radiance(d[out])  # the sky seen directly
-            idx, d, e = idx[keep], d[keep], e[keep]
-            if len(idx) == 0:
-                break
-            if keep.all():
+            if h.hit.all():
                 prim, u, v, front, t, nrm, oo = h.prim, h.u, h.v, h.front, h.t, h.normal, o
             else:
-                prim, u, v, front, t, nrm, oo = (
-                    h.prim[keep],
-                    h.u[keep],
-                    h.v[keep],
-                    h.front[keep],
-                    h.t[keep],
-                    h.normal[keep],
-                    o[keep],
-                )
+                if env is not None:
+                    out = np.flatnonzero(~h.hit)  # the sky seen directly
+                    L[idx[out]] += w[idx[out]] * env.radiance(np.take(d, out, axis=0))
+                # row indices and np.take: boolean masks and fancy indexing of (N, 3) rows
+                # cost several times as much
+                k = np.flatnonzero(h.hit)
+                idx, d, e = idx[k], np.take(d, k, axis=0), e[k]
+                if len(idx) == 0:
+                    break
+                prim, u, v, front, t = h.prim[k], h.u[k], h.v[k], h.front[k], h.t[k]
+                nrm, oo = np.take(h.normal, k, axis=0), np.take(o, k, axis=0)
             # hit points along the rays, projected onto the triangle's float64 plane
             # (tracer.py): Embree's float32 t errs by ε·t along the ray, which the
             # projection removes across the plane; barycentrics would err by ε × the
@@ -254,10 +249,15 @@ class Gatherer:
                 j = np.flatnonzero(dif) if not dif.all() else slice(None)
                 leaf = imap.locate(prim[j], u[j], v[j])
                 side = np.where(front[j], 0, 1)
+                pos_j, n_side_j = (
+                    (pos, n_side)
+                    if isinstance(j, slice)
+                    else (np.take(pos, j, axis=0), np.take(n_side, j, axis=0))
+                )
                 E = (
                     self.direct.illuminance_at(
-                        pos[j],
-                        n_side[j],
+                        pos_j,
+                        n_side_j,
                         prim=prim[j],
                         seed=self._bounce_seed,
                         samples=1,

@@ -431,11 +431,15 @@ class Renderer:
             if len(free):
                 Le = free.luminance(o, d, h.t, kind)
                 self._add_emission(L, straight_emission, sid, w * Le, straight)
-            miss = ~h.hit
-            if miss.any():
-                L += np.bincount(sid[miss], w[miss] * self._background(d[miss]), minlength=N)
-            keep = h.hit
-            sid, w, d, kind, straight = sid[keep], w[keep], d[keep], kind[keep], straight[keep]
+            # row indices and np.take: boolean masks and fancy indexing of (N, 3) rows
+            # cost several times as much
+            miss = np.flatnonzero(~h.hit)
+            if len(miss):
+                bg = self._background(np.take(d, miss, axis=0))
+                L += np.bincount(sid[miss], w[miss] * bg, minlength=N)
+            keep = np.flatnonzero(h.hit)
+            sid, w, kind, straight = sid[keep], w[keep], kind[keep], straight[keep]
+            d = np.take(d, keep, axis=0)
             if len(sid) == 0:
                 break
             prim, u, v, front = h.prim[keep], h.u[keep], h.v[keep], h.front[keep]
@@ -443,8 +447,12 @@ class Renderer:
                 self._add_emission(
                     L, straight_emission, sid, w * emission[prim, np.where(front, 0, 1)], straight
                 )
-            pos = sc.p0[prim] + u[:, None] * sc.e1[prim] + v[:, None] * sc.e2[prim]
-            nrm = sc.normal[prim]
+            pos = (
+                np.take(sc.p0, prim, axis=0)
+                + u[:, None] * np.take(sc.e1, prim, axis=0)
+                + v[:, None] * np.take(sc.e2, prim, axis=0)
+            )
+            nrm = np.take(sc.normal, prim, axis=0)
             n_side = np.where(front[:, None], nrm, -nrm)
             mat = sc.material_index[prim]
             pd, ps, pt, ior = (
@@ -469,17 +477,18 @@ class Renderer:
                 if variant == "preview":
                     E = self.map_direct_lx[leaf, side] + self.secondary_lx[leaf, side]
                 else:
-                    E = self.direct.illuminance_at(pos[j], n_side[j])
+                    pos_j, n_j = np.take(pos, j, axis=0), np.take(n_side, j, axis=0)
+                    E = self.direct.illuminance_at(pos_j, n_j)
                     if variant == "map":
                         E = E + self.secondary_lx[leaf, side]
                     else:
-                        keys = (
-                            None if guide is None else guide.keys(pixel_indices[sid[j]], n_side[j])
-                        )
+                        keys = None if guide is None else guide.keys(pixel_indices[sid[j]], n_j)
                         E = (
                             E
                             + self.caustic_lx[leaf, side]
-                            + self._gather(pos[j], n_side[j], coords[sid[j]], keys, guide, learned)
+                            + self._gather(
+                                pos_j, n_j, np.take(coords, sid[j], axis=0), keys, guide, learned
+                            )
                         )
                 L += np.bincount(sid[j], w[j] * pd[j] / math.pi * E, minlength=N)
                 if depth == 0:

@@ -45,7 +45,7 @@ def light_illuminance(
         idx = np.flatnonzero((cos > 0) & (r > 1e-12))
         if len(idx) == 0:
             return out
-        ri, l, cos = r[idx], l_all[idx], cos[idx]
+        ri, l, cos = r[idx], np.take(l_all, idx, axis=0), cos[idx]
     else:
         # lights at a position: keep only the points facing it before normalising
         idx, to_light, facing, r2 = facing_points(light, points, normals)
@@ -67,7 +67,8 @@ def light_illuminance(
             I = light.intensity(-l)
             nz = np.flatnonzero(I > 0)
             if len(nz) < len(idx):
-                idx, ri, l, I, scale, cos = idx[nz], ri[nz], l[nz], I[nz], scale[nz], cos[nz]
+                idx, ri, I, scale, cos = idx[nz], ri[nz], I[nz], scale[nz], cos[nz]
+                l = np.take(l, nz, axis=0)
                 if len(idx) == 0:
                     return out
     # lit side: lift along the facing normal by the point's own float32 error bound
@@ -84,7 +85,7 @@ def positional_pairs(lights, positions, lid, points, normals, prim, visibility) 
     lid (P,) (indices into `lights`, whose positions are `positions` (K, 3)) sorted by
     light, at points (P, 3) facing normals (P, 3): one batch of shadow rays for all of
     them, (P,)."""
-    pos = positions[lid]
+    pos = np.take(positions, lid, axis=0)
     to_light = pos - points
     facing = np.einsum("ij,ij->i", to_light, normals)
     r2 = np.einsum("ij,ij->i", to_light, to_light)
@@ -94,7 +95,7 @@ def positional_pairs(lights, positions, lid, points, normals, prim, visibility) 
     if not len(idx):
         return out
     r = np.sqrt(r2[idx])
-    l = to_light[idx] / r[:, None]
+    l = np.take(to_light, idx, axis=0) / r[:, None]
     I = np.zeros(len(idx))
     li = lid[idx]
     cuts = np.r_[0, np.flatnonzero(np.diff(li)) + 1, len(li)]
@@ -108,11 +109,15 @@ def positional_pairs(lights, positions, lid, points, normals, prim, visibility) 
         if reach is not None:
             I[a:b] *= reach
     nz = np.flatnonzero(I > 0)
-    idx, r, l, I = idx[nz], r[nz], l[nz], I[nz]
+    idx, r, l, I = idx[nz], r[nz], np.take(l, nz, axis=0), I[nz]
     if not len(idx):
         return out
     vis = visibility.shadow_rays(
-        points[idx], normals[idx], None if prim is None else prim[idx], l, r
+        np.take(points, idx, axis=0),
+        np.take(normals, idx, axis=0),
+        None if prim is None else prim[idx],
+        l,
+        r,
     )
     out[idx] = I * (facing[idx] / r) / r**2 * vis
     return out

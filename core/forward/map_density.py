@@ -49,9 +49,13 @@ def smoothed(
     area[imap.leaf_node] = imap.leaf_area
     for lv in range(int(level.max()), 0, -1):  # children into parents, bottom up
         nodes = np.flatnonzero(level == lv)
-        par = imap.parent[nodes]
-        np.add.at(val, par, val[nodes])
-        np.add.at(area, par, area[nodes])
+        # each parent is summed from 0 in this one level, children in order: np.add.at's
+        # sums, by bincount over the level's parents (add.at costs ~10× as much)
+        up, inv = np.unique(imap.parent[nodes], return_inverse=True)
+        inv = inv.reshape(-1)
+        for side in (0, 1):
+            val[up, side] += np.bincount(inv, val[nodes, side], minlength=len(up))
+        area[up] += np.bincount(inv, area[nodes], minlength=len(up))
     out = np.array(leaf_values, dtype=np.float64, copy=True)
     total_area = imap.leaf_area.sum()
     for side in (0, 1):

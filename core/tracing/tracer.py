@@ -219,7 +219,7 @@ class Tracer:
         (N,) it lies on are known, of their vertices (module docstring), (N,)."""
         a = np.abs(points)
         if prim is not None:
-            a = a + self._tri_abs[prim]
+            a += np.take(self._tri_abs, prim, axis=0)
         return (
             OFFSET_SAFETY * GAMMA7_F32 * np.einsum("ij,ij->i", np.abs(normals), a) + OFFSET_FLOOR_M
         )

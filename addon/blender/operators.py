@@ -555,6 +555,33 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def light_scene_rows(sc, settings, checked, activities, mf) -> list:
+    """The report's areas under each light scene of the core scene `sc` (its light groups
+    and the file's Light Scenes): one bake per group (core bake/light_scenes.py), each
+    area `checked` (name, activity, area, sensor slice) read per group and recombined per
+    randomisation with each light scene's levels (core design/light_scenes.py)."""
+    from ...core.bake.light_scenes import bake_light_groups
+    from ...core.design.light_scenes import areas_per_light_scene
+    from ...core.design.project import check_area
+
+    gb = bake_light_groups(sc, sc.light_groups, settings)
+    per_group = {}
+    for g, r in gb.results.items():
+        E, SE, Er, sees = (
+            r.sensor_illuminance_lx,
+            r.sensor_stderr_lx,
+            r.sensor_randomisations_lx,
+            r.sensor_sees_room,
+        )
+        per_group[g] = [
+            check_area(
+                name, act, area, E[sl], SE[sl], Er[:, sl], mf, None if sees is None else sees[sl]
+            )
+            for name, act, area, sl in checked
+        ]
+    return areas_per_light_scene(per_group, sc.light_groups.scenes, activities, mf)
+
+
 def design_report(context, path: str, d: dict | None = None) -> list:
     """Bake the scene and write the EN 12464-1 report (core/design/report.py) of its
     calculation surfaces marked as areas; returns the problems found (one sentence each)."""
@@ -584,7 +611,8 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             np.concatenate([sc.sensor_positions, [o[1] for o in observers]]),
             np.concatenate([sc.sensor_normals, [o[2] for o in observers]]),
         )
-    result = simulate(sc, bakemod.core_settings(d))
+    settings = bakemod.core_settings(d)
+    result = simulate(sc, settings)
     mf = float(context.scene.luxmap.maintenance_factor)
     name = os.path.splitext(os.path.basename(bpy.data.filepath))[0] or context.scene.name
     design = Design(project=name, maintenance_factor=mf, maintenance={"mf": mf})
@@ -594,6 +622,8 @@ def design_report(context, path: str, d: dict | None = None) -> list:
         result.sensor_stderr_lx,
         result.sensor_randomisations_lx,
     )
+    sees = result.sensor_sees_room
+    checked = []  # (name, activity, area, sensor slice) of every area in the report
     for sr in export.surfaces:
         ob = bpy.data.objects.get(sr.name)
         if ob is None or ob.luxmap.area_kind == "NONE":
@@ -624,7 +654,12 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             dr.errors.append(str(exc))
             continue
         sl = slice(sr.start, sr.stop)
-        dr.areas.append(check_area(ob.name, act, area, E[sl], SE[sl], Er[:, sl], mf))
+        dr.areas.append(
+            check_area(
+                ob.name, act, area, E[sl], SE[sl], Er[:, sl], mf, None if sees is None else sees[sl]
+            )
+        )
+        checked.append((ob.name, act, area, sl))
     if not dr.areas:
         dr.errors.append(
             "no calculation area in the scene: add one with Add Calculation Area on "
@@ -662,7 +697,10 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             )
         )
         dr.glare.append(entry)
-    write_report(path, dr, bpy.data.filepath or None)
+    scenes = None
+    if sc.light_groups is not None and checked:  # each area under each light scene
+        scenes = light_scene_rows(sc, settings, checked, dr.activities, mf)
+    write_report(path, dr, bpy.data.filepath or None, light_scenes=scenes)
     res = context.scene.luxmap_result
     res.glare.clear()
     for g in dr.glare:

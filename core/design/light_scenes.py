@@ -66,22 +66,39 @@ def light_scene_areas(scene, design, settings, progress=None) -> list[LightScene
         st = replace(settings, seed=group_seed(settings.seed, g))
         per_group[g] = evaluate(group_scene(scene, lg, g), design, st, progress=part)
     first = per_group[names[0]]
+    return areas_per_light_scene(
+        {g: dr.areas for g, dr in per_group.items()},
+        lg.scenes,
+        first.activities,
+        design.maintenance_factor,
+    )
+
+
+def areas_per_light_scene(per_group: dict, scenes: dict, activities: dict, mf: float) -> list:
+    """LightSceneArea rows, light scene by light scene, of the same areas evaluated once
+    per group: `per_group` {group: [AreaResult, …]} (project.check_area's, the areas in the
+    same order in every group), `scenes` {light scene: {group: level}}, `activities`
+    {room: Activity} (a room missing: not rated), `mf` the maintenance factor. Each area's
+    readings are recombined per randomisation, Σ_g d_g E_{g,r}; the points kept are those
+    any group keeps."""
+    names = list(per_group)
+    first = per_group[names[0]]
     out = []
-    for sname, dims in lg.scenes.items():
-        for k, a in enumerate(first.areas):
-            areas = {g: dr.areas[k] for g, dr in per_group.items()}
+    for sname, dims in scenes.items():
+        for k, a in enumerate(first):
+            areas = {g: rows[k] for g, rows in per_group.items()}
             one = any(ag.E_randomisations_lx is None for ag in areas.values())
             # the points every group's area keeps (sees_no_room per group)
             keep = np.logical_or.reduce([ag.kept for ag in areas.values()])
             if one:  # one randomisation: no error bars
                 E = dimmed_sum({g: ag.E_lx for g, ag in areas.items()}, dims)
-                stats = area_statistics(E[keep], None, mf=design.maintenance_factor)
+                stats = area_statistics(E[keep], None, mf=mf)
                 Er = None
             else:
                 Er = dimmed_sum({g: ag.E_randomisations_lx for g, ag in areas.items()}, dims)
                 E = np.maximum(Er.mean(axis=0), 0.0)
-                stats = area_statistics(E[keep], Er[:, keep], mf=design.maintenance_factor)
-            act = first.activities.get(a.room)
+                stats = area_statistics(E[keep], Er[:, keep], mf=mf)
+            act = activities.get(a.room)
             req_lx = req_u0 = None
             if act is not None:
                 req_lx, req_u0 = area_requirement(a.area.kind, act)

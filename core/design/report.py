@@ -72,10 +72,16 @@ def plus_minus(value, stderr, unit: str = "", digits: int = 1) -> str:
     u = f" {unit}" if unit else ""
     if stderr is None or not math.isfinite(stderr):
         return f"{value:.{digits}f}{u} (no error bar)"
-    if stderr <= 0:
+    if stderr <= 1e-9 * abs(value):  # none, or the round-off of an exact value
         return f"{value:.{digits}f} ± 0{u}"
     d = max(digits, 1 - int(math.floor(math.log10(stderr))))
     return f"{value:.{d}f} ± {stderr:.{d}f}{u}"
+
+
+def place_name(room: str, area: str) -> str:
+    """ "room: area", or the area alone where the room has no other name (the add-on's
+    areas are their own rooms)."""
+    return area if room in ("", area) else f"{room}: {area}"
 
 
 def _number(v) -> str:
@@ -390,9 +396,13 @@ def _table_pages(Figure, title, header, rows, widths, verdict_col=None, intro=No
         )
         t.auto_set_font_size(False)
         t.set_fontsize(7)
-        for (r, c), cell in t.get_celld().items():
-            lines_in = cell.get_text().get_text().count("\n") + 1
-            cell.set_height(0.022 * lines_in * 0.9 + 0.006)
+        cellmap = t.get_celld()
+        lines_in = {}  # a row is as tall as its tallest cell, so that its cells line up
+        for (r, _c), cell in cellmap.items():
+            n = cell.get_text().get_text().count("\n") + 1
+            lines_in[r] = max(lines_in.get(r, 1), n)
+        for (r, c), cell in cellmap.items():
+            cell.set_height(0.022 * lines_in[r] * 0.9 + 0.006)
             if r == 0:
                 cell.set_text_props(weight="bold")
                 cell.set_facecolor("#eeeeee")
@@ -410,7 +420,7 @@ def summary_rows(dr, res) -> list:
     rows = []
     for a in dr.areas:
         s = a.stats
-        place = f"{a.room}: {a.area.name}"
+        place = place_name(a.room, a.area.name)
         se = s.maintained_stderr_lx if err else None
         rows.append(
             [
@@ -679,7 +689,7 @@ def _light_scene_pages(Figure, rows):
         cells.append(
             [
                 f"{r.scene} ({on})",
-                f"{r.room}: {r.area}",
+                place_name(r.room, r.area),
                 plus_minus(s.maintained_lx, s.maintained_stderr_lx if r.has_errors else None, "lx"),
                 plus_minus(s.u0, s.u0_stderr if r.has_errors else None, digits=3),
                 f"≥ {_fmt(r.required_lx)} lx, U0 ≥ {_fmt(r.required_u0, 2)}"
@@ -804,7 +814,7 @@ def write_report(
     # 3.. -- areas
     for a in dr.areas:
         fig = Figure(figsize=PAGE)
-        fig.text(0.08, 0.95, f"{a.room}: {a.area.name}", fontsize=14, weight="bold", va="top")
+        fig.text(0.08, 0.95, place_name(a.room, a.area.name), fontsize=14, weight="bold", va="top")
         fig.text(
             0.08,
             0.915,
@@ -857,7 +867,7 @@ def write_report(
                     else "black",
                 )
                 y -= 0.025 * size / 10
-        pages.append((f"{a.room}: {a.area.name}", fig))
+        pages.append((place_name(a.room, a.area.name), fig))
 
     # last -- cylindrical, surfaces, glare
     lines = [("Cylindrical illuminance and modelling", 11)]

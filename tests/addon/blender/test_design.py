@@ -66,6 +66,17 @@ def test_panel_checks_say_pass_or_fail_against_the_activity():
     assert not ok and "FAIL" in text
 
 
+def desk_task_area():
+    """A fresh file: the 6 × 4 m floor with an office-writing task area over x 1..3, y 1..2
+    (and its surrounding and background bands)."""
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    ob = floor()
+    for p in ob.data.polygons:
+        p.select = 1 < p.center.x < 3 and 1 < p.center.y < 2
+    bpy.context.view_layer.objects.active = ob
+    bpy.ops.luxmap.add_calc_area(kind="TASK", activity="office.writing")
+
+
 def test_export_report_writes_the_areas_of_the_file(tmp_path):
     import shutil
     import subprocess
@@ -73,12 +84,7 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
     pytest.importorskip("matplotlib")
     if not shutil.which("pdftotext"):
         pytest.skip("poppler-utils (pdftotext) is not installed")
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    ob = floor()
-    for p in ob.data.polygons:
-        p.select = 1 < p.center.x < 3 and 1 < p.center.y < 2
-    bpy.context.view_layer.objects.active = ob
-    bpy.ops.luxmap.add_calc_area(kind="TASK", activity="office.writing")
+    desk_task_area()
     light = bpy.data.lights.new("Lamp", "POINT")
     light.energy = 200.0
     lo = bpy.data.objects.new("Lamp", light)
@@ -124,3 +130,65 @@ def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
     assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "b.pdf")) == {"FINISHED"}
     (line,) = [g.text for g in sc.luxmap_result.glare]
     assert "'Bulb' has no luminous area" in line
+
+
+def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
+    """A file with light groups: Export Report adds each area under each light scene of
+    the file, recombined from one bake per group (a dimmed group is that group's readings
+    times its level, exactly; all groups at full flux the report's own bake of every lamp
+    at once: direct light only, exact), on a page whose words stay on it."""
+    import shutil
+    import subprocess
+
+    pytest.importorskip("matplotlib")
+    if not shutil.which("pdftotext"):
+        pytest.skip("poppler-utils (pdftotext) is not installed")
+    from tests.fixtures.pdf_pages import words_outside
+
+    report = luxmap_module("core.design.report")
+    desk_task_area()
+    for name, x, group in (("Lamp A", 1.5, "desk"), ("Lamp B", 4.5, "wall")):
+        light = bpy.data.lights.new(name, "POINT")
+        light.energy = 200.0
+        lo = bpy.data.objects.new(name, light)
+        lo.location = (x, 1.5, 2.5)
+        lo.luxmap.light_group = group
+        bpy.context.collection.objects.link(lo)
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 4
+    for name, levels in (
+        ("Full", {"desk": 1, "wall": 1}),
+        ("Desk", {"desk": 1}),
+        ("Dim", {"desk": 0.5}),
+    ):
+        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
+        ls = sc.luxmap_light_scenes[-1]
+        ls.name = name
+        for lv in ls.levels:
+            lv.dim = levels.get(lv.name, 0.0)
+    seen = {}
+    write = report.write_report
+
+    def keep(path, dr, scene_file=None, light_scenes=None):
+        seen.update(dr=dr, rows=light_scenes)
+        return write(path, dr, scene_file, light_scenes=light_scenes)
+
+    monkeypatch.setattr(report, "write_report", keep)
+    path = str(tmp_path / "report.pdf")
+    assert bpy.ops.luxmap.export_report(filepath=path) == {"FINISHED"}
+    rows = {(r.scene, r.area): r for r in seen["rows"]}
+    assert {s for s, _ in rows} == {"Full", "Desk", "Dim"}
+    for a in seen["dr"].areas:
+        full, desk, dim = (rows[(s, a.area.name)] for s in ("Full", "Desk", "Dim"))
+        assert dim.stats.mean_lx == pytest.approx(0.5 * desk.stats.mean_lx, rel=1e-9)
+        assert dim.dims == {"desk": 0.5, "wall": 0.0}
+        assert desk.stats.mean_lx < full.stats.mean_lx
+        # nothing above the floor reflects: direct light only, exact whatever the seeds,
+        # so all groups at full flux are the report's own bake of every lamp at once
+        assert full.stats.maintained_lx == pytest.approx(a.stats.maintained_lx, rel=1e-9)
+        assert full.stats.u0 == pytest.approx(a.stats.u0, rel=1e-9)
+        assert full.passed == a.passed
+    txt = subprocess.run(["pdftotext", "-layout", path, "-"], capture_output=True, text=True).stdout
+    page = next(p for p in txt.split("\f") if "Each calculation area under each" in p)
+    assert "Dim (desk 50 %)" in page
+    assert words_outside(path) == []

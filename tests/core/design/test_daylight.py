@@ -81,11 +81,11 @@ def test_daylight_factor_of_a_side_lit_room_against_quadrature(tmp_path):
     assert dr.to_dict()["areas"][0]["daylight"]["target_percent"] == 2.0
     # and in the report: the summary page and the area's page
     if shutil.which("pdftotext") and importlib.util.find_spec("matplotlib"):
-        from luxmap.core.design.report import write_report
+        from luxmap.core.design.report import place_name, write_report
 
         pdf = str(tmp_path / "r.pdf")
         titles = write_report(pdf, dr)
-        area_page = next(k for k, t in enumerate(titles) if t.startswith(f"{dr.areas[0].room}: "))
+        area_page = titles.index(place_name(dr.areas[0].room, dr.areas[0].area.name))
         for page in (titles.index("Project and bake") + 1, area_page + 1):
             txt = subprocess.run(
                 ["pdftotext", "-f", str(page), "-l", str(page), pdf, "-"],

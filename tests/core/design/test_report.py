@@ -186,7 +186,8 @@ def test_cli_writes_the_report_and_the_checks(tmp_path):
     res = json.load(open(out))
     assert [a["kind"] for a in res["areas"]] == ["room"] and res["areas"][0]["required_lx"] == 100
     txt = _page_text(pdf, _find_page(pdf, "Result: "))
-    assert f"Ē_m = {res['areas'][0]['maintained_lx']:.1f}" in txt
+    a0 = res["areas"][0]
+    assert f"Ē_m = {plus_minus(a0['maintained_lx'], a0['maintained_stderr_lx'], 'lx')}" in txt
     # the design's "ugr_table": the luminaire's CIE 190 table, in the checks and on the last page
     (tab,) = res["ugr_tables"]
     ref = ugr_table(lt, LuminousArea(0.2, 0.2), spacing_h=0.25)

@@ -289,6 +289,18 @@ def _hit_points(G, hu, hv) -> np.ndarray:
     return np.einsum("nk,nkj->nj", c, G[:, :3])
 
 
+def _deposit(dep: np.ndarray, key: np.ndarray, w=None) -> None:
+    """dep += np.bincount(key, w, minlength=len(dep)) in place, the same sums (each key's
+    weights added in order from 0), at a cost set by len(key) when the keys are few
+    against the map's 2·L slots: the photons of late bounces, whose full-length bincount
+    and sum cost more than their rays on a large map."""
+    if 8 * len(key) < len(dep):
+        keys, inv = np.unique(key, return_inverse=True)
+        dep[keys] += np.bincount(inv.reshape(-1), w, minlength=len(keys))
+    else:
+        dep += np.bincount(key, w, minlength=len(dep))
+
+
 def _leave(tracer, frames, points, prim, front, u1, u2):
     """Photons leaving points (N, 3) on scene triangles `prim` (N,) in cosine directions
     about ±normal (+ where `front`) from uniforms u1, u2 (N,): (directions (N, 3) float64,
@@ -353,12 +365,13 @@ class _LivePhotons:
     def keep(self, mask, with_pos: bool = True) -> _LivePhotons:
         """The photons where mask; without `with_pos` the positions (about to be replaced
         by hit points) are not copied."""
-        sub = lambda a: None if a is None else a[mask]
+        k = np.flatnonzero(mask)  # row indices and np.take: cheaper than masks on (N, 3)
+        sub = lambda a: None if a is None else a[k]
         return _LivePhotons(
-            self.g[mask],
-            self.pos[mask] if with_pos else None,
-            self.direction[mask],
-            self.weight[mask],
+            self.g[k],
+            np.take(self.pos, k, axis=0) if with_pos else None,
+            np.take(self.direction, k, axis=0),
+            self.weight[k],
             sub(self.ev),
             sub(self.reuse),
             sub(self.slot),
@@ -666,9 +679,9 @@ class PhotonTracer:
                 if len(ph.g) == 0:
                     break
             key = self._deposit_keys(hp, hu, hv, hf, tag, ph.g)
-            dep += np.bincount(key, ph.weight, minlength=L2)
+            _deposit(dep, key, ph.weight)
             if ph.caustic is not None and ph.caustic.any():
-                cau += np.bincount(key[ph.caustic], ph.weight[ph.caustic], minlength=L2)
+                _deposit(cau, key[ph.caustic], ph.weight[ph.caustic])
             if depth >= st.max_depth:
                 tally.lost += float(ph.weight.sum())
                 break
@@ -805,7 +818,7 @@ class PhotonTracer:
                 w = None if w is None else w[k]
             if len(g) == 0:
                 break
-            dep += np.bincount(self._deposit_keys(hp, hu, hv, hf, tag, g), w, minlength=L2)
+            _deposit(dep, self._deposit_keys(hp, hu, hv, hf, tag, g), w)
             if depth >= st.max_depth:
                 tally.lost += float(len(g) if w is None else w.sum())
                 break

@@ -167,7 +167,7 @@ def rotated(points: np.ndarray, shift: np.ndarray) -> np.ndarray:
     (broadcast together): the sum lies in [0, 2), so mod 1 is one exact subtraction where
     it reaches 1 (equal to `% 1.0` bit for bit, without its floating-point remainder)."""
     out = np.add(points, shift)
-    np.subtract(out, 1.0, out=out, where=out >= 1.0)
+    out -= out >= 1.0  # x − 1 where x ≥ 1, x − 0 = x elsewhere (a masked ufunc is ~2× as slow)
     return out
 
 

@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..lights.mirror_images import SURFACE_ORDER, image_sources
+from ..lights.mirror_images import image_sources, surface_image_sources
 from ..sampling.hashing import LIGHT_SELECT_STREAM, point_uniforms, stream_seed
 from ..sampling.quadrature import fibonacci_sphere
 from .element_flux import ElementFlux, element_flux
@@ -41,9 +41,9 @@ class DirectLighting:
         self.tracer = tracer
         #: shadow rays through clear glass (visibility.py)
         self.visibility = Visibility(scene, tracer)
-        # images up to SURFACE_ORDER light surfaces (map, gathers); higher orders only
+        # the images of low orders light surfaces (map, gathers); higher orders only
         # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
-        found = image_sources(scene, max_order=SURFACE_ORDER) if mirror_images else None
+        found, self.surface_order = surface_image_sources(scene) if mirror_images else (None, 0)
         images, covered = (
             (found.lights, found.covered)
             if found
@@ -165,13 +165,13 @@ class DirectLighting:
         return light_illuminance(light, points, normals, self.visibility, prim, seed, samples)
 
     def air_image_illuminance_at(self, points, normals) -> np.ndarray:
-        """Illuminance (N,) lx of the image sources of order > SURFACE_ORDER (lights/mirror_images.py)
+        """Illuminance (N,) lx of the image sources above `surface_order` (lights/mirror_images.py)
         at points in the air facing `normals` (N, 3): light three or more mirrors reflect,
         which reaches a point on a surface as photons (its caustic read) but a point in
         the air only this way. Made on first use; their cap's note lands in `notes`."""
         if self._air_images is None:
             found = image_sources(self.scene)
-            self._air_images = [img for img in found.lights if img.order > SURFACE_ORDER]
+            self._air_images = [img for img in found.lights if img.order > self.surface_order]
             self.notes = list(found.notes)
         out = np.zeros(len(points))
         for img in self._air_images:

@@ -160,8 +160,23 @@ class Visibility:
         if not source.is_image:
             return self.transmittance(origins, directions, distances)
         out = np.zeros(len(origins))
+        tr = self.tracer
+        # an origin on this mirror's plane heading behind it: the last reflection was at an
+        # edge where this mirror meets the last one, so this one reflects there too (a ray
+        # into a corner's edge is mirrored in both planes at once; traced on, it would start
+        # on the plane and miss it)
+        n_b = np.broadcast_to(source.plane_normal, origins.shape)
+        s0 = (origins - source.plane_point) @ source.plane_normal
+        at_edge = (
+            (np.abs(s0) <= 4 * tr.offset_distance(origins, n_b))
+            & (directions @ source.plane_normal < 0)
+            & source.within_aperture(origins)
+        )
+        if at_edge.any():
+            e = np.flatnonzero(at_edge)
+            out[e] = self._reflect_at(source, origins[e] - s0[e, None] * n_b[e], None)
         T, blocker, t_m = self.through_glass(origins, directions, distances)
-        ok = blocker >= 0
+        ok = (blocker >= 0) & ~at_edge
         ok[ok] = source.group[blocker[ok]]
         i = np.flatnonzero(ok)
         if len(i) == 0:
@@ -171,16 +186,22 @@ class Visibility:
             np.einsum("ij,j->i", m - source.plane_point, source.plane_normal)[:, None]
             * source.plane_normal
         )
-        prim = blocker[i]
+        # met from the mirror's front (the side its source is on), not through its back
+        front = np.einsum("ij,j->i", directions[i], source.plane_normal) < 0
+        i, m, prim = i[front], m[front], blocker[i][front]
+        if len(i) == 0:
+            return out
+        out[i] = T[i] * self._reflect_at(source, m, prim)
+        return out
+
+    def _reflect_at(self, source, m, prim) -> np.ndarray:
+        """Transmittance (N,) onward from mirror points m (N, 3) on image `source`'s plane
+        (on its scene triangles `prim`, or None where unknown) to its own source."""
+        tr = self.tracer
         to_s = source.source.position[None, :] - m
         r2 = np.linalg.norm(to_s, axis=1)
         l2 = to_s / np.maximum(r2, 1e-300)[:, None]
-        # met from the mirror's front (the side its source is on), not through its back
-        front = np.einsum("ij,j->i", directions[i], source.plane_normal) < 0
-        i, m, prim, r2, l2 = i[front], m[front], prim[front], r2[front], l2[front]
-        if len(i) == 0:
-            return out
-        tr = self.tracer
-        d_m = tr.offset_distance(m, np.broadcast_to(source.plane_normal, m.shape), prim)
-        out[i] = T[i] * self.toward(source.source, tr.offset_origins(m, l2, prim), l2, r2 - 2 * d_m)
-        return out
+        n_b = np.broadcast_to(source.plane_normal, m.shape)
+        d_m = tr.offset_distance(m, n_b, prim)
+        o = tr.offset_origins(m, l2, prim, None if prim is not None else n_b)
+        return self.toward(source.source, o, l2, r2 - 2 * d_m)

@@ -18,7 +18,8 @@ or `max_order` stops images that still carry light, a note says so, with their f
 Light the images stop carrying travels as photons (caustics on surfaces); sensors in the
 air miss it. Images above `SURFACE_ORDER` light only sensors in the air (direct/lighting.py
 `air_image_illuminance_at`): on surfaces photons carry that light, as each image costs
-the map as much as a light.
+the map as much as a light — unless the higher orders are few (`surface_image_sources`:
+a corner reflector's third order lights surfaces too).
 """
 
 from __future__ import annotations
@@ -80,7 +81,10 @@ class VirtualLight(PositionalLight):
             m *= np.sign((A.mean(0) - P) @ m.T)[:, None]
             self._cone = m
         d = points - self.position[None, :]
-        tol = 1e-9 * np.linalg.norm(d, axis=1)
+        # a superset, lenient by 0.1 mrad: the clipped outline's own tolerance grows with the
+        # cone's slope near a mirror, and a point whose line meets the aperture's edge (where
+        # two mirrors meet) must stay in; the shadow ray through the chain decides
+        tol = 1e-4 * np.linalg.norm(d, axis=1)
         return np.all(d @ self._cone.T >= -tol[:, None], axis=1)
 
     def may_reach(self, to_light, r2):
@@ -294,11 +298,41 @@ def _flux_estimate(img: VirtualLight, aperture: np.ndarray) -> float:
 
 
 #: images up to this order light surfaces too (the map, gather hits: direct/lighting.py); higher
-#: orders only sensors in the air. Each image costs the map as much as a light (its direct
-#: light per element, through its chain of mirrors), and the higher orders multiply the
-#: map's cost for a small share of the light, which photons carry to surfaces anyway
-#: (figures: docs/robustness.md)
+#: orders only sensors in the air, unless they are few (SURFACE_SEGMENTS). Each image costs the
+#: map as much as a light (its direct light per element, through its chain of mirrors), and
+#: the higher orders multiply the map's cost for a small share of the light, which photons
+#: carry to surfaces anyway (figures: docs/robustness.md)
 SURFACE_ORDER = 2
+#: a further whole order lights surfaces when its images carry at least this share of the
+#: real lights' flux (their upper estimate) — a corner reflector's third order: 1/8 of all
+#: its light at every point of the corner, which the photons' caustic read carries only
+#: with its disc bias; a room's mirror pair: 3 % — and while all the surface images' mirror
+#: chains together have at most SURFACE_SEGMENTS reflections (a corner reflector: 3 + 6 × 2
+#: + 6 × 3 = 33)
+SURFACE_FLUX_SHARE = 0.05
+SURFACE_SEGMENTS = 36
+
+
+def surface_image_sources(scene) -> tuple[ImageSources, int]:
+    """The image sources that light surfaces, and their highest order: every order up to
+    `SURFACE_ORDER`, and each further order whole while it carries `SURFACE_FLUX_SHARE` of
+    the lights' flux, is complete (no cap stopped it) and the images' reflections in all
+    (Σ order) stay within `SURFACE_SEGMENTS`. The images are a prefix of `image_sources`'
+    list (made order by order), so the light indices agree with it."""
+    found, order = image_sources(scene, max_order=SURFACE_ORDER), SURFACE_ORDER
+    total = sum(float(light.flux_lm) for light in scene.lights if not light.is_image)
+    while (
+        found.stops
+        and found.stops[0].reason == "order"
+        and found.stops[0].flux_lm >= SURFACE_FLUX_SHARE * total
+    ):
+        more = image_sources(scene, max_order=order + 1)
+        if any(st.reason == "cap" for st in more.stops):
+            break
+        if sum(img.order for img in more.lights) > SURFACE_SEGMENTS:
+            break
+        found, order = more, order + 1
+    return found, order
 
 
 class ImageSourceStop(NamedTuple):

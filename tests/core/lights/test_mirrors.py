@@ -19,9 +19,17 @@ import pytest
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
 from luxmap.core.direct.lighting import DirectLighting
-from luxmap.core.lights.mirror_images import image_sources
+from luxmap.core.lights.mirror_images import SURFACE_ORDER, SURFACE_SEGMENTS, image_sources
 from luxmap.core.tracing.tracer import Tracer
-from tests.fixtures.scenes import I_CD, QUAD, RHO_S, ceiling_mirror, square_grid
+from tests.fixtures.scenes import (
+    I_CD,
+    QUAD,
+    RHO_S,
+    box_mesh,
+    ceiling_mirror,
+    cube_sensors,
+    square_grid,
+)
 
 LIGHT = np.array([0.6, 0.8, 1.0])
 
@@ -149,9 +157,10 @@ def test_a_trihedral_corner_reflector_has_seven_images_exact_in_the_air():
     for signs in np.array(np.meshgrid([1, -1], [1, -1], [1, -1])).reshape(3, -1).T:
         ref += _cos_over_r2(P, N, LIGHT * signs, I_CD * rho ** int(np.sum(signs < 0)))
     direct = DirectLighting(sc, Tracer(sc))
-    assert (
-        sorted(img.order for img in direct.lights[1:]) == [1] * 3 + [2] * 6
-    )  # surfaces: orders 1, 2
+    # its open corner passes 4.6 % of the light on to the third order (under
+    # SURFACE_FLUX_SHARE): surfaces get orders 1-2, the air all three
+    assert sorted(img.order for img in direct.lights[1:]) == [1] * 3 + [2] * 6
+    assert direct.surface_order == 2
     E = direct.illuminance_at(P, N) + direct.air_image_illuminance_at(P, N)
     assert (ref == 0).any() and (ref > 0).sum() > 30
     np.testing.assert_allclose(E, ref, rtol=1e-9, atol=1e-12)
@@ -346,3 +355,76 @@ def test_mirror_outlines_hull_is_the_convex_polygon_around_its_points():
     np.testing.assert_array_equal(g[_hull_2d(g)], [[0, 0], [4, 0], [4, 2], [0, 2]])
     line = np.c_[np.linspace(0, 1, 7), np.linspace(0, 2, 7)]
     assert len(_hull_2d(line)) < 3
+
+
+@pytest.mark.parametrize("gap_m", [1e-2, 1e-3, 1e-4])
+def test_a_light_in_a_three_mirror_corner_lights_surfaces_by_all_seven_images(gap_m):
+    """The octant [0, 5]³ of a box with mirrors (ρs 1) on its three faces x, y, z = 5 and
+    a point light `gap_m` from their corner: every point of the black faces x, y, z = 0
+    gets Σ I cos/r² over the light and its 7 images (3 + 3 + 1 positions, the third order
+    1/8 of it all). The third order lights surfaces too (few images: mirror_images
+    `surface_image_sources`), and points on the octant's diagonal planes, whose ray to a
+    second-order image meets the line where two mirrors meet, read it through one of its
+    two chains, not neither (the cube's sensor lattice has many of them)."""
+    H = 5.0
+    V, F = box_mesh((H, H, H))
+    mirror = (np.abs(V[F].mean(axis=1) - H) < 1e-9).any(axis=1)
+    P, N = cube_sensors()
+    far = P > H + 1e-9
+    P[far], N[far] = 2 * H - P[far], -N[far]  # the cube's points folded into the octant
+    keep = ~(np.abs(P - H) < 1e-9).any(axis=1)
+    P, N = P[keep], N[keep]
+    L = np.full(3, H - gap_m)
+    mats = [Material("black", 0.0), Material("mirror", specular=1.0)]
+    sc = Scene(V, F, mirror.astype(int), mats, [PointLight(L, I_CD)], P, N)
+    ref = np.zeros(len(P))
+    for s in np.array(np.meshgrid([0, 1], [0, 1], [0, 1])).reshape(3, -1).T:
+        d = np.where(s, 2 * H - L, L) - P
+        r = np.linalg.norm(d, axis=1)
+        ref += I_CD * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0) / r**2
+    on_diagonal = (np.abs(P[:, 0] - P[:, 1]) < 1e-9) | (np.abs(P[:, 1] - P[:, 2]) < 1e-9)
+    on_diagonal |= np.abs(P[:, 0] - P[:, 2]) < 1e-9
+    assert on_diagonal.sum() > 20
+    direct = DirectLighting(sc, Tracer(sc))
+    assert direct.surface_order == 3
+    np.testing.assert_allclose(direct.illuminance_at(P, N), ref, rtol=1e-9)
+    res = simulate(sc, Settings(photons=1 << 10, scrambles=2, gather_rays=4, seed=0))
+    np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-9)
+
+
+def test_higher_orders_light_surfaces_only_within_the_reflection_budget():
+    """Two parallel mirrors 1 m apart make an infinite series, two images per order; each
+    costs the map a light, so whole orders light surfaces only while they carry a share of
+    the light (SURFACE_FLUX_SHARE) and all their mirror chains together have at most
+    SURFACE_SEGMENTS reflections (here orders 1-5: 2 × 15 = 30; the sixth would make 42);
+    the rest light only sensors in the air. Mirrors 3 m apart pass less light on: orders
+    1-2 alone."""
+    S = 4.0
+    mx = np.array([[0, 0, 0], [0, S, 0], [0, S, S], [0, 0, S]], float)
+    V = np.r_[mx, mx + [1.0, 0, 0]]
+    F = np.r_[QUAD, QUAD[:, ::-1] + 4]
+    sc = Scene(
+        V,
+        F,
+        np.zeros(4, int),
+        [Material("mirror", specular=0.9)],
+        [PointLight([0.5, 2.0, 2.0], I_CD)],
+        np.zeros((0, 3)),
+        np.zeros((0, 3)),
+    )
+    direct = DirectLighting(sc, Tracer(sc))
+    on_surfaces = direct.lights[1:]
+    assert direct.surface_order == 5 > SURFACE_ORDER
+    assert sorted(img.order for img in on_surfaces) == sorted(list(range(1, 6)) * 2)
+    assert sum(img.order for img in on_surfaces) <= SURFACE_SEGMENTS < 42
+    assert max(img.order for img in image_sources(sc).lights) > 6
+    far = Scene(
+        np.r_[mx, mx + [3.0, 0, 0]],
+        F,
+        np.zeros(4, int),
+        [Material("mirror", specular=0.9)],
+        [PointLight([0.5, 2.0, 2.0], I_CD)],
+        np.zeros((0, 3)),
+        np.zeros((0, 3)),
+    )
+    assert DirectLighting(far, Tracer(far)).surface_order == SURFACE_ORDER

@@ -6,7 +6,12 @@ reference:
 - the validation cube, 150 points, L2 over them (target: <= 0.3 % in <= 1.5 s);
 - the CIE 171 side-lit room (4 x 4 x 3 m, black, a 2 x 1 m opening, overcast sky), 72 floor
   points, the worst point against the exact sky component (target: within 1 % in <= 1.5 s
-  at the CLI's defaults).
+  at the CLI's defaults);
+- the cube's points on its edges and in its corners (exactly on them and up to 0.1 mm
+  off), the worst against their radiosity reference (target: <= 1 % in <= 3 s);
+- the cube's mirror octant (tests/fixtures/scenes.py `mirror_octant`: mirrors on three
+  faces, by symmetry the cube), 96 points, L2 against the cube's reference (target:
+  <= 0.5 % in <= 3 s).
 
     .venv/bin/python bench/bench_interactive.py [--repeats 3]
 
@@ -36,7 +41,13 @@ sys.path.insert(0, HERE)
 from record import Run  # noqa: E402
 
 from tests.fixtures.daylight_rooms import L_Z  # noqa: E402
-from tests.fixtures.scenes import cube_reference, write_cube_json  # noqa: E402
+from tests.fixtures.scenes import (  # noqa: E402
+    cube_edges_reference,
+    cube_reference,
+    cube_scene,
+    mirror_octant,
+    write_cube_json,
+)
 
 # (scene, CLI arguments, label): the cube at a few budgets, the room at the defaults and at
 # fewer gather rays
@@ -47,7 +58,37 @@ CASES = [
     ("room", [], "defaults"),
     ("room", ["--gather-rays", "512"], "512 gather rays"),
     ("room", ["--gather-rays", "256"], "256 gather rays"),
+    ("edges", ["--photons", "1e5", "--gather-rays", "256", "--scrambles", "4"], "1e5 photons"),
+    ("edges", ["--photons", "2e5", "--gather-rays", "512", "--scrambles", "4"], "2e5 photons"),
+    ("octant", ["--photons", "5e4", "--gather-rays", "128", "--scrambles", "4"], "5e4 photons"),
+    ("octant", ["--photons", "1e5", "--gather-rays", "256", "--scrambles", "4"], "1e5 photons"),
+    ("octant", ["--photons", "2e5", "--gather-rays", "256", "--scrambles", "4"], "2e5 photons"),
 ]
+
+
+def scene_json(sc, path: str):
+    """Write a core Scene as a scene file."""
+    from luxmap.core.io.scene_file import scene_to_dict
+
+    with open(path, "w", encoding="utf-8") as f:
+        json.dump(scene_to_dict(sc), f)
+
+
+def edges_scene(path: str) -> np.ndarray:
+    """Write the cube with its edge and corner points; return their reference (lx)."""
+    from luxmap.core import Scene
+
+    P, N, ref, _, _ = cube_edges_reference(1e-4)
+    cube = cube_scene(with_sensors=False)
+    scene_json(Scene(cube.vertices, cube.triangles, 0, cube.materials, cube.lights, P, N), path)
+    return ref
+
+
+def octant_scene(path: str) -> np.ndarray:
+    """Write the cube's mirror octant; return the cube's reference at its points (lx)."""
+    sc, ref = mirror_octant()
+    scene_json(sc, path)
+    return ref
 
 
 def room_scene(path: str) -> np.ndarray:
@@ -98,9 +139,14 @@ def main():
     repeats = int(sys.argv[sys.argv.index("--repeats") + 1]) if "--repeats" in sys.argv else 3
     run = Run("interactive")
     tmp = tempfile.mkdtemp(prefix="luxmap_interactive_")
-    scenes = {"cube": os.path.join(tmp, "cube.json"), "room": os.path.join(tmp, "room.json")}
+    scenes = {k: os.path.join(tmp, f"{k}.json") for k in ("cube", "room", "edges", "octant")}
     write_cube_json(scenes["cube"])
-    refs = {"cube": cube_reference()[0], "room": room_scene(scenes["room"])}
+    refs = {
+        "cube": cube_reference()[0],
+        "room": room_scene(scenes["room"]),
+        "edges": edges_scene(scenes["edges"]),
+        "octant": octant_scene(scenes["octant"]),
+    }
     out = os.path.join(tmp, "out.json")
     run_cli(scenes["cube"], ["--photons", "4096", "--gather-rays", "16"], out)  # the .pyc files
     rows = []

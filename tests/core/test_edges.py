@@ -10,38 +10,21 @@ interior, and short gather rays bounce once more (gather.py).
 
 from __future__ import annotations
 
-import json
-import os
-
 import numpy as np
 
 from luxmap.core import Material, PointLight, Scene, Settings, simulate
-from tests.fixtures import REFERENCE
-from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, box_mesh
-
-
-def _reference(max_s_m):
-    with open(os.path.join(REFERENCE, "cube_edges.json"), encoding="utf-8") as f:
-        pts = [p for p in json.load(f)["points"] if p["s_m"] <= max_s_m]
-    pos = np.array([p["position"] for p in pts])
-    pos[pos < 1e-8] = 0.0  # s = 0: exactly on the edge / in the corner
-    return (
-        pts,
-        pos,
-        np.array([p["normal"] for p in pts]),
-        np.array([p["illuminance_lx"] for p in pts]),
-        np.array([p["error_estimate_lx"] for p in pts]),
-    )
+from tests.fixtures.scenes import (
+    CUBE_INTENSITY_CD,
+    CUBE_RHO,
+    CUBE_SIZE_M,
+    box_mesh,
+    cube_edges_reference,
+)
 
 
 def test_edge_and_corner_sensors_match_the_radiosity_reference():
-    pts, pos, nrm, ref, ref_err = _reference(1e-4)
-    # the same points on other edges and corners of the cube (by its symmetry)
-    mirror = pos.copy()
-    mirror[:, 0] = CUBE_SIZE_M - mirror[:, 0]
-    mirror[:, [1, 2]] = CUBE_SIZE_M - mirror[:, [1, 2]]
-    P = np.r_[pos, mirror]
-    N = np.r_[nrm, -nrm]
+    # the points and the same points on other edges and corners (by the cube's symmetry)
+    P, N, R, R_err, direct = cube_edges_reference(1e-4)
     V, F = box_mesh((CUBE_SIZE_M,) * 3)
     sc = Scene(
         V,
@@ -54,13 +37,11 @@ def test_edge_and_corner_sensors_match_the_radiosity_reference():
     )
     res = simulate(sc, Settings(photons=1 << 18, scrambles=8, gather_rays=512, seed=7))
     E, se = res.sensor_illuminance_lx, res.sensor_stderr_lx
-    R = np.r_[ref, ref]
-    z = (E - R) / np.hypot(se, np.r_[ref_err, ref_err])
+    z = (E - R) / np.hypot(se, R_err)
     assert np.all(np.abs(z) < 3.0), z
     assert np.all(np.abs(E / R - 1) < 0.01), E / R - 1
     # the direct light everywhere, on the boundary too, is the face interior's (I cos θ / r²)
-    direct = np.array([p["direct_lx"] for p in pts])
-    np.testing.assert_allclose(res.sensor_direct_lx, np.r_[direct, direct], rtol=1e-4)  # ~δ·|∇E|
+    np.testing.assert_allclose(res.sensor_direct_lx, direct, rtol=1e-4)  # ~δ·|∇E|
 
 
 def test_boundary_points_move_into_their_own_face_one_rule():

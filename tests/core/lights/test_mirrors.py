@@ -22,12 +22,12 @@ from luxmap.core.direct.lighting import DirectLighting
 from luxmap.core.lights.mirror_images import SURFACE_ORDER, SURFACE_SEGMENTS, image_sources
 from luxmap.core.tracing.tracer import Tracer
 from tests.fixtures.scenes import (
+    CUBE_SIZE_M,
     I_CD,
     QUAD,
     RHO_S,
-    box_mesh,
     ceiling_mirror,
-    cube_sensors,
+    mirror_octant,
     square_grid,
 )
 
@@ -359,29 +359,20 @@ def test_mirror_outlines_hull_is_the_convex_polygon_around_its_points():
 
 @pytest.mark.parametrize("gap_m", [1e-2, 1e-3, 1e-4])
 def test_a_light_in_a_three_mirror_corner_lights_surfaces_by_all_seven_images(gap_m):
-    """The octant [0, 5]³ of a box with mirrors (ρs 1) on its three faces x, y, z = 5 and
-    a point light `gap_m` from their corner: every point of the black faces x, y, z = 0
-    gets Σ I cos/r² over the light and its 7 images (3 + 3 + 1 positions, the third order
+    """The cube's mirror octant (tests/fixtures/scenes.py `mirror_octant`), black, the
+    light `gap_m` from the mirrors' corner: every point of the faces x, y, z = 0 gets
+    Σ I cos/r² over the light and its 7 images (3 + 3 + 1 positions, the third order
     1/8 of it all). The third order lights surfaces too (few images: mirror_images
     `surface_image_sources`), and points on the octant's diagonal planes, whose ray to a
     second-order image meets the line where two mirrors meet, read it through one of its
     two chains, not neither (the cube's sensor lattice has many of them)."""
-    H = 5.0
-    V, F = box_mesh((H, H, H))
-    mirror = (np.abs(V[F].mean(axis=1) - H) < 1e-9).any(axis=1)
-    P, N = cube_sensors()
-    far = P > H + 1e-9
-    P[far], N[far] = 2 * H - P[far], -N[far]  # the cube's points folded into the octant
-    keep = ~(np.abs(P - H) < 1e-9).any(axis=1)
-    P, N = P[keep], N[keep]
-    L = np.full(3, H - gap_m)
-    mats = [Material("black", 0.0), Material("mirror", specular=1.0)]
-    sc = Scene(V, F, mirror.astype(int), mats, [PointLight(L, I_CD)], P, N)
+    sc, _ = mirror_octant(gap_m, rho=0.0)
+    P, N, L = sc.sensor_positions, sc.sensor_normals, sc.lights[0].position
     ref = np.zeros(len(P))
     for s in np.array(np.meshgrid([0, 1], [0, 1], [0, 1])).reshape(3, -1).T:
-        d = np.where(s, 2 * H - L, L) - P
+        d = np.where(s, CUBE_SIZE_M - L, L) - P
         r = np.linalg.norm(d, axis=1)
-        ref += I_CD * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0) / r**2
+        ref += sc.lights[0].intensity_cd * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0) / r**2
     on_diagonal = (np.abs(P[:, 0] - P[:, 1]) < 1e-9) | (np.abs(P[:, 1] - P[:, 2]) < 1e-9)
     on_diagonal |= np.abs(P[:, 0] - P[:, 2]) < 1e-9
     assert on_diagonal.sum() > 20

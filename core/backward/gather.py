@@ -17,11 +17,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sampling.frames import to_world
 from ..sampling.hashing import BOUNCE_STREAM, SHORT_ROULETTE_STREAM
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import (
-    cosine_hemisphere,
+    cosine_about,
     make_sampler,
     pseudo_random,
     rotated,
@@ -185,8 +184,7 @@ class Gatherer:
         U = pseudo_random(
             self._bounce_seed, BOUNCE_STREAM + self._bounce_calls, 0, m, 3 * K
         ).reshape(m, K, 3)
-        local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, K, 3)
-        dirs = to_world(local, normals).reshape(m * K, 3)
+        dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals, K)
         # every ray leaves about +normal: each point lifted once, to that side
         orig = np.repeat(self.tracer.lift(points, normals), K, axis=0)
         Lr = self.outgoing_luminance(
@@ -387,8 +385,7 @@ class Gatherer:
             shift = pseudo_random(seed, 7, lo, hi, 3)[ids[a:b] - lo]
             U = rotated(base[None, :, :], shift[:, None, :])  # (m, G, 3)
             m = b - a
-            local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, n_rays, 3)
-            dirs = to_world(local, normals[a:b]).reshape(m * n_rays, 3)  # one frame per point
+            dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals[a:b], n_rays)
             # every ray leaves about +normal: each point lifted once, to that side
             orig = np.repeat(self.tracer.lift(points[a:b], normals[a:b]), n_rays, axis=0)
             Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels)

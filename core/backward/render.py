@@ -66,7 +66,7 @@ from ..sampling.hashing import (
     hash_uniform,
     stream_seed,
 )
-from ..sampling.sequences import ONE_MINUS, cosine_hemisphere, make_sampler, rotated
+from ..sampling.sequences import ONE_MINUS, cosine_about, make_sampler, rotated
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
 from .gather import Gatherer
@@ -580,7 +580,7 @@ class Renderer:
                 u1, u2, weight = guide.warp(keys, u1, u2)
         # K cosine-distributed rays per point, its frame and its offset origin built once
         # (the rays leave on the normal's side)
-        dirs = to_world(cosine_hemisphere(u1, u2).reshape(M, K, 3), normals).reshape(M * K, 3)
+        dirs = cosine_about(u1, u2, normals, K)
         orig = np.repeat(self.tracer.offset_origins(points, normals, normals=normals), K, axis=0)
         e = np.clip(c[:, 2], 0.0, ONE_MINUS)
         L = self.gatherer.outgoing_luminance(orig, dirs, self.secondary_lx, e)

@@ -41,17 +41,22 @@ def orthonormal_basis(n: np.ndarray) -> TangentFrame:
     return TangentFrame(t, bb)
 
 
-def to_world(local: np.ndarray, n: np.ndarray) -> np.ndarray:
+def to_world(local, n: np.ndarray) -> np.ndarray:
     """Local directions (N, 3) about unit normals n (N, 3) in world space; or (N, K, 3):
-    K directions per normal, its frame built once."""
+    K directions per normal, its frame built once. `local` may also be its three
+    components, a tuple of (N,) or (N, K) arrays (no packing into rows first)."""
     t, b = orthonormal_basis(n)
     # per world axis over whole (N, K) planes: broadcasting (N, K, 1) against (N, 1, 3)
     # runs NumPy's inner loop 3 elements at a time, several times slower (docs/robustness.md)
-    out = np.empty(local.shape)
-    l0, l1, l2 = local[..., 0], local[..., 1], local[..., 2]
+    if isinstance(local, tuple):
+        l0, l1, l2 = local
+        out = np.empty(np.shape(l0) + (3,))
+    else:
+        out = np.empty(local.shape)
+        l0, l1, l2 = local[..., 0], local[..., 1], local[..., 2]
     for j in range(3):
         tj, bj, nj = t[:, j], b[:, j], n[:, j]
-        if local.ndim == 3:
+        if out.ndim == 3:
             tj, bj, nj = tj[:, None], bj[:, None], nj[:, None]
         out[..., j] = l0 * tj + l1 * bj + l2 * nj
     return out

@@ -155,6 +155,15 @@ def cosine_hemisphere(u1: np.ndarray, u2: np.ndarray, z_sign=None) -> np.ndarray
     return local
 
 
+def cosine_about(u1: np.ndarray, u2: np.ndarray, normals: np.ndarray, k: int = 1) -> np.ndarray:
+    """World directions (M·K, 3), pdf cosθ/π, K about each unit normal of `normals` (M, 3)
+    from uniforms u1, u2 (M·K,) (point-major): `to_world` of `cosine_local`'s components,
+    each frame built once, without packing the local directions into rows first."""
+    x, y, z = cosine_local(u1, u2)
+    m = len(normals)
+    return to_world((x.reshape(m, k), y.reshape(m, k), z.reshape(m, k)), normals).reshape(-1, 3)
+
+
 def cosine_in_frames(u1: np.ndarray, u2: np.ndarray, z_sign, frames: np.ndarray) -> np.ndarray:
     """World directions (N, 3), pdf cosθ/π about ±(the frames' normals): `cosine_local`
     in frames (N, 3, 3) (rows: tangent, bitangent, normal, e.g. rows of

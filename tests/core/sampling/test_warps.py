@@ -1,0 +1,28 @@
+"""Cosine-lobe warps (core/sampling/sequences.py, frames.py): `cosine_about`, K directions
+about each normal without packing the local directions first, gives `to_world` of
+`cosine_hemisphere`'s rows bit for bit, and its directions are cosine-distributed about
+their own normal (mean cos θ = 2/3, none below the surface)."""
+
+import numpy as np
+import pytest
+
+from luxmap.core.sampling.frames import to_world
+from luxmap.core.sampling.sequences import cosine_about, cosine_hemisphere
+
+
+@pytest.mark.parametrize("k", [1, 7])
+def test_cosine_about_is_to_world_of_the_packed_rows_bit_for_bit(k):
+    rng = np.random.default_rng(3)
+    m = 500
+    n = rng.normal(size=(m, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    n[:3] = [[0, 0, 1], [0, 0, -1], [1, 0, 0]]  # the basis' branch at both poles
+    u1, u2 = rng.random(m * k), rng.random(m * k)
+    d = cosine_about(u1, u2, n, k)
+    packed = to_world(cosine_hemisphere(u1, u2).reshape(m, k, 3), n).reshape(m * k, 3)
+    assert np.array_equal(d, packed)
+    cos = np.einsum("ij,ij->i", d, np.repeat(n, k, axis=0))
+    assert cos.min() >= 0.0
+    np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-6)
+    # E[cos θ] = 2/3 under the cosine lobe; u uniform: standard error ~0.24 / √(m k)
+    assert abs(cos.mean() - 2 / 3) < 5 * 0.236 / np.sqrt(m * k)

@@ -555,6 +555,28 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
         return {"FINISHED"}
 
 
+def scene_views(context, export, result) -> list:
+    """The report's false-colour view from the scene camera (core design/views.py; none
+    without a camera), at the render's aspect, 288 pixels across."""
+    import numpy as np
+
+    from ...core.design.views import VIEW_PIXELS, render_view
+    from ..bpyfree.engine.cameras import camera_from_object
+
+    scene = context.scene
+    cam_ob = scene.camera
+    if cam_ob is None:
+        return []
+    r = scene.render
+    W = VIEW_PIXELS[0]
+    H = max(1, round(W * r.resolution_y * r.pixel_aspect_y / (r.resolution_x * r.pixel_aspect_x)))
+    dg = context.evaluated_depsgraph_get()
+    cam = camera_from_object(cam_ob.evaluated_get(dg), r, W, H, export.unit_scale)
+    M = np.array(cam_ob.matrix_world)[:3, 3] * export.unit_scale
+    how = f"the scene camera {cam_ob.name!r} at ({', '.join(f'{c:.2f}' for c in M)}) m"
+    return [render_view(result, cam, scene.name, how)]
+
+
 def light_scene_rows(sc, settings, checked, activities, mf) -> list:
     """The report's areas under each light scene of the core scene `sc` (its light groups
     and the file's Light Scenes): one bake per group (core bake/light_scenes.py), each
@@ -700,7 +722,13 @@ def design_report(context, path: str, d: dict | None = None) -> list:
     scenes = None
     if sc.light_groups is not None and checked:  # each area under each light scene
         scenes = light_scene_rows(sc, settings, checked, dr.activities, mf)
-    write_report(path, dr, bpy.data.filepath or None, light_scenes=scenes)
+    write_report(
+        path,
+        dr,
+        bpy.data.filepath or None,
+        light_scenes=scenes,
+        views=scene_views(context, export, result),
+    )
     res = context.scene.luxmap_result
     res.glare.clear()
     for g in dr.glare:

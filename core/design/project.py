@@ -8,7 +8,8 @@
                 "activity": "office.writing", "workplane_m": 0.8, "wall_band_m": 0.5,
                 "tasks": [{"name": "Desk", "outline": [[1, 1], [2.6, 1], [2.6, 1.8], [1, 1.8]]}],
                 "observers": [{"name": "Desk", "position": [1.8, 0.5, 1.2],
-                               "view": [0, 1, 0]}]}]}
+                               "view": [0, 1, 0]}],
+                "camera": {"position": [0.5, 0.5, 1.6], "look_at": [5, 3.5, 0.8]}}]}
 
 `evaluate(scene, design, settings)` adds the sensors every check needs to a copy of the
 scene, runs one bake and returns a `DesignResult`:
@@ -29,6 +30,8 @@ scene, runs one bake and returns a `DesignResult`:
   fisheye render from the eye plus the analytic luminaires);
 * with "ugr_table": true (or spacings S/H) the CIE 190 table of every tabulated luminaire
   type (ugr_table.py);
+* a false-colour view of each room from its "camera" (or an automatic one), rendered
+  when the report is written (views.py);
 * under a CIE overcast sky, daylight factors per area (`add_daylight_factors`; "daylight":
   {"target_percent": 2, "min_percent": …}, false to turn off).
 
@@ -76,6 +79,7 @@ from .areas import (
 from .glare import dgp_class, observer_glare
 from .ugr import GlareError, LuminousArea, observer_ugr
 from .ugr_table import ugr_table
+from .views import camera_spec
 
 CYLINDRICAL_HEIGHTS_M = (1.2, 1.6)
 #: mean daylight factor asked of an area by default (BREEAM's long-standing 2 % average; EN 17037
@@ -151,6 +155,8 @@ class Room:
     walls: np.ndarray | None = None  # input triangle indices, else found
     ceiling: np.ndarray | None = None
     floor_error: str | None = None
+    #: the report's false-colour view (views.camera_spec); None: an automatic one
+    camera: dict | None = None
 
 
 @dataclass
@@ -286,6 +292,10 @@ def design_from_dict(d: dict) -> Design:
         for key in ("walls", "ceiling"):
             if key in rd:
                 setattr(room, key, np.asarray(rd[key], np.int64))
+        try:
+            room.camera = camera_spec(rd.get("camera"), name)
+        except AreaError as exc:
+            des.errors.append(str(exc))
         des.rooms.append(room)
     return des
 

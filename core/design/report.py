@@ -713,12 +713,52 @@ def _light_scene_pages(Figure, rows):
     )
 
 
+def _view_page(Figure, ListedColormap, view):
+    """A room's false-colour view (views.RoomView): the illuminance each pixel's surface
+    receives on a log scale (turbo), its legend as a colour bar, where the camera is."""
+    from matplotlib.cm import ScalarMappable
+    from matplotlib.colors import LogNorm
+
+    from ..output.falsecolor import auto_range, colorize, format_value, legend
+
+    E = view.illuminance_lx
+    lo, hi = auto_range(E, "log")
+    lg = legend(lo, hi, "log", "turbo", unit="lx")
+    rgb = colorize(E, lo, hi, "log", "turbo", nan_rgb=(0.35, 0.35, 0.35))
+    fig = Figure(figsize=PAGE)
+    fig.text(0.08, 0.95, f"{view.room}: view", fontsize=14, weight="bold", va="top")
+    intro = (
+        f"Illuminance on the surfaces in view (false colour, log scale, {format_value(lo)} "
+        f"to {format_value(hi)} lx, turbo; grey: no diffuse surface), every luminaire at full "
+        f"flux, from the bake's map. Camera: {view.how}."
+    )
+    lines = _wrap(intro, 100)
+    for j, part in enumerate(lines):
+        fig.text(0.08, 0.915 - 0.016 * j, part, fontsize=8, va="top")
+    top = 0.915 - 0.016 * len(lines) - 0.015
+    H, W = E.shape
+    width = 0.72
+    height = width * H / W * PAGE[0] / PAGE[1]
+    ax = fig.add_axes([0.08, top - height, width, height])
+    ax.imshow(rgb, interpolation="nearest")
+    ax.set_xticks([])
+    ax.set_yticks([])
+    cax = fig.add_axes([0.83, top - height, 0.025, height])
+    cmap = ListedColormap(cmap_rgb(np.linspace(0, 1, 256), "turbo"))
+    bar = fig.colorbar(ScalarMappable(norm=LogNorm(lo, hi), cmap=cmap), cax=cax)
+    bar.set_ticks(list(lg.values), labels=list(lg.labels))
+    bar.ax.minorticks_off()
+    bar.ax.tick_params(labelsize=7)
+    bar.set_label("lx", fontsize=8)
+    return fig
+
+
 def write_report(
-    path: str, design_result, scene_file: str | None = None, light_scenes=None
+    path: str, design_result, scene_file: str | None = None, light_scenes=None, views=None
 ) -> list[str]:
     """Write the PDF report of a `DesignResult` to `path` (with `light_scenes`, the
-    LightSceneArea rows of design/light_scenes.py, a page of them); returns the page
-    titles."""
+    LightSceneArea rows of design/light_scenes.py, a page of them; `views`, the rooms'
+    views.RoomView, rendered here from the bake when None); returns the page titles."""
     PdfPages, Figure, ListedColormap = _matplotlib()
     cmap = ListedColormap(cmap_rgb(np.linspace(0, 1, 256), "turbo"), name="luxmap-turbo")
     dr = design_result
@@ -868,6 +908,14 @@ def write_report(
                 )
                 y -= 0.025 * size / 10
         pages.append((place_name(a.room, a.area.name), fig))
+
+    # each room's false-colour view
+    if views is None:
+        from .views import room_views
+
+        views = room_views(dr)
+    for view in views:
+        pages.append((f"{view.room}: view", _view_page(Figure, ListedColormap, view)))
 
     # last -- cylindrical, surfaces, glare
     lines = [("Cylindrical illuminance and modelling", 11)]

@@ -77,6 +77,15 @@ def desk_task_area():
     bpy.ops.luxmap.add_calc_area(kind="TASK", activity="office.writing")
 
 
+def lamp(name, location):
+    """A 200 W point lamp at `location` (m); returns its object."""
+    lo = bpy.data.objects.new(name, bpy.data.lights.new(name, "POINT"))
+    lo.data.energy = 200.0
+    lo.location = location
+    bpy.context.collection.objects.link(lo)
+    return lo
+
+
 def test_export_report_writes_the_areas_of_the_file(tmp_path):
     import shutil
     import subprocess
@@ -85,11 +94,7 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
     if not shutil.which("pdftotext"):
         pytest.skip("poppler-utils (pdftotext) is not installed")
     desk_task_area()
-    light = bpy.data.lights.new("Lamp", "POINT")
-    light.energy = 200.0
-    lo = bpy.data.objects.new("Lamp", light)
-    lo.location = (2.0, 1.5, 2.5)
-    bpy.context.collection.objects.link(lo)
+    lamp("Lamp", (2.0, 1.5, 2.5))
     sc = bpy.context.scene
     sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
     path = str(tmp_path / "report.pdf")
@@ -148,12 +153,7 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     report = luxmap_module("core.design.report")
     desk_task_area()
     for name, x, group in (("Lamp A", 1.5, "desk"), ("Lamp B", 4.5, "wall")):
-        light = bpy.data.lights.new(name, "POINT")
-        light.energy = 200.0
-        lo = bpy.data.objects.new(name, light)
-        lo.location = (x, 1.5, 2.5)
-        lo.luxmap.light_group = group
-        bpy.context.collection.objects.link(lo)
+        lamp(name, (x, 1.5, 2.5)).luxmap.light_group = group
     sc = bpy.context.scene
     sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 4
     for name, levels in (
@@ -169,9 +169,9 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     seen = {}
     write = report.write_report
 
-    def keep(path, dr, scene_file=None, light_scenes=None):
+    def keep(path, dr, scene_file=None, light_scenes=None, views=None):
         seen.update(dr=dr, rows=light_scenes)
-        return write(path, dr, scene_file, light_scenes=light_scenes)
+        return write(path, dr, scene_file, light_scenes=light_scenes, views=views)
 
     monkeypatch.setattr(report, "write_report", keep)
     path = str(tmp_path / "report.pdf")
@@ -191,4 +191,43 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     txt = subprocess.run(["pdftotext", "-layout", path, "-"], capture_output=True, text=True).stdout
     page = next(p for p in txt.split("\f") if "Each calculation area under each" in p)
     assert "Dim (desk 50 %)" in page
+    assert "Camera" not in txt  # no scene camera: no view
     assert words_outside(path) == []
+
+
+def test_export_report_shows_the_scene_cameras_view(tmp_path):
+    """With a scene camera the report has its false-colour view: the floor below a lamp
+    alone over the 6 × 4 m floor (nothing above it reflects) reads the point source's
+    I cos θ / r², I the exported lamp's intensity."""
+    pytest.importorskip("matplotlib")
+    desk_task_area()
+    lamp("Lamp", (3.0, 2.0, 2.5))
+    sc = bpy.context.scene
+    sc.render.resolution_x, sc.render.resolution_y = 300, 200
+    cam = ms.camera(sc, (0.5, 0.5, 1.6), (4.0, 3.0, 0.0), lens=20.0)
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
+    report = luxmap_module("core.design.report")
+    seen = {}
+    write = report.write_report
+
+    def keep(path, dr, scene_file=None, light_scenes=None, views=None):
+        seen.update(views=views, dr=dr)
+        return write(path, dr, scene_file, light_scenes=light_scenes, views=views)
+
+    import unittest.mock
+
+    with unittest.mock.patch.object(report, "write_report", keep):
+        assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "v.pdf")) == {"FINISHED"}
+    (view,) = seen["views"]
+    assert view.illuminance_lx.shape == (192, 288) and f"{cam.name!r}" in view.how
+    point = seen["dr"].scene.lights[0]
+    I = float(point.intensity_cd)  # isotropic
+    xs, ys = np.meshgrid(np.linspace(0.2, 5.8, 40), np.linspace(0.2, 3.8, 30))
+    P = np.stack([xs.ravel(), ys.ravel(), np.zeros(xs.size)], 1)
+    xy, front = view.camera.world_to_image(P)
+    ok = front & (xy[:, 0] >= 0) & (xy[:, 0] < 288) & (xy[:, 1] >= 0) & (xy[:, 1] < 192)
+    r2 = np.sum((P - point.position) ** 2, axis=1)
+    ref = I * 2.5 / r2**1.5
+    got = view.illuminance_lx[xy[ok, 1].astype(int), xy[ok, 0].astype(int)]
+    rel = np.abs(got / ref[ok] - 1.0)
+    assert ok.sum() > 300 and np.median(rel) < 0.01 and np.percentile(rel, 95) < 0.05

@@ -37,7 +37,11 @@ import numpy as np
 from ..backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
 from ..backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from ..backward.sensor_origins import boundary_limit_points
-from ..direct.lighting import DirectLighting, light_placement_warnings
+from ..direct.lighting import (
+    DirectLighting,
+    light_placement_warnings,
+    scene_with_lights_off_mirrors,
+)
 from ..forward.allocation import allocate
 from ..forward.illumination_map import IlluminationMap
 from ..forward.map_density import read_around, smoothed
@@ -150,8 +154,10 @@ class Simulation:
         self.timings = {}
         t0 = time.perf_counter()
         self.tracer = Tracer(scene)
+        scene, moved = scene_with_lights_off_mirrors(scene, self.tracer)
+        self.scene = scene
         self.direct = DirectLighting(scene, self.tracer, mirror_images=self.settings.mirror_images)
-        self.placement_warnings = light_placement_warnings(scene, self.tracer)
+        self.placement_warnings = moved + light_placement_warnings(scene, self.tracer)
         for w in self.placement_warnings:
             warnings.warn(w, SceneWarning, stacklevel=2)
         self.memory = memory_plan(

@@ -21,9 +21,11 @@ Two entry points:
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 
-from ..lights.mirror_images import image_sources, surface_image_sources
+from ..lights.mirror_images import image_sources, lights_off_mirrors, surface_image_sources
 from ..sampling.hashing import LIGHT_SELECT_STREAM, point_uniforms, stream_seed
 from ..sampling.quadrature import fibonacci_sphere
 from .element_flux import ElementFlux, element_flux
@@ -210,9 +212,14 @@ def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
             continue
         h = tracer.intersect(np.repeat(light.position[None, :], n_dirs, 0), dirs)
         name = light.name or light.kind
-        if h.hit.any() and np.min(h.t[h.hit]) < 1e-3:
+        # a mirror beside a light loses none of its flux: it reflects it (the light's image)
+        near_surface = h.hit & (h.t < 1e-3)
+        near_surface[near_surface] = (
+            scene.mat_specular[scene.material_index[h.prim[near_surface]]] <= 0.0
+        )
+        if near_surface.any():
             out.append(
-                f"light {name!r} is {1000 * np.min(h.t[h.hit]):.2f} mm from a surface: "
+                f"light {name!r} is {1000 * np.min(h.t[near_surface]):.2f} mm from a surface: "
                 "the part of its flux going into that surface is lost; move it out"
             )
         if h.hit.all() and np.max(h.t) < near:
@@ -222,3 +229,24 @@ def light_placement_warnings(scene, tracer, n_dirs: int = 256) -> list[str]:
                 "enclosure"
             )
     return out
+
+
+#: a point-like light closer to a mirror's plane than this many ray offsets is moved that
+#: far in front of it (lights/mirror_images.py `lights_off_mirrors`)
+MIRROR_GAP_OFFSETS = 64
+
+
+def scene_with_lights_off_mirrors(scene, tracer):
+    """(scene, notes): the scene with its lights moved off mirrors they lie on (a shallow
+    copy; the same scene when none is)."""
+    at = [light for light in scene.lights if light.at_position]
+    if not at:
+        return scene, []
+    P = np.array([light.position if light.at_position else [0.0, 0, 0] for light in scene.lights])
+    gaps = MIRROR_GAP_OFFSETS * tracer.offset_distance(P, np.full(P.shape, 3**-0.5))
+    lights, notes = lights_off_mirrors(scene, gaps)
+    if not notes:
+        return scene, []
+    out = copy.copy(scene)
+    out.lights = lights
+    return out, notes

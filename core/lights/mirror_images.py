@@ -24,7 +24,7 @@ a corner reflector's third order lights surfaces too).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import NamedTuple
 
 import numpy as np
@@ -165,6 +165,56 @@ def _same_plane(a: MirrorGroup, b: MirrorGroup, extent: float) -> bool:
         abs(abs(float(np.dot(a.normal, b.normal))) - 1) < 1e-9
         and abs(float(np.dot(a.point - b.point, a.normal))) <= 1e-9 * extent
     )
+
+
+def lights_off_mirrors(scene, gaps_m: np.ndarray) -> tuple[list, list[str]]:
+    """The scene's lights with each point-like light that lies on a mirror (closer to its
+    plane than `gaps_m` (L,) m, inside its outline) moved to that gap in front of it (the
+    side its triangles face), and one note per light moved.
+
+    On the plane a light and its image coincide, and its shadow rays start on the mirror:
+    the limit of a light approaching the mirror is its image beside it (both sides' light
+    in front), which the images reproduce once the two are apart by more than the rays'
+    offsets. The change is (gap / distance)² of the light at any point.
+    """
+    lights = list(scene.lights)
+    notes: list[str] = []
+    groups = planar_mirror_groups(scene)
+    if not groups:
+        return lights, notes
+    for k, light in enumerate(lights):
+        if not light.at_position or light.is_image:
+            continue
+        pos = np.asarray(light.position, float).copy()
+        moved = []
+        for g in groups:
+            s = float(np.dot(pos - g.point, g.normal))
+            if abs(s) >= gaps_m[k]:
+                continue
+            outline = _outline(scene, g)
+            if len(outline) < 3 or not _inside_polygon(outline, g.normal, pos, gaps_m[k]):
+                continue
+            front = g.normal * np.sign(np.sum(scene.normal[g.triangles] @ g.normal) or 1.0)
+            pos += (gaps_m[k] - s * float(np.dot(front, g.normal))) * front
+            name = scene.materials[scene.material_index[g.triangles[0]]].name
+            moved += [name] if name not in moved else []
+        if moved:
+            lights[k] = replace(light, position=pos)
+            notes.append(
+                f"light {light.name or light.kind!r} lies on a mirror "
+                f"({', '.join(repr(m) for m in moved)}): moved {1000 * gaps_m[k]:.2g} mm in front "
+                "so it and its image stay apart"
+            )
+    return lights, notes
+
+
+def _inside_polygon(outline: np.ndarray, normal: np.ndarray, point: np.ndarray, tol: float):
+    """Whether `point` projects into the convex polygon `outline` (K, 3), counter-clockwise
+    about `normal`, or within `tol` m of it."""
+    a, b = outline, np.roll(outline, -1, axis=0)
+    inward = np.cross(normal, b - a)
+    inward /= np.maximum(np.linalg.norm(inward, axis=1), 1e-300)[:, None]
+    return bool(np.all(np.einsum("ij,ij->i", point - a, inward) >= -tol))
 
 
 def _outline(scene, group: MirrorGroup) -> np.ndarray:

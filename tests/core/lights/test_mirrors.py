@@ -419,3 +419,22 @@ def test_higher_orders_light_surfaces_only_within_the_reflection_budget():
         np.zeros((0, 3)),
     )
     assert DirectLighting(far, Tracer(far)).surface_order == SURFACE_ORDER
+
+
+@pytest.mark.parametrize("gap_m", [0.0, 1e-6])
+def test_a_light_on_a_mirror_is_moved_in_front_of_it_with_a_note(gap_m):
+    """A light in the mirrors' corner of the cube's octant, on their planes or closer than
+    the rays' offsets: the limit of a light approaching a mirror is it and its image side
+    by side, so the bake moves it a few offsets in front of each mirror (a note says so)
+    and reads the 8 coincident sources' light, not 0 (every shadow ray started on a
+    mirror) — within (gap / r)², the images' symmetric moves cancelling to first order."""
+    sc, _ = mirror_octant(gap_m, rho=0.0)
+    P, N = sc.sensor_positions, sc.sensor_normals
+    d = np.full(3, CUBE_SIZE_M / 2) - P
+    r = np.linalg.norm(d, axis=1)
+    ref = 8 * sc.lights[0].intensity_cd * np.maximum(np.einsum("ij,ij->i", d, N) / r, 0) / r**2
+    with pytest.warns(UserWarning, match="lies on a mirror") as record:
+        res = simulate(sc, Settings(photons=1 << 10, scrambles=2, gather_rays=4, seed=0))
+    assert not [w for w in record if "from a surface" in str(w.message)]  # a mirror loses none
+    np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-5)
+    assert any("lies on a mirror" in w for w in res.stats["warnings"])

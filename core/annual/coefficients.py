@@ -38,9 +38,16 @@ where it deposits π / P into the basis function(s) of its direction. R randomis
 (independent scrambles and streams) give R coefficient matrices whose spread carries the
 error bars through the product (hourly.py): R × S × F float32.
 
-Portals are not used here (they change variance only); a scene's site (ground, other
-buildings) is geometry like any other. Mirrors reflecting the sun directly onto a sensor
-are not in S (they are in I only after a diffuse bounce): not modelled.
+Portals (the scene's openings and panes) change variance only: rays aimed at them from
+sensors and diffuse vertices (`_walk`), and two pools of beams traced in through them
+per randomisation (sun_pool: parallel beams of the sun bins; sky_pool: cosine-distributed
+beams), whose landing points on diffuse surfaces sensors and diffuse vertices connect
+to, so that the light reflected once by the lit floor by a window reaches a ceiling
+point at the back of a room without its walk having to find that floor. Every such
+technique is combined with the walk's by the balance heuristic, its density evaluated
+by the others; a scene's site (ground, other buildings) is geometry like any other.
+Mirrors reflecting the sun directly onto a sensor are not in S (they are in I only after
+a diffuse bounce): not modelled.
 """
 
 from __future__ import annotations
@@ -57,8 +64,12 @@ from ..backward.sensor_origins import boundary_limit_points
 from ..direct.lighting import DirectLighting
 from ..sampling.frames import to_world
 from ..sampling.hashing import (
+    ANNUAL_CONNECT_STREAM,
     ANNUAL_PORTAL_STREAM,
     ANNUAL_SHIFT_STREAM,
+    ANNUAL_SKY_CONNECT_STREAM,
+    ANNUAL_SKY_POOL_STREAM,
+    ANNUAL_SUN_POOL_STREAM,
     ANNUAL_WALK_STREAM,
     stream_seed,
 )
@@ -70,6 +81,7 @@ from ..sampling.sequences import (
     randomisation_seeds,
 )
 from ..scene.optics import specular_lobes
+from ..scene.portals import GRAZING_COS
 from ..sky.environment import EnvironmentMap
 from ..tracing.portals import prepare_portals
 from ..tracing.tracer import Tracer
@@ -85,6 +97,12 @@ MAX_DEPTH = 64
 SUN_RAYS = 8
 #: rays to points on the portals per diffuse vertex (stratified), beside its cosine ray
 PORTAL_RAYS = 4
+#: connections per diffuse vertex to lit points of the sun's and the sky's pools (a
+#: sensor: one per path to each)
+SUN_CONNECTIONS = 4
+SKY_CONNECTIONS = 4
+#: beams traced in through the portals per randomisation for each pool
+POOL_SIZE = 1 << 15
 GOLDEN = 0.6180339887498949
 #: vertices of a walk whose uniforms come from the path's scrambled QMC point (the rest
 #: pseudo-random): the first two, where the inter-reflected sun and sky are found
@@ -153,6 +171,26 @@ def sun_bins(basis, sun_directions, direct_normal_lx, uniform_share: float = 0.1
     w = np.bincount(inv, weights=e[f > 0], minlength=len(funcs))
     p = (1.0 - uniform_share) * w / max(w.sum(), 1e-300) + uniform_share / max(len(funcs), 1)
     return SunBins(basis, funcs, basis.centres()[funcs], p / p.sum())
+
+
+class BeamPool(NamedTuple):
+    """Lit points for the connections, from the beams of one randomisation traced in
+    through the portals (sun_pool, sky_pool): `slot` (tries,) each beam's point or −1 (it
+    met no diffuse surface that sees its light); per point (n,): its position (n, 3), the
+    side facing the light (n, 3), triangle, `key` (its sun bin, an index into SunBins, or
+    its sky direction's function of the indirect basis), the radiance it reflects per unit
+    of the light (ρ/π · T · cos θ: cd/m² per lx of E_vn, or per cd/m² of sky), its density
+    (area × the light's bins or directions) and `walk`, the walk's own density of the
+    light at that point per unit of the area density with which the walk reaches it."""
+
+    slot: np.ndarray
+    points: np.ndarray
+    normals: np.ndarray
+    prim: np.ndarray
+    key: np.ndarray
+    radiance: np.ndarray
+    density: np.ndarray
+    walk: np.ndarray
 
 
 class Coefficients(NamedTuple):
@@ -225,8 +263,18 @@ def bake_coefficients(
         ),
     )
     lost = 0
+    pooled = 0
     rays0 = tracer.rays_traced
     for r, seed in enumerate(randomisation_seeds(st.seed, R)):
+        pools = (
+            sun_pool(scene, tracer, direct_light, portals, suns, seed)
+            if B and portals is not None
+            else None,
+            sky_pool(scene, tracer, direct_light, portals, ibasis, seed)
+            if portals is not None
+            else None,
+        )
+        pooled += sum(0 if pl is None else len(pl.points) for pl in pools)
         base = make_sampler(st.sampler, QMC_DIMS, seed).points(0, P)
         pbase = (
             make_sampler(st.sampler, 2, stream_seed(seed, ANNUAL_PORTAL_STREAM)).points(0, Pp)
@@ -253,6 +301,7 @@ def bake_coefficients(
                 direct_light,
                 portals,
                 pbase,
+                pools,
             )
             D[r, a:b] = d_blk
             I[r, a:b] = i_blk
@@ -270,6 +319,7 @@ def bake_coefficients(
         "sun_basis": None if suns is None else suns.basis.name,
         "portal_triangles": 0 if portals is None else int(portals.n_triangles),
         "portal_rays_per_sensor": Pp,
+        "pool_points": int(pooled),
         "rays": int(tracer.rays_traced - rays0),
         "dropped_paths": int(lost),
         "coefficient_bytes": int(D.nbytes + I.nbytes),
@@ -315,6 +365,126 @@ def _toward(tracer, direct_light, points, normals, directions, far: float, prim=
     return k, c[k], direct_light.visibility.transmittance(o, directions[k], np.full(len(k), far))
 
 
+def _beam_density(tracer, portals, points, prim, directions, cos, T, tol):
+    """Area density (N,) 1/m² with which sun_pool's beams along −directions (N, 3) land on
+    points (N, 3) of triangles prim (N,) whose sunlit side meets them at cos θ (N,), with
+    transmittance T (N,) towards the sun: cos θ · Σ 1 / (s·n) / A_total over the portal
+    triangles crossed outwards before any geometry (Portals.outward_crossings; glass that
+    lies between stops the beam, a pane under the portal does not, within `tol` m)."""
+    o = tracer.offset_origins(points, directions, prim)
+    reach = np.full(len(o), np.inf)
+    g = np.flatnonzero(T < 1.0)
+    if len(g):
+        reach[g] = tracer.intersect(o[g], directions[g]).t
+    return cos * portals.outward_crossings(o, directions, reach + tol, True) / portals.total_area
+
+
+def _landing(scene, tracer, direct_light, origins, directions):
+    """Beams from origins (N, 3) along unit directions (N, 3) to the first diffuse surface,
+    lit along −directions (shadow ray, clear glass): (rows (k,) of the beams that land,
+    their points (k, 3), sides facing the light (k, 3), triangles (k,), cos θ (k,),
+    transmittance (k,))."""
+    sc = scene
+    far = 4.0 * float(sc.extent) + 1.0
+    h = tracer.intersect(origins, directions)
+    hit = np.flatnonzero(h.hit)
+    hit = hit[sc.tri_scatter[h.prim[hit]] > 0]
+    prim, nrm = h.prim[hit], h.normal[hit]
+    pos = origins[hit] + h.t[hit][:, None] * directions[hit]
+    pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
+    side = np.where(h.front[hit][:, None], nrm, -nrm)
+    lit, c, T = _toward(tracer, direct_light, pos, side, -directions[hit], far, prim)
+    on = T > 0
+    lit, c, T = lit[on], c[on], T[on]
+    return hit[lit], pos[lit], side[lit], prim[lit], c, T
+
+
+def _pool(n, rows, pos, side, prim, key, radiance, density, walk) -> BeamPool:
+    ok = density > 0
+    slot = np.full(n, -1, np.int64)
+    slot[rows[ok]] = np.arange(int(ok.sum()))
+    return BeamPool(slot, pos[ok], side[ok], prim[ok], key[ok], radiance[ok], density[ok], walk[ok])
+
+
+def sun_pool(scene, tracer, direct_light, portals, suns: SunBins, seed) -> BeamPool:
+    """The sun's BeamPool of one randomisation (`seed`): POOL_SIZE beams along −s_b
+    entering at points uniform on the portals, the bins b drawn with suns.probability.
+    A point's density is q_b times its area density (`_beam_density`), its `walk` the
+    walk's SUN_RAYS shadow rays' share q_b of them."""
+    tol = 2e-5 * float(scene.extent)
+    u = pseudo_random(stream_seed(seed, ANNUAL_SUN_POOL_STREAM), 0, 0, POOL_SIZE, 3)
+    cdf = np.cumsum(suns.probability)
+    cdf[-1] = 1.0
+    b = np.minimum(np.searchsorted(cdf, u[:, 0], side="right"), len(cdf) - 1)
+    y, k = portals.sample(u[:, 1], u[:, 2])
+    s = suns.directions[b]
+    face = np.flatnonzero(np.einsum("ij,ij->i", s, portals.normal[k]) > GRAZING_COS)
+    o = y[face] - 0.5 * tol * s[face]
+    r, pos, side, prim, c, T = _landing(scene, tracer, direct_light, o, -s[face])
+    rows, b = face[r], b[face[r]]
+    q = suns.probability[b]
+    dens = q * _beam_density(tracer, portals, pos, prim, s[rows], c, T, tol)
+    rad = scene.tri_scatter[prim] / math.pi * T * c
+    return _pool(POOL_SIZE, rows, pos, side, prim, b, rad, dens, SUN_RAYS * q)
+
+
+def sky_pool(scene, tracer, direct_light, portals, ibasis, seed) -> BeamPool:
+    """The sky's BeamPool of one randomisation (`seed`): POOL_SIZE beams entering at points
+    uniform on the portals, cosine-distributed about each triangle's inward normal; a
+    point lit from sky direction ω has density (area × solid angle) cos θ · N / (π A_total)
+    (N: the portal triangles crossed going out along ω before any geometry,
+    Portals.outward_crossings) and `walk` cos θ / π + PORTAL_RAYS · p_portal(ω), the
+    walk's cosine ray and portal rays at that point."""
+    tol = 2e-5 * float(scene.extent)
+    u = pseudo_random(stream_seed(seed, ANNUAL_SKY_POOL_STREAM), 0, 0, POOL_SIZE, 4)
+    y, k = portals.sample(u[:, 0], u[:, 1])
+    v = to_world(cosine_hemisphere(u[:, 2], u[:, 3]), -portals.normal[k])
+    r, pos, side, prim, c, T = _landing(scene, tracer, direct_light, y + 0.5 * tol * v, v)
+    om = -v[r]
+    o = tracer.offset_origins(pos, om, prim)
+    reach = np.full(len(r), np.inf)
+    g = np.flatnonzero(T < 1.0)
+    if len(g):
+        reach[g] = tracer.intersect(o[g], om[g]).t
+    n = portals.outward_crossings(o, om, reach + tol)
+    dens = n * c / (math.pi * portals.total_area)
+    walk = c / math.pi + PORTAL_RAYS * portals.pdf(pos, om)
+    rad = scene.tri_scatter[prim] / math.pi * T * c
+    return _pool(POOL_SIZE, r, pos, side, prim, ibasis.index(om), rad, dens, walk)
+
+
+def _connect(tracer, pool: BeamPool, x, n_x, prim, pref, n_walk, n_conn, u):
+    """Connections of points x (N, 3) facing n_x (N, 3) (on triangles prim (N,), or
+    sensors: None) to the pool's points picked by uniforms u (N,): (contributions (k,)
+    per unit of the light, their rows (k,), their keys (k,)). Each is weighted by the
+    balance heuristic against the walk reaching that point by its cosine ray and finding
+    the light there: `pref` (N,) the throughput to x's outgoing radiance (1 at a sensor),
+    `n_walk` (N,) the cosine rays x sends (a sensor's paths; at a vertex its albedo, the
+    chance of its one diffuse ray), `n_conn` (N,) its connections to this pool."""
+    n = len(pool.slot)
+    e = pool.slot[np.minimum((u * n).astype(np.int64), n - 1)]
+    k = np.flatnonzero(e >= 0)
+    e = e[k]
+    v = pool.points[e] - x[k]
+    r2 = np.einsum("ij,ij->i", v, v)
+    r = np.sqrt(r2)
+    dirs = v / np.maximum(r, 1e-300)[:, None]
+    cx = np.einsum("ij,ij->i", dirs, n_x[k])
+    cz = -np.einsum("ij,ij->i", dirs, pool.normals[e])
+    ok = np.flatnonzero((cx > 0) & (cz > 0) & (r2 > 0))
+    k, e, dirs, r, r2, cx, cz = k[ok], e[ok], dirs[ok], r[ok], r2[ok], cx[ok], cz[ok]
+    if prim is None:
+        o = tracer.offset_origins(x[k], dirs, normals=n_x[k])
+    else:
+        o = tracer.offset_origins(x[k], dirs, prim[k])
+    seen = np.flatnonzero(~tracer.occluded(o, dirs, r * (1.0 - 1e-4)))
+    k, e = k[seen], e[seen]
+    g = cx[seen] * cz[seen] / r2[seen]
+    walk = n_walk[k] * g / math.pi * pool.walk[e]
+    val = pref[k] * pool.radiance[e] * g / (n_conn[k] * pool.density[e] + walk)
+    return val, k, pool.key[e]
+
+
 def _walk(
     scene,
     tracer,
@@ -329,6 +499,7 @@ def _walk(
     direct_light=None,
     portals=None,
     portal_base=None,
+    pools: tuple = (None, None),
 ):
     """One randomisation's walks from sensors `ids` (m,): (direct (m, F_d), indirect
     (m, F_i), sun (m, B)) float64 and the number of paths dropped at MAX_DEPTH.
@@ -340,11 +511,23 @@ def _walk(
     PORTAL_RAYS pseudo-random points per diffuse vertex), both pdfs evaluated for every such
     ray; light that arrives from surfaces comes from the cosine technique alone (the sky
     part is a sub-integrand both cover: unbiased). A sensor that sees a portal sends P
-    portal rays beside its P cosine walks (they cost one shadow ray each)."""
+    portal rays beside its P cosine walks (they cost one shadow ray each).
+
+    With `pools` (the sun's and the sky's BeamPool, either None): the light of the sun
+    (the sky) reflected once by a diffuse surface z towards a sensor or a diffuse vertex x
+    has one technique more, combined with the walk's by the balance heuristic:
+    connections from x to the pool's points (one per path at a sensor, SUN_CONNECTIONS /
+    SKY_CONNECTIONS per vertex). The walk's vertices reached straight from x evaluate the
+    pools' densities for their own rays to the light (the sun: `_beam_density`; the sky:
+    the portal triangles crossed, Portals.outward_crossings), the connections the walk's
+    densities (BeamPool.walk). Deep in a side-lit room the lit floor by the window is
+    what the walk rarely finds and the connections always do."""
     sc = scene
+    spool, kpool = pools
     m, P = len(points), len(base)
     lo, hi = int(ids.min()), int(ids.max()) + 1
     far = 4.0 * float(sc.extent) + 1.0
+    tol = 2e-5 * float(sc.extent)
     Fd, Fi = dbasis.n_functions, ibasis.n_functions
     direct = np.zeros(m * Fd)
     indirect = np.zeros(m * Fi)
@@ -353,10 +536,37 @@ def _walk(
     if B:
         sun_cdf = np.cumsum(suns.probability)
         sun_cdf[-1] = 1.0
+    else:
+        spool = None
     Pp = 0 if portals is None or portal_base is None else len(portal_base)
+    if not Pp:
+        kpool = None
     sees = sees_portals(portals, points, normals) if Pp else np.zeros(m, bool)
     n_p = np.where(sees, Pp, 0)  # portal rays per sensor
     n_c = np.full(m, P)  # cosine rays per sensor
+    area = 1.0 if portals is None else portals.total_area
+    # -- the sensors' connections to the pools: one per path each, stratified ----------
+    for pool, tag, out, F in (
+        (spool, ANNUAL_CONNECT_STREAM, sun, B),
+        (kpool, ANNUAL_SKY_CONNECT_STREAM, indirect, Fi),
+    ):
+        if pool is None:
+            continue
+        sh = pseudo_random(stream_seed(seed, tag), 0, lo, hi, 1)[ids - lo, 0]
+        uc = ((sh[:, None] + np.arange(P)[None] / P) % 1.0).ravel()
+        rows = np.repeat(np.arange(m), P)
+        val, k, key = _connect(
+            tracer,
+            pool,
+            points[rows],
+            normals[rows],
+            None,
+            np.ones(m * P),
+            n_c[rows].astype(np.float64),
+            np.full(m * P, float(P)),
+            uc,
+        )
+        out += np.bincount(rows[k] * F + key, weights=val, minlength=m * F)
     # -- portal rays from the sensors: straight to the sky through the openings ---------
     if sees.any():
         ks = np.flatnonzero(sees)
@@ -394,18 +604,36 @@ def _walk(
     seg_pc = np.einsum("ij,ij->i", d, normals[owner]) / math.pi * n_c[owner]
     seg_np = n_p[owner].astype(np.float64)
     straight = np.ones(m * P, bool)
+    # for the pools: the connections the segment's origin makes to each (seg_ns, seg_nk),
+    # the chance its cosine ray was taken (1 at a sensor, the albedo at a vertex), whether
+    # this hit is the segment's first (`fresh`) and how far that first hit lay; and for
+    # the origin itself, the area density with which the walk reached it straight from a
+    # diffuse predecessor (0: not so) and that predecessor's connections to the sky pool
+    seg_ns = np.full(m * P, float(P) if spool is not None else 0.0)
+    seg_nk = np.full(m * P, float(P) if kpool is not None else 0.0)
+    seg_pw = np.ones(m * P)
+    fresh = np.ones(m * P, bool)
+    seg_reach = np.full(m * P, np.inf)
+    org_alpha = np.zeros(m * P)
+    org_nk = np.zeros(m * P)
     for depth in range(MAX_DEPTH):
         if len(d) == 0:
             break
         h = tracer.intersect(o, d)
+        seg_reach = np.where(fresh, h.t, seg_reach)
         out = np.flatnonzero(~h.hit)
         if len(out):
             wo = W[out].copy()
             mis = out[straight[out] & (seg_np[out] > 0)]
             if len(mis):
                 k = np.searchsorted(out, mis)
-                pp = portals.pdf(seg_org[mis], d[mis])
-                wo[k] *= seg_pc[mis] / (seg_pc[mis] + seg_np[mis] * pp)
+                den = seg_pc[mis] + seg_np[mis] * portals.pdf(seg_org[mis], d[mis])
+                c3 = np.flatnonzero(bounced[mis] & (org_alpha[mis] > 0) & (org_nk[mis] > 0))
+                if len(c3):  # the sky pool's connections to the segment's origin
+                    i = mis[c3]
+                    n = portals.outward_crossings(seg_org[i], d[i], seg_reach[i] + tol)
+                    den[c3] += org_nk[i] * n * seg_pc[i] / (area * org_alpha[i])
+                wo[k] *= seg_pc[mis] / den
             od, ob, ow = d[out], bounced[out], owner[out]
             if (~ob).any():
                 idx, wt = dbasis.weights(od[~ob])
@@ -437,10 +665,21 @@ def _walk(
             seg_np[keep],
             straight[keep],
         )
+        seg_ns, seg_nk, seg_pw, fresh, seg_reach, org_alpha, org_nk = (
+            seg_ns[keep],
+            seg_nk[keep],
+            seg_pw[keep],
+            fresh[keep],
+            seg_reach[keep],
+            org_alpha[keep],
+            org_nk[keep],
+        )
         prim, t, front, nrm = h.prim[keep], h.t[keep], h.front[keep], h.normal[keep]
         pos = o + t[:, None] * d
         pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
         n_side = np.where(front[:, None], nrm, -nrm)
+        # the area density with which the walk reached this hit straight from its origin
+        alpha = np.where(fresh, seg_pw * seg_pc * np.abs(np.einsum("ij,ij->i", d, nrm)) / t**2, 0.0)
         q0 = 3 + depth * VERTEX_DIMS
         if q0 + VERTEX_DIMS <= D:  # this vertex's uniforms from the path's QMC point
             u = Q[row, q0 : q0 + VERTEX_DIMS]
@@ -462,6 +701,21 @@ def _walk(
             if len(lit):
                 jj = jk[lit]
                 val = W[jj] * pd[jj] / math.pi * T * c / (K * suns.probability[b[lit]])
+                f = np.flatnonzero((alpha[jj] > 0) & (seg_ns[jj] > 0))
+                if len(f):  # the sun pool's connections from the segment's origin
+                    i = jj[f]
+                    dens = _beam_density(
+                        tracer,
+                        portals,
+                        pos[i],
+                        prim[i],
+                        suns.directions[b[lit][f]],
+                        c[f],
+                        T[f],
+                        tol,
+                    )
+                    walk = K * alpha[i]
+                    val[f] *= walk / (walk + seg_ns[i] * dens)
                 sun += np.bincount(owner[jj] * B + b[lit], weights=val, minlength=m * B)
         if Pp and len(j):  # the sky through the portals at diffuse vertices
             K = PORTAL_RAYS
@@ -472,17 +726,41 @@ def _walk(
             ok, cq, T = _toward(tracer, direct_light, pos[jk], n_side[jk], dq, far, prim[jk])
             if len(ok):
                 jj = jk[ok]
-                val = (
-                    W[jj]
-                    * pd[jj]
-                    / math.pi
-                    * T
-                    * cq
-                    / (cq / math.pi + K * portals.pdf(pos[jj], dq[ok]))
-                )
+                den = cq / math.pi + K * portals.pdf(pos[jj], dq[ok])
+                f = np.flatnonzero((alpha[jj] > 0) & (seg_nk[jj] > 0))
+                if len(f):  # the sky pool's connections from the segment's origin
+                    i, dqf = jj[f], dq[ok][f]
+                    oi = tracer.offset_origins(pos[i], dqf, prim[i])
+                    reach = np.full(len(i), np.inf)
+                    g = np.flatnonzero(T[f] < 1.0)
+                    if len(g):
+                        reach[g] = tracer.intersect(oi[g], dqf[g]).t
+                    n = portals.outward_crossings(oi, dqf, reach + tol)
+                    den[f] += seg_nk[i] * n * cq[f] / (math.pi * area * alpha[i])
+                val = W[jj] * pd[jj] / math.pi * T * cq / den
                 indirect += np.bincount(
                     owner[jj] * Fi + ibasis.index(dq[ok]), weights=val, minlength=m * Fi
                 )
+        for pool, tag, M, acc, F in (
+            (spool, ANNUAL_CONNECT_STREAM, SUN_CONNECTIONS, sun, B),
+            (kpool, ANNUAL_SKY_CONNECT_STREAM, SKY_CONNECTIONS, indirect, Fi),
+        ):
+            if pool is None or not len(j):
+                continue
+            uc = pseudo_random(stream_seed(seed, tag, depth + 1), 0, lo * P, hi * P, 1)[path[j], 0]
+            jk = np.repeat(j, M)
+            val, k, key = _connect(
+                tracer,
+                pool,
+                pos[jk],
+                n_side[jk],
+                prim[jk],
+                W[jk] * pd[jk] / math.pi,
+                pd[jk],
+                np.full(len(jk), float(M)),
+                ((uc[:, None] + np.arange(M)[None] / M) % 1.0).ravel(),
+            )
+            acc += np.bincount(owner[jk[k]] * F + key, weights=val, minlength=m * F)
         mat = sc.material_index[prim]
         lobes = specular_lobes(
             d,
@@ -509,6 +787,13 @@ def _walk(
         cos_new = np.einsum("ij,ij->i", d, n_side[live]) / math.pi
         seg_pc = np.where(dl, cos_new, seg_pc[live])
         seg_np = np.where(dl, float(PORTAL_RAYS) if Pp else 0.0, seg_np[live])
+        org_alpha = np.where(dl, alpha[live], org_alpha[live])
+        org_nk = np.where(dl, seg_nk[live], org_nk[live])
+        seg_ns = np.where(dl, float(SUN_CONNECTIONS) if spool is not None else 0.0, seg_ns[live])
+        seg_nk = np.where(dl, float(SKY_CONNECTIONS) if kpool is not None else 0.0, seg_nk[live])
+        seg_pw = np.where(dl, pd[live], seg_pw[live])
+        seg_reach = seg_reach[live]
+        fresh = dl
         straight = np.where(dl, True, straight[live] & trans[live])
         bounced = bounced[live] | dl
         owner, path, W, row = owner[live], path[live], W[live], row[live]

@@ -61,6 +61,12 @@ ANNUAL_SHIFT_STREAM = 0xA7713
 ANNUAL_WALK_STREAM = 0xA7720
 #: the annual walks' rays aimed at portals from sensors (their QMC set and per-sensor shift)
 ANNUAL_PORTAL_STREAM = 0xA7730
+#: the annual walks' sunlit and sky-lit points traced in through the portals (per
+#: randomisation) and the connections of sensors and diffuse vertices to them (+ depth)
+ANNUAL_SUN_POOL_STREAM = 0xA7740
+ANNUAL_CONNECT_STREAM = 0xA7750
+ANNUAL_SKY_POOL_STREAM = 0xA7760
+ANNUAL_SKY_CONNECT_STREAM = 0xA7770
 #: SeedSequence key of a Sobol sampler's scramble, and the stream of the pseudo-random sampler
 SOBOL_SCRAMBLE_KEY = 0x50B01
 RANDOM_SAMPLER_STREAM = 0x0A11D0

@@ -37,6 +37,9 @@ _ONE_MINUS = np.nextafter(1.0, 0.0)
 TREE_MIN_TRIANGLES = 16
 #: (ray, portal triangle) pairs tested at once by the matrix-product path (`_chunks`)
 PAIR_CHUNK = 1 << 16
+#: `outward_crossings` ignores crossings more grazing than this cosine (a beam along a
+#: portal's plane has no area; its numerical hits would have no density)
+GRAZING_COS = 1e-6
 
 
 class Portals:
@@ -224,6 +227,32 @@ class Portals:
             with np.errstate(divide="ignore", invalid="ignore"):
                 term = np.where(fin, np.where(fin, t, 0.0) ** 2 / (self.total_area * cos), 0.0)
             out[a:b] = term.sum(axis=1)
+        return out
+
+    def outward_crossings(self, origins, directions, t_max, secant: bool = False) -> np.ndarray:
+        """The portal triangles each ray (N,) crosses going OUT (d·n above GRAZING_COS, n the
+        outward normal) within t_max (N,) m: their number (N,), or with `secant` Σ 1 / (d·n).
+
+        What a beam traced in through the portals needs (annual/coefficients.py): points
+        drawn uniformly on the portals with directions going in along −d land on the
+        ray's origin, on a surface at cos θ to d, with area density cos θ · Σ 1 / (d·n) /
+        A_total (the beam's cross-section is d·n of the portal's area and cos θ of the
+        surface's); with directions cosine-distributed about each triangle's inward
+        normal, with density (area × solid angle) cos θ · count / (π A_total)."""
+        n = len(origins)
+        tm = np.asarray(t_max, np.float64)
+        if self.tree is not None:
+            r, _, t, dn = self._tree_crossings(origins, directions, tm)
+            keep = (dn > GRAZING_COS) & (t <= tm[r])
+            w = 1.0 / dn[keep] if secant else np.ones(int(keep.sum()))
+            return np.bincount(r[keep], w, minlength=n).astype(np.float64)
+        out = np.zeros(n)
+        for a, b in self._chunks(n):
+            t = self._crossings(origins[a:b], directions[a:b])
+            dn = directions[a:b] @ self.normal.T
+            ok = np.isfinite(t) & (dn > GRAZING_COS) & (t <= tm[a:b, None])
+            w = 1.0 / np.where(ok, dn, 1.0) if secant else 1.0
+            out[a:b] = np.where(ok, w, 0.0).sum(axis=1)
         return out
 
     def first_inward_crossing(self, origins, directions, t_max=None) -> np.ndarray:

@@ -43,13 +43,16 @@ def test_annual_mean_against_radiosity():
     and sun) of 512 paths × 8 against the radiosity reference: RMS z < 2 and every |z| < 5
     (t₇ tails over 9 points), the error bars 0.3-2 % (the estimator's own), and the
     reference's discretisation error (|R(h) − R(h/2)| / 3) below 0.2 % so that it is the
-    estimator being tested."""
+    estimator being tested. The sun's inter-reflected light in bins of MF:4 (~1.5°): the
+    default MF:2 bins (~6°) give a point 0.6 m from the side wall −0.5 % (its sunlit
+    patches move with the sun within a bin), which the error bars at 512 paths resolve."""
     w = synthetic_weather()
     sky = hourly_sky(w)
     occ = np.flatnonzero(occupied_hours())
     ref, ref_err, _, _ = annual_mean_reference(BOX, sky, occ, POINTS, UP, h=0.5)
     assert np.all(ref_err < 2e-3 * ref)
-    st = AnnualSettings(coefficients=CoefficientSettings(paths=512, scrambles=8, seed=11))
+    c = CoefficientSettings(paths=512, scrambles=8, seed=11, sun_basis="reinhart:4")
+    st = AnnualSettings(coefficients=c)
     m = run_annual(reflecting_room(), w, st).results["metrics"]["mean_occupied_lx"]["per_point"]
     mean, se = np.array(m["mean"]), np.array(m["stderr"])
     z = (mean - ref) / np.hypot(se, ref_err)

@@ -51,8 +51,7 @@ def smoothed(
         nodes = np.flatnonzero(level == lv)
         # each parent is summed from 0 in this one level, children in order: np.add.at's
         # sums, by bincount over the level's parents (add.at costs ~10× as much)
-        up, inv = np.unique(imap.parent[nodes], return_inverse=True)
-        inv = inv.reshape(-1)
+        up, inv = _groups(imap.parent[nodes])
         for side in (0, 1):
             val[up, side] += np.bincount(inv, val[nodes, side], minlength=len(up))
         area[up] += np.bincount(inv, area[nodes], minlength=len(up))
@@ -75,6 +74,19 @@ def smoothed(
             todo = todo[area[cur[todo]] < a_min]
         out[:, side] = val[cur, side] / np.maximum(area[cur], 1e-300)
     return out
+
+
+def _groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(distinct keys (G,), each key's group index (N,)) for `np.bincount` by key, the
+    groups of `np.unique(keys, return_inverse=True)`; without its sort when the keys come
+    in non-decreasing order (a level's nodes list their parents in order)."""
+    if len(keys) and np.all(keys[1:] >= keys[:-1]):
+        first = np.empty(len(keys), bool)
+        first[0] = True
+        np.not_equal(keys[1:], keys[:-1], out=first[1:])
+        return keys[first], np.cumsum(first) - 1
+    up, inv = np.unique(keys, return_inverse=True)
+    return up, inv.reshape(-1)
 
 
 def read_around(

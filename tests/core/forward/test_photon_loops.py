@@ -7,7 +7,7 @@ import pytest
 
 from luxmap.core import Material, Scene, Settings, SunLight
 from luxmap.core.bake import Simulation
-from luxmap.core.forward.photons import PhotonTally, PhotonTracer
+from luxmap.core.forward.photons import PhotonTally, PhotonTracer, _deposit
 from tests.fixtures.scenes import box_mesh, cube_scene
 
 
@@ -68,3 +68,17 @@ def test_shadow_edge_weights_take_the_fast_path_and_trace_the_general_loops_path
     monkeypatch.setattr(PhotonTracer, "_paths", refuse)
     t = pt.trace(0, n)
     assert t.photons == n and t.deposit.sum() > 0
+
+
+@pytest.mark.parametrize("n_keys", [10, 5000])
+def test_deposits_are_full_bincounts_bit_for_bit(n_keys):
+    """_deposit (few keys: summed over the keys present) adds what a full-length
+    np.bincount adds, weighted or not, keys repeated."""
+    rng = np.random.default_rng(2)
+    key = rng.integers(0, 4000, n_keys)
+    for w in (None, rng.random(n_keys)):
+        start = rng.random(4000)
+        dep, ref = start.copy(), start.copy()
+        _deposit(dep, key, w)
+        ref += np.bincount(key, w, minlength=len(ref))
+        assert np.array_equal(dep, ref)

@@ -313,21 +313,28 @@ def run_design(args, scene, settings) -> int:
         design.luminaires.setdefault(name, area)
     dr = evaluate(scene, design, settings, progress=_progress_printer(args.quiet))
     scenes = None
-    if scene.light_groups is not None:  # each area under each light scene, with errors
-        from .design.light_scenes import light_scene_areas
+    if scene.light_groups is not None:  # each area and observer under each light scene
+        from .design.light_scenes import light_scenes_of
 
-        scenes = light_scene_areas(scene, design, settings, _progress_printer(args.quiet))
+        scenes = light_scenes_of(scene, design, settings, _progress_printer(args.quiet))
     if args.design_out:  # files first: a closed stdout loses none of them
         out = dr.to_dict()
         if scenes is not None:
-            out["light_scenes"] = [r.to_dict() for r in scenes]
+            out["light_scenes"] = [r.to_dict() for r in scenes.areas]
+            out["light_scenes_glare"] = [r.to_dict() for r in scenes.glare]
         write_json(args.design_out, out)  # strict JSON: non-finite → null
     pages = None
     if args.report:
         from .design.report import write_report
 
         try:
-            pages = write_report(args.report, dr, args.scene, light_scenes=scenes)
+            pages = write_report(
+                args.report,
+                dr,
+                args.scene,
+                light_scenes=None if scenes is None else scenes.areas,
+                light_scene_glare=None if scenes is None else scenes.glare,
+            )
         except RuntimeError as exc:
             raise ValueError(str(exc)) from None
     for a in dr.areas:
@@ -337,7 +344,7 @@ def run_design(args, scene, settings) -> int:
             f"U0 {s.u0:.2f}; required {a.required_lx} lx / {a.required_u0}: "
             f"{'-' if a.passed is None else ('PASS' if a.passed else 'FAIL')}"
         )
-    for r in scenes or []:
+    for r in [] if scenes is None else scenes.areas:
         s = r.stats
         print(
             f"light scene {r.scene!r}, {r.area} ({r.kind}): Em {s.maintained_lx:.1f} ± "
@@ -346,6 +353,8 @@ def run_design(args, scene, settings) -> int:
         )
     for g in dr.glare:
         print(f"UGR at {g['observer']}: {g.get('ugr')}")
+    for r in [] if scenes is None else scenes.glare:
+        print(f"light scene {r.scene!r}, UGR at {r.observer}: {r.ugr}")
     for e in dr.errors:
         print(f"problem: {e}")
     if pages is not None:

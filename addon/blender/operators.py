@@ -577,16 +577,19 @@ def scene_views(context, export, result) -> list:
     return [render_view(result, cam, scene.name, how)]
 
 
-def light_scene_rows(sc, settings, checked, activities, mf) -> list:
-    """The report's areas under each light scene of the core scene `sc` (its light groups
-    and the file's Light Scenes): one bake per group (core bake/light_scenes.py), each
-    area `checked` (name, activity, area, sensor slice) read per group and recombined per
-    randomisation with each light scene's levels (core design/light_scenes.py)."""
+def light_scene_rows(sc, settings, checked, activities, mf, observers=(), lum=(), occluded=None):
+    """The report's areas and observers under each light scene of the core scene `sc` (its
+    light groups and the file's Light Scenes), core design/light_scenes.LightScenes: one
+    bake per group (core bake/light_scenes.py); each area `checked` (name, activity, area,
+    sensor slice) read per group and recombined per randomisation with each light scene's
+    levels; each observer (its glare entry without the UGR, its sensor index) from each
+    group's indirect light at the eye and glare sources among `lum` (glare_luminaires)."""
     from ...core.bake.light_scenes import bake_light_groups
-    from ...core.design.light_scenes import areas_per_light_scene
+    from ...core.design.light_scenes import LightScenes, areas_per_light_scene, light_scene_glare
     from ...core.design.project import check_area
 
-    gb = bake_light_groups(sc, sc.light_groups, settings)
+    lg = sc.light_groups
+    gb = bake_light_groups(sc, lg, settings)
     per_group = {}
     for g, r in gb.results.items():
         E, SE, Er, sees = (
@@ -601,7 +604,22 @@ def light_scene_rows(sc, settings, checked, activities, mf) -> list:
             )
             for name, act, area, sl in checked
         ]
-    return areas_per_light_scene(per_group, sc.light_groups.scenes, activities, mf)
+    areas = areas_per_light_scene(per_group, lg.scenes, activities, mf) if checked else []
+    seen = []
+    for entry, i in observers:
+        seen.append(
+            {
+                g: dict(
+                    entry,
+                    indirect_vertical_lx=float(r.sensor_illuminance_lx[i] - r.sensor_direct_lx[i]),
+                    indirect_vertical_stderr_lx=float(r.sensor_stderr_lx[i]),
+                )
+                for g, r in gb.results.items()
+            }
+        )
+    members = {g: {id(sc.lights[i]) for i in lg.groups.get(g, [])} for g in gb.results}
+    by_group = {g: [(lt, a) for lt, a in lum if id(lt) in members[g]] for g in gb.results}
+    return LightScenes(areas, light_scene_glare(seen, by_group, lg.scenes, occluded))
 
 
 def design_report(context, path: str, d: dict | None = None) -> list:
@@ -689,6 +707,7 @@ def design_report(context, path: str, d: dict | None = None) -> list:
         )
     lum = glare_luminaires(context, sc)
     tracer = Tracer(sc) if observers else None
+    light_scene_observers = []  # (glare entry without its readings, sensor index)
     for k, (ob, eye, view) in enumerate(observers):
         i = n0 + k
         e_ind = float(E[i] - result.sensor_direct_lx[i])
@@ -701,14 +720,15 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             "observer": ob.name,
             "position": eye.tolist(),
             "view": view.tolist(),
-            "indirect_vertical_lx": e_ind,
-            "indirect_vertical_stderr_lx": float(SE[i]),
             "ugr_limit": limit,
         }
+        light_scene_observers.append((dict(entry), i))
+        entry.update(indirect_vertical_lx=e_ind, indirect_vertical_stderr_lx=float(SE[i]))
         try:
             u, src = observer_ugr(eye, view, lum, e_ind, occluded=tracer.occluded)
             entry.update(ugr=u if np.isfinite(u) else None, sources=len(src))
-            entry["passed"] = None if limit is None else bool(not np.isfinite(u) or u <= limit)
+            # no luminaire in view: UGR is undefined, so the criterion is not rated
+            entry["passed"] = None if limit is None or not np.isfinite(u) else bool(u <= limit)
         except GlareError as exc:
             entry.update(ugr=None, passed=None, sources=0, error=f"observer {ob.name!r}: {exc}")
             dr.errors.append(entry["error"])
@@ -720,14 +740,24 @@ def design_report(context, path: str, d: dict | None = None) -> list:
         )
         dr.glare.append(entry)
     scenes = None
-    if sc.light_groups is not None and checked:  # each area under each light scene
-        scenes = light_scene_rows(sc, settings, checked, dr.activities, mf)
+    if sc.light_groups is not None and (checked or observers):  # under each light scene
+        scenes = light_scene_rows(
+            sc,
+            settings,
+            checked,
+            dr.activities,
+            mf,
+            light_scene_observers,
+            lum,
+            None if tracer is None else tracer.occluded,
+        )
     write_report(
         path,
         dr,
         bpy.data.filepath or None,
-        light_scenes=scenes,
+        light_scenes=None if scenes is None else scenes.areas,
         views=scene_views(context, export, result),
+        light_scene_glare=None if scenes is None else scenes.glare,
     )
     res = context.scene.luxmap_result
     res.glare.clear()

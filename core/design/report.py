@@ -753,12 +753,57 @@ def _view_page(Figure, ListedColormap, view):
     return fig
 
 
+def _light_scene_glare_pages(Figure, rows):
+    """Each observer's UGR under each light scene (design/light_scenes.py) as a table."""
+    cells = []
+    for r in rows:
+        on = ", ".join(f"{g} {100 * d:.0f} %" for g, d in r.dims.items() if d > 0) or "all off"
+        if r.error:
+            value = f"not computed: {r.error}"
+        elif r.ugr is None:
+            value = r.note or "—"
+        else:
+            value = f"{r.ugr:.1f}"
+        cells.append(
+            [
+                f"{r.scene} ({on})",
+                place_name(r.room, r.observer),
+                value,
+                str(r.sources),
+                plus_minus(r.indirect_vertical_lx, r.indirect_vertical_stderr_lx, "lx"),
+                _fmt(r.ugr_limit),
+                _verdict(r.passed),
+            ]
+        )
+    return _table_pages(
+        Figure,
+        "Light scenes: glare",
+        ["Light scene (dim levels)", "Observer", "UGR", "In view", "E_ind at the eye"]
+        + ["Limit", "Verdict"],
+        cells,
+        [0.24, 0.16, 0.2, 0.08, 0.14, 0.07, 0.11],
+        verdict_col=6,
+        intro=(
+            "Each observer's UGR (CIE 117) under each light scene: every group's luminaires "
+            "at its dim level times their luminance, against the background of the groups' "
+            "indirect vertical illuminance at the eye summed with the same levels. No "
+            "luminaire in view: no discomfort glare, NOT RATED."
+        ),
+    )
+
+
 def write_report(
-    path: str, design_result, scene_file: str | None = None, light_scenes=None, views=None
+    path: str,
+    design_result,
+    scene_file: str | None = None,
+    light_scenes=None,
+    views=None,
+    light_scene_glare=None,
 ) -> list[str]:
     """Write the PDF report of a `DesignResult` to `path` (with `light_scenes`, the
-    LightSceneArea rows of design/light_scenes.py, a page of them; `views`, the rooms'
-    views.RoomView, rendered here from the bake when None); returns the page titles."""
+    LightSceneArea rows of design/light_scenes.py, a page of them, and
+    `light_scene_glare` its LightSceneGlare rows; `views`, the rooms' views.RoomView,
+    rendered here from the bake when None); returns the page titles."""
     PdfPages, Figure, ListedColormap = _matplotlib()
     cmap = ListedColormap(cmap_rgb(np.linspace(0, 1, 256), "turbo"), name="luxmap-turbo")
     dr = design_result
@@ -955,6 +1000,11 @@ def write_report(
         scenes = [
             ("Light scenes" + (f" ({k + 1})" if k else ""), f)
             for k, f in enumerate(_light_scene_pages(Figure, light_scenes))
+        ]
+    if light_scene_glare:
+        scenes += [
+            ("Light scenes: glare" + (f" ({k + 1})" if k else ""), f)
+            for k, f in enumerate(_light_scene_glare_pages(Figure, light_scene_glare))
         ]
     pages = (
         [("Summary" + (f" ({k + 1})" if k else ""), f) for k, f in enumerate(summary)]

@@ -172,9 +172,26 @@ def observer_ugr(
 
     Returns (UGR, [GlareSource]); GlareError when a luminaire in view has no luminous area.
     """
+    sources = glare_sources(eye, view, luminaires, occluded, up)
+    Lb = float(indirect_vertical_lx) / math.pi
+    if not sources:
+        return -math.inf, sources
+    return ugr(
+        Lb,
+        [s.luminance_cdm2 for s in sources],
+        [s.solid_angle_sr for s in sources],
+        [s.position_index for s in sources],
+    ), sources
+
+
+def glare_sources(eye, view, luminaires, occluded=None, up=(0.0, 0.0, 1.0)) -> list:
+    """The luminaires an observer at `eye` looking along `view` sees, as GlareSource (their
+    luminance toward the eye, solid angle, Guth position index): `observer_ugr`'s sources,
+    which do not depend on the background. GlareError when one in view has no luminous
+    area."""
     eye = np.asarray(eye, float)
     if not luminaires:
-        return -math.inf, []
+        return []
     pos = np.array([lt.position for lt, _ in luminaires], float)
     sigma, tau, front, above = view_angles(eye, view, pos, up)
     to_eye = eye - pos
@@ -228,12 +245,4 @@ def observer_ugr(
                 float(tau[i]),
             )
         )
-    Lb = float(indirect_vertical_lx) / math.pi
-    if not sources:
-        return -math.inf, sources
-    return ugr(
-        Lb,
-        [s.luminance_cdm2 for s in sources],
-        [s.solid_angle_sr for s in sources],
-        [s.position_index for s in sources],
-    ), sources
+    return sources

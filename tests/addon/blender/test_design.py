@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
-from tests.fixtures.addon_session import floor, office_room
+from tests.fixtures.addon_session import floor, office_room, panel_and_eye
 
 bpy = pytest.importorskip("bpy")
 
@@ -106,22 +106,48 @@ def test_export_report_writes_the_areas_of_the_file(tmp_path):
     assert "Requirement: Ē_m ≥ 500 lx, U0 ≥ 0.60" in txt
 
 
+def test_ugr_per_light_scene_in_the_add_ons_report(tmp_path, monkeypatch):
+    """A glare observer under each light scene: the panel at half flux is the full scene's
+    UGR + 8 log10(0.5) exactly (its luminance and the background both halve), and at full
+    flux the report's own UGR within the error of the background at the eye."""
+    import math
+
+    pytest.importorskip("matplotlib")
+    office_room()
+    po, _eye = panel_and_eye("office.writing")
+    po.luxmap.light_group = "panel"
+    sc = bpy.context.scene
+    sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 4096, 16, 4
+    for name, level in (("Full", 1.0), ("Half", 0.5)):
+        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
+        sc.luxmap_light_scenes[-1].name = name
+        sc.luxmap_light_scenes[-1].levels["panel"].dim = level
+    report = luxmap_module("core.design.report")
+    seen = {}
+    write = report.write_report
+
+    def keep(path, dr, scene_file=None, light_scenes=None, views=None, light_scene_glare=None):
+        seen.update(dr=dr, glare=light_scene_glare)
+        return write(path, dr, scene_file, light_scenes, views, light_scene_glare)
+
+    monkeypatch.setattr(report, "write_report", keep)
+    assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "g.pdf")) == {"FINISHED"}
+    by = {r.scene: r for r in seen["glare"]}
+    full, half = by["Full"], by["Half"]
+    assert full.error is None and full.sources == 1 and full.ugr_limit == 19
+    assert half.ugr == pytest.approx(full.ugr + 8 * math.log10(0.5), abs=1e-9)
+    (own,) = seen["dr"].glare
+    se = math.hypot(full.indirect_vertical_stderr_lx, own["indirect_vertical_stderr_lx"])
+    tol = 4 * 8 / math.log(10) * se / own["indirect_vertical_lx"]
+    assert abs(full.ugr - own["ugr"]) < tol, (full.ugr, own["ugr"], tol)
+
+
 def test_glare_observers_get_ugr_or_a_sentence(tmp_path):
     import math
 
     pytest.importorskip("matplotlib")
     office_room()
-    panel = bpy.data.lights.new("Panel", "AREA")
-    panel.size, panel.energy = 0.2, 20.0  # a 0.2 m square panel
-    po = bpy.data.objects.new("Panel", panel)
-    po.location = (3.0, 2.0, 2.8)  # emits along its −Z: down
-    bpy.context.collection.objects.link(po)
-    eye = bpy.data.objects.new("Desk eye", None)
-    eye.location = (0.6, 2.0, 1.2)
-    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)  # −Z along +x: toward the panel
-    eye.luxmap.glare_observer = True
-    eye.luxmap.activity = "office.writing"
-    bpy.context.collection.objects.link(eye)
+    panel_and_eye("office.writing")
     sc = bpy.context.scene
     sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
     assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "a.pdf")) == {"FINISHED"}
@@ -169,7 +195,7 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     seen = {}
     write = report.write_report
 
-    def keep(path, dr, scene_file=None, light_scenes=None, views=None):
+    def keep(path, dr, scene_file=None, light_scenes=None, views=None, light_scene_glare=None):
         seen.update(dr=dr, rows=light_scenes)
         return write(path, dr, scene_file, light_scenes=light_scenes, views=views)
 
@@ -210,7 +236,7 @@ def test_export_report_shows_the_scene_cameras_view(tmp_path):
     seen = {}
     write = report.write_report
 
-    def keep(path, dr, scene_file=None, light_scenes=None, views=None):
+    def keep(path, dr, scene_file=None, light_scenes=None, views=None, light_scene_glare=None):
         seen.update(views=views, dr=dr)
         return write(path, dr, scene_file, light_scenes=light_scenes, views=views)
 

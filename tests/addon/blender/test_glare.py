@@ -76,19 +76,10 @@ def test_f12_renders_a_fisheye(tmp_path):
 
 def test_export_report_gives_dgp_at_a_glare_observer(tmp_path):
     pytest.importorskip("matplotlib")
-    from tests.fixtures.addon_session import office_room
+    from tests.fixtures.addon_session import office_room, panel_and_eye
 
     office_room()
-    panel = bpy.data.lights.new("Panel", "AREA")
-    panel.size, panel.energy = 0.2, 20.0
-    po = bpy.data.objects.new("Panel", panel)
-    po.location = (3.0, 2.0, 2.8)
-    bpy.context.collection.objects.link(po)
-    eye = bpy.data.objects.new("Desk eye", None)
-    eye.location = (0.6, 2.0, 1.2)
-    eye.rotation_euler = (0.0, -math.pi / 2, 0.0)  # −Z along +x: toward the panel
-    eye.luxmap.glare_observer = True
-    bpy.context.collection.objects.link(eye)
+    panel_and_eye()
     sc = bpy.context.scene
     sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 2
     assert bpy.ops.luxmap.export_report(filepath=str(tmp_path / "a.pdf")) == {"FINISHED"}

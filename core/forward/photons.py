@@ -301,6 +301,13 @@ def _deposit(dep: np.ndarray, key: np.ndarray, w=None) -> None:
         dep += np.bincount(key, w, minlength=len(dep))
 
 
+def _frames(scene, prim) -> np.ndarray:
+    """Rows (N, 3, 3) of `Scene.frames` for scene triangles `prim` (N,), gathered from
+    the contiguous `Scene.tri_geometry`: np.take of the non-contiguous frames view copies
+    the whole table first (~90 ms at a million triangles, on every call)."""
+    return np.take(scene.tri_geometry, prim, axis=0)[:, 3:6]
+
+
 def _leave(tracer, frames, points, prim, front, u1, u2):
     """Photons leaving points (N, 3) on scene triangles `prim` (N,) in cosine directions
     about ±normal (+ where `front`) from uniforms u1, u2 (N,): (directions (N, 3) float64,
@@ -537,14 +544,14 @@ class PhotonTracer:
         dif = kind == DIFFUSE_EMISSION
         if dif.all():  # diffuse photons leave their element as a bounce leaves its hit
             ph.direction, ph.pos = _leave(
-                tr, np.take(sc.frames, prim, axis=0), pos, prim, side == 0, X.column(1), X.column(2)
+                tr, _frames(sc, prim), pos, prim, side == 0, X.column(1), X.column(2)
             )
             pos = ph.pos
         else:
             di = np.flatnonzero(dif)
             ph.direction[di], pos[di] = _leave(
                 tr,
-                np.take(sc.frames, prim[di], axis=0),
+                _frames(sc, prim[di]),
                 pos[di],
                 prim[di],
                 side[di] == 0,
@@ -837,7 +844,7 @@ class PhotonTracer:
 
     def _cosine(self, prim, sgn, u1, u2):
         """Cosine-distributed world directions about ±normal of scene triangles `prim`."""
-        return cosine_in_frames(u1, u2, sgn, np.take(self.scene.frames, prim, axis=0))
+        return cosine_in_frames(u1, u2, sgn, _frames(self.scene, prim))
 
     def _prng(self, photon_index: np.ndarray, depth: int, which: int) -> np.ndarray:
         """Pseudo-random numbers keyed by (seed, photon, depth, which): reproducible in splits."""

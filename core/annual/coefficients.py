@@ -101,6 +101,11 @@ PORTAL_RAYS = 4
 #: sensor: one per path to each)
 SUN_CONNECTIONS = 4
 SKY_CONNECTIONS = 4
+#: a sensor's connections to each pool, and its rays to the portals, per path (QMC: the
+#: directly seen sky's error falls faster than 1/√n with them; they cost a shadow ray each
+#: beside a path's ~20)
+SENSOR_CONNECTIONS = 1
+SENSOR_PORTAL_RAYS = 8
 #: beams traced in through the portals per randomisation for each pool
 POOL_SIZE = 1 << 15
 GOLDEN = 0.6180339887498949
@@ -252,7 +257,7 @@ def bake_coefficients(
     U = np.zeros((R, S, B), np.float32)
     direct_light = DirectLighting(scene, tracer, mirror_images=False)
     portals = annual_portals(scene, tracer, st.portals)
-    Pp = P if portals is not None else 0
+    Pp = SENSOR_PORTAL_RAYS * P if portals is not None else 0
     # sensors walked together: BLOCK_PATHS paths, and their float64 deposits (× 2: bincount's
     # result beside the sum) within WALK_DEPOSIT_BYTES
     per = max(
@@ -552,25 +557,29 @@ def _walk(
     ):
         if pool is None:
             continue
+        Pc = SENSOR_CONNECTIONS * P
         sh = pseudo_random(stream_seed(seed, tag), 0, lo, hi, 1)[ids - lo, 0]
-        uc = ((sh[:, None] + np.arange(P)[None] / P) % 1.0).ravel()
-        rows = np.repeat(np.arange(m), P)
+        uc = ((sh[:, None] + np.arange(Pc)[None] / Pc) % 1.0).ravel()
+        rows = np.repeat(np.arange(m), Pc)
         val, k, key = _connect(
             tracer,
             pool,
             points[rows],
             normals[rows],
             None,
-            np.ones(m * P),
+            np.ones(m * Pc),
             n_c[rows].astype(np.float64),
-            np.full(m * P, float(P)),
+            np.full(m * Pc, float(Pc)),
             uc,
         )
         out += np.bincount(rows[k] * F + key, weights=val, minlength=m * F)
     # -- portal rays from the sensors: straight to the sky through the openings ---------
-    if sees.any():
-        ks = np.flatnonzero(sees)
-        sh = pseudo_random(stream_seed(seed, ANNUAL_PORTAL_STREAM), 0, lo, hi, 2)[ids[ks] - lo]
+    seeing = np.flatnonzero(sees)
+    step = max(1, BLOCK_PATHS // max(Pp, 1))  # sensors whose portal rays are traced together
+    shifts = pseudo_random(stream_seed(seed, ANNUAL_PORTAL_STREAM), 0, lo, hi, 2)
+    for a in range(0, len(seeing), step):
+        ks = seeing[a : a + step]
+        sh = shifts[ids[ks] - lo]
         Uq = (portal_base[None] + sh[:, None]) % 1.0  # (k, Pp, 2)
         y, _ = portals.sample(Uq[..., 0].ravel(), Uq[..., 1].ravel())
         x = np.repeat(points[ks], Pp, axis=0)
@@ -609,8 +618,8 @@ def _walk(
     # this hit is the segment's first (`fresh`) and how far that first hit lay; and for
     # the origin itself, the area density with which the walk reached it straight from a
     # diffuse predecessor (0: not so) and that predecessor's connections to the sky pool
-    seg_ns = np.full(m * P, float(P) if spool is not None else 0.0)
-    seg_nk = np.full(m * P, float(P) if kpool is not None else 0.0)
+    seg_ns = np.full(m * P, float(SENSOR_CONNECTIONS * P) if spool is not None else 0.0)
+    seg_nk = np.full(m * P, float(SENSOR_CONNECTIONS * P) if kpool is not None else 0.0)
     seg_pw = np.ones(m * P)
     fresh = np.ones(m * P, bool)
     seg_reach = np.full(m * P, np.inf)

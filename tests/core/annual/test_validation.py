@@ -96,7 +96,10 @@ def test_sky_component_hour_by_hour(year, room, seed, portals):
     estimator is skewed (a few large excursions), and 8 values misjudged its spread at one
     grazing point (z 6.3 at seed 1, unbiased at 32 randomisations: −0.8). The quadrature
     is of the sky as the 3° direct grid represents it (bilinear between nodes), the estimator's expectation;
-    the grid's own error is test_direct_grid_error's. RMS z < 1.5 and |z| < 6 (t₁₅); and
+    the grid's own error is test_direct_grid_error's. Gauss–Legendre 128 × 64 over the
+    opening, its error taken as its difference from 64 × 32 (the bilinear grid's kinks
+    slow its convergence: up to 0.07 % at a point 0.7 m from the opening, 5× the
+    estimator's s.e. there with 8 portal rays per path). RMS z < 1.5 and |z| < 6 (t₁₅); and
     per point the hour-averaged relative deviation, whose randomisation spread is the
     coefficients' own (the hours share them): RMS z over the points < 2."""
     R = 16
@@ -110,15 +113,17 @@ def test_sky_component_hour_by_hour(year, room, seed, portals):
     blk = prod.block(hours).illuminance_lx.astype(np.float64)
     m = blk.mean(0)
     se = blk.std(0, ddof=1) / math.sqrt(R)
-    ref = window_quadrature(sky, hours, grid=c.direct_basis)
+    ref = window_quadrature(sky, hours, order=(128, 64), grid=c.direct_basis)
+    q_err = np.abs(ref - window_quadrature(sky, hours, grid=c.direct_basis))
     ok = ref > 0.5
-    z = (m - ref)[ok] / se[ok]
+    z = (m - ref)[ok] / np.hypot(se, q_err)[ok]
     assert ok.sum() > 1500
     assert np.sqrt(np.mean(z**2)) < 1.5 and np.max(np.abs(z)) < 6.0
     rel = np.where(ok[None], (blk - ref[None]) / np.where(ok, ref, 1.0)[None], 0.0).sum(2) / ok.sum(
         1
     )  # (R, S)
-    zp = rel.mean(0) / (rel.std(0, ddof=1) / math.sqrt(R))
+    q_rel = np.where(ok, q_err / np.where(ok, ref, 1.0), 0.0).sum(1) / ok.sum(1)
+    zp = rel.mean(0) / np.hypot(rel.std(0, ddof=1) / math.sqrt(R), q_rel)
     assert np.sqrt(np.mean(zp**2)) < 2.0, zp
 
 

@@ -45,18 +45,26 @@ class SurfaceProbe:
         return self.leaf >= 0
 
 
-def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfaceProbe:
-    """Find the surface element under each point (within `tolerance_m` along −normal)."""
+def surface_hits(tracer, points, normals, tolerance_m=None):
+    """The scene's hits (tracer.intersect) under points (n, 3) along −normal, and (n,) bool
+    where a surface lies within `tolerance_m` of the point (default: 20 tracer offsets,
+    at least 1e-5 of the extent)."""
     n = len(points)
-    if n == 0:
-        return SurfaceProbe(np.zeros(0, np.int64), np.zeros(0, np.int64))
     if tolerance_m is not None:
         tol = np.full(n, float(tolerance_m))
     else:
         tol = np.maximum(20 * tracer.offset_distance(points, normals), 1e-5 * tracer.scene.extent)
     o = points + tol[:, None] * normals
     h = tracer.intersect(o, -normals)
-    ok = h.hit & (h.t <= 2 * tol)
+    return h, h.hit & (h.t <= 2 * tol)
+
+
+def probe_surface(tracer, imap, points, normals, tolerance_m=None) -> SurfaceProbe:
+    """Find the surface element under each point (within `tolerance_m` along −normal)."""
+    n = len(points)
+    if n == 0:
+        return SurfaceProbe(np.zeros(0, np.int64), np.zeros(0, np.int64))
+    h, ok = surface_hits(tracer, points, normals, tolerance_m)
     leaf = np.full(n, -1, np.int64)
     side = np.zeros(n, np.int64)
     if ok.any():

@@ -34,7 +34,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from ..backward.gather import SHORT_RAY_LEVELS, Gatherer, probe_surface, sees_no_room
+from ..backward.gather import (
+    SHORT_RAY_LEVELS,
+    Gatherer,
+    probe_surface,
+    sees_no_room,
+    surface_hits,
+)
 from ..backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from ..backward.sensor_origins import boundary_limit_points
 from ..direct.lighting import (
@@ -42,7 +48,7 @@ from ..direct.lighting import (
     light_placement_warnings,
     scene_with_lights_off_mirrors,
 )
-from ..forward.allocation import allocate
+from ..forward.allocation import allocate, sensor_hits, sensor_sides
 from ..forward.illumination_map import IlluminationMap
 from ..forward.map_density import read_around, smoothed
 from ..forward.map_refinement import build_map
@@ -140,6 +146,7 @@ class Simulation:
         # origins, which of them see no room, and their direct light by (randomisation, salt)
         self._probe_cache = None
         self._sensor_points_cache = None
+        self._sensor_hits_cache = None
         self._blind_cache: np.ndarray | None = None
         self._sensor_direct_cache: dict = {}
         self._t_begin = time.perf_counter()  # a time box counts from here
@@ -183,8 +190,17 @@ class Simulation:
         if refinement.max_elements is None:
             refinement = replace(refinement, max_elements=self.memory.element_budget)
         if imap is None:
+            # with sensors, the map's detail where they look (map_refinement.py)
+            seen = None
+            if scene.n_sensors and refinement.follow_sensors:
+                seen = self._seen_sides()
             imap = build_map(
-                scene, self.direct, refinement, cancel=self.check, progress=self.phase("map")
+                scene,
+                self.direct,
+                refinement,
+                cancel=self.check,
+                progress=self.phase("map"),
+                seen=seen,
             )
         self.imap = imap
         self.portals = prepare_portals(scene, self.tracer, self.settings.portals)
@@ -217,6 +233,7 @@ class Simulation:
                 scene.sensor_normals,
                 direct,
                 self.first_round_photons(),
+                self._sensor_hits(),
             )
             # the pilot's photons, rays and seconds: the first round's time estimate
             self._pilot_cost = (
@@ -732,6 +749,26 @@ class Simulation:
                 self.tracer, sc.sensor_positions, sc.sensor_normals
             )
         return self._sensor_points_cache
+
+    def _sensor_hits(self):
+        """The sensors' pilot rays (allocation.sensor_hits), once per simulation: the map's
+        detail follows them and the photon allocation reads them."""
+        if self._sensor_hits_cache is None:
+            self._sensor_hits_cache = sensor_hits(
+                self.scene, self.tracer, self._sensor_points(), self.scene.sensor_normals
+            )
+        return self._sensor_hits_cache
+
+    def _seen_sides(self) -> np.ndarray:
+        """(T, 2) bool: the triangle sides the map's detail follows (map_refinement.py):
+        those the sensors' pilot rays read or light at one more bounce, and the surfaces
+        sensors lie on (they read its caustic from the map)."""
+        sc = self.scene
+        hits = self._sensor_hits()
+        seen = sensor_sides(sc.n_triangles, hits)
+        h, on = surface_hits(self.tracer, sc.sensor_positions, sc.sensor_normals)
+        seen[h.prim[on], np.where(h.front[on], 0, 1)] = True
+        return seen
 
     def _sensors_seeing_no_room(self) -> np.ndarray:
         """(S,) bool, once per simulation (every round of a progressive bake asks): tested

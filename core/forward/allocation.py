@@ -42,6 +42,7 @@ photons and PILOT_RAYS rays per sensor.
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -119,19 +120,30 @@ def pair_groups(sources, imap, sensor_points, seen=None):
     return g, names
 
 
-def sensor_reads(
-    gatherer_scene,
-    tracer,
-    imap,
-    points,
-    normals,
-    n_rays: int = PILOT_RAYS,
-    seed: int = ALLOCATION_STREAM,
-):
-    """((sensor (K,), leaf (K,), side (K,), lx per lumen (K,)), (leaf (J,), side (J,))):
-    which element sides the sensors' first gather hits read, and how much (module
-    docstring, 2.); then the element sides one more cosine ray from those hits meets."""
-    sc = gatherer_scene
+class SensorHits(NamedTuple):
+    """Where the sensors' pilot rays meet diffuse surfaces (K of them): the sensor (K,), scene
+    triangle (K,), barycentrics u, v (K,), front side met (K,) bool, reflectance ρ (K,); and
+    where one more cosine ray from each meets the scene (J of them): triangle, u, v, front
+    (J,)."""
+
+    sensor: np.ndarray
+    prim: np.ndarray
+    u: np.ndarray
+    v: np.ndarray
+    front: np.ndarray
+    rho: np.ndarray
+    prim2: np.ndarray
+    u2: np.ndarray
+    v2: np.ndarray
+    front2: np.ndarray
+
+
+def sensor_hits(
+    scene, tracer, points, normals, n_rays: int = PILOT_RAYS, seed: int = ALLOCATION_STREAM
+) -> SensorHits:
+    """`n_rays` cosine rays from each sensor (points (S, 3), unit normals (S, 3)), their
+    first diffuse hits, and one more cosine ray from each hit on the side it was met: what
+    the sensors' gathers read and what lights it (a floor under upward-facing sensors)."""
     S = len(points)
     U = pseudo_random(seed, 1, 0, S, 2 * n_rays).reshape(S, n_rays, 2)
     local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(S, n_rays, 3)
@@ -141,20 +153,53 @@ def sensor_reads(
     )
     h = tracer.intersect(o, d)
     k = np.flatnonzero(h.hit)
-    rho = sc.tri_scatter[h.prim[k]]
+    rho = scene.tri_scatter[h.prim[k]]
     k, rho = k[rho > 0], rho[rho > 0]
-    leaf = imap.locate(h.prim[k], h.u[k], h.v[k])
-    side = np.where(h.front[k], 0, 1)
-    reads = (k // n_rays, leaf, side, rho / (n_rays * imap.leaf_area[leaf]))
-    # one more cosine ray from each hit, on the side it was met: the element sides that
-    # light what the sensors see (a floor under upward-facing sensors)
     p = o[k] + h.t[k, None] * d[k]
     n_side = np.where(h.front[k, None], h.normal[k], -h.normal[k])
     U2 = pseudo_random(seed, 2, 0, len(k), 2)
     d2 = to_world(cosine_hemisphere(U2[:, 0], U2[:, 1]), n_side)
     h2 = tracer.intersect(tracer.offset_origins(p, d2, prim=h.prim[k]), d2)
     j = np.flatnonzero(h2.hit)
-    second = (imap.locate(h2.prim[j], h2.u[j], h2.v[j]), np.where(h2.front[j], 0, 1))
+    return SensorHits(
+        k // n_rays, h.prim[k], h.u[k], h.v[k], h.front[k], rho,
+        h2.prim[j], h2.u[j], h2.v[j], h2.front[j],
+    )  # fmt: skip
+
+
+def sensor_sides(n_triangles: int, hits: SensorHits) -> np.ndarray:
+    """(T, 2) bool: the triangle sides (front, back) the sensors' pilot rays (`hits`) read or
+    light at one more bounce (by triangle: a ray sample misses small elements, rarely a
+    whole face)."""
+    seen = np.zeros((n_triangles, 2), bool)
+    seen[hits.prim, np.where(hits.front, 0, 1)] = True
+    seen[hits.prim2, np.where(hits.front2, 0, 1)] = True
+    return seen
+
+
+def sensor_reads(
+    gatherer_scene,
+    tracer,
+    imap,
+    points,
+    normals,
+    n_rays: int = PILOT_RAYS,
+    seed: int = ALLOCATION_STREAM,
+    hits: SensorHits | None = None,
+):
+    """((sensor (K,), leaf (K,), side (K,), lx per lumen (K,)), (leaf (J,), side (J,))):
+    which element sides the sensors' first gather hits read, and how much (module
+    docstring, 2.); then the element sides one more cosine ray from those hits meets.
+    `hits`: `sensor_hits` of these points, rays and seed, when already traced."""
+    sh = (
+        hits
+        if hits is not None
+        else sensor_hits(gatherer_scene, tracer, points, normals, n_rays, seed)
+    )
+    leaf = imap.locate(sh.prim, sh.u, sh.v)
+    side = np.where(sh.front, 0, 1)
+    reads = (sh.sensor, leaf, side, sh.rho / (n_rays * imap.leaf_area[leaf]))
+    second = (imap.locate(sh.prim2, sh.u2, sh.v2), np.where(sh.front2, 0, 1))
     return reads, second
 
 
@@ -168,13 +213,17 @@ def allocate(
     normals,
     sensor_direct_lx,
     photons: int,
+    hits: SensorHits | None = None,
 ):
     """Sources with boosts that serve the sensors, and the Allocation (module docstring).
     `make_tracer(sources, seed, tags)` gives a PhotonTracer for a pair table
-    (pseudo-random) whose deposits `tags` (photons.DepositTags) keep apart."""
+    (pseudo-random) whose deposits `tags` (photons.DepositTags) keep apart. `hits`: the
+    points' `sensor_hits`, when already traced."""
     seen = None
     if len(points):
-        (s_id, leaf, side, w), (leaf2, side2) = sensor_reads(scene, tracer, imap, points, normals)
+        (s_id, leaf, side, w), (leaf2, side2) = sensor_reads(
+            scene, tracer, imap, points, normals, hits=hits
+        )
         # by triangle side: a ray sample misses small elements, rarely a whole face
         seen = np.zeros((scene.n_triangles, 2), bool)
         seen[imap.leaf_tri[leaf], side] = True

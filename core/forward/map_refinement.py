@@ -12,6 +12,19 @@ emission point's own direct light (photons.py), so a coarse element emits exactl
 `build_map` refines pass by pass, each light where the light selection
 (direct/selection.py) chooses it, and computes every leaf's direct light
 (direct/element_flux.py).
+
+Cost follows what is asked for. With calculation points, `build_map(..., seen=...)` is
+told the triangle sides their gathers read or light at one more bounce
+(allocation.sensor_sides) and the surfaces they lie on; the map's detail is spent there and
+on mirrors and glass (whose caustics are read from the map). Elsewhere an element is
+refined only as far as the sensor readings need (the "sensors" rules: no size or spread
+rule, shadow and sky outlines down to `COARSE_MIN_EDGE` of the scene's extent, no edge
+longer than `COARSE_MAX_EDGE` of it), and its photons are weighted by their own emission
+points' light, so its flux is exact however coarse it stays. The sensors read direct light
+analytically and only the secondary light of the elements they see, so their readings do
+not ask for more; a sunlit site around a house, or a lamp that lights only what the
+sensors cannot see, then costs a number of elements that does not grow with the site's
+size or the lamp's distance.
 """
 
 from __future__ import annotations
@@ -65,6 +78,15 @@ class RefinementSettings:
     sky_visibility: bool = True  # refine where sky visibility changes (scenes with a sky)
     specular_max_level: int = 6  # depth cap on triangles with no diffuse part
     max_edge_m: float | None = None  # split diffuse elements with a longer edge (None: no cap)
+    #: with `build_map(seen=...)`: full detail only on the triangle sides the sensors see
+    follow_sensors: bool = True
+
+
+#: elements of triangle sides no sensor sees: shadow and sky outlines followed down to this
+#: fraction of the scene's extent, and no longer edge than COARSE_MAX_EDGE of it (the rules
+#: of detail "sensors", core/bake/simulation.py)
+COARSE_MIN_EDGE = 0.01
+COARSE_MAX_EDGE = 0.1
 
 
 def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = REFINEMENT_CHUNK):
@@ -87,8 +109,10 @@ def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = RE
 
 class Candidates(NamedTuple):
     """The elements one refinement pass tests (M of them): corners (M, 3, 3), unit normals
-    (M, 3), areas (M,) m², scene triangles (M,), centroids (M, 3), longest edges (M,) m, and
-    whether each may split further (M,) bool."""
+    (M, 3), areas (M,) m², scene triangles (M,), centroids (M, 3), longest edges (M,) m,
+    whether each may split further (M,) bool; per side (front, back) whether the map's
+    detail is asked for there (M, 2) bool (a side the sensors see, or no sensors), and
+    whether it may split further by the coarse rules of a side nobody sees (M,) bool."""
 
     corners: np.ndarray
     normal: np.ndarray
@@ -97,6 +121,8 @@ class Candidates(NamedTuple):
     centroid: np.ndarray
     longest: np.ndarray
     can_split: np.ndarray
+    fine: np.ndarray
+    coarse_split: np.ndarray
 
 
 class LightPass(NamedTuple):
@@ -113,12 +139,19 @@ class LightPass(NamedTuple):
 
 
 def build_map(
-    scene, direct, settings: RefinementSettings | None = None, cancel=None, progress=None
+    scene,
+    direct,
+    settings: RefinementSettings | None = None,
+    cancel=None,
+    progress=None,
+    seen: np.ndarray | None = None,
 ) -> IlluminationMap:
     """The illumination map of `scene`, refined for every light of `direct` (a
     `DirectLighting`), with the direct term of every leaf. `cancel`: called each pass
     (raises to stop); `progress`: a callback ``progress(fraction, detail)``
-    (resources/progress.py: a Phase), told each pass and light."""
+    (resources/progress.py: a Phase), told each pass and light. `seen` (T, 2) bool: the
+    triangle sides the sensors see (module docstring; with `follow_sensors`), or None:
+    every side at full detail."""
     imap = IlluminationMap(scene)
     st = settings or RefinementSettings()
     sc = imap.scene
@@ -133,6 +166,19 @@ def build_map(
     kept = 0
     passes = 0
     min_edge = st.min_edge_m if st.min_edge_m is not None else 0.002 * sc.extent
+    # per scene triangle: whether its elements get the map's detail, and their minimum edge
+    diffuse = sc.tri_scatter > 0
+    # mirrors and glass keep their detail (capped by specular_max_level): the caustics they
+    # cast are read from the map, and their emission's spread follows their elements
+    fine_side = (
+        np.ones((sc.n_triangles, 2), bool)
+        if seen is None or not st.follow_sensors
+        else np.asarray(seen, bool) | ~diffuse[:, None]
+    )
+    fine_tri = fine_side.any(axis=1)
+    coarse = not fine_side.all()
+    coarse_min_edge = max(min_edge, COARSE_MIN_EDGE * sc.extent)
+    tri_min_edge = np.where(fine_tri, min_edge, coarse_min_edge)
     n_lights = len(direct.lights)
     # nodes evaluated and kept as leaves (their order of completion), and the (light,
     # node) pairs of light that reached them: (index among the kept nodes (P,), light
@@ -143,7 +189,6 @@ def build_map(
     capped = False
     sky = sc.environment is not None and not sc.environment.is_black and st.sky_visibility
     sky_dirs = _sky_test_directions()
-    diffuse = sc.tri_scatter > 0
     while len(cand):
         if cancel is not None:
             cancel()
@@ -174,9 +219,13 @@ def build_map(
         # spread, hence the variance, bounded)
         level = imap.level_of(cand)
         can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & (
-            0.5 * longest >= min_edge
+            0.5 * longest >= tri_min_edge[tri]
         )
-        pending = Candidates(corners, normal, area, tri, centroid, longest, can_split)
+        fine = fine_side[tri]
+        coarse_split = can_split & (0.5 * longest >= coarse_min_edge)
+        pending = Candidates(
+            corners, normal, area, tri, centroid, longest, can_split, fine, coarse_split
+        )
         # each light where it matters (LightSelection.element_lights: every light everywhere in
         # scenes with few lights; else by importance, small shares by roulette with a
         # weight w > 1, which carry light but never refine), chosen for REFINEMENT_CHUNK
@@ -215,6 +264,8 @@ def build_map(
             partial_any |= sky_edge
         if st.max_edge_m is not None:
             need |= diffuse[tri] & (longest > st.max_edge_m)
+        if coarse:
+            need |= diffuse[tri] & ~fine_tri[tri] & (longest > COARSE_MAX_EDGE * sc.extent)
         need &= can_split
         if imap.n_nodes + 4 * need.sum() > st.max_elements * 4 // 3 + sc.n_triangles:
             # over budget: refine the most needed (largest) first, keep the rest
@@ -244,7 +295,8 @@ def build_map(
                 lv = imap.level_of(done_nb)
                 c = imap.corners_of(done_nb)
                 edge = np.linalg.norm(c[:, 1] - c[:, 0], axis=1)
-                reopen = np.unique(done_nb[(lv < st.max_level) & (0.5 * edge >= min_edge)])
+                nb_min = tri_min_edge[imap.tri_of(done_nb)]
+                reopen = np.unique(done_nb[(lv < st.max_level) & (0.5 * edge >= nb_min)])
         done_nodes.append(cand[~need])
         at = np.cumsum(~need) - 1 + kept  # candidate → index among kept nodes
         for c, k, Ev, wv in pass_pairs:
@@ -276,7 +328,9 @@ def build_map(
     imap.set_light_pairs(done_pairs, final, n_lights)
     #: (L,) bool: a shadow edge crosses the leaf (its test points disagreed in visibility
     #: of some light); photons emitted there are weighted by their own point's light
-    imap.leaf_partial = partial[order] | ~diffuse[imap.tri_of(imap.leaf_node)]
+    #: and so are those of elements refined only as far as the sensors need (module docstring)
+    leaf_tri = imap.tri_of(imap.leaf_node)
+    imap.leaf_partial = partial[order] | ~diffuse[leaf_tri] | ~fine_tri[leaf_tri]
     imap.finish_leaves()
     return imap
 
@@ -291,12 +345,18 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightP
     if w is not None:
         partial &= w == 1.0
         spread = np.where(w == 1.0, spread, 0.0)
+    # the side this light reaches: the map's detail if the sensors see it, else the
+    # coarse rules (module docstring), and its photons weighted by their points' light
+    towards = light.toward(cand.centroid[j])
+    front = np.einsum("ij,ij->i", towards[0], normal[j]) > 0
+    fine = np.where(front, cand.fine[j, 0], cand.fine[j, 1])
+    may_split = np.where(fine, cand.can_split[j], cand.coarse_split[j])
     # light by two mirrors (second-order images, lights/mirror_images.py) refines
     # nothing: its aperture outlines would multiply the map for a few per cent of the
     # light; crossed elements take the finer rule and weight their photons by their own
     # points' light (leaf_partial)
     second = light.is_image and light.source.is_image
-    last = np.flatnonzero(partial & (~cand.can_split[j] | second))
+    last = np.flatnonzero(partial & (~may_split | second))
     at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])  # noqa: E731
     if len(last):
         # a shadow edge crosses an element that may not split further: a finer
@@ -313,17 +373,19 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightP
     none = np.zeros(len(partial), bool)
     if second:
         return LightPass(pairs, none, none, partial)
-    emit_partial = none
+    lit = Ek.max(1) > 0
+    # crossed where the coarse rules stop it: photons weighted by their points' light
+    emit_partial = (partial & ~may_split) | (lit & ~fine)
+    partial = partial & may_split
     if light.is_area:
         # an area light's shadows have penumbrae, its field is continuous across them:
         # they are resolved by the size rule below, not followed down to the minimum
         # edge (sampled visibility in a penumbra flips from point to point, and every
         # flip would split an element and its neighbours); crossed elements still
         # weight their photons by their own points' light
-        emit_partial = partial
+        emit_partial = emit_partial | partial
         partial = np.zeros_like(partial)
-    lit = Ek.max(1) > 0
-    dist = light.toward(cand.centroid[j])[1]
+    dist = towards[1]
     # the sun has no distance: elements still start no larger than 0.15 × the
     # scene extent, so shadows of objects that size are seen by the quadrature
     dist = np.minimum(dist, scene.extent)
@@ -332,10 +394,11 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightP
     # pool smaller than the elements would hold no light and no photons)
     cone = light.may_reach_spheres(cand.centroid[j], cand.longest[j])
     reach = lit if cone is None else lit | cone
-    big = reach & (cand.longest[j] > st.size_to_distance * dist)
+    big = reach & fine & (cand.longest[j] > st.size_to_distance * dist)
     if w is not None:
         big &= w == 1.0
-    return LightPass(pairs, partial | big | (lit & (spread > st.spread)), partial, emit_partial)
+    steep = lit & fine & (spread > st.spread)
+    return LightPass(pairs, partial | big | steep, partial, emit_partial)
 
 
 def _sky_partial(tracer, corners, normal, tri, dirs, chunk: int = 1 << 14):

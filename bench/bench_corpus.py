@@ -12,7 +12,9 @@ such; one over --timeout likewise. The targets (issue 19): info and a first resu
     .venv/bin/python bench/bench_corpus.py [--only NAME ...] [--timeout 150] [--max-rss 4G]
 
 Writes bench/out/corpus.json (bench/record.py) and the chart bench/out/corpus.png;
-bench/report.py puts both into bench/README.md.
+bench/report.py puts both into bench/README.md. With --only, the other files' rows of the
+last record are kept as they were; every row says which commit and date measured it
+("measured"), and the core's phases (map, photons, gather; "core_timings").
 """
 
 from __future__ import annotations
@@ -164,6 +166,26 @@ def chart(rows: list[dict], path: str) -> None:
     fig.savefig(path, dpi=110)
 
 
+def _with_kept_rows(rows: list[dict]) -> list[dict]:
+    """`rows` and, in the manifest's order, the last record's rows of the files not run
+    now (each with the commit and date that measured it)."""
+    path = os.path.join(OUT, "corpus.json")
+    if not os.path.isfile(path):
+        return rows
+    with open(path) as f:
+        old = json.load(f)
+    prov = old.get("provenance", {})
+    before = {r["name"]: r for r in old.get("rows", [])}
+    for r in before.values():
+        r.setdefault("measured", {k: prov.get(k) for k in ("commit", "date")})
+    now = {r["name"]: r for r in rows}
+    return [
+        now.get(e["name"]) or before[e["name"]]
+        for e in entries()
+        if e["name"] in now or e["name"] in before
+    ]
+
+
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--only", nargs="*", help="names from the manifest")
@@ -171,6 +193,7 @@ def main(argv=None) -> int:
     ap.add_argument("--max-rss", default="4G", help="kill a process above this memory")
     args = ap.parse_args(argv)
     run = Run("corpus")
+    measured = {k: run.provenance[k] for k in ("commit", "date")}
     rows = []
     for e in entries(args.only):
         if not os.path.isfile(cached_path(e)):
@@ -179,6 +202,7 @@ def main(argv=None) -> int:
         load = os.getloadavg()[0]
         row = measure(e, args.timeout, _size(args.max_rss))
         row["load_1min"] = round(load, 2)
+        row["measured"] = measured
         rows.append(row)
         g = row.get("grid_surface") or {}
         ea = g.get("e_avg")
@@ -194,6 +218,8 @@ def main(argv=None) -> int:
             + f", load {load:.1f}",
             flush=True,
         )
+    if args.only:
+        rows = _with_kept_rows(rows)
     chart(rows, os.path.join(OUT, "corpus.png"))
     run.save(
         {

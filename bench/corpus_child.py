@@ -79,6 +79,9 @@ def main(path: str, out: str) -> int:
             stop = r.get("core_stats", {}).get("stopping") or {}
             rec["first_result_s"] = stop.get("first_result_s")
             rec["elements"] = r.get("core_stats", {}).get("elements")
+            # the core's phases: map (refinement and the photon allocation's pilot),
+            # photons, gather
+            rec["core_timings"] = r.get("core_stats", {}).get("timings", {})
             rec["surfaces"] = [
                 {k: s.get(k) for k in ("name", "sensors", "e_avg", "stderr_avg", "e_min", "u0")}
                 for s in r.get("surfaces", [])

@@ -1234,6 +1234,7 @@ def corpus(r):
                 "notes",
                 "load",
                 "",
+                "measured",
             ],
             [
                 [
@@ -1252,6 +1253,7 @@ def corpus(r):
                     str(len(x.get("notes") or [])),
                     f"{x.get('load_1min', 0):.1f}",
                     status(x),
+                    str((x.get("measured") or {}).get("commit") or r["provenance"]["commit"])[:7],
                 ]
                 for x in rows
             ],

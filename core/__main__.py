@@ -241,7 +241,6 @@ def run_light_groups(args, scene, settings) -> int:
         opt
         for opt, on in (
             ("--photon-range", args.photon_range),
-            ("--dask/--workers", args.dask or args.workers),
             ("--map", args.map),
             ("--daylight-factor", getattr(args, "daylight_factor", False)),
         )
@@ -254,7 +253,19 @@ def run_light_groups(args, scene, settings) -> int:
         )
     if args.design or args.report or args.design_out:
         return run_design(args, scene, settings)
-    gb = bake_light_groups(scene, scene.light_groups, settings, _progress_printer(args.quiet))
+    if args.dask or args.workers:  # every group on the cluster, equal to the run at home
+        from .cluster import bake_light_groups_on_cluster
+
+        gb = bake_light_groups_on_cluster(
+            scene,
+            scene.light_groups,
+            settings,
+            address=args.dask,
+            workers=args.workers,
+            progress=_progress_printer(args.quiet),
+        )
+    else:
+        gb = bake_light_groups(scene, scene.light_groups, settings, _progress_printer(args.quiet))
     first = next(iter(scene.light_groups.scenes))
     base = next(iter(gb.results.values()))
     rep = base.to_report()

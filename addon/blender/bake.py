@@ -120,14 +120,22 @@ def _run_light_groups(export, d: dict, settings, progress, cancel):
     from ...core.bake.light_scenes import bake_light_groups
     from ..bpyfree import light_scenes as kept
 
-    if d.get("dask") or d.get("workers"):
-        raise ExportError(
-            "A file with light groups is baked group by group on this machine; --dask and "
-            "--workers do not go with it yet (clear the lights' Light Group to use them)"
-        )
     lg = export.scene.light_groups
     t0 = time.perf_counter()
-    gb = bake_light_groups(export.scene, lg, settings, progress, cancel)
+    if d.get("dask") or d.get("workers"):  # every group on the cluster (core/cluster/)
+        from ...core.cluster import bake_light_groups_on_cluster
+
+        gb = bake_light_groups_on_cluster(
+            export.scene,
+            lg,
+            settings,
+            address=d.get("dask"),
+            workers=d.get("workers"),
+            progress=progress,
+            cancel=cancel,
+        )
+    else:
+        gb = bake_light_groups(export.scene, lg, settings, progress, cancel)
     offer_groups(gb, settings, time.perf_counter() - t0)
     name = d.get("light_scene")
     dims = d.get("light_scene_dims")

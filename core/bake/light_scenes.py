@@ -172,12 +172,20 @@ class GroupBake:
 
 
 def bake_light_groups(
-    scene: Scene, groups: LightGroups, settings: Settings | None = None, progress=None, cancel=None
+    scene: Scene,
+    groups: LightGroups,
+    settings: Settings | None = None,
+    progress=None,
+    cancel=None,
+    bake=None,
 ) -> GroupBake:
     """Bake every group of `groups` on its own (module docstring); `progress(f, text)`
     sees the whole run's fraction. A time box (`Settings.time_limit_s`) is the whole run's:
-    each group gets an equal share of the time left when it starts."""
+    each group gets an equal share of the time left when it starts. `bake(scene, settings,
+    progress=, cancel=)` bakes one group (default `simulate`; a cluster's:
+    cluster/dask_run.py)."""
     settings = settings or Settings()
+    bake = bake or simulate
     names = groups.names
     results: dict[str, Result] = {}
     t0 = time.perf_counter()
@@ -193,5 +201,5 @@ def bake_light_groups(
             if progress:
                 progress((k + f) / len(names), f"group {g!r} ({k + 1}/{len(names)}): {text}")
 
-        results[g] = simulate(sc, st, progress=part, cancel=cancel)
+        results[g] = bake(sc, st, progress=part, cancel=cancel)
     return GroupBake(scene, groups, results)

@@ -5,11 +5,24 @@ cluster of N processes) runs one bake whose photon ranges of each randomisation 
 sensor-gather chunks are Dask tasks, merged so that the answer equals `simulate`'s to
 about 1e-13 (the same photons, the same gathers; only the order of the tallies' float sums
 differs). Dask (`dask`, `distributed`: the `cluster` extra) is imported only when a
-cluster bake runs: the core runs without it.
+cluster bake runs: the core runs without it. `bake_light_groups_on_cluster` bakes a scene
+with light groups group by group on the cluster (equal to `bake_light_groups`).
 
 Above simulation in the layering (it runs bakes), like design/.
 """
 
-from .dask_run import ClusterSimulation, DaskMissing, cluster_client, simulate_on_cluster
+from .dask_run import (
+    ClusterSimulation,
+    DaskMissing,
+    bake_light_groups_on_cluster,
+    cluster_client,
+    simulate_on_cluster,
+)
 
-__all__ = ["ClusterSimulation", "DaskMissing", "cluster_client", "simulate_on_cluster"]
+__all__ = [
+    "ClusterSimulation",
+    "DaskMissing",
+    "bake_light_groups_on_cluster",
+    "cluster_client",
+    "simulate_on_cluster",
+]

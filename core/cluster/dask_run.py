@@ -16,6 +16,8 @@ The photon ranges are whole batches (PhotonSettings.batch), the sensor chunks ar
 single run gathers in, so each task computes exactly what the single run computes for its
 part; the merged tallies differ from a single run's only in the order of float additions
 (relative 1e-16 per element), and the readings, a linear function of them, by as little.
+A scene with light groups (`bake_light_groups_on_cluster`) bakes each group that way in
+turn over one client: each group equals the single run's group bake as one bake does.
 When a worker dies mid-run, Dask reruns its tasks elsewhere (or on its restarted process)
 from the same inputs: the same result. The stopping rule (`target_error`) runs unchanged on
 the client: `ClusterSimulation` overrides only `trace_round` and `sensor_readings`.
@@ -278,3 +280,35 @@ def simulate_on_cluster(
         return ClusterSimulation(scene, settings, client, progress, cancel).run(on_round)
     with cluster_client(address, workers) as client:
         return ClusterSimulation(scene, settings, client, progress, cancel).run(on_round)
+
+
+def bake_light_groups_on_cluster(
+    scene,
+    groups,
+    settings=None,
+    address: str | None = None,
+    workers: int | None = None,
+    progress=None,
+    cancel=None,
+    client=None,
+):
+    """bake.light_scenes.bake_light_groups with every group baked on a Dask cluster (the
+    scheduler at `address`, a local cluster of `workers` processes, or `client`): the
+    same GroupBake as the single run's, each group to ~1e-13."""
+    from ..bake.light_scenes import bake_light_groups
+
+    import_distributed()
+
+    def run(client):
+        def bake(sc, st, progress=None, cancel=None):
+            result = ClusterSimulation(sc, st, client, progress, cancel).run()
+            if progress:
+                progress(1.0, "done")
+            return result
+
+        return bake_light_groups(scene, groups, settings, progress, cancel, bake=bake)
+
+    if client is not None:
+        return run(client)
+    with cluster_client(address, workers) as client:
+        return run(client)

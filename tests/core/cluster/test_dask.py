@@ -200,3 +200,35 @@ def test_caustic_reads_on_the_cluster_equal_the_single_run(client):
         sc, Settings(photons=16384, scrambles=4, seed=3, gather_rays=16, **st), client=client
     )
     _same(a, b)
+
+
+@pytest.mark.slow
+def test_light_groups_on_a_cluster_equal_the_run_at_home(client, tmp_path):
+    """Every light group baked on the cluster equals the single run's group bake, so every
+    light scene does; the command line takes --dask with light groups."""
+    from luxmap.core.__main__ import main
+    from luxmap.core.bake.light_scenes import bake_light_groups
+    from luxmap.core.cluster import bake_light_groups_on_cluster
+    from luxmap.core.io.scene_file import save_scene
+    from luxmap.core.scene.light_groups import OTHER, LightGroups
+
+    sc = _scene()
+    sc.lights.append(PointLight([2.2, 0.6, 2.5], 60.0, name="B"))
+    sc.lights[0].name = "A"
+    sc.light_groups = LightGroups.of(sc, {"a": ["A"]}, {"dim": {"a": 0.4, OTHER: 1.0}})
+    st = _settings()
+    home = bake_light_groups(sc, sc.light_groups, st)
+    there = bake_light_groups_on_cluster(sc, sc.light_groups, st, client=client)
+    assert list(there.results) == list(home.results) == ["a", OTHER]
+    for g in home.results:
+        _same(home.results[g], there.results[g])
+    a, b = home.light_scene("dim"), there.light_scene("dim")
+    np.testing.assert_allclose(b.sensor_illuminance_lx, a.sensor_illuminance_lx, rtol=1e-12)
+    path = str(tmp_path / "groups.json")
+    save_scene(sc, path)
+    out = tmp_path / "r.json"
+    argv = ["run", path, "--photons", "20000", "--scrambles", "2", "--gather-rays", "32"]
+    assert main(argv + ["--quiet", "--dask", client.scheduler.address, "--out", str(out)]) == 0
+    rep = json.loads(out.read_text())
+    assert rep["light_scene"] == "dim"
+    assert all(r["cluster"]["workers"] == 2 for r in rep["stats"]["groups"].values())

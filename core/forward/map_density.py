@@ -8,6 +8,8 @@ r²·∇²E/8 bias (sensors' caustics).
 
 from __future__ import annotations
 
+import weakref
+
 import numpy as np
 
 from ..sampling.frames import orthonormal_basis
@@ -42,19 +44,12 @@ def smoothed(
     if min_hits <= 0 or imap.n_nodes == len(imap.leaf_node):
         return leaf_values
     nn = imap.n_nodes
-    level = imap.level_of(np.arange(nn))
+    levels, area = _sum_plan(imap)
     val = np.zeros((nn, 2))
-    area = np.zeros(nn)
     val[imap.leaf_node] = leaf_values * imap.leaf_area[:, None]
-    area[imap.leaf_node] = imap.leaf_area
-    for lv in range(int(level.max()), 0, -1):  # children into parents, bottom up
-        nodes = np.flatnonzero(level == lv)
-        # each parent is summed from 0 in this one level, children in order: np.add.at's
-        # sums, by bincount over the level's parents (add.at costs ~10× as much)
-        up, inv = _groups(imap.parent[nodes])
+    for nodes, up, inv in levels:  # children into parents, bottom up
         for side in (0, 1):
             val[up, side] += np.bincount(inv, val[nodes, side], minlength=len(up))
-        area[up] += np.bincount(inv, area[nodes], minlength=len(up))
     out = np.array(leaf_values, dtype=np.float64, copy=True)
     total_area = imap.leaf_area.sum()
     for side in (0, 1):
@@ -74,6 +69,34 @@ def smoothed(
             todo = todo[area[cur[todo]] < a_min]
         out[:, side] = val[cur, side] / np.maximum(area[cur], 1e-300)
     return out
+
+
+#: per map, its tree's `_sum_plan` (made once per tree: a refined map has a new parent array)
+_SUM_PLANS: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
+
+
+def _sum_plan(imap: IlluminationMap) -> tuple[list, np.ndarray]:
+    """How `smoothed` sums children into parents, bottom up: per level (its nodes, their
+    distinct parents, each node's parent group), and every node's area (nn,) m² summed
+    so. Each parent is summed from 0 in its one level, its children in order: the sums of
+    `np.add.at`, by bincount. Depends on the tree alone, so it is made once per tree
+    (each sensor read smooths twice)."""
+    got = _SUM_PLANS.get(imap)
+    if got is not None and got[0] is imap.parent and got[1] is imap.leaf_node:
+        return got[2], got[3]
+    nn = imap.n_nodes
+    level = imap.level_of(np.arange(nn))
+    area = np.zeros(nn)
+    area[imap.leaf_node] = imap.leaf_area
+    levels = []
+    for lv in range(int(level.max()), 0, -1):
+        nodes = np.flatnonzero(level == lv)
+        up, inv = _groups(imap.parent[nodes])
+        area[up] += np.bincount(inv, area[nodes], minlength=len(up))
+        levels.append((nodes, up, inv))
+    area.setflags(write=False)
+    _SUM_PLANS[imap] = (imap.parent, imap.leaf_node, levels, area)
+    return levels, area
 
 
 def _groups(keys: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -1,12 +1,13 @@
 """The map's smoothed read (core/forward/map_density.py `smoothed`): its sums of children
 into parents are np.add.at's, bit for bit, on a real map tree, however the parents are
-ordered."""
+ordered, and after the tree is refined (its sum plan is made again)."""
 
 import numpy as np
 
 from luxmap.core import Settings
 from luxmap.core.bake import Simulation
 from luxmap.core.forward.map_density import _groups, smoothed
+from luxmap.core.sampling.quadrature import triangle_areas
 from tests.fixtures.scenes import cube_scene
 
 
@@ -47,6 +48,14 @@ def test_smoothed_sums_are_add_at_sums_bit_for_bit():
         got = smoothed(imap, values, hits, min_hits)
         assert np.array_equal(got, _reference(imap, values, hits, min_hits))
         assert not np.array_equal(got, values)  # the read did climb
+    # refine: 40 leaves split in 4; the plan made for the old tree must not be reused
+    old = imap.leaf_node
+    kids = imap.split(old[:40])
+    imap.leaf_node = np.sort(np.r_[old[40:], kids])
+    imap.leaf_area = triangle_areas(imap.corners_of(imap.leaf_node))
+    L = len(imap.leaf_node)
+    values, hits = rng.random((L, 2)) * 100.0, rng.poisson(3.0, (L, 2)).astype(float)
+    assert np.array_equal(smoothed(imap, values, hits, 4.0), _reference(imap, values, hits, 4.0))
 
 
 def test_groups_are_uniques_groups_in_any_order():

@@ -129,6 +129,10 @@ def on_load_post(*_args):
             continue
         path = os.path.abspath(bpy.path.abspath(rel))
         sidecar.add_candidate(path, scene.name)  # read (or reported) at the first bake
+    for scene in bpy.data.scenes:
+        rel = scene.luxmap.group_bake_sidecar
+        if rel:  # the engine renders the saved groups too
+            sidecar.add_group_candidate(os.path.abspath(bpy.path.abspath(rel)), scene.name)
 
 
 _HANDLERS = (("save_pre", on_save_pre), ("save_post", on_save_post), ("load_post", on_load_post))

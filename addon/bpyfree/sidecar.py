@@ -42,6 +42,7 @@ SUFFIX = ".luxmap.npz"
 
 _lock = threading.Lock()
 _CANDIDATES: dict = {}  # absolute sidecar path -> scene name it was named by
+_GROUP_CANDIDATES: dict = {}  # the same for group sidecars
 _REPORTED: set = set()  # (path, fingerprint) pairs already reported stale
 MESSAGES: list = []  # sentences for the user (status line, render report), newest last
 LAST: dict = {}  # what the last save / restore did (tests)
@@ -222,6 +223,13 @@ def restore(rex, settings):
         LAST.update(restored=True, path=path, message=None)
         say(f"using the bake saved in {os.path.basename(path)} (the scene is unchanged)")
         return baked
+    with _lock:
+        groups = list(_GROUP_CANDIDATES)
+    for path in groups:  # a light group's bake saved by Bake Illumination
+        baked = read_group_for_render(path, rex, settings)
+        if baked is not None:
+            LAST.update(restored=True, path=path, message=None)
+            return baked
     return None
 
 
@@ -232,10 +240,18 @@ def add_candidate(path: str, scene_name: str):
         _CANDIDATES[path] = scene_name
 
 
+def add_group_candidate(path: str, scene_name: str):
+    """Register the group sidecar at `path` (absolute): `restore` looks in it for the
+    render engine's bake of each light group (`read_group_for_render`)."""
+    with _lock:
+        _GROUP_CANDIDATES[path] = scene_name
+
+
 def forget_candidates():
     """A new file is open: no sidecar is a candidate and none has been reported yet."""
     with _lock:
         _CANDIDATES.clear()
+        _GROUP_CANDIDATES.clear()
         _REPORTED.clear()
 
 
@@ -273,13 +289,39 @@ def group_parts(scene, settings) -> dict:
 def write_group_sidecar(path: str, gb, settings):
     """Write the group bake `gb` (core GroupBake) baked with `settings` (the run's, before
     the groups' own seeds) to `path`, atomically. Raises OSError."""
+    from ...core.bake.light_scenes import group_seed
+    from .engine.cache import render_fingerprint
+
     names = list(gb.results)
     out = {"format": np.array(GROUP_FORMAT), "groups": np.array(names, dtype=str)}
     for k, v in group_parts(gb.scene, settings).items():
         out["part_" + k] = np.array(v)
     for i, g in enumerate(names):
-        out.update(result_arrays(gb.results[g], f"g{i}_"))
+        r = gb.results[g]
+        out.update(result_arrays(r, f"g{i}_"))
+        # the key the render engine looks the group's bake up by (light_scenes.group_exports)
+        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
+        out[f"g{i}_render_fingerprint"] = np.array(render_fingerprint(r.scene, st))
     _write_atomic(path, out)
+
+
+def read_group_for_render(path: str, rex, settings):
+    """The render engine's bake of one light group (engine Baked) from the group sidecar
+    at `path`: the group whose render fingerprint is `rex.fingerprint` (the engine's group
+    export, light_scenes.group_exports), over rex's scene; None when the sidecar has no such
+    group or cannot be read (the light-scene switch reports that)."""
+    try:
+        with np.load(path, allow_pickle=False) as d:
+            if "format" not in d.files or str(d["format"]) != GROUP_FORMAT:
+                return None
+            for i in range(len(d["groups"])):
+                key = f"g{i}_render_fingerprint"
+                if key in d.files and str(d[key]) == rex.fingerprint:
+                    result = result_from_arrays(d, rex.scene, settings, f"g{i}_")
+                    return Baked(rex.fingerprint, None, result, 0.0, source=path)
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile):
+        return None
+    return None
 
 
 def saved_group_parts(path: str):

@@ -117,6 +117,9 @@ def night(level):
             "message": sidecar.LAST.get("group_message"), "kept": sc.name in kept.KEPT}}
 
 bpy.ops.wm.open_mainfile(filepath={blend!r})
+final = luxmap_module("addon.blender.engine.final")
+bpy.ops.render.render(write_still=False)  # before any switch: the saved groups render
+out["f12"] = {{k: final.LAST_RENDER.get(k) for k in ("baked", "bake_source", "error")}}
 out["reopened"] = night(0.3)
 out["night"] = cube()
 out["moved"] = night(0.6)
@@ -136,10 +139,14 @@ print("RESULT " + json.dumps(out))
 
 def test_group_bakes_are_saved_with_the_file_and_switch_after_reopening(tmp_path):
     """Bake Illumination's group bakes survive save and reopen: in a fresh Blender session
-    a light scene switches from the saved groups (no bake) to the very values it had before
-    saving, bit for bit; a changed light, a changed group or a removed file is reported in one
-    sentence naming it, and not used."""
+    F12 renders the saved groups (no bake) and a light scene switches from them (no bake)
+    to the very values it had before saving, bit for bit; a changed light, a changed group
+    or a removed file is reported in one sentence naming it, and not used."""
     scene = two_group_cube()
+    scene.render.engine = "LUXMAP"
+    scene.render.resolution_x, scene.render.resolution_y = 16, 9
+    scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = "MAP", 8
+    ms.camera(scene, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
     for name in ("Work", "Night"):
         assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
         scene.luxmap_light_scenes[-1].name = name
@@ -167,6 +174,7 @@ def test_group_bakes_are_saved_with_the_file_and_switch_after_reopening(tmp_path
     line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
     assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-3000:]
     out = json.loads(line[0][7:])
+    assert out["f12"] == {"baked": False, "bake_source": side, "error": None}, out["f12"]
     assert out["reopened"] == {"restored": True, "message": None, "kept": True}
     np.testing.assert_array_equal(out["night"], night)
     np.testing.assert_array_equal(out["night_06"], night_06)

@@ -339,11 +339,20 @@ def run_design(args, scene, settings) -> int:
         from .design.report import write_report
 
         try:
+            views = None  # the rooms' views, rendered by the report
+            if scenes is not None and len(scenes.scenes) > 1:  # and under each light scene
+                from .design.light_scenes import light_scene_views
+                from .design.views import room_cameras, room_views
+
+                views = room_views(dr) + light_scene_views(
+                    room_cameras(design), scenes.results, scenes.scenes
+                )
             pages = write_report(
                 args.report,
                 dr,
                 args.scene,
                 light_scenes=None if scenes is None else scenes.areas,
+                views=views,
                 light_scene_glare=None if scenes is None else scenes.glare,
             )
         except RuntimeError as exc:

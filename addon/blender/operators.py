@@ -555,12 +555,13 @@ class LUXMAP_OT_add_area(bpy.types.Operator):
         return {"FINISHED"}
 
 
-def scene_views(context, export, result) -> list:
-    """The report's false-colour view from the scene camera (core design/views.py; none
-    without a camera), at the render's aspect, 288 pixels across."""
+def scene_cameras(context, export) -> list:
+    """[(name, core Camera, how)] of the report's false-colour view from the scene camera
+    (core design/views.py; none without a camera), at the render's aspect, 288 pixels
+    across."""
     import numpy as np
 
-    from ...core.design.views import VIEW_PIXELS, render_view
+    from ...core.design.views import VIEW_PIXELS
     from ..bpyfree.engine.cameras import camera_from_object
 
     scene = context.scene
@@ -574,7 +575,7 @@ def scene_views(context, export, result) -> list:
     cam = camera_from_object(cam_ob.evaluated_get(dg), r, W, H, export.unit_scale)
     M = np.array(cam_ob.matrix_world)[:3, 3] * export.unit_scale
     how = f"the scene camera {cam_ob.name!r} at ({', '.join(f'{c:.2f}' for c in M)}) m"
-    return [render_view(result, cam, scene.name, how)]
+    return [(scene.name, cam, how)]
 
 
 def light_scene_rows(sc, settings, checked, activities, mf, observers=(), lum=(), occluded=None):
@@ -619,7 +620,9 @@ def light_scene_rows(sc, settings, checked, activities, mf, observers=(), lum=()
         )
     members = {g: {id(sc.lights[i]) for i in lg.groups.get(g, [])} for g in gb.results}
     by_group = {g: [(lt, a) for lt, a in lum if id(lt) in members[g]] for g in gb.results}
-    return LightScenes(areas, light_scene_glare(seen, by_group, lg.scenes, occluded))
+    return LightScenes(
+        areas, light_scene_glare(seen, by_group, lg.scenes, occluded), gb.results, lg.scenes
+    )
 
 
 def design_report(context, path: str, d: dict | None = None) -> list:
@@ -751,12 +754,20 @@ def design_report(context, path: str, d: dict | None = None) -> list:
             lum,
             None if tracer is None else tracer.occluded,
         )
+    from ...core.design.views import render_view
+
+    cameras = scene_cameras(context, export)
+    views = [render_view(result, cam, name, how) for name, cam, how in cameras]
+    if scenes is not None and len(scenes.scenes) > 1:  # the view under each light scene
+        from ...core.design.light_scenes import light_scene_views
+
+        views += light_scene_views(cameras, scenes.results, scenes.scenes)
     write_report(
         path,
         dr,
         bpy.data.filepath or None,
         light_scenes=None if scenes is None else scenes.areas,
-        views=scene_views(context, export, result),
+        views=views,
         light_scene_glare=None if scenes is None else scenes.glare,
     )
     res = context.scene.luxmap_result

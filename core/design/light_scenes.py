@@ -16,7 +16,7 @@ a report (cylindrical illuminance, surfaces, DGP) is rated with every group at f
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -82,10 +82,14 @@ class LightSceneGlare:
 
 @dataclass
 class LightScenes:
-    """A design under each light scene: its areas and its observers' UGR."""
+    """A design under each light scene: its areas and its observers' UGR; `results` each
+    group's bake (simulation.Result with its map) and `scenes` the light scenes' levels,
+    for the rooms' views per light scene (`light_scene_views`)."""
 
     areas: list
     glare: list
+    results: dict = field(default_factory=dict)
+    scenes: dict = field(default_factory=dict)
 
 
 def light_scene_areas(scene, design, settings, progress=None) -> list[LightSceneArea]:
@@ -128,7 +132,34 @@ def light_scenes_of(scene, design, settings, progress=None) -> LightScenes:
 
     lum = {g: luminaires(g) for g in names} if first.glare else {}
     observers = [{g: dr.glare[k] for g, dr in per_group.items()} for k in range(len(first.glare))]
-    return LightScenes(areas, light_scene_glare(observers, lum, lg.scenes, occluded))
+    return LightScenes(
+        areas,
+        light_scene_glare(observers, lum, lg.scenes, occluded),
+        {g: dr.result for g, dr in per_group.items()},
+        dict(lg.scenes),
+    )
+
+
+def light_scene_views(cameras: list, results: dict, scenes: dict) -> list:
+    """Views (views.RoomView) of every light scene: `cameras` [(room, Camera, how)] each
+    rendered once per group bake (`results` {group: simulation.Result}) and their
+    illuminance images summed with each light scene's levels (`scenes` {name: {group:
+    level}}), light scene by light scene; a view's room reads "room — light scene"."""
+    from .views import RoomView, render_view
+
+    per_group = [
+        {g: render_view(r, cam, room, how).illuminance_lx for g, r in results.items()}
+        for room, cam, how in cameras
+    ]
+    out = []
+    for sname, dims in scenes.items():
+        on = ", ".join(f"{g} {100 * d:.0f} %" for g, d in dims.items() if d > 0) or "all off"
+        for (room, cam, how), images in zip(cameras, per_group):
+            E = dimmed_sum(images, dims)
+            first = next(iter(images.values()))
+            E[np.isnan(first)] = np.nan  # no diffuse surface, whatever the levels
+            out.append(RoomView(f"{room} — {sname}", cam, E, f"{how}; light scene {sname} ({on})"))
+    return out
 
 
 def light_scene_glare(observers: list, luminaires: dict, scenes: dict, occluded=None) -> list:

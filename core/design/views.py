@@ -10,7 +10,8 @@ A room's camera is the design file's `"camera"` of the room,
 one, an automatic view: from above one corner of the floor's bounding box (10 % of its
 extent in from the corner, at `EYE_HEIGHT_M`) towards the opposite corner at the working
 plane, so the floor, two walls and most of the ceiling's light are in view. `room_views`
-renders every room with a floor; `render_view` one camera (the add-on's scene camera).
+renders every room with a floor; `render_view` one camera (the add-on's scene camera);
+light_scenes.light_scene_views each room under each light scene, from the groups' bakes.
 """
 
 from __future__ import annotations
@@ -114,6 +115,11 @@ def render_view(result, camera, name: str, how: str, tracer=None, direct=None) -
     return RoomView(name, camera, np.asarray(img.illuminance_lx, dtype=np.float64), how)
 
 
+def room_cameras(design) -> list:
+    """[(room name, Camera, how)] of every room of `design` that has a floor."""
+    return [(room.name, *room_camera(room)) for room in design.rooms if room.floor is not None]
+
+
 def room_views(design_result, tracer=None, direct=None) -> list[RoomView]:
     """A RoomView of every room of the design that has a floor (module docstring); none
     without a bake map to render from."""
@@ -121,10 +127,7 @@ def room_views(design_result, tracer=None, direct=None) -> list[RoomView]:
     res = dr.result
     if res is None or getattr(res, "illumination_map", None) is None:
         return []
-    out = []
-    for room in dr.design.rooms:
-        if room.floor is None:
-            continue
-        cam, how = room_camera(room)
-        out.append(render_view(res, cam, room.name, how, tracer, direct))
-    return out
+    return [
+        render_view(res, cam, name, how, tracer, direct)
+        for name, cam, how in room_cameras(dr.design)
+    ]

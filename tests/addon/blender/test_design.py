@@ -182,6 +182,8 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
         lamp(name, (x, 1.5, 2.5)).luxmap.light_group = group
     sc = bpy.context.scene
     sc.luxmap.photons, sc.luxmap.gather_rays, sc.luxmap.scrambles = 2048, 8, 4
+    sc.render.resolution_x, sc.render.resolution_y = 300, 200
+    ms.camera(sc, (0.5, 0.5, 1.6), (4.0, 3.0, 0.0), lens=20.0)
     for name, levels in (
         ("Full", {"desk": 1, "wall": 1}),
         ("Desk", {"desk": 1}),
@@ -196,7 +198,7 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     write = report.write_report
 
     def keep(path, dr, scene_file=None, light_scenes=None, views=None, light_scene_glare=None):
-        seen.update(dr=dr, rows=light_scenes)
+        seen.update(dr=dr, rows=light_scenes, views=views)
         return write(path, dr, scene_file, light_scenes=light_scenes, views=views)
 
     monkeypatch.setattr(report, "write_report", keep)
@@ -217,7 +219,11 @@ def test_export_report_gives_every_light_scene(tmp_path, monkeypatch):
     txt = subprocess.run(["pdftotext", "-layout", path, "-"], capture_output=True, text=True).stdout
     page = next(p for p in txt.split("\f") if "Each calculation area under each" in p)
     assert "Dim (desk 50 %)" in page
-    assert "Camera" not in txt  # no scene camera: no view
+    # the scene camera's view, and under each light scene the dimmed sum of the groups'
+    views = {v.room: v.illuminance_lx for v in seen["views"]}
+    assert set(views) == {"Scene"} | {f"Scene — {s}" for s in ("Full", "Desk", "Dim")}
+    np.testing.assert_allclose(views["Scene — Dim"], 0.5 * views["Scene — Desk"], rtol=1e-12)
+    assert "Scene — Dim: view" in txt
     assert words_outside(path) == []
 
 

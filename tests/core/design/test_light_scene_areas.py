@@ -52,7 +52,9 @@ def test_each_light_scene_is_the_dimmed_sum_of_its_groups():
 def test_the_cli_reports_every_light_scene(tmp_path):
     pytest.importorskip("matplotlib")
     sc, _ = black_room()
-    sc.light_groups = LightGroups.of(sc, {"left": ["L0", "L2"]}, {"night": {"left": 0.2}})
+    sc.light_groups = LightGroups.of(
+        sc, {"left": ["L0", "L2"]}, {"night": {"left": 0.2}, "day": {"left": 1, OTHER: 1}}
+    )
     scene_file = tmp_path / "room.json"
     save_scene(sc, str(scene_file))
     assert "light_groups" in json.loads(scene_file.read_text()) and scene_to_dict(sc)
@@ -66,7 +68,8 @@ def test_the_cli_reports_every_light_scene(tmp_path):
     )
     assert rc == 0
     rows = json.loads(out.read_text())["light_scenes"]
-    assert {r["light_scene"] for r in rows} == {"night"} and rows[0]["dims"]["left"] == 0.2
+    assert [r["light_scene"] for r in rows][:: len(rows) // 2] == ["night", "day"]
+    assert rows[0]["dims"]["left"] == 0.2
     txt = subprocess.run(["pdftotext", "-layout", str(pdf), "-"], capture_output=True, text=True)
     page = next(p for p in txt.stdout.split("\f") if "Each calculation area under each" in p)
     assert "night (left 20 %)" in page
@@ -76,10 +79,11 @@ def test_the_cli_reports_every_light_scene(tmp_path):
     assert np.isfinite([r["maintained_lx"] for r in rows]).all()
     glare = json.loads(out.read_text())["light_scenes_glare"]
     # the black room has no indirect light: no background, UGR not computed, said so
-    assert [g["observer"] for g in glare] == ["Door"] and "background luminance" in glare[0][
-        "error"
-    ]
+    assert [g["observer"] for g in glare] == ["Door", "Door"]
+    assert "background luminance" in glare[0]["error"]
     assert any("Each observer's UGR" in p for p in txt.stdout.split("\f"))
+    # several light scenes: each room's view under each of them too
+    assert "Office — night: view" in txt.stdout and "Office — day: view" in txt.stdout
     from tests.fixtures.pdf_pages import words_outside
 
     assert words_outside(str(pdf)) == []

@@ -16,6 +16,7 @@ from luxmap.core.scene.model import Material, Scene
 from tests.fixtures.scenes import BLACK_ROOM_DESIGN, black_room
 
 I0 = 800.0
+COARSE_VIEW = Settings(photons=2000, scrambles=2, gather_rays=8)
 
 
 def dark_room():
@@ -89,3 +90,32 @@ def test_the_report_has_a_page_per_room_view(evaluated, tmp_path):
     ).stdout
     assert "false colour, log scale" in txt and "Camera: automatic" in txt and "lx" in txt
     assert words_outside(pdf) == []
+
+
+def test_a_light_scenes_view_is_the_dimmed_sum_of_its_groups_views():
+    from luxmap.core.design.light_scenes import light_scene_views, light_scenes_of
+    from luxmap.core.design.views import room_cameras
+    from luxmap.core.scene.light_groups import OTHER, LightGroups
+
+    sc, _ = dark_room()
+    scenes = {
+        "full": {"left": 1.0, OTHER: 1.0},
+        "left": {"left": 1.0},
+        "other": {OTHER: 1.0},
+        "half": {"left": 0.5},
+    }
+    sc.light_groups = LightGroups.of(sc, {"left": ["L0", "L2"]}, scenes)
+    design = design_from_dict(BLACK_ROOM_DESIGN)
+    ls = light_scenes_of(sc, design, Settings(photons=2000, scrambles=2, gather_rays=8))
+    cams = [c for c in room_cameras(design) if c[0] == "Office"]
+    views = {v.room: v for v in light_scene_views(cams, ls.results, ls.scenes)}
+    assert set(views) == {f"Office — {s}" for s in scenes}
+    E = {s: views[f"Office — {s}"].illuminance_lx for s in scenes}
+    np.testing.assert_allclose(E["full"], E["left"] + E["other"], rtol=1e-12)
+    np.testing.assert_allclose(E["half"], 0.5 * E["left"], rtol=1e-12)
+    assert "light scene half (left 50 %)" in views["Office — half"].how
+    # every group at full flux: the design's own view of every lamp at once, to the maps'
+    # discretisation (each group's map is refined for its own lights)
+    (own,) = [v for v in room_views(evaluate(sc, design, COARSE_VIEW)) if v.room == "Office"]
+    rel = np.abs(E["full"] / own.illuminance_lx - 1.0)
+    assert np.nanmedian(rel) < 0.01

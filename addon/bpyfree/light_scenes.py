@@ -137,13 +137,19 @@ def view_key(camera, rs) -> str:
     return text(camera) + "|" + repr(rs)
 
 
-class ImageCache:
-    """The last `size` finished group images (core RenderResult), by (bake fingerprint,
-    `view_key`): a light scene switched back and forth, or another dim level, renders
-    nothing again."""
+def image_bytes(image) -> int:
+    """The memory a RenderResult's arrays hold (bytes)."""
+    return sum(int(v.nbytes) for v in vars(image).values() if isinstance(v, np.ndarray))
 
-    def __init__(self, size: int = 32):
-        self.size = size
+
+class ImageCache:
+    """The last finished group images (core RenderResult), by (bake fingerprint,
+    `view_key`), at most `size` of them and `max_bytes` of arrays (the oldest go first;
+    one F12 image of 1920 × 1080 holds ~100 MB): a light scene switched back and forth, or
+    another dim level, renders nothing again."""
+
+    def __init__(self, size: int = 32, max_bytes: int = 512 << 20):
+        self.size, self.max_bytes = size, max_bytes
         self._entries: OrderedDict = OrderedDict()
         self._lock = threading.Lock()
 
@@ -158,12 +164,19 @@ class ImageCache:
         with self._lock:
             self._entries[key] = image
             self._entries.move_to_end(key)
-            while len(self._entries) > self.size:
-                self._entries.popitem(last=False)
+            held = sum(image_bytes(v) for v in self._entries.values())
+            while len(self._entries) > 1 and (
+                len(self._entries) > self.size or held > self.max_bytes
+            ):
+                _, old = self._entries.popitem(last=False)
+                held -= image_bytes(old)
 
     def clear(self):
         with self._lock:
             self._entries.clear()
+
+    def __len__(self):
+        return len(self._entries)
 
 
 IMAGES = ImageCache()

@@ -151,13 +151,13 @@ def offer_groups(gb, settings, seconds: float):
     """Each group's bake kept for the render engine under the key it looks the group up by
     (light_scenes.group_exports: the group's scene and seed), so F12 and the viewport render
     the groups instead of baking them again."""
-    from ...core.bake.light_scenes import group_seed
     from ..bpyfree.engine.cache import CACHE
+    from ..bpyfree.light_scenes import engine_settings
 
-    CACHE.reserve(len(gb.results) + 1)
+    n = len(gb.results)
+    CACHE.reserve(n + 1)
     for g, r in gb.results.items():
-        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
-        CACHE.offer(r.scene, st, None, r, seconds / len(gb.results))
+        CACHE.offer(r.scene, engine_settings(settings, g, n), None, r, seconds / n)
 
 
 def apply_result(scene, export, result, d: dict, timings: dict) -> dict:

@@ -106,19 +106,33 @@ def light_scene_result(gb, dims: dict, name: str = ""):
 # -- the render engine: one image per group, a light scene their dimmed sum --------------------
 
 
+def engine_settings(settings, group: str, n_groups: int):
+    """The settings the render engine bakes light group `group` of `n_groups` with, and
+    keys its bake by: the group's own seed (core bake/light_scenes.group_seed) and an
+    equal share of a time box (the box is the whole run's, as Bake Illumination's)."""
+    from ...core.bake.light_scenes import group_seed
+
+    limit = settings.time_limit_s
+    return dataclasses.replace(
+        settings,
+        seed=group_seed(settings.seed, group),
+        time_limit_s=None if limit is None else limit / n_groups,
+    )
+
+
 def group_exports(rex, settings) -> list:
     """[(group, RenderExport, Settings)] of the engine's export `rex` (with light groups):
-    each group's scene (core bake/light_scenes.group_scene) under the group's own seed,
+    each group's scene (core bake/light_scenes.group_scene) under `engine_settings`,
     fingerprinted as the engine keys a bake, so a group baked by Bake Illumination (offered
     under the same key) or by an earlier render is not baked again."""
-    from ...core.bake.light_scenes import group_scene, group_seed
+    from ...core.bake.light_scenes import group_scene
     from .engine.cache import RenderExport, scene_fingerprint
 
     lg = rex.scene.light_groups
     out = []
     for g in lg.names:
         sc = group_scene(rex.scene, lg, g)
-        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
+        st = engine_settings(settings, g, len(lg.names))
         out.append((g, RenderExport(sc, scene_fingerprint(sc, st), [], rex.unit_scale, 0.0), st))
     return out
 

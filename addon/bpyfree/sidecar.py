@@ -289,8 +289,8 @@ def group_parts(scene, settings) -> dict:
 def write_group_sidecar(path: str, gb, settings):
     """Write the group bake `gb` (core GroupBake) baked with `settings` (the run's, before
     the groups' own seeds) to `path`, atomically. Raises OSError."""
-    from ...core.bake.light_scenes import group_seed
     from .engine.cache import render_fingerprint
+    from .light_scenes import engine_settings
 
     names = list(gb.results)
     out = {"format": np.array(GROUP_FORMAT), "groups": np.array(names, dtype=str)}
@@ -300,7 +300,7 @@ def write_group_sidecar(path: str, gb, settings):
         r = gb.results[g]
         out.update(result_arrays(r, f"g{i}_"))
         # the key the render engine looks the group's bake up by (light_scenes.group_exports)
-        st = dataclasses.replace(settings, seed=group_seed(settings.seed, g))
+        st = engine_settings(settings, g, len(names))
         out[f"g{i}_render_fingerprint"] = np.array(render_fingerprint(r.scene, st))
     _write_atomic(path, out)
 

@@ -47,3 +47,12 @@ def test_the_kept_images_are_bounded_and_keyed_by_the_view():
     )
     assert kept.view_key(cam, rs) != kept.view_key(moved, rs)
     assert kept.view_key(cam, rs) != kept.view_key(cam, RenderSettings(max_spp=64))
+
+
+def test_the_engine_bakes_a_group_with_its_seed_and_a_share_of_the_time_box():
+    from luxmap.core import Settings
+    from luxmap.core.bake.light_scenes import group_seed
+
+    st = kept.engine_settings(Settings(seed=7, time_limit_s=6.0), "desk", 3)
+    assert st.time_limit_s == 2.0 and st.seed == group_seed(7, "desk") != 7
+    assert kept.engine_settings(Settings(seed=7), "desk", 3).time_limit_s is None

@@ -16,7 +16,7 @@ triangles in the same run is the yardstick. Writes bench/out/progressive.json.
 `--first-only` measures only the fixed cost before the first result (also part of the
 full run): one round (`Settings(rounds=1)`) of the bundled office (sample_blends/office.blend
 through the add-on's export, when bpy is installed; detail 'map', as the add-on bakes), the
-cube (detail 'map' and 'sensors') and the building (detail 'sensors'), with the wall and CPU seconds of the
+cube (detail 'map' and 'sensors') and the building (detail 'sensors' and 'map'), with the wall and CPU seconds of the
 setup (the map and the allocation pilot) and of the round, and the map's elements.
 """
 
@@ -164,7 +164,7 @@ def first_results(root: str) -> dict:
     with tempfile.TemporaryDirectory() as tmp:
         path = os.path.join(tmp, "building.json")
         building_file(path, **BUILDING)
-        scenes.append(("building", lambda: load_scene(path), ("sensors",)))
+        scenes.append(("building", lambda: load_scene(path), ("sensors", "map")))
         for name, make, details in scenes:
             scene = make()
             if scene is None:

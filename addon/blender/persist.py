@@ -48,25 +48,35 @@ def on_save_pre(*args):
 
 
 def _group_baked_scene():
-    """The first scene whose group bake is in memory (one group sidecar per file), or None."""
-    return next((sc for sc in bpy.data.scenes if sc.name in kept.KEPT), None)
+    """The first scene whose group bake is in memory (one group sidecar per file): Bake
+    Illumination's, else the render engine's; or None."""
+    for held in (kept.KEPT, kept.RENDERED):
+        scene = next((sc for sc in bpy.data.scenes if sc.name in held), None)
+        if scene is not None:
+            return scene
+    return None
 
 
 def _save_group_bake(path: str):
-    """Write the group bake in memory (if any) beside the .blend at `path`."""
+    """Write the group bake in memory (if any) beside the .blend at `path`: Bake
+    Illumination's (it serves the light-scene switch and the engine), else the render
+    engine's (F12: the engine only)."""
     scene = _group_baked_scene()
     if scene is None:
         return
     from .bake import core_settings
 
-    _export, gb, d = kept.KEPT[scene.name]
-    settings = core_settings(d)
+    if scene.name in kept.KEPT:
+        _export, gb, d = kept.KEPT[scene.name]
+        settings, source = core_settings(d), sidecar.BAKE_ILLUMINATION
+    else:
+        (gb, settings), source = kept.RENDERED[scene.name], sidecar.RENDER_ENGINE
     side = sidecar.group_sidecar_for(path)
     if sidecar.saved_group_parts(side) == sidecar.group_parts(gb.scene, settings):
         sidecar.LAST.update(group_saved=side, group_written=False)
         return  # already there (reopened, unchanged)
     if _written(
-        lambda: sidecar.write_group_sidecar(side, gb, settings),
+        lambda: sidecar.write_group_sidecar(side, gb, settings, source),
         side,
         "the light-group bake",
         "will need a bake again to switch light scenes",

@@ -23,10 +23,16 @@ KEPT: dict = {}
 TRIED: set = set()
 
 
+#: per Blender scene name: (core GroupBake, Settings) of the render engine's last group
+#: bakes (F12), saved with the file when Bake Illumination kept none (persist.py)
+RENDERED: dict = {}
+
+
 def forget():
     """Another file is open: no group bake of the old one is kept or tried."""
     KEPT.clear()
     TRIED.clear()
+    RENDERED.clear()
 
 
 def groups_of_rows(rows) -> tuple[dict, list]:

@@ -265,6 +265,9 @@ def forget_candidates():
 # when they are not.
 
 GROUP_FORMAT = "luxmap-groups-1"
+#: who made a group sidecar's bakes: Bake Illumination's serve the light-scene switch and
+#: the engine, the render engine's (F12, no sensor readings) the engine only
+BAKE_ILLUMINATION, RENDER_ENGINE = "Bake Illumination", "render engine"
 GROUP_SUFFIX = ".luxmap-groups.npz"
 #: what a group bake depends on, by the name a stale one gives it
 GROUP_PARTS = {**FINGERPRINT_PARTS, "groups": "light groups"}
@@ -286,14 +289,18 @@ def group_parts(scene, settings) -> dict:
     return parts
 
 
-def write_group_sidecar(path: str, gb, settings):
+def write_group_sidecar(path: str, gb, settings, source: str = BAKE_ILLUMINATION):
     """Write the group bake `gb` (core GroupBake) baked with `settings` (the run's, before
-    the groups' own seeds) to `path`, atomically. Raises OSError."""
+    the groups' own seeds) by `source` to `path`, atomically. Raises OSError."""
     from .engine.cache import render_fingerprint
     from .light_scenes import engine_settings
 
     names = list(gb.results)
-    out = {"format": np.array(GROUP_FORMAT), "groups": np.array(names, dtype=str)}
+    out = {
+        "format": np.array(GROUP_FORMAT),
+        "groups": np.array(names, dtype=str),
+        "source": np.array(source),
+    }
     for k, v in group_parts(gb.scene, settings).items():
         out["part_" + k] = np.array(v)
     for i, g in enumerate(names):
@@ -365,6 +372,11 @@ def read_group_sidecar(path: str, scene, settings):
             raise refuse(f"cannot be read ({' '.join(str(exc).split())})") from None
         if fmt != GROUP_FORMAT:
             raise refuse(f"is not a Luxmap group bake of this version ({GROUP_FORMAT})")
+        if "source" in d.files and str(d["source"]) == RENDER_ENGINE:
+            raise refuse(
+                "holds the render engine's bakes (F12 reads no calculation surfaces: they "
+                "render, but do not switch the faces' light scenes)"
+            )
         own = group_parts(scene, settings)
         differ = [GROUP_PARTS[k] for k in GROUP_PARTS if saved.get(k) != own[k]]
         if differ:

@@ -179,6 +179,11 @@ def _light_scene_rounds(engine, scene, rex, settings, camera, rs, progress, rend
     from ...bpyfree import light_scenes as kept
 
     bakes = kept.group_bakes(CACHE, rex, settings, progress, engine.test_break)
+    from ....core.bake.light_scenes import GroupBake
+
+    # what saving the file saves when Bake Illumination kept no group bake
+    groups = GroupBake(rex.scene, rex.scene.light_groups, {g: b.result for g, b in bakes})
+    kept.RENDERED[scene.name] = (groups, settings)
     name, dims = kept.active_light_scene(rex)
     renderer = kept.LightSceneRenderer(
         {g: make_renderer(b, engine.test_break) for g, b in bakes},

@@ -34,6 +34,20 @@ def two_group_cube():
     return scene
 
 
+def rendered_two_group_cube():
+    """two_group_cube rendering with Luxmap (16 × 9, the map variant), a camera inside,
+    and the light scenes "Work" and "Night"."""
+    scene = two_group_cube()
+    scene.render.engine = "LUXMAP"
+    scene.render.resolution_x, scene.render.resolution_y = 16, 9
+    scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = "MAP", 8
+    ms.camera(scene, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
+    for name in ("Work", "Night"):
+        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
+        scene.luxmap_light_scenes[-1].name = name
+    return scene
+
+
 def set_scene(scene, name, **dims):
     i = [ls.name for ls in scene.luxmap_light_scenes].index(name)
     scene.luxmap_light_scene_index = i
@@ -142,14 +156,7 @@ def test_group_bakes_are_saved_with_the_file_and_switch_after_reopening(tmp_path
     F12 renders the saved groups (no bake) and a light scene switches from them (no bake)
     to the very values it had before saving, bit for bit; a changed light, a changed group
     or a removed file is reported in one sentence naming it, and not used."""
-    scene = two_group_cube()
-    scene.render.engine = "LUXMAP"
-    scene.render.resolution_x, scene.render.resolution_y = 16, 9
-    scene.luxmap.engine_variant, scene.luxmap.engine_max_spp = "MAP", 8
-    ms.camera(scene, (2.0, 1.5, 3.0), (9.0, 9.0, 8.0))
-    for name in ("Work", "Night"):
-        assert bpy.ops.luxmap.light_scene_add() == {"FINISHED"}
-        scene.luxmap_light_scenes[-1].name = name
+    scene = rendered_two_group_cube()
     set_scene(scene, "Work", main=1.0, other=1.0)
     assert bpy.ops.luxmap.bake() == {"FINISHED"}
     cube = bpy.data.meshes["Cube"]
@@ -192,7 +199,7 @@ def test_a_failed_group_sidecar_write_keeps_the_groups_in_memory(tmp_path, monke
     scene = two_group_cube()
     assert bpy.ops.luxmap.bake() == {"FINISHED"}
 
-    def full_disk(path, gb, settings):
+    def full_disk(path, gb, settings, source):
         raise OSError(28, "No space left on device")
 
     monkeypatch.setattr(sidecar, "write_group_sidecar", full_disk)
@@ -327,3 +334,52 @@ def test_the_viewport_shows_the_active_light_scene_and_switches_by_a_sum():
         np.testing.assert_array_equal(s.latest().luminance_cdm2, frames["Work"])
     finally:
         assert s.stop(timeout=5.0)
+
+
+REOPEN_F12 = r"""
+import json, sys
+sys.path.insert(0, {root!r})
+import bpy
+from tests.fixtures.addon_session import luxmap_module
+final = luxmap_module("addon.blender.engine.final")
+sidecar = luxmap_module("addon.bpyfree.sidecar")
+bpy.ops.wm.open_mainfile(filepath={blend!r})
+bpy.ops.render.render(write_still=False)
+out = {{"f12": {{k: final.LAST_RENDER.get(k) for k in ("baked", "bake_source", "error")}}}}
+sc = bpy.context.scene
+sc.luxmap_light_scene_index = 1
+sc.luxmap_light_scenes[1].levels["other"].dim = 0.5
+out["switch"] = sidecar.LAST.get("group_message")
+print("RESULT " + json.dumps(out))
+"""
+
+
+def test_group_bakes_made_by_f12_are_saved_and_rendered_after_reopening(tmp_path):
+    """F12 made the group bakes (no Bake Illumination): saving keeps them beside the .blend,
+    F12 in a fresh session renders them without baking, and a light-scene switch says in
+    one sentence why they cannot re-write the faces."""
+    scene = rendered_two_group_cube()
+    kept.KEPT.clear()
+    cache.CACHE.clear()  # no group offered by an earlier Bake Illumination of this cube
+    bpy.ops.render.render(write_still=False)
+    assert final.LAST_RENDER["baked"] and scene.name in kept.RENDERED
+    blend = str(tmp_path / "f12.blend")
+    bpy.ops.wm.save_as_mainfile(filepath=blend)
+    side = blend + ".luxmap-groups.npz"
+    assert os.path.exists(side) and sidecar.LAST.get("group_written")
+    p = subprocess.run(
+        [sys.executable, "-c", REOPEN_F12.format(root=ROOT, blend=blend)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        cwd=ROOT,
+    )
+    line = [x for x in p.stdout.splitlines() if x.startswith("RESULT ")]
+    assert p.returncode == 0 and line, p.stdout[-2000:] + p.stderr[-3000:]
+    out = json.loads(line[0][7:])
+    assert out["f12"] == {"baked": False, "bake_source": side, "error": None}, out
+    assert out["switch"] == (
+        "the saved light-group bake f12.blend.luxmap-groups.npz holds the render engine's "
+        "bakes (F12 reads no calculation surfaces: they render, but do not switch the faces' "
+        "light scenes); bake again to switch light scenes without tracing"
+    )

@@ -45,7 +45,9 @@ class DirectLighting:
         self.visibility = Visibility(scene, tracer)
         # the images of low orders light surfaces (map, gathers); higher orders only
         # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
-        found, self.surface_order = surface_image_sources(scene) if mirror_images else (None, 0)
+        found, self.surface_order = (
+            surface_image_sources(scene, tracer) if mirror_images else (None, 0)
+        )
         images, covered = (
             (found.lights, found.covered)
             if found
@@ -172,7 +174,7 @@ class DirectLighting:
         which reaches a point on a surface as photons (its caustic read) but a point in
         the air only this way. Made on first use; their cap's note lands in `notes`."""
         if self._air_images is None:
-            found = image_sources(self.scene)
+            found = image_sources(self.scene, tracer=self.tracer)
             self._air_images = [img for img in found.lights if img.order > self.surface_order]
             self.notes = list(found.notes)
         out = np.zeros(len(points))

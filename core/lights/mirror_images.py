@@ -363,20 +363,58 @@ SURFACE_FLUX_SHARE = 0.05
 SURFACE_SEGMENTS = 36
 
 
-def surface_image_sources(scene) -> tuple[ImageSources, int]:
+#: sample points per mirror (its triangles' centroids and vertices pulled toward them) that
+#: `_mirrors_seen` casts a ray to from a light; a mirror none of them sees is taken as unseen
+MIRROR_SIGHT_POINTS = 64
+
+
+def _mirrors_seen(scene, tracer, position, groups, candidates) -> np.ndarray:
+    """(G,) bool: the mirror groups among `candidates` (G,) of which a light at `position`
+    sees some sample point (its first hit toward the point is the mirror itself)."""
+    pts, owner = [], []
+    for gi in np.flatnonzero(candidates):
+        tri = groups[gi].triangles
+        pick = tri[
+            np.linspace(0, len(tri) - 1, min(len(tri), MIRROR_SIGHT_POINTS // 4)).astype(int)
+        ]
+        c = scene.triangle_vertices[pick].mean(axis=1)
+        v = scene.triangle_vertices[pick] * 0.9 + 0.1 * c[:, None, :]
+        p = np.r_[c, v.reshape(-1, 3)]
+        pts.append(p)
+        owner.append(np.full(len(p), gi))
+    seen = np.zeros(len(groups), bool)
+    if not pts:
+        return seen
+    P, who = np.concatenate(pts), np.concatenate(owner)
+    d = P - np.asarray(position, float)[None, :]
+    r = np.linalg.norm(d, axis=1)
+    ok = r > 0
+    h = tracer.intersect(
+        np.repeat(np.asarray(position, float)[None, :], ok.sum(), 0), d[ok] / r[ok, None]
+    )
+    member = np.zeros(scene.n_triangles + 1, bool)
+    for gi in np.unique(who):
+        member[groups[gi].triangles] = True
+        hit_own = member[np.where(h.prim >= 0, h.prim, scene.n_triangles)] & (who[ok] == gi)
+        seen[gi] = bool(hit_own.any())
+        member[groups[gi].triangles] = False
+    return seen
+
+
+def surface_image_sources(scene, tracer=None) -> tuple[ImageSources, int]:
     """The image sources that light surfaces, and their highest order: every order up to
     `SURFACE_ORDER`, and each further order whole while it carries `SURFACE_FLUX_SHARE` of
     the lights' flux, is complete (no cap stopped it) and the images' reflections in all
     (Σ order) stay within `SURFACE_SEGMENTS`. The images are a prefix of `image_sources`'
     list (made order by order), so the light indices agree with it."""
-    found, order = image_sources(scene, max_order=SURFACE_ORDER), SURFACE_ORDER
+    found, order = image_sources(scene, max_order=SURFACE_ORDER, tracer=tracer), SURFACE_ORDER
     total = sum(float(light.flux_lm) for light in scene.lights if not light.is_image)
     while (
         found.stops
         and found.stops[0].reason == "order"
         and found.stops[0].flux_lm >= SURFACE_FLUX_SHARE * total
     ):
-        more = image_sources(scene, max_order=order + 1)
+        more = image_sources(scene, max_order=order + 1, tracer=tracer)
         if any(st.reason == "cap" for st in more.stops):
             break
         if sum(img.order for img in more.lights) > SURFACE_SEGMENTS:
@@ -396,7 +434,11 @@ class ImageSourceStop(NamedTuple):
 
 
 def image_sources(
-    scene, max_images: int = 256, max_order: int = 16, min_flux_fraction: float = 1e-4
+    scene,
+    max_images: int = 256,
+    max_order: int = 16,
+    min_flux_fraction: float = 1e-4,
+    tracer=None,
 ) -> ImageSources:
     """Image sources of every real point light in the planar mirror groups, order by order:
     order 1 the lights mirrored in every group, order N each image of order N − 1 mirrored
@@ -413,7 +455,9 @@ def image_sources(
     the mirror triangles whose reflection of light k (real lights, then the images) an
     image carries (their mirror part must then not also emit photons for light k);
     `stops` the `ImageSourceStop`s when the cap or `max_order` stopped images that carry
-    more than the flux bound, and `notes` one sentence each for them.
+    more than the flux bound, and `notes` one sentence each for them. With a `tracer`
+    (tracing/tracer.py), a real light has no image in a mirror it sees none of
+    (`_mirrors_seen`): that mirror's reflection of it, if any, travels as photons.
     """
     T = scene.n_triangles
     covered = [np.zeros(T, bool) for _ in scene.lights]
@@ -429,6 +473,20 @@ def image_sources(
         mask[g.triangles] = True
         masks.append(mask)
         outlines.append(_outline(scene, g))
+    # each mirror's bounding sphere: a real light whose emission misses it (a spot's cone,
+    # a downlight's table) has no image in it, nor do its descendants
+    centres = np.array([o.mean(axis=0) if len(o) else g.point for o, g in zip(outlines, groups)])
+    radii = np.array(
+        [np.linalg.norm(o - c, axis=1).max() if len(o) else 0.0 for o, c in zip(outlines, centres)]
+    )
+    reaches = {}
+    for k, light in enumerate(scene.lights):
+        if light.at_position and not light.is_image:
+            reach = light.may_reach_spheres(centres, radii)
+            reach = np.ones(len(groups), bool) if reach is None else np.asarray(reach, bool)
+            if tracer is not None:
+                reach = reach & _mirrors_seen(scene, tracer, light.position, groups, reach)
+            reaches[k] = reach
     tol = 1e-9 * scene.extent
     area_tol = (1e-9 * scene.extent) ** 2
     # (index in covered, light, group it was made in (-1: a real light), real light's flux)
@@ -449,6 +507,8 @@ def image_sources(
                 if abs(s) <= tol:
                     continue
                 if from_group < 0:
+                    if not reaches[k][gi]:
+                        continue  # the light does not shine on this mirror
                     part = outlines[gi]
                 else:
                     part = _lit_part(

@@ -438,3 +438,38 @@ def test_a_light_on_a_mirror_is_moved_in_front_of_it_with_a_note(gap_m):
     assert not [w for w in record if "from a surface" in str(w.message)]  # a mirror loses none
     np.testing.assert_allclose(res.sensor_illuminance_lx, ref, rtol=1e-5)
     assert any("lies on a mirror" in w for w in res.stats["warnings"])
+
+
+def test_a_light_has_no_image_in_a_mirror_it_cannot_light():
+    """Images only of mirrors a light shines on: a spot aimed down has none in a mirror
+    above it (outside its cone) nor in one behind an opaque wall (it sees no point of it),
+    and one in a mirror on the floor under it. Every mirror of a real model (a car's
+    chrome faces outside the room, each its own plane) was an image of every light in the
+    room before, up to the cap, all dark, each costing the map as much as a light."""
+    from luxmap.core.lights.spot import SpotLight
+
+    floor = np.array([[0, 0, 0], [2, 0, 0], [2, 2, 0], [0, 2, 0]], float)
+    above = floor + [0, 0, 3.0]
+    wall = np.array([[3, -1, -1], [3, 3, -1], [3, 3, 4], [3, -1, 4]], float)  # x = 3
+    behind = np.array([[4, 0, 0], [4, 0, 2], [4, 2, 2], [4, 2, 0]], float)  # x = 4
+    V = np.r_[floor, above, wall, behind]
+    F = np.r_[QUAD, QUAD[:, ::-1] + 4, QUAD + 8, QUAD + 12]
+    M = np.array([0, 0, 0, 0, 1, 1, 0, 0])
+    mats = [Material("mirror", specular=0.9), Material("wall", 0.5)]
+    spot = SpotLight([1.0, 1.0, 1.5], [0, 0, -1.0], 1000.0, cone_angle_deg=60.0)
+    sc = Scene(V, F, M, mats, [spot], np.zeros((0, 3)), np.zeros((0, 3)))
+    tracer = Tracer(sc)
+    first = [img for img in image_sources(sc, tracer=tracer).lights if img.order == 1]
+    assert len(first) == 1 and abs(first[0].position[2] + 1.5) < 1e-12  # in the floor
+    # a bare point light sees the floor, the mirror above and, the wall aside, not the one
+    # behind it
+    bare = Scene(
+        V, F, M, mats, [PointLight([1.0, 1.0, 1.5], 1000.0)], np.zeros((0, 3)), np.zeros((0, 3))
+    )
+    heights = sorted(
+        round(img.position[2], 9)
+        for img in image_sources(bare, tracer=Tracer(bare)).lights
+        if img.order == 1
+    )
+    assert heights == [-1.5, 4.5]
+    assert len([i for i in image_sources(bare).lights if i.order == 1]) == 3  # no tracer: all

@@ -11,7 +11,8 @@ Luxmap is the core CLI (`python -m luxmap.core run`, bench_interactive.run_cli) 
 budgets; Radiance is `oconv` + `rtrace -I` (pyradiance's binaries) at growing ambient
 divisions, without the ambient cache (-aa 0: every point its own hemisphere) and with it
 (Radiance's defaults, -aa 0.1); on the cube 24 bounces and a reflection limit of 24 (the
-default limit of 10 leaves the cube 1.2 % dark: the light of further bounces is missing);
+default limit of 10 leaves the cube 1.2 % dark: the light of further bounces is missing),
+without the cache only (with it, 24 bounces took over 3 minutes at -ad 64);
 its geometry written from the same triangles and its light
 and sky given in the same photometric numbers (a radiance in cd/m2 reads back as lx).
 Cycles is bench/cycles_cube.py's curve, run in the same process when `--cycles` is given
@@ -78,17 +79,11 @@ LUXMAP = {
 #: Radiance's settings per scene: (label, rtrace options)
 RADIANCE = {
     "cube": [
-        *(
-            (
-                f"-ab 24 -ad {ad} -aa 0",
-                ["-ab", "24", "-lr", "-24", "-ad", str(ad), "-aa", "0", "-lw", "1e-6"],
-            )
-            for ad in (8, 16, 32, 64)
-        ),
-        *(
-            (f"-ab 24 -ad {ad} (cache)", ["-ab", "24", "-lr", "-24", "-ad", str(ad), "-lw", "1e-6"])
-            for ad in (64, 128, 256)
-        ),
+        (
+            f"-ab 24 -ad {ad} -aa 0",
+            ["-ab", "24", "-lr", "-24", "-ad", str(ad), "-aa", "0", "-lw", "1e-6"],
+        )
+        for ad in (8, 16, 24, 32, 48, 64)
     ],
     "room": [
         *(

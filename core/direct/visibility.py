@@ -167,31 +167,37 @@ class Visibility:
         # on the plane and miss it)
         n_b = np.broadcast_to(source.plane_normal, origins.shape)
         s0 = (origins - source.plane_point) @ source.plane_normal
-        at_edge = (
+        e = np.flatnonzero(
             (np.abs(s0) <= 4 * tr.offset_distance(origins, n_b))
             & (directions @ source.plane_normal < 0)
-            & source.within_aperture(origins)
         )
-        if at_edge.any():
-            e = np.flatnonzero(at_edge)
+        e = e[source.within_aperture(origins[e])]
+        rest = np.ones(len(origins), bool)
+        if len(e):
             out[e] = self._reflect_at(source, origins[e] - s0[e, None] * n_b[e], None)
-        T, blocker, t_m = self.through_glass(origins, directions, distances)
-        ok = (blocker >= 0) & ~at_edge
+            rest[e] = False
+        i = np.flatnonzero(rest)  # traced on toward the mirror
+        T, blocker, t_m = (
+            self.through_glass(origins[i], directions[i], distances[i])
+            if len(e)
+            else self.through_glass(origins, directions, distances)
+        )
+        ok = blocker >= 0
         ok[ok] = source.group[blocker[ok]]
-        i = np.flatnonzero(ok)
+        T, t_m, blocker, i = T[ok], t_m[ok], blocker[ok], i[ok]
         if len(i) == 0:
             return out
-        m = origins[i] + t_m[i, None] * directions[i]
+        m = origins[i] + t_m[:, None] * directions[i]
         m -= (
             np.einsum("ij,j->i", m - source.plane_point, source.plane_normal)[:, None]
             * source.plane_normal
         )
         # met from the mirror's front (the side its source is on), not through its back
         front = np.einsum("ij,j->i", directions[i], source.plane_normal) < 0
-        i, m, prim = i[front], m[front], blocker[i][front]
+        i, m, prim, T = i[front], m[front], blocker[front], T[front]
         if len(i) == 0:
             return out
-        out[i] = T[i] * self._reflect_at(source, m, prim)
+        out[i] = T * self._reflect_at(source, m, prim)
         return out
 
     def _reflect_at(self, source, m, prim) -> np.ndarray:

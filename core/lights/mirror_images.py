@@ -392,12 +392,12 @@ def _mirrors_seen(scene, tracer, position, groups, candidates) -> np.ndarray:
     h = tracer.intersect(
         np.repeat(np.asarray(position, float)[None, :], ok.sum(), 0), d[ok] / r[ok, None]
     )
-    member = np.zeros(scene.n_triangles + 1, bool)
-    for gi in np.unique(who):
-        member[groups[gi].triangles] = True
-        hit_own = member[np.where(h.prim >= 0, h.prim, scene.n_triangles)] & (who[ok] == gi)
-        seen[gi] = bool(hit_own.any())
-        member[groups[gi].triangles] = False
+    # each mirror triangle's group (the groups partition them), −1 elsewhere and for a miss
+    group_of = np.full(scene.n_triangles + 1, -1, np.int64)
+    for gi, g in enumerate(groups):
+        group_of[g.triangles] = gi
+    own = group_of[np.where(h.prim >= 0, h.prim, scene.n_triangles)] == who[ok]
+    seen[who[ok][own]] = True
     return seen
 
 

@@ -22,10 +22,16 @@ Two entry points:
 from __future__ import annotations
 
 import copy
+import threading
 
 import numpy as np
 
-from ..lights.mirror_images import image_sources, lights_off_mirrors, surface_image_sources
+from ..lights.mirror_images import (
+    ImageOrders,
+    image_sources,
+    lights_off_mirrors,
+    surface_image_sources,
+)
 from ..sampling.hashing import LIGHT_SELECT_STREAM, point_uniforms, stream_seed
 from ..sampling.quadrature import fibonacci_sphere
 from .element_flux import ElementFlux, element_flux
@@ -45,8 +51,10 @@ class DirectLighting:
         self.visibility = Visibility(scene, tracer)
         # the images of low orders light surfaces (map, gathers); higher orders only
         # sensors in the air (air_image_illuminance_at): on surfaces photons carry them
+        #: the image sources made order by order: the surface orders now, the air's on use
+        self._image_orders = ImageOrders(scene, tracer=tracer) if mirror_images else None
         found, self.surface_order = (
-            surface_image_sources(scene, tracer) if mirror_images else (None, 0)
+            surface_image_sources(scene, orders=self._image_orders) if mirror_images else (None, 0)
         )
         images, covered = (
             (found.lights, found.covered)
@@ -54,6 +62,7 @@ class DirectLighting:
             else ([], [np.zeros(scene.n_triangles, bool) for _ in scene.lights])
         )
         self._air_images: list | None = None if mirror_images else []
+        self._air_lock = threading.Lock()
         #: notes for the results: image sources of sensors in the air that a cap stopped
         self.notes: list[str] = []
         #: real lights first, then the image sources of planar mirrors (lights/mirror_images.py)
@@ -173,10 +182,11 @@ class DirectLighting:
         at points in the air facing `normals` (N, 3): light three or more mirrors reflect,
         which reaches a point on a surface as photons (its caustic read) but a point in
         the air only this way. Made on first use; their cap's note lands in `notes`."""
-        if self._air_images is None:
-            found = image_sources(self.scene, tracer=self.tracer)
-            self._air_images = [img for img in found.lights if img.order > self.surface_order]
-            self.notes = list(found.notes)
+        with self._air_lock:  # gathers of several randomisations may ask at once
+            if self._air_images is None:
+                found = image_sources(self.scene, orders=self._image_orders)
+                self._air_images = [img for img in found.lights if img.order > self.surface_order]
+                self.notes = list(found.notes)
         out = np.zeros(len(points))
         for img in self._air_images:
             out += image_illuminance(img, points, normals, self.visibility)

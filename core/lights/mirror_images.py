@@ -401,25 +401,29 @@ def _mirrors_seen(scene, tracer, position, groups, candidates) -> np.ndarray:
     return seen
 
 
-def surface_image_sources(scene, tracer=None) -> tuple[ImageSources, int]:
+def surface_image_sources(scene, tracer=None, orders=None) -> tuple[ImageSources, int]:
     """The image sources that light surfaces, and their highest order: every order up to
     `SURFACE_ORDER`, and each further order whole while it carries `SURFACE_FLUX_SHARE` of
     the lights' flux, is complete (no cap stopped it) and the images' reflections in all
     (Σ order) stay within `SURFACE_SEGMENTS`. The images are a prefix of `image_sources`'
-    list (made order by order), so the light indices agree with it."""
-    found, order = image_sources(scene, max_order=SURFACE_ORDER, tracer=tracer), SURFACE_ORDER
+    list (made order by order), so the light indices agree with it; given `orders` (an
+    `ImageOrders` of the same scene), they are made there, and `image_sources` with the
+    same `orders` goes on from them."""
+    orders = ImageOrders(scene, tracer=tracer) if orders is None else orders
+    found = image_sources(scene, max_order=SURFACE_ORDER, orders=orders)
+    order = SURFACE_ORDER
     total = sum(float(light.flux_lm) for light in scene.lights if not light.is_image)
     while (
         found.stops
         and found.stops[0].reason == "order"
         and found.stops[0].flux_lm >= SURFACE_FLUX_SHARE * total
     ):
-        more = image_sources(scene, max_order=order + 1, tracer=tracer)
-        if any(st.reason == "cap" for st in more.stops):
+        cands = orders.pending()
+        if len(cands) > orders.max_images - len(orders.images):
+            break  # the cap would stop part of this order
+        if sum(img.order for img in orders.images) + (order + 1) * len(cands) > SURFACE_SEGMENTS:
             break
-        if sum(img.order for img in more.lights) > SURFACE_SEGMENTS:
-            break
-        found, order = more, order + 1
+        found, order = image_sources(scene, max_order=order + 1, orders=orders), order + 1
     return found, order
 
 
@@ -433,12 +437,145 @@ class ImageSourceStop(NamedTuple):
     flux_lm: float
 
 
+class ImageOrders:
+    """The image sources of a scene made order by order (`image_sources` describes them),
+    kept so that a later call for higher orders goes on from the orders made: the images
+    that light surfaces and those that light only sensors in the air come from one pass.
+
+    `images` the images made (orders 1 … `order`), `caps` the `ImageSourceStop`s of the cap;
+    `pending()` the candidates of the next order, brightest first."""
+
+    def __init__(self, scene, max_images: int = 256, min_flux_fraction: float = 1e-4, tracer=None):
+        self.scene = scene
+        self.max_images = max_images
+        self.min_flux_fraction = min_flux_fraction
+        self.images: list = []
+        self.caps: list[ImageSourceStop] = []
+        self.order = 0
+        self._pending: list | None = None
+        T = scene.n_triangles
+        self.groups = groups = planar_mirror_groups(scene)
+        self._masks, self._outlines = [], []
+        for g in groups:
+            mask = np.zeros(T, bool)
+            mask[g.triangles] = True
+            self._masks.append(mask)
+            self._outlines.append(_outline(scene, g))
+        # (index among the direct lights, light, group it was made in (-1: a real light),
+        # real light's flux); a mirrored sun: photons
+        self._sources = [
+            (k, light, -1, float(light.flux_lm))
+            for k, light in enumerate(scene.lights)
+            if light.at_position and not light.is_image
+        ]
+        if not groups:
+            self._sources = []
+            return
+        # each mirror's bounding sphere: a real light whose emission misses it (a spot's
+        # cone, a downlight's table) has no image in it, nor do its descendants
+        outlines = self._outlines
+        centres = np.array(
+            [o.mean(axis=0) if len(o) else g.point for o, g in zip(outlines, groups)]
+        )
+        radii = np.array(
+            [
+                np.linalg.norm(o - c, axis=1).max() if len(o) else 0.0
+                for o, c in zip(outlines, centres)
+            ]
+        )
+        self._reaches = {}
+        for k, light, _, _ in self._sources:
+            reach = light.may_reach_spheres(centres, radii)
+            reach = np.ones(len(groups), bool) if reach is None else np.asarray(reach, bool)
+            if tracer is not None:
+                reach = reach & _mirrors_seen(scene, tracer, light.position, groups, reach)
+            self._reaches[k] = reach
+
+    def pending(self) -> list:
+        """The candidates of order `order` + 1: (flux estimate lm, source index, image,
+        group, real light's flux), brightest first; [] when no light passes further."""
+        if self._pending is None:
+            self._pending = self._candidates(self.order + 1)
+        return self._pending
+
+    def _candidates(self, order: int) -> list:
+        scene, groups = self.scene, self.groups
+        tol = 1e-9 * scene.extent
+        area_tol = (1e-9 * scene.extent) ** 2
+        cands = []
+        for k, light, from_group, flux0 in self._sources:
+            for gi, g in enumerate(groups):
+                if from_group >= 0 and (
+                    from_group == gi or _same_plane(groups[from_group], g, scene.extent)
+                ):
+                    continue  # its own plane: the light comes back to where it was
+                s = float(np.dot(light.position - g.point, g.normal))
+                if abs(s) <= tol:
+                    continue
+                if from_group < 0:
+                    if not self._reaches[k][gi]:
+                        continue  # the light does not shine on this mirror
+                    part = self._outlines[gi]
+                else:
+                    part = _lit_part(
+                        self._outlines[gi],
+                        light.position,
+                        light.aperture,
+                        light.plane_point,
+                        light.plane_normal,
+                        tol,
+                    )
+                if _polygon_area(part) <= area_tol:
+                    continue  # its light does not reach this mirror
+                nn = g.normal if s > 0 else -g.normal
+                img = VirtualLight(
+                    light.position - 2 * s * g.normal,
+                    light,
+                    k,
+                    g.point,
+                    nn,
+                    float(g.reflectance),
+                    self._masks[gi],
+                    name=f"{light.name or k} in mirror"
+                    + ("" if order == 1 else " twice" if order == 2 else f" {order} times"),
+                    order=order,
+                    aperture=part,
+                )
+                flux = _flux_estimate(img, part)
+                if flux < self.min_flux_fraction * flux0:
+                    continue  # negligible: it and its descendants stay photons
+                cands.append((flux, k, img, gi, flux0))
+        cands.sort(key=lambda c: -c[0])
+        return cands
+
+    def advance(self) -> None:
+        """Make the next order: its candidates, the brightest that the cap leaves room for
+        (the rest recorded in `caps`)."""
+        cands = self.pending()
+        room = self.max_images - len(self.images)
+        if len(cands) > room:
+            rest = cands[room:]
+            self.caps.append(
+                ImageSourceStop(len(rest), self.order + 1, "cap", float(sum(c[0] for c in rest)))
+            )
+            cands = cands[:room]
+        n_lights = len(self.scene.lights)
+        made = []
+        for _flux, _k, img, gi, flux0 in cands:
+            self.images.append(img)
+            made.append((n_lights + len(self.images) - 1, img, gi, flux0))
+        self._sources = made
+        self.order += 1
+        self._pending = None
+
+
 def image_sources(
     scene,
     max_images: int = 256,
     max_order: int = 16,
     min_flux_fraction: float = 1e-4,
     tracer=None,
+    orders: ImageOrders | None = None,
 ) -> ImageSources:
     """Image sources of every real point light in the planar mirror groups, order by order:
     order 1 the lights mirrored in every group, order N each image of order N − 1 mirrored
@@ -458,113 +595,35 @@ def image_sources(
     more than the flux bound, and `notes` one sentence each for them. With a `tracer`
     (tracing/tracer.py), a real light has no image in a mirror it sees none of
     (`_mirrors_seen`): that mirror's reflection of it, if any, travels as photons.
+    Given `orders` (an `ImageOrders` of this scene; it then holds `max_images`,
+    `min_flux_fraction` and the tracer), the orders it made already are not made again.
     """
-    T = scene.n_triangles
-    covered = [np.zeros(T, bool) for _ in scene.lights]
-    images: list = []
-    groups = planar_mirror_groups(scene)
-    stops: list[ImageSourceStop] = []
+    if orders is None:
+        orders = ImageOrders(scene, max_images, min_flux_fraction, tracer)
+    elif orders.order > max_order:
+        raise ValueError(
+            f"image_sources: orders up to {orders.order} were made already; "
+            f"ask for {max_order} or more"
+        )
+    while orders.order < max_order and orders.pending():
+        orders.advance()
+    images = [img for img in orders.images if img.order <= max_order]
+    stops = [st for st in orders.caps if st.order <= max_order]
+    cands = orders.pending() if orders.order == max_order else []
+    if cands:
+        stops.append(
+            ImageSourceStop(len(cands), max_order + 1, "order", float(sum(c[0] for c in cands)))
+        )
+    covered = [np.zeros(scene.n_triangles, bool) for _ in range(len(scene.lights) + len(images))]
+    for img in images:
+        covered[img.source_index] |= img.group
     notes: list[str] = []
-    if not groups:
-        return ImageSources(images, covered, stops, notes)
-    masks, outlines = [], []
-    for g in groups:
-        mask = np.zeros(T, bool)
-        mask[g.triangles] = True
-        masks.append(mask)
-        outlines.append(_outline(scene, g))
-    # each mirror's bounding sphere: a real light whose emission misses it (a spot's cone,
-    # a downlight's table) has no image in it, nor do its descendants
-    centres = np.array([o.mean(axis=0) if len(o) else g.point for o, g in zip(outlines, groups)])
-    radii = np.array(
-        [np.linalg.norm(o - c, axis=1).max() if len(o) else 0.0 for o, c in zip(outlines, centres)]
-    )
-    reaches = {}
-    for k, light in enumerate(scene.lights):
-        if light.at_position and not light.is_image:
-            reach = light.may_reach_spheres(centres, radii)
-            reach = np.ones(len(groups), bool) if reach is None else np.asarray(reach, bool)
-            if tracer is not None:
-                reach = reach & _mirrors_seen(scene, tracer, light.position, groups, reach)
-            reaches[k] = reach
-    tol = 1e-9 * scene.extent
-    area_tol = (1e-9 * scene.extent) ** 2
-    # (index in covered, light, group it was made in (-1: a real light), real light's flux)
-    sources = [
-        (k, light, -1, float(light.flux_lm))
-        for k, light in enumerate(scene.lights)
-        if light.at_position and not light.is_image
-    ]  # a mirrored sun: photons
-    for order in range(1, max_order + 2):
-        cands = []
-        for k, light, from_group, flux0 in sources:
-            for gi, g in enumerate(groups):
-                if from_group >= 0 and (
-                    from_group == gi or _same_plane(groups[from_group], g, scene.extent)
-                ):
-                    continue  # its own plane: the light comes back to where it was
-                s = float(np.dot(light.position - g.point, g.normal))
-                if abs(s) <= tol:
-                    continue
-                if from_group < 0:
-                    if not reaches[k][gi]:
-                        continue  # the light does not shine on this mirror
-                    part = outlines[gi]
-                else:
-                    part = _lit_part(
-                        outlines[gi],
-                        light.position,
-                        light.aperture,
-                        light.plane_point,
-                        light.plane_normal,
-                        tol,
-                    )
-                if _polygon_area(part) <= area_tol:
-                    continue  # its light does not reach this mirror
-                nn = g.normal if s > 0 else -g.normal
-                img = VirtualLight(
-                    light.position - 2 * s * g.normal,
-                    light,
-                    k,
-                    g.point,
-                    nn,
-                    float(g.reflectance),
-                    masks[gi],
-                    name=f"{light.name or k} in mirror"
-                    + ("" if order == 1 else " twice" if order == 2 else f" {order} times"),
-                    order=order,
-                    aperture=part,
-                )
-                flux = _flux_estimate(img, part)
-                if flux < min_flux_fraction * flux0:
-                    continue  # negligible: it and its descendants stay photons
-                cands.append((flux, k, img, gi, flux0))
-        if not cands:
-            break
-        cands.sort(key=lambda c: -c[0])
-        if order > max_order:
-            stops.append(
-                ImageSourceStop(len(cands), order, "order", float(sum(c[0] for c in cands)))
-            )
-            break
-        room = max_images - len(images)
-        if len(cands) > room:
-            rest = cands[room:]
-            stops.append(ImageSourceStop(len(rest), order, "cap", float(sum(c[0] for c in rest))))
-            cands = cands[:room]
-        made = []
-        for _flux, k, img, gi, flux0 in cands:
-            images.append(img)
-            covered.append(np.zeros(T, bool))
-            covered[k] |= masks[gi]
-            made.append((len(covered) - 1, img, gi, flux0))
-        sources = made
     total = sum(
         float(light.flux_lm) for light in scene.lights if light.at_position and not light.is_image
     )
     if stops:
         why = (
-            f"the cap of {max_images} image sources"
+            f"the cap of {orders.max_images} image sources"
             if stops[0].reason == "cap"
             else f"the largest order {max_order}"
         )

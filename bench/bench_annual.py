@@ -60,6 +60,23 @@ W, D, H = 25.0, 10.0, 3.0
 WIN_X, WIN_Z = (0.5, 24.5), (0.9, 2.4)
 RHO = {"floor": 0.2, "wall": 0.5, "ceiling": 0.8}
 PY = os.path.join(ROOT, ".venv", "bin", "python")
+#: rcontrib's processes (-n): the machine's 2 cores
+RADIANCE_PROCS = 2
+#: Luxmap's paths per sensor (× 8 randomisations), the full table and --quick; the few paths
+#: give the time at Radiance's error (its best settings here are a few % off)
+SWEEP = (16, 32, 64, 128, 256, 512)
+SWEEP_QUICK = (64, 128)
+#: Radiance's (-ab, -ad, -lw): Honeybee's default and growing -ab, to -ab 8 -lw 1e-7 where
+#: its mean converges (--convergence); its error is then its own noise at -ad 4096
+RADIANCE = (
+    (2, 1024, 1e-3),
+    (2, 5000, 2e-5),
+    (3, 4096, 1e-4),
+    (4, 4096, 2e-5),
+    (6, 4096, 1e-6),
+    (8, 4096, 1e-7),
+)
+RADIANCE_QUICK = ((2, 1024, 1e-3), (3, 4096, 1e-4))
 
 
 def office():
@@ -188,7 +205,8 @@ def radiance_run(tmp, env, ab, ad, lw, sun_dirs, sky, weather_path, n_points):
     oct_ = os.path.join(tmp, "room.oct")
     with open(oct_, "wb") as f:
         subprocess.run(["oconv", "room.rad"], cwd=tmp, stdout=f, env=env, check=True)
-    common = ["-I+", "-y", str(n_points), "-lw", str(lw), "-faa"]
+    # both cores, as Luxmap's Embree threads use them
+    common = ["-I+", "-y", str(n_points), "-lw", str(lw), "-faa", "-n", str(RADIANCE_PROCS)]
     with open(pts) as f:
         src = f.read()
     tot = subprocess.run(
@@ -224,6 +242,8 @@ def radiance_run(tmp, env, ab, ad, lw, sun_dirs, sky, weather_path, n_points):
         [
             "rcontrib",
             "-I+",
+            "-n",
+            str(RADIANCE_PROCS),
             "-ab",
             "0",
             "-dc",
@@ -488,6 +508,31 @@ def plot(record, path=CHART):
     fig.savefig(path, dpi=110)
 
 
+def equal_error(rows) -> list:
+    """Per Radiance row, Luxmap's fastest run at least as accurate (RMS error of the annual
+    means) and the ratio of their times: a lower bound of the ratio at equal error."""
+    lux = [x for x in rows if x["tool"] == "luxmap"]
+    out = []
+    for x in rows:
+        if x["tool"] != "radiance":
+            continue
+        match = [y for y in lux if y["rms_rel_mean"] <= x["rms_rel_mean"]]
+        if match:
+            m = min(match, key=lambda y: y["time_s"])
+            out.append(
+                {
+                    "radiance": x["settings"],
+                    "radiance_rms": x["rms_rel_mean"],
+                    "radiance_time_s": x["time_s"],
+                    "luxmap": m["settings"],
+                    "luxmap_rms": m["rms_rel_mean"],
+                    "luxmap_time_s": m["time_s"],
+                    "ratio": x["time_s"] / m["time_s"],
+                }
+            )
+    return out
+
+
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else argv
     if "--chart" in argv:  # redraw the chart from the record
@@ -552,7 +597,7 @@ def main(argv=None) -> int:
             "ASE_diff_pp": 100 * (ase - ref_ase),
         }
 
-    sweep = (64, 128) if quick else (64, 128, 256, 512)
+    sweep = SWEEP_QUICK if quick else SWEEP
     # sDA has no independent reference here (it needs every hour): against the sweep's
     # largest run, which is traced first
     dt, res, E, SE, sun = luxmap_run(tmp, sweep[-1], 8, 1, f"p{sweep[-1]}")
@@ -590,11 +635,7 @@ def main(argv=None) -> int:
     with open(os.path.join(tmp, "points.txt"), "w") as f:
         f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions))
     sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
-    for ab, ad, lw in (
-        ((2, 1024, 1e-3), (3, 4096, 1e-4))
-        if quick
-        else ((2, 1024, 1e-3), (2, 5000, 2e-5), (3, 4096, 1e-4), (4, 4096, 2e-5))
-    ):
+    for ab, ad, lw in RADIANCE_QUICK if quick else RADIANCE:
         dt, Dt, Dd, Ds = radiance_run(
             tmp,
             env,
@@ -632,8 +673,16 @@ def main(argv=None) -> int:
         "triangles": int(sc.n_triangles),
         "reference": reference,
         "rows": rows,
+        "equal_error": equal_error(rows),
         "quick": quick,
     }
+    for x in record["equal_error"]:
+        print(
+            f"at Radiance's error ({x['radiance']}, RMS {x['radiance_rms']:.4f}, "
+            f"{x['radiance_time_s']:.0f} s): luxmap {x['luxmap']} (RMS {x['luxmap_rms']:.4f}, "
+            f"{x['luxmap_time_s']:.0f} s), {x['ratio']:.1f}x less time",
+            flush=True,
+        )
     run.save(record)
     plot(record)
     return 0

@@ -214,15 +214,6 @@ class Coefficients(NamedTuple):
     sun_bins: SunBins | None = None
 
 
-def coefficient_bytes(sensors: int, settings: CoefficientSettings) -> int:
-    """Bytes of the R coefficient matrices of `sensors` sensors (float32)."""
-    f = (
-        GridBasis(settings.direct_step_deg).n_functions
-        + basis_from_name(settings.basis).n_functions
-    )
-    return 4 * settings.scrambles * sensors * f
-
-
 def bake_coefficients(
     scene,
     settings: CoefficientSettings | None = None,
@@ -327,7 +318,7 @@ def bake_coefficients(
         "pool_points": int(pooled),
         "rays": int(tracer.rays_traced - rays0),
         "dropped_paths": int(lost),
-        "coefficient_bytes": int(D.nbytes + I.nbytes),
+        "coefficient_bytes": int(D.nbytes + I.nbytes + (U.nbytes if B else 0)),
         "time_s": time.perf_counter() - t0,
     }
     return Coefficients(D, I, dbasis, ibasis, points, normals, stats, U if B else None, suns)

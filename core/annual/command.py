@@ -75,6 +75,12 @@ def add_arguments(a, scene_file: bool = True, defaults: bool = True):
         help="sky basis of the inter-reflected light: reinhart:MF (MF 1-6; 1 = 145 patches)",
     )
     a.add_argument(
+        "--sun-basis",
+        default=dflt("reinhart:2"),
+        help="bins of the inter-reflected sun: reinhart:MF (MF 2: ~6 degrees, the patches "
+        "holding a sun of the year)",
+    )
+    a.add_argument(
         "--direct-step",
         type=float,
         default=dflt(3.0),
@@ -214,6 +220,7 @@ def settings_from_args(args, base: AnnualSettings) -> AnnualSettings:
         scrambles=given("scrambles", c.scrambles),
         seed=given("seed", c.seed),
         basis=given("basis", c.basis),
+        sun_basis=given("sun_basis", c.sun_basis),
         direct_step_deg=given("direct_step", c.direct_step_deg),
         portals=given("portals", c.portals),
     )

@@ -149,12 +149,16 @@ def memory_estimate(
     indirect_functions: int,
     block: int = BLOCK_HOURS,
     states: int = 1,
+    sun_bins: int = 0,
 ) -> dict:
-    """Bytes an annual run holds at once (float32): coefficients (per shading state, ×2: the
-    bake's and the product's copy of the columns reached, at most both at once), one
+    """Bytes an annual run holds at once (float32): coefficients (per shading state: the
+    sky's ×2, the bake's and the product's copy of the columns reached, at most both at
+    once; the inter-reflected sun's R × S × B once, the product reads the bake's), one
     block's sun factors, one block of hourly illuminance per state (×3 for the product's
     temporaries), the random walks' working set, per-point metric tallies."""
-    coeff = 2 * 4 * scrambles * sensors * (direct_functions + indirect_functions) * states
+    coeff = (
+        4 * scrambles * sensors * (2 * (direct_functions + indirect_functions) + sun_bins) * states
+    )
     sun = 4 * sensors * block * 2
     blk = 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16

@@ -73,18 +73,26 @@ class AnnualSettings:
 CHUNK_BYTES = 1 << 30
 
 
-def chunk_size(points: int, settings: AnnualSettings) -> int:
-    """Points per chunk: as many as CHUNK_BYTES of float32 coefficients hold (R × F × 4 B
-    each, per shading state), at least 1, at most all."""
+def chunk_size(points: int, settings: AnnualSettings, sun_bins: int | None = None) -> int:
+    """Points per chunk: as many as CHUNK_BYTES of float32 coefficients hold (R × (F_d +
+    F_i + B) × 4 B each, per shading state; B the sun bins, `sun_bins` or at most
+    `max_sun_bins`), at least 1, at most all."""
     c = settings.coefficients
     states = 2 if settings.blinds_materials else 1
+    B = max_sun_bins(c) if sun_bins is None else sun_bins
     per = (
         4
         * c.scrambles
         * states
-        * (GridBasis(c.direct_step_deg).n_functions + basis_from_name(c.basis).n_functions)
+        * (GridBasis(c.direct_step_deg).n_functions + basis_from_name(c.basis).n_functions + B)
     )
     return max(1, min(points, CHUNK_BYTES // per))
+
+
+def max_sun_bins(coefficients: CoefficientSettings) -> int:
+    """The most sun bins a year can need: every function of the sun basis but the ground
+    (a year's suns fill a band of it: 185 of MF:2's 577 sky patches at 52° N)."""
+    return basis_from_name(coefficients.sun_basis).n_functions - 1
 
 
 def sensor_points(tracer, scene):
@@ -255,13 +263,15 @@ def run_chunk(
     return ChunkPart(tally, stats, coefficients_s, time.perf_counter() - t2, hourly)
 
 
-def plan(scene, settings: AnnualSettings) -> dict:
+def plan(scene, settings: AnnualSettings, sun_bins: int | None = None) -> dict:
     """The memory plan of a run (hourly.memory_estimate for one chunk of points, plus the
-    tallies of all points) before anything is traced."""
+    tallies of all points) before anything is traced; `sun_bins` the year's sun bins B
+    (None: at most `max_sun_bins`)."""
     c = settings.coefficients
     states = 2 if settings.blinds_materials else 1
     S = scene.n_sensors
-    chunk = settings.chunk_points or chunk_size(S, settings)
+    B = max_sun_bins(c) if sun_bins is None else sun_bins
+    chunk = settings.chunk_points or chunk_size(S, settings, B)
     est = memory_estimate(
         min(S, chunk),
         8760,
@@ -271,6 +281,7 @@ def plan(scene, settings: AnnualSettings) -> dict:
         basis_from_name(c.basis).n_functions,
         settings.block_hours,
         states,
+        B,
     )
     tallies = 8 * c.scrambles * S * (12 + len(settings.metrics.udi_lx)) + 4 * 6 * c.scrambles * 8760
     est["total_bytes"] += tallies - est["tallies_bytes"]
@@ -298,15 +309,6 @@ def run_annual(
     progress = progress or (lambda fraction, message: None)
     t0 = time.perf_counter()
     timings = {}
-    est = plan(scene, st)
-    if log is not None:
-        log(
-            f"memory estimate: {est['total_bytes'] / 2**30:.2f} GiB ({scene.n_sensors:,} points in "
-            f"{est['chunks']} chunk(s) of {est['chunk_points']:,}, {st.coefficients.scrambles} "
-            f"randomisations: coefficients {est['coefficients_bytes'] / 2**20:.0f} MiB per chunk, "
-            f"blocks of {st.block_hours} h {est['block_bytes'] / 2**20:.0f} MiB, tallies "
-            f"{est['tallies_bytes'] / 2**20:.0f} MiB)"
-        )
     if st.blinds_materials and st.blinds_transmission is None:
         raise ValueError("blinds materials were named without the blinds' transmission")
     occ = occupied_hours(
@@ -322,6 +324,25 @@ def run_annual(
     progress(0.0, "the hourly sky")
     sky = hourly_sky(weather, st.ground_reflectance, st.ground, st.north_offset_deg)
     timings["sky_s"] = time.perf_counter() - t0
+    up = np.flatnonzero(sky.direct_normal_lx > 0)
+    suns = (
+        sun_bins(
+            basis_from_name(st.coefficients.sun_basis),
+            sky.sun_direction[up],
+            sky.direct_normal_lx[up],
+        )
+        if len(up)
+        else None
+    )
+    est = plan(scene, st, 0 if suns is None else len(suns.functions))
+    if log is not None:
+        log(
+            f"memory estimate: {est['total_bytes'] / 2**30:.2f} GiB ({scene.n_sensors:,} points in "
+            f"{est['chunks']} chunk(s) of {est['chunk_points']:,}, {st.coefficients.scrambles} "
+            f"randomisations: coefficients {est['coefficients_bytes'] / 2**20:.0f} MiB per chunk, "
+            f"blocks of {st.block_hours} h {est['block_bytes'] / 2**20:.0f} MiB, tallies "
+            f"{est['tallies_bytes'] / 2**20:.0f} MiB)"
+        )
     daylight = en17037_daylight_hours(sky.diffuse_horizontal_lx)
     t1 = time.perf_counter()
     R = st.coefficients.scrambles
@@ -329,7 +350,7 @@ def run_annual(
     tracers = [Tracer(sc) for sc in scenes]
     H = sky.n_hours
     blocks = np.array_split(np.arange(H), math.ceil(H / st.block_hours))
-    chunk = st.chunk_points or chunk_size(S, st)
+    chunk = est["chunk_points"]
     if client is not None and not st.chunk_points:  # two tasks per worker at least
         n = max(1, len(client.scheduler_info().get("workers", {})))
         chunk = min(chunk, max(1, math.ceil(S / (2 * n))))
@@ -344,16 +365,6 @@ def run_annual(
             sun = direct_sun_block(scene, tracers[0], pts, scene.sensor_normals, sky, hours)
             closed_all[hours] = blinds_closed(sun, st.metrics)
         timings["blinds_schedule_s"] = time.perf_counter() - t1
-    up = np.flatnonzero(sky.direct_normal_lx > 0)
-    suns = (
-        sun_bins(
-            basis_from_name(st.coefficients.sun_basis),
-            sky.sun_direction[up],
-            sky.direct_normal_lx[up],
-        )
-        if len(up)
-        else None
-    )
     year = Year(scenes, st, sky, suns, occ, daylight, blocks)
     tally = Tally(R, S, st.metrics, hours=H)
     keep = st.hourly

@@ -114,6 +114,7 @@ def test_annual_cli_writes_json_and_hourly(files, capsys):
         ),
         (["--paths", "0"], "paths must be an integer >= 1"),
         (["--basis", "klems"], "reinhart:MF"),
+        (["--sun-basis", "tregenza"], "reinhart:MF"),
         (["--occupancy", "nofile.csv"], "occupancy file nofile.csv: cannot be read"),
         (["--sunlight-day", "3/1"], "--sunlight-day '3/1': give MM-DD"),
         (["--workers", "0"], "--workers must be at least 1, got 0"),
@@ -168,3 +169,19 @@ def test_annual_cli_bad_weather(files, tmp_path, capsys):
     )
     err = capsys.readouterr().err
     assert rc == 2 and "line 59" in err and "fields, expected 35" in err
+
+
+def test_annual_options_set_the_sun_basis():
+    """--sun-basis sets the inter-reflected sun's bins; not given, the base's (the .blend's)
+    stays."""
+    import argparse
+
+    from luxmap.core.annual.command import add_arguments, settings_from_args
+    from luxmap.core.annual.run import AnnualSettings
+
+    a = argparse.ArgumentParser()
+    add_arguments(a, scene_file=False, defaults=False)
+    base = AnnualSettings()
+    st = settings_from_args(a.parse_args(["--sun-basis", "reinhart:4"]), base)
+    assert st.coefficients.sun_basis == "reinhart:4"
+    assert settings_from_args(a.parse_args([]), base).coefficients.sun_basis == "reinhart:2"

@@ -17,7 +17,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sampling.hashing import BOUNCE_STREAM, SHORT_ROULETTE_STREAM
+from ..sampling.hashing import (
+    BOUNCE_SALT,
+    PORTAL_BOUNCE_SALT,
+    SHORT_ROULETTE_SALT,
+    child_keys,
+    key_uniforms,
+    path_keys,
+)
 from ..sampling.quadrature import fibonacci_sphere
 from ..sampling.sequences import (
     cosine_about,
@@ -177,31 +184,36 @@ class Gatherer:
         self.reached = reached
         self.caustic_lx = caustic_lx
         self.portals = portals
+        #: the seed of the direct light read at gather hits (set by `gather`)
         self._bounce_seed = 0
-        self._bounce_calls = 0
-        self._roulette_calls = 0
 
-    def _short_bounce(self, points, normals, secondary_lx, level):
-        """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each
-        (pseudo-random, a fresh stream per call, so results stay reproducible)."""
+    def _short_bounce(self, points, normals, secondary_lx, level, keys):
+        """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each,
+        pseudo-random numbers drawn from the hits' keys (M,) uint64 (`child_keys` of their
+        rays' path keys), so that they do not depend on which rays were traced together."""
         # SHORT_RAY_RAYS at the first level, one below: inside a closed small space (a
         # sensor in a box) every hit is short, and 2 per level would cost 2^levels rays
         K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
         m = len(points)
-        self._bounce_calls += 1
-        U = pseudo_random(
-            self._bounce_seed, BOUNCE_STREAM + self._bounce_calls, 0, m, 3 * K
-        ).reshape(m, K, 3)
+        U = key_uniforms(keys, 3 * K).reshape(m, K, 3)
+        ray_keys = child_keys(keys[:, None], np.arange(K)[None, :]).reshape(-1)
         dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals, K)
         # every ray leaves about +normal: each point lifted once, to that side
         orig = np.repeat(self.tracer.lift(points, normals), K, axis=0)
         Lr = self.outgoing_luminance(
-            orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1
+            orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1, keys=ray_keys
         )
         return np.pi * Lr.reshape(m, K).mean(1)
 
     def outgoing_luminance(
-        self, origins, directions, secondary_lx, coords, short_levels: int = 0, outside=None
+        self,
+        origins,
+        directions,
+        secondary_lx,
+        coords,
+        short_levels: int = 0,
+        outside=None,
+        keys=None,
     ):
         """Luminance (cd/m²) arriving back along rays: diffuse luminance at the first
         diffuse-bearing hit plus the specular chain, (N,). `coords` (N,) uniform numbers
@@ -209,8 +221,12 @@ class Gatherer:
         closer than SHORT_RAY_FACTOR × the size of their map element gather once more
         (that many levels deep) instead of reading the element's mean. `outside`: portals
         (scene/portals.py); hits of rays that have crossed one outwards gather once more
-        too (portal_gather.py: the site's coarse elements seen through an opening)."""
+        too (portal_gather.py: the site's coarse elements seen through an opening).
+        `keys` (N,) uint64: the rays' path keys (hashing.py `path_keys`), from which those
+        further bounces draw their numbers; needed with `short_levels` or `outside`."""
         sc, tr, imap = self.scene, self.tracer, self.imap
+        if keys is None and (short_levels > 0 or outside is not None):
+            raise ValueError("outgoing_luminance needs the rays' path keys to bounce further")
         env = sc.environment if sc.environment is not None and not sc.environment.is_black else None
         n = len(origins)
         L = np.zeros(n)
@@ -220,7 +236,7 @@ class Gatherer:
         d = directions
         e = coords.copy()
         left = np.zeros(n, bool) if outside is not None else None
-        for _ in range(MAX_SPECULAR_DEPTH):
+        for depth in range(MAX_SPECULAR_DEPTH):
             if len(idx) == 0:
                 break
             h = tr.intersect(o, d)
@@ -285,7 +301,11 @@ class Gatherer:
                             cau
                             - secondary_lx[leaf[far], side[far]]
                             + self._short_bounce(
-                                pos[jj], n_side[jj], secondary_lx, max(short_levels, 1)
+                                pos[jj],
+                                n_side[jj],
+                                secondary_lx,
+                                max(short_levels, 1),
+                                child_keys(keys[idx[jj]], PORTAL_BOUNCE_SALT + depth),
                             )
                         )
                 if short_levels > 0 and (self.caustic_lx is not None or not sc.has_specular):
@@ -303,15 +323,9 @@ class Gatherer:
                     )
                     q = 1.0 if short_levels >= SHORT_RAY_LEVELS else SHORT_RAY_SURVIVAL
                     if len(short) and q < 1.0:
-                        self._roulette_calls += 1
-                        u = pseudo_random(
-                            self._bounce_seed,
-                            SHORT_ROULETTE_STREAM + self._roulette_calls,
-                            0,
-                            len(short),
-                            1,
-                        )[:, 0]
-                        short = short[u < q]
+                        jr = np.arange(len(pos))[j][short]
+                        ur = key_uniforms(child_keys(keys[idx[jr]], SHORT_ROULETTE_SALT + depth), 1)
+                        short = short[ur[:, 0] < q]
                     if len(short):
                         jj = np.arange(len(pos))[j][short]
                         cau = (
@@ -322,7 +336,13 @@ class Gatherer:
                         E[short] += (
                             cau
                             - secondary_lx[leaf[short], side[short]]
-                            + self._short_bounce(pos[jj], n_side[jj], secondary_lx, short_levels)
+                            + self._short_bounce(
+                                pos[jj],
+                                n_side[jj],
+                                secondary_lx,
+                                short_levels,
+                                child_keys(keys[idx[jj]], BOUNCE_SALT + depth),
+                            )
                         ) / q
                 L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E  # idx is unique per step
             spec = ks > 0
@@ -370,7 +390,7 @@ class Gatherer:
         out = np.zeros(n)
         if n == 0 or n_rays <= 0:
             return out
-        self._bounce_seed, self._bounce_calls, self._roulette_calls = int(seed), 0, 0
+        self._bounce_seed = int(seed)
         if self.portals is not None:
             ids = np.arange(n) if shift_index is None else np.asarray(shift_index)
             return gather_mis(
@@ -396,6 +416,13 @@ class Gatherer:
             dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals[a:b], n_rays)
             # every ray leaves about +normal: each point lifted once, to that side
             orig = np.repeat(self.tracer.lift(points[a:b], normals[a:b]), n_rays, axis=0)
-            Lr = self.outgoing_luminance(orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels)
+            Lr = self.outgoing_luminance(
+                orig,
+                dirs,
+                secondary_lx,
+                U[..., 2].ravel(),
+                short_levels,
+                keys=path_keys(seed, ids[a:b], n_rays) if short_levels > 0 else None,
+            )
             out[a:b] = np.pi * Lr.reshape(m, n_rays).mean(1)
         return out

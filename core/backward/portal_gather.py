@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..sampling.hashing import PORTAL_GATHER_STREAM, stream_seed
+from ..sampling.hashing import PORTAL_GATHER_STREAM, path_keys, stream_seed
 from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, rotated, to_world
 
 #: share of the gather rays aimed at portals (for points that see one)
@@ -134,7 +134,13 @@ def _gather_block(
         # the live rays leave about +normal (cos > 0): each point lifted once, to that side
         o = np.repeat(tracer.lift(x, nx), G, axis=0)[live]
         L = gatherer.outgoing_luminance(
-            o, dirs[live], secondary_lx, e.ravel()[live], short_levels=short_levels, outside=portals
+            o,
+            dirs[live],
+            secondary_lx,
+            e.ravel()[live],
+            short_levels=short_levels,
+            outside=portals,
+            keys=path_keys(seed, ids[a:b], G)[live],
         )
         contrib = np.zeros(m * G)
         contrib[live] = L * cos[live] / denom

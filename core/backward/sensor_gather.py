@@ -2,11 +2,15 @@
 
 The budget by variance (sampling/budget.py) needs each sensor's gather error apart from
 its map error: the gather is then run as two halves with independent scrambles (seeds
-seeds seed and stream_seed(seed, HALF_GATHER_STREAM)), whose mean is the reading and whose difference measures the
-gather's own variance. Sensors with the same ray count are gathered together.
+seed and stream_seed(seed, HALF_GATHER_STREAM)), whose mean is the reading and whose
+difference measures the gather's own variance. Sensors with the same ray count are
+gathered together, split over the tracer's threads (a sensor's reading does not depend on
+the sensors gathered with it).
 """
 
 from __future__ import annotations
+
+import copy
 
 import numpy as np
 
@@ -21,6 +25,10 @@ from ..sampling.hashing import HALF_GATHER_STREAM, stream_seed
 #: surface's edge (the mirror-room figures: docs/robustness.md)
 CAUSTIC_MIN_HITS = 16.0
 CAUSTIC_MAX_RADIUS = 0.25
+
+#: the fewest gather rays of a part when a sensor gather is split over threads: below it
+#: the parts' fixed costs outweigh the second core
+SPLIT_MIN_RAYS = 1 << 14
 
 
 def gather_sensors(
@@ -38,9 +46,46 @@ def gather_sensors(
     """Indirect illuminance (S,) lx with rays (S,) per sensor, and E_A − E_B (S,) of the two
     halves (zeros without `halves`). `short_levels`: further bounces for short gather rays
     (Gatherer.outgoing_luminance). `shift_index` (S,): the sensors' indices in the whole
-    set (their QMC rotations), when `points` are a chunk of it."""
+    set (their QMC rotations and path keys), when `points` are a chunk of it.
+
+    A sensor's reading depends on its index, the seed and its ray count only, never on
+    which sensors are gathered with it: the sensors are split over the tracer's free
+    threads (`Tracer.map_split`, SPLIT_MIN_RAYS rays at least a part), each part with its
+    own copy of the gatherer, and the readings equal one thread's bit for bit."""
     rays = np.broadcast_to(np.asarray(rays, np.int64), (len(points),))
     ids = np.arange(len(points)) if shift_index is None else np.asarray(shift_index, np.int64)
+    parts = min(gatherer.tracer.free_threads, int(rays.sum()) // SPLIT_MIN_RAYS)
+    if parts > 1 and len(points) > 1:
+        # contiguous parts of about equal rays
+        cut = np.searchsorted(np.cumsum(rays), rays.sum() * np.arange(1, parts) / parts)
+        bounds = np.unique(np.r_[0, cut, len(points)])
+
+        def part(k):
+            a, b = int(bounds[k]), int(bounds[k + 1])
+            return _gather(
+                copy.copy(gatherer),
+                points[a:b],
+                normals[a:b],
+                secondary_lx,
+                rays[a:b],
+                sampler,
+                seed,
+                halves,
+                short_levels,
+                ids[a:b],
+            )
+
+        out = gatherer.tracer.map_split(part, range(len(bounds) - 1))
+        return tuple(np.concatenate(x) for x in zip(*out))
+    return _gather(
+        gatherer, points, normals, secondary_lx, rays, sampler, seed, halves, short_levels, ids
+    )
+
+
+def _gather(
+    gatherer, points, normals, secondary_lx, rays, sampler, seed, halves, short_levels, ids
+):
+    """`gather_sensors` on the calling thread: rays (S,) int64, ids (S,) int64."""
     out = np.zeros(len(points))
     diff = np.zeros(len(points))
     for n in np.unique(rays):

@@ -558,9 +558,10 @@ class Simulation:
         self, tallies: list, gather_rays, salt: int = 0, halves: bool = False
     ) -> list:
         """Per randomisation, its sensor readings: (E (S,), map-only (S,)) and, with
-        `halves`, E_A − E_B (S,) of the split gathers. Sensors are gathered in the fixed
-        chunks of `sensor_chunks` (the readings depend on them only through the chunking,
-        which a cluster run shares), reporting progress."""
+        `halves`, E_A − E_B (S,) of the split gathers. Sensors are gathered in the chunks
+        of `sensor_chunks` (bounded memory; a reading does not depend on the sensors
+        gathered with it, backward/sensor_gather.py, so neither on the chunks nor on the
+        threads), reporting progress."""
         chunks = self.sensor_chunks(gather_rays)
         report = self.phase("gather")
         cau_all = caustic_hits_all(tallies)

@@ -244,8 +244,10 @@ def plan_memory(
     triangles in Embree scenes over parts of the scene (Tracer.part_triangles)."""
     T = int(triangles)
     photons = photon_batch * max(1, int(threads)) * BYTES_PER_PHOTON
-    # the sensor gathers of min(threads, R) randomisations run at once (bake/simulation.py)
-    at_once = max(1, min(int(threads), int(randomisations)))
+    # a gather runs on every thread: min(threads, R) randomisations at once
+    # (bake/simulation.py), the rest of the threads splitting their sensors
+    # (backward/sensor_gather.py)
+    at_once = max(1, int(threads))
     gather = (
         max(int(gather_rays), GATHER_RAYS_AT_ONCE) * GATHER_BYTES_PER_RAY * at_once
         if gather_rays

@@ -3,8 +3,9 @@
 The one home for the splitmix64 finaliser (Steele, Lea & Flood 2014) that photons
 (pseudo-random numbers keyed by seed, photon and depth) and cameras (per-pixel
 Cranley–Patterson shifts) and points (`point_uniforms`: area-light samples, light
-selection, roulettes, keyed by a point's coordinates) use: no state, so any split of a run
-draws the same numbers;
+selection, roulettes, keyed by a point's coordinates) and gather paths (`path_keys`,
+`child_keys`, `key_uniforms`: a short gather hit's further bounces, keyed by its sensor, ray
+and depth) use: no state, so any split of a run draws the same numbers;
 and for the random streams: `stream_seed`, the 32-bit seed of one named stream of a
 randomisation, and the tags that name every stream, declared here so that no two uses share
 a stream by accident.
@@ -30,11 +31,13 @@ GATHER_STREAM = 0x6A7E
 HALF_GATHER_STREAM = 0x5A17F00D
 #: the gather rays aimed at portals, beside the cosine rays (backward/portal_gather.py)
 PORTAL_GATHER_STREAM = 0x5EED9047
-#: gather hits' further bounces (backward/gather.py): stream BOUNCE_STREAM + call number
-BOUNCE_STREAM = 1000
-#: the roulette that lets short gather hits below the first level bounce (backward/gather.py):
-#: stream SHORT_ROULETTE_STREAM + call number
-SHORT_ROULETTE_STREAM = 0x5A0E70
+#: salts of the gather paths' keys (backward/gather.py, `child_keys`): a gather hit's
+#: further bounce at specular depth k of its ray (BOUNCE_SALT + k), the bounce of a hit
+#: seen through a portal (PORTAL_BOUNCE_SALT + k), the roulette of a short hit below the
+#: first level (SHORT_ROULETTE_SALT + k); a bounce's own rays take salts 0..K−1
+BOUNCE_SALT = 0x1000
+PORTAL_BOUNCE_SALT = 0x2000
+SHORT_ROULETTE_SALT = 0x3000
 #: direct light of sampled lights (area lights, selection) at sensors (the bake)
 SAMPLED_DIRECT_STREAM = 0xD1EC7
 #: the uniforms that choose lights at points (apart from those placing area-light samples)
@@ -91,6 +94,39 @@ def mix64(x: np.ndarray) -> np.ndarray:
         z = (z ^ (z >> np.uint64(27))) * MIX2
         z = z ^ (z >> np.uint64(31))
     return z
+
+
+#: the counters of a key's stream that `child_keys` takes (`key_uniforms` takes those below)
+CHILD_COUNTER = np.uint64(1 << 32)
+
+
+def path_keys(seed: int, index, count: int) -> np.ndarray:
+    """Keys (len(index)·count,) uint64 of `count` paths from each of the points `index`
+    (N,) int, point-major: (index · 2^32 + path) XOR the mixed `seed`, distinct for every
+    (seed, index, path < 2^32). Whatever rows a batch of paths holds, a path's key (and so
+    every number `child_keys` and `key_uniforms` derive from it) stays the same: a split
+    of the points over threads or chunks draws the numbers of one whole run."""
+    idx = np.asarray(index).astype(np.uint64)
+    sw = mix64(np.uint64(int(seed) & 0xFFFFFFFFFFFFFFFF))
+    paths = np.arange(int(count), dtype=np.uint64)
+    return (((idx << np.uint64(32))[:, None] | paths[None, :]) ^ sw).reshape(-1)
+
+
+def child_keys(keys: np.ndarray, salt) -> np.ndarray:
+    """Keys (N,) uint64 of what continues paths `keys` (N,) uint64, one per `salt` (an int,
+    or (N,) ints, below 2^32): splitmix64's output number 2^32 + salt of each key's stream
+    (mix64(key + (2^32 + salt)·GOLDEN_GAMMA)), apart from the numbers `key_uniforms` draws."""
+    with np.errstate(over="ignore"):
+        c = (CHILD_COUNTER + np.asarray(salt).astype(np.uint64)) * GOLDEN_GAMMA
+        return mix64(np.asarray(keys, np.uint64) + c)
+
+
+def key_uniforms(keys: np.ndarray, n: int) -> np.ndarray:
+    """(N, n) uniforms in [0, 1) of keys (N,) uint64: outputs 0..n−1 of splitmix64's stream
+    of each key (hash_uniform(key + i·GOLDEN_GAMMA)), n < 2^32."""
+    with np.errstate(over="ignore"):
+        i = np.arange(int(n), dtype=np.uint64) * GOLDEN_GAMMA
+        return hash_uniform(np.asarray(keys, np.uint64)[:, None] + i[None, :])
 
 
 def hash_uniform(x: np.ndarray) -> np.ndarray:

@@ -183,6 +183,29 @@ class Tracer:
         finally:
             self._local.single = False
 
+    @property
+    def free_threads(self) -> int:
+        """The threads a caller on this thread may spread work over: 1 within a
+        `single_threaded` block (its caller already runs one query stream per core), else
+        `threads`."""
+        return 1 if getattr(self._local, "single", False) else self.threads
+
+    def map_split(self, fn, items) -> list:
+        """[fn(item) for item in items], on `free_threads` threads at once (each call's
+        queries in `single_threaded`, as one stream per core), results in order: for work
+        whose NumPy part should use the cores as well as its Embree part."""
+        items = list(items)
+        workers = min(self.free_threads, len(items))
+        if workers <= 1:
+            return [fn(x) for x in items]
+
+        def job(x):
+            with self.single_threaded():
+                return fn(x)
+
+        with ThreadPoolExecutor(workers) as pool:
+            return list(pool.map(job, items))
+
     # -- low level --------------------------------------------------------------------
     def _run(self, origins, directions, dists=None, query="INTERSECT", output=None):
         n = len(origins)

@@ -8,48 +8,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from luxmap.core import Material, PointLight, Scene, Settings, simulate
+from luxmap.core import Settings, simulate
 from luxmap.core.backward.gather import SHORT_RAY_LEVELS, SHORT_RAY_RAYS, SHORT_RAY_SURVIVAL
-from tests.fixtures.scenes import join_meshes
-
-
-def _quad(p0, eu, ev, cell):
-    """The quad p0 + s·eu + t·ev (s, t in [0, 1]) as triangles, in cells of about `cell` m."""
-    eu, ev = np.asarray(eu, float), np.asarray(ev, float)
-    nu = 1 if cell is None else max(1, int(round(np.linalg.norm(eu) / cell)))
-    nv = 1 if cell is None else max(1, int(round(np.linalg.norm(ev) / cell)))
-    s, t = np.meshgrid(np.linspace(0, 1, nu + 1), np.linspace(0, 1, nv + 1), indexing="ij")
-    V = np.asarray(p0, float) + s.reshape(-1, 1) * eu + t.reshape(-1, 1) * ev
-    i, j = np.meshgrid(np.arange(nu), np.arange(nv), indexing="ij")
-    a = (i * (nv + 1) + j).ravel()
-    b, c, d = a + nv + 1, a + nv + 2, a + 1
-    return V, np.r_[np.c_[a, b, c], np.c_[a, c, d]]
-
-
-def room_on_site(cell=None, W=6.0, D=4.0, H=3.0, site_m=200.0):
-    """A closed W × D × H room (faces wound inward), its faces in cells of `cell` m (None:
-    one quad each), on a site plane 5 cm below; a point light; 18 sensors on the working
-    plane, at the walls, in a corner, on the floor and on a wall."""
-    S = site_m
-    faces = [
-        ([0, 0, 0], [0, D, 0], [W, 0, 0]),
-        ([0, 0, H], [W, 0, 0], [0, D, 0]),
-        ([0, 0, 0], [W, 0, 0], [0, 0, H]),
-        ([0, D, 0], [0, 0, H], [W, 0, 0]),
-        ([0, 0, 0], [0, 0, H], [0, D, 0]),
-        ([W, 0, 0], [0, D, 0], [0, 0, H]),
-    ]
-    parts = [_quad(*f, cell) for f in faces] + [
-        _quad([-S / 2, -S / 2, -0.05], [0, S, 0], [S, 0, 0], None)
-    ]
-    V, F = join_meshes(parts)
-    xs, ys = np.meshgrid([0.1, 1.5, 3.0, 4.5, 5.9], [0.1, 2.0, 3.9])
-    P = np.r_[
-        np.c_[xs.ravel(), ys.ravel(), np.full(xs.size, 0.8)],
-        [[0.05, 0.05, 0.05], [3.0, 2.0, 0.0], [0.0, 2.0, 1.5]],
-    ]
-    N = np.r_[np.tile([0.0, 0.0, 1.0], (xs.size, 1)), [[0, 0, 1.0], [0, 0, 1.0], [1.0, 0, 0]]]
-    return Scene(V, F, 0, [Material("white", 0.5)], [PointLight([2.0, 1.5, 2.6], 500.0)], P, N)
+from tests.fixtures.scenes import room_on_site
 
 
 def _bake(scene, rays, seed):

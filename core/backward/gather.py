@@ -186,6 +186,17 @@ class Gatherer:
         self.portals = portals
         #: the seed of the direct light read at gather hits (set by `gather`)
         self._bounce_seed = 0
+        self._short_m = (None, None)  # (the areas it was made of, `_short_length`)
+
+    def _short_length(self) -> np.ndarray:
+        """Per map element, the distance (L,) m under which a gather hit on it is short:
+        SHORT_RAY_FACTOR × √area, made again when the map's elements change."""
+        areas, length = self._short_m
+        if areas is not self.imap.leaf_area:
+            areas = self.imap.leaf_area
+            length = SHORT_RAY_FACTOR * np.sqrt(areas)
+            self._short_m = (areas, length)
+        return length
 
     def _short_bounce(self, points, normals, secondary_lx, level, keys):
         """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each,
@@ -318,9 +329,7 @@ class Gatherer:
                         if self.reached is None
                         else self.reached[leaf, side]
                     )
-                    short = np.flatnonzero(
-                        (t[j] < SHORT_RAY_FACTOR * np.sqrt(imap.leaf_area[leaf])) & arrived & ~far
-                    )
+                    short = np.flatnonzero((t[j] < self._short_length()[leaf]) & arrived & ~far)
                     q = 1.0 if short_levels >= SHORT_RAY_LEVELS else SHORT_RAY_SURVIVAL
                     if len(short) and q < 1.0:
                         jr = np.arange(len(pos))[j][short]
@@ -344,7 +353,10 @@ class Gatherer:
                                 child_keys(keys[idx[jj]], BOUNCE_SALT + depth),
                             )
                         ) / q
-                L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E  # idx is unique per step
+                if depth == 0 and isinstance(j, slice) and len(idx) == n:
+                    L += pd / np.pi * E  # every ray, weight 1: the same sums
+                else:
+                    L[idx[j]] += w[idx[j]] * pd[j] / np.pi * E  # idx is unique per step
             spec = ks > 0
             if not spec.any():
                 break

@@ -50,7 +50,7 @@ from ..direct.lighting import (
 )
 from ..forward.allocation import allocate, sensor_hits, sensor_sides
 from ..forward.illumination_map import IlluminationMap
-from ..forward.map_density import read_around, smoothed
+from ..forward.map_density import read_around, smoothed, smoothed_reads
 from ..forward.map_refinement import build_map
 from ..forward.photons import PhotonTally, PhotonTracer, photon_sources
 from ..resources.memory import gib
@@ -647,10 +647,11 @@ class Simulation:
         # the lookup level is set by the hits of all R randomisations together: their mean is
         # the result, so each map may be read as finely as the combined photons allow
         hits = tally.deposit * self.settings.scrambles
-        lookup = smoothed(self.imap, sec, hits, self.settings.lookup_min_hits)
-        reached = (
-            smoothed(self.imap, sec, hits, self.settings.lookup_min_hits, across_edges=True) > 0
+        # the lookups, and whether photons reached an element's neighbourhood (gather.py)
+        lookup, near = smoothed_reads(
+            self.imap, sec, hits, self.settings.lookup_min_hits, (False, True)
         )
+        reached = near > 0
         g = Gatherer(
             self.scene,
             self.tracer,

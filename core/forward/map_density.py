@@ -41,8 +41,21 @@ def smoothed(
     closed box read the light of the site around it),
     unless `across_edges` (the gather asks that way whether photons reached an
     element's neighbourhood at all, gather.py)."""
+    return smoothed_reads(imap, leaf_values, leaf_hits, min_hits, (across_edges,))[0]
+
+
+def smoothed_reads(
+    imap: IlluminationMap,
+    leaf_values: np.ndarray,
+    leaf_hits: np.ndarray,
+    min_hits: float,
+    across_edges: tuple = (False, True),
+) -> list:
+    """`smoothed` of the same values once per entry of `across_edges` (a tuple of bools),
+    [(L, 2)]: the sums over the tree's nodes are made once for all of them (the gather's
+    lookups and its question whether photons reached an element's neighbourhood)."""
     if min_hits <= 0 or imap.n_nodes == len(imap.leaf_node):
-        return leaf_values
+        return [leaf_values for _ in across_edges]
     nn = imap.n_nodes
     levels, area = _sum_plan(imap)
     val = np.zeros((nn, 2))
@@ -50,25 +63,28 @@ def smoothed(
     for nodes, up, inv in levels:  # children into parents, bottom up
         for side in (0, 1):
             val[up, side] += np.bincount(inv, val[nodes, side], minlength=len(up))
-    out = np.array(leaf_values, dtype=np.float64, copy=True)
     total_area = imap.leaf_area.sum()
-    for side in (0, 1):
-        n_hits = float(np.sum(leaf_hits[:, side]))
-        if n_hits <= 0:
-            continue
-        a_min = min_hits * total_area / n_hits
-        cur = imap.leaf_node.copy()
-        todo = np.flatnonzero(area[cur] < a_min)
-        while len(todo):
-            up = imap.parent[cur[todo]]
-            ok = up >= 0
-            if not across_edges:
-                ok &= ~imap.split_on_edge[np.maximum(up, 0)]
-            todo = todo[ok]
-            cur[todo] = up[ok]
-            todo = todo[area[cur[todo]] < a_min]
-        out[:, side] = val[cur, side] / np.maximum(area[cur], 1e-300)
-    return out
+    outs = []
+    for across in across_edges:
+        out = np.array(leaf_values, dtype=np.float64, copy=True)
+        for side in (0, 1):
+            n_hits = float(np.sum(leaf_hits[:, side]))
+            if n_hits <= 0:
+                continue
+            a_min = min_hits * total_area / n_hits
+            cur = imap.leaf_node.copy()
+            todo = np.flatnonzero(area[cur] < a_min)
+            while len(todo):
+                up = imap.parent[cur[todo]]
+                ok = up >= 0
+                if not across:
+                    ok &= ~imap.split_on_edge[np.maximum(up, 0)]
+                todo = todo[ok]
+                cur[todo] = up[ok]
+                todo = todo[area[cur[todo]] < a_min]
+            out[:, side] = val[cur, side] / np.maximum(area[cur], 1e-300)
+        outs.append(out)
+    return outs
 
 
 #: per map, its tree's `_sum_plan` (made once per tree: a refined map has a new parent array)

@@ -100,6 +100,8 @@ class PhotonSources:
     def __post_init__(self):
         if self.boost is None:
             self.boost = np.ones(len(self.flux_lm))
+        #: some pair's pick is boosted (photon weights 1/boost are not all 1)
+        self.boosted = bool(np.any(self.boost != 1.0))
         # photons start with weight 1/boost; one weight unit is total_flux_lm / photons
         # (portal_photons.py); without boosts total_flux_lm is the sources' flux
         picked = self.flux_lm * self.boost
@@ -526,7 +528,11 @@ class PhotonTracer:
         b1, b2 = triangle_points(R[:, 0], R[:, 1])
         pos = np.empty((n, 3))
         pos[surf] = imap.sample_points(leaf[surf], b1[surf], b2[surf])
-        prim = np.where(env_or_portal, 0, imap.leaf_tri[np.maximum(leaf, 0)])
+        prim = (
+            np.where(env_or_portal, 0, imap.leaf_tri[np.maximum(leaf, 0)])
+            if isinstance(surf, np.ndarray)
+            else imap.leaf_tri[leaf]
+        )
         sgn = 1.0 - 2.0 * side  # +1 front, −1 back
 
         weight = self._emission_weights(pair, prim, pos, sgn)
@@ -611,7 +617,8 @@ class PhotonTracer:
                 nrm = self.scene.normal[prim[j]] * sgn[j, None]
                 Ex = src.direct.light_illuminance_at(src.lights[k], pos[j], nrm, prim[j])
                 weight[j] = Ex / np.maximum(src.irradiance_lx[pair[j]], 1e-300)
-        weight /= src.boost[pair]
+        if src.boosted:
+            weight /= src.boost[pair]
         return weight
 
     def _emit_specular(self, start, X, ph, pair, prim, side) -> int:

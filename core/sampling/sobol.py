@@ -196,6 +196,8 @@ class SobolColumns:
         high = scramble._high(start, stop) if stop > start else np.zeros((0, self.dimension))
         self._high_t = np.ascontiguousarray(high.T, dtype=np.uint32)  # (d, blocks)
         self._low_t = scramble._low_table_t  # (d, 2^L)
+        #: `_parts` of every row, made once: several columns read them all
+        self._all: tuple[np.ndarray, np.ndarray] | None = None
 
     def __len__(self) -> int:
         return self._n
@@ -203,9 +205,14 @@ class SobolColumns:
     def _parts(self, rows) -> tuple[np.ndarray, np.ndarray]:
         """(block row, low-table row) of relative rows (N,) (None: all)."""
         if rows is None:
-            i = np.arange(self._start, self._start + self._n, dtype=np.int64)
-        else:
-            i = np.asarray(rows, np.int64) + self._start
+            if self._all is None:
+                self._all = self._row_parts(np.arange(self._n, dtype=np.int64))
+            return self._all
+        return self._row_parts(rows)
+
+    def _row_parts(self, rows) -> tuple[np.ndarray, np.ndarray]:
+        """`_parts` of relative rows (N,) int."""
+        i = np.asarray(rows, np.int64) + self._start
         return (i >> self._L) - self._b0, (i ^ (i >> 1)) & ((1 << self._L) - 1)
 
     def column(self, j: int, rows=None) -> np.ndarray:

@@ -307,14 +307,14 @@ class Tracer:
         if len(origins) == 0:
             e = np.zeros(0, np.float32)
             return RawHits(np.zeros(0, np.int64), e, e, np.zeros(0, bool))
-        r = self._run(origins, directions, output=1)
+        d = np.ascontiguousarray(directions, dtype=np.float32)  # cast once: rays and `front`
+        r = self._run(origins, d, output=1)
         prim = r["primID"]
         if self._ids is not None:
             prim = prim.astype(np.int64)
             ok = prim >= 0
             prim[ok] = self._ids[prim[ok]]
         ng = r["Ng"]
-        d = np.asarray(directions, np.float32)
         front = (d[:, 0] * ng[:, 0] + d[:, 1] * ng[:, 1] + d[:, 2] * ng[:, 2]) < 0
         return RawHits(prim, r["u"], r["v"], front)
 

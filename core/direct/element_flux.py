@@ -59,6 +59,7 @@ def element_flux(
     sub_levels: int = 0,
     tri=None,
     edge_points: bool = True,
+    spread_for=None,
 ):
     """Average direct illuminance (lx) of one light over triangles, both sides.
 
@@ -72,6 +73,9 @@ def element_flux(
     then traces no edge-test points (its E is the quadrature's alone, so they would only
     feed the sub-triangles' signals): the signals are the quadrature points'.
     `edge_points` False: the quadrature points only (E of a non-isotropic point light).
+    `spread_for` (M,) bool: the elements whose spread the caller reads (None: all); a
+    large area light's signal field, which costs SIGNAL_SAMPLES kernel evaluations per
+    point, is computed only where it is read, and elsewhere its spread reads 0.
     """
     M = len(corners)
     E = np.zeros((M, 2))
@@ -91,6 +95,7 @@ def element_flux(
             visibility,
             tri=None if tri is None else np.repeat(tri, per),
             edge_points=light.isotropic or light.is_area,
+            spread_for=None if spread_for is None else np.repeat(spread_for, per),
         )
         return ElementFlux(
             Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1), sp.reshape(M, per).max(1)
@@ -110,19 +115,11 @@ def element_flux(
     all_n = np.repeat(sn, K, axis=0)
     prim = None if tri is None else np.repeat(tri, K)
     if light.is_area:  # the map's rule: no negative light in umbrae
-        # exact for small emitters (the estimate's control variate too); for large ones a
-        # fixed quadrature stands for the field in the signals (AreaLight.signal_illuminance)
-        E0 = light.signal_illuminance(all_pts, all_n)
-        allv = area_illuminance(
-            light,
-            all_pts,
-            all_n,
-            visibility,
-            prim,
-            umbra_zero=True,
-            E0=E0 if light.exact else None,
-        )
-        seen = (E0 > 0).reshape(M, K)
+        # exact for small emitters (also the estimate's control variate); for large ones a
+        # fixed quadrature stands for the field in the signals (AreaLight.signal_illuminance),
+        # computed below only where they are read
+        E0 = light.signal_illuminance(all_pts, all_n) if light.exact else None
+        allv = area_illuminance(light, all_pts, all_n, visibility, prim, umbra_zero=True, E0=E0)
     else:
         allv = light_illuminance(light, all_pts, all_n, visibility, prim)
     allv = allv.reshape(M, K)
@@ -169,12 +166,22 @@ def element_flux(
         # the unshadowed field E₀: the sampled shadows' noise would read as curvature
         # and split elements down to the minimum size wherever a penumbra falls
         lit = allv > 0
+        at_q = None  # all elements' spread
+        if E0 is None:
+            E0, at_q = _large_emitter_signal(
+                light, all_pts, all_n, lit, Q, spread_for, nvis, visibility
+            )
+        E0 = E0.reshape(M, K)
+        seen = E0 > 0
         partial = (lit & seen).any(1) & (~lit & seen).any(1)
-        e0 = E0.reshape(M, K)[:, :Q]
+        e0 = E0[:, :Q]
         e0max = e0.max(1)
         spread = np.where(
             e0max > 0, np.abs(e0 @ _NONLINEAR.T).max(1) / np.maximum(e0max, 1e-300), 0.0
         )
+        if at_q is not None:
+            spread = np.where(at_q, spread, 0.0)
+        un_q = e0  # its signal field is its unattenuated one (glass, below)
     result = quad
     if visibility.has_glass and not light.is_image:
         # the edge of a glass "shadow" (attenuation 1 -> t(1-F)^2) is an edge too
@@ -200,11 +207,54 @@ def element_flux(
     return ElementFlux(E, partial & facing, spread)
 
 
+def _large_emitter_signal(light, pts, nrm, lit, Q, spread_for, nvis, visibility):
+    """A large emitter's signal field (AreaLight.signal_illuminance, SIGNAL_SAMPLES
+    kernel evaluations per point) at the element points pts (M·K, 3) facing nrm where
+    element_flux reads it, 0 elsewhere, (M·K,), and (M,) bool the elements whose spread
+    it gives (their quadrature points, the first Q, all computed).
+
+    The spread is read at the quadrature points of the elements the light reaches there
+    that are in `spread_for` and, in scenes with glass, the attenuation at those of every
+    element it reaches (nvis (M,) > 0). The edge test, (lit ∧ seen).any ∧ (¬lit ∧ seen).any
+    with `lit` (M, K) and seen = field > 0, is False unless the light reaches some points
+    and not others; there it needs the field at the unlit points, and only where one of
+    them sees the light, at lit points until one does (the first, then the rest)."""
+    M, K = lit.shape
+    E0 = np.zeros(M * K)
+    done = np.zeros((M, K), bool)
+
+    def compute(mask):
+        mask &= ~done
+        idx = np.flatnonzero(mask)
+        if len(idx):
+            E0[idx] = light.signal_illuminance(pts[idx], nrm[idx])
+        done[mask] = True
+
+    at_q = lit[:, :Q].any(1) & (True if spread_for is None else np.asarray(spread_for, bool))
+    if visibility.has_glass:
+        at_q = at_q | (nvis > 0)
+    want = np.zeros((M, K), bool)
+    want[at_q, :Q] = True
+    mixed = lit.any(1) & (~lit).any(1)
+    want[mixed] |= ~lit[mixed]
+    compute(want)
+    for first in (True, False):
+        seen = E0.reshape(M, K) > 0
+        todo = np.flatnonzero(mixed & (~lit & seen).any(1) & ~(lit & seen).any(1))
+        if len(todo) == 0:
+            break
+        want = np.zeros((M, K), bool)
+        rest = lit[todo] & ~done[todo]
+        if first:
+            want[todo, np.argmax(rest, 1)] = rest.any(1)
+        else:
+            want[todo] = rest
+        compute(want)
+    return E0, at_q
+
+
 def _unattenuated_points(p, n, light):
-    """I cos/r² (E⊥ cos for the sun) at points without any shadow test (N,); an area
-    light's signal field (exact for small ones: AreaLight.signal_illuminance)."""
-    if light.is_area:
-        return light.signal_illuminance(p, n)
+    """I cos/r² (E⊥ cos for the sun) at points without any shadow test (N,)."""
     l, r = light.toward(p)
     cos = np.maximum(np.einsum("ij,ij->i", l, n), 0.0)
     if light.parallel:

@@ -200,12 +200,21 @@ class DirectLighting:
         light_index: int,
         sub_levels: int = 0,
         tri=None,
+        spread_for=None,
     ) -> ElementFlux:
         """Average direct illuminance (lx) of light `light_index` over triangles, both
         sides: `element_flux.element_flux` (corners (M, 3, 3), normal (M, 3), area (M,),
-        tri (M,) or None) with this scene's visibility."""
+        tri (M,) or None; `spread_for` (M,) bool the elements whose spread is read, or
+        None: all) with this scene's visibility."""
         return element_flux(
-            self.lights[light_index], corners, normal, area, self.visibility, sub_levels, tri
+            self.lights[light_index],
+            corners,
+            normal,
+            area,
+            self.visibility,
+            sub_levels,
+            tri,
+            spread_for=spread_for,
         )
 
 

@@ -89,11 +89,13 @@ COARSE_MIN_EDGE = 0.01
 COARSE_MAX_EDGE = 0.1
 
 
-def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = REFINEMENT_CHUNK):
+def _chunked_element_flux(
+    direct, corners, normal, area, k, tri, spread_for, chunk: int = REFINEMENT_CHUNK
+):
     """direct.element_flux over bounded chunks: its temporaries (13 shadow rays per
     element) would otherwise dominate the memory of a many-million-triangle scene."""
     if len(corners) <= chunk:
-        return direct.element_flux(corners, normal, area, k, tri=tri)
+        return direct.element_flux(corners, normal, area, k, tri=tri, spread_for=spread_for)
     parts = [
         direct.element_flux(
             corners[a : a + chunk],
@@ -101,6 +103,7 @@ def _chunked_element_flux(direct, corners, normal, area, k, tri, chunk: int = RE
             area[a : a + chunk],
             k,
             tri=tri[a : a + chunk],
+            spread_for=spread_for[a : a + chunk],
         )
         for a in range(0, len(corners), chunk)
     ]
@@ -251,7 +254,7 @@ def build_map(
                     continue
                 # j: the candidates (a slice, or their indices)
                 j = slice(a, b) if sel is None else sel + a
-                lp = _light_on_candidates(sc, direct, k, w, j, pending, st)
+                lp = _light_on_candidates(sc, direct, k, w, j, pending, st, need[j])
                 pass_pairs.append(lp.pairs)
                 need[j] |= lp.need
                 partial_any[j] |= lp.partial
@@ -335,22 +338,36 @@ def build_map(
     return imap
 
 
-def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightPass:
+def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) -> LightPass:
     """One refinement pass's work for light k on the candidates j (a slice or indices
-    (m,) into `cand`), roulette weights w (m,) or None: its element flux and the
-    elements it asks to split (`LightPass`)."""
+    (m,) into `cand`), roulette weights w (m,) or None, `split` (m,) bool those that
+    lights before it in this pass split already: its element flux and the elements it
+    asks to split (`LightPass`)."""
     corners, normal, area, tri = cand.corners, cand.normal, cand.area, cand.tri
     light = direct.lights[k]
-    Ek, partial, spread = _chunked_element_flux(direct, corners[j], normal[j], area[j], k, tri[j])
-    if w is not None:
-        partial &= w == 1.0
-        spread = np.where(w == 1.0, spread, 0.0)
     # the side this light reaches: the map's detail if the sensors see it, else the
     # coarse rules (module docstring), and its photons weighted by their points' light
     towards = light.toward(cand.centroid[j])
     front = np.einsum("ij,ij->i", towards[0], normal[j]) > 0
     fine = np.where(front, cand.fine[j, 0], cand.fine[j, 1])
     may_split = np.where(fine, cand.can_split[j], cand.coarse_split[j])
+    # the sun has no distance: elements still start no larger than 0.15 × the
+    # scene extent, so shadows of objects that size are seen by the quadrature
+    dist = np.minimum(towards[1], scene.extent)
+    long = cand.longest[j] > st.size_to_distance * dist
+    # the spread decides a split (`steep` below) only of elements that may split, have
+    # the map's detail and are not split by their size or by another light anyway: a
+    # large emitter's signal field, costly per point, is computed for those alone
+    # (element_flux)
+    spread_for = fine & ~long & cand.can_split[j] & ~split & (st.spread < np.inf)
+    if w is not None:
+        spread_for &= w == 1.0
+    Ek, partial, spread = _chunked_element_flux(
+        direct, corners[j], normal[j], area[j], k, tri[j], spread_for
+    )
+    if w is not None:
+        partial &= w == 1.0
+        spread = np.where(w == 1.0, spread, 0.0)
     # light by two mirrors (second-order images, lights/mirror_images.py) refines
     # nothing: its aperture outlines would multiply the map for a few per cent of the
     # light; crossed elements take the finer rule and weight their photons by their own
@@ -364,7 +381,13 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightP
         # regular grid of leaves biases the whole outline one way
         jl = at(last)
         Ek[last] = direct.element_flux(
-            corners[jl], normal[jl], area[jl], k, sub_levels=2, tri=tri[jl]
+            corners[jl],
+            normal[jl],
+            area[jl],
+            k,
+            sub_levels=2,
+            tri=tri[jl],
+            spread_for=np.zeros(len(jl), bool),
         )[0]
     if w is not None:
         Ek = Ek * w[:, None]
@@ -385,16 +408,12 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st) -> LightP
         # weight their photons by their own points' light
         emit_partial = emit_partial | partial
         partial = np.zeros_like(partial)
-    dist = towards[1]
-    # the sun has no distance: elements still start no larger than 0.15 × the
-    # scene extent, so shadows of objects that size are seen by the quadrature
-    dist = np.minimum(dist, scene.extent)
     # a spot's pool can lie between an element's test points (all 0): the element is
     # refined by its size against the distance wherever the cone meets it (else a
     # pool smaller than the elements would hold no light and no photons)
     cone = light.may_reach_spheres(cand.centroid[j], cand.longest[j])
     reach = lit if cone is None else lit | cone
-    big = reach & fine & (cand.longest[j] > st.size_to_distance * dist)
+    big = reach & fine & long
     if w is not None:
         big &= w == 1.0
     steep = lit & fine & (spread > st.spread)

@@ -10,6 +10,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..sampling.cdf import GuidedSearch
 from ..sampling.frames import unit_vector
 from ..sampling.sequences import ONE_MINUS, triangle_points
 from .base import Light, Toward, checked_position, toward_position
@@ -151,6 +152,7 @@ class AreaLight(Light):
         self.weight_cd = float(w.sum())  # Σ A L = Φ / π
         self._cdf = np.cumsum(w) / max(self.weight_cd, 1e-300)
         self._cdf[-1] = 1.0
+        self._tri_search = GuidedSearch(np.r_[0.0, self._cdf])
         centroids = tri.mean(1)
         wa = w if self.weight_cd > 0 else area
         self.position = (centroids * wa[:, None]).sum(0) / wa.sum()
@@ -292,8 +294,11 @@ class AreaLight(Light):
         costs the same for any number of triangles. The estimate itself never uses it."""
         if self.exact:
             return self.unshadowed_illuminance(points, normals)
-        P = np.asarray(points, dtype=np.float64)
-        nrm = np.asarray(normals, dtype=np.float64)
+        return self._signal_sum(points, normals)
+
+    def _signal_points_of(self) -> tuple[np.ndarray, np.ndarray]:
+        """The signal quadrature's fixed points (SIGNAL_SAMPLES, 3) on the light and their
+        emitting normals, made when first asked."""
         if self._signal_points is None:
             # stratified over the triangles by area × luminance (u1), each point placed in
             # its triangle by two further coordinates of an R2 lattice (u2, u3): not by u1's
@@ -307,29 +312,50 @@ class AreaLight(Light):
             ce = self._corner_edges[i]
             pts = ce[:, 0] + b1[:, None] * ce[:, 1] + b2[:, None] * ce[:, 2]
             self._signal_points = (pts, self.normals[i])
-        Y, NY = self._signal_points
+        return self._signal_points
+
+    def _signal_sum(self, points, normals) -> np.ndarray:
+        """The signal quadrature at points (N, 3) facing `normals` (N, 3), (N,) lx:
+        Σ W/n cx cy / (r² (r² + A/SIGNAL_SAMPLES)) with cx = v·n_x, cy = −v·n_y, v = y − x,
+        both sides > 0. The three dot products are matrix products over the point block
+        (coordinates about the light's position, so r² = |x|² + |y|² − 2 x·y keeps its
+        precision at the distances where the kernel is large)."""
+        Y, NY = self._signal_points_of()
+        Y = Y - self.position
         n = len(Y)
-        soft2 = float(self.areas_m2.sum()) / n
+        soft2 = float(self.areas_m2.sum()) / SIGNAL_SAMPLES
+        P = np.asarray(points, dtype=np.float64) - self.position
+        nrm = np.asarray(normals, dtype=np.float64)
+        yy = np.einsum("nj,nj->n", Y, Y)
+        yny = np.einsum("nj,nj->n", Y, NY)
         out = np.zeros(len(P))
-        step = max(1, (1 << 16) // n)
+        step = max(1, (1 << 17) // n)
         for a in range(0, len(P), step):
-            v = Y[None, :, :] - P[a : a + step, None, :]  # (m, n, 3)
-            r2 = np.einsum("mnj,mnj->mn", v, v)
-            cx = np.einsum("mnj,mj->mn", v, nrm[a : a + step])
-            cy = -np.einsum("mnj,nj->mn", v, NY)
-            # W cos θx cos θy / r² per sample, with cx = v·n_x, cy = −v·n_y: cx cy / r⁴,
-            # softened to cx cy / (r² (r² + A/n))
-            g = np.where((cx > 0) & (cy > 0), cx * cy / (r2 * (r2 + soft2) + 1e-300), 0.0)
-            out[a : a + step] = self.weight_cd / n * g.sum(1)
-        return out
+            p, nx = P[a : a + step], nrm[a : a + step]
+            cx = nx @ Y.T
+            cx -= np.einsum("mj,mj->m", p, nx)[:, None]
+            cy = p @ NY.T
+            cy -= yny
+            r2 = p @ Y.T
+            r2 *= -2.0
+            r2 += yy
+            r2 += np.einsum("mj,mj->m", p, p)[:, None]
+            np.maximum(r2, 0.0, out=r2)
+            g = cx * cy
+            g /= r2 * (r2 + soft2) + 1e-300
+            g[(cx <= 0) | (cy <= 0)] = 0.0
+            out[a : a + step] = g.sum(1)
+        return out * (self.weight_cd / n)
 
     def sample(self, u1, u2) -> AreaSample:
         """Points on the light from uniforms u1, u2 (N,) with density L / Σ A L per m²:
         u1 picks the triangle by area × luminance and, renormalised, places the point with
         u2 (square-root warp), so stratified (u1, u2) give stratified points."""
         u1 = np.asarray(u1, dtype=np.float64)
-        i = np.minimum(np.searchsorted(self._cdf, u1, side="right"), len(self._cdf) - 1)
-        lo = np.where(i > 0, self._cdf[np.maximum(i - 1, 0)], 0.0)
+        # the triangle: searchsorted(cdf, u1, "right") by a guide table (sampling/cdf.py),
+        # its lower cdf edge edges[i]
+        i = np.minimum(self._tri_search.interval(u1), len(self._cdf) - 1)
+        lo = self._tri_search.edges[i]
         v = np.clip((u1 - lo) / np.maximum(self._cdf[i] - lo, 1e-300), 0.0, ONE_MINUS)
         b1, b2 = triangle_points(v, np.asarray(u2, dtype=np.float64))
         if len(self.triangles) == 1:

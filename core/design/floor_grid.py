@@ -12,7 +12,10 @@ the floor under a table or a bed has less. The floor of a level ends at the wall
 no column meets it, or where a column standing on it is inside a solid (a wall, a wardrobe:
 `backward.gather.sees_no_room` at SOLID_PROBE_M above it, whatever the winding of the
 faces); points within `border_m` of its edges are dropped by eroding it cell by cell. A
-table's floor is floor, so no band is left around furniture.
+table's floor is floor, so no band is left around furniture. Last, the work-plane points
+are tested as the bake's sensors see from them (facing up, `sees_no_room`): a point inside
+a solid the probe under it missed, or over a floor with nothing around it (a desk model
+under a black world) is dropped, and a grid of only such points is refused.
 
 The lattice is bounded: more than `MAX_CELLS` columns is refused with one sentence that
 says which cell size would fit, instead of a grid that would hang the caller.
@@ -208,4 +211,14 @@ def floor_grid(
             f"free above it {border_m:g} m in from the walls"
         )
     P, fz = np.concatenate(pts), np.concatenate(floor)
-    return FloorGrid(P, float(cell), fz, levels)
+    # the points themselves as the bake's sensors see from them (facing up): none inside a
+    # solid the floor probe under them missed, none that looks up into no room (a desk
+    # top or a floor with nothing around it and no sky: the bake would read them as 0)
+    blind = sees_no_room(tracer, P, np.tile([0.0, 0.0, 1.0], (len(P), 1)))
+    if blind.all():
+        raise GridError(
+            f"every work-plane point {height_m:g} m over the floors found sees no room "
+            "facing up (no walls, ceiling or sky around it, or inside a solid): "
+            "model the room around the floor, or give the world a sky"
+        )
+    return FloorGrid(P[~blind], float(cell), fz[~blind], levels)

@@ -115,3 +115,37 @@ def test_a_room_without_a_ceiling_is_no_covered_floor_but_an_open_one():
     assert g.points[:, 0].min() >= 0.5 and g.points[:, 0].max() <= 5.5
     assert g.points[:, 1].min() >= 0.5 and g.points[:, 1].max() <= 3.5
     assert len(g.points) == 10 * 6  # 5 × 3 m inside the border, 0.5 m cells
+
+
+def test_no_point_inside_a_solid_or_looking_into_no_room():
+    """The work-plane points are tested where they are: a cabinet on legs (a closed box
+    from 0.3 to 1.6 m) holds none of them, and a desk top with nothing around it and no
+    sky (a furniture model, bench/corpus office_space: facing up, its points see no room,
+    and the bake would read them as 0) gives no grid but one sentence."""
+    parts = [
+        box_mesh((6.0, 4.0, 3.0)),
+        box_mesh((1.6, 1.2, 1.3), origin=(2.0, 1.4, 0.3), inward=False),
+    ]
+    V, F = _join(parts)
+    sc = Scene(V, F, 0, [Material("white", 0.5)], [PointLight([1.0, 1.0, 2.5], 200.0)])
+    g = floor_grid(Tracer(sc), (0.0, 0.0), (6.0, 4.0), cell_m=0.25, border_m=0.5)
+    x, y = g.points[:, 0], g.points[:, 1]
+    inside = (x > 2.0) & (x < 3.6) & (y > 1.4) & (y < 2.6)
+    assert not inside.any()
+    assert len(g.points) > 100  # the rest of the room is there
+    # a desk top with a shelf board 0.3 m over its back: 5 cm over the top the floor
+    # probe sees the shelf, 0.8 m over it a point facing up sees nothing
+    V, F = _join(
+        [
+            box_mesh((2.0, 4.0, 0.08), origin=(0.0, 0.0, 0.72), inward=False),
+            box_mesh((0.6, 4.0, 0.04), origin=(0.0, 0.0, 1.1), inward=False),
+        ]
+    )
+    desk = Scene(V, F, 0, [Material("white", 0.5)], [PointLight([1.0, 2.0, 1.5], 200.0)])
+    from luxmap.core.backward.gather import sees_no_room
+
+    probe = np.array([[0.9, 2.0, 0.85], [0.9, 2.0, 1.6]])
+    assert list(sees_no_room(Tracer(desk), probe, np.tile([0.0, 0, 1], (2, 1)))) == [False, True]
+    with pytest.raises(GridError, match="sees no room") as e:
+        floor_grid(Tracer(desk), (0.0, 0.0), (2.0, 4.0), cell_m=0.25, border_m=0.2, outdoors=True)
+    assert "\n" not in str(e.value)

@@ -12,6 +12,8 @@ Two ratios per stage:
   per ray): work per ray, independent of how busy the machine is; measured again with the
   bake on one thread (LUXMAP_THREADS=1), where no second thread contends for the core's
   caches.
+- threads: the stage's rays/s on all threads over its rays/s on one, beside bare
+  embreex's (two threads over one): what the second core adds, and the machine's ceiling.
 
 Bare embreex traces rays shaped like a forward pass's (baseline.py) through the same
 triangles, as many as the stage traced. Writes bench/out/stages.json.
@@ -111,7 +113,7 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
     rows = _measure(scene, photons, gather_rays, pixels, None)
     single = _measure(scene, photons, gather_rays, pixels, "1")
     out = []
-    for (stage, wall, cpu, rays), (_, _, cpu1, rays1) in zip(rows, single):
+    for (stage, wall, cpu, rays), (_, wall1, cpu1, rays1) in zip(rows, single):
         bare = bare_embreex_rays_per_s(scene, rays)
         bare_ns = bare_embreex_cpu_ns_per_ray(scene, rays)
         row = {
@@ -124,6 +126,7 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
             "rays_per_s": rays / wall,
             "cpu_ns_per_ray": 1e9 * cpu / rays,
             "cpu_ns_per_ray_one_thread": 1e9 * cpu1 / rays1,
+            "rays_per_s_one_thread": rays1 / wall1,
             "bare_one_thread": bare["one_thread"],
             "bare_two_threads": bare["two_threads"],
             "bare_cpu_ns_per_ray": bare_ns,
@@ -131,13 +134,18 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
         row["wall_ratio"] = row["rays_per_s"] / row["bare_one_thread"]
         row["cpu_ratio"] = bare_ns / row["cpu_ns_per_ray"]
         row["cpu_ratio_one_thread"] = bare_ns / row["cpu_ns_per_ray_one_thread"]
+        # what the second thread adds: the stage's rays/s on all threads over one thread's,
+        # beside bare embreex's two threads over one (the machine's own ceiling)
+        row["thread_scaling"] = row["rays_per_s"] / row["rays_per_s_one_thread"]
+        row["bare_thread_scaling"] = bare["two_threads"] / bare["one_thread"]
         out.append(row)
         print(
             f"{name:15s} {stage:14s} {rays:>10,} rays  {row['rays_per_s'] / 1e6:5.2f} M rays/s "
             f"(bare 1 thread {bare['one_thread'] / 1e6:5.2f}): {100 * row['wall_ratio']:3.0f} %"
             f"   CPU {row['cpu_ns_per_ray']:5.0f} ns/ray, on 1 thread "
             f"{row['cpu_ns_per_ray_one_thread']:5.0f} (bare {bare_ns:4.0f}): "
-            f"{100 * row['cpu_ratio']:3.0f} % / {100 * row['cpu_ratio_one_thread']:3.0f} %",
+            f"{100 * row['cpu_ratio']:3.0f} % / {100 * row['cpu_ratio_one_thread']:3.0f} %"
+            f"   threads x{row['thread_scaling']:.2f} (bare x{row['bare_thread_scaling']:.2f})",
             flush=True,
         )
     return out

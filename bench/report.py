@@ -1037,7 +1037,9 @@ def stages(r):
         "process. *wall*: the stage on all threads against bare embreex on one (the target: "
         "≥ 50 %), inflated by load; *CPU*: bare embreex's CPU time per ray over the stage's "
         "(all threads' user + system time per ray), the work per ray whatever the load; "
-        "*CPU, 1 thread*: the same with the bake on one thread.",
+        "*CPU, 1 thread*: the same with the bake on one thread; *threads*: the stage's rays/s "
+        "on all threads over its rays/s on one (bare embreex's two threads over one in "
+        "brackets: the machine's ceiling).",
         table(
             [
                 "scene",
@@ -1051,6 +1053,7 @@ def stages(r):
                 "bare ns/ray",
                 "CPU",
                 "CPU, 1 thread",
+                "threads",
             ],
             [
                 [
@@ -1066,6 +1069,9 @@ def stages(r):
                     f"{100 * x['cpu_ratio']:.0f} %",
                     f"{100 * x['cpu_ratio_one_thread']:.0f} %"
                     if "cpu_ratio_one_thread" in x
+                    else "",
+                    f"×{x['thread_scaling']:.2f} (×{x['bare_thread_scaling']:.2f})"
+                    if "thread_scaling" in x
                     else "",
                 ]
                 for x in rows

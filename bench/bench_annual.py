@@ -12,6 +12,8 @@ Luxmap run.
     .venv/bin/python bench/bench_annual.py [--quick]
     .venv/bin/python bench/bench_annual.py --storey     (100 k points: memory and time)
     .venv/bin/python bench/bench_annual.py --convergence   (Radiance at growing -ab)
+    .venv/bin/python bench/bench_annual.py --furnished [--quick]   (desks and cabinets, against
+        Radiance at -ab 8 -ad 4096, its uncertainty from 3 runs)
     .venv/bin/python bench/bench_annual.py --chart   (redraw the chart from the record)
 
 The office: 25 × 10 × 3 m, an open (unglazed) window band 24 × 1.5 m in the south wall
@@ -101,9 +103,52 @@ def office():
     return sc, V, F, mat
 
 
-def write_rad(path, V, F, mat):
-    names = ["floor", "wall", "ceiling"]
-    out = [f"void plastic {k}\n0\n0\n5 {RHO[k]} {RHO[k]} {RHO[k]} 0 0\n" for k in names]
+#: the furnished office (--furnished): desks 1.6 x 0.8 m with tops at 0.72 m in two rows, and
+#: cabinets 2 x 0.5 x 1.8 m by the back wall, ρ 0.4; solid boxes lifted 2 mm off the floor and
+#: 1 cm off the wall (no coplanar faces)
+FURNITURE_RHO = 0.4
+DESKS = [(x, y) for x in (3.0, 7.0, 11.0, 15.0, 19.0, 23.0) for y in (3.0, 6.0)]
+CABINETS = (5.0, 13.0, 21.0)
+
+
+def furniture_boxes():
+    """(x0, x1, y0, y1, z0, z1) of each desk and cabinet of the furnished office."""
+    boxes = [(x - 0.8, x + 0.8, y - 0.4, y + 0.4, 0.002, 0.72) for x, y in DESKS]
+    boxes += [(x - 1.0, x + 1.0, D - 0.51, D - 0.01, 0.002, 1.8) for x in CABINETS]
+    return boxes
+
+
+def furnished_office(every=3):
+    """The office with its furniture (material 3) and every `every`-th point of the grid not
+    inside a cabinet: (scene, V, F, mat)."""
+    sc, V, F, mat = office()
+    Vs, Fs, ms = [V], [F], [mat]
+    n = len(V)
+    for x0, x1, y0, y1, z0, z1 in furniture_boxes():
+        bv, bf = grid_box([x0, x1], [y0, y1], [z0, z1], inward=False)
+        Vs.append(bv)
+        Fs.append(bf + n)
+        ms.append(np.full(len(bf), 3))
+        n += len(bv)
+    V, F, mat = np.vstack(Vs), np.vstack(Fs), np.concatenate(ms)
+    P = sc.sensor_positions[::every]
+    inside = np.zeros(len(P), bool)
+    for x0, x1, y0, y1, _z0, z1 in furniture_boxes():
+        inside |= (P[:, 0] > x0) & (P[:, 0] < x1) & (P[:, 1] > y0) & (P[:, 1] < y1) & (P[:, 2] < z1)
+    P = P[~inside]
+    mats = [*sc.materials, Material("furniture", FURNITURE_RHO)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SceneWarning)
+        sc = Scene(
+            V, F, mat, mats, [], P, np.tile([0, 0, 1.0], (len(P), 1)), name="furnished office"
+        )
+    return sc, V, F, mat
+
+
+def write_rad(path, V, F, mat, rho=RHO):
+    """The triangles as Radiance polygons, material mat[i] the i-th of `rho`'s names."""
+    names = list(rho)
+    out = [f"void plastic {k}\n0\n0\n5 {rho[k]} {rho[k]} {rho[k]} 0 0\n" for k in names]
     for i, (t, m) in enumerate(zip(F, mat)):
         p = V[t]
         out.append(
@@ -473,6 +518,97 @@ def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2
     return 0
 
 
+def main_furnished(paths=256, repeats=3, ab=8, ad=4096, lw=1e-7) -> int:
+    """--furnished: the office with desks and cabinets (no radiosity reference: the room is
+    not convex), Luxmap against Radiance at high -ab, every 4th point. Radiance's own
+    uncertainty from `repeats` runs with the points in shuffled order (its random numbers
+    follow the order of the primary rays, so each run is an independent estimate)."""
+    run = Run("annual_furnished")
+    tmp = tempfile.mkdtemp(prefix="bench_annual_furnished_")
+    sc, V, F, mat = furnished_office()
+    save_scene(sc, os.path.join(tmp, "office.json"))
+    write_epw(os.path.join(tmp, "site.epw"), synthetic_weather())
+    sky = hourly_sky(read_epw(os.path.join(tmp, "site.epw")))
+    occ = occupied_hours()
+    S = sc.n_sensors
+    print(f"{S} points, {sc.n_triangles} triangles; uptime {os.getloadavg()}", flush=True)
+    dt, res, _, _, _ = luxmap_run(tmp, paths, 8, 1, "furnished")
+    m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])
+    se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
+    print(
+        f"luxmap paths {paths} x 8: {dt:.1f} s, median rel s.e. {np.median(se / m):.4f}", flush=True
+    )
+    env = radiance_env()
+    write_rad(os.path.join(tmp, "room.rad"), V, F, mat, {**RHO, "furniture": FURNITURE_RHO})
+    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    rng = np.random.default_rng(0)
+    runs, times = [], []
+    for k in range(repeats):
+        order = np.arange(S) if k == 0 else rng.permutation(S)
+        with open(os.path.join(tmp, "points.txt"), "w") as f:
+            f.write(
+                "".join(
+                    f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions[order]
+                )
+            )
+        t, Dt, Dd, Ds = radiance_run(
+            tmp,
+            env,
+            ab,
+            ad,
+            lw,
+            sky.sun_direction[sun_hours],
+            sky,
+            os.path.join(tmp, "site.epw"),
+            S,
+        )
+        e = np.empty(S)
+        e[order] = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)[:, occ].mean(1)
+        runs.append(e)
+        times.append(t)
+        print(f"radiance run {k + 1}/{repeats}: {t:.0f} s", flush=True)
+    Rk = np.array(runs)
+    mr = Rk.mean(0)
+    ser = Rk.std(0, ddof=1) / math.sqrt(repeats)
+    rel = m / mr - 1
+    # each point's Radiance variance comes from a few runs (its z would be Student's t of
+    # repeats − 1 degrees of freedom, heavy-tailed): the z pooled over the points instead,
+    # the mean squared difference over the mean of the variances
+    var = se**2 + ser**2
+    z_pooled = math.sqrt(np.mean((m - mr) ** 2) / np.mean(var))
+    # the mean over the points of each Radiance run's difference: its spread over the runs
+    per_run = (m[None] / Rk - 1).mean(1)
+    row = {
+        "luxmap": f"paths {paths} x 8",
+        "luxmap_time_s": dt,
+        "radiance": f"-ab {ab} -ad {ad} -lw {lw:g} -n {RADIANCE_PROCS}, {repeats} runs",
+        "radiance_time_s": float(np.sum(times)),
+        "luxmap_median_rel_stderr": float(np.median(se / m)),
+        "radiance_median_rel_stderr": float(np.median(ser / mr)),
+        "mean_rel_diff": float(rel.mean()),
+        "mean_rel_diff_stderr": float(per_run.std(ddof=1) / math.sqrt(repeats)),
+        "rms_rel_diff": float(np.sqrt(np.mean(rel**2))),
+        "max_rel_diff": float(np.abs(rel).max()),
+        "z_pooled": z_pooled,
+    }
+    print(
+        f"luxmap / radiance - 1: mean {rel.mean():+.4f} ± {row['mean_rel_diff_stderr']:.4f}, RMS "
+        f"{row['rms_rel_diff']:.4f}, worst {row['max_rel_diff']:.4f}; z pooled {z_pooled:.2f} "
+        f"(Radiance's median rel s.e. "
+        f"{row['radiance_median_rel_stderr']:.4f}, Luxmap's {row['luxmap_median_rel_stderr']:.4f})",
+        flush=True,
+    )
+    run.save(
+        {
+            "points": S,
+            "triangles": int(sc.n_triangles),
+            "furniture": {"desks": len(DESKS), "cabinets": len(CABINETS), "rho": FURNITURE_RHO},
+            "rows": [row],
+        }
+    )
+    return 0
+
+
 CHART = os.path.join(HERE, "out", "annual_error_vs_time.png")
 
 
@@ -543,6 +679,8 @@ def main(argv=None) -> int:
         return main_storey()
     if "--convergence" in argv:
         return main_convergence()
+    if "--furnished" in argv:
+        return main_furnished(*(() if "--quick" not in argv else (64, 2, 6, 1024, 1e-6)))
     quick = "--quick" in argv
     run = Run("annual")
     tmp = tempfile.mkdtemp(prefix="bench_annual_")

@@ -95,6 +95,11 @@ BENCHES = [
         "bench_annual.py",
         "Annual daylight: Radiance at growing -ab against Luxmap",
     ),
+    (
+        "annual_furnished",
+        "bench_annual.py",
+        "Annual daylight: the furnished office against Radiance at high -ab",
+    ),
 ]
 CHARTS = {
     "cube_bench": "cube_error_vs_time.png",
@@ -952,6 +957,49 @@ def annual_convergence(r):
     ]
 
 
+def annual_furnished(r):
+    """bench/bench_annual.py --furnished: Luxmap against Radiance in the furnished office."""
+    f = r["furniture"]
+    return [
+        f"The office with {f['desks']} desks and {f['cabinets']} cabinets (ρ {f['rho']}), "
+        f"{r['points']} points (one in 3 of the grid, none inside furniture), {r['triangles']} "
+        "triangles: not convex, so no radiosity reference; each point's annual mean occupied "
+        "illuminance against Radiance's enhanced 2-phase at high -ab, Radiance's own "
+        "uncertainty from its runs with the points in shuffled order (its random numbers "
+        "follow the primary rays' order). z pooled: the RMS difference over the RMS of both "
+        "error bars (1 when they agree within them; per point, a few Radiance runs would give "
+        "a heavy-tailed z).",
+        table(
+            [
+                "Luxmap",
+                "time s",
+                "Radiance",
+                "time s",
+                "rel. s.e. Luxmap / Radiance (median)",
+                "mean difference",
+                "RMS difference",
+                "worst",
+                "z pooled",
+            ],
+            [
+                [
+                    x["luxmap"],
+                    f"{x['luxmap_time_s']:.0f}",
+                    x["radiance"],
+                    f"{x['radiance_time_s']:.0f}",
+                    f"{pct(x['luxmap_median_rel_stderr'], 2)} / "
+                    f"{pct(x['radiance_median_rel_stderr'], 2)}",
+                    f"{100 * x['mean_rel_diff']:+.2f} ± {100 * x['mean_rel_diff_stderr']:.2f} %",
+                    pct(x["rms_rel_diff"]),
+                    pct(x["max_rel_diff"]),
+                    f"{x['z_pooled']:.2f}",
+                ]
+                for x in r["rows"]
+            ],
+        ),
+    ]
+
+
 def interactive(r):
     rows = r.get("rows", [])
     if not rows:
@@ -1276,6 +1324,7 @@ RENDER = {
     "annual": annual,
     "annual_storey": annual_storey,
     "annual_convergence": annual_convergence,
+    "annual_furnished": annual_furnished,
     "dask": dask,
     "glass_portals": glass_portals,
     "lights": lights,

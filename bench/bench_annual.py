@@ -66,7 +66,7 @@ PY = os.path.join(ROOT, ".venv", "bin", "python")
 RADIANCE_PROCS = 2
 #: Luxmap's paths per sensor (× 8 randomisations), the full table and --quick; the few paths
 #: give the time at Radiance's error (its best settings here are a few % off)
-SWEEP = (16, 32, 64, 128, 256, 512)
+SWEEP = (8, 16, 32, 64, 128, 256, 512)
 SWEEP_QUICK = (64, 128)
 #: Radiance's (-ab, -ad, -lw): Honeybee's default and growing -ab, to -ab 8 -lw 1e-7 where
 #: its mean converges (--convergence); its error is then its own noise at -ad 4096

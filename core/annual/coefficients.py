@@ -679,7 +679,11 @@ def _walk(
         pos -= np.einsum("ij,ij->i", pos - sc.p0[prim], nrm)[:, None] * nrm
         n_side = np.where(front[:, None], nrm, -nrm)
         # the area density with which the walk reached this hit straight from its origin
-        alpha = np.where(fresh, seg_pw * seg_pc * np.abs(np.einsum("ij,ij->i", d, nrm)) / t**2, 0.0)
+        # (infinite for a hit at distance 0: the pools' connections then weigh nothing)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            alpha = np.where(
+                fresh, seg_pw * seg_pc * np.abs(np.einsum("ij,ij->i", d, nrm)) / t**2, 0.0
+            )
         q0 = 3 + depth * VERTEX_DIMS
         if q0 + VERTEX_DIMS <= D:  # this vertex's uniforms from the path's QMC point
             u = Q[row, q0 : q0 + VERTEX_DIMS]
@@ -715,7 +719,8 @@ def _walk(
                         tol,
                     )
                     walk = K * alpha[i]
-                    val[f] *= walk / (walk + seg_ns[i] * dens)
+                    with np.errstate(invalid="ignore"):
+                        val[f] *= np.where(np.isinf(walk), 1.0, walk / (walk + seg_ns[i] * dens))
                 sun += np.bincount(owner[jj] * B + b[lit], weights=val, minlength=m * B)
         if Pp and len(j):  # the sky through the portals at diffuse vertices
             K = PORTAL_RAYS

@@ -30,7 +30,7 @@ from ..sampling.sequences import (
     cosine_about,
     make_sampler,
     pseudo_random,
-    rotated,
+    rotated_grid,
     split_coordinate,
 )
 from ..scene.optics import specular_lobes
@@ -423,16 +423,16 @@ class Gatherer:
             b = min(n, a + chunk)
             lo, hi = int(ids[a:b].min()), int(ids[a:b].max()) + 1
             shift = pseudo_random(seed, 7, lo, hi, 3)[ids[a:b] - lo]
-            U = rotated(base[None, :, :], shift[:, None, :])  # (m, G, 3)
+            U = rotated_grid(base, shift)  # (3, m, G)
             m = b - a
-            dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals[a:b], n_rays)
+            dirs = cosine_about(U[0].ravel(), U[1].ravel(), normals[a:b], n_rays)
             # every ray leaves about +normal: each point lifted once, to that side
             orig = np.repeat(self.tracer.lift(points[a:b], normals[a:b]), n_rays, axis=0)
             Lr = self.outgoing_luminance(
                 orig,
                 dirs,
                 secondary_lx,
-                U[..., 2].ravel(),
+                U[2].ravel(),
                 short_levels,
                 keys=path_keys(seed, ids[a:b], n_rays) if short_levels > 0 else None,
             )

@@ -29,7 +29,13 @@ from __future__ import annotations
 import numpy as np
 
 from ..sampling.hashing import PORTAL_GATHER_STREAM, path_keys, stream_seed
-from ..sampling.sequences import cosine_hemisphere, make_sampler, pseudo_random, rotated, to_world
+from ..sampling.sequences import (
+    cosine_hemisphere,
+    make_sampler,
+    pseudo_random,
+    rotated_grid,
+    to_world,
+)
 
 #: share of the gather rays aimed at portals (for points that see one)
 PORTAL_SHARE = 0.5
@@ -111,18 +117,18 @@ def _gather_block(
         e = np.empty((m, G))
         if n_c:
             sh = pseudo_random(seed, _STREAM_SHIFT_C, lo, hi, 3)[ids[a:b] - lo]
-            U = rotated(base_c[None], sh[:, None])
-            local = cosine_hemisphere(U[..., 0].ravel(), U[..., 1].ravel()).reshape(m, n_c, 3)
+            U = rotated_grid(base_c, sh)  # (3, m, n_c)
+            local = cosine_hemisphere(U[0].ravel(), U[1].ravel()).reshape(m, n_c, 3)
             dirs[:, :n_c] = to_world(local, nx)
-            e[:, :n_c] = U[..., 2]
+            e[:, :n_c] = U[2]
         if n_p:
             sh = pseudo_random(seed, _STREAM_SHIFT_P, lo, hi, 3)[ids[a:b] - lo]
-            U = rotated(base_p[None], sh[:, None])
-            y, _ = portals.sample(U[..., 0].ravel(), U[..., 1].ravel())
+            U = rotated_grid(base_p, sh)  # (3, m, n_p)
+            y, _ = portals.sample(U[0].ravel(), U[1].ravel())
             v = y.reshape(m, n_p, 3) - x[:, None]
             r = np.linalg.norm(v, axis=2)
             dirs[:, n_c:] = v / np.maximum(r, 1e-300)[..., None]
-            e[:, n_c:] = U[..., 2]
+            e[:, n_c:] = U[2]
         dirs = dirs.reshape(m * G, 3)
         xr = np.repeat(x, G, axis=0)
         nr = np.repeat(nx, G, axis=0)

@@ -66,7 +66,7 @@ from ..sampling.hashing import (
     hash_uniform,
     stream_seed,
 )
-from ..sampling.sequences import ONE_MINUS, cosine_about, make_sampler, rotated
+from ..sampling.sequences import ONE_MINUS, cosine_about, make_sampler, rotated_grid
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
 from .gather import Gatherer
@@ -773,12 +773,14 @@ class Renderer:
         if plan.padded:
             shift = pixel_shifts(pix, 5, seeds[g])  # one shift for all K rays
             cam_pts, gather_pts = bases[g, start, add]
-            Uc = rotated(cam_pts[None, :, :], shift[:, None, :2])  # (m, add, 2)
-            Ug = rotated(gather_pts.reshape(1, add, K, 3), shift[:, None, None, 2:])
-            U = np.concatenate([Uc, Ug.reshape(m, add, 3 * K)], axis=2).reshape(-1, D)
+            # the camera's 2 coordinates, then each gather ray's 3 (under the shift's 3)
+            base = np.concatenate([cam_pts, gather_pts.reshape(add, 3 * K)], axis=1)
+            sh = np.concatenate([shift[:, :2], np.tile(shift[:, 2:], K)], axis=1)
+            U = np.ascontiguousarray(rotated_grid(base, sh).transpose(1, 2, 0)).reshape(-1, D)
         elif plan.samplers is not None:
             shift = pixel_shifts(pix, D, seeds[g])
-            U = rotated(bases[g, start, add][None, :, :], shift[:, None, :]).reshape(-1, D)
+            U = rotated_grid(bases[g, start, add], shift).transpose(1, 2, 0)
+            U = np.ascontiguousarray(U).reshape(-1, D)
         else:
             rng_u = np.random.default_rng(
                 np.random.SeedSequence([seeds[g], start, int(pix[0]), RENDER_UNIFORMS_KEY])

@@ -180,6 +180,16 @@ def rotated(points: np.ndarray, shift: np.ndarray) -> np.ndarray:
     return out
 
 
+def rotated_grid(points: np.ndarray, shifts: np.ndarray) -> np.ndarray:
+    """The point set (P, D) under each of M Cranley–Patterson shifts (M, D), by coordinate:
+    (D, M, P), entry [d, m, p] = `rotated`(points[p, d], shifts[m, d]), the same numbers.
+    Computed along the longer of M and P: NumPy's loops run ~3× slower per number over a
+    short last axis (broadcasting (M, P, 3) against (M, 1, 3)). May be a transposed view."""
+    if points.shape[0] >= shifts.shape[0]:
+        return rotated(points.T[:, None, :], shifts.T[:, :, None])
+    return rotated(points.T[:, :, None], shifts.T[:, None, :]).transpose(0, 2, 1)
+
+
 class Split(NamedTuple):
     """A two-way choice by one coordinate: which rows took the first event, and the
     coordinate renormalised for reuse."""

@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from luxmap.core.sampling.frames import to_world
-from luxmap.core.sampling.sequences import cosine_about, cosine_hemisphere
+from luxmap.core.sampling.sequences import cosine_about, cosine_hemisphere, rotated, rotated_grid
 
 
 @pytest.mark.parametrize("k", [1, 7])
@@ -26,3 +26,13 @@ def test_cosine_about_is_to_world_of_the_packed_rows_bit_for_bit(k):
     np.testing.assert_allclose(np.linalg.norm(d, axis=1), 1.0, atol=1e-6)
     # E[cos θ] = 2/3 under the cosine lobe; u uniform: standard error ~0.24 / √(m k)
     assert abs(cos.mean() - 2 / 3) < 5 * 0.236 / np.sqrt(m * k)
+
+
+@pytest.mark.parametrize("P, M", [(1024, 7), (8, 500), (5, 5), (1, 9)])
+def test_rotated_grid_is_every_shift_of_every_point(P, M):
+    rng = np.random.default_rng(P + M)
+    pts, shifts = rng.random((P, 14)), rng.random((M, 14))
+    grid = rotated_grid(pts, shifts)
+    assert grid.shape == (14, M, P)
+    # bit for bit the rows `rotated` gives by broadcasting, whichever axis runs inner
+    assert np.array_equal(grid.transpose(1, 2, 0), rotated(pts[None], shifts[:, None]))

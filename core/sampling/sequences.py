@@ -185,9 +185,12 @@ def rotated_grid(points: np.ndarray, shifts: np.ndarray) -> np.ndarray:
     (D, M, P), entry [d, m, p] = `rotated`(points[p, d], shifts[m, d]), the same numbers.
     Computed along the longer of M and P: NumPy's loops run ~3× slower per number over a
     short last axis (broadcasting (M, P, 3) against (M, 1, 3)). May be a transposed view."""
+    # each coordinate's numbers contiguous: with strided operands NumPy lays the sum out
+    # in their stride order, the short axis innermost again
+    pt, st = np.ascontiguousarray(points.T), np.ascontiguousarray(shifts.T)
     if points.shape[0] >= shifts.shape[0]:
-        return rotated(points.T[:, None, :], shifts.T[:, :, None])
-    return rotated(points.T[:, :, None], shifts.T[:, None, :]).transpose(0, 2, 1)
+        return rotated(pt[:, None, :], st[:, :, None])
+    return rotated(pt[:, :, None], st[:, None, :]).transpose(0, 2, 1)
 
 
 class Split(NamedTuple):

@@ -105,9 +105,8 @@ class Product:
         lit = np.flatnonzero(sky.diffuse_horizontal_lx[hours] > 0)
         if len(lit):
             hl = hours[lit]
-            vd = self.dbasis.sky_vectors(sky, hl)[self.d_cols].astype(np.float32)
-            vi = self.ibasis.sky_vectors(sky, hl)
-            vi = vi[self.i_cols].astype(np.float32)
+            vd = self.dbasis.sky_vectors(sky, hl, functions=self.d_cols).astype(np.float32)
+            vi = self.ibasis.sky_vectors(sky, hl, functions=self.i_cols).astype(np.float32)
             E[:, :, lit] = np.matmul(self.D, vd) + np.matmul(self.I, vi)
             e_vn = sky.direct_normal_lx[hl]
             on = np.flatnonzero(e_vn > 0)

@@ -101,16 +101,19 @@ class ReinhartBasis:
         d = np.stack([np.sin(A) * c, np.cos(A) * c, S], -1)
         return d, np.full(S.shape, 1.0 / (k * k))
 
-    def sky_vectors(self, sky, hours, k: int = 4) -> np.ndarray:
+    def sky_vectors(self, sky, hours, k: int = 4, functions=None) -> np.ndarray:
         """(N + 1, h) float64: per basis function the solid-angle mean luminance (cd/m²) of
-        HourlySky `sky` over it, for hours (h,) (index 0: the ground's luminance)."""
+        HourlySky `sky` over it, for hours (h,) (index 0: the ground's luminance); with
+        `functions` (F',) indices, those rows only (F', h), each equal to its row of all."""
         d, w = self.sample_points(k)
         N = self.n_patches
         hours = np.asarray(hours)
-        out = np.empty((N + 1, len(hours)))
-        out[0] = sky.ground_luminance_cdm2[hours]
-        L = sky.luminance(d.reshape(-1, 3), hours)  # (h, N k²)
-        out[1:] = (L.reshape(len(hours), N, -1) * w[None]).sum(axis=2).T
+        f = np.arange(N + 1) if functions is None else np.asarray(functions, np.int64)
+        patch = f[f > 0] - 1  # the sky patches asked for
+        out = np.empty((len(f), len(hours)))
+        out[f == 0] = sky.ground_luminance_cdm2[hours]
+        L = sky.luminance(d[patch].reshape(-1, 3), hours)  # (h, n k²)
+        out[f > 0] = (L.reshape(len(hours), len(patch), k * k) * w[patch][None]).sum(axis=2).T
         return out
 
 
@@ -178,16 +181,18 @@ class GridBasis:
         d[np.isclose(d[:, 2], 1.0)] = (0.0, 0.0, 1.0)
         return np.vstack([[0.0, 0.0, -1.0], d])
 
-    def sky_vectors(self, sky, hours) -> np.ndarray:
+    def sky_vectors(self, sky, hours, functions=None) -> np.ndarray:
         """(n_functions, h) float64: the luminance (cd/m²) of HourlySky `sky` at the nodes
         for hours (h,) (index 0: the ground's). The horizon row takes the sky's limit from
         above (its cells interpolate the sky between 0° and Δ; the ground below is the
-        ground function's)."""
+        ground function's). With `functions` (F',) indices, those rows only (F', h), each
+        equal to its row of all (a side-lit room's product reads ~40 % of the nodes)."""
         hours = np.asarray(hours)
         d = self.nodes()
         d[1 : 1 + self.cols, 2] = HORIZON_Z
-        out = sky.luminance(d, hours).T
-        out[0] = sky.ground_luminance_cdm2[hours]
+        f = np.arange(len(d)) if functions is None else np.asarray(functions, np.int64)
+        out = sky.luminance(d[f], hours).T
+        out[f == 0] = sky.ground_luminance_cdm2[hours]
         return out
 
 

@@ -215,3 +215,17 @@ def test_against_gendaymtx(year, tmp_path):
     e_ref = (ref[1:, hours] * (om * c)[:, None]).sum(0)
     e_ours = (ours[1:] * (om * c)[:, None]).sum(0)
     assert np.median(np.abs(e_ours / e_ref - 1)) < 0.01
+
+
+@pytest.mark.parametrize("basis", [GridBasis(3.0), ReinhartBasis(1)])
+def test_sky_vectors_of_some_functions_are_their_rows(year, basis):
+    """The product evaluates only the functions some path reached: each row exactly the
+    row of the whole vector, the ground's included."""
+    _, sky = year
+    hours = np.flatnonzero(sky.lit)[::37]
+    f = np.sort(np.random.default_rng(3).choice(basis.n_functions, 40, replace=False))
+    f[0] = 0
+    np.testing.assert_array_equal(
+        basis.sky_vectors(sky, hours, functions=f), basis.sky_vectors(sky, hours)[f]
+    )
+    assert basis.sky_vectors(sky, hours, functions=[]).shape == (0, len(hours))

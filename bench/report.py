@@ -914,9 +914,10 @@ def annual(r):
                 f"Radiance's most accurate setting here ({best['settings']}, RMS "
                 f"{pct(best['rms_rel_mean'])} in {best['time_s']:.0f} s) against Luxmap's fastest at "
                 f"least as accurate ({m['settings']}, RMS {pct(m['rms_rel_mean'])} in "
-                f"{m['time_s']:.0f} s): {best['time_s'] / m['time_s']:.1f}× less time. Radiance's "
-                "-ab truncation leaves its error biased low (light of further bounces missing), so "
-                "more -ad alone does not close it."
+                f"{m['time_s']:.0f} s): {best['time_s'] / m['time_s']:.1f}× less time (a lower "
+                f"bound of the ratio at equal error). Radiance's mean error over the points there: "
+                f"{100 * best['mean_rel_mean']:+.2f} % (low at small -ab: the bounces it cuts "
+                "off; docs/annual.md for its high -ab)."
             )
     return out
 

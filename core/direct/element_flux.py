@@ -69,9 +69,10 @@ def element_flux(
     where the quadrature points disagree in visibility (a shadow edge crosses the
     element); spread = relative variation of the
     point values (gradient measure, 0 for a constant field). With `sub_levels`, the
-    average over 4^sub_levels midpoint sub-triangles; a point light that is not isotropic
-    then traces no edge-test points (its E is the quadrature's alone, so they would only
-    feed the sub-triangles' signals): the signals are the quadrature points'.
+    average over 4^sub_levels midpoint sub-triangles; a light that is not an isotropic
+    point then traces no edge-test points (its E is the quadrature's alone, so they would
+    only feed the sub-triangles' signals, which no caller reads; an area light's are 6 of
+    its 13 points × AREA_SAMPLES shadow rays each): the signals are the quadrature points'.
     `edge_points` False: the quadrature points only (E of a non-isotropic point light).
     `spread_for` (M,) bool: the elements whose spread the caller reads (None: all); a
     large area light's signal field, which costs SIGNAL_SAMPLES kernel evaluations per
@@ -94,7 +95,7 @@ def element_flux(
             np.repeat(area / per, per),
             visibility,
             tri=None if tri is None else np.repeat(tri, per),
-            edge_points=light.isotropic or light.is_area,
+            edge_points=light.isotropic,
             spread_for=None if spread_for is None else np.repeat(spread_for, per),
         )
         return ElementFlux(

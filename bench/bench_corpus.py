@@ -5,9 +5,11 @@ Per file, one at a time: `python -m luxmap.addon.cli FILE info` (its wall time a
 memory), then bench/corpus_child.py (load, the quick calculation grid over the floors, the
 default bake through the command line's `bake`): wall time of the whole process and of
 each step, peak resident memory of the child (from wait4), the notes the bake printed, and
-Eavg ± its standard error over the grid. A child over --max-rss is killed and recorded as
-such; one over --timeout likewise. The targets (issue 19): info and a first result within
-10 s, a default bake within 60 s, within 4 GiB.
+Eavg ± its standard error over the grid; then the same child with a one-round progressive
+bake (`bake --rounds 1`): its whole process is the time to a first complete result, with
+its grid's Eavg ± s.e. A child over --max-rss is killed and recorded as such; one over
+--timeout likewise. The targets (issue 19): info and a first result within 10 s, a default
+bake within 60 s, within 4 GiB.
 
     .venv/bin/python bench/bench_corpus.py [--only NAME ...] [--timeout 150] [--max-rss 4G]
 
@@ -35,8 +37,9 @@ sys.path.insert(0, os.path.join(HERE, "corpus"))
 from fetch import cached_path, entries  # noqa: E402
 from record import OUT, Run  # noqa: E402
 
-#: the targets per file (issue 19)
+#: the targets per file (issue 19); the first result's is the whole process's
 INFO_TARGET_S = 10.0
+FIRST_TARGET_S = 10.0
 BAKE_TARGET_S = 60.0
 MEMORY_TARGET_BYTES = 4 << 30
 
@@ -48,8 +51,8 @@ def _size(text: str) -> int:
 
 
 def run_child(cmd: list[str], timeout_s: float, max_rss: int) -> dict:
-    """Run `cmd`; returns wall seconds, peak RSS (bytes, from wait4), exit status and why it
-    was stopped (None, 'timeout', 'memory'). Polls the child's resident memory so that a
+    """Run `cmd`; returns wall and CPU seconds, peak RSS (bytes, from wait4), exit status and
+    why it was stopped (None, 'timeout', 'memory'). Polls the child's resident memory so that a
     run over `max_rss` is killed before it takes the machine."""
     t0 = time.perf_counter()
     p = subprocess.Popen(
@@ -94,6 +97,9 @@ def run_child(cmd: list[str], timeout_s: float, max_rss: int) -> dict:
         th.join(timeout=5)
     return {
         "wall_s": wall,
+        # CPU seconds of the child (user + system): on a shared machine the wall time
+        # grows with the load, this much less
+        "cpu_s": ru.ru_utime + ru.ru_stime,
         "peak_rss_bytes": ru.ru_maxrss * 1024,
         "exit": os.waitstatus_to_exitcode(status),
         "stopped": stopped,
@@ -122,6 +128,7 @@ def measure(entry: dict, timeout_s: float, max_rss: int) -> dict:
         out = os.path.join(tmp, "child.json")
         bake = run_child([py, os.path.join(HERE, "corpus_child.py"), path, out], timeout_s, max_rss)
         row["process_s"] = bake["wall_s"]
+        row["process_cpu_s"] = bake["cpu_s"]
         row["peak_rss_bytes"] = bake["peak_rss_bytes"]
         row["exit"] = bake["exit"]
         row["stopped"] = bake["stopped"]
@@ -131,11 +138,34 @@ def measure(entry: dict, timeout_s: float, max_rss: int) -> dict:
         if bake["stopped"] or bake["exit"] != 0 or not os.path.isfile(out):
             # where it was: the bake's last progress lines
             row["stderr_tail"] = bake["stderr_tail"][-1200:]
-    row["grid_surface"] = next(
-        (s for s in row.get("surfaces", []) if s.get("name", "").startswith("Calculation Grid")),
+    row["grid_surface"] = _grid_surface(row)
+    with tempfile.TemporaryDirectory() as tmp:
+        out = os.path.join(tmp, "child.json")
+        cmd = [py, os.path.join(HERE, "corpus_child.py"), path, out, "--rounds", "1"]
+        first = run_child(cmd, timeout_s, max_rss)
+        rec = {}
+        if os.path.isfile(out):
+            with open(out) as f:
+                rec = json.load(f)
+    ok = not first["stopped"] and first["exit"] == 0 and rec.get("bake_rc") == 0
+    row["first"] = {
+        "process_s": first["wall_s"],
+        "cpu_s": first["cpu_s"],
+        "bake_s": rec.get("bake_s"),
+        "peak_rss_bytes": first["peak_rss_bytes"],
+        "stopped": first["stopped"],
+        "ok": ok,
+        "grid_surface": _grid_surface(rec),
+    }
+    return row
+
+
+def _grid_surface(rec: dict) -> dict | None:
+    """The quick grid's row of a child's surfaces, or None."""
+    return next(
+        (s for s in rec.get("surfaces", []) if s.get("name", "").startswith("Calculation Grid")),
         None,
     )
-    return row
 
 
 def chart(rows: list[dict], path: str) -> None:
@@ -206,9 +236,14 @@ def main(argv=None) -> int:
         rows.append(row)
         g = row.get("grid_surface") or {}
         ea = g.get("e_avg")
+        first = row["first"]
         print(
-            f"{e['name']}: info {row['info_s']:.1f} s, bake {row.get('bake_s', float('nan')):.1f} s"
-            f" (process {row['process_s']:.1f} s{', ' + row['stopped'] if row['stopped'] else ''}), "
+            f"{e['name']}: info {row['info_s']:.1f} s, first result {first['process_s']:.1f} s"
+            f" ({first['cpu_s']:.0f} CPU s)"
+            f"{'' if first['ok'] else ' (' + (first['stopped'] or 'failed') + ')'}, "
+            f"bake {row.get('bake_s', float('nan')):.1f} s"
+            f" (process {row['process_s']:.1f} s, {row['process_cpu_s']:.0f} CPU s"
+            f"{', ' + row['stopped'] if row['stopped'] else ''}), "
             f"{row['peak_rss_bytes'] / 2**30:.2f} GiB, "
             + (
                 f"grid Eavg {ea:.1f} ± {g.get('stderr_avg') or 0:.2g} lx"
@@ -225,6 +260,7 @@ def main(argv=None) -> int:
         {
             "targets": {
                 "info_s": INFO_TARGET_S,
+                "first_s": FIRST_TARGET_S,
                 "bake_s": BAKE_TARGET_S,
                 "memory_bytes": MEMORY_TARGET_BYTES,
             },

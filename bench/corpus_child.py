@@ -1,14 +1,16 @@
 """One corpus file in one process, as a user of the add-on's command line meets it (run by
 bench/bench_corpus.py, which times the whole process and reads its peak memory).
 
-    python bench/corpus_child.py FILE.blend OUT.json
+    python bench/corpus_child.py FILE.blend OUT.json [--rounds N]
 
 Loads the file (registering the add-on as `python -m luxmap.addon.cli` does), adds the
 add-on's quick calculation grid over the floors (`luxmap.add_calc_grid`, its defaults:
 0.8 m work plane, 0.5 m cells and border), then bakes at the file's settings (defaults: a
 file that never saw Luxmap) through the command line's own `bake`, and writes what it
 measured: seconds per step, the grid's statistics and the bake's notes. A step that fails
-writes its message instead; the bake runs without a grid where none could be made.
+writes its message instead; the bake runs without a grid where none could be made. With
+`--rounds 1` the bake is the command line's one-round progressive bake (`bake --rounds 1`):
+this whole process is then the time to a first complete result with error bars.
 """
 
 from __future__ import annotations
@@ -22,14 +24,14 @@ import time
 import traceback
 
 
-def main(path: str, out: str) -> int:
+def main(path: str, out: str, rounds: int | None = None) -> int:
     t0 = time.perf_counter()
     every = float(os.environ.get("LUXMAP_CORPUS_STACKS", "0") or 0)
     if every > 0:  # diagnosis: every thread's stack on stderr every so many seconds
         import faulthandler
 
         faulthandler.dump_traceback_later(every, repeat=True, file=sys.stderr)
-    rec: dict = {"file": os.path.basename(path)}
+    rec: dict = {"file": os.path.basename(path), "rounds": rounds}
     import bpy
 
     from luxmap.addon import cli
@@ -60,7 +62,10 @@ def main(path: str, out: str) -> int:
         t = time.perf_counter()
         try:
             with cli.stdout_to_stderr():
-                rc = cli.execute(["bake", "--out", report])  # progress lines on stderr
+                bake = ["bake", "--out", report]
+                if rounds is not None:
+                    bake += ["--rounds", str(rounds)]
+                rc = cli.execute(bake)  # progress lines on stderr
         except Exception:  # noqa: BLE001 - the bench records any failure, whatever it is
             rc = -1
             rec["bake_error"] = traceback.format_exc(limit=3)
@@ -99,4 +104,6 @@ def _write(path: str, rec: dict) -> None:
 
 
 if __name__ == "__main__":
-    sys.exit(main(sys.argv[1], sys.argv[2]))
+    args = sys.argv[1:]
+    n = int(args[args.index("--rounds") + 1]) if "--rounds" in args else None
+    sys.exit(main(args[0], args[1], n))

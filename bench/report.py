@@ -1247,6 +1247,21 @@ def corpus(r):
             f"{g['e_avg']:.1f} ± {err:.2g} ({g['sensors']} points)" if err else f"{g['e_avg']:.1f}"
         )
 
+    def first_s(x):
+        f = x.get("first")
+        if f is None:
+            return "–"
+        if f["stopped"]:
+            return f"stopped ({f['stopped']})"
+        return f"{f['process_s']:.1f}" if f["ok"] else "failed"
+
+    def first_grid(x):
+        g = (x.get("first") or {}).get("grid_surface") or {}
+        if g.get("e_avg") is None:
+            return "–"
+        err = g.get("stderr_avg")
+        return f"{g['e_avg']:.1f} ± {err:.2g}" if err else f"{g['e_avg']:.1f}"
+
     def status(x):
         if x.get("stopped"):
             return (
@@ -1256,8 +1271,10 @@ def corpus(r):
             )
         if x.get("bake_rc") not in (0, None) or x.get("exit") not in (0, None):
             return "refused (docs/robustness.md)"
+        first = x.get("first")
         ok = (
             (x.get("info_s") or 0) <= tg.get("info_s", 10)
+            and (first is None or (first["ok"] and first["process_s"] <= tg.get("first_s", 10)))
             and (x.get("bake_s") or 1e9) <= tg.get("bake_s", 60)
             and (x.get("peak_rss_bytes") or 0) <= tg.get("memory_bytes", 4 << 30)
         )
@@ -1269,9 +1286,13 @@ def corpus(r):
         "luxmap.addon.cli FILE info`; *bake* the default bake through the command line's "
         "`bake` after the add-on's quick calculation grid was added over the floors "
         "(bench/corpus_child.py; *process* adds Python and bpy start-up, loading and the "
-        "grid); memory is the bake process's peak resident set. Targets (issue 19): info and "
-        "a first result ≤ 10 s, a default bake ≤ 60 s, ≤ 4 GiB (the first result of a "
-        "progressive bake is not measured here: a default bake is one round; the status "
+        "grid; *CPU s* its user + system CPU seconds, which grow much less with the load "
+        "than the wall time); memory is the bake process's peak resident set. *first* is "
+        "the whole process "
+        "of the same child with a one-round progressive bake (`bake --rounds 1`): the time "
+        "to a first complete result with error bars, its grid's Eavg ± s.e. beside it. "
+        "Targets (issue 19): info and a first result ≤ 10 s, a default bake ≤ 60 s, "
+        "≤ 4 GiB (rows measured before the first result was show '–' there, and their status "
         "checks info, bake and memory). A bake is stopped at the timeout given. Load: the 1-minute load when "
         "the file started. Causes of the files over a target: docs/robustness.md, real models.",
         table(
@@ -1281,8 +1302,11 @@ def corpus(r):
                 "triangles",
                 "lights",
                 "info s",
+                "first s",
+                "first Eavg ± s.e. lx",
                 "bake s",
                 "process s",
+                "CPU s",
                 "GiB",
                 "map elements",
                 "grid Eavg ± s.e. lx",
@@ -1300,8 +1324,11 @@ def corpus(r):
                     else "–",
                     str(x.get("lights") or x.get("info_lights") or "–"),
                     secs(x, "info_s"),
+                    first_s(x),
+                    first_grid(x),
                     secs(x, "bake_s"),
                     secs(x, "process_s"),
+                    secs(x, "process_cpu_s"),
                     f"{(x.get('peak_rss_bytes') or 0) / 2**30:.2f}",
                     f"{x['elements']:,}" if x.get("elements") is not None else "–",
                     grid(x),

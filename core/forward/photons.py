@@ -66,6 +66,7 @@ SPLIT_MIN_BATCH = 1 << 12
 
 _STREAM_EMISSION_POINT = 1
 _STREAM_EVENTS = 2
+_STREAM_OUTSIDE_SKY = 3  # the sky sample at a surface outside a portal (portal_photons.py)
 
 
 @dataclass
@@ -489,16 +490,16 @@ class PhotonTracer:
         with self._sampler_lock:  # the Sobol engine is stateful
             X = self.sampler.columns(start, stop)
         R = pseudo_random(self.seed, _STREAM_EMISSION_POINT, start, stop, 2)
-        ph, qmc_used = self._emit(start, X, R)
+        ph, qmc_used, sky = self._emit(start, X, R)
         # the tag of each photon of the batch (by its pair, as _emit picked it)
         tag = None if self.tags is None else self.tags.tag[self.sources.pick(X.column(0))]
         if not self.scene.has_specular:
             w = None if np.all(ph.weight == 1.0) else ph.weight
             dep, events, used = self._diffuse_only_paths(
-                start, X, ph.g, ph.pos, ph.direction, tally, w, tag
+                start, X, ph.g, ph.pos, ph.direction, tally, w, tag, sky
             )
         else:
-            dep, cau, events, used = self._paths(start, X, ph, tally, tag)
+            dep, cau, events, used = self._paths(start, X, ph, tally, tag, sky)
             tally.caustic += cau.reshape(-1, 2)
         tally.deposit += dep.reshape(-1, 2)
         tally.photons += n
@@ -508,7 +509,9 @@ class PhotonTracer:
     # -- emission ----------------------------------------------------------------------
     def _emit(self, start, X, R):
         """The batch's photons leaving their sources, compacted to those with weight > 0:
-        (`_LivePhotons`, QMC coordinates used).
+        (`_LivePhotons`, QMC coordinates used, and with portals which photons of the batch
+        (n,) bool come from the sky directly — site, shell or portal photons that carry
+        the sky itself — for `_drop_through_portals`; None without portals).
 
         Column 0 of X picks the (light, element, side) pair; diffuse pairs take a cosine
         direction from columns 1, 2, specular pairs a lobe by column 1 (`_emit_specular`),
@@ -582,7 +585,7 @@ class PhotonTracer:
             qmc_used += 2 * len(ei)
         if through.any():
             pi = np.flatnonzero(through)
-            o, dvec, w = emit_through_portals(
+            o, dvec, w, sky_seen = emit_through_portals(
                 sc,
                 tr,
                 self.portals,
@@ -590,14 +593,20 @@ class PhotonTracer:
                 src.flux_lm[pair[pi]],
                 np.c_[X.column(1, pi), X.column(2, pi)],
                 R[pi],
+                pseudo_random(self.seed, _STREAM_OUTSIDE_SKY, start, start + n, 2)[pi],
             )
             pos[pi], ph.direction[pi] = o, dvec
             ph.weight[pi] *= w
             qmc_used += 2 * len(pi)
+        sky = None
+        if self.portals is not None:
+            sky = env.copy()
+            if through.any():
+                sky[pi] = sky_seen
         alive = ph.weight > 0
         if not alive.all():
             ph = ph.keep(alive)
-        return ph, qmc_used
+        return ph, qmc_used, sky
 
     def _emission_weights(self, pair, prim, pos, sgn) -> np.ndarray:
         """(n,) start weights of photons from pairs `pair` at emission points `pos`:
@@ -664,6 +673,22 @@ class PhotonTracer:
         key = 2 * self.imap.locate(hp, hu, hv) + (~hf)
         return key if tag is None else self.tags.keys(key, tag[g])
 
+    def _drop_through_portals(self, sky, g, origins, directions, hp, hu, hv) -> np.ndarray:
+        """(N,) bool: which photons g, on their second segment after a diffuse first event,
+        that came from the sky directly (`sky`, batch-indexed) cross a portal inwards
+        before the hit (hp, hu, hv) they are about to make: the portals emit those paths
+        (sky → a surface outside → in through the opening, portal_photons.py
+        `outside_sky_luminance`), so these are dropped and each path is counted once."""
+        drop = np.zeros(len(g), bool)
+        k = np.flatnonzero(sky[g])
+        if len(k) == 0:
+            return drop
+        o = np.asarray(origins[k], np.float64)
+        p = _hit_points(np.take(self.scene.tri_geometry, hp[k], axis=0), hu[k], hv[k])
+        t = np.linalg.norm(p - o, axis=1) + 8.0 * self.tracer.epsilon
+        drop[k] = np.isfinite(self.portals.first_inward_crossing(o, directions[k], t))
+        return drop
+
     def _bounce_coordinate(self, start, X, g, depth: int, which: int):
         """Coordinate `which` (0: event, 1: second direction) of bounce `depth` for photons
         g whose every event so far was diffuse (slot = depth − 1): QMC column
@@ -674,10 +699,11 @@ class PhotonTracer:
         return self._prng(start + g, depth, which), 0
 
     # -- the general path loop ---------------------------------------------------------
-    def _paths(self, start, X, ph, tally, tag=None):
+    def _paths(self, start, X, ph, tally, tag=None, sky=None):
         """Follow photons with weights (shadow-edge, portal, sky) or in a scene with mirrors
         or glass from hit to hit. Returns the deposits (2L,) and the caustic deposits (2L,)
-        in photon weights, the events and the QMC coordinates used."""
+        in photon weights, the events and the QMC coordinates used. `sky` (batch (n,)
+        bool): the photons from the sky directly, with portals (`_drop_through_portals`)."""
         sc, tr, st = self.scene, self.tracer, self.settings
         L2 = 2 * self.n_elements
         dep = np.zeros(L2)
@@ -689,9 +715,21 @@ class PhotonTracer:
             hit, hp, hu, hv, hf = self._intersect(ph.pos, ph.direction, tally)
             if hit is not None:
                 tally.escaped += float(ph.weight[~hit].sum())
-                ph = ph.keep(hit, with_pos=False)
+                ph = ph.keep(hit, with_pos=depth == 2 and sky is not None)
                 if len(ph.g) == 0:
                     break
+            if depth == 2 and sky is not None:
+                # after a diffuse first event only: the specular state counts those
+                first = sky if ph.slot is None else sky.copy()
+                if ph.slot is not None:
+                    first[ph.g[ph.slot != 1]] = False
+                drop = self._drop_through_portals(first, ph.g, ph.pos, ph.direction, hp, hu, hv)
+                if drop.any():
+                    k = ~drop
+                    ph = ph.keep(k, with_pos=False)
+                    hp, hu, hv, hf = hp[k], hu[k], hv[k], hf[k]
+                    if len(ph.g) == 0:
+                        break
             key = self._deposit_keys(hp, hu, hv, hf, tag, ph.g)
             _deposit(dep, key, ph.weight)
             if ph.caustic is not None and ph.caustic.any():
@@ -801,11 +839,14 @@ class PhotonTracer:
         return new_dir, new_w, alive, used
 
     # -- the diffuse-only fast path ----------------------------------------------------
-    def _diffuse_only_paths(self, start, X, g, pos, direction, tally, weight=None, tag=None):
+    def _diffuse_only_paths(
+        self, start, X, g, pos, direction, tally, weight=None, tag=None, sky=None
+    ):
         """Fast path for scenes without mirrors or glass (pure Russian roulette on ρ):
         bounce k uses QMC columns 3+2k, 4+2k for all photons. `weight` (N,): the photons'
         start weights (shadow edges, portals, the sky), None when all are 1; `tag`: the batch's
-        photons' tags (`DepositTags`) or None. Same estimator
+        photons' tags (`DepositTags`) or None; `sky`: the batch's photons from the sky
+        directly, with portals (`_drop_through_portals`). Same estimator
         and paths as the general loop (`_paths`) with fewer array operations per event:
         Embree's own hit arrays (`Tracer.closest`), one gather of each hit triangle's
         geometry, offsets from a per-triangle table (`Tracer.surface_offset`)."""
@@ -823,6 +864,7 @@ class PhotonTracer:
             tally.rays += len(g)
             hp, hu, hv, hf = h.prim, h.u, h.v, h.front
             hit = hp >= 0
+            k = None
             if not hit.all():
                 tally.escaped += float(
                     len(g) - np.count_nonzero(hit) if w is None else w[~hit].sum()
@@ -832,6 +874,22 @@ class PhotonTracer:
                 w = None if w is None else w[k]
             if len(g) == 0:
                 break
+            if depth == 2 and sky is not None:
+                drop = self._drop_through_portals(
+                    sky,
+                    g,
+                    pos[k] if k is not None else pos,
+                    direction[k] if k is not None else direction,
+                    hp,
+                    hu,
+                    hv,
+                )
+                if drop.any():
+                    k2 = np.flatnonzero(~drop)
+                    g, hp, hu, hv, hf = g[k2], hp[k2], hu[k2], hv[k2], hf[k2]
+                    w = None if w is None else w[k2]
+                    if len(g) == 0:
+                        break
             _deposit(dep, self._deposit_keys(hp, hu, hv, hf, tag, g), w)
             if depth >= st.max_depth:
                 tally.lost += float(len(g) if w is None else w.sum())

@@ -18,6 +18,15 @@ The site-wide sky photons that cross a portal inwards before their first hit car
 same light (the same set of (y, ω)): they are dropped (weight 0, one extra ray per sky
 photon), so each is counted once and the mean is unchanged, portals on or off.
 
+Where y + tω meets a diffuse surface x outside instead (the ground, a façade), the photon
+carries the sky's light that x reflects towards y, ρ/π·E_sky(x), E_sky by one MIS sample
+and a visibility ray (`outside_sky_luminance`): the light a window lets in from the ground
+is then sampled at the window, not by site-wide photons that bounce off the ground into
+it once in ~10⁵ (on the building of bench/building.py a ground-lit ceiling read a single
+heavy photon, the worst sensors' error). The sky photons that carry the same paths (from
+the sky to their first hit, diffuse there, then in through a portal before the next hit)
+are dropped in the path loops (photons.py `_drop_through_portals`).
+
 Site region: the sky photons of the ground and buildings around the portals (what the
 rooms see through them) would be as sparse as anywhere on the site; their lines are split
 into shells by distance ρ from the portals' centre (radii doubling from r₀), each shell as
@@ -48,6 +57,9 @@ PORTAL_SHARE = 0.5
 #: centre, radii r₀·2^k up to half the site's radius, r₀ = the portals' bounding radius +
 #: this × their top's height above the scene's lowest point (the ground seen through them)
 REGION_HEIGHTS = 4.0
+#: portal photons start 4 tracer offsets outside the portal's plane along their own line,
+#: at most this many times that far from the portal point (grazing directions)
+LIFT_SLANT = 16.0
 
 
 def hemisphere_flux_density(env, normal, n: int = 4096) -> float:
@@ -155,10 +167,12 @@ def portal_source_parts(scene, portals, env_flux_lm: float, share: float = PORTA
     )
 
 
-def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
-    """Origins (n, 3), directions (n, 3) and weights (n,) (before the pair's 1/boost) of
-    photons entering through portal `group` (n,) with pair flux Φ̂ (n,); u_dir (n, 2)
-    QMC for the direction, u_pos (n, 2) pseudo-random for the point."""
+def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos, u_ground=None):
+    """Origins (n, 3), directions (n, 3), weights (n,) (before the pair's 1/boost) of
+    photons entering through portal `group` (n,) with pair flux Φ̂ (n,), and whether each
+    carries the sky seen directly (n,) bool; u_dir (n, 2) QMC for the direction, u_pos
+    (n, 2) pseudo-random for the point, u_ground (n, 2) pseudo-random for the sky
+    sample at an outside surface (`outside_sky_luminance`; None: such photons carry 0)."""
     n = len(group)
     y = np.empty((n, 3))
     tri = np.empty(n, np.int64)
@@ -180,14 +194,24 @@ def emit_through_portals(scene, tracer, portals, group, flux_lm, u_dir, u_pos):
         w[by_env] = env.sample(np.c_[u0[by_env], u_dir[by_env, 1]])[0]
     cos = np.einsum("ij,ij->i", w, nrm)
     pdf = 0.5 * np.maximum(cos, 0.0) / math.pi + 0.5 * env.pdf(w)
-    o = y + (4.0 * tracer.epsilon) * nrm
-    live = cos > 0
+    # started a few tracer offsets outside the portal's plane on the line through y (not
+    # beside y along the normal: a steep photon from there met the wall above or below the
+    # opening, 1.5 % of a ground-lit ceiling's light), at most LIFT_SLANT offsets along it
+    lift = (4.0 * tracer.epsilon) / np.clip(cos, 1.0 / LIFT_SLANT, 1.0)
+    o = y + lift[:, None] * w
+    live = np.flatnonzero(cos > 0)
+    h = tracer.intersect(o[live], w[live])
     free = np.zeros(n, bool)
-    free[live] = ~tracer.intersect(o[live], w[live]).hit
+    free[live] = ~h.hit
+    L = np.zeros(n)
+    L[free] = env.radiance(w[free])
+    if u_ground is not None and len(live):
+        # the rays that meet a surface outside: the sky light it reflects towards y
+        L[live] += outside_sky_luminance(scene, tracer, o[live], w[live], h, u_ground[live])
     area = portals.group_area()[group]
     with np.errstate(divide="ignore", invalid="ignore"):
-        weight = np.where(free, env.radiance(w) * cos * area / (pdf * flux_lm), 0.0)
-    return o, -w, weight
+        weight = np.where(L > 0, L * cos * area / (pdf * flux_lm), 0.0)
+    return o, -w, weight, free
 
 
 def crosses_portal_first(tracer, portals, origins, directions) -> np.ndarray:
@@ -195,3 +219,50 @@ def crosses_portal_first(tracer, portals, origins, directions) -> np.ndarray:
     h = tracer.intersect(origins, directions)
     t_max = np.where(h.hit, h.t + 8.0 * tracer.epsilon, np.inf)
     return np.isfinite(portals.first_inward_crossing(origins, directions, t_max))
+
+
+def outside_sky_luminance(scene, tracer, origins, directions, hits, u) -> np.ndarray:
+    """Luminance (cd/m²) (n,) back along rays from portal points (`origins`, outward
+    `directions`; `hits` their Tracer.intersect) of the diffuse surface each first meets
+    outside, from the sky's light
+    reaching that surface directly: ρ/π·E_sky(x), E_sky by one direction ω′ drawn by
+    one-sample MIS of cosine sampling about the side met and the sky's own importance
+    sampling (u (n, 2): the technique by u₀ renormalised, then the direction) and one
+    visibility ray, E_sky ≈ L(ω′)·cos·V / p(ω′). 0 where the ray escapes or meets a
+    surface that reflects nothing diffusely.
+
+    The ground and façades that a window sees carry the sky's light into the room after
+    one reflection outside; as site-wide sky photons that light reaches a room once in
+    ~10⁵ (a ground-lit ceiling read a single heavy photon). Emitted at the portals, it
+    takes the portals' photon budget; the sky photons that carry the same paths (sky →
+    first hit x, diffuse → a portal crossed inwards before the next hit) are dropped
+    in the path loops (photons.py `_drop_through_portals`), so each path is counted once."""
+    n = len(origins)
+    out = np.zeros(n)
+    if n == 0:
+        return out
+    h = hits
+    rho = np.where(h.hit, scene.tri_scatter[np.maximum(h.prim, 0)], 0.0)
+    k = np.flatnonzero(rho > 0)
+    if len(k) == 0:
+        return out
+    env = scene.environment
+    prim = h.prim[k]
+    x = origins[k] + h.t[k, None] * directions[k]
+    x -= np.einsum("ij,ij->i", x - scene.p0[prim], h.normal[k])[:, None] * h.normal[k]
+    n_side = h.normal[k] * np.where(h.front[k], 1.0, -1.0)[:, None]
+    u0 = np.asarray(u[k, 0], np.float64)
+    by_env = u0 >= 0.5
+    u0 = np.minimum(np.where(by_env, 2.0 * u0 - 1.0, 2.0 * u0), np.nextafter(1.0, 0.0))
+    d = to_world(cosine_hemisphere(u0, u[k, 1]), n_side)
+    if by_env.any():
+        d[by_env] = env.sample(np.c_[u0[by_env], u[k[by_env], 1]])[0]
+    cos = np.einsum("ij,ij->i", d, n_side)
+    pdf = 0.5 * np.maximum(cos, 0.0) / math.pi + 0.5 * env.pdf(d)
+    up = np.flatnonzero((cos > 0) & (pdf > 0))
+    if len(up) == 0:
+        return out
+    seen = ~tracer.intersect(tracer.offset_origins(x[up], d[up], prim[up]), d[up]).hit
+    j = up[seen]
+    out[k[j]] = rho[k[j]] / math.pi * env.radiance(d[j]) * cos[j] / pdf[j]
+    return out

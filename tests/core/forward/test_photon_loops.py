@@ -22,10 +22,10 @@ def test_the_general_loop_traces_the_fast_paths_of_a_diffuse_scene():
     n = 1 << 12
     pt, X, R = _batch(sim, n)
     fast, general = PhotonTally(sim.imap.n_elements), PhotonTally(sim.imap.n_elements)
-    ph, _ = pt._emit(0, X, R)
+    ph, _, _ = pt._emit(0, X, R)
     assert not sim.scene.has_specular and np.all(ph.weight == 1.0)  # _trace_batch's fast case
     dep_f, events_f, used_f = pt._diffuse_only_paths(0, X, ph.g, ph.pos, ph.direction, fast)
-    ph, _ = pt._emit(0, X, R)
+    ph, _, _ = pt._emit(0, X, R)
     dep_g, cau_g, events_g, used_g = pt._paths(0, X, ph, general)
     assert (events_f, used_f, fast.rays) == (events_g, used_g, general.rays)
     np.testing.assert_allclose(dep_g, dep_f, rtol=1e-12, atol=0)
@@ -46,7 +46,7 @@ def test_shadow_edge_weights_take_the_fast_path_and_trace_the_general_loops_path
     sim = Simulation(sc, Settings(photons=1 << 12, scrambles=1, seed=4))
     n = 1 << 12
     pt, X, R = _batch(sim, n)
-    ph, _ = pt._emit(0, X, R)
+    ph, _, _ = pt._emit(0, X, R)
     assert not sc.has_specular and ph.ev is None  # no specular state
     picked = sim.sources.pick(X.column(0))
     assert sim.sources.partial[picked].any()  # shadow-edge elements emit
@@ -56,7 +56,7 @@ def test_shadow_edge_weights_take_the_fast_path_and_trace_the_general_loops_path
         0, X, ph.g, ph.pos, ph.direction, fast, ph.weight
     )
     assert fast.escaped > 0  # open scene: weighted photons leave it
-    ph, _ = pt._emit(0, X, R)
+    ph, _, _ = pt._emit(0, X, R)
     dep_g, cau_g, events_g, used_g = pt._paths(0, X, ph, general)
     assert (events_f, used_f, fast.rays) == (events_g, used_g, general.rays)
     np.testing.assert_allclose(dep_g, dep_f, rtol=1e-12, atol=0)

@@ -296,3 +296,33 @@ def test_pane_components_equal_scipys_connected_components():
         lab = csgraph.connected_components(m, directed=False)[1]
         ref = np.unique(lab[:T], return_inverse=True)[1].reshape(-1)
         assert np.array_equal(_components(tris, nv), ref)
+
+
+def test_ground_light_through_portals_carries_the_exact_flux():
+    """Black room on its ρ 0.3 ground under a uniform sky: the ceiling's only light is the
+    ground's, reflected in through the opening. Its flux in the map (first hits) equals the
+    exact integral over the ceiling of `ceiling_ground_reflected`: portal photons carry the
+    sky's light reflected by the surface they meet outside, and the site's photons that
+    would carry the same paths are dropped. Without that the site's 2^16 photons put none of
+    it on the ceiling; with portal photons started beside the opening's point rather than on
+    their own line through it, steep ones met the wall above it (1.5 % low, 7σ)."""
+    from tests.fixtures.daylight_rooms import ceiling_ground_reflected
+
+    g, w = np.polynomial.legendre.leggauss(12)
+    X, Y = np.meshgrid(2.0 + 2.0 * g, 2.0 + 2.0 * g, indexing="ij")
+    C = np.stack([X.ravel(), Y.ravel(), np.full(X.size, 3.0)], axis=1)
+    exact = 4.0 * np.sum(np.outer(w, w).ravel() * ceiling_ground_reflected(C, L_SKY, 0.3, 24))
+    # the portals' own share of the photons (the one sensor would steer them elsewhere)
+    st = Settings(photons=1 << 16, photon_allocation="flux")
+    sim = Simulation(ground_room(np.array([[2.0, 2.0, 3.0]])), st)
+    imap, sc = sim.imap, sim.scene
+    tri = imap.leaf_tri
+    ceiling = (np.abs(sc.p0[tri, 2] - 3.0) < 1e-9) & (np.abs(sc.normal[tri, 2]) > 0.99)
+    inner = np.where(sc.normal[tri, 2] < 0, 0, 1)  # the side facing down, into the room
+    n = st.photons // st.scrambles
+    flux = []
+    for r in range(st.scrambles):
+        sec = sim.secondary_lx(sim.trace(r, 0, n))[0]
+        flux.append(np.sum((sec[np.arange(len(tri)), inner] * imap.leaf_area)[ceiling]))
+    m, se = np.mean(flux), np.std(flux, ddof=1) / np.sqrt(len(flux))
+    assert abs(m - exact) < 4 * se and se < 0.02 * exact, (m, se, exact)

@@ -239,12 +239,24 @@ def read_matrix(text, rows):
     return v.reshape(rows, -1, 3)[:, :, 0]
 
 
-def radiance_run(tmp, env, ab, ad, lw, sun_dirs, sky, weather_path, n_points):
-    """Radiance's enhanced 2-phase: total DC (MF:1, -ab ab), direct DC (-ab 1), suns by
-    rcontrib (-ab 0), plus gendaymtx + dctimestep of the sky for the time; returns the time
-    and the three matrices (points × functions), in lx per unit radiance."""
-    t0 = time.perf_counter()
+def sun_up_hours(sky) -> np.ndarray:
+    """The hours (of the year) with direct sun: the suns Radiance's rcontrib traces."""
+    return np.flatnonzero(sky.direct_normal_lx > 0)
+
+
+def radiance_run(tmp, env, ab, ad, lw, sky, points):
+    """Radiance's enhanced 2-phase at `points` (P, 3) facing up, in the scene tmp/room.rad
+    under the weather tmp/site.epw: total DC (MF:1, -ab ab), direct DC (-ab 1), suns by
+    rcontrib (-ab 0) for the `sun_up_hours`, plus gendaymtx + dctimestep of the sky for the
+    time; returns the time and the three matrices (points × functions), in lx per unit
+    radiance."""
     pts = os.path.join(tmp, "points.txt")
+    with open(pts, "w") as f:
+        f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in points))
+    n_points = len(points)
+    sun_dirs = sky.sun_direction[sun_up_hours(sky)]
+    weather_path = os.path.join(tmp, "site.epw")
+    t0 = time.perf_counter()
     with open(os.path.join(tmp, "sky1.rad"), "w") as f:
         f.write(SKY_RAD.format(mf=1))
     oct_ = os.path.join(tmp, "room.oct")
@@ -474,22 +486,10 @@ def main_convergence(every=21, settings=((4, 2048, 1e-5), (6, 2048, 1e-6), (8, 2
     )
     env = radiance_env()
     write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
-    with open(os.path.join(tmp, "points.txt"), "w") as f:
-        f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sub.sensor_positions))
-    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    sun_hours = sun_up_hours(sky)
     rows = []
     for ab, ad, lw in settings:
-        t, Dt, Dd, Ds = radiance_run(
-            tmp,
-            env,
-            ab,
-            ad,
-            lw,
-            sky.sun_direction[sun_hours],
-            sky,
-            os.path.join(tmp, "site.epw"),
-            S,
-        )
+        t, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky, sub.sensor_positions)
         E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)[:, occ].mean(1)
         rel = E / ref - 1
         rows.append(
@@ -540,28 +540,12 @@ def main_furnished(paths=256, repeats=3, ab=8, ad=4096, lw=1e-7) -> int:
     )
     env = radiance_env()
     write_rad(os.path.join(tmp, "room.rad"), V, F, mat, {**RHO, "furniture": FURNITURE_RHO})
-    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    sun_hours = sun_up_hours(sky)
     rng = np.random.default_rng(0)
     runs, times = [], []
     for k in range(repeats):
         order = np.arange(S) if k == 0 else rng.permutation(S)
-        with open(os.path.join(tmp, "points.txt"), "w") as f:
-            f.write(
-                "".join(
-                    f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions[order]
-                )
-            )
-        t, Dt, Dd, Ds = radiance_run(
-            tmp,
-            env,
-            ab,
-            ad,
-            lw,
-            sky.sun_direction[sun_hours],
-            sky,
-            os.path.join(tmp, "site.epw"),
-            S,
-        )
+        t, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky, sc.sensor_positions[order])
         e = np.empty(S)
         e[order] = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)[:, occ].mean(1)
         runs.append(e)
@@ -770,21 +754,9 @@ def main(argv=None) -> int:
         )
     env = radiance_env()
     write_rad(os.path.join(tmp, "room.rad"), V, F, mat)
-    with open(os.path.join(tmp, "points.txt"), "w") as f:
-        f.write("".join(f"{p[0]:.4f} {p[1]:.4f} {p[2]:.4f} 0 0 1\n" for p in sc.sensor_positions))
-    sun_hours = np.flatnonzero(sky.direct_normal_lx > 0)
+    sun_hours = sun_up_hours(sky)
     for ab, ad, lw in RADIANCE_QUICK if quick else RADIANCE:
-        dt, Dt, Dd, Ds = radiance_run(
-            tmp,
-            env,
-            ab,
-            ad,
-            lw,
-            sky.sun_direction[sun_hours],
-            sky,
-            os.path.join(tmp, "site.epw"),
-            S,
-        )
+        dt, Dt, Dd, Ds = radiance_run(tmp, env, ab, ad, lw, sky, sc.sensor_positions)
         E = radiance_hourly(Dt, Dd, Ds, sky, sun_hours)
         omega = 2 * math.pi * (1 - math.cos(math.radians(0.533 / 2)))
         sun = np.zeros((S, 8760))

@@ -63,6 +63,9 @@ class Settings:
     scrambles: int = 8  # independent randomisations R (≥ 2 for error bars)
     target_error: float | None = None  # relative standard error to reach, e.g. 0.01
     target_quantity: str = "sensors"  # 'sensors' (worst sensor) or 'map' (area-weighted RMS)
+    #: the stopping rule estimates each sensor's error pooled over its similar neighbours
+    #: (sampling/pooling.py); False: from each sensor's own randomisations alone
+    pool_errors: bool = True
     #: a progressive bake: stop before a round that would not end within this many seconds
     #: of the bake's start (the first round always ends); each round is a complete result
     time_limit_s: float | None = None

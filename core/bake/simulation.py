@@ -58,6 +58,7 @@ from ..resources.progress import Phase
 from ..sampling.budget import plan_budget
 from ..sampling.estimates import mean_and_stderr, relative_error
 from ..sampling.hashing import GATHER_STREAM, SAMPLED_DIRECT_STREAM, stream_seed
+from ..sampling.pooling import sensor_neighbours
 from ..sampling.sequences import randomisation_seeds
 from ..scene.model import SceneWarning
 from ..tracing.portals import prepare_portals
@@ -149,6 +150,7 @@ class Simulation:
         self._sensor_hits_cache = None
         self._blind_cache: np.ndarray | None = None
         self._sensor_direct_cache: dict = {}
+        self._neighbours: np.ndarray | None = None  # the stopping rule's pooling (budget.py)
         self._t_begin = time.perf_counter()  # a time box counts from here
         #: a progressive bake's deadline (perf_counter s) once its first round has ended
         self._deadline: float | None = None
@@ -615,12 +617,16 @@ class Simulation:
         vals, diffs = zip(
             *(x[::2] for x in self.sensor_readings(tallies, gather_rays, salt, halves=True))
         )
+        if self.settings.pool_errors and self._neighbours is None:
+            sc = self.scene
+            self._neighbours = sensor_neighbours(sc.sensor_positions, sc.sensor_normals)
         return plan_budget(
             np.stack(vals),
             np.stack(diffs),
             self.settings.target_error,
             gather_rays,
             GATHER_RAYS_CAP * self.settings.gather_rays,
+            self._neighbours if self.settings.pool_errors else None,
         )
 
     def estimate_error(self, tallies, gather_rays) -> float:

@@ -15,11 +15,20 @@ in float32 and gets only the floor OFFSET_FLOOR_M. Gather hits are origin + t·d
 projected on their triangle's float64 plane (float32 t errs by ε·t along the ray, float32
 barycentrics by ε × the triangle's size within it). Embree's triangle test is watertight (no leaks
 through shared edges).
+
+The first tracer of a process asks glibc's allocator to keep freed memory for reuse
+(`retain_freed_memory`): the ray loops make and drop temporaries of 0.1-20 MB per batch,
+which glibc would otherwise map afresh each time and return at once, paying a page fault per
+4 KiB (the kernel zeroes each page) and, with two threads, cross-core TLB flushes on every
+unmap. Results are unchanged (only where memory comes from); the figures are in
+docs/robustness.md, "Figures behind the code's constants".
 """
 
 from __future__ import annotations
 
+import ctypes
 import os
+import sys
 import threading
 from concurrent.futures import ThreadPoolExecutor
 from contextlib import contextmanager
@@ -39,6 +48,35 @@ OFFSET_SAFETY = 4.0
 OFFSET_FLOOR_M = 1e-9
 #: relative growth of the boxes of `Tracer.boxes` (float32 rounding: 6e-8)
 BOX_PAD_REL = 1e-5
+
+
+#: glibc mallopt parameters (malloc.h) and the values `retain_freed_memory` sets: blocks up
+#: to 32 MiB (glibc's largest mmap threshold) come from the heap, which keeps up to 256 MiB
+#: of freed memory at its top and grows 16 MiB beyond each request
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
+_MALLOPT = ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 256 << 20), (_M_TOP_PAD, 16 << 20))
+_retained = [False]
+
+
+def retain_freed_memory() -> bool:
+    """Once per process, on Linux with glibc: let the heap keep freed memory for reuse
+    instead of mapping large blocks afresh and returning them (module docstring). The
+    process keeps at most 256 MiB of freed memory it would have returned; its peak is
+    unchanged. Returns whether the allocator took the settings (False elsewhere: macOS,
+    Windows, musl)."""
+    if _retained[0]:
+        return True
+    if not sys.platform.startswith("linux"):
+        return False
+    try:
+        libc = ctypes.CDLL(None)
+        # glibc only (gnu_get_libc_version): another libc's mallopt takes other codes
+        mallopt, _ = libc.mallopt, libc.gnu_get_libc_version
+    except (OSError, AttributeError):
+        return False
+    mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
+    _retained[0] = all(mallopt(k, v) == 1 for k, v in _MALLOPT)
+    return _retained[0]
 
 
 def _n_threads() -> int:
@@ -94,6 +132,7 @@ class Tracer:
         #: whether close() shuts the thread pool down (False for parts sharing this one's)
         self._owns_pool = True
         self._pool = None
+        retain_freed_memory()
         self.scene = scene
         tri = scene.triangle_vertices.astype(np.float32)
         self._embree = _rtc.EmbreeScene()

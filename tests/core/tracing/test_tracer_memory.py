@@ -1,0 +1,43 @@
+"""The allocator setting a tracer makes (tracing/tracer.py `retain_freed_memory`): freed
+blocks of the ray loops' sizes are reused without fresh page faults."""
+
+from __future__ import annotations
+
+import ctypes
+import sys
+
+import numpy as np
+import pytest
+
+from luxmap.core.tracing.tracer import Tracer, retain_freed_memory
+from tests.fixtures.scenes import cube_scene
+
+
+def _glibc() -> bool:
+    try:
+        return sys.platform.startswith("linux") and hasattr(
+            ctypes.CDLL(None), "gnu_get_libc_version"
+        )
+    except OSError:
+        return False
+
+
+@pytest.mark.skipif(not _glibc(), reason="the setting applies to glibc only")
+def test_a_tracer_keeps_freed_memory_for_reuse():
+    resource = pytest.importorskip("resource")
+    Tracer(cube_scene())
+    assert retain_freed_memory()
+    n = (3 << 19) // 8  # 1.5 MiB: a bounce's (N, 3) float64 rows at 65 k photons
+
+    def bounce():  # six temporaries alive at once, written (every page touched), freed
+        rows = [np.ones(n) for _ in range(6)]
+        del rows
+
+    bounce()  # the heap grown once
+    before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+    for _ in range(8):
+        bounce()
+    faults = resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before
+    # glibc's defaults return the freed 9 MiB and fault in its 2304 pages again each
+    # round (18 k faults in all)
+    assert faults < 2304, faults

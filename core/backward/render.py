@@ -66,6 +66,7 @@ from ..sampling.hashing import (
     hash_uniform,
     stream_seed,
 )
+from ..sampling.pooling import grid_neighbourhoods, pooled_relative_variance
 from ..sampling.sequences import ONE_MINUS, cosine_about, make_sampler, rotated_grid
 from ..scene.optics import ggx_brdf, ggx_sample, specular_lobes
 from ..tracing.tracer import Tracer
@@ -237,30 +238,15 @@ def pooled_standard_error(luminance, stderr, n, scale, similar: float = 1.5) -> 
     its neighbours' where they show the same surface, so the relative variances per
     sample, (stderr/scale)²·n, are averaged over the neighbours whose luminance is within
     a factor `similar` (itself included: up to 9(G−1) degrees of freedom) and turned back
-    into a standard error at the pixel's own n. Edges between surfaces (luminance jumps)
-    and isolated bright pixels keep their own estimate.
+    into a standard error at the pixel's own n (sampling/pooling.py, as for sensors). Edges
+    between surfaces (luminance jumps) and isolated bright pixels keep their own estimate.
     """
     H, W = luminance.shape
     v = (stderr / scale) ** 2 * n
-    lum = np.abs(luminance)
-    pad = lambda a, c: np.pad(a, 1, mode="constant", constant_values=c)
-    Lp, Vp, Sp = pad(lum, np.nan), pad(v, 0.0), pad(scale, np.nan)
-    acc = np.zeros((H, W))
-    cnt = np.zeros((H, W))
-    with np.errstate(invalid="ignore"):
-        for dy in (0, 1, 2):
-            for dx in (0, 1, 2):
-                Lq = Lp[dy : dy + H, dx : dx + W]
-                Sq = Sp[dy : dy + H, dx : dx + W]
-                hi, lo = np.maximum(Sq, scale), np.minimum(Sq, scale)
-                ok = (
-                    (hi <= similar * lo)
-                    & np.isfinite(Lq)
-                    & np.isfinite(Vp[dy : dy + H, dx : dx + W])
-                )
-                acc += np.where(ok, Vp[dy : dy + H, dx : dx + W], 0.0)
-                cnt += ok
-    pooled = np.where(cnt > 0, acc / np.maximum(cnt, 1), v)
+    lum_scale = np.where(np.isfinite(luminance), scale, np.nan)
+    pooled = pooled_relative_variance(
+        v.ravel(), lum_scale.ravel(), grid_neighbourhoods(H, W), similar
+    ).reshape(H, W)
     return scale * np.sqrt(pooled / np.maximum(n, 1))
 
 

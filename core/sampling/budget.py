@@ -71,9 +71,10 @@ def plan_budget(
     rays = np.asarray(rays, np.int64).copy()
     own = _relative_se(V, m, R)
     if neighbours is not None and len(m):
+        members = np.c_[np.arange(len(m)), neighbours]
         m2 = np.where(ok, m * m, 1.0)
-        Vm = pooled_relative_variance(Vm / m2, m, neighbours) * m2
-        Vg = pooled_relative_variance(Vg * rays / m2, m, neighbours) * m2 / rays
+        Vm = pooled_relative_variance(Vm / m2, m, members) * m2
+        Vg = pooled_relative_variance(Vg * rays / m2, m, members) * m2 / rays
         V = Vm + Vg
     rel = _relative_se(V, m, R)
     worst = int(np.argmax(rel)) if len(rel) else 0

@@ -143,20 +143,34 @@ def sensor_neighbours(positions, normals, k: int = 8, window: int = 12) -> np.nd
     return out
 
 
-def pooled_relative_variance(
-    relative_variance, scale, neighbours, similar: float = 1.5
-) -> np.ndarray:
-    """Relative variances per unit of work (S,) averaged over each sensor and its
-    `neighbours` (S, k) (−1: none) whose `scale` (S,) (|reading|) is within a factor
-    `similar` of its own; a sensor without such neighbours, or of scale 0, keeps its own."""
+def grid_neighbourhoods(H: int, W: int) -> np.ndarray:
+    """The 3 × 3 blocks of an H × W grid, row-major: (H·W, 9) cell indices in (row, column)
+    offset order, the cell itself in the middle, −1 outside the grid."""
+    r, c = np.divmod(np.arange(H * W), W)
+    out = np.full((H * W, 9), -1, np.int64)
+    for i, (dr, dc) in enumerate((a, b) for a in (-1, 0, 1) for b in (-1, 0, 1)):
+        rr, cc = r + dr, c + dc
+        inside = (rr >= 0) & (rr < H) & (cc >= 0) & (cc < W)
+        out[inside, i] = (rr * W + cc)[inside]
+    return out
+
+
+def pooled_relative_variance(relative_variance, scale, members, similar: float = 1.5) -> np.ndarray:
+    """Relative variances per unit of work (S,) averaged over each one's `members` (S, m):
+    the indices pooled for it, itself among them (−1: none), those whose `scale` (S,)
+    (|reading|, > 0) is within a factor `similar` of its own and whose variance is finite,
+    summed in the members' order; one with none of them keeps its own."""
     v = np.asarray(relative_variance, np.float64)
     s = np.asarray(scale, np.float64)
-    nb = np.asarray(neighbours, np.int64)
-    if nb.size == 0:
-        return v.copy()
-    j = np.where(nb >= 0, nb, 0)
-    sj = s[j]
-    hi, lo = np.maximum(sj, s[:, None]), np.minimum(sj, s[:, None])
-    ok = (nb >= 0) & (lo > 0) & (hi <= similar * lo) & np.isfinite(v[j])
-    acc = v + np.sum(np.where(ok, v[j], 0.0), axis=1)
-    return acc / (1.0 + ok.sum(axis=1))
+    mem = np.asarray(members, np.int64)
+    acc = np.zeros(len(v))
+    cnt = np.zeros(len(v))
+    with np.errstate(invalid="ignore"):
+        for col in mem.T:
+            j = np.where(col >= 0, col, 0)
+            sj, vj = s[j], v[j]
+            hi, lo = np.maximum(sj, s), np.minimum(sj, s)
+            ok = (col >= 0) & (lo > 0) & (hi <= similar * lo) & np.isfinite(sj) & np.isfinite(vj)
+            acc += np.where(ok, vj, 0.0)
+            cnt += ok
+    return np.where(cnt > 0, acc / np.maximum(cnt, 1), v)

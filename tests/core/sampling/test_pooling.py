@@ -12,6 +12,7 @@ from luxmap.core.sampling.budget import plan_budget
 from luxmap.core.sampling.pooling import (
     NEIGHBOUR_REACH,
     SAME_FACING_COS,
+    grid_neighbourhoods,
     pooled_relative_variance,
     sensor_neighbours,
 )
@@ -67,9 +68,16 @@ def test_neighbours_match_a_brute_force_search():
 def test_pooling_skips_neighbours_of_other_readings():
     v = np.array([1.0, 3.0, 5.0, 100.0])
     scale = np.array([10.0, 12.0, 14.0, 40.0])  # the last is > 1.5 × the others
-    nb = np.array([[1, 2, 3], [0, -1, -1], [0, 1, 3], [0, 1, 2]])
-    got = pooled_relative_variance(v, scale, nb)
+    members = np.array([[0, 1, 2, 3], [1, 0, -1, -1], [2, 0, 1, 3], [3, 0, 1, 2]])
+    got = pooled_relative_variance(v, scale, members)
     assert np.allclose(got, [3.0, 2.0, 3.0, 100.0])
+
+
+def test_grid_neighbourhoods():
+    g = grid_neighbourhoods(3, 4)
+    assert g.shape == (12, 9) and np.array_equal(g[:, 4], np.arange(12))
+    assert list(g[0]) == [-1, -1, -1, -1, 0, 1, -1, 4, 5]
+    assert list(g[6]) == [1, 2, 3, 5, 6, 7, 9, 10, 11]
 
 
 def synthetic(S, rel_se, R=8, seed=0):

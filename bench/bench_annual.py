@@ -166,9 +166,13 @@ def timed(cmd, **kw):
     return time.perf_counter() - t, r
 
 
-def luxmap_run(tmp, paths, scrambles, seed, tag):
+def luxmap_run(tmp, paths, scrambles, seed, tag, hourly=True):
+    """(seconds, annual.json, and with `hourly` the hourly mean, s.e. and direct sun (S,
+    8760) from --hourly .npz, else None ×3) of a whole `annual` process. The table's runs
+    go without --hourly: the metrics are in annual.json, and writing 105 MB of compressed
+    hourly arrays is an export, not part of the metrics' time."""
     out = os.path.join(tmp, f"lux_{tag}.json")
-    hourly = os.path.join(tmp, f"lux_{tag}.npz")
+    npz = os.path.join(tmp, f"lux_{tag}.npz")
     dt, r = timed(
         [
             PY,
@@ -180,8 +184,7 @@ def luxmap_run(tmp, paths, scrambles, seed, tag):
             os.path.join(tmp, "site.epw"),
             "--out",
             out,
-            "--hourly",
-            hourly,
+            *(("--hourly", npz) if hourly else ()),
             "--paths",
             str(paths),
             "--scrambles",
@@ -193,7 +196,9 @@ def luxmap_run(tmp, paths, scrambles, seed, tag):
     )
     with open(out) as f:
         res = json.load(f)
-    h = np.load(hourly)
+    if not hourly:
+        return dt, res, None, None, None
+    h = np.load(npz)
     return dt, res, h["illuminance_lx"], h["stderr_lx"], h["direct_sun_lx"]
 
 
@@ -532,7 +537,7 @@ def main_furnished(paths=256, repeats=3, ab=8, ad=4096, lw=1e-7) -> int:
     occ = occupied_hours()
     S = sc.n_sensors
     print(f"{S} points, {sc.n_triangles} triangles; uptime {os.getloadavg()}", flush=True)
-    dt, res, _, _, _ = luxmap_run(tmp, paths, 8, 1, "furnished")
+    dt, res, _, _, _ = luxmap_run(tmp, paths, 8, 1, "furnished", hourly=False)
     m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])
     se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
     print(
@@ -703,8 +708,15 @@ def main(argv=None) -> int:
     }
     sda_ref = {}
 
-    def errors(E, sun):
-        m, da, sda, ase = metrics_of(E, sun, occ)
+    def errors(E, sun, res=None):
+        """Each point's annual mean against the reference, sDA and ASE: of the hourly E and
+        sun (Radiance), or of annual.json `res` (Luxmap: sDA the mean over randomisations)."""
+        if res is None:
+            m, _, sda, ase = metrics_of(E, sun, occ)
+        else:
+            mt = res["metrics"]
+            m = np.array(mt["mean_occupied_lx"]["per_point"]["mean"])
+            sda, ase = mt["sDA"]["mean"], mt["ASE"]["share"]
         rel = m / ref_mean - 1
         worst = int(np.argmax(np.abs(rel)))
         return {
@@ -722,14 +734,13 @@ def main(argv=None) -> int:
     sweep = SWEEP_QUICK if quick else SWEEP
     # sDA has no independent reference here (it needs every hour): against the sweep's
     # largest run, which is traced first
-    dt, res, E, SE, sun = luxmap_run(tmp, sweep[-1], 8, 1, f"p{sweep[-1]}")
-    sda_ref["sDA"] = metrics_of(E, sun, occ)[2]
-    first = (dt, res, E, SE, sun)
+    first = luxmap_run(tmp, sweep[-1], 8, 1, f"p{sweep[-1]}", hourly=False)
+    sda_ref["sDA"] = first[1]["metrics"]["sDA"]["mean"]
     for paths in sweep:
-        dt, res, E, SE, sun = (
-            first if paths == sweep[-1] else luxmap_run(tmp, paths, 8, 1, f"p{paths}")
+        dt, res, _, _, _ = (
+            first if paths == sweep[-1] else luxmap_run(tmp, paths, 8, 1, f"p{paths}", hourly=False)
         )
-        e = errors(E, sun)
+        e = errors(None, None, res)
         m = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["mean"])
         se = np.array(res["metrics"]["mean_occupied_lx"]["per_point"]["stderr"])
         z = (m - ref_mean) / np.sqrt(se**2 + ref_err**2)

@@ -10,10 +10,14 @@ with V_direct (F_d, h) the hours' luminance at the direct grid's nodes, V_sky (F
 patch means, U_r[:, b(h)] the inter-reflected sun of the hour's sun bin per unit E_vn
 (coefficients.py), and S (S, h) the exact direct sun factors (`sun_factors`). Columns of
 D and I that no sensor's path reached are dropped before the product (a side-lit room
-sees one side of the sky directly). Hours without daylight (E_dh = 0) are 0 lx and are not
+sees one side of the sky directly), and the sensors are multiplied in groups, each over
+the span of direct nodes its sensors reached (`sensor_groups`: a point sees the sky
+through an opening in a band of altitudes; the office's 1000 points: 0.58 of the
+reached columns' work). Hours without daylight (E_dh = 0) are 0 lx and are not
 multiplied.
 
-Memory: the coefficients R × S × (F_d + F_i) × 4 B, one block R × S × h × 4 B (the sun's
+Memory: the coefficients R × S × (F_d + F_i) × 4 B (the groups' copy: at most the reached
+columns of every sensor), one block R × S × h × 4 B (the sun's
 shadow rays are traced per block); `memory_estimate` states the plan before a run.
 """
 
@@ -69,6 +73,47 @@ def sun_factors(scene, tracer, points, normals, sun_directions) -> np.ndarray:
     return out
 
 
+#: a group of sensors multiplied together may hold this share more columns than its
+#: sensors' own spans (the union's span against the sum of each one's)
+GROUP_SLACK = 0.5
+
+
+def sensor_groups(seen, shared: int = 0) -> list:
+    """Groups of sensors multiplied together, [(sensors (n,), lo, hi)], each over the span
+    lo..hi of the direct columns its sensors reached (`seen` (S, F) bool, the columns in
+    the grid's altitude-major order), plus `shared` columns every sensor has. A point sees
+    the sky through an opening in a band of altitudes (high near the window, low at the
+    back of the room), so outside its span its coefficients are 0: sorted by where their
+    spans begin, sensors join a group while the group's cost, (n + 1)(span + shared), stays
+    within 1 + GROUP_SLACK times the sum of their own; sensors that reached no direct
+    column form one group of span 0."""
+    S, F = seen.shape
+    has = seen.any(axis=1)
+    lo = np.argmax(seen, axis=1)
+    hi = F - np.argmax(seen[:, ::-1], axis=1)
+    groups = []
+    none = np.flatnonzero(~has)
+    if len(none):
+        groups.append((none, 0, 0))
+    idx = np.flatnonzero(has)
+    idx = idx[np.lexsort((hi[idx], lo[idx]))]
+    L, H = lo[idx].tolist(), hi[idx].tolist()
+    start = 0
+    for k in range(len(idx)):
+        if k == start:
+            glo, ghi, own = L[k], H[k], H[k] - L[k] + shared
+            continue
+        nlo, nhi, nown = min(glo, L[k]), max(ghi, H[k]), own + H[k] - L[k] + shared
+        if (k - start + 1) * (nhi - nlo + shared) > (1.0 + GROUP_SLACK) * nown:
+            groups.append((idx[start:k], glo, ghi))
+            start, glo, ghi, own = k, L[k], H[k], H[k] - L[k] + shared
+        else:
+            glo, ghi, own = nlo, nhi, nown
+    if len(idx):
+        groups.append((idx[start:], glo, ghi))
+    return groups
+
+
 class Product:
     """The coefficient product over a year (module docstring)."""
 
@@ -80,13 +125,28 @@ class Product:
         self.points, self.normals = c.points, c.normals
         self.sky = sky
         self.dbasis, self.ibasis = c.direct_basis, c.indirect_basis
-        self.d_cols = np.flatnonzero(np.any(c.direct != 0, axis=(0, 1)))
+        R, S, Fd = c.direct.shape
+        # the direct nodes each sensor's paths reached, over the randomisations (S, F_d)
+        seen = np.zeros((S, Fd), bool)
+        for r in range(R):
+            seen |= c.direct[r] != 0
+        self.d_cols = np.flatnonzero(seen.any(axis=0))
         self.i_cols = np.flatnonzero(np.any(c.indirect != 0, axis=(0, 1)))
-        # the columns some path reached (a copy only when that drops some: a building
-        # glazed all round reaches all, and a copy would double the chunk's memory)
-        full = len(self.d_cols) == c.direct.shape[2]
-        self.D = c.direct if full else np.ascontiguousarray(c.direct[:, :, self.d_cols])
-        self.I = np.ascontiguousarray(c.indirect[:, :, self.i_cols])
+        self.groups = sensor_groups(seen[:, self.d_cols], len(self.i_cols))
+        del seen
+        # per group, its sensors' coefficients over the group's span of the reached direct
+        # nodes and the reached patches of the inter-reflected sky, sensor-major
+        # (n_g R, span + F_i') float32: together no more than the reached columns of all
+        self.C = []
+        Fi = len(self.i_cols)
+        for g, lo, hi in self.groups:
+            cg = np.empty((len(g), R, hi - lo + Fi), np.float32)
+            for r in range(R):  # a randomisation at a time: no temporaries of the whole
+                cg[:, r, : hi - lo] = c.direct[r][np.ix_(g, self.d_cols[lo:hi])]
+                cg[:, r, hi - lo :] = c.indirect[r][np.ix_(g, self.i_cols)]
+            self.C.append(cg.reshape(len(g) * R, -1))
+        # each sensor's row in the groups' order
+        self.rank = np.argsort(np.concatenate([g for g, _, _ in self.groups]))
         self.R, self.S = c.direct.shape[:2]
         self.patch_sr = self.ibasis.solid_angles_sr()
         self.U, self.sun_col = None, None
@@ -107,7 +167,13 @@ class Product:
             hl = hours[lit]
             vd = self.dbasis.sky_vectors(sky, hl, functions=self.d_cols).astype(np.float32)
             vi = self.ibasis.sky_vectors(sky, hl, functions=self.i_cols).astype(np.float32)
-            E[:, :, lit] = np.matmul(self.D, vd) + np.matmul(self.I, vi)
+            Y = np.empty((self.S, self.R, len(hl)), np.float32)  # sensors in group order
+            a = 0
+            for (g, lo, hi), C in zip(self.groups, self.C):
+                v = np.concatenate([vd[lo:hi], vi])
+                np.matmul(C, v, out=Y[a : a + len(g)].reshape(len(C), len(hl)))
+                a += len(g)
+            E[:, :, lit] = Y[self.rank].transpose(1, 0, 2)
             e_vn = sky.direct_normal_lx[hl]
             on = np.flatnonzero(e_vn > 0)
             if len(on) and self.U is not None:

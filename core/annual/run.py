@@ -225,7 +225,7 @@ def run_chunk(
         )
         stats.append(c.stats)
         products.append(Product(c, sky, scene=sc, tracer=tr))
-    del c
+        del c  # the bake's arrays go before the next state's bake (the product has its copy)
     coefficients_s = time.perf_counter() - t1
     t2 = time.perf_counter()
     tally = Tally(R, S, st.metrics, hours=H)

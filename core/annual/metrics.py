@@ -106,6 +106,24 @@ def blinds_closed(direct_sun_lx, settings: MetricSettings) -> np.ndarray:
     return share > settings.blinds_point_share
 
 
+class _Counts:
+    """Hours of E (R, S', h) at or above (`ge`), above (`gt`) a threshold, (R, S') int64;
+    each threshold counted once."""
+
+    def __init__(self, E):
+        self.E, self._ge, self._gt = E, {}, {}
+
+    def ge(self, t):
+        if t not in self._ge:
+            self._ge[t] = np.sum(self.E >= t, axis=2)
+        return self._ge[t]
+
+    def gt(self, t):
+        if t not in self._gt:
+            self._gt[t] = np.sum(self.E > t, axis=2)
+        return self._gt[t]
+
+
 @dataclass
 class Tally:
     """Per-randomisation sums over hours, filled block by block (`add`)."""
@@ -161,28 +179,36 @@ class Tally:
         occ = np.flatnonzero(occupied)
         if len(occ):
             E = shaded_lx[:, :, occ]
-            self.da[:, pts] += np.sum(E >= st.da_lx, axis=2)
+            n = len(occ)
+            count = _Counts(E)
+            self.da[:, pts] += count.ge(st.da_lx)
             for k, t in enumerate(st.extra_da_lx):
-                self.extra_da[k][:, pts] += np.sum(E >= t, axis=2)
+                self.extra_da[k][:, pts] += count.ge(t)
             self.cda[:, pts] += np.sum(np.minimum(E / st.da_lx, 1.0), axis=2)
+            # the bands from the hours at or above each edge (the last finite band's upper
+            # limit inclusive: above the last edge, strictly); the edges increase
             edges = st.udi_lx
             n_e = len(edges)
-            self.udi[0][:, pts] += np.sum(E < edges[0], axis=2)
-            for k in range(1, n_e):  # the last finite band's upper limit is inclusive
-                upper = (E <= edges[k]) if k == n_e - 1 else (E < edges[k])
-                self.udi[k][:, pts] += np.sum((E >= edges[k - 1]) & upper, axis=2)
-            self.udi[n_e][:, pts] += np.sum(E > edges[-1] if n_e > 1 else E >= edges[-1], axis=2)
+            c = [count.ge(t) for t in edges[:-1]]
+            c.append(count.gt(edges[-1]) if n_e > 1 else count.ge(edges[-1]))
+            self.udi[0][:, pts] += n - c[0]
+            for k in range(1, n_e + 1):
+                self.udi[k][:, pts] += c[k - 1] - c[k] if k < n_e else c[k - 1]
             self.mean[:, pts] += np.sum(E, axis=2, dtype=np.float64)
             self.ase[pts] += np.sum(direct_sun_lx[:, occ] > st.ase_lx, axis=1)
         if st.en17037:
             day = np.flatnonzero(daylight)
             if len(day):
                 E = open_lx[:, :, day]
+                reached = {}
                 for k, (_, et, etm) in enumerate(EN17037_LEVELS):
                     for j, t in enumerate((et, etm)):
-                        reach = E >= t  # (R, S', h)
-                        self.en_point[k, j][:, pts] += np.sum(reach, axis=2)
-                        self.en_hour[k, j][:, h_idx[day]] += np.sum(reach, axis=1)
+                        if t not in reached:
+                            reach = E >= t  # (R, S', h)
+                            reached[t] = (np.sum(reach, axis=2), np.sum(reach, axis=1))
+                        per_point, per_hour = reached[t]
+                        self.en_point[k, j][:, pts] += per_point
+                        self.en_hour[k, j][:, h_idx[day]] += per_hour
 
     def masks(self):
         """The hours (H,) bool added so far as occupied, EN 17037 daylight, blinds closed."""

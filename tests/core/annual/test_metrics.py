@@ -81,6 +81,30 @@ def test_da_sda_udi_limits():
     assert cda[1] == pytest.approx((3 * 299.9 / 300 + 1) / 4, rel=1e-6)
 
 
+@pytest.mark.parametrize("edges", [(100.0, 300.0, 3000.0), (500.0,), (200.0, 900.0)])
+def test_udi_bands_and_da_against_their_definitions(edges):
+    """Random illuminances with many hours exactly at the edges: each band's share is the
+    share of hours in it by its definition (E < e_0; e_(k-1) <= E < e_k; the last finite
+    band's upper limit inclusive; E > e_last), DA and the extra DA the share at or above
+    their thresholds, whatever the thresholds share."""
+    rng = np.random.default_rng(2)
+    E = rng.choice([0.0, 99.0, 100.0, 200.0, 300.0, 500.0, 900.0, 3000.0, 3001.0], (6, 50))
+    E += np.where(rng.random(E.shape) < 0.5, rng.uniform(0, 4000, E.shape), 0.0)
+    st = MetricSettings(udi_lx=edges, extra_da_lx=(100.0, 300.0, 900.0))
+    r = tally_of(E, settings=st, R=2)
+    e = np.asarray(E, np.float32)
+    n = len(edges)
+    want = [e < edges[0]]
+    for k in range(1, n):
+        want.append((e >= edges[k - 1]) & ((e <= edges[k]) if k == n - 1 else (e < edges[k])))
+    want.append(e > edges[-1] if n > 1 else e >= edges[-1])
+    got = np.array([b["mean"] for b in r["UDI"]["per_point"]])  # (bands, S)
+    np.testing.assert_array_equal(got, np.mean(want, axis=2))
+    assert r["DA"]["per_point"]["mean"] == np.mean(e >= 300.0, axis=1).tolist()
+    for x, t in zip(r["DA_extra"], st.extra_da_lx):
+        assert x["mean"] == pytest.approx(np.mean(e >= t))
+
+
 def test_metrics_carry_randomisation_spread():
     """Two randomisations that disagree on one point's DA: sDA's standard error is that of
     the two values (1 and 0.5)."""

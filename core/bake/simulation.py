@@ -14,7 +14,12 @@ complete result (`finish`: every face, every sensor, with error bars), handed to
 `run(on_round=...)` as it ends; its first round is Settings.photons and gather_rays but
 no more than FIRST_ROUND_PHOTONS and FIRST_ROUND_GATHER_RAYS in all (a first result in
 seconds however many sensors), and without a target its rounds double the photons and
-the gather rays up to their caps (max_photons, GATHER_RAYS_CAP × gather_rays). The
+the gather rays up to their caps (max_photons, GATHER_RAYS_CAP × gather_rays). Its first
+round reads a quick map (`quick_map`: the sensors' detail, at most QUICK_MAP_LEVELS
+levels deep, each element's light by a cheaper rule, every photon weighted by its
+emission point's own light), which costs about the scene's triangles × lights tests
+where the settings' map can cost many times that; the map the settings ask for is built
+before the second round (`refine_map`), whose photons are traced anew on it. The
 rounds are a function of the settings and the seed alone; the clock only decides when
 they stop: before a round that would not end within the time (its cost predicted from
 the round before), or, when the prediction was short, during it, when the round before
@@ -51,7 +56,12 @@ from ..direct.lighting import (
 from ..forward.allocation import allocate, sensor_hits, sensor_sides
 from ..forward.illumination_map import IlluminationMap
 from ..forward.map_density import read_around, smoothed, smoothed_reads
-from ..forward.map_refinement import build_map
+from ..forward.map_refinement import (
+    COARSE_MAX_EDGE,
+    COARSE_MIN_EDGE,
+    RefinementSettings,
+    build_map,
+)
 from ..forward.photons import PhotonTally, PhotonTracer, photon_sources
 from ..resources.memory import gib
 from ..resources.progress import Phase
@@ -120,6 +130,38 @@ STOPPED_BY = {
 }
 
 
+def sensors_detail(refinement: RefinementSettings, extent_m: float) -> RefinementSettings:
+    """`refinement` with detail 'sensors' (Settings.detail): no size or spread rule,
+    elements no longer than 10 % of the extent `extent_m` and outlines followed to 1 % of
+    it (where not set already). Not coarser: the gather reads the photons' secondary light
+    per element, and reads far coarser than that make every gather ray "short"
+    (gather.py) and bounce again."""
+    return replace(
+        refinement,
+        size_to_distance=math.inf,
+        spread=math.inf,
+        min_edge_m=refinement.min_edge_m or COARSE_MIN_EDGE * extent_m,
+        max_edge_m=refinement.max_edge_m or COARSE_MAX_EDGE * extent_m,
+    )
+
+
+#: a quick map's depth (`quick_map`): at most this many levels below the scene's triangles
+QUICK_MAP_LEVELS = 3
+
+
+def quick_map(refinement: RefinementSettings, scene) -> RefinementSettings:
+    """A progressive bake's first map, from the settings' `refinement`: the sensors' detail
+    (`sensors_detail`), at most QUICK_MAP_LEVELS levels deep, and the quick rule for each
+    element's light (RefinementSettings.quick). Its photons are weighted by their emission
+    points' own light (`Simulation._use_map`), so the light they carry is exact however
+    coarse the elements; what a coarser map changes is how the gathers read it."""
+    return replace(
+        sensors_detail(refinement, scene.extent),
+        max_level=min(refinement.max_level, QUICK_MAP_LEVELS),
+        quick=True,
+    )
+
+
 def caustic_hits_all(tallies: list) -> np.ndarray | None:
     """(L, 2) caustic photon hits of all randomisations' `tallies` together (None if none)."""
     return sum(t.caustic for t in tallies) if tallies else None
@@ -179,43 +221,57 @@ class Simulation:
         self.memory.check("the scene")
         refinement = self.settings.refinement
         if self.settings.detail == "sensors":
-            # elements no longer than 10 % of the extent: the gather reads the photons'
-            # secondary light per element, and reads far coarser than that make every gather
-            # ray "short" (gather.py) and bounce again
-            refinement = replace(
-                refinement,
-                size_to_distance=math.inf,
-                spread=math.inf,
-                min_edge_m=refinement.min_edge_m or 0.01 * scene.extent,
-                max_edge_m=refinement.max_edge_m or 0.1 * scene.extent,
-            )
+            refinement = sensors_detail(refinement, scene.extent)
         if refinement.max_elements is None:
             refinement = replace(refinement, max_elements=self.memory.element_budget)
+        #: the map the settings ask for (a progressive bake's rounds after the first)
+        self.refinement = refinement
+        #: the map is a quick one (a progressive bake's first round): `refine_map` replaces it
+        self.quick_map = imap is None and self.settings.progressive and self.QUICK_FIRST_MAP
         if imap is None:
-            # with sensors, the map's detail where they look (map_refinement.py)
-            seen = None
-            if scene.n_sensors and refinement.follow_sensors:
-                seen = self._seen_sides()
-            imap = build_map(
-                scene,
-                self.direct,
-                refinement,
-                cancel=self.check,
-                progress=self.phase("map"),
-                seen=seen,
-            )
-        self.imap = imap
+            imap = self._build_map(quick_map(refinement, scene) if self.quick_map else refinement)
         self.portals = prepare_portals(scene, self.tracer, self.settings.portals)
+        # the randomisations' seeds first: the sensors' sampled direct light (area lights)
+        # is drawn with them, and the allocation pilot reads it
+        self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)
+        self._use_map(imap)
+        self.timings["map_s"] = time.perf_counter() - t0
+        self.rays = {"direct_map": self.tracer.rays_traced}
+
+    #: a progressive bake's first round reads a quick map (`quick_map`); a cluster's client
+    #: builds the settings' map at once (its workers are handed one map)
+    QUICK_FIRST_MAP = True
+
+    def _build_map(self, refinement) -> IlluminationMap:
+        """The map of `refinement`; with sensors, its detail where they look
+        (map_refinement.py)."""
+        scene = self.scene
+        seen = None
+        if scene.n_sensors and refinement.follow_sensors:
+            seen = self._seen_sides()
+        return build_map(
+            scene,
+            self.direct,
+            refinement,
+            cancel=self.check,
+            progress=self.phase("map"),
+            seen=seen,
+        )
+
+    def _use_map(self, imap: IlluminationMap) -> None:
+        """Read `imap` from now on: its photon sources (weighted by every emission point's
+        own light at detail 'sensors' and on a quick map, whose elements' light is
+        coarser), the photon allocation's pilot on them, and the photon tracers."""
+        scene = self.scene
+        self.imap = imap
+        self._probe_cache = None  # the sensors' map elements
         self.sources = photon_sources(
             scene,
             self.imap,
             self.direct,
             self.portals,
-            weight_all=self.settings.detail == "sensors",
+            weight_all=self.settings.detail == "sensors" or self.quick_map,
         )
-        # the randomisations' seeds first: the sensors' sampled direct light (area lights)
-        # is drawn with them, and the allocation pilot reads it
-        self.seeds = randomisation_seeds(self.settings.seed, self.settings.scrambles)
         self.allocation = None
         if (
             self.settings.photon_allocation == "results"
@@ -243,8 +299,6 @@ class Simulation:
                 self.tracer.rays_traced - rays0,
                 time.perf_counter() - p0,
             )
-        self.timings["map_s"] = time.perf_counter() - t0
-        self.rays = {"direct_map": self.tracer.rays_traced}
         self._tracers = [
             PhotonTracer(
                 scene,
@@ -258,6 +312,16 @@ class Simulation:
             )
             for s in self.seeds
         ]
+
+    def refine_map(self) -> None:
+        """After a progressive bake's first round on a quick map: the settings' map, read
+        by every later round (their photons are traced anew on it)."""
+        t0, rays0 = time.perf_counter(), self.tracer.rays_traced
+        imap = self._build_map(self.refinement)
+        self.quick_map = False
+        self._use_map(imap)
+        self.timings["map_s"] += time.perf_counter() - t0
+        self.rays["direct_map"] += self.tracer.rays_traced - rays0
 
     def first_round_photons(self) -> int:
         """Photons in all of the first round: Settings.photons, in a progressive bake at
@@ -388,6 +452,8 @@ class Simulation:
                     cost = self._round_cost(
                         traced, trace_s, clock["round_s"][-1], n, gather_rays, *nxt
                     )
+                    if self.quick_map:  # its photons anew, and at least the map's time again
+                        cost += trace_s * n / max(traced, 1) + self.timings["map_s"]
                     left = self._t_begin + st.time_limit_s - time.perf_counter()
                     self.progress(
                         0.8,
@@ -409,6 +475,10 @@ class Simulation:
                 n, gather_rays = nxt
                 if st.time_limit_s is not None:
                     self._deadline = self._t_begin + st.time_limit_s
+                if self.quick_map:  # the settings' map; its photons traced anew
+                    self.refine_map()
+                    tallies = [self.new_tally() for _ in range(R)]
+                    done = 0
         except Cancelled as exc:
             if last is None:
                 raise

@@ -122,6 +122,8 @@ def _gather_task(
 class ClusterSimulation(Simulation):
     """A `Simulation` whose photon rounds and sensor gathers run as tasks on `client`."""
 
+    QUICK_FIRST_MAP = False  # the workers are handed one map, the client's
+
     def __init__(self, scene, settings, client, progress=None, cancel=None):
         super().__init__(scene, settings, progress, cancel)
         self.client = client

@@ -60,6 +60,7 @@ def element_flux(
     tri=None,
     edge_points: bool = True,
     spread_for=None,
+    area_samples: int | None = None,
 ):
     """Average direct illuminance (lx) of one light over triangles, both sides.
 
@@ -77,6 +78,7 @@ def element_flux(
     `spread_for` (M,) bool: the elements whose spread the caller reads (None: all); a
     large area light's signal field, which costs SIGNAL_SAMPLES kernel evaluations per
     point, is computed only where it is read, and elsewhere its spread reads 0.
+    `area_samples`: an area light's shadow rays per point (None: AREA_SAMPLES, area.py).
     """
     M = len(corners)
     E = np.zeros((M, 2))
@@ -95,8 +97,9 @@ def element_flux(
             np.repeat(area / per, per),
             visibility,
             tri=None if tri is None else np.repeat(tri, per),
-            edge_points=light.isotropic,
+            edge_points=light.isotropic and edge_points,
             spread_for=None if spread_for is None else np.repeat(spread_for, per),
+            area_samples=area_samples,
         )
         return ElementFlux(
             Es.reshape(M, per, 2).mean(1), ps.reshape(M, per).any(1), sp.reshape(M, per).max(1)
@@ -120,7 +123,16 @@ def element_flux(
         # fixed quadrature stands for the field in the signals (AreaLight.signal_illuminance),
         # computed below only where they are read
         E0 = light.signal_illuminance(all_pts, all_n) if light.exact else None
-        allv = area_illuminance(light, all_pts, all_n, visibility, prim, umbra_zero=True, E0=E0)
+        allv = area_illuminance(
+            light,
+            all_pts,
+            all_n,
+            visibility,
+            prim,
+            samples=area_samples,
+            umbra_zero=True,
+            E0=E0,
+        )
     else:
         allv = light_illuminance(light, all_pts, all_n, visibility, prim)
     allv = allv.reshape(M, K)

@@ -201,11 +201,15 @@ class DirectLighting:
         sub_levels: int = 0,
         tri=None,
         spread_for=None,
+        area_samples: int | None = None,
+        edge_points: bool = True,
     ) -> ElementFlux:
         """Average direct illuminance (lx) of light `light_index` over triangles, both
         sides: `element_flux.element_flux` (corners (M, 3, 3), normal (M, 3), area (M,),
         tri (M,) or None; `spread_for` (M,) bool the elements whose spread is read, or
-        None: all) with this scene's visibility."""
+        None: all; `area_samples` an area light's shadow rays per point, None:
+        AREA_SAMPLES; `edge_points` False: the quadrature points only) with this scene's
+        visibility."""
         return element_flux(
             self.lights[light_index],
             corners,
@@ -214,7 +218,9 @@ class DirectLighting:
             self.visibility,
             sub_levels,
             tri,
+            edge_points=edge_points,
             spread_for=spread_for,
+            area_samples=area_samples,
         )
 
 

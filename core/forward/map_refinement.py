@@ -80,6 +80,15 @@ class RefinementSettings:
     max_edge_m: float | None = None  # split diffuse elements with a longer edge (None: no cap)
     #: with `build_map(seen=...)`: full detail only on the triangle sides the sensors see
     follow_sensors: bool = True
+    #: a quick map (a progressive bake's first round, core/bake/simulation.py): each
+    #: element's light from its 7 quadrature points alone, QUICK_AREA_SAMPLES shadow rays
+    #: per point for an area light, and no finer rule where a shadow edge crosses an
+    #: element that may not split
+    quick: bool = False
+
+
+#: an area light's shadow rays per point in a quick map (RefinementSettings.quick)
+QUICK_AREA_SAMPLES = 4
 
 
 #: elements of triangle sides no sensor sees: shadow and sky outlines followed down to this
@@ -90,12 +99,22 @@ COARSE_MAX_EDGE = 0.1
 
 
 def _chunked_element_flux(
-    direct, corners, normal, area, k, tri, spread_for, chunk: int = REFINEMENT_CHUNK
+    direct,
+    corners,
+    normal,
+    area,
+    k,
+    tri,
+    spread_for,
+    chunk: int = REFINEMENT_CHUNK,
+    quick: bool = False,
 ):
     """direct.element_flux over bounded chunks: its temporaries (13 shadow rays per
-    element) would otherwise dominate the memory of a many-million-triangle scene."""
+    element) would otherwise dominate the memory of a many-million-triangle scene.
+    `quick`: RefinementSettings.quick's rule."""
+    how = {"area_samples": QUICK_AREA_SAMPLES, "edge_points": False} if quick else {}
     if len(corners) <= chunk:
-        return direct.element_flux(corners, normal, area, k, tri=tri, spread_for=spread_for)
+        return direct.element_flux(corners, normal, area, k, tri=tri, spread_for=spread_for, **how)
     parts = [
         direct.element_flux(
             corners[a : a + chunk],
@@ -104,6 +123,7 @@ def _chunked_element_flux(
             k,
             tri=tri[a : a + chunk],
             spread_for=spread_for[a : a + chunk],
+            **how,
         )
         for a in range(0, len(corners), chunk)
     ]
@@ -363,7 +383,7 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) ->
     if w is not None:
         spread_for &= w == 1.0
     Ek, partial, spread = _chunked_element_flux(
-        direct, corners[j], normal[j], area[j], k, tri[j], spread_for
+        direct, corners[j], normal[j], area[j], k, tri[j], spread_for, quick=st.quick
     )
     if w is not None:
         partial &= w == 1.0
@@ -373,7 +393,7 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) ->
     # light; crossed elements take the finer rule and weight their photons by their own
     # points' light (leaf_partial)
     second = light.is_image and light.source.is_image
-    last = np.flatnonzero(partial & (~may_split | second))
+    last = np.flatnonzero(partial & (~may_split | second) & (not st.quick))
     at = (lambda i: i + j.start) if isinstance(j, slice) else (lambda i: j[i])  # noqa: E731
     if len(last):
         # a shadow edge crosses an element that may not split further: a finer

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..sampling.frames import rows_offset, rows_scaled
 from ..sampling.hashing import (
     BOUNCE_SALT,
     PORTAL_BOUNCE_SALT,
@@ -272,9 +273,9 @@ class Gatherer:
             # projection removes across the plane; barycentrics would err by ε × the
             # triangle's size within it (0.6 µm on a 10 m wall: gather hits 1 µm from an
             # edge landed on the wrong side of it)
-            pos = oo + t[:, None] * d
-            pos -= np.einsum("ij,ij->i", pos - np.take(sc.p0, prim, axis=0), nrm)[:, None] * nrm
-            n_side = nrm * np.where(front, 1.0, -1.0)[:, None]
+            pos = rows_offset(oo, t, d)
+            pos -= rows_scaled(nrm, np.einsum("ij,ij->i", pos - np.take(sc.p0, prim, axis=0), nrm))
+            n_side = rows_scaled(nrm, np.where(front, 1.0, -1.0))
             pd = sc.tri_scatter[prim]  # glossy read as diffuse-equivalent
             ks = sc.tri_specular_total[prim]
             dif = pd > 0

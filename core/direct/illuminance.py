@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..sampling.frames import rows_scaled, rows_to
 from .area import area_illuminance
 
 
@@ -16,7 +17,7 @@ def facing_points(light, points, normals):
     before shadows: in front of their surface, not at the light, inside its cone
     (`may_reach`). Returns their indices (M,) and, for all N points, the vectors to the
     light (N, 3), r·cos θ (N,) and r² (N,)."""
-    to_light = light.position[None, :] - points
+    to_light = rows_to(light.position, points)
     facing = np.einsum("ij,ij->i", to_light, normals)  # r·cos θ
     r2 = np.einsum("ij,ij->i", to_light, to_light)
     ok = (facing > 0) & (r2 > 1e-24)
@@ -54,7 +55,7 @@ def light_illuminance(
         if len(idx) < len(points):
             to_light, facing, r2 = np.take(to_light, idx, axis=0), facing[idx], r2[idx]
         ri = np.sqrt(r2)
-        l = to_light / ri[:, None]
+        l = rows_scaled(to_light, ri, np.divide)
         cos = facing / ri
     if light.parallel:
         I = light.illuminance_lx  # E = E⊥ cos θ: the "1/r²" is already in E⊥
@@ -95,7 +96,7 @@ def positional_pairs(lights, positions, lid, points, normals, prim, visibility) 
     if not len(idx):
         return out
     r = np.sqrt(r2[idx])
-    l = np.take(to_light, idx, axis=0) / r[:, None]
+    l = rows_scaled(np.take(to_light, idx, axis=0), r, np.divide)
     I = np.zeros(len(idx))
     li = lid[idx]
     cuts = np.r_[0, np.flatnonzero(np.diff(li)) + 1, len(li)]

@@ -15,6 +15,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from ..sampling.frames import rows_offset
 from ..scene.optics import slab_transmittance
 
 #: glass layers a shadow ray is followed through; beyond them it is taken as blocked
@@ -125,7 +126,7 @@ class Visibility:
         light `distances` (N,) m away: lifted off the surface by the point's own float32
         error bound, stopped as far short of the light."""
         eps = self.tracer.offset_distance(points, normals, prim)
-        o = points + eps[:, None] * normals
+        o = rows_offset(points, eps, normals)
         return self.transmittance(o, directions, distances - 2 * eps)
 
     def positions_visible(self, positions, points, normals, prim) -> np.ndarray:

@@ -79,3 +79,35 @@ def light_frame(axis: np.ndarray, reference: np.ndarray | None = None) -> LightF
     x /= np.linalg.norm(x)
     y = np.cross(z, x)
     return LightFrame(x, y, z)
+
+
+# Rows (N, 3) combined with a column (N,) or a point (3,): one pass per world axis over
+# (N,) columns, the same numbers as broadcasting (each element is one multiply or add
+# either way), which runs NumPy's inner loop 3 elements at a time (docs/robustness.md)
+
+
+def rows_scaled(rows: np.ndarray, s: np.ndarray, op=np.multiply) -> np.ndarray:
+    """rows (N, 3) × s (N,) per row: rows * s[:, None], (N, 3); with op=np.divide
+    rows / s[:, None]."""
+    out = np.empty((len(s), 3))
+    for j in range(3):
+        op(rows[:, j], s, out=out[:, j])
+    return out
+
+
+def rows_offset(base: np.ndarray, s: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """base (N, 3) + s (N,) × rows (N, 3): base + s[:, None] * rows, (N, 3)."""
+    out = np.empty((len(s), 3))
+    for j in range(3):
+        c = out[:, j]
+        np.multiply(rows[:, j], s, out=c)
+        np.add(base[:, j], c, out=c)
+    return out
+
+
+def rows_to(point: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """Vectors from points (N, 3) to one point (3,): point[None, :] - rows, (N, 3)."""
+    out = np.empty((len(rows), 3))
+    for j in range(3):
+        np.subtract(point[j], rows[:, j], out=out[:, j])
+    return out

@@ -38,6 +38,8 @@ import numpy as np
 from embreex import mesh_construction as _mesh
 from embreex import rtcore_scene as _rtc
 
+from ..sampling.frames import rows_offset
+
 _MISS_T = 1e30
 
 #: γ₇ for float32 (pbrt-v4: γ_n = nε / (1 − nε), ε = 2⁻²⁴ the unit round-off)
@@ -303,7 +305,7 @@ class Tracer:
     def lift(self, points, normals, prim=None) -> np.ndarray:
         """Points moved by `offset_distance` along their (unit) `normals`, (N, 3)."""
         points = np.asarray(points, dtype=np.float64)
-        return points + self.offset_distance(points, normals, prim)[:, None] * normals
+        return rows_offset(points, self.offset_distance(points, normals, prim), normals)
 
     def offset_origins(self, points, directions, prim=None, normals=None):
         """Move points off their surface along ±normal, to the side `directions` go to."""
@@ -316,7 +318,7 @@ class Tracer:
         else:
             dist = self.offset_distance(points, normals, prim)
         dist = np.where(np.einsum("ij,ij->i", directions, normals) < 0, -dist, dist)
-        return points + dist[:, None] * normals
+        return rows_offset(points, dist, normals)
 
     # -- queries ----------------------------------------------------------------------
     def intersect(self, origins, directions) -> Hits:

@@ -6,7 +6,7 @@ their own normal (mean cos θ = 2/3, none below the surface)."""
 import numpy as np
 import pytest
 
-from luxmap.core.sampling.frames import to_world
+from luxmap.core.sampling.frames import rows_offset, rows_scaled, rows_to, to_world
 from luxmap.core.sampling.sequences import cosine_about, cosine_hemisphere, rotated, rotated_grid
 
 
@@ -36,3 +36,17 @@ def test_rotated_grid_is_every_shift_of_every_point(P, M):
     assert grid.shape == (14, M, P)
     # bit for bit the rows `rotated` gives by broadcasting, whichever axis runs inner
     assert np.array_equal(grid.transpose(1, 2, 0), rotated(pts[None], shifts[:, None]))
+
+
+def test_rows_per_axis_are_the_broadcast_expressions_bit_for_bit():
+    rng = np.random.default_rng(7)
+    a, b = rng.normal(size=(1000, 3)), rng.normal(size=(1000, 3)) * 1e3
+    s = rng.normal(size=1000) * 10.0 ** rng.integers(-8, 8, 1000)
+    p = rng.normal(size=3) * 1e2
+    assert np.array_equal(rows_scaled(a, s), a * s[:, None])
+    assert np.array_equal(rows_scaled(a, s, np.divide), a / s[:, None])
+    assert np.array_equal(rows_offset(b, s, a), b + s[:, None] * a)
+    assert np.array_equal(
+        rows_offset(b.astype(np.float32), s, a), b.astype(np.float32) + s[:, None] * a
+    )
+    assert np.array_equal(rows_to(p, b), p[None, :] - b)

@@ -43,9 +43,9 @@ from ..sky.standard import (
 
 #: precipitable water (cm) where the dew point is missing (gendaymtx's default for .wea)
 DEFAULT_PRECIPITABLE_WATER_CM = 2.0
-#: Gauss–Legendre points per panel for each hour's normalisation (rel. error < 1e-6 against
+#: Gauss–Legendre points per panel for each hour's normalisation (rel. error < 3e-7 against
 #: 96, tests/core/annual/test_sky.py)
-NORMALISATION_POINTS = 24
+NORMALISATION_POINTS = 16
 
 
 def precipitable_water_cm(dew_point_c) -> np.ndarray:

@@ -25,7 +25,8 @@ they stop: before a round that would not end within the time (its cost predicted
 the round before), or, when the prediction was short, during it, when the round before
 is the result. So a bake that the clock stopped after k rounds equals one asked for
 `rounds=k`, and the stopping rule does not look at the readings, so their error bars are
-those of a fixed-size bake.
+those of a fixed-size bake. Every round gathers the sensors once: a round's result reads
+the gathers its stopping rule made (with a target, its split gathers), none after.
 """
 
 from __future__ import annotations
@@ -192,6 +193,8 @@ class Simulation:
         self._sensor_hits_cache = None
         self._blind_cache: np.ndarray | None = None
         self._sensor_direct_cache: dict = {}
+        #: the last sensor readings the stopping rule made (`_kept_readings`)
+        self._kept: tuple | None = None
         self._neighbours: np.ndarray | None = None  # the stopping rule's pooling (budget.py)
         self._t_begin = time.perf_counter()  # a time box counts from here
         #: a progressive bake's deadline (perf_counter s) once its first round has ended
@@ -495,8 +498,7 @@ class Simulation:
         self.timings["photons_s"] = time.perf_counter() - t0
         if last is not None:
             return last
-        # the reported readings come from fresh gathers (salt), not from those the stopping
-        # rule looked at: their error bars are not conditioned on having passed
+        # the readings of the last round, those the stopping rule made (`_kept_readings`)
         result = self.finish(tallies, gather_rays=gather_rays, salt=rounds if budget else 0)
         result.stats["stopping"] = self._stopping(rounds, reason, clock)
         return result
@@ -682,10 +684,31 @@ class Simulation:
         per = max(1, SENSOR_CHUNK_RAYS // max(1, int(rays.max()) if S else 1))
         return [(a, min(S, a + per)) for a in range(0, S, per)]
 
+    def _readings_key(self, tallies, gather_rays, salt: int) -> tuple:
+        """What a round's sensor readings depend on: the map, every randomisation's
+        photons, the gather rays and the salt."""
+        rays = np.asarray(gather_rays, np.int64)
+        return (id(self.imap), tuple(t.photons for t in tallies), rays.tobytes(), salt)
+
+    def _kept_readings(self, tallies, gather_rays, salt: int, halves: bool = False) -> list:
+        """`sensor_readings`, kept for the result of the same round (`finish`): the
+        stopping rule's gathers are the round's readings, not gathered again. Reading them
+        does not make the error bars too small: bakes stopped by the target read as
+        honestly against a closed form as fresh gathers did (docs/method.md)."""
+        t0, rays0 = time.perf_counter(), self.tracer.rays_traced
+        out = self.sensor_readings(tallies, gather_rays, salt, halves)
+        self._kept = (
+            self._readings_key(tallies, gather_rays, salt),
+            [x[:2] for x in out],
+            time.perf_counter() - t0,
+            self.tracer.rays_traced - rays0,
+        )
+        return out
+
     def plan_round(self, tallies, gather_rays, salt: int):
         """Sensor readings of every randomisation with split gathers → next budget step."""
         vals, diffs = zip(
-            *(x[::2] for x in self.sensor_readings(tallies, gather_rays, salt, halves=True))
+            *(x[::2] for x in self._kept_readings(tallies, gather_rays, salt, halves=True))
         )
         if self.settings.pool_errors and self._neighbours is None:
             sc = self.scene
@@ -701,7 +724,7 @@ class Simulation:
 
     def estimate_error(self, tallies, gather_rays) -> float:
         if self.settings.target_quantity == "sensors" and self.scene.n_sensors:
-            vals = np.stack([x[0] for x in self.sensor_readings(tallies, gather_rays)])
+            vals = np.stack([x[0] for x in self._kept_readings(tallies, gather_rays, 0)])
             return relative_error(vals)
         leaf = np.stack([self.imap.direct_lx + self.secondary_lx(t)[0] for t in tallies])
         m, se = mean_and_stderr(leaf)
@@ -890,8 +913,14 @@ class Simulation:
         secs, caus = np.stack(secs), np.stack(caus)
         sec_m, sec_se = mean_and_stderr(secs)
         cau_m, _ = mean_and_stderr(caus)
+        gathered_s, gathered_rays = 0.0, 0  # the kept readings' gathers
         if sc.n_sensors:
-            sensor_r, map_r = zip(*self.sensor_readings(tallies, gather_rays, salt))
+            kept = self._kept
+            if kept is not None and kept[0] == self._readings_key(tallies, gather_rays, salt):
+                readings, gathered_s, gathered_rays = kept[1:]  # this round's, from its rule
+            else:
+                readings = self.sensor_readings(tallies, gather_rays, salt)
+            sensor_r, map_r = zip(*readings)
             sensor_r = np.stack(sensor_r)
             s_m, s_se = mean_and_stderr(sensor_r)
             map_m = np.mean(np.stack(map_r), axis=0)
@@ -912,8 +941,8 @@ class Simulation:
             sensor_r = np.zeros((len(tallies), 0))
             s_m = s_se = map_m = np.zeros(0)
             below = np.zeros(0, bool)
-        self.timings["gather_s"] = time.perf_counter() - t0
-        gather_rays_traced = self.tracer.rays_traced - rays_before
+        self.timings["gather_s"] = time.perf_counter() - t0 + gathered_s
+        gather_rays_traced = self.tracer.rays_traced - rays_before + gathered_rays
         blind = self._sensors_seeing_no_room()
 
         # per scene triangle (kept), then back to input order

@@ -21,7 +21,7 @@ sensor's similar neighbours, relative to the reading and per unit of work (the m
 as it is: every sensor has the same photons; the gather part × its rays), so that the
 rule does not wait for the largest of S noisy estimates (with R = 8 and thousands of
 sensors ~2× the true error) to fall below the target. The readings' own error bars are
-not pooled: they are the result's, from its fresh gathers.
+not pooled: they are the result's, from the last round's gathers.
 """
 
 from __future__ import annotations

@@ -155,3 +155,20 @@ def test_time_boxed_error_bars_are_honest_against_the_cube_reference(cube):
     # 900 readings of 6 bakes, correlated within a bake: the rms of z within ±35 %
     assert 0.65 * expected < rms < 1.35 * expected, rms
     assert np.max(np.abs(z)) < 6.0
+
+
+def test_a_target_error_bake_gathers_once_per_round(cube):
+    """The result reads the last round's gathers, those the stopping rule graded: no
+    gather after the last round (at thousands of points one took minutes); its gather
+    rays and seconds are still counted."""
+    salts = []
+
+    class Counting(Simulation):
+        def sensor_readings(self, tallies, gather_rays, salt=0, halves=False):
+            salts.append(salt)
+            return super().sensor_readings(tallies, gather_rays, salt, halves)
+
+    res = Counting(cube, Settings(target_error=0.01, **SMALL)).run()
+    rounds = res.stats["stopping"]["rounds"]
+    assert rounds >= 2 and salts == list(range(1, rounds + 1)), (rounds, salts)
+    assert res.stats["rays"]["gather"] > 0 and res.stats["timings"]["gather_s"] > 0

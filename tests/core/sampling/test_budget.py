@@ -58,6 +58,6 @@ def test_target_error_buys_gather_rays_and_stays_honest():
     assert r.stats["photons"] == st.photons  # nothing to buy there
     assert r.stats["gather_rays_per_sensor"] > 8 * 128
     assert r.stats["gather_rays_per_sensor_mean"] < r.stats["gather_rays_per_sensor"]  # per sensor
-    assert np.max(se / e) <= 0.003 * 1.5  # fresh gathers: near the target
+    assert np.max(se / e) <= 0.003 * 1.5  # the last round's gathers: near the target
     z = (e - ref) / se
     assert np.sqrt(np.mean(z**2)) < 1.8 and np.abs(z).max() < 6, z

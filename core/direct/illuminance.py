@@ -2,6 +2,11 @@
 E = I(ω) cos θ / r² (the sun: E⊥ cos θ), times the transmittance of one shadow ray
 (visibility.py); image sources of planar mirrors through their mirror; area lights by
 sampling their surface (area.py). `light_illuminance` is the estimator by kind.
+
+Points on known scene triangles (gather and render hits, map elements) skip a cone's
+per-point tests where their triangle lies wholly outside it (`triangles_in_reach`): the
+same result, without the vectors to the light and the cone test of every hit that no
+spot could light.
 """
 
 from __future__ import annotations
@@ -10,6 +15,51 @@ import numpy as np
 
 from ..sampling.frames import rows_scaled, rows_to
 from .area import area_illuminance
+
+#: a light's table of the triangles it may reach is made once the points it was asked
+#: about on known triangles number this many times the scene's triangles (the table then
+#: costs a fraction of the per-point tests it saves), while all tables together stay
+#: within REACH_TABLES_MAX_BYTES (1 byte per triangle and light)
+REACH_TABLE_AFTER = 4
+REACH_TABLES_MAX_BYTES = 1 << 26
+#: the triangles' bounding spheres grow by this fraction of their radius and of their
+#: distance to the light plus the scene's extent: far above the rounding of hit points
+#: (float32 distances, ε·t) and of the sphere test's own angles (arccos near 0: ~1e-8 rad)
+REACH_PAD = 1e-6
+
+
+def triangles_in_reach(light, visibility, n_points: int) -> np.ndarray | None:
+    """(T,) bool: the scene triangles of which some point may lie inside the light's
+    cone (`may_reach_spheres` of their bounding spheres, padded by REACH_PAD): a point on
+    a triangle outside it gets no light from it. None when the light has no cone, or
+    while its table is not made (REACH_TABLE_AFTER; `n_points`: the points of this
+    call). Tables are kept on `visibility` (`reach_tables`)."""
+    if not light.at_position:
+        return None
+    tables = visibility.reach_tables
+    sc = visibility.scene
+    with visibility.reach_lock:
+        entry = tables.setdefault(id(light), [light, None, 0])  # the light kept: its id
+        if entry[1] is not None:
+            return entry[1] if len(entry[1]) else None
+        entry[2] += n_points
+        if entry[2] < REACH_TABLE_AFTER * sc.n_triangles:
+            return None
+        made = sum(len(e[1]) for e in tables.values() if e[1] is not None)
+        if made + sc.n_triangles > REACH_TABLES_MAX_BYTES:
+            entry[1] = np.zeros(0, bool)  # never: over the memory bound
+            return None
+        if visibility.spheres is None:
+            V = sc.triangle_vertices
+            c = V.mean(axis=1)
+            off = V - c[:, None]
+            visibility.spheres = (c, np.sqrt(np.einsum("tkj,tkj->tk", off, off).max(axis=1)))
+        c, r = visibility.spheres
+        to_c = c - light.position
+        d = np.sqrt(np.einsum("ij,ij->i", to_c, to_c))
+        table = light.may_reach_spheres(c, r * (1 + REACH_PAD) + REACH_PAD * (d + sc.extent))
+        entry[1] = np.zeros(0, bool) if table is None else np.asarray(table, bool)
+        return table
 
 
 def facing_points(light, points, normals):
@@ -48,12 +98,24 @@ def light_illuminance(
             return out
         ri, l, cos = r[idx], np.take(l_all, idx, axis=0), cos[idx]
     else:
-        # lights at a position: keep only the points facing it before normalising
-        idx, to_light, facing, r2 = facing_points(light, points, normals)
+        # lights at a position: keep only the points facing it before normalising, and
+        # of points on triangles only those on triangles inside its cone
+        reach = None if prim is None else triangles_in_reach(light, visibility, len(points))
+        sub = None if reach is None else np.flatnonzero(reach[np.asarray(prim)])
+        if sub is not None and len(sub) == len(points):
+            sub = None
+        if sub is None:
+            idx, to_light, facing, r2 = facing_points(light, points, normals)
+        else:
+            idx, to_light, facing, r2 = facing_points(
+                light, np.take(points, sub, axis=0), np.take(normals, sub, axis=0)
+            )
         if len(idx) == 0:
             return out
-        if len(idx) < len(points):
+        if len(idx) < len(to_light):
             to_light, facing, r2 = np.take(to_light, idx, axis=0), facing[idx], r2[idx]
+        if sub is not None:
+            idx = sub[idx]
         ri = np.sqrt(r2)
         l = rows_scaled(to_light, ri, np.divide)
         cos = facing / ri

@@ -11,6 +11,7 @@ mirror's triangles first, from their front, and its source from there in turn.
 
 from __future__ import annotations
 
+import threading
 from typing import NamedTuple
 
 import numpy as np
@@ -42,6 +43,13 @@ class Visibility:
         #: the clear-glass triangles alone (`Tracer.part`): which occluded shadow rays
         #: cross glass at all
         self._glass_tracer = tracer.part(np.flatnonzero(glass)) if self.has_glass else None
+        #: per light, the scene triangles inside its cone (illuminance.py
+        #: `triangles_in_reach`): {id(light): [light, (T,) bool (empty: none) or None
+        #: (not made yet), points asked about]}; the triangles' bounding spheres
+        #: (centres (T, 3), radii (T,)) made for the first
+        self.reach_tables: dict = {}
+        self.spheres = None
+        self.reach_lock = threading.Lock()
 
     def transmittance(self, origins, directions, distances) -> np.ndarray:
         """Fraction of light passing from origins along unit directions for `distances` m.

@@ -221,3 +221,44 @@ def test_a_spot_skips_only_points_it_cannot_light():
     I = spot.intensity(-to_light / np.sqrt(r2)[:, None])
     assert np.all(I[~reach] == 0)
     assert 0.05 < reach.mean() < 0.5 and np.all(I[reach] >= 0)
+
+
+def test_cone_prefilter_by_triangles_changes_no_bit(monkeypatch):
+    """Points on triangles wholly outside a spot's or a beam's cone skip the per-point
+    tests (illuminance.py `triangles_in_reach`): the same illuminance, to the bit, as
+    testing every point, on a floor of small triangles the cones' edges cut."""
+    from luxmap.core.direct import illuminance
+
+    k = 40
+    x = np.linspace(-5, 5, k + 1)
+    X, Y = np.meshgrid(x, x)
+    V = np.c_[X.ravel(), Y.ravel(), np.zeros(X.size)]
+    q = (np.arange(k)[:, None] * (k + 1) + np.arange(k)[None, :]).ravel()
+    F = np.concatenate([np.c_[q, q + 1, q + k + 2], np.c_[q, q + k + 2, q + k + 1]])
+    th = np.linspace(0, 180, 37)
+    beam = np.where(th <= 30, 800.0, 0.0)[:, None]
+    lights = [
+        SpotLight([0.4, -0.3, 2.0], [0.3, 0.2, -1.0], 900.0, cone_angle_deg=40.0, blend=0.2),
+        TabulatedLight([-1.0, 1.0, 2.5], th, [0.0], beam, axis=np.array([0.2, 0.0, -1.0])),
+    ]
+    sc = Scene(V, F, np.zeros(len(F), int), [Material("floor", 0.5)], lights)
+    rng = np.random.default_rng(3)
+    prim = rng.integers(0, len(F), 20000)
+    u, v = rng.random(len(prim)), rng.random(len(prim))
+    flip = u + v > 1
+    u[flip], v[flip] = 1 - u[flip], 1 - v[flip]
+    pts = sc.p0[prim] + u[:, None] * sc.e1[prim] + v[:, None] * sc.e2[prim]
+    n = np.tile([0, 0, 1.0], (len(prim), 1))
+
+    def run(after):
+        monkeypatch.setattr(illuminance, "REACH_TABLE_AFTER", after)
+        dl = DirectLighting(sc, Tracer(sc))
+        E = [dl.light_illuminance_at(light, pts, n, prim) for light in lights]
+        return E, dl.visibility
+
+    (E_all, _), (E_pre, vis) = run(10**9), run(0)
+    for light, a, b in zip(lights, E_all, E_pre):
+        table = illuminance.triangles_in_reach(light, vis, 0)
+        assert table is not None and 0 < table.sum() < len(F)  # the cone cuts the floor
+        assert (a > 0).sum() > 100  # lit points, on triangles kept
+        np.testing.assert_array_equal(a, b)

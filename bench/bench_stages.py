@@ -14,6 +14,8 @@ Two ratios per stage:
   caches.
 - threads: the stage's rays/s on all threads over its rays/s on one, beside bare
   embreex's (two threads over one): what the second core adds, and the machine's ceiling.
+- system: the share of the stage's CPU time spent in the kernel (page faults of fresh
+  memory, its unmapping), on all threads and on one, with the minor page faults per ray.
 
 Bare embreex traces rays shaped like a forward pass's (baseline.py) through the same
 triangles, as many as the stage traced. Writes bench/out/stages.json.
@@ -22,6 +24,7 @@ triangles, as many as the stage traced. Writes bench/out/stages.json.
 from __future__ import annotations
 
 import os
+import resource
 import sys
 import time
 
@@ -71,15 +74,26 @@ def furnished_room() -> Scene:
 
 
 def _timed(fn, tracer):
-    """(result, wall s, CPU s of the process, rays traced) of fn()."""
+    """(result, wall s, CPU s of the process, rays traced, system CPU s, minor page
+    faults) of fn()."""
     r0 = tracer.rays_traced
+    u0 = resource.getrusage(resource.RUSAGE_SELF)
     c0, t0 = time.process_time(), time.perf_counter()
     out = fn()
-    return out, time.perf_counter() - t0, time.process_time() - c0, tracer.rays_traced - r0
+    wall, cpu = time.perf_counter() - t0, time.process_time() - c0
+    u1 = resource.getrusage(resource.RUSAGE_SELF)
+    return (
+        out,
+        wall,
+        cpu,
+        tracer.rays_traced - r0,
+        u1.ru_stime - u0.ru_stime,
+        u1.ru_minflt - u0.ru_minflt,
+    )
 
 
 def _measure(scene: Scene, photons: int, gather_rays: int, pixels: tuple, threads: str | None):
-    """[(stage, wall s, CPU s, rays)] of the three stages, with LUXMAP_THREADS=threads
+    """[(stage, wall s, CPU s, rays, system CPU s, minor faults)] of the three stages, with LUXMAP_THREADS=threads
     (None: the default, all cores) while the bake's tracer is built."""
     saved = os.environ.get("LUXMAP_THREADS")
     if threads is not None:
@@ -118,7 +132,7 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
     rows = _measure(scene, photons, gather_rays, pixels, None)
     single = _measure(scene, photons, gather_rays, pixels, "1")
     out = []
-    for (stage, wall, cpu, rays), (_, wall1, cpu1, rays1) in zip(rows, single):
+    for (stage, wall, cpu, rays, sys_s, flt), (_, wall1, cpu1, rays1, sys1, _) in zip(rows, single):
         bare = bare_embreex_rays_per_s(scene, rays)
         bare_ns = bare_embreex_cpu_ns_per_ray(scene, rays)
         row = {
@@ -135,6 +149,9 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
             "bare_one_thread": bare["one_thread"],
             "bare_two_threads": bare["two_threads"],
             "bare_cpu_ns_per_ray": bare_ns,
+            "system_share": sys_s / max(cpu, 1e-12),
+            "system_share_one_thread": sys1 / max(cpu1, 1e-12),
+            "minor_faults_per_ray": flt / rays,
         }
         row["wall_ratio"] = row["rays_per_s"] / row["bare_one_thread"]
         row["cpu_ratio"] = bare_ns / row["cpu_ns_per_ray"]
@@ -150,7 +167,9 @@ def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tupl
             f"   CPU {row['cpu_ns_per_ray']:5.0f} ns/ray, on 1 thread "
             f"{row['cpu_ns_per_ray_one_thread']:5.0f} (bare {bare_ns:4.0f}): "
             f"{100 * row['cpu_ratio']:3.0f} % / {100 * row['cpu_ratio_one_thread']:3.0f} %"
-            f"   threads x{row['thread_scaling']:.2f} (bare x{row['bare_thread_scaling']:.2f})",
+            f"   threads x{row['thread_scaling']:.2f} (bare x{row['bare_thread_scaling']:.2f})"
+            f"   system {100 * row['system_share']:.0f} % / {100 * row['system_share_one_thread']:.0f} %"
+            f" ({row['minor_faults_per_ray']:.3f} faults/ray)",
             flush=True,
         )
     return out

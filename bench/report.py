@@ -1088,7 +1088,8 @@ def stages(r):
         "(all threads' user + system time per ray), the work per ray whatever the load; "
         "*CPU, 1 thread*: the same with the bake on one thread; *threads*: the stage's rays/s "
         "on all threads over its rays/s on one (bare embreex's two threads over one in "
-        "brackets: the machine's ceiling).",
+        "brackets: the machine's ceiling); *system*: the kernel's share of the stage's CPU "
+        "time (fresh memory's page faults), on all threads / on one.",
         table(
             [
                 "scene",
@@ -1103,6 +1104,7 @@ def stages(r):
                 "CPU",
                 "CPU, 1 thread",
                 "threads",
+                "system",
             ],
             [
                 [
@@ -1121,6 +1123,9 @@ def stages(r):
                     else "",
                     f"×{x['thread_scaling']:.2f} (×{x['bare_thread_scaling']:.2f})"
                     if "thread_scaling" in x
+                    else "",
+                    f"{100 * x['system_share']:.0f} % / {100 * x['system_share_one_thread']:.0f} %"
+                    if "system_share" in x
                     else "",
                 ]
                 for x in rows

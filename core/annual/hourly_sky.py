@@ -32,13 +32,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..sky.solar import direction_from_angles, julian_days, solar_positions
+from ..sky.solar import air_mass_kasten, direction_from_angles, julian_days, solar_positions
 from ..sky.standard import (
     PEREZ_DELTA_RANGE,
+    PEREZ_DIFFUSE_EFFICACY,
+    PEREZ_DIRECT_EFFICACY,
+    PEREZ_EPSILON_BINS,
+    PEREZ_KAPPA,
+    PEREZ_LUMINANCE,
     SOLAR_CONSTANT_WM2,
-    perez_clearness_brightness,
-    perez_coefficients,
-    perez_efficacies,
 )
 
 #: precipitable water (cm) where the dew point is missing (gendaymtx's default for .wea)
@@ -143,31 +145,24 @@ def hourly_sky(
     e_vn = np.zeros(H)
     e_dh = np.zeros(H)
     lz = np.zeros(H)
-    coef = np.zeros((H, 5))
-    coef[:, 0] = 0.0  # dark hours: any finite distribution
+    coef = np.zeros((H, 5))  # dark hours: any finite distribution
     zs_rad = np.full(H, math.pi / 2)
     norm = np.ones(H)
     eps = np.ones(H)
     dlt = np.zeros(H)
-    clamped = 0
-    lo, hi = PEREZ_DELTA_RANGE
     zs_true = np.radians(90.0 - alt)
-    for i in np.flatnonzero(dhi > 0):
-        up = alt[i] > 0.0
-        zdeg = 90.0 - alt[i] if up else 90.0
-        direct = min(float(dni[i]), SOLAR_CONSTANT_WM2 * ecc[i]) if up else 0.0
-        ep, de = perez_clearness_brightness(direct, float(dhi[i]), zdeg, ecc[i])
-        de = min(max(de, lo), hi)
-        k_d, k_b = perez_efficacies(ep, de, zdeg, float(pw[i]))
-        cf = list(perez_coefficients(ep, de, zdeg))
-        if cf[1] > 0:
-            cf[1] = 0.0
-            clamped += 1
-        e_dh[i] = float(dhi[i]) * k_d
-        e_vn[i] = direct * k_b
-        coef[i] = cf
-        zs_rad[i] = math.radians(zdeg)
-        eps[i], dlt[i] = ep, de
+    i = np.flatnonzero(dhi > 0)
+    up = alt[i] > 0.0
+    zdeg = np.where(up, 90.0 - alt[i], 90.0)
+    direct = np.where(up, np.minimum(dni[i], SOLAR_CONSTANT_WM2 * ecc[i]), 0.0)
+    ep, de, k_d, k_b, cf = perez_hours(direct, dhi[i], zdeg, ecc[i], pw[i])
+    clamped = int(np.sum(cf[:, 1] > 0))
+    cf[:, 1] = np.minimum(cf[:, 1], 0.0)
+    e_dh[i] = dhi[i] * k_d
+    e_vn[i] = direct * k_b
+    coef[i] = cf
+    zs_rad[i] = np.radians(zdeg)
+    eps[i], dlt[i] = ep, de
     lit = np.flatnonzero(dhi > 0)
     # the distribution's value at the zenith (χ from the true sun, below the horizon at
     # twilight) and its horizontal integral relative to it
@@ -180,6 +175,37 @@ def hourly_sky(
     sin_alt = np.maximum(0.0, np.sin(np.radians(alt)))
     g = ground_reflectance * (e_dh + e_vn * sin_alt) / math.pi if ground == "cie" else np.zeros(H)
     return HourlySky(sun, alt, e_vn, e_dh, lz, coef, zs_rad, norm, g, eps, dlt, ecc, clamped)
+
+
+def perez_hours(direct_normal_wm2, diffuse_horizontal_wm2, sun_zenith_deg, eccentricity, water_cm):
+    """Per hour (N,) with diffuse light: ε and Δ (Δ clamped to PEREZ_DELTA_RANGE), the
+    diffuse and direct luminous efficacies (lm/W) and the luminance coefficients (N, 5):
+    sky/standard.py's `perez_clearness_brightness`, `perez_efficacies` and
+    `perez_coefficients`, vectorised over the hours (tests/core/annual/test_sky.py: equal
+    to them hour by hour)."""
+    I, D = np.asarray(direct_normal_wm2, np.float64), np.asarray(diffuse_horizontal_wm2, np.float64)
+    zdeg = np.asarray(sun_zenith_deg, np.float64)
+    z = np.radians(zdeg)
+    k = PEREZ_KAPPA * z**3
+    eps = ((D + I) / D + k) / (1.0 + k)
+    lo, hi = PEREZ_DELTA_RANGE
+    delta = np.clip(D * air_mass_kasten(zdeg) / (SOLAR_CONSTANT_WM2 * eccentricity), lo, hi)
+    b = np.searchsorted(PEREZ_EPSILON_BINS, eps, side="right")
+    a_, b_, c_, d_ = PEREZ_DIFFUSE_EFFICACY[b].T
+    k_d = a_ + b_ * water_cm + c_ * np.cos(z) + d_ * np.log(delta)
+    a_, b_, c_, d_ = PEREZ_DIRECT_EFFICACY[b].T
+    k_b = np.maximum(0.0, a_ + b_ * water_cm + c_ * np.exp(5.73 * z - 5.0) + d_ * delta)
+    # gendaylit's guard: the fit misbehaves at low Δ for 1.065 < ε < 2.8
+    dc = np.where((eps > 1.065) & (eps < 2.8), np.maximum(delta, 0.2), delta)
+    x = PEREZ_LUMINANCE[b]  # (N, 5, 4)
+    zc, dcc = z[:, None], dc[:, None]
+    cf = x[:, :, 0] + x[:, :, 1] * zc + dcc * (x[:, :, 2] + x[:, :, 3] * zc)
+    first = np.flatnonzero(b == 0)
+    if len(first):
+        y, zf, df = x[first], z[first], dc[first]
+        cf[first, 2] = np.exp((df * (y[:, 2, 0] + y[:, 2, 1] * zf)) ** y[:, 2, 2]) - y[:, 2, 3]
+        cf[first, 3] = -np.exp(df * (y[:, 3, 0] + y[:, 3, 1] * zf)) + y[:, 3, 2] + df * y[:, 3, 3]
+    return eps, delta, k_d, k_b, cf
 
 
 def relative_horizontal_sr(

@@ -11,10 +11,23 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from luxmap.core.annual.hourly_sky import hourly_sky, precipitable_water_cm, relative_horizontal_sr
+from luxmap.core.annual.hourly_sky import (
+    hourly_sky,
+    perez_hours,
+    precipitable_water_cm,
+    relative_horizontal_sr,
+)
 from luxmap.core.annual.sky_basis import GridBasis, ReinhartBasis, basis_from_name
 from luxmap.core.annual.weather import write_epw
-from luxmap.core.sky.standard import PEREZ_EPSILON_BINS, hemisphere_integrals, perez_sky
+from luxmap.core.sky.standard import (
+    PEREZ_DELTA_RANGE,
+    PEREZ_EPSILON_BINS,
+    hemisphere_integrals,
+    perez_clearness_brightness,
+    perez_coefficients,
+    perez_efficacies,
+    perez_sky,
+)
 from tests.fixtures.annual_weather import synthetic_weather
 
 
@@ -53,6 +66,33 @@ def test_matches_single_hour_perez_sky(year):
         ratio = hs.diffuse_horizontal_lx[i] / sky.diffuse_horizontal_lx
         np.testing.assert_allclose(ours[up], sky.radiance(d[up]) * ratio, rtol=1e-6)
         assert ratio == pytest.approx(1.0, rel=1e-6)
+
+
+def test_perez_hours_equal_the_single_hour_functions():
+    """The vectorised ε, Δ, efficacies and coefficients of hours that span every ε bin, the
+    twilight zenith 90° and Δ below, inside and above its clamp: sky/standard.py's
+    one-hour functions, hour by hour (rel. 1e-12)."""
+    rng = np.random.default_rng(4)
+    n = 400
+    dhi = rng.uniform(1.0, 400.0, n)
+    dni = np.where(rng.random(n) < 0.2, 0.0, rng.uniform(0.0, 1000.0, n))
+    zdeg = np.where(rng.random(n) < 0.1, 90.0, rng.uniform(0.0, 89.0, n))
+    ecc = rng.uniform(0.967, 1.034, n)
+    water = rng.uniform(0.2, 5.0, n)
+    eps, dlt, k_d, k_b, cf = perez_hours(dni, dhi, zdeg, ecc, water)
+    assert set(np.searchsorted(PEREZ_EPSILON_BINS, eps, side="right")) == set(range(8))
+    lo, hi = PEREZ_DELTA_RANGE
+    raw = [perez_clearness_brightness(dni[k], dhi[k], zdeg[k], ecc[k])[1] for k in range(n)]
+    assert min(raw) < lo and max(raw) > hi
+    for k in range(n):
+        e, d = perez_clearness_brightness(dni[k], dhi[k], zdeg[k], ecc[k])
+        d = min(max(d, lo), hi)
+        assert (eps[k], dlt[k]) == pytest.approx((e, d), rel=1e-12)
+        assert (k_d[k], k_b[k]) == pytest.approx(
+            perez_efficacies(e, d, zdeg[k], water[k]), rel=1e-12
+        )
+        want = perez_coefficients(e, d, zdeg[k])
+        np.testing.assert_allclose(cf[k], want, rtol=1e-12, atol=1e-14)
 
 
 def test_normalisation(year):

@@ -41,6 +41,7 @@ ROOT = os.path.dirname(HERE)
 sys.path.insert(0, HERE)
 sys.path.insert(0, ROOT)
 
+from bench_interactive import CHILD_ENV  # noqa: E402
 from record import Run  # noqa: E402
 
 from luxmap.core import Material, Scene  # noqa: E402
@@ -192,7 +193,8 @@ def luxmap_run(tmp, paths, scrambles, seed, tag, hourly=True):
             "--seed",
             str(seed),
             "--quiet",
-        ]
+        ],
+        env=CHILD_ENV,  # with the bytecode cache, as a user runs it
     )
     with open(out) as f:
         res = json.load(f)

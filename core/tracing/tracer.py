@@ -54,9 +54,16 @@ BOX_PAD_REL = 1e-5
 
 #: glibc mallopt parameters (malloc.h) and the values `retain_freed_memory` sets: blocks up
 #: to 32 MiB (glibc's largest mmap threshold) come from the heap, which keeps up to 256 MiB
-#: of freed memory at its top and grows 16 MiB beyond each request
-_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD = -1, -2, -3
-_MALLOPT = ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 256 << 20), (_M_TOP_PAD, 16 << 20))
+#: of freed memory at its top and grows 16 MiB beyond each request; one heap for all
+#: threads (arena max 1), so that a worker thread reuses what the main thread freed
+#: instead of faulting in a heap of its own
+_M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -2, -3, -8
+_MALLOPT = (
+    (_M_MMAP_THRESHOLD, 32 << 20),
+    (_M_TRIM_THRESHOLD, 256 << 20),
+    (_M_TOP_PAD, 16 << 20),
+    (_M_ARENA_MAX, 1),
+)
 _retained = [False]
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import ctypes
 import sys
+import threading
 
 import numpy as np
 import pytest
@@ -41,3 +42,26 @@ def test_a_tracer_keeps_freed_memory_for_reuse():
     # glibc's defaults return the freed 9 MiB and fault in its 2304 pages again each
     # round (18 k faults in all)
     assert faults < 2304, faults
+
+
+@pytest.mark.skipif(not _glibc(), reason="the setting applies to glibc only")
+def test_a_worker_thread_reuses_the_memory_the_main_thread_freed():
+    resource = pytest.importorskip("resource")
+    Tracer(cube_scene())
+    n = (3 << 19) // 8
+    rows = [np.ones(n) for _ in range(6)]  # the heap grown on the main thread, freed
+    del rows
+    faults = []
+
+    def worker():  # a fresh thread, as each photon batch's pool makes
+        before = resource.getrusage(resource.RUSAGE_SELF).ru_minflt
+        for _ in range(4):
+            rows = [np.ones(n) for _ in range(6)]
+            del rows
+        faults.append(resource.getrusage(resource.RUSAGE_SELF).ru_minflt - before)
+
+    t = threading.Thread(target=worker)
+    t.start()
+    t.join()
+    # a heap of the thread's own would fault in its 2304 pages at least once
+    assert faults[0] < 2304, faults

@@ -112,6 +112,15 @@ def _checker(cancel, deadline=lambda: None):
     return check
 
 
+#: detail "sensors": a map element the sensors read is split while its longest edge exceeds
+#: this × its distance to a light (map_refinement.py's size rule, 0.15 for the map's own
+#: detail). Near a light the secondary light varies on the scale of that distance (what
+#: the surfaces next to it reflect: a lamp shade's inside, lit by its own glow, is far
+#: brighter than anything around it), and a gather ray reads an element's mean: a ceiling
+#: element spanning the bright patch over a shade and the ceiling around it reads that
+#: patch's light at points under the shade, which the shade hides from them
+SENSORS_SIZE_TO_DISTANCE = 0.5
+
 #: a progressive bake's first round traces at most this many photons in all, and gathers
 #: at most FIRST_ROUND_GATHER_RAYS rays over all sensors and randomisations (but at least
 #: FIRST_ROUND_MIN_RAYS per sensor and randomisation): a first result in seconds on any
@@ -132,14 +141,15 @@ STOPPED_BY = {
 
 
 def sensors_detail(refinement: RefinementSettings, extent_m: float) -> RefinementSettings:
-    """`refinement` with detail 'sensors' (Settings.detail): no size or spread rule,
-    elements no longer than 10 % of the extent `extent_m` and outlines followed to 1 % of
-    it (where not set already). Not coarser: the gather reads the photons' secondary light
-    per element, and reads far coarser than that make every gather ray "short"
-    (gather.py) and bounce again."""
+    """`refinement` with detail 'sensors' (Settings.detail): no spread rule, the size rule
+    at SENSORS_SIZE_TO_DISTANCE, elements no longer than 10 % of the extent `extent_m` and
+    outlines followed to 1 % of it (where not set already). Not coarser: the gather reads
+    the photons' secondary light per element, and reads far coarser than that make every
+    gather ray "short" (gather.py) and bounce again, and near a light that light varies on
+    the scale of the distance to it."""
     return replace(
         refinement,
-        size_to_distance=math.inf,
+        size_to_distance=SENSORS_SIZE_TO_DISTANCE,
         spread=math.inf,
         min_edge_m=refinement.min_edge_m or COARSE_MIN_EDGE * extent_m,
         max_edge_m=refinement.max_edge_m or COARSE_MAX_EDGE * extent_m,
@@ -158,6 +168,7 @@ def quick_map(refinement: RefinementSettings, scene) -> RefinementSettings:
     coarse the elements; what a coarser map changes is how the gathers read it."""
     return replace(
         sensors_detail(refinement, scene.extent),
+        size_to_distance=math.inf,  # a first look: the rounds after it read the full rule
         max_level=min(refinement.max_level, QUICK_MAP_LEVELS),
         quick=True,
     )

@@ -1,0 +1,51 @@
+"""Detail "sensors" beside a lamp shade against an independent path-traced reference
+(tests/fixtures/path_reference.py; the scene: tests/fixtures/shade_room.py).
+
+The shade's inside, lit by its own glowing walls, is a bright secondary source 10 cm under
+the ceiling, and the shade hides the bright ceiling patch over it from the points under
+it. A gather ray reads a map element's mean secondary light: with the ceiling in elements
+far larger than their distance to the shade, the points under it read the hidden patch's
+light (+7 % of their indirect light here; habitacion_noche +5 % within 1 m of its shades,
+docs/robustness.md). Detail "sensors" now splits what the sensors read down to
+SENSORS_SIZE_TO_DISTANCE × the distance to a light (core/bake/simulation.py).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from luxmap.core import Settings
+from luxmap.core.bake import simulate
+from tests.fixtures.path_reference import PathReference
+from tests.fixtures.shade_room import shade_room
+
+#: the sensors within 1.5 m of the shade's axis, and the ones beyond
+NEAR, FAR = slice(0, 4), slice(4, 9)
+
+
+@pytest.mark.slow
+def test_sensor_detail_reads_the_indirect_light_beside_a_shade_as_a_path_tracer():
+    """The indirect part (reading − direct part) of the points near the shade and of those
+    beyond, each class's mean, within 4 combined standard errors of the reference's: the
+    bake's from its 16 randomisations' spread (their direct light drawn anew each, so the
+    spread covers it too), the reference's from its paths. Before the size rule the near
+    class read +19.4 lx (z 4.9), the far one +4.5 lx (z 1.6); now +1.9 and −0.1 lx."""
+    sc = shade_room()
+    ref = PathReference.from_scene(sc)
+    E, se, D, sd = ref.illuminance_lx(
+        sc.sensor_positions, sc.sensor_normals, 60_000, seed=7, direct_samples=16
+    )
+    ref_ind = E - D
+    ref_se = np.sqrt(np.maximum(se**2 - sd**2, 0.0))
+    r = simulate(sc, Settings(detail="sensors", seed=1, gather_rays=4096, scrambles=16))
+    ind = np.asarray(r.sensor_illuminance_lx) - np.asarray(r.sensor_direct_lx)
+    rand = np.asarray(r.sensor_randomisations_lx)  # (R, S)
+    for part in (NEAR, FAR):
+        n = len(ind[part])
+        diff = ind[part].mean() - ref_ind[part].mean()
+        per_r = rand[:, part].mean(1)
+        err = np.hypot(
+            per_r.std(ddof=1) / np.sqrt(len(per_r)), np.sqrt((ref_se[part] ** 2).sum()) / n
+        )
+        assert abs(diff) < 4 * err, (part, diff, err, ind[part], ref_ind[part])

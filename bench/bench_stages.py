@@ -124,11 +124,11 @@ def _measure(scene: Scene, photons: int, gather_rays: int, pixels: tuple, thread
 
 
 def stages(name: str, scene: Scene, photons: int, gather_rays: int, pixels: tuple) -> list:
-    # a small run first, discarded: the process's one-time costs (lazy imports, the Sobol
-    # tables, per-scene caches) would otherwise fall on whichever measurement comes first
-    _measure(
-        scene, max(1 << 13, photons // 16), gather_rays, (pixels[0] // 4, pixels[1] // 4), None
-    )
+    # a run first, discarded: the process's one-time costs (lazy imports, the Sobol tables,
+    # per-scene caches, and the heap's first growth to a full batch's temporaries, whose
+    # page faults the allocator then reuses: tracing/tracer.py `retain_freed_memory`) would
+    # otherwise fall on whichever measurement comes first
+    _measure(scene, photons, gather_rays, (pixels[0] // 4, pixels[1] // 4), None)
     rows = _measure(scene, photons, gather_rays, pixels, None)
     single = _measure(scene, photons, gather_rays, pixels, "1")
     out = []

@@ -17,7 +17,8 @@ import pytest
 
 from luxmap.core import Settings
 from luxmap.core.bake import simulate
-from tests.fixtures.path_reference import PathReference
+from tests.fixtures.path_reference import PathReference, Spot
+from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, box_mesh
 from tests.fixtures.shade_room import shade_room
 
 #: the sensors within 1.5 m of the shade's axis, and the ones beyond
@@ -49,3 +50,30 @@ def test_sensor_detail_reads_the_indirect_light_beside_a_shade_as_a_path_tracer(
             per_r.std(ddof=1) / np.sqrt(len(per_r)), np.sqrt((ref_se[part] ** 2).sum()) / n
         )
         assert abs(diff) < 4 * err, (part, diff, err, ind[part], ref_ind[part])
+
+
+def test_the_path_tracer_reads_a_closed_cube_as_its_closed_form():
+    """The reference itself: in a closed diffuse cube the area mean of the interreflected
+    irradiance is ρΦ / (A (1 − ρ)) exactly (docs/method.md §6; 2094.4 lx for the 10 m cube
+    of 50 000 cd, ρ 2/3). Points uniform over the faces, facing in: their mean indirect part
+    within 4 standard errors of it (a spot of 360° without blend is the isotropic light)."""
+    V, F = box_mesh((CUBE_SIZE_M,) * 3)
+    tri = V[F]
+    c = CUBE_SIZE_M / 2
+    ref = PathReference(
+        tri,
+        np.full(len(tri), CUBE_RHO),
+        spots=[Spot((c, c, c), (0, 0, -1), CUBE_INTENSITY_CD, 360, 0)],
+    )
+    rng = np.random.default_rng(3)
+    k = rng.integers(0, len(tri), 3000)  # equal-area triangles: uniform over the faces
+    s = np.sqrt(rng.random(len(k)))
+    u = rng.random(len(k))
+    b = np.c_[1 - s, s * (1 - u), s * u]
+    P = np.einsum("nk,nkj->nj", b, tri[k])
+    E, se, D, sd = ref.illuminance_lx(P, ref.normal[k], 40, seed=5, direct_samples=1)
+    ind = E - D
+    exact = CUBE_RHO * 4 * np.pi * CUBE_INTENSITY_CD / (6 * CUBE_SIZE_M**2 * (1 - CUBE_RHO))
+    err = ind.std(ddof=1) / np.sqrt(len(ind))
+    assert abs(ind.mean() - exact) < 4 * err, (ind.mean(), exact, err)
+    assert err < 0.01 * exact

@@ -14,7 +14,10 @@ def register(command=None):
     global _cli_handle
     import bpy
 
+    from ...core.tracing.tracer import allow_allocator_tuning
     from . import annual, engine, light_scenes, operators, persist, properties, ui
+
+    allow_allocator_tuning(False)  # Blender's process, Blender's allocator
 
     properties.register()
     light_scenes.register()

@@ -21,7 +21,10 @@ The first tracer of a process asks glibc's allocator to keep freed memory for re
 which glibc would otherwise map afresh each time and return at once, paying a page fault per
 4 KiB (the kernel zeroes each page) and, with two threads, cross-core TLB flushes on every
 unmap. Results are unchanged (only where memory comes from); the figures are in
-docs/robustness.md, "Figures behind the code's constants".
+docs/robustness.md, "Figures behind the code's constants". The setting is the whole
+process's: a host application that owns its process and its allocator (Blender, whose own
+threads would share the one heap) turns it off first (`allow_allocator_tuning(False)`, the
+add-on's register).
 """
 
 from __future__ import annotations
@@ -65,6 +68,13 @@ _MALLOPT = (
     (_M_ARENA_MAX, 1),
 )
 _retained = [False]
+_tuning_allowed = [True]
+
+
+def allow_allocator_tuning(allowed: bool) -> None:
+    """Whether tracers may change the process's allocator settings (`retain_freed_memory`);
+    off before the first tracer, it leaves them as the process has them."""
+    _tuning_allowed[0] = bool(allowed)
 
 
 def retain_freed_memory() -> bool:
@@ -72,10 +82,10 @@ def retain_freed_memory() -> bool:
     instead of mapping large blocks afresh and returning them (module docstring). The
     process keeps at most 256 MiB of freed memory it would have returned; its peak is
     unchanged. Returns whether the allocator took the settings (False elsewhere: macOS,
-    Windows, musl)."""
+    Windows, musl, or where `allow_allocator_tuning(False)` came first)."""
     if _retained[0]:
         return True
-    if not sys.platform.startswith("linux"):
+    if not _tuning_allowed[0] or not sys.platform.startswith("linux"):
         return False
     try:
         libc = ctypes.CDLL(None)

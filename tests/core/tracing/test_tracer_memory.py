@@ -4,6 +4,8 @@ blocks of the ray loops' sizes are reused without fresh page faults."""
 from __future__ import annotations
 
 import ctypes
+import os
+import subprocess
 import sys
 import threading
 
@@ -12,6 +14,8 @@ import pytest
 
 from luxmap.core.tracing.tracer import Tracer, retain_freed_memory
 from tests.fixtures.scenes import cube_scene
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))))
 
 
 def _glibc() -> bool:
@@ -65,3 +69,20 @@ def test_a_worker_thread_reuses_the_memory_the_main_thread_freed():
     t.join()
     # a heap of the thread's own would fault in its 2304 pages at least once
     assert faults[0] < 2304, faults
+
+
+def test_a_host_process_can_keep_its_allocator():
+    """`allow_allocator_tuning(False)` before the first tracer (the add-on's register, in
+    Blender's process): the tracer leaves the allocator alone."""
+    code = (
+        "from luxmap.core.tracing.tracer import Tracer, allow_allocator_tuning, "
+        "retain_freed_memory\n"
+        "from tests.fixtures.scenes import cube_scene\n"
+        "allow_allocator_tuning(False)\n"
+        "Tracer(cube_scene())\n"
+        "print(retain_freed_memory())\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    assert out.stdout.strip() == "False"

@@ -162,13 +162,14 @@ QUICK_MAP_LEVELS = 3
 
 def quick_map(refinement: RefinementSettings, scene) -> RefinementSettings:
     """A progressive bake's first map, from the settings' `refinement`: the sensors' detail
-    (`sensors_detail`), at most QUICK_MAP_LEVELS levels deep, and the quick rule for each
+    (`sensors_detail`, its size rule too: near a light the secondary light the gathers read
+    varies on the scale of the distance), at most QUICK_MAP_LEVELS levels deep, and the
+    quick rule for each
     element's light (RefinementSettings.quick). Its photons are weighted by their emission
     points' own light (`Simulation._use_map`), so the light they carry is exact however
     coarse the elements; what a coarser map changes is how the gathers read it."""
     return replace(
         sensors_detail(refinement, scene.extent),
-        size_to_distance=math.inf,  # a first look: the rounds after it read the full rule
         max_level=min(refinement.max_level, QUICK_MAP_LEVELS),
         quick=True,
     )

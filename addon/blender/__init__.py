@@ -17,7 +17,7 @@ def register(command=None):
     from ...core.tracing.tracer import allow_allocator_tuning
     from . import annual, engine, light_scenes, operators, persist, properties, ui
 
-    allow_allocator_tuning(False)  # Blender's process, Blender's allocator
+    allow_allocator_tuning(one_arena=False)  # Blender's threads keep their own arenas
 
     properties.register()
     light_scenes.register()

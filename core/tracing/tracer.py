@@ -21,10 +21,10 @@ The first tracer of a process asks glibc's allocator to keep freed memory for re
 which glibc would otherwise map afresh each time and return at once, paying a page fault per
 4 KiB (the kernel zeroes each page) and, with two threads, cross-core TLB flushes on every
 unmap. Results are unchanged (only where memory comes from); the figures are in
-docs/robustness.md, "Figures behind the code's constants". The setting is the whole
-process's: a host application that owns its process and its allocator (Blender, whose own
-threads would share the one heap) turns it off first (`allow_allocator_tuning(False)`, the
-add-on's register).
+docs/robustness.md, "Figures behind the code's constants". The settings are the whole
+process's: a host application whose own threads share the process (Blender) keeps their
+arenas apart (`allow_allocator_tuning(one_arena=False)`, the add-on's register) and only
+lets the heap keep what it freed.
 """
 
 from __future__ import annotations
@@ -57,35 +57,33 @@ BOX_PAD_REL = 1e-5
 
 #: glibc mallopt parameters (malloc.h) and the values `retain_freed_memory` sets: blocks up
 #: to 32 MiB (glibc's largest mmap threshold) come from the heap, which keeps up to 256 MiB
-#: of freed memory at its top and grows 16 MiB beyond each request; one heap for all
-#: threads (arena max 1), so that a worker thread reuses what the main thread freed
-#: instead of faulting in a heap of its own
+#: of freed memory at its top and grows 16 MiB beyond each request (`_HEAP`); and one heap
+#: for all threads (arena max 1, `_ONE_ARENA`), so that a worker thread reuses what the main
+#: thread freed instead of faulting in a heap of its own
 _M_TRIM_THRESHOLD, _M_TOP_PAD, _M_MMAP_THRESHOLD, _M_ARENA_MAX = -1, -2, -3, -8
-_MALLOPT = (
-    (_M_MMAP_THRESHOLD, 32 << 20),
-    (_M_TRIM_THRESHOLD, 256 << 20),
-    (_M_TOP_PAD, 16 << 20),
-    (_M_ARENA_MAX, 1),
-)
-_retained = [False]
-_tuning_allowed = [True]
+_HEAP = ((_M_MMAP_THRESHOLD, 32 << 20), (_M_TRIM_THRESHOLD, 256 << 20), (_M_TOP_PAD, 16 << 20))
+_ONE_ARENA = ((_M_ARENA_MAX, 1),)
+_retained: list[bool | None] = [None]  # whether the settings took, once per process
+_tuning = {"heap": True, "one_arena": True}
 
 
-def allow_allocator_tuning(allowed: bool) -> None:
-    """Whether tracers may change the process's allocator settings (`retain_freed_memory`);
-    off before the first tracer, it leaves them as the process has them."""
-    _tuning_allowed[0] = bool(allowed)
+def allow_allocator_tuning(heap: bool = True, one_arena: bool = True) -> None:
+    """Which of the process's allocator settings tracers may change (`retain_freed_memory`),
+    called before the first tracer. A host application whose own threads share the process
+    (Blender: the add-on's register) keeps its threads' arenas (`one_arena=False`)."""
+    _tuning.update(heap=bool(heap), one_arena=bool(one_arena))
 
 
 def retain_freed_memory() -> bool:
     """Once per process, on Linux with glibc: let the heap keep freed memory for reuse
     instead of mapping large blocks afresh and returning them (module docstring). The
     process keeps at most 256 MiB of freed memory it would have returned; its peak is
-    unchanged. Returns whether the allocator took the settings (False elsewhere: macOS,
-    Windows, musl, or where `allow_allocator_tuning(False)` came first)."""
-    if _retained[0]:
-        return True
-    if not _tuning_allowed[0] or not sys.platform.startswith("linux"):
+    unchanged. Returns whether the allocator took the settings allowed
+    (`allow_allocator_tuning`; False elsewhere: macOS, Windows, musl, or none allowed)."""
+    if _retained[0] is not None:
+        return bool(_retained[0])
+    settings = (_HEAP if _tuning["heap"] else ()) + (_ONE_ARENA if _tuning["one_arena"] else ())
+    if not settings or not sys.platform.startswith("linux"):
         return False
     try:
         libc = ctypes.CDLL(None)
@@ -94,8 +92,9 @@ def retain_freed_memory() -> bool:
     except (OSError, AttributeError):
         return False
     mallopt.argtypes, mallopt.restype = (ctypes.c_int, ctypes.c_int), ctypes.c_int
-    _retained[0] = all(mallopt(k, v) == 1 for k, v in _MALLOPT)
-    return _retained[0]
+    took = all(mallopt(k, v) == 1 for k, v in settings)
+    _retained[0] = took
+    return took
 
 
 def _n_threads() -> int:

@@ -72,13 +72,13 @@ def test_a_worker_thread_reuses_the_memory_the_main_thread_freed():
 
 
 def test_a_host_process_can_keep_its_allocator():
-    """`allow_allocator_tuning(False)` before the first tracer (the add-on's register, in
-    Blender's process): the tracer leaves the allocator alone."""
+    """`allow_allocator_tuning(heap=False, one_arena=False)` before the first tracer: the
+    tracer leaves the allocator alone."""
     code = (
         "from luxmap.core.tracing.tracer import Tracer, allow_allocator_tuning, "
         "retain_freed_memory\n"
         "from tests.fixtures.scenes import cube_scene\n"
-        "allow_allocator_tuning(False)\n"
+        "allow_allocator_tuning(heap=False, one_arena=False)\n"
         "Tracer(cube_scene())\n"
         "print(retain_freed_memory())\n"
     )

@@ -17,9 +17,10 @@ Cost follows what is asked for. With calculation points, `build_map(..., seen=..
 told the triangle sides their gathers read or light at one more bounce
 (allocation.sensor_sides) and the surfaces they lie on; the map's detail is spent there and
 on mirrors and glass (whose caustics are read from the map). Elsewhere an element is
-refined only as far as the sensor readings need (the "sensors" rules: no size or spread
-rule, shadow and sky outlines down to `COARSE_MIN_EDGE` of the scene's extent, no edge
-longer than `COARSE_MAX_EDGE` of it), and its photons are weighted by their own emission
+refined only as far as the sensor readings need (no size or spread rule, shadow and sky
+outlines down to `COARSE_MIN_EDGE` of the scene's extent, no edge longer than
+`COARSE_MAX_EDGE` of it; detail "sensors" refines the sides they read by the same rules and
+a size rule of its own, bake/simulation.py `sensors_detail`), and its photons are weighted by their own emission
 points' light, so its flux is exact however coarse it stays. The sensors read direct light
 analytically and only the secondary light of the elements they see, so their readings do
 not ask for more; a sunlit site around a house, or a lamp that lights only what the

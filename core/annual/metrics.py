@@ -1,10 +1,16 @@
 """Annual daylight metrics, accumulated over blocks of hours, per randomisation.
 
-Every metric is computed for each of the R randomisations of the coefficients apart and
-reported as mean ± standard error over them (sampling/estimates.py): the error bars of
-the hourly illuminance carry through each metric's own non-linearity (thresholds, shares
-of points). The direct sun is exact (no randomisation), so ASE and the blinds schedule
-are the same in every randomisation.
+Every metric is computed from the hourly illuminance averaged over the R randomisations of
+the coefficients, with the jackknife's standard error: √((R − 1)/R · Σ (θ₋ᵣ − mean θ₋)²)
+over the R averages that leave one randomisation out (θ₋ᵣ). A metric with thresholds (DA,
+sDA, UDI, EN 17037) computed from one randomisation's noisier hours is biased (noise moves
+hours across a threshold, and points across sDA's 50 %), and the spread of such biased
+values is no error bar of the mean: from the mean of all R that bias is about R times
+smaller. The jackknife's bias correction is not applied: on step-like statistics (sDA is a
+share of points) it amplifies the leave-one-out values' discreteness (tests/core/annual/
+test_metrics.py). For the linear metrics (the mean illuminance) value and error equal the
+plain mean ± s/√R over the randomisations. The direct sun is exact (no randomisation),
+so ASE and the blinds schedule are the same in every randomisation.
 
 Definitions (sources in docs/annual.md):
 - DA(τ) (Reinhart & Walkenhorst 2001): per point, the share of occupied hours with E ≥ τ.
@@ -40,8 +46,6 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
-
-from ..sampling.estimates import mean_and_stderr
 
 #: EN 17037 levels: (name, target E_T, minimum target E_TM) lx
 EN17037_LEVELS = (("minimum", 300.0, 100.0), ("medium", 500.0, 300.0), ("high", 750.0, 500.0))
@@ -124,9 +128,32 @@ class _Counts:
         return self._gt[t]
 
 
+def replicates(x: np.ndarray) -> np.ndarray:
+    """The jackknife's replicates of R randomisations (R, ...): their mean and the R means
+    that leave one out, (R + 1, ...); one randomisation stays as it is, (1, ...)."""
+    R = x.shape[0]
+    if R < 2:
+        return x
+    m = x.mean(axis=0)
+    return np.concatenate([m[None], (R * m[None] - x) / (R - 1)]).astype(x.dtype, copy=False)
+
+
+def jackknife(theta) -> tuple[np.ndarray, np.ndarray]:
+    """A statistic of the replicates (R + 1, ...) → its value (of the mean, row 0) and the
+    jackknife's standard error (module docstring); NaN error from one randomisation."""
+    t = np.asarray(theta, dtype=np.float64)
+    if t.shape[0] < 3:
+        return t[0], np.full_like(t[0], np.nan)
+    R = t.shape[0] - 1
+    loo = t[1:]
+    se = np.sqrt((R - 1) / R * np.sum((loo - loo.mean(axis=0)) ** 2, axis=0))
+    return t[0], se
+
+
 @dataclass
 class Tally:
-    """Per-randomisation sums over hours, filled block by block (`add`)."""
+    """Sums over hours per jackknife replicate of the R randomisations (`replicates`: row 0
+    their mean, row 1 + r the mean without randomisation r), filled block by block (`add`)."""
 
     R: int
     S: int
@@ -145,7 +172,8 @@ class Tally:
     hours: int = 8760
 
     def __post_init__(self):
-        R, S, st = self.R, self.S, self.settings
+        S, st = self.S, self.settings
+        R = self.R + 1 if self.R >= 2 else self.R  # the replicates' rows
         self.da = np.zeros((R, S))
         self.extra_da = np.zeros((len(st.extra_da_lx), R, S))
         self.cda = np.zeros((R, S))
@@ -170,6 +198,7 @@ class Tally:
         st = self.settings
         pts = slice(None) if points is None else points
         h_idx = np.arange(shaded_lx.shape[2]) if hours is None else np.asarray(hours)
+        shaded_lx, open_lx = replicates(shaded_lx), replicates(open_lx)
         self._occupied[h_idx] = occupied
         self._daylight[h_idx] = daylight
         self._closed[h_idx] = closed
@@ -242,10 +271,7 @@ class Tally:
         R = self.R
 
         def est(x):
-            m, se = mean_and_stderr(np.asarray(x, dtype=np.float64))
-            if R < 2:
-                se = np.full_like(np.asarray(m, dtype=np.float64), np.nan)
-            return m, se
+            return jackknife(x)
 
         def pair(x):
             m, se = est(x)
@@ -294,7 +320,7 @@ class Tally:
             out.setdefault("DA_extra", []).append(
                 {"threshold_lx": t, **pair(np.mean(self.extra_da[k] / n, axis=1))}
             )
-        out["LEED"] = leed_points(sda, ase)
+        out["LEED"] = leed_points(sda[1:] if R >= 2 else sda, ase, float(est(sda)[0]))
         if st.en17037 and self.daylight_hours:
             out["EN17037"] = self._en17037(est)
         return out
@@ -325,19 +351,19 @@ class Tally:
                     "minimum_target_lx": etm,
                     "target_share": {"mean": _num(ma), "stderr": _num(sa), "needed": ta},
                     "minimum_target_share": {"mean": _num(mb), "stderr": _num(sb), "needed": tb},
-                    "met_share_of_randomisations": float(np.mean(ok)),
+                    "met_share_of_randomisations": float(np.mean(ok[1:] if len(ok) > 1 else ok)),
                 }
-                if np.mean(ok) > 0.5:
+                if np.mean(ok[1:] if len(ok) > 1 else ok) > 0.5:
                     level[key] = name
         res["per_hour_first"]["level"] = level["per_hour_first"]
         res["per_point_first"]["level"] = level["per_point_first"]
         return res
 
 
-def leed_points(sda_shares, ase_share: float) -> dict:
+def leed_points(sda_shares, ase_share: float, sda_value: float | None = None) -> dict:
     """LEED v4 and v4.1 EQ Daylight option 1 points of one space from its sDA300/50% per
-    randomisation (R,) and its ASE1000,250 share (module docstring); the points of the
-    mean sDA and how many randomisations agree."""
+    randomisation (R,) (or jackknife replicate) and its ASE1000,250 share (module
+    docstring); the points of `sda_value` (default their mean) and how many agree."""
     sda = np.atleast_1d(np.asarray(sda_shares, dtype=np.float64))
 
     def v4(s):
@@ -348,7 +374,7 @@ def leed_points(sda_shares, ase_share: float) -> dict:
     def v41(s):
         return 3 if s >= 0.75 else 2 if s >= 0.55 else 1 if s >= 0.40 else 0
 
-    m = float(np.mean(sda))
+    m = float(np.mean(sda)) if sda_value is None else float(sda_value)
     return {
         "v4": {
             "points": v4(m),

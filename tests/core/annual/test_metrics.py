@@ -105,16 +105,47 @@ def test_udi_bands_and_da_against_their_definitions(edges):
         assert x["mean"] == pytest.approx(np.mean(e >= t))
 
 
-def test_metrics_carry_randomisation_spread():
-    """Two randomisations that disagree on one point's DA: sDA's standard error is that of
-    the two values (1 and 0.5)."""
+def test_metrics_are_the_jackknife_of_the_randomisations():
+    """Two randomisations that disagree on one point's DA: sDA from their mean hours (0.5),
+    and from each alone (leave one out: 0.5 and 1.0) the standard error
+    √(½ Σ (θ₋ᵣ − 0.75)²) = 0.25 (as the plain s.e. of 1 and 0.5 would be)."""
     st = MetricSettings()
     t = Tally(2, 2, st)
     E = np.array([[[400, 400], [400, 0]], [[400, 400], [0, 0]]], np.float32)  # (R, S, h)
     t.add(E, E, np.zeros((2, 2), np.float32), np.ones(2, bool), np.ones(2, bool), np.zeros(2, bool))
     r = t.results()
-    assert r["sDA"]["mean"] == pytest.approx(0.75)
-    assert r["sDA"]["stderr"] == pytest.approx(np.std([1.0, 0.5], ddof=1) / np.sqrt(2))
+    assert r["sDA"]["mean"] == pytest.approx(0.5)
+    assert r["sDA"]["stderr"] == pytest.approx(0.25)
+    # a linear metric: the plain mean ± s/√R over the randomisations
+    m = E.mean(axis=2)  # (R, S) per-randomisation mean illuminance
+    pp = r["mean_occupied_lx"]["per_point"]
+    np.testing.assert_allclose(pp["mean"], m.mean(axis=0), rtol=1e-6)
+    np.testing.assert_allclose(pp["stderr"], m.std(axis=0, ddof=1) / np.sqrt(2), rtol=1e-6)
+
+
+def test_thresholded_metrics_honest_under_noise():
+    """Hours near the DA threshold with noisy randomisations (8 of them, 25 % hourly noise,
+    as an annual run at few paths): sDA from each randomisation alone is biased (hours and
+    points move across the thresholds), far outside its error bar; the jackknife of the
+    randomisations' mean is within its jackknife error bar of the noise-free truth."""
+    st = MetricSettings()
+    S, H, R = 400, 300, 8
+    zs, old = [], []
+    for seed in range(6):
+        rng = np.random.default_rng(seed)
+        level = 300.0 * np.exp(rng.normal(0.0, 0.4, (S, 1)))
+        true = (level * np.exp(rng.normal(0.0, 0.5, (S, H)))).astype(np.float32)
+        noisy = (true[None] * (1 + 0.25 * rng.standard_normal((R, S, H)))).astype(np.float32)
+        truth = np.mean(np.mean(true >= st.da_lx, axis=1) >= st.sda_share)
+        t = Tally(R, S, st)
+        z = np.zeros((S, H), np.float32)
+        t.add(noisy, noisy, z, np.ones(H, bool), np.ones(H, bool), np.zeros(H, bool))
+        r = t.results()["sDA"]
+        zs.append((r["mean"] - truth) / r["stderr"])
+        per = np.mean(np.mean(noisy >= st.da_lx, axis=2) >= st.sda_share, axis=1)  # (R,)
+        old.append((per.mean() - truth) / (per.std(ddof=1) / np.sqrt(R)))
+    assert np.sqrt(np.mean(np.square(zs))) < 1.5 and np.max(np.abs(zs)) < 3.0, zs
+    assert np.min(np.abs(old)) > 4.0, old  # what the per-randomisation metric did
 
 
 def test_en17037_orders_differ():

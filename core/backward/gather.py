@@ -390,14 +390,16 @@ class Gatherer:
         seed,
         shift_index=None,
         short_levels: int = 0,
+        portal_view=None,
     ):
         """Indirect illuminance (lx) at points facing normals, by n_rays gather rays each.
 
         Every point uses the same scrambled QMC set, decorrelated by a per-point
         Cranley–Patterson rotation. With portals, part of the rays aim at them, combined
         with the cosine rays by MIS (portal_gather.py). `short_levels`: further bounces for
-        short gather rays (outgoing_luminance). Returns (N,) lx; traced rays are counted by
-        the tracer.
+        short gather rays (outgoing_luminance). `portal_view` (N, G) bool, with portals:
+        the portal groups each point sees (portal_gather.portal_view; its portal rays aim
+        at those only), None: all. Returns (N,) lx; traced rays are counted by the tracer.
         """
         n = len(points)
         out = np.zeros(n)
@@ -416,6 +418,7 @@ class Gatherer:
                 seed,
                 ids,
                 short_levels=short_levels,
+                portal_view=portal_view,
             )
         base = make_sampler(sampler, 3, seed).points(0, n_rays)  # (G, 3)
         ids = np.arange(n) if shift_index is None else np.asarray(shift_index)

@@ -11,6 +11,21 @@ wrong place costs variance, never bias): wherever p_c > 0, the cosine rays alone
 integrand. Points that see no portal triangle in front of their tangent plane keep all
 n_rays as cosine rays (the same estimator with n_p = 0).
 
+Per-point portals (the sensors: `portal_view`). In a building a point sees its own room's
+windows only, and rays aimed uniformly at all the building's panes mostly hit walls. Each
+sensor's portal groups are probed once per bake: PROBES_PER_TRIANGLE fixed points on every
+portal triangle (the centroid and three points towards the corners), a probe counting when
+it lies in front of the sensor's tangent plane and nothing blocks the segment to it. The
+points with the same visible groups are gathered together, their portal rays drawn on
+those groups only (Portals.subset) and their MIS weights from that subset's pdf, so the
+estimator above holds with p_p the subset's density: unbiased whatever the probes miss
+(the cosine rays still cover every direction; a window the probes missed costs variance,
+never bias), and a point whose probes see no group keeps all rays as cosine rays. Rays
+that cross a portal outwards are still found against all portals (`outside`). A point
+that sees every group in front of it samples the full set, as without `portal_view`, bit
+for bit. The probes depend on the point and the portals only, not on which points are
+gathered together, so split gathers equal one.
+
 Rays that leave through a portal and hit the site outside (the ground, buildings) take a
 further gather bounce there (Gatherer.outgoing_luminance, `outside`): the site's map
 elements are coarse (0.5 m and growing on a ground), and their piecewise-constant photon
@@ -39,6 +54,17 @@ from ..sampling.sequences import (
 
 #: share of the gather rays aimed at portals (for points that see one)
 PORTAL_SHARE = 0.5
+#: barycentric coordinates (K, 3) of the visibility probes on each portal triangle: the
+#: centroid and three points 70 % of the way to each corner
+PROBE_BARYCENTRIC = np.array(
+    [[1 / 3, 1 / 3, 1 / 3], [0.8, 0.1, 0.1], [0.1, 0.8, 0.1], [0.1, 0.1, 0.8]]
+)
+PROBES_PER_TRIANGLE = len(PROBE_BARYCENTRIC)
+#: a probe segment stops this fraction of its length short of the portal (plus the
+#: tracer's epsilon), so the glass pane a portal coincides with does not block it
+PROBE_SHORT = 1e-3
+#: probe segments traced at once (bounds the (points × probes) temporaries)
+PROBE_CHUNK = 1 << 16
 _STREAM_SHIFT_C, _STREAM_SHIFT_P = 7, 8
 
 
@@ -53,11 +79,53 @@ def crossed_outwards(portals, tracer, origins, directions, hits) -> np.ndarray:
     return out
 
 
-def sees_portals(portals, points, normals) -> np.ndarray:
-    """(N,) bool: some portal corner lies strictly in front of each point's tangent plane."""
+def front_groups(portals, points, normals) -> np.ndarray:
+    """(N, G) bool: the portal groups with a corner strictly in front of each point's
+    tangent plane."""
     c = portals.triangles.reshape(-1, 3)
     h = np.einsum("nk,mk->nm", normals, c) - np.einsum("nk,nk->n", normals, points)[:, None]
-    return (h > 1e-9).any(axis=1)
+    front = np.zeros((len(points), portals.n_groups), bool)
+    i, j = np.nonzero(h > 1e-9)
+    front[i, np.repeat(portals.group, 3)[j]] = True
+    return front
+
+
+def sees_portals(portals, points, normals) -> np.ndarray:
+    """(N,) bool: some portal corner lies strictly in front of each point's tangent plane."""
+    return front_groups(portals, points, normals).any(axis=1)
+
+
+def portal_view(tracer, portals, points, normals) -> np.ndarray:
+    """(N, G) bool: the portal groups each point (N, 3) facing normals (N, 3) sees, from
+    PROBES_PER_TRIANGLE probes on every portal triangle (module doc). A group counts when
+    one of its probes lies strictly in front of the point's tangent plane and the segment
+    from the point (lifted off its surface) to it is free."""
+    x = np.asarray(points, np.float64)
+    nx = np.asarray(normals, np.float64)
+    n = len(x)
+    q = np.einsum("kj,pjc->pkc", PROBE_BARYCENTRIC, portals.triangles).reshape(-1, 3)
+    q_group = np.repeat(portals.group, PROBES_PER_TRIANGLE)
+    view = np.zeros((n, portals.n_groups), bool)
+    if n == 0:
+        return view
+    o = tracer.lift(x, nx)
+    step = max(1, PROBE_CHUNK // len(q))
+    for a in range(0, n, step):
+        b = min(n, a + step)
+        v = q[None] - o[a:b, None]  # (m, Q, 3)
+        front = np.einsum("mqk,mk->mq", q[None] - x[a:b, None], nx[a:b]) > 1e-9
+        i, j = np.nonzero(front)
+        if not len(i):
+            continue
+        seg = v[i, j]
+        r = np.linalg.norm(seg, axis=1)
+        keep = r > 1e-300
+        i, j, seg, r = i[keep], j[keep], seg[keep], r[keep]
+        free = ~tracer.occluded(
+            o[a:b][i], seg / r[:, None], r * (1.0 - PROBE_SHORT) - 8.0 * tracer.epsilon
+        )
+        view[a + i[free], q_group[j[free]]] = True
+    return view
 
 
 def split_rays(n_rays: int) -> tuple[int, int]:
@@ -67,37 +135,63 @@ def split_rays(n_rays: int) -> tuple[int, int]:
 
 
 def gather_mis(
-    gatherer, points, normals, secondary_lx, n_rays, sampler, seed, ids, short_levels: int = 0
+    gatherer,
+    points,
+    normals,
+    secondary_lx,
+    n_rays,
+    sampler,
+    seed,
+    ids,
+    short_levels: int = 0,
+    portal_view=None,
 ):
-    """Indirect illuminance (N,) lx at points, n_rays each, portals sampled (module doc)."""
+    """Indirect illuminance (N,) lx at points, n_rays each, portals sampled (module doc).
+    `portal_view` (N, G) bool (from `portal_view`): each point's portal rays go to the
+    groups it sees only; None: to all portals."""
     portals = gatherer.portals
     n = len(points)
     out = np.zeros(n)
-    see = sees_portals(portals, points, normals)
-    for sel, (n_c, n_p) in (
-        (np.flatnonzero(see), split_rays(n_rays)),
-        (np.flatnonzero(~see), (n_rays, 0)),
-    ):
-        if len(sel):
-            out[sel] = _gather_block(
-                gatherer,
-                points[sel],
-                normals[sel],
-                secondary_lx,
-                n_c,
-                n_p,
-                sampler,
-                seed,
-                ids[sel],
-                short_levels,
-            )
+    front = front_groups(portals, points, normals)
+    see = front.any(axis=1)
+    # per point, the portals its rays aim at: key 0 all, -1 none, k > 0 subsets[k - 1]
+    key = np.where(see, 0, -1)
+    subsets: list = []
+    if portal_view is not None:
+        view = np.asarray(portal_view, bool) & front
+        partial = see & (view != front).any(axis=1)
+        key[partial & ~view.any(axis=1)] = -1
+        some = partial & view.any(axis=1)
+        if some.any():
+            sets, inv = np.unique(view[some], axis=0, return_inverse=True)
+            key[some] = 1 + inv.reshape(-1)
+            subsets = [portals.subset(s) for s in sets]
+    for k in np.unique(key):
+        sel = np.flatnonzero(key == k)
+        n_c, n_p = (n_rays, 0) if k < 0 else split_rays(n_rays)
+        out[sel] = _gather_block(
+            gatherer,
+            points[sel],
+            normals[sel],
+            secondary_lx,
+            n_c,
+            n_p,
+            sampler,
+            seed,
+            ids[sel],
+            short_levels,
+            aim=portals if k <= 0 else subsets[k - 1],
+        )
     return out
 
 
 def _gather_block(
-    gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids, short_levels=0
+    gatherer, points, normals, secondary_lx, n_c, n_p, sampler, seed, ids, short_levels=0, aim=None
 ):
+    """`gather_mis` for points with the same rays: n_c cosine rays and n_p aimed at the
+    portals `aim` (default all), whose pdf weighs them; crossings outwards against all."""
     portals, tracer = gatherer.portals, gatherer.tracer
+    aim = portals if aim is None else aim
     n = len(points)
     out = np.zeros(n)
     G = n_c + n_p
@@ -124,7 +218,7 @@ def _gather_block(
         if n_p:
             sh = pseudo_random(seed, _STREAM_SHIFT_P, lo, hi, 3)[ids[a:b] - lo]
             U = rotated_grid(base_p, sh)  # (3, m, n_p)
-            y, _ = portals.sample(U[0].ravel(), U[1].ravel())
+            y, _ = aim.sample(U[0].ravel(), U[1].ravel())
             v = y.reshape(m, n_p, 3) - x[:, None]
             r = np.linalg.norm(v, axis=2)
             dirs[:, n_c:] = v / np.maximum(r, 1e-300)[..., None]
@@ -136,7 +230,7 @@ def _gather_block(
         live = np.flatnonzero(cos > 0)
         denom = n_c * cos[live] / np.pi
         if n_p:
-            denom = denom + n_p * portals.pdf(xr[live], dirs[live])
+            denom = denom + n_p * aim.pdf(xr[live], dirs[live])
         # the live rays leave about +normal (cos > 0): each point lifted once, to that side
         o = np.repeat(tracer.lift(x, nx), G, axis=0)[live]
         L = gatherer.outgoing_luminance(

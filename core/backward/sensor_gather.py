@@ -42,11 +42,13 @@ def gather_sensors(
     halves=False,
     short_levels: int = 0,
     shift_index=None,
+    portal_view=None,
 ):
     """Indirect illuminance (S,) lx with rays (S,) per sensor, and E_A − E_B (S,) of the two
     halves (zeros without `halves`). `short_levels`: further bounces for short gather rays
     (Gatherer.outgoing_luminance). `shift_index` (S,): the sensors' indices in the whole
     set (their QMC rotations and path keys), when `points` are a chunk of it.
+    `portal_view` (S, G) bool: the portal groups each sensor sees (Gatherer.gather).
 
     A sensor's reading depends on its index, the seed and its ray count only, never on
     which sensors are gathered with it: the sensors are split over the tracer's free
@@ -73,23 +75,46 @@ def gather_sensors(
                 halves,
                 short_levels,
                 ids[a:b],
+                None if portal_view is None else portal_view[a:b],
             )
 
         out = gatherer.tracer.map_split(part, range(len(bounds) - 1))
         return tuple(np.concatenate(x) for x in zip(*out))
     return _gather(
-        gatherer, points, normals, secondary_lx, rays, sampler, seed, halves, short_levels, ids
+        gatherer,
+        points,
+        normals,
+        secondary_lx,
+        rays,
+        sampler,
+        seed,
+        halves,
+        short_levels,
+        ids,
+        portal_view,
     )
 
 
 def _gather(
-    gatherer, points, normals, secondary_lx, rays, sampler, seed, halves, short_levels, ids
+    gatherer,
+    points,
+    normals,
+    secondary_lx,
+    rays,
+    sampler,
+    seed,
+    halves,
+    short_levels,
+    ids,
+    portal_view=None,
 ):
-    """`gather_sensors` on the calling thread: rays (S,) int64, ids (S,) int64."""
+    """`gather_sensors` on the calling thread: rays (S,) int64, ids (S,) int64, portal_view
+    (S, G) bool or None."""
     out = np.zeros(len(points))
     diff = np.zeros(len(points))
     for n in np.unique(rays):
         s = np.flatnonzero(rays == n)
+        view = None if portal_view is None else portal_view[s]
         if not halves or n < 2:
             out[s] = gatherer.gather(
                 points[s],
@@ -100,6 +125,7 @@ def _gather(
                 seed,
                 shift_index=ids[s],
                 short_levels=short_levels,
+                portal_view=view,
             )
             continue
         a = gatherer.gather(
@@ -111,6 +137,7 @@ def _gather(
             seed,
             shift_index=ids[s],
             short_levels=short_levels,
+            portal_view=view,
         )
         b = gatherer.gather(
             points[s],
@@ -121,6 +148,7 @@ def _gather(
             stream_seed(seed, HALF_GATHER_STREAM),
             shift_index=ids[s],
             short_levels=short_levels,
+            portal_view=view,
         )
         out[s] = 0.5 * (a + b)
         diff[s] = a - b

@@ -47,6 +47,7 @@ from ..backward.gather import (
     sees_no_room,
     surface_hits,
 )
+from ..backward.portal_gather import portal_view
 from ..backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from ..backward.sensor_origins import boundary_limit_points
 from ..direct.lighting import (
@@ -199,8 +200,10 @@ class Simulation:
         #: the run's notes beyond the scene's and the direct light's (the stopping rule's)
         self.warnings_extra: list = []
         # once per simulation, on first use: the sensors' surface probe, their gather
-        # origins, which of them see no room, and their direct light by (randomisation, salt)
+        # origins, which of them see no room, the portal groups they see, and their direct
+        # light by (randomisation, salt)
         self._probe_cache = None
+        self._portal_view_cache: np.ndarray | None = None
         self._sensor_points_cache = None
         self._sensor_hits_cache = None
         self._blind_cache: np.ndarray | None = None
@@ -797,6 +800,7 @@ class Simulation:
             halves,
             short_levels=SHORT_RAY_LEVELS,
             shift_index=s,
+            portal_view=None if self.portals is None else self._portal_view()[a:b],
         )
         leaf, side = probe.leaf[a:b], probe.side[a:b]
         on = leaf >= 0
@@ -843,6 +847,16 @@ class Simulation:
                 radius_min_hits=rk,
             )
         return caustic
+
+    def _portal_view(self):
+        """(S, G) bool: the portal groups each sensor sees, probed once per bake
+        (backward/portal_gather.py portal_view)."""
+        if self._portal_view_cache is None:
+            sc = self.scene
+            self._portal_view_cache = portal_view(
+                self.tracer, self.portals, self._sensor_points(), sc.sensor_normals
+            )
+        return self._portal_view_cache
 
     def _probe(self):
         if self._probe_cache is None:

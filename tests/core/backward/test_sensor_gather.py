@@ -15,7 +15,7 @@ import pytest
 from luxmap.core import EnvironmentMap, Material, Scene, Settings
 from luxmap.core.backward.sensor_gather import SPLIT_MIN_RAYS
 from luxmap.core.bake import Simulation
-from tests.fixtures.daylight_rooms import floor_points, side_lit_room
+from tests.fixtures.daylight_rooms import floor_points, rooms_in_a_row, side_lit_room
 from tests.fixtures.scenes import room_on_site
 
 
@@ -34,6 +34,10 @@ def _daylight_room() -> Scene:
     )
 
 
+def _rooms_in_a_row() -> Scene:
+    return rooms_in_a_row(2, Material("grey", 0.5), margin=0.05)[0]
+
+
 def _simulation(scene, threads: str) -> tuple:
     saved = os.environ.get("LUXMAP_THREADS")
     os.environ["LUXMAP_THREADS"] = threads
@@ -47,7 +51,11 @@ def _simulation(scene, threads: str) -> tuple:
     return sim, sim.trace(0, 0, 1 << 14)
 
 
-@pytest.mark.parametrize("scene", [room_on_site, _daylight_room], ids=["coarse room", "daylight"])
+@pytest.mark.parametrize(
+    "scene",
+    [room_on_site, _daylight_room, _rooms_in_a_row],
+    ids=["coarse room", "daylight", "rooms in a row"],
+)
 def test_a_reading_does_not_depend_on_the_sensors_gathered_with_it(scene):
     sc = scene()
     S, rays = sc.n_sensors, 256

@@ -172,6 +172,7 @@ def quick_map(refinement: RefinementSettings, scene) -> RefinementSettings:
     return replace(
         sensors_detail(refinement, scene.extent),
         max_level=min(refinement.max_level, QUICK_MAP_LEVELS),
+        size_max_level=refinement.max_level,
         quick=True,
     )
 

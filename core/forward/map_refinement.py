@@ -86,6 +86,12 @@ class RefinementSettings:
     #: per point for an area light, and no finer rule where a shadow edge crosses an
     #: element that may not split
     quick: bool = False
+    #: None, or a depth past max_level down to which the size rule alone still splits the
+    #: elements the sensors read (a quick map: near a light the secondary light the gathers
+    #: read varies on the scale of the distance to it, while shadow outlines, edge caps and
+    #: the spread stop at max_level); the elements the size rule does not ask for keep
+    #: max_level's photons per element
+    size_max_level: int | None = None
 
 
 #: an area light's shadow rays per point in a quick map (RefinementSettings.quick)
@@ -136,7 +142,9 @@ class Candidates(NamedTuple):
     (M, 3), areas (M,) m², scene triangles (M,), centroids (M, 3), longest edges (M,) m,
     whether each may split further (M,) bool; per side (front, back) whether the map's
     detail is asked for there (M, 2) bool (a side the sensors see, or no sensors), and
-    whether it may split further by the coarse rules of a side nobody sees (M,) bool."""
+    whether it may split further by the coarse rules of a side nobody sees (M,) bool, and
+    whether only the size rule may split it (past max_level: RefinementSettings.size_max_level)
+    (M,) bool."""
 
     corners: np.ndarray
     normal: np.ndarray
@@ -147,6 +155,7 @@ class Candidates(NamedTuple):
     can_split: np.ndarray
     fine: np.ndarray
     coarse_split: np.ndarray
+    size_only: np.ndarray
 
 
 class LightPass(NamedTuple):
@@ -202,6 +211,8 @@ def build_map(
     fine_tri = fine_side.any(axis=1)
     coarse = not fine_side.all()
     coarse_min_edge = max(min_edge, COARSE_MIN_EDGE * sc.extent)
+    # the depth of diffuse elements: max_level, or past it by the size rule alone
+    deepest = max(st.max_level, st.size_max_level or 0)
     tri_min_edge = np.where(fine_tri, min_edge, coarse_min_edge)
     n_lights = len(direct.lights)
     # nodes evaluated and kept as leaves (their order of completion), and the (light,
@@ -242,13 +253,15 @@ def build_map(
         # photons.py, so a coarse element emits exactly; the levels keep the weights'
         # spread, hence the variance, bounded)
         level = imap.level_of(cand)
-        can_split = (level < np.where(diffuse[tri], st.max_level, st.specular_max_level)) & (
+        can_split = (level < np.where(diffuse[tri], deepest, st.specular_max_level)) & (
             0.5 * longest >= tri_min_edge[tri]
         )
+        # past max_level only the size rule splits (RefinementSettings.size_max_level)
+        size_only = can_split & diffuse[tri] & (level >= st.max_level)
         fine = fine_side[tri]
-        coarse_split = can_split & (0.5 * longest >= coarse_min_edge)
+        coarse_split = can_split & ~size_only & (0.5 * longest >= coarse_min_edge)
         pending = Candidates(
-            corners, normal, area, tri, centroid, longest, can_split, fine, coarse_split
+            corners, normal, area, tri, centroid, longest, can_split, fine, coarse_split, size_only
         )
         # each light where it matters (LightSelection.element_lights: every light everywhere in
         # scenes with few lights; else by importance, small shares by roulette with a
@@ -283,13 +296,15 @@ def build_map(
         if sky:
             # the sky is not an analytic light, so the shadows it casts (and the dark
             # side of objects standing on a lit plane) are found here, by visibility
-            sky_edge = _sky_partial(direct.tracer, corners, normal, tri, sky_dirs)
+            sky_edge = _sky_partial(direct.tracer, corners, normal, tri, sky_dirs) & ~size_only
             need |= sky_edge
             partial_any |= sky_edge
         if st.max_edge_m is not None:
-            need |= diffuse[tri] & (longest > st.max_edge_m)
+            need |= diffuse[tri] & ~size_only & (longest > st.max_edge_m)
         if coarse:
-            need |= diffuse[tri] & ~fine_tri[tri] & (longest > COARSE_MAX_EDGE * sc.extent)
+            need |= (
+                diffuse[tri] & ~fine_tri[tri] & ~size_only & (longest > COARSE_MAX_EDGE * sc.extent)
+            )
         need &= can_split
         if imap.n_nodes + 4 * need.sum() > st.max_elements * 4 // 3 + sc.n_triangles:
             # over budget: refine the most needed (largest) first, keep the rest
@@ -303,7 +318,7 @@ def build_map(
         # split too, or an outline that only clips them is never seen (lit patches in
         # large dark areas lost flux that way)
         reopen = np.zeros(0, np.int64)
-        crossed = np.flatnonzero(partial_any & can_split)
+        crossed = np.flatnonzero(partial_any & can_split & ~size_only)
         if len(crossed):
             nb = imap.edge_neighbours(cand[crossed], corners[crossed])
             is_cand = np.zeros(imap.n_nodes, bool)
@@ -311,9 +326,9 @@ def build_map(
             in_cand = nb[is_cand[nb]]
             pos = np.searchsorted(cand, in_cand) if np.all(np.diff(cand) > 0) else None
             if pos is not None:
-                need[pos] |= can_split[pos]
+                need[pos] |= can_split[pos] & ~size_only[pos]
             else:
-                need |= np.isin(cand, in_cand) & can_split
+                need |= np.isin(cand, in_cand) & can_split & ~size_only
             done_nb = nb[~is_cand[nb] & (imap.children[nb] < 0)]
             if len(done_nb):
                 lv = imap.level_of(done_nb)
@@ -330,7 +345,11 @@ def build_map(
         kept += int((~need).sum())
         done_partial.append((partial_any | emit_partial)[~need])
         split = np.concatenate([cand[need], reopen])
-        imap.split_on_edge[cand[need & partial_any]] = True
+        # lookups never average over these (map_density.py `smoothed`): a visibility
+        # outline crosses them, or the size rule alone split them past max_level (near a
+        # light, where the secondary light varies on the scale of the distance to it: an
+        # ancestor spanning the bright patch over a lamp shade reads it under the shade)
+        imap.split_on_edge[cand[need & (partial_any | size_only)]] = True
         cand = imap.split(split) if len(split) else cand[:0]
     if capped:
         imap.warnings.append(
@@ -371,7 +390,8 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) ->
     towards = light.toward(cand.centroid[j])
     front = np.einsum("ij,ij->i", towards[0], normal[j]) > 0
     fine = np.where(front, cand.fine[j, 0], cand.fine[j, 1])
-    may_split = np.where(fine, cand.can_split[j], cand.coarse_split[j])
+    size_only = cand.size_only[j]
+    may_split = np.where(fine, cand.can_split[j] & ~size_only, cand.coarse_split[j])
     # the sun has no distance: elements still start no larger than 0.15 × the
     # scene extent, so shadows of objects that size are seen by the quadrature
     dist = np.minimum(towards[1], scene.extent)
@@ -380,7 +400,7 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) ->
     # the map's detail and are not split by their size or by another light anyway: a
     # large emitter's signal field, costly per point, is computed for those alone
     # (element_flux)
-    spread_for = fine & ~long & cand.can_split[j] & ~split & (st.spread < np.inf)
+    spread_for = fine & ~long & cand.can_split[j] & ~size_only & ~split & (st.spread < np.inf)
     if w is not None:
         spread_for &= w == 1.0
     Ek, partial, spread = _chunked_element_flux(
@@ -437,7 +457,7 @@ def _light_on_candidates(scene, direct, k, w, j, cand: Candidates, st, split) ->
     big = reach & fine & long
     if w is not None:
         big &= w == 1.0
-    steep = lit & fine & (spread > st.spread)
+    steep = lit & fine & ~size_only & (spread > st.spread)
     return LightPass(pairs, partial | big | steep, partial, emit_partial)
 
 

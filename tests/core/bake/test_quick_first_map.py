@@ -5,6 +5,8 @@ their error bars: the coarse map changes the cost, not what the error bars cover
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
 from luxmap.core import Material, Scene, Settings
@@ -69,3 +71,32 @@ def test_the_first_round_reads_a_coarser_map_within_its_error_bars_of_the_settin
     # the mean over the points (a map's bias adds up over them; the noise averages out)
     (mq, sq), (mf, sf) = _eavg(quick), _eavg(full)
     assert abs(mq - mf) < 3.5 * np.hypot(sq, sf), (mq, sq, mf, sf)
+
+
+def test_the_quick_map_goes_past_its_depth_only_where_the_size_rule_asks():
+    """Past QUICK_MAP_LEVELS only the sensors' size rule splits (`quick_map`): beside a lamp
+    shade (the secondary light there varies on the scale of the distance to it) the map
+    goes deeper, and every element past the cap has a parent longer than
+    SENSORS_SIZE_TO_DISTANCE × its distance to a light; in the cube the rule is met within
+    the cap, and the map is the capped one."""
+    from luxmap.core.bake.simulation import (
+        QUICK_MAP_LEVELS,
+        SENSORS_SIZE_TO_DISTANCE,
+        quick_map,
+    )
+    from tests.fixtures.scenes import cube_scene
+    from tests.fixtures.shade_room import shade_room
+
+    sim = Simulation(shade_room(), Settings(detail="sensors", rounds=1))
+    imap = sim.imap
+    deep = imap.leaf_node[imap.level_of(imap.leaf_node) > QUICK_MAP_LEVELS]
+    assert len(deep) > 0
+    up = np.unique(imap.parent[deep])
+    corners = imap.corners_of(up)
+    longest = np.linalg.norm(corners - np.roll(corners, 1, axis=1), axis=2).max(1)
+    dist = np.min([light.toward(corners.mean(1))[1] for light in sim.direct.lights], axis=0)
+    assert np.all(longest > SENSORS_SIZE_TO_DISTANCE * dist), (longest / dist).min()
+
+    cube = Simulation(cube_scene(), Settings(rounds=1))
+    capped = replace(quick_map(cube.refinement, cube.scene), size_max_level=None)
+    assert cube.imap.n_elements == cube._build_map(capped).n_elements

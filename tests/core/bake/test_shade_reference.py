@@ -7,7 +7,8 @@ it. A gather ray reads a map element's mean secondary light: with the ceiling in
 far larger than their distance to the shade, the points under it read the hidden patch's
 light (+7 % of their indirect light here; habitacion_noche +5 % within 1 m of its shades,
 docs/robustness.md). Detail "sensors" now splits what the sensors read down to
-SENSORS_SIZE_TO_DISTANCE × the distance to a light (core/bake/simulation.py).
+SENSORS_SIZE_TO_DISTANCE × the distance to a light (core/bake/simulation.py), and so does a
+progressive bake's quick first map, past its depth cap (`quick_map`).
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 from luxmap.core import Settings
-from luxmap.core.bake import simulate
+from luxmap.core.bake import Simulation, simulate
 from tests.fixtures.path_reference import PathReference, Spot
 from tests.fixtures.scenes import CUBE_INTENSITY_CD, CUBE_RHO, CUBE_SIZE_M, box_mesh
 from tests.fixtures.shade_room import shade_room
@@ -25,21 +26,22 @@ from tests.fixtures.shade_room import shade_room
 NEAR, FAR = slice(0, 4), slice(4, 9)
 
 
-@pytest.mark.slow
-def test_sensor_detail_reads_the_indirect_light_beside_a_shade_as_a_path_tracer():
-    """The indirect part (reading − direct part) of the points near the shade and of those
-    beyond, each class's mean, within 4 combined standard errors of the reference's: the
-    bake's from its 16 randomisations' spread (their direct light drawn anew each, so the
-    spread covers it too), the reference's from its paths. Before the size rule the near
-    class read +19.4 lx (z 4.9), the far one +4.5 lx (z 1.6); now +1.9 and −0.1 lx."""
+@pytest.fixture(scope="module")
+def shade():
+    """The scene and its reference's indirect part per sensor (lx) and standard error."""
     sc = shade_room()
     ref = PathReference.from_scene(sc)
     E, se, D, sd = ref.illuminance_lx(
         sc.sensor_positions, sc.sensor_normals, 60_000, seed=7, direct_samples=16
     )
-    ref_ind = E - D
-    ref_se = np.sqrt(np.maximum(se**2 - sd**2, 0.0))
-    r = simulate(sc, Settings(detail="sensors", seed=1, gather_rays=4096, scrambles=16))
+    return sc, E - D, np.sqrt(np.maximum(se**2 - sd**2, 0.0))
+
+
+def _assert_indirect_as_the_reference(r, ref_ind, ref_se):
+    """The indirect part (reading − direct part) of the points near the shade and of those
+    beyond, each class's mean, within 4 combined standard errors of the reference's: the
+    bake's from its randomisations' spread (their direct light drawn anew each, so the
+    spread covers it too), the reference's from its paths."""
     ind = np.asarray(r.sensor_illuminance_lx) - np.asarray(r.sensor_direct_lx)
     rand = np.asarray(r.sensor_randomisations_lx)  # (R, S)
     for part in (NEAR, FAR):
@@ -50,6 +52,29 @@ def test_sensor_detail_reads_the_indirect_light_beside_a_shade_as_a_path_tracer(
             per_r.std(ddof=1) / np.sqrt(len(per_r)), np.sqrt((ref_se[part] ** 2).sum()) / n
         )
         assert abs(diff) < 4 * err, (part, diff, err, ind[part], ref_ind[part])
+
+
+@pytest.mark.slow
+def test_sensor_detail_reads_the_indirect_light_beside_a_shade_as_a_path_tracer(shade):
+    """A plain bake at detail "sensors", 16 randomisations. Before the size rule the near
+    class read +19.4 lx (z 4.9), the far one +4.5 lx (z 1.6); now +1.9 and −0.1 lx."""
+    sc, ref_ind, ref_se = shade
+    r = simulate(sc, Settings(detail="sensors", seed=1, gather_rays=4096, scrambles=16))
+    _assert_indirect_as_the_reference(r, ref_ind, ref_se)
+
+
+@pytest.mark.slow
+def test_a_first_round_reads_the_indirect_light_beside_a_shade_as_a_path_tracer(shade):
+    """A progressive bake's first round (its quick map, few photons). With the quick map's
+    three levels stopping the size rule short, the near class read +64.9 lx (z 13); with
+    the size rule past them but lookups still smoothed over the bright patch's ancestors
+    +8.6 lx (z 2.1; +8.3 on average over 9 seeds); now +1.4 and −1.0 lx."""
+    sc, ref_ind, ref_se = shade
+    sim = Simulation(
+        sc, Settings(detail="sensors", seed=1, gather_rays=4096, scrambles=16, rounds=1)
+    )
+    assert sim.quick_map
+    _assert_indirect_as_the_reference(sim.run(), ref_ind, ref_se)
 
 
 def test_the_path_tracer_reads_a_closed_cube_as_its_closed_form():

@@ -16,7 +16,8 @@ no more than FIRST_ROUND_PHOTONS and FIRST_ROUND_GATHER_RAYS in all (a first res
 seconds however many sensors), and without a target its rounds double the photons and
 the gather rays up to their caps (max_photons, GATHER_RAYS_CAP × gather_rays). Its first
 round reads a quick map (`quick_map`: the sensors' detail, at most QUICK_MAP_LEVELS
-levels deep, each element's light by a cheaper rule, every photon weighted by its
+levels deep but where their size rule asks for more, each element's light by a cheaper
+rule, every photon weighted by its
 emission point's own light), which costs about the scene's triangles × lights tests
 where the settings' map can cost many times that; the map the settings ask for is built
 before the second round (`refine_map`), whose photons are traced anew on it. The
@@ -164,8 +165,9 @@ QUICK_MAP_LEVELS = 3
 def quick_map(refinement: RefinementSettings, scene) -> RefinementSettings:
     """A progressive bake's first map, from the settings' `refinement`: the sensors' detail
     (`sensors_detail`, its size rule too: near a light the secondary light the gathers read
-    varies on the scale of the distance), at most QUICK_MAP_LEVELS levels deep, and the
-    quick rule for each
+    varies on the scale of the distance), at most QUICK_MAP_LEVELS levels deep but for that
+    rule (`RefinementSettings.size_max_level`: past the cap it alone splits, and lookups
+    never smooth over those splits), and the quick rule for each
     element's light (RefinementSettings.quick). Its photons are weighted by their emission
     points' own light (`Simulation._use_map`), so the light they carry is exact however
     coarse the elements; what a coarser map changes is how the gathers read it."""

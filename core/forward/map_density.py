@@ -38,9 +38,11 @@ def smoothed(
     out dark, which biases the area mean upward (measured on the cube). Nor does it
     climb into a node that was split because a light's or the sky's visibility changes
     across it: that mean spans lit and dark parts (a site plane's elements under a
-    closed box read the light of the site around it),
-    unless `across_edges` (the gather asks that way whether photons reached an
-    element's neighbourhood at all, gather.py)."""
+    closed box read the light of the site around it), or, in a quick map, by the size rule
+    past its depth cap (map_refinement.py: near a light, where an ancestor spans the bright
+    patch over a lamp shade and reads it under the shade), unless `across_edges` (the
+    gather asks that way whether photons reached an element's neighbourhood at all,
+    gather.py)."""
     return smoothed_reads(imap, leaf_values, leaf_hits, min_hits, (across_edges,))[0]
 
 

@@ -29,11 +29,13 @@ from ..scene.portals import Portals, portals_from_meshes
 from ..scene.shells import connected_labels
 from .tracer import BOX_PAD_REL
 
-#: more openings or panes than this (or more triangles) are not used as portals: portal
-#: rays go to points uniform on ALL portals' area, so in a building most of a room's portal
-#: rays would aim at other rooms' windows (blocked: unbiased, but rays lost; not measured),
-#: and each portal costs orientation rays (the ray queries do not limit it: from 16
-#: triangles they walk a box tree, scene/box_tree.py).
+#: more openings or panes than this (or more triangles) are not used as portals. The
+#: sensors' portal rays aim at the windows each sensor sees (backward/portal_gather.py
+#: portal_view), so the count no longer dilutes them; what grows with it: orientation rays
+#: (2 × ORIENT_RAYS a portal), the sensors' visibility probes (4 a portal triangle and
+#: sensor, once per bake), the portal photons' groups and the allocation pilot's
+#: (forward/allocation.py: at least PILOT_MIN photons a group). Kept until a building with
+#: more panes is measured with them (docs/daylight.md).
 MAX_FOUND, MAX_FOUND_TRIANGLES = 64, 256
 #: rays per side and portal for the orientation test
 ORIENT_RAYS = 256

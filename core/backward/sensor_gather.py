@@ -57,42 +57,24 @@ def gather_sensors(
     rays = np.broadcast_to(np.asarray(rays, np.int64), (len(points),))
     ids = np.arange(len(points)) if shift_index is None else np.asarray(shift_index, np.int64)
     parts = min(gatherer.tracer.free_threads, int(rays.sum()) // SPLIT_MIN_RAYS)
+
+    def run(g, a, b):
+        view = None if portal_view is None else portal_view[a:b]
+        return _gather(
+            g, points[a:b], normals[a:b], secondary_lx, rays[a:b], sampler, seed, halves,
+            short_levels, ids[a:b], view,
+        )  # fmt: skip
+
     if parts > 1 and len(points) > 1:
-        # contiguous parts of about equal rays
+        # contiguous parts of about equal rays, each with its own copy of the gatherer
         cut = np.searchsorted(np.cumsum(rays), rays.sum() * np.arange(1, parts) / parts)
         bounds = np.unique(np.r_[0, cut, len(points)])
-
-        def part(k):
-            a, b = int(bounds[k]), int(bounds[k + 1])
-            return _gather(
-                copy.copy(gatherer),
-                points[a:b],
-                normals[a:b],
-                secondary_lx,
-                rays[a:b],
-                sampler,
-                seed,
-                halves,
-                short_levels,
-                ids[a:b],
-                None if portal_view is None else portal_view[a:b],
-            )
-
-        out = gatherer.tracer.map_split(part, range(len(bounds) - 1))
+        out = gatherer.tracer.map_split(
+            lambda k: run(copy.copy(gatherer), int(bounds[k]), int(bounds[k + 1])),
+            range(len(bounds) - 1),
+        )
         return tuple(np.concatenate(x) for x in zip(*out))
-    return _gather(
-        gatherer,
-        points,
-        normals,
-        secondary_lx,
-        rays,
-        sampler,
-        seed,
-        halves,
-        short_levels,
-        ids,
-        portal_view,
-    )
+    return run(gatherer, 0, len(points))
 
 
 def _gather(

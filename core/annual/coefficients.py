@@ -53,7 +53,10 @@ a diffuse bounce): not modelled.
 from __future__ import annotations
 
 import math
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
+from contextlib import nullcontext
 from dataclasses import asdict, dataclass
 from typing import NamedTuple
 
@@ -91,6 +94,9 @@ from .sky_basis import GridBasis, basis_from_name
 BLOCK_PATHS = 1 << 18
 #: the deposits of the sensors walked together may take this many bytes
 WALK_DEPOSIT_BYTES = 1 << 27
+#: randomisations walked at once, each on its own thread (NumPy's part of the walks uses
+#: one core each; the memory plan counts this many walks' working sets)
+WALKERS = 2
 #: a walk longer than this many events is dropped (its flux fraction is counted)
 MAX_DEPTH = 64
 #: shadow rays to sun bins per diffuse vertex (stratified over the bins' distribution)
@@ -258,10 +264,19 @@ def bake_coefficients(
             WALK_DEPOSIT_BYTES // (16 * (dbasis.n_functions + ibasis.n_functions + B)),
         ),
     )
-    lost = 0
-    pooled = 0
     rays0 = tracer.rays_traced
-    for r, seed in enumerate(randomisation_seeds(st.seed, R)):
+    seeds = randomisation_seeds(st.seed, R)
+    blocks = [(a, min(S, a + per)) for a in range(0, S, per)]
+    done = [0]
+    lock = threading.Lock()
+    caller = threading.get_ident()
+    if portals is not None:
+        portals.tree  # noqa: B018 (built here, not by two walkers at once)
+
+    def randomisation(r):
+        """Randomisation r's pools and walks into D[r], I[r], U[r]: (paths dropped, pool
+        points)."""
+        seed = seeds[r]
         pools = (
             sun_pool(scene, tracer, direct_light, portals, suns, seed)
             if B and portals is not None
@@ -270,19 +285,20 @@ def bake_coefficients(
             if portals is not None
             else None,
         )
-        pooled += sum(0 if pl is None else len(pl.points) for pl in pools)
+        pooled = sum(0 if pl is None else len(pl.points) for pl in pools)
         base = make_sampler(st.sampler, QMC_DIMS, seed).points(0, P)
         pbase = (
             make_sampler(st.sampler, 2, stream_seed(seed, ANNUAL_PORTAL_STREAM)).points(0, Pp)
             if Pp
             else None
         )
-        for a in range(0, S, per):
-            b = min(S, a + per)
-            progress(
-                (r * S + a) / (R * S),
-                f"coefficients: randomisation {r + 1}/{R}, sensors {a:,}..{b:,} of {S:,}",
-            )
+        lost = 0
+        for a, b in blocks:
+            if threading.get_ident() == caller:  # a host's interface: its own thread only
+                progress(
+                    done[0] / (R * len(blocks)),
+                    f"coefficients: randomisation {r + 1}/{R}, sensors {a:,}..{b:,} of {S:,}",
+                )
             d_blk, i_blk, u_blk, n_lost = _walk(
                 scene,
                 tracer,
@@ -303,6 +319,13 @@ def bake_coefficients(
             I[r, a:b] = i_blk
             U[r, a:b] = u_blk
             lost += n_lost
+            with lock:
+                done[0] += 1
+        return lost, pooled
+
+    out = _on_threads(randomisation, range(R), min(R, WALKERS, tracer.free_threads), tracer)
+    lost = sum(x[0] for x in out)
+    pooled = sum(x[1] for x in out)
     stats = {
         "sensors": S,
         "paths_per_sensor": P,
@@ -341,6 +364,45 @@ def annual_portals(scene, tracer, mode: str = "auto"):
     """The portals (tracing/portals.py `prepare_portals`) the walks aim at: the user's,
     glass panes and openings, found whether or not the scene has a sky."""
     return prepare_portals(_WithSky(scene), tracer, mode)
+
+
+def _on_threads(fn, items, workers: int, tracer) -> list:
+    """[fn(x) for x in items] on `workers` threads, the calling thread one of them (a host
+    application's progress reports come from it), results in order. With as many workers
+    as the tracer has threads, each one's queries stay on its own thread
+    (`Tracer.single_threaded`: one query stream per core). The randomisations of a bake are
+    independent (their own seeds, their own rows of the arrays), so the result does not
+    depend on the number of workers: equal bit for bit to one thread's."""
+    items = list(items)
+    if workers <= 1 or len(items) <= 1:
+        return [fn(x) for x in items]
+    out = [None] * len(items)
+    state = {"next": 0, "failed": False}
+    lock = threading.Lock()
+    single = workers >= tracer.threads
+
+    def loop():
+        with tracer.single_threaded() if single else nullcontext():
+            while True:
+                with lock:
+                    i = state["next"]
+                    if i >= len(items) or state["failed"]:
+                        return
+                    state["next"] = i + 1
+                try:
+                    out[i] = fn(items[i])
+                except BaseException:
+                    state["failed"] = True
+                    raise
+
+    with ThreadPoolExecutor(workers - 1) as pool:
+        others = [pool.submit(loop) for _ in range(workers - 1)]
+        try:
+            loop()
+        finally:
+            for f in others:
+                f.result()
+    return out
 
 
 def _unit(v):

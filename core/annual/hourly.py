@@ -28,7 +28,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..direct.lighting import DirectLighting
-from .coefficients import BLOCK_PATHS, WALK_DEPOSIT_BYTES
+from .coefficients import BLOCK_PATHS, WALK_DEPOSIT_BYTES, WALKERS
 
 #: hours per block of the product
 BLOCK_HOURS = 168
@@ -220,14 +220,15 @@ def memory_estimate(
     sky's ×2, the bake's and the product's copy of the columns reached, at most both at
     once; the inter-reflected sun's R × S × B once, the product reads the bake's), one
     block's sun factors, one block of hourly illuminance per state (×3 for the product's
-    temporaries), the random walks' working set, per-point metric tallies."""
+    temporaries), the random walks' working set (WALKERS randomisations at once, at most
+    the `scrambles`), per-point metric tallies."""
     coeff = (
         4 * scrambles * sensors * (2 * (direct_functions + indirect_functions) + sun_bins) * states
     )
     sun = 4 * sensors * block * 2
     blk = 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16
-    walk = WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES
+    walk = min(WALKERS, scrambles) * (WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES)
     return {
         "coefficients_bytes": coeff,
         "sun_factors_bytes": sun,

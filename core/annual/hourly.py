@@ -219,14 +219,15 @@ def memory_estimate(
     """Bytes an annual run holds at once (float32): coefficients (per shading state: the
     sky's ×2, the bake's and the product's copy of the columns reached, at most both at
     once; the inter-reflected sun's R × S × B once, the product reads the bake's), one
-    block's sun factors, one block of hourly illuminance per state (×3 for the product's
-    temporaries), the random walks' working set (WALKERS randomisations at once, at most
-    the `scrambles`), per-point metric tallies."""
+    block's sun factors, two blocks of hourly illuminance per state (the one tallied while
+    the next is multiplied; ×3 for the product's temporaries), the random walks' working
+    set (WALKERS randomisations at once, at most the `scrambles`), per-point metric
+    tallies."""
     coeff = (
         4 * scrambles * sensors * (2 * (direct_functions + indirect_functions) + sun_bins) * states
     )
     sun = 4 * sensors * block * 2
-    blk = 4 * scrambles * sensors * block * 3 * states
+    blk = 2 * 4 * scrambles * sensors * block * 3 * states
     tallies = 8 * scrambles * sensors * 16
     walk = min(WALKERS, scrambles) * (WALK_BYTES_PER_PATH * BLOCK_PATHS + WALK_DEPOSIT_BYTES)
     return {

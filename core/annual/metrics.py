@@ -198,7 +198,9 @@ class Tally:
         st = self.settings
         pts = slice(None) if points is None else points
         h_idx = np.arange(shaded_lx.shape[2]) if hours is None else np.asarray(hours)
-        shaded_lx, open_lx = replicates(shaded_lx), replicates(open_lx)
+        same = shaded_lx is open_lx  # no hour of the block shaded
+        shaded_lx = replicates(shaded_lx)
+        open_lx = shaded_lx if same else replicates(open_lx)
         self._occupied[h_idx] = occupied
         self._daylight[h_idx] = daylight
         self._closed[h_idx] = closed

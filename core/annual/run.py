@@ -26,6 +26,7 @@ from __future__ import annotations
 import math
 import time
 import warnings
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import asdict, dataclass, field, replace
 from typing import NamedTuple
 
@@ -232,11 +233,10 @@ def run_chunk(
     keep = st.hourly
     hourly = tuple(np.zeros((S, H), np.float32) for _ in range(3)) if keep else None
     n_total = year.scenes[0].n_sensors
-    for bi, hours in enumerate(year.blocks):
-        progress(
-            (steps - 1 + bi / len(year.blocks)) / steps,
-            f"points {a + 1}..{b} of {n_total}: hours {hours[0] + 1}..{hours[-1] + 1} of {H}",
-        )
+
+    def block(hours):
+        """The block's illuminance with the LM-83 schedule and with the shading open, its
+        direct sun and closed hours."""
         blk = products[0].block(hours)
         if len(products) > 1 and schedule:
             closed_all[hours] = blinds_closed(blk.direct_sun_lx, st.metrics)
@@ -246,20 +246,35 @@ def run_chunk(
             shut = products[1].block(hours[closed])
             shaded = shaded.copy()
             shaded[:, :, closed] = shut.illuminance_lx
-        tally.add(
-            shaded,
-            blk.illuminance_lx,
-            blk.direct_sun_lx,
-            year.occupied[hours],
-            year.daylight[hours],
-            closed,
-            hours=hours,
-        )
-        if keep:
-            hourly[0][:, hours] = shaded.mean(axis=0)
-            if R > 1:
-                hourly[1][:, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
-            hourly[2][:, hours] = blk.direct_sun_lx
+        return blk, shaded, closed
+
+    # the next block's product and shadow rays on a second thread while this one is tallied
+    # (the tallies still add the blocks in order: the same sums as one thread's)
+    with ThreadPoolExecutor(1) as ahead:
+        nxt = ahead.submit(block, year.blocks[0]) if year.blocks else None
+        for bi, hours in enumerate(year.blocks):
+            progress(
+                (steps - 1 + bi / len(year.blocks)) / steps,
+                f"points {a + 1}..{b} of {n_total}: hours {hours[0] + 1}..{hours[-1] + 1} of {H}",
+            )
+            blk, shaded, closed = nxt.result()
+            if bi + 1 < len(year.blocks):
+                nxt = ahead.submit(block, year.blocks[bi + 1])
+            tally.add(
+                shaded,
+                blk.illuminance_lx,
+                blk.direct_sun_lx,
+                year.occupied[hours],
+                year.daylight[hours],
+                closed,
+                hours=hours,
+            )
+            if keep:
+                hourly[0][:, hours] = shaded.mean(axis=0)
+                if R > 1:
+                    hourly[1][:, hours] = shaded.std(axis=0, ddof=1) / math.sqrt(R)
+                hourly[2][:, hours] = blk.direct_sun_lx
+            del blk, shaded
     return ChunkPart(tally, stats, coefficients_s, time.perf_counter() - t2, hourly)
 
 

@@ -112,8 +112,11 @@ SKY_CONNECTIONS = 4
 #: beside a path's ~20)
 SENSOR_CONNECTIONS = 1
 SENSOR_PORTAL_RAYS = 8
-#: beams traced in through the portals per randomisation for each pool
+#: beams traced in through the portals per randomisation for each pool, at most (and
+#: POOL_BEAMS_PER_PATH per path of a sensor, at least POOL_MIN: `pool_size`)
 POOL_SIZE = 1 << 15
+POOL_BEAMS_PER_PATH = 512
+POOL_MIN = 1 << 12
 GOLDEN = 0.6180339887498949
 #: vertices of a walk whose uniforms come from the path's scrambled QMC point (the rest
 #: pseudo-random): the first two, where the inter-reflected sun and sky are found
@@ -278,10 +281,10 @@ def bake_coefficients(
         points)."""
         seed = seeds[r]
         pools = (
-            sun_pool(scene, tracer, direct_light, portals, suns, seed)
+            sun_pool(scene, tracer, direct_light, portals, suns, seed, pool_size(P))
             if B and portals is not None
             else None,
-            sky_pool(scene, tracer, direct_light, portals, ibasis, seed)
+            sky_pool(scene, tracer, direct_light, portals, ibasis, seed, pool_size(P))
             if portals is not None
             else None,
         )
@@ -464,13 +467,25 @@ def _pool(n, rows, pos, side, prim, key, radiance, density, walk) -> BeamPool:
     return BeamPool(slot, pos[ok], side[ok], prim[ok], key[ok], radiance[ok], density[ok], walk[ok])
 
 
-def sun_pool(scene, tracer, direct_light, portals, suns: SunBins, seed) -> BeamPool:
-    """The sun's BeamPool of one randomisation (`seed`): POOL_SIZE beams along −s_b
+def pool_size(paths: int) -> int:
+    """Beams per pool and randomisation for `paths` per sensor: POOL_BEAMS_PER_PATH × paths
+    rounded up to a power of 2, within POOL_MIN…POOL_SIZE. A pool serves every sensor's
+    connections and is traced whatever their number: at few paths a full pool was a fixed
+    cost (the office at 8 paths × 8: 1.0 M of its 3.6 M rays) that bought no accuracy
+    (docs/annual.md, "Measured"); from 64 paths on it is POOL_SIZE."""
+    n = max(POOL_MIN, POOL_BEAMS_PER_PATH * int(paths))
+    return min(POOL_SIZE, 1 << (n - 1).bit_length())
+
+
+def sun_pool(
+    scene, tracer, direct_light, portals, suns: SunBins, seed, size: int = POOL_SIZE
+) -> BeamPool:
+    """The sun's BeamPool of one randomisation (`seed`): `size` beams along −s_b
     entering at points uniform on the portals, the bins b drawn with suns.probability.
     A point's density is q_b times its area density (`_beam_density`), its `walk` the
     walk's SUN_RAYS shadow rays' share q_b of them."""
     tol = 2e-5 * float(scene.extent)
-    u = pseudo_random(stream_seed(seed, ANNUAL_SUN_POOL_STREAM), 0, 0, POOL_SIZE, 3)
+    u = pseudo_random(stream_seed(seed, ANNUAL_SUN_POOL_STREAM), 0, 0, size, 3)
     cdf = np.cumsum(suns.probability)
     cdf[-1] = 1.0
     b = np.minimum(np.searchsorted(cdf, u[:, 0], side="right"), len(cdf) - 1)
@@ -483,18 +498,18 @@ def sun_pool(scene, tracer, direct_light, portals, suns: SunBins, seed) -> BeamP
     q = suns.probability[b]
     dens = q * _beam_density(tracer, portals, pos, prim, s[rows], c, T, tol)
     rad = scene.tri_scatter[prim] / math.pi * T * c
-    return _pool(POOL_SIZE, rows, pos, side, prim, b, rad, dens, SUN_RAYS * q)
+    return _pool(size, rows, pos, side, prim, b, rad, dens, SUN_RAYS * q)
 
 
-def sky_pool(scene, tracer, direct_light, portals, ibasis, seed) -> BeamPool:
-    """The sky's BeamPool of one randomisation (`seed`): POOL_SIZE beams entering at points
+def sky_pool(scene, tracer, direct_light, portals, ibasis, seed, size: int = POOL_SIZE) -> BeamPool:
+    """The sky's BeamPool of one randomisation (`seed`): `size` beams entering at points
     uniform on the portals, cosine-distributed about each triangle's inward normal; a
     point lit from sky direction ω has density (area × solid angle) cos θ · N / (π A_total)
     (N: the portal triangles crossed going out along ω before any geometry,
     Portals.outward_crossings) and `walk` cos θ / π + PORTAL_RAYS · p_portal(ω), the
     walk's cosine ray and portal rays at that point."""
     tol = 2e-5 * float(scene.extent)
-    u = pseudo_random(stream_seed(seed, ANNUAL_SKY_POOL_STREAM), 0, 0, POOL_SIZE, 4)
+    u = pseudo_random(stream_seed(seed, ANNUAL_SKY_POOL_STREAM), 0, 0, size, 4)
     y, k = portals.sample(u[:, 0], u[:, 1])
     v = to_world(cosine_hemisphere(u[:, 2], u[:, 3]), -portals.normal[k])
     r, pos, side, prim, c, T = _landing(scene, tracer, direct_light, y + 0.5 * tol * v, v)
@@ -508,7 +523,7 @@ def sky_pool(scene, tracer, direct_light, portals, ibasis, seed) -> BeamPool:
     dens = n * c / (math.pi * portals.total_area)
     walk = c / math.pi + PORTAL_RAYS * portals.pdf(pos, om)
     rad = scene.tri_scatter[prim] / math.pi * T * c
-    return _pool(POOL_SIZE, r, pos, side, prim, ibasis.index(om), rad, dens, walk)
+    return _pool(size, r, pos, side, prim, ibasis.index(om), rad, dens, walk)
 
 
 def _connect(tracer, pool: BeamPool, x, n_x, prim, pref, n_walk, n_conn, u):

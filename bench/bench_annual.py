@@ -66,8 +66,9 @@ PY = os.path.join(ROOT, ".venv", "bin", "python")
 #: rcontrib's processes (-n): the machine's 2 cores
 RADIANCE_PROCS = 2
 #: Luxmap's paths per sensor (× 8 randomisations), the full table and --quick; the few paths
-#: give the time at Radiance's error (its best settings here are a few % off)
-SWEEP = (8, 16, 32, 64, 128, 256, 512)
+#: give the time at Radiance's error (its best settings here are a few % off; 12 and 24
+#: between the powers of 2, so that `equal_error`'s fastest run as accurate lies closer to it)
+SWEEP = (8, 12, 16, 24, 32, 64, 128, 256, 512)
 SWEEP_QUICK = (64, 128)
 #: Radiance's (-ab, -ad, -lw): Honeybee's default and growing -ab, to -ab 8 -lw 1e-7 where
 #: its mean converges (--convergence); its error is then its own noise at -ad 4096

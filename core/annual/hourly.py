@@ -17,8 +17,9 @@ reached columns' work). Hours without daylight (E_dh = 0) are 0 lx and are not
 multiplied.
 
 Memory: the coefficients R × S × (F_d + F_i) × 4 B (the groups' copy: at most the reached
-columns of every sensor), one block R × S × h × 4 B (the sun's
-shadow rays are traced per block); `memory_estimate` states the plan before a run.
+columns of every sensor), two blocks R × S × h × 4 B (one tallied while the next is
+multiplied; the sun's shadow rays are traced per block); `memory_estimate` states the
+plan before a run.
 """
 
 from __future__ import annotations

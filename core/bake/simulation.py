@@ -313,6 +313,7 @@ class Simulation:
                 direct,
                 self.first_round_photons(),
                 self._sensor_hits(),
+                self.portals,
             )
             # the pilot's photons, rays and seconds: the first round's time estimate
             self._pilot_cost = (

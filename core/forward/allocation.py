@@ -6,7 +6,8 @@ move variance. By flux alone a room behind a window on a site gets few photons: 
 office storey 77 % of the photon flux went to the site outside. With sensors (calculation
 points) the boosts are set to serve them:
 
-1. Groups of pairs: each portal, each site shell and the site's disc (portal_photons.py),
+1. Groups of pairs: each portal (beyond PILOT_PORTAL_GROUPS portals, clusters of adjacent
+   ones: a building's panes), each site shell and the site's disc (portal_photons.py),
    and the pairs on map elements (lights' direct light reflected) split by distance from
    the sensors: within r₀ of their bounding box's centre (r₀ = the box's half-diagonal,
    at least 1 m), then shells r₀·2^k; within each shell, the triangle sides the sensors'
@@ -60,6 +61,12 @@ PILOT_BATCHES = 4
 PILOT_RAYS = 128
 #: a group keeps at least this fraction of its photons by flux
 FLOOR = 0.05
+#: more portals than this share pilot groups, adjacent ones together (`portal_clusters`):
+#: the pilot traces at least PILOT_BATCHES × PILOT_MIN photons a group, and a building's
+#: panes would otherwise make it cost more than the round it serves
+PILOT_PORTAL_GROUPS = 64
+#: the pilot's readings are summed over about this many sensor reads at a time
+PILOT_READ_CHUNK = 1 << 14
 
 
 @dataclass
@@ -81,10 +88,39 @@ class Allocation:
         }
 
 
-def pair_groups(sources, imap, sensor_points, seen=None):
+def portal_centres(portals) -> np.ndarray:
+    """Area-weighted centre (G, 3) m of each portal group."""
+    w = portals.area[:, None] * portals.triangles.mean(axis=1)
+    out = np.stack([np.bincount(portals.group, w[:, i], portals.n_groups) for i in range(3)], 1)
+    return out / np.maximum(portals.group_area(), 1e-300)[:, None]
+
+
+def portal_clusters(centres, n_max: int) -> np.ndarray:
+    """Cluster label (P,) of each of P points (P, 3), at most n_max clusters of adjacent
+    points: the cluster of the most points halved at the median of its widest coordinate
+    until there are n_max (or every cluster is one point), labels in order of each
+    cluster's first point."""
+    parts = [np.arange(len(centres))]
+    while len(parts) < n_max:
+        i = int(np.argmax([len(p) for p in parts]))
+        p = parts[i]
+        if len(p) < 2:
+            break
+        c = centres[p]
+        order = p[np.argsort(c[:, int(np.argmax(np.ptp(c, axis=0)))], kind="stable")]
+        parts[i : i + 1] = [np.sort(order[: len(p) // 2]), np.sort(order[len(p) // 2 :])]
+    label = np.empty(len(centres), np.int64)
+    for k, p in enumerate(sorted(parts, key=lambda q: int(q[0]))):
+        label[p] = k
+    return label
+
+
+def pair_groups(sources, imap, sensor_points, seen=None, portals=None):
     """Group index (M,) of every pair and the groups' names (module docstring, 1.);
     `seen` (T, 2) bool: the triangle sides the sensors' pilot rays read or light at one more
-    bounce, whose elements form groups of their own within each distance shell."""
+    bounce, whose elements form groups of their own within each distance shell. With more
+    than PILOT_PORTAL_GROUPS portals (Portals `portals`), adjacent portals share a group
+    (`portal_clusters`)."""
     kind, leaf = sources.kind, sources.leaf
     g = np.full(len(kind), -1, np.int64)
     names = []
@@ -93,9 +129,20 @@ def pair_groups(sources, imap, sensor_points, seen=None):
         g[env[leaf[env] == lf]] = len(names)
         names.append("site sky" if lf < 0 else f"sky shell {int(lf)}")
     por = np.flatnonzero(kind == PORTAL)
-    for lf in np.unique(leaf[por]):
-        g[por[leaf[por] == lf]] = len(names)
-        names.append(f"portal {int(lf)}")
+    lfs = np.unique(leaf[por])
+    cluster = (
+        portal_clusters(portal_centres(portals)[lfs], PILOT_PORTAL_GROUPS)
+        if portals is not None and len(lfs) > PILOT_PORTAL_GROUPS
+        else np.arange(len(lfs))
+    )
+    for c in range(int(cluster.max()) + 1 if len(lfs) else 0):
+        members = lfs[cluster == c]
+        g[por[np.isin(leaf[por], members)]] = len(names)
+        names.append(
+            f"portal {int(members[0])}"
+            if len(members) == 1
+            else "portals " + ", ".join(str(int(m)) for m in members)
+        )
     surf = np.flatnonzero(g < 0)
     if len(surf):
         lo, hi = sensor_points.min(axis=0), sensor_points.max(axis=0)
@@ -214,11 +261,13 @@ def allocate(
     sensor_direct_lx,
     photons: int,
     hits: SensorHits | None = None,
+    portals=None,
 ):
     """Sources with boosts that serve the sensors, and the Allocation (module docstring).
     `make_tracer(sources, seed, tags)` gives a PhotonTracer for a pair table
     (pseudo-random) whose deposits `tags` (photons.DepositTags) keep apart. `hits`: the
-    points' `sensor_hits`, when already traced."""
+    points' `sensor_hits`, when already traced. `portals`: the scene's Portals (their
+    positions group them when there are many)."""
     seen = None
     if len(points):
         (s_id, leaf, side, w), (leaf2, side2) = sensor_reads(
@@ -228,7 +277,7 @@ def allocate(
         seen = np.zeros((scene.n_triangles, 2), bool)
         seen[imap.leaf_tri[leaf], side] = True
         seen[imap.leaf_tri[leaf2], side2] = True
-    g, names = pair_groups(sources, imap, points, seen)
+    g, names = pair_groups(sources, imap, points, seen, portals)
     G = len(names)
     picked = sources.flux_lm * sources.boost
     share0 = np.bincount(g, picked, minlength=G) / max(picked.sum(), 1e-300)
@@ -280,12 +329,42 @@ def _pilot(sources, make_tracer, g, share0, n_b, reads, S, n_elements):
     N = n_live * n_b
     # the sensors' reads sorted by sensor (they are: rays in sensor order), summed per sensor
     first = np.flatnonzero(np.r_[True, s_id[1:] != s_id[:-1]])
+    key = 2 * at.reshape(-1) + side  # each read's (slot, side) in a group's deposits
     reads_b = np.zeros((PILOT_BATCHES, G, S))
     for b in range(PILOT_BATCHES):
         # pilot batch b: a fixed stream (module docstring)
         t = tracer.trace(b * N, (b + 1) * N)
-        dep = t.deposit.reshape(G, len(read_leaf) + 1, 2)[:, at, side] * (pilot.total_flux_lm / N)
-        reads_b[b][:, s_id[first]] = np.add.reduceat(dep * w[None], first, axis=1)
+        _read_deposits(
+            reads_b[b], t.deposit.reshape(G, -1), pilot.total_flux_lm / N, key, w, s_id, first
+        )
     mean = reads_b.mean(axis=0)
     var = reads_b.var(axis=0, ddof=1) * n_b - mean**2 * (1.0 - 1.0 / max(n_live, 1))
     return mean, np.maximum(var, 0.0), PILOT_BATCHES * N
+
+
+def _read_deposits(out, dep, scale, key, w, s_id, first) -> None:
+    """The sensors' readings (G, S) → `out` of one pilot batch's deposits dep (G, D) in
+    photon-weight units (× `scale` lm): Σ over each sensor's reads k (sensor s_id (K,),
+    sorted; `first` (S',) where each sensor's run starts) of dep[g, key_k] · scale · w_k.
+
+    By chunks of about PILOT_READ_CHUNK reads (whole sensors), and in each only the groups
+    that deposited on an element side the chunk reads: a group's photons mostly stay in
+    its room, so the work and memory follow the deposits, not groups × reads (G × K
+    numbers at once took 4 GiB on a building of 160 panes). Each sensor's sum is the same
+    pairwise sum over the same numbers as one reduction of the whole (G, K) block, so the
+    readings are the same to the bit."""
+    nz = dep != 0
+    bounds = np.r_[first, len(key)]
+    i = 0
+    while i < len(first):
+        j = int(np.searchsorted(bounds, bounds[i] + PILOT_READ_CHUNK, side="right")) - 1
+        j = min(max(j, i + 1), len(first))
+        a, b = int(bounds[i]), int(bounds[j])
+        k = key[a:b]
+        rows = np.flatnonzero(nz[:, np.unique(k)].any(axis=1))
+        if len(rows):
+            part = dep[np.ix_(rows, k)] * scale
+            out[np.ix_(rows, s_id[first[i:j]])] = np.add.reduceat(
+                part * w[None, a:b], first[i:j] - a, axis=1
+            )
+        i = j

@@ -31,12 +31,12 @@ from .tracer import BOX_PAD_REL
 
 #: more openings or panes than this (or more triangles) are not used as portals. The
 #: sensors' portal rays aim at the windows each sensor sees (backward/portal_gather.py
-#: portal_view), so the count no longer dilutes them; what grows with it: orientation rays
+#: portal_view), so the count no longer dilutes them. What grows with it: orientation rays
 #: (2 × ORIENT_RAYS a portal), the sensors' visibility probes (4 a portal triangle and
-#: sensor, once per bake), the portal photons' groups and the allocation pilot's
-#: (forward/allocation.py: at least PILOT_MIN photons a group). Kept until a building with
-#: more panes is measured with them (docs/daylight.md).
-MAX_FOUND, MAX_FOUND_TRIANGLES = 64, 256
+#: sensor, once per bake), the portal photons' pair-table rows; the allocation pilot's
+#: groups do not (forward/allocation.py: beyond PILOT_PORTAL_GROUPS, adjacent portals
+#: share one). Measured on the five-storey building of 160 panes (docs/daylight.md).
+MAX_FOUND, MAX_FOUND_TRIANGLES = 256, 1024
 #: rays per side and portal for the orientation test
 ORIENT_RAYS = 256
 

@@ -174,3 +174,56 @@ def test_a_tags_deposits_are_its_pairs_traced_alone():
         t = lumens(src, tags, k)
         z = (a.mean() - t.mean()) / np.hypot(a.std(ddof=1), t.std(ddof=1)) * np.sqrt(B)
         assert a.mean() > 0 and abs(z) < 4, (k, a.mean(), t.mean(), z)
+
+
+def test_the_pilot_reads_by_chunks_of_the_groups_that_deposited_what_one_dense_sum_reads(
+    monkeypatch,
+):
+    """allocation._read_deposits: sensors' readings summed by chunks of reads, each over
+    the groups with a deposit the chunk reads, equal to the bit to one reduction of the
+    whole (groups × reads) block; sensors of 1 to 300 reads (pairwise sums of more than
+    one block), groups that deposit only in some sensors' elements, sensors that read no
+    deposit."""
+    from luxmap.core.forward import allocation
+
+    rng = np.random.default_rng(5)
+    G, S, D = 23, 400, 3000
+    n = rng.integers(1, 300, S)
+    n[::7] = 1
+    s_id = np.repeat(np.arange(S), n)
+    key = rng.integers(0, D, len(s_id))
+    key[s_id % 11 == 0] = D - 1  # these sensors read an element no photon reached
+    w = rng.random(len(s_id)) + 0.1
+    dep = rng.random((G, D)) * (rng.random((G, D)) < 0.05)
+    dep[:, D - 1] = 0.0
+    dep[:, : D // 2] *= np.arange(G)[:, None] % 3 == 0  # a third of the groups, half the elements
+    first = np.flatnonzero(np.r_[True, s_id[1:] != s_id[:-1]])
+    dense = np.zeros((G, S))
+    dense[:, s_id[first]] = np.add.reduceat(dep[:, key] * 0.37 * w[None], first, axis=1)
+    for chunk in (1, 1000, 1 << 20):
+        monkeypatch.setattr(allocation, "PILOT_READ_CHUNK", chunk)
+        out = np.zeros((G, S))
+        allocation._read_deposits(out, dep, 0.37, key, w, s_id, first)
+        np.testing.assert_array_equal(out, dense)
+    assert (dense == 0).any() and (dense > 0).mean() > 0.3
+
+
+def test_portal_clusters_are_adjacent_portals_at_most_the_bound():
+    """allocation.portal_clusters: the windows of two façades 20 m apart (2 storeys × 40
+    windows each, 1.5 m apart), in at most 16 clusters: ten windows each (halving 160 in
+    16), every cluster a block of neighbours on one façade (consecutive windows of one or
+    both storeys), labels in order of first window; 16 or fewer points keep one cluster
+    each."""
+    from luxmap.core.forward.allocation import portal_clusters
+
+    x = 1.5 * np.arange(40)
+    P = np.array([(xi, y, z) for y in (0.0, 20.0) for z in (1.5, 4.7) for xi in x])
+    lab = portal_clusters(P, 16)
+    assert lab.max() == 15 and np.all(np.bincount(lab) == 10)
+    for c in range(16):
+        q = P[lab == c]
+        assert np.ptp(q[:, 1]) == 0  # one façade
+        xs, zs = np.unique(q[:, 0]), np.unique(q[:, 2])
+        assert len(xs) * len(zs) == 10 and np.allclose(np.diff(xs), 1.5)  # a block
+    assert np.all(np.diff([np.flatnonzero(lab == c)[0] for c in range(16)]) > 0)
+    np.testing.assert_array_equal(portal_clusters(P[:16], 16), np.arange(16))

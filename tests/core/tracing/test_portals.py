@@ -326,3 +326,24 @@ def test_ground_light_through_portals_carries_the_exact_flux():
         flux.append(np.sum((sec[np.arange(len(tri)), inner] * imap.leaf_area)[ceiling]))
     m, se = np.mean(flux), np.std(flux, ddof=1) / np.sqrt(len(flux))
     assert abs(m - exact) < 4 * se and se < 0.02 * exact, (m, se, exact)
+
+
+def test_more_openings_than_the_cap_are_not_portals_and_a_warning_says_so(monkeypatch):
+    """tracing/portals.py MAX_FOUND / MAX_FOUND_TRIANGLES: three side-lit rooms in a row,
+    one opening each, give three portals under the cap and none, with a warning naming the
+    count, when either cap is below what was found."""
+    import luxmap.core.tracing.portals as tp
+    from tests.fixtures.daylight_rooms import rooms_in_a_row
+
+    sc, _ = rooms_in_a_row(2)
+    p = prepare_portals(sc, Tracer(sc))
+    assert p is not None and p.n_groups == 3 and not sc.warnings
+    n_tri = p.n_triangles
+    for cap in ((2, 10**6), (10**6, n_tri - 1)):
+        sc, _ = rooms_in_a_row(2)
+        monkeypatch.setattr(tp, "MAX_FOUND", cap[0])
+        monkeypatch.setattr(tp, "MAX_FOUND_TRIANGLES", cap[1])
+        assert prepare_portals(sc, Tracer(sc)) is None
+        assert len(sc.warnings) == 1 and sc.warnings[0].startswith(
+            f"3 openings / glass panes ({n_tri} triangles) found"
+        ), sc.warnings

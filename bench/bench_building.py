@@ -14,6 +14,12 @@ the storey's points per randomisation, then mean ± s.e. over R). A point that d
 finish within --timeout seconds is recorded as such. Writes bench/out/building.json and
 bench/out/building_scaling.png; bench/report.py puts them into bench/README.md.
 
+    nice -n 10 .venv/bin/python bench/bench_building.py --series large_faces --timeout 3600
+
+large_faces (not run by default): issue 19's five-storey building of large faces at
+`--target-error 0.02` (LARGE_FACES), its rounds, photons, gather rays and sensor errors
+beside the times.
+
     nice -n 10 .venv/bin/python bench/bench_building.py --memory [--label CODE] [--sizes S:M,...]
 
 --memory: the map phase only (map refinement and photon sources: where the per-light direct
@@ -65,6 +71,13 @@ TARGET = dict(
 #: the target's building with a 4× coarser mesh (~260 k triangles): what fits when the target
 #: does not
 TARGET_REDUCED = dict(TARGET, mesh_m=0.27)
+#: issue 19's five-storey building of large faces (bench/building.py's defaults, walls and
+#: slabs as single quads: 160 panes, 320 downlights, 7 920 points) at `--target-error 0.02`
+#: (pooled rule, detail 'sensors', as the CLI runs it); `--series large_faces`
+LARGE_FACES = dict(
+    storeys=5, rooms=8, lights=4, desks=4, grid_m=0.5, mesh_m=50.0, desk_cells=2, site_m=10.0
+)
+LARGE_FACES_SETTINGS = dict(target_error=0.02, detail="sensors")
 QUICK = {
     "triangles": SERIES["triangles"][:3],
     "lights": SERIES["lights"][:3],
@@ -136,6 +149,28 @@ def one(params: dict, settings: dict) -> dict:
         "storeys": storeys,
         "worst_storey_relative_stderr": max((s["relative_stderr"] or 0) for s in storeys),
         "escaped_flux_fraction": res.stats["escaped_flux_fraction"],
+        **_stopping(res, st),
+    }
+
+
+def _stopping(res, st) -> dict:
+    """Under a target error: the rounds, photons, gather rays and the sensors' errors."""
+    if st.target_error is None:
+        return {}
+    import numpy as np
+
+    stop = res.stats["stopping"]
+    rel = res.sensor_stderr_lx / np.maximum(res.sensor_illuminance_lx, 1e-300)
+    return {
+        "rounds": stop["rounds"],
+        "stopped_by": stop["stopped_by"],
+        "round_s": stop.get("round_s"),
+        "photons": res.stats["photons"],
+        "gather_rays_mean": res.stats.get("gather_rays_per_sensor_mean"),
+        "gather_rays_max": res.stats.get("gather_rays_per_sensor"),
+        "sensor_relative_stderr_median": float(np.median(rel)),
+        "sensor_relative_stderr_worst": float(np.max(rel)),
+        "warnings": list(res.stats.get("warnings", []))[:3],
     }
 
 
@@ -381,11 +416,16 @@ def main(argv=None):
         with open(path) as f:
             old = json.load(f)
         out["series"] = old.get("series", {})
-        for k in ("target", "target_reduced"):
+        for k in ("target", "target_reduced", "large_faces"):
             if k in old:
                 out[k] = old[k]
         out["runs"] = old.get("runs", []) + ([old["provenance"]] if "provenance" in old else [])
     for name in a.series.split(","):
+        if name == "large_faces":
+            r = run_point(LARGE_FACES, LARGE_FACES_SETTINGS, a.timeout)
+            out[name] = dict(r, settings=LARGE_FACES_SETTINGS)
+            print(name, json.dumps(r)[:400], flush=True)
+            continue
         if name in ("target", "target_reduced"):
             st = dict(SETTINGS, photons=int(a.target_photons), scrambles=8, gather_rays=512)
             r = run_point(TARGET if name == "target" else TARGET_REDUCED, st, a.timeout)
@@ -409,7 +449,7 @@ def main(argv=None):
             now = json.load(f)
         for k, v in now.get("series", {}).items():
             out["series"].setdefault(k, v)
-        for k in ("target", "target_reduced"):
+        for k in ("target", "target_reduced", "large_faces"):
             if k in now and k not in a.series.split(","):
                 out[k] = now[k]
     run.save(out)

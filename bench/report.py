@@ -592,6 +592,10 @@ def building(r):
             "mean in ≤ 10 min on 2 cores within 8 GB)",
         ),
         ("target_reduced", "**The target's building, mesh 2× coarser** (what fits)"),
+        (
+            "large_faces",
+            "**Five storeys of large faces** (issue 19: `--target-error 0.02` in ≤ 10 min)",
+        ),
     ):
         t = r.get(key)
         if not t:
@@ -619,6 +623,14 @@ def building(r):
                     f"; map lights per element {lpe['by_importance']:.1f} by importance, "
                     f"{lpe['evaluated']:.1f} evaluated after the visibility probe "
                     f"({lpe['probe_rays_per_element']:.1f} probe rays per element)"
+                )
+            if t.get("rounds"):
+                what += (
+                    f"; {t['rounds']} rounds ({t['stopped_by']}), {t['photons']:,} photons, "
+                    f"gather rays {t['gather_rays_mean']:,.0f} a sensor over the randomisations (most "
+                    f"{t['gather_rays_max']:,}), sensors' relative s.e. median "
+                    f"{pct(t['sensor_relative_stderr_median'], 2)}, worst "
+                    f"{pct(t['sensor_relative_stderr_worst'], 2)}"
                 )
             if t.get("load_1min"):
                 what += f"; load {t['load_1min'][0]:.1f} → {t['load_1min'][1]:.1f}"

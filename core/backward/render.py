@@ -76,6 +76,13 @@ from .guiding import GatherGuide
 VARIANTS = ("preview", "map", "gather")
 SAMPLERS = ("sobol", "random")
 
+#: a round's pixels of one (start, add) are cut into at least this many batches over all
+#: groups (each at least SPLIT_MIN_RAYS rays), so that a single-group round of an image
+#: smaller than one batch keeps both cores busy; set by the round's sizes alone, never by
+#: the thread count, so the image is the same on any machine
+MIN_ROUND_BATCHES = 2
+SPLIT_MIN_RAYS = 1 << 14
+
 
 @dataclass
 class RenderSettings:
@@ -736,6 +743,17 @@ class Renderer:
             start, add = key >> 32, key & 0xFFFFFFFF
             pix_k = todo[inv == k]
             per_batch = max(1, st.batch // (add * plan.K))
+            # batches of about equal size (the last of fixed-size ones could hold a few
+            # pixels, leaving a core idle), at least MIN_ROUND_BATCHES in all where the
+            # rays allow
+            cuts = max(
+                -(-len(pix_k) // per_batch),
+                min(
+                    -(-MIN_ROUND_BATCHES // st.groups),
+                    len(pix_k) * add * plan.K // SPLIT_MIN_RAYS,
+                ),
+            )
+            per_batch = -(-len(pix_k) // max(cuts, 1))
             for g in range(st.groups):
                 if plan.padded:
                     samplers = plan.samplers[g]

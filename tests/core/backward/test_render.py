@@ -420,3 +420,27 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
     )
     for spp in (16, 64):
         assert errs[("sobol", spp)] < errs[("random", spp)]
+
+
+def test_a_single_group_round_is_cut_into_equal_batches_the_same_on_any_thread_count(cube):
+    # a one-group round of an image smaller than one batch is cut in two (both cores
+    # busy) by its size alone: the image is the same bit for bit on one thread and on two
+    from luxmap.core.backward.render import MIN_ROUND_BATCHES, SPLIT_MIN_RAYS
+    from luxmap.core.tracing.tracer import Tracer
+
+    sim, res = cube
+    cam = Camera(64, 36, lens_mm=20, matrix_world=look_at([5, 1, 5], [5, 10, 5]))
+    st = RenderSettings(target_error=None, initial_spp=4, groups=1)
+    assert cam.width * cam.height * 4 * st.gather_rays_per_sample >= 2 * SPLIT_MIN_RAYS
+    images, sizes = [], []
+    for threads in (1, 2):
+        r = Renderer(res, tracer=Tracer(res.scene, threads=threads), direct=sim.direct)
+        plan = r._sample_plan(st)
+        P = cam.width * cam.height
+        jobs, _ = r._round_jobs(
+            plan, st, np.arange(P), np.zeros(P, np.int64), np.full(P, 4, np.int64)
+        )
+        sizes.append([len(j[3]) for j in jobs])
+        images.append(r.render(cam, st).luminance_cdm2)
+    assert sizes[0] == sizes[1] == [P // MIN_ROUND_BATCHES] * MIN_ROUND_BATCHES
+    np.testing.assert_array_equal(images[0], images[1])

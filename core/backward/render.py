@@ -77,11 +77,11 @@ VARIANTS = ("preview", "map", "gather")
 SAMPLERS = ("sobol", "random")
 
 #: a round's pixels of one (start, add) are cut into at least this many batches over all
-#: groups (each at least SPLIT_MIN_RAYS rays), so that a single-group round of an image
+#: groups (each at least MIN_BATCH_RAYS rays), so that a single-group round of an image
 #: smaller than one batch keeps both cores busy; set by the round's sizes alone, never by
 #: the thread count, so the image is the same on any machine
 MIN_ROUND_BATCHES = 2
-SPLIT_MIN_RAYS = 1 << 14
+MIN_BATCH_RAYS = 1 << 14
 
 
 @dataclass
@@ -750,7 +750,7 @@ class Renderer:
                 -(-len(pix_k) // per_batch),
                 min(
                     -(-MIN_ROUND_BATCHES // st.groups),
-                    len(pix_k) * add * plan.K // SPLIT_MIN_RAYS,
+                    len(pix_k) * add * plan.K // MIN_BATCH_RAYS,
                 ),
             )
             per_batch = -(-len(pix_k) // max(cuts, 1))

@@ -26,9 +26,13 @@ from ..sampling.hashing import HALF_GATHER_STREAM, stream_seed
 CAUSTIC_MIN_HITS = 16.0
 CAUSTIC_MAX_RADIUS = 0.25
 
-#: the fewest gather rays of a part when a sensor gather is split over threads: below it
-#: the parts' fixed costs outweigh the second core
-SPLIT_MIN_RAYS = 1 << 14
+#: the fewest gather rays of a part when a sensor gather is split over threads. Each part
+#: runs its own NumPy calls, and every call releases and retakes the GIL: with two
+#: streams, each release wakes the other thread (a futex wake and a context switch, 18 %
+#: of the CPU of a 40 k-ray gather split in two), a cost per call that parts of 20 k rays
+#: (calls of 10-20 µs) do not repay. A smaller gather runs as one stream, whose ray
+#: queries still spread over the threads (Tracer._run)
+SPLIT_MIN_RAYS = 1 << 15
 
 
 def gather_sensors(

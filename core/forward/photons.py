@@ -39,6 +39,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..sampling.frames import rows_scaled
 from ..sampling.hashing import GOLDEN_GAMMA, MIX1, MIX2, hash_uniform
 from ..sampling.quadrature import QUAD_BARY, QUAD_W, bary_points
 from ..sampling.sequences import (
@@ -621,10 +622,13 @@ class PhotonTracer:
         weight = np.ones(len(pair))
         if src.direct is not None and src.partial is not None:
             pi = np.flatnonzero(src.partial[pair])
-            for k in np.unique(src.light[pair[pi]]):
-                j = pi[src.light[pair[pi]] == k]
-                nrm = self.scene.normal[prim[j]] * sgn[j, None]
-                Ex = src.direct.light_illuminance_at(src.lights[k], pos[j], nrm, prim[j])
+            light = src.light[pair[pi]]
+            for k in np.unique(light):
+                j = pi[light == k]
+                nrm = rows_scaled(np.take(self.scene.normal, prim[j], axis=0), sgn[j])
+                Ex = src.direct.light_illuminance_at(
+                    src.lights[k], np.take(pos, j, axis=0), nrm, prim[j]
+                )
                 weight[j] = Ex / np.maximum(src.irradiance_lx[pair[j]], 1e-300)
         if src.boosted:
             weight /= src.boost[pair]

@@ -53,6 +53,9 @@ OFFSET_SAFETY = 4.0
 OFFSET_FLOOR_M = 1e-9
 #: relative growth of the boxes of `Tracer.boxes` (float32 rounding: 6e-8)
 BOX_PAD_REL = 1e-5
+#: a query of at least 2 × this many rays (not within `single_threaded`) is split over the
+#: tracer's threads, in parts of about this many rays or more
+SPLIT_CHUNK_RAYS = 16384
 
 
 #: glibc mallopt parameters (malloc.h) and the values `retain_freed_memory` sets: blocks up
@@ -271,10 +274,12 @@ class Tracer:
         dist = None if dists is None else np.ascontiguousarray(dists, dtype=np.float32)
         with self._count_lock:
             self._rays[0] += n
-        chunk = 16384
+        chunk = SPLIT_CHUNK_RAYS
         if self._pool is None or n < 2 * chunk or getattr(self._local, "single", False):
             return self._embree.run(o, d, dists=dist, query=query, output=output)
-        k = min(self.threads * 4, (n + chunk - 1) // chunk)
+        # a multiple of the threads, of about equal rays: 3 parts on 2 threads would keep
+        # one thread busy twice as long as the other
+        k = self.threads * min(4, -(-n // (self.threads * chunk)))
         bounds = np.linspace(0, n, k + 1).astype(np.int64)
 
         def part(i):

@@ -425,13 +425,13 @@ def test_glossy_sphere_under_a_sky_matches_brute_force_and_qmc_needs_fewer_rays(
 def test_a_single_group_round_is_cut_into_equal_batches_the_same_on_any_thread_count(cube):
     # a one-group round of an image smaller than one batch is cut in two (both cores
     # busy) by its size alone: the image is the same bit for bit on one thread and on two
-    from luxmap.core.backward.render import MIN_ROUND_BATCHES, SPLIT_MIN_RAYS
+    from luxmap.core.backward.render import MIN_BATCH_RAYS, MIN_ROUND_BATCHES
     from luxmap.core.tracing.tracer import Tracer
 
     sim, res = cube
     cam = Camera(64, 36, lens_mm=20, matrix_world=look_at([5, 1, 5], [5, 10, 5]))
     st = RenderSettings(target_error=None, initial_spp=4, groups=1)
-    assert cam.width * cam.height * 4 * st.gather_rays_per_sample >= 2 * SPLIT_MIN_RAYS
+    assert cam.width * cam.height * 4 * st.gather_rays_per_sample >= 2 * MIN_BATCH_RAYS
     images, sizes = [], []
     for threads in (1, 2):
         r = Renderer(res, tracer=Tracer(res.scene, threads=threads), direct=sim.direct)

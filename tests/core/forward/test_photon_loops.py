@@ -82,3 +82,18 @@ def test_deposits_are_full_bincounts_bit_for_bit(n_keys):
         _deposit(dep, key, w)
         ref += np.bincount(key, w, minlength=len(ref))
         assert np.array_equal(dep, ref)
+
+
+def test_the_pair_pick_is_the_inverse_cdf_on_a_skewed_table():
+    # a few bright pairs among thousands of faint ones: one guide cell spans hundreds of
+    # pairs; the pick is still exactly the first CDF entry above u (np.searchsorted)
+    from luxmap.core.forward.photons import PhotonSources
+
+    rng = np.random.default_rng(3)
+    flux = rng.random(5000) * 1e-6
+    flux[rng.integers(0, 5000, 4)] = 1.0
+    z = np.zeros(5000, np.int64)
+    src = PhotonSources(z, z, z, z, flux, [])
+    u = np.concatenate([rng.random(20000), src.cdf[:-1], np.nextafter(src.cdf[:-1], 0)])
+    u = u[(u >= 0) & (u < 1)]
+    np.testing.assert_array_equal(src.pick(u), np.searchsorted(src.cdf, u, side="right"))

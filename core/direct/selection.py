@@ -285,7 +285,12 @@ class LightSelection:
                 done=np.zeros(C, bool),
                 L=[np.zeros(0, np.int64)] * C,
                 R=[np.zeros(0, np.int64)] * C,
-                Rp=[np.zeros(0)] * C,
+                # each cell's cumulative importance shares offset by its index, and the
+                # lists' lengths, kept as cells are probed: the CSR is rebuilt after each
+                # gather call that probed new cells, by concatenations only
+                Rcdf=[np.zeros(0)] * C,
+                nL=np.zeros(C, np.int64),
+                nR=np.zeros(C, np.int64),
                 csr=None,
             )
         g = self._gc
@@ -295,16 +300,13 @@ class LightSelection:
             self._probe_cells(new[a : a + _PROBE_CELLS])
             g["csr"] = None
         if g["csr"] is None:
-            nL = np.array([len(x) for x in g["L"]], np.int64)
-            nR = np.array([len(x) for x in g["R"]], np.int64)
-            Rcdf = [c + np.cumsum(p) for c, p in enumerate(g["Rp"])]
             cat = lambda a, dt: np.concatenate(a).astype(dt) if len(a) else np.zeros(0, dt)  # noqa: E731
             g["csr"] = (
-                np.r_[0, np.cumsum(nL)],
+                np.r_[0, np.cumsum(g["nL"])],
                 cat(g["L"], np.int64),
-                np.r_[0, np.cumsum(nR)],
+                np.r_[0, np.cumsum(g["nR"])],
                 cat(g["R"], np.int64),
-                cat(Rcdf, np.float64),
+                cat(g["Rcdf"], np.float64),
             )
         return (cell,) + g["csr"]
 
@@ -404,7 +406,8 @@ class LightSelection:
             w = B[i][rest]
             g["L"][c] = np.sort(L)
             g["R"][c] = cand[rest]
-            g["Rp"][c] = w / w.sum() if w.sum() > 0 else w
+            g["Rcdf"][c] = int(c) + np.cumsum(w / w.sum() if w.sum() > 0 else w)
+            g["nL"][c], g["nR"][c] = len(L), int(rest.sum())
         g["done"][cells] = True
         self.stats["gather_cells"] = self.stats.get("gather_cells", 0) + len(cells)
         self.stats["gather_probe_rays"] = self.stats.get("gather_probe_rays", 0) + int(

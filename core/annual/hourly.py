@@ -51,11 +51,13 @@ class HourBlock(NamedTuple):
     direct_sun_lx: np.ndarray
 
 
-def sun_factors(scene, tracer, points, normals, sun_directions) -> np.ndarray:
+def sun_factors(scene, tracer, points, normals, sun_directions, direct_light=None) -> np.ndarray:
     """(S, H) float32: the direct light per unit E_vn of suns from unit directions (H, 3)
     at points (S, 3) facing normals (S, 3): clear-glass transmittance along a shadow ray
-    to each sun (Visibility.transmittance, direct/visibility.py) times cos θ (0 behind the point)."""
-    dl = DirectLighting(scene, tracer, mirror_images=False)
+    to each sun (Visibility.transmittance, direct/visibility.py) times cos θ (0 behind the
+    point). `direct_light`: the scene's DirectLighting without mirror images, when the
+    caller keeps one (its Visibility builds an Embree scene of the clear glass)."""
+    dl = direct_light or DirectLighting(scene, tracer, mirror_images=False)
     S, H = len(points), len(sun_directions)
     out = np.zeros((S, H), np.float32)
     far = 4.0 * float(scene.extent) + 1.0
@@ -123,6 +125,10 @@ class Product:
         per block (`sun_factors`); without a scene, no direct sun."""
         c = coefficients
         self.scene, self.tracer = scene, tracer
+        #: the sun's shadow rays of every block (one glass tracer for the year)
+        self.direct_light = (
+            DirectLighting(scene, tracer, mirror_images=False) if scene is not None else None
+        )
         self.points, self.normals = c.points, c.normals
         self.sky = sky
         self.dbasis, self.ibasis = c.direct_basis, c.indirect_basis
@@ -194,6 +200,7 @@ class Product:
                     self.points,
                     self.normals,
                     sky.sun_direction[hours[has]],
+                    self.direct_light,
                 )
                 sun[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
                 E[:, :, has] += sun[None, :, has]

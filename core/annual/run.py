@@ -33,6 +33,7 @@ from typing import NamedTuple
 import numpy as np
 
 from ..cluster.dask_run import import_distributed
+from ..direct.lighting import DirectLighting
 from ..tracing.tracer import Tracer
 from ..version import __version__
 from .coefficients import CoefficientSettings, bake_coefficients, sun_bins
@@ -107,8 +108,9 @@ def sensor_points(tracer, scene):
     )
 
 
-def direct_sun_block(scene, tracer, points, normals, sky, hours) -> np.ndarray:
-    """(S, h) float32 lx: the direct sun of hours (h,) at points (S, 3) (hourly.sun_factors)."""
+def direct_sun_block(scene, tracer, points, normals, sky, hours, direct_light=None) -> np.ndarray:
+    """(S, h) float32 lx: the direct sun of hours (h,) at points (S, 3) (hourly.sun_factors;
+    `direct_light` the scene's DirectLighting without mirror images, if kept)."""
     out = np.zeros((len(points), len(hours)), np.float32)
     has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
     if len(has):
@@ -118,6 +120,7 @@ def direct_sun_block(scene, tracer, points, normals, sky, hours) -> np.ndarray:
             points,
             np.asarray(normals, dtype=np.float64),
             sky.sun_direction[hours[has]],
+            direct_light,
         )
         out[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
     return out
@@ -376,8 +379,9 @@ def run_annual(
     if len(scenes) > 1 and (len(chunks) > 1 or client is not None):
         t1 = time.perf_counter()
         pts = sensor_points(tracers[0], scene)
+        light = DirectLighting(scene, tracers[0], mirror_images=False)
         for hours in blocks:
-            sun = direct_sun_block(scene, tracers[0], pts, scene.sensor_normals, sky, hours)
+            sun = direct_sun_block(scene, tracers[0], pts, scene.sensor_normals, sky, hours, light)
             closed_all[hours] = blinds_closed(sun, st.metrics)
         timings["blinds_schedule_s"] = time.perf_counter() - t1
     year = Year(scenes, st, sky, suns, occ, daylight, blocks)

@@ -160,6 +160,18 @@ def resolve_detail(args, scene) -> str:
     return "sensors" if scene.n_sensors and not args.map else "map"
 
 
+def worst_relative_stderr(E, se) -> str:
+    """The largest standard error relative to its reading, over the sensors that read
+    light: one at 0 lx (published as 0, with its error bar) has no relative error, and
+    dividing by it printed ~1e300."""
+    lit = E > 0
+    dark = int(np.sum(~lit))
+    at_zero = f" ({dark} at 0 lx, their error bars in lx)" if dark else ""
+    if not lit.any():
+        return f"no sensor reads light{at_zero}"
+    return f"worst relative stderr {np.nanmax(se[lit] / E[lit]):.4f}{at_zero}"
+
+
 def run(args) -> int:
     if args.photon_range and not args.part:
         raise UsageError("--photon-range needs --part FILE (where the part's tallies go)")
@@ -301,8 +313,7 @@ def run_light_groups(args, scene, settings) -> int:
             )
             print(
                 f"light scene {name!r} ({dims}): {scene.n_sensors} sensors, mean {E.mean():.2f} lx, "
-                f"min {E.min():.2f}, max {E.max():.2f}; worst relative stderr "
-                f"{np.nanmax(se / np.maximum(E, 1e-300)):.4f}"
+                f"min {E.min():.2f}, max {E.max():.2f}; {worst_relative_stderr(E, se)}"
             )
     return 0
 
@@ -517,7 +528,7 @@ def report(args, scene, settings, res, first: str | None = None, final: bool = T
         show = range(n) if n <= 12 else list(range(6)) + list(range(n - 3, n))
         has_errors = bool(np.isfinite(se).any())
         worst = (
-            f"worst relative stderr {np.nanmax(se / np.maximum(E, 1e-300)):.4f}"
+            worst_relative_stderr(E, se)
             if has_errors
             else "no error bars (one randomisation: standard errors need --scrambles >= 2)"
         )

@@ -373,3 +373,16 @@ def test_cli_run_into_a_closed_stdout_keeps_its_files(tmp_path):
     err = p.stderr.read()
     assert p.wait(timeout=300) == 1 and "stdout was closed" in err and "Traceback" not in err, err
     assert len(json.loads(out.read_text())["sensors"]) > 0
+
+
+def test_worst_relative_stderr_skips_sensors_at_zero():
+    """A sensor published at 0 lx keeps its error bar in lx; the summary's worst relative
+    error is over the sensors that read light (it printed ~1e300 when one read 0)."""
+    from luxmap.core.__main__ import worst_relative_stderr
+
+    E = np.array([100.0, 0.0, 50.0])
+    se = np.array([1.0, 3.0, 2.0])
+    text = worst_relative_stderr(E, se)
+    assert "0.0400" in text and "1 at 0 lx" in text
+    assert worst_relative_stderr(np.zeros(2), np.ones(2)).startswith("no sensor reads light")
+    assert "at 0 lx" not in worst_relative_stderr(E[[0, 2]], se[[0, 2]])

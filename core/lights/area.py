@@ -161,7 +161,7 @@ class AreaLight(Light):
         self.exact = len(tri) <= EXACT_MAX_TRIANGLES
         self._corner_abs = np.abs(tri[:, 0]).max(1)  # (P,) for the plane test's tolerance
         #: per triangle its first corner and two edges (P, 3, 3), for `sample`'s points
-        self._corner_edges = np.stack([tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]], 1)
+        self.corner_edges = np.stack([tri[:, 0], tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]], 1)
         self._signal_points = None  # signal_illuminance's fixed points, made when first asked
 
     # -- built from shapes ------------------------------------------------------------
@@ -266,23 +266,36 @@ class AreaLight(Light):
         P = np.asarray(points, dtype=np.float64)
         nrm = np.asarray(normals, dtype=np.float64)
         out = np.zeros(len(P))
-        T = len(self.triangles)
-        step = max(1, chunk // T)
+        step = max(1, chunk // len(self.triangles))
         for a in range(0, len(P), step):
-            p, n = P[a : a + step], nrm[a : a + step]
-            m = len(p)
-            rel = self.triangles[None, :, :, :] - p[:, None, None, :]  # (m, T, 3, 3)
-            # emitting side, by more than float32 round-off: a point ON an emissive face
-            # (a ray's hit on an emissive mesh, which is geometry too) read just below it
-            # by round-off saw the whole face over its hemisphere, E = π L
-            tol = PLANE_TOL * (np.abs(p).max(1)[:, None] + self._corner_abs[None, :])
-            front = np.einsum("mtj,tj->mt", -rel[:, :, 0], self.normals) > tol
-            i, k = np.nonzero(front)
-            if len(i) == 0:
-                continue
-            f = projected_solid_angle(rel[i, k], n[i]) * self.luminance_cdm2[k]
-            out[a : a + m] = np.bincount(i, f, minlength=m)
+            m = len(P[a : a + step])
+            i, _, f = self._triangle_terms(P[a : a + step], nrm[a : a + step])
+            if len(i):
+                out[a : a + m] = np.bincount(i, f, minlength=m)
         return out
+
+    def unshadowed_by_triangle(self, points, normals) -> np.ndarray:
+        """Each triangle's part of `unshadowed_illuminance` (lx), (N, T): what sampling
+        the light toward a point (direct/area.py) picks its triangles by."""
+        P = np.asarray(points, dtype=np.float64)
+        out = np.zeros((len(P), len(self.triangles)))
+        i, k, f = self._triangle_terms(P, np.asarray(normals, dtype=np.float64))
+        out[i, k] = f
+        return out
+
+    def _triangle_terms(self, p, n):
+        """The (point, triangle) pairs (i, k) with point i (of p (m, 3) facing n (m, 3)) on
+        triangle k's emitting side, and their unshadowed illuminance f (lx)."""
+        rel = self.triangles[None, :, :, :] - p[:, None, None, :]  # (m, T, 3, 3)
+        # emitting side, by more than float32 round-off: a point ON an emissive face
+        # (a ray's hit on an emissive mesh, which is geometry too) read just below it
+        # by round-off saw the whole face over its hemisphere, E = π L
+        tol = PLANE_TOL * (np.abs(p).max(1)[:, None] + self._corner_abs[None, :])
+        front = np.einsum("mtj,tj->mt", -rel[:, :, 0], self.normals) > tol
+        i, k = np.nonzero(front)
+        if len(i) == 0:
+            return i, k, np.zeros(0)
+        return i, k, projected_solid_angle(rel[i, k], n[i]) * self.luminance_cdm2[k]
 
     def signal_illuminance(self, points, normals) -> np.ndarray:
         """Unshadowed illuminance (lx) at points (N, 3) facing `normals` (N, 3) for the map's
@@ -309,7 +322,7 @@ class AreaLight(Light):
             u2, u3 = (0.5 + k * 0.7548776662466927) % 1.0, (0.5 + k * 0.5698402909980532) % 1.0
             i = np.minimum(np.searchsorted(self._cdf, u1, side="right"), len(self._cdf) - 1)
             b1, b2 = triangle_points(u2, u3)
-            ce = self._corner_edges[i]
+            ce = self.corner_edges[i]
             pts = ce[:, 0] + b1[:, None] * ce[:, 1] + b2[:, None] * ce[:, 2]
             self._signal_points = (pts, self.normals[i])
         return self._signal_points
@@ -365,7 +378,7 @@ class AreaLight(Light):
         # p0 + b1·e1 + b2·e2 as one contraction over the picked triangles' rows
         c = np.empty((len(i), 3))
         c[:, 0], c[:, 1], c[:, 2] = 1.0, b1, b2
-        pts = np.einsum("nk,nkj->nj", c, np.take(self._corner_edges, i, axis=0))
+        pts = np.einsum("nk,nkj->nj", c, np.take(self.corner_edges, i, axis=0))
         return AreaSample(pts, np.take(self.normals, i, axis=0), self.weight_cd)
 
     def intensity(self, directions: np.ndarray) -> np.ndarray:

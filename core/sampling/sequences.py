@@ -221,3 +221,137 @@ def triangle_points(u1: np.ndarray, u2: np.ndarray) -> Barycentrics:
     """Uniform barycentrics (b1, b2) in a triangle from two uniforms (square-root warp)."""
     su = np.sqrt(u1)
     return Barycentrics(su * (1.0 - u2), su * u2)
+
+
+def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    return np.einsum("ij,ij->i", a, b)
+
+
+def _unit_rows(v: np.ndarray) -> np.ndarray:
+    return v / np.maximum(np.sqrt(_dot(v, v)), 1e-300)[:, None]
+
+
+def _angle_between(v1: np.ndarray, v2: np.ndarray) -> np.ndarray:
+    """Angle (N,) between unit rows (N, 3), stable near 0 and π (pbrt-v4's AngleBetween)."""
+    dm, dp = v2 - v1, v1 + v2
+    near = 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(_dot(dm, dm)), 1.0))
+    far = np.pi - 2.0 * np.arcsin(np.minimum(0.5 * np.sqrt(_dot(dp, dp)), 1.0))
+    return np.where(_dot(v1, v2) < 0, far, near)
+
+
+class SphericalTriangles(NamedTuple):
+    """What Arvo's warp needs of spherical triangles with unit corners a, b (N, 3) each:
+    the angle at a (its cosine and sine), the sum of the angles (area + π), cos of the
+    side ab, the unit direction of c orthogonal to a (N, 3), the solid angles (N,) sr."""
+
+    a: np.ndarray
+    b: np.ndarray
+    ca: np.ndarray
+    cos_alpha: np.ndarray
+    sin_alpha: np.ndarray
+    angle_sum: np.ndarray
+    cos_ab: np.ndarray
+    solid_angle: np.ndarray
+
+    def take(self, rows: np.ndarray) -> SphericalTriangles:
+        """The triangles of `rows` (M,): one per sample, when several share a triangle."""
+        return SphericalTriangles(*(np.take(f, rows, axis=0) for f in self))
+
+
+def spherical_triangles(a, b, c) -> SphericalTriangles:
+    """Spherical triangles of unit corner directions a, b, c (N, 3), prepared for
+    `spherical_triangle_sample` (the per-triangle part of the warp, done once when many
+    samples fall in one triangle)."""
+    a, b, c = (np.asarray(x, dtype=np.float64) for x in (a, b, c))
+    n_ab, n_bc, n_ca = (_unit_rows(np.cross(p, q)) for p, q in ((a, b), (b, c), (c, a)))
+    alpha = _angle_between(n_ab, -n_ca)
+    a_pi = alpha + _angle_between(n_bc, -n_ab) + _angle_between(n_ca, -n_bc)
+    ca = _unit_rows(c - _dot(c, a)[:, None] * a)
+    return SphericalTriangles(
+        a, b, ca, np.cos(alpha), np.sin(alpha), a_pi, _dot(a, b), np.maximum(a_pi - np.pi, 0.0)
+    )
+
+
+class SphericalSample(NamedTuple):
+    """Unit directions (N, 3) uniform in solid angle over spherical triangles, and the
+    triangles' solid angles (N,) sr (the density is 1 / solid angle)."""
+
+    directions: np.ndarray
+    solid_angle: np.ndarray
+
+
+def spherical_triangle_sample(tri: SphericalTriangles, u1, u2) -> SphericalSample:
+    """Directions uniform in solid angle within prepared spherical triangles `tri` (N rows)
+    from uniforms u1, u2 (N,): Arvo's warp (SIGGRAPH 1995, "Stratified sampling of
+    spherical triangles"), in pbrt-v4's numerically careful form (`SampleSphericalTriangle`).
+    u1 sweeps the area from the edge at a, u2 runs along the arc from b, so stratified
+    (u1, u2) give stratified directions. A degenerate triangle (collinear corners) has
+    solid angle 0."""
+    u1 = np.asarray(u1, dtype=np.float64)
+    u2 = np.asarray(u2, dtype=np.float64)
+    cos_a, sin_a = tri.cos_alpha, tri.sin_alpha
+    ap_pi = np.pi + u1 * (tri.angle_sum - np.pi)  # the sub-triangle's area + π
+    s_ap, c_ap = np.sin(ap_pi), np.cos(ap_pi)
+    sin_phi = s_ap * cos_a - c_ap * sin_a
+    cos_phi = c_ap * cos_a + s_ap * sin_a
+    k1 = cos_phi + cos_a
+    k2 = sin_phi - sin_a * tri.cos_ab
+    with np.errstate(divide="ignore", invalid="ignore"):
+        cos_bp = (k2 + (k2 * cos_phi - k1 * sin_phi) * cos_a) / (
+            (k2 * sin_phi + k1 * cos_phi) * sin_a
+        )
+    cos_bp = np.clip(np.nan_to_num(cos_bp, nan=1.0), -1.0, 1.0)
+    sin_bp = np.sqrt(np.maximum(1.0 - cos_bp * cos_bp, 0.0))
+    cp = cos_bp[:, None] * tri.a + sin_bp[:, None] * tri.ca
+    cos_t = 1.0 - u2 * (1.0 - _dot(cp, tri.b))
+    sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
+    cb = _unit_rows(cp - _dot(cp, tri.b)[:, None] * tri.b)
+    w = cos_t[:, None] * tri.b + sin_t[:, None] * cb
+    return SphericalSample(_unit_rows(w), tri.solid_angle)
+
+
+def spherical_triangle(a, b, c, u1, u2) -> SphericalSample:
+    """Directions uniform in solid angle within the spherical triangles of unit corner
+    directions a, b, c (N, 3), from uniforms u1, u2 (N,): `spherical_triangles` then
+    `spherical_triangle_sample`."""
+    return spherical_triangle_sample(spherical_triangles(a, b, c), u1, u2)
+
+
+def _linear(u: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Inverse CDF on [0, 1) of the density ∝ (1 − x) a + x b (a, b ≥ 0, not both 0)."""
+    with np.errstate(divide="ignore", invalid="ignore"):
+        x = u * (a + b) / (a + np.sqrt((1.0 - u) * a * a + u * b * b))
+    return np.minimum(np.nan_to_num(x, nan=0.0), ONE_MINUS)
+
+
+class BilinearSample(NamedTuple):
+    """Warped uniforms (N,) each and their density (N,) on the unit square."""
+
+    u1: np.ndarray
+    u2: np.ndarray
+    pdf: np.ndarray
+
+
+def bilinear(u1, u2, w) -> BilinearSample:
+    """Uniforms warped to the density on the unit square that interpolates the corner
+    weights w (N, 4) ≥ 0 bilinearly, w at (0, 0), (1, 0), (0, 1), (1, 1): u2 from its
+    marginal, then u1 given it (pbrt-v4 `SampleBilinear`; monotone in each coordinate,
+    so stratified uniforms stay stratified)."""
+    w = np.asarray(w, dtype=np.float64)
+    y = _linear(np.asarray(u2, dtype=np.float64), w[:, 0] + w[:, 1], w[:, 2] + w[:, 3])
+    x = _linear(
+        np.asarray(u1, dtype=np.float64),
+        (1.0 - y) * w[:, 0] + y * w[:, 2],
+        (1.0 - y) * w[:, 1] + y * w[:, 3],
+    )
+    pdf = (
+        4.0
+        * (
+            (1 - x) * (1 - y) * w[:, 0]
+            + x * (1 - y) * w[:, 1]
+            + (1 - x) * y * w[:, 2]
+            + x * y * w[:, 3]
+        )
+        / np.maximum(w.sum(1), 1e-300)
+    )
+    return BilinearSample(x, y, pdf)

@@ -237,3 +237,40 @@ def test_the_map_holds_the_panels_flux_on_the_floor():
     ref = sum(reference_lx((x, y, 0.0), "up", screen=False) for x in c for y in c) * (4 / n) ** 2
     assert got == pytest.approx(ref, rel=2e-3)
     assert sim.scene.summary()["lights"] == 1  # one light, not a grid of cells
+
+
+def test_samples_toward_the_point_are_unbiased_and_vary_less_than_by_area():
+    """The unshadowed integrand's samples (direct/area.py `_toward_point`: a triangle by its
+    share of E₀, a direction by solid angle × the receiver's cosine) average to E₀, and the
+    mean of 16 stratified ones spreads less than area sampling's (what a point in partial
+    shade pays): a 49 m panel 9 m overhead, whose far parts area sampling weights by
+    ~1e-3 of its near ones, and a 3.9 m wall panel 21 m away at 11-15° elevation."""
+    from luxmap.core.direct.area import _toward_point
+    from luxmap.core.sampling.hashing import point_uniforms
+
+    up = np.array([0.0, 0.0, 1.0])
+    cases = (
+        (AreaLight.rectangle([0, 0, 9.89], [0, 0, -1], [1, 0, 0], 49.4, 49.4, 105.0), 4.0),
+        (AreaLight.rectangle([0, -12.3, 5.05], [0, 1, 0], [1, 0, 0], 3.87, 3.87, 1.1e4), 1.5),
+    )
+    for light, x0 in zip((c[0] for c in cases), ([-9.25, 4.25, 0.8], [-5.25, 9.25, 0.8])):
+        S, R = 16, 4000
+        pts = np.array(x0) + np.c_[np.arange(R) * 1e-7, np.zeros((R, 2))]
+        nrm = np.tile(up, (R, 1))
+        U = point_uniforms(pts, 11, S).reshape(-1, 2)
+        x, nx = np.repeat(pts, S, 0), np.repeat(nrm, S, 0)
+        Et = light.unshadowed_by_triangle(pts, nrm)
+        E0 = Et.sum(1)
+        np.testing.assert_allclose(E0, light.unshadowed_illuminance(pts, nrm), rtol=1e-12)
+        toward = _toward_point(light, pts, nrm, Et, U, S).g.reshape(R, S).mean(1)
+        smp = light.sample(U[:, 0], U[:, 1])
+        v = smp.points - x
+        r2 = np.einsum("ij,ij->i", v, v)
+        cx = np.einsum("ij,ij->i", v, nx)
+        cy = -np.einsum("ij,ij->i", v, smp.normals)
+        area = np.where((cx > 0) & (cy > 0), smp.weight_cd * cx * cy / r2**2, 0.0)
+        area = area.reshape(R, S).mean(1)
+        for est in (toward, area):  # both unbiased: means within 4 s.e. of E₀
+            assert abs(est.mean() - E0[0]) < 4 * est.std() / np.sqrt(R)
+        gain = next(g for lt, g in cases if lt is light)
+        assert toward.std() * gain < area.std()

@@ -28,10 +28,10 @@ CAUSTIC_MAX_RADIUS = 0.25
 
 #: the fewest gather rays of a part when a sensor gather is split over threads. Each part
 #: runs its own NumPy calls, and every call releases and retakes the GIL: with two
-#: streams, each release wakes the other thread (a futex wake and a context switch, 18 %
-#: of the CPU of a 40 k-ray gather split in two), a cost per call that parts of 20 k rays
-#: (calls of 10-20 µs) do not repay. A smaller gather runs as one stream, whose ray
-#: queries still spread over the threads (Tracer._run)
+#: streams, each release wakes the other thread (a futex wake and a context switch), a
+#: cost per call that parts of 20 k rays (calls of 10-20 µs) do not repay. A smaller
+#: gather runs as one stream, whose ray queries still spread over the threads
+#: (Tracer._run); the figures: docs/robustness.md, "Figures behind the code's constants"
 SPLIT_MIN_RAYS = 1 << 15
 
 

@@ -36,7 +36,7 @@ from ..sampling.sequences import (
 )
 from ..scene.optics import specular_lobes
 from ..scene.shells import shell_sides
-from .portal_gather import crossed_outwards, gather_mis
+from .portal_gather import aimed_bounce, crossed_outwards, gather_mis
 
 MAX_SPECULAR_DEPTH = 24
 
@@ -178,7 +178,16 @@ class Gatherer:
     `reached` (L, 2) bool, when set: photons reached the element's neighbourhood (the map
     read across visibility edges, map_density.py smoothed); short hits bounce only there.
     Without it, only where the element read is not 0.
+
+    With portals, a short hit's further bounce aims part of its rays at the portals the
+    gather's own portal rays aim at (`aim_bounces`; portal_gather.py `aimed_bounce`): on
+    coarse meshes nearly every hit is short, and what its bounce brings back is mostly the
+    sky seen through the windows, which a couple of cosine rays find by chance.
     """
+
+    #: short hits' bounces aim at the portals too (False: cosine rays only, as the
+    #: comparison in tests/core/backward/test_aimed_bounces.py runs it)
+    aim_bounces = True
 
     def __init__(self, scene, tracer, direct, imap, caustic_lx=None, portals=None, reached=None):
         self.scene, self.tracer, self.direct, self.imap = scene, tracer, direct, imap
@@ -199,23 +208,48 @@ class Gatherer:
             self._short_m = (areas, length)
         return length
 
-    def _short_bounce(self, points, normals, secondary_lx, level, keys):
+    def _short_bounce(self, points, normals, secondary_lx, level, keys, aim=None):
         """Indirect illuminance (lx) at gather hits (M,) by SHORT_RAY_RAYS cosine rays each,
         pseudo-random numbers drawn from the hits' keys (M,) uint64 (`child_keys` of their
-        rays' path keys), so that they do not depend on which rays were traced together."""
+        rays' path keys), so that they do not depend on which rays were traced together.
+        `aim`: portals (scene/portals.py); hits with one of its corners in front of them
+        aim part of their rays there, by MIS (portal_gather.py `aimed_bounce`), and so do
+        their own bounces."""
         # SHORT_RAY_RAYS at the first level, one below: inside a closed small space (a
         # sensor in a box) every hit is short, and 2 per level would cost 2^levels rays
         K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
         m = len(points)
-        U = key_uniforms(keys, 3 * K).reshape(m, K, 3)
+        X = key_uniforms(keys, 3 * K + (aim is not None))
+        U = X[:, : 3 * K].reshape(m, K, 3)
         ray_keys = child_keys(keys[:, None], np.arange(K)[None, :]).reshape(-1)
         dirs = cosine_about(U[..., 0].ravel(), U[..., 1].ravel(), normals, K)
         # every ray leaves about +normal: each point lifted once, to that side
         orig = np.repeat(self.tracer.lift(points, normals), K, axis=0)
-        Lr = self.outgoing_luminance(
-            orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1, keys=ray_keys
+        if aim is None:
+            Lr = self.outgoing_luminance(
+                orig, dirs, secondary_lx, U[..., 2].ravel(), short_levels=level - 1, keys=ray_keys
+            )
+            return np.pi * Lr.reshape(m, K).mean(1)
+        use, dirs, weight = aimed_bounce(
+            aim, points, normals, dirs, U[..., 0], U[..., 1], X[:, 3 * K], K
         )
-        return np.pi * Lr.reshape(m, K).mean(1)
+        # the rays of the points that see no portal, and the aimed points' rays that leave
+        # in front of their surface
+        live = np.flatnonzero(np.repeat(~use, K) | (weight > 0))
+        Lr = np.zeros(m * K)
+        Lr[live] = self.outgoing_luminance(
+            orig[live],
+            dirs[live],
+            secondary_lx,
+            U[..., 2].ravel()[live],
+            short_levels=level - 1,
+            keys=ray_keys[live],
+            aim=aim,
+        )
+        Lr = Lr.reshape(m, K)
+        out = np.pi * Lr.mean(1)
+        out[use] = (Lr[use] * weight.reshape(m, K)[use]).sum(1)
+        return out
 
     def outgoing_luminance(
         self,
@@ -226,6 +260,7 @@ class Gatherer:
         short_levels: int = 0,
         outside=None,
         keys=None,
+        aim=None,
     ):
         """Luminance (cd/m²) arriving back along rays: diffuse luminance at the first
         diffuse-bearing hit plus the specular chain, (N,). `coords` (N,) uniform numbers
@@ -235,7 +270,9 @@ class Gatherer:
         (scene/portals.py); hits of rays that have crossed one outwards gather once more
         too (portal_gather.py: the site's coarse elements seen through an opening).
         `keys` (N,) uint64: the rays' path keys (hashing.py `path_keys`), from which those
-        further bounces draw their numbers; needed with `short_levels` or `outside`."""
+        further bounces draw their numbers; needed with `short_levels` or `outside`.
+        `aim`: portals the short hits' bounces aim part of their rays at (`_short_bounce`;
+        not the bounces of hits outside, which see the openings from the wrong side)."""
         sc, tr, imap = self.scene, self.tracer, self.imap
         if keys is None and (short_levels > 0 or outside is not None):
             raise ValueError("outgoing_luminance needs the rays' path keys to bounce further")
@@ -352,6 +389,7 @@ class Gatherer:
                                 secondary_lx,
                                 short_levels,
                                 child_keys(keys[idx[jj]], BOUNCE_SALT + depth),
+                                aim if self.aim_bounces else None,
                             )
                         ) / q
                 if depth == 0 and isinstance(j, slice) and len(idx) == n:

@@ -34,6 +34,20 @@ bars did not see (|z| up to 4.3 on the ceiling of the side-lit room on a ground)
 bounce reads the sky exactly and the map one bounce further; its rays are independent per
 gather (halves), so the budget's gather part covers its noise.
 
+Short hits' bounces aim at the portals too (`aimed_bounce`, Gatherer.outgoing_luminance's
+`aim`). On a coarse mesh nearly every gather hit is short (gather.py: closer than twice
+its element's size) and takes a further bounce instead of the element's mean; what that
+bounce brings back is mostly the sky through the openings, which its cosine rays (two at
+the first level, one below) find by chance, so the bounces carried the gather's variance
+at the backs of rooms (docs/daylight.md). A bounce point with a corner of the block's
+portals (those its portal rays aim at: the point's view) in front of it sends ray k of
+its K rays to them when (k + ξ)/K < PORTAL_SHARE (K = 2: one ray of each technique;
+K = 1: the technique chosen by the uniform ξ) and weighs every ray by the one-sample
+balance heuristic over the mixture (Veach 1997, §9.2.4),
+cos θ / (K ((1 − s) cos θ/π + s p_p)): unbiased whatever the portals, the cosine technique
+still covering every direction. The bounces of its rays aim alike; other points keep
+their cosine rays, with the same numbers as without portals.
+
 QMC: each technique has its own scrambled Sobol set (3 coordinates: two for the direction
 or the portal point, one reused for glass lobe choices along the specular chain), shared
 by all points and decorrelated per point by a Cranley–Patterson rotation.
@@ -126,6 +140,45 @@ def portal_view(tracer, portals, points, normals) -> np.ndarray:
         )
         view[a + i[free], q_group[j[free]]] = True
     return view
+
+
+def aimed_bounce(aim, points, normals, dirs, u0, u1, choice, k_rays: int):
+    """Short-ray bounce rays that aim at portals beside the cosine ones (module doc).
+
+    points (m, 3) facing normals (m, 3), k_rays = K rays each; dirs (m·K, 3) their cosine
+    directions (point-major) from uniforms u0, u1 (m, K), which also place the portal
+    rays' points; choice (m,) uniforms. Returns `use` (m,) bool, the points with a corner
+    of `aim` in front of their tangent plane; the directions (m·K, 3), those of the use
+    points' portal rays replaced; and weights (m·K,) such that E ≈ Σ_k weight_k L_k at a
+    use point (0 for rays that leave behind its surface; 0 for the other points, whose
+    rays stay cosine rays, E = π · mean L)."""
+    m, K = len(points), int(k_rays)
+    use = front_groups(aim, points, normals).any(axis=1)
+    weight = np.zeros((m, K))
+    if not use.any():
+        return use, dirs, weight.reshape(-1)
+    s = PORTAL_SHARE
+    rows = np.flatnonzero(use)
+    # ray k of a point aims at the portals when (k + choice) / K < s: exactly s·K of them
+    # when that is whole (K = 2: one of each), by chance otherwise (K = 1)
+    to_portal = (np.arange(K)[None, :] + choice[rows, None]) / K < s  # (u, K)
+    dirs = dirs.reshape(m, K, 3).copy()
+    i, k = np.nonzero(to_portal)
+    if len(i):
+        y, _ = aim.sample(u0[rows[i], k], u1[rows[i], k])
+        v = y - points[rows[i]]
+        dirs[rows[i], k] = v / np.maximum(np.linalg.norm(v, axis=1), 1e-300)[:, None]
+    d = dirs[rows].reshape(-1, 3)
+    x = np.repeat(points[rows], K, axis=0)
+    cos = np.einsum("ij,ij->i", d, np.repeat(normals[rows], K, axis=0))
+    live = np.flatnonzero(cos > 0)
+    # the one-sample balance heuristic over the mixture of both techniques (Veach 1997,
+    # §9.2.4), summed over the K rays: unbiased whichever technique each ray took
+    w = np.zeros(len(d))
+    c = cos[live]
+    w[live] = c / (K * ((1.0 - s) * c / np.pi + s * aim.pdf(x[live], d[live])))
+    weight[rows] = w.reshape(-1, K)
+    return use, dirs.reshape(-1, 3), weight.reshape(-1)
 
 
 def split_rays(n_rays: int) -> tuple[int, int]:
@@ -241,6 +294,7 @@ def _gather_block(
             short_levels=short_levels,
             outside=portals,
             keys=path_keys(seed, ids[a:b], G)[live],
+            aim=aim,
         )
         contrib = np.zeros(m * G)
         contrib[live] = L * cos[live] / denom

@@ -24,6 +24,7 @@ plan before a run.
 
 from __future__ import annotations
 
+from concurrent.futures import ThreadPoolExecutor
 from typing import NamedTuple
 
 import numpy as np
@@ -164,11 +165,42 @@ class Product:
             self.sun_col[c.sun_bins.functions] = np.arange(len(c.sun_bins.functions))
 
     def block(self, hours) -> HourBlock:
-        """HourBlock of hours (h,) (indices into the year)."""
+        """HourBlock of hours (h,) (indices into the year). The sun's shadow rays are traced
+        on a second thread while the sky's product is formed (the same numbers)."""
         hours = np.asarray(hours)
         sky = self.sky
+        has = (
+            np.flatnonzero(sky.direct_normal_lx[hours] > 0)
+            if self.scene is not None
+            else np.zeros(0, np.int64)
+        )
+        with ThreadPoolExecutor(1) as rays:
+            shadow = (
+                rays.submit(
+                    sun_factors,
+                    self.scene,
+                    self.tracer,
+                    self.points,
+                    self.normals,
+                    sky.sun_direction[hours[has]],
+                    self.direct_light,
+                )
+                if len(has)
+                else None
+            )
+            E = self._sky_block(hours)
+            sun = np.zeros((self.S, len(hours)), np.float32)
+            if shadow is not None:
+                f = shadow.result()
+                sun[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
+                E[:, :, has] += sun[None, :, has]
+        return HourBlock(hours, E, sun)
+
+    def _sky_block(self, hours) -> np.ndarray:
+        """(R, S, h) float32 lx: the block's sky, directly seen and inter-reflected, and
+        the inter-reflected sun (no direct sun)."""
+        sky = self.sky
         E = np.zeros((self.R, self.S, len(hours)), np.float32)
-        sun = np.zeros((self.S, len(hours)), np.float32)
         lit = np.flatnonzero(sky.diffuse_horizontal_lx[hours] > 0)
         if len(lit):
             hl = hours[lit]
@@ -191,20 +223,7 @@ class Product:
                         "(bake them with this weather's sun bins)"
                     )
                 E[:, :, lit[on]] += self.U[:, :, col] * e_vn[on].astype(np.float32)
-        if self.scene is not None:
-            has = np.flatnonzero(sky.direct_normal_lx[hours] > 0)
-            if len(has):
-                f = sun_factors(
-                    self.scene,
-                    self.tracer,
-                    self.points,
-                    self.normals,
-                    sky.sun_direction[hours[has]],
-                    self.direct_light,
-                )
-                sun[:, has] = f * sky.direct_normal_lx[hours[has]].astype(np.float32)
-                E[:, :, has] += sun[None, :, has]
-        return HourBlock(hours, E, sun)
+        return E
 
     def blocks(self, hours=None, size: int = BLOCK_HOURS):
         """HourBlocks over hours (default the whole year) in blocks of `size`."""

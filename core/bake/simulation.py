@@ -51,6 +51,7 @@ from ..backward.gather import (
 from ..backward.portal_gather import portal_view
 from ..backward.sensor_gather import CAUSTIC_MAX_RADIUS, CAUSTIC_MIN_HITS, gather_sensors
 from ..backward.sensor_origins import boundary_limit_points
+from ..direct.area import SENSOR_EXACT_PAIRS
 from ..direct.lighting import (
     DirectLighting,
     light_placement_warnings,
@@ -921,8 +922,12 @@ class Simulation:
         key = (r, salt) if self.direct.has_sampled_lights else None
         if key not in cache:
             seed = None if key is None else stream_seed(self.seeds[r], SAMPLED_DIRECT_STREAM, salt)
+            # all sensors at once, emissive meshes with their exact E₀ where affordable
             cache[key] = self.direct.illuminance_at(
-                self._sensor_points(), self.scene.sensor_normals, seed=seed
+                self._sensor_points(),
+                self.scene.sensor_normals,
+                seed=seed,
+                exact_pairs=SENSOR_EXACT_PAIRS,
             )
             air = (
                 self._probe().leaf < 0

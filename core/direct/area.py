@@ -36,6 +36,10 @@ from ..sampling.sequences import (
 AREA_SAMPLES = 16
 #: area-light samples traced at once (bounds the temporaries of the map's many points)
 _AREA_BATCH = 1 << 17
+#: an emissive mesh of more triangles than `EXACT_MAX_TRIANGLES` still gets its exact E₀
+#: (and samples toward the point) at a fixed set of points, the sensors, when points ×
+#: triangles is at most this: its cost is then a fraction of a second per randomisation
+SENSOR_EXACT_PAIRS = 1 << 20
 #: solid angles (sr) outside which a triangle is area-sampled: Arvo's warp loses
 #: precision for tiny triangles and near the whole hemisphere (pbrt-v4's bounds)
 SPHERICAL_MIN_SR, SPHERICAL_MAX_SR = 3e-4, 6.22
@@ -120,12 +124,12 @@ def _toward_point(light, pts, nrm, Et, U, S: int) -> _Samples:
     return _Samples(y, nt, g)
 
 
-def _blocks(light, points, normals, E0, step):
+def _blocks(light, exact: bool, points, normals, E0, step):
     """The points an area light may light, in blocks of at most `step`: their indices j,
-    for exact lights their triangles' unshadowed illuminance Et (m, T) and E₀ (m,) (the
+    when `exact` their triangles' unshadowed illuminance Et (m, T) and E₀ (m,) (the
     caller's `E0` where given, else ΣEt), else None, None."""
     n = len(points)
-    if not light.exact:
+    if not exact:
         to_c = light.position[None, :] - points  # facing the light's bounding sphere
         idx = np.flatnonzero(np.einsum("ij,ij->i", to_c, normals) > -light.radius_m)
         for a in range(0, len(idx), step):
@@ -151,6 +155,7 @@ def area_illuminance(
     samples=None,
     umbra_zero: bool = False,
     E0=None,
+    exact_pairs: int = 0,
 ) -> np.ndarray:
     """Direct illuminance (lx) of an area light at points (N, 3) facing unit `normals`
     (N, 3), with shadow rays of `visibility` (a `Visibility`), (N,): its
@@ -158,7 +163,9 @@ def area_illuminance(
     the plain sampled estimate for large meshes. `umbra_zero`: a point none of whose
     samples sees the light reads 0 (the map's rule: no negative light in umbrae, at a
     bias bounded by the part of the light no sample found). `E0`: the exact unshadowed
-    values (N,) when the caller has them."""
+    values (N,) when the caller has them. `exact_pairs`: a light of more triangles than
+    EXACT_MAX_TRIANGLES is treated as exact too when N × its triangles is at most this
+    (for a fixed set of points, so that any split of a run decides alike)."""
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     prim = None if prim is None else np.asarray(prim)
@@ -167,14 +174,15 @@ def area_illuminance(
     if n == 0:
         return out
     S = AREA_SAMPLES if samples is None else max(1, int(samples))
+    exact = light.exact or n * len(light.triangles) <= exact_pairs
     step = max(1, _AREA_BATCH // S)
     tracer = visibility.tracer
-    for j, Et, E0j in _blocks(light, points, normals, E0, step):
+    for j, Et, E0j in _blocks(light, exact, points, normals, E0, step):
         m = len(j)
         U = point_uniforms(points[j], 0 if seed is None else seed, S).reshape(-1, 2)
         x = np.repeat(points[j], S, axis=0)
         nx = np.repeat(normals[j], S, axis=0)
-        if light.exact:
+        if exact:
             smp = _toward_point(light, points[j], normals[j], Et, U, S)
             g = smp.g
         else:
@@ -187,7 +195,7 @@ def area_illuminance(
         r = np.sqrt(r2)
         with np.errstate(divide="ignore", invalid="ignore"):
             cy = -np.einsum("ij,ij->i", v, smp.normals) / r
-            if not light.exact:
+            if not exact:
                 cx = np.einsum("ij,ij->i", v, nx) / r
                 g = np.where((cx > 0) & (cy > 0) & (r2 > 1e-24), smp.weight_cd * cx * cy / r2, 0.0)
         live = np.flatnonzero(g > 0)

@@ -78,15 +78,25 @@ def facing_points(light, points, normals):
 
 
 def light_illuminance(
-    light, points, normals, visibility, prim=None, seed=None, samples: int | None = None
+    light,
+    points,
+    normals,
+    visibility,
+    prim=None,
+    seed=None,
+    samples: int | None = None,
+    exact_pairs: int = 0,
 ) -> np.ndarray:
     """Direct illuminance (lx) of one light at points (N, 3) facing unit `normals` (N, 3),
     (N,), with shadow rays of `visibility` (a `Visibility`) from scene triangles `prim`
-    (N,) or None; `seed` and `samples` set an area light's sampling (area.py)."""
+    (N,) or None; `seed`, `samples` and `exact_pairs` set an area light's sampling
+    (area.py)."""
     if light.is_image:
         return image_illuminance(light, points, normals, visibility, prim)
     if light.is_area:
-        return area_illuminance(light, points, normals, visibility, prim, seed, samples)
+        return area_illuminance(
+            light, points, normals, visibility, prim, seed, samples, exact_pairs=exact_pairs
+        )
     out = np.zeros(len(points))
     if len(points) == 0:
         return out

@@ -83,6 +83,7 @@ class DirectLighting:
         seed=None,
         samples: int | None = None,
         select: float | None = None,
+        exact_pairs: int = 0,
     ):
         """Direct illuminance (lx) at points (N,3) on a surface facing unit `normals` (N,3).
 
@@ -92,7 +93,9 @@ class DirectLighting:
         (default `AREA_SAMPLES`) set the sampling of area lights (area.py).
         `select`: lights chosen by importance (`LightSelection.gather_pairs` with split = select; an
         unbiased estimate of the same sum, a few shadow rays per point however many lights
-        there are); None: every light. Returns (N,) or, with per_light, (n_lights, N).
+        there are); None: every light. `exact_pairs`: emissive meshes' exact E₀ for a
+        fixed set of points (area.py `SENSOR_EXACT_PAIRS`; not with `select`).
+        Returns (N,) or, with per_light, (n_lights, N).
         """
         points = np.asarray(points, dtype=np.float64)
         normals = np.asarray(normals, dtype=np.float64)
@@ -102,11 +105,15 @@ class DirectLighting:
         if not per_light:
             out = np.zeros(n)
             for light in self.lights:
-                out += self.light_illuminance_at(light, points, normals, prim, seed, samples)
+                out += self.light_illuminance_at(
+                    light, points, normals, prim, seed, samples, exact_pairs
+                )
             return out
         out = np.zeros((len(self.lights), n))
         for k, light in enumerate(self.lights):
-            out[k] = self.light_illuminance_at(light, points, normals, prim, seed, samples)
+            out[k] = self.light_illuminance_at(
+                light, points, normals, prim, seed, samples, exact_pairs
+            )
         return out
 
     def _selected_illuminance_at(self, points, normals, prim, seed, samples, split) -> np.ndarray:
@@ -171,11 +178,20 @@ class DirectLighting:
         return any(light.is_area for light in self.lights)
 
     def light_illuminance_at(
-        self, light, points, normals, prim=None, seed=None, samples: int | None = None
+        self,
+        light,
+        points,
+        normals,
+        prim=None,
+        seed=None,
+        samples: int | None = None,
+        exact_pairs: int = 0,
     ) -> np.ndarray:
         """Direct illuminance (lx) of one light at points facing `normals`, (N,)
         (illuminance.py `light_illuminance`)."""
-        return light_illuminance(light, points, normals, self.visibility, prim, seed, samples)
+        return light_illuminance(
+            light, points, normals, self.visibility, prim, seed, samples, exact_pairs
+        )
 
     def air_image_illuminance_at(self, points, normals) -> np.ndarray:
         """Illuminance (N,) lx of the image sources above `surface_order` (lights/mirror_images.py)

@@ -59,9 +59,10 @@ def _quad(x1, x2, y1, y2, z, up=True):
     return V, F
 
 
-def _scene(sensors, normals, screen=True):
+def _scene(sensors, normals, screen=True, light=None):
     """A black floor (4 × 4 m) and, when `screen`, an opaque black screen at HOLE's height
-    with HOLE cut out (4 rectangles); black, so every reading is direct light."""
+    with HOLE cut out (4 rectangles); black, so every reading is direct light. `light`:
+    another light than the panel."""
     parts = [_quad(-2, 2, -2, 2, 0.0)]
     if screen:
         hx1, hx2, hy1, hy2, zs = HOLE
@@ -69,7 +70,8 @@ def _scene(sensors, normals, screen=True):
             parts.append(_quad(*q, zs, up=False))
     V = np.concatenate([p[0] for p in parts])
     F = np.concatenate([p[1] + 4 * k for k, p in enumerate(parts)])
-    return Scene(V, F, 0, [Material("black", 0.0)], [_panel()], sensors, normals)
+    lights = [_panel() if light is None else light]
+    return Scene(V, F, 0, [Material("black", 0.0)], lights, sensors, normals)
 
 
 def _points():
@@ -274,3 +276,31 @@ def test_samples_toward_the_point_are_unbiased_and_vary_less_than_by_area():
             assert abs(est.mean() - E0[0]) < 4 * est.std() / np.sqrt(R)
         gain = next(g for lt, g in cases if lt is light)
         assert toward.std() * gain < area.std()
+
+
+def test_a_large_emissive_mesh_is_exact_at_unoccluded_sensors():
+    """The panel as a mesh of 2 × 8 × 8 = 128 triangles (over EXACT_MAX_TRIANGLES: sampled
+    plainly elsewhere) gets its exact E₀ at the sensors (`exact_pairs`, as the bake's
+    sensors ask): no noise where nothing occludes it, the closed form to 1e-9; sampled
+    plainly the same points are off by more than 0.1 %."""
+    from luxmap.core.direct.area import SENSOR_EXACT_PAIRS
+    from luxmap.core.lights.area import EXACT_MAX_TRIANGLES
+
+    x1, x2, y1, y2, h = LIGHT
+    xs, ys = np.linspace(x1, x2, 9), np.linspace(y1, y2, 9)
+    tri = []
+    for i in range(8):
+        for j in range(8):
+            a, b = [xs[i], ys[j], h], [xs[i + 1], ys[j], h]
+            c, d = [xs[i + 1], ys[j + 1], h], [xs[i], ys[j + 1], h]
+            tri += [[a, c, b], [a, d, c]]  # facing down
+    mesh = AreaLight(np.array(tri), L_CDM2, name="mesh panel")
+    assert not mesh.exact and len(mesh.triangles) > EXACT_MAX_TRIANGLES
+    P, N, facing = _points()
+    sc = _scene(P, N, screen=False, light=mesh)
+    d = DirectLighting(sc, Tracer(sc))
+    ref = np.array([reference_lx(p, f, screen=False) for p, f in zip(P, facing)])
+    got = d.illuminance_at(P, N, seed=3, exact_pairs=SENSOR_EXACT_PAIRS)
+    np.testing.assert_allclose(got, ref, rtol=1e-9, atol=1e-9)
+    plain = d.illuminance_at(P, N, seed=3)
+    assert np.max(np.abs(plain - ref) / np.maximum(ref, 1.0)) > 1e-3

@@ -227,3 +227,38 @@ def test_portal_clusters_are_adjacent_portals_at_most_the_bound():
         assert len(xs) * len(zs) == 10 and np.allclose(np.diff(xs), 1.5)  # a block
     assert np.all(np.diff([np.flatnonzero(lab == c)[0] for c in range(16)]) > 0)
     np.testing.assert_array_equal(portal_clusters(P[:16], 16), np.arange(16))
+
+
+def test_beyond_the_bound_the_pilot_groups_portals_by_cluster():
+    """allocation.pair_groups: 100 windows in a row (portal pairs, one each, and the site's
+    sky) make 1 + PILOT_PORTAL_GROUPS groups, each portal's pair in the group of its
+    cluster of neighbours; 64 windows keep a group each, named as before."""
+    from types import SimpleNamespace
+
+    from luxmap.core.forward import allocation
+    from luxmap.core.forward.photons import ENVIRONMENT_EMISSION
+    from luxmap.core.forward.portal_photons import PORTAL_EMISSION
+    from luxmap.core.scene.portals import Portals
+
+    def windows(n):
+        sq = np.array([[0, 0, 0], [1, 0, 0], [1, 0, 1], [0, 0, 0], [1, 0, 1], [0, 0, 1.0]])
+        T = np.concatenate([sq.reshape(2, 3, 3) + [1.5 * k, 0, 0] for k in range(n)])
+        src = SimpleNamespace(
+            kind=np.r_[ENVIRONMENT_EMISSION, np.full(n, PORTAL_EMISSION)],
+            leaf=np.r_[-1, np.arange(n)[::-1]],  # pairs in any order
+            side=np.zeros(n + 1, np.int64),
+        )
+        return src, Portals(T, np.repeat(np.arange(n), 2))
+
+    src, por = windows(100)
+    g, names = allocation.pair_groups(src, None, np.zeros((4, 3)), None, por)
+    assert len(names) == 1 + allocation.PILOT_PORTAL_GROUPS and names[0] == "site sky"
+    assert g[0] == 0 and set(g[1:]) == set(range(1, len(names)))
+    x = 1.5 * src.leaf[1:]  # each portal's position along the row
+    for k in range(1, len(names)):
+        xs = np.sort(x[g[1:] == k])
+        assert 1 <= len(xs) <= 2 and np.allclose(np.diff(xs), 1.5)  # neighbours
+    src, por = windows(64)
+    g, names = allocation.pair_groups(src, None, np.zeros((4, 3)), None, por)
+    assert names == ["site sky"] + [f"portal {k}" for k in range(64)]
+    np.testing.assert_array_equal(g[1:], 1 + src.leaf[1:])

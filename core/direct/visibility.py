@@ -175,10 +175,12 @@ class Visibility:
         # into a corner's edge is mirrored in both planes at once; traced on, it would start
         # on the plane and miss it)
         n_b = np.broadcast_to(source.plane_normal, origins.shape)
-        s0 = (origins - source.plane_point) @ source.plane_normal
+        # einsum, not `@`: a matrix-vector product goes to OpenBLAS, whose worker thread then
+        # spins for milliseconds on the core the bake's other thread wants
+        s0 = np.einsum("ij,j->i", origins - source.plane_point, source.plane_normal)
         e = np.flatnonzero(
             (np.abs(s0) <= 4 * tr.offset_distance(origins, n_b))
-            & (directions @ source.plane_normal < 0)
+            & (np.einsum("ij,j->i", directions, source.plane_normal) < 0)
         )
         e = e[source.within_aperture(origins[e])]
         rest = np.ones(len(origins), bool)

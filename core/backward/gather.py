@@ -36,7 +36,13 @@ from ..sampling.sequences import (
 )
 from ..scene.optics import specular_lobes
 from ..scene.shells import shell_sides
-from .portal_gather import aimed_bounce, crossed_outwards, gather_mis
+from .portal_gather import (
+    AIMED_SURVIVAL,
+    aimed_bounce,
+    crossed_outwards,
+    front_groups,
+    gather_mis,
+)
 
 MAX_SPECULAR_DEPTH = 24
 
@@ -368,11 +374,18 @@ class Gatherer:
                         else self.reached[leaf, side]
                     )
                     short = np.flatnonzero((t[j] < self._short_length()[leaf]) & arrived & ~far)
-                    q = 1.0 if short_levels >= SHORT_RAY_LEVELS else SHORT_RAY_SURVIVAL
-                    if len(short) and q < 1.0:
+                    bounce_aim = aim if self.aim_bounces else None
+                    q = np.ones(len(short))
+                    if len(short) and short_levels < SHORT_RAY_LEVELS:
                         jr = np.arange(len(pos))[j][short]
+                        q[:] = SHORT_RAY_SURVIVAL
+                        if bounce_aim is not None:  # hits whose bounce aims survive more often
+                            q[front_groups(bounce_aim, pos[jr], n_side[jr]).any(axis=1)] = (
+                                AIMED_SURVIVAL
+                            )
                         ur = key_uniforms(child_keys(keys[idx[jr]], SHORT_ROULETTE_SALT + depth), 1)
-                        short = short[ur[:, 0] < q]
+                        keep = ur[:, 0] < q
+                        short, q = short[keep], q[keep]
                     if len(short):
                         jj = np.arange(len(pos))[j][short]
                         cau = (
@@ -389,7 +402,7 @@ class Gatherer:
                                 secondary_lx,
                                 short_levels,
                                 child_keys(keys[idx[jj]], BOUNCE_SALT + depth),
-                                aim if self.aim_bounces else None,
+                                bounce_aim,
                             )
                         ) / q
                 if depth == 0 and isinstance(j, slice) and len(idx) == n:

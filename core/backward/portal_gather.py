@@ -41,11 +41,12 @@ bounce brings back is mostly the sky through the openings, which its cosine rays
 the first level, one below) find by chance, so the bounces carried the gather's variance
 at the backs of rooms (docs/daylight.md). A bounce point with a corner of the block's
 portals (those its portal rays aim at: the point's view) in front of it sends ray k of
-its K rays to them when (k + ξ)/K < PORTAL_SHARE (K = 2: one ray of each technique;
-K = 1: the technique chosen by the uniform ξ) and weighs every ray by the one-sample
-balance heuristic over the mixture (Veach 1997, §9.2.4),
-cos θ / (K ((1 − s) cos θ/π + s p_p)): unbiased whatever the portals, the cosine technique
-still covering every direction. The bounces of its rays aim alike; other points keep
+its K rays to them when (k + ξ)/K < s (the first level: K = 2, s = PORTAL_SHARE, one ray
+of each technique; below: K = 1, s = DEEP_PORTAL_SHARE, the technique chosen by the
+uniform ξ) and weighs every ray by the one-sample balance heuristic over the mixture
+(Veach 1997, §9.2.4), cos θ / (K ((1 − s) cos θ/π + s p_p)): unbiased whatever the
+portals, the cosine technique still covering every direction. The bounces of its rays
+aim alike, and their roulette spares them more often (AIMED_SURVIVAL); other points keep
 their cosine rays, with the same numbers as without portals.
 
 QMC: each technique has its own scrambled Sobol set (3 coordinates: two for the direction
@@ -66,8 +67,19 @@ from ..sampling.sequences import (
     to_world,
 )
 
-#: share of the gather rays aimed at portals (for points that see one)
+#: share of the gather rays aimed at portals (for points that see one), and of the
+#: short-ray bounces' rays at their first level (`aimed_bounce`)
 PORTAL_SHARE = 0.5
+#: below the first level a bounce of one ray aims at the portals with probability
+#: DEEP_PORTAL_SHARE, and a short hit whose bounce aims survives the roulette with
+#: probability AIMED_SURVIVAL (gather.py SHORT_RAY_SURVIVAL otherwise): (1 − share) ×
+#: survival = 1/2 = SHORT_RAY_SURVIVAL keeps a cosine ray's weight over its survival
+#: (π / ((1 − share) · survival)) at what it is without aiming. At share 1/2 and survival 1/2
+#: it doubled each level, and the few chains of bounces that survived every level and
+#: found a bright surface carried 4ρ per level instead of 2ρ: rare spikes of several
+#: times a sensor's reading
+DEEP_PORTAL_SHARE = 1.0 / 3.0
+AIMED_SURVIVAL = 0.75
 #: barycentric coordinates (K, 3) of the visibility probes on each portal triangle: the
 #: centroid and three points 70 % of the way to each corner
 PROBE_BARYCENTRIC = np.array(
@@ -157,7 +169,7 @@ def aimed_bounce(aim, points, normals, dirs, u0, u1, choice, k_rays: int):
     weight = np.zeros((m, K))
     if not use.any():
         return use, dirs, weight.reshape(-1)
-    s = PORTAL_SHARE
+    s = PORTAL_SHARE if K > 1 else DEEP_PORTAL_SHARE
     rows = np.flatnonzero(use)
     # ray k of a point aims at the portals when (k + choice) / K < s: exactly s·K of them
     # when that is whole (K = 2: one of each), by chance otherwise (K = 1)

@@ -52,7 +52,7 @@ def test_bounce_reads_the_sky_through_the_opening_unbiased(level):
         assert np.all(np.abs(z) < 4.5), z
         spread[aim is None] = E.std(1) / ref
     K = SHORT_RAY_RAYS if level == SHORT_RAY_LEVELS else 1
-    # the cosine rays' spread is 3.7–16 per ray, the aimed 1.0–1.5 (K = 1), 0.2–0.8 (K = 2)
+    # the cosine rays' spread is 3.7–16 per ray, the aimed 1.4–2.0 (K = 1), 0.2–0.8 (K = 2)
     assert np.all(spread[False] < (0.5 if K == 1 else 0.3) * spread[True]), spread
 
 

@@ -293,14 +293,18 @@ def reference_lx_of(light, points):
     return light.unshadowed_illuminance(points, np.tile([0, 0, 1.0], (len(points), 1)))[0]
 
 
-def test_a_many_faced_emitter_is_sampled_plainly_with_honest_error_bars(tmp_path):
+def test_a_many_faced_emitter_has_honest_error_bars(tmp_path):
     """The same panel as 8 × 4 faces, both sides: 128 triangles, over the 64 up to which
-    the unshadowed part is exact (core EXACT_MAX_TRIANGLES), so every lit sensor is
-    sampled (~10 % standard error at 16 × 16 samples) and its error bar must cover it."""
+    the unshadowed part is exact at every point (core EXACT_MAX_TRIANGLES). The sensors
+    still get it (core direct/area.py SENSOR_EXACT_PAIRS), so every lit sensor in partial
+    shade is sampled and its error bar must cover it, and the fully shadowed ones read
+    0 within theirs (the exact part less the sampled shadowing)."""
     P, facing, E, se = baked(tmp_path, "EMISSION", seed=1, faces=(8, 4))
     ref = np.array([reference_lx(p, f) for p, f in zip(P, facing)])
     lit = ref > 0
-    assert np.all(se[lit] > 0) and np.all(E[~lit] == 0)  # no exact part: all lit ones noisy
-    z = (E[lit] - ref[lit]) / se[lit]
+    assert np.all(se[lit] > 0)
+    noisy = se > 1e-9 * np.maximum(ref, 1.0)
+    z = (E[noisy] - ref[noisy]) / se[noisy]
     assert len(z) > 30 and np.max(np.abs(z)) < 4.5
     assert 0.6 < np.sqrt(np.mean(z**2)) < 1.6
+    np.testing.assert_allclose(E[~noisy], ref[~noisy], atol=1e-6)

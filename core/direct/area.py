@@ -4,7 +4,8 @@ E(x) = E₀(x) − (1/S) Σ_s g_s (1 − T_s), with E₀ the exact unshadowed il
 (Lambert's formula) as a control variate and S samples g_s of the unshadowed integrand,
 each an unbiased estimate of E₀ (T_s the shadow ray's transmittance): exact where the
 light is unoccluded, unbiased elsewhere. For lights of at most `EXACT_MAX_TRIANGLES`
-triangles the samples are drawn toward the point (`_toward_point`): a triangle with
+triangles the samples are drawn toward the point (`_toward_point`; not for the map's
+element averages, `toward`): a triangle with
 probability ∝ its part of E₀, then a direction uniform in the solid angle it subtends
 (Arvo's spherical-triangle warp), so g_s = E₀ · cos θ_x · Ω / PSA varies only as the
 receiver's cosine over the triangle (area sampling of a large panel weights its far
@@ -124,11 +125,17 @@ def _toward_point(light, pts, nrm, Et, U, S: int) -> _Samples:
     return _Samples(y, nt, g)
 
 
-def _blocks(light, exact: bool, points, normals, E0, step):
+def _blocks(light, exact: bool, toward: bool, points, normals, E0, step):
     """The points an area light may light, in blocks of at most `step`: their indices j,
-    when `exact` their triangles' unshadowed illuminance Et (m, T) and E₀ (m,) (the
-    caller's `E0` where given, else ΣEt), else None, None."""
+    when `exact` E₀ (m,) (the caller's `E0` where given) and with `toward` their
+    triangles' unshadowed illuminance Et (m, T) (E₀ = ΣEt when not given), else None."""
     n = len(points)
+    if exact and not toward:
+        E0 = light.unshadowed_illuminance(points, normals) if E0 is None else E0
+        idx = np.flatnonzero(E0 > 0)
+        for a in range(0, len(idx), step):
+            yield idx[a : a + step], None, E0[idx[a : a + step]]
+        return
     if not exact:
         to_c = light.position[None, :] - points  # facing the light's bounding sphere
         idx = np.flatnonzero(np.einsum("ij,ij->i", to_c, normals) > -light.radius_m)
@@ -156,6 +163,7 @@ def area_illuminance(
     umbra_zero: bool = False,
     E0=None,
     exact_pairs: int = 0,
+    toward: bool = True,
 ) -> np.ndarray:
     """Direct illuminance (lx) of an area light at points (N, 3) facing unit `normals`
     (N, 3), with shadow rays of `visibility` (a `Visibility`), (N,): its
@@ -165,7 +173,10 @@ def area_illuminance(
     bias bounded by the part of the light no sample found). `E0`: the exact unshadowed
     values (N,) when the caller has them. `exact_pairs`: a light of more triangles than
     EXACT_MAX_TRIANGLES is treated as exact too when N × its triangles is at most this
-    (for a fixed set of points, so that any split of a run decides alike)."""
+    (for a fixed set of points, so that any split of a run decides alike). `toward`
+    False: an exact light sampled by area × luminance all the same (the map's element
+    averages: 7 points × 16 samples per element average the per-sample spread away,
+    and there the cost of sampling toward each point outweighs its gain, docs/lights.md)."""
     points = np.asarray(points, dtype=np.float64)
     normals = np.asarray(normals, dtype=np.float64)
     prim = None if prim is None else np.asarray(prim)
@@ -177,12 +188,13 @@ def area_illuminance(
     exact = light.exact or n * len(light.triangles) <= exact_pairs
     step = max(1, _AREA_BATCH // S)
     tracer = visibility.tracer
-    for j, Et, E0j in _blocks(light, exact, points, normals, E0, step):
+    toward = toward and exact
+    for j, Et, E0j in _blocks(light, exact, toward, points, normals, E0, step):
         m = len(j)
         U = point_uniforms(points[j], 0 if seed is None else seed, S).reshape(-1, 2)
         x = np.repeat(points[j], S, axis=0)
         nx = np.repeat(normals[j], S, axis=0)
-        if exact:
+        if toward:
             smp = _toward_point(light, points[j], normals[j], Et, U, S)
             g = smp.g
         else:
@@ -195,7 +207,7 @@ def area_illuminance(
         r = np.sqrt(r2)
         with np.errstate(divide="ignore", invalid="ignore"):
             cy = -np.einsum("ij,ij->i", v, smp.normals) / r
-            if not exact:
+            if not toward:
                 cx = np.einsum("ij,ij->i", v, nx) / r
                 g = np.where((cx > 0) & (cy > 0) & (r2 > 1e-24), smp.weight_cd * cx * cy / r2, 0.0)
         live = np.flatnonzero(g > 0)

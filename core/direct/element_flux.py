@@ -132,6 +132,7 @@ def element_flux(
             samples=area_samples,
             umbra_zero=True,
             E0=E0,
+            toward=False,
         )
     else:
         allv = light_illuminance(light, all_pts, all_n, visibility, prim)

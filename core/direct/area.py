@@ -57,9 +57,10 @@ class _Samples:
         self.points, self.normals, self.g = points, normals, g
 
 
-def _toward_point(light, pts, nrm, Et, U, S: int) -> _Samples:
-    """S samples each for points pts (m, 3) facing nrm (m, 3) whose triangles' unshadowed
-    illuminance is Et (m, T) lx, from uniforms U (m·S, 2), point by point: a triangle with
+def _toward_point(light, pts, nrm, x, nx, Et, U, S: int) -> _Samples:
+    """S samples each for points pts (m, 3) facing nrm (m, 3) (x, nx (m·S, 3): each row
+    repeated S times) whose triangles' unshadowed illuminance is Et (m, T) lx, from
+    uniforms U (m·S, 2), point by point: a triangle with
     probability Et_k / ΣEt by U[:, 0], renormalised, then a direction uniform in its solid
     angle Ω warped bilinearly by the receiver's cosine at its corners (density p on the
     unit square), or a point uniform on it (see `SPHERICAL_MIN_SR`);
@@ -79,8 +80,6 @@ def _toward_point(light, pts, nrm, Et, U, S: int) -> _Samples:
     Ek = Et.ravel()[q]
     Lk = light.luminance_cdm2[k]
     nt = light.normals[k]
-    nx = np.take(nrm, of, axis=0)
-    x = np.take(pts, of, axis=0)
     # the warp's per-triangle part once per (point, triangle) pair when samples share
     # pairs (a rectangle's 2 triangles, 16 samples), else per sample
     shared = T < S
@@ -195,7 +194,7 @@ def area_illuminance(
         x = np.repeat(points[j], S, axis=0)
         nx = np.repeat(normals[j], S, axis=0)
         if toward:
-            smp = _toward_point(light, points[j], normals[j], Et, U, S)
+            smp = _toward_point(light, points[j], normals[j], x, nx, Et, U, S)
             g = smp.g
         else:
             smp = light.sample(U[:, 0], U[:, 1])

@@ -31,6 +31,11 @@ def unit_vector(v, what: str) -> np.ndarray:
     return v / n
 
 
+def unit_rows(v: np.ndarray) -> np.ndarray:
+    """Rows of v (N, 3) scaled to unit length (zero rows stay zero)."""
+    return v / np.maximum(np.sqrt(np.einsum("ij,ij->i", v, v)), 1e-300)[:, None]
+
+
 def orthonormal_basis(n: np.ndarray) -> TangentFrame:
     """Tangent frames (t, b) for unit normals (N,3) (Duff et al. 2017, branchless)."""
     sign = np.where(n[:, 2] >= 0.0, 1.0, -1.0)

@@ -14,7 +14,10 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .frames import to_world  # noqa: F401  (re-exported: warps and frames used together)
+from .frames import (
+    to_world,  # noqa: F401  (re-exported: warps and frames used together)
+    unit_rows,
+)
 from .hashing import RANDOM_SAMPLER_STREAM, SOBOL_SCRAMBLE_KEY
 from .sobol import MAX_DIMENSION, Scramble
 
@@ -227,10 +230,6 @@ def _dot(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.einsum("ij,ij->i", a, b)
 
 
-def _unit_rows(v: np.ndarray) -> np.ndarray:
-    return v / np.maximum(np.sqrt(_dot(v, v)), 1e-300)[:, None]
-
-
 def _angle_between(v1: np.ndarray, v2: np.ndarray) -> np.ndarray:
     """Angle (N,) between unit rows (N, 3), stable near 0 and π (pbrt-v4's AngleBetween)."""
     dm, dp = v2 - v1, v1 + v2
@@ -263,10 +262,10 @@ def spherical_triangles(a, b, c) -> SphericalTriangles:
     `spherical_triangle_sample` (the per-triangle part of the warp, done once when many
     samples fall in one triangle)."""
     a, b, c = (np.asarray(x, dtype=np.float64) for x in (a, b, c))
-    n_ab, n_bc, n_ca = (_unit_rows(np.cross(p, q)) for p, q in ((a, b), (b, c), (c, a)))
+    n_ab, n_bc, n_ca = (unit_rows(np.cross(p, q)) for p, q in ((a, b), (b, c), (c, a)))
     alpha = _angle_between(n_ab, -n_ca)
     a_pi = alpha + _angle_between(n_bc, -n_ab) + _angle_between(n_ca, -n_bc)
-    ca = _unit_rows(c - _dot(c, a)[:, None] * a)
+    ca = unit_rows(c - _dot(c, a)[:, None] * a)
     return SphericalTriangles(
         a, b, ca, np.cos(alpha), np.sin(alpha), a_pi, _dot(a, b), np.maximum(a_pi - np.pi, 0.0)
     )
@@ -305,9 +304,9 @@ def spherical_triangle_sample(tri: SphericalTriangles, u1, u2) -> SphericalSampl
     cp = cos_bp[:, None] * tri.a + sin_bp[:, None] * tri.ca
     cos_t = 1.0 - u2 * (1.0 - _dot(cp, tri.b))
     sin_t = np.sqrt(np.maximum(1.0 - cos_t * cos_t, 0.0))
-    cb = _unit_rows(cp - _dot(cp, tri.b)[:, None] * tri.b)
+    cb = unit_rows(cp - _dot(cp, tri.b)[:, None] * tri.b)
     w = cos_t[:, None] * tri.b + sin_t[:, None] * cb
-    return SphericalSample(_unit_rows(w), tri.solid_angle)
+    return SphericalSample(unit_rows(w), tri.solid_angle)
 
 
 def spherical_triangle(a, b, c, u1, u2) -> SphericalSample:

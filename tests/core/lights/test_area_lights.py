@@ -264,7 +264,7 @@ def test_samples_toward_the_point_are_unbiased_and_vary_less_than_by_area():
         Et = light.unshadowed_by_triangle(pts, nrm)
         E0 = Et.sum(1)
         np.testing.assert_allclose(E0, light.unshadowed_illuminance(pts, nrm), rtol=1e-12)
-        toward = _toward_point(light, pts, nrm, Et, U, S).g.reshape(R, S).mean(1)
+        toward = _toward_point(light, pts, nrm, x, nx, Et, U, S).g.reshape(R, S).mean(1)
         smp = light.sample(U[:, 0], U[:, 1])
         v = smp.points - x
         r2 = np.einsum("ij,ij->i", v, v)
